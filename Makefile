@@ -1,0 +1,49 @@
+# Two commands on a fresh machine: `make demo` and `make test`.
+# Both create .venv (Python 3.11) when it is missing and install the hash-pinned lock file.
+PYTHON ?= python3.11
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+PKGS   := src/hls_design src/ballscrew_sim src/hls_controller
+
+.PHONY: all venv demo test test-fast bench lock clean golden
+
+all: test
+
+venv: $(STAMP)
+
+$(STAMP): requirements.lock $(foreach p,$(PKGS),$(p)/setup.py)
+	@command -v $(PYTHON) >/dev/null || { echo "error: $(PYTHON) not found (Python 3.11 is required)"; exit 1; }
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --require-hashes --no-deps -r requirements.lock
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation $(foreach p,$(PKGS),-e $(p))
+	@# Development installs put console scripts where `ros2 run` looks (lib/<pkg>/<exe>);
+	@# link them into .venv/bin as well so that `hls` and the nodes are on the venv's PATH.
+	@for exe in $(VENV)/lib/*/*; do case "$$exe" in */python3*) ;; *) [ -x "$$exe" ] && [ -f "$$exe" ] && ln -sf "$$(realpath $$exe)" $(BIN)/$$(basename $$exe);; esac; done; true
+	@touch $(STAMP)
+
+demo: venv
+	$(BIN)/hls demo --out runs/latest
+
+test: venv
+	$(BIN)/python -m pytest
+
+# Unit tests of the numeric core only (no DDS), for quick iteration.
+test-fast: venv
+	$(BIN)/python -m pytest -m "not ros"
+
+bench: venv
+	$(BIN)/python -m bench
+
+# Regenerate the golden bags in tests/data/ from the project's own runs.
+golden: venv
+	$(BIN)/python -m tests.make_golden
+
+# Recompile requirements.lock from requirements.in (needs network access to PyPI).
+lock:
+	$(BIN)/python -m pip install --quiet pip-tools
+	$(BIN)/pip-compile --quiet --generate-hashes --allow-unsafe --strip-extras \
+	  --no-emit-index-url --no-emit-find-links -o requirements.lock requirements.in
+
+clean:
+	rm -rf $(VENV) ros2_ws/build ros2_ws/install ros2_ws/log runs .pytest_cache

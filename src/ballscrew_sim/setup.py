@@ -1,0 +1,28 @@
+import os
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'ballscrew_sim'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        (os.path.join('share', package_name), ['package.xml']),
+        (os.path.join('share', package_name, 'config'), glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='HLS suite maintainers',
+    maintainer_email='hls-suite@example.com',
+    description='Ball-screw table simulator with Tustin/Stribeck friction, stick/slip, encoder quantisation and travel limits, plus the simulator node (lockstep or real time).',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'sim_node = ballscrew_sim.sim_node:main',
+        ],
+    },
+)

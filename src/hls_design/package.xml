@@ -1,0 +1,25 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>hls_design</name>
+  <version>0.1.0</version>
+  <description>H-infinity loop-shaping (McFarlane-Glover) design of a ball-screw positioning controller: shaped plant, Riccati synthesis, balanced reduction, discretisation, analysis, and a design node serving the gains as ROS parameters.</description>
+  <maintainer email="hls-suite@example.com">HLS suite maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-control</exec_depend>
+  <exec_depend>python3-slycot</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
