@@ -1,0 +1,38 @@
+# Inputs of the H-infinity loop-shaping design (hls_design). One source of truth: the
+# design node declares these as ROS parameters with these defaults, and `hls design`
+# reads this file (or the one given with --params) with hls_design.params.load_ros_params.
+design_node:
+  ros__parameters:
+    plant:
+      # Table 1 of the paper; Eq. 1: M y'' + Fv y' = (Kt/R) u, u the motor current [A].
+      torque_constant_n_m_per_a: 0.34
+      viscous_friction_n_s_per_m: 5.0e3
+      mass_kg: 0.49
+      screw_lead_m_per_rad: 6.37e-4
+      # both: outputs [y, y'] (Eq. 2, C = I); position: output y only.
+      outputs: both
+    weight:
+      # eq9:   W(s) = (10s+10)/(0.01s+1) * 1/s   (Eq. 9)
+      # case2: W(s) = (5s+10)/(0.01s+1) * 1/s    (Section 4.1, Case 2)
+      # case1: W(s) = 10/s                       (Section 4.1, Case 1)
+      # custom: W(s) = numerator/denominator below (descending powers of s)
+      preset: case2
+      numerator: [5.0, 10.0]
+      denominator: [0.01, 1.0, 0.0]
+    # Q^(1/2): n entries = diagonal, n*n entries = full matrix row-major (n = plant outputs).
+    q_sqrt: [4000.0, 50.0]
+    # gamma = gamma_factor * gamma_min, gamma_min = sqrt(1 + lambda_max(XZ)); must be > 1.
+    gamma_factor: 1.1
+    # Balanced-truncation order of C_inf (Eq. 19 uses 2).
+    reduced_order: 2
+    # Control period [s].
+    sample_time: 1.0e-4
+    discretisation:
+      method: tustin            # tustin | zoh
+      # One-sample computation delay: none | loop (in the analysis only, the published
+      # controller is unchanged) | controller (z^-1 appended to the published controller).
+      computation_delay: none
+    checks:
+      # Fail when the continuous crossover exceeds this fraction of the Nyquist frequency
+      # pi/sample_time (0.2: at least 10 samples per crossover period).
+      max_crossover_fraction: 0.2

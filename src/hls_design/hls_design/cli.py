@@ -1,0 +1,102 @@
+"""``hls design``: run the design from a params file and print or export it.
+
+    hls design [--params FILE.yaml] [--preset eq9|case1|case2] [--set NAME=VALUE ...]
+               [--json] [--plots DIR]
+
+The parameters are the package defaults (``config/design_node.yaml``), overridden by the
+``design_node`` (or ``/**``) section of ``--params``, then ``--preset``, then ``--set``.
+Exit status: 0 designed, 1 design refused (the message names the parameter), 2 usage.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import List, Optional
+
+import yaml
+
+from .blas import limit_blas_threads
+from .design import PARAMETER_NAMES, design_from_params
+from .errors import DesignError
+from .params import DESIGN_NODE_NAME, default_params, load_ros_params, parse_ros_value
+from .weights import WEIGHT_PRESETS
+
+__all__ = ["build_parser", "main"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="hls design",
+        description="H-infinity loop-shaping (McFarlane-Glover) design of the ball-screw "
+                    "positioning controller.")
+    parser.add_argument("--params", metavar="FILE.yaml",
+                        help="ROS 2 params file; its design_node (or /**) section overrides "
+                             "the package defaults")
+    parser.add_argument("--preset", choices=sorted(WEIGHT_PRESETS),
+                        help="weight preset (sets weight.preset)")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="NAME=VALUE",
+                        help="override one parameter, VALUE in YAML syntax "
+                             "(e.g. --set gamma_factor=1.2 --set q_sqrt=[4000,80])")
+    parser.add_argument("--json", action="store_true",
+                        help="print the design as one JSON object instead of the summary")
+    parser.add_argument("--plots", metavar="DIR",
+                        help="write Fig. 6 / Fig. 7 / loop Bode PNGs into DIR")
+    return parser
+
+
+def _parse_override(text: str) -> tuple:
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip():
+        raise DesignError("--set", f"expects NAME=VALUE, got {text!r}")
+    name = name.strip()
+    if name not in PARAMETER_NAMES:
+        raise DesignError(name, "is not a design parameter "
+                                f"(known: {', '.join(PARAMETER_NAMES)})")
+    try:
+        return name, parse_ros_value(value)
+    except yaml.YAMLError as exc:
+        raise DesignError(name, f"value {value!r} is not valid YAML ({exc})") from exc
+
+
+def _report_error(error: DesignError, as_json: bool) -> None:
+    if as_json:
+        print(json.dumps({"error": str(error), "parameter": error.parameter,
+                          "details": error.details}, default=str))
+    print(f"hls design: design refused: {error}", file=sys.stderr)
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Run ``hls design``; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    limit_blas_threads(1)
+    try:
+        params = default_params()
+        if args.params:
+            params.update(load_ros_params(args.params, DESIGN_NODE_NAME))
+        if args.preset:
+            params["weight.preset"] = args.preset
+        for text in args.overrides:
+            name, value = _parse_override(text)
+            params[name] = value
+        result = design_from_params(params)
+    except DesignError as error:
+        _report_error(error, args.json)
+        return 1
+    if args.json:
+        print(result.to_json())
+    else:
+        from .report import format_summary
+
+        print(format_summary(result))
+    if args.plots:
+        from .plots import write_design_plots
+
+        for path in write_design_plots(result, args.plots):
+            print(f"wrote {path}", file=sys.stderr if args.json else sys.stdout)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

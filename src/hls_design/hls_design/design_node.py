@@ -1,0 +1,261 @@
+"""``design_node``: serves the loop-shaping design as ROS parameters and on ``/hls/design``.
+
+Thin shell around :func:`hls_design.design.design_from_params`:
+
+* every design input (``config/design_node.yaml``) is a ROS parameter with its default
+  from that file; ``--ros-args --params-file`` overrides them;
+* the node designs at start-up and again on every accepted input change; a change whose
+  design fails is rejected through ``SetParametersResult(successful=False)`` with the
+  reason naming the parameter, and the previous design stays in force;
+* the result is served as the output parameters of docs/architecture.md, all outputs of a
+  revision in one atomic update (one ``/parameter_events`` message), and published as
+  JSON (std_msgs/String, reliable, transient local, depth 1) on ``/hls/design``.
+
+Outputs are read-only for everybody else. rclpy's ``read_only`` descriptor cannot be used:
+it also refuses the node's own later updates (``Node._apply_descriptor`` checks it on every
+set, and there is no public override). So the outputs keep an ordinary descriptor whose
+description says "read-only output", and the on-set callback rejects any set that names an
+output unless it is the node's own update.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import traceback
+from typing import Any, Dict, List, Optional
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+
+from .blas import limit_blas_threads
+from .design import OUTPUT_PARAMETER_NAMES, PARAMETER_NAMES, DesignResult, design_from_params
+from .errors import DesignError
+from .params import DESIGN_NODE_NAME, default_params
+
+__all__ = ["DesignNode", "main", "DESIGN_TOPIC", "INPUT_DESCRIPTIONS"]
+
+DESIGN_TOPIC = "/hls/design"
+DIAGNOSTICS_PERIOD_S = 1.0
+
+INPUT_DESCRIPTIONS: Dict[str, str] = {
+    "plant.torque_constant_n_m_per_a": "motor torque constant Kt [N·m/A], > 0",
+    "plant.viscous_friction_n_s_per_m": "viscous friction Fv [N·s/m], >= 0",
+    "plant.mass_kg": "table mass M [kg], > 0",
+    "plant.screw_lead_m_per_rad": "ball-screw constant R [m/rad], > 0",
+    "plant.outputs": "measured outputs: both ([y, y']) | position ([y])",
+    "weight.preset": "W(s): eq9 | case1 | case2 | custom (custom uses weight.numerator/denominator)",
+    "weight.numerator": "custom W(s) numerator, descending powers of s",
+    "weight.denominator": "custom W(s) denominator, descending powers of s (W proper, no RHP poles)",
+    "q_sqrt": "Q^1/2: p entries = diagonal, p*p entries = full matrix row-major (p = plant outputs)",
+    "gamma_factor": "gamma / gamma_min, > 1",
+    "reduced_order": "balanced-truncation order of C_inf, 1 .. full order",
+    "sample_time": "control period T [s], > 0",
+    "discretisation.method": "controller discretisation: tustin | zoh",
+    "discretisation.computation_delay": "one-sample computation delay: none | loop | controller",
+    "checks.max_crossover_fraction": "max continuous crossover as a fraction of pi/T, in (0, 1]",
+}
+
+_OUTPUT_TYPES = {
+    "design_revision": Parameter.Type.INTEGER,
+    "controller.a": Parameter.Type.DOUBLE_ARRAY,
+    "controller.b": Parameter.Type.DOUBLE_ARRAY,
+    "controller.c": Parameter.Type.DOUBLE_ARRAY,
+    "controller.d": Parameter.Type.DOUBLE_ARRAY,
+    "controller.n_states": Parameter.Type.INTEGER,
+    "controller.n_inputs": Parameter.Type.INTEGER,
+    "controller.n_outputs": Parameter.Type.INTEGER,
+    "controller.sample_time": Parameter.Type.DOUBLE,
+    "analysis.gamma_min": Parameter.Type.DOUBLE,
+    "analysis.gamma": Parameter.Type.DOUBLE,
+    "analysis.ncf_margin": Parameter.Type.DOUBLE,
+    "analysis.crossover_rad_s": Parameter.Type.DOUBLE,
+    "analysis.phase_margin_deg": Parameter.Type.DOUBLE,
+    "analysis.gain_margin_db": Parameter.Type.DOUBLE,
+    "analysis.discrete_closed_loop_stable": Parameter.Type.BOOL,
+    "design_json": Parameter.Type.STRING,
+}
+assert set(_OUTPUT_TYPES) == set(OUTPUT_PARAMETER_NAMES)
+
+
+def _plain(value: Any) -> Any:
+    """rclpy array values (array.array) as lists, so the core and JSON see plain types."""
+    if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):
+        return value.tolist()
+    return value
+
+
+class DesignNode(Node):
+    """Designs on start-up and on every accepted parameter change; serves the result.
+
+    Raises
+    ------
+    DesignError
+        From the constructor, if the start-up parameters give no valid design (the
+        process then exits with status 1 rather than serve nothing).
+    """
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(DESIGN_NODE_NAME, **kwargs)
+        self._internal_update = False
+        self._pending: Optional[DesignResult] = None
+        self._result: Optional[DesignResult] = None
+        self._revision = 0
+        self._last_rejection = ""
+
+        defaults = default_params()
+        for name in PARAMETER_NAMES:
+            # Dynamic typing: the core checks types and names the parameter; a statically
+            # typed 5.0e3 would refuse an integer 5000 from a params file.
+            self.declare_parameter(name, defaults[name], ParameterDescriptor(
+                description=INPUT_DESCRIPTIONS[name], dynamic_typing=True))
+        for name in OUTPUT_PARAMETER_NAMES:
+            self.declare_parameter(name, _OUTPUT_TYPES[name], ParameterDescriptor(
+                description="read-only output of design_node (set by each design revision)"),
+                ignore_override=True)
+
+        qos = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self._design_publisher = self.create_publisher(String, DESIGN_TOPIC, qos)
+        self._diagnostics_publisher = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+
+        result = design_from_params(self._current_inputs())
+        self._serve(result)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._post_set_parameters)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
+        self.get_logger().info(
+            f"design revision {self._revision}: gamma_min {result.gamma_min:.4g}, "
+            f"crossover {result.continuous_margins.crossover_rad_s:.4g} rad/s, "
+            f"PM {result.continuous_margins.phase_margin_deg:.3g} deg, "
+            f"{result.design_time_s * 1e3:.1f} ms")
+
+    @property
+    def result(self) -> Optional[DesignResult]:
+        """The design in force."""
+        return self._result
+
+    @property
+    def revision(self) -> int:
+        return self._revision
+
+    def _current_inputs(self) -> Dict[str, Any]:
+        return {name: _plain(self.get_parameter(name).value) for name in PARAMETER_NAMES}
+
+    def _reject(self, reason: str) -> SetParametersResult:
+        self._last_rejection = reason
+        self.get_logger().warning(f"parameter change rejected: {reason}")
+        self._publish_diagnostics()
+        return SetParametersResult(successful=False, reason=reason)
+
+    def _on_set_parameters(self, parameters: List[Parameter]) -> SetParametersResult:
+        if self._internal_update:
+            return SetParametersResult(successful=True)
+        outputs = [p.name for p in parameters if p.name in OUTPUT_PARAMETER_NAMES]
+        if outputs:
+            return self._reject(f"{outputs[0]}: is a read-only output of {DESIGN_NODE_NAME}; "
+                                "change the design inputs instead")
+        candidate = self._current_inputs()
+        for parameter in parameters:
+            if parameter.type_ == Parameter.Type.NOT_SET:
+                return self._reject(f"{parameter.name}: a design input cannot be unset")
+            candidate[parameter.name] = _plain(parameter.value)
+        self._pending = None
+        try:
+            self._pending = design_from_params(candidate)
+        except DesignError as error:
+            return self._reject(str(error))
+        except Exception as error:  # noqa: BLE001 - a core bug must not kill the node
+            self.get_logger().error(f"design raised unexpectedly:\n{traceback.format_exc()}")
+            names = ", ".join(p.name for p in parameters)
+            return self._reject(f"{names}: the design failed unexpectedly "
+                                f"({type(error).__name__}: {error}); previous design kept")
+        return SetParametersResult(successful=True)
+
+    def _post_set_parameters(self, parameters: List[Parameter]) -> None:
+        if self._internal_update or self._pending is None:
+            return
+        result, self._pending = self._pending, None
+        self._serve(result)
+        self.get_logger().info(
+            f"design revision {self._revision} ({', '.join(p.name for p in parameters)}): "
+            f"gamma {result.gamma:.4g}, crossover "
+            f"{result.continuous_margins.crossover_rad_s:.4g} rad/s, "
+            f"{result.design_time_s * 1e3:.1f} ms")
+
+    def _serve(self, result: DesignResult) -> None:
+        """Set all outputs of the next revision atomically and publish the JSON."""
+        revision = self._revision + 1
+        document = result.to_dict()
+        document["design_revision"] = revision
+        text = json.dumps(document, allow_nan=False)
+        values = {"design_revision": revision, **result.served_parameters(), "design_json": text}
+        parameters = [Parameter(name, _OUTPUT_TYPES[name], values[name])
+                      for name in OUTPUT_PARAMETER_NAMES]
+        self._internal_update = True
+        try:
+            outcome = self.set_parameters_atomically(parameters)
+        finally:
+            self._internal_update = False
+        if not outcome.successful:  # pragma: no cover - only if rclpy changes behaviour
+            raise RuntimeError(f"could not serve design revision {revision}: {outcome.reason}")
+        self._revision = revision
+        self._result = result
+        self._last_rejection = ""
+        self._design_publisher.publish(String(data=text))
+        self._publish_diagnostics()
+
+    def _publish_diagnostics(self) -> None:
+        result = self._result
+        status = DiagnosticStatus(name=f"{DESIGN_NODE_NAME}: design", hardware_id="hls_design")
+        if result is None:
+            status.level = DiagnosticStatus.ERROR
+            status.message = "no design"
+        else:
+            status.level = DiagnosticStatus.WARN if self._last_rejection else DiagnosticStatus.OK
+            status.message = (f"revision {self._revision} in force"
+                              + (f"; last change rejected: {self._last_rejection}"
+                                 if self._last_rejection else ""))
+            status.values = [
+                KeyValue(key="design_revision", value=str(self._revision)),
+                KeyValue(key="gamma", value=f"{result.gamma:.6g}"),
+                KeyValue(key="crossover_rad_s",
+                         value=f"{result.continuous_margins.crossover_rad_s:.6g}"),
+                KeyValue(key="max_abs_discrete_pole", value=f"{result.max_abs_discrete_pole:.6g}"),
+                KeyValue(key="design_time_ms", value=f"{result.design_time_s * 1e3:.3f}"),
+            ]
+        message = DiagnosticArray(status=[status])
+        message.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics_publisher.publish(message)
+
+
+def main(args: Optional[List[str]] = None) -> int:
+    """Console script ``design_node``; returns the exit status."""
+    limit_blas_threads(1)
+    rclpy.init(args=args)
+    try:
+        try:
+            node = DesignNode()
+        except DesignError as error:
+            print(f"design_node: no valid design from the start-up parameters: {error}",
+                  file=sys.stderr)
+            return 1
+        try:
+            rclpy.spin(node)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
