@@ -1,0 +1,39 @@
+# Recorder (`ros2 run hls_controller recorder`, node name `recorder`): every topic of the
+# graph into one rosbag2 bag (MCAP storage, metadata version 9), written with rosbags.
+# The node takes its declared defaults from this file; `--ros-args -p name:=value` or
+# `--params-file` override them. See src/hls_controller/README.md, "Recording and reports".
+recorder:
+  ros__parameters:
+    # Bag directory to create. Empty: rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory.
+    # An existing path is refused (a bag is never overwritten).
+    bag_path: ""
+    # Storage plugin. Only "mcap" (chunked, recoverable after SIGKILL) is supported.
+    storage: mcap
+    topics:
+      # Python regular expressions matched against the whole absolute topic name.
+      # A topic is recorded when it matches include_regex and does not match
+      # exclude_regex (empty: exclude nothing). Changeable at run time; affects topics
+      # not yet subscribed.
+      include_regex: ".*"
+      exclude_regex: ""
+    # Period of the graph poll for new topics [s] (> 0). Changeable at run time.
+    discovery_period_s: 0.2
+    # KEEP_LAST depth of every subscription (architecture: data topics use depth 1000).
+    queue_depth: 1000
+    # Uncompressed MCAP chunk size at which a chunk is written out [bytes], 1024..1048576.
+    chunk_size_bytes: 262144
+    # A pending chunk is written out at least this often [s] (> 0): a SIGKILL loses at
+    # most this much data. Changeable at run time.
+    flush_period_s: 0.5
+    # Period of the /diagnostics status with per-topic counts [s] (> 0).
+    diagnostics_period_s: 1.0
+    # Executor spinning the node in `ros2 run`: "events" (rclpy.experimental.EventsExecutor,
+    # several times the throughput) or "single_threaded".
+    executor: events
+    drain:
+      # On SIGINT/SIGTERM: keep taking queued messages until no message has arrived for
+      # idle_s [s], but at most timeout_s [s] (a second signal ends the drain at once);
+      # then close the bag. Topics still published by others keep the drain going until
+      # timeout_s, so stop the recorder last.
+      idle_s: 0.3
+      timeout_s: 5.0
