@@ -20,6 +20,10 @@ $(STAMP): requirements.lock $(foreach p,$(PKGS),$(p)/setup.py)
 	@# Development installs put console scripts where `ros2 run` looks (lib/<pkg>/<exe>);
 	@# link them into .venv/bin as well so that `hls` and the nodes are on the venv's PATH.
 	@for exe in $(VENV)/lib/*/*; do case "$$exe" in */python3*) ;; *) [ -x "$$exe" ] && [ -f "$$exe" ] && ln -sf "$$(realpath $$exe)" $(BIN)/$$(basename $$exe);; esac; done; true
+	@# Make the venv an ament prefix too (package marker + share/<pkg> pointing at the sources),
+	@# so that ament_index and `ros2 run`-style resolution work the same as in a colcon install.
+	@mkdir -p $(VENV)/share/ament_index/resource_index/packages
+	@for p in $(PKGS); do n=$$(basename $$p); touch $(VENV)/share/ament_index/resource_index/packages/$$n; ln -sfn "$$(realpath $$p)" $(VENV)/share/$$n; done
 	@touch $(STAMP)
 
 demo: venv

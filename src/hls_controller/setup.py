@@ -26,6 +26,7 @@ setup(
             'controller_node = hls_controller.controller_node:main',
             'reference_node = hls_controller.reference_node:main',
             'recorder = hls_controller.recorder_node:main',
+            'supervisor = hls_controller.supervisor:main',
             'hls = hls_controller.cli:main',
         ],
     },

@@ -1,0 +1,203 @@
+"""Start and finish one lockstep experiment: the logic shared by ``hls run`` and the launch file.
+
+The lockstep simulator starts paused. The supervisor waits until the graph is wired (the
+design is served, the controller has gains, every topic with a publisher has the recorder
+among its subscribers), resumes the simulator, shows progress from the simulator's
+diagnostics, and returns when the simulator reports that the scenario has finished.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Dict, List, Optional, Sequence
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.srv import GetParameters
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_srvs.srv import SetBool
+
+__all__ = ["SupervisorError", "GraphSupervisor", "main"]
+
+#: Topics that must reach the bag; the recorder has to be subscribed to each before the start.
+RECORDED_TOPICS = ("/ballscrew/joint_states", "/ballscrew/true_state", "/ballscrew/current_command",
+                   "/ballscrew/controller_state", "/ballscrew/reference", "/clock", "/hls/design",
+                   "/diagnostics")
+
+
+class SupervisorError(RuntimeError):
+    """The graph did not come up, or the run did not finish."""
+
+
+@dataclass
+class SimProgress:
+    sim_time_s: float = 0.0
+    steps: int = 0
+    finished: bool = False
+    errors: List[str] = field(default_factory=list)
+
+
+def _diag_values(status) -> Dict[str, str]:
+    return {kv.key: kv.value for kv in status.values}
+
+
+class GraphSupervisor(Node):
+    """Watches the graph of one run; see the module docstring."""
+
+    def __init__(self, sim_node: str = "ballscrew_sim", design_node: str = "design_node",
+                 controller_node: str = "hls_controller", recorder_node: str = "recorder",
+                 recorded_topics: Sequence[str] = RECORDED_TOPICS, **kwargs) -> None:
+        super().__init__("supervisor", **kwargs)
+        self.sim_node = sim_node
+        self.design_node = design_node
+        self.controller_node = controller_node
+        self.recorder_node = recorder_node
+        self.recorded_topics = tuple(recorded_topics)
+        self.progress = SimProgress()
+        self._pause = self.create_client(SetBool, f"/{sim_node}/pause")
+        self._design_params = self.create_client(GetParameters, f"/{design_node}/get_parameters")
+        self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics,
+                                 QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+
+    # -- graph checks -------------------------------------------------------------------
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            name = status.name
+            if self.sim_node in name:
+                values = _diag_values(status)
+                try:
+                    self.progress.sim_time_s = float(values.get("sim_time_s", self.progress.sim_time_s))
+                    self.progress.steps = int(float(values.get("steps", self.progress.steps)))
+                except ValueError:
+                    pass
+                if "finished" in status.message.lower():
+                    self.progress.finished = True
+            # rclpy delivers the byte-typed `level` as a one-byte bytes object.
+            level = status.level[0] if isinstance(status.level, bytes) else int(status.level)
+            if level >= 2:  # ERROR
+                self.progress.errors.append(f"{name}: {status.message}")
+
+    def design_revision(self) -> Optional[int]:
+        """The design node's ``design_revision``, or None while it is not served."""
+        if not self._design_params.service_is_ready():
+            return None
+        future = self._design_params.call_async(GetParameters.Request(names=["design_revision"]))
+        rclpy.spin_until_future_complete(self, future, timeout_sec=2.0)
+        if not future.done() or future.result() is None or not future.result().values:
+            return None
+        value = future.result().values[0]
+        return int(value.integer_value) if value.type == 2 else None
+
+    def unmatched_topics(self) -> List[str]:
+        """Recorded topics that have a publisher but not yet the recorder as a subscriber."""
+        missing = []
+        for topic in self.recorded_topics:
+            if not self.get_publishers_info_by_topic(topic):
+                missing.append(f"{topic} (no publisher yet)")
+                continue
+            subscribers = {info.node_name for info in self.get_subscriptions_info_by_topic(topic)}
+            if self.recorder_node not in subscribers:
+                missing.append(f"{topic} (recorder not subscribed)")
+        return missing
+
+    def controller_wired(self) -> List[str]:
+        missing = []
+        subs = {i.node_name for i in self.get_subscriptions_info_by_topic("/ballscrew/joint_states")}
+        if self.controller_node not in subs:
+            missing.append("controller not subscribed to /ballscrew/joint_states")
+        pubs = {i.node_name for i in self.get_publishers_info_by_topic("/ballscrew/current_command")}
+        if self.controller_node not in pubs:
+            missing.append("controller not publishing /ballscrew/current_command")
+        subs = {i.node_name for i in self.get_subscriptions_info_by_topic("/ballscrew/current_command")}
+        if self.sim_node not in subs:
+            missing.append("simulator not subscribed to /ballscrew/current_command")
+        return missing
+
+    def wait_ready(self, timeout_s: float = 60.0, settle_s: float = 0.5) -> None:
+        """Block until the graph is wired; raise :class:`SupervisorError` with what is missing."""
+        deadline = time.monotonic() + timeout_s
+        missing: List[str] = ["nothing checked yet"]
+        while time.monotonic() < deadline:
+            rclpy.spin_once(self, timeout_sec=0.05)
+            missing = []
+            if self.design_revision() is None:
+                missing.append(f"/{self.design_node} serves no design_revision yet")
+            if not self._pause.service_is_ready():
+                missing.append(f"/{self.sim_node}/pause service not available")
+            missing += self.controller_wired()
+            missing += self.unmatched_topics()
+            if not missing:
+                # Matching is reported per endpoint; give the last matches time to settle.
+                end = time.monotonic() + settle_s
+                while time.monotonic() < end:
+                    rclpy.spin_once(self, timeout_sec=0.05)
+                return
+        raise SupervisorError("graph not ready after %.0f s: %s" % (timeout_s, "; ".join(missing)))
+
+    def resume(self, timeout_s: float = 10.0) -> None:
+        future = self._pause.call_async(SetBool.Request(data=False))
+        rclpy.spin_until_future_complete(self, future, timeout_sec=timeout_s)
+        if not future.done() or future.result() is None or not future.result().success:
+            raise SupervisorError(f"/{self.sim_node}/pause(false) failed: "
+                                  f"{future.result().message if future.done() and future.result() else 'no answer'}")
+
+    def wait_finished(self, duration_s: float, stall_timeout_s: float = 30.0,
+                      show_progress: bool = True, alive=lambda: None) -> SimProgress:
+        """Spin until the simulator reports 'finished'. ``alive()`` may raise to abort."""
+        last_steps, last_change = -1, time.monotonic()
+        start = time.monotonic()
+        while not self.progress.finished:
+            rclpy.spin_once(self, timeout_sec=0.1)
+            alive()
+            now = time.monotonic()
+            if self.progress.steps != last_steps:
+                last_steps, last_change = self.progress.steps, now
+            elif now - last_change > stall_timeout_s:
+                raise SupervisorError(f"no simulation progress for {stall_timeout_s:.0f} s at "
+                                      f"t = {self.progress.sim_time_s:.4f} s ({self.progress.steps} steps)")
+            if show_progress:
+                frac = min(self.progress.sim_time_s / duration_s, 1.0) if duration_s > 0 else 0.0
+                rate = self.progress.steps / max(now - start, 1e-9)
+                bar = "#" * int(30 * frac)
+                sys.stderr.write(f"\r  [{bar:<30}] {100 * frac:5.1f} %  t = {self.progress.sim_time_s:7.3f} s"
+                                 f"  {self.progress.steps:7d} steps  {rate:7.0f} steps/s ")
+                sys.stderr.flush()
+        if show_progress:
+            sys.stderr.write("\n")
+        return self.progress
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    args_in = list(sys.argv[1:] if argv is None else argv)
+    ros_args = []
+    if "--ros-args" in args_in:
+        i = args_in.index("--ros-args")
+        args_in, ros_args = args_in[:i], args_in[i:]
+    parser = argparse.ArgumentParser(prog="supervisor", description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, required=True, help="scenario duration [s]")
+    parser.add_argument("--ready-timeout", type=float, default=60.0, help="graph start timeout [s]")
+    args = parser.parse_args(args_in)
+    rclpy.init(args=["supervisor", *ros_args])
+    node = GraphSupervisor()
+    try:
+        node.wait_ready(args.ready_timeout)
+        node.resume()
+        progress = node.wait_finished(args.duration)
+        node.get_logger().info(f"scenario finished: {progress.steps} steps, t = {progress.sim_time_s:.4f} s")
+        return 0
+    except SupervisorError as exc:
+        node.get_logger().error(str(exc))
+        return 1
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

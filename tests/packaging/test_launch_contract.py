@@ -1,0 +1,106 @@
+"""The launch file and `hls run` start the same graph.
+
+`launch`/`launch_ros` are not installable here, so the launch file is executed against
+minimal stand-ins that record what it asks for; the result must equal the graph that the
+runner starts, node for node and parameter for parameter.
+"""
+from __future__ import annotations
+
+import importlib.util
+import sys
+import types
+from pathlib import Path
+
+import pytest
+
+from hls_controller.graph import GraphError, graph_description, load_scenarios, write_params_file
+from tests.packaging.test_workspace import declared_console_scripts
+
+LAUNCH_FILE = Path(__file__).resolve().parents[2] / "src/hls_controller/launch/ballscrew_graph.launch.py"
+
+
+class _Recorded:
+    def __init__(self, *args, **kwargs):
+        self.args, self.kwargs = args, kwargs
+
+
+class _LaunchConfiguration:
+    def __init__(self, name):
+        self.name = name
+
+    def perform(self, context):
+        return context.launch_configurations[self.name]
+
+
+def _fake_launch_modules(monkeypatch):
+    names = {
+        "launch": {"LaunchDescription": _Recorded},
+        "launch.actions": {n: type(n, (_Recorded,), {}) for n in
+                           ("DeclareLaunchArgument", "EmitEvent", "OpaqueFunction", "RegisterEventHandler")},
+        "launch.event_handlers": {"OnProcessExit": type("OnProcessExit", (_Recorded,), {})},
+        "launch.events": {"Shutdown": type("Shutdown", (_Recorded,), {})},
+        "launch.substitutions": {"LaunchConfiguration": _LaunchConfiguration},
+        "launch_ros": {},
+        "launch_ros.actions": {"Node": type("Node", (_Recorded,), {})},
+    }
+    for mod_name, attrs in names.items():
+        mod = types.ModuleType(mod_name)
+        for key, value in attrs.items():
+            setattr(mod, key, value)
+        monkeypatch.setitem(sys.modules, mod_name, mod)
+
+
+def _launch_nodes(monkeypatch, **launch_args):
+    _fake_launch_modules(monkeypatch)
+    spec = importlib.util.spec_from_file_location("ballscrew_graph_launch", LAUNCH_FILE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    description = module.generate_launch_description()
+    declared = {a.args[0] if a.args else a.kwargs["name"]: a.kwargs.get("default_value")
+                for a in description.args[0] if type(a).__name__ == "DeclareLaunchArgument"}
+    opaque = [a for a in description.args[0] if type(a).__name__ == "OpaqueFunction"]
+    assert len(opaque) == 1
+    context = types.SimpleNamespace(launch_configurations={**declared, **launch_args})
+    actions = opaque[0].kwargs["function"](context)
+    return [a for a in actions if type(a).__name__ == "Node"]
+
+
+@pytest.mark.parametrize("case", ["case1", "case2", "eq9", "pid"])
+@pytest.mark.parametrize("scenario", ["step", "ramp", "sine"])
+def test_launch_file_starts_the_runner_graph(monkeypatch, tmp_path, case, scenario):
+    bag = str(tmp_path / "bag")
+    nodes = _launch_nodes(monkeypatch, case=case, scenario=scenario, bag_path=bag, params="")
+    graph = graph_description(case, scenario, bag_path=Path(bag))
+    launched = {n.kwargs["name"]: n.kwargs for n in nodes}
+    assert set(launched) == {s.name for s in graph.nodes} | {"supervisor"}
+    for spec in graph.nodes:
+        node = launched[spec.name]
+        assert (node["package"], node["executable"]) == (spec.package, spec.executable)
+        *files, overrides = node["parameters"]
+        assert files == [str(p) for p in spec.params_files]
+        assert overrides == spec.parameters
+        assert spec.executable in declared_console_scripts(spec.package)
+    sup = launched["supervisor"]
+    assert sup["arguments"] == ["--duration", str(graph.duration_s)]
+    assert "supervisor" in declared_console_scripts("hls_controller")
+
+
+def test_scenario_overrides_reach_the_nodes(tmp_path):
+    graph = graph_description("case1", "ramp", bag_path=tmp_path / "bag")
+    data = load_scenarios()
+    assert graph.node("design_node").parameters["weight.preset"] == "case1"
+    assert graph.node("ballscrew_sim").parameters["stop_time_s"] == data["scenarios"]["ramp"]["duration_s"]
+    assert graph.node("recorder").parameters["bag_path"] == str(tmp_path / "bag")
+    for name in ("hls_controller", "reference_node", "recorder", "design_node"):
+        assert graph.node(name).parameters["use_sim_time"] is True
+    path = write_params_file(graph.node("design_node"), tmp_path / "p.yaml")
+    import yaml
+
+    assert yaml.safe_load(path.read_text())["design_node"]["ros__parameters"]["weight"]["preset"] == "case1"
+
+
+def test_unknown_case_or_scenario_is_named():
+    with pytest.raises(GraphError, match="case7"):
+        graph_description("case7", "step")
+    with pytest.raises(GraphError, match="zigzag"):
+        graph_description("case2", "zigzag")

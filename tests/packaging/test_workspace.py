@@ -1,0 +1,115 @@
+"""The colcon/ament contract: what a Jazzy user gets from `colcon build` and `ros2 run`.
+
+ros2cli is not installable here, so the test does what `ros2 run` does: find the package
+prefix through the ament index on AMENT_PREFIX_PATH (set by sourcing install/setup.bash),
+then run <prefix>/lib/<pkg>/<exe>.
+"""
+from __future__ import annotations
+
+import ast
+import json
+import os
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+PACKAGES = ["hls_design", "ballscrew_sim", "hls_controller"]
+COLCON = Path(sys.executable).parent / "colcon"
+
+
+def declared_console_scripts(package: str) -> list[str]:
+    """Console script names from the package's setup.py (parsed, not executed)."""
+    tree = ast.parse((ROOT / "src" / package / "setup.py").read_text())
+    names = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Dict):
+            for key, value in zip(node.keys, node.values):
+                if isinstance(key, ast.Constant) and key.value == "console_scripts":
+                    names += [elt.value.split("=")[0].strip() for elt in value.elts]
+    assert names, f"{package}: no console_scripts in setup.py"
+    return names
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_package_xml_is_format_3_ament_python(package):
+    root = ET.parse(ROOT / "src" / package / "package.xml").getroot()
+    assert root.get("format") == "3"
+    assert root.findtext("name") == package
+    assert root.find("export/build_type").text == "ament_python"
+    assert (ROOT / "src" / package / "resource" / package).is_file()
+    assert list((ROOT / "src" / package / "config").glob("*.yaml")), "no parameter files"
+    cfg = (ROOT / "src" / package / "setup.cfg").read_text()
+    assert f"install_scripts=$base/lib/{package}" in cfg
+
+
+def test_workspace_sources_are_the_src_packages_not_copies():
+    src = ROOT / "ros2_ws" / "src"
+    assert src.is_symlink() and src.resolve() == (ROOT / "src").resolve()
+
+
+@pytest.fixture(scope="module")
+def colcon_install(tmp_path_factory):
+    """`colcon build` of ros2_ws in a temporary directory; returns (install dir, environment)."""
+    base = tmp_path_factory.mktemp("colcon")
+    result = subprocess.run(
+        [str(COLCON), "--log-base", str(base / "log"), "build",
+         "--base-paths", str(ROOT / "ros2_ws" / "src"),
+         "--build-base", str(base / "build"), "--install-base", str(base / "install")],
+        cwd=base, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout + result.stderr
+    for package in PACKAGES:
+        assert f"Finished <<< {package}" in result.stdout
+    # The environment a user gets from `source install/setup.bash`.
+    env_dump = subprocess.run(
+        ["bash", "-c", f"source {base / 'install' / 'setup.bash'} && {sys.executable} -c "
+                       "'import json, os; print(json.dumps(dict(os.environ)))'"],
+        capture_output=True, text=True, check=True, timeout=60)
+    env = json.loads(env_dump.stdout.strip().splitlines()[-1])
+    return base / "install", env
+
+
+def test_ament_index_and_share_files_are_installed(colcon_install):
+    install, env = colcon_install
+    prefixes = env["AMENT_PREFIX_PATH"].split(os.pathsep)
+    for package in PACKAGES:
+        assert str(install / package) in prefixes
+        share = install / package / "share"
+        assert (share / "ament_index" / "resource_index" / "packages" / package).is_file()
+        assert (share / package / "package.xml").is_file()
+        assert list((share / package / "config").glob("*.yaml"))
+    assert list((install / "hls_controller" / "share" / "hls_controller" / "launch").glob("*.launch.py"))
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_every_console_script_resolves_like_ros2_run_and_answers_help(colcon_install, package):
+    install, env = colcon_install
+    for exe in declared_console_scripts(package):
+        resolve = subprocess.run(
+            [sys.executable, "-c",
+             "import sys; from hls_controller.ros2run import resolve_executable, package_prefix;"
+             f"print(resolve_executable({package!r}, {exe!r}))"],
+            env=env, capture_output=True, text=True, timeout=60)
+        assert resolve.returncode == 0, f"{package}/{exe} not resolvable: {resolve.stderr}"
+        path = Path(resolve.stdout.strip())
+        assert path == install / package / "lib" / package / exe
+        # The installed copy of the code must be the one that runs, not the sources.
+        help_run = subprocess.run([str(path), "--help"], env=env, capture_output=True,
+                                  text=True, timeout=120)
+        assert help_run.returncode == 0, f"{package}/{exe} --help failed:\n{help_run.stderr}"
+        assert "usage" in (help_run.stdout + help_run.stderr).lower(), f"{exe}: no usage text"
+
+
+def test_numeric_core_never_imports_rclpy():
+    core = ["hls_design.plant", "hls_design.design", "ballscrew_sim.kernel", "ballscrew_sim.plant",
+            "hls_controller.runtime", "hls_controller.closed_loop", "hls_controller.metrics",
+            "hls_controller.bag_io", "hls_controller.graph"]
+    code = ("import importlib, sys\n"
+            f"for name in {core!r}:\n    importlib.import_module(name)\n"
+            "print('rclpy' in sys.modules)")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "False"
