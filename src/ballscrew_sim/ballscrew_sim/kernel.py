@@ -1,0 +1,395 @@
+"""Compiled plant kernel: Eq. 1 with Tustin friction, stick/slip, end stops and encoder.
+
+All functions are ``numba.njit(cache=True)`` on float64 arrays, so the node (through
+:class:`ballscrew_sim.plant.BallscrewPlant`), the offline open-loop runs and other
+packages' njit loops (``hls_controller.closed_loop``) execute the same machine code.
+
+Model
+-----
+``M dv/dt = (Kt/R) i - Fn(v)`` and ``dx/dt = v`` with the Tustin friction of Eq. 3,
+``Fn(v) = (Fc + (Fs - Fc) exp(-|v|/ws)) sgn(v) + Fv v``. The viscous term ``Fv v`` is the
+``Fv`` of Eq. 1: it is counted once.
+
+Integration (one control period ``Ts`` = ``substeps`` sub-steps of ``h``)
+-------------------------------------------------------------------------
+Within a sub-step the Coulomb/Stribeck level is held at its start value, which leaves a
+linear ODE that is solved exactly (``tau = M/Fv``, ``v_inf = (F - s level)/Fv``)::
+
+    v(t) = v_inf + (v - v_inf) exp(-t/tau)
+    x(t) = x + v_inf t + (v - v_inf) tau (1 - exp(-t/tau))
+
+Stick/slip is event based rather than a bare ``sgn(v)``:
+
+* stuck (``v == 0.0`` exactly): the table stays stuck, friction balancing the applied
+  force, while ``|F| <= Fs``; otherwise it slips in the direction of ``F`` with the level
+  ``Fs`` (breakaway);
+* slipping: if the exact solution would change sign inside the sub-step, the zero time
+  ``t0 = -tau ln(-v_inf / (v - v_inf))`` is located, the table moves to it and sticks if
+  ``|F| <= Fs`` (no chattering: ``v`` becomes exactly 0), or slips the other way for the
+  rest of the sub-step;
+* end stops: a table that reaches ``travel_min_m``/``travel_max_m`` stops there (``v = 0``),
+  the limit flag is set and a hit counted; pushed into the stop it stays, friction taking
+  at most ``Fs`` and the stop the rest; pulled away with more than ``Fs`` it leaves.
+
+Parameter vector ``p`` (float64, length ``PARAM_SIZE``; build it with
+``PlantParameters.to_array()``)
+--------------------------------------------------------------------------------------
+=====================  ==========================================================
+``P_MASS``             table mass M [kg]
+``P_FORCE_CONSTANT``   Kt/R [N/A]
+``P_VISCOUS``          Fv [N s/m]
+``P_STATIC``           Fs [N]
+``P_COULOMB``          Fc [N]
+``P_STRIBECK``         Stribeck velocity ws [m/s]
+``P_CURRENT_LIMIT``    |i| saturation [A]
+``P_TRAVEL_MIN``       lower end stop [m]
+``P_TRAVEL_MAX``       upper end stop [m]
+``P_INITIAL_POSITION`` position after reset [m]
+``P_RESOLUTION``       encoder resolution [m] (0: no quantisation)
+``P_VELOCITY_SOURCE``  ``VELOCITY_ENCODER`` (0.0) or ``VELOCITY_IDEAL`` (1.0)
+``P_CONTROL_PERIOD``   Ts [s]
+``P_SUBSTEPS``         sub-steps per period (integer stored as float)
+=====================  ==========================================================
+
+State vector ``state`` (float64, length ``STATE_SIZE``; build it with ``new_state``)
+----------------------------------------------------------------------------------
+=====================  ==========================================================
+``S_POSITION``         true position x [m]
+``S_VELOCITY``         true velocity v [m/s] (exactly 0.0 while stuck)
+``S_FRICTION``         friction force at the end of the last period [N]
+``S_MOTOR_FORCE``      motor force (Kt/R) i over the last period [N]
+``S_CURRENT``          saturated current applied over the last period [A]
+``S_STEP``             number of periods advanced since reset
+``S_PREV_COUNT``       last encoder reading (counts, or m without quantisation)
+``S_HAS_PREV``         1.0 once a measurement was taken (velocity differencing)
+``S_AT_LIMIT``         -1.0 / 0.0 / +1.0: at the lower stop / free / at the upper stop
+``S_LIMIT_HITS``       number of arrivals at an end stop since reset
+=====================  ==========================================================
+"""
+from __future__ import annotations
+
+import math
+import types
+from typing import Callable
+
+import numba
+
+__all__ = [
+    "P_MASS", "P_FORCE_CONSTANT", "P_VISCOUS", "P_STATIC", "P_COULOMB", "P_STRIBECK",
+    "P_CURRENT_LIMIT", "P_TRAVEL_MIN", "P_TRAVEL_MAX", "P_INITIAL_POSITION", "P_RESOLUTION",
+    "P_VELOCITY_SOURCE", "P_CONTROL_PERIOD", "P_SUBSTEPS", "PARAM_SIZE",
+    "VELOCITY_ENCODER", "VELOCITY_IDEAL",
+    "S_POSITION", "S_VELOCITY", "S_FRICTION", "S_MOTOR_FORCE", "S_CURRENT", "S_STEP",
+    "S_PREV_COUNT", "S_HAS_PREV", "S_AT_LIMIT", "S_LIMIT_HITS", "STATE_SIZE",
+    "R_TIME", "R_POSITION", "R_VELOCITY", "R_TRUE_POSITION", "R_TRUE_VELOCITY", "R_FRICTION",
+    "R_MOTOR_FORCE", "R_CURRENT", "R_AT_LIMIT", "RECORD_SIZE",
+    "tustin_friction", "friction_at_rest", "substep", "advance_period", "measure",
+    "reset_state", "run_open_loop", "interpreted",
+]
+
+# --- parameter vector layout -------------------------------------------------------------
+P_MASS = 0
+P_FORCE_CONSTANT = 1
+P_VISCOUS = 2
+P_STATIC = 3
+P_COULOMB = 4
+P_STRIBECK = 5
+P_CURRENT_LIMIT = 6
+P_TRAVEL_MIN = 7
+P_TRAVEL_MAX = 8
+P_INITIAL_POSITION = 9
+P_RESOLUTION = 10
+P_VELOCITY_SOURCE = 11
+P_CONTROL_PERIOD = 12
+P_SUBSTEPS = 13
+PARAM_SIZE = 14
+
+VELOCITY_ENCODER = 0.0
+VELOCITY_IDEAL = 1.0
+
+# --- state vector layout -----------------------------------------------------------------
+S_POSITION = 0
+S_VELOCITY = 1
+S_FRICTION = 2
+S_MOTOR_FORCE = 3
+S_CURRENT = 4
+S_STEP = 5
+S_PREV_COUNT = 6
+S_HAS_PREV = 7
+S_AT_LIMIT = 8
+S_LIMIT_HITS = 9
+STATE_SIZE = 10
+
+# --- open-loop record columns (one row per measurement k, taken at t_k) ------------------
+R_TIME = 0            # t_k [s]
+R_POSITION = 1        # encoder position [m]
+R_VELOCITY = 2        # measured velocity [m/s]
+R_TRUE_POSITION = 3   # [m]
+R_TRUE_VELOCITY = 4   # [m/s]
+R_FRICTION = 5        # friction at t_k (end of period k-1) [N]
+R_MOTOR_FORCE = 6     # motor force over period k-1 [N]
+R_CURRENT = 7         # saturated current applied over period k, [t_k, t_k+1) [A]
+R_AT_LIMIT = 8        # end-stop flag at t_k
+RECORD_SIZE = 9
+
+_MAX_SEGMENTS = 3  # stuck->slip, or slip->zero->slip: a sub-step never needs more
+
+
+@numba.njit(cache=True)
+def tustin_friction(velocity_m_s, static_n, coulomb_n, stribeck_m_s, viscous_n_s_per_m):
+    """Eq. 3 for a moving table (``velocity_m_s != 0``) [N]."""
+    speed = abs(velocity_m_s)
+    level = coulomb_n + (static_n - coulomb_n) * math.exp(-speed / stribeck_m_s)
+    direction = 1.0 if velocity_m_s > 0.0 else -1.0
+    return direction * level + viscous_n_s_per_m * velocity_m_s
+
+
+@numba.njit(cache=True)
+def friction_at_rest(applied_n, static_n):
+    """Friction on a table at rest: it balances the applied force, up to ``Fs`` [N]."""
+    return min(max(applied_n, -static_n), static_n)
+
+
+@numba.njit(cache=True)
+def _limit_of(position_m, travel_min_m, travel_max_m):
+    if position_m >= travel_max_m:
+        return 1.0
+    if position_m <= travel_min_m:
+        return -1.0
+    return 0.0
+
+
+@numba.njit(cache=True)
+def substep(position_m, velocity_m_s, force_n, h_s, p):
+    """Advance the table by one sub-step of length ``h_s`` under a constant motor force.
+
+    Parameters
+    ----------
+    position_m, velocity_m_s : float
+        State at the start of the sub-step.
+    force_n : float
+        Motor force (Kt/R) i [N], held over the sub-step.
+    h_s : float
+        Sub-step length [s].
+    p : ndarray, shape (PARAM_SIZE,)
+        Parameter vector.
+
+    Returns
+    -------
+    (position_m, velocity_m_s) : tuple of float
+        State at the end of the sub-step; the velocity is exactly 0.0 if the table stuck
+        or hit an end stop.
+    """
+    mass = p[P_MASS]
+    viscous = p[P_VISCOUS]
+    static = p[P_STATIC]
+    coulomb = p[P_COULOMB]
+    stribeck = p[P_STRIBECK]
+    travel_min = p[P_TRAVEL_MIN]
+    travel_max = p[P_TRAVEL_MAX]
+    tau = mass / viscous
+    x = position_m
+    v = velocity_m_s
+    remaining = h_s
+    for _ in range(_MAX_SEGMENTS):
+        if v == 0.0:
+            if abs(force_n) <= static:
+                return x, 0.0
+            direction = 1.0 if force_n > 0.0 else -1.0
+            if (direction > 0.0 and x >= travel_max) or (direction < 0.0 and x <= travel_min):
+                return x, 0.0  # pushed into an end stop
+            level = static    # breakaway: the friction level starts at Fs
+        else:
+            direction = 1.0 if v > 0.0 else -1.0
+            level = coulomb + (static - coulomb) * math.exp(-abs(v) / stribeck)
+        v_inf = (force_n - direction * level) / viscous
+        decay = math.exp(-remaining / tau)
+        v_end = v_inf + (v - v_inf) * decay
+        if v != 0.0 and v_end * direction <= 0.0:
+            # The velocity reaches zero inside the sub-step: stop there, then decide.
+            ratio = -v_inf / (v - v_inf)
+            t_zero = min(-tau * math.log(ratio), remaining)
+            x = x + v_inf * t_zero + (v - v_inf) * tau * (1.0 - ratio)
+            v = 0.0
+            remaining -= t_zero
+            if x >= travel_max:
+                return travel_max, 0.0
+            if x <= travel_min:
+                return travel_min, 0.0
+            continue
+        x_end = x + v_inf * remaining + (v - v_inf) * tau * (1.0 - decay)
+        if x_end >= travel_max and direction > 0.0:
+            return travel_max, 0.0
+        if x_end <= travel_min and direction < 0.0:
+            return travel_min, 0.0
+        return x_end, v_end
+    return x, v
+
+
+@numba.njit(cache=True)
+def advance_period(state, current_a, p):
+    """Apply a current over one control period and advance ``state`` in place.
+
+    Parameters
+    ----------
+    state : ndarray, shape (STATE_SIZE,)
+        Plant state, updated in place.
+    current_a : float
+        Commanded motor current [A]. A NaN or inf command is ignored: the current applied
+        over the previous period is held.
+    p : ndarray, shape (PARAM_SIZE,)
+        Parameter vector.
+
+    Returns
+    -------
+    float
+        The current actually applied (saturated to ``+-P_CURRENT_LIMIT``) [A].
+    """
+    if math.isfinite(current_a):
+        current = current_a
+    else:
+        current = state[S_CURRENT]
+    limit = p[P_CURRENT_LIMIT]
+    current = min(max(current, -limit), limit)
+    force = p[P_FORCE_CONSTANT] * current
+    n_sub = int(p[P_SUBSTEPS])
+    h = p[P_CONTROL_PERIOD] / n_sub
+    travel_min = p[P_TRAVEL_MIN]
+    travel_max = p[P_TRAVEL_MAX]
+    x = state[S_POSITION]
+    v = state[S_VELOCITY]
+    at_limit = state[S_AT_LIMIT]
+    hits = state[S_LIMIT_HITS]
+    for _ in range(n_sub):
+        x, v = substep(x, v, force, h, p)
+        now_at = _limit_of(x, travel_min, travel_max)
+        if now_at != 0.0 and at_limit == 0.0:
+            hits += 1.0
+        at_limit = now_at
+    state[S_POSITION] = x
+    state[S_VELOCITY] = v
+    if v == 0.0:
+        state[S_FRICTION] = friction_at_rest(force, p[P_STATIC])
+    else:
+        state[S_FRICTION] = tustin_friction(v, p[P_STATIC], p[P_COULOMB], p[P_STRIBECK],
+                                            p[P_VISCOUS])
+    state[S_MOTOR_FORCE] = force
+    state[S_CURRENT] = current
+    state[S_STEP] += 1.0
+    state[S_AT_LIMIT] = at_limit
+    state[S_LIMIT_HITS] = hits
+    return current
+
+
+@numba.njit(cache=True)
+def measure(state, p, noise_m):
+    """Encoder reading of the current state.
+
+    Parameters
+    ----------
+    state : ndarray, shape (STATE_SIZE,)
+        Plant state; the reading is stored in it for velocity differencing.
+    p : ndarray, shape (PARAM_SIZE,)
+        Parameter vector.
+    noise_m : float
+        Position noise added before quantisation [m] (0.0 for none).
+
+    Returns
+    -------
+    (position_m, velocity_m_s) : tuple of float
+        Quantised position, and the velocity: the difference of successive readings over
+        ``Ts`` (0.0 for the first reading after reset) or the true velocity, by
+        ``P_VELOCITY_SOURCE``.
+    """
+    reading = state[S_POSITION] + noise_m
+    resolution = p[P_RESOLUTION]
+    if resolution > 0.0:
+        count = float(math.floor(reading / resolution + 0.5))
+        position = count * resolution
+    else:
+        count = reading
+        position = reading
+    if p[P_VELOCITY_SOURCE] == VELOCITY_IDEAL:
+        velocity = state[S_VELOCITY]
+    elif state[S_HAS_PREV] != 0.0:
+        delta = count - state[S_PREV_COUNT]
+        if resolution > 0.0:
+            delta *= resolution
+        velocity = delta / p[P_CONTROL_PERIOD]
+    else:
+        velocity = 0.0
+    state[S_PREV_COUNT] = count
+    state[S_HAS_PREV] = 1.0
+    return position, velocity
+
+
+@numba.njit(cache=True)
+def reset_state(state, p):
+    """Put the table at rest at ``P_INITIAL_POSITION`` with zeroed counters (in place)."""
+    for i in range(STATE_SIZE):
+        state[i] = 0.0
+    state[S_POSITION] = p[P_INITIAL_POSITION]
+    state[S_AT_LIMIT] = _limit_of(p[P_INITIAL_POSITION], p[P_TRAVEL_MIN], p[P_TRAVEL_MAX])
+
+
+@numba.njit(cache=True)
+def run_open_loop(state, p, current_a, noise_m, record):
+    """Run ``len(current_a)`` periods open loop, in the node's order: measure, then apply.
+
+    Parameters
+    ----------
+    state : ndarray, shape (STATE_SIZE,)
+        Start state, advanced in place.
+    p : ndarray, shape (PARAM_SIZE,)
+        Parameter vector.
+    current_a : ndarray, shape (N,)
+        Current commanded over period k, ``[t_k, t_k+1)`` [A].
+    noise_m : ndarray, shape (N,)
+        Position noise of measurement k [m].
+    record : ndarray, shape (N, RECORD_SIZE)
+        Filled with one row per measurement (columns ``R_*``).
+    """
+    ts = p[P_CONTROL_PERIOD]
+    for k in range(current_a.shape[0]):
+        record[k, R_TIME] = (state[S_STEP]) * ts
+        position, velocity = measure(state, p, noise_m[k])
+        record[k, R_POSITION] = position
+        record[k, R_VELOCITY] = velocity
+        record[k, R_TRUE_POSITION] = state[S_POSITION]
+        record[k, R_TRUE_VELOCITY] = state[S_VELOCITY]
+        record[k, R_FRICTION] = state[S_FRICTION]
+        record[k, R_MOTOR_FORCE] = state[S_MOTOR_FORCE]
+        record[k, R_AT_LIMIT] = state[S_AT_LIMIT]
+        record[k, R_CURRENT] = advance_period(state, current_a[k], p)
+
+
+def interpreted(kernel: Callable) -> Callable:
+    """The same kernel function run by the Python interpreter, helpers included.
+
+    ``kernel.py_func`` (numba's attribute) still calls the *compiled* helpers it uses;
+    this returns a copy whose helpers are interpreted too, for benchmarks and debugging.
+
+    Parameters
+    ----------
+    kernel : numba dispatcher
+        One of this module's njit functions, e.g. ``advance_period``.
+
+    Returns
+    -------
+    callable
+        A pure-Python function with the same signature and results.
+    """
+    if not hasattr(kernel, "py_func"):
+        raise TypeError(f"{kernel!r} is not a numba-compiled kernel function")
+    namespace = dict(globals())
+    python_functions = {}
+    for name, value in list(namespace.items()):
+        if hasattr(value, "py_func") and getattr(value.py_func, "__module__", None) == __name__:
+            function = value.py_func
+            python_functions[name] = types.FunctionType(function.__code__, namespace, name,
+                                                        function.__defaults__, function.__closure__)
+    namespace.update(python_functions)
+    name = kernel.py_func.__name__
+    if name not in python_functions:
+        raise TypeError(f"{name!r} is not a kernel of {__name__}")
+    return python_functions[name]

@@ -1,0 +1,388 @@
+"""Plant parameters and the stepwise plant used by the simulator node.
+
+:class:`PlantParameters` is the validated, typed view of the ``plant.*``, ``friction.*``,
+``encoder.*``, ``control_period_s`` and ``substeps`` parameters of
+``config/sim_node.yaml``; :meth:`PlantParameters.to_array` gives the kernel's parameter
+vector. :class:`BallscrewPlant` wraps the compiled kernel for one-step-at-a-time use.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Dict, Mapping, Optional, Tuple, Union
+
+import numpy as np
+
+from ballscrew_sim import kernel
+from ballscrew_sim.errors import PlantParameterError
+from ballscrew_sim.params_file import load_sim_params
+
+__all__ = ["PlantParameters", "BallscrewPlant", "new_state", "noise_sequence", "ROS_NAMES",
+           "VELOCITY_SOURCES"]
+
+VELOCITY_SOURCES = ("encoder", "ideal")
+
+#: Field of :class:`PlantParameters` -> dotted ROS parameter name.
+ROS_NAMES: Dict[str, str] = {
+    "mass_kg": "plant.mass_kg",
+    "torque_constant_n_m_per_a": "plant.torque_constant_n_m_per_a",
+    "screw_constant_m_per_rad": "plant.screw_constant_m_per_rad",
+    "viscous_friction_n_s_per_m": "plant.viscous_friction_n_s_per_m",
+    "current_limit_a": "plant.current_limit_a",
+    "initial_position_m": "plant.initial_position_m",
+    "travel_min_m": "plant.travel_min_m",
+    "travel_max_m": "plant.travel_max_m",
+    "static_friction_n": "friction.static_n",
+    "coulomb_friction_n": "friction.coulomb_n",
+    "stribeck_velocity_m_s": "friction.stribeck_velocity_m_s",
+    "encoder_resolution_m": "encoder.resolution_m",
+    "velocity_source": "encoder.velocity_source",
+    "noise_std_m": "encoder.noise_std_m",
+    "noise_seed": "encoder.noise_seed",
+    "control_period_s": "control_period_s",
+    "substeps": "substeps",
+}
+
+_INTEGER_FIELDS = ("noise_seed", "substeps")
+_STRING_FIELDS = ("velocity_source",)
+
+
+def _real(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise PlantParameterError(name, f"must be a number, got {type(value).__name__} {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise PlantParameterError(name, f"must be finite, got {value!r}")
+    return value
+
+
+def _integer(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise PlantParameterError(name, f"must be an integer, got {type(value).__name__} {value!r}")
+    return int(value)
+
+
+@dataclass(frozen=True)
+class PlantParameters:
+    """Physical, friction, encoder and timing parameters of the simulated ball screw.
+
+    Defaults are Table 1 of the paper plus the project's friction decisions (see the
+    package README); the node takes its defaults from ``config/sim_node.yaml`` instead,
+    which carries the same values. Construction validates every field and raises
+    :class:`PlantParameterError` naming the ROS parameter.
+
+    Attributes
+    ----------
+    mass_kg : float
+        Table mass M [kg], > 0.
+    torque_constant_n_m_per_a : float
+        Motor torque constant Kt [N m/A], > 0.
+    screw_constant_m_per_rad : float
+        Ball-screw constant R [m/rad], > 0. Motor force per ampere is Kt/R [N/A].
+    viscous_friction_n_s_per_m : float
+        Fv [N s/m], > 0: Eq. 1's viscous term, the same one as in Eq. 3.
+    static_friction_n, coulomb_friction_n : float
+        Fs >= Fc >= 0 [N].
+    stribeck_velocity_m_s : float
+        Stribeck velocity ws [m/s], > 0.
+    current_limit_a : float
+        Saturation of the applied current [A], > 0.
+    travel_min_m, travel_max_m : float
+        End stops [m], min < max.
+    initial_position_m : float
+        Position after reset [m], within the travel.
+    encoder_resolution_m : float
+        Quantisation step [m], >= 0 (0: none).
+    velocity_source : {'encoder', 'ideal'}
+        Measured velocity: differenced encoder readings, or the true velocity.
+    noise_std_m : float
+        Standard deviation of Gaussian position noise added before quantisation [m], >= 0.
+    noise_seed : int
+        Seed of ``numpy.random.default_rng`` for the noise, >= 0.
+    control_period_s : float
+        Control period Ts [s], > 0.
+    substeps : int
+        Integration sub-steps per period, >= 1, with ``Ts/substeps <= M/Fv``.
+    """
+
+    mass_kg: float = 0.49
+    torque_constant_n_m_per_a: float = 0.34
+    screw_constant_m_per_rad: float = 6.37e-4
+    viscous_friction_n_s_per_m: float = 5.0e3
+    static_friction_n: float = 100.0
+    coulomb_friction_n: float = 80.0
+    stribeck_velocity_m_s: float = 1.0e-3
+    current_limit_a: float = 2.0
+    travel_min_m: float = 0.0
+    travel_max_m: float = 0.1
+    initial_position_m: float = 0.05
+    encoder_resolution_m: float = 1.0e-7
+    velocity_source: str = "encoder"
+    noise_std_m: float = 0.0
+    noise_seed: int = 0
+    control_period_s: float = 1.0e-4
+    substeps: int = 10
+
+    def __post_init__(self) -> None:
+        for field in dataclasses.fields(self):
+            name = ROS_NAMES[field.name]
+            value = getattr(self, field.name)
+            if field.name in _INTEGER_FIELDS:
+                coerced: Any = _integer(name, value)
+            elif field.name in _STRING_FIELDS:
+                if not isinstance(value, str):
+                    raise PlantParameterError(name, f"must be a string, got {value!r}")
+                coerced = value
+            else:
+                coerced = _real(name, value)
+            object.__setattr__(self, field.name, coerced)
+        self._check_physics()
+
+    def _check_physics(self) -> None:
+        positive = ("mass_kg", "torque_constant_n_m_per_a", "screw_constant_m_per_rad",
+                    "viscous_friction_n_s_per_m", "stribeck_velocity_m_s", "current_limit_a",
+                    "control_period_s")
+        for field in positive:
+            if getattr(self, field) <= 0.0:
+                raise PlantParameterError(ROS_NAMES[field], f"must be > 0, got {getattr(self, field)!r}")
+        for field in ("coulomb_friction_n", "encoder_resolution_m", "noise_std_m"):
+            if getattr(self, field) < 0.0:
+                raise PlantParameterError(ROS_NAMES[field], f"must be >= 0, got {getattr(self, field)!r}")
+        if self.static_friction_n < self.coulomb_friction_n:
+            raise PlantParameterError(
+                ROS_NAMES["static_friction_n"],
+                f"static friction Fs = {self.static_friction_n!r} N must be >= the Coulomb "
+                f"friction Fc = {self.coulomb_friction_n!r} N")
+        if self.travel_min_m >= self.travel_max_m:
+            raise PlantParameterError(
+                ROS_NAMES["travel_min_m"],
+                f"travel_min_m = {self.travel_min_m!r} must be < travel_max_m = {self.travel_max_m!r}")
+        if not self.travel_min_m <= self.initial_position_m <= self.travel_max_m:
+            raise PlantParameterError(
+                ROS_NAMES["initial_position_m"],
+                f"{self.initial_position_m!r} m is outside the travel "
+                f"[{self.travel_min_m!r}, {self.travel_max_m!r}] m")
+        if self.velocity_source not in VELOCITY_SOURCES:
+            raise PlantParameterError(ROS_NAMES["velocity_source"],
+                                      f"must be one of {VELOCITY_SOURCES}, got {self.velocity_source!r}")
+        if self.noise_seed < 0:
+            raise PlantParameterError(ROS_NAMES["noise_seed"], f"must be >= 0, got {self.noise_seed!r}")
+        if self.substeps < 1:
+            raise PlantParameterError(
+                ROS_NAMES["substeps"],
+                f"must be >= 1 (a sub-step cannot be longer than the control period), got {self.substeps!r}")
+        tau = self.mechanical_time_constant_s
+        if self.substep_s > tau * (1.0 + 1e-12):
+            needed = math.ceil(self.control_period_s / tau)
+            raise PlantParameterError(
+                ROS_NAMES["substeps"],
+                f"sub-step Ts/substeps = {self.substep_s:.3g} s is longer than the mechanical time "
+                f"constant M/Fv = {tau:.3g} s; use substeps >= {needed}")
+
+    # --- derived quantities ----------------------------------------------------------
+    @property
+    def force_constant_n_per_a(self) -> float:
+        """Motor force per ampere, Kt/R [N/A]."""
+        return self.torque_constant_n_m_per_a / self.screw_constant_m_per_rad
+
+    @property
+    def mechanical_time_constant_s(self) -> float:
+        """M/Fv [s]."""
+        return self.mass_kg / self.viscous_friction_n_s_per_m
+
+    @property
+    def substep_s(self) -> float:
+        """Integration sub-step Ts/substeps [s]."""
+        return self.control_period_s / self.substeps
+
+    @property
+    def breakaway_current_a(self) -> float:
+        """Current whose force equals the static friction, Fs/(Kt/R) [A]."""
+        return self.static_friction_n / self.force_constant_n_per_a
+
+    # --- conversions -----------------------------------------------------------------
+    def to_array(self) -> np.ndarray:
+        """Kernel parameter vector, shape ``(kernel.PARAM_SIZE,)`` (layout in ``kernel``)."""
+        p = np.zeros(kernel.PARAM_SIZE, dtype=np.float64)
+        p[kernel.P_MASS] = self.mass_kg
+        p[kernel.P_FORCE_CONSTANT] = self.force_constant_n_per_a
+        p[kernel.P_VISCOUS] = self.viscous_friction_n_s_per_m
+        p[kernel.P_STATIC] = self.static_friction_n
+        p[kernel.P_COULOMB] = self.coulomb_friction_n
+        p[kernel.P_STRIBECK] = self.stribeck_velocity_m_s
+        p[kernel.P_CURRENT_LIMIT] = self.current_limit_a
+        p[kernel.P_TRAVEL_MIN] = self.travel_min_m
+        p[kernel.P_TRAVEL_MAX] = self.travel_max_m
+        p[kernel.P_INITIAL_POSITION] = self.initial_position_m
+        p[kernel.P_RESOLUTION] = self.encoder_resolution_m
+        p[kernel.P_VELOCITY_SOURCE] = (kernel.VELOCITY_IDEAL if self.velocity_source == "ideal"
+                                       else kernel.VELOCITY_ENCODER)
+        p[kernel.P_CONTROL_PERIOD] = self.control_period_s
+        p[kernel.P_SUBSTEPS] = float(self.substeps)
+        return p
+
+    def to_ros_params(self) -> Dict[str, Any]:
+        """Dotted ROS parameter names -> values."""
+        return {ROS_NAMES[f.name]: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    @classmethod
+    def from_ros_params(cls, flat: Mapping[str, Any], *, strict: bool = False) -> "PlantParameters":
+        """Build from dotted ROS names (e.g. the flattened ``sim_node.yaml``).
+
+        Parameters
+        ----------
+        flat : mapping
+            ``{"plant.mass_kg": 0.49, ...}``. Names that are not plant parameters (the
+            node's ``mode``, ``stop_time_s``, ...) are ignored; missing ones take the
+            dataclass defaults unless ``strict``.
+        strict : bool
+            Require every plant parameter to be present.
+
+        Raises
+        ------
+        PlantParameterError
+            A value is missing (strict), of the wrong type or non-physical.
+        """
+        kwargs: Dict[str, Any] = {}
+        for field, ros_name in ROS_NAMES.items():
+            if ros_name in flat:
+                kwargs[field] = flat[ros_name]
+            elif strict:
+                raise PlantParameterError(ros_name, "missing")
+        return cls(**kwargs)
+
+    @classmethod
+    def from_file(cls, path: Union[str, Path, None] = None,
+                  overrides: Optional[Mapping[str, Any]] = None) -> "PlantParameters":
+        """The package's ``config/sim_node.yaml``, overlaid by the params-file ``path`` (which
+        may list a subset) and then by dotted-name ``overrides``."""
+        flat = load_sim_params(path)
+        flat.update(overrides or {})
+        return cls.from_ros_params(flat, strict=True)
+
+    def replace(self, **changes: Any) -> "PlantParameters":
+        """A validated copy with some fields changed."""
+        return dataclasses.replace(self, **changes)
+
+
+def new_state(params: PlantParameters) -> np.ndarray:
+    """Fresh plant state, shape ``(kernel.STATE_SIZE,)``: at rest at the initial position."""
+    state = np.zeros(kernel.STATE_SIZE, dtype=np.float64)
+    kernel.reset_state(state, params.to_array())
+    return state
+
+
+def noise_sequence(params: PlantParameters, n_steps: int) -> np.ndarray:
+    """The position noise of the first ``n_steps`` measurements after a reset [m].
+
+    Drawn in one batch from ``numpy.random.default_rng(noise_seed)``; this is the same
+    sequence :class:`BallscrewPlant` draws one value per measurement.
+    """
+    if params.noise_std_m == 0.0:
+        return np.zeros(n_steps)
+    return np.random.default_rng(params.noise_seed).normal(0.0, params.noise_std_m, n_steps)
+
+
+class BallscrewPlant:
+    """The simulated table, one control period at a time (the node's core).
+
+    Parameters
+    ----------
+    params : PlantParameters
+        Validated parameters.
+
+    Notes
+    -----
+    Call :meth:`measure` once per step, at ``t_k``, then :meth:`advance` with the command
+    for ``[t_k, t_k+1)``. Sim time is ``step * control_period_s``.
+    """
+
+    def __init__(self, params: PlantParameters) -> None:
+        self._params = params
+        self._p = params.to_array()
+        self.state = np.zeros(kernel.STATE_SIZE, dtype=np.float64)
+        self.reset()
+
+    @property
+    def params(self) -> PlantParameters:
+        return self._params
+
+    @property
+    def param_array(self) -> np.ndarray:
+        """The kernel parameter vector in use (do not modify)."""
+        return self._p
+
+    def set_params(self, params: PlantParameters) -> None:
+        """Use new parameters from the next period on; the state is kept.
+
+        The control period cannot change (sim time would jump); the noise seed takes
+        effect at the next :meth:`reset`.
+        """
+        if params.control_period_s != self._params.control_period_s:
+            raise PlantParameterError(ROS_NAMES["control_period_s"],
+                                      "cannot change while the simulation runs")
+        self._params = params
+        self._p[:] = params.to_array()
+
+    def reset(self) -> None:
+        """Back to rest at the initial position, step 0, noise generator re-seeded."""
+        kernel.reset_state(self.state, self._p)
+        self._rng = np.random.default_rng(self._params.noise_seed)
+
+    def measure(self) -> Tuple[float, float]:
+        """Encoder position [m] and measured velocity [m/s] at the current step."""
+        std = self._params.noise_std_m
+        noise = float(self._rng.normal(0.0, std)) if std > 0.0 else 0.0
+        return kernel.measure(self.state, self._p, noise)
+
+    def advance(self, current_a: float) -> float:
+        """Apply ``current_a`` [A] over one period; returns the saturated current applied.
+
+        A non-finite command holds the previously applied current.
+        """
+        return kernel.advance_period(self.state, current_a, self._p)
+
+    # --- read-outs -------------------------------------------------------------------
+    @property
+    def step(self) -> int:
+        return int(self.state[kernel.S_STEP])
+
+    @property
+    def time_s(self) -> float:
+        return self.state[kernel.S_STEP] * self._p[kernel.P_CONTROL_PERIOD]
+
+    @property
+    def position_m(self) -> float:
+        return float(self.state[kernel.S_POSITION])
+
+    @property
+    def velocity_m_s(self) -> float:
+        return float(self.state[kernel.S_VELOCITY])
+
+    @property
+    def friction_n(self) -> float:
+        return float(self.state[kernel.S_FRICTION])
+
+    @property
+    def motor_force_n(self) -> float:
+        return float(self.state[kernel.S_MOTOR_FORCE])
+
+    @property
+    def applied_current_a(self) -> float:
+        return float(self.state[kernel.S_CURRENT])
+
+    @property
+    def stuck(self) -> bool:
+        """True while the table is at rest (``velocity == 0`` exactly)."""
+        return bool(self.state[kernel.S_VELOCITY] == 0.0)
+
+    @property
+    def at_limit(self) -> int:
+        """-1 at the lower end stop, +1 at the upper one, 0 in between."""
+        return int(self.state[kernel.S_AT_LIMIT])
+
+    @property
+    def limit_hits(self) -> int:
+        return int(self.state[kernel.S_LIMIT_HITS])

@@ -1,0 +1,357 @@
+"""ROS 2 shell of the simulator: ``ros2 run ballscrew_sim sim_node`` (node ``ballscrew_sim``).
+
+Topics (docs/architecture.md)
+-----------------------------
+* publishes ``/ballscrew/joint_states`` (sensor_msgs/JointState): name ``ballscrew``,
+  position = encoder [m], velocity = measured velocity [m/s], effort = motor force over
+  the period that ended at the stamp [N]; stamp = sim time t_k of the sample;
+* publishes ``/ballscrew/true_state`` (JointState): true position [m], true velocity
+  [m/s], effort = friction force [N], same stamp;
+* publishes ``/clock`` (rosgraph_msgs/Clock) with t_k, one per step;
+* publishes ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) every
+  ``diagnostics_period_s`` of wall time, and at once on finish, timeout or a rejected
+  command;
+* subscribes ``/ballscrew/current_command`` (std_msgs/Float64) [A].
+
+Per step the order is /clock, true_state, joint_states, so everything about t_k is out
+before the measurement that triggers the controller.
+
+Services: ``~/reset`` (std_srvs/Trigger), ``~/pause`` (std_srvs/SetBool: true pauses).
+
+The stepping rules are in :class:`ballscrew_sim.simulator.SimulatorCore`; this module
+only wires parameters, topics, services and timers to it. :class:`SimNode` can be
+constructed by other code and added to any executor (composition).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Union
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import InvalidParameterTypeException, ParameterException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+from std_srvs.srv import SetBool, Trigger
+
+from ballscrew_sim.errors import BallscrewSimError, PlantParameterError
+from ballscrew_sim.params_file import NODE_NAME, default_params_path, load_sim_params
+from ballscrew_sim.plant import PlantParameters
+from ballscrew_sim.simulator import Outcome, SimSettings, SimulatorCore
+
+__all__ = ["SimNode", "main", "spin", "make_executor", "DATA_QOS", "JOINT_NAME", "EXECUTOR_ENV"]
+
+JOINT_NAME = "ballscrew"
+EXECUTOR_ENV = "HLS_EXECUTOR"
+DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+_READ_ONLY = ("mode", "control_period_s", "executor")
+_IMMEDIATE_DIAGNOSTICS_MIN_S = 0.2  # a burst of bad commands yields at most 5 reports/s
+
+
+def _joint_state() -> JointState:
+    message = JointState()
+    message.name = [JOINT_NAME]
+    message.position = [0.0]
+    message.velocity = [0.0]
+    message.effort = [0.0]
+    return message
+
+
+class SimNode(Node):
+    """The ball-screw simulator node.
+
+    Parameters
+    ----------
+    params_file : str or Path, optional
+        Params-file whose values replace the package defaults (``config/sim_node.yaml``)
+        as declared defaults; it may list a subset. ``--ros-args --params-file`` and
+        ``parameter_overrides`` still override them.
+    node_name : str
+        Node name (default ``ballscrew_sim``).
+    **node_kwargs
+        Passed to :class:`rclpy.node.Node` (``context``, ``parameter_overrides``, ...).
+
+    Raises
+    ------
+    PlantParameterError
+        A parameter is non-physical or of the wrong type (the message names it).
+    ParameterFileError
+        A params-file is unreadable, malformed, or names an unknown parameter.
+    """
+
+    def __init__(self, params_file: Union[str, Path, None] = None, node_name: str = NODE_NAME,
+                 **node_kwargs: Any) -> None:
+        super().__init__(node_name, **node_kwargs)
+        try:
+            defaults = load_sim_params(params_file)
+            self._values = self._declare(defaults)
+            plant_params = PlantParameters.from_ros_params(self._values, strict=True)
+            settings = SimSettings.from_ros_params(self._values)
+        except BallscrewSimError:
+            self.destroy_node()  # leave nothing half-built in the caller's context
+            raise
+        self._core = SimulatorCore(plant_params, settings)
+        self._period_ns = plant_params.control_period_s * 1e9
+
+        self._clock_msg = Clock()
+        self._measurement = _joint_state()
+        self._truth = _joint_state()
+        self._command_sub = self.create_subscription(Float64, "/ballscrew/current_command",
+                                                     self._on_command, DATA_QOS)
+        self._clock_pub = self.create_publisher(Clock, "/clock", DATA_QOS)
+        self._truth_pub = self.create_publisher(JointState, "/ballscrew/true_state", DATA_QOS)
+        self._measurement_pub = self.create_publisher(JointState, "/ballscrew/joint_states", DATA_QOS)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_service(SetBool, "~/pause", self._on_pause)
+
+        self._diagnostics_timer = self.create_timer(settings.diagnostics_period_s,
+                                                    self._publish_diagnostics)
+        self._last_immediate_diagnostics = 0.0
+        self._rejected_reported = 0
+        self._problems_reported = (0, 0, 0)
+        self._rate_mark = (time.monotonic(), 0)
+        if settings.mode == "lockstep":
+            self._watchdog = self.create_timer(min(0.1, settings.lockstep_timeout_s / 2),
+                                               self._check_timeout)
+        else:
+            self._tick_timer = self.create_timer(plant_params.control_period_s, self._on_tick)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.get_logger().info(
+            f"{settings.mode} simulator, Ts = {plant_params.control_period_s:g} s, "
+            f"{plant_params.substeps} sub-steps, stop after {self._core.stop_step or 'no'} steps"
+            f"{', paused' if settings.start_paused else ''}")
+        self._apply(self._core.begin())
+
+    # --- parameters ------------------------------------------------------------------
+    def _declare(self, defaults: Dict[str, Any]) -> Dict[str, Any]:
+        values = {}
+        for name, default in defaults.items():
+            descriptor = ParameterDescriptor(name=name, read_only=name in _READ_ONLY)
+            try:
+                values[name] = self.declare_parameter(name, default, descriptor).value
+            except (InvalidParameterTypeException, ParameterException) as err:
+                raise PlantParameterError(name, f"has the wrong type: {err}") from None
+        return values
+
+    def _on_set_parameters(self, parameters) -> SetParametersResult:
+        changed = {p.name: p.value for p in parameters if p.name in self._values}
+        if not changed:
+            return SetParametersResult(successful=True)
+        candidate = {**self._values, **changed}
+        try:
+            plant_params = PlantParameters.from_ros_params(candidate, strict=True)
+            settings = SimSettings.from_ros_params(candidate)
+            outcome = self._core.update(plant_params, settings)
+        except BallscrewSimError as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        self._values = candidate
+        if "diagnostics_period_s" in changed:
+            self._diagnostics_timer.cancel()
+            self.destroy_timer(self._diagnostics_timer)
+            self._diagnostics_timer = self.create_timer(settings.diagnostics_period_s,
+                                                        self._publish_diagnostics)
+        self._apply(outcome)
+        return SetParametersResult(successful=True)
+
+    # --- hot path --------------------------------------------------------------------
+    def _on_command(self, message: Float64) -> None:
+        outcome = self._core.on_command(message.data)
+        if outcome == Outcome.MEASURED:
+            self._publish_measurement()
+        elif outcome:
+            self._apply(outcome)
+        if self._core.rejected_commands != self._rejected_reported:
+            self._report_now()
+
+    def _on_tick(self) -> None:
+        self._apply(self._core.on_tick())
+
+    def _publish_measurement(self) -> None:
+        core = self._core
+        plant = core.plant
+        stamp_ns = int(round(plant.step * self._period_ns))
+        sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+        clock = self._clock_msg.clock
+        clock.sec, clock.nanosec = sec, nanosec
+        truth, measurement = self._truth, self._measurement
+        for message in (truth, measurement):
+            message.header.stamp.sec = sec
+            message.header.stamp.nanosec = nanosec
+        truth.position[0] = plant.position_m
+        truth.velocity[0] = plant.velocity_m_s
+        truth.effort[0] = plant.friction_n
+        measurement.position[0] = core.position_m
+        measurement.velocity[0] = core.velocity_m_s
+        measurement.effort[0] = plant.motor_force_n
+        self._clock_pub.publish(self._clock_msg)
+        self._truth_pub.publish(truth)
+        self._measurement_pub.publish(measurement)
+
+    def _apply(self, outcome: int) -> None:
+        if outcome == Outcome.MEASURED:
+            self._publish_measurement()
+        elif outcome == Outcome.FINISHED:
+            self.get_logger().info(f"finished after {self._core.plant.step} steps "
+                                   f"({self._core.time_s:.6g} s sim time)")
+            self._publish_diagnostics()
+
+    # --- services and timers ---------------------------------------------------------
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self._apply(self._core.reset())
+        response.success = True
+        response.message = (f"reset to step 0 at {self._core.plant.position_m:.6g} m"
+                            f"{' (paused)' if self._core.paused else ''}")
+        return response
+
+    def _on_pause(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        self._apply(self._core.set_paused(request.data))
+        response.success = True
+        response.message = "paused" if self._core.paused else "running"
+        return response
+
+    def _check_timeout(self) -> None:
+        if self._core.check_timeout():
+            self.get_logger().warning(
+                f"no current command for step {self._core.plant.step} within "
+                f"{self._core.settings.lockstep_timeout_s:g} s; re-publishing the measurement",
+                throttle_duration_sec=5.0)
+            self._measurement_pub.publish(self._measurement)
+            self._report_now()
+
+    def _report_now(self) -> None:
+        now = time.monotonic()
+        if now - self._last_immediate_diagnostics >= _IMMEDIATE_DIAGNOSTICS_MIN_S:
+            self._last_immediate_diagnostics = now
+            self._publish_diagnostics()
+
+    def _publish_diagnostics(self) -> None:
+        core = self._core
+        word, values = core.status()
+        now = time.monotonic()
+        mark_time, mark_step = self._rate_mark
+        if now > mark_time:
+            values["steps_per_s"] = f"{(core.plant.step - mark_step) / (now - mark_time):.1f}"
+        self._rate_mark = (now, core.plant.step)
+        level = DiagnosticStatus.OK
+        message = word
+        problems = (core.timeouts, core.late_commands, core.missed_deadlines)
+        if core.rejected_commands != self._rejected_reported:
+            level = DiagnosticStatus.ERROR
+            if not core.finished:
+                message = "rejected non-finite current command"
+            self._rejected_reported = core.rejected_commands
+        elif problems != self._problems_reported or core.plant.at_limit != 0:
+            level = DiagnosticStatus.WARN
+            if not core.finished:
+                message = ("at travel limit" if core.plant.at_limit != 0
+                           else "lockstep timeout" if problems[0] != self._problems_reported[0]
+                           else "late or missing commands")
+        self._problems_reported = problems
+        status = DiagnosticStatus(level=level, name=f"{self.get_name()}: simulator",
+                                  message=message, hardware_id=JOINT_NAME,
+                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics_pub.publish(array)
+
+    # --- public controls (composition) -----------------------------------------------
+    @property
+    def core(self) -> SimulatorCore:
+        return self._core
+
+    def set_paused(self, paused: bool) -> None:
+        """Same as the ``~/pause`` service."""
+        self._apply(self._core.set_paused(paused))
+
+    def reset(self) -> None:
+        """Same as the ``~/reset`` service."""
+        self._apply(self._core.reset())
+
+
+def make_executor(choice: str, context=None):
+    """``events`` -> rclpy.experimental.EventsExecutor (if importable), else single-threaded."""
+    if choice == "events":
+        try:
+            from rclpy.experimental import EventsExecutor
+            return EventsExecutor(context=context)
+        except ImportError:
+            pass
+    from rclpy.executors import SingleThreadedExecutor
+    return SingleThreadedExecutor(context=context)
+
+
+def spin(executor, context=None) -> None:
+    """Spin until the context shuts down (SIGINT, SIGTERM or ``rclpy.shutdown``).
+
+    ``executor.spin()`` is not used: with the rclpy 7.1 wheels the EventsExecutor's
+    ``spin()`` busy-waits at 100 % CPU and ignores SIGINT, while ``spin_once`` with a
+    timeout blocks properly and returns when the context shuts down.
+    """
+    context = context or rclpy.get_default_context()
+    try:
+        while context.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+
+
+def _check_command_line(argv: List[str]) -> None:
+    """Answer ``--help`` (and refuse stray arguments) before ROS starts."""
+    from rclpy.utilities import remove_ros_args
+
+    parser = argparse.ArgumentParser(
+        prog="sim_node",
+        description="Ball-screw table simulator (node 'ballscrew_sim'): Eq. 1 with Tustin/Stribeck "
+                    "friction, stick/slip, encoder, current and travel limits. Publishes "
+                    "/ballscrew/joint_states, /ballscrew/true_state, /clock and /diagnostics; "
+                    "subscribes /ballscrew/current_command [A]; services ~/reset, ~/pause.",
+        epilog=f"Parameters and defaults: {default_params_path()}. Set them with "
+               "--ros-args -p NAME:=VALUE or --params-file FILE. Executor: parameter 'executor' "
+               f"or environment {EXECUTOR_ENV}=events|single_threaded.")
+    parser.parse_args(remove_ros_args(argv)[1:])
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Console entry point: spin one :class:`SimNode` until shutdown.
+
+    The executor is the ``executor`` parameter, overridden by the environment variable
+    ``HLS_EXECUTOR`` (``events`` or ``single_threaded``). Returns 1, after printing the
+    reason, when the parameters are invalid; ``--help`` prints the usage and returns 0.
+    """
+    argv = list(argv if argv is not None else sys.argv)
+    try:
+        _check_command_line(argv)
+    except SystemExit as exit_:
+        return int(exit_.code or 0)
+    rclpy.init(args=argv)
+    node = None
+    try:
+        try:
+            node = SimNode()
+        except BallscrewSimError as err:
+            print(f"ballscrew_sim: invalid parameters: {err}", file=sys.stderr, flush=True)
+            return 1
+        choice = os.environ.get(EXECUTOR_ENV) or node.core.settings.executor
+        executor = make_executor(choice)
+        executor.add_node(node)
+        spin(executor)
+        return 0
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,32 @@
+# Parameters of the ball-screw simulator node (node name: ballscrew_sim).
+# This file is the single source of truth: the node declares its parameters with these
+# defaults, and `hls openloop/identify` read the same file. Units are in the names.
+# Justification of the friction defaults: src/ballscrew_sim/README.md, "Defaults".
+ballscrew_sim:
+  ros__parameters:
+    mode: lockstep              # lockstep | realtime (read-only after start)
+    control_period_s: 1.0e-4    # Ts; measurement k at t_k = k*Ts (read-only after start)
+    substeps: 10                # integration sub-steps per control period (h = Ts/substeps <= M/Fv)
+    start_paused: false         # wait for ~/pause(false) before the first measurement
+    stop_time_s: 0.0            # 0 = run forever; else stop after round(stop_time_s/Ts) steps
+    lockstep_timeout_s: 1.0     # wall time without a command before a timeout is reported
+    diagnostics_period_s: 1.0   # wall period of /diagnostics
+    executor: events            # events (rclpy.experimental.EventsExecutor) | single_threaded
+    plant:                      # Eq. 1, Table 1 of the paper
+      mass_kg: 0.49
+      torque_constant_n_m_per_a: 0.34
+      screw_constant_m_per_rad: 6.37e-4
+      viscous_friction_n_s_per_m: 5000.0  # Fv, also the viscous term of Eq. 3 (counted once)
+      current_limit_a: 2.0                # about 3x the 0.65 A rated current
+      initial_position_m: 0.05            # mid stroke
+      travel_min_m: 0.0
+      travel_max_m: 0.1                   # 100 mm stroke
+    friction:                   # Tustin model, Eq. 3
+      static_n: 100.0           # Fs
+      coulomb_n: 80.0           # Fc
+      stribeck_velocity_m_s: 1.0e-3       # omega_s
+    encoder:
+      resolution_m: 1.0e-7      # 0.1 um; 0 disables quantisation
+      velocity_source: encoder  # encoder (differenced counts) | ideal (true velocity)
+      noise_std_m: 0.0          # Gaussian position noise added before quantisation
+      noise_seed: 0             # numpy default_rng seed; one draw per measurement

@@ -1,0 +1,168 @@
+"""Parameter file and validation: one source of truth, errors that name the parameter."""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from ballscrew_sim import kernel
+from ballscrew_sim.errors import ParameterFileError, PlantParameterError
+from ballscrew_sim.params_file import config_dir, default_params_path, load_ros_params
+from ballscrew_sim.plant import ROS_NAMES, PlantParameters
+from ballscrew_sim.simulator import SimSettings
+
+
+def test_config_file_is_found_and_complete():
+    flat = load_ros_params()
+    assert default_params_path().is_file()
+    assert (config_dir() / "sim_node.yaml").samefile(default_params_path())
+    # Every plant field has an entry, so the file alone defines the node's parameters.
+    assert set(ROS_NAMES.values()) <= set(flat)
+    assert {"mode", "start_paused", "stop_time_s", "lockstep_timeout_s", "executor"} <= set(flat)
+
+
+def test_file_defaults_agree_with_the_dataclass_defaults():
+    from_file = PlantParameters.from_file()
+    assert from_file == PlantParameters()
+    assert SimSettings.from_ros_params(load_ros_params()) == SimSettings()
+
+
+def test_table1_derived_values(params):
+    assert params.force_constant_n_per_a == pytest.approx(0.34 / 6.37e-4)
+    assert 533 < params.force_constant_n_per_a < 535
+    assert params.mechanical_time_constant_s == pytest.approx(0.49 / 5000.0)
+    assert params.substep_s < params.mechanical_time_constant_s / 5
+    # 0.4 A of §2.4 exceeds the static friction, so the open-loop run breaks away.
+    assert 0.4 > params.breakaway_current_a
+    # The friction curve falls at low speed (Stribeck drop beats the viscous rise).
+    drop_slope = (params.static_friction_n - params.coulomb_friction_n) / params.stribeck_velocity_m_s
+    assert drop_slope > params.viscous_friction_n_s_per_m
+
+
+def test_to_array_layout(params):
+    p = params.to_array()
+    assert p.shape == (kernel.PARAM_SIZE,) and p.dtype == np.float64
+    assert p[kernel.P_MASS] == params.mass_kg
+    assert p[kernel.P_FORCE_CONSTANT] == params.force_constant_n_per_a
+    assert p[kernel.P_STATIC] == params.static_friction_n
+    assert p[kernel.P_SUBSTEPS] == params.substeps
+    assert p[kernel.P_VELOCITY_SOURCE] == kernel.VELOCITY_ENCODER
+    assert params.replace(velocity_source="ideal").to_array()[kernel.P_VELOCITY_SOURCE] == kernel.VELOCITY_IDEAL
+
+
+def test_ros_params_round_trip(params):
+    assert PlantParameters.from_ros_params(params.to_ros_params(), strict=True) == params
+
+
+@pytest.mark.parametrize("ros_name, value, fragment", [
+    ("plant.mass_kg", 0.0, "> 0"),
+    ("plant.mass_kg", -0.49, "> 0"),
+    ("plant.mass_kg", math.nan, "finite"),
+    ("plant.viscous_friction_n_s_per_m", math.inf, "finite"),
+    ("plant.torque_constant_n_m_per_a", "0.34", "number"),
+    ("plant.current_limit_a", 0.0, "> 0"),
+    ("friction.static_n", 50.0, "Coulomb"),
+    ("friction.coulomb_n", -1.0, ">= 0"),
+    ("friction.stribeck_velocity_m_s", 0.0, "> 0"),
+    ("encoder.resolution_m", -1e-7, ">= 0"),
+    ("encoder.velocity_source", "tachometer", "one of"),
+    ("encoder.noise_std_m", -1.0, ">= 0"),
+    ("encoder.noise_seed", 1.5, "integer"),
+    ("encoder.noise_seed", True, "integer"),
+    ("substeps", 0, "sub-step cannot be longer"),
+    ("substeps", 1, "mechanical time constant"),
+    ("control_period_s", -1e-4, "> 0"),
+    ("plant.travel_min_m", 0.2, "travel_min_m"),
+    ("plant.initial_position_m", 0.5, "outside the travel"),
+])
+def test_non_physical_parameters_are_refused_by_name(params, ros_name, value, fragment):
+    flat = params.to_ros_params()
+    flat[ros_name] = value
+    with pytest.raises(PlantParameterError) as info:
+        PlantParameters.from_ros_params(flat, strict=True)
+    assert info.value.parameter == ros_name
+    assert str(info.value).startswith(ros_name)
+    assert fragment in str(info.value)
+    assert isinstance(info.value, ValueError)
+
+
+def test_substep_limit_message_suggests_enough_substeps(params):
+    with pytest.raises(PlantParameterError, match=r"substeps >= 11"):
+        params.replace(control_period_s=1e-3, substeps=10)
+    assert params.replace(control_period_s=1e-3, substeps=11).substep_s <= params.mechanical_time_constant_s
+
+
+def test_strict_requires_every_parameter(params):
+    flat = params.to_ros_params()
+    del flat["friction.coulomb_n"]
+    with pytest.raises(PlantParameterError, match="friction.coulomb_n: missing"):
+        PlantParameters.from_ros_params(flat, strict=True)
+    assert PlantParameters.from_ros_params(flat).coulomb_friction_n == 80.0
+
+
+def test_frozen(params):
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        params.mass_kg = 1.0  # type: ignore[misc]
+
+
+@pytest.mark.parametrize("text, fragment", [
+    ("ballscrew_sim: [1, 2", "not valid YAML"),
+    ("- just\n- a list\n", "top level must be a mapping"),
+    ("other_node:\n  ros__parameters: {a: 1}\n", "no section 'ballscrew_sim'"),
+    ("ballscrew_sim:\n  parameters: {a: 1}\n", "has no 'ros__parameters'"),
+    ("ballscrew_sim:\n  ros__parameters:\n    plant:\n      mass_kg:\n", "'plant.mass_kg' has no value"),
+    ("ballscrew_sim:\n  ros__parameters:\n    plant: {}\n", "'plant' is an empty mapping"),
+    ("ballscrew_sim:\n  ros__parameters:\n    plant:\n      mass_kg: .nan\n", "must be finite"),
+])
+def test_malformed_params_files(tmp_path, text, fragment):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    with pytest.raises(ParameterFileError) as info:
+        load_ros_params(path)
+    assert fragment in str(info.value)
+    assert str(path) in str(info.value)
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(ParameterFileError, match="cannot read"):
+        load_ros_params(tmp_path / "absent.yaml")
+
+
+def test_wildcard_section_and_yaml12_floats(tmp_path):
+    path = tmp_path / "p.yaml"
+    path.write_text("/**:\n  ros__parameters:\n    plant: {viscous_friction_n_s_per_m: 4.0e3, mass_kg: 1.0}\n"
+                    "ballscrew_sim:\n  ros__parameters:\n    plant: {mass_kg: 0.5}\n")
+    flat = load_ros_params(path)
+    # 4.0e3 is a float for ROS; PyYAML's YAML 1.1 rules alone would give the string '4.0e3'.
+    assert flat == {"plant.viscous_friction_n_s_per_m": 4000.0, "plant.mass_kg": 0.5}
+
+
+@pytest.mark.parametrize("name, value", [("mode", "fast"), ("stop_time_s", -1.0),
+                                         ("lockstep_timeout_s", 0.0), ("diagnostics_period_s", math.nan),
+                                         ("executor", "multi"), ("start_paused", 1)])
+def test_settings_validation(name, value):
+    with pytest.raises(PlantParameterError) as info:
+        SimSettings.from_ros_params({name: value})
+    assert info.value.parameter == name
+
+
+def test_stop_step_rounds():
+    assert SimSettings(stop_time_s=0.05).stop_step(1e-4) == 500
+    assert SimSettings(stop_time_s=0.0).stop_step(1e-4) == 0
+    assert SimSettings(stop_time_s=1.00004).stop_step(1e-4) == 10000
+
+
+def test_a_partial_params_file_overlays_the_package_defaults(tmp_path):
+    from ballscrew_sim.params_file import load_sim_params
+
+    path = tmp_path / "mine.yaml"
+    path.write_text("ballscrew_sim:\n  ros__parameters:\n    friction: {coulomb_n: 70.0}\n")
+    params = PlantParameters.from_file(path, overrides={"encoder.noise_std_m": 1e-7})
+    assert params.coulomb_friction_n == 70.0 and params.noise_std_m == 1e-7
+    assert params.static_friction_n == 100.0  # from the package file
+    assert load_sim_params(path)["mode"] == "lockstep"
+    path.write_text("ballscrew_sim:\n  ros__parameters:\n    friction: {kinetic_n: 70.0}\n")
+    with pytest.raises(ParameterFileError, match="unknown parameter 'friction.kinetic_n'"):
+        load_sim_params(path)
