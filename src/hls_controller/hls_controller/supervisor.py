@@ -148,7 +148,9 @@ class GraphSupervisor(Node):
                       show_progress: bool = True, alive=lambda: None) -> SimProgress:
         """Spin until the simulator reports 'finished'. ``alive()`` may raise to abort."""
         last_steps, last_change = -1, time.monotonic()
-        start = time.monotonic()
+        start = last_shown = time.monotonic()
+        tty = sys.stderr.isatty()
+        shown_decile = -1
         while not self.progress.finished:
             rclpy.spin_once(self, timeout_sec=0.1)
             alive()
@@ -158,14 +160,22 @@ class GraphSupervisor(Node):
             elif now - last_change > stall_timeout_s:
                 raise SupervisorError(f"no simulation progress for {stall_timeout_s:.0f} s at "
                                       f"t = {self.progress.sim_time_s:.4f} s ({self.progress.steps} steps)")
-            if show_progress:
-                frac = min(self.progress.sim_time_s / duration_s, 1.0) if duration_s > 0 else 0.0
+            if not show_progress:
+                continue
+            frac = min(self.progress.sim_time_s / duration_s, 1.0) if duration_s > 0 else 0.0
+            # A terminal gets a redrawn bar twice a second; a log gets a line per 10 %.
+            if tty and now - last_shown >= 0.5:
+                last_shown = now
                 rate = self.progress.steps / max(now - start, 1e-9)
-                bar = "#" * int(30 * frac)
-                sys.stderr.write(f"\r  [{bar:<30}] {100 * frac:5.1f} %  t = {self.progress.sim_time_s:7.3f} s"
-                                 f"  {self.progress.steps:7d} steps  {rate:7.0f} steps/s ")
+                sys.stderr.write(f"\r  [{'#' * int(30 * frac):<30}] {100 * frac:5.1f} %  "
+                                 f"t = {self.progress.sim_time_s:7.3f} s  {self.progress.steps:7d} steps"
+                                 f"  {rate:7.0f} steps/s ")
                 sys.stderr.flush()
-        if show_progress:
+            elif not tty and int(10 * frac) > shown_decile:
+                shown_decile = int(10 * frac)
+                sys.stderr.write(f"  {100 * frac:5.1f} %  t = {self.progress.sim_time_s:.3f} s  "
+                                 f"{self.progress.steps} steps  {now - start:.1f} s\n")
+        if show_progress and tty:
             sys.stderr.write("\n")
         return self.progress
 

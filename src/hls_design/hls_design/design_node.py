@@ -235,10 +235,31 @@ class DesignNode(Node):
         self._diagnostics_publisher.publish(message)
 
 
+def _check_command_line(argv: List[str]) -> None:
+    """``--help`` and unknown arguments, before any ROS start-up (as ``ros2 run ... --help``)."""
+    import argparse
+
+    from rclpy.utilities import remove_ros_args
+
+    parser = argparse.ArgumentParser(
+        prog="design_node",
+        description="Serve the H-infinity loop-shaping design of the ball-screw controller as "
+                    "ROS parameters (controller.a/b/c/d, analysis.*, design_revision) and on "
+                    "/hls/design; redesign on every parameter change.",
+        epilog="Parameters: config/design_node.yaml of package hls_design; override with "
+               "--ros-args -p NAME:=VALUE or --params-file FILE.")
+    parser.parse_args(remove_ros_args(argv)[1:])
+
+
 def main(args: Optional[List[str]] = None) -> int:
     """Console script ``design_node``; returns the exit status."""
+    argv = list(args if args is not None else sys.argv)
+    try:
+        _check_command_line(argv)
+    except SystemExit as exit_:
+        return int(exit_.code or 0)
     limit_blas_threads(1)
-    rclpy.init(args=args)
+    rclpy.init(args=argv)
     try:
         try:
             node = DesignNode()

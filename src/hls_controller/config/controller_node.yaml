@@ -1,0 +1,51 @@
+# Parameters of the controller node (node name: hls_controller).
+# One source of truth: the node declares its parameters with these defaults and offline
+# code reads this file (hls_controller.controller_config.default_params). Units are in the
+# names. The rules behind the options: src/hls_controller/README.md, "Controller runtime".
+hls_controller:
+  ros__parameters:
+    # Where the gains come from:
+    #   design_node  GetParameters on /<design_node_name> at start and on every new
+    #                design_revision announced on /parameter_events (default)
+    #   parameters   controller.a/b/c/d/n_states/n_inputs/n_outputs/sample_time, row-major,
+    #                given in an extra params file or with -p (no defaults here); the same
+    #                names and layout the design node serves
+    #   design_json  controller_discrete of a design file written by `hls design --json`
+    #   pid          the PID baseline tuned by the pid.* rule below
+    gains_source: design_node
+    design_node_name: design_node
+    design_json_path: ""
+    gains_retry_period_s: 0.5       # wall period of retries while the gains are missing
+    bumpless: true                  # bumpless transfer when the gains change while running
+    current_limit_a: 2.0            # symmetric command limit [A] (the sim's default limit)
+    # observer: x+ = A x + B e + L (u_sat - u); none: no anti-windup (for comparison)
+    anti_windup: observer
+    # Controller modes slower than this are moved to -bandwidth while saturated.
+    anti_windup_bandwidth_rad_s: 300.0
+    # Use /ballscrew/reference_velocity in the velocity error (else it is -y_vel).
+    use_reference_velocity: true
+    travel_min_m: 0.0               # references outside [min, max] are rejected
+    travel_max_m: 0.1
+    # Real time only (disabled with use_sim_time): 0 A and an error after this long
+    # without a measurement (wall clock); 0 disables.
+    watchdog_timeout_s: 0.05
+    diagnostics_period_s: 1.0       # wall period of /diagnostics
+    executor: events                # events (rclpy.experimental.EventsExecutor) | single_threaded
+    feedforward:                    # model-based friction feed-forward, off by default
+      enabled: false
+      static_n: 100.0               # Fs (the simulator's default; or identified values)
+      coulomb_n: 80.0               # Fc
+      stribeck_velocity_m_s: 1.0e-3 # omega_s
+      torque_constant_n_m_per_a: 0.34   # Kt; force per ampere Kt/R
+      screw_constant_m_per_rad: 6.37e-4 # R
+      velocity_threshold_m_s: 1.0e-6    # |r_vel| above this: Tustin force at r_vel
+      error_band_m: 2.0e-6              # at rest: Fc*sgn(e) only while |e| > band
+      gain: 1.0                         # scale of the whole term, 0..2
+    pid:                            # baseline, used with gains_source: pid
+      # 0: the crossover of the design served by design_node (analysis.crossover_rad_s);
+      # > 0: this crossover with the plant and sample time of hls_design's default file.
+      crossover_rad_s: 0.0
+      phase_margin_deg: 65.0        # at the crossover, half-sample delay included
+      integral_ratio: 0.2           # integral corner = ratio * crossover
+      filter_ratio: 5.0             # derivative filter corner = ratio * crossover
+      include_sample_delay: true

@@ -1,0 +1,17 @@
+# Parameters of the reference node (node name: reference_node). One source of truth: the
+# node declares its parameters with these defaults. Profiles: src/hls_controller/README.md.
+reference_node:
+  ros__parameters:
+    profile: step                 # step | ramp | sine | trapezoid
+    initial_position_m: 0.05      # r0, mid stroke; every profile is relative to it
+    start_time_s: 0.0             # the profile starts here (r = r0 before)
+    amplitude_m: 1.0e-3           # step size, sine amplitude, trapezoid move (signed)
+    speed_m_s: 1.0e-4             # ramp speed (signed), trapezoid cruise speed
+    frequency_rad_s: 10.0         # sine
+    acceleration_m_s2: 0.1        # trapezoid
+    duration_s: 0.0               # ramp/sine length before holding; 0 = no end
+    # 0: publish on every /clock tick (sim time); > 0: a timer with this period on the
+    # node's clock (sim time with use_sim_time, else wall time).
+    publish_period_s: 0.0
+    travel_min_m: 0.0             # a bounded profile leaving the travel is refused
+    travel_max_m: 0.1

@@ -1,0 +1,236 @@
+"""Parameters of the controller and reference nodes, validated without ROS.
+
+The defaults live in ``config/controller_node.yaml`` and ``config/reference_node.yaml``
+(ROS params-file format); the nodes declare their parameters from these files, and
+offline code reads the same files with :func:`default_params`. Validation raises
+:class:`ControllerConfigError` naming the parameter, so the nodes can refuse a bad
+change with that message and keep their last good configuration.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Dict, Mapping, Optional
+
+from hls_design.params import load_ros_params
+
+from .errors import ControllerConfigError, ControllerError, ReferenceProfileError
+from .feedforward import FrictionFeedforward
+from .pid import PidRule
+from .references import ReferenceProfile
+from .runtime import ControllerGains, ControllerOptions
+from .validation import as_bool, as_choice, as_str, finite_float, positive_float
+
+__all__ = [
+    "PACKAGE_NAME", "CONTROLLER_NODE_NAME", "REFERENCE_NODE_NAME", "GAINS_SOURCES", "EXECUTORS",
+    "CONTROLLER_GAIN_PARAMETERS", "config_dir", "default_params", "ControllerNodeConfig",
+    "ReferenceNodeConfig", "gains_from_params",
+]
+
+PACKAGE_NAME = "hls_controller"
+CONTROLLER_NODE_NAME = "hls_controller"
+REFERENCE_NODE_NAME = "reference_node"
+
+#: Values of ``gains_source``.
+GAINS_SOURCES = ("design_node", "parameters", "design_json", "pid")
+#: Values of ``executor``.
+EXECUTORS = ("events", "single_threaded")
+
+#: The standalone gains (``gains_source: parameters``): declared without a default, given
+#: in a params file or with ``-p``; the same names and layout the design node serves.
+CONTROLLER_GAIN_PARAMETERS = ("controller.a", "controller.b", "controller.c", "controller.d",
+                              "controller.n_states", "controller.n_inputs",
+                              "controller.n_outputs", "controller.sample_time")
+
+_CONFIG_FILES = {CONTROLLER_NODE_NAME: "controller_node.yaml",
+                 REFERENCE_NODE_NAME: "reference_node.yaml"}
+
+
+def config_dir() -> Path:
+    """``share/hls_controller/config`` when installed in an ament prefix, else the source tree's."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        share = Path(get_package_share_directory(PACKAGE_NAME)) / "config"
+        if (share / "controller_node.yaml").is_file():
+            return share
+    except (ImportError, LookupError, OSError, ValueError):
+        # No ament index, or the package is not in it: development install.
+        pass
+    return Path(__file__).resolve().parents[1] / "config"
+
+
+def default_params(node_name: str, path: Optional[Path] = None) -> Dict[str, Any]:
+    """Flattened defaults of ``node_name`` (``hls_controller`` or ``reference_node``).
+
+    Parameters
+    ----------
+    node_name : str
+    path : Path, optional
+        Another params file to read instead of the package's.
+
+    Raises
+    ------
+    ControllerConfigError
+        Unknown node, or an unreadable/malformed file (the message names file and key).
+    """
+    if node_name not in _CONFIG_FILES:
+        raise ControllerConfigError(f"no parameter file for node {node_name!r}; "
+                                    f"known: {sorted(_CONFIG_FILES)}")
+    file = Path(path) if path is not None else config_dir() / _CONFIG_FILES[node_name]
+    try:
+        return dict(load_ros_params(file, node_name))
+    except ValueError as exc:
+        raise ControllerConfigError(str(exc)) from exc
+
+
+def _float(flat: Mapping[str, Any], name: str, **kwargs) -> float:
+    if name not in flat:
+        raise ControllerConfigError(f"{name} is missing")
+    return finite_float(name, flat[name], **kwargs)
+
+
+def _get(flat: Mapping[str, Any], name: str) -> Any:
+    if name not in flat:
+        raise ControllerConfigError(f"{name} is missing")
+    return flat[name]
+
+
+def gains_from_params(flat: Mapping[str, Any], revision: int = 0,
+                      source: str = "parameters") -> ControllerGains:
+    """Rebuild the gains from flattened ``controller.*`` parameters (row-major arrays).
+
+    Raises
+    ------
+    ControllerConfigError
+        A name is missing or unset, or the set is inconsistent (message names it).
+    """
+    missing = [name for name in CONTROLLER_GAIN_PARAMETERS if flat.get(name) is None]
+    if missing:
+        raise ControllerConfigError(f"gains incomplete: {', '.join(missing)} not set")
+    try:
+        return ControllerGains.from_flat(
+            a=list(flat["controller.a"]), b=list(flat["controller.b"]),
+            c=list(flat["controller.c"]), d=list(flat["controller.d"]),
+            n_states=flat["controller.n_states"], n_inputs=flat["controller.n_inputs"],
+            n_outputs=flat["controller.n_outputs"], sample_time_s=flat["controller.sample_time"],
+            revision=revision, source=source)
+    except ControllerConfigError:
+        raise
+    except (ControllerError, TypeError) as exc:
+        raise ControllerConfigError(str(exc)) from exc
+
+
+@dataclass(frozen=True)
+class ControllerNodeConfig:
+    """Validated parameters of the controller node (see ``config/controller_node.yaml``)."""
+
+    gains_source: str
+    design_node_name: str
+    design_json_path: str
+    gains_retry_period_s: float
+    options: ControllerOptions
+    bumpless: bool
+    use_reference_velocity: bool
+    travel_min_m: float
+    travel_max_m: float
+    watchdog_timeout_s: float
+    diagnostics_period_s: float
+    executor: str
+    pid_rule: PidRule
+    pid_crossover_rad_s: float
+
+    @classmethod
+    def from_params(cls, flat: Mapping[str, Any]) -> "ControllerNodeConfig":
+        """Validate flattened parameters.
+
+        Raises
+        ------
+        ControllerConfigError
+            Naming the first invalid parameter.
+        """
+        source = as_choice("gains_source", _get(flat, "gains_source"), GAINS_SOURCES)
+        design_node = as_str("design_node_name", _get(flat, "design_node_name")).strip().strip("/")
+        json_path = as_str("design_json_path", _get(flat, "design_json_path"))
+        if source in ("design_node",) and not design_node:
+            raise ControllerConfigError("design_node_name must be set for gains_source: design_node")
+        if source == "design_json" and not json_path:
+            raise ControllerConfigError("design_json_path must be set for gains_source: design_json")
+        try:
+            feedforward = FrictionFeedforward.from_params(flat)
+            options = ControllerOptions(
+                current_limit_a=_float(flat, "current_limit_a"),
+                anti_windup=as_choice("anti_windup", _get(flat, "anti_windup"), ("observer", "none")),
+                anti_windup_bandwidth_rad_s=_float(flat, "anti_windup_bandwidth_rad_s"),
+                feedforward=feedforward)
+            pid_rule = PidRule(phase_margin_deg=_float(flat, "pid.phase_margin_deg"),
+                               integral_ratio=_float(flat, "pid.integral_ratio"),
+                               filter_ratio=_float(flat, "pid.filter_ratio"),
+                               include_sample_delay=as_bool("pid.include_sample_delay",
+                                                            _get(flat, "pid.include_sample_delay")))
+        except ControllerConfigError:
+            raise
+        except ControllerError as exc:
+            raise ControllerConfigError(str(exc)) from exc
+        pid_crossover = _float(flat, "pid.crossover_rad_s", minimum=0.0)
+        if source == "pid" and pid_crossover == 0.0 and not design_node:
+            raise ControllerConfigError("gains_source: pid needs design_node_name (to follow the "
+                                        "design's crossover) or pid.crossover_rad_s > 0")
+        travel_min = _float(flat, "travel_min_m")
+        travel_max = _float(flat, "travel_max_m")
+        if travel_min >= travel_max:
+            raise ControllerConfigError(f"travel_min_m ({travel_min:g}) must be < travel_max_m "
+                                        f"({travel_max:g})")
+        return cls(
+            gains_source=source,
+            design_node_name=design_node,
+            design_json_path=json_path,
+            gains_retry_period_s=positive_float("gains_retry_period_s",
+                                                _get(flat, "gains_retry_period_s")),
+            options=options,
+            bumpless=as_bool("bumpless", _get(flat, "bumpless")),
+            use_reference_velocity=as_bool("use_reference_velocity",
+                                           _get(flat, "use_reference_velocity")),
+            travel_min_m=travel_min,
+            travel_max_m=travel_max,
+            watchdog_timeout_s=_float(flat, "watchdog_timeout_s", minimum=0.0),
+            diagnostics_period_s=positive_float("diagnostics_period_s",
+                                                _get(flat, "diagnostics_period_s")),
+            executor=as_choice("executor", _get(flat, "executor"), EXECUTORS),
+            pid_rule=pid_rule,
+            pid_crossover_rad_s=pid_crossover,
+        )
+
+
+@dataclass(frozen=True)
+class ReferenceNodeConfig:
+    """Validated parameters of the reference node (see ``config/reference_node.yaml``)."""
+
+    profile: ReferenceProfile
+    publish_period_s: float
+    travel_min_m: float
+    travel_max_m: float
+
+    @classmethod
+    def from_params(cls, flat: Mapping[str, Any]) -> "ReferenceNodeConfig":
+        """Validate flattened parameters; a bounded profile must stay within the travel.
+
+        Raises
+        ------
+        ControllerConfigError
+            Naming the first invalid parameter (a :class:`ReferenceProfileError`).
+        """
+        profile = ReferenceProfile.from_params(flat)
+        travel_min = finite_float("travel_min_m", _get(flat, "travel_min_m"),
+                                  error=ReferenceProfileError)
+        travel_max = finite_float("travel_max_m", _get(flat, "travel_max_m"),
+                                  error=ReferenceProfileError)
+        if travel_min >= travel_max:
+            raise ReferenceProfileError(f"travel_min_m ({travel_min:g}) must be < travel_max_m "
+                                        f"({travel_max:g})")
+        profile.check_travel(travel_min, travel_max)
+        period = finite_float("publish_period_s", _get(flat, "publish_period_s"), minimum=0.0,
+                              error=ReferenceProfileError)
+        return cls(profile=profile, publish_period_s=period, travel_min_m=travel_min,
+                   travel_max_m=travel_max)
+

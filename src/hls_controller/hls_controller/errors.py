@@ -1,0 +1,24 @@
+"""Errors of the controller side of ``hls_controller``.
+
+Every error names the parameter (or input) it is about, so that a node can pass the message
+straight into a rejected ``SetParametersResult`` or a log line.
+"""
+from __future__ import annotations
+
+__all__ = ["ControllerError", "ControllerConfigError", "ReferenceProfileError", "PidTuningError"]
+
+
+class ControllerError(ValueError):
+    """Invalid controller gains, options or runtime input."""
+
+
+class ControllerConfigError(ControllerError):
+    """An invalid controller-node or reference-node parameter."""
+
+
+class ReferenceProfileError(ControllerError):
+    """An invalid reference-profile parameter."""
+
+
+class PidTuningError(ControllerError):
+    """The PID tuning rule cannot meet its targets with the given parameters."""

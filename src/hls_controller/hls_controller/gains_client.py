@@ -1,0 +1,142 @@
+"""Turning served design parameters, design files and the PID rule into gains (no ROS).
+
+The controller node reads the design node's outputs with ONE ``GetParameters`` call
+(:data:`DESIGN_GAINS_REQUEST` or :data:`PID_REQUEST`) and hands the values, converted to
+plain Python, to :func:`gains_from_design_values` / :func:`pid_from_design_values`. The
+design node sets all outputs of a revision in one atomic update, so the values of one
+call always belong to one revision; a set that is incomplete or inconsistent is refused
+as a whole (:class:`GainsUnavailable`) and the controller keeps what it has.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Mapping, Tuple
+
+from .controller_config import gains_from_params
+from .errors import ControllerConfigError, ControllerError
+from .pid import PidGains, PidRule, pid_controller, plant_coefficients, tune_pid
+from .runtime import ControllerGains
+
+__all__ = ["GainsUnavailable", "DESIGN_GAINS_REQUEST", "PID_REQUEST", "PID_PLANT_PARAMETERS",
+           "gains_from_design_values", "pid_from_design_values", "pid_standalone",
+           "gains_from_design_json"]
+
+#: Parameters of ``design_node`` fetched for ``gains_source: design_node``.
+DESIGN_GAINS_REQUEST: Tuple[str, ...] = (
+    "design_revision", "controller.a", "controller.b", "controller.c", "controller.d",
+    "controller.n_states", "controller.n_inputs", "controller.n_outputs",
+    "controller.sample_time")
+
+#: The design inputs the PID rule needs (the design node's names).
+PID_PLANT_PARAMETERS: Tuple[str, ...] = (
+    "plant.mass_kg", "plant.viscous_friction_n_s_per_m", "plant.torque_constant_n_m_per_a",
+    "plant.screw_lead_m_per_rad")
+
+#: Parameters of ``design_node`` fetched for ``gains_source: pid``.
+PID_REQUEST: Tuple[str, ...] = (
+    "design_revision", "analysis.crossover_rad_s", "controller.sample_time",
+    "controller.n_inputs") + PID_PLANT_PARAMETERS
+
+
+class GainsUnavailable(ControllerError):
+    """The source has no usable gains (yet); the message says why."""
+
+
+def _revision(values: Mapping[str, Any]) -> int:
+    revision = values.get("design_revision")
+    if revision is None:
+        raise GainsUnavailable("design_revision is not set: the design node serves no design yet")
+    if isinstance(revision, bool) or not isinstance(revision, int):
+        raise GainsUnavailable(f"design_revision must be an integer, got {revision!r}")
+    return revision
+
+
+def gains_from_design_values(values: Mapping[str, Any]) -> ControllerGains:
+    """Gains from the values of :data:`DESIGN_GAINS_REQUEST` (``None`` for unset ones).
+
+    Raises
+    ------
+    GainsUnavailable
+        No design yet, or the set is incomplete/inconsistent (message names the parameter).
+    """
+    revision = _revision(values)
+    try:
+        return gains_from_params(values, revision=revision, source="design_node")
+    except ControllerConfigError as exc:
+        raise GainsUnavailable(f"design revision {revision}: {exc}") from None
+
+
+def _pid(plant: Mapping[str, Any], crossover_rad_s: float, sample_time_s: float,
+         velocity_input: bool, rule: PidRule, revision: int, source: str
+         ) -> Tuple[ControllerGains, PidGains]:
+    b, a = plant_coefficients(plant["plant.mass_kg"], plant["plant.viscous_friction_n_s_per_m"],
+                              plant["plant.torque_constant_n_m_per_a"],
+                              plant["plant.screw_lead_m_per_rad"])
+    gains = tune_pid(b, a, crossover_rad_s, sample_time_s, rule)
+    return pid_controller(gains, sample_time_s, velocity_input, revision, source), gains
+
+
+def pid_from_design_values(values: Mapping[str, Any], rule: PidRule,
+                           crossover_rad_s: float = 0.0) -> Tuple[ControllerGains, PidGains]:
+    """PID tuned to the served design (values of :data:`PID_REQUEST`).
+
+    Parameters
+    ----------
+    values : mapping
+    rule : PidRule
+    crossover_rad_s : float
+        > 0 overrides the design's ``analysis.crossover_rad_s``.
+
+    Raises
+    ------
+    GainsUnavailable
+        No design yet or a value is missing.
+    PidTuningError
+        The rule cannot be met.
+    """
+    revision = _revision(values)
+    missing = [name for name in PID_REQUEST if values.get(name) is None]
+    if missing:
+        raise GainsUnavailable(f"design revision {revision}: {', '.join(missing)} not set")
+    crossover = crossover_rad_s if crossover_rad_s > 0.0 else values["analysis.crossover_rad_s"]
+    return _pid(values, crossover, values["controller.sample_time"],
+                values["controller.n_inputs"] == 2, rule, revision, "pid")
+
+
+def pid_standalone(rule: PidRule, crossover_rad_s: float) -> Tuple[ControllerGains, PidGains]:
+    """PID for ``crossover_rad_s`` with the plant and sample time of hls_design's defaults.
+
+    Reads ``hls_design``'s ``config/design_node.yaml`` — the one place the plant model is
+    written down — so no design node is needed.
+    """
+    from hls_design.params import default_params as design_defaults
+
+    flat = design_defaults()
+    return _pid(flat, crossover_rad_s, flat["sample_time"], flat["plant.outputs"] == "both",
+                rule, 0, "pid")
+
+
+def gains_from_design_json(path: str) -> ControllerGains:
+    """Gains from a design file (``hls design --json``, or the ``/hls/design`` JSON).
+
+    Raises
+    ------
+    GainsUnavailable
+        Unreadable file, invalid JSON, or no valid ``controller_discrete``.
+    """
+    try:
+        document = json.loads(Path(path).read_text())
+    except OSError as exc:
+        raise GainsUnavailable(f"design_json_path {path!r}: cannot read ({exc.strerror})") from None
+    except json.JSONDecodeError as exc:
+        raise GainsUnavailable(f"design_json_path {path!r}: not valid JSON ({exc})") from None
+    if not isinstance(document, dict):
+        raise GainsUnavailable(f"design_json_path {path!r}: expected a JSON object")
+    revision = document.get("design_revision", 0)
+    if isinstance(revision, bool) or not isinstance(revision, int):
+        revision = 0
+    try:
+        return ControllerGains.from_design(document, revision=revision, source="design_json")
+    except ControllerError as exc:
+        raise GainsUnavailable(f"design_json_path {path!r}: {exc}") from None

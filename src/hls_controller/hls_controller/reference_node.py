@@ -1,0 +1,163 @@
+"""``reference_node``: publishes a reference profile on ``/ballscrew/reference``.
+
+Thin shell around :class:`hls_controller.references.ReferenceProfile`. With
+``publish_period_s: 0`` it publishes on every ``/clock`` tick, evaluating the profile at
+the tick's time (lockstep sim time); with a period > 0 it uses a timer on the node clock
+(sim time when ``use_sim_time`` is set). It publishes ``/ballscrew/reference_velocity``
+too for the ramp, sine and trapezoid profiles (never for a step). The controller does not
+depend on this node: any publisher of ``/ballscrew/reference`` will do.
+
+A profile change through the parameters is validated as a whole and refused with the
+parameter named (the old profile stays); an accepted change applies from the next tick.
+"""
+from __future__ import annotations
+
+import math
+import os
+import sys
+from pathlib import Path
+from typing import Any, List, Optional, Union
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64
+
+from .controller_config import REFERENCE_NODE_NAME, ReferenceNodeConfig, default_params
+from .controller_node import DATA_QOS, EXECUTOR_ENV, make_executor, spin_until_shutdown
+from .errors import ControllerError
+from .references import time_from_stamp
+
+__all__ = ["ReferenceNode", "main"]
+
+
+class ReferenceNode(Node):
+    """The reference node (see the module docstring).
+
+    Parameters
+    ----------
+    params_file : str or Path, optional
+        Params file giving the declared defaults (default ``config/reference_node.yaml``).
+    node_name : str
+        Default ``reference_node``.
+    **node_kwargs
+        Passed to :class:`rclpy.node.Node`.
+
+    Raises
+    ------
+    ControllerError
+        An invalid start-up parameter (the message names it).
+    """
+
+    def __init__(self, params_file: Union[str, Path, None] = None,
+                 node_name: str = REFERENCE_NODE_NAME, **node_kwargs: Any) -> None:
+        super().__init__(node_name, **node_kwargs)
+        defaults = default_params(REFERENCE_NODE_NAME, Path(params_file) if params_file else None)
+        for name, value in defaults.items():
+            self.declare_parameter(name, value, ParameterDescriptor(dynamic_typing=True))
+        self._names = list(defaults)
+        self._config = ReferenceNodeConfig.from_params(self._values())
+        self._reference = Float64()
+        self._velocity = Float64()
+        self._reference_pub = self.create_publisher(Float64, "/ballscrew/reference", DATA_QOS)
+        self._velocity_pub = self.create_publisher(Float64, "/ballscrew/reference_velocity",
+                                                   DATA_QOS)
+        self._clock_sub = None
+        self._timer = None
+        self.published = 0
+        self._schedule()
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._post_set_parameters)
+        profile = self._config.profile
+        self.get_logger().info(
+            f"{profile.profile} reference from {profile.initial_position_m:g} m at "
+            f"t = {profile.start_time_s:g} s, published "
+            + ("on every /clock tick" if self._config.publish_period_s == 0.0
+               else f"every {self._config.publish_period_s:g} s"))
+        self._warn_travel()
+
+    def _values(self):
+        return {name: self.get_parameter(name).value for name in self._names}
+
+    def _warn_travel(self) -> None:
+        cfg = self._config
+        exit_time = cfg.profile.travel_exit_time_s(cfg.travel_min_m, cfg.travel_max_m)
+        if math.isfinite(exit_time):
+            self.get_logger().warning(
+                f"the endless ramp leaves the travel at t = {exit_time:g} s; the controller will "
+                f"reject references from then on (set duration_s)")
+
+    def _schedule(self) -> None:
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+            self._timer = None
+        if self._config.publish_period_s == 0.0:
+            if self._clock_sub is None:
+                self._clock_sub = self.create_subscription(Clock, "/clock", self._on_clock, DATA_QOS)
+        else:
+            if self._clock_sub is not None:
+                self.destroy_subscription(self._clock_sub)
+                self._clock_sub = None
+            self._timer = self.create_timer(self._config.publish_period_s, self._on_timer)
+
+    def _on_set_parameters(self, parameters) -> SetParametersResult:
+        merged = self._values()
+        for parameter in parameters:
+            if parameter.name in merged:
+                merged[parameter.name] = parameter.value
+        try:
+            ReferenceNodeConfig.from_params(merged)
+        except ControllerError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _post_set_parameters(self, parameters) -> None:
+        old_period = self._config.publish_period_s
+        self._config = ReferenceNodeConfig.from_params(self._values())
+        if self._config.publish_period_s != old_period:
+            self._schedule()
+        self._warn_travel()
+
+    # -- publishing ---------------------------------------------------------------------
+    def _on_clock(self, msg: Clock) -> None:
+        self.publish_at(time_from_stamp(msg.clock.sec, msg.clock.nanosec))
+
+    def _on_timer(self) -> None:
+        self.publish_at(self.get_clock().now().nanoseconds * 1e-9)
+
+    def publish_at(self, t_s: float) -> None:
+        """Publish r(t_s) (and r_vel(t_s) unless the profile is a step)."""
+        profile = self._config.profile
+        position, velocity = profile.evaluate(t_s)
+        self._reference.data = position
+        self._reference_pub.publish(self._reference)
+        if profile.profile != "step":
+            self._velocity.data = velocity
+            self._velocity_pub.publish(self._velocity)
+        self.published += 1
+
+
+def main(args: Optional[List[str]] = None) -> int:
+    """Console script ``reference_node``; returns the exit status."""
+    rclpy.init(args=args)
+    try:
+        try:
+            node = ReferenceNode()
+        except ControllerError as exc:
+            print(f"reference_node: invalid parameter: {exc}", file=sys.stderr)
+            return 1
+        executor = make_executor(os.environ.get(EXECUTOR_ENV) or "events")
+        executor.add_node(node)
+        try:
+            spin_until_shutdown(executor)
+        finally:
+            executor.shutdown()
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
