@@ -51,7 +51,10 @@ __all__ = ["SimNode", "main", "spin", "make_executor", "DATA_QOS", "JOINT_NAME",
 
 JOINT_NAME = "ballscrew"
 EXECUTOR_ENV = "HLS_EXECUTOR"
-DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+# Reliable, KEEP_LAST 10000 (1 s at 10 kHz): a lagging subscriber (the recorder) may fall
+# that far behind before a sample is overwritten. KEEP_ALL would block the publisher instead,
+# and a publish that blocks past Fast DDS's max_blocking_time fails and stops the node.
+DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 _READ_ONLY = ("mode", "control_period_s", "executor")

@@ -18,8 +18,9 @@ recorder:
       exclude_regex: ""
     # Period of the graph poll for new topics [s] (> 0). Changeable at run time.
     discovery_period_s: 0.2
-    # KEEP_LAST depth of every subscription (architecture: data topics use depth 1000).
-    queue_depth: 1000
+    # KEEP_LAST depth of every subscription: as deep as the publishers' (data topics use
+    # 10000, 1 s at 10 kHz), so that a recorder lagging by up to that many samples loses none.
+    queue_depth: 10000
     # Uncompressed MCAP chunk size at which a chunk is written out [bytes], 1024..1048576.
     chunk_size_bytes: 262144
     # A pending chunk is written out at least this often [s] (> 0): a SIGKILL loses at

@@ -10,14 +10,15 @@ nodes:
   - {package: hls_controller, executable: reference_node, name: reference_node}
   - {package: hls_controller, executable: recorder, name: recorder}
 
-# Applied to every run: sim time everywhere, and a lockstep simulator that waits for the
-# runner's go (so that no message is published before every subscriber is matched).
+# Applied to every run: sim time where a node keeps time (the design node does not, so it
+# is spared the 10 kHz /clock), a lockstep simulator that waits for the runner's go (so
+# that no message is published before every subscriber is matched), and frequent recorder
+# counts (the runner stops the publishers only once the bag holds every step).
 common:
-  design_node: {use_sim_time: true}
   ballscrew_sim: {mode: lockstep, start_paused: true}
   hls_controller: {use_sim_time: true}
   reference_node: {use_sim_time: true}
-  recorder: {use_sim_time: true}
+  recorder: {use_sim_time: true, diagnostics_period_s: 0.2}
 
 cases:
   case1:   # Ŵ(s) = 10/s: the same low-frequency gain as Case 2, no shaping near 10 rad/s
@@ -31,8 +32,8 @@ cases:
     hls_controller: {gains_source: pid}
 
 scenarios:
-  step:    # 1 mm step from mid-stroke (Fig. 8-11)
-    duration_s: 0.6
+  step:    # 1 mm step from mid-stroke (Fig. 8-11); 1 s shows Case 2 settling into ±1 µm
+    duration_s: 1.0
     reference_node: {profile: step, amplitude_m: 1.0e-3, start_time_s: 0.01}
   ramp:    # 0.1 mm/s: slow enough that friction dominates (Fig. 12-15)
     duration_s: 3.0

@@ -944,3 +944,16 @@ def read_bag(path: PathLike, *, joint: str = "ballscrew") -> BagData:
         design=design,
         design_json=design_texts[-1] if design_texts else None,
         design_count=len(design_texts))
+
+
+def read_string_topic(path: PathLike, topic: str) -> List[Tuple[float, str]]:
+    """``(bag time [s], text)`` of every std_msgs/String message on ``topic``, in bag order."""
+    from rosbags.highlevel import AnyReader, AnyReaderError
+
+    try:
+        with AnyReader([Path(path)], default_typestore=jazzy_typestore()) as reader:
+            conns = [c for c in reader.connections if c.topic == topic]
+            return [(timestamp / _NS_PER_S, str(reader.deserialize(raw, conn.msgtype).data))
+                    for conn, timestamp, raw in reader.messages(connections=conns)]
+    except AnyReaderError as err:
+        raise BagError(f"bag {str(path)!r} cannot be read: {err}") from None

@@ -36,9 +36,10 @@ from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
                        qos_profile_parameter_events)
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import SetBool, Trigger
 
+from . import controller_record
 from . import controller_state as cs
 from .controller_config import (CONTROLLER_GAIN_PARAMETERS, CONTROLLER_NODE_NAME,
                                 ControllerNodeConfig, default_params, gains_from_params)
@@ -52,7 +53,10 @@ __all__ = ["ControllerNode", "main", "DATA_QOS", "JOINT_NAME", "EXECUTOR_ENV"]
 
 JOINT_NAME = "ballscrew"
 EXECUTOR_ENV = "HLS_EXECUTOR"
-DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+# Reliable, KEEP_LAST 10000 (1 s at 10 kHz): a lagging subscriber (the recorder) may fall
+# that far behind before a sample is overwritten. KEEP_ALL would block the publisher instead,
+# and a publish that blocks past Fast DDS's max_blocking_time fails and stops the node.
+DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 _REQUEST_TIMEOUT_S = 5.0
@@ -104,6 +108,10 @@ class ControllerNode(Node):
         self._state_pub = self.create_publisher(Float64MultiArray, "/ballscrew/controller_state",
                                                 DATA_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._record_pub = self.create_publisher(
+            String, controller_record.TOPIC,
+            QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST))
         self.create_subscription(JointState, "/ballscrew/joint_states", self._on_measurement,
                                  DATA_QOS)
         self.create_subscription(Float64, "/ballscrew/reference", self._on_reference, DATA_QOS)
@@ -172,6 +180,7 @@ class ControllerNode(Node):
             self.get_logger().error(f"parameter change not applied: {exc}")
             return
         self._config = config
+        self._publish_record()
         self._runtime.set_travel(config.travel_min_m, config.travel_max_m)
         self._runtime.use_reference_velocity = config.use_reference_velocity
         self._runtime.bumpless = config.bumpless
@@ -284,6 +293,7 @@ class ControllerNode(Node):
             self._no_gains(f"gains refused: {exc}")
             return
         self._gains_problem = None
+        self._publish_record()
         self.get_logger().info(
             f"gains from {gains.source}"
             f"{f' (design revision {gains.revision})' if gains.revision else ''}: "
@@ -291,6 +301,11 @@ class ControllerNode(Node):
             f"{', bumpless switch' if self._runtime.counters.updates else ''}")
         # Tell a waiting supervisor at once (``has_gains``), not at the next period.
         self._publish_diagnostics()
+
+    def _publish_record(self) -> None:
+        """The controller in force, latched on /hls/controller, so that a bag explains itself."""
+        self._record_pub.publish(String(data=controller_record.controller_record(
+            self._values(), self._runtime.gains)))
 
     def _no_gains(self, reason: str, quiet: bool = False) -> None:
         changed = reason != self._gains_problem
@@ -569,6 +584,14 @@ def spin_until_shutdown(executor, context=None) -> None:
 
 def main(args: Optional[List[str]] = None) -> int:
     """Console script ``controller_node``; returns the exit status."""
+    from .node_cli import check_command_line
+
+    code = check_command_line(args, "controller_node",
+                              "Discrete H-infinity loop-shaping controller of the ball-screw axis: one "
+                              "update per /ballscrew/joint_states measurement, current command on "
+                              "/ballscrew/current_command.", "config/controller_node.yaml of hls_controller")
+    if code is not None:
+        return code
     rclpy.init(args=args)
     try:
         try:

@@ -6,6 +6,7 @@ No rclpy or launch import here.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence
@@ -102,7 +103,8 @@ def _merge(target: Dict[str, Dict[str, Any]], overrides: Mapping[str, Any], wher
 
 def graph_description(case: str, scenario: str, bag_path: Optional[Path] = None,
                       extra_params_files: Sequence[Path] = (),
-                      scenarios_file: Optional[Path] = None) -> Scenario:
+                      scenarios_file: Optional[Path] = None,
+                      duration_s: Optional[float] = None) -> Scenario:
     """The nodes of one run.
 
     Parameters
@@ -116,6 +118,8 @@ def graph_description(case: str, scenario: str, bag_path: Optional[Path] = None,
     extra_params_files : sequence of Path
         User params files (``--params``), applied after the package defaults and before the
         case/scenario overrides; each may hold sections for several nodes.
+    duration_s : float, optional
+        Sim time to run [s], instead of the scenario's ``duration_s``.
     """
     data = load_scenarios(scenarios_file)
     if case not in data["cases"]:
@@ -124,10 +128,10 @@ def graph_description(case: str, scenario: str, bag_path: Optional[Path] = None,
         raise GraphError(f"unknown scenario {scenario!r}; choose one of {', '.join(data['scenarios'])}")
     scen = data["scenarios"][scenario]
     try:
-        duration_s = float(scen["duration_s"])
+        duration_s = float(scen["duration_s"] if duration_s is None else duration_s)
     except (KeyError, TypeError, ValueError) as exc:
         raise GraphError(f"scenario {scenario!r}: duration_s missing or not a number") from exc
-    if not duration_s > 0.0:
+    if not (math.isfinite(duration_s) and duration_s > 0.0):
         raise GraphError(f"scenario {scenario!r}: duration_s must be > 0, got {duration_s}")
     names = [n["name"] for n in data["nodes"]]
     overrides: Dict[str, Dict[str, Any]] = {}

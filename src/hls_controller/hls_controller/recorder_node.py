@@ -719,6 +719,14 @@ def run(args: Optional[List[str]] = None) -> int:
 
 def main(args: Optional[List[str]] = None) -> int:
     """Console script ``recorder``."""
+    from .node_cli import check_command_line
+
+    code = check_command_line(args, "recorder",
+                              "Record every topic of the graph into a rosbag2 bag (MCAP, metadata "
+                              "version 9); SIGINT/SIGTERM drain and close it.",
+                              "config/recorder.yaml of hls_controller")
+    if code is not None:
+        return code
     return run(args)
 
 

@@ -140,6 +140,14 @@ class ReferenceNode(Node):
 
 def main(args: Optional[List[str]] = None) -> int:
     """Console script ``reference_node``; returns the exit status."""
+    from .node_cli import check_command_line
+
+    code = check_command_line(args, "reference_node",
+                              "Step, ramp, sine and trapezoid position references on "
+                              "/ballscrew/reference (and /ballscrew/reference_velocity), in sim time.",
+                              "config/reference_node.yaml of hls_controller")
+    if code is not None:
+        return code
     rclpy.init(args=args)
     try:
         try:

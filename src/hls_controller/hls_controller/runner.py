@@ -44,8 +44,9 @@ class _Process:
         return "\n".join("    " + line for line in text[-lines:])
 
 
-def _stop(proc: _Process, timeout_s: float) -> Optional[int]:
-    if proc.popen.poll() is None:
+def _stop(proc: _Process, timeout_s: float, signalled: bool = False) -> Optional[int]:
+    """SIGINT (unless already sent), wait, then SIGKILL; the exit code or None if killed."""
+    if not signalled and proc.popen.poll() is None:
         proc.popen.send_signal(signal.SIGINT)
     try:
         return proc.popen.wait(timeout_s)
@@ -57,7 +58,7 @@ def _stop(proc: _Process, timeout_s: float) -> Optional[int]:
 
 def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Path] = (),
                  ready_timeout_s: float = 60.0, stall_timeout_s: float = 30.0,
-                 show_progress: bool = True) -> Dict[str, object]:
+                 show_progress: bool = True, duration_s: Optional[float] = None) -> Dict[str, object]:
     """Run one experiment; returns the run summary (also written to ``out_dir/run.json``).
 
     Raises
@@ -75,7 +76,8 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
     if bag_path.exists():
         raise RunError(f"{bag_path} exists already; choose a new --out directory")
     graph: Scenario = graph_description(case, scenario, bag_path=bag_path,
-                                        extra_params_files=[Path(p) for p in params_files])
+                                        extra_params_files=[Path(p) for p in params_files],
+                                        duration_s=duration_s)
     (out_dir / "logs").mkdir(parents=True, exist_ok=True)
     procs: Dict[str, _Process] = {}
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
@@ -123,6 +125,7 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
         progress = supervisor.wait_finished(graph.duration_s, stall_timeout_s=stall_timeout_s,
                                             show_progress=show_progress, alive=check_alive)
         t_done = time.monotonic()
+        summary["recorded_counts"] = supervisor.wait_recorded(progress.steps)
         summary.update(steps=progress.steps, sim_time_s=progress.sim_time_s,
                        wall_time_s=round(t_done - t_go, 3),
                        steps_per_s=round(progress.steps / max(t_done - t_go, 1e-9), 1),
@@ -138,7 +141,7 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
             if procs[name].popen.poll() is None:
                 procs[name].popen.send_signal(signal.SIGINT)
         for name in [n for n in START_ORDER if n != "recorder" and n in procs]:
-            codes[name] = _stop(procs[name], 15.0)
+            codes[name] = _stop(procs[name], 15.0, signalled=True)
         if "recorder" in procs:
             codes["recorder"] = _stop(procs["recorder"], 60.0)
         summary["exit_codes"] = codes
@@ -158,12 +161,15 @@ def main(argv: Optional[List[str]] = None) -> int:
     parser.add_argument("--params", action="append", default=[], metavar="FILE",
                         help="extra ROS params file (sections per node name); repeatable")
     parser.add_argument("--out", required=True, type=Path, help="output directory (bag in OUT/bag)")
+    parser.add_argument("--duration", type=float, default=None, metavar="S",
+                        help="sim time to run [s] (default: the scenario's duration_s)")
     parser.add_argument("--ready-timeout", type=float, default=60.0, help="graph start timeout [s]")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     try:
         summary = run_scenario(args.case, args.scenario, args.out, args.params,
-                               ready_timeout_s=args.ready_timeout, show_progress=not args.quiet)
+                               ready_timeout_s=args.ready_timeout, show_progress=not args.quiet,
+                               duration_s=args.duration)
     except (RunError, GraphError) as exc:
         print(f"hls run: error: {exc}", file=sys.stderr)
         return 1

@@ -25,7 +25,12 @@ __all__ = ["SupervisorError", "GraphSupervisor", "main"]
 #: Topics that must reach the bag; the recorder has to be subscribed to each before the start.
 RECORDED_TOPICS = ("/ballscrew/joint_states", "/ballscrew/true_state", "/ballscrew/current_command",
                    "/ballscrew/controller_state", "/ballscrew/reference", "/clock", "/hls/design",
-                   "/diagnostics")
+                   "/diagnostics", "/hls/controller")
+
+
+#: Topics with exactly one message per simulated step in lockstep.
+PER_STEP_TOPICS = ("/ballscrew/joint_states", "/ballscrew/true_state", "/clock",
+                   "/ballscrew/current_command", "/ballscrew/controller_state")
 
 
 class SupervisorError(RuntimeError):
@@ -57,6 +62,10 @@ class GraphSupervisor(Node):
         self.recorder_node = recorder_node
         self.recorded_topics = tuple(recorded_topics)
         self.progress = SimProgress()
+        #: From the controller's diagnostics: True once it runs on gains (not 0 A for lack of them).
+        self.controller_has_gains = False
+        #: Per-topic message counts the recorder reports in its diagnostics.
+        self.recorded_counts: Dict[str, int] = {}
         self._pause = self.create_client(SetBool, f"/{sim_node}/pause")
         self._design_params = self.create_client(GetParameters, f"/{design_node}/get_parameters")
         self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics,
@@ -70,11 +79,22 @@ class GraphSupervisor(Node):
                 values = _diag_values(status)
                 try:
                     self.progress.sim_time_s = float(values.get("sim_time_s", self.progress.sim_time_s))
-                    self.progress.steps = int(float(values.get("steps", self.progress.steps)))
+                    self.progress.steps = int(values.get("step_count", self.progress.steps))
                 except ValueError:
                     pass
                 if "finished" in status.message.lower():
                     self.progress.finished = True
+            elif self.recorder_node in name:
+                for kv in status.values:
+                    if kv.key.startswith("count "):
+                        try:
+                            self.recorded_counts[kv.key[6:]] = int(kv.value)
+                        except ValueError:
+                            pass
+            elif self.controller_node in name:
+                values = _diag_values(status)
+                if "has_gains" in values:
+                    self.controller_has_gains = values["has_gains"] == "true"
             # rclpy delivers the byte-typed `level` as a one-byte bytes object.
             level = status.level[0] if isinstance(status.level, bytes) else int(status.level)
             if level >= 2:  # ERROR
@@ -128,6 +148,8 @@ class GraphSupervisor(Node):
             if not self._pause.service_is_ready():
                 missing.append(f"/{self.sim_node}/pause service not available")
             missing += self.controller_wired()
+            if not self.controller_has_gains:
+                missing.append(f"/{self.controller_node} has no gains yet")
             missing += self.unmatched_topics()
             if not missing:
                 # Matching is reported per endpoint; give the last matches time to settle.
@@ -180,6 +202,23 @@ class GraphSupervisor(Node):
         return self.progress
 
 
+    def wait_recorded(self, steps: int, timeout_s: float = 60.0,
+                      topics: Sequence[str] = PER_STEP_TOPICS) -> Dict[str, int]:
+        """Wait until the recorder reports ``steps`` messages on every per-step topic.
+
+        Publishers must stay alive until then: samples a writer has not yet delivered are
+        gone when its process exits.
+        """
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            rclpy.spin_once(self, timeout_sec=0.05)
+            if all(self.recorded_counts.get(t, 0) >= steps for t in topics):
+                return dict(self.recorded_counts)
+        short = {t: self.recorded_counts.get(t, 0) for t in topics
+                 if self.recorded_counts.get(t, 0) < steps}
+        raise SupervisorError(f"the recorder holds fewer than {steps} messages after {timeout_s:.0f} s: {short}")
+
+
 def main(argv: Optional[List[str]] = None) -> int:
     args_in = list(sys.argv[1:] if argv is None else argv)
     ros_args = []
@@ -196,6 +235,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         node.wait_ready(args.ready_timeout)
         node.resume()
         progress = node.wait_finished(args.duration)
+        node.wait_recorded(progress.steps)
         node.get_logger().info(f"scenario finished: {progress.steps} steps, t = {progress.sim_time_s:.4f} s")
         return 0
     except SupervisorError as exc:

@@ -1,0 +1,492 @@
+"""The graph of one run composed in ONE process: every node on one executor.
+
+``hls run`` starts each node of :func:`hls_controller.graph.graph_description` as its own
+process. :func:`run_composed` builds the *same* node classes from the *same* description in
+this process instead, each with exactly the command-line arguments its process would get
+(``-r __node:=<name> --params-file <package file> [--params-file <user file> ...]
+--params-file <overrides>``, passed as the node's ``cli_args``), and spins them all on one
+executor. Messages still go through the RMW (Fast DDS delivers them intra-process), so the
+topics, QoS, parameters, services and the recorded bag are those of a multi-process run;
+what goes away is the inter-process transport and the context switches between processes,
+which bound a lockstep loop that needs several messages per control step.
+
+The run follows the supervisor's sequence (``supervisor.py``) with direct access to the
+nodes instead of graph round trips: wait until the design is served, the controller has
+gains and every recorded topic's publisher has the recorder as a subscriber; resume the
+paused lockstep simulator; spin until it reports *finished*; stop every other node's
+callbacks, let the recorder drain and close the bag.
+
+:class:`ComposedGraph` is the reusable part (build, wait, run, close) for the runner,
+benchmarks and tests; :func:`run_composed` is the ``hls run --compose`` equivalent of
+:func:`hls_controller.runner.run_scenario` (same arguments, same summary, ``run.json``).
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Dict, List, Optional, Sequence
+
+from .graph import GraphError, NodeSpec, Scenario, graph_description, write_params_file
+
+__all__ = ["ComposedError", "ComposedGraph", "ComposedProgress", "NODE_CLASSES", "EXECUTORS",
+           "run_composed"]
+
+#: Executors the composed graph can be spun with.
+EXECUTORS = ("events", "single_threaded")
+
+#: (package, executable) -> "module:Class" of the node the executable spins.
+NODE_CLASSES: Dict[tuple, str] = {
+    ("hls_design", "design_node"): "hls_design.design_node:DesignNode",
+    ("ballscrew_sim", "sim_node"): "ballscrew_sim.sim_node:SimNode",
+    ("hls_controller", "controller_node"): "hls_controller.controller_node:ControllerNode",
+    ("hls_controller", "reference_node"): "hls_controller.reference_node:ReferenceNode",
+    ("hls_controller", "recorder"): "hls_controller.recorder_node:RecorderNode",
+}
+
+#: Construction order: the recorder first so that it discovers every topic as it appears.
+START_ORDER = ("recorder", "design_node", "ballscrew_sim", "hls_controller", "reference_node")
+
+#: Nodes the lockstep loop cannot run without (the recorder is optional).
+REQUIRED_NODES = ("design_node", "ballscrew_sim", "hls_controller", "reference_node")
+
+#: Topics whose publishers must have the recorder as a subscriber before the start
+#: (``supervisor.RECORDED_TOPICS``, repeated here so that this module needs no import of
+#: the supervisor's process-level code).
+RECORDED_TOPICS = ("/ballscrew/joint_states", "/ballscrew/true_state", "/ballscrew/current_command",
+                   "/ballscrew/controller_state", "/ballscrew/reference", "/clock", "/hls/design",
+                   "/diagnostics")
+
+#: (topic, subscribing node, publishing node) links the lockstep loop depends on.
+LOOP_LINKS = (("/ballscrew/joint_states", "hls_controller", "ballscrew_sim"),
+              ("/ballscrew/current_command", "ballscrew_sim", "hls_controller"),
+              ("/clock", "reference_node", "ballscrew_sim"),
+              ("/ballscrew/reference", "hls_controller", "reference_node"))
+
+
+class ComposedError(RuntimeError):
+    """The composed graph could not be built, did not come up, or did not finish."""
+
+
+@dataclass
+class ComposedProgress:
+    """Where the lockstep run is (read from the simulator node in-process)."""
+
+    steps: int = 0
+    sim_time_s: float = 0.0
+    finished: bool = False
+    errors: List[str] = field(default_factory=list)
+
+
+def _import(path: str):
+    import importlib
+
+    module, _, name = path.partition(":")
+    return getattr(importlib.import_module(module), name)
+
+
+def _node_class(spec: NodeSpec):
+    try:
+        return _import(NODE_CLASSES[(spec.package, spec.executable)])
+    except KeyError:
+        raise ComposedError(f"node {spec.name!r}: no in-process class for {spec.package} "
+                            f"{spec.executable} (known: "
+                            f"{', '.join(f'{p} {e}' for p, e in NODE_CLASSES)})") from None
+
+
+class ComposedGraph:
+    """All nodes of a :class:`~hls_controller.graph.Scenario` in this process, one executor.
+
+    Parameters
+    ----------
+    graph : Scenario
+        From :func:`~hls_controller.graph.graph_description`.
+    params_dir : Path
+        Where the per-node override params files are written (as ``hls run`` does).
+    executor : {'events', 'single_threaded'}
+        ``events`` is rclpy's EventsExecutor (C++ dispatch, several times the throughput of
+        the single-threaded executor); it is spun with ``spin_once(timeout)``, never
+        ``spin()`` (see ``ballscrew_sim.sim_node.spin``).
+    synchronous_publication : bool
+        Set ``RMW_FASTRTPS_PUBLICATION_MODE=SYNCHRONOUS`` for this process before the
+        context is created, unless it is set already: Fast DDS then writes each sample to
+        the matched readers in ``publish()`` instead of handing it to a sender thread,
+        which removes a thread hand-off per message.
+
+    Notes
+    -----
+    The constructor creates a context of its own (``rclpy.Context``) without rclpy's
+    signal handlers, so Ctrl-C does not tear the context down before the recorder closed
+    the bag; :meth:`run` handles SIGINT/SIGTERM itself when called from the main thread.
+    Use as a context manager, or call :meth:`close`.
+
+    Raises
+    ------
+    ComposedError
+        A node has no in-process class, or a node refused its parameters (the message
+        names the node and quotes the node's own error).
+    """
+
+    def __init__(self, graph: Scenario, params_dir: Path, executor: str = "events",
+                 synchronous_publication: bool = True) -> None:
+        if executor not in EXECUTORS:
+            raise ComposedError(f"executor must be one of {EXECUTORS}, got {executor!r}")
+        import rclpy
+        from rclpy.signals import SignalHandlerOptions
+
+        from hls_design.blas import limit_blas_threads
+
+        self.graph = graph
+        self.nodes: Dict[str, Any] = {}
+        self._closed = False
+        names = [spec.name for spec in graph.nodes]
+        missing = [name for name in REQUIRED_NODES if name not in names]
+        if missing:
+            raise ComposedError(f"graph has no node {', '.join(missing)} (nodes: {', '.join(names)})")
+        if synchronous_publication:
+            os.environ.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS")
+        # The design node's process limits BLAS to one thread; here it shares the process
+        # (and two cores) with the loop, so the same limit matters even more.
+        limit_blas_threads(1)
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            order = [n for n in START_ORDER if n in names] + [n for n in names if n not in START_ORDER]
+            for name in order:
+                spec = graph.node(name)
+                override = write_params_file(spec, Path(params_dir) / f"{name}.yaml")
+                cls = _node_class(spec)
+                kwargs: Dict[str, Any] = {"context": self.context,
+                                          "cli_args": spec.ros_args(override)}
+                try:
+                    self.nodes[name] = cls(**kwargs)
+                except ComposedError:
+                    raise
+                except Exception as exc:  # noqa: BLE001 - each node class has its own error type
+                    raise ComposedError(f"node {name}: {type(exc).__name__}: {exc}") from exc
+            self.executor = self._make_executor(executor)
+            for node in self.nodes.values():
+                self.executor.add_node(node)
+        except BaseException:
+            self.close()
+            raise
+
+    def _make_executor(self, kind: str):
+        if kind == "events":
+            try:
+                from rclpy.experimental import EventsExecutor
+
+                return EventsExecutor(context=self.context)
+            except ImportError:  # pragma: no cover - rclpy without the experimental executor
+                pass
+        from rclpy.executors import SingleThreadedExecutor
+
+        return SingleThreadedExecutor(context=self.context)
+
+    # -- context manager ----------------------------------------------------------------
+    def __enter__(self) -> "ComposedGraph":
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
+
+    # -- nodes --------------------------------------------------------------------------
+    @property
+    def sim(self):
+        return self.nodes["ballscrew_sim"]
+
+    @property
+    def controller(self):
+        return self.nodes["hls_controller"]
+
+    @property
+    def recorder(self):
+        """The recorder node, or None when the graph has none."""
+        return self.nodes.get("recorder")
+
+    @property
+    def design(self):
+        return self.nodes["design_node"]
+
+    def progress(self) -> ComposedProgress:
+        core = self.sim.core
+        return ComposedProgress(steps=core.plant.step, sim_time_s=core.time_s,
+                                finished=core.finished)
+
+    def spin_for(self, duration_s: float, timeout_sec: float = 0.02) -> None:
+        """Spin the executor for ``duration_s`` of wall time [s]."""
+        end = time.monotonic() + duration_s
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=timeout_sec)
+
+    # -- readiness ----------------------------------------------------------------------
+    def missing(self) -> List[str]:
+        """What still keeps the run from starting (empty when it can start)."""
+        missing = []
+        if self.design.revision < 1:
+            missing.append("design_node serves no design yet")
+        if not self.controller.runtime.has_gains:
+            missing.append("hls_controller has no gains yet")
+        probe = self.sim
+        for topic, subscriber, publisher in LOOP_LINKS:
+            pubs = {i.node_name for i in probe.get_publishers_info_by_topic(topic)}
+            subs = {i.node_name for i in probe.get_subscriptions_info_by_topic(topic)}
+            if publisher not in pubs:
+                missing.append(f"{publisher} not publishing {topic}")
+            if subscriber not in subs:
+                missing.append(f"{subscriber} not subscribed to {topic}")
+        if self.recorder is None:
+            return missing
+        recorded = self.recorder.recorded_topics
+        for topic in RECORDED_TOPICS:
+            if not probe.get_publishers_info_by_topic(topic):
+                missing.append(f"{topic} (no publisher yet)")
+            elif topic not in recorded:
+                missing.append(f"{topic} (recorder not subscribed)")
+        return missing
+
+    def wait_ready(self, timeout_s: float = 30.0, settle_s: float = 0.3) -> float:
+        """Spin until :meth:`missing` is empty, then ``settle_s`` more; returns the wait [s].
+
+        Raises
+        ------
+        ComposedError
+            Not ready after ``timeout_s``; the message lists what is missing.
+        """
+        start = time.monotonic()
+        deadline = start + timeout_s
+        missing = ["nothing checked yet"]
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.02)
+            missing = self.missing()
+            if not missing:
+                # Graph discovery reports endpoints before every reader/writer pair is
+                # matched; the supervisor gives the last matches the same grace.
+                self.spin_for(settle_s)
+                return time.monotonic() - start
+        raise ComposedError(f"composed graph not ready after {timeout_s:.0f} s: {'; '.join(missing)}")
+
+    # -- the run ------------------------------------------------------------------------
+    def run(self, stall_timeout_s: float = 30.0,
+            on_progress: Optional[Callable[[ComposedProgress, float], None]] = None,
+            progress_period_s: float = 0.5) -> ComposedProgress:
+        """Resume the lockstep simulator and spin until it has finished.
+
+        Parameters
+        ----------
+        stall_timeout_s : float
+            Give up when the step count has not changed for this long [s].
+        on_progress : callable, optional
+            ``on_progress(progress, elapsed_s)`` every ``progress_period_s`` of wall time.
+
+        Returns
+        -------
+        ComposedProgress
+            Steps and sim time reached; ``errors`` holds what interrupted the run.
+
+        Raises
+        ------
+        ComposedError
+            The run stalled, or SIGINT/SIGTERM arrived (after the graph is left in a state
+            :meth:`finish` can still close cleanly).
+        """
+        from rclpy.clock import Clock, ClockType
+        from rclpy.task import Future
+
+        sim, executor = self.sim, self.executor
+        core = sim.core
+        done = Future()
+        start = time.monotonic()
+        watch = {"step": -1, "change": start, "shown": start, "problem": None}
+        stop = _SignalFlag()
+
+        def check() -> None:
+            # A wall-clock timer instead of a Python loop around spin_once: the executor
+            # then dispatches every message of the loop without returning to Python.
+            now = time.monotonic()
+            step = core.plant.step
+            if core.finished:
+                pass
+            elif stop.signum is not None:
+                watch["problem"] = (f"interrupted by signal {signal.Signals(stop.signum).name} "
+                                    f"at step {step}")
+            elif step != watch["step"]:
+                watch["step"], watch["change"] = step, now
+            elif now - watch["change"] > stall_timeout_s:
+                watch["problem"] = f"no simulation progress for {stall_timeout_s:.0f} s at step {step}"
+            if (core.finished or watch["problem"]) and not done.done():
+                done.set_result(True)
+            elif on_progress is not None and now - watch["shown"] >= progress_period_s:
+                watch["shown"] = now
+                on_progress(self.progress(), now - start)
+
+        timer = sim.create_timer(0.02, check, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        try:
+            with stop:
+                sim.set_paused(False)
+                while not done.done() and self.context.ok():
+                    executor.spin_until_future_complete(done, timeout_sec=1.0)
+        finally:
+            sim.destroy_timer(timer)
+        if watch["problem"]:
+            raise ComposedError(watch["problem"])
+        return self.progress()
+
+    def finish(self, drain: bool = True) -> Optional[Path]:
+        """Stop every node but the recorder, let the recorder drain, close the bag.
+
+        The other nodes are taken off the executor (their 1 s diagnostics timers would keep
+        the bag from going idle) but stay alive while draining, so samples already written
+        to the recorder's readers are still taken, as when ``hls run`` stops the other
+        processes before the recorder.
+        """
+        recorder = self.recorder
+        for name, node in self.nodes.items():
+            if name != "recorder":
+                self.executor.remove_node(node)
+        if recorder is None:
+            return None
+        if drain:
+            stop = _SignalFlag()
+            with stop:
+                recorder.finish(self.executor, abort=lambda: stop.signum is not None)
+        return recorder.close()
+
+    def close(self) -> None:
+        """Close the bag (if still open), destroy every node and shut the context down."""
+        if self._closed:
+            return
+        self._closed = True
+        import rclpy
+
+        recorder = self.nodes.get("recorder")
+        try:
+            if recorder is not None:
+                recorder.close()
+        finally:
+            executor = getattr(self, "executor", None)
+            if executor is not None:
+                executor.shutdown()
+            for node in reversed(list(self.nodes.values())):
+                node.destroy_node()
+            if self.context.ok():
+                rclpy.shutdown(context=self.context)
+
+
+class _SignalFlag:
+    """Record SIGINT/SIGTERM instead of raising inside a callback (main thread only)."""
+
+    def __init__(self) -> None:
+        self.signum: Optional[int] = None
+        self._previous: Dict[int, Any] = {}
+
+    def __enter__(self) -> "_SignalFlag":
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum, _frame) -> None:
+        if self.signum is None:
+            self.signum = signum
+
+    def __exit__(self, *exc_info) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+
+def run_composed(case: str, scenario: str, out_dir: Path, params_files: Sequence[Path] = (),
+                 ready_timeout_s: float = 60.0, stall_timeout_s: float = 30.0,
+                 show_progress: bool = True, executor: str = "events",
+                 synchronous_publication: bool = True) -> Dict[str, object]:
+    """``hls run`` with every node in this process; returns the run summary.
+
+    Same arguments, output layout (``OUT/bag``, ``OUT/params``, ``OUT/run.json``) and
+    summary keys as :func:`hls_controller.runner.run_scenario`, plus ``composed: true``
+    and the ``executor`` used; ``exit_codes`` is empty (there are no processes).
+
+    Raises
+    ------
+    ComposedError
+        The bag directory exists, a node refused its parameters, the graph did not come
+        up, the run stalled or was interrupted. The bag is closed in every case once the
+        recorder exists.
+    GraphError
+        Unknown case or scenario.
+    """
+    import sys
+
+    out_dir = Path(out_dir)
+    bag_path = out_dir / "bag"
+    if bag_path.exists():
+        raise ComposedError(f"{bag_path} exists already; choose a new --out directory")
+    graph = graph_description(case, scenario, bag_path=bag_path,
+                              extra_params_files=[Path(p) for p in params_files])
+    summary: Dict[str, object] = {"case": case, "scenario": scenario, "duration_s": graph.duration_s,
+                                  "bag": str(bag_path), "composed": True, "executor": executor}
+    t_start = time.monotonic()
+
+    def show(progress: ComposedProgress, elapsed_s: float) -> None:
+        frac = min(progress.sim_time_s / graph.duration_s, 1.0)
+        sys.stderr.write(f"  {100 * frac:5.1f} %  t = {progress.sim_time_s:.3f} s  "
+                         f"{progress.steps} steps  {progress.steps / max(elapsed_s, 1e-9):.0f} steps/s\n")
+
+    composed = ComposedGraph(graph, out_dir / "params", executor=executor,
+                             synchronous_publication=synchronous_publication)
+    try:
+        if show_progress:
+            print(f"hls run --compose: {case}/{scenario} for {graph.duration_s} s of sim time "
+                  f"-> {out_dir}", file=sys.stderr)
+        composed.wait_ready(timeout_s=ready_timeout_s)
+        t_go = time.monotonic()
+        progress = composed.run(stall_timeout_s=stall_timeout_s,
+                                on_progress=show if show_progress else None)
+        t_done = time.monotonic()
+        summary.update(steps=progress.steps, sim_time_s=round(progress.sim_time_s, 9),
+                       wall_time_s=round(t_done - t_go, 3),
+                       steps_per_s=round(progress.steps / max(t_done - t_go, 1e-9), 1),
+                       startup_s=round(t_go - t_start, 3), node_errors=progress.errors)
+        composed.finish()
+    finally:
+        composed.close()
+        summary["exit_codes"] = {}
+        (out_dir / "run.json").write_text(json.dumps(summary, indent=2))
+    return summary
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """``python -m hls_controller.composed --case C --scenario S --out DIR`` (until the
+    integrator wires it into ``hls run --compose``)."""
+    import argparse
+    import sys
+
+    parser = argparse.ArgumentParser(prog="hls run --compose", description=__doc__.splitlines()[0])
+    parser.add_argument("--case", required=True, help="case1 | case2 | eq9 | pid")
+    parser.add_argument("--scenario", required=True, help="step | ramp | sine")
+    parser.add_argument("--params", action="append", default=[], metavar="FILE",
+                        help="extra ROS params file (sections per node name); repeatable")
+    parser.add_argument("--out", required=True, type=Path, help="output directory (bag in OUT/bag)")
+    parser.add_argument("--ready-timeout", type=float, default=60.0, help="graph start timeout [s]")
+    parser.add_argument("--executor", choices=EXECUTORS, default="events")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    args = parser.parse_args(argv)
+    try:
+        summary = run_composed(args.case, args.scenario, args.out, args.params,
+                               ready_timeout_s=args.ready_timeout, show_progress=not args.quiet,
+                               executor=args.executor)
+    except (ComposedError, GraphError) as exc:
+        print(f"hls run --compose: error: {exc}", file=sys.stderr)
+        return 1
+    print(f"hls run --compose: {summary['steps']} steps in {summary['wall_time_s']} s "
+          f"({summary['steps_per_s']} steps/s); bag: {summary['bag']}")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    import sys
+
+    sys.exit(main())

@@ -1,0 +1,51 @@
+"""The controller in force as JSON, so that a bag explains the commands it holds.
+
+The controller node publishes :func:`controller_record` on ``/hls/controller``
+(std_msgs/String, transient local) whenever its gains or parameters change; the recorder
+stores it like any topic, and :mod:`hls_controller.replay` rebuilds the exact controller
+from it (the PID baseline and standalone gains are not on ``/hls/design``).
+"""
+from __future__ import annotations
+
+import json
+import math
+from typing import Any, Dict, Mapping, Optional, Tuple
+
+import numpy as np
+
+from .runtime import ControllerGains
+
+__all__ = ["TOPIC", "controller_record", "parse_controller_record"]
+
+TOPIC = "/hls/controller"
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
+def controller_record(parameters: Mapping[str, Any], gains: Optional[ControllerGains]) -> str:
+    """JSON with the node's flat parameters and the gains in force (None without gains)."""
+    record: Dict[str, Any] = {"parameters": {k: _plain(v) for k, v in parameters.items()},
+                              "gains": None}
+    if gains is not None:
+        record["gains"] = {"a": gains.a.tolist(), "b": gains.b.tolist(), "c": gains.c.tolist(),
+                           "d": gains.d.tolist(), "sample_time_s": gains.sample_time_s,
+                           "revision": int(gains.revision), "source": gains.source}
+    return json.dumps(record)
+
+
+def parse_controller_record(text: str) -> Tuple[Dict[str, Any], Optional[ControllerGains]]:
+    """Inverse of :func:`controller_record`: (flat parameters, gains or None)."""
+    record = json.loads(text)
+    g = record.get("gains")
+    gains = None
+    if g is not None:
+        gains = ControllerGains(np.asarray(g["a"], float), np.asarray(g["b"], float),
+                                np.asarray(g["c"], float), np.asarray(g["d"], float),
+                                float(g["sample_time_s"]), int(g["revision"]), str(g["source"]))
+    return dict(record["parameters"]), gains
