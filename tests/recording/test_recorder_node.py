@@ -18,7 +18,7 @@ def test_defaults_come_from_config_recorder_yaml():
     section = document["recorder"]["ros__parameters"]
     params = rn.default_params()
     assert set(params) == set(rn.PARAMETER_FIELDS)
-    assert params["queue_depth"] == section["queue_depth"] == 1000
+    assert params["queue_depth"] == section["queue_depth"] == 10000
     assert params["topics.include_regex"] == section["topics"]["include_regex"]
     config = recorder_config(params)
     assert config.storage == "mcap" and config.executor in rn.EXECUTORS

@@ -8,6 +8,7 @@ import re
 import pytest
 
 from hls_controller import report
+from hls_controller.report import ReportOptions
 
 from .synthetic import ramp_with_stops, second_order_step, write_run_bag
 
@@ -25,7 +26,7 @@ def bags(tmp_path_factory):
     ramp2 = ramp_with_stops(1e-4, 0.01, 1e-4, 1.2, {}, lag_m=2e-7)
     pid = second_order_step(0.6, 250.0, 1e-3, 0.01, 1e-4, 0.3)
     return {
-        "root": root, "zeta": (zeta1, zeta2), "stops": stops,
+        "root": root, "zeta": (zeta1, zeta2), "stops": stops, "ramp_speed_m_s": 1e-4,
         "case1_step": write_run_bag(root / "case1_step" / "bag", step1, preset="case1"),
         "case2_step": write_run_bag(root / "case2_step" / "bag", step2, preset="case2"),
         "case1_ramp": write_run_bag(root / "case1_ramp" / "bag", ramp1, preset="case1"),
@@ -66,8 +67,13 @@ def test_metrics_json_per_bag_with_the_required_keys(generated, bags):
     assert runs["case1_step"]["settling_time_s"] > runs["case2_step"]["settling_time_s"]
     ramp1, ramp2 = runs["case1_ramp"], runs["case2_ramp"]
     assert ramp1["reference_kind"] == ramp2["reference_kind"] == "ramp"
-    assert ramp1["stick_slip_events"] == len(bags["stops"])
-    assert [round(e["stop_s"], 4) for e in ramp1["stick_slip"]] == sorted(bags["stops"])
+    # A stop counts when the reference outruns the table by >= min_lag_m (1 um) meanwhile.
+    speed = bags["ramp_speed_m_s"]
+    counted = sorted(s for s, dwell in bags["stops"].items()
+                     if dwell * speed >= ReportOptions().min_lag_m)
+    assert 0 < len(counted) < len(bags["stops"])  # the data has stops on both sides of it
+    assert ramp1["stick_slip_events"] == len(counted)
+    assert [round(e["stop_s"], 4) for e in ramp1["stick_slip"]] == counted
     assert ramp2["stick_slip_events"] == 0
     assert ramp1["overshoot_pct"] is None
     # Lag of 1 µm plus the catch-up of each stop (dwell x speed).

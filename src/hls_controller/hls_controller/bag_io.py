@@ -953,6 +953,8 @@ def read_string_topic(path: PathLike, topic: str) -> List[Tuple[float, str]]:
     try:
         with AnyReader([Path(path)], default_typestore=jazzy_typestore()) as reader:
             conns = [c for c in reader.connections if c.topic == topic]
+            if not conns:  # rosbags reads every connection when given none
+                return []
             return [(timestamp / _NS_PER_S, str(reader.deserialize(raw, conn.msgtype).data))
                     for conn, timestamp, raw in reader.messages(connections=conns)]
     except AnyReaderError as err:

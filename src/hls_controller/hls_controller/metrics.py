@@ -424,8 +424,8 @@ def _runs(flags: np.ndarray) -> List[Tuple[int, int]]:
 def stick_slip_events(time_s: Any, velocity_m_s: Any, reference_m: Any, *,
                       stop_velocity_m_s: float = 1e-7, min_dwell_s: float = 2e-3,
                       position_m: Any = None,
-                      reference_tolerance_m: float = DEFAULT_REFERENCE_TOLERANCE_M
-                      ) -> List[StickSlipEvent]:
+                      reference_tolerance_m: float = DEFAULT_REFERENCE_TOLERANCE_M,
+                      min_lag_m: float = 0.0) -> List[StickSlipEvent]:
     """Stops of the table followed by breakaways while the reference moves.
 
     Parameters
@@ -440,6 +440,10 @@ def stick_slip_events(time_s: Any, velocity_m_s: Any, reference_m: Any, *,
         breakaway sample.
     position_m : ndarray, shape (N,), optional
         Position, to report where the table stuck.
+    min_lag_m : float
+        Shortest distance the reference must move during the stop [m] (>= 0). A stop the
+        reference outruns by less than this (a sub-micrometre pause of a stiff loop at
+        encoder level) is not a stick-slip event.
 
     Returns
     -------
@@ -452,6 +456,7 @@ def stick_slip_events(time_s: Any, velocity_m_s: Any, reference_m: Any, *,
     y = _series("position_m", position_m, t.size) if position_m is not None else None
     stop_velocity_m_s = _positive("stop_velocity_m_s", stop_velocity_m_s, allow_zero=True)
     min_dwell_s = _positive("min_dwell_s", min_dwell_s)
+    min_lag_m = _positive("min_lag_m", min_lag_m, allow_zero=True)
     try:
         start, end = reference_motion_interval(t, r, reference_tolerance_m)
     except MetricError:
@@ -462,6 +467,8 @@ def stick_slip_events(time_s: Any, velocity_m_s: Any, reference_m: Any, *,
             continue  # still stuck at the end of the record: no breakaway
         stop_s, breakaway_s = float(t[first]), float(t[stop_end])
         if stop_s < start or breakaway_s > end or breakaway_s - stop_s < min_dwell_s:
+            continue
+        if abs(r[stop_end] - r[first]) < min_lag_m:
             continue
         events.append(StickSlipEvent(stop_s, breakaway_s,
                                      float(y[first]) if y is not None else math.nan))

@@ -46,12 +46,17 @@ PAPER_FIGURES = {"step": ("Fig. 8", "Fig. 9"), "ramp": ("Fig. 12", "Fig. 13")}
 class ReportOptions:
     """Parameters of the metrics (see :mod:`hls_controller.metrics`)."""
 
-    transient_s: float = 0.1
+    # Case 2's slowest closed-loop mode sits at W's zero, -2 rad/s (time constant 0.5 s);
+    # "after the transient" is two of those time constants after the reference starts.
+    transient_s: float = 1.0
     settling_band: float = 0.02
     tolerance_m: float = 1e-6
     steady_state_window_s: Optional[float] = None
     stop_velocity_m_s: float = 1e-7
     min_dwell_s: float = 2e-3
+    # A stop counts as stick-slip when the reference runs away by at least the +-1 um
+    # (10 counts) a precision-positioning user cares about.
+    min_lag_m: float = 1e-6
     min_frequency_rad_s: float = 1.0
     breakaway_window_s: float = 0.02
     encoder_resolution_m: float = 1e-7
@@ -94,6 +99,17 @@ def _run_name(bag: Path) -> str:
     return bag.parent.name if bag.name in GENERIC_BAG_NAMES and bag.parent.name else bag.name
 
 
+def _controller_source(bag: Path) -> Optional[str]:
+    """``gains.source`` of the last ``/hls/controller`` record (``pid``, ``design_node``, ...)."""
+    from .bag_io import read_string_topic
+
+    try:
+        records = read_string_topic(bag, "/hls/controller")
+        return json.loads(records[-1][1])["gains"]["source"] if records else None
+    except (BagError, KeyError, TypeError, ValueError):
+        return None
+
+
 def case_label(data: BagData) -> str:
     """Case label of a run: the design preset in force (``/hls/design``), else the run name.
 
@@ -113,6 +129,11 @@ def case_label(data: BagData) -> str:
     state = data.controller_state
     if state is not None and len(state) and "design_revision" in state.fields:
         used_design = bool(state.fields["design_revision"][-1] > 0)
+    source = _controller_source(data.path)
+    if source == "pid":
+        return "PID"
+    if source is not None and source != "design_node":
+        used_design = False
     if isinstance(preset, str) and preset and used_design:
         return PRESET_LABELS.get(preset, preset)
     return _run_name(data.path)
@@ -220,7 +241,8 @@ def run_metrics(run: RunSignals, data: BagData, options: ReportOptions = ReportO
             start = tracking.motion_start_s
             events = m.stick_slip_events(t, run.velocity_m_s, r,
                                          stop_velocity_m_s=options.stop_velocity_m_s,
-                                         min_dwell_s=options.min_dwell_s, position_m=y)
+                                         min_dwell_s=options.min_dwell_s, position_m=y,
+                                         min_lag_m=options.min_lag_m)
             out["stick_slip_events"] = len(events)
             out["stick_slip"] = [{"stop_s": e.stop_s, "breakaway_s": e.breakaway_s,
                                   "dwell_s": e.dwell_s, "position_m": e.position_m}
