@@ -47,7 +47,8 @@ from ballscrew_sim.params_file import NODE_NAME, default_params_path, load_sim_p
 from ballscrew_sim.plant import PlantParameters
 from ballscrew_sim.simulator import Outcome, SimSettings, SimulatorCore
 
-__all__ = ["SimNode", "main", "spin", "make_executor", "DATA_QOS", "JOINT_NAME", "EXECUTOR_ENV"]
+__all__ = ["SimNode", "main", "spin", "make_executor", "take_pending", "DATA_QOS", "JOINT_NAME",
+           "EXECUTOR_ENV"]
 
 JOINT_NAME = "ballscrew"
 EXECUTOR_ENV = "HLS_EXECUTOR"
@@ -58,6 +59,23 @@ DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 _READ_ONLY = ("mode", "control_period_s", "executor")
+_PENDING_CHECK_S = 0.02  # wall period of the look for commands a missed wake-up left queued
+
+
+def take_pending(subscription, callback) -> int:
+    """Take and handle every message queued on ``subscription``; returns how many.
+
+    A guard against missed executor wake-ups: the messages are taken exactly as the
+    executor would take them, so a message is never handled twice.
+    """
+    taken = 0
+    while True:
+        with subscription.handle:
+            info = subscription.handle.take_message(subscription.msg_type, subscription.raw)
+        if info is None:
+            return taken
+        callback(info[0])
+        taken += 1
 _IMMEDIATE_DIAGNOSTICS_MIN_S = 0.2  # a burst of bad commands yields at most 5 reports/s
 
 
@@ -125,7 +143,7 @@ class SimNode(Node):
         self._problems_reported = (0, 0, 0)
         self._rate_mark = (time.monotonic(), 0)
         if settings.mode == "lockstep":
-            self._watchdog = self.create_timer(min(0.1, settings.lockstep_timeout_s / 2),
+            self._watchdog = self.create_timer(min(_PENDING_CHECK_S, settings.lockstep_timeout_s / 2),
                                                self._check_timeout)
         else:
             self._tick_timer = self.create_timer(plant_params.control_period_s, self._on_tick)
@@ -224,6 +242,10 @@ class SimNode(Node):
         return response
 
     def _check_timeout(self) -> None:
+        # The EventsExecutor of the rclpy 7.1 wheels occasionally misses a wake-up: a command
+        # then sits in the queue and the lockstep loop would stall until the timeout.
+        if self._core.pending and take_pending(self._command_sub, self._on_command):
+            return
         if self._core.check_timeout():
             self.get_logger().warning(
                 f"no current command for step {self._core.plant.step} within "
