@@ -138,6 +138,7 @@ class SimNode(Node):
 
         self._diagnostics_timer = self.create_timer(settings.diagnostics_period_s,
                                                     self._publish_diagnostics)
+        self._deferred_measurement = False  # first measurement held back until matched
         self._last_immediate_diagnostics = 0.0
         self._rejected_reported = 0
         self._problems_reported = (0, 0, 0)
@@ -236,12 +237,30 @@ class SimNode(Node):
         return response
 
     def _on_pause(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
-        self._apply(self._core.set_paused(request.data))
+        outcome = self._core.set_paused(request.data)
+        if outcome == Outcome.MEASURED and not self._subscribers_matched():
+            # Discovery can report a subscriber before its reader is matched to our writer;
+            # a volatile sample published in between never reaches it. Wait for the match.
+            self._deferred_measurement = True
+        else:
+            self._apply(outcome)
         response.success = True
         response.message = "paused" if self._core.paused else "running"
         return response
 
+    def _subscribers_matched(self) -> bool:
+        """Every subscriber the graph knows of is matched to our publishers at the DDS level."""
+        return all(pub.get_subscription_count() >= self.count_subscribers(pub.topic_name)
+                   for pub in (self._clock_pub, self._truth_pub, self._measurement_pub))
+
     def _check_timeout(self) -> None:
+        if self._deferred_measurement:
+            if not self._subscribers_matched():
+                return
+            self._deferred_measurement = False
+            self._core.restart_wait()
+            self._publish_measurement()
+            return
         # The EventsExecutor of the rclpy 7.1 wheels occasionally misses a wake-up: a command
         # then sits in the queue and the lockstep loop would stall until the timeout.
         if self._core.pending and take_pending(self._command_sub, self._on_command):

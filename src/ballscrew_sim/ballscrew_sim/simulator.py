@@ -221,6 +221,10 @@ class SimulatorCore:
         self.last_command_a = 0.0
         return self.begin()
 
+    def restart_wait(self) -> None:
+        """The pending measurement goes out only now: restart the lockstep timeout from here."""
+        self._last_publish_wall = self._clock()
+
     def check_timeout(self) -> bool:
         """Lockstep: true (and counted) when the pending measurement waited too long; the
         caller re-publishes it. The wait restarts, so a dead controller is reported once
