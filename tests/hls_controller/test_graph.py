@@ -60,7 +60,7 @@ def test_lockstep_graph_equals_offline_loop_and_follows_new_designs(node_process
                                                           "-p", "diagnostics_period_s:=0.2"])
     reference = node_processes.start("reference_node", [
         "--ros-args", *sim_time, "-p", "profile:=step", "-p", "start_time_s:=0.01",
-        "-p", "amplitude_m:=0.0005"])
+        "-p", "amplitude_m:=0.0005", "-p", "output:=stream"])
 
     bench = Node("graph_bench", context=rclpy_context)
     executor = SingleThreadedExecutor(context=rclpy_context)

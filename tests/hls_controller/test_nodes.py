@@ -287,7 +287,7 @@ def test_reference_node_publishes_the_profile_on_each_clock_tick(rclpy_context):
     from hls_controller.references import ReferenceProfile, time_from_stamp
     r = _ros()
     node = _reference_node(rclpy_context, profile="ramp", speed_m_s=2e-4, start_time_s=0.001,
-                           use_sim_time=True)
+                           use_sim_time=True, output="stream")
     bench = Bench(rclpy_context, node)
     try:
         assert bench.spin_until(lambda: bench.clock_pub.get_subscription_count() > 0
@@ -310,7 +310,8 @@ def test_reference_node_publishes_the_profile_on_each_clock_tick(rclpy_context):
 def test_reference_node_step_sends_no_velocity_and_refuses_bad_changes(rclpy_context):
     from rclpy.parameter import Parameter
     r = _ros()
-    node = _reference_node(rclpy_context, profile="step", amplitude_m=1e-3, use_sim_time=True)
+    node = _reference_node(rclpy_context, profile="step", amplitude_m=1e-3, use_sim_time=True,
+                           output="stream")
     bench = Bench(rclpy_context, node)
     try:
         assert bench.spin_until(lambda: bench.clock_pub.get_subscription_count() > 0)
@@ -362,7 +363,8 @@ def test_gains_source_can_change_while_running(rclpy_context, tmp_path):
 
 
 def test_reference_node_timer_mode(rclpy_context):
-    node = _reference_node(rclpy_context, profile="sine", amplitude_m=1e-4, publish_period_s=0.02)
+    node = _reference_node(rclpy_context, profile="sine", amplitude_m=1e-4, publish_period_s=0.02,
+                           output="stream")
     bench = Bench(rclpy_context, node)
     try:
         assert bench.spin_until(lambda: len(bench.references) >= 5 and len(bench.velocities) >= 5)

@@ -22,9 +22,14 @@ hls_controller:
     anti_windup: observer
     # Controller modes slower than this are moved to -bandwidth while saturated.
     anti_windup_bandwidth_rad_s: 300.0
-    # Use /ballscrew/reference_velocity in the velocity error (else it is -y_vel).
+    # References: Float64 on /ballscrew/reference (+ /ballscrew/reference_velocity), or a
+    # stamped trajectory_msgs/JointTrajectory (joint ballscrew, transient local) on
+    # /ballscrew/reference_trajectory, evaluated at each measurement stamp; the later kind
+    # replaces the other. No parameters of its own: it is validated against the travel below.
+    # Use the reference velocity (Float64 topic or trajectory) in the velocity error
+    # (else it is -y_vel).
     use_reference_velocity: true
-    travel_min_m: 0.0               # references outside [min, max] are rejected
+    travel_min_m: 0.0               # references and trajectory points outside [min, max] are rejected
     travel_max_m: 0.1
     # Real time only (disabled with use_sim_time): 0 A and an error after this long
     # without a measurement (wall clock); 0 disables.

@@ -10,8 +10,20 @@ reference_node:
     frequency_rad_s: 10.0         # sine
     acceleration_m_s2: 0.1        # trapezoid
     duration_s: 0.0               # ramp/sine length before holding; 0 = no end
-    # 0: publish on every /clock tick (sim time); > 0: a timer with this period on the
-    # node's clock (sim time with use_sim_time, else wall time).
+    # trajectory: publish the whole profile once, as a stamped trajectory_msgs/JointTrajectory
+    #   on /ballscrew/reference_trajectory (transient local, absolute sim time: stamp 0),
+    #   which the controller evaluates at each measurement stamp (deterministic in lockstep);
+    # stream: publish r(t) (and r_vel(t)) as Float64 on /ballscrew/reference(_velocity) at
+    #   each /clock tick or timer period, as below.
+    output: trajectory
+    # Sample spacing on the curved parts (sine, trapezoid acceleration/deceleration); the
+    # linear-interpolation error is <= max|r''|*h^2/8 (sine: |A| w^2 h^2/8 = 12.5 nm for
+    # 1 mm at 10 rad/s and 1 ms). Linear parts are exact breakpoints.
+    trajectory_sample_period_s: 1.0e-3
+    # An endless sine (duration_s 0) is published for this long after its start, then held.
+    trajectory_horizon_s: 10.0
+    # output stream only -- 0: publish on every /clock tick (sim time); > 0: a timer with
+    # this period on the node's clock (sim time with use_sim_time, else wall time).
     publish_period_s: 0.0
     travel_min_m: 0.0             # a bounded profile leaving the travel is refused
     travel_max_m: 0.1

@@ -23,7 +23,7 @@ from .validation import as_bool, as_choice, as_str, finite_float, positive_float
 
 __all__ = [
     "PACKAGE_NAME", "CONTROLLER_NODE_NAME", "REFERENCE_NODE_NAME", "GAINS_SOURCES", "EXECUTORS",
-    "CONTROLLER_GAIN_PARAMETERS", "config_dir", "default_params", "ControllerNodeConfig",
+    "CONTROLLER_GAIN_PARAMETERS", "REFERENCE_OUTPUTS", "config_dir", "default_params", "ControllerNodeConfig",
     "ReferenceNodeConfig", "gains_from_params",
 ]
 
@@ -33,6 +33,8 @@ REFERENCE_NODE_NAME = "reference_node"
 
 #: Values of ``gains_source``.
 GAINS_SOURCES = ("design_node", "parameters", "design_json", "pid")
+#: Values of the reference node's ``output``.
+REFERENCE_OUTPUTS = ("trajectory", "stream")
 #: Values of ``executor``.
 EXECUTORS = ("events", "single_threaded")
 
@@ -210,6 +212,9 @@ class ReferenceNodeConfig:
     publish_period_s: float
     travel_min_m: float
     travel_max_m: float
+    output: str = "trajectory"
+    trajectory_sample_period_s: float = 1.0e-3
+    trajectory_horizon_s: float = 10.0
 
     @classmethod
     def from_params(cls, flat: Mapping[str, Any]) -> "ReferenceNodeConfig":
@@ -231,6 +236,17 @@ class ReferenceNodeConfig:
         profile.check_travel(travel_min, travel_max)
         period = finite_float("publish_period_s", _get(flat, "publish_period_s"), minimum=0.0,
                               error=ReferenceProfileError)
+        output = as_choice("output", _get(flat, "output"), REFERENCE_OUTPUTS,
+                           error=ReferenceProfileError)
+        sample_period = positive_float("trajectory_sample_period_s",
+                                       _get(flat, "trajectory_sample_period_s"),
+                                       error=ReferenceProfileError)
+        if sample_period < 1.0e-9:
+            raise ReferenceProfileError(f"trajectory_sample_period_s = {sample_period:g} s must be "
+                                        f">= 1e-9 s (the stamp resolution)")
+        horizon = positive_float("trajectory_horizon_s", _get(flat, "trajectory_horizon_s"),
+                                 error=ReferenceProfileError)
         return cls(profile=profile, publish_period_s=period, travel_min_m=travel_min,
-                   travel_max_m=travel_max)
+                   travel_max_m=travel_max, output=output,
+                   trajectory_sample_period_s=sample_period, trajectory_horizon_s=horizon)
 

@@ -7,7 +7,10 @@ Thin shell around :class:`hls_controller.runtime.ControllerRuntime`:
   [A]) and ``/ballscrew/controller_state`` (std_msgs/Float64MultiArray, fields
   :data:`hls_controller.controller_state.FIELDS` named in ``layout.dim[0].label``);
 * references from ``/ballscrew/reference`` (Float64 [m]) and, optionally,
-  ``/ballscrew/reference_velocity`` (Float64 [m/s]) — from any publisher;
+  ``/ballscrew/reference_velocity`` (Float64 [m/s]) — from any publisher; or a stamped
+  trajectory on ``/ballscrew/reference_trajectory`` (trajectory_msgs/JointTrajectory,
+  joint ``ballscrew``, transient local), evaluated at each measurement stamp
+  (:mod:`hls_controller.trajectory`); the later of the two kinds replaces the other;
 * gains from the design node (one ``GetParameters`` call per revision, triggered by
   ``design_revision`` on ``/parameter_events``), from its own ``controller.*``
   parameters, from a design JSON file, or the PID rule (``gains_source``); new gains are
@@ -38,6 +41,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import SetBool, Trigger
+from trajectory_msgs.msg import JointTrajectory
 
 from . import controller_record
 from . import controller_state as cs
@@ -48,10 +52,11 @@ from .gains_client import (DESIGN_GAINS_REQUEST, PID_REQUEST, GainsUnavailable,
                            gains_from_design_json, gains_from_design_values,
                            pid_from_design_values, pid_standalone)
 from .runtime import ControllerGains, ControllerRuntime, observer_gain
+from .trajectory import JOINT_NAME, ReferenceTrajectory, TrajectoryError, stamp_to_s
 
-__all__ = ["ControllerNode", "main", "DATA_QOS", "JOINT_NAME", "EXECUTOR_ENV"]
+__all__ = ["ControllerNode", "main", "DATA_QOS", "TRAJECTORY_QOS", "TRAJECTORY_TOPIC",
+           "JOINT_NAME", "EXECUTOR_ENV"]
 
-JOINT_NAME = "ballscrew"
 EXECUTOR_ENV = "HLS_EXECUTOR"
 # Reliable, KEEP_LAST 10000 (1 s at 10 kHz): a lagging subscriber (the recorder) may fall
 # that far behind before a sample is overwritten. KEEP_ALL would block the publisher instead,
@@ -59,6 +64,12 @@ EXECUTOR_ENV = "HLS_EXECUTOR"
 DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
+#: A trajectory is one message for a whole run: latched, so that a controller started
+#: after the publisher still receives it.
+TRAJECTORY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                            reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+TRAJECTORY_TOPIC = "/ballscrew/reference_trajectory"
 _REQUEST_TIMEOUT_S = 5.0
 
 
@@ -117,6 +128,8 @@ class ControllerNode(Node):
         self.create_subscription(Float64, "/ballscrew/reference", self._on_reference, DATA_QOS)
         self.create_subscription(Float64, "/ballscrew/reference_velocity",
                                  self._on_reference_velocity, DATA_QOS)
+        self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
+                                 TRAJECTORY_QOS)
         self.create_subscription(ParameterEvent, "/parameter_events", self._on_parameter_event,
                                  qos_profile_parameter_events)
         self.create_service(Trigger, "~/reset", self._on_reset)
@@ -378,6 +391,33 @@ class ControllerNode(Node):
             self.get_logger().warning(problem, throttle_duration_sec=1.0)
             self._window.last_rejection = problem
 
+    def _on_trajectory(self, msg: JointTrajectory) -> None:
+        points = msg.points
+        try:
+            trajectory = ReferenceTrajectory.from_points(
+                msg.joint_names, stamp_to_s(msg.header.stamp.sec, msg.header.stamp.nanosec),
+                [stamp_to_s(p.time_from_start.sec, p.time_from_start.nanosec) for p in points],
+                [p.positions for p in points], [p.velocities for p in points],
+                self._runtime.travel_min_m, self._runtime.travel_max_m)
+        except TrajectoryError as exc:
+            self._runtime.counters.rejected_references += 1
+            problem = f"trajectory on {TRAJECTORY_TOPIC} rejected: {exc}; keeping the reference in use"
+            self.get_logger().warning(problem)
+            self._window.last_rejection = problem
+            return
+        problem = self._runtime.set_trajectory(trajectory)
+        if problem is not None:
+            self.get_logger().warning(problem)
+            self._window.last_rejection = problem
+            return
+        start = ("the next measurement" if trajectory.starts_at_next_measurement
+                 else f"t = {trajectory.start_time_s:.9g} s")
+        self.get_logger().info(
+            f"following a trajectory of {trajectory.n_points} points over "
+            f"{trajectory.duration_s:g} s from {start}"
+            f"{'' if trajectory.velocities_m_s is not None else ' (velocities from the slopes)'}")
+        self._publish_diagnostics()
+
     def _on_reference_velocity(self, msg: Float64) -> None:
         problem = self._runtime.set_reference_velocity(msg.data)
         if problem is not None:
@@ -486,6 +526,11 @@ class ControllerNode(Node):
             "switch_pending": bool(runtime.controller is not None and runtime.controller.switch_pending),
             "holding": runtime.holding,
             "reference_m": runtime.reference_m if runtime.reference_m is not None else math.nan,
+            "reference_source": ("trajectory" if runtime.trajectory is not None
+                                 else "held" if runtime.holding
+                                 else "none" if runtime.reference_m is None else "float64"),
+            "trajectory_points": (runtime.trajectory.n_points if runtime.trajectory is not None
+                                  else 0),
             "watchdog": "tripped" if self._watchdog_tripped else self._watchdog_state(),
         }
         status.values = [KeyValue(key=k, value=_text(v)) for k, v in values.items()]

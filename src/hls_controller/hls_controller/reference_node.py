@@ -1,11 +1,24 @@
-"""``reference_node``: publishes a reference profile on ``/ballscrew/reference``.
+"""``reference_node``: publishes a reference profile for the controller.
 
-Thin shell around :class:`hls_controller.references.ReferenceProfile`. With
-``publish_period_s: 0`` it publishes on every ``/clock`` tick, evaluating the profile at
-the tick's time (lockstep sim time); with a period > 0 it uses a timer on the node clock
-(sim time when ``use_sim_time`` is set). It publishes ``/ballscrew/reference_velocity``
-too for the ramp, sine and trapezoid profiles (never for a step). The controller does not
-depend on this node: any publisher of ``/ballscrew/reference`` will do.
+Thin shell around :class:`hls_controller.references.ReferenceProfile`, with two outputs:
+
+* ``output: trajectory`` (default): the whole profile once, at start-up and after every
+  accepted parameter change, as a trajectory_msgs/JointTrajectory on
+  ``/ballscrew/reference_trajectory`` (joint ``ballscrew``, transient local depth 1, so a
+  controller started later still gets it). ``header.stamp`` is 0 and the point times are
+  absolute sim time (:func:`hls_controller.references.trajectory_points`). The controller
+  evaluates it at each measurement stamp, so in lockstep the reference of every step is
+  r(t_k) whatever the process scheduling.
+* ``output: stream``: with ``publish_period_s: 0`` it publishes r(t) on
+  ``/ballscrew/reference`` on every ``/clock`` tick, evaluating the profile at the tick's
+  time (lockstep sim time); with a period > 0 it uses a timer on the node clock (sim time
+  when ``use_sim_time`` is set). It publishes ``/ballscrew/reference_velocity`` too for the
+  ramp, sine and trapezoid profiles (never for a step).
+
+With ``trajectory`` the node still subscribes to ``/clock`` and advertises (without
+writing) ``/ballscrew/reference`` and ``/ballscrew/reference_velocity``: the graph
+readiness checks of ``hls run`` name those links. The controller does not depend on this
+node: any publisher of either interface will do.
 
 A profile change through the parameters is validated as a whole and refused with the
 parameter named (the old profile stays); an accepted change applies from the next tick.
@@ -19,15 +32,19 @@ from pathlib import Path
 from typing import Any, List, Optional, Union
 
 import rclpy
+from builtin_interfaces.msg import Duration
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from .controller_config import REFERENCE_NODE_NAME, ReferenceNodeConfig, default_params
-from .controller_node import DATA_QOS, EXECUTOR_ENV, make_executor, spin_until_shutdown
+from .controller_node import (DATA_QOS, EXECUTOR_ENV, TRAJECTORY_QOS, TRAJECTORY_TOPIC,
+                              make_executor, spin_until_shutdown)
 from .errors import ControllerError
-from .references import time_from_stamp
+from .references import time_from_stamp, trajectory_points
+from .trajectory import JOINT_NAME
 
 __all__ = ["ReferenceNode", "main"]
 
@@ -63,36 +80,53 @@ class ReferenceNode(Node):
         self._reference_pub = self.create_publisher(Float64, "/ballscrew/reference", DATA_QOS)
         self._velocity_pub = self.create_publisher(Float64, "/ballscrew/reference_velocity",
                                                    DATA_QOS)
+        self._trajectory_pub = self.create_publisher(JointTrajectory, TRAJECTORY_TOPIC,
+                                                     TRAJECTORY_QOS)
         self._clock_sub = None
         self._timer = None
         self.published = 0
+        self.trajectories_published = 0
+        self.ticks = 0
         self._schedule()
+        if self._config.output == "trajectory":
+            self.publish_trajectory()
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._post_set_parameters)
         profile = self._config.profile
         self.get_logger().info(
             f"{profile.profile} reference from {profile.initial_position_m:g} m at "
             f"t = {profile.start_time_s:g} s, published "
-            + ("on every /clock tick" if self._config.publish_period_s == 0.0
-               else f"every {self._config.publish_period_s:g} s"))
+            + self._output_text())
         self._warn_travel()
 
     def _values(self):
         return {name: self.get_parameter(name).value for name in self._names}
+
+    def _output_text(self) -> str:
+        cfg = self._config
+        if cfg.output == "trajectory":
+            bound = cfg.profile.interpolation_error_bound_m(cfg.trajectory_sample_period_s)
+            return (f"once as a trajectory on {TRAJECTORY_TOPIC}"
+                    + (f" (curved parts every {cfg.trajectory_sample_period_s:g} s, interpolation "
+                       f"error <= {bound:.3g} m)" if bound > 0.0 else ""))
+        return ("on every /clock tick" if cfg.publish_period_s == 0.0
+                else f"every {cfg.publish_period_s:g} s")
 
     def _warn_travel(self) -> None:
         cfg = self._config
         exit_time = cfg.profile.travel_exit_time_s(cfg.travel_min_m, cfg.travel_max_m)
         if math.isfinite(exit_time):
             self.get_logger().warning(
-                f"the endless ramp leaves the travel at t = {exit_time:g} s; the controller will "
-                f"reject references from then on (set duration_s)")
+                f"the endless ramp leaves the travel at t = {exit_time:g} s; "
+                + ("the trajectory holds the travel limit from then on" if cfg.output == "trajectory"
+                   else "the controller will reject references from then on")
+                + " (set duration_s)")
 
     def _schedule(self) -> None:
         if self._timer is not None:
             self.destroy_timer(self._timer)
             self._timer = None
-        if self._config.publish_period_s == 0.0:
+        if self._config.output == "trajectory" or self._config.publish_period_s == 0.0:
             if self._clock_sub is None:
                 self._clock_sub = self.create_subscription(Clock, "/clock", self._on_clock, DATA_QOS)
         else:
@@ -113,15 +147,46 @@ class ReferenceNode(Node):
         return SetParametersResult(successful=True)
 
     def _post_set_parameters(self, parameters) -> None:
-        old_period = self._config.publish_period_s
+        old = self._config
         self._config = ReferenceNodeConfig.from_params(self._values())
-        if self._config.publish_period_s != old_period:
+        if (self._config.publish_period_s, self._config.output) != (old.publish_period_s, old.output):
             self._schedule()
+        if self._config.output == "trajectory" and self._config != old:
+            self.publish_trajectory()  # replaces the previous one (and any Float64 reference)
         self._warn_travel()
 
     # -- publishing ---------------------------------------------------------------------
     def _on_clock(self, msg: Clock) -> None:
-        self.publish_at(time_from_stamp(msg.clock.sec, msg.clock.nanosec))
+        self.ticks += 1
+        if self._config.output == "stream":
+            self.publish_at(time_from_stamp(msg.clock.sec, msg.clock.nanosec))
+
+    def trajectory_message(self) -> JointTrajectory:
+        """The profile as one JointTrajectory (stamp 0: point times are absolute sim time)."""
+        cfg = self._config
+        points = trajectory_points(cfg.profile, cfg.travel_min_m, cfg.travel_max_m,
+                                   cfg.trajectory_sample_period_s, cfg.trajectory_horizon_s)
+        if points.truncated:
+            self.get_logger().warning(
+                f"the endless sine is published for trajectory_horizon_s = "
+                f"{cfg.trajectory_horizon_s:g} s after its start and held from then on "
+                f"(set duration_s, a longer horizon, or output: stream)")
+        msg = JointTrajectory(joint_names=[JOINT_NAME])
+        msg.points = [
+            JointTrajectoryPoint(positions=[p], velocities=[v],
+                                 time_from_start=Duration(sec=ns // 1_000_000_000,
+                                                          nanosec=ns % 1_000_000_000))
+            for ns, p, v in zip(points.times_ns, points.positions_m, points.velocities_m_s)]
+        return msg
+
+    def publish_trajectory(self) -> None:
+        """Publish the whole profile once on /ballscrew/reference_trajectory (latched)."""
+        msg = self.trajectory_message()
+        self._trajectory_pub.publish(msg)
+        self.trajectories_published += 1
+        last = msg.points[-1].time_from_start
+        self.get_logger().info(f"published a trajectory of {len(msg.points)} points, the last at "
+                               f"t = {time_from_stamp(last.sec, last.nanosec):.9g} s")
 
     def _on_timer(self) -> None:
         self.publish_at(self.get_clock().now().nanoseconds * 1e-9)
@@ -143,8 +208,10 @@ def main(args: Optional[List[str]] = None) -> int:
     from .node_cli import check_command_line
 
     code = check_command_line(args, "reference_node",
-                              "Step, ramp, sine and trapezoid position references on "
-                              "/ballscrew/reference (and /ballscrew/reference_velocity), in sim time.",
+                              "Step, ramp, sine and trapezoid position references, in sim time: "
+                              "once as a stamped trajectory on /ballscrew/reference_trajectory "
+                              "(output: trajectory, default) or streamed on /ballscrew/reference "
+                              "(and /ballscrew/reference_velocity) (output: stream).",
                               "config/reference_node.yaml of hls_controller")
     if code is not None:
         return code

@@ -16,19 +16,29 @@ start the reference is ``initial_position_m`` with zero velocity.
 Scalar evaluation uses :mod:`math` only, and :meth:`ReferenceProfile.sample` evaluates
 the same scalar functions, so a node and an offline run see bit-identical references for
 identical times.
+
+:func:`trajectory_points` turns a profile into the points of one stamped trajectory
+(``/ballscrew/reference_trajectory``), in integer nanoseconds of absolute time. Every
+branch of :meth:`ReferenceProfile.evaluate` becomes a segment from its first to its last
+nanosecond, each end evaluated by :meth:`~ReferenceProfile.evaluate` itself: where the
+profile is linear in time (step, ramp, trapezoid cruise, holds) linear interpolation at
+integer-nanosecond stamps reproduces it to float rounding; curved parts (sine, trapezoid
+acceleration and deceleration) are sampled every ``sample_period_s`` h, with the
+interpolation error bounded by ``max|r''|·h²/8`` (:meth:`ReferenceProfile.interpolation_error_bound_m`).
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping, Tuple
+from typing import Any, Callable, List, Mapping, Tuple
 
 import numpy as np
 
 from .errors import ReferenceProfileError
 from .validation import as_choice, finite_float, positive_float
 
-__all__ = ["PROFILES", "ReferenceProfile", "time_from_stamp"]
+__all__ = ["PROFILES", "ReferenceProfile", "TrajectoryPoints", "time_from_stamp",
+           "time_from_ns", "trajectory_points"]
 
 PROFILES = ("step", "ramp", "sine", "trapezoid")
 
@@ -36,6 +46,12 @@ PROFILES = ("step", "ramp", "sine", "trapezoid")
 def time_from_stamp(sec: int, nanosec: int) -> float:
     """builtin_interfaces/Time as seconds (float) — the one conversion used everywhere."""
     return sec + nanosec * 1e-9
+
+
+def time_from_ns(ns: int) -> float:
+    """Integer nanoseconds as seconds, through :func:`time_from_stamp` (as a stamp is read)."""
+    sec, nanosec = divmod(int(ns), 1_000_000_000)
+    return time_from_stamp(sec, nanosec)
 
 
 @dataclass(frozen=True)
@@ -213,9 +229,142 @@ class ReferenceProfile:
                 f"reaches [{lo:g}, {hi:g}] m, outside the travel [{travel_min_m:g}, "
                 f"{travel_max_m:g}] m")
 
+    def interpolation_error_bound_m(self, sample_period_s: float) -> float:
+        """Bound of |r(t) - linear interpolation| on the sampled parts [m].
+
+        ``max|r''|·h²/8``: ``|A|·ω²·h²/8`` for the sine, ``a·h²/8`` for the trapezoid's
+        acceleration phases, 0 (float rounding only) for step and ramp.
+        """
+        h = positive_float("trajectory_sample_period_s", sample_period_s, error=ReferenceProfileError)
+        if self.profile == "sine":
+            return abs(self.amplitude_m) * self.frequency_rad_s ** 2 * h * h / 8.0
+        if self.profile == "trapezoid":
+            return self.acceleration_m_s2 * h * h / 8.0
+        return 0.0
+
     def travel_exit_time_s(self, travel_min_m: float, travel_max_m: float) -> float:
         """Time at which an endless ramp leaves the travel [s]; inf for every other profile."""
         if self.profile != "ramp" or self.duration_s > 0.0 or self.speed_m_s == 0.0:
             return math.inf
         edge = travel_max_m if self.speed_m_s > 0.0 else travel_min_m
         return self.start_time_s + (edge - self.initial_position_m) / self.speed_m_s
+
+
+@dataclass(frozen=True)
+class TrajectoryPoints:
+    """Points of one trajectory: absolute times [ns], positions [m], velocities [m/s].
+
+    ``truncated`` is true when an endless sine was cut at the horizon (held after it).
+    """
+
+    times_ns: Tuple[int, ...]
+    positions_m: Tuple[float, ...]
+    velocities_m_s: Tuple[float, ...]
+    truncated: bool = False
+
+
+def _first_ns(nominal_s: float, inside: Callable[[float], bool]) -> int:
+    """First integer nanosecond whose time satisfies the monotone predicate ``inside``."""
+    ns = max(0, int(round(nominal_s * 1e9)))
+    while ns > 0 and inside(time_from_ns(ns - 1)):
+        ns -= 1
+    while not inside(time_from_ns(ns)):
+        ns += 1
+    return ns
+
+
+def trajectory_points(profile: ReferenceProfile, travel_min_m: float, travel_max_m: float,
+                      sample_period_s: float = 1.0e-3, horizon_s: float = 10.0) -> TrajectoryPoints:
+    """The profile as trajectory points in absolute time (see the module docstring).
+
+    Parameters
+    ----------
+    profile : ReferenceProfile
+    travel_min_m, travel_max_m : float
+        An endless ramp ends (and is held) at its last position within the travel [m].
+    sample_period_s : float
+        Spacing h of the samples on curved parts [s], > 0.
+    horizon_s : float
+        An endless sine is sampled for this long after its start, then held [s], > 0.
+
+    Returns
+    -------
+    TrajectoryPoints
+        Non-decreasing times; a step is two points at the same time (a jump).
+    """
+    err = ReferenceProfileError
+    h_ns = int(round(positive_float("trajectory_sample_period_s", sample_period_s, error=err) * 1e9))
+    if h_ns < 1:
+        raise err(f"trajectory_sample_period_s = {sample_period_s:g} s is below 1 ns")
+    horizon = positive_float("trajectory_horizon_s", horizon_s, error=err)
+    start = profile.start_time_s
+    times: List[int] = []
+    positions: List[float] = []
+    velocities: List[float] = []
+
+    def add(ns: int, hold: bool = False) -> None:
+        r, v = profile.evaluate(time_from_ns(ns))
+        times.append(ns)
+        positions.append(r)
+        velocities.append(0.0 if hold else v)
+
+    def after(offset_s: float, strict: bool = False) -> Callable[[float], bool]:
+        # The same comparison evaluate() makes on tau = t - start_time_s.
+        if strict:
+            return lambda t: t - start > offset_s
+        return lambda t: t - start >= offset_s
+
+    def segment(first: int, last: int, curved: bool) -> None:
+        """Points of one branch of evaluate(), first and last nanosecond included."""
+        add(first)
+        if curved:
+            ns = first + h_ns
+            while ns < last:
+                add(ns)
+                ns += h_ns
+        if last > first:
+            add(last)
+
+    begin = _first_ns(start, after(0.0))
+    kind = profile.profile
+    if kind == "step":
+        times += [begin, begin]
+        positions += [profile.initial_position_m, profile.evaluate(time_from_ns(begin))[0]]
+        velocities += [0.0, 0.0]
+        return TrajectoryPoints(tuple(times), tuple(positions), tuple(velocities))
+    if begin > 0:
+        add(begin - 1)  # the last nanosecond before the start: r0 exactly
+    truncated = False
+    if kind in ("ramp", "sine"):
+        if profile.duration_s > 0.0:
+            end = _first_ns(start + profile.duration_s, after(profile.duration_s, strict=True))
+        elif kind == "ramp":
+            exit_s = profile.travel_exit_time_s(travel_min_m, travel_max_m)
+            if math.isinf(exit_s):
+                add(begin, hold=True)  # speed 0: a constant
+                return TrajectoryPoints(tuple(times), tuple(positions), tuple(velocities))
+            end = _first_ns(exit_s, lambda t: not travel_min_m <= profile.evaluate(t)[0] <= travel_max_m)
+        else:
+            end = _first_ns(start + horizon, after(horizon))
+            truncated = True
+        segment(begin, end - 1, curved=kind == "sine")
+        if profile.duration_s > 0.0:
+            add(end, hold=True)
+        else:
+            # Held at the last value inside the travel (ramp) or of the horizon (sine).
+            times.append(end)
+            positions.append(positions[-1])
+            velocities.append(0.0)
+        return TrajectoryPoints(tuple(times), tuple(positions), tuple(velocities), truncated)
+    t_acc, t_cruise, _ = profile._trapezoid_times()
+    cruise = _first_ns(start + t_acc, after(t_acc))
+    decel = _first_ns(start + t_acc + t_cruise, after(t_acc + t_cruise))
+    # evaluate() holds once tau - t_acc - t_cruise >= t_acc.
+    end = _first_ns(start + 2.0 * t_acc + t_cruise,
+                    lambda t: not (t - start) - t_acc - t_cruise < t_acc)
+    segment(begin, cruise - 1, curved=True)
+    if decel > cruise:
+        segment(cruise, decel - 1, curved=False)
+    segment(decel, end - 1, curved=True)
+    add(end, hold=True)
+    return TrajectoryPoints(tuple(times), tuple(positions), tuple(velocities))

@@ -39,6 +39,7 @@ from . import controller_state as cs
 from . import kernel
 from .errors import ControllerConfigError, ControllerError
 from .feedforward import FrictionFeedforward
+from .trajectory import ReferenceTrajectory, TrajectoryCursor
 from .validation import as_bool, as_choice, finite_float, positive_float
 
 __all__ = [
@@ -535,6 +536,12 @@ class ControllerRuntime:
     use (velocity 0) and ignores incoming references until ``hold(False)``; the next
     reference received after that applies. ``reset()`` zeroes the controller state and
     forgets the reference, so the next measurement is held again.
+
+    A trajectory (:meth:`set_trajectory`) is evaluated at each measurement stamp in
+    :meth:`step` and replaces any Float64 reference; a later :meth:`set_reference` cancels
+    it, and so do ``hold(True)`` (which freezes the value last used) and ``reset()``.
+    While a trajectory is active, separate velocity references are ignored: the trajectory
+    gives the velocity.
     """
 
     def __init__(self, options: Optional[ControllerOptions] = None, travel_min_m: float = 0.0,
@@ -554,6 +561,10 @@ class ControllerRuntime:
         self._reference: Optional[float] = None
         self._reference_velocity = 0.0
         self._last_command = 0.0
+        self._cursor: Optional[TrajectoryCursor] = None
+        # Start of the active trajectory in the stamp time base [s]; None until the first
+        # measurement after a zero-stamp trajectory arrived.
+        self._trajectory_start: Optional[float] = None
 
     # -- configuration ------------------------------------------------------------------
     def set_travel(self, travel_min_m: float, travel_max_m: float) -> None:
@@ -627,8 +638,44 @@ class ControllerRuntime:
         if self.holding:
             self.counters.ignored_while_holding += 1
             return None
+        if self._cursor is not None:
+            # The trajectory's velocity belongs to it, not to this position.
+            self._cursor = None
+            self._reference_velocity = 0.0
         self._reference = reference_m
         return None
+
+    @property
+    def trajectory(self) -> Optional[ReferenceTrajectory]:
+        """The trajectory in use, or None (Float64 references or holding)."""
+        return None if self._cursor is None else self._cursor.trajectory
+
+    def set_trajectory(self, trajectory: ReferenceTrajectory) -> Optional[str]:
+        """Follow ``trajectory`` from the next update on; returns ``None`` or why it was rejected.
+
+        ``trajectory`` is validated against the travel in force (it may have been built
+        for another one); a rejected trajectory leaves the reference in use unchanged.
+        """
+        if not isinstance(trajectory, ReferenceTrajectory):
+            raise TypeError(f"trajectory must be a ReferenceTrajectory, got {type(trajectory).__name__}")
+        lo, hi = self.travel_min_m, self.travel_max_m
+        for i, p in enumerate(trajectory.positions_m):
+            if not lo <= p <= hi:
+                self.counters.rejected_references += 1
+                return (f"trajectory rejected: points[{i}] position {p!r} m is outside the travel "
+                        f"[{lo:g}, {hi:g}] m; keeping {self._describe_reference()}")
+        if self.holding:
+            self.counters.ignored_while_holding += 1
+            return None
+        self._cursor = TrajectoryCursor(trajectory)
+        self._trajectory_start = (None if trajectory.starts_at_next_measurement
+                                  else trajectory.start_time_s)
+        return None
+
+    def _describe_reference(self) -> str:
+        if self._cursor is not None:
+            return f"the trajectory of {self._cursor.trajectory.n_points} points"
+        return "none yet" if self._reference is None else f"{self._reference:.9g} m"
 
     def set_reference_velocity(self, reference_velocity_m_s: float) -> Optional[str]:
         """Take a velocity reference [m/s]; returns ``None`` or why it was rejected."""
@@ -636,7 +683,7 @@ class ControllerRuntime:
             self.counters.rejected_references += 1
             return (f"reference velocity {reference_velocity_m_s!r} m/s rejected (not finite); "
                     f"keeping {self._reference_velocity:.9g} m/s")
-        if self.holding or not self.use_reference_velocity:
+        if self.holding or not self.use_reference_velocity or self._cursor is not None:
             return None
         self._reference_velocity = reference_velocity_m_s
         return None
@@ -645,12 +692,15 @@ class ControllerRuntime:
         """Freeze (true) or release (false) the reference in use."""
         self.holding = bool(on)
         if self.holding:
+            # Freeze the value the trajectory gave last (set by step()).
+            self._cursor = None
             self._reference_velocity = 0.0
 
     def reset(self) -> None:
         """Zero the controller state and the command; hold the next measured position."""
         if self._controller is not None:
             self._controller.reset()
+        self._cursor = None
         self._reference = None
         self._reference_velocity = 0.0
         self._last_command = 0.0
@@ -672,7 +722,16 @@ class ControllerRuntime:
         row = self.row
         counters = self.counters
         counters.updates += 1
-        if self._reference is None and math.isfinite(position_m):
+        cursor = self._cursor
+        if cursor is not None:
+            start = self._trajectory_start
+            if start is None:
+                start = self._trajectory_start = stamp_s
+            # A zero start is the stamps' own origin: no subtraction, no rounding.
+            r_traj, rv_traj = cursor.evaluate(stamp_s - start if start != 0.0 else stamp_s)
+            self._reference = r_traj
+            self._reference_velocity = rv_traj if self.use_reference_velocity else 0.0
+        elif self._reference is None and math.isfinite(position_m):
             self._reference = min(max(position_m, self.travel_min_m), self.travel_max_m)
         r = self._reference if self._reference is not None else math.nan
         rv = self._reference_velocity

@@ -24,7 +24,7 @@ __all__ = ["SupervisorError", "GraphSupervisor", "main"]
 
 #: Topics that must reach the bag; the recorder has to be subscribed to each before the start.
 RECORDED_TOPICS = ("/ballscrew/joint_states", "/ballscrew/true_state", "/ballscrew/current_command",
-                   "/ballscrew/controller_state", "/ballscrew/reference", "/clock", "/hls/design",
+                   "/ballscrew/controller_state", "/ballscrew/reference_trajectory", "/clock", "/hls/design",
                    "/diagnostics", "/hls/controller")
 
 
