@@ -9,9 +9,10 @@
   bag's within the tolerances below.
 - A change that alters the closed loop fails these tests: shown by perturbing a gain.
 
-Re-run tolerances: the plant, controller and lockstep protocol are deterministic; what can
-differ between two runs is only when a Float64 reference first reaches the controller
-(arrival order between processes). A step that arrives a few periods later shifts the
+Re-run tolerances: the plant, the controller and the lockstep protocol are deterministic,
+and with the stamped trajectory reference (the reference node's default) two runs of the
+graph were bit-identical when checked. The tolerances are the contract for any reference
+source, including a Float64 one, whose arrival order between processes can differ. A step that arrives a few periods later shifts the
 response in time but not its shape, so shape metrics get tight bounds: overshoot within
 0.05 percentage points (half a count of a 1 mm step), errors within 0.3 µm (3 counts),
 IAE and peak current within 3 %. A ramp reference that lags by a varying few periods adds

@@ -250,8 +250,10 @@ class SimNode(Node):
 
     def _subscribers_matched(self) -> bool:
         """Every subscriber the graph knows of is matched to our publishers at the DDS level."""
-        return all(pub.get_subscription_count() >= self.count_subscribers(pub.topic_name)
-                   for pub in (self._clock_pub, self._truth_pub, self._measurement_pub))
+        commands = self._command_sub
+        return (all(pub.get_subscription_count() >= self.count_subscribers(pub.topic_name)
+                    for pub in (self._clock_pub, self._truth_pub, self._measurement_pub))
+                and commands.get_publisher_count() >= self.count_publishers(commands.topic_name))
 
     def _check_timeout(self) -> None:
         if self._deferred_measurement:

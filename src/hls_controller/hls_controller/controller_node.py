@@ -43,6 +43,8 @@ from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
+from ballscrew_sim.sim_node import take_pending
+
 from . import controller_record
 from . import controller_state as cs
 from .controller_config import (CONTROLLER_GAIN_PARAMETERS, CONTROLLER_NODE_NAME,
@@ -123,8 +125,12 @@ class ControllerNode(Node):
             String, controller_record.TOPIC,
             QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST))
-        self.create_subscription(JointState, "/ballscrew/joint_states", self._on_measurement,
-                                 DATA_QOS)
+        self._measurement_sub = self.create_subscription(
+            JointState, "/ballscrew/joint_states", self._on_measurement, DATA_QOS)
+        # The EventsExecutor of the rclpy 7.1 wheels occasionally misses a wake-up; in lockstep
+        # a measurement left queued would stall the loop, so look for one now and then.
+        self._pending_timer = self.create_timer(0.02, self._take_pending_measurements,
+                                                clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_subscription(Float64, "/ballscrew/reference", self._on_reference, DATA_QOS)
         self.create_subscription(Float64, "/ballscrew/reference_velocity",
                                  self._on_reference_velocity, DATA_QOS)
@@ -314,6 +320,9 @@ class ControllerNode(Node):
             f"{', bumpless switch' if self._runtime.counters.updates else ''}")
         # Tell a waiting supervisor at once (``has_gains``), not at the next period.
         self._publish_diagnostics()
+
+    def _take_pending_measurements(self) -> None:
+        take_pending(self._measurement_sub, self._on_measurement)
 
     def _publish_record(self) -> None:
         """The controller in force, latched on /hls/controller, so that a bag explains itself."""
