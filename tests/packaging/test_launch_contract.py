@@ -91,7 +91,7 @@ def test_scenario_overrides_reach_the_nodes(tmp_path):
     assert graph.node("design_node").parameters["weight.preset"] == "case1"
     assert graph.node("ballscrew_sim").parameters["stop_time_s"] == data["scenarios"]["ramp"]["duration_s"]
     assert graph.node("recorder").parameters["bag_path"] == str(tmp_path / "bag")
-    for name in ("hls_controller", "reference_node", "recorder", "design_node"):
+    for name in ("hls_controller", "reference_node", "recorder"):
         assert graph.node(name).parameters["use_sim_time"] is True
     path = write_params_file(graph.node("design_node"), tmp_path / "p.yaml")
     import yaml

@@ -116,6 +116,9 @@ class ComposedGraph:
         context is created, unless it is set already: Fast DDS then writes each sample to
         the matched readers in ``publish()`` instead of handing it to a sender thread,
         which removes a thread hand-off per message.
+    share_sim_clock : bool
+        Let one node's ``/clock`` subscription drive the sim-time clocks of every node
+        with ``use_sim_time`` (see :meth:`share_sim_clock`).
 
     Notes
     -----
@@ -132,7 +135,7 @@ class ComposedGraph:
     """
 
     def __init__(self, graph: Scenario, params_dir: Path, executor: str = "events",
-                 synchronous_publication: bool = True) -> None:
+                 synchronous_publication: bool = True, share_sim_clock: bool = True) -> None:
         if executor not in EXECUTORS:
             raise ComposedError(f"executor must be one of {EXECUTORS}, got {executor!r}")
         import rclpy
@@ -168,12 +171,48 @@ class ComposedGraph:
                     raise
                 except Exception as exc:  # noqa: BLE001 - each node class has its own error type
                     raise ComposedError(f"node {name}: {type(exc).__name__}: {exc}") from exc
+            self.shared_clocks = self.share_sim_clock() if share_sim_clock else 0
             self.executor = self._make_executor(executor)
             for node in self.nodes.values():
                 self.executor.add_node(node)
         except BaseException:
             self.close()
             raise
+
+    def share_sim_clock(self) -> int:
+        """Drive every sim-time clock from the first node's ``/clock`` subscription.
+
+        Each rclpy node has a ``TimeSource`` that subscribes to ``/clock`` when
+        ``use_sim_time`` is true; in one process that is one deserialisation and one
+        callback per node and step for the same value (4 of the 14 callbacks of a lockstep
+        step). rclpy's ``TimeSource.attach_clock`` lets one source drive several clocks:
+        the other sources are detached from their nodes (dropping their subscriptions)
+        and their nodes' clocks attached to the first source. Every clock then advances
+        in the same callback, earlier than or at the same time as each node's own
+        subscription would have moved it.
+
+        Uses the node attribute ``_time_source`` (rclpy has no public accessor); without
+        it nothing is changed. A later ``use_sim_time`` change on a follower still
+        switches its clock between sim and system time; a change on the leader switches
+        the shared subscription.
+
+        Returns
+        -------
+        int
+            Clocks now driven by another node's subscription.
+        """
+        sources = []
+        for node in self.nodes.values():
+            source = getattr(node, "_time_source", None)
+            if source is not None and hasattr(source, "attach_clock") and source.ros_time_is_active:
+                sources.append((node, source))
+        if len(sources) < 2:
+            return 0
+        leader = sources[0][1]
+        for node, source in sources[1:]:
+            source.detach_node()
+            leader.attach_clock(node.get_clock())
+        return len(sources) - 1
 
     def _make_executor(self, kind: str):
         if kind == "events":
@@ -249,6 +288,36 @@ class ComposedGraph:
                 missing.append(f"{topic} (recorder not subscribed)")
         return missing
 
+    def warm_kernels(self) -> None:
+        """Run the plant and controller kernels once on scratch copies of the nodes' data.
+
+        numba loads (or compiles) a kernel for its argument types at the first call; in the
+        nodes that first call is the first step after the resume and costs about 0.2 s of
+        the run (the sim's measure/advance and the controller's update). Calling them here,
+        with arrays of the same types as the nodes pass, moves that cost before the start.
+        Nothing of the nodes' state is changed.
+        """
+        import numpy as np
+
+        from ballscrew_sim import kernel as plant_kernel
+
+        from . import kernel as controller_kernel
+
+        plant = self.sim.core.plant
+        state = plant.state.copy()
+        parameters = plant.param_array.copy()
+        plant_kernel.measure(state, parameters, 0.0)
+        plant_kernel.advance_period(state, 0.0, parameters)
+        controller = self.controller.runtime.controller
+        if controller is None:
+            return
+        gains = controller.latest_gains
+        options = controller.options
+        controller_kernel.controller_step(
+            np.zeros(gains.n_states), gains.a, gains.b, gains.c, gains.d,
+            controller.anti_windup_gain, np.zeros(gains.n_inputs), options.feedforward.to_array(),
+            0.0, options.current_limit_a, options.anti_windup_code)
+
     def wait_ready(self, timeout_s: float = 30.0, settle_s: float = 0.3) -> float:
         """Spin until :meth:`missing` is empty, then ``settle_s`` more; returns the wait [s].
 
@@ -264,6 +333,7 @@ class ComposedGraph:
             self.executor.spin_once(timeout_sec=0.02)
             missing = self.missing()
             if not missing:
+                self.warm_kernels()
                 # Graph discovery reports endpoints before every reader/writer pair is
                 # matched; the supervisor gives the last matches the same grace.
                 self.spin_for(settle_s)
@@ -402,7 +472,9 @@ class _SignalFlag:
 def run_composed(case: str, scenario: str, out_dir: Path, params_files: Sequence[Path] = (),
                  ready_timeout_s: float = 60.0, stall_timeout_s: float = 30.0,
                  show_progress: bool = True, executor: str = "events",
-                 synchronous_publication: bool = True) -> Dict[str, object]:
+                 synchronous_publication: bool = True,
+                 share_sim_clock: bool = True,
+                 duration_s: Optional[float] = None) -> Dict[str, object]:
     """``hls run`` with every node in this process; returns the run summary.
 
     Same arguments, output layout (``OUT/bag``, ``OUT/params``, ``OUT/run.json``) and
@@ -425,7 +497,8 @@ def run_composed(case: str, scenario: str, out_dir: Path, params_files: Sequence
     if bag_path.exists():
         raise ComposedError(f"{bag_path} exists already; choose a new --out directory")
     graph = graph_description(case, scenario, bag_path=bag_path,
-                              extra_params_files=[Path(p) for p in params_files])
+                              extra_params_files=[Path(p) for p in params_files],
+                              duration_s=duration_s)
     summary: Dict[str, object] = {"case": case, "scenario": scenario, "duration_s": graph.duration_s,
                                   "bag": str(bag_path), "composed": True, "executor": executor}
     t_start = time.monotonic()
@@ -436,7 +509,8 @@ def run_composed(case: str, scenario: str, out_dir: Path, params_files: Sequence
                          f"{progress.steps} steps  {progress.steps / max(elapsed_s, 1e-9):.0f} steps/s\n")
 
     composed = ComposedGraph(graph, out_dir / "params", executor=executor,
-                             synchronous_publication=synchronous_publication)
+                             synchronous_publication=synchronous_publication,
+                             share_sim_clock=share_sim_clock)
     try:
         if show_progress:
             print(f"hls run --compose: {case}/{scenario} for {graph.duration_s} s of sim time "

@@ -164,12 +164,25 @@ def main(argv: Optional[List[str]] = None) -> int:
     parser.add_argument("--duration", type=float, default=None, metavar="S",
                         help="sim time to run [s] (default: the scenario's duration_s)")
     parser.add_argument("--ready-timeout", type=float, default=60.0, help="graph start timeout [s]")
+    parser.add_argument("--compose", action="store_true",
+                        help="run the same nodes composed in this one process (one executor); "
+                             "same parameters, same bag, about 3x the lockstep rate")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     try:
-        summary = run_scenario(args.case, args.scenario, args.out, args.params,
-                               ready_timeout_s=args.ready_timeout, show_progress=not args.quiet,
-                               duration_s=args.duration)
+        if args.compose:
+            from .composed import ComposedError, run_composed
+
+            try:
+                summary = run_composed(args.case, args.scenario, args.out, args.params,
+                                       ready_timeout_s=args.ready_timeout,
+                                       show_progress=not args.quiet, duration_s=args.duration)
+            except ComposedError as exc:
+                raise RunError(str(exc)) from exc
+        else:
+            summary = run_scenario(args.case, args.scenario, args.out, args.params,
+                                   ready_timeout_s=args.ready_timeout,
+                                   show_progress=not args.quiet, duration_s=args.duration)
     except (RunError, GraphError) as exc:
         print(f"hls run: error: {exc}", file=sys.stderr)
         return 1

@@ -1,0 +1,66 @@
+"""``python -m bench [NAME ...] [--quick] [--out DIR]`` (``make bench``): see ``bench/__init__.py``."""
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+import time
+from pathlib import Path
+from typing import List, Optional
+
+from . import isolate_ros, machine_load
+
+BENCHMARKS = ("lockstep", "realtime", "offline", "design")
+
+
+def _markdown_table(figures) -> str:
+    lines = ["| benchmark | figure | value | target | ratio / baseline |",
+             "|---|---|---|---|---|"]
+    for f in figures:
+        value = "n/a" if f.value != f.value else f"{f.value:,.4g} {f.unit}".strip()
+        target = f"{f.target} {f.unit} ({'met' if f.met else 'missed'})" if f.target else ""
+        ratio = f"{f.ratio:.3g}x {f.baseline}" if f.baseline and f.ratio == f.ratio else ""
+        lines.append(f"| {f.benchmark} | {f.name.strip()} | {value} | {target} | {ratio} |")
+    return "\n".join(lines)
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m bench", description=__doc__.splitlines()[0])
+    parser.add_argument("names", nargs="*", choices=[*BENCHMARKS, []], metavar="NAME",
+                        help=f"benchmarks to run (default: all): {', '.join(BENCHMARKS)}")
+    parser.add_argument("--quick", action="store_true",
+                        help="short runs and fewer variants (for development; figures are noisier)")
+    parser.add_argument("--out", type=Path, default=Path("runs/bench"),
+                        help="directory for bench.json, bench.md and the PNG figures")
+    args = parser.parse_args(argv)
+    names = args.names or list(BENCHMARKS)
+    domain = isolate_ros()
+    print(f"bench: {', '.join(names)}{' (quick)' if args.quick else ''}; DDS domain {domain}; "
+          f"{machine_load()}", flush=True)
+    figures = []
+    started = time.monotonic()
+    loads = {}
+    for name in names:
+        module = importlib.import_module(f"bench.{name}")
+        print(f"\n== {name} ==  ({machine_load()})", flush=True)
+        t0 = time.monotonic()
+        figures += module.run(quick=args.quick, out_dir=args.out)
+        loads[name] = machine_load()
+        print(f"   ({name}: {time.monotonic() - t0:.1f} s; after: {loads[name]})", flush=True)
+    args.out.mkdir(parents=True, exist_ok=True)
+    report = {"quick": args.quick, "benchmarks": names, "load_after": loads,
+              "elapsed_s": round(time.monotonic() - started, 1),
+              "figures": [f.to_dict() for f in figures]}
+    (args.out / "bench.json").write_text(json.dumps(report, indent=2, default=str))
+    (args.out / "bench.md").write_text(_markdown_table(figures) + "\n")
+    missed = [f for f in figures if f.met is False]
+    print(f"\nbench: {len(figures)} figures, {len(missed)} below target; "
+          f"{args.out / 'bench.json'}; {machine_load()}")
+    for f in missed:
+        print(f"  missed: {f.benchmark}: {f.name.strip()} = {f.value:.4g} {f.unit} (target {f.target})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

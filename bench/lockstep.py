@@ -1,0 +1,319 @@
+"""Benchmark 1: closed-loop lockstep throughput through the ROS graph.
+
+Figures (case2 / step scenario, 10 kHz control, 10 plant sub-steps):
+
+* baseline, no ROS: a Python loop stepping ``SimulatorCore`` (``BallscrewPlant``), the
+  ``ReferenceProfile`` and ``ControllerRuntime`` one period at a time — the Python work of
+  the three nodes without messages — and the fused njit ``simulate_closed_loop``;
+* (a) the graph as separate processes (sim + controller + reference + design node), without
+  and with the recorder, under several executor / Fast DDS publication settings;
+* (b) the same nodes composed in one process (``hls_controller.composed``), without and with
+  the recorder;
+* the per-call wall time of the sim's command callback and the controller's measurement
+  callback inside the composed graph (messages included), and the controller's own
+  ``compute_time_s`` from the bag.
+
+Steps per second are counted from the simulator's resume to its 'finished', as ``hls run``
+counts them; the real-time factor is steps/s over 10,000 steps/s.
+"""
+from __future__ import annotations
+
+import math
+import shutil
+import tempfile
+import time
+from pathlib import Path
+from typing import Callable, Dict, List, Optional, Tuple
+
+from . import Figure, percentile, print_figure
+
+__all__ = ["run", "python_loop_rate", "fused_loop_rate", "lockstep_graph"]
+
+CASE, SCENARIO = "case2", "step"
+CONTROL_RATE_HZ = 10_000.0
+COMMAND = "python -m bench lockstep"
+
+
+def _gains_and_plant():
+    from ballscrew_sim.plant import PlantParameters
+    from hls_controller.runtime import ControllerGains
+    from hls_design.design import design_from_params
+
+    result = design_from_params({"weight.preset": "case2"})
+    return ControllerGains.from_design(result, revision=1), PlantParameters.from_file()
+
+
+def python_loop_rate(n_steps: int) -> Dict[str, float]:
+    """The three nodes' per-step Python work without ROS, stepped by a Python loop.
+
+    Returns
+    -------
+    dict
+        ``steps_per_s`` of the plain loop, and from a second, instrumented pass the mean
+        per-step wall time [µs] of the simulator core (advance + measure), the reference
+        and the controller runtime.
+    """
+    from ballscrew_sim.simulator import SimSettings, SimulatorCore
+    from hls_controller.controller_config import REFERENCE_NODE_NAME, ReferenceNodeConfig, default_params
+    from hls_controller.runtime import ControllerRuntime
+
+    gains, plant = _gains_and_plant()
+    reference_params = default_params(REFERENCE_NODE_NAME)
+    reference_params.update({"profile": "step", "amplitude_m": 1.0e-3, "start_time_s": 0.01})
+    profile = ReferenceNodeConfig.from_params(reference_params).profile
+
+    def fresh():
+        core = SimulatorCore(plant, SimSettings(mode="lockstep"))
+        runtime = ControllerRuntime()
+        runtime.set_gains(gains)
+        core.begin()
+        return core, runtime
+
+    core, runtime = fresh()
+    ts = plant.control_period_s
+    for _ in range(200):  # warm the kernels' dispatch
+        runtime.set_reference(profile.evaluate(core.time_s)[0])
+        core.on_command(runtime.step(core.time_s, core.position_m, core.velocity_m_s))
+    core, runtime = fresh()
+    start = time.perf_counter()
+    for k in range(n_steps):
+        t = k * ts
+        runtime.set_reference(profile.evaluate(t)[0])
+        core.on_command(runtime.step(t, core.position_m, core.velocity_m_s))
+    elapsed = time.perf_counter() - start
+
+    core, runtime = fresh()
+    clock = time.perf_counter_ns
+    sim_ns = ref_ns = ctrl_ns = 0
+    for k in range(n_steps):
+        t = k * ts
+        t0 = clock()
+        runtime.set_reference(profile.evaluate(t)[0])
+        t1 = clock()
+        command = runtime.step(t, core.position_m, core.velocity_m_s)
+        t2 = clock()
+        core.on_command(command)
+        t3 = clock()
+        ref_ns += t1 - t0
+        ctrl_ns += t2 - t1
+        sim_ns += t3 - t2
+    return {"steps_per_s": n_steps / elapsed, "sim_core_us": sim_ns / n_steps / 1e3,
+            "reference_us": ref_ns / n_steps / 1e3, "controller_us": ctrl_ns / n_steps / 1e3}
+
+
+def fused_loop_rate(n_steps: int) -> float:
+    """Control steps per second of ``simulate_closed_loop`` (compiled, warmed up)."""
+    import numpy as np
+
+    from hls_controller.closed_loop import simulate_closed_loop
+
+    gains, plant = _gains_and_plant()
+    reference = np.full(n_steps, plant.initial_position_m)
+    reference[100:] += 1.0e-3
+    simulate_closed_loop(gains, plant, reference[:100])
+    start = time.perf_counter()
+    simulate_closed_loop(gains, plant, reference)
+    return n_steps / (time.perf_counter() - start)
+
+
+def lockstep_graph(duration_s: float, bag_path: Optional[Path], recorder: bool):
+    """The ``hls run --case case2 --scenario step`` graph, ``duration_s`` of sim time."""
+    from hls_controller.graph import Scenario, graph_description
+
+    from .graphrun import graph_without
+
+    graph = graph_description(CASE, SCENARIO, bag_path=bag_path)
+    graph.node("ballscrew_sim").parameters["stop_time_s"] = duration_s
+    graph = Scenario(graph.case, graph.scenario, duration_s, graph.nodes)
+    return graph if recorder else graph_without(graph, ["recorder"])
+
+
+def _process_run(work: Path, duration_s: float, recorder: bool, executor: str,
+                 publication: str) -> Tuple[float, Dict[str, int]]:
+    from .graphrun import run_lockstep_processes
+
+    work.mkdir(parents=True)
+    graph = lockstep_graph(duration_s, work / "bag" if recorder else None, recorder)
+    result = run_lockstep_processes(graph, work, env={
+        "HLS_EXECUTOR": executor, "RMW_FASTRTPS_PUBLICATION_MODE": publication})
+    return result.steps_per_s, result.exit_codes
+
+
+class _CallTimer:
+    """Wraps a node class's callback (before the node is built) to time every call."""
+
+    def __init__(self, cls, name: str) -> None:
+        self.cls, self.name = cls, name
+        self.original = getattr(cls, name)
+        self.times_ns: List[int] = []
+
+    def __enter__(self) -> "_CallTimer":
+        original, times, clock = self.original, self.times_ns, time.perf_counter_ns
+
+        def timed(node, *args):
+            start = clock()
+            original(node, *args)
+            times.append(clock() - start)
+
+        setattr(self.cls, self.name, timed)
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        setattr(self.cls, self.name, self.original)
+
+
+def _composed_run(work: Path, duration_s: float, recorder: bool, synchronous: bool,
+                  share_clock: bool, timers: Tuple[_CallTimer, ...] = ()) -> Dict[str, object]:
+    import os
+
+    from hls_controller.composed import ComposedGraph
+
+    work.mkdir(parents=True)
+    graph = lockstep_graph(duration_s, work / "bag" if recorder else None, recorder)
+    # Explicit either way: ComposedGraph only sets the mode when it is unset.
+    os.environ["RMW_FASTRTPS_PUBLICATION_MODE"] = "SYNCHRONOUS" if synchronous else "ASYNCHRONOUS"
+    with ComposedGraph(graph, work / "params", synchronous_publication=synchronous,
+                       share_sim_clock=share_clock) as composed:
+        composed.wait_ready()
+        start = time.monotonic()
+        progress = composed.run()
+        elapsed = time.monotonic() - start
+        bag = composed.finish()
+    return {"steps_per_s": progress.steps / elapsed, "steps": progress.steps, "bag": bag}
+
+
+def _controller_compute_times(bag: Path) -> Tuple[float, float]:
+    from hls_controller.bag_io import read_bag
+
+    data = read_bag(bag)
+    times = data.controller_state["compute_time_s"] * 1e6
+    return percentile(times, 50), percentile(times, 99)
+
+
+def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
+    """Run benchmark 1 and print its figures; ``quick``: shorter runs, fewer variants."""
+    import os
+
+    import rclpy
+
+    figures: List[Figure] = []
+
+    def add(figure: Figure) -> None:
+        print_figure(figure)
+        figures.append(figure)
+
+    duration_s = 0.5 if quick else 2.0
+    n_steps = int(round(duration_s * CONTROL_RATE_HZ))
+    print(f"lockstep: {CASE}/{SCENARIO}, {duration_s:g} s of sim time = {n_steps} steps per run")
+
+    loop = python_loop_rate(n_steps)
+    fused = fused_loop_rate(max(n_steps, 100_000))
+    base = loop["steps_per_s"]
+    baseline = "Python loop without ROS"
+    add(Figure("lockstep", "baseline: Python loop SimulatorCore+ControllerRuntime", base,
+               "steps/s", command=COMMAND, extra={k: v for k, v in loop.items()}))
+    add(Figure("lockstep", "  sim core per step (advance+measure)", loop["sim_core_us"], "us"))
+    add(Figure("lockstep", "  controller runtime per step", loop["controller_us"], "us",
+               target="< 50", met=loop["controller_us"] < 50))
+    add(Figure("lockstep", "  reference profile per step", loop["reference_us"], "us"))
+    add(Figure("lockstep", "baseline: fused njit closed_loop", fused, "steps/s",
+               baseline=baseline, ratio=fused / base, command=COMMAND))
+
+    work_root = Path(tempfile.mkdtemp(prefix="hls_bench_lockstep_"))
+    saved_mode = os.environ.get("RMW_FASTRTPS_PUBLICATION_MODE")
+    try:
+        # (a) separate processes. The default environment of `hls run` first.
+        process_variants = [("events", "SYNCHRONOUS", False), ("events", "SYNCHRONOUS", True)]
+        if not quick:
+            process_variants = [("single_threaded", "ASYNCHRONOUS", False),
+                                ("events", "ASYNCHRONOUS", False)] + process_variants + [
+                                ("events", "ASYNCHRONOUS", True)]
+        rclpy.init()
+        try:
+            for i, (executor, publication, recorder) in enumerate(process_variants):
+                rate, codes = _process_run(work_root / f"proc{i}", duration_s, recorder, executor,
+                                           publication)
+                target = ">= 5000"
+                add(Figure("lockstep", f"(a) processes, {executor}, {publication.lower()}"
+                           f"{', + recorder' if recorder else ''}", rate, "steps/s",
+                           target=target, met=rate >= 5000, baseline=baseline, ratio=rate / base,
+                           command=COMMAND,
+                           extra={"rtf_10khz": rate / CONTROL_RATE_HZ, "exit_codes": codes,
+                                  "executor": executor, "publication": publication,
+                                  "recorder": recorder}))
+        finally:
+            rclpy.shutdown()
+
+        # (b) composed in one process.
+        composed_variants = [(False, True, True), (True, True, True)]
+        if not quick:
+            composed_variants = [(True, False, False), (True, True, False)] + composed_variants
+        for i, (recorder, synchronous, share_clock) in enumerate(composed_variants):
+            result = _composed_run(work_root / f"comp{i}", duration_s, recorder, synchronous,
+                                   share_clock)
+            rate = float(result["steps_per_s"])
+            label = (f"(b) composed, events, {'synchronous' if synchronous else 'asynchronous'}"
+                     f"{', shared clock' if share_clock else ''}{', + recorder' if recorder else ''}")
+            add(Figure("lockstep", label, rate, "steps/s", target=">= 10000", met=rate >= 10_000,
+                       baseline=baseline, ratio=rate / base, command=COMMAND,
+                       extra={"rtf_10khz": rate / CONTROL_RATE_HZ, "recorder": recorder,
+                              "synchronous": synchronous, "shared_clock": share_clock}))
+            add(Figure("lockstep", "    real-time factor at 10 kHz", rate / CONTROL_RATE_HZ, "",
+                       target=">= 1.0", met=rate >= CONTROL_RATE_HZ))
+            if recorder and result["bag"] is not None:
+                p50, p99 = _controller_compute_times(Path(result["bag"]))
+                add(Figure("lockstep", "    controller compute_time_s (bag) p50", p50, "us",
+                           target="< 50", met=p50 < 50))
+                add(Figure("lockstep", "    controller compute_time_s (bag) p99", p99, "us"))
+
+        # Per-call wall time of the two loop callbacks inside the composed graph.
+        from ballscrew_sim.sim_node import SimNode
+        from hls_controller.controller_node import ControllerNode
+        from hls_controller.reference_node import ReferenceNode
+
+        with _CallTimer(SimNode, "_on_command") as sim_timer, \
+                _CallTimer(ControllerNode, "_on_measurement") as ctrl_timer, \
+                _CallTimer(ReferenceNode, "_on_clock") as ref_timer:
+            _composed_run(work_root / "timed", min(duration_s, 0.5), True, True, True)
+        for label, timer in (("sim _on_command (3 publishes)", sim_timer),
+                             ("controller _on_measurement (2 publishes)", ctrl_timer),
+                             ("reference _on_clock (1 publish)", ref_timer)):
+            us = [t / 1e3 for t in timer.times_ns]
+            add(Figure("lockstep", f"  composed callback: {label} p50", percentile(us, 50), "us",
+                       target="< 50", met=percentile(us, 50) < 50,
+                       extra={"p99_us": percentile(us, 99), "calls": len(us)}))
+    finally:
+        if saved_mode is None:
+            os.environ.pop("RMW_FASTRTPS_PUBLICATION_MODE", None)
+        else:
+            os.environ["RMW_FASTRTPS_PUBLICATION_MODE"] = saved_mode
+        shutil.rmtree(work_root, ignore_errors=True)
+    if out_dir is not None:
+        _plot(figures, Path(out_dir) / "lockstep.png")
+    return figures
+
+
+def _plot(figures: List[Figure], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [f for f in figures if f.unit == "steps/s"]
+    fig, ax = plt.subplots(figsize=(10, 0.45 * len(rows) + 1.5))
+    names = [f.name.replace("baseline: ", "") for f in rows]
+    ax.barh(range(len(rows)), [f.value for f in rows],
+            color=["tab:gray" if "baseline" in f.name else "tab:blue" if f.name.startswith("(a)")
+                   else "tab:green" for f in rows])
+    ax.set_yticks(range(len(rows)), names, fontsize=8)
+    ax.set_xscale("log")
+    for x, style in ((5000, ":"), (10000, "--")):
+        ax.axvline(x, color="k", linestyle=style, linewidth=1)
+    ax.set_xlabel("control steps per wall second (10 kHz control: 10,000 = real time)")
+    ax.set_title("Lockstep closed-loop throughput (dotted: 5k target processes, dashed: 10k composed)")
+    ax.invert_yaxis()
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    print(f"  wrote {path}")
