@@ -141,7 +141,7 @@ class SimNode(Node):
         self._deferred_measurement = False  # first measurement held back until matched
         self._last_immediate_diagnostics = 0.0
         self._rejected_reported = 0
-        self._problems_reported = (0, 0, 0)
+        self._problems_reported = (0, 0, 0, 0)
         self._rate_mark = (time.monotonic(), 0)
         if settings.mode == "lockstep":
             self._watchdog = self.create_timer(min(_PENDING_CHECK_S, settings.lockstep_timeout_s / 2),
@@ -268,11 +268,14 @@ class SimNode(Node):
         if self._core.pending and take_pending(self._command_sub, self._on_command):
             return
         if self._core.check_timeout():
+            republish = self._core.settings.lockstep_republish
             self.get_logger().warning(
                 f"no current command for step {self._core.plant.step} within "
-                f"{self._core.settings.lockstep_timeout_s:g} s; re-publishing the measurement",
+                f"{self._core.settings.lockstep_timeout_s:g} s"
+                + ("; re-publishing the measurement" if republish else "; still waiting"),
                 throttle_duration_sec=5.0)
-            self._measurement_pub.publish(self._measurement)
+            if republish:
+                self._measurement_pub.publish(self._measurement)
             self._report_now()
 
     def _report_now(self) -> None:
@@ -291,7 +294,7 @@ class SimNode(Node):
         self._rate_mark = (now, core.plant.step)
         level = DiagnosticStatus.OK
         message = word
-        problems = (core.timeouts, core.late_commands, core.missed_deadlines)
+        problems = (core.timeouts, core.late_commands, core.missed_deadlines, core.command_timeouts)
         if core.rejected_commands != self._rejected_reported:
             level = DiagnosticStatus.ERROR
             if not core.finished:
@@ -301,6 +304,7 @@ class SimNode(Node):
             level = DiagnosticStatus.WARN
             if not core.finished:
                 message = ("at travel limit" if core.plant.at_limit != 0
+                           else "command timeout: applying 0 A" if problems[3] != self._problems_reported[3]
                            else "lockstep timeout" if problems[0] != self._problems_reported[0]
                            else "late or missing commands")
         self._problems_reported = problems

@@ -60,6 +60,13 @@ class SimSettings:
         0: run forever; otherwise stop after ``round(stop_time_s / Ts)`` steps [s].
     lockstep_timeout_s : float
         Wall time without a command before a timeout is reported [s], > 0.
+    lockstep_republish : bool
+        Re-publish the pending measurement at a lockstep timeout (for a controller that
+        joined late). Off for supervised runs: a Float64 command carries no step number, so
+        a command that was only delayed gets answered twice and shifts the loop by a step.
+    command_timeout_s : float
+        Real-time mode: wall time without a valid command after which 0 A is applied
+        instead of the last command [s]; 0 disables (holds the last command for ever).
     diagnostics_period_s : float
         Wall period of ``/diagnostics`` [s], > 0.
     executor : {'events', 'single_threaded'}
@@ -70,6 +77,8 @@ class SimSettings:
     start_paused: bool = False
     stop_time_s: float = 0.0
     lockstep_timeout_s: float = 1.0
+    lockstep_republish: bool = True
+    command_timeout_s: float = 0.05
     diagnostics_period_s: float = 1.0
     executor: str = "events"
 
@@ -78,8 +87,13 @@ class SimSettings:
             raise PlantParameterError("mode", f"must be one of {MODES}, got {self.mode!r}")
         if self.executor not in EXECUTORS:
             raise PlantParameterError("executor", f"must be one of {EXECUTORS}, got {self.executor!r}")
-        if not isinstance(self.start_paused, bool):
-            raise PlantParameterError("start_paused", f"must be a bool, got {self.start_paused!r}")
+        for name in ("start_paused", "lockstep_republish"):
+            if not isinstance(getattr(self, name), bool):
+                raise PlantParameterError(name, f"must be a bool, got {getattr(self, name)!r}")
+        command_timeout = _finite_number("command_timeout_s", self.command_timeout_s)
+        if command_timeout < 0:
+            raise PlantParameterError("command_timeout_s", f"must be >= 0 (0 = hold), got {command_timeout!r}")
+        object.__setattr__(self, "command_timeout_s", command_timeout)
         stop = _finite_number("stop_time_s", self.stop_time_s)
         if stop < 0:
             raise PlantParameterError("stop_time_s", f"must be >= 0 (0 = no end), got {stop!r}")
@@ -94,7 +108,7 @@ class SimSettings:
     def from_ros_params(cls, flat: Mapping[str, Any]) -> "SimSettings":
         """Build from the flattened parameters (missing names take the defaults)."""
         names = ("mode", "start_paused", "stop_time_s", "lockstep_timeout_s",
-                 "diagnostics_period_s", "executor")
+                 "lockstep_republish", "command_timeout_s", "diagnostics_period_s", "executor")
         return cls(**{name: flat[name] for name in names if name in flat})
 
     def stop_step(self, control_period_s: float) -> int:
@@ -137,6 +151,9 @@ class SimulatorCore:
         self.late_commands = 0
         self.missed_deadlines = 0
         self.ignored_commands = 0
+        self.command_timeouts = 0     # real time: times 0 A was applied for lack of commands
+        self._last_command_wall = clock()
+        self._command_timed_out = False
 
     # --- measurement -----------------------------------------------------------------
     def _measure(self) -> int:
@@ -174,6 +191,9 @@ class SimulatorCore:
         value = self._accept(current_a)
         if self.settings.mode == "realtime":
             self._commands_in_window += 1
+            if math.isfinite(value):
+                self._last_command_wall = self._clock()
+                self._command_timed_out = False
             return Outcome.NOTHING
         if self.finished or not self.pending:
             self.ignored_commands += 1
@@ -195,11 +215,18 @@ class SimulatorCore:
             # Only one command can answer a measurement: the others were late for theirs.
             self.late_commands += self._commands_in_window - 1
         self._commands_in_window = 0
+        timeout = self.settings.command_timeout_s
+        if (timeout > 0.0 and not self._command_timed_out
+                and self._clock() - self._last_command_wall > timeout):
+            # No controller: a held current would keep driving the table (safe state: 0 A).
+            self._command_timed_out, self.last_command_a = True, 0.0
+            self.command_timeouts += 1
         return self._step(self.last_command_a)
 
     def set_paused(self, paused: bool) -> int:
         """Pause (true) or resume (false); resuming may step or measure at once."""
         self.paused = bool(paused)
+        self._last_command_wall = self._clock()
         if self.paused or self.finished:
             return Outcome.NOTHING
         if not self.pending:
@@ -219,6 +246,8 @@ class SimulatorCore:
         self._held, self._held_valid = None, False
         self._commands_in_window = 0
         self.last_command_a = 0.0
+        self._last_command_wall = self._clock()
+        self._command_timed_out = False
         return self.begin()
 
     def restart_wait(self) -> None:
@@ -293,6 +322,7 @@ class SimulatorCore:
             "at_limit": str(plant.at_limit),
             "limit_hits": str(plant.limit_hits),
             "timeouts": str(self.timeouts),
+            "command_timeouts": str(self.command_timeouts),
             "late_commands": str(self.late_commands),
             "missed_deadlines": str(self.missed_deadlines),
             "rejected_commands": str(self.rejected_commands),

@@ -10,6 +10,10 @@ ballscrew_sim:
     start_paused: false         # wait for ~/pause(false) before the first measurement
     stop_time_s: 0.0            # 0 = run forever; else stop after round(stop_time_s/Ts) steps
     lockstep_timeout_s: 1.0     # wall time without a command before a timeout is reported
+    lockstep_republish: true    # re-publish the pending measurement at a timeout (late controller);
+                                # hls run turns it off: an unstamped Float64 command answered twice
+                                # would shift the loop by one step
+    command_timeout_s: 0.05     # real time: no valid command for this long -> apply 0 A (0: hold)
     diagnostics_period_s: 1.0   # wall period of /diagnostics
     executor: events            # events (rclpy.experimental.EventsExecutor) | single_threaded
     plant:                      # Eq. 1, Table 1 of the paper

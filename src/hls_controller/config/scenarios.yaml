@@ -15,7 +15,7 @@ nodes:
 # that no message is published before every subscriber is matched), and frequent recorder
 # counts (the runner stops the publishers only once the bag holds every step).
 common:
-  ballscrew_sim: {mode: lockstep, start_paused: true}
+  ballscrew_sim: {mode: lockstep, start_paused: true, lockstep_republish: false}
   hls_controller: {use_sim_time: true}
   reference_node: {use_sim_time: true}
   recorder: {use_sim_time: true, diagnostics_period_s: 0.2}

@@ -139,6 +139,11 @@ class ControllerGains:
         if n_inputs not in (1, 2):
             raise ControllerError(f"controller.n_inputs must be 1 or 2, got {n_inputs}")
         n, m = int(n_states), int(n_inputs)
+        if n == 0:  # a static gain: leftover state-space entries mean a parameter set of the wrong size
+            for name, values in (("controller.a", a), ("controller.b", b), ("controller.c", c)):
+                if len(list(values)):
+                    raise ControllerError(f"{name} must be empty when controller.n_states is 0, "
+                                          f"got {len(list(values))} values")
         return cls(a=_matrix("controller.a", list(a), (n, n)) if n else np.zeros((0, 0)),
                    b=_matrix("controller.b", list(b), (n, m)) if n else np.zeros((0, m)),
                    c=_matrix("controller.c", list(c), (1, n)) if n else np.zeros((1, 0)),
