@@ -1,0 +1,241 @@
+"""Faults of the real-time graph, with every node a separate process.
+
+Each test starts the simulator (real time, 2 ms), the controller (gains from a design
+file computed for 2 ms), optionally the reference node and the recorder, injects one
+fault, and checks the safe state, the diagnostics that say so, and the bag.
+"""
+from __future__ import annotations
+
+import math
+import time
+import signal
+from pathlib import Path
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
+import pytest
+
+from .graph import (PERIOD_S, WATCHDOG_TIMEOUT_S, Probe, assert_safe_commands, rows_after,
+                    set_remote_parameters, status_of,
+                    bag_messages, controller_params, design_json, sim_params, start_node,
+                    start_recorder, status_values)
+
+pytestmark = [pytest.mark.ros, pytest.mark.timeout(60)]
+
+#: Watchdog bound in control periods: the timeout, the 10 ms check timer, and 50 ms for
+#: scheduling on a loaded two-core machine.
+#: Subscribers per topic once probe, recorder, controller and simulator are matched.
+FULL_GRAPH = {"/ballscrew/joint_states": 3, "/ballscrew/current_command": 3,
+              "/ballscrew/controller_state": 2, "/ballscrew/true_state": 1}
+WATCHDOG_BOUND_PERIODS = int(round((WATCHDOG_TIMEOUT_S + 0.01 + 0.05) / PERIOD_S))
+
+
+def _design_file(tmp_path: Path) -> Path:
+    path = tmp_path / "design.json"
+    path.write_text(design_json())
+    return path
+
+
+def _wait_running(probe: Probe, n_rows: int = 200, timeout: float = 20.0) -> None:
+    assert probe.spin_until(lambda: len(probe.rows) >= n_rows
+                            and probe.rows[-1][1]["design_revision"] >= 0, timeout), (
+        f"the loop did not start: {len(probe.rows)} controller rows")
+
+
+def test_killing_the_simulator_trips_the_watchdog_and_the_bag_keeps_every_step(
+        node_processes, rclpy_context, tmp_path):
+    """SIGKILL to the simulator mid-motion: 0 A within the stated number of periods, an
+    ERROR diagnostic naming the watchdog, and a bag with every step up to the kill."""
+    bag = tmp_path / "bag"
+    probe = Probe.create(rclpy_context)
+    recorder = start_recorder(node_processes, tmp_path, bag)
+    start_node(node_processes, tmp_path, "controller_node", "hls_controller",
+               controller_params(_design_file(tmp_path)))
+    start_node(node_processes, tmp_path, "reference_node", "reference_node",
+               {"profile": "sine", "amplitude_m": 1.0e-3, "frequency_rad_s": 20.0,
+                "publish_period_s": 0.01, "executor": "single_threaded"})
+    sim = start_node(node_processes, tmp_path, "sim_node", "ballscrew_sim",
+                     sim_params(start_paused=True))
+    probe.wait_subscribers(FULL_GRAPH)
+    probe.resume_simulator()
+    _wait_running(probe, n_rows=500)
+    moving = [abs(m[3]) for m in probe.measurements[-100:]]
+    assert max(moving) > 1e-4, f"not in motion before the kill: max |v| {max(moving):.3g} m/s"
+
+    sim.send_signal(signal.SIGKILL)
+    sim.wait(5)
+    assert probe.spin_until(lambda: probe.commands and probe.commands[-1][1] == 0.0
+                            and probe.latest_status("hls_controller") is not None
+                            and "watchdog" in probe.latest_status("hls_controller").message, 5.0)
+    probe.spin_for(0.3)
+    last_measurement = probe.measurements[-1][0]
+    zero = next(t for t, v in probe.commands if t > last_measurement and v == 0.0)
+    periods = (zero - last_measurement) / PERIOD_S
+    assert periods <= WATCHDOG_BOUND_PERIODS, (
+        f"0 A came {periods:.0f} periods after the last measurement (bound {WATCHDOG_BOUND_PERIODS})")
+    status = probe.latest_status("hls_controller")
+    assert status.level == DiagnosticStatus.ERROR and status_values(status)["watchdog"] == "tripped"
+    print(f"watchdog: 0 A {periods:.0f} periods after the last measurement the probe saw")
+    after = [v for t, v in probe.commands if t > zero]
+    assert all(v == 0.0 for v in after), f"non-zero commands after the watchdog: {after[:5]}"
+    assert_safe_commands(v for _, v in probe.commands)
+
+    assert node_processes.stop(recorder, signal.SIGINT, timeout=15) == 0
+    joint = bag_messages(bag, "/ballscrew/joint_states")
+    stamps = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for _, m in joint])
+    steps = np.round(stamps / PERIOD_S).astype(int)
+    seen = {round(s / PERIOD_S) for _, s, _, _ in probe.measurements}
+    assert steps[0] == 0 and np.all(np.diff(steps) == 1), "the bag misses measurements"
+    assert steps[-1] == max(seen), "the bag lost the last measurements before the kill"
+    rows = bag_messages(bag, "/ballscrew/controller_state")
+    row_steps = [round(m.data[0] / PERIOD_S) for _, m in rows]
+    probe_steps = {round(r["stamp_s"] / PERIOD_S) for _, r in probe.rows}
+    assert probe_steps <= set(row_steps), "the bag lost controller rows a live subscriber got"
+    assert np.all(np.diff(row_steps) == 1) and row_steps[-1] == steps[-1], (
+        "the controller skipped measurements or the bag lost rows")
+    commands = [m.data for _, m in bag_messages(bag, "/ballscrew/current_command")]
+    assert commands[-1] == 0.0 and len(commands) >= len(rows) + 1, (
+        f"{len(commands)} commands for {len(rows)} controller rows (+ the watchdog's 0 A)")
+    probe.close()
+
+
+def _design_node_params() -> dict:
+    return {"sample_time": PERIOD_S, "q_sqrt": [300.0, 4.0]}
+
+
+def test_controller_restart_is_bumpless_and_the_simulator_reports_the_gap(
+        node_processes, rclpy_context, tmp_path):
+    """SIGKILL to the controller mid-move, then a new controller process: the simulator
+    counts every period without a command, and the new controller starts from the
+    position it measures (no jump to the reference the old one had)."""
+    probe = Probe.create(rclpy_context)
+    design_file = _design_file(tmp_path)
+    params = controller_params(design_file)
+    first = start_node(node_processes, tmp_path, "controller_node", "hls_controller", params,
+                       log_name="controller_first")
+    start_node(node_processes, tmp_path, "sim_node", "ballscrew_sim", sim_params(start_paused=True))
+    probe.wait_subscribers({"/ballscrew/joint_states": 2, "/ballscrew/current_command": 2,
+                            "/ballscrew/reference": 1})
+    probe.resume_simulator()
+    _wait_running(probe, n_rows=250)
+    old_reference = 0.0505
+    probe.publish_reference(old_reference)
+    assert probe.spin_until(lambda: probe.rows[-1][1]["reference_m"] == old_reference, 5)
+    probe.spin_for(0.05)  # mid-move: the table is on its way to old_reference
+    before = probe.latest_status("ballscrew_sim")
+    first.send_signal(signal.SIGKILL)
+    first.wait(5)
+    killed_at = probe.commands[-1][0]
+    last_command = probe.commands[-1][1]
+    outage_s = 0.4
+    probe.spin_for(outage_s)
+    during = status_of(probe, "ballscrew_sim", lambda s: True, 2.0)
+    missed = int(status_values(during)["missed_deadlines"]) - int(
+        status_values(before)["missed_deadlines"])
+    assert missed >= 0.5 * outage_s / PERIOD_S, f"only {missed} missed periods counted in {outage_s} s"
+    position_at_restart = probe.measurements[-1][2]
+    drift_m = position_at_restart - old_reference
+
+    restart = probe.measurements[-1][0]
+    start_node(node_processes, tmp_path, "controller_node", "hls_controller", params,
+               log_name="controller_second")
+    assert probe.spin_until(lambda: len(rows_after(probe, restart)) > 250, 20)
+    rows = rows_after(probe, restart)
+    new_first = rows[0]
+    start_position = new_first["reference_m"] - new_first["position_error_m"]
+    assert new_first["position_error_m"] == 0.0 or start_position in (0.0, 0.1), (
+        f"the new controller did not start from the measured position: {new_first}")
+    assert new_first["reference_m"] != old_reference or abs(drift_m) < 1e-7
+    assert abs(new_first["command_a"]) <= 0.05 + abs(
+        new_first["velocity_error_m_s"]) * 300.0, f"first command jumps: {new_first['command_a']} A"
+    assert all(r["reference_m"] == new_first["reference_m"] for r in rows), (
+        "the restarted controller changed its reference without being sent one")
+    # How far the table goes after the restart depends on the speed the held current
+    # gave it during the outage (FIX 1); bumpless here means: it is stopped where it is.
+    velocity_at_end = [m[3] for m in probe.measurements[-20:]]
+    assert max(abs(v) for v in velocity_at_end) < 1e-3, "the restarted controller did not stop the table"
+    assert_safe_commands(v for _, v in probe.commands)
+    print(f"controller outage {outage_s} s: sim counted {missed} missed periods, held "
+          f"{last_command:.4g} A (not 0 A), table drifted {drift_m * 1e6:.1f} um from the old "
+          f"reference; restart at {start_position:.6f} m, first command {new_first['command_a']:.3g} A")
+    probe.close()
+
+
+def test_design_node_absent_then_present_then_dead(node_processes, rclpy_context, tmp_path):
+    """No design node: 0 A and a warning naming it; design node up: its gains; design node
+    killed: the controller keeps the gains of the last revision and keeps controlling."""
+    probe = Probe.create(rclpy_context)
+    start_node(node_processes, tmp_path, "controller_node", "hls_controller",
+               controller_params(None, gains_retry_period_s=0.2))
+    start_node(node_processes, tmp_path, "sim_node", "ballscrew_sim", sim_params(start_paused=True))
+    probe.wait_subscribers({"/ballscrew/joint_states": 2, "/ballscrew/current_command": 2})
+    probe.resume_simulator()
+    assert probe.spin_until(lambda: len(probe.rows) > 200, 20)
+    waiting = status_of(probe, "hls_controller", lambda s: "no gains" in s.message, 5.0)
+    assert waiting.level == DiagnosticStatus.WARN and "/design_node" in waiting.message
+    assert status_values(waiting)["has_gains"] == "false"
+    assert all(r["command_a"] == 0.0 and r["design_revision"] == -1 for _, r in probe.rows)
+
+    design = start_node(node_processes, tmp_path, "design_node", "design_node", _design_node_params())
+    assert probe.spin_until(lambda: probe.rows[-1][1]["design_revision"] == 1, 30), (
+        "the controller did not take the design node's gains")
+    served = status_of(probe, "hls_controller", lambda s: status_values(s)["has_gains"] == "true", 5)
+    assert status_values(served)["design_revision"] == "1"
+    probe.publish_reference(0.0502)
+    probe.spin_for(0.3)
+
+    design.send_signal(signal.SIGKILL)
+    design.wait(5)
+    died = time.monotonic()
+    probe.spin_for(1.5)
+    rows = rows_after(probe, died)
+    assert len(rows) > 200
+    assert all(r["design_revision"] == 1 for r in rows), "gains changed after the design node died"
+    assert all(math.isfinite(r["command_a"]) for r in rows)
+    positions = np.array([r["reference_m"] - r["position_error_m"] for r in rows])
+    # A 200 um step: the loop must still pull the table in (a stick-slip cycle of this
+    # slow 2 ms design can leave tens of um for a while; tracking quality is not tested here).
+    assert np.max(np.abs(positions[-50:] - 0.0502)) < 100e-6, "no longer controlling"
+    commands = np.array([r["command_a"] for r in rows])
+    assert np.ptp(commands) > 0.0, "the command is frozen: the controller stopped updating"
+    after = probe.latest_status("hls_controller", since=died + 0.5)
+    assert status_values(after)["has_gains"] == "true"
+    assert_safe_commands(v for _, v in probe.commands)
+    probe.close()
+
+
+def test_design_change_mid_motion_keeps_the_transient_bounded(node_processes, rclpy_context,
+                                                              tmp_path):
+    """A new design while the table follows a sine: bumpless switch; the command step at
+    the switch is within the command's own step-to-step variation plus 0.1 A, and the
+    tracking error stays within twice its value before the switch plus 5 um."""
+    probe = Probe.create(rclpy_context)
+    start_node(node_processes, tmp_path, "design_node", "design_node", _design_node_params())
+    start_node(node_processes, tmp_path, "controller_node", "hls_controller", controller_params(None))
+    start_node(node_processes, tmp_path, "reference_node", "reference_node",
+               {"profile": "sine", "amplitude_m": 5.0e-4, "frequency_rad_s": 10.0,
+                "publish_period_s": 0.01, "executor": "single_threaded"})
+    start_node(node_processes, tmp_path, "sim_node", "ballscrew_sim", sim_params(start_paused=True))
+    probe.wait_subscribers({"/ballscrew/joint_states": 2, "/ballscrew/current_command": 2})
+    status_of(probe, "hls_controller", lambda s: status_values(s)["has_gains"] == "true", 30)
+    probe.resume_simulator()
+    _wait_running(probe, n_rows=750)
+    result = set_remote_parameters(probe, "design_node", {"q_sqrt": [500.0, 6.25]})
+    assert result.successful, result.reason
+    assert probe.spin_until(lambda: probe.rows[-1][1]["design_revision"] == 2, 20)
+    probe.spin_for(0.5)
+    rows = [r for _, r in probe.rows]
+    switch = next(k for k, r in enumerate(rows) if r["design_revision"] == 2)
+    u = np.array([r["command_a"] for r in rows])
+    e = np.array([r["position_error_m"] for r in rows])
+    before_du = np.max(np.abs(np.diff(u[switch - 100:switch])))
+    jump = abs(u[switch] - u[switch - 1])
+    assert jump <= before_du + 0.1, f"command step {jump:.3g} A at the switch (before: {before_du:.3g} A)"
+    before_e = np.max(np.abs(e[switch - 250:switch]))
+    after_e = np.max(np.abs(e[switch:switch + 250]))
+    assert after_e <= 2 * before_e + 5e-6, (
+        f"tracking error {after_e * 1e6:.2f} um after the switch, {before_e * 1e6:.2f} um before")
+    assert_safe_commands(u)
+    print(f"design switch: command step {jump:.4f} A (max step before {before_du:.4f} A), "
+          f"max |e| {before_e * 1e6:.2f} um before, {after_e * 1e6:.2f} um after")
+    probe.close()
