@@ -12,6 +12,9 @@ import os
 os.environ["ROS_DOMAIN_ID"] = os.environ.get("HLS_TEST_DOMAIN_ID") or str(1 + os.getpid() % 100)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+# Synchronous publication puts a sample on the wire inside publish(): a process killed right
+# after publishing has still delivered it (with the asynchronous default it dies queued).
+os.environ.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS")
 os.environ.setdefault("PYTHONUNBUFFERED", "1")
 os.environ.setdefault("MPLBACKEND", "Agg")
 

@@ -80,7 +80,9 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
                                         duration_s=duration_s)
     (out_dir / "logs").mkdir(parents=True, exist_ok=True)
     procs: Dict[str, _Process] = {}
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    # Synchronous publication: a sample is on the wire when publish() returns, so nothing a
+    # node published is lost if it dies, and the lockstep round trip is shorter.
+    env = {"RMW_FASTRTPS_PUBLICATION_MODE": "SYNCHRONOUS", **os.environ, "PYTHONUNBUFFERED": "1"}
     summary: Dict[str, object] = {"case": case, "scenario": scenario, "duration_s": graph.duration_s,
                                   "bag": str(bag_path)}
 
