@@ -91,7 +91,7 @@ def test_lockstep_process_exact_counts_and_identity_with_offline(node_processes,
     from ballscrew_sim.plant import BallscrewPlant
 
     stop_time = STOP_STEPS * params.control_period_s
-    sim = node_processes.start("sim_node", ["--ros-args", "-p", "start_paused:=true",
+    sim = node_processes.start("sim_node", ["--ros-args", "-p", "start_paused:=true", "-p", "lockstep_republish:=false",
                                             "-p", f"stop_time_s:={stop_time!r}"])
     probe = Probe(rclpy_context, pi_law(params))
     executor = SingleThreadedExecutor(context=rclpy_context)

@@ -54,7 +54,7 @@ def test_lockstep_graph_equals_offline_loop_and_follows_new_designs(node_process
 
     sim_time = ["-p", "use_sim_time:=true"]
     design = node_processes.start("design_node", ["--ros-args", *sim_time])
-    sim = node_processes.start("sim_node", ["--ros-args", "-p", "start_paused:=true",
+    sim = node_processes.start("sim_node", ["--ros-args", "-p", "start_paused:=true", "-p", "lockstep_republish:=false",
                                             "-p", f"stop_time_s:={STOP_TIME_S}"])
     controller = node_processes.start("controller_node", ["--ros-args", *sim_time,
                                                           "-p", "diagnostics_period_s:=0.2"])

@@ -493,7 +493,7 @@ def test_lockstep_graph_uses_the_profile_at_every_measurement_stamp(node_process
     sim_time = ["-p", "use_sim_time:=true"]
     processes = [
         node_processes.start("design_node", ["--ros-args", *sim_time]),
-        node_processes.start("sim_node", ["--ros-args", "-p", "start_paused:=true",
+        node_processes.start("sim_node", ["--ros-args", "-p", "start_paused:=true", "-p", "lockstep_republish:=false",
                                           "-p", f"stop_time_s:={GRAPH_STEPS * 1e-4}"]),
         node_processes.start("controller_node", ["--ros-args", *sim_time,
                                                  "-p", "diagnostics_period_s:=0.2"]),
