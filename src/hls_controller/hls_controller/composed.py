@@ -64,8 +64,7 @@ RECORDED_TOPICS = ("/ballscrew/joint_states", "/ballscrew/true_state", "/ballscr
 #: (topic, subscribing node, publishing node) links the lockstep loop depends on.
 LOOP_LINKS = (("/ballscrew/joint_states", "hls_controller", "ballscrew_sim"),
               ("/ballscrew/current_command", "ballscrew_sim", "hls_controller"),
-              ("/clock", "reference_node", "ballscrew_sim"),
-              ("/ballscrew/reference", "hls_controller", "reference_node"))
+              ("/ballscrew/reference_trajectory", "hls_controller", "reference_node"))
 
 
 class ComposedError(RuntimeError):

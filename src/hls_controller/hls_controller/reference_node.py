@@ -126,7 +126,12 @@ class ReferenceNode(Node):
         if self._timer is not None:
             self.destroy_timer(self._timer)
             self._timer = None
-        if self._config.output == "trajectory" or self._config.publish_period_s == 0.0:
+        if self._config.output == "trajectory":
+            # Published once; nothing to do per tick, so no 10 kHz /clock subscription.
+            if self._clock_sub is not None:
+                self.destroy_subscription(self._clock_sub)
+                self._clock_sub = None
+        elif self._config.publish_period_s == 0.0:
             if self._clock_sub is None:
                 self._clock_sub = self.create_subscription(Clock, "/clock", self._on_clock, DATA_QOS)
         else:
