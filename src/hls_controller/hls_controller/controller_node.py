@@ -22,7 +22,6 @@ Thin shell around :class:`hls_controller.runtime.ControllerRuntime`:
 from __future__ import annotations
 
 import math
-import os
 import sys
 import time
 from pathlib import Path
@@ -638,31 +637,13 @@ def spin_until_shutdown(executor, context=None) -> None:
 
 def main(args: Optional[List[str]] = None) -> int:
     """Console script ``controller_node``; returns the exit status."""
-    from .node_cli import check_command_line
+    from .node_cli import run_node
 
-    code = check_command_line(args, "controller_node",
-                              "Discrete H-infinity loop-shaping controller of the ball-screw axis: one "
-                              "update per /ballscrew/joint_states measurement, current command on "
-                              "/ballscrew/current_command.", "config/controller_node.yaml of hls_controller")
-    if code is not None:
-        return code
-    rclpy.init(args=args)
-    try:
-        try:
-            node = ControllerNode()
-        except ControllerConfigError as exc:
-            print(f"controller_node: invalid parameter: {exc}", file=sys.stderr)
-            return 1
-        executor = make_executor(os.environ.get(EXECUTOR_ENV) or node._config.executor)
-        executor.add_node(node)
-        try:
-            spin_until_shutdown(executor)
-        finally:
-            executor.shutdown()
-            node.destroy_node()
-    finally:
-        rclpy.try_shutdown()
-    return 0
+    return run_node(args, "controller_node",
+                    "Discrete H-infinity loop-shaping controller of the ball-screw axis: one "
+                    "update per /ballscrew/joint_states measurement, current command on "
+                    "/ballscrew/current_command.", "config/controller_node.yaml of hls_controller",
+                    ControllerNode, (ControllerConfigError,), lambda node: node._config.executor)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -2,10 +2,11 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
-from typing import List, Optional
+from typing import Any, Callable, List, Optional, Tuple, Type
 
-__all__ = ["check_command_line"]
+__all__ = ["check_command_line", "run_node"]
 
 
 def check_command_line(argv: Optional[List[str]], prog: str, description: str,
@@ -27,3 +28,34 @@ def check_command_line(argv: Optional[List[str]], prog: str, description: str,
     except SystemExit as exit_:
         return int(exit_.code or 0)
     return None
+
+
+def run_node(args: Optional[List[str]], prog: str, description: str, params_file: str,
+             make_node: Callable[[], Any], config_errors: Tuple[Type[Exception], ...],
+             executor_kind: Callable[[Any], str]) -> int:
+    """The ``main()`` of a node executable: ``--help``, rclpy start-up, one node spun until
+    SIGINT/SIGTERM, and a clean shutdown. Returns the exit status (1: invalid parameters)."""
+    code = check_command_line(args, prog, description, params_file)
+    if code is not None:
+        return code
+    import rclpy
+
+    from .controller_node import EXECUTOR_ENV, make_executor, spin_until_shutdown
+
+    rclpy.init(args=args)
+    try:
+        try:
+            node = make_node()
+        except config_errors as exc:
+            print(f"{prog}: invalid parameter: {exc}", file=sys.stderr)
+            return 1
+        executor = make_executor(os.environ.get(EXECUTOR_ENV) or executor_kind(node))
+        executor.add_node(node)
+        try:
+            spin_until_shutdown(executor)
+        finally:
+            executor.shutdown()
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+    return 0

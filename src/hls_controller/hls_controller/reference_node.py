@@ -26,7 +26,6 @@ parameter named (the old profile stays); an accepted change applies from the nex
 from __future__ import annotations
 
 import math
-import os
 import sys
 from pathlib import Path
 from typing import Any, List, Optional, Union
@@ -40,8 +39,7 @@ from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from .controller_config import REFERENCE_NODE_NAME, ReferenceNodeConfig, default_params
-from .controller_node import (DATA_QOS, EXECUTOR_ENV, TRAJECTORY_QOS, TRAJECTORY_TOPIC,
-                              make_executor, spin_until_shutdown)
+from .controller_node import DATA_QOS, TRAJECTORY_QOS, TRAJECTORY_TOPIC
 from .errors import ControllerError
 from .references import time_from_stamp, trajectory_points
 from .trajectory import JOINT_NAME
@@ -210,33 +208,15 @@ class ReferenceNode(Node):
 
 def main(args: Optional[List[str]] = None) -> int:
     """Console script ``reference_node``; returns the exit status."""
-    from .node_cli import check_command_line
+    from .node_cli import run_node
 
-    code = check_command_line(args, "reference_node",
-                              "Step, ramp, sine and trapezoid position references, in sim time: "
-                              "once as a stamped trajectory on /ballscrew/reference_trajectory "
-                              "(output: trajectory, default) or streamed on /ballscrew/reference "
-                              "(and /ballscrew/reference_velocity) (output: stream).",
-                              "config/reference_node.yaml of hls_controller")
-    if code is not None:
-        return code
-    rclpy.init(args=args)
-    try:
-        try:
-            node = ReferenceNode()
-        except ControllerError as exc:
-            print(f"reference_node: invalid parameter: {exc}", file=sys.stderr)
-            return 1
-        executor = make_executor(os.environ.get(EXECUTOR_ENV) or "events")
-        executor.add_node(node)
-        try:
-            spin_until_shutdown(executor)
-        finally:
-            executor.shutdown()
-            node.destroy_node()
-    finally:
-        rclpy.try_shutdown()
-    return 0
+    return run_node(args, "reference_node",
+                    "Step, ramp, sine and trapezoid position references, in sim time: "
+                    "once as a stamped trajectory on /ballscrew/reference_trajectory "
+                    "(output: trajectory, default) or streamed on /ballscrew/reference "
+                    "(and /ballscrew/reference_velocity) (output: stream).",
+                    "config/reference_node.yaml of hls_controller",
+                    ReferenceNode, (ControllerError,), lambda node: "events")
 
 
 if __name__ == "__main__":  # pragma: no cover

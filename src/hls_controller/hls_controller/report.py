@@ -308,6 +308,16 @@ def _time_origin(run: RunSignals) -> float:
     return float(run.time_s[0])
 
 
+def _save(figure, path: Path, title: str) -> Path:
+    """Title, lay out, write the PNG (creating its directory) and free the figure."""
+    figure.suptitle(title)
+    figure.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=110)
+    _plt().close(figure)
+    return path
+
+
 def plot_position(runs: Sequence[RunSignals], path: Path, title: str) -> Path:
     """Position and reference [mm] against time (top), error r - y [µm] (bottom)."""
     plt = _plt()
@@ -337,12 +347,7 @@ def plot_position(runs: Sequence[RunSignals], path: Path, title: str) -> Path:
         limit = 1e6 * 0.1 * max(sizes) if max(sizes) > 0 else None
         if limit:
             lower.set_ylim(-limit, limit)
-    figure.suptitle(title)
-    figure.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    return _save(figure, path, title)
 
 
 def plot_current(runs: Sequence[RunSignals], path: Path, title: str) -> Path:
@@ -358,12 +363,7 @@ def plot_current(runs: Sequence[RunSignals], path: Path, title: str) -> Path:
     axes.grid(True, alpha=0.3)
     if any(run.current_a.size for run in runs):
         axes.legend(loc="best")
-    figure.suptitle(title)
-    figure.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    return _save(figure, path, title)
 
 
 def plot_velocity(runs: Sequence[RunSignals], path: Path, title: str) -> Path:
@@ -377,12 +377,7 @@ def plot_velocity(runs: Sequence[RunSignals], path: Path, title: str) -> Path:
     axes.set_ylabel("table velocity [mm/s]")
     axes.grid(True, alpha=0.3)
     axes.legend(loc="best")
-    figure.suptitle(title)
-    figure.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    return _save(figure, path, title)
 
 
 # --------------------------------------------------------------------------------------
