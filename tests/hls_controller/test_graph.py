@@ -101,8 +101,9 @@ def test_lockstep_graph_equals_offline_loop_and_follows_new_designs(node_process
         _spin_until(executor, lambda: False, 0.5)  # let the last matches settle
         pause = bench.create_client(SetBool, "/ballscrew_sim/pause")
         assert _call(executor, pause, SetBool.Request(data=False)).success
-        assert _spin_until(executor, lambda: len(states) >= STEPS and len(truth) >= STEPS, 60.0), \
-            (len(states), len(truth), node_processes.log_text(sim)[-2000:])
+        assert _spin_until(executor, lambda: len(states) >= STEPS and len(truth) >= STEPS
+                           and len(commands) >= STEPS, 60.0), \
+            (len(states), len(truth), len(commands), node_processes.log_text(sim)[-2000:])
         _spin_until(executor, lambda: False, 0.3)
         assert len(states) == STEPS and len(commands) == STEPS and len(truth) == STEPS
 

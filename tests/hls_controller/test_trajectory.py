@@ -541,10 +541,13 @@ def test_lockstep_graph_uses_the_profile_at_every_measurement_stamp(node_process
         assert _spin_until(executor, pause.service_is_ready, 10.0)
         future = pause.call_async(SetBool.Request(data=False))
         assert _spin_until(executor, future.done, 10.0) and future.result().success
+        # The commands too: the comparison with the offline loop needs every one of them.
         assert _spin_until(executor, lambda: len(states) >= GRAPH_STEPS
-                           and len(joints) >= GRAPH_STEPS, 60.0), (len(states), len(joints))
+                           and len(joints) >= GRAPH_STEPS and len(commands) >= GRAPH_STEPS,
+                           60.0), (len(states), len(joints), len(commands))
         _spin_until(executor, lambda: False, 0.3)
         assert len(states) == GRAPH_STEPS and len(joints) == GRAPH_STEPS
+        assert len(commands) == GRAPH_STEPS
 
         rows = np.array(states)
         stamps = np.array([time_from_ns(ns) for ns in joints])
