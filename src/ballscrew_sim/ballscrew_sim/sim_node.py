@@ -250,10 +250,13 @@ class SimNode(Node):
 
     def _subscribers_matched(self) -> bool:
         """Every subscriber the graph knows of is matched to our publishers at the DDS level."""
+        # At least one command publisher (the controller) must be matched: our own discovery
+        # may lag another node's, and "every known subscriber" is vacuous while we know none.
         commands = self._command_sub
         return (all(pub.get_subscription_count() >= self.count_subscribers(pub.topic_name)
                     for pub in (self._clock_pub, self._truth_pub, self._measurement_pub))
-                and commands.get_publisher_count() >= self.count_publishers(commands.topic_name))
+                and self._measurement_pub.get_subscription_count() >= 1
+                and commands.get_publisher_count() >= max(1, self.count_publishers(commands.topic_name)))
 
     def _check_timeout(self) -> None:
         if self._deferred_measurement:
