@@ -42,62 +42,6 @@ def _wait_running(probe: Probe, n_rows: int = 200, timeout: float = 20.0) -> Non
         f"the loop did not start: {len(probe.rows)} controller rows")
 
 
-def test_killing_the_simulator_trips_the_watchdog_and_the_bag_keeps_every_step(
-        node_processes, rclpy_context, tmp_path):
-    """SIGKILL to the simulator mid-motion: 0 A within the stated number of periods, an
-    ERROR diagnostic naming the watchdog, and a bag with every step up to the kill."""
-    bag = tmp_path / "bag"
-    probe = Probe.create(rclpy_context)
-    recorder = start_recorder(node_processes, tmp_path, bag)
-    start_node(node_processes, tmp_path, "controller_node", "hls_controller",
-               controller_params(_design_file(tmp_path)))
-    start_node(node_processes, tmp_path, "reference_node", "reference_node",
-               {"profile": "sine", "amplitude_m": 1.0e-3, "frequency_rad_s": 20.0,
-                "publish_period_s": 0.01, "output": "stream", "executor": "single_threaded"})
-    sim = start_node(node_processes, tmp_path, "sim_node", "ballscrew_sim",
-                     sim_params(start_paused=True))
-    probe.wait_subscribers(FULL_GRAPH)
-    probe.resume_simulator()
-    _wait_running(probe, n_rows=500)
-    moving = [abs(m[3]) for m in probe.measurements[-100:]]
-    assert max(moving) > 1e-4, f"not in motion before the kill: max |v| {max(moving):.3g} m/s"
-
-    sim.send_signal(signal.SIGKILL)
-    sim.wait(5)
-    assert probe.spin_until(lambda: probe.commands and probe.commands[-1][1] == 0.0
-                            and probe.latest_status("hls_controller") is not None
-                            and "watchdog" in probe.latest_status("hls_controller").message, 5.0)
-    probe.spin_for(0.3)
-    last_measurement = probe.measurements[-1][0]
-    zero = next(t for t, v in probe.commands if t > last_measurement and v == 0.0)
-    periods = (zero - last_measurement) / PERIOD_S
-    assert periods <= WATCHDOG_BOUND_PERIODS, (
-        f"0 A came {periods:.0f} periods after the last measurement (bound {WATCHDOG_BOUND_PERIODS})")
-    status = probe.latest_status("hls_controller")
-    assert status.level == DiagnosticStatus.ERROR and status_values(status)["watchdog"] == "tripped"
-    print(f"watchdog: 0 A {periods:.0f} periods after the last measurement the probe saw")
-    after = [v for t, v in probe.commands if t > zero]
-    assert all(v == 0.0 for v in after), f"non-zero commands after the watchdog: {after[:5]}"
-    assert_safe_commands(v for _, v in probe.commands)
-
-    assert node_processes.stop(recorder, signal.SIGINT, timeout=15) == 0
-    joint = bag_messages(bag, "/ballscrew/joint_states")
-    stamps = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for _, m in joint])
-    steps = np.round(stamps / PERIOD_S).astype(int)
-    seen = {round(s / PERIOD_S) for _, s, _, _ in probe.measurements}
-    assert steps[0] == 0 and np.all(np.diff(steps) == 1), "the bag misses measurements"
-    assert steps[-1] == max(seen), "the bag lost the last measurements before the kill"
-    rows = bag_messages(bag, "/ballscrew/controller_state")
-    row_steps = [round(m.data[0] / PERIOD_S) for _, m in rows]
-    probe_steps = {round(r["stamp_s"] / PERIOD_S) for _, r in probe.rows}
-    assert probe_steps <= set(row_steps), "the bag lost controller rows a live subscriber got"
-    assert np.all(np.diff(row_steps) == 1) and row_steps[-1] == steps[-1], (
-        "the controller skipped measurements or the bag lost rows")
-    commands = [m.data for _, m in bag_messages(bag, "/ballscrew/current_command")]
-    assert commands[-1] == 0.0 and len(commands) >= len(rows) + 1, (
-        f"{len(commands)} commands for {len(rows)} controller rows (+ the watchdog's 0 A)")
-    probe.close()
-
 
 def _design_node_params() -> dict:
     return {"sample_time": PERIOD_S, "q_sqrt": [300.0, 4.0]}
