@@ -304,6 +304,11 @@ class BallscrewPlant:
         self._p = params.to_array()
         self.state = np.zeros(kernel.STATE_SIZE, dtype=np.float64)
         self.reset()
+        # numba loads a kernel from its cache at the first call (~0.1 s): here, on a scratch
+        # copy of the state, rather than in the first control period of a run.
+        scratch = self.state.copy()
+        kernel.measure(scratch, self._p, 0.0)
+        kernel.advance_period(scratch, 0.0, self._p)
 
     @property
     def params(self) -> PlantParameters:

@@ -43,6 +43,7 @@ from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
 from ballscrew_sim.errors import BallscrewSimError, PlantParameterError
+from ballscrew_sim.executors import EXECUTOR_ENV, make_executor, spin, take_pending
 from ballscrew_sim.params_file import NODE_NAME, default_params_path, load_sim_params
 from ballscrew_sim.plant import PlantParameters
 from ballscrew_sim.simulator import Outcome, SimSettings, SimulatorCore
@@ -51,7 +52,6 @@ __all__ = ["SimNode", "main", "spin", "make_executor", "take_pending", "DATA_QOS
            "EXECUTOR_ENV"]
 
 JOINT_NAME = "ballscrew"
-EXECUTOR_ENV = "HLS_EXECUTOR"
 # Reliable, KEEP_LAST 10000 (1 s at 10 kHz): a lagging subscriber (the recorder) may fall
 # that far behind before a sample is overwritten. KEEP_ALL would block the publisher instead,
 # and a publish that blocks past Fast DDS's max_blocking_time fails and stops the node.
@@ -62,20 +62,6 @@ _READ_ONLY = ("mode", "control_period_s", "executor")
 _PENDING_CHECK_S = 0.02  # wall period of the look for commands a missed wake-up left queued
 
 
-def take_pending(subscription, callback) -> int:
-    """Take and handle every message queued on ``subscription``; returns how many.
-
-    A guard against missed executor wake-ups: the messages are taken exactly as the
-    executor would take them, so a message is never handled twice.
-    """
-    taken = 0
-    while True:
-        with subscription.handle:
-            info = subscription.handle.take_message(subscription.msg_type, subscription.raw)
-        if info is None:
-            return taken
-        callback(info[0])
-        taken += 1
 _IMMEDIATE_DIAGNOSTICS_MIN_S = 0.2  # a burst of bad commands yields at most 5 reports/s
 
 
@@ -330,33 +316,6 @@ class SimNode(Node):
     def reset(self) -> None:
         """Same as the ``~/reset`` service."""
         self._apply(self._core.reset())
-
-
-def make_executor(choice: str, context=None):
-    """``events`` -> rclpy.experimental.EventsExecutor (if importable), else single-threaded."""
-    if choice == "events":
-        try:
-            from rclpy.experimental import EventsExecutor
-            return EventsExecutor(context=context)
-        except ImportError:
-            pass
-    from rclpy.executors import SingleThreadedExecutor
-    return SingleThreadedExecutor(context=context)
-
-
-def spin(executor, context=None) -> None:
-    """Spin until the context shuts down (SIGINT, SIGTERM or ``rclpy.shutdown``).
-
-    ``executor.spin()`` is not used: with the rclpy 7.1 wheels the EventsExecutor's
-    ``spin()`` busy-waits at 100 % CPU and ignores SIGINT, while ``spin_once`` with a
-    timeout blocks properly and returns when the context shuts down.
-    """
-    context = context or rclpy.get_default_context()
-    try:
-        while context.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
 
 
 def _check_command_line(argv: List[str]) -> None:

@@ -31,6 +31,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Sequence
 
+from ballscrew_sim.executors import freeze_start_up_heap, make_executor
+
 from .graph import GraphError, NodeSpec, Scenario, graph_description, write_params_file
 
 __all__ = ["ComposedError", "ComposedGraph", "ComposedProgress", "NODE_CLASSES", "EXECUTORS",
@@ -171,7 +173,7 @@ class ComposedGraph:
                 except Exception as exc:  # noqa: BLE001 - each node class has its own error type
                     raise ComposedError(f"node {name}: {type(exc).__name__}: {exc}") from exc
             self.shared_clocks = self.share_sim_clock() if share_sim_clock else 0
-            self.executor = self._make_executor(executor)
+            self.executor = make_executor(executor, self.context)
             for node in self.nodes.values():
                 self.executor.add_node(node)
         except BaseException:
@@ -212,18 +214,6 @@ class ComposedGraph:
             source.detach_node()
             leader.attach_clock(node.get_clock())
         return len(sources) - 1
-
-    def _make_executor(self, kind: str):
-        if kind == "events":
-            try:
-                from rclpy.experimental import EventsExecutor
-
-                return EventsExecutor(context=self.context)
-            except ImportError:  # pragma: no cover - rclpy without the experimental executor
-                pass
-        from rclpy.executors import SingleThreadedExecutor
-
-        return SingleThreadedExecutor(context=self.context)
 
     # -- context manager ----------------------------------------------------------------
     def __enter__(self) -> "ComposedGraph":
@@ -287,36 +277,6 @@ class ComposedGraph:
                 missing.append(f"{topic} (recorder not subscribed)")
         return missing
 
-    def warm_kernels(self) -> None:
-        """Run the plant and controller kernels once on scratch copies of the nodes' data.
-
-        numba loads (or compiles) a kernel for its argument types at the first call; in the
-        nodes that first call is the first step after the resume and costs about 0.2 s of
-        the run (the sim's measure/advance and the controller's update). Calling them here,
-        with arrays of the same types as the nodes pass, moves that cost before the start.
-        Nothing of the nodes' state is changed.
-        """
-        import numpy as np
-
-        from ballscrew_sim import kernel as plant_kernel
-
-        from . import kernel as controller_kernel
-
-        plant = self.sim.core.plant
-        state = plant.state.copy()
-        parameters = plant.param_array.copy()
-        plant_kernel.measure(state, parameters, 0.0)
-        plant_kernel.advance_period(state, 0.0, parameters)
-        controller = self.controller.runtime.controller
-        if controller is None:
-            return
-        gains = controller.latest_gains
-        options = controller.options
-        controller_kernel.controller_step(
-            np.zeros(gains.n_states), gains.a, gains.b, gains.c, gains.d,
-            controller.anti_windup_gain, np.zeros(gains.n_inputs), options.feedforward.to_array(),
-            0.0, options.current_limit_a, options.anti_windup_code)
-
     def wait_ready(self, timeout_s: float = 30.0, settle_s: float = 0.3) -> float:
         """Spin until :meth:`missing` is empty, then ``settle_s`` more; returns the wait [s].
 
@@ -332,7 +292,6 @@ class ComposedGraph:
             self.executor.spin_once(timeout_sec=0.02)
             missing = self.missing()
             if not missing:
-                self.warm_kernels()
                 # Graph discovery reports endpoints before every reader/writer pair is
                 # matched; the supervisor gives the last matches the same grace.
                 self.spin_for(settle_s)
@@ -396,6 +355,7 @@ class ComposedGraph:
         timer = sim.create_timer(0.02, check, clock=Clock(clock_type=ClockType.STEADY_TIME))
         try:
             with stop:
+                freeze_start_up_heap()
                 sim.set_paused(False)
                 while not done.done() and self.context.ok():
                     executor.spin_until_future_complete(done, timeout_sec=1.0)

@@ -42,7 +42,7 @@ from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from ballscrew_sim.sim_node import take_pending
+from ballscrew_sim.executors import EXECUTOR_ENV, take_pending
 
 from . import controller_record
 from . import controller_state as cs
@@ -58,7 +58,6 @@ from .trajectory import JOINT_NAME, ReferenceTrajectory, TrajectoryError, stamp_
 __all__ = ["ControllerNode", "main", "DATA_QOS", "TRAJECTORY_QOS", "TRAJECTORY_TOPIC",
            "JOINT_NAME", "EXECUTOR_ENV"]
 
-EXECUTOR_ENV = "HLS_EXECUTOR"
 # Reliable, KEEP_LAST 10000 (1 s at 10 kHz): a lagging subscriber (the recorder) may fall
 # that far behind before a sample is overwritten. KEEP_ALL would block the publisher instead,
 # and a publish that blocks past Fast DDS's max_blocking_time fails and stops the node.
@@ -606,33 +605,6 @@ def _text(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     return str(value)
-
-
-def make_executor(kind: str, context=None):
-    """``events`` (rclpy.experimental.EventsExecutor, if present) or ``single_threaded``."""
-    if kind == "events":
-        try:
-            from rclpy.experimental import EventsExecutor
-
-            return EventsExecutor(context=context)
-        except ImportError:  # pragma: no cover - older rclpy
-            pass
-    return SingleThreadedExecutor(context=context)
-
-
-def spin_until_shutdown(executor, context=None) -> None:
-    """Spin until the context shuts down (SIGINT, SIGTERM or ``rclpy.shutdown``).
-
-    ``executor.spin()`` is not used: with the rclpy 7.1 wheels the EventsExecutor's
-    ``spin()`` busy-waits without running timers and ignores SIGINT, while ``spin_once``
-    with a timeout blocks properly and returns when the context shuts down.
-    """
-    context = context or rclpy.get_default_context()
-    try:
-        while context.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
 
 
 def main(args: Optional[List[str]] = None) -> int:

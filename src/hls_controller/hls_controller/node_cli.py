@@ -40,7 +40,7 @@ def run_node(args: Optional[List[str]], prog: str, description: str, params_file
         return code
     import rclpy
 
-    from .controller_node import EXECUTOR_ENV, make_executor, spin_until_shutdown
+    from ballscrew_sim.executors import EXECUTOR_ENV, make_executor, spin
 
     rclpy.init(args=args)
     try:
@@ -52,7 +52,7 @@ def run_node(args: Optional[List[str]], prog: str, description: str, params_file
         executor = make_executor(os.environ.get(EXECUTOR_ENV) or executor_kind(node))
         executor.add_node(node)
         try:
-            spin_until_shutdown(executor)
+            spin(executor)
         finally:
             executor.shutdown()
             node.destroy_node()

@@ -49,6 +49,8 @@ from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
 
+from ballscrew_sim.executors import freeze_start_up_heap, make_executor
+
 from .bag_io import (DESIGN_TOPIC, MAX_CHUNK_SIZE_BYTES, MIN_CHUNK_SIZE_BYTES, BagError, BagWriter,
                      jazzy_typestore, message_definition, share_prefixes)
 
@@ -670,16 +672,6 @@ class RecorderNode(Node):
 # Process entry point
 # --------------------------------------------------------------------------------------
 
-def _make_executor(kind: str, context):
-    if kind == "events":
-        from rclpy.experimental import EventsExecutor
-
-        return EventsExecutor(context=context)
-    from rclpy.executors import SingleThreadedExecutor
-
-    return SingleThreadedExecutor(context=context)
-
-
 def run(args: Optional[List[str]] = None) -> int:
     """Run the recorder until SIGINT/SIGTERM; then drain, close the bag and return 0.
 
@@ -699,8 +691,9 @@ def run(args: Optional[List[str]] = None) -> int:
         except (RecorderConfigError, BagError) as err:
             print(f"recorder: {err}", file=sys.stderr)
             return 2
-        executor = _make_executor(node.config.executor, node.context)
+        executor = make_executor(node.config.executor, node.context)
         executor.add_node(node)
+        freeze_start_up_heap()
         while not stop:
             executor.spin_once(timeout_sec=0.1)
         node.get_logger().info(f"signal {signal.Signals(stop[0]).name}: draining and closing "

@@ -376,6 +376,11 @@ class DiscreteController:
         self._install(gains, self._anti_windup_gain(gains))
         self._state = np.zeros(gains.n_states)
         self.last_command_a = 0.0
+        # numba loads the kernel from its cache at the first call (~0.1 s): here, on scratch
+        # arrays, rather than in the first control period after the gains arrive.
+        kernel.controller_step(np.zeros(gains.n_states), gains.a, gains.b, gains.c, gains.d,
+                               self._l_aw, np.zeros(gains.n_inputs), self._ff, 0.0, self._limit,
+                               self._aw_code)
 
     # -- configuration ------------------------------------------------------------------
     def _anti_windup_gain(self, gains: ControllerGains) -> np.ndarray:

@@ -1,0 +1,81 @@
+"""Executor choice and the spin loop shared by every node executable of the suite.
+
+No node logic lives here; :mod:`ballscrew_sim.sim_node`, the controller, reference and
+recorder nodes of ``hls_controller`` and the composed graph all spin through these three
+functions, so a fix to how the suite spins reaches every node at once.
+"""
+from __future__ import annotations
+
+import gc
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+__all__ = ["EXECUTOR_ENV", "make_executor", "freeze_start_up_heap", "spin", "take_pending"]
+
+#: Environment variable that overrides a node's ``executor`` parameter.
+EXECUTOR_ENV = "HLS_EXECUTOR"
+
+
+def make_executor(choice: str, context=None):
+    """``'events'`` -> ``rclpy.experimental.EventsExecutor`` (when importable), else single-threaded."""
+    if choice == "events":
+        try:
+            from rclpy.experimental import EventsExecutor
+
+            return EventsExecutor(context=context)
+        except ImportError:  # pragma: no cover - rclpy without the experimental executor
+            pass
+    return SingleThreadedExecutor(context=context)
+
+
+def freeze_start_up_heap() -> int:
+    """Collect once, then move every object alive after start-up out of the collector's view.
+
+    A node imports numpy, scipy, numba and rclpy: some 10⁵–10⁶ tracked objects. Without this,
+    each full (generation 2) collection walks all of them, a pause of tens of milliseconds in
+    the middle of a 1 kHz loop (measured: 53 ms reaction-latency maxima). Objects created
+    later are still collected; only the start-up heap, which lives as long as the process,
+    is exempt.
+
+    Returns
+    -------
+    int
+        Number of objects frozen.
+    """
+    gc.collect()
+    gc.freeze()
+    return gc.get_freeze_count()
+
+
+def spin(executor, context=None, timeout_s: float = 0.1) -> None:
+    """Spin until the context shuts down (SIGINT, SIGTERM or ``rclpy.shutdown``).
+
+    The heap built so far is frozen first (:func:`freeze_start_up_heap`). ``executor.spin()``
+    is not used: with the rclpy 7.1 wheels the EventsExecutor's ``spin()`` busy-waits at
+    100 % CPU and ignores SIGINT, while ``spin_once`` with a timeout blocks properly and
+    returns when the context shuts down.
+    """
+    context = context or rclpy.get_default_context()
+    freeze_start_up_heap()
+    try:
+        while context.ok():
+            executor.spin_once(timeout_sec=timeout_s)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+
+
+def take_pending(subscription, callback) -> int:
+    """Take and handle every message queued on ``subscription``; returns how many.
+
+    A guard against missed executor wake-ups: the messages are taken exactly as the
+    executor would take them, so a message is never handled twice.
+    """
+    taken = 0
+    while True:
+        with subscription.handle:
+            info = subscription.handle.take_message(subscription.msg_type, subscription.raw)
+        if info is None:
+            return taken
+        callback(info[0])
+        taken += 1
