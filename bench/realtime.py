@@ -32,6 +32,9 @@ __all__ = ["run", "REALTIME_OVERRIDES"]
 COMMAND = "python -m bench realtime"
 PERIOD_S = 1.0e-3
 Q_SQRT_1KHZ = [1000.0, 12.5]
+#: ``realtime_priority`` of the simulator and the controller in the SCHED_FIFO variant (the
+#: controller manager of ros2_control uses 50 for its loop too).
+FIFO_PRIORITY = 50
 
 #: Overrides of the case2/step graph for real time at 1 kHz.
 REALTIME_OVERRIDES: Dict[str, Dict[str, object]] = {
@@ -95,7 +98,8 @@ def _latencies_us(measured_ns: List[int], commands_ns: List[int]) -> List[float]
     return ((commands[valid] - measured[index[valid]]) / 1e3).tolist()
 
 
-def _one_run(work: Path, duration_s: float, recorder: bool, out_dir: Optional[Path]) -> List[Figure]:
+def _one_run(work: Path, duration_s: float, recorder: bool, out_dir: Optional[Path],
+             priority: int = 0) -> List[Figure]:
     import numpy as np
     import rclpy
 
@@ -111,9 +115,12 @@ def _one_run(work: Path, duration_s: float, recorder: bool, out_dir: Optional[Pa
             graph.node(name).parameters.update(params)
     graph.node("ballscrew_sim").parameters["stop_time_s"] = duration_s
     graph = Scenario(graph.case, graph.scenario, duration_s, graph.nodes)
+    for name in ("ballscrew_sim", "hls_controller"):
+        graph.node(name).parameters["realtime_priority"] = priority
     if not recorder:
         graph = graph_without(graph, ["recorder"])
-    label = "+ recorder" if recorder else "no recorder"
+    label = ("+ recorder" if recorder else "no recorder") + (f", FIFO {priority}" if priority else "")
+    tag = ("rec" if recorder else "norec") + (f"_fifo{priority}" if priority else "")
     env = {"RMW_FASTRTPS_PUBLICATION_MODE": "SYNCHRONOUS", "HLS_EXECUTOR": "events"}
     procs = Processes(work / "logs")
     rclpy.init()
@@ -222,25 +229,28 @@ def _one_run(work: Path, duration_s: float, recorder: bool, out_dir: Optional[Pa
         figures.append(Figure("realtime", f"[{label}] RSS slope {name}", slope, "KiB/min"))
     if out_dir is not None:
         Path(out_dir).mkdir(parents=True, exist_ok=True)
-        np.savez(Path(out_dir) / f"realtime_{'rec' if recorder else 'norec'}.npz",
+        np.savez(Path(out_dir) / f"realtime_{tag}.npz",
                  measurement_source_ns=np.asarray(probe.measurement_source_ns),
                  command_received_ns=np.asarray(probe.command_received_ns))
-        _plot(latencies, periods_us, sampler, Path(out_dir) / f"realtime_{'rec' if recorder else 'norec'}.png",
-              label)
+        _plot(latencies, periods_us, sampler, Path(out_dir) / f"realtime_{tag}.png", label)
     return figures
 
 
 def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
-    """Run benchmark 2 (60 s per graph; ``quick``: 10 s, without the recorder only)."""
+    """Run benchmark 2 (60 s per graph; ``quick``: 10 s, without the recorder only).
+
+    Variants: without and with the recorder under normal scheduling, then with the
+    recorder and the simulator and controller at ``realtime_priority`` 50 (SCHED_FIFO).
+    """
     duration_s = 10.0 if quick else 60.0
-    variants = [False] if quick else [False, True]
+    variants = [(False, 0)] if quick else [(False, 0), (True, 0), (True, FIFO_PRIORITY)]
     print(f"realtime: 1 kHz, {duration_s:g} s per run, design q_sqrt {Q_SQRT_1KHZ}, 11 sub-steps")
     figures: List[Figure] = []
     work_root = Path(tempfile.mkdtemp(prefix="hls_bench_realtime_"))
     try:
-        for recorder in variants:
-            for figure in _one_run(work_root / ("rec" if recorder else "norec"), duration_s, recorder,
-                                   out_dir):
+        for recorder, priority in variants:
+            for figure in _one_run(work_root / f"{'rec' if recorder else 'norec'}{priority}",
+                                   duration_s, recorder, out_dir, priority):
                 print_figure(figure)
                 figures.append(figure)
     finally:

@@ -6,12 +6,12 @@ functions, so a fix to how the suite spins reaches every node at once.
 """
 from __future__ import annotations
 
-import gc
-
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-__all__ = ["EXECUTOR_ENV", "make_executor", "freeze_start_up_heap", "spin", "take_pending"]
+from ballscrew_sim.realtime import freeze_start_up_heap
+
+__all__ = ["EXECUTOR_ENV", "make_executor", "spin", "take_pending"]
 
 #: Environment variable that overrides a node's ``executor`` parameter.
 EXECUTOR_ENV = "HLS_EXECUTOR"
@@ -27,25 +27,6 @@ def make_executor(choice: str, context=None):
         except ImportError:  # pragma: no cover - rclpy without the experimental executor
             pass
     return SingleThreadedExecutor(context=context)
-
-
-def freeze_start_up_heap() -> int:
-    """Collect once, then move every object alive after start-up out of the collector's view.
-
-    A node imports numpy, scipy, numba and rclpy: some 10⁵–10⁶ tracked objects. Without this,
-    each full (generation 2) collection walks all of them, a pause of tens of milliseconds in
-    the middle of a 1 kHz loop (measured: 53 ms reaction-latency maxima). Objects created
-    later are still collected; only the start-up heap, which lives as long as the process,
-    is exempt.
-
-    Returns
-    -------
-    int
-        Number of objects frozen.
-    """
-    gc.collect()
-    gc.freeze()
-    return gc.get_freeze_count()
 
 
 def spin(executor, context=None, timeout_s: float = 0.1) -> None:

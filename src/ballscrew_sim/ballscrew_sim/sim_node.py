@@ -36,7 +36,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -46,19 +45,15 @@ from ballscrew_sim.errors import BallscrewSimError, PlantParameterError
 from ballscrew_sim.executors import EXECUTOR_ENV, make_executor, spin, take_pending
 from ballscrew_sim.params_file import NODE_NAME, default_params_path, load_sim_params
 from ballscrew_sim.plant import PlantParameters
+from ballscrew_sim.qos import DATA_QOS, loop_publisher_qos, loop_subscription_qos
+from ballscrew_sim.realtime import set_realtime_priority
 from ballscrew_sim.simulator import Outcome, SimSettings, SimulatorCore
 
 __all__ = ["SimNode", "main", "spin", "make_executor", "take_pending", "DATA_QOS", "JOINT_NAME",
            "EXECUTOR_ENV"]
 
 JOINT_NAME = "ballscrew"
-# Reliable, KEEP_LAST 10000 (1 s at 10 kHz): a lagging subscriber (the recorder) may fall
-# that far behind before a sample is overwritten. KEEP_ALL would block the publisher instead,
-# and a publish that blocks past Fast DDS's max_blocking_time fails and stops the node.
-DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
-_READ_ONLY = ("mode", "control_period_s", "executor")
+_READ_ONLY = ("mode", "control_period_s", "executor", "realtime_priority", "loop_qos")
 _PENDING_CHECK_S = 0.02  # wall period of the look for commands a missed wake-up left queued
 
 
@@ -108,16 +103,22 @@ class SimNode(Node):
             self.destroy_node()  # leave nothing half-built in the caller's context
             raise
         self._core = SimulatorCore(plant_params, settings)
+        if settings.mode == "realtime":
+            refused = set_realtime_priority(settings.realtime_priority)
+            if refused:
+                self.get_logger().warning(refused)
         self._period_ns = plant_params.control_period_s * 1e9
 
         self._clock_msg = Clock()
         self._measurement = _joint_state()
         self._truth = _joint_state()
-        self._command_sub = self.create_subscription(Float64, "/ballscrew/current_command",
-                                                     self._on_command, DATA_QOS)
-        self._clock_pub = self.create_publisher(Clock, "/clock", DATA_QOS)
-        self._truth_pub = self.create_publisher(JointState, "/ballscrew/true_state", DATA_QOS)
-        self._measurement_pub = self.create_publisher(JointState, "/ballscrew/joint_states", DATA_QOS)
+        self._command_sub = self.create_subscription(
+            Float64, "/ballscrew/current_command", self._on_command,
+            loop_subscription_qos(settings.loop_qos, lockstep=settings.mode == "lockstep"))
+        loop_qos = loop_publisher_qos(settings.mode == "lockstep")
+        self._clock_pub = self.create_publisher(Clock, "/clock", loop_qos)
+        self._truth_pub = self.create_publisher(JointState, "/ballscrew/true_state", loop_qos)
+        self._measurement_pub = self.create_publisher(JointState, "/ballscrew/joint_states", loop_qos)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/pause", self._on_pause)

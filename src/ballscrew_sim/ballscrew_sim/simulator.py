@@ -24,6 +24,7 @@ from typing import Any, Dict, Mapping, Optional, Tuple
 
 from ballscrew_sim.errors import PlantParameterError
 from ballscrew_sim.plant import BallscrewPlant, PlantParameters
+from ballscrew_sim.realtime import LOOP_QOS_CHOICES, realtime_priority_problem
 
 __all__ = ["SimSettings", "SimulatorCore", "MODES", "EXECUTORS", "Outcome"]
 
@@ -71,6 +72,13 @@ class SimSettings:
         Wall period of ``/diagnostics`` [s], > 0.
     executor : {'events', 'single_threaded'}
         Executor ``main()`` spins the node with.
+    realtime_priority : int
+        0: normal scheduling; 1..99: the node process runs under SCHED_FIFO at this
+        priority (real-time mode only; ignored in lockstep, where the loop's pace is the
+        point and a FIFO process would take the cores from the recorder).
+    loop_qos : {'auto', 'reliable', 'latest'}
+        QoS of the command subscription (:mod:`ballscrew_sim.qos`); ``auto``: reliable in
+        lockstep, latest (best effort, depth 1) in real time.
     """
 
     mode: str = "lockstep"
@@ -81,8 +89,16 @@ class SimSettings:
     command_timeout_s: float = 0.05
     diagnostics_period_s: float = 1.0
     executor: str = "events"
+    realtime_priority: int = 0
+    loop_qos: str = "auto"
 
     def __post_init__(self) -> None:
+        if self.loop_qos not in LOOP_QOS_CHOICES:
+            raise PlantParameterError("loop_qos", f"must be one of {LOOP_QOS_CHOICES}, "
+                                                  f"got {self.loop_qos!r}")
+        problem = realtime_priority_problem(self.realtime_priority)
+        if problem is not None:
+            raise PlantParameterError("realtime_priority", problem)
         if self.mode not in MODES:
             raise PlantParameterError("mode", f"must be one of {MODES}, got {self.mode!r}")
         if self.executor not in EXECUTORS:
@@ -108,7 +124,8 @@ class SimSettings:
     def from_ros_params(cls, flat: Mapping[str, Any]) -> "SimSettings":
         """Build from the flattened parameters (missing names take the defaults)."""
         names = ("mode", "start_paused", "stop_time_s", "lockstep_timeout_s",
-                 "lockstep_republish", "command_timeout_s", "diagnostics_period_s", "executor")
+                 "lockstep_republish", "command_timeout_s", "diagnostics_period_s", "executor",
+                 "realtime_priority", "loop_qos")
         return cls(**{name: flat[name] for name in names if name in flat})
 
     def stop_step(self, control_period_s: float) -> int:

@@ -16,6 +16,11 @@ ballscrew_sim:
     command_timeout_s: 0.05     # real time: no valid command for this long -> apply 0 A (0: hold)
     diagnostics_period_s: 1.0   # wall period of /diagnostics
     executor: events            # events (rclpy.experimental.EventsExecutor) | single_threaded
+    realtime_priority: 0        # real time only: 1..99 runs the process under SCHED_FIFO (needs
+                                # CAP_SYS_NICE or an rtprio limit); 0 = normal scheduling
+    loop_qos: auto              # command subscription: reliable (every command; lockstep) | latest
+                                # (best effort, depth 1: a lost command is skipped, the newest
+                                # applied; real time) | auto (reliable in lockstep)
     plant:                      # Eq. 1, Table 1 of the paper
       mass_kg: 0.49
       torque_constant_n_m_per_a: 0.34

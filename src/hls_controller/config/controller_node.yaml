@@ -36,6 +36,11 @@ hls_controller:
     watchdog_timeout_s: 0.05
     diagnostics_period_s: 1.0       # wall period of /diagnostics
     executor: events                # events (rclpy.experimental.EventsExecutor) | single_threaded
+    realtime_priority: 0            # real time only (no use_sim_time): 1..99 runs the process under
+                                    # SCHED_FIFO (needs CAP_SYS_NICE or an rtprio limit); 0 = normal
+    loop_qos: auto                  # measurement subscription: reliable (every sample; lockstep) |
+                                    # latest (best effort, depth 1: lost samples skipped, only the
+                                    # newest answered; real time) | auto (reliable under use_sim_time)
     feedforward:                    # model-based friction feed-forward, off by default
       enabled: false
       static_n: 100.0               # Fs (the simulator's default; or identified values)

@@ -31,7 +31,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Sequence
 
-from ballscrew_sim.executors import freeze_start_up_heap, make_executor
+from ballscrew_sim.executors import make_executor
+from ballscrew_sim.realtime import freeze_start_up_heap
 
 from .graph import GraphError, NodeSpec, Scenario, graph_description, write_params_file
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, Mapping, Optional
 
+from ballscrew_sim.realtime import LOOP_QOS_CHOICES, realtime_priority_problem
 from hls_design.params import load_ros_params
 
 from .errors import ControllerConfigError, ControllerError, ReferenceProfileError
@@ -98,6 +99,14 @@ def _get(flat: Mapping[str, Any], name: str) -> Any:
     return flat[name]
 
 
+def _realtime_priority(flat: Mapping[str, Any]) -> int:
+    value = _get(flat, "realtime_priority")
+    problem = realtime_priority_problem(value)
+    if problem is not None:
+        raise ControllerConfigError(f"realtime_priority {problem}")
+    return value
+
+
 def gains_from_params(flat: Mapping[str, Any], revision: int = 0,
                       source: str = "parameters") -> ControllerGains:
     """Rebuild the gains from flattened ``controller.*`` parameters (row-major arrays).
@@ -141,6 +150,8 @@ class ControllerNodeConfig:
     executor: str
     pid_rule: PidRule
     pid_crossover_rad_s: float
+    realtime_priority: int = 0
+    loop_qos: str = "auto"
 
     @classmethod
     def from_params(cls, flat: Mapping[str, Any]) -> "ControllerNodeConfig":
@@ -201,6 +212,8 @@ class ControllerNodeConfig:
             executor=as_choice("executor", _get(flat, "executor"), EXECUTORS),
             pid_rule=pid_rule,
             pid_crossover_rad_s=pid_crossover,
+            realtime_priority=_realtime_priority(flat),
+            loop_qos=as_choice("loop_qos", _get(flat, "loop_qos"), LOOP_QOS_CHOICES),
         )
 
 

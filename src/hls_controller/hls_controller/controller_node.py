@@ -27,12 +27,10 @@ import time
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Union
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, ParameterEvent, SetParametersResult
 from rcl_interfaces.srv import GetParameters
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
@@ -43,6 +41,8 @@ from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from ballscrew_sim.executors import EXECUTOR_ENV, take_pending
+from ballscrew_sim.qos import DATA_QOS, loop_publisher_qos, loop_subscription_qos
+from ballscrew_sim.realtime import set_realtime_priority
 
 from . import controller_record
 from . import controller_state as cs
@@ -58,12 +58,10 @@ from .trajectory import JOINT_NAME, ReferenceTrajectory, TrajectoryError, stamp_
 __all__ = ["ControllerNode", "main", "DATA_QOS", "TRAJECTORY_QOS", "TRAJECTORY_TOPIC",
            "JOINT_NAME", "EXECUTOR_ENV"]
 
-# Reliable, KEEP_LAST 10000 (1 s at 10 kHz): a lagging subscriber (the recorder) may fall
-# that far behind before a sample is overwritten. KEEP_ALL would block the publisher instead,
-# and a publish that blocks past Fast DDS's max_blocking_time fails and stops the node.
-DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
+#: Parameters that only take effect at start-up.
+_FIXED_AFTER_START = ("realtime_priority", "loop_qos", "executor")
+
+
 #: A trajectory is one message for a whole run: latched, so that a controller started
 #: after the publisher still receives it.
 TRAJECTORY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
@@ -115,16 +113,22 @@ class ControllerNode(Node):
         self._state_msg = Float64MultiArray()
         self._state_msg.layout.dim = [MultiArrayDimension(label=cs.LABEL, size=len(cs.FIELDS),
                                                           stride=len(cs.FIELDS))]
-        self._command_pub = self.create_publisher(Float64, "/ballscrew/current_command", DATA_QOS)
+        loop_qos = loop_publisher_qos(lockstep=self._sim_time)
+        self._command_pub = self.create_publisher(Float64, "/ballscrew/current_command", loop_qos)
         self._state_pub = self.create_publisher(Float64MultiArray, "/ballscrew/controller_state",
-                                                DATA_QOS)
+                                                loop_qos)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._record_pub = self.create_publisher(
             String, controller_record.TOPIC,
             QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST))
         self._measurement_sub = self.create_subscription(
-            JointState, "/ballscrew/joint_states", self._on_measurement, DATA_QOS)
+            JointState, "/ballscrew/joint_states", self._on_measurement,
+            loop_subscription_qos(cfg.loop_qos, lockstep=self._sim_time))
+        if not self._sim_time:
+            refused = set_realtime_priority(cfg.realtime_priority)
+            if refused:
+                self.get_logger().warning(refused)
         # The EventsExecutor of the rclpy 7.1 wheels occasionally misses a wake-up; in lockstep
         # a measurement left queued would stall the loop, so look for one now and then.
         self._pending_timer = self.create_timer(0.02, self._take_pending_measurements,
@@ -169,6 +173,11 @@ class ControllerNode(Node):
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         merged = self._values()
+        fixed = [p.name for p in parameters
+                 if p.name in _FIXED_AFTER_START and p.value != merged.get(p.name)]
+        if fixed:
+            return SetParametersResult(successful=False,
+                                       reason=f"{fixed[0]} is fixed once the node runs")
         for parameter in parameters:
             if parameter.name in merged:
                 merged[parameter.name] = parameter.value

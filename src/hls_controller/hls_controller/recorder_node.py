@@ -49,7 +49,8 @@ from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
 
-from ballscrew_sim.executors import freeze_start_up_heap, make_executor
+from ballscrew_sim.executors import make_executor
+from ballscrew_sim.realtime import freeze_start_up_heap
 
 from .bag_io import (DESIGN_TOPIC, MAX_CHUNK_SIZE_BYTES, MIN_CHUNK_SIZE_BYTES, BagError, BagWriter,
                      jazzy_typestore, message_definition, share_prefixes)
