@@ -117,6 +117,8 @@ def _one_run(work: Path, duration_s: float, recorder: bool, out_dir: Optional[Pa
     graph = Scenario(graph.case, graph.scenario, duration_s, graph.nodes)
     for name in ("ballscrew_sim", "hls_controller"):
         graph.node(name).parameters["realtime_priority"] = priority
+    if recorder:  # below the loop, above everything else
+        graph.node("recorder").parameters["realtime_priority"] = max(0, priority - 10)
     if not recorder:
         graph = graph_without(graph, ["recorder"])
     label = ("+ recorder" if recorder else "no recorder") + (f", FIFO {priority}" if priority else "")
@@ -240,7 +242,8 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
     """Run benchmark 2 (60 s per graph; ``quick``: 10 s, without the recorder only).
 
     Variants: without and with the recorder under normal scheduling, then with the
-    recorder and the simulator and controller at ``realtime_priority`` 50 (SCHED_FIFO).
+    recorder and the simulator and controller at ``realtime_priority`` 50 (SCHED_FIFO), the
+    recorder at 40.
     """
     duration_s = 10.0 if quick else 60.0
     variants = [(False, 0)] if quick else [(False, 0), (True, 0), (True, FIFO_PRIORITY)]

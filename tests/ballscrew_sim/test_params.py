@@ -141,7 +141,10 @@ def test_wildcard_section_and_yaml12_floats(tmp_path):
 
 @pytest.mark.parametrize("name, value", [("mode", "fast"), ("stop_time_s", -1.0),
                                          ("lockstep_timeout_s", 0.0), ("diagnostics_period_s", math.nan),
-                                         ("executor", "multi"), ("start_paused", 1)])
+                                         ("executor", "multi"), ("start_paused", 1),
+                                         ("realtime_priority", 100), ("realtime_priority", -1),
+                                         ("realtime_priority", 50.0), ("realtime_priority", True),
+                                         ("loop_qos", "fastest")])
 def test_settings_validation(name, value):
     with pytest.raises(PlantParameterError) as info:
         SimSettings.from_ros_params({name: value})

@@ -46,7 +46,8 @@ def test_package_files_give_valid_defaults():
     ("gains_source", "matlab"), ("current_limit_a", -2.0), ("current_limit_a", "2"),
     ("anti_windup", "clamp"), ("travel_min_m", 0.2), ("watchdog_timeout_s", -1.0),
     ("feedforward.coulomb_n", 120.0), ("pid.phase_margin_deg", 95.0), ("bumpless", 1),
-    ("executor", "multi"), ("diagnostics_period_s", 0.0),
+    ("executor", "multi"), ("diagnostics_period_s", 0.0), ("realtime_priority", 120),
+    ("realtime_priority", "50"), ("loop_qos", "best_effort"),
 ])
 def test_invalid_controller_parameters_are_named(name, value):
     flat = default_params(CONTROLLER_NODE_NAME)

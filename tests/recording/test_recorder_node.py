@@ -30,6 +30,7 @@ def test_defaults_come_from_config_recorder_yaml():
     ("discovery_period_s", 0.0), ("discovery_period_s", float("nan")), ("discovery_period_s", "1"),
     ("queue_depth", 0), ("queue_depth", 10.5), ("queue_depth", True),
     ("chunk_size_bytes", 100), ("chunk_size_bytes", 2 ** 30),
+    ("realtime_priority", 100), ("realtime_priority", -1), ("realtime_priority", 1.5),
     ("flush_period_s", -1.0), ("flush_period_s", float("inf")), ("diagnostics_period_s", None),
     ("executor", "multi"), ("drain.idle_s", 0), ("drain.timeout_s", -5.0),
 ])

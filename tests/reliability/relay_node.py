@@ -42,6 +42,11 @@ def main() -> int:
         from std_msgs.msg import Float64 as Message
     qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+    # The relay stands in for the link, so it takes samples as the loop's own best-effort
+    # subscription would: a sample the network lost stays lost, not repaired late.
+    link_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                          reliability=ReliabilityPolicy.BEST_EFFORT,
+                          durability=DurabilityPolicy.VOLATILE)
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("fault_relay")
     publisher = node.create_publisher(Message, args.output, qos)
@@ -89,7 +94,7 @@ def main() -> int:
             counts["forwarded"] += 1
             counts["max_delay_s"] = max(counts["max_delay_s"], time.monotonic() - received)
 
-    node.create_subscription(Message, args.input, on_message, qos)
+    node.create_subscription(Message, args.input, on_message, link_qos)
     worker = threading.Thread(target=forward, daemon=True)
     worker.start()
     signal.signal(signal.SIGINT, lambda *_: stop.set())

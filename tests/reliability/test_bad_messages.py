@@ -142,7 +142,10 @@ def test_simulator_rejects_non_finite_commands_and_keeps_a_finite_current(rclpy_
 
     sim = SimNode(context=rclpy_context, parameter_overrides=[
         Parameter("mode", value="realtime"), Parameter("control_period_s", value=2e-3),
-        Parameter("substeps", value=21), Parameter("diagnostics_period_s", value=0.1)])
+        Parameter("substeps", value=21), Parameter("diagnostics_period_s", value=0.1),
+        # Every command of the burst must reach the simulator to be counted; the real-time
+        # default (best effort, depth 1) would keep only the newest of a burst.
+        Parameter("loop_qos", value="reliable")])
     probe = Probe.create(rclpy_context)
     probe.executor.add_node(sim)
     pub = probe.node.create_publisher(Float64, "/ballscrew/current_command", DATA_QOS)

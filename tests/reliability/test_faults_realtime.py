@@ -47,6 +47,69 @@ def _design_node_params() -> dict:
     return {"sample_time": PERIOD_S, "q_sqrt": [300.0, 4.0]}
 
 
+def test_killing_the_simulator_trips_the_watchdog_and_the_bag_keeps_every_step(
+        node_processes, rclpy_context, tmp_path):
+    """SIGKILL to the simulator mid-motion: 0 A within the stated number of periods, an
+    ERROR diagnostic naming the watchdog, and a bag with every step up to the kill."""
+    bag = tmp_path / "bag"
+    probe = Probe.create(rclpy_context)
+    recorder = start_recorder(node_processes, tmp_path, bag)
+    start_node(node_processes, tmp_path, "controller_node", "hls_controller",
+               controller_params(_design_file(tmp_path)))
+    start_node(node_processes, tmp_path, "reference_node", "reference_node",
+               {"profile": "sine", "amplitude_m": 1.0e-3, "frequency_rad_s": 20.0,
+                "publish_period_s": 0.01, "output": "stream", "executor": "single_threaded"})
+    sim = start_node(node_processes, tmp_path, "sim_node", "ballscrew_sim",
+                     sim_params(start_paused=True))
+    probe.wait_subscribers(FULL_GRAPH)
+    probe.resume_simulator()
+    _wait_running(probe, n_rows=500)
+    moving = [abs(m[3]) for m in probe.measurements[-100:]]
+    assert max(moving) > 1e-4, f"not in motion before the kill: max |v| {max(moving):.3g} m/s"
+
+    sim.send_signal(signal.SIGKILL)
+    sim.wait(5)
+    assert probe.spin_until(lambda: probe.commands and probe.commands[-1][1] == 0.0
+                            and probe.latest_status("hls_controller") is not None
+                            and "watchdog" in probe.latest_status("hls_controller").message, 5.0)
+    probe.spin_for(0.3)
+    last_measurement = probe.measurements[-1][0]
+    zero = next(t for t, v in probe.commands if t > last_measurement and v == 0.0)
+    periods = (zero - last_measurement) / PERIOD_S
+    assert periods <= WATCHDOG_BOUND_PERIODS, (
+        f"0 A came {periods:.0f} periods after the last measurement (bound {WATCHDOG_BOUND_PERIODS})")
+    status = probe.latest_status("hls_controller")
+    assert status.level == DiagnosticStatus.ERROR and status_values(status)["watchdog"] == "tripped"
+    print(f"watchdog: 0 A {periods:.0f} periods after the last measurement the probe saw")
+    after = [v for t, v in probe.commands if t > zero]
+    assert all(v == 0.0 for v in after), f"non-zero commands after the watchdog: {after[:5]}"
+    assert_safe_commands(v for _, v in probe.commands)
+
+    assert node_processes.stop(recorder, signal.SIGINT, timeout=15) == 0
+    joint = bag_messages(bag, "/ballscrew/joint_states")
+    stamps = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for _, m in joint])
+    steps = np.round(stamps / PERIOD_S).astype(int)
+    seen = {round(s / PERIOD_S) for _, s, _, _ in probe.measurements}
+    gaps = [(int(a), int(b)) for a, b in zip(steps[:-1], steps[1:]) if b - a != 1]
+    assert steps[0] == 0 and not gaps, f"the bag misses measurements: first {steps[0]}, gaps {gaps[:5]}"
+    assert steps[-1] == max(seen), "the bag lost the last measurements before the kill"
+    rows = bag_messages(bag, "/ballscrew/controller_state")
+    row_steps = [round(m.data[0] / PERIOD_S) for _, m in rows]
+    probe_steps = {round(r["stamp_s"] / PERIOD_S) for _, r in probe.rows}
+    assert probe_steps <= set(row_steps), "the bag lost controller rows a live subscriber got"
+    # In real time the controller answers only the newest measurement (loop_qos auto), so
+    # it may skip one when it runs late; what it published must all be in the bag.
+    assert np.all(np.diff(row_steps) >= 1), "duplicated or reordered controller rows"
+    skipped = int(np.sum(np.diff(row_steps) - 1))
+    assert skipped <= 0.01 * len(row_steps), f"the controller skipped {skipped} measurements"
+    commands = [m.data for _, m in bag_messages(bag, "/ballscrew/current_command")]
+    assert commands[-1] == 0.0 and len(commands) >= len(rows) + 1, (
+        f"{len(commands)} commands for {len(rows)} controller rows (+ the watchdog's 0 A)")
+    print(f"bag: {len(joint)} measurements (steps 0..{steps[-1]}), {len(rows)} controller rows, "
+          f"{skipped} measurements skipped by the controller")
+    probe.close()
+
+
 def test_controller_restart_is_bumpless_and_the_simulator_reports_the_gap(
         node_processes, rclpy_context, tmp_path):
     """SIGKILL to the controller mid-move, then a new controller process: the simulator
@@ -73,7 +136,11 @@ def test_controller_restart_is_bumpless_and_the_simulator_reports_the_gap(
     last_command = probe.commands[-1][1]
     outage_s = 0.4
     probe.spin_for(outage_s)
-    during = status_of(probe, "ballscrew_sim", lambda s: True, 2.0)
+    # A status published after the outage (the last one received may predate it when the
+    # probe is scheduled late).
+    assert probe.spin_until(lambda: probe.latest_status(
+        "ballscrew_sim", since=killed_at + outage_s) is not None, 2.0)
+    during = probe.latest_status("ballscrew_sim", since=killed_at + outage_s)
     missed = int(status_values(during)["missed_deadlines"]) - int(
         status_values(before)["missed_deadlines"])
     assert missed >= 0.5 * outage_s / PERIOD_S, f"only {missed} missed periods counted in {outage_s} s"
@@ -96,11 +163,16 @@ def test_controller_restart_is_bumpless_and_the_simulator_reports_the_gap(
         "the restarted controller changed its reference without being sent one")
     # How far the table goes after the restart depends on the speed the held current
     # gave it during the outage (FIX 1); bumpless here means: it is stopped where it is.
+    # The simulator applies 0 A 50 ms after the last command, so the table coasts only a
+    # little after the kill (holding the last current would have carried it on).
+    at_kill = [m[2] for m in probe.measurements if m[0] <= killed_at][-1]
+    coast_m = position_at_restart - at_kill
+    assert abs(coast_m) < 50e-6, f"the table moved {coast_m * 1e6:.1f} um after the kill"
     velocity_at_end = [m[3] for m in probe.measurements[-20:]]
     assert max(abs(v) for v in velocity_at_end) < 1e-3, "the restarted controller did not stop the table"
     assert_safe_commands(v for _, v in probe.commands)
     print(f"controller outage {outage_s} s: sim counted {missed} missed periods, held "
-          f"{last_command:.4g} A (not 0 A), table drifted {drift_m * 1e6:.1f} um from the old "
+          f"{last_command:.4g} A, coasted {coast_m * 1e6:.1f} um; {drift_m * 1e6:.1f} um from the old "
           f"reference; restart at {start_position:.6f} m, first command {new_first['command_a']:.3g} A")
     probe.close()
 
@@ -146,6 +218,47 @@ def test_design_node_absent_then_present_then_dead(node_processes, rclpy_context
     assert status_values(after)["has_gains"] == "true"
     assert_safe_commands(v for _, v in probe.commands)
     probe.close()
+
+
+def test_controller_says_when_the_design_node_is_gone_and_back(rclpy_context):
+    """The design node leaves the graph: the controller keeps revision 1 and says so (WARN,
+    naming the node and the revision); it comes back: the warning clears."""
+    from rclpy.parameter import Parameter
+
+    from hls_controller.controller_node import ControllerNode
+    from hls_design.design_node import DesignNode
+
+    def design_node():
+        return DesignNode(context=rclpy_context, parameter_overrides=[
+            Parameter("sample_time", value=2e-3), Parameter("q_sqrt", value=[300.0, 4.0])])
+
+    design = design_node()
+    controller = ControllerNode(context=rclpy_context, parameter_overrides=[
+        Parameter("diagnostics_period_s", value=0.1), Parameter("watchdog_timeout_s", value=0.0),
+        Parameter("gains_retry_period_s", value=0.1)])
+    probe = Probe.create(rclpy_context)
+    probe.executor.add_node(design)
+    probe.executor.add_node(controller)
+    assert probe.spin_until(lambda: controller.runtime.gains is not None, 20)
+    serving = status_of(probe, "hls_controller", lambda s: status_values(s)["has_gains"] == "true", 5)
+    assert "gone" not in serving.message
+    probe.executor.remove_node(design)
+    design.destroy_node()
+    gone = time.monotonic()
+    status = status_of(probe, "hls_controller", lambda s: "gone" in s.message, 5.0)
+    assert time.monotonic() - gone < 2.0
+    assert status.level == DiagnosticStatus.WARN
+    assert "/design_node" in status.message and "revision 1" in status.message, status.message
+    assert controller.runtime.gains.revision == 1 and status_values(status)["has_gains"] == "true"
+
+    design = design_node()
+    probe.executor.add_node(design)
+    back = status_of(probe, "hls_controller", lambda s: "gone" not in s.message
+                     and status_values(s)["has_gains"] == "true", 5.0)
+    assert back.level == DiagnosticStatus.OK, back.message
+    probe.close()
+    controller.destroy_node()
+    design.destroy_node()
 
 
 def test_design_change_mid_motion_keeps_the_transient_bounded(node_processes, rclpy_context,

@@ -160,7 +160,7 @@ def test_controller_runtime_never_commands_an_unsafe_current(events, limit, anti
 
 
 @FAST
-# n_states = 0 with leftover a/b/c entries is accepted today: pending_fixes.py.txt.
+# n_states = 0 with leftover a/b/c entries: test_safe_state.py.
 @given(n_states=st.integers(1, 4), size_error=st.sampled_from(["a", "b", "c", "d", None]),
        poison=st.sampled_from([None, math.nan, math.inf]))
 def test_gains_of_wrong_size_or_non_finite_are_refused_and_the_old_ones_stay(

@@ -202,8 +202,40 @@ def test_delay_jitter_loss_and_blackout_across_two_namespaces(two_hosts):
     target = 0.05 + 1.0e-4
     assert np.all(np.isfinite(position)) and np.all((position >= 0.0) & (position <= 0.1))
     excursion = np.max(np.abs(position - 0.05))
-    # A bound on the excursion needs FIX 1 (pending_fixes.py.txt): today the simulator
-    # holds the last current while the controller process stalls, and under load that
-    # has carried the table 20 mm.
     print(f"two hosts: {steps} steps, relay {relay}, simulator missed {missed} late {late}; "
           f"max excursion {excursion * 1e3:.3f} mm, final error {abs(position[-1] - target) * 1e6:.1f} um")
+    # The simulator's command timeout (0 A after 50 ms without a command) and the newest-only
+    # loop QoS keep the table near its 0.1 mm step through the faults.
+    assert excursion < 1e-3, "the table ran away during the faults"
+    assert np.max(np.abs(final - target)) < 0.1e-3, "the loop did not recover after the blackout"
+
+
+@pytest.mark.skipif(shutil.which("iptables") is None,
+                    reason="iptables is not installed (Debian package 'iptables'; the kernel "
+                           "has no tc netem)")
+def test_random_packet_loss_inside_a_namespace(two_hosts):
+    """5 % of the UDP packets into the controller's namespace dropped by iptables: the loop
+    skips what is lost (best-effort loop subscriptions) instead of answering a burst of
+    late repairs, stays stable near its set point, and the bag still has every step."""
+    result = _run("ip", "netns", "exec", two_hosts.ns["B"], "iptables", "-A", "INPUT", "-p", "udp",
+                  "-m", "statistic", "--mode", "random", "--probability", "0.05", "-j", "DROP")
+    assert result.returncode == 0, result.stderr
+    run_s = 4.0
+    bag, _relay = _run_graph(two_hosts, [], run_s)
+    counters = _run("ip", "netns", "exec", two_hosts.ns["B"], "iptables", "-L", "INPUT", "-v",
+                    "-n", "-x").stdout
+    dropped_packets = int(counters.splitlines()[2].split()[0])
+    assert dropped_packets > 0
+    commands = [m.data for _, m in bag_messages(bag, "/ballscrew/current_command")]
+    assert_safe_commands(commands)
+    truth = bag_messages(bag, "/ballscrew/true_state")
+    stamps = np.array([round((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9) / PERIOD_S)
+                       for _, m in truth])
+    position = np.array([m.position[0] for _, m in truth])
+    assert np.all(np.diff(stamps) == 1), "the bag (recorded beside the simulator) misses steps"
+    values = _values(_statuses(bag, "ballscrew_sim")[-1])
+    print(f"iptables dropped {dropped_packets} packets; simulator missed "
+          f"{values['missed_deadlines']} late {values['late_commands']}; max excursion "
+          f"{np.max(np.abs(position - 0.05)) * 1e6:.1f} um")
+    assert np.all(np.isfinite(position)) and np.max(np.abs(position - 0.05)) < 1e-3
+    assert int(values["missed_deadlines"]) < 0.6 * len(truth), "the loop did not run"

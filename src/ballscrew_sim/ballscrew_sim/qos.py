@@ -1,7 +1,7 @@
 """QoS of the closed-loop topics, shared by the simulator and the controller.
 
 Publishers are always reliable, so a recorder receives every sample. Their history is
-deep in lockstep (:data:`DATA_QOS`) and shallower in real time (:data:`REALTIME_DATA_QOS`).
+deep in lockstep (:data:`DATA_QOS`) and shallow in real time (:data:`REALTIME_DATA_QOS`).
 The loop's own subscriptions change with ``loop_qos``:
 
 * lockstep: reliable, deep, because every measurement and command is one step of the run;
@@ -26,11 +26,13 @@ __all__ = ["DATA_QOS", "REALTIME_DATA_QOS", "LATEST_QOS", "loop_publisher_qos",
 DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
-# Real time: reliable, KEEP_LAST 1000 (1 s at 1 kHz). With 10000 samples of history the
-# loop stalled ~3 ms every 3 s, Fast DDS's default heartbeat period (we infer: the writer
-# handling the readers' acknowledgements over its history), and missed 2-3 periods each
-# time (bench realtime, 25 s: 48 unanswered periods at depth 10000, none at depth 100).
-REALTIME_DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+# Real time: reliable, KEEP_LAST 100 (0.1 s at 1 kHz). The time a reliable Fast DDS writer
+# holds its publishing thread grows with its history: at 1 kHz with the recorder and
+# SCHED_FIFO, depth 10000 stalled the loop ~3 ms every 3 s (Fast DDS's heartbeat period),
+# depth 3000 cost 65 unanswered periods in 20 s, depth 1000 stalled it every second, and
+# depth 100 cost 1 (bench realtime, 20 s runs). The price: a recorder that falls more than
+# 0.1 s behind loses samples, so give it a realtime_priority too on a busy machine.
+REALTIME_DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                                reliability=ReliabilityPolicy.RELIABLE,
                                durability=DurabilityPolicy.VOLATILE)
 LATEST_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,

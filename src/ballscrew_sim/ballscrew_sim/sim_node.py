@@ -184,7 +184,18 @@ class SimNode(Node):
             self._report_now()
 
     def _on_tick(self) -> None:
+        if self._deferred_measurement:
+            # Real time starts like lockstep: the first measurement waits for every matched
+            # subscriber (the recorder above all), and the clock of the loop starts with it.
+            if not self._core.paused and self._subscribers_matched():
+                self._release_deferred_measurement()
+            return
         self._apply(self._core.on_tick())
+
+    def _release_deferred_measurement(self) -> None:
+        self._deferred_measurement = False
+        self._core.restart_wait()
+        self._publish_measurement()
 
     def _publish_measurement(self) -> None:
         core = self._core
@@ -247,11 +258,8 @@ class SimNode(Node):
 
     def _check_timeout(self) -> None:
         if self._deferred_measurement:
-            if not self._subscribers_matched():
-                return
-            self._deferred_measurement = False
-            self._core.restart_wait()
-            self._publish_measurement()
+            if not self._core.paused and self._subscribers_matched():
+                self._release_deferred_measurement()
             return
         # The EventsExecutor of the rclpy 7.1 wheels occasionally misses a wake-up: a command
         # then sits in the queue and the lockstep loop would stall until the timeout.

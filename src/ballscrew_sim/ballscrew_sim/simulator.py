@@ -268,8 +268,9 @@ class SimulatorCore:
         return self.begin()
 
     def restart_wait(self) -> None:
-        """The pending measurement goes out only now: restart the lockstep timeout from here."""
-        self._last_publish_wall = self._clock()
+        """The pending measurement goes out only now: restart the lockstep timeout and the
+        real-time command timeout from here."""
+        self._last_publish_wall = self._last_command_wall = self._clock()
 
     def check_timeout(self) -> bool:
         """Lockstep: true (and counted) when the pending measurement waited too long; the

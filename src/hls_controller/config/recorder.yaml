@@ -31,6 +31,10 @@ recorder:
     # Executor spinning the node in `ros2 run`: "events" (rclpy.experimental.EventsExecutor,
     # several times the throughput) or "single_threaded".
     executor: events
+    # 0: normal scheduling; 1..99: run under SCHED_FIFO (needs CAP_SYS_NICE or an rtprio
+    # limit). With a real-time loop, below the loop's priority: in real time the loop's
+    # publishers keep 0.1 s of samples, and a recorder further behind loses samples.
+    realtime_priority: 0
     drain:
       # On SIGINT/SIGTERM: keep taking queued messages until no message has arrived for
       # idle_s [s], but at most timeout_s [s] (a second signal ends the drain at once);

@@ -149,6 +149,7 @@ class ControllerNode(Node):
         self._request_future = None
         self._request_sent = 0.0
         self._fetch_wanted = True
+        self._design_node_gone: Optional[str] = None  # what is said while the design node is absent
         self._watchdog_tripped = False
         self._last_measurement_wall: Optional[float] = None
         self._window = _Window()
@@ -231,6 +232,7 @@ class ControllerNode(Node):
         cfg = self._config
         self._request_future = None
         self._fetch_wanted = False
+        self._design_node_gone = None
         if self._follows_design_node():
             service = f"/{cfg.design_node_name}/get_parameters"
             if self._gains_client is None or self._gains_client.srv_name != service:
@@ -358,7 +360,32 @@ class ControllerNode(Node):
                 self._request_future = None
                 self._fetch_wanted = True
             return
-        if self._fetch_wanted and self._follows_design_node():
+        if not self._follows_design_node():
+            return
+        if self._fetch_wanted:
+            self._request_design()
+        elif self._runtime.gains is not None:
+            self._check_design_node()
+
+    def _check_design_node(self) -> None:
+        """Say so when the design node leaves the graph (its gains are kept), and when it is back.
+
+        A node that exits or is destroyed leaves at once; one that is killed leaves when
+        its DDS participant's lease runs out.
+        """
+        name = self._config.design_node_name
+        present = any(f"{ns.rstrip('/')}/{node}".lstrip("/") == name or node == name
+                      for node, ns in self.get_node_names_and_namespaces())
+        if not present and self._design_node_gone is None:
+            gains = self._runtime.gains
+            self._design_node_gone = (f"design node /{name} is gone; keeping the gains of design "
+                                      f"revision {gains.revision}")
+            self.get_logger().warning(self._design_node_gone)
+            self._publish_diagnostics()
+        elif present and self._design_node_gone is not None:
+            self._design_node_gone = None
+            self.get_logger().info(f"design node /{name} is back; fetching its design")
+            self._fetch_wanted = True
             self._request_design()
 
     def _on_parameter_event(self, event: ParameterEvent) -> None:
@@ -505,6 +532,9 @@ class ControllerNode(Node):
         elif self._gains_problem:
             level = max(level, DiagnosticStatus.WARN)
             problems.append(f"gains source: {self._gains_problem}")
+        if gains is not None and self._design_node_gone is not None:
+            level = max(level, DiagnosticStatus.WARN)
+            problems.append(self._design_node_gone)
         saturated = counters.saturated_updates - window.saturated_reported
         updates = counters.updates - window.updates_reported
         if saturated:

@@ -50,7 +50,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSPro
                        ReliabilityPolicy)
 
 from ballscrew_sim.executors import make_executor
-from ballscrew_sim.realtime import freeze_start_up_heap
+from ballscrew_sim.realtime import MAX_REALTIME_PRIORITY, freeze_start_up_heap, set_realtime_priority
 
 from .bag_io import (DESIGN_TOPIC, MAX_CHUNK_SIZE_BYTES, MIN_CHUNK_SIZE_BYTES, BagError, BagWriter,
                      jazzy_typestore, message_definition, share_prefixes)
@@ -64,7 +64,8 @@ PACKAGE = "hls_controller"
 STORAGES = ("mcap",)
 EXECUTORS = ("events", "single_threaded")
 #: Parameters fixed once the bag is open.
-READ_ONLY = ("bag_path", "storage", "queue_depth", "chunk_size_bytes", "executor")
+READ_ONLY = ("bag_path", "storage", "queue_depth", "chunk_size_bytes", "executor",
+             "realtime_priority")
 
 
 class RecorderConfigError(ValueError):
@@ -105,6 +106,9 @@ class RecorderConfig:
         ``'events'`` or ``'single_threaded'``.
     drain_idle_s, drain_timeout_s : float
         Drain on shutdown until idle this long [s], at most this long [s].
+    realtime_priority : int
+        0: normal scheduling; 1..99: the process runs under SCHED_FIFO (below the loop's
+        priority, so that it keeps up with a real-time loop on a busy machine).
     """
 
     bag_path: str
@@ -119,6 +123,7 @@ class RecorderConfig:
     executor: str
     drain_idle_s: float
     drain_timeout_s: float
+    realtime_priority: int = 0
 
 
 #: ROS parameter name -> RecorderConfig field.
@@ -135,6 +140,7 @@ PARAMETER_FIELDS: Dict[str, str] = {
     "executor": "executor",
     "drain.idle_s": "drain_idle_s",
     "drain.timeout_s": "drain_timeout_s",
+    "realtime_priority": "realtime_priority",
 }
 
 
@@ -216,6 +222,7 @@ def recorder_config(params: Mapping[str, Any]) -> RecorderConfig:
         executor=_choice(params, "executor", EXECUTORS),
         drain_idle_s=_positive_seconds(params, "drain.idle_s"),
         drain_timeout_s=_positive_seconds(params, "drain.timeout_s"),
+        realtime_priority=_integer(params, "realtime_priority", 0, MAX_REALTIME_PRIORITY),
     )
 
 
@@ -692,6 +699,9 @@ def run(args: Optional[List[str]] = None) -> int:
         except (RecorderConfigError, BagError) as err:
             print(f"recorder: {err}", file=sys.stderr)
             return 2
+        refused = set_realtime_priority(node.config.realtime_priority)
+        if refused:
+            node.get_logger().warning(refused)
         executor = make_executor(node.config.executor, node.context)
         executor.add_node(node)
         freeze_start_up_heap()
