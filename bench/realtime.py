@@ -90,6 +90,10 @@ def _latencies_us(measured_ns: List[int], commands_ns: List[int]) -> List[float]
 
     measured = np.asarray(measured_ns, dtype=np.int64)
     commands = np.asarray(commands_ns, dtype=np.int64)
+    if measured.size:
+        # After the simulator's last measurement the controller's watchdog commands 0 A
+        # (50 ms later): that command answers no measurement and is not a reaction.
+        commands = commands[commands <= measured.max() + int(10 * PERIOD_S * 1e9)]
     if measured.size == commands.size:
         return ((commands - measured) / 1e3).tolist()
     measured = np.sort(measured)

@@ -2,7 +2,8 @@
 
 Usage::
 
-    .venv/bin/python bench/soak_realtime.py --minutes 10 [--domain-id 77] [--json out.json]
+    .venv/bin/python bench/soak_realtime.py --minutes 10 [--realtime-priority 50]
+        [--domain-id 77] [--json out.json]
 
 Starts the three nodes as processes (own DDS domain, loopback only), lets them run, and
 reports per process the RSS growth after the warm-up, the simulator's missed periods and
@@ -124,6 +125,9 @@ def main(argv=None) -> int:
     parser.add_argument("--minutes", type=float, default=10.0, help="soak length [min] (default 10)")
     parser.add_argument("--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", 77)))
     parser.add_argument("--json", type=Path, help="write the summary here")
+    parser.add_argument("--realtime-priority", type=int, default=0, metavar="N",
+                        help="realtime_priority of the simulator and the controller (SCHED_FIFO "
+                             "1..99; default 0: normal scheduling)")
     args = parser.parse_args(argv)
     if args.minutes <= 0:
         parser.error("--minutes must be > 0")
@@ -140,15 +144,18 @@ def main(argv=None) -> int:
     params = {
         "sim_node": _params_file(directory, "ballscrew_sim", {
             "mode": "realtime", "control_period_s": PERIOD_S, "substeps": SUBSTEPS,
-            "start_paused": False, "diagnostics_period_s": 1.0}),
+            "start_paused": False, "diagnostics_period_s": 1.0,
+            "realtime_priority": args.realtime_priority}),
         "controller_node": _params_file(directory, "hls_controller", {
             "gains_source": "design_json", "design_json_path": str(design_file),
-            "watchdog_timeout_s": 0.05, "diagnostics_period_s": 1.0}),
+            "watchdog_timeout_s": 0.05, "diagnostics_period_s": 1.0,
+            "realtime_priority": args.realtime_priority}),
         "reference_node": _params_file(directory, "reference_node", {
             "profile": "sine", "amplitude_m": 1.0e-3, "frequency_rad_s": 6.0,
             "publish_period_s": 0.01}),
     }
     print(f"soak: {args.minutes:g} min at {1 / PERIOD_S:g} Hz, domain {args.domain_id}, "
+          f"realtime_priority {args.realtime_priority}, "
           f"crossover {result.continuous_margins.crossover_rad_s:.0f} rad/s, logs in {directory}",
           flush=True)
 

@@ -47,7 +47,7 @@ def test_composed_lockstep_run_records_the_offline_loop_bit_for_bit(tmp_path):
     with ComposedGraph(graph, tmp_path / "params") as composed:
         # One /clock subscription drives the clocks of every node on sim time.
         on_sim_time = [n for n in composed.nodes.values() if n.get_parameter("use_sim_time").value]
-        assert len(on_sim_time) >= 3
+        assert len(on_sim_time) >= 2  # controller and recorder (the reference node keeps no time)
         assert composed.shared_clocks == len(on_sim_time) - 1
         clock_subscribers = composed.sim.get_subscriptions_info_by_topic("/clock")
         assert len(clock_subscribers) <= 3  # reference_node's own + the shared one (+ recorder)

@@ -91,8 +91,11 @@ def test_scenario_overrides_reach_the_nodes(tmp_path):
     assert graph.node("design_node").parameters["weight.preset"] == "case1"
     assert graph.node("ballscrew_sim").parameters["stop_time_s"] == data["scenarios"]["ramp"]["duration_s"]
     assert graph.node("recorder").parameters["bag_path"] == str(tmp_path / "bag")
-    for name in ("hls_controller", "reference_node", "recorder"):
+    for name in ("hls_controller", "recorder"):
         assert graph.node(name).parameters["use_sim_time"] is True
+    # Nodes that keep no time are spared the 10 kHz /clock subscription of sim time.
+    for name in ("design_node", "reference_node"):
+        assert graph.node(name).parameters.get("use_sim_time", False) is False
     path = write_params_file(graph.node("design_node"), tmp_path / "p.yaml")
     import yaml
 

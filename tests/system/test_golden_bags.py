@@ -130,7 +130,7 @@ def test_a_perturbed_gain_is_caught(name):
     assert not replay_bag(bag, modify_gains=lambda g: _scaled(g, 1.01)).identical
     data = read_bag(bag)
     params, gains = parse_controller_record(read_string_topic(bag, "/hls/controller")[-1][1])
-    options = ControllerNodeConfig.from_params(params).options
+    options = ControllerNodeConfig.from_record(params).options
     state = data.controller_state
     plant = PlantParameters.from_file(None)
 

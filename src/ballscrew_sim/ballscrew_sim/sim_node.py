@@ -13,8 +13,9 @@ Topics (docs/architecture.md)
   command;
 * subscribes ``/ballscrew/current_command`` (std_msgs/Float64) [A].
 
-Per step the order is /clock, true_state, joint_states, so everything about t_k is out
-before the measurement that triggers the controller.
+Per step the order is /clock, joint_states, true_state: the clock first, so that sim-time
+nodes (a streaming reference node) have t_k before the measurement that triggers the
+controller; the true state, which only a recorder reads, after it, off the loop's path.
 
 Services: ``~/reset`` (std_srvs/Trigger), ``~/pause`` (std_srvs/SetBool: true pauses).
 
@@ -215,8 +216,8 @@ class SimNode(Node):
         measurement.velocity[0] = core.velocity_m_s
         measurement.effort[0] = plant.motor_force_n
         self._clock_pub.publish(self._clock_msg)
-        self._truth_pub.publish(truth)
         self._measurement_pub.publish(measurement)
+        self._truth_pub.publish(truth)  # only the recorder wants it: after the loop's sample
 
     def _apply(self, outcome: int) -> None:
         if outcome == Outcome.MEASURED:

@@ -36,7 +36,7 @@ class Outcome:
     """What the node must do after an event."""
 
     NOTHING = 0
-    MEASURED = 1    # a new measurement was taken: publish /clock, true_state, joint_states
+    MEASURED = 1    # a new measurement was taken: publish /clock, joint_states, true_state
     FINISHED = 2    # the run reached stop_time_s: publish the 'finished' diagnostic
 
 

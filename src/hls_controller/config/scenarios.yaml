@@ -10,14 +10,16 @@ nodes:
   - {package: hls_controller, executable: reference_node, name: reference_node}
   - {package: hls_controller, executable: recorder, name: recorder}
 
-# Applied to every run: sim time where a node keeps time (the design node does not, so it
-# is spared the 10 kHz /clock), a lockstep simulator that waits for the runner's go (so
-# that no message is published before every subscriber is matched), and frequent recorder
-# counts (the runner stops the publishers only once the bag holds every step).
+# Applied to every run: sim time where a node keeps time, a lockstep simulator that waits
+# for the runner's go (so that no message is published before every subscriber is matched),
+# and frequent recorder counts (the runner stops the publishers only once the bag holds
+# every step). The design node and the reference node keep no time, so they are spared the
+# 10 kHz /clock: the reference node publishes its trajectory once, with times relative to
+# the first measurement (a streaming reference, output: stream, follows /clock by its own
+# subscription; only a stream with publish_period_s > 0 needs use_sim_time: true).
 common:
   ballscrew_sim: {mode: lockstep, start_paused: true, lockstep_republish: false}
   hls_controller: {use_sim_time: true}
-  reference_node: {use_sim_time: true}
   recorder: {use_sim_time: true, diagnostics_period_s: 0.2}
 
 cases:

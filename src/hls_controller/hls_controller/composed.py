@@ -31,7 +31,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Sequence
 
-from ballscrew_sim.executors import make_executor
 from ballscrew_sim.realtime import freeze_start_up_heap
 
 from .graph import GraphError, NodeSpec, Scenario, graph_description, write_params_file
@@ -174,6 +173,8 @@ class ComposedGraph:
                 except Exception as exc:  # noqa: BLE001 - each node class has its own error type
                     raise ComposedError(f"node {name}: {type(exc).__name__}: {exc}") from exc
             self.shared_clocks = self.share_sim_clock() if share_sim_clock else 0
+            from ballscrew_sim.executors import make_executor
+
             self.executor = make_executor(executor, self.context)
             for node in self.nodes.values():
                 self.executor.add_node(node)

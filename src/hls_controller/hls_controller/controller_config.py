@@ -154,6 +154,16 @@ class ControllerNodeConfig:
     loop_qos: str = "auto"
 
     @classmethod
+    def from_record(cls, recorded: Mapping[str, Any]) -> "ControllerNodeConfig":
+        """Validate the parameters of a recorded ``/hls/controller`` message.
+
+        A bag recorded before a parameter existed ran as that parameter's default does
+        (a new parameter keeps the old behaviour by default), so the names the record
+        lacks take today's defaults.
+        """
+        return cls.from_params({**default_params(CONTROLLER_NODE_NAME), **recorded})
+
+    @classmethod
     def from_params(cls, flat: Mapping[str, Any]) -> "ControllerNodeConfig":
         """Validate flattened parameters.
 

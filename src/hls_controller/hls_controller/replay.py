@@ -76,7 +76,7 @@ def replay_bag(bag_path: Path,
                        f"{len(commands)} commands; replay needs one of each per step")
     if not np.array_equal(states["stamp_s"], joints.stamp_s):
         raise BagError(f"{bag_path}: controller states are not in measurement order")
-    config = ControllerNodeConfig.from_params(params)
+    config = ControllerNodeConfig.from_record(params)
     runtime = ControllerRuntime(config.options, config.travel_min_m, config.travel_max_m,
                                 config.use_reference_velocity, config.bumpless)
     runtime.set_gains(gains)
