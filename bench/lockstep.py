@@ -278,6 +278,9 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
         for label, timer in (("sim _on_command (3 publishes)", sim_timer),
                              ("controller _on_measurement (2 publishes)", ctrl_timer),
                              ("reference _on_clock (1 publish)", ref_timer)):
+            if not timer.times_ns:  # the trajectory reference has no per-step callback
+                print(f"  composed callback: {label}: not called")
+                continue
             us = [t / 1e3 for t in timer.times_ns]
             add(Figure("lockstep", f"  composed callback: {label} p50", percentile(us, 50), "us",
                        target="< 50", met=percentile(us, 50) < 50,
