@@ -14,9 +14,9 @@ nodes:
 # for the runner's go (so that no message is published before every subscriber is matched),
 # and frequent recorder counts (the runner stops the publishers only once the bag holds
 # every step). The design node and the reference node keep no time, so they are spared the
-# 10 kHz /clock: the reference node publishes its trajectory once, with times relative to
-# the first measurement (a streaming reference, output: stream, follows /clock by its own
-# subscription; only a stream with publish_period_s > 0 needs use_sim_time: true).
+# 10 kHz /clock: the reference node publishes its trajectory once, its point times taken
+# from the profile, not from a clock (a streaming reference, output: stream, follows /clock
+# by its own subscription; only a stream with publish_period_s > 0 needs use_sim_time: true).
 common:
   ballscrew_sim: {mode: lockstep, start_paused: true, lockstep_republish: false}
   hls_controller: {use_sim_time: true}
