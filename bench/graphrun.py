@@ -17,7 +17,8 @@ from typing import Dict, Mapping, Optional, Sequence
 
 from . import Processes
 
-__all__ = ["LockstepRun", "graph_without", "start_graph", "run_lockstep_processes"]
+__all__ = ["LockstepRun", "graph_without", "start_graph", "wait_graph_ready", "stop_graph",
+           "run_lockstep_processes"]
 
 
 @dataclass
@@ -57,6 +58,35 @@ def start_graph(graph, procs: Processes, params_dir: Path,
         procs.start(name, [str(exe), *spec.ros_args(override)], env)
 
 
+def wait_graph_ready(supervisor, procs: Processes, timeout_s: float = 60.0) -> None:
+    """Wait until the supervisor finds the graph wired, failing early when a process died.
+
+    Raises
+    ------
+    SupervisorError
+        Not wired after ``timeout_s``.
+    """
+    from hls_controller.supervisor import SupervisorError
+
+    deadline = time.monotonic() + timeout_s
+    while True:
+        procs.check_alive()
+        try:
+            supervisor.wait_ready(timeout_s=2.0)
+            return
+        except SupervisorError:  # not wired yet
+            if time.monotonic() > deadline:
+                raise
+
+
+def stop_graph(procs: Processes) -> Dict[str, int]:
+    """SIGINT every node by pid, the recorder last (it drains what the others sent)."""
+    codes = procs.stop([n for n in procs.procs if n != "recorder"])
+    if "recorder" in procs.procs:
+        codes.update(procs.stop(["recorder"], timeout_s=60.0))
+    return codes
+
+
 def run_lockstep_processes(graph, work_dir: Path, env: Optional[Mapping[str, Optional[str]]] = None,
                            ready_timeout_s: float = 60.0) -> LockstepRun:
     """Start ``graph`` as processes, run it to the end, stop every process by pid.
@@ -75,15 +105,7 @@ def run_lockstep_processes(graph, work_dir: Path, env: Optional[Mapping[str, Opt
     try:
         start_graph(graph, procs, Path(work_dir) / "params", env)
         supervisor = GraphSupervisor(recorded_topics=RECORDED_TOPICS if with_recorder else ())
-        deadline = time.monotonic() + ready_timeout_s
-        while True:
-            procs.check_alive()
-            try:
-                supervisor.wait_ready(timeout_s=2.0)
-                break
-            except Exception:  # SupervisorError: not wired yet
-                if time.monotonic() > deadline:
-                    raise
+        wait_graph_ready(supervisor, procs, ready_timeout_s)
         t_go = time.monotonic()
         supervisor.resume()
         progress = supervisor.wait_finished(graph.duration_s, stall_timeout_s=30.0,
@@ -92,9 +114,6 @@ def run_lockstep_processes(graph, work_dir: Path, env: Optional[Mapping[str, Opt
     finally:
         if supervisor is not None:
             supervisor.destroy_node()
-        order = [n for n in procs.procs if n != "recorder"]
-        codes = procs.stop(order)
-        if "recorder" in procs.procs:
-            codes.update(procs.stop(["recorder"], timeout_s=60.0))
+        codes = stop_graph(procs)
     return LockstepRun(steps=progress.steps, wall_time_s=t_done - t_go,
                        startup_s=t_go - t_start, exit_codes=codes)

@@ -111,7 +111,7 @@ def _one_run(work: Path, duration_s: float, recorder: bool, out_dir: Optional[Pa
     from hls_controller.supervisor import RECORDED_TOPICS, GraphSupervisor
 
     from . import Processes
-    from .graphrun import graph_without, start_graph
+    from .graphrun import graph_without, start_graph, stop_graph, wait_graph_ready
 
     graph = graph_description("case2", "step", bag_path=work / "bag" if recorder else None)
     for name, params in REALTIME_OVERRIDES.items():
@@ -135,15 +135,7 @@ def _one_run(work: Path, duration_s: float, recorder: bool, out_dir: Optional[Pa
         start_graph(graph, procs, work / "params", env)
         supervisor = GraphSupervisor(recorded_topics=RECORDED_TOPICS if recorder else ())
         probe = _Probe(supervisor)
-        deadline = time.monotonic() + 60.0
-        while True:
-            procs.check_alive()
-            try:
-                supervisor.wait_ready(timeout_s=2.0)
-                break
-            except Exception:  # SupervisorError: not wired yet
-                if time.monotonic() > deadline:
-                    raise
+        wait_graph_ready(supervisor, procs, 60.0)
         import os
 
         sampler = ProcessSampler({**{n: p.pid for n, p in procs.procs.items()},
@@ -180,10 +172,7 @@ def _one_run(work: Path, duration_s: float, recorder: bool, out_dir: Optional[Pa
         executor.shutdown()
         supervisor.destroy_node()
     finally:
-        order = [n for n in procs.procs if n != "recorder"]
-        procs.stop(order)
-        if "recorder" in procs.procs:
-            procs.stop(["recorder"], timeout_s=60.0)
+        stop_graph(procs)
         rclpy.shutdown()
 
     latencies = _latencies_us(probe.measurement_source_ns, probe.command_received_ns)
