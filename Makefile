@@ -4,7 +4,7 @@ PYTHON ?= python3.11
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
-PKGS   := src/hls_design src/ballscrew_sim src/hls_controller
+PKGS   := src/hls_common src/hls_design src/ballscrew_sim src/hls_controller src/hls_tools src/hls_bringup
 
 .PHONY: all venv demo test test-fast bench lock clean golden
 
@@ -16,6 +16,9 @@ $(STAMP): requirements.lock $(foreach p,$(PKGS),$(p)/setup.py)
 	@command -v $(PYTHON) >/dev/null || { echo "error: $(PYTHON) not found (Python 3.11 is required)"; exit 1; }
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --require-hashes --no-deps -r requirements.lock
+	@# Console scripts of an earlier package layout would shadow today's: start their folders afresh.
+	@rm -rf $(foreach p,$(PKGS),$(VENV)/lib/$(notdir $(p)))
+	@find $(BIN) -maxdepth 1 -type l -lname "$(abspath $(VENV))/lib/*" -delete
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation $(foreach p,$(PKGS),-e $(p))
 	@# Development installs put console scripts where `ros2 run` looks (lib/<pkg>/<exe>);
 	@# link them into .venv/bin as well so that `hls` and the nodes are on the venv's PATH.

@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 from typing import Callable, Dict, List, Optional
 
-from . import Figure, Processes, percentile, print_figure
+from . import Figure, Processes, print_figure
 
 __all__ = ["run", "stage_times"]
 
@@ -104,8 +104,8 @@ def _change_to_controller(work: Path, changes: int) -> Dict[str, List[float]]:
     from std_msgs.msg import Float64MultiArray
 
     from hls_controller import controller_state as cs
-    from hls_controller.controller_node import DATA_QOS
-    from hls_controller.ros2run import resolve_executable
+    from hls_common.qos import DATA_QOS
+    from hls_bringup.ros2run import resolve_executable
 
     procs = Processes(work / "logs")
     env = {"RMW_FASTRTPS_PUBLICATION_MODE": "SYNCHRONOUS", "HLS_EXECUTOR": "events"}

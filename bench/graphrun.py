@@ -1,9 +1,9 @@
 """The experiment graph as separate node processes, for the benchmarks.
 
-Like ``hls run`` (``hls_controller.runner``): every node of
-:func:`hls_controller.graph.graph_description` is started as ``ros2 run`` would start it,
+Like ``hls run`` (``hls_bringup.runner``): every node of
+:func:`hls_bringup.graph.graph_description` is started as ``ros2 run`` would start it,
 with its package params file and the case/scenario overrides; the
-:class:`~hls_controller.supervisor.GraphSupervisor` waits until the graph is wired, resumes
+:class:`~hls_bringup.supervisor.GraphSupervisor` waits until the graph is wired, resumes
 the lockstep simulator and reports when it finished. Unlike ``hls run`` the recorder is
 optional (to measure the loop with and without it), the environment of the nodes is given
 per run (executor, Fast DDS publication mode), and each process gets one SIGINT at the end.
@@ -37,7 +37,7 @@ class LockstepRun:
 
 def graph_without(graph, names: Sequence[str]):
     """The same scenario without the nodes ``names`` (e.g. the recorder)."""
-    from hls_controller.graph import Scenario
+    from hls_bringup.graph import Scenario
 
     return Scenario(graph.case, graph.scenario, graph.duration_s,
                     [spec for spec in graph.nodes if spec.name not in names])
@@ -46,9 +46,9 @@ def graph_without(graph, names: Sequence[str]):
 def start_graph(graph, procs: Processes, params_dir: Path,
                 env: Optional[Mapping[str, Optional[str]]] = None) -> None:
     """Start every node of ``graph`` as its own process (recorder first)."""
-    from hls_controller.graph import write_params_file
-    from hls_controller.ros2run import resolve_executable
-    from hls_controller.runner import START_ORDER
+    from hls_bringup.graph import write_params_file
+    from hls_bringup.ros2run import resolve_executable
+    from hls_bringup.graph import START_ORDER
 
     names = [spec.name for spec in graph.nodes]
     for name in [n for n in START_ORDER if n in names] + [n for n in names if n not in START_ORDER]:
@@ -66,7 +66,7 @@ def wait_graph_ready(supervisor, procs: Processes, timeout_s: float = 60.0) -> N
     SupervisorError
         Not wired after ``timeout_s``.
     """
-    from hls_controller.supervisor import SupervisorError
+    from hls_bringup.supervisor import SupervisorError
 
     deadline = time.monotonic() + timeout_s
     while True:
@@ -95,7 +95,7 @@ def run_lockstep_processes(graph, work_dir: Path, env: Optional[Mapping[str, Opt
     Steps per second are counted from the resume to the simulator's 'finished', as
     ``hls run`` counts them.
     """
-    from hls_controller.supervisor import RECORDED_TOPICS, GraphSupervisor
+    from hls_bringup.supervisor import GraphSupervisor
 
     with_recorder = any(spec.name == "recorder" for spec in graph.nodes)
     t_start = time.monotonic()
@@ -104,7 +104,7 @@ def run_lockstep_processes(graph, work_dir: Path, env: Optional[Mapping[str, Opt
     codes: Dict[str, int] = {}
     try:
         start_graph(graph, procs, Path(work_dir) / "params", env)
-        supervisor = GraphSupervisor(recorded_topics=RECORDED_TOPICS if with_recorder else ())
+        supervisor = GraphSupervisor(recorder=with_recorder)
         wait_graph_ready(supervisor, procs, ready_timeout_s)
         t_go = time.monotonic()
         supervisor.resume()

@@ -7,7 +7,7 @@ Figures (case2 / step scenario, 10 kHz control, 10 plant sub-steps):
   the three nodes without messages — and the fused njit ``simulate_closed_loop``;
 * (a) the graph as separate processes (sim + controller + reference + design node), without
   and with the recorder, under several executor / Fast DDS publication settings;
-* (b) the same nodes composed in one process (``hls_controller.composed``), without and with
+* (b) the same nodes composed in one process (``hls_bringup.composed``), without and with
   the recorder;
 * the per-call wall time of the sim's command callback and the controller's measurement
   callback inside the composed graph (messages included), and the controller's own
@@ -18,12 +18,11 @@ counts them; the real-time factor is steps/s over 10,000 steps/s.
 """
 from __future__ import annotations
 
-import math
 import shutil
 import tempfile
 import time
 from pathlib import Path
-from typing import Callable, Dict, List, Optional, Tuple
+from typing import Dict, List, Optional, Tuple
 
 from . import Figure, percentile, print_figure
 
@@ -36,7 +35,7 @@ COMMAND = "python -m bench lockstep"
 
 def _gains_and_plant():
     from ballscrew_sim.plant import PlantParameters
-    from hls_controller.runtime import ControllerGains
+    from hls_controller.gains import ControllerGains
     from hls_design.design import design_from_params
 
     result = design_from_params({"weight.preset": "case2"})
@@ -105,7 +104,7 @@ def fused_loop_rate(n_steps: int) -> float:
     """Control steps per second of ``simulate_closed_loop`` (compiled, warmed up)."""
     import numpy as np
 
-    from hls_controller.closed_loop import simulate_closed_loop
+    from hls_tools.closed_loop import simulate_closed_loop
 
     gains, plant = _gains_and_plant()
     reference = np.full(n_steps, plant.initial_position_m)
@@ -118,7 +117,7 @@ def fused_loop_rate(n_steps: int) -> float:
 
 def lockstep_graph(duration_s: float, bag_path: Optional[Path], recorder: bool):
     """The ``hls run --case case2 --scenario step`` graph, ``duration_s`` of sim time."""
-    from hls_controller.graph import Scenario, graph_description
+    from hls_bringup.graph import Scenario, graph_description
 
     from .graphrun import graph_without
 
@@ -166,7 +165,7 @@ def _composed_run(work: Path, duration_s: float, recorder: bool, synchronous: bo
                   share_clock: bool, timers: Tuple[_CallTimer, ...] = ()) -> Dict[str, object]:
     import os
 
-    from hls_controller.composed import ComposedGraph
+    from hls_bringup.composed import ComposedGraph
 
     work.mkdir(parents=True)
     graph = lockstep_graph(duration_s, work / "bag" if recorder else None, recorder)
@@ -183,7 +182,7 @@ def _composed_run(work: Path, duration_s: float, recorder: bool, synchronous: bo
 
 
 def _controller_compute_times(bag: Path) -> Tuple[float, float]:
-    from hls_controller.bag_io import read_bag
+    from hls_tools.bag import read_bag
 
     data = read_bag(bag)
     times = data.controller_state["compute_time_s"] * 1e6

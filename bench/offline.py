@@ -1,6 +1,6 @@
 """Benchmark 3: offline closed-loop throughput, compiled against pure Python.
 
-The fused loop ``hls_controller.closed_loop._run`` (plant measurement, controller update,
+The fused loop ``hls_tools.closed_loop._run`` (plant measurement, controller update,
 plant period of ``substeps`` sub-steps, all ``numba.njit``) is timed on a 1 mm step at
 10 kHz with 10 sub-steps, and compared with the *same* function and kernels run by the
 interpreter: ``_run``'s code object executed with the kernel modules replaced by their
@@ -41,7 +41,7 @@ def _interpreted_module(module, interpreted_plant: bool):
 def interpreted_closed_loop():
     """``closed_loop._run`` with every kernel it calls run by the interpreter."""
     from ballscrew_sim import kernel as plant_kernel
-    from hls_controller import closed_loop
+    from hls_tools import closed_loop
     from hls_controller import kernel as controller_kernel
 
     namespace = dict(vars(closed_loop))
@@ -55,7 +55,8 @@ def _arguments(n_steps: int):
     import numpy as np
 
     from ballscrew_sim.plant import PlantParameters, new_state
-    from hls_controller.runtime import ControllerGains, ControllerOptions, DiscreteController
+    from hls_controller.discrete_controller import ControllerOptions, DiscreteController
+    from hls_controller.gains import ControllerGains
     from hls_design.design import design_from_params
 
     plant = PlantParameters.from_file()
@@ -74,7 +75,7 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
     """Run benchmark 3; ``quick``: 1 s of sim time compiled, 0.05 s interpreted."""
     import numpy as np
 
-    from hls_controller.closed_loop import _run
+    from hls_tools.closed_loop import _run
 
     compiled_steps = 10_000 if quick else 100_000
     python_steps = 500 if quick else 2_000

@@ -107,8 +107,8 @@ def _one_run(work: Path, duration_s: float, recorder: bool, out_dir: Optional[Pa
     import numpy as np
     import rclpy
 
-    from hls_controller.graph import Scenario, graph_description
-    from hls_controller.supervisor import RECORDED_TOPICS, GraphSupervisor
+    from hls_bringup.graph import Scenario, graph_description
+    from hls_bringup.supervisor import GraphSupervisor
 
     from . import Processes
     from .graphrun import graph_without, start_graph, stop_graph, wait_graph_ready
@@ -133,7 +133,7 @@ def _one_run(work: Path, duration_s: float, recorder: bool, out_dir: Optional[Pa
     sampler = None
     try:
         start_graph(graph, procs, work / "params", env)
-        supervisor = GraphSupervisor(recorded_topics=RECORDED_TOPICS if recorder else ())
+        supervisor = GraphSupervisor(recorder=recorder)
         probe = _Probe(supervisor)
         wait_graph_ready(supervisor, procs, 60.0)
         import os

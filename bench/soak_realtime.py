@@ -76,7 +76,7 @@ class Monitor:
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64MultiArray
 
-        from hls_controller.controller_node import DATA_QOS
+        from hls_common.qos import DATA_QOS
 
         self.node = rclpy.create_node("soak_monitor", context=context)
         self.sent: Dict[int, float] = {}

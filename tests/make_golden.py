@@ -25,7 +25,7 @@ GOLDEN_RUNS = {
 def main() -> int:
     os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    from hls_controller.runner import run_scenario
+    from hls_bringup.runner import run_scenario
 
     for name, (case, scenario, duration_s) in GOLDEN_RUNS.items():
         out = GOLDEN_DIR / name

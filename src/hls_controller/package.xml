@@ -3,26 +3,23 @@
 <package format="3">
   <name>hls_controller</name>
   <version>0.1.0</version>
-  <description>Discrete runtime of the loop-shaping controller, the controller, reference and recorder nodes, the hls command (design, run, report) and the launch file of the whole graph.</description>
+  <description>Discrete runtime of the loop-shaping controller (anti-windup, bumpless gain switching, trajectory following, PID baseline, friction feed-forward) and the controller and reference nodes. Needs neither the simulator nor the synthesis code.</description>
   <maintainer email="hls-suite@example.com">HLS suite maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>rclpy</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>hls_common</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>hls_design</exec_depend>
-  <exec_depend>ballscrew_sim</exec_depend>
-  <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>python3-numba</exec_depend>
-  <exec_depend>python3-rosbags</exec_depend>
-  <exec_depend>launch</exec_depend>
-  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

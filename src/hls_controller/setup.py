@@ -13,21 +13,17 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         (os.path.join('share', package_name), ['package.xml']),
         (os.path.join('share', package_name, 'config'), glob('config/*.yaml')),
-        (os.path.join('share', package_name, 'launch'), glob('launch/*.py')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='HLS suite maintainers',
     maintainer_email='hls-suite@example.com',
-    description='Discrete runtime of the loop-shaping controller, the controller, reference and recorder nodes, the hls command (design, run, report) and the launch file of the whole graph.',
+    description='Discrete runtime of the loop-shaping controller (anti-windup, bumpless gain switching, trajectory following, PID baseline, friction feed-forward) and the controller and reference nodes. Needs neither the simulator nor the synthesis code.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'controller_node = hls_controller.controller_node:main',
             'reference_node = hls_controller.reference_node:main',
-            'recorder = hls_controller.recorder_node:main',
-            'supervisor = hls_controller.supervisor:main',
-            'hls = hls_controller.cli:main',
         ],
     },
 )

@@ -64,7 +64,7 @@ def test_wrong_mass_is_not_silently_absorbed():
     run = recorded_run(truth)
     good = identify_from_run(run, truth, refine=False)
     bad = identify_friction(run["time_s"], run["applied_current_a"], run["position_m"],
-                            mass_kg=200 * truth.mass_kg, force_constant_n_per_a=truth.force_constant_n_per_a,
+                            mass_kg=200 * truth.mass_kg, force_per_ampere_n_per_a=truth.force_per_ampere_n_per_a,
                             refine=False)
     assert bad.residual_rms_n > 1.5 * good.residual_rms_n
 
@@ -103,13 +103,13 @@ def test_bad_inputs(params, change, fragment):
     run = recorded_run(params)
     t, i, y = change(run["time_s"], run["applied_current_a"], run["position_m"])
     with pytest.raises(IdentificationError, match=fragment):
-        identify_friction(t, i, y, mass_kg=params.mass_kg, force_constant_n_per_a=params.force_constant_n_per_a)
+        identify_friction(t, i, y, mass_kg=params.mass_kg, force_per_ampere_n_per_a=params.force_per_ampere_n_per_a)
 
 
 def test_bad_options(params):
     run = recorded_run(params)
     args = (run["time_s"], run["applied_current_a"], run["position_m"])
     with pytest.raises(IdentificationError, match="smoothing_window"):
-        identify_friction(*args, mass_kg=0.49, force_constant_n_per_a=534.0, smoothing_window=40)
+        identify_friction(*args, mass_kg=0.49, force_per_ampere_n_per_a=534.0, smoothing_window=40)
     with pytest.raises(IdentificationError, match="mass_kg"):
-        identify_friction(*args, mass_kg=-1.0, force_constant_n_per_a=534.0)
+        identify_friction(*args, mass_kg=-1.0, force_per_ampere_n_per_a=534.0)

@@ -40,7 +40,7 @@ def test_linear_part_is_exact_without_stribeck(params):
     _, x, v, _ = run_current(p, current, 30)
     t = np.arange(1, 31) * p.control_period_s
     tau = p.mechanical_time_constant_s
-    v_inf = (p.force_constant_n_per_a * current - p.coulomb_friction_n) / p.viscous_friction_n_s_per_m
+    v_inf = (p.force_per_ampere_n_per_a * current - p.coulomb_friction_n) / p.viscous_friction_n_s_per_m
     v_exact = v_inf * (1 - np.exp(-t / tau))
     x_exact = p.initial_position_m + v_inf * (t - tau * (1 - np.exp(-t / tau)))
     np.testing.assert_allclose(v, v_exact, rtol=1e-9)
@@ -50,7 +50,7 @@ def test_linear_part_is_exact_without_stribeck(params):
 def test_stribeck_sliding_against_a_tight_ode_reference(params):
     """Held-level error is first order in the sub-step: halving h halves it."""
     current = 0.4
-    force = params.force_constant_n_per_a * current
+    force = params.force_per_ampere_n_per_a * current
 
     def rhs(_, y):
         friction = (params.coulomb_friction_n + (params.static_friction_n - params.coulomb_friction_n)
@@ -76,7 +76,7 @@ def test_stays_stuck_while_force_within_static_friction(params):
     assert np.all(x == params.initial_position_m)
     assert np.all(v == 0.0)
     # Friction balances the applied force exactly.
-    np.testing.assert_allclose(friction, params.force_constant_n_per_a * current, rtol=1e-15)
+    np.testing.assert_allclose(friction, params.force_per_ampere_n_per_a * current, rtol=1e-15)
     assert plant.stuck
 
 
@@ -98,7 +98,7 @@ def test_slowing_down_ends_stuck_not_chattering(params):
         plant.advance(0.4)
     assert plant.velocity_m_s > 0.02
     # Drop to a small force (below Fc): the table decelerates, stops and stays stopped.
-    small = 0.3 * params.coulomb_friction_n / params.force_constant_n_per_a
+    small = 0.3 * params.coulomb_friction_n / params.force_per_ampere_n_per_a
     velocities = []
     for _ in range(200):
         plant.advance(small)
@@ -108,7 +108,7 @@ def test_slowing_down_ends_stuck_not_chattering(params):
     stop = int(np.argmax(velocities == 0.0))
     assert 0 < stop < 20
     assert np.all(velocities[stop:] == 0.0)
-    assert plant.friction_n == pytest.approx(small * params.force_constant_n_per_a)
+    assert plant.friction_n == pytest.approx(small * params.force_per_ampere_n_per_a)
 
 
 def test_reversal_through_zero_without_sticking(params):
@@ -128,7 +128,7 @@ def test_reversal_through_zero_without_sticking(params):
 def test_current_saturation_and_non_finite_command_holds(params):
     plant = BallscrewPlant(params)
     assert plant.advance(10.0) == params.current_limit_a
-    assert plant.motor_force_n == pytest.approx(params.current_limit_a * params.force_constant_n_per_a)
+    assert plant.motor_force_n == pytest.approx(params.current_limit_a * params.force_per_ampere_n_per_a)
     assert plant.advance(-10.0) == -params.current_limit_a
     assert plant.advance(0.3) == 0.3
     for bad in (math.nan, math.inf, -math.inf):
@@ -237,7 +237,7 @@ def test_friction_opposes_motion_and_a_weak_force_brings_rest(velocity, current)
         if v != 0.0:
             assert state[kernel.S_FRICTION] * v > 0.0  # friction dissipates
     assert state[kernel.S_VELOCITY] == 0.0
-    assert state[kernel.S_FRICTION] == pytest.approx(current * params.force_constant_n_per_a)
+    assert state[kernel.S_FRICTION] == pytest.approx(current * params.force_per_ampere_n_per_a)
 
 
 @settings(max_examples=40, deadline=None)

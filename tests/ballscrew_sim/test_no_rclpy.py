@@ -6,8 +6,8 @@ import sys
 
 CORE_MODULES = ["ballscrew_sim", "ballscrew_sim.kernel", "ballscrew_sim.plant", "ballscrew_sim.openloop",
                 "ballscrew_sim.spectrum", "ballscrew_sim.identification", "ballscrew_sim.simulator",
-                "ballscrew_sim.params_file", "ballscrew_sim.bagio", "ballscrew_sim.cli",
-                "ballscrew_sim.realtime"]
+                "ballscrew_sim.params", "hls_tools.experiments", "hls_tools.bag",
+                "hls_common.realtime"]
 
 
 def test_core_modules_do_not_import_rclpy():

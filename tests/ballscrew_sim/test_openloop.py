@@ -22,7 +22,7 @@ def test_result_arrays(params):
 def test_constant_04_A_breaks_away_and_slides_steadily(params):
     """§2.4's 0.4 A exceeds Fs: breakaway, then steady sliding at (F - Fc)/Fv, no stick-slip."""
     run = simulate_open_loop(params, constant_current(0.4, 1.0, params.control_period_s))
-    force = 0.4 * params.force_constant_n_per_a
+    force = 0.4 * params.force_per_ampere_n_per_a
     steady = (force - params.coulomb_friction_n) / params.viscous_friction_n_s_per_m
     v = run["true_velocity_m_s"]
     assert v[-1] == pytest.approx(steady, rel=1e-9)  # exp(-v/ws) is ~e^-27 there

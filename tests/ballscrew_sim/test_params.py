@@ -8,16 +8,18 @@ import numpy as np
 import pytest
 
 from ballscrew_sim import kernel
-from ballscrew_sim.errors import ParameterFileError, PlantParameterError
-from ballscrew_sim.params_file import config_dir, default_params_path, load_ros_params
+from ballscrew_sim.errors import PlantParameterError
+from ballscrew_sim.params import NODE_NAME, default_params_path, load_sim_params
+from hls_common.errors import ParameterError
+from hls_common.params_file import load_ros_params
 from ballscrew_sim.plant import ROS_NAMES, PlantParameters
 from ballscrew_sim.simulator import SimSettings
 
 
 def test_config_file_is_found_and_complete():
-    flat = load_ros_params()
-    assert default_params_path().is_file()
-    assert (config_dir() / "sim_node.yaml").samefile(default_params_path())
+    flat = load_ros_params(default_params_path(), NODE_NAME)
+    assert default_params_path().is_file() and default_params_path().name == "sim_node.yaml"
+    assert load_sim_params() == flat
     # Every plant field has an entry, so the file alone defines the node's parameters.
     assert set(ROS_NAMES.values()) <= set(flat)
     assert {"mode", "start_paused", "stop_time_s", "lockstep_timeout_s", "executor"} <= set(flat)
@@ -26,12 +28,12 @@ def test_config_file_is_found_and_complete():
 def test_file_defaults_agree_with_the_dataclass_defaults():
     from_file = PlantParameters.from_file()
     assert from_file == PlantParameters()
-    assert SimSettings.from_ros_params(load_ros_params()) == SimSettings()
+    assert SimSettings.from_ros_params(load_sim_params()) == SimSettings()
 
 
 def test_table1_derived_values(params):
-    assert params.force_constant_n_per_a == pytest.approx(0.34 / 6.37e-4)
-    assert 533 < params.force_constant_n_per_a < 535
+    assert params.force_per_ampere_n_per_a == pytest.approx(0.34 / 6.37e-4)
+    assert 533 < params.force_per_ampere_n_per_a < 535
     assert params.mechanical_time_constant_s == pytest.approx(0.49 / 5000.0)
     assert params.substep_s < params.mechanical_time_constant_s / 5
     # 0.4 A of §2.4 exceeds the static friction, so the open-loop run breaks away.
@@ -45,7 +47,7 @@ def test_to_array_layout(params):
     p = params.to_array()
     assert p.shape == (kernel.PARAM_SIZE,) and p.dtype == np.float64
     assert p[kernel.P_MASS] == params.mass_kg
-    assert p[kernel.P_FORCE_CONSTANT] == params.force_constant_n_per_a
+    assert p[kernel.P_FORCE_PER_AMPERE] == params.force_per_ampere_n_per_a
     assert p[kernel.P_STATIC] == params.static_friction_n
     assert p[kernel.P_SUBSTEPS] == params.substeps
     assert p[kernel.P_VELOCITY_SOURCE] == kernel.VELOCITY_ENCODER
@@ -107,38 +109,6 @@ def test_frozen(params):
         params.mass_kg = 1.0  # type: ignore[misc]
 
 
-@pytest.mark.parametrize("text, fragment", [
-    ("ballscrew_sim: [1, 2", "not valid YAML"),
-    ("- just\n- a list\n", "top level must be a mapping"),
-    ("other_node:\n  ros__parameters: {a: 1}\n", "no section 'ballscrew_sim'"),
-    ("ballscrew_sim:\n  parameters: {a: 1}\n", "has no 'ros__parameters'"),
-    ("ballscrew_sim:\n  ros__parameters:\n    plant:\n      mass_kg:\n", "'plant.mass_kg' has no value"),
-    ("ballscrew_sim:\n  ros__parameters:\n    plant: {}\n", "'plant' is an empty mapping"),
-    ("ballscrew_sim:\n  ros__parameters:\n    plant:\n      mass_kg: .nan\n", "must be finite"),
-])
-def test_malformed_params_files(tmp_path, text, fragment):
-    path = tmp_path / "bad.yaml"
-    path.write_text(text)
-    with pytest.raises(ParameterFileError) as info:
-        load_ros_params(path)
-    assert fragment in str(info.value)
-    assert str(path) in str(info.value)
-
-
-def test_missing_file(tmp_path):
-    with pytest.raises(ParameterFileError, match="cannot read"):
-        load_ros_params(tmp_path / "absent.yaml")
-
-
-def test_wildcard_section_and_yaml12_floats(tmp_path):
-    path = tmp_path / "p.yaml"
-    path.write_text("/**:\n  ros__parameters:\n    plant: {viscous_friction_n_s_per_m: 4.0e3, mass_kg: 1.0}\n"
-                    "ballscrew_sim:\n  ros__parameters:\n    plant: {mass_kg: 0.5}\n")
-    flat = load_ros_params(path)
-    # 4.0e3 is a float for ROS; PyYAML's YAML 1.1 rules alone would give the string '4.0e3'.
-    assert flat == {"plant.viscous_friction_n_s_per_m": 4000.0, "plant.mass_kg": 0.5}
-
-
 @pytest.mark.parametrize("name, value", [("mode", "fast"), ("stop_time_s", -1.0),
                                          ("lockstep_timeout_s", 0.0), ("diagnostics_period_s", math.nan),
                                          ("executor", "multi"), ("start_paused", 1),
@@ -158,8 +128,6 @@ def test_stop_step_rounds():
 
 
 def test_a_partial_params_file_overlays_the_package_defaults(tmp_path):
-    from ballscrew_sim.params_file import load_sim_params
-
     path = tmp_path / "mine.yaml"
     path.write_text("ballscrew_sim:\n  ros__parameters:\n    friction: {coulomb_n: 70.0}\n")
     params = PlantParameters.from_file(path, overrides={"encoder.noise_std_m": 1e-7})
@@ -167,5 +135,8 @@ def test_a_partial_params_file_overlays_the_package_defaults(tmp_path):
     assert params.static_friction_n == 100.0  # from the package file
     assert load_sim_params(path)["mode"] == "lockstep"
     path.write_text("ballscrew_sim:\n  ros__parameters:\n    friction: {kinetic_n: 70.0}\n")
-    with pytest.raises(ParameterFileError, match="unknown parameter 'friction.kinetic_n'"):
+    with pytest.raises(ParameterError, match=r"mine.yaml:friction.kinetic_n: is not a simulator "
+                                             r"parameter \(did you mean 'friction\."):
         load_sim_params(path)
+    with pytest.raises(ParameterError, match="encoder.noise_sd_m: is not a simulator parameter"):
+        PlantParameters.from_file(overrides={"encoder.noise_sd_m": 1e-7})

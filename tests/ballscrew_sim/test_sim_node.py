@@ -47,7 +47,7 @@ class Probe:
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64
 
-        from ballscrew_sim.sim_node import DATA_QOS
+        from hls_common.qos import DATA_QOS
 
         self.node = Node(name, context=context)
         self.law = law
@@ -141,7 +141,8 @@ def test_invalid_parameter_at_start_exits_nonzero_naming_it(node_processes):
 @pytest.fixture
 def composed(rclpy_context):
     """Simulator node and probe in this process, one executor (composition)."""
-    from ballscrew_sim.sim_node import SimNode, make_executor
+    from ballscrew_sim.sim_node import SimNode
+    from hls_common.executors import make_executor
 
     created = []
 
@@ -246,12 +247,12 @@ def test_realtime_mode_holds_the_last_command_and_counts_misses(composed):
 
 
 def test_declared_defaults_come_from_the_params_file(rclpy_context, tmp_path):
-    from ballscrew_sim.params_file import load_ros_params
+    from ballscrew_sim.params import load_sim_params
     from ballscrew_sim.sim_node import SimNode
 
     sim = SimNode(context=rclpy_context)
     try:
-        flat = load_ros_params()
+        flat = load_sim_params()
         assert {name: sim.get_parameter(name).value for name in flat} == flat
     finally:
         sim.destroy_node()

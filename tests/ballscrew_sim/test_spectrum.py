@@ -8,8 +8,7 @@ import pytest
 
 from ballscrew_sim.errors import SpectrumError
 from ballscrew_sim.openloop import simulate_open_loop, sinusoidal_current
-from ballscrew_sim.spectrum import dominant_frequency, plot_spectrum, position_spectrum, read_position_bag
-from tests.ballscrew_sim.bags import write_joint_state_bag
+from ballscrew_sim.spectrum import dominant_frequency, plot_spectrum, position_spectrum
 
 
 def on_bin_sine(n=2000, dt=1e-3, k=30, amplitude=2e-6, drift=1e-3):
@@ -86,27 +85,6 @@ def test_plot_writes_a_png(tmp_path):
     path = plot_spectrum(t, y, tmp_path / "sub" / "spectrum.png", "test")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert path.stat().st_size > 10_000
-
-
-def test_bag_round_trip(tmp_path):
-    t, y, w = on_bin_sine(n=1000, dt=1e-3, k=12)
-    zeros = np.zeros_like(t)
-    # A re-published sample (same stamp) must be dropped, and order restored.
-    t_dup = np.r_[t, t[500]]
-    y_dup = np.r_[y, y[500]]
-    bag = write_joint_state_bag(tmp_path / "bag", {
-        "/ballscrew/true_state": (t_dup, y_dup, np.r_[zeros, 0.0], np.r_[zeros, 0.0]),
-        "/ballscrew/joint_states": (t, y + 1e-9, zeros, zeros)})
-    time_s, position = read_position_bag(bag)
-    np.testing.assert_allclose(time_s, t, atol=1e-12)
-    np.testing.assert_array_equal(position, y)
-    assert dominant_frequency(time_s, position) == pytest.approx(w)
-    _, encoder = read_position_bag(bag, "/ballscrew/joint_states")
-    np.testing.assert_array_equal(encoder, y + 1e-9)
-    with pytest.raises(SpectrumError, match="no topic '/nope'"):
-        read_position_bag(bag, "/nope")
-    with pytest.raises(SpectrumError, match="does not exist"):
-        read_position_bag(tmp_path / "missing")
 
 
 def test_closed_loop_ramp_stick_slip_frequency_matches_the_breakaway_rate(params):

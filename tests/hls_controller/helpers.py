@@ -7,7 +7,8 @@ import numpy as np
 
 from ballscrew_sim.plant import BallscrewPlant, PlantParameters
 from hls_controller.pid import PidRule, pid_controller, plant_coefficients, tune_pid
-from hls_controller.runtime import ControllerGains, ControllerRuntime
+from hls_controller.gains import ControllerGains
+from hls_controller.runtime import ControllerRuntime
 from hls_design.design import design_from_params
 
 SAMPLE_TIME_S = 1.0e-4

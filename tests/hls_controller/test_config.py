@@ -10,15 +10,19 @@ import pytest
 from hls_controller import controller_state as cs
 from hls_controller.controller_config import (CONTROLLER_NODE_NAME, REFERENCE_NODE_NAME,
                                               ControllerNodeConfig, ReferenceNodeConfig,
-                                              config_dir, default_params, gains_from_params)
+                                              default_params, default_params_path)
+from hls_controller.gains import gains_from_params
+from hls_common.errors import ParameterError, ParameterFileError
 from hls_controller.errors import ControllerConfigError, ControllerError
-from hls_controller.gains_client import (GainsUnavailable, gains_from_design_json,
+from hls_controller.gains_sources import (GainsUnavailable, gains_from_design_json,
                                          gains_from_design_values)
 
 from .helpers import design
 
-CORE_MODULES = ["kernel", "runtime", "controller_state", "references", "pid", "feedforward",
-                "closed_loop", "gains_client", "controller_config", "validation", "errors"]
+CORE_MODULES = ["kernel", "gains", "anti_windup", "discrete_controller", "runtime",
+                "controller_state", "references", "trajectory", "pid", "feedforward",
+                "gains_sources", "gains_acquisition", "controller_config", "controller_record",
+                "validation", "errors"]
 
 
 def test_core_modules_do_not_import_rclpy():
@@ -32,7 +36,8 @@ def test_core_modules_do_not_import_rclpy():
 
 
 def test_package_files_give_valid_defaults():
-    assert (config_dir() / "controller_node.yaml").is_file()
+    assert default_params_path(CONTROLLER_NODE_NAME).name == "controller_node.yaml"
+    assert default_params_path(CONTROLLER_NODE_NAME).is_file()
     config = ControllerNodeConfig.from_params(default_params(CONTROLLER_NODE_NAME))
     assert config.gains_source == "design_node"
     assert config.options.current_limit_a == 2.0
@@ -65,12 +70,16 @@ def test_integral_numbers_are_accepted_for_floats():
 def test_malformed_file_names_the_file(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("hls_controller: {ros__parameters: [1, 2\n")
-    with pytest.raises(ControllerConfigError, match="bad.yaml"):
+    with pytest.raises(ParameterFileError, match="bad.yaml"):
         default_params(CONTROLLER_NODE_NAME, bad)
     other = tmp_path / "other.yaml"
     other.write_text("someone_else: {ros__parameters: {a: 1}}\n")
-    with pytest.raises(ControllerConfigError, match="hls_controller"):
+    with pytest.raises(ParameterFileError, match="hls_controller"):
         default_params(CONTROLLER_NODE_NAME, other)
+    typo = tmp_path / "typo.yaml"
+    typo.write_text("hls_controller: {ros__parameters: {current_limit: 1.0}}\n")
+    with pytest.raises(ParameterError, match="did you mean 'current_limit_a'"):
+        default_params(CONTROLLER_NODE_NAME, typo)
 
 
 def test_reference_outside_the_travel_is_refused():

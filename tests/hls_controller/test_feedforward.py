@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from ballscrew_sim.plant import PlantParameters
-from hls_controller.closed_loop import simulate_closed_loop
+from hls_tools.closed_loop import simulate_closed_loop
 from hls_controller.errors import ControllerConfigError
 from hls_controller.feedforward import FrictionFeedforward
-from hls_controller.runtime import ControllerOptions
+from hls_controller.discrete_controller import ControllerOptions
 
 from .helpers import R0_M, gains, ramp_reference, step_reference, times
 

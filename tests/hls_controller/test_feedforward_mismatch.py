@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 
 from ballscrew_sim.plant import PlantParameters
-from hls_controller.closed_loop import simulate_closed_loop
+from hls_tools.closed_loop import simulate_closed_loop
 from hls_controller.feedforward import FrictionFeedforward
-from hls_controller.runtime import ControllerGains, ControllerOptions
+from hls_controller.discrete_controller import ControllerOptions
+from hls_controller.gains import ControllerGains
 from hls_design.design import design_from_params
 
 TS = 1e-4

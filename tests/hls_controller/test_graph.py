@@ -13,8 +13,8 @@ import pytest
 
 from ballscrew_sim.plant import PlantParameters
 from hls_controller import controller_state as cs
-from hls_controller.closed_loop import simulate_closed_loop
-from hls_controller.gains_client import DESIGN_GAINS_REQUEST, gains_from_design_values
+from hls_tools.closed_loop import simulate_closed_loop
+from hls_controller.gains_sources import DESIGN_GAINS_REQUEST, gains_from_design_values
 
 pytestmark = pytest.mark.ros
 
@@ -50,7 +50,8 @@ def test_lockstep_graph_equals_offline_loop_and_follows_new_designs(node_process
     from std_msgs.msg import Float64, Float64MultiArray
     from std_srvs.srv import SetBool
 
-    from hls_controller.controller_node import DATA_QOS, ControllerNode
+    from hls_common.qos import DATA_QOS
+    from hls_controller.controller_node import ControllerNode
 
     sim_time = ["-p", "use_sim_time:=true"]
     design = node_processes.start("design_node", ["--ros-args", *sim_time])

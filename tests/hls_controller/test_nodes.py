@@ -4,7 +4,6 @@ from __future__ import annotations
 import math
 import time
 
-import numpy as np
 import pytest
 
 from ballscrew_sim.plant import BallscrewPlant, PlantParameters
@@ -18,14 +17,14 @@ pytestmark = pytest.mark.ros
 
 def _ros():
     import rclpy  # noqa: F401 - imported lazily so collection works without a ROS context
-    from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
-    from rclpy.parameter import Parameter
-    from rosgraph_msgs.msg import Clock
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64, Float64MultiArray
-    from std_srvs.srv import SetBool, Trigger
+    from diagnostic_msgs.msg import DiagnosticArray  # noqa: F401 - handed out by locals()
+    from rclpy.executors import SingleThreadedExecutor  # noqa: F401
+    from rclpy.node import Node  # noqa: F401
+    from rclpy.parameter import Parameter  # noqa: F401
+    from rosgraph_msgs.msg import Clock  # noqa: F401
+    from sensor_msgs.msg import JointState  # noqa: F401
+    from std_msgs.msg import Float64, Float64MultiArray  # noqa: F401
+    from std_srvs.srv import SetBool, Trigger  # noqa: F401
     return locals()
 
 
@@ -34,7 +33,7 @@ class Bench:
 
     def __init__(self, context, *nodes):
         r = _ros()
-        from hls_controller.controller_node import DATA_QOS
+        from hls_common.qos import DATA_QOS
         self.r = r
         self.node = r["Node"]("bench", context=context)
         self.executor = r["SingleThreadedExecutor"](context=context)
@@ -284,7 +283,8 @@ def _reference_node(context, **values):
 
 
 def test_reference_node_publishes_the_profile_on_each_clock_tick(rclpy_context):
-    from hls_controller.references import ReferenceProfile, time_from_stamp
+    from hls_common.stamps import stamp_to_s
+    from hls_controller.references import ReferenceProfile
     r = _ros()
     node = _reference_node(rclpy_context, profile="ramp", speed_m_s=2e-4, start_time_s=0.001,
                            use_sim_time=True, output="stream")
@@ -299,7 +299,7 @@ def test_reference_node_publishes_the_profile_on_each_clock_tick(rclpy_context):
             msg.clock.nanosec = ns
             bench.clock_pub.publish(msg)
         assert bench.spin_until(lambda: len(bench.references) == 40 and len(bench.velocities) == 40)
-        expected = [profile.evaluate(time_from_stamp(0, ns)) for ns in ticks_ns]
+        expected = [profile.evaluate(stamp_to_s(0, ns)) for ns in ticks_ns]
         assert bench.references == [e[0] for e in expected]
         assert bench.velocities == [e[1] for e in expected]
     finally:

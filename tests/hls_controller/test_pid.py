@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from ballscrew_sim.plant import PlantParameters
-from hls_controller.closed_loop import simulate_closed_loop
+from hls_tools.closed_loop import simulate_closed_loop
 from hls_controller.errors import PidTuningError
-from hls_controller.gains_client import pid_from_design_values, pid_standalone
+from hls_controller.gains_sources import pid_from_design_values, pid_standalone
 from hls_controller.pid import (PidRule, pid_controller, plant_coefficients, tune_pid)
 
 from .helpers import SAMPLE_TIME_S, design, step_reference
@@ -97,7 +97,7 @@ def test_pid_follows_the_served_design_and_runs_in_the_kernel():
     values = {"design_revision": 3, "analysis.crossover_rad_s": result.continuous_margins.crossover_rad_s,
               "controller.sample_time": SAMPLE_TIME_S, "controller.n_inputs": 2,
               "plant.mass_kg": 0.49, "plant.viscous_friction_n_s_per_m": 5.0e3,
-              "plant.torque_constant_n_m_per_a": 0.34, "plant.screw_lead_m_per_rad": 6.37e-4}
+              "plant.torque_constant_n_m_per_a": 0.34, "plant.screw_constant_m_per_rad": 6.37e-4}
     gains, pid = pid_from_design_values(values, PidRule())
     assert gains.revision == 3 and pid.crossover_rad_s == values["analysis.crossover_rad_s"]
     standalone, _ = pid_standalone(PidRule(), values["analysis.crossover_rad_s"])

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from hls_controller.errors import ReferenceProfileError
-from hls_controller.references import ReferenceProfile, time_from_stamp
+from hls_common.stamps import stamp_to_s
+from hls_controller.references import ReferenceProfile
 
 
 def test_step_has_zero_velocity_and_starts_at_the_start_time():
@@ -67,7 +68,7 @@ def test_sample_equals_scalar_evaluation_bit_for_bit():
 
 
 def test_stamp_conversion():
-    assert time_from_stamp(3, 500_000_000) == 3.5
+    assert stamp_to_s(3, 500_000_000) == 3.5
 
 
 @pytest.mark.parametrize("kwargs, name", [

@@ -8,11 +8,12 @@ import pytest
 
 from ballscrew_sim.plant import PlantParameters
 from hls_controller import kernel
-from hls_controller.closed_loop import simulate_closed_loop
+from hls_tools.closed_loop import simulate_closed_loop
 from hls_controller.errors import ControllerError
-from hls_controller.runtime import (ControllerGains, ControllerOptions, ControllerRuntime,
-                                    DiscreteController, anti_windup_targets, bumpless_state,
-                                    observer_gain, position_channel_zeros)
+from hls_controller.anti_windup import anti_windup_targets, observer_gain, position_channel_zeros
+from hls_controller.discrete_controller import ControllerOptions, DiscreteController, bumpless_state
+from hls_controller.gains import ControllerGains
+from hls_controller.runtime import ControllerRuntime
 
 from .helpers import R0_M, SAMPLE_TIME_S, gains, pid_gains, ramp_reference, step_reference, stepwise
 

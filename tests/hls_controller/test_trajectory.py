@@ -16,9 +16,9 @@ import pytest
 
 from ballscrew_sim.plant import BallscrewPlant, PlantParameters
 from hls_controller import controller_state as cs
-from hls_controller.closed_loop import simulate_closed_loop
-from hls_controller.references import (ReferenceProfile, time_from_ns, time_from_stamp,
-                                       trajectory_points)
+from hls_tools.closed_loop import simulate_closed_loop
+from hls_common.stamps import ns_to_s, stamp_to_s
+from hls_controller.references import ReferenceProfile, trajectory_points
 from hls_controller.runtime import ControllerRuntime
 from hls_controller.trajectory import ReferenceTrajectory, TrajectoryCursor, TrajectoryError
 
@@ -44,7 +44,7 @@ def _trajectory(times, positions, velocities=None, start=0.0, names=("ballscrew"
 
 def _profile_trajectory(profile: ReferenceProfile, **kwargs) -> ReferenceTrajectory:
     points = trajectory_points(profile, *TRAVEL, **kwargs)
-    return _trajectory([time_from_ns(ns) for ns in points.times_ns], points.positions_m,
+    return _trajectory([ns_to_s(ns) for ns in points.times_ns], points.positions_m,
                        points.velocities_m_s)
 
 
@@ -207,7 +207,7 @@ def test_hold_freezes_the_last_trajectory_value_and_reset_drops_the_trajectory()
 
 
 def test_replaying_the_recorded_references_reproduces_the_commands():
-    """What hls_controller.replay does with controller_state, on a trajectory-driven run."""
+    """What hls_tools.replay does with controller_state, on a trajectory-driven run."""
     profile = ReferenceProfile(profile="sine", amplitude_m=2e-4, frequency_rad_s=60.0,
                                duration_s=0.05, start_time_s=0.005)
     runtime = ControllerRuntime()
@@ -216,7 +216,7 @@ def test_replaying_the_recorded_references_reproduces_the_commands():
     plant = BallscrewPlant(PlantParameters())
     stamps, measured, rows, commands = [], [], [], []
     for k in range(800):
-        t = time_from_ns(k * 100_000)
+        t = ns_to_s(k * 100_000)
         y, v = plant.measure()
         commands.append(runtime.step(t, y, v))
         stamps.append(t)
@@ -260,7 +260,7 @@ def test_trajectory_points_reproduce_the_profile_at_nanosecond_stamps(profile):
     stamps_ns = sorted(set(range(0, 60_000_000, 100_000)) | set(range(0, 60_000_000, 77_777)))
     errors, velocity_errors = [], []
     for ns in stamps_ns:
-        t = time_from_ns(ns)
+        t = ns_to_s(ns)
         r, rv = cursor.evaluate(t)
         r_ref, rv_ref = profile.evaluate(t)
         errors.append(abs(r - r_ref))
@@ -276,7 +276,7 @@ def test_trajectory_points_reproduce_the_profile_at_nanosecond_stamps(profile):
     # Exactly at the points the profile's own value is used.
     for ns, p in zip(trajectory_points(profile, *TRAVEL, sample_period_s=h).times_ns,
                      trajectory.positions_m):
-        assert p == profile.evaluate(time_from_ns(ns))[0] or profile.profile == "step"
+        assert p == profile.evaluate(ns_to_s(ns))[0] or profile.profile == "step"
 
 
 def test_the_step_is_a_jump_at_the_start_time():
@@ -289,12 +289,12 @@ def test_the_endless_ramp_holds_its_last_position_in_the_travel_and_the_sine_its
     ramp = ReferenceProfile(profile="ramp", speed_m_s=1e-2, initial_position_m=0.05)
     points = trajectory_points(ramp, *TRAVEL)
     exit_s = ramp.travel_exit_time_s(*TRAVEL)
-    assert time_from_ns(points.times_ns[-1]) == pytest.approx(exit_s, abs=2e-9)
+    assert ns_to_s(points.times_ns[-1]) == pytest.approx(exit_s, abs=2e-9)
     assert points.positions_m[-1] <= 0.1 and points.positions_m[-1] > 0.1 - 1e-9
     assert points.velocities_m_s[-1] == 0.0
     sine = ReferenceProfile(profile="sine", amplitude_m=1e-4)
     points = trajectory_points(sine, *TRAVEL, sample_period_s=1e-3, horizon_s=0.5)
-    assert points.truncated and time_from_ns(points.times_ns[-1]) == pytest.approx(0.5, abs=2e-9)
+    assert points.truncated and ns_to_s(points.times_ns[-1]) == pytest.approx(0.5, abs=2e-9)
     assert len(points.times_ns) == pytest.approx(501, abs=2)
 
 
@@ -305,8 +305,7 @@ def test_trajectory_modules_do_not_import_rclpy():
 
 
 def test_reference_node_config_validates_the_output_parameters():
-    from hls_controller.controller_config import (REFERENCE_NODE_NAME, ReferenceNodeConfig,
-                                                  default_params)
+    from hls_controller.controller_config import REFERENCE_NODE_NAME, ReferenceNodeConfig, default_params
     from hls_controller.errors import ReferenceProfileError
     flat = default_params(REFERENCE_NODE_NAME)
     config = ReferenceNodeConfig.from_params(flat)
@@ -347,7 +346,8 @@ def test_reference_node_publishes_one_latched_trajectory(rclpy_context):
     from std_msgs.msg import Float64
     from trajectory_msgs.msg import JointTrajectory
 
-    from hls_controller.controller_node import DATA_QOS, TRAJECTORY_QOS, TRAJECTORY_TOPIC
+    from hls_common.qos import DATA_QOS, LATCHED_QOS as TRAJECTORY_QOS
+    from hls_common.topics import REFERENCE_TRAJECTORY as TRAJECTORY_TOPIC
     from hls_controller.reference_node import ReferenceNode
 
     profile = ReferenceProfile(profile="sine", amplitude_m=1e-4, frequency_rad_s=30.0,
@@ -400,8 +400,10 @@ def test_controller_follows_a_trajectory_in_lockstep_and_float64_cancels_it(rclp
     from std_msgs.msg import Float64, Float64MultiArray
     from trajectory_msgs.msg import JointTrajectory
 
-    from hls_controller.controller_node import (DATA_QOS, TRAJECTORY_QOS, TRAJECTORY_TOPIC,
-                                                ControllerNode)
+    from hls_common.qos import DATA_QOS
+    from hls_common.qos import LATCHED_QOS as TRAJECTORY_QOS
+    from hls_common.topics import REFERENCE_TRAJECTORY as TRAJECTORY_TOPIC
+    from hls_controller.controller_node import ControllerNode
 
     served = design("case2").served_parameters()
     controller = ControllerNode(context=rclpy_context, parameter_overrides=[
@@ -440,7 +442,7 @@ def test_controller_follows_a_trajectory_in_lockstep_and_float64_cancels_it(rclp
             measurement_pub.publish(msg)
             assert _spin_until(executor, lambda: len(commands) > before), k
             plant.advance(commands[-1])
-            stamps.append(time_from_stamp(*divmod(ns, 10**9)))
+            stamps.append(stamp_to_s(*divmod(ns, 10**9)))
         assert _spin_until(executor, lambda: len(states) == 200)
         rows = np.array(states)
         expected = profile.sample(np.array(stamps))
@@ -487,8 +489,8 @@ def test_lockstep_graph_uses_the_profile_at_every_measurement_stamp(node_process
     from std_srvs.srv import SetBool
 
     from hls_controller.controller_config import REFERENCE_NODE_NAME, ReferenceNodeConfig, default_params
-    from hls_controller.controller_node import DATA_QOS
-    from hls_controller.gains_client import DESIGN_GAINS_REQUEST, gains_from_design_values
+    from hls_common.qos import DATA_QOS
+    from hls_controller.gains_sources import DESIGN_GAINS_REQUEST, gains_from_design_values
 
     sim_time = ["-p", "use_sim_time:=true"]
     processes = [
@@ -550,7 +552,7 @@ def test_lockstep_graph_uses_the_profile_at_every_measurement_stamp(node_process
         assert len(commands) == GRAPH_STEPS
 
         rows = np.array(states)
-        stamps = np.array([time_from_ns(ns) for ns in joints])
+        stamps = np.array([ns_to_s(ns) for ns in joints])
         assert np.array_equal(rows[:, cs.STAMP_S], stamps)
         r_profile, rv_profile = profile.sample(stamps)
         error = np.abs(rows[:, cs.REFERENCE_M] - r_profile)

@@ -19,7 +19,7 @@ BAD_INPUTS = [
     ({"plant.mass_kg": "0.49"}, "plant.mass_kg", "must be a number"),
     ({"plant.torque_constant_n_m_per_a": -0.34}, "plant.torque_constant_n_m_per_a", "> 0"),
     ({"plant.viscous_friction_n_s_per_m": -1.0}, "plant.viscous_friction_n_s_per_m", ">= 0"),
-    ({"plant.screw_lead_m_per_rad": [6.37e-4]}, "plant.screw_lead_m_per_rad", "must be a number"),
+    ({"plant.screw_constant_m_per_rad": [6.37e-4]}, "plant.screw_constant_m_per_rad", "must be a number"),
     ({"plant.outputs": "velocity"}, "plant.outputs", "both|position"),
     ({"q_sqrt": [4000.0, 50.0, 1.0]}, "q_sqrt", "needs 2 (diagonal) or 4"),
     ({"q_sqrt": []}, "q_sqrt", "at least 1"),

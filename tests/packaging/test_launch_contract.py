@@ -13,10 +13,10 @@ from pathlib import Path
 
 import pytest
 
-from hls_controller.graph import GraphError, graph_description, load_scenarios, write_params_file
+from hls_bringup.graph import GraphError, graph_description, load_scenarios, write_params_file
 from tests.packaging.test_workspace import declared_console_scripts
 
-LAUNCH_FILE = Path(__file__).resolve().parents[2] / "src/hls_controller/launch/ballscrew_graph.launch.py"
+LAUNCH_FILE = Path(__file__).resolve().parents[2] / "src/hls_bringup/launch/ballscrew_graph.launch.py"
 
 
 class _Recorded:
@@ -82,7 +82,8 @@ def test_launch_file_starts_the_runner_graph(monkeypatch, tmp_path, case, scenar
         assert spec.executable in declared_console_scripts(spec.package)
     sup = launched["supervisor"]
     assert sup["arguments"] == ["--duration", str(graph.duration_s)]
-    assert "supervisor" in declared_console_scripts("hls_controller")
+    assert (sup["package"], sup["executable"]) == ("hls_bringup", "supervisor")
+    assert "supervisor" in declared_console_scripts("hls_bringup")
 
 
 def test_scenario_overrides_reach_the_nodes(tmp_path):

@@ -17,7 +17,10 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-PACKAGES = ["hls_design", "ballscrew_sim", "hls_controller"]
+PACKAGES = ["hls_common", "hls_design", "ballscrew_sim", "hls_controller", "hls_tools",
+            "hls_bringup"]
+#: Packages with node parameter files (hls_common holds no node).
+CONFIGURED = [p for p in PACKAGES if p != "hls_common"]
 COLCON = Path(sys.executable).parent / "colcon"
 
 
@@ -30,7 +33,6 @@ def declared_console_scripts(package: str) -> list[str]:
             for key, value in zip(node.keys, node.values):
                 if isinstance(key, ast.Constant) and key.value == "console_scripts":
                     names += [elt.value.split("=")[0].strip() for elt in value.elts]
-    assert names, f"{package}: no console_scripts in setup.py"
     return names
 
 
@@ -41,7 +43,8 @@ def test_package_xml_is_format_3_ament_python(package):
     assert root.findtext("name") == package
     assert root.find("export/build_type").text == "ament_python"
     assert (ROOT / "src" / package / "resource" / package).is_file()
-    assert list((ROOT / "src" / package / "config").glob("*.yaml")), "no parameter files"
+    if package in CONFIGURED:
+        assert list((ROOT / "src" / package / "config").glob("*.yaml")), "no parameter files"
     cfg = (ROOT / "src" / package / "setup.cfg").read_text()
     assert f"install_scripts=$base/lib/{package}" in cfg
 
@@ -80,8 +83,9 @@ def test_ament_index_and_share_files_are_installed(colcon_install):
         share = install / package / "share"
         assert (share / "ament_index" / "resource_index" / "packages" / package).is_file()
         assert (share / package / "package.xml").is_file()
-        assert list((share / package / "config").glob("*.yaml"))
-    assert list((install / "hls_controller" / "share" / "hls_controller" / "launch").glob("*.launch.py"))
+        if package in CONFIGURED:
+            assert list((share / package / "config").glob("*.yaml"))
+    assert list((install / "hls_bringup" / "share" / "hls_bringup" / "launch").glob("*.launch.py"))
 
 
 @pytest.mark.parametrize("package", PACKAGES)
@@ -90,7 +94,7 @@ def test_every_console_script_resolves_like_ros2_run_and_answers_help(colcon_ins
     for exe in declared_console_scripts(package):
         resolve = subprocess.run(
             [sys.executable, "-c",
-             "import sys; from hls_controller.ros2run import resolve_executable, package_prefix;"
+             "import sys; from hls_bringup.ros2run import resolve_executable, package_prefix;"
              f"print(resolve_executable({package!r}, {exe!r}))"],
             env=env, capture_output=True, text=True, timeout=60)
         assert resolve.returncode == 0, f"{package}/{exe} not resolvable: {resolve.stderr}"
@@ -105,8 +109,9 @@ def test_every_console_script_resolves_like_ros2_run_and_answers_help(colcon_ins
 
 def test_numeric_core_never_imports_rclpy():
     core = ["hls_design.plant", "hls_design.design", "ballscrew_sim.kernel", "ballscrew_sim.plant",
-            "hls_controller.runtime", "hls_controller.closed_loop", "hls_controller.metrics",
-            "hls_controller.bag_io", "hls_controller.graph"]
+            "hls_controller.runtime", "hls_tools.closed_loop", "hls_tools.metrics",
+            "hls_tools.bag", "hls_bringup.graph", "hls_common.params_file",
+            "hls_common.friction"]
     code = ("import importlib, sys\n"
             f"for name in {core!r}:\n    importlib.import_module(name)\n"
             "print('rclpy' in sys.modules)")

@@ -101,7 +101,7 @@ class Probe:
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64, Float64MultiArray
 
-        from hls_controller.controller_node import DATA_QOS
+        from hls_common.qos import DATA_QOS
 
         node = __import__("rclpy").create_node(name, context=context)
         executor = SingleThreadedExecutor(context=context)
@@ -184,7 +184,7 @@ def bag_messages(bag: Path, topic: str) -> List[Tuple[int, Any]]:
     """``(bag_timestamp_ns, message)`` of one topic, deserialised with the Jazzy typestore."""
     from rosbags.highlevel import AnyReader
 
-    from hls_controller.bag_io import jazzy_typestore
+    from hls_tools.bag import jazzy_typestore
 
     with AnyReader([bag], default_typestore=jazzy_typestore()) as reader:
         connections = [c for c in reader.connections if c.topic == topic]

@@ -43,7 +43,7 @@ def _joint_state(t_s, position, velocity, name=("ballscrew",)):
 def test_controller_holds_a_safe_command_on_bad_measurements(rclpy_context, tmp_path):
     from sensor_msgs.msg import JointState
 
-    from hls_controller.controller_node import DATA_QOS
+    from hls_common.qos import DATA_QOS
 
     controller = _controller(rclpy_context, tmp_path)
     probe = Probe.create(rclpy_context)
@@ -95,7 +95,7 @@ def test_controller_survives_a_flood_of_references_good_and_bad(rclpy_context, t
     every bad one counted, the last valid one in force, commands safe."""
     from std_msgs.msg import Float64
 
-    from hls_controller.controller_node import DATA_QOS
+    from hls_common.qos import DATA_QOS
 
     controller = _controller(rclpy_context, tmp_path)
     probe = Probe.create(rclpy_context)
@@ -138,7 +138,8 @@ def test_simulator_rejects_non_finite_commands_and_keeps_a_finite_current(rclpy_
     from rclpy.parameter import Parameter
     from std_msgs.msg import Float64
 
-    from ballscrew_sim.sim_node import DATA_QOS, SimNode
+    from ballscrew_sim.sim_node import SimNode
+    from hls_common.qos import DATA_QOS
 
     sim = SimNode(context=rclpy_context, parameter_overrides=[
         Parameter("mode", value="realtime"), Parameter("control_period_s", value=2e-3),

@@ -14,10 +14,13 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ballscrew_sim.errors import BallscrewSimError, PlantParameterError
+from ballscrew_sim.errors import PlantParameterError
+from hls_common.errors import HlsError, ParameterError
 from ballscrew_sim.plant import BallscrewPlant, PlantParameters
 from hls_controller.errors import ControllerError
-from hls_controller.runtime import ControllerGains, ControllerOptions, ControllerRuntime
+from hls_controller.discrete_controller import ControllerOptions
+from hls_controller.gains import ControllerGains
+from hls_controller.runtime import ControllerRuntime
 from hls_design import PARAMETER_NAMES, DesignError, design_from_params
 
 pytestmark = pytest.mark.timeout(120)
@@ -187,10 +190,10 @@ def test_gains_of_wrong_size_or_non_finite_are_refused_and_the_old_ones_stay(
     runtime.set_gains(gains)
 
 
-def test_half_of_two_revisions_is_refused_by_the_gains_client():
+def test_half_of_two_revisions_is_refused_by_the_gains_sources():
     """A response whose matrices come from two designs of different orders is refused
     (GainsUnavailable names the parameter); the runtime keeps the gains in force."""
-    from hls_controller.gains_client import gains_from_design_values
+    from hls_controller.gains_sources import gains_from_design_values
 
     old = design_from_params({"sample_time": 2e-3, "q_sqrt": [300.0, 4.0]}).served_parameters()
     new = design_from_params({"sample_time": 2e-3, "q_sqrt": [300.0, 4.0],
@@ -226,7 +229,7 @@ def test_malformed_or_incomplete_design_params_files(tmp_path_factory, text):
     path.write_text(text)
     try:
         params = load_ros_params(path, "design_node")
-    except DesignError as err:
+    except ParameterError as err:
         assert err.parameter
         return
     _check_design_outcome(dict(params), names_known=False)
@@ -238,7 +241,7 @@ def test_malformed_or_incomplete_design_params_files(tmp_path_factory, text):
                                        "ballscrew_sim:\n  ros__parameters:\n    mode: fast\n",
                                        "ballscrew_sim:\n  ros__parameters:\n    plant: 7\n"])))
 def test_malformed_or_incomplete_sim_params_files(tmp_path_factory, text):
-    from ballscrew_sim.params_file import load_sim_params
+    from ballscrew_sim.params import load_sim_params
     from ballscrew_sim.simulator import SimSettings
 
     path = tmp_path_factory.mktemp("yaml") / "sim_node.yaml"
@@ -247,7 +250,7 @@ def test_malformed_or_incomplete_sim_params_files(tmp_path_factory, text):
         flat = load_sim_params(path)
         PlantParameters.from_ros_params(flat, strict=True)
         SimSettings.from_ros_params(flat)
-    except BallscrewSimError as err:
+    except HlsError as err:
         assert str(err)
         return
 
@@ -259,8 +262,7 @@ def test_malformed_or_incomplete_sim_params_files(tmp_path_factory, text):
                      "feedforward.gain", "anti_windup_bandwidth_rad_s", "gains_retry_period_s"]),
     junk, min_size=1, max_size=3))
 def test_controller_node_config_of_wrong_type_or_range_is_refused_by_name(overrides):
-    from hls_controller.controller_config import (CONTROLLER_NODE_NAME, ControllerNodeConfig,
-                                                  default_params)
+    from hls_controller.controller_config import CONTROLLER_NODE_NAME, ControllerNodeConfig, default_params
 
     flat = {**default_params(CONTROLLER_NODE_NAME), **overrides}
     try:

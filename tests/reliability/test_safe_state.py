@@ -40,7 +40,7 @@ def test_zero_state_gains_with_leftover_matrix_entries_are_refused():
     """With controller.n_states = 0,
     leftover a/b/c entries mean a parameter set of the wrong size: refused, by name."""
     from hls_controller.errors import ControllerError
-    from hls_controller.runtime import ControllerGains
+    from hls_controller.gains import ControllerGains
 
     for name, a, b, c in (("controller.a", [1.0], [], []), ("controller.b", [], [1.0, 2.0], []),
                           ("controller.c", [], [], [3.0])):

@@ -9,7 +9,6 @@ link) with subnet discovery plus static peers. Everything is torn down in the fi
 from __future__ import annotations
 
 import json
-import math
 import os
 import shutil
 import signal
@@ -22,7 +21,7 @@ from typing import Dict, List
 import numpy as np
 import pytest
 
-from .graph import (CURRENT_LIMIT_A, PERIOD_S, assert_safe_commands, bag_messages,
+from .graph import (PERIOD_S, assert_safe_commands, bag_messages,
                     controller_params, design_json, sim_params, write_params)
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(90)]

@@ -29,13 +29,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hls_controller import metrics as m
-from hls_controller.bag_io import read_bag, read_bag_metadata, read_string_topic
-from hls_controller.closed_loop import simulate_closed_loop
+from hls_tools import metrics as m
+from hls_tools.bag import read_bag, read_bag_metadata, read_string_topic
+from hls_tools.closed_loop import simulate_closed_loop
 from hls_controller.controller_config import ControllerNodeConfig
 from hls_controller.controller_record import parse_controller_record
-from hls_controller.replay import replay_bag
-from hls_controller.runner import run_scenario
+from hls_tools.replay import replay_bag
+from hls_bringup.runner import run_scenario
 from ballscrew_sim.plant import PlantParameters
 from tests.make_golden import GOLDEN_DIR, GOLDEN_RUNS
 

@@ -21,18 +21,17 @@ Thresholds and why:
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from hls_controller import report
-from hls_controller.bag_io import read_bag, read_string_topic
-from hls_controller.closed_loop import simulate_closed_loop
+from hls_tools import report
+from hls_tools.bag import read_bag, read_string_topic
+from hls_tools.closed_loop import simulate_closed_loop
 from hls_controller.controller_config import ControllerNodeConfig
 from hls_controller.controller_record import parse_controller_record
-from hls_controller.replay import replay_bag
-from hls_controller.runner import run_scenario
+from hls_tools.replay import replay_bag
+from hls_bringup.runner import run_scenario
 from ballscrew_sim.plant import PlantParameters
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -100,7 +99,7 @@ def test_case1_step_overshoots_ten_times_more(runs):
 def test_breakaway_current_pulse_at_the_start(runs, case):
     data = read_bag(runs["bags"][(case, "step")])
     params = PlantParameters.from_file(None)
-    breakaway_a = params.static_friction_n / params.force_constant_n_per_a
+    breakaway_a = params.static_friction_n / params.force_per_ampere_n_per_a
     state = data.controller_state
     t, i = state["stamp_s"], state["command_a"]
     t_step = runs["metrics"][(case, "step")]["step"]["step_start_s"]

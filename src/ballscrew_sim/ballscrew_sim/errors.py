@@ -1,29 +1,24 @@
 """Errors raised by the ballscrew_sim package.
 
-Every error is a :class:`ValueError` whose message names the offending parameter, file
-key or argument, so a caller can report it without knowing the package.
+Every error is a :class:`~hls_common.errors.HlsError` (a ``ValueError``) whose message names
+the offending parameter or argument, so a caller can report it without knowing the
+package. Params files that cannot be read raise the suite's
+:class:`~hls_common.errors.ParameterFileError`.
 """
 from __future__ import annotations
 
-__all__ = ["BallscrewSimError", "PlantParameterError", "ParameterFileError", "SpectrumError",
-           "IdentificationError"]
+from hls_common.errors import HlsError, ParameterError
+
+__all__ = ["BallscrewSimError", "PlantParameterError", "SpectrumError", "IdentificationError"]
 
 
-class BallscrewSimError(ValueError):
+class BallscrewSimError(HlsError):
     """Base class of the package's errors."""
 
 
-class PlantParameterError(BallscrewSimError):
+class PlantParameterError(BallscrewSimError, ParameterError):
     """A plant, friction, encoder or timing parameter is missing, of the wrong type or
     non-physical. ``parameter`` holds its dotted ROS name."""
-
-    def __init__(self, parameter: str, message: str) -> None:
-        super().__init__(f"{parameter}: {message}")
-        self.parameter = parameter
-
-
-class ParameterFileError(BallscrewSimError):
-    """A ROS params-file could not be read or does not have the expected layout."""
 
 
 class SpectrumError(BallscrewSimError):

@@ -52,6 +52,7 @@ from scipy.signal import savgol_filter
 from ballscrew_sim import kernel
 from ballscrew_sim.errors import IdentificationError
 from ballscrew_sim.plant import PlantParameters
+from hls_common.friction import stribeck_levels
 
 __all__ = ["FrictionEstimate", "identify_friction", "recommended_excitation",
            "fit_sliding_curve"]
@@ -123,7 +124,7 @@ def recommended_excitation(params: PlantParameters) -> Dict[str, float]:
         ``frequency_rad_s`` (pi, 0.5 Hz) and ``duration_s`` (two periods).
     """
     frequency = math.pi
-    return {"amplitude_a": 1.336 * params.static_friction_n / params.force_constant_n_per_a,
+    return {"amplitude_a": 1.336 * params.static_friction_n / params.force_per_ampere_n_per_a,
             "frequency_rad_s": frequency, "duration_s": 2 * 2 * math.pi / frequency}
 
 
@@ -175,7 +176,9 @@ def fit_sliding_curve(speed_m_s: np.ndarray, friction_n: np.ndarray,
     (static_n, coulomb_n, viscous_n_s_per_m, stribeck_velocity_m_s, residual_rms_n)
     """
     def solve(log_ws: float):
-        decay = np.exp(-speed_m_s / math.exp(log_ws))
+        # The Stribeck shape exp(-v/ws): the law's level for Fs = 1, Fc = 0. The model
+        # Fc + (Fs - Fc) shape + Fv v is then linear in the remaining coefficients.
+        decay = stribeck_levels(speed_m_s, 1.0, 0.0, math.exp(log_ws))
         if static_n is None:
             regressors = np.column_stack((np.ones_like(speed_m_s), decay, speed_m_s))
             target = friction_n
@@ -205,9 +208,9 @@ class _OutputError:
     """Simulated-minus-measured position for candidate friction parameters."""
 
     def __init__(self, period_s: float, current_a: np.ndarray, position_m: np.ndarray,
-                 mass_kg: float, force_constant_n_per_a: float, substeps: int) -> None:
+                 mass_kg: float, force_per_ampere_n_per_a: float, substeps: int) -> None:
         start = float(position_m[0])
-        base = PlantParameters(mass_kg=mass_kg, torque_constant_n_m_per_a=force_constant_n_per_a,
+        base = PlantParameters(mass_kg=mass_kg, torque_constant_n_m_per_a=force_per_ampere_n_per_a,
                                screw_constant_m_per_rad=1.0, static_friction_n=1.0,
                                coulomb_friction_n=1.0, viscous_friction_n_s_per_m=1.0,
                                current_limit_a=float(np.max(np.abs(current_a))) + 1.0,
@@ -283,7 +286,7 @@ def _breakaway_forces(position_m: np.ndarray, force_n: np.ndarray, velocity_m_s:
 
 
 def identify_friction(time_s: np.ndarray, current_a: np.ndarray, position_m: np.ndarray, *,
-                      mass_kg: float, force_constant_n_per_a: float,
+                      mass_kg: float, force_per_ampere_n_per_a: float,
                       smoothing_window: int = 41, stick_velocity_m_s: float = 2e-4,
                       min_stick_samples: int = 20, refine: bool = True, substeps: int = 10,
                       max_evaluations: int = 60) -> FrictionEstimate:
@@ -299,7 +302,7 @@ def identify_friction(time_s: np.ndarray, current_a: np.ndarray, position_m: np.
         Encoder position at t_k [m].
     mass_kg : float
         Table mass M [kg] (known from Table 1).
-    force_constant_n_per_a : float
+    force_per_ampere_n_per_a : float
         Kt/R [N/A].
     smoothing_window : int
         Savitzky–Golay window (odd, >= 5) for velocity and acceleration [samples].
@@ -326,9 +329,9 @@ def identify_friction(time_s: np.ndarray, current_a: np.ndarray, position_m: np.
         Bad arrays, or a run without breakaways or with too few sliding samples.
     """
     t, current, position, period = _check_inputs(time_s, current_a, position_m)
-    _check_options(t.size, mass_kg, force_constant_n_per_a, stick_velocity_m_s, smoothing_window,
+    _check_options(t.size, mass_kg, force_per_ampere_n_per_a, stick_velocity_m_s, smoothing_window,
                    substeps, max_evaluations)
-    force = force_constant_n_per_a * current
+    force = force_per_ampere_n_per_a * current
     velocity = savgol_filter(position, smoothing_window, 2, deriv=1, delta=period)
     acceleration = savgol_filter(position, smoothing_window, 2, deriv=2, delta=period)
     runs = _runs(np.abs(velocity) > stick_velocity_m_s)
@@ -349,7 +352,7 @@ def identify_friction(time_s: np.ndarray, current_a: np.ndarray, position_m: np.
                   fit_sliding_curve(speed, friction_along)]
     candidates = [c for c in candidates if c[0] >= c[1] >= 0.0 and c[2] > 0.0] or candidates[:1]
     # The simulation decides between the candidates (two runs, cheap), refined or not.
-    problem = _OutputError(period, current, position, mass_kg, force_constant_n_per_a, substeps)
+    problem = _OutputError(period, current, position, mass_kg, force_per_ampere_n_per_a, substeps)
     costs = [float(np.sum(problem.residual(*c[:4]) ** 2)) for c in candidates]
     chosen = candidates[int(np.argmin(costs))]
     if refine:
@@ -364,9 +367,9 @@ def identify_friction(time_s: np.ndarray, current_a: np.ndarray, position_m: np.
                             fit_speed_m_s=speed, fit_friction_n=friction_along)
 
 
-def _check_options(n_samples, mass_kg, force_constant_n_per_a, stick_velocity_m_s,
+def _check_options(n_samples, mass_kg, force_per_ampere_n_per_a, stick_velocity_m_s,
                    smoothing_window, substeps, max_evaluations) -> None:
-    for name, value in (("mass_kg", mass_kg), ("force_constant_n_per_a", force_constant_n_per_a),
+    for name, value in (("mass_kg", mass_kg), ("force_per_ampere_n_per_a", force_per_ampere_n_per_a),
                         ("stick_velocity_m_s", stick_velocity_m_s)):
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
                 math.isfinite(value) and value > 0):
@@ -398,4 +401,4 @@ def identify_from_run(run: Dict[str, np.ndarray], params: PlantParameters,
     result, with M and Kt/R taken from ``params``."""
     return identify_friction(run["time_s"], run["applied_current_a"], run["position_m"],
                              mass_kg=params.mass_kg,
-                             force_constant_n_per_a=params.force_constant_n_per_a, **options)
+                             force_per_ampere_n_per_a=params.force_per_ampere_n_per_a, **options)

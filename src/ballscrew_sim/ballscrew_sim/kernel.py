@@ -2,12 +2,13 @@
 
 All functions are ``numba.njit(cache=True)`` on float64 arrays, so the node (through
 :class:`ballscrew_sim.plant.BallscrewPlant`), the offline open-loop runs and other
-packages' njit loops (``hls_controller.closed_loop``) execute the same machine code.
+packages' njit loops (``hls_tools.closed_loop``) execute the same machine code.
 
 Model
 -----
 ``M dv/dt = (Kt/R) i - Fn(v)`` and ``dx/dt = v`` with the Tustin friction of Eq. 3,
-``Fn(v) = (Fc + (Fs - Fc) exp(-|v|/ws)) sgn(v) + Fv v``. The viscous term ``Fv v`` is the
+``Fn(v) = (Fc + (Fs - Fc) exp(-|v|/ws)) sgn(v) + Fv v``, evaluated by the suite's one
+implementation of the law (:mod:`hls_common.friction`). The viscous term ``Fv v`` is the
 ``Fv`` of Eq. 1: it is counted once.
 
 Integration (one control period ``Ts`` = ``substeps`` sub-steps of ``h``)
@@ -36,7 +37,7 @@ Parameter vector ``p`` (float64, length ``PARAM_SIZE``; build it with
 --------------------------------------------------------------------------------------
 =====================  ==========================================================
 ``P_MASS``             table mass M [kg]
-``P_FORCE_CONSTANT``   Kt/R [N/A]
+``P_FORCE_PER_AMPERE``   Kt/R [N/A]
 ``P_VISCOUS``          Fv [N s/m]
 ``P_STATIC``           Fs [N]
 ``P_COULOMB``          Fc [N]
@@ -74,8 +75,10 @@ from typing import Callable
 
 import numba
 
+from hls_common.friction import stribeck_level, tustin_friction
+
 __all__ = [
-    "P_MASS", "P_FORCE_CONSTANT", "P_VISCOUS", "P_STATIC", "P_COULOMB", "P_STRIBECK",
+    "P_MASS", "P_FORCE_PER_AMPERE", "P_VISCOUS", "P_STATIC", "P_COULOMB", "P_STRIBECK",
     "P_CURRENT_LIMIT", "P_TRAVEL_MIN", "P_TRAVEL_MAX", "P_INITIAL_POSITION", "P_RESOLUTION",
     "P_VELOCITY_SOURCE", "P_CONTROL_PERIOD", "P_SUBSTEPS", "PARAM_SIZE",
     "VELOCITY_ENCODER", "VELOCITY_IDEAL",
@@ -89,7 +92,7 @@ __all__ = [
 
 # --- parameter vector layout -------------------------------------------------------------
 P_MASS = 0
-P_FORCE_CONSTANT = 1
+P_FORCE_PER_AMPERE = 1
 P_VISCOUS = 2
 P_STATIC = 3
 P_COULOMB = 4
@@ -136,25 +139,17 @@ _MAX_SEGMENTS = 3  # stuck->slip, or slip->zero->slip: a sub-step never needs mo
 
 
 @numba.njit(cache=True)
-def tustin_friction(velocity_m_s, static_n, coulomb_n, stribeck_m_s, viscous_n_s_per_m):
-    """Eq. 3 for a moving table (``velocity_m_s != 0``) [N]."""
-    speed = abs(velocity_m_s)
-    level = coulomb_n + (static_n - coulomb_n) * math.exp(-speed / stribeck_m_s)
-    direction = 1.0 if velocity_m_s > 0.0 else -1.0
-    return direction * level + viscous_n_s_per_m * velocity_m_s
-
-
-@numba.njit(cache=True)
 def friction_at_rest(applied_n, static_n):
     """Friction on a table at rest: it balances the applied force, up to ``Fs`` [N]."""
     return min(max(applied_n, -static_n), static_n)
 
 
 @numba.njit(cache=True)
-def _limit_of(position_m, travel_min_m, travel_max_m):
-    if position_m >= travel_max_m:
+def _limit_of(position_m, p):
+    """End-stop flag of a position: +1.0 at or past the upper stop, -1.0 at or past the lower."""
+    if position_m >= p[P_TRAVEL_MAX]:
         return 1.0
-    if position_m <= travel_min_m:
+    if position_m <= p[P_TRAVEL_MIN]:
         return -1.0
     return 0.0
 
@@ -201,7 +196,7 @@ def substep(position_m, velocity_m_s, force_n, h_s, p):
             level = static    # breakaway: the friction level starts at Fs
         else:
             direction = 1.0 if v > 0.0 else -1.0
-            level = coulomb + (static - coulomb) * math.exp(-abs(v) / stribeck)
+            level = stribeck_level(abs(v), static, coulomb, stribeck)
         v_inf = (force_n - direction * level) / viscous
         decay = math.exp(-remaining / tau)
         v_end = v_inf + (v - v_inf) * decay
@@ -251,18 +246,16 @@ def advance_period(state, current_a, p):
         current = state[S_CURRENT]
     limit = p[P_CURRENT_LIMIT]
     current = min(max(current, -limit), limit)
-    force = p[P_FORCE_CONSTANT] * current
+    force = p[P_FORCE_PER_AMPERE] * current
     n_sub = int(p[P_SUBSTEPS])
     h = p[P_CONTROL_PERIOD] / n_sub
-    travel_min = p[P_TRAVEL_MIN]
-    travel_max = p[P_TRAVEL_MAX]
     x = state[S_POSITION]
     v = state[S_VELOCITY]
     at_limit = state[S_AT_LIMIT]
     hits = state[S_LIMIT_HITS]
     for _ in range(n_sub):
         x, v = substep(x, v, force, h, p)
-        now_at = _limit_of(x, travel_min, travel_max)
+        now_at = _limit_of(x, p)
         if now_at != 0.0 and at_limit == 0.0:
             hits += 1.0
         at_limit = now_at
@@ -329,7 +322,7 @@ def reset_state(state, p):
     for i in range(STATE_SIZE):
         state[i] = 0.0
     state[S_POSITION] = p[P_INITIAL_POSITION]
-    state[S_AT_LIMIT] = _limit_of(p[P_INITIAL_POSITION], p[P_TRAVEL_MIN], p[P_TRAVEL_MAX])
+    state[S_AT_LIMIT] = _limit_of(p[P_INITIAL_POSITION], p)
 
 
 @numba.njit(cache=True)
@@ -363,6 +356,9 @@ def run_open_loop(state, p, current_a, noise_m, record):
         record[k, R_CURRENT] = advance_period(state, current_a[k], p)
 
 
+_INTERPRETED_MODULES = (__name__, stribeck_level.py_func.__module__)
+
+
 def interpreted(kernel: Callable) -> Callable:
     """The same kernel function run by the Python interpreter, helpers included.
 
@@ -384,7 +380,8 @@ def interpreted(kernel: Callable) -> Callable:
     namespace = dict(globals())
     python_functions = {}
     for name, value in list(namespace.items()):
-        if hasattr(value, "py_func") and getattr(value.py_func, "__module__", None) == __name__:
+        # The kernel's own functions and the friction law it calls (hls_common.friction).
+        if hasattr(value, "py_func") and getattr(value.py_func, "__module__", None) in _INTERPRETED_MODULES:
             function = value.py_func
             python_functions[name] = types.FunctionType(function.__code__, namespace, name,
                                                         function.__defaults__, function.__closure__)

@@ -17,7 +17,9 @@ import numpy as np
 
 from ballscrew_sim import kernel
 from ballscrew_sim.errors import PlantParameterError
-from ballscrew_sim.params_file import load_sim_params
+from ballscrew_sim.params import load_sim_params
+from hls_common import plant_constants
+from hls_common.params_file import check_known
 
 __all__ = ["PlantParameters", "BallscrewPlant", "new_state", "noise_sequence", "ROS_NAMES",
            "VELOCITY_SOURCES"]
@@ -26,10 +28,10 @@ VELOCITY_SOURCES = ("encoder", "ideal")
 
 #: Field of :class:`PlantParameters` -> dotted ROS parameter name.
 ROS_NAMES: Dict[str, str] = {
-    "mass_kg": "plant.mass_kg",
-    "torque_constant_n_m_per_a": "plant.torque_constant_n_m_per_a",
-    "screw_constant_m_per_rad": "plant.screw_constant_m_per_rad",
-    "viscous_friction_n_s_per_m": "plant.viscous_friction_n_s_per_m",
+    "mass_kg": plant_constants.MASS,
+    "torque_constant_n_m_per_a": plant_constants.TORQUE_CONSTANT,
+    "screw_constant_m_per_rad": plant_constants.SCREW_CONSTANT,
+    "viscous_friction_n_s_per_m": plant_constants.VISCOUS_FRICTION,
     "current_limit_a": "plant.current_limit_a",
     "initial_position_m": "plant.initial_position_m",
     "travel_min_m": "plant.travel_min_m",
@@ -183,9 +185,10 @@ class PlantParameters:
 
     # --- derived quantities ----------------------------------------------------------
     @property
-    def force_constant_n_per_a(self) -> float:
+    def force_per_ampere_n_per_a(self) -> float:
         """Motor force per ampere, Kt/R [N/A]."""
-        return self.torque_constant_n_m_per_a / self.screw_constant_m_per_rad
+        return plant_constants.force_per_ampere(self.torque_constant_n_m_per_a,
+                                                self.screw_constant_m_per_rad)
 
     @property
     def mechanical_time_constant_s(self) -> float:
@@ -200,14 +203,14 @@ class PlantParameters:
     @property
     def breakaway_current_a(self) -> float:
         """Current whose force equals the static friction, Fs/(Kt/R) [A]."""
-        return self.static_friction_n / self.force_constant_n_per_a
+        return self.static_friction_n / self.force_per_ampere_n_per_a
 
     # --- conversions -----------------------------------------------------------------
     def to_array(self) -> np.ndarray:
         """Kernel parameter vector, shape ``(kernel.PARAM_SIZE,)`` (layout in ``kernel``)."""
         p = np.zeros(kernel.PARAM_SIZE, dtype=np.float64)
         p[kernel.P_MASS] = self.mass_kg
-        p[kernel.P_FORCE_CONSTANT] = self.force_constant_n_per_a
+        p[kernel.P_FORCE_PER_AMPERE] = self.force_per_ampere_n_per_a
         p[kernel.P_VISCOUS] = self.viscous_friction_n_s_per_m
         p[kernel.P_STATIC] = self.static_friction_n
         p[kernel.P_COULOMB] = self.coulomb_friction_n
@@ -259,6 +262,7 @@ class PlantParameters:
         """The package's ``config/sim_node.yaml``, overlaid by the params-file ``path`` (which
         may list a subset) and then by dotted-name ``overrides``."""
         flat = load_sim_params(path)
+        check_known(overrides or {}, flat, what="simulator parameter")
         flat.update(overrides or {})
         return cls.from_ros_params(flat, strict=True)
 

@@ -25,14 +25,11 @@ constructed by other code and added to any executor (composition).
 """
 from __future__ import annotations
 
-import argparse
-import os
 import sys
 import time
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Union
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
@@ -42,18 +39,18 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
-from ballscrew_sim.errors import BallscrewSimError, PlantParameterError
-from ballscrew_sim.executors import EXECUTOR_ENV, make_executor, spin, take_pending
-from ballscrew_sim.params_file import NODE_NAME, default_params_path, load_sim_params
+from ballscrew_sim.errors import PlantParameterError
+from ballscrew_sim.params import NODE_NAME, load_sim_params
 from ballscrew_sim.plant import PlantParameters
-from ballscrew_sim.qos import DATA_QOS, loop_publisher_qos, loop_subscription_qos
-from ballscrew_sim.realtime import set_realtime_priority
 from ballscrew_sim.simulator import Outcome, SimSettings, SimulatorCore
+from hls_common import topics
+from hls_common.errors import HlsError
+from hls_common.executors import EXECUTOR_ENV, take_pending
+from hls_common.qos import loop_publisher_qos, loop_subscription_qos
+from hls_common.realtime import set_realtime_priority
+from hls_common.topics import JOINT_NAME
 
-__all__ = ["SimNode", "main", "spin", "make_executor", "take_pending", "DATA_QOS", "JOINT_NAME",
-           "EXECUTOR_ENV"]
-
-JOINT_NAME = "ballscrew"
+__all__ = ["SimNode", "main"]
 _READ_ONLY = ("mode", "control_period_s", "executor", "realtime_priority", "loop_qos")
 _PENDING_CHECK_S = 0.02  # wall period of the look for commands a missed wake-up left queued
 
@@ -100,7 +97,7 @@ class SimNode(Node):
             self._values = self._declare(defaults)
             plant_params = PlantParameters.from_ros_params(self._values, strict=True)
             settings = SimSettings.from_ros_params(self._values)
-        except BallscrewSimError:
+        except HlsError:
             self.destroy_node()  # leave nothing half-built in the caller's context
             raise
         self._core = SimulatorCore(plant_params, settings)
@@ -114,13 +111,13 @@ class SimNode(Node):
         self._measurement = _joint_state()
         self._truth = _joint_state()
         self._command_sub = self.create_subscription(
-            Float64, "/ballscrew/current_command", self._on_command,
+            Float64, topics.CURRENT_COMMAND, self._on_command,
             loop_subscription_qos(settings.loop_qos, lockstep=settings.mode == "lockstep"))
         loop_qos = loop_publisher_qos(settings.mode == "lockstep")
-        self._clock_pub = self.create_publisher(Clock, "/clock", loop_qos)
-        self._truth_pub = self.create_publisher(JointState, "/ballscrew/true_state", loop_qos)
-        self._measurement_pub = self.create_publisher(JointState, "/ballscrew/joint_states", loop_qos)
-        self._diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._clock_pub = self.create_publisher(Clock, topics.CLOCK, loop_qos)
+        self._truth_pub = self.create_publisher(JointState, topics.TRUE_STATE, loop_qos)
+        self._measurement_pub = self.create_publisher(JointState, topics.JOINT_STATES, loop_qos)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/pause", self._on_pause)
 
@@ -163,7 +160,7 @@ class SimNode(Node):
             plant_params = PlantParameters.from_ros_params(candidate, strict=True)
             settings = SimSettings.from_ros_params(candidate)
             outcome = self._core.update(plant_params, settings)
-        except BallscrewSimError as err:
+        except HlsError as err:
             return SetParametersResult(successful=False, reason=str(err))
         self._values = candidate
         if "diagnostics_period_s" in changed:
@@ -328,51 +325,24 @@ class SimNode(Node):
         self._apply(self._core.reset())
 
 
-def _check_command_line(argv: List[str]) -> None:
-    """Answer ``--help`` (and refuse stray arguments) before ROS starts."""
-    from rclpy.utilities import remove_ros_args
-
-    parser = argparse.ArgumentParser(
-        prog="sim_node",
-        description="Ball-screw table simulator (node 'ballscrew_sim'): Eq. 1 with Tustin/Stribeck "
-                    "friction, stick/slip, encoder, current and travel limits. Publishes "
-                    "/ballscrew/joint_states, /ballscrew/true_state, /clock and /diagnostics; "
-                    "subscribes /ballscrew/current_command [A]; services ~/reset, ~/pause.",
-        epilog=f"Parameters and defaults: {default_params_path()}. Set them with "
-               "--ros-args -p NAME:=VALUE or --params-file FILE. Executor: parameter 'executor' "
-               f"or environment {EXECUTOR_ENV}=events|single_threaded.")
-    parser.parse_args(remove_ros_args(argv)[1:])
-
-
-def main(argv: Optional[List[str]] = None) -> int:
-    """Console entry point: spin one :class:`SimNode` until shutdown.
+def main(args: Optional[List[str]] = None) -> int:
+    """Console script ``sim_node``: spin one :class:`SimNode` until SIGINT/SIGTERM.
 
     The executor is the ``executor`` parameter, overridden by the environment variable
     ``HLS_EXECUTOR`` (``events`` or ``single_threaded``). Returns 1, after printing the
     reason, when the parameters are invalid; ``--help`` prints the usage and returns 0.
     """
-    argv = list(argv if argv is not None else sys.argv)
-    try:
-        _check_command_line(argv)
-    except SystemExit as exit_:
-        return int(exit_.code or 0)
-    rclpy.init(args=argv)
-    node = None
-    try:
-        try:
-            node = SimNode()
-        except BallscrewSimError as err:
-            print(f"ballscrew_sim: invalid parameters: {err}", file=sys.stderr, flush=True)
-            return 1
-        choice = os.environ.get(EXECUTOR_ENV) or node.core.settings.executor
-        executor = make_executor(choice)
-        executor.add_node(node)
-        spin(executor)
-        return 0
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    from hls_common.node_main import run_node
+
+    return run_node(
+        args, "sim_node",
+        "Ball-screw table simulator (node 'ballscrew_sim'): Eq. 1 with Tustin/Stribeck friction, "
+        "stick/slip, encoder, current and travel limits. Publishes /ballscrew/joint_states, "
+        "/ballscrew/true_state, /clock and /diagnostics; subscribes /ballscrew/current_command "
+        f"[A]; services ~/reset, ~/pause. Executor: parameter 'executor' or environment "
+        f"{EXECUTOR_ENV}=events|single_threaded.",
+        "config/sim_node.yaml of ballscrew_sim", SimNode, (HlsError,),
+        lambda node: node.core.settings.executor)
 
 
 if __name__ == "__main__":

@@ -24,7 +24,7 @@ from typing import Any, Dict, Mapping, Optional, Tuple
 
 from ballscrew_sim.errors import PlantParameterError
 from ballscrew_sim.plant import BallscrewPlant, PlantParameters
-from ballscrew_sim.realtime import LOOP_QOS_CHOICES, realtime_priority_problem
+from hls_common.realtime import LOOP_QOS_CHOICES, realtime_priority_problem
 
 __all__ = ["SimSettings", "SimulatorCore", "MODES", "EXECUTORS", "Outcome"]
 
@@ -77,7 +77,7 @@ class SimSettings:
         priority (real-time mode only; ignored in lockstep, where the loop's pace is the
         point and a FIFO process would take the cores from the recorder).
     loop_qos : {'auto', 'reliable', 'latest'}
-        QoS of the command subscription (:mod:`ballscrew_sim.qos`); ``auto``: reliable in
+        QoS of the command subscription (:mod:`hls_common.qos`); ``auto``: reliable in
         lockstep, latest (best effort, depth 1) in real time.
     """
 

@@ -2,8 +2,9 @@
 
 The paper extracts "some frequency that might explain the stick-slip motion" from the
 spectrum of the table position. Here: linear detrend (so a steady drift does not swamp
-the spectrum), FFT, single-sided amplitude, angular frequency in rad/s. Works on arrays
-and on rosbag2 recordings of ``/ballscrew/true_state`` or ``/ballscrew/joint_states``.
+the spectrum), FFT, single-sided amplitude, angular frequency in rad/s. Works on arrays;
+``hls spectrum`` (:mod:`hls_tools.experiments`) feeds it from rosbag2 recordings of
+``/ballscrew/true_state`` or ``/ballscrew/joint_states``.
 """
 from __future__ import annotations
 
@@ -14,14 +15,14 @@ from typing import Tuple, Union
 import numpy as np
 from scipy.signal import detrend
 
-from ballscrew_sim.bagio import BagReadError, read_joint_states
 from ballscrew_sim.errors import SpectrumError
+from hls_common import topics
 
-__all__ = ["position_spectrum", "dominant_frequency", "plot_spectrum", "read_position_bag",
-           "DEFAULT_TOPIC", "POSITION_TOPICS"]
+__all__ = ["position_spectrum", "dominant_frequency", "plot_spectrum", "DEFAULT_TOPIC",
+           "POSITION_TOPICS"]
 
-DEFAULT_TOPIC = "/ballscrew/true_state"
-POSITION_TOPICS = ("/ballscrew/true_state", "/ballscrew/joint_states")
+DEFAULT_TOPIC = topics.TRUE_STATE
+POSITION_TOPICS = (topics.TRUE_STATE, topics.JOINT_STATES)
 _UNIFORM_TOLERANCE = 1e-6  # relative spread of the sample steps still taken as uniform
 
 
@@ -169,29 +170,3 @@ def plot_spectrum(time_s: np.ndarray, position_m: np.ndarray, path: Union[str, P
     figure.savefig(path, dpi=110)
     plt.close(figure)
     return path
-
-
-def read_position_bag(bag_path: Union[str, Path], topic: str = DEFAULT_TOPIC
-                      ) -> Tuple[np.ndarray, np.ndarray]:
-    """Sample times (header stamps, sim time) [s] and positions [m] of a JointState topic.
-
-    Parameters
-    ----------
-    bag_path : str or Path
-        rosbag2 directory.
-    topic : str
-        ``/ballscrew/true_state`` (true position) or ``/ballscrew/joint_states``
-        (encoder), or any JointState topic; the first joint is used.
-
-    Returns
-    -------
-    time_s, position_m : ndarray, shape (N,)
-        See :func:`ballscrew_sim.bagio.read_joint_states`.
-    """
-    try:
-        record = read_joint_states(bag_path, topic)
-    except BagReadError as err:
-        raise SpectrumError(str(err)) from None
-    if record["time_s"].size < 4:
-        raise SpectrumError(f"topic {topic!r} in {bag_path} has {record['time_s'].size} samples; need >= 4")
-    return record["time_s"], record["position_m"]

@@ -2,7 +2,8 @@
 
 The defaults live in ``config/controller_node.yaml`` and ``config/reference_node.yaml``
 (ROS params-file format); the nodes declare their parameters from these files, and
-offline code reads the same files with :func:`default_params`. Validation raises
+offline code reads the same files with :func:`default_params` (the suite's one loader,
+:mod:`hls_common.params_file`). Validation raises
 :class:`ControllerConfigError` naming the parameter, so the nodes can refuse a bad
 change with that message and keep their last good configuration.
 """
@@ -10,22 +11,24 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, Mapping, Optional
+from typing import Any, Mapping, Union
 
-from ballscrew_sim.realtime import LOOP_QOS_CHOICES, realtime_priority_problem
-from hls_design.params import load_ros_params
+from hls_common.ament import package_config
+from hls_common.params_file import RosParams, load_node_params
+from hls_common.realtime import LOOP_QOS_CHOICES, realtime_priority_problem
 
+from .discrete_controller import ControllerOptions
 from .errors import ControllerConfigError, ControllerError, ReferenceProfileError
 from .feedforward import FrictionFeedforward
+from .gains import CONTROLLER_GAIN_PARAMETERS
 from .pid import PidRule
 from .references import ReferenceProfile
-from .runtime import ControllerGains, ControllerOptions
 from .validation import as_bool, as_choice, as_str, finite_float, positive_float
 
 __all__ = [
     "PACKAGE_NAME", "CONTROLLER_NODE_NAME", "REFERENCE_NODE_NAME", "GAINS_SOURCES", "EXECUTORS",
-    "CONTROLLER_GAIN_PARAMETERS", "REFERENCE_OUTPUTS", "config_dir", "default_params", "ControllerNodeConfig",
-    "ReferenceNodeConfig", "gains_from_params",
+    "REFERENCE_OUTPUTS", "default_params_path", "default_params", "ControllerNodeConfig",
+    "ReferenceNodeConfig",
 ]
 
 PACKAGE_NAME = "hls_controller"
@@ -39,52 +42,42 @@ REFERENCE_OUTPUTS = ("trajectory", "stream")
 #: Values of ``executor``.
 EXECUTORS = ("events", "single_threaded")
 
-#: The standalone gains (``gains_source: parameters``): declared without a default, given
-#: in a params file or with ``-p``; the same names and layout the design node serves.
-CONTROLLER_GAIN_PARAMETERS = ("controller.a", "controller.b", "controller.c", "controller.d",
-                              "controller.n_states", "controller.n_inputs",
-                              "controller.n_outputs", "controller.sample_time")
-
 _CONFIG_FILES = {CONTROLLER_NODE_NAME: "controller_node.yaml",
                  REFERENCE_NODE_NAME: "reference_node.yaml"}
 
 
-def config_dir() -> Path:
-    """``share/hls_controller/config`` when installed in an ament prefix, else the source tree's."""
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        share = Path(get_package_share_directory(PACKAGE_NAME)) / "config"
-        if (share / "controller_node.yaml").is_file():
-            return share
-    except (ImportError, LookupError, OSError, ValueError):
-        # No ament index, or the package is not in it: development install.
-        pass
-    return Path(__file__).resolve().parents[1] / "config"
-
-
-def default_params(node_name: str, path: Optional[Path] = None) -> Dict[str, Any]:
-    """Flattened defaults of ``node_name`` (``hls_controller`` or ``reference_node``).
-
-    Parameters
-    ----------
-    node_name : str
-    path : Path, optional
-        Another params file to read instead of the package's.
+def default_params_path(node_name: str) -> Path:
+    """The package's params file of ``node_name`` (``hls_controller`` or ``reference_node``).
 
     Raises
     ------
     ControllerConfigError
-        Unknown node, or an unreadable/malformed file (the message names file and key).
+        Not a node of this package.
     """
     if node_name not in _CONFIG_FILES:
         raise ControllerConfigError(f"no parameter file for node {node_name!r}; "
                                     f"known: {sorted(_CONFIG_FILES)}")
-    file = Path(path) if path is not None else config_dir() / _CONFIG_FILES[node_name]
-    try:
-        return dict(load_ros_params(file, node_name))
-    except ValueError as exc:
-        raise ControllerConfigError(str(exc)) from exc
+    return package_config(PACKAGE_NAME, _CONFIG_FILES[node_name])
+
+
+def default_params(node_name: str, *params_files: Union[str, Path, None]) -> RosParams:
+    """Parameters of ``node_name``: the package's file, overlaid by ``params_files`` in order.
+
+    Each of ``params_files`` may list a subset; a name the node does not have is refused
+    ("did you mean ...?"). The controller's standalone gains (``controller.*``, no
+    defaults) may be given in them.
+
+    Raises
+    ------
+    ControllerConfigError
+        Not a node of this package.
+    ParameterError
+        A file is unreadable or malformed, or names an unknown parameter.
+    """
+    extra = CONTROLLER_GAIN_PARAMETERS if node_name == CONTROLLER_NODE_NAME else ()
+    return load_node_params(default_params_path(node_name), node_name,
+                            [p for p in params_files if p is not None], extra_names=extra,
+                            what=f"{node_name} parameter")
 
 
 def _float(flat: Mapping[str, Any], name: str, **kwargs) -> float:
@@ -107,29 +100,6 @@ def _realtime_priority(flat: Mapping[str, Any]) -> int:
     return value
 
 
-def gains_from_params(flat: Mapping[str, Any], revision: int = 0,
-                      source: str = "parameters") -> ControllerGains:
-    """Rebuild the gains from flattened ``controller.*`` parameters (row-major arrays).
-
-    Raises
-    ------
-    ControllerConfigError
-        A name is missing or unset, or the set is inconsistent (message names it).
-    """
-    missing = [name for name in CONTROLLER_GAIN_PARAMETERS if flat.get(name) is None]
-    if missing:
-        raise ControllerConfigError(f"gains incomplete: {', '.join(missing)} not set")
-    try:
-        return ControllerGains.from_flat(
-            a=list(flat["controller.a"]), b=list(flat["controller.b"]),
-            c=list(flat["controller.c"]), d=list(flat["controller.d"]),
-            n_states=flat["controller.n_states"], n_inputs=flat["controller.n_inputs"],
-            n_outputs=flat["controller.n_outputs"], sample_time_s=flat["controller.sample_time"],
-            revision=revision, source=source)
-    except ControllerConfigError:
-        raise
-    except (ControllerError, TypeError) as exc:
-        raise ControllerConfigError(str(exc)) from exc
 
 
 @dataclass(frozen=True)

@@ -13,8 +13,9 @@ Thin shell around :class:`hls_controller.runtime.ControllerRuntime`:
   (:mod:`hls_controller.trajectory`); the later of the two kinds replaces the other;
 * gains from the design node (one ``GetParameters`` call per revision, triggered by
   ``design_revision`` on ``/parameter_events``), from its own ``controller.*``
-  parameters, from a design JSON file, or the PID rule (``gains_source``); new gains are
-  switched bumplessly at the next update; without gains it commands 0 A and says why;
+  parameters, from a design JSON file, or the PID rule (``gains_source``), by the rules of
+  :mod:`hls_controller.gains_acquisition`; new gains are switched bumplessly at the next
+  update; without gains it commands 0 A and says why;
 * services ``~/reset`` (std_srvs/Trigger) and ``~/hold`` (std_srvs/SetBool);
 * a wall-clock watchdog (real time only) that commands 0 A when measurements stop;
 * ``/diagnostics`` with loop timing, saturation, rejected references and gains state.
@@ -33,42 +34,34 @@ from rcl_interfaces.srv import GetParameters
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
-                       qos_profile_parameter_events)
+from rclpy.qos import qos_profile_parameter_events
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from ballscrew_sim.executors import EXECUTOR_ENV, take_pending
-from ballscrew_sim.qos import DATA_QOS, loop_publisher_qos, loop_subscription_qos
-from ballscrew_sim.realtime import set_realtime_priority
+from hls_common import topics
+from hls_common.errors import HlsError
+from hls_common.executors import take_pending
+from hls_common.qos import DATA_QOS, LATCHED_QOS, loop_publisher_qos, loop_subscription_qos
+from hls_common.realtime import set_realtime_priority
+from hls_common.stamps import stamp_to_s
+from hls_common.topics import JOINT_NAME
 
 from . import controller_record
 from . import controller_state as cs
-from .controller_config import (CONTROLLER_GAIN_PARAMETERS, CONTROLLER_NODE_NAME,
-                                ControllerNodeConfig, default_params, gains_from_params)
-from .errors import ControllerConfigError, ControllerError
-from .gains_client import (DESIGN_GAINS_REQUEST, PID_REQUEST, GainsUnavailable,
-                           gains_from_design_json, gains_from_design_values,
-                           pid_from_design_values, pid_standalone)
-from .runtime import ControllerGains, ControllerRuntime, observer_gain
-from .trajectory import JOINT_NAME, ReferenceTrajectory, TrajectoryError, stamp_to_s
+from .anti_windup import observer_gain
+from .controller_config import CONTROLLER_NODE_NAME, ControllerNodeConfig, default_params
+from .errors import ControllerError
+from .gains import CONTROLLER_GAIN_PARAMETERS, gains_from_params
+from .gains_acquisition import ApplyGains, GainsAcquisition, Log, PublishDiagnostics, SendRequest
+from .runtime import ControllerRuntime
+from .trajectory import ReferenceTrajectory, TrajectoryError
 
-__all__ = ["ControllerNode", "main", "DATA_QOS", "TRAJECTORY_QOS", "TRAJECTORY_TOPIC",
-           "JOINT_NAME", "EXECUTOR_ENV"]
+__all__ = ["ControllerNode", "main"]
 
 #: Parameters that only take effect at start-up.
 _FIXED_AFTER_START = ("realtime_priority", "loop_qos", "executor")
-
-
-#: A trajectory is one message for a whole run: latched, so that a controller started
-#: after the publisher still receives it.
-TRAJECTORY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                            reliability=ReliabilityPolicy.RELIABLE,
-                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
-TRAJECTORY_TOPIC = "/ballscrew/reference_trajectory"
-_REQUEST_TIMEOUT_S = 5.0
 
 
 class ControllerNode(Node):
@@ -77,9 +70,9 @@ class ControllerNode(Node):
     Parameters
     ----------
     params_file : str or Path, optional
-        Params file giving the declared defaults (default: the package's
-        ``config/controller_node.yaml``); ``--params-file`` and ``parameter_overrides``
-        still override them.
+        Params file whose values replace the package's defaults
+        (``config/controller_node.yaml``) as declared defaults; it may list a subset.
+        ``--params-file`` and ``parameter_overrides`` still override them.
     node_name : str
         Default ``hls_controller``.
     **node_kwargs
@@ -87,14 +80,14 @@ class ControllerNode(Node):
 
     Raises
     ------
-    ControllerConfigError
-        A start-up parameter is invalid (the message names it).
+    HlsError
+        A start-up parameter or params file is invalid (the message names it).
     """
 
     def __init__(self, params_file: Union[str, Path, None] = None,
                  node_name: str = CONTROLLER_NODE_NAME, **node_kwargs: Any) -> None:
         super().__init__(node_name, **node_kwargs)
-        defaults = default_params(CONTROLLER_NODE_NAME, Path(params_file) if params_file else None)
+        defaults = default_params(CONTROLLER_NODE_NAME, params_file)
         for name, value in defaults.items():
             self.declare_parameter(name, value, ParameterDescriptor(dynamic_typing=True))
         for name in CONTROLLER_GAIN_PARAMETERS:
@@ -114,16 +107,13 @@ class ControllerNode(Node):
         self._state_msg.layout.dim = [MultiArrayDimension(label=cs.LABEL, size=len(cs.FIELDS),
                                                           stride=len(cs.FIELDS))]
         loop_qos = loop_publisher_qos(lockstep=self._sim_time)
-        self._command_pub = self.create_publisher(Float64, "/ballscrew/current_command", loop_qos)
-        self._state_pub = self.create_publisher(Float64MultiArray, "/ballscrew/controller_state",
+        self._command_pub = self.create_publisher(Float64, topics.CURRENT_COMMAND, loop_qos)
+        self._state_pub = self.create_publisher(Float64MultiArray, topics.CONTROLLER_STATE,
                                                 loop_qos)
-        self._diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self._record_pub = self.create_publisher(
-            String, controller_record.TOPIC,
-            QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST))
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
+        self._record_pub = self.create_publisher(String, topics.CONTROLLER_RECORD, LATCHED_QOS)
         self._measurement_sub = self.create_subscription(
-            JointState, "/ballscrew/joint_states", self._on_measurement,
+            JointState, topics.JOINT_STATES, self._on_measurement,
             loop_subscription_qos(cfg.loop_qos, lockstep=self._sim_time))
         if not self._sim_time:
             refused = set_realtime_priority(cfg.realtime_priority)
@@ -133,23 +123,20 @@ class ControllerNode(Node):
         # a measurement left queued would stall the loop, so look for one now and then.
         self._pending_timer = self.create_timer(0.02, self._take_pending_measurements,
                                                 clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.create_subscription(Float64, "/ballscrew/reference", self._on_reference, DATA_QOS)
-        self.create_subscription(Float64, "/ballscrew/reference_velocity",
+        self.create_subscription(Float64, topics.REFERENCE, self._on_reference, DATA_QOS)
+        self.create_subscription(Float64, topics.REFERENCE_VELOCITY,
                                  self._on_reference_velocity, DATA_QOS)
-        self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
-                                 TRAJECTORY_QOS)
+        self.create_subscription(JointTrajectory, topics.REFERENCE_TRAJECTORY, self._on_trajectory,
+                                 LATCHED_QOS)
         self.create_subscription(ParameterEvent, "/parameter_events", self._on_parameter_event,
                                  qos_profile_parameter_events)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/hold", self._on_hold)
 
         self._joint_index = 0
-        self._gains_problem: Optional[str] = "no gains yet"
+        self._gains = GainsAcquisition(cfg)
         self._gains_client = None
         self._request_future = None
-        self._request_sent = 0.0
-        self._fetch_wanted = True
-        self._design_node_gone: Optional[str] = None  # what is said while the design node is absent
         self._watchdog_tripped = False
         self._last_measurement_wall: Optional[float] = None
         self._window = _Window()
@@ -221,114 +208,61 @@ class ControllerNode(Node):
         if source_changed or pid_changed or own_gains_changed:
             self._acquire_gains()
 
-    # -- gains --------------------------------------------------------------------------
-    def _follows_design_node(self) -> bool:
-        cfg = self._config
-        return cfg.gains_source == "design_node" or (
-            cfg.gains_source == "pid" and cfg.pid_crossover_rad_s == 0.0)
+    # -- gains (the rules are hls_controller.gains_acquisition's) -------------------------
+    def _service_ready(self) -> bool:
+        return self._gains_client is not None and self._gains_client.service_is_ready()
 
     def _acquire_gains(self) -> None:
         """(Re)start getting gains from the configured source."""
-        cfg = self._config
         self._request_future = None
-        self._fetch_wanted = False
-        self._design_node_gone = None
-        if self._follows_design_node():
-            service = f"/{cfg.design_node_name}/get_parameters"
-            if self._gains_client is None or self._gains_client.srv_name != service:
-                if self._gains_client is not None:
-                    self.destroy_client(self._gains_client)
-                self._gains_client = self.create_client(GetParameters, service)
-            self._fetch_wanted = True
-            self._request_design()
-            return
-        if self._gains_client is not None:
+        service = self._gains.follows_design_node and f"/{self._config.design_node_name}/get_parameters"
+        if self._gains_client is not None and self._gains_client.srv_name != service:
             self.destroy_client(self._gains_client)
             self._gains_client = None
-        try:
-            if cfg.gains_source == "parameters":
-                gains = gains_from_params(self._values(), source="parameters")
-            elif cfg.gains_source == "design_json":
-                gains = gains_from_design_json(cfg.design_json_path)
-            else:
-                gains, pid = pid_standalone(cfg.pid_rule, cfg.pid_crossover_rad_s)
-                self.get_logger().info(self._pid_text(pid))
-        except ControllerError as exc:
-            self._no_gains(str(exc))
-            return
-        self._apply_gains(gains)
+        if service and self._gains_client is None:
+            self._gains_client = self.create_client(GetParameters, service)
+        self._execute(self._gains.start(self._config, self._values(), self._runtime.gains,
+                                        service_ready=self._service_ready(),
+                                        now_s=time.monotonic()))
 
-    def _request_design(self) -> None:
-        client = self._gains_client
-        if client is None or self._request_future is not None:
-            return
-        if not client.service_is_ready():
-            self._no_gains(f"waiting for /{self._config.design_node_name} (parameter service "
-                           f"not available)", quiet=True)
-            return
-        names = PID_REQUEST if self._config.gains_source == "pid" else DESIGN_GAINS_REQUEST
-        future = client.call_async(GetParameters.Request(names=list(names)))
-        self._request_future = future
-        self._request_sent = time.monotonic()
-        future.add_done_callback(lambda f, names=names: self._on_design_response(f, names))
+    def _execute(self, actions) -> None:
+        for action in actions:
+            if isinstance(action, SendRequest):
+                future = self._gains_client.call_async(GetParameters.Request(names=list(action.names)))
+                self._request_future = future
+                future.add_done_callback(
+                    lambda f, request_id=action.request_id: self._on_design_response(f, request_id))
+            elif isinstance(action, ApplyGains):
+                self._apply_gains(action.gains)
+            elif isinstance(action, Log):
+                # rclpy ties a severity to each call site: one call per level.
+                if action.level == "warning":
+                    self.get_logger().warning(action.text)
+                else:
+                    self.get_logger().info(action.text)
+            elif isinstance(action, PublishDiagnostics):
+                self._publish_diagnostics()
 
-    def _on_design_response(self, future, names) -> None:
-        if future is not self._request_future:
-            return  # superseded by a source change
-        self._request_future = None
+    def _on_design_response(self, future, request_id: int) -> None:
+        values = error = None
         try:
             response = future.result()
+            if response is not None:
+                values = [parameter_value_to_python(value) for value in response.values]
         except Exception as exc:  # noqa: BLE001 - a failed call must not stop the loop
-            self._fetch_wanted = True
-            self._no_gains(f"GetParameters on /{self._config.design_node_name} failed: {exc}")
-            return
-        if response is None or len(response.values) != len(names):
-            self._fetch_wanted = True
-            self._no_gains(f"/{self._config.design_node_name} returned "
-                           f"{0 if response is None else len(response.values)} of {len(names)} values")
-            return
-        values = {name: parameter_value_to_python(value)
-                  for name, value in zip(names, response.values)}
-        current = self._runtime.gains
-        revision = values.get("design_revision")
-        if (current is not None and revision == current.revision
-                and current.source == ("pid" if names is PID_REQUEST else "design_node")
-                and self._gains_problem is None):
-            self._fetch_wanted = False
-            return
-        try:
-            if names is PID_REQUEST:
-                gains, pid = pid_from_design_values(values, self._config.pid_rule,
-                                                    self._config.pid_crossover_rad_s)
-                self.get_logger().info(self._pid_text(pid))
-            else:
-                gains = gains_from_design_values(values)
-        except GainsUnavailable as exc:
-            self._fetch_wanted = True
-            self._no_gains(str(exc), quiet=True)
-            return
-        except ControllerError as exc:
-            self._fetch_wanted = False
-            self._no_gains(str(exc))
-            return
-        self._fetch_wanted = False
-        self._apply_gains(gains)
+            error = exc
+        self._execute(self._gains.on_response(request_id, values, error, self._runtime.gains))
 
-    def _apply_gains(self, gains: ControllerGains) -> None:
+    def _apply_gains(self, gains) -> None:
+        running = self._runtime.counters.updates > 0
         try:
             self._runtime.set_gains(gains)
         except ControllerError as exc:
-            self._no_gains(f"gains refused: {exc}")
+            self._execute(self._gains.after_apply(gains, str(exc), self._runtime.gains))
             return
-        self._gains_problem = None
         self._publish_record()
-        self.get_logger().info(
-            f"gains from {gains.source}"
-            f"{f' (design revision {gains.revision})' if gains.revision else ''}: "
-            f"{gains.n_states} states, {gains.n_inputs} inputs, dt {gains.sample_time_s:g} s"
-            f"{', bumpless switch' if self._runtime.counters.updates else ''}")
-        # Tell a waiting supervisor at once (``has_gains``), not at the next period.
-        self._publish_diagnostics()
+        self._execute(self._gains.after_apply(gains, None, self._runtime.gains,
+                                              while_running=running))
 
     def _take_pending_measurements(self) -> None:
         take_pending(self._measurement_sub, self._on_measurement)
@@ -338,65 +272,23 @@ class ControllerNode(Node):
         self._record_pub.publish(String(data=controller_record.controller_record(
             self._values(), self._runtime.gains)))
 
-    def _no_gains(self, reason: str, quiet: bool = False) -> None:
-        changed = reason != self._gains_problem
-        self._gains_problem = reason
-        if changed and not quiet:
-            self.get_logger().warning(
-                f"{reason}; " + ("commanding 0 A until gains arrive" if self._runtime.gains is None
-                                 else "keeping the gains in force"))
-        elif changed:
-            self.get_logger().info(reason)
-
-    @staticmethod
-    def _pid_text(pid) -> str:
-        return (f"PID baseline: Kp {pid.kp:.6g} A/m, Ki {pid.ki:.6g} A/(m s), Kd {pid.kd:.6g} "
-                f"A s/m, derivative filter {pid.filter_rad_s:.6g} rad/s, crossover "
-                f"{pid.crossover_rad_s:.6g} rad/s")
-
     def _retry_gains(self) -> None:
-        if self._request_future is not None:
-            if time.monotonic() - self._request_sent > _REQUEST_TIMEOUT_S:
-                self._request_future = None
-                self._fetch_wanted = True
-            return
-        if not self._follows_design_node():
-            return
-        if self._fetch_wanted:
-            self._request_design()
-        elif self._runtime.gains is not None:
-            self._check_design_node()
+        self._execute(self._gains.on_timer(time.monotonic(), self._runtime.gains,
+                                           service_ready=self._service_ready(),
+                                           design_node_present=self._design_node_present))
 
-    def _check_design_node(self) -> None:
-        """Say so when the design node leaves the graph (its gains are kept), and when it is back.
-
-        A node that exits or is destroyed leaves at once; one that is killed leaves when
-        its DDS participant's lease runs out.
-        """
+    def _design_node_present(self) -> bool:
+        """Whether the design node is in the graph. A node that exits or is destroyed leaves at
+        once; one that is killed leaves when its DDS participant's lease runs out."""
         name = self._config.design_node_name
-        present = any(f"{ns.rstrip('/')}/{node}".lstrip("/") == name or node == name
-                      for node, ns in self.get_node_names_and_namespaces())
-        if not present and self._design_node_gone is None:
-            gains = self._runtime.gains
-            self._design_node_gone = (f"design node /{name} is gone; keeping the gains of design "
-                                      f"revision {gains.revision}")
-            self.get_logger().warning(self._design_node_gone)
-            self._publish_diagnostics()
-        elif present and self._design_node_gone is not None:
-            self._design_node_gone = None
-            self.get_logger().info(f"design node /{name} is back; fetching its design")
-            self._fetch_wanted = True
-            self._request_design()
+        return any(f"{ns.rstrip('/')}/{node}".lstrip("/") == name or node == name
+                   for node, ns in self.get_node_names_and_namespaces())
 
     def _on_parameter_event(self, event: ParameterEvent) -> None:
-        cfg = self._config
-        if not self._follows_design_node() or event.node.lstrip("/") != cfg.design_node_name:
-            return
-        for parameter in list(event.new_parameters) + list(event.changed_parameters):
-            if parameter.name == "design_revision":
-                self._fetch_wanted = True
-                self._request_design()
-                return
+        names = [p.name for p in list(event.new_parameters) + list(event.changed_parameters)]
+        self._execute(self._gains.on_parameter_event(event.node, names, self._runtime.gains,
+                                                     service_ready=self._service_ready(),
+                                                     now_s=time.monotonic()))
 
     # -- topics -------------------------------------------------------------------------
     def _on_measurement(self, msg: JointState) -> None:
@@ -418,7 +310,7 @@ class ControllerNode(Node):
             position = velocity = math.nan
         stamp = msg.header.stamp
         runtime = self._runtime
-        command = runtime.step(stamp.sec + stamp.nanosec * 1e-9, position, velocity)
+        command = runtime.step(stamp_to_s(stamp.sec, stamp.nanosec), position, velocity)
         self._command.data = command
         self._command_pub.publish(self._command)
         row = runtime.row
@@ -444,7 +336,8 @@ class ControllerNode(Node):
                 self._runtime.travel_min_m, self._runtime.travel_max_m)
         except TrajectoryError as exc:
             self._runtime.counters.rejected_references += 1
-            problem = f"trajectory on {TRAJECTORY_TOPIC} rejected: {exc}; keeping the reference in use"
+            problem = (f"trajectory on {topics.REFERENCE_TRAJECTORY} rejected: {exc}; keeping the "
+                       "reference in use")
             self.get_logger().warning(problem)
             self._window.last_rejection = problem
             return
@@ -528,13 +421,13 @@ class ControllerNode(Node):
                             f"missing measurements (command held)")
         if gains is None:
             level = max(level, DiagnosticStatus.WARN)
-            problems.append(f"no gains, commanding 0 A: {self._gains_problem}")
-        elif self._gains_problem:
+            problems.append(f"no gains, commanding 0 A: {self._gains.problem}")
+        elif self._gains.problem:
             level = max(level, DiagnosticStatus.WARN)
-            problems.append(f"gains source: {self._gains_problem}")
-        if gains is not None and self._design_node_gone is not None:
+            problems.append(f"gains source: {self._gains.problem}")
+        if gains is not None and self._gains.design_node_gone is not None:
             level = max(level, DiagnosticStatus.WARN)
-            problems.append(self._design_node_gone)
+            problems.append(self._gains.design_node_gone)
         saturated = counters.saturated_updates - window.saturated_reported
         updates = counters.updates - window.updates_reported
         if saturated:
@@ -648,13 +541,13 @@ def _text(value: Any) -> str:
 
 def main(args: Optional[List[str]] = None) -> int:
     """Console script ``controller_node``; returns the exit status."""
-    from .node_cli import run_node
+    from hls_common.node_main import run_node
 
     return run_node(args, "controller_node",
                     "Discrete H-infinity loop-shaping controller of the ball-screw axis: one "
                     "update per /ballscrew/joint_states measurement, current command on "
                     "/ballscrew/current_command.", "config/controller_node.yaml of hls_controller",
-                    ControllerNode, (ControllerConfigError,), lambda node: node._config.executor)
+                    ControllerNode, (HlsError,), lambda node: node._config.executor)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -2,7 +2,7 @@
 
 The controller node publishes :func:`controller_record` on ``/hls/controller``
 (std_msgs/String, transient local) whenever its gains or parameters change; the recorder
-stores it like any topic, and :mod:`hls_controller.replay` rebuilds the exact controller
+stores it like any topic, and :mod:`hls_tools.replay` rebuilds the exact controller
 from it (the PID baseline and standalone gains are not on ``/hls/design``).
 """
 from __future__ import annotations
@@ -13,11 +13,9 @@ from typing import Any, Dict, Mapping, Optional, Tuple
 
 import numpy as np
 
-from .runtime import ControllerGains
+from .gains import ControllerGains
 
-__all__ = ["TOPIC", "controller_record", "parse_controller_record"]
-
-TOPIC = "/hls/controller"
+__all__ = ["controller_record", "parse_controller_record"]
 
 
 def _plain(value: Any) -> Any:

@@ -26,6 +26,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from hls_common import plant_constants
+
 from . import kernel
 from .errors import ControllerConfigError
 from .validation import as_bool, finite_float, positive_float
@@ -85,9 +87,10 @@ class FrictionFeedforward:
         finite_float(p + "gain", self.gain, minimum=0.0, maximum=2.0)
 
     @property
-    def force_per_ampere_n_a(self) -> float:
+    def force_per_ampere_n_per_a(self) -> float:
         """Kt/R [N/A]."""
-        return self.torque_constant_n_m_per_a / self.screw_constant_m_per_rad
+        return plant_constants.force_per_ampere(self.torque_constant_n_m_per_a,
+                                                self.screw_constant_m_per_rad)
 
     @classmethod
     def from_params(cls, flat: Mapping[str, Any], prefix: str = "feedforward.") -> "FrictionFeedforward":
@@ -107,15 +110,16 @@ class FrictionFeedforward:
 
     def to_array(self) -> np.ndarray:
         """Parameter vector for :func:`hls_controller.kernel.friction_feedforward`, shape (FF_SIZE,)."""
+        values = {kernel.FF_ENABLED: 1.0 if self.enabled else 0.0,
+                  kernel.FF_STATIC_FRICTION_N: self.static_n,
+                  kernel.FF_COULOMB_FRICTION_N: self.coulomb_n,
+                  kernel.FF_STRIBECK_VELOCITY_M_S: self.stribeck_velocity_m_s,
+                  kernel.FF_FORCE_PER_AMPERE_N_PER_A: self.force_per_ampere_n_per_a,
+                  kernel.FF_VELOCITY_THRESHOLD_M_S: self.velocity_threshold_m_s,
+                  kernel.FF_ERROR_BAND_M: self.error_band_m,
+                  kernel.FF_GAIN: self.gain}
         ff = np.zeros(kernel.FF_SIZE)
-        ff[kernel.FF_ENABLED] = 1.0 if self.enabled else 0.0
-        ff[kernel.FF_STATIC_FRICTION_N] = self.static_n
-        ff[kernel.FF_COULOMB_FRICTION_N] = self.coulomb_n
-        ff[kernel.FF_STRIBECK_VELOCITY_M_S] = self.stribeck_velocity_m_s
-        ff[kernel.FF_FORCE_PER_AMPERE_N_A] = self.force_per_ampere_n_a
-        ff[kernel.FF_VELOCITY_THRESHOLD_M_S] = self.velocity_threshold_m_s
-        ff[kernel.FF_ERROR_BAND_M] = self.error_band_m
-        ff[kernel.FF_GAIN] = self.gain
+        ff[list(values)] = list(values.values())
         return ff
 
     def current_a(self, reference_velocity_m_s: float, position_error_m: float) -> float:

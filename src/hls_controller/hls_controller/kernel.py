@@ -20,10 +20,10 @@ ff : (FF_SIZE,)  friction feed-forward parameters, see ``FF_*`` indices below
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
+
+from hls_common.friction import stribeck_level
 
 #: ``anti_windup`` codes understood by :func:`controller_update`.
 ANTI_WINDUP_NONE = 0
@@ -34,7 +34,7 @@ FF_ENABLED = 0                 # 1.0 on, 0.0 off
 FF_STATIC_FRICTION_N = 1       # Fs [N]
 FF_COULOMB_FRICTION_N = 2      # Fc [N]
 FF_STRIBECK_VELOCITY_M_S = 3   # ws [m/s]
-FF_FORCE_PER_AMPERE_N_A = 4    # Kt/R [N/A]
+FF_FORCE_PER_AMPERE_N_PER_A = 4    # Kt/R [N/A]
 FF_VELOCITY_THRESHOLD_M_S = 5  # |r_vel| above this counts as a moving reference [m/s]
 FF_ERROR_BAND_M = 6            # |e| below this gives no standstill term [m]
 FF_GAIN = 7                    # scale of the whole term [-]
@@ -115,7 +115,8 @@ def friction_feedforward(reference_velocity_m_s, position_error_m, ff):
     """Model-based friction compensation current [A] (0 when disabled).
 
     While the reference moves (``|r_vel| > FF_VELOCITY_THRESHOLD_M_S``) the term is the
-    Tustin Coulomb/Stribeck force at the reference velocity. While it rests, it is the
+    Tustin Coulomb/Stribeck force at the reference velocity
+    (:func:`hls_common.friction.stribeck_level`, the simulator's law). While it rests, it is the
     Coulomb level in the direction of the position error once the error leaves the band
     ``FF_ERROR_BAND_M``. Viscous friction is part of the nominal plant the controller was
     designed for and is left to the feedback.
@@ -138,9 +139,8 @@ def friction_feedforward(reference_velocity_m_s, position_error_m, ff):
         return 0.0
     v = reference_velocity_m_s
     if v > ff[FF_VELOCITY_THRESHOLD_M_S] or v < -ff[FF_VELOCITY_THRESHOLD_M_S]:
-        level = ff[FF_COULOMB_FRICTION_N] + (
-            ff[FF_STATIC_FRICTION_N] - ff[FF_COULOMB_FRICTION_N]) * math.exp(
-            -abs(v) / ff[FF_STRIBECK_VELOCITY_M_S])
+        level = stribeck_level(abs(v), ff[FF_STATIC_FRICTION_N], ff[FF_COULOMB_FRICTION_N],
+                               ff[FF_STRIBECK_VELOCITY_M_S])
         force = level if v > 0.0 else -level
     elif position_error_m > ff[FF_ERROR_BAND_M]:
         force = ff[FF_COULOMB_FRICTION_N]
@@ -148,7 +148,7 @@ def friction_feedforward(reference_velocity_m_s, position_error_m, ff):
         force = -ff[FF_COULOMB_FRICTION_N]
     else:
         force = 0.0
-    return ff[FF_GAIN] * force / ff[FF_FORCE_PER_AMPERE_N_A]
+    return ff[FF_GAIN] * force / ff[FF_FORCE_PER_AMPERE_N_PER_A]
 
 
 @njit(cache=True)

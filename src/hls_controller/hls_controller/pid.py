@@ -43,10 +43,11 @@ from dataclasses import dataclass
 from typing import Tuple
 
 import numpy as np
-from scipy.signal import cont2discrete
+
+from hls_common import plant_constants
 
 from .errors import PidTuningError
-from .runtime import ControllerGains
+from .gains import ControllerGains
 from .validation import finite_float, positive_float
 
 __all__ = ["PidRule", "PidGains", "plant_coefficients", "tune_pid", "pid_controller",
@@ -107,15 +108,17 @@ class PidGains:
     crossover_rad_s: float
 
 
-def plant_coefficients(mass_kg: float, viscous_friction_n_s_m: float,
-                       torque_constant_nm_a: float, screw_constant_m_rad: float
+def plant_coefficients(mass_kg: float, viscous_friction_n_s_per_m: float,
+                       torque_constant_n_m_per_a: float, screw_constant_m_per_rad: float
                        ) -> Tuple[float, float]:
     """``(b, a)`` of ``P(s) = b/(s(s+a))``: ``b = Kt/(R M)`` [m/(s²A)], ``a = Fv/M`` [1/s]."""
-    m = positive_float("plant.mass_kg", mass_kg, error=PidTuningError)
-    fv = finite_float("plant.viscous_friction_n_s_m", viscous_friction_n_s_m, minimum=0.0,
+    m = positive_float(plant_constants.MASS, mass_kg, error=PidTuningError)
+    fv = finite_float(plant_constants.VISCOUS_FRICTION, viscous_friction_n_s_per_m, minimum=0.0,
                       error=PidTuningError)
-    kt = positive_float("plant.torque_constant_nm_a", torque_constant_nm_a, error=PidTuningError)
-    r = positive_float("plant.screw_constant_m_rad", screw_constant_m_rad, error=PidTuningError)
+    kt = positive_float(plant_constants.TORQUE_CONSTANT, torque_constant_n_m_per_a,
+                        error=PidTuningError)
+    r = positive_float(plant_constants.SCREW_CONSTANT, screw_constant_m_per_rad,
+                       error=PidTuningError)
     return kt / (r * m), fv / m
 
 
@@ -218,6 +221,9 @@ def pid_controller(gains: PidGains, sample_time_s: float, velocity_input: bool =
         b = np.array([[1.0], [1.0]])
         c = np.array([[gains.ki, -gains.kd * wf * wf]])
         d = np.array([[gains.kp + gains.kd * wf]])
+    # scipy.signal costs ~0.7 s to import: loaded only when a PID is made, not with the node.
+    from scipy.signal import cont2discrete
+
     ad, bd, cd, dd, _ = cont2discrete((a, b, c, d), dt, method="bilinear")
     return ControllerGains(a=ad, b=bd, c=cd, d=dd, sample_time_s=dt, revision=revision,
                            source=source)

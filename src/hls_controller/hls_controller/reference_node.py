@@ -30,7 +30,6 @@ import sys
 from pathlib import Path
 from typing import Any, List, Optional, Union
 
-import rclpy
 from builtin_interfaces.msg import Duration
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
@@ -38,11 +37,15 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from hls_common import topics
+from hls_common.errors import HlsError
+from hls_common.qos import DATA_QOS, LATCHED_QOS
+from hls_common.stamps import stamp_to_s
+from hls_common.topics import JOINT_NAME
+
 from .controller_config import REFERENCE_NODE_NAME, ReferenceNodeConfig, default_params
-from .controller_node import DATA_QOS, TRAJECTORY_QOS, TRAJECTORY_TOPIC
 from .errors import ControllerError
-from .references import time_from_stamp, trajectory_points
-from .trajectory import JOINT_NAME
+from .references import trajectory_points
 
 __all__ = ["ReferenceNode", "main"]
 
@@ -61,25 +64,25 @@ class ReferenceNode(Node):
 
     Raises
     ------
-    ControllerError
-        An invalid start-up parameter (the message names it).
+    HlsError
+        An invalid start-up parameter or params file (the message names it).
     """
 
     def __init__(self, params_file: Union[str, Path, None] = None,
                  node_name: str = REFERENCE_NODE_NAME, **node_kwargs: Any) -> None:
         super().__init__(node_name, **node_kwargs)
-        defaults = default_params(REFERENCE_NODE_NAME, Path(params_file) if params_file else None)
+        defaults = default_params(REFERENCE_NODE_NAME, params_file)
         for name, value in defaults.items():
             self.declare_parameter(name, value, ParameterDescriptor(dynamic_typing=True))
         self._names = list(defaults)
         self._config = ReferenceNodeConfig.from_params(self._values())
         self._reference = Float64()
         self._velocity = Float64()
-        self._reference_pub = self.create_publisher(Float64, "/ballscrew/reference", DATA_QOS)
-        self._velocity_pub = self.create_publisher(Float64, "/ballscrew/reference_velocity",
+        self._reference_pub = self.create_publisher(Float64, topics.REFERENCE, DATA_QOS)
+        self._velocity_pub = self.create_publisher(Float64, topics.REFERENCE_VELOCITY,
                                                    DATA_QOS)
-        self._trajectory_pub = self.create_publisher(JointTrajectory, TRAJECTORY_TOPIC,
-                                                     TRAJECTORY_QOS)
+        self._trajectory_pub = self.create_publisher(JointTrajectory, topics.REFERENCE_TRAJECTORY,
+                                                     LATCHED_QOS)
         self._clock_sub = None
         self._timer = None
         self.published = 0
@@ -104,7 +107,7 @@ class ReferenceNode(Node):
         cfg = self._config
         if cfg.output == "trajectory":
             bound = cfg.profile.interpolation_error_bound_m(cfg.trajectory_sample_period_s)
-            return (f"once as a trajectory on {TRAJECTORY_TOPIC}"
+            return (f"once as a trajectory on {topics.REFERENCE_TRAJECTORY}"
                     + (f" (curved parts every {cfg.trajectory_sample_period_s:g} s, interpolation "
                        f"error <= {bound:.3g} m)" if bound > 0.0 else ""))
         return ("on every /clock tick" if cfg.publish_period_s == 0.0
@@ -131,7 +134,7 @@ class ReferenceNode(Node):
                 self._clock_sub = None
         elif self._config.publish_period_s == 0.0:
             if self._clock_sub is None:
-                self._clock_sub = self.create_subscription(Clock, "/clock", self._on_clock, DATA_QOS)
+                self._clock_sub = self.create_subscription(Clock, topics.CLOCK, self._on_clock, DATA_QOS)
         else:
             if self._clock_sub is not None:
                 self.destroy_subscription(self._clock_sub)
@@ -162,7 +165,7 @@ class ReferenceNode(Node):
     def _on_clock(self, msg: Clock) -> None:
         self.ticks += 1
         if self._config.output == "stream":
-            self.publish_at(time_from_stamp(msg.clock.sec, msg.clock.nanosec))
+            self.publish_at(stamp_to_s(msg.clock.sec, msg.clock.nanosec))
 
     def trajectory_message(self) -> JointTrajectory:
         """The profile as one JointTrajectory (stamp 0: point times are absolute sim time)."""
@@ -189,7 +192,7 @@ class ReferenceNode(Node):
         self.trajectories_published += 1
         last = msg.points[-1].time_from_start
         self.get_logger().info(f"published a trajectory of {len(msg.points)} points, the last at "
-                               f"t = {time_from_stamp(last.sec, last.nanosec):.9g} s")
+                               f"t = {stamp_to_s(last.sec, last.nanosec):.9g} s")
 
     def _on_timer(self) -> None:
         self.publish_at(self.get_clock().now().nanoseconds * 1e-9)
@@ -208,7 +211,7 @@ class ReferenceNode(Node):
 
 def main(args: Optional[List[str]] = None) -> int:
     """Console script ``reference_node``; returns the exit status."""
-    from .node_cli import run_node
+    from hls_common.node_main import run_node
 
     return run_node(args, "reference_node",
                     "Step, ramp, sine and trapezoid position references, in sim time: "
@@ -216,7 +219,7 @@ def main(args: Optional[List[str]] = None) -> int:
                     "(output: trajectory, default) or streamed on /ballscrew/reference "
                     "(and /ballscrew/reference_velocity) (output: stream).",
                     "config/reference_node.yaml of hls_controller",
-                    ReferenceNode, (ControllerError,), lambda node: "events")
+                    ReferenceNode, (HlsError,), lambda node: "events")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -34,24 +34,14 @@ from typing import Any, Callable, List, Mapping, Tuple
 
 import numpy as np
 
+from hls_common.stamps import ns_to_s
+
 from .errors import ReferenceProfileError
 from .validation import as_choice, finite_float, positive_float
 
-__all__ = ["PROFILES", "ReferenceProfile", "TrajectoryPoints", "time_from_stamp",
-           "time_from_ns", "trajectory_points"]
+__all__ = ["PROFILES", "ReferenceProfile", "TrajectoryPoints", "trajectory_points"]
 
 PROFILES = ("step", "ramp", "sine", "trapezoid")
-
-
-def time_from_stamp(sec: int, nanosec: int) -> float:
-    """builtin_interfaces/Time as seconds (float) — the one conversion used everywhere."""
-    return sec + nanosec * 1e-9
-
-
-def time_from_ns(ns: int) -> float:
-    """Integer nanoseconds as seconds, through :func:`time_from_stamp` (as a stamp is read)."""
-    sec, nanosec = divmod(int(ns), 1_000_000_000)
-    return time_from_stamp(sec, nanosec)
 
 
 @dataclass(frozen=True)
@@ -266,9 +256,9 @@ class TrajectoryPoints:
 def _first_ns(nominal_s: float, inside: Callable[[float], bool]) -> int:
     """First integer nanosecond whose time satisfies the monotone predicate ``inside``."""
     ns = max(0, int(round(nominal_s * 1e9)))
-    while ns > 0 and inside(time_from_ns(ns - 1)):
+    while ns > 0 and inside(ns_to_s(ns - 1)):
         ns -= 1
-    while not inside(time_from_ns(ns)):
+    while not inside(ns_to_s(ns)):
         ns += 1
     return ns
 
@@ -303,7 +293,7 @@ def trajectory_points(profile: ReferenceProfile, travel_min_m: float, travel_max
     velocities: List[float] = []
 
     def add(ns: int, hold: bool = False) -> None:
-        r, v = profile.evaluate(time_from_ns(ns))
+        r, v = profile.evaluate(ns_to_s(ns))
         times.append(ns)
         positions.append(r)
         velocities.append(0.0 if hold else v)
@@ -329,7 +319,7 @@ def trajectory_points(profile: ReferenceProfile, travel_min_m: float, travel_max
     kind = profile.profile
     if kind == "step":
         times += [begin, begin]
-        positions += [profile.initial_position_m, profile.evaluate(time_from_ns(begin))[0]]
+        positions += [profile.initial_position_m, profile.evaluate(ns_to_s(begin))[0]]
         velocities += [0.0, 0.0]
         return TrajectoryPoints(tuple(times), tuple(positions), tuple(velocities))
     if begin > 0:

@@ -28,22 +28,14 @@ import math
 from dataclasses import dataclass
 from typing import Optional, Sequence, Tuple
 
+from hls_common.topics import JOINT_NAME
+
 from .errors import ControllerError
 
-__all__ = ["TrajectoryError", "ReferenceTrajectory", "TrajectoryCursor", "JOINT_NAME",
-           "stamp_to_s"]
-
-#: The joint the controller follows.
-JOINT_NAME = "ballscrew"
-
+__all__ = ["TrajectoryError", "ReferenceTrajectory", "TrajectoryCursor"]
 
 class TrajectoryError(ControllerError):
     """A reference trajectory that cannot be followed (the message names the offending value)."""
-
-
-def stamp_to_s(sec: int, nanosec: int) -> float:
-    """builtin_interfaces Time/Duration as seconds, the conversion the controller uses for stamps."""
-    return sec + nanosec * 1e-9
 
 
 @dataclass(frozen=True)

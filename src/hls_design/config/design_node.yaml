@@ -8,7 +8,7 @@ design_node:
       torque_constant_n_m_per_a: 0.34
       viscous_friction_n_s_per_m: 5.0e3
       mass_kg: 0.49
-      screw_lead_m_per_rad: 6.37e-4
+      screw_constant_m_per_rad: 6.37e-4
       # both: outputs [y, y'] (Eq. 2, C = I); position: output y only.
       outputs: both
     weight:

@@ -16,10 +16,13 @@ from typing import List, Optional
 
 import yaml
 
+from hls_common.errors import ParameterError
+from hls_common.params_file import load_ros_params, parse_ros_value
+
 from .blas import limit_blas_threads
 from .design import PARAMETER_NAMES, design_from_params
 from .errors import DesignError
-from .params import DESIGN_NODE_NAME, default_params, load_ros_params, parse_ros_value
+from .params import DESIGN_NODE_NAME, check_known, default_params
 from .weights import WEIGHT_PRESETS
 
 __all__ = ["build_parser", "main"]
@@ -51,16 +54,14 @@ def _parse_override(text: str) -> tuple:
     if not sep or not name.strip():
         raise DesignError("--set", f"expects NAME=VALUE, got {text!r}")
     name = name.strip()
-    if name not in PARAMETER_NAMES:
-        raise DesignError(name, "is not a design parameter "
-                                f"(known: {', '.join(PARAMETER_NAMES)})")
+    check_known([name], PARAMETER_NAMES)
     try:
         return name, parse_ros_value(value)
     except yaml.YAMLError as exc:
         raise DesignError(name, f"value {value!r} is not valid YAML ({exc})") from exc
 
 
-def _report_error(error: DesignError, as_json: bool) -> None:
+def _report_error(error: ParameterError, as_json: bool) -> None:
     if as_json:
         print(json.dumps({"error": str(error), "parameter": error.parameter,
                           "details": error.details}, default=str))
@@ -81,7 +82,7 @@ def main(argv: Optional[List[str]] = None) -> int:
             name, value = _parse_override(text)
             params[name] = value
         result = design_from_params(params)
-    except DesignError as error:
+    except ParameterError as error:
         _report_error(error, args.json)
         return 1
     if args.json:

@@ -23,7 +23,7 @@ from .discretise import (COMPUTATION_DELAYS, DISCRETISATION_METHODS, add_output_
 from .errors import ReductionError, SampleRateError
 from .params import (check_known, default_params, require_choice, require_float,
                      require_float_list, require_int)
-from .plant import PlantParameters, ballscrew_plant, output_names
+from .plant import NominalPlant, ballscrew_plant, output_names
 from .reduction import ReducedController, balanced_truncation
 from .synthesis import NcfSynthesis, ncf_synthesis, shaped_plant
 from .weights import WeightSpec, q_sqrt_matrix
@@ -42,7 +42,7 @@ PARAMETER_NAMES: Tuple[str, ...] = (
     "plant.torque_constant_n_m_per_a",
     "plant.viscous_friction_n_s_per_m",
     "plant.mass_kg",
-    "plant.screw_lead_m_per_rad",
+    "plant.screw_constant_m_per_rad",
     "plant.outputs",
     "weight.preset",
     "weight.numerator",
@@ -77,7 +77,7 @@ class DesignSpec:
 
     Attributes
     ----------
-    plant : PlantParameters
+    plant : NominalPlant
     weight : WeightSpec
     q_sqrt : ndarray, shape (p, p)
     gamma_factor : float
@@ -94,7 +94,7 @@ class DesignSpec:
         Largest allowed continuous crossover as a fraction of π/T, in (0, 1].
     """
 
-    plant: PlantParameters
+    plant: NominalPlant
     weight: WeightSpec
     q_sqrt: np.ndarray
     gamma_factor: float
@@ -114,7 +114,7 @@ class DesignSpec:
             Unknown, missing or invalid parameter, named.
         """
         check_known(params, PARAMETER_NAMES)
-        plant = PlantParameters.from_params(params)
+        plant = NominalPlant.from_params(params)
         weight = WeightSpec.from_params(params)
         q_sqrt = q_sqrt_matrix(require_float_list(params, "q_sqrt"), plant.n_outputs)
         return cls(

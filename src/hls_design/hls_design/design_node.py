@@ -24,14 +24,14 @@ import sys
 import traceback
 from typing import Any, Dict, List, Optional
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
+
+from hls_common import topics
+from hls_common.qos import LATCHED_QOS
 
 from .blas import limit_blas_threads
 from .design import OUTPUT_PARAMETER_NAMES, PARAMETER_NAMES, DesignResult, design_from_params
@@ -40,14 +40,14 @@ from .params import DESIGN_NODE_NAME, default_params
 
 __all__ = ["DesignNode", "main", "DESIGN_TOPIC", "INPUT_DESCRIPTIONS"]
 
-DESIGN_TOPIC = "/hls/design"
+DESIGN_TOPIC = topics.DESIGN
 DIAGNOSTICS_PERIOD_S = 1.0
 
 INPUT_DESCRIPTIONS: Dict[str, str] = {
     "plant.torque_constant_n_m_per_a": "motor torque constant Kt [N·m/A], > 0",
     "plant.viscous_friction_n_s_per_m": "viscous friction Fv [N·s/m], >= 0",
     "plant.mass_kg": "table mass M [kg], > 0",
-    "plant.screw_lead_m_per_rad": "ball-screw constant R [m/rad], > 0",
+    "plant.screw_constant_m_per_rad": "ball-screw constant R [m/rad], > 0",
     "plant.outputs": "measured outputs: both ([y, y']) | position ([y])",
     "weight.preset": "W(s): eq9 | case1 | case2 | custom (custom uses weight.numerator/denominator)",
     "weight.numerator": "custom W(s) numerator, descending powers of s",
@@ -119,11 +119,8 @@ class DesignNode(Node):
                 description="read-only output of design_node (set by each design revision)"),
                 ignore_override=True)
 
-        qos = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self._design_publisher = self.create_publisher(String, DESIGN_TOPIC, qos)
-        self._diagnostics_publisher = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._design_publisher = self.create_publisher(String, DESIGN_TOPIC, LATCHED_QOS)
+        self._diagnostics_publisher = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
 
         result = design_from_params(self._current_inputs())
         self._serve(result)
@@ -235,47 +232,18 @@ class DesignNode(Node):
         self._diagnostics_publisher.publish(message)
 
 
-def _check_command_line(argv: List[str]) -> None:
-    """``--help`` and unknown arguments, before any ROS start-up (as ``ros2 run ... --help``)."""
-    import argparse
+def main(args: Optional[List[str]] = None) -> int:
+    """Console script ``design_node``; returns the exit status (1: no valid design)."""
+    from hls_common.errors import HlsError
+    from hls_common.node_main import run_node
 
-    from rclpy.utilities import remove_ros_args
-
-    parser = argparse.ArgumentParser(
-        prog="design_node",
-        description="Serve the H-infinity loop-shaping design of the ball-screw controller as "
+    limit_blas_threads(1)
+    return run_node(args, "design_node",
+                    "Serve the H-infinity loop-shaping design of the ball-screw controller as "
                     "ROS parameters (controller.a/b/c/d, analysis.*, design_revision) and on "
                     "/hls/design; redesign on every parameter change.",
-        epilog="Parameters: config/design_node.yaml of package hls_design; override with "
-               "--ros-args -p NAME:=VALUE or --params-file FILE.")
-    parser.parse_args(remove_ros_args(argv)[1:])
-
-
-def main(args: Optional[List[str]] = None) -> int:
-    """Console script ``design_node``; returns the exit status."""
-    argv = list(args if args is not None else sys.argv)
-    try:
-        _check_command_line(argv)
-    except SystemExit as exit_:
-        return int(exit_.code or 0)
-    limit_blas_threads(1)
-    rclpy.init(args=argv)
-    try:
-        try:
-            node = DesignNode()
-        except DesignError as error:
-            print(f"design_node: no valid design from the start-up parameters: {error}",
-                  file=sys.stderr)
-            return 1
-        try:
-            rclpy.spin(node)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        finally:
-            node.destroy_node()
-    finally:
-        rclpy.try_shutdown()
-    return 0
+                    "config/design_node.yaml of package hls_design", DesignNode, (HlsError,),
+                    lambda node: "single_threaded")
 
 
 if __name__ == "__main__":  # pragma: no cover

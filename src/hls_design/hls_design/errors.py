@@ -1,13 +1,14 @@
 """Exceptions raised by the design library.
 
-Every error that comes from bad input is a :class:`DesignError` (a ``ValueError``) and
-carries the dotted ROS name of the parameter at fault in :attr:`DesignError.parameter`,
-so that the design node can put it into a ``SetParametersResult.reason`` and the command
-line can print it.
+Every error that comes from bad input is a :class:`DesignError` (a
+:class:`hls_common.errors.ParameterError`) and carries the dotted ROS name of the parameter
+at fault in :attr:`DesignError.parameter`, so that the design node can put it into a
+``SetParametersResult.reason`` and the command line can print it. A params file that cannot be read raises the suite's
+:class:`~hls_common.errors.ParameterFileError`, re-exported here.
 """
 from __future__ import annotations
 
-from typing import Any, Mapping, Optional
+from hls_common.errors import ParameterError, ParameterFileError
 
 __all__ = [
     "DesignError",
@@ -18,7 +19,7 @@ __all__ = [
 ]
 
 
-class DesignError(ValueError):
+class DesignError(ParameterError):
     """A design input is invalid or the design it asks for cannot be made.
 
     Parameters
@@ -32,25 +33,6 @@ class DesignError(ValueError):
     details : mapping, optional
         Numbers that show why (JSON-serialisable), for programs that want them.
     """
-
-    def __init__(self, parameter: str, message: str,
-                 details: Optional[Mapping[str, Any]] = None) -> None:
-        self.parameter = parameter
-        self.message = message
-        self.details = dict(details or {})
-        super().__init__(f"{parameter}: {message}")
-
-
-class ParameterFileError(DesignError, KeyError):
-    """A parameters YAML file is missing, malformed, or lacks a key.
-
-    ``parameter`` names the file (and the key, when one is missing). It is also a
-    ``KeyError`` so that ``params[name]`` on a :class:`~hls_design.params.RosParams`
-    behaves like a mapping lookup.
-    """
-
-    def __str__(self) -> str:  # KeyError would repr() the message
-        return ValueError.__str__(self)
 
 
 class StabilisabilityError(DesignError):

@@ -14,17 +14,23 @@ from typing import Any, Dict, Mapping, Tuple
 import control as ct
 import numpy as np
 
+from hls_common import plant_constants
+
 from .params import require_choice, require_float
 
-__all__ = ["PLANT_OUTPUTS", "PlantParameters", "ballscrew_plant", "output_names"]
+__all__ = ["PLANT_OUTPUTS", "NominalPlant", "ballscrew_plant", "output_names"]
 
 #: Output options: ``both`` = ``[position_m, velocity_m_s]``, ``position`` = ``[position_m]``.
 PLANT_OUTPUTS: Tuple[str, ...] = ("both", "position")
 
 
 @dataclass(frozen=True)
-class PlantParameters:
-    """Table 1 parameters of the ball-screw table.
+class NominalPlant:
+    """The nominal linear model the design is made for: Table 1 of the paper.
+
+    The same constants, under the same ROS names (:mod:`hls_common.plant_constants`), are
+    the simulator's rigid-body parameters (:class:`ballscrew_sim.plant.PlantParameters`,
+    which adds friction, limits and the encoder).
 
     Attributes
     ----------
@@ -34,7 +40,7 @@ class PlantParameters:
         Viscous friction coefficient Fv [N·s/m].
     mass_kg : float
         Table mass M [kg].
-    screw_lead_m_per_rad : float
+    screw_constant_m_per_rad : float
         Ball-screw constant R [m/rad] (table travel per motor radian).
     outputs : str
         ``'both'`` (position and velocity measured) or ``'position'``.
@@ -43,19 +49,20 @@ class PlantParameters:
     torque_constant_n_m_per_a: float = 0.34
     viscous_friction_n_s_per_m: float = 5.0e3
     mass_kg: float = 0.49
-    screw_lead_m_per_rad: float = 6.37e-4
+    screw_constant_m_per_rad: float = 6.37e-4
     outputs: str = "both"
 
     @classmethod
-    def from_params(cls, params: Mapping[str, Any]) -> "PlantParameters":
+    def from_params(cls, params: Mapping[str, Any]) -> "NominalPlant":
         """Build from flat ``plant.*`` parameters; raises DesignError naming the bad one."""
         return cls(
             torque_constant_n_m_per_a=require_float(
-                params, "plant.torque_constant_n_m_per_a", lower=0.0),
+                params, plant_constants.TORQUE_CONSTANT, lower=0.0),
             viscous_friction_n_s_per_m=require_float(
-                params, "plant.viscous_friction_n_s_per_m", lower=0.0, lower_inclusive=True),
-            mass_kg=require_float(params, "plant.mass_kg", lower=0.0),
-            screw_lead_m_per_rad=require_float(params, "plant.screw_lead_m_per_rad", lower=0.0),
+                params, plant_constants.VISCOUS_FRICTION, lower=0.0, lower_inclusive=True),
+            mass_kg=require_float(params, plant_constants.MASS, lower=0.0),
+            screw_constant_m_per_rad=require_float(params, plant_constants.SCREW_CONSTANT,
+                                                   lower=0.0),
             outputs=require_choice(params, "plant.outputs", PLANT_OUTPUTS),
         )
 
@@ -66,7 +73,8 @@ class PlantParameters:
     @property
     def force_per_ampere_n_per_a(self) -> float:
         """Table force per motor current Kt/R [N/A]."""
-        return self.torque_constant_n_m_per_a / self.screw_lead_m_per_rad
+        return plant_constants.force_per_ampere(self.torque_constant_n_m_per_a,
+                                                self.screw_constant_m_per_rad)
 
     @property
     def n_outputs(self) -> int:
@@ -79,12 +87,12 @@ def output_names(outputs: str) -> Tuple[str, ...]:
     return ("position_m", "velocity_m_s") if outputs == "both" else ("position_m",)
 
 
-def ballscrew_plant(plant: PlantParameters) -> ct.StateSpace:
+def ballscrew_plant(plant: NominalPlant) -> ct.StateSpace:
     """State-space model of Eq. 2.
 
     Parameters
     ----------
-    plant : PlantParameters
+    plant : NominalPlant
 
     Returns
     -------

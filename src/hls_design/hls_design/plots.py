@@ -38,6 +38,15 @@ def _mark(ax, result: DesignResult) -> None:
     ax.set_xscale("log")
 
 
+def _save(figure, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+    return path
+
+
 def write_design_plots(result: DesignResult, out_dir: Union[str, Path]) -> List[Path]:
     """Write ``fig6_disturbance_to_position.png``, ``fig7_controller_gain.png`` and
     ``loop_bode.png`` into ``out_dir`` (created if needed).
@@ -78,11 +87,7 @@ def write_design_plots(result: DesignResult, out_dir: Union[str, Path]) -> List[
     ax.set_ylabel("|position / friction force| [dB re 1 m/N]")
     ax.set_title("Fig. 6: friction force to table position\n" + title, fontsize=9)
     ax.legend(fontsize=8)
-    path = out / "fig6_disturbance_to_position.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    written.append(path)
+    written.append(_save(fig, out / "fig6_disturbance_to_position.png"))
 
     full = final_controller(result.synthesis.controller, result.weight, spec.q_sqrt)
     units = ["A/m", "A/(m/s)"]
@@ -102,11 +107,7 @@ def write_design_plots(result: DesignResult, out_dir: Union[str, Path]) -> List[
     ax.set_ylabel("controller gain [dB]")
     ax.set_title("Fig. 7: gain of C = W·(−C∞,r)·Q^1/2\n" + title, fontsize=9)
     ax.legend(fontsize=7)
-    path = out / "fig7_controller_gain.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    written.append(path)
+    written.append(_save(fig, out / "fig7_controller_gain.png"))
 
     loop = loop_gain_function(result.controller_continuous, result.plant)(omega)
     analysed = result.controller_discrete
@@ -129,9 +130,5 @@ def write_design_plots(result: DesignResult, out_dir: Union[str, Path]) -> List[
         f"Loop broken at the plant input. Continuous: ωc {cm.crossover_rad_s:.4g} rad/s, "
         f"PM {cm.phase_margin_deg:.3g}°, GM {cm.gain_margin_db:.3g} dB; sampled: "
         f"PM {dm.phase_margin_deg:.3g}°, GM {dm.gain_margin_db:.3g} dB", fontsize=8)
-    path = out / "loop_bode.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    written.append(path)
+    written.append(_save(fig, out / "loop_bode.png"))
     return written

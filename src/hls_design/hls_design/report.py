@@ -124,7 +124,7 @@ def format_summary(result: DesignResult) -> str:
     lines = [
         "H-infinity loop-shaping design (McFarlane-Glover, normalised coprime factors)",
         f"Plant     Kt {plant.torque_constant_n_m_per_a:g} N·m/A, Fv {plant.viscous_friction_n_s_per_m:g} N·s/m, "
-        f"M {plant.mass_kg:g} kg, R {plant.screw_lead_m_per_rad:g} m/rad  (Kt/R = "
+        f"M {plant.mass_kg:g} kg, R {plant.screw_constant_m_per_rad:g} m/rad  (Kt/R = "
         f"{plant.force_per_ampere_n_per_a:.4g} N/A); measured: {', '.join(result.input_names)}",
         f"Weights   W(s) [{spec.weight.preset}] = ({format_polynomial(spec.weight.numerator)}) / "
         f"({format_polynomial(spec.weight.denominator)});  Q^1/2 = {q_text}",
@@ -153,7 +153,7 @@ def format_summary(result: DesignResult) -> str:
                       for v in sorted(result.controller_poles, key=abs))
     lines.append(f"    poles: {poles}")
     lines += [
-        f"Loop      broken at the plant input, L = C P:",
+        "Loop      broken at the plant input, L = C P:",
         f"          continuous: crossover {cm.crossover_rad_s:.4g} rad/s, phase margin "
         f"{cm.phase_margin_deg:.3g} deg, gain margin {cm.gain_margin_db:.3g} dB",
         f"          sampled ({spec.discretisation}, T = {spec.sample_time:g} s, delay "

@@ -108,22 +108,18 @@ def check_stabilisable_detectable(system: ct.StateSpace, input_parameter: str = 
         Naming the parameter and the offending modes.
     """
     a, b, c = (np.asarray(m, dtype=float) for m in (system.A, system.B, system.C))
-    uncontrollable = _uncovered_modes(a, b, "input")
-    if uncontrollable:
-        raise StabilisabilityError(
-            input_parameter,
-            "the shaped plant Q^½ P W is not stabilisable: mode(s) "
-            f"{_format_modes(uncontrollable)} cannot be reached from the input "
-            "(does W have a zero on a plant pole, e.g. a zero at s = 0?)",
-            {"uncontrollable_modes": [[complex(m).real, complex(m).imag] for m in uncontrollable]})
-    unobservable = _uncovered_modes(a.T, c.T, "input")
-    if unobservable:
-        raise StabilisabilityError(
-            output_parameter,
-            "the shaped plant Q^½ P W is not detectable: mode(s) "
-            f"{_format_modes(unobservable)} do not reach the weighted outputs "
-            "(is a Q^½ row or the position channel zero?)",
-            {"unobservable_modes": [[complex(m).real, complex(m).imag] for m in unobservable]})
+    # Detectability of (A, C) is stabilisability of the dual (A^T, C^T).
+    checks = ((a, b, input_parameter, "stabilisable", "cannot be reached from the input "
+               "(does W have a zero on a plant pole, e.g. a zero at s = 0?)", "uncontrollable_modes"),
+              (a.T, c.T, output_parameter, "detectable", "do not reach the weighted outputs "
+               "(is a Q^½ row or the position channel zero?)", "unobservable_modes"))
+    for matrix, gain, parameter, property_, why, key in checks:
+        modes = _uncovered_modes(matrix, gain, "input")
+        if modes:
+            raise StabilisabilityError(
+                parameter,
+                f"the shaped plant Q^½ P W is not {property_}: mode(s) {_format_modes(modes)} {why}",
+                {key: [[complex(m).real, complex(m).imag] for m in modes]})
 
 
 def riccati_residual_x(system: ct.StateSpace, x: np.ndarray) -> float:

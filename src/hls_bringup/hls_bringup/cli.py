@@ -1,0 +1,47 @@
+"""``hls``: the project's command line, one entry point for design, simulation and reports.
+
+Each subcommand lives with the package that owns it; this module only dispatches, and
+imports lazily so that ``hls design`` never loads rclpy.
+"""
+from __future__ import annotations
+
+import importlib
+import sys
+from typing import Callable, Dict, List, Optional, Tuple
+
+# subcommand -> (module, function, one-line help)
+SUBCOMMANDS: Dict[str, Tuple[str, str, str]] = {
+    "design": ("hls_design.cli", "main", "loop-shaping design: summary, --json, --plots"),
+    "run": ("hls_bringup.runner", "main", "run a case/scenario through the ROS graph into a bag"),
+    "report": ("hls_tools.report", "main", "metrics.json, figures and report.md from bags"),
+    "demo": ("hls_bringup.demo", "main", "the paper's six runs through the graph + design report"),
+    "openloop": ("hls_tools.experiments", "openloop_main", "open-loop current experiments (§2.4)"),
+    "spectrum": ("hls_tools.experiments", "spectrum_main", "position spectrum of a recorded run"),
+    "identify": ("hls_tools.experiments", "identify_main", "fit Tustin friction to a sinusoidal run"),
+}
+
+
+def _usage() -> str:
+    width = max(map(len, SUBCOMMANDS))
+    lines = ["usage: hls <command> [options]", "", "commands:"]
+    lines += [f"  {name:<{width}}  {help_}" for name, (_, _, help_) in SUBCOMMANDS.items()]
+    lines += ["", "`hls <command> --help` describes each command."]
+    return "\n".join(lines)
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help", "help"):
+        print(_usage())
+        return 0
+    command, rest = argv[0], argv[1:]
+    if command not in SUBCOMMANDS:
+        print(f"hls: unknown command {command!r}\n\n{_usage()}", file=sys.stderr)
+        return 2
+    module_name, func_name, _ = SUBCOMMANDS[command]
+    func: Callable[[List[str]], int] = getattr(importlib.import_module(module_name), func_name)
+    return int(func(rest) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

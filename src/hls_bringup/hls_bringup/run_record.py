@@ -1,0 +1,66 @@
+"""``OUT/run.json``: what one ``hls run`` did, written the same way by every way of running it.
+
+The process runner (:mod:`hls_bringup.runner`) and the composed graph
+(:mod:`hls_bringup.composed`) both start from :func:`begin_run` (the output layout and the
+graph), add the timing with :func:`record_timing` and end with :func:`write_run_json`, so
+their summaries have the same keys and the same meaning.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence, Tuple, Type
+
+from .graph import Scenario, graph_description
+
+__all__ = ["RunProgress", "begin_run", "record_timing", "write_run_json"]
+
+
+@dataclass
+class RunProgress:
+    """Where a lockstep run is: steps taken, sim time reached [s], whether the simulator
+    reported the end, and the errors seen on the way."""
+
+    steps: int = 0
+    sim_time_s: float = 0.0
+    finished: bool = False
+    errors: List[str] = field(default_factory=list)
+
+
+def begin_run(case: str, scenario: str, out_dir: Path, params_files: Sequence[Path],
+              duration_s: Optional[float], error: Type[Exception]
+              ) -> Tuple[Scenario, Dict[str, object]]:
+    """The graph of one run and the head of its summary; the bag goes to ``OUT/bag``.
+
+    Raises
+    ------
+    error
+        ``OUT/bag`` exists already (a bag is never overwritten).
+    GraphError
+        Unknown case or scenario, or a bad scenario file.
+    """
+    bag_path = Path(out_dir) / "bag"
+    if bag_path.exists():
+        raise error(f"{bag_path} exists already; choose a new --out directory")
+    graph = graph_description(case, scenario, bag_path=bag_path,
+                              extra_params_files=[Path(p) for p in params_files],
+                              duration_s=duration_s)
+    return graph, {"case": case, "scenario": scenario, "duration_s": graph.duration_s,
+                   "bag": str(bag_path)}
+
+
+def record_timing(summary: Dict[str, object], steps: int, sim_time_s: float, t_start: float,
+                  t_go: float, t_done: float, errors: List[str]) -> None:
+    """Add the steps, sim time and wall times [s] (monotonic clock) of a finished run."""
+    summary.update(steps=steps, sim_time_s=round(sim_time_s, 9),
+                   wall_time_s=round(t_done - t_go, 3),
+                   steps_per_s=round(steps / max(t_done - t_go, 1e-9), 1),
+                   startup_s=round(t_go - t_start, 3), node_errors=errors)
+
+
+def write_run_json(out_dir: Path, summary: Dict[str, object]) -> Path:
+    """Write ``OUT/run.json``."""
+    path = Path(out_dir) / "run.json"
+    path.write_text(json.dumps(summary, indent=2))
+    return path

@@ -1,0 +1,184 @@
+"""``hls run``: one case and scenario through the ROS graph, as separate processes, into a bag.
+
+The graph comes from :func:`hls_bringup.graph.graph_description` (the same description the
+launch file uses). Every node is started the way ``ros2 run`` would start it (the executable
+is resolved through the ament index), with the package's params file, the user's
+``--params`` files and the case/scenario overrides. The :class:`GraphSupervisor` starts the
+lockstep simulator once everything is wired and reports progress; at the end every process
+is stopped with SIGINT, the recorder last so that it drains and closes the bag.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Dict, List, Optional
+
+from .graph import START_ORDER, GraphError, write_params_file
+from .ros2run import ExecutableNotFound, resolve_executable
+from .run_record import begin_run, record_timing, write_run_json
+
+__all__ = ["RunError", "run_scenario", "main"]
+
+
+class RunError(RuntimeError):
+    """A node failed or the scenario did not finish."""
+
+
+class _Process:
+    def __init__(self, name: str, popen: subprocess.Popen, log_path: Path) -> None:
+        self.name, self.popen, self.log_path = name, popen, log_path
+
+    def tail(self, lines: int = 15) -> str:
+        try:
+            text = self.log_path.read_text(errors="replace").splitlines()
+        except OSError:
+            return ""
+        return "\n".join("    " + line for line in text[-lines:])
+
+
+def _stop(proc: _Process, timeout_s: float, signalled: bool = False) -> Optional[int]:
+    """SIGINT (unless already sent), wait, then SIGKILL; the exit code or None if killed."""
+    if not signalled and proc.popen.poll() is None:
+        proc.popen.send_signal(signal.SIGINT)
+    try:
+        return proc.popen.wait(timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.popen.kill()
+        proc.popen.wait(5)
+        return None
+
+
+def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Path] = (),
+                 ready_timeout_s: float = 60.0, stall_timeout_s: float = 30.0,
+                 show_progress: bool = True, duration_s: Optional[float] = None) -> Dict[str, object]:
+    """Run one experiment; returns the run summary (also written to ``out_dir/run.json``).
+
+    Raises
+    ------
+    RunError
+        A node exited early or with an error, the graph did not come up, or the
+        scenario stalled. The message names the node and quotes the end of its log.
+    """
+    import rclpy  # noqa: PLC0415 - only the runner, not the graph description, needs ROS
+
+    from .supervisor import GraphSupervisor, SupervisorError
+
+    out_dir = Path(out_dir)
+    graph, summary = begin_run(case, scenario, out_dir, params_files, duration_s, RunError)
+    (out_dir / "logs").mkdir(parents=True, exist_ok=True)
+    procs: Dict[str, _Process] = {}
+    # Synchronous publication: a sample is on the wire when publish() returns, so nothing a
+    # node published is lost if it dies, and the lockstep round trip is shorter.
+    env = {"RMW_FASTRTPS_PUBLICATION_MODE": "SYNCHRONOUS", **os.environ, "PYTHONUNBUFFERED": "1"}
+
+    def check_alive() -> None:
+        for proc in procs.values():
+            code = proc.popen.poll()
+            if code is not None:
+                raise RunError(f"node {proc.name} exited early with code {code}; "
+                               f"log {proc.log_path}:\n{proc.tail()}")
+
+    t_start = time.monotonic()
+    rclpy.init()
+    supervisor = None
+    try:
+        for name in START_ORDER:
+            spec = graph.node(name)
+            try:
+                exe = resolve_executable(spec.package, spec.executable)
+            except ExecutableNotFound as exc:
+                raise RunError(str(exc)) from exc
+            override = write_params_file(spec, out_dir / "params" / f"{name}.yaml")
+            log_path = out_dir / "logs" / f"{name}.log"
+            log = open(log_path, "wb")
+            popen = subprocess.Popen([str(exe), *spec.ros_args(override)], stdout=log,
+                                     stderr=subprocess.STDOUT, env=env, start_new_session=True)
+            procs[name] = _Process(name, popen, log_path)
+        supervisor = GraphSupervisor()
+        if show_progress:
+            print(f"hls run: {case}/{scenario} for {graph.duration_s} s of sim time -> {out_dir}",
+                  file=sys.stderr)
+        deadline = time.monotonic() + ready_timeout_s
+        while True:
+            check_alive()
+            try:
+                supervisor.wait_ready(timeout_s=min(2.0, max(deadline - time.monotonic(), 0.1)))
+                break
+            except SupervisorError:
+                if time.monotonic() > deadline:
+                    raise
+        t_go = time.monotonic()
+        supervisor.resume()
+        progress = supervisor.wait_finished(graph.duration_s, stall_timeout_s=stall_timeout_s,
+                                            show_progress=show_progress, alive=check_alive)
+        t_done = time.monotonic()
+        summary["recorded_counts"] = supervisor.wait_recorded(progress.steps)
+        record_timing(summary, progress.steps, progress.sim_time_s, t_start, t_go, t_done,
+                      progress.errors)
+    except (SupervisorError, GraphError) as exc:
+        raise RunError(str(exc)) from exc
+    finally:
+        if supervisor is not None:
+            supervisor.destroy_node()
+        rclpy.shutdown()
+        codes: Dict[str, Optional[int]] = {}
+        for name in [n for n in START_ORDER if n != "recorder" and n in procs]:
+            if procs[name].popen.poll() is None:
+                procs[name].popen.send_signal(signal.SIGINT)
+        for name in [n for n in START_ORDER if n != "recorder" and n in procs]:
+            codes[name] = _stop(procs[name], 15.0, signalled=True)
+        if "recorder" in procs:
+            codes["recorder"] = _stop(procs["recorder"], 60.0)
+        summary["exit_codes"] = codes
+        write_run_json(out_dir, summary)
+    bad = {name: code for name, code in codes.items() if code != 0}
+    if bad:
+        details = "\n".join(f"  {name}: exit {code}, log {procs[name].log_path}:\n{procs[name].tail()}"
+                            for name, code in bad.items())
+        raise RunError(f"nodes did not stop cleanly:\n{details}")
+    return summary
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    parser = argparse.ArgumentParser(prog="hls run", description=__doc__.splitlines()[0])
+    parser.add_argument("--case", required=True, help="case1 | case2 | eq9 | pid")
+    parser.add_argument("--scenario", required=True, help="step | ramp | sine")
+    parser.add_argument("--params", action="append", default=[], metavar="FILE",
+                        help="extra ROS params file (sections per node name); repeatable")
+    parser.add_argument("--out", required=True, type=Path, help="output directory (bag in OUT/bag)")
+    parser.add_argument("--duration", type=float, default=None, metavar="S",
+                        help="sim time to run [s] (default: the scenario's duration_s)")
+    parser.add_argument("--ready-timeout", type=float, default=60.0, help="graph start timeout [s]")
+    parser.add_argument("--compose", action="store_true",
+                        help="run the same nodes composed in this one process (one executor); "
+                             "same parameters, same bag, about 3x the lockstep rate")
+    parser.add_argument("--executor", choices=("events", "single_threaded"), default="events",
+                        help="executor of the composed graph (with --compose; default events)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    try:
+        if args.compose:
+            from .composed import ComposedError, run_composed
+
+            try:
+                summary = run_composed(args.case, args.scenario, args.out, args.params,
+                                       ready_timeout_s=args.ready_timeout,
+                                       show_progress=not args.quiet, duration_s=args.duration,
+                                       executor=args.executor)
+            except ComposedError as exc:
+                raise RunError(str(exc)) from exc
+        else:
+            summary = run_scenario(args.case, args.scenario, args.out, args.params,
+                                   ready_timeout_s=args.ready_timeout,
+                                   show_progress=not args.quiet, duration_s=args.duration)
+    except (RunError, GraphError) as exc:
+        print(f"hls run: error: {exc}", file=sys.stderr)
+        return 1
+    print(f"hls run: {summary['steps']} steps in {summary['wall_time_s']} s "
+          f"({summary['steps_per_s']} steps/s); bag: {summary['bag']}")
+    return 0

@@ -1,0 +1,206 @@
+"""Start and finish one lockstep experiment: the logic shared by ``hls run`` and the launch file.
+
+The lockstep simulator starts paused. The supervisor waits until the graph is wired (the
+design is served, the controller has gains, every topic with a publisher has the recorder
+among its subscribers), resumes the simulator, shows progress from the simulator's
+diagnostics, and returns when the simulator reports that the scenario has finished.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from typing import Dict, List, Optional, Sequence
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.srv import GetParameters
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_srvs.srv import SetBool
+
+from hls_common import topics
+
+from .readiness import (PER_STEP_TOPICS, RECORDED_TOPICS, GraphNodeNames, start_blockers,
+                        wait_until_ready)
+from .run_record import RunProgress
+
+__all__ = ["SupervisorError", "GraphSupervisor", "main", "RECORDED_TOPICS", "PER_STEP_TOPICS"]
+
+
+class SupervisorError(RuntimeError):
+    """The graph did not come up, or the run did not finish."""
+
+
+def _diag_values(status) -> Dict[str, str]:
+    return {kv.key: kv.value for kv in status.values}
+
+
+class GraphSupervisor(Node):
+    """Watches the graph of one run; see the module docstring."""
+
+    def __init__(self, names: GraphNodeNames = GraphNodeNames(), recorder: bool = True,
+                 **kwargs) -> None:
+        super().__init__("supervisor", **kwargs)
+        self.names = names
+        #: The graph has a recorder: the start waits for its subscriptions too.
+        self.recorder = recorder
+        self.progress = RunProgress()
+        #: From the controller's diagnostics: True once it runs on gains (not 0 A for lack of them).
+        self.controller_has_gains = False
+        #: Per-topic message counts the recorder reports in its diagnostics.
+        self.recorded_counts: Dict[str, int] = {}
+        self._pause = self.create_client(SetBool, f"/{names.sim}/pause")
+        self._design_params = self.create_client(GetParameters, f"/{names.design}/get_parameters")
+        self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics,
+                                 QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+
+    # -- graph checks -------------------------------------------------------------------
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            name = status.name
+            if self.names.sim in name:
+                values = _diag_values(status)
+                try:
+                    self.progress.sim_time_s = float(values.get("sim_time_s", self.progress.sim_time_s))
+                    self.progress.steps = int(values.get("step_count", self.progress.steps))
+                except ValueError:
+                    pass
+                if "finished" in status.message.lower():
+                    self.progress.finished = True
+            elif self.names.recorder in name:
+                for kv in status.values:
+                    if kv.key.startswith("count "):
+                        try:
+                            self.recorded_counts[kv.key[6:]] = int(kv.value)
+                        except ValueError:
+                            pass
+            elif self.names.controller in name:
+                values = _diag_values(status)
+                if "has_gains" in values:
+                    self.controller_has_gains = values["has_gains"] == "true"
+            # rclpy delivers the byte-typed `level` as a one-byte bytes object.
+            level = status.level[0] if isinstance(status.level, bytes) else int(status.level)
+            if level >= 2:  # ERROR
+                self.progress.errors.append(f"{name}: {status.message}")
+
+    def design_revision(self) -> Optional[int]:
+        """The design node's ``design_revision``, or None while it is not served."""
+        if not self._design_params.service_is_ready():
+            return None
+        future = self._design_params.call_async(GetParameters.Request(names=["design_revision"]))
+        rclpy.spin_until_future_complete(self, future, timeout_sec=2.0)
+        if not future.done() or future.result() is None or not future.result().values:
+            return None
+        value = future.result().values[0]
+        return int(value.integer_value) if value.type == 2 else None
+
+    def missing(self) -> List[str]:
+        """What still keeps the run from starting (:func:`~hls_bringup.readiness.start_blockers`,
+        and the simulator's pause service)."""
+        missing = start_blockers(
+            self, design_served=self.design_revision() is not None,
+            controller_has_gains=self.controller_has_gains,
+            names=self.names,
+            recorder=self.recorder)
+        if not self._pause.service_is_ready():
+            missing.append(f"/{self.names.sim}/pause service not available")
+        return missing
+
+    def wait_ready(self, timeout_s: float = 60.0, settle_s: float = 0.5) -> None:
+        """Block until the graph is wired; raise :class:`SupervisorError` with what is missing."""
+        wait_until_ready(lambda: rclpy.spin_once(self, timeout_sec=0.05), self.missing,
+                         timeout_s, settle_s, SupervisorError)
+
+    def resume(self, timeout_s: float = 10.0) -> None:
+        future = self._pause.call_async(SetBool.Request(data=False))
+        rclpy.spin_until_future_complete(self, future, timeout_sec=timeout_s)
+        if not future.done() or future.result() is None or not future.result().success:
+            raise SupervisorError(f"/{self.names.sim}/pause(false) failed: "
+                                  f"{future.result().message if future.done() and future.result() else 'no answer'}")
+
+    def wait_finished(self, duration_s: float, stall_timeout_s: float = 30.0,
+                      show_progress: bool = True, alive=lambda: None) -> RunProgress:
+        """Spin until the simulator reports 'finished'. ``alive()`` may raise to abort."""
+        last_steps, last_change = -1, time.monotonic()
+        start = last_shown = time.monotonic()
+        tty = sys.stderr.isatty()
+        shown_decile = -1
+        while not self.progress.finished:
+            rclpy.spin_once(self, timeout_sec=0.1)
+            alive()
+            now = time.monotonic()
+            if self.progress.steps != last_steps:
+                last_steps, last_change = self.progress.steps, now
+            elif now - last_change > stall_timeout_s:
+                raise SupervisorError(f"no simulation progress for {stall_timeout_s:.0f} s at "
+                                      f"t = {self.progress.sim_time_s:.4f} s ({self.progress.steps} steps)")
+            if not show_progress:
+                continue
+            frac = min(self.progress.sim_time_s / duration_s, 1.0) if duration_s > 0 else 0.0
+            # A terminal gets a redrawn bar twice a second; a log gets a line per 10 %.
+            if tty and now - last_shown >= 0.5:
+                last_shown = now
+                rate = self.progress.steps / max(now - start, 1e-9)
+                sys.stderr.write(f"\r  [{'#' * int(30 * frac):<30}] {100 * frac:5.1f} %  "
+                                 f"t = {self.progress.sim_time_s:7.3f} s  {self.progress.steps:7d} steps"
+                                 f"  {rate:7.0f} steps/s ")
+                sys.stderr.flush()
+            elif not tty and int(10 * frac) > shown_decile:
+                shown_decile = int(10 * frac)
+                sys.stderr.write(f"  {100 * frac:5.1f} %  t = {self.progress.sim_time_s:.3f} s  "
+                                 f"{self.progress.steps} steps  {now - start:.1f} s\n")
+        if show_progress and tty:
+            sys.stderr.write("\n")
+        return self.progress
+
+
+    def wait_recorded(self, steps: int, timeout_s: float = 60.0,
+                      topics: Sequence[str] = PER_STEP_TOPICS) -> Dict[str, int]:
+        """Wait until the recorder reports ``steps`` messages on every per-step topic.
+
+        Publishers must stay alive until then: samples a writer has not yet delivered are
+        gone when its process exits.
+        """
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            rclpy.spin_once(self, timeout_sec=0.05)
+            if all(self.recorded_counts.get(t, 0) >= steps for t in topics):
+                return dict(self.recorded_counts)
+        short = {t: self.recorded_counts.get(t, 0) for t in topics
+                 if self.recorded_counts.get(t, 0) < steps}
+        raise SupervisorError(f"the recorder holds fewer than {steps} messages after {timeout_s:.0f} s: {short}")
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    args_in = list(sys.argv[1:] if argv is None else argv)
+    ros_args = []
+    if "--ros-args" in args_in:
+        i = args_in.index("--ros-args")
+        args_in, ros_args = args_in[:i], args_in[i:]
+    parser = argparse.ArgumentParser(prog="supervisor", description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, required=True, help="scenario duration [s]")
+    parser.add_argument("--ready-timeout", type=float, default=60.0, help="graph start timeout [s]")
+    args = parser.parse_args(args_in)
+    rclpy.init(args=["supervisor", *ros_args])
+    node = GraphSupervisor()
+    try:
+        node.wait_ready(args.ready_timeout)
+        node.resume()
+        progress = node.wait_finished(args.duration)
+        node.wait_recorded(progress.steps)
+        node.get_logger().info(f"scenario finished: {progress.steps} steps, t = {progress.sim_time_s:.4f} s")
+        return 0
+    except SupervisorError as exc:
+        node.get_logger().error(str(exc))
+        return 1
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,48 @@
+"""Start the whole graph of one experiment on a ROS 2 Jazzy install.
+
+    ros2 launch hls_bringup ballscrew_graph.launch.py case:=case2 scenario:=step \
+        bag_path:=/tmp/hls_case2_step
+
+It is deliberately thin: the nodes, their parameter files and the case/scenario overrides
+come from ``hls_bringup.graph.graph_description`` (reading ``config/scenarios.yaml``),
+exactly as for ``hls run``; the ``supervisor`` node runs the same start/finish logic as the
+runner (wait until every subscriber is matched, resume the lockstep simulator, stop when the
+scenario ends), and the launch ends when it exits.
+"""
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
+from launch.event_handlers import OnProcessExit
+from launch.events import Shutdown
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+from hls_bringup.graph import graph_description
+
+
+def _graph(context):
+    case = LaunchConfiguration("case").perform(context)
+    scenario_name = LaunchConfiguration("scenario").perform(context)
+    bag_path = LaunchConfiguration("bag_path").perform(context) or None
+    params = [p for p in LaunchConfiguration("params").perform(context).split(",") if p]
+    scenario = graph_description(case, scenario_name, bag_path=bag_path, extra_params_files=params)
+    actions = [
+        Node(package=spec.package, executable=spec.executable, name=spec.name,
+             parameters=[*[str(p) for p in spec.params_files], spec.parameters], output="screen")
+        for spec in scenario.nodes
+    ]
+    supervisor = Node(package="hls_bringup", executable="supervisor", name="supervisor",
+                      arguments=["--duration", str(scenario.duration_s)], output="screen")
+    actions.append(supervisor)
+    actions.append(RegisterEventHandler(OnProcessExit(
+        target_action=supervisor, on_exit=[EmitEvent(event=Shutdown(reason="scenario finished"))])))
+    return actions
+
+
+def generate_launch_description():
+    return LaunchDescription([
+        DeclareLaunchArgument("case", default_value="case2", description="case1|case2|eq9|pid"),
+        DeclareLaunchArgument("scenario", default_value="step", description="step|ramp|sine"),
+        DeclareLaunchArgument("bag_path", default_value="", description="bag directory to record"),
+        DeclareLaunchArgument("params", default_value="", description="extra params files, comma-separated"),
+        OpaqueFunction(function=_graph),
+    ])

@@ -1,0 +1,409 @@
+"""Reading bags of the ball-screw graph into NumPy arrays (rosbags alone, no ROS).
+
+:func:`read_bag` opens a bag with ``rosbags.highlevel.AnyReader`` and returns the topics the
+analysis needs (:class:`BagData`); :func:`read_joint_states` reads one JointState topic.
+This is the suite's one bag reader: reports, replay, the golden-bag regression, the
+spectrum and the identification commands all read through it.
+
+Time bases: a bag's message timestamps are the recorder's node clock at receipt (sim time
+when the recorder runs with ``use_sim_time``). Where a message has a header or a stamp
+field (JointState, controller state), that stamp is the precise sample time and the
+analysis uses it; receipt times are kept next to it.
+
+Duplicate stamps: a lockstep simulator that times out re-publishes the pending measurement
+with its stamp (``lockstep_republish``). A JointState series therefore keeps one sample
+per header stamp, the first one received, in stamp order, and counts the dropped copies in
+:attr:`JointStateSeries.duplicates`.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import yaml
+
+from hls_common import topics
+from hls_common.stamps import NS_PER_S, ns_to_s, stamp_to_s
+
+from .definitions import jazzy_typestore
+from .errors import BagError
+
+__all__ = ["BagMetadata", "JointStateSeries", "ScalarSeries", "ControllerStateSeries", "BagData",
+           "read_bag_metadata", "read_bag", "read_joint_states", "read_string_topic"]
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+
+
+@dataclass(frozen=True)
+class BagMetadata:
+    """What ``metadata.yaml`` and the bag's connections say.
+
+    Attributes
+    ----------
+    path : Path
+    storage_id : str
+        ``'mcap'`` or ``'sqlite3'``.
+    version : int
+        rosbag2 metadata version (9 for Jazzy).
+    ros_distro : str or None
+    message_types : dict
+        ``{topic: msgtype}``.
+    message_counts : dict
+        ``{topic: count}``.
+    start_time_s, duration_s : float
+        First message time and span [s] (bag timestamps, i.e. receipt times).
+    custom_data : dict
+        ``custom_data`` of the metadata (strings).
+    """
+
+    path: Path
+    storage_id: str
+    version: int
+    ros_distro: Optional[str]
+    message_types: Dict[str, str]
+    message_counts: Dict[str, int]
+    start_time_s: float
+    duration_s: float
+    custom_data: Dict[str, str]
+
+
+@dataclass(frozen=True)
+class JointStateSeries:
+    """One joint of a sensor_msgs/JointState topic.
+
+    Attributes
+    ----------
+    stamp_s : ndarray, shape (N,)
+        Header stamps [s] (sim time of the sample).
+    receipt_s : ndarray, shape (N,)
+        Bag timestamps [s].
+    position_m, velocity_m_s, effort_n : ndarray, shape (N,)
+        NaN where the message had no value for the joint.
+    duplicates : int
+        Messages dropped because an earlier one had the same header stamp.
+    """
+
+    stamp_s: np.ndarray
+    receipt_s: np.ndarray
+    position_m: np.ndarray
+    velocity_m_s: np.ndarray
+    effort_n: np.ndarray
+    duplicates: int = 0
+
+    def __len__(self) -> int:
+        return int(self.stamp_s.size)
+
+
+@dataclass(frozen=True)
+class ScalarSeries:
+    """A std_msgs/Float64 (or /clock) topic: receipt times [s] and values."""
+
+    receipt_s: np.ndarray
+    data: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.receipt_s.size)
+
+
+@dataclass(frozen=True)
+class ControllerStateSeries:
+    """/ballscrew/controller_state rows, looked up by field name.
+
+    Attributes
+    ----------
+    receipt_s : ndarray, shape (N,)
+    fields : dict of str -> ndarray, shape (N,)
+        One array per name in ``layout.dim[0].label`` (e.g. ``stamp_s``, ``reference_m``,
+        ``command_a``).
+    """
+
+    receipt_s: np.ndarray
+    fields: Dict[str, np.ndarray]
+
+    def __len__(self) -> int:
+        return int(self.receipt_s.size)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.fields[name]
+        except KeyError:
+            raise BagError(f"controller_state has no field {name!r}; "
+                           f"fields: {sorted(self.fields)}") from None
+
+
+@dataclass(frozen=True)
+class BagData:
+    """The topics of one run that the analysis uses; ``None`` for a topic not in the bag."""
+
+    metadata: BagMetadata
+    joint_states: Optional[JointStateSeries]
+    true_state: Optional[JointStateSeries]
+    current_command: Optional[ScalarSeries]
+    reference: Optional[ScalarSeries]
+    reference_velocity: Optional[ScalarSeries]
+    controller_state: Optional[ControllerStateSeries]
+    clock: Optional[ScalarSeries]
+    design: Optional[Dict[str, Any]]
+    design_json: Optional[str]
+    design_count: int
+
+    @property
+    def path(self) -> Path:
+        return self.metadata.path
+
+    @property
+    def message_counts(self) -> Dict[str, int]:
+        return self.metadata.message_counts
+
+
+def _load_metadata_yaml(path: Path) -> Dict[str, Any]:
+    meta_path = path / "metadata.yaml"
+    if not meta_path.is_file():
+        hint = (" (a recorder killed with SIGKILL leaves no metadata.yaml; "
+                "hls_tools.bag.recover_bag() rebuilds it)") if any(path.glob("*.mcap")) else ""
+        raise BagError(f"bag {str(path)!r} has no metadata.yaml{hint}")
+    try:
+        document = yaml.safe_load(meta_path.read_text())
+        return dict(document["rosbag2_bagfile_information"])
+    except (yaml.YAMLError, KeyError, TypeError) as err:
+        raise BagError(f"bag {str(path)!r}: metadata.yaml is not rosbag2 metadata ({err})") from None
+
+
+def read_bag_metadata(path: PathLike) -> BagMetadata:
+    """Storage id, version, topics with types and counts, and custom data of a bag.
+
+    Raises
+    ------
+    BagError
+        No such bag directory, or no/invalid ``metadata.yaml``.
+    """
+    path = Path(path)
+    if not path.is_dir():
+        raise BagError(f"bag {str(path)!r} is not a directory")
+    info = _load_metadata_yaml(path)
+    try:
+        topics = info.get("topics_with_message_count") or []
+        types = {t["topic_metadata"]["name"]: t["topic_metadata"]["type"] for t in topics}
+        counts = {t["topic_metadata"]["name"]: int(t["message_count"]) for t in topics}
+        return BagMetadata(
+            path=path, storage_id=str(info["storage_identifier"]), version=int(info["version"]),
+            ros_distro=info.get("ros_distro"), message_types=types, message_counts=counts,
+            start_time_s=int(info["starting_time"]["nanoseconds_since_epoch"]) / NS_PER_S,
+            duration_s=int(info["duration"]["nanoseconds"]) / NS_PER_S,
+            custom_data={str(k): str(v) for k, v in (info.get("custom_data") or {}).items()})
+    except (KeyError, TypeError, ValueError) as err:
+        raise BagError(f"bag {str(path)!r}: metadata.yaml lacks or garbles {err}") from None
+
+
+def _joint_index(names: Sequence[str], joint: str) -> int:
+    if joint in names:
+        return list(names).index(joint)
+    return 0
+
+
+def _value(values: Sequence[float], index: int) -> float:
+    return float(values[index]) if len(values) > index else math.nan
+
+
+def _float_array(values: List[float]) -> np.ndarray:
+    return np.asarray(values, dtype=np.float64)
+
+
+class _JointStateCollector:
+    """One joint of a JointState topic, one sample per header stamp (see the module docstring)."""
+
+    def __init__(self, joint: str) -> None:
+        self.joint = joint
+        self.stamps_ns: List[int] = []
+        self.rows: List[Tuple[float, float, float, float]] = []
+
+    def add(self, msg, receipt_s: float) -> None:
+        i = _joint_index(msg.name, self.joint)
+        stamp = msg.header.stamp
+        self.stamps_ns.append(int(stamp.sec) * NS_PER_S + int(stamp.nanosec))
+        self.rows.append((receipt_s, _value(msg.position, i), _value(msg.velocity, i),
+                          _value(msg.effort, i)))
+
+    def result(self) -> JointStateSeries:
+        stamps_ns = np.asarray(self.stamps_ns, dtype=np.int64)
+        order = np.argsort(stamps_ns, kind="stable")
+        stamps_ns = stamps_ns[order]
+        keep = np.ones(stamps_ns.size, dtype=bool)
+        keep[1:] = np.diff(stamps_ns) != 0
+        rows = np.asarray(self.rows, dtype=np.float64).reshape(-1, 4)[order][keep]
+        stamps_s = np.asarray([ns_to_s(ns) for ns in stamps_ns[keep]], dtype=np.float64)
+        return JointStateSeries(stamps_s, rows[:, 0].copy(), rows[:, 1].copy(), rows[:, 2].copy(),
+                                rows[:, 3].copy(), duplicates=int(np.count_nonzero(~keep)))
+
+
+def read_bag(path: PathLike, *, joint: str = topics.JOINT_NAME) -> BagData:
+    """Read the analysis topics of one bag into NumPy arrays.
+
+    Parameters
+    ----------
+    path : path
+        rosbag2 directory (any storage rosbags reads; the recorder writes MCAP).
+    joint : str
+        Joint name to pick from JointState messages (the first joint if absent).
+
+    Returns
+    -------
+    BagData
+        ``joint_states`` (encoder position [m], velocity [m/s], motor force [N]),
+        ``true_state`` (true position, velocity, friction force), ``current_command`` [A],
+        ``reference`` [m], ``reference_velocity`` [m/s], ``controller_state`` (fields by
+        name), ``clock`` (receipt time and clock value [s]), the last ``/hls/design`` JSON
+        (parsed, and as text), and the metadata with message counts.
+
+    Raises
+    ------
+    BagError
+        Not a readable bag; a controller_state row whose length does not match its label;
+        an unreadable message.
+    """
+    from rosbags.highlevel import AnyReader, AnyReaderError
+
+    path = Path(path)
+    metadata = read_bag_metadata(path)
+    joints = {topics.JOINT_STATES: _JointStateCollector(joint),
+              topics.TRUE_STATE: _JointStateCollector(joint)}
+    scalars: Dict[str, Tuple[List[float], List[float]]] = {
+        topics.CURRENT_COMMAND: ([], []), topics.REFERENCE: ([], []),
+        topics.REFERENCE_VELOCITY: ([], []), topics.CLOCK: ([], [])}
+    state_rows: List[List[float]] = []
+    state_receipt: List[float] = []
+    state_names: Optional[List[str]] = None
+    design_texts: List[str] = []
+    wanted = set(joints) | set(scalars) | {topics.CONTROLLER_STATE, topics.DESIGN}
+    try:
+        with AnyReader([path], default_typestore=jazzy_typestore()) as reader:
+            conns = [c for c in reader.connections if c.topic in wanted]
+            for conn, timestamp, raw in reader.messages(connections=conns):
+                receipt_s = timestamp / NS_PER_S
+                msg = reader.deserialize(raw, conn.msgtype)
+                topic = conn.topic
+                if topic in joints:
+                    joints[topic].add(msg, receipt_s)
+                elif topic == topics.CLOCK:
+                    scalars[topic][0].append(receipt_s)
+                    scalars[topic][1].append(stamp_to_s(msg.clock.sec, msg.clock.nanosec))
+                elif topic in scalars:
+                    scalars[topic][0].append(receipt_s)
+                    scalars[topic][1].append(float(msg.data))
+                elif topic == topics.CONTROLLER_STATE:
+                    label = msg.layout.dim[0].label if msg.layout.dim else ""
+                    names = [n.strip() for n in label.split("|")] if label else []
+                    if state_names is None:
+                        if not names or len(set(names)) != len(names) or not all(names):
+                            raise BagError(f"{path}: {topic} label {label!r} does not name "
+                                           "its fields uniquely")
+                        state_names = names
+                    elif names and names != state_names:
+                        raise BagError(f"{path}: {topic} changes its field label mid-bag "
+                                       f"from {state_names} to {names}")
+                    row = [float(v) for v in msg.data]
+                    if len(row) != len(state_names):
+                        raise BagError(f"{path}: {topic} row has {len(row)} values for "
+                                       f"{len(state_names)} fields {state_names}")
+                    state_rows.append(row)
+                    state_receipt.append(receipt_s)
+                elif topic == topics.DESIGN:
+                    design_texts.append(str(msg.data))
+    except AnyReaderError as err:
+        raise BagError(f"bag {str(path)!r} cannot be read: {err}") from None
+    except BagError:
+        raise
+    except Exception as err:  # noqa: BLE001 - a corrupt message surfaces as many error types
+        raise BagError(f"bag {str(path)!r}: error while reading messages: {err!r}") from err
+
+    present = set(metadata.message_counts)
+
+    def scalar(topic: str) -> Optional[ScalarSeries]:
+        if topic not in present:
+            return None
+        receipt, data = scalars[topic]
+        return ScalarSeries(_float_array(receipt), _float_array(data))
+
+    controller_state = None
+    if topics.CONTROLLER_STATE in present:
+        rows = np.asarray(state_rows, dtype=np.float64).reshape(len(state_rows), len(state_names or []))
+        controller_state = ControllerStateSeries(
+            _float_array(state_receipt),
+            {name: rows[:, i].copy() for i, name in enumerate(state_names or [])})
+    design = None
+    if design_texts:
+        try:
+            parsed = json.loads(design_texts[-1])
+            design = parsed if isinstance(parsed, dict) else {"value": parsed}
+        except json.JSONDecodeError:
+            design = None
+    return BagData(
+        metadata=metadata,
+        joint_states=joints[topics.JOINT_STATES].result() if topics.JOINT_STATES in present else None,
+        true_state=joints[topics.TRUE_STATE].result() if topics.TRUE_STATE in present else None,
+        current_command=scalar(topics.CURRENT_COMMAND),
+        reference=scalar(topics.REFERENCE),
+        reference_velocity=scalar(topics.REFERENCE_VELOCITY),
+        controller_state=controller_state,
+        clock=scalar(topics.CLOCK),
+        design=design,
+        design_json=design_texts[-1] if design_texts else None,
+        design_count=len(design_texts))
+
+
+def read_string_topic(path: PathLike, topic: str) -> List[Tuple[float, str]]:
+    """``(bag time [s], text)`` of every std_msgs/String message on ``topic``, in bag order."""
+    from rosbags.highlevel import AnyReader, AnyReaderError
+
+    try:
+        with AnyReader([Path(path)], default_typestore=jazzy_typestore()) as reader:
+            conns = [c for c in reader.connections if c.topic == topic]
+            if not conns:  # rosbags reads every connection when given none
+                return []
+            return [(timestamp / NS_PER_S, str(reader.deserialize(raw, conn.msgtype).data))
+                    for conn, timestamp, raw in reader.messages(connections=conns)]
+    except AnyReaderError as err:
+        raise BagError(f"bag {str(path)!r} cannot be read: {err}") from None
+
+
+def read_joint_states(path: PathLike, topic: str, *, joint: str = topics.JOINT_NAME
+                      ) -> JointStateSeries:
+    """One joint of one sensor_msgs/JointState topic (same rules as :func:`read_bag`).
+
+    Parameters
+    ----------
+    path : path
+        rosbag2 directory.
+    topic : str
+        e.g. ``/ballscrew/joint_states`` or ``/ballscrew/true_state``.
+    joint : str
+        Joint to pick (the first joint if absent).
+
+    Raises
+    ------
+    BagError
+        Not a readable bag, or the bag has no such topic.
+    """
+    from rosbags.highlevel import AnyReader, AnyReaderError
+
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f"bag {str(path)!r} does not exist")
+    collector = _JointStateCollector(joint)
+    try:
+        with AnyReader([path], default_typestore=jazzy_typestore()) as reader:
+            conns = [c for c in reader.connections if c.topic == topic]
+            if not conns:
+                raise BagError(f"bag {str(path)!r} has no topic {topic!r} "
+                               f"(topics: {sorted({c.topic for c in reader.connections})})")
+            for conn, timestamp, raw in reader.messages(connections=conns):
+                collector.add(reader.deserialize(raw, conn.msgtype), timestamp / NS_PER_S)
+    except AnyReaderError as err:
+        raise BagError(f"bag {str(path)!r} cannot be read: {err}") from None
+    return collector.result()

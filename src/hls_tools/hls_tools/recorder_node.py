@@ -1,0 +1,710 @@
+"""Recorder node: every topic of the graph into a rosbag2 bag (MCAP, metadata v9).
+
+``ros2 run hls_tools recorder`` (node name ``recorder``). The node
+
+- polls the graph every ``discovery_period_s`` and subscribes to every topic that matches
+  ``topics.include_regex`` and not ``topics.exclude_regex`` as soon as it has a publisher,
+  including topics nobody told it about;
+- matches the publishers' QoS: reliable unless a publisher is best effort, transient local
+  when every publisher is (so the latched ``/hls/design`` arrives even when the recorder
+  starts after the design node), KEEP_LAST ``queue_depth``;
+- takes messages as serialized CDR (``raw=True``) and writes them as they are, stamped
+  with the node clock at receipt (sim time under ``use_sim_time``; before the first
+  ``/clock`` message that is 0). Header stamps, where messages have them, are the precise
+  sample times; the analysis uses those;
+- describes each connection with the message definition from rosbags' Jazzy typestore, or
+  from the ``.msg`` files of the installed package, and warns (and records the raw bytes
+  regardless) when it finds neither;
+- closes MCAP chunks every ``chunk_size_bytes`` and every ``flush_period_s``, so that a
+  SIGKILL loses at most the pending chunk (``hls_tools.bag.recover_bag`` makes such a bag
+  readable again);
+- on SIGINT or SIGTERM stops discovering, drains what is queued (until idle for
+  ``drain.idle_s``), writes the design in force and its own configuration into the
+  metadata's ``custom_data``, closes the bag and exits 0;
+- publishes per-topic counts on ``/diagnostics`` every ``diagnostics_period_s``.
+
+:class:`RecorderNode` can also be composed in-process: create it, spin it with any
+executor, then call :meth:`RecorderNode.finish` (or :meth:`RecorderNode.close`).
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import importlib
+import json
+import math
+import re
+import signal
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
+                       ReliabilityPolicy)
+
+from hls_common import topics
+from hls_common.ament import package_config
+from hls_common.errors import ParameterError
+from hls_common.executors import make_executor
+from hls_common.params_file import load_ros_params
+from hls_common.realtime import MAX_REALTIME_PRIORITY, freeze_start_up_heap, set_realtime_priority
+
+from .bag import (MAX_CHUNK_SIZE_BYTES, MIN_CHUNK_SIZE_BYTES, BagError, BagWriter, jazzy_typestore,
+                  message_definition)
+
+__all__ = ["RecorderConfigError", "RecorderConfig", "TopicFilter", "RecorderNode",
+           "recorder_config", "recording_qos", "default_params_path", "default_params",
+           "run", "main", "NODE_NAME"]
+
+NODE_NAME = "recorder"
+PACKAGE = "hls_tools"
+STORAGES = ("mcap",)
+EXECUTORS = ("events", "single_threaded")
+#: Parameters fixed once the bag is open.
+READ_ONLY = ("bag_path", "storage", "queue_depth", "chunk_size_bytes", "executor",
+             "realtime_priority")
+
+
+class RecorderConfigError(ParameterError):
+    """An invalid recorder parameter; the message starts with the parameter's name."""
+
+    @property
+    def name(self) -> str:
+        """The parameter at fault (same as :attr:`parameter`)."""
+        return self.parameter
+
+
+# --------------------------------------------------------------------------------------
+# Configuration (no rclpy)
+# --------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class RecorderConfig:
+    """Validated recorder parameters (ROS names in parentheses).
+
+    Attributes
+    ----------
+    bag_path : str
+        Bag directory to create (``bag_path``); ``''`` picks ``rosbag2_<date-time>``.
+    storage : str
+        ``'mcap'`` (``storage``).
+    include_regex, exclude_regex : str
+        Topic filters (``topics.include_regex``, ``topics.exclude_regex``), full match.
+    discovery_period_s : float
+        Graph poll period [s].
+    queue_depth : int
+        KEEP_LAST depth of the subscriptions.
+    chunk_size_bytes : int
+        MCAP chunk size [bytes].
+    flush_period_s : float
+        Longest time a message stays in an unwritten chunk [s].
+    diagnostics_period_s : float
+        /diagnostics period [s].
+    executor : str
+        ``'events'`` or ``'single_threaded'``.
+    drain_idle_s, drain_timeout_s : float
+        Drain on shutdown until idle this long [s], at most this long [s].
+    realtime_priority : int
+        0: normal scheduling; 1..99: the process runs under SCHED_FIFO (below the loop's
+        priority, so that it keeps up with a real-time loop on a busy machine).
+    """
+
+    bag_path: str
+    storage: str
+    include_regex: str
+    exclude_regex: str
+    discovery_period_s: float
+    queue_depth: int
+    chunk_size_bytes: int
+    flush_period_s: float
+    diagnostics_period_s: float
+    executor: str
+    drain_idle_s: float
+    drain_timeout_s: float
+    realtime_priority: int = 0
+
+
+#: ROS parameter name -> RecorderConfig field.
+PARAMETER_FIELDS: Dict[str, str] = {
+    "bag_path": "bag_path",
+    "storage": "storage",
+    "topics.include_regex": "include_regex",
+    "topics.exclude_regex": "exclude_regex",
+    "discovery_period_s": "discovery_period_s",
+    "queue_depth": "queue_depth",
+    "chunk_size_bytes": "chunk_size_bytes",
+    "flush_period_s": "flush_period_s",
+    "diagnostics_period_s": "diagnostics_period_s",
+    "executor": "executor",
+    "drain.idle_s": "drain_idle_s",
+    "drain.timeout_s": "drain_timeout_s",
+    "realtime_priority": "realtime_priority",
+}
+
+
+def _string(params: Mapping[str, Any], name: str) -> str:
+    value = params[name]
+    if not isinstance(value, str):
+        raise RecorderConfigError(name, f"must be a string, got {value!r}")
+    return value
+
+
+def _choice(params: Mapping[str, Any], name: str, choices: Sequence[str]) -> str:
+    value = _string(params, name)
+    if value not in choices:
+        raise RecorderConfigError(name, f"must be one of {', '.join(choices)}; got {value!r}")
+    return value
+
+
+def _positive_seconds(params: Mapping[str, Any], name: str) -> float:
+    value = params[name]
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise RecorderConfigError(name, f"must be a number of seconds, got {value!r}")
+    if not (math.isfinite(value) and value > 0.0):
+        raise RecorderConfigError(name, f"must be finite and > 0 s, got {value!r}")
+    return float(value)
+
+
+def _integer(params: Mapping[str, Any], name: str, low: int, high: int) -> int:
+    value = params[name]
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise RecorderConfigError(name, f"must be an integer, got {value!r}")
+    if not low <= value <= high:
+        raise RecorderConfigError(name, f"must be in [{low}, {high}], got {value}")
+    return int(value)
+
+
+def _regex(params: Mapping[str, Any], name: str) -> str:
+    value = _string(params, name)
+    try:
+        re.compile(value)
+    except re.error as err:
+        raise RecorderConfigError(name, f"is not a valid regular expression ({err}): {value!r}") from None
+    return value
+
+
+def recorder_config(params: Mapping[str, Any]) -> RecorderConfig:
+    """Validate flat ROS parameters (dotted names) into a :class:`RecorderConfig`.
+
+    Parameters
+    ----------
+    params : mapping
+        ``{ros_name: value}`` holding every name of :data:`PARAMETER_FIELDS`.
+
+    Raises
+    ------
+    RecorderConfigError
+        A missing, unknown, mistyped or out-of-range parameter (named in the message).
+    """
+    unknown = sorted(set(params) - set(PARAMETER_FIELDS) - {"use_sim_time"})
+    if unknown:
+        raise RecorderConfigError(unknown[0], f"unknown recorder parameter; known: "
+                                  f"{', '.join(PARAMETER_FIELDS)}")
+    missing = [n for n in PARAMETER_FIELDS if n not in params]
+    if missing:
+        raise RecorderConfigError(missing[0], "missing")
+    bag_path = _string(params, "bag_path")
+    if "\x00" in bag_path:
+        raise RecorderConfigError("bag_path", "contains a NUL character")
+    return RecorderConfig(
+        bag_path=bag_path,
+        storage=_choice(params, "storage", STORAGES),
+        include_regex=_regex(params, "topics.include_regex"),
+        exclude_regex=_regex(params, "topics.exclude_regex"),
+        discovery_period_s=_positive_seconds(params, "discovery_period_s"),
+        queue_depth=_integer(params, "queue_depth", 1, 1_000_000),
+        chunk_size_bytes=_integer(params, "chunk_size_bytes", MIN_CHUNK_SIZE_BYTES,
+                                  MAX_CHUNK_SIZE_BYTES),
+        flush_period_s=_positive_seconds(params, "flush_period_s"),
+        diagnostics_period_s=_positive_seconds(params, "diagnostics_period_s"),
+        executor=_choice(params, "executor", EXECUTORS),
+        drain_idle_s=_positive_seconds(params, "drain.idle_s"),
+        drain_timeout_s=_positive_seconds(params, "drain.timeout_s"),
+        realtime_priority=_integer(params, "realtime_priority", 0, MAX_REALTIME_PRIORITY),
+    )
+
+
+def config_parameters(config: RecorderConfig) -> Dict[str, Any]:
+    """Inverse of :func:`recorder_config`: ``{ros_name: value}``."""
+    values = asdict(config)
+    return {name: values[field_name] for name, field_name in PARAMETER_FIELDS.items()}
+
+
+def resolve_bag_path(bag_path: str, now: Optional[_dt.datetime] = None) -> Path:
+    """The bag directory: ``bag_path``, or ``rosbag2_YYYY_MM_DD-HH_MM_SS`` (like ``ros2 bag``)."""
+    if bag_path:
+        return Path(bag_path).expanduser()
+    stamp = (now or _dt.datetime.now()).strftime("%Y_%m_%d-%H_%M_%S")
+    return Path.cwd() / f"rosbag2_{stamp}"
+
+
+def default_params_path() -> Path:
+    """The package's ``config/recorder.yaml`` (:func:`hls_common.ament.package_config`)."""
+    return package_config(PACKAGE, f"{NODE_NAME}.yaml")
+
+
+def load_params_file(path: Path, node_name: str = NODE_NAME) -> Dict[str, Any]:
+    """Flat ``{ros_name: value}`` of ``node_name`` in a ROS 2 params file (the suite's loader).
+
+    Raises
+    ------
+    ParameterFileError
+        Unreadable file, malformed YAML, no section for the node.
+    """
+    return dict(load_ros_params(path, node_name))
+
+
+def default_params() -> Dict[str, Any]:
+    """Defaults of every recorder parameter, from ``config/recorder.yaml`` (validated)."""
+    path = default_params_path()
+    params = load_params_file(path)
+    recorder_config(params)
+    return params
+
+
+class TopicFilter:
+    """Include/exclude regexes over absolute topic names (full match, like ``re.fullmatch``)."""
+
+    def __init__(self, include_regex: str, exclude_regex: str = "") -> None:
+        self._include = re.compile(include_regex)
+        self._exclude = re.compile(exclude_regex) if exclude_regex else None
+
+    def matches(self, topic: str) -> bool:
+        if not self._include.fullmatch(topic):
+            return False
+        return not (self._exclude is not None and self._exclude.fullmatch(topic))
+
+
+# --------------------------------------------------------------------------------------
+# QoS
+# --------------------------------------------------------------------------------------
+
+def recording_qos(publisher_profiles: Sequence[QoSProfile], depth: int) -> QoSProfile:
+    """Subscription QoS that matches every publisher of a topic and misses nothing it offers.
+
+    Reliable unless some publisher is best effort (a reliable reader does not match a
+    best-effort writer); transient local only when every publisher is (a transient-local
+    reader does not match a volatile writer); KEEP_LAST ``depth``.
+
+    Parameters
+    ----------
+    publisher_profiles : sequence of QoSProfile
+        From ``get_publishers_info_by_topic`` (at least one).
+    depth : int
+        History depth.
+    """
+    if not publisher_profiles:
+        raise ValueError("recording_qos needs the QoS of at least one publisher")
+    reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in publisher_profiles)
+    latched = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in publisher_profiles)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def _rosbags_qos(profile: QoSProfile):
+    """rosbags ``Qos`` of an rclpy profile, for the bag's ``offered_qos_profiles``."""
+    from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
+                                    QosReliability, QosTime)
+
+    def enum(cls, policy, rclpy_enum) -> Any:
+        # Endpoint info may hand back plain ints (e.g. history 3 = unknown).
+        try:
+            name = policy.name if hasattr(policy, "name") else rclpy_enum(int(policy)).name
+        except ValueError:
+            name = "UNKNOWN"
+        return cls.__members__.get(name, cls.UNKNOWN)
+
+    def qtime(duration) -> Any:
+        ns = int(duration.nanoseconds)
+        return QosTime(ns // 1_000_000_000, ns % 1_000_000_000)
+
+    return Qos(enum(QosHistory, profile.history, HistoryPolicy), int(profile.depth),
+               enum(QosReliability, profile.reliability, ReliabilityPolicy),
+               enum(QosDurability, profile.durability, DurabilityPolicy),
+               qtime(profile.deadline), qtime(profile.lifespan),
+               enum(QosLiveliness, profile.liveliness, LivelinessPolicy),
+               qtime(profile.liveliness_lease_duration),
+               bool(profile.avoid_ros_namespace_conventions))
+
+
+def _message_class(msgtype: str):
+    package, kind, name = msgtype.split("/")
+    module = importlib.import_module(f"{package}.{kind}")
+    return getattr(module, name)
+
+
+# --------------------------------------------------------------------------------------
+# Node
+# --------------------------------------------------------------------------------------
+
+class RecorderNode(Node):
+    """The ``recorder`` node; see the module docstring.
+
+    Parameters
+    ----------
+    node_name : str
+        Default ``'recorder'``.
+    params_file : path, optional
+        Source of the declared defaults; default :func:`default_params_path`.
+    **kwargs
+        Passed to :class:`rclpy.node.Node` (``context``, ``parameter_overrides``, ...).
+
+    Raises
+    ------
+    RecorderConfigError
+        An invalid parameter.
+    BagError
+        ``bag_path`` exists already (or cannot be created).
+    """
+
+    def __init__(self, node_name: str = NODE_NAME, *, params_file: Optional[Path] = None,
+                 **kwargs) -> None:
+        super().__init__(node_name, **kwargs)
+        defaults = load_params_file(params_file or default_params_path())
+        recorder_config(defaults)  # the file itself must be valid
+        # Dynamic typing so that a wrong type reaches recorder_config() and gets an error
+        # naming the parameter, instead of rclpy's generic type exception.
+        for name in PARAMETER_FIELDS:
+            self.declare_parameter(name, defaults[name],
+                                   ParameterDescriptor(name=name, dynamic_typing=True))
+        values = {name: self.get_parameter(name).value for name in PARAMETER_FIELDS}
+        self.config = recorder_config(values)
+        self.bag_path = resolve_bag_path(self.config.bag_path)
+        self._filter = TopicFilter(self.config.include_regex, self.config.exclude_regex)
+        self._bag = BagWriter(self.bag_path, chunk_size_bytes=self.config.chunk_size_bytes).open()
+        self._clock_handle = self.get_clock().handle
+        self._subscriptions_by_topic: Dict[str, Any] = {}
+        self._recorded: Dict[str, Dict[str, str]] = {}
+        self._skipped: Dict[str, str] = {}
+        self._last_design_raw: Optional[bytes] = None
+        self._discovering = True
+        self._closed = False
+        self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        # Wall-clock timers: under use_sim_time a paused simulator stops /clock, and the
+        # recorder must still discover topics (the graph waits for it) and flush chunks.
+        self._steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
+        self._discovery_timer = self._steady_timer(self.config.discovery_period_s, self.discover)
+        self._flush_timer = self._steady_timer(self.config.flush_period_s, self._bag.flush)
+        self._diagnostics_timer = self._steady_timer(self.config.diagnostics_period_s,
+                                                     self.publish_diagnostics)
+        self.add_on_set_parameters_callback(self._check_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.get_logger().info(
+            f"recording into {self.bag_path} (mcap, rosbag2 v9); topics matching "
+            f"{self.config.include_regex!r}"
+            + (f" except {self.config.exclude_regex!r}" if self.config.exclude_regex else ""))
+        self.discover()
+
+    def _steady_timer(self, period_s: float, callback: Callable[[], Any]):
+        return self.create_timer(period_s, callback, clock=self._steady_clock)
+
+    # -- parameters ------------------------------------------------------------------
+    def _check_parameters(self, parameters) -> SetParametersResult:
+        changes = {p.name: p.value for p in parameters if p.name in PARAMETER_FIELDS}
+        current = config_parameters(self.config)
+        for name in READ_ONLY:
+            if name in changes and changes[name] != current[name]:
+                return SetParametersResult(successful=False,
+                                           reason=f"{name}: fixed while the bag is open")
+        try:
+            recorder_config({**current, **changes})
+        except RecorderConfigError as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, parameters) -> None:
+        changes = {p.name: p.value for p in parameters if p.name in PARAMETER_FIELDS}
+        if not changes:
+            return
+        new = recorder_config({**config_parameters(self.config), **changes})
+        old, self.config = self.config, new
+        if (new.include_regex, new.exclude_regex) != (old.include_regex, old.exclude_regex):
+            self._filter = TopicFilter(new.include_regex, new.exclude_regex)
+        if new.discovery_period_s != old.discovery_period_s and self._discovering:
+            self.destroy_timer(self._discovery_timer)
+            self._discovery_timer = self._steady_timer(new.discovery_period_s, self.discover)
+        if new.flush_period_s != old.flush_period_s and not self._closed:
+            self.destroy_timer(self._flush_timer)
+            self._flush_timer = self._steady_timer(new.flush_period_s, self._bag.flush)
+        # Once discovery stopped (draining, closed) the diagnostics timer stays off.
+        if new.diagnostics_period_s != old.diagnostics_period_s and self._discovering:
+            self.destroy_timer(self._diagnostics_timer)
+            self._diagnostics_timer = self._steady_timer(new.diagnostics_period_s,
+                                                         self.publish_diagnostics)
+
+    # -- discovery -------------------------------------------------------------------
+    def discover(self) -> List[str]:
+        """Subscribe to new matching topics that have a publisher; returns the new topics."""
+        if not self._discovering or self._closed:
+            return []
+        new = []
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._subscriptions_by_topic or topic in self._skipped:
+                continue
+            if not self._filter.matches(topic):
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:
+                continue  # wait for a publisher: its QoS (durability) decides the match
+            if self._subscribe(topic, types, publishers):
+                new.append(topic)
+        return new
+
+    def _skip(self, topic: str, reason: str) -> None:
+        self._skipped[topic] = reason
+        self.get_logger().warning(f"not recording {topic}: {reason}")
+
+    def _subscribe(self, topic: str, types: Sequence[str], publishers) -> bool:
+        msgtype = publishers[0].topic_type
+        if len(set(types)) > 1:
+            self.get_logger().warning(f"{topic} is published with several types {list(types)}; "
+                                      f"recording {msgtype} only")
+        try:
+            msg_class = _message_class(msgtype)
+        except (ImportError, AttributeError, ValueError) as err:
+            self._skip(topic, f"no Python type support for {msgtype} ({err}); rclpy cannot "
+                              "subscribe without it")
+            return False
+        definition = message_definition(msgtype)
+        offered_hash = str(publishers[0].topic_type_hash)
+        if definition.source == "unknown":
+            self.get_logger().warning(
+                f"{topic}: message type {msgtype} is neither in rosbags' Jazzy typestore nor "
+                f"found as a .msg file under share/; recording the raw CDR bytes with an empty "
+                "definition (bag readers cannot decode this topic)")
+        elif definition.source == "share":
+            self.get_logger().info(f"{topic}: {msgtype} is not in rosbags' Jazzy typestore; "
+                                   "definition taken from the installed .msg files")
+        if (definition.source != "unknown" and offered_hash.startswith("RIHS01_")
+                and offered_hash != definition.rihs01):
+            self.get_logger().warning(
+                f"{topic}: type hash of {msgtype} differs between the publisher "
+                f"({offered_hash}) and the definition written to the bag ({definition.rihs01})")
+        profiles = [p.qos_profile for p in publishers]
+        qos = recording_qos(profiles, self.config.queue_depth)
+        connection = self._bag.add_topic(topic, msgtype, offered_qos=[_rosbags_qos(p) for p in profiles],
+                                         definition=definition)
+        callback = (self._design_callback(connection) if topic == topics.DESIGN
+                    else self._writer_callback(connection))
+        self._subscriptions_by_topic[topic] = self.create_subscription(
+            msg_class, topic, callback, qos, raw=True)
+        self._recorded[topic] = {
+            "type": msgtype, "definition": definition.source,
+            "reliability": qos.reliability.name.lower(), "durability": qos.durability.name.lower(),
+            "depth": str(qos.depth)}
+        self.get_logger().info(f"recording {topic} [{msgtype}] {qos.reliability.name.lower()}, "
+                               f"{qos.durability.name.lower()}, depth {qos.depth}")
+        return True
+
+    def _writer_callback(self, connection) -> Callable[[bytes], None]:
+        # The hot path (up to ~10k messages/s per topic in lockstep): no deserialisation,
+        # no Python Time object, two bound-method calls.
+        write = self._bag.write
+        get_now = self._clock_handle.get_now
+
+        def on_message(data: bytes) -> None:
+            write(connection, get_now().nanoseconds, data)
+
+        return on_message
+
+    def _design_callback(self, connection) -> Callable[[bytes], None]:
+        write = self._writer_callback(connection)
+
+        def on_design(data: bytes) -> None:
+            write(data)
+            self._last_design_raw = data
+
+        return on_design
+
+    # -- status ----------------------------------------------------------------------
+    @property
+    def message_counts(self) -> Dict[str, int]:
+        """``{topic: messages written}``."""
+        return self._bag.message_counts()
+
+    @property
+    def total_messages(self) -> int:
+        return sum(self._bag.message_counts().values())
+
+    @property
+    def recorded_topics(self) -> Dict[str, Dict[str, str]]:
+        return dict(self._recorded)
+
+    @property
+    def skipped_topics(self) -> Dict[str, str]:
+        return dict(self._skipped)
+
+    def publish_diagnostics(self) -> None:
+        if self._closed:
+            return
+        counts = self.message_counts
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.WARN if self._skipped else DiagnosticStatus.OK,
+            name=f"{self.get_name()}: bag", hardware_id=str(self.bag_path),
+            message=(f"{len(counts)} topics, {sum(counts.values())} messages"
+                     + (f", {len(self._skipped)} topics not recordable" if self._skipped else "")))
+        values = [KeyValue(key="bag_path", value=str(self.bag_path)),
+                  KeyValue(key="messages", value=str(sum(counts.values()))),
+                  KeyValue(key="chunks_written", value=str(self._bag.chunks_written)),
+                  KeyValue(key="discovering", value=str(self._discovering).lower())]
+        values += [KeyValue(key=f"count {topic}", value=str(n)) for topic, n in sorted(counts.items())]
+        values += [KeyValue(key=f"skipped {topic}", value=reason)
+                   for topic, reason in sorted(self._skipped.items())]
+        status.values = values
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics.publish(array)
+
+    # -- shutdown --------------------------------------------------------------------
+    def stop_discovery(self) -> None:
+        """Subscribe to no new topic from now on."""
+        if self._discovering:
+            self._discovering = False
+            self.destroy_timer(self._discovery_timer)
+
+    def drain(self, executor, idle_s: Optional[float] = None, timeout_s: Optional[float] = None,
+              abort: Callable[[], bool] = lambda: False) -> int:
+        """Spin ``executor`` until no message arrived for ``idle_s`` (or ``timeout_s`` passed,
+        or ``abort()`` is true, e.g. after a second Ctrl-C).
+
+        The recorder's own diagnostics stop first: it records them, and they would keep
+        the bag from ever going idle.
+
+        Returns
+        -------
+        int
+            Messages taken while draining.
+        """
+        idle_s = self.config.drain_idle_s if idle_s is None else idle_s
+        timeout_s = self.config.drain_timeout_s if timeout_s is None else timeout_s
+        self.destroy_timer(self._diagnostics_timer)
+        start = last_change = time.monotonic()
+        first = last_total = self.total_messages
+        while not abort():
+            executor.spin_once(timeout_sec=min(0.02, idle_s))
+            now = time.monotonic()
+            total = self.total_messages
+            if total != last_total:
+                last_total, last_change = total, now
+            elif now - last_change >= idle_s:
+                break
+            if now - start >= timeout_s:
+                self.get_logger().warning(f"drain: messages still arriving after {timeout_s} s "
+                                          "(drain.timeout_s); closing the bag anyway")
+                break
+        self.get_logger().info(f"drained {last_total - first} messages in "
+                               f"{time.monotonic() - start:.2f} s")
+        return last_total - first
+
+    def close(self) -> Path:
+        """Write the metadata (custom_data included) and close the bag. Idempotent."""
+        if self._closed:
+            return self.bag_path
+        self.stop_discovery()
+        for timer in (self._flush_timer, self._diagnostics_timer):
+            self.destroy_timer(timer)
+        for subscription in self._subscriptions_by_topic.values():
+            self.destroy_subscription(subscription)
+        self._closed = True
+        self._write_custom_data()
+        counts = self._bag.message_counts()
+        self._bag.close()
+        self.get_logger().info(f"closed {self.bag_path}: {sum(counts.values())} messages on "
+                               f"{len(counts)} topics")
+        return self.bag_path
+
+    def finish(self, executor, abort: Callable[[], bool] = lambda: False) -> Path:
+        """Stop discovering, drain ``executor``, close the bag; the SIGINT/SIGTERM sequence."""
+        self.stop_discovery()
+        self.drain(executor, abort=abort)
+        return self.close()
+
+    def destroy_node(self) -> None:
+        self.close()
+        super().destroy_node()
+
+    def _write_custom_data(self) -> None:
+        info = {"config": asdict(self.config), "bag_path": str(self.bag_path),
+                "use_sim_time": bool(self.get_parameter("use_sim_time").value),
+                "timestamps": "node clock at receipt (sim time under use_sim_time); "
+                              "header stamps are the precise sample times",
+                "topics": self._recorded, "skipped": self._skipped}
+        self._bag.set_custom_data("hls.recorder", json.dumps(info, sort_keys=True))
+        if self._last_design_raw is not None:
+            try:
+                text = jazzy_typestore().deserialize_cdr(self._last_design_raw, "std_msgs/msg/String").data
+            except Exception as err:  # noqa: BLE001 - a foreign type on /hls/design
+                self.get_logger().warning(f"{topics.DESIGN}: last message is not a std_msgs/String "
+                                          f"({err}); not copied into custom_data")
+            else:
+                self._bag.set_custom_data("hls.design", str(text))
+
+
+# --------------------------------------------------------------------------------------
+# Process entry point
+# --------------------------------------------------------------------------------------
+
+def run(args: Optional[List[str]] = None) -> int:
+    """Run the recorder until SIGINT/SIGTERM; then drain, close the bag and return 0.
+
+    Returns 2 (with the reason on stderr) for an invalid parameter or an existing bag.
+    """
+    from rclpy.signals import SignalHandlerOptions
+
+    # rclpy's own handler would shut the context down at once; draining needs it alive.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop: List[int] = []
+    previous = {sig: signal.signal(sig, lambda signum, _frame: stop.append(signum))
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    node = None
+    try:
+        try:
+            node = RecorderNode()
+        except (ParameterError, BagError) as err:
+            print(f"recorder: {err}", file=sys.stderr)
+            return 2
+        refused = set_realtime_priority(node.config.realtime_priority)
+        if refused:
+            node.get_logger().warning(refused)
+        executor = make_executor(node.config.executor, node.context)
+        executor.add_node(node)
+        freeze_start_up_heap()
+        while not stop:
+            executor.spin_once(timeout_sec=0.1)
+        node.get_logger().info(f"signal {signal.Signals(stop[0]).name}: draining and closing "
+                               "(a second signal skips the drain)")
+        node.finish(executor, abort=lambda: len(stop) > 1)
+        executor.remove_node(node)
+        return 0
+    finally:
+        if node is not None:
+            node.destroy_node()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+def main(args: Optional[List[str]] = None) -> int:
+    """Console script ``recorder``."""
+    from hls_common.node_main import check_command_line
+
+    code = check_command_line(args, "recorder",
+                              "Record every topic of the graph into a rosbag2 bag (MCAP, metadata "
+                              "version 9); SIGINT/SIGTERM drain and close it.",
+                              "config/recorder.yaml of hls_tools")
+    if code is not None:
+        return code
+    return run(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,77 @@
+"""Process settings of a real-time loop (``hls_common.realtime``) and the loop QoS."""
+from __future__ import annotations
+
+import gc
+import os
+import subprocess
+import sys
+
+import pytest
+
+from hls_common.realtime import (freeze_start_up_heap, realtime_priority_problem,
+                                    set_realtime_priority)
+
+
+@pytest.mark.parametrize("value", [0, 1, 50, 99])
+def test_valid_priorities_have_no_problem(value):
+    assert realtime_priority_problem(value) is None
+
+
+@pytest.mark.parametrize("value", [-1, 100, 50.0, "50", True, None])
+def test_invalid_priorities_are_described(value):
+    problem = realtime_priority_problem(value)
+    assert problem is not None and "0" in problem and "99" in problem
+
+
+def test_set_priority_refuses_a_bad_value_by_name():
+    with pytest.raises(ValueError, match="realtime_priority"):
+        set_realtime_priority(100)
+
+
+def test_priority_zero_leaves_the_scheduling_alone():
+    before = os.sched_getscheduler(0)
+    assert set_realtime_priority(0) is None
+    assert os.sched_getscheduler(0) == before
+
+
+@pytest.mark.skipif(not hasattr(os, "SCHED_FIFO"), reason="no SCHED_FIFO on this platform")
+def test_priority_applies_to_every_thread_and_to_threads_started_later():
+    # In a child process, so the test process keeps its scheduling.
+    code = (
+        "import os, threading, time, sys\n"
+        "from hls_common.realtime import set_realtime_priority\n"
+        "stop = threading.Event()\n"
+        "early = threading.Thread(target=stop.wait); early.start()\n"
+        "refused = set_realtime_priority(7)\n"
+        "if refused: print('REFUSED', refused); stop.set(); sys.exit(3)\n"
+        "late = threading.Thread(target=stop.wait); late.start()\n"
+        "tids = [int(t) for t in os.listdir('/proc/self/task')]\n"
+        "ok = all(os.sched_getscheduler(t) == os.SCHED_FIFO and os.sched_getparam(t).sched_priority == 7 "
+        "for t in tids)\n"
+        "stop.set(); print(len(tids), ok); sys.exit(0 if ok and len(tids) >= 3 else 1)\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    if result.returncode == 3:
+        pytest.skip(f"this machine refuses SCHED_FIFO: {result.stdout.strip()}")
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_a_refused_priority_is_reported_not_raised(monkeypatch):
+    def refuse(*_args):
+        raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(os, "sched_setscheduler", refuse)
+    message = set_realtime_priority(50)
+    assert message is not None and "realtime_priority 50" in message and "CAP_SYS_NICE" in message
+
+
+def test_freeze_moves_the_start_up_heap_out_of_the_collector():
+    try:
+        frozen = freeze_start_up_heap()
+        assert frozen == gc.get_freeze_count() and frozen > 1000
+        # Objects created afterwards are still tracked and collected.
+        cycle = []
+        cycle.append(cycle)
+        del cycle
+        assert gc.collect() >= 1
+    finally:
+        gc.unfreeze()

@@ -1,0 +1,141 @@
+"""``hls report`` on small synthetic bags written with rosbags in the test."""
+from __future__ import annotations
+
+import json
+import math
+import re
+
+import pytest
+
+from hls_tools import report
+from hls_tools.report import ReportOptions
+
+from .synthetic import ramp_with_stops, second_order_step, write_run_bag
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def bags(tmp_path_factory):
+    root = tmp_path_factory.mktemp("runs")
+    zeta1, zeta2 = 0.3, 0.95
+    step1 = second_order_step(zeta1, 250.0, 1e-3, 0.01, 1e-4, 0.3)
+    step2 = second_order_step(zeta2, 250.0, 1e-3, 0.01, 1e-4, 0.3)
+    stops = {0.3: 0.01, 0.6: 0.02, 0.9: 0.005}
+    ramp1 = ramp_with_stops(1e-4, 0.01, 1e-4, 1.2, stops, lag_m=1e-6)
+    ramp2 = ramp_with_stops(1e-4, 0.01, 1e-4, 1.2, {}, lag_m=2e-7)
+    pid = second_order_step(0.6, 250.0, 1e-3, 0.01, 1e-4, 0.3)
+    return {
+        "root": root, "zeta": (zeta1, zeta2), "stops": stops, "ramp_speed_m_s": 1e-4,
+        "case1_step": write_run_bag(root / "case1_step" / "bag", step1, preset="case1"),
+        "case2_step": write_run_bag(root / "case2_step" / "bag", step2, preset="case2"),
+        "case1_ramp": write_run_bag(root / "case1_ramp" / "bag", ramp1, preset="case1"),
+        "case2_ramp": write_run_bag(root / "case2_ramp" / "bag", ramp2, preset="case2",
+                                    with_controller_state=False),
+        # PID: the design node serves Case 2, but the controller ran on its own gains.
+        "pid_step": write_run_bag(root / "pid_step" / "bag", pid, preset="case2", design_revision=0),
+    }
+
+
+@pytest.fixture(scope="module")
+def generated(bags):
+    out = bags["root"] / "report"
+    names = ["case1_step", "case2_step", "case1_ramp", "case2_ramp", "pid_step"]
+    code = report.main([*(str(bags[n]) for n in names), "--out", str(out), "--transient-s", "0.05"])
+    assert code == 0
+    return out, {n: json.loads((out / n / "metrics.json").read_text()) for n in names}
+
+
+def test_metrics_json_per_bag_with_the_required_keys(generated, bags):
+    _out, runs = generated
+    required = {"overshoot_pct", "settling_time_s", "steady_state_error_m", "iae", "peak_current_a",
+                "stick_slip_events", "tracking_error_p2p_m", "dominant_frequency_rad_s",
+                "residual_error_counts", "time_within_tolerance_s", "breakaway_peak_current_a",
+                "n_sim_steps"}
+    for values in runs.values():
+        assert required <= set(values)
+    zeta1, zeta2 = bags["zeta"]
+    for name, zeta in (("case1_step", zeta1), ("case2_step", zeta2)):
+        expected = 100.0 * math.exp(-math.pi * zeta / math.sqrt(1 - zeta ** 2))
+        assert runs[name]["reference_kind"] == "step"
+        assert runs[name]["overshoot_pct"] == pytest.approx(expected, rel=2e-2)
+        assert runs[name]["stick_slip_events"] is None  # a ramp metric
+        assert runs[name]["n_sim_steps"] == 3001
+        assert runs[name]["peak_current_a"] == pytest.approx(0.5, rel=1e-3)
+        assert runs[name]["bag_metadata"]["storage_id"] == "mcap"
+        assert runs[name]["bag_metadata"]["version"] == 9
+    assert runs["case1_step"]["settling_time_s"] > runs["case2_step"]["settling_time_s"]
+    ramp1, ramp2 = runs["case1_ramp"], runs["case2_ramp"]
+    assert ramp1["reference_kind"] == ramp2["reference_kind"] == "ramp"
+    # A stop counts when the reference outruns the table by >= min_lag_m (1 um) meanwhile.
+    speed = bags["ramp_speed_m_s"]
+    counted = sorted(s for s, dwell in bags["stops"].items()
+                     if dwell * speed >= ReportOptions().min_lag_m)
+    assert 0 < len(counted) < len(bags["stops"])  # the data has stops on both sides of it
+    assert ramp1["stick_slip_events"] == len(counted)
+    assert [round(e["stop_s"], 4) for e in ramp1["stick_slip"]] == counted
+    assert ramp2["stick_slip_events"] == 0
+    assert ramp1["overshoot_pct"] is None
+    # Lag of 1 µm plus the catch-up of each stop (dwell x speed).
+    assert ramp1["tracking_error_p2p_m"] == pytest.approx(max(bags["stops"].values()) * 1e-4, rel=2e-2)
+    assert ramp1["residual_error_counts"] == 10 and ramp2["residual_error_counts"] == 2
+    assert ramp2["sources"]["reference"].startswith("/ballscrew/reference")
+    assert ramp2["sources"]["current"].startswith("/ballscrew/current_command")
+    assert ramp1["dominant_frequency_rad_s"] is not None and ramp1["dominant_frequency_rad_s"] > 0
+
+
+def test_labels_come_from_the_design_preset_or_the_run_name(generated):
+    _out, runs = generated
+    assert runs["case1_step"]["label"] == "Case 1"
+    assert runs["case2_step"]["label"] == "Case 2"
+    assert runs["pid_step"]["label"] == "pid_step"
+
+
+def test_figures_and_report_md(generated):
+    out, _runs = generated
+    text = (out / "report.md").read_text()
+    for kind in ("step", "ramp"):
+        for what in ("position", "current"):
+            png = out / f"{kind}_{what}.png"
+            assert png.read_bytes()[:8] == PNG_MAGIC and png.stat().st_size > 10_000
+    assert (out / "ramp_velocity.png").exists()
+    for link in re.findall(r"\]\(([^)]+)\)", text):
+        assert (out / link).exists(), link
+    assert "| overshoot [%] |" in text and "| stick-slip events |" in text
+    step_section = text.split("## Step response")[1].split("## Ramp response")[0]
+    assert "Case 1" in step_section and "Case 2" in step_section and "pid_step" in step_section
+
+
+def test_report_errors_exit_2_with_the_reason(tmp_path, capsys):
+    assert report.main([str(tmp_path / "nope"), "--out", str(tmp_path / "out")]) == 2
+    assert "nope" in capsys.readouterr().err
+    assert report.main([str(tmp_path), "--out", str(tmp_path / "o"), "--labels", "a", "b"]) == 2
+    assert "--labels" in capsys.readouterr().err
+
+
+def test_bad_option_names_the_metric_parameter(bags, tmp_path, capsys):
+    code = report.main([str(bags["case1_step"]), "--out", str(tmp_path / "o"), "--settling-band", "-1"])
+    assert code == 2
+    assert "settling_band" in capsys.readouterr().err
+
+
+def test_same_label_twice_gets_run_names_and_encoder_fallback(tmp_path):
+    from hls_tools.bag import read_bag
+
+    run = second_order_step(0.5, 250.0, 1e-3, 0.01, 1e-4, 0.1)
+    a = write_run_bag(tmp_path / "a", run, preset="case2")
+    b = write_run_bag(tmp_path / "b", run, preset="case2")
+    out = tmp_path / "out"
+    assert report.main([str(a), str(b), "--out", str(out)]) == 0
+    text = (out / "report.md").read_text()
+    assert "Case 2 (a)" in text and "Case 2 (b)" in text
+    assert (out / "a" / "metrics.json").exists() and (out / "b" / "metrics.json").exists()
+    # Without /ballscrew/true_state the encoder position is analysed.
+    data = read_bag(a)
+    from dataclasses import replace
+
+    signals = report.run_signals(replace(data, true_state=None))
+    assert signals.sources["position"] == "/ballscrew/joint_states"
+    values = report.run_metrics(signals, data)
+    exact = report.run_metrics(report.run_signals(data), data)
+    assert values["overshoot_pct"] == pytest.approx(exact["overshoot_pct"], abs=0.05)

@@ -1,0 +1,97 @@
+"""What the packages under ``src/`` import, and what their ``package.xml`` files declare.
+
+Used by ``test_architecture.py``, in the way ``rosdep check`` compares a package's code with
+its manifest: every module a package imports (at any depth, lazy imports included) must be
+declared as a dependency, and every declared run dependency must be imported.
+"""
+from __future__ import annotations
+
+import ast
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+from typing import Dict, Iterator, Set
+
+import yaml
+
+REPO = Path(__file__).resolve().parents[2]
+SRC = REPO / "src"
+
+#: Python import name -> rosdep key, for the modules that are not ROS packages.
+ROSDEP_KEYS: Dict[str, str] = {
+    "numpy": "python3-numpy",
+    "scipy": "python3-scipy",
+    "yaml": "python3-yaml",
+    "matplotlib": "python3-matplotlib",
+    "numba": "python3-numba",
+    "control": "python3-control",
+    "slycot": "python3-slycot",
+    "rosbags": "python3-rosbags",
+}
+
+#: Dependency tags that a package needs at run time.
+RUN_TAGS = ("depend", "exec_depend")
+
+
+def packages() -> Dict[str, Path]:
+    """``{name: directory}`` of every package under ``src/`` (a directory with a package.xml)."""
+    return {path.parent.name: path.parent for path in sorted(SRC.glob("*/package.xml"))}
+
+
+def python_files(package_dir: Path) -> Iterator[Path]:
+    """The package's module files and its launch files (not setup.py)."""
+    yield from (package_dir / package_dir.name).rglob("*.py")
+    yield from (package_dir / "launch").glob("*.py")
+
+
+def imported_top_levels(path: Path) -> Set[str]:
+    """Top-level names of every absolute import in ``path`` (inside functions too)."""
+    names: Set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            names.update(alias.name.split(".")[0] for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+def launched_packages(package_dir: Path) -> Dict[str, Set[str]]:
+    """``{package: config files}`` of the packages whose nodes the package's config files start
+    (``package:`` entries of a graph description such as ``config/scenarios.yaml``)."""
+    found: Dict[str, Set[str]] = {}
+
+    def visit(value, source: str) -> None:
+        if isinstance(value, dict):
+            if isinstance(value.get("package"), str) and "executable" in value:
+                found.setdefault(value["package"], set()).add(source)
+            for item in value.values():
+                visit(item, source)
+        elif isinstance(value, list):
+            for item in value:
+                visit(item, source)
+
+    for path in sorted((package_dir / "config").glob("*.yaml")):
+        visit(yaml.safe_load(path.read_text()), str(path.relative_to(package_dir)))
+    return found
+
+
+def required_keys(package_dir: Path) -> Dict[str, Set[str]]:
+    """``{rosdep key: files needing it}``: every import outside the standard library, and the
+    packages whose nodes the package starts."""
+    keys: Dict[str, Set[str]] = {}
+    for path in python_files(package_dir):
+        for name in imported_top_levels(path):
+            if name in sys.stdlib_module_names or name == "__future__" or name == package_dir.name:
+                continue
+            keys.setdefault(ROSDEP_KEYS.get(name, name), set()).add(
+                str(path.relative_to(package_dir)))
+    for name, sources in launched_packages(package_dir).items():
+        if name != package_dir.name:
+            keys.setdefault(name, set()).update(sources)
+    return keys
+
+
+def declared_keys(package_dir: Path) -> Set[str]:
+    """Run dependencies declared in the package's ``package.xml``."""
+    root = ET.parse(package_dir / "package.xml").getroot()
+    return {element.text.strip() for tag in RUN_TAGS for element in root.iter(tag)}
