@@ -6,7 +6,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 PKGS   := src/hls_common src/hls_design src/ballscrew_sim src/hls_controller src/hls_tools src/hls_bringup
 
-.PHONY: all venv demo test test-fast bench lock clean golden
+.PHONY: all venv test-deps demo test test-fast bench lock clean golden
 
 all: test
 
@@ -32,7 +32,21 @@ $(STAMP): requirements.lock $(foreach p,$(PKGS),$(p)/setup.py)
 demo: venv
 	$(BIN)/hls demo --out runs/latest
 
-test: venv
+# System packages the suite needs beyond the venv: iptables, for the packet-loss test across
+# two network namespaces (tests/reliability/test_two_hosts.py). Installed from Debian's
+# packages when missing and this runs as root (CI does); otherwise the command is named.
+test-deps:
+	@command -v iptables >/dev/null 2>&1 || { \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+	    echo "installing iptables (apt-get) for the packet-loss test"; \
+	    apt-get install -y -q --no-install-recommends iptables >/dev/null 2>&1 \
+	      || { apt-get update -q >/dev/null && apt-get install -y -q --no-install-recommends iptables >/dev/null; } \
+	      || { echo "error: apt-get could not install iptables"; exit 1; }; \
+	  else \
+	    echo "note: iptables is missing; as root: apt-get install iptables (the packet-loss test needs it)"; \
+	  fi; }
+
+test: venv test-deps
 	$(BIN)/python -m pytest
 
 # Unit tests of the numeric core only (no DDS), for quick iteration.

@@ -10,6 +10,9 @@
                pure-Python loop of the same equations
 ``design``     design stages (median of N) and the time from a SetParameters on
                design_node to the controller running on the new gains
+``shutdown``   the graph started and stopped node by node with SIGINT, 50 times in
+               lockstep and 20 in real time: hangs, non-zero exits, FATAL and traceback
+               lines
 =============  ========================================================================
 
 Each benchmark prints its figures with the ratio to a baseline measured in the same run and

@@ -11,7 +11,7 @@ from typing import List, Optional
 
 from . import isolate_ros, machine_load
 
-BENCHMARKS = ("lockstep", "realtime", "offline", "design")
+BENCHMARKS = ("lockstep", "realtime", "offline", "design", "shutdown")
 
 
 def _markdown_table(figures) -> str:
@@ -31,6 +31,8 @@ def main(argv: Optional[List[str]] = None) -> int:
                         help=f"benchmarks to run (default: all): {', '.join(BENCHMARKS)}")
     parser.add_argument("--quick", action="store_true",
                         help="short runs and fewer variants (for development; figures are noisier)")
+    parser.add_argument("--runs", type=int, default=0, metavar="N",
+                        help="shutdown: lockstep runs (real-time runs: N / 2.5; default 50)")
     parser.add_argument("--out", type=Path, default=Path("runs/bench"),
                         help="directory for bench.json, bench.md and the PNG figures")
     args = parser.parse_args(argv)
@@ -45,7 +47,8 @@ def main(argv: Optional[List[str]] = None) -> int:
         module = importlib.import_module(f"bench.{name}")
         print(f"\n== {name} ==  ({machine_load()})", flush=True)
         t0 = time.monotonic()
-        figures += module.run(quick=args.quick, out_dir=args.out)
+        options = {"runs": args.runs} if name == "shutdown" else {}
+        figures += module.run(quick=args.quick, out_dir=args.out, **options)
         loads[name] = machine_load()
         print(f"   ({name}: {time.monotonic() - t0:.1f} s; after: {loads[name]})", flush=True)
     args.out.mkdir(parents=True, exist_ok=True)

@@ -46,16 +46,16 @@ def graph_without(graph, names: Sequence[str]):
 def start_graph(graph, procs: Processes, params_dir: Path,
                 env: Optional[Mapping[str, Optional[str]]] = None) -> None:
     """Start every node of ``graph`` as its own process (recorder first)."""
-    from hls_bringup.graph import write_params_file
+    from hls_bringup.graph import write_params_files
     from hls_bringup.ros2run import resolve_executable
     from hls_bringup.graph import START_ORDER
 
     names = [spec.name for spec in graph.nodes]
     for name in [n for n in START_ORDER if n in names] + [n for n in names if n not in START_ORDER]:
         spec = graph.node(name)
-        override = write_params_file(spec, Path(params_dir) / f"{name}.yaml")
+        override, run_file = write_params_files(spec, Path(params_dir))
         exe = resolve_executable(spec.package, spec.executable)
-        procs.start(name, [str(exe), *spec.ros_args(override)], env)
+        procs.start(name, [str(exe), *spec.ros_args(override, run_file)], env)
 
 
 def wait_graph_ready(supervisor, procs: Processes, timeout_s: float = 60.0) -> None:

@@ -122,7 +122,7 @@ def lockstep_graph(duration_s: float, bag_path: Optional[Path], recorder: bool):
     from .graphrun import graph_without
 
     graph = graph_description(CASE, SCENARIO, bag_path=bag_path)
-    graph.node("ballscrew_sim").parameters["stop_time_s"] = duration_s
+    graph.node("ballscrew_sim").run_parameters["stop_time_s"] = duration_s
     graph = Scenario(graph.case, graph.scenario, duration_s, graph.nodes)
     return graph if recorder else graph_without(graph, ["recorder"])
 

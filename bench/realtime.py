@@ -40,7 +40,7 @@ FIFO_PRIORITY = 50
 REALTIME_OVERRIDES: Dict[str, Dict[str, object]] = {
     "design_node": {"use_sim_time": False, "sample_time": PERIOD_S, "q_sqrt": Q_SQRT_1KHZ},
     "ballscrew_sim": {"mode": "realtime", "control_period_s": PERIOD_S, "substeps": 11},
-    "hls_controller": {"use_sim_time": False},
+    "hls_controller": {"use_sim_time": False, "control_period_s": PERIOD_S},
     "reference_node": {"use_sim_time": False},
     "recorder": {"use_sim_time": False},
 }
@@ -114,15 +114,16 @@ def _one_run(work: Path, duration_s: float, recorder: bool, out_dir: Optional[Pa
     from .graphrun import graph_without, start_graph, stop_graph, wait_graph_ready
 
     graph = graph_description("case2", "step", bag_path=work / "bag" if recorder else None)
+    # What this run needs, like hls run's own run parameters: they win over everything.
     for name, params in REALTIME_OVERRIDES.items():
         if any(spec.name == name for spec in graph.nodes):
-            graph.node(name).parameters.update(params)
-    graph.node("ballscrew_sim").parameters["stop_time_s"] = duration_s
+            graph.node(name).run_parameters.update(params)
+    graph.node("ballscrew_sim").run_parameters["stop_time_s"] = duration_s
     graph = Scenario(graph.case, graph.scenario, duration_s, graph.nodes)
     for name in ("ballscrew_sim", "hls_controller"):
-        graph.node(name).parameters["realtime_priority"] = priority
+        graph.node(name).run_parameters["realtime_priority"] = priority
     if recorder:  # below the loop, above everything else
-        graph.node("recorder").parameters["realtime_priority"] = max(0, priority - 10)
+        graph.node("recorder").run_parameters["realtime_priority"] = max(0, priority - 10)
     if not recorder:
         graph = graph_without(graph, ["recorder"])
     label = ("+ recorder" if recorder else "no recorder") + (f", FIFO {priority}" if priority else "")

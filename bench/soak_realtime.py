@@ -149,7 +149,7 @@ def main(argv=None) -> int:
         "controller_node": _params_file(directory, "hls_controller", {
             "gains_source": "design_json", "design_json_path": str(design_file),
             "watchdog_timeout_s": 0.05, "diagnostics_period_s": 1.0,
-            "realtime_priority": args.realtime_priority}),
+            "control_period_s": PERIOD_S, "realtime_priority": args.realtime_priority}),
         "reference_node": _params_file(directory, "reference_node", {
             "profile": "sine", "amplitude_m": 1.0e-3, "frequency_rad_s": 6.0,
             "publish_period_s": 0.01}),

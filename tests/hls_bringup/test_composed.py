@@ -23,7 +23,7 @@ STEPS = 400
 def _short_graph(tmp_path: Path, steps: int = STEPS, bag: bool = True) -> Scenario:
     graph = graph_description("case2", "step", bag_path=tmp_path / "bag" if bag else None)
     duration_s = steps * 1.0e-4
-    graph.node("ballscrew_sim").parameters["stop_time_s"] = duration_s
+    graph.node("ballscrew_sim").run_parameters["stop_time_s"] = duration_s
     # The step at 10 ms would come after the run: start it at 2 ms instead.
     graph.node("reference_node").parameters["start_time_s"] = 0.002
     return Scenario(graph.case, graph.scenario, duration_s, graph.nodes)

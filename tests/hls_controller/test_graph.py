@@ -99,7 +99,10 @@ def test_lockstep_graph_equals_offline_loop_and_follows_new_designs(node_process
                     and "reference_node" in pubs("/ballscrew/reference")
                     and "reference_node" in subs("/clock"))
         assert _spin_until(executor, wired, 60.0), diagnostics
-        _spin_until(executor, lambda: False, 0.5)  # let the last matches settle
+        # Graph discovery (what the bench sees) runs ahead of the DDS match between the
+        # reference node's Float64 writer and the controller's reader, which nothing here can
+        # observe; under load 0.5 s was once not enough and the step never arrived.
+        _spin_until(executor, lambda: False, 2.0)
         pause = bench.create_client(SetBool, "/ballscrew_sim/pause")
         assert _call(executor, pause, SetBool.Request(data=False)).success
         assert _spin_until(executor, lambda: len(states) >= STEPS and len(truth) >= STEPS

@@ -100,7 +100,7 @@ def test_pid_follows_the_served_design_and_runs_in_the_kernel():
               "plant.torque_constant_n_m_per_a": 0.34, "plant.screw_constant_m_per_rad": 6.37e-4}
     gains, pid = pid_from_design_values(values, PidRule())
     assert gains.revision == 3 and pid.crossover_rad_s == values["analysis.crossover_rad_s"]
-    standalone, _ = pid_standalone(PidRule(), values["analysis.crossover_rad_s"])
+    standalone, _ = pid_standalone(PidRule(), values["analysis.crossover_rad_s"], SAMPLE_TIME_S)
     np.testing.assert_allclose(standalone.a, gains.a, rtol=1e-12)
     out = simulate_closed_loop(gains, PlantParameters(), step_reference(5000, 1e-3))
     assert abs(out["position_error_m"][-1]) < 1e-6  # integral action: no stationary error

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from hls_bringup.graph import GraphError, graph_description, load_scenarios, write_params_file
+from hls_bringup.graph import GraphError, graph_description, load_scenarios, write_params_files
 from tests.packaging.test_workspace import declared_console_scripts
 
 LAUNCH_FILE = Path(__file__).resolve().parents[2] / "src/hls_bringup/launch/ballscrew_graph.launch.py"
@@ -76,9 +76,10 @@ def test_launch_file_starts_the_runner_graph(monkeypatch, tmp_path, case, scenar
     for spec in graph.nodes:
         node = launched[spec.name]
         assert (node["package"], node["executable"]) == (spec.package, spec.executable)
-        *files, overrides = node["parameters"]
-        assert files == [str(p) for p in spec.params_files]
-        assert overrides == spec.parameters
+        package_file, overrides, *user_files, run = node["parameters"]
+        assert [package_file] == [str(p) for p in spec.params_files]
+        assert overrides == spec.parameters and run == spec.run_parameters
+        assert user_files == [str(p) for p in spec.user_params_files]
         assert spec.executable in declared_console_scripts(spec.package)
     sup = launched["supervisor"]
     assert sup["arguments"] == ["--duration", str(graph.duration_s)]
@@ -90,14 +91,15 @@ def test_scenario_overrides_reach_the_nodes(tmp_path):
     graph = graph_description("case1", "ramp", bag_path=tmp_path / "bag")
     data = load_scenarios()
     assert graph.node("design_node").parameters["weight.preset"] == "case1"
-    assert graph.node("ballscrew_sim").parameters["stop_time_s"] == data["scenarios"]["ramp"]["duration_s"]
-    assert graph.node("recorder").parameters["bag_path"] == str(tmp_path / "bag")
+    assert graph.node("ballscrew_sim").run_parameters["stop_time_s"] == data["scenarios"]["ramp"]["duration_s"]
+    assert graph.node("recorder").run_parameters["bag_path"] == str(tmp_path / "bag")
     for name in ("hls_controller", "recorder"):
-        assert graph.node(name).parameters["use_sim_time"] is True
+        assert graph.node(name).run_parameters["use_sim_time"] is True
     # Nodes that keep no time are spared the 10 kHz /clock subscription of sim time.
     for name in ("design_node", "reference_node"):
-        assert graph.node(name).parameters.get("use_sim_time", False) is False
-    path = write_params_file(graph.node("design_node"), tmp_path / "p.yaml")
+        assert graph.node(name).run_parameters.get("use_sim_time", False) is False
+    path, run_path = write_params_files(graph.node("design_node"), tmp_path)
+    assert run_path.name == "design_node.run.yaml"
     import yaml
 
     assert yaml.safe_load(path.read_text())["design_node"]["ros__parameters"]["weight"]["preset"] == "case1"

@@ -58,7 +58,7 @@ def test_killing_the_simulator_trips_the_watchdog_and_the_bag_keeps_every_step(
                controller_params(_design_file(tmp_path)))
     start_node(node_processes, tmp_path, "reference_node", "reference_node",
                {"profile": "sine", "amplitude_m": 1.0e-3, "frequency_rad_s": 20.0,
-                "publish_period_s": 0.01, "output": "stream", "executor": "single_threaded"})
+                "publish_period_s": 0.01, "output": "stream"})
     sim = start_node(node_processes, tmp_path, "sim_node", "ballscrew_sim",
                      sim_params(start_paused=True))
     probe.wait_subscribers(FULL_GRAPH)
@@ -271,7 +271,7 @@ def test_design_change_mid_motion_keeps_the_transient_bounded(node_processes, rc
     start_node(node_processes, tmp_path, "controller_node", "hls_controller", controller_params(None))
     start_node(node_processes, tmp_path, "reference_node", "reference_node",
                {"profile": "sine", "amplitude_m": 5.0e-4, "frequency_rad_s": 10.0,
-                "publish_period_s": 0.01, "output": "stream", "executor": "single_threaded"})
+                "publish_period_s": 0.01, "output": "stream"})
     start_node(node_processes, tmp_path, "sim_node", "ballscrew_sim", sim_params(start_paused=True))
     probe.wait_subscribers({"/ballscrew/joint_states": 2, "/ballscrew/current_command": 2})
     status_of(probe, "hls_controller", lambda s: status_values(s)["has_gains"] == "true", 30)

@@ -74,11 +74,8 @@ def test_design_random_weights_and_plants_give_a_design_or_a_named_error(
 @FAST
 @given(name=st.sampled_from(sorted(PARAMETER_NAMES)), value=junk)
 def test_design_any_parameter_of_any_type_gives_a_design_or_a_named_error(name, value):
-    try:
-        design_from_params({name: value})
-    except DesignError as err:
-        assert err.parameter, err
-    # A design that is accepted is checked by the property above; here: no other exception.
+    # Accepted: finite matrices, a stable sampled loop, gamma above gamma_min > 1.
+    _check_design_outcome({name: value})
 
 
 @FAST
@@ -188,6 +185,10 @@ def test_gains_of_wrong_size_or_non_finite_are_refused_and_the_old_ones_stay(
         return
     assert size_error is None and poison is None
     runtime.set_gains(gains)
+    # Accepted: commands stay finite and within the limit, even for these arbitrary gains.
+    for k in range(20):
+        u = runtime.step(k * 2e-3, 0.05 + 1e-4 * k, 0.0)
+        assert math.isfinite(u) and abs(u) <= runtime.options.current_limit_a
 
 
 def test_half_of_two_revisions_is_refused_by_the_gains_sources():
@@ -248,11 +249,20 @@ def test_malformed_or_incomplete_sim_params_files(tmp_path_factory, text):
     path.write_text(text)
     try:
         flat = load_sim_params(path)
-        PlantParameters.from_ros_params(flat, strict=True)
-        SimSettings.from_ros_params(flat)
+        params = PlantParameters.from_ros_params(flat, strict=True)
+        settings = SimSettings.from_ros_params(flat)
     except HlsError as err:
         assert str(err)
         return
+    # Accepted: a simulator that steps, full current both ways, and stays finite and within
+    # the travel.
+    assert settings.mode in ("lockstep", "realtime") and settings.diagnostics_period_s > 0.0
+    plant = BallscrewPlant(params)
+    for current in (params.current_limit_a, -params.current_limit_a, 0.0) * 20:
+        plant.measure()
+        plant.advance(current)
+        assert np.isfinite(plant.position_m) and np.isfinite(plant.velocity_m_s)
+        assert params.travel_min_m <= plant.position_m <= params.travel_max_m
 
 
 @FAST
@@ -270,4 +280,18 @@ def test_controller_node_config_of_wrong_type_or_range_is_refused_by_name(overri
     except ControllerError as err:
         assert any(name in str(err) for name in overrides), (str(err), overrides)
         return
-    assert config.options.current_limit_a > 0 and math.isfinite(config.options.current_limit_a)
+    # Accepted: a runnable controller whose commands stay within a finite, positive limit.
+    limit = config.options.current_limit_a
+    assert limit > 0 and math.isfinite(limit)
+    assert config.travel_min_m < config.travel_max_m and config.watchdog_timeout_s >= 0.0
+    runtime = ControllerRuntime(config.options, config.travel_min_m, config.travel_max_m,
+                                config.use_reference_velocity, config.bumpless)
+    try:
+        runtime.set_gains(_gains())
+    except ControllerError as err:  # an anti-windup the gains cannot take, named
+        assert "anti_windup" in str(err)
+        return
+    runtime.set_reference(min(max(0.06, config.travel_min_m), config.travel_max_m))
+    for k in range(50):
+        u = runtime.step(k * 2e-3, 0.05, 0.0)
+        assert math.isfinite(u) and abs(u) <= limit

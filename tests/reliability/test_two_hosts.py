@@ -140,7 +140,7 @@ def _run_graph(hosts: TwoHosts, relay_args: List[str], run_s: float):
                "-r", "/ballscrew/joint_states:=/ballscrew/joint_states_relayed")
     hosts.node("B", "reference_node", "reference_node",
                {"profile": "step", "amplitude_m": 1.0e-4, "start_time_s": 0.0,
-                "publish_period_s": 0.05, "executor": "single_threaded"})
+                "publish_period_s": 0.05})
     hosts.node("A", "sim_node", "ballscrew_sim", sim_params(stop_time_s=run_s, start_paused=True))
     resume = hosts.start("A", [sys.executable, str(RESUME), "40"], "resume")
     assert resume.wait(60) == 0, "the graph was not discovered across the link"

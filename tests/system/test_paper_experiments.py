@@ -34,7 +34,9 @@ from hls_tools.replay import replay_bag
 from hls_bringup.runner import run_scenario
 from ballscrew_sim.plant import PlantParameters
 
-pytestmark = [pytest.mark.ros, pytest.mark.slow]
+# Six graph runs take 100-120 s here, once 274 s in a loaded full-suite run: more than the
+# suite-wide 300 s that pytest-timeout gives a test with its fixture.
+pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.timeout(900)]
 
 RUNS = [(case, scenario) for scenario in ("step", "ramp") for case in ("case1", "case2", "pid")]
 PER_STEP_TOPICS = ("/ballscrew/joint_states", "/ballscrew/true_state", "/clock",

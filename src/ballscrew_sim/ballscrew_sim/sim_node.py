@@ -7,7 +7,8 @@ Topics (docs/architecture.md)
   the period that ended at the stamp [N]; stamp = sim time t_k of the sample;
 * publishes ``/ballscrew/true_state`` (JointState): true position [m], true velocity
   [m/s], effort = friction force [N], same stamp;
-* publishes ``/clock`` (rosgraph_msgs/Clock) with t_k, one per step;
+* publishes ``/clock`` (rosgraph_msgs/Clock) with t_k, one per step, in lockstep (sim time
+  exists only there; in real time every node runs on the wall clock);
 * publishes ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) every
   ``diagnostics_period_s`` of wall time, and at once on finish, timeout or a rejected
   command;
@@ -46,6 +47,7 @@ from ballscrew_sim.simulator import Outcome, SimSettings, SimulatorCore
 from hls_common import topics
 from hls_common.errors import HlsError
 from hls_common.executors import EXECUTOR_ENV, take_pending
+from hls_common.node_main import refuse_unknown_overrides
 from hls_common.qos import loop_publisher_qos, loop_subscription_qos
 from hls_common.realtime import set_realtime_priority
 from hls_common.topics import JOINT_NAME
@@ -95,6 +97,7 @@ class SimNode(Node):
         try:
             defaults = load_sim_params(params_file)
             self._values = self._declare(defaults)
+            refuse_unknown_overrides(self)
             plant_params = PlantParameters.from_ros_params(self._values, strict=True)
             settings = SimSettings.from_ros_params(self._values)
         except HlsError:
@@ -114,7 +117,10 @@ class SimNode(Node):
             Float64, topics.CURRENT_COMMAND, self._on_command,
             loop_subscription_qos(settings.loop_qos, lockstep=settings.mode == "lockstep"))
         loop_qos = loop_publisher_qos(settings.mode == "lockstep")
-        self._clock_pub = self.create_publisher(Clock, topics.CLOCK, loop_qos)
+        # Sim time exists only in lockstep; in real time the nodes run on the wall clock, and
+        # a /clock at the loop rate would cost every period a publish that nobody reads.
+        self._clock_pub = (self.create_publisher(Clock, topics.CLOCK, loop_qos)
+                           if settings.mode == "lockstep" else None)
         self._truth_pub = self.create_publisher(JointState, topics.TRUE_STATE, loop_qos)
         self._measurement_pub = self.create_publisher(JointState, topics.JOINT_STATES, loop_qos)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
@@ -212,7 +218,8 @@ class SimNode(Node):
         measurement.position[0] = core.position_m
         measurement.velocity[0] = core.velocity_m_s
         measurement.effort[0] = plant.motor_force_n
-        self._clock_pub.publish(self._clock_msg)
+        if self._clock_pub is not None:
+            self._clock_pub.publish(self._clock_msg)
         self._measurement_pub.publish(measurement)
         self._truth_pub.publish(truth)  # only the recorder wants it: after the loop's sample
 
@@ -250,7 +257,8 @@ class SimNode(Node):
         # may lag another node's, and "every known subscriber" is vacuous while we know none.
         commands = self._command_sub
         return (all(pub.get_subscription_count() >= self.count_subscribers(pub.topic_name)
-                    for pub in (self._clock_pub, self._truth_pub, self._measurement_pub))
+                    for pub in (self._clock_pub, self._truth_pub, self._measurement_pub)
+                    if pub is not None)
                 and self._measurement_pub.get_subscription_count() >= 1
                 and commands.get_publisher_count() >= max(1, self.count_publishers(commands.topic_name)))
 

@@ -167,6 +167,7 @@ class SimulatorCore:
         self.timeouts = 0
         self.late_commands = 0
         self.missed_deadlines = 0
+        self.commands_received = 0    # every command that arrived, on time or late
         self.ignored_commands = 0
         self.command_timeouts = 0     # real time: times 0 A was applied for lack of commands
         self._last_command_wall = clock()
@@ -206,6 +207,7 @@ class SimulatorCore:
     def on_command(self, current_a: float) -> int:
         """A command arrived on ``/ballscrew/current_command`` [A]."""
         value = self._accept(current_a)
+        self.commands_received += 1
         if self.settings.mode == "realtime":
             self._commands_in_window += 1
             if math.isfinite(value):
@@ -342,6 +344,7 @@ class SimulatorCore:
             "timeouts": str(self.timeouts),
             "command_timeouts": str(self.command_timeouts),
             "late_commands": str(self.late_commands),
+            "commands_received": str(self.commands_received),
             "missed_deadlines": str(self.missed_deadlines),
             "rejected_commands": str(self.rejected_commands),
             "ignored_commands": str(self.ignored_commands),

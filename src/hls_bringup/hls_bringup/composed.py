@@ -23,15 +23,14 @@ benchmarks and tests; :func:`run_composed` is the ``hls run --compose`` equivale
 from __future__ import annotations
 
 import os
-import signal
-import threading
 import time
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Sequence
 
+from hls_common.signals import ShutdownSignals
 from hls_common.realtime import freeze_start_up_heap
 
-from .graph import START_ORDER, NodeSpec, Scenario, write_params_file
+from .graph import START_ORDER, NodeSpec, Scenario, write_params_files
 from .readiness import start_blockers, wait_until_ready
 from .run_record import RunProgress, begin_run, record_timing, write_run_json
 
@@ -135,10 +134,10 @@ class ComposedGraph:
             order = [n for n in START_ORDER if n in names] + [n for n in names if n not in START_ORDER]
             for name in order:
                 spec = graph.node(name)
-                override = write_params_file(spec, Path(params_dir) / f"{name}.yaml")
+                override, run_file = write_params_files(spec, Path(params_dir))
                 cls = _node_class(spec)
                 kwargs: Dict[str, Any] = {"context": self.context,
-                                          "cli_args": spec.ros_args(override)}
+                                          "cli_args": spec.ros_args(override, run_file)}
                 try:
                     self.nodes[name] = cls(**kwargs)
                 except ComposedError:
@@ -276,7 +275,7 @@ class ComposedGraph:
         done = Future()
         start = time.monotonic()
         watch = {"step": -1, "change": start, "shown": start, "problem": None}
-        stop = _SignalFlag()
+        stop = ShutdownSignals()
 
         def check() -> None:
             # A wall-clock timer instead of a Python loop around spin_once: the executor
@@ -285,8 +284,8 @@ class ComposedGraph:
             step = core.plant.step
             if core.finished:
                 pass
-            elif stop.signum is not None:
-                watch["problem"] = (f"interrupted by signal {signal.Signals(stop.signum).name} "
+            elif stop.received:
+                watch["problem"] = (f"interrupted by signal {stop.name} "
                                     f"at step {step}")
             elif step != watch["step"]:
                 watch["step"], watch["change"] = step, now
@@ -326,9 +325,9 @@ class ComposedGraph:
         if recorder is None:
             return None
         if drain:
-            stop = _SignalFlag()
+            stop = ShutdownSignals()
             with stop:
-                recorder.finish(self.executor, abort=lambda: stop.signum is not None)
+                recorder.finish(self.executor, abort=lambda: stop.received)
         return recorder.close()
 
     def close(self) -> None:
@@ -350,28 +349,6 @@ class ComposedGraph:
                 node.destroy_node()
             if self.context.ok():
                 rclpy.shutdown(context=self.context)
-
-
-class _SignalFlag:
-    """Record SIGINT/SIGTERM instead of raising inside a callback (main thread only)."""
-
-    def __init__(self) -> None:
-        self.signum: Optional[int] = None
-        self._previous: Dict[int, Any] = {}
-
-    def __enter__(self) -> "_SignalFlag":
-        if threading.current_thread() is threading.main_thread():
-            for sig in (signal.SIGINT, signal.SIGTERM):
-                self._previous[sig] = signal.signal(sig, self._handle)
-        return self
-
-    def _handle(self, signum, _frame) -> None:
-        if self.signum is None:
-            self.signum = signum
-
-    def __exit__(self, *exc_info) -> None:
-        for sig, handler in self._previous.items():
-            signal.signal(sig, handler)
 
 
 def run_composed(case: str, scenario: str, out_dir: Path, params_files: Sequence[Path] = (),

@@ -9,15 +9,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional, Sequence
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import yaml
 
 from hls_common import ament
-from hls_common.params_file import dump_params_file
+from hls_common.params_file import dump_params_file, load_ros_params
 
 __all__ = ["START_ORDER", "GraphError", "NodeSpec", "Scenario", "load_scenarios", "graph_description",
-           "package_config", "write_params_file"]
+           "package_config", "write_params_files"]
 
 
 #: Start (and construction) order of a graph's nodes: the recorder first, so that it is
@@ -33,8 +33,13 @@ class GraphError(ValueError):
 class NodeSpec:
     """One node of the graph: what ``ros2 run`` would start and with which parameters.
 
-    ``params_files`` are passed in order with ``--params-file`` (later ones win);
-    ``parameters`` are the case/scenario overrides, in ROS dotted names.
+    The parameters come in four layers, later ones winning (:meth:`ros_args`):
+
+    1. ``params_files``: the package's ``config/<executable>.yaml`` (every default);
+    2. ``parameters``: the case's and the scenario's overrides (ROS dotted names);
+    3. ``user_params_files``: the user's ``--params`` files (explicit beats implicit);
+    4. ``run_parameters``: what the run itself needs (lockstep, a paused start, sim time,
+       ``stop_time_s``, ``bag_path``: ``common`` of ``config/scenarios.yaml``).
     """
 
     package: str
@@ -42,14 +47,21 @@ class NodeSpec:
     name: str
     params_files: List[Path]
     parameters: Dict[str, Any] = field(default_factory=dict)
+    user_params_files: List[Path] = field(default_factory=list)
+    run_parameters: Dict[str, Any] = field(default_factory=dict)
 
-    def ros_args(self, override_file: Optional[Path] = None) -> List[str]:
-        """Command-line arguments for the executable (``--ros-args ...``)."""
+    def ros_args(self, override_file: Optional[Path] = None,
+                 run_file: Optional[Path] = None) -> List[str]:
+        """Command-line arguments for the executable (``--ros-args ...``), layers in order.
+
+        ``override_file`` and ``run_file`` hold :attr:`parameters` and :attr:`run_parameters`
+        (:func:`write_params_files`).
+        """
         args = ["--ros-args", "-r", f"__node:={self.name}"]
-        for path in self.params_files:
-            args += ["--params-file", str(path)]
-        if override_file is not None:
-            args += ["--params-file", str(override_file)]
+        files = [*self.params_files, override_file, *self.user_params_files, run_file]
+        for path in files:
+            if path is not None:
+                args += ["--params-file", str(path)]
         return args
 
 
@@ -59,6 +71,8 @@ class Scenario:
     scenario: str
     duration_s: float
     nodes: List[NodeSpec]
+    #: What the user's ``--params`` files set that the run fixes (and so does not take).
+    warnings: List[str] = field(default_factory=list)
 
     def node(self, name: str) -> NodeSpec:
         for spec in self.nodes:
@@ -121,8 +135,9 @@ def graph_description(case: str, scenario: str, bag_path: Optional[Path] = None,
     bag_path : Path, optional
         Where the recorder writes the bag.
     extra_params_files : sequence of Path
-        User params files (``--params``), applied after the package defaults and before the
-        case/scenario overrides; each may hold sections for several nodes.
+        User params files (``--params``), applied after the package defaults and the
+        case/scenario overrides, before what the run needs (see :class:`NodeSpec`); each may
+        hold sections for several nodes.
     duration_s : float, optional
         Sim time to run [s], instead of the scenario's ``duration_s``.
     """
@@ -140,21 +155,32 @@ def graph_description(case: str, scenario: str, bag_path: Optional[Path] = None,
         raise GraphError(f"scenario {scenario!r}: duration_s must be > 0, got {duration_s}")
     names = [n["name"] for n in data["nodes"]]
     overrides: Dict[str, Dict[str, Any]] = {}
-    _merge(overrides, data.get("common", {}), "common", names)
     _merge(overrides, data["cases"][case], f"cases.{case}", names)
     _merge(overrides, scen, f"scenarios.{scenario}", names)
-    overrides.setdefault("ballscrew_sim", {})["stop_time_s"] = duration_s
+    run: Dict[str, Dict[str, Any]] = {}
+    _merge(run, data.get("common", {}), "common", names)
+    run.setdefault("ballscrew_sim", {})["stop_time_s"] = duration_s
     if bag_path is not None:
-        overrides.setdefault("recorder", {})["bag_path"] = str(bag_path)
-    nodes = []
+        run.setdefault("recorder", {})["bag_path"] = str(bag_path)
+    user_files = [Path(p) for p in extra_params_files]
+    nodes, warnings = [], []
     for entry in data["nodes"]:
-        files = [package_config(entry["package"], f"{entry['executable']}.yaml")]
-        files += [Path(p) for p in extra_params_files]
-        nodes.append(NodeSpec(entry["package"], entry["executable"], entry["name"], files,
-                              dict(overrides.get(entry["name"], {}))))
-    return Scenario(case, scenario, duration_s, nodes)
+        name = entry["name"]
+        fixed = dict(run.get(name, {}))
+        for path in user_files:
+            for parameter, value in load_ros_params(path, name, required=False).items():
+                if parameter in fixed and value != fixed[parameter]:
+                    warnings.append(f"{path}: {name}.{parameter} = {value!r} is fixed by hls run "
+                                    f"to {fixed[parameter]!r}; the run uses {fixed[parameter]!r}")
+        nodes.append(NodeSpec(entry["package"], entry["executable"], name,
+                              [package_config(entry["package"], f"{entry['executable']}.yaml")],
+                              dict(overrides.get(name, {})), list(user_files), fixed))
+    return Scenario(case, scenario, duration_s, nodes, warnings)
 
 
-def write_params_file(spec: NodeSpec, path: Path) -> Path:
-    """Write a node's overrides as a ROS 2 params file (``name: ros__parameters: ...``)."""
-    return dump_params_file({spec.name: spec.parameters}, path)
+def write_params_files(spec: NodeSpec, directory: Path) -> Tuple[Path, Path]:
+    """Write a node's case/scenario overrides and its run parameters as ROS 2 params files:
+    ``<directory>/<name>.yaml`` and ``<directory>/<name>.run.yaml``; returns both paths."""
+    directory = Path(directory)
+    return (dump_params_file({spec.name: spec.parameters}, directory / f"{spec.name}.yaml"),
+            dump_params_file({spec.name: spec.run_parameters}, directory / f"{spec.name}.run.yaml"))

@@ -14,7 +14,12 @@ from typing import Dict, List, Optional, Sequence, Tuple, Type
 
 from .graph import Scenario, graph_description
 
-__all__ = ["RunProgress", "begin_run", "record_timing", "write_run_json"]
+__all__ = ["RunProgress", "begin_run", "record_timing", "write_run_json", "log_errors",
+           "ERROR_MARKERS"]
+
+#: What marks a problem in a node's log: rclpy's FATAL and ERROR severities, and a Python
+#: traceback (an exception that escaped a callback or ``main``).
+ERROR_MARKERS = ("[FATAL]", "[ERROR]", "Traceback (most recent call last)")
 
 
 @dataclass
@@ -57,6 +62,16 @@ def record_timing(summary: Dict[str, object], steps: int, sim_time_s: float, t_s
                    wall_time_s=round(t_done - t_go, 3),
                    steps_per_s=round(steps / max(t_done - t_go, 1e-9), 1),
                    startup_s=round(t_go - t_start, 3), node_errors=errors)
+
+
+def log_errors(name: str, log_path: Path) -> List[str]:
+    """``'<node>: <line>'`` for every line of a node's log that holds an :data:`ERROR_MARKERS`."""
+    try:
+        lines = Path(log_path).read_text(errors="replace").splitlines()
+    except OSError:
+        return []
+    return [f"{name}: {line.strip()}" for line in lines
+            if any(marker in line for marker in ERROR_MARKERS)]
 
 
 def write_run_json(out_dir: Path, summary: Dict[str, object]) -> Path:

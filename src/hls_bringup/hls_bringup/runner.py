@@ -2,10 +2,16 @@
 
 The graph comes from :func:`hls_bringup.graph.graph_description` (the same description the
 launch file uses). Every node is started the way ``ros2 run`` would start it (the executable
-is resolved through the ament index), with the package's params file, the user's
-``--params`` files and the case/scenario overrides. The :class:`GraphSupervisor` starts the
+is resolved through the ament index). Its parameters, later ones winning: the package's
+params file, the case/scenario overrides, the user's ``--params`` files, and what the run
+itself needs (lockstep, a paused start, sim time, ``stop_time_s``, ``bag_path``; a user file
+that sets one of these is named in a warning). The :class:`GraphSupervisor` starts the
 lockstep simulator once everything is wired and reports progress; at the end every process
 is stopped with SIGINT, the recorder last so that it drains and closes the bag.
+
+``run.json`` records the effective parameters of every node (read back from the nodes) and
+``node_errors``: ERROR diagnostics during the run and every FATAL, ERROR or traceback line
+of a node's log. Any of them, or a node that does not exit with 0, fails the run.
 """
 from __future__ import annotations
 
@@ -18,9 +24,11 @@ import time
 from pathlib import Path
 from typing import Dict, List, Optional
 
-from .graph import START_ORDER, GraphError, write_params_file
+from hls_common.errors import HlsError
+
+from .graph import START_ORDER, GraphError, write_params_files
 from .ros2run import ExecutableNotFound, resolve_executable
-from .run_record import begin_run, record_timing, write_run_json
+from .run_record import begin_run, log_errors, record_timing, write_run_json
 
 __all__ = ["RunError", "run_scenario", "main"]
 
@@ -71,6 +79,9 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
     out_dir = Path(out_dir)
     graph, summary = begin_run(case, scenario, out_dir, params_files, duration_s, RunError)
     (out_dir / "logs").mkdir(parents=True, exist_ok=True)
+    summary["warnings"] = list(graph.warnings)
+    for warning in graph.warnings:
+        print(f"hls run: warning: {warning}", file=sys.stderr)
     procs: Dict[str, _Process] = {}
     # Synchronous publication: a sample is on the wire when publish() returns, so nothing a
     # node published is lost if it dies, and the lockstep round trip is shorter.
@@ -93,10 +104,10 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
                 exe = resolve_executable(spec.package, spec.executable)
             except ExecutableNotFound as exc:
                 raise RunError(str(exc)) from exc
-            override = write_params_file(spec, out_dir / "params" / f"{name}.yaml")
+            override, run_file = write_params_files(spec, out_dir / "params")
             log_path = out_dir / "logs" / f"{name}.log"
             log = open(log_path, "wb")
-            popen = subprocess.Popen([str(exe), *spec.ros_args(override)], stdout=log,
+            popen = subprocess.Popen([str(exe), *spec.ros_args(override, run_file)], stdout=log,
                                      stderr=subprocess.STDOUT, env=env, start_new_session=True)
             procs[name] = _Process(name, popen, log_path)
         supervisor = GraphSupervisor()
@@ -112,6 +123,7 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
             except SupervisorError:
                 if time.monotonic() > deadline:
                     raise
+        summary["parameters"] = {name: supervisor.node_parameters(name) for name in procs}
         t_go = time.monotonic()
         supervisor.resume()
         progress = supervisor.wait_finished(graph.duration_s, stall_timeout_s=stall_timeout_s,
@@ -135,12 +147,17 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
         if "recorder" in procs:
             codes["recorder"] = _stop(procs["recorder"], 60.0)
         summary["exit_codes"] = codes
+        logged = [line for name in procs for line in log_errors(name, procs[name].log_path)]
+        summary["node_errors"] = list(summary.get("node_errors", [])) + logged
         write_run_json(out_dir, summary)
     bad = {name: code for name, code in codes.items() if code != 0}
     if bad:
         details = "\n".join(f"  {name}: exit {code}, log {procs[name].log_path}:\n{procs[name].tail()}"
                             for name, code in bad.items())
         raise RunError(f"nodes did not stop cleanly:\n{details}")
+    if summary["node_errors"]:
+        raise RunError("errors during the run (run.json: node_errors):\n"
+                       + "\n".join(f"  {line}" for line in summary["node_errors"]))
     return summary
 
 
@@ -176,7 +193,7 @@ def main(argv: Optional[List[str]] = None) -> int:
             summary = run_scenario(args.case, args.scenario, args.out, args.params,
                                    ready_timeout_s=args.ready_timeout,
                                    show_progress=not args.quiet, duration_s=args.duration)
-    except (RunError, GraphError) as exc:
+    except (RunError, GraphError, HlsError) as exc:
         print(f"hls run: error: {exc}", file=sys.stderr)
         return 1
     print(f"hls run: {summary['steps']} steps in {summary['wall_time_s']} s "

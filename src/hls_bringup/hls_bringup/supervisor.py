@@ -95,6 +95,40 @@ class GraphSupervisor(Node):
         value = future.result().values[0]
         return int(value.integer_value) if value.type == 2 else None
 
+    def node_parameters(self, node: str, timeout_s: float = 5.0,
+                        skip: Sequence[str] = ("design_json",)) -> Dict[str, object]:
+        """Every parameter of ``/<node>`` as it is in force (ListParameters + GetParameters).
+
+        ``skip`` leaves out bulky values (the design's JSON, which the bag holds anyway).
+        Returns ``{}`` when the node does not answer within ``timeout_s``.
+        """
+        from rcl_interfaces.srv import ListParameters
+        from rclpy.parameter import parameter_value_to_python
+
+        def call(service_type, service, request):
+            client = self.create_client(service_type, f"/{node}/{service}")
+            try:
+                if not client.wait_for_service(timeout_sec=timeout_s):
+                    return None
+                future = client.call_async(request)
+                rclpy.spin_until_future_complete(self, future, timeout_sec=timeout_s)
+                return future.result() if future.done() else None
+            finally:
+                self.destroy_client(client)
+
+        listed = call(ListParameters, "list_parameters", ListParameters.Request())
+        if listed is None:
+            return {}
+        names = sorted(n for n in listed.result.names if n not in skip)
+        got = call(GetParameters, "get_parameters", GetParameters.Request(names=names))
+        if got is None:
+            return {}
+        values = {}
+        for name, value in zip(names, got.values):
+            plain = parameter_value_to_python(value)
+            values[name] = list(plain) if hasattr(plain, "__len__") and not isinstance(plain, str) else plain
+        return values
+
     def missing(self) -> List[str]:
         """What still keeps the run from starting (:func:`~hls_bringup.readiness.start_blockers`,
         and the simulator's pause service)."""

@@ -27,7 +27,9 @@ def _graph(context):
     scenario = graph_description(case, scenario_name, bag_path=bag_path, extra_params_files=params)
     actions = [
         Node(package=spec.package, executable=spec.executable, name=spec.name,
-             parameters=[*[str(p) for p in spec.params_files], spec.parameters], output="screen")
+             parameters=[*[str(p) for p in spec.params_files], spec.parameters,
+                         *[str(p) for p in spec.user_params_files], spec.run_parameters],
+             output="screen")
         for spec in scenario.nodes
     ]
     supervisor = Node(package="hls_bringup", executable="supervisor", name="supervisor",

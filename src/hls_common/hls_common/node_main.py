@@ -1,12 +1,17 @@
-"""``--help`` for node executables, answered before any ROS start-up (as ``ros2 run PKG EXE --help``)."""
+"""What every node executable does around its node: ``--help`` before any ROS start-up (as
+``ros2 run PKG EXE --help``), the refusal of parameters the node does not have, the spin
+until SIGINT/SIGTERM and the orderly stop (:func:`run_node`)."""
 from __future__ import annotations
 
 import argparse
 import os
 import sys
-from typing import Any, Callable, List, Optional, Tuple, Type
+from typing import TYPE_CHECKING, Any, Callable, List, Optional, Tuple, Type
 
-__all__ = ["check_command_line", "run_node"]
+if TYPE_CHECKING:  # pragma: no cover
+    from .signals import ShutdownSignals
+
+__all__ = ["check_command_line", "refuse_unknown_overrides", "run_node"]
 
 
 def check_command_line(argv: Optional[List[str]], prog: str, description: str,
@@ -30,32 +35,71 @@ def check_command_line(argv: Optional[List[str]], prog: str, description: str,
     return None
 
 
+def refuse_unknown_overrides(node, what: str = "") -> None:
+    """Refuse a parameter that a params file or ``-p`` sets but ``node`` does not declare.
+
+    rclpy silently ignores such an override, so a typo (``plant.mass`` for
+    ``plant.mass_kg``) would start the node with the default. Call this after the node has
+    declared all its parameters.
+
+    Raises
+    ------
+    ParameterError
+        Naming the first unknown parameter and the closest declared one ("did you mean ...?").
+    """
+    from .params_file import check_known
+
+    # rclpy keeps the overrides that rcl matched to this node (params files and -p) here;
+    # there is no public accessor.
+    overrides = getattr(node, "_parameter_overrides", {})
+    declared = [name for name in overrides if node.has_parameter(name)]
+    declared += [name for name in getattr(node, "_parameters", {}) if name not in declared]
+    check_known(overrides, declared, what=what or f"parameter of {node.get_fully_qualified_name()}",
+                source="--ros-args")
+
+
 def run_node(args: Optional[List[str]], prog: str, description: str, params_file: str,
              make_node: Callable[[], Any], config_errors: Tuple[Type[Exception], ...],
-             executor_kind: Callable[[Any], str]) -> int:
-    """The ``main()`` of a node executable: ``--help``, rclpy start-up, one node spun until
-    SIGINT/SIGTERM, and a clean shutdown. Returns the exit status (1: invalid parameters)."""
+             executor_kind: Callable[[Any], str],
+             finish: Optional[Callable[[Any, Any, ShutdownSignals], None]] = None,
+             invalid_exit_code: int = 1) -> int:
+    """The ``main()`` of a node executable.
+
+    ``--help`` is answered before ROS starts. rclpy starts without its own signal handlers
+    (see :mod:`hls_common.executors`), the node is built (``config_errors`` exit with
+    ``invalid_exit_code`` and the reason, naming the parameter), spun until SIGINT or
+    SIGTERM, then ``finish(node, executor, signals)`` runs (e.g. the recorder's drain) and
+    the node is stopped in order before the context shuts down. Returns the exit status:
+    0 after a signal.
+    """
     code = check_command_line(args, prog, description, params_file)
     if code is not None:
         return code
     import rclpy
+    from rclpy.signals import SignalHandlerOptions
 
-    from .executors import EXECUTOR_ENV, make_executor, spin
+    from .executors import EXECUTOR_ENV, make_executor, spin, stop_node
+    from .signals import ShutdownSignals
 
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     try:
-        try:
-            node = make_node()
-        except config_errors as exc:
-            print(f"{prog}: invalid parameter: {exc}", file=sys.stderr)
-            return 1
-        executor = make_executor(os.environ.get(EXECUTOR_ENV) or executor_kind(node))
-        executor.add_node(node)
-        try:
-            spin(executor)
-        finally:
-            executor.shutdown()
-            node.destroy_node()
+        with ShutdownSignals() as signals:
+            try:
+                node = make_node()
+            except config_errors as exc:
+                print(f"{prog}: invalid parameter: {exc}", file=sys.stderr, flush=True)
+                return invalid_exit_code
+            executor = make_executor(os.environ.get(EXECUTOR_ENV) or executor_kind(node))
+            executor.add_node(node)
+            try:
+                spin(executor, until=lambda: signals.received)
+                if signals.received:
+                    node.get_logger().info(f"{signals.name}: stopping")
+                if finish is not None:
+                    finish(node, executor, signals)
+            finally:
+                stop_node(node, executor)
+                executor.shutdown()
     finally:
         rclpy.try_shutdown()
     return 0

@@ -13,6 +13,11 @@ hls_controller:
     #   design_json  controller_discrete of a design file written by `hls design --json`
     #   pid          the PID baseline tuned by the pid.* rule below
     gains_source: design_node
+    # The controller's period Ts [s]: the simulator's (or drive's) control_period_s. Gains
+    # discretised for another sample time are refused from any source (0 A without gains),
+    # and measurement stamps that do not come every Ts raise an ERROR diagnostic.
+    # Fixed once the node runs.
+    control_period_s: 1.0e-4
     design_node_name: design_node
     design_json_path: ""
     gains_retry_period_s: 0.5       # wall period of retries while the gains are missing
@@ -53,7 +58,8 @@ hls_controller:
       gain: 1.0                         # scale of the whole term, 0..2
     pid:                            # baseline, used with gains_source: pid
       # 0: the crossover of the design served by design_node (analysis.crossover_rad_s);
-      # > 0: this crossover with the plant and sample time of hls_design's default file.
+      # > 0: this crossover with the nominal plant of hls_design's default file, tuned at
+      # control_period_s (no design node needed).
       crossover_rad_s: 0.0
       phase_margin_deg: 65.0        # at the crossover, half-sample delay included
       integral_ratio: 0.2           # integral corner = ratio * crossover

@@ -122,6 +122,7 @@ class ControllerNodeConfig:
     pid_crossover_rad_s: float
     realtime_priority: int = 0
     loop_qos: str = "auto"
+    control_period_s: float = 1.0e-4
 
     @classmethod
     def from_record(cls, recorded: Mapping[str, Any]) -> "ControllerNodeConfig":
@@ -194,6 +195,7 @@ class ControllerNodeConfig:
             pid_crossover_rad_s=pid_crossover,
             realtime_priority=_realtime_priority(flat),
             loop_qos=as_choice("loop_qos", _get(flat, "loop_qos"), LOOP_QOS_CHOICES),
+            control_period_s=positive_float("control_period_s", _get(flat, "control_period_s")),
         )
 
 

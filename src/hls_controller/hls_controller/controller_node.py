@@ -43,6 +43,7 @@ from trajectory_msgs.msg import JointTrajectory
 from hls_common import topics
 from hls_common.errors import HlsError
 from hls_common.executors import take_pending
+from hls_common.node_main import refuse_unknown_overrides
 from hls_common.qos import DATA_QOS, LATCHED_QOS, loop_publisher_qos, loop_subscription_qos
 from hls_common.realtime import set_realtime_priority
 from hls_common.stamps import stamp_to_s
@@ -52,7 +53,7 @@ from . import controller_record
 from . import controller_state as cs
 from .anti_windup import observer_gain
 from .controller_config import CONTROLLER_NODE_NAME, ControllerNodeConfig, default_params
-from .errors import ControllerError
+from .errors import ControllerError, SampleTimeMismatch
 from .gains import CONTROLLER_GAIN_PARAMETERS, gains_from_params
 from .gains_acquisition import ApplyGains, GainsAcquisition, Log, PublishDiagnostics, SendRequest
 from .runtime import ControllerRuntime
@@ -61,7 +62,7 @@ from .trajectory import ReferenceTrajectory, TrajectoryError
 __all__ = ["ControllerNode", "main"]
 
 #: Parameters that only take effect at start-up.
-_FIXED_AFTER_START = ("realtime_priority", "loop_qos", "executor")
+_FIXED_AFTER_START = ("realtime_priority", "loop_qos", "executor", "control_period_s")
 
 
 class ControllerNode(Node):
@@ -95,11 +96,17 @@ class ControllerNode(Node):
                 self.declare_parameter(name, None, ParameterDescriptor(
                     dynamic_typing=True, description="standalone gains (gains_source: parameters)"))
         self._names = list(defaults) + [n for n in CONTROLLER_GAIN_PARAMETERS if n not in defaults]
-        self._config = ControllerNodeConfig.from_params(self._values())
+        try:
+            refuse_unknown_overrides(self)
+            self._config = ControllerNodeConfig.from_params(self._values())
+        except HlsError:
+            self.destroy_node()  # leave nothing half-built in the caller's context
+            raise
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
         cfg = self._config
         self._runtime = ControllerRuntime(cfg.options, cfg.travel_min_m, cfg.travel_max_m,
-                                          cfg.use_reference_velocity, cfg.bumpless)
+                                          cfg.use_reference_velocity, cfg.bumpless,
+                                          control_period_s=cfg.control_period_s)
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
 
         self._command = Float64()
@@ -236,7 +243,9 @@ class ControllerNode(Node):
                 self._apply_gains(action.gains)
             elif isinstance(action, Log):
                 # rclpy ties a severity to each call site: one call per level.
-                if action.level == "warning":
+                if action.level == "error":
+                    self.get_logger().error(action.text)
+                elif action.level == "warning":
                     self.get_logger().warning(action.text)
                 else:
                     self.get_logger().info(action.text)
@@ -258,7 +267,9 @@ class ControllerNode(Node):
         try:
             self._runtime.set_gains(gains)
         except ControllerError as exc:
-            self._execute(self._gains.after_apply(gains, str(exc), self._runtime.gains))
+            self._execute(self._gains.after_apply(gains, str(exc), self._runtime.gains,
+                                                  error=isinstance(exc, SampleTimeMismatch)))
+            self._publish_diagnostics()
             return
         self._publish_record()
         self._execute(self._gains.after_apply(gains, None, self._runtime.gains,
@@ -419,11 +430,12 @@ class ControllerNode(Node):
             level = DiagnosticStatus.ERROR
             problems.append(f"{counters.measurement_faults - window.faults_reported} non-finite or "
                             f"missing measurements (command held)")
+        problem_level = DiagnosticStatus.ERROR if self._gains.problem_is_error else DiagnosticStatus.WARN
         if gains is None:
-            level = max(level, DiagnosticStatus.WARN)
+            level = max(level, problem_level)
             problems.append(f"no gains, commanding 0 A: {self._gains.problem}")
         elif self._gains.problem:
-            level = max(level, DiagnosticStatus.WARN)
+            level = max(level, problem_level)
             problems.append(f"gains source: {self._gains.problem}")
         if gains is not None and self._gains.design_node_gone is not None:
             level = max(level, DiagnosticStatus.WARN)
@@ -434,11 +446,11 @@ class ControllerNode(Node):
             level = max(level, DiagnosticStatus.WARN)
             problems.append(f"current limit active in {saturated} of {updates} updates")
         period = window.mean_period()
-        if gains is not None and math.isfinite(period) and abs(
-                period - gains.sample_time_s) > 0.05 * gains.sample_time_s:
-            level = max(level, DiagnosticStatus.WARN)
-            problems.append(f"measurements arrive every {period:.6g} s but the gains are for "
-                            f"{gains.sample_time_s:g} s")
+        control_period = self._config.control_period_s
+        if math.isfinite(period) and abs(period - control_period) > 0.05 * control_period:
+            level = max(level, DiagnosticStatus.ERROR)
+            problems.append(f"measurements arrive every {period:.6g} s but control_period_s is "
+                            f"{control_period:g} s")
         rejected = counters.rejected_references - window.rejected_reported
         if rejected:
             level = max(level, DiagnosticStatus.WARN)
@@ -453,6 +465,7 @@ class ControllerNode(Node):
             "sample_period_mean_s": window.mean_period(),
             "sample_period_max_s": window.max_period,
             "controller_sample_time_s": gains.sample_time_s if gains else math.nan,
+            "control_period_s": control_period,
             "saturated_updates": counters.saturated_updates,
             "saturated_in_window": saturated,
             "rejected_references": counters.rejected_references,

@@ -5,7 +5,8 @@ straight into a rejected ``SetParametersResult`` or a log line.
 """
 from __future__ import annotations
 
-__all__ = ["ControllerError", "ControllerConfigError", "ReferenceProfileError", "PidTuningError"]
+__all__ = ["ControllerError", "ControllerConfigError", "ReferenceProfileError", "PidTuningError",
+           "SampleTimeMismatch"]
 
 
 class ControllerError(ValueError):
@@ -22,3 +23,11 @@ class ReferenceProfileError(ControllerError):
 
 class PidTuningError(ControllerError):
     """The PID tuning rule cannot meet its targets with the given parameters."""
+
+
+class SampleTimeMismatch(ControllerError):
+    """Gains discretised for another sample time than the controller's period.
+
+    On a machine this is a wrong controller at full current, so the gains are refused
+    whatever their source.
+    """

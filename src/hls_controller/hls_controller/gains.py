@@ -13,10 +13,15 @@ from typing import Any, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .errors import ControllerConfigError, ControllerError
+from .errors import ControllerConfigError, ControllerError, SampleTimeMismatch
 from .validation import positive_float
 
-__all__ = ["ControllerGains", "CONTROLLER_GAIN_PARAMETERS", "gains_from_params"]
+__all__ = ["ControllerGains", "CONTROLLER_GAIN_PARAMETERS", "SAMPLE_TIME_RTOL", "gains_from_params",
+           "check_sample_time"]
+
+#: Relative tolerance between a design's sample time and the controller's period: equal up
+#: to rounding (1e-4 written as 1.0e-4 or computed as 1/10000).
+SAMPLE_TIME_RTOL = 1e-9
 
 #: The standalone gains (``gains_source: parameters``): declared without a default, given
 #: in a params file or with ``-p``; the same names and layout the design node serves.
@@ -171,3 +176,18 @@ def gains_from_params(flat: Mapping[str, Any], revision: int = 0,
         raise
     except (ControllerError, TypeError) as exc:
         raise ControllerConfigError(str(exc)) from exc
+
+
+def check_sample_time(gains: ControllerGains, control_period_s: float) -> None:
+    """Refuse ``gains`` unless they were discretised for ``control_period_s`` [s].
+
+    Raises
+    ------
+    SampleTimeMismatch
+        Naming both periods and where the gains come from.
+    """
+    if abs(gains.sample_time_s - control_period_s) > SAMPLE_TIME_RTOL * control_period_s:
+        revision = f" (design revision {gains.revision})" if gains.revision else ""
+        raise SampleTimeMismatch(
+            f"gains from {gains.source}{revision} are discretised for dt = {gains.sample_time_s:g} s, "
+            f"but the controller runs at control_period_s = {control_period_s:g} s; refused")

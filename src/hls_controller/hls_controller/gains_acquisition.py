@@ -68,7 +68,7 @@ class ApplyGains:
 
 @dataclass(frozen=True)
 class Log:
-    """Log ``text`` at ``level`` (``'info'`` or ``'warning'``)."""
+    """Log ``text`` at ``level`` (``'info'``, ``'warning'`` or ``'error'``)."""
 
     level: str
     text: str
@@ -115,6 +115,8 @@ class GainsAcquisition:
         self._timeout_s = request_timeout_s
         #: Why there are no gains, or why the source's latest gains are not in force.
         self.problem: Optional[str] = "no gains yet"
+        #: The problem is an error, not a wait: gains for another sample time were refused.
+        self.problem_is_error = False
         #: What is said while the design node is absent, else None.
         self.design_node_gone: Optional[str] = None
         self._pending: Optional[int] = None
@@ -170,7 +172,8 @@ class GainsAcquisition:
             elif config.gains_source == "design_json":
                 gains = gains_from_design_json(config.design_json_path)
             else:
-                gains, pid = pid_standalone(config.pid_rule, config.pid_crossover_rad_s)
+                gains, pid = pid_standalone(config.pid_rule, config.pid_crossover_rad_s,
+                                            config.control_period_s)
                 actions.append(Log("info", pid_text(pid)))
         except ControllerError as exc:
             return actions + self._no_gains(str(exc), current)
@@ -225,15 +228,17 @@ class GainsAcquisition:
         return actions + [ApplyGains(gains)]
 
     def after_apply(self, gains: ControllerGains, refusal: Optional[str],
-                    current: Optional[ControllerGains], *, while_running: bool = False
-                    ) -> List[Action]:
+                    current: Optional[ControllerGains], *, while_running: bool = False,
+                    error: bool = False) -> List[Action]:
         """The runtime took ``gains`` (``refusal`` None) or refused them with ``refusal``.
 
         ``while_running``: the loop had already run, so the gains were switched bumplessly.
+        ``error``: the refusal is an error (a sample-time mismatch), logged at ERROR level.
         """
         if refusal is not None:
-            return self._no_gains(f"gains refused: {refusal}", current)
+            return self._no_gains(f"gains refused: {refusal}", current, error=error)
         self.problem = None
+        self.problem_is_error = False
         return [Log("info", f"gains from {gains.source}"
                             f"{f' (design revision {gains.revision})' if gains.revision else ''}: "
                             f"{gains.n_states} states, {gains.n_inputs} inputs, "
@@ -294,13 +299,15 @@ class GainsAcquisition:
         self._sent_s = now_s
         return [SendRequest(self._last_id, self._request_names)]
 
-    def _no_gains(self, reason: str, current: Optional[ControllerGains], quiet: bool = False
-                  ) -> List[Action]:
+    def _no_gains(self, reason: str, current: Optional[ControllerGains], quiet: bool = False,
+                  error: bool = False) -> List[Action]:
         changed = reason != self.problem
         self.problem = reason
+        self.problem_is_error = error
         if not changed:
             return []
         if quiet:
             return [Log("info", reason)]
-        return [Log("warning", f"{reason}; " + ("commanding 0 A until gains arrive" if current is None
-                                                else "keeping the gains in force"))]
+        return [Log("error" if error else "warning",
+                    f"{reason}; " + ("commanding 0 A until gains arrive" if current is None
+                                     else "keeping the gains in force"))]

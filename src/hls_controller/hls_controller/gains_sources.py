@@ -111,8 +111,10 @@ def pid_from_design_values(values: Mapping[str, Any], rule: PidRule,
 DESIGN_PACKAGE, DESIGN_DEFAULTS_FILE, DESIGN_NODE = "hls_design", "design_node.yaml", "design_node"
 
 
-def pid_standalone(rule: PidRule, crossover_rad_s: float) -> Tuple[ControllerGains, PidGains]:
-    """PID for ``crossover_rad_s`` with the plant and sample time of hls_design's defaults.
+def pid_standalone(rule: PidRule, crossover_rad_s: float, sample_time_s: float
+                   ) -> Tuple[ControllerGains, PidGains]:
+    """PID for ``crossover_rad_s`` at ``sample_time_s`` (the controller's period) [s], with the
+    nominal plant of hls_design's defaults.
 
     Reads ``hls_design``'s ``config/design_node.yaml`` (the one place the nominal plant is
     written down) as a file, so no design node runs and no synthesis code is imported. A
@@ -131,7 +133,7 @@ def pid_standalone(rule: PidRule, crossover_rad_s: float) -> Tuple[ControllerGai
             f"{DESIGN_PACKAGE}'s config/{DESIGN_DEFAULTS_FILE}, which is not installed ({exc}); "
             "use pid.crossover_rad_s: 0 with a design node") from None
     flat = load_ros_params(path, DESIGN_NODE)
-    return _pid(flat, crossover_rad_s, flat["sample_time"], flat["plant.outputs"] == "both",
+    return _pid(flat, crossover_rad_s, sample_time_s, flat["plant.outputs"] == "both",
                 rule, 0, "pid")
 
 

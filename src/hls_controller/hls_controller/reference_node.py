@@ -39,6 +39,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from hls_common import topics
 from hls_common.errors import HlsError
+from hls_common.node_main import refuse_unknown_overrides
 from hls_common.qos import DATA_QOS, LATCHED_QOS
 from hls_common.stamps import stamp_to_s
 from hls_common.topics import JOINT_NAME
@@ -75,7 +76,12 @@ class ReferenceNode(Node):
         for name, value in defaults.items():
             self.declare_parameter(name, value, ParameterDescriptor(dynamic_typing=True))
         self._names = list(defaults)
-        self._config = ReferenceNodeConfig.from_params(self._values())
+        try:
+            refuse_unknown_overrides(self)
+            self._config = ReferenceNodeConfig.from_params(self._values())
+        except HlsError:
+            self.destroy_node()
+            raise
         self._reference = Float64()
         self._velocity = Float64()
         self._reference_pub = self.create_publisher(Float64, topics.REFERENCE, DATA_QOS)

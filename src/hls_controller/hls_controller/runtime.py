@@ -18,9 +18,9 @@ import numpy as np
 from . import controller_state as cs
 from .discrete_controller import ControllerOptions, DiscreteController
 from .errors import ControllerConfigError
-from .gains import ControllerGains
+from .gains import ControllerGains, check_sample_time
 from .trajectory import ReferenceTrajectory, TrajectoryCursor
-from .validation import as_bool, finite_float
+from .validation import as_bool, finite_float, positive_float
 
 __all__ = ["ControllerRuntime", "RuntimeCounters"]
 
@@ -51,6 +51,9 @@ class ControllerRuntime:
         received) the velocity error is ``-y_vel``.
     bumpless : bool
         Bumpless transfer on gain changes (false: the new controller starts at zero state).
+    control_period_s : float, optional
+        The controller's period [s]. Gains discretised for another sample time are refused
+        (:class:`~hls_controller.errors.SampleTimeMismatch`). None accepts any (offline use).
 
     Notes
     -----
@@ -69,8 +72,11 @@ class ControllerRuntime:
 
     def __init__(self, options: Optional[ControllerOptions] = None, travel_min_m: float = 0.0,
                  travel_max_m: float = 0.1, use_reference_velocity: bool = True,
-                 bumpless: bool = True) -> None:
+                 bumpless: bool = True, control_period_s: Optional[float] = None) -> None:
         self._options = options or ControllerOptions()
+        #: The controller's period [s]; gains for another sample time are refused. None: any.
+        self.control_period_s = (None if control_period_s is None else
+                                 positive_float("control_period_s", control_period_s))
         self.set_travel(travel_min_m, travel_max_m)
         self.use_reference_velocity = as_bool("use_reference_velocity", use_reference_velocity)
         self.bumpless = as_bool("bumpless", bumpless)
@@ -125,7 +131,15 @@ class ControllerRuntime:
         Gains that arrive before the first update start from the zero state (as the offline
         closed loop does). Gains that arrive while the runtime has been commanding 0 A for
         lack of gains start bumpless from 0 A.
+
+        Raises
+        ------
+        SampleTimeMismatch
+            ``gains`` are discretised for another sample time than :attr:`control_period_s`;
+            the gains in force (or none) stay.
         """
+        if self.control_period_s is not None:
+            check_sample_time(gains, self.control_period_s)
         if self._controller is None:
             controller = DiscreteController(gains, self._options)
             if self.counters.updates > 0:

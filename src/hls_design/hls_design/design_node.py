@@ -31,6 +31,8 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import String
 
 from hls_common import topics
+from hls_common.errors import ParameterError
+from hls_common.node_main import refuse_unknown_overrides
 from hls_common.qos import LATCHED_QOS
 
 from .blas import limit_blas_threads
@@ -118,6 +120,15 @@ class DesignNode(Node):
             self.declare_parameter(name, _OUTPUT_TYPES[name], ParameterDescriptor(
                 description="read-only output of design_node (set by each design revision)"),
                 ignore_override=True)
+        try:
+            refuse_unknown_overrides(self, "design parameter")
+            outputs = sorted(set(self._parameter_overrides) & set(OUTPUT_PARAMETER_NAMES))
+            if outputs:
+                raise DesignError(outputs[0], "is a read-only output of design_node; a params "
+                                              "file or -p cannot set it")
+        except ParameterError:
+            self.destroy_node()
+            raise
 
         self._design_publisher = self.create_publisher(String, DESIGN_TOPIC, LATCHED_QOS)
         self._diagnostics_publisher = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)

@@ -33,14 +33,12 @@ import importlib
 import json
 import math
 import re
-import signal
 import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -51,16 +49,16 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSPro
 from hls_common import topics
 from hls_common.ament import package_config
 from hls_common.errors import ParameterError
-from hls_common.executors import make_executor
+from hls_common.node_main import refuse_unknown_overrides
 from hls_common.params_file import load_ros_params
-from hls_common.realtime import MAX_REALTIME_PRIORITY, freeze_start_up_heap, set_realtime_priority
+from hls_common.realtime import MAX_REALTIME_PRIORITY, set_realtime_priority
 
 from .bag import (MAX_CHUNK_SIZE_BYTES, MIN_CHUNK_SIZE_BYTES, BagError, BagWriter, jazzy_typestore,
                   message_definition)
 
 __all__ = ["RecorderConfigError", "RecorderConfig", "TopicFilter", "RecorderNode",
            "recorder_config", "recording_qos", "default_params_path", "default_params",
-           "run", "main", "NODE_NAME"]
+           "main", "NODE_NAME"]
 
 NODE_NAME = "recorder"
 PACKAGE = "hls_tools"
@@ -375,11 +373,20 @@ class RecorderNode(Node):
         for name in PARAMETER_FIELDS:
             self.declare_parameter(name, defaults[name],
                                    ParameterDescriptor(name=name, dynamic_typing=True))
+        try:
+            refuse_unknown_overrides(self)
+        except ParameterError:
+            Node.destroy_node(self)  # no bag open yet
+            raise
         values = {name: self.get_parameter(name).value for name in PARAMETER_FIELDS}
         self.config = recorder_config(values)
         self.bag_path = resolve_bag_path(self.config.bag_path)
         self._filter = TopicFilter(self.config.include_regex, self.config.exclude_regex)
         self._bag = BagWriter(self.bag_path, chunk_size_bytes=self.config.chunk_size_bytes).open()
+        # Any mode: under a real-time loop the recorder must keep up (below the loop's priority).
+        refused = set_realtime_priority(self.config.realtime_priority)
+        if refused:
+            self.get_logger().warning(refused)
         self._clock_handle = self.get_clock().handle
         self._subscriptions_by_topic: Dict[str, Any] = {}
         self._recorded: Dict[str, Dict[str, str]] = {}
@@ -652,58 +659,23 @@ class RecorderNode(Node):
 # Process entry point
 # --------------------------------------------------------------------------------------
 
-def run(args: Optional[List[str]] = None) -> int:
-    """Run the recorder until SIGINT/SIGTERM; then drain, close the bag and return 0.
+def main(args: Optional[List[str]] = None) -> int:
+    """Console script ``recorder``: record until SIGINT/SIGTERM, then drain, close the bag, exit 0.
 
     Returns 2 (with the reason on stderr) for an invalid parameter or an existing bag.
     """
-    from rclpy.signals import SignalHandlerOptions
+    from hls_common.node_main import run_node
 
-    # rclpy's own handler would shut the context down at once; draining needs it alive.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop: List[int] = []
-    previous = {sig: signal.signal(sig, lambda signum, _frame: stop.append(signum))
-                for sig in (signal.SIGINT, signal.SIGTERM)}
-    node = None
-    try:
-        try:
-            node = RecorderNode()
-        except (ParameterError, BagError) as err:
-            print(f"recorder: {err}", file=sys.stderr)
-            return 2
-        refused = set_realtime_priority(node.config.realtime_priority)
-        if refused:
-            node.get_logger().warning(refused)
-        executor = make_executor(node.config.executor, node.context)
-        executor.add_node(node)
-        freeze_start_up_heap()
-        while not stop:
-            executor.spin_once(timeout_sec=0.1)
-        node.get_logger().info(f"signal {signal.Signals(stop[0]).name}: draining and closing "
-                               "(a second signal skips the drain)")
-        node.finish(executor, abort=lambda: len(stop) > 1)
-        executor.remove_node(node)
-        return 0
-    finally:
-        if node is not None:
-            node.destroy_node()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        if rclpy.ok():
-            rclpy.shutdown()
+    def drain_and_close(node: "RecorderNode", executor, signals) -> None:
+        node.get_logger().info("draining and closing (a second signal skips the drain)")
+        node.finish(executor, abort=lambda: signals.count > 1)
 
-
-def main(args: Optional[List[str]] = None) -> int:
-    """Console script ``recorder``."""
-    from hls_common.node_main import check_command_line
-
-    code = check_command_line(args, "recorder",
-                              "Record every topic of the graph into a rosbag2 bag (MCAP, metadata "
-                              "version 9); SIGINT/SIGTERM drain and close it.",
-                              "config/recorder.yaml of hls_tools")
-    if code is not None:
-        return code
-    return run(args)
+    return run_node(args, "recorder",
+                    "Record every topic of the graph into a rosbag2 bag (MCAP, metadata "
+                    "version 9); SIGINT/SIGTERM drain and close it.",
+                    "config/recorder.yaml of hls_tools", RecorderNode, (ParameterError, BagError),
+                    lambda node: node.config.executor, finish=drain_and_close,
+                    invalid_exit_code=2)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,95 @@
+"""The README's node-by-node real-time recipe keeps real time at 1 kHz (config/realtime_1khz.yaml).
+
+The graph of the recipe (design node, simulator, controller, reference node, each with
+``--params-file realtime_1khz.yaml``) runs for a few seconds of wall time. Over the last
+``WINDOW_S``, by the simulator's own counters (its ``/diagnostics``): it must have kept real
+time (steps per wall second at least ``MIN_REAL_TIME_FACTOR`` of the rate: the issue's
+failure was 0.4x) and the controller must have answered at least 99 % of the measurements
+(commands received per measurement; the issue's failure was 61 %). How many answers came in
+time for their own period is a real-time figure of ``bench realtime``, not of this test:
+on the 2-core machine here, 0.7 to 2.5 % of the periods had their command late. A probe in the test process could not count 2000 messages per second
+itself without losing some from the publishers' 0.1 s history.
+"""
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from hls_common.ament import package_config
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+PERIOD_S = 1.0e-3
+WARM_UP_S = 1.5
+WINDOW_S = 4.0
+#: Observed here: 0.974 to 0.996 (ticks are lost when a period's callback starts late).
+MIN_REAL_TIME_FACTOR = 0.95
+
+
+def test_the_recipe_keeps_real_time_and_the_controller_answers(node_processes, rclpy_context):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    recipe = str(package_config("hls_bringup", "realtime_1khz.yaml"))
+    args = ["--ros-args", "--params-file", recipe]
+    for executable in ("design_node", "sim_node", "controller_node"):
+        node_processes.start(executable, args)
+    node_processes.start("reference_node", [*args, "-p", "amplitude_m:=1.0e-4"])
+
+    probe = Node("recipe_probe", context=rclpy_context)
+    sim, controller = {}, {}
+
+    def on_diagnostics(msg):
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            if status.name.startswith("ballscrew_sim"):
+                sim.update(values, at=time.monotonic())
+            elif status.name.startswith("hls_controller"):
+                controller.update(values)
+
+    # Diagnostics only: a subscriber to the 1 kHz topics would be one more reader for the
+    # loop's publishers to serve.
+    probe.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 100)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(probe)
+
+    def spin_for(seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.01)
+
+    def snapshot():
+        sim.clear()
+        while "step_count" not in sim:
+            spin_for(0.05)
+        return sim["at"], int(sim["step_count"]), int(sim["commands_received"])
+
+    try:
+        deadline = time.monotonic() + 60.0
+        while controller.get("has_gains") != "true" and time.monotonic() < deadline:
+            spin_for(0.1)
+            for proc in node_processes.procs:
+                assert proc.poll() is None, node_processes.log_text(proc)
+        assert controller.get("has_gains") == "true", f"no gains within 60 s: {controller}"
+        spin_for(WARM_UP_S)
+        t0, steps0, answers0 = snapshot()
+        spin_for(WINDOW_S)
+        t1, steps1, answers1 = snapshot()
+    finally:
+        executor.shutdown()
+        probe.destroy_node()
+    steps, answers, wall = steps1 - steps0, answers1 - answers0, t1 - t0
+    # Diagnostics are published once a second of wall time: the window is what they span.
+    factor = steps * PERIOD_S / wall
+    assert factor >= MIN_REAL_TIME_FACTOR, f"{steps} steps in {wall:.2f} s of wall time"
+    assert answers >= 0.99 * steps, f"{answers} commands for {steps} measurements"
+    print(f"\nrecipe: {steps} steps in {wall:.2f} s ({factor:.4f} x real time), "
+          f"{answers} commands ({100 * answers / steps:.2f} %)")
+    # Downstream first, so that no node sees its input vanish (the controller's watchdog
+    # would rightly log an ERROR if the simulator stopped before it).
+    for proc in reversed(node_processes.procs):
+        assert node_processes.stop(proc) == 0, node_processes.log_text(proc)
+        log = node_processes.log_text(proc)
+        assert "[ERROR]" not in log and "[FATAL]" not in log and "Traceback" not in log, log

@@ -1,0 +1,76 @@
+"""Which parameters a run takes: precedence of the layers, fixed run parameters, typos refused."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from hls_bringup.graph import graph_description, write_params_files
+from hls_common.params_file import load_ros_params
+
+
+def _effective(spec, tmp_path: Path) -> dict:
+    """The parameters rcl would give the node: the params files of its command line, in order."""
+    override, run_file = write_params_files(spec, tmp_path / "params")
+    args = spec.ros_args(override, run_file)
+    files = [Path(args[i + 1]) for i, arg in enumerate(args) if arg == "--params-file"]
+    merged = {}
+    for path in files:
+        merged.update(load_ros_params(path, spec.name, required=False))
+    return merged
+
+
+def test_a_user_file_beats_the_case_and_the_scenario_but_not_what_the_run_needs(tmp_path):
+    mine = tmp_path / "mine.yaml"
+    mine.write_text("reference_node:\n  ros__parameters: {amplitude_m: 2.0e-3}\n"
+                    "design_node:\n  ros__parameters: {weight: {preset: eq9}}\n"
+                    "ballscrew_sim:\n  ros__parameters: {mode: realtime, friction: {static_n: 120.0}}\n")
+    graph = graph_description("case1", "step", extra_params_files=[mine])
+    assert _effective(graph.node("reference_node"), tmp_path)["amplitude_m"] == 2.0e-3
+    assert _effective(graph.node("design_node"), tmp_path)["weight.preset"] == "eq9"
+    sim = _effective(graph.node("ballscrew_sim"), tmp_path)
+    assert sim["friction.static_n"] == 120.0
+    assert sim["mode"] == "lockstep" and sim["start_paused"] is True
+    assert graph.warnings == [f"{mine}: ballscrew_sim.mode = 'realtime' is fixed by hls run to "
+                              "'lockstep'; the run uses 'lockstep'"]
+
+
+def test_without_a_user_file_the_scenario_and_the_case_apply(tmp_path):
+    graph = graph_description("case1", "step")
+    assert _effective(graph.node("reference_node"), tmp_path)["amplitude_m"] == 1.0e-3
+    assert _effective(graph.node("design_node"), tmp_path)["weight.preset"] == "case1"
+    assert graph.warnings == []
+
+
+def _hls_run(tmp_path: Path, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "hls_bringup.cli", "run", "--case", "case2",
+                           "--scenario", "step", "--duration", "0.02", "--quiet",
+                           "--out", str(tmp_path / "run"), *args],
+                          capture_output=True, text=True, timeout=180)
+
+
+@pytest.mark.ros
+def test_hls_run_takes_the_users_file_and_records_the_effective_parameters(tmp_path):
+    far = tmp_path / "far.yaml"
+    far.write_text("reference_node:\n  ros__parameters: {amplitude_m: 2.0e-3}\n")
+    result = _hls_run(tmp_path, "--params", str(far))
+    assert result.returncode == 0, result.stderr
+    run = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert run["parameters"]["reference_node"]["amplitude_m"] == 2.0e-3
+    assert run["parameters"]["design_node"]["weight.preset"] == "case2"
+    assert run["parameters"]["ballscrew_sim"]["mode"] == "lockstep"
+    assert run["parameters"]["hls_controller"]["use_sim_time"] is True
+    assert run["node_errors"] == [] and all(code == 0 for code in run["exit_codes"].values())
+
+
+@pytest.mark.ros
+def test_hls_run_refuses_a_typo_in_a_params_file_naming_it(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("design_node:\n  ros__parameters:\n    gama_factor: 1.2\n")
+    result = _hls_run(tmp_path, "--params", str(bad))
+    assert result.returncode == 1
+    assert "node design_node exited early with code 1" in result.stderr
+    assert "gama_factor: is not a design parameter (did you mean 'gamma_factor'?)" in result.stderr
