@@ -69,17 +69,44 @@ def node_processes(tmp_path: Path) -> Iterator[NodeProcesses]:
 
 
 @pytest.fixture
-def rclpy_context():
-    """An rclpy context of its own, shut down after the test."""
+def rclpy_context(monkeypatch):
+    """An rclpy context of its own; after the test every node made in it is destroyed and
+    the context shut down and destroyed.
+
+    Shutting a context down does not destroy its nodes: a node a test did not destroy (a
+    failed assertion before its ``finally``, a helper that forgot) kept its DDS readers on
+    the graph's topics in this process, and every later lockstep run in the same domain
+    delivered its 10 kHz traffic to them too (a full-suite run's paper experiments took 2.5x
+    their time alone). The fixture therefore tracks the nodes made in its context.
+    """
+    import weakref
+
     import rclpy
+    from rclpy.node import Node
 
     context = rclpy.Context()
     rclpy.init(context=context)
+    made = weakref.WeakSet()
+    original_init = Node.__init__
+
+    def tracking_init(node, *args, **kwargs):
+        original_init(node, *args, **kwargs)
+        if node.context is context:
+            made.add(node)
+
+    monkeypatch.setattr(Node, "__init__", tracking_init)
     try:
         yield context
     finally:
+        monkeypatch.setattr(Node, "__init__", original_init)
+        for node in list(made):
+            try:
+                node.destroy_node()
+            except Exception:  # noqa: BLE001 - destroyed already, or half-built
+                pass
         if context.ok():
             rclpy.shutdown(context=context)
+        context.destroy()
 
 
 def wait_until(predicate, timeout: float, period: float = 0.01) -> bool:

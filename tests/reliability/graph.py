@@ -27,10 +27,11 @@ DESIGN_SET = {"sample_time": PERIOD_S, "q_sqrt": [300.0, 4.0]}
 DESIGN_SET_B = {"sample_time": PERIOD_S, "q_sqrt": [500.0, 6.25]}
 CURRENT_LIMIT_A = 2.0
 WATCHDOG_TIMEOUT_S = 0.05
-#: The loop runs under SCHED_FIFO, as the real-time configuration recommends
-#: (config/realtime_1khz.yaml); the recorder below it. Without it, on the 2-core machine
-#: here, the controller skipped 1-2 % of the measurements in the fault tests (loop_qos:
-#: latest answers only the newest), which is scheduling, not the behaviour under test.
+#: SCHED_FIFO priorities of the loop and the recorder, as the real-time configuration
+#: recommends (config/realtime_1khz.yaml), for tests that bound how many measurements the
+#: controller may skip: without them, on the 2-core machine here, it skipped 1-2 % (loop_qos
+#: latest answers only the newest), which is scheduling, not the behaviour under test. Not
+#: the default of every test: two FIFO processes then starve the design node and the probe.
 LOOP_PRIORITY = 50
 RECORDER_PRIORITY = 40
 
@@ -60,15 +61,13 @@ def write_params(path: Path, node_name: str, flat: Mapping[str, Any]) -> Path:
 
 def sim_params(**overrides: Any) -> Dict[str, Any]:
     return {"mode": "realtime", "control_period_s": PERIOD_S, "substeps": SUBSTEPS,
-            "diagnostics_period_s": 0.2, "executor": "single_threaded",
-            "realtime_priority": LOOP_PRIORITY, **overrides}
+            "diagnostics_period_s": 0.2, "executor": "single_threaded", **overrides}
 
 
 def controller_params(design_file: Optional[Path], **overrides: Any) -> Dict[str, Any]:
     base: Dict[str, Any] = {"watchdog_timeout_s": WATCHDOG_TIMEOUT_S,
                             "diagnostics_period_s": 0.2, "executor": "single_threaded",
-                            "current_limit_a": CURRENT_LIMIT_A, "control_period_s": PERIOD_S,
-                            "realtime_priority": LOOP_PRIORITY}
+                            "current_limit_a": CURRENT_LIMIT_A, "control_period_s": PERIOD_S}
     if design_file is not None:
         base.update(gains_source="design_json", design_json_path=str(design_file))
     base.update(overrides)
@@ -87,8 +86,7 @@ def start_node(node_processes, tmp_path: Path, executable: str, node_name: str,
 
 def start_recorder(node_processes, tmp_path: Path, bag: Path, **overrides: Any):
     return start_node(node_processes, tmp_path, "recorder", "recorder",
-                      {"bag_path": str(bag), "discovery_period_s": 0.1,
-                       "realtime_priority": RECORDER_PRIORITY, **overrides})
+                      {"bag_path": str(bag), "discovery_period_s": 0.1, **overrides})
 
 
 @dataclass

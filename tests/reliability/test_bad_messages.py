@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 
-from .graph import CURRENT_LIMIT_A, Probe, design_json, status_of, status_values
+from .graph import CURRENT_LIMIT_A, PERIOD_S, Probe, design_json, status_of, status_values
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(60)]
 
@@ -26,7 +26,8 @@ def _controller(context, tmp_path, **overrides):
     design = tmp_path / "design.json"
     design.write_text(design_json())
     values = {"gains_source": "design_json", "design_json_path": str(design),
-              "watchdog_timeout_s": 0.0, "diagnostics_period_s": 0.1, **overrides}
+              "watchdog_timeout_s": 0.0, "diagnostics_period_s": 0.1,
+              "control_period_s": PERIOD_S, **overrides}
     return ControllerNode(context=context, parameter_overrides=[
         Parameter(k, value=v) for k, v in values.items()])
 

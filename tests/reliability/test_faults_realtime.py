@@ -15,10 +15,10 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 import pytest
 
-from .graph import (PERIOD_S, WATCHDOG_TIMEOUT_S, Probe, assert_safe_commands, rows_after,
-                    set_remote_parameters, status_of,
-                    bag_messages, controller_params, design_json, sim_params, start_node,
-                    start_recorder, status_values)
+from .graph import (LOOP_PRIORITY, PERIOD_S, RECORDER_PRIORITY, WATCHDOG_TIMEOUT_S, Probe,
+                    assert_safe_commands, bag_messages, controller_params, design_json,
+                    rows_after, set_remote_parameters, sim_params, start_node, start_recorder,
+                    status_of, status_values)
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(60)]
 
@@ -53,20 +53,21 @@ def test_killing_the_simulator_trips_the_watchdog_and_the_bag_keeps_every_step(
     ERROR diagnostic naming the watchdog, and a bag with every step up to the kill."""
     bag = tmp_path / "bag"
     probe = Probe.create(rclpy_context)
-    recorder = start_recorder(node_processes, tmp_path, bag)
+    recorder = start_recorder(node_processes, tmp_path, bag, realtime_priority=RECORDER_PRIORITY)
     start_node(node_processes, tmp_path, "controller_node", "hls_controller",
-               controller_params(_design_file(tmp_path)))
+               controller_params(_design_file(tmp_path), realtime_priority=LOOP_PRIORITY))
     start_node(node_processes, tmp_path, "reference_node", "reference_node",
                {"profile": "sine", "amplitude_m": 1.0e-3, "frequency_rad_s": 20.0,
                 "publish_period_s": 0.01, "output": "stream"})
     sim = start_node(node_processes, tmp_path, "sim_node", "ballscrew_sim",
-                     sim_params(start_paused=True))
+                     sim_params(start_paused=True, realtime_priority=LOOP_PRIORITY))
     probe.wait_subscribers(FULL_GRAPH)
     probe.resume_simulator()
     _wait_running(probe, n_rows=500)
     moving = [abs(m[3]) for m in probe.measurements[-100:]]
     assert max(moving) > 1e-4, f"not in motion before the kill: max |v| {max(moving):.3g} m/s"
 
+    killed = time.monotonic()
     sim.send_signal(signal.SIGKILL)
     sim.wait(5)
     assert probe.spin_until(lambda: probe.commands and probe.commands[-1][1] == 0.0
@@ -74,8 +75,10 @@ def test_killing_the_simulator_trips_the_watchdog_and_the_bag_keeps_every_step(
                             and "watchdog" in probe.latest_status("hls_controller").message, 5.0)
     probe.spin_for(0.3)
     last_measurement = probe.measurements[-1][0]
-    zero = next(t for t, v in probe.commands if t > last_measurement and v == 0.0)
-    periods = (zero - last_measurement) / PERIOD_S
+    # The probe's two subscriptions are served in no fixed order: the watchdog's 0 A may be
+    # handled before the last measurement is, which counts as no delay at all.
+    zero = next(t for t, v in probe.commands if t > killed and v == 0.0)
+    periods = max(0.0, zero - last_measurement) / PERIOD_S
     assert periods <= WATCHDOG_BOUND_PERIODS, (
         f"0 A came {periods:.0f} periods after the last measurement (bound {WATCHDOG_BOUND_PERIODS})")
     status = probe.latest_status("hls_controller")
@@ -235,7 +238,7 @@ def test_controller_says_when_the_design_node_is_gone_and_back(rclpy_context):
     design = design_node()
     controller = ControllerNode(context=rclpy_context, parameter_overrides=[
         Parameter("diagnostics_period_s", value=0.1), Parameter("watchdog_timeout_s", value=0.0),
-        Parameter("gains_retry_period_s", value=0.1)])
+        Parameter("gains_retry_period_s", value=0.1), Parameter("control_period_s", value=2e-3)])
     probe = Probe.create(rclpy_context)
     probe.executor.add_node(design)
     probe.executor.add_node(controller)
