@@ -138,12 +138,18 @@ def test_controller_restart_is_bumpless_and_the_simulator_reports_the_gap(
     killed_at = probe.commands[-1][0]
     last_command = probe.commands[-1][1]
     outage_s = 0.4
-    probe.spin_for(outage_s)
-    # A status published after the outage (the last one received may predate it when the
-    # probe is scheduled late).
-    assert probe.spin_until(lambda: probe.latest_status(
-        "ballscrew_sim", since=killed_at + outage_s) is not None, 2.0)
-    during = probe.latest_status("ballscrew_sim", since=killed_at + outage_s)
+    # The outage in the simulator's own time: until it reports a sim time 0.4 s past the
+    # last measurement the probe had at the kill (wall receipt times of a probe that may be
+    # scheduled late say little about how many periods the simulator took meanwhile).
+    kill_stamp_s = probe.measurements[-1][1]
+
+    def after_outage():
+        status = probe.latest_status("ballscrew_sim")
+        return (status is not None
+                and float(status_values(status)["sim_time_s"]) >= kill_stamp_s + outage_s)
+
+    assert probe.spin_until(after_outage, 10.0), "the simulator did not run on after the kill"
+    during = probe.latest_status("ballscrew_sim")
     missed = int(status_values(during)["missed_deadlines"]) - int(
         status_values(before)["missed_deadlines"])
     assert missed >= 0.5 * outage_s / PERIOD_S, f"only {missed} missed periods counted in {outage_s} s"
