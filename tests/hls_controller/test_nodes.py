@@ -259,6 +259,29 @@ def test_watchdog_commands_zero_when_measurements_stop_in_real_time(rclpy_contex
         controller.destroy_node()
 
 
+def test_watchdog_stays_quiet_while_the_controller_has_no_gains(rclpy_context):
+    """Without gains the command is 0 A already: a measurement gap then (a simulator starved
+    while the design node computes) is not a fault to report."""
+    from rclpy.parameter import Parameter
+    controller = _controller(rclpy_context, [Parameter("design_node_name", value="no_such_design_node"),
+                                             Parameter("watchdog_timeout_s", value=0.05)])
+    bench = Bench(rclpy_context, controller)
+    try:
+        bench.wait_matched()
+        for k in range(5):
+            assert bench.measure(k * 1e-4, 0.05, 0.0) == 0.0
+        answered = len(bench.commands)
+        # Ten watchdog periods of silence, and diagnostics published meanwhile.
+        assert bench.spin_until(lambda: any("no gains" in s.message for s in bench.diagnostics), 3.0)
+        bench.spin_until(lambda: False, 0.5)
+        assert len(bench.commands) == answered
+        assert not any("watchdog" in s.message and s.level == r_diag().ERROR
+                       for s in bench.diagnostics)
+    finally:
+        bench.close()
+        controller.destroy_node()
+
+
 def test_watchdog_is_off_in_sim_time(rclpy_context):
     from rclpy.parameter import Parameter
     controller = _controller(rclpy_context, [*_parameter_gains(design("case2")),

@@ -402,7 +402,10 @@ class ControllerNode(Node):
 
     def _check_watchdog(self) -> None:
         last = self._last_measurement_wall
-        if self._watchdog_tripped or last is None or not self._watchdog_enabled():
+        # Without gains the controller commands 0 A already: a gap then (a simulator starved
+        # while the design node computes, at start) has nothing to stop.
+        if (self._watchdog_tripped or last is None or not self._watchdog_enabled()
+                or self._runtime.gains is None):
             return
         silence = time.perf_counter() - last
         if silence > self._config.watchdog_timeout_s:
