@@ -292,3 +292,19 @@ def test_at_most_three_duplicate_pairs_in_src_and_bench():
         if any(p.startswith(("src/", "bench/")) for p in places):
             counted.append(row)
     assert len(counted) <= 3, "\n".join(counted)
+
+
+@pytest.mark.parametrize("package", sorted(packages()))
+def test_setup_py_finds_every_module_directory_of_the_package(package):
+    """``find_packages`` (what ``setup.py`` and so ``colcon build`` install) skips a folder
+    without ``__init__.py``: its modules would work from a source checkout and be missing
+    from an install."""
+    from setuptools import find_packages
+
+    directory = packages()[package]
+    found = set(find_packages(str(directory), exclude=["test"]))
+    module_dirs = {str(path.parent.relative_to(directory)).replace("/", ".")
+                   for path in (directory / package).rglob("*.py")
+                   if "__pycache__" not in path.parts}
+    assert package in found
+    assert module_dirs <= found, f"not installed: {sorted(module_dirs - found)}"
