@@ -282,6 +282,35 @@ def test_watchdog_stays_quiet_while_the_controller_has_no_gains(rclpy_context):
         controller.destroy_node()
 
 
+def test_the_stamps_period_is_checked_against_control_period_s_and_missed_samples_are_not_a_mismatch(
+        rclpy_context):
+    """Measurements stamped every 1 ms at control_period_s 0.1 ms: an ERROR naming both. Missed
+    measurements (a controller behind under load) lengthen the gaps, not the period."""
+    controller = _controller(rclpy_context, _parameter_gains(design("case2")))
+    bench = Bench(rclpy_context, controller)
+
+    def period_errors():
+        return [s.message for s in bench.diagnostics
+                if s.level == r_diag().ERROR and "control_period_s" in s.message]
+
+    try:
+        bench.wait_matched()
+        bench.reference(0.05)
+        stamps = [k * 1e-4 for k in range(400) if k % 3 != 1]   # a third of them missed
+        for t in stamps:
+            bench.measure(t, 0.05, 0.0)
+        bench.spin_until(lambda: len(bench.diagnostics) >= 2, 3.0)
+        assert period_errors() == []
+        for k in range(1, 200):
+            bench.measure(0.04 + k * 1e-3, 0.05, 0.0)
+        assert bench.spin_until(lambda: period_errors(), 3.0)
+        assert ("stamped every 0.001 s but control_period_s is 0.0001 s"
+                in period_errors()[-1])
+    finally:
+        bench.close()
+        controller.destroy_node()
+
+
 def test_watchdog_is_off_in_sim_time(rclpy_context):
     from rclpy.parameter import Parameter
     controller = _controller(rclpy_context, [*_parameter_gains(design("case2")),

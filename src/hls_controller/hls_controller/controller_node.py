@@ -448,12 +448,14 @@ class ControllerNode(Node):
         if saturated:
             level = max(level, DiagnosticStatus.WARN)
             problems.append(f"current limit active in {saturated} of {updates} updates")
-        period = window.mean_period()
+        # The shortest stamp step is the simulator's period: measurements the controller
+        # missed (late under load, a 'latest' QoS) lengthen the mean, not the shortest step.
+        period = window.min_period
         control_period = self._config.control_period_s
         if math.isfinite(period) and abs(period - control_period) > 0.05 * control_period:
             level = max(level, DiagnosticStatus.ERROR)
-            problems.append(f"measurements arrive every {period:.6g} s but control_period_s is "
-                            f"{control_period:g} s")
+            problems.append(f"measurements are stamped every {period:.6g} s but control_period_s "
+                            f"is {control_period:g} s")
         rejected = counters.rejected_references - window.rejected_reported
         if rejected:
             level = max(level, DiagnosticStatus.WARN)
@@ -467,6 +469,7 @@ class ControllerNode(Node):
             "compute_time_max_s": window.max_compute,
             "sample_period_mean_s": window.mean_period(),
             "sample_period_max_s": window.max_period,
+            "sample_period_min_s": window.min_period,
             "controller_sample_time_s": gains.sample_time_s if gains else math.nan,
             "control_period_s": control_period,
             "saturated_updates": counters.saturated_updates,
@@ -510,6 +513,7 @@ class _Window:
         self.first_stamp = math.nan
         self.last_stamp = math.nan
         self.max_period = 0.0
+        self.min_period = math.inf
         self.updates_reported = 0
         self.saturated_reported = 0
         self.rejected_reported = 0
@@ -521,6 +525,8 @@ class _Window:
             period = stamp_s - self.last_stamp
             if period > self.max_period:
                 self.max_period = period
+            if 0.0 < period < self.min_period:
+                self.min_period = period
         else:
             self.first_stamp = stamp_s
         self.last_stamp = stamp_s
@@ -541,6 +547,7 @@ class _Window:
         self.sum_compute = 0.0
         self.max_compute = 0.0
         self.max_period = 0.0
+        self.min_period = math.inf
         self.updates_reported = counters.updates
         self.saturated_reported = counters.saturated_updates
         self.rejected_reported = counters.rejected_references
