@@ -61,10 +61,14 @@ golden: venv
 	$(BIN)/python -m tests.make_golden
 
 # Recompile requirements.lock from requirements.in (needs network access to PyPI).
+# pip-tools lives in a venv of its own: installed into .venv it would upgrade pip there, and a
+# newer pip installs the packages as PEP 660 editables, without the lib/<pkg>/<exe> scripts
+# that `ros2 run`-style resolution (hls run) looks for.
+LOCK_VENV := .venv-lock
 lock:
-	$(BIN)/python -m pip install --quiet pip-tools
-	$(BIN)/pip-compile --quiet --generate-hashes --allow-unsafe --strip-extras \
+	@test -x $(LOCK_VENV)/bin/pip-compile || { $(PYTHON) -m venv $(LOCK_VENV) && $(LOCK_VENV)/bin/python -m pip install --quiet pip-tools; }
+	$(LOCK_VENV)/bin/pip-compile --quiet --generate-hashes --allow-unsafe --strip-extras \
 	  --no-emit-index-url --no-emit-find-links -o requirements.lock requirements.in
 
 clean:
-	rm -rf $(VENV) ros2_ws/build ros2_ws/install ros2_ws/log runs .pytest_cache
+	rm -rf $(VENV) $(LOCK_VENV) ros2_ws/build ros2_ws/install ros2_ws/log runs .pytest_cache

@@ -11,7 +11,7 @@ from typing import List, Optional
 
 from . import isolate_ros, machine_load
 
-BENCHMARKS = ("lockstep", "realtime", "offline", "design", "shutdown")
+BENCHMARKS = ("lockstep", "realtime", "offline", "design", "shutdown", "sweep")
 
 
 def _markdown_table(figures) -> str:

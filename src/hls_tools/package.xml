@@ -11,11 +11,15 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>hls_common</exec_depend>
   <exec_depend>hls_controller</exec_depend>
+  <exec_depend>hls_design</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>python3-control</exec_depend>
+  <exec_depend>python3-distributed</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-pyarrow</exec_depend>
   <exec_depend>python3-rosbags</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 

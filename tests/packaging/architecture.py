@@ -27,6 +27,9 @@ ROSDEP_KEYS: Dict[str, str] = {
     "control": "python3-control",
     "slycot": "python3-slycot",
     "rosbags": "python3-rosbags",
+    "dask": "python3-dask",
+    "distributed": "python3-distributed",
+    "pyarrow": "python3-pyarrow",
 }
 
 #: Dependency tags that a package needs at run time.

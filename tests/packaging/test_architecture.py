@@ -47,7 +47,7 @@ ALLOWED_PROJECT_DEPENDENCIES = {
     "hls_design": {"hls_common"},
     "ballscrew_sim": {"hls_common"},
     "hls_controller": {"hls_common"},
-    "hls_tools": {"hls_common", "hls_controller", "ballscrew_sim"},
+    "hls_tools": {"hls_common", "hls_design", "hls_controller", "ballscrew_sim"},
     "hls_bringup": {"hls_common", "hls_design", "ballscrew_sim", "hls_controller", "hls_tools"},
 }
 

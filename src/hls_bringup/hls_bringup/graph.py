@@ -64,6 +64,18 @@ class NodeSpec:
                 args += ["--params-file", str(path)]
         return args
 
+    def flat_parameters(self, with_run_parameters: bool = True) -> Dict[str, Any]:
+        """The node's parameters as the node sees them at start: every layer, in order."""
+        flat: Dict[str, Any] = {}
+        for path in self.params_files:
+            flat.update(load_ros_params(path, self.name))
+        flat.update(self.parameters)
+        for path in self.user_params_files:
+            flat.update(load_ros_params(path, self.name, required=False))
+        if with_run_parameters:
+            flat.update(self.run_parameters)
+        return flat
+
 
 @dataclass(frozen=True)
 class Scenario:

@@ -50,7 +50,8 @@ from .errors import PidTuningError
 from .gains import ControllerGains
 from .validation import finite_float, positive_float
 
-__all__ = ["PidRule", "PidGains", "plant_coefficients", "tune_pid", "pid_controller",
+__all__ = ["PidRule", "PidGains", "plant_coefficients", "tune_pid", "pid_state_space",
+           "pid_controller",
            "pid_frequency_response", "plant_frequency_response"]
 
 
@@ -191,25 +192,25 @@ def tune_pid(b: float, a: float, crossover_rad_s: float, sample_time_s: float,
                     crossover_rad_s=wc)
 
 
-def pid_controller(gains: PidGains, sample_time_s: float, velocity_input: bool = True,
-                   revision: int = 0, source: str = "pid") -> ControllerGains:
-    """The PID as a Tustin-discretised state-space controller for the shared kernel.
+def pid_state_space(gains: PidGains, velocity_input: bool = True
+                    ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The continuous PID ``(A, B, C, D)`` acting on the errors, ``u = C(s) e``.
 
     Parameters
     ----------
     gains : PidGains
-    sample_time_s : float
-        [s]
     velocity_input : bool
         True: inputs ``[position_error_m, velocity_error_m_s]``, derivative from the
         velocity error. False: input ``[position_error_m]``, filtered derivative of it.
 
     Returns
     -------
-    ControllerGains
-        States ``[integral of e (m·s), filtered derivative state]``.
+    A : ndarray, shape (2, 2)
+    B : ndarray, shape (2, m)
+    C : ndarray, shape (1, 2)
+    D : ndarray, shape (1, m)
+        States ``[integral of e (m·s), filtered derivative state]``; m = 2 or 1.
     """
-    dt = positive_float("controller.sample_time", sample_time_s, error=PidTuningError)
     wf = gains.filter_rad_s
     a = np.array([[0.0, 0.0], [0.0, -wf]])
     if velocity_input:
@@ -221,6 +222,28 @@ def pid_controller(gains: PidGains, sample_time_s: float, velocity_input: bool =
         b = np.array([[1.0], [1.0]])
         c = np.array([[gains.ki, -gains.kd * wf * wf]])
         d = np.array([[gains.kp + gains.kd * wf]])
+    return a, b, c, d
+
+
+def pid_controller(gains: PidGains, sample_time_s: float, velocity_input: bool = True,
+                   revision: int = 0, source: str = "pid") -> ControllerGains:
+    """The PID as a Tustin-discretised state-space controller for the shared kernel.
+
+    Parameters
+    ----------
+    gains : PidGains
+    sample_time_s : float
+        [s]
+    velocity_input : bool
+        See :func:`pid_state_space`.
+
+    Returns
+    -------
+    ControllerGains
+        :func:`pid_state_space` by Tustin at ``sample_time_s``.
+    """
+    dt = positive_float("controller.sample_time", sample_time_s, error=PidTuningError)
+    a, b, c, d = pid_state_space(gains, velocity_input)
     # scipy.signal costs ~0.7 s to import: loaded only when a PID is made, not with the node.
     from scipy.signal import cont2discrete
 

@@ -31,7 +31,8 @@ from hls_common import topics
 from . import metrics as m
 from .bag import BagData, BagError, ScalarSeries, read_bag, read_string_topic
 
-__all__ = ["ReportOptions", "RunSignals", "run_signals", "run_metrics", "case_label",
+__all__ = ["ReportOptions", "RunSignals", "SIGNAL_METRICS", "run_signals", "signal_metrics",
+           "run_metrics", "case_label",
            "write_report", "main"]
 
 #: Display names of the design presets (hls_design weight presets).
@@ -200,23 +201,27 @@ def _finite_or_none(value: Any) -> Any:
     return value
 
 
-def run_metrics(run: RunSignals, data: BagData, options: ReportOptions = ReportOptions()
-                ) -> Dict[str, Any]:
-    """The ``metrics.json`` content of one run (NaN becomes ``null``).
+#: The scalar metrics of a run's signals (:func:`signal_metrics`), ``None`` where they do
+#: not apply to the run's reference kind; ``metrics.json`` and a sweep's rows hold them under
+#: these keys.
+SIGNAL_METRICS = ("overshoot_pct", "settling_time_s", "steady_state_error_m", "iae",
+                  "peak_current_a", "stick_slip_events", "tracking_error_p2p_m",
+                  "dominant_frequency_rad_s", "rise_time_s", "time_within_tolerance_s",
+                  "residual_error_counts", "breakaway_peak_current_a", "step_size_m",
+                  "motion_start_s", "n_samples", "duration_s")
 
-    Keys not applicable to the run's reference kind are ``null`` (step metrics for a ramp
-    and vice versa); ``notes`` explains metrics that could not be computed.
+
+def signal_metrics(run: RunSignals, options: ReportOptions = ReportOptions()) -> Dict[str, Any]:
+    """The metrics of one run's signals, whatever recorded or simulated them.
+
+    Returns the :data:`SIGNAL_METRICS` keys (``None`` where they do not apply: step metrics
+    for a ramp and vice versa), ``reference_kind``, the nested ``step``, ``tracking``,
+    ``stick_slip`` and ``current`` records where computed, and ``notes``, why a metric could
+    not be computed. NaN stays NaN here (:func:`run_metrics` turns it into ``null``).
     """
     notes: List[str] = []
-    out: Dict[str, Any] = {
-        "label": run.label, "run": run.name, "bag": str(run.bag), "reference_kind": run.kind,
-        "sources": run.sources,
-        "overshoot_pct": None, "settling_time_s": None, "steady_state_error_m": None,
-        "iae": None, "peak_current_a": None, "stick_slip_events": None,
-        "tracking_error_p2p_m": None, "dominant_frequency_rad_s": None,
-        "rise_time_s": None, "time_within_tolerance_s": None, "residual_error_counts": None,
-        "breakaway_peak_current_a": None, "step_size_m": None, "motion_start_s": None,
-    }
+    out: Dict[str, Any] = {"reference_kind": run.kind}
+    out.update(dict.fromkeys(SIGNAL_METRICS))
     t, y, r = run.time_s, run.position_m, run.reference_m
     start = None
     if run.kind == "step":
@@ -268,12 +273,27 @@ def run_metrics(run: RunSignals, data: BagData, options: ReportOptions = ReportO
             out.update(current.as_dict())
             out["current"] = current.as_dict()
     elif start is not None:
-        notes.append("no current in the bag: no current metrics")
+        notes.append("no current in the run: no current metrics")
+    out["n_samples"] = int(t.size)
+    out["duration_s"] = float(t[-1] - t[0])
+    out["notes"] = notes
+    return out
+
+
+def run_metrics(run: RunSignals, data: BagData, options: ReportOptions = ReportOptions()
+                ) -> Dict[str, Any]:
+    """The ``metrics.json`` content of one run (NaN becomes ``null``).
+
+    The :func:`signal_metrics` of the run, with what the bag tells about it: message
+    counts, bag metadata and the design in force.
+    """
+    out: Dict[str, Any] = {"label": run.label, "run": run.name, "bag": str(run.bag),
+                           "sources": run.sources}
+    out.update(signal_metrics(run, options))
+    notes = out.pop("notes")
     counts = data.message_counts
     out["n_sim_steps"] = counts.get(topics.JOINT_STATES, counts.get(topics.TRUE_STATE, 0))
     out["n_controller_updates"] = counts.get(topics.CONTROLLER_STATE, counts.get(topics.CURRENT_COMMAND, 0))
-    out["n_samples"] = int(t.size)
-    out["duration_s"] = float(t[-1] - t[0])
     out["message_counts"] = dict(counts)
     meta = data.metadata
     out["bag_metadata"] = {"storage_id": meta.storage_id, "version": meta.version,

@@ -1,0 +1,217 @@
+"""``hls sweep``: thousands of offline closed-loop runs of the graph's cases, on Dask.
+
+::
+
+    hls sweep SPEC.yaml --out DIR [--workers N] [--scheduler tcp://HOST:PORT]
+    hls sweep --replay DIR CASE_ID [--out REPLAY_DIR]
+
+The spec (:mod:`hls_tools.sweep.spec`) names a case and a scenario of
+``config/scenarios.yaml`` and the parameters to vary, under the graph's node and parameter
+names. Each case's parameters are layered exactly as ``hls run`` layers them
+(:meth:`hls_bringup.graph.NodeSpec.flat_parameters`), then run through the fused loop
+(:mod:`hls_tools.sweep.case`). ``DIR`` gets ``spec.yaml`` (the spec as run),
+``results.parquet`` (one row per case, written as cases finish; running the same command
+again computes only the missing cases), ``sweep.json`` and ``summary.md`` with its figures.
+
+``--replay`` runs one case of a finished sweep through the ROS graph (``hls run`` with that
+case's parameters) and compares the bag's metrics with the row's.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Sequence, Tuple
+
+import yaml
+
+from hls_common.errors import HlsError
+from hls_common.params_file import dump_params_file
+
+from .graph import GraphError, graph_description
+
+__all__ = ["base_parameters_for", "main", "replay_case"]
+
+
+def base_parameters_for(params_files: Sequence[Path]):
+    """The :data:`hls_tools.sweep.spec.BaseParameters` of ``hls run`` with ``--params``
+    ``params_files``: ``(case, scenario) -> (duration_s, {node: flat parameters})``."""
+    from hls_tools.sweep.case import LOOP_NODES
+
+    def base(case: str, scenario: str) -> Tuple[float, Dict[str, Dict[str, Any]]]:
+        graph = graph_description(case, scenario, extra_params_files=params_files)
+        return graph.duration_s, {name: graph.node(name).flat_parameters() for name in LOOP_NODES}
+
+    return base
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="hls sweep", description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="Spec format: see `python -c 'import hls_tools.sweep.spec as s; help(s)'` or the "
+               "README's robustness section.")
+    parser.add_argument("spec", nargs="?", type=Path, help="the sweep spec (YAML)")
+    parser.add_argument("--out", type=Path, help="output directory (results.parquet, summary.md)")
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                        help="LocalCluster processes (default: the core count)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="connect to this Dask scheduler (tcp://host:port) instead")
+    parser.add_argument("--replay", nargs=2, metavar=("DIR", "CASE_ID"),
+                        help="run one case of DIR through the ROS graph and compare its metrics")
+    parser.add_argument("--quiet", action="store_true", help="no progress line")
+    return parser
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from hls_tools.sweep.engine import SweepProgress, run_cases, validate_case
+    from hls_tools.sweep.spec import expand, load_spec
+    from hls_tools.sweep.store import ResultsStore, row_schema
+    from hls_tools.sweep.summary import write_summary
+
+    if args.workers < 1:
+        raise HlsError(f"--workers must be >= 1, got {args.workers}")
+    spec = load_spec(args.spec)
+    cases = expand(spec, base_parameters_for(spec.params_files), validate_case)
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "spec.yaml").write_text(yaml.safe_dump(spec.to_dict(), sort_keys=False))
+    swept = {key: [c.values.get(key) for c in cases] for key in spec.swept_keys}
+    store = ResultsStore(out, row_schema(swept))
+    done = store.done_case_ids()
+    unique: Dict[str, Any] = {}
+    for inputs in cases:
+        unique.setdefault(inputs.case_id, inputs)
+    todo = [inputs for case_id, inputs in unique.items() if case_id not in done]
+    kept = len(unique) - len(todo)
+    print(f"hls sweep: {len(unique)} cases ({len({c.design_key for c in cases})} designs), "
+          f"{kept} already in {store.path}, {len(todo)} to run on "
+          f"{args.scheduler or f'a LocalCluster of {args.workers} workers'}", file=sys.stderr)
+    start = time.perf_counter()
+    stats: Dict[str, Any] = {"chunks": 0, "designs": 0, "workers": 0, "wall_time_s": 0.0}
+    if todo:
+        progress = SweepProgress(len(todo), kept, enabled=not args.quiet)
+        stats = run_cases(todo, store, workers=args.workers, scheduler=args.scheduler,
+                          progress=progress)
+    wall = time.perf_counter() - start
+    table = store.read()
+    errors = [e for e in table.column("error").to_pylist() if e]
+    record = {"spec": str(args.spec), "cases": len(unique), "ran": len(todo),
+              "kept_from_before": kept, "rows": table.num_rows, "errors": len(errors),
+              "scheduler": args.scheduler, "workers": stats["workers"],
+              "chunks": stats["chunks"], "designs": stats["designs"], "wall_time_s": wall,
+              "cases_per_s": len(todo) / wall if todo and wall > 0 else None}
+    (out / "sweep.json").write_text(json.dumps(record, indent=2))
+    summary = write_summary(table, spec, out)
+    rate = f", {record['cases_per_s']:.1f} cases/s" if record["cases_per_s"] else ""
+    print(f"hls sweep: {table.num_rows} rows in {store.path} ({len(todo)} run in {wall:.1f} s"
+          f"{rate}); summary: {summary}", file=sys.stderr)
+    if errors:
+        print(f"hls sweep: {len(errors)} cases could not run; first: {errors[0]}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def replay_case(directory: Path, case_id: str, out: Optional[Path] = None) -> Dict[str, Any]:
+    """Run one case of a sweep through the ROS graph and compare the metrics.
+
+    Returns
+    -------
+    dict
+        ``{"case_id", "bag", "metrics": {name: (row, bag)}, "equal": bool}``; equal when
+        every metric of the row equals the bag's (both NaN/None counts as equal).
+    """
+    from hls_tools.report import SIGNAL_METRICS
+    from hls_tools.sweep.errors import SweepError
+    from hls_tools.sweep.spec import SELECTORS, load_spec
+    from hls_tools.sweep.store import read_row
+
+    directory = Path(directory)
+    spec = load_spec(directory / "spec.yaml")
+    row = read_row(directory, case_id)
+    case = row.get("case", spec.case)
+    scenario = row.get("scenario", spec.scenario)
+    sections: Dict[str, Dict[str, Any]] = {}
+    for key in spec.swept_keys:
+        if key in SELECTORS:
+            continue
+        node, _, parameter = key.partition(".")
+        value = row[key]
+        if isinstance(value, str):
+            try:
+                value = json.loads(value) if value[:1] in "[{" else value
+            except ValueError:
+                pass
+        sections.setdefault(node, {})[parameter] = value
+    out = Path(out) if out is not None else directory / "replay" / case_id
+    out.mkdir(parents=True, exist_ok=True)
+    files = [*spec.params_files]
+    if sections:
+        files.append(dump_params_file(sections, out / "swept.yaml"))
+    duration = spec.duration_s
+    command = [sys.executable, "-m", "hls_bringup.cli", "run", "--case", case, "--scenario",
+               scenario, "--out", str(out / "run"), "--quiet"]
+    for path in files:
+        command += ["--params", str(path)]
+    if duration is not None:
+        command += ["--duration", repr(duration)]
+    done = subprocess.run(command)
+    if done.returncode != 0:
+        raise SweepError(f"hls run of case {case_id} failed (exit {done.returncode}); "
+                         f"see {out / 'run'}")
+    report = subprocess.run([sys.executable, "-m", "hls_bringup.cli", "report",
+                             str(out / "run" / "bag"), "--out", str(out / "report")])
+    if report.returncode != 0:
+        raise SweepError(f"hls report of case {case_id} failed (exit {report.returncode})")
+    found = sorted((out / "report").glob("*/metrics.json"))
+    if not found:
+        raise SweepError(f"{out / 'report'}: no metrics.json")
+    bag_metrics = json.loads(found[0].read_text())
+    compared: Dict[str, Tuple[Any, Any]] = {}
+    equal = True
+    for name in SIGNAL_METRICS:
+        a, b = row.get(name), bag_metrics.get(name)
+        same = (_missing(a) and _missing(b)) or (not _missing(a) and not _missing(b) and a == b)
+        compared[name] = (a, b)
+        equal &= same
+    return {"case_id": case_id, "bag": str(out / "run" / "bag"), "metrics": compared,
+            "equal": equal}
+
+
+def _missing(value: Any) -> bool:
+    return value is None or (isinstance(value, float) and math.isnan(value))
+
+
+def _replay(args: argparse.Namespace) -> int:
+    directory, case_id = args.replay
+    result = replay_case(Path(directory), case_id, args.out)
+    width = max(map(len, result["metrics"]))
+    print(f"{'metric':<{width}}  {'sweep row':>22}  {'ROS graph bag':>22}")
+    for name, (a, b) in result["metrics"].items():
+        mark = "" if (_missing(a) and _missing(b)) or a == b else "   <- differs"
+        print(f"{name:<{width}}  {a!r:>22}  {b!r:>22}{mark}")
+    print(f"hls sweep --replay: case {case_id}: "
+          f"{'every metric equal' if result['equal'] else 'METRICS DIFFER'} ({result['bag']})")
+    return 0 if result["equal"] else 1
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        if args.replay:
+            return _replay(args)
+        if args.spec is None or args.out is None:
+            _parser().error("give SPEC.yaml and --out DIR (or --replay DIR CASE_ID)")
+        return _sweep(args)
+    except (HlsError, GraphError) as exc:
+        print(f"hls sweep: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
