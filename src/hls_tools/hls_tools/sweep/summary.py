@@ -73,10 +73,12 @@ def worst_cases(columns: Dict[str, np.ndarray], swept: Sequence[str]
     out: Dict[str, Dict[str, Tuple[float, str, str]]] = {}
     designs = columns["design"]
     ok = np.array([e is None for e in columns["error"]])
+    steps = np.array([k == "step" for k in columns["reference_kind"]])
     for design in sorted({d for d in designs if isinstance(d, str)}):
-        mask = (designs == design) & ok
         out[design] = {}
         for column, *_ in TABLE_METRICS:
+            # A settling time applies to steps only; there NaN means "never settled".
+            mask = (designs == design) & ok & (steps if column == "settling_time_s" else True)
             if column not in columns or not np.any(mask):
                 continue
             values = np.asarray(columns[column], dtype=float)[mask]
@@ -95,6 +97,14 @@ def _fmt(value: Any) -> str:
     if isinstance(value, float):
         return f"{value:.4g}"
     return str(value)
+
+
+def _shown(metric: str, value: float) -> str:
+    """A metric's value in the unit of the worst-case table."""
+    for column, _, scale, unit in TABLE_METRICS:
+        if column == metric:
+            return f"{value * scale:.4g} {unit}".strip()
+    return _fmt(value)
 
 
 def certificate_counts(columns: Dict[str, np.ndarray]) -> Dict[str, int]:
@@ -265,13 +275,13 @@ def write_summary(table, spec: SweepSpec, directory: Path) -> Path:
         best, value = ranked[0]
         where = worst[best][metric][2]
         lines += ["", f"**In the worst case, {best} wins on `{metric}`**: its worst is "
-                      f"{_fmt(value)} (at {where}); "
-                  + "; ".join(f"{d}: {_fmt(v)}" for d, v in ranked[1:]) + ".", ""]
+                      f"{_shown(metric, value)} (at {where}); "
+                  + "; ".join(f"{d}: {_shown(metric, v)}" for d, v in ranked[1:]) + ".", ""]
         lines += ["Where each design's worst case occurs:", ""]
         for design in designs:
             entry = worst[design].get(metric)
             if entry:
-                lines.append(f"- {design}: `{metric}` = {_fmt(entry[0])} at {entry[2]} "
+                lines.append(f"- {design}: `{metric}` = {_shown(metric, entry[0])} at {entry[2]} "
                              f"(case `{entry[1]}`; `hls sweep --replay {directory} {entry[1]}` "
                              "runs it through the ROS graph)")
         lines.append("")
