@@ -46,6 +46,10 @@ def _spec(**extra):
     (_spec(grid={"case": ["case3"]}), "unknown case 'case3'"),
     (_spec(grid={"design_node.sample_time": [1e-3]}), "the sample times differ"),
     (_spec(grdi={}), "is not a sweep spec key (did you mean 'grid'?)"),
+    (_spec(grid={"ballscrew_sim.friction.static_n": [100.0]},
+           summary={"heatmap": ["ballscrew_sim.friction.static", "case"]}),
+     "summary.heatmap:ballscrew_sim.friction.static: is not a swept key"),
+    (_spec(summary={"rank_by": "overshoot"}), "is not a metric (did you mean 'overshoot_pct'?)"),
     (_spec(grid={"hls_controller.gains_source": ["design_json"],
                  "hls_controller.design_json_path": ["design.json"]}), "cannot run in a sweep"),
 ])

@@ -13,6 +13,7 @@ Format (YAML, values read as a ROS params file reads them, so ``1e-4`` is a floa
       seed: 0
       ballscrew_sim.plant.mass_kg: {uniform: [0.4, 0.6]}
       ballscrew_sim.friction.coulomb_n: {normal: [80.0, 8.0]}
+    summary: {rank_by: overshoot_pct, heatmap: [ballscrew_sim.friction.static_n, ballscrew_sim.plant.mass_kg]}
 
 Keys are ``NODE.PARAMETER`` with the node names of ``config/scenarios.yaml`` and the dotted
 parameter names of the node's params file. Distributions: ``uniform: [low, high]``,
@@ -70,7 +71,9 @@ class SweepSpec:
     random : dict of {str: (str, list)}
         ``NODE.PARAMETER`` -> (distribution, its arguments).
     summary : dict
-        Options of ``summary.md`` (``rank_by``: the metric the worst case is ranked by).
+        Options of ``summary.md``: ``rank_by``, the metric the worst case is ranked by;
+        ``heatmap``, the two swept keys of the heatmaps' axes (default: the first two
+        numeric ones).
     source : str
         The spec file, for messages.
     """
@@ -201,8 +204,22 @@ def parse_spec(document: Any, source: str = "<spec>", base_dir: Optional[Path] =
     summary = document.get("summary") or {}
     if not isinstance(summary, Mapping):
         raise _fail(f"{source}:summary", f"must be a mapping, got {summary!r}")
-    check_known(summary, ("rank_by",), what="summary option", source=f"{source}:summary",
+    check_known(summary, ("rank_by", "heatmap"), what="summary option", source=f"{source}:summary",
                 error=SweepSpecError)
+    heatmap = summary.get("heatmap")
+    if heatmap is not None:
+        swept = set(grid) | set(draws)
+        if (not isinstance(heatmap, list) or len(heatmap) != 2
+                or not all(isinstance(k, str) for k in heatmap)):
+            raise _fail(f"{source}:summary.heatmap", f"must be two swept keys, got {heatmap!r}")
+        check_known(heatmap, sorted(swept), what="swept key", source=f"{source}:summary.heatmap",
+                    error=SweepSpecError)
+    rank_by = summary.get("rank_by")
+    if rank_by is not None:
+        from ..report import SIGNAL_METRICS
+
+        check_known([rank_by], SIGNAL_METRICS, what="metric", source=f"{source}:summary.rank_by",
+                    error=SweepSpecError)
     return SweepSpec(base["case"], base["scenario"], params_files,
                      None if duration is None else float(duration),
                      {str(k): list(v) for k, v in grid.items()}, samples, seed, draws,

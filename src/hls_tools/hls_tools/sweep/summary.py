@@ -128,6 +128,10 @@ def certificate_counts(columns: Dict[str, np.ndarray]) -> Dict[str, int]:
 
 
 def _numeric_keys(spec: SweepSpec, columns: Dict[str, np.ndarray]) -> List[str]:
+    """The heatmaps' two axes: ``summary.heatmap``, else the first two numeric swept keys."""
+    chosen = spec.summary.get("heatmap")
+    if chosen:
+        return [k for k in chosen if k in columns and columns[k].dtype != object]
     keys = [k for k in spec.swept_keys if k not in SELECTORS and k in columns
             and columns[k].dtype != object and len(np.unique(columns[k][~np.isnan(columns[k])])) > 1]
     return keys[:2]
