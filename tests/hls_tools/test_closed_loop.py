@@ -86,3 +86,19 @@ def test_bad_inputs_are_refused():
         simulate_closed_loop(g, PlantParameters(), np.array([R0_M, R0_M, R0_M, np.nan]))
     with pytest.raises(ControllerError, match="reference_velocity_m_s"):
         simulate_closed_loop(g, PlantParameters(), np.full(10, R0_M), np.zeros(9))
+
+
+def test_a_given_anti_windup_gain_gives_the_same_run_and_a_wrong_shape_is_refused():
+    from hls_controller.discrete_controller import DiscreteController
+
+    g = gains("case2")
+    options = ControllerOptions(current_limit_a=0.3)
+    ref = step_reference(3000, 2e-3)
+    plain = simulate_closed_loop(g, PlantParameters(), ref, options=options)
+    gain = DiscreteController(g, options).anti_windup_gain
+    assert np.any(gain != 0.0)
+    given = simulate_closed_loop(g, PlantParameters(), ref, options=options, anti_windup_gain=gain)
+    assert plain["saturated"].sum() > 10
+    assert np.array_equal(plain["command_a"], given["command_a"])
+    with pytest.raises(ControllerError, match="anti_windup_gain must have shape"):
+        simulate_closed_loop(g, PlantParameters(), ref, options=options, anti_windup_gain=gain[:1])

@@ -85,7 +85,8 @@ def simulate_closed_loop(gains: ControllerGains, plant: PlantParameters, referen
                          options: Optional[ControllerOptions] = None, *,
                          controller_state: Optional[np.ndarray] = None,
                          plant_state: Optional[np.ndarray] = None,
-                         noise_m: Optional[np.ndarray] = None) -> Dict[str, np.ndarray]:
+                         noise_m: Optional[np.ndarray] = None,
+                         anti_windup_gain: Optional[np.ndarray] = None) -> Dict[str, np.ndarray]:
     """Run the closed loop for ``len(reference_m)`` control periods.
 
     Parameters
@@ -106,6 +107,9 @@ def simulate_closed_loop(gains: ControllerGains, plant: PlantParameters, referen
     noise_m : ndarray, shape (N,), optional
         Measurement noise per step [m]; default ``noise_sequence(plant, N)``, the sequence
         the simulator node draws.
+    anti_windup_gain : ndarray, shape (n,), optional
+        ``DiscreteController(gains, options).anti_windup_gain``, when the caller has it (a
+        sweep runs many cases on one design: the gain takes longer than a short run).
 
     Returns
     -------
@@ -136,14 +140,23 @@ def simulate_closed_loop(gains: ControllerGains, plant: PlantParameters, referen
     noise = noise_sequence(plant, n) if noise_m is None else _per_step("noise_m", noise_m, n)
     # DiscreteController builds the anti-windup gain and feed-forward vector exactly as the
     # node does.
-    controller = DiscreteController(gains, options)
-    if controller_state is not None:
-        controller.set_state(controller_state)
-    x = controller.state
+    if anti_windup_gain is None:
+        controller = DiscreteController(gains, options)
+        if controller_state is not None:
+            controller.set_state(controller_state)
+        x = controller.state
+        anti_windup_gain = controller.anti_windup_gain
+    else:
+        anti_windup_gain = np.ascontiguousarray(anti_windup_gain, dtype=np.float64)
+        if anti_windup_gain.shape != (gains.n_states,):
+            raise ControllerError(f"anti_windup_gain must have shape ({gains.n_states},), got "
+                                  f"{anti_windup_gain.shape}")
+        x = (np.zeros(gains.n_states) if controller_state is None
+             else np.array(controller_state, dtype=np.float64).reshape(gains.n_states))
     state = new_state(plant) if plant_state is None else np.array(plant_state, dtype=np.float64)
     record = np.zeros((n, _RECORD_SIZE))
     _run(state, plant.to_array(), noise, x, gains.a, gains.b, gains.c, gains.d,
-         controller.anti_windup_gain, options.feedforward.to_array(), options.current_limit_a,
+         anti_windup_gain, options.feedforward.to_array(), options.current_limit_a,
          options.anti_windup_code, reference, velocity, record)
     return {
         "t_s": record[:, _T].copy(),

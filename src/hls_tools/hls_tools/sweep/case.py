@@ -21,6 +21,8 @@ nothing here and cannot be swept (:data:`ROS_ONLY_PARAMETERS`).
 """
 from __future__ import annotations
 
+import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -34,6 +36,7 @@ from ballscrew_sim.plant import PlantParameters
 from hls_common.stamps import ns_to_s
 from hls_common.topics import JOINT_NAME
 from hls_controller.controller_config import ControllerNodeConfig, ReferenceNodeConfig
+from hls_controller.discrete_controller import DiscreteController
 from hls_controller.gains import ControllerGains
 from hls_controller.references import trajectory_points
 from hls_controller.trajectory import ReferenceTrajectory, TrajectoryCursor
@@ -96,13 +99,13 @@ class CaseInputs:
     parameters: Dict[str, Dict[str, Any]]
     values: Dict[str, Any] = field(default_factory=dict)
 
-    @property
+    @functools.cached_property
     def case_id(self) -> str:
         """16 hex digits of the SHA-256 of the loop's parameters and duration: the same
         inputs give the same id in every sweep (what a resumed sweep skips)."""
         return _digest({"duration_s": self.duration_s, "parameters": self.parameters})
 
-    @property
+    @functools.cached_property
     def design_key(self) -> str:
         """Id of what the design and the gains depend on (cases sharing it share a design)."""
         controller = self.parameters[CONTROLLER_NODE]
@@ -262,12 +265,11 @@ def n_steps(inputs: CaseInputs, plant: PlantParameters) -> int:
 
 
 def case_signals(inputs: CaseInputs, design: CaseDesign,
-                 reference_cache: Optional[Dict[str, Tuple[np.ndarray, np.ndarray]]] = None
-                 ) -> Dict[str, np.ndarray]:
+                 reference_cache: Optional[Dict[Any, Any]] = None) -> Dict[str, np.ndarray]:
     """The fused closed loop of one case (:func:`hls_tools.closed_loop.simulate_closed_loop`).
 
-    ``reference_cache`` (keyed by the reference's inputs) spares re-evaluating the same
-    trajectory for every case of a chunk.
+    ``reference_cache`` (a chunk's dict) spares re-evaluating the same trajectory and the
+    same anti-windup gain for every case of a chunk.
     """
     plant = plant_parameters(inputs)
     controller = _controller_config(inputs)
@@ -287,7 +289,15 @@ def case_signals(inputs: CaseInputs, design: CaseDesign,
         raise SweepError(
             f"the design's sample_time ({design.gains.sample_time_s:g} s) differs from "
             f"{SIM_NODE}.control_period_s ({plant.control_period_s:g} s); sweep both together")
-    return simulate_closed_loop(design.gains, plant, r, rv, controller.options)
+    gain = None
+    if reference_cache is not None:
+        key = ("anti-windup", design.key, _digest(dataclasses.asdict(controller.options)))
+        gain = reference_cache.get(key)
+        if gain is None:
+            gain = reference_cache[key] = DiscreteController(design.gains,
+                                                             controller.options).anti_windup_gain
+    return simulate_closed_loop(design.gains, plant, r, rv, controller.options,
+                                anti_windup_gain=gain)
 
 
 def diverged(signals: Mapping[str, np.ndarray]) -> bool:
@@ -305,7 +315,7 @@ def diverged(signals: Mapping[str, np.ndarray]) -> bool:
 
 def run_case(inputs: CaseInputs, design: CaseDesign,
              options: ReportOptions = ReportOptions(),
-             reference_cache: Optional[Dict[str, Tuple[np.ndarray, np.ndarray]]] = None
+             reference_cache: Optional[Dict[Any, Any]] = None
              ) -> Dict[str, Any]:
     """One row of the sweep's results.
 
