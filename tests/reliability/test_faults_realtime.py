@@ -95,7 +95,12 @@ def test_killing_the_simulator_trips_the_watchdog_and_the_bag_keeps_every_step(
     seen = {round(s / PERIOD_S) for _, s, _, _ in probe.measurements}
     gaps = [(int(a), int(b)) for a, b in zip(steps[:-1], steps[1:]) if b - a != 1]
     assert steps[0] == 0 and not gaps, f"the bag misses measurements: first {steps[0]}, gaps {gaps[:5]}"
-    assert steps[-1] == max(seen), "the bag lost the last measurements before the kill"
+    # The sample on the wire when SIGKILL lands may reach one reader and not another: DDS
+    # sends it to each reader separately, and a dead writer repairs nothing. Every sample
+    # before it is in the bag.
+    assert steps[-1] >= max(seen) - 1, (
+        f"the bag lost the last measurements before the kill: bag up to {steps[-1]}, "
+        f"the probe saw {max(seen)}")
     rows = bag_messages(bag, "/ballscrew/controller_state")
     row_steps = [round(m.data[0] / PERIOD_S) for _, m in rows]
     probe_steps = {round(r["stamp_s"] / PERIOD_S) for _, r in probe.rows}
