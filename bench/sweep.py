@@ -10,8 +10,11 @@ A step sweep of 2,000 cases (one design; Fs, Fc on a grid, the mass drawn) is ru
   started and warmed up beforehand (imports and compiled kernels loaded), results written
   to Parquet as in ``hls sweep``; the design task is inside the timed run.
 
-Figures: cases/s of each, the 2-worker scaling efficiency ``rate2 / (2 rate1)``, and the
-per-case overhead of a worker's case against the bare loop and against the serial case.
+Figures: cases/s of each, the 2-worker scaling efficiency ``rate2 / (2 rate1)``, the
+per-case overhead of a worker's case against the bare loop and against the serial case, and
+how that overhead splits: the wall time a worker spends outside its cases (Dask's own
+scheduling, transfer, the Parquet writes, the start) and how much slower the same case runs
+inside a worker process than in this one.
 """
 from __future__ import annotations
 
@@ -45,7 +48,10 @@ def _bare_loop_s(cases) -> float:
     from hls_tools.sweep.case import (_controller_config, _reference_config, case_design,
                                       lockstep_reference, n_steps, plant_parameters)
 
+    from hls_controller.discrete_controller import DiscreteController
+
     design = case_design(cases[0])
+    gain = DiscreteController(design.gains, _controller_config(cases[0]).options).anti_windup_gain
     prepared = []
     for inputs in cases:
         plant = plant_parameters(inputs)
@@ -56,7 +62,7 @@ def _bare_loop_s(cases) -> float:
     simulate_closed_loop(design.gains, *prepared[0][:3], prepared[0][3])     # compiled
     start = time.perf_counter()
     for plant, r, rv, options in prepared:
-        simulate_closed_loop(design.gains, plant, r, rv, options)
+        simulate_closed_loop(design.gains, plant, r, rv, options, anti_windup_gain=gain)
     return (time.perf_counter() - start) / len(prepared)
 
 
@@ -77,10 +83,12 @@ def _dask_rate(cases, spec, workers: int, directory: Path) -> float:
         start = time.perf_counter()
         run_cases(cases, store, workers=workers, scheduler=cluster.scheduler_address)
         wall = time.perf_counter() - start
-        assert store.read().num_rows == len(cases)
+        table = store.read()
+        assert table.num_rows == len(cases)
+        in_cases = sum(table.column("wall_time_s").to_pylist())
     finally:
         cluster.close()
-    return len(cases) / wall
+    return len(cases) / wall, in_cases / (wall * workers)
 
 
 def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
@@ -101,8 +109,8 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
     serial_s = (time.perf_counter() - start) / len(subset)
     assert all(r["error"] is None for r in rows), rows[0]["error"]
     with tempfile.TemporaryDirectory() as tmp:
-        rate1 = _dask_rate(cases, spec, 1, Path(tmp))
-        rate2 = _dask_rate(cases, spec, 2, Path(tmp))
+        rate1, busy1 = _dask_rate(cases, spec, 1, Path(tmp))
+        rate2, busy2 = _dask_rate(cases, spec, 2, Path(tmp))
     efficiency = rate2 / (2.0 * rate1)
     worker_case_s = 1.0 / rate1
     figures = [
@@ -118,6 +126,13 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
                extra={"cases": n}),
         Figure("sweep", "scaling efficiency, 2 workers", 100.0 * efficiency, "%",
                target=">= 80", met=efficiency >= 0.8, command=COMMAND),
+        Figure("sweep", "Dask's own share of a worker's wall time, 1 worker",
+               100.0 * (1.0 - busy1), "%", target="<= 10", met=1.0 - busy1 <= 0.10,
+               command=COMMAND, extra={"two_workers_pct": 100.0 * (1.0 - busy2),
+                                       "note": "wall time not spent inside the cases: "
+                                               "scheduling, transfer, Parquet writes, start"}),
+        Figure("sweep", "a case inside a worker vs in process",
+               100.0 * (busy1 * worker_case_s / serial_s - 1.0), "%", command=COMMAND),
         Figure("sweep", "per-case overhead of Dask vs serial cases",
                100.0 * (worker_case_s / serial_s - 1.0), "%", target="<= 10",
                met=worker_case_s / serial_s - 1.0 <= 0.10, command=COMMAND),

@@ -203,3 +203,17 @@ def test_the_store_writes_whole_parts_and_knows_what_is_done(tmp_path):
     (store.path / "part-broken.parquet").write_bytes(b"not parquet")
     with pytest.raises(Exception, match="part-broken.parquet: not a readable results part"):
         store.done_case_ids()
+
+
+def test_a_packed_chunk_unpacks_into_the_same_cases():
+    from hls_tools.sweep.engine import pack_chunk, unpack_chunk
+
+    cases = _cases(_spec(grid={"case": ["case2", "pid"]},
+                         random={"samples": 3, "ballscrew_sim.plant.mass_kg": {"uniform": [0.4, 0.6]},
+                                 "ballscrew_sim.encoder.noise_seed": {"randint": [0, 5]}}))
+    base, deltas = pack_chunk(cases)
+    assert sum(len(d) for _, diff, _ in deltas for d in diff.values()) < 5 * len(cases)
+    again = unpack_chunk(base, deltas)
+    assert [c.parameters for c in again] == [c.parameters for c in cases]
+    assert [c.case_id for c in again] == [c.case_id for c in cases]
+    assert [c.values for c in again] == [c.values for c in cases]

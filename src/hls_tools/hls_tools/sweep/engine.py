@@ -18,7 +18,7 @@ import math
 import sys
 import time
 from dataclasses import dataclass
-from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, TextIO, Tuple
+from typing import Any, Callable, Dict, Iterator, List, Mapping, Optional, Sequence, TextIO, Tuple
 
 from ..report import ReportOptions
 from .case import (CONTROLLER_NODE, DESIGN_NODE, OFFLINE_GAINS_SOURCES, REFERENCE_NODE, SIM_NODE,
@@ -27,7 +27,7 @@ from .errors import SweepError
 from .store import ResultsStore
 
 __all__ = ["CHUNK_SECONDS", "STEP_COST_S", "DesignFailure", "validate_case", "chunks",
-           "run_chunk", "design_task", "SweepProgress", "run_cases", "run_serial"]
+           "pack_chunk", "unpack_chunk", "run_chunk", "design_task", "SweepProgress", "run_cases", "run_serial"]
 
 #: Work per task [s] of an estimated cost: 50 ms makes Dask's ~2 ms per task 4 %.
 CHUNK_SECONDS = 0.2
@@ -107,6 +107,29 @@ def _period(inputs: CaseInputs) -> float:
     return float(inputs.parameters[SIM_NODE]["control_period_s"])
 
 
+def pack_chunk(cases: Sequence[CaseInputs]) -> Tuple[Dict[str, Dict[str, Any]], List[Tuple[Any, ...]]]:
+    """A chunk as it travels to a worker: the first case's parameters once, and for each case
+    only what differs from them (``(duration_s, {node: {param: value}}, values)``). Sending
+    every case's ~120 parameters would cost more than running it."""
+    base = cases[0].parameters
+    deltas = []
+    for inputs in cases:
+        diff = {node: {k: v for k, v in params.items()
+                       if k not in base[node] or base[node][k] != v
+                       or type(base[node][k]) is not type(v)}
+                for node, params in inputs.parameters.items()}
+        deltas.append((inputs.duration_s, {n: d for n, d in diff.items() if d}, inputs.values))
+    return base, deltas
+
+
+def unpack_chunk(base: Mapping[str, Mapping[str, Any]], deltas: Sequence[Tuple[Any, ...]]
+                 ) -> List[CaseInputs]:
+    """The cases of :func:`pack_chunk`'s output."""
+    return [CaseInputs(duration, {node: {**params, **diff.get(node, {})}
+                                  for node, params in base.items()}, dict(values))
+            for duration, diff, values in deltas]
+
+
 def design_task(inputs: CaseInputs) -> Any:
     """A Dask task: :func:`case_design`, or a :class:`DesignFailure` saying why not."""
     try:
@@ -115,9 +138,12 @@ def design_task(inputs: CaseInputs) -> Any:
         return DesignFailure(inputs.design_key, f"design failed: {exc}")
 
 
-def run_chunk(design: Any, cases: Sequence[CaseInputs],
-              options: ReportOptions = ReportOptions()) -> List[Dict[str, Any]]:
-    """A Dask task: the rows of ``cases`` (one design), in order."""
+def run_chunk(design: Any, cases: Any, options: ReportOptions = ReportOptions()
+              ) -> List[Dict[str, Any]]:
+    """A Dask task: the rows of ``cases`` (one design; a sequence of CaseInputs or the
+    output of :func:`pack_chunk`), in order."""
+    if isinstance(cases, tuple):
+        cases = unpack_chunk(*cases)
     if isinstance(design, DesignFailure):
         return [_failed_row(inputs, design.error) for inputs in cases]
     cache: Dict[str, Any] = {}
@@ -236,7 +262,7 @@ def run_cases(cases: Sequence[CaseInputs], store: ResultsStore, *, workers: int,
             firsts.setdefault(key, group[0])
         designs = {key: client.submit(design_task, inputs, key=f"design-{key}", pure=False)
                    for key, inputs in firsts.items()}
-        futures = [client.submit(run_chunk, designs[key], group, options, pure=False)
+        futures = [client.submit(run_chunk, designs[key], pack_chunk(group), options, pure=False)
                    for key, group in planned]
         for future in as_completed(futures):
             rows = future.result()
