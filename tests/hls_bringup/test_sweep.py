@@ -81,7 +81,7 @@ def test_a_sweep_runs_on_an_external_scheduler_and_its_workers(tmp_path):
 
 @pytest.mark.timeout(300)
 def test_a_killed_sweep_keeps_what_finished_and_a_rerun_computes_only_the_rest(tmp_path):
-    spec = _write_spec(tmp_path / "spec.yaml", samples=150, duration_s=1.0)
+    spec = _write_spec(tmp_path / "spec.yaml", samples=150, duration_s=0.5)
     out = tmp_path / "out"
     command = [sys.executable, "-m", "hls_bringup.cli", "sweep", str(spec), "--out", str(out),
                "--workers", "1", "--quiet"]
@@ -111,9 +111,10 @@ def test_a_killed_sweep_keeps_what_finished_and_a_rerun_computes_only_the_rest(t
 @pytest.mark.ros
 @pytest.mark.timeout(400)
 def test_a_replayed_case_gives_the_rows_metrics_through_the_ros_graph(tmp_path):
+    # Case 2 takes the design node's gains; the PID path is checked offline
+    # (tests/hls_tools/test_sweep.py), one ROS run is enough here.
     spec = _write_spec(tmp_path / "spec.yaml", samples=1, duration_s=0.5,
-                       grid={"case": ["case2", "pid"],
-                             "ballscrew_sim.friction.static_n": [130.0]})
+                       grid={"case": ["case2"], "ballscrew_sim.friction.static_n": [130.0]})
     out = tmp_path / "out"
     result = _hls("sweep", str(spec), "--out", str(out), "--workers", "1", "--quiet")
     assert result.returncode == 0, result.stderr

@@ -4,6 +4,7 @@ until SIGINT/SIGTERM and the orderly stop (:func:`run_node`)."""
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import os
 import sys
 from typing import TYPE_CHECKING, Any, Callable, List, Optional, Tuple, Type
@@ -11,7 +12,11 @@ from typing import TYPE_CHECKING, Any, Callable, List, Optional, Tuple, Type
 if TYPE_CHECKING:  # pragma: no cover
     from .signals import ShutdownSignals
 
-__all__ = ["check_command_line", "refuse_unknown_overrides", "run_node"]
+__all__ = ["STOP_DEADLINE_S", "check_command_line", "refuse_unknown_overrides", "run_node"]
+
+#: Wall time the orderly stop of a node (after its finish hook) may take [s]; beyond it the
+#: process prints its threads' stacks and exits 1. Below the 15 s that `hls run` waits.
+STOP_DEADLINE_S = 10.0
 
 
 def check_command_line(argv: Optional[List[str]], prog: str, description: str,
@@ -98,8 +103,13 @@ def run_node(args: Optional[List[str]], prog: str, description: str, params_file
                 if finish is not None:
                     finish(node, executor, signals)
             finally:
+                # A stop that hangs (seen once in ~50 lockstep runs, in the simulator after
+                # its SIGINT) prints every thread's stack and exits 1 instead of hanging
+                # until a supervisor's SIGKILL: the log then says where it hung.
+                faulthandler.dump_traceback_later(STOP_DEADLINE_S, exit=True)
                 stop_node(node, executor)
                 executor.shutdown()
     finally:
         rclpy.try_shutdown()
+        faulthandler.cancel_dump_traceback_later()
     return 0
