@@ -16,7 +16,7 @@ import numpy as np
 from .errors import ControllerConfigError, ControllerError, SampleTimeMismatch
 from .validation import positive_float
 
-__all__ = ["ControllerGains", "CONTROLLER_GAIN_PARAMETERS", "SAMPLE_TIME_RTOL", "gains_from_params",
+__all__ = ["INPUT_LAYOUTS", "ControllerGains", "CONTROLLER_GAIN_PARAMETERS", "SAMPLE_TIME_RTOL", "gains_from_params",
            "check_sample_time"]
 
 #: Relative tolerance between a design's sample time and the controller's period: equal up
@@ -28,6 +28,20 @@ SAMPLE_TIME_RTOL = 1e-9
 CONTROLLER_GAIN_PARAMETERS = ("controller.a", "controller.b", "controller.c", "controller.d",
                               "controller.n_states", "controller.n_inputs",
                               "controller.n_outputs", "controller.sample_time")
+
+
+#: Controller inputs by their number m: the error form of a 1-DOF controller (position, or
+#: position and velocity), and a two-degree-of-freedom controller, which also sees the
+#: reference itself (its prefilter part): ``u = C x + D [e, e_vel, r, r_vel]``.
+INPUT_LAYOUTS = {
+    1: ("position_error_m",),
+    2: ("position_error_m", "velocity_error_m_s"),
+    4: ("position_error_m", "velocity_error_m_s", "reference_m", "reference_velocity_m_s"),
+}
+
+
+def _layouts_text() -> str:
+    return "; ".join(f"{m}: [{', '.join(names)}]" for m, names in INPUT_LAYOUTS.items())
 
 
 def _matrix(name: str, value: Any, shape: Tuple[int, int]) -> np.ndarray:
@@ -52,8 +66,10 @@ class ControllerGains:
     ----------
     a : array_like, shape (n, n)
     b : array_like, shape (n, m)
-        Inputs ``[position_error_m, velocity_error_m_s]`` (m = 2) or ``[position_error_m]``
-        (m = 1).
+        Inputs by :data:`INPUT_LAYOUTS`: ``[position_error_m]`` (m = 1),
+        ``[position_error_m, velocity_error_m_s]`` (m = 2), or for a two-degree-of-freedom
+        controller ``[position_error_m, velocity_error_m_s, reference_m,
+        reference_velocity_m_s]`` (m = 4).
     c : array_like, shape (1, n)
         Output current [A].
     d : array_like, shape (1, m)
@@ -83,9 +99,9 @@ class ControllerGains:
         n = a.shape[0]
         d = np.asarray(self.d, dtype=np.float64)
         m = d.size
-        if m not in (1, 2):
-            raise ControllerError(f"controller.d must be 1x1 or 1x2 (inputs [position_error_m"
-                                  f"(, velocity_error_m_s)]), got {m} entries")
+        if m not in INPUT_LAYOUTS:
+            raise ControllerError(f"controller.d must have 1, 2 or 4 entries (inputs "
+                                  f"{_layouts_text()}), got {m} entries")
         object.__setattr__(self, "a", _matrix("controller.a", a, (n, n)))
         object.__setattr__(self, "b", _matrix("controller.b", self.b, (n, m)))
         object.__setattr__(self, "c", _matrix("controller.c", self.c, (1, n)))
@@ -113,8 +129,9 @@ class ControllerGains:
                 raise ControllerError(f"{name} must be a non-negative integer, got {value!r}")
         if n_outputs != 1:
             raise ControllerError(f"controller.n_outputs must be 1 (motor current), got {n_outputs}")
-        if n_inputs not in (1, 2):
-            raise ControllerError(f"controller.n_inputs must be 1 or 2, got {n_inputs}")
+        if n_inputs not in INPUT_LAYOUTS:
+            raise ControllerError(f"controller.n_inputs must be 1, 2 or 4 ({_layouts_text()}), "
+                                  f"got {n_inputs}")
         n, m = int(n_states), int(n_inputs)
         if n == 0:  # a static gain: leftover state-space entries mean a parameter set of the wrong size
             for name, values in (("controller.a", a), ("controller.b", b), ("controller.c", c)):

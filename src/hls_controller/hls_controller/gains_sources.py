@@ -104,7 +104,7 @@ def pid_from_design_values(values: Mapping[str, Any], rule: PidRule,
         raise GainsUnavailable(f"design revision {revision}: {', '.join(missing)} not set")
     crossover = crossover_rad_s if crossover_rad_s > 0.0 else values["analysis.crossover_rad_s"]
     return _pid(values, crossover, values["controller.sample_time"],
-                values["controller.n_inputs"] == 2, rule, revision, "pid")
+                values["controller.n_inputs"] in (2, 4), rule, revision, "pid")
 
 
 #: Where the standalone PID finds the nominal plant: the design node's defaults file.

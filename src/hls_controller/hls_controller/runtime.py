@@ -81,8 +81,8 @@ class ControllerRuntime:
         self.use_reference_velocity = as_bool("use_reference_velocity", use_reference_velocity)
         self.bumpless = as_bool("bumpless", bumpless)
         self._controller: Optional[DiscreteController] = None
-        self._error = np.zeros(2)
-        self._error1 = np.zeros(1)
+        # One input vector per layout (gains.INPUT_LAYOUTS), reused every update.
+        self._inputs = {m: np.zeros(m) for m in (1, 2, 4)}
         self.counters = RuntimeCounters()
         # array.array so the node can hand it to Float64MultiArray.data without a copy.
         self.row = array.array("d", bytes(8 * len(cs.FIELDS)))
@@ -286,19 +286,20 @@ class ControllerRuntime:
             revision = -1.0
         else:
             revision = float(controller.gains.revision)
-            two_inputs = controller.n_inputs == 2
-            if not (math.isfinite(e_pos) and (math.isfinite(e_vel) or not two_inputs)):
+            m = controller.n_inputs
+            if not (math.isfinite(e_pos) and (math.isfinite(e_vel) or m == 1)):
                 counters.measurement_faults += 1
                 u_sat = self._last_command
                 u_unsat, u_ff = u_sat, 0.0
             else:
-                if two_inputs:
-                    error = self._error
-                    error[1] = e_vel
-                else:
-                    error = self._error1
-                error[0] = e_pos
-                u_unsat, u_sat, u_ff = controller.update(error, rv)
+                inputs = self._inputs[m]
+                inputs[0] = e_pos
+                if m > 1:
+                    inputs[1] = e_vel
+                if m == 4:
+                    inputs[2] = r
+                    inputs[3] = rv
+                u_unsat, u_sat, u_ff = controller.update(inputs, rv)
                 revision = float(controller.gains.revision)
         saturated = u_sat != u_unsat
         if saturated:

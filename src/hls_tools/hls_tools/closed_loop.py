@@ -56,8 +56,11 @@ def _run(plant_state, p, noise_m, x, a, b, c, d, l_aw, ff, current_limit_a, anti
         e_pos = reference_m[k] - y
         e_vel = rv - v
         error[0] = e_pos
-        if n_inputs == 2:
+        if n_inputs > 1:
             error[1] = e_vel
+        if n_inputs == 4:  # a two-degree-of-freedom controller sees the reference too
+            error[2] = reference_m[k]
+            error[3] = rv
         u_unsat, u_sat, u_ff = kernel.controller_step(x, a, b, c, d, l_aw, error, ff, rv,
                                                       current_limit_a, anti_windup)
         record[k, _Y] = y
