@@ -111,10 +111,11 @@ def test_a_killed_sweep_keeps_what_finished_and_a_rerun_computes_only_the_rest(t
 @pytest.mark.ros
 @pytest.mark.timeout(400)
 def test_a_replayed_case_gives_the_rows_metrics_through_the_ros_graph(tmp_path):
-    # Case 2 takes the design node's gains; the PID path is checked offline
-    # (tests/hls_tools/test_sweep.py), one ROS run is enough here.
+    # The 2-DOF case: the design node serves a four-input controller, which the controller
+    # node runs on the reference as well as the errors; the 1-DOF Case 2 path is checked
+    # against ROS runs by the golden bags and the lockstep graph tests. One ROS run here.
     spec = _write_spec(tmp_path / "spec.yaml", samples=1, duration_s=0.5,
-                       grid={"case": ["case2"], "ballscrew_sim.friction.static_n": [130.0]})
+                       grid={"case": ["case2_2dof"], "ballscrew_sim.friction.static_n": [130.0]})
     out = tmp_path / "out"
     result = _hls("sweep", str(spec), "--out", str(out), "--workers", "1", "--quiet")
     assert result.returncode == 0, result.stderr

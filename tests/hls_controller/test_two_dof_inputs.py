@@ -80,7 +80,7 @@ def test_a_switch_between_two_and_four_inputs_is_bumpless():
 def test_gains_of_an_unknown_layout_are_refused_naming_the_layouts():
     with pytest.raises(ControllerError, match=r"controller.n_inputs must be 1, 2 or 4 .*"
                                               r"4: \[position_error_m, velocity_error_m_s, "
-                                              r"reference_m, reference_velocity_m_s\]"):
+                                              r"reference_change_m, reference_velocity_m_s\]"):
         ControllerGains.from_flat([0.0], [0.0] * 3, [0.0], [0.0] * 3, 1, 3, 1, 1e-4)
     four = ControllerGains.from_flat([0.5], [1.0, 0.0, 2.0, 0.0], [1.0], [0.1, 0.0, 0.2, 0.0],
                                      1, 4, 1, 1e-4)

@@ -29,6 +29,8 @@ cases:
     design_node: {weight.preset: case2}
   eq9:     # W(s) = (10s+10)/(0.01s+1)·1/s, Eq. 9
     design_node: {weight.preset: eq9}
+  case2_2dof:   # beyond the paper: Case 2's W and Q^1/2 with a 2-DOF prefilter (hls_design.two_dof)
+    design_node: {weight.preset: case2, two_dof.enabled: true}
   pid:     # the baseline: PID with anti-windup tuned to the Case-2 crossover
     design_node: {weight.preset: case2}
     hls_controller: {gains_source: pid}

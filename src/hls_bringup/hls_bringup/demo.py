@@ -18,15 +18,15 @@ import time
 from pathlib import Path
 from typing import List, Optional
 
-DEFAULT_RUNS = [("case1", "step"), ("case2", "step"), ("pid", "step"),
-                ("case1", "ramp"), ("case2", "ramp"), ("pid", "ramp")]
+DEFAULT_RUNS = [("case1", "step"), ("case2", "step"), ("pid", "step"), ("case2_2dof", "step"),
+                ("case1", "ramp"), ("case2", "ramp"), ("pid", "ramp"), ("case2_2dof", "ramp")]
 
 
 def _design_report(out: Path) -> None:
     from hls_design import cli as design_cli
 
     out.mkdir(parents=True, exist_ok=True)
-    for preset in ("case1", "case2", "eq9"):
+    for preset in ("case1", "case2", "eq9", "case2_2dof"):
         buf = io.StringIO()
         with contextlib.redirect_stdout(buf):
             code = design_cli.main(["--preset", preset, "--json"])
@@ -44,7 +44,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("runs/latest"),
                         help="link to the results (a new runs/<timestamp>/ directory is created)")
     parser.add_argument("--runs", nargs="*", default=None, metavar="CASE/SCENARIO",
-                        help="subset of runs, e.g. case2/step (default: Case 1, Case 2, PID x step, ramp)")
+                        help="subset of runs, e.g. case2/step (default: Case 1, Case 2, PID, Case 2 2-DOF x step, ramp)")
     args = parser.parse_args(argv)
     from hls_tools.report import main as report_main
     from .runner import RunError, run_scenario
@@ -55,7 +55,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     root.mkdir(parents=True, exist_ok=False)
     t0 = time.monotonic()
     print(f"hls demo: writing {root}", file=sys.stderr)
-    print("[1] design report (case1, case2, eq9)", file=sys.stderr)
+    print("[1] design report (case1, case2, eq9, case2_2dof)", file=sys.stderr)
     _design_report(root / "design")
     bags = []
     for i, (case, scenario) in enumerate(runs, start=2):

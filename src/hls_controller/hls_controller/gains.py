@@ -32,11 +32,15 @@ CONTROLLER_GAIN_PARAMETERS = ("controller.a", "controller.b", "controller.c", "c
 
 #: Controller inputs by their number m: the error form of a 1-DOF controller (position, or
 #: position and velocity), and a two-degree-of-freedom controller, which also sees the
-#: reference itself (its prefilter part): ``u = C x + D [e, e_vel, r, r_vel]``.
+#: reference (its prefilter part): ``u = C x + D [e, e_vel, r - r0, r_vel]``, with ``r0``
+#: the reference when the controller took over. The loop is linear and has integral action,
+#: so the offset r0 changes nothing but the start: from the zero state, a controller fed the
+#: absolute position (0.05 m at mid stroke, 50 times the step) would start far from its
+#: equilibrium.
 INPUT_LAYOUTS = {
     1: ("position_error_m",),
     2: ("position_error_m", "velocity_error_m_s"),
-    4: ("position_error_m", "velocity_error_m_s", "reference_m", "reference_velocity_m_s"),
+    4: ("position_error_m", "velocity_error_m_s", "reference_change_m", "reference_velocity_m_s"),
 }
 
 
@@ -68,7 +72,7 @@ class ControllerGains:
     b : array_like, shape (n, m)
         Inputs by :data:`INPUT_LAYOUTS`: ``[position_error_m]`` (m = 1),
         ``[position_error_m, velocity_error_m_s]`` (m = 2), or for a two-degree-of-freedom
-        controller ``[position_error_m, velocity_error_m_s, reference_m,
+        controller ``[position_error_m, velocity_error_m_s, reference_change_m,
         reference_velocity_m_s]`` (m = 4).
     c : array_like, shape (1, n)
         Output current [A].

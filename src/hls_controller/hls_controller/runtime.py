@@ -83,6 +83,8 @@ class ControllerRuntime:
         self._controller: Optional[DiscreteController] = None
         # One input vector per layout (gains.INPUT_LAYOUTS), reused every update.
         self._inputs = {m: np.zeros(m) for m in (1, 2, 4)}
+        # r0 of a two-degree-of-freedom controller (INPUT_LAYOUTS): None until its first update.
+        self._reference_origin: Optional[float] = None
         self.counters = RuntimeCounters()
         # array.array so the node can hand it to Float64MultiArray.data without a copy.
         self.row = array.array("d", bytes(8 * len(cs.FIELDS)))
@@ -140,6 +142,9 @@ class ControllerRuntime:
         """
         if self.control_period_s is not None:
             check_sample_time(gains, self.control_period_s)
+        latest = None if self._controller is None else self._controller.latest_gains
+        if gains.n_inputs == 4 and (latest is None or latest.n_inputs != 4):
+            self._reference_origin = None       # r0 is the reference when it takes over
         if self._controller is None:
             controller = DiscreteController(gains, self._options)
             if self.counters.updates > 0:
@@ -237,6 +242,7 @@ class ControllerRuntime:
         """Zero the controller state and the command; hold the next measured position."""
         if self._controller is not None:
             self._controller.reset()
+        self._reference_origin = None
         self._cursor = None
         self._reference = None
         self._reference_velocity = 0.0
@@ -297,7 +303,9 @@ class ControllerRuntime:
                 if m > 1:
                     inputs[1] = e_vel
                 if m == 4:
-                    inputs[2] = r
+                    if self._reference_origin is None:
+                        self._reference_origin = r
+                    inputs[2] = r - self._reference_origin
                     inputs[3] = rv
                 u_unsat, u_sat, u_ff = controller.update(inputs, rv)
                 revision = float(controller.gains.revision)

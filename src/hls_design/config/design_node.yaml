@@ -36,3 +36,16 @@ design_node:
       # Fail when the continuous crossover exceeds this fraction of the Nyquist frequency
       # pi/sample_time (0.2: at least 10 samples per crossover period).
       max_crossover_fraction: 0.2
+    # Two-degree-of-freedom loop shaping (hls_design.two_dof; Skogestad & Postlethwaite
+    # 9.4.3): a prefilter designed with the feedback so that the step follows a reference
+    # model. Off: the paper's 1-DOF design. On: the controller takes the inputs
+    # [position_error_m, velocity_error_m_s, reference_m, reference_velocity_m_s].
+    two_dof:
+      enabled: false
+      rho: 2.0                     # weight of model matching against robustness, >= 0
+      reference_model:             # T_ref = wn^2/(s^2 + 2 zeta wn s + wn^2), or 1/(tau s + 1)
+        natural_frequency_rad_s: 300.0   # about 20 ms to 2 %, 1 A for 1 mm (within the 2 A limit)
+        damping: 1.0                     # critically damped: no overshoot
+        time_constant_s: 0.0             # > 0: the first-order model instead
+      reduced_order: 6             # states kept of K = [K1 K2] (order 6: no truncation; 4 leaves
+                                   # the step stuck 14 µm short by friction)

@@ -23,6 +23,7 @@ from .blas import limit_blas_threads
 from .design import PARAMETER_NAMES, design_from_params
 from .errors import DesignError
 from .params import DESIGN_NODE_NAME, check_known, default_params
+from .two_dof import DESIGN_PRESETS
 from .weights import WEIGHT_PRESETS
 
 __all__ = ["build_parser", "main"]
@@ -36,8 +37,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--params", metavar="FILE.yaml",
                         help="ROS 2 params file; its design_node (or /**) section overrides "
                              "the package defaults")
-    parser.add_argument("--preset", choices=sorted(WEIGHT_PRESETS),
-                        help="weight preset (sets weight.preset)")
+    parser.add_argument("--preset", choices=sorted([*WEIGHT_PRESETS, *DESIGN_PRESETS]),
+                        help="weight preset (sets weight.preset), or a design preset "
+                             "(case2_2dof: Case 2 with the two-degree-of-freedom block on)")
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="NAME=VALUE",
                         help="override one parameter, VALUE in YAML syntax "
@@ -77,7 +79,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         if args.params:
             params.update(load_ros_params(args.params, DESIGN_NODE_NAME))
         if args.preset:
-            params["weight.preset"] = args.preset
+            params.update(DESIGN_PRESETS.get(args.preset, {"weight.preset": args.preset}))
         for text in args.overrides:
             name, value = _parse_override(text)
             params[name] = value

@@ -20,12 +20,14 @@ from .analysis import (LoopMargins, closed_loop_poles, frequency_grid, loop_gain
                        loop_margins, ncf_margin)
 from .discretise import (COMPUTATION_DELAYS, DISCRETISATION_METHODS, add_output_delay,
                          discretise, sample_plant)
-from .errors import ReductionError, SampleRateError
+from .errors import DesignError, ReductionError, SampleRateError
 from .params import (check_known, default_params, require_choice, require_float,
                      require_float_list, require_int)
 from .plant import NominalPlant, ballscrew_plant, output_names
 from .reduction import ReducedController, balanced_truncation
 from .synthesis import NcfSynthesis, ncf_synthesis, shaped_plant
+from .two_dof import (TwoDofDesign, TwoDofSpec, model_matching_error, two_dof_final_controller,
+                      two_dof_synthesis)
 from .weights import WeightSpec, q_sqrt_matrix
 
 __all__ = [
@@ -54,6 +56,12 @@ PARAMETER_NAMES: Tuple[str, ...] = (
     "discretisation.method",
     "discretisation.computation_delay",
     "checks.max_crossover_fraction",
+    "two_dof.enabled",
+    "two_dof.rho",
+    "two_dof.reference_model.natural_frequency_rad_s",
+    "two_dof.reference_model.damping",
+    "two_dof.reference_model.time_constant_s",
+    "two_dof.reduced_order",
 )
 
 #: Read-only outputs served by design_node (docs/architecture.md), in serving order.
@@ -92,6 +100,9 @@ class DesignSpec:
         ``'none'``, ``'loop'`` or ``'controller'`` (see :mod:`hls_design.discretise`).
     max_crossover_fraction : float
         Largest allowed continuous crossover as a fraction of π/T, in (0, 1].
+    two_dof : TwoDofSpec or None
+        The two-degree-of-freedom design (:mod:`hls_design.two_dof`), None for the paper's
+        1-DOF design (``two_dof.enabled: false``).
     """
 
     plant: NominalPlant
@@ -103,6 +114,9 @@ class DesignSpec:
     discretisation: str
     computation_delay: str
     max_crossover_fraction: float
+    two_dof: Optional[TwoDofSpec] = None
+    #: Inputs of a disabled two_dof block, kept so that to_params reproduces the file.
+    two_dof_inputs: Optional[TwoDofSpec] = None
 
     @classmethod
     def from_params(cls, params: Mapping[str, Any]) -> "DesignSpec":
@@ -130,6 +144,8 @@ class DesignSpec:
                                              COMPUTATION_DELAYS),
             max_crossover_fraction=require_float(params, "checks.max_crossover_fraction",
                                                  lower=0.0, upper=1.0),
+            two_dof=_two_dof(params, plant),
+            two_dof_inputs=TwoDofSpec.from_params({**params, "two_dof.enabled": True}),
         )
 
     def to_params(self) -> Dict[str, Any]:
@@ -145,6 +161,8 @@ class DesignSpec:
             "discretisation.computation_delay": self.computation_delay,
             "checks.max_crossover_fraction": self.max_crossover_fraction,
         })
+        inputs = self.two_dof or self.two_dof_inputs or TwoDofSpec()
+        params.update(inputs.to_params(enabled=self.two_dof is not None))
         return params
 
     @property
@@ -156,6 +174,14 @@ class DesignSpec:
     def nyquist_rad_s(self) -> float:
         """π / T."""
         return math.pi / self.sample_time
+
+
+def _two_dof(params: Mapping[str, Any], plant: NominalPlant) -> Optional[TwoDofSpec]:
+    spec = TwoDofSpec.from_params(params)
+    if spec is not None and plant.outputs != "both":
+        raise DesignError("two_dof.enabled", "a two-degree-of-freedom design needs the outputs "
+                                             "[y, y'] (plant.outputs: both)")
+    return spec
 
 
 def _json_float(value: float) -> Optional[float]:
@@ -243,14 +269,27 @@ class DesignResult:
     discrete_closed_loop_poles: np.ndarray
     delay_samples_in_analysis: int
     design_time_s: float
+    two_dof: Optional[TwoDofDesign] = None
 
     @property
     def gamma_min(self) -> float:
-        return self.synthesis.gamma_min
+        """γ_min of the problem solved (the 2-DOF one when ``two_dof`` is set)."""
+        return (self.two_dof.synthesis if self.two_dof else self.synthesis).gamma_min
 
     @property
     def gamma(self) -> float:
-        return self.synthesis.gamma
+        return (self.two_dof.synthesis if self.two_dof else self.synthesis).gamma
+
+    @property
+    def feedback_continuous(self) -> ct.StateSpace:
+        """The feedback part of C (inputs ``[e, e_vel]``): C itself for a 1-DOF design, its
+        error columns for a 2-DOF one (the loop's stability and margins are its)."""
+        return self.controller_continuous[:, :2] if self.two_dof else self.controller_continuous
+
+    @property
+    def feedback_discrete(self) -> ct.StateSpace:
+        """:attr:`feedback_continuous` of the published discrete controller."""
+        return self.controller_discrete[:, :2] if self.two_dof else self.controller_discrete
 
     @property
     def controller_poles(self) -> np.ndarray:
@@ -268,9 +307,10 @@ class DesignResult:
     @property
     def input_names(self) -> Tuple[str, ...]:
         """Controller inputs, in order."""
-        return tuple(name.replace("position_m", "position_error_m")
-                     .replace("velocity_m_s", "velocity_error_m_s")
-                     for name in output_names(self.spec.plant.outputs))
+        errors = tuple(name.replace("position_m", "position_error_m")
+                       .replace("velocity_m_s", "velocity_error_m_s")
+                       for name in output_names(self.spec.plant.outputs))
+        return errors + (("reference_change_m", "reference_velocity_m_s") if self.two_dof else ())
 
     def served_parameters(self) -> Dict[str, Any]:
         """The design node's read-only outputs except ``design_revision`` and ``design_json``.
@@ -364,6 +404,18 @@ class DesignResult:
             "nyquist_rad_s": self.spec.nyquist_rad_s,
             "max_crossover_rad_s": self.spec.max_crossover_fraction * self.spec.nyquist_rad_s,
             "design_time_s": float(self.design_time_s),
+            "two_dof": None if self.two_dof is None else {
+                "rho": float(self.two_dof.synthesis.rho),
+                "gamma_min": float(self.two_dof.synthesis.gamma_min),
+                "gamma": float(self.two_dof.synthesis.gamma),
+                "gamma_min_1dof": float(self.synthesis.gamma_min),
+                "reference_model": _matrices(self.two_dof.synthesis.reference_model),
+                "dc_scaling": np.asarray(self.two_dof.synthesis.dc_scaling).tolist(),
+                "controller": _matrices(self.two_dof.synthesis.scaled_controller()),
+                "controller_reduced": _matrices(self.two_dof.reduced),
+                "model_matching_error_full": float(self.two_dof.model_matching_error_full),
+                "model_matching_error": float(self.two_dof.model_matching_error),
+            },
         }
 
     def to_json(self, **kwargs: Any) -> str:
@@ -427,10 +479,21 @@ def design(spec: DesignSpec) -> DesignResult:
                               input_parameter=spec.weight_parameter, output_parameter="q_sqrt")
     margin_full = ncf_margin(shaped, synthesis.controller)
 
-    reduction = balanced_truncation(synthesis.controller, spec.reduced_order)
-    shaped_poles = closed_loop_poles(shaped, reduction.system, +1)
-    controller = final_controller(reduction.system, weight, spec.q_sqrt)
-    continuous_poles = closed_loop_poles(plant, controller, -1)
+    two_dof = None
+    if spec.two_dof is None:
+        reduction = balanced_truncation(synthesis.controller, spec.reduced_order)
+        shaped_feedback = reduction.system
+        controller = final_controller(reduction.system, weight, spec.q_sqrt)
+        feedback = controller
+    else:
+        two_dof, reduction, controller = _two_dof_design(spec, shaped, weight)
+        margin_full = ncf_margin(shaped, two_dof.synthesis.feedback)
+        # K2, the truncated controller's y_s columns, and the error-form feedback: the
+        # loop's stability and margins are those of the feedback part alone.
+        shaped_feedback = reduction.system[:, 1:]
+        feedback = controller[:, :2]
+    shaped_poles = closed_loop_poles(shaped, shaped_feedback, +1)
+    continuous_poles = closed_loop_poles(plant, feedback, -1)
     worst = max(float(np.max(shaped_poles.real)), float(np.max(continuous_poles.real)))
     if worst >= 0.0:
         raise ReductionError(
@@ -441,14 +504,16 @@ def design(spec: DesignSpec) -> DesignResult:
             f"{np.array2string(reduction.hankel_singular_values, precision=4)}: keep more states",
             {"max_real_closed_loop_pole": worst,
              "hankel_singular_values": reduction.hankel_singular_values.tolist()})
-    margin_reduced = ncf_margin(shaped, reduction.system)
-    continuous_margins = loop_margins(loop_gain_function(controller, plant),
-                                      frequency_grid(plant, controller))
+    margin_reduced = ncf_margin(shaped, shaped_feedback)
+    continuous_margins = loop_margins(loop_gain_function(feedback, plant),
+                                      frequency_grid(plant, feedback))
 
     discrete = discretise(controller, spec.sample_time, spec.discretisation)
     published = add_output_delay(discrete) if spec.computation_delay == "controller" else discrete
     delay_samples = 0 if spec.computation_delay == "none" else 1
     analysed = published if spec.computation_delay != "loop" else add_output_delay(discrete)
+    if two_dof is not None:
+        analysed = analysed[:, :2]
     sampled = sample_plant(plant, spec.sample_time)
     discrete_poles = closed_loop_poles(sampled, analysed, -1)
     discrete_margins = loop_margins(loop_gain_function(analysed, sampled),
@@ -462,7 +527,27 @@ def design(spec: DesignSpec) -> DesignResult:
         continuous_margins=continuous_margins, discrete_margins=discrete_margins,
         continuous_closed_loop_poles=continuous_poles, discrete_closed_loop_poles=discrete_poles,
         delay_samples_in_analysis=delay_samples,
-        design_time_s=time.perf_counter() - started)
+        design_time_s=time.perf_counter() - started, two_dof=two_dof)
+
+
+def _two_dof_design(spec: DesignSpec, shaped: ct.StateSpace, weight: ct.StateSpace):
+    """``(TwoDofDesign, ReducedController, final 4-input controller)`` of ``spec.two_dof``."""
+    from .analysis import hinf_norm
+
+    block = spec.two_dof
+    reference = block.model()
+    synthesis = two_dof_synthesis(shaped, reference, block.rho, spec.gamma_factor,
+                                  tracked_outputs=(0,))
+    full = synthesis.scaled_controller()
+    reduction = balanced_truncation(full, block.reduced_order, parameter="two_dof.reduced_order")
+    error_full = hinf_norm(model_matching_error(shaped, full, reference))
+    error = hinf_norm(model_matching_error(shaped, reduction.system, reference))
+    if not math.isfinite(error):
+        raise ReductionError("two_dof.reduced_order",
+                             f"truncating the 2-DOF controller to {block.reduced_order} states "
+                             "destabilises the tracking loop; keep more states")
+    design = TwoDofDesign(synthesis, reduction.system, error_full, error)
+    return design, reduction, two_dof_final_controller(reduction.system, weight, spec.q_sqrt)
 
 
 def _check_sample_rate(spec: DesignSpec, margins: LoopMargins, discrete_poles: np.ndarray) -> None:

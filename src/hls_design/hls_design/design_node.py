@@ -61,6 +61,12 @@ INPUT_DESCRIPTIONS: Dict[str, str] = {
     "discretisation.method": "controller discretisation: tustin | zoh",
     "discretisation.computation_delay": "one-sample computation delay: none | loop | controller",
     "checks.max_crossover_fraction": "max continuous crossover as a fraction of pi/T, in (0, 1]",
+    "two_dof.enabled": "two-degree-of-freedom design (prefilter + feedback, 4-input controller): true | false",
+    "two_dof.rho": "2-DOF: weight rho of model matching against robustness, >= 0",
+    "two_dof.reference_model.natural_frequency_rad_s": "2-DOF: reference model natural frequency wn [rad/s], > 0",
+    "two_dof.reference_model.damping": "2-DOF: reference model damping zeta, > 0",
+    "two_dof.reference_model.time_constant_s": "2-DOF: > 0 selects the first-order model 1/(tau s + 1) [s]",
+    "two_dof.reduced_order": "2-DOF: states kept of K = [K1 K2] by balanced truncation",
 }
 
 _OUTPUT_TYPES = {

@@ -75,11 +75,11 @@ def write_design_plots(result: DesignResult, out_dir: Union[str, Path]) -> List[
     fig, ax = plt.subplots(figsize=(8, 5))
     ax.plot(omega, _db(disturbance_to_position_gain(result.plant, None, omega, k_f)),
             color="0.5", ls="--", label="open loop (no control)")
-    ax.plot(omega, _db(disturbance_to_position_gain(result.plant, result.controller_continuous,
+    ax.plot(omega, _db(disturbance_to_position_gain(result.plant, result.feedback_continuous,
                                                     omega, k_f)),
-            label=f"closed loop, C (order {result.controller_continuous.nstates})")
+            label=f"closed loop, C (order {result.feedback_continuous.nstates})")
     ax.plot(omega_d, _db(disturbance_to_position_gain(result.sampled_plant,
-                                                      result.controller_discrete, omega_d, k_f,
+                                                      result.feedback_discrete, omega_d, k_f,
                                                       delay)),
             ls="-.", label=f"sampled loop ({spec.discretisation})")
     _mark(ax, result)
@@ -92,14 +92,15 @@ def write_design_plots(result: DesignResult, out_dir: Union[str, Path]) -> List[
     full = final_controller(result.synthesis.controller, result.weight, spec.q_sqrt)
     units = ["A/m", "A/(m/s)"]
     fig, ax = plt.subplots(figsize=(8, 5))
-    gains = controller_gain(result.controller_continuous, omega)
+    gains = controller_gain(result.feedback_continuous, omega)
     gains_full = controller_gain(full, omega)
-    gains_d = controller_gain(result.controller_discrete, omega_d)
-    for index, name in enumerate(result.input_names):
+    gains_d = controller_gain(result.feedback_discrete, omega_d)
+    for index, name in enumerate(result.input_names[:2]):   # the feedback's inputs
         line, = ax.plot(omega, _db(gains[:, index]),
                         label=f"C{index + 1}: {name} -> current [dB re 1 {units[index]}]")
         ax.plot(omega, _db(gains_full[:, index]), color=line.get_color(), ls=":", lw=1,
-                label=f"C{index + 1} with full-order C∞ (order {full.nstates})")
+                label=(f"C{index + 1} of the 1-DOF design, full-order C∞" if result.two_dof
+                       else f"C{index + 1} with full-order C∞ (order {full.nstates})"))
         ax.plot(omega_d, _db(gains_d[:, index]), color=line.get_color(), ls="-.", lw=1,
                 label=f"C{index + 1} discrete ({spec.discretisation})")
     _mark(ax, result)
@@ -109,8 +110,8 @@ def write_design_plots(result: DesignResult, out_dir: Union[str, Path]) -> List[
     ax.legend(fontsize=7)
     written.append(_save(fig, out / "fig7_controller_gain.png"))
 
-    loop = loop_gain_function(result.controller_continuous, result.plant)(omega)
-    analysed = result.controller_discrete
+    loop = loop_gain_function(result.feedback_continuous, result.plant)(omega)
+    analysed = result.feedback_discrete
     loop_d = loop_gain_function(analysed, result.sampled_plant, delay)(omega_d)
     fig, (ax_mag, ax_phase) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     ax_mag.plot(omega, _db(loop), label="continuous L = C P")

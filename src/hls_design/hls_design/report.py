@@ -106,6 +106,23 @@ def compare_coefficients(ours: Sequence[float], paper: Sequence[float]) -> List[
     return out[::-1]
 
 
+def _two_dof_lines(result) -> List[str]:
+    block = result.spec.two_dof
+    syn = result.two_dof.synthesis
+    model = (f"1/({block.time_constant_s:g} s + 1)" if block.time_constant_s > 0.0 else
+             f"wn {block.natural_frequency_rad_s:g} rad/s, damping {block.damping:g}")
+    return [
+        f"2-DOF     (Hoyle, Limebeer & Vinnicombe; S&P 9.4.3) rho = {syn.rho:g}, T_ref: {model}; "
+        f"gamma_min = {syn.gamma_min:.5g}, gamma = {syn.gamma:.5g} (1-DOF gamma_min "
+        f"{result.synthesis.gamma_min:.5g})",
+        f"          ncf margin of the feedback b(Ps, K2) = {result.ncf_margin:.4f} (truncated: "
+        f"{result.ncf_margin_reduced:.4f}); model matching ||T_ry - T_ref||inf = "
+        f"{result.two_dof.model_matching_error_full:.4f} (truncated to {result.reduction.order} "
+        f"states: {result.two_dof.model_matching_error:.4f}); dc scaling "
+        f"{np.asarray(syn.dc_scaling).ravel()[0]:.4g}",
+    ]
+
+
 def _negative_feedback_c_inf(result: DesignResult, reduced: bool) -> ct.StateSpace:
     system = result.reduction.system if reduced else result.synthesis.controller
     return -system
@@ -134,19 +151,26 @@ def format_summary(result: DesignResult) -> str:
         f"1/gamma_min = {1 / syn.gamma_min:.4f}); reduced C_inf: {result.ncf_margin_reduced:.4f}",
         f"          Riccati relative residuals: X {residual_x:.1e}, Z {residual_z:.1e}",
     ]
-    for label, reduced in (("C_inf   (Eq. 18 form, -C_inf, order {n})", False),
-                           ("C_inf,r (Eq. 19 form, balanced truncation to order {n})", True)):
-        system = _negative_feedback_c_inf(result, reduced)
-        numerators, denominator = monic_transfer_coefficients(system)
-        lines.append(label.format(n=system.nstates) + ":")
-        for name, numerator in zip(result.input_names, numerators):
-            lines.append(f"    {name:>20}: ({format_polynomial(numerator)}) / ({format_polynomial(denominator)})")
-    lines.append(f"          Hankel singular values of C_inf: "
+    if result.two_dof is not None:
+        lines += _two_dof_lines(result)
+        final_label = (f"C = W·K_r(M [e; e_vel; r - r0; r_vel]) (2-DOF, order "
+                       f"{result.controller_continuous.nstates}), current [A]:")
+    else:
+        for label, reduced in (("C_inf   (Eq. 18 form, -C_inf, order {n})", False),
+                               ("C_inf,r (Eq. 19 form, balanced truncation to order {n})", True)):
+            system = _negative_feedback_c_inf(result, reduced)
+            numerators, denominator = monic_transfer_coefficients(system)
+            lines.append(label.format(n=system.nstates) + ":")
+            for name, numerator in zip(result.input_names, numerators):
+                lines.append(f"    {name:>20}: ({format_polynomial(numerator)}) / ({format_polynomial(denominator)})")
+        final_label = (f"C = W·(-C_inf,r)·Q^1/2 (Eq. 20 form, order "
+                       f"{result.controller_continuous.nstates}), negative feedback u = C (r - y), "
+                       "current [A]:")
+    lines.append(f"          Hankel singular values of {'K' if result.two_dof else 'C_inf'}: "
                  f"{np.array2string(result.reduction.hankel_singular_values, precision=4)}; "
                  f"truncation bound 2·sum(discarded) = {result.reduction.error_bound:.3g}")
     numerators, denominator = monic_transfer_coefficients(result.controller_continuous)
-    lines.append(f"C = W·(-C_inf,r)·Q^1/2 (Eq. 20 form, order {result.controller_continuous.nstates}), "
-                 "negative feedback u = C (r - y), current [A]:")
+    lines.append(final_label)
     for name, numerator in zip(result.input_names, numerators):
         lines.append(f"    {name:>20}: ({format_polynomial(numerator)}) / ({format_polynomial(denominator)})")
     poles = ", ".join(f"{v.real:.4g}" + (f"{v.imag:+.4g}j" if abs(v.imag) > 0 else "")

@@ -792,3 +792,151 @@ def two_dof_synthesis(shaped_plant: ct.StateSpace, reference_model: ct.StateSpac
 
 def _finite_or_none(value: float) -> Optional[float]:
     return float(value) if math.isfinite(value) else None
+
+
+# -- the design pipeline's side ------------------------------------------------------------
+
+@dataclass(frozen=True)
+class TwoDofSpec:
+    """The ``two_dof`` block of the design parameters (``config/design_node.yaml``).
+
+    Attributes
+    ----------
+    rho : float
+        ρ >= 0, weight of model matching against robust stability.
+    natural_frequency_rad_s, damping : float
+        Second-order reference model ``ωn²/(s² + 2ζωn s + ωn²)``.
+    time_constant_s : float
+        > 0: the first-order model ``1/(τ s + 1)`` instead (0: the second-order one).
+    reduced_order : int
+        Order of the truncated ``K = [K1 K2]``.
+    """
+
+    rho: float = 2.0
+    natural_frequency_rad_s: float = 300.0
+    damping: float = 1.0
+    time_constant_s: float = 0.0
+    reduced_order: int = 6
+
+    #: Dotted parameter names, in the order of the params file.
+    PARAMETERS = ("two_dof.enabled", "two_dof.rho", "two_dof.reference_model.natural_frequency_rad_s",
+                  "two_dof.reference_model.damping", "two_dof.reference_model.time_constant_s",
+                  "two_dof.reduced_order")
+
+    @classmethod
+    def from_params(cls, params) -> Optional["TwoDofSpec"]:
+        """The block from flat parameters; None when ``two_dof.enabled`` is false.
+
+        Raises
+        ------
+        DesignError
+            Naming the parameter.
+        """
+        from .params import require_float, require_int
+
+        enabled = params.get("two_dof.enabled", False)
+        if not isinstance(enabled, bool):
+            raise DesignError("two_dof.enabled", f"must be true or false, got {enabled!r}")
+        spec = cls(rho=require_float(params, "two_dof.rho", lower=0.0, lower_inclusive=True),
+                   natural_frequency_rad_s=require_float(
+                       params, "two_dof.reference_model.natural_frequency_rad_s", lower=0.0),
+                   damping=require_float(params, "two_dof.reference_model.damping", lower=0.0),
+                   time_constant_s=require_float(params, "two_dof.reference_model.time_constant_s",
+                                                 lower=0.0, lower_inclusive=True),
+                   reduced_order=require_int(params, "two_dof.reduced_order", lower=1))
+        return spec if enabled else None
+
+    def to_params(self, enabled: bool = True) -> dict:
+        return {"two_dof.enabled": enabled, "two_dof.rho": self.rho,
+                "two_dof.reference_model.natural_frequency_rad_s": self.natural_frequency_rad_s,
+                "two_dof.reference_model.damping": self.damping,
+                "two_dof.reference_model.time_constant_s": self.time_constant_s,
+                "two_dof.reduced_order": self.reduced_order}
+
+    def model(self) -> ct.StateSpace:
+        """T_ref of :func:`reference_model`."""
+        if self.time_constant_s > 0.0:
+            return reference_model(time_constant_s=self.time_constant_s)
+        return reference_model(natural_frequency_rad_s=self.natural_frequency_rad_s,
+                               damping=self.damping)
+
+
+def two_dof_final_controller(controller: ct.StateSpace, weight: ct.StateSpace,
+                             q_sqrt: np.ndarray, tracked_outputs: Sequence[int] = (0,)
+                             ) -> ct.StateSpace:
+    """The controller the runtime runs: ``u = W K(M [e; e_vel; r; r_vel])``.
+
+    ``K`` (inputs ``[r_s (p_r); y_s (p)]``, positive feedback on ``y_s``, the output of
+    :meth:`TwoDofSynthesis.scaled_controller` or its truncation) sees the shaped reference
+    ``r_s = S Q^½ [r; r_vel]`` and the shaped outputs ``y_s = Q^½ y`` with
+    ``y = [r - e; r_vel - e_vel]``, so ``M = [[0, S Q^½], [-Q^½, Q^½]]``. The result has the
+    input layout ``[position_error_m, velocity_error_m_s, reference_change_m,
+    reference_velocity_m_s]`` (hls_controller.gains.INPUT_LAYOUTS) and, with the reference
+    inputs at zero, is the feedback ``-W K2 Q^½`` of the error form.
+
+    Parameters
+    ----------
+    controller : StateSpace
+        K, m × (p_r + p), order n_k.
+    weight : StateSpace
+        W, m × m.
+    q_sqrt : ndarray, shape (p, p)
+        p = 2 (outputs ``[y, y']``).
+    tracked_outputs : sequence of int
+
+    Returns
+    -------
+    StateSpace
+        4 inputs, m outputs, states ``[x_K; x_W]``.
+    """
+    q = np.asarray(q_sqrt, dtype=float)
+    p = q.shape[0]
+    if p != 2:
+        raise DesignError("plant.outputs", "a two-degree-of-freedom design needs the outputs "
+                                           "[y, y'] (plant.outputs: both)")
+    selection = np.eye(p)[list(tracked_outputs)]
+    m_in = np.block([[np.zeros((len(tracked_outputs), p)), selection @ q], [-q, q]])
+    ak, bk, ck, dk = _abcd(controller)
+    aw, bw, cw, dw = _abcd(weight)
+    bk, dk = bk @ m_in, dk @ m_in
+    nk, nw = ak.shape[0], aw.shape[0]
+    a = np.block([[ak, np.zeros((nk, nw))], [bw @ ck, aw]])
+    b = np.vstack([bk, bw @ dk])
+    c = np.hstack([dw @ ck, cw])
+    d = dw @ dk
+    return ct.ss(a, b, c, d, name="C_2dof")
+
+
+def model_matching_error(shaped_plant: ct.StateSpace, scaled_controller: ct.StateSpace,
+                         reference_model: ct.StateSpace,
+                         tracked_outputs: Sequence[int] = (0,)) -> ct.StateSpace:
+    """``r -> S y_s - T_ref r`` of the loop of ``shaped_plant`` with an implemented controller
+    (inputs ``[r; y_s]``, e.g. the truncated :meth:`TwoDofSynthesis.scaled_controller`)."""
+    tracked = list(tracked_outputs)
+    response = _tracking_loop(shaped_plant, scaled_controller, len(tracked))[tracked, :]
+    return _difference(response, reference_model)
+
+
+@dataclass(frozen=True)
+class TwoDofDesign:
+    """What the design pipeline keeps of a 2-DOF design.
+
+    Attributes
+    ----------
+    synthesis : TwoDofSynthesis
+    reduced : StateSpace
+        The truncated ``K`` (inputs ``[r_s; y_s]``) the final controller is made from.
+    model_matching_error_full, model_matching_error : float
+        ``‖S T_ry - T_ref‖∞`` of the full and of the truncated controller.
+    """
+
+    synthesis: TwoDofSynthesis
+    reduced: ct.StateSpace
+    model_matching_error_full: float
+    model_matching_error: float
+
+
+#: Design presets beyond the weight presets (``hls design --preset``, the graph's cases):
+#: Case 2's W and Q^½ with the 2-DOF block's defaults, a critically damped reference model
+#: at 300 rad/s (a 1 mm step in about 20 ms to 2 %, without overshoot, within 1.2 A).
+DESIGN_PRESETS = {"case2_2dof": {"weight.preset": "case2", "two_dof.enabled": True}}

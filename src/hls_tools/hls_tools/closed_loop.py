@@ -59,7 +59,7 @@ def _run(plant_state, p, noise_m, x, a, b, c, d, l_aw, ff, current_limit_a, anti
         if n_inputs > 1:
             error[1] = e_vel
         if n_inputs == 4:  # a two-degree-of-freedom controller sees the reference too
-            error[2] = reference_m[k]
+            error[2] = reference_m[k] - reference_m[0]   # r - r0 (gains.INPUT_LAYOUTS)
             error[3] = rv
         u_unsat, u_sat, u_ff = kernel.controller_step(x, a, b, c, d, l_aw, error, ff, rv,
                                                       current_limit_a, anti_windup)

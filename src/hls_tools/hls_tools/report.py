@@ -135,7 +135,8 @@ def case_label(data: BagData) -> str:
     if source is not None and source != "design_node":
         used_design = False
     if isinstance(preset, str) and preset and used_design:
-        return PRESET_LABELS.get(preset, preset)
+        label = PRESET_LABELS.get(preset, preset)
+        return f"{label} 2-DOF" if data.design.get("two_dof") else label
     return _run_name(data.path)
 
 

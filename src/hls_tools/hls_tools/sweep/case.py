@@ -47,7 +47,7 @@ from .errors import SweepError
 
 __all__ = ["DESIGN_NODE", "SIM_NODE", "CONTROLLER_NODE", "REFERENCE_NODE", "LOOP_NODES",
            "ROS_ONLY_PARAMETERS", "CaseInputs", "CaseDesign", "case_design", "run_case",
-           "lockstep_reference", "case_signals"]
+           "lockstep_reference", "measurement_stamps", "case_signals"]
 
 DESIGN_NODE, SIM_NODE, CONTROLLER_NODE, REFERENCE_NODE = (
     "design_node", "ballscrew_sim", "hls_controller", "reference_node")
@@ -153,7 +153,8 @@ def _label(design_params: Mapping[str, Any], gains_source: str) -> str:
     from ..report import PRESET_LABELS
 
     preset = design_params.get("weight.preset", "custom")
-    return PRESET_LABELS.get(preset, str(preset))
+    label = PRESET_LABELS.get(preset, str(preset))
+    return f"{label} 2-DOF" if design_params.get("two_dof.enabled") is True else label
 
 
 def case_design(inputs: CaseInputs) -> CaseDesign:
@@ -240,14 +241,22 @@ def lockstep_reference(reference: ReferenceNodeConfig, controller: ControllerNod
         [[p] for p in points.positions_m], [[v] for v in points.velocities_m_s],
         controller.travel_min_m, controller.travel_max_m)
     cursor = TrajectoryCursor(trajectory)
-    period_ns = control_period_s * 1e9
+    stamps = measurement_stamps(n_steps, control_period_s)
     r = np.empty(n_steps)
     rv = np.empty(n_steps)
     for k in range(n_steps):
-        r[k], rv[k] = cursor.evaluate(ns_to_s(int(round(k * period_ns))))
+        r[k], rv[k] = cursor.evaluate(float(stamps[k]))
     if not controller.use_reference_velocity:
         rv[:] = 0.0
     return r, rv
+
+
+def measurement_stamps(n_steps: int, control_period_s: float) -> np.ndarray:
+    """The stamps of the simulator's measurements ``k = 0 .. n-1`` [s], shape (n_steps,):
+    ``k·Ts`` rounded to integer nanoseconds, as the node writes them, converted as every
+    reader converts stamps (the bag's time base, to the last bit)."""
+    period_ns = control_period_s * 1e9
+    return np.array([ns_to_s(int(round(k * period_ns))) for k in range(n_steps)])
 
 
 def _reference_config(inputs: CaseInputs) -> ReferenceNodeConfig:
@@ -296,8 +305,17 @@ def case_signals(inputs: CaseInputs, design: CaseDesign,
         if gain is None:
             gain = reference_cache[key] = DiscreteController(design.gains,
                                                              controller.options).anti_windup_gain
-    return simulate_closed_loop(design.gains, plant, r, rv, controller.options,
-                                anti_windup_gain=gain)
+    signals = simulate_closed_loop(design.gains, plant, r, rv, controller.options,
+                                   anti_windup_gain=gain)
+    key = ("stamps", n, plant.control_period_s)
+    stamps = None if reference_cache is None else reference_cache.get(key)
+    if stamps is None:
+        stamps = measurement_stamps(n, plant.control_period_s)
+        if reference_cache is not None:
+            reference_cache[key] = stamps
+    # The bag's time base: the same k·Ts as the loop's t_s, but stamped in nanoseconds.
+    signals["t_s"] = stamps
+    return signals
 
 
 def diverged(signals: Mapping[str, np.ndarray]) -> bool:
