@@ -30,6 +30,7 @@ BAD_INPUTS = [
     ({"gamma_factor": 0.5}, "gamma_factor", "> 1"),
     ({"gamma_factor": True}, "gamma_factor", "must be a number"),
     ({"gamma_factor": math.inf}, "gamma_factor", "finite"),
+    ({"gamma_factor": 8.195144448532023e153}, "gamma_factor", "must be <= 1e+06"),   # gamma^2 overflowed (fuzz)
     ({"sample_time": 0.0}, "sample_time", "> 0"),
     ({"sample_time": -1e-4}, "sample_time", "> 0"),
     ({"sample_time": math.nan}, "sample_time", "finite"),

@@ -25,7 +25,7 @@ from .params import (check_known, default_params, require_choice, require_float,
                      require_float_list, require_int)
 from .plant import NominalPlant, ballscrew_plant, output_names
 from .reduction import ReducedController, balanced_truncation
-from .synthesis import NcfSynthesis, ncf_synthesis, shaped_plant
+from .synthesis import MAX_GAMMA_FACTOR, NcfSynthesis, ncf_synthesis, shaped_plant
 from .two_dof import (TwoDofDesign, TwoDofSpec, model_matching_error, two_dof_final_controller,
                       two_dof_synthesis)
 from .weights import WeightSpec, q_sqrt_matrix
@@ -135,7 +135,7 @@ class DesignSpec:
             plant=plant,
             weight=weight,
             q_sqrt=q_sqrt,
-            gamma_factor=require_float(params, "gamma_factor", lower=1.0),
+            gamma_factor=require_float(params, "gamma_factor", lower=1.0, upper=MAX_GAMMA_FACTOR),
             reduced_order=require_int(params, "reduced_order", lower=1),
             sample_time=require_float(params, "sample_time", lower=0.0),
             discretisation=require_choice(params, "discretisation.method",

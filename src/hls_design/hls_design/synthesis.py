@@ -215,6 +215,11 @@ class NcfSynthesis:
                      name="observer_form")
 
 
+#: Largest gamma_factor taken: beyond it γ² overflows float64 (a fuzz test found 8e153), and
+#: a controller that far from optimal has no use.
+MAX_GAMMA_FACTOR = 1.0e6
+
+
 def ncf_synthesis(system: ct.StateSpace, gamma_factor: float = 1.1, *,
                   input_parameter: str = "weight",
                   output_parameter: str = "q_sqrt") -> NcfSynthesis:
@@ -243,8 +248,9 @@ def ncf_synthesis(system: ct.StateSpace, gamma_factor: float = 1.1, *,
         solution.
     """
     if isinstance(gamma_factor, bool) or not np.isscalar(gamma_factor) \
-            or not np.isfinite(gamma_factor) or gamma_factor <= 1.0:
-        raise DesignError("gamma_factor", f"must be a finite number > 1, got {gamma_factor!r}")
+            or not np.isfinite(gamma_factor) or not 1.0 < gamma_factor <= MAX_GAMMA_FACTOR:
+        raise DesignError("gamma_factor", f"must be a number in (1, {MAX_GAMMA_FACTOR:g}], "
+                                          f"got {gamma_factor!r}")
     check_stabilisable_detectable(system, input_parameter, output_parameter)
     a, b, c, d = _abcd(system)
     n = a.shape[0]

@@ -639,7 +639,7 @@ def _optimal_gamma(problem: _Problem, lower: float, upper: float) -> float:
             break
         upper *= 2.0
     else:  # pragma: no cover - an achieved norm is always feasible
-        raise DesignError("two_dof.gamma_factor", "no feasible gamma found for the 2-DOF problem")
+        raise DesignError("gamma_factor", "no feasible gamma found for the 2-DOF problem")
     lower = min(lower, upper)
     while upper - lower > _GAMMA_RTOL * upper:
         middle = 0.5 * (lower + upper)
@@ -655,7 +655,7 @@ def _central_controller(problem: _Problem, gamma: float) -> ct.StateSpace:
     pb = problem
     solution, why = _x_riccati(pb, gamma)
     if solution is None:
-        raise DesignError("two_dof.gamma_factor", f"no controller at gamma = {gamma:.6g}: {why}")
+        raise DesignError("gamma_factor", f"no controller at gamma = {gamma:.6g}: {why}")
     _, f, r = solution
     nw, ncon, nmeas = pb.b1.shape[1], pb.b2.shape[1], pb.c2.shape[0]
     f1, f2 = f[:nw], f[nw:]
@@ -705,10 +705,10 @@ def two_dof_synthesis(shaped_plant: ct.StateSpace, reference_model: ct.StateSpac
     Raises
     ------
     DesignError
-        Invalid input, naming it (``two_dof.rho``, ``two_dof.gamma_factor``,
+        Invalid input, naming it (``two_dof.rho``, ``gamma_factor``,
         ``two_dof.tracked_outputs``, ``two_dof.reference_model``, ``two_dof.match_dc``,
         ``two_dof.shaped_plant``); a controller that fails the closed-loop check
-        (``two_dof.gamma_factor``); a singular T_ry(0) for ``match_dc``
+        (``gamma_factor``); a singular T_ry(0) for ``match_dc``
         (``two_dof.match_dc``).
     """
     from .analysis import hinf_norm
@@ -717,7 +717,7 @@ def two_dof_synthesis(shaped_plant: ct.StateSpace, reference_model: ct.StateSpac
     if isinstance(gamma_factor, bool) or not np.isscalar(gamma_factor) \
             or not np.isreal(gamma_factor) or not np.isfinite(float(gamma_factor)) \
             or float(gamma_factor) <= 1.0:
-        raise DesignError("two_dof.gamma_factor",
+        raise DesignError("gamma_factor",
                           f"must be a finite number > 1, got {gamma_factor!r}")
     if not isinstance(match_dc, (bool, np.bool_)):
         raise DesignError("two_dof.match_dc", f"must be a bool, got {match_dc!r}")
@@ -763,7 +763,7 @@ def two_dof_synthesis(shaped_plant: ct.StateSpace, reference_model: ct.StateSpac
                        outputs=[f"u_s[{i}]" for i in range(m)], name="K")
     achieved = hinf_norm(_lower_lft(full, controller, pr + p, m))
     if not achieved <= gamma * (1.0 + _NORM_RTOL):
-        raise DesignError("two_dof.gamma_factor",
+        raise DesignError("gamma_factor",
                           f"the central controller at gamma = {gamma:.6g} gives a closed loop "
                           f"with H-infinity norm {achieved:.6g} (inf = unstable)",
                           {"gamma": gamma, "closed_loop_norm": _finite_or_none(achieved)})
