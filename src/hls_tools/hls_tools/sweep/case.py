@@ -41,8 +41,9 @@ from hls_controller.gains import ControllerGains
 from hls_controller.references import trajectory_points
 from hls_controller.trajectory import ReferenceTrajectory, TrajectoryCursor
 
+from .. import metrics
 from ..closed_loop import simulate_closed_loop
-from ..report import SIGNAL_METRICS, ReportOptions, RunSignals, signal_metrics
+from ..report import PRESET_LABELS, SIGNAL_METRICS, ReportOptions, RunSignals, signal_metrics
 from .errors import SweepError
 
 __all__ = ["DESIGN_NODE", "SIM_NODE", "CONTROLLER_NODE", "REFERENCE_NODE", "LOOP_NODES",
@@ -150,8 +151,6 @@ class CaseDesign:
 def _label(design_params: Mapping[str, Any], gains_source: str) -> str:
     if gains_source == "pid":
         return "PID"
-    from ..report import PRESET_LABELS
-
     preset = design_params.get("weight.preset", "custom")
     label = PRESET_LABELS.get(preset, str(preset))
     return f"{label} 2-DOF" if design_params.get("two_dof.enabled") is True else label
@@ -355,15 +354,15 @@ def run_case(inputs: CaseInputs, design: CaseDesign,
                 "nu_gap": None, "certified_stable": None, "diverged": None, "error": None})
     try:
         signals = case_signals(inputs, design, reference_cache)
-        run = RunSignals(label=design.label, name=inputs.case_id, bag=None, kind="",
+        # The signals hls report takes from a bag: true state, the controller's reference
+        # and command at the measurement stamps, the encoder position.
+        run = RunSignals(label=design.label, name=inputs.case_id, bag=None,
+                         kind=metrics.classify_reference(signals["t_s"], signals["reference_m"]),
                          time_s=signals["t_s"], position_m=signals["true_position_m"],
                          velocity_m_s=signals["true_velocity_m_s"],
                          reference_m=signals["reference_m"], current_time_s=signals["t_s"],
                          current_a=signals["command_a"],
                          encoder_position_m=signals["position_m"])
-        from .. import metrics as m
-
-        run = _with_kind(run, m.classify_reference(run.time_s, run.reference_m))
         found = signal_metrics(run, options)
         row.update({k: found[k] for k in SIGNAL_METRICS})
         row["reference_kind"] = found["reference_kind"]
@@ -383,8 +382,3 @@ def run_case(inputs: CaseInputs, design: CaseDesign,
     row["wall_time_s"] = time.perf_counter() - start
     return row
 
-
-def _with_kind(run: RunSignals, kind: str) -> RunSignals:
-    from dataclasses import replace
-
-    return replace(run, kind=kind)
