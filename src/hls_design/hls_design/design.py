@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 import control as ct
@@ -100,9 +100,9 @@ class DesignSpec:
         ``'none'``, ``'loop'`` or ``'controller'`` (see :mod:`hls_design.discretise`).
     max_crossover_fraction : float
         Largest allowed continuous crossover as a fraction of π/T, in (0, 1].
-    two_dof : TwoDofSpec or None
-        The two-degree-of-freedom design (:mod:`hls_design.two_dof`), None for the paper's
-        1-DOF design (``two_dof.enabled: false``).
+    two_dof_block : TwoDofSpec
+        The ``two_dof.*`` inputs (:mod:`hls_design.two_dof`); :attr:`two_dof` is the block
+        when it is enabled, None for the paper's 1-DOF design.
     """
 
     plant: NominalPlant
@@ -114,9 +114,12 @@ class DesignSpec:
     discretisation: str
     computation_delay: str
     max_crossover_fraction: float
-    two_dof: Optional[TwoDofSpec] = None
-    #: Inputs of a disabled two_dof block, kept so that to_params reproduces the file.
-    two_dof_inputs: Optional[TwoDofSpec] = None
+    two_dof_block: TwoDofSpec = field(default_factory=TwoDofSpec)
+
+    @property
+    def two_dof(self) -> Optional[TwoDofSpec]:
+        """The two-degree-of-freedom block when enabled, else None."""
+        return self.two_dof_block if self.two_dof_block.enabled else None
 
     @classmethod
     def from_params(cls, params: Mapping[str, Any]) -> "DesignSpec":
@@ -144,8 +147,7 @@ class DesignSpec:
                                              COMPUTATION_DELAYS),
             max_crossover_fraction=require_float(params, "checks.max_crossover_fraction",
                                                  lower=0.0, upper=1.0),
-            two_dof=_two_dof(params, plant),
-            two_dof_inputs=TwoDofSpec.from_params({**params, "two_dof.enabled": True}),
+            two_dof_block=_two_dof_block(params, plant),
         )
 
     def to_params(self) -> Dict[str, Any]:
@@ -161,8 +163,7 @@ class DesignSpec:
             "discretisation.computation_delay": self.computation_delay,
             "checks.max_crossover_fraction": self.max_crossover_fraction,
         })
-        inputs = self.two_dof or self.two_dof_inputs or TwoDofSpec()
-        params.update(inputs.to_params(enabled=self.two_dof is not None))
+        params.update(self.two_dof_block.to_params())
         return params
 
     @property
@@ -176,9 +177,9 @@ class DesignSpec:
         return math.pi / self.sample_time
 
 
-def _two_dof(params: Mapping[str, Any], plant: NominalPlant) -> Optional[TwoDofSpec]:
+def _two_dof_block(params: Mapping[str, Any], plant: NominalPlant) -> TwoDofSpec:
     spec = TwoDofSpec.from_params(params)
-    if spec is not None and plant.outputs != "both":
+    if spec.enabled and plant.outputs != "both":
         raise DesignError("two_dof.enabled", "a two-degree-of-freedom design needs the outputs "
                                              "[y, y'] (plant.outputs: both)")
     return spec

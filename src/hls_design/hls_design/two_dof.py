@@ -802,6 +802,8 @@ class TwoDofSpec:
 
     Attributes
     ----------
+    enabled : bool
+        False: the paper's 1-DOF design, the rest of the block unused.
     rho : float
         ρ >= 0, weight of model matching against robust stability.
     natural_frequency_rad_s, damping : float
@@ -812,20 +814,16 @@ class TwoDofSpec:
         Order of the truncated ``K = [K1 K2]``.
     """
 
+    enabled: bool = False
     rho: float = 2.0
     natural_frequency_rad_s: float = 300.0
     damping: float = 1.0
     time_constant_s: float = 0.0
     reduced_order: int = 6
 
-    #: Dotted parameter names, in the order of the params file.
-    PARAMETERS = ("two_dof.enabled", "two_dof.rho", "two_dof.reference_model.natural_frequency_rad_s",
-                  "two_dof.reference_model.damping", "two_dof.reference_model.time_constant_s",
-                  "two_dof.reduced_order")
-
     @classmethod
-    def from_params(cls, params) -> Optional["TwoDofSpec"]:
-        """The block from flat parameters; None when ``two_dof.enabled`` is false.
+    def from_params(cls, params) -> "TwoDofSpec":
+        """The block from flat parameters, validated whether enabled or not.
 
         Raises
         ------
@@ -837,17 +835,17 @@ class TwoDofSpec:
         enabled = params.get("two_dof.enabled", False)
         if not isinstance(enabled, bool):
             raise DesignError("two_dof.enabled", f"must be true or false, got {enabled!r}")
-        spec = cls(rho=require_float(params, "two_dof.rho", lower=0.0, lower_inclusive=True),
+        return cls(enabled=enabled,
+                   rho=require_float(params, "two_dof.rho", lower=0.0, lower_inclusive=True),
                    natural_frequency_rad_s=require_float(
                        params, "two_dof.reference_model.natural_frequency_rad_s", lower=0.0),
                    damping=require_float(params, "two_dof.reference_model.damping", lower=0.0),
                    time_constant_s=require_float(params, "two_dof.reference_model.time_constant_s",
                                                  lower=0.0, lower_inclusive=True),
                    reduced_order=require_int(params, "two_dof.reduced_order", lower=1))
-        return spec if enabled else None
 
-    def to_params(self, enabled: bool = True) -> dict:
-        return {"two_dof.enabled": enabled, "two_dof.rho": self.rho,
+    def to_params(self) -> dict:
+        return {"two_dof.enabled": self.enabled, "two_dof.rho": self.rho,
                 "two_dof.reference_model.natural_frequency_rad_s": self.natural_frequency_rad_s,
                 "two_dof.reference_model.damping": self.damping,
                 "two_dof.reference_model.time_constant_s": self.time_constant_s,

@@ -218,13 +218,17 @@ def plant_parameters(inputs: CaseInputs) -> PlantParameters:
 
 
 def lockstep_reference(reference: ReferenceNodeConfig, controller: ControllerNodeConfig,
-                       n_steps: int, control_period_s: float) -> Tuple[np.ndarray, np.ndarray]:
+                       n_steps: int, control_period_s: float,
+                       stamps_s: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray]:
     """The reference a lockstep run's controller uses at measurements ``k = 0 .. n-1``.
 
     The reference node publishes its profile once as a trajectory of stamp 0 (start at the
     first measurement, ``t_0 = 0``); the controller evaluates it at each measurement stamp
     ``k·Ts``, the stamp the simulator writes (integer nanoseconds), converted as the
     controller converts stamps. The same steps give the same floats.
+
+    ``stamps_s``, when given, are :func:`measurement_stamps` of these steps (a caller that
+    needs them too computes them once).
 
     Returns
     -------
@@ -240,11 +244,11 @@ def lockstep_reference(reference: ReferenceNodeConfig, controller: ControllerNod
         [[p] for p in points.positions_m], [[v] for v in points.velocities_m_s],
         controller.travel_min_m, controller.travel_max_m)
     cursor = TrajectoryCursor(trajectory)
-    stamps = measurement_stamps(n_steps, control_period_s)
-    r = np.empty(n_steps)
-    rv = np.empty(n_steps)
-    for k in range(n_steps):
-        r[k], rv[k] = cursor.evaluate(float(stamps[k]))
+    stamps = measurement_stamps(n_steps, control_period_s) if stamps_s is None else stamps_s
+    r = np.empty(stamps.size)
+    rv = np.empty(stamps.size)
+    for k, stamp in enumerate(stamps.tolist()):
+        r[k], rv[k] = cursor.evaluate(stamp)
     if not controller.use_reference_velocity:
         rv[:] = 0.0
     return r, rv
@@ -281,37 +285,31 @@ def case_signals(inputs: CaseInputs, design: CaseDesign,
     """
     plant = plant_parameters(inputs)
     controller = _controller_config(inputs)
-    reference = _reference_config(inputs)
     n = n_steps(inputs, plant)
-    key = _digest({"reference": inputs.parameters[REFERENCE_NODE], "n": n,
-                   "ts": plant.control_period_s,
-                   "travel": [controller.travel_min_m, controller.travel_max_m],
-                   "velocity": controller.use_reference_velocity})
-    cached = None if reference_cache is None else reference_cache.get(key)
-    if cached is None:
-        cached = lockstep_reference(reference, controller, n, plant.control_period_s)
-        if reference_cache is not None:
-            reference_cache[key] = cached
-    r, rv = cached
     if abs(design.gains.sample_time_s - plant.control_period_s) > 1e-9 * plant.control_period_s:
         raise SweepError(
             f"the design's sample_time ({design.gains.sample_time_s:g} s) differs from "
             f"{SIM_NODE}.control_period_s ({plant.control_period_s:g} s); sweep both together")
-    gain = None
-    if reference_cache is not None:
-        key = ("anti-windup", design.key, _digest(dataclasses.asdict(controller.options)))
-        gain = reference_cache.get(key)
-        if gain is None:
-            gain = reference_cache[key] = DiscreteController(design.gains,
-                                                             controller.options).anti_windup_gain
+    cache: Dict[Any, Any] = {} if reference_cache is None else reference_cache
+
+    def cached(key: Any, compute):
+        if key not in cache:
+            cache[key] = compute()
+        return cache[key]
+
+    stamps = cached(("stamps", n, plant.control_period_s),
+                    lambda: measurement_stamps(n, plant.control_period_s))
+    r, rv = cached(
+        ("reference", _digest({"reference": inputs.parameters[REFERENCE_NODE],
+                               "travel": [controller.travel_min_m, controller.travel_max_m],
+                               "velocity": controller.use_reference_velocity}), n,
+         plant.control_period_s),
+        lambda: lockstep_reference(_reference_config(inputs), controller, n,
+                                   plant.control_period_s, stamps))
+    gain = cached(("anti-windup", design.key, _digest(dataclasses.asdict(controller.options))),
+                  lambda: DiscreteController(design.gains, controller.options).anti_windup_gain)
     signals = simulate_closed_loop(design.gains, plant, r, rv, controller.options,
                                    anti_windup_gain=gain)
-    key = ("stamps", n, plant.control_period_s)
-    stamps = None if reference_cache is None else reference_cache.get(key)
-    if stamps is None:
-        stamps = measurement_stamps(n, plant.control_period_s)
-        if reference_cache is not None:
-            reference_cache[key] = stamps
     # The bag's time base: the same k·Ts as the loop's t_s, but stamped in nanoseconds.
     signals["t_s"] = stamps
     return signals
