@@ -282,6 +282,45 @@ def test_watchdog_stays_quiet_while_the_controller_has_no_gains(rclpy_context):
         controller.destroy_node()
 
 
+def test_watchdog_counts_silence_from_the_gains_not_from_a_gap_before_them(rclpy_context):
+    """A gap in the measurements while the design node computes, then gains: the watchdog
+    starts from the gains. It tripped at once on a loaded CI machine before (the last
+    measurement was 0.33 s older than the gains, at watchdog_timeout_s 0.05 s)."""
+    r = _ros()
+    Parameter = r["Parameter"]
+    controller = _controller(rclpy_context, [Parameter("design_node_name", value="late_design"),
+                                             Parameter("gains_retry_period_s", value=0.05),
+                                             Parameter("watchdog_timeout_s", value=0.2)])
+    bench = Bench(rclpy_context, controller)
+    late_design = None
+    try:
+        bench.wait_matched()
+        for k in range(5):
+            assert bench.measure(k * 1e-4, 0.05, 0.0) == 0.0
+        bench.spin_until(lambda: False, 0.6)  # three watchdog periods of silence, without gains
+        late_design = r["Node"]("late_design", context=rclpy_context)
+        late_design.declare_parameter("design_revision", 1)
+        for name, value in design("case2").served_parameters().items():
+            late_design.declare_parameter(name, value)
+        bench.executor.add_node(late_design)
+        assert bench.spin_until(lambda: controller.runtime.gains is not None, 10.0), \
+            [s.message for s in bench.diagnostics][-3:]
+        # The watchdog's 10 ms timer runs before the next measurement arrives, as on CI.
+        bench.spin_until(lambda: False, 0.05)
+        for k in range(5, 200):
+            bench.measure(k * 1e-4, 0.05, 0.0)
+        assert not any("watchdog" in s.message and s.level == r_diag().ERROR
+                       for s in bench.diagnostics)
+        # Armed all the same: silence after the gains trips it.
+        assert bench.spin_until(lambda: any("watchdog" in s.message and s.level == r_diag().ERROR
+                                            for s in bench.diagnostics), 2.0)
+    finally:
+        bench.close()
+        if late_design is not None:
+            late_design.destroy_node()
+        controller.destroy_node()
+
+
 def test_the_stamps_period_is_checked_against_control_period_s_and_missed_samples_are_not_a_mismatch(
         rclpy_context):
     """Measurements stamped every 1 ms at control_period_s 0.1 ms: an ERROR naming both. Missed

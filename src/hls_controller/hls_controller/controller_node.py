@@ -146,6 +146,10 @@ class ControllerNode(Node):
         self._request_future = None
         self._watchdog_tripped = False
         self._last_measurement_wall: Optional[float] = None
+        # When the first gains were installed: the watchdog counts silence from then at the
+        # earliest, since a gap before (a simulator starved while the design node computed, or
+        # measurements queued behind the gains fetch) ended no command.
+        self._watchdog_armed_wall: Optional[float] = None
         self._window = _Window()
 
         self._acquire_gains()
@@ -271,6 +275,8 @@ class ControllerNode(Node):
                                                   error=isinstance(exc, SampleTimeMismatch)))
             self._publish_diagnostics()
             return
+        if self._watchdog_armed_wall is None:
+            self._watchdog_armed_wall = time.perf_counter()
         self._publish_record()
         self._execute(self._gains.after_apply(gains, None, self._runtime.gains,
                                               while_running=running))
@@ -402,12 +408,13 @@ class ControllerNode(Node):
 
     def _check_watchdog(self) -> None:
         last = self._last_measurement_wall
+        armed = self._watchdog_armed_wall
         # Without gains the controller commands 0 A already: a gap then (a simulator starved
         # while the design node computes, at start) has nothing to stop.
-        if (self._watchdog_tripped or last is None or not self._watchdog_enabled()
-                or self._runtime.gains is None):
+        if (self._watchdog_tripped or last is None or armed is None
+                or not self._watchdog_enabled() or self._runtime.gains is None):
             return
-        silence = time.perf_counter() - last
+        silence = time.perf_counter() - max(last, armed)
         if silence > self._config.watchdog_timeout_s:
             self._watchdog_tripped = True
             self._command.data = 0.0
