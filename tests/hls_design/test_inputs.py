@@ -80,6 +80,17 @@ def test_stabilisability_errors_carry_the_modes():
     assert modes and all(abs(re) < 1e-6 and abs(im) < 1e-6 for re, im in modes)
 
 
+@pytest.mark.parametrize("rolloff_s", [0.05, 0.01, 0.003, 0.001])
+def test_a_fast_weight_roll_off_is_stabilisable(rolloff_s):
+    """W = 5 (s + 2) / (s (τ s + 1)) cancels nothing whatever τ is. The PBH test blamed
+    weight.numerator for τ <= 3 ms (an absolute tolerance on an unbalanced realisation);
+    found by hls tune."""
+    result = design_from_params({**CUSTOM, "weight.numerator": [5.0, 10.0],
+                                 "weight.denominator": [rolloff_s, 1.0, 0.0],
+                                 "sample_time": 1e-5})
+    assert result.gamma > 1.0
+
+
 def test_reduced_order_equal_to_full_keeps_the_controller():
     result = design_from_params({"reduced_order": 4})
     assert result.reduction.system.nstates == 4

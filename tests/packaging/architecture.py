@@ -30,6 +30,7 @@ ROSDEP_KEYS: Dict[str, str] = {
     "dask": "python3-dask",
     "distributed": "python3-distributed",
     "pyarrow": "python3-pyarrow",
+    "optuna": "python3-optuna",
 }
 
 #: Dependency tags that a package needs at run time.

@@ -16,6 +16,7 @@ SUBCOMMANDS: Dict[str, Tuple[str, str, str]] = {
     "report": ("hls_tools.report", "main", "metrics.json, figures and report.md from bags"),
     "demo": ("hls_bringup.demo", "main", "the paper's six runs through the graph + design report"),
     "sweep": ("hls_bringup.sweep", "main", "robustness sweep of cases on Dask: results.parquet, summary.md"),
+    "tune": ("hls_bringup.tune", "main", "designs tuned for the worst case of a sweep: best.yaml, Pareto plot"),
     "openloop": ("hls_tools.experiments", "openloop_main", "open-loop current experiments (§2.4)"),
     "spectrum": ("hls_tools.experiments", "spectrum_main", "position spectrum of a recorded run"),
     "identify": ("hls_tools.experiments", "identify_main", "fit Tustin friction to a sinusoidal run"),

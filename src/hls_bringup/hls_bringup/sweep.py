@@ -35,7 +35,7 @@ from hls_common.params_file import dump_params_file
 
 from .graph import GraphError, graph_description
 
-__all__ = ["base_parameters_for", "main", "replay_case"]
+__all__ = ["base_parameters_for", "spec_command_parser", "main", "replay_case"]
 
 
 def base_parameters_for(params_files: Sequence[Path]):
@@ -50,18 +50,26 @@ def base_parameters_for(params_files: Sequence[Path]):
     return base
 
 
-def _parser() -> argparse.ArgumentParser:
+def spec_command_parser(prog: str, doc: str, kind: str, readme_section: str
+                        ) -> argparse.ArgumentParser:
+    """The parser of a command that runs a spec on Dask (``hls sweep``, ``hls tune``): its
+    help, and the cluster's options ``--workers`` and ``--scheduler``."""
     parser = argparse.ArgumentParser(
-        prog="hls sweep", description=__doc__.split("\n\n")[0],
+        prog=prog, description=doc.split("\n\n")[0],
         formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog="Spec format: see `python -c 'import hls_tools.sweep.spec as s; help(s)'` or the "
-               "README's robustness section.")
-    parser.add_argument("spec", nargs="?", type=Path, help="the sweep spec (YAML)")
-    parser.add_argument("--out", type=Path, help="output directory (results.parquet, summary.md)")
+        epilog=f"Spec format: see `python -c 'import hls_tools.{kind}.spec as s; help(s)'` or the "
+               f"README's {readme_section} section.")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                         help="LocalCluster processes (default: the core count)")
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="connect to this Dask scheduler (tcp://host:port) instead")
+    return parser
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = spec_command_parser("hls sweep", __doc__, "sweep", "robustness")
+    parser.add_argument("spec", nargs="?", type=Path, help="the sweep spec (YAML)")
+    parser.add_argument("--out", type=Path, help="output directory (results.parquet, summary.md)")
     parser.add_argument("--replay", nargs=2, metavar=("DIR", "CASE_ID"),
                         help="run one case of DIR through the ROS graph and compare its metrics")
     parser.add_argument("--quiet", action="store_true", help="no progress line")

@@ -67,8 +67,17 @@ def shaped_plant(plant: ct.StateSpace, weight: ct.StateSpace, q_sqrt: np.ndarray
 
 
 def _uncovered_modes(a: np.ndarray, gain: np.ndarray, side: str) -> list:
-    """Eigenvalues with Re >= 0 that ``gain`` (B for 'input', C for 'output') cannot reach."""
+    """Eigenvalues with Re >= 0 that ``gain`` (B for 'input', C for 'output') cannot reach.
+
+    The PBH rank test is made on a diagonally balanced realisation (``T^-1 A T``,
+    ``T^-1 B``, T from :func:`scipy.linalg.matrix_balance`): reachability does not depend
+    on the state's scaling, but an absolute tolerance does. Unbalanced, the shaped plant
+    of a W with a fast roll-off (τ = 3 ms) failed the test with its integrators reachable.
+    """
     n = a.shape[0]
+    _, (state_scale, _) = sla.matrix_balance(a, permute=False, separate=True)
+    a = a / state_scale[:, None] * state_scale[None, :]
+    gain = gain / state_scale[:, None] if side == "input" else gain * state_scale[None, :]
     scale = max(1.0, np.linalg.norm(a, 2), np.linalg.norm(gain, 2))
     modes = []
     for eigenvalue in np.linalg.eigvals(a):

@@ -137,6 +137,10 @@ class CaseDesign:
         parameters, W, Q^½ and the controller in the certificate's coordinates.
     design_time_s : float
         Wall time of the synthesis and the gains [s].
+    analysis : dict
+        The design node's ``analysis.*`` values without the prefix (margins, crossover,
+        stability of the sampled loop) of the H∞ loop; empty for a PID, whose loop the design
+        node does not analyse.
     """
 
     key: str
@@ -146,6 +150,7 @@ class CaseDesign:
     ncf_margin: float
     certificate: Dict[str, Any]
     design_time_s: float
+    analysis: Dict[str, Any] = field(default_factory=dict)
 
 
 def _label(design_params: Mapping[str, Any], gains_source: str) -> str:
@@ -194,8 +199,10 @@ def case_design(inputs: CaseInputs) -> CaseDesign:
             margin, certificate = hinf_certificate(result)
     except ControllerError as exc:
         raise SweepError(f"{CONTROLLER_NODE}: {exc}") from exc
+    analysis = ({} if controller.gains_source == "pid" else
+                {k[len("analysis."):]: v for k, v in served.items() if k.startswith("analysis.")})
     return CaseDesign(inputs.design_key, _label(design_params, controller.gains_source), gains,
-                      gamma, margin, certificate, time.perf_counter() - start)
+                      gamma, margin, certificate, time.perf_counter() - start, analysis)
 
 
 def _controller_config(inputs: CaseInputs) -> ControllerNodeConfig:

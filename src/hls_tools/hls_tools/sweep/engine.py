@@ -27,7 +27,8 @@ from .errors import SweepError
 from .store import ResultsStore
 
 __all__ = ["CHUNK_SECONDS", "STEP_COST_S", "DesignFailure", "validate_case", "chunks",
-           "pack_chunk", "unpack_chunk", "run_chunk", "design_task", "SweepProgress", "run_cases", "run_serial"]
+           "pack_chunk", "unpack_chunk", "run_chunk", "design_task", "SweepProgress", "connect",
+           "run_cases", "run_serial"]
 
 #: Work per task [s] of an estimated cost: 50 ms makes Dask's ~2 ms per task 4 %.
 CHUNK_SECONDS = 0.2
@@ -211,7 +212,9 @@ class SweepProgress:
             self.stream.flush()
 
 
-def _client(workers: int, scheduler: Optional[str]):
+def connect(workers: int, scheduler: Optional[str]):
+    """``(client, cluster)``: a LocalCluster of ``workers`` processes and its client (stop
+    both), or a client of the scheduler at ``scheduler`` (cluster None)."""
     import logging
 
     from distributed import Client, LocalCluster
@@ -254,7 +257,7 @@ def run_cases(cases: Sequence[CaseInputs], store: ResultsStore, *, workers: int,
 
     start = time.perf_counter()
     planned = chunks(cases, workers)
-    client, cluster = _client(workers, scheduler)
+    client, cluster = connect(workers, scheduler)
     try:
         n_workers = len(client.scheduler_info().get("workers", {})) or workers
         firsts: Dict[str, CaseInputs] = {}

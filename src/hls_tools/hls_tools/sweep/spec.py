@@ -40,7 +40,7 @@ from hls_common.params_file import check_known, parse_ros_value
 from .case import LOOP_NODES, ROS_ONLY_PARAMETERS, CaseInputs
 from .errors import SweepSpecError
 
-__all__ = ["SweepSpec", "load_spec", "parse_spec", "expand", "DISTRIBUTIONS", "BaseParameters"]
+__all__ = ["SweepSpec", "load_spec", "read_spec_document", "parse_spec", "expand", "DISTRIBUTIONS", "BaseParameters"]
 
 #: ``(case, scenario) -> (duration_s, {node: complete flat parameters})``: the graph's
 #: parameters before the sweep's values (``hls_bringup`` layers them as ``hls run`` does).
@@ -226,18 +226,29 @@ def parse_spec(document: Any, source: str = "<spec>", base_dir: Optional[Path] =
                      dict(summary), source)
 
 
+def read_spec_document(path: Path, what: str = "sweep spec",
+                       error: type = SweepSpecError) -> Any:
+    """The YAML document of a spec file, values read as a params file reads them.
+
+    Raises
+    ------
+    SweepSpecError
+        (or ``error``) naming the file: unreadable or not YAML.
+    """
+    try:
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise error(str(path), f"cannot read the {what} ({exc.strerror})") from exc
+    try:
+        return parse_ros_value(text)
+    except Exception as exc:  # yaml.YAMLError
+        raise error(str(path), f"is not valid YAML: {exc}") from exc
+
+
 def load_spec(path: Path) -> SweepSpec:
     """Read and check a spec file (see :func:`parse_spec`)."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise SweepSpecError(str(path), f"cannot read the sweep spec ({exc.strerror})") from exc
-    try:
-        document = parse_ros_value(text)
-    except Exception as exc:  # yaml.YAMLError
-        raise SweepSpecError(str(path), f"is not valid YAML: {exc}") from exc
-    return parse_spec(document, str(path), path.parent)
+    return parse_spec(read_spec_document(path), str(path), path.parent)
 
 
 def _draw(rng: np.random.Generator, dist: str, args: Sequence[Any], n: int) -> List[Any]:
