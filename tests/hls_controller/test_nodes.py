@@ -453,6 +453,43 @@ def test_gains_source_can_change_while_running(rclpy_context, tmp_path):
         controller.destroy_node()
 
 
+def test_a_live_design_change_between_1_dof_and_2_dof_is_bumpless(rclpy_context):
+    """The design node's two_dof.enabled switched on and off while the controller runs: the
+    controller follows each design revision (2 inputs, then 4, then 2) and each first command
+    of a new layout continues from the last one."""
+    from hls_design.design_node import DesignNode
+    r = _ros()
+    Parameter = r["Parameter"]
+    designer = DesignNode(context=rclpy_context)
+    controller = _controller(rclpy_context, [Parameter("gains_retry_period_s", value=0.1)])
+    bench = Bench(rclpy_context, controller, designer)
+    try:
+        bench.wait_matched()
+        assert bench.spin_until(lambda: controller.runtime.gains is not None, 30.0)
+        bench.reference(0.0502)
+        k = 0
+        for layout, enabled in ((4, True), (2, False)):
+            for _ in range(30):
+                bench.measure(k * 1e-4, 0.05 + 1e-7 * k, 0.0)
+                k += 1
+            last = bench.commands[-1]
+            result, = designer.set_parameters([Parameter("two_dof.enabled", value=enabled)])
+            assert result.successful, result.reason
+            assert bench.spin_until(lambda: controller.runtime.gains.n_inputs == layout, 30.0)
+            first = bench.measure(k * 1e-4, 0.05 + 1e-7 * k, 0.0)
+            k += 1
+            assert first == pytest.approx(last, abs=1e-9), (layout, first, last)
+            # ... and then it controls: the next commands move on from there.
+            for _ in range(30):
+                bench.measure(k * 1e-4, 0.05 + 1e-7 * k, 0.0)
+                k += 1
+            assert bench.commands[-1] != last
+    finally:
+        bench.close()
+        controller.destroy_node()
+        designer.destroy_node()
+
+
 def test_reference_node_timer_mode(rclpy_context):
     node = _reference_node(rclpy_context, profile="sine", amplitude_m=1e-4, publish_period_s=0.02,
                            output="stream")
