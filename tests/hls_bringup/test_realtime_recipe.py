@@ -75,8 +75,10 @@ def test_the_recipe_keeps_real_time_and_the_controller_answers(node_processes, r
         assert controller.get("has_gains") == "true", f"no gains within 60 s: {controller}"
         spin_for(WARM_UP_S)
         t0, steps0, answers0 = snapshot()
+        window_start_wall = time.time()
         spin_for(WINDOW_S)
         t1, steps1, answers1 = snapshot()
+        window_end_wall = time.time()
     finally:
         executor.shutdown()
         probe.destroy_node()
@@ -92,4 +94,14 @@ def test_the_recipe_keeps_real_time_and_the_controller_answers(node_processes, r
     for proc in reversed(node_processes.procs):
         assert node_processes.stop(proc) == 0, node_processes.log_text(proc)
         log = node_processes.log_text(proc)
-        assert "[ERROR]" not in log and "[FATAL]" not in log and "Traceback" not in log, log
+        assert "[FATAL]" not in log and "Traceback" not in log, log
+        for line in log.splitlines():
+            if "[ERROR]" not in line:
+                continue
+            # The warm-up is not claimed to be real time: a 2-core CI machine once stalled the
+            # simulator for 0.3 s a second after the gains came, and the watchdog rightly said
+            # so. Within the measured window, and for anything but the watchdog, an ERROR fails.
+            stamp = float(line.split("[")[2].split("]")[0])
+            in_window = window_start_wall - 1.0 <= stamp <= window_end_wall
+            assert "watchdog: no measurement" in line and not in_window, log
+            print(f"\nduring the warm-up (tolerated): {line}")
