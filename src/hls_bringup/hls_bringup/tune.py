@@ -65,7 +65,8 @@ def _tune(args: argparse.Namespace) -> int:
     from hls_tools.tune.results import (best_trial, write_best, write_pareto, write_summary,
                                         write_trials)
     from hls_tools.tune.spec import load_tune_spec
-    from hls_tools.tune.study import dask_client, open_study, run_study
+    from hls_tools.sweep.engine import dask_client
+    from hls_tools.tune.study import open_study, run_study
 
     if args.workers < 1:
         raise HlsError(f"--workers must be >= 1, got {args.workers}")

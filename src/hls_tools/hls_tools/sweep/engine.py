@@ -14,6 +14,7 @@ workers must import this project's packages (start them from the project's venv)
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import sys
 import time
@@ -27,7 +28,7 @@ from .errors import SweepError
 from .store import ResultsStore
 
 __all__ = ["CHUNK_SECONDS", "STEP_COST_S", "DesignFailure", "validate_case", "chunks",
-           "pack_chunk", "unpack_chunk", "run_chunk", "design_task", "SweepProgress", "connect",
+           "pack_chunk", "unpack_chunk", "run_chunk", "design_task", "SweepProgress", "dask_client",
            "run_cases", "run_serial"]
 
 #: Work per task [s] of an estimated cost: 50 ms makes Dask's ~2 ms per task 4 %.
@@ -212,21 +213,36 @@ class SweepProgress:
             self.stream.flush()
 
 
-def connect(workers: int, scheduler: Optional[str]):
-    """``(client, cluster)``: a LocalCluster of ``workers`` processes and its client (stop
-    both), or a client of the scheduler at ``scheduler`` (cluster None)."""
+@contextlib.contextmanager
+def dask_client(workers: int, scheduler: Optional[str] = None) -> Iterator[Any]:
+    """A Dask client of a LocalCluster of ``workers`` processes, one thread each (started
+    here and stopped at the end), or of the running scheduler at ``scheduler``.
+
+    Raises
+    ------
+    SweepError
+        The scheduler cannot be reached.
+    """
     import logging
 
     from distributed import Client, LocalCluster
 
+    cluster = None
     if scheduler:
         try:
-            return Client(scheduler, timeout="20s"), None
+            client = Client(scheduler, timeout="20s")
         except (OSError, TimeoutError) as exc:
             raise SweepError(f"--scheduler {scheduler}: cannot connect ({exc})") from exc
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
-    return Client(cluster), cluster
+    else:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR)
+        client = Client(cluster)
+    try:
+        yield client
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
 
 
 def run_cases(cases: Sequence[CaseInputs], store: ResultsStore, *, workers: int,
@@ -257,28 +273,25 @@ def run_cases(cases: Sequence[CaseInputs], store: ResultsStore, *, workers: int,
 
     start = time.perf_counter()
     planned = chunks(cases, workers)
-    client, cluster = connect(workers, scheduler)
     try:
-        n_workers = len(client.scheduler_info().get("workers", {})) or workers
-        firsts: Dict[str, CaseInputs] = {}
-        for key, group in planned:
-            firsts.setdefault(key, group[0])
-        designs = {key: client.submit(design_task, inputs, key=f"design-{key}", pure=False)
-                   for key, inputs in firsts.items()}
-        futures = [client.submit(run_chunk, designs[key], pack_chunk(group), options, pure=False)
-                   for key, group in planned]
-        for future in as_completed(futures):
-            rows = future.result()
-            store.write(rows)
-            if progress is not None:
-                progress.update(len(rows))
-            if on_chunk is not None:
-                on_chunk(rows)
-            future.release()
+        with dask_client(workers, scheduler) as client:
+            n_workers = len(client.scheduler_info().get("workers", {})) or workers
+            firsts: Dict[str, CaseInputs] = {}
+            for key, group in planned:
+                firsts.setdefault(key, group[0])
+            designs = {key: client.submit(design_task, inputs, key=f"design-{key}", pure=False)
+                       for key, inputs in firsts.items()}
+            futures = [client.submit(run_chunk, designs[key], pack_chunk(group), options,
+                                     pure=False) for key, group in planned]
+            for future in as_completed(futures):
+                rows = future.result()
+                store.write(rows)
+                if progress is not None:
+                    progress.update(len(rows))
+                if on_chunk is not None:
+                    on_chunk(rows)
+                future.release()
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
         if progress is not None:
             progress.close()
     return {"chunks": len(planned), "designs": len(firsts), "workers": n_workers,

@@ -12,22 +12,20 @@ tune stopped is marked failed ("interrupted") and its design asked again.
 """
 from __future__ import annotations
 
-import contextlib
 import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Dict, Iterator, Optional, TextIO
+from typing import Any, Callable, Dict, Optional, TextIO
 
 from ..report import ReportOptions
-from ..sweep.engine import SweepProgress, connect
+from ..sweep.engine import SweepProgress
 from ..sweep.errors import SweepError
 from .evaluate import CaseFactory, evaluate_design, worst_case
 from .space import design_overrides
 from .spec import TuneSpec, constraint_values, objective_value
 
-__all__ = ["STUDY_NAME", "TuneProgress", "TrialRecord", "record_outcome", "dask_client",
-           "run_study", "evaluate_baselines", "open_study", "feasible"]
+__all__ = ["STUDY_NAME", "TuneProgress", "TrialRecord", "record_outcome", "run_study", "evaluate_baselines", "open_study", "feasible"]
 
 STUDY_NAME = "hls_tune"
 INTERRUPTED = "interrupted: the tune stopped while this trial ran (its design is asked again)"
@@ -144,19 +142,6 @@ def _counted(trial) -> bool:
 
     return (trial.state in (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.FAIL)
             and trial.user_attrs.get("error") != INTERRUPTED)
-
-
-@contextlib.contextmanager
-def dask_client(workers: int, scheduler: Optional[str] = None) -> Iterator[Any]:
-    """A Dask client: of a LocalCluster of ``workers`` processes (stopped at the end), or of
-    the scheduler at ``scheduler``."""
-    client, cluster = connect(workers, scheduler)
-    try:
-        yield client
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
 
 
 def run_study(spec: TuneSpec, factory: CaseFactory, directory: Path, client: Any, *,
