@@ -16,6 +16,7 @@ tune), ``baselines.json``, ``trials.parquet``, ``best.yaml`` (a design_node para
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -74,7 +75,7 @@ def _tune(args: argparse.Namespace) -> int:
         raise HlsError(f"--trials must be >= 1, got {args.trials}")
     spec = load_tune_spec(args.spec, base_parameters_for)
     if args.trials is not None:
-        spec = type(spec)(**{**spec.__dict__, "trials": args.trials})
+        spec = dataclasses.replace(spec, trials=args.trials)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     written = out / "spec.yaml"

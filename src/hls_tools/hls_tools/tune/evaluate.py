@@ -9,8 +9,8 @@ graph, so that the winner's worst case can be replayed through ROS with ``hls sw
 """
 from __future__ import annotations
 
+import dataclasses
 import math
-from dataclasses import dataclass
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from ..report import SIGNAL_METRICS, ReportOptions
@@ -28,7 +28,7 @@ __all__ = ["NOMINAL", "TrialCases", "CaseFactory", "evaluate_design", "worst_cas
 NOMINAL = "nominal"
 
 
-@dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True)
 class TrialCases:
     """A design's cases, packed for a worker (:func:`hls_tools.sweep.engine.pack_chunk`).
 
@@ -75,7 +75,7 @@ class CaseFactory:
         if key in self._plants:
             return self._plants[key]
         sweep = self.spec.uncertainty[scenario]
-        sweep = type(sweep)(**{**sweep.__dict__, "case": case, "scenario": scenario})
+        sweep = dataclasses.replace(sweep, case=case, scenario=scenario)
         duration, nominal = self.base(case, scenario)
         cases = [CaseInputs(float(duration), {n: dict(p) for n, p in nominal.items()},
                             {"plant": NOMINAL})]

@@ -110,19 +110,24 @@ def feasible(trial) -> bool:
             and all(v <= 0.0 for v in trial.constraints.values()))
 
 
-def open_study(directory: Path, spec: TuneSpec, seed_offset: int = 0):
-    """The study of ``directory`` (created, or loaded to resume)."""
+def open_study(directory: Path, spec: TuneSpec):
+    """The study of ``directory`` (created, or loaded to resume).
+
+    The sampler's seed is ``budget.seed`` plus the trials the study already has: a resumed
+    tune seeded as at its start would propose the same first designs again.
+    """
     import optuna
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = JournalStorage(JournalFileBackend(str(Path(directory) / "study.journal")))
-    sampler = optuna.samplers.TPESampler(
-        seed=spec.seed + seed_offset, n_startup_trials=spec.startup_trials, multivariate=True,
-        constant_liar=True)
-    return optuna.create_study(study_name=STUDY_NAME, storage=storage, sampler=sampler,
-                               direction="minimize", load_if_exists=True)
+    study = optuna.create_study(study_name=STUDY_NAME, storage=storage, direction="minimize",
+                                load_if_exists=True)
+    study.sampler = optuna.samplers.TPESampler(
+        seed=spec.seed + len(study.get_trials(deepcopy=False)),
+        n_startup_trials=spec.startup_trials, multivariate=True, constant_liar=True)
+    return study
 
 
 def _distributions(spec: TuneSpec) -> Dict[str, Any]:
@@ -159,10 +164,8 @@ def run_study(spec: TuneSpec, factory: CaseFactory, directory: Path, client: Any
     from distributed import as_completed
 
     start = time.perf_counter()
-    probe = open_study(directory, spec)
-    before = [t for t in probe.get_trials(deepcopy=False) if _counted(t)]
-    # A new sampler seed on resume: the same seed would propose the same first designs again.
-    study = open_study(directory, spec, seed_offset=len(probe.get_trials(deepcopy=False)))
+    study = open_study(directory, spec)
+    before = [t for t in study.get_trials(deepcopy=False) if _counted(t)]
     for stale in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
         study.enqueue_trial(stale.params, skip_if_exists=False)
         study._storage.set_trial_user_attr(stale._trial_id, "error", INTERRUPTED)
