@@ -125,7 +125,7 @@ def _change_to_controller(work: Path, changes: int) -> Dict[str, List[float]]:
 
     node.create_subscription(Float64MultiArray, "/ballscrew/controller_state", on_state, DATA_QOS)
     publisher = node.create_publisher(JointState, "/ballscrew/joint_states", DATA_QOS)
-    client = node.create_client(SetParameters, "/design_node/set_parameters")
+    client = node.create_client(SetParameters, "/ballscrew/design_node/set_parameters")
     measurement = JointState(name=["ballscrew"], position=[0.05], velocity=[0.0], effort=[0.0])
     next_publish = time.monotonic()
 

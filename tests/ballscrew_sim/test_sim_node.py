@@ -98,7 +98,7 @@ def test_lockstep_process_exact_counts_and_identity_with_offline(node_processes,
     executor.add_node(probe.node)
     assert spin_until(executor, lambda: probe.publisher.get_subscription_count() > 0, 20.0), \
         node_processes.log_text(sim)
-    response = probe.call(executor, SetBool, "/ballscrew_sim/pause", SetBool.Request(data=False))
+    response = probe.call(executor, SetBool, "/ballscrew/ballscrew_sim/pause", SetBool.Request(data=False))
     assert response.success and response.message == "running"
     assert spin_until(executor, lambda: probe.has_status("finished"), 60.0), node_processes.log_text(sim)
     spin_until(executor, lambda: False, 0.3)  # anything still in flight would show up
@@ -177,7 +177,7 @@ def test_parameter_changes_are_validated_through_the_service(composed, params):
     def set_double(name, value):
         request = SetParameters.Request(parameters=[ParameterMsg(
             name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value))])
-        return probe.call(executor, SetParameters, "/ballscrew_sim/set_parameters", request).results[0]
+        return probe.call(executor, SetParameters, "/ballscrew/ballscrew_sim/set_parameters", request).results[0]
 
     result = set_double("friction.static_n", 50.0)
     assert not result.successful and "friction.static_n" in result.reason
@@ -220,16 +220,16 @@ def test_reset_and_pause_services(composed, params):
     sim, probe, executor = composed({}, law=lambda _: 0.4)
     sim.reset()
     assert spin_until(executor, lambda: sim.core.plant.step > 50, 10.0)
-    paused = probe.call(executor, SetBool, "/ballscrew_sim/pause", SetBool.Request(data=True))
+    paused = probe.call(executor, SetBool, "/ballscrew/ballscrew_sim/pause", SetBool.Request(data=True))
     assert paused.success and paused.message == "paused"
     step = sim.core.plant.step
     spin_until(executor, lambda: False, 0.2)
     assert sim.core.plant.step <= step + 1  # at most the command already in flight
-    reply = probe.call(executor, Trigger, "/ballscrew_sim/reset", Trigger.Request())
+    reply = probe.call(executor, Trigger, "/ballscrew/ballscrew_sim/reset", Trigger.Request())
     assert reply.success and "paused" in reply.message
     assert sim.core.plant.step == 0 and sim.core.plant.position_m == params.initial_position_m
     count = len(probe.measurements)
-    probe.call(executor, SetBool, "/ballscrew_sim/pause", SetBool.Request(data=False))
+    probe.call(executor, SetBool, "/ballscrew/ballscrew_sim/pause", SetBool.Request(data=False))
     assert spin_until(executor, lambda: sim.core.plant.step > 20, 10.0)
     assert stamp_ns(probe.measurements[count]) == 0  # the run restarted at t = 0
 

@@ -44,9 +44,9 @@ def test_the_recipe_keeps_real_time_and_the_controller_answers(node_processes, r
     def on_diagnostics(msg):
         for status in msg.status:
             values = {kv.key: kv.value for kv in status.values}
-            if status.name.startswith("ballscrew_sim"):
+            if status.name.startswith("/ballscrew/ballscrew_sim"):
                 sim.update(values, at=time.monotonic())
-            elif status.name.startswith("hls_controller"):
+            elif status.name.startswith("/ballscrew/hls_controller"):
                 controller.update(values)
 
     # Diagnostics only: a subscriber to the 1 kHz topics would be one more reader for the

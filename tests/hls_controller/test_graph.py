@@ -83,7 +83,7 @@ def test_lockstep_graph_equals_offline_loop_and_follows_new_designs(node_process
         def wired():
             for proc in (design, sim, controller, reference):
                 assert proc.poll() is None, node_processes.log_text(proc)
-            loop = diagnostics.get("hls_controller: control loop", {})
+            loop = diagnostics.get("/ballscrew/hls_controller: control loop", {})
 
             def subs(topic):
                 return {i.node_name for i in bench.get_subscriptions_info_by_topic(topic)}
@@ -103,7 +103,7 @@ def test_lockstep_graph_equals_offline_loop_and_follows_new_designs(node_process
         # reference node's Float64 writer and the controller's reader, which nothing here can
         # observe; under load 0.5 s was once not enough and the step never arrived.
         _spin_until(executor, lambda: False, 2.0)
-        pause = bench.create_client(SetBool, "/ballscrew_sim/pause")
+        pause = bench.create_client(SetBool, "/ballscrew/ballscrew_sim/pause")
         assert _call(executor, pause, SetBool.Request(data=False)).success
         assert _spin_until(executor, lambda: len(states) >= STEPS and len(truth) >= STEPS
                            and len(commands) >= STEPS, 60.0), \
@@ -112,7 +112,7 @@ def test_lockstep_graph_equals_offline_loop_and_follows_new_designs(node_process
         assert len(states) == STEPS and len(commands) == STEPS and len(truth) == STEPS
 
         # The gains in force, read the way the controller reads them.
-        get = bench.create_client(GetParameters, "/design_node/get_parameters")
+        get = bench.create_client(GetParameters, "/ballscrew/design_node/get_parameters")
         response = _call(executor, get, GetParameters.Request(names=list(DESIGN_GAINS_REQUEST)))
         values = {n: parameter_value_to_python(v) for n, v in zip(DESIGN_GAINS_REQUEST, response.values)}
         gains = gains_from_design_values(values)
@@ -128,14 +128,14 @@ def test_lockstep_graph_equals_offline_loop_and_follows_new_designs(node_process
 
         # A new design revision reaches the running controller through /parameter_events.
         old_revision = gains.revision
-        set_params = bench.create_client(SetParameters, "/design_node/set_parameters")
+        set_params = bench.create_client(SetParameters, "/ballscrew/design_node/set_parameters")
         change = ParameterMsg(name="weight.preset", value=ParameterValue(
             type=ParameterType.PARAMETER_STRING, string_value="case1"))
         result = _call(executor, set_params, SetParameters.Request(parameters=[change]))
         assert result.results[0].successful, result.results[0].reason
 
         def revision_in_controller():
-            loop = diagnostics.get("hls_controller: control loop", {})
+            loop = diagnostics.get("/ballscrew/hls_controller: control loop", {})
             return loop.get("design_revision") == str(old_revision + 1)
         assert _spin_until(executor, revision_in_controller, 10.0), diagnostics
 

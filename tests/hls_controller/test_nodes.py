@@ -192,8 +192,8 @@ def test_hold_and_reset_services(rclpy_context):
     r = _ros()
     controller = _controller(rclpy_context, _parameter_gains(design("case2")))
     bench = Bench(rclpy_context, controller)
-    hold = bench.node.create_client(r["SetBool"], "/hls_controller/hold")
-    reset = bench.node.create_client(r["Trigger"], "/hls_controller/reset")
+    hold = bench.node.create_client(r["SetBool"], "/ballscrew/hls_controller/hold")
+    reset = bench.node.create_client(r["Trigger"], "/ballscrew/hls_controller/reset")
     try:
         bench.wait_matched()
         assert bench.spin_until(lambda: hold.service_is_ready() and reset.service_is_ready())
@@ -389,10 +389,13 @@ def test_reference_node_publishes_the_profile_on_each_clock_tick(rclpy_context):
             msg = r["Clock"]()
             msg.clock.nanosec = ns
             bench.clock_pub.publish(msg)
-        assert bench.spin_until(lambda: len(bench.references) == 40 and len(bench.velocities) == 40)
+        assert bench.spin_until(lambda: len(bench.references) == 40)
         expected = [profile.evaluate(stamp_to_s(0, ns)) for ns in ticks_ns]
         assert bench.references == [e[0] for e in expected]
-        assert bench.velocities == [e[1] for e in expected]
+        # A stream is positions only: the velocity reference comes with a trajectory, so no
+        # separate velocity topic can tear from the position.
+        assert bench.velocities == []
+        assert bench.node.count_publishers("/ballscrew/reference_velocity") == 0
     finally:
         bench.close()
         node.destroy_node()
@@ -495,7 +498,7 @@ def test_reference_node_timer_mode(rclpy_context):
                            output="stream")
     bench = Bench(rclpy_context, node)
     try:
-        assert bench.spin_until(lambda: len(bench.references) >= 5 and len(bench.velocities) >= 5)
+        assert bench.spin_until(lambda: len(bench.references) >= 5)
         assert node._clock_sub is None  # timer mode does not listen to /clock
         assert all(abs(r - 0.05) <= 1e-4 for r in bench.references)
     finally:

@@ -93,7 +93,7 @@ def _refused(context, controller, *others):
     statuses = []
     probe.create_subscription(DiagnosticArray, "/diagnostics",
                               lambda m: statuses.extend(s for s in m.status
-                                                        if s.name.startswith("hls_controller")), 100)
+                                                        if s.name.startswith("/ballscrew/hls_controller")), 100)
     executor = SingleThreadedExecutor(context=context)
     for node in (probe, controller, *others):
         executor.add_node(node)

@@ -526,7 +526,7 @@ def test_lockstep_graph_uses_the_profile_at_every_measurement_stamp(node_process
 
     def on_diagnostics(msg):
         for status in msg.status:
-            if status.name == "hls_controller: control loop":
+            if status.name == "/ballscrew/hls_controller: control loop":
                 loop.update({kv.key: kv.value for kv in status.values})
     bench.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 100)
     try:
@@ -539,7 +539,7 @@ def test_lockstep_graph_uses_the_profile_at_every_measurement_stamp(node_process
                     and bench.count_subscribers("/ballscrew/joint_states") >= 2)
         assert _spin_until(executor, ready, 60.0), loop
         _spin_until(executor, lambda: False, 0.5)
-        pause = bench.create_client(SetBool, "/ballscrew_sim/pause")
+        pause = bench.create_client(SetBool, "/ballscrew/ballscrew_sim/pause")
         assert _spin_until(executor, pause.service_is_ready, 10.0)
         future = pause.call_async(SetBool.Request(data=False))
         assert _spin_until(executor, future.done, 10.0) and future.result().success
@@ -566,7 +566,7 @@ def test_lockstep_graph_uses_the_profile_at_every_measurement_stamp(node_process
         assert rows[-1, cs.REFERENCE_M] == pytest.approx(r_profile[-1], abs=bound + ROUNDING_M)
 
         # The recorded references still make the run reproducible offline, bit for bit.
-        get = bench.create_client(GetParameters, "/design_node/get_parameters")
+        get = bench.create_client(GetParameters, "/ballscrew/design_node/get_parameters")
         assert _spin_until(executor, get.service_is_ready, 10.0)
         future = get.call_async(GetParameters.Request(names=list(DESIGN_GAINS_REQUEST)))
         assert _spin_until(executor, future.done, 10.0)

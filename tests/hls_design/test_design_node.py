@@ -29,14 +29,14 @@ class Probe:
         self.node = rclpy.create_node("design_probe", context=context)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
-        self.get_client = self.node.create_client(GetParameters, "/design_node/get_parameters")
-        self.set_client = self.node.create_client(SetParameters, "/design_node/set_parameters")
+        self.get_client = self.node.create_client(GetParameters, "/ballscrew/design_node/get_parameters")
+        self.set_client = self.node.create_client(SetParameters, "/ballscrew/design_node/set_parameters")
         self.atomic_client = self.node.create_client(
-            SetParametersAtomically, "/design_node/set_parameters_atomically")
+            SetParametersAtomically, "/ballscrew/design_node/set_parameters_atomically")
         self.designs = []
         self.events = []
         self.node.create_subscription(ParameterEvent, "/parameter_events",
-                                      lambda m: self.events.append(m) if m.node == "/design_node"
+                                      lambda m: self.events.append(m) if m.node == "/ballscrew/design_node"
                                       else None, qos_profile_parameter_events)
         self._design_qos = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                                       reliability=ReliabilityPolicy.RELIABLE,
@@ -44,7 +44,7 @@ class Probe:
         self._string = String
 
     def subscribe_design(self):
-        self.node.create_subscription(self._string, "/hls/design",
+        self.node.create_subscription(self._string, "/ballscrew/design_record",
                                       lambda m: self.designs.append(json.loads(m.data)),
                                       self._design_qos)
 
@@ -125,7 +125,7 @@ def test_design_node_serves_redesigns_and_refuses(node_processes, probe):
     assert first["analysis.discrete_closed_loop_stable"] is True
     assert json.loads(first["design_json"])["design_revision"] == 1
 
-    assert probe.spin_until(lambda: probe.designs), "no /hls/design message"
+    assert probe.spin_until(lambda: probe.designs), "no /ballscrew/design_record message"
     assert probe.designs[-1]["design_revision"] == 1
     np.testing.assert_array_equal(np.ravel(probe.designs[-1]["controller_discrete"]["a"]),
                                   first["controller.a"])
@@ -171,7 +171,7 @@ def test_design_node_serves_redesigns_and_refuses(node_processes, probe):
 
 def test_outputs_cannot_be_overwritten_by_a_client(node_processes, probe, tmp_path):
     params = tmp_path / "design.yaml"
-    params.write_text("design_node:\n  ros__parameters:\n    weight:\n      preset: case1\n")
+    params.write_text("/**/design_node:\n  ros__parameters:\n    weight:\n      preset: case1\n")
     proc = node_processes.start("design_node", ["--ros-args", "--params-file", str(params)])
     probe.wait_for_services()
     before = probe.get(OUTPUT_PARAMETER_NAMES + ("weight.preset",))
@@ -197,7 +197,7 @@ def test_outputs_cannot_be_overwritten_by_a_client(node_processes, probe, tmp_pa
 
 def test_invalid_start_up_parameters_exit_with_the_reason(node_processes, tmp_path):
     params = tmp_path / "bad.yaml"
-    params.write_text("design_node:\n  ros__parameters:\n    sample_time: 1.0e-3\n")
+    params.write_text("/**/design_node:\n  ros__parameters:\n    sample_time: 1.0e-3\n")
     proc = node_processes.start("design_node", ["--ros-args", "--params-file", str(params)])
     assert proc.wait(timeout=60) == 1
     log = node_processes.log_text(proc)

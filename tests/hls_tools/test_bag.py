@@ -227,7 +227,8 @@ def test_read_bag_returns_the_synthetic_run(tmp_path):
         data.controller_state["nonsense"]
     np.testing.assert_allclose(data.clock.data, run.time_s, atol=1e-9)
     assert data.design["weight"]["preset"] == "case2"
-    assert data.reference_velocity is None
+    # A bag of the earlier format (/hls/design, one axis) reads as axis /ballscrew.
+    assert data.namespace == "/ballscrew" and data.designs[0][1]["weight"]["preset"] == "case2"
 
 
 def test_read_bag_rejects_a_controller_state_row_that_does_not_match_its_label(tmp_path):

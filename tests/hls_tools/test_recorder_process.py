@@ -73,7 +73,7 @@ def _publish_and_stop(node_processes, rclpy_context, tmp_path: Path, sig: int):
     node = rclpy.create_node("test_publisher", context=rclpy_context)
     executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(node)
-    design = node.create_publisher(String, "/hls/design", _reliable(1, latched=True))
+    design = node.create_publisher(String, "/ballscrew/design_record", _reliable(1, latched=True))
     design.publish(String(data=json.dumps(DESIGN)))
 
     bag = tmp_path / "bag"
@@ -126,22 +126,22 @@ def test_signal_closes_a_complete_bag(node_processes, rclpy_context, tmp_path, s
         for topic in ("/ballscrew/joint_states", "/ballscrew/current_command",
                       "/test/untold/anything", "/test/goals"):
             assert counts[topic] == N, (topic, counts)
-        assert counts["/hls/design"] == 1
+        assert counts["/ballscrew/design_record"] == 1
         assert "/test/excluded_topic" not in counts
         assert topics["/ballscrew/joint_states"].msgtype == "sensor_msgs/msg/JointState"
         assert topics["/ballscrew/current_command"].msgtype == "std_msgs/msg/Float64"
         assert topics["/test/goals"].msgtype == "nav_msgs/msg/Goals"
-        for topic in ("/ballscrew/joint_states", "/hls/design"):
+        for topic in ("/ballscrew/joint_states", "/ballscrew/design_record"):
             # Jazzy types: the definition in the bag hashes to the Jazzy typestore's hash.
             assert topics[topic].connections[0].digest == jazzy.hash_rihs01(topics[topic].msgtype)
         values, designs, goals = [], [], 0
         wanted = [c for c in reader.connections if c.topic in
-                  ("/ballscrew/current_command", "/hls/design", "/test/goals")]
+                  ("/ballscrew/current_command", "/ballscrew/design_record", "/test/goals")]
         for conn, _stamp, raw in reader.messages(connections=wanted):
             msg = reader.deserialize(raw, conn.msgtype)
             if conn.topic == "/ballscrew/current_command":
                 values.append(msg.data)
-            elif conn.topic == "/hls/design":
+            elif conn.topic == "/ballscrew/design_record":
                 designs.append(json.loads(msg.data))
             else:
                 goals += 1
@@ -151,7 +151,7 @@ def test_signal_closes_a_complete_bag(node_processes, rclpy_context, tmp_path, s
     custom = info["custom_data"]
     assert json.loads(custom["hls.design"]) == DESIGN
     recorder_info = json.loads(custom["hls.recorder"])
-    assert recorder_info["topics"]["/hls/design"]["durability"] == "transient_local"
+    assert recorder_info["topics"]["/ballscrew/design_record"]["durability"] == "transient_local"
     assert recorder_info["topics"]["/test/goals"]["definition"] == "share"
     assert "recording /test/untold/anything" in log
 

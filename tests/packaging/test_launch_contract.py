@@ -69,22 +69,42 @@ def _launch_nodes(monkeypatch, **launch_args):
 @pytest.mark.parametrize("scenario", ["step", "ramp", "sine"])
 def test_launch_file_starts_the_runner_graph(monkeypatch, tmp_path, case, scenario):
     bag = str(tmp_path / "bag")
-    nodes = _launch_nodes(monkeypatch, case=case, scenario=scenario, bag_path=bag, params="")
+    nodes = _launch_nodes(monkeypatch, case=case, scenario=scenario, bag_path=bag, params="",
+                          axes="")
     graph = graph_description(case, scenario, bag_path=Path(bag))
     launched = {n.kwargs["name"]: n.kwargs for n in nodes}
     assert set(launched) == {s.name for s in graph.nodes} | {"supervisor"}
     for spec in graph.nodes:
         node = launched[spec.name]
         assert (node["package"], node["executable"]) == (spec.package, spec.executable)
-        package_file, overrides, *user_files, run = node["parameters"]
+        assert node["namespace"] == spec.namespace
+        package_file, overrides, run = node["parameters"]
         assert [package_file] == [str(p) for p in spec.params_files]
-        assert overrides == spec.parameters and run == spec.run_parameters
-        assert user_files == [str(p) for p in spec.user_params_files]
+        assert overrides == spec.layered_overrides() and run == spec.run_parameters
         assert spec.executable in declared_console_scripts(spec.package)
     sup = launched["supervisor"]
     assert sup["arguments"] == ["--duration", str(graph.duration_s)]
     assert (sup["package"], sup["executable"]) == ("hls_bringup", "supervisor")
     assert "supervisor" in declared_console_scripts("hls_bringup")
+
+
+def test_launch_file_namespaces_each_axis(monkeypatch, tmp_path):
+    """axes:=x,y: one group of nodes per axis namespace, one recorder, and the supervisor
+    told the axes; the per-axis sections of a params file reach their axis only."""
+    mine = tmp_path / "axes.yaml"
+    mine.write_text("/y/ballscrew_sim:\n  ros__parameters: {plant: {mass_kg: 0.7}}\n")
+    nodes = _launch_nodes(monkeypatch, case="case2", scenario="step", bag_path="",
+                          params=str(mine), axes="x,y")
+    placed = sorted((n.kwargs["namespace"], n.kwargs["name"]) for n in nodes
+                    if n.kwargs["name"] != "supervisor")
+    assert placed == sorted([("/", "recorder")] + [(f"/{a}", name) for a in "xy" for name in
+                            ("design_node", "ballscrew_sim", "hls_controller", "reference_node")])
+    sims = {n.kwargs["namespace"]: n.kwargs["parameters"] for n in nodes
+            if n.kwargs["name"] == "ballscrew_sim"}
+    assert sims["/y"][1]["plant.mass_kg"] == 0.7 and "plant.mass_kg" not in sims["/x"][1]
+    assert sims["/x"][2]["publish_clock"] is True and sims["/y"][2]["publish_clock"] is False
+    supervisor = next(n for n in nodes if n.kwargs["name"] == "supervisor")
+    assert supervisor.kwargs["arguments"][-2:] == ["--axes", "x,y"]
 
 
 def test_scenario_overrides_reach_the_nodes(tmp_path):
@@ -102,7 +122,8 @@ def test_scenario_overrides_reach_the_nodes(tmp_path):
     assert run_path.name == "design_node.run.yaml"
     import yaml
 
-    assert yaml.safe_load(path.read_text())["design_node"]["ros__parameters"]["weight"]["preset"] == "case1"
+    section = yaml.safe_load(path.read_text())["/ballscrew/design_node"]
+    assert section["ros__parameters"]["weight"]["preset"] == "case1"
 
 
 def test_unknown_case_or_scenario_is_named():

@@ -55,7 +55,9 @@ def write_params(path: Path, node_name: str, flat: Mapping[str, Any]) -> Path:
         for part in parts[:-1]:
             branch = branch.setdefault(part, {})
         branch[parts[-1]] = value
-    path.write_text(yaml.safe_dump({node_name: {"ros__parameters": tree}}))
+    # A bare name is the root namespace for ROS; the nodes run in /ballscrew: any namespace.
+    section = node_name if node_name.startswith("/") or node_name == "recorder" else f"/**/{node_name}"
+    path.write_text(yaml.safe_dump({section: {"ros__parameters": tree}}))
     return path
 
 
@@ -171,7 +173,7 @@ class Probe:
         """``/ballscrew_sim/pause`` (std_srvs/SetBool) with false: start a paused run."""
         from std_srvs.srv import SetBool
 
-        client = self.node.create_client(SetBool, "/ballscrew_sim/pause")
+        client = self.node.create_client(SetBool, "/ballscrew/ballscrew_sim/pause")
         assert self.spin_until(client.service_is_ready, timeout), "no /ballscrew_sim/pause service"
         future = client.call_async(SetBool.Request(data=False))
         assert self.spin_until(future.done, timeout) and future.result().success
@@ -215,8 +217,8 @@ def set_remote_parameters(probe: Probe, node_name: str, values: Mapping[str, Any
     from rclpy.parameter import Parameter
 
     client = probe.node.create_client(SetParametersAtomically,
-                                      f"/{node_name}/set_parameters_atomically")
-    assert probe.spin_until(client.service_is_ready, timeout), f"/{node_name} has no parameter service"
+                                      f"/ballscrew/{node_name}/set_parameters_atomically")
+    assert probe.spin_until(client.service_is_ready, timeout), f"/ballscrew/{node_name} has no parameter service"
     request = SetParametersAtomically.Request(
         parameters=[Parameter(name, value=value).to_parameter_msg() for name, value in values.items()])
     future = client.call_async(request)

@@ -12,7 +12,7 @@ from std_srvs.srv import SetBool
 def main() -> int:
     rclpy.init()
     node = rclpy.create_node("resume_when_matched")
-    client = node.create_client(SetBool, "/ballscrew_sim/pause")
+    client = node.create_client(SetBool, "/ballscrew/ballscrew_sim/pause")
     deadline = time.monotonic() + float(sys.argv[1] if len(sys.argv) > 1 else 30.0)
     try:
         while time.monotonic() < deadline:

@@ -80,7 +80,7 @@ def test_controller_holds_a_safe_command_on_bad_measurements(rclpy_context, tmp_
         command = row["command_a"]
         assert math.isfinite(command) and abs(command) <= CURRENT_LIMIT_A, (i, row)
     assert controller.runtime.counters.measurement_faults == len(bad_messages)
-    status = status_of(probe, "hls_controller", lambda s: "non-finite" in s.message, 3)
+    status = status_of(probe, "/ballscrew/hls_controller", lambda s: "non-finite" in s.message, 3)
     assert status.level == DiagnosticStatus.ERROR
     for j in range(20):  # and the loop runs on
         k += 1
@@ -102,7 +102,6 @@ def test_controller_survives_a_flood_of_references_good_and_bad(rclpy_context, t
     probe = Probe.create(rclpy_context)
     probe.executor.add_node(controller)
     ref_pub = probe.node.create_publisher(Float64, "/ballscrew/reference", DATA_QOS)
-    vel_pub = probe.node.create_publisher(Float64, "/ballscrew/reference_velocity", DATA_QOS)
     from sensor_msgs.msg import JointState
     meas = probe.node.create_publisher(JointState, "/ballscrew/joint_states", DATA_QOS)
     assert probe.spin_until(lambda: ref_pub.get_subscription_count() >= 1
@@ -117,17 +116,16 @@ def test_controller_survives_a_flood_of_references_good_and_bad(rclpy_context, t
             value = float(rng.uniform(0.0, 0.1))
             last_good = value
         ref_pub.publish(Float64(data=value))
-        vel_pub.publish(Float64(data=math.nan if i % 7 == 0 else float(rng.normal(0, 1e-3))))
         if i % 100 == 0:
             meas.publish(_joint_state(i * 1e-3, [0.05], [0.0]))
             probe.executor.spin_once(timeout_sec=0)
     assert probe.spin_until(lambda: controller.runtime.counters.rejected_references
-                            >= bad + n // 7, 20), controller.runtime.counters
+                            >= bad, 20), controller.runtime.counters
     probe.spin_until(lambda: controller.runtime.reference_m == last_good, 5)
     assert controller.runtime.reference_m == last_good
     commands = [v for _, v in probe.commands]
     assert commands and all(math.isfinite(v) and abs(v) <= CURRENT_LIMIT_A for v in commands)
-    status = status_of(probe, "hls_controller", lambda s: "references rejected" in s.message, 3)
+    status = status_of(probe, "/ballscrew/hls_controller", lambda s: "references rejected" in s.message, 3)
     assert int(status_values(status)["rejected_references"]) >= bad
     probe.close()
     controller.destroy_node()
@@ -163,9 +161,9 @@ def test_simulator_rejects_non_finite_commands_and_keeps_a_finite_current(rclpy_
     applied = core.plant.applied_current_a
     assert math.isfinite(applied) and abs(applied) <= core.plant.params.current_limit_a
     assert np.isfinite(core.plant.position_m) and np.isfinite(core.plant.velocity_m_s)
-    errors = [s for _, s in probe.statuses if s.name.startswith("ballscrew_sim")
+    errors = [s for _, s in probe.statuses if s.name.startswith("/ballscrew/ballscrew_sim")
               and s.level == DiagnosticStatus.ERROR]
     assert errors and "non-finite" in errors[0].message
-    assert status_values(probe.latest_status("ballscrew_sim"))["rejected_commands"] == "60"
+    assert status_values(probe.latest_status("/ballscrew/ballscrew_sim"))["rejected_commands"] == "60"
     probe.close()
     sim.destroy_node()

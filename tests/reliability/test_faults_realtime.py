@@ -71,8 +71,8 @@ def test_killing_the_simulator_trips_the_watchdog_and_the_bag_keeps_every_step(
     sim.send_signal(signal.SIGKILL)
     sim.wait(5)
     assert probe.spin_until(lambda: probe.commands and probe.commands[-1][1] == 0.0
-                            and probe.latest_status("hls_controller") is not None
-                            and "watchdog" in probe.latest_status("hls_controller").message, 5.0)
+                            and probe.latest_status("/ballscrew/hls_controller") is not None
+                            and "watchdog" in probe.latest_status("/ballscrew/hls_controller").message, 5.0)
     probe.spin_for(0.3)
     last_measurement = probe.measurements[-1][0]
     # The probe's two subscriptions are served in no fixed order: the watchdog's 0 A may be
@@ -81,7 +81,7 @@ def test_killing_the_simulator_trips_the_watchdog_and_the_bag_keeps_every_step(
     periods = max(0.0, zero - last_measurement) / PERIOD_S
     assert periods <= WATCHDOG_BOUND_PERIODS, (
         f"0 A came {periods:.0f} periods after the last measurement (bound {WATCHDOG_BOUND_PERIODS})")
-    status = probe.latest_status("hls_controller")
+    status = probe.latest_status("/ballscrew/hls_controller")
     assert status.level == DiagnosticStatus.ERROR and status_values(status)["watchdog"] == "tripped"
     print(f"watchdog: 0 A {periods:.0f} periods after the last measurement the probe saw")
     after = [v for t, v in probe.commands if t > zero]
@@ -137,7 +137,7 @@ def test_controller_restart_is_bumpless_and_the_simulator_reports_the_gap(
     probe.publish_reference(old_reference)
     assert probe.spin_until(lambda: probe.rows[-1][1]["reference_m"] == old_reference, 5)
     probe.spin_for(0.05)  # mid-move: the table is on its way to old_reference
-    before = probe.latest_status("ballscrew_sim")
+    before = probe.latest_status("/ballscrew/ballscrew_sim")
     first.send_signal(signal.SIGKILL)
     first.wait(5)
     killed_at = probe.commands[-1][0]
@@ -149,12 +149,12 @@ def test_controller_restart_is_bumpless_and_the_simulator_reports_the_gap(
     kill_stamp_s = probe.measurements[-1][1]
 
     def after_outage():
-        status = probe.latest_status("ballscrew_sim")
+        status = probe.latest_status("/ballscrew/ballscrew_sim")
         return (status is not None
                 and float(status_values(status)["sim_time_s"]) >= kill_stamp_s + outage_s)
 
     assert probe.spin_until(after_outage, 10.0), "the simulator did not run on after the kill"
-    during = probe.latest_status("ballscrew_sim")
+    during = probe.latest_status("/ballscrew/ballscrew_sim")
     missed = int(status_values(during)["missed_deadlines"]) - int(
         status_values(before)["missed_deadlines"])
     assert missed >= 0.5 * outage_s / PERIOD_S, f"only {missed} missed periods counted in {outage_s} s"
@@ -201,7 +201,7 @@ def test_design_node_absent_then_present_then_dead(node_processes, rclpy_context
     probe.wait_subscribers({"/ballscrew/joint_states": 2, "/ballscrew/current_command": 2})
     probe.resume_simulator()
     assert probe.spin_until(lambda: len(probe.rows) > 200, 20)
-    waiting = status_of(probe, "hls_controller", lambda s: "no gains" in s.message, 5.0)
+    waiting = status_of(probe, "/ballscrew/hls_controller", lambda s: "no gains" in s.message, 5.0)
     assert waiting.level == DiagnosticStatus.WARN and "/design_node" in waiting.message
     assert status_values(waiting)["has_gains"] == "false"
     assert all(r["command_a"] == 0.0 and r["design_revision"] == -1 for _, r in probe.rows)
@@ -209,7 +209,7 @@ def test_design_node_absent_then_present_then_dead(node_processes, rclpy_context
     design = start_node(node_processes, tmp_path, "design_node", "design_node", _design_node_params())
     assert probe.spin_until(lambda: probe.rows[-1][1]["design_revision"] == 1, 30), (
         "the controller did not take the design node's gains")
-    served = status_of(probe, "hls_controller", lambda s: status_values(s)["has_gains"] == "true", 5)
+    served = status_of(probe, "/ballscrew/hls_controller", lambda s: status_values(s)["has_gains"] == "true", 5)
     assert status_values(served)["design_revision"] == "1"
     probe.publish_reference(0.0502)
     probe.spin_for(0.3)
@@ -228,7 +228,7 @@ def test_design_node_absent_then_present_then_dead(node_processes, rclpy_context
     assert np.max(np.abs(positions[-50:] - 0.0502)) < 100e-6, "no longer controlling"
     commands = np.array([r["command_a"] for r in rows])
     assert np.ptp(commands) > 0.0, "the command is frozen: the controller stopped updating"
-    after = probe.latest_status("hls_controller", since=died + 0.5)
+    after = probe.latest_status("/ballscrew/hls_controller", since=died + 0.5)
     assert status_values(after)["has_gains"] == "true"
     assert_safe_commands(v for _, v in probe.commands)
     probe.close()
@@ -254,12 +254,12 @@ def test_controller_says_when_the_design_node_is_gone_and_back(rclpy_context):
     probe.executor.add_node(design)
     probe.executor.add_node(controller)
     assert probe.spin_until(lambda: controller.runtime.gains is not None, 20)
-    serving = status_of(probe, "hls_controller", lambda s: status_values(s)["has_gains"] == "true", 5)
+    serving = status_of(probe, "/ballscrew/hls_controller", lambda s: status_values(s)["has_gains"] == "true", 5)
     assert "gone" not in serving.message
     probe.executor.remove_node(design)
     design.destroy_node()
     gone = time.monotonic()
-    status = status_of(probe, "hls_controller", lambda s: "gone" in s.message, 5.0)
+    status = status_of(probe, "/ballscrew/hls_controller", lambda s: "gone" in s.message, 5.0)
     assert time.monotonic() - gone < 2.0
     assert status.level == DiagnosticStatus.WARN
     assert "/design_node" in status.message and "revision 1" in status.message, status.message
@@ -267,7 +267,7 @@ def test_controller_says_when_the_design_node_is_gone_and_back(rclpy_context):
 
     design = design_node()
     probe.executor.add_node(design)
-    back = status_of(probe, "hls_controller", lambda s: "gone" not in s.message
+    back = status_of(probe, "/ballscrew/hls_controller", lambda s: "gone" not in s.message
                      and status_values(s)["has_gains"] == "true", 5.0)
     assert back.level == DiagnosticStatus.OK, back.message
     probe.close()
@@ -288,7 +288,7 @@ def test_design_change_mid_motion_keeps_the_transient_bounded(node_processes, rc
                 "publish_period_s": 0.01, "output": "stream"})
     start_node(node_processes, tmp_path, "sim_node", "ballscrew_sim", sim_params(start_paused=True))
     probe.wait_subscribers({"/ballscrew/joint_states": 2, "/ballscrew/current_command": 2})
-    status_of(probe, "hls_controller", lambda s: status_values(s)["has_gains"] == "true", 30)
+    status_of(probe, "/ballscrew/hls_controller", lambda s: status_values(s)["has_gains"] == "true", 30)
     probe.resume_simulator()
     _wait_running(probe, n_rows=750)
     result = set_remote_parameters(probe, "design_node", {"q_sqrt": [500.0, 6.25]})

@@ -182,11 +182,11 @@ def test_delay_jitter_loss_and_blackout_across_two_namespaces(two_hosts):
 
     commands = [m.data for _, m in bag_messages(bag, "/ballscrew/current_command")]
     assert_safe_commands(commands)
-    watchdog = [s for s in _statuses(bag, "hls_controller") if "watchdog" in s.message]
+    watchdog = [s for s in _statuses(bag, "/ballscrew/hls_controller") if "watchdog" in s.message]
     assert watchdog and watchdog[0].level == watchdog[0].ERROR, "no watchdog error"
     assert 0.0 in commands
 
-    sim_last = _statuses(bag, "ballscrew_sim")[-1]
+    sim_last = _statuses(bag, "/ballscrew/ballscrew_sim")[-1]
     values = _values(sim_last)
     missed = int(values["missed_deadlines"])
     late = int(values["late_commands"])
@@ -232,7 +232,7 @@ def test_random_packet_loss_inside_a_namespace(two_hosts):
                        for _, m in truth])
     position = np.array([m.position[0] for _, m in truth])
     assert np.all(np.diff(stamps) == 1), "the bag (recorded beside the simulator) misses steps"
-    values = _values(_statuses(bag, "ballscrew_sim")[-1])
+    values = _values(_statuses(bag, "/ballscrew/ballscrew_sim")[-1])
     print(f"iptables dropped {dropped_packets} packets; simulator missed "
           f"{values['missed_deadlines']} late {values['late_commands']}; max excursion "
           f"{np.max(np.abs(position - 0.05)) * 1e6:.1f} um")

@@ -53,7 +53,8 @@ from hls_common.realtime import set_realtime_priority
 from hls_common.topics import JOINT_NAME
 
 __all__ = ["SimNode", "main"]
-_READ_ONLY = ("mode", "control_period_s", "executor", "realtime_priority", "loop_qos")
+_READ_ONLY = ("mode", "control_period_s", "executor", "realtime_priority", "loop_qos",
+              "publish_clock")
 _PENDING_CHECK_S = 0.02  # wall period of the look for commands a missed wake-up left queued
 
 
@@ -93,7 +94,7 @@ class SimNode(Node):
 
     def __init__(self, params_file: Union[str, Path, None] = None, node_name: str = NODE_NAME,
                  **node_kwargs: Any) -> None:
-        super().__init__(node_name, **node_kwargs)
+        super().__init__(node_name, **{"namespace": topics.DEFAULT_NAMESPACE, **node_kwargs})
         try:
             defaults = load_sim_params(params_file)
             self._values = self._declare(defaults)
@@ -119,9 +120,10 @@ class SimNode(Node):
         loop_qos = loop_publisher_qos(settings.mode == "lockstep")
         # Sim time exists only in lockstep; in real time the nodes run on the wall clock, and
         # a /clock at the loop rate would cost every period a publish that nobody reads.
+        # With several axes one simulator owns /clock (publish_clock), so the graph has one time.
         self._clock_pub = (self.create_publisher(Clock, topics.CLOCK, loop_qos)
-                           if settings.mode == "lockstep" else None)
-        self._truth_pub = self.create_publisher(JointState, topics.TRUE_STATE, loop_qos)
+                           if settings.mode == "lockstep" and settings.publish_clock else None)
+        self._truth_pub = self.create_publisher(JointState, topics.PLANT_STATE, loop_qos)
         self._measurement_pub = self.create_publisher(JointState, topics.JOINT_STATES, loop_qos)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self.create_service(Trigger, "~/reset", self._on_reset)
@@ -312,7 +314,7 @@ class SimNode(Node):
                            else "lockstep timeout" if problems[0] != self._problems_reported[0]
                            else "late or missing commands")
         self._problems_reported = problems
-        status = DiagnosticStatus(level=level, name=f"{self.get_name()}: simulator",
+        status = DiagnosticStatus(level=level, name=f"{self.get_fully_qualified_name()}: simulator",
                                   message=message, hardware_id=JOINT_NAME,
                                   values=[KeyValue(key=k, value=v) for k, v in values.items()])
         array = DiagnosticArray(status=[status])

@@ -79,6 +79,9 @@ class SimSettings:
     loop_qos : {'auto', 'reliable', 'latest'}
         QoS of the command subscription (:mod:`hls_common.qos`); ``auto``: reliable in
         lockstep, latest (best effort, depth 1) in real time.
+    publish_clock : bool
+        Lockstep only: publish ``/clock`` (sim time). A graph of several axes has one clock
+        owner, the first axis's simulator; the others publish none (``hls run --axes``).
     """
 
     mode: str = "lockstep"
@@ -91,6 +94,7 @@ class SimSettings:
     executor: str = "events"
     realtime_priority: int = 0
     loop_qos: str = "auto"
+    publish_clock: bool = True
 
     def __post_init__(self) -> None:
         if self.loop_qos not in LOOP_QOS_CHOICES:
@@ -103,7 +107,7 @@ class SimSettings:
             raise PlantParameterError("mode", f"must be one of {MODES}, got {self.mode!r}")
         if self.executor not in EXECUTORS:
             raise PlantParameterError("executor", f"must be one of {EXECUTORS}, got {self.executor!r}")
-        for name in ("start_paused", "lockstep_republish"):
+        for name in ("start_paused", "lockstep_republish", "publish_clock"):
             if not isinstance(getattr(self, name), bool):
                 raise PlantParameterError(name, f"must be a bool, got {getattr(self, name)!r}")
         command_timeout = _finite_number("command_timeout_s", self.command_timeout_s)
@@ -125,7 +129,7 @@ class SimSettings:
         """Build from the flattened parameters (missing names take the defaults)."""
         names = ("mode", "start_paused", "stop_time_s", "lockstep_timeout_s",
                  "lockstep_republish", "command_timeout_s", "diagnostics_period_s", "executor",
-                 "realtime_priority", "loop_qos")
+                 "realtime_priority", "loop_qos", "publish_clock")
         return cls(**{name: flat[name] for name in names if name in flat})
 
     def stop_step(self, control_period_s: float) -> int:

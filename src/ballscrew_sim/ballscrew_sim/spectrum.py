@@ -21,8 +21,8 @@ from hls_common import topics
 __all__ = ["position_spectrum", "dominant_frequency", "plot_spectrum", "DEFAULT_TOPIC",
            "POSITION_TOPICS"]
 
-DEFAULT_TOPIC = topics.TRUE_STATE
-POSITION_TOPICS = (topics.TRUE_STATE, topics.JOINT_STATES)
+DEFAULT_TOPIC = topics.PLANT_STATE
+POSITION_TOPICS = (topics.PLANT_STATE, topics.JOINT_STATES)
 _UNIFORM_TOLERANCE = 1e-6  # relative spread of the sample steps still taken as uniform
 
 

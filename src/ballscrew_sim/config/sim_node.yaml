@@ -2,7 +2,7 @@
 # This file is the single source of truth: the node declares its parameters with these
 # defaults, and `hls openloop/identify` read the same file. Units are in the names.
 # Justification of the friction defaults: src/ballscrew_sim/README.md, "Defaults".
-ballscrew_sim:
+/**/ballscrew_sim:
   ros__parameters:
     mode: lockstep              # lockstep | realtime (read-only after start)
     control_period_s: 1.0e-4    # Ts; measurement k at t_k = k*Ts (read-only after start)
@@ -15,6 +15,8 @@ ballscrew_sim:
                                 # would shift the loop by one step
     command_timeout_s: 0.05     # real time: no valid command for this long -> apply 0 A (0: hold)
     diagnostics_period_s: 1.0   # wall period of /diagnostics
+    publish_clock: true         # lockstep: publish /clock (sim time); a graph of several axes has
+                                # one clock owner, the first axis (hls run --axes sets it)
     executor: events            # events (rclpy.experimental.EventsExecutor) | single_threaded
     realtime_priority: 0        # real time only: 1..99 runs the process under SCHED_FIFO (needs
                                 # CAP_SYS_NICE or an rtprio limit); 0 = normal scheduling

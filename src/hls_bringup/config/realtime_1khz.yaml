@@ -10,13 +10,13 @@
 # cores do not keep 10 kHz in real time (the simulator ran at 0.4x, and the controller
 # answered 61 % of the measurements). At 1 ms the design is re-weighted to cross over below
 # 0.2 x Nyquist (tests/hls_bringup/test_realtime_recipe.py runs this graph and checks it).
-design_node:
+/**/design_node:
   ros__parameters:
     sample_time: 1.0e-3            # the loop's period [s]
     # Q^1/2 = the paper's diag(4000, 50) scaled by 1/4:
     # crossover ~560 rad/s < 0.2 x pi/1e-3 = 628 rad/s (the design node checks it).
     q_sqrt: [1000.0, 12.5]
-ballscrew_sim:
+/**/ballscrew_sim:
   ros__parameters:
     mode: realtime
     control_period_s: 1.0e-3
@@ -24,7 +24,7 @@ ballscrew_sim:
     # SCHED_FIFO, as ros2_control's controller manager runs its loop (needs CAP_SYS_NICE or
     # an rtprio limit; without them the node warns and keeps normal scheduling).
     realtime_priority: 50
-hls_controller:
+/**/hls_controller:
   ros__parameters:
     control_period_s: 1.0e-3       # must equal the simulator's: gains for another period are refused
     realtime_priority: 50

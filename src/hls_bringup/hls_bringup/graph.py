@@ -14,15 +14,22 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 import yaml
 
 from hls_common import ament
-from hls_common.params_file import dump_params_file, load_ros_params
+from hls_common.params_file import dump_params_file, load_ros_params, section_applies
+from hls_common.topics import DEFAULT_NAMESPACE, axis_namespace
 
-__all__ = ["START_ORDER", "GraphError", "NodeSpec", "Scenario", "load_scenarios", "graph_description",
+__all__ = ["START_ORDER", "AXIS_NODES", "GLOBAL_NODES", "CLOCK_OWNER_PARAMETER", "GraphError", "NodeSpec", "Scenario", "load_scenarios", "graph_description",
            "package_config", "write_params_files"]
 
 
 #: Start (and construction) order of a graph's nodes: the recorder first, so that it is
 #: subscribed to every topic before anything is published on it.
 START_ORDER = ("recorder", "design_node", "ballscrew_sim", "hls_controller", "reference_node")
+#: The nodes of one axis: one of each per namespace (``/ballscrew``, or ``/x``, ``/y``, ...).
+AXIS_NODES = ("design_node", "ballscrew_sim", "hls_controller", "reference_node")
+#: The nodes of the whole machine, in the root namespace: one recorder writes every axis.
+GLOBAL_NODES = ("recorder",)
+#: The simulator parameter that makes one simulator the owner of ``/clock`` (the first axis).
+CLOCK_OWNER_PARAMETER = "publish_clock"
 
 
 class GraphError(ValueError):
@@ -49,29 +56,53 @@ class NodeSpec:
     parameters: Dict[str, Any] = field(default_factory=dict)
     user_params_files: List[Path] = field(default_factory=list)
     run_parameters: Dict[str, Any] = field(default_factory=dict)
+    #: The node's namespace (``/`` for the machine-wide recorder).
+    namespace: str = DEFAULT_NAMESPACE
+
+    @property
+    def fully_qualified_name(self) -> str:
+        """``/<namespace>/<name>``: what params-file sections and ``ros2 node`` name it by."""
+        return f"{self.namespace.rstrip('/')}/{self.name}"
+
+    @property
+    def label(self) -> str:
+        """Short unique name in a run's files (logs, ``run.json``): the node name in the root
+        or default namespace, ``<axis>/<name>`` in another axis."""
+        if self.namespace in ("/", DEFAULT_NAMESPACE):
+            return self.name
+        return self.fully_qualified_name.strip("/")
 
     def ros_args(self, override_file: Optional[Path] = None,
                  run_file: Optional[Path] = None) -> List[str]:
-        """Command-line arguments for the executable (``--ros-args ...``), layers in order.
+        """Command-line arguments for the executable (``--ros-args ...``).
 
-        ``override_file`` and ``run_file`` hold :attr:`parameters` and :attr:`run_parameters`
-        (:func:`write_params_files`).
+        ``override_file`` holds layers 2 and 3 merged, ``run_file`` layer 4, both in a
+        section of the node's fully qualified name (:func:`write_params_files`). The user's
+        files are merged here rather than passed on, because rcl applies a node's own
+        section after every wildcard one whatever the file order: a user's ``/**/node``
+        section would otherwise lose to the case's overrides.
         """
-        args = ["--ros-args", "-r", f"__node:={self.name}"]
-        files = [*self.params_files, override_file, *self.user_params_files, run_file]
-        for path in files:
+        args = ["--ros-args", "-r", f"__node:={self.name}", "-r", f"__ns:={self.namespace}"]
+        for path in [*self.params_files, override_file, run_file]:
             if path is not None:
                 args += ["--params-file", str(path)]
         return args
+
+    def layered_overrides(self) -> Dict[str, Any]:
+        """Layers 2 and 3: the case's and scenario's overrides, then the user's files."""
+        flat: Dict[str, Any] = dict(self.parameters)
+        for path in self.user_params_files:
+            flat.update(load_ros_params(path, self.name, self.namespace, required=False))
+        return flat
 
     def flat_parameters(self, with_run_parameters: bool = True) -> Dict[str, Any]:
         """The node's parameters as the node sees them at start: every layer, in order."""
         flat: Dict[str, Any] = {}
         for path in self.params_files:
-            flat.update(load_ros_params(path, self.name))
+            flat.update(load_ros_params(path, self.name, self.namespace))
         flat.update(self.parameters)
         for path in self.user_params_files:
-            flat.update(load_ros_params(path, self.name, required=False))
+            flat.update(load_ros_params(path, self.name, self.namespace, required=False))
         if with_run_parameters:
             flat.update(self.run_parameters)
         return flat
@@ -86,11 +117,29 @@ class Scenario:
     #: What the user's ``--params`` files set that the run fixes (and so does not take).
     warnings: List[str] = field(default_factory=list)
 
+    #: The axes' namespaces, in order (``['/ballscrew']`` for a single axis).
+    namespaces: List[str] = field(default_factory=lambda: [DEFAULT_NAMESPACE])
+
     def node(self, name: str) -> NodeSpec:
-        for spec in self.nodes:
-            if spec.name == name:
-                return spec
-        raise KeyError(name)
+        """The node called ``name`` (unique in a one-axis graph) or with that fully
+        qualified name (``/x/ballscrew_sim``).
+
+        Raises
+        ------
+        KeyError
+            No such node, or ``name`` names one node in each of several axes.
+        """
+        found = [spec for spec in self.nodes
+                 if name in (spec.fully_qualified_name, spec.name)]
+        if len(found) != 1:
+            raise KeyError(name if not found else
+                           f"{name} is in {len(found)} axes: use a fully qualified name "
+                           f"({', '.join(spec.fully_qualified_name for spec in found)})")
+        return found[0]
+
+    def axis_nodes(self, namespace: str) -> List[NodeSpec]:
+        """The nodes of one axis, in start order."""
+        return [spec for spec in self.nodes if spec.namespace == namespace]
 
 
 def package_config(package: str, filename: str) -> Path:
@@ -135,7 +184,8 @@ def _merge(target: Dict[str, Dict[str, Any]], overrides: Mapping[str, Any], wher
 def graph_description(case: str, scenario: str, bag_path: Optional[Path] = None,
                       extra_params_files: Sequence[Path] = (),
                       scenarios_file: Optional[Path] = None,
-                      duration_s: Optional[float] = None) -> Scenario:
+                      duration_s: Optional[float] = None,
+                      axes: Sequence[str] = ()) -> Scenario:
     """The nodes of one run.
 
     Parameters
@@ -152,6 +202,12 @@ def graph_description(case: str, scenario: str, bag_path: Optional[Path] = None,
         hold sections for several nodes.
     duration_s : float, optional
         Sim time to run [s], instead of the scenario's ``duration_s``.
+    axes : sequence of str
+        Axis names (``['x', 'y']``): one design node, simulator, controller and reference
+        node per axis, each group in the namespace ``/<axis>``, and one recorder for all.
+        Empty: one axis in the default namespace ``/ballscrew``. In lockstep the first
+        axis's simulator owns ``/clock`` (``publish_clock``); the others publish none, so
+        that the graph has one time (see docs/architecture.md, "Several axes").
     """
     data = load_scenarios(scenarios_file)
     if case not in data["cases"]:
@@ -175,24 +231,63 @@ def graph_description(case: str, scenario: str, bag_path: Optional[Path] = None,
     if bag_path is not None:
         run.setdefault("recorder", {})["bag_path"] = str(bag_path)
     user_files = [Path(p) for p in extra_params_files]
+    try:
+        namespaces = [axis_namespace(axis) for axis in axes] or [DEFAULT_NAMESPACE]
+    except ValueError as exc:
+        raise GraphError(f"axes: {exc}") from None
+    if len(set(namespaces)) != len(namespaces):
+        raise GraphError(f"axes: {list(axes)} names an axis twice")
+    entries = {entry["name"]: entry for entry in data["nodes"]}
+    placed = [(name, "/") if name in GLOBAL_NODES else (name, namespace)
+              for name in START_ORDER if name in entries
+              for namespace in (["/"] if name in GLOBAL_NODES else namespaces)]
     nodes, warnings = [], []
-    for entry in data["nodes"]:
-        name = entry["name"]
+    for name, namespace in placed:
+        entry = entries[name]
         fixed = dict(run.get(name, {}))
+        if name == "ballscrew_sim" and len(namespaces) > 1:
+            fixed[CLOCK_OWNER_PARAMETER] = namespace == namespaces[0]
         for path in user_files:
-            for parameter, value in load_ros_params(path, name, required=False).items():
+            for parameter, value in load_ros_params(path, name, namespace, required=False).items():
                 if parameter in fixed and value != fixed[parameter]:
-                    warnings.append(f"{path}: {name}.{parameter} = {value!r} is fixed by hls run "
+                    where = f"{namespace.rstrip('/')}/{name}"
+                    warnings.append(f"{path}: {where}.{parameter} = {value!r} is fixed by hls run "
                                     f"to {fixed[parameter]!r}; the run uses {fixed[parameter]!r}")
         nodes.append(NodeSpec(entry["package"], entry["executable"], name,
                               [package_config(entry["package"], f"{entry['executable']}.yaml")],
-                              dict(overrides.get(name, {})), list(user_files), fixed))
-    return Scenario(case, scenario, duration_s, nodes, warnings)
+                              dict(overrides.get(name, {})), list(user_files), fixed, namespace))
+    _refuse_unmatched_sections(user_files, nodes)
+    return Scenario(case, scenario, duration_s, nodes, warnings, namespaces)
+
+
+def _refuse_unmatched_sections(paths: Sequence[Path], nodes: Sequence[NodeSpec]) -> None:
+    """A ``--params`` section that sets no node of the graph is a mistake, not a no-op.
+
+    The most likely one: a bare ``design_node:`` (which ROS reads as ``/design_node``) for
+    a node that runs in ``/ballscrew``; ``/**/design_node`` or ``/ballscrew/design_node``
+    is meant.
+    """
+    from hls_common.params_file import section_names
+
+    for path in paths:
+        for section in section_names(path):
+            if not any(section_applies(section, spec.name, spec.namespace) for spec in nodes):
+                names = ", ".join(spec.fully_qualified_name for spec in nodes)
+                raise GraphError(
+                    f"{path}: section {section!r} sets no node of the graph (its nodes: {names}); "
+                    f"a name without a leading '/' is taken from the root namespace, as ROS "
+                    f"does: write '/**/{section.strip('/').split('/')[-1]}' for every axis or "
+                    f"the node's fully qualified name")
 
 
 def write_params_files(spec: NodeSpec, directory: Path) -> Tuple[Path, Path]:
-    """Write a node's case/scenario overrides and its run parameters as ROS 2 params files:
-    ``<directory>/<name>.yaml`` and ``<directory>/<name>.run.yaml``; returns both paths."""
+    """Write a node's case/scenario overrides with the user's files over them, and its run
+    parameters, as ROS 2 params files:
+    ``<directory>/<name>.yaml`` and ``<directory>/<name>.run.yaml`` (``<axis>.<name>...``
+    for an axis other than ``/ballscrew``), each in a section of the node's fully qualified
+    name; returns both paths."""
     directory = Path(directory)
-    return (dump_params_file({spec.name: spec.parameters}, directory / f"{spec.name}.yaml"),
-            dump_params_file({spec.name: spec.run_parameters}, directory / f"{spec.name}.run.yaml"))
+    section = spec.fully_qualified_name
+    stem = spec.label.replace("/", ".")
+    return (dump_params_file({section: spec.layered_overrides()}, directory / f"{stem}.yaml"),
+            dump_params_file({section: spec.run_parameters}, directory / f"{stem}.run.yaml"))

@@ -20,32 +20,48 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Callable, List, Type
+from typing import Callable, List, Sequence, Type, Union
 
 from hls_common import topics
 
-__all__ = ["RECORDED_TOPICS", "PER_STEP_TOPICS", "LOOP_LINKS", "GraphNodeNames", "start_blockers",
-           "wait_until_ready"]
+__all__ = ["RECORDED_TOPICS", "RECORDED_GLOBAL_TOPICS", "PER_STEP_TOPICS", "LOOP_LINKS",
+           "GraphNodeNames", "per_step_topics", "start_blockers", "wait_until_ready"]
 
-#: Topics that must reach the bag; the recorder has to be subscribed to each before the start.
-RECORDED_TOPICS = (topics.JOINT_STATES, topics.TRUE_STATE, topics.CURRENT_COMMAND,
-                   topics.CONTROLLER_STATE, topics.REFERENCE_TRAJECTORY, topics.CLOCK,
-                   topics.DESIGN, topics.DIAGNOSTICS, topics.CONTROLLER_RECORD)
+#: Topics of each axis that must reach the bag (relative: resolved in the axis's namespace);
+#: the recorder has to be subscribed to each before the start.
+RECORDED_TOPICS = (topics.JOINT_STATES, topics.PLANT_STATE, topics.CURRENT_COMMAND,
+                   topics.CONTROLLER_STATE, topics.REFERENCE_TRAJECTORY,
+                   topics.DESIGN_RECORD, topics.CONTROLLER_RECORD)
+#: Global topics that must reach the bag (``/clock`` only in lockstep).
+RECORDED_GLOBAL_TOPICS = (topics.CLOCK, topics.DIAGNOSTICS)
 
-#: Topics with exactly one message per simulated step in lockstep.
-PER_STEP_TOPICS = (topics.JOINT_STATES, topics.TRUE_STATE, topics.CLOCK, topics.CURRENT_COMMAND,
+#: Topics of each axis with exactly one message per simulated step in lockstep (and
+#: ``/clock``, once for the graph).
+PER_STEP_TOPICS = (topics.JOINT_STATES, topics.PLANT_STATE, topics.CURRENT_COMMAND,
                    topics.CONTROLLER_STATE)
 
 
 @dataclass(frozen=True)
 class GraphNodeNames:
-    """Node names of one graph (those of ``config/scenarios.yaml``)."""
+    """Node names of one axis of a graph (those of ``config/scenarios.yaml``) and its
+    namespace; :meth:`fqn` gives a node's fully qualified name. The recorder is the
+    machine's, in the root namespace."""
 
     sim: str = "ballscrew_sim"
     design: str = "design_node"
     controller: str = "hls_controller"
     reference: str = "reference_node"
     recorder: str = "recorder"
+    namespace: str = topics.DEFAULT_NAMESPACE
+
+    def fqn(self, role: str) -> str:
+        """``'/ballscrew/ballscrew_sim'`` for ``role='sim'``; ``'/recorder'`` for the recorder."""
+        name = getattr(self, role)
+        return f"/{name}" if role == "recorder" else topics.qualify(name, self.namespace)
+
+    def topic(self, name: str) -> str:
+        """Topic ``name`` of this axis, absolute."""
+        return topics.qualify(name, self.namespace)
 
 
 #: (topic, subscribing node, publishing node) links the lockstep loop depends on, by the
@@ -55,8 +71,19 @@ LOOP_LINKS = ((topics.JOINT_STATES, "controller", "sim"),
               (topics.REFERENCE_TRAJECTORY, "controller", "reference"))
 
 
+def per_step_topics(axes: Sequence[GraphNodeNames], lockstep: bool = True) -> List[str]:
+    """The absolute per-step topics of a graph of ``axes`` (``/clock`` once, in lockstep)."""
+    found = [axis.topic(name) for axis in axes for name in PER_STEP_TOPICS]
+    return found + ([topics.CLOCK] if lockstep else [])
+
+
+def _node_names(infos) -> set:
+    return {f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos}
+
+
 def start_blockers(probe, *, design_served: bool, controller_has_gains: bool,
-                   names: GraphNodeNames = GraphNodeNames(), recorder: bool = True) -> List[str]:
+                   names: Union[GraphNodeNames, Sequence[GraphNodeNames]] = GraphNodeNames(),
+                   recorder: bool = True) -> List[str]:
     """What still keeps a lockstep run from starting; empty when it may start.
 
     Parameters
@@ -64,28 +91,33 @@ def start_blockers(probe, *, design_served: bool, controller_has_gains: bool,
     probe : rclpy.node.Node
         Any node of the graph's context; its graph queries are used.
     design_served, controller_has_gains : bool
-        What the caller knows about the design node and the controller.
-    names : GraphNodeNames
+        What the caller knows about the design nodes and the controllers (of every axis).
+    names : GraphNodeNames or sequence of them
+        The axes of the graph.
     recorder : bool
         The graph has a recorder, whose subscriptions are checked too.
     """
+    axes = [names] if isinstance(names, GraphNodeNames) else list(names)
     missing: List[str] = []
     if not design_served:
-        missing.append(f"/{names.design} serves no design yet")
+        missing.append(f"{', '.join(axis.fqn('design') for axis in axes)}: no design served yet")
     if not controller_has_gains:
-        missing.append(f"/{names.controller} has no gains yet")
-    for topic, subscriber, publisher in LOOP_LINKS:
-        subscriber, publisher = getattr(names, subscriber), getattr(names, publisher)
-        if publisher not in {i.node_name for i in probe.get_publishers_info_by_topic(topic)}:
-            missing.append(f"{publisher} not publishing {topic}")
-        if subscriber not in {i.node_name for i in probe.get_subscriptions_info_by_topic(topic)}:
-            missing.append(f"{subscriber} not subscribed to {topic}")
+        missing.append(f"{', '.join(axis.fqn('controller') for axis in axes)}: no gains yet")
+    for axis in axes:
+        for topic, subscriber, publisher in LOOP_LINKS:
+            topic = axis.topic(topic)
+            subscriber, publisher = axis.fqn(subscriber), axis.fqn(publisher)
+            if publisher not in _node_names(probe.get_publishers_info_by_topic(topic)):
+                missing.append(f"{publisher} not publishing {topic}")
+            if subscriber not in _node_names(probe.get_subscriptions_info_by_topic(topic)):
+                missing.append(f"{subscriber} not subscribed to {topic}")
     if recorder:
-        for topic in RECORDED_TOPICS:
+        wanted = [axis.topic(name) for axis in axes for name in RECORDED_TOPICS]
+        recorder_name = axes[0].fqn("recorder")
+        for topic in wanted + list(RECORDED_GLOBAL_TOPICS):
             if not probe.get_publishers_info_by_topic(topic):
                 missing.append(f"{topic} (no publisher yet)")
-            elif names.recorder not in {i.node_name
-                                        for i in probe.get_subscriptions_info_by_topic(topic)}:
+            elif recorder_name not in _node_names(probe.get_subscriptions_info_by_topic(topic)):
                 missing.append(f"{topic} (recorder not subscribed)")
     return missing
 

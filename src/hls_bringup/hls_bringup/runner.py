@@ -22,11 +22,12 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Dict, List, Optional
+from typing import Dict, List, Optional, Sequence
 
 from hls_common.errors import HlsError
 
-from .graph import START_ORDER, GraphError, write_params_files
+from .graph import GraphError, write_params_files
+from .readiness import GraphNodeNames
 from .ros2run import ExecutableNotFound, resolve_executable
 from .run_record import begin_run, log_errors, record_timing, write_run_json
 
@@ -63,8 +64,13 @@ def _stop(proc: _Process, timeout_s: float, signalled: bool = False) -> Optional
 
 def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Path] = (),
                  ready_timeout_s: float = 60.0, stall_timeout_s: float = 30.0,
-                 show_progress: bool = True, duration_s: Optional[float] = None) -> Dict[str, object]:
+                 show_progress: bool = True, duration_s: Optional[float] = None,
+                 axes: Sequence[str] = ()) -> Dict[str, object]:
     """Run one experiment; returns the run summary (also written to ``out_dir/run.json``).
+
+    ``axes`` (``['x', 'y']``) runs one design node, simulator, controller and reference node
+    per axis, in the namespaces ``/x``, ``/y``, and one recorder for all
+    (:func:`~hls_bringup.graph.graph_description`); default: one axis in ``/ballscrew``.
 
     Raises
     ------
@@ -77,7 +83,7 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
     from .supervisor import GraphSupervisor, SupervisorError
 
     out_dir = Path(out_dir)
-    graph, summary = begin_run(case, scenario, out_dir, params_files, duration_s, RunError)
+    graph, summary = begin_run(case, scenario, out_dir, params_files, duration_s, RunError, axes)
     (out_dir / "logs").mkdir(parents=True, exist_ok=True)
     summary["warnings"] = list(graph.warnings)
     for warning in graph.warnings:
@@ -98,19 +104,19 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
     rclpy.init()
     supervisor = None
     try:
-        for name in START_ORDER:
-            spec = graph.node(name)
+        for spec in graph.nodes:  # in START_ORDER, axis by axis
+            name = spec.label
             try:
                 exe = resolve_executable(spec.package, spec.executable)
             except ExecutableNotFound as exc:
                 raise RunError(str(exc)) from exc
             override, run_file = write_params_files(spec, out_dir / "params")
-            log_path = out_dir / "logs" / f"{name}.log"
+            log_path = out_dir / "logs" / f"{name.replace('/', '.')}.log"
             log = open(log_path, "wb")
             popen = subprocess.Popen([str(exe), *spec.ros_args(override, run_file)], stdout=log,
                                      stderr=subprocess.STDOUT, env=env, start_new_session=True)
             procs[name] = _Process(name, popen, log_path)
-        supervisor = GraphSupervisor()
+        supervisor = GraphSupervisor([GraphNodeNames(namespace=ns) for ns in graph.namespaces])
         if show_progress:
             print(f"hls run: {case}/{scenario} for {graph.duration_s} s of sim time -> {out_dir}",
                   file=sys.stderr)
@@ -123,7 +129,8 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
             except SupervisorError:
                 if time.monotonic() > deadline:
                     raise
-        summary["parameters"] = {name: supervisor.node_parameters(name) for name in procs}
+        summary["parameters"] = {spec.label: supervisor.node_parameters(spec.fully_qualified_name)
+                                 for spec in graph.nodes}
         t_go = time.monotonic()
         supervisor.resume()
         progress = supervisor.wait_finished(graph.duration_s, stall_timeout_s=stall_timeout_s,
@@ -139,10 +146,11 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
             supervisor.destroy_node()
         rclpy.shutdown()
         codes: Dict[str, Optional[int]] = {}
-        for name in [n for n in START_ORDER if n != "recorder" and n in procs]:
+        publishers = [n for n in procs if n != "recorder"]
+        for name in publishers:
             if procs[name].popen.poll() is None:
                 procs[name].popen.send_signal(signal.SIGINT)
-        for name in [n for n in START_ORDER if n != "recorder" and n in procs]:
+        for name in publishers:
             codes[name] = _stop(procs[name], 15.0, signalled=True)
         if "recorder" in procs:
             codes["recorder"] = _stop(procs["recorder"], 60.0)
@@ -166,7 +174,13 @@ def main(argv: Optional[List[str]] = None) -> int:
     parser.add_argument("--case", required=True, help="case1 | case2 | eq9 | pid")
     parser.add_argument("--scenario", required=True, help="step | ramp | sine")
     parser.add_argument("--params", action="append", default=[], metavar="FILE",
-                        help="extra ROS params file (sections per node name); repeatable")
+                        help="extra ROS params file (sections by fully qualified node name, "
+                             "e.g. /ballscrew/design_node, /x/ballscrew_sim or /**/design_node "
+                             "for every axis); repeatable")
+    parser.add_argument("--axes", default="", metavar="X,Y",
+                        help="run several axes: one design node, simulator, controller and "
+                             "reference node per axis in the namespaces /X, /Y, one recorder "
+                             "for all (default: one axis in /ballscrew)")
     parser.add_argument("--out", required=True, type=Path, help="output directory (bag in OUT/bag)")
     parser.add_argument("--duration", type=float, default=None, metavar="S",
                         help="sim time to run [s] (default: the scenario's duration_s)")
@@ -179,7 +193,10 @@ def main(argv: Optional[List[str]] = None) -> int:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     try:
+        axes = [a.strip() for a in args.axes.split(",")] if args.axes else []
         if args.compose:
+            if axes:
+                raise RunError("--axes runs the nodes as processes; --compose runs one axis")
             from .composed import ComposedError, run_composed
 
             try:
@@ -192,7 +209,8 @@ def main(argv: Optional[List[str]] = None) -> int:
         else:
             summary = run_scenario(args.case, args.scenario, args.out, args.params,
                                    ready_timeout_s=args.ready_timeout,
-                                   show_progress=not args.quiet, duration_s=args.duration)
+                                   show_progress=not args.quiet, duration_s=args.duration,
+                                   axes=axes)
     except (RunError, GraphError, HlsError) as exc:
         print(f"hls run: error: {exc}", file=sys.stderr)
         return 1

@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, List, Optional, Sequence, Union
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -21,8 +21,8 @@ from std_srvs.srv import SetBool
 
 from hls_common import topics
 
-from .readiness import (PER_STEP_TOPICS, RECORDED_TOPICS, GraphNodeNames, start_blockers,
-                        wait_until_ready)
+from .readiness import (PER_STEP_TOPICS, RECORDED_TOPICS, GraphNodeNames, per_step_topics,
+                        start_blockers, wait_until_ready)
 from .run_record import RunProgress
 
 __all__ = ["SupervisorError", "GraphSupervisor", "main", "RECORDED_TOPICS", "PER_STEP_TOPICS"]
@@ -37,58 +37,88 @@ def _diag_values(status) -> Dict[str, str]:
 
 
 class GraphSupervisor(Node):
-    """Watches the graph of one run; see the module docstring."""
+    """Watches the graph of one run; see the module docstring.
 
-    def __init__(self, names: GraphNodeNames = GraphNodeNames(), recorder: bool = True,
-                 **kwargs) -> None:
+    Parameters
+    ----------
+    names : GraphNodeNames or sequence of them
+        The axes of the graph (one per namespace).
+    recorder : bool
+        The graph has a recorder: the start waits for its subscriptions too.
+    """
+
+    def __init__(self, names: Union[GraphNodeNames, Sequence[GraphNodeNames]] = GraphNodeNames(),
+                 recorder: bool = True, **kwargs) -> None:
         super().__init__("supervisor", **kwargs)
-        self.names = names
-        #: The graph has a recorder: the start waits for its subscriptions too.
+        self.axes: List[GraphNodeNames] = ([names] if isinstance(names, GraphNodeNames)
+                                           else list(names))
+        self.names = self.axes[0]
         self.recorder = recorder
+        #: The slowest axis: its steps and sim time; finished when every simulator is.
         self.progress = RunProgress()
-        #: From the controller's diagnostics: True once it runs on gains (not 0 A for lack of them).
-        self.controller_has_gains = False
+        self._axis_progress = {axis.namespace: RunProgress() for axis in self.axes}
+        self._has_gains = {axis.namespace: False for axis in self.axes}
         #: Per-topic message counts the recorder reports in its diagnostics.
         self.recorded_counts: Dict[str, int] = {}
-        self._pause = self.create_client(SetBool, f"/{names.sim}/pause")
-        self._design_params = self.create_client(GetParameters, f"/{names.design}/get_parameters")
+        self._pause = {axis.namespace: self.create_client(SetBool, f"{axis.fqn('sim')}/pause")
+                       for axis in self.axes}
+        self._design_params = {
+            axis.namespace: self.create_client(GetParameters, f"{axis.fqn('design')}/get_parameters")
+            for axis in self.axes}
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics,
                                  QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
 
+    @property
+    def controller_has_gains(self) -> bool:
+        """From the controllers' diagnostics: True once every one runs on gains."""
+        return all(self._has_gains.values())
+
     # -- graph checks -------------------------------------------------------------------
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        recorder = f"{self.names.recorder}: "
         for status in msg.status:
             name = status.name
-            if self.names.sim in name:
-                values = _diag_values(status)
-                try:
-                    self.progress.sim_time_s = float(values.get("sim_time_s", self.progress.sim_time_s))
-                    self.progress.steps = int(values.get("step_count", self.progress.steps))
-                except ValueError:
-                    pass
-                if "finished" in status.message.lower():
-                    self.progress.finished = True
-            elif self.names.recorder in name:
+            if name.startswith(recorder):
                 for kv in status.values:
                     if kv.key.startswith("count "):
                         try:
                             self.recorded_counts[kv.key[6:]] = int(kv.value)
                         except ValueError:
                             pass
-            elif self.names.controller in name:
-                values = _diag_values(status)
-                if "has_gains" in values:
-                    self.controller_has_gains = values["has_gains"] == "true"
+            for axis in self.axes:
+                if name.startswith(f"{axis.fqn('sim')}:"):
+                    progress = self._axis_progress[axis.namespace]
+                    values = _diag_values(status)
+                    try:
+                        progress.sim_time_s = float(values.get("sim_time_s", progress.sim_time_s))
+                        progress.steps = int(values.get("step_count", progress.steps))
+                    except ValueError:
+                        pass
+                    if "finished" in status.message.lower():
+                        progress.finished = True
+                    self._aggregate()
+                elif name.startswith(f"{axis.fqn('controller')}:"):
+                    values = _diag_values(status)
+                    if "has_gains" in values:
+                        self._has_gains[axis.namespace] = values["has_gains"] == "true"
             # rclpy delivers the byte-typed `level` as a one-byte bytes object.
             level = status.level[0] if isinstance(status.level, bytes) else int(status.level)
             if level >= 2:  # ERROR
                 self.progress.errors.append(f"{name}: {status.message}")
 
-    def design_revision(self) -> Optional[int]:
-        """The design node's ``design_revision``, or None while it is not served."""
-        if not self._design_params.service_is_ready():
+    def _aggregate(self) -> None:
+        axes = list(self._axis_progress.values())
+        slowest = min(axes, key=lambda progress: progress.steps)
+        self.progress.steps, self.progress.sim_time_s = slowest.steps, slowest.sim_time_s
+        self.progress.finished = all(progress.finished for progress in axes)
+
+    def design_revision(self, axis: Optional[GraphNodeNames] = None) -> Optional[int]:
+        """The ``design_revision`` of an axis's design node (default: the first axis), or
+        None while it is not served."""
+        client = self._design_params[(axis or self.names).namespace]
+        if not client.service_is_ready():
             return None
-        future = self._design_params.call_async(GetParameters.Request(names=["design_revision"]))
+        future = client.call_async(GetParameters.Request(names=["design_revision"]))
         rclpy.spin_until_future_complete(self, future, timeout_sec=2.0)
         if not future.done() or future.result() is None or not future.result().values:
             return None
@@ -97,7 +127,8 @@ class GraphSupervisor(Node):
 
     def node_parameters(self, node: str, timeout_s: float = 5.0,
                         skip: Sequence[str] = ("design_json",)) -> Dict[str, object]:
-        """Every parameter of ``/<node>`` as it is in force (ListParameters + GetParameters).
+        """Every parameter of node ``node`` (a fully qualified name, or a name in the root
+        namespace) as it is in force (ListParameters + GetParameters).
 
         ``skip`` leaves out bulky values (the design's JSON, which the bag holds anyway).
         Returns ``{}`` when the node does not answer within ``timeout_s``.
@@ -106,7 +137,7 @@ class GraphSupervisor(Node):
         from rclpy.parameter import parameter_value_to_python
 
         def call(service_type, service, request):
-            client = self.create_client(service_type, f"/{node}/{service}")
+            client = self.create_client(service_type, f"{topics.qualify(node, '/')}/{service}")
             try:
                 if not client.wait_for_service(timeout_sec=timeout_s):
                     return None
@@ -133,12 +164,13 @@ class GraphSupervisor(Node):
         """What still keeps the run from starting (:func:`~hls_bringup.readiness.start_blockers`,
         and the simulator's pause service)."""
         missing = start_blockers(
-            self, design_served=self.design_revision() is not None,
+            self, design_served=all(self.design_revision(axis) is not None for axis in self.axes),
             controller_has_gains=self.controller_has_gains,
-            names=self.names,
+            names=self.axes,
             recorder=self.recorder)
-        if not self._pause.service_is_ready():
-            missing.append(f"/{self.names.sim}/pause service not available")
+        for axis in self.axes:
+            if not self._pause[axis.namespace].service_is_ready():
+                missing.append(f"{axis.fqn('sim')}/pause service not available")
         return missing
 
     def wait_ready(self, timeout_s: float = 60.0, settle_s: float = 0.5) -> None:
@@ -147,11 +179,15 @@ class GraphSupervisor(Node):
                          timeout_s, settle_s, SupervisorError)
 
     def resume(self, timeout_s: float = 10.0) -> None:
-        future = self._pause.call_async(SetBool.Request(data=False))
-        rclpy.spin_until_future_complete(self, future, timeout_sec=timeout_s)
-        if not future.done() or future.result() is None or not future.result().success:
-            raise SupervisorError(f"/{self.names.sim}/pause(false) failed: "
-                                  f"{future.result().message if future.done() and future.result() else 'no answer'}")
+        """Resume every axis's simulator (the first axis, the clock owner, last)."""
+        futures = [(axis, self._pause[axis.namespace].call_async(SetBool.Request(data=False)))
+                   for axis in reversed(self.axes)]
+        for axis, future in futures:
+            rclpy.spin_until_future_complete(self, future, timeout_sec=timeout_s)
+            if not future.done() or future.result() is None or not future.result().success:
+                raise SupervisorError(
+                    f"{axis.fqn('sim')}/pause(false) failed: "
+                    f"{future.result().message if future.done() and future.result() else 'no answer'}")
 
     def wait_finished(self, duration_s: float, stall_timeout_s: float = 30.0,
                       show_progress: bool = True, alive=lambda: None) -> RunProgress:
@@ -190,12 +226,14 @@ class GraphSupervisor(Node):
 
 
     def wait_recorded(self, steps: int, timeout_s: float = 60.0,
-                      topics: Sequence[str] = PER_STEP_TOPICS) -> Dict[str, int]:
-        """Wait until the recorder reports ``steps`` messages on every per-step topic.
+                      topics: Optional[Sequence[str]] = None) -> Dict[str, int]:
+        """Wait until the recorder reports ``steps`` messages on every per-step topic
+        (default: :func:`~hls_bringup.readiness.per_step_topics` of the graph's axes).
 
         Publishers must stay alive until then: samples a writer has not yet delivered are
         gone when its process exits.
         """
+        topics = per_step_topics(self.axes) if topics is None else topics
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             rclpy.spin_once(self, timeout_sec=0.05)
@@ -215,9 +253,17 @@ def main(argv: Optional[List[str]] = None) -> int:
     parser = argparse.ArgumentParser(prog="supervisor", description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, required=True, help="scenario duration [s]")
     parser.add_argument("--ready-timeout", type=float, default=60.0, help="graph start timeout [s]")
+    parser.add_argument("--axes", default="", metavar="X,Y",
+                        help="axis names of a graph of several axes (namespaces /X, /Y); "
+                             f"default: one axis in {topics.DEFAULT_NAMESPACE}")
     args = parser.parse_args(args_in)
+    try:
+        namespaces = ([topics.axis_namespace(a) for a in args.axes.split(",")] if args.axes
+                      else [topics.DEFAULT_NAMESPACE])
+    except ValueError as exc:
+        parser.error(f"--axes: {exc}")
     rclpy.init(args=["supervisor", *ros_args])
-    node = GraphSupervisor()
+    node = GraphSupervisor([GraphNodeNames(namespace=ns) for ns in namespaces])
     try:
         node.wait_ready(args.ready_timeout)
         node.resume()

@@ -155,7 +155,8 @@ def replay_case(directory: Path, case_id: str, out: Optional[Path] = None) -> Di
                 value = json.loads(value) if value[:1] in "[{" else value
             except ValueError:
                 pass
-        sections.setdefault(node, {})[parameter] = value
+        # Every axis of the graph: a bare node name is the root namespace for ROS.
+        sections.setdefault(f"/**/{node}", {})[parameter] = value
     out = Path(out) if out is not None else directory / "replay" / case_id
     out.mkdir(parents=True, exist_ok=True)
     files = [*spec.params_files]

@@ -43,7 +43,7 @@ import yaml
 from .errors import ParameterError, ParameterFileError
 
 __all__ = ["RosParams", "parse_ros_value", "flatten_parameters", "load_ros_params",
-           "load_node_params", "check_known", "section_applies", "nest_parameters",
+           "load_node_params", "check_known", "section_applies", "section_names", "nest_parameters",
            "dump_params_file"]
 
 PathLike = Union[str, Path]
@@ -201,6 +201,17 @@ def _sections(document: Mapping[Any, Any], source: str, prefix: str = ""
         else:
             found.extend(_sections(body, source, name if name.startswith("/") else "/" + name))
     return found
+
+
+def section_names(path: PathLike) -> List[str]:
+    """The section names of a params file, namespace keys joined (``/x/ballscrew_sim``).
+
+    Raises
+    ------
+    ParameterFileError
+        The file is unreadable or malformed.
+    """
+    return [name for name, _params in _sections(_read_document(path), str(path))]
 
 
 def _read_document(path: PathLike) -> Mapping[Any, Any]:

@@ -2,7 +2,7 @@
 # One source of truth: the node declares its parameters with these defaults and offline
 # code reads this file (hls_controller.controller_config.default_params). Units are in the
 # names. The rules behind the options: src/hls_controller/README.md, "Controller runtime".
-hls_controller:
+/**/hls_controller:
   ros__parameters:
     # Where the gains come from:
     #   design_node  GetParameters on /<design_node_name> at start and on every new
@@ -27,12 +27,13 @@ hls_controller:
     anti_windup: observer
     # Controller modes slower than this are moved to -bandwidth while saturated.
     anti_windup_bandwidth_rad_s: 300.0
-    # References: Float64 on /ballscrew/reference (+ /ballscrew/reference_velocity), or a
-    # stamped trajectory_msgs/JointTrajectory (joint ballscrew, transient local) on
-    # /ballscrew/reference_trajectory, evaluated at each measurement stamp; the later kind
-    # replaces the other. No parameters of its own: it is validated against the travel below.
-    # Use the reference velocity (Float64 topic or trajectory) in the velocity error
-    # (else it is -y_vel).
+    # References (topic names relative to the node's namespace, default /ballscrew): a Float64
+    # position on reference, or a stamped trajectory_msgs/JointTrajectory (joint ballscrew,
+    # positions and velocities, transient local) on reference_trajectory, evaluated at each
+    # measurement stamp; the later kind replaces the other. No parameters of its own: it is
+    # validated against the travel below.
+    # Use the trajectory's velocity in the velocity error (else it is -y_vel; a Float64
+    # reference has no velocity).
     use_reference_velocity: true
     travel_min_m: 0.0               # references and trajectory points outside [min, max] are rejected
     travel_max_m: 0.1

@@ -1,6 +1,6 @@
 # Parameters of the reference node (node name: reference_node). One source of truth: the
 # node declares its parameters with these defaults. Profiles: src/hls_controller/README.md.
-reference_node:
+/**/reference_node:
   ros__parameters:
     profile: step                 # step | ramp | sine | trapezoid
     initial_position_m: 0.05      # r0, mid stroke; every profile is relative to it
@@ -13,8 +13,8 @@ reference_node:
     # trajectory: publish the whole profile once, as a stamped trajectory_msgs/JointTrajectory
     #   on /ballscrew/reference_trajectory (transient local, absolute sim time: stamp 0),
     #   which the controller evaluates at each measurement stamp (deterministic in lockstep);
-    # stream: publish r(t) (and r_vel(t)) as Float64 on /ballscrew/reference(_velocity) at
-    #   each /clock tick or timer period, as below.
+    # stream: publish r(t) as a Float64 position on /ballscrew/reference at each /clock tick
+    #   or timer period, as below (no velocity reference: that comes with a trajectory).
     output: trajectory
     # Sample spacing on the curved parts (sine, trapezoid acceleration/deceleration); the
     # linear-interpolation error is <= max|r''|*h^2/8 (sine: |A| w^2 h^2/8 = 12.5 nm for

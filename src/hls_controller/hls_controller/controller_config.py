@@ -144,7 +144,7 @@ class ControllerNodeConfig:
             Naming the first invalid parameter.
         """
         source = as_choice("gains_source", _get(flat, "gains_source"), GAINS_SOURCES)
-        design_node = as_str("design_node_name", _get(flat, "design_node_name")).strip().strip("/")
+        design_node = as_str("design_node_name", _get(flat, "design_node_name")).strip().rstrip("/")
         json_path = as_str("design_json_path", _get(flat, "design_json_path"))
         if source in ("design_node",) and not design_node:
             raise ControllerConfigError("design_node_name must be set for gains_source: design_node")

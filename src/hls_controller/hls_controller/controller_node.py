@@ -87,7 +87,7 @@ class ControllerNode(Node):
 
     def __init__(self, params_file: Union[str, Path, None] = None,
                  node_name: str = CONTROLLER_NODE_NAME, **node_kwargs: Any) -> None:
-        super().__init__(node_name, **node_kwargs)
+        super().__init__(node_name, **{"namespace": topics.DEFAULT_NAMESPACE, **node_kwargs})
         defaults = default_params(CONTROLLER_NODE_NAME, params_file)
         for name, value in defaults.items():
             self.declare_parameter(name, value, ParameterDescriptor(dynamic_typing=True))
@@ -131,17 +131,15 @@ class ControllerNode(Node):
         self._pending_timer = self.create_timer(0.02, self._take_pending_measurements,
                                                 clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_subscription(Float64, topics.REFERENCE, self._on_reference, DATA_QOS)
-        self.create_subscription(Float64, topics.REFERENCE_VELOCITY,
-                                 self._on_reference_velocity, DATA_QOS)
         self.create_subscription(JointTrajectory, topics.REFERENCE_TRAJECTORY, self._on_trajectory,
                                  LATCHED_QOS)
-        self.create_subscription(ParameterEvent, "/parameter_events", self._on_parameter_event,
+        self.create_subscription(ParameterEvent, topics.PARAMETER_EVENTS, self._on_parameter_event,
                                  qos_profile_parameter_events)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/hold", self._on_hold)
 
         self._joint_index = 0
-        self._gains = GainsAcquisition(cfg)
+        self._gains = GainsAcquisition(cfg, namespace=self.get_namespace())
         self._gains_client = None
         self._request_future = None
         self._watchdog_tripped = False
@@ -226,7 +224,7 @@ class ControllerNode(Node):
     def _acquire_gains(self) -> None:
         """(Re)start getting gains from the configured source."""
         self._request_future = None
-        service = self._gains.follows_design_node and f"/{self._config.design_node_name}/get_parameters"
+        service = self._gains.service_name
         if self._gains_client is not None and self._gains_client.srv_name != service:
             self.destroy_client(self._gains_client)
             self._gains_client = None
@@ -297,8 +295,8 @@ class ControllerNode(Node):
     def _design_node_present(self) -> bool:
         """Whether the design node is in the graph. A node that exits or is destroyed leaves at
         once; one that is killed leaves when its DDS participant's lease runs out."""
-        name = self._config.design_node_name
-        return any(f"{ns.rstrip('/')}/{node}".lstrip("/") == name or node == name
+        name = self._gains.design_node
+        return any(f"{ns.rstrip('/')}/{node}" == name
                    for node, ns in self.get_node_names_and_namespaces())
 
     def _on_parameter_event(self, event: ParameterEvent) -> None:
@@ -371,12 +369,6 @@ class ControllerNode(Node):
             f"{'' if trajectory.velocities_m_s is not None else ' (velocities from the slopes)'}")
         self._publish_diagnostics()
 
-    def _on_reference_velocity(self, msg: Float64) -> None:
-        problem = self._runtime.set_reference_velocity(msg.data)
-        if problem is not None:
-            self.get_logger().warning(problem, throttle_duration_sec=1.0)
-            self._window.last_rejection = problem
-
     # -- services -----------------------------------------------------------------------
     def _on_reset(self, request, response):
         self._runtime.reset()
@@ -430,7 +422,7 @@ class ControllerNode(Node):
         counters = runtime.counters
         window = self._window
         gains = runtime.gains
-        status = DiagnosticStatus(name=f"{self.get_name()}: control loop", hardware_id="ballscrew")
+        status = DiagnosticStatus(name=f"{self.get_fully_qualified_name()}: control loop", hardware_id="ballscrew")
         problems = []
         level = DiagnosticStatus.OK
         if self._watchdog_tripped:

@@ -35,6 +35,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Callable, List, Mapping, Optional, Sequence, Tuple, Union
 
+from hls_common.topics import qualify
+
 from .controller_config import ControllerNodeConfig
 from .errors import ControllerError
 from .gains import ControllerGains, gains_from_params
@@ -110,8 +112,9 @@ class GainsAcquisition:
     """
 
     def __init__(self, config: ControllerNodeConfig,
-                 request_timeout_s: float = REQUEST_TIMEOUT_S) -> None:
+                 request_timeout_s: float = REQUEST_TIMEOUT_S, namespace: str = "/") -> None:
         self._config = config
+        self._namespace = namespace
         self._timeout_s = request_timeout_s
         #: Why there are no gains, or why the source's latest gains are not in force.
         self.problem: Optional[str] = "no gains yet"
@@ -130,10 +133,16 @@ class GainsAcquisition:
         return follows_design_node(self._config)
 
     @property
+    def design_node(self) -> str:
+        """The design node's fully qualified name: ``design_node_name`` resolved in the
+        controller's namespace as ROS resolves a relative name (``design_node`` seen from
+        ``/x`` is ``/x/design_node``; an absolute name stays as it is)."""
+        return qualify(self._config.design_node_name, self._namespace)
+
+    @property
     def service_name(self) -> Optional[str]:
         """The design node's parameter service while following it, else None."""
-        return (f"/{self._config.design_node_name}/get_parameters" if self.follows_design_node
-                else None)
+        return f"{self.design_node}/get_parameters" if self.follows_design_node else None
 
     @property
     def request_pending(self) -> bool:
@@ -196,7 +205,7 @@ class GainsAcquisition:
             return []  # superseded by a source change or a timeout
         self._pending = None
         names = self._request_names
-        node = f"/{self._config.design_node_name}"
+        node = self.design_node
         if error is not None:
             self._fetch_wanted = True
             return self._no_gains(f"GetParameters on {node} failed: {error}", current)
@@ -250,7 +259,7 @@ class GainsAcquisition:
                            current: Optional[ControllerGains], *, service_ready: bool,
                            now_s: float) -> List[Action]:
         """Parameters ``names`` of node ``node`` were declared or changed."""
-        if (not self.follows_design_node or node.lstrip("/") != self._config.design_node_name
+        if (not self.follows_design_node or node != self.design_node
                 or "design_revision" not in names):
             return []
         self._fetch_wanted = True
@@ -273,16 +282,16 @@ class GainsAcquisition:
             return self._request(current, service_ready, now_s)
         if current is None:
             return []
-        name = self._config.design_node_name
+        name = self.design_node
         present = design_node_present()
         if not present and self.design_node_gone is None:
-            self.design_node_gone = (f"design node /{name} is gone; keeping the gains of design "
+            self.design_node_gone = (f"design node {name} is gone; keeping the gains of design "
                                      f"revision {current.revision}")
             return [Log("warning", self.design_node_gone), PublishDiagnostics()]
         if present and self.design_node_gone is not None:
             self.design_node_gone = None
             self._fetch_wanted = True
-            return ([Log("info", f"design node /{name} is back; fetching its design")]
+            return ([Log("info", f"design node {name} is back; fetching its design")]
                     + self._request(current, service_ready, now_s))
         return []
 
@@ -292,7 +301,7 @@ class GainsAcquisition:
         if self._pending is not None:
             return []
         if not service_ready:
-            return self._no_gains(f"waiting for /{self._config.design_node_name} (parameter "
+            return self._no_gains(f"waiting for {self.design_node} (parameter "
                                   "service not available)", current, quiet=True)
         self._last_id += 1
         self._pending = self._last_id

@@ -71,7 +71,7 @@ class ReferenceNode(Node):
 
     def __init__(self, params_file: Union[str, Path, None] = None,
                  node_name: str = REFERENCE_NODE_NAME, **node_kwargs: Any) -> None:
-        super().__init__(node_name, **node_kwargs)
+        super().__init__(node_name, **{"namespace": topics.DEFAULT_NAMESPACE, **node_kwargs})
         defaults = default_params(REFERENCE_NODE_NAME, params_file)
         for name, value in defaults.items():
             self.declare_parameter(name, value, ParameterDescriptor(dynamic_typing=True))
@@ -83,10 +83,7 @@ class ReferenceNode(Node):
             self.destroy_node()
             raise
         self._reference = Float64()
-        self._velocity = Float64()
         self._reference_pub = self.create_publisher(Float64, topics.REFERENCE, DATA_QOS)
-        self._velocity_pub = self.create_publisher(Float64, topics.REFERENCE_VELOCITY,
-                                                   DATA_QOS)
         self._trajectory_pub = self.create_publisher(JointTrajectory, topics.REFERENCE_TRAJECTORY,
                                                      LATCHED_QOS)
         self._clock_sub = None
@@ -204,14 +201,14 @@ class ReferenceNode(Node):
         self.publish_at(self.get_clock().now().nanoseconds * 1e-9)
 
     def publish_at(self, t_s: float) -> None:
-        """Publish r(t_s) (and r_vel(t_s) unless the profile is a step)."""
-        profile = self._config.profile
-        position, velocity = profile.evaluate(t_s)
+        """Publish r(t_s) as a Float64 position [m].
+
+        A streamed reference carries no velocity: the velocity reference comes with a
+        trajectory (``output: trajectory``), whose points hold both and cannot tear.
+        """
+        position, _velocity = self._config.profile.evaluate(t_s)
         self._reference.data = position
         self._reference_pub.publish(self._reference)
-        if profile.profile != "step":
-            self._velocity.data = velocity
-            self._velocity_pub.publish(self._velocity)
         self.published += 1
 
 
@@ -222,8 +219,9 @@ def main(args: Optional[List[str]] = None) -> int:
     return run_node(args, "reference_node",
                     "Step, ramp, sine and trapezoid position references, in sim time: "
                     "once as a stamped trajectory on /ballscrew/reference_trajectory "
-                    "(output: trajectory, default) or streamed on /ballscrew/reference "
-                    "(and /ballscrew/reference_velocity) (output: stream).",
+                    "(output: trajectory, default; positions and velocities) or streamed "
+                    "as Float64 positions on /ballscrew/reference (output: stream). Topic "
+                    "names are relative to the node's namespace (default /ballscrew).",
                     "config/reference_node.yaml of hls_controller",
                     ReferenceNode, (HlsError,), lambda node: "events")
 

@@ -1,7 +1,7 @@
 # Inputs of the H-infinity loop-shaping design (hls_design). One source of truth: the
 # design node declares these as ROS parameters with these defaults, and `hls design`
 # reads this file (or the one given with --params) with hls_design.params.load_ros_params.
-design_node:
+/**/design_node:
   ros__parameters:
     plant:
       # Table 1 of the paper; Eq. 1: M y'' + Fv y' = (Kt/R) u, u the motor current [A].

@@ -42,7 +42,7 @@ from .params import DESIGN_NODE_NAME, default_params
 
 __all__ = ["DesignNode", "main", "DESIGN_TOPIC", "INPUT_DESCRIPTIONS"]
 
-DESIGN_TOPIC = topics.DESIGN
+DESIGN_TOPIC = topics.DESIGN_RECORD
 DIAGNOSTICS_PERIOD_S = 1.0
 
 INPUT_DESCRIPTIONS: Dict[str, str] = {
@@ -109,7 +109,7 @@ class DesignNode(Node):
     """
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__(DESIGN_NODE_NAME, **kwargs)
+        super().__init__(DESIGN_NODE_NAME, **{"namespace": topics.DEFAULT_NAMESPACE, **kwargs})
         self._internal_update = False
         self._pending: Optional[DesignResult] = None
         self._result: Optional[DesignResult] = None
@@ -227,7 +227,7 @@ class DesignNode(Node):
 
     def _publish_diagnostics(self) -> None:
         result = self._result
-        status = DiagnosticStatus(name=f"{DESIGN_NODE_NAME}: design", hardware_id="hls_design")
+        status = DiagnosticStatus(name=f"{self.get_fully_qualified_name()}: design", hardware_id="hls_design")
         if result is None:
             status.level = DiagnosticStatus.ERROR
             status.message = "no design"

@@ -311,7 +311,7 @@ def identify_main(argv: Optional[Sequence[str]] = None) -> int:
     return 0
 
 
-def read_position_bag(bag_path: Union[str, Path], topic: str = topics.TRUE_STATE
+def read_position_bag(bag_path: Union[str, Path], topic: str = topics.PLANT_STATE
                       ) -> Tuple[np.ndarray, np.ndarray]:
     """Sample times (header stamps, sim time) [s] and positions [m] of a JointState topic.
 

@@ -499,7 +499,8 @@ class RecorderNode(Node):
         qos = recording_qos(profiles, self.config.queue_depth)
         connection = self._bag.add_topic(topic, msgtype, offered_qos=[_rosbags_qos(p) for p in profiles],
                                          definition=definition)
-        callback = (self._design_callback(connection) if topic == topics.DESIGN
+        callback = (self._design_callback(connection)
+                    if topic.rpartition("/")[2] == topics.DESIGN_RECORD
                     else self._writer_callback(connection))
         self._subscriptions_by_topic[topic] = self.create_subscription(
             msg_class, topic, callback, qos, raw=True)
@@ -649,7 +650,7 @@ class RecorderNode(Node):
             try:
                 text = jazzy_typestore().deserialize_cdr(self._last_design_raw, "std_msgs/msg/String").data
             except Exception as err:  # noqa: BLE001 - a foreign type on /hls/design
-                self.get_logger().warning(f"{topics.DESIGN}: last message is not a std_msgs/String "
+                self.get_logger().warning(f"design record: last message is not a std_msgs/String "
                                           f"({err}); not copied into custom_data")
             else:
                 self._bag.set_custom_data("hls.design", str(text))

@@ -22,11 +22,10 @@ import numpy as np
 
 from hls_common import topics
 from hls_controller.controller_config import ControllerNodeConfig
-from hls_controller.controller_record import parse_controller_record
 from hls_controller.gains import ControllerGains
 from hls_controller.runtime import ControllerRuntime
 
-from .bag import BagError, read_bag, read_string_topic
+from .bag import BagError, read_bag, read_records
 
 __all__ = ["ReplayResult", "replay_bag"]
 
@@ -51,23 +50,26 @@ class ReplayResult:
 
 
 def replay_bag(bag_path: Path,
-               modify_gains: Optional[Callable[[ControllerGains], ControllerGains]] = None
-               ) -> ReplayResult:
-    """Replay one bag; ``modify_gains`` may alter the recorded gains (regression checks)."""
-    data = read_bag(bag_path)
-    records = read_string_topic(bag_path, topics.CONTROLLER_RECORD)
+               modify_gains: Optional[Callable[[ControllerGains], ControllerGains]] = None,
+               namespace: Optional[str] = None) -> ReplayResult:
+    """Replay one axis of a bag (default: its only axis); ``modify_gains`` may alter the
+    recorded gains (regression checks)."""
+    data = read_bag(bag_path, namespace=namespace)
+    records = read_records(bag_path, "controller", data.namespace)
+    record_topic = topics.qualify(topics.CONTROLLER_RECORD, data.namespace)
     if not records:
-        raise BagError(f"{bag_path}: no {topics.CONTROLLER_RECORD} message: the bag does not say which "
+        raise BagError(f"{bag_path}: no {record_topic} message: the bag does not say which "
                        "controller ran")
     states, joints, commands = data.controller_state, data.joint_states, data.current_command
     if states is None or joints is None or commands is None:
-        raise BagError(f"{bag_path}: replay needs /ballscrew/joint_states, "
-                       "/ballscrew/controller_state and /ballscrew/current_command")
+        names = ", ".join(topics.qualify(t, data.namespace) for t in (
+            topics.JOINT_STATES, topics.CONTROLLER_STATE, topics.CURRENT_COMMAND))
+        raise BagError(f"{bag_path}: replay needs {names}")
     revisions = np.unique(states["design_revision"][states["design_revision"] >= 0])
     if revisions.size > 1:
         raise BagError(f"{bag_path}: gains changed during the run (revisions {revisions.tolist()}); "
                        "replay covers runs on one set of gains")
-    params, gains = parse_controller_record(records[-1][1])
+    params, gains = records[-1][1]
     if gains is None:
         raise BagError(f"{bag_path}: the recorded controller had no gains")
     if modify_gains is not None:

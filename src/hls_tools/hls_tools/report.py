@@ -29,7 +29,8 @@ import numpy as np
 from hls_common import topics
 
 from . import metrics as m
-from .bag import BagData, BagError, ScalarSeries, read_bag, read_string_topic
+from .bag import (BagData, BagError, ScalarSeries, bag_namespaces, read_bag, read_bag_metadata,
+                  read_records)
 
 __all__ = ["ReportOptions", "RunSignals", "SIGNAL_METRICS", "run_signals", "signal_metrics",
            "run_metrics", "case_label",
@@ -101,13 +102,14 @@ def _run_name(bag: Path) -> str:
     return bag.parent.name if bag.name in GENERIC_BAG_NAMES and bag.parent.name else bag.name
 
 
-def _controller_source(bag: Path) -> Optional[str]:
-    """``gains.source`` of the last ``/hls/controller`` record (``pid``, ``design_node``, ...)."""
+def _controller_source(data: BagData) -> Optional[str]:
+    """The gains source of the axis's last controller record (``pid``, ``design_node``, ...)."""
     try:
-        records = read_string_topic(bag, topics.CONTROLLER_RECORD)
-        return json.loads(records[-1][1])["gains"]["source"] if records else None
+        records = read_records(data.path, "controller", data.namespace)
     except (BagError, KeyError, TypeError, ValueError):
         return None
+    gains = records[-1][1][1] if records else None
+    return gains.source if gains is not None else None
 
 
 def case_label(data: BagData) -> str:
@@ -129,7 +131,7 @@ def case_label(data: BagData) -> str:
     state = data.controller_state
     if state is not None and len(state) and "design_revision" in state.fields:
         used_design = bool(state.fields["design_revision"][-1] > 0)
-    source = _controller_source(data.path)
+    source = _controller_source(data)
     if source == "pid":
         return "PID"
     if source is not None and source != "design_node":
@@ -147,7 +149,8 @@ def _stamped_signal(data: BagData, field: str, fallback: Optional[ScalarSeries],
     arrays and ``'none'``."""
     state = data.controller_state
     if state is not None and len(state) and {"stamp_s", field} <= set(state.fields):
-        return state["stamp_s"], state[field], f"{topics.CONTROLLER_STATE} {field}"
+        return (state["stamp_s"], state[field],
+                f"{topics.qualify(topics.CONTROLLER_STATE, data.namespace)} {field}")
     if fallback is not None and len(fallback):
         return fallback.receipt_s, fallback.data, f"{topic} (receipt time)"
     return np.empty(0), np.empty(0), "none"
@@ -162,29 +165,35 @@ def run_signals(data: BagData, label: Optional[str] = None) -> RunSignals:
         No position topic, or no reference at all.
     """
     sources: Dict[str, str] = {}
-    state, sources["position"] = data.true_state, topics.TRUE_STATE
+    name = {key: topics.qualify(key, data.namespace) for key in (
+        topics.PLANT_STATE, topics.JOINT_STATES, topics.REFERENCE, topics.CONTROLLER_STATE,
+        topics.CURRENT_COMMAND)}
+    state, sources["position"] = data.true_state, name[topics.PLANT_STATE]
     if state is None or len(state) < 2:
-        state, sources["position"] = data.joint_states, topics.JOINT_STATES
+        state, sources["position"] = data.joint_states, name[topics.JOINT_STATES]
     if state is None or len(state) < 2:
-        raise BagError(f"bag {str(data.path)!r} has fewer than 2 samples on {topics.TRUE_STATE} "
-                       f"and {topics.JOINT_STATES}; nothing to analyse")
+        raise BagError(f"bag {str(data.path)!r} has fewer than 2 samples on "
+                       f"{name[topics.PLANT_STATE]} and {name[topics.JOINT_STATES]}; nothing to analyse")
     order = np.argsort(state.stamp_s, kind="stable")
     t = state.stamp_s[order]
     ref_t, ref, sources["reference"] = _stamped_signal(data, "reference_m", data.reference,
-                                                       topics.REFERENCE)
+                                                       name[topics.REFERENCE])
     if sources["reference"] == "none":
-        raise BagError(f"bag {str(data.path)!r} has no reference ({topics.CONTROLLER_STATE} "
-                       f"or {topics.REFERENCE})")
+        raise BagError(f"bag {str(data.path)!r} has no reference ({name[topics.CONTROLLER_STATE]} "
+                       f"or {name[topics.REFERENCE]})")
     ref_order = np.argsort(ref_t, kind="stable")
     reference = m.zero_order_hold(ref_t[ref_order], t, ref[ref_order])
     cur_t, cur, sources["current"] = _stamped_signal(data, "command_a", data.current_command,
-                                                     topics.CURRENT_COMMAND)
+                                                     name[topics.CURRENT_COMMAND])
     cur_order = np.argsort(cur_t, kind="stable")
     encoder = (data.joint_states.position_m[np.argsort(data.joint_states.stamp_s, kind="stable")]
                if data.joint_states is not None and len(data.joint_states) else np.empty(0))
     kind = m.classify_reference(t, reference)
+    name = _run_name(data.path)
+    if len(bag_namespaces(data.metadata)) > 1:
+        name = f"{name}{data.namespace.replace('/', '_')}"
     return RunSignals(
-        label=label or case_label(data), name=_run_name(data.path), bag=data.path, kind=kind,
+        label=label or case_label(data), name=name, bag=data.path, kind=kind,
         time_s=t, position_m=state.position_m[order], velocity_m_s=state.velocity_m_s[order],
         reference_m=reference, current_time_s=cur_t[cur_order], current_a=cur[cur_order],
         encoder_position_m=encoder, sources=sources)
@@ -293,8 +302,12 @@ def run_metrics(run: RunSignals, data: BagData, options: ReportOptions = ReportO
     out.update(signal_metrics(run, options))
     notes = out.pop("notes")
     counts = data.message_counts
-    out["n_sim_steps"] = counts.get(topics.JOINT_STATES, counts.get(topics.TRUE_STATE, 0))
-    out["n_controller_updates"] = counts.get(topics.CONTROLLER_STATE, counts.get(topics.CURRENT_COMMAND, 0))
+    name = {key: topics.qualify(key, data.namespace) for key in (
+        topics.JOINT_STATES, topics.PLANT_STATE, topics.CONTROLLER_STATE, topics.CURRENT_COMMAND)}
+    out["axis"] = data.namespace
+    out["n_sim_steps"] = counts.get(name[topics.JOINT_STATES], counts.get(name[topics.PLANT_STATE], 0))
+    out["n_controller_updates"] = counts.get(name[topics.CONTROLLER_STATE],
+                                             counts.get(name[topics.CURRENT_COMMAND], 0))
     out["message_counts"] = dict(counts)
     meta = data.metadata
     out["bag_metadata"] = {"storage_id": meta.storage_id, "version": meta.version,
@@ -482,8 +495,11 @@ def write_report(bags: Sequence[Path], out_dir: Path, options: ReportOptions = R
     entries: List[Tuple[RunSignals, Dict[str, Any], str]] = []
     used_dirs: set = set()
     datas = []
-    for index, bag in enumerate(bags):
-        data = read_bag(bag)
+    # One run per axis: a bag of several axes (hls run --axes) gives one entry per namespace.
+    axis_runs = [(index, bag, namespace) for index, bag in enumerate(bags)
+                 for namespace in (bag_namespaces(read_bag_metadata(bag)) or [None])]
+    for index, bag, namespace in axis_runs:
+        data = read_bag(bag, namespace=namespace)
         run = run_signals(data, labels[index] if labels else None)
         datas.append(data)
         values = run_metrics(run, data, options)

@@ -17,7 +17,6 @@ per header stamp, the first one received, in stamp order, and counts the dropped
 """
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import dataclass
@@ -34,7 +33,8 @@ from .definitions import jazzy_typestore
 from .errors import BagError
 
 __all__ = ["BagMetadata", "JointStateSeries", "ScalarSeries", "ControllerStateSeries", "BagData",
-           "read_bag_metadata", "read_bag", "read_joint_states", "read_string_topic"]
+           "read_bag_metadata", "bag_namespaces", "read_bag", "read_records", "read_joint_states",
+           "read_string_topic"]
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -142,15 +142,18 @@ class BagData:
     """The topics of one run that the analysis uses; ``None`` for a topic not in the bag."""
 
     metadata: BagMetadata
+    #: The axis read (``'/ballscrew'``, ``'/x'``).
+    namespace: str
     joint_states: Optional[JointStateSeries]
     true_state: Optional[JointStateSeries]
     current_command: Optional[ScalarSeries]
     reference: Optional[ScalarSeries]
-    reference_velocity: Optional[ScalarSeries]
     controller_state: Optional[ControllerStateSeries]
     clock: Optional[ScalarSeries]
+    #: The last design record (:func:`hls_tools.bag.records.design_record`), or None.
     design: Optional[Dict[str, Any]]
-    design_json: Optional[str]
+    #: Every design record of the axis, ``(revision, record)``, in bag order.
+    designs: List[Tuple[float, Dict[str, Any]]]
     design_count: int
 
     @property
@@ -230,6 +233,14 @@ class _JointStateCollector:
         self.rows.append((receipt_s, _value(msg.position, i), _value(msg.velocity, i),
                           _value(msg.effort, i)))
 
+    def add_plant_state(self, msg, receipt_s: float) -> None:
+        """An ``hls_interfaces/PlantState``: its friction force goes where format 1 had it,
+        in ``effort_n``."""
+        stamp = msg.header.stamp
+        self.stamps_ns.append(int(stamp.sec) * NS_PER_S + int(stamp.nanosec))
+        self.rows.append((receipt_s, float(msg.position_m), float(msg.velocity_m_s),
+                          float(msg.friction_force_n)))
+
     def result(self) -> JointStateSeries:
         stamps_ns = np.asarray(self.stamps_ns, dtype=np.int64)
         order = np.argsort(stamps_ns, kind="stable")
@@ -242,8 +253,40 @@ class _JointStateCollector:
                                 rows[:, 3].copy(), duplicates=int(np.count_nonzero(~keep)))
 
 
-def read_bag(path: PathLike, *, joint: str = topics.JOINT_NAME) -> BagData:
-    """Read the analysis topics of one bag into NumPy arrays.
+def bag_namespaces(metadata: BagMetadata) -> List[str]:
+    """The axes of a bag: the namespaces that have a ``joint_states`` or ``controller_state``
+    topic, sorted (``['/ballscrew']`` for a one-axis run, ``['/x', '/y']`` for two axes)."""
+    found = set()
+    for topic in metadata.message_counts:
+        head, _, tail = topic.rpartition("/")
+        if tail in (topics.JOINT_STATES, topics.CONTROLLER_STATE):
+            found.add(head or "/")
+    return sorted(found)
+
+
+def _bag_namespace(metadata: BagMetadata, namespace: Optional[str]) -> str:
+    if namespace is not None:
+        return topics.normalise_namespace(namespace)
+    found = bag_namespaces(metadata)
+    if len(found) > 1:
+        raise BagError(f"bag {str(metadata.path)!r} holds several axes ({', '.join(found)}); "
+                       "name one (namespace=...)")
+    return found[0] if found else topics.DEFAULT_NAMESPACE
+
+
+_PLANT_STATE_TYPE = "hls_interfaces/msg/PlantState"
+_CURRENT_COMMAND_TYPE = "hls_interfaces/msg/CurrentCommand"
+_CONTROLLER_STATE_TYPE = "hls_interfaces/msg/ControllerState"
+#: ControllerState fields read into :class:`ControllerStateSeries` (besides ``stamp_s``, the
+#: header stamp); the names of format 1's label, so both formats read the same.
+_STATE_FIELDS = ("reference_m", "reference_velocity_m_s", "position_error_m",
+                 "velocity_error_m_s", "command_unsaturated_a", "command_a", "saturated",
+                 "feedforward_a", "compute_time_s", "design_revision")
+
+
+def read_bag(path: PathLike, *, joint: str = topics.JOINT_NAME,
+             namespace: Optional[str] = None) -> BagData:
+    """Read the analysis topics of one axis of a bag into NumPy arrays.
 
     Parameters
     ----------
@@ -251,52 +294,75 @@ def read_bag(path: PathLike, *, joint: str = topics.JOINT_NAME) -> BagData:
         rosbag2 directory (any storage rosbags reads; the recorder writes MCAP).
     joint : str
         Joint name to pick from JointState messages (the first joint if absent).
+    namespace : str, optional
+        The axis to read (``'/x'``); default: the bag's only axis (:func:`bag_namespaces`).
 
     Returns
     -------
     BagData
         ``joint_states`` (encoder position [m], velocity [m/s], motor force [N]),
-        ``true_state`` (true position, velocity, friction force), ``current_command`` [A],
-        ``reference`` [m], ``reference_velocity`` [m/s], ``controller_state`` (fields by
-        name), ``clock`` (receipt time and clock value [s]), the last ``/hls/design`` JSON
-        (parsed, and as text), and the metadata with message counts.
+        ``true_state`` (true position, velocity, and friction force [N] as ``effort_n``),
+        ``current_command`` [A], ``reference`` [m], ``controller_state`` (fields by name),
+        ``clock`` (receipt time and clock value [s]), the axis's last design record
+        (:func:`hls_tools.bag.records.design_record`) and the metadata with message
+        counts. Typed (``hls_interfaces``) and older (JSON, ``Float64MultiArray``) bags
+        read the same.
 
     Raises
     ------
     BagError
-        Not a readable bag; a controller_state row whose length does not match its label;
-        an unreadable message.
+        Not a readable bag; several axes and no ``namespace``; a controller_state row whose
+        length does not match its label; an unreadable message.
     """
     from rosbags.highlevel import AnyReader, AnyReaderError
 
+    from .records import design_record, design_topics
+
     path = Path(path)
     metadata = read_bag_metadata(path)
-    joints = {topics.JOINT_STATES: _JointStateCollector(joint),
-              topics.TRUE_STATE: _JointStateCollector(joint)}
+    namespace = _bag_namespace(metadata, namespace)
+    name = {key: topics.qualify(key, namespace) for key in (
+        topics.JOINT_STATES, topics.PLANT_STATE, topics.CURRENT_COMMAND, topics.REFERENCE,
+        topics.CONTROLLER_STATE)}
+    joints = {name[topics.JOINT_STATES]: _JointStateCollector(joint),
+              name[topics.PLANT_STATE]: _JointStateCollector(joint)}
     scalars: Dict[str, Tuple[List[float], List[float]]] = {
-        topics.CURRENT_COMMAND: ([], []), topics.REFERENCE: ([], []),
-        topics.REFERENCE_VELOCITY: ([], []), topics.CLOCK: ([], [])}
+        name[topics.CURRENT_COMMAND]: ([], []), name[topics.REFERENCE]: ([], []),
+        topics.CLOCK: ([], [])}
+    state_topic = name[topics.CONTROLLER_STATE]
     state_rows: List[List[float]] = []
     state_receipt: List[float] = []
     state_names: Optional[List[str]] = None
-    design_texts: List[str] = []
-    wanted = set(joints) | set(scalars) | {topics.CONTROLLER_STATE, topics.DESIGN}
+    designs: List[Dict[str, Any]] = []
+    design_topic = next((t for t in design_topics(namespace) if t in metadata.message_counts),
+                        None)
+    wanted = set(joints) | set(scalars) | {state_topic, design_topic}
     try:
         with AnyReader([path], default_typestore=jazzy_typestore()) as reader:
             conns = [c for c in reader.connections if c.topic in wanted]
             for conn, timestamp, raw in reader.messages(connections=conns):
                 receipt_s = timestamp / NS_PER_S
                 msg = reader.deserialize(raw, conn.msgtype)
-                topic = conn.topic
+                topic, msgtype = conn.topic, conn.msgtype
                 if topic in joints:
-                    joints[topic].add(msg, receipt_s)
+                    if msgtype == _PLANT_STATE_TYPE:
+                        joints[topic].add_plant_state(msg, receipt_s)
+                    else:
+                        joints[topic].add(msg, receipt_s)
                 elif topic == topics.CLOCK:
                     scalars[topic][0].append(receipt_s)
                     scalars[topic][1].append(stamp_to_s(msg.clock.sec, msg.clock.nanosec))
                 elif topic in scalars:
                     scalars[topic][0].append(receipt_s)
-                    scalars[topic][1].append(float(msg.data))
-                elif topic == topics.CONTROLLER_STATE:
+                    scalars[topic][1].append(float(msg.current_a if msgtype == _CURRENT_COMMAND_TYPE
+                                                   else msg.data))
+                elif topic == state_topic and msgtype == _CONTROLLER_STATE_TYPE:
+                    state_names = ["stamp_s", *_STATE_FIELDS]
+                    stamp = msg.header.stamp
+                    state_rows.append([stamp_to_s(stamp.sec, stamp.nanosec)]
+                                      + [float(getattr(msg, f)) for f in _STATE_FIELDS])
+                    state_receipt.append(receipt_s)
+                elif topic == state_topic:
                     label = msg.layout.dim[0].label if msg.layout.dim else ""
                     names = [n.strip() for n in label.split("|")] if label else []
                     if state_names is None:
@@ -313,8 +379,8 @@ def read_bag(path: PathLike, *, joint: str = topics.JOINT_NAME) -> BagData:
                                        f"{len(state_names)} fields {state_names}")
                     state_rows.append(row)
                     state_receipt.append(receipt_s)
-                elif topic == topics.DESIGN:
-                    design_texts.append(str(msg.data))
+                elif topic == design_topic:
+                    designs.append(design_record(msgtype, msg))
     except AnyReaderError as err:
         raise BagError(f"bag {str(path)!r} cannot be read: {err}") from None
     except BagError:
@@ -331,30 +397,55 @@ def read_bag(path: PathLike, *, joint: str = topics.JOINT_NAME) -> BagData:
         return ScalarSeries(_float_array(receipt), _float_array(data))
 
     controller_state = None
-    if topics.CONTROLLER_STATE in present:
+    if state_topic in present:
         rows = np.asarray(state_rows, dtype=np.float64).reshape(len(state_rows), len(state_names or []))
         controller_state = ControllerStateSeries(
             _float_array(state_receipt),
-            {name: rows[:, i].copy() for i, name in enumerate(state_names or [])})
-    design = None
-    if design_texts:
-        try:
-            parsed = json.loads(design_texts[-1])
-            design = parsed if isinstance(parsed, dict) else {"value": parsed}
-        except json.JSONDecodeError:
-            design = None
+            {field: rows[:, i].copy() for i, field in enumerate(state_names or [])})
     return BagData(
         metadata=metadata,
-        joint_states=joints[topics.JOINT_STATES].result() if topics.JOINT_STATES in present else None,
-        true_state=joints[topics.TRUE_STATE].result() if topics.TRUE_STATE in present else None,
-        current_command=scalar(topics.CURRENT_COMMAND),
-        reference=scalar(topics.REFERENCE),
-        reference_velocity=scalar(topics.REFERENCE_VELOCITY),
+        namespace=namespace,
+        joint_states=(joints[name[topics.JOINT_STATES]].result()
+                      if name[topics.JOINT_STATES] in present else None),
+        true_state=(joints[name[topics.PLANT_STATE]].result()
+                    if name[topics.PLANT_STATE] in present else None),
+        current_command=scalar(name[topics.CURRENT_COMMAND]),
+        reference=scalar(name[topics.REFERENCE]),
         controller_state=controller_state,
         clock=scalar(topics.CLOCK),
-        design=design,
-        design_json=design_texts[-1] if design_texts else None,
-        design_count=len(design_texts))
+        design=designs[-1] if designs else None,
+        designs=[(float(d.get("revision") or 0), d) for d in designs],
+        design_count=len(designs))
+
+
+def read_records(path: PathLike, kind: str, namespace: Optional[str] = None
+                 ) -> List[Tuple[float, Any]]:
+    """``(bag time [s], record)`` of every design or controller record of one axis.
+
+    Parameters
+    ----------
+    kind : {'design', 'controller'}
+        Design records (dicts) or controller records (``(parameters, gains)``), of either
+        format (:mod:`hls_tools.bag.records`).
+    namespace : str, optional
+        The axis; default: the bag's only axis.
+    """
+    from rosbags.highlevel import AnyReader, AnyReaderError
+
+    from . import records
+
+    if kind not in ("design", "controller"):
+        raise ValueError(f"kind must be 'design' or 'controller', got {kind!r}")
+    metadata = read_bag_metadata(path)
+    namespace = _bag_namespace(metadata, namespace)
+    wanted = (records.design_topics(namespace) if kind == "design"
+              else records.controller_topics(namespace))
+    decode = records.design_record if kind == "design" else records.controller_record
+    try:
+        with AnyReader([Path(path)], default_typestore=jazzy_typestore()) as reader:
+            return records.records_in(reader, wanted, decode)
+    except AnyReaderError as err:
+        raise BagError(f"bag {str(path)!r} cannot be read: {err}") from None
 
 
 def read_string_topic(path: PathLike, topic: str) -> List[Tuple[float, str]]:
@@ -381,7 +472,9 @@ def read_joint_states(path: PathLike, topic: str, *, joint: str = topics.JOINT_N
     path : path
         rosbag2 directory.
     topic : str
-        e.g. ``/ballscrew/joint_states`` or ``/ballscrew/true_state``.
+        e.g. ``/ballscrew/joint_states`` or ``/x/true_state``; a relative name
+        (``true_state``) is taken in the bag's only axis. ``hls_interfaces/PlantState``
+        topics read as JointState does, the friction force in ``effort_n``.
     joint : str
         Joint to pick (the first joint if absent).
 
@@ -395,6 +488,8 @@ def read_joint_states(path: PathLike, topic: str, *, joint: str = topics.JOINT_N
     path = Path(path)
     if not path.exists():
         raise BagError(f"bag {str(path)!r} does not exist")
+    if not topic.startswith("/"):
+        topic = topics.qualify(topic, _bag_namespace(read_bag_metadata(path), None))
     collector = _JointStateCollector(joint)
     try:
         with AnyReader([path], default_typestore=jazzy_typestore()) as reader:
@@ -403,7 +498,11 @@ def read_joint_states(path: PathLike, topic: str, *, joint: str = topics.JOINT_N
                 raise BagError(f"bag {str(path)!r} has no topic {topic!r} "
                                f"(topics: {sorted({c.topic for c in reader.connections})})")
             for conn, timestamp, raw in reader.messages(connections=conns):
-                collector.add(reader.deserialize(raw, conn.msgtype), timestamp / NS_PER_S)
+                msg = reader.deserialize(raw, conn.msgtype)
+                if conn.msgtype == _PLANT_STATE_TYPE:
+                    collector.add_plant_state(msg, timestamp / NS_PER_S)
+                else:
+                    collector.add(msg, timestamp / NS_PER_S)
     except AnyReaderError as err:
         raise BagError(f"bag {str(path)!r} cannot be read: {err}") from None
     return collector.result()

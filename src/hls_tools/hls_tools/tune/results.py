@@ -112,7 +112,8 @@ def write_best(trial, base_design: Mapping[str, Any], directory: Path) -> Path:
     defaults = default_params()
     design = {**base_design, **trial.user_attrs["overrides"]}
     changed = {k: v for k, v in design.items() if defaults.get(k) != v}
-    return dump_params_file({"design_node": changed}, Path(directory) / "best.yaml")
+    # "/**/": the design node of any axis (a bare name would be the root namespace for ROS).
+    return dump_params_file({"/**/design_node": changed}, Path(directory) / "best.yaml")
 
 
 def _point(worst: Mapping[str, Any]) -> Optional[Tuple[float, ...]]:
