@@ -63,7 +63,7 @@ def test_composed_lockstep_run_records_the_offline_loop_bit_for_bit(tmp_path):
     for topic in ("/ballscrew/joint_states", "/ballscrew/true_state", "/ballscrew/current_command",
                   "/ballscrew/controller_state"):
         assert counts[topic] == STEPS, (topic, counts)
-    assert counts["/clock"] >= STEPS and counts["/hls/design"] == 1
+    assert counts["/clock"] >= STEPS and counts["/ballscrew/design_record"] == 1
     # Receipt stamps are the node clock under use_sim_time: sim time, not wall time.
     assert 0.0 <= data.controller_state.receipt_s.max() <= STEPS * 1.0e-4 + 1e-9
     states = data.controller_state

@@ -159,7 +159,7 @@ def test_the_same_revision_again_changes_nothing(gains):
     request = _only(machine.start(_config(), {}, None, service_ready=True, now_s=0.0), SendRequest)
     applied = _only(machine.on_response(request.request_id, _served(4, gains), None, None), ApplyGains)
     machine.after_apply(applied.gains, None, current)
-    again = _only(machine.on_parameter_event("design_node", ["design_revision"], current,
+    again = _only(machine.on_parameter_event("/design_node", ["design_revision"], current,
                                              service_ready=True, now_s=1.0), SendRequest)
     assert machine.on_response(again.request_id, _served(4, gains), None, current) == []
 

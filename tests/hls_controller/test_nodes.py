@@ -298,7 +298,7 @@ def test_watchdog_counts_silence_from_the_gains_not_from_a_gap_before_them(rclpy
         for k in range(5):
             assert bench.measure(k * 1e-4, 0.05, 0.0) == 0.0
         bench.spin_until(lambda: False, 0.6)  # three watchdog periods of silence, without gains
-        late_design = r["Node"]("late_design", context=rclpy_context)
+        late_design = r["Node"]("late_design", namespace="/ballscrew", context=rclpy_context)
         late_design.declare_parameter("design_revision", 1)
         for name, value in design("case2").served_parameters().items():
             late_design.declare_parameter(name, value)

@@ -347,7 +347,7 @@ def test_reference_node_publishes_one_latched_trajectory(rclpy_context):
     from trajectory_msgs.msg import JointTrajectory
 
     from hls_common.qos import DATA_QOS, LATCHED_QOS as TRAJECTORY_QOS
-    from hls_common.topics import REFERENCE_TRAJECTORY as TRAJECTORY_TOPIC
+    TRAJECTORY_TOPIC = "/ballscrew/reference_trajectory"  # the default namespace's
     from hls_controller.reference_node import ReferenceNode
 
     profile = ReferenceProfile(profile="sine", amplitude_m=1e-4, frequency_rad_s=30.0,
@@ -402,7 +402,7 @@ def test_controller_follows_a_trajectory_in_lockstep_and_float64_cancels_it(rclp
 
     from hls_common.qos import DATA_QOS
     from hls_common.qos import LATCHED_QOS as TRAJECTORY_QOS
-    from hls_common.topics import REFERENCE_TRAJECTORY as TRAJECTORY_TOPIC
+    TRAJECTORY_TOPIC = "/ballscrew/reference_trajectory"  # the default namespace's
     from hls_controller.controller_node import ControllerNode
 
     served = design("case2").served_parameters()

@@ -125,7 +125,10 @@ def test_controller_survives_a_flood_of_references_good_and_bad(rclpy_context, t
     assert controller.runtime.reference_m == last_good
     commands = [v for _, v in probe.commands]
     assert commands and all(math.isfinite(v) and abs(v) <= CURRENT_LIMIT_A for v in commands)
-    status = status_of(probe, "/ballscrew/hls_controller", lambda s: "references rejected" in s.message, 3)
+    # A status published mid-burst counts fewer: wait for one that has seen the whole burst.
+    status = status_of(probe, "/ballscrew/hls_controller",
+                       lambda s: "references rejected" in s.message
+                       and int(status_values(s)["rejected_references"]) >= bad, 5)
     assert int(status_values(status)["rejected_references"]) >= bad
     probe.close()
     controller.destroy_node()

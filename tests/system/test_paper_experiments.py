@@ -26,10 +26,9 @@ import numpy as np
 import pytest
 
 from hls_tools import report
-from hls_tools.bag import read_bag, read_string_topic
+from hls_tools.bag import read_bag, read_records
 from hls_tools.closed_loop import simulate_closed_loop
 from hls_controller.controller_config import ControllerNodeConfig
-from hls_controller.controller_record import parse_controller_record
 from hls_tools.replay import replay_bag
 from hls_bringup.runner import run_scenario
 from ballscrew_sim.plant import PlantParameters
@@ -140,7 +139,7 @@ def test_ros_lockstep_run_equals_the_offline_fast_path(runs, key):
     bit for bit (true position and command at every step)."""
     bag = runs["bags"][key]
     data = read_bag(bag)
-    params, gains = parse_controller_record(read_string_topic(bag, "/hls/controller")[-1][1])
+    params, gains = read_records(bag, "controller")[-1][1]
     config = ControllerNodeConfig.from_params(params)
     state = data.controller_state
     offline = simulate_closed_loop(gains, PlantParameters.from_file(None), state["reference_m"],

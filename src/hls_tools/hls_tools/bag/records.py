@@ -33,8 +33,8 @@ __all__ = ["LEGACY_DESIGN_TOPIC", "LEGACY_CONTROLLER_TOPIC", "DESIGN_RECORD_TYPE
            "design_record", "controller_record", "design_topics", "controller_topics"]
 
 #: Format 1 topics (one axis, in /ballscrew).
-LEGACY_DESIGN_TOPIC = "/hls/design"
-LEGACY_CONTROLLER_TOPIC = "/hls/controller"
+LEGACY_DESIGN_TOPIC = topics.LEGACY_DESIGN
+LEGACY_CONTROLLER_TOPIC = topics.LEGACY_CONTROLLER_RECORD
 DESIGN_RECORD_TYPE = "hls_interfaces/msg/DesignRecord"
 CONTROLLER_RECORD_TYPE = "hls_interfaces/msg/ControllerRecord"
 #: The schema version this reader understands (``DesignRecord.SCHEMA_VERSION``).
