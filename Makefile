@@ -5,12 +5,20 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 PKGS   := src/hls_common src/hls_design src/ballscrew_sim src/hls_controller src/hls_tools src/hls_bringup
+# The message package (ament_cmake, rosidl): built with CMake and installed into the venv, which
+# is the ament prefix of the PyPI ROS wheels (see the hls_interfaces rule below).
+IFACE       := src/hls_interfaces
+IFACE_SRCS  := $(IFACE)/CMakeLists.txt $(IFACE)/package.xml $(wildcard $(IFACE)/msg/*.msg)
+IFACE_BUILD := $(VENV)/build/hls_interfaces
+IFACE_STAMP := $(VENV)/.hls_interfaces-installed
+JOBS        ?= $(shell nproc 2>/dev/null || echo 2)
 
-.PHONY: all venv test-deps demo test test-fast bench lock clean golden
+.PHONY: all venv interfaces test-deps demo test test-fast bench lock clean golden
 
 all: test
 
-venv: $(STAMP)
+venv: $(STAMP) $(IFACE_STAMP)
+interfaces: $(IFACE_STAMP)
 
 $(STAMP): requirements.lock $(foreach p,$(PKGS),$(p)/setup.py)
 	@command -v $(PYTHON) >/dev/null || { echo "error: $(PYTHON) not found (Python 3.11 is required)"; exit 1; }
@@ -28,6 +36,26 @@ $(STAMP): requirements.lock $(foreach p,$(PKGS),$(p)/setup.py)
 	@mkdir -p $(VENV)/share/ament_index/resource_index/packages
 	@for p in $(PKGS); do n=$$(basename $$p); touch $(VENV)/share/ament_index/resource_index/packages/$$n; ln -sfn "$$(realpath $$p)" $(VENV)/share/$$n; done
 	@touch $(STAMP)
+
+# hls_interfaces: rosidl_generate_interfaces through CMake with the generators of the lock's
+# wheels, installed into the venv prefix: the Python package lands in the venv's
+# site-packages, the libraries in .venv/lib (which the wheels' bootstrapper puts on
+# LD_LIBRARY_PATH for every venv Python process, so that rosidl's type-support dispatch finds
+# them by name) and share/hls_interfaces/msg/*.msg where the bag recorder looks. Rebuilt when
+# the lock (the generators) or the package's sources change; the build tree is kept in the venv
+# so that a rebuild is incremental and `make clean` removes it with the venv.
+$(IFACE_STAMP): $(STAMP) $(IFACE_SRCS)
+	@command -v cmake >/dev/null || { echo "error: cmake not found (needed to build $(IFACE)): apt-get install cmake, or pip install cmake"; exit 1; }
+	@command -v cc >/dev/null && command -v c++ >/dev/null || { echo "error: a C and C++ compiler (cc, c++) is needed to build $(IFACE): apt-get install gcc g++"; exit 1; }
+	@$(BIN)/python -c "import os, sysconfig, sys; h = os.path.join(sysconfig.get_paths()['include'], 'Python.h'); os.path.isfile(h) or sys.exit('error: ' + h + ' is missing: the Python 3.11 headers are needed to build $(IFACE) (python3.11-dev)')"
+	@# Files of an earlier install (a message since removed) would stay importable: remove them first.
+	@test ! -f $(IFACE_BUILD)/install_manifest.txt || xargs rm -f < $(IFACE_BUILD)/install_manifest.txt
+	AMENT_PREFIX_PATH="$(abspath $(VENV))" cmake -S $(IFACE) -B $(IFACE_BUILD) -DCMAKE_BUILD_TYPE=Release \
+	  -DBUILD_TESTING=OFF -DCMAKE_INSTALL_PREFIX="$(abspath $(VENV))" -DPython3_EXECUTABLE="$(abspath $(BIN))/python3" \
+	  --log-level=WARNING >/dev/null
+	AMENT_PREFIX_PATH="$(abspath $(VENV))" cmake --build $(IFACE_BUILD) --parallel $(JOBS) >/dev/null
+	cmake --install $(IFACE_BUILD) >/dev/null
+	@touch $(IFACE_STAMP)
 
 demo: venv
 	$(BIN)/hls demo --out runs/latest
