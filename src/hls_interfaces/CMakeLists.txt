@@ -88,13 +88,20 @@ foreach(_target IN LISTS _hls_imported)
 endforeach()
 
 # --- Run-time library lookup -----------------------------------------------------------------
-# The generated libraries would have no RPATH: they would load only with LD_LIBRARY_PATH set
-# (the ROS wheels' bootstrapper sets <venv>/lib for venv Python processes; a colcon install
-# is in another prefix). The installed files therefore find their own libraries relative to
-# themselves (lib/ for the libraries, lib/pythonX.Y/site-packages/hls_interfaces/ for the
-# Python extensions) and their dependencies' libraries (the venv's lib/) by absolute path.
+# The generated libraries would have no RPATH, and load only through LD_LIBRARY_PATH: the ROS
+# wheels' bootstrapper (site-packages/ros_wheels_bootstrapper.pth) re-executes every venv
+# Python with <venv>/lib on it, and a colcon install's setup.bash adds <install>/lib. The
+# installed files also find their own libraries relative to themselves (lib/ for the
+# libraries, lib/pythonX.Y/site-packages/hls_interfaces/ for the Python extensions) and their
+# dependencies' libraries (the venv's lib/) by absolute path. DT_RPATH rather than RUNPATH:
+# it is searched before LD_LIBRARY_PATH (the bootstrapper puts its directories in no fixed
+# order), so a colcon install's extension loads its own libraries even when the venv holds
+# an hls_interfaces too, and it also serves the dependencies' libraries, which have none.
+# (rosidl's type-support dispatch still opens lib<pkg>__rosidl_typesupport_<impl>.so by a
+# search of LD_LIBRARY_PATH: that part needs the environment above.)
 set(CMAKE_INSTALL_RPATH "$ORIGIN;$ORIGIN/../../..")
 set(CMAKE_INSTALL_RPATH_USE_LINK_PATH TRUE)
+add_link_options("LINKER:--disable-new-dtags")
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/StateSpace.msg"

@@ -42,6 +42,50 @@ def packages() -> Dict[str, Path]:
     return {path.parent.name: path.parent for path in sorted(SRC.glob("*/package.xml"))}
 
 
+def build_type(package_dir: Path) -> str:
+    """``<export><build_type>`` of the package (``ament_python``, ``ament_cmake``)."""
+    return ET.parse(package_dir / "package.xml").getroot().findtext("export/build_type", "").strip()
+
+
+def python_packages() -> Dict[str, Path]:
+    """The ament_python packages (the ones with a setup.py and Python modules)."""
+    return {name: d for name, d in packages().items() if build_type(d) == "ament_python"}
+
+
+def is_interface_package(package_dir: Path) -> bool:
+    """A rosidl message package: a member of the ``rosidl_interface_packages`` group."""
+    root = ET.parse(package_dir / "package.xml").getroot()
+    return any((element.text or "").strip() == "rosidl_interface_packages"
+               for element in root.iter("member_of_group"))
+
+
+def interface_references(package_dir: Path) -> Dict[str, Set[str]]:
+    """``{package: .msg files}`` of the packages whose types the package's messages contain,
+    at any depth (``std_msgs/Header`` brings ``builtin_interfaces``): rosidl's generated type
+    descriptions and headers name every one of them. The closure is the one rosbags writes into
+    a bag connection (the ``MSG:`` sections of the full definition), with the types of other
+    packages taken from its Jazzy typestore."""
+    import re
+
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    own = package_dir.name
+    unsupported = sorted(str(p.relative_to(package_dir)) for kind in ("srv", "action")
+                         for p in (package_dir / kind).glob(f"*.{kind}"))
+    if unsupported:
+        raise NotImplementedError(f"{own}: dependency check of {unsupported} (only .msg so far)")
+    store = get_typestore(Stores.ROS2_JAZZY)
+    files = {f"{own}/msg/{path.stem}": path for path in sorted((package_dir / "msg").glob("*.msg"))}
+    for name, path in files.items():
+        store.register(get_types_from_msg(path.read_text(), name))
+    found: Dict[str, Set[str]] = {}
+    for name, path in files.items():
+        text, _ = store.generate_msgdef(name, ros_version=2)
+        for package in set(re.findall(r"^MSG: ([^/\s]+)/", text, re.MULTILINE)) - {own}:
+            found.setdefault(package, set()).add(str(path.relative_to(package_dir)))
+    return found
+
+
 def python_files(package_dir: Path) -> Iterator[Path]:
     """The package's module files and its launch files (not setup.py)."""
     yield from (package_dir / package_dir.name).rglob("*.py")
@@ -81,8 +125,13 @@ def launched_packages(package_dir: Path) -> Dict[str, Set[str]]:
 
 def required_keys(package_dir: Path) -> Dict[str, Set[str]]:
     """``{rosdep key: files needing it}``: every import outside the standard library, and the
-    packages whose nodes the package starts."""
+    packages whose nodes the package starts; for a message package, the packages of the types
+    its messages contain and ``rosidl_default_runtime`` (the generated code's run time, which
+    every member of ``rosidl_interface_packages`` declares)."""
     keys: Dict[str, Set[str]] = {}
+    if is_interface_package(package_dir):
+        keys.update(interface_references(package_dir))
+        keys["rosidl_default_runtime"] = {"package.xml (member_of_group rosidl_interface_packages)"}
     for path in python_files(package_dir):
         for name in imported_top_levels(path):
             if name in sys.stdlib_module_names or name == "__future__" or name == package_dir.name:

@@ -24,7 +24,7 @@ from typing import Dict, List
 import pytest
 
 from tests.packaging.architecture import (REPO, SRC, declared_keys, packages, python_files,
-                                          required_keys)
+                                          python_packages, required_keys)
 
 #: Top-level modules a controller node must not load (issue 11).
 CONTROLLER_FORBIDDEN = ("control", "slycot", "matplotlib", "ballscrew_sim", "hls_design",
@@ -42,13 +42,17 @@ ROS_SHELLS = {
 }
 
 #: Which project packages each package may depend on (the layout of docs/architecture.md).
+#: The message package hls_interfaces is below all of them: any package may use its messages,
+#: and it depends on no project package.
 ALLOWED_PROJECT_DEPENDENCIES = {
-    "hls_common": set(),
-    "hls_design": {"hls_common"},
-    "ballscrew_sim": {"hls_common"},
-    "hls_controller": {"hls_common"},
-    "hls_tools": {"hls_common", "hls_design", "hls_controller", "ballscrew_sim"},
-    "hls_bringup": {"hls_common", "hls_design", "ballscrew_sim", "hls_controller", "hls_tools"},
+    "hls_interfaces": set(),
+    "hls_common": {"hls_interfaces"},
+    "hls_design": {"hls_common", "hls_interfaces"},
+    "ballscrew_sim": {"hls_common", "hls_interfaces"},
+    "hls_controller": {"hls_common", "hls_interfaces"},
+    "hls_tools": {"hls_common", "hls_design", "hls_controller", "ballscrew_sim", "hls_interfaces"},
+    "hls_bringup": {"hls_common", "hls_design", "ballscrew_sim", "hls_controller", "hls_tools",
+                    "hls_interfaces"},
 }
 
 
@@ -96,7 +100,7 @@ def test_the_forbidden_list_would_catch_a_violation():
 
 def _core_modules() -> List[str]:
     names = []
-    for package, directory in packages().items():
+    for package, directory in python_packages().items():
         for path in sorted((directory / package).rglob("*.py")):
             parts = path.relative_to(directory).with_suffix("").parts
             if parts[-1] == "__init__":
@@ -138,7 +142,7 @@ def test_dependencies_between_the_packages_point_one_way(package):
 
 
 def _source_files():
-    for directory in packages().values():
+    for directory in python_packages().values():
         yield from python_files(directory)
 
 
@@ -294,7 +298,7 @@ def test_at_most_three_duplicate_pairs_in_src_and_bench():
     assert len(counted) <= 3, "\n".join(counted)
 
 
-@pytest.mark.parametrize("package", sorted(packages()))
+@pytest.mark.parametrize("package", sorted(python_packages()))
 def test_setup_py_finds_every_module_directory_of_the_package(package):
     """``find_packages`` (what ``setup.py`` and so ``colcon build`` install) skips a folder
     without ``__init__.py``: its modules would work from a source checkout and be missing
