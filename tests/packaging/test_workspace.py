@@ -21,6 +21,8 @@ PACKAGES = ["hls_common", "hls_design", "ballscrew_sim", "hls_controller", "hls_
             "hls_bringup"]
 #: Packages with node parameter files (hls_common holds no node).
 CONFIGURED = [p for p in PACKAGES if p != "hls_common"]
+#: The message package (ament_cmake, rosidl), built beside the ament_python ones.
+INTERFACES = "hls_interfaces"
 COLCON = Path(sys.executable).parent / "colcon"
 
 
@@ -58,14 +60,17 @@ def test_workspace_sources_are_the_src_packages_not_copies():
 def colcon_install(tmp_path_factory):
     """`colcon build` of ros2_ws in a temporary directory; returns (install dir, environment)."""
     base = tmp_path_factory.mktemp("colcon")
+    # The venv is the underlay, as /opt/ros/jazzy is on a Jazzy machine once sourced: the
+    # message package's CMake build finds ament_cmake, the generators and their Python there.
+    underlay = {**os.environ, "AMENT_PREFIX_PATH": sys.prefix}
     result = subprocess.run(
         [str(COLCON), "--log-base", str(base / "log"), "build",
          "--base-paths", str(ROOT / "ros2_ws" / "src"),
          "--build-base", str(base / "build"), "--install-base", str(base / "install")],
-        cwd=base, capture_output=True, text=True, timeout=300)
+        cwd=base, env=underlay, capture_output=True, text=True, timeout=400)
     assert result.returncode == 0, result.stdout + result.stderr
-    for package in PACKAGES:
-        assert f"Finished <<< {package}" in result.stdout
+    for package in [*PACKAGES, INTERFACES]:
+        assert f"Finished <<< {package}" in result.stdout, result.stdout
     # The environment a user gets from `source install/setup.bash`.
     env_dump = subprocess.run(
         ["bash", "-c", f"source {base / 'install' / 'setup.bash'} && {sys.executable} -c "
@@ -86,6 +91,37 @@ def test_ament_index_and_share_files_are_installed(colcon_install):
         if package in CONFIGURED:
             assert list((share / package / "config").glob("*.yaml"))
     assert list((install / "hls_bringup" / "share" / "hls_bringup" / "launch").glob("*.launch.py"))
+
+
+def test_the_message_package_is_built_as_ament_cmake_and_its_install_is_the_one_imported(
+        colcon_install):
+    install, env = colcon_install
+    prefix = install / INTERFACES
+    assert str(prefix) in env["AMENT_PREFIX_PATH"].split(os.pathsep)
+    share = prefix / "share"
+    assert (share / "ament_index" / "resource_index" / "packages" / INTERFACES).is_file()
+    assert (share / "ament_index" / "resource_index" / "rosidl_interfaces" / INTERFACES).is_file()
+    assert sorted(p.name for p in (share / INTERFACES / "msg").glob("*.msg")) == sorted(
+        p.name for p in (ROOT / "src" / INTERFACES / "msg").glob("*.msg"))
+    assert list((prefix / "lib").glob(f"lib{INTERFACES}__rosidl_typesupport_fastrtps_c.so"))
+    # In the sourced environment the installed copy is imported (not the venv's), a message
+    # goes through the C type support and back, and the recorder finds its definition there.
+    code = ("import json, hls_interfaces.msg as m\n"
+            "from rclpy.serialization import deserialize_message, serialize_message\n"
+            "from hls_tools.bag.definitions import message_definition, _share_msg_file\n"
+            "cmd = m.CurrentCommand(current_a=-1.25)\n"
+            "back = deserialize_message(serialize_message(cmd), m.CurrentCommand)\n"
+            "info = message_definition('hls_interfaces/msg/DesignRecord')\n"
+            "print(json.dumps({'module': m.__file__, 'current_a': back.current_a,\n"
+            "    'source': info.source, 'msg': str(_share_msg_file(info.msgtype, []))}))\n")
+    run = subprocess.run([sys.executable, "-c", code], env=env, cwd=install,
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    found = json.loads(run.stdout.strip().splitlines()[-1])
+    assert Path(found["module"]).is_relative_to(prefix), found
+    assert found["current_a"] == -1.25
+    assert found["source"] == "share"
+    assert Path(found["msg"]) == share / INTERFACES / "msg" / "DesignRecord.msg"
 
 
 @pytest.mark.parametrize("package", PACKAGES)
