@@ -1,0 +1,121 @@
+"""The messages' fields as the interface was agreed (names, types, order), in .msg syntax.
+
+Other code is written against these names; a renamed or retyped field must fail a test.
+"""
+from __future__ import annotations
+
+from typing import Dict, List, Tuple
+
+STATE_SPACE = """
+uint32 n_states
+uint32 n_inputs
+uint32 n_outputs
+float64[] a
+float64[] b
+float64[] c
+float64[] d
+float64 sample_time_s
+string[] input_names
+string[] output_names
+"""
+CURRENT_COMMAND = """
+std_msgs/Header header
+float64 current_a
+"""
+CONTROLLER_STATE = """
+std_msgs/Header header
+float64 reference_m
+float64 reference_velocity_m_s
+float64 feedback_position_m
+float64 feedback_velocity_m_s
+float64 position_error_m
+float64 velocity_error_m_s
+float64 command_unsaturated_a
+float64 command_a
+bool saturated
+float64 feedforward_a
+float64 compute_time_s
+int64 design_revision
+"""
+PLANT_STATE = """
+std_msgs/Header header
+float64 position_m
+float64 velocity_m_s
+float64 applied_current_a
+float64 motor_force_n
+float64 friction_force_n
+bool stuck
+"""
+DESIGN_RECORD = """
+uint32 schema_version
+std_msgs/Header header
+int64 revision
+string weight_preset
+rcl_interfaces/Parameter[] parameters
+StateSpace controller
+StateSpace controller_continuous
+StateSpace plant
+StateSpace shaped_plant
+float64 gamma_min
+float64 gamma
+float64 ncf_margin
+float64 ncf_margin_reduced
+float64 crossover_rad_s
+float64 phase_margin_deg
+float64 gain_margin_db
+float64 discrete_crossover_rad_s
+float64 discrete_phase_margin_deg
+float64 discrete_gain_margin_db
+bool discrete_closed_loop_stable
+float64 discrete_closed_loop_max_abs_pole
+uint32 full_order
+uint32 reduced_order
+float64 reduction_error_bound
+float64[] hankel_singular_values
+bool two_dof
+float64 two_dof_rho
+float64 two_dof_gamma
+float64 model_matching_error
+float64 design_time_s
+"""
+CONTROLLER_RECORD = """
+uint32 schema_version
+std_msgs/Header header
+bool has_gains
+StateSpace gains
+int64 revision
+string source
+rcl_interfaces/Parameter[] parameters
+"""
+
+MESSAGES: Dict[str, str] = {
+    "StateSpace": STATE_SPACE,
+    "CurrentCommand": CURRENT_COMMAND,
+    "ControllerState": CONTROLLER_STATE,
+    "PlantState": PLANT_STATE,
+    "DesignRecord": DESIGN_RECORD,
+    "ControllerRecord": CONTROLLER_RECORD,
+}
+
+#: Constants: ``{message: {name: value}}``.
+CONSTANTS = {"DesignRecord": {"SCHEMA_VERSION": 1}, "ControllerRecord": {"SCHEMA_VERSION": 1}}
+
+#: .msg primitive names -> the names rosidl's Python code reports.
+_PRIMITIVES = {"float64": "double", "bool": "boolean", "uint32": "uint32", "int64": "int64",
+               "string": "string"}
+
+
+def _rosidl_type(msg_type: str) -> str:
+    sequence = msg_type.endswith("[]")
+    base = msg_type[:-2] if sequence else msg_type
+    if base in _PRIMITIVES:
+        base = _PRIMITIVES[base]
+    elif "/" not in base:
+        base = f"hls_interfaces/{base}"
+    return f"sequence<{base}>" if sequence else base
+
+
+def fields(name: str) -> List[Tuple[str, str]]:
+    """``[(field, rosidl type)]`` of message ``name``, as ``get_fields_and_field_types`` names them."""
+    rows = [line.split() for line in MESSAGES[name].strip().splitlines()]
+    return [(field, _rosidl_type(msg_type)) for msg_type, field in rows]
