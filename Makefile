@@ -48,8 +48,9 @@ $(IFACE_STAMP): $(STAMP) $(IFACE_SRCS)
 	@command -v cmake >/dev/null || { echo "error: cmake not found (needed to build $(IFACE)): apt-get install cmake, or pip install cmake"; exit 1; }
 	@command -v cc >/dev/null && command -v c++ >/dev/null || { echo "error: a C and C++ compiler (cc, c++) is needed to build $(IFACE): apt-get install gcc g++"; exit 1; }
 	@$(BIN)/python -c "import os, sysconfig, sys; h = os.path.join(sysconfig.get_paths()['include'], 'Python.h'); os.path.isfile(h) or sys.exit('error: ' + h + ' is missing: the Python 3.11 headers are needed to build $(IFACE) (python3.11-dev)')"
-	@# Files of an earlier install (a message since removed) would stay importable: remove them first.
-	@test ! -f $(IFACE_BUILD)/install_manifest.txt || xargs rm -f < $(IFACE_BUILD)/install_manifest.txt
+	@# Files of an earlier install (a message since removed) would stay importable: remove them
+	@# first, and only those inside this venv (a copied venv's manifest names another one's).
+	@test ! -f $(IFACE_BUILD)/install_manifest.txt || grep "^$(abspath $(VENV))/" $(IFACE_BUILD)/install_manifest.txt | xargs -r rm -f
 	AMENT_PREFIX_PATH="$(abspath $(VENV))" cmake -S $(IFACE) -B $(IFACE_BUILD) -DCMAKE_BUILD_TYPE=Release \
 	  -DBUILD_TESTING=OFF -DCMAKE_INSTALL_PREFIX="$(abspath $(VENV))" -DPython3_EXECUTABLE="$(abspath $(BIN))/python3" \
 	  --log-level=WARNING >/dev/null
