@@ -2,17 +2,21 @@
 
 Topics (docs/architecture.md)
 -----------------------------
-* publishes ``/ballscrew/joint_states`` (sensor_msgs/JointState): name ``ballscrew``,
+Names are relative to the node's namespace (default ``/ballscrew``).
+
+* publishes ``joint_states`` (sensor_msgs/JointState): name ``ballscrew``,
   position = encoder [m], velocity = measured velocity [m/s], effort = motor force over
   the period that ended at the stamp [N]; stamp = sim time t_k of the sample;
-* publishes ``/ballscrew/true_state`` (JointState): true position [m], true velocity
-  [m/s], effort = friction force [N], same stamp;
-* publishes ``/clock`` (rosgraph_msgs/Clock) with t_k, one per step, in lockstep (sim time
-  exists only there; in real time every node runs on the wall clock);
+* publishes ``true_state`` (hls_interfaces/PlantState): true position [m], velocity [m/s],
+  applied current [A], motor and friction force [N], stuck; same stamp;
+* publishes ``/clock`` (rosgraph_msgs/Clock) with t_k, one per step, in lockstep when it
+  owns the clock (``publish_clock``; sim time exists only in lockstep; in real time every
+  node runs on the wall clock);
 * publishes ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) every
   ``diagnostics_period_s`` of wall time, and at once on finish, timeout or a rejected
   command;
-* subscribes ``/ballscrew/current_command`` (std_msgs/Float64) [A].
+* subscribes ``current_command`` (hls_interfaces/CurrentCommand) [A]: in lockstep exactly
+  one command per measurement is applied, the one stamped with that measurement's stamp.
 
 Per step the order is /clock, joint_states, true_state: the clock first, so that sim-time
 nodes (a streaming reference node) have t_k before the measurement that triggers the
@@ -36,8 +40,8 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from hls_interfaces.msg import CurrentCommand, PlantState
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
 from ballscrew_sim.errors import PlantParameterError
@@ -109,13 +113,12 @@ class SimNode(Node):
             refused = set_realtime_priority(settings.realtime_priority)
             if refused:
                 self.get_logger().warning(refused)
-        self._period_ns = plant_params.control_period_s * 1e9
 
         self._clock_msg = Clock()
         self._measurement = _joint_state()
-        self._truth = _joint_state()
+        self._truth = PlantState()
         self._command_sub = self.create_subscription(
-            Float64, topics.CURRENT_COMMAND, self._on_command,
+            CurrentCommand, topics.CURRENT_COMMAND, self._on_command,
             loop_subscription_qos(settings.loop_qos, lockstep=settings.mode == "lockstep"))
         loop_qos = loop_publisher_qos(settings.mode == "lockstep")
         # Sim time exists only in lockstep; in real time the nodes run on the wall clock, and
@@ -123,7 +126,7 @@ class SimNode(Node):
         # With several axes one simulator owns /clock (publish_clock), so the graph has one time.
         self._clock_pub = (self.create_publisher(Clock, topics.CLOCK, loop_qos)
                            if settings.mode == "lockstep" and settings.publish_clock else None)
-        self._truth_pub = self.create_publisher(JointState, topics.PLANT_STATE, loop_qos)
+        self._truth_pub = self.create_publisher(PlantState, topics.PLANT_STATE, loop_qos)
         self._measurement_pub = self.create_publisher(JointState, topics.JOINT_STATES, loop_qos)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self.create_service(Trigger, "~/reset", self._on_reset)
@@ -180,8 +183,10 @@ class SimNode(Node):
         return SetParametersResult(successful=True)
 
     # --- hot path --------------------------------------------------------------------
-    def _on_command(self, message: Float64) -> None:
-        outcome = self._core.on_command(message.data)
+    def _on_command(self, message: CurrentCommand) -> None:
+        stamp = message.header.stamp
+        outcome = self._core.on_command(message.current_a,
+                                        stamp.sec * 1_000_000_000 + stamp.nanosec)
         if outcome == Outcome.MEASURED:
             self._publish_measurement()
         elif outcome:
@@ -206,7 +211,7 @@ class SimNode(Node):
     def _publish_measurement(self) -> None:
         core = self._core
         plant = core.plant
-        stamp_ns = int(round(plant.step * self._period_ns))
+        stamp_ns = core.measurement_stamp_ns  # the stamp a command must carry to answer it
         sec, nanosec = divmod(stamp_ns, 1_000_000_000)
         clock = self._clock_msg.clock
         clock.sec, clock.nanosec = sec, nanosec
@@ -214,9 +219,12 @@ class SimNode(Node):
         for message in (truth, measurement):
             message.header.stamp.sec = sec
             message.header.stamp.nanosec = nanosec
-        truth.position[0] = plant.position_m
-        truth.velocity[0] = plant.velocity_m_s
-        truth.effort[0] = plant.friction_n
+        truth.position_m = plant.position_m
+        truth.velocity_m_s = plant.velocity_m_s
+        truth.applied_current_a = plant.applied_current_a
+        truth.motor_force_n = plant.motor_force_n
+        truth.friction_force_n = plant.friction_n
+        truth.stuck = bool(plant.stuck)
         measurement.position[0] = core.position_m
         measurement.velocity[0] = core.velocity_m_s
         measurement.effort[0] = plant.motor_force_n
@@ -347,9 +355,9 @@ def main(args: Optional[List[str]] = None) -> int:
     return run_node(
         args, "sim_node",
         "Ball-screw table simulator (node 'ballscrew_sim'): Eq. 1 with Tustin/Stribeck friction, "
-        "stick/slip, encoder, current and travel limits. Publishes /ballscrew/joint_states, "
-        "/ballscrew/true_state, /clock and /diagnostics; subscribes /ballscrew/current_command "
-        f"[A]; services ~/reset, ~/pause. Executor: parameter 'executor' or environment "
+        "stick/slip, encoder, current and travel limits. Publishes joint_states, true_state "
+        "(relative to the namespace, default /ballscrew), /clock and /diagnostics; subscribes "
+        f"current_command [A]; services ~/reset, ~/pause. Executor: parameter 'executor' or environment "
         f"{EXECUTOR_ENV}=events|single_threaded.",
         "config/sim_node.yaml of ballscrew_sim", SimNode, (HlsError,),
         lambda node: node.core.settings.executor)

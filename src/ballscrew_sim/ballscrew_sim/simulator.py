@@ -63,8 +63,8 @@ class SimSettings:
         Wall time without a command before a timeout is reported [s], > 0.
     lockstep_republish : bool
         Re-publish the pending measurement at a lockstep timeout (for a controller that
-        joined late). Off for supervised runs: a Float64 command carries no step number, so
-        a command that was only delayed gets answered twice and shifts the loop by a step.
+        joined late). A command carries the stamp of the measurement it answers, so the
+        second answer to a re-published measurement is not applied (:attr:`stale_commands`).
     command_timeout_s : float
         Real-time mode: wall time without a valid command after which 0 A is applied
         instead of the last command [s]; 0 disables (holds the last command for ever).
@@ -173,6 +173,9 @@ class SimulatorCore:
         self.missed_deadlines = 0
         self.commands_received = 0    # every command that arrived, on time or late
         self.ignored_commands = 0
+        #: Lockstep: commands whose stamp is not the pending measurement's (a duplicate or a
+        #: late answer to an earlier one): not applied, so one measurement advances one step.
+        self.stale_commands = 0
         self.command_timeouts = 0     # real time: times 0 A was applied for lack of commands
         self._last_command_wall = clock()
         self._command_timed_out = False
@@ -208,8 +211,22 @@ class SimulatorCore:
             return Outcome.NOTHING
         return self._measure()
 
-    def on_command(self, current_a: float) -> int:
-        """A command arrived on ``/ballscrew/current_command`` [A]."""
+    @property
+    def measurement_stamp_ns(self) -> int:
+        """Stamp of the latest measurement [ns]: ``round(step * Ts)`` in integer nanoseconds."""
+        return int(round(self.plant.step * (self.plant.params.control_period_s * 1e9)))
+
+    def on_command(self, current_a: float, stamp_ns: Optional[int] = None) -> int:
+        """A command arrived on ``current_command`` [A], answering the measurement stamped
+        ``stamp_ns`` [ns] (None: unstamped, taken as an answer to the pending one).
+
+        In lockstep a command whose stamp is not the pending measurement's is counted in
+        :attr:`stale_commands` and not applied: exactly one command per measurement.
+        """
+        if (stamp_ns is not None and self.settings.mode == "lockstep" and self.pending
+                and stamp_ns != self.measurement_stamp_ns):
+            self.stale_commands += 1
+            return Outcome.NOTHING
         value = self._accept(current_a)
         self.commands_received += 1
         if self.settings.mode == "realtime":
@@ -352,6 +369,7 @@ class SimulatorCore:
             "missed_deadlines": str(self.missed_deadlines),
             "rejected_commands": str(self.rejected_commands),
             "ignored_commands": str(self.ignored_commands),
+            "stale_commands": str(self.stale_commands),
             "paused": str(self.paused).lower(),
             "finished": str(self.finished).lower(),
         }

@@ -11,8 +11,8 @@
     stop_time_s: 0.0            # 0 = run forever; else stop after round(stop_time_s/Ts) steps
     lockstep_timeout_s: 1.0     # wall time without a command before a timeout is reported
     lockstep_republish: true    # re-publish the pending measurement at a timeout (late controller);
-                                # hls run turns it off: an unstamped Float64 command answered twice
-                                # would shift the loop by one step
+                                # safe: a command carries the stamp it answers, so a second answer
+                                # to the same measurement is not applied (stale_commands)
     command_timeout_s: 0.05     # real time: no valid command for this long -> apply 0 A (0: hold)
     diagnostics_period_s: 1.0   # wall period of /diagnostics
     publish_clock: true         # lockstep: publish /clock (sim time); a graph of several axes has

@@ -2,15 +2,18 @@
 
 Thin shell around :class:`hls_controller.runtime.ControllerRuntime`:
 
-* one update per ``/ballscrew/joint_states`` message (event-driven: the same in lockstep
-  sim time and in real time), publishing ``/ballscrew/current_command`` (std_msgs/Float64
-  [A]) and ``/ballscrew/controller_state`` (std_msgs/Float64MultiArray, fields
-  :data:`hls_controller.controller_state.FIELDS` named in ``layout.dim[0].label``);
-* references from ``/ballscrew/reference`` (Float64 [m]) and, optionally,
-  ``/ballscrew/reference_velocity`` (Float64 [m/s]) — from any publisher; or a stamped
-  trajectory on ``/ballscrew/reference_trajectory`` (trajectory_msgs/JointTrajectory,
-  joint ``ballscrew``, transient local), evaluated at each measurement stamp
+* topic and service names relative to the node's namespace (default ``/ballscrew``);
+* one update per ``joint_states`` message (event-driven: the same in lockstep sim time and
+  in real time), publishing ``current_command`` (hls_interfaces/CurrentCommand: the current
+  [A], stamped with the measurement it answers) and ``controller_state``
+  (hls_interfaces/ControllerState: reference, feedback, error, output and what the
+  controller has beyond them);
+* references from ``reference`` (Float64 [m]) from any publisher, or a stamped trajectory
+  on ``reference_trajectory`` (trajectory_msgs/JointTrajectory, joint ``ballscrew``,
+  positions and velocities, transient local), evaluated at each measurement stamp
   (:mod:`hls_controller.trajectory`); the later of the two kinds replaces the other;
+* the controller in force on ``controller_record`` (hls_interfaces/ControllerRecord,
+  transient local): its parameters and gains, what offline replay rebuilds it from;
 * gains from the design node (one ``GetParameters`` call per revision, triggered by
   ``design_revision`` on ``/parameter_events``), from its own ``controller.*``
   parameters, from a design JSON file, or the PID rule (``gains_source``), by the rules of
@@ -36,7 +39,8 @@ from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import qos_profile_parameter_events
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
+from hls_interfaces.msg import ControllerRecord, ControllerState, CurrentCommand
+from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
@@ -109,16 +113,14 @@ class ControllerNode(Node):
                                           control_period_s=cfg.control_period_s)
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
 
-        self._command = Float64()
-        self._state_msg = Float64MultiArray()
-        self._state_msg.layout.dim = [MultiArrayDimension(label=cs.LABEL, size=len(cs.FIELDS),
-                                                          stride=len(cs.FIELDS))]
+        self._command = CurrentCommand()
+        self._state_msg = ControllerState()
         loop_qos = loop_publisher_qos(lockstep=self._sim_time)
-        self._command_pub = self.create_publisher(Float64, topics.CURRENT_COMMAND, loop_qos)
-        self._state_pub = self.create_publisher(Float64MultiArray, topics.CONTROLLER_STATE,
-                                                loop_qos)
+        self._command_pub = self.create_publisher(CurrentCommand, topics.CURRENT_COMMAND, loop_qos)
+        self._state_pub = self.create_publisher(ControllerState, topics.CONTROLLER_STATE, loop_qos)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
-        self._record_pub = self.create_publisher(String, topics.CONTROLLER_RECORD, LATCHED_QOS)
+        self._record_pub = self.create_publisher(ControllerRecord, topics.CONTROLLER_RECORD,
+                                                 LATCHED_QOS)
         self._measurement_sub = self.create_subscription(
             JointState, topics.JOINT_STATES, self._on_measurement,
             loop_subscription_qos(cfg.loop_qos, lockstep=self._sim_time))
@@ -283,9 +285,9 @@ class ControllerNode(Node):
         take_pending(self._measurement_sub, self._on_measurement)
 
     def _publish_record(self) -> None:
-        """The controller in force, latched on /hls/controller, so that a bag explains itself."""
-        self._record_pub.publish(String(data=controller_record.controller_record(
-            self._values(), self._runtime.gains)))
+        """The controller in force, latched on controller_record, so that a bag explains itself."""
+        self._record_pub.publish(controller_record.controller_record_message(
+            self._values(), self._runtime.gains, self.get_clock().now().to_msg()))
 
     def _retry_gains(self) -> None:
         self._execute(self._gains.on_timer(time.monotonic(), self._runtime.gains,
@@ -326,13 +328,30 @@ class ControllerNode(Node):
         stamp = msg.header.stamp
         runtime = self._runtime
         command = runtime.step(stamp_to_s(stamp.sec, stamp.nanosec), position, velocity)
-        self._command.data = command
-        self._command_pub.publish(self._command)
+        # The command carries the stamp of the measurement it answers: the lockstep simulator
+        # applies exactly one command per measurement, matched by stamp.
+        out = self._command
+        out.header.stamp = stamp
+        out.current_a = command
+        self._command_pub.publish(out)
         row = runtime.row
         elapsed = time.perf_counter() - start
         row[cs.COMPUTE_TIME_S] = elapsed
-        self._state_msg.data = row
-        self._state_pub.publish(self._state_msg)
+        state = self._state_msg
+        state.header.stamp = stamp
+        state.reference_m = row[cs.REFERENCE_M]
+        state.reference_velocity_m_s = row[cs.REFERENCE_VELOCITY_M_S]
+        state.feedback_position_m = position
+        state.feedback_velocity_m_s = velocity
+        state.position_error_m = row[cs.POSITION_ERROR_M]
+        state.velocity_error_m_s = row[cs.VELOCITY_ERROR_M_S]
+        state.command_unsaturated_a = row[cs.COMMAND_UNSATURATED_A]
+        state.command_a = row[cs.COMMAND_A]
+        state.saturated = row[cs.SATURATED] != 0.0
+        state.feedforward_a = row[cs.FEEDFORWARD_A]
+        state.compute_time_s = elapsed
+        state.design_revision = int(row[cs.DESIGN_REVISION])
+        self._state_pub.publish(state)
         self._window.add(elapsed, row[cs.STAMP_S])
 
     def _on_reference(self, msg: Float64) -> None:
@@ -567,8 +586,8 @@ def main(args: Optional[List[str]] = None) -> int:
 
     return run_node(args, "controller_node",
                     "Discrete H-infinity loop-shaping controller of the ball-screw axis: one "
-                    "update per /ballscrew/joint_states measurement, current command on "
-                    "/ballscrew/current_command.", "config/controller_node.yaml of hls_controller",
+                    "update per joint_states measurement, current command on "
+                    "current_command (names relative to the namespace, default /ballscrew).", "config/controller_node.yaml of hls_controller",
                     ControllerNode, (HlsError,), lambda node: node._config.executor)
 
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from .gains import ControllerGains
 
-__all__ = ["controller_record", "parse_controller_record"]
+__all__ = ["controller_record", "parse_controller_record", "controller_record_message"]
 
 
 def _plain(value: Any) -> Any:
@@ -35,6 +35,33 @@ def controller_record(parameters: Mapping[str, Any], gains: Optional[ControllerG
                            "d": gains.d.tolist(), "sample_time_s": gains.sample_time_s,
                            "revision": int(gains.revision), "source": gains.source}
     return json.dumps(record)
+
+
+def controller_record_message(parameters: Mapping[str, Any], gains: Optional[ControllerGains],
+                              stamp=None):
+    """The ``hls_interfaces/ControllerRecord`` of the controller in force: its flat
+    parameters and the gains (``has_gains`` False without), schema version 1.
+
+    The controller node publishes it on ``controller_record`` (transient local);
+    :func:`hls_tools.bag.records.controller_record` reads it back, and
+    :func:`controller_record` / :func:`parse_controller_record` remain for the JSON records
+    of older bags.
+    """
+    from hls_interfaces.msg import ControllerRecord
+
+    from hls_common.interfaces import parameter_messages, state_space_message
+
+    msg = ControllerRecord(schema_version=ControllerRecord.SCHEMA_VERSION,
+                           parameters=parameter_messages(parameters))
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.has_gains = gains is not None
+    msg.revision = -1 if gains is None else int(gains.revision)
+    if gains is not None:
+        msg.source = str(gains.source)
+        msg.gains = state_space_message(gains.a, gains.b, gains.c, gains.d, gains.sample_time_s,
+                                        output_names=["current_a"])
+    return msg
 
 
 def parse_controller_record(text: str) -> Tuple[Dict[str, Any], Optional[ControllerGains]]:

@@ -1,8 +1,10 @@
-"""Field list of ``/ballscrew/controller_state`` (std_msgs/Float64MultiArray).
+"""The controller runtime's row of one update, field by field.
 
-The message carries one row per controller update. Its ``layout.dim[0].label`` holds the
-field names joined by ``'|'`` so that a bag explains itself; readers should look fields up
-by name (:func:`field_indices`) rather than by position.
+:class:`~hls_controller.runtime.ControllerRuntime` fills one row per update; the node
+copies it into an ``hls_interfaces/ControllerState`` message (same field names, the stamp
+in the header). Bags of earlier releases carry the row itself, as a
+``std_msgs/Float64MultiArray`` whose ``layout.dim[0].label`` holds these names joined by
+``'|'`` (:func:`field_indices`).
 """
 from __future__ import annotations
 

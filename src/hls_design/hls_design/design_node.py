@@ -1,4 +1,4 @@
-"""``design_node``: serves the loop-shaping design as ROS parameters and on ``/hls/design``.
+"""``design_node``: serves the loop-shaping design as ROS parameters and on ``design_record``.
 
 Thin shell around :func:`hls_design.design.design_from_params`:
 
@@ -8,8 +8,9 @@ Thin shell around :func:`hls_design.design.design_from_params`:
   design fails is rejected through ``SetParametersResult(successful=False)`` with the
   reason naming the parameter, and the previous design stays in force;
 * the result is served as the output parameters of docs/architecture.md, all outputs of a
-  revision in one atomic update (one ``/parameter_events`` message), and published as
-  JSON (std_msgs/String, reliable, transient local, depth 1) on ``/hls/design``.
+  revision in one atomic update (one ``/parameter_events`` message), and published as an
+  ``hls_interfaces/DesignRecord`` (reliable, transient local, depth 1) on ``design_record``,
+  relative to the node's namespace (default ``/ballscrew``).
 
 Outputs are read-only for everybody else. rclpy's ``read_only`` descriptor cannot be used:
 it also refuses the node's own later updates (``Node._apply_descriptor`` checks it on every
@@ -28,7 +29,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from std_msgs.msg import String
+from hls_interfaces.msg import DesignRecord
 
 from hls_common import topics
 from hls_common.errors import ParameterError
@@ -91,6 +92,53 @@ _OUTPUT_TYPES = {
 assert set(_OUTPUT_TYPES) == set(OUTPUT_PARAMETER_NAMES)
 
 
+def design_record_message(result: DesignResult, revision: int, stamp=None):
+    """The ``hls_interfaces/DesignRecord`` of one served design (schema version 1).
+
+    The matrices of the discrete controller (the served gains), the continuous controller,
+    the plant and the shaped plant; the analysis figures; the design inputs as
+    ``rcl_interfaces/Parameter[]``. :func:`hls_tools.bag.records.design_record` reads it.
+    """
+    from hls_interfaces.msg import DesignRecord
+
+    from hls_common.interfaces import parameter_messages, state_space_message
+
+    def system(sys, inputs=(), outputs=()):
+        return state_space_message(sys.A, sys.B, sys.C, sys.D, float(sys.dt or 0.0), inputs, outputs)
+
+    continuous, discrete = result.continuous_margins, result.discrete_margins
+    msg = DesignRecord(schema_version=DesignRecord.SCHEMA_VERSION, revision=int(revision),
+                       weight_preset=str(result.spec.weight.preset),
+                       parameters=parameter_messages(result.spec.to_params()))
+    if stamp is not None:
+        msg.header.stamp = stamp
+    inputs = list(result.input_names)
+    msg.controller = system(result.controller_discrete, inputs, ["current_a"])
+    msg.controller_continuous = system(result.controller_continuous, inputs, ["current_a"])
+    msg.plant = system(result.plant, ["current_a"])
+    msg.shaped_plant = system(result.synthesis.shaped_plant)
+    msg.gamma_min, msg.gamma = float(result.gamma_min), float(result.gamma)
+    msg.ncf_margin, msg.ncf_margin_reduced = float(result.ncf_margin), float(result.ncf_margin_reduced)
+    msg.crossover_rad_s = float(continuous.crossover_rad_s)
+    msg.phase_margin_deg = float(continuous.phase_margin_deg)
+    msg.gain_margin_db = float(continuous.gain_margin_db)
+    msg.discrete_crossover_rad_s = float(discrete.crossover_rad_s)
+    msg.discrete_phase_margin_deg = float(discrete.phase_margin_deg)
+    msg.discrete_gain_margin_db = float(discrete.gain_margin_db)
+    msg.discrete_closed_loop_stable = bool(result.discrete_closed_loop_stable)
+    msg.discrete_closed_loop_max_abs_pole = float(result.max_abs_discrete_pole)
+    msg.full_order, msg.reduced_order = int(result.reduction.full_order), int(result.reduction.order)
+    msg.reduction_error_bound = float(result.reduction.error_bound)
+    msg.hankel_singular_values = [float(v) for v in result.reduction.hankel_singular_values]
+    msg.two_dof = result.two_dof is not None
+    if result.two_dof is not None:
+        msg.two_dof_rho = float(result.two_dof.synthesis.rho)
+        msg.two_dof_gamma = float(result.two_dof.synthesis.gamma)
+        msg.model_matching_error = float(result.two_dof.model_matching_error)
+    msg.design_time_s = float(result.design_time_s)
+    return msg
+
+
 def _plain(value: Any) -> Any:
     """rclpy array values (array.array) as lists, so the core and JSON see plain types."""
     if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):
@@ -136,7 +184,7 @@ class DesignNode(Node):
             self.destroy_node()
             raise
 
-        self._design_publisher = self.create_publisher(String, DESIGN_TOPIC, LATCHED_QOS)
+        self._design_publisher = self.create_publisher(DesignRecord, DESIGN_TOPIC, LATCHED_QOS)
         self._diagnostics_publisher = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
 
         result = design_from_params(self._current_inputs())
@@ -222,7 +270,8 @@ class DesignNode(Node):
         self._revision = revision
         self._result = result
         self._last_rejection = ""
-        self._design_publisher.publish(String(data=text))
+        self._design_publisher.publish(design_record_message(
+            result, revision, self.get_clock().now().to_msg()))
         self._publish_diagnostics()
 
     def _publish_diagnostics(self) -> None:
@@ -258,7 +307,8 @@ def main(args: Optional[List[str]] = None) -> int:
     return run_node(args, "design_node",
                     "Serve the H-infinity loop-shaping design of the ball-screw controller as "
                     "ROS parameters (controller.a/b/c/d, analysis.*, design_revision) and on "
-                    "/hls/design; redesign on every parameter change.",
+                    "design_record (hls_interfaces/DesignRecord, relative to the namespace, "
+                    "default /ballscrew); redesign on every parameter change.",
                     "config/design_node.yaml of package hls_design", DesignNode, (HlsError,),
                     lambda node: "single_threaded")
 

@@ -6,7 +6,7 @@
   ``topics.include_regex`` and not ``topics.exclude_regex`` as soon as it has a publisher,
   including topics nobody told it about;
 - matches the publishers' QoS: reliable unless a publisher is best effort, transient local
-  when every publisher is (so the latched ``/hls/design`` arrives even when the recorder
+  when every publisher is (so the latched ``design_record`` arrives even when the recorder
   starts after the design node), KEEP_LAST ``queue_depth``;
 - takes messages as serialized CDR (``raw=True``) and writes them as they are, stamped
   with the node clock at receipt (sim time under ``use_sim_time``; before the first
@@ -19,7 +19,7 @@
   SIGKILL loses at most the pending chunk (``hls_tools.bag.recover_bag`` makes such a bag
   readable again);
 - on SIGINT or SIGTERM stops discovering, drains what is queued (until idle for
-  ``drain.idle_s``), writes the design in force and its own configuration into the
+  ``drain.idle_s``), writes its own configuration into the
   metadata's ``custom_data``, closes the bag and exits 0;
 - publishes per-topic counts on ``/diagnostics`` every ``diagnostics_period_s``.
 
@@ -46,15 +46,13 @@ from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
 
-from hls_common import topics
 from hls_common.ament import package_config
 from hls_common.errors import ParameterError
 from hls_common.node_main import refuse_unknown_overrides
 from hls_common.params_file import load_ros_params
 from hls_common.realtime import MAX_REALTIME_PRIORITY, set_realtime_priority
 
-from .bag import (MAX_CHUNK_SIZE_BYTES, MIN_CHUNK_SIZE_BYTES, BagError, BagWriter, jazzy_typestore,
-                  message_definition)
+from .bag import (MAX_CHUNK_SIZE_BYTES, MIN_CHUNK_SIZE_BYTES, BagError, BagWriter, message_definition)
 
 __all__ = ["RecorderConfigError", "RecorderConfig", "TopicFilter", "RecorderNode",
            "recorder_config", "recording_qos", "default_params_path", "default_params",
@@ -391,7 +389,6 @@ class RecorderNode(Node):
         self._subscriptions_by_topic: Dict[str, Any] = {}
         self._recorded: Dict[str, Dict[str, str]] = {}
         self._skipped: Dict[str, str] = {}
-        self._last_design_raw: Optional[bytes] = None
         self._discovering = True
         self._closed = False
         self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
@@ -499,9 +496,7 @@ class RecorderNode(Node):
         qos = recording_qos(profiles, self.config.queue_depth)
         connection = self._bag.add_topic(topic, msgtype, offered_qos=[_rosbags_qos(p) for p in profiles],
                                          definition=definition)
-        callback = (self._design_callback(connection)
-                    if topic.rpartition("/")[2] == topics.DESIGN_RECORD
-                    else self._writer_callback(connection))
+        callback = self._writer_callback(connection)
         self._subscriptions_by_topic[topic] = self.create_subscription(
             msg_class, topic, callback, qos, raw=True)
         self._recorded[topic] = {
@@ -522,15 +517,6 @@ class RecorderNode(Node):
             write(connection, get_now().nanoseconds, data)
 
         return on_message
-
-    def _design_callback(self, connection) -> Callable[[bytes], None]:
-        write = self._writer_callback(connection)
-
-        def on_design(data: bytes) -> None:
-            write(data)
-            self._last_design_raw = data
-
-        return on_design
 
     # -- status ----------------------------------------------------------------------
     @property
@@ -646,14 +632,6 @@ class RecorderNode(Node):
                               "header stamps are the precise sample times",
                 "topics": self._recorded, "skipped": self._skipped}
         self._bag.set_custom_data("hls.recorder", json.dumps(info, sort_keys=True))
-        if self._last_design_raw is not None:
-            try:
-                text = jazzy_typestore().deserialize_cdr(self._last_design_raw, "std_msgs/msg/String").data
-            except Exception as err:  # noqa: BLE001 - a foreign type on /hls/design
-                self.get_logger().warning(f"design record: last message is not a std_msgs/String "
-                                          f"({err}); not copied into custom_data")
-            else:
-                self._bag.set_custom_data("hls.design", str(text))
 
 
 # --------------------------------------------------------------------------------------
