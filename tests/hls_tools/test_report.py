@@ -106,11 +106,34 @@ def test_figures_and_report_md(generated):
     assert "Case 1" in step_section and "Case 2" in step_section and "pid_step" in step_section
 
 
-def test_report_errors_exit_2_with_the_reason(tmp_path, capsys):
+def test_report_errors_exit_2_with_the_reason(bags, tmp_path, capsys):
     assert report.main([str(tmp_path / "nope"), "--out", str(tmp_path / "out")]) == 2
     assert "nope" in capsys.readouterr().err
-    assert report.main([str(tmp_path), "--out", str(tmp_path / "o"), "--labels", "a", "b"]) == 2
+    assert report.main([str(bags["case1_step"]), "--out", str(tmp_path / "o"),
+                        "--labels", "a", "b"]) == 2
     assert "--labels" in capsys.readouterr().err
+
+
+def test_report_finds_the_bag_of_a_run_directory_and_the_runs_of_a_directory(bags, tmp_path,
+                                                                              capsys):
+    run_dir = bags["case2_step"].parent
+    assert report.find_bags(run_dir) == [bags["case2_step"]]
+    assert report.find_bags(bags["case2_step"]) == [bags["case2_step"]]
+    # A directory of runs (hls demo's runs/<timestamp>): every <run>/bag, in name order;
+    # directories without a bag (report/, design/) are passed over.
+    (bags["root"] / "design").mkdir(exist_ok=True)
+    found = report.find_bags(bags["root"])
+    names = ["case1_ramp", "case1_step", "case2_ramp", "case2_step", "pid_step"]
+    assert found == [bags["root"] / n / "bag" for n in names]
+    out = tmp_path / "from_run_dir"
+    assert report.main([str(run_dir), "--out", str(out)]) == 0
+    assert json.loads((out / "case2_step" / "metrics.json").read_text())["label"] == "Case 2"
+    capsys.readouterr()
+    empty = tmp_path / "empty_run"
+    (empty / "bag").mkdir(parents=True)
+    assert report.main([str(empty), "--out", str(tmp_path / "o2")]) == 2
+    err = capsys.readouterr().err
+    assert str(empty) in err and "no bag" in err
 
 
 def test_bad_option_names_the_metric_parameter(bags, tmp_path, capsys):

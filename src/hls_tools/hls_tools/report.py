@@ -32,7 +32,7 @@ from . import metrics as m
 from .bag import BagData, BagError, ScalarSeries, read_bag, read_string_topic
 
 __all__ = ["ReportOptions", "RunSignals", "SIGNAL_METRICS", "run_signals", "signal_metrics",
-           "run_metrics", "case_label",
+           "run_metrics", "case_label", "find_bags",
            "write_report", "main"]
 
 #: Display names of the design presets (hls_design weight presets).
@@ -550,6 +550,55 @@ def write_report(bags: Sequence[Path], out_dir: Path, options: ReportOptions = R
             "figures": [str(p) for p in figures], "report": str(report)}
 
 
+def _is_bag(path: Path) -> bool:
+    """A rosbag2 directory: ``metadata.yaml``, or storage files of a writer killed before it."""
+    return path.is_dir() and ((path / "metadata.yaml").is_file() or any(path.glob("*.mcap"))
+                              or any(path.glob("*.db3")))
+
+
+def find_bags(path: Path) -> List[Path]:
+    """The bags a command-line path names: a bag, a run directory or a directory of runs.
+
+    Parameters
+    ----------
+    path : Path
+        A rosbag2 directory itself; a run directory holding one (``<run>/bag``, as
+        ``hls run --out`` and ``hls demo`` write them); or a directory of runs
+        (``runs/latest``: every ``<child>/bag`` or ``<child>`` that is a bag).
+
+    Returns
+    -------
+    list of Path
+        One or more bag directories, run directories in name order.
+
+    Raises
+    ------
+    BagError
+        ``path`` does not exist, or holds no bag at any of these places (the message names
+        the path and the places looked at).
+    """
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f"{str(path)!r} does not exist (expected a bag, a run directory with "
+                       "bag/ or a directory of runs)")
+    if _is_bag(path):
+        return [path]
+    for name in sorted(GENERIC_BAG_NAMES):
+        if _is_bag(path / name):
+            return [path / name]
+    found: List[Path] = []
+    if path.is_dir():
+        for child in sorted(p for p in path.iterdir() if p.is_dir() and not p.is_symlink()):
+            bags = [child] if _is_bag(child) else [child / n for n in sorted(GENERIC_BAG_NAMES)
+                                                   if _is_bag(child / n)]
+            found += bags[:1]
+    if not found:
+        raise BagError(f"no bag in {str(path)!r}: it has no metadata.yaml, no "
+                       f"{'/, '.join(sorted(GENERIC_BAG_NAMES))}/ subdirectory and no run "
+                       "directory <run>/bag below it")
+    return found
+
+
 def _relabel(run: RunSignals, label: str) -> RunSignals:
     return replace(run, label=label)
 
@@ -576,7 +625,9 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hls report", description="Metrics (metrics.json per bag), figures and report.md "
                                        "from rosbag2 bags of the ball-screw graph.")
-    parser.add_argument("bags", nargs="+", type=Path, metavar="BAG", help="rosbag2 directories")
+    parser.add_argument("bags", nargs="+", type=Path, metavar="BAG",
+                        help="rosbag2 directories, run directories holding bag/ (hls run --out), "
+                             "or directories of runs (hls demo's runs/latest)")
     parser.add_argument("--out", required=True, type=Path, help="output directory")
     parser.add_argument("--labels", nargs="+", default=None,
                         help="legend labels, one per bag (default: design preset or run name)")
@@ -592,7 +643,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     fields = [flag[2:].replace("-", "_") for flag, _ in _TUNING_OPTIONS]
     options = ReportOptions(**{field: getattr(args, field) for field in fields})
     try:
-        result = write_report(args.bags, args.out, options, args.labels)
+        bags = [bag for path in args.bags for bag in find_bags(path)]
+        result = write_report(bags, args.out, options, args.labels)
     except (BagError, m.MetricError, ValueError) as err:
         print(f"hls report: {err}", file=sys.stderr)
         return 2
