@@ -174,3 +174,42 @@ def test_bad_input_names_the_argument(call, name):
     t, y, r = _first_order(1e-3, 2e-3, 0.01, 0.1, dt=1e-4)
     with pytest.raises(m.MetricError, match=name):
         call(t, y, r)
+
+
+def _hunting_step(amplitude_a=0.18, period_s=0.037, dt=1e-4, duration_s=1.0, t0=0.01):
+    """A step at ``t0`` whose current is a breakaway pulse, then a ±amplitude sawtooth."""
+    t = np.arange(int(round(duration_s / dt)) + 1) * dt
+    r = np.where(t >= t0, 1e-3, 0.0)
+    phase = ((t - t0) / period_s) % 1.0
+    current = amplitude_a * (2.0 * phase - 1.0) + 0.02
+    current[(t >= t0) & (t < t0 + 0.02)] = 1.5  # the pulse must not count: it is no hold
+    current[t < t0] = 0.0
+    return t, r, current
+
+
+def test_hold_current_p2p_of_a_sawtooth_is_its_peak_to_peak():
+    t, r, current = _hunting_step()
+    start, end = m.final_hold_window(t, r)
+    # The hold runs from the step (the reference's last change) to the end: its second half.
+    last_change = t[np.flatnonzero(np.diff(r))[0] + 1]
+    assert (start, end) == pytest.approx((last_change + 0.5 * (t[-1] - last_change), t[-1]))
+    p2p = m.hold_current_p2p(t, current, start, end)
+    inside = (t >= start) & (t <= end)
+    # A sampled sawtooth reaches its top within one sample of the ramp (0.36 A per period).
+    assert p2p == pytest.approx(0.36, abs=0.36 * 1e-4 / 0.037 + 1e-12)
+    assert p2p == pytest.approx(np.ptp(current[inside]), rel=1e-12)
+    # A settled loop (constant current) holds at p2p 0; a shorter window is accepted.
+    steady = np.where(t >= 0.5, 0.13, current)
+    assert m.hold_current_p2p(t, steady, *m.final_hold_window(t, r, hold_window_s=0.4)) == 0.0
+
+
+def test_hold_window_errors_name_the_parameter():
+    t = np.linspace(0.0, 1.0, 101)
+    ramp = 1e-4 * t
+    with pytest.raises(m.MetricError, match="without a hold"):
+        m.final_hold_window(t, ramp)
+    step = np.where(t >= 0.5, 1e-3, 0.0)
+    with pytest.raises(m.MetricError, match="hold_window_s"):
+        m.final_hold_window(t, step, hold_window_s=0.8)
+    with pytest.raises(m.MetricError, match="at least 2"):
+        m.hold_current_p2p(t, np.zeros_like(t), 2.0, 3.0)

@@ -5,6 +5,7 @@ import json
 import math
 import re
 
+import numpy as np
 import pytest
 
 from hls_tools import report
@@ -65,6 +66,13 @@ def test_metrics_json_per_bag_with_the_required_keys(generated, bags):
         assert runs[name]["bag_metadata"]["storage_id"] == "mcap"
         assert runs[name]["bag_metadata"]["version"] == 9
     assert runs["case1_step"]["settling_time_s"] > runs["case2_step"]["settling_time_s"]
+    # The hold: the second half of the record after the step at 10 ms (0.155 s to 0.3 s).
+    step1 = second_order_step(zeta1, 250.0, 1e-3, 0.01, 1e-4, 0.3)
+    half = step1.time_s >= 0.01 + 0.5 * (0.3 - 0.01) - 1e-9
+    assert runs["case1_step"]["hold_current_p2p_a"] == pytest.approx(
+        np.ptp(step1.current_a[half]), rel=1e-2)  # one boundary sample either way
+    assert runs["case1_step"]["hold"]["start_s"] == pytest.approx(0.155, abs=1e-4)
+    assert runs["case1_ramp"]["hold_current_p2p_a"] is None  # the ramp moves to the end
     ramp1, ramp2 = runs["case1_ramp"], runs["case2_ramp"]
     assert ramp1["reference_kind"] == ramp2["reference_kind"] == "ramp"
     # A stop counts when the reference outruns the table by >= min_lag_m (1 um) meanwhile.
@@ -102,6 +110,7 @@ def test_figures_and_report_md(generated):
     for link in re.findall(r"\]\(([^)]+)\)", text):
         assert (out / link).exists(), link
     assert "| overshoot [%] |" in text and "| stick-slip events |" in text
+    assert "| hold current p-p [A] |" in text
     step_section = text.split("## Step response")[1].split("## Ramp response")[0]
     assert "Case 1" in step_section and "Case 2" in step_section and "pid_step" in step_section
 

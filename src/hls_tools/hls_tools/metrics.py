@@ -35,6 +35,18 @@ Current (after ``t0``)
 - peak_current_a: the signed value of largest magnitude;
 - breakaway_peak_current_a: the same within ``breakaway_window_s`` after ``t0`` (the
   pulse that breaks static friction away at the rising moment, Fig. 9/13 of the paper).
+
+Hold (the final stretch at a constant reference: from the last change of the reference,
+``t_last``, to the last position sample, ``t_N``; a step's hold starts at the step)
+
+- hold window: ``[t_N - hold_window_s, t_N]``, by default the second half of the hold,
+  ``[t_last + (t_N - t_last) / 2, t_N]``, so that the transient after the last change is
+  left out; none (the metric is NaN/null) when the reference moves up to the end, as a
+  ramp recorded to its end does, or when the window holds fewer than 2 current samples.
+- hold_current_p2p_a: ``max i - min i`` of the motor current over the hold window [A]: the
+  current a controller spends holding still. A loop that hunts (an integrator against
+  static friction: stick, wind up, slip past the target, stick again) shows a sawtooth
+  here whose peak-to-peak value this is; a settled loop holds a constant current (p2p ≈ 0).
 """
 from __future__ import annotations
 
@@ -49,6 +61,7 @@ __all__ = [
     "CurrentMetrics", "zero_order_hold", "classify_reference", "detect_step",
     "reference_motion_interval", "step_metrics", "tracking_metrics", "stick_slip_events",
     "tracking_error_frequency", "current_metrics", "residual_error_counts", "iae",
+    "final_hold_window", "hold_current_p2p",
     "DEFAULT_REFERENCE_TOLERANCE_M",
 ]
 
@@ -556,6 +569,72 @@ def current_metrics(time_s: Any, current_a: Any, start_time_s: float, *,
     pulse_peak, pulse_t = _signed_peak(t[pulse], i[pulse])
     return CurrentMetrics(peak, peak_t, pulse_peak, pulse_t, window,
                           float(np.sqrt(np.mean(i[after] ** 2))))
+
+
+# --------------------------------------------------------------------------------------
+# Hold
+# --------------------------------------------------------------------------------------
+
+def final_hold_window(time_s: Any, reference_m: Any, *, hold_window_s: Optional[float] = None,
+                      reference_tolerance_m: float = DEFAULT_REFERENCE_TOLERANCE_M
+                      ) -> Tuple[float, float]:
+    """``(start_s, end_s)`` of the hold window at the end of a record (module docstring).
+
+    Parameters
+    ----------
+    time_s, reference_m : ndarray, shape (N,)
+        Position sample times [s] and the reference on them [m].
+    hold_window_s : float, optional
+        Length of the window, ending at the last sample [s] (> 0, at most the hold's
+        length); default: the second half of the hold.
+    reference_tolerance_m : float
+        Reference changes below this are ignored [m].
+
+    Raises
+    ------
+    MetricError
+        Bad arrays; a reference that never moves (no last change); one that is still
+        moving at the last sample (no hold); ``hold_window_s`` longer than the hold.
+    """
+    t = _time(time_s)
+    r = _series("reference_m", reference_m, t.size)
+    _start, last_change = reference_motion_interval(
+        t, r, _positive("reference_tolerance_m", reference_tolerance_m, allow_zero=True))
+    end = float(t[-1])
+    if last_change >= end:
+        raise MetricError(f"reference_m still changes at the last sample ({end:g} s): "
+                          "the record ends without a hold")
+    if hold_window_s is None:
+        return last_change + 0.5 * (end - last_change), end
+    length = _positive("hold_window_s", hold_window_s)
+    if length > end - last_change:
+        raise MetricError(f"hold_window_s = {length:g} s is longer than the hold "
+                          f"({last_change:g} s to {end:g} s)")
+    return end - length, end
+
+
+def hold_current_p2p(current_time_s: Any, current_a: Any, start_s: float, end_s: float) -> float:
+    """Peak-to-peak motor current ``max i - min i`` over ``[start_s, end_s]`` [A].
+
+    Parameters
+    ----------
+    current_time_s, current_a : ndarray, shape (M,)
+        Current sample times [s] and values [A].
+    start_s, end_s : float
+        The window, e.g. from :func:`final_hold_window` [s].
+
+    Raises
+    ------
+    MetricError
+        Bad arrays; a window with fewer than 2 current samples.
+    """
+    t = _time(current_time_s, minimum=1)
+    i = _series("current_a", current_a, t.size)
+    inside = (t >= start_s) & (t <= end_s)
+    if np.count_nonzero(inside) < 2:
+        raise MetricError(f"current_a has {np.count_nonzero(inside)} sample(s) in the hold "
+                          f"window {start_s:g} s to {end_s:g} s; at least 2 are needed")
+    return float(np.max(i[inside]) - np.min(i[inside]))
 
 
 def residual_error_counts(final_reference_m: float, encoder_position_m: float,

@@ -62,6 +62,8 @@ class ReportOptions:
     min_frequency_rad_s: float = 1.0
     breakaway_window_s: float = 0.02
     encoder_resolution_m: float = 1e-7
+    # Default (None): the second half of the final hold, after the transient of the step.
+    hold_window_s: Optional[float] = None
 
 
 @dataclass(frozen=True)
@@ -208,7 +210,8 @@ def _finite_or_none(value: Any) -> Any:
 SIGNAL_METRICS = ("overshoot_pct", "settling_time_s", "steady_state_error_m", "iae",
                   "peak_current_a", "stick_slip_events", "tracking_error_p2p_m",
                   "dominant_frequency_rad_s", "rise_time_s", "time_within_tolerance_s",
-                  "residual_error_counts", "breakaway_peak_current_a", "step_size_m",
+                  "residual_error_counts", "breakaway_peak_current_a", "hold_current_p2p_a",
+                  "step_size_m",
                   "motion_start_s", "n_samples", "duration_s")
 
 
@@ -275,6 +278,15 @@ def signal_metrics(run: RunSignals, options: ReportOptions = ReportOptions()) ->
             out["current"] = current.as_dict()
     elif start is not None:
         notes.append("no current in the run: no current metrics")
+    if run.kind != "constant" and run.current_a.size:
+        try:
+            hold = m.final_hold_window(t, r, hold_window_s=options.hold_window_s)
+            out["hold_current_p2p_a"] = m.hold_current_p2p(run.current_time_s, run.current_a,
+                                                           *hold)
+            out["hold"] = {"start_s": hold[0], "end_s": hold[1],
+                           "current_p2p_a": out["hold_current_p2p_a"]}
+        except m.MetricError as err:
+            notes.append(f"hold current: {err}")
     out["n_samples"] = int(t.size)
     out["duration_s"] = float(t[-1] - t[0])
     out["notes"] = notes
@@ -440,6 +452,7 @@ TABLE_ROWS: Tuple[Tuple[str, str, float, Tuple[str, ...]], ...] = (
     ("iae", "IAE [µm·s]", 1e6, ("step", "ramp", "other")),
     ("peak_current_a", "peak current [A]", 1.0, ("step", "ramp", "other")),
     ("breakaway_peak_current_a", "breakaway pulse peak [A]", 1.0, ("step", "ramp", "other")),
+    ("hold_current_p2p_a", "hold current p-p [A]", 1.0, ("step", "ramp", "other")),
     ("n_sim_steps", "simulation steps", 1.0, ("step", "ramp", "other")),
 )
 
@@ -617,6 +630,8 @@ _TUNING_OPTIONS = (
     ("--breakaway-window-s", "current: window after the start searched for the breakaway "
                              "pulse [s]"),
     ("--encoder-resolution-m", "encoder resolution for the residual error in counts [m]"),
+    ("--hold-window-s", "hold current: window at the end of the final hold [s] (default: "
+                        "the second half of the hold)"),
 )
 
 
