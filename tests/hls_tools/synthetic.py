@@ -9,7 +9,7 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, Optional
+from typing import Dict, Optional, Sequence, Tuple
 
 import numpy as np
 from rosbags.rosbag2 import StoragePlugin, Writer
@@ -97,9 +97,13 @@ def _controller_state(t: float, reference: float, position: float, current: floa
 
 
 def write_run_bag(path: Path, run: Run, *, preset: Optional[str] = "case2", design_revision: int = 1,
-                  encoder_resolution_m: float = 1e-7, with_controller_state: bool = True) -> Path:
+                  encoder_resolution_m: float = 1e-7, with_controller_state: bool = True,
+                  later_designs: Sequence[Tuple[float, str, int]] = ()) -> Path:
     """Write ``run`` as the graph would record it: true state, encoder, current, reference,
-    controller state, the design JSON (latched, once) and /clock. Timestamps: sim time."""
+    controller state, the design JSON (latched, once) and /clock. Timestamps: sim time.
+
+    ``later_designs``: ``(time_s, preset, revision)`` of designs published during the run;
+    controller-state rows from ``time_s`` on carry ``revision`` (an interactive run)."""
     writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
     writer.open()
     conns = {}
@@ -116,13 +120,20 @@ def write_run_bag(path: Path, run: Run, *, preset: Optional[str] = "case2", desi
     def put(topic, t, msg):
         writer.write(conns[topic], int(round(t * 1e9)), TYPESTORE.serialize_cdr(msg, conns[topic].msgtype))
 
+    def put_design(t, name, revision):
+        design = {"weight": {"preset": name, "numerator": [10.0], "denominator": [1.0, 0.0]},
+                  "gamma": 2.5, "design_revision": revision}
+        put("/hls/design", t, TYPESTORE.types["std_msgs/msg/String"](data=json.dumps(design)))
+
     if preset is not None:
-        design = {"weight": {"preset": preset, "numerator": [10.0], "denominator": [1.0, 0.0]},
-                  "gamma": 2.5, "design_revision": design_revision}
-        put("/hls/design", 0.0, TYPESTORE.types["std_msgs/msg/String"](data=json.dumps(design)))
+        put_design(0.0, preset, design_revision)
+    pending = sorted(later_designs)
     encoder = np.round(run.position_m / encoder_resolution_m) * encoder_resolution_m
     for k, t in enumerate(run.time_s):
         t = float(t)
+        while pending and pending[0][0] <= t + 1e-12:
+            _, name, design_revision = pending.pop(0)
+            put_design(t, name, design_revision)
         put("/clock", t, TYPESTORE.types["rosgraph_msgs/msg/Clock"](clock=_stamp(t)))
         put("/ballscrew/true_state", t, _joint_state(t, run.position_m[k], run.velocity_m_s[k], 0.0))
         put("/ballscrew/joint_states", t, _joint_state(t, encoder[k], run.velocity_m_s[k], 0.0))

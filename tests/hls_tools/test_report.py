@@ -171,3 +171,37 @@ def test_same_label_twice_gets_run_names_and_encoder_fallback(tmp_path):
     values = report.run_metrics(signals, data)
     exact = report.run_metrics(report.run_signals(data), data)
     assert values["overshoot_pct"] == pytest.approx(exact["overshoot_pct"], abs=0.05)
+
+
+def test_a_bag_with_two_design_revisions_lists_both_with_their_times(tmp_path):
+    from hls_tools.bag import read_bag
+
+    run = second_order_step(0.5, 250.0, 1e-3, 0.01, 1e-4, 0.3)
+    # Case 1 from the start; Case 2 published at 0.15 s, in force from the next update.
+    bag = write_run_bag(tmp_path / "interactive" / "bag", run, preset="case1",
+                        later_designs=[(0.15, "case2", 2)])
+    revisions = report.design_revisions(read_bag(bag))
+    assert [(r.revision, r.label) for r in revisions] == [(1, "Case 1"), (2, "Case 2")]
+    assert revisions[0].effective_s == pytest.approx(0.0)
+    assert revisions[1].published_s == pytest.approx(0.15)
+    assert revisions[1].effective_s == pytest.approx(0.15)
+    out = tmp_path / "out"
+    assert report.main([str(bag.parent), "--out", str(out)]) == 0
+    values = json.loads((out / "interactive" / "metrics.json").read_text())
+    assert values["label"] == "interactive (2 designs)"  # not one case for the whole run
+    assert [r["revision"] for r in values["design_revisions"]] == [1, 2]
+    text = (out / "report.md").read_text()
+    section = text.split("## Design revisions")[1]
+    rows = [line for line in section.splitlines() if line.startswith("| [interactive]")]
+    assert len(rows) == 2
+    assert "| 1 | Case 1 |" in rows[0] and rows[0].rstrip().endswith("| 0.0000 | 0.0000 |")
+    assert "| 2 | Case 2 |" in rows[1] and rows[1].rstrip().endswith("| 0.1500 | 0.1500 |")
+    assert "Dotted verticals: a design revision taking effect" in text
+
+
+def test_a_pid_run_lists_the_served_design_as_not_in_force(generated):
+    out, runs = generated
+    assert runs["pid_step"]["design_revisions"][0]["effective_s"] is None
+    row = next(line for line in (out / "report.md").read_text().splitlines()
+               if line.startswith("| [pid_step]") and "| Case 2 |" in line)
+    assert row.rstrip().endswith("| – |")

@@ -29,10 +29,12 @@ import numpy as np
 from hls_common import topics
 
 from . import metrics as m
-from .bag import BagData, BagError, ScalarSeries, read_bag, read_string_topic
+from .bag import (BagData, BagError, ScalarSeries, read_bag, read_design_history,
+                  read_string_topic)
 
 __all__ = ["ReportOptions", "RunSignals", "SIGNAL_METRICS", "run_signals", "signal_metrics",
-           "run_metrics", "case_label", "find_bags",
+           "run_metrics", "case_label", "find_bags", "DesignRevision", "design_label",
+           "design_revisions",
            "write_report", "main"]
 
 #: Display names of the design presets (hls_design weight presets).
@@ -82,6 +84,8 @@ class RunSignals:
         Motor current [A] at its own times [s] (empty if the bag has none).
     encoder_position_m : ndarray, shape (K,)
         Encoder position [m] (empty without ``/ballscrew/joint_states``).
+    revisions : tuple of DesignRevision
+        The designs published on ``/hls/design`` during the run (:func:`design_revisions`).
     """
 
     label: str
@@ -96,6 +100,7 @@ class RunSignals:
     current_a: np.ndarray
     encoder_position_m: np.ndarray
     sources: Dict[str, str] = field(default_factory=dict)
+    revisions: Tuple["DesignRevision", ...] = ()
 
 
 def _run_name(bag: Path) -> str:
@@ -112,21 +117,105 @@ def _controller_source(bag: Path) -> Optional[str]:
         return None
 
 
-def case_label(data: BagData) -> str:
+def design_label(design: Optional[Dict[str, Any]]) -> Optional[str]:
+    """Display name of a ``/hls/design`` document: its weight preset (``Case 2``,
+    ``Case 2 2-DOF``, ``Eq. 9``), or ``None`` when it names no preset."""
+    if not design:
+        return None
+    preset = None
+    weight = design.get("weight")
+    if isinstance(weight, dict):
+        preset = weight.get("preset")
+    inputs = design.get("inputs")
+    if preset is None and isinstance(inputs, dict):
+        preset = inputs.get("weight.preset")
+    if not isinstance(preset, str) or not preset:
+        return None
+    label = PRESET_LABELS.get(preset, preset)
+    return f"{label} 2-DOF" if design.get("two_dof") else label
+
+
+@dataclass(frozen=True)
+class DesignRevision:
+    """One design published on ``/hls/design`` during a run.
+
+    Attributes
+    ----------
+    revision : int
+        ``design_revision`` of the document (its position in the bag when it has none).
+    label : str
+        :func:`design_label`, else ``revision <n>``.
+    published_s : float
+        Bag time of the message [s] (the recorder's clock; sim time in a lockstep run).
+    effective_s : float or None
+        When it took effect [s]: the stamp of the first ``/ballscrew/controller_state`` row
+        computed with it (``design_revision`` field); without a controller state, the
+        publication time; ``None`` when the controller never used it (a PID run).
+    gamma, ncf_margin, crossover_rad_s : float or None
+        From the document.
+    """
+
+    revision: int
+    label: str
+    published_s: float
+    effective_s: Optional[float]
+    gamma: Optional[float] = None
+    ncf_margin: Optional[float] = None
+    crossover_rad_s: Optional[float] = None
+
+
+def _number(value: Any) -> Optional[float]:
+    return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else None
+
+
+def design_revisions(data: BagData) -> List[DesignRevision]:
+    """The design revisions of a bag, in order of publication (one per revision number).
+
+    Reads every ``/hls/design`` message (:func:`hls_tools.bag.read_design_history`) and
+    finds when each took effect from the controller state's ``design_revision`` field.
+    """
+    state = data.controller_state
+    used: Dict[int, float] = {}
+    has_state = (state is not None and len(state)
+                 and {"design_revision", "stamp_s"} <= set(state.fields))
+    if has_state:
+        revisions = np.rint(state.fields["design_revision"]).astype(np.int64)
+        stamps = state.fields["stamp_s"]
+        order = np.argsort(stamps, kind="stable")
+        for rev, stamp in zip(revisions[order].tolist(), stamps[order].tolist()):
+            if rev > 0:  # 0: the controller ran on gains of its own (PID, file)
+                used.setdefault(int(rev), float(stamp))
+    out: List[DesignRevision] = []
+    seen = set()
+    for index, (published_s, design) in enumerate(read_design_history(data.path), start=1):
+        number = design.get("design_revision")
+        revision = int(number) if _number(number) is not None else index
+        if revision in seen:
+            continue
+        seen.add(revision)
+        effective = used.get(revision) if has_state else published_s
+        out.append(DesignRevision(
+            revision=revision, label=design_label(design) or f"revision {revision}",
+            published_s=float(published_s), effective_s=effective,
+            gamma=_number(design.get("gamma")), ncf_margin=_number(design.get("ncf_margin")),
+            crossover_rad_s=_number(design.get("crossover_rad_s"))))
+    return out
+
+
+def case_label(data: BagData, revisions: Optional[Sequence[DesignRevision]] = None) -> str:
     """Case label of a run: the design preset in force (``/hls/design``), else the run name.
 
     The preset is used only when the controller ran on design-node gains (its
     ``controller_state.design_revision`` is > 0, or there is no controller state); a PID
-    or file-gains run is named after its directory instead.
+    or file-gains run is named after its directory instead. A run whose controller used
+    more than one design revision (``revisions``, :func:`design_revisions`) is
+    ``<run name> (<n> designs)``.
     """
-    preset = None
-    if data.design:
-        weight = data.design.get("weight")
-        if isinstance(weight, dict):
-            preset = weight.get("preset")
-        inputs = data.design.get("inputs")
-        if preset is None and isinstance(inputs, dict):
-            preset = inputs.get("weight.preset")
+    if revisions is not None:
+        in_force = [r for r in revisions if r.effective_s is not None]
+        if len(in_force) > 1:
+            return f"{_run_name(data.path)} ({len(in_force)} designs)"
+    label = design_label(data.design)
     used_design = True
     state = data.controller_state
     if state is not None and len(state) and "design_revision" in state.fields:
@@ -136,9 +225,8 @@ def case_label(data: BagData) -> str:
         return "PID"
     if source is not None and source != "design_node":
         used_design = False
-    if isinstance(preset, str) and preset and used_design:
-        label = PRESET_LABELS.get(preset, preset)
-        return f"{label} 2-DOF" if data.design.get("two_dof") else label
+    if label is not None and used_design:
+        return label
     return _run_name(data.path)
 
 
@@ -185,8 +273,10 @@ def run_signals(data: BagData, label: Optional[str] = None) -> RunSignals:
     encoder = (data.joint_states.position_m[np.argsort(data.joint_states.stamp_s, kind="stable")]
                if data.joint_states is not None and len(data.joint_states) else np.empty(0))
     kind = m.classify_reference(t, reference)
+    revisions = tuple(design_revisions(data))
     return RunSignals(
-        label=label or case_label(data), name=_run_name(data.path), bag=data.path, kind=kind,
+        label=label or case_label(data, revisions), name=_run_name(data.path), bag=data.path,
+        kind=kind, revisions=revisions,
         time_s=t, position_m=state.position_m[order], velocity_m_s=state.velocity_m_s[order],
         reference_m=reference, current_time_s=cur_t[cur_order], current_a=cur[cur_order],
         encoder_position_m=encoder, sources=sources)
@@ -319,6 +409,7 @@ def run_metrics(run: RunSignals, data: BagData, options: ReportOptions = ReportO
         weight = data.design.get("weight")
         if isinstance(weight, dict):
             out["design"]["weight_preset"] = weight.get("preset")
+    out["design_revisions"] = [asdict(r) for r in run.revisions]
     out["options"] = asdict(options)
     out["notes"] = notes
     return _finite_or_none(out)
@@ -351,65 +442,177 @@ def _save(figure, path: Path, title: str) -> Path:
     return path
 
 
-def plot_position(runs: Sequence[RunSignals], path: Path, title: str) -> Path:
-    """Position and reference [mm] against time (top), error r - y [µm] (bottom)."""
+def _revision_changes(run: RunSignals) -> List[DesignRevision]:
+    """Revisions that took effect after the run's first sample (the first one in force is
+    the run's label and the report's design table)."""
+    t0 = _time_origin(run)
+    used = sorted((r for r in run.revisions if r.effective_s is not None),
+                  key=lambda r: r.effective_s)
+    return [r for r in used[1:] if t0 <= r.effective_s <= float(run.time_s[-1])]
+
+
+def _mark_revisions(axes, run: RunSignals, color: str, text: bool) -> bool:
+    """Dotted verticals where a design revision took effect, labelled ``rN label`` on
+    ``text``; returns whether any was drawn."""
+    changes = _revision_changes(run)
+    for revision in changes:
+        x = revision.effective_s - _time_origin(run)
+        axes.axvline(x, color=color, ls=":", lw=1.2)
+        if text:
+            axes.annotate(f"r{revision.revision} {revision.label}", (x, 1.0),
+                          xycoords=("data", "axes fraction"), xytext=(2, -2),
+                          textcoords="offset points", va="top", ha="left", fontsize=7,
+                          color=color, rotation=90)
+    return bool(changes)
+
+
+def _revision_legend(axes, drawn: bool) -> None:
+    if drawn:
+        axes.plot([], [], color="0.3", ls=":", lw=1.2, label="design revision takes effect")
+
+
+def _panel_grid(n_panels: int, height_in: float, top_in: float = 0.0):
+    """A column of ``n_panels`` axes sharing x (and an optional top axes ``top_in`` high)."""
     plt = _plt()
-    figure, (upper, lower) = plt.subplots(2, 1, figsize=(8.0, 6.5), sharex=True,
-                                          gridspec_kw={"height_ratios": [3, 2]})
+    ratios = ([top_in] if top_in else []) + [height_in] * n_panels
+    figure, axes = plt.subplots(len(ratios), 1, figsize=(8.0, 0.9 + sum(ratios)), sharex=True,
+                                gridspec_kw={"height_ratios": ratios}, squeeze=False)
+    return figure, [a for a in axes[:, 0]]
+
+
+def plot_position(runs: Sequence[RunSignals], path: Path, title: str) -> Path:
+    """Position and reference [mm] of every run (top), then the error r - y [µm] of each run
+    in a panel of its own (runs that track within micrometres would hide one another)."""
+    figure, axes = _panel_grid(len(runs), 1.45, top_in=2.4)
+    upper, panels = axes[0], axes[1:]
     drawn_refs: List[np.ndarray] = []
+    marked = False
     for k, run in enumerate(runs):
         t = run.time_s - _time_origin(run)
         color = f"C{k % 10}"
         if not any(ref.shape == run.reference_m.shape and np.allclose(ref, run.reference_m)
                    for ref in drawn_refs):
             upper.plot(t, 1e3 * run.reference_m, color="k", ls="--", lw=0.9,
-                       label="reference" if not drawn_refs else None)
+                       label="reference r" if not drawn_refs else None)
             drawn_refs.append(run.reference_m)
-        upper.plot(t, 1e3 * run.position_m, color=color, lw=1.1, label=run.label)
-        lower.plot(t, 1e6 * (run.reference_m - run.position_m), color=color, lw=0.9, label=run.label)
+        upper.plot(t, 1e3 * run.position_m, color=color, lw=1.1, label=f"{run.label}: y")
+        marked |= _mark_revisions(upper, run, color, text=True)
+        error_um = 1e6 * (run.reference_m - run.position_m)
+        panels[k].plot(t, error_um, color=color, lw=0.9, label=f"{run.label}: r − y")
+        _mark_revisions(panels[k], run, color, text=False)
+        panels[k].axhline(0.0, color="k", lw=0.6)
+        panels[k].set_ylabel("error [µm]")
+        panels[k].grid(True, alpha=0.3)
+        panels[k].legend(loc="upper right", fontsize=8)
+        if run.kind == "step":
+            # The interesting part of a step error is near zero; a 1 mm step would swamp it.
+            size = abs(float(run.reference_m[-1] - run.reference_m[0]))
+            if size > 0:
+                panels[k].set_ylim(-0.1e6 * size, 0.1e6 * size)
+    _revision_legend(upper, marked)
     upper.set_ylabel("table position [mm]")
     upper.grid(True, alpha=0.3)
-    upper.legend(loc="best")
-    lower.set_ylabel("error r − y [µm]")
-    lower.set_xlabel("time [s]")
-    lower.grid(True, alpha=0.3)
-    kinds = {run.kind for run in runs}
-    if kinds == {"step"}:
-        # The interesting part of a step error is near zero; a 1 mm step would swamp it.
-        sizes = [abs(float(run.reference_m[-1] - run.reference_m[0])) for run in runs]
-        limit = 1e6 * 0.1 * max(sizes) if max(sizes) > 0 else None
-        if limit:
-            lower.set_ylim(-limit, limit)
+    upper.legend(loc="best", fontsize=8)
+    panels[-1].set_xlabel("time [s]")
     return _save(figure, path, title)
 
 
-def plot_current(runs: Sequence[RunSignals], path: Path, title: str) -> Path:
-    """Motor current [A] against time, every run overlaid."""
-    plt = _plt()
-    figure, axes = plt.subplots(1, 1, figsize=(8.0, 4.0))
+def plot_current(runs: Sequence[RunSignals], path: Path, title: str,
+                 hold_windows: Optional[Sequence[Optional[Tuple[float, float]]]] = None) -> Path:
+    """Motor current [A] against time, one panel per run (shared scale); the hold window
+    of ``hold_current_p2p_a`` shaded where there is one."""
+    figure, panels = _panel_grid(len(runs), 1.6)
     for k, run in enumerate(runs):
+        axes, color = panels[k], f"C{k % 10}"
+        t0 = _time_origin(run)
         if run.current_a.size:
-            axes.plot(run.current_time_s - _time_origin(run), run.current_a, color=f"C{k % 10}",
-                      lw=0.9, label=run.label)
-    axes.set_xlabel("time [s]")
-    axes.set_ylabel("current input [A]")
-    axes.grid(True, alpha=0.3)
-    if any(run.current_a.size for run in runs):
-        axes.legend(loc="best")
+            axes.plot(run.current_time_s - t0, run.current_a, color=color, lw=0.8,
+                      label=f"{run.label}: current")
+        else:
+            axes.text(0.5, 0.5, f"{run.label}: no current recorded", transform=axes.transAxes,
+                      ha="center", va="center")
+        window = hold_windows[k] if hold_windows else None
+        if window is not None and run.current_a.size:
+            inside = (run.current_time_s >= window[0]) & (run.current_time_s <= window[1])
+            p2p = float(np.ptp(run.current_a[inside])) if np.count_nonzero(inside) else math.nan
+            axes.axvspan(window[0] - t0, window[1] - t0, color=color, alpha=0.08,
+                         label=f"hold window: p-p {p2p:.3g} A")
+        _revision_legend(axes, _mark_revisions(axes, run, color, text=True))
+        axes.set_ylabel("current [A]")
+        axes.grid(True, alpha=0.3)
+        axes.legend(loc="upper right", fontsize=8)
+    panels[-1].set_xlabel("time [s]")
     return _save(figure, path, title)
 
 
-def plot_velocity(runs: Sequence[RunSignals], path: Path, title: str) -> Path:
-    """Table velocity [mm/s]: the stops of stick-slip show as flat zero stretches."""
-    plt = _plt()
-    figure, axes = plt.subplots(1, 1, figsize=(8.0, 4.0))
+#: Window of the position-difference velocity of the velocity figure [s]: three periods of
+#: the 60 Hz stick-slip of Case 2 on the 0.1 mm/s ramp, a sixth of Case 1's 3 Hz one.
+VELOCITY_WINDOW_S = 0.05
+
+
+def windowed_velocity(time_s: np.ndarray, position_m: np.ndarray,
+                      window_s: float = VELOCITY_WINDOW_S) -> np.ndarray:
+    """Velocity as a position difference over ``window_s``, centred: ``(y(t + w/2) -
+    y(t - w/2)) / w`` (interpolated); NaN within ``w/2`` of either end of the record.
+
+    The mean of the true velocity over the window: the ms-long slips of stick-slip (spikes
+    of mm/s in the true velocity) average out and the motion the reference asks for stays.
+
+    Parameters
+    ----------
+    time_s, position_m : ndarray, shape (N,)
+        Increasing times [s] and position [m].
+    window_s : float
+        Window length [s] (> 0).
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        [m/s].
+    """
+    t = np.asarray(time_s, dtype=float)
+    y = np.asarray(position_m, dtype=float)
+    if not window_s > 0:
+        raise ValueError(f"window_s must be > 0, got {window_s!r}")
+    lo, hi = t - 0.5 * window_s, t + 0.5 * window_s
+    v = (np.interp(hi, t, y) - np.interp(lo, t, y)) / window_s
+    return np.where((lo >= t[0]) & (hi <= t[-1]), v, np.nan)
+
+
+def plot_velocity(runs: Sequence[RunSignals], path: Path, title: str,
+                  window_s: float = VELOCITY_WINDOW_S) -> Path:
+    """Table velocity [mm/s] of each run in a panel: the position difference over
+    ``window_s`` (:func:`windowed_velocity`) against the reference's speed, the y range
+    set to a few times that speed (stops show as dips to zero)."""
+    figure, panels = _panel_grid(len(runs), 1.5)
+    speeds = []
+    for run in runs:
+        t = run.time_s
+        moving = np.abs(np.diff(run.reference_m)) > 0
+        if moving.any():
+            first, last = np.flatnonzero(moving)[[0, -1]]
+            speeds.append(abs(float((run.reference_m[last + 1] - run.reference_m[first])
+                                    / (t[last + 1] - t[first]))) if t[last + 1] > t[first] else 0.0)
+    speed_mm_s = 1e3 * max(speeds) if speeds and max(speeds) > 0 else None
     for k, run in enumerate(runs):
-        axes.plot(run.time_s - _time_origin(run), 1e3 * run.velocity_m_s, color=f"C{k % 10}",
-                  lw=0.8, label=run.label)
-    axes.set_xlabel("time [s]")
-    axes.set_ylabel("table velocity [mm/s]")
-    axes.grid(True, alpha=0.3)
-    axes.legend(loc="best")
+        axes, color = panels[k], f"C{k % 10}"
+        t = run.time_s - _time_origin(run)
+        reference_v = windowed_velocity(run.time_s, run.reference_m, window_s)
+        axes.plot(t, 1e3 * reference_v, color="k", ls="--", lw=0.9, label="reference velocity")
+        velocity = windowed_velocity(run.time_s, run.position_m, window_s)
+        axes.plot(t, 1e3 * velocity, color=color, lw=0.9,
+                  label=f"{run.label}: Δy/Δt over {1e3 * window_s:g} ms")
+        if speed_mm_s is not None:
+            axes.set_ylim(-1.0 * speed_mm_s, 4.0 * speed_mm_s)
+            above = np.count_nonzero(1e3 * velocity[np.isfinite(velocity)] > 4.0 * speed_mm_s)
+            if above:
+                axes.annotate(f"{100.0 * above / velocity.size:.2g} % of samples above the range",
+                              (0.01, 0.97), xycoords="axes fraction", va="top", fontsize=7)
+        _revision_legend(axes, _mark_revisions(axes, run, color, text=True))
+        axes.set_ylabel("velocity [mm/s]")
+        axes.grid(True, alpha=0.3)
+        axes.legend(loc="upper right", fontsize=8)
+    panels[-1].set_xlabel("time [s]")
     return _save(figure, path, title)
 
 
@@ -524,24 +727,36 @@ def write_report(bags: Sequence[Path], out_dir: Path, options: ReportOptions = R
         runs = [run for run, _, _ in group]
         title = KIND_TITLES[kind]
         paper = PAPER_FIGURES.get(kind)
-        pos = plot_position(runs, out_dir / f"{kind}_position.png", f"{title}: table position")
-        cur = plot_current(runs, out_dir / f"{kind}_current.png", f"{title}: current input")
+        cases = ", ".join(run.label for run in runs)
+        holds = [(values["hold"]["start_s"], values["hold"]["end_s"]) if values.get("hold")
+                 else None for _, values, _ in group]
+        pos = plot_position(runs, out_dir / f"{kind}_position.png",
+                            f"{title}: table position ({cases})")
+        cur = plot_current(runs, out_dir / f"{kind}_current.png",
+                           f"{title}: current input ({cases})", holds)
         figures += [pos, cur]
         lines += [f"## {title}", ""]
         lines += _metrics_table([(run, values) for run, values, _ in group], kind)
         lines += ["", f"![{title}: position]({pos.name})", ""]
-        if paper:
-            lines += [f"Table position and reference (top) and error (bottom), like the paper's "
-                      f"{paper[0]}.", ""]
+        marks = (" Dotted verticals: a design revision taking effect (see Design revisions)."
+                 if any(_revision_changes(run) for run in runs) else "")
+        lines += ["Table position and reference (top); the error r − y of each run below, one "
+                  "panel per run" + (f", like the paper's {paper[0]}." if paper else ".") + marks,
+                  ""]
         lines += [f"![{title}: current]({cur.name})", ""]
-        if paper:
-            lines += [f"Current input, like the paper's {paper[1]}.", ""]
+        lines += ["Current input, one panel per run" + (f", like the paper's {paper[1]}"
+                                                       if paper else "")
+                  + "; shaded: the hold window of `hold_current_p2p_a` (a loop that hunts "
+                    "against static friction shows a sawtooth there)." + marks, ""]
         if kind in ("ramp", "other"):
-            vel = plot_velocity(runs, out_dir / f"{kind}_velocity.png", f"{title}: table velocity")
+            vel = plot_velocity(runs, out_dir / f"{kind}_velocity.png",
+                                f"{title}: table velocity ({cases})")
             figures.append(vel)
             lines += [f"![{title}: velocity]({vel.name})", "",
-                      "Table velocity: stick-slip shows as stretches at exactly zero followed by "
-                      "breakaways.", ""]
+                      f"Table velocity, the true position differenced over "
+                      f"{1e3 * VELOCITY_WINDOW_S:g} ms (the true velocity's ms-long slips of "
+                      "up to mm/s average out): a stick-slip stop is a dip towards zero, the "
+                      "slip after it a bump above the reference velocity.", ""]
         lines += ["Per-run metrics: " + ", ".join(f"[{run.label}]({run_dir}/metrics.json)"
                                                    for run, _, run_dir in group), ""]
         for run, values, _ in group:
@@ -555,12 +770,39 @@ def write_report(bags: Sequence[Path], out_dir: Path, options: ReportOptions = R
         lines.append(f"| [{run.name}]({run_dir}/metrics.json) | {run.label} | {run.kind} | "
                      f"{meta.storage_id} | {meta.version} | {sum(meta.message_counts.values())} | "
                      + "; ".join(f"{k}: {v}" for k, v in run.sources.items()) + " |")
-    lines += ["", "Metric definitions: src/hls_controller/README.md, \"Recording and reports\"; "
+    lines += _revisions_section(entries)
+    lines += ["", "Metric definitions: src/hls_tools/README.md, \"Reports\", and "
+              "`hls_tools.metrics`; "
               f"options: `{json.dumps(asdict(options))}`.", ""]
     report = out_dir / "report.md"
     report.write_text("\n".join(lines))
     return {"runs": {run_dir: values for _, values, run_dir in entries},
             "figures": [str(p) for p in figures], "report": str(report)}
+
+
+def _revisions_section(entries: Sequence[Tuple[RunSignals, Dict[str, Any], str]]) -> List[str]:
+    """``## Design revisions``: every design each bag's ``/hls/design`` carried, with the
+    time it was published and the time it took effect, on the figures' time axis."""
+    lines = ["", "## Design revisions", "",
+             "Every design on `/hls/design` in each bag. Times are on the figures' axis (0 = "
+             "the run's first position sample); *in force from* is the stamp of the first "
+             "controller update computed with the revision (— if the controller never used "
+             "it, as in a PID run).", "",
+             "| run | revision | design | γ | ncf margin b | ωc [rad/s] | published [s] | "
+             "in force from [s] |", "|---|---|---|---|---|---|---|---|"]
+    for run, _values, run_dir in entries:
+        t0 = _time_origin(run)
+        if not run.revisions:
+            lines.append(f"| [{run.name}]({run_dir}/metrics.json) | – | no /hls/design in the "
+                         "bag | | | | | |")
+        for revision in run.revisions:
+            effective = ("–" if revision.effective_s is None
+                         else f"{revision.effective_s - t0:.4f}")
+            lines.append(f"| [{run.name}]({run_dir}/metrics.json) | {revision.revision} | "
+                         f"{revision.label} | {_fmt(revision.gamma)} | "
+                         f"{_fmt(revision.ncf_margin)} | {_fmt(revision.crossover_rad_s)} | "
+                         f"{revision.published_s - t0:.4f} | {effective} |")
+    return lines
 
 
 def _is_bag(path: Path) -> bool:

@@ -12,7 +12,8 @@ Nothing here imports ``rclpy``; reports and analysis run on a machine without RO
 from .definitions import MessageDefinitionInfo, jazzy_typestore, message_definition
 from .errors import BagError
 from .reader import (BagData, BagMetadata, ControllerStateSeries, JointStateSeries, ScalarSeries,
-                     read_bag, read_bag_metadata, read_joint_states, read_string_topic)
+                     read_bag, read_bag_metadata, read_design_history, read_joint_states,
+                     read_string_topic)
 from .recovery import RecoveryReport, recover_bag
 from .writer import DEFAULT_CHUNK_SIZE_BYTES, MAX_CHUNK_SIZE_BYTES, MIN_CHUNK_SIZE_BYTES, BagWriter
 
@@ -20,6 +21,6 @@ __all__ = [
     "BagError", "BagWriter", "MessageDefinitionInfo", "RecoveryReport", "BagMetadata",
     "JointStateSeries", "ScalarSeries", "ControllerStateSeries", "BagData",
     "jazzy_typestore", "message_definition", "recover_bag", "read_bag_metadata", "read_bag",
-    "read_joint_states", "read_string_topic",
+    "read_joint_states", "read_string_topic", "read_design_history",
     "DEFAULT_CHUNK_SIZE_BYTES", "MAX_CHUNK_SIZE_BYTES", "MIN_CHUNK_SIZE_BYTES",
 ]

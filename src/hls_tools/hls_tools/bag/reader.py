@@ -34,7 +34,8 @@ from .definitions import jazzy_typestore
 from .errors import BagError
 
 __all__ = ["BagMetadata", "JointStateSeries", "ScalarSeries", "ControllerStateSeries", "BagData",
-           "read_bag_metadata", "read_bag", "read_joint_states", "read_string_topic"]
+           "read_bag_metadata", "read_bag", "read_joint_states", "read_string_topic",
+           "read_design_history"]
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -370,6 +371,30 @@ def read_string_topic(path: PathLike, topic: str) -> List[Tuple[float, str]]:
                     for conn, timestamp, raw in reader.messages(connections=conns)]
     except AnyReaderError as err:
         raise BagError(f"bag {str(path)!r} cannot be read: {err}") from None
+
+
+def read_design_history(path: PathLike) -> List[Tuple[float, Dict[str, Any]]]:
+    """Every design on ``/hls/design``: ``(bag time [s], design)`` in bag order.
+
+    ``design`` is the parsed JSON object (``design_revision``, ``weight``, ``gamma``,
+    ``ncf_margin``, ``inputs``, ... as :meth:`hls_design.design.DesignResult.to_dict`
+    and the design node write it); a message that is not a JSON object is skipped.
+    An empty list when the bag has no such topic.
+
+    Raises
+    ------
+    BagError
+        Not a readable bag.
+    """
+    history = []
+    for receipt_s, text in read_string_topic(path, topics.DESIGN):
+        try:
+            parsed = json.loads(text)
+        except json.JSONDecodeError:
+            continue
+        if isinstance(parsed, dict):
+            history.append((receipt_s, parsed))
+    return history
 
 
 def read_joint_states(path: PathLike, topic: str, *, joint: str = topics.JOINT_NAME
