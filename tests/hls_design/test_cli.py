@@ -87,7 +87,8 @@ def test_plots_are_written_as_png(capsys, tmp_path):
     code, out, _ = run(capsys, ["--plots", str(tmp_path / "figs")])
     assert code == 0
     names = sorted(p.name for p in (tmp_path / "figs").iterdir())
-    assert names == ["fig6_disturbance_to_position.png", "fig7_controller_gain.png", "loop_bode.png"]
+    assert names == sorted(["fig6_disturbance_to_position.png", "fig7_controller_gain.png",
+                            "loop_bode.png", "sensitivity.png", "ncf_margin.png", "nyquist.png"])
     for name in names:
         data = (tmp_path / "figs" / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20000

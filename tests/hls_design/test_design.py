@@ -278,3 +278,41 @@ def test_default_design_takes_well_under_50_ms():
         design_from_params({})
         times.append(time.perf_counter() - started)
     assert statistics.median(times) < 0.05
+
+
+@pytest.mark.parametrize("preset", ["case2", "eq9", "case1", "case2_2dof"])
+def test_ncf_margin_curve_minimum_is_the_ncf_margin(designs, preset):
+    """min over ω of b(ω) = 1/σ̄(four-block(jω)) is ``ncf_margin`` = 1/‖four-block‖∞.
+
+    Tolerance: σ̄ on any grid is at most the H∞ norm, which SLICOT's AB13DD computes to a
+    relative 1e-10, so the grid minimum cannot fall below the margin by more than that
+    (1e-9 allowed). From above, a grid 2000 points per decade (log spacing δ = 1.15e-3)
+    misses a smooth peak of ln σ̄ with curvature κ in ln ω by about κ·(δ/2)²/2 ≈ 1.7e-6
+    for κ = 10; the four designs here are observed within 3e-8. 1e-5 is the bound.
+    """
+    from hls_design.analysis import ncf_margin_curve
+    from hls_design.plots import ncf_loop
+
+    result = (design_from_params({"weight.preset": "case2", "two_dof.enabled": True})
+              if preset == "case2_2dof" else designs[preset])
+    shaped, full, reduced = ncf_loop(result)
+    omega = np.logspace(-4, 8, 12 * 2000)
+    for controller, margin in ((full, result.ncf_margin), (reduced, result.ncf_margin_reduced)):
+        curve = ncf_margin_curve(shaped, controller, omega)
+        assert curve.shape == omega.shape
+        assert curve.min() >= margin * (1.0 - 1e-9)
+        assert curve.min() <= margin * (1.0 + 1e-5)
+        assert np.all(curve <= 1.0 + 1e-12)  # σ̄ of the four-block is >= 1 at every ω
+
+
+def test_sensitivities_sum_to_one_and_peak_where_the_loop_nears_minus_one(designs):
+    from hls_design.analysis import loop_gain_function, sensitivity_functions
+
+    result = designs["case2"]
+    omega = np.logspace(-2, math.log10(result.spec.nyquist_rad_s), 4000)
+    s, t = sensitivity_functions(result.feedback_discrete, result.sampled_plant, omega)
+    np.testing.assert_allclose(s + t, 1.0, atol=1e-12)
+    loop = loop_gain_function(result.feedback_discrete, result.sampled_plant)(omega)
+    # ‖S‖∞ is the inverse of the Nyquist curve's closest distance to -1.
+    assert np.max(np.abs(s)) == pytest.approx(1.0 / np.min(np.abs(1.0 + loop)), rel=1e-12)
+    assert 1.0 < np.max(np.abs(s)) < 2.0  # a PM of 62° keeps the peak below 6 dB

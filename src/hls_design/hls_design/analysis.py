@@ -29,6 +29,8 @@ __all__ = [
     "frequency_grid",
     "disturbance_to_position_gain",
     "controller_gain",
+    "ncf_margin_curve",
+    "sensitivity_functions",
 ]
 
 
@@ -351,3 +353,59 @@ def controller_gain(controller: ct.StateSpace, omega: np.ndarray) -> np.ndarray:
         current [A].
     """
     return np.abs(frequency_response(controller, omega)[:, 0, :])
+
+
+def ncf_margin_curve(plant: ct.StateSpace, controller: ct.StateSpace,
+                     omega: np.ndarray) -> np.ndarray:
+    """The ncf stability margin per frequency of a positive-feedback loop (Eq. 7).
+
+    ``b(ω) = 1 / σ̄(G(jω))`` with ``G = [I; K](I - P K)⁻¹ [I P]`` the four-block transfer
+    of :func:`loop_interconnection` (``sign = +1``, McFarlane–Glover's convention for
+    ``C∞`` on the shaped plant). For a stabilising K its minimum over all ω is
+    :func:`ncf_margin`, ``1 / ‖G‖∞``; the frequency of the minimum is where the loop is
+    least robust to coprime-factor uncertainty.
+
+    Parameters
+    ----------
+    plant : StateSpace
+        P (e.g. the shaped plant Ps), p outputs, m inputs.
+    controller : StateSpace
+        K (e.g. C∞), m outputs, p inputs, positive feedback; same time base.
+    omega : ndarray, shape (k,)
+        Frequencies [rad/s].
+
+    Returns
+    -------
+    ndarray, shape (k,)
+        b(ω), dimensionless, in (0, 1].
+    """
+    response = frequency_response(loop_interconnection(plant, controller, +1), omega)
+    largest = np.linalg.svd(response, compute_uv=False)[:, 0]
+    return 1.0 / largest
+
+
+def sensitivity_functions(controller: ct.StateSpace, plant: ct.StateSpace, omega: np.ndarray,
+                          delay_samples: int = 0) -> Tuple[np.ndarray, np.ndarray]:
+    """Sensitivity ``S = 1/(1 + L)`` and complementary sensitivity ``T = L/(1 + L)``.
+
+    The loop is broken at the plant input, ``L = C P`` (:func:`loop_gain_function`, the
+    negative-feedback final controller C), so S is the transfer from a disturbance at the
+    plant input to the plant input and T its complement, ``S + T = 1``.
+
+    Parameters
+    ----------
+    controller, plant : StateSpace
+        C and P on one time base (discrete: z = exp(jωT)).
+    omega : ndarray, shape (k,)
+        Frequencies [rad/s].
+    delay_samples : int
+        Computation delay on the controller output (discrete only).
+
+    Returns
+    -------
+    S, T : ndarray, shape (k,)
+        Complex.
+    """
+    loop = loop_gain_function(controller, plant, delay_samples)(omega)
+    sensitivity = 1.0 / (1.0 + loop)
+    return sensitivity, loop * sensitivity
