@@ -98,12 +98,15 @@ def _controller_state(t: float, reference: float, position: float, current: floa
 
 def write_run_bag(path: Path, run: Run, *, preset: Optional[str] = "case2", design_revision: int = 1,
                   encoder_resolution_m: float = 1e-7, with_controller_state: bool = True,
-                  later_designs: Sequence[Tuple[float, str, int]] = ()) -> Path:
+                  later_designs: Sequence[Tuple[float, str, int]] = (),
+                  with_inputs: bool = False) -> Path:
     """Write ``run`` as the graph would record it: true state, encoder, current, reference,
     controller state, the design JSON (latched, once) and /clock. Timestamps: sim time.
 
     ``later_designs``: ``(time_s, preset, revision)`` of designs published during the run;
-    controller-state rows from ``time_s`` on carry ``revision`` (an interactive run)."""
+    controller-state rows from ``time_s`` on carry ``revision`` (an interactive run).
+    ``with_inputs``: each design document carries ``inputs``, the flat design parameters
+    of its preset (as the design node's do), from which the report rebuilds the design."""
     writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
     writer.open()
     conns = {}
@@ -123,6 +126,8 @@ def write_run_bag(path: Path, run: Run, *, preset: Optional[str] = "case2", desi
     def put_design(t, name, revision):
         design = {"weight": {"preset": name, "numerator": [10.0], "denominator": [1.0, 0.0]},
                   "gamma": 2.5, "design_revision": revision}
+        if with_inputs:
+            design["inputs"] = {"weight.preset": name}
         put("/hls/design", t, TYPESTORE.types["std_msgs/msg/String"](data=json.dumps(design)))
 
     if preset is not None:

@@ -205,3 +205,17 @@ def test_a_pid_run_lists_the_served_design_as_not_in_force(generated):
     row = next(line for line in (out / "report.md").read_text().splitlines()
                if line.startswith("| [pid_step]") and "| Case 2 |" in line)
     assert row.rstrip().endswith("| – |")
+
+
+def test_the_report_draws_the_design_figures_of_the_designs_in_force(tmp_path):
+    run = second_order_step(0.5, 250.0, 1e-3, 0.01, 1e-4, 0.2)
+    bag = write_run_bag(tmp_path / "case1_step" / "bag", run, preset="case1", with_inputs=True)
+    out = tmp_path / "out"
+    assert report.main([str(bag), "--out", str(out)]) == 0
+    text = (out / "report.md").read_text()
+    designs = text.split("## Designs")[1]
+    assert "### Case 1 (case1_step r1)" in designs
+    for name in ("sensitivity.png", "ncf_margin.png", "nyquist.png"):
+        png = out / "design" / "case_1" / name
+        assert png.read_bytes()[:8] == PNG_MAGIC and png.stat().st_size > 20_000
+        assert f"(design/case_1/{name})" in designs

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import List, Tuple, Union
+from typing import List, Sequence, Tuple, Union
 
 import control as ct
 import numpy as np
@@ -235,14 +235,18 @@ def _ncf_margin(result: DesignResult, path: Path) -> Path:
     omega = np.logspace(-3, math.log10(100.0 * result.spec.nyquist_rad_s), 1500)
     b_full = ncf_margin_curve(shaped, full, omega)
     b_reduced = ncf_margin_curve(shaped, reduced, omega)
-    fig, ax = plt.subplots(figsize=(8, 5))
+    fig, ax = plt.subplots(figsize=(8, 6.2))
     ax.plot(omega, b_full, color="C0", label="b(ω), full-order C∞ on Ps")
     ax.plot(omega, b_reduced, color="C1", ls="-.",
             label=f"b(ω), reduced C∞,r (order {reduced.nstates}) on Ps")
+    # 1/γ bounds b from below (the 2-DOF synthesis' γ for a 2-DOF design); 1/γmin of the
+    # 1-DOF problem on Ps is the largest ncf margin any feedback can have.
     ax.axhline(1.0 / result.gamma, color="0.4", ls="--", lw=1,
-               label=f"1/γ = {1.0 / result.gamma:.4g} (guaranteed)")
-    ax.axhline(1.0 / result.gamma_min, color="0.4", ls=":", lw=1,
-               label=f"1/γmin = {1.0 / result.gamma_min:.4g} (largest achievable)")
+               label=f"1/γ = {1.0 / result.gamma:.4g} (guaranteed"
+                     + (" by the 2-DOF synthesis)" if result.two_dof else ")"))
+    best = 1.0 / result.synthesis.gamma_min
+    ax.axhline(best, color="0.4", ls=":", lw=1,
+               label=f"1/γmin = {best:.4g} (largest achievable on Ps)")
     for values, color, name, margin in ((b_full, "C0", "C∞", result.ncf_margin),
                                         (b_reduced, "C1", "C∞,r", result.ncf_margin_reduced)):
         k = int(np.argmin(values))
@@ -254,7 +258,7 @@ def _ncf_margin(result: DesignResult, path: Path) -> Path:
     ax.set_ylabel("b(ω) = 1 / σ̄([I; K](I − Ps K)⁻¹ [I Ps]) [–]")
     ax.set_title(f"{case_name(result)}: ncf stability margin against frequency (Eq. 7); "
                  "its minimum is the design's ncf margin", fontsize=9)
-    ax.legend(fontsize=7, loc="lower right")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2)
     return _save(fig, path)
 
 
@@ -301,8 +305,10 @@ def _nyquist(result: DesignResult, path: Path) -> Path:
     return _save(fig, path)
 
 
-def write_design_plots(result: DesignResult, out_dir: Union[str, Path]) -> List[Path]:
-    """Write the :data:`DESIGN_PLOT_FILES` into ``out_dir`` (created if needed).
+def write_design_plots(result: DesignResult, out_dir: Union[str, Path],
+                       names: Sequence[str] = DESIGN_PLOT_FILES) -> List[Path]:
+    """Write the :data:`DESIGN_PLOT_FILES` (or those of them in ``names``) into ``out_dir``
+    (created if needed).
 
     ``fig6_disturbance_to_position.png`` and ``fig7_controller_gain.png`` (the paper's
     figures), ``loop_bode.png`` (L = C P with its margins), ``sensitivity.png`` (|S|, |T|
@@ -313,7 +319,16 @@ def write_design_plots(result: DesignResult, out_dir: Union[str, Path]) -> List[
     -------
     list of Path
         The files written, in the order of :data:`DESIGN_PLOT_FILES`.
+
+    Raises
+    ------
+    ValueError
+        ``names`` holds a file name that is not one of :data:`DESIGN_PLOT_FILES`.
     """
+    unknown = sorted(set(names) - set(DESIGN_PLOT_FILES))
+    if unknown:
+        raise ValueError(f"names: unknown design figure(s) {unknown}; "
+                         f"known: {list(DESIGN_PLOT_FILES)}")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -325,11 +340,11 @@ def write_design_plots(result: DesignResult, out_dir: Union[str, Path]) -> List[
     spec = result.spec
     subtitle = (f"W: {spec.weight.preset}, Q^1/2 diag {np.diag(spec.q_sqrt).tolist()}, "
                 f"γ = {result.gamma:.3g} ({spec.gamma_factor:g}·γmin), T = {spec.sample_time:g} s")
-    files = dict(zip(("fig6", "fig7", "bode", "s_t", "ncf", "nyquist"),
-                     (out / name for name in DESIGN_PLOT_FILES)))
-    return [_fig6(result, omega, omega_d, subtitle, files["fig6"]),
-            _fig7(result, omega, omega_d, subtitle, files["fig7"]),
-            _loop_bode(result, omega, omega_d, files["bode"]),
-            _sensitivity(result, omega, omega_d, files["s_t"]),
-            _ncf_margin(result, files["ncf"]),
-            _nyquist(result, files["nyquist"])]
+    writers = (lambda path: _fig6(result, omega, omega_d, subtitle, path),
+               lambda path: _fig7(result, omega, omega_d, subtitle, path),
+               lambda path: _loop_bode(result, omega, omega_d, path),
+               lambda path: _sensitivity(result, omega, omega_d, path),
+               lambda path: _ncf_margin(result, path),
+               lambda path: _nyquist(result, path))
+    return [write(out / name) for name, write in zip(DESIGN_PLOT_FILES, writers)
+            if name in names]

@@ -153,6 +153,9 @@ class DesignRevision:
         publication time; ``None`` when the controller never used it (a PID run).
     gamma, ncf_margin, crossover_rad_s : float or None
         From the document.
+    inputs : dict or None
+        The flat design parameters of the document (``inputs``), which rebuild the design
+        (``hls_design.design_from_params``) for the report's design figures.
     """
 
     revision: int
@@ -162,6 +165,7 @@ class DesignRevision:
     gamma: Optional[float] = None
     ncf_margin: Optional[float] = None
     crossover_rad_s: Optional[float] = None
+    inputs: Optional[Dict[str, Any]] = None
 
 
 def _number(value: Any) -> Optional[float]:
@@ -173,12 +177,17 @@ def design_revisions(data: BagData) -> List[DesignRevision]:
 
     Reads every ``/hls/design`` message (:func:`hls_tools.bag.read_design_history`) and
     finds when each took effect from the controller state's ``design_revision`` field.
+    A controller whose ``/hls/controller`` record says its gains came from elsewhere
+    (``gains.source`` ``pid``, a file) used none of them, whatever revision it reports.
     """
     state = data.controller_state
     used: Dict[int, float] = {}
     has_state = (state is not None and len(state)
                  and {"design_revision", "stamp_s"} <= set(state.fields))
-    if has_state:
+    source = _controller_source(data.path)
+    if source is not None and source != "design_node":
+        has_state = True  # known: no design in force
+    elif has_state:
         revisions = np.rint(state.fields["design_revision"]).astype(np.int64)
         stamps = state.fields["stamp_s"]
         order = np.argsort(stamps, kind="stable")
@@ -198,7 +207,8 @@ def design_revisions(data: BagData) -> List[DesignRevision]:
             revision=revision, label=design_label(design) or f"revision {revision}",
             published_s=float(published_s), effective_s=effective,
             gamma=_number(design.get("gamma")), ncf_margin=_number(design.get("ncf_margin")),
-            crossover_rad_s=_number(design.get("crossover_rad_s"))))
+            crossover_rad_s=_number(design.get("crossover_rad_s")),
+            inputs=design.get("inputs") if isinstance(design.get("inputs"), dict) else None))
     return out
 
 
@@ -771,6 +781,9 @@ def write_report(bags: Sequence[Path], out_dir: Path, options: ReportOptions = R
                      f"{meta.storage_id} | {meta.version} | {sum(meta.message_counts.values())} | "
                      + "; ".join(f"{k}: {v}" for k, v in run.sources.items()) + " |")
     lines += _revisions_section(entries)
+    design_lines, design_figures = _design_figures_section(entries, out_dir)
+    lines += design_lines
+    figures += design_figures
     lines += ["", "Metric definitions: src/hls_tools/README.md, \"Reports\", and "
               "`hls_tools.metrics`; "
               f"options: `{json.dumps(asdict(options))}`.", ""]
@@ -803,6 +816,61 @@ def _revisions_section(entries: Sequence[Tuple[RunSignals, Dict[str, Any], str]]
                          f"{_fmt(revision.ncf_margin)} | {_fmt(revision.crossover_rad_s)} | "
                          f"{revision.published_s - t0:.4f} | {effective} |")
     return lines
+
+
+#: The design figures of the report (``hls_design.plots``), with their captions.
+DESIGN_FIGURES = (
+    ("sensitivity.png", "Sensitivity S = 1/(1 + L) and complementary sensitivity T = L/(1 + L), "
+                        "loop broken at the plant input, continuous and sampled; the peaks "
+                        "marked."),
+    ("ncf_margin.png", "ncf stability margin b(ω) = 1/σ̄ of the four-block [I; K](I − Ps K)⁻¹ "
+                       "[I Ps] (Eq. 7) of the full-order and reduced C∞; its minimum is the "
+                       "design's ncf margin, 1/γ the guaranteed one."),
+    ("nyquist.png", "Nyquist plot of the sampled loop Ld = Cd Pd near −1, with the unit circle "
+                    "and the gain- and phase-crossover points of its phase and gain margins."),
+)
+
+
+def _design_figures_section(entries: Sequence[Tuple[RunSignals, Dict[str, Any], str]],
+                            out_dir: Path) -> Tuple[List[str], List[Path]]:
+    """``## Designs``: the design figures of every distinct design the controllers used
+    (rebuilt from the revision's ``inputs``), in ``out_dir/design/<label>/``."""
+    from hls_design import design_from_params
+    from hls_common.errors import ParameterError
+    from hls_design.plots import write_design_plots
+
+    designs: Dict[str, Tuple[DesignRevision, List[str]]] = {}
+    for run, _values, _run_dir in entries:
+        for revision in run.revisions:
+            if revision.inputs is None or revision.effective_s is None:
+                continue
+            key = json.dumps(revision.inputs, sort_keys=True)
+            designs.setdefault(key, (revision, []))[1].append(f"{run.name} r{revision.revision}")
+    if not designs:
+        return [], []
+    lines = ["", "## Designs", "",
+             "The designs the controllers ran on, rebuilt from the `inputs` of their "
+             "`/hls/design` document.", ""]
+    figures: List[Path] = []
+    used: set = set()
+    for revision, where in designs.values():
+        slug = _slug(revision.label)
+        while slug in used:
+            slug += "_"
+        used.add(slug)
+        lines += [f"### {revision.label} ({', '.join(where)})", ""]
+        try:
+            result = design_from_params(revision.inputs)
+        except (ParameterError, ValueError) as err:
+            lines += [f"The design cannot be rebuilt from its inputs: {err}", ""]
+            continue
+        paths = write_design_plots(result, out_dir / "design" / slug,
+                                   [name for name, _ in DESIGN_FIGURES])
+        figures += paths
+        for path, (_name, caption) in zip(paths, DESIGN_FIGURES):
+            lines += [f"![{revision.label}: {path.stem}]({path.relative_to(out_dir)})", "",
+                      caption, ""]
+    return lines, figures
 
 
 def _is_bag(path: Path) -> bool:
