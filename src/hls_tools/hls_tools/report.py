@@ -4,8 +4,12 @@ Reads bags with rosbags alone (no ROS needed). For each bag it writes
 ``DIR/<run>/metrics.json`` (definitions in :mod:`hls_tools.metrics` and the README);
 bags are grouped by the kind of reference (step, ramp, other) and each group gets figures
 like the paper's Fig. 8-9 (step) and Fig. 12-13 (ramp): position and reference against
-time with the error below, and the motor current, with every run of the group overlaid
-(Case 1 and Case 2 together when both are given). ``DIR/report.md`` ties them together.
+time with each run's error in a panel below, and the motor current (and for ramps the
+velocity) one panel per run, with markers where a design revision took effect. The
+designs the controllers ran on get their S/T, ncf-margin and Nyquist figures
+(:mod:`hls_design.plots`). ``DIR/report.md`` ties them together and lists every design
+revision of each bag with its times. A command-line path may be a bag, a run directory
+holding ``bag/`` or a directory of runs (:func:`find_bags`).
 
 Signals used, by preference: true position and velocity from ``/ballscrew/true_state``
 (header stamps; else the encoder ``/ballscrew/joint_states``); the reference and the
@@ -550,7 +554,7 @@ def plot_current(runs: Sequence[RunSignals], path: Path, title: str,
         _revision_legend(axes, _mark_revisions(axes, run, color, text=True))
         axes.set_ylabel("current [A]")
         axes.grid(True, alpha=0.3)
-        axes.legend(loc="upper right", fontsize=8)
+        axes.legend(loc="best", fontsize=8, framealpha=0.9)
     panels[-1].set_xlabel("time [s]")
     return _save(figure, path, title)
 
