@@ -113,6 +113,7 @@ def test_figures_and_report_md(generated):
     assert "| hold current p-p [A] |" in text
     step_section = text.split("## Step response")[1].split("## Ramp response")[0]
     assert "Case 1" in step_section and "Case 2" in step_section and "pid_step" in step_section
+    assert "Current while holding (peak to peak over the hold window): Case 1 " in step_section
 
 
 def test_report_errors_exit_2_with_the_reason(bags, tmp_path, capsys):

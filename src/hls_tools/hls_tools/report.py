@@ -762,6 +762,13 @@ def write_report(bags: Sequence[Path], out_dir: Path, options: ReportOptions = R
                                                        if paper else "")
                   + "; shaded: the hold window of `hold_current_p2p_a` (a loop that hunts "
                     "against static friction shows a sawtooth there)." + marks, ""]
+        held = [(run.label, values["hold_current_p2p_a"]) for run, values, _ in group
+                if values.get("hold_current_p2p_a") is not None]
+        if held:
+            lines += ["Current while holding (peak to peak over the hold window): "
+                      + ", ".join(f"{label} {value:.3g} A" for label, value in held)
+                      + ". A settled loop holds a constant current; a sawtooth of this size "
+                        "is the loop hunting around the target against static friction.", ""]
         if kind in ("ramp", "other"):
             vel = plot_velocity(runs, out_dir / f"{kind}_velocity.png",
                                 f"{title}: table velocity ({cases})")
