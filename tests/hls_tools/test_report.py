@@ -5,6 +5,7 @@ import json
 import math
 import re
 
+import numpy as np
 import pytest
 
 from hls_tools import report
@@ -65,6 +66,13 @@ def test_metrics_json_per_bag_with_the_required_keys(generated, bags):
         assert runs[name]["bag_metadata"]["storage_id"] == "mcap"
         assert runs[name]["bag_metadata"]["version"] == 9
     assert runs["case1_step"]["settling_time_s"] > runs["case2_step"]["settling_time_s"]
+    # The hold: the second half of the record after the step at 10 ms (0.155 s to 0.3 s).
+    step1 = second_order_step(zeta1, 250.0, 1e-3, 0.01, 1e-4, 0.3)
+    half = step1.time_s >= 0.01 + 0.5 * (0.3 - 0.01) - 1e-9
+    assert runs["case1_step"]["hold_current_p2p_a"] == pytest.approx(
+        np.ptp(step1.current_a[half]), rel=1e-2)  # one boundary sample either way
+    assert runs["case1_step"]["hold"]["start_s"] == pytest.approx(0.155, abs=1e-4)
+    assert runs["case1_ramp"]["hold_current_p2p_a"] is None  # the ramp moves to the end
     ramp1, ramp2 = runs["case1_ramp"], runs["case2_ramp"]
     assert ramp1["reference_kind"] == ramp2["reference_kind"] == "ramp"
     # A stop counts when the reference outruns the table by >= min_lag_m (1 um) meanwhile.
@@ -102,15 +110,40 @@ def test_figures_and_report_md(generated):
     for link in re.findall(r"\]\(([^)]+)\)", text):
         assert (out / link).exists(), link
     assert "| overshoot [%] |" in text and "| stick-slip events |" in text
+    assert "| hold current p-p [A] |" in text
     step_section = text.split("## Step response")[1].split("## Ramp response")[0]
     assert "Case 1" in step_section and "Case 2" in step_section and "pid_step" in step_section
+    assert "Current while holding (peak to peak over the hold window): Case 1 " in step_section
 
 
-def test_report_errors_exit_2_with_the_reason(tmp_path, capsys):
+def test_report_errors_exit_2_with_the_reason(bags, tmp_path, capsys):
     assert report.main([str(tmp_path / "nope"), "--out", str(tmp_path / "out")]) == 2
     assert "nope" in capsys.readouterr().err
-    assert report.main([str(tmp_path), "--out", str(tmp_path / "o"), "--labels", "a", "b"]) == 2
+    assert report.main([str(bags["case1_step"]), "--out", str(tmp_path / "o"),
+                        "--labels", "a", "b"]) == 2
     assert "--labels" in capsys.readouterr().err
+
+
+def test_report_finds_the_bag_of_a_run_directory_and_the_runs_of_a_directory(bags, tmp_path,
+                                                                              capsys):
+    run_dir = bags["case2_step"].parent
+    assert report.find_bags(run_dir) == [bags["case2_step"]]
+    assert report.find_bags(bags["case2_step"]) == [bags["case2_step"]]
+    # A directory of runs (hls demo's runs/<timestamp>): every <run>/bag, in name order;
+    # directories without a bag (report/, design/) are passed over.
+    (bags["root"] / "design").mkdir(exist_ok=True)
+    found = report.find_bags(bags["root"])
+    names = ["case1_ramp", "case1_step", "case2_ramp", "case2_step", "pid_step"]
+    assert found == [bags["root"] / n / "bag" for n in names]
+    out = tmp_path / "from_run_dir"
+    assert report.main([str(run_dir), "--out", str(out)]) == 0
+    assert json.loads((out / "case2_step" / "metrics.json").read_text())["label"] == "Case 2"
+    capsys.readouterr()
+    empty = tmp_path / "empty_run"
+    (empty / "bag").mkdir(parents=True)
+    assert report.main([str(empty), "--out", str(tmp_path / "o2")]) == 2
+    err = capsys.readouterr().err
+    assert str(empty) in err and "no bag" in err
 
 
 def test_bad_option_names_the_metric_parameter(bags, tmp_path, capsys):
@@ -139,3 +172,51 @@ def test_same_label_twice_gets_run_names_and_encoder_fallback(tmp_path):
     values = report.run_metrics(signals, data)
     exact = report.run_metrics(report.run_signals(data), data)
     assert values["overshoot_pct"] == pytest.approx(exact["overshoot_pct"], abs=0.05)
+
+
+def test_a_bag_with_two_design_revisions_lists_both_with_their_times(tmp_path):
+    from hls_tools.bag import read_bag
+
+    run = second_order_step(0.5, 250.0, 1e-3, 0.01, 1e-4, 0.3)
+    # Case 1 from the start; Case 2 published at 0.15 s, in force from the next update.
+    bag = write_run_bag(tmp_path / "interactive" / "bag", run, preset="case1",
+                        later_designs=[(0.15, "case2", 2)])
+    revisions = report.design_revisions(read_bag(bag))
+    assert [(r.revision, r.label) for r in revisions] == [(1, "Case 1"), (2, "Case 2")]
+    assert revisions[0].effective_s == pytest.approx(0.0)
+    assert revisions[1].published_s == pytest.approx(0.15)
+    assert revisions[1].effective_s == pytest.approx(0.15)
+    out = tmp_path / "out"
+    assert report.main([str(bag.parent), "--out", str(out)]) == 0
+    values = json.loads((out / "interactive" / "metrics.json").read_text())
+    assert values["label"] == "interactive (2 designs)"  # not one case for the whole run
+    assert [r["revision"] for r in values["design_revisions"]] == [1, 2]
+    text = (out / "report.md").read_text()
+    section = text.split("## Design revisions")[1]
+    rows = [line for line in section.splitlines() if line.startswith("| [interactive]")]
+    assert len(rows) == 2
+    assert "| 1 | Case 1 |" in rows[0] and rows[0].rstrip().endswith("| 0.0000 | 0.0000 |")
+    assert "| 2 | Case 2 |" in rows[1] and rows[1].rstrip().endswith("| 0.1500 | 0.1500 |")
+    assert "Dotted verticals: a design revision taking effect" in text
+
+
+def test_a_pid_run_lists_the_served_design_as_not_in_force(generated):
+    out, runs = generated
+    assert runs["pid_step"]["design_revisions"][0]["effective_s"] is None
+    row = next(line for line in (out / "report.md").read_text().splitlines()
+               if line.startswith("| [pid_step]") and "| Case 2 |" in line)
+    assert row.rstrip().endswith("| – |")
+
+
+def test_the_report_draws_the_design_figures_of_the_designs_in_force(tmp_path):
+    run = second_order_step(0.5, 250.0, 1e-3, 0.01, 1e-4, 0.2)
+    bag = write_run_bag(tmp_path / "case1_step" / "bag", run, preset="case1", with_inputs=True)
+    out = tmp_path / "out"
+    assert report.main([str(bag), "--out", str(out)]) == 0
+    text = (out / "report.md").read_text()
+    designs = text.split("## Designs")[1]
+    assert "### Case 1 (case1_step r1)" in designs
+    for name in ("sensitivity.png", "ncf_margin.png", "nyquist.png"):
+        png = out / "design" / "case_1" / name
+        assert png.read_bytes()[:8] == PNG_MAGIC and png.stat().st_size > 20_000
+        assert f"(design/case_1/{name})" in designs
