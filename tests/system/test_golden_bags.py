@@ -1,7 +1,11 @@
 """Bag-based regression tests on the golden bags in tests/data/golden/ (`make golden`).
 
-- Format: the bag opens with rosbags' AnyReader; MCAP, metadata version 9, Jazzy types;
-  one message per simulated step on every per-step topic.
+- Format: the bag opens with rosbags' AnyReader with no registration (the MCAP holds the
+  definitions of the hls_interfaces messages); MCAP, metadata version 9; one message per
+  simulated step on every per-step topic.
+- Older format: the golden bags of the previous release (tests/data/golden_v1/: JSON on
+  /hls/design and /hls/controller, Float64 commands, a Float64MultiArray controller state)
+  still read and replay exactly, as long as older bags matter.
 - Offline replay: the recorded measurements and the reference the controller used for each
   of them, fed through the controller library, give the recorded commands exactly (same
   compiled kernel, same float64 inputs; CDR carries float64 losslessly).
@@ -30,14 +34,25 @@ import numpy as np
 import pytest
 
 from hls_tools import metrics as m
-from hls_tools.bag import read_bag, read_bag_metadata, read_string_topic
+from hls_tools.bag import read_bag, read_bag_metadata, read_records
 from hls_tools.closed_loop import simulate_closed_loop
 from hls_controller.controller_config import ControllerNodeConfig
-from hls_controller.controller_record import parse_controller_record
 from hls_tools.replay import replay_bag
 from hls_bringup.runner import run_scenario
 from ballscrew_sim.plant import PlantParameters
 from tests.make_golden import GOLDEN_DIR, GOLDEN_RUNS
+
+#: The golden bags of the previous release (format 1), kept to test the older-format reader.
+GOLDEN_V1_DIR = GOLDEN_DIR.parent / "golden_v1"
+#: Topic -> message type of the graph's bags (format 2).
+TYPED_TOPICS = {
+    "/ballscrew/joint_states": "sensor_msgs/msg/JointState",
+    "/ballscrew/true_state": "hls_interfaces/msg/PlantState",
+    "/ballscrew/current_command": "hls_interfaces/msg/CurrentCommand",
+    "/ballscrew/controller_state": "hls_interfaces/msg/ControllerState",
+    "/ballscrew/design_record": "hls_interfaces/msg/DesignRecord",
+    "/ballscrew/controller_record": "hls_interfaces/msg/ControllerRecord",
+    "/clock": "rosgraph_msgs/msg/Clock"}
 
 PER_STEP_TOPICS = ("/ballscrew/joint_states", "/ballscrew/true_state", "/clock",
                    "/ballscrew/current_command", "/ballscrew/controller_state")
@@ -48,8 +63,8 @@ TOLERANCES = {  # metric -> (relative, absolute)
 }
 
 
-def golden(name: str) -> Path:
-    path = GOLDEN_DIR / name / "bag"
+def golden(name: str, directory: Path = GOLDEN_DIR) -> Path:
+    path = directory / name / "bag"
     assert path.is_dir(), f"golden bag {path} missing: run `make golden`"
     return path
 
@@ -92,30 +107,49 @@ def kind_of(name: str) -> str:
 @pytest.mark.parametrize("name", sorted(GOLDEN_RUNS))
 def test_golden_bag_format(name):
     from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
 
     bag = golden(name)
     meta = read_bag_metadata(bag)
     assert meta.storage_id == "mcap" and meta.version == 9
-    jazzy = get_typestore(Stores.ROS2_JAZZY)
-    with AnyReader([bag], default_typestore=jazzy) as reader:
+    for topic, msgtype in TYPED_TOPICS.items():
+        assert meta.message_types[topic] == msgtype, topic
+    # No typestore given: every definition comes from the bag itself, as for outside readers.
+    with AnyReader([bag]) as reader:
         assert reader.duration > 0
         for conn in reader.connections:
-            if conn.msgtype in jazzy.types:  # every project message type is a Jazzy one
-                assert jazzy.types[conn.msgtype].__msgtype__ == conn.msgtype
-    for topic in PER_STEP_TOPICS + ("/hls/design", "/hls/controller"):
-        assert meta.message_types[topic] in jazzy.types, topic
+            if conn.topic in TYPED_TOPICS:
+                raw = next(raw for c, _t, raw in reader.messages(connections=[conn]))
+                assert reader.deserialize(raw, conn.msgtype).__msgtype__ == conn.msgtype
     steps = json.loads((bag.parent / "run.json").read_text())["steps"]
     assert steps == round(GOLDEN_RUNS[name][2] / 1e-4)
     for topic in PER_STEP_TOPICS:
         assert meta.message_counts[topic] == steps, topic
 
 
+@pytest.mark.parametrize("directory", [GOLDEN_DIR, GOLDEN_V1_DIR], ids=["typed", "v1"])
 @pytest.mark.parametrize("name", sorted(GOLDEN_RUNS))
-def test_golden_bag_replays_exactly(name):
-    result = replay_bag(golden(name))
+def test_golden_bag_replays_exactly(name, directory):
+    bag = golden(name, directory)
+    result = replay_bag(bag)
     assert result.identical, result.max_abs_difference_a
-    assert result.replayed_a.size == json.loads((golden(name).parent / "run.json").read_text())["steps"]
+    assert result.replayed_a.size == json.loads((bag.parent / "run.json").read_text())["steps"]
+
+
+@pytest.mark.parametrize("name", sorted(GOLDEN_RUNS))
+def test_the_older_format_reads_as_the_typed_one(name):
+    """The v1 golden bag and today's, of the same scenario, read into the same signals:
+    the reader of the older format gives what the typed messages give."""
+    old, new = read_bag(golden(name, GOLDEN_V1_DIR)), read_bag(golden(name))
+    assert old.design["weight"]["preset"] == new.design["weight"]["preset"]
+    assert old.design["gamma"] == pytest.approx(new.design["gamma"], rel=1e-12)
+    assert np.array_equal(old.true_state.position_m, new.true_state.position_m)
+    assert np.array_equal(old.current_command.data, new.current_command.data)
+    for field in ("reference_m", "command_a", "saturated", "design_revision"):
+        assert np.array_equal(old.controller_state[field], new.controller_state[field]), field
+    (_, (old_params, old_gains)), (_, (new_params, new_gains)) = (
+        read_records(golden(name, GOLDEN_V1_DIR), "controller")[-1],
+        read_records(golden(name), "controller")[-1])
+    assert np.array_equal(old_gains.a, new_gains.a) and old_gains.source == new_gains.source
 
 
 def _scaled(gains, factor: float):
@@ -129,7 +163,7 @@ def test_a_perturbed_gain_is_caught(name):
     bag = golden(name)
     assert not replay_bag(bag, modify_gains=lambda g: _scaled(g, 1.01)).identical
     data = read_bag(bag)
-    params, gains = parse_controller_record(read_string_topic(bag, "/hls/controller")[-1][1])
+    params, gains = read_records(bag, "controller")[-1][1]
     options = ControllerNodeConfig.from_record(params).options
     state = data.controller_state
     plant = PlantParameters.from_file(None)
