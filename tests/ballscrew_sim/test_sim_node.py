@@ -44,18 +44,18 @@ class Probe:
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.node import Node
         from rosgraph_msgs.msg import Clock
+        from hls_interfaces.msg import CurrentCommand, PlantState
         from sensor_msgs.msg import JointState
-        from std_msgs.msg import Float64
 
         from hls_common.qos import DATA_QOS
 
         self.node = Node(name, context=context)
         self.law = law
         self.measurements, self.truths, self.clocks, self.diagnostics = [], [], [], []
-        self.command = Float64()
-        self.publisher = self.node.create_publisher(Float64, "/ballscrew/current_command", DATA_QOS)
+        self.command = CurrentCommand()
+        self.publisher = self.node.create_publisher(CurrentCommand, "/ballscrew/current_command", DATA_QOS)
         self.node.create_subscription(JointState, "/ballscrew/joint_states", self._on_measurement, DATA_QOS)
-        self.node.create_subscription(JointState, "/ballscrew/true_state", self.truths.append, DATA_QOS)
+        self.node.create_subscription(PlantState, "/ballscrew/true_state", self.truths.append, DATA_QOS)
         self.node.create_subscription(Clock, "/clock", self.clocks.append, DATA_QOS)
         self.node.create_subscription(DiagnosticArray, "/diagnostics",
                                       lambda m: self.diagnostics.extend(m.status), 100)
@@ -63,7 +63,8 @@ class Probe:
     def _on_measurement(self, message) -> None:
         self.measurements.append(message)
         if self.law is not None:
-            self.command.data = float(self.law(message.position[0]))
+            self.command.header.stamp = message.header.stamp  # the measurement it answers
+            self.command.current_a = float(self.law(message.position[0]))
             self.publisher.publish(self.command)
 
     def has_status(self, message: str) -> bool:
@@ -119,8 +120,10 @@ def test_lockstep_process_exact_counts_and_identity_with_offline(node_processes,
         position, velocity = plant.measure()
         assert probe.measurements[k].position[0] == position
         assert probe.measurements[k].velocity[0] == velocity
-        assert probe.truths[k].position[0] == plant.position_m
-        assert probe.truths[k].effort[0] == plant.friction_n
+        assert probe.truths[k].position_m == plant.position_m
+        assert probe.truths[k].friction_force_n == plant.friction_n
+        assert probe.truths[k].motor_force_n == plant.motor_force_n
+        assert probe.truths[k].stuck == plant.stuck
         assert probe.measurements[k].effort[0] == plant.motor_force_n
         plant.advance(law(position))
     assert max(m.position[0] for m in probe.measurements) > params.initial_position_m + STEP_M  # it moved

@@ -164,3 +164,21 @@ def test_realtime_counts_missed_and_late_commands(params):
     core.set_paused(True)
     assert core.on_tick() == Outcome.NOTHING
     assert not core.check_timeout()  # timeouts are a lockstep notion
+
+
+def test_lockstep_applies_one_stamped_command_per_measurement(params):
+    """A command carries the stamp of the measurement it answers: a second answer to the same
+    measurement (a re-published one, a duplicate) or an answer to another is not applied."""
+    core, _ = lockstep(params, stop_time_s=0.01)
+    assert core.begin() == Outcome.MEASURED and core.measurement_stamp_ns == 0
+    assert core.on_command(0.2, stamp_ns=0) == Outcome.MEASURED
+    period_ns = int(round(params.control_period_s * 1e9))
+    assert core.plant.step == 1 and core.measurement_stamp_ns == period_ns
+    # The same answer again (stamp 0): stale, the loop does not move.
+    assert core.on_command(0.2, stamp_ns=0) == Outcome.NOTHING
+    assert core.plant.step == 1 and core.stale_commands == 1
+    # An answer to a measurement not yet taken: stale too.
+    assert core.on_command(0.2, stamp_ns=5 * period_ns) == Outcome.NOTHING
+    assert core.stale_commands == 2 and core.status()[1]["stale_commands"] == "2"
+    assert core.on_command(0.2, stamp_ns=period_ns) == Outcome.MEASURED
+    assert core.plant.step == 2

@@ -46,8 +46,7 @@ def test_lockstep_graph_equals_offline_loop_and_follows_new_designs(node_process
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.parameter import Parameter, parameter_value_to_python
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64, Float64MultiArray
+    from hls_interfaces.msg import ControllerState, CurrentCommand, PlantState
     from std_srvs.srv import SetBool
 
     from hls_common.qos import DATA_QOS
@@ -68,12 +67,12 @@ def test_lockstep_graph_equals_offline_loop_and_follows_new_designs(node_process
     executor.add_node(bench)
     states, commands, truth = [], [], []
     diagnostics = {}
-    bench.create_subscription(Float64MultiArray, "/ballscrew/controller_state",
-                              lambda m: states.append(list(m.data)), DATA_QOS)
-    bench.create_subscription(Float64, "/ballscrew/current_command",
-                              lambda m: commands.append(m.data), DATA_QOS)
-    bench.create_subscription(JointState, "/ballscrew/true_state",
-                              lambda m: truth.append(m.position[0]), DATA_QOS)
+    bench.create_subscription(ControllerState, "/ballscrew/controller_state",
+                              lambda m: states.append(cs.state_row(m)), DATA_QOS)
+    bench.create_subscription(CurrentCommand, "/ballscrew/current_command",
+                              lambda m: commands.append(m.current_a), DATA_QOS)
+    bench.create_subscription(PlantState, "/ballscrew/true_state",
+                              lambda m: truth.append(m.position_m), DATA_QOS)
 
     def on_diagnostics(msg):
         for status in msg.status:

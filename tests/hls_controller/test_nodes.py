@@ -23,8 +23,9 @@ def _ros():
     from rclpy.parameter import Parameter  # noqa: F401
     from rosgraph_msgs.msg import Clock  # noqa: F401
     from sensor_msgs.msg import JointState  # noqa: F401
-    from std_msgs.msg import Float64, Float64MultiArray  # noqa: F401
+    from std_msgs.msg import Float64  # noqa: F401
     from std_srvs.srv import SetBool, Trigger  # noqa: F401
+    from hls_interfaces.msg import ControllerState, CurrentCommand  # noqa: F401
     return locals()
 
 
@@ -42,10 +43,10 @@ class Bench:
         self.commands, self.states, self.diagnostics = [], [], []
         self.references, self.velocities = [], []
         n = self.node
-        n.create_subscription(r["Float64"], "/ballscrew/current_command",
-                              lambda m: self.commands.append(m.data), DATA_QOS)
-        n.create_subscription(r["Float64MultiArray"], "/ballscrew/controller_state",
-                              lambda m: self.states.append((m.layout.dim[0].label, list(m.data))), DATA_QOS)
+        n.create_subscription(r["CurrentCommand"], "/ballscrew/current_command",
+                              lambda m: self.commands.append(m.current_a), DATA_QOS)
+        n.create_subscription(r["ControllerState"], "/ballscrew/controller_state",
+                              lambda m: self.states.append((cs.LABEL, cs.state_row(m))), DATA_QOS)
         n.create_subscription(r["DiagnosticArray"], "/diagnostics",
                               lambda m: self.diagnostics.extend(m.status), 100)
         n.create_subscription(r["Float64"], "/ballscrew/reference",

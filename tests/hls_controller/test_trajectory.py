@@ -397,7 +397,8 @@ def test_controller_follows_a_trajectory_in_lockstep_and_float64_cancels_it(rclp
     from rclpy.node import Node
     from rclpy.parameter import Parameter
     from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64, Float64MultiArray
+    from hls_interfaces.msg import ControllerState, CurrentCommand
+    from std_msgs.msg import Float64
     from trajectory_msgs.msg import JointTrajectory
 
     from hls_common.qos import DATA_QOS
@@ -414,10 +415,10 @@ def test_controller_follows_a_trajectory_in_lockstep_and_float64_cancels_it(rclp
     executor.add_node(controller)
     executor.add_node(bench)
     commands, states = [], []
-    bench.create_subscription(Float64, "/ballscrew/current_command",
-                              lambda m: commands.append(m.data), DATA_QOS)
-    bench.create_subscription(Float64MultiArray, "/ballscrew/controller_state",
-                              lambda m: states.append(list(m.data)), DATA_QOS)
+    bench.create_subscription(CurrentCommand, "/ballscrew/current_command",
+                              lambda m: commands.append(m.current_a), DATA_QOS)
+    bench.create_subscription(ControllerState, "/ballscrew/controller_state",
+                              lambda m: states.append(cs.state_row(m)), DATA_QOS)
     measurement_pub = bench.create_publisher(JointState, "/ballscrew/joint_states", DATA_QOS)
     reference_pub = bench.create_publisher(Float64, "/ballscrew/reference", DATA_QOS)
     trajectory_pub = bench.create_publisher(JointTrajectory, TRAJECTORY_TOPIC, TRAJECTORY_QOS)
@@ -485,7 +486,7 @@ def test_lockstep_graph_uses_the_profile_at_every_measurement_stamp(node_process
     from rcl_interfaces.srv import GetParameters
     from rclpy.parameter import parameter_value_to_python
     from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64, Float64MultiArray
+    from hls_interfaces.msg import ControllerState, CurrentCommand
     from std_srvs.srv import SetBool
 
     from hls_controller.controller_config import REFERENCE_NODE_NAME, ReferenceNodeConfig, default_params
@@ -516,10 +517,10 @@ def test_lockstep_graph_uses_the_profile_at_every_measurement_stamp(node_process
     executor.add_node(bench)
     states, commands, joints = [], [], []
     loop = {}
-    bench.create_subscription(Float64MultiArray, "/ballscrew/controller_state",
-                              lambda m: states.append(list(m.data)), DATA_QOS)
-    bench.create_subscription(Float64, "/ballscrew/current_command",
-                              lambda m: commands.append(m.data), DATA_QOS)
+    bench.create_subscription(ControllerState, "/ballscrew/controller_state",
+                              lambda m: states.append(cs.state_row(m)), DATA_QOS)
+    bench.create_subscription(CurrentCommand, "/ballscrew/current_command",
+                              lambda m: commands.append(m.current_a), DATA_QOS)
     bench.create_subscription(JointState, "/ballscrew/joint_states",
                               lambda m: joints.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec),
                               DATA_QOS)

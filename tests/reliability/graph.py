@@ -107,7 +107,8 @@ class Probe:
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.executors import SingleThreadedExecutor
         from sensor_msgs.msg import JointState
-        from std_msgs.msg import Float64, Float64MultiArray
+        from hls_interfaces.msg import ControllerState, CurrentCommand
+        from std_msgs.msg import Float64
 
         from hls_common.qos import DATA_QOS
 
@@ -116,11 +117,11 @@ class Probe:
         executor.add_node(node)
         probe = cls(node=node, executor=executor)
         now = time.monotonic
-        node.create_subscription(Float64, "/ballscrew/current_command",
-                                 lambda m: probe.commands.append((now(), m.data)), DATA_QOS)
+        node.create_subscription(CurrentCommand, "/ballscrew/current_command",
+                                 lambda m: probe.commands.append((now(), m.current_a)), DATA_QOS)
         node.create_subscription(JointState, "/ballscrew/joint_states", probe._on_measurement,
                                  DATA_QOS)
-        node.create_subscription(Float64MultiArray, "/ballscrew/controller_state",
+        node.create_subscription(ControllerState, "/ballscrew/controller_state",
                                  probe._on_row, DATA_QOS)
         node.create_subscription(DiagnosticArray, "/diagnostics",
                                  lambda m: probe.statuses.extend((now(), s) for s in m.status), 100)
@@ -133,8 +134,9 @@ class Probe:
                                   first(m.position), first(m.velocity)))
 
     def _on_row(self, msg) -> None:
-        names = msg.layout.dim[0].label.split("|")
-        self.rows.append((time.monotonic(), dict(zip(names, msg.data))))
+        from hls_controller.controller_state import FIELDS, state_row
+
+        self.rows.append((time.monotonic(), dict(zip(FIELDS, state_row(msg)))))
 
     def spin_for(self, seconds: float) -> None:
         deadline = time.monotonic() + seconds
@@ -189,7 +191,8 @@ def status_values(status) -> Dict[str, str]:
 
 
 def bag_messages(bag: Path, topic: str) -> List[Tuple[int, Any]]:
-    """``(bag_timestamp_ns, message)`` of one topic, deserialised with the Jazzy typestore."""
+    """``(bag_timestamp_ns, message)`` of one topic, deserialised with the definitions in the
+    bag (Jazzy types and the hls_interfaces messages alike)."""
     from rosbags.highlevel import AnyReader
 
     from hls_tools.bag import jazzy_typestore

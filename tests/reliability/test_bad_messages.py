@@ -138,7 +138,6 @@ def test_simulator_rejects_non_finite_commands_and_keeps_a_finite_current(rclpy_
     """NaN/inf currents to a running real-time simulator: counted, reported as ERROR, the
     applied current stays finite and within the limit, and huge finite values are clipped."""
     from rclpy.parameter import Parameter
-    from std_msgs.msg import Float64
 
     from ballscrew_sim.sim_node import SimNode
     from hls_common.qos import DATA_QOS
@@ -151,12 +150,14 @@ def test_simulator_rejects_non_finite_commands_and_keeps_a_finite_current(rclpy_
         Parameter("loop_qos", value="reliable")])
     probe = Probe.create(rclpy_context)
     probe.executor.add_node(sim)
-    pub = probe.node.create_publisher(Float64, "/ballscrew/current_command", DATA_QOS)
+    from hls_interfaces.msg import CurrentCommand
+
+    pub = probe.node.create_publisher(CurrentCommand, "/ballscrew/current_command", DATA_QOS)
     assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, 5)
-    pub.publish(Float64(data=0.1))
+    pub.publish(CurrentCommand(current_a=0.1))
     probe.spin_for(0.1)
     for value in BAD_NUMBERS * 20:
-        pub.publish(Float64(data=value))
+        pub.publish(CurrentCommand(current_a=value))
         probe.executor.spin_once(timeout_sec=0)
     probe.spin_for(0.3)
     core = sim.core

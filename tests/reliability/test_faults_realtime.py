@@ -110,7 +110,7 @@ def test_killing_the_simulator_trips_the_watchdog_and_the_bag_keeps_every_step(
     assert np.all(np.diff(row_steps) >= 1), "duplicated or reordered controller rows"
     skipped = int(np.sum(np.diff(row_steps) - 1))
     assert skipped <= 0.01 * len(row_steps), f"the controller skipped {skipped} measurements"
-    commands = [m.data for _, m in bag_messages(bag, "/ballscrew/current_command")]
+    commands = [m.current_a for _, m in bag_messages(bag, "/ballscrew/current_command")]
     assert commands[-1] == 0.0 and len(commands) >= len(rows) + 1, (
         f"{len(commands)} commands for {len(rows)} controller rows (+ the watchdog's 0 A)")
     print(f"bag: {len(joint)} measurements (steps 0..{steps[-1]}), {len(rows)} controller rows, "

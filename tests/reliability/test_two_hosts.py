@@ -180,7 +180,7 @@ def test_delay_jitter_loss_and_blackout_across_two_namespaces(two_hosts):
     # Under load the simulator steps slower than 1/PERIOD_S, so fewer fall in the blackout.
     assert relay["dropped_random"] > 0 and relay["dropped_blackout"] >= 0.05 / PERIOD_S
 
-    commands = [m.data for _, m in bag_messages(bag, "/ballscrew/current_command")]
+    commands = [m.current_a for _, m in bag_messages(bag, "/ballscrew/current_command")]
     assert_safe_commands(commands)
     watchdog = [s for s in _statuses(bag, "/ballscrew/hls_controller") if "watchdog" in s.message]
     assert watchdog and watchdog[0].level == watchdog[0].ERROR, "no watchdog error"
@@ -225,7 +225,7 @@ def test_random_packet_loss_inside_a_namespace(two_hosts):
                     "-n", "-x").stdout
     dropped_packets = int(counters.splitlines()[2].split()[0])
     assert dropped_packets > 0
-    commands = [m.data for _, m in bag_messages(bag, "/ballscrew/current_command")]
+    commands = [m.current_a for _, m in bag_messages(bag, "/ballscrew/current_command")]
     assert_safe_commands(commands)
     truth = bag_messages(bag, "/ballscrew/true_state")
     stamps = np.array([round((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9) / PERIOD_S)

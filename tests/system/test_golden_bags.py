@@ -146,7 +146,7 @@ def test_the_older_format_reads_as_the_typed_one(name):
     assert np.array_equal(old.current_command.data, new.current_command.data)
     for field in ("reference_m", "command_a", "saturated", "design_revision"):
         assert np.array_equal(old.controller_state[field], new.controller_state[field]), field
-    (_, (old_params, old_gains)), (_, (new_params, new_gains)) = (
+    (_, (_, old_gains)), (_, (_, new_gains)) = (
         read_records(golden(name, GOLDEN_V1_DIR), "controller")[-1],
         read_records(golden(name), "controller")[-1])
     assert np.array_equal(old_gains.a, new_gains.a) and old_gains.source == new_gains.source

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Dict, Tuple
 
-__all__ = ["FIELDS", "LABEL", "INDEX", "field_indices"]
+__all__ = ["FIELDS", "LABEL", "INDEX", "field_indices", "state_row"]
 
 #: Field names, in order (docs/architecture.md).
 FIELDS: Tuple[str, ...] = (
@@ -71,3 +71,13 @@ def field_indices(label: str) -> Dict[str, int]:
     if len(set(names)) != len(names):
         raise ValueError(f"controller_state label {label!r} names a field twice")
     return {name: i for i, name in enumerate(names)}
+
+
+def state_row(msg) -> list:
+    """The runtime row (:data:`FIELDS` order) of an ``hls_interfaces/ControllerState``: the
+    header stamp as ``stamp_s``, ``saturated`` as 0.0/1.0; for tools and tests that work on
+    rows."""
+    from hls_common.stamps import stamp_to_s
+
+    stamp = msg.header.stamp
+    return [stamp_to_s(stamp.sec, stamp.nanosec), *(float(getattr(msg, name)) for name in FIELDS[1:])]
