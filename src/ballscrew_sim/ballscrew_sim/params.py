@@ -6,6 +6,8 @@ with these defaults, and ``hls openloop/identify`` read the same file
 """
 from __future__ import annotations
 
+import math
+
 from pathlib import Path
 from typing import Union
 
@@ -37,3 +39,18 @@ def load_sim_params(*params_files: Union[str, Path, None]) -> RosParams:
     return load_node_params(default_params_path(), NODE_NAME,
                             [p for p in params_files if p is not None],
                             what="simulator parameter")
+
+
+#: Ranges of the simulator's parameters for their ROS descriptors (inclusive; the node's own
+#: checks add what a range cannot say, such as > 0 or Fs >= Fc).
+PARAMETER_RANGES = {
+    "control_period_s": (0.0, 1.0), "substeps": (1, 100_000), "stop_time_s": (0.0, math.inf),
+    "lockstep_timeout_s": (0.0, math.inf), "command_timeout_s": (0.0, math.inf),
+    "diagnostics_period_s": (0.0, math.inf), "realtime_priority": (0, 99),
+    "plant.mass_kg": (0.0, math.inf), "plant.torque_constant_n_m_per_a": (0.0, math.inf),
+    "plant.screw_constant_m_per_rad": (0.0, math.inf),
+    "plant.viscous_friction_n_s_per_m": (0.0, math.inf), "plant.current_limit_a": (0.0, math.inf),
+    "friction.static_n": (0.0, math.inf), "friction.coulomb_n": (0.0, math.inf),
+    "friction.stribeck_velocity_m_s": (0.0, math.inf), "encoder.resolution_m": (0.0, math.inf),
+    "encoder.noise_std_m": (0.0, math.inf), "encoder.noise_seed": (0, 2**63 - 1),
+}

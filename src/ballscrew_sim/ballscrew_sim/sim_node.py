@@ -36,8 +36,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Union
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.exceptions import InvalidParameterTypeException, ParameterException
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from hls_interfaces.msg import CurrentCommand, PlantState
@@ -45,13 +44,14 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
 from ballscrew_sim.errors import PlantParameterError
-from ballscrew_sim.params import NODE_NAME, load_sim_params
+from ballscrew_sim.params import NODE_NAME, PARAMETER_RANGES, default_params_path, load_sim_params
 from ballscrew_sim.plant import PlantParameters
 from ballscrew_sim.simulator import Outcome, SimSettings, SimulatorCore
 from hls_common import topics
 from hls_common.errors import HlsError
 from hls_common.executors import EXECUTOR_ENV, take_pending
 from hls_common.node_main import refuse_unknown_overrides
+from hls_common.parameters import declare_parameters, parameter_comments
 from hls_common.qos import loop_publisher_qos, loop_subscription_qos
 from hls_common.realtime import set_realtime_priority
 from hls_common.topics import JOINT_NAME
@@ -153,14 +153,10 @@ class SimNode(Node):
 
     # --- parameters ------------------------------------------------------------------
     def _declare(self, defaults: Dict[str, Any]) -> Dict[str, Any]:
-        values = {}
-        for name, default in defaults.items():
-            descriptor = ParameterDescriptor(name=name, read_only=name in _READ_ONLY)
-            try:
-                values[name] = self.declare_parameter(name, default, descriptor).value
-            except (InvalidParameterTypeException, ParameterException) as err:
-                raise PlantParameterError(name, f"has the wrong type: {err}") from None
-        return values
+        # Typed, described (config/sim_node.yaml's comments) and ranged descriptors.
+        return declare_parameters(self, defaults, comments=parameter_comments(default_params_path()),
+                                  ranges=PARAMETER_RANGES, read_only=_READ_ONLY,
+                                  error=PlantParameterError)
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         changed = {p.name: p.value for p in parameters if p.name in self._values}

@@ -30,7 +30,7 @@
       viscous_friction_n_s_per_m: 5000.0  # Fv, also the viscous term of Eq. 3 (counted once)
       current_limit_a: 2.0                # about 3x the 0.65 A rated current
       initial_position_m: 0.05            # mid stroke
-      travel_min_m: 0.0
+      travel_min_m: 0.0                   # end of the stroke: the table stops at the limits
       travel_max_m: 0.1                   # 100 mm stroke
     friction:                   # Tustin model, Eq. 3
       static_n: 100.0           # Fs

@@ -5,7 +5,7 @@
 /**/hls_controller:
   ros__parameters:
     # Where the gains come from:
-    #   design_node  GetParameters on /<design_node_name> at start and on every new
+    #   design_node  GetParameters on <design_node_name> at start and on every new
     #                design_revision announced on /parameter_events (default)
     #   parameters   controller.a/b/c/d/n_states/n_inputs/n_outputs/sample_time, row-major,
     #                given in an extra params file or with -p (no defaults here); the same
@@ -18,8 +18,8 @@
     # and measurement stamps that do not come every Ts raise an ERROR diagnostic.
     # Fixed once the node runs.
     control_period_s: 1.0e-4
-    design_node_name: design_node
-    design_json_path: ""
+    design_node_name: design_node   # gains_source design_node or pid: the design node, resolved in this node's namespace
+    design_json_path: ""            # gains_source design_json: the file `hls design --json` wrote
     gains_retry_period_s: 0.5       # wall period of retries while the gains are missing
     bumpless: true                  # bumpless transfer when the gains change while running
     current_limit_a: 2.0            # symmetric command limit [A] (the sim's default limit)
@@ -36,7 +36,7 @@
     # reference has no velocity).
     use_reference_velocity: true
     travel_min_m: 0.0               # references and trajectory points outside [min, max] are rejected
-    travel_max_m: 0.1
+    travel_max_m: 0.1               # (with travel_min_m) the stroke references must stay in
     # Real time only (disabled with use_sim_time): 0 A and an error after this long
     # without a measurement (wall clock); 0 disables.
     watchdog_timeout_s: 0.05
@@ -65,4 +65,4 @@
       phase_margin_deg: 65.0        # at the crossover, half-sample delay included
       integral_ratio: 0.2           # integral corner = ratio * crossover
       filter_ratio: 5.0             # derivative filter corner = ratio * crossover
-      include_sample_delay: true
+      include_sample_delay: true    # the phase margin counts the half-sample delay of the sampled loop

@@ -26,4 +26,4 @@
     # this period on the node's clock (sim time with use_sim_time, else wall time).
     publish_period_s: 0.0
     travel_min_m: 0.0             # a bounded profile leaving the travel is refused
-    travel_max_m: 0.1
+    travel_max_m: 0.1             # (with travel_min_m) the stroke a profile must stay in

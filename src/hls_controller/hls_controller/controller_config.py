@@ -9,6 +9,8 @@ change with that message and keep their last good configuration.
 """
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Union
@@ -245,3 +247,25 @@ class ReferenceNodeConfig:
                    travel_max_m=travel_max, output=output,
                    trajectory_sample_period_s=sample_period, trajectory_horizon_s=horizon)
 
+
+#: Ranges of the controller node's parameters for their ROS descriptors (inclusive; the
+#: node's own checks add what a range cannot say).
+CONTROLLER_RANGES = {
+    "control_period_s": (0.0, 1.0), "gains_retry_period_s": (0.0, math.inf),
+    "current_limit_a": (0.0, math.inf), "anti_windup_bandwidth_rad_s": (0.0, math.inf),
+    "watchdog_timeout_s": (0.0, math.inf), "diagnostics_period_s": (0.0, math.inf),
+    "realtime_priority": (0, 99), "feedforward.static_n": (0.0, math.inf),
+    "feedforward.coulomb_n": (0.0, math.inf), "feedforward.stribeck_velocity_m_s": (0.0, math.inf),
+    "feedforward.torque_constant_n_m_per_a": (0.0, math.inf),
+    "feedforward.screw_constant_m_per_rad": (0.0, math.inf),
+    "feedforward.velocity_threshold_m_s": (0.0, math.inf), "feedforward.error_band_m": (0.0, math.inf),
+    "feedforward.gain": (0.0, 2.0), "pid.crossover_rad_s": (0.0, math.inf),
+    "pid.phase_margin_deg": (0.0, 180.0), "pid.integral_ratio": (0.0, math.inf),
+    "pid.filter_ratio": (0.0, math.inf),
+}
+#: Ranges of the reference node's parameters.
+REFERENCE_RANGES = {
+    "trajectory_sample_period_s": (0.0, math.inf), "trajectory_horizon_s": (0.0, math.inf),
+    "publish_period_s": (0.0, math.inf), "duration_s": (0.0, math.inf),
+    "frequency_rad_s": (0.0, math.inf), "acceleration_m_s2": (0.0, math.inf),
+}

@@ -32,11 +32,11 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Union
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor, ParameterEvent, SetParametersResult
+from rcl_interfaces.msg import ParameterEvent, SetParametersResult
 from rcl_interfaces.srv import GetParameters
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.parameter import parameter_value_to_python
+from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.qos import qos_profile_parameter_events
 from sensor_msgs.msg import JointState
 from hls_interfaces.msg import ControllerRecord, ControllerState, CurrentCommand
@@ -48,6 +48,7 @@ from hls_common import topics
 from hls_common.errors import HlsError
 from hls_common.executors import take_pending
 from hls_common.node_main import refuse_unknown_overrides
+from hls_common.parameters import declare_parameters, parameter_comments
 from hls_common.qos import DATA_QOS, LATCHED_QOS, loop_publisher_qos, loop_subscription_qos
 from hls_common.realtime import set_realtime_priority
 from hls_common.stamps import stamp_to_s
@@ -56,7 +57,8 @@ from hls_common.topics import JOINT_NAME
 from . import controller_record
 from . import controller_state as cs
 from .anti_windup import observer_gain
-from .controller_config import CONTROLLER_NODE_NAME, ControllerNodeConfig, default_params
+from .controller_config import (CONTROLLER_NODE_NAME, CONTROLLER_RANGES, ControllerNodeConfig,
+                                default_params, default_params_path)
 from .errors import ControllerError, SampleTimeMismatch
 from .gains import CONTROLLER_GAIN_PARAMETERS, gains_from_params
 from .gains_acquisition import ApplyGains, GainsAcquisition, Log, PublishDiagnostics, SendRequest
@@ -67,6 +69,17 @@ __all__ = ["ControllerNode", "main"]
 
 #: Parameters that only take effect at start-up.
 _FIXED_AFTER_START = ("realtime_priority", "loop_qos", "executor", "control_period_s")
+#: The standalone gains (gains_source: parameters) have no defaults: their types and words.
+_GAIN_PARAMETER_TYPES = {**{f"controller.{m}": Parameter.Type.DOUBLE_ARRAY for m in "abcd"},
+                         **{f"controller.n_{k}": Parameter.Type.INTEGER
+                            for k in ("states", "inputs", "outputs")},
+                         "controller.sample_time": Parameter.Type.DOUBLE}
+_GAIN_PARAMETER_DESCRIPTIONS = {
+    **{f"controller.{m}": f"standalone gains (gains_source: parameters): {m.upper()}, row-major"
+       for m in "abcd"},
+    **{f"controller.n_{k}": f"standalone gains (gains_source: parameters): number of {k}"
+       for k in ("states", "inputs", "outputs")},
+    "controller.sample_time": "standalone gains (gains_source: parameters): their sample time [s]"}
 
 
 class ControllerNode(Node):
@@ -93,13 +106,18 @@ class ControllerNode(Node):
                  node_name: str = CONTROLLER_NODE_NAME, **node_kwargs: Any) -> None:
         super().__init__(node_name, **{"namespace": topics.DEFAULT_NAMESPACE, **node_kwargs})
         defaults = default_params(CONTROLLER_NODE_NAME, params_file)
-        for name, value in defaults.items():
-            self.declare_parameter(name, value, ParameterDescriptor(dynamic_typing=True))
-        for name in CONTROLLER_GAIN_PARAMETERS:
-            if name not in defaults:
-                self.declare_parameter(name, None, ParameterDescriptor(
-                    dynamic_typing=True, description="standalone gains (gains_source: parameters)"))
-        self._names = list(defaults) + [n for n in CONTROLLER_GAIN_PARAMETERS if n not in defaults]
+        gains_parameters = {name: None for name in CONTROLLER_GAIN_PARAMETERS if name not in defaults}
+        try:
+            # Typed, described (config/controller_node.yaml's comments) and ranged.
+            declare_parameters(
+                self, {**defaults, **gains_parameters},
+                comments=parameter_comments(default_params_path(CONTROLLER_NODE_NAME)),
+                ranges=CONTROLLER_RANGES, read_only=_FIXED_AFTER_START,
+                types=_GAIN_PARAMETER_TYPES, descriptions=_GAIN_PARAMETER_DESCRIPTIONS)
+        except HlsError:
+            self.destroy_node()
+            raise
+        self._names = list(defaults) + list(gains_parameters)
         try:
             refuse_unknown_overrides(self)
             self._config = ControllerNodeConfig.from_params(self._values())

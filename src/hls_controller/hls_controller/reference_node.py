@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any, List, Optional, Union
 
 from builtin_interfaces.msg import Duration
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
@@ -40,11 +40,13 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from hls_common import topics
 from hls_common.errors import HlsError
 from hls_common.node_main import refuse_unknown_overrides
+from hls_common.parameters import declare_parameters, parameter_comments
 from hls_common.qos import DATA_QOS, LATCHED_QOS
 from hls_common.stamps import stamp_to_s
 from hls_common.topics import JOINT_NAME
 
-from .controller_config import REFERENCE_NODE_NAME, ReferenceNodeConfig, default_params
+from .controller_config import (REFERENCE_NODE_NAME, REFERENCE_RANGES, ReferenceNodeConfig,
+                                default_params, default_params_path)
 from .errors import ControllerError
 from .references import trajectory_points
 
@@ -73,8 +75,13 @@ class ReferenceNode(Node):
                  node_name: str = REFERENCE_NODE_NAME, **node_kwargs: Any) -> None:
         super().__init__(node_name, **{"namespace": topics.DEFAULT_NAMESPACE, **node_kwargs})
         defaults = default_params(REFERENCE_NODE_NAME, params_file)
-        for name, value in defaults.items():
-            self.declare_parameter(name, value, ParameterDescriptor(dynamic_typing=True))
+        try:
+            declare_parameters(self, defaults,
+                               comments=parameter_comments(default_params_path(REFERENCE_NODE_NAME)),
+                               ranges=REFERENCE_RANGES)
+        except HlsError:
+            self.destroy_node()
+            raise
         self._names = list(defaults)
         try:
             refuse_unknown_overrides(self)

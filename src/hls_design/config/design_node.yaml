@@ -41,7 +41,7 @@
     # model. Off: the paper's 1-DOF design. On: the controller takes the inputs
     # [position_error_m, velocity_error_m_s, reference_m, reference_velocity_m_s].
     two_dof:
-      enabled: false
+      enabled: false               # true: the 2-DOF design (the controller takes 4 inputs)
       rho: 2.0                     # weight of model matching against robustness, >= 0
       reference_model:             # T_ref = wn^2/(s^2 + 2 zeta wn s + wn^2), or 1/(tau s + 1)
         natural_frequency_rad_s: 300.0   # about 20 ms to 2 %, 1 A for 1 mm (within the 2 A limit)

@@ -21,6 +21,7 @@ output unless it is the node's own update.
 from __future__ import annotations
 
 import json
+import math
 import sys
 import traceback
 from typing import Any, Dict, List, Optional
@@ -34,6 +35,7 @@ from hls_interfaces.msg import DesignRecord
 from hls_common import topics
 from hls_common.errors import ParameterError
 from hls_common.node_main import refuse_unknown_overrides
+from hls_common.parameters import declare_parameters, describe
 from hls_common.qos import LATCHED_QOS
 
 from .blas import limit_blas_threads
@@ -45,6 +47,35 @@ __all__ = ["DesignNode", "main", "DESIGN_TOPIC", "INPUT_DESCRIPTIONS"]
 
 DESIGN_TOPIC = topics.DESIGN_RECORD
 DIAGNOSTICS_PERIOD_S = 1.0
+
+#: What each read-only output is (docs/architecture.md, "Design parameters served").
+OUTPUT_DESCRIPTIONS: Dict[str, str] = {
+    "design_revision": "revision of the design in force, +1 per accepted design",
+    **{f"controller.{m}": f"{m.upper()} of the discrete controller C(z), row-major" for m in "abcd"},
+    "controller.n_states": "states of C(z)", "controller.n_inputs": "inputs of C(z) (1, 2 or 4)",
+    "controller.n_outputs": "outputs of C(z) (1: the current)",
+    "controller.sample_time": "sample time of C(z) [s]",
+    "analysis.gamma_min": "optimal gamma of the ncf robust stabilisation",
+    "analysis.gamma": "gamma of the design, gamma_factor * gamma_min",
+    "analysis.ncf_margin": "ncf robustness margin b of the loop",
+    "analysis.crossover_rad_s": "loop crossover frequency",
+    "analysis.phase_margin_deg": "phase margin of the loop",
+    "analysis.gain_margin_db": "gain margin of the loop (+inf: unbounded)",
+    "analysis.discrete_closed_loop_stable": "the sampled closed loop is stable",
+    "design_json": "the whole design as JSON (hls design --json)",
+}
+
+#: Ranges of the design inputs for their ROS descriptors (inclusive; the design's own checks
+#: add what a range cannot say, such as gamma_factor > 1).
+INPUT_RANGES = {
+    "plant.torque_constant_n_m_per_a": (0.0, math.inf), "plant.viscous_friction_n_s_per_m": (0.0, math.inf),
+    "plant.mass_kg": (0.0, math.inf), "plant.screw_constant_m_per_rad": (0.0, math.inf),
+    "gamma_factor": (1.0, 1.0e6), "reduced_order": (0, 1000), "sample_time": (0.0, 1.0),
+    "checks.max_crossover_fraction": (0.0, 1.0), "two_dof.rho": (0.0, math.inf),
+    "two_dof.reference_model.natural_frequency_rad_s": (0.0, math.inf),
+    "two_dof.reference_model.damping": (0.0, math.inf),
+    "two_dof.reference_model.time_constant_s": (0.0, math.inf), "two_dof.reduced_order": (0, 1000),
+}
 
 INPUT_DESCRIPTIONS: Dict[str, str] = {
     "plant.torque_constant_n_m_per_a": "motor torque constant Kt [N·m/A], > 0",
@@ -165,14 +196,19 @@ class DesignNode(Node):
         self._last_rejection = ""
 
         defaults = default_params()
-        for name in PARAMETER_NAMES:
-            # Dynamic typing: the core checks types and names the parameter; a statically
-            # typed 5.0e3 would refuse an integer 5000 from a params file.
-            self.declare_parameter(name, defaults[name], ParameterDescriptor(
-                description=INPUT_DESCRIPTIONS[name], dynamic_typing=True))
+        try:
+            # Typed and ranged; a value of another type (an integer 5000 for a double) is
+            # refused naming the parameter.
+            declare_parameters(self, {name: defaults[name] for name in PARAMETER_NAMES},
+                               comments={}, descriptions=INPUT_DESCRIPTIONS,
+                               ranges=INPUT_RANGES, error=DesignError)
+        except ParameterError:
+            self.destroy_node()
+            raise
         for name in OUTPUT_PARAMETER_NAMES:
             self.declare_parameter(name, _OUTPUT_TYPES[name], ParameterDescriptor(
-                description="read-only output of design_node (set by each design revision)"),
+                description=describe(name, f"{OUTPUT_DESCRIPTIONS[name]} (read-only output of "
+                                           "design_node, set by each design revision)")),
                 ignore_override=True)
         try:
             refuse_unknown_overrides(self, "design parameter")

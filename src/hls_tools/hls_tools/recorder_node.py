@@ -40,7 +40,7 @@ from pathlib import Path
 from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
@@ -49,6 +49,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSPro
 from hls_common.ament import package_config
 from hls_common.errors import ParameterError
 from hls_common.node_main import refuse_unknown_overrides
+from hls_common.parameters import declare_parameters, parameter_comments
 from hls_common.params_file import load_ros_params
 from hls_common.realtime import MAX_REALTIME_PRIORITY, set_realtime_priority
 
@@ -240,6 +241,14 @@ def resolve_bag_path(bag_path: str, now: Optional[_dt.datetime] = None) -> Path:
     return Path.cwd() / f"rosbag2_{stamp}"
 
 
+#: Ranges of the recorder's parameters for their ROS descriptors (inclusive).
+RECORDER_RANGES = {"discovery_period_s": (0.0, math.inf), "queue_depth": (1, 1_000_000),
+                   "chunk_size_bytes": (MIN_CHUNK_SIZE_BYTES, MAX_CHUNK_SIZE_BYTES),
+                   "flush_period_s": (0.0, math.inf), "diagnostics_period_s": (0.0, math.inf),
+                   "realtime_priority": (0, 99), "drain.idle_s": (0.0, math.inf),
+                   "drain.timeout_s": (0.0, math.inf)}
+
+
 def default_params_path() -> Path:
     """The package's ``config/recorder.yaml`` (:func:`hls_common.ament.package_config`)."""
     return package_config(PACKAGE, f"{NODE_NAME}.yaml")
@@ -366,12 +375,13 @@ class RecorderNode(Node):
         super().__init__(node_name, **kwargs)
         defaults = load_params_file(params_file or default_params_path())
         recorder_config(defaults)  # the file itself must be valid
-        # Dynamic typing so that a wrong type reaches recorder_config() and gets an error
-        # naming the parameter, instead of rclpy's generic type exception.
-        for name in PARAMETER_FIELDS:
-            self.declare_parameter(name, defaults[name],
-                                   ParameterDescriptor(name=name, dynamic_typing=True))
         try:
+            # Typed, described (config/recorder.yaml's comments) and ranged; a value of the
+            # wrong type is refused naming the parameter.
+            declare_parameters(self, {name: defaults[name] for name in PARAMETER_FIELDS},
+                               comments=parameter_comments(default_params_path()),
+                               ranges=RECORDER_RANGES, read_only=READ_ONLY,
+                               error=RecorderConfigError)
             refuse_unknown_overrides(self)
         except ParameterError:
             Node.destroy_node(self)  # no bag open yet

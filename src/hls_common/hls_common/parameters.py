@@ -1,0 +1,235 @@
+"""Typed, described, ranged ROS parameters, declared from the package's params file.
+
+Every node declares its parameters from its package's ``config/<node>.yaml`` (the one source
+of truth). This module gives each one the descriptor ``ros2 param describe`` shows:
+
+* its type, that of the default (``dynamic_typing`` only for a parameter without a
+  default, "not set" until given); a value of another type, from a params file or ``-p``, is
+  refused with a :class:`~hls_common.errors.ParameterError` naming the parameter;
+* a description: the file's comment for that key (the comment on its line, else the
+  comment block just above it, else the block that opens its group), and its unit, read
+  from the name's suffix (:func:`unit_of`);
+* a range (``FloatingPointRange`` / ``IntegerRange``) where the node gives one;
+* ``read_only`` for parameters that only take effect at start-up.
+"""
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple, Union
+
+from .errors import ParameterError
+
+__all__ = ["UNIT_SUFFIXES", "unit_of", "parameter_comments", "describe", "declare_parameters"]
+
+#: Name suffix -> unit, longest first (``_n_s_per_m`` before ``_m``).
+UNIT_SUFFIXES: Tuple[Tuple[str, str], ...] = (
+    ("_n_m_per_a", "N·m/A"), ("_n_s_per_m", "N·s/m"), ("_m_per_rad", "m/rad"),
+    ("_n_per_a", "N/A"), ("_rad_s", "rad/s"), ("_m_s2", "m/s²"), ("_m_s", "m/s"),
+    ("_bytes", "bytes"), ("_deg", "deg"), ("_db", "dB"), ("_hz", "Hz"), ("_pct", "%"),
+    ("_kg", "kg"), ("_n", "N"), ("_a", "A"), ("_s", "s"), ("_m", "m"),
+)
+
+_KEY = re.compile(r"^(\s*)([A-Za-z0-9_~/*]+):(.*)$")
+
+
+def unit_of(name: str) -> Optional[str]:
+    """The unit a dotted parameter name carries in its suffix (``plant.mass_kg`` -> ``kg``)."""
+    leaf = name.rsplit(".", 1)[-1]
+    for suffix, unit in UNIT_SUFFIXES:
+        if leaf.endswith(suffix):
+            return unit
+    return None
+
+
+def _trailing_comment(text: str) -> str:
+    # A value may be a quoted string holding '#'; comments start at ' #' outside quotes.
+    quote = None
+    for i, ch in enumerate(text):
+        if ch in "'\"":
+            quote = None if quote == ch else (quote or ch)
+        elif ch == "#" and quote is None and (i == 0 or text[i - 1].isspace()):
+            return text[i + 1:].strip()
+    return ""
+
+
+def parameter_comments(path: Union[str, Path]) -> Dict[str, str]:
+    """``{dotted name: comment}`` of the ``ros__parameters`` of a params file.
+
+    The comment of a key is the one on its line, else the block of comment lines directly
+    above it, else (inside a group) the first block of its group (the comment that
+    introduces, e.g., the ``plant`` keys); indented comment lines that follow a key
+    continue its comment. A key with none gets ``''``.
+    """
+    stack: List[Tuple[int, str]] = []
+    group_comment: Dict[Tuple[str, ...], str] = {}
+    found: Dict[str, str] = {}
+    block: List[str] = []
+    last_leaf: Optional[Tuple[str, int]] = None
+    inside = False
+    for raw in Path(path).read_text().splitlines():
+        stripped = raw.strip()
+        if not stripped:
+            block, last_leaf = [], None
+            continue
+        indent = len(raw) - len(raw.lstrip())
+        if stripped.startswith("#"):
+            text = stripped.lstrip("#").strip()
+            if last_leaf is not None and indent > last_leaf[1] and not block:
+                found[last_leaf[0]] = f"{found[last_leaf[0]]} {text}".strip()
+            else:
+                last_leaf = None
+                block.append(text)
+            continue
+        match = _KEY.match(raw)
+        if not match:
+            block, last_leaf = [], None
+            continue
+        key, rest = match.group(2), match.group(3)
+        while stack and stack[-1][0] >= indent:
+            stack.pop()
+        if key == "ros__parameters":
+            inside, stack = True, []
+            stack.append((indent, key))
+            block = []
+            continue
+        path_keys = tuple(k for _i, k in stack if k != "ros__parameters")
+        comment = " ".join(block).strip()
+        trailing = _trailing_comment(rest)
+        value = rest.strip()
+        if trailing:
+            value = value[:len(value) - len(trailing)].rstrip().rstrip("#").rstrip()
+        if inside and comment and path_keys not in group_comment:
+            group_comment[path_keys] = comment
+        if inside and value:
+            name = ".".join((*path_keys, key))
+            # The opening comment of a group (plant, friction) describes its keys; the
+            # file's top-level keys each need their own.
+            found[name] = trailing or comment or (group_comment.get(path_keys, "") if path_keys
+                                                   else "")
+            last_leaf = (name, indent)
+        else:
+            stack.append((indent, key))
+            if inside and trailing:
+                # "plant:  # Eq. 1" introduces its keys like a comment block above them.
+                group_comment[(*path_keys, key)] = trailing
+            last_leaf = None
+        block = []
+    return found
+
+
+def describe(name: str, comment: str) -> str:
+    """A description with its unit: ``'table mass M [kg]'``."""
+    unit = unit_of(name)
+    text = comment.strip() or name
+    return f"{text} [{unit}]" if unit and f"[{unit}]" not in text else text
+
+
+def _type_of(value: Any):
+    from rclpy.parameter import Parameter
+
+    return Parameter.Type.from_parameter_value(value)
+
+
+def declare_parameters(node, defaults: Mapping[str, Any], *, comments: Mapping[str, str],
+                       ranges: Optional[Mapping[str, Tuple[float, float]]] = None,
+                       read_only: Iterable[str] = (),
+                       types: Optional[Mapping[str, Any]] = None,
+                       descriptions: Optional[Mapping[str, str]] = None,
+                       error=ParameterError) -> Dict[str, Any]:
+    """Declare ``defaults`` on ``node`` with typed, described, ranged descriptors.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+    defaults : mapping
+        ``{dotted name: default}``. A ``None`` default is a parameter that is not set until
+        given (the controller's standalone gains): its descriptor names its type in
+        ``types`` and allows dynamic typing, because rclpy's services do not answer for a
+        typed parameter that has no value.
+    comments : mapping
+        :func:`parameter_comments` of the package's params file.
+    ranges : mapping, optional
+        ``{name: (low, high)}``, inclusive; ``math.inf`` is the largest double.
+    read_only : iterable of str
+        Parameters that only take effect at start-up.
+    types : mapping, optional
+        ``{name: rclpy.parameter.Parameter.Type}`` where the default does not say (an empty
+        list, None).
+    descriptions : mapping, optional
+        Descriptions that replace the file's comments.
+    error : type
+        The :class:`ParameterError` subclass raised for a value of the wrong type or out of
+        range.
+
+    Returns
+    -------
+    dict
+        ``{name: value in force}``.
+    """
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+    from rclpy.parameter import Parameter
+
+    ranges, types, descriptions = ranges or {}, types or {}, descriptions or {}
+    fixed = set(read_only)
+    values: Dict[str, Any] = {}
+    for name, default in defaults.items():
+        ptype = types.get(name) or _type_of(default)
+        descriptor = ParameterDescriptor(
+            name=name, type=ptype.value, read_only=name in fixed,
+            description=describe(name, descriptions.get(name) or comments.get(name, "")))
+        if name in ranges:
+            low, high = ranges[name]
+            if ptype == Parameter.Type.INTEGER:
+                descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high),
+                                                         step=1)]
+            else:
+                big = sys.float_info.max
+                descriptor.floating_point_range = [FloatingPointRange(
+                    from_value=max(float(low), -big), to_value=min(float(high), big), step=0.0)]
+        if default is None:
+            # No default: the parameter is "not set" until given, and then of its type. rclpy
+            # cannot declare a typed parameter without a value that its services still
+            # answer for (GetParameters raises on it), so this is the one dynamic case.
+            descriptor.dynamic_typing = True
+        try:
+            if isinstance(default, list) and not default and name in types:
+                node.declare_parameter(name, ptype, descriptor)
+            else:
+                node.declare_parameter(name, default, descriptor)
+        except InvalidParameterTypeException:
+            given = _override(node, name)
+            wanted = Parameter.Type(ptype).name.lower().replace("_", " ")
+            hint = (f" (write {given!r}.0)" if ptype == Parameter.Type.DOUBLE
+                    and isinstance(given, int) and not isinstance(given, bool) else "")
+            raise error(name, f"must be a {wanted}, got {given!r}{hint}") from None
+        except InvalidParameterValueException:
+            low, high = ranges[name]
+            raise error(name, f"must be within [{low:g}, {high:g}], got "
+                              f"{_override(node, name)!r}") from None
+        parameter = node.get_parameter(name)
+        values[name] = parameter.value if parameter.type_ != Parameter.Type.NOT_SET else None
+    _describe_use_sim_time(node)
+    return values
+
+
+#: rclpy declares ``use_sim_time`` itself, without a description.
+USE_SIM_TIME_DESCRIPTION = ("run this node's clock on /clock (sim time, published by the "
+                            "lockstep simulator) instead of the system clock")
+
+
+def _describe_use_sim_time(node) -> None:
+    from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+
+    if node.has_parameter("use_sim_time") and not node.describe_parameter("use_sim_time").description:
+        node.set_descriptor("use_sim_time", ParameterDescriptor(
+            name="use_sim_time", type=ParameterType.PARAMETER_BOOL,
+            description=USE_SIM_TIME_DESCRIPTION))
+
+
+def _override(node, name: str) -> Any:
+    """The value a params file or ``-p`` gave ``name`` (what a refused declaration saw)."""
+    override = getattr(node, "_parameter_overrides", {}).get(name)
+    return None if override is None else override.value
