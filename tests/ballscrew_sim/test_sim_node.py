@@ -281,7 +281,7 @@ def test_bad_override_raises_naming_the_parameter(rclpy_context):
     with pytest.raises(PlantParameterError) as info:
         SimNode(context=rclpy_context, parameter_overrides=[Parameter("substeps", value=0)])
     assert info.value.parameter == "substeps"
-    with pytest.raises(PlantParameterError, match="plant.mass_kg.*wrong type"):
+    with pytest.raises(PlantParameterError, match="^plant.mass_kg: must be a double, got .heavy."):
         SimNode(context=rclpy_context, parameter_overrides=[Parameter("plant.mass_kg", value="heavy")])
 
 

@@ -24,7 +24,7 @@ class Probe:
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
                                qos_profile_parameter_events)
-        from std_msgs.msg import String
+        from hls_interfaces.msg import DesignRecord
 
         self.node = rclpy.create_node("design_probe", context=context)
         self.executor = SingleThreadedExecutor(context=context)
@@ -41,12 +41,11 @@ class Probe:
         self._design_qos = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                                       reliability=ReliabilityPolicy.RELIABLE,
                                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self._string = String
+        self._record = DesignRecord
 
     def subscribe_design(self):
-        self.node.create_subscription(self._string, "/ballscrew/design_record",
-                                      lambda m: self.designs.append(json.loads(m.data)),
-                                      self._design_qos)
+        self.node.create_subscription(self._record, "/ballscrew/design_record",
+                                      self.designs.append, self._design_qos)
 
     def wait_for_services(self):
         for client in (self.get_client, self.set_client, self.atomic_client):
@@ -126,9 +125,13 @@ def test_design_node_serves_redesigns_and_refuses(node_processes, probe):
     assert json.loads(first["design_json"])["design_revision"] == 1
 
     assert probe.spin_until(lambda: probe.designs), "no /ballscrew/design_record message"
-    assert probe.designs[-1]["design_revision"] == 1
-    np.testing.assert_array_equal(np.ravel(probe.designs[-1]["controller_discrete"]["a"]),
-                                  first["controller.a"])
+    record = probe.designs[-1]
+    assert record.schema_version == record.SCHEMA_VERSION == 1 and record.revision == 1
+    np.testing.assert_array_equal(record.controller.a, first["controller.a"])
+    assert record.controller.n_states == first["controller.n_states"]
+    assert record.gamma == first["analysis.gamma"] and record.weight_preset == "case2"
+    inputs = {p.name for p in record.parameters}
+    assert {"weight.preset", "q_sqrt", "plant.mass_kg"} <= inputs
 
     # Change a weight: a new revision with new gains, all outputs in one parameter event.
     probe.events.clear()
@@ -140,7 +143,7 @@ def test_design_node_serves_redesigns_and_refuses(node_processes, probe):
     assert second["analysis.crossover_rad_s"] == pytest.approx(
         eq9.continuous_margins.crossover_rad_s, rel=1e-9)
     assert not np.allclose(second["controller.a"], first["controller.a"])
-    assert probe.spin_until(lambda: probe.designs and probe.designs[-1]["design_revision"] == 2)
+    assert probe.spin_until(lambda: probe.designs and probe.designs[-1].revision == 2)
     assert probe.spin_until(lambda: any(
         any(c.name == "design_revision" for c in e.changed_parameters) for e in probe.events))
     revision_event = next(e for e in probe.events
@@ -151,8 +154,9 @@ def test_design_node_serves_redesigns_and_refuses(node_processes, probe):
     (refused,) = probe.set({"sample_time": 1e-3})
     assert not refused.successful
     assert refused.reason.startswith("sample_time:") and "UNSTABLE" in refused.reason
+    # Below its descriptor's range: rclpy refuses it, naming the parameter and the range.
     (refused,) = probe.set({"gamma_factor": 0.9})
-    assert not refused.successful and refused.reason.startswith("gamma_factor:")
+    assert not refused.successful and "gamma_factor out of range Min: 1.0" in refused.reason
     kept = probe.get(OUTPUT_PARAMETER_NAMES + ("sample_time", "gamma_factor"))
     assert kept["design_revision"] == 2
     assert kept["sample_time"] == 1e-4 and kept["gamma_factor"] == 1.1
@@ -188,9 +192,9 @@ def test_outputs_cannot_be_overwritten_by_a_client(node_processes, probe, tmp_pa
     assert not outcome.successful and "controller.b" in outcome.reason
     after = probe.get(OUTPUT_PARAMETER_NAMES + ("weight.preset",))
     assert after == before
-    # Nor can a design input be undeclared (a NOT_SET value would delete it).
+    # Nor can a design input be undeclared (a NOT_SET value would delete it): it is typed.
     (result,) = probe.set({"gamma_factor": None})
-    assert not result.successful and result.reason.startswith("gamma_factor:")
+    assert not result.successful
     assert probe.get(("gamma_factor",))["gamma_factor"] == 1.1
     assert proc.poll() is None, node_processes.log_text(proc)
 

@@ -149,7 +149,8 @@ def test_signal_closes_a_complete_bag(node_processes, rclpy_context, tmp_path, s
         assert designs == [DESIGN]
         assert goals == N
     custom = info["custom_data"]
-    assert json.loads(custom["hls.design"]) == DESIGN
+    # The design is in the bag as a message; the metadata does not copy it.
+    assert "hls.design" not in custom
     recorder_info = json.loads(custom["hls.recorder"])
     assert recorder_info["topics"]["/ballscrew/design_record"]["durability"] == "transient_local"
     assert recorder_info["topics"]["/test/goals"]["definition"] == "share"

@@ -446,7 +446,10 @@ class ControllerNode(Node):
         silence = time.perf_counter() - max(last, armed)
         if silence > self._config.watchdog_timeout_s:
             self._watchdog_tripped = True
-            self._command.data = 0.0
+            # No measurement to answer: stamped now, which no lockstep simulator waits for
+            # (the watchdog runs in real time only).
+            self._command.header.stamp = self.get_clock().now().to_msg()
+            self._command.current_a = 0.0
             self._command_pub.publish(self._command)
             self.get_logger().error(
                 f"watchdog: no measurement for {silence:.3f} s (> watchdog_timeout_s "
