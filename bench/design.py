@@ -101,9 +101,7 @@ def _change_to_controller(work: Path, changes: int) -> Dict[str, List[float]]:
     from rcl_interfaces.srv import SetParameters
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
-
-    from hls_controller import controller_state as cs
+    from hls_interfaces.msg import ControllerState
     from hls_common.qos import DATA_QOS
     from hls_bringup.ros2run import resolve_executable
 
@@ -120,10 +118,10 @@ def _change_to_controller(work: Path, changes: int) -> Dict[str, List[float]]:
     executor.add_node(node)
     revision = {"value": -1}
 
-    def on_state(msg: Float64MultiArray) -> None:
-        revision["value"] = int(msg.data[cs.DESIGN_REVISION])
+    def on_state(msg: ControllerState) -> None:
+        revision["value"] = int(msg.design_revision)
 
-    node.create_subscription(Float64MultiArray, "/ballscrew/controller_state", on_state, DATA_QOS)
+    node.create_subscription(ControllerState, "/ballscrew/controller_state", on_state, DATA_QOS)
     publisher = node.create_publisher(JointState, "/ballscrew/joint_states", DATA_QOS)
     client = node.create_client(SetParameters, "/ballscrew/design_node/set_parameters")
     measurement = JointState(name=["ballscrew"], position=[0.05], velocity=[0.0], effort=[0.0])

@@ -51,8 +51,8 @@ class _Probe:
 
     def __init__(self, node) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
+        from hls_interfaces.msg import CurrentCommand
         from sensor_msgs.msg import JointState
-        from std_msgs.msg import Float64
 
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -66,7 +66,7 @@ class _Probe:
         self.sim_values: Dict[str, str] = {}
         node.create_subscription(JointState, "/ballscrew/joint_states", self._on_measurement, qos,
                                  raw=True)
-        node.create_subscription(Float64, "/ballscrew/current_command", self._on_command, qos,
+        node.create_subscription(CurrentCommand, "/ballscrew/current_command", self._on_command, qos,
                                  raw=True)
         node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 100)
 

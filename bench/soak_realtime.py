@@ -74,7 +74,7 @@ class Monitor:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from sensor_msgs.msg import JointState
-        from std_msgs.msg import Float64MultiArray
+        from hls_interfaces.msg import ControllerState
 
         from hls_common.qos import DATA_QOS
 
@@ -86,7 +86,7 @@ class Monitor:
         self.errors: List[str] = []
         self.node.create_subscription(JointState, "/ballscrew/joint_states", self._on_measurement,
                                       DATA_QOS)
-        self.node.create_subscription(Float64MultiArray, "/ballscrew/controller_state", self._on_row,
+        self.node.create_subscription(ControllerState, "/ballscrew/controller_state", self._on_row,
                                       DATA_QOS)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 100)
 
@@ -95,7 +95,7 @@ class Monitor:
         self.sent[step] = time.monotonic()
 
     def _on_row(self, msg) -> None:
-        step = round(msg.data[0] / PERIOD_S)
+        step = round((msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9) / PERIOD_S)
         sent = self.sent.pop(step, None)
         if sent is not None:
             self.latencies.append(time.monotonic() - sent)
