@@ -102,7 +102,8 @@ def test_killing_the_simulator_trips_the_watchdog_and_the_bag_keeps_every_step(
         f"the bag lost the last measurements before the kill: bag up to {steps[-1]}, "
         f"the probe saw {max(seen)}")
     rows = bag_messages(bag, "/ballscrew/controller_state")
-    row_steps = [round(m.data[0] / PERIOD_S) for _, m in rows]
+    row_steps = [round((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9) / PERIOD_S)
+                 for _, m in rows]
     probe_steps = {round(r["stamp_s"] / PERIOD_S) for _, r in probe.rows}
     assert probe_steps <= set(row_steps), "the bag lost controller rows a live subscriber got"
     # In real time the controller answers only the newest measurement (loop_qos auto), so

@@ -14,12 +14,11 @@ of truth). This module gives each one the descriptor ``ros2 param describe`` sho
 """
 from __future__ import annotations
 
-import re
 import sys
-from pathlib import Path
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple, Union
+from typing import Any, Dict, Iterable, Mapping, Optional, Tuple
 
 from .errors import ParameterError
+from .params_file import parameter_comments
 
 __all__ = ["UNIT_SUFFIXES", "unit_of", "parameter_comments", "describe", "declare_parameters"]
 
@@ -31,9 +30,6 @@ UNIT_SUFFIXES: Tuple[Tuple[str, str], ...] = (
     ("_kg", "kg"), ("_n", "N"), ("_a", "A"), ("_s", "s"), ("_m", "m"),
 )
 
-_KEY = re.compile(r"^(\s*)([A-Za-z0-9_~/*]+):(.*)$")
-
-
 def unit_of(name: str) -> Optional[str]:
     """The unit a dotted parameter name carries in its suffix (``plant.mass_kg`` -> ``kg``)."""
     leaf = name.rsplit(".", 1)[-1]
@@ -41,82 +37,6 @@ def unit_of(name: str) -> Optional[str]:
         if leaf.endswith(suffix):
             return unit
     return None
-
-
-def _trailing_comment(text: str) -> str:
-    # A value may be a quoted string holding '#'; comments start at ' #' outside quotes.
-    quote = None
-    for i, ch in enumerate(text):
-        if ch in "'\"":
-            quote = None if quote == ch else (quote or ch)
-        elif ch == "#" and quote is None and (i == 0 or text[i - 1].isspace()):
-            return text[i + 1:].strip()
-    return ""
-
-
-def parameter_comments(path: Union[str, Path]) -> Dict[str, str]:
-    """``{dotted name: comment}`` of the ``ros__parameters`` of a params file.
-
-    The comment of a key is the one on its line, else the block of comment lines directly
-    above it, else (inside a group) the first block of its group (the comment that
-    introduces, e.g., the ``plant`` keys); indented comment lines that follow a key
-    continue its comment. A key with none gets ``''``.
-    """
-    stack: List[Tuple[int, str]] = []
-    group_comment: Dict[Tuple[str, ...], str] = {}
-    found: Dict[str, str] = {}
-    block: List[str] = []
-    last_leaf: Optional[Tuple[str, int]] = None
-    inside = False
-    for raw in Path(path).read_text().splitlines():
-        stripped = raw.strip()
-        if not stripped:
-            block, last_leaf = [], None
-            continue
-        indent = len(raw) - len(raw.lstrip())
-        if stripped.startswith("#"):
-            text = stripped.lstrip("#").strip()
-            if last_leaf is not None and indent > last_leaf[1] and not block:
-                found[last_leaf[0]] = f"{found[last_leaf[0]]} {text}".strip()
-            else:
-                last_leaf = None
-                block.append(text)
-            continue
-        match = _KEY.match(raw)
-        if not match:
-            block, last_leaf = [], None
-            continue
-        key, rest = match.group(2), match.group(3)
-        while stack and stack[-1][0] >= indent:
-            stack.pop()
-        if key == "ros__parameters":
-            inside, stack = True, []
-            stack.append((indent, key))
-            block = []
-            continue
-        path_keys = tuple(k for _i, k in stack if k != "ros__parameters")
-        comment = " ".join(block).strip()
-        trailing = _trailing_comment(rest)
-        value = rest.strip()
-        if trailing:
-            value = value[:len(value) - len(trailing)].rstrip().rstrip("#").rstrip()
-        if inside and comment and path_keys not in group_comment:
-            group_comment[path_keys] = comment
-        if inside and value:
-            name = ".".join((*path_keys, key))
-            # The opening comment of a group (plant, friction) describes its keys; the
-            # file's top-level keys each need their own.
-            found[name] = trailing or comment or (group_comment.get(path_keys, "") if path_keys
-                                                   else "")
-            last_leaf = (name, indent)
-        else:
-            stack.append((indent, key))
-            if inside and trailing:
-                # "plant:  # Eq. 1" introduces its keys like a comment block above them.
-                group_comment[(*path_keys, key)] = trailing
-            last_leaf = None
-        block = []
-    return found
 
 
 def describe(name: str, comment: str) -> str:

@@ -36,14 +36,15 @@ import difflib
 import math
 import re
 from pathlib import Path
-from typing import Any, Dict, Iterable, List, Mapping, Sequence, Tuple, Type, Union
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Type, Union
 
 import yaml
 
 from .errors import ParameterError, ParameterFileError
 
 __all__ = ["RosParams", "parse_ros_value", "flatten_parameters", "load_ros_params",
-           "load_node_params", "check_known", "section_applies", "section_names", "nest_parameters",
+           "load_node_params", "check_known", "section_applies", "section_names",
+           "parameter_comments", "nest_parameters",
            "dump_params_file"]
 
 PathLike = Union[str, Path]
@@ -370,3 +371,82 @@ def dump_params_file(sections: Mapping[str, Mapping[str, Any]], path: PathLike) 
                 for node, params in sections.items()}
     path.write_text(yaml.safe_dump(document, sort_keys=True))
     return path
+
+
+_KEY = re.compile(r"^(\s*)([A-Za-z0-9_~/*]+):(.*)$")
+
+
+def _trailing_comment(text: str) -> str:
+    # A value may be a quoted string holding '#'; comments start at ' #' outside quotes.
+    quote = None
+    for i, ch in enumerate(text):
+        if ch in "'\"":
+            quote = None if quote == ch else (quote or ch)
+        elif ch == "#" and quote is None and (i == 0 or text[i - 1].isspace()):
+            return text[i + 1:].strip()
+    return ""
+
+
+def parameter_comments(path: Union[str, Path]) -> Dict[str, str]:
+    """``{dotted name: comment}`` of the ``ros__parameters`` of a params file.
+
+    The comment of a key is the one on its line, else the block of comment lines directly
+    above it, else (inside a group) the first block of its group (the comment that
+    introduces, e.g., the ``plant`` keys); indented comment lines that follow a key
+    continue its comment. A key with none gets ``''``.
+    """
+    stack: List[Tuple[int, str]] = []
+    group_comment: Dict[Tuple[str, ...], str] = {}
+    found: Dict[str, str] = {}
+    block: List[str] = []
+    last_leaf: Optional[Tuple[str, int]] = None
+    inside = False
+    for raw in Path(path).read_text().splitlines():
+        stripped = raw.strip()
+        if not stripped:
+            block, last_leaf = [], None
+            continue
+        indent = len(raw) - len(raw.lstrip())
+        if stripped.startswith("#"):
+            text = stripped.lstrip("#").strip()
+            if last_leaf is not None and indent > last_leaf[1] and not block:
+                found[last_leaf[0]] = f"{found[last_leaf[0]]} {text}".strip()
+            else:
+                last_leaf = None
+                block.append(text)
+            continue
+        match = _KEY.match(raw)
+        if not match:
+            block, last_leaf = [], None
+            continue
+        key, rest = match.group(2), match.group(3)
+        while stack and stack[-1][0] >= indent:
+            stack.pop()
+        if key == "ros__parameters":
+            inside, stack = True, []
+            stack.append((indent, key))
+            block = []
+            continue
+        path_keys = tuple(k for _i, k in stack if k != "ros__parameters")
+        comment = " ".join(block).strip()
+        trailing = _trailing_comment(rest)
+        value = rest.strip()
+        if trailing:
+            value = value[:len(value) - len(trailing)].rstrip().rstrip("#").rstrip()
+        if inside and comment and path_keys not in group_comment:
+            group_comment[path_keys] = comment
+        if inside and value:
+            name = ".".join((*path_keys, key))
+            # The opening comment of a group (plant, friction) describes its keys; the
+            # file's top-level keys each need their own.
+            found[name] = trailing or comment or (group_comment.get(path_keys, "") if path_keys
+                                                   else "")
+            last_leaf = (name, indent)
+        else:
+            stack.append((indent, key))
+            if inside and trailing:
+                # "plant:  # Eq. 1" introduces its keys like a comment block above them.
+                group_comment[(*path_keys, key)] = trailing
+            last_leaf = None
+        block = []
+    return found
