@@ -10,6 +10,7 @@ wall second, controller included; the real-time factor is over 10 kHz x 10 sub-s
 """
 from __future__ import annotations
 
+import math
 import time
 import types
 from pathlib import Path
@@ -51,7 +52,14 @@ def interpreted_closed_loop():
     return types.FunctionType(code, namespace, "_run_interpreted")
 
 
-def _arguments(n_steps: int):
+def _arguments(n_steps: int, moving: bool = False):
+    """Arguments of ``closed_loop._run`` for ``n_steps`` periods, and the sub-steps per period.
+
+    ``moving=False``: the 1 mm step (after its transient the table mostly sticks, and a
+    stuck sub-step costs little); ``moving=True``: a 1 mm, 3 Hz sine reference with its
+    velocity, which keeps the table sliding (two ``exp`` per sub-step: Stribeck and decay
+    across a stop) for the slow end of the range.
+    """
     import numpy as np
 
     from ballscrew_sim.plant import PlantParameters, new_state
@@ -64,59 +72,105 @@ def _arguments(n_steps: int):
     options = ControllerOptions()
     controller = DiscreteController(gains, options)
     reference = np.full(n_steps, plant.initial_position_m)
-    reference[10:] += 1.0e-3
+    velocity = np.zeros(n_steps)
+    if moving:
+        omega = 2.0 * np.pi * 3.0
+        t = np.arange(n_steps) * plant.control_period_s
+        reference += 1.0e-3 * np.sin(omega * t)
+        velocity = 1.0e-3 * omega * np.cos(omega * t)
+    else:
+        reference[10:] += 1.0e-3
     return (new_state(plant), plant.to_array(), np.zeros(n_steps), controller.state, gains.a,
             gains.b, gains.c, gains.d, controller.anti_windup_gain, options.feedforward.to_array(),
-            options.current_limit_a, options.anti_windup_code, reference, np.zeros(n_steps),
+            options.current_limit_a, options.anti_windup_code, reference, velocity,
             np.zeros((n_steps, 13))), plant.substeps
 
 
+def _timed(function, make_args, repeats: int):
+    """Best and median wall time [s] of ``function(*make_args())`` over ``repeats`` calls.
+
+    The arguments are built outside the timing (fresh state each call). The best is the
+    figure: on a shared machine the other processes only ever add time.
+    """
+    times = []
+    args = None
+    for _ in range(repeats):
+        args = make_args()
+        start = time.perf_counter()
+        function(*args)
+        times.append(time.perf_counter() - start)
+    return min(times), float(sorted(times)[len(times) // 2]), args
+
+
 def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
-    """Run benchmark 3; ``quick``: 1 s of sim time compiled, 0.05 s interpreted."""
+    """Run benchmark 3; ``quick``: 1 s of sim time compiled, 0.05 s interpreted.
+
+    The compiled and interpreted loops are timed in interleaved rounds (compiled, Python,
+    compiled on the Python run's steps) so that a load change on the shared machine hits
+    all of them; each figure is the best of its rounds.
+    """
     import numpy as np
 
     from hls_tools.closed_loop import _run
 
+    from . import machine_load
+
     compiled_steps = 10_000 if quick else 100_000
     python_steps = 500 if quick else 2_000
-    args, substeps = _arguments(compiled_steps)
+    rounds, compiled_repeats = (3, 5) if quick else (5, 7)
+    _, substeps = _arguments(10)
     _run(*_arguments(10)[0])  # load/compile outside the timing
-    start = time.perf_counter()
-    _run(*args)
-    compiled_s = time.perf_counter() - start
-    compiled_rate = compiled_steps * substeps / compiled_s
-
     interpreted = interpreted_closed_loop()
-    py_args, _ = _arguments(python_steps)
-    start = time.perf_counter()
-    interpreted(*py_args)
-    python_s = time.perf_counter() - start
+    load_before = machine_load()
+    compiled_s = python_s = same_work_s = moving_s = math.inf
+    compiled_median = []
+    for _ in range(rounds):
+        best, median, _args = _timed(_run, lambda: _arguments(compiled_steps)[0], compiled_repeats)
+        compiled_s = min(compiled_s, best)
+        compiled_median.append(median)
+        best, _, moving_args = _timed(_run, lambda: _arguments(compiled_steps, True)[0],
+                                      compiled_repeats)
+        moving_s = min(moving_s, best)
+        best, _, py_args = _timed(interpreted, lambda: _arguments(python_steps)[0], 1)
+        python_s = min(python_s, best)
+        best, _, check_args = _timed(_run, lambda: _arguments(python_steps)[0], compiled_repeats)
+        same_work_s = min(same_work_s, best)
+    load = machine_load()
+    compiled_rate = compiled_steps * substeps / compiled_s
     python_rate = python_steps * substeps / python_s
+    same_work_rate = python_steps * substeps / same_work_s
+    moving_rate = compiled_steps * substeps / moving_s
+    stuck = float(np.mean(moving_args[-1][:, 4] == 0.0))  # column _VT: true velocity at t_k
     # Same equations: the interpreted record must match the compiled one.
-    check_args, _ = _arguments(python_steps)
-    start = time.perf_counter()
-    _run(*check_args)
-    same_work_rate = python_steps * substeps / (time.perf_counter() - start)
     deviation = float(np.max(np.abs(check_args[-1] - py_args[-1])))
 
     realtime_rate = 10_000.0 * substeps
+    timing = {"rounds": rounds, "compiled_repeats_per_round": compiled_repeats,
+              "load_before": load_before, "load_after": load}
     figures = [
         Figure("offline", "pure-Python loop (same code, interpreted)", python_rate, "substeps/s",
-               command=COMMAND, extra={"steps": python_steps, "wall_s": python_s}),
+               command=COMMAND, extra={"steps": python_steps, "wall_s": python_s, **timing}),
         Figure("offline", f"fused njit, the same {python_steps} steps", same_work_rate, "substeps/s",
                baseline="pure-Python loop", ratio=same_work_rate / python_rate, command=COMMAND),
-        Figure("offline", f"fused njit closed loop, {compiled_steps} steps", compiled_rate, "substeps/s", target=">= 1e7",
-               met=compiled_rate >= 1e7,
+        Figure("offline", f"fused njit closed loop, {compiled_steps} steps", compiled_rate,
+               "substeps/s", target=">= 3e7", met=compiled_rate >= 3e7,
+               baseline="pure-Python loop", ratio=compiled_rate / python_rate,
                command=COMMAND, extra={"steps": compiled_steps, "wall_s": compiled_s,
-                                       "per_control_step_ns": compiled_s / compiled_steps * 1e9}),
+                                       "per_control_step_ns": compiled_s / compiled_steps * 1e9,
+                                       "per_substep_ns": compiled_s / compiled_steps / substeps * 1e9,
+                                       "median_of_round_medians_substeps_per_s":
+                                           compiled_steps * substeps / float(np.median(compiled_median)),
+                                       **timing}),
+        Figure("offline", f"  moving table (1 mm 3 Hz sine), {compiled_steps} steps", moving_rate,
+               "substeps/s", baseline="pure-Python loop", ratio=moving_rate / python_rate,
+               command=COMMAND, extra={"wall_s": moving_s, "fraction_of_periods_stuck": stuck,
+                                       "per_substep_ns": moving_s / compiled_steps / substeps * 1e9}),
         Figure("offline", "  real-time factor at 10 kHz x 10 sub-steps", compiled_rate / realtime_rate,
                "", target=">= 100", met=compiled_rate / realtime_rate >= 100),
         Figure("offline", "  max |compiled - interpreted| over the record", deviation, "",
                extra={"note": "same equations; differences are libm rounding only"}),
     ]
+    print(f"  (best of {rounds} interleaved rounds; {load})")
     for figure in figures:
         print_figure(figure)
     return figures
-
-
-

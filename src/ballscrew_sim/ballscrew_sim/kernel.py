@@ -87,6 +87,7 @@ __all__ = [
     "R_TIME", "R_POSITION", "R_VELOCITY", "R_TRUE_POSITION", "R_TRUE_VELOCITY", "R_FRICTION",
     "R_MOTOR_FORCE", "R_CURRENT", "R_AT_LIMIT", "RECORD_SIZE",
     "tustin_friction", "friction_at_rest", "substep", "advance_period", "measure",
+    "period_constants", "advance_period_with",
     "reset_state", "run_open_loop", "interpreted",
 ]
 
@@ -138,7 +139,7 @@ RECORD_SIZE = 9
 _MAX_SEGMENTS = 3  # stuck->slip, or slip->zero->slip: a sub-step never needs more
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def friction_at_rest(applied_n, static_n):
     """Friction on a table at rest: it balances the applied force, up to ``Fs`` [N]."""
     return min(max(applied_n, -static_n), static_n)
@@ -154,37 +155,15 @@ def _limit_of(position_m, p):
     return 0.0
 
 
-@numba.njit(cache=True)
-def substep(position_m, velocity_m_s, force_n, h_s, p):
-    """Advance the table by one sub-step of length ``h_s`` under a constant motor force.
+@numba.njit(cache=True, inline="always")
+def _substep(x, v, force_n, h_s, decay_h, tau, viscous, static, coulomb, stribeck,
+             travel_min, travel_max):
+    """:func:`substep` with the per-period constants already computed (the hot path).
 
-    Parameters
-    ----------
-    position_m, velocity_m_s : float
-        State at the start of the sub-step.
-    force_n : float
-        Motor force (Kt/R) i [N], held over the sub-step.
-    h_s : float
-        Sub-step length [s].
-    p : ndarray, shape (PARAM_SIZE,)
-        Parameter vector.
-
-    Returns
-    -------
-    (position_m, velocity_m_s) : tuple of float
-        State at the end of the sub-step; the velocity is exactly 0.0 if the table stuck
-        or hit an end stop.
+    ``tau = M / Fv`` and ``decay_h = exp(-h_s / tau)`` are the same expressions
+    :func:`substep` evaluates, computed once per period instead of once per sub-step: the
+    results are bit-identical, and one ``exp`` and one division leave the sub-step.
     """
-    mass = p[P_MASS]
-    viscous = p[P_VISCOUS]
-    static = p[P_STATIC]
-    coulomb = p[P_COULOMB]
-    stribeck = p[P_STRIBECK]
-    travel_min = p[P_TRAVEL_MIN]
-    travel_max = p[P_TRAVEL_MAX]
-    tau = mass / viscous
-    x = position_m
-    v = velocity_m_s
     remaining = h_s
     for _ in range(_MAX_SEGMENTS):
         if v == 0.0:
@@ -198,7 +177,9 @@ def substep(position_m, velocity_m_s, force_n, h_s, p):
             direction = 1.0 if v > 0.0 else -1.0
             level = stribeck_level(abs(v), static, coulomb, stribeck)
         v_inf = (force_n - direction * level) / viscous
-        decay = math.exp(-remaining / tau)
+        # A whole sub-step (every segment but the one after a stop inside it) decays by
+        # the precomputed factor; exp(-remaining / tau) would give the same bits.
+        decay = decay_h if remaining == h_s else math.exp(-remaining / tau)
         v_end = v_inf + (v - v_inf) * decay
         if v != 0.0 and v_end * direction <= 0.0:
             # The velocity reaches zero inside the sub-step: stop there, then decide.
@@ -222,6 +203,54 @@ def substep(position_m, velocity_m_s, force_n, h_s, p):
 
 
 @numba.njit(cache=True)
+def substep(position_m, velocity_m_s, force_n, h_s, p):
+    """Advance the table by one sub-step of length ``h_s`` under a constant motor force.
+
+    Parameters
+    ----------
+    position_m, velocity_m_s : float
+        State at the start of the sub-step.
+    force_n : float
+        Motor force (Kt/R) i [N], held over the sub-step.
+    h_s : float
+        Sub-step length [s].
+    p : ndarray, shape (PARAM_SIZE,)
+        Parameter vector.
+
+    Returns
+    -------
+    (position_m, velocity_m_s) : tuple of float
+        State at the end of the sub-step; the velocity is exactly 0.0 if the table stuck
+        or hit an end stop.
+    """
+    tau = p[P_MASS] / p[P_VISCOUS]
+    return _substep(position_m, velocity_m_s, force_n, h_s, math.exp(-h_s / tau), tau,
+                    p[P_VISCOUS], p[P_STATIC], p[P_COULOMB], p[P_STRIBECK], p[P_TRAVEL_MIN],
+                    p[P_TRAVEL_MAX])
+
+
+@numba.njit(cache=True, inline="always")
+def period_constants(p):
+    """The sub-step length and the constants of :func:`_substep` for a parameter vector.
+
+    Parameters
+    ----------
+    p : ndarray, shape (PARAM_SIZE,)
+
+    Returns
+    -------
+    (n_sub, h_s, tau_s, decay_h) : (int, float, float, float)
+        Sub-steps per period, their length ``Ts / n_sub``, ``tau = M / Fv`` and
+        ``exp(-h_s / tau)``. A loop over many periods computes them once
+        (:func:`advance_period_with`).
+    """
+    n_sub = int(p[P_SUBSTEPS])
+    h = p[P_CONTROL_PERIOD] / n_sub
+    tau = p[P_MASS] / p[P_VISCOUS]
+    return n_sub, h, tau, math.exp(-h / tau)
+
+
+@numba.njit(cache=True)
 def advance_period(state, current_a, p):
     """Apply a current over one control period and advance ``state`` in place.
 
@@ -240,6 +269,17 @@ def advance_period(state, current_a, p):
     float
         The current actually applied (saturated to ``+-P_CURRENT_LIMIT``) [A].
     """
+    n_sub, h, tau, decay_h = period_constants(p)
+    return advance_period_with(state, current_a, p, n_sub, h, tau, decay_h)
+
+
+@numba.njit(cache=True, inline="always")
+def advance_period_with(state, current_a, p, n_sub, h, tau, decay_h):
+    """:func:`advance_period` given :func:`period_constants` ``(n_sub, h, tau, decay_h)``.
+
+    For compiled loops over many periods (``hls_tools.closed_loop``, :func:`run_open_loop`):
+    the constants are the same expressions of ``p``, so the result is bit-identical.
+    """
     if math.isfinite(current_a):
         current = current_a
     else:
@@ -247,25 +287,35 @@ def advance_period(state, current_a, p):
     limit = p[P_CURRENT_LIMIT]
     current = min(max(current, -limit), limit)
     force = p[P_FORCE_PER_AMPERE] * current
-    n_sub = int(p[P_SUBSTEPS])
-    h = p[P_CONTROL_PERIOD] / n_sub
+    viscous = p[P_VISCOUS]
+    static = p[P_STATIC]
+    coulomb = p[P_COULOMB]
+    stribeck = p[P_STRIBECK]
+    travel_min = p[P_TRAVEL_MIN]
+    travel_max = p[P_TRAVEL_MAX]
     x = state[S_POSITION]
     v = state[S_VELOCITY]
     at_limit = state[S_AT_LIMIT]
     hits = state[S_LIMIT_HITS]
     for _ in range(n_sub):
-        x, v = substep(x, v, force, h, p)
-        now_at = _limit_of(x, p)
+        x, v = _substep(x, v, force, h, decay_h, tau, viscous, static, coulomb, stribeck,
+                        travel_min, travel_max)
+        # _limit_of(x, p), inline: the sub-step loop is the simulator's hot path.
+        if x >= travel_max:
+            now_at = 1.0
+        elif x <= travel_min:
+            now_at = -1.0
+        else:
+            now_at = 0.0
         if now_at != 0.0 and at_limit == 0.0:
             hits += 1.0
         at_limit = now_at
     state[S_POSITION] = x
     state[S_VELOCITY] = v
     if v == 0.0:
-        state[S_FRICTION] = friction_at_rest(force, p[P_STATIC])
+        state[S_FRICTION] = friction_at_rest(force, static)
     else:
-        state[S_FRICTION] = tustin_friction(v, p[P_STATIC], p[P_COULOMB], p[P_STRIBECK],
-                                            p[P_VISCOUS])
+        state[S_FRICTION] = tustin_friction(v, static, coulomb, stribeck, viscous)
     state[S_MOTOR_FORCE] = force
     state[S_CURRENT] = current
     state[S_STEP] += 1.0
@@ -274,7 +324,7 @@ def advance_period(state, current_a, p):
     return current
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def measure(state, p, noise_m):
     """Encoder reading of the current state.
 
@@ -343,6 +393,7 @@ def run_open_loop(state, p, current_a, noise_m, record):
         Filled with one row per measurement (columns ``R_*``).
     """
     ts = p[P_CONTROL_PERIOD]
+    n_sub, h, tau, decay_h = period_constants(p)
     for k in range(current_a.shape[0]):
         record[k, R_TIME] = (state[S_STEP]) * ts
         position, velocity = measure(state, p, noise_m[k])
@@ -353,7 +404,7 @@ def run_open_loop(state, p, current_a, noise_m, record):
         record[k, R_FRICTION] = state[S_FRICTION]
         record[k, R_MOTOR_FORCE] = state[S_MOTOR_FORCE]
         record[k, R_AT_LIMIT] = state[S_AT_LIMIT]
-        record[k, R_CURRENT] = advance_period(state, current_a[k], p)
+        record[k, R_CURRENT] = advance_period_with(state, current_a[k], p, n_sub, h, tau, decay_h)
 
 
 _INTERPRETED_MODULES = (__name__, stribeck_level.py_func.__module__)

@@ -21,7 +21,7 @@ import numba
 __all__ = ["stribeck_level", "tustin_friction", "stribeck_levels"]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def stribeck_level(speed_m_s, static_n, coulomb_n, stribeck_velocity_m_s):
     """Magnitude of the Coulomb/Stribeck part, ``Fc + (Fs - Fc) exp(-speed/ws)`` [N].
 
@@ -37,7 +37,7 @@ def stribeck_level(speed_m_s, static_n, coulomb_n, stribeck_velocity_m_s):
     return coulomb_n + (static_n - coulomb_n) * math.exp(-speed_m_s / stribeck_velocity_m_s)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def tustin_friction(velocity_m_s, static_n, coulomb_n, stribeck_velocity_m_s, viscous_n_s_per_m):
     """Eq. 3 for a moving table (``velocity_m_s != 0``) [N], signed like the velocity."""
     level = stribeck_level(abs(velocity_m_s), static_n, coulomb_n, stribeck_velocity_m_s)

@@ -41,14 +41,18 @@ FF_GAIN = 7                    # scale of the whole term [-]
 FF_SIZE = 8
 
 
-@njit(cache=True)
-def controller_update(x, a, b, c, d, l_aw, error, u_ff, current_limit_a, anti_windup):
+@njit(cache=True, inline="always")
+def controller_update_into(x, x_next, a, b, c, d, l_aw, error, u_ff, current_limit_a,
+                           anti_windup):
     """One sample of ``u = C x + D e + u_ff`` and ``x+ = A x + B e [+ L (u_sat - u)]``.
 
     Parameters
     ----------
     x : ndarray, shape (n,)
         Controller state; overwritten with the next state.
+    x_next : ndarray, shape (n,)
+        Scratch buffer (its contents are overwritten): the next state is built there
+        before it replaces ``x``, so a compiled loop allocates nothing per step.
     a, b, c, d : ndarray, shapes (n, n), (n, m), (1, n), (1, m)
         Discrete controller in negative-feedback form, output in A.
     l_aw : ndarray, shape (n,)
@@ -86,7 +90,6 @@ def controller_update(x, a, b, c, d, l_aw, error, u_ff, current_limit_a, anti_wi
     # With the observer form the state sees the command that was really applied, so the
     # integrator in W stops charging while the limit is active.
     correction = u_sat - u_unsat if anti_windup == ANTI_WINDUP_OBSERVER else 0.0
-    x_next = np.empty(n)
     for i in range(n):
         acc = 0.0
         for j in range(n):
@@ -100,6 +103,19 @@ def controller_update(x, a, b, c, d, l_aw, error, u_ff, current_limit_a, anti_wi
 
 
 @njit(cache=True)
+def controller_update(x, a, b, c, d, l_aw, error, u_ff, current_limit_a, anti_windup):
+    """:func:`controller_update_into` with a freshly allocated buffer (shapes as there).
+
+    Returns
+    -------
+    u_unsat, u_sat : float
+        Command before and after the limit [A].
+    """
+    return controller_update_into(x, np.empty(x.shape[0]), a, b, c, d, l_aw, error, u_ff,
+                                  current_limit_a, anti_windup)
+
+
+@njit(cache=True)
 def controller_output(x, c, d, error):
     """Output ``C x + D e`` [A] of the controller without changing its state."""
     u = 0.0
@@ -110,7 +126,7 @@ def controller_output(x, c, d, error):
     return u
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def friction_feedforward(reference_velocity_m_s, position_error_m, ff):
     """Model-based friction compensation current [A] (0 when disabled).
 
@@ -163,7 +179,22 @@ def controller_step(x, a, b, c, d, l_aw, error, ff, reference_velocity_m_s,
     u_unsat, u_sat, u_ff : float
         Command before and after the limit, and the feed-forward part [A].
     """
+    return controller_step_into(x, np.empty(x.shape[0]), a, b, c, d, l_aw, error, ff,
+                                reference_velocity_m_s, current_limit_a, anti_windup)
+
+
+@njit(cache=True, inline="always")
+def controller_step_into(x, x_next, a, b, c, d, l_aw, error, ff, reference_velocity_m_s,
+                         current_limit_a, anti_windup):
+    """:func:`controller_step` with a scratch buffer ``x_next``, shape (n,), for the next
+    state (see :func:`controller_update_into`): a compiled loop allocates nothing per step.
+
+    Returns
+    -------
+    u_unsat, u_sat, u_ff : float
+        Command before and after the limit, and the feed-forward part [A].
+    """
     u_ff = friction_feedforward(reference_velocity_m_s, error[0], ff)
-    u_unsat, u_sat = controller_update(x, a, b, c, d, l_aw, error, u_ff, current_limit_a,
-                                       anti_windup)
+    u_unsat, u_sat = controller_update_into(x, x_next, a, b, c, d, l_aw, error, u_ff,
+                                            current_limit_a, anti_windup)
     return u_unsat, u_sat, u_ff

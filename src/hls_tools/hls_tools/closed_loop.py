@@ -5,8 +5,10 @@ same order and with the same kernels:
 
 1. ``ballscrew_sim.kernel.measure`` at ``t_k`` (encoder, differenced velocity, noise k);
 2. error ``[r_k - y, r_vel_k - y_vel]`` (or ``[r_k - y]``), friction feed-forward and
-   ``hls_controller.kernel.controller_update`` (the kernel the controller node runs);
-3. ``ballscrew_sim.kernel.advance_period`` with that command over ``[t_k, t_k+1)``.
+   ``hls_controller.kernel.controller_update`` (the kernel the controller node runs; here
+   its ``_into`` form with a preallocated buffer);
+3. ``ballscrew_sim.kernel.advance_period`` with that command over ``[t_k, t_k+1)`` (its
+   ``advance_period_with`` form, the per-period constants computed once per run).
 
 Given the per-step references a ROS lockstep run used (its ``/ballscrew/controller_state``
 records them), the commands and positions are bit-identical to that run.
@@ -44,6 +46,11 @@ def _run(plant_state, p, noise_m, x, a, b, c, d, l_aw, ff, current_limit_a, anti
          reference_m, reference_velocity_m_s, record):
     n_inputs = d.shape[1]
     error = np.zeros(n_inputs)
+    # Allocated once: the controller kernel builds the next state here (no per-step
+    # allocation), and the plant's per-period constants are the same expressions of p
+    # that advance_period evaluates, computed once (bit-identical results).
+    x_next = np.empty(x.shape[0])
+    n_sub, h, tau, decay_h = plant_kernel.period_constants(p)
     ts = p[plant_kernel.P_CONTROL_PERIOD]
     for k in range(reference_m.shape[0]):
         record[k, _T] = plant_state[plant_kernel.S_STEP] * ts
@@ -61,8 +68,8 @@ def _run(plant_state, p, noise_m, x, a, b, c, d, l_aw, ff, current_limit_a, anti
         if n_inputs == 4:  # a two-degree-of-freedom controller sees the reference too
             error[2] = reference_m[k] - reference_m[0]   # r - r0 (gains.INPUT_LAYOUTS)
             error[3] = rv
-        u_unsat, u_sat, u_ff = kernel.controller_step(x, a, b, c, d, l_aw, error, ff, rv,
-                                                      current_limit_a, anti_windup)
+        u_unsat, u_sat, u_ff = kernel.controller_step_into(x, x_next, a, b, c, d, l_aw, error,
+                                                           ff, rv, current_limit_a, anti_windup)
         record[k, _Y] = y
         record[k, _V] = v
         record[k, _EP] = e_pos
@@ -70,7 +77,8 @@ def _run(plant_state, p, noise_m, x, a, b, c, d, l_aw, ff, current_limit_a, anti
         record[k, _UNSAT] = u_unsat
         record[k, _SAT] = u_sat
         record[k, _FF] = u_ff
-        record[k, _APPLIED] = plant_kernel.advance_period(plant_state, u_sat, p)
+        record[k, _APPLIED] = plant_kernel.advance_period_with(plant_state, u_sat, p, n_sub, h,
+                                                             tau, decay_h)
 
 
 def _per_step(name: str, values, n: Optional[int]) -> np.ndarray:
