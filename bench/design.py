@@ -6,6 +6,14 @@
   closed-loop pole checks), discretisation (c2d, sampled plant), analysis (ncf margins,
   loop margins, sampled closed loop); then the whole ``design_from_params`` and the JSON
   the node serves. The baseline is the whole ``design_from_params``.
+* The whole design of each weight preset (``case2`` the default, ``eq9`` the paper's slowest
+  case, ``case1``) against two baselines: Octave's ``ncfsyn`` alone (a constant,
+  :data:`OCTAVE_NCFSYN_MS`, measured once for the project: Octave is not installed on the
+  benchmark machines), and the synthesis alone measured in the same run; and the loop
+  margins (both loops of one design) against the former margin algorithm, kept in
+  ``bench.margins_reference``, timed in the same rounds. All of these are timed in
+  interleaved rounds (one call of each per round), so that a load change on a shared
+  machine hits each alike; the figure is the median, the best is in ``extra``.
 * Change to controller: ``design_node`` and ``controller_node`` run as processes on wall
   time; the benchmark publishes a measurement every 1 ms (standing in for the simulator)
   and, N times, sends ``SetParameters(gamma_factor)`` to ``design_node``; the time counted
@@ -22,11 +30,88 @@ import time
 from pathlib import Path
 from typing import Callable, Dict, List, Optional
 
-from . import Figure, Processes, print_figure
+from . import Figure, Processes, machine_load, print_figure
 
 __all__ = ["run", "stage_times"]
 
 COMMAND = "python -m bench design"
+
+#: Octave's ``ncfsyn`` (control package) alone on the design's shaped plant, as measured for
+#: the project (6.2-6.4 ms; the lower end is the bar). A documented constant: absolute,
+#: from another machine; the same-run synthesis baseline is what travels.
+OCTAVE_NCFSYN_MS = 6.2
+
+#: Presets timed whole (``weight.preset``): the default, the paper's eq. 9 and case 1.
+PRESETS = ("case2", "eq9", "case1")
+
+
+def interleaved_times(functions: Dict[str, Callable[[], object]], rounds: int) -> Dict[str, List[float]]:
+    """Wall times [ms] of each function, one call of each per round, over ``rounds``.
+
+    Parameters
+    ----------
+    functions : dict of str to callable
+        Called without arguments, in the dict's order within each round.
+    rounds : int
+
+    Returns
+    -------
+    dict of str to list of float
+        ``rounds`` times per name [ms].
+    """
+    times: Dict[str, List[float]] = {name: [] for name in functions}
+    for _ in range(rounds):
+        for name, function in functions.items():
+            start = time.perf_counter()
+            function()
+            times[name].append((time.perf_counter() - start) * 1e3)
+    return times
+
+
+def preset_times(rounds: int) -> Dict[str, List[float]]:
+    """Interleaved times [ms]: each preset's design, its synthesis, its margins old and new.
+
+    Keys ``design:<preset>``, ``synthesis:<preset>`` (plant, weight, shaped plant, ncf
+    synthesis: what Octave's ``ncfsyn`` does), ``margins:<preset>`` and
+    ``margins_reference:<preset>`` (continuous and sampled loop margins of that design,
+    with :func:`hls_design.analysis.loop_margins` and with ``bench.margins_reference``).
+    """
+    import importlib
+
+    from . import margins_reference
+
+    d = importlib.import_module("hls_design.design")
+    from hls_design import analysis
+
+    functions: Dict[str, Callable[[], object]] = {}
+    for preset in PRESETS:
+        params = {"weight.preset": preset}
+        result = d.design_from_params(params)
+        spec = result.spec
+
+        def synthesise(spec=spec):
+            p = d.ballscrew_plant(spec.plant)
+            s = d.shaped_plant(p, spec.weight.system(), spec.q_sqrt)
+            return d.ncf_synthesis(s, spec.gamma_factor, input_parameter=spec.weight_parameter,
+                                   output_parameter="q_sqrt")
+
+        def margins(module, result=result):
+            plant, sampled = result.plant, result.sampled_plant
+            feedback, discrete = result.feedback_continuous, result.feedback_discrete
+            module_loop = module.loop_gain_function
+            module_margins = module.loop_margins
+            return (module_margins(module_loop(feedback, plant),
+                                   analysis.frequency_grid(plant, feedback)),
+                    module_margins(module_loop(discrete, sampled),
+                                   analysis.frequency_grid(sampled, discrete)))
+
+        functions[f"design:{preset}"] = lambda params=params: d.design_from_params(params)
+        functions[f"synthesis:{preset}"] = synthesise
+        functions[f"margins:{preset}"] = lambda margins=margins: margins(analysis)
+        functions[f"margins_reference:{preset}"] = lambda margins=margins: margins(margins_reference)
+    for function in functions.values():  # warm caches (imports, LAPACK work sizes)
+        function()
+    return interleaved_times(functions, rounds)
 
 
 def _median_ms(function: Callable[[], object], n: int) -> float:
@@ -189,6 +274,32 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
                        ("serve_json_ms", "DesignResult.to_json (served)")):
         figures.append(Figure("design", f"  {label}", stages[key], "ms",
                               baseline="of the whole design", ratio=stages[key] / total))
+    rounds = 7 if quick else 30
+    times = preset_times(rounds)
+    load = machine_load()
+    for preset in PRESETS:
+        design_ms = statistics.median(times[f"design:{preset}"])
+        synthesis_ms = statistics.median(times[f"synthesis:{preset}"])
+        margins_ms = statistics.median(times[f"margins:{preset}"])
+        reference_ms = statistics.median(times[f"margins_reference:{preset}"])
+        best = {key.split(":")[0] + "_best_ms": min(values) for key, values in times.items()
+                if key.endswith(f":{preset}")}
+        figures += [
+            Figure("design", f"design {preset} (whole), median of {rounds} interleaved",
+                   design_ms, "ms", target=f"<= {OCTAVE_NCFSYN_MS:g} (Octave ncfsyn alone)",
+                   met=design_ms <= OCTAVE_NCFSYN_MS, baseline="Octave ncfsyn alone (constant)",
+                   ratio=design_ms / OCTAVE_NCFSYN_MS, command=COMMAND,
+                   extra={"octave_ncfsyn_ms": OCTAVE_NCFSYN_MS, "synthesis_ms": synthesis_ms,
+                          "rounds": rounds, "load": load, **best}),
+            Figure("design", f"  design {preset} / its synthesis alone (same run)",
+                   design_ms / synthesis_ms, "", baseline="synthesis alone",
+                   ratio=design_ms / synthesis_ms,
+                   extra={"synthesis_ms": synthesis_ms, "design_ms": design_ms}),
+            Figure("design", f"  margins {preset} (both loops)", margins_ms, "ms",
+                   baseline="former margin algorithm", ratio=margins_ms / reference_ms,
+                   extra={"reference_ms": reference_ms}),
+        ]
+    print(f"  (interleaved rounds; {load})")
     for figure in figures:
         print_figure(figure)
     work = Path(tempfile.mkdtemp(prefix="hls_bench_design_"))

@@ -15,7 +15,6 @@ from typing import Callable, Tuple
 
 import control as ct
 import numpy as np
-from scipy.optimize import brentq
 
 __all__ = [
     "loop_interconnection",
@@ -45,9 +44,8 @@ def _timebase(plant: ct.StateSpace, controller: ct.StateSpace) -> float:
     return bases.pop() if bases else 0
 
 
-def loop_interconnection(plant: ct.StateSpace, controller: ct.StateSpace,
-                         sign: int) -> ct.StateSpace:
-    """Closed loop with disturbances at the plant output and input.
+def _interconnection(plant: ct.StateSpace, controller: ct.StateSpace, sign: int):
+    """Closed loop with disturbances at the plant output and input, as matrices.
 
     ``v = P (u + w2) + w1`` (measured), ``u = sign · K v``. For ``sign = +1`` the
     transfer ``[w1; w2] -> [v; u]`` is the four-block ``[I; K](I - P K)⁻¹ [I P]`` of Eq. 7.
@@ -63,8 +61,9 @@ def loop_interconnection(plant: ct.StateSpace, controller: ct.StateSpace,
 
     Returns
     -------
-    StateSpace
-        States ``[x_P; x_K]``, inputs ``[w1 (p), w2 (m)]``, outputs ``[v (p), u (m)]``.
+    (a, b, c, d, dt) : ndarray, shapes (n, n), (n, p+m), (p+m, n), (p+m, p+m); float
+        States ``[x_P; x_K]`` (n = n_P + n_K), inputs ``[w1 (p), w2 (m)]``, outputs
+        ``[v (p), u (m)]``; the common time base (0 continuous).
 
     Raises
     ------
@@ -95,12 +94,19 @@ def loop_interconnection(plant: ct.StateSpace, controller: ct.StateSpace,
         + b_u @ u_w + b_v @ v_w
     c = np.vstack([v_x, u_x])
     d = np.vstack([v_w, u_w])
-    return ct.ss(a, b, c, d, dt)
+    return a, b, c, d, dt
+
+
+def loop_interconnection(plant: ct.StateSpace, controller: ct.StateSpace,
+                         sign: int) -> ct.StateSpace:
+    """:func:`_interconnection` as a ``StateSpace`` (see there for the loop and shapes)."""
+    return ct.ss(*_interconnection(plant, controller, sign))
 
 
 def closed_loop_poles(plant: ct.StateSpace, controller: ct.StateSpace, sign: int) -> np.ndarray:
     """Eigenvalues of the closed loop (s-plane or z-plane after the systems' time base)."""
-    return np.linalg.eigvals(np.asarray(loop_interconnection(plant, controller, sign).A))
+    # The A matrix alone: building a StateSpace object costs more than its eigenvalues.
+    return np.linalg.eigvals(_interconnection(plant, controller, sign)[0])
 
 
 def _is_stable(poles: np.ndarray, discrete: bool) -> bool:
@@ -109,12 +115,34 @@ def _is_stable(poles: np.ndarray, discrete: bool) -> bool:
     return bool(np.max(np.abs(poles)) < 1.0) if discrete else bool(np.max(poles.real) < 0.0)
 
 
-def hinf_norm(system: ct.StateSpace) -> float:
-    """H∞ norm (SLICOT AB13DD through python-control); ``inf`` if the system is unstable."""
-    poles = np.linalg.eigvals(np.asarray(system.A)) if system.nstates else np.array([])
-    if not _is_stable(poles, bool(system.dt)):
+def _hinf_norm_matrices(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray,
+                        discrete: bool) -> float:
+    """H∞ norm of ``(a, b, c, d)``, shapes (n, n), (n, m), (p, n), (p, m); ``inf`` if unstable.
+
+    The same SLICOT AB13DD call (tolerance 1e-10) that ``control.norm(sys, 'inf')`` makes,
+    with its checks, without building the StateSpace objects around it (which cost more
+    than the norm for the ncf margins' small systems).
+    """
+    poles = np.linalg.eigvals(a) if a.shape[0] else np.array([])
+    if not _is_stable(poles, discrete):
         return math.inf
-    return float(ct.norm(system, p="inf", tol=1e-10, print_warning=False))
+    if a.shape[0] == 0:
+        return float(np.linalg.svd(d, compute_uv=False)[0]) if d.size else 0.0
+    # control.norm: a pole on (or numerically on) the stability boundary gives inf.
+    if np.any(np.isclose(np.abs(poles), 1.0) if discrete else np.isclose(poles.real, 0.0)):
+        return math.inf
+    from slycot import ab13dd
+
+    n, m, p = a.shape[0], b.shape[1], c.shape[0]
+    jobd = "Z" if not np.any(d) else "D"
+    return float(ab13dd("D" if discrete else "C", "I", "S", jobd, n, m, p, a, np.eye(n), b, c,
+                        d, 1e-10)[0])
+
+
+def hinf_norm(system: ct.StateSpace) -> float:
+    """H∞ norm (SLICOT AB13DD, as python-control calls it); ``inf`` if the system is unstable."""
+    a, b, c, d = _abcd(system)
+    return _hinf_norm_matrices(a, b, c, d, bool(system.dt))
 
 
 def ncf_margin(plant: ct.StateSpace, controller: ct.StateSpace) -> float:
@@ -123,7 +151,8 @@ def ncf_margin(plant: ct.StateSpace, controller: ct.StateSpace) -> float:
     ``b(P, K) = 1 / ‖[I; K](I - P K)⁻¹ [I P]‖∞``, 0 when the loop is unstable. For the
     central McFarlane–Glover controller, ``1/γ <= b <= 1/γ_min``.
     """
-    norm = hinf_norm(loop_interconnection(plant, controller, +1))
+    a, b, c, d, dt = _interconnection(plant, controller, +1)
+    norm = _hinf_norm_matrices(a, b, c, d, bool(dt))
     return 0.0 if math.isinf(norm) else 1.0 / norm
 
 
@@ -145,9 +174,61 @@ def frequency_response(system: ct.StateSpace, omega: np.ndarray) -> np.ndarray:
     return c @ np.linalg.solve(resolvent, np.broadcast_to(b, (omega.size,) + b.shape)) + d
 
 
+#: Largest eigenvector-matrix condition number for which :func:`_response_evaluator` sums
+#: the modes: the modal sum's relative error is about ``eps * cond(V)`` times the
+#: cancellation between modes (< 1e3 on the margin grids), so below 1e3 it stays under
+#: ~1e-10, far inside the margins' 1e-9. Above it, the resolvent is solved as in
+#: :func:`frequency_response`.
+_MODAL_CONDITION_LIMIT = 1e3
+
+
+def _response_evaluator(system: ct.StateSpace) -> Callable[[np.ndarray], np.ndarray]:
+    """``omega (k,) -> H (k, p, m)``, :func:`frequency_response` with the work done once.
+
+    A diagonalisable, well-conditioned ``A = V diag(λ) V⁻¹`` (the controllers and plants
+    of this project: cond(V) < 3) gives ``H = (C V) diag(1 / (p - λ)) (V⁻¹ B) + D``, a
+    vectorised sum over the n modes instead of k n×n solves, about 10x less work on a margin
+    grid and far less per call for the root refinement's few points. Otherwise the
+    resolvent is solved per point, as :func:`frequency_response` does.
+    """
+    a, b, c, d = _abcd(system)
+    dt = system.dt or 0
+    n = a.shape[0]
+    if n == 0:
+        return lambda omega: np.broadcast_to(d.astype(complex), (omega.size,) + d.shape).copy()
+    eigenvalues, vectors = np.linalg.eig(a)
+    try:
+        inverse_vectors = np.linalg.inv(vectors)
+    except np.linalg.LinAlgError:
+        inverse_vectors = None
+    # 1-norm condition number from the inverse we need anyway (np.linalg.cond would take
+    # an SVD, which costs more than the rest of the set-up).
+    if (inverse_vectors is None or not np.all(np.isfinite(inverse_vectors))
+            or np.abs(vectors).sum(axis=0).max() * np.abs(inverse_vectors).sum(axis=0).max()
+            > _MODAL_CONDITION_LIMIT):
+        return lambda omega: frequency_response(system, omega)
+    left = c @ vectors                      # (p, n)
+    right = inverse_vectors @ b             # (n, m)
+    p, m = d.shape
+    # Residues of the modes, R[i] = left[:, i] right[i, :], flattened to (n, p m): the
+    # response at k points is then one (k, n) @ (n, p m) product.
+    residues = (left.T[:, :, None] * right[:, None, :]).reshape(n, p * m)
+    direct = d.astype(complex).reshape(1, p * m)
+
+    def response(omega: np.ndarray) -> np.ndarray:
+        points = np.exp(1j * omega * dt) if dt else 1j * omega
+        inverse = 1.0 / (points[:, None] - eigenvalues[None, :])   # (k, n)
+        return (inverse @ residues + direct).reshape(omega.size, p, m)
+
+    return response
+
+
 def loop_gain_function(controller: ct.StateSpace, plant: ct.StateSpace,
                        delay_samples: int = 0) -> Callable[[np.ndarray], np.ndarray]:
     """SISO loop gain ``L(ω) = C P`` (broken at the plant input), optionally delayed.
+
+    The responses are evaluated by :func:`_response_evaluator` (modal sums for
+    well-conditioned systems, prepared once per loop).
 
     Returns
     -------
@@ -157,10 +238,13 @@ def loop_gain_function(controller: ct.StateSpace, plant: ct.StateSpace,
     if controller.noutputs != 1 or plant.ninputs != 1:
         raise ValueError("loop margins are defined here for a single plant input")
     dt = controller.dt or 0
+    controller_response = _response_evaluator(controller)
+    plant_response = _response_evaluator(plant)
 
     def gain(omega: np.ndarray) -> np.ndarray:
-        omega = np.atleast_1d(np.asarray(omega, dtype=float))
-        value = (frequency_response(controller, omega) @ frequency_response(plant, omega))[:, 0, 0]
+        omega = np.atleast_1d(np.asarray(omega, dtype=float)).ravel()
+        # C is 1 x q and P is q x 1: L = sum_j C_j P_j (cheaper than batched 1 x 1 matmuls).
+        value = (controller_response(omega)[:, 0, :] * plant_response(omega)[:, :, 0]).sum(axis=1)
         if delay_samples:
             value = value * np.exp(-1j * omega * dt * delay_samples)
         return value
@@ -221,26 +305,99 @@ class LoopMargins:
     phase_crossovers_rad_s: Tuple[float, ...] = field(default=())
 
 
-def _refine(function: Callable[[float], float], lo: float, hi: float) -> float:
-    """Root of ``function(log ω)`` bracketed by ``[lo, hi]`` (log ω), returned in rad/s.
+#: Root tolerance in log omega of the crossover refinement: ``XTOL + RTOL |log omega|`` (the
+#: tolerances the former one-root-at-a-time Brent search used).
+_XTOL = 1e-12
+_RTOL = 1e-12
+_MAX_ITERATIONS = 100
 
-    The grid found the sign change with a batched evaluation; re-evaluated one point at a
-    time a value that is ~0 (Im L at the Nyquist frequency) may round to the other sign,
-    so without a bracket the nearer end is the answer.
+
+def _refine_batched(loop: Callable[[np.ndarray], np.ndarray], lo: np.ndarray, hi: np.ndarray,
+                    f_lo: np.ndarray, f_hi: np.ndarray, is_gain: np.ndarray) -> np.ndarray:
+    """Roots of ``log|L|`` or ``Im L`` (of ``u = log ω``) in brackets, all refined together.
+
+    Anderson–Björck false position over all brackets at once: every iteration is one call
+    of ``loop`` at one new point per unfinished bracket, so the cost is that of ~6 batched
+    evaluations whatever the number of crossovers (the former search called ``loop`` ~10
+    times per crossover, one point at a time). A bracket whose newest point has not
+    halved ``|f|`` in two iterations in a row is bisected, which bounds the iterations as
+    in Brent's method. The bookkeeping is scalar Python: a design has a handful of
+    crossovers, for which NumPy calls would cost more than the arithmetic.
+
+    Parameters
+    ----------
+    loop : callable
+        ``omega (k,) -> L (k,)`` complex.
+    lo, hi : ndarray, shape (r,)
+        Bracket ends in ``u = log ω``; ``f`` changes sign between them.
+    f_lo, f_hi : ndarray, shape (r,)
+        The function at the ends (from the grid scan, so the sign change is the one found).
+    is_gain : ndarray of bool, shape (r,)
+        True: root of ``log|L|`` (gain crossover); False: of ``Im L`` (phase crossover).
+
+    Returns
+    -------
+    ndarray, shape (r,)
+        Roots in ``u``, within ``2 (_XTOL + _RTOL |u|)`` of a sign change of ``f``.
     """
-    f_lo, f_hi = function(lo), function(hi)
-    if f_lo == 0.0 or f_hi == 0.0 or (f_lo > 0) == (f_hi > 0):
-        return math.exp(lo if abs(f_lo) <= abs(f_hi) else hi)
-    return math.exp(brentq(function, lo, hi, xtol=1e-12, rtol=1e-12, maxiter=200))
+    a, b = [float(x) for x in lo], [float(x) for x in hi]
+    fa, fb = [float(x) for x in f_lo], [float(x) for x in f_hi]
+    gain = [bool(x) for x in is_gain]
+    root = [a[i] if abs(fa[i]) <= abs(fb[i]) else b[i] for i in range(len(a))]
+    active = [i for i in range(len(a)) if fa[i] != 0.0 and fb[i] != 0.0]
+    slow = [0] * len(a)  # iterations in a row that did not halve |f|
+    for _ in range(_MAX_ITERATIONS):
+        if not active:
+            break
+        points = []
+        for i in active:
+            ai, bi = a[i], b[i]
+            tolerance = _XTOL + _RTOL * max(abs(ai), abs(bi))
+            c = bi - fb[i] * (bi - ai) / (fb[i] - fa[i])
+            # On an end counts as inside: the tolerance step below moves it off.
+            if slow[i] >= 2 or not min(ai, bi) <= c <= max(ai, bi):
+                c = 0.5 * (ai + bi)
+            # At least one tolerance from either end (as Brent's method steps): near the
+            # root the secant would otherwise creep towards it from one side and the
+            # bracket, the convergence test, would not close.
+            toward_a = 1.0 if ai > bi else -1.0
+            if abs(c - bi) < tolerance:
+                c = bi + toward_a * tolerance
+            if abs(c - ai) < tolerance:
+                c = ai - toward_a * tolerance
+            points.append(c)
+        values = loop(np.exp(np.array(points)))
+        still = []
+        for i, c, value in zip(active, points, values):
+            fc = math.log(abs(value)) if gain[i] else float(value.imag)
+            # The root lies between b and c when their signs differ (then a <- b), else
+            # between a and c: keep a and shrink its value (Anderson-Björck) so that a
+            # fixed end cannot stall the secant.
+            if (fc > 0.0) != (fb[i] > 0.0):
+                a[i], fa[i] = b[i], fb[i]
+            else:
+                m = 1.0 - fc / fb[i]
+                fa[i] *= m if m > 0.0 else 0.5
+            # Progress is |f| at the newest point: a converging secant keeps one end of
+            # the bracket (the width says little), but |f| falls fast.
+            slow[i] = slow[i] + 1 if abs(fc) > 0.5 * abs(fb[i]) else 0
+            b[i], fb[i] = c, fc
+            root[i] = c
+            tolerance = _XTOL + _RTOL * abs(c)
+            if fc != 0.0 and abs(c - a[i]) > 2.0 * tolerance:
+                still.append(i)
+        active = still
+    return np.array(root, dtype=float)
 
 
 def loop_margins(loop: Callable[[np.ndarray], np.ndarray], omega: np.ndarray) -> LoopMargins:
     """Gain/phase margins and crossover of ``L`` from a grid scan refined by root finding.
 
     Sign changes of ``log|L|`` (gain crossovers) and of ``Im L`` with ``Re L < 0`` (phase
-    crossovers) are located on ``omega`` and refined with Brent's method. For a discrete
-    loop whose grid ends at the Nyquist frequency, a negative real ``L`` there counts as a
-    phase crossover.
+    crossovers) are located on ``omega`` and refined together (:func:`_refine_batched`,
+    to ``1e-12 (1 + |log ω|)`` in log ω). For a discrete loop whose grid ends at the
+    Nyquist frequency, a negative real ``L`` there counts as a phase crossover, unless
+    ``L`` is zero there up to rounding (the hold's zero at z = -1).
 
     Parameters
     ----------
@@ -253,35 +410,46 @@ def loop_margins(loop: Callable[[np.ndarray], np.ndarray], omega: np.ndarray) ->
     values = loop(omega)
     log_omega = np.log(omega)
     log_mag = np.log(np.abs(values))
-
-    def log_gain(u: float) -> float:
-        return float(np.log(np.abs(loop(np.array([math.exp(u)]))[0])))
-
-    def imag_part(u: float) -> float:
-        return float(loop(np.array([math.exp(u)]))[0].imag)
-
-    gain_crossovers = []
-    for k in np.flatnonzero(np.sign(log_mag[:-1]) * np.sign(log_mag[1:]) < 0):
-        gain_crossovers.append(_refine(log_gain, log_omega[k], log_omega[k + 1]))
-    phase_crossovers = []
     imag = values.imag
-    for k in np.flatnonzero(np.sign(imag[:-1]) * np.sign(imag[1:]) < 0):
-        if values[k].real < 0 or values[k + 1].real < 0:
-            w = _refine(imag_part, log_omega[k], log_omega[k + 1])
-            if loop(np.array([w]))[0].real < 0:
-                phase_crossovers.append(w)
-    end = values[-1]
-    if end.real < 0 and abs(end.imag) <= 1e-9 * abs(end) and omega[-1] not in phase_crossovers:
-        phase_crossovers.append(float(omega[-1]))
 
-    phase_margins = []
-    for w in gain_crossovers:
-        angle = math.degrees(np.angle(loop(np.array([w]))[0]))
-        phase_margins.append((angle % 360.0) - 180.0)
+    gain_k = np.flatnonzero(np.sign(log_mag[:-1]) * np.sign(log_mag[1:]) < 0)
+    phase_k = np.flatnonzero(np.sign(imag[:-1]) * np.sign(imag[1:]) < 0)
+    phase_k = phase_k[(values[phase_k].real < 0) | (values[phase_k + 1].real < 0)]
+    end = values[-1]
+    # L at the end of the grid is zero up to rounding when the loop has a zero there (the
+    # zero-order hold's at z = -1, i.e. the Nyquist frequency): its phase is noise, so it
+    # is no phase crossover. (A response does not fall by 9 decades over one grid step of
+    # 1/60 decade otherwise.)
+    end_is_zero = abs(end) <= 1e-9 * abs(values[-2]) if omega.size > 1 else False
+    end_is_real = abs(end.imag) <= 1e-9 * abs(end) and not end_is_zero
+    if end_is_real or end_is_zero:
+        # Im L is zero at the end only up to rounding (z = -1 for a discrete loop whose
+        # grid ends at the Nyquist frequency): a sign change into it is no crossover inside
+        # the last interval; the Nyquist rule below decides.
+        phase_k = phase_k[phase_k + 1 < omega.size - 1]
+    k = np.concatenate([gain_k, phase_k])
+    is_gain = np.arange(k.size) < gain_k.size
+    f = np.where(is_gain[:, None], np.stack([log_mag[k], log_mag[k + 1]], axis=1),
+                 np.stack([imag[k], imag[k + 1]], axis=1)) if k.size else np.zeros((0, 2))
+    roots = (_refine_batched(loop, log_omega[k], log_omega[k + 1], f[:, 0], f[:, 1], is_gain)
+             if k.size else np.zeros(0))
+    crossings = np.exp(roots)
+    at_roots = loop(crossings) if k.size else np.zeros(0, dtype=complex)
+
+    gain_crossovers = [float(w) for w in crossings[is_gain]]
+    phase_crossovers = [float(w) for w, value in zip(crossings[~is_gain], at_roots[~is_gain])
+                        if value.real < 0]
+    phase_values = [value for value in at_roots[~is_gain] if value.real < 0]
+    if end.real < 0 and end_is_real and omega[-1] not in phase_crossovers:
+        phase_crossovers.append(float(omega[-1]))
+        phase_values.append(end)
+
+    phase_margins = [(math.degrees(np.angle(value)) % 360.0) - 180.0
+                     for value in at_roots[is_gain]]
     upper, lower = [], []
     phase_crossover = math.nan
-    for w in phase_crossovers:
-        margin_db = -20.0 * math.log10(abs(loop(np.array([w]))[0]))
+    for w, value in zip(phase_crossovers, phase_values):
+        margin_db = -20.0 * math.log10(abs(value))
         (upper if margin_db > 0 else lower).append((margin_db, w))
     gain_margin_db = math.inf
     if upper:
