@@ -127,11 +127,15 @@ def _format_value(value: float) -> str:
 
 
 def print_figure(figure: Figure) -> None:
-    """One line per figure: value, target (met or not), ratio to the baseline."""
+    """One line per figure: value, target (met or not), fraction of its floor, ratio to the baseline."""
     parts = [f"  {figure.name:<52} {_format_value(figure.value):>12} {figure.unit}"]
     if figure.target:
         parts.append(f"target {figure.target} {figure.unit} "
                      f"[{'met' if figure.met else 'MISSED'}]")
+    fraction = figure.extra.get("fraction_of_floor")
+    if isinstance(fraction, float) and math.isfinite(fraction):
+        parts.append(f"{fraction:.3g} of floor ({_format_value(float(figure.extra['floor_steps_per_s']))}"
+                     f" {figure.unit})")
     if figure.baseline and math.isfinite(figure.ratio):
         parts.append(f"{figure.ratio:.3g}x {figure.baseline}")
     print("   ".join(parts), flush=True)

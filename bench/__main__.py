@@ -15,13 +15,16 @@ BENCHMARKS = ("lockstep", "realtime", "offline", "design", "shutdown", "sweep")
 
 
 def _markdown_table(figures) -> str:
-    lines = ["| benchmark | figure | value | target | ratio / baseline |",
-             "|---|---|---|---|---|"]
+    lines = ["| benchmark | figure | value | target | fraction of floor | ratio / baseline |",
+             "|---|---|---|---|---|---|"]
     for f in figures:
         value = "n/a" if f.value != f.value else f"{f.value:,.4g} {f.unit}".strip()
         target = f"{f.target} {f.unit} ({'met' if f.met else 'missed'})" if f.target else ""
         ratio = f"{f.ratio:.3g}x {f.baseline}" if f.baseline and f.ratio == f.ratio else ""
-        lines.append(f"| {f.benchmark} | {f.name.strip()} | {value} | {target} | {ratio} |")
+        fraction = f.extra.get("fraction_of_floor")
+        floor = (f"{fraction:.3g} of {f.extra['floor_steps_per_s']:,.0f} {f.unit}"
+                 if isinstance(fraction, float) and fraction == fraction else "")
+        lines.append(f"| {f.benchmark} | {f.name.strip()} | {value} | {target} | {floor} | {ratio} |")
     return "\n".join(lines)
 
 

@@ -15,6 +15,17 @@ Figures (case2 / step scenario, 10 kHz control, 10 plant sub-steps):
 
 Steps per second are counted from the simulator's resume to its 'finished', as ``hls run``
 counts them; the real-time factor is steps/s over 10,000 steps/s.
+
+Floors (:mod:`bench.pingpong`), measured in the same run with the graph's executor, loop
+QoS and publication mode: an rclpy ``Float64`` ping-pong between two processes, measured
+just before and just after the process variants, and within one process, before and
+after the composed variants (the best of all rounds is the floor; every round is in
+``extra``). Each graph figure carries ``extra.floor_steps_per_s`` and
+``extra.fraction_of_floor`` (steps/s over the floor's round trips/s): the processes
+variants against the 2-process floor of their executor and publication mode, the composed
+variants against the 1-process floor of theirs. One step is at least one round trip (a
+measurement out, a command back), so 1.0 is the most the graph could reach; a fraction
+travels between machines where the absolute figure does not.
 """
 from __future__ import annotations
 
@@ -26,7 +37,7 @@ from typing import Dict, List, Optional, Tuple
 
 from . import Figure, percentile, print_figure
 
-__all__ = ["run", "python_loop_rate", "fused_loop_rate", "lockstep_graph"]
+__all__ = ["run", "python_loop_rate", "fused_loop_rate", "lockstep_graph", "Floors"]
 
 CASE, SCENARIO = "case2", "step"
 CONTROL_RATE_HZ = 10_000.0
@@ -181,6 +192,62 @@ def _composed_run(work: Path, duration_s: float, recorder: bool, synchronous: bo
     return {"steps_per_s": progress.steps / elapsed, "steps": progress.steps, "bag": bag}
 
 
+class Floors:
+    """The ping-pong floors of one benchmark run, measured on demand and kept per setting.
+
+    ``measure(processes, executor, publication)`` adds a measurement (best of ``rounds``
+    runs of ``n`` round trips); ``best(...)`` is the best over every measurement of that
+    setting so far, the floor the graph figures are divided by.
+    """
+
+    def __init__(self, n: int, rounds: int, log_dir: Path) -> None:
+        self.n, self.rounds, self.log_dir = n, rounds, Path(log_dir)
+        self.measured: Dict[Tuple[int, str, str], list] = {}
+
+    def measure(self, processes: int, executor: str, publication: str):
+        from .pingpong import one_process_floor, two_process_floor
+
+        if processes == 2:
+            floor = two_process_floor(self.n, self.rounds, executor, publication,
+                                      log_dir=self.log_dir / f"pingpong_{executor}_{publication}")
+        else:
+            floor = one_process_floor(self.n, self.rounds, executor, publication)
+        self.measured.setdefault((processes, executor, publication), []).append(floor)
+        print(f"  floor: Float64 ping-pong, {processes} process{'es' if processes == 2 else ''}, "
+              f"{executor}, {publication.lower()}: {floor.steps_per_s:,.0f} round trips/s "
+              f"(rounds: {', '.join(f'{r:,.0f}' for r in floor.rounds_steps_per_s)})", flush=True)
+        return floor
+
+    def best(self, processes: int, executor: str, publication: str):
+        floors = self.measured.get((processes, executor, publication), [])
+        return max(floors, key=lambda f: f.steps_per_s) if floors else None
+
+    def figures(self) -> List[Figure]:
+        """One figure per floor setting: the best, every measurement's rounds in ``extra``."""
+        rows = []
+        for (processes, executor, publication), floors in self.measured.items():
+            best = max(floors, key=lambda f: f.steps_per_s)
+            rows.append(Figure(
+                "lockstep", f"floor: Float64 ping-pong, {processes} process"
+                f"{'es' if processes == 2 else ''}, {executor}, {publication.lower()}",
+                best.steps_per_s, "steps/s", command=COMMAND,
+                extra={**best.extra(), "floor_steps_per_s": best.steps_per_s,
+                       "measurements_steps_per_s": [f.rounds_steps_per_s for f in floors],
+                       "qos": "hls_common.qos.DATA_QOS (reliable, keep last 10000)"}))
+        return rows
+
+
+def _with_floor(figure: Figure, floor) -> Figure:
+    """``figure`` with ``extra.floor_steps_per_s`` and ``extra.fraction_of_floor``."""
+    if floor is not None:
+        figure.extra["floor_steps_per_s"] = floor.steps_per_s
+        figure.extra["fraction_of_floor"] = figure.value / floor.steps_per_s
+        figure.extra["floor"] = (f"Float64 ping-pong, {floor.processes} process"
+                                 f"{'es' if floor.processes == 2 else ''}, {floor.executor}, "
+                                 f"{floor.publication.lower()}")
+    return figure
+
+
 def _controller_compute_times(bag: Path) -> Tuple[float, float]:
     from hls_tools.bag import read_bag
 
@@ -227,43 +294,70 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
             process_variants = [("single_threaded", "ASYNCHRONOUS", False),
                                 ("events", "ASYNCHRONOUS", False)] + process_variants + [
                                 ("events", "ASYNCHRONOUS", True)]
+        floors = Floors(min(n_steps, 10_000), 3, work_root / "floors")
+        process_settings = list(dict.fromkeys((e, p) for e, p, _ in process_variants))
+        for executor, publication in process_settings:
+            floors.measure(2, executor, publication)
+        graph_rows = []
         rclpy.init()
         try:
             for i, (executor, publication, recorder) in enumerate(process_variants):
                 rate, codes = _process_run(work_root / f"proc{i}", duration_s, recorder, executor,
                                            publication)
                 target = ">= 5000"
-                add(Figure("lockstep", f"(a) processes, {executor}, {publication.lower()}"
-                           f"{', + recorder' if recorder else ''}", rate, "steps/s",
-                           target=target, met=rate >= 5000, baseline=baseline, ratio=rate / base,
-                           command=COMMAND,
-                           extra={"rtf_10khz": rate / CONTROL_RATE_HZ, "exit_codes": codes,
-                                  "executor": executor, "publication": publication,
-                                  "recorder": recorder}))
+                figure = Figure("lockstep", f"(a) processes, {executor}, {publication.lower()}"
+                                f"{', + recorder' if recorder else ''}", rate, "steps/s",
+                                target=target, met=rate >= 5000, baseline=baseline,
+                                ratio=rate / base, command=COMMAND,
+                                extra={"rtf_10khz": rate / CONTROL_RATE_HZ, "exit_codes": codes,
+                                       "executor": executor, "publication": publication,
+                                       "recorder": recorder})
+                graph_rows.append((figure, (2, executor, publication)))
         finally:
             rclpy.shutdown()
+        # Again after the graph runs: a load change during them shows as two floors.
+        for executor, publication in process_settings:
+            floors.measure(2, executor, publication)
+        for figure, key in graph_rows:
+            add(_with_floor(figure, floors.best(*key)))
 
         # (b) composed in one process.
         composed_variants = [(False, True, True), (True, True, True)]
         if not quick:
             composed_variants = [(True, False, False), (True, True, False)] + composed_variants
+        composed_settings = list(dict.fromkeys(
+            ("events", "SYNCHRONOUS" if synchronous else "ASYNCHRONOUS")
+            for _, synchronous, _ in composed_variants))
+        for executor, publication in composed_settings:
+            floors.measure(1, executor, publication)
+        composed_rows = []
         for i, (recorder, synchronous, share_clock) in enumerate(composed_variants):
             result = _composed_run(work_root / f"comp{i}", duration_s, recorder, synchronous,
                                    share_clock)
             rate = float(result["steps_per_s"])
             label = (f"(b) composed, events, {'synchronous' if synchronous else 'asynchronous'}"
                      f"{', shared clock' if share_clock else ''}{', + recorder' if recorder else ''}")
-            add(Figure("lockstep", label, rate, "steps/s", target=">= 10000", met=rate >= 10_000,
-                       baseline=baseline, ratio=rate / base, command=COMMAND,
-                       extra={"rtf_10khz": rate / CONTROL_RATE_HZ, "recorder": recorder,
-                              "synchronous": synchronous, "shared_clock": share_clock}))
-            add(Figure("lockstep", "    real-time factor at 10 kHz", rate / CONTROL_RATE_HZ, "",
-                       target=">= 1.0", met=rate >= CONTROL_RATE_HZ))
+            rows = [(Figure("lockstep", label, rate, "steps/s", target=">= 10000",
+                            met=rate >= 10_000, baseline=baseline, ratio=rate / base,
+                            command=COMMAND,
+                            extra={"rtf_10khz": rate / CONTROL_RATE_HZ, "recorder": recorder,
+                                   "synchronous": synchronous, "shared_clock": share_clock}),
+                     (1, "events", "SYNCHRONOUS" if synchronous else "ASYNCHRONOUS")),
+                    (Figure("lockstep", "    real-time factor at 10 kHz", rate / CONTROL_RATE_HZ,
+                            "", target=">= 1.0", met=rate >= CONTROL_RATE_HZ), None)]
             if recorder and result["bag"] is not None:
                 p50, p99 = _controller_compute_times(Path(result["bag"]))
-                add(Figure("lockstep", "    controller compute_time_s (bag) p50", p50, "us",
-                           target="< 50", met=p50 < 50))
-                add(Figure("lockstep", "    controller compute_time_s (bag) p99", p99, "us"))
+                rows += [(Figure("lockstep", "    controller compute_time_s (bag) p50", p50, "us",
+                                 target="< 50", met=p50 < 50), None),
+                         (Figure("lockstep", "    controller compute_time_s (bag) p99", p99, "us"),
+                          None)]
+            composed_rows += rows
+        for executor, publication in composed_settings:
+            floors.measure(1, executor, publication)
+        for figure, key in composed_rows:
+            add(_with_floor(figure, floors.best(*key)) if key else figure)
+        for figure in floors.figures():
+            add(figure)
 
         # Per-call wall time of the two loop callbacks inside the composed graph.
         from ballscrew_sim.sim_node import SimNode
