@@ -79,21 +79,33 @@ def _interconnection(plant: ct.StateSpace, controller: ct.StateSpace, sign: int)
         raise ValueError(f"controller must be {m}x{p} for a {p}x{m} plant, got {dc.shape}")
     dt = _timebase(plant, controller)
     n_p, n_c = ap.shape[0], ac.shape[0]
+    n = n_p + n_c
     e_matrix = np.eye(m) - sign * dc @ dp
-    if np.linalg.cond(e_matrix) > 1e12:
+    # cond of a 1x1 matrix is 1 unless it is 0 (or not finite): no SVD needed for it.
+    ill_posed = (not (np.isfinite(e_matrix[0, 0]) and e_matrix[0, 0] != 0.0) if m == 1
+                 else np.linalg.cond(e_matrix) > 1e12)
+    if ill_posed:
         raise ValueError("the feedback loop is ill-posed (I - sign·D_K D_P is singular)")
     e_inv = np.linalg.inv(e_matrix)
-    u_x = e_inv @ np.hstack([sign * dc @ cp, cc])
-    u_w = e_inv @ np.hstack([sign * dc, sign * dc @ dp])
-    v_x = np.hstack([cp, np.zeros((p, n_c))]) + dp @ u_x
-    v_w = np.hstack([np.eye(p), dp]) + dp @ u_w
-    b_u = np.vstack([bp, np.zeros((n_c, m))])
-    b_v = np.vstack([np.zeros((n_p, p)), sign * bc])
-    a = np.block([[ap, np.zeros((n_p, n_c))], [np.zeros((n_c, n_p)), ac]]) + b_u @ u_x + b_v @ v_x
-    b = np.vstack([np.hstack([np.zeros((n_p, p)), bp]), np.zeros((n_c, p + m))]) \
-        + b_u @ u_w + b_v @ v_w
-    c = np.vstack([v_x, u_x])
-    d = np.vstack([v_w, u_w])
+
+    def stacked(rows: int, cols: int, *blocks) -> np.ndarray:
+        # np.block/hstack/vstack of (row, col, matrix) pieces into zeros: the same arrays,
+        # assembled by slicing (the stacking functions cost more than the arithmetic here).
+        out = np.zeros((rows, cols))
+        for row, col, block in blocks:
+            out[row:row + block.shape[0], col:col + block.shape[1]] = block
+        return out
+
+    u_x = e_inv @ stacked(m, n, (0, 0, sign * dc @ cp), (0, n_p, cc))
+    u_w = e_inv @ stacked(m, p + m, (0, 0, sign * dc), (0, p, sign * dc @ dp))
+    v_x = stacked(p, n, (0, 0, cp)) + dp @ u_x
+    v_w = stacked(p, p + m, (0, 0, np.eye(p)), (0, p, dp)) + dp @ u_w
+    b_u = stacked(n, m, (0, 0, bp))
+    b_v = stacked(n, p, (n_p, 0, sign * bc))
+    a = stacked(n, n, (0, 0, ap), (n_p, n_p, ac)) + b_u @ u_x + b_v @ v_x
+    b = stacked(n, p + m, (0, p, bp)) + b_u @ u_w + b_v @ v_w
+    c = stacked(p + m, n, (0, 0, v_x), (p, 0, u_x))
+    d = stacked(p + m, p + m, (0, 0, v_w), (p, 0, u_w))
     return a, b, c, d, dt
 
 
