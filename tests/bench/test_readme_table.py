@@ -1,0 +1,89 @@
+"""The README performance table script (bench.readme_table) on a given bench.json."""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from bench import Figure
+from bench.readme_table import BEGIN, END, main, render, replace_block
+
+
+def _report(figures, quick=True, loads=None):
+    return {"quick": quick, "benchmarks": sorted({f.benchmark for f in figures}),
+            "load_after": loads or {}, "elapsed_s": 12.5,
+            "figures": [f.to_dict() for f in figures]}
+
+
+LOCKSTEP = [
+    Figure("lockstep", "baseline: Python loop", 200_000.0, "steps/s"),
+    Figure("lockstep", "(a) processes, events, synchronous", 2_000.0, "steps/s",
+           target=">= 5000", met=False, baseline="Python loop without ROS", ratio=0.01,
+           extra={"floor_steps_per_s": 4_000.0, "fraction_of_floor": 0.5,
+                  "floor": "Float64 ping-pong, 2 processes, events, synchronous"}),
+    Figure("lockstep", "    real-time factor at 10 kHz", 0.2, "", target=">= 1.0", met=False),
+]
+OFFLINE = [Figure("offline", "fused njit closed loop", 7.5e7, "substeps/s", target=">= 3e7",
+                  met=True, baseline="pure-Python loop", ratio=1000.0)]
+
+
+def test_rows_put_the_fraction_first_next_to_the_floor():
+    table = render([_report(LOCKSTEP, loads={"lockstep": "load average 3.00"})], ["a.json"])
+    lines = table.splitlines()
+    assert lines[0] == ("From `a.json` (quick run of lockstep, 12.5 s; machine load after each: "
+                        "lockstep: load average 3.00).")
+    row = next(line for line in lines if "(a) processes" in line)
+    assert row == ("| lockstep | (a) processes, events, synchronous | **0.5** of floor | 2,000 steps/s"
+                   " | Float64 ping-pong, 2 processes, events, synchronous: 4,000 steps/s"
+                   " | >= 5000 steps/s (missed) |")
+    # The floor wins over the baseline ratio; sub-figures are marked, not indented.
+    assert "| lockstep | ↳ real-time factor at 10 kHz |  | 0.2 |  | >= 1.0 (missed) |" in lines
+
+
+def test_without_a_floor_the_ratio_to_the_baseline_and_the_baseline_value():
+    row = next(line for line in render([_report(OFFLINE)]).splitlines() if "fused" in line)
+    assert row == ("| offline | fused njit closed loop | **1,000×** baseline | 7.5×10⁷ substeps/s"
+                   " | pure-Python loop: 75,000 substeps/s | >= 3e7 substeps/s (met) |")
+
+
+def test_a_later_report_replaces_a_benchmark_and_keeps_the_others():
+    newer = [Figure("lockstep", "(a) processes, events, synchronous", 3_000.0, "steps/s",
+                    extra={"floor_steps_per_s": 5_000.0, "fraction_of_floor": 0.6,
+                           "floor": "ping-pong"})]
+    table = render([_report(LOCKSTEP + OFFLINE), _report(newer, quick=False)], ["old", "new"])
+    assert "2,000 steps/s" not in table and "**0.6** of floor | 3,000 steps/s" in table
+    assert "7.5×10⁷ substeps/s" in table
+    assert "From `old` (quick run of offline" in table and "From `new` (full run of lockstep" in table
+
+
+def test_write_replaces_only_the_marked_block(tmp_path):
+    bench_json = tmp_path / "bench.json"
+    bench_json.write_text(json.dumps(_report(OFFLINE)))
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# Title\n\nbefore\n{BEGIN}\n| old | table |\n{END}\nafter\n")
+    assert main([str(bench_json), "--write", str(readme)]) == 0
+    text = readme.read_text()
+    assert text.startswith(f"# Title\n\nbefore\n{BEGIN}\nFrom `{bench_json}`")
+    assert text.endswith(f"|\n{END}\nafter\n")
+    assert "| old | table |" not in text and "7.5×10⁷ substeps/s" in text
+    # Idempotent: a second write gives the same file.
+    main([str(bench_json), "--write", str(readme)])
+    assert readme.read_text() == text
+
+
+def test_missing_or_repeated_markers_are_refused():
+    with pytest.raises(ValueError):
+        replace_block("no markers", "table")
+    with pytest.raises(ValueError):
+        replace_block(f"{BEGIN}\n{END}\n{BEGIN}\n{END}\n", "table")
+    with pytest.raises(ValueError):
+        replace_block(f"{END}\n{BEGIN}\n", "table")
+
+
+def test_the_readme_has_one_marked_block_for_the_script():
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    assert replace_block(readme, "TABLE\n").count("TABLE") == 1
+    # The block is inside the Performance section.
+    assert readme.index("## Performance") < readme.index(BEGIN) < readme.index("## Reliability")
