@@ -83,8 +83,9 @@ def preset_times(rounds: int) -> Dict[str, List[float]]:
     d = importlib.import_module("hls_design.design")
     from hls_design import analysis
 
-    functions: Dict[str, Callable[[], object]] = {}
+    times: Dict[str, List[float]] = {}
     for preset in PRESETS:
+        functions: Dict[str, Callable[[], object]] = {}
         params = {"weight.preset": preset}
         result = d.design_from_params(params)
         spec = result.spec
@@ -109,9 +110,12 @@ def preset_times(rounds: int) -> Dict[str, List[float]]:
         functions[f"synthesis:{preset}"] = synthesise
         functions[f"margins:{preset}"] = lambda margins=margins: margins(analysis)
         functions[f"margins_reference:{preset}"] = lambda margins=margins: margins(margins_reference)
-    for function in functions.values():  # warm caches (imports, LAPACK work sizes)
-        function()
-    return interleaved_times(functions, rounds)
+        for function in functions.values():  # warm caches (imports, LAPACK work sizes)
+            function()
+        # Rounds per preset: the four functions of one design alternate, each preset in
+        # turn (twelve functions in one rotation would time cold caches, not the design).
+        times.update(interleaved_times(functions, rounds))
+    return times
 
 
 def _median_ms(function: Callable[[], object], n: int) -> float:
@@ -291,8 +295,8 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
                    ratio=design_ms / OCTAVE_NCFSYN_MS, command=COMMAND,
                    extra={"octave_ncfsyn_ms": OCTAVE_NCFSYN_MS, "synthesis_ms": synthesis_ms,
                           "rounds": rounds, "load": load, **best}),
-            Figure("design", f"  design {preset} / its synthesis alone (same run)",
-                   design_ms / synthesis_ms, "", baseline="synthesis alone",
+            Figure("design", f"  design {preset} against its synthesis alone (same run)",
+                   design_ms, "ms", baseline="synthesis alone (same run)",
                    ratio=design_ms / synthesis_ms,
                    extra={"synthesis_ms": synthesis_ms, "design_ms": design_ms}),
             Figure("design", f"  margins {preset} (both loops)", margins_ms, "ms",
