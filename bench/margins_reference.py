@@ -18,7 +18,7 @@ from scipy.optimize import brentq
 
 import control as ct
 
-from hls_design.analysis import LoopMargins, frequency_response
+from hls_design.analysis import LoopMargins, frequency_response, margins_from_crossings
 
 __all__ = ["loop_margins", "loop_gain_function"]
 
@@ -103,21 +103,5 @@ def loop_margins(loop: Callable[[np.ndarray], np.ndarray], omega: np.ndarray) ->
     for w in gain_crossovers:
         angle = math.degrees(np.angle(loop(np.array([w]))[0]))
         phase_margins.append((angle % 360.0) - 180.0)
-    upper, lower = [], []
-    phase_crossover = math.nan
-    for w in phase_crossovers:
-        margin_db = -20.0 * math.log10(abs(loop(np.array([w]))[0]))
-        (upper if margin_db > 0 else lower).append((margin_db, w))
-    gain_margin_db = math.inf
-    if upper:
-        gain_margin_db, phase_crossover = min(upper)
-    lower_gain_margin_db = max(lower)[0] if lower else -math.inf
-    return LoopMargins(
-        crossover_rad_s=max(gain_crossovers) if gain_crossovers else math.nan,
-        phase_margin_deg=min(phase_margins) if phase_margins else math.nan,
-        gain_margin_db=gain_margin_db,
-        lower_gain_margin_db=lower_gain_margin_db,
-        phase_crossover_rad_s=phase_crossover,
-        gain_crossovers_rad_s=tuple(gain_crossovers),
-        phase_crossovers_rad_s=tuple(phase_crossovers),
-    )
+    return margins_from_crossings(gain_crossovers, phase_margins, phase_crossovers,
+                                  [abs(loop(np.array([w]))[0]) for w in phase_crossovers])

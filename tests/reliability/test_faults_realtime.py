@@ -62,6 +62,10 @@ def test_killing_the_simulator_trips_the_watchdog_and_the_bag_keeps_every_step(
     sim = start_node(node_processes, tmp_path, "sim_node", "ballscrew_sim",
                      sim_params(start_paused=True, realtime_priority=LOOP_PRIORITY))
     probe.wait_subscribers(FULL_GRAPH)
+    # Graph discovery reports the recorder's readers before each is matched to the
+    # controller's writer (hls_bringup.readiness); settle as the runner does, or the first
+    # controller rows can reach the probe and not the bag (seen once under load).
+    probe.spin_for(0.5)
     probe.resume_simulator()
     _wait_running(probe, n_rows=500)
     moving = [abs(m[3]) for m in probe.measurements[-100:]]

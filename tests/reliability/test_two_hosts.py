@@ -196,7 +196,7 @@ def test_delay_jitter_loss_and_blackout_across_two_namespaces(two_hosts):
 
     truth = bag_messages(bag, "/ballscrew/true_state")
     stamp = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for _, m in truth])
-    position = np.array([m.position[0] for _, m in truth])
+    position = np.array([m.position_m for _, m in truth])
     final = position[stamp > stamp[-1] - 0.5]
     target = 0.05 + 1.0e-4
     assert np.all(np.isfinite(position)) and np.all((position >= 0.0) & (position <= 0.1))
@@ -230,7 +230,7 @@ def test_random_packet_loss_inside_a_namespace(two_hosts):
     truth = bag_messages(bag, "/ballscrew/true_state")
     stamps = np.array([round((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9) / PERIOD_S)
                        for _, m in truth])
-    position = np.array([m.position[0] for _, m in truth])
+    position = np.array([m.position_m for _, m in truth])
     assert np.all(np.diff(stamps) == 1), "the bag (recorded beside the simulator) misses steps"
     values = _values(_statuses(bag, "/ballscrew/ballscrew_sim")[-1])
     print(f"iptables dropped {dropped_packets} packets; simulator missed "

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Callable, Tuple
+from typing import Callable, Sequence, Tuple
 
 import control as ct
 import numpy as np
@@ -22,6 +22,7 @@ __all__ = [
     "hinf_norm",
     "ncf_margin",
     "frequency_response",
+    "margins_from_crossings",
     "LoopMargins",
     "loop_margins",
     "loop_gain_function",
@@ -460,10 +461,30 @@ def loop_margins(loop: Callable[[np.ndarray], np.ndarray], omega: np.ndarray) ->
 
     phase_margins = [(math.degrees(np.angle(value)) % 360.0) - 180.0
                      for value in at_roots[is_gain]]
+    return margins_from_crossings(gain_crossovers, phase_margins, phase_crossovers,
+                                  [abs(value) for value in phase_values])
+
+
+def margins_from_crossings(gain_crossovers: Sequence[float], phase_margins: Sequence[float],
+                           phase_crossovers: Sequence[float],
+                           phase_crossover_gains: Sequence[float]) -> LoopMargins:
+    """The margins of a loop from its crossings.
+
+    Parameters
+    ----------
+    gain_crossovers : sequence of float
+        Frequencies where ``|L| = 1`` [rad/s].
+    phase_margins : sequence of float
+        The phase margin at each of them [deg].
+    phase_crossovers : sequence of float
+        Frequencies where ``arg L = -180°`` [rad/s].
+    phase_crossover_gains : sequence of float
+        ``|L|`` there: above 1 a lower gain margin, below 1 an upper one.
+    """
     upper, lower = [], []
     phase_crossover = math.nan
-    for w, value in zip(phase_crossovers, phase_values):
-        margin_db = -20.0 * math.log10(abs(value))
+    for w, gain in zip(phase_crossovers, phase_crossover_gains):
+        margin_db = -20.0 * math.log10(gain)
         (upper if margin_db > 0 else lower).append((margin_db, w))
     gain_margin_db = math.inf
     if upper:

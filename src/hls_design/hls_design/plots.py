@@ -103,12 +103,18 @@ def _fig6(result: DesignResult, omega, omega_d, subtitle: str, path: Path) -> Pa
                                                       result.feedback_discrete, omega_d, k_f,
                                                       delay)),
             ls="-.", label=f"sampled loop ({spec.discretisation})")
+    return _finish_frequency_plot(fig, ax, result, "|position / friction force| [dB re 1 m/N]",
+                                  "Fig. 6: friction force to table position", subtitle, path, 8)
+
+
+def _finish_frequency_plot(fig, ax, result: DesignResult, ylabel: str, title: str,
+                           subtitle: str, path: Path, legend_size: int) -> Path:
+    """The markers, labels, case-named title and legend of a frequency plot; saves it."""
     _mark(ax, result)
     ax.set_xlabel("frequency [rad/s]")
-    ax.set_ylabel("|position / friction force| [dB re 1 m/N]")
-    ax.set_title(f"{case_name(result)} — Fig. 6: friction force to table position\n" + subtitle,
-                 fontsize=9)
-    ax.legend(fontsize=8)
+    ax.set_ylabel(ylabel)
+    ax.set_title(f"{case_name(result)} — {title}\n" + subtitle, fontsize=9)
+    ax.legend(fontsize=legend_size)
     return _save(fig, path)
 
 
@@ -130,13 +136,8 @@ def _fig7(result: DesignResult, omega, omega_d, subtitle: str, path: Path) -> Pa
                        else f"{channel}, full-order C∞ (order {full.nstates})"))
         ax.plot(omega_d, _db(gains_d[:, index]), color=line.get_color(), ls="-.", lw=1,
                 label=f"{channel}, discrete ({spec.discretisation})")
-    _mark(ax, result)
-    ax.set_xlabel("frequency [rad/s]")
-    ax.set_ylabel("controller gain [dB re 1 A/m, resp. 1 A/(m/s)]")
-    ax.set_title(f"{case_name(result)} — Fig. 7: gain of C = W·(−C∞,r)·Q^1/2\n" + subtitle,
-                 fontsize=9)
-    ax.legend(fontsize=7)
-    return _save(fig, path)
+    return _finish_frequency_plot(fig, ax, result, "controller gain [dB re 1 A/m, resp. 1 A/(m/s)]",
+                                  "Fig. 7: gain of C = W·(−C∞,r)·Q^1/2", subtitle, path, 7)
 
 
 def _phase_at_margin(loop: np.ndarray, omega: np.ndarray, margins) -> np.ndarray:
