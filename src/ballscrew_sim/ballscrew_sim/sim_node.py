@@ -33,11 +33,12 @@ from __future__ import annotations
 import sys
 import time
 from pathlib import Path
+from dataclasses import replace
 from typing import Any, Dict, List, Optional, Union
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rosgraph_msgs.msg import Clock
 from hls_interfaces.msg import CurrentCommand, PlantState
 from sensor_msgs.msg import JointState
@@ -58,7 +59,7 @@ from hls_common.topics import JOINT_NAME
 
 __all__ = ["SimNode", "main"]
 _READ_ONLY = ("mode", "control_period_s", "executor", "realtime_priority", "loop_qos",
-              "publish_clock")
+              "publish_clock", "autostart")
 _PENDING_CHECK_S = 0.02  # wall period of the look for commands a missed wake-up left queued
 
 
@@ -74,7 +75,7 @@ def _joint_state() -> JointState:
     return message
 
 
-class SimNode(Node):
+class SimNode(LifecycleNode):
     """The ball-screw simulator node.
 
     Parameters
@@ -108,7 +109,11 @@ class SimNode(Node):
         except HlsError:
             self.destroy_node()  # leave nothing half-built in the caller's context
             raise
-        self._core = SimulatorCore(plant_params, settings)
+        # Lifecycle (as ros2_control's hardware): the loop runs only while active; inactive
+        # is paused. ~/pause pauses an active simulator besides (start_paused at start).
+        self._active = False
+        self._user_paused = settings.start_paused
+        self._core = SimulatorCore(plant_params, replace(settings, start_paused=True))
         if settings.mode == "realtime":
             refused = set_realtime_priority(settings.realtime_priority)
             if refused:
@@ -149,7 +154,70 @@ class SimNode(Node):
             f"{settings.mode} simulator, Ts = {plant_params.control_period_s:g} s, "
             f"{plant_params.substeps} sub-steps, stop after {self._core.stop_step or 'no'} steps"
             f"{', paused' if settings.start_paused else ''}")
-        self._apply(self._core.begin())
+        if settings.autostart:
+            # `ros2 run` without a lifecycle manager: configure and activate at once.
+            if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                raise PlantParameterError("autostart", "configure failed (see the log)")
+            self.trigger_activate()
+
+    # --- lifecycle (configure: parameters and plant; activate: the loop runs) -----------
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Validate the parameters in force and build the plant at step 0 (paused)."""
+        try:
+            plant_params = PlantParameters.from_ros_params(self._values, strict=True)
+            settings = SimSettings.from_ros_params(self._values)
+        except HlsError as exc:
+            self.get_logger().error(f"configure: {exc}")
+            return TransitionCallbackReturn.FAILURE
+        self._core = SimulatorCore(plant_params, replace(settings, start_paused=True))
+        self._deferred_measurement = False
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Start (or resume) the loop: the first measurement goes out once every subscriber
+        is matched, as for a ~/pause(false)."""
+        self._active = True
+        self._set_effective_pause()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Stop stepping: the plant holds its state; a pending measurement stays pending."""
+        self._active = False
+        self._set_effective_pause()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Back to unconfigured: the plant is rebuilt at the next configure."""
+        self._active = False
+        self._core.set_paused(True)
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._active = False
+        self._core.set_paused(True)
+        return TransitionCallbackReturn.SUCCESS
+
+    @property
+    def lifecycle_state(self) -> str:
+        """``'unconfigured'``, ``'inactive'``, ``'active'`` or ``'finalized'``
+        (what GetState answers)."""
+        return self._state_machine.current_state[1]
+
+    @property
+    def active(self) -> bool:
+        """The lifecycle state is active (the loop may step)."""
+        return self._active
+
+    def _set_effective_pause(self) -> None:
+        """Paused = inactive or ~/pause(true); resuming waits for matched subscribers."""
+        paused = self._user_paused or not self._active
+        outcome = self._core.set_paused(paused)
+        if outcome == Outcome.MEASURED and not self._subscribers_matched():
+            # Discovery can report a subscriber before its reader is matched to our writer;
+            # a volatile sample published in between never reaches it. Wait for the match.
+            self._deferred_measurement = True
+        else:
+            self._apply(outcome)
 
     # --- parameters ------------------------------------------------------------------
     def _declare(self, defaults: Dict[str, Any]) -> Dict[str, Any]:
@@ -246,15 +314,11 @@ class SimNode(Node):
         return response
 
     def _on_pause(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
-        outcome = self._core.set_paused(request.data)
-        if outcome == Outcome.MEASURED and not self._subscribers_matched():
-            # Discovery can report a subscriber before its reader is matched to our writer;
-            # a volatile sample published in between never reaches it. Wait for the match.
-            self._deferred_measurement = True
-        else:
-            self._apply(outcome)
+        self._user_paused = bool(request.data)
+        self._set_effective_pause()
         response.success = True
-        response.message = "paused" if self._core.paused else "running"
+        response.message = ("paused" if self._user_paused
+                            else "running" if self._active else "resumed; inactive (lifecycle)")
         return response
 
     def _subscribers_matched(self) -> bool:
@@ -332,7 +396,8 @@ class SimNode(Node):
 
     def set_paused(self, paused: bool) -> None:
         """Same as the ``~/pause`` service."""
-        self._apply(self._core.set_paused(paused))
+        self._user_paused = bool(paused)
+        self._set_effective_pause()
 
     def reset(self) -> None:
         """Same as the ``~/reset`` service."""

@@ -82,6 +82,9 @@ class SimSettings:
     publish_clock : bool
         Lockstep only: publish ``/clock`` (sim time). A graph of several axes has one clock
         owner, the first axis's simulator; the others publish none (``hls run --axes``).
+    autostart : bool
+        The node configures and activates itself at start (``ros2 run``); false: a manager
+        (``hls run``, the launch file's supervisor) drives its lifecycle transitions.
     """
 
     mode: str = "lockstep"
@@ -95,6 +98,7 @@ class SimSettings:
     realtime_priority: int = 0
     loop_qos: str = "auto"
     publish_clock: bool = True
+    autostart: bool = True
 
     def __post_init__(self) -> None:
         if self.loop_qos not in LOOP_QOS_CHOICES:
@@ -107,7 +111,7 @@ class SimSettings:
             raise PlantParameterError("mode", f"must be one of {MODES}, got {self.mode!r}")
         if self.executor not in EXECUTORS:
             raise PlantParameterError("executor", f"must be one of {EXECUTORS}, got {self.executor!r}")
-        for name in ("start_paused", "lockstep_republish", "publish_clock"):
+        for name in ("start_paused", "lockstep_republish", "publish_clock", "autostart"):
             if not isinstance(getattr(self, name), bool):
                 raise PlantParameterError(name, f"must be a bool, got {getattr(self, name)!r}")
         command_timeout = _finite_number("command_timeout_s", self.command_timeout_s)
@@ -129,7 +133,7 @@ class SimSettings:
         """Build from the flattened parameters (missing names take the defaults)."""
         names = ("mode", "start_paused", "stop_time_s", "lockstep_timeout_s",
                  "lockstep_republish", "command_timeout_s", "diagnostics_period_s", "executor",
-                 "realtime_priority", "loop_qos", "publish_clock")
+                 "realtime_priority", "loop_qos", "publish_clock", "autostart")
         return cls(**{name: flat[name] for name in names if name in flat})
 
     def stop_step(self, control_period_s: float) -> int:

@@ -7,6 +7,8 @@
     mode: lockstep              # lockstep | realtime (read-only after start)
     control_period_s: 1.0e-4    # Ts; measurement k at t_k = k*Ts (read-only after start)
     substeps: 10                # integration sub-steps per control period (h = Ts/substeps <= M/Fv)
+    autostart: true             # configure and activate at start (ros2 run); false: a lifecycle
+                                # manager (hls run, the launch file) drives the transitions
     start_paused: false         # wait for ~/pause(false) before the first measurement
     stop_time_s: 0.0            # 0 = run forever; else stop after round(stop_time_s/Ts) steps
     lockstep_timeout_s: 1.0     # wall time without a command before a timeout is reported

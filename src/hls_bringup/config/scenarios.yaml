@@ -10,16 +10,17 @@ nodes:
   - {package: hls_controller, executable: reference_node, name: reference_node}
   - {package: hls_tools, executable: recorder, name: recorder}
 
-# Applied to every run: sim time where a node keeps time, a lockstep simulator that waits
-# for the runner's go (so that no message is published before every subscriber is matched),
+# Applied to every run: sim time where a node keeps time, a lockstep simulator and a
+# controller whose lifecycle the runner drives (autostart: false; the simulator's activation
+# is the go, once every subscriber is matched, and the controller activates with its gains),
 # and frequent recorder counts (the runner stops the publishers only once the bag holds
 # every step). The design node and the reference node keep no time, so they are spared the
 # 10 kHz /clock: the reference node publishes its trajectory once, its point times taken
 # from the profile, not from a clock (a streaming reference, output: stream, follows /clock
 # by its own subscription; only a stream with publish_period_s > 0 needs use_sim_time: true).
 common:
-  ballscrew_sim: {mode: lockstep, start_paused: true, lockstep_republish: false}
-  hls_controller: {use_sim_time: true}
+  ballscrew_sim: {mode: lockstep, autostart: false, lockstep_republish: false}
+  hls_controller: {use_sim_time: true, autostart: false}
   recorder: {use_sim_time: true, diagnostics_period_s: 0.2}
 
 cases:

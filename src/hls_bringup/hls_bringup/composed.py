@@ -226,10 +226,29 @@ class ComposedGraph:
             self.executor.spin_once(timeout_sec=timeout_sec)
 
     # -- readiness ----------------------------------------------------------------------
+    def configure(self) -> None:
+        """Configure the simulator and the controller (lifecycle), as ``hls run`` does.
+
+        Raises
+        ------
+        ComposedError
+            A node refused to configure.
+        """
+        from rclpy.lifecycle import TransitionCallbackReturn
+
+        for node in (self.sim, self.controller):
+            if node.lifecycle_state == "unconfigured":
+                if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                    raise ComposedError(f"{node.get_fully_qualified_name()}: configure failed")
+
     def missing(self) -> List[str]:
-        """What still keeps the run from starting (empty when it can start)."""
+        """What still keeps the run from starting (empty when it can start); activates the
+        controller once it has gains (it refuses before)."""
+        controller = self.controller
+        if not controller.active and controller.runtime.has_gains:
+            controller.trigger_activate()
         return start_blockers(self.sim, design_served=self.design.revision >= 1,
-                              controller_has_gains=self.controller.runtime.has_gains,
+                              controller_has_gains=controller.active,
                               recorder=self.recorder is not None)
 
     def wait_ready(self, timeout_s: float = 30.0, settle_s: float = 0.3) -> float:
@@ -240,6 +259,7 @@ class ComposedGraph:
         ComposedError
             Not ready after ``timeout_s``; the message lists what is missing.
         """
+        self.configure()
         return wait_until_ready(lambda: self.executor.spin_once(timeout_sec=0.02), self.missing,
                                 timeout_s, settle_s, ComposedError)
 
@@ -301,6 +321,8 @@ class ComposedGraph:
         try:
             with stop:
                 freeze_start_up_heap()
+                if not sim.active:
+                    sim.trigger_activate()  # the go: the lifecycle's activation
                 sim.set_paused(False)
                 while not done.done() and self.context.ok():
                     executor.spin_until_future_complete(done, timeout_sec=1.0)

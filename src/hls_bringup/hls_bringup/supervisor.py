@@ -1,9 +1,12 @@
 """Start and finish one lockstep experiment: the logic shared by ``hls run`` and the launch file.
 
-The lockstep simulator starts paused. The supervisor waits until the graph is wired (the
-design is served, the controller has gains, every topic with a publisher has the recorder
-among its subscribers), resumes the simulator, shows progress from the simulator's
-diagnostics, and returns when the simulator reports that the scenario has finished.
+The simulators and the controllers are lifecycle nodes started with ``autostart: false``.
+The supervisor drives them as a manager does (:mod:`hls_bringup.lifecycle`): it configures
+them, waits until the graph is wired (the design is served, every controller accepted its
+activation, which it refuses until it has gains, and every topic with a publisher has the
+recorder among its subscribers), activates the simulators (the start of the run), shows
+progress from the simulators' diagnostics, returns when they report that the scenario has
+finished, and deactivates the controllers (0 A) and the simulators at the end.
 """
 from __future__ import annotations
 
@@ -17,10 +20,10 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.srv import GetParameters
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from std_srvs.srv import SetBool
 
 from hls_common import topics
 
+from .lifecycle import STATE_ACTIVE, STATE_INACTIVE, STATE_UNCONFIGURED, LifecycleClient
 from .readiness import (PER_STEP_TOPICS, RECORDED_TOPICS, GraphNodeNames, per_step_topics,
                         start_blockers, wait_until_ready)
 from .run_record import RunProgress
@@ -57,11 +60,12 @@ class GraphSupervisor(Node):
         #: The slowest axis: its steps and sim time; finished when every simulator is.
         self.progress = RunProgress()
         self._axis_progress = {axis.namespace: RunProgress() for axis in self.axes}
-        self._has_gains = {axis.namespace: False for axis in self.axes}
+        self._lifecycle = {axis.namespace: {role: LifecycleClient(self, axis.fqn(role))
+                                            for role in ("sim", "controller")}
+                           for axis in self.axes}
+        self._controller_active = {axis.namespace: False for axis in self.axes}
         #: Per-topic message counts the recorder reports in its diagnostics.
         self.recorded_counts: Dict[str, int] = {}
-        self._pause = {axis.namespace: self.create_client(SetBool, f"{axis.fqn('sim')}/pause")
-                       for axis in self.axes}
         self._design_params = {
             axis.namespace: self.create_client(GetParameters, f"{axis.fqn('design')}/get_parameters")
             for axis in self.axes}
@@ -70,8 +74,46 @@ class GraphSupervisor(Node):
 
     @property
     def controller_has_gains(self) -> bool:
-        """From the controllers' diagnostics: True once every one runs on gains."""
-        return all(self._has_gains.values())
+        """Every controller is active (a controller accepts its activation only with gains)."""
+        return all(self._controller_active.values())
+
+    # -- lifecycle ----------------------------------------------------------------------
+    def configure(self, timeout_s: float = 30.0) -> None:
+        """Configure every simulator and controller (parameters validated, gains requested).
+
+        Raises
+        ------
+        SupervisorError
+            A node's lifecycle services did not appear, or a node refused to configure.
+        """
+        deadline = time.monotonic() + timeout_s
+        for axis in self.axes:
+            for role, client in self._lifecycle[axis.namespace].items():
+                while not client.ready():
+                    if time.monotonic() > deadline:
+                        raise SupervisorError(f"{client.target}: no lifecycle services after "
+                                              f"{timeout_s:.0f} s")
+                    rclpy.spin_once(self, timeout_sec=0.05)
+                if client.state() == STATE_UNCONFIGURED and not client.change("configure"):
+                    raise SupervisorError(f"{client.target}: configure failed (see its log)")
+
+    def _activate_controllers(self) -> None:
+        """Ask each inactive controller to activate; it refuses until it has gains."""
+        for axis in self.axes:
+            client = self._lifecycle[axis.namespace]["controller"]
+            state = client.state()
+            if state == STATE_INACTIVE:
+                client.change("activate")
+                state = client.state()
+            self._controller_active[axis.namespace] = state == STATE_ACTIVE
+
+    def finish(self) -> None:
+        """Deactivate the controllers (0 A) and the simulators (the plant held)."""
+        for axis in self.axes:
+            for role in ("controller", "sim"):
+                client = self._lifecycle[axis.namespace][role]
+                if client.state() == STATE_ACTIVE:
+                    client.change("deactivate")
 
     # -- graph checks -------------------------------------------------------------------
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
@@ -86,7 +128,7 @@ class GraphSupervisor(Node):
                         except ValueError:
                             pass
             for axis in self.axes:
-                if name.startswith(f"{axis.fqn('sim')}:"):
+                if name.startswith(f"{axis.fqn('sim')}:"):  # progress, from the values
                     progress = self._axis_progress[axis.namespace]
                     values = _diag_values(status)
                     try:
@@ -97,10 +139,6 @@ class GraphSupervisor(Node):
                     if "finished" in status.message.lower():
                         progress.finished = True
                     self._aggregate()
-                elif name.startswith(f"{axis.fqn('controller')}:"):
-                    values = _diag_values(status)
-                    if "has_gains" in values:
-                        self._has_gains[axis.namespace] = values["has_gains"] == "true"
             # rclpy delivers the byte-typed `level` as a one-byte bytes object.
             level = status.level[0] if isinstance(status.level, bytes) else int(status.level)
             if level >= 2:  # ERROR
@@ -163,31 +201,31 @@ class GraphSupervisor(Node):
     def missing(self) -> List[str]:
         """What still keeps the run from starting (:func:`~hls_bringup.readiness.start_blockers`,
         and the simulator's pause service)."""
+        self._activate_controllers()
         missing = start_blockers(
             self, design_served=all(self.design_revision(axis) is not None for axis in self.axes),
             controller_has_gains=self.controller_has_gains,
             names=self.axes,
             recorder=self.recorder)
         for axis in self.axes:
-            if not self._pause[axis.namespace].service_is_ready():
-                missing.append(f"{axis.fqn('sim')}/pause service not available")
+            sim = self._lifecycle[axis.namespace]["sim"]
+            if sim.state() != STATE_INACTIVE:
+                missing.append(f"{sim.target} is not configured (inactive)")
         return missing
 
     def wait_ready(self, timeout_s: float = 60.0, settle_s: float = 0.5) -> None:
-        """Block until the graph is wired; raise :class:`SupervisorError` with what is missing."""
+        """Configure the managed nodes (:meth:`configure`), then block until the graph is
+        wired; raise :class:`SupervisorError` with what is missing."""
+        self.configure(timeout_s)
         wait_until_ready(lambda: rclpy.spin_once(self, timeout_sec=0.05), self.missing,
                          timeout_s, settle_s, SupervisorError)
 
     def resume(self, timeout_s: float = 10.0) -> None:
-        """Resume every axis's simulator (the first axis, the clock owner, last)."""
-        futures = [(axis, self._pause[axis.namespace].call_async(SetBool.Request(data=False)))
-                   for axis in reversed(self.axes)]
-        for axis, future in futures:
-            rclpy.spin_until_future_complete(self, future, timeout_sec=timeout_s)
-            if not future.done() or future.result() is None or not future.result().success:
-                raise SupervisorError(
-                    f"{axis.fqn('sim')}/pause(false) failed: "
-                    f"{future.result().message if future.done() and future.result() else 'no answer'}")
+        """Activate every simulator: the run starts (the first axis, the clock owner, last)."""
+        for axis in reversed(self.axes):
+            sim = self._lifecycle[axis.namespace]["sim"]
+            if not sim.change("activate", timeout_s):
+                raise SupervisorError(f"{sim.target}: activate failed (see its log)")
 
     def wait_finished(self, duration_s: float, stall_timeout_s: float = 30.0,
                       show_progress: bool = True, alive=lambda: None) -> RunProgress:
@@ -265,10 +303,12 @@ def main(argv: Optional[List[str]] = None) -> int:
     rclpy.init(args=["supervisor", *ros_args])
     node = GraphSupervisor([GraphNodeNames(namespace=ns) for ns in namespaces])
     try:
+        node.configure(args.ready_timeout)
         node.wait_ready(args.ready_timeout)
         node.resume()
         progress = node.wait_finished(args.duration)
         node.wait_recorded(progress.steps)
+        node.finish()
         node.get_logger().info(f"scenario finished: {progress.steps} steps, t = {progress.sim_time_s:.4f} s")
         return 0
     except SupervisorError as exc:

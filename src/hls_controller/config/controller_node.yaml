@@ -13,6 +13,9 @@
     #   design_json  controller_discrete of a design file written by `hls design --json`
     #   pid          the PID baseline tuned by the pid.* rule below
     gains_source: design_node
+    # Configure at start and activate with the first gains (ros2 run); false: a lifecycle
+    # manager (hls run, the launch file) drives the transitions. Fixed once the node runs.
+    autostart: true
     # The controller's period Ts [s]: the simulator's (or drive's) control_period_s. Gains
     # discretised for another sample time are refused from any source (0 A without gains),
     # and measurement stamps that do not come every Ts raise an ERROR diagnostic.

@@ -35,7 +35,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterEvent, SetParametersResult
 from rcl_interfaces.srv import GetParameters
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.qos import qos_profile_parameter_events
 from sensor_msgs.msg import JointState
@@ -68,7 +68,8 @@ from .trajectory import ReferenceTrajectory, TrajectoryError
 __all__ = ["ControllerNode", "main"]
 
 #: Parameters that only take effect at start-up.
-_FIXED_AFTER_START = ("realtime_priority", "loop_qos", "executor", "control_period_s")
+_FIXED_AFTER_START = ("realtime_priority", "loop_qos", "executor", "control_period_s",
+                      "autostart")
 #: The standalone gains (gains_source: parameters) have no defaults: their types and words.
 _GAIN_PARAMETER_TYPES = {**{f"controller.{m}": Parameter.Type.DOUBLE_ARRAY for m in "abcd"},
                          **{f"controller.n_{k}": Parameter.Type.INTEGER
@@ -82,7 +83,7 @@ _GAIN_PARAMETER_DESCRIPTIONS = {
     "controller.sample_time": "standalone gains (gains_source: parameters): their sample time [s]"}
 
 
-class ControllerNode(Node):
+class ControllerNode(LifecycleNode):
     """The controller node (see the module docstring).
 
     Parameters
@@ -170,7 +171,11 @@ class ControllerNode(Node):
         self._watchdog_armed_wall: Optional[float] = None
         self._window = _Window()
 
-        self._acquire_gains()
+        # Lifecycle, as a ros2_control controller: unconfigured, it answers nothing;
+        # configured, it acquires gains and answers every measurement with 0 A; active
+        # (only with gains), it runs the loop; deactivated, it commands 0 A and holds.
+        self._configured = False
+        self._active = False
         self._retry_timer = self.create_timer(cfg.gains_retry_period_s, self._retry_gains,
                                               clock=self._wall)
         self._diagnostics_timer = self.create_timer(cfg.diagnostics_period_s,
@@ -183,7 +188,86 @@ class ControllerNode(Node):
             f"anti-windup {cfg.options.anti_windup}, feed-forward "
             f"{'on' if cfg.options.feedforward.enabled else 'off'}, watchdog "
             f"{self._watchdog_state()}")
+        self._autostart = bool(self.get_parameter("autostart").value)
+        self._configuring = False
+        if self._autostart:
+            # `ros2 run` without a lifecycle manager: configure at once, activate with gains.
+            self.trigger_configure()
+            self._activate_when_ready()
 
+    # -- lifecycle ------------------------------------------------------------------------
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Validate the parameters in force and start acquiring gains."""
+        try:
+            self._config = ControllerNodeConfig.from_params(self._values())
+        except (ControllerError, HlsError) as exc:
+            self.get_logger().error(f"configure: {exc}")
+            return TransitionCallbackReturn.FAILURE
+        self._configured = True
+        self._configuring = True  # gains found at once are activated after the transition
+        try:
+            self._acquire_gains()
+        finally:
+            self._configuring = False
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Run the loop; refused (stays inactive) while there are no gains."""
+        if self._runtime.gains is None:
+            self.get_logger().warning(f"activate: no gains yet ({self._gains.problem}); "
+                                      "staying inactive at 0 A")
+            return TransitionCallbackReturn.FAILURE
+        if self._runtime.counters.updates > 0:
+            self._runtime.initialise_command(0.0)  # bumpless from the 0 A it held
+        self._active = True
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """0 A at once, and 0 A for every measurement until activated again."""
+        self._active = False
+        self._publish_hold_command(self.get_clock().now().to_msg())
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Back to unconfigured: the gains are dropped; nothing is answered."""
+        self._active = self._configured = False
+        self._request_future = None
+        cfg = self._config
+        self._runtime = ControllerRuntime(cfg.options, cfg.travel_min_m, cfg.travel_max_m,
+                                          cfg.use_reference_velocity, cfg.bumpless,
+                                          control_period_s=cfg.control_period_s)
+        self._gains = GainsAcquisition(cfg, namespace=self.get_namespace())
+        self._watchdog_armed_wall = None
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        if self._configured:
+            self._publish_hold_command(self.get_clock().now().to_msg())
+        self._active = self._configured = False
+        return TransitionCallbackReturn.SUCCESS
+
+    @property
+    def lifecycle_state(self) -> str:
+        """``'unconfigured'``, ``'inactive'``, ``'active'`` or ``'finalized'``
+        (what GetState answers)."""
+        return self._state_machine.current_state[1]
+
+    @property
+    def active(self) -> bool:
+        """The lifecycle state is active (the loop runs)."""
+        return self._active
+
+    def _activate_when_ready(self) -> None:
+        """autostart: activate as soon as the first gains are in force."""
+        if (self._autostart and self._configured and not self._configuring and not self._active
+                and self._runtime.gains is not None):
+            self.trigger_activate()
+
+    def _publish_hold_command(self, stamp) -> None:
+        out = self._command
+        out.header.stamp = stamp
+        out.current_a = 0.0
+        self._command_pub.publish(out)
     # -- parameters ---------------------------------------------------------------------
     def _values(self) -> Dict[str, Any]:
         return {name: self.get_parameter(name).value for name in self._names}
@@ -234,7 +318,7 @@ class ControllerNode(Node):
             config.pid_rule != old.pid_rule or config.pid_crossover_rad_s != old.pid_crossover_rad_s)
         own_gains_changed = (config.gains_source == "parameters"
                              and bool(names & set(CONTROLLER_GAIN_PARAMETERS)))
-        if source_changed or pid_changed or own_gains_changed:
+        if (source_changed or pid_changed or own_gains_changed) and self._configured:
             self._acquire_gains()
 
     # -- gains (the rules are hls_controller.gains_acquisition's) -------------------------
@@ -296,6 +380,7 @@ class ControllerNode(Node):
         if self._watchdog_armed_wall is None:
             self._watchdog_armed_wall = time.perf_counter()
         self._publish_record()
+        self._activate_when_ready()
         self._execute(self._gains.after_apply(gains, None, self._runtime.gains,
                                               while_running=running))
 
@@ -308,6 +393,8 @@ class ControllerNode(Node):
             self._values(), self._runtime.gains, self.get_clock().now().to_msg()))
 
     def _retry_gains(self) -> None:
+        if not self._configured:
+            return
         self._execute(self._gains.on_timer(time.monotonic(), self._runtime.gains,
                                            service_ready=self._service_ready(),
                                            design_node_present=self._design_node_present))
@@ -320,6 +407,8 @@ class ControllerNode(Node):
                    for node, ns in self.get_node_names_and_namespaces())
 
     def _on_parameter_event(self, event: ParameterEvent) -> None:
+        if not self._configured:
+            return
         names = [p.name for p in list(event.new_parameters) + list(event.changed_parameters)]
         self._execute(self._gains.on_parameter_event(event.node, names, self._runtime.gains,
                                                      service_ready=self._service_ready(),
@@ -327,6 +416,10 @@ class ControllerNode(Node):
 
     # -- topics -------------------------------------------------------------------------
     def _on_measurement(self, msg: JointState) -> None:
+        if not self._active:
+            if self._configured:
+                self._publish_hold_command(msg.header.stamp)  # inactive: 0 A, holding
+            return
         start = time.perf_counter()
         if self._watchdog_tripped:
             self._watchdog_tripped = False
@@ -440,7 +533,7 @@ class ControllerNode(Node):
         armed = self._watchdog_armed_wall
         # Without gains the controller commands 0 A already: a gap then (a simulator starved
         # while the design node computes, at start) has nothing to stop.
-        if (self._watchdog_tripped or last is None or armed is None
+        if (self._watchdog_tripped or last is None or armed is None or not self._active
                 or not self._watchdog_enabled() or self._runtime.gains is None):
             return
         silence = time.perf_counter() - max(last, armed)
