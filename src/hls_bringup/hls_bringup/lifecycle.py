@@ -4,7 +4,7 @@ The simulator and the controller are lifecycle nodes (``rclpy.lifecycle``), like
 hardware components and controllers. ``hls run`` and the launch file's supervisor start them
 with ``autostart: false`` and drive them: configure (parameters validated, the controller
 acquires its gains), activate the controllers (refused until they have gains), activate the
-simulators (the start of the run), and deactivate both at the end (0 A, the plant held).
+simulators (the start of the run), and deactivate the simulators at the end (the plant held).
 """
 from __future__ import annotations
 

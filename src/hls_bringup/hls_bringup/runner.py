@@ -137,7 +137,7 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
                                             show_progress=show_progress, alive=check_alive)
         t_done = time.monotonic()
         summary["recorded_counts"] = supervisor.wait_recorded(progress.steps)
-        supervisor.finish()  # controllers to 0 A, simulators held, before the stop
+        supervisor.finish()  # the simulators deactivated (held) before the stop
         record_timing(summary, progress.steps, progress.sim_time_s, t_start, t_go, t_done,
                       progress.errors)
     except (SupervisorError, GraphError) as exc:

@@ -6,7 +6,7 @@ them, waits until the graph is wired (the design is served, every controller acc
 activation, which it refuses until it has gains, and every topic with a publisher has the
 recorder among its subscribers), activates the simulators (the start of the run), shows
 progress from the simulators' diagnostics, returns when they report that the scenario has
-finished, and deactivates the controllers (0 A) and the simulators at the end.
+finished, and deactivates the simulators at the end.
 """
 from __future__ import annotations
 
@@ -108,12 +108,16 @@ class GraphSupervisor(Node):
             self._controller_active[axis.namespace] = state == STATE_ACTIVE
 
     def finish(self) -> None:
-        """Deactivate the controllers (0 A) and the simulators (the plant held)."""
+        """Deactivate the simulators: the loop stops, the plant is held.
+
+        The controllers stay active until their processes stop: a deactivated controller
+        publishes 0 A at once, a command that answers no measurement, and a run's bag holds
+        exactly one command per measurement (what replay and the regression tests count).
+        """
         for axis in self.axes:
-            for role in ("controller", "sim"):
-                client = self._lifecycle[axis.namespace][role]
-                if client.state() == STATE_ACTIVE:
-                    client.change("deactivate")
+            client = self._lifecycle[axis.namespace]["sim"]
+            if client.state() == STATE_ACTIVE:
+                client.change("deactivate")
 
     # -- graph checks -------------------------------------------------------------------
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:

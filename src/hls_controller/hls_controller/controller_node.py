@@ -263,6 +263,28 @@ class ControllerNode(LifecycleNode):
                 and self._runtime.gains is not None):
             self.trigger_activate()
 
+    def _hold_answer(self, msg: JointState) -> None:
+        """Inactive (configured, or deactivated): 0 A for the measurement, and a state that
+        says so (design revision -1 without gains), so that a bag shows the wait."""
+        start = time.perf_counter()
+        self._publish_hold_command(msg.header.stamp)
+        position = msg.position[0] if msg.position else math.nan
+        velocity = msg.velocity[0] if msg.velocity else math.nan
+        reference = self._runtime.reference_m
+        state = self._state_msg
+        state.header.stamp = msg.header.stamp
+        state.reference_m = math.nan if reference is None else reference
+        state.reference_velocity_m_s = 0.0
+        state.feedback_position_m, state.feedback_velocity_m_s = position, velocity
+        state.position_error_m = state.reference_m - position
+        state.velocity_error_m_s = -velocity
+        state.command_unsaturated_a = state.command_a = state.feedforward_a = 0.0
+        state.saturated = False
+        gains = self._runtime.gains
+        state.design_revision = -1 if gains is None else int(gains.revision)
+        state.compute_time_s = time.perf_counter() - start
+        self._state_pub.publish(state)
+
     def _publish_hold_command(self, stamp) -> None:
         out = self._command
         out.header.stamp = stamp
@@ -418,7 +440,7 @@ class ControllerNode(LifecycleNode):
     def _on_measurement(self, msg: JointState) -> None:
         if not self._active:
             if self._configured:
-                self._publish_hold_command(msg.header.stamp)  # inactive: 0 A, holding
+                self._hold_answer(msg)  # inactive: 0 A, holding
             return
         start = time.perf_counter()
         if self._watchdog_tripped:
