@@ -60,20 +60,8 @@ def _refine(function: Callable[[float], float], lo: float, hi: float) -> float:
 
 
 def loop_margins(loop: Callable[[np.ndarray], np.ndarray], omega: np.ndarray) -> LoopMargins:
-    """Gain/phase margins and crossover of ``L`` from a grid scan refined by root finding.
-
-    Sign changes of ``log|L|`` (gain crossovers) and of ``Im L`` with ``Re L < 0`` (phase
-    crossovers) are located on ``omega`` and refined with Brent's method. For a discrete
-    loop whose grid ends at the Nyquist frequency, a negative real ``L`` there counts as a
-    phase crossover.
-
-    Parameters
-    ----------
-    loop : callable
-        ``omega (k,) -> L (k,)`` complex, e.g. from :func:`loop_gain_function`.
-    omega : ndarray, shape (k,)
-        Increasing grid [rad/s].
-    """
+    """The former :func:`hls_design.analysis.loop_margins` (same parameters and result):
+    each crossing of the grid scan refined on its own with Brent's method."""
     omega = np.asarray(omega, dtype=float)
     values = loop(omega)
     log_omega = np.log(omega)

@@ -35,7 +35,7 @@ def test_a_user_file_beats_the_case_and_the_scenario_but_not_what_the_run_needs(
     assert _effective(graph.node("design_node"), tmp_path)["weight.preset"] == "eq9"
     sim = _effective(graph.node("ballscrew_sim"), tmp_path)
     assert sim["friction.static_n"] == 120.0
-    assert sim["mode"] == "lockstep" and sim["start_paused"] is True
+    assert sim["mode"] == "lockstep" and sim["autostart"] is False
     assert graph.warnings == [f"{mine}: /ballscrew/ballscrew_sim.mode = 'realtime' is fixed by "
                               "hls run to 'lockstep'; the run uses 'lockstep'"]
 

@@ -33,7 +33,7 @@ SIM_FORBIDDEN = ("hls_controller", "hls_design", "control", "slycot", "hls_tools
 
 #: Modules that are ROS shells (nodes and ROS plumbing); every other module is functional core.
 ROS_SHELLS = {
-    "hls_common": {"qos", "executors", "node_main"},
+    "hls_common": {"qos", "executors", "node_main", "managed_node"},
     "hls_design": {"design_node"},
     "ballscrew_sim": {"sim_node"},
     "hls_controller": {"controller_node", "reference_node"},

@@ -38,7 +38,7 @@ from typing import Any, Dict, List, Optional, Union
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from rosgraph_msgs.msg import Clock
 from hls_interfaces.msg import CurrentCommand, PlantState
 from sensor_msgs.msg import JointState
@@ -51,6 +51,7 @@ from ballscrew_sim.simulator import Outcome, SimSettings, SimulatorCore
 from hls_common import topics
 from hls_common.errors import HlsError
 from hls_common.executors import EXECUTOR_ENV, take_pending
+from hls_common.managed_node import ManagedNode
 from hls_common.node_main import refuse_unknown_overrides
 from hls_common.parameters import declare_parameters, parameter_comments
 from hls_common.qos import loop_publisher_qos, loop_subscription_qos
@@ -75,7 +76,7 @@ def _joint_state() -> JointState:
     return message
 
 
-class SimNode(LifecycleNode):
+class SimNode(ManagedNode):
     """The ball-screw simulator node.
 
     Parameters
@@ -196,17 +197,6 @@ class SimNode(LifecycleNode):
         self._active = False
         self._core.set_paused(True)
         return TransitionCallbackReturn.SUCCESS
-
-    @property
-    def lifecycle_state(self) -> str:
-        """``'unconfigured'``, ``'inactive'``, ``'active'`` or ``'finalized'``
-        (what GetState answers)."""
-        return self._state_machine.current_state[1]
-
-    @property
-    def active(self) -> bool:
-        """The lifecycle state is active (the loop may step)."""
-        return self._active
 
     def _set_effective_pause(self) -> None:
         """Paused = inactive or ~/pause(true); resuming waits for matched subscribers."""

@@ -35,7 +35,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterEvent, SetParametersResult
 from rcl_interfaces.srv import GetParameters
 from rclpy.clock import Clock, ClockType
-from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.qos import qos_profile_parameter_events
 from sensor_msgs.msg import JointState
@@ -47,6 +47,7 @@ from trajectory_msgs.msg import JointTrajectory
 from hls_common import topics
 from hls_common.errors import HlsError
 from hls_common.executors import take_pending
+from hls_common.managed_node import ManagedNode
 from hls_common.node_main import refuse_unknown_overrides
 from hls_common.parameters import declare_parameters, parameter_comments
 from hls_common.qos import DATA_QOS, LATCHED_QOS, loop_publisher_qos, loop_subscription_qos
@@ -83,7 +84,7 @@ _GAIN_PARAMETER_DESCRIPTIONS = {
     "controller.sample_time": "standalone gains (gains_source: parameters): their sample time [s]"}
 
 
-class ControllerNode(LifecycleNode):
+class ControllerNode(ManagedNode):
     """The controller node (see the module docstring).
 
     Parameters
@@ -245,17 +246,6 @@ class ControllerNode(LifecycleNode):
             self._publish_hold_command(self.get_clock().now().to_msg())
         self._active = self._configured = False
         return TransitionCallbackReturn.SUCCESS
-
-    @property
-    def lifecycle_state(self) -> str:
-        """``'unconfigured'``, ``'inactive'``, ``'active'`` or ``'finalized'``
-        (what GetState answers)."""
-        return self._state_machine.current_state[1]
-
-    @property
-    def active(self) -> bool:
-        """The lifecycle state is active (the loop runs)."""
-        return self._active
 
     def _activate_when_ready(self) -> None:
         """autostart: activate as soon as the first gains are in force."""
