@@ -31,6 +31,11 @@ from .run_record import RunProgress
 __all__ = ["SupervisorError", "GraphSupervisor", "main", "RECORDED_TOPICS", "PER_STEP_TOPICS"]
 
 
+#: Wall time between two activation requests to a controller still waiting for gains [s]
+#: (each refused request is two transition events on the controller's transition_event).
+ACTIVATION_RETRY_S = 0.25
+
+
 class SupervisorError(RuntimeError):
     """The graph did not come up, or the run did not finish."""
 
@@ -64,6 +69,7 @@ class GraphSupervisor(Node):
                                             for role in ("sim", "controller")}
                            for axis in self.axes}
         self._controller_active = {axis.namespace: False for axis in self.axes}
+        self._next_activation: Dict[str, float] = {}
         #: Per-topic message counts the recorder reports in its diagnostics.
         self.recorded_counts: Dict[str, int] = {}
         self._design_params = {
@@ -98,11 +104,14 @@ class GraphSupervisor(Node):
                     raise SupervisorError(f"{client.target}: configure failed (see its log)")
 
     def _activate_controllers(self) -> None:
-        """Ask each inactive controller to activate; it refuses until it has gains."""
+        """Ask each inactive controller to activate, at most every
+        :data:`ACTIVATION_RETRY_S`; it refuses until it has gains."""
+        now = time.monotonic()
         for axis in self.axes:
             client = self._lifecycle[axis.namespace]["controller"]
             state = client.state()
-            if state == STATE_INACTIVE:
+            if state == STATE_INACTIVE and now >= self._next_activation.get(axis.namespace, 0.0):
+                self._next_activation[axis.namespace] = now + ACTIVATION_RETRY_S
                 client.change("activate")
                 state = client.state()
             self._controller_active[axis.namespace] = state == STATE_ACTIVE
