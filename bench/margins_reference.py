@@ -18,7 +18,8 @@ from scipy.optimize import brentq
 
 import control as ct
 
-from hls_design.analysis import LoopMargins, frequency_response, margins_from_crossings
+from hls_design.analysis import (LoopMargins, frequency_response, margins_from_crossings,
+                                 siso_loop_sample_time)
 
 __all__ = ["loop_margins", "loop_gain_function"]
 
@@ -32,9 +33,7 @@ def loop_gain_function(controller: ct.StateSpace, plant: ct.StateSpace,
     callable
         ``omega (k,) -> L (k,)`` complex.
     """
-    if controller.noutputs != 1 or plant.ninputs != 1:
-        raise ValueError("loop margins are defined here for a single plant input")
-    dt = controller.dt or 0
+    dt = siso_loop_sample_time(controller, plant)
 
     def gain(omega: np.ndarray) -> np.ndarray:
         omega = np.atleast_1d(np.asarray(omega, dtype=float))

@@ -23,6 +23,7 @@ __all__ = [
     "ncf_margin",
     "frequency_response",
     "margins_from_crossings",
+    "siso_loop_sample_time",
     "LoopMargins",
     "loop_margins",
     "loop_gain_function",
@@ -238,6 +239,19 @@ def _response_evaluator(system: ct.StateSpace) -> Callable[[np.ndarray], np.ndar
     return response
 
 
+def siso_loop_sample_time(controller: ct.StateSpace, plant: ct.StateSpace) -> float:
+    """The sample time of the loop ``C P`` broken at the single plant input (0: continuous).
+
+    Raises
+    ------
+    ValueError
+        The controller has several outputs or the plant several inputs.
+    """
+    if controller.noutputs != 1 or plant.ninputs != 1:
+        raise ValueError("loop margins are defined here for a single plant input")
+    return controller.dt or 0
+
+
 def loop_gain_function(controller: ct.StateSpace, plant: ct.StateSpace,
                        delay_samples: int = 0) -> Callable[[np.ndarray], np.ndarray]:
     """SISO loop gain ``L(ω) = C P`` (broken at the plant input), optionally delayed.
@@ -250,9 +264,7 @@ def loop_gain_function(controller: ct.StateSpace, plant: ct.StateSpace,
     callable
         ``omega (k,) -> L (k,)`` complex.
     """
-    if controller.noutputs != 1 or plant.ninputs != 1:
-        raise ValueError("loop margins are defined here for a single plant input")
-    dt = controller.dt or 0
+    dt = siso_loop_sample_time(controller, plant)
     controller_response = _response_evaluator(controller)
     plant_response = _response_evaluator(plant)
 
