@@ -39,6 +39,13 @@ def _write_spec(path: Path, trials: int, **extra) -> Path:
 
 
 def _rows(out: Path):
+    # The tune replaces trials.parquet atomically, but pyarrow stats the file before it
+    # reads it: a replacement in between reads as a short file. Read again.
+    for _ in range(20):
+        try:
+            return pq.read_table(out / "trials.parquet").to_pylist()
+        except OSError:
+            time.sleep(0.05)
     return pq.read_table(out / "trials.parquet").to_pylist()
 
 
@@ -104,8 +111,11 @@ def test_a_killed_tune_resumes_and_asks_the_interrupted_designs_again(tmp_path):
     interrupted = [r for r in rows if r["error"] == INTERRUPTED]
     counted = [r for r in rows if r["error"] != INTERRUPTED]
     assert len(counted) == 10
-    # Each interrupted design was asked again, as a later trial with the same values.
+    # Each interrupted design was asked again, as a later trial with the same values; a
+    # trial killed before its values were sampled had no design to ask again.
     for row in interrupted:
+        if row["value.gamma_factor"] is None:
+            continue
         again = [r for r in counted if r["trial"] > row["trial"]
                  and r["value.gamma_factor"] == row["value.gamma_factor"]]
         assert again, row

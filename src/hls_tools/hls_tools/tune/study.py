@@ -166,8 +166,12 @@ def run_study(spec: TuneSpec, factory: CaseFactory, directory: Path, client: Any
     start = time.perf_counter()
     study = open_study(directory, spec)
     before = [t for t in study.get_trials(deepcopy=False) if _counted(t)]
+    names = {t.name for t in spec.tunables}
     for stale in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
-        study.enqueue_trial(stale.params, skip_if_exists=False)
+        # A tune killed between a trial's creation and its sampled values leaves a trial
+        # with no design (or part of one) in the journal: nothing to ask again.
+        if names <= set(stale.params):
+            study.enqueue_trial(stale.params, skip_if_exists=False)
         study._storage.set_trial_user_attr(stale._trial_id, "error", INTERRUPTED)
         study.tell(stale.number, state=optuna.trial.TrialState.FAIL)
     todo = max(spec.trials - len(before), 0)
