@@ -215,8 +215,9 @@ class ControllerNode(ManagedNode):
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Run the loop; refused (stays inactive) while there are no gains."""
         if self._runtime.gains is None:
-            self.get_logger().warning(f"activate: no gains yet ({self._gains.problem}); "
-                                      "staying inactive at 0 A")
+            # A manager asks again until the gains are in: a wait, not a fault.
+            self.get_logger().info(f"activate: no gains yet ({self._gains.problem}); "
+                                   "staying inactive at 0 A", throttle_duration_sec=2.0)
             return TransitionCallbackReturn.FAILURE
         if self._runtime.counters.updates > 0:
             self._runtime.initialise_command(0.0)  # bumpless from the 0 A it held
