@@ -98,6 +98,8 @@ class Probe:
     node: Any
     executor: Any
     commands: List[Tuple[float, float]] = field(default_factory=list)
+    #: Header stamp [s] of each command: the measurement it answers.
+    command_stamps: List[float] = field(default_factory=list)
     measurements: List[Tuple[float, float, float, float]] = field(default_factory=list)
     rows: List[Tuple[float, Dict[str, float]]] = field(default_factory=list)
     statuses: List[Tuple[float, Any]] = field(default_factory=list)
@@ -118,7 +120,7 @@ class Probe:
         probe = cls(node=node, executor=executor)
         now = time.monotonic
         node.create_subscription(CurrentCommand, "/ballscrew/current_command",
-                                 lambda m: probe.commands.append((now(), m.current_a)), DATA_QOS)
+                                 probe._on_command, DATA_QOS)
         node.create_subscription(JointState, "/ballscrew/joint_states", probe._on_measurement,
                                  DATA_QOS)
         node.create_subscription(ControllerState, "/ballscrew/controller_state",
@@ -127,6 +129,10 @@ class Probe:
                                  lambda m: probe.statuses.extend((now(), s) for s in m.status), 100)
         probe.reference_pub = node.create_publisher(Float64, "/ballscrew/reference", DATA_QOS)
         return probe
+
+    def _on_command(self, m) -> None:
+        self.commands.append((time.monotonic(), m.current_a))
+        self.command_stamps.append(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)
 
     def _on_measurement(self, m) -> None:
         first = (lambda values: values[0] if len(values) else math.nan)

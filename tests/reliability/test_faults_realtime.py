@@ -148,8 +148,11 @@ def test_controller_restart_is_bumpless_and_the_simulator_reports_the_gap(
     before = probe.latest_status("/ballscrew/ballscrew_sim")
     first.send_signal(signal.SIGKILL)
     first.wait(5)
-    killed_at = probe.commands[-1][0]
+    # Take what the dead controller had sent before looking at its last command: a probe
+    # scheduled late on a loaded machine still holds commands in its queue.
+    probe.spin_for(0.2)
     last_command = probe.commands[-1][1]
+    last_answered_stamp = probe.command_stamps[-1]
     outage_s = 0.4
     # The outage in the simulator's own time: until it reports a sim time 0.4 s past the
     # last measurement the probe had at the kill (wall receipt times of a probe that may be
@@ -187,9 +190,20 @@ def test_controller_restart_is_bumpless_and_the_simulator_reports_the_gap(
     # gave it during the outage (FIX 1); bumpless here means: it is stopped where it is.
     # The simulator applies 0 A 50 ms after the last command, so the table coasts only a
     # little after the kill (holding the last current would have carried it on).
-    at_kill = [m[2] for m in probe.measurements if m[0] <= killed_at][-1]
+    # Where the table was, and how fast, at the measurement the last command answered (by
+    # its stamp). Applying 0 A after command_timeout_s (the simulator's default)
+    # lets it coast at most that long at that speed; holding the last current would carry
+    # it on for the whole outage (0.4 s, 8x that).
+    at_kill, speed_at_kill = next((m[2], abs(m[3])) for m in reversed(probe.measurements)
+                                  if abs(m[1] - last_answered_stamp) < 0.5 * PERIOD_S)
     coast_m = position_at_restart - at_kill
-    assert abs(coast_m) < 50e-6, f"the table moved {coast_m * 1e6:.1f} um after the kill"
+    from ballscrew_sim.params import load_sim_params
+
+    command_timeout_s = float(load_sim_params()["command_timeout_s"])  # the sim's default
+    coast_bound_m = speed_at_kill * (command_timeout_s + 5 * PERIOD_S) + 20e-6
+    assert abs(coast_m) < coast_bound_m, (
+        f"the table moved {coast_m * 1e6:.1f} um after the kill (bound {coast_bound_m * 1e6:.1f} "
+        f"um at {speed_at_kill * 1e3:.2f} mm/s)")
     velocity_at_end = [m[3] for m in probe.measurements[-20:]]
     assert max(abs(v) for v in velocity_at_end) < 1e-3, "the restarted controller did not stop the table"
     assert_safe_commands(v for _, v in probe.commands)
