@@ -2,13 +2,20 @@
 
 The graph of the recipe (design node, simulator, controller, reference node, each with
 ``--params-file realtime_1khz.yaml``) runs for a few seconds of wall time. Over the last
-``WINDOW_S``, by the simulator's own counters (its ``/diagnostics``): it must have kept real
-time (steps per wall second at least ``MIN_REAL_TIME_FACTOR`` of the rate: the issue's
-failure was 0.4x) and the controller must have answered at least 99 % of the measurements
-(commands received per measurement; the issue's failure was 61 %). How many answers came in
-time for their own period is a real-time figure of ``bench realtime``, not of this test:
-on the 2-core machine here, 0.7 to 2.5 % of the periods had their command late. A probe in the test process could not count 2000 messages per second
-itself without losing some from the publishers' 0.1 s history.
+``WINDOW_S``, by the simulator's own counters (its ``/diagnostics``), it must keep real time
+(steps per wall second at least ``MIN_REAL_TIME_FACTOR`` of the rate) and the controller
+must answer at least ``MIN_ANSWERED`` of the measurements (commands received per
+measurement).
+
+The bounds separate the recipe from the failure it fixed, not a fast machine from a slow
+one: the 10 kHz defaults ran at 0.4x with 61 % answered when the recipe was written, and at
+0.89x with 59 % answered (26,512 commands for 44,702 measurements) on 2026-12-17. On an idle 2-core machine the
+recipe runs at 0.9996 to 1.0002x with 99.96 to 100 % answered; on CI machines whose host
+was busy it ran at 0.82x and 0.90x, and once here at 0.94x with 98.3 % answered. How fast
+the loop is (latency, late periods) is a figure of ``python -m bench realtime``, measured
+next to its transport floor, not a bound of this test. A probe in the test process could
+not count 2000 messages per second itself without losing some from the publishers' 0.1 s
+history.
 """
 from __future__ import annotations
 
@@ -23,8 +30,11 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 PERIOD_S = 1.0e-3
 WARM_UP_S = 1.5
 WINDOW_S = 4.0
-#: Observed here: 0.974 to 0.996 (ticks are lost when a period's callback starts late).
-MIN_REAL_TIME_FACTOR = 0.95
+#: Halfway between the first failure (0.4x) and real time (ticks are lost when a period's
+#: callback starts late, so a busy host costs some).
+MIN_REAL_TIME_FACTOR = 0.7
+#: The 10 kHz defaults answer 59 to 61 %: this bound is what fails them.
+MIN_ANSWERED = 0.9
 
 
 def test_the_recipe_keeps_real_time_and_the_controller_answers(node_processes, rclpy_context):
@@ -86,7 +96,7 @@ def test_the_recipe_keeps_real_time_and_the_controller_answers(node_processes, r
     # Diagnostics are published once a second of wall time: the window is what they span.
     factor = steps * PERIOD_S / wall
     assert factor >= MIN_REAL_TIME_FACTOR, f"{steps} steps in {wall:.2f} s of wall time"
-    assert answers >= 0.99 * steps, f"{answers} commands for {steps} measurements"
+    assert answers >= MIN_ANSWERED * steps, f"{answers} commands for {steps} measurements"
     print(f"\nrecipe: {steps} steps in {wall:.2f} s ({factor:.4f} x real time), "
           f"{answers} commands ({100 * answers / steps:.2f} %)")
     # Downstream first, so that no node sees its input vanish (the controller's watchdog

@@ -551,6 +551,11 @@ class ControllerNode(ManagedNode):
             return
         silence = time.perf_counter() - max(last, armed)
         if silence > self._config.watchdog_timeout_s:
+            # A measurement waiting in our own queue (a wake-up the executor missed) is not a
+            # silent plant: answer it now, before it could resume the loop after the trip
+            # with a sample older than the trip (seen once after a simulator's SIGKILL).
+            if take_pending(self._measurement_sub, self._on_measurement):
+                return
             self._watchdog_tripped = True
             # No measurement to answer: stamped now, which no lockstep simulator waits for
             # (the watchdog runs in real time only).
