@@ -159,8 +159,16 @@ def test_simulator_rejects_non_finite_commands_and_keeps_a_finite_current(rclpy_
     for value in BAD_NUMBERS * 20:
         pub.publish(CurrentCommand(current_a=value))
         probe.executor.spin_once(timeout_sec=0)
-    probe.spin_for(0.3)
     core = sim.core
+
+    def reported(count: str) -> bool:
+        status = probe.latest_status("/ballscrew/ballscrew_sim")
+        return status is not None and status_values(status).get("rejected_commands") == count
+
+    # Every command is delivered (reliable, deep); how soon depends on the machine's load (a
+    # fixed 0.3 s saw 24 of 60 on a loaded CI run), so wait for the count, then for its report.
+    probe.spin_until(lambda: core.rejected_commands >= 3 * 20 and reported("60"), 10.0)
+    probe.spin_for(0.2)  # a 61st rejection would show up here
     assert core.rejected_commands == 3 * 20
     applied = core.plant.applied_current_a
     assert math.isfinite(applied) and abs(applied) <= core.plant.params.current_limit_a
