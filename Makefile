@@ -78,9 +78,10 @@ test-deps:
 test: venv test-deps
 	$(BIN)/python -m pytest
 
-# Unit tests of the numeric core only (no DDS), for quick iteration.
+# Quick iteration: the tests without DDS and without processes, builds or clusters (markers
+# `ros` and `slow` in pyproject.toml). `make test` runs every test.
 test-fast: venv
-	$(BIN)/python -m pytest -m "not ros"
+	$(BIN)/python -m pytest -m "not ros and not slow"
 
 bench: venv
 	$(BIN)/python -m bench

@@ -4,12 +4,15 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
+
 CORE_MODULES = ["ballscrew_sim", "ballscrew_sim.kernel", "ballscrew_sim.plant", "ballscrew_sim.openloop",
                 "ballscrew_sim.spectrum", "ballscrew_sim.identification", "ballscrew_sim.simulator",
                 "ballscrew_sim.params", "hls_tools.experiments", "hls_tools.bag",
                 "hls_common.realtime"]
 
 
+@pytest.mark.slow
 def test_core_modules_do_not_import_rclpy():
     code = ("import importlib, sys\n"
             f"for name in {CORE_MODULES!r}: importlib.import_module(name)\n"

@@ -43,6 +43,7 @@ def _stop_group(proc: subprocess.Popen) -> None:
     proc.wait(timeout=30)
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_a_sweep_runs_on_an_external_scheduler_and_its_workers(tmp_path):
     """The path to a real cluster: `dask scheduler` and `dask worker` started on their own,
@@ -79,6 +80,7 @@ def test_a_sweep_runs_on_an_external_scheduler_and_its_workers(tmp_path):
             _stop_group(proc)
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_a_killed_sweep_keeps_what_finished_and_a_rerun_computes_only_the_rest(tmp_path):
     spec = _write_spec(tmp_path / "spec.yaml", samples=150, duration_s=0.5)

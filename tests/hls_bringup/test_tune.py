@@ -49,6 +49,7 @@ def _rows(out: Path):
     return pq.read_table(out / "trials.parquet").to_pylist()
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_a_tune_ends_with_a_best_yaml_that_hls_design_and_hls_run_take(tmp_path):
     spec = _write_spec(tmp_path / "tune.yaml", trials=5)
@@ -85,6 +86,7 @@ def test_a_tune_ends_with_a_best_yaml_that_hls_design_and_hls_run_take(tmp_path)
     assert refused.returncode == 2 and "holds a tune of another spec" in refused.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_a_killed_tune_resumes_and_asks_the_interrupted_designs_again(tmp_path):
     spec = _write_spec(tmp_path / "tune.yaml", trials=10)

@@ -25,6 +25,7 @@ CORE_MODULES = ["kernel", "gains", "anti_windup", "discrete_controller", "runtim
                 "validation", "errors"]
 
 
+@pytest.mark.slow
 def test_core_modules_do_not_import_rclpy():
     code = ("import sys\n"
             + "".join(f"import hls_controller.{m}\n" for m in CORE_MODULES)

@@ -83,6 +83,7 @@ def test_usage_error_exits_2(capsys):
     assert info.value.code == 2
 
 
+@pytest.mark.slow
 def test_plots_are_written_as_png(capsys, tmp_path):
     code, out, _ = run(capsys, ["--plots", str(tmp_path / "figs")])
     assert code == 0
@@ -95,6 +96,7 @@ def test_plots_are_written_as_png(capsys, tmp_path):
         assert name in out
 
 
+@pytest.mark.slow
 def test_python_dash_m_runs_the_cli():
     completed = subprocess.run([sys.executable, "-m", "hls_design", "--json"],
                                capture_output=True, text=True, timeout=60)
@@ -102,6 +104,7 @@ def test_python_dash_m_runs_the_cli():
     assert json.loads(completed.stdout)["discrete_closed_loop_stable"] is True
 
 
+@pytest.mark.slow
 def test_core_modules_do_not_import_rclpy():
     code = ("import sys\n"
             "import hls_design, hls_design.cli, hls_design.design, hls_design.plots, "

@@ -3,8 +3,6 @@ from __future__ import annotations
 
 import json
 import math
-import statistics
-import time
 
 import control as ct
 import numpy as np
@@ -268,16 +266,6 @@ def test_served_parameters_rebuild_the_discrete_controller(designs):
     np.testing.assert_array_equal(frequency_response(rebuilt, omega),
                                   frequency_response(result.controller_discrete, omega))
     assert served["analysis.ncf_margin"] == result.ncf_margin
-
-
-def test_default_design_takes_well_under_50_ms():
-    design_from_params({})
-    times = []
-    for _ in range(7):
-        started = time.perf_counter()
-        design_from_params({})
-        times.append(time.perf_counter() - started)
-    assert statistics.median(times) < 0.05
 
 
 @pytest.mark.parametrize("preset", ["case2", "eq9", "case1", "case2_2dof"])

@@ -71,6 +71,7 @@ def test_the_wheels_generator_py_exports_are_left_untouched():
                                                      "builtin_interfaces"}
 
 
+@pytest.mark.slow
 def test_cmake_configure_replaces_the_missing_build_machine_include_paths(tmp_path):
     cmake = shutil.which("cmake")
     assert cmake, "cmake is not on PATH (make venv needs it too)"

@@ -245,6 +245,7 @@ def test_read_bag_rejects_a_controller_state_row_that_does_not_match_its_label(t
         read_bag(bag)
 
 
+@pytest.mark.slow
 def test_analysis_modules_do_not_import_rclpy(tmp_path):
     run = second_order_step(0.5, 300.0, 1e-3, 0.01, 1e-4, 0.05)
     bag = write_run_bag(tmp_path / "bag", run)

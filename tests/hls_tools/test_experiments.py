@@ -62,6 +62,7 @@ def test_spectrum_of_a_bag_with_start_offset(tmp_path, capsys, params):
     assert result["samples"] == pytest.approx(t.size * 5 / 6, abs=2)
 
 
+@pytest.mark.slow
 def test_identify_simulated_with_noise(capsys, tmp_path):
     result = run_json(capsys, identify_main, ["--set", "encoder.noise_std_m=1e-7",
                                               "--plot", str(tmp_path / "id.png")])
@@ -71,6 +72,7 @@ def test_identify_simulated_with_noise(capsys, tmp_path):
     assert (tmp_path / "id.png").exists()
 
 
+@pytest.mark.slow
 def test_identify_from_a_bag_uses_joint_state_effort(tmp_path, capsys, params):
     """The bag path: encoder position and motor force of /ballscrew/joint_states."""
     run = simulate_open_loop(params, sinusoidal_current(0.25, math.pi, 4.0, params.control_period_s))

@@ -47,6 +47,7 @@ def generated(bags):
     return out, {n: json.loads((out / n / "metrics.json").read_text()) for n in names}
 
 
+@pytest.mark.slow
 def test_metrics_json_per_bag_with_the_required_keys(generated, bags):
     _out, runs = generated
     required = {"overshoot_pct", "settling_time_s", "steady_state_error_m", "iae", "peak_current_a",
@@ -92,6 +93,7 @@ def test_metrics_json_per_bag_with_the_required_keys(generated, bags):
     assert ramp1["dominant_frequency_rad_s"] is not None and ramp1["dominant_frequency_rad_s"] > 0
 
 
+@pytest.mark.slow
 def test_labels_come_from_the_design_preset_or_the_run_name(generated):
     _out, runs = generated
     assert runs["case1_step"]["label"] == "Case 1"
@@ -99,6 +101,7 @@ def test_labels_come_from_the_design_preset_or_the_run_name(generated):
     assert runs["pid_step"]["label"] == "pid_step"
 
 
+@pytest.mark.slow
 def test_figures_and_report_md(generated):
     out, _runs = generated
     text = (out / "report.md").read_text()
@@ -152,6 +155,7 @@ def test_bad_option_names_the_metric_parameter(bags, tmp_path, capsys):
     assert "settling_band" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_same_label_twice_gets_run_names_and_encoder_fallback(tmp_path):
     from hls_tools.bag import read_bag
 
@@ -174,6 +178,7 @@ def test_same_label_twice_gets_run_names_and_encoder_fallback(tmp_path):
     assert values["overshoot_pct"] == pytest.approx(exact["overshoot_pct"], abs=0.05)
 
 
+@pytest.mark.slow
 def test_a_bag_with_two_design_revisions_lists_both_with_their_times(tmp_path):
     from hls_tools.bag import read_bag
 
@@ -200,6 +205,7 @@ def test_a_bag_with_two_design_revisions_lists_both_with_their_times(tmp_path):
     assert "Dotted verticals: a design revision taking effect" in text
 
 
+@pytest.mark.slow
 def test_a_pid_run_lists_the_served_design_as_not_in_force(generated):
     out, runs = generated
     assert runs["pid_step"]["design_revisions"][0]["effective_s"] is None
@@ -208,6 +214,7 @@ def test_a_pid_run_lists_the_served_design_as_not_in_force(generated):
     assert row.rstrip().endswith("| – |")
 
 
+@pytest.mark.slow
 def test_the_report_draws_the_design_figures_of_the_designs_in_force(tmp_path):
     run = second_order_step(0.5, 250.0, 1e-3, 0.01, 1e-4, 0.2)
     bag = write_run_bag(tmp_path / "case1_step" / "bag", run, preset="case1", with_inputs=True)

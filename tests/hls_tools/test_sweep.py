@@ -166,6 +166,7 @@ def _same(a, b):
     return a == b
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_rows_on_a_local_cluster_equal_a_serial_run(tmp_path):
     cases = _cases(SMALL)

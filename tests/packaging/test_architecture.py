@@ -90,6 +90,7 @@ def test_the_simulator_node_loads_nothing_of_the_controller_or_the_design():
     assert "rclpy" in _top_levels(loaded["modules"])
 
 
+@pytest.mark.slow
 def test_the_forbidden_list_would_catch_a_violation():
     """Control for the two tests above: the bring-up does load the synthesis stack."""
     loaded = _loaded_by("hls_bringup.composed")
@@ -111,6 +112,7 @@ def _core_modules() -> List[str]:
     return names
 
 
+@pytest.mark.slow
 def test_the_functional_core_of_every_package_never_imports_rclpy():
     core = _core_modules()
     assert "hls_controller.runtime" in core and "hls_tools.bag.reader" in core
@@ -287,6 +289,7 @@ def _duplicate_pairs() -> List[str]:
 
 @pytest.mark.skipif(shutil.which("duplicates") is None,
                     reason="the workplace's `duplicates` command is not on this machine")
+@pytest.mark.slow
 def test_at_most_three_duplicate_pairs_in_src_and_bench():
     counted = []
     for row in _duplicate_pairs():

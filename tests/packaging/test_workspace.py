@@ -80,6 +80,7 @@ def colcon_install(tmp_path_factory):
     return base / "install", env
 
 
+@pytest.mark.slow
 def test_ament_index_and_share_files_are_installed(colcon_install):
     install, env = colcon_install
     prefixes = env["AMENT_PREFIX_PATH"].split(os.pathsep)
@@ -93,6 +94,7 @@ def test_ament_index_and_share_files_are_installed(colcon_install):
     assert list((install / "hls_bringup" / "share" / "hls_bringup" / "launch").glob("*.launch.py"))
 
 
+@pytest.mark.slow
 def test_the_message_package_is_built_as_ament_cmake_and_its_install_is_the_one_imported(
         colcon_install):
     install, env = colcon_install
@@ -124,6 +126,7 @@ def test_the_message_package_is_built_as_ament_cmake_and_its_install_is_the_one_
     assert Path(found["msg"]) == share / INTERFACES / "msg" / "DesignRecord.msg"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("package", PACKAGES)
 def test_every_console_script_resolves_like_ros2_run_and_answers_help(colcon_install, package):
     install, env = colcon_install
@@ -143,6 +146,7 @@ def test_every_console_script_resolves_like_ros2_run_and_answers_help(colcon_ins
         assert "usage" in (help_run.stdout + help_run.stderr).lower(), f"{exe}: no usage text"
 
 
+@pytest.mark.slow
 def test_numeric_core_never_imports_rclpy():
     core = ["hls_design.plant", "hls_design.design", "ballscrew_sim.kernel", "ballscrew_sim.plant",
             "hls_controller.runtime", "hls_tools.closed_loop", "hls_tools.metrics",

@@ -135,6 +135,7 @@ def test_golden_bag_replays_exactly(name, directory):
     assert result.replayed_a.size == json.loads((bag.parent / "run.json").read_text())["steps"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(GOLDEN_RUNS))
 def test_the_older_format_reads_as_the_typed_one(name):
     """The v1 golden bag and today's, of the same scenario, read into the same signals:
@@ -156,6 +157,7 @@ def _scaled(gains, factor: float):
     return replace(gains, c=gains.c * factor)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(GOLDEN_RUNS))
 def test_a_perturbed_gain_is_caught(name):
     """1 % more controller output gain: the replay no longer matches, and the closed loop
