@@ -31,6 +31,8 @@ ROSDEP_KEYS: Dict[str, str] = {
     "distributed": "python3-distributed",
     "pyarrow": "python3-pyarrow",
     "optuna": "python3-optuna",
+    # PyPI only (foxglove-sdk): rosdep's convention for a pip package
+    "foxglove": "python3-foxglove-sdk-pip",
 }
 
 #: Dependency tags that a package needs at run time.

@@ -1,0 +1,387 @@
+"""The live view's node: the graph's topics and parameters served to Foxglove over WebSocket.
+
+``ros2 run hls_tools foxglove_bridge`` (node name ``foxglove_bridge``, root namespace;
+``hls run --view`` starts it beside the graph). The node
+
+- starts a Foxglove WebSocket server (``foxglove-sdk``, subprotocol ``foxglove.sdk.v1``) on
+  ``ws://host:port`` (default ``ws://127.0.0.1:8765``), advertising the ``cdr`` encoding
+  and the Parameters capability;
+- polls the graph every ``discovery_period_s`` and subscribes, raw (``raw=True``, the CDR
+  bytes as they are on the wire), to the axis topics of every served namespace
+  (``joint_states``, ``true_state``, ``current_command``, ``controller_state``,
+  ``reference``, ``reference_trajectory``, ``design_record``, ``controller_record``) and to
+  ``/diagnostics``. Each becomes a channel of the same name, ``message_encoding="cdr"``,
+  with a ``ros2msg`` schema: the text the recorder writes into MCAP bags
+  (:func:`hls_tools.bag.message_definition`), so that a live graph and a bag open the same
+  way in the Foxglove app;
+- decimates each topic to its ``max_rate_hz`` by keeping the newest sample
+  (:class:`~hls_tools.live.decimator.Decimator`);
+- stamps each message with its header stamp (``log_time: header``), so that the live
+  timeline is the bag's (sim time in lockstep);
+- re-sends the newest message of a channel when a client subscribes to it: the SDK drops
+  what is logged before a subscription, and the latched records (the design in force) are
+  published once;
+- answers the client's parameter requests through the nodes' parameter services
+  (:class:`~hls_tools.live.parameter_gateway.ParameterGateway`), naming a parameter
+  ``<namespace>/<node>.<parameter>``, and sends every refusal back as an error status.
+
+Subscriptions: a rate-limited topic best effort, depth 1 (the view keeps only the newest
+anyway, and the loop's writers are spared a reliable reader's acknowledgements); a topic
+whose every publisher is transient local (the records, the trajectory) reliable and
+transient local, so that a late bridge still receives it; the others reliable or best
+effort like their publishers, depth 10.
+"""
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any, Dict, List, Optional, Set
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from hls_common.errors import ParameterError
+from hls_common.node_main import refuse_unknown_overrides
+from hls_common.parameters import declare_parameters, parameter_comments
+from hls_common.params_file import load_ros_params
+
+from ..bag import jazzy_typestore, message_definition
+from ..recorder_node import recording_qos
+from .cdr_stamp import header_stamp_ns, starts_with_header
+from .config import (AXIS_TOPICS, GLOBAL_TOPICS, NODE_NAME, RANGES, READ_ONLY, BridgeConfig,
+                     BridgeConfigError, bridge_config, default_params_path)
+from .decimator import Decimator
+from .parameter_gateway import ParameterGateway
+
+__all__ = ["FoxgloveBridgeNode", "ServedTopic", "main", "NODE_NAME"]
+
+#: Depth of a subscription that is neither rate limited nor latched.
+_DEPTH = 10
+_NEWEST_ONLY = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                          reliability=ReliabilityPolicy.BEST_EFFORT,
+                          durability=DurabilityPolicy.VOLATILE)
+
+
+@dataclass
+class ServedTopic:
+    """One ROS topic served as a Foxglove channel.
+
+    Attributes
+    ----------
+    topic, msgtype : str
+        The ROS topic (also the channel's name) and its type ``pkg/msg/Name``.
+    key : str
+        Its ``max_rate_hz`` key (the relative axis topic, or ``diagnostics``).
+    channel : foxglove.Channel
+    decimator : Decimator
+    stamped : bool
+        The type starts with a ``std_msgs/Header`` (its stamp is the log time).
+    newest : bytes or None
+        The newest message taken (re-sent when a client subscribes).
+    sent : int
+        Messages handed to the server.
+    """
+
+    topic: str
+    msgtype: str
+    key: str
+    channel: Any
+    decimator: Decimator
+    stamped: bool
+    newest: Optional[bytes] = None
+    newest_log_time_ns: int = 0
+    sent: int = 0
+    subscription: Any = field(default=None, repr=False)
+
+
+def _listener(bridge: "FoxgloveBridgeNode"):
+    """The SDK's server listener. It runs on the SDK's threads, so it only hands requests to
+    the gateway (which waits on futures with a timeout) and flags channels to re-send. The
+    SDK calls every method of the protocol: the class derives from it for the defaults."""
+    from foxglove.websocket import ServerListener
+
+    class Listener(ServerListener):
+        def on_subscribe(self, client, channel) -> None:
+            bridge.request_resend(channel.topic)
+
+        def on_get_parameters(self, client, param_names, request_id=None):
+            try:
+                return bridge.gateway.get(list(param_names))
+            except Exception as err:  # noqa: BLE001 - the SDK would answer nothing, silently
+                bridge.report_error(f"get parameters {list(param_names)} failed: {err!r}")
+                return []
+
+        def on_set_parameters(self, client, parameters, request_id=None):
+            try:
+                return bridge.gateway.set(list(parameters))
+            except Exception as err:  # noqa: BLE001 - the SDK would answer nothing, silently
+                bridge.report_error(f"set parameters {[p.name for p in parameters]} failed: "
+                                    f"{err!r}")
+                return []
+
+    return Listener()
+
+
+class FoxgloveBridgeNode(Node):
+    """The ``foxglove_bridge`` node; see the module docstring.
+
+    Parameters
+    ----------
+    node_name : str
+    params_file : path, optional
+        Source of the declared defaults; default ``config/foxglove_bridge.yaml``.
+    **kwargs
+        Passed to :class:`rclpy.node.Node` (``context``, ``parameter_overrides``, ...).
+
+    Raises
+    ------
+    BridgeConfigError
+        An invalid parameter, or a port the server cannot listen on.
+    """
+
+    def __init__(self, node_name: str = NODE_NAME, *, params_file=None, **kwargs) -> None:
+        super().__init__(node_name, **kwargs)
+        path = params_file or default_params_path()
+        defaults = dict(load_ros_params(path, NODE_NAME))
+        bridge_config(defaults)  # the file itself must be valid
+        try:
+            declare_parameters(self, defaults, comments=parameter_comments(path), ranges=RANGES,
+                               read_only=READ_ONLY, error=BridgeConfigError)
+            refuse_unknown_overrides(self)
+            self.config: BridgeConfig = bridge_config(
+                {name: self.get_parameter(name).value for name in defaults})
+        except ParameterError:
+            Node.destroy_node(self)
+            raise
+        self._typestore = jazzy_typestore()
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._served: Dict[str, ServedTopic] = {}
+        self._skipped: Set[str] = set()
+        self._namespaces: List[str] = list(self.config.namespaces)
+        self._resend: Set[str] = set()
+        self._resend_lock = threading.Lock()
+        self._newest_stamp_ns: Optional[int] = None
+        self._server = None
+        self.gateway = ParameterGateway(self, self.config.parameter_timeout_s,
+                                        self.config.parameter_exclude_regex, self.report_error)
+        self._start_server()
+        rates = [r for r in self.config.max_rate_hz.values() if r > 0.0]
+        # Fast enough that a held sample goes out within a fraction of its period.
+        flush_period_s = min(0.05, max(0.002, 0.25 / max(rates))) if rates else 0.05
+        self._flush_timer = self.create_timer(flush_period_s, self.flush, clock=self._steady)
+        self._discovery_timer = self.create_timer(self.config.discovery_period_s, self.discover,
+                                                  clock=self._steady)
+        from rcl_interfaces.msg import ParameterEvent
+
+        from hls_common.topics import PARAMETER_EVENTS
+
+        self._events = self.create_subscription(ParameterEvent, PARAMETER_EVENTS,
+                                                self._on_parameter_event, 100)
+        self.discover()
+
+    # -- server ------------------------------------------------------------------------
+    def _start_server(self) -> None:
+        import foxglove
+        from foxglove.websocket import Capability
+
+        self._foxglove_context = foxglove.Context()
+        try:
+            self._server = foxglove.start_server(
+                name=f"hls {self.get_fully_qualified_name()}", host=self.config.host,
+                port=self.config.port, capabilities=[Capability.Parameters],
+                server_listener=_listener(self), supported_encodings=["cdr"],
+                context=self._foxglove_context, message_backlog_size=self.config.message_backlog_size)
+        except Exception as err:  # noqa: BLE001 - the SDK raises its own error types
+            raise BridgeConfigError("port", f"cannot serve ws://{self.config.host}:"
+                                            f"{self.config.port}: {err}") from None
+        self.get_logger().info(f"live view at ws://{self.config.host}:{self._server.port} "
+                               "(Foxglove: Open connection -> Foxglove WebSocket)")
+
+    @property
+    def port(self) -> int:
+        """The port the server listens on (the chosen one when ``port`` is 0)."""
+        return int(self._server.port)
+
+    def report_error(self, message: str) -> None:
+        from foxglove.websocket import StatusLevel
+
+        self.get_logger().warning(f"parameter request: {message}")
+        if self._server is not None:
+            self._server.publish_status(message, StatusLevel.Error)
+
+    # -- discovery -------------------------------------------------------------------
+    @property
+    def namespaces(self) -> List[str]:
+        """The axis namespaces served (configured, or discovered so far)."""
+        return list(self._namespaces)
+
+    @property
+    def served_topics(self) -> Dict[str, ServedTopic]:
+        return dict(self._served)
+
+    def _key_of(self, topic: str) -> Optional[str]:
+        """The ``max_rate_hz`` key of a topic served in its namespace, else None."""
+        for key, absolute in GLOBAL_TOPICS.items():
+            if topic == absolute:
+                return key
+        namespace, _, relative = topic.rpartition("/")
+        if relative not in AXIS_TOPICS or not namespace:
+            return None
+        if self.config.namespaces and namespace not in self.config.namespaces:
+            return None
+        return relative
+
+    def discover(self) -> List[str]:
+        """Serve new matching topics that have a publisher and offer the parameters of the
+        nodes found in the served namespaces; returns the topics added."""
+        added = []
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._served or topic in self._skipped:
+                continue
+            key = self._key_of(topic)
+            if key is None:
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:
+                continue
+            if self._serve(topic, key, publishers[0].topic_type, publishers):
+                added.append(topic)
+                namespace = topic.rpartition("/")[0]
+                if key in AXIS_TOPICS and namespace not in self._namespaces:
+                    self._namespaces.append(namespace)
+        present = {(ns.rstrip("/") or "") + "/" + name
+                   for name, ns in self.get_node_names_and_namespaces()}
+        for namespace in self._namespaces:
+            for name in self.config.parameter_nodes:
+                fully_qualified = f"{namespace}/{name}"
+                if fully_qualified in present and self.gateway.add_node(fully_qualified):
+                    self.get_logger().info(f"parameters of {fully_qualified} offered as "
+                                           f"'{fully_qualified}.<parameter>'")
+        return added
+
+    def _qos(self, key: str, publishers) -> QoSProfile:
+        profiles = [p.qos_profile for p in publishers]
+        if all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in profiles):
+            return recording_qos(profiles, 1)
+        if self.config.max_rate_hz[key] > 0.0:
+            return _NEWEST_ONLY
+        return recording_qos(profiles, _DEPTH)
+
+    def _serve(self, topic: str, key: str, msgtype: str, publishers) -> bool:
+        import foxglove
+
+        from ..recorder_node import _message_class
+
+        try:
+            msg_class = _message_class(msgtype)
+        except (ImportError, AttributeError, ValueError) as err:
+            self._skipped.add(topic)
+            self.get_logger().warning(f"not serving {topic}: no Python type support for "
+                                      f"{msgtype} ({err})")
+            return False
+        definition = message_definition(msgtype)
+        if definition.source == "unknown":
+            self._skipped.add(topic)
+            self.get_logger().warning(f"not serving {topic}: no message definition for {msgtype} "
+                                      "(a client could not decode it)")
+            return False
+        channel = foxglove.Channel(
+            topic, message_encoding="cdr", context=self._foxglove_context,
+            schema=foxglove.Schema(name=msgtype, encoding="ros2msg",
+                                   data=definition.msgdef.encode()))
+        served = ServedTopic(topic, msgtype, key, channel, Decimator(self.config.max_rate_hz[key]),
+                             starts_with_header(msgtype, self._typestore))
+        qos = self._qos(key, publishers)
+        served.subscription = self.create_subscription(
+            msg_class, topic, self._callback(served), qos, raw=True)
+        self._served[topic] = served
+        rate = served.decimator.max_rate_hz
+        self.get_logger().info(f"serving {topic} [{msgtype}] "
+                               f"{'at most %g Hz' % rate if rate else 'every message'}, "
+                               f"{qos.reliability.name.lower()} depth {qos.depth}")
+        return True
+
+    # -- data path -------------------------------------------------------------------
+    def _log_time_ns(self, served: ServedTopic, data: bytes) -> int:
+        if self.config.log_time == "header":
+            if served.stamped:
+                stamp = header_stamp_ns(data)
+                if stamp is not None:
+                    self._newest_stamp_ns = stamp
+                    return stamp
+            if self._newest_stamp_ns is not None:
+                return self._newest_stamp_ns
+        return self.get_clock().now().nanoseconds
+
+    def _send(self, served: ServedTopic, data: bytes, log_time_ns: int) -> None:
+        served.channel.log(data, log_time=log_time_ns)
+        served.sent += 1
+
+    def _callback(self, served: ServedTopic):
+        offer = served.decimator.offer
+        monotonic = time.monotonic
+
+        def on_message(data: bytes) -> None:
+            data = bytes(data)
+            log_time_ns = self._log_time_ns(served, data)
+            served.newest, served.newest_log_time_ns = data, log_time_ns
+            if offer(data, monotonic()) is not None:
+                self._send(served, data, log_time_ns)
+
+        return on_message
+
+    def request_resend(self, topic: str) -> None:
+        """Send the newest message of ``topic`` again at the next flush (a client has just
+        subscribed; called from an SDK thread)."""
+        with self._resend_lock:
+            self._resend.add(topic)
+
+    def flush(self) -> None:
+        """Send the held samples whose slot has opened, and the re-sends asked for."""
+        now = time.monotonic()
+        for served in list(self._served.values()):
+            if served.decimator.pending and served.decimator.take_due(now) is not None:
+                self._send(served, served.newest, served.newest_log_time_ns)
+        with self._resend_lock:
+            resend, self._resend = self._resend, set()
+        for topic in resend:
+            served = self._served.get(topic)
+            if served is not None and served.newest is not None:
+                self._send(served, served.newest, served.newest_log_time_ns)
+
+    # -- parameters ------------------------------------------------------------------
+    def _on_parameter_event(self, event) -> None:
+        changed = self.gateway.event_parameters(event)
+        if changed and self._server is not None:
+            self._server.publish_parameter_values(changed)
+
+    # -- shutdown --------------------------------------------------------------------
+    def destroy_node(self) -> None:
+        if self._server is not None:
+            self._server.stop()
+            self._server = None
+        for served in self._served.values():
+            served.channel.close()
+        self.gateway.destroy()
+        super().destroy_node()
+
+
+def main(args: Optional[List[str]] = None) -> int:
+    """Console script ``foxglove_bridge``: serve until SIGINT/SIGTERM, then stop, exit 0.
+
+    Returns 1 (with the reason on stderr) for an invalid parameter or a port in use.
+    """
+    from hls_common.node_main import run_node
+
+    return run_node(args, NODE_NAME,
+                    "Live view: serve the graph's topics (CDR, ros2msg schemas) and the nodes' "
+                    "parameters to the Foxglove app over WebSocket (ws://127.0.0.1:8765).",
+                    "config/foxglove_bridge.yaml of hls_tools", FoxgloveBridgeNode,
+                    (ParameterError,), lambda node: node.config.executor)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
