@@ -58,8 +58,9 @@ $(IFACE_STAMP): $(STAMP) $(IFACE_SRCS)
 	cmake --install $(IFACE_BUILD) >/dev/null
 	@touch $(IFACE_STAMP)
 
+# `make demo VIEW=1` starts the live view (Foxglove WebSocket, ws://127.0.0.1:8765) with each run.
 demo: venv
-	$(BIN)/hls demo --out runs/latest
+	$(BIN)/hls demo --out runs/latest $(if $(VIEW),--view)
 
 # System packages the suite needs beyond the venv: iptables, for the packet-loss test across
 # two network namespaces (tests/reliability/test_two_hosts.py). Installed from Debian's

@@ -37,7 +37,7 @@ ROS_SHELLS = {
     "hls_design": {"design_node"},
     "ballscrew_sim": {"sim_node"},
     "hls_controller": {"controller_node", "reference_node"},
-    "hls_tools": {"recorder_node"},
+    "hls_tools": {"recorder_node", "bridge_node"},
     "hls_bringup": {"supervisor", "composed"},
 }
 
@@ -214,7 +214,8 @@ def test_one_definition_of_each_shared_name():
         r"^def (config_dir|package_config|default_params_path)\(": [
             "ballscrew_sim/ballscrew_sim/params.py", "hls_bringup/hls_bringup/graph.py",
             "hls_common/hls_common/ament.py", "hls_controller/hls_controller/controller_config.py",
-            "hls_design/hls_design/params.py", "hls_tools/hls_tools/recorder_node.py"],
+            "hls_design/hls_design/params.py", "hls_tools/hls_tools/live/config.py",
+            "hls_tools/hls_tools/recorder_node.py"],
     }
     for pattern, expected in definitions.items():
         assert _files_matching(f"(?m){pattern}") == expected, pattern

@@ -9,6 +9,8 @@ nodes:
   - {package: hls_controller, executable: controller_node, name: hls_controller}
   - {package: hls_controller, executable: reference_node, name: reference_node}
   - {package: hls_tools, executable: recorder, name: recorder}
+  # the live view (Foxglove WebSocket server): only with `hls run --view` / launch view:=true
+  - {package: hls_tools, executable: foxglove_bridge, name: foxglove_bridge}
 
 # Applied to every run: sim time where a node keeps time, a lockstep simulator and a
 # controller whose lifecycle the runner drives (autostart: false; the simulator's activation

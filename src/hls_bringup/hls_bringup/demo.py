@@ -45,6 +45,9 @@ def main(argv: Optional[List[str]] = None) -> int:
                         help="link to the results (a new runs/<timestamp>/ directory is created)")
     parser.add_argument("--runs", nargs="*", default=None, metavar="CASE/SCENARIO",
                         help="subset of runs, e.g. case2/step (default: Case 1, Case 2, PID, Case 2 2-DOF x step, ramp)")
+    parser.add_argument("--view", action="store_true",
+                        help="start the live view with each run (Foxglove WebSocket, "
+                             "ws://127.0.0.1:8765; README, \"Live view\")")
     args = parser.parse_args(argv)
     from hls_tools.report import main as report_main
     from .runner import RunError, run_scenario
@@ -61,7 +64,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     for i, (case, scenario) in enumerate(runs, start=2):
         print(f"[{i}] {case} {scenario}", file=sys.stderr)
         try:
-            summary = run_scenario(case, scenario, root / f"{case}_{scenario}")
+            summary = run_scenario(case, scenario, root / f"{case}_{scenario}", view=args.view)
         except RunError as exc:
             print(f"hls demo: {case}/{scenario} failed: {exc}", file=sys.stderr)
             return 1

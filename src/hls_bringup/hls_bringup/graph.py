@@ -17,17 +17,21 @@ from hls_common import ament
 from hls_common.params_file import dump_params_file, load_ros_params, section_applies
 from hls_common.topics import DEFAULT_NAMESPACE, axis_namespace
 
-__all__ = ["START_ORDER", "AXIS_NODES", "GLOBAL_NODES", "CLOCK_OWNER_PARAMETER", "GraphError", "NodeSpec", "Scenario", "load_scenarios", "graph_description",
+__all__ = ["START_ORDER", "AXIS_NODES", "GLOBAL_NODES", "VIEW_NODE", "CLOCK_OWNER_PARAMETER", "GraphError", "NodeSpec", "Scenario", "load_scenarios", "graph_description",
            "package_config", "write_params_files"]
 
 
 #: Start (and construction) order of a graph's nodes: the recorder first, so that it is
-#: subscribed to every topic before anything is published on it.
-START_ORDER = ("recorder", "design_node", "ballscrew_sim", "hls_controller", "reference_node")
+#: subscribed to every topic before anything is published on it; the live view next.
+START_ORDER = ("recorder", "foxglove_bridge", "design_node", "ballscrew_sim", "hls_controller",
+               "reference_node")
 #: The nodes of one axis: one of each per namespace (``/ballscrew``, or ``/x``, ``/y``, ...).
 AXIS_NODES = ("design_node", "ballscrew_sim", "hls_controller", "reference_node")
-#: The nodes of the whole machine, in the root namespace: one recorder writes every axis.
-GLOBAL_NODES = ("recorder",)
+#: The nodes of the whole machine, in the root namespace: one recorder writes every axis, one
+#: live view serves every axis.
+GLOBAL_NODES = ("recorder", "foxglove_bridge")
+#: The live view (Foxglove WebSocket server): in the graph only when asked for (``view``).
+VIEW_NODE = "foxglove_bridge"
 #: The simulator parameter that makes one simulator the owner of ``/clock`` (the first axis).
 CLOCK_OWNER_PARAMETER = "publish_clock"
 
@@ -185,7 +189,7 @@ def graph_description(case: str, scenario: str, bag_path: Optional[Path] = None,
                       extra_params_files: Sequence[Path] = (),
                       scenarios_file: Optional[Path] = None,
                       duration_s: Optional[float] = None,
-                      axes: Sequence[str] = ()) -> Scenario:
+                      axes: Sequence[str] = (), view: bool = False) -> Scenario:
     """The nodes of one run.
 
     Parameters
@@ -208,6 +212,9 @@ def graph_description(case: str, scenario: str, bag_path: Optional[Path] = None,
         Empty: one axis in the default namespace ``/ballscrew``. In lockstep the first
         axis's simulator owns ``/clock`` (``publish_clock``); the others publish none, so
         that the graph has one time (see docs/architecture.md, "Several axes").
+    view : bool
+        Add the live view (``hls_tools foxglove_bridge``, root namespace), told the axes'
+        namespaces (``hls run --view``).
     """
     data = load_scenarios(scenarios_file)
     if case not in data["cases"]:
@@ -237,7 +244,12 @@ def graph_description(case: str, scenario: str, bag_path: Optional[Path] = None,
         raise GraphError(f"axes: {exc}") from None
     if len(set(namespaces)) != len(namespaces):
         raise GraphError(f"axes: {list(axes)} names an axis twice")
-    entries = {entry["name"]: entry for entry in data["nodes"]}
+    entries = {entry["name"]: entry for entry in data["nodes"]
+               if view or entry["name"] != VIEW_NODE}
+    if view:
+        if VIEW_NODE not in entries:
+            raise GraphError(f"view: the graph description has no node {VIEW_NODE!r}")
+        run.setdefault(VIEW_NODE, {})["namespaces"] = ",".join(namespaces)
     placed = [(name, "/") if name in GLOBAL_NODES else (name, namespace)
               for name in START_ORDER if name in entries
               for namespace in (["/"] if name in GLOBAL_NODES else namespaces)]

@@ -34,9 +34,10 @@ class RunProgress:
 
 
 def begin_run(case: str, scenario: str, out_dir: Path, params_files: Sequence[Path],
-              duration_s: Optional[float], error: Type[Exception], axes: Sequence[str] = ()
-              ) -> Tuple[Scenario, Dict[str, object]]:
-    """The graph of one run and the head of its summary; the bag goes to ``OUT/bag``.
+              duration_s: Optional[float], error: Type[Exception], axes: Sequence[str] = (),
+              view: bool = False) -> Tuple[Scenario, Dict[str, object]]:
+    """The graph of one run and the head of its summary; the bag goes to ``OUT/bag``;
+    ``view`` adds the live view (:func:`~hls_bringup.graph.graph_description`).
 
     Raises
     ------
@@ -50,7 +51,7 @@ def begin_run(case: str, scenario: str, out_dir: Path, params_files: Sequence[Pa
         raise error(f"{bag_path} exists already; choose a new --out directory")
     graph = graph_description(case, scenario, bag_path=bag_path,
                               extra_params_files=[Path(p) for p in params_files],
-                              duration_s=duration_s, axes=axes)
+                              duration_s=duration_s, axes=axes, view=view)
     return graph, {"case": case, "scenario": scenario, "duration_s": graph.duration_s,
                    "bag": str(bag_path), "axes": list(graph.namespaces)}
 

@@ -26,7 +26,7 @@ from typing import Dict, List, Optional, Sequence
 
 from hls_common.errors import HlsError
 
-from .graph import GraphError, write_params_files
+from .graph import VIEW_NODE, GraphError, write_params_files
 from .readiness import GraphNodeNames
 from .ros2run import ExecutableNotFound, resolve_executable
 from .run_record import begin_run, log_errors, record_timing, write_run_json
@@ -65,12 +65,15 @@ def _stop(proc: _Process, timeout_s: float, signalled: bool = False) -> Optional
 def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Path] = (),
                  ready_timeout_s: float = 60.0, stall_timeout_s: float = 30.0,
                  show_progress: bool = True, duration_s: Optional[float] = None,
-                 axes: Sequence[str] = ()) -> Dict[str, object]:
+                 axes: Sequence[str] = (), view: bool = False) -> Dict[str, object]:
     """Run one experiment; returns the run summary (also written to ``out_dir/run.json``).
 
     ``axes`` (``['x', 'y']``) runs one design node, simulator, controller and reference node
     per axis, in the namespaces ``/x``, ``/y``, and one recorder for all
     (:func:`~hls_bringup.graph.graph_description`); default: one axis in ``/ballscrew``.
+    ``view`` starts the live view (``hls_tools foxglove_bridge``, ws://127.0.0.1:8765 unless
+    a ``--params`` file sets ``/foxglove_bridge``'s ``host``/``port``) with the graph; it is
+    stopped with the other nodes when the run ends.
 
     Raises
     ------
@@ -83,7 +86,8 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
     from .supervisor import GraphSupervisor, SupervisorError
 
     out_dir = Path(out_dir)
-    graph, summary = begin_run(case, scenario, out_dir, params_files, duration_s, RunError, axes)
+    graph, summary = begin_run(case, scenario, out_dir, params_files, duration_s, RunError, axes,
+                               view)
     (out_dir / "logs").mkdir(parents=True, exist_ok=True)
     summary["warnings"] = list(graph.warnings)
     for warning in graph.warnings:
@@ -120,6 +124,11 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
         if show_progress:
             print(f"hls run: {case}/{scenario} for {graph.duration_s} s of sim time -> {out_dir}",
                   file=sys.stderr)
+        if view:
+            bridge = graph.node(VIEW_NODE).flat_parameters()
+            print(f"hls run: live view at ws://{bridge['host']}:{bridge['port']} (Foxglove: Open "
+                  "connection -> Foxglove WebSocket; layout: "
+                  "src/hls_tools/config/foxglove_layout.json)", file=sys.stderr)
         deadline = time.monotonic() + ready_timeout_s
         while True:
             check_alive()
@@ -191,6 +200,10 @@ def main(argv: Optional[List[str]] = None) -> int:
                              "same parameters, same bag, about 3x the lockstep rate")
     parser.add_argument("--executor", choices=("events", "single_threaded"), default="events",
                         help="executor of the composed graph (with --compose; default events)")
+    parser.add_argument("--view", action="store_true",
+                        help="start the live view with the graph: a Foxglove WebSocket server "
+                             "on ws://127.0.0.1:8765 (hls_tools foxglove_bridge; README, "
+                             "\"Live view\")")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     try:
@@ -198,6 +211,9 @@ def main(argv: Optional[List[str]] = None) -> int:
         if args.compose:
             if axes:
                 raise RunError("--axes runs the nodes as processes; --compose runs one axis")
+            if args.view:
+                raise RunError("--view starts the live view beside the nodes' processes; "
+                               "--compose runs the graph in one process without it (drop one)")
             from .composed import ComposedError, run_composed
 
             try:
@@ -211,7 +227,7 @@ def main(argv: Optional[List[str]] = None) -> int:
             summary = run_scenario(args.case, args.scenario, args.out, args.params,
                                    ready_timeout_s=args.ready_timeout,
                                    show_progress=not args.quiet, duration_s=args.duration,
-                                   axes=axes)
+                                   axes=axes, view=args.view)
     except (RunError, GraphError, HlsError) as exc:
         print(f"hls run: error: {exc}", file=sys.stderr)
         return 1

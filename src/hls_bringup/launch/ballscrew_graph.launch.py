@@ -31,8 +31,9 @@ def _graph(context):
     bag_path = LaunchConfiguration("bag_path").perform(context) or None
     params = [p for p in LaunchConfiguration("params").perform(context).split(",") if p]
     axes = [a for a in LaunchConfiguration("axes").perform(context).split(",") if a]
+    view = LaunchConfiguration("view").perform(context).lower() in ("true", "1", "yes")
     scenario = graph_description(case, scenario_name, bag_path=bag_path, extra_params_files=params,
-                                 axes=axes)
+                                 axes=axes, view=view)
     actions = [
         Node(package=spec.package, executable=spec.executable, name=spec.name,
              namespace=spec.namespace,
@@ -59,5 +60,8 @@ def generate_launch_description():
         DeclareLaunchArgument("axes", default_value="",
                               description="axis names, comma-separated (namespaces /X, /Y); "
                                           "default: one axis in /ballscrew"),
+        DeclareLaunchArgument("view", default_value="false",
+                              description="true: start the live view (Foxglove WebSocket "
+                                          "server, ws://127.0.0.1:8765) with the graph"),
         OpaqueFunction(function=_graph),
     ])

@@ -14,8 +14,10 @@
   with a ``ros2msg`` schema: the text the recorder writes into MCAP bags
   (:func:`hls_tools.bag.message_definition`), so that a live graph and a bag open the same
   way in the Foxglove app;
-- decimates each topic to its ``max_rate_hz`` by keeping the newest sample
-  (:class:`~hls_tools.live.decimator.Decimator`);
+- limits each topic to its ``max_rate_hz``, sending the newest sample: a rate-limited
+  topic is subscribed best effort with depth 1 by a helper node that no executor spins
+  (``_<name>_sampler``, hidden), and polled (:class:`~hls_tools.live.decimator.Decimator`),
+  so that a 10 kHz topic costs DDS its delivery but no Python callback per sample;
 - stamps each message with its header stamp (``log_time: header``), so that the live
   timeline is the bag's (sim time in lockstep);
 - re-sends the newest message of a channel when a client subscribes to it: the SDK drops
@@ -26,10 +28,10 @@
   ``<namespace>/<node>.<parameter>``, and sends every refusal back as an error status.
 
 Subscriptions: a rate-limited topic best effort, depth 1 (the view keeps only the newest
-anyway, and the loop's writers are spared a reliable reader's acknowledgements); a topic
-whose every publisher is transient local (the records, the trajectory) reliable and
+anyway, and the loop's writers are spared a reliable reader's acknowledgements), polled; a
+topic whose every publisher is transient local (the records, the trajectory) reliable and
 transient local, so that a late bridge still receives it; the others reliable or best
-effort like their publishers, depth 10.
+effort like their publishers, depth 10; these two kinds are taken by the node's callbacks.
 """
 from __future__ import annotations
 
@@ -167,11 +169,21 @@ class FoxgloveBridgeNode(Node):
         self._server = None
         self.gateway = ParameterGateway(self, self.config.parameter_timeout_s,
                                         self.config.parameter_exclude_regex, self.report_error)
-        self._start_server()
+        # The rate-limited topics' subscriptions: on a node of the same context that no
+        # executor spins, so that their samples wait in DDS (newest only) until polled.
+        self._sampler = Node(f"_{self.get_name()}_sampler", context=self.context,
+                             start_parameter_services=False, enable_rosout=False)
+        try:
+            self._start_server()
+        except BridgeConfigError:
+            self._sampler.destroy_node()
+            Node.destroy_node(self)
+            raise
         rates = [r for r in self.config.max_rate_hz.values() if r > 0.0]
-        # Fast enough that a held sample goes out within a fraction of its period.
-        flush_period_s = min(0.05, max(0.002, 0.25 / max(rates))) if rates else 0.05
-        self._flush_timer = self.create_timer(flush_period_s, self.flush, clock=self._steady)
+        # A quarter of the shortest period: a sample is sent at most that late after its
+        # slot opens (100 Hz: polled every 2.5 ms).
+        self.poll_period_s = min(0.05, max(0.001, 0.25 / max(rates))) if rates else 0.05
+        self._poll_timer = self.create_timer(self.poll_period_s, self.poll, clock=self._steady)
         self._discovery_timer = self.create_timer(self.config.discovery_period_s, self.discover,
                                                   clock=self._steady)
         from rcl_interfaces.msg import ParameterEvent
@@ -270,6 +282,7 @@ class FoxgloveBridgeNode(Node):
             return _NEWEST_ONLY
         return recording_qos(profiles, _DEPTH)
 
+
     def _serve(self, topic: str, key: str, msgtype: str, publishers) -> bool:
         import foxglove
 
@@ -295,8 +308,12 @@ class FoxgloveBridgeNode(Node):
         served = ServedTopic(topic, msgtype, key, channel, Decimator(self.config.max_rate_hz[key]),
                              starts_with_header(msgtype, self._typestore))
         qos = self._qos(key, publishers)
-        served.subscription = self.create_subscription(
-            msg_class, topic, self._callback(served), qos, raw=True)
+        if served.decimator.limited:  # polled (self.poll); the callback is never called
+            served.subscription = self._sampler.create_subscription(
+                msg_class, topic, lambda _data: None, qos, raw=True)
+        else:
+            served.subscription = self.create_subscription(
+                msg_class, topic, self._callback(served), qos, raw=True)
         self._served[topic] = served
         rate = served.decimator.max_rate_hz
         self.get_logger().info(f"serving {topic} [{msgtype}] "
@@ -320,31 +337,43 @@ class FoxgloveBridgeNode(Node):
         served.channel.log(data, log_time=log_time_ns)
         served.sent += 1
 
+    def _take(self, served: ServedTopic, data: bytes) -> int:
+        """Keep ``data`` as the topic's newest message; returns its log time [ns]."""
+        log_time_ns = self._log_time_ns(served, data)
+        served.newest, served.newest_log_time_ns = data, log_time_ns
+        return log_time_ns
+
     def _callback(self, served: ServedTopic):
-        offer = served.decimator.offer
-        monotonic = time.monotonic
+        """The subscription callback of a topic sent whole (not rate limited)."""
 
         def on_message(data: bytes) -> None:
             data = bytes(data)
-            log_time_ns = self._log_time_ns(served, data)
-            served.newest, served.newest_log_time_ns = data, log_time_ns
-            if offer(data, monotonic()) is not None:
-                self._send(served, data, log_time_ns)
+            self._send(served, data, self._take(served, data))
 
         return on_message
 
     def request_resend(self, topic: str) -> None:
-        """Send the newest message of ``topic`` again at the next flush (a client has just
+        """Send the newest message of ``topic`` again at the next poll (a client has just
         subscribed; called from an SDK thread)."""
         with self._resend_lock:
             self._resend.add(topic)
 
-    def flush(self) -> None:
-        """Send the held samples whose slot has opened, and the re-sends asked for."""
+    def poll(self) -> None:
+        """Take and send the newest sample of every rate-limited topic that is due, and the
+        re-sends asked for."""
         now = time.monotonic()
         for served in list(self._served.values()):
-            if served.decimator.pending and served.decimator.take_due(now) is not None:
-                self._send(served, served.newest, served.newest_log_time_ns)
+            decimator = served.decimator
+            if not (decimator.limited and decimator.due(now)):
+                continue
+            subscription = served.subscription
+            with subscription.handle:
+                taken = subscription.handle.take_message(subscription.msg_type, True)
+            if taken is None:
+                continue  # nothing new: due again as soon as a sample arrives
+            data = bytes(taken[0])
+            self._send(served, data, self._take(served, data))
+            decimator.mark_sent(now)
         with self._resend_lock:
             resend, self._resend = self._resend, set()
         for topic in resend:
@@ -366,6 +395,7 @@ class FoxgloveBridgeNode(Node):
         for served in self._served.values():
             served.channel.close()
         self.gateway.destroy()
+        self._sampler.destroy_node()
         super().destroy_node()
 
 

@@ -80,11 +80,9 @@ class ParameterGateway:
         return not (self._exclude is not None and self._exclude.fullmatch(parameter))
 
     def destroy(self) -> None:
-        """Destroy the parameter clients (before the node)."""
+        """Serve no node any more (the node destroys the service clients with itself)."""
         with self._lock:
-            clients, self._clients = list(self._clients.values()), {}
-        for client in clients:
-            client.destroy()
+            self._clients = {}
 
     # -- requests (SDK threads) ------------------------------------------------------
     def _client(self, node: str):
