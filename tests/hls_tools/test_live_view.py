@@ -251,3 +251,81 @@ def test_a_refused_value_comes_back_to_the_client_as_an_error(design_graph, name
     errors = _errors_since(client, start)
     assert any(expected in message and f"{DESIGN}.{name}" in message for message in errors), errors
     assert answer.get(f"{DESIGN}.{name}") == kept  # the value in force is unchanged
+
+
+def test_the_shipped_layout_plots_fields_by_name_of_the_topics_of_a_bag_and_the_live_view():
+    """The layout file is the generator's output; each series is ``<topic>.<field>`` of a
+    topic that a recorded bag holds with the type the live view advertises (its schema is
+    the bag's definition), placed in time by the header stamp: it opens the same way live
+    and from a bag."""
+    from pathlib import Path
+
+    from hls_common.ament import package_config
+    from hls_tools.bag import jazzy_typestore, message_definition
+    from hls_tools.bag.reader import read_bag_metadata
+    from hls_tools.live.cdr_stamp import starts_with_header
+    from hls_tools.live.layout import layout_json, series_paths
+
+    shipped = package_config("hls_tools", "foxglove_layout.json").read_text()
+    assert shipped == layout_json(), "regenerate: python -m hls_tools.live.layout > FILE"
+    bag = Path(__file__).resolve().parents[1] / "data" / "golden" / "case2_step" / "bag"
+    bag_types = read_bag_metadata(bag).message_types
+    paths = [path for _title, series in series_paths() for path, _label in series]
+    assert len(paths) >= 10
+    assert "/ballscrew/controller_state.position_error_m" in paths
+    store = jazzy_typestore()
+    for path in paths:
+        assert f'"value": "{path}"' in shipped
+        topic, _, field_path = path.partition(".")
+        msgtype = bag_types[topic]
+        definition = message_definition(msgtype)  # what the bag and the live view both carry
+        assert definition.source != "unknown"
+        fields = dict(store.fielddefs[msgtype][1])
+        assert field_path.split("[")[0] in fields, (path, sorted(fields))
+        assert starts_with_header(msgtype, store), f"{topic} has no header stamp to plot by"
+    assert shipped.count('"timestampMethod": "headerStamp"') == len(paths)
+
+
+def test_decimator_sends_at_most_one_sample_per_period_counted_from_the_send():
+    from hls_tools.live.decimator import Decimator
+
+    decimator = Decimator(50.0)  # 20 ms
+    assert decimator.limited and decimator.due(0.0)
+    sent = []
+    now = 0.0
+    while now < 1.0:  # polled every 2.5 ms, a new sample every time
+        if decimator.due(now):
+            decimator.mark_sent(now)
+            sent.append(now)
+        now += 0.0025
+    gaps = [b - a for a, b in zip(sent, sent[1:])]
+    assert min(gaps) >= 0.02 - 1e-9 and 45 <= len(sent) <= 50
+    late = Decimator(50.0)
+    late.mark_sent(0.0)
+    late.mark_sent(0.5)  # a late poll: the next slot is 20 ms after it, not earlier
+    assert not late.due(0.51) and late.due(0.52)
+    assert not Decimator(0.0).limited and Decimator(0.0).due(-1e9)
+    with pytest.raises(ValueError, match="max_rate_hz"):
+        Decimator(-1.0)
+
+
+def test_parameter_names_and_values_between_foxglove_and_ros():
+    from hls_tools.live import parameter_names as names
+
+    assert names.split_name("/ballscrew/design_node.weight.preset") == (
+        "/ballscrew/design_node", "weight.preset")
+    assert names.qualified_name("/x/hls_controller", "feedforward.enabled") == \
+        "/x/hls_controller.feedforward.enabled"
+    for bad in ("design_node.gamma_factor", "/ballscrew/design_node", "/.x"):
+        with pytest.raises(ValueError, match="/<namespace>/<node>.<parameter>"):
+            names.split_name(bad)
+    # JSON cannot tell 1.0 from 1: the ROS type decides.
+    assert names.ros_value("n", names.DOUBLE, 2).double_value == 2.0
+    assert names.ros_value("n", names.DOUBLE_ARRAY, [1, 2.5]).double_array_value.tolist() == [1.0, 2.5]
+    assert names.native_value(names.ros_value("n", names.STRING, "case1")) == "case1"
+    with pytest.raises(ValueError, match="n: must be an integer, got 2.5"):
+        names.ros_value("n", names.INTEGER, 2.5)
+    with pytest.raises(ValueError, match="must be a bool"):
+        names.ros_value("n", names.BOOL, 1)
+    with pytest.raises(ValueError, match="must be a double"):
+        names.ros_value("n", names.DOUBLE, float("nan"))

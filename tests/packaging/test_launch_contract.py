@@ -131,3 +131,20 @@ def test_unknown_case_or_scenario_is_named():
         graph_description("case7", "step")
     with pytest.raises(GraphError, match="zigzag"):
         graph_description("case2", "zigzag")
+
+
+def test_view_adds_the_live_view_in_the_root_namespace_told_every_axis(monkeypatch, tmp_path):
+    """``hls run --view`` / ``view:=true``: one foxglove_bridge for all axes; without it, none."""
+    assert "foxglove_bridge" not in {s.name for s in graph_description("case2", "step").nodes}
+    graph = graph_description("case2", "step", axes=["x", "y"], view=True)
+    bridge = graph.node("foxglove_bridge")
+    assert (bridge.package, bridge.executable, bridge.namespace) == (
+        "hls_tools", "foxglove_bridge", "/")
+    assert bridge.run_parameters["namespaces"] == "/x,/y"
+    assert bridge.executable in declared_console_scripts("hls_tools")
+    assert bridge.flat_parameters()["port"] == 8765
+    nodes = _launch_nodes(monkeypatch, case="case2", scenario="step", bag_path="", params="",
+                          axes="x,y", view="true")
+    launched = [n.kwargs for n in nodes if n.kwargs["name"] == "foxglove_bridge"]
+    assert len(launched) == 1 and launched[0]["namespace"] == "/"
+    assert launched[0]["parameters"][2] == {"namespaces": "/x,/y"}

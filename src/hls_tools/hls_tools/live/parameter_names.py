@@ -69,7 +69,9 @@ def native_value(value) -> Any:
 
 
 def _refuse(name: str, kind: int, given: Any) -> ValueError:
-    return ValueError(f"{name}: must be a {_TYPE_NAMES.get(kind, 'value')}, got {given!r}")
+    what = _TYPE_NAMES.get(kind, "value")
+    article = "an" if what[0] in "aeiou" else "a"
+    return ValueError(f"{name}: must be {article} {what}, got {given!r}")
 
 
 def _is_int(v: Any) -> bool:
