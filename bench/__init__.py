@@ -13,6 +13,9 @@
 ``shutdown``   the graph started and stopped node by node with SIGINT, 50 times in
                lockstep and 20 in real time: hangs, non-zero exits, FATAL and traceback
                lines
+``liveview``   the live view (Foxglove WebSocket): the message rate a client receives with
+               decimation on and off, and the lockstep steps/s with and without a
+               connected client, against the loop without the live view
 =============  ========================================================================
 
 Each benchmark prints its figures with the ratio to a baseline measured in the same run and

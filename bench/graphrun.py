@@ -13,7 +13,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, Mapping, Optional, Sequence
+from typing import Callable, Dict, Mapping, Optional, Sequence
 
 from . import Processes
 
@@ -29,6 +29,9 @@ class LockstepRun:
     wall_time_s: float
     startup_s: float
     exit_codes: Dict[str, int]
+    #: Monotonic times [s] of the resume and of the simulator's 'finished'.
+    t_go: float = 0.0
+    t_done: float = 0.0
 
     @property
     def steps_per_s(self) -> float:
@@ -88,12 +91,14 @@ def stop_graph(procs: Processes) -> Dict[str, int]:
 
 
 def run_lockstep_processes(graph, work_dir: Path, env: Optional[Mapping[str, Optional[str]]] = None,
-                           ready_timeout_s: float = 60.0) -> LockstepRun:
+                           ready_timeout_s: float = 60.0,
+                           before_go: Optional[Callable[[], None]] = None) -> LockstepRun:
     """Start ``graph`` as processes, run it to the end, stop every process by pid.
 
     The bench process must have called ``rclpy.init()`` (the supervisor node lives there).
     Steps per second are counted from the resume to the simulator's 'finished', as
-    ``hls run`` counts them.
+    ``hls run`` counts them. ``before_go()`` runs once the graph is wired, just before the
+    resume (e.g. a live-view client subscribing).
     """
     from hls_bringup.supervisor import GraphSupervisor
 
@@ -106,6 +111,8 @@ def run_lockstep_processes(graph, work_dir: Path, env: Optional[Mapping[str, Opt
         start_graph(graph, procs, Path(work_dir) / "params", env)
         supervisor = GraphSupervisor(recorder=with_recorder)
         wait_graph_ready(supervisor, procs, ready_timeout_s)
+        if before_go is not None:
+            before_go()
         t_go = time.monotonic()
         supervisor.resume()
         progress = supervisor.wait_finished(graph.duration_s, stall_timeout_s=30.0,
@@ -116,4 +123,4 @@ def run_lockstep_processes(graph, work_dir: Path, env: Optional[Mapping[str, Opt
             supervisor.destroy_node()
         codes = stop_graph(procs)
     return LockstepRun(steps=progress.steps, wall_time_s=t_done - t_go,
-                       startup_s=t_go - t_start, exit_codes=codes)
+                       startup_s=t_go - t_start, exit_codes=codes, t_go=t_go, t_done=t_done)

@@ -86,6 +86,11 @@ def test_channels_schemas_decoding_and_decimation(node_processes, rclpy_context)
         assert (channel["encoding"], channel["schemaName"], channel["schemaEncoding"]) == (
             "cdr", msgtype, "ros2msg")
         assert channel["schema"] == message_definition(msgtype).msgdef  # what the bag holds
+    # A rate-limited loop topic is subscribed only while a client looks at it; an unlimited
+    # one from discovery on.
+    assert wait_until(lambda: controller_state.get_subscription_count() >= 1, timeout=10)
+    client.pump(timeout_s=0.3)
+    assert joint_states.get_subscription_count() == 0
     client.subscribe(*topics)
     assert wait_until(lambda: joint_states.get_subscription_count() >= 1
                       and controller_state.get_subscription_count() >= 1, timeout=10)
@@ -140,6 +145,8 @@ def test_channels_schemas_decoding_and_decimation(node_processes, rclpy_context)
     record = client.decoder("/ballscrew/design_record")(records[-1].payload)
     assert (record.revision, record.weight_preset) == (7, "case2")
     client.close()
+    assert wait_until(lambda: joint_states.get_subscription_count() == 0, timeout=10), \
+        "the bridge kept its subscription to a loop topic after the last client left"
     assert node_processes.stop(proc) == 0, node_processes.log_text(proc)
     node.destroy_node()
 

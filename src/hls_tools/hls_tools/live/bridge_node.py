@@ -17,7 +17,10 @@
 - limits each topic to its ``max_rate_hz``, sending the newest sample: a rate-limited
   topic is subscribed best effort with depth 1 by a helper node that no executor spins
   (``_<name>_sampler``, hidden), and polled (:class:`~hls_tools.live.decimator.Decimator`),
-  so that a 10 kHz topic costs DDS its delivery but no Python callback per sample;
+  so that a 10 kHz topic costs DDS its delivery but no Python callback per sample. Such a
+  topic is subscribed only while a client subscribes to its channel (as the C++
+  foxglove_bridge does): with no client looking, the loop's samples do not reach this
+  process at all;
 - stamps each message with its header stamp (``log_time: header``), so that the live
   timeline is the bag's (sim time in lockstep);
 - re-sends the newest message of a channel when a client subscribes to it: the SDK drops
@@ -97,6 +100,12 @@ class ServedTopic:
     newest_log_time_ns: int = 0
     sent: int = 0
     subscription: Any = field(default=None, repr=False)
+    #: Subscribed only while a client is (a rate-limited loop topic); else from discovery.
+    lazy: bool = False
+    #: Client subscriptions to the channel (SDK threads count them, the poll applies them).
+    clients: int = 0
+    msg_class: Any = field(default=None, repr=False)
+    qos: Any = field(default=None, repr=False)
 
 
 def _listener(bridge: "FoxgloveBridgeNode"):
@@ -107,7 +116,10 @@ def _listener(bridge: "FoxgloveBridgeNode"):
 
     class Listener(ServerListener):
         def on_subscribe(self, client, channel) -> None:
-            bridge.request_resend(channel.topic)
+            bridge.client_subscribed(channel.topic, +1)
+
+        def on_unsubscribe(self, client, channel) -> None:
+            bridge.client_subscribed(channel.topic, -1)
 
         def on_get_parameters(self, client, param_names, request_id=None):
             try:
@@ -164,6 +176,8 @@ class FoxgloveBridgeNode(Node):
         self._skipped: Set[str] = set()
         self._namespaces: List[str] = list(self.config.namespaces)
         self._resend: Set[str] = set()
+        self._changed: Set[str] = set()
+        # Guards the client counts, _resend and _changed (SDK threads and the executor's).
         self._resend_lock = threading.Lock()
         self._newest_stamp_ns: Optional[int] = None
         self._server = None
@@ -308,13 +322,19 @@ class FoxgloveBridgeNode(Node):
         served = ServedTopic(topic, msgtype, key, channel, Decimator(self.config.max_rate_hz[key]),
                              starts_with_header(msgtype, self._typestore))
         qos = self._qos(key, publishers)
-        if served.decimator.limited:  # polled (self.poll); the callback is never called
-            served.subscription = self._sampler.create_subscription(
-                msg_class, topic, lambda _data: None, qos, raw=True)
+        served.msg_class, served.qos = msg_class, qos
+        latched = qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
+        if served.decimator.limited and not latched:
+            # A loop topic: its 10 kHz reach this process only while a client looks at it
+            # (subscribed at the next poll after the client's subscription).
+            served.lazy = True
+        elif served.decimator.limited:
+            served.subscription = self._sample(served)
         else:
             served.subscription = self.create_subscription(
                 msg_class, topic, self._callback(served), qos, raw=True)
-        self._served[topic] = served
+        with self._resend_lock:
+            self._served[topic] = served
         rate = served.decimator.max_rate_hz
         self.get_logger().info(f"serving {topic} [{msgtype}] "
                                f"{'at most %g Hz' % rate if rate else 'every message'}, "
@@ -352,21 +372,49 @@ class FoxgloveBridgeNode(Node):
 
         return on_message
 
-    def request_resend(self, topic: str) -> None:
-        """Send the newest message of ``topic`` again at the next poll (a client has just
-        subscribed; called from an SDK thread)."""
+    def _sample(self, served: ServedTopic):
+        """A subscription of the unspun sampler node, polled by :meth:`poll` (its callback is
+        never called)."""
+        return self._sampler.create_subscription(served.msg_class, served.topic,
+                                                 lambda _data: None, served.qos, raw=True)
+
+    def client_subscribed(self, topic: str, change: int) -> None:
+        """A client subscribed to (``+1``) or left (``-1``) the channel of ``topic``; called
+        from an SDK thread. A subscription also sends the topic's newest message again at
+        the next poll: the SDK drops what was logged before it."""
         with self._resend_lock:
-            self._resend.add(topic)
+            served = self._served.get(topic)
+            if served is None:
+                return
+            served.clients = max(0, served.clients + change)
+            self._changed.add(topic)
+            if change > 0:
+                self._resend.add(topic)
+
+    def _apply_client_changes(self) -> None:
+        with self._resend_lock:
+            changed, self._changed = self._changed, set()
+            wanted = {topic: self._served[topic].clients > 0 for topic in changed}
+        for topic, watched in wanted.items():
+            served = self._served[topic]
+            if not served.lazy:
+                continue
+            if watched and served.subscription is None:
+                served.subscription = self._sample(served)
+            elif not watched and served.subscription is not None:
+                self._sampler.destroy_subscription(served.subscription)
+                served.subscription = None
 
     def poll(self) -> None:
         """Take and send the newest sample of every rate-limited topic that is due, and the
         re-sends asked for."""
+        self._apply_client_changes()
         now = time.monotonic()
         for served in list(self._served.values()):
             decimator = served.decimator
-            if not (decimator.limited and decimator.due(now)):
-                continue
             subscription = served.subscription
+            if subscription is None or not (decimator.limited and decimator.due(now)):
+                continue
             with subscription.handle:
                 taken = subscription.handle.take_message(subscription.msg_type, True)
             if taken is None:
