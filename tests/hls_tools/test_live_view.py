@@ -8,6 +8,7 @@ design-node parameters through Foxglove parameter requests.
 """
 from __future__ import annotations
 
+import json
 import os
 import sys
 import time
@@ -222,11 +223,19 @@ def test_setting_weight_preset_gives_a_new_design_revision_on_the_ros_side(desig
 
     assert spin_until(lambda: records, 30), processes.log_text(design)
     before = records[-1]
+    # A client that subscribed to parameter updates is told the new revision unasked.
+    client.ws.send(json.dumps({"op": "subscribeParameterUpdates",
+                               "parameterNames": [f"{DESIGN}.design_revision"]}))
+    client.pump(timeout_s=0.3)
     client.set_parameters({f"{DESIGN}.weight.preset": "case1"}, "set-case1")
     assert _answer(client, "set-case1")[f"{DESIGN}.weight.preset"] == "case1"
     assert spin_until(lambda: records[-1].revision > before.revision, 15)
     assert records[-1].revision == before.revision + 1
     assert records[-1].weight_preset == "case1"
+    assert client.pump(lambda: any(p["name"] == f"{DESIGN}.design_revision"
+                                   and p["value"] == records[-1].revision
+                                   for p in client.parameter_values.get("", [])), timeout_s=5), \
+        client.parameter_values.get("")
     # The client sees the same revision live, on the design_record channel.
     topic = "/ballscrew/design_record"
     client.pump(lambda: topic in client.channels, timeout_s=5)
