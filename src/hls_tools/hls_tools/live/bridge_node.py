@@ -185,7 +185,10 @@ class FoxgloveBridgeNode(Node):
                                         self.config.parameter_exclude_regex, self.report_error)
         # The rate-limited topics' subscriptions: on a node of the same context that no
         # executor spins, so that their samples wait in DDS (newest only) until polled.
-        self._sampler = Node(f"_{self.get_name()}_sampler", context=self.context,
+        # Hidden (leading '_'), and without the command line's arguments: `-r __node:=...`
+        # would give it this node's name.
+        self._sampler = Node(f"_{self.get_name()}_sampler", namespace="/",
+                             context=self.context, use_global_arguments=False,
                              start_parameter_services=False, enable_rosout=False)
         try:
             self._start_server()
