@@ -345,3 +345,42 @@ def test_parameter_names_and_values_between_foxglove_and_ros():
         names.ros_value("n", names.BOOL, 1)
     with pytest.raises(ValueError, match="must be a double"):
         names.ros_value("n", names.DOUBLE, float("nan"))
+
+
+def test_a_node_that_does_not_answer_is_an_error_and_does_not_stall_the_data(node_processes,
+                                                                              rclpy_context):
+    """A design node whose parameter services never answer (a node nobody spins): the
+    request ends after parameters.timeout_s with an error to the client, and messages keep
+    flowing meanwhile (the SDK thread waits, the executor does not)."""
+    import rclpy
+    from std_msgs.msg import Float64
+
+    stuck = rclpy.create_node("design_node", namespace="/slow", context=rclpy_context)
+    node = rclpy.create_node("live_view_publisher", namespace="/slow", context=rclpy_context)
+    reference = node.create_publisher(Float64, "reference", 10)
+    proc, client = start_bridge(node_processes, "parameters.timeout_s:=1.0")
+    assert client.pump(lambda: "/slow/reference" in client.channels, timeout_s=20), \
+        node_processes.log_text(proc)
+    client.subscribe("/slow/reference")
+    assert wait_until(lambda: reference.get_subscription_count() >= 1, timeout=10)
+    # The bridge offers the node once it is on the graph (its discovery runs every 0.1 s).
+    assert wait_until(lambda: "parameters of /slow/design_node offered"
+                      in node_processes.log_text(proc), timeout=10), node_processes.log_text(proc)
+    start = len(client.statuses)
+    asked = time.monotonic()
+    client.get_parameters(["/slow/design_node.gamma_factor"], "stuck")
+    received_while_waiting = 0
+    while "stuck" not in client.parameter_values and time.monotonic() - asked < 10:
+        reference.publish(Float64(data=1.0))
+        before = len(client.received.get("/slow/reference", []))
+        client.pump(timeout_s=0.05)
+        received_while_waiting += len(client.received.get("/slow/reference", [])) - before
+    waited_s = time.monotonic() - asked
+    assert "stuck" in client.parameter_values and client.parameter_values["stuck"] == []
+    assert 0.9 <= waited_s < 5.0, waited_s
+    assert received_while_waiting >= 5, "the data stalled while a parameter request waited"
+    assert any("/slow/design_node: no answer to GetParameters within 1 s" in message
+               for message in _errors_since(client, start)), client.statuses[start:]
+    client.close()
+    stuck.destroy_node()
+    node.destroy_node()
