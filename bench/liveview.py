@@ -1,7 +1,7 @@
 """Benchmark ``liveview``: what the live view delivers to a client, and what it costs the loop.
 
 The ``case2``/``step`` lockstep graph as separate processes (no recorder, so that the loop
-and the live view are all that run), four times, each next to the others in the same run:
+and the live view are all that run), in four variants:
 
 1. without the live view: the loop's own rate, the baseline of the cost figures;
 2. with the live view and no client connected;
@@ -13,6 +13,8 @@ Figures: the lockstep steps/s of 2-4 as a ratio to 1 (the cost of the live view)
 message rate the client receives on ``/ballscrew/controller_state`` with decimation on
 (against the configured 100 Hz) and off (against the rate the controller publishes, one
 message per step), and the fraction of the published messages the client received.
+Each variant runs once per round, the rounds interleave the variants (a load change on the
+machine hits all of them), and the fastest run of each is kept.
 The client is the suite's test client (``tests/hls_tools/foxglove_client.py``), in a thread
 of this process.
 """
@@ -156,17 +158,26 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
         figures.append(figure)
 
     duration_s = 0.5 if quick else 2.0
+    rounds = 2 if quick else 3
     print(f"liveview: {CASE}/{SCENARIO} lockstep, separate processes, no recorder, "
-          f"{duration_s:g} s of sim time = {int(duration_s * 1e4)} steps per run")
+          f"{duration_s:g} s of sim time = {int(duration_s * 1e4)} steps per run; the four "
+          f"variants interleaved, {rounds} rounds, the fastest run of each kept")
     work = Path(tempfile.mkdtemp(prefix="hls_bench_liveview_"))
+    variants = {"alone": dict(view=False, client=False), "idle": dict(view=True, client=False),
+                "on": dict(view=True, client=True),
+                "off": dict(view=True, client=True, rate_hz=0.0)}
+    best: Dict[str, Dict[str, float]] = {}
     rclpy.init()
     try:
-        alone = _run(work / "alone", duration_s, view=False, client=False)
-        idle = _run(work / "idle", duration_s, view=True, client=False)
-        on = _run(work / "on", duration_s, view=True, client=True)
-        off = _run(work / "off", duration_s, view=True, client=True, rate_hz=0.0)
+        for i in range(rounds):
+            for name, options in variants.items():
+                result = _run(work / f"{name}{i}", duration_s, **options)
+                print(f"    round {i + 1}: {name:<5} {result['steps_per_s']:,.0f} steps/s", flush=True)
+                if name not in best or result["steps_per_s"] > best[name]["steps_per_s"]:
+                    best[name] = result
     finally:
         rclpy.shutdown()
+    alone, idle, on, off = (best[name] for name in variants)
     base = alone["steps_per_s"]
     baseline = "lockstep without the live view (same run)"
     add(Figure("liveview", "baseline: lockstep steps/s without the live view", base, "steps/s",
