@@ -7,7 +7,9 @@
 - :mod:`.parameter_names`: ``/<ns>/<node>.<parameter>`` names and value conversions between
   Foxglove and ROS parameters;
 - :mod:`.parameter_gateway`: Foxglove get/set parameter requests answered by the nodes'
-  parameter services.
+  parameter services;
+- :mod:`.layout`: the shipped Foxglove layout (``config/foxglove_layout.json``).
 
-Nothing here imports ``foxglove`` or ``rclpy`` at import time except the node and the gateway.
+Only :mod:`.bridge_node` imports ``rclpy`` when imported; ``foxglove`` is imported where it
+is used.
 """
