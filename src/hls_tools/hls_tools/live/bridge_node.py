@@ -34,7 +34,7 @@ Subscriptions: a rate-limited topic best effort, depth 1 (the view keeps only th
 anyway, and the loop's writers are spared a reliable reader's acknowledgements), polled; a
 topic whose every publisher is transient local (the records, the trajectory) reliable and
 transient local, so that a late bridge still receives it; the others reliable or best
-effort like their publishers, depth 10; these two kinds are taken by the node's callbacks.
+effort like their publishers, depth 100; these two kinds are taken by the node's callbacks.
 """
 from __future__ import annotations
 
@@ -63,8 +63,9 @@ from .parameter_gateway import ParameterGateway
 
 __all__ = ["FoxgloveBridgeNode", "ServedTopic", "main", "NODE_NAME"]
 
-#: Depth of a subscription that is neither rate limited nor latched.
-_DEPTH = 10
+#: Depth of a subscription that is neither rate limited nor latched: 10 ms at 10 kHz, so a
+#: topic sent whole (max_rate_hz 0) survives a short stall of this process.
+_DEPTH = 100
 _NEWEST_ONLY = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                           reliability=ReliabilityPolicy.BEST_EFFORT,
                           durability=DurabilityPolicy.VOLATILE)
