@@ -71,7 +71,7 @@ def test_killing_the_simulator_trips_the_watchdog_and_the_bag_keeps_every_step(
     moving = [abs(m[3]) for m in probe.measurements[-100:]]
     assert max(moving) > 1e-4, f"not in motion before the kill: max |v| {max(moving):.3g} m/s"
 
-    killed = time.monotonic()
+    killed_wall = time.time()
     sim.send_signal(signal.SIGKILL)
     sim.wait(5)
     assert probe.spin_until(lambda: probe.commands and probe.commands[-1][1] == 0.0
@@ -79,9 +79,15 @@ def test_killing_the_simulator_trips_the_watchdog_and_the_bag_keeps_every_step(
                             and "watchdog" in probe.latest_status("/ballscrew/hls_controller").message, 5.0)
     probe.spin_for(0.3)
     last_measurement = probe.measurements[-1][0]
+    # The watchdog's 0 A answers no measurement: it is stamped with the wall clock at the
+    # trip, every answer with its measurement's sim-time stamp. So a trip during the run (a
+    # stalled host) and a probe that lags the graph (its receipts after the kill can be
+    # commands from before it) are not taken for the trip the kill caused.
+    trip = next(i for i, ((t, v), s) in enumerate(zip(probe.commands, probe.command_stamps))
+                if v == 0.0 and s >= killed_wall)
     # The probe's two subscriptions are served in no fixed order: the watchdog's 0 A may be
     # handled before the last measurement is, which counts as no delay at all.
-    zero = next(t for t, v in probe.commands if t > killed and v == 0.0)
+    zero = probe.commands[trip][0]
     periods = max(0.0, zero - last_measurement) / PERIOD_S
     assert periods <= WATCHDOG_BOUND_PERIODS, (
         f"0 A came {periods:.0f} periods after the last measurement (bound {WATCHDOG_BOUND_PERIODS})")
@@ -90,15 +96,12 @@ def test_killing_the_simulator_trips_the_watchdog_and_the_bag_keeps_every_step(
     print(f"watchdog: 0 A {periods:.0f} periods after the last measurement the probe saw")
     # The controller answers a measurement still in its own queue before it trips. One
     # delivered after the trip resumes the loop ("measurements are back"): it must be a
-    # sample the simulator published before its kill, and the watchdog trips again.
-    after = [(v, s) for (t, v), s in zip(probe.commands, probe.command_stamps) if t > zero]
+    # sample the simulator published before its kill (checked against the bag below), and
+    # the watchdog trips again. One writer's samples arrive in order: what follows the trip
+    # in the probe's list was published after it.
+    after = list(zip((v for _, v in probe.commands[trip + 1:]), probe.command_stamps[trip + 1:]))
     late = sorted({s for v, s in after if v != 0.0})
-    newest = max(s for _, s, _, _ in probe.measurements)
-    assert len(late) <= 2 and all(s <= newest + 1.5 * PERIOD_S for s in late), (
-        f"non-zero commands after the watchdog answer measurements {late} (newest seen {newest})")
     assert probe.commands[-1][1] == 0.0, f"the commands after the watchdog end with {after[-3:]}"
-    if late:
-        print(f"watchdog: {len(late)} late measurement(s) answered after the trip, then 0 A again")
     assert_safe_commands(v for _, v in probe.commands)
 
     assert node_processes.stop(recorder, signal.SIGINT, timeout=15) == 0
@@ -108,6 +111,13 @@ def test_killing_the_simulator_trips_the_watchdog_and_the_bag_keeps_every_step(
     seen = {round(s / PERIOD_S) for _, s, _, _ in probe.measurements}
     gaps = [(int(a), int(b)) for a, b in zip(steps[:-1], steps[1:]) if b - a != 1]
     assert steps[0] == 0 and not gaps, f"the bag misses measurements: first {steps[0]}, gaps {gaps[:5]}"
+    # The probe may have lost the newest samples (the real-time writers keep 0.1 s for a
+    # lagging reader); the recorder, at a real-time priority, has them all.
+    newest = max(steps[-1] * PERIOD_S, max(seen) * PERIOD_S)
+    assert len(late) <= 2 and all(s <= newest + 1.5 * PERIOD_S for s in late), (
+        f"non-zero commands after the watchdog answer measurements {late} (newest {newest})")
+    if late:
+        print(f"watchdog: {len(late)} late measurement(s) answered after the trip, then 0 A again")
     # The sample on the wire when SIGKILL lands may reach one reader and not another: DDS
     # sends it to each reader separately, and a dead writer repairs nothing. Every sample
     # before it is in the bag.
