@@ -24,7 +24,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from .realtime import freeze_start_up_heap
 from .signals import ShutdownSignals
 
-__all__ = ["EXECUTOR_ENV", "ShutdownSignals", "make_executor", "spin", "stop_node", "take_pending"]
+__all__ = ["EXECUTOR_ENV", "ShutdownSignals", "make_executor", "spin", "stop_node", "take_message", "take_pending"]
 
 #: Environment variable that overrides a node's ``executor`` parameter.
 EXECUTOR_ENV = "HLS_EXECUTOR"
@@ -74,17 +74,25 @@ def stop_node(node, executor) -> None:
     node.destroy_node()
 
 
+def take_message(subscription):
+    """Take the oldest message queued on ``subscription`` (bytes if it is ``raw``), or None.
+
+    Taken exactly as the executor would take it, so a message is never handled twice.
+    """
+    with subscription.handle:
+        info = subscription.handle.take_message(subscription.msg_type, subscription.raw)
+    return None if info is None else info[0]
+
+
 def take_pending(subscription, callback) -> int:
     """Take and handle every message queued on ``subscription``; returns how many.
 
-    A guard against missed executor wake-ups: the messages are taken exactly as the
-    executor would take them, so a message is never handled twice.
+    A guard against missed executor wake-ups (see :func:`take_message`).
     """
     taken = 0
     while True:
-        with subscription.handle:
-            info = subscription.handle.take_message(subscription.msg_type, subscription.raw)
-        if info is None:
+        message = take_message(subscription)
+        if message is None:
             return taken
-        callback(info[0])
+        callback(message)
         taken += 1

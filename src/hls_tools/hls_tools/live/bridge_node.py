@@ -49,6 +49,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from hls_common.errors import ParameterError
+from hls_common.executors import take_message
 from hls_common.node_main import refuse_unknown_overrides
 from hls_common.parameters import declare_parameters, parameter_comments
 from hls_common.params_file import load_ros_params
@@ -419,11 +420,10 @@ class FoxgloveBridgeNode(Node):
             subscription = served.subscription
             if subscription is None or not (decimator.limited and decimator.due(now)):
                 continue
-            with subscription.handle:
-                taken = subscription.handle.take_message(subscription.msg_type, True)
+            taken = take_message(subscription)  # raw: the sampler's subscriptions are
             if taken is None:
                 continue  # nothing new: due again as soon as a sample arrives
-            data = bytes(taken[0])
+            data = bytes(taken)
             self._send(served, data, self._take(served, data))
             decimator.mark_sent(now)
         with self._resend_lock:
