@@ -6,6 +6,10 @@
                controller code stepped by a Python loop and by the fused njit loop
 ``realtime``   the graph in real time at 1 kHz: reaction latency, period jitter, missed
                periods, CPU and resident memory (slope) of every node process
+``drive``      the paper's 10 kHz loop in real time, in one process with the simulated
+               drive (controller node ``drive.plugin``): missed periods, reaction
+               latency, period jitter, without and with the recorder, against the same
+               loop without ROS
 ``offline``    plant sub-steps per second of the fused njit closed loop against a
                pure-Python loop of the same equations
 ``design``     design stages (median of N) and the time from a SetParameters on

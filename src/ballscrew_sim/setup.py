@@ -24,5 +24,10 @@ setup(
         'console_scripts': [
             'sim_node = ballscrew_sim.sim_node:main',
         ],
+        # The simulated table as a drive of the controller's in-process loop
+        # (hls_controller.drive: a plugin, so that the controller never imports this package).
+        'hls_controller.drives': [
+            'simulated = ballscrew_sim.drive:simulated_drive',
+        ],
     },
 )

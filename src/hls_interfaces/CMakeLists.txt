@@ -110,6 +110,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/PlantState.msg"
   "msg/DesignRecord.msg"
   "msg/ControllerRecord.msg"
+  "msg/LoopSamples.msg"
   DEPENDENCIES builtin_interfaces rcl_interfaces std_msgs
 )
 

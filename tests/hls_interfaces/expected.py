@@ -87,6 +87,25 @@ int64 revision
 string source
 rcl_interfaces/Parameter[] parameters
 """
+LOOP_SAMPLES = """
+std_msgs/Header header
+float64 period_s
+string joint_name
+uint64 missed_periods
+uint64[] period
+float64[] position_m
+float64[] velocity_m_s
+float64[] reference_m
+float64[] reference_velocity_m_s
+float64[] command_unsaturated_a
+float64[] command_a
+float64[] feedforward_a
+float64[] true_position_m
+float64[] true_velocity_m_s
+uint32[] read_latency_ns
+uint32[] reaction_latency_ns
+int64[] design_revision
+"""
 
 MESSAGES: Dict[str, str] = {
     "StateSpace": STATE_SPACE,
@@ -95,6 +114,7 @@ MESSAGES: Dict[str, str] = {
     "PlantState": PLANT_STATE,
     "DesignRecord": DESIGN_RECORD,
     "ControllerRecord": CONTROLLER_RECORD,
+    "LoopSamples": LOOP_SAMPLES,
 }
 
 #: Constants: ``{message: {name: value}}``.
@@ -102,7 +122,7 @@ CONSTANTS = {"DesignRecord": {"SCHEMA_VERSION": 1}, "ControllerRecord": {"SCHEMA
 
 #: .msg primitive names -> the names rosidl's Python code reports.
 _PRIMITIVES = {"float64": "double", "bool": "boolean", "uint32": "uint32", "int64": "int64",
-               "string": "string"}
+               "uint64": "uint64", "string": "string"}
 
 
 def _rosidl_type(msg_type: str) -> str:

@@ -13,7 +13,7 @@ import re
 
 __all__ = ["JOINT_NAME", "DEFAULT_NAMESPACE", "JOINT_STATES", "PLANT_STATE", "CURRENT_COMMAND",
            "REFERENCE", "REFERENCE_TRAJECTORY", "CONTROLLER_STATE", "DESIGN_RECORD",
-           "CONTROLLER_RECORD", "LEGACY_DESIGN", "LEGACY_CONTROLLER_RECORD", "AXIS_TOPICS", "DIAGNOSTICS", "CLOCK", "PARAMETER_EVENTS",
+           "CONTROLLER_RECORD", "LOOP_SAMPLES", "LEGACY_DESIGN", "LEGACY_CONTROLLER_RECORD", "AXIS_TOPICS", "DIAGNOSTICS", "CLOCK", "PARAMETER_EVENTS",
            "qualify", "normalise_namespace", "axis_namespace"]
 
 #: Name of the table's joint in JointState and JointTrajectory messages.
@@ -40,6 +40,9 @@ CONTROLLER_STATE = "controller_state"
 DESIGN_RECORD = "design_record"
 #: hls_interfaces/ControllerRecord, controller -> recorder: the controller in force, latched.
 CONTROLLER_RECORD = "controller_record"
+#: hls_interfaces/LoopSamples, a controller running its drive in-process (``drive.plugin``)
+#: -> recorder, analysis: every period of the loop, in batches.
+LOOP_SAMPLES = "loop_samples"
 
 #: Topics of bags recorded before the typed records (JSON in std_msgs/String, one axis in
 #: /ballscrew): read as the design and controller records of that axis.

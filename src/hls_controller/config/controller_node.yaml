@@ -50,6 +50,23 @@
     loop_qos: auto                  # measurement subscription: reliable (every sample; lockstep) |
                                     # latest (best effort, depth 1: lost samples skipped, only the
                                     # newest answered; real time) | auto (reliable under use_sim_time)
+    # The loop in this process with a drive (README, "The 10 kHz loop in one process"), as
+    # ros2_control's controller manager runs its hardware: read -> update -> write every
+    # control_period_s in a thread of this node, under realtime_priority, with no message on
+    # the loop's path. Fixed once the node runs.
+    drive:
+      # "": no loop of its own, measurements come from joint_states (a simulator or drive
+      # node). Else a drive plugin of the entry-point group hls_controller.drives:
+      # simulated (ballscrew_sim's plant in this process; the controller does not import it).
+      plugin: ""
+      params_file: ""               # the drive's own parameters ("": its package's; simulated: a ballscrew_sim params file)
+      # Wall period of loop_samples (hls_interfaces/LoopSamples), each with every period since the
+      # last [s]. Every wake-up of the executor thread costs the loop periods (it takes the
+      # interpreter): at 10 kHz, 0.01 s missed 4 % of the periods, 0.1 s 0.1-0.2 %.
+      publish_period_s: 0.1
+      buffer_s: 1.0                 # periods kept for loop_samples [s]; a publisher further behind loses the oldest (counted)
+      wake_ahead_s: 0.0             # spin, not sleep, this long before each period [s]: lower latency for that much CPU
+      gil_switch_interval_s: 2.0e-5 # Python's thread switch interval while the loop runs [s] (default 5 ms: the loop's thread would wait that long for the interpreter)
     feedforward:                    # model-based friction feed-forward, off by default
       enabled: false
       static_n: 100.0               # Fs (the simulator's default; or identified values)

@@ -30,6 +30,7 @@ from .validation import as_bool, as_choice, as_str, finite_float, positive_float
 __all__ = [
     "PACKAGE_NAME", "CONTROLLER_NODE_NAME", "REFERENCE_NODE_NAME", "GAINS_SOURCES", "EXECUTORS",
     "REFERENCE_OUTPUTS", "default_params_path", "default_params", "ControllerNodeConfig",
+    "DriveLoopConfig",
     "ReferenceNodeConfig",
 ]
 
@@ -102,6 +103,45 @@ def _realtime_priority(flat: Mapping[str, Any]) -> int:
     return value
 
 
+@dataclass(frozen=True)
+class DriveLoopConfig:
+    """The controller's in-process loop with a drive (``drive.*``; :mod:`hls_controller.drive`).
+
+    ``plugin`` "" (the default) runs no loop of its own: measurements come from
+    ``joint_states``. Otherwise the named drive is read and written every
+    ``control_period_s`` in a thread of the node (:mod:`hls_controller.realtime_loop`).
+    """
+
+    plugin: str = ""
+    params_file: str = ""
+    publish_period_s: float = 0.1
+    wake_ahead_s: float = 0.0
+    gil_switch_interval_s: float = 2.0e-5
+    buffer_s: float = 1.0
+
+    @property
+    def enabled(self) -> bool:
+        return bool(self.plugin)
+
+    @classmethod
+    def from_params(cls, flat: Mapping[str, Any]) -> "DriveLoopConfig":
+        """Validate the ``drive.*`` parameters (a missing name takes its default)."""
+        defaults = cls()
+        values = {name: flat.get(f"drive.{name}", getattr(defaults, name))
+                  for name in ("plugin", "params_file", "publish_period_s", "wake_ahead_s",
+                               "gil_switch_interval_s", "buffer_s")}
+        plugin = as_str("drive.plugin", values["plugin"]).strip()
+        publish = positive_float("drive.publish_period_s", values["publish_period_s"])
+        buffer_s = positive_float("drive.buffer_s", values["buffer_s"])
+        if buffer_s < 2 * publish:
+            raise ControllerConfigError(f"drive.buffer_s ({buffer_s:g} s) must be at least twice "
+                                        f"drive.publish_period_s ({publish:g} s)")
+        return cls(plugin=plugin, params_file=as_str("drive.params_file", values["params_file"]),
+                   publish_period_s=publish,
+                   wake_ahead_s=finite_float("drive.wake_ahead_s", values["wake_ahead_s"], minimum=0.0),
+                   gil_switch_interval_s=positive_float("drive.gil_switch_interval_s",
+                                                        values["gil_switch_interval_s"]),
+                   buffer_s=buffer_s)
 
 
 @dataclass(frozen=True)
@@ -125,6 +165,7 @@ class ControllerNodeConfig:
     realtime_priority: int = 0
     loop_qos: str = "auto"
     control_period_s: float = 1.0e-4
+    drive: DriveLoopConfig = DriveLoopConfig()
 
     @classmethod
     def from_record(cls, recorded: Mapping[str, Any]) -> "ControllerNodeConfig":
@@ -198,6 +239,7 @@ class ControllerNodeConfig:
             realtime_priority=_realtime_priority(flat),
             loop_qos=as_choice("loop_qos", _get(flat, "loop_qos"), LOOP_QOS_CHOICES),
             control_period_s=positive_float("control_period_s", _get(flat, "control_period_s")),
+            drive=DriveLoopConfig.from_params(flat),
         )
 
 
@@ -261,7 +303,9 @@ CONTROLLER_RANGES = {
     "feedforward.velocity_threshold_m_s": (0.0, math.inf), "feedforward.error_band_m": (0.0, math.inf),
     "feedforward.gain": (0.0, 2.0), "pid.crossover_rad_s": (0.0, math.inf),
     "pid.phase_margin_deg": (0.0, 180.0), "pid.integral_ratio": (0.0, math.inf),
-    "pid.filter_ratio": (0.0, math.inf),
+    "pid.filter_ratio": (0.0, math.inf), "drive.publish_period_s": (0.0, 10.0),
+    "drive.wake_ahead_s": (0.0, 1.0), "drive.gil_switch_interval_s": (0.0, 0.1),
+    "drive.buffer_s": (0.0, 60.0),
 }
 #: Ranges of the reference node's parameters.
 REFERENCE_RANGES = {

@@ -21,12 +21,17 @@ Thin shell around :class:`hls_controller.runtime.ControllerRuntime`:
   update; without gains it commands 0 A and says why;
 * services ``~/reset`` (std_srvs/Trigger) and ``~/hold`` (std_srvs/SetBool);
 * a wall-clock watchdog (real time only) that commands 0 A when measurements stop;
+* with ``drive.plugin`` set, no measurement topic: the node runs the loop itself with that
+  drive in a thread of its own (:mod:`hls_controller.drive_loop`, as ros2_control's
+  controller manager runs its hardware) and publishes every period on ``loop_samples``
+  (hls_interfaces/LoopSamples) in batches;
 * ``/diagnostics`` with loop timing, saturation, rejected references and gains state.
 """
 from __future__ import annotations
 
 import math
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Union
@@ -39,7 +44,7 @@ from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.qos import qos_profile_parameter_events
 from sensor_msgs.msg import JointState
-from hls_interfaces.msg import ControllerRecord, ControllerState, CurrentCommand
+from hls_interfaces.msg import ControllerRecord, ControllerState, CurrentCommand, LoopSamples
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -60,6 +65,8 @@ from . import controller_state as cs
 from .anti_windup import observer_gain
 from .controller_config import (CONTROLLER_NODE_NAME, CONTROLLER_RANGES, ControllerNodeConfig,
                                 default_params, default_params_path)
+from .drive import load_drive
+from .drive_loop import DriveLoop
 from .errors import ControllerError, SampleTimeMismatch
 from .gains import CONTROLLER_GAIN_PARAMETERS, gains_from_params
 from .gains_acquisition import ApplyGains, GainsAcquisition, Log, PublishDiagnostics, SendRequest
@@ -70,7 +77,8 @@ __all__ = ["ControllerNode", "main"]
 
 #: Parameters that only take effect at start-up.
 _FIXED_AFTER_START = ("realtime_priority", "loop_qos", "executor", "control_period_s",
-                      "autostart")
+                      "autostart", "drive.plugin", "drive.params_file", "drive.publish_period_s",
+                      "drive.buffer_s", "drive.wake_ahead_s", "drive.gil_switch_interval_s")
 #: The standalone gains (gains_source: parameters) have no defaults: their types and words.
 _GAIN_PARAMETER_TYPES = {**{f"controller.{m}": Parameter.Type.DOUBLE_ARRAY for m in "abcd"},
                          **{f"controller.n_{k}": Parameter.Type.INTEGER
@@ -141,17 +149,32 @@ class ControllerNode(ManagedNode):
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self._record_pub = self.create_publisher(ControllerRecord, topics.CONTROLLER_RECORD,
                                                  LATCHED_QOS)
-        self._measurement_sub = self.create_subscription(
+        # With a drive in this process (drive.plugin) nothing is measured over a topic, and no
+        # timer of the measurement path (pending take, watchdog) wakes the executor thread: each
+        # wake-up takes the interpreter from the drive loop's thread for a while.
+        self._measurement_sub = None if cfg.drive.enabled else self.create_subscription(
             JointState, topics.JOINT_STATES, self._on_measurement,
             loop_subscription_qos(cfg.loop_qos, lockstep=self._sim_time))
+        # Taken by the drive loop's thread around each update, and here around every change of
+        # the runtime (gains, references, options, reset, hold); uncontended without a drive.
+        self._runtime_lock = threading.Lock()
+        self._drive_loop: Optional[DriveLoop] = None
+        self._loop_samples_pub = None
+        self._loop_samples_timer = None
         if not self._sim_time:
-            refused = set_realtime_priority(cfg.realtime_priority)
+            priority = cfg.realtime_priority
+            if cfg.drive.enabled and priority > 1:
+                priority -= 1  # the drive loop's own thread gets realtime_priority, above the rest
+            refused = set_realtime_priority(priority)
             if refused:
                 self.get_logger().warning(refused)
+        if cfg.drive.enabled:
+            self._loop_samples_pub = self.create_publisher(LoopSamples, topics.LOOP_SAMPLES, DATA_QOS)
         # The EventsExecutor of the rclpy 7.1 wheels occasionally misses a wake-up; in lockstep
         # a measurement left queued would stall the loop, so look for one now and then.
-        self._pending_timer = self.create_timer(0.02, self._take_pending_measurements,
-                                                clock=Clock(clock_type=ClockType.STEADY_TIME))
+        if self._measurement_sub is not None:
+            self._pending_timer = self.create_timer(0.02, self._take_pending_measurements,
+                                                    clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_subscription(Float64, topics.REFERENCE, self._on_reference, DATA_QOS)
         self.create_subscription(JointTrajectory, topics.REFERENCE_TRAJECTORY, self._on_trajectory,
                                  LATCHED_QOS)
@@ -181,7 +204,8 @@ class ControllerNode(ManagedNode):
                                               clock=self._wall)
         self._diagnostics_timer = self.create_timer(cfg.diagnostics_period_s,
                                                     self._publish_diagnostics, clock=self._wall)
-        self._watchdog_timer = self.create_timer(0.01, self._check_watchdog, clock=self._wall)
+        if self._measurement_sub is not None:
+            self._watchdog_timer = self.create_timer(0.01, self._check_watchdog, clock=self._wall)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._post_set_parameters)
         self.get_logger().info(
@@ -204,6 +228,12 @@ class ControllerNode(ManagedNode):
         except (ControllerError, HlsError) as exc:
             self.get_logger().error(f"configure: {exc}")
             return TransitionCallbackReturn.FAILURE
+        if self._config.drive.enabled and self._drive_loop is None:
+            try:
+                self._drive_loop = self._build_drive_loop()
+            except ControllerError as exc:
+                self.get_logger().error(f"configure: {exc}")
+                return TransitionCallbackReturn.FAILURE
         self._configured = True
         self._configuring = True  # gains found at once are activated after the transition
         try:
@@ -220,20 +250,29 @@ class ControllerNode(ManagedNode):
                                    "staying inactive at 0 A", throttle_duration_sec=2.0)
             return TransitionCallbackReturn.FAILURE
         if self._runtime.counters.updates > 0:
-            self._runtime.initialise_command(0.0)  # bumpless from the 0 A it held
+            with self._runtime_lock:
+                self._runtime.initialise_command(0.0)  # bumpless from the 0 A it held
         self._active = True
+        if self._drive_loop is not None:
+            self._drive_loop.start()
         return TransitionCallbackReturn.SUCCESS
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """0 A at once, and 0 A for every measurement until activated again."""
         self._active = False
-        self._publish_hold_command(self.get_clock().now().to_msg())
+        if self._drive_loop is not None:
+            self._stop_drive_loop()  # the drive holds 0 A
+        else:
+            self._publish_hold_command(self.get_clock().now().to_msg())
         return TransitionCallbackReturn.SUCCESS
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Back to unconfigured: the gains are dropped; nothing is answered."""
         self._active = self._configured = False
         self._request_future = None
+        if self._drive_loop is not None:
+            self._stop_drive_loop()
+            self._drive_loop = None  # a new configure builds the drive afresh
         cfg = self._config
         self._runtime = ControllerRuntime(cfg.options, cfg.travel_min_m, cfg.travel_max_m,
                                           cfg.use_reference_velocity, cfg.bumpless,
@@ -243,10 +282,56 @@ class ControllerNode(ManagedNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
-        if self._configured:
+        if self._drive_loop is not None:
+            self._stop_drive_loop()
+        elif self._configured:
             self._publish_hold_command(self.get_clock().now().to_msg())
         self._active = self._configured = False
         return TransitionCallbackReturn.SUCCESS
+
+    def destroy_node(self) -> None:
+        """Stop the drive loop's thread (the drive holds 0 A) before the node goes."""
+        if self._drive_loop is not None:
+            self._stop_drive_loop()
+        super().destroy_node()
+
+    # -- the drive loop (drive.plugin) ----------------------------------------------------
+    def _build_drive_loop(self) -> DriveLoop:
+        cfg = self._config
+        drive = load_drive(cfg.drive.plugin, control_period_s=cfg.control_period_s,
+                           params_file=cfg.drive.params_file)
+        loop = DriveLoop(drive, self._runtime, self._runtime_lock, self._loop_samples_pub,
+                         lambda: self.get_clock().now().to_msg(), buffer_s=cfg.drive.buffer_s,
+                         wake_ahead_s=cfg.drive.wake_ahead_s,
+                         gil_switch_interval_s=cfg.drive.gil_switch_interval_s,
+                         realtime_priority=0 if self._sim_time else cfg.realtime_priority,
+                         warn=self.get_logger().warning)
+        if self._loop_samples_timer is None:
+            self._loop_samples_timer = self.create_timer(cfg.drive.publish_period_s,
+                                                         self._publish_loop_samples,
+                                                         clock=self._wall)
+        self.get_logger().info(
+            f"drive {cfg.drive.plugin!r}: the loop runs in this process every "
+            f"{cfg.control_period_s:g} s (realtime_priority {cfg.realtime_priority}), periods on "
+            f"{topics.LOOP_SAMPLES} every {cfg.drive.publish_period_s:g} s")
+        return loop
+
+    def _stop_drive_loop(self) -> None:
+        loop = self._drive_loop
+        loop.stop()
+        loop.publish()  # the periods since the last timer: nothing of the run is lost
+
+    def _publish_loop_samples(self) -> None:
+        loop = self._drive_loop
+        if loop is None:
+            return
+        loop.publish()
+        if loop.error is not None and self._active:
+            error, loop.error = loop.error, None
+            self.get_logger().error(f"drive loop stopped: {type(error).__name__}: {error}; "
+                                    "the drive holds 0 A")
+            self._active = False
+            self._publish_diagnostics()
 
     def _activate_when_ready(self) -> None:
         """autostart: activate as soon as the first gains are in force."""
@@ -314,16 +399,18 @@ class ControllerNode(ManagedNode):
         try:
             config = ControllerNodeConfig.from_params(self._values())
             if config.options != old.options:
-                self._runtime.set_options(config.options)
+                with self._runtime_lock:
+                    self._runtime.set_options(config.options)
         except ControllerError as exc:
             # Validated in the on-set callback; only the anti-windup build can still fail.
             self.get_logger().error(f"parameter change not applied: {exc}")
             return
         self._config = config
         self._publish_record()
-        self._runtime.set_travel(config.travel_min_m, config.travel_max_m)
-        self._runtime.use_reference_velocity = config.use_reference_velocity
-        self._runtime.bumpless = config.bumpless
+        with self._runtime_lock:
+            self._runtime.set_travel(config.travel_min_m, config.travel_max_m)
+            self._runtime.use_reference_velocity = config.use_reference_velocity
+            self._runtime.bumpless = config.bumpless
         if "use_sim_time" in names:
             self._sim_time = bool(self.get_parameter("use_sim_time").value)
         source_changed = bool(names & {"gains_source", "design_node_name", "design_json_path"})
@@ -384,7 +471,8 @@ class ControllerNode(ManagedNode):
     def _apply_gains(self, gains) -> None:
         running = self._runtime.counters.updates > 0
         try:
-            self._runtime.set_gains(gains)
+            with self._runtime_lock:
+                self._runtime.set_gains(gains)
         except ControllerError as exc:
             self._execute(self._gains.after_apply(gains, str(exc), self._runtime.gains,
                                                   error=isinstance(exc, SampleTimeMismatch)))
@@ -479,7 +567,8 @@ class ControllerNode(ManagedNode):
         self._window.add(elapsed, row[cs.STAMP_S])
 
     def _on_reference(self, msg: Float64) -> None:
-        problem = self._runtime.set_reference(msg.data)
+        with self._runtime_lock:
+            problem = self._runtime.set_reference(msg.data)
         if problem is not None:
             self.get_logger().warning(problem, throttle_duration_sec=1.0)
             self._window.last_rejection = problem
@@ -499,7 +588,8 @@ class ControllerNode(ManagedNode):
             self.get_logger().warning(problem)
             self._window.last_rejection = problem
             return
-        problem = self._runtime.set_trajectory(trajectory)
+        with self._runtime_lock:
+            problem = self._runtime.set_trajectory(trajectory)
         if problem is not None:
             self.get_logger().warning(problem)
             self._window.last_rejection = problem
@@ -514,14 +604,16 @@ class ControllerNode(ManagedNode):
 
     # -- services -----------------------------------------------------------------------
     def _on_reset(self, request, response):
-        self._runtime.reset()
+        with self._runtime_lock:
+            self._runtime.reset()
         response.success = True
         response.message = "controller state and command zeroed; holding the next measured position"
         self.get_logger().info(response.message)
         return response
 
     def _on_hold(self, request, response):
-        self._runtime.hold(request.data)
+        with self._runtime_lock:
+            self._runtime.hold(request.data)
         response.success = True
         reference = self._runtime.reference_m
         response.message = (f"holding reference {reference:.9g} m" if request.data and reference is not None
@@ -532,11 +624,15 @@ class ControllerNode(ManagedNode):
 
     # -- safety -------------------------------------------------------------------------
     def _watchdog_enabled(self) -> bool:
-        return self._config.watchdog_timeout_s > 0.0 and not self._sim_time
+        # With a drive in this process there is no measurement topic to fall silent.
+        return (self._config.watchdog_timeout_s > 0.0 and not self._sim_time
+                and not self._config.drive.enabled)
 
     def _watchdog_state(self) -> str:
         if self._sim_time:
             return "off (sim time)"
+        if self._config.drive.enabled:
+            return "off (drive in this process)"
         if self._config.watchdog_timeout_s <= 0.0:
             return "off"
         return f"{self._config.watchdog_timeout_s:g} s"
@@ -610,6 +706,23 @@ class ControllerNode(ManagedNode):
         if rejected:
             level = max(level, DiagnosticStatus.WARN)
             problems.append(f"{rejected} references rejected (last: {window.last_rejection})")
+        loop = self._drive_loop
+        if loop is not None:
+            timing = loop.timing
+            missed = timing.missed_periods - window.missed_reported
+            if missed:
+                level = max(level, DiagnosticStatus.WARN)
+                problems.append(f"drive loop: {missed} missed periods")
+            lost = loop.samples.overwritten - window.lost_reported
+            if lost:
+                level = max(level, DiagnosticStatus.ERROR)
+                problems.append(f"drive loop: {lost} periods lost before {topics.LOOP_SAMPLES} "
+                                "took them")
+            if self._configured and not loop.running and self._active:
+                level = max(level, DiagnosticStatus.ERROR)
+                problems.append("drive loop: not running")
+            window.missed_reported = timing.missed_periods
+            window.lost_reported = loop.samples.overwritten
         status.level = level
         status.message = "; ".join(problems) if problems else "running"
         values = {
@@ -641,6 +754,17 @@ class ControllerNode(ManagedNode):
                                   else 0),
             "watchdog": "tripped" if self._watchdog_tripped else self._watchdog_state(),
         }
+        if loop is not None:
+            values.update({
+                "drive": self._config.drive.plugin,
+                "drive_loop_running": loop.running,
+                "drive_loop_periods": loop.timing.periods,
+                "drive_loop_missed_periods": loop.timing.missed_periods,
+                "drive_loop_skipped_periods": loop.timing.skipped_periods,
+                "drive_loop_late_periods": loop.timing.late_periods,
+                "drive_loop_max_reaction_latency_s": loop.timing.max_reaction_latency_ns * 1e-9,
+                "drive_loop_periods_lost": loop.samples.overwritten,
+            })
         status.values = [KeyValue(key=k, value=_text(v)) for k, v in values.items()]
         message = DiagnosticArray(status=[status])
         message.header.stamp = self.get_clock().now().to_msg()
@@ -668,6 +792,8 @@ class _Window:
         self.saturated_reported = 0
         self.rejected_reported = 0
         self.faults_reported = 0
+        self.missed_reported = 0   # drive loop
+        self.lost_reported = 0     # drive loop
         self.last_rejection = ""
 
     def add(self, compute_s: float, stamp_s: float) -> None:

@@ -1,0 +1,138 @@
+"""The controller node's in-process loop with a drive: its thread and its ``loop_samples``.
+
+With ``drive.plugin`` set, the controller node (``controller_node.py``) does what
+ros2_control's controller manager does: it owns the drive (:mod:`hls_controller.drive`) and
+runs :class:`~hls_controller.realtime_loop.RealtimeLoop` in a thread of its own, under
+``realtime_priority``, while the node's executor thread handles everything else (gains,
+references, parameters, lifecycle, diagnostics). :class:`DriveLoop` is the part between the
+two:
+
+* :meth:`start` / :meth:`stop`: the loop's thread (SCHED_FIFO ``realtime_priority``; Python's
+  thread switch interval lowered while it runs, since the loop's thread would otherwise wait
+  up to 5 ms for the interpreter whenever the executor thread holds it);
+* :meth:`publish`: called by an executor timer every ``drive.publish_period_s``; drains the
+  ring of periods into one ``hls_interfaces/LoopSamples`` message, every period, so that a
+  10 kHz loop is recorded whole at 100 messages/s.
+
+No DDS call is made on the loop's thread.
+"""
+from __future__ import annotations
+
+import array
+import sys
+import threading
+from typing import Callable, Dict, Optional
+
+import numpy as np
+from hls_interfaces.msg import LoopSamples as LoopSamplesMsg
+
+from .drive import Drive
+from .realtime_loop import LoopSamples, LoopTiming, RealtimeLoop, set_thread_fifo
+from .runtime import ControllerRuntime
+
+__all__ = ["DriveLoop"]
+
+#: array.array typecodes of the message's sequence fields (what rosidl's setters take as is).
+_TYPECODES = {np.dtype(np.float64): "d", np.dtype(np.uint64): "Q", np.dtype(np.uint32): "I",
+              np.dtype(np.int64): "q"}
+
+
+class DriveLoop:
+    """The loop's thread and the publication of its periods.
+
+    Parameters
+    ----------
+    drive : Drive
+    runtime : ControllerRuntime
+    lock : threading.Lock
+        Taken by the loop around each update and by the node around every change of the
+        runtime (gains, references, options).
+    publisher
+        ``loop_samples`` publisher (rclpy).
+    now_msg : callable
+        ``() -> builtin_interfaces/Time`` of the node's clock (the stamp of period 0).
+    buffer_s, wake_ahead_s, gil_switch_interval_s : float
+        ``drive.*`` parameters [s].
+    realtime_priority : int
+        SCHED_FIFO priority of the loop's thread (0: normal scheduling).
+    warn : callable
+        Logs a warning (a refused priority).
+    """
+
+    def __init__(self, drive: Drive, runtime: ControllerRuntime, lock: threading.Lock,
+                 publisher, now_msg: Callable[[], object], *, buffer_s: float,
+                 wake_ahead_s: float, gil_switch_interval_s: float, realtime_priority: int,
+                 warn: Callable[[str], None]) -> None:
+        self.drive = drive
+        self.samples = LoopSamples(max(2, int(round(buffer_s / drive.control_period_s))))
+        self.loop = RealtimeLoop(drive, runtime, self.samples, lock, wake_ahead_s=wake_ahead_s)
+        self._publisher = publisher
+        self._now_msg = now_msg
+        self._switch_interval_s = gil_switch_interval_s
+        self._priority = realtime_priority
+        self._warn = warn
+        self._stop = threading.Event()
+        self._thread: Optional[threading.Thread] = None
+        self._saved_switch_interval: Optional[float] = None
+        self._start_stamp = None
+        self.error: Optional[BaseException] = None
+        self._message = LoopSamplesMsg(period_s=drive.control_period_s,
+                                       joint_name=drive.joint_name)
+
+    @property
+    def running(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    @property
+    def timing(self) -> LoopTiming:
+        return self.loop.timing
+
+    def start(self) -> None:
+        """Start the loop's thread (the first period is due one period from now)."""
+        if self.running:
+            return
+        self._stop.clear()
+        if self._start_stamp is None:
+            self._start_stamp = self._now_msg()
+            self._message.header.stamp = self._start_stamp
+        self._saved_switch_interval = sys.getswitchinterval()
+        sys.setswitchinterval(self._switch_interval_s)
+        self._thread = threading.Thread(target=self._run, name="drive_loop", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        refused = set_thread_fifo(self._priority)
+        if refused:
+            self._warn(refused)
+        try:
+            # A restart after a stop continues the period count, so that the periods of the
+            # stop show as skipped and sim time stays that of the wall clock.
+            self.loop.run(self._stop, first_period=self.loop.next_period)
+        except BaseException as exc:  # noqa: BLE001 - reported by the node, and the drive held
+            self.error = exc
+            self.drive.hold()
+
+    def stop(self) -> None:
+        """Stop the loop's thread, then hold the drive at 0 A."""
+        thread = self._thread
+        if thread is not None:
+            self._stop.set()
+            thread.join()
+            self._thread = None
+        if self._saved_switch_interval is not None:
+            sys.setswitchinterval(self._saved_switch_interval)
+            self._saved_switch_interval = None
+        self.drive.hold()
+
+    def publish(self) -> int:
+        """Publish the periods since the last call as one LoopSamples; returns how many."""
+        columns: Dict[str, np.ndarray] = self.samples.take()
+        n = len(columns["period"])
+        if n == 0:
+            return 0
+        msg = self._message
+        msg.missed_periods = self.loop.timing.missed_periods
+        for name, values in columns.items():
+            setattr(msg, name, array.array(_TYPECODES[values.dtype], values.tobytes()))
+        self._publisher.publish(msg)
+        return n
