@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import math
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -227,3 +228,82 @@ def test_the_report_draws_the_design_figures_of_the_designs_in_force(tmp_path):
         png = out / "design" / "case_1" / name
         assert png.read_bytes()[:8] == PNG_MAGIC and png.stat().st_size > 20_000
         assert f"(design/case_1/{name})" in designs
+
+
+def _tree(root):
+    """``{relative path: bytes}`` of every file below ``root``."""
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+@pytest.mark.slow
+def test_parallel_and_pre_analysed_reports_are_the_serial_report(tmp_path):
+    step = second_order_step(0.5, 250.0, 1e-3, 0.01, 1e-4, 0.2)
+    ramp = ramp_with_stops(1e-4, 0.01, 1e-4, 0.6, {0.3: 0.01}, lag_m=1e-6)
+    bags = [write_run_bag(tmp_path / "case1_step" / "bag", step, preset="case1", with_inputs=True),
+            write_run_bag(tmp_path / "case2_ramp" / "bag", ramp, preset="case2")]
+    serial = report.write_report(bags, tmp_path / "serial", jobs=1)
+    parallel = report.write_report(bags, tmp_path / "parallel", jobs=2)
+    analyses = {report.analysis_key(bag, "/ballscrew"): report.analyse_bag(bag) for bag in bags}
+    given = report.write_report(bags, tmp_path / "given", jobs=1, analyses=analyses)
+    expected = _tree(tmp_path / "serial")
+    assert any(name.startswith("design/") and name.endswith(".png") for name in expected)
+    assert sum(name.endswith(".png") for name in expected) == 3 + 2 + 3  # design, step, ramp
+    for other in ("parallel", "given"):
+        got = _tree(tmp_path / other)
+        assert sorted(got) == sorted(expected)
+        # metrics.json and report.md name the same bags; every figure has the same bytes.
+        assert got == expected, other
+    assert [Path(p).name for p in parallel["figures"]] == [Path(p).name for p in serial["figures"]]
+    assert given["runs"] == serial["runs"]
+
+
+@pytest.mark.slow
+def test_design_figures_are_copied_only_from_a_design_with_the_same_inputs(tmp_path):
+    step = second_order_step(0.5, 250.0, 1e-3, 0.01, 1e-4, 0.2)
+    bag = write_run_bag(tmp_path / "case1_step" / "bag", step, preset="case1", with_inputs=True)
+    names = [name for name, _ in report.DESIGN_FIGURES]
+    plots = tmp_path / "design"
+    for stem, inputs in (("same", {"weight.preset": "case1"}), ("other", {"weight.preset": "case2"})):
+        (plots / stem).mkdir(parents=True)
+        (plots / f"{stem}.json").write_text(json.dumps({"inputs": inputs}))
+        for name in names:
+            (plots / stem / name).write_bytes(f"{stem} {name}".encode())
+    report.write_report([bag], tmp_path / "copied", design_plots=plots)
+    for name in names:
+        assert (tmp_path / "copied" / "design" / "case_1" / name).read_bytes() == f"same {name}".encode()
+    # Without a design of the same inputs (nor with a figure missing) they are drawn.
+    (plots / "same" / names[-1]).unlink()
+    report.write_report([bag], tmp_path / "drawn", design_plots=plots)
+    for name in names:
+        assert (tmp_path / "drawn" / "design" / "case_1" / name).read_bytes()[:8] == PNG_MAGIC
+
+
+def test_read_bag_reads_only_the_series_asked_for(bags):
+    from hls_tools.bag import read_bag
+
+    full = read_bag(bags["case1_step"])
+    some = read_bag(bags["case1_step"], series=("true_state", "controller_state"))
+    assert some.clock is None and some.current_command is None and some.joint_states is None
+    assert full.clock is not None and full.current_command is not None
+    np.testing.assert_array_equal(some.true_state.position_m, full.true_state.position_m)
+    np.testing.assert_array_equal(some.controller_state["command_a"],
+                                  full.controller_state["command_a"])
+    assert some.design == full.design
+    with pytest.raises(ValueError, match="clocks"):
+        read_bag(bags["case1_step"], series=("clocks",))
+
+
+def test_the_report_skips_the_topics_a_typed_controller_state_holds(bags):
+    from dataclasses import replace
+
+    from hls_tools.bag import read_bag_metadata
+
+    legacy = read_bag_metadata(bags["case1_step"])  # Float64MultiArray controller state
+    assert {"current_command", "reference"} <= set(report._report_series(legacy))
+    types = dict(legacy.message_types, **{"/ballscrew/controller_state":
+                                          "hls_interfaces/msg/ControllerState"})
+    typed = replace(legacy, message_types=types)
+    assert set(report._report_series(typed)) == {"joint_states", "true_state", "controller_state"}
+    empty = replace(typed, message_counts=dict(typed.message_counts,
+                                               **{"/ballscrew/controller_state": 0}))
+    assert "current_command" in report._report_series(empty)

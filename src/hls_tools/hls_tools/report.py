@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import re
 import sys
 from dataclasses import asdict, dataclass, field, replace
@@ -33,12 +34,13 @@ import numpy as np
 from hls_common import topics
 
 from . import metrics as m
-from .bag import (BagData, BagError, ScalarSeries, bag_namespaces, read_bag, read_bag_metadata,
-                  read_records)
+from .bag import (BagData, BagError, BagMetadata, ScalarSeries, bag_namespaces, read_bag,
+                  read_bag_metadata)
 
 __all__ = ["ReportOptions", "RunSignals", "SIGNAL_METRICS", "run_signals", "signal_metrics",
            "run_metrics", "case_label", "find_bags", "DesignRevision", "design_label",
-           "design_revisions",
+           "design_revisions", "BagRecords", "bag_records", "BagAnalysis", "analyse_bag",
+           "default_jobs", "analysis_key",
            "write_report", "main"]
 
 #: Display names of the design presets (hls_design weight presets).
@@ -112,14 +114,49 @@ def _run_name(bag: Path) -> str:
     return bag.parent.name if bag.name in GENERIC_BAG_NAMES and bag.parent.name else bag.name
 
 
-def _controller_source(data: BagData) -> Optional[str]:
-    """The gains source of the axis's last controller record (``pid``, ``design_node``, ...)."""
+@dataclass(frozen=True)
+class BagRecords:
+    """The design and controller records of one axis of a bag (:func:`bag_records`).
+
+    Attributes
+    ----------
+    designs : list of (float, dict)
+        ``(bag time [s], design record)`` of every design record, in bag order.
+    controller_source : str or None
+        The gains source of the last controller record (``pid``, ``design_node``, ...);
+        None without one, or when it cannot be decoded.
+    """
+
+    designs: List[Tuple[float, Dict[str, Any]]]
+    controller_source: Optional[str]
+
+
+def bag_records(data: BagData) -> BagRecords:
+    """Both kinds of records of ``data``'s axis, read with one opening of the bag.
+
+    Raises
+    ------
+    BagError
+        The bag cannot be read, or a design record cannot be decoded.
+    """
+    from rosbags.highlevel import AnyReader, AnyReaderError
+
+    from .bag import jazzy_typestore, records
+
     try:
-        records = read_records(data.path, "controller", data.namespace)
-    except (BagError, KeyError, TypeError, ValueError):
-        return None
-    gains = records[-1][1][1] if records else None
-    return gains.source if gains is not None else None
+        with AnyReader([Path(data.path)], default_typestore=jazzy_typestore()) as reader:
+            designs = records.records_in(reader, records.design_topics(data.namespace),
+                                         records.design_record)
+            try:
+                controllers = records.records_in(
+                    reader, records.controller_topics(data.namespace), records.controller_record)
+            except (BagError, KeyError, TypeError, ValueError):
+                controllers = []
+    except AnyReaderError as err:
+        raise BagError(f"bag {str(data.path)!r} cannot be read: {err}") from None
+    gains = controllers[-1][1][1] if controllers else None
+    return BagRecords(designs=designs,
+                      controller_source=gains.source if gains is not None else None)
 
 
 def design_label(design: Optional[Dict[str, Any]]) -> Optional[str]:
@@ -177,19 +214,20 @@ def _number(value: Any) -> Optional[float]:
     return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else None
 
 
-def design_revisions(data: BagData) -> List[DesignRevision]:
+def design_revisions(data: BagData, records: Optional[BagRecords] = None) -> List[DesignRevision]:
     """The design revisions of a bag, in order of publication (one per revision number).
 
-    Reads every design record of the axis (:func:`hls_tools.bag.read_records`) and
+    Reads every design record of the axis (``records``, else :func:`bag_records`) and
     finds when each took effect from the controller state's ``design_revision`` field.
     A controller whose controller record says its gains came from elsewhere
     (``gains.source`` ``pid``, a file) used none of them, whatever revision it reports.
     """
+    records = records if records is not None else bag_records(data)
     state = data.controller_state
     used: Dict[int, float] = {}
     has_state = (state is not None and len(state)
                  and {"design_revision", "stamp_s"} <= set(state.fields))
-    source = _controller_source(data)
+    source = records.controller_source
     if source is not None and source != "design_node":
         has_state = True  # known: no design in force
     elif has_state:
@@ -201,7 +239,7 @@ def design_revisions(data: BagData) -> List[DesignRevision]:
                 used.setdefault(int(rev), float(stamp))
     out: List[DesignRevision] = []
     seen = set()
-    for index, (published_s, design) in enumerate(read_records(data.path, "design", data.namespace), start=1):
+    for index, (published_s, design) in enumerate(records.designs, start=1):
         number = design.get("design_revision")
         revision = int(number) if _number(number) is not None else index
         if revision in seen:
@@ -217,14 +255,15 @@ def design_revisions(data: BagData) -> List[DesignRevision]:
     return out
 
 
-def case_label(data: BagData, revisions: Optional[Sequence[DesignRevision]] = None) -> str:
+def case_label(data: BagData, revisions: Optional[Sequence[DesignRevision]] = None,
+               records: Optional[BagRecords] = None) -> str:
     """Case label of a run: the design preset in force (``/hls/design``), else the run name.
 
     The preset is used only when the controller ran on design-node gains (its
     ``controller_state.design_revision`` is > 0, or there is no controller state); a PID
     or file-gains run is named after its directory instead. A run whose controller used
     more than one design revision (``revisions``, :func:`design_revisions`) is
-    ``<run name> (<n> designs)``.
+    ``<run name> (<n> designs)``. ``records``: the bag's :func:`bag_records`, if read.
     """
     if revisions is not None:
         in_force = [r for r in revisions if r.effective_s is not None]
@@ -235,7 +274,7 @@ def case_label(data: BagData, revisions: Optional[Sequence[DesignRevision]] = No
     state = data.controller_state
     if state is not None and len(state) and "design_revision" in state.fields:
         used_design = bool(state.fields["design_revision"][-1] > 0)
-    source = _controller_source(data)
+    source = (records if records is not None else bag_records(data)).controller_source
     if source == "pid":
         return "PID"
     if source is not None and source != "design_node":
@@ -295,9 +334,10 @@ def run_signals(data: BagData, label: Optional[str] = None) -> RunSignals:
     name = _run_name(data.path)
     if len(bag_namespaces(data.metadata)) > 1:
         name = f"{name}{data.namespace.replace('/', '_')}"
-    revisions = tuple(design_revisions(data))
+    records = bag_records(data)
+    revisions = tuple(design_revisions(data, records))
     return RunSignals(
-        label=label or case_label(data, revisions), name=name, bag=data.path,
+        label=label or case_label(data, revisions, records), name=name, bag=data.path,
         kind=kind, revisions=revisions,
         time_s=t, position_m=state.position_m[order], velocity_m_s=state.velocity_m_s[order],
         reference_m=reference, current_time_s=cur_t[cur_order], current_a=cur[cur_order],
@@ -701,9 +741,102 @@ def _metrics_table(entries: Sequence[Tuple[RunSignals, Dict[str, Any]]], kind: s
     return lines
 
 
+@dataclass(frozen=True)
+class BagAnalysis:
+    """One axis of one bag, analysed (:func:`analyse_bag`): its signals, its
+    ``metrics.json`` content and the bag's metadata. Picklable, so that bags can be
+    analysed in other processes."""
+
+    run: RunSignals
+    values: Dict[str, Any]
+    metadata: BagMetadata
+
+
+#: The series of a bag the report reads (:func:`hls_tools.bag.reader.read_bag`): ``/clock``
+#: is never used; the current and reference topics only stand in for a controller state that
+#: lacks them (:func:`_report_series`).
+_REPORT_SERIES = ("joint_states", "true_state", "controller_state")
+_TYPED_CONTROLLER_STATE = "hls_interfaces/msg/ControllerState"
+
+
+def _report_series(metadata: BagMetadata) -> Tuple[str, ...]:
+    """The series :func:`run_signals` can use: a typed controller state holds the
+    reference and the current, so their own topics are read only when some axis has
+    no typed controller state, or an empty one."""
+    states = [t for t in metadata.message_types if t.rpartition("/")[2] == topics.CONTROLLER_STATE]
+    if states and all(metadata.message_types[t] == _TYPED_CONTROLLER_STATE
+                      and metadata.message_counts.get(t) for t in states):
+        return _REPORT_SERIES
+    return (*_REPORT_SERIES, "current_command", "reference")
+
+
+def analyse_bag(bag: Path, namespace: Optional[str] = None, label: Optional[str] = None,
+                options: ReportOptions = ReportOptions()) -> BagAnalysis:
+    """Read one axis of a bag and compute its signals and metrics.
+
+    Raises
+    ------
+    BagError
+        The bag cannot be read or has nothing to analyse.
+    """
+    metadata = read_bag_metadata(bag)
+    data = read_bag(bag, namespace=namespace, series=_report_series(metadata))
+    run = run_signals(data, label)
+    return BagAnalysis(run=run, values=run_metrics(run, data, options), metadata=data.metadata)
+
+
+def analysis_key(bag: Path, namespace: Optional[str]) -> Tuple[str, Optional[str]]:
+    """The key of a bag's axis in :func:`write_report`'s ``analyses``."""
+    return str(Path(bag)), namespace
+
+
+def _call(job: Tuple[Any, ...]) -> Any:
+    """``function(*args)`` of a ``(function, *args)`` tuple (a pool's work item)."""
+    return job[0](*job[1:])
+
+
+def _map(jobs: Sequence[Tuple[Any, ...]], workers: int) -> List[Any]:
+    """:func:`_call` of every job, in order; in ``workers`` forked processes when > 1.
+
+    Forked workers share what this process imported (matplotlib, the design code), and
+    a process pool keeps the figures' content: each figure is drawn whole in one process.
+    """
+    if workers <= 1 or len(jobs) <= 1:
+        return [_call(job) for job in jobs]
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(min(workers, len(jobs)),
+                             mp_context=multiprocessing.get_context("fork")) as pool:
+        return list(pool.map(_call, jobs))
+
+
+def default_jobs() -> int:
+    """Worker processes of a report by default: the CPUs this process may use, at most 4."""
+    try:
+        return max(1, min(4, len(os.sched_getaffinity(0))))
+    except AttributeError:  # not Linux
+        return max(1, min(4, os.cpu_count() or 1))
+
+
 def write_report(bags: Sequence[Path], out_dir: Path, options: ReportOptions = ReportOptions(),
-                 labels: Optional[Sequence[str]] = None) -> Dict[str, Any]:
+                 labels: Optional[Sequence[str]] = None, jobs: int = 1,
+                 analyses: Optional[Dict[Tuple[str, Optional[str]], BagAnalysis]] = None,
+                 design_plots: Optional[Path] = None) -> Dict[str, Any]:
     """Read ``bags``, write per-run ``metrics.json``, figures and ``report.md`` into ``out_dir``.
+
+    Parameters
+    ----------
+    jobs : int
+        Processes for reading bags and drawing figures (1: all in this one).
+    analyses : dict, optional
+        Bags already analysed (:func:`analyse_bag` with the same ``options`` and labels),
+        by ``(str(bag), namespace)``; the others are read here.
+    design_plots : Path, optional
+        A directory of ``hls design --json`` documents ``<name>.json`` with their
+        ``--plots`` directories ``<name>/`` (``hls demo``'s ``design/``): a design figure
+        of a design whose ``inputs`` equal one of theirs is copied from there instead of
+        drawn again (the same design and the same code draw the same figure).
 
     Returns
     -------
@@ -723,15 +856,21 @@ def write_report(bags: Sequence[Path], out_dir: Path, options: ReportOptions = R
     out_dir.mkdir(parents=True, exist_ok=True)
     entries: List[Tuple[RunSignals, Dict[str, Any], str]] = []
     used_dirs: set = set()
-    datas = []
+    analysed: List[BagAnalysis] = []
     # One run per axis: a bag of several axes (hls run --axes) gives one entry per namespace.
     axis_runs = [(index, bag, namespace) for index, bag in enumerate(bags)
                  for namespace in (bag_namespaces(read_bag_metadata(bag)) or [None])]
+    done = dict(analyses or {})
+    todo = [(index, bag, namespace) for index, bag, namespace in axis_runs
+            if analysis_key(bag, namespace) not in done]
+    for (_index, bag, namespace), analysis in zip(todo, _map(
+            [(analyse_bag, bag, namespace, labels[index] if labels else None, options)
+             for index, bag, namespace in todo], jobs)):
+        done[analysis_key(bag, namespace)] = analysis
     for index, bag, namespace in axis_runs:
-        data = read_bag(bag, namespace=namespace)
-        run = run_signals(data, labels[index] if labels else None)
-        datas.append(data)
-        values = run_metrics(run, data, options)
+        analysis = done[analysis_key(bag, namespace)]
+        run, values = analysis.run, analysis.values
+        analysed.append(analysis)
         run_dir = _slug(run.name)
         while run_dir in used_dirs:
             run_dir = f"{run_dir}_{index}"
@@ -741,6 +880,8 @@ def write_report(bags: Sequence[Path], out_dir: Path, options: ReportOptions = R
         entries.append((run, values, run_dir))
 
     figures: List[Path] = []
+    # (function, *args) of every figure, drawn at the end (in parallel with jobs > 1).
+    drawings: List[Tuple[Any, ...]] = []
     lines = ["# Positioning report", "",
              f"{len(entries)} run(s): " + ", ".join(f"`{r.bag}`" for r, _, _ in entries), ""]
     for kind in ("step", "ramp", "other", "constant"):
@@ -759,10 +900,9 @@ def write_report(bags: Sequence[Path], out_dir: Path, options: ReportOptions = R
         cases = ", ".join(run.label for run in runs)
         holds = [(values["hold"]["start_s"], values["hold"]["end_s"]) if values.get("hold")
                  else None for _, values, _ in group]
-        pos = plot_position(runs, out_dir / f"{kind}_position.png",
-                            f"{title}: table position ({cases})")
-        cur = plot_current(runs, out_dir / f"{kind}_current.png",
-                           f"{title}: current input ({cases})", holds)
+        pos, cur = out_dir / f"{kind}_position.png", out_dir / f"{kind}_current.png"
+        drawings += [(plot_position, runs, pos, f"{title}: table position ({cases})"),
+                     (plot_current, runs, cur, f"{title}: current input ({cases})", holds)]
         figures += [pos, cur]
         lines += [f"## {title}", ""]
         lines += _metrics_table([(run, values) for run, values, _ in group], kind)
@@ -785,8 +925,8 @@ def write_report(bags: Sequence[Path], out_dir: Path, options: ReportOptions = R
                       + ". A settled loop holds a constant current; a sawtooth of this size "
                         "is the loop hunting around the target against static friction.", ""]
         if kind in ("ramp", "other"):
-            vel = plot_velocity(runs, out_dir / f"{kind}_velocity.png",
-                                f"{title}: table velocity ({cases})")
+            vel = out_dir / f"{kind}_velocity.png"
+            drawings.append((plot_velocity, runs, vel, f"{title}: table velocity ({cases})"))
             figures.append(vel)
             lines += [f"![{title}: velocity]({vel.name})", "",
                       f"Table velocity, the true position differenced over "
@@ -801,15 +941,18 @@ def write_report(bags: Sequence[Path], out_dir: Path, options: ReportOptions = R
         lines += [""]
     lines += ["## Runs", "", "| run | label | reference | storage | version | messages | sources |",
               "|---|---|---|---|---|---|---|"]
-    for (run, values, run_dir), data in zip(entries, datas):
-        meta = data.metadata
+    for (run, values, run_dir), analysis in zip(entries, analysed):
+        meta = analysis.metadata
         lines.append(f"| [{run.name}]({run_dir}/metrics.json) | {run.label} | {run.kind} | "
                      f"{meta.storage_id} | {meta.version} | {sum(meta.message_counts.values())} | "
                      + "; ".join(f"{k}: {v}" for k, v in run.sources.items()) + " |")
     lines += _revisions_section(entries)
-    design_lines, design_figures = _design_figures_section(entries, out_dir)
+    design_lines, design_figures, design_drawings = _design_figures_section(
+        entries, out_dir, design_plots)
     lines += design_lines
     figures += design_figures
+    # The longest first: the design figures take about twice a run figure's time.
+    _map(design_drawings + drawings, jobs)
     lines += ["", "Metric definitions: src/hls_tools/README.md, \"Reports\", and "
               "`hls_tools.metrics`; "
               f"options: `{json.dumps(asdict(options))}`.", ""]
@@ -858,12 +1001,15 @@ DESIGN_FIGURES = (
 
 
 def _design_figures_section(entries: Sequence[Tuple[RunSignals, Dict[str, Any], str]],
-                            out_dir: Path) -> Tuple[List[str], List[Path]]:
+                            out_dir: Path, design_plots: Optional[Path] = None
+                            ) -> Tuple[List[str], List[Path], List[Tuple[Any, ...]]]:
     """``## Designs``: the design figures of every distinct design the controllers used
-    (rebuilt from the revision's ``inputs``), in ``out_dir/design/<label>/``."""
+    (rebuilt from the revision's ``inputs``), in ``out_dir/design/<label>/``.
+
+    Returns the lines, the figure paths and the drawings that write them
+    (``(_draw_design_figures, ...)``, for :func:`_map`)."""
     from hls_design import design_from_params
     from hls_common.errors import ParameterError
-    from hls_design.plots import write_design_plots
 
     designs: Dict[str, Tuple[DesignRevision, List[str]]] = {}
     for run, _values, _run_dir in entries:
@@ -873,11 +1019,13 @@ def _design_figures_section(entries: Sequence[Tuple[RunSignals, Dict[str, Any], 
             key = json.dumps(revision.inputs, sort_keys=True)
             designs.setdefault(key, (revision, []))[1].append(f"{run.name} r{revision.revision}")
     if not designs:
-        return [], []
+        return [], [], []
     lines = ["", "## Designs", "",
              "The designs the controllers ran on, rebuilt from the `inputs` of their "
              "`/hls/design` document.", ""]
     figures: List[Path] = []
+    drawings: List[Tuple[Any, ...]] = []
+    names = [name for name, _ in DESIGN_FIGURES]
     used: set = set()
     for revision, where in designs.values():
         slug = _slug(revision.label)
@@ -886,17 +1034,54 @@ def _design_figures_section(entries: Sequence[Tuple[RunSignals, Dict[str, Any], 
         used.add(slug)
         lines += [f"### {revision.label} ({', '.join(where)})", ""]
         try:
-            result = design_from_params(revision.inputs)
+            # Here, not only where it is drawn: a design refused is a line of the report.
+            design_from_params(revision.inputs)
         except (ParameterError, ValueError) as err:
             lines += [f"The design cannot be rebuilt from its inputs: {err}", ""]
             continue
-        paths = write_design_plots(result, out_dir / "design" / slug,
-                                   [name for name, _ in DESIGN_FIGURES])
+        paths = [out_dir / "design" / slug / name for name in names]
+        drawings.append((_draw_design_figures, revision.inputs, out_dir / "design" / slug,
+                         names, design_plots))
         figures += paths
         for path, (_name, caption) in zip(paths, DESIGN_FIGURES):
             lines += [f"![{revision.label}: {path.stem}]({path.relative_to(out_dir)})", "",
                       caption, ""]
-    return lines, figures
+    return lines, figures, drawings
+
+
+def _drawn_design_figures(inputs: Dict[str, Any], names: Sequence[str],
+                          design_plots: Optional[Path]) -> Optional[Path]:
+    """The directory under ``design_plots`` holding ``names`` of the design with exactly
+    these ``inputs`` (``<name>.json``'s ``inputs``, compared as sorted JSON), or None."""
+    if design_plots is None:
+        return None
+    key = json.dumps(inputs, sort_keys=True)
+    for document in sorted(Path(design_plots).glob("*.json")):
+        try:
+            other = json.loads(document.read_text()).get("inputs")
+        except (OSError, ValueError, AttributeError):
+            continue
+        folder = document.with_suffix("")
+        if (isinstance(other, dict) and json.dumps(other, sort_keys=True) == key
+                and all((folder / name).is_file() for name in names)):
+            return folder
+    return None
+
+
+def _draw_design_figures(inputs: Dict[str, Any], out: Path, names: Sequence[str],
+                         design_plots: Optional[Path] = None) -> List[Path]:
+    """Write the design figures ``names`` of the design of ``inputs`` into ``out``: copied
+    from ``design_plots`` when it has them (:func:`_drawn_design_figures`), else drawn."""
+    import shutil
+
+    from hls_design import design_from_params
+    from hls_design.plots import write_design_plots
+
+    source = _drawn_design_figures(inputs, names, design_plots)
+    if source is None:
+        return write_design_plots(design_from_params(inputs), out, names)
+    out.mkdir(parents=True, exist_ok=True)
+    return [Path(shutil.copyfile(source / name, out / name)) for name in names]
 
 
 def _is_bag(path: Path) -> bool:
@@ -985,6 +1170,13 @@ def _parser() -> argparse.ArgumentParser:
     for flag, help_ in _TUNING_OPTIONS:
         parser.add_argument(flag, type=float, default=getattr(defaults, flag[2:].replace("-", "_")),
                             help=help_)
+    parser.add_argument("--jobs", type=int, default=default_jobs(), metavar="N",
+                        help="processes reading bags and drawing figures (default: the CPUs, "
+                             "at most 4; 1: none)")
+    parser.add_argument("--design-plots", type=Path, default=None, metavar="DIR",
+                        help="copy the design figures of a design from DIR (<name>.json of "
+                             "hls design --json and its --plots directory <name>/, as in "
+                             "hls demo's design/) when its inputs are those of the bag's")
     return parser
 
 
@@ -995,7 +1187,10 @@ def main(argv: Optional[List[str]] = None) -> int:
     options = ReportOptions(**{field: getattr(args, field) for field in fields})
     try:
         bags = [bag for path in args.bags for bag in find_bags(path)]
-        result = write_report(bags, args.out, options, args.labels)
+        if args.jobs < 1:
+            raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
+        result = write_report(bags, args.out, options, args.labels, jobs=args.jobs,
+                              design_plots=args.design_plots)
     except (BagError, m.MetricError, ValueError) as err:
         print(f"hls report: {err}", file=sys.stderr)
         return 2

@@ -33,7 +33,7 @@ from .definitions import jazzy_typestore
 from .errors import BagError
 
 __all__ = ["BagMetadata", "JointStateSeries", "ScalarSeries", "ControllerStateSeries", "BagData",
-           "read_bag_metadata", "bag_namespaces", "read_bag", "read_records", "read_joint_states",
+           "BAG_SERIES", "read_bag_metadata", "bag_namespaces", "read_bag", "read_records", "read_joint_states",
            "read_string_topic"]
 
 PathLike = Union[str, "os.PathLike[str]"]
@@ -284,8 +284,14 @@ _STATE_FIELDS = ("reference_m", "reference_velocity_m_s", "position_error_m",
                  "feedforward_a", "compute_time_s", "design_revision")
 
 
+#: The series :func:`read_bag` can read (its ``series`` argument).
+BAG_SERIES = ("joint_states", "true_state", "current_command", "reference", "controller_state",
+              "clock")
+
+
 def read_bag(path: PathLike, *, joint: str = topics.JOINT_NAME,
-             namespace: Optional[str] = None) -> BagData:
+             namespace: Optional[str] = None,
+             series: Optional[Sequence[str]] = None) -> BagData:
     """Read the analysis topics of one axis of a bag into NumPy arrays.
 
     Parameters
@@ -296,6 +302,10 @@ def read_bag(path: PathLike, *, joint: str = topics.JOINT_NAME,
         Joint name to pick from JointState messages (the first joint if absent).
     namespace : str, optional
         The axis to read (``'/x'``); default: the bag's only axis (:func:`bag_namespaces`).
+    series : sequence of str, optional
+        Read only these of :data:`BAG_SERIES` (the others are ``None`` in the result);
+        default: all. Deserialising is most of the cost of reading, and a report needs
+        neither ``/clock`` nor the topics the controller state already holds.
 
     Returns
     -------
@@ -319,11 +329,20 @@ def read_bag(path: PathLike, *, joint: str = topics.JOINT_NAME,
     from .records import design_record, design_topics
 
     path = Path(path)
+    unknown = sorted(set(series or ()) - set(BAG_SERIES))
+    if unknown:
+        raise ValueError(f"series: unknown {unknown}; known: {list(BAG_SERIES)}")
     metadata = read_bag_metadata(path)
     namespace = _bag_namespace(metadata, namespace)
     name = {key: topics.qualify(key, namespace) for key in (
         topics.JOINT_STATES, topics.PLANT_STATE, topics.CURRENT_COMMAND, topics.REFERENCE,
         topics.CONTROLLER_STATE)}
+    series_topics = {"joint_states": name[topics.JOINT_STATES],
+                     "true_state": name[topics.PLANT_STATE],
+                     "current_command": name[topics.CURRENT_COMMAND],
+                     "reference": name[topics.REFERENCE],
+                     "controller_state": name[topics.CONTROLLER_STATE], "clock": topics.CLOCK}
+    skipped = {series_topics[s] for s in BAG_SERIES if series is not None and s not in series}
     joints = {name[topics.JOINT_STATES]: _JointStateCollector(joint),
               name[topics.PLANT_STATE]: _JointStateCollector(joint)}
     scalars: Dict[str, Tuple[List[float], List[float]]] = {
@@ -336,7 +355,7 @@ def read_bag(path: PathLike, *, joint: str = topics.JOINT_NAME,
     designs: List[Dict[str, Any]] = []
     design_topic = next((t for t in design_topics(namespace) if t in metadata.message_counts),
                         None)
-    wanted = set(joints) | set(scalars) | {state_topic, design_topic}
+    wanted = (set(joints) | set(scalars) | {state_topic}) - skipped | {design_topic}
     try:
         with AnyReader([path], default_typestore=jazzy_typestore()) as reader:
             conns = [c for c in reader.connections if c.topic in wanted]
@@ -388,7 +407,7 @@ def read_bag(path: PathLike, *, joint: str = topics.JOINT_NAME,
     except Exception as err:  # noqa: BLE001 - a corrupt message surfaces as many error types
         raise BagError(f"bag {str(path)!r}: error while reading messages: {err!r}") from err
 
-    present = set(metadata.message_counts)
+    present = set(metadata.message_counts) - skipped
 
     def scalar(topic: str) -> Optional[ScalarSeries]:
         if topic not in present:
