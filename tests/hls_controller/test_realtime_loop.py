@@ -32,6 +32,9 @@ def test_the_ring_hands_over_every_period_once_in_order_across_its_end():
     assert samples.take()["period"].tolist() == []
     for k in range(3, 7):  # wraps around the end of the 4 slots
         _append(samples, k)
+    views = samples.take_views()["period"]  # the publisher's copy-free take: two parts
+    assert [part.tolist() for part in views] == [[3], [4, 5, 6]]
+    samples.taken -= 4  # take the same periods again, as copies
     taken = samples.take()
     assert taken["period"].tolist() == [3, 4, 5, 6]
     assert set(taken) == set(SAMPLE_FIELDS) and samples.overwritten == 0

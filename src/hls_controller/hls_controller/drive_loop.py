@@ -21,7 +21,7 @@ from __future__ import annotations
 import array
 import sys
 import threading
-from typing import Callable, Dict, Optional
+from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
 from hls_interfaces.msg import LoopSamples as LoopSamplesMsg
@@ -126,13 +126,18 @@ class DriveLoop:
 
     def publish(self) -> int:
         """Publish the periods since the last call as one LoopSamples; returns how many."""
-        columns: Dict[str, np.ndarray] = self.samples.take()
-        n = len(columns["period"])
+        views: Dict[str, Tuple[np.ndarray, ...]] = self.samples.take_views()
+        n = sum(len(part) for part in views["period"])
         if n == 0:
             return 0
         msg = self._message
         msg.missed_periods = self.loop.timing.missed_periods
-        for name, values in columns.items():
-            setattr(msg, name, array.array(_TYPECODES[values.dtype], values.tobytes()))
+        # One copy per column, straight from the ring into the array rosidl takes as is: the
+        # executor thread holds the interpreter meanwhile, and the loop's thread waits for it.
+        for name, parts in views.items():
+            values = array.array(_TYPECODES[parts[0].dtype])
+            for part in parts:
+                values.frombytes(memoryview(part).cast("B"))
+            setattr(msg, name, values)
         self._publisher.publish(msg)
         return n

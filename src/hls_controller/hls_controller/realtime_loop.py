@@ -29,7 +29,7 @@ import os
 import threading
 import time
 from dataclasses import dataclass
-from typing import Callable, Dict, Optional
+from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
 
@@ -84,7 +84,17 @@ class LoopSamples:
         self.overwritten = 0  # periods lost because the reader was more than `capacity` behind
 
     def take(self) -> Dict[str, np.ndarray]:
-        """Every period appended since the last take, oldest first: ``{column: (n,) array}``."""
+        """Every period appended since the last take, oldest first: ``{column: (n,) array}``
+        (copies: the writer goes on filling the slots)."""
+        return {name: np.concatenate(parts) if len(parts) > 1 else parts[0].copy()
+                for name, parts in self.take_views().items()}
+
+    def take_views(self) -> Dict[str, Tuple[np.ndarray, ...]]:
+        """As :meth:`take`, without the copy: per column one or two views of the ring (two
+        when the periods wrap around its end), valid until the writer comes round again.
+
+        The reader that publishes uses this to copy each column once, into its message.
+        """
         end = self.written
         start = self.taken
         if end - start > self.capacity:
@@ -92,11 +102,11 @@ class LoopSamples:
             start = end - self.capacity
         self.taken = end
         n = end - start
-        if n == 0:
-            return {name: column[:0].copy() for name, column in self.columns.items()}
         first = start % self.capacity
-        idx = (first + np.arange(n)) % self.capacity if first + n > self.capacity else slice(first, first + n)
-        return {name: column[idx].copy() for name, column in self.columns.items()}
+        if first + n <= self.capacity:
+            return {name: (column[first:first + n],) for name, column in self.columns.items()}
+        wrap = first + n - self.capacity
+        return {name: (column[first:], column[:wrap]) for name, column in self.columns.items()}
 
 
 @dataclass
