@@ -211,9 +211,9 @@ def test_the_simulated_drive_holds_the_current_through_skipped_periods():
 
 @pytest.mark.slow
 def test_the_loop_in_real_time_equals_the_same_loop_stepped_offline():
-    """0.3 s of the 10 kHz Case 2 loop on the wall clock with a 0.1 mm step: up to its first
-    skipped period (a loaded machine may skip some: they are counted) every period equals
-    the plant and the runtime stepped by a plain loop, bit for bit."""
+    """0.3 s of the 10 kHz Case 2 loop on the wall clock with a 0.1 mm step: every period
+    equals the plant and the runtime stepped by a plain loop, bit for bit, also when a loaded
+    machine made the loop skip periods (the drive holds the current through them)."""
     from ballscrew_sim.plant import BallscrewPlant
 
     def runtime():
@@ -234,17 +234,19 @@ def test_the_loop_in_real_time_equals_the_same_loop_stepped_offline():
     assert np.all(taken["reaction_latency_ns"] >= taken["read_latency_ns"])
     assert drive.plant.step == periods[-1] + 1  # sim time kept the wall clock's
 
+    # The same periods stepped offline: through a skipped period the drive holds the current.
     plant, offline = BallscrewPlant(drive.plant.params), runtime()
-    n = int(np.argmax(np.diff(periods) > 1)) + 1 if np.any(np.diff(periods) > 1) else periods.size
-    expected = np.empty((n, 3))
-    for k in range(n):
+    expected = np.empty((periods.size, 3))
+    held = 0.0
+    for i, k in enumerate(periods):
+        while plant.step < k:
+            plant.advance(held)
         position, velocity = plant.measure()
-        command = offline.step(k * SAMPLE_TIME_S, position, velocity)
-        plant.advance(command)
-        expected[k] = position, command, plant.position_m
-    assert n > 100, f"only {n} periods before the first skip"
-    np.testing.assert_array_equal(taken["position_m"][:n], expected[:, 0])
-    np.testing.assert_array_equal(taken["command_a"][:n], expected[:, 1])
-    np.testing.assert_array_equal(taken["true_position_m"][:n], expected[:, 2])
+        held = offline.step(k * SAMPLE_TIME_S, position, velocity)
+        plant.advance(held)
+        expected[i] = position, held, plant.position_m
+    np.testing.assert_array_equal(taken["position_m"], expected[:, 0])
+    np.testing.assert_array_equal(taken["command_a"], expected[:, 1])
+    np.testing.assert_array_equal(taken["true_position_m"], expected[:, 2])
     # And the table moved to the step (within the stick-slip of the friction).
     assert abs(taken["true_position_m"][-1] - (R0_M + 1e-4)) < 10e-6
