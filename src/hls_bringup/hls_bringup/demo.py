@@ -197,9 +197,13 @@ def main(argv: Optional[List[str]] = None) -> int:
             link.unlink()
         link.symlink_to(root.name)
     wall_s = round(time.monotonic() - t0, 1)
-    (root / "demo.json").write_text(json.dumps({"runs": runs, "wall_time_s": wall_s,
-                                                "graph": graph, "jobs": args.jobs}))
-    print(f"\nhls demo: done in {wall_s:.0f} s")
+    cpu_s = sum(task.cpu_s for task in tasks)
+    (root / "demo.json").write_text(json.dumps({
+        "runs": runs, "wall_time_s": wall_s, "graph": graph, "jobs": args.jobs,
+        "cpu_time_s": round(cpu_s, 1),
+        "tasks": {task.name: {"wall_s": round(task.wall_s, 2), "cpu_s": round(task.cpu_s, 2)}
+                  for task in tasks}}, indent=1))
+    print(f"\nhls demo: done in {wall_s:.0f} s ({cpu_s:.0f} s of CPU in {len(tasks)} tasks)")
     print(f"  report:  {link / 'report' / 'report.md'}")
     print(f"  figures: {link / 'report'}")
     print(f"  bags:    {link}/<case>_<scenario>/bag")

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import resource
 import signal
 import sys
 import time
@@ -26,13 +27,9 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 __all__ = ["Task", "TaskFailed", "run_tasks", "PRELOAD"]
 
-#: Modules the fork server imports once for every task (what a run's nodes, the design
-#: report and the run report need).
-PRELOAD = ["rclpy", "control", "matplotlib.pyplot", "hls_design.cli", "hls_design.plots",
-           "hls_design.report", "hls_design.design_node", "ballscrew_sim.sim_node",
-           "hls_controller.controller_node", "hls_controller.reference_node",
-           "hls_tools.recorder_node", "hls_tools.report", "hls_bringup.composed",
-           "hls_bringup.runner", "hls_bringup.demo_tasks"]
+#: Modules the fork server imports once for every task (:mod:`.demo_preload`: what a run's
+#: nodes, the design report and the run report need, and the compiled kernels).
+PRELOAD = ["hls_bringup.demo_preload"]
 
 #: How long a stopped task may take to close its bag before it is killed [s].
 STOP_GRACE_S = 30.0
@@ -69,6 +66,9 @@ class Task:
     ros: bool = False
     args_from: Optional[Callable[[Dict[str, Any]], Tuple[Any, ...]]] = None
     started_s: float = field(default=0.0, init=False)
+    #: Wall time [s] and CPU time of its process [s] (user + system), once it has finished.
+    wall_s: float = field(default=0.0, init=False)
+    cpu_s: float = field(default=0.0, init=False)
 
 
 class TaskFailed(RuntimeError):
@@ -106,7 +106,8 @@ def _child(target: Callable[..., Any], args: Tuple[Any, ...], log_path: str,
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(1)
-    conn.send(("ok", result))
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    conn.send(("ok", result, usage.ru_utime + usage.ru_stime))
     sys.stdout.flush()
     sys.stderr.flush()
     # Skip interpreter teardown: rclpy and Fast DDS are already shut down by the task.
@@ -117,7 +118,7 @@ class _Running:
     def __init__(self, task: Task, process: multiprocessing.process.BaseProcess,
                  conn: Connection, domain_id: Optional[int]) -> None:
         self.task, self.process, self.conn, self.domain_id = task, process, conn, domain_id
-        self.reply: Optional[Tuple[str, Any]] = None
+        self.reply: Optional[Tuple[Any, ...]] = None
 
     def receive(self) -> None:
         """Take the child's reply if it sent one (before it exits, so a large result
@@ -230,15 +231,17 @@ def run_tasks(tasks: Sequence[Task], jobs: int, domains: Sequence[int],
                 item.conn.close()
                 if item.domain_id is not None:
                     free.append(item.domain_id)
-                status, value = item.reply if item.reply is not None else (None, None)
+                status, value = item.reply[:2] if item.reply is not None else (None, None)
                 if status != "ok" or item.process.exitcode != 0:
                     message = (value if status == "error" else
                                f"its process exited with code {item.process.exitcode} "
                                "without a result")
                     raise TaskFailed(item.task.name, message, item.task.log_path)
                 results[item.task.name] = value
+                item.task.wall_s = time.monotonic() - item.task.started_s
+                item.task.cpu_s = float(item.reply[2])
                 if on_done is not None:
-                    on_done(item.task, value, time.monotonic() - item.task.started_s)
+                    on_done(item.task, value, item.task.wall_s)
     finally:
         _stop(running)
     return results
