@@ -66,7 +66,8 @@ class Task:
     ros: bool = False
     args_from: Optional[Callable[[Dict[str, Any]], Tuple[Any, ...]]] = None
     started_s: float = field(default=0.0, init=False)
-    #: Wall time [s] and CPU time of its process [s] (user + system), once it has finished.
+    #: Wall time [s] and CPU time [s] (user + system, of its process and the processes it
+    #: waited for), once it has finished.
     wall_s: float = field(default=0.0, init=False)
     cpu_s: float = field(default=0.0, init=False)
 
@@ -106,8 +107,10 @@ def _child(target: Callable[..., Any], args: Tuple[Any, ...], log_path: str,
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(1)
-    usage = resource.getrusage(resource.RUSAGE_SELF)
-    conn.send(("ok", result, usage.ru_utime + usage.ru_stime))
+    # With the processes it waited for: the nodes of a --processes run.
+    cpu_s = sum(u.ru_utime + u.ru_stime for u in (resource.getrusage(resource.RUSAGE_SELF),
+                                                   resource.getrusage(resource.RUSAGE_CHILDREN)))
+    conn.send(("ok", result, cpu_s))
     sys.stdout.flush()
     sys.stderr.flush()
     # Skip interpreter teardown: rclpy and Fast DDS are already shut down by the task.
