@@ -19,6 +19,10 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- hls demo's fork server (demo_preload.py) imports these once for its children -->
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-control</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

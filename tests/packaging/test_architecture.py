@@ -38,7 +38,8 @@ ROS_SHELLS = {
     "ballscrew_sim": {"sim_node"},
     "hls_controller": {"controller_node", "reference_node"},
     "hls_tools": {"recorder_node", "bridge_node"},
-    "hls_bringup": {"supervisor", "composed"},
+    # demo_preload: hls demo's fork server imports the nodes (rclpy) once for its children.
+    "hls_bringup": {"supervisor", "composed", "demo_preload"},
 }
 
 #: Which project packages each package may depend on (the layout of docs/architecture.md).

@@ -139,21 +139,10 @@ def bag_records(data: BagData) -> BagRecords:
     BagError
         The bag cannot be read, or a design record cannot be decoded.
     """
-    from rosbags.highlevel import AnyReader, AnyReaderError
+    from .bag.reader import read_axis_records
 
-    from .bag import jazzy_typestore, records
-
-    try:
-        with AnyReader([Path(data.path)], default_typestore=jazzy_typestore()) as reader:
-            designs = records.records_in(reader, records.design_topics(data.namespace),
-                                         records.design_record)
-            try:
-                controllers = records.records_in(
-                    reader, records.controller_topics(data.namespace), records.controller_record)
-            except (BagError, KeyError, TypeError, ValueError):
-                controllers = []
-    except AnyReaderError as err:
-        raise BagError(f"bag {str(data.path)!r} cannot be read: {err}") from None
+    designs, controllers = read_axis_records(data.path, data.namespace,
+                                             skip_undecodable_controllers=True)
     gains = controllers[-1][1][1] if controllers else None
     return BagRecords(designs=designs,
                       controller_source=gains.source if gains is not None else None)

@@ -33,7 +33,7 @@ from .definitions import jazzy_typestore
 from .errors import BagError
 
 __all__ = ["BagMetadata", "JointStateSeries", "ScalarSeries", "ControllerStateSeries", "BagData",
-           "BAG_SERIES", "read_bag_metadata", "bag_namespaces", "read_bag", "read_records", "read_joint_states",
+           "BAG_SERIES", "read_bag_metadata", "bag_namespaces", "read_bag", "read_records", "read_axis_records", "read_joint_states",
            "read_string_topic"]
 
 PathLike = Union[str, "os.PathLike[str]"]
@@ -465,6 +465,41 @@ def read_records(path: PathLike, kind: str, namespace: Optional[str] = None
             return records.records_in(reader, wanted, decode)
     except AnyReaderError as err:
         raise BagError(f"bag {str(path)!r} cannot be read: {err}") from None
+
+
+def read_axis_records(path: PathLike, namespace: Optional[str] = None, *,
+                      skip_undecodable_controllers: bool = False
+                      ) -> Tuple[List[Tuple[float, Any]], List[Tuple[float, Any]]]:
+    """Design and controller records of one axis, as :func:`read_records` reads each kind,
+    with one opening of the bag.
+
+    Parameters
+    ----------
+    namespace : str, optional
+        The axis; default: the bag's only axis.
+    skip_undecodable_controllers : bool
+        Give no controller records, rather than raise, when one cannot be decoded (a report
+        that only labels its runs with them).
+    """
+    from rosbags.highlevel import AnyReader, AnyReaderError
+
+    from . import records
+
+    namespace = _bag_namespace(read_bag_metadata(path), namespace)
+    try:
+        with AnyReader([Path(path)], default_typestore=jazzy_typestore()) as reader:
+            designs = records.records_in(reader, records.design_topics(namespace),
+                                         records.design_record)
+            try:
+                controllers = records.records_in(reader, records.controller_topics(namespace),
+                                                 records.controller_record)
+            except (BagError, KeyError, TypeError, ValueError):
+                if not skip_undecodable_controllers:
+                    raise
+                controllers = []
+    except AnyReaderError as err:
+        raise BagError(f"bag {str(path)!r} cannot be read: {err}") from None
+    return designs, controllers
 
 
 def read_string_topic(path: PathLike, topic: str) -> List[Tuple[float, str]]:
