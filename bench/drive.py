@@ -31,7 +31,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Dict, List, Optional
+from typing import Dict, List, Optional, Sequence
 
 from . import Figure, ProcessSampler, percentile, print_figure
 
@@ -50,6 +50,20 @@ LATENCY_TARGET_US = 50.0
 
 
 # --- the child processes -------------------------------------------------------------------
+def _setting_value(text: str):
+    """A ``--set`` value: an int, a float (also ``3e-5``, which YAML 1.1 reads as a string),
+    else YAML (``true``, ``simulated``, ``[1, 2]``)."""
+    import yaml
+
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return yaml.safe_load(text)
+
+
+
 def _floor(duration_s: float, priority: int) -> Dict[str, object]:
     """The loop without ROS: returns its periods' columns as lists."""
     import threading
@@ -88,7 +102,8 @@ def _floor(duration_s: float, priority: int) -> Dict[str, object]:
             if name in ("period", "read_latency_ns", "reaction_latency_ns", "true_position_m")}
 
 
-def _graph(duration_s: float, priority: int, ready_file: Path, subscribers: int) -> int:
+def _graph(duration_s: float, priority: int, ready_file: Path, subscribers: int,
+           settings: Sequence[str] = ()) -> int:
     """The composed graph: design node + controller with the simulated drive, one executor."""
     import rclpy
     from rclpy.parameter import Parameter
@@ -106,7 +121,9 @@ def _graph(duration_s: float, priority: int, ready_file: Path, subscribers: int)
     design = DesignNode(parameter_overrides=[Parameter("weight.preset", value="case2")])
     controller = ControllerNode(parameter_overrides=[
         Parameter("drive.plugin", value="simulated"), Parameter("autostart", value=False),
-        Parameter("realtime_priority", value=priority)])
+        Parameter("realtime_priority", value=priority),
+        *(Parameter(name, value=_setting_value(value))
+          for name, value in (setting.split("=", 1) for setting in settings))])
     reference = controller.create_publisher(Float64, "reference", DATA_QOS)
     executor = make_executor("events")
     for node in (design, controller):
@@ -231,7 +248,8 @@ def _bag_periods(bag: Path):
     return np.concatenate(periods) if periods else np.zeros(0, np.int64)
 
 
-def _graph_run(work: Path, duration_s: float, recorder: bool) -> tuple:
+def _graph_run(work: Path, duration_s: float, recorder: bool,
+               settings: Sequence[str] = ()) -> tuple:
     """One graph variant: (columns, extra figures' values)."""
     import numpy as np
     import rclpy
@@ -261,7 +279,8 @@ def _graph_run(work: Path, duration_s: float, recorder: bool) -> tuple:
                 time.sleep(1.0)
             graph = procs.start("graph", python_command(
                 "bench.drive", "graph", "--duration", str(duration_s), "--ready", str(ready),
-                "--subscribers", str(2 if recorder else 1)))
+                "--subscribers", str(2 if recorder else 1),
+                *(arg for setting in settings for arg in ("--set", setting))))
             pids = {"graph": graph.pid}
             if recorder:
                 pids["recorder"] = procs.procs["recorder"].pid
@@ -400,11 +419,13 @@ def main(argv: Optional[List[str]] = None) -> int:
     parser.add_argument("--ready", type=Path)
     parser.add_argument("--subscribers", type=int, default=1,
                         help="graph: readers of loop_samples to wait for before activating")
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                        help="graph: a controller parameter (YAML value), e.g. drive.wake_ahead_s=3e-5")
     args = parser.parse_args(argv)
     if args.role == "floor":
         print(json.dumps(_floor(args.duration, args.priority)))
         return 0
-    return _graph(args.duration, args.priority, args.ready, args.subscribers)
+    return _graph(args.duration, args.priority, args.ready, args.subscribers, args.set)
 
 
 if __name__ == "__main__":

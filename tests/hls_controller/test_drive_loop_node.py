@@ -135,3 +135,14 @@ def test_an_invalid_drive_parameter_is_refused_at_start_naming_it(rclpy_context)
 
     with pytest.raises((HlsError, ValueError), match="drive.buffer_s"):
         _drive_controller(rclpy_context, Parameter("drive.buffer_s", value=0.01))
+
+
+def test_a_drive_parameter_of_the_wrong_type_is_refused_naming_it(rclpy_context):
+    """Refused while the parameters are declared, before the drive loop exists (this once
+    raised an AttributeError of the node's own clean-up instead)."""
+    from rclpy.parameter import Parameter
+
+    from hls_common.errors import HlsError
+
+    with pytest.raises(HlsError, match="drive.wake_ahead_s: must be a double, got '3e-5'"):
+        _drive_controller(rclpy_context, Parameter("drive.wake_ahead_s", value="3e-5"))

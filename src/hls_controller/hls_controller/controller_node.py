@@ -291,7 +291,8 @@ class ControllerNode(ManagedNode):
 
     def destroy_node(self) -> None:
         """Stop the drive loop's thread (the drive holds 0 A) before the node goes."""
-        if self._drive_loop is not None:
+        # Also called by __init__ on a refused parameter, before the loop's attribute exists.
+        if getattr(self, "_drive_loop", None) is not None:
             self._stop_drive_loop()
         super().destroy_node()
 
