@@ -66,7 +66,10 @@
       publish_period_s: 0.1
       buffer_s: 1.0                 # periods kept for loop_samples [s]; a publisher further behind loses the oldest (counted)
       wake_ahead_s: 0.0             # spin, not sleep, this long before each period [s]: lower latency for that much CPU
-      gil_switch_interval_s: 2.0e-5 # Python's thread switch interval while the loop runs [s] (default 5 ms: the loop's thread would wait that long for the interpreter)
+      # Python's thread switch interval while the loop runs [s]. Python's 5 ms is the default:
+      # 20 us let the executor thread switch the loop's thread out in mid-period, and missed
+      # more periods (3.1-6.0 % against 2.9-3.2 % in A/B runs of bench drive on 2026-12-17).
+      gil_switch_interval_s: 5.0e-3
     feedforward:                    # model-based friction feed-forward, off by default
       enabled: false
       static_n: 100.0               # Fs (the simulator's default; or identified values)

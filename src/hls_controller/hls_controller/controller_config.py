@@ -116,7 +116,7 @@ class DriveLoopConfig:
     params_file: str = ""
     publish_period_s: float = 0.1
     wake_ahead_s: float = 0.0
-    gil_switch_interval_s: float = 2.0e-5
+    gil_switch_interval_s: float = 5.0e-3
     buffer_s: float = 1.0
 
     @property

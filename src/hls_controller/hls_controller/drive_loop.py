@@ -8,8 +8,9 @@ references, parameters, lifecycle, diagnostics). :class:`DriveLoop` is the part 
 two:
 
 * :meth:`start` / :meth:`stop`: the loop's thread (SCHED_FIFO ``realtime_priority``; Python's
-  thread switch interval lowered while it runs, since the loop's thread would otherwise wait
-  up to 5 ms for the interpreter whenever the executor thread holds it);
+  thread switch interval set to ``drive.gil_switch_interval_s`` while it runs: a short one
+  shortens the loop's waits for the executor thread's Python code, but lets that thread
+  switch the loop's thread out in mid-period; Python's 5 ms missed fewer periods);
 * :meth:`publish`: called by an executor timer every ``drive.publish_period_s``; drains the
   ring of periods into one ``hls_interfaces/LoopSamples`` message, every period, so that a
   10 kHz loop is recorded whole at 100 messages/s.
