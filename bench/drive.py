@@ -109,7 +109,7 @@ def _graph(duration_s: float, priority: int, ready_file: Path, subscribers: int,
     from rclpy.parameter import Parameter
     from std_msgs.msg import Float64
 
-    from hls_common.executors import make_executor
+    from hls_common.executors import make_executor, stop_node
     from hls_common.qos import DATA_QOS
     from hls_common.realtime import freeze_start_up_heap
     from hls_common.signals import ShutdownSignals
@@ -150,10 +150,12 @@ def _graph(duration_s: float, priority: int, ready_file: Path, subscribers: int,
             if started is not None and time.monotonic() - started > duration_s:
                 break
     finally:
-        controller.destroy_node()  # stops the loop and publishes its last periods
-        for _ in range(5):
+        if controller.active:
+            controller.trigger_deactivate()  # stops the loop, publishes its last periods
+        for _ in range(10):  # while the publisher lives, so that its readers get them
             executor.spin_once(timeout_sec=0.02)
-        design.destroy_node()
+        for node in (controller, design):
+            stop_node(node, executor)  # timers first: none runs for a destroyed node
         executor.shutdown()
         rclpy.try_shutdown()
     return 0
@@ -353,7 +355,14 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
                 print_figure(figure)
                 figures.append(figure)
         if out_dir is not None:
-            _plot({k: v[0] for k, v in variants.items()}, period_s, Path(out_dir) / "drive_10khz.png")
+            import numpy as np
+
+            columns = {k: v[0] for k, v in variants.items()}
+            Path(out_dir).mkdir(parents=True, exist_ok=True)
+            np.savez_compressed(Path(out_dir) / "drive_10khz.npz", **{
+                f"{label}:{name}": np.asarray(values) for label, c in columns.items()
+                for name, values in c.items()})
+            _plot(columns, period_s, Path(out_dir) / "drive_10khz.png")
     finally:
         shutil.rmtree(work_root, ignore_errors=True)
     return figures
@@ -397,10 +406,11 @@ def _plot(variants: Dict[str, Dict[str, object]], period_s: float, path: Path) -
     axes[1].set_xlabel("time since the loop's start [s]")
     axes[1].set_ylabel("missed periods [% of the second]")
     axes[1].set_yscale("symlog", linthresh=0.01)
+    axes[1].set_ylim(bottom=0.0)
     axes[1].legend(fontsize=7)
     axes[2].set_xlabel("time since the loop's start [s]")
     axes[2].set_ylabel("true position - position at 0.4 s [um]")
-    axes[2].set_title("the 0.1 mm step at 0.5 s (a missed period holds the current)")
+    axes[2].set_title("the 0.1 mm step (graph: sent over reference at about 0.5 s)", fontsize=9)
     axes[2].legend(fontsize=7)
     fig.suptitle("10 kHz loop in one process with the simulated drive (Case 2, SCHED_FIFO 50)")
     fig.tight_layout()

@@ -68,7 +68,7 @@
       wake_ahead_s: 0.0             # spin, not sleep, this long before each period [s]: lower latency for that much CPU
       # Python's thread switch interval while the loop runs [s]. Python's 5 ms is the default:
       # 20 us let the executor thread switch the loop's thread out in mid-period, and missed
-      # more periods (3.1-6.0 % against 2.9-3.2 % in A/B runs of bench drive on 2026-12-17).
+      # more periods (3.1-7.0 % against 2.5-3.9 % in A/B runs of bench drive on 2026-12-17).
       gil_switch_interval_s: 5.0e-3
     feedforward:                    # model-based friction feed-forward, off by default
       enabled: false
