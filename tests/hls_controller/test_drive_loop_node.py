@@ -146,3 +146,42 @@ def test_a_drive_parameter_of_the_wrong_type_is_refused_naming_it(rclpy_context)
 
     with pytest.raises(HlsError, match="drive.wake_ahead_s: must be a double, got '3e-5'"):
         _drive_controller(rclpy_context, Parameter("drive.wake_ahead_s", value="3e-5"))
+
+
+def test_a_reactivated_loop_keeps_its_time_base_and_counts_no_missed_periods_for_the_pause(
+        rclpy_context):
+    """Deactivated for about 0.5 s: the periods of the pause are a gap in ``period`` (none was
+    due), not missed ones, and the simulated drive went through them at 0 A."""
+    from rclpy.lifecycle import TransitionCallbackReturn
+
+    controller = _drive_controller(rclpy_context)
+    probe = _Probe(rclpy_context, controller)
+    try:
+        assert controller.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        assert probe.spin(5.0, lambda: controller._loop_samples_pub.get_subscription_count() > 0)
+        assert controller.trigger_activate() == TransitionCallbackReturn.SUCCESS
+        probe.spin(0.4)
+        assert controller.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
+        probe.spin(0.1)
+        first = len(probe.samples)
+        missed_before = controller._drive_loop.timing.missed_periods
+        last_before = int(probe.samples[-1].period[-1])
+        paused = time.monotonic()
+        probe.spin(0.5)
+        assert controller.trigger_activate() == TransitionCallbackReturn.SUCCESS
+        pause_periods = (time.monotonic() - paused) / 1e-4
+        probe.spin(0.4)
+        assert controller.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
+        probe.spin(0.2)
+        after = probe.samples[first:]
+        assert after and {m.header.stamp.sec for m in probe.samples} == {
+            probe.samples[0].header.stamp.sec}  # one time base
+        first_after = int(after[0].period[0])
+        assert first_after - last_before >= 0.9 * pause_periods  # the pause is a gap...
+        gained = controller._drive_loop.timing.missed_periods - missed_before
+        assert gained < 0.2 * pause_periods, f"{gained} missed for a pause of {pause_periods:.0f}"
+        # ...through which the simulated drive advanced: its step is the wall clock's.
+        assert controller._drive_loop.drive.plant.step == int(after[-1].period[-1]) + 1
+    finally:
+        probe.close()
+        controller.destroy_node()

@@ -22,6 +22,7 @@ from __future__ import annotations
 import array
 import sys
 import threading
+import time
 from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
@@ -75,7 +76,7 @@ class DriveLoop:
         self._stop = threading.Event()
         self._thread: Optional[threading.Thread] = None
         self._saved_switch_interval: Optional[float] = None
-        self._start_stamp = None
+        self._epoch_ns: Optional[int] = None  # when period 0 was due (monotonic clock)
         self.error: Optional[BaseException] = None
         self._message = LoopSamplesMsg(period_s=drive.control_period_s,
                                        joint_name=drive.joint_name)
@@ -89,13 +90,17 @@ class DriveLoop:
         return self.loop.timing
 
     def start(self) -> None:
-        """Start the loop's thread (the first period is due one period from now)."""
+        """Start the loop's thread.
+
+        The first start makes period 0 due one period from now and stamps it (node clock).
+        A restart keeps that time base and goes on with the next period due: the periods
+        while the loop was stopped are a gap in ``period``, not missed ones (none was due),
+        and a simulated drive advances through them at 0 A, so that its time stays the
+        wall clock's.
+        """
         if self.running:
             return
         self._stop.clear()
-        if self._start_stamp is None:
-            self._start_stamp = self._now_msg()
-            self._message.header.stamp = self._start_stamp
         self._saved_switch_interval = sys.getswitchinterval()
         sys.setswitchinterval(self._switch_interval_s)
         self._thread = threading.Thread(target=self._run, name="drive_loop", daemon=True)
@@ -106,9 +111,20 @@ class DriveLoop:
         if refused:
             self._warn(refused)
         try:
-            # A restart after a stop continues the period count, so that the periods of the
-            # stop show as skipped and sim time stays that of the wall clock.
-            self.loop.run(self._stop, first_period=self.loop.next_period)
+            # The time base is taken here, on the loop's thread, just before its first period.
+            period_ns = self.loop.period_ns
+            now_ns = time.monotonic_ns()
+            if self._epoch_ns is None:
+                self._epoch_ns = now_ns + period_ns
+                stamp = self._now_msg()
+                due_ns = stamp.sec * 1_000_000_000 + stamp.nanosec + period_ns
+                stamp.sec, stamp.nanosec = divmod(due_ns, 1_000_000_000)
+                self._message.header.stamp = stamp
+                first = 0
+            else:
+                next_due = -(-(now_ns + period_ns - self._epoch_ns) // period_ns)  # ceiling
+                first = max(self.loop.next_period, next_due)
+            self.loop.run(self._stop, first_period=first, start_ns=self._epoch_ns)
         except BaseException as exc:  # noqa: BLE001 - reported by the node, and the drive held
             self.error = exc
             self.drive.hold()

@@ -160,12 +160,13 @@ class RealtimeLoop:
         self._clock_ns = clock_ns
         self._sleep_s = sleep_s
 
-    def run(self, stop: threading.Event, *, max_periods: int = 0,
-            first_period: int = 0) -> None:
+    def run(self, stop: threading.Event, *, max_periods: int = 0, first_period: int = 0,
+            start_ns: Optional[int] = None) -> None:
         """Run periods from ``first_period`` until ``stop`` is set (or ``max_periods`` were run).
 
-        Blocks the calling thread (the node runs it in a thread of its own). The first period
-        is due one period after the call.
+        Blocks the calling thread (the node runs it in a thread of its own). Period k is due
+        at ``start_ns + k Ts`` (monotonic clock [ns]); by default ``first_period`` is due one
+        period after the call.
         """
         clock, sleep = self._clock_ns, self._sleep_s
         period_ns, ahead_ns = self.period_ns, self.wake_ahead_ns
@@ -177,7 +178,7 @@ class RealtimeLoop:
         (c_period, c_pos, c_vel, c_ref, c_ref_vel, c_unsat, c_cmd, c_ff, c_true_pos, c_true_vel,
          c_read, c_reaction, c_revision) = (columns[name] for name in SAMPLE_FIELDS)
         row = runtime.row
-        start = clock() + period_ns - first_period * period_ns
+        start = clock() + period_ns - first_period * period_ns if start_ns is None else start_ns
         self.start_ns = start
         k = first_period
         run = 0
