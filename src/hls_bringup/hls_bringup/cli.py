@@ -14,7 +14,7 @@ SUBCOMMANDS: Dict[str, Tuple[str, str, str]] = {
     "design": ("hls_design.cli", "main", "loop-shaping design: summary, --json, --plots"),
     "run": ("hls_bringup.runner", "main", "run a case/scenario through the ROS graph into a bag"),
     "report": ("hls_tools.report", "main", "metrics.json, figures and report.md from bags"),
-    "demo": ("hls_bringup.demo", "main", "the paper's six runs through the graph + design report"),
+    "demo": ("hls_bringup.demo", "main", "the paper's runs (Case 1, Case 2, PID, 2-DOF Case 2 x step, ramp) through the graph + reports"),
     "sweep": ("hls_bringup.sweep", "main", "robustness sweep of cases on Dask: results.parquet, summary.md"),
     "tune": ("hls_bringup.tune", "main", "designs tuned for the worst case of a sweep: best.yaml, Pareto plot"),
     "openloop": ("hls_tools.experiments", "openloop_main", "open-loop current experiments (§2.4)"),
