@@ -60,8 +60,10 @@ def test_the_drive_recipe_runs_the_10khz_loop_and_records_every_period(node_proc
         assert "[FATAL]" not in log and "Traceback" not in log and "[ERROR]" not in log, log
 
     period = np.concatenate([np.frombuffer(m.period, np.uint64) for m in messages]).astype(np.int64)
-    # The probe joined before the loop ran (the nodes start after it): it has period 0 on.
-    assert period[0] == 0 and np.all(np.diff(period) >= 1)
+    # The probe joined before the loop ran (the nodes start after it), so it has the first
+    # message: the periods before its first one are missed ones (a loaded machine's loop
+    # may skip period 0 itself, seen in a fresh-clone run), not messages the probe lost.
+    assert period[0] <= messages[0].missed_periods and np.all(np.diff(period) >= 1)
     due = int(period[-1] + 1)
     assert messages[-1].missed_periods >= due - period.size
     column = {name: np.concatenate([np.frombuffer(getattr(m, name), np.float64) for m in messages])

@@ -164,7 +164,7 @@ def test_a_reactivated_loop_keeps_its_time_base_and_counts_no_missed_periods_for
         assert controller.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
         probe.spin(0.1)
         first = len(probe.samples)
-        missed_before = controller._drive_loop.timing.missed_periods
+        missed_before = probe.samples[-1].missed_periods  # all published at the deactivation
         last_before = int(probe.samples[-1].period[-1])
         paused = time.monotonic()
         probe.spin(0.5)
@@ -174,14 +174,22 @@ def test_a_reactivated_loop_keeps_its_time_base_and_counts_no_missed_periods_for
         assert controller.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
         probe.spin(0.2)
         after = probe.samples[first:]
-        assert after and {m.header.stamp.sec for m in probe.samples} == {
-            probe.samples[0].header.stamp.sec}  # one time base
-        first_after = int(after[0].period[0])
-        assert first_after - last_before >= 0.9 * pause_periods  # the pause is a gap...
-        gained = controller._drive_loop.timing.missed_periods - missed_before
-        assert gained < 0.2 * pause_periods, f"{gained} missed for a pause of {pause_periods:.0f}"
-        # ...through which the simulated drive advanced: its step is the wall clock's.
-        assert controller._drive_loop.drive.plant.step == int(after[-1].period[-1]) + 1
+        assert after and {(m.header.stamp.sec, m.header.stamp.nanosec) for m in probe.samples} == {
+            (probe.samples[0].header.stamp.sec, probe.samples[0].header.stamp.nanosec)}
+        periods = np.concatenate([np.frombuffer(m.period, np.uint64) for m in after]).astype(np.int64)
+        reaction_ns = np.concatenate([np.frombuffer(m.reaction_latency_ns, np.uint32) for m in after])
+        assert periods[0] - last_before >= 0.9 * pause_periods  # the pause is a gap...
+        # ...and what was missed since is what the second active phase missed: the periods it
+        # skipped between its first and last and those it answered late, plus at most a few
+        # at its start (its thread started late on a loaded machine), never the pause.
+        skipped = int(periods[-1] - periods[0] + 1 - periods.size)
+        late = int((reaction_ns > 1e5).sum())
+        beyond = after[-1].missed_periods - missed_before - (skipped + late)
+        assert 0 <= beyond < 0.1 * pause_periods, (
+            f"{after[-1].missed_periods - missed_before} missed after a pause of "
+            f"{pause_periods:.0f} periods; the phase skipped {skipped} and was late {late}")
+        # Through the gap the simulated drive advanced: its step is the wall clock's.
+        assert controller._drive_loop.drive.plant.step == int(periods[-1]) + 1
     finally:
         probe.close()
         controller.destroy_node()

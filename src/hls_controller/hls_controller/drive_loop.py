@@ -113,10 +113,10 @@ class DriveLoop:
         try:
             # The time base is taken here, on the loop's thread, just before its first period.
             period_ns = self.loop.period_ns
+            stamp = self._now_msg() if self._epoch_ns is None else None
             now_ns = time.monotonic_ns()
-            if self._epoch_ns is None:
+            if stamp is not None:
                 self._epoch_ns = now_ns + period_ns
-                stamp = self._now_msg()
                 due_ns = stamp.sec * 1_000_000_000 + stamp.nanosec + period_ns
                 stamp.sec, stamp.nanosec = divmod(due_ns, 1_000_000_000)
                 self._message.header.stamp = stamp
