@@ -71,7 +71,8 @@ def _floor(duration_s: float, priority: int) -> Dict[str, object]:
     from ballscrew_sim.drive import simulated_drive
     from hls_common.realtime import freeze_start_up_heap
     from hls_controller.gains import ControllerGains
-    from hls_controller.realtime_loop import LoopSamples, RealtimeLoop, set_thread_fifo
+    from hls_common.realtime import set_realtime_priority
+    from hls_controller.realtime_loop import LoopSamples, RealtimeLoop
     from hls_controller.runtime import ControllerRuntime
     from hls_design.design import design_from_params
 
@@ -88,7 +89,7 @@ def _floor(duration_s: float, priority: int) -> Dict[str, object]:
     first = int(round(0.5 / gains.sample_time_s))
 
     def body() -> None:
-        set_thread_fifo(priority)
+        set_realtime_priority(priority, calling_thread_only=True)
         loop.run(stop, max_periods=first)
         runtime.set_reference(runtime.reference_m + STEP_M)  # from the first measured position
         loop.run(stop, max_periods=n - first, first_period=loop.next_period)
@@ -162,6 +163,13 @@ def _graph(duration_s: float, priority: int, ready_file: Path, subscribers: int,
 
 
 # --- the figures -------------------------------------------------------------------------
+def _missed(period, reaction_us, period_s: float) -> tuple:
+    """``(due, skipped, late)`` periods between the first and the last one run: skipped are
+    the indices missing in ``period``, late those answered after the next was due."""
+    due = int(period[-1] - period[0] + 1)
+    return due, due - period.size, int((reaction_us > period_s * 1e6).sum())
+
+
 def loop_figures(label: str, columns: Dict[str, object], period_s: float,
                  extra: Optional[Dict[str, object]] = None,
                  floor: Optional[Dict[str, float]] = None) -> List[Figure]:
@@ -179,9 +187,7 @@ def loop_figures(label: str, columns: Dict[str, object], period_s: float,
     settle = period >= period[0] + int(round(SETTLE_S / period_s))
     for tag, sel in (("", np.ones_like(settle)), (f" after the first {SETTLE_S:g} s", settle)):
         k = period[sel]
-        due = int(k[-1] - k[0] + 1)
-        skipped = due - k.size
-        late = int((reaction_us[sel] > period_s * 1e6).sum())
+        due, skipped, late = _missed(k, reaction_us[sel], period_s)
         missed_pct = 100.0 * (skipped + late) / due
         consecutive = np.diff(k) == 1
         jitter = np.abs(np.diff(read_us[sel]))[consecutive]
@@ -214,9 +220,8 @@ def _summary(columns: Dict[str, object], period_s: float) -> Dict[str, float]:
 
     period = np.asarray(columns["period"], dtype=np.int64)
     reaction = np.asarray(columns["reaction_latency_ns"], dtype=float) / 1e3
-    due = int(period[-1] - period[0] + 1)
-    missed = due - period.size + int((reaction > period_s * 1e6).sum())
-    return {"missed_pct": 100.0 * missed / due, "p99_us": percentile(reaction, 99)}
+    due, skipped, late = _missed(period, reaction, period_s)
+    return {"missed_pct": 100.0 * (skipped + late) / due, "p99_us": percentile(reaction, 99)}
 
 
 def _decode(raw_messages: List[bytes]) -> Dict[str, object]:
@@ -235,19 +240,18 @@ def _decode(raw_messages: List[bytes]) -> Dict[str, object]:
     return out
 
 
-def _bag_periods(bag: Path):
+def _bag_periods(bag: Path) -> tuple:
+    """``(period indices of every loop_samples message, number of messages)`` of a bag."""
     import numpy as np
     from rosbags.highlevel import AnyReader
 
-    global _bag_messages
     periods = []
     with AnyReader([bag]) as reader:
         connections = [c for c in reader.connections if c.topic.endswith("/loop_samples")]
         for connection, _t, raw in reader.messages(connections=connections):
             msg = reader.deserialize(raw, connection.msgtype)
             periods.append(np.asarray(msg.period, dtype=np.int64))
-    _bag_messages = len(periods)
-    return np.concatenate(periods) if periods else np.zeros(0, np.int64)
+    return (np.concatenate(periods) if periods else np.zeros(0, np.int64)), len(periods)
 
 
 def _graph_run(work: Path, duration_s: float, recorder: bool,
@@ -319,9 +323,8 @@ def _graph_run(work: Path, duration_s: float, recorder: bool,
     extra["probe_messages"] = len(raw)
     extra["probe_periods"] = int(columns["period"].size)
     if recorder:
-        in_bag = _bag_periods(work / "bag")
+        in_bag, extra["bag_messages"] = _bag_periods(work / "bag")
         extra["bag_periods"] = int(in_bag.size)
-        extra["bag_messages"] = _bag_messages
         extra["bag_equals_probe"] = bool(np.array_equal(in_bag, columns["period"].astype(np.int64)))
     return columns, extra
 

@@ -55,6 +55,32 @@ def test_priority_applies_to_every_thread_and_to_threads_started_later():
     assert result.returncode == 0, result.stdout + result.stderr
 
 
+@pytest.mark.skipif(not hasattr(os, "SCHED_FIFO"), reason="no SCHED_FIFO on this platform")
+def test_priority_of_the_calling_thread_only_leaves_the_others_alone():
+    """The controller's drive loop: its thread above the node's other threads."""
+    code = (
+        "import os, threading, sys\n"
+        "from hls_common.realtime import set_realtime_priority\n"
+        "stop = threading.Event()\n"
+        "other = threading.Thread(target=stop.wait); other.start()\n"
+        "out, ready = {}, threading.Event()\n"
+        "def loop():\n"
+        "    out['refused'] = set_realtime_priority(9, calling_thread_only=True)\n"
+        "    out['mine'] = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)\n"
+        "    ready.set(); stop.wait()\n"
+        "t = threading.Thread(target=loop); t.start(); ready.wait()\n"
+        "if out['refused']: print('REFUSED', out['refused']); stop.set(); sys.exit(3)\n"
+        "others = {os.sched_getscheduler(int(tid)) for tid in os.listdir('/proc/self/task')\n"
+        "          if int(tid) != t.native_id}\n"
+        "stop.set()\n"
+        "ok = out['mine'] == (os.SCHED_FIFO, 9) and others == {os.SCHED_OTHER}\n"
+        "print(out['mine'], others); sys.exit(0 if ok else 1)\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    if result.returncode == 3:
+        pytest.skip(f"this machine refuses SCHED_FIFO: {result.stdout.strip()}")
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
 def test_a_refused_priority_is_reported_not_raised(monkeypatch):
     def refuse(*_args):
         raise PermissionError(1, "Operation not permitted")

@@ -54,7 +54,7 @@ def realtime_priority_problem(value: Any) -> Optional[str]:
     return None
 
 
-def set_realtime_priority(priority: int) -> Optional[str]:
+def set_realtime_priority(priority: int, *, calling_thread_only: bool = False) -> Optional[str]:
     """Run every thread of this process (and those it creates later) under SCHED_FIFO.
 
     The executor thread and the DDS receive threads then pre-empt ordinary processes, so
@@ -67,6 +67,9 @@ def set_realtime_priority(priority: int) -> Optional[str]:
     ----------
     priority : int
         1..99; 0 leaves the scheduling alone.
+    calling_thread_only : bool
+        Only the thread that calls (and those it creates later): the controller's drive loop
+        above the node's other threads.
 
     Raises
     ------
@@ -86,8 +89,9 @@ def set_realtime_priority(priority: int) -> Optional[str]:
         return None
     param = os.sched_param(priority)
     try:
-        # Linux applies a policy per thread; threads created afterwards inherit it.
-        for tid in os.listdir("/proc/self/task"):
+        # Linux applies a policy per thread (0: the calling one); threads created afterwards
+        # inherit it.
+        for tid in [0] if calling_thread_only else os.listdir("/proc/self/task"):
             try:
                 os.sched_setscheduler(int(tid), os.SCHED_FIFO, param)
             except ProcessLookupError:  # the thread ended meanwhile

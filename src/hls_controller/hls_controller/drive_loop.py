@@ -26,10 +26,11 @@ import time
 from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
+from hls_common.realtime import set_realtime_priority
 from hls_interfaces.msg import LoopSamples as LoopSamplesMsg
 
 from .drive import Drive
-from .realtime_loop import LoopSamples, LoopTiming, RealtimeLoop, set_thread_fifo
+from .realtime_loop import LoopSamples, LoopTiming, RealtimeLoop
 from .runtime import ControllerRuntime
 
 __all__ = ["DriveLoop"]
@@ -107,7 +108,7 @@ class DriveLoop:
         self._thread.start()
 
     def _run(self) -> None:
-        refused = set_thread_fifo(self._priority)
+        refused = set_realtime_priority(self._priority, calling_thread_only=True)
         if refused:
             self._warn(refused)
         try:

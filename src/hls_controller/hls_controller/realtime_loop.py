@@ -25,7 +25,6 @@ advances through it at :meth:`Drive.read`), and the loop goes on with the newest
 from __future__ import annotations
 
 import math
-import os
 import threading
 import time
 from dataclasses import dataclass
@@ -37,7 +36,7 @@ from . import controller_state as cs
 from .drive import Drive
 from .runtime import ControllerRuntime
 
-__all__ = ["LoopSamples", "LoopTiming", "RealtimeLoop", "SAMPLE_FIELDS", "set_thread_fifo"]
+__all__ = ["LoopSamples", "LoopTiming", "RealtimeLoop", "SAMPLE_FIELDS"]
 
 #: Columns of :class:`LoopSamples` and their dtypes: the ``hls_interfaces/LoopSamples`` arrays.
 SAMPLE_FIELDS: Dict[str, type] = {
@@ -229,16 +228,3 @@ class RealtimeLoop:
             k += 1
         self.next_period = k
 
-
-def set_thread_fifo(priority: int) -> Optional[str]:
-    """SCHED_FIFO ``priority`` for the calling thread only; None, or why it was refused."""
-    if priority <= 0:
-        return None
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-    except PermissionError:
-        return (f"SCHED_FIFO {priority} refused for the loop's thread (needs CAP_SYS_NICE or an "
-                "rtprio limit); it runs with normal scheduling")
-    except (OSError, AttributeError) as exc:
-        return f"SCHED_FIFO {priority} unavailable for the loop's thread ({exc})"
-    return None
