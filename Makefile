@@ -76,8 +76,18 @@ test-deps:
 	    echo "note: iptables is missing; as root: apt-get install iptables (the packet-loss test needs it)"; \
 	  fi; }
 
+# Two runs: the tests on TEST_WORKERS pytest-xdist workers (one test file per worker at a time,
+# so that a module's fixture runs once), then the `serial` ones (judged against the wall
+# clock) alone. Both always run; the exit status is the first failing run's. Running the
+# serial ones beside the workers, even with the workers at nice 19, saved nothing (the suite
+# is CPU-bound) and starved the workers.
+TEST_WORKERS ?= $(JOBS)
 test: venv test-deps
-	$(BIN)/python -m pytest
+	@status=0; \
+	echo "make test: the tests on $(TEST_WORKERS) workers, then the serial ones alone"; \
+	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadfile -m "not serial" --durations=10 || status=$$?; \
+	$(BIN)/python -m pytest -m serial --durations=5 || { [ $$status != 0 ] || status=$$?; }; \
+	exit $$status
 
 # Quick iteration: the tests without DDS and without processes, builds or clusters (markers
 # `ros` and `slow` in pyproject.toml). `make test` runs every test.

@@ -145,6 +145,42 @@ def test_a_failing_task_names_itself_and_stops_the_others(tmp_path):
 
 
 @pytest.mark.slow
+def test_the_tasks_are_stopped_by_sigint_even_when_the_parent_ignores_it(tmp_path):
+    """Under nohup (or as a script's background job, or in a test runner's worker) the
+    parent ignores SIGINT and so did the tasks: a failed run's siblings were killed after
+    the 30 s grace instead of stopping at once."""
+    pid_file = tmp_path / "sleeper.pid"
+    script = textwrap.dedent(f"""
+        import sys, time
+        sys.path.insert(0, {str(REPO)!r})
+        from pathlib import Path
+        from hls_bringup.demo_pool import Task, TaskFailed, run_tasks
+        from tests.hls_bringup.test_demo import _fail, _sleep_with_pid
+
+        if __name__ == "__main__":
+            tasks = [Task("sleeper", _sleep_with_pid, ({str(pid_file)!r}, 60.0),
+                          Path({str(tmp_path / 'sleeper.log')!r})),
+                     Task("case9/ramp", _fail, ("no such case",),
+                          Path({str(tmp_path / 'fail.log')!r}))]
+            start = time.monotonic()
+            try:
+                run_tasks(tasks, 2, [], preload=[])
+            except TaskFailed as failed:
+                print(failed.task, round(time.monotonic() - start, 1))
+    """)
+    (tmp_path / "main.py").write_text(script)
+    run = subprocess.run([sys.executable, str(tmp_path / "main.py")], capture_output=True,
+                         text=True, timeout=60,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    assert run.returncode == 0, run.stderr
+    task, seconds = run.stdout.split()
+    assert task == "case9/ramp"
+    assert float(seconds) < 10.0, run.stdout  # not the grace of STOP_GRACE_S (30 s)
+    assert not _alive(int(pid_file.read_text()))
+    assert "KeyboardInterrupt" in (tmp_path / "sleeper.log").read_text()
+
+
+@pytest.mark.slow
 def test_an_interrupt_stops_every_child_process(tmp_path):
     pid_file = tmp_path / "child.pid"
     script = textwrap.dedent(f"""
@@ -155,6 +191,9 @@ def test_an_interrupt_stops_every_child_process(tmp_path):
         from tests.hls_bringup.test_demo import _sleep_with_pid
 
         if __name__ == "__main__":
+            # A terminal's program, whatever the test runner's process ignores.
+            import signal
+            signal.signal(signal.SIGINT, signal.default_int_handler)
             tasks = [Task("sleeper", _sleep_with_pid, ({str(pid_file)!r}, 60.0),
                           Path({str(tmp_path / 'child.log')!r}))]
             try:

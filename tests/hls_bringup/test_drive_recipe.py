@@ -16,7 +16,7 @@ import pytest
 
 from hls_common.ament import package_config
 
-pytestmark = [pytest.mark.ros, pytest.mark.slow]
+pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.serial]
 
 RUN_S = 2.5
 STEP_AT_S, STEP_M, START_M = 0.5, 1.0e-4, 0.05

@@ -26,7 +26,7 @@ import pytest
 
 from hls_common.ament import package_config
 
-pytestmark = [pytest.mark.ros, pytest.mark.slow]
+pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.serial]
 
 PERIOD_S = 1.0e-3
 WARM_UP_S = 1.5

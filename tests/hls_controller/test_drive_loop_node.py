@@ -10,7 +10,7 @@ import pytest
 from tests.hls_controller.helpers import R0_M, design
 from tests.hls_controller.test_nodes import _controller, _parameter_gains
 
-pytestmark = [pytest.mark.ros, pytest.mark.slow]
+pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.serial]
 
 
 class _Probe:
@@ -135,6 +135,25 @@ def test_an_invalid_drive_parameter_is_refused_at_start_naming_it(rclpy_context)
 
     with pytest.raises((HlsError, ValueError), match="drive.buffer_s"):
         _drive_controller(rclpy_context, Parameter("drive.buffer_s", value=0.01))
+
+
+def test_a_drive_with_use_sim_time_is_refused_at_start_and_while_running(rclpy_context):
+    """The drive loop runs on the wall clock: stamps and reference times on /clock beside it
+    would mix two clocks in one loop."""
+    from rclpy.parameter import Parameter
+
+    from hls_controller.errors import ControllerConfigError
+
+    with pytest.raises(ControllerConfigError,
+                       match="use_sim_time must be false with drive.plugin 'simulated'"):
+        _drive_controller(rclpy_context, Parameter("use_sim_time", value=True))
+    controller = _drive_controller(rclpy_context)
+    try:
+        result = controller.set_parameters([Parameter("use_sim_time", value=True)])[0]
+        assert not result.successful and "use_sim_time must be false" in result.reason
+        assert controller.get_parameter("use_sim_time").value is False
+    finally:
+        controller.destroy_node()
 
 
 def test_a_drive_parameter_of_the_wrong_type_is_refused_naming_it(rclpy_context):

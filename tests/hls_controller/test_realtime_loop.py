@@ -209,6 +209,7 @@ def test_the_simulated_drive_holds_the_current_through_skipped_periods():
     assert drive.true_state() == (reference.position_m, reference.velocity_m_s)
 
 
+@pytest.mark.serial
 @pytest.mark.slow
 def test_the_loop_in_real_time_equals_the_same_loop_stepped_offline():
     """0.3 s of the 10 kHz Case 2 loop on the wall clock with a 0.1 mm step: every period

@@ -11,13 +11,17 @@ import pytest
 
 from tests.ros_harness import NodeProcesses
 
+# SIGINT raises KeyboardInterrupt in the loop and the context is shut down after it, as in the
+# project's nodes: rclpy's own handler shut the context down under a running spin_once, which
+# then failed (RCLError: context is not valid, exit 1) in a loaded full-suite run.
 PUBLISHER = """
 import sys
 import rclpy
 from builtin_interfaces.msg import Time
+from rclpy.signals import SignalHandlerOptions
 from hls_interfaces.msg import CurrentCommand
 
-rclpy.init()
+rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
 node = rclpy.create_node("hls_interfaces_test_publisher")
 publisher = node.create_publisher(CurrentCommand, sys.argv[1], 10)
 count = 0
@@ -37,6 +41,9 @@ try:
         rclpy.spin_once(node, timeout_sec=0.1)
 except KeyboardInterrupt:
     pass
+finally:
+    node.destroy_node()
+    rclpy.shutdown()
 """
 
 

@@ -307,3 +307,28 @@ def test_the_report_skips_the_topics_a_typed_controller_state_holds(bags):
     empty = replace(typed, message_counts=dict(typed.message_counts,
                                                **{"/ballscrew/controller_state": 0}))
     assert "current_command" in report._report_series(empty)
+
+
+def _collect_garbage(job: int) -> int:
+    """A worker's job: run the collector (as drawing a figure does, sooner or later)."""
+    import gc
+
+    gc.collect()
+    return job
+
+
+@pytest.mark.ros
+def test_forked_report_workers_do_not_finalise_the_callers_rclpy_objects(rclpy_context):
+    """A caller that used ROS before the report (a test, a notebook) may leave an rclpy node
+    for the collector; finalised in a forked worker, against DDS threads that the fork did
+    not copy, it crashed the worker (BrokenProcessPool in a full-suite run)."""
+    import gc
+
+    from rclpy.node import Node
+
+    for index in range(3):
+        node = Node(f"left_for_the_collector_{index}", context=rclpy_context)
+        node.cycle = node  # only the collector can free it
+    del node
+    assert report._map([(_collect_garbage, job) for job in range(4)], 2) == [0, 1, 2, 3]
+    assert gc.get_freeze_count() == 0  # the caller's collector works as before

@@ -20,7 +20,7 @@ from .graph import (LOOP_PRIORITY, PERIOD_S, RECORDER_PRIORITY, WATCHDOG_TIMEOUT
                     rows_after, set_remote_parameters, sim_params, start_node, start_recorder,
                     status_of, status_values)
 
-pytestmark = [pytest.mark.ros, pytest.mark.timeout(60)]
+pytestmark = [pytest.mark.ros, pytest.mark.timeout(60), pytest.mark.serial]
 
 #: Watchdog bound in control periods: the timeout, the 10 ms check timer, and 50 ms for
 #: scheduling on a loaded two-core machine.

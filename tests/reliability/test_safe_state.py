@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 
+@pytest.mark.serial
 def test_realtime_simulator_applies_zero_current_after_command_timeout():
     """When the controller dies in real time, a held last command keeps driving the table
     (before this safeguard the fault tests measured 0.17 A held and 128 um of drift in 0.4 s).

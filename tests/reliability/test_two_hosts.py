@@ -24,7 +24,7 @@ import pytest
 from .graph import (PERIOD_S, assert_safe_commands, bag_messages,
                     controller_params, design_json, sim_params, write_params)
 
-pytestmark = [pytest.mark.ros, pytest.mark.timeout(90)]
+pytestmark = [pytest.mark.ros, pytest.mark.timeout(90), pytest.mark.serial]
 
 BIN = Path(sys.executable).parent
 RELAY = Path(__file__).with_name("relay_node.py")

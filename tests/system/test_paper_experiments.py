@@ -1,5 +1,8 @@
 """§4 of the paper through the ROS graph: design node, lockstep simulator, controller,
-reference and recorder as separate processes (``hls run``), judged from the bags.
+reference and recorder composed in one process (``hls run --compose``: the same nodes, topics,
+QoS, parameters and bags through the RMW, as ``hls demo`` runs them), judged from the bags.
+The same runs as separate processes (``hls run``) are held to the golden bags' metrics in
+tests/system/test_golden_bags.py.
 
 Runs (documented friction defaults: Fs 100 N, Fc 80 N, ωs 1 mm/s):
 - step: 1 mm from mid-stroke, 1 s of sim time;
@@ -30,11 +33,11 @@ from hls_tools.bag import read_bag, read_records
 from hls_tools.closed_loop import simulate_closed_loop
 from hls_controller.controller_config import ControllerNodeConfig
 from hls_tools.replay import replay_bag
-from hls_bringup.runner import run_scenario
+from hls_bringup.composed import run_composed
 from ballscrew_sim.plant import PlantParameters
 
-# Six graph runs take 100-120 s here, once 274 s in a loaded full-suite run: more than the
-# suite-wide 300 s that pytest-timeout gives a test with its fixture.
+# Six graph runs take 60-120 s here, once 274 s in a loaded full-suite run of the process
+# graph: more than the suite-wide 300 s that pytest-timeout gives a test with its fixture.
 pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.timeout(900)]
 
 RUNS = [(case, scenario) for scenario in ("step", "ramp") for case in ("case1", "case2", "pid")]
@@ -50,7 +53,7 @@ def runs(tmp_path_factory):
     root = tmp_path_factory.mktemp("paper")
     summaries = {}
     for case, scenario in RUNS:
-        summaries[(case, scenario)] = run_scenario(case, scenario, root / f"{case}_{scenario}",
+        summaries[(case, scenario)] = run_composed(case, scenario, root / f"{case}_{scenario}",
                                                    show_progress=False)
     bags = [root / f"{c}_{s}" / "bag" for c, s in RUNS]
     assert report.main([*map(str, bags), "--out", str(root / "report")]) == 0

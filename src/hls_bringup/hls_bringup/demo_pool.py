@@ -13,6 +13,7 @@ and propagates. No child outlives :func:`run_tasks`.
 """
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
 import resource
@@ -23,7 +24,7 @@ import traceback
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple
 
 __all__ = ["Task", "TaskFailed", "run_tasks", "PRELOAD"]
 
@@ -33,6 +34,8 @@ PRELOAD = ["hls_bringup.demo_preload"]
 
 #: How long a stopped task may take to close its bag before it is killed [s].
 STOP_GRACE_S = 30.0
+#: A child's first message: it takes SIGINT from now on.
+_STARTED = "started"
 
 
 @dataclass
@@ -86,6 +89,13 @@ def _child(target: Callable[..., Any], args: Tuple[Any, ...], log_path: str,
     # A process group of its own: a Ctrl-C at the terminal reaches the parent only, which
     # then sends each child exactly one SIGINT (a second one cuts a recorder's drain short).
     os.setpgid(0, 0)
+    # Stopping is one SIGINT per child: a child must take it even when the parent ignores
+    # SIGINT (nohup, a script's background job, a test runner's worker), which the fork
+    # server and so every task would inherit (the siblings of a failed run were killed
+    # after STOP_GRACE_S instead of closing their bags). Until it says it is started, a
+    # SIGINT could still be lost: the parent waits for this message before it sends one.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    conn.send((_STARTED,))
     fd = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
     sys.stdout.flush()
     sys.stderr.flush()
@@ -122,28 +132,47 @@ class _Running:
                  conn: Connection, domain_id: Optional[int]) -> None:
         self.task, self.process, self.conn, self.domain_id = task, process, conn, domain_id
         self.reply: Optional[Tuple[Any, ...]] = None
+        self.started = False  # the child takes SIGINT (see _child)
 
-    def receive(self) -> None:
-        """Take the child's reply if it sent one (before it exits, so a large result
-        cannot block it on a full pipe)."""
-        if self.reply is None:
-            try:
-                if self.conn.poll():
-                    self.reply = self.conn.recv()
-            except (EOFError, OSError):
-                pass
+    def receive(self, timeout_s: float = 0.0) -> None:
+        """Take what the child sent: that it started, and its reply (taken before it
+        exits, so a large result cannot block it on a full pipe)."""
+        try:
+            while self.reply is None and self.conn.poll(timeout_s):
+                message = self.conn.recv()
+                if message == (_STARTED,):
+                    self.started = True
+                else:
+                    self.reply = message
+        except (EOFError, OSError):
+            pass
+
+
+@contextlib.contextmanager
+def _sigint_deferred() -> Iterator[None]:
+    """SIGINT held back until the block is done: a Ctrl-C between a child's fork and its
+    entry in the list of running tasks would leave it unstopped, and the interpreter's exit
+    then waited for it (a child that started under load, then the test's 30 s). The tasks
+    do not inherit the mask: the fork server's children start with none blocked."""
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 
 def _stop(running: Sequence[_Running], grace_s: float = STOP_GRACE_S) -> None:
     """SIGINT every live child (a run closes its bag), SIGKILL what is left after
     ``grace_s``; waits for all of them."""
+    deadline = time.monotonic() + grace_s
     for item in running:
+        while item.process.is_alive() and not item.started and time.monotonic() < deadline:
+            item.receive(timeout_s=0.05)
         if item.process.is_alive():
             try:
                 os.kill(item.process.pid, signal.SIGINT)
             except ProcessLookupError:
                 pass
-    deadline = time.monotonic() + grace_s
     for item in running:
         item.process.join(max(deadline - time.monotonic(), 0.0))
         if item.process.is_alive():
@@ -214,9 +243,10 @@ def run_tasks(tasks: Sequence[Task], jobs: int, domains: Sequence[int],
                                       args=(task.target, args, str(task.log_path), domain,
                                             sender))
                 task.started_s = time.monotonic()
-                process.start()
-                sender.close()
-                running.append(_Running(task, process, receiver, domain))
+                with _sigint_deferred():
+                    process.start()
+                    sender.close()
+                    running.append(_Running(task, process, receiver, domain))
                 if on_start is not None:
                     on_start(task)
             if not running:

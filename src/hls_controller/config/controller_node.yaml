@@ -58,6 +58,7 @@
       # "": no loop of its own, measurements come from joint_states (a simulator or drive
       # node). Else a drive plugin of the entry-point group hls_controller.drives:
       # simulated (ballscrew_sim's plant in this process; the controller does not import it).
+      # The loop runs on the wall clock: refused with use_sim_time.
       plugin: ""
       params_file: ""               # the drive's own parameters ("": its package's; simulated: a ballscrew_sim params file)
       # Wall period of loop_samples (hls_interfaces/LoopSamples), each with every period since the

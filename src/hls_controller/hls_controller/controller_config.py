@@ -13,7 +13,7 @@ import math
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Union
+from typing import Any, Mapping, Optional, Union
 
 from hls_common.ament import package_config
 from hls_common.params_file import RosParams, load_node_params
@@ -142,6 +142,19 @@ class DriveLoopConfig:
                    gil_switch_interval_s=positive_float("drive.gil_switch_interval_s",
                                                         values["gil_switch_interval_s"]),
                    buffer_s=buffer_s)
+
+
+def drive_clock_problem(drive: DriveLoopConfig, use_sim_time: bool) -> Optional[str]:
+    """Why ``use_sim_time`` cannot be set with this drive, or None.
+
+    A drive loop is due every ``control_period_s`` on the wall clock (the drive is the
+    plant's time base); with ``use_sim_time`` the node's stamps and the references' times
+    would follow ``/clock`` instead, and the two clocks would be mixed in one loop.
+    """
+    if drive.enabled and use_sim_time:
+        return (f"use_sim_time must be false with drive.plugin {drive.plugin!r}: the drive loop "
+                "runs on the wall clock (set drive.plugin to '' to step a simulator on /clock)")
+    return None
 
 
 @dataclass(frozen=True)

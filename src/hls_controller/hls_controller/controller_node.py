@@ -64,10 +64,10 @@ from . import controller_record
 from . import controller_state as cs
 from .anti_windup import observer_gain
 from .controller_config import (CONTROLLER_NODE_NAME, CONTROLLER_RANGES, ControllerNodeConfig,
-                                default_params, default_params_path)
+                                default_params, default_params_path, drive_clock_problem)
 from .drive import load_drive
 from .drive_loop import DriveLoop
-from .errors import ControllerError, SampleTimeMismatch
+from .errors import ControllerConfigError, ControllerError, SampleTimeMismatch
 from .gains import CONTROLLER_GAIN_PARAMETERS, gains_from_params
 from .gains_acquisition import ApplyGains, GainsAcquisition, Log, PublishDiagnostics, SendRequest
 from .runtime import ControllerRuntime
@@ -131,10 +131,13 @@ class ControllerNode(ManagedNode):
         try:
             refuse_unknown_overrides(self)
             self._config = ControllerNodeConfig.from_params(self._values())
-        except HlsError:
+            self._sim_time = bool(self.get_parameter("use_sim_time").value)
+            problem = drive_clock_problem(self._config.drive, self._sim_time)
+            if problem is not None:
+                raise ControllerConfigError(problem)
+        except (HlsError, ControllerError):
             self.destroy_node()  # leave nothing half-built in the caller's context
             raise
-        self._sim_time = bool(self.get_parameter("use_sim_time").value)
         cfg = self._config
         self._runtime = ControllerRuntime(cfg.options, cfg.travel_min_m, cfg.travel_max_m,
                                           cfg.use_reference_velocity, cfg.bumpless,
@@ -305,7 +308,7 @@ class ControllerNode(ManagedNode):
                          lambda: self.get_clock().now().to_msg(), buffer_s=cfg.drive.buffer_s,
                          wake_ahead_s=cfg.drive.wake_ahead_s,
                          gil_switch_interval_s=cfg.drive.gil_switch_interval_s,
-                         realtime_priority=0 if self._sim_time else cfg.realtime_priority,
+                         realtime_priority=cfg.realtime_priority,
                          warn=self.get_logger().warning)
         if self._loop_samples_timer is None:
             self._loop_samples_timer = self.create_timer(cfg.drive.publish_period_s,
@@ -381,8 +384,13 @@ class ControllerNode(ManagedNode):
         for parameter in parameters:
             if parameter.name in merged:
                 merged[parameter.name] = parameter.value
+        use_sim_time = next((bool(p.value) for p in parameters if p.name == "use_sim_time"),
+                            self._sim_time)
         try:
             config = ControllerNodeConfig.from_params(merged)
+            problem = drive_clock_problem(config.drive, use_sim_time)
+            if problem is not None:
+                return SetParametersResult(successful=False, reason=problem)
             if config.gains_source == "parameters" and any(
                     p.name in CONTROLLER_GAIN_PARAMETERS for p in parameters):
                 gains_from_params(merged, source="parameters")
@@ -847,7 +855,7 @@ def main(args: Optional[List[str]] = None) -> int:
                     "Discrete H-infinity loop-shaping controller of the ball-screw axis: one "
                     "update per joint_states measurement, current command on "
                     "current_command (names relative to the namespace, default /ballscrew).", "config/controller_node.yaml of hls_controller",
-                    ControllerNode, (HlsError,), lambda node: node._config.executor)
+                    ControllerNode, (HlsError, ControllerError), lambda node: node._config.executor)
 
 
 if __name__ == "__main__":  # pragma: no cover

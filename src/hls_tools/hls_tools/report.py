@@ -789,15 +789,25 @@ def _map(jobs: Sequence[Tuple[Any, ...]], workers: int) -> List[Any]:
 
     Forked workers share what this process imported (matplotlib, the design code), and
     a process pool keeps the figures' content: each figure is drawn whole in one process.
+    This process's objects are collected and then frozen (:func:`gc.freeze`) while the
+    workers run, so that a worker's collector never finalises one of them: an rclpy node
+    left for the collector here (a caller that used ROS before the report) would otherwise
+    be destroyed in a worker, against DDS threads that a fork does not copy (a segfault).
     """
     if workers <= 1 or len(jobs) <= 1:
         return [_call(job) for job in jobs]
+    import gc
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    with ProcessPoolExecutor(min(workers, len(jobs)),
-                             mp_context=multiprocessing.get_context("fork")) as pool:
-        return list(pool.map(_call, jobs))
+    gc.collect()
+    gc.freeze()
+    try:
+        with ProcessPoolExecutor(min(workers, len(jobs)),
+                                 mp_context=multiprocessing.get_context("fork")) as pool:
+            return list(pool.map(_call, jobs))
+    finally:
+        gc.unfreeze()
 
 
 def default_jobs() -> int:
