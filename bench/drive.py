@@ -240,20 +240,6 @@ def _decode(raw_messages: List[bytes]) -> Dict[str, object]:
     return out
 
 
-def _bag_periods(bag: Path) -> tuple:
-    """``(period indices of every loop_samples message, number of messages)`` of a bag."""
-    import numpy as np
-    from rosbags.highlevel import AnyReader
-
-    periods = []
-    with AnyReader([bag]) as reader:
-        connections = [c for c in reader.connections if c.topic.endswith("/loop_samples")]
-        for connection, _t, raw in reader.messages(connections=connections):
-            msg = reader.deserialize(raw, connection.msgtype)
-            periods.append(np.asarray(msg.period, dtype=np.int64))
-    return (np.concatenate(periods) if periods else np.zeros(0, np.int64)), len(periods)
-
-
 def _graph_run(work: Path, duration_s: float, recorder: bool,
                settings: Sequence[str] = ()) -> tuple:
     """One graph variant: (columns, extra figures' values)."""
@@ -323,9 +309,13 @@ def _graph_run(work: Path, duration_s: float, recorder: bool,
     extra["probe_messages"] = len(raw)
     extra["probe_periods"] = int(columns["period"].size)
     if recorder:
-        in_bag, extra["bag_messages"] = _bag_periods(work / "bag")
-        extra["bag_periods"] = int(in_bag.size)
-        extra["bag_equals_probe"] = bool(np.array_equal(in_bag, columns["period"].astype(np.int64)))
+        from hls_tools.bag import read_loop_samples
+
+        in_bag = read_loop_samples(work / "bag")
+        extra["bag_messages"] = in_bag.messages
+        extra["bag_periods"] = int(in_bag.period.size)
+        extra["bag_equals_probe"] = bool(np.array_equal(in_bag.period.astype(np.int64),
+                                                        columns["period"].astype(np.int64)))
     return columns, extra
 
 

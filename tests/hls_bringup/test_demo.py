@@ -144,11 +144,29 @@ def test_a_failing_task_names_itself_and_stops_the_others(tmp_path):
     assert not (tmp_path / "never.log").exists()
 
 
+#: How the parent of the pool treats SIGINT before run_tasks (code run in its process).
+PARENT_SIGINT = {
+    # nohup, a script's background job, a test runner's worker
+    "ignored": "signal.signal(signal.SIGINT, signal.SIG_IGN)",
+    # a Dask cluster run in the parent before (as in a full-suite run): the fork server,
+    # started with SIGINT blocked around the first task's start, then handed the blocked
+    # SIGINT down to every task (seen with Python 3.11; without a cluster it did not)
+    "after_a_dask_cluster": textwrap.dedent("""
+        from dask.distributed import Client, LocalCluster
+        with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                          dashboard_address=None) as cluster, Client(cluster) as client:
+            client.submit(sum, [1, 2]).result()
+    """),
+}
+
+
 @pytest.mark.slow
-def test_the_tasks_are_stopped_by_sigint_even_when_the_parent_ignores_it(tmp_path):
-    """Under nohup (or as a script's background job, or in a test runner's worker) the
-    parent ignores SIGINT and so did the tasks: a failed run's siblings were killed after
-    the 30 s grace instead of stopping at once."""
+@pytest.mark.parametrize("parent_sigint", sorted(PARENT_SIGINT))
+def test_the_tasks_are_stopped_by_sigint_whatever_the_parent_does_with_it(tmp_path,
+                                                                          parent_sigint):
+    """A failed run's siblings stop at once on their SIGINT; with a parent that ignored
+    SIGINT, or a fork server that blocked it, the tasks inherited that and were killed
+    after the 30 s grace instead (bags not closed)."""
     pid_file = tmp_path / "sleeper.pid"
     script = textwrap.dedent(f"""
         import sys, time
@@ -158,6 +176,8 @@ def test_the_tasks_are_stopped_by_sigint_even_when_the_parent_ignores_it(tmp_pat
         from tests.hls_bringup.test_demo import _fail, _sleep_with_pid
 
         if __name__ == "__main__":
+            import signal
+            exec({PARENT_SIGINT[parent_sigint]!r})
             tasks = [Task("sleeper", _sleep_with_pid, ({str(pid_file)!r}, 60.0),
                           Path({str(tmp_path / 'sleeper.log')!r})),
                      Task("case9/ramp", _fail, ("no such case",),
@@ -170,8 +190,7 @@ def test_the_tasks_are_stopped_by_sigint_even_when_the_parent_ignores_it(tmp_pat
     """)
     (tmp_path / "main.py").write_text(script)
     run = subprocess.run([sys.executable, str(tmp_path / "main.py")], capture_output=True,
-                         text=True, timeout=60,
-                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+                         text=True, timeout=60)
     assert run.returncode == 0, run.stderr
     task, seconds = run.stdout.split()
     assert task == "case9/ramp"

@@ -332,3 +332,10 @@ def test_forked_report_workers_do_not_finalise_the_callers_rclpy_objects(rclpy_c
     del node
     assert report._map([(_collect_garbage, job) for job in range(4)], 2) == [0, 1, 2, 3]
     assert gc.get_freeze_count() == 0  # the caller's collector works as before
+    gc.freeze()  # a caller that froze its start-up heap (hls_common.realtime) keeps it frozen
+    try:
+        frozen = gc.get_freeze_count()
+        assert report._map([(_collect_garbage, job) for job in range(2)], 2) == [0, 1]
+        assert gc.get_freeze_count() >= frozen
+    finally:
+        gc.unfreeze()

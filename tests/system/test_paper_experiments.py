@@ -29,7 +29,7 @@ import numpy as np
 import pytest
 
 from hls_tools import report
-from hls_tools.bag import read_bag, read_records
+from hls_tools.bag import read_bag, read_bag_metadata, read_records
 from hls_tools.closed_loop import simulate_closed_loop
 from hls_controller.controller_config import ControllerNodeConfig
 from hls_tools.replay import replay_bag
@@ -72,7 +72,7 @@ def runs(tmp_path_factory):
 def test_every_step_is_in_every_bag(runs):
     for key, bag in runs["bags"].items():
         steps = runs["summaries"][key]["steps"]
-        counts = read_bag(bag).message_counts
+        counts = read_bag_metadata(bag).message_counts
         assert steps == round(runs["summaries"][key]["duration_s"] / 1e-4)
         for topic in PER_STEP_TOPICS:
             assert counts[topic] == steps, (key, topic, counts[topic], steps)

@@ -92,9 +92,12 @@ def _child(target: Callable[..., Any], args: Tuple[Any, ...], log_path: str,
     # Stopping is one SIGINT per child: a child must take it even when the parent ignores
     # SIGINT (nohup, a script's background job, a test runner's worker), which the fork
     # server and so every task would inherit (the siblings of a failed run were killed
-    # after STOP_GRACE_S instead of closing their bags). Until it says it is started, a
-    # SIGINT could still be lost: the parent waits for this message before it sends one.
+    # after STOP_GRACE_S instead of closing their bags), nor blocked: a fork server started
+    # by the first Process.start() inside _sigint_deferred can hand its mask down (seen
+    # after a Dask cluster had run in the parent). Until it says it is started, a SIGINT
+    # could still be lost: the parent waits for this message before it sends one.
     signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     conn.send((_STARTED,))
     fd = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
     sys.stdout.flush()
@@ -151,9 +154,8 @@ class _Running:
 @contextlib.contextmanager
 def _sigint_deferred() -> Iterator[None]:
     """SIGINT held back until the block is done: a Ctrl-C between a child's fork and its
-    entry in the list of running tasks would leave it unstopped, and the interpreter's exit
-    then waited for it (a child that started under load, then the test's 30 s). The tasks
-    do not inherit the mask: the fork server's children start with none blocked."""
+    entry in the list of running tasks would leave that child unstopped, and the
+    interpreter's exit would wait for it. Each task unblocks SIGINT itself (:func:`_child`)."""
     signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         yield

@@ -793,6 +793,7 @@ def _map(jobs: Sequence[Tuple[Any, ...]], workers: int) -> List[Any]:
     workers run, so that a worker's collector never finalises one of them: an rclpy node
     left for the collector here (a caller that used ROS before the report) would otherwise
     be destroyed in a worker, against DDS threads that a fork does not copy (a segfault).
+    A caller's own frozen heap (``hls_common.realtime.freeze_start_up_heap``) stays frozen.
     """
     if workers <= 1 or len(jobs) <= 1:
         return [_call(job) for job in jobs]
@@ -800,6 +801,7 @@ def _map(jobs: Sequence[Tuple[Any, ...]], workers: int) -> List[Any]:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
+    caller_froze = gc.get_freeze_count() > 0
     gc.collect()
     gc.freeze()
     try:
@@ -807,7 +809,8 @@ def _map(jobs: Sequence[Tuple[Any, ...]], workers: int) -> List[Any]:
                                  mp_context=multiprocessing.get_context("fork")) as pool:
             return list(pool.map(_call, jobs))
     finally:
-        gc.unfreeze()
+        if not caller_froze:  # unfreeze() cannot tell the caller's objects from these
+            gc.unfreeze()
 
 
 def default_jobs() -> int:

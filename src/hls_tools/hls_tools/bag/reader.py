@@ -34,7 +34,7 @@ from .errors import BagError
 
 __all__ = ["BagMetadata", "JointStateSeries", "ScalarSeries", "ControllerStateSeries", "BagData",
            "BAG_SERIES", "read_bag_metadata", "bag_namespaces", "read_bag", "read_records", "read_axis_records", "read_joint_states",
-           "read_string_topic"]
+           "read_string_topic", "LoopSamplesData", "LOOP_SAMPLE_COLUMNS", "read_loop_samples"]
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -254,12 +254,13 @@ class _JointStateCollector:
 
 
 def bag_namespaces(metadata: BagMetadata) -> List[str]:
-    """The axes of a bag: the namespaces that have a ``joint_states`` or ``controller_state``
-    topic, sorted (``['/ballscrew']`` for a one-axis run, ``['/x', '/y']`` for two axes)."""
+    """The axes of a bag: the namespaces that have a ``joint_states``, ``controller_state`` or
+    ``loop_samples`` topic, sorted (``['/ballscrew']`` for a one-axis run, ``['/x', '/y']``
+    for two axes)."""
     found = set()
     for topic in metadata.message_counts:
         head, _, tail = topic.rpartition("/")
-        if tail in (topics.JOINT_STATES, topics.CONTROLLER_STATE):
+        if tail in (topics.JOINT_STATES, topics.CONTROLLER_STATE, topics.LOOP_SAMPLES):
             found.add(head or "/")
     return sorted(found)
 
@@ -560,3 +561,104 @@ def read_joint_states(path: PathLike, topic: str, *, joint: str = topics.JOINT_N
     except AnyReaderError as err:
         raise BagError(f"bag {str(path)!r} cannot be read: {err}") from None
     return collector.result()
+
+
+#: The per-period arrays of ``hls_interfaces/LoopSamples`` besides ``period`` (its .msg file
+#: gives units: [m], [m/s], [A], [ns]), as :class:`LoopSamplesData` holds them.
+LOOP_SAMPLE_COLUMNS = ("position_m", "velocity_m_s", "reference_m", "reference_velocity_m_s",
+                       "command_unsaturated_a", "command_a", "feedforward_a", "true_position_m",
+                       "true_velocity_m_s", "read_latency_ns", "reaction_latency_ns",
+                       "design_revision")
+
+
+@dataclass(frozen=True)
+class LoopSamplesData:
+    """Every recorded period of a loop that runs in one process with its drive
+    (``loop_samples`` of a controller node with ``drive.plugin``).
+
+    Attributes
+    ----------
+    period_s : float
+        The loop's period Ts [s].
+    joint_name : str
+    start_stamp_s : float
+        When period 0 was due (the messages' header stamp, the node's clock) [s].
+    period : ndarray of uint64, shape (n,)
+        Index k of each sample, strictly increasing; period k was due at
+        ``start_stamp_s + k * period_s``. A gap is a period the loop skipped.
+    columns : dict of str to ndarray, each of shape (n,)
+        :data:`LOOP_SAMPLE_COLUMNS`, in the message's dtypes.
+    missed_periods : int
+        The loop's count of missed periods (skipped or late) at its last message.
+    messages : int
+        ``loop_samples`` messages read.
+    """
+
+    period_s: float
+    joint_name: str
+    start_stamp_s: float
+    period: np.ndarray
+    columns: Dict[str, np.ndarray]
+    missed_periods: int
+    messages: int
+
+    @property
+    def due_time_s(self) -> np.ndarray:
+        """When each sample's period was due, shape (n,) [s]."""
+        return self.start_stamp_s + self.period.astype(np.float64) * self.period_s
+
+
+def read_loop_samples(path: PathLike, namespace: Optional[str] = None) -> LoopSamplesData:
+    """Every period of one axis's ``loop_samples`` in a bag, concatenated in order.
+
+    Raises
+    ------
+    BagError
+        No such bag or no ``loop_samples`` of that axis; messages whose periods do not
+        follow each other, or whose ``period_s``, joint or start stamp change mid-bag.
+    """
+    from rosbags.highlevel import AnyReader, AnyReaderError
+
+    path = Path(path)
+    metadata = read_bag_metadata(path)
+    topic = topics.qualify(topics.LOOP_SAMPLES, _bag_namespace(metadata, namespace))
+    if not metadata.message_counts.get(topic):
+        raise BagError(f"bag {str(path)!r} has no {topic} messages (a controller node with "
+                       "drive.plugin records them)")
+    periods: List[np.ndarray] = []
+    columns: Dict[str, List[np.ndarray]] = {name: [] for name in LOOP_SAMPLE_COLUMNS}
+    first: Optional[Tuple[float, str, float]] = None
+    missed = 0
+    try:
+        with AnyReader([path], default_typestore=jazzy_typestore()) as reader:
+            conns = [c for c in reader.connections if c.topic == topic]
+            for conn, _timestamp, raw in reader.messages(connections=conns):
+                msg = reader.deserialize(raw, conn.msgtype)
+                header = (float(msg.period_s), str(msg.joint_name),
+                          stamp_to_s(msg.header.stamp.sec, msg.header.stamp.nanosec))
+                if first is None:
+                    first = header
+                elif header != first:
+                    raise BagError(f"{path}: {topic} changes its period_s, joint_name or start "
+                                   f"stamp mid-bag, from {first} to {header}")
+                period = np.asarray(msg.period, dtype=np.uint64)
+                if period.size and periods and periods[-1].size and period[0] <= periods[-1][-1]:
+                    raise BagError(f"{path}: {topic} period {int(period[0])} follows "
+                                   f"{int(periods[-1][-1])}: messages out of order or repeated")
+                if period.size > 1 and not np.all(period[1:] > period[:-1]):
+                    raise BagError(f"{path}: {topic} has a message whose periods do not increase")
+                periods.append(period)
+                for name in LOOP_SAMPLE_COLUMNS:
+                    column = np.asarray(getattr(msg, name))
+                    if column.shape != period.shape:
+                        raise BagError(f"{path}: {topic} has {column.size} {name} values for "
+                                       f"{period.size} periods")
+                    columns[name].append(column)
+                missed = int(msg.missed_periods)
+    except AnyReaderError as err:
+        raise BagError(f"bag {str(path)!r} cannot be read: {err}") from None
+    period_s, joint_name, start_s = first
+    return LoopSamplesData(period_s=period_s, joint_name=joint_name, start_stamp_s=start_s,
+                           period=np.concatenate(periods),
+                           columns={name: np.concatenate(parts) for name, parts in columns.items()},
+                           missed_periods=missed, messages=len(periods))
