@@ -20,9 +20,10 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence
+from typing import Any, Dict, List, Optional, Sequence
 
 from hls_common.errors import HlsError
 
@@ -62,6 +63,18 @@ def _stop(proc: _Process, timeout_s: float, signalled: bool = False) -> Optional
         return None
 
 
+def _raise_interrupt(signum: int, _frame: Any) -> None:
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+def _sigterm_as_interrupt() -> Any:
+    """SIGTERM raises KeyboardInterrupt from now on (in the main thread only, where Python
+    runs signal handlers); returns the previous handler, or None where nothing changed."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGTERM, _raise_interrupt)
+
+
 def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Path] = (),
                  ready_timeout_s: float = 60.0, stall_timeout_s: float = 30.0,
                  show_progress: bool = True, duration_s: Optional[float] = None,
@@ -82,6 +95,7 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
         scenario stalled. The message names the node and quotes the end of its log.
     """
     import rclpy  # noqa: PLC0415 - only the runner, not the graph description, needs ROS
+    from rclpy.signals import SignalHandlerOptions
 
     from .supervisor import GraphSupervisor, SupervisorError
 
@@ -105,7 +119,12 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
                                f"log {proc.log_path}:\n{proc.tail()}")
 
     t_start = time.monotonic()
-    rclpy.init()
+    # Without rclpy's signal handlers a Ctrl-C (or SIGTERM, made one here) is a
+    # KeyboardInterrupt, and the finally below stops the nodes and closes the bag; rclpy's
+    # own handler shut the context down under the supervisor instead (ExternalShutdownException,
+    # then a traceback, exit 1).
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    previous_sigterm = _sigterm_as_interrupt()
     supervisor = None
     try:
         for spec in graph.nodes:  # in START_ORDER, axis by axis
@@ -152,6 +171,8 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
     except (SupervisorError, GraphError) as exc:
         raise RunError(str(exc)) from exc
     finally:
+        if previous_sigterm is not None:
+            signal.signal(signal.SIGTERM, previous_sigterm)
         if supervisor is not None:
             supervisor.destroy_node()
         rclpy.shutdown()
@@ -231,6 +252,10 @@ def main(argv: Optional[List[str]] = None) -> int:
     except (RunError, GraphError, HlsError) as exc:
         print(f"hls run: error: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print(f"hls run: interrupted; the nodes are stopped, what was recorded is in "
+              f"{Path(args.out) / 'bag'}", file=sys.stderr)
+        return 130
     print(f"hls run: {summary['steps']} steps in {summary['wall_time_s']} s "
           f"({summary['steps_per_s']} steps/s); bag: {summary['bag']}")
     return 0

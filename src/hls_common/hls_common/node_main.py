@@ -80,13 +80,19 @@ def run_node(args: Optional[List[str]], prog: str, description: str, params_file
     code = check_command_line(args, prog, description, params_file)
     if code is not None:
         return code
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
+    try:
+        # A stop asked for while the node still imports (a runner stopping a graph that is
+        # starting) is an exit, not a traceback; from ShutdownSignals on it is a flag.
+        import rclpy
+        from rclpy.signals import SignalHandlerOptions
 
-    from .executors import EXECUTOR_ENV, make_executor, spin, stop_node
-    from .signals import ShutdownSignals
+        from .executors import EXECUTOR_ENV, make_executor, spin, stop_node
+        from .signals import ShutdownSignals
 
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted while starting", file=sys.stderr, flush=True)
+        return 130
     try:
         with ShutdownSignals() as signals:
             try:

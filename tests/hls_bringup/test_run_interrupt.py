@@ -1,0 +1,49 @@
+"""``hls run`` stopped by SIGINT (Ctrl-C) or SIGTERM while the graph runs: the nodes are stopped,
+the bag is closed, exit 130 with one line and no traceback (rclpy's own signal handler used
+to shut the runner's context under its supervisor: a traceback and exit 1)."""
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from hls_tools.bag import read_bag_metadata
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+
+@pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_stopped_run_stops_its_nodes_and_closes_the_bag(tmp_path, stop):
+    out = tmp_path / "run"
+    run = subprocess.Popen([sys.executable, "-m", "hls_bringup.cli", "run", "--case", "case2",
+                            "--scenario", "ramp", "--out", str(out)],
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        # Stopped while stepping: after the progress line that says how far it is.
+        deadline = time.monotonic() + 120
+        lines = []
+        while time.monotonic() < deadline:
+            line = run.stdout.readline()
+            lines.append(line)
+            if " steps " in line and "%" in line and not line.strip().startswith("0.0 %"):
+                break
+        else:
+            pytest.fail("the run did not start stepping:\n" + "".join(lines))
+        run.send_signal(stop)
+        rest, _ = run.communicate(timeout=90)
+    finally:
+        if run.poll() is None:
+            run.kill()
+            run.wait()
+    output = "".join(lines) + rest
+    assert run.returncode == 130, output
+    assert "hls run: interrupted; the nodes are stopped" in output
+    assert "Traceback" not in output
+    metadata = read_bag_metadata(out / "bag")  # closed: metadata.yaml written
+    assert 0 < metadata.message_counts["/ballscrew/joint_states"] < 30000
+    for log in (out / "logs").glob("*.log"):
+        text = log.read_text(errors="replace")
+        assert "Traceback" not in text and "FATAL" not in text, (log.name, text[-2000:])
