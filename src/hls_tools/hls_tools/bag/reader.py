@@ -642,11 +642,6 @@ def read_loop_samples(path: PathLike, namespace: Optional[str] = None) -> LoopSa
                     raise BagError(f"{path}: {topic} changes its period_s, joint_name or start "
                                    f"stamp mid-bag, from {first} to {header}")
                 period = np.asarray(msg.period, dtype=np.uint64)
-                if period.size and periods and periods[-1].size and period[0] <= periods[-1][-1]:
-                    raise BagError(f"{path}: {topic} period {int(period[0])} follows "
-                                   f"{int(periods[-1][-1])}: messages out of order or repeated")
-                if period.size > 1 and not np.all(period[1:] > period[:-1]):
-                    raise BagError(f"{path}: {topic} has a message whose periods do not increase")
                 periods.append(period)
                 for name in LOOP_SAMPLE_COLUMNS:
                     column = np.asarray(getattr(msg, name))
@@ -658,7 +653,13 @@ def read_loop_samples(path: PathLike, namespace: Optional[str] = None) -> LoopSa
     except AnyReaderError as err:
         raise BagError(f"bag {str(path)!r} cannot be read: {err}") from None
     period_s, joint_name, start_s = first
+    period = np.concatenate(periods)
+    backwards = np.flatnonzero(period[1:] <= period[:-1])
+    if backwards.size:
+        k = int(backwards[0])
+        raise BagError(f"{path}: {topic} period {int(period[k + 1])} follows {int(period[k])}: "
+                       "messages out of order or repeated")
     return LoopSamplesData(period_s=period_s, joint_name=joint_name, start_stamp_s=start_s,
-                           period=np.concatenate(periods),
+                           period=period,
                            columns={name: np.concatenate(parts) for name, parts in columns.items()},
                            missed_periods=missed, messages=len(periods))
