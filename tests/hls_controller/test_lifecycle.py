@@ -106,3 +106,55 @@ def test_the_simulator_steps_only_while_active(rclpy_context):
         executor.shutdown()
         probe.node.destroy_node()
         sim.destroy_node()
+
+
+def _change_state(bench, node_name, transition_id=0, label=""):
+    """``change_state`` of ``node_name`` over its service: the answer's ``success``."""
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState
+
+    client = bench.node.create_client(ChangeState, f"{node_name}/change_state")
+    try:
+        assert bench.spin_until(client.service_is_ready)
+        future = client.call_async(ChangeState.Request(
+            transition=Transition(id=transition_id, label=label)))
+        assert bench.spin_until(future.done)
+        return future.result().success
+    finally:
+        bench.node.destroy_client(client)
+
+
+@pytest.mark.parametrize("node", ["controller", "simulator"])
+def test_a_transition_the_state_has_not_got_is_refused_and_the_node_goes_on(rclpy_context, node):
+    """``deactivate`` while unconfigured, an unknown id, a label of another state: each is
+    answered ``success: false`` and the state is kept (rclpy's own service raised from the
+    state machine, which ended the node's executor: one wrong request killed the node)."""
+    from lifecycle_msgs.msg import Transition
+    from rclpy.parameter import Parameter
+
+    if node == "controller":
+        managed = _controller(rclpy_context, [*_parameter_gains(design("case2")),
+                                              Parameter("autostart", value=False)])
+    else:
+        from ballscrew_sim.sim_node import SimNode
+        managed = SimNode(context=rclpy_context,
+                          parameter_overrides=[Parameter("autostart", value=False)])
+    bench = Bench(rclpy_context, managed)
+    name = managed.get_fully_qualified_name()
+    try:
+        assert managed.lifecycle_state == "unconfigured"
+        assert sorted(managed.available_transitions().values()) == ["configure", "shutdown"]
+        for transition_id, label in ((Transition.TRANSITION_DEACTIVATE, ""),
+                                     (Transition.TRANSITION_ACTIVATE, ""), (200, ""),
+                                     (0, "activate"), (0, "no_such_transition")):
+            assert _change_state(bench, name, transition_id, label) is False
+            assert managed.lifecycle_state == "unconfigured"
+        # The node still takes the transitions its state has.
+        assert _change_state(bench, name, Transition.TRANSITION_CONFIGURE) is True
+        assert managed.lifecycle_state == "inactive"
+        assert _change_state(bench, name, 0, "configure") is False
+        assert _change_state(bench, name, 0, "cleanup") is True
+        assert managed.lifecycle_state == "unconfigured"
+    finally:
+        bench.close()
+        managed.destroy_node()

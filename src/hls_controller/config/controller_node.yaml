@@ -69,7 +69,8 @@
       wake_ahead_s: 0.0             # spin, not sleep, this long before each period [s]: lower latency for that much CPU
       # Python's thread switch interval while the loop runs [s]. Python's 5 ms is the default:
       # 20 us let the executor thread switch the loop's thread out in mid-period, and missed
-      # more periods (3.1-7.0 % against 2.5-3.9 % in A/B runs of bench drive on 2026-12-17).
+      # more periods (3.1-7.0 % against 2.5-3.9 % in A/B runs of bench drive on 2026-12-17; on
+      # 2026-12-22's faster host, four A/B rounds of 10 s: 20 us 0.10-0.81 %, 5 ms 0.63-0.69 %).
       gil_switch_interval_s: 5.0e-3
     feedforward:                    # model-based friction feed-forward, off by default
       enabled: false
