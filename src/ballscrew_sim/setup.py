@@ -22,7 +22,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'sim_node = ballscrew_sim.sim_node:main',
+            'sim_node = ballscrew_sim.executables:sim_node',
         ],
         # The simulated table as a drive of the controller's in-process loop
         # (hls_controller.drive: a plugin, so that the controller never imports this package).

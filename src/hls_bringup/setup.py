@@ -23,7 +23,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'supervisor = hls_bringup.supervisor:main',
+            'supervisor = hls_bringup.executables:supervisor',
             'hls = hls_bringup.cli:main',
         ],
     },

@@ -22,8 +22,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'controller_node = hls_controller.controller_node:main',
-            'reference_node = hls_controller.reference_node:main',
+            'controller_node = hls_controller.executables:controller_node',
+            'reference_node = hls_controller.executables:reference_node',
         ],
     },
 )

@@ -22,7 +22,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'design_node = hls_design.design_node:main',
+            'design_node = hls_design.executables:design_node',
         ],
     },
 )

@@ -23,8 +23,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'recorder = hls_tools.recorder_node:main',
-            'foxglove_bridge = hls_tools.live.bridge_node:main',
+            'recorder = hls_tools.executables:recorder',
+            'foxglove_bridge = hls_tools.executables:foxglove_bridge',
         ],
     },
 )

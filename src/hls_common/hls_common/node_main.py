@@ -9,6 +9,8 @@ import os
 import sys
 from typing import TYPE_CHECKING, Any, Callable, List, Optional, Tuple, Type
 
+from .executables import INTERRUPTED_EXIT_CODE
+
 if TYPE_CHECKING:  # pragma: no cover
     from .signals import ShutdownSignals
 
@@ -92,7 +94,7 @@ def run_node(args: Optional[List[str]], prog: str, description: str, params_file
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except KeyboardInterrupt:
         print(f"{prog}: interrupted while starting", file=sys.stderr, flush=True)
-        return 130
+        return INTERRUPTED_EXIT_CODE
     try:
         with ShutdownSignals() as signals:
             try:

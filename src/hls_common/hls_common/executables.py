@@ -1,0 +1,53 @@
+"""The node executables' entry points: the node's module is imported inside the call.
+
+A console script imports the module it names before it calls anything. A node's module
+imports rclpy, NumPy and numba, the design node's python-control and SciPy as well: 0.3 s to
+3 s in which a SIGINT (Ctrl-C, ``hls run`` stopping a graph that is still starting) printed a
+``KeyboardInterrupt`` traceback from the import machinery. The executables therefore point
+at this module's functions, which import the node's module themselves; an interrupt there
+is one line and exit 130, as :func:`hls_common.node_main.run_node` gives for the start-up
+after it. Nothing here imports rclpy.
+"""
+from __future__ import annotations
+
+import importlib
+import sys
+from typing import Callable
+
+__all__ = ["INTERRUPTED_EXIT_CODE", "node_executable", "run_main_of"]
+
+#: Exit status of a process stopped by SIGINT (128 + 2), as a shell reports it.
+INTERRUPTED_EXIT_CODE = 130
+
+
+def run_main_of(module: str, executable: str) -> int:
+    """Import ``module`` and return what its ``main()`` returns.
+
+    Parameters
+    ----------
+    module : str
+        The node's module (``hls_controller.controller_node``).
+    executable : str
+        The executable's name, for the message (``controller_node``).
+    """
+    try:
+        main = importlib.import_module(module).main
+    except KeyboardInterrupt:
+        print(f"{executable}: interrupted while starting", file=sys.stderr, flush=True)
+        return INTERRUPTED_EXIT_CODE
+    return main()
+
+
+def node_executable(module: str, executable: str) -> Callable[[], int]:
+    """The console-script function of ``executable``: :func:`run_main_of` ``module``.
+
+    A package lists one per node, ``controller_node = node_executable(
+    "hls_controller.controller_node", "controller_node")``, and its ``setup.py`` names it.
+    """
+
+    def run() -> int:
+        return run_main_of(module, executable)
+
+    run.__name__ = run.__qualname__ = executable
+    run.__doc__ = f"``{executable}``: ``{module}.main()``, imported when called."
+    return run

@@ -1,0 +1,73 @@
+"""The node executables import their node's module inside the call: Ctrl-C while a node is
+still importing (0.3-3 s) is one line and exit 130, not a KeyboardInterrupt traceback."""
+from __future__ import annotations
+
+import importlib
+import signal
+import subprocess
+import time
+from importlib.metadata import entry_points
+
+import pytest
+
+from hls_common import executables
+
+#: The suite's packages with node executables (``hls``, the command line, is not a node).
+NODE_PACKAGES = ("ballscrew_sim", "hls_controller", "hls_design", "hls_tools", "hls_bringup")
+
+
+def _node_entry_points():
+    return [ep for ep in entry_points(group="console_scripts")
+            if ep.value.split(".")[0] in NODE_PACKAGES and ep.name != "hls"]
+
+
+def test_an_interrupt_while_the_module_imports_is_one_line_and_exit_130(tmp_path, monkeypatch,
+                                                                          capsys):
+    (tmp_path / "slow_node_module.py").write_text("raise KeyboardInterrupt\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert executables.run_main_of("slow_node_module", "slow_node") == 130
+    assert capsys.readouterr().err == "slow_node: interrupted while starting\n"
+
+
+def test_the_main_of_the_module_is_called_and_its_status_returned(tmp_path, monkeypatch):
+    (tmp_path / "status_node_module.py").write_text("def main():\n    return 7\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert executables.run_main_of("status_node_module", "status_node") == 7
+
+
+def test_every_node_executable_goes_through_run_main_of_to_its_node_modules_main(monkeypatch):
+    found = _node_entry_points()
+    assert {ep.name for ep in found} >= {"sim_node", "controller_node", "reference_node",
+                                         "design_node", "recorder", "foxglove_bridge",
+                                         "supervisor"}
+    calls = []
+    monkeypatch.setattr(executables, "run_main_of",
+                        lambda module, executable: calls.append((module, executable)) or 0)
+    for ep in found:
+        assert ep.module.endswith(".executables"), ep
+        calls.clear()
+        assert ep.load()() == 0
+        [(module, executable)] = calls
+        assert executable == ep.name
+        assert callable(importlib.import_module(module).main), module
+
+
+@pytest.mark.ros
+def test_the_design_node_stopped_while_it_imports_exits_130_without_a_traceback():
+    """SIGINT 0.3 s after the start: the design node imports python-control and SciPy for
+    1-3 s, so the signal lands in its imports (it printed a traceback there before)."""
+    from hls_bringup.ros2run import resolve_executable
+
+    node = subprocess.Popen([str(resolve_executable("hls_design", "design_node"))],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        time.sleep(0.3)
+        node.send_signal(signal.SIGINT)
+        output, _ = node.communicate(timeout=60)
+    finally:
+        if node.poll() is None:
+            node.kill()
+            node.wait()
+    assert node.returncode == 130, output
+    assert "Traceback" not in output
+    assert output.strip().endswith("design_node: interrupted while starting"), output
