@@ -25,6 +25,8 @@ import time
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
+from hls_common.executables import INTERRUPTED_EXIT_CODE
+
 from .demo_pool import Task, TaskFailed, run_tasks
 
 __all__ = ["DEFAULT_RUNS", "build_tasks", "domain_ids", "main"]
@@ -187,7 +189,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         return 1
     except KeyboardInterrupt:
         print("\nhls demo: interrupted; every run and task was stopped", file=sys.stderr)
-        return 130
+        return INTERRUPTED_EXIT_CODE
     report = results["report"]
     for run_dir, (label, kind) in report["runs"].items():
         print(f"{run_dir}: {label} ({kind})")

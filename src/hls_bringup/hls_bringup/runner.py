@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence
 
 from hls_common.errors import HlsError
+from hls_common.executables import INTERRUPTED_EXIT_CODE
 
 from .graph import VIEW_NODE, GraphError, write_params_files
 from .readiness import GraphNodeNames
@@ -255,7 +256,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     except KeyboardInterrupt:
         print(f"hls run: interrupted; the nodes are stopped, what was recorded is in "
               f"{Path(args.out) / 'bag'}", file=sys.stderr)
-        return 130
+        return INTERRUPTED_EXIT_CODE
     print(f"hls run: {summary['steps']} steps in {summary['wall_time_s']} s "
           f"({summary['steps_per_s']} steps/s); bag: {summary['bag']}")
     return 0

@@ -22,6 +22,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from hls_common import topics
+from hls_common.executables import INTERRUPTED_EXIT_CODE
 
 from .lifecycle import STATE_ACTIVE, STATE_INACTIVE, STATE_UNCONFIGURED, LifecycleClient
 from .readiness import (PER_STEP_TOPICS, RECORDED_TOPICS, GraphNodeNames, per_step_topics,
@@ -328,7 +329,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         node.get_logger().error(str(exc))
         return 1
     except KeyboardInterrupt:
-        return 130
+        return INTERRUPTED_EXIT_CODE
     finally:
         node.destroy_node()
         if rclpy.ok():

@@ -14,10 +14,16 @@ import importlib
 import sys
 from typing import Callable
 
-__all__ = ["INTERRUPTED_EXIT_CODE", "node_executable", "run_main_of"]
+__all__ = ["INTERRUPTED_EXIT_CODE", "interrupted_while_starting", "node_executable", "run_main_of"]
 
 #: Exit status of a process stopped by SIGINT (128 + 2), as a shell reports it.
 INTERRUPTED_EXIT_CODE = 130
+
+
+def interrupted_while_starting(executable: str) -> int:
+    """Say that ``executable`` was interrupted before its node ran; the exit status (130)."""
+    print(f"{executable}: interrupted while starting", file=sys.stderr, flush=True)
+    return INTERRUPTED_EXIT_CODE
 
 
 def run_main_of(module: str, executable: str) -> int:
@@ -33,8 +39,7 @@ def run_main_of(module: str, executable: str) -> int:
     try:
         main = importlib.import_module(module).main
     except KeyboardInterrupt:
-        print(f"{executable}: interrupted while starting", file=sys.stderr, flush=True)
-        return INTERRUPTED_EXIT_CODE
+        return interrupted_while_starting(executable)
     return main()
 
 

@@ -9,7 +9,7 @@ import os
 import sys
 from typing import TYPE_CHECKING, Any, Callable, List, Optional, Tuple, Type
 
-from .executables import INTERRUPTED_EXIT_CODE
+from .executables import interrupted_while_starting
 
 if TYPE_CHECKING:  # pragma: no cover
     from .signals import ShutdownSignals
@@ -93,8 +93,7 @@ def run_node(args: Optional[List[str]], prog: str, description: str, params_file
 
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except KeyboardInterrupt:
-        print(f"{prog}: interrupted while starting", file=sys.stderr, flush=True)
-        return INTERRUPTED_EXIT_CODE
+        return interrupted_while_starting(prog)
     try:
         with ShutdownSignals() as signals:
             try:
