@@ -243,9 +243,10 @@ def test_the_loop_in_real_time_equals_the_same_loop_stepped_offline():
         while plant.step < k:
             plant.advance(held)
         position, velocity = plant.measure()
+        true_position = plant.position_m  # at the measurement, before the period's advance
         held = offline.step(k * SAMPLE_TIME_S, position, velocity)
         plant.advance(held)
-        expected[i] = position, held, plant.position_m
+        expected[i] = position, held, true_position
     np.testing.assert_array_equal(taken["position_m"], expected[:, 0])
     np.testing.assert_array_equal(taken["command_a"], expected[:, 1])
     np.testing.assert_array_equal(taken["true_position_m"], expected[:, 2])

@@ -53,7 +53,8 @@ class SimulatedDrive:
         self._held_a = 0.0
 
     def true_state(self) -> Tuple[float, float]:
-        """True position [m] and velocity [m/s] after the last write."""
+        """True position [m] and velocity [m/s] now: at the start of the period just read
+        (the loop records it with the measurement), at its end after the write."""
         state = self.plant
         return state.position_m, state.velocity_m_s
 

@@ -58,7 +58,9 @@ class Drive(Protocol):
         """The safe state: 0 A (the loop stopped, or the controller was deactivated)."""
 
     def true_state(self) -> Tuple[float, float]:
-        """Position [m] and velocity [m/s] beyond the encoder (a simulator's); NaN otherwise."""
+        """Position [m] and velocity [m/s] beyond the encoder (a simulator's); NaN otherwise.
+
+        Called right after :meth:`read`: the state at the measurement's instant."""
 
 
 def drive_plugins() -> Dict[str, str]:

@@ -6,8 +6,9 @@ runs periods ``k = 0, 1, ...`` due at ``t_k = t_0 + k Ts`` (monotonic clock):
 
 1. wait until ``t_k`` (sleep until ``t_k - wake_ahead_s``, then spin: the sleep's wake-up
    latency is what a busy wait buys off, at the price of that much CPU per period);
-2. ``drive.read(k)`` -> position, velocity; ``runtime.step(k Ts, ...)`` -> command (under the
-   lock the node takes to change gains or references); ``drive.write(command)``;
+2. ``drive.read(k)`` -> position, velocity (and ``drive.true_state()``, a simulated drive's
+   state at ``t_k``); ``runtime.step(k Ts, ...)`` -> command (under the lock the node takes
+   to change gains or references); ``drive.write(command)``;
 3. append the period to :class:`LoopSamples`, which the node drains off the loop's thread and
    publishes in batches (``hls_interfaces/LoopSamples``).
 
@@ -198,11 +199,13 @@ class RealtimeLoop:
                     pass
             t_read = clock()
             position, velocity = drive.read(k)
+            # At t_k, the instant of the measurement (as the lockstep graph's true_state and
+            # the offline loop record it); after the write it would be t_k+1's.
+            true_position, true_velocity = drive.true_state()
             with lock:
                 command = runtime.step(k * period_s, position, velocity)
             drive.write(command)
             t_written = clock()
-            true_position, true_velocity = drive.true_state()
             reaction = t_written - due
             if reaction > period_ns:
                 timing.late_periods += 1

@@ -16,8 +16,8 @@ float64[] reference_velocity_m_s  # velocity reference used [m/s]
 float64[] command_unsaturated_a   # controller output plus feed-forward, before the limit [A]
 float64[] command_a             # the current written to the drive [A]
 float64[] feedforward_a         # friction feed-forward part [A]
-float64[] true_position_m       # a simulated drive's true table position [m]; NaN for hardware
-float64[] true_velocity_m_s     # a simulated drive's true velocity [m/s]; NaN for hardware
+float64[] true_position_m       # a simulated drive's true table position at the measurement [m]; NaN for hardware
+float64[] true_velocity_m_s     # a simulated drive's true velocity at the measurement [m/s]; NaN for hardware
 uint32[] read_latency_ns        # from the period's due time to the drive read [ns]
 uint32[] reaction_latency_ns    # from the period's due time to the command written [ns]
 int64[] design_revision         # revision of the gains in force; 0 parameters/file; -1 no gains

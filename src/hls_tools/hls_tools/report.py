@@ -16,6 +16,12 @@ Signals used, by preference: true position and velocity from ``/ballscrew/true_s
 current the controller actually used from ``/ballscrew/controller_state`` (``stamp_s``,
 ``reference_m``, ``command_a``; else ``/ballscrew/reference`` and
 ``/ballscrew/current_command`` at receipt time), held (zero-order) onto the position stamps.
+
+A loop that runs in one process with its drive (a controller node with ``drive.plugin``)
+records ``/ballscrew/loop_samples`` instead: every period's measurement, reference and
+command, with the drive's true state when it has one (a simulated drive). An axis with
+``loop_samples`` and neither ``true_state`` nor ``joint_states`` is read from it
+(:func:`drive_run_signals`): every period that ran, on the loop's own time ``k Ts``.
 """
 from __future__ import annotations
 
@@ -34,8 +40,8 @@ import numpy as np
 from hls_common import topics
 
 from . import metrics as m
-from .bag import (BagData, BagError, BagMetadata, ScalarSeries, bag_namespaces, read_bag,
-                  read_bag_metadata)
+from .bag import (BagData, BagError, BagMetadata, LoopSamplesData, ScalarSeries, bag_namespaces,
+                  read_bag, read_bag_metadata, read_loop_samples)
 
 __all__ = ["ReportOptions", "RunSignals", "SIGNAL_METRICS", "run_signals", "signal_metrics",
            "run_metrics", "case_label", "find_bags", "DesignRevision", "design_label",
@@ -333,6 +339,46 @@ def run_signals(data: BagData, label: Optional[str] = None) -> RunSignals:
         encoder_position_m=encoder, sources=sources)
 
 
+def drive_run_signals(data: BagData, loop: LoopSamplesData,
+                      label: Optional[str] = None) -> RunSignals:
+    """One run of a loop in one process with its drive, from its ``loop_samples``.
+
+    Every period that ran is a sample, at ``t_k = k Ts`` [s] from period 0 (exact; period 0
+    was due at ``loop.start_stamp_s`` on the node's clock). Position and velocity are the
+    drive's true state when it reports one for every period (a simulated drive), else the
+    encoder's (hardware: its true state is NaN); the reference and the current are those
+    of the same period, so nothing is held onto another time base.
+
+    Raises
+    ------
+    BagError
+        Fewer than 2 periods.
+    """
+    topic = topics.qualify(topics.LOOP_SAMPLES, data.namespace)
+    if loop.period.size < 2:
+        raise BagError(f"bag {str(data.path)!r} has fewer than 2 periods on {topic}; "
+                       "nothing to analyse")
+    columns = loop.columns
+    truth = bool(np.all(np.isfinite(columns["true_position_m"]))
+                 and np.all(np.isfinite(columns["true_velocity_m_s"])))
+    position, velocity = (("true_position_m", "true_velocity_m_s") if truth
+                          else ("position_m", "velocity_m_s"))
+    t = loop.period.astype(np.float64) * loop.period_s
+    name = _run_name(data.path)
+    if len(bag_namespaces(data.metadata)) > 1:
+        name = f"{name}{data.namespace.replace('/', '_')}"
+    records = bag_records(data)
+    revisions = tuple(design_revisions(data, records))
+    return RunSignals(
+        label=label or case_label(data, revisions, records), name=name, bag=data.path,
+        kind=m.classify_reference(t, columns["reference_m"]), revisions=revisions,
+        time_s=t, position_m=columns[position], velocity_m_s=columns[velocity],
+        reference_m=columns["reference_m"], current_time_s=t, current_a=columns["command_a"],
+        encoder_position_m=columns["position_m"],
+        sources={"position": f"{topic} {position}", "reference": f"{topic} reference_m",
+                 "current": f"{topic} command_a"})
+
+
 def _finite_or_none(value: Any) -> Any:
     if isinstance(value, float) and not math.isfinite(value):
         return None
@@ -434,12 +480,14 @@ def signal_metrics(run: RunSignals, options: ReportOptions = ReportOptions()) ->
     return out
 
 
-def run_metrics(run: RunSignals, data: BagData, options: ReportOptions = ReportOptions()
-                ) -> Dict[str, Any]:
+def run_metrics(run: RunSignals, data: BagData, options: ReportOptions = ReportOptions(),
+                loop: Optional[LoopSamplesData] = None) -> Dict[str, Any]:
     """The ``metrics.json`` content of one run (NaN becomes ``null``).
 
     The :func:`signal_metrics` of the run, with what the bag tells about it: message
-    counts, bag metadata and the design in force.
+    counts, bag metadata and the design in force. For a run read from ``loop_samples``
+    (``loop``), the controller updates are the periods that ran, and ``loop_periods_due``
+    and ``loop_missed_periods`` (the loop's own count, skipped or late) are added.
     """
     out: Dict[str, Any] = {"label": run.label, "run": run.name, "bag": str(run.bag),
                            "sources": run.sources}
@@ -452,6 +500,13 @@ def run_metrics(run: RunSignals, data: BagData, options: ReportOptions = ReportO
     out["n_sim_steps"] = counts.get(name[topics.JOINT_STATES], counts.get(name[topics.PLANT_STATE], 0))
     out["n_controller_updates"] = counts.get(name[topics.CONTROLLER_STATE],
                                              counts.get(name[topics.CURRENT_COMMAND], 0))
+    if loop is not None:
+        out["n_controller_updates"] = int(loop.period.size)
+        out["loop_periods_due"] = int(loop.period[-1] - loop.period[0] + 1)
+        out["loop_missed_periods"] = int(loop.missed_periods)
+        # A simulated drive steps its plant through every period due, the skipped ones too.
+        simulated = run.sources.get("position", "").endswith("true_position_m")
+        out["n_sim_steps"] = out["loop_periods_due"] if simulated else 0
     out["message_counts"] = dict(counts)
     meta = data.metadata
     out["bag_metadata"] = {"storage_id": meta.storage_id, "version": meta.version,
@@ -712,14 +767,20 @@ TABLE_ROWS: Tuple[Tuple[str, str, float, Tuple[str, ...]], ...] = (
     ("breakaway_peak_current_a", "breakaway pulse peak [A]", 1.0, ("step", "ramp", "other")),
     ("hold_current_p2p_a", "hold current p-p [A]", 1.0, ("step", "ramp", "other")),
     ("n_sim_steps", "simulation steps", 1.0, ("step", "ramp", "other")),
+    ("loop_periods_due", "loop periods due", 1.0, ("step", "ramp", "other")),
+    ("loop_missed_periods", "loop periods missed", 1.0, ("step", "ramp", "other")),
 )
+
+#: Rows of runs read from ``loop_samples`` only: left out of a table none of whose runs has them.
+_LOOP_ROWS = frozenset({"loop_periods_due", "loop_missed_periods"})
 
 
 def _metrics_table(entries: Sequence[Tuple[RunSignals, Dict[str, Any]]], kind: str) -> List[str]:
     heads = [run.label for run, _ in entries]
     lines = ["| metric | " + " | ".join(heads) + " |", "|---|" + "---|" * len(heads)]
     for key, heading, scale, kinds in TABLE_ROWS:
-        if kind not in kinds:
+        if kind not in kinds or (key in _LOOP_ROWS
+                                 and not any(key in values for _run, values in entries)):
             continue
         cells = []
         for _run, values in entries:
@@ -769,9 +830,28 @@ def analyse_bag(bag: Path, namespace: Optional[str] = None, label: Optional[str]
         The bag cannot be read or has nothing to analyse.
     """
     metadata = read_bag_metadata(bag)
+    if _is_drive_axis(metadata, namespace):
+        data = read_bag(bag, namespace=namespace, series=())
+        loop = read_loop_samples(bag, data.namespace)
+        run = drive_run_signals(data, loop, label)
+        return BagAnalysis(run=run, values=run_metrics(run, data, options, loop),
+                           metadata=data.metadata)
     data = read_bag(bag, namespace=namespace, series=_report_series(metadata))
     run = run_signals(data, label)
     return BagAnalysis(run=run, values=run_metrics(run, data, options), metadata=data.metadata)
+
+
+def _is_drive_axis(metadata: BagMetadata, namespace: Optional[str]) -> bool:
+    """The axis has ``loop_samples`` messages and no plant state or encoder topic to read."""
+    axes = bag_namespaces(metadata)
+    axis = (topics.normalise_namespace(namespace) if namespace is not None
+            else axes[0] if len(axes) == 1 else None)
+    if axis is None:
+        return False  # several axes and none named: read_bag says so
+    counts = metadata.message_counts
+    return (counts.get(topics.qualify(topics.LOOP_SAMPLES, axis), 0) > 0
+            and not any(counts.get(topics.qualify(name, axis), 0)
+                        for name in (topics.PLANT_STATE, topics.JOINT_STATES)))
 
 
 def analysis_key(bag: Path, namespace: Optional[str]) -> Tuple[str, Optional[str]]:
