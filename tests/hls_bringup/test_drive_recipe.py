@@ -3,8 +3,8 @@ with its drive in the same process (``drive.plugin: simulated``) and the referen
 a process with ``--params-file drive_10khz.yaml``, run the paper's Case 2 loop in real time.
 
 Checked: every period run reaches ``loop_samples`` in order (the ones not run are those the
-node reports missed), the reference node's step is followed, and the nodes stop at SIGINT
-with exit 0 and no error. How many periods are missed and how late the commands are is a
+node reports missed), the reference node's step is followed, the nodes stop at SIGINT
+with exit 0 and no error, and the recorder's bag of the run gives ``hls report`` the step. How many periods are missed and how late the commands are is a
 figure of ``python -m bench drive``, next to the same loop without ROS: it measures the host.
 """
 from __future__ import annotations
@@ -23,7 +23,7 @@ STEP_AT_S, STEP_M, START_M = 0.5, 1.0e-4, 0.05
 
 
 def test_the_drive_recipe_runs_the_10khz_loop_and_records_every_period(node_processes,
-                                                                       rclpy_context):
+                                                                       rclpy_context, tmp_path):
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
 
@@ -46,7 +46,9 @@ def test_the_drive_recipe_runs_the_10khz_loop_and_records_every_period(node_proc
         return predicate()
 
     args = ["--ros-args", "--params-file", recipe]
+    bag = tmp_path / "bag"
     try:
+        node_processes.start("recorder", ["--ros-args", "-p", f"bag_path:={bag}"])
         for executable in ("design_node", "reference_node", "controller_node"):
             node_processes.start(executable, args)
         assert spin_until(lambda: messages, 60.0), "no loop_samples within 60 s"
@@ -73,6 +75,15 @@ def test_the_drive_recipe_runs_the_10khz_loop_and_records_every_period(node_proc
     assert np.allclose(column["reference_m"][before], START_M)
     assert np.all(column["reference_m"][after] == START_M + STEP_M)
     assert abs(column["true_position_m"][-1] - (START_M + STEP_M)) < 10e-6
+    # The recorder's bag of the run is a report's input like a lockstep run's: read from
+    # loop_samples, labelled with the design it ran on.
+    from hls_tools import report
+
+    analysis = report.analyse_bag(bag)
+    assert analysis.run.kind == "step" and analysis.run.label.startswith("Case 2")
+    assert analysis.values["step"]["step_size_m"] == pytest.approx(STEP_M)
+    assert analysis.values["step"]["step_start_s"] == pytest.approx(STEP_AT_S, abs=1e-3)
+    assert analysis.values["n_controller_updates"] >= period.size - 1000  # less the first message, if missed
     print(f"\ndrive recipe: {period.size} of {due} periods run "
           f"({100 * (1 - period.size / due):.3f} % skipped), "
           f"{messages[-1].missed_periods} missed (skipped or late)")
