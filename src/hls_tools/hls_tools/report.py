@@ -325,7 +325,17 @@ def run_signals(data: BagData, label: Optional[str] = None) -> RunSignals:
     cur_order = np.argsort(cur_t, kind="stable")
     encoder = (data.joint_states.position_m[np.argsort(data.joint_states.stamp_s, kind="stable")]
                if data.joint_states is not None and len(data.joint_states) else np.empty(0))
-    kind = m.classify_reference(t, reference)
+    return _run(data, label, sources, time_s=t, position_m=state.position_m[order],
+                velocity_m_s=state.velocity_m_s[order], reference_m=reference,
+                current_time_s=cur_t[cur_order], current_a=cur[cur_order],
+                encoder_position_m=encoder)
+
+
+def _run(data: BagData, label: Optional[str], sources: Dict[str, str],
+         **signals: np.ndarray) -> RunSignals:
+    """:class:`RunSignals` of ``signals`` with what the bag says about the run: its name
+    (the axis appended in a bag of several), the kind of reference, the design revisions
+    and, unless given, the label of the case."""
     name = _run_name(data.path)
     if len(bag_namespaces(data.metadata)) > 1:
         name = f"{name}{data.namespace.replace('/', '_')}"
@@ -333,10 +343,8 @@ def run_signals(data: BagData, label: Optional[str] = None) -> RunSignals:
     revisions = tuple(design_revisions(data, records))
     return RunSignals(
         label=label or case_label(data, revisions, records), name=name, bag=data.path,
-        kind=kind, revisions=revisions,
-        time_s=t, position_m=state.position_m[order], velocity_m_s=state.velocity_m_s[order],
-        reference_m=reference, current_time_s=cur_t[cur_order], current_a=cur[cur_order],
-        encoder_position_m=encoder, sources=sources)
+        kind=m.classify_reference(signals["time_s"], signals["reference_m"]),
+        revisions=revisions, sources=sources, **signals)
 
 
 def drive_run_signals(data: BagData, loop: LoopSamplesData,
@@ -364,19 +372,12 @@ def drive_run_signals(data: BagData, loop: LoopSamplesData,
     position, velocity = (("true_position_m", "true_velocity_m_s") if truth
                           else ("position_m", "velocity_m_s"))
     t = loop.period.astype(np.float64) * loop.period_s
-    name = _run_name(data.path)
-    if len(bag_namespaces(data.metadata)) > 1:
-        name = f"{name}{data.namespace.replace('/', '_')}"
-    records = bag_records(data)
-    revisions = tuple(design_revisions(data, records))
-    return RunSignals(
-        label=label or case_label(data, revisions, records), name=name, bag=data.path,
-        kind=m.classify_reference(t, columns["reference_m"]), revisions=revisions,
-        time_s=t, position_m=columns[position], velocity_m_s=columns[velocity],
-        reference_m=columns["reference_m"], current_time_s=t, current_a=columns["command_a"],
-        encoder_position_m=columns["position_m"],
-        sources={"position": f"{topic} {position}", "reference": f"{topic} reference_m",
-                 "current": f"{topic} command_a"})
+    sources = {"position": f"{topic} {position}", "reference": f"{topic} reference_m",
+               "current": f"{topic} command_a"}
+    return _run(data, label, sources, time_s=t, position_m=columns[position],
+                velocity_m_s=columns[velocity], reference_m=columns["reference_m"],
+                current_time_s=t, current_a=columns["command_a"],
+                encoder_position_m=columns["position_m"])
 
 
 def _finite_or_none(value: Any) -> Any:
