@@ -367,9 +367,7 @@ def drive_run_signals(data: BagData, loop: LoopSamplesData,
         raise BagError(f"bag {str(data.path)!r} has fewer than 2 periods on {topic}; "
                        "nothing to analyse")
     columns = loop.columns
-    truth = bool(np.all(np.isfinite(columns["true_position_m"]))
-                 and np.all(np.isfinite(columns["true_velocity_m_s"])))
-    position, velocity = (("true_position_m", "true_velocity_m_s") if truth
+    position, velocity = (("true_position_m", "true_velocity_m_s") if _simulated(loop)
                           else ("position_m", "velocity_m_s"))
     t = loop.period.astype(np.float64) * loop.period_s
     sources = {"position": f"{topic} {position}", "reference": f"{topic} reference_m",
@@ -378,6 +376,12 @@ def drive_run_signals(data: BagData, loop: LoopSamplesData,
                 velocity_m_s=columns[velocity], reference_m=columns["reference_m"],
                 current_time_s=t, current_a=columns["command_a"],
                 encoder_position_m=columns["position_m"])
+
+
+def _simulated(loop: LoopSamplesData) -> bool:
+    """The drive reported a true state for every period (a simulated drive; NaN: hardware)."""
+    return bool(np.all(np.isfinite(loop.columns["true_position_m"]))
+                and np.all(np.isfinite(loop.columns["true_velocity_m_s"])))
 
 
 def _finite_or_none(value: Any) -> Any:
@@ -506,8 +510,7 @@ def run_metrics(run: RunSignals, data: BagData, options: ReportOptions = ReportO
         out["loop_periods_due"] = int(loop.period[-1] - loop.period[0] + 1)
         out["loop_missed_periods"] = int(loop.missed_periods)
         # A simulated drive steps its plant through every period due, the skipped ones too.
-        simulated = run.sources.get("position", "").endswith("true_position_m")
-        out["n_sim_steps"] = out["loop_periods_due"] if simulated else 0
+        out["n_sim_steps"] = out["loop_periods_due"] if _simulated(loop) else 0
     out["message_counts"] = dict(counts)
     meta = data.metadata
     out["bag_metadata"] = {"storage_id": meta.storage_id, "version": meta.version,
@@ -831,27 +834,21 @@ def analyse_bag(bag: Path, namespace: Optional[str] = None, label: Optional[str]
         The bag cannot be read or has nothing to analyse.
     """
     metadata = read_bag_metadata(bag)
-    if _is_drive_axis(metadata, namespace):
-        data = read_bag(bag, namespace=namespace, series=())
+    data = read_bag(bag, namespace=namespace, series=_report_series(metadata))
+    if _is_drive_axis(data):
         loop = read_loop_samples(bag, data.namespace)
         run = drive_run_signals(data, loop, label)
         return BagAnalysis(run=run, values=run_metrics(run, data, options, loop),
                            metadata=data.metadata)
-    data = read_bag(bag, namespace=namespace, series=_report_series(metadata))
     run = run_signals(data, label)
     return BagAnalysis(run=run, values=run_metrics(run, data, options), metadata=data.metadata)
 
 
-def _is_drive_axis(metadata: BagMetadata, namespace: Optional[str]) -> bool:
+def _is_drive_axis(data: BagData) -> bool:
     """The axis has ``loop_samples`` messages and no plant state or encoder topic to read."""
-    axes = bag_namespaces(metadata)
-    axis = (topics.normalise_namespace(namespace) if namespace is not None
-            else axes[0] if len(axes) == 1 else None)
-    if axis is None:
-        return False  # several axes and none named: read_bag says so
-    counts = metadata.message_counts
-    return (counts.get(topics.qualify(topics.LOOP_SAMPLES, axis), 0) > 0
-            and not any(counts.get(topics.qualify(name, axis), 0)
+    counts = data.message_counts
+    return (counts.get(topics.qualify(topics.LOOP_SAMPLES, data.namespace), 0) > 0
+            and not any(counts.get(topics.qualify(name, data.namespace), 0)
                         for name in (topics.PLANT_STATE, topics.JOINT_STATES)))
 
 
