@@ -10,6 +10,10 @@
                drive (controller node ``drive.plugin``): missed periods, reaction
                latency, period jitter, without and with the recorder, against the same
                loop without ROS
+``nogil``      the 10 kHz Case 2 period in Python (as the drive loop runs it) and compiled
+               off the interpreter (numba ``nogil``, waiting with ``clock_nanosleep``),
+               each alone and beside a thread that holds the interpreter as the drive
+               graph's executor does: missed periods and reaction latency (issue 15's lever)
 ``offline``    plant sub-steps per second of the fused njit closed loop against a
                pure-Python loop of the same equations
 ``design``     design stages (median of N) and the time from a SetParameters on
