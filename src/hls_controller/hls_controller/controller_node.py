@@ -135,7 +135,7 @@ class ControllerNode(ManagedNode):
             problem = drive_clock_problem(self._config.drive, self._sim_time)
             if problem is not None:
                 raise ControllerConfigError(problem)
-        except (HlsError, ControllerError):
+        except HlsError:
             self.destroy_node()  # leave nothing half-built in the caller's context
             raise
         cfg = self._config
@@ -228,7 +228,7 @@ class ControllerNode(ManagedNode):
         """Validate the parameters in force and start acquiring gains."""
         try:
             self._config = ControllerNodeConfig.from_params(self._values())
-        except (ControllerError, HlsError) as exc:
+        except HlsError as exc:
             self.get_logger().error(f"configure: {exc}")
             return TransitionCallbackReturn.FAILURE
         if self._config.drive.enabled and self._drive_loop is None:
@@ -855,7 +855,7 @@ def main(args: Optional[List[str]] = None) -> int:
                     "Discrete H-infinity loop-shaping controller of the ball-screw axis: one "
                     "update per joint_states measurement, current command on "
                     "current_command (names relative to the namespace, default /ballscrew).", "config/controller_node.yaml of hls_controller",
-                    ControllerNode, (HlsError, ControllerError), lambda node: node._config.executor)
+                    ControllerNode, (HlsError,), lambda node: node._config.executor)
 
 
 if __name__ == "__main__":  # pragma: no cover

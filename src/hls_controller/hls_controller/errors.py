@@ -1,15 +1,19 @@
 """Errors of the controller side of ``hls_controller``.
 
 Every error names the parameter (or input) it is about, so that a node can pass the message
-straight into a rejected ``SetParametersResult`` or a log line.
+straight into a rejected ``SetParametersResult`` or a log line. They are the suite's
+:class:`~hls_common.errors.HlsError`, so that a node, an executable or a command that takes
+bad input (``run_node``, ``hls run``) reports them as it reports any other.
 """
 from __future__ import annotations
+
+from hls_common.errors import HlsError
 
 __all__ = ["ControllerError", "ControllerConfigError", "ReferenceProfileError", "PidTuningError",
            "SampleTimeMismatch"]
 
 
-class ControllerError(ValueError):
+class ControllerError(HlsError):
     """Invalid controller gains, options or runtime input."""
 
 

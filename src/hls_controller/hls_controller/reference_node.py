@@ -86,7 +86,7 @@ class ReferenceNode(Node):
         try:
             refuse_unknown_overrides(self)
             self._config = ReferenceNodeConfig.from_params(self._values())
-        except (HlsError, ControllerError):
+        except HlsError:
             self.destroy_node()
             raise
         self._reference = Float64()
@@ -230,7 +230,7 @@ def main(args: Optional[List[str]] = None) -> int:
                     "as Float64 positions on /ballscrew/reference (output: stream). Topic "
                     "names are relative to the node's namespace (default /ballscrew).",
                     "config/reference_node.yaml of hls_controller",
-                    ReferenceNode, (HlsError, ControllerError), lambda node: "events")
+                    ReferenceNode, (HlsError,), lambda node: "events")
 
 
 if __name__ == "__main__":  # pragma: no cover
