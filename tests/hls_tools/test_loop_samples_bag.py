@@ -76,3 +76,14 @@ def test_a_bag_without_loop_samples_is_refused_by_name(tmp_path):
         writer.add_topic("/ballscrew/joint_states", "sensor_msgs/msg/JointState")
     with pytest.raises(BagError, match="has no /ballscrew/loop_samples messages"):
         read_loop_samples(tmp_path / "lockstep")
+
+
+def test_the_reader_the_loop_and_the_message_name_the_same_columns():
+    """Three lists of one message's arrays: the .msg (rosidl's fields), the loop's ring
+    (SAMPLE_FIELDS, with dtypes) and what the reader returns (LOOP_SAMPLE_COLUMNS)."""
+    from hls_controller.realtime_loop import SAMPLE_FIELDS
+    from hls_interfaces.msg import LoopSamples
+
+    arrays = [name for name, kind in LoopSamples.get_fields_and_field_types().items()
+              if kind.startswith("sequence<")]
+    assert arrays == ["period", *LOOP_SAMPLE_COLUMNS] == list(SAMPLE_FIELDS)
