@@ -18,8 +18,15 @@ from hls_common.ament import package_config
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.serial]
 
-RUN_S = 2.5
-STEP_AT_S, STEP_M, START_M = 0.5, 1.0e-4, 0.05
+RUN_S = 5.0
+# The recipe steps at 0.5 s; here at 4 s, after the latest a reader may join (JOIN_S).
+STEP_AT_S, STEP_M, START_M = 4.0, 1.0e-4, 0.05
+#: A reader started before the nodes may still match the controller's loop_samples this late
+#: into the loop [s]: the loop does not wait for readers, and a discovery announcement lost
+#: costs Fast DDS's announcement period (3 s). Seen: the probe at 0.51 s in a fresh-clone
+#: run, the recorder after 1.5 s in a local one.
+JOIN_S = 3.5
+PERIOD_S = 1.0e-4
 
 
 def test_the_drive_recipe_runs_the_10khz_loop_and_records_every_period(node_processes,
@@ -50,9 +57,10 @@ def test_the_drive_recipe_runs_the_10khz_loop_and_records_every_period(node_proc
     try:
         node_processes.start("recorder", ["--ros-args", "-p", f"bag_path:={bag}"])
         for executable in ("design_node", "reference_node", "controller_node"):
-            node_processes.start(executable, args)
+            extra = ["-p", f"start_time_s:={STEP_AT_S}"] if executable == "reference_node" else []
+            node_processes.start(executable, args + extra)
         assert spin_until(lambda: messages, 60.0), "no loop_samples within 60 s"
-        assert spin_until(lambda: messages[-1].period[-1] * 1e-4 >= RUN_S, 30.0)
+        assert spin_until(lambda: messages[-1].period[-1] * PERIOD_S >= RUN_S, 30.0)
     finally:
         executor.shutdown()
         probe.destroy_node()
@@ -62,15 +70,17 @@ def test_the_drive_recipe_runs_the_10khz_loop_and_records_every_period(node_proc
         assert "[FATAL]" not in log and "Traceback" not in log and "[ERROR]" not in log, log
 
     period = np.concatenate([np.frombuffer(m.period, np.uint64) for m in messages]).astype(np.int64)
-    # The probe joined before the loop ran (the nodes start after it), so it has the first
-    # message: the periods before its first one are missed ones (a loaded machine's loop
-    # may skip period 0 itself, seen in a fresh-clone run), not messages the probe lost.
-    assert period[0] <= messages[0].missed_periods and np.all(np.diff(period) >= 1)
-    due = int(period[-1] + 1)
+    # From its first message on the probe has every period that ran: the ones missing are
+    # at most the loop's missed ones. It joined within JOIN_S of the loop's start (it was
+    # created before the nodes; matching it is discovery's time, which the loop does not wait
+    # for: a fresh-clone run's probe got period 5133 first).
+    assert period[0] * PERIOD_S <= JOIN_S, f"the probe joined at {period[0] * PERIOD_S} s"
+    assert np.all(np.diff(period) >= 1)
+    due = int(period[-1] - period[0] + 1)
     assert messages[-1].missed_periods >= due - period.size
     column = {name: np.concatenate([np.frombuffer(getattr(m, name), np.float64) for m in messages])
               for name in ("reference_m", "true_position_m")}
-    t = period * 1e-4
+    t = period * PERIOD_S
     before, after = t < STEP_AT_S - 0.01, t > STEP_AT_S + 0.5
     assert np.allclose(column["reference_m"][before], START_M)
     assert np.all(column["reference_m"][after] == START_M + STEP_M)
@@ -80,10 +90,12 @@ def test_the_drive_recipe_runs_the_10khz_loop_and_records_every_period(node_proc
     from hls_tools import report
 
     analysis = report.analyse_bag(bag)
+    assert analysis.run.time_s[0] <= JOIN_S, f"the recorder joined at {analysis.run.time_s[0]} s"
     assert analysis.run.kind == "step" and analysis.run.label.startswith("Case 2")
     assert analysis.values["step"]["step_size_m"] == pytest.approx(STEP_M)
     assert analysis.values["step"]["step_start_s"] == pytest.approx(STEP_AT_S, abs=1e-3)
-    assert analysis.values["n_controller_updates"] >= period.size - 1000  # less the first message, if missed
+    values = analysis.values  # the bag too: every period from its first message on
+    assert values["loop_periods_due"] - values["n_controller_updates"] <= values["loop_missed_periods"]
     print(f"\ndrive recipe: {period.size} of {due} periods run "
           f"({100 * (1 - period.size / due):.3f} % skipped), "
           f"{messages[-1].missed_periods} missed (skipped or late)")
