@@ -8,11 +8,16 @@ A reference step of 0.1 mm comes over ``reference`` 0.5 s after the loop starts.
 each ``duration_s`` (60 s; ``--quick`` 10 s):
 
 * **floor**: the same loop (:class:`~hls_controller.realtime_loop.RealtimeLoop`, the same
-  drive, runtime and gains) in a process without ROS: what Python and this machine allow;
+  drive, runtime and gains) in a process without ROS: what this machine allows, with the
+  periods compiled off the interpreter (``drive.compiled``, the node's default) and in
+  Python;
 * **graph, no recorder**: the composed graph; ``loop_samples`` goes to this benchmark's
   probe in its own process (raw CDR, decoded afterwards);
 * **graph + recorder**: the same with the recorder (another process, below the loop's
-  priority) writing the bag; the bag's periods are checked against the probe's.
+  priority) writing the bag; the bag's periods are checked against the probe's;
+* **graph, Python periods**: the graph without recorder with ``drive.compiled: false``,
+  the form before the compiled period (each period needs the interpreter, which the
+  executor thread holds for about 0.5 ms per ``loop_samples`` publish).
 
 Figures, from the periods' own timing (``hls_interfaces/LoopSamples``; due time t_k):
 missed periods (skipped or answered after t_k+1, of all due), reaction latency
@@ -64,7 +69,7 @@ def _setting_value(text: str):
 
 
 
-def _floor(duration_s: float, priority: int) -> Dict[str, object]:
+def _floor(duration_s: float, priority: int, compiled: bool) -> Dict[str, object]:
     """The loop without ROS: returns its periods' columns as lists."""
     import threading
 
@@ -72,7 +77,7 @@ def _floor(duration_s: float, priority: int) -> Dict[str, object]:
     from hls_common.realtime import freeze_start_up_heap
     from hls_controller.gains import ControllerGains
     from hls_common.realtime import set_realtime_priority
-    from hls_controller.realtime_loop import LoopSamples, RealtimeLoop
+    from hls_controller.realtime_loop import LoopSamples, RealtimeLoop, RuntimeLock
     from hls_controller.runtime import ControllerRuntime
     from hls_design.design import design_from_params
 
@@ -84,7 +89,7 @@ def _floor(duration_s: float, priority: int) -> Dict[str, object]:
     runtime.set_gains(gains)
     n = int(round(duration_s / gains.sample_time_s))
     samples = LoopSamples(n + 1)
-    loop = RealtimeLoop(drive, runtime, samples, threading.Lock())
+    loop = RealtimeLoop(drive, runtime, samples, RuntimeLock(), compiled=compiled)
     stop = threading.Event()
     first = int(round(0.5 / gains.sample_time_s))
 
@@ -92,7 +97,8 @@ def _floor(duration_s: float, priority: int) -> Dict[str, object]:
         set_realtime_priority(priority, calling_thread_only=True)
         loop.run(stop, max_periods=first)
         runtime.set_reference(runtime.reference_m + STEP_M)  # from the first measured position
-        loop.run(stop, max_periods=n - first, first_period=loop.next_period)
+        loop.run(stop, max_periods=n - first, first_period=loop.next_period,
+                 start_ns=loop.start_ns)
 
     freeze_start_up_heap()
     thread = threading.Thread(target=body)
@@ -329,17 +335,24 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
     work_root = Path(tempfile.mkdtemp(prefix="hls_bench_drive_"))
     variants = {}
     try:
-        out = subprocess.run([sys.executable, "-m", "bench.drive", "floor", "--duration",
-                              str(duration_s)], capture_output=True, text=True, check=True)
-        variants["floor (no ROS)"] = (json.loads(out.stdout.splitlines()[-1]), {})
-        floor = _summary(variants["floor (no ROS)"][0], period_s)
-        for label, recorder in (("graph, no recorder", False), ("graph + recorder", True)):
+        floors = {}
+        for form, label in (("compiled", "floor (no ROS)"), ("python", "floor, Python periods")):
+            out = subprocess.run([sys.executable, "-m", "bench.drive", "floor", "--duration",
+                                  str(duration_s), "--form", form], capture_output=True, text=True,
+                                 check=True)
+            variants[label] = (json.loads(out.stdout.splitlines()[-1]), {})
+            floors[form] = _summary(variants[label][0], period_s)
+        baselines = {"floor (no ROS)": None, "floor, Python periods": None}
+        for label, recorder, settings, form in (
+                ("graph, no recorder", False, (), "compiled"),
+                ("graph + recorder", True, (), "compiled"),
+                ("graph, Python periods", False, ("drive.compiled=false",), "python")):
             print(f"  {label} ...", flush=True)
             variants[label] = _graph_run(work_root / label.replace(" ", "_").replace(",", ""),
-                                         duration_s, recorder)
+                                         duration_s, recorder, settings)
+            baselines[label] = floors[form]
         for label, (columns, extra) in variants.items():
-            for figure in loop_figures(label, columns, period_s, extra,
-                                       None if label.startswith("floor") else floor):
+            for figure in loop_figures(label, columns, period_s, extra, baselines[label]):
                 print_figure(figure)
                 figures.append(figure)
             for key, value in extra.items():
@@ -419,6 +432,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     parser.add_argument("role", choices=("floor", "graph"))
     parser.add_argument("--duration", type=float, required=True)
     parser.add_argument("--priority", type=int, default=FIFO_PRIORITY)
+    parser.add_argument("--form", choices=("compiled", "python"), default="compiled",
+                        help="floor: the periods compiled off the interpreter, or in Python")
     parser.add_argument("--ready", type=Path)
     parser.add_argument("--subscribers", type=int, default=1,
                         help="graph: readers of loop_samples to wait for before activating")
@@ -426,7 +441,7 @@ def main(argv: Optional[List[str]] = None) -> int:
                         help="graph: a controller parameter (YAML value), e.g. drive.wake_ahead_s=3e-5")
     args = parser.parse_args(argv)
     if args.role == "floor":
-        print(json.dumps(_floor(args.duration, args.priority)))
+        print(json.dumps(_floor(args.duration, args.priority, args.form == "compiled")))
         return 0
     return _graph(args.duration, args.priority, args.ready, args.subscribers, args.set)
 

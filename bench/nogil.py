@@ -11,19 +11,18 @@ SCHED_FIFO in two forms:
 * **Python loop**, the form of :class:`~hls_controller.realtime_loop.RealtimeLoop`: it sleeps
   to each due time (``time.sleep``, then spins) and calls the compiled period from Python;
 * **compiled loop**: one numba function, ``nogil``, waits for each due time itself
-  (``clock_nanosleep`` with ``TIMER_ABSTIME`` through ctypes) and runs the period: it never
-  takes the interpreter;
+  (``clock_nanosleep`` with ``TIMER_ABSTIME``: :mod:`hls_common.compiled_clock`, which the
+  controller's compiled periods use) and runs the period: it never takes the interpreter;
 
 each alone (its floor) and beside a thread that holds the interpreter as the graph's
 executor does: :data:`HOLD_S` of Python :data:`HOLDS_PER_S` times a second. Figures: missed
 periods (skipped, or computed after the next was due) and reaction latency p50/p99 (from the
-due time to the period's command). A measurement of the lever, not the product's loop: the
-controller runtime's references, trajectory, gain switch and counters are Python, and would
-have to move into arrays the compiled loop reads first.
+due time to the period's command). The lever in isolation; since 2026-12-23 the product's
+loop has it (``hls_controller.compiled_loop``, ``drive.compiled``), which ``bench drive``
+measures in the node.
 """
 from __future__ import annotations
 
-import ctypes
 import math
 import os
 import threading
@@ -48,44 +47,30 @@ STEP_M = 1.0e-4
 MISSED_TARGET = 0.1      # % of periods (the drive loop's goal)
 LATENCY_TARGET_US = 50.0
 
-_CLOCK_MONOTONIC, _TIMER_ABSTIME = 1, 1
-_libc = ctypes.CDLL(None, use_errno=True)
-_clock_gettime = _libc.clock_gettime
-_clock_gettime.argtypes = [ctypes.c_int, ctypes.c_void_p]
-_clock_gettime.restype = ctypes.c_int
-_clock_nanosleep = _libc.clock_nanosleep
-_clock_nanosleep.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p]
-_clock_nanosleep.restype = ctypes.c_int
 
 
 def _kernels():
     """The compiled loop (numba, built on first use: the bench imports numba only here)."""
     from numba import njit
 
+    from hls_common.compiled_clock import monotonic_ns, sleep_until_ns
     from hls_tools.closed_loop import _run as period_kernel
 
     @njit(nogil=True)
-    def monotonic_ns(timespec):
-        _clock_gettime(_CLOCK_MONOTONIC, timespec.ctypes.data)
-        return timespec[0] * 1_000_000_000 + timespec[1]
-
-    @njit(nogil=True)
-    def compiled_loop(start_ns, period_ns, timespec, wake, loop, reaction_ns):
+    def compiled_loop(start_ns, period_ns, loop, reaction_ns):
         (plant_state, p, noise, x, a, b, c, d, l_aw, ff, limit, anti_windup, reference,
          velocity, record) = loop
         for k in range(reference.shape[0]):
             due = start_ns + k * period_ns
-            wake[0] = due // 1_000_000_000
-            wake[1] = due % 1_000_000_000
-            _clock_nanosleep(_CLOCK_MONOTONIC, _TIMER_ABSTIME, wake.ctypes.data, 0)
-            if monotonic_ns(timespec) >= due + period_ns:
+            sleep_until_ns(due)
+            if monotonic_ns() >= due + period_ns:
                 reaction_ns[k] = -1  # woke after the next period was due: skipped
                 continue
             period_kernel(plant_state, p, noise[k:k + 1], x, a, b, c, d, l_aw, ff, limit,
                           anti_windup, reference[k:k + 1], velocity[k:k + 1], record[k:k + 1])
-            reaction_ns[k] = monotonic_ns(timespec) - due
+            reaction_ns[k] = monotonic_ns() - due
 
-    return period_kernel, monotonic_ns, compiled_loop
+    return period_kernel, compiled_loop
 
 
 def _loop_arrays(n: int):
@@ -141,14 +126,12 @@ def _hold_interpreter(until: threading.Event) -> int:
 
 def _one_run(form: str, hold: bool, n: int) -> np.ndarray:
     """Reaction latencies [ns] of ``n`` periods (-1: skipped)."""
-    period_kernel, monotonic_ns, compiled_loop = _kernels()
+    period_kernel, compiled_loop = _kernels()
     loop = _loop_arrays(n)
     reaction_ns = np.zeros(n, dtype=np.int64)
     period_ns = int(round(PERIOD_S * 1e9))
-    timespec, wake = np.zeros(2, np.int64), np.zeros(2, np.int64)
     warm = _loop_arrays(10)  # compile (or load) both paths before the timed run
-    compiled_loop(monotonic_ns(timespec) + 1_000_000, period_ns, timespec, wake, warm,
-                  np.zeros(10, np.int64))
+    compiled_loop(time.monotonic_ns() + 1_000_000, period_ns, warm, np.zeros(10, np.int64))
     _python_loop(period_kernel, time.monotonic_ns() + 1_000_000, period_ns, _loop_arrays(10),
                  np.zeros(10, np.int64))
 
@@ -159,7 +142,7 @@ def _one_run(form: str, hold: bool, n: int) -> np.ndarray:
             pass  # normal scheduling: the figures say less, the comparison still holds
         start = time.monotonic_ns() + 2_000_000
         if form == "compiled":
-            compiled_loop(start, period_ns, timespec, wake, loop, reaction_ns)
+            compiled_loop(start, period_ns, loop, reaction_ns)
         else:
             _python_loop(period_kernel, start, period_ns, loop, reaction_ns)
 

@@ -23,13 +23,11 @@ def test_the_compiled_loop_computes_what_the_offline_loop_computes():
     from bench import nogil
     from hls_tools.closed_loop import _RECORD_SIZE, _SAT, _run
 
-    _period_kernel, monotonic_ns, compiled_loop = nogil._kernels()
+    _period_kernel, compiled_loop = nogil._kernels()
     loop = nogil._loop_arrays(PERIODS)
     reaction_ns = np.zeros(PERIODS, dtype=np.int64)
-    timespec, wake = np.zeros(2, np.int64), np.zeros(2, np.int64)
     # Compiled at the first call (seconds): before the deadlines are set.
-    compiled_loop(monotonic_ns(timespec), PERIOD_NS, timespec, wake, nogil._loop_arrays(1),
-                  np.zeros(1, np.int64))
+    compiled_loop(time.monotonic_ns(), PERIOD_NS, nogil._loop_arrays(1), np.zeros(1, np.int64))
     timing = {}
 
     def body():
@@ -37,16 +35,14 @@ def test_the_compiled_loop_computes_what_the_offline_loop_computes():
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(nogil.FIFO_PRIORITY))
         except PermissionError:
             pass
-        timing["python_ns"] = time.monotonic_ns()
-        timing["start_ns"] = start = monotonic_ns(timespec) + PERIOD_NS
-        compiled_loop(start, PERIOD_NS, timespec, wake, loop, reaction_ns)
-        timing["end_ns"] = monotonic_ns(timespec)
+        timing["start_ns"] = start = time.monotonic_ns() + PERIOD_NS
+        compiled_loop(start, PERIOD_NS, loop, reaction_ns)
+        timing["end_ns"] = time.monotonic_ns()
 
     thread = threading.Thread(target=body)
     thread.start()
     thread.join()
-    # numba's clock is Python's monotonic clock, and the loop waited for each due time.
-    assert abs(timing["start_ns"] - PERIOD_NS - timing["python_ns"]) < 50_000_000
+    # The loop waited for each due time (its clock is Python's: tests/hls_common/test_compiled_clock.py).
     assert timing["end_ns"] - timing["start_ns"] >= (PERIODS - 1) * PERIOD_NS
     skipped = np.flatnonzero(reaction_ns < 0)
     ran = skipped[0] if skipped.size else PERIODS

@@ -63,11 +63,13 @@ def _drive_controller(context, *overrides):
                                  Parameter("drive.publish_period_s", value=0.05), *overrides])
 
 
-def test_the_node_runs_its_drive_and_publishes_every_period(rclpy_context):
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled periods", "Python periods"])
+def test_the_node_runs_its_drive_and_publishes_every_period(rclpy_context, compiled):
     from rclpy.lifecycle import TransitionCallbackReturn
+    from rclpy.parameter import Parameter
     from std_msgs.msg import Float64
 
-    controller = _drive_controller(rclpy_context)
+    controller = _drive_controller(rclpy_context, Parameter("drive.compiled", value=compiled))
     probe = _Probe(rclpy_context, controller)
     try:
         assert controller.trigger_configure() == TransitionCallbackReturn.SUCCESS
@@ -100,6 +102,16 @@ def test_the_node_runs_its_drive_and_publishes_every_period(rclpy_context):
         assert probe.spin(3.0, lambda: "drive_loop_periods" in probe.diagnostics)
         assert probe.diagnostics["drive"] == "simulated"
         assert int(probe.diagnostics["drive_loop_periods"]) >= periods.size - 1000
+        # Compiled: all but the first period (it takes the reference from the measurement)
+        # and those in which the node asked for the runtime (the reference, the gains, the
+        # activation: a few), which run in Python while the node has its turn.
+        ran = controller._drive_loop.timing.periods
+        assert controller._drive_loop.compiled == compiled
+        if compiled:
+            assert 0.99 * ran <= controller._drive_loop.compiled_periods < ran
+        else:
+            assert controller._drive_loop.compiled_periods == 0
+        assert "drive_loop_compiled_periods" in probe.diagnostics
     finally:
         probe.close()
         controller.destroy_node()

@@ -24,6 +24,7 @@ ROSDEP_KEYS: Dict[str, str] = {
     "yaml": "python3-yaml",
     "matplotlib": "python3-matplotlib",
     "numba": "python3-numba",
+    "llvmlite": "python3-llvmlite",
     "control": "python3-control",
     "slycot": "python3-slycot",
     "rosbags": "python3-rosbags",

@@ -11,9 +11,13 @@ holding the last current written, as an amplifier holds its set point.
 """
 from __future__ import annotations
 
-import math
 from typing import Tuple
 
+import numpy as np
+from hls_common.compiled_drive_io import CompiledDriveIO
+
+from . import drive_kernel as dk
+from . import kernel
 from .plant import BallscrewPlant, PlantParameters
 
 __all__ = ["SimulatedDrive", "simulated_drive"]
@@ -26,37 +30,72 @@ class SimulatedDrive:
     ----------
     params : PlantParameters
         The plant; its ``control_period_s`` is the loop's.
+
+    Notes
+    -----
+    The plant lives in one array (:mod:`ballscrew_sim.drive_kernel`), which :meth:`read` and
+    :meth:`write` advance with the same compiled functions that :meth:`compiled_io` hands to
+    a compiled loop as C functions: the two forms are one period, and the loop may switch
+    between them at any period.
     """
 
     joint_name = "ballscrew"
 
     def __init__(self, params: PlantParameters) -> None:
-        self.plant = BallscrewPlant(params)
+        self._state = np.zeros(dk.DRIVE_STATE_SIZE)
+        self.plant = BallscrewPlant(params, arrays=(self._state[:kernel.STATE_SIZE],
+                                                    self._state[dk.D_PARAMS:dk.D_HELD_A]))
         self.control_period_s = params.control_period_s
-        self._held_a = 0.0
+        self._state[dk.D_NOISE_STD_M] = params.noise_std_m
+        # One draw per measurement from default_rng(noise_seed), as the plant draws them.
+        self._rng = np.random.default_rng(params.noise_seed)
+        self._out = np.zeros(4)
+        self.prepare()
+        # numba loads the kernels from its cache at the first call: here, on a scratch copy.
+        scratch = self._state.copy()
+        dk.read_period(scratch, 0, self._out)
+        dk.write_period(scratch, 0.0)
+
+    def prepare(self) -> int:
+        """Draw the noise of the next measurements ahead; how many reads are ready (>= 1)."""
+        state = self._state
+        if state[dk.D_NOISE_STD_M] == 0.0:
+            return 2 ** 62
+        used, drawn = int(state[dk.D_NOISE_NEXT]), int(state[dk.D_NOISE_END])
+        missing = dk.NOISE_RING - (drawn - used)
+        if missing > 0:
+            draws = self._rng.normal(0.0, state[dk.D_NOISE_STD_M], missing)
+            slots = (drawn + np.arange(missing)) % dk.NOISE_RING
+            state[dk.D_NOISE + slots] = draws
+            state[dk.D_NOISE_END] = drawn + missing
+        return dk.NOISE_RING
 
     def read(self, period: int) -> Tuple[float, float]:
         """Encoder position [m] and velocity [m/s] at the start of ``period``."""
-        plant = self.plant
-        while plant.step < period:  # periods the loop skipped: the current is held
-            plant.advance(self._held_a)
-        return plant.measure()
+        state = self._state
+        if state[dk.D_NOISE_STD_M] > 0.0 and state[dk.D_NOISE_NEXT] >= state[dk.D_NOISE_END]:
+            self.prepare()
+        out = self._out
+        dk.read_period(state, period, out)
+        return float(out[0]), float(out[1])
 
     def write(self, current_a: float) -> None:
         """Apply ``current_a`` [A] over the period just read (the plant advances one period)."""
-        if math.isfinite(current_a):
-            self._held_a = current_a
-        self.plant.advance(current_a)
+        dk.write_period(self._state, current_a)
 
     def hold(self) -> None:
         """0 A from now on (the plant is not advanced: nothing steps it)."""
-        self._held_a = 0.0
+        self._state[dk.D_HELD_A] = 0.0
 
     def true_state(self) -> Tuple[float, float]:
         """True position [m] and velocity [m/s] now: at the start of the period just read
         (the loop records it with the measurement), at its end after the write."""
         state = self.plant
         return state.position_m, state.velocity_m_s
+
+    def compiled_io(self) -> CompiledDriveIO:
+        """The period as C functions on this drive's state, for a compiled loop."""
+        return CompiledDriveIO(dk.read_cfunc, dk.write_cfunc, self._state, self.prepare)
 
 
 def simulated_drive(*, control_period_s: float, params_file: str = "") -> SimulatedDrive:

@@ -296,6 +296,10 @@ class BallscrewPlant:
     ----------
     params : PlantParameters
         Validated parameters.
+    arrays : (ndarray, ndarray), optional
+        Float64 arrays of shape ``(kernel.STATE_SIZE,)`` and ``(kernel.PARAM_SIZE,)`` to keep
+        the state and the parameter vector in (views of a compiled drive's state, which
+        :mod:`ballscrew_sim.drive_kernel` advances in place); new arrays by default.
 
     Notes
     -----
@@ -303,10 +307,16 @@ class BallscrewPlant:
     for ``[t_k, t_k+1)``. Sim time is ``step * control_period_s``.
     """
 
-    def __init__(self, params: PlantParameters) -> None:
+    def __init__(self, params: PlantParameters,
+                 arrays: Optional[Tuple[np.ndarray, np.ndarray]] = None) -> None:
         self._params = params
-        self._p = params.to_array()
-        self.state = np.zeros(kernel.STATE_SIZE, dtype=np.float64)
+        if arrays is None:
+            arrays = (np.zeros(kernel.STATE_SIZE), np.zeros(kernel.PARAM_SIZE))
+        self.state, self._p = arrays
+        if self.state.shape != (kernel.STATE_SIZE,) or self._p.shape != (kernel.PARAM_SIZE,):
+            raise ValueError(f"arrays must have shapes ({kernel.STATE_SIZE},) and "
+                             f"({kernel.PARAM_SIZE},), got {self.state.shape} and {self._p.shape}")
+        self._p[:] = params.to_array()
         self.reset()
         # numba loads a kernel from its cache at the first call (~0.1 s): here, on a scratch
         # copy of the state, rather than in the first control period of a run.

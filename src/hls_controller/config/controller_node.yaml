@@ -61,6 +61,11 @@
       # The loop runs on the wall clock: refused with use_sim_time.
       plugin: ""
       params_file: ""               # the drive's own parameters ("": its package's; simulated: a ballscrew_sim params file)
+      # Run each period compiled, off the interpreter, when the drive offers C functions for
+      # its read and write (simulated does): no Python thread of the node can delay it. The
+      # first period after a change of gains or references runs in Python. false: every
+      # period in Python (as before 2026-12-23: 0.56-0.76 % missed at 10 kHz).
+      compiled: true
       # Wall period of loop_samples (hls_interfaces/LoopSamples), each with every period since the
       # last [s]. Every wake-up of the executor thread costs the loop periods (it takes the
       # interpreter): at 10 kHz, 0.01 s missed 4 % of the periods, 0.1 s 0.1-0.2 %.

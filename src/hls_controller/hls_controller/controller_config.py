@@ -109,11 +109,14 @@ class DriveLoopConfig:
 
     ``plugin`` "" (the default) runs no loop of its own: measurements come from
     ``joint_states``. Otherwise the named drive is read and written every
-    ``control_period_s`` in a thread of the node (:mod:`hls_controller.realtime_loop`).
+    ``control_period_s`` in a thread of the node (:mod:`hls_controller.realtime_loop`),
+    with ``compiled`` each period off the interpreter when the drive offers it
+    (:mod:`hls_controller.compiled_loop`).
     """
 
     plugin: str = ""
     params_file: str = ""
+    compiled: bool = True
     publish_period_s: float = 0.1
     wake_ahead_s: float = 0.0
     gil_switch_interval_s: float = 5.0e-3
@@ -128,8 +131,8 @@ class DriveLoopConfig:
         """Validate the ``drive.*`` parameters (a missing name takes its default)."""
         defaults = cls()
         values = {name: flat.get(f"drive.{name}", getattr(defaults, name))
-                  for name in ("plugin", "params_file", "publish_period_s", "wake_ahead_s",
-                               "gil_switch_interval_s", "buffer_s")}
+                  for name in ("plugin", "params_file", "compiled", "publish_period_s",
+                               "wake_ahead_s", "gil_switch_interval_s", "buffer_s")}
         plugin = as_str("drive.plugin", values["plugin"]).strip()
         publish = positive_float("drive.publish_period_s", values["publish_period_s"])
         buffer_s = positive_float("drive.buffer_s", values["buffer_s"])
@@ -137,6 +140,7 @@ class DriveLoopConfig:
             raise ControllerConfigError(f"drive.buffer_s ({buffer_s:g} s) must be at least twice "
                                         f"drive.publish_period_s ({publish:g} s)")
         return cls(plugin=plugin, params_file=as_str("drive.params_file", values["params_file"]),
+                   compiled=as_bool("drive.compiled", values["compiled"]),
                    publish_period_s=publish,
                    wake_ahead_s=finite_float("drive.wake_ahead_s", values["wake_ahead_s"], minimum=0.0),
                    gil_switch_interval_s=positive_float("drive.gil_switch_interval_s",

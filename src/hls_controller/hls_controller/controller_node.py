@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import math
 import sys
-import threading
 import time
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Union
@@ -67,6 +66,7 @@ from .controller_config import (CONTROLLER_NODE_NAME, CONTROLLER_RANGES, Control
                                 default_params, default_params_path, drive_clock_problem)
 from .drive import load_drive
 from .drive_loop import DriveLoop
+from .realtime_loop import RuntimeLock
 from .errors import ControllerConfigError, ControllerError, SampleTimeMismatch
 from .gains import CONTROLLER_GAIN_PARAMETERS, gains_from_params
 from .gains_acquisition import ApplyGains, GainsAcquisition, Log, PublishDiagnostics, SendRequest
@@ -77,8 +77,9 @@ __all__ = ["ControllerNode", "main"]
 
 #: Parameters that only take effect at start-up.
 _FIXED_AFTER_START = ("realtime_priority", "loop_qos", "executor", "control_period_s",
-                      "autostart", "drive.plugin", "drive.params_file", "drive.publish_period_s",
-                      "drive.buffer_s", "drive.wake_ahead_s", "drive.gil_switch_interval_s")
+                      "autostart", "drive.plugin", "drive.params_file", "drive.compiled",
+                      "drive.publish_period_s", "drive.buffer_s", "drive.wake_ahead_s",
+                      "drive.gil_switch_interval_s")
 #: The standalone gains (gains_source: parameters) have no defaults: their types and words.
 _GAIN_PARAMETER_TYPES = {**{f"controller.{m}": Parameter.Type.DOUBLE_ARRAY for m in "abcd"},
                          **{f"controller.n_{k}": Parameter.Type.INTEGER
@@ -158,9 +159,10 @@ class ControllerNode(ManagedNode):
         self._measurement_sub = None if cfg.drive.enabled else self.create_subscription(
             JointState, topics.JOINT_STATES, self._on_measurement,
             loop_subscription_qos(cfg.loop_qos, lockstep=self._sim_time))
-        # Taken by the drive loop's thread around each update, and here around every change of
-        # the runtime (gains, references, options, reset, hold); uncontended without a drive.
-        self._runtime_lock = threading.Lock()
+        # Taken by the drive loop's thread around each update (a compiled block: around the
+        # block, which ends when asked), and here around every change of the runtime (gains,
+        # references, options, reset, hold); uncontended without a drive.
+        self._runtime_lock = RuntimeLock()
         self._drive_loop: Optional[DriveLoop] = None
         self._loop_samples_pub = None
         self._loop_samples_timer = None
@@ -306,7 +308,7 @@ class ControllerNode(ManagedNode):
                            params_file=cfg.drive.params_file)
         loop = DriveLoop(drive, self._runtime, self._runtime_lock, self._loop_samples_pub,
                          lambda: self.get_clock().now().to_msg(), buffer_s=cfg.drive.buffer_s,
-                         wake_ahead_s=cfg.drive.wake_ahead_s,
+                         wake_ahead_s=cfg.drive.wake_ahead_s, compiled=cfg.drive.compiled,
                          gil_switch_interval_s=cfg.drive.gil_switch_interval_s,
                          realtime_priority=cfg.realtime_priority,
                          warn=self.get_logger().warning)
@@ -314,10 +316,13 @@ class ControllerNode(ManagedNode):
             self._loop_samples_timer = self.create_timer(cfg.drive.publish_period_s,
                                                          self._publish_loop_samples,
                                                          clock=self._wall)
+        form = ("compiled, off the interpreter" if loop.compiled else
+                "in Python" + (" (the drive offers no compiled read/write)"
+                               if cfg.drive.compiled else ""))
         self.get_logger().info(
             f"drive {cfg.drive.plugin!r}: the loop runs in this process every "
-            f"{cfg.control_period_s:g} s (realtime_priority {cfg.realtime_priority}), periods on "
-            f"{topics.LOOP_SAMPLES} every {cfg.drive.publish_period_s:g} s")
+            f"{cfg.control_period_s:g} s ({form}; realtime_priority {cfg.realtime_priority}), "
+            f"periods on {topics.LOOP_SAMPLES} every {cfg.drive.publish_period_s:g} s")
         return loop
 
     def _stop_drive_loop(self) -> None:
@@ -768,6 +773,7 @@ class ControllerNode(ManagedNode):
                 "drive": self._config.drive.plugin,
                 "drive_loop_running": loop.running,
                 "drive_loop_periods": loop.timing.periods,
+                "drive_loop_compiled_periods": loop.compiled_periods,
                 "drive_loop_missed_periods": loop.timing.missed_periods,
                 "drive_loop_skipped_periods": loop.timing.skipped_periods,
                 "drive_loop_late_periods": loop.timing.late_periods,

@@ -175,6 +175,15 @@ class DiscreteController:
     def switch_pending(self) -> bool:
         return self._pending is not None
 
+    def kernel_arguments(self) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                        np.ndarray, np.ndarray, np.ndarray, float, int]:
+        """``(x, a, b, c, d, l_aw, ff, current_limit_a, anti_windup_code)`` of the gains in
+        force, as :func:`~hls_controller.kernel.controller_step_into` takes them; ``x`` is the
+        live state (advanced in place by whoever steps it: the compiled loop)."""
+        g = self._gains
+        return (self._state, g.a, g.b, g.c, g.d, self._l_aw, self._ff, self._limit,
+                self._aw_code)
+
     def set_options(self, options: ControllerOptions) -> None:
         """Change limit, anti-windup or feed-forward; the state is kept.
 
@@ -227,6 +236,19 @@ class DiscreteController:
         u_ff = kernel.friction_feedforward(reference_velocity_m_s, float(error[0]), self._ff)
         self._state = bumpless_state(self._gains, error, command_a - u_ff)
 
+    def apply_pending_switch(self, error: np.ndarray, reference_velocity_m_s: float) -> None:
+        """Install a pending switch for an update with ``error`` (see :meth:`update`); none
+        pending: nothing changes. Bumpless: the new state reproduces :attr:`last_command_a`."""
+        if self._pending is None:
+            return
+        gains, bumpless, l_aw = self._pending
+        self._pending = None
+        self._install(gains, l_aw)
+        if bumpless:
+            self.initialise_for(error, reference_velocity_m_s, self.last_command_a)
+        else:
+            self._state = np.zeros(gains.n_states)
+
     # -- hot path -----------------------------------------------------------------------
     def update(self, error: np.ndarray, reference_velocity_m_s: float = 0.0
                ) -> Tuple[float, float, float]:
@@ -244,14 +266,7 @@ class DiscreteController:
         u_unsat, u_sat, u_ff : float
             Command before/after the limit and its feed-forward part [A].
         """
-        if self._pending is not None:
-            gains, bumpless, l_aw = self._pending
-            self._pending = None
-            self._install(gains, l_aw)
-            if bumpless:
-                self.initialise_for(error, reference_velocity_m_s, self.last_command_a)
-            else:
-                self._state = np.zeros(gains.n_states)
+        self.apply_pending_switch(error, reference_velocity_m_s)
         g = self._gains
         u_unsat, u_sat, u_ff = kernel.controller_step(
             self._state, g.a, g.b, g.c, g.d, self._l_aw, error, self._ff,

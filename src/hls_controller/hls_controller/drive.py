@@ -15,6 +15,15 @@ that loop's hardware interface:
 
 A drive factory is called as ``factory(control_period_s=..., params_file=...)`` and raises
 :class:`DriveError` naming the parameter at fault.
+
+Compiled period
+---------------
+A drive may also offer its read and write as C functions (``compiled_io() ->``
+:class:`~hls_common.compiled_drive_io.CompiledDriveIO`, numba ``cfunc`` over one float64
+state array). The loop then runs whole periods compiled, off the interpreter
+(:mod:`hls_controller.compiled_loop`): no other Python thread can delay them. A drive without it (``compiled_io`` missing or returning None) runs in the
+Python loop. The C functions must do exactly what :meth:`Drive.read` / :meth:`Drive.write`
+do on the same state: the loop switches between the two forms from period to period.
 """
 from __future__ import annotations
 

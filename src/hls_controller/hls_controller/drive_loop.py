@@ -7,9 +7,11 @@ runs :class:`~hls_controller.realtime_loop.RealtimeLoop` in a thread of its own,
 references, parameters, lifecycle, diagnostics). :class:`DriveLoop` is the part between the
 two:
 
-* :meth:`start` / :meth:`stop`: the loop's thread (SCHED_FIFO ``realtime_priority``; Python's
-  thread switch interval set to ``drive.gil_switch_interval_s`` while it runs: a short one
-  shortens the loop's waits for the executor thread's Python code, but lets that thread
+* :meth:`start` / :meth:`stop`: the loop's thread (SCHED_FIFO ``realtime_priority``; the
+  periods compiled off the interpreter with ``drive.compiled`` and a drive that offers it,
+  so that the executor thread's Python cannot delay them; Python's thread switch interval
+  set to ``drive.gil_switch_interval_s`` while it runs, which matters to the Python periods
+  only: a short one shortens their waits for the executor thread, but lets that thread
   switch the loop's thread out in mid-period; Python's 5 ms missed fewer periods);
 * :meth:`publish`: called by an executor timer every ``drive.publish_period_s``; drains the
   ring of periods into one ``hls_interfaces/LoopSamples`` message, every period, so that a
@@ -30,7 +32,7 @@ from hls_common.realtime import set_realtime_priority
 from hls_interfaces.msg import LoopSamples as LoopSamplesMsg
 
 from .drive import Drive
-from .realtime_loop import LoopSamples, LoopTiming, RealtimeLoop
+from .realtime_loop import LoopSamples, LoopTiming, RealtimeLoop, RuntimeLock
 from .runtime import ControllerRuntime
 
 __all__ = ["DriveLoop"]
@@ -47,28 +49,31 @@ class DriveLoop:
     ----------
     drive : Drive
     runtime : ControllerRuntime
-    lock : threading.Lock
-        Taken by the loop around each update and by the node around every change of the
-        runtime (gains, references, options).
+    lock : RuntimeLock
+        Taken by the loop around each update (or compiled block) and by the node around
+        every change of the runtime (gains, references, options).
     publisher
         ``loop_samples`` publisher (rclpy).
     now_msg : callable
         ``() -> builtin_interfaces/Time`` of the node's clock (the stamp of period 0).
     buffer_s, wake_ahead_s, gil_switch_interval_s : float
         ``drive.*`` parameters [s].
+    compiled : bool
+        ``drive.compiled``: periods compiled off the interpreter when the drive offers it.
     realtime_priority : int
         SCHED_FIFO priority of the loop's thread (0: normal scheduling).
     warn : callable
         Logs a warning (a refused priority).
     """
 
-    def __init__(self, drive: Drive, runtime: ControllerRuntime, lock: threading.Lock,
+    def __init__(self, drive: Drive, runtime: ControllerRuntime, lock: RuntimeLock,
                  publisher, now_msg: Callable[[], object], *, buffer_s: float,
                  wake_ahead_s: float, gil_switch_interval_s: float, realtime_priority: int,
-                 warn: Callable[[str], None]) -> None:
+                 warn: Callable[[str], None], compiled: bool = True) -> None:
         self.drive = drive
         self.samples = LoopSamples(max(2, int(round(buffer_s / drive.control_period_s))))
-        self.loop = RealtimeLoop(drive, runtime, self.samples, lock, wake_ahead_s=wake_ahead_s)
+        self.loop = RealtimeLoop(drive, runtime, self.samples, lock, wake_ahead_s=wake_ahead_s,
+                                 compiled=compiled)
         self._publisher = publisher
         self._now_msg = now_msg
         self._switch_interval_s = gil_switch_interval_s
@@ -85,6 +90,17 @@ class DriveLoop:
     @property
     def running(self) -> bool:
         return self._thread is not None and self._thread.is_alive()
+
+    @property
+    def compiled(self) -> bool:
+        """The periods run compiled, off the interpreter (``drive.compiled`` and a drive that
+        offers it)."""
+        return self.loop.compiled_io is not None
+
+    @property
+    def compiled_periods(self) -> int:
+        """Periods run compiled so far (the others of :attr:`timing` ran in Python)."""
+        return self.loop.compiled_periods
 
     @property
     def timing(self) -> LoopTiming:

@@ -22,22 +22,32 @@ A period is *missed* when its command is written after the next period was due
 (``L_k > Ts``), or when the loop wakes so late that the next period is due as well: such a
 period is skipped (no read, no write; the drive holds its current: a simulated drive
 advances through it at :meth:`Drive.read`), and the loop goes on with the newest period due.
+
+Two forms of the same period: in Python (above), or, with ``compiled`` and a drive that
+offers C functions for its read and write, in blocks of periods compiled off the
+interpreter (:mod:`hls_controller.compiled_loop`), so that no other Python thread of the
+process can delay a period. The node changes the runtime through a :class:`RuntimeLock`,
+which ends a block after its current period; the first period after a change that needs
+Python (gains switched, a reference taken from the measurement, a trajectory started) runs
+in Python. Both forms compute the same numbers.
 """
 from __future__ import annotations
 
 import math
 import threading
 import time
-from dataclasses import dataclass
 from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
+from hls_common.compiled_drive_io import READ_OUT_SIZE
 
+from . import compiled_loop as cl
 from . import controller_state as cs
 from .drive import Drive
+from .kernel import FF_SIZE
 from .runtime import ControllerRuntime
 
-__all__ = ["LoopSamples", "LoopTiming", "RealtimeLoop", "SAMPLE_FIELDS"]
+__all__ = ["LoopSamples", "LoopTiming", "RealtimeLoop", "RuntimeLock", "SAMPLE_FIELDS"]
 
 #: Columns of :class:`LoopSamples` and their dtypes: the ``hls_interfaces/LoopSamples`` arrays.
 SAMPLE_FIELDS: Dict[str, type] = {
@@ -71,7 +81,8 @@ class LoopSamples:
     Notes
     -----
     The writer only ever advances :attr:`written` after filling a slot, and the reader only
-    reads slots below it, so the two threads need no lock (the GIL orders the stores).
+    reads slots below it, so the two threads need no lock (the GIL orders the stores; the
+    compiled loop, which runs without it, fences them: :func:`~hls_common.compiled_clock.release_fence`).
     """
 
     def __init__(self, capacity: int) -> None:
@@ -79,9 +90,19 @@ class LoopSamples:
             raise ValueError(f"capacity must be >= 1, got {capacity}")
         self.capacity = int(capacity)
         self.columns = {name: np.zeros(self.capacity, dtype) for name, dtype in SAMPLE_FIELDS.items()}
-        self.written = 0      # periods appended since the start
+        # Periods appended since the start, in an array the compiled loop advances too.
+        self.written_count = np.zeros(1, dtype=np.int64)
         self.taken = 0        # periods handed to the reader
         self.overwritten = 0  # periods lost because the reader was more than `capacity` behind
+
+    @property
+    def written(self) -> int:
+        """Periods appended since the start."""
+        return int(self.written_count[0])
+
+    @written.setter
+    def written(self, value: int) -> None:
+        self.written_count[0] = value
 
     def take(self) -> Dict[str, np.ndarray]:
         """Every period appended since the last take, oldest first: ``{column: (n,) array}``
@@ -109,19 +130,65 @@ class LoopSamples:
         return {name: (column[first:], column[:wrap]) for name, column in self.columns.items()}
 
 
-@dataclass
-class LoopTiming:
-    """Counters of a running loop (read by the node's diagnostics; written by the loop)."""
+def _count(index: int, doc: str) -> property:
+    """An int property over ``self.counts[index]``."""
+    def get(self) -> int:
+        return int(self.counts[index])
 
-    periods: int = 0            # periods run (read, updated, written)
-    skipped_periods: int = 0    # periods not run: the loop woke after the next was due
-    late_periods: int = 0       # periods run whose command came after the next was due
-    max_reaction_latency_ns: int = 0
+    def set_(self, value: int) -> None:
+        self.counts[index] = value
+    return property(get, set_, doc=doc)
+
+
+class LoopTiming:
+    """Counters of a running loop (read by the node's diagnostics; written by the loop).
+
+    Kept in one int64 array, :attr:`counts` (``compiled_loop.T_*``), which the compiled loop
+    advances in place: the node reads them live whichever form runs.
+    """
+
+    def __init__(self) -> None:
+        self.counts = np.zeros(cl.TIMING_SIZE, dtype=np.int64)
+
+    periods = _count(cl.T_PERIODS, "Periods run (read, updated, written).")
+    skipped_periods = _count(cl.T_SKIPPED_PERIODS,
+                             "Periods not run: the loop woke after the next was due.")
+    late_periods = _count(cl.T_LATE_PERIODS,
+                          "Periods run whose command came after the next was due.")
+    max_reaction_latency_ns = _count(cl.T_MAX_REACTION_LATENCY_NS,
+                                     "The largest reaction latency so far [ns].")
 
     @property
     def missed_periods(self) -> int:
         """Skipped plus late periods."""
         return self.skipped_periods + self.late_periods
+
+
+class RuntimeLock:
+    """The lock of a runtime that a compiled loop steps: whoever changes the runtime asks first.
+
+    ``with lock:`` (the node, around every change of the runtime) raises :attr:`requests`,
+    so that a compiled block (which holds :attr:`loop` meanwhile) ends after its current
+    period, then takes the lock; the loop's thread takes :attr:`loop` itself, without asking,
+    and does not start a block while someone asks.
+    """
+
+    def __init__(self) -> None:
+        self.loop = threading.Lock()
+        #: requests[0]: threads waiting for (or holding) the lock through ``with``.
+        self.requests = np.zeros(1, dtype=np.int64)
+        self._count = threading.Lock()
+
+    def __enter__(self) -> "RuntimeLock":
+        with self._count:
+            self.requests[0] += 1
+        self.loop.acquire()
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.loop.release()
+        with self._count:
+            self.requests[0] -= 1
 
 
 class RealtimeLoop:
@@ -133,15 +200,25 @@ class RealtimeLoop:
     runtime : ControllerRuntime
         Stepped under ``lock``; whoever changes its gains or references takes the same lock.
     samples : LoopSamples
-    lock : threading.Lock
+    lock : threading.Lock or RuntimeLock
+        A :class:`RuntimeLock` for ``compiled``.
     wake_ahead_s : float
         Spin (instead of sleeping) for this long before each due time [s], >= 0.
+    compiled : bool
+        Run the periods compiled, off the interpreter (:mod:`hls_controller.compiled_loop`),
+        whenever the drive offers C functions (``compiled_io``) and the runtime allows
+        (gains in force, a reference); the other periods run in Python.
     clock_ns, sleep_s
-        Monotonic clock [ns] and sleep [s] (injectable for tests).
+        Monotonic clock [ns] and sleep [s] of the Python periods (injectable for tests;
+        the compiled ones read CLOCK_MONOTONIC, which :func:`time.monotonic_ns` reads).
     """
 
+    #: The most periods of one compiled block: the loop's thread comes back to Python this
+    #: often at least (to see ``stop``), and ``stop`` takes this long at most [periods].
+    BLOCK_PERIODS = 500
+
     def __init__(self, drive: Drive, runtime: ControllerRuntime, samples: LoopSamples,
-                 lock: threading.Lock, *, wake_ahead_s: float = 0.0,
+                 lock, *, wake_ahead_s: float = 0.0, compiled: bool = False,
                  clock_ns: Callable[[], int] = time.monotonic_ns,
                  sleep_s: Callable[[float], None] = time.sleep) -> None:
         if not (math.isfinite(wake_ahead_s) and wake_ahead_s >= 0.0):
@@ -159,6 +236,38 @@ class RealtimeLoop:
         self.next_period = 0                 # the period a further run() starts with
         self._clock_ns = clock_ns
         self._sleep_s = sleep_s
+        io = getattr(drive, "compiled_io", None)
+        #: The drive's C functions, when the periods run compiled (None: all in Python).
+        self.compiled_io = io() if compiled and io is not None else None
+        if self.compiled_io is not None and not isinstance(lock, RuntimeLock):
+            raise TypeError("a compiled loop needs a RuntimeLock (the node asks it for the runtime)")
+        #: Periods run compiled and in Python (the rest of timing.periods).
+        self.compiled_periods = 0
+        self._ctl = np.zeros(cl.CTL_SIZE)
+        self._counters = np.zeros(cl.RUNTIME_COUNTER_SIZE, dtype=np.int64)
+        self._io = np.zeros(READ_OUT_SIZE)
+        self._row = np.frombuffer(runtime.row, dtype=np.float64)  # the runtime's row, shared
+        self._x_next: Dict[int, np.ndarray] = {}
+        self._columns = tuple(samples.columns[name] for name in SAMPLE_FIELDS)
+        if self.compiled_io is not None:
+            self._load_compiled_block()
+
+    def _load_compiled_block(self) -> None:
+        """One period of :func:`~hls_controller.compiled_loop.run_block` on scratch arrays:
+        numba loads it from its cache (or compiles it, once per machine) here, not in the
+        loop's first block."""
+        io = self.compiled_io
+        scratch = LoopSamples(1)
+        one, square = np.zeros(1), np.zeros((1, 1))
+        period_ns = self.period_ns
+        cl.run_block(io.read, io.write, io.state.copy(), np.zeros(READ_OUT_SIZE), 0, 1,
+                     time.monotonic_ns() - 10 * period_ns, period_ns, 0, 1e-9 * period_ns,
+                     np.zeros(1, np.int64), np.zeros(cl.CTL_SIZE),
+                     np.zeros(cl.RUNTIME_COUNTER_SIZE, np.int64), one.copy(), one.copy(),
+                     square, square, square, square, one, np.zeros(FF_SIZE), 1.0, 0, one.copy(),
+                     one, one, np.zeros(0), self._row.copy(), np.zeros(cl.TIMING_SIZE, np.int64),
+                     tuple(scratch.columns[name] for name in SAMPLE_FIELDS),
+                     scratch.written_count, scratch.capacity)
 
     def run(self, stop: threading.Event, *, max_periods: int = 0, first_period: int = 0,
             start_ns: Optional[int] = None) -> None:
@@ -168,66 +277,103 @@ class RealtimeLoop:
         at ``start_ns + k Ts`` (monotonic clock [ns]); by default ``first_period`` is due one
         period after the call.
         """
-        clock, sleep = self._clock_ns, self._sleep_s
-        period_ns, ahead_ns = self.period_ns, self.wake_ahead_ns
-        period_s = self.drive.control_period_s
-        drive, runtime, lock = self.drive, self.runtime, self.lock
-        samples, timing = self.samples, self.timing
-        columns = samples.columns
-        capacity = samples.capacity
-        (c_period, c_pos, c_vel, c_ref, c_ref_vel, c_unsat, c_cmd, c_ff, c_true_pos, c_true_vel,
-         c_read, c_reaction, c_revision) = (columns[name] for name in SAMPLE_FIELDS)
-        row = runtime.row
-        start = clock() + period_ns - first_period * period_ns if start_ns is None else start_ns
+        start = (self._clock_ns() + self.period_ns - first_period * self.period_ns
+                 if start_ns is None else start_ns)
         self.start_ns = start
         k = first_period
         run = 0
         while not stop.is_set() and (max_periods == 0 or run < max_periods):
-            due = start + k * period_ns
-            now = clock()
-            if now >= due + period_ns:
-                # Woke after the next period was due too: skip to the newest one due.
-                newest = (now - start) // period_ns
-                timing.skipped_periods += newest - k
-                k = newest
-                due = start + k * period_ns
-            else:
-                remaining = due - now - ahead_ns
-                if remaining > 0:
-                    sleep(remaining * 1e-9)
-                while clock() < due:
-                    pass
-            t_read = clock()
-            position, velocity = drive.read(k)
-            # At t_k, the instant of the measurement (as the lockstep graph's true_state and
-            # the offline loop record it); after the write it would be t_k+1's.
-            true_position, true_velocity = drive.true_state()
-            with lock:
-                command = runtime.step(k * period_s, position, velocity)
-            drive.write(command)
-            t_written = clock()
-            reaction = t_written - due
-            if reaction > period_ns:
-                timing.late_periods += 1
-            if reaction > timing.max_reaction_latency_ns:
-                timing.max_reaction_latency_ns = reaction
-            slot = samples.written % capacity
-            c_period[slot] = k
-            c_pos[slot] = position
-            c_vel[slot] = velocity
-            c_ref[slot] = row[cs.REFERENCE_M]
-            c_ref_vel[slot] = row[cs.REFERENCE_VELOCITY_M_S]
-            c_unsat[slot] = row[cs.COMMAND_UNSATURATED_A]
-            c_cmd[slot] = command
-            c_ff[slot] = row[cs.FEEDFORWARD_A]
-            c_true_pos[slot] = true_position
-            c_true_vel[slot] = true_velocity
-            c_read[slot] = min(t_read - due, _LATENCY_CAP_NS)
-            c_reaction[slot] = min(reaction, _LATENCY_CAP_NS)
-            c_revision[slot] = int(row[cs.DESIGN_REVISION])
-            samples.written += 1
-            timing.periods += 1
-            run += 1
-            k += 1
+            ran = 0
+            if self.compiled_io is not None:
+                k, ran = self._compiled_block(k, start, self.BLOCK_PERIODS if max_periods == 0
+                                              else min(self.BLOCK_PERIODS, max_periods - run))
+            if ran == 0:
+                k = self._python_period(k, start)
+                ran = 1
+            run += ran
         self.next_period = k
 
+    def _compiled_block(self, k: int, start: int, most: int) -> Tuple[int, int]:
+        """Periods from ``k`` compiled, unless the runtime needs a Python period or someone
+        asks for it; ``(next period, periods run)`` (0 run: none was)."""
+        lock = self.lock
+        if lock.requests[0] > 0:
+            return k, 0  # let the one who asks go first
+        io = self.compiled_io
+        with lock.loop:
+            ctl = self._ctl
+            arguments = self.runtime.export_block(ctl)
+            if arguments is None:
+                return k, 0
+            x, a, b, c, d, l_aw, ff, limit, anti_windup, error, times, positions, velocities = arguments
+            x_next = self._x_next.get(x.shape[0])
+            if x_next is None:
+                x_next = self._x_next[x.shape[0]] = np.empty(x.shape[0])
+            counters = self._counters
+            counters[:] = 0
+            samples = self.samples
+            before = self.timing.periods
+            k = cl.run_block(io.read, io.write, io.state, self._io, k, min(most, io.prepare()), start,
+                             self.period_ns, self.wake_ahead_ns, self.drive.control_period_s,
+                             lock.requests, ctl, counters, x, x_next, a, b, c, d, l_aw, ff, limit,
+                             anti_windup, error, times, positions, velocities, self._row,
+                             self.timing.counts, self._columns, samples.written_count, samples.capacity)
+            self.runtime.import_block(ctl, counters)
+        ran = self.timing.periods - before
+        self.compiled_periods += ran
+        return k, ran
+
+    def _python_period(self, k: int, start: int) -> int:
+        """Period ``k`` (or the newest one due) in Python; the next period."""
+        clock = self._clock_ns
+        period_ns = self.period_ns
+        drive, runtime, samples, timing = self.drive, self.runtime, self.samples, self.timing
+        lock = self.lock.loop if isinstance(self.lock, RuntimeLock) else self.lock
+        due = start + k * period_ns
+        now = clock()
+        if now >= due + period_ns:
+            # Woke after the next period was due too: skip to the newest one due.
+            newest = (now - start) // period_ns
+            timing.skipped_periods += newest - k
+            k = newest
+            due = start + k * period_ns
+        else:
+            remaining = due - now - self.wake_ahead_ns
+            if remaining > 0:
+                self._sleep_s(remaining * 1e-9)
+            while clock() < due:
+                pass
+        t_read = clock()
+        position, velocity = drive.read(k)
+        # At t_k, the instant of the measurement (as the lockstep graph's true_state and
+        # the offline loop record it); after the write it would be t_k+1's.
+        true_position, true_velocity = drive.true_state()
+        with lock:
+            command = runtime.step(k * drive.control_period_s, position, velocity)
+        drive.write(command)
+        t_written = clock()
+        reaction = t_written - due
+        if reaction > period_ns:
+            timing.late_periods += 1
+        if reaction > timing.max_reaction_latency_ns:
+            timing.max_reaction_latency_ns = reaction
+        row = runtime.row
+        (c_period, c_pos, c_vel, c_ref, c_ref_vel, c_unsat, c_cmd, c_ff, c_true_pos, c_true_vel,
+         c_read, c_reaction, c_revision) = self._columns
+        slot = samples.written % samples.capacity
+        c_period[slot] = k
+        c_pos[slot] = position
+        c_vel[slot] = velocity
+        c_ref[slot] = row[cs.REFERENCE_M]
+        c_ref_vel[slot] = row[cs.REFERENCE_VELOCITY_M_S]
+        c_unsat[slot] = row[cs.COMMAND_UNSATURATED_A]
+        c_cmd[slot] = command
+        c_ff[slot] = row[cs.FEEDFORWARD_A]
+        c_true_pos[slot] = true_position
+        c_true_vel[slot] = true_velocity
+        c_read[slot] = min(t_read - due, _LATENCY_CAP_NS)
+        c_reaction[slot] = min(reaction, _LATENCY_CAP_NS)
+        c_revision[slot] = int(row[cs.DESIGN_REVISION])
+        samples.written += 1
+        timing.periods += 1
+        return k + 1

@@ -15,14 +15,30 @@ from typing import Optional
 
 import numpy as np
 
+from . import compiled_loop as cl
 from . import controller_state as cs
 from .discrete_controller import ControllerOptions, DiscreteController
 from .errors import ControllerConfigError
 from .gains import ControllerGains, check_sample_time
-from .trajectory import ReferenceTrajectory, TrajectoryCursor
+from .kernel import FF_SIZE
+from .trajectory import ReferenceTrajectory, TrajectoryCursor, evaluate_trajectory
 from .validation import as_bool, finite_float, positive_float
 
 __all__ = ["ControllerRuntime", "RuntimeCounters"]
+
+_NO_TRAJECTORY = np.zeros(0)
+
+
+def _load_kernels() -> None:
+    """Call the compiled functions :meth:`ControllerRuntime.step` uses once, on scratch
+    arrays: numba loads them from its cache (~0.1 s) at the first call, better here than in
+    the first update."""
+    one, square = np.zeros(1), np.zeros((1, 1))
+    cl.runtime_update(np.zeros(len(cs.FIELDS)), 0.0, 0.0, 0.0, 0.0, 0.0, math.nan, 0.0, 0.0,
+                      one.copy(), one.copy(), square, square, square, square, one,
+                      np.zeros(FF_SIZE), 1.0, 0, one.copy())
+    cl.controller_inputs(np.zeros(4), 0.0, 0.0, 0.0, 0.0, 0.0)
+    evaluate_trajectory(one, one, _NO_TRAJECTORY, -1, 0.0)
 
 
 @dataclass
@@ -86,8 +102,12 @@ class ControllerRuntime:
         # r0 of a two-degree-of-freedom controller (INPUT_LAYOUTS): None until its first update.
         self._reference_origin: Optional[float] = None
         self.counters = RuntimeCounters()
-        # array.array so the node can hand it to Float64MultiArray.data without a copy.
+        # array.array so the node can hand it to Float64MultiArray.data without a copy; the
+        # compiled update fills it through a NumPy view of the same memory.
         self.row = array.array("d", bytes(8 * len(cs.FIELDS)))
+        self._row_view = np.frombuffer(self.row, dtype=np.float64)
+        self._x_next: dict = {}
+        _load_kernels()
         self.holding = False
         self._reference: Optional[float] = None
         self._reference_velocity = 0.0
@@ -255,6 +275,70 @@ class ControllerRuntime:
             self._controller.last_command_a = command_a
             self._controller.switch_gains(self._controller.latest_gains, bumpless=True)
 
+    # -- the compiled period (hls_controller.compiled_loop) ---------------------------------
+    def export_block(self, ctl: np.ndarray) -> Optional[tuple]:
+        """The arguments of a compiled block of :meth:`step` s, or None if the next update
+        must run here (no gains, a gain switch pending, no reference yet, a trajectory not
+        yet started, a 2-DOF controller's r0 not yet taken).
+
+        Fills ``ctl`` (shape ``(compiled_loop.CTL_SIZE,)``) with the scalars the block
+        reads; returns ``(x, a, b, c, d, l_aw, ff, current_limit_a, anti_windup_code, error,
+        times, positions, velocities)``, ``x`` the controller's live state. Until
+        :meth:`import_block`, nothing else may touch the runtime (the loop holds its lock).
+        """
+        controller = self._controller
+        if controller is None or controller.switch_pending:
+            return None
+        cursor = self._cursor
+        if cursor is None:
+            if self._reference is None:
+                return None
+        elif self._trajectory_start is None:
+            return None
+        m = controller.n_inputs
+        if m == 4 and self._reference_origin is None:
+            return None
+        ctl[cl.C_REFERENCE_M] = self._reference
+        ctl[cl.C_REFERENCE_VELOCITY_M_S] = self._reference_velocity
+        ctl[cl.C_LAST_COMMAND_A] = self._last_command
+        ctl[cl.C_REFERENCE_ORIGIN_M] = self._origin()
+        ctl[cl.C_FOLLOW_TRAJECTORY] = 0.0 if cursor is None else 1.0
+        ctl[cl.C_USE_REFERENCE_VELOCITY] = 1.0 if self.use_reference_velocity else 0.0
+        ctl[cl.C_DESIGN_REVISION] = float(controller.gains.revision)
+        if cursor is None:
+            times = positions = velocities = _NO_TRAJECTORY
+        else:
+            ctl[cl.C_TRAJECTORY_START_S] = self._trajectory_start
+            ctl[cl.C_TRAJECTORY_INDEX] = cursor.index
+            times, positions, velocities = cursor.arrays()
+        return controller.kernel_arguments() + (self._inputs[m], times, positions, velocities)
+
+    def import_block(self, ctl: np.ndarray, counters: np.ndarray) -> None:
+        """Take back what a compiled block changed: the reference in use, the last command,
+        the trajectory's segment (from ``ctl``), and ``counters`` (``compiled_loop.U_*``, the
+        block's updates, saturated updates and measurement faults) added to :attr:`counters`."""
+        self._reference = float(ctl[cl.C_REFERENCE_M])
+        self._reference_velocity = float(ctl[cl.C_REFERENCE_VELOCITY_M_S])
+        self._last_command = float(ctl[cl.C_LAST_COMMAND_A])
+        self._controller.last_command_a = self._last_command
+        if self._cursor is not None:
+            self._cursor.index = int(ctl[cl.C_TRAJECTORY_INDEX])
+        tally = self.counters
+        tally.updates += int(counters[cl.U_UPDATES])
+        tally.saturated_updates += int(counters[cl.U_SATURATED_UPDATES])
+        tally.measurement_faults += int(counters[cl.U_MEASUREMENT_FAULTS])
+
+    def _origin(self) -> float:
+        """r0 of a two-degree-of-freedom controller [m] (NaN until taken; unused otherwise)."""
+        return math.nan if self._reference_origin is None else self._reference_origin
+
+    def _scratch_state(self, x: np.ndarray) -> np.ndarray:
+        """A scratch next state of ``x``'s shape, reused (the kernel allocates nothing)."""
+        scratch = self._x_next.get(x.shape[0])
+        if scratch is None:
+            scratch = self._x_next[x.shape[0]] = np.empty(x.shape[0])
+        return scratch
+
     # -- hot path -----------------------------------------------------------------------
     def step(self, stamp_s: float, position_m: float, velocity_m_s: float) -> float:
         """One update for one measurement; fills :attr:`row` and returns the command [A].
@@ -278,44 +362,44 @@ class ControllerRuntime:
             self._reference = min(max(position_m, self.travel_min_m), self.travel_max_m)
         r = self._reference if self._reference is not None else math.nan
         rv = self._reference_velocity
-        e_pos = r - position_m
-        e_vel = rv - velocity_m_s
-        row[cs.STAMP_S] = stamp_s
-        row[cs.REFERENCE_M] = r
-        row[cs.REFERENCE_VELOCITY_M_S] = rv
-        row[cs.POSITION_ERROR_M] = e_pos
-        row[cs.VELOCITY_ERROR_M_S] = e_vel
         controller = self._controller
         if controller is None:
             counters.no_gains_updates += 1
-            u_unsat = u_sat = u_ff = 0.0
-            revision = -1.0
+            row[cs.STAMP_S] = stamp_s
+            row[cs.REFERENCE_M] = r
+            row[cs.REFERENCE_VELOCITY_M_S] = rv
+            row[cs.POSITION_ERROR_M] = r - position_m
+            row[cs.VELOCITY_ERROR_M_S] = rv - velocity_m_s
+            row[cs.COMMAND_UNSATURATED_A] = row[cs.COMMAND_A] = row[cs.FEEDFORWARD_A] = 0.0
+            row[cs.SATURATED] = 0.0
+            row[cs.DESIGN_REVISION] = -1.0
+            u_sat = 0.0
         else:
-            revision = float(controller.gains.revision)
             m = controller.n_inputs
-            if not (math.isfinite(e_pos) and (math.isfinite(e_vel) or m == 1)):
+            inputs = self._inputs[m]
+            if ((controller.switch_pending or (m == 4 and self._reference_origin is None))
+                    and math.isfinite(r - position_m)
+                    and (math.isfinite(rv - velocity_m_s) or m == 1)):
+                # What an update needs before it runs, once (and only if it runs: a
+                # measurement fault holds the command): r0 of a two-degree-of-freedom
+                # controller, and a gain switch made bumpless for this update's inputs.
+                if m == 4 and self._reference_origin is None:
+                    self._reference_origin = r
+                if controller.switch_pending:
+                    cl.controller_inputs(inputs, r - position_m, rv - velocity_m_s, r,
+                                         self._origin(), rv)
+                    controller.apply_pending_switch(inputs, rv)
+            x, a, b, c, d, l_aw, ff, limit, anti_windup = controller.kernel_arguments()
+            u_sat, saturated, fault = cl.runtime_update(
+                self._row_view, stamp_s, r, rv, position_m, velocity_m_s,
+                math.nan if self._reference_origin is None else self._reference_origin,
+                self._last_command, float(controller.gains.revision), x, self._scratch_state(x),
+                a, b, c, d, l_aw, ff, limit, anti_windup, inputs)
+            if fault:
                 counters.measurement_faults += 1
-                u_sat = self._last_command
-                u_unsat, u_ff = u_sat, 0.0
             else:
-                inputs = self._inputs[m]
-                inputs[0] = e_pos
-                if m > 1:
-                    inputs[1] = e_vel
-                if m == 4:
-                    if self._reference_origin is None:
-                        self._reference_origin = r
-                    inputs[2] = r - self._reference_origin
-                    inputs[3] = rv
-                u_unsat, u_sat, u_ff = controller.update(inputs, rv)
-                revision = float(controller.gains.revision)
-        saturated = u_sat != u_unsat
-        if saturated:
-            counters.saturated_updates += 1
-        row[cs.COMMAND_UNSATURATED_A] = u_unsat
-        row[cs.COMMAND_A] = u_sat
-        row[cs.SATURATED] = 1.0 if saturated else 0.0
-        row[cs.FEEDFORWARD_A] = u_ff
-        row[cs.DESIGN_REVISION] = revision
+                controller.last_command_a = u_sat
+            if saturated:
+                counters.saturated_updates += 1
         self._last_command = u_sat
         return u_sat

@@ -19,20 +19,22 @@ arrival for a zero start stamp):
 
 :class:`TrajectoryCursor` keeps the index of the current segment, so a monotone sequence
 of stamps costs O(1) amortised per evaluation (a stamp going backwards, e.g. after a
-simulator reset, costs one bisection).
+simulator reset, scans from the first point). :func:`evaluate_trajectory` is the compiled
+evaluation the cursor and the drive loop's compiled periods share.
 """
 from __future__ import annotations
 
-import bisect
 import math
 from dataclasses import dataclass
 from typing import Optional, Sequence, Tuple
 
+import numba
+import numpy as np
 from hls_common.topics import JOINT_NAME
 
 from .errors import ControllerError
 
-__all__ = ["TrajectoryError", "ReferenceTrajectory", "TrajectoryCursor"]
+__all__ = ["TrajectoryError", "ReferenceTrajectory", "TrajectoryCursor", "evaluate_trajectory"]
 
 class TrajectoryError(ControllerError):
     """A reference trajectory that cannot be followed (the message names the offending value)."""
@@ -162,46 +164,76 @@ class TrajectoryCursor:
     trajectory : ReferenceTrajectory
     """
 
-    __slots__ = ("trajectory", "_times", "_positions", "_velocities", "_last", "_index")
+    __slots__ = ("trajectory", "_index", "_arrays")
 
     def __init__(self, trajectory: ReferenceTrajectory) -> None:
         self.trajectory = trajectory
-        # Plain lists: indexing them is several times cheaper than NumPy scalars.
-        self._times = list(trajectory.times_s)
-        self._positions = list(trajectory.positions_m)
-        self._velocities = (None if trajectory.velocities_m_s is None
-                            else list(trajectory.velocities_m_s))
-        self._last = len(self._times) - 1
         # Index of the last point with time <= τ (-1: before the first point).
         self._index = -1
+        self._arrays = (np.array(trajectory.times_s, dtype=np.float64),
+                        np.array(trajectory.positions_m, dtype=np.float64),
+                        np.array(trajectory.velocities_m_s or (), dtype=np.float64))
+
+    @property
+    def index(self) -> int:
+        """The segment in use: the last point with time <= the last τ (-1: before the first)."""
+        return self._index
+
+    @index.setter
+    def index(self, value: int) -> None:
+        self._index = int(value)
+
+    def arrays(self) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(times_s, positions_m, velocities_m_s)`` as float64 arrays, shape (n,) each
+        (velocities shape (0,) when the trajectory has none): what
+        :func:`evaluate_trajectory` takes."""
+        return self._arrays
 
     def evaluate(self, tau_s: float) -> Tuple[float, float]:
         """(r [m], r_vel [m/s]) at ``tau_s`` [s] from the trajectory's start."""
-        times = self._times
-        last = self._last
-        i = self._index
-        if i >= 0 and tau_s < times[i]:
-            # Time went backwards: start over from the right segment.
-            i = bisect.bisect_right(times, tau_s) - 1
-        else:
-            while i < last and times[i + 1] <= tau_s:
-                i += 1
-        self._index = i
-        positions = self._positions
-        if i < 0:
-            return positions[0], 0.0
-        velocities = self._velocities
-        if i == last:
-            if tau_s == times[i] and velocities is not None:
-                return positions[i], velocities[i]
-            return positions[i], 0.0
-        t0 = times[i]
-        p0 = positions[i]
-        span = times[i + 1] - t0
-        slope = (positions[i + 1] - p0) / span
-        elapsed = tau_s - t0
-        position = p0 + slope * elapsed
-        if velocities is None:
-            return position, slope
-        v0 = velocities[i]
-        return position, v0 + (velocities[i + 1] - v0) * (elapsed / span)
+        times, positions, velocities = self.arrays()
+        position, velocity, self._index = evaluate_trajectory(times, positions, velocities,
+                                                              self._index, tau_s)
+        return position, velocity
+
+
+@numba.njit(cache=True, nogil=True)
+def evaluate_trajectory(times, positions, velocities, index, tau_s):
+    """``(r [m], r_vel [m/s], index)`` of a trajectory at ``tau_s`` [s] from its start
+    (module docstring), for the cursor and the compiled loop alike.
+
+    Parameters
+    ----------
+    times, positions : ndarray, shape (n,)
+        Point times [s] (non-decreasing) and positions [m].
+    velocities : ndarray, shape (n,) or (0,)
+        Point velocities [m/s]; none: the segment slope is the velocity.
+    index : int
+        The segment of the previous evaluation: the last point with time <= the previous
+        τ (-1 before the first point). A monotone sequence of τ costs O(1) amortised.
+    tau_s : float
+        Time from the start [s].
+    """
+    last = times.shape[0] - 1
+    i = index
+    if i >= 0 and tau_s < times[i]:
+        i = -1  # time went backwards: the scan below finds the last point with time <= τ
+    while i < last and times[i + 1] <= tau_s:
+        i += 1
+    if i < 0:
+        return positions[0], 0.0, i
+    has_velocities = velocities.shape[0] > 0
+    if i == last:
+        if tau_s == times[i] and has_velocities:
+            return positions[i], velocities[i], i
+        return positions[i], 0.0, i
+    t0 = times[i]
+    p0 = positions[i]
+    span = times[i + 1] - t0
+    slope = (positions[i + 1] - p0) / span
+    elapsed = tau_s - t0
+    position = p0 + slope * elapsed
+    if not has_velocities:
+        return position, slope, i
+    v0 = velocities[i]
+    return position, v0 + (velocities[i + 1] - v0) * (elapsed / span), i
