@@ -61,14 +61,19 @@ def write_params(path: Path, node_name: str, flat: Mapping[str, Any]) -> Path:
     return path
 
 
+# The nodes run their default executor (events). rclpy's single-threaded executor costs
+# about 0.8 ms of Python per wake-up on a slow host of this kind: at 2 ms the simulator and
+# the controller, both SCHED_FIFO, then took both cores (2026-12-23: the simulator alone
+# 90 % CPU against 20 % with events), the recorder and the probe starved, and the fault
+# tests failed on that host with the code of the day before as well.
 def sim_params(**overrides: Any) -> Dict[str, Any]:
     return {"mode": "realtime", "control_period_s": PERIOD_S, "substeps": SUBSTEPS,
-            "diagnostics_period_s": 0.2, "executor": "single_threaded", **overrides}
+            "diagnostics_period_s": 0.2, "executor": "events", **overrides}
 
 
 def controller_params(design_file: Optional[Path], **overrides: Any) -> Dict[str, Any]:
     base: Dict[str, Any] = {"watchdog_timeout_s": WATCHDOG_TIMEOUT_S,
-                            "diagnostics_period_s": 0.2, "executor": "single_threaded",
+                            "diagnostics_period_s": 0.2, "executor": "events",
                             "current_limit_a": CURRENT_LIMIT_A, "control_period_s": PERIOD_S}
     if design_file is not None:
         base.update(gains_source="design_json", design_json_path=str(design_file))
