@@ -162,9 +162,10 @@ def test_a_drive_without_c_functions_runs_in_python_and_a_plain_lock_is_refused(
 
 @pytest.mark.serial
 def test_whoever_changes_the_runtime_waits_about_a_period_not_a_block():
-    """A compiled block holds the runtime for up to BLOCK_PERIODS (50 ms at 10 kHz); one who
+    """A compiled block holds the runtime for up to BLOCK_PERIODS (1 s at 10 kHz); one who
     asks for it gets it after the period in which it asked; the change applies from the next
-    period, and the loop goes on compiled. The counters are live meanwhile."""
+    period, and the loop goes on compiled. The counters are live meanwhile, and a stop
+    request ends the block at once."""
     drive = load_drive("simulated", control_period_s=SAMPLE_TIME_S)
     runtime = _runtime()
     samples = LoopSamples(100_000)
@@ -188,14 +189,14 @@ def test_whoever_changes_the_runtime_waits_about_a_period_not_a_block():
             time.sleep(0.03)
     finally:
         stop.set()
+        loop.request_stop()  # as DriveLoop.stop: the block ends after its period
         joined = time.perf_counter()
         thread.join(5.0)
         join_s = time.perf_counter() - joined
-    assert not thread.is_alive() and join_s < 0.5
+    assert not thread.is_alive() and join_s < 0.1
     reference = samples.columns["reference_m"]
     bounds = changes + [samples.written]
     for i in range(10):
         assert np.all(reference[bounds[i]:bounds[i + 1]] == R0_M + (i + 1) * 1e-5)
-    block_s = RealtimeLoop.BLOCK_PERIODS * SAMPLE_TIME_S
-    assert float(np.median(waits)) < block_s / 5, waits
+    assert float(np.median(waits)) < 0.01, waits  # a period or a few, not a block (1 s)
     assert loop.compiled_periods > 0.9 * loop.timing.periods

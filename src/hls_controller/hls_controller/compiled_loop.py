@@ -127,7 +127,7 @@ def runtime_update(row, stamp_s, r, rv, position, velocity, origin, last_command
 
 @numba.njit(cache=True, nogil=True)
 def run_block(read, write, drive_state, io, first_period, max_periods, start_ns, period_ns,
-              wake_ahead_ns, period_s, requests, ctl, counters, x, x_next, a, b, c, d, l_aw, ff,
+              wake_ahead_ns, period_s, requests, stop, ctl, counters, x, x_next, a, b, c, d, l_aw, ff,
               current_limit_a, anti_windup, error, times, positions, velocities, row, timing,
               columns, written, capacity):
     """Run periods from ``first_period`` until a request comes or ``max_periods`` ran.
@@ -148,6 +148,8 @@ def run_block(read, write, drive_state, io, first_period, max_periods, start_ns,
         ``Ts`` [s]: period ``k``'s stamp is ``k * period_s``, as in the Python loop.
     requests : ndarray, shape (1,), int64
         ``requests[0] > 0``: someone waits for the runtime; the block ends.
+    stop : ndarray, shape (1,), int64
+        ``stop[0] != 0``: the loop is to stop; the block ends.
     ctl : ndarray, shape (CTL_SIZE,)
         The runtime's scalars (``C_*``), read and written.
     counters : ndarray, shape (RUNTIME_COUNTER_SIZE,), int64
@@ -252,7 +254,7 @@ def run_block(read, write, drive_state, io, first_period, max_periods, start_ns,
         timing[T_PERIODS] += 1
         run += 1
         k += 1
-        if requests[0] > 0:
+        if requests[0] > 0 or stop[0] != 0:
             break
     ctl[C_REFERENCE_M] = r
     ctl[C_REFERENCE_VELOCITY_M_S] = rv

@@ -118,6 +118,7 @@ class DriveLoop:
         if self.running:
             return
         self._stop.clear()
+        self.loop.allow_run()
         self._saved_switch_interval = sys.getswitchinterval()
         sys.setswitchinterval(self._switch_interval_s)
         self._thread = threading.Thread(target=self._run, name="drive_loop", daemon=True)
@@ -151,6 +152,7 @@ class DriveLoop:
         thread = self._thread
         if thread is not None:
             self._stop.set()
+            self.loop.request_stop()  # a compiled block ends after its current period
             thread.join()
             self._thread = None
         if self._saved_switch_interval is not None:

@@ -213,9 +213,12 @@ class RealtimeLoop:
         the compiled ones read CLOCK_MONOTONIC, which :func:`time.monotonic_ns` reads).
     """
 
-    #: The most periods of one compiled block: the loop's thread comes back to Python this
-    #: often at least (to see ``stop``), and ``stop`` takes this long at most [periods].
-    BLOCK_PERIODS = 500
+    #: The most periods of one compiled block [periods]: the loop's thread comes back to
+    #: Python this often at least. Each return costs 1-2 periods at 10 kHz (the dispatch of
+    #: the next block): 500 missed 0.47 % of the periods in 60 s on 2026-12-23's host, so a
+    #: block ends on a request or :meth:`request_stop` instead, and this bounds only how
+    #: long a ``stop`` event alone takes to be seen.
+    BLOCK_PERIODS = 10_000
 
     def __init__(self, drive: Drive, runtime: ControllerRuntime, samples: LoopSamples,
                  lock, *, wake_ahead_s: float = 0.0, compiled: bool = False,
@@ -248,6 +251,8 @@ class RealtimeLoop:
         self._io = np.zeros(READ_OUT_SIZE)
         self._row = np.frombuffer(runtime.row, dtype=np.float64)  # the runtime's row, shared
         self._x_next: Dict[int, np.ndarray] = {}
+        #: stop_flag[0] != 0 ends a compiled block at once (:meth:`request_stop`).
+        self.stop_flag = np.zeros(1, dtype=np.int64)
         self._columns = tuple(samples.columns[name] for name in SAMPLE_FIELDS)
         if self.compiled_io is not None:
             self._load_compiled_block()
@@ -262,12 +267,21 @@ class RealtimeLoop:
         period_ns = self.period_ns
         cl.run_block(io.read, io.write, io.state.copy(), np.zeros(READ_OUT_SIZE), 0, 1,
                      time.monotonic_ns() - 10 * period_ns, period_ns, 0, 1e-9 * period_ns,
-                     np.zeros(1, np.int64), np.zeros(cl.CTL_SIZE),
+                     np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros(cl.CTL_SIZE),
                      np.zeros(cl.RUNTIME_COUNTER_SIZE, np.int64), one.copy(), one.copy(),
                      square, square, square, square, one, np.zeros(FF_SIZE), 1.0, 0, one.copy(),
                      one, one, np.zeros(0), self._row.copy(), np.zeros(cl.TIMING_SIZE, np.int64),
                      tuple(scratch.columns[name] for name in SAMPLE_FIELDS),
                      scratch.written_count, scratch.capacity)
+
+    def request_stop(self) -> None:
+        """End a compiled block after its current period (set ``stop`` too: :meth:`run`
+        returns once it sees it). :meth:`allow_run` undoes it for a later run."""
+        self.stop_flag[0] = 1
+
+    def allow_run(self) -> None:
+        """Clear :meth:`request_stop` (before the thread of a new :meth:`run` starts)."""
+        self.stop_flag[0] = 0
 
     def run(self, stop: threading.Event, *, max_periods: int = 0, first_period: int = 0,
             start_ns: Optional[int] = None) -> None:
@@ -282,7 +296,8 @@ class RealtimeLoop:
         self.start_ns = start
         k = first_period
         run = 0
-        while not stop.is_set() and (max_periods == 0 or run < max_periods):
+        while (not stop.is_set() and self.stop_flag[0] == 0
+               and (max_periods == 0 or run < max_periods)):
             ran = 0
             if self.compiled_io is not None:
                 k, ran = self._compiled_block(k, start, self.BLOCK_PERIODS if max_periods == 0
@@ -313,11 +328,12 @@ class RealtimeLoop:
             counters[:] = 0
             samples = self.samples
             before = self.timing.periods
-            k = cl.run_block(io.read, io.write, io.state, self._io, k, min(most, io.prepare()), start,
-                             self.period_ns, self.wake_ahead_ns, self.drive.control_period_s,
-                             lock.requests, ctl, counters, x, x_next, a, b, c, d, l_aw, ff, limit,
-                             anti_windup, error, times, positions, velocities, self._row,
-                             self.timing.counts, self._columns, samples.written_count, samples.capacity)
+            k = cl.run_block(io.read, io.write, io.state, self._io, k, min(most, io.prepare()),
+                             start, self.period_ns, self.wake_ahead_ns,
+                             self.drive.control_period_s, lock.requests, self.stop_flag, ctl,
+                             counters, x, x_next, a, b, c, d, l_aw, ff, limit, anti_windup, error,
+                             times, positions, velocities, self._row, self.timing.counts,
+                             self._columns, samples.written_count, samples.capacity)
             self.runtime.import_block(ctl, counters)
         ran = self.timing.periods - before
         self.compiled_periods += ran
