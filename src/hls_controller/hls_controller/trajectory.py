@@ -19,7 +19,7 @@ arrival for a zero start stamp):
 
 :class:`TrajectoryCursor` keeps the index of the current segment, so a monotone sequence
 of stamps costs O(1) amortised per evaluation (a stamp going backwards, e.g. after a
-simulator reset, scans from the first point). :func:`evaluate_trajectory` is the compiled
+simulator reset, costs one bisection). :func:`evaluate_trajectory` is the compiled
 evaluation the cursor and the drive loop's compiled periods share.
 """
 from __future__ import annotations
@@ -217,9 +217,11 @@ def evaluate_trajectory(times, positions, velocities, index, tau_s):
     last = times.shape[0] - 1
     i = index
     if i >= 0 and tau_s < times[i]:
-        i = -1  # time went backwards: the scan below finds the last point with time <= τ
-    while i < last and times[i + 1] <= tau_s:
-        i += 1
+        # Time went backwards: start over from the right segment (one bisection).
+        i = np.searchsorted(times, tau_s, side="right") - 1
+    else:
+        while i < last and times[i + 1] <= tau_s:
+            i += 1
     if i < 0:
         return positions[0], 0.0, i
     has_velocities = velocities.shape[0] > 0
