@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib
 import signal
 import subprocess
+import sys
 import time
 from importlib.metadata import entry_points
 
@@ -52,16 +53,28 @@ def test_every_node_executable_goes_through_run_main_of_to_its_node_modules_main
         assert callable(importlib.import_module(module).main), module
 
 
+def _import_s(module: str) -> float:
+    """Wall time [s] of a fresh interpreter that imports ``module`` and exits."""
+    started = time.perf_counter()
+    subprocess.run([sys.executable, "-c", f"import {module}"], check=True)
+    return time.perf_counter() - started
+
+
 @pytest.mark.ros
 def test_the_design_node_stopped_while_it_imports_exits_130_without_a_traceback():
-    """SIGINT 0.3 s after the start: the design node imports python-control and SciPy for
-    1-3 s, so the signal lands in its imports (it printed a traceback there before)."""
+    """SIGINT while the design node imports its module (python-control, SciPy: 1-3 s; it
+    printed a traceback there before): after the console script's own imports (the entry
+    point's module), before the node's, timed on this machine (a fixed 0.3 s came before the
+    entry point's imports on a slow host)."""
     from hls_bringup.ros2run import resolve_executable
 
+    entry_point_s = _import_s("hls_design.executables")
+    node_module_s = _import_s("hls_design.design_node")
+    assert node_module_s > entry_point_s + 0.2, (entry_point_s, node_module_s)
     node = subprocess.Popen([str(resolve_executable("hls_design", "design_node"))],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        time.sleep(0.3)
+        time.sleep((entry_point_s + node_module_s) / 2)
         node.send_signal(signal.SIGINT)
         output, _ = node.communicate(timeout=60)
     finally:
