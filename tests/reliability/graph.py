@@ -162,9 +162,13 @@ class Probe:
             self.executor.spin_once(timeout_sec=0.005)
         return bool(predicate())
 
-    def publish_reference(self, value_m: float) -> None:
+    def publish_reference(self, value_m: float, timeout: float = 10.0) -> None:
+        """Publish one position reference once the controller's subscription is matched (a
+        reference sent before that is lost: the topic is volatile)."""
         from std_msgs.msg import Float64
 
+        matched = self.spin_until(lambda: self.reference_pub.get_subscription_count() > 0, timeout)
+        assert matched, f"no subscriber matched the reference within {timeout} s"
         self.reference_pub.publish(Float64(data=float(value_m)))
 
     def latest_status(self, prefix: str, since: float = -math.inf):
