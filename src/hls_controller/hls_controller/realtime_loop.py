@@ -249,8 +249,6 @@ class RealtimeLoop:
         self._ctl = np.zeros(cl.CTL_SIZE)
         self._counters = np.zeros(cl.RUNTIME_COUNTER_SIZE, dtype=np.int64)
         self._io = np.zeros(READ_OUT_SIZE)
-        self._row = np.frombuffer(runtime.row, dtype=np.float64)  # the runtime's row, shared
-        self._x_next: Dict[int, np.ndarray] = {}
         #: stop_flag[0] != 0 ends a compiled block at once (:meth:`request_stop`).
         self.stop_flag = np.zeros(1, dtype=np.int64)
         self._columns = tuple(samples.columns[name] for name in SAMPLE_FIELDS)
@@ -270,7 +268,7 @@ class RealtimeLoop:
                      np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros(cl.CTL_SIZE),
                      np.zeros(cl.RUNTIME_COUNTER_SIZE, np.int64), one.copy(), one.copy(),
                      square, square, square, square, one, np.zeros(FF_SIZE), 1.0, 0, one.copy(),
-                     one, one, np.zeros(0), self._row.copy(), np.zeros(cl.TIMING_SIZE, np.int64),
+                     one, one, np.zeros(0), np.zeros(len(cs.FIELDS)), np.zeros(cl.TIMING_SIZE, np.int64),
                      tuple(scratch.columns[name] for name in SAMPLE_FIELDS),
                      scratch.written_count, scratch.capacity)
 
@@ -320,10 +318,8 @@ class RealtimeLoop:
             arguments = self.runtime.export_block(ctl)
             if arguments is None:
                 return k, 0
-            x, a, b, c, d, l_aw, ff, limit, anti_windup, error, times, positions, velocities = arguments
-            x_next = self._x_next.get(x.shape[0])
-            if x_next is None:
-                x_next = self._x_next[x.shape[0]] = np.empty(x.shape[0])
+            (x, x_next, a, b, c, d, l_aw, ff, limit, anti_windup, error, times, positions,
+             velocities, row) = arguments
             counters = self._counters
             counters[:] = 0
             samples = self.samples
@@ -332,7 +328,7 @@ class RealtimeLoop:
                              start, self.period_ns, self.wake_ahead_ns,
                              self.drive.control_period_s, lock.requests, self.stop_flag, ctl,
                              counters, x, x_next, a, b, c, d, l_aw, ff, limit, anti_windup, error,
-                             times, positions, velocities, self._row, self.timing.counts,
+                             times, positions, velocities, row, self.timing.counts,
                              self._columns, samples.written_count, samples.capacity)
             self.runtime.import_block(ctl, counters)
         ran = self.timing.periods - before

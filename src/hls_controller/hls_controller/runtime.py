@@ -282,8 +282,9 @@ class ControllerRuntime:
         yet started, a 2-DOF controller's r0 not yet taken).
 
         Fills ``ctl`` (shape ``(compiled_loop.CTL_SIZE,)``) with the scalars the block
-        reads; returns ``(x, a, b, c, d, l_aw, ff, current_limit_a, anti_windup_code, error,
-        times, positions, velocities)``, ``x`` the controller's live state. Until
+        reads; returns ``(x, x_next, a, b, c, d, l_aw, ff, current_limit_a, anti_windup_code,
+        error, times, positions, velocities, row)``, ``x`` the controller's live state,
+        ``x_next`` its scratch and ``row`` a NumPy view of :attr:`row`. Until
         :meth:`import_block`, nothing else may touch the runtime (the loop holds its lock).
         """
         controller = self._controller
@@ -311,7 +312,9 @@ class ControllerRuntime:
             ctl[cl.C_TRAJECTORY_START_S] = self._trajectory_start
             ctl[cl.C_TRAJECTORY_INDEX] = cursor.index
             times, positions, velocities = cursor.arrays()
-        return controller.kernel_arguments() + (self._inputs[m], times, positions, velocities)
+        x, a, b, c, d, l_aw, ff, limit, anti_windup = controller.kernel_arguments()
+        return (x, self._scratch_state(x), a, b, c, d, l_aw, ff, limit, anti_windup,
+                self._inputs[m], times, positions, velocities, self._row_view)
 
     def import_block(self, ctl: np.ndarray, counters: np.ndarray) -> None:
         """Take back what a compiled block changed: the reference in use, the last command,
