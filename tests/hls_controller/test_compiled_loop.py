@@ -150,6 +150,18 @@ def test_a_drive_without_c_functions_runs_in_python_and_a_plain_lock_is_refused(
         def true_state(self):
             return self.inner.true_state()
 
+        def enable(self):
+            self.inner.enable()
+
+        def disable(self):
+            self.inner.disable()
+
+        def fault_reset(self):
+            self.inner.fault_reset()
+
+        def status(self):
+            return self.inner.status()
+
     runtime = _runtime()
     runtime.set_reference(R0_M)
     loop = RealtimeLoop(PythonOnly(), runtime, LoopSamples(100), RuntimeLock(), compiled=True)

@@ -3,13 +3,14 @@ late periods, latencies) on a fake clock, the drive plugin lookup and the simula
 and one closed loop in real time."""
 from __future__ import annotations
 
+import ctypes
 import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from hls_controller.drive import Drive, DriveError, drive_plugins, load_drive
+from hls_controller.drive import Drive, DriveError, DriveStatus, drive_plugins, load_drive
 from hls_controller.realtime_loop import SAMPLE_FIELDS, LoopSamples, RealtimeLoop
 from hls_controller.runtime import ControllerRuntime
 from tests.hls_controller.helpers import R0_M, SAMPLE_TIME_S, gains
@@ -78,6 +79,19 @@ class FakeDrive:
 
     def true_state(self):
         return R0_M, 0.0
+
+    def enable(self):
+        self.enabled = True
+
+    def disable(self):
+        self.enabled = False
+
+    def fault_reset(self):
+        pass
+
+    def status(self):
+        return DriveStatus("operation_enabled" if getattr(self, "enabled", False)
+                           else "switch_on_disabled")
 
 
 class FakeClock:
@@ -195,6 +209,7 @@ def test_the_simulated_drive_holds_the_current_through_skipped_periods():
 
     drive = load_drive("simulated", control_period_s=SAMPLE_TIME_S)
     reference = BallscrewPlant(drive.plant.params)
+    drive.enable()
     drive.read(0)
     drive.write(1.5)
     drive.read(4)  # periods 1..3 skipped: 1.5 A held, as an amplifier holds its set point
@@ -207,6 +222,48 @@ def test_the_simulated_drive_holds_the_current_through_skipped_periods():
     for _ in range(2):
         reference.advance(0.0)
     assert drive.true_state() == (reference.position_m, reference.velocity_m_s)
+
+
+def test_the_simulated_drive_applies_nothing_unless_enabled_and_latches_a_fault():
+    from ballscrew_sim.plant import BallscrewPlant
+
+    drive = load_drive("simulated", control_period_s=SAMPLE_TIME_S)
+    reference = BallscrewPlant(drive.plant.params)
+    assert drive.status() == DriveStatus("switch_on_disabled")
+    io = drive.compiled_io()
+    state_p = io.state.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+    for write in (drive.write, lambda current: io.write.ctypes(state_p, current)):
+        drive.read(drive.plant.step)
+        write(1.5)  # disabled: 0 A, in both forms of the period
+        reference.advance(0.0)
+        assert drive.true_state() == (reference.position_m, reference.velocity_m_s)
+    drive.enable()
+    assert drive.status().enabled
+    drive.read(drive.plant.step)
+    drive.write(1.5)
+    reference.advance(1.5)
+    assert drive.plant.applied_current_a == 1.5
+
+    drive.inject_fault(0x2310, "overcurrent")
+    status = drive.status()
+    assert status.faulted and status.error_code == 0x2310 and drive.plant.step == reference.step
+    with pytest.raises(DriveError, match="0x2310 latched") as raised:
+        drive.read(drive.plant.step)
+    assert raised.value.error_code == 0x2310
+    with pytest.raises(DriveError):
+        drive.enable()  # no automatic way out of a fault
+    drive.fault_reset()
+    assert drive.status() == DriveStatus("switch_on_disabled")  # reset does not enable
+    drive.enable()
+    drive.read(drive.plant.step + 2)  # the two periods since the fault at 0 A
+    reference.advance(0.0)
+    reference.advance(0.0)
+    assert drive.true_state() == (reference.position_m, reference.velocity_m_s)
+
+
+def test_drive_status_refuses_a_state_cia_402_does_not_have():
+    with pytest.raises(ValueError, match="operation_enabled"):
+        DriveStatus("running")
 
 
 @pytest.mark.serial

@@ -8,13 +8,19 @@ entry point ``simulated`` of the group ``hls_controller.drives`` (``setup.py``).
 Period ``k`` is ``[k Ts, (k+1) Ts)`` of sim time, so sim time keeps pace with the loop's wall
 clock: :meth:`SimulatedDrive.read` first advances through any periods the loop skipped,
 holding the last current written, as an amplifier holds its set point.
+
+Its states are three of CiA 402's (``hls_controller.drive.DRIVE_STATES``): it starts in
+``switch_on_disabled`` (0 A whatever is written), :meth:`SimulatedDrive.enable` takes it to
+``operation_enabled``, and :meth:`SimulatedDrive.inject_fault` latches a ``fault`` (as a
+test or a simulated envelope breach would), which :meth:`SimulatedDrive.fault_reset` clears.
 """
 from __future__ import annotations
 
-from typing import Tuple
+from typing import Optional, Tuple
 
 import numpy as np
 from hls_common.compiled_drive_io import CompiledDriveIO
+from hls_common.drive_interface import DriveError, DriveStatus
 
 from . import drive_kernel as dk
 from . import kernel
@@ -50,6 +56,7 @@ class SimulatedDrive:
         # One draw per measurement from default_rng(noise_seed), as the plant draws them.
         self._rng = np.random.default_rng(params.noise_seed)
         self._out = np.zeros(4)
+        self._fault: Optional[Tuple[int, str]] = None  # (0x603F code, reason) while latched
         self.prepare()
         # numba loads the kernels from its cache at the first call: here, on a scratch copy.
         scratch = self._state.copy()
@@ -71,7 +78,14 @@ class SimulatedDrive:
         return dk.NOISE_RING
 
     def read(self, period: int) -> Tuple[float, float]:
-        """Encoder position [m] and velocity [m/s] at the start of ``period``."""
+        """Encoder position [m] and velocity [m/s] at the start of ``period``.
+
+        Raises
+        ------
+        DriveError
+            A fault is latched (:meth:`inject_fault`); the drive holds 0 A.
+        """
+        self._raise_fault()
         state = self._state
         if state[dk.D_NOISE_STD_M] > 0.0 and state[dk.D_NOISE_NEXT] >= state[dk.D_NOISE_END]:
             self.prepare()
@@ -80,12 +94,54 @@ class SimulatedDrive:
         return float(out[0]), float(out[1])
 
     def write(self, current_a: float) -> None:
-        """Apply ``current_a`` [A] over the period just read (the plant advances one period)."""
+        """Apply ``current_a`` [A] over the period just read (the plant advances one period);
+        0 A unless the drive is enabled."""
         dk.write_period(self._state, current_a)
 
     def hold(self) -> None:
         """0 A from now on (the plant is not advanced: nothing steps it)."""
         self._state[dk.D_HELD_A] = 0.0
+
+    # -- the states (hls_common.drive_interface) ----------------------------------------------
+    def enable(self) -> None:
+        """``operation_enabled``: the currents written from now on are applied.
+
+        Raises
+        ------
+        DriveError
+            A fault is latched: :meth:`fault_reset` first.
+        """
+        self._raise_fault()
+        self._state[dk.D_ENABLED] = 1.0
+
+    def disable(self) -> None:
+        """0 A and ``switch_on_disabled``."""
+        self._state[dk.D_ENABLED] = 0.0
+        self.hold()
+
+    def fault_reset(self) -> None:
+        """Clear a latched fault; the drive stays disabled."""
+        self._fault = None
+
+    def inject_fault(self, error_code: int, reason: str) -> None:
+        """Latch a fault, as a drive's own protection does: 0 A and disabled at once, and
+        :meth:`read` and :meth:`enable` raise :class:`DriveError` with ``error_code`` (CiA
+        402's 0x603F) until :meth:`fault_reset`."""
+        self.disable()
+        self._fault = (int(error_code), str(reason))
+
+    def status(self) -> DriveStatus:
+        """The drive's state now (no bus: no counters)."""
+        if self._fault is not None:
+            return DriveStatus("fault", error_code=self._fault[0], fault=self._fault[1])
+        return DriveStatus("operation_enabled" if self._state[dk.D_ENABLED] != 0.0
+                           else "switch_on_disabled")
+
+    def _raise_fault(self) -> None:
+        if self._fault is not None:
+            code, reason = self._fault
+            raise DriveError(f"simulated drive: fault 0x{code:04X} latched ({reason}); "
+                             "reset it to go on", error_code=code)
 
     def true_state(self) -> Tuple[float, float]:
         """True position [m] and velocity [m/s] now: at the start of the period just read

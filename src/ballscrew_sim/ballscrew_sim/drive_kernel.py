@@ -6,6 +6,7 @@ The drive's whole state is one array (``DRIVE_STATE_SIZE``)::
     [0, STATE_SIZE)                       the plant state (kernel.S_*)
     [D_PARAMS, D_PARAMS + PARAM_SIZE)     the plant's parameter vector (kernel.P_*)
     D_HELD_A                              the current held over skipped periods [A]
+    D_ENABLED                             1.0: the currents written are applied; 0.0: 0 A
     D_NOISE_STD_M                         position noise std [m] (0: none)
     D_NOISE_NEXT, D_NOISE_END             noise draws used / drawn so far (counts)
     [D_NOISE, D_NOISE + NOISE_RING)       the noise drawn ahead, draw i at i % NOISE_RING
@@ -13,7 +14,8 @@ The drive's whole state is one array (``DRIVE_STATE_SIZE``)::
 Period ``k`` (:func:`read_period`): advance through any periods before ``k`` at the held
 current (as an amplifier holds its set point while the loop skips), then measure with the
 next noise draw. :func:`write_period` holds a finite current and advances one period (a
-non-finite one holds the last: :func:`~ballscrew_sim.kernel.advance_period`). The draws are
+non-finite one holds the last: :func:`~ballscrew_sim.kernel.advance_period`); a drive that
+is not enabled applies 0 A instead, as an amplifier without its power stage does. The draws are
 numpy's ``default_rng(noise_seed)``, made ahead in Python (``SimulatedDrive.prepare``): the
 same sequence, one draw per measurement, as :class:`~ballscrew_sim.plant.BallscrewPlant`.
 
@@ -38,7 +40,8 @@ D_HELD_A = D_PARAMS + kernel.PARAM_SIZE
 D_NOISE_STD_M = D_HELD_A + 1
 D_NOISE_NEXT = D_HELD_A + 2
 D_NOISE_END = D_HELD_A + 3
-D_NOISE = D_HELD_A + 4
+D_ENABLED = D_HELD_A + 4
+D_NOISE = D_HELD_A + 5
 #: Noise draws kept ahead: more than the compiled loop's longest block.
 NOISE_RING = 4096
 DRIVE_STATE_SIZE = D_NOISE + NOISE_RING
@@ -64,7 +67,10 @@ def read_period(drive, period, out):
 
 @numba.njit(cache=True, nogil=True)
 def write_period(drive, current_a):
-    """Apply ``current_a`` [A] over the period just read (the plant advances one period)."""
+    """Apply ``current_a`` [A] over the period just read (the plant advances one period);
+    0 A while the drive is not enabled."""
+    if drive[D_ENABLED] == 0.0:
+        current_a = 0.0
     if math.isfinite(current_a):
         drive[D_HELD_A] = current_a
     kernel.advance_period(drive[:kernel.STATE_SIZE], current_a, drive[D_PARAMS:D_HELD_A])

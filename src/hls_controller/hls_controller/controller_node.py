@@ -236,7 +236,7 @@ class ControllerNode(ManagedNode):
         if self._config.drive.enabled and self._drive_loop is None:
             try:
                 self._drive_loop = self._build_drive_loop()
-            except ControllerError as exc:
+            except HlsError as exc:  # a DriveError or a controller parameter
                 self.get_logger().error(f"configure: {exc}")
                 return TransitionCallbackReturn.FAILURE
         self._configured = True

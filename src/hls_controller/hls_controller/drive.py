@@ -5,9 +5,12 @@ process that talks to the drive, as ros2_control's controller manager runs the h
 interfaces and the controllers in one real-time loop (read, update, write). This module is
 that loop's hardware interface:
 
-* :class:`Drive`, the protocol: ``read() -> (position_m, velocity_m_s)``,
+* :class:`Drive`, the protocol: ``read(period) -> (position_m, velocity_m_s)``,
   ``write(current_a)``, ``hold()`` (0 A, the safe state) and ``true_state()`` (what a
-  simulated drive knows beyond its encoder; NaN for hardware);
+  simulated drive knows beyond its encoder; NaN for hardware); and what hardware needs
+  around them: ``enable()``, ``disable()``, ``fault_reset()`` and ``status()``
+  (:class:`DriveStatus`: the CiA 402 state, the latched fault and its code, the bus's
+  counters);
 * :func:`load_drive`, which builds one by its plugin name from the entry-point group
   ``hls_controller.drives`` (ros2_control's pluginlib), so that this package never imports an
   implementation: ``ballscrew_sim`` registers ``simulated`` (its plant, in this process), a
@@ -15,6 +18,16 @@ that loop's hardware interface:
 
 A drive factory is called as ``factory(control_period_s=..., params_file=...)`` and raises
 :class:`DriveError` naming the parameter at fault.
+
+States and faults
+-----------------
+A drive's states are CiA 402's (:data:`DRIVE_STATES`), whatever its bus: a simulated drive
+uses three of them (``switch_on_disabled``, ``operation_enabled``, ``fault``). Only
+``operation_enabled`` applies a current; every other state holds 0 A. A fault latches:
+``read`` or ``write`` raises :class:`DriveError` with the drive's error code (CiA 402's
+0x603F), the drive goes to 0 A, and only an explicit :meth:`Drive.fault_reset` (a rising
+edge the controller node's user asks for, never the loop) clears it, leaving the drive
+disabled until :meth:`Drive.enable`.
 
 Compiled period
 ---------------
@@ -30,16 +43,13 @@ from __future__ import annotations
 from importlib.metadata import entry_points
 from typing import Callable, Dict, Protocol, Tuple, runtime_checkable
 
-from .errors import ControllerConfigError
+from hls_common.drive_interface import DRIVE_STATES, DriveError, DriveStatus
 
-__all__ = ["DRIVE_ENTRY_POINT_GROUP", "Drive", "DriveError", "drive_plugins", "load_drive"]
+__all__ = ["DRIVE_ENTRY_POINT_GROUP", "DRIVE_STATES", "Drive", "DriveError", "DriveStatus",
+           "drive_plugins", "load_drive"]
 
 #: Entry-point group of drive factories (``name = module:factory``).
 DRIVE_ENTRY_POINT_GROUP = "hls_controller.drives"
-
-
-class DriveError(ControllerConfigError):
-    """A drive could not be found or built; the message names the parameter."""
 
 
 @runtime_checkable
@@ -57,11 +67,25 @@ class Drive(Protocol):
     joint_name: str
     control_period_s: float
 
-    def read(self) -> Tuple[float, float]:
-        """The measurement of this period: position [m] and velocity [m/s]."""
+    def read(self, period: int) -> Tuple[float, float]:
+        """The measurement of period ``period`` (``k``, due at ``t_0 + k Ts``): position [m]
+        and velocity [m/s].
+
+        Raises
+        ------
+        DriveError
+            The drive faulted (``error_code`` set); it holds 0 A.
+        """
 
     def write(self, current_a: float) -> None:
-        """Apply ``current_a`` [A] until the next write (a simulated drive advances one period)."""
+        """Apply ``current_a`` [A] until the next write (a simulated drive advances one
+        period); a drive that is not enabled applies 0 A.
+
+        Raises
+        ------
+        DriveError
+            The drive faulted (``error_code`` set); it holds 0 A.
+        """
 
     def hold(self) -> None:
         """The safe state: 0 A (the loop stopped, or the controller was deactivated)."""
@@ -70,6 +94,30 @@ class Drive(Protocol):
         """Position [m] and velocity [m/s] beyond the encoder (a simulator's); NaN otherwise.
 
         Called right after :meth:`read`: the state at the measurement's instant."""
+
+    def enable(self) -> None:
+        """Go to ``operation_enabled``: the currents written from now on are applied.
+
+        Raises
+        ------
+        DriveError
+            A fault is latched (reset it first), or the drive did not get there.
+        """
+
+    def disable(self) -> None:
+        """0 A and ``switch_on_disabled``: the currents written are not applied."""
+
+    def fault_reset(self) -> None:
+        """Clear a latched fault (the drive stays disabled); nothing without one.
+
+        Raises
+        ------
+        DriveError
+            The cause persists and the drive faults again.
+        """
+
+    def status(self) -> DriveStatus:
+        """The drive's state, latched fault and counters now."""
 
 
 def drive_plugins() -> Dict[str, str]:
@@ -118,5 +166,6 @@ def load_drive(name: str, *, control_period_s: float, params_file: str = "") -> 
                          f"{exc}") from exc
     if not isinstance(drive, Drive):
         raise DriveError(f"drive.plugin: {name!r} built a {type(drive).__name__}, which lacks "
-                         "the Drive methods (read, write, hold, true_state)")
+                         "the Drive methods (read, write, hold, true_state, enable, disable, "
+                         "fault_reset, status)")
     return drive

@@ -148,7 +148,7 @@ class DriveLoop:
             self.drive.hold()
 
     def stop(self) -> None:
-        """Stop the loop's thread, then hold the drive at 0 A."""
+        """Stop the loop's thread, then disable the drive (0 A)."""
         thread = self._thread
         if thread is not None:
             self._stop.set()
@@ -158,7 +158,7 @@ class DriveLoop:
         if self._saved_switch_interval is not None:
             sys.setswitchinterval(self._saved_switch_interval)
             self._saved_switch_interval = None
-        self.drive.hold()
+        self.drive.disable()
 
     def publish(self) -> int:
         """Publish the periods since the last call as one LoopSamples; returns how many."""

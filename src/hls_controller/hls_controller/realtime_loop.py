@@ -287,8 +287,15 @@ class RealtimeLoop:
 
         Blocks the calling thread (the node runs it in a thread of its own). Period k is due
         at ``start_ns + k Ts`` (monotonic clock [ns]); by default ``first_period`` is due one
-        period after the call.
+        period after the call. The drive is enabled first (:meth:`Drive.enable`); it stays
+        enabled when the run ends (:class:`~hls_controller.drive_loop.DriveLoop` disables it).
+
+        Raises
+        ------
+        DriveError
+            The drive refused to enable, or faulted in a period (it holds 0 A).
         """
+        self.drive.enable()
         start = (self._clock_ns() + self.period_ns - first_period * self.period_ns
                  if start_ns is None else start_ns)
         self.start_ns = start
