@@ -213,3 +213,83 @@ def test_hold_window_errors_name_the_parameter():
         m.final_hold_window(t, step, hold_window_s=0.8)
     with pytest.raises(m.MetricError, match="at least 2"):
         m.hold_current_p2p(t, np.zeros_like(t), 2.0, 3.0)
+
+
+# --- positioning at rest: settled, stuck, hunting ------------------------------------------
+def _stick_phases(phases, t_step=0.01, duration=2.0, dt=1e-4, slip_s=2e-3):
+    """A step to 1 mm at ``t_step`` whose table rests at the errors ``phases`` [(start_s,
+    error_m)], sliding linearly (velocity nonzero) for ``slip_s`` into each one."""
+    t = np.arange(int(round(duration / dt)) + 1) * dt
+    r = np.where(t >= t_step, 1e-3, 0.0)
+    e = np.where(t >= t_step, 1e-3, 0.0)
+    v = np.zeros_like(t)
+    previous = 1e-3
+    for start, error in phases:
+        slide = (t >= start - slip_s) & (t < start)
+        e[slide] = previous + (error - previous) * (t[slide] - (start - slip_s)) / slip_s
+        v[slide] = -(error - previous) / slip_s
+        e[t >= start] = error
+        previous = error
+    return t, r - e, v, r
+
+
+def test_a_table_that_rests_inside_the_band_is_settled_and_not_hunting():
+    t, y, v, r = _stick_phases([(0.05, -3e-6), (0.2, 0.4e-6)])
+    p = m.positioning_metrics(t, y, v, r)
+    assert p.positioning_state == "settled" and p.settled and not p.hunting
+    # It slides from -3 um to +0.4 um in the 2 ms before 0.2 s, in the band from -1 um on.
+    entry = 0.2 - 2e-3 + 2e-3 * (2.0 / 3.4)
+    assert p.time_within_tolerance_s == pytest.approx(entry - 0.01, abs=1.1e-4)
+    assert p.final_error_m == pytest.approx(0.4e-6) and math.isnan(p.hunting_amplitude_m)
+    assert p.hunting_reversals == 0
+
+
+def test_a_table_stuck_outside_the_band_is_stuck_with_its_residual():
+    t, y, v, r = _stick_phases([(0.05, -8e-6), (0.3, 2.5e-6)])
+    p = m.positioning_metrics(t, y, v, r)
+    assert p.positioning_state == "stuck" and not p.settled and not p.hunting
+    assert p.final_error_m == pytest.approx(2.5e-6)
+    assert p.hold_error_max_abs_m == pytest.approx(2.5e-6)  # the hold window: the last second
+
+
+def test_a_stick_slip_limit_cycle_is_hunting_with_its_amplitude_and_period():
+    # +1.2 um / -4.2 um every 0.5 s (a period of 1 s), as the issue's 2-DOF run through the graph.
+    phases = [(0.04, -3e-6), (0.1, 0.5e-6)] + [(0.2 + 0.5 * i, (1.2e-6, -4.2e-6)[i % 2])
+                                              for i in range(4)]
+    t, y, v, r = _stick_phases(phases)
+    p = m.positioning_metrics(t, y, v, r)
+    assert p.positioning_state == "hunting" and p.hunting and not p.settled
+    # Counted from the first entry (0.1 s): +0.5 -> +1.2 no reversal, then three.
+    assert p.hunting_reversals == 3
+    assert p.hunting_amplitude_m == pytest.approx(0.5 * (1.2e-6 + 4.2e-6))
+    assert p.hunting_period_s == pytest.approx(1.0)
+    # The mean over the tail hides it; the hold window's largest error does not.
+    assert p.hold_error_max_abs_m == pytest.approx(4.2e-6)
+
+
+def test_reversals_that_end_in_a_rest_long_before_the_hold_window_are_not_hunting():
+    t, y, v, r = _stick_phases([(0.03, -3e-6), (0.05, 2e-6), (0.07, -1.5e-6), (0.09, 0.3e-6)])
+    p = m.positioning_metrics(t, y, v, r)
+    assert p.hunting_reversals == 2 and not p.hunting and p.positioning_state == "settled"
+
+
+def test_positioning_needs_a_final_hold_and_names_bad_arguments():
+    t = np.linspace(0.0, 1.0, 101)
+    with pytest.raises(m.MetricError, match="still changes"):
+        m.positioning_metrics(t, t, np.ones_like(t), t)
+    t, y, v, r = _stick_phases([(0.05, 0.0)])
+    with pytest.raises(m.MetricError, match="min_reversals"):
+        m.positioning_metrics(t, y, v, r, min_reversals=0)
+    with pytest.raises(m.MetricError, match="tolerance_m"):
+        m.positioning_metrics(t, y, v, r, tolerance_m=-1.0)
+
+
+def test_settling_statistics_count_a_run_that_never_settles_as_the_worst():
+    stats = m.settling_statistics([0.05, 0.04, None, 0.06, math.nan])
+    assert stats.runs == 5 and stats.settled_fraction == pytest.approx(0.6)
+    assert stats.median_s == pytest.approx(0.06)
+    assert stats.p95_s == math.inf and stats.worst_s == math.inf
+    every = m.settling_statistics(np.linspace(0.01, 0.2, 20))
+    assert every.settled_fraction == 1.0 and every.worst_s == pytest.approx(0.2)
+    assert every.p95_s == pytest.approx(0.2) and every.median_s == pytest.approx(0.1)
+    assert math.isnan(m.settling_statistics([]).settled_fraction)

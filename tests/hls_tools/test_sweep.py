@@ -186,8 +186,33 @@ def test_rows_on_a_local_cluster_equal_a_serial_run(tmp_path):
     summary = write_summary(store.read(), spec, tmp_path)
     text = summary.read_text()
     assert "| Case 2 | 4 | 0 |" in text and "wins on `overshoot_pct`" in text
+    # The positioning table counts every design's steps, a never-settled one as the worst.
+    positioning = summary_table(text, "## Positioning to ±1 µm")
+    for design in ("Case 1", "Case 2", "PID"):
+        steps = [r for r in rows.values() if r["design"] == design]
+        row = positioning[design]
+        settled = sum(r["time_within_tolerance_s"] == r["time_within_tolerance_s"]
+                      and r["time_within_tolerance_s"] is not None for r in steps)
+        assert row[0] == str(len(steps)) and row[1].startswith(f"{settled} (")
+        assert row[5] == str(sum(r["positioning_state"] == "hunting" for r in steps))
+        assert row[6] == str(sum(r["positioning_state"] == "stuck" for r in steps))
+        if settled < len(steps):
+            assert row[4] == "never"
     assert (tmp_path / "figures" / "nu_gap_scatter.png").stat().st_size > 10_000
     assert "figures/heatmap_overshoot_pct.png" in text
+
+
+def summary_table(text: str, heading: str):
+    """``{first cell: [other cells]}`` of the markdown table after ``heading``."""
+    lines = text.split(heading, 1)[1].splitlines()
+    rows = [line for line in lines if line.startswith("| ")]
+    table = {}
+    for line in rows[1:]:
+        if line.startswith("| design") or line.startswith("|---"):
+            break
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        table[cells[0]] = cells[1:]
+    return table
 
 
 def test_the_store_writes_whole_parts_and_knows_what_is_done(tmp_path):

@@ -123,6 +123,17 @@ def test_the_worst_case_is_the_largest_magnitude_and_a_metric_never_reached_is_i
     assert (worst["cases"], worst["diverged"], worst["errors"]) == (4, 1, 0)
 
 
+def test_the_worst_case_of_a_yes_no_metric_is_how_many_cases_say_yes():
+    rows = {"step": [{"plant": NOMINAL, "hunting": False, "positioning_state": "settled"},
+                     {"plant": "a", "hunting": True, "positioning_state": "hunting"},
+                     {"plant": "b", "hunting": True, "positioning_state": "hunting"}],
+            "ramp": [{"plant": NOMINAL, "hunting": None}, {"plant": "a", "hunting": True}]}
+    worst = worst_case(rows)
+    assert worst["step.hunting"] == 2.0 and worst["ramp.hunting"] == 1.0
+    assert worst["*.hunting"] == 3.0 and worst["nominal.step.hunting"] == 0.0
+    assert not any("positioning_state" in key for key in worst)  # a named state has no worst
+
+
 def test_objective_and_constraint_violations():
     spec = _spec(objective=[{"scenario": "step", "metric": "overshoot_pct", "weight": 2.0},
                             {"scenario": "step", "metric": "iae", "scale": 1e-6}],

@@ -47,6 +47,31 @@ Hold (the final stretch at a constant reference: from the last change of the ref
   current a controller spends holding still. A loop that hunts (an integrator against
   static friction: stick, wind up, slip past the target, stick again) shows a sawtooth
   here whose peak-to-peak value this is; a settled loop holds a constant current (p2p ≈ 0).
+
+Positioning at rest (the final hold, from the last change of the reference ``t_last`` to the
+end; the reference must rest there)
+
+- settled: the table ends inside ``±tolerance_m`` and stays there from some instant on
+  (``time_within_tolerance_s`` of that hold is finite).
+- stick phases: runs of ``|v| <= stop_velocity_m_s`` of at least ``min_dwell_s`` after
+  ``t_last``; each has the error ``e_j = r - y`` at its start (the table rests).
+- reversals: consecutive stick phases whose errors have opposite signs, counted from the
+  first entry into the band (the first sample with ``|e| <= tolerance_m`` after ``t_last``;
+  from ``t_last`` if there is none). A stick-slip limit cycle of integral action against
+  stiction (hunting) sticks on alternate sides of the target: slip past it, stick, wind up,
+  slip back.
+- hunting: at least ``min_reversals`` (2) reversals, and one of them inside the hold window
+  (the second half of the hold), so that a loop that converged by a few reversals early and
+  rests since is not hunting. Its amplitude is half the peak-to-peak of the reversing
+  phases' errors; its period twice the median time between reversals (one cycle has two).
+- positioning_state: ``hunting`` if it hunts, else ``settled`` if settled, else ``stuck``
+  (it rests outside the band: the residual error ``final_error_m``).
+- hold_error_max_abs_m: ``max |r - y|`` over the hold window, which a mean over the tail
+  (``steady_state_error_m``) averages away for a hunting run.
+
+Over many runs (a sweep's plants), :func:`settling_statistics` gives the fraction that
+settle and stay, and the median, 95th percentile and worst of their settled times, a run
+that never settles counting as the worst (infinite).
 """
 from __future__ import annotations
 
@@ -61,9 +86,13 @@ __all__ = [
     "CurrentMetrics", "zero_order_hold", "classify_reference", "detect_step",
     "reference_motion_interval", "step_metrics", "tracking_metrics", "stick_slip_events",
     "tracking_error_frequency", "current_metrics", "residual_error_counts", "iae",
-    "final_hold_window", "hold_current_p2p",
+    "final_hold_window", "hold_current_p2p", "PositioningMetrics", "positioning_metrics",
+    "POSITIONING_STATES", "settling_statistics", "SettlingStatistics",
     "DEFAULT_REFERENCE_TOLERANCE_M",
 ]
+
+#: Values of :attr:`PositioningMetrics.positioning_state`.
+POSITIONING_STATES = ("settled", "stuck", "hunting")
 
 #: Changes of the reference below this are numerical noise, not motion [m].
 DEFAULT_REFERENCE_TOLERANCE_M = 1e-12
@@ -646,3 +675,167 @@ def residual_error_counts(final_reference_m: float, encoder_position_m: float,
         if isinstance(value, bool) or not math.isfinite(float(value)):
             raise MetricError(f"{name} must be a finite number, got {value!r}")
     return int(round((float(final_reference_m) - float(encoder_position_m)) / resolution))
+
+
+# --------------------------------------------------------------------------------------
+# Positioning at rest: settled, stuck or hunting
+# --------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class PositioningMetrics:
+    """How a run ends at a resting reference (see the module docstring).
+
+    Attributes
+    ----------
+    positioning_state : {'settled', 'stuck', 'hunting'}
+    settled : bool
+        Inside ``±tolerance_m`` from some instant to the end.
+    hunting : bool
+    hunting_reversals : int
+        Reversals of the stick phases' error after the first entry into the band.
+    hunting_amplitude_m, hunting_period_s : float
+        Of the limit cycle [m, s]; NaN when not hunting.
+    final_error_m : float
+        ``r - y`` at the last sample [m].
+    hold_error_max_abs_m : float
+        ``max |r - y|`` over the hold window [m].
+    time_within_tolerance_s : float
+        From the last change of the reference to the first sample after which ``|r - y|``
+        stays within the band [s]; NaN if the record ends outside.
+    """
+
+    positioning_state: str
+    settled: bool
+    hunting: bool
+    hunting_reversals: int
+    hunting_amplitude_m: float
+    hunting_period_s: float
+    final_error_m: float
+    hold_error_max_abs_m: float
+    time_within_tolerance_s: float
+
+    def as_dict(self) -> Dict[str, Any]:
+        return asdict(self)
+
+
+def positioning_metrics(time_s: Any, position_m: Any, velocity_m_s: Any, reference_m: Any, *,
+                        tolerance_m: float = 1e-6, stop_velocity_m_s: float = 1e-7,
+                        min_dwell_s: float = 2e-3, min_reversals: int = 2,
+                        hold_window_s: Optional[float] = None,
+                        reference_tolerance_m: float = DEFAULT_REFERENCE_TOLERANCE_M
+                        ) -> PositioningMetrics:
+    """Settled, stuck or hunting at the final hold of a record (module docstring).
+
+    Parameters
+    ----------
+    time_s, position_m, velocity_m_s, reference_m : ndarray, shape (N,)
+        Sample times [s], position [m], velocity [m/s] (the true velocity, exactly 0 while
+        the simulated table sticks; or a differenced encoder's) and the reference [m].
+    tolerance_m : float
+        Half-width of the positioning band [m] (> 0).
+    stop_velocity_m_s, min_dwell_s : float
+        What counts as a stick phase: ``|v| <= stop_velocity_m_s`` [m/s] (>= 0) for at least
+        ``min_dwell_s`` [s] (> 0).
+    min_reversals : int
+        Reversals that make a limit cycle (>= 1).
+    hold_window_s : float, optional
+        The hold window (:func:`final_hold_window`): a reversal must fall inside it.
+
+    Raises
+    ------
+    MetricError
+        Bad arrays or parameters; a reference that never moves, or still moves at the end.
+    """
+    t = _time(time_s)
+    y = _series("position_m", position_m, t.size)
+    v = _series("velocity_m_s", velocity_m_s, t.size)
+    r = _series("reference_m", reference_m, t.size)
+    tolerance_m = _positive("tolerance_m", tolerance_m)
+    stop_velocity_m_s = _positive("stop_velocity_m_s", stop_velocity_m_s, allow_zero=True)
+    min_dwell_s = _positive("min_dwell_s", min_dwell_s)
+    if isinstance(min_reversals, bool) or not isinstance(min_reversals, (int, np.integer)) \
+            or min_reversals < 1:
+        raise MetricError(f"min_reversals must be an integer >= 1, got {min_reversals!r}")
+    window_start, _end = final_hold_window(t, r, hold_window_s=hold_window_s,
+                                           reference_tolerance_m=reference_tolerance_m)
+    _start, last_change = reference_motion_interval(t, r, reference_tolerance_m)
+    hold = t >= last_change
+    th, error = t[hold], (r - y)[hold]
+    outside = np.abs(error) > tolerance_m
+    time_within = _settle_time(th, outside, last_change)
+    entered = np.flatnonzero(~outside)
+    counted_from = float(th[entered[0]]) if entered.size else last_change
+    # Stick phases of the hold, by their first sample (the table rests: its error then).
+    # (A run still at rest at the end of the record counts whatever its length: it rests.)
+    phases = [(float(th[a]), float(error[a])) for a, b in _runs(np.abs(v[hold]) <= stop_velocity_m_s)
+              if th[a] >= counted_from and (b == th.size or th[b] - th[a] >= min_dwell_s)]
+    reversal_times: List[float] = []
+    reversing: List[float] = []
+    for (_t0, e0), (t1, e1) in zip(phases, phases[1:]):
+        if e0 * e1 < 0.0:
+            reversal_times.append(t1)
+            reversing.extend((e0, e1))
+    hunting = (len(reversal_times) >= min_reversals
+               and any(rt >= window_start for rt in reversal_times))
+    settled = not math.isnan(time_within)
+    window = th >= window_start
+    return PositioningMetrics(
+        positioning_state="hunting" if hunting else ("settled" if settled else "stuck"),
+        settled=settled,
+        hunting=hunting,
+        hunting_reversals=len(reversal_times),
+        hunting_amplitude_m=0.5 * (max(reversing) - min(reversing)) if hunting else math.nan,
+        hunting_period_s=(2.0 * float(np.median(np.diff(reversal_times))) if hunting
+                          else math.nan),
+        final_error_m=float(error[-1]),
+        hold_error_max_abs_m=float(np.max(np.abs(error[window]))),
+        time_within_tolerance_s=time_within,
+    )
+
+
+@dataclass(frozen=True)
+class SettlingStatistics:
+    """Settled times over many runs; a run that never settles counts as infinite.
+
+    Attributes
+    ----------
+    runs : int
+    settled_fraction : float
+        Runs that settle and stay, over ``runs`` (NaN for none).
+    median_s, p95_s, worst_s : float
+        Of the settled times [s]; ``inf`` once the runs that never settle reach that rank.
+    """
+
+    runs: int
+    settled_fraction: float
+    median_s: float
+    p95_s: float
+    worst_s: float
+
+    def as_dict(self) -> Dict[str, float]:
+        return asdict(self)
+
+
+def settling_statistics(times_s: Any) -> SettlingStatistics:
+    """:class:`SettlingStatistics` of ``time_within_tolerance_s`` values (NaN or None: never).
+
+    Parameters
+    ----------
+    times_s : array_like, shape (N,)
+        One settled time per run [s]; NaN (or None) for a run that never settles and stays.
+    """
+    values = np.array([math.nan if x is None else float(x) for x in np.ravel(times_s)],
+                      dtype=np.float64)
+    if values.size == 0:
+        return SettlingStatistics(0, math.nan, math.nan, math.nan, math.nan)
+    if np.any(values[np.isfinite(values)] < 0):
+        raise MetricError("times_s must be >= 0 (or NaN for a run that never settles)")
+    ranked = np.where(np.isnan(values), np.inf, values)
+    # method="lower": a rank is a run's own time (an interpolation with inf is inf or NaN).
+    return SettlingStatistics(
+        runs=int(values.size),
+        settled_fraction=float(np.mean(np.isfinite(ranked))),
+        median_s=float(np.quantile(ranked, 0.5, method="lower")),
+        p95_s=float(np.quantile(ranked, 0.95, method="higher")),
+        worst_s=float(np.max(ranked)),
+    )

@@ -43,7 +43,8 @@ from . import metrics as m
 from .bag import (BagData, BagError, BagMetadata, LoopSamplesData, ScalarSeries, bag_namespaces,
                   read_bag, read_bag_metadata, read_loop_samples)
 
-__all__ = ["ReportOptions", "RunSignals", "SIGNAL_METRICS", "run_signals", "signal_metrics",
+__all__ = ["ReportOptions", "RunSignals", "SIGNAL_METRICS", "COUNT_METRICS", "FLAG_METRICS",
+           "STATE_METRICS", "POSITIONING_METRICS", "run_signals", "signal_metrics",
            "run_metrics", "case_label", "find_bags", "DesignRevision", "design_label",
            "design_revisions", "BagRecords", "bag_records", "BagAnalysis", "analyse_bag",
            "default_jobs", "analysis_key",
@@ -403,8 +404,19 @@ SIGNAL_METRICS = ("overshoot_pct", "settling_time_s", "steady_state_error_m", "i
                   "peak_current_a", "stick_slip_events", "tracking_error_p2p_m",
                   "dominant_frequency_rad_s", "rise_time_s", "time_within_tolerance_s",
                   "residual_error_counts", "breakaway_peak_current_a", "hold_current_p2p_a",
-                  "step_size_m",
+                  "positioning_state", "settled", "hunting", "hunting_reversals",
+                  "hunting_amplitude_m", "hunting_period_s", "final_error_m",
+                  "hold_error_max_abs_m", "step_size_m",
                   "motion_start_s", "n_samples", "duration_s")
+#: Kinds of :data:`SIGNAL_METRICS` other than a float: counts, yes/no, and named states.
+COUNT_METRICS = ("stick_slip_events", "n_samples", "hunting_reversals")
+FLAG_METRICS = ("settled", "hunting")
+STATE_METRICS = ("positioning_state",)
+#: The :class:`~hls_tools.metrics.PositioningMetrics` fields among them (a run that ends at
+#: rest); its ``time_within_tolerance_s`` is the step's for a step.
+POSITIONING_METRICS = ("positioning_state", "settled", "hunting", "hunting_reversals",
+                       "hunting_amplitude_m", "hunting_period_s", "final_error_m",
+                       "hold_error_max_abs_m")
 
 
 def signal_metrics(run: RunSignals, options: ReportOptions = ReportOptions()) -> Dict[str, Any]:
@@ -470,6 +482,18 @@ def signal_metrics(run: RunSignals, options: ReportOptions = ReportOptions()) ->
             out["current"] = current.as_dict()
     elif start is not None:
         notes.append("no current in the run: no current metrics")
+    if run.kind != "constant":
+        try:
+            positioning = m.positioning_metrics(
+                t, y, run.velocity_m_s, r, tolerance_m=options.tolerance_m,
+                stop_velocity_m_s=options.stop_velocity_m_s, min_dwell_s=options.min_dwell_s,
+                hold_window_s=options.hold_window_s)
+        except m.MetricError as err:
+            notes.append(f"positioning at rest: {err}")
+        else:
+            found = positioning.as_dict()
+            out.update({k: found[k] for k in POSITIONING_METRICS})
+            out["positioning"] = found
     if run.kind != "constant" and run.current_a.size:
         try:
             hold = m.final_hold_window(t, r, hold_window_s=options.hold_window_s)

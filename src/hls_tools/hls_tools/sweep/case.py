@@ -47,7 +47,8 @@ from ..report import PRESET_LABELS, SIGNAL_METRICS, ReportOptions, RunSignals, s
 from .errors import SweepError
 
 __all__ = ["DESIGN_NODE", "SIM_NODE", "CONTROLLER_NODE", "REFERENCE_NODE", "LOOP_NODES",
-           "ROS_ONLY_PARAMETERS", "CaseInputs", "CaseDesign", "case_design", "run_case",
+           "ROS_ONLY_PARAMETERS", "CaseInputs", "CaseDesign", "case_design", "run_case", "VERDICTS",
+           "case_verdict",
            "lockstep_reference", "measurement_stamps", "case_signals"]
 
 DESIGN_NODE, SIM_NODE, CONTROLLER_NODE, REFERENCE_NODE = (
@@ -335,6 +336,27 @@ def diverged(signals: Mapping[str, np.ndarray]) -> bool:
     return bool(tail.size and np.mean(tail) > 0.5)
 
 
+#: Values of a row's ``verdict``, worst first.
+VERDICTS = ("diverged", "hunting", "uncertified", "robust")
+
+
+def case_verdict(row: Mapping[str, Any]) -> str:
+    """One verdict of a case over both of its plant's changes: the linear one (the ν-gap
+    certificate: ``certified_stable``) and the friction (the simulation: ``hunting``).
+
+    ``diverged`` (the simulated loop went unstable), else ``hunting`` (it ends in a stick-slip
+    limit cycle), else ``uncertified`` (no hunting, but linear theory does not vouch for the
+    stability of this plant), else ``robust`` (certified, and free of hunting here).
+    """
+    if row.get("diverged"):
+        return "diverged"
+    if row.get("hunting"):
+        return "hunting"
+    if not row.get("certified_stable"):
+        return "uncertified"
+    return "robust"
+
+
 def run_case(inputs: CaseInputs, design: CaseDesign,
              options: ReportOptions = ReportOptions(),
              reference_cache: Optional[Dict[Any, Any]] = None
@@ -347,7 +369,8 @@ def run_case(inputs: CaseInputs, design: CaseDesign,
         ``case_id``, ``design`` (label), the swept values under their dotted names, the
         :data:`hls_tools.report.SIGNAL_METRICS` (``None`` where they do not apply, NaN kept),
         ``gamma``, ``ncf_margin``, ``nu_gap``, ``certified_stable``, ``diverged``,
-        ``error`` (None, or why the case could not run) and ``wall_time_s``.
+        ``verdict`` (:func:`case_verdict`), ``error`` (None, or why the case could not run)
+        and ``wall_time_s``.
     """
     from .certificate import nu_gap_certificate
 
@@ -356,7 +379,8 @@ def run_case(inputs: CaseInputs, design: CaseDesign,
     row.update(inputs.values)
     row.update(dict.fromkeys(SIGNAL_METRICS))
     row.update({"reference_kind": None, "gamma": design.gamma, "ncf_margin": design.ncf_margin,
-                "nu_gap": None, "certified_stable": None, "diverged": None, "error": None})
+                "nu_gap": None, "certified_stable": None, "diverged": None, "verdict": None,
+                "error": None})
     try:
         signals = case_signals(inputs, design, reference_cache)
         # The signals hls report takes from a bag: true state, the controller's reference
@@ -375,6 +399,7 @@ def run_case(inputs: CaseInputs, design: CaseDesign,
         gap = nu_gap_certificate(design, plant_parameters(inputs))
         row["nu_gap"] = gap
         row["certified_stable"] = bool(gap < design.ncf_margin)
+        row["verdict"] = case_verdict(row)
     except SweepError as exc:
         row["error"] = str(exc)
     except Exception as exc:  # a metric or the loop failed: the row says why, the sweep goes on

@@ -18,16 +18,28 @@ import uuid
 from pathlib import Path
 from typing import Any, Dict, Iterable, List, Mapping, Sequence, Set
 
-from ..report import SIGNAL_METRICS
+from ..report import COUNT_METRICS, FLAG_METRICS, SIGNAL_METRICS, STATE_METRICS
 from .errors import SweepError
 
 __all__ = ["RESULTS_NAME", "row_schema", "ResultsStore", "read_row"]
 
 RESULTS_NAME = "results.parquet"
-#: Metrics that count something (integers); the other metrics are float64.
-INTEGER_METRICS = ("stick_slip_events", "n_samples")
 CERTIFICATE_COLUMNS = ("gamma", "ncf_margin", "nu_gap")
 FLAG_COLUMNS = ("certified_stable", "diverged")
+
+
+def _metric_type(name: str):
+    """The column type of one of the report's metrics (float64 unless it counts, says yes or
+    no, or names a state)."""
+    import pyarrow as pa
+
+    if name in COUNT_METRICS:
+        return pa.int64()
+    if name in STATE_METRICS:
+        return pa.string()
+    if name in FLAG_METRICS:
+        return pa.bool_()
+    return pa.float64()
 
 
 def _value_type(values: Sequence[Any]):
@@ -46,17 +58,17 @@ def _value_type(values: Sequence[Any]):
 def row_schema(swept: Mapping[str, Sequence[Any]]):
     """The ``pyarrow.Schema`` of a row: ``case_id``, ``design``, the swept values (typed from
     the values they take; lists as JSON text), ``reference_kind``, the report's metrics, the
-    certificate, ``diverged``, ``error`` and ``wall_time_s``."""
+    certificate, ``diverged``, ``verdict``, ``error`` and ``wall_time_s``."""
     import pyarrow as pa
 
     fields = [pa.field("case_id", pa.string()), pa.field("design", pa.string())]
     fields += [pa.field(key, _value_type(values)) for key, values in swept.items()]
     fields.append(pa.field("reference_kind", pa.string()))
-    fields += [pa.field(k, pa.int64() if k in INTEGER_METRICS else pa.float64())
-               for k in SIGNAL_METRICS]
+    fields += [pa.field(k, _metric_type(k)) for k in SIGNAL_METRICS]
     fields += [pa.field(k, pa.float64()) for k in CERTIFICATE_COLUMNS]
     fields += [pa.field(k, pa.bool_()) for k in FLAG_COLUMNS]
-    fields += [pa.field("error", pa.string()), pa.field("wall_time_s", pa.float64())]
+    fields += [pa.field("verdict", pa.string()), pa.field("error", pa.string()),
+               pa.field("wall_time_s", pa.float64())]
     return pa.schema(fields)
 
 

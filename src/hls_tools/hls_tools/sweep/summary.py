@@ -26,6 +26,8 @@ __all__ = ["write_summary", "worst_cases", "rank_metric", "certificate_counts"]
 TABLE_METRICS = (
     ("overshoot_pct", "overshoot", 1.0, "%"),
     ("settling_time_s", "settling (2 %)", 1.0, "s"),
+    ("time_within_tolerance_s", "time to ±1 µm", 1e3, "ms"),
+    ("hold_error_max_abs_m", "hold error", 1e6, "µm"),
     ("residual_error_counts", "residual error", 1.0, "counts"),
     ("tracking_error_p2p_m", "tracking p2p", 1e6, "µm"),
     ("stick_slip_events", "stick-slip events", 1.0, ""),
@@ -50,10 +52,14 @@ def _columns(table) -> Dict[str, np.ndarray]:
     return out
 
 
+#: Times that are NaN when the run never got there (the worst).
+NEVER_IS_WORST = ("settling_time_s", "time_within_tolerance_s")
+
+
 def _badness(column: str, values: np.ndarray) -> np.ndarray:
     """Larger is worse: |x| for signed errors, NaN settling as +inf."""
     values = np.asarray(values, dtype=float)
-    if column == "settling_time_s":
+    if column in NEVER_IS_WORST:
         return np.where(np.isnan(values), np.inf, values)
     return np.abs(values)
 
@@ -78,11 +84,11 @@ def worst_cases(columns: Dict[str, np.ndarray], swept: Sequence[str]
         out[design] = {}
         for column, *_ in TABLE_METRICS:
             # A settling time applies to steps only; there NaN means "never settled".
-            mask = (designs == design) & ok & (steps if column == "settling_time_s" else True)
+            mask = (designs == design) & ok & (steps if column in NEVER_IS_WORST else True)
             if column not in columns or not np.any(mask):
                 continue
             values = np.asarray(columns[column], dtype=float)[mask]
-            if np.all(np.isnan(values)) and column != "settling_time_s":
+            if np.all(np.isnan(values)) and column not in NEVER_IS_WORST:
                 continue
             bad = _badness(column, values)
             bad = np.where(np.isnan(bad), -np.inf, bad)
@@ -91,6 +97,41 @@ def worst_cases(columns: Dict[str, np.ndarray], swept: Sequence[str]
             where = ", ".join(f"{k} = {_fmt(columns[k][index])}" for k in swept)
             out[design][column] = (float(values[i]), str(columns["case_id"][index]), where)
     return out
+
+
+def positioning_table(columns: Dict[str, np.ndarray]) -> Dict[str, Dict[str, Any]]:
+    """Per design, over its steps that ran: how many settle and stay within the band, their
+    :func:`hls_tools.metrics.settling_statistics` (a plant that never gets there counts as the
+    worst), and how many hunt or rest outside the band.
+
+    Returns
+    -------
+    dict
+        ``{design: {"statistics": SettlingStatistics, "hunting": int, "stuck": int}}``.
+    """
+    from ..metrics import settling_statistics
+
+    out: Dict[str, Dict[str, Any]] = {}
+    if "time_within_tolerance_s" not in columns:
+        return out
+    ok = np.array([e is None for e in columns["error"]])
+    steps = np.array([k == "step" for k in columns["reference_kind"]])
+    states = columns.get("positioning_state", np.array([None] * len(ok), dtype=object))
+    for design in sorted({d for d in columns["design"] if isinstance(d, str)}):
+        mask = (columns["design"] == design) & ok & steps
+        if not np.any(mask):
+            continue
+        out[design] = {
+            "statistics": settling_statistics(np.asarray(columns["time_within_tolerance_s"],
+                                                         dtype=float)[mask]),
+            "hunting": int(sum(1 for x in states[mask] if x == "hunting")),
+            "stuck": int(sum(1 for x in states[mask] if x == "stuck")),
+        }
+    return out
+
+
+def _ms(value: float) -> str:
+    return "never" if math.isinf(value) else ("–" if math.isnan(value) else f"{value * 1e3:.1f}")
 
 
 def _fmt(value: Any) -> str:
@@ -253,6 +294,22 @@ def write_summary(table, spec: SweepSpec, directory: Path) -> Path:
                  if spec.samples else "") + ".",
               f"{table.num_rows} cases, {len(designs)} designs, {len(errors)} could not run"
               + (f" (first: {errors[0]})" if errors else "") + ".", ""]
+    positioning = positioning_table(columns)
+    if positioning:
+        lines += [f"## Positioning to ±{TOLERANCE_M * 1e6:g} µm", "",
+                  "Over each design's steps: the plants that settle within the band and stay "
+                  "there, the time they take (a plant that never gets there counts as the "
+                  "worst), and the plants that end hunting (a stick-slip limit cycle) or stuck "
+                  "outside the band (`hls_tools.metrics.positioning_metrics`).", "",
+                  "| design | steps | settle and stay | median [ms] | 95th percentile [ms] | "
+                  "worst [ms] | hunting | stuck |", "|---|---|---|---|---|---|---|---|"]
+        for design, entry in positioning.items():
+            stats = entry["statistics"]
+            settled = int(round(stats.settled_fraction * stats.runs))
+            lines.append(f"| {design} | {stats.runs} | {settled} ({100 * stats.settled_fraction:.0f} %) "
+                         f"| {_ms(stats.median_s)} | {_ms(stats.p95_s)} | {_ms(stats.worst_s)} "
+                         f"| {entry['hunting']} | {entry['stuck']} |")
+        lines.append("")
     worst = worst_cases(columns, swept)
     lines += ["## Worst case of each design", ""]
     header = "| design | cases | diverged | " + " | ".join(
@@ -266,7 +323,7 @@ def write_summary(table, spec: SweepSpec, directory: Path) -> Path:
             entry = worst[design].get(column)
             if entry is None:
                 cells.append("–")
-            elif column == "settling_time_s" and math.isnan(entry[0]):
+            elif column in NEVER_IS_WORST and math.isnan(entry[0]):
                 n = int(np.sum(np.isnan(np.asarray(columns[column], dtype=float)[mask])))
                 cells.append(f"never ({n} cases)")
             else:
@@ -278,9 +335,13 @@ def write_summary(table, spec: SweepSpec, directory: Path) -> Path:
         ranked.sort(key=lambda item: _badness(metric, np.array([item[1]]))[0])
         best, value = ranked[0]
         where = worst[best][metric][2]
-        lines += ["", f"**In the worst case, {best} wins on `{metric}`**: its worst is "
-                      f"{_shown(metric, value)} (at {where}); "
-                  + "; ".join(f"{d}: {_shown(metric, v)}" for d, v in ranked[1:]) + ".", ""]
+        if len(ranked) > 1:
+            lines += ["", f"**In the worst case, {best} wins on `{metric}`**: its worst is "
+                          f"{_shown(metric, value)} (at {where}); "
+                      + "; ".join(f"{d}: {_shown(metric, v)}" for d, v in ranked[1:]) + ".", ""]
+        else:
+            lines += ["", f"The worst `{metric}` of {best} (the only design swept) is "
+                          f"{_shown(metric, value)}, at {where}.", ""]
         lines += ["Where each design's worst case occurs:", ""]
         for design in designs:
             entry = worst[design].get(metric)

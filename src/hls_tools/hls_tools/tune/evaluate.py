@@ -13,7 +13,7 @@ import dataclasses
 import math
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
-from ..report import SIGNAL_METRICS, ReportOptions
+from ..report import FLAG_METRICS, SIGNAL_METRICS, STATE_METRICS, ReportOptions
 from ..sweep.case import DESIGN_NODE, SIM_NODE, CaseInputs
 from ..sweep.engine import (DesignFailure, design_task, pack_chunk, run_chunk, unpack_chunk,
                             validate_case)
@@ -141,6 +141,17 @@ def evaluate_design(trial: TrialCases, options: ReportOptions = ReportOptions())
             "ncf_margin": design.ncf_margin, "design_time_s": design.design_time_s, "rows": rows}
 
 
+#: The metrics a worst case is taken of (a named state has none).
+NUMERIC_METRICS = tuple(m for m in SIGNAL_METRICS if m not in STATE_METRICS)
+
+
+def _value(metric: str, value: Any) -> float:
+    """One case's value of ``metric`` as the worst case counts it."""
+    if metric in FLAG_METRICS:
+        return 1.0 if value is True else 0.0
+    return _magnitude(value)
+
+
 def _magnitude(value: Any) -> float:
     if value is None or isinstance(value, bool):
         return math.inf
@@ -153,7 +164,9 @@ def worst_case(rows: Mapping[str, Sequence[Mapping[str, Any]]]) -> Dict[str, Any
     nominal plant (``nominal.scenario.metric``).
 
     A metric that applies to none of a scenario's cases (step metrics of a ramp) is left out;
-    one that is missing for some cases is ``inf`` (never reached).
+    one that is missing for some cases is ``inf`` (never reached). A yes/no metric
+    (``hunting``, ``settled``) is the number of cases where it holds; a named state
+    (``positioning_state``) is left out.
 
     Returns
     -------
@@ -174,17 +187,21 @@ def worst_case(rows: Mapping[str, Sequence[Mapping[str, Any]]]) -> Dict[str, Any
             counts["diverged"] += bool(row.get("diverged"))
             counts["uncertified"] += row.get("certified_stable") is False
             if row.get("plant") == NOMINAL:
-                for metric in SIGNAL_METRICS:
+                for metric in NUMERIC_METRICS:
                     value = row.get(metric)
                     out[f"nominal.{scenario}.{metric}"] = (None if value is None
-                                                           else _magnitude(value))
-        for metric in SIGNAL_METRICS:
+                                                           else _value(metric, value))
+        for metric in NUMERIC_METRICS:
             values = [row.get(metric) for row in scenario_rows]
             if all(v is None for v in values):
                 continue
-            worst = max(_magnitude(v) for v in values)
+            if metric in FLAG_METRICS:
+                worst = float(sum(v is True for v in values))
+                overall[metric] = overall.get(metric, 0.0) + worst
+            else:
+                worst = max(_magnitude(v) for v in values)
+                overall[metric] = max(overall.get(metric, -math.inf), worst)
             out[f"{scenario}.{metric}"] = worst
-            overall[metric] = max(overall.get(metric, -math.inf), worst)
     out.update({f"*.{metric}": value for metric, value in overall.items()})
     out.update(counts)
     out["first_error"] = first_error
