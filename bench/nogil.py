@@ -58,8 +58,8 @@ def _kernels():
 
     @njit(nogil=True)
     def compiled_loop(start_ns, period_ns, loop, reaction_ns):
-        (plant_state, p, noise, x, a, b, c, d, l_aw, ff, limit, anti_windup, reference,
-         velocity, record) = loop
+        (plant_state, p, noise, x, a, b, c, d, l_aw, ff, limit, anti_windup, hybrid,
+         reference, velocity, record) = loop
         for k in range(reference.shape[0]):
             due = start_ns + k * period_ns
             sleep_until_ns(due)
@@ -67,7 +67,8 @@ def _kernels():
                 reaction_ns[k] = -1  # woke after the next period was due: skipped
                 continue
             period_kernel(plant_state, p, noise[k:k + 1], x, a, b, c, d, l_aw, ff, limit,
-                          anti_windup, reference[k:k + 1], velocity[k:k + 1], record[k:k + 1])
+                          anti_windup, hybrid, reference[k:k + 1], velocity[k:k + 1],
+                          record[k:k + 1])
             reaction_ns[k] = monotonic_ns() - due
 
     return period_kernel, compiled_loop
@@ -90,11 +91,12 @@ def _loop_arrays(n: int):
     return (new_state(plant), plant.to_array(), noise_sequence(plant, n), controller.state,
             gains.a, gains.b, gains.c, gains.d, controller.anti_windup_gain,
             options.feedforward.to_array(), options.current_limit_a, options.anti_windup_code,
-            reference, np.zeros(n), np.zeros((n, _RECORD_SIZE)))
+            options.hybrid_integrator.vector(gains), reference, np.zeros(n),
+            np.zeros((n, _RECORD_SIZE)))
 
 
 def _python_loop(period_kernel, start_ns: int, period_ns: int, loop, reaction_ns) -> None:
-    (plant_state, p, noise, x, a, b, c, d, l_aw, ff, limit, anti_windup, reference,
+    (plant_state, p, noise, x, a, b, c, d, l_aw, ff, limit, anti_windup, hybrid, reference,
      velocity, record) = loop
     clock, sleep = time.monotonic_ns, time.sleep
     for k in range(reference.shape[0]):
@@ -108,7 +110,8 @@ def _python_loop(period_kernel, start_ns: int, period_ns: int, loop, reaction_ns
             reaction_ns[k] = -1
             continue
         period_kernel(plant_state, p, noise[k:k + 1], x, a, b, c, d, l_aw, ff, limit,
-                      anti_windup, reference[k:k + 1], velocity[k:k + 1], record[k:k + 1])
+                      anti_windup, hybrid, reference[k:k + 1], velocity[k:k + 1],
+                      record[k:k + 1])
         reaction_ns[k] = clock() - due
 
 

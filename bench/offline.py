@@ -82,7 +82,8 @@ def _arguments(n_steps: int, moving: bool = False):
         reference[10:] += 1.0e-3
     return (new_state(plant), plant.to_array(), np.zeros(n_steps), controller.state, gains.a,
             gains.b, gains.c, gains.d, controller.anti_windup_gain, options.feedforward.to_array(),
-            options.current_limit_a, options.anti_windup_code, reference, velocity,
+            options.current_limit_a, options.anti_windup_code,
+            options.hybrid_integrator.vector(gains), reference, velocity,
             np.zeros((n_steps, 13))), plant.substeps
 
 

@@ -17,8 +17,10 @@ import pytest
 from ballscrew_sim.drive import SimulatedDrive
 from ballscrew_sim.plant import BallscrewPlant, PlantParameters
 from hls_controller import controller_state as cs
+from hls_controller.discrete_controller import ControllerOptions
 from hls_controller.drive import load_drive
 from hls_controller.gains import ControllerGains
+from hls_controller.hybrid_integrator import HybridIntegrator
 from hls_controller.realtime_loop import LoopSamples, RealtimeLoop, RuntimeLock
 from hls_controller.runtime import ControllerRuntime
 from hls_controller.trajectory import ReferenceTrajectory
@@ -43,6 +45,9 @@ SCENARIOS = {
         [("set_reference", R0_M + 1e-4)], [("set_gains", "case1")], [("set_gains", "case2")]],
     "a two-degree-of-freedom controller (4 inputs)": [
         [("set_gains", "2dof"), ("set_trajectory", RAMP)], [("set_reference", R0_M)]],
+    "the hybrid integrator on at a step and a ramp, then off": [
+        [("hybrid_integrator", True), ("set_reference", R0_M + 1e-4)],
+        [("set_trajectory", RAMP)], [("hybrid_integrator", False), ("set_reference", R0_M)]],
 }
 
 
@@ -59,6 +64,9 @@ def _apply(runtime: ControllerRuntime, changes) -> None:
     for method, argument in changes:
         if method == "set_gains":
             runtime.set_gains(_gains(argument))
+        elif method == "hybrid_integrator":
+            runtime.set_options(ControllerOptions(
+                hybrid_integrator=HybridIntegrator(enabled=argument)))
         elif method == "reset":
             runtime.reset()
         else:

@@ -87,6 +87,22 @@
       velocity_threshold_m_s: 1.0e-6    # |r_vel| above this: Tustin force at r_vel
       error_band_m: 2.0e-6              # at rest: Fc*sgn(e) only while |e| > band
       gain: 1.0                         # scale of the whole term, 0..2
+    # Integral action that does not hunt against stiction (hls_controller.hybrid_integrator;
+    # off: the paper's linear controller). W's integrator, found as the eigenvalue 1 of the
+    # controller, is held in position, reset when the error changes sign, ramped toward
+    # breakaway at standstill outside the window, and braked for one period when the table
+    # breaks away. Switching it on or off while running is bumpless. The robust case turns it on.
+    hybrid_integrator:
+      enabled: false
+      in_position_window_m: 0.8e-6   # at standstill within |e| <= this, the integrator is held
+      release_window_m: 0.9e-6       # a held integrator runs again once |e| > this (> the window: hysteresis)
+      standstill_time_s: 5.0e-4      # the encoder still this long counts as standstill
+      standstill_band_m: 5.0e-8      # encoder changes within this band count as still (half a count; more with noise)
+      reset_on_zero_crossing: true   # the integrator to its zero-force value when e changes sign at rest
+      breakaway_ramp_a_per_s: 375.0  # at standstill outside the window the command ramps at this rate [A/s] (0: no ramp)
+      breakaway_brake_a: 0.15        # counter-command for the period after breakaway [A] (0: none); keep its force below the lowest Fs
+      holdoff_s: 0.025               # after a jump of the reference the ramp waits this long (a 2-DOF reference model still moves)
+      tracking: true                 # ramp and brake while the reference moves too
     pid:                            # baseline, used with gains_source: pid
       # 0: the crossover of the design served by design_node (analysis.crossover_rad_s);
       # > 0: this crossover with the nominal plant of hls_design's default file, tuned at

@@ -81,7 +81,7 @@ def controller_inputs(error, e_pos, e_vel, r, origin, rv):
 
 @numba.njit(cache=True, nogil=True)
 def runtime_update(row, stamp_s, r, rv, position, velocity, origin, last_command, revision,
-                   x, x_next, a, b, c, d, l_aw, ff, current_limit_a, anti_windup, error):
+                   x, x_next, a, b, c, d, l_aw, ff, current_limit_a, anti_windup, hybrid, error):
     """The update of :meth:`ControllerRuntime.step <hls_controller.runtime.ControllerRuntime.step>`
     with gains in force and the reference ``r``, ``rv`` of this period known: both forms
     of the loop run this function.
@@ -115,7 +115,8 @@ def runtime_update(row, stamp_s, r, rv, position, velocity, origin, last_command
     else:
         controller_inputs(error, e_pos, e_vel, r, origin, rv)
         u_unsat, u_sat, u_ff = controller_step_into(x, x_next, a, b, c, d, l_aw, error, ff, rv,
-                                                    current_limit_a, anti_windup)
+                                                    current_limit_a, anti_windup, position, r,
+                                                    hybrid)
     saturated = u_sat != u_unsat
     row[cs.COMMAND_UNSATURATED_A] = u_unsat
     row[cs.COMMAND_A] = u_sat
@@ -128,7 +129,7 @@ def runtime_update(row, stamp_s, r, rv, position, velocity, origin, last_command
 @numba.njit(cache=True, nogil=True)
 def run_block(read, write, drive_state, io, first_period, max_periods, start_ns, period_ns,
               wake_ahead_ns, period_s, requests, stop, ctl, counters, x, x_next, a, b, c, d, l_aw, ff,
-              current_limit_a, anti_windup, error, times, positions, velocities, row, timing,
+              current_limit_a, anti_windup, hybrid, error, times, positions, velocities, row, timing,
               columns, written, capacity):
     """Run periods from ``first_period`` until a request comes or ``max_periods`` ran.
 
@@ -154,10 +155,10 @@ def run_block(read, write, drive_state, io, first_period, max_periods, start_ns,
         The runtime's scalars (``C_*``), read and written.
     counters : ndarray, shape (RUNTIME_COUNTER_SIZE,), int64
         Added to (``U_*``).
-    x, x_next, a, b, c, d, l_aw, ff, current_limit_a, anti_windup
+    x, x_next, a, b, c, d, l_aw, ff, current_limit_a, anti_windup, hybrid
         :meth:`DiscreteController.kernel_arguments
-        <hls_controller.discrete_controller.DiscreteController.kernel_arguments>` (``x``
-        advanced in place) and a scratch state ``x_next``.
+        <hls_controller.discrete_controller.DiscreteController.kernel_arguments>` (``x`` and
+        ``hybrid`` advanced in place) and a scratch state ``x_next``.
     error : ndarray, shape (m,)
         Scratch for the controller's input (m = d.shape[1]: 1, 2 or 4).
     times, positions, velocities : ndarray
@@ -221,7 +222,8 @@ def run_block(read, write, drive_state, io, first_period, max_periods, start_ns,
             rv = rv_trajectory if use_velocity else 0.0
         u_sat, saturated, fault = runtime_update(row, stamp_s, r, rv, position, velocity, origin,
                                                  last_command, revision, x, x_next, a, b, c, d,
-                                                 l_aw, ff, current_limit_a, anti_windup, error)
+                                                 l_aw, ff, current_limit_a, anti_windup, hybrid,
+                                                 error)
         counters[U_UPDATES] += 1
         if saturated:
             counters[U_SATURATED_UPDATES] += 1

@@ -23,6 +23,7 @@ from .discrete_controller import ControllerOptions
 from .errors import ControllerConfigError, ControllerError, ReferenceProfileError
 from .feedforward import FrictionFeedforward
 from .gains import CONTROLLER_GAIN_PARAMETERS
+from .hybrid_integrator import HybridIntegrator
 from .pid import PidRule
 from .references import ReferenceProfile
 from .validation import as_bool, as_choice, as_str, finite_float, positive_float
@@ -216,7 +217,8 @@ class ControllerNodeConfig:
                 current_limit_a=_float(flat, "current_limit_a"),
                 anti_windup=as_choice("anti_windup", _get(flat, "anti_windup"), ("observer", "none")),
                 anti_windup_bandwidth_rad_s=_float(flat, "anti_windup_bandwidth_rad_s"),
-                feedforward=feedforward)
+                feedforward=feedforward,
+                hybrid_integrator=HybridIntegrator.from_params(flat))
             pid_rule = PidRule(phase_margin_deg=_float(flat, "pid.phase_margin_deg"),
                                integral_ratio=_float(flat, "pid.integral_ratio"),
                                filter_ratio=_float(flat, "pid.filter_ratio"),
@@ -319,6 +321,13 @@ CONTROLLER_RANGES = {
     "feedforward.screw_constant_m_per_rad": (0.0, math.inf),
     "feedforward.velocity_threshold_m_s": (0.0, math.inf), "feedforward.error_band_m": (0.0, math.inf),
     "feedforward.gain": (0.0, 2.0), "pid.crossover_rad_s": (0.0, math.inf),
+    "hybrid_integrator.in_position_window_m": (0.0, 1.0e-3),
+    "hybrid_integrator.release_window_m": (0.0, 1.0e-3),
+    "hybrid_integrator.standstill_time_s": (0.0, 1.0),
+    "hybrid_integrator.standstill_band_m": (0.0, 1.0e-3),
+    "hybrid_integrator.breakaway_ramp_a_per_s": (0.0, math.inf),
+    "hybrid_integrator.breakaway_brake_a": (0.0, math.inf),
+    "hybrid_integrator.holdoff_s": (0.0, 10.0),
     "pid.phase_margin_deg": (0.0, 180.0), "pid.integral_ratio": (0.0, math.inf),
     "pid.filter_ratio": (0.0, math.inf), "drive.publish_period_s": (0.0, 10.0),
     "drive.wake_ahead_s": (0.0, 1.0), "drive.gil_switch_interval_s": (0.0, 0.1),

@@ -2,8 +2,9 @@
 
 No ROS here. :class:`DiscreteController` runs ``C = W·C∞·Q^½`` (or the PID baseline) as a
 discrete state-space system through :mod:`hls_controller.kernel`, with the observer
-anti-windup of :mod:`hls_controller.anti_windup` and the friction feed-forward of
-:mod:`hls_controller.feedforward`.
+anti-windup of :mod:`hls_controller.anti_windup`, the friction feed-forward of
+:mod:`hls_controller.feedforward` and the hybrid integrator of
+:mod:`hls_controller.hybrid_integrator`.
 
 Bumpless switch
 ---------------
@@ -16,6 +17,7 @@ new controller therefore equals the last applied one.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Optional, Tuple
 
@@ -26,6 +28,7 @@ from .anti_windup import ANTI_WINDUP_CODES, ANTI_WINDUP_MODES, observer_gain
 from .errors import ControllerConfigError, ControllerError
 from .feedforward import FrictionFeedforward
 from .gains import ControllerGains
+from .hybrid_integrator import HybridIntegrator, clear_state
 from .validation import as_choice, positive_float
 
 __all__ = ["ControllerOptions", "DiscreteController", "bumpless_state"]
@@ -46,12 +49,15 @@ class ControllerOptions:
         [rad/s], > 0 and below the Nyquist frequency of the gains.
     feedforward : FrictionFeedforward
         Friction feed-forward (off by default).
+    hybrid_integrator : HybridIntegrator
+        Integral action that does not hunt against stiction (off by default).
     """
 
     current_limit_a: float = 2.0
     anti_windup: str = "observer"
     anti_windup_bandwidth_rad_s: float = 300.0
     feedforward: FrictionFeedforward = field(default_factory=FrictionFeedforward)
+    hybrid_integrator: HybridIntegrator = field(default_factory=HybridIntegrator)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "current_limit_a",
@@ -62,6 +68,8 @@ class ControllerOptions:
                                           self.anti_windup_bandwidth_rad_s))
         if not isinstance(self.feedforward, FrictionFeedforward):
             raise ControllerConfigError("feedforward must be a FrictionFeedforward")
+        if not isinstance(self.hybrid_integrator, HybridIntegrator):
+            raise ControllerConfigError("hybrid_integrator must be a HybridIntegrator")
 
     @property
     def anti_windup_code(self) -> int:
@@ -120,15 +128,15 @@ class DiscreteController:
 
     def __init__(self, gains: ControllerGains, options: Optional[ControllerOptions] = None) -> None:
         self._options = options or ControllerOptions()
-        self._pending: Optional[Tuple[ControllerGains, bool, np.ndarray]] = None
-        self._install(gains, self._anti_windup_gain(gains))
+        self._pending: Optional[Tuple[ControllerGains, bool, np.ndarray, np.ndarray]] = None
+        self._install(gains, *self._derived(gains))
         self._state = np.zeros(gains.n_states)
         self.last_command_a = 0.0
         # numba loads the kernel from its cache at the first call (~0.1 s): here, on scratch
         # arrays, rather than in the first control period after the gains arrive.
         kernel.controller_step(np.zeros(gains.n_states), gains.a, gains.b, gains.c, gains.d,
                                self._l_aw, np.zeros(gains.n_inputs), self._ff, 0.0, self._limit,
-                               self._aw_code)
+                               self._aw_code, 0.0, 0.0, self._hybrid.copy())
 
     # -- configuration ------------------------------------------------------------------
     def _anti_windup_gain(self, gains: ControllerGains) -> np.ndarray:
@@ -136,9 +144,21 @@ class DiscreteController:
             return observer_gain(gains, self._options.anti_windup_bandwidth_rad_s)
         return np.zeros(gains.n_states)
 
-    def _install(self, gains: ControllerGains, l_aw: np.ndarray) -> None:
+    def _derived(self, gains: ControllerGains) -> Tuple[np.ndarray, np.ndarray]:
+        """``(L, hybrid vector)`` of ``gains`` under the options in force.
+
+        Raises
+        ------
+        ControllerError
+            The anti-windup gain cannot be built, or the hybrid integrator is on and the
+            gains have no integrator.
+        """
+        return self._anti_windup_gain(gains), self._options.hybrid_integrator.vector(gains)
+
+    def _install(self, gains: ControllerGains, l_aw: np.ndarray, hybrid: np.ndarray) -> None:
         self._gains = gains
         self._l_aw = l_aw
+        self._hybrid = hybrid
         self._ff = self._options.feedforward.to_array()
         self._aw_code = self._options.anti_windup_code
         self._limit = self._options.current_limit_a
@@ -163,6 +183,11 @@ class DiscreteController:
         return self._l_aw.copy()
 
     @property
+    def hybrid_vector(self) -> np.ndarray:
+        """The hybrid integrator's packed vector in force (its state live; do not modify)."""
+        return self._hybrid
+
+    @property
     def state(self) -> np.ndarray:
         """Copy of the controller state, shape (n,)."""
         return self._state.copy()
@@ -176,13 +201,15 @@ class DiscreteController:
         return self._pending is not None
 
     def kernel_arguments(self) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                                        np.ndarray, np.ndarray, np.ndarray, float, int]:
-        """``(x, a, b, c, d, l_aw, ff, current_limit_a, anti_windup_code)`` of the gains in
-        force, as :func:`~hls_controller.kernel.controller_step_into` takes them; ``x`` is the
-        live state (advanced in place by whoever steps it: the compiled loop)."""
+                                        np.ndarray, np.ndarray, np.ndarray, float, int,
+                                        np.ndarray]:
+        """``(x, a, b, c, d, l_aw, ff, current_limit_a, anti_windup_code, hybrid)`` of the
+        gains in force, as :func:`~hls_controller.kernel.controller_step_into` takes them;
+        ``x`` and ``hybrid`` are live (advanced in place by whoever steps them: the compiled
+        loop)."""
         g = self._gains
         return (self._state, g.a, g.b, g.c, g.d, self._l_aw, self._ff, self._limit,
-                self._aw_code)
+                self._aw_code, self._hybrid)
 
     def set_options(self, options: ControllerOptions) -> None:
         """Change limit, anti-windup or feed-forward; the state is kept.
@@ -195,13 +222,15 @@ class DiscreteController:
         old = self._options
         self._options = options
         try:
-            l_aw = self._anti_windup_gain(self._gains)
+            derived = self._derived(self._gains)
             if self._pending is not None:
-                self._pending = self._pending[:2] + (self._anti_windup_gain(self._pending[0]),)
+                self._pending = self._pending[:2] + self._derived(self._pending[0])
         except ControllerError:
             self._options = old
             raise
-        self._install(self._gains, l_aw)
+        if options.hybrid_integrator == old.hybrid_integrator:
+            derived = (derived[0], self._hybrid)  # the integrator keeps its own state
+        self._install(self._gains, *derived)
 
     def switch_gains(self, gains: ControllerGains, bumpless: bool = True) -> None:
         """Use ``gains`` from the next update on.
@@ -212,9 +241,10 @@ class DiscreteController:
         Raises
         ------
         ControllerError
-            If the anti-windup gain cannot be built for ``gains``; the old gains stay.
+            If the anti-windup gain cannot be built for ``gains``, or the hybrid integrator
+            is on and ``gains`` have no integrator; the old gains stay.
         """
-        self._pending = (gains, bumpless, self._anti_windup_gain(gains))
+        self._pending = (gains, bumpless, *self._derived(gains))
 
     def set_state(self, x: np.ndarray) -> None:
         x = np.asarray(x, dtype=np.float64)
@@ -225,9 +255,10 @@ class DiscreteController:
     def reset(self) -> None:
         """Zero state and last command; a pending switch is applied without transfer."""
         if self._pending is not None:
-            self._install(self._pending[0], self._pending[2])
+            self._install(self._pending[0], *self._pending[2:])
             self._pending = None
         self._state = np.zeros(self._gains.n_states)
+        clear_state(self._hybrid)
         self.last_command_a = 0.0
 
     def initialise_for(self, error: np.ndarray, reference_velocity_m_s: float,
@@ -241,16 +272,17 @@ class DiscreteController:
         pending: nothing changes. Bumpless: the new state reproduces :attr:`last_command_a`."""
         if self._pending is None:
             return
-        gains, bumpless, l_aw = self._pending
+        gains, bumpless, l_aw, hybrid = self._pending
         self._pending = None
-        self._install(gains, l_aw)
+        self._install(gains, l_aw, hybrid)
         if bumpless:
             self.initialise_for(error, reference_velocity_m_s, self.last_command_a)
         else:
             self._state = np.zeros(gains.n_states)
 
     # -- hot path -----------------------------------------------------------------------
-    def update(self, error: np.ndarray, reference_velocity_m_s: float = 0.0
+    def update(self, error: np.ndarray, reference_velocity_m_s: float = 0.0,
+               position_m: float = math.nan, reference_m: float = math.nan
                ) -> Tuple[float, float, float]:
         """Advance one sample.
 
@@ -259,7 +291,10 @@ class DiscreteController:
         error : ndarray, shape (n_inputs,), float64
             ``[r - y, r_vel - y_vel]`` or ``[r - y]`` [m, m/s].
         reference_velocity_m_s : float
-            Used by the friction feed-forward only [m/s].
+            Used by the friction feed-forward and the hybrid integrator [m/s].
+        position_m, reference_m : float
+            The encoder reading and the reference [m], for the hybrid integrator (NaN: it
+            sees no standstill).
 
         Returns
         -------
@@ -270,6 +305,7 @@ class DiscreteController:
         g = self._gains
         u_unsat, u_sat, u_ff = kernel.controller_step(
             self._state, g.a, g.b, g.c, g.d, self._l_aw, error, self._ff,
-            reference_velocity_m_s, self._limit, self._aw_code)
+            reference_velocity_m_s, self._limit, self._aw_code, position_m, reference_m,
+            self._hybrid)
         self.last_command_a = u_sat
         return u_unsat, u_sat, u_ff

@@ -17,6 +17,7 @@ d : (1, m)    feedthrough
 l_aw : (n,)   anti-windup (observer) gain, A/A -> state units
 error : (m,)  controller input of this update
 ff : (FF_SIZE,)  friction feed-forward parameters, see ``FF_*`` indices below
+hybrid : (k,)  the hybrid integrator's packed vector (``hls_controller.hybrid_integrator``)
 """
 from __future__ import annotations
 
@@ -24,6 +25,9 @@ import numpy as np
 from numba import njit
 
 from hls_common.friction import stribeck_level
+
+from .hybrid_integrator import (HI_ENABLED, HS_BRAKE_COMMAND_A, MODE_BRAKE, hybrid_finish,
+                                hybrid_prepare, hybrid_shift_command)
 
 #: ``anti_windup`` codes understood by :func:`controller_update`.
 ANTI_WINDUP_NONE = 0
@@ -169,8 +173,9 @@ def friction_feedforward(reference_velocity_m_s, position_error_m, ff):
 
 @njit(cache=True)
 def controller_step(x, a, b, c, d, l_aw, error, ff, reference_velocity_m_s,
-                    current_limit_a, anti_windup):
-    """Feed-forward plus :func:`controller_update`, as one call for the node's hot path.
+                    current_limit_a, anti_windup, position_m, reference_m, hybrid):
+    """Feed-forward, the hybrid integrator and :func:`controller_update`, as one call for the
+    node's hot path.
 
     ``error[0]`` is the position error used by the feed-forward rule.
 
@@ -180,14 +185,22 @@ def controller_step(x, a, b, c, d, l_aw, error, ff, reference_velocity_m_s,
         Command before and after the limit, and the feed-forward part [A].
     """
     return controller_step_into(x, np.empty(x.shape[0]), a, b, c, d, l_aw, error, ff,
-                                reference_velocity_m_s, current_limit_a, anti_windup)
+                                reference_velocity_m_s, current_limit_a, anti_windup,
+                                position_m, reference_m, hybrid)
 
 
 @njit(cache=True, inline="always")
 def controller_step_into(x, x_next, a, b, c, d, l_aw, error, ff, reference_velocity_m_s,
-                         current_limit_a, anti_windup):
+                         current_limit_a, anti_windup, position_m, reference_m, hybrid):
     """:func:`controller_step` with a scratch buffer ``x_next``, shape (n,), for the next
     state (see :func:`controller_update_into`): a compiled loop allocates nothing per step.
+
+    Parameters
+    ----------
+    position_m, reference_m : float
+        The encoder reading and the reference of this update [m]: what the hybrid
+        integrator (``hybrid``, off: the linear controller exactly) judges standstill and
+        the reference's jumps by.
 
     Returns
     -------
@@ -195,6 +208,17 @@ def controller_step_into(x, x_next, a, b, c, d, l_aw, error, ff, reference_veloc
         Command before and after the limit, and the feed-forward part [A].
     """
     u_ff = friction_feedforward(reference_velocity_m_s, error[0], ff)
+    if hybrid[HI_ENABLED] == 0.0:
+        u_unsat, u_sat = controller_update_into(x, x_next, a, b, c, d, l_aw, error, u_ff,
+                                                current_limit_a, anti_windup)
+        return u_unsat, u_sat, u_ff
+    xi, mode = hybrid_prepare(hybrid, x, error, position_m, reference_m, reference_velocity_m_s)
+    if mode == MODE_BRAKE:
+        # This period's command is the brake: the integrator takes what makes C x + D e +
+        # u_ff equal to it (and keeps it, until the release of the next update).
+        hybrid_shift_command(hybrid, x,
+                             hybrid[HS_BRAKE_COMMAND_A] - controller_output(x, c, d, error) - u_ff)
     u_unsat, u_sat = controller_update_into(x, x_next, a, b, c, d, l_aw, error, u_ff,
                                             current_limit_a, anti_windup)
+    hybrid_finish(hybrid, x, xi, mode, error[0])
     return u_unsat, u_sat, u_ff

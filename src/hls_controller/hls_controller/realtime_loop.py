@@ -44,6 +44,7 @@ from hls_common.compiled_drive_io import READ_OUT_SIZE
 from . import compiled_loop as cl
 from . import controller_state as cs
 from .drive import Drive
+from .hybrid_integrator import HEADER_SIZE as HYBRID_HEADER_SIZE
 from .kernel import FF_SIZE
 from .runtime import ControllerRuntime
 
@@ -267,8 +268,8 @@ class RealtimeLoop:
                      time.monotonic_ns() - 10 * period_ns, period_ns, 0, 1e-9 * period_ns,
                      np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros(cl.CTL_SIZE),
                      np.zeros(cl.RUNTIME_COUNTER_SIZE, np.int64), one.copy(), one.copy(),
-                     square, square, square, square, one, np.zeros(FF_SIZE), 1.0, 0, one.copy(),
-                     one, one, np.zeros(0), np.zeros(len(cs.FIELDS)), np.zeros(cl.TIMING_SIZE, np.int64),
+                     square, square, square, square, one, np.zeros(FF_SIZE), 1.0, 0,
+                     np.zeros(HYBRID_HEADER_SIZE), one.copy(), one, one, np.zeros(0), np.zeros(len(cs.FIELDS)), np.zeros(cl.TIMING_SIZE, np.int64),
                      tuple(scratch.columns[name] for name in SAMPLE_FIELDS),
                      scratch.written_count, scratch.capacity)
 
@@ -325,8 +326,8 @@ class RealtimeLoop:
             arguments = self.runtime.export_block(ctl)
             if arguments is None:
                 return k, 0
-            (x, x_next, a, b, c, d, l_aw, ff, limit, anti_windup, error, times, positions,
-             velocities, row) = arguments
+            (x, x_next, a, b, c, d, l_aw, ff, limit, anti_windup, hybrid, error, times,
+             positions, velocities, row) = arguments
             counters = self._counters
             counters[:] = 0
             samples = self.samples
@@ -334,8 +335,8 @@ class RealtimeLoop:
             k = cl.run_block(io.read, io.write, io.state, self._io, k, min(most, io.prepare()),
                              start, self.period_ns, self.wake_ahead_ns,
                              self.drive.control_period_s, lock.requests, self.stop_flag, ctl,
-                             counters, x, x_next, a, b, c, d, l_aw, ff, limit, anti_windup, error,
-                             times, positions, velocities, row, self.timing.counts,
+                             counters, x, x_next, a, b, c, d, l_aw, ff, limit, anti_windup,
+                             hybrid, error, times, positions, velocities, row, self.timing.counts,
                              self._columns, samples.written_count, samples.capacity)
             self.runtime.import_block(ctl, counters)
         ran = self.timing.periods - before

@@ -20,6 +20,7 @@ from . import controller_state as cs
 from .discrete_controller import ControllerOptions, DiscreteController
 from .errors import ControllerConfigError
 from .gains import ControllerGains, check_sample_time
+from .hybrid_integrator import HEADER_SIZE as HYBRID_HEADER_SIZE
 from .kernel import FF_SIZE
 from .trajectory import ReferenceTrajectory, TrajectoryCursor, evaluate_trajectory
 from .validation import as_bool, finite_float, positive_float
@@ -36,7 +37,7 @@ def _load_kernels() -> None:
     one, square = np.zeros(1), np.zeros((1, 1))
     cl.runtime_update(np.zeros(len(cs.FIELDS)), 0.0, 0.0, 0.0, 0.0, 0.0, math.nan, 0.0, 0.0,
                       one.copy(), one.copy(), square, square, square, square, one,
-                      np.zeros(FF_SIZE), 1.0, 0, one.copy())
+                      np.zeros(FF_SIZE), 1.0, 0, np.zeros(HYBRID_HEADER_SIZE), one.copy())
     cl.controller_inputs(np.zeros(4), 0.0, 0.0, 0.0, 0.0, 0.0)
     evaluate_trajectory(one, one, _NO_TRAJECTORY, -1, 0.0)
 
@@ -283,7 +284,7 @@ class ControllerRuntime:
 
         Fills ``ctl`` (shape ``(compiled_loop.CTL_SIZE,)``) with the scalars the block
         reads; returns ``(x, x_next, a, b, c, d, l_aw, ff, current_limit_a, anti_windup_code,
-        error, times, positions, velocities, row)``, ``x`` the controller's live state,
+        hybrid, error, times, positions, velocities, row)``, ``x`` the controller's live state,
         ``x_next`` its scratch and ``row`` a NumPy view of :attr:`row`. Until
         :meth:`import_block`, nothing else may touch the runtime (the loop holds its lock).
         """
@@ -312,8 +313,8 @@ class ControllerRuntime:
             ctl[cl.C_TRAJECTORY_START_S] = self._trajectory_start
             ctl[cl.C_TRAJECTORY_INDEX] = cursor.index
             times, positions, velocities = cursor.arrays()
-        x, a, b, c, d, l_aw, ff, limit, anti_windup = controller.kernel_arguments()
-        return (x, self._scratch_state(x), a, b, c, d, l_aw, ff, limit, anti_windup,
+        x, a, b, c, d, l_aw, ff, limit, anti_windup, hybrid = controller.kernel_arguments()
+        return (x, self._scratch_state(x), a, b, c, d, l_aw, ff, limit, anti_windup, hybrid,
                 self._inputs[m], times, positions, velocities, self._row_view)
 
     def import_block(self, ctl: np.ndarray, counters: np.ndarray) -> None:
@@ -392,12 +393,12 @@ class ControllerRuntime:
                     cl.controller_inputs(inputs, r - position_m, rv - velocity_m_s, r,
                                          self._origin(), rv)
                     controller.apply_pending_switch(inputs, rv)
-            x, a, b, c, d, l_aw, ff, limit, anti_windup = controller.kernel_arguments()
+            x, a, b, c, d, l_aw, ff, limit, anti_windup, hybrid = controller.kernel_arguments()
             u_sat, saturated, fault = cl.runtime_update(
                 self._row_view, stamp_s, r, rv, position_m, velocity_m_s,
                 math.nan if self._reference_origin is None else self._reference_origin,
                 self._last_command, float(controller.gains.revision), x, self._scratch_state(x),
-                a, b, c, d, l_aw, ff, limit, anti_windup, inputs)
+                a, b, c, d, l_aw, ff, limit, anti_windup, hybrid, inputs)
             if fault:
                 counters.measurement_faults += 1
             else:

@@ -43,7 +43,7 @@ OUTPUTS = ("t_s", "reference_m", "reference_velocity_m_s", "position_m", "veloci
 
 @njit(cache=True)
 def _run(plant_state, p, noise_m, x, a, b, c, d, l_aw, ff, current_limit_a, anti_windup,
-         reference_m, reference_velocity_m_s, record):
+         hybrid, reference_m, reference_velocity_m_s, record):
     n_inputs = d.shape[1]
     error = np.zeros(n_inputs)
     # Allocated once: the controller kernel builds the next state here (no per-step
@@ -69,7 +69,8 @@ def _run(plant_state, p, noise_m, x, a, b, c, d, l_aw, ff, current_limit_a, anti
             error[2] = reference_m[k] - reference_m[0]   # r - r0 (gains.INPUT_LAYOUTS)
             error[3] = rv
         u_unsat, u_sat, u_ff = kernel.controller_step_into(x, x_next, a, b, c, d, l_aw, error,
-                                                           ff, rv, current_limit_a, anti_windup)
+                                                           ff, rv, current_limit_a, anti_windup,
+                                                           y, reference_m[k], hybrid)
         record[k, _Y] = y
         record[k, _V] = v
         record[k, _EP] = e_pos
@@ -97,7 +98,8 @@ def simulate_closed_loop(gains: ControllerGains, plant: PlantParameters, referen
                          controller_state: Optional[np.ndarray] = None,
                          plant_state: Optional[np.ndarray] = None,
                          noise_m: Optional[np.ndarray] = None,
-                         anti_windup_gain: Optional[np.ndarray] = None) -> Dict[str, np.ndarray]:
+                         anti_windup_gain: Optional[np.ndarray] = None,
+                         hybrid_vector: Optional[np.ndarray] = None) -> Dict[str, np.ndarray]:
     """Run the closed loop for ``len(reference_m)`` control periods.
 
     Parameters
@@ -121,6 +123,9 @@ def simulate_closed_loop(gains: ControllerGains, plant: PlantParameters, referen
     anti_windup_gain : ndarray, shape (n,), optional
         ``DiscreteController(gains, options).anti_windup_gain``, when the caller has it (a
         sweep runs many cases on one design: the gain takes longer than a short run).
+    hybrid_vector : ndarray, optional
+        ``options.hybrid_integrator.vector(gains)``, when the caller has it (copied: the run
+        starts with the integrator's own state as given).
 
     Returns
     -------
@@ -165,10 +170,12 @@ def simulate_closed_loop(gains: ControllerGains, plant: PlantParameters, referen
         x = (np.zeros(gains.n_states) if controller_state is None
              else np.array(controller_state, dtype=np.float64).reshape(gains.n_states))
     state = new_state(plant) if plant_state is None else np.array(plant_state, dtype=np.float64)
+    hybrid = (options.hybrid_integrator.vector(gains) if hybrid_vector is None
+              else np.array(hybrid_vector, dtype=np.float64))
     record = np.zeros((n, _RECORD_SIZE))
     _run(state, plant.to_array(), noise, x, gains.a, gains.b, gains.c, gains.d,
          anti_windup_gain, options.feedforward.to_array(), options.current_limit_a,
-         options.anti_windup_code, reference, velocity, record)
+         options.anti_windup_code, hybrid, reference, velocity, record)
     return {
         "t_s": record[:, _T].copy(),
         "reference_m": reference,
@@ -187,4 +194,5 @@ def simulate_closed_loop(gains: ControllerGains, plant: PlantParameters, referen
         "applied_current_a": record[:, _APPLIED].copy(),
         "at_limit": record[:, _AT_LIMIT].copy(),
         "final_controller_state": x,
+        "final_hybrid_vector": hybrid,
     }
