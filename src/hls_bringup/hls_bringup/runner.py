@@ -202,9 +202,13 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
 
 
 def main(argv: Optional[List[str]] = None) -> int:
+    from .graph import load_scenarios
+
+    scenarios = load_scenarios()
     parser = argparse.ArgumentParser(prog="hls run", description=__doc__.splitlines()[0])
-    parser.add_argument("--case", required=True, help="case1 | case2 | eq9 | pid")
-    parser.add_argument("--scenario", required=True, help="step | ramp | sine")
+    parser.add_argument("--case", required=True, help=" | ".join(scenarios["cases"])
+                        + " (config/scenarios.yaml)")
+    parser.add_argument("--scenario", required=True, help=" | ".join(scenarios["scenarios"]))
     parser.add_argument("--params", action="append", default=[], metavar="FILE",
                         help="extra ROS params file (sections by fully qualified node name, "
                              "e.g. /ballscrew/design_node, /x/ballscrew_sim or /**/design_node "

@@ -22,7 +22,7 @@ from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from hls_bringup.graph import graph_description
+from hls_bringup.graph import graph_description, load_scenarios
 
 
 def _graph(context):
@@ -52,9 +52,12 @@ def _graph(context):
 
 
 def generate_launch_description():
+    scenarios = load_scenarios()
     return LaunchDescription([
-        DeclareLaunchArgument("case", default_value="case2", description="case1|case2|eq9|pid"),
-        DeclareLaunchArgument("scenario", default_value="step", description="step|ramp|sine"),
+        DeclareLaunchArgument("case", default_value="case2",
+                              description="|".join(scenarios["cases"])),
+        DeclareLaunchArgument("scenario", default_value="step",
+                              description="|".join(scenarios["scenarios"])),
         DeclareLaunchArgument("bag_path", default_value="", description="bag directory to record"),
         DeclareLaunchArgument("params", default_value="", description="extra params files, comma-separated"),
         DeclareLaunchArgument("axes", default_value="",
