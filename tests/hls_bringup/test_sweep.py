@@ -113,11 +113,14 @@ def test_a_killed_sweep_keeps_what_finished_and_a_rerun_computes_only_the_rest(t
 @pytest.mark.ros
 @pytest.mark.timeout(400)
 def test_a_replayed_case_gives_the_rows_metrics_through_the_ros_graph(tmp_path):
-    # The 2-DOF case: the design node serves a four-input controller, which the controller
-    # node runs on the reference as well as the errors; the 1-DOF Case 2 path is checked
-    # against ROS runs by the golden bags and the lockstep graph tests. One ROS run here.
+    # The robust case: the design node serves the 2-DOF four-input controller, which the
+    # controller node runs on the reference as well as the errors, with its hybrid
+    # integrator (standstill, ramp, brake, in position) on the measurements it receives; the
+    # 1-DOF Case 2 path is checked against ROS runs by the golden bags and the lockstep graph
+    # tests. One ROS run here, at a friction the hybrid integrator was not tuned on.
     spec = _write_spec(tmp_path / "spec.yaml", samples=1, duration_s=0.5,
-                       grid={"case": ["case2_2dof"], "ballscrew_sim.friction.static_n": [130.0]})
+                       grid={"case": ["robust"], "ballscrew_sim.friction.static_n": [130.0],
+                             "ballscrew_sim.friction.coulomb_n": [65.0]})
     out = tmp_path / "out"
     result = _hls("sweep", str(spec), "--out", str(out), "--workers", "1", "--quiet")
     assert result.returncode == 0, result.stderr
@@ -129,3 +132,5 @@ def test_a_replayed_case_gives_the_rows_metrics_through_the_ros_graph(tmp_path):
         bag = json.loads(metrics.read_text())
         assert bag["overshoot_pct"] == row["overshoot_pct"]
         assert bag["n_samples"] == row["n_samples"] == 5000
+        assert bag["label"] == row["design"] == "Case 2 2-DOF + hybrid integrator"
+        assert bag["positioning_state"] == row["positioning_state"] == "settled"

@@ -34,6 +34,9 @@ cases:
     design_node: {weight.preset: eq9}
   case2_2dof:   # beyond the paper: Case 2's W and Q^1/2 with a 2-DOF prefilter (hls_design.two_dof)
     design_node: {weight.preset: case2, two_dof.enabled: true}
+  robust:  # beyond the paper: the 2-DOF Case 2 with the hybrid integrator (no hunting against stiction)
+    design_node: {weight.preset: case2, two_dof.enabled: true}
+    hls_controller: {hybrid_integrator.enabled: true}
   pid:     # the baseline: PID with anti-windup tuned to the Case-2 crossover
     design_node: {weight.preset: case2}
     hls_controller: {gains_source: pid}

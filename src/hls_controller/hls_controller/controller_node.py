@@ -61,6 +61,7 @@ from hls_common.topics import JOINT_NAME
 
 from . import controller_record
 from . import controller_state as cs
+from . import hybrid_integrator
 from .anti_windup import observer_gain
 from .controller_config import (CONTROLLER_NODE_NAME, CONTROLLER_RANGES, ControllerNodeConfig,
                                 default_params, default_params_path, drive_clock_problem)
@@ -403,6 +404,8 @@ class ControllerNode(ManagedNode):
             if gains is not None and config.options.anti_windup == "observer":
                 # Refuse now what set_options would refuse after the values changed.
                 observer_gain(gains, config.options.anti_windup_bandwidth_rad_s)
+            if gains is not None:
+                config.options.hybrid_integrator.vector(gains)  # needs an integrator
         except ControllerError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
@@ -768,6 +771,11 @@ class ControllerNode(ManagedNode):
                                   else 0),
             "watchdog": "tripped" if self._watchdog_tripped else self._watchdog_state(),
         }
+        if runtime.controller is not None:
+            hybrid = runtime.controller.hybrid_vector
+            values["hybrid_integrator"] = hybrid_integrator.mode_name(hybrid)
+            values.update({f"hybrid_integrator_{name}": count
+                           for name, count in hybrid_integrator.counts(hybrid).items()})
         if loop is not None:
             values.update({
                 "drive": self._config.drive.plugin,

@@ -937,4 +937,7 @@ class TwoDofDesign:
 #: Design presets beyond the weight presets (``hls design --preset``, the graph's cases):
 #: Case 2's W and Q^½ with the 2-DOF block's defaults, a critically damped reference model
 #: at 300 rad/s (a 1 mm step in about 20 ms to 2 %, without overshoot, within 1.2 A).
-DESIGN_PRESETS = {"case2_2dof": {"weight.preset": "case2", "two_dof.enabled": True}}
+DESIGN_PRESETS = {"case2_2dof": {"weight.preset": "case2", "two_dof.enabled": True},
+                  # The design of the graph's `robust` case: the 2-DOF Case 2, which the
+                  # controller runs with its hybrid integrator (hls_controller.hybrid_integrator).
+                  "robust": {"weight.preset": "case2", "two_dof.enabled": True}}

@@ -33,7 +33,7 @@ import re
 import sys
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -132,10 +132,13 @@ class BagRecords:
     controller_source : str or None
         The gains source of the last controller record (``pid``, ``design_node``, ...);
         None without one, or when it cannot be decoded.
+    controller_parameters : dict
+        The flat parameters of the last controller record (empty without one).
     """
 
     designs: List[Tuple[float, Dict[str, Any]]]
     controller_source: Optional[str]
+    controller_parameters: Dict[str, Any] = field(default_factory=dict)
 
 
 def bag_records(data: BagData) -> BagRecords:
@@ -152,7 +155,19 @@ def bag_records(data: BagData) -> BagRecords:
                                              skip_undecodable_controllers=True)
     gains = controllers[-1][1][1] if controllers else None
     return BagRecords(designs=designs,
-                      controller_source=gains.source if gains is not None else None)
+                      controller_source=gains.source if gains is not None else None,
+                      controller_parameters=dict(controllers[-1][1][0]) if controllers else {})
+
+
+#: What the label of a run whose controller ran the hybrid integrator ends with.
+HYBRID_LABEL = " + hybrid integrator"
+
+
+def controller_label(label: str, controller_parameters: Mapping[str, Any]) -> str:
+    """``label`` with what the controller added to the design's loop (its hybrid integrator)."""
+    if controller_parameters.get("hybrid_integrator.enabled") is True:
+        return label + HYBRID_LABEL
+    return label
 
 
 def design_label(design: Optional[Dict[str, Any]]) -> Optional[str]:
@@ -270,13 +285,14 @@ def case_label(data: BagData, revisions: Optional[Sequence[DesignRevision]] = No
     state = data.controller_state
     if state is not None and len(state) and "design_revision" in state.fields:
         used_design = bool(state.fields["design_revision"][-1] > 0)
-    source = (records if records is not None else bag_records(data)).controller_source
+    records = records if records is not None else bag_records(data)
+    source = records.controller_source
     if source == "pid":
-        return "PID"
+        return controller_label("PID", records.controller_parameters)
     if source is not None and source != "design_node":
         used_design = False
     if label is not None and used_design:
-        return label
+        return controller_label(label, records.controller_parameters)
     return _run_name(data.path)
 
 

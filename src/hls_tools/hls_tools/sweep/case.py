@@ -43,7 +43,8 @@ from hls_controller.trajectory import ReferenceTrajectory, TrajectoryCursor
 
 from .. import metrics
 from ..closed_loop import simulate_closed_loop
-from ..report import PRESET_LABELS, SIGNAL_METRICS, ReportOptions, RunSignals, signal_metrics
+from ..report import (PRESET_LABELS, SIGNAL_METRICS, ReportOptions, RunSignals, controller_label,
+                      signal_metrics)
 from .errors import SweepError
 
 __all__ = ["DESIGN_NODE", "SIM_NODE", "CONTROLLER_NODE", "REFERENCE_NODE", "LOOP_NODES",
@@ -109,12 +110,13 @@ class CaseInputs:
 
     @functools.cached_property
     def design_key(self) -> str:
-        """Id of what the design and the gains depend on (cases sharing it share a design)."""
+        """Id of what the design, the gains and its label depend on (cases sharing it share
+        a design)."""
         controller = self.parameters[CONTROLLER_NODE]
         return _digest({"design": self.parameters[DESIGN_NODE],
                         "gains": {k: v for k, v in controller.items()
                                   if k == "gains_source" or k.startswith("pid.")
-                                  or k == "control_period_s"}})
+                                  or k in ("control_period_s", "hybrid_integrator.enabled")}})
 
 
 @dataclass(frozen=True)
@@ -154,12 +156,15 @@ class CaseDesign:
     analysis: Dict[str, Any] = field(default_factory=dict)
 
 
-def _label(design_params: Mapping[str, Any], gains_source: str) -> str:
-    if gains_source == "pid":
-        return "PID"
+def _label(design_params: Mapping[str, Any], controller: Mapping[str, Any]) -> str:
+    """The report's label of a case's loop (:func:`hls_tools.report.case_label` for a bag)."""
+    if controller.get("gains_source") == "pid":
+        return controller_label("PID", controller)
     preset = design_params.get("weight.preset", "custom")
     label = PRESET_LABELS.get(preset, str(preset))
-    return f"{label} 2-DOF" if design_params.get("two_dof.enabled") is True else label
+    if design_params.get("two_dof.enabled") is True:
+        label = f"{label} 2-DOF"
+    return controller_label(label, controller)
 
 
 def case_design(inputs: CaseInputs) -> CaseDesign:
@@ -202,7 +207,7 @@ def case_design(inputs: CaseInputs) -> CaseDesign:
         raise SweepError(f"{CONTROLLER_NODE}: {exc}") from exc
     analysis = ({} if controller.gains_source == "pid" else
                 {k[len("analysis."):]: v for k, v in served.items() if k.startswith("analysis.")})
-    return CaseDesign(inputs.design_key, _label(design_params, controller.gains_source), gains,
+    return CaseDesign(inputs.design_key, _label(design_params, inputs.parameters[CONTROLLER_NODE]), gains,
                       gamma, margin, certificate, time.perf_counter() - start, analysis)
 
 
