@@ -9,5 +9,10 @@ constants), :mod:`~hls_common.topics` (topic names).
 ROS plumbing (imports rclpy): :mod:`~hls_common.qos`, :mod:`~hls_common.executors`,
 :mod:`~hls_common.node_main`.
 
-Nothing is imported here, so ``import hls_common.friction`` loads neither rclpy nor YAML.
+Nothing but :mod:`~hls_common.compiled_cache` is imported here, so ``import
+hls_common.friction`` loads neither rclpy nor YAML; it points numba's cache at the directory
+of the kernels' current sources before any kernel module is imported.
 """
+from .compiled_cache import use_versioned_cache
+
+use_versioned_cache()
