@@ -32,6 +32,22 @@ Stick/slip is event based rather than a bare ``sgn(v)``:
   the limit flag is set and a hit counted; pushed into the stop it stays, friction taking
   at most ``Fs`` and the stop the rest; pulled away with more than ``Fs`` it leaves.
 
+The LuGre model (``P_FRICTION_MODEL`` = ``FRICTION_LUGRE``)
+-----------------------------------------------------------
+The switch model above has no motion at all below ``Fs``. LuGre (Canudas de Wit et al.,
+IEEE TAC 40(3), 1995) models the contact as bristles of deflection ``z`` that bend before
+the table slides (pre-sliding, of about ``Fs/σ0``)::
+
+    dz/dt = v - σ0 |v| z / g(v),    g(v) = Fc + (Fs - Fc) exp(-|v|/ws)
+    F_friction = σ0 z + σ1 dz/dt + Fv v
+
+``g`` is the same Stribeck level (:func:`hls_common.friction.stribeck_level`), so that in
+steady sliding (``z = g(v) sgn(v)/σ0``) both models give Eq. 3; they differ at and near rest,
+which is where hunting happens (Hensen et al., Automatica 2003). The bristles are stiff
+(``σ0 |v| / g`` reaches 10⁵ 1/s), so each sub-step, of at most ``LUGRE_MAX_SUBSTEP_S``, is a
+backward-Euler step of the linear system in ``(v, z)`` with ``|v|`` and ``g`` taken at its
+start: stable at any step, first order. The end stops act as above.
+
 Parameter vector ``p`` (float64, length ``PARAM_SIZE``; build it with
 ``PlantParameters.to_array()``)
 --------------------------------------------------------------------------------------
@@ -50,6 +66,9 @@ Parameter vector ``p`` (float64, length ``PARAM_SIZE``; build it with
 ``P_VELOCITY_SOURCE``  ``VELOCITY_ENCODER`` (0.0) or ``VELOCITY_IDEAL`` (1.0)
 ``P_CONTROL_PERIOD``   Ts [s]
 ``P_SUBSTEPS``         sub-steps per period (integer stored as float)
+``P_FRICTION_MODEL``   ``FRICTION_SWITCH`` (0.0) or ``FRICTION_LUGRE`` (1.0)
+``P_LUGRE_STIFFNESS``  σ0, the bristles' stiffness [N/m] (LuGre)
+``P_LUGRE_DAMPING``    σ1, the bristles' damping [N s/m] (LuGre)
 =====================  ==========================================================
 
 State vector ``state`` (float64, length ``STATE_SIZE``; build it with ``new_state``)
@@ -65,6 +84,7 @@ State vector ``state`` (float64, length ``STATE_SIZE``; build it with ``new_stat
 ``S_HAS_PREV``         1.0 once a measurement was taken (velocity differencing)
 ``S_AT_LIMIT``         -1.0 / 0.0 / +1.0: at the lower stop / free / at the upper stop
 ``S_LIMIT_HITS``       number of arrivals at an end stop since reset
+``S_BRISTLE``          LuGre's bristle deflection z [m] (0 for the switch model)
 =====================  ==========================================================
 """
 from __future__ import annotations
@@ -80,10 +100,12 @@ from hls_common.friction import stribeck_level, tustin_friction
 __all__ = [
     "P_MASS", "P_FORCE_PER_AMPERE", "P_VISCOUS", "P_STATIC", "P_COULOMB", "P_STRIBECK",
     "P_CURRENT_LIMIT", "P_TRAVEL_MIN", "P_TRAVEL_MAX", "P_INITIAL_POSITION", "P_RESOLUTION",
-    "P_VELOCITY_SOURCE", "P_CONTROL_PERIOD", "P_SUBSTEPS", "PARAM_SIZE",
-    "VELOCITY_ENCODER", "VELOCITY_IDEAL",
+    "P_VELOCITY_SOURCE", "P_CONTROL_PERIOD", "P_SUBSTEPS", "P_FRICTION_MODEL",
+    "P_LUGRE_STIFFNESS", "P_LUGRE_DAMPING", "PARAM_SIZE",
+    "VELOCITY_ENCODER", "VELOCITY_IDEAL", "FRICTION_SWITCH", "FRICTION_LUGRE",
+    "LUGRE_MAX_SUBSTEP_S",
     "S_POSITION", "S_VELOCITY", "S_FRICTION", "S_MOTOR_FORCE", "S_CURRENT", "S_STEP",
-    "S_PREV_COUNT", "S_HAS_PREV", "S_AT_LIMIT", "S_LIMIT_HITS", "STATE_SIZE",
+    "S_PREV_COUNT", "S_HAS_PREV", "S_AT_LIMIT", "S_LIMIT_HITS", "S_BRISTLE", "STATE_SIZE",
     "R_TIME", "R_POSITION", "R_VELOCITY", "R_TRUE_POSITION", "R_TRUE_VELOCITY", "R_FRICTION",
     "R_MOTOR_FORCE", "R_CURRENT", "R_AT_LIMIT", "RECORD_SIZE",
     "tustin_friction", "friction_at_rest", "substep", "advance_period", "measure",
@@ -106,10 +128,17 @@ P_RESOLUTION = 10
 P_VELOCITY_SOURCE = 11
 P_CONTROL_PERIOD = 12
 P_SUBSTEPS = 13
-PARAM_SIZE = 14
+P_FRICTION_MODEL = 14
+P_LUGRE_STIFFNESS = 15
+P_LUGRE_DAMPING = 16
+PARAM_SIZE = 17
 
 VELOCITY_ENCODER = 0.0
 VELOCITY_IDEAL = 1.0
+FRICTION_SWITCH = 0.0
+FRICTION_LUGRE = 1.0
+#: The longest LuGre sub-step [s]: a tenth of the bristles' time constant at 10 mm/s.
+LUGRE_MAX_SUBSTEP_S = 1.0e-6
 
 # --- state vector layout -----------------------------------------------------------------
 S_POSITION = 0
@@ -122,7 +151,8 @@ S_PREV_COUNT = 6
 S_HAS_PREV = 7
 S_AT_LIMIT = 8
 S_LIMIT_HITS = 9
-STATE_SIZE = 10
+S_BRISTLE = 10
+STATE_SIZE = 11
 
 # --- open-loop record columns (one row per measurement k, taken at t_k) ------------------
 R_TIME = 0            # t_k [s]
@@ -200,6 +230,35 @@ def _substep(x, v, force_n, h_s, decay_h, tau, viscous, static, coulomb, stribec
             return travel_min, 0.0
         return x_end, v_end
     return x, v
+
+
+@numba.njit(cache=True, inline="always")
+def _lugre_substep(x, v, z, force_n, h_s, mass, viscous, static, coulomb, stribeck, sigma0,
+                   sigma1, travel_min, travel_max):
+    """One backward-Euler sub-step of the LuGre model (module docstring).
+
+    Returns
+    -------
+    (x, v, z, friction_n) : tuple of float
+        Position, velocity, bristle deflection and friction force at the end of the
+        sub-step.
+    """
+    level = stribeck_level(abs(v), static, coulomb, stribeck)
+    relax = sigma0 * abs(v) / level        # the bristles' relaxation rate [1/s]
+    # (1 + h relax) z1 - h v1 = z0;  h (σ0 - σ1 relax) z1 + (M + h (σ1 + Fv)) v1 = M v0 + h F
+    a11 = 1.0 + h_s * relax
+    a21 = h_s * (sigma0 - sigma1 * relax)
+    a22 = mass + h_s * (sigma1 + viscous)
+    momentum = mass * v + h_s * force_n
+    det = a11 * a22 + h_s * a21
+    z_end = (z * a22 + h_s * momentum) / det
+    v_end = (a11 * momentum - a21 * z) / det
+    x_end = x + h_s * v_end
+    if (x_end >= travel_max and v_end > 0.0) or (x_end <= travel_min and v_end < 0.0):
+        x_end = travel_max if v_end > 0.0 else travel_min
+        v_end = 0.0
+    friction = sigma0 * z_end + sigma1 * (v_end - relax * z_end) + viscous * v_end
+    return x_end, v_end, z_end, friction
 
 
 @numba.njit(cache=True)
@@ -297,6 +356,8 @@ def advance_period_with(state, current_a, p, n_sub, h, tau, decay_h):
     v = state[S_VELOCITY]
     at_limit = state[S_AT_LIMIT]
     hits = state[S_LIMIT_HITS]
+    if p[P_FRICTION_MODEL] == FRICTION_LUGRE:
+        return _advance_lugre(state, p, current, force, x, v, at_limit, hits)
     for _ in range(n_sub):
         x, v = _substep(x, v, force, h, decay_h, tau, viscous, static, coulomb, stribeck,
                         travel_min, travel_max)
@@ -316,6 +377,37 @@ def advance_period_with(state, current_a, p, n_sub, h, tau, decay_h):
         state[S_FRICTION] = friction_at_rest(force, static)
     else:
         state[S_FRICTION] = tustin_friction(v, static, coulomb, stribeck, viscous)
+    state[S_MOTOR_FORCE] = force
+    state[S_CURRENT] = current
+    state[S_STEP] += 1.0
+    state[S_AT_LIMIT] = at_limit
+    state[S_LIMIT_HITS] = hits
+    return current
+
+
+@numba.njit(cache=True)
+def _advance_lugre(state, p, current, force, x, v, at_limit, hits):
+    """The period of :func:`advance_period_with` under the LuGre model."""
+    ts = p[P_CONTROL_PERIOD]
+    n_sub = max(int(p[P_SUBSTEPS]), int(math.ceil(ts / LUGRE_MAX_SUBSTEP_S - 1e-9)))
+    h = ts / n_sub
+    z = state[S_BRISTLE]
+    friction = 0.0
+    travel_min = p[P_TRAVEL_MIN]
+    travel_max = p[P_TRAVEL_MAX]
+    for _ in range(n_sub):
+        x, v, z, friction = _lugre_substep(x, v, z, force, h, p[P_MASS], p[P_VISCOUS],
+                                           p[P_STATIC], p[P_COULOMB], p[P_STRIBECK],
+                                           p[P_LUGRE_STIFFNESS], p[P_LUGRE_DAMPING],
+                                           travel_min, travel_max)
+        now_at = _limit_of(x, p)
+        if now_at != 0.0 and at_limit == 0.0:
+            hits += 1.0
+        at_limit = now_at
+    state[S_POSITION] = x
+    state[S_VELOCITY] = v
+    state[S_BRISTLE] = z
+    state[S_FRICTION] = friction
     state[S_MOTOR_FORCE] = force
     state[S_CURRENT] = current
     state[S_STEP] += 1.0

@@ -51,6 +51,8 @@ PARAMETER_RANGES = {
     "plant.screw_constant_m_per_rad": (0.0, math.inf),
     "plant.viscous_friction_n_s_per_m": (0.0, math.inf), "plant.current_limit_a": (0.0, math.inf),
     "friction.static_n": (0.0, math.inf), "friction.coulomb_n": (0.0, math.inf),
-    "friction.stribeck_velocity_m_s": (0.0, math.inf), "encoder.resolution_m": (0.0, math.inf),
+    "friction.stribeck_velocity_m_s": (0.0, math.inf),
+    "friction.lugre_stiffness_n_per_m": (0.0, math.inf),
+    "friction.lugre_damping_n_s_per_m": (0.0, math.inf), "encoder.resolution_m": (0.0, math.inf),
     "encoder.noise_std_m": (0.0, math.inf), "encoder.noise_seed": (0, 2**63 - 1),
 }

@@ -22,9 +22,11 @@ from hls_common import plant_constants
 from hls_common.params_file import check_known
 
 __all__ = ["PlantParameters", "BallscrewPlant", "new_state", "noise_sequence", "ROS_NAMES",
-           "VELOCITY_SOURCES"]
+           "VELOCITY_SOURCES", "FRICTION_MODELS"]
 
 VELOCITY_SOURCES = ("encoder", "ideal")
+#: Values of ``friction.model`` (ballscrew_sim.kernel: the switch model and LuGre).
+FRICTION_MODELS = ("switch", "lugre")
 
 #: Field of :class:`PlantParameters` -> dotted ROS parameter name.
 ROS_NAMES: Dict[str, str] = {
@@ -39,6 +41,9 @@ ROS_NAMES: Dict[str, str] = {
     "static_friction_n": "friction.static_n",
     "coulomb_friction_n": "friction.coulomb_n",
     "stribeck_velocity_m_s": "friction.stribeck_velocity_m_s",
+    "friction_model": "friction.model",
+    "lugre_stiffness_n_per_m": "friction.lugre_stiffness_n_per_m",
+    "lugre_damping_n_s_per_m": "friction.lugre_damping_n_s_per_m",
     "encoder_resolution_m": "encoder.resolution_m",
     "velocity_source": "encoder.velocity_source",
     "noise_std_m": "encoder.noise_std_m",
@@ -48,7 +53,7 @@ ROS_NAMES: Dict[str, str] = {
 }
 
 _INTEGER_FIELDS = ("noise_seed", "substeps")
-_STRING_FIELDS = ("velocity_source",)
+_STRING_FIELDS = ("velocity_source", "friction_model")
 
 
 def _real(name: str, value: Any) -> float:
@@ -89,6 +94,11 @@ class PlantParameters:
         Fs >= Fc >= 0 [N].
     stribeck_velocity_m_s : float
         Stribeck velocity ws [m/s], > 0.
+    friction_model : {'switch', 'lugre'}
+        Stick/slip by events (the table sticks exactly below Fs), or LuGre's bristles
+        (pre-sliding of about Fs/σ0): :mod:`ballscrew_sim.kernel`.
+    lugre_stiffness_n_per_m, lugre_damping_n_s_per_m : float
+        LuGre's σ0 [N/m] and σ1 [N s/m], > 0 and >= 0 (unused by the switch model).
     current_limit_a : float
         Saturation of the applied current [A], > 0.
     travel_min_m, travel_max_m : float
@@ -116,6 +126,9 @@ class PlantParameters:
     static_friction_n: float = 100.0
     coulomb_friction_n: float = 80.0
     stribeck_velocity_m_s: float = 1.0e-3
+    friction_model: str = "switch"
+    lugre_stiffness_n_per_m: float = 1.0e8
+    lugre_damping_n_s_per_m: float = 1.0e4
     current_limit_a: float = 2.0
     travel_min_m: float = 0.0
     travel_max_m: float = 0.1
@@ -145,11 +158,12 @@ class PlantParameters:
     def _check_physics(self) -> None:
         positive = ("mass_kg", "torque_constant_n_m_per_a", "screw_constant_m_per_rad",
                     "viscous_friction_n_s_per_m", "stribeck_velocity_m_s", "current_limit_a",
-                    "control_period_s")
+                    "control_period_s", "lugre_stiffness_n_per_m")
         for field in positive:
             if getattr(self, field) <= 0.0:
                 raise PlantParameterError(ROS_NAMES[field], f"must be > 0, got {getattr(self, field)!r}")
-        for field in ("coulomb_friction_n", "encoder_resolution_m", "noise_std_m"):
+        for field in ("coulomb_friction_n", "encoder_resolution_m", "noise_std_m",
+                      "lugre_damping_n_s_per_m"):
             if getattr(self, field) < 0.0:
                 raise PlantParameterError(ROS_NAMES[field], f"must be >= 0, got {getattr(self, field)!r}")
         if self.static_friction_n < self.coulomb_friction_n:
@@ -166,6 +180,10 @@ class PlantParameters:
                 ROS_NAMES["initial_position_m"],
                 f"{self.initial_position_m!r} m is outside the travel "
                 f"[{self.travel_min_m!r}, {self.travel_max_m!r}] m")
+        if self.friction_model not in FRICTION_MODELS:
+            raise PlantParameterError(ROS_NAMES["friction_model"],
+                                      f"must be one of {'|'.join(FRICTION_MODELS)}, got "
+                                      f"{self.friction_model!r}")
         if self.velocity_source not in VELOCITY_SOURCES:
             raise PlantParameterError(ROS_NAMES["velocity_source"],
                                       f"must be one of {VELOCITY_SOURCES}, got {self.velocity_source!r}")
@@ -224,6 +242,10 @@ class PlantParameters:
                                        else kernel.VELOCITY_ENCODER)
         p[kernel.P_CONTROL_PERIOD] = self.control_period_s
         p[kernel.P_SUBSTEPS] = float(self.substeps)
+        p[kernel.P_FRICTION_MODEL] = (kernel.FRICTION_LUGRE if self.friction_model == "lugre"
+                                      else kernel.FRICTION_SWITCH)
+        p[kernel.P_LUGRE_STIFFNESS] = self.lugre_stiffness_n_per_m
+        p[kernel.P_LUGRE_DAMPING] = self.lugre_damping_n_s_per_m
         return p
 
     def to_ros_params(self) -> Dict[str, Any]:

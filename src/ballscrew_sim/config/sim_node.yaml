@@ -38,6 +38,11 @@
       static_n: 100.0           # Fs
       coulomb_n: 80.0           # Fc
       stribeck_velocity_m_s: 1.0e-3       # omega_s
+      # switch: stuck exactly while |F| <= Fs (events); lugre: LuGre's bristles, which bend
+      # before the table slides (pre-sliding of about Fs/sigma0), with the same Stribeck curve
+      model: switch
+      lugre_stiffness_n_per_m: 1.0e8      # sigma0 (lugre): 1 um of pre-sliding at 100 N
+      lugre_damping_n_s_per_m: 1.0e4      # sigma1 (lugre): the pre-sliding mode about critically damped with Fv
     encoder:
       resolution_m: 1.0e-7      # 0.1 um; 0 disables quantisation
       velocity_source: encoder  # encoder (differenced counts) | ideal (true velocity)
