@@ -87,6 +87,18 @@ def test_a_plant_known_to_hunt_is_flagged_and_the_hybrid_integrator_is_free_of_i
     assert counts["breakaways"] >= 1 and counts["freezes"] >= 1
 
 
+@pytest.mark.parametrize("stiffness_n_per_m", [1e7, 1e9])
+def test_under_lugre_friction_the_creep_of_pre_sliding_is_no_breakaway(stiffness_n_per_m):
+    """LuGre's bristles let the table creep by counts while the ramp raises the force; taken
+    for a breakaway, each creep would brake and release the ramped force, and the table would
+    never break away (it did, with a brake at every count)."""
+    plant = HUNTING_PLANT.replace(friction_model="lugre", lugre_stiffness_n_per_m=stiffness_n_per_m)
+    _, linear = _step(two_dof_gains(), plant, ControllerOptions(), duration_s=1.0)
+    out, hybrid = _step(two_dof_gains(), plant, ON, duration_s=1.0)
+    assert hybrid.positioning_state == "settled" and hybrid.time_within_tolerance_s < 0.15
+    assert not linear.settled or linear.time_within_tolerance_s > hybrid.time_within_tolerance_s
+
+
 def test_a_breakaway_after_the_ramp_is_braked_for_one_period():
     out, _ = _step(two_dof_gains(), HUNTING_PLANT, ON, duration_s=0.3)
     brake = ON.hybrid_integrator.breakaway_brake_a
@@ -95,7 +107,8 @@ def test_a_breakaway_after_the_ramp_is_braked_for_one_period():
     for k in braked:
         # Against the motion that was seen: the encoder moved since the last period.
         moved = out["position_m"][k] - out["position_m"][k - 1]
-        assert moved != 0.0 and np.sign(out["command_a"][k]) == -np.sign(moved)
+        assert abs(moved) > ON.hybrid_integrator.breakaway_step_m
+        assert np.sign(out["command_a"][k]) == -np.sign(moved)
         assert abs(out["command_a"][k + 1]) != brake  # one period only
 
 
@@ -131,6 +144,7 @@ def test_switching_the_integrator_on_and_off_while_running_is_bumpless():
     ({"in_position_window_m": 0.0}, r"in_position_window_m must be > 0"),
     ({"standstill_time_s": -1.0}, r"standstill_time_s must be >= 0"),
     ({"breakaway_brake_a": float("nan")}, r"breakaway_brake_a must be finite"),
+    ({"breakaway_step_m": 0.0}, r"breakaway_step_m must be > 0"),
     ({"tracking": "yes"}, r"tracking must be true or false"),
 ])
 def test_bad_parameters_name_themselves(changes, message):

@@ -101,6 +101,7 @@
       reset_on_zero_crossing: true   # the integrator to its zero-force value when e changes sign at rest
       breakaway_ramp_a_per_s: 375.0  # at standstill outside the window the command ramps at this rate [A/s] (0: no ramp)
       breakaway_brake_a: 0.15        # counter-command for the period after breakaway [A] (0: none); keep its force below the lowest Fs
+      breakaway_step_m: 2.5e-7       # the encoder moving more than this in one period after the ramp is a breakaway (not pre-sliding creep)
       holdoff_s: 0.025               # after a jump of the reference the ramp waits this long (a 2-DOF reference model still moves)
       tracking: true                 # ramp and brake while the reference moves too
     pid:                            # baseline, used with gains_source: pid

@@ -327,6 +327,7 @@ CONTROLLER_RANGES = {
     "hybrid_integrator.standstill_band_m": (0.0, 1.0e-3),
     "hybrid_integrator.breakaway_ramp_a_per_s": (0.0, math.inf),
     "hybrid_integrator.breakaway_brake_a": (0.0, math.inf),
+    "hybrid_integrator.breakaway_step_m": (0.0, 1.0e-3),
     "hybrid_integrator.holdoff_s": (0.0, 10.0),
     "pid.phase_margin_deg": (0.0, 180.0), "pid.integral_ratio": (0.0, math.inf),
     "pid.filter_ratio": (0.0, math.inf), "drive.publish_period_s": (0.0, 10.0),

@@ -43,7 +43,9 @@ Rules, per update (``e = r - y`` of the encoder)
   that the command ramps at ``breakaway_ramp_a_per_s`` toward the error: the table breaks
   away within ``(Fs - F)/rate`` instead of the seconds the linear integrator of W takes near
   the target (its corner is at 2 rad/s). With ``tracking`` also while the reference moves.
-* **Breakaway brake**: the first update that sees the table move after a ramp commands
+* **Breakaway brake**: the first update that sees the encoder move more than
+  ``breakaway_step_m`` in one period after a ramp (gross sliding; a pre-sliding contact
+  creeps by counts under the ramp, LuGre's bristles) commands
   ``-sgn(motion)·breakaway_brake_a`` for one period, then ``ξ ← ξ₀``. The brake stops the
   table; chosen below the lowest static friction, it cannot push a stopped table back. A
   breakaway then travels about ``(Fs - Fc)/Fv · Ts`` (0.1–2.4 µm at 10 kHz over the box)
@@ -93,23 +95,27 @@ HI_TRACKING = 9
 HI_OUTPUT_PER_XI = 10          # C v [A per unit of ξ]
 HI_N_STATES = 11
 HI_N_INPUTS = 12
+HI_BREAKAWAY_STEP_M = 13
 # -- the integrator's own state (zero at the start) ---------------------------------------------
-HS_FROZEN = 13
-HS_ANCHOR_M = 14               # the encoder reading where the table last moved (NaN: none yet)
-HS_STILL_PERIODS = 15
-HS_MODE = 16                   # MODE_* of the last update
-HS_BRAKE_RELEASE = 17          # 1: the next update sets ξ to ξ₀ (after a brake)
-HS_SINCE_JUMP_PERIODS = 18
-HS_PREVIOUS_ERROR_M = 19
-HS_PREVIOUS_REFERENCE_M = 20   # NaN: none yet
-HS_BRAKE_COMMAND_A = 21
+HS_FROZEN = 14
+HS_ANCHOR_M = 15               # the encoder reading where the table last moved (NaN: none yet)
+HS_STILL_PERIODS = 16
+HS_MODE = 17                   # MODE_* of the last update
+HS_BRAKE_RELEASE = 18          # 1: the next update sets ξ to ξ₀ (after a brake)
+HS_SINCE_JUMP_PERIODS = 19
+HS_PREVIOUS_ERROR_M = 20
+HS_PREVIOUS_REFERENCE_M = 21   # NaN: none yet
+HS_BRAKE_COMMAND_A = 22
+HS_RAMPED = 23                 # 1: the ramp has acted since the last brake, hold or jump
+HS_PREVIOUS_POSITION_M = 24    # NaN: none yet
 # counters since the state was cleared
-HS_RESETS = 22
-HS_BREAKAWAYS = 23
-HS_FREEZES = 24
-HEADER_SIZE = 25
+HS_RESETS = 25
+HS_BREAKAWAYS = 26
+HS_FREEZES = 27
+HEADER_SIZE = 28
 STATE_FIELDS = (HS_FROZEN, HS_STILL_PERIODS, HS_MODE, HS_BRAKE_RELEASE, HS_SINCE_JUMP_PERIODS,
-                HS_PREVIOUS_ERROR_M, HS_BRAKE_COMMAND_A, HS_RESETS, HS_BREAKAWAYS, HS_FREEZES)
+                HS_PREVIOUS_ERROR_M, HS_BRAKE_COMMAND_A, HS_RAMPED, HS_RESETS, HS_BREAKAWAYS,
+                HS_FREEZES)
 
 #: Modes of an update, as ``HS_MODE`` holds them.
 MODE_LINEAR = 0
@@ -144,6 +150,9 @@ class HybridIntegrator:
     breakaway_brake_a : float
         Counter-command for one period at breakaway [A], >= 0 (0: no brake). Keep its force
         below the lowest static friction expected.
+    breakaway_step_m : float
+        The encoder moving more than this in one period after a ramp is a breakaway [m],
+        > 0: gross sliding, not the creep of a pre-sliding contact under the ramp.
     holdoff_s : float
         After a jump of the reference the ramp waits this long [s], >= 0.
     tracking : bool
@@ -158,6 +167,7 @@ class HybridIntegrator:
     reset_on_zero_crossing: bool = True
     breakaway_ramp_a_per_s: float = 375.0
     breakaway_brake_a: float = 0.15
+    breakaway_step_m: float = 0.25e-6
     holdoff_s: float = 0.025
     tracking: bool = True
 
@@ -180,6 +190,9 @@ class HybridIntegrator:
         for name in ("standstill_band_m", "breakaway_ramp_a_per_s", "breakaway_brake_a",
                      "holdoff_s"):
             finite_float(p + name, getattr(self, name), minimum=0.0)
+        if finite_float(p + "breakaway_step_m", self.breakaway_step_m, minimum=0.0) <= 0.0:
+            raise ControllerConfigError(f"{p}breakaway_step_m must be > 0, got "
+                                        f"{self.breakaway_step_m:g}")
 
     @classmethod
     def from_params(cls, flat: Mapping[str, Any]) -> "HybridIntegrator":
@@ -232,6 +245,7 @@ class HybridIntegrator:
         out[HI_TRACKING] = 1.0 if self.tracking else 0.0
         out[HI_OUTPUT_PER_XI] = output_per_xi
         out[HI_N_STATES], out[HI_N_INPUTS] = n, m
+        out[HI_BREAKAWAY_STEP_M] = self.breakaway_step_m
         out[HEADER_SIZE:HEADER_SIZE + n] = v
         out[HEADER_SIZE + n:HEADER_SIZE + 2 * n] = w
         out[HEADER_SIZE + 2 * n:] = g
@@ -245,6 +259,7 @@ def clear_state(vector: np.ndarray) -> None:
         vector[index] = 0.0
     vector[HS_ANCHOR_M] = math.nan
     vector[HS_PREVIOUS_REFERENCE_M] = math.nan
+    vector[HS_PREVIOUS_POSITION_M] = math.nan
 
 
 def integrator_mode(gains) -> Tuple[np.ndarray, np.ndarray, float, np.ndarray]:
@@ -344,7 +359,6 @@ def hybrid_prepare(hv, x, error, position_m, reference_m, reference_velocity_m_s
     # Standstill: the encoder within the band of where it last moved.
     delta = position_m - hv[HS_ANCHOR_M]
     moved = not (abs(delta) <= hv[HI_STANDSTILL_BAND_M])   # a NaN anchor: moved
-    was_still = hv[HS_STILL_PERIODS] >= hv[HI_STANDSTILL_PERIODS]
     if moved:
         hv[HS_ANCHOR_M] = position_m
         hv[HS_STILL_PERIODS] = 0.0
@@ -356,6 +370,7 @@ def hybrid_prepare(hv, x, error, position_m, reference_m, reference_velocity_m_s
     resting = reference_velocity_m_s == 0.0 and previous_reference == reference_m
     if reference_velocity_m_s == 0.0 and not previous_reference == reference_m:
         hv[HS_SINCE_JUMP_PERIODS] = 0.0
+        hv[HS_RAMPED] = 0.0
     elif hv[HS_SINCE_JUMP_PERIODS] < hv[HI_HOLDOFF_PERIODS]:
         hv[HS_SINCE_JUMP_PERIODS] += 1.0
     # ξ₀: where the integral action holds no force (the 2-DOF's reference inputs).
@@ -374,6 +389,7 @@ def hybrid_prepare(hv, x, error, position_m, reference_m, reference_velocity_m_s
     elif still and abs(e) <= hv[HI_IN_POSITION_WINDOW_M]:
         hv[HS_FROZEN] = 1.0
         hv[HS_FREEZES] += 1.0
+        hv[HS_RAMPED] = 0.0
     if hv[HI_RESET_ON_ZERO_CROSSING] != 0.0 and resting and e * hv[HS_PREVIOUS_ERROR_M] < 0.0:
         target = xi_zero
         hv[HS_RESETS] += 1.0
@@ -381,21 +397,26 @@ def hybrid_prepare(hv, x, error, position_m, reference_m, reference_velocity_m_s
         target = xi_zero
         hv[HS_BRAKE_RELEASE] = 0.0
     mode = MODE_LINEAR
-    if (hv[HI_BRAKE_A] > 0.0 and hv[HS_MODE] == MODE_RAMP and moved and was_still):
-        # Broke away during the ramp: stop it this period, release the integral after.
+    step = position_m - hv[HS_PREVIOUS_POSITION_M]
+    if hv[HI_BRAKE_A] > 0.0 and hv[HS_RAMPED] != 0.0 and abs(step) > hv[HI_BREAKAWAY_STEP_M]:
+        # Broke away after the ramp (gross sliding, not the creep of pre-sliding contacts):
+        # stop it this period, release the integral after.
         mode = MODE_BRAKE
-        hv[HS_BRAKE_COMMAND_A] = -hv[HI_BRAKE_A] if delta > 0.0 else hv[HI_BRAKE_A]
+        hv[HS_BRAKE_COMMAND_A] = -hv[HI_BRAKE_A] if step > 0.0 else hv[HI_BRAKE_A]
         hv[HS_BRAKE_RELEASE] = 1.0
         hv[HS_BREAKAWAYS] += 1.0
+        hv[HS_RAMPED] = 0.0
     elif hv[HS_FROZEN] != 0.0:
         mode = MODE_IN_POSITION
     elif (hv[HI_RAMP_A_PER_PERIOD] > 0.0 and still and abs(e) > hv[HI_IN_POSITION_WINDOW_M]
           and (resting or hv[HI_TRACKING] != 0.0)
           and hv[HS_SINCE_JUMP_PERIODS] >= hv[HI_HOLDOFF_PERIODS]):
         mode = MODE_RAMP
+        hv[HS_RAMPED] = 1.0
     hv[HS_MODE] = mode
     hv[HS_PREVIOUS_ERROR_M] = e
     hv[HS_PREVIOUS_REFERENCE_M] = reference_m
+    hv[HS_PREVIOUS_POSITION_M] = position_m
     if target != xi:
         _shift(hv, x, target - xi)
     return target, mode
