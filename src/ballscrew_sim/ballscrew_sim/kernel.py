@@ -371,18 +371,26 @@ def advance_period_with(state, current_a, p, n_sub, h, tau, decay_h):
         if now_at != 0.0 and at_limit == 0.0:
             hits += 1.0
         at_limit = now_at
+    if v == 0.0:
+        friction = friction_at_rest(force, static)
+    else:
+        friction = tustin_friction(v, static, coulomb, stribeck, viscous)
+    _store_period(state, x, v, friction, force, current, at_limit, hits)
+    return current
+
+
+@numba.njit(cache=True, inline="always")
+def _store_period(state, x, v, friction, force, current, at_limit, hits):
+    """The end of a period into ``state``: position, velocity, friction, motor force, the
+    current applied, the step count and the end-stop flag and hits."""
     state[S_POSITION] = x
     state[S_VELOCITY] = v
-    if v == 0.0:
-        state[S_FRICTION] = friction_at_rest(force, static)
-    else:
-        state[S_FRICTION] = tustin_friction(v, static, coulomb, stribeck, viscous)
+    state[S_FRICTION] = friction
     state[S_MOTOR_FORCE] = force
     state[S_CURRENT] = current
     state[S_STEP] += 1.0
     state[S_AT_LIMIT] = at_limit
     state[S_LIMIT_HITS] = hits
-    return current
 
 
 @numba.njit(cache=True)
@@ -404,15 +412,8 @@ def _advance_lugre(state, p, current, force, x, v, at_limit, hits):
         if now_at != 0.0 and at_limit == 0.0:
             hits += 1.0
         at_limit = now_at
-    state[S_POSITION] = x
-    state[S_VELOCITY] = v
     state[S_BRISTLE] = z
-    state[S_FRICTION] = friction
-    state[S_MOTOR_FORCE] = force
-    state[S_CURRENT] = current
-    state[S_STEP] += 1.0
-    state[S_AT_LIMIT] = at_limit
-    state[S_LIMIT_HITS] = hits
+    _store_period(state, x, v, friction, force, current, at_limit, hits)
     return current
 
 

@@ -102,6 +102,13 @@ class MetricError(ValueError):
     """Invalid input to a metric; the message names the argument."""
 
 
+class _Record:
+    """What every metrics record gives: its fields as a dict (``metrics.json``)."""
+
+    def as_dict(self) -> Dict[str, Any]:
+        return asdict(self)
+
+
 # --------------------------------------------------------------------------------------
 # Input checks
 # --------------------------------------------------------------------------------------
@@ -262,7 +269,7 @@ def iae(time_s: Any, error: Any) -> float:
 # --------------------------------------------------------------------------------------
 
 @dataclass(frozen=True)
-class StepMetrics:
+class StepMetrics(_Record):
     """Step-response metrics (see the module docstring for the definitions)."""
 
     step_start_s: float
@@ -278,9 +285,6 @@ class StepMetrics:
     steady_state_error_m: float
     iae: float
     final_position_m: float
-
-    def as_dict(self) -> Dict[str, float]:
-        return asdict(self)
 
 
 def _settle_time(t: np.ndarray, outside: np.ndarray, t0: float) -> float:
@@ -368,7 +372,7 @@ def step_metrics(time_s: Any, position_m: Any, reference_m: Any, *,
 # --------------------------------------------------------------------------------------
 
 @dataclass(frozen=True)
-class TrackingMetrics:
+class TrackingMetrics(_Record):
     """Tracking-error metrics over ``[analysis_start_s, analysis_end_s]``."""
 
     motion_start_s: float
@@ -381,9 +385,6 @@ class TrackingMetrics:
     tracking_error_mean_m: float
     tracking_error_max_abs_m: float
     iae: float
-
-    def as_dict(self) -> Dict[str, float]:
-        return asdict(self)
 
 
 def _analysis_window(t: np.ndarray, r: np.ndarray, transient_s: float,
@@ -548,7 +549,7 @@ def tracking_error_frequency(time_s: Any, position_m: Any, reference_m: Any, *,
 # --------------------------------------------------------------------------------------
 
 @dataclass(frozen=True)
-class CurrentMetrics:
+class CurrentMetrics(_Record):
     """Motor current after the start of the motion (see the module docstring)."""
 
     peak_current_a: float
@@ -557,9 +558,6 @@ class CurrentMetrics:
     breakaway_peak_time_s: float
     breakaway_window_s: float
     rms_current_a: float
-
-    def as_dict(self) -> Dict[str, float]:
-        return asdict(self)
 
 
 def _signed_peak(t: np.ndarray, i: np.ndarray) -> Tuple[float, float]:
@@ -682,7 +680,7 @@ def residual_error_counts(final_reference_m: float, encoder_position_m: float,
 # --------------------------------------------------------------------------------------
 
 @dataclass(frozen=True)
-class PositioningMetrics:
+class PositioningMetrics(_Record):
     """How a run ends at a resting reference (see the module docstring).
 
     Attributes
@@ -713,9 +711,6 @@ class PositioningMetrics:
     final_error_m: float
     hold_error_max_abs_m: float
     time_within_tolerance_s: float
-
-    def as_dict(self) -> Dict[str, Any]:
-        return asdict(self)
 
 
 def positioning_metrics(time_s: Any, position_m: Any, velocity_m_s: Any, reference_m: Any, *,
@@ -794,7 +789,7 @@ def positioning_metrics(time_s: Any, position_m: Any, velocity_m_s: Any, referen
 
 
 @dataclass(frozen=True)
-class SettlingStatistics:
+class SettlingStatistics(_Record):
     """Settled times over many runs; a run that never settles counts as infinite.
 
     Attributes
@@ -811,9 +806,6 @@ class SettlingStatistics:
     median_s: float
     p95_s: float
     worst_s: float
-
-    def as_dict(self) -> Dict[str, float]:
-        return asdict(self)
 
 
 def settling_statistics(times_s: Any) -> SettlingStatistics:
