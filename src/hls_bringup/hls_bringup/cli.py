@@ -11,7 +11,7 @@ from typing import Callable, Dict, List, Optional, Tuple
 
 # subcommand -> (module, function, one-line help)
 SUBCOMMANDS: Dict[str, Tuple[str, str, str]] = {
-    "design": ("hls_design.cli", "main", "loop-shaping design: summary, --json, --plots"),
+    "design": ("hls_bringup.design_cli", "main", "loop-shaping design: summary, --json, --plots, --friction-box verdict"),
     "run": ("hls_bringup.runner", "main", "run a case/scenario through the ROS graph into a bag"),
     "report": ("hls_tools.report", "main", "metrics.json, figures and report.md from bags"),
     "demo": ("hls_bringup.demo", "main", "the paper's runs (Case 1, Case 2, PID, 2-DOF Case 2 x step, ramp) through the graph + reports"),

@@ -26,7 +26,7 @@ from .params import DESIGN_NODE_NAME, check_known, default_params
 from .two_dof import DESIGN_PRESETS
 from .weights import WEIGHT_PRESETS
 
-__all__ = ["build_parser", "main"]
+__all__ = ["build_parser", "design_parameters", "main"]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -70,20 +70,34 @@ def _report_error(error: ParameterError, as_json: bool) -> None:
     print(f"hls design: design refused: {error}", file=sys.stderr)
 
 
-def main(argv: Optional[List[str]] = None) -> int:
-    """Run ``hls design``; returns the exit status."""
-    args = build_parser().parse_args(argv)
+def design_parameters(args: argparse.Namespace) -> dict:
+    """The design node's parameters of parsed arguments: the package defaults, ``--params``,
+    ``--preset`` and the ``--set`` overrides, in that order.
+
+    Raises
+    ------
+    ParameterError
+        A params file, preset or override the design node refuses (naming it).
+    """
+    params = default_params()
+    if args.params:
+        params.update(load_ros_params(args.params, DESIGN_NODE_NAME))
+    if args.preset:
+        params.update(DESIGN_PRESETS.get(args.preset, {"weight.preset": args.preset}))
+    for text in args.overrides:
+        name, value = _parse_override(text)
+        params[name] = value
+    return params
+
+
+def main(argv: Optional[List[str]] = None, parser: Optional[argparse.ArgumentParser] = None
+         ) -> int:
+    """Run ``hls design``; returns the exit status. ``parser``: one that extends
+    :func:`build_parser` (the ``hls`` command's, with the friction box)."""
+    args = (parser or build_parser()).parse_args(argv)
     limit_blas_threads(1)
     try:
-        params = default_params()
-        if args.params:
-            params.update(load_ros_params(args.params, DESIGN_NODE_NAME))
-        if args.preset:
-            params.update(DESIGN_PRESETS.get(args.preset, {"weight.preset": args.preset}))
-        for text in args.overrides:
-            name, value = _parse_override(text)
-            params[name] = value
-        result = design_from_params(params)
+        result = design_from_params(design_parameters(args))
     except ParameterError as error:
         _report_error(error, args.json)
         return 1
