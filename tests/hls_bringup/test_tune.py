@@ -4,6 +4,7 @@ and a bad spec refused with the key named."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -130,3 +131,29 @@ def test_a_bad_spec_is_refused_with_the_key_named(tmp_path):
     assert done.returncode == 2
     assert "parameters.gamma_factr" in done.stderr and "did you mean 'gamma_factor'" in done.stderr
     assert not (tmp_path / "tune" / "study.journal").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(400)
+def test_a_seed_gives_the_same_trials_and_winner_on_one_worker_or_two(tmp_path):
+    """The sampler is told each batch's results in trial order: which worker finishes first
+    changes nothing. The objective is the worst time to +-1 um (a plant that never gets there
+    counts as its run's length) with the plants that hunt counted."""
+    spec = _write_spec(tmp_path / "tune.yaml", trials=6,
+                       objective=[{"scenario": "step", "metric": "time_within_tolerance_s",
+                                   "scale": 1e-3},
+                                  {"scenario": "step", "metric": "hunting", "weight": 100.0}],
+                       uncertainty={"grid": {"ballscrew_sim.friction.static_n": [120.0, 150.0]}},
+                       baselines=[])
+    spec_doc = yaml.safe_load(spec.read_text())
+    spec_doc["budget"]["batch"] = 3
+    spec.write_text(yaml.safe_dump(spec_doc))
+    found = {}
+    for workers in ("1", "2"):
+        out = tmp_path / f"tune{workers}"
+        done = _hls("tune", str(spec), "--out", str(out), "--workers", workers)
+        assert done.returncode == 0, done.stderr
+        found[workers] = [(r["trial"], r["value.gamma_factor"], r["value.q_sqrt[1]"], r["objective"])
+                          for r in _rows(out)]
+    assert found["1"] == found["2"] and len(found["1"]) == 6
+    assert all(row[3] is not None and math.isfinite(row[3]) for row in found["1"])

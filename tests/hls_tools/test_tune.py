@@ -123,6 +123,16 @@ def test_the_worst_case_is_the_largest_magnitude_and_a_metric_never_reached_is_i
     assert (worst["cases"], worst["diverged"], worst["errors"]) == (4, 1, 0)
 
 
+def test_a_step_that_never_settles_counts_its_whole_run_as_the_time_to_settle():
+    rows = {"step": [{"plant": NOMINAL, "reference_kind": "step", "duration_s": 2.0,
+                      "time_within_tolerance_s": 0.05},
+                     {"plant": "a", "reference_kind": "step", "duration_s": 2.0,
+                      "time_within_tolerance_s": math.nan}]}
+    worst = worst_case(rows)
+    assert worst["step.time_within_tolerance_s"] == 2.0  # finite: the sampler can learn from it
+    assert worst["nominal.step.time_within_tolerance_s"] == 0.05
+
+
 def test_the_worst_case_of_a_yes_no_metric_is_how_many_cases_say_yes():
     rows = {"step": [{"plant": NOMINAL, "hunting": False, "positioning_state": "settled"},
                      {"plant": "a", "hunting": True, "positioning_state": "hunting"},

@@ -44,7 +44,7 @@ from .bag import (BagData, BagError, BagMetadata, LoopSamplesData, ScalarSeries,
                   read_bag, read_bag_metadata, read_loop_samples)
 
 __all__ = ["ReportOptions", "RunSignals", "SIGNAL_METRICS", "COUNT_METRICS", "FLAG_METRICS",
-           "STATE_METRICS", "POSITIONING_METRICS", "run_signals", "signal_metrics",
+           "STATE_METRICS", "POSITIONING_METRICS", "TIME_TO_METRICS", "run_signals", "signal_metrics",
            "run_metrics", "case_label", "find_bags", "DesignRevision", "design_label",
            "design_revisions", "BagRecords", "bag_records", "BagAnalysis", "analyse_bag",
            "default_jobs", "analysis_key",
@@ -424,6 +424,8 @@ SIGNAL_METRICS = ("overshoot_pct", "settling_time_s", "steady_state_error_m", "i
                   "hunting_amplitude_m", "hunting_period_s", "final_error_m",
                   "hold_error_max_abs_m", "step_size_m",
                   "motion_start_s", "n_samples", "duration_s")
+#: Times to get somewhere, NaN when the run never got there (the worst a run can be).
+TIME_TO_METRICS = ("settling_time_s", "time_within_tolerance_s")
 #: Kinds of :data:`SIGNAL_METRICS` other than a float: counts, yes/no, and named states.
 COUNT_METRICS = ("stick_slip_events", "n_samples", "hunting_reversals")
 FLAG_METRICS = ("settled", "hunting")

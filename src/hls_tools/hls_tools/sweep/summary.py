@@ -18,6 +18,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ..report import TIME_TO_METRICS
 from .spec import SELECTORS, SweepSpec
 
 __all__ = ["write_summary", "worst_cases", "rank_metric", "certificate_counts"]
@@ -52,14 +53,10 @@ def _columns(table) -> Dict[str, np.ndarray]:
     return out
 
 
-#: Times that are NaN when the run never got there (the worst).
-NEVER_IS_WORST = ("settling_time_s", "time_within_tolerance_s")
-
-
 def _badness(column: str, values: np.ndarray) -> np.ndarray:
     """Larger is worse: |x| for signed errors, NaN settling as +inf."""
     values = np.asarray(values, dtype=float)
-    if column in NEVER_IS_WORST:
+    if column in TIME_TO_METRICS:
         return np.where(np.isnan(values), np.inf, values)
     return np.abs(values)
 
@@ -84,11 +81,11 @@ def worst_cases(columns: Dict[str, np.ndarray], swept: Sequence[str]
         out[design] = {}
         for column, *_ in TABLE_METRICS:
             # A settling time applies to steps only; there NaN means "never settled".
-            mask = (designs == design) & ok & (steps if column in NEVER_IS_WORST else True)
+            mask = (designs == design) & ok & (steps if column in TIME_TO_METRICS else True)
             if column not in columns or not np.any(mask):
                 continue
             values = np.asarray(columns[column], dtype=float)[mask]
-            if np.all(np.isnan(values)) and column not in NEVER_IS_WORST:
+            if np.all(np.isnan(values)) and column not in TIME_TO_METRICS:
                 continue
             bad = _badness(column, values)
             bad = np.where(np.isnan(bad), -np.inf, bad)
@@ -323,7 +320,7 @@ def write_summary(table, spec: SweepSpec, directory: Path) -> Path:
             entry = worst[design].get(column)
             if entry is None:
                 cells.append("–")
-            elif column in NEVER_IS_WORST and math.isnan(entry[0]):
+            elif column in TIME_TO_METRICS and math.isnan(entry[0]):
                 n = int(np.sum(np.isnan(np.asarray(columns[column], dtype=float)[mask])))
                 cells.append(f"never ({n} cases)")
             else:

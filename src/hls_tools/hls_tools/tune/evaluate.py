@@ -13,7 +13,7 @@ import dataclasses
 import math
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
-from ..report import FLAG_METRICS, SIGNAL_METRICS, STATE_METRICS, ReportOptions
+from ..report import FLAG_METRICS, SIGNAL_METRICS, STATE_METRICS, TIME_TO_METRICS, ReportOptions
 from ..sweep.case import DESIGN_NODE, SIM_NODE, CaseInputs
 from ..sweep.engine import (DesignFailure, design_task, pack_chunk, run_chunk, unpack_chunk,
                             validate_case)
@@ -145,11 +145,19 @@ def evaluate_design(trial: TrialCases, options: ReportOptions = ReportOptions())
 NUMERIC_METRICS = tuple(m for m in SIGNAL_METRICS if m not in STATE_METRICS)
 
 
-def _value(metric: str, value: Any) -> float:
+def _value(metric: str, row: Mapping[str, Any]) -> float:
     """One case's value of ``metric`` as the worst case counts it."""
+    value = row.get(metric)
     if metric in FLAG_METRICS:
         return 1.0 if value is True else 0.0
+    if metric in TIME_TO_METRICS and row.get("reference_kind") == "step" and _missing(value):
+        duration = row.get("duration_s")
+        return math.inf if _missing(duration) else float(duration)
     return _magnitude(value)
+
+
+def _missing(value: Any) -> bool:
+    return value is None or (isinstance(value, float) and math.isnan(value))
 
 
 def _magnitude(value: Any) -> float:
@@ -164,8 +172,9 @@ def worst_case(rows: Mapping[str, Sequence[Mapping[str, Any]]]) -> Dict[str, Any
     nominal plant (``nominal.scenario.metric``).
 
     A metric that applies to none of a scenario's cases (step metrics of a ramp) is left out;
-    one that is missing for some cases is ``inf`` (never reached). A yes/no metric
-    (``hunting``, ``settled``) is the number of cases where it holds; a named state
+    one that is missing for some cases is ``inf`` (never reached), but a time to get somewhere
+    (``time_within_tolerance_s``) the run never got to counts as the run's duration. A yes/no
+    metric (``hunting``, ``settled``) is the number of cases where it holds; a named state
     (``positioning_state``) is left out.
 
     Returns
@@ -188,18 +197,17 @@ def worst_case(rows: Mapping[str, Sequence[Mapping[str, Any]]]) -> Dict[str, Any
             counts["uncertified"] += row.get("certified_stable") is False
             if row.get("plant") == NOMINAL:
                 for metric in NUMERIC_METRICS:
-                    value = row.get(metric)
-                    out[f"nominal.{scenario}.{metric}"] = (None if value is None
-                                                           else _value(metric, value))
+                    out[f"nominal.{scenario}.{metric}"] = (None if row.get(metric) is None
+                                                           else _value(metric, row))
         for metric in NUMERIC_METRICS:
-            values = [row.get(metric) for row in scenario_rows]
-            if all(v is None for v in values):
+            if all(row.get(metric) is None for row in scenario_rows):
                 continue
+            values = [_value(metric, row) for row in scenario_rows]
             if metric in FLAG_METRICS:
-                worst = float(sum(v is True for v in values))
+                worst = float(sum(values))
                 overall[metric] = overall.get(metric, 0.0) + worst
             else:
-                worst = max(_magnitude(v) for v in values)
+                worst = max(values)
                 overall[metric] = max(overall.get(metric, -math.inf), worst)
             out[f"{scenario}.{metric}"] = worst
     out.update({f"*.{metric}": value for metric, value in overall.items()})

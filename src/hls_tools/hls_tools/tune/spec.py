@@ -22,14 +22,23 @@ Format (YAML, values read as a ROS params file reads them)::
       crossover_fraction_of_nyquist: {max: 0.2}
       discrete_closed_loop_stable: true
       peak_current_a: {max: 2.0}      # a metric: its worst case over every scenario
-    budget: {trials: 200, seed: 0, startup_trials: 20}
+    budget: {trials: 200, seed: 0, startup_trials: 20, batch: 8}
     baselines: [case1, case2, pid]    # cases evaluated on the same plants, for comparison
 
 The worst case of a metric is its largest magnitude over the plants (every metric of
 :data:`hls_tools.report.SIGNAL_METRICS` is "smaller is better" in magnitude); a metric that
 does not exist for a plant (a step that never reaches ±1 µm has no ``time_within_tolerance_s``)
-is infinitely bad there. Every plant also meets the nominal plant of the base case, which
-is part of the worst case and reported on its own.
+is infinitely bad there, but a time to get somewhere (``time_within_tolerance_s``,
+``settling_time_s``) counts as the run's whole duration: the worst a run can show, and a
+number the sampler can learn from. A yes/no metric (``hunting``) is the number of plants
+where it holds: ``{scenario: step, metric: hunting}`` counts the plants that hunt. Every
+plant also meets the nominal plant of the base case, which is part of the worst case and
+reported on its own.
+
+Trials run in batches of ``budget.batch``: the sampler proposes a batch, and is told its
+results in trial order once the whole batch is in. The proposals then depend on the seed
+alone, not on how many workers there are or in which order they finish, so a tune with a
+given seed has the same winner on one worker or many.
 """
 from __future__ import annotations
 
@@ -111,6 +120,8 @@ class TuneSpec:
     objective : list of ObjectiveTerm
     constraints : list of Constraint
     trials, seed, startup_trials : int
+    batch : int
+        Trials proposed and told together (the module docstring).
     baselines : list of str
         Cases evaluated on the same plants.
     document : dict
@@ -132,6 +143,7 @@ class TuneSpec:
     baselines: List[str]
     document: Dict[str, Any] = field(default_factory=dict)
     source: str = "<spec>"
+    batch: int = 8
 
 
 def _int(value: Any, key: str, minimum: int) -> int:
@@ -275,11 +287,12 @@ def parse_tune_spec(document: Any, base_parameters: BaseParameters, source: str 
     budget = document.get("budget") or {}
     if not isinstance(budget, Mapping):
         raise TuneSpecError(f"{source}:budget", f"must be a mapping, got {budget!r}")
-    check_known(budget, ("trials", "seed", "startup_trials"), what="budget key",
+    check_known(budget, ("trials", "seed", "startup_trials", "batch"), what="budget key",
                 source=f"{source}:budget", error=TuneSpecError)
     trials = _int(budget.get("trials", 100), f"{source}:budget.trials", 1)
     seed = _int(budget.get("seed", 0), f"{source}:budget.seed", 0)
     startup = _int(budget.get("startup_trials", min(20, trials)), f"{source}:budget.startup_trials", 1)
+    batch = _int(budget.get("batch", 8), f"{source}:budget.batch", 1)
     baselines = document.get("baselines", ["case1", "case2", "pid"])
     baselines = [] if baselines == [] else _names(baselines, f"{source}:baselines")
     for name in baselines:
@@ -288,7 +301,8 @@ def parse_tune_spec(document: Any, base_parameters: BaseParameters, source: str 
         except (KeyError, ValueError) as exc:
             raise TuneSpecError(f"{source}:baselines", str(exc)) from exc
     return TuneSpec(case, params_files, scenarios, tunables, uncertainty, drop, objective,
-                    constraints, trials, seed, startup, list(baselines), dict(document), source)
+                    constraints, trials, seed, startup, list(baselines), dict(document), source,
+                    batch)
 
 
 def _check_ranges(tunables: Sequence[Tunable], design_params: Mapping[str, Any], source: str) -> None:

@@ -1,9 +1,11 @@
 """The tuner's search: optuna's TPE sampler asks for designs, Dask evaluates them.
 
 Each trial is one Dask task (:func:`hls_tools.tune.evaluate.evaluate_design`: a synthesis,
-then some tens of cases of a few milliseconds each). As many trials run at once as there
-are workers; the sampler is told each result as it arrives and asks for the next design
-(``constant_liar`` keeps the designs in flight apart). Constraints follow optuna's
+then some tens of cases of a few milliseconds each). The sampler proposes a batch of
+``budget.batch`` designs (``constant_liar`` keeps the designs of a batch apart), the workers
+evaluate them, and the sampler is told the batch's results in trial order once all are in:
+the designs proposed next depend on the seed and on nothing else, so the same spec gives the
+same trials and the same winner on any number of workers. Constraints follow optuna's
 convention (a value <= 0 is satisfied) and steer the sampler towards feasible designs.
 
 The study lives in ``DIR/study.journal`` (optuna's append-only journal file): a tune that
@@ -223,27 +225,26 @@ def run_study(spec: TuneSpec, factory: CaseFactory, directory: Path, client: Any
             if on_trial is not None:
                 on_trial(study)
 
-        stream = as_completed()
-
-        def fill() -> None:
-            # Two trials per worker: one runs while the next one's cases travel.
-            nonlocal ran
-            while len(pending) < 2 * n_workers and ran + len(pending) < todo:
+        while ran < todo:
+            # A batch: proposed from the trials told so far, told in trial order once all are
+            # in, so that what the sampler proposes next depends on the seed alone, not on
+            # the workers or the order in which they finish.
+            batch = []
+            for _ in range(min(spec.batch, todo - ran)):
                 future = submit()
                 if future is None:
                     ran += 1
                     progress.update(1)
                 else:
-                    stream.add(future)
-
-        fill()
-        for future in stream:
-            trial, values, overrides, sent = pending.pop(future)
-            outcome = future.result()
-            future.release()
-            finish(trial, record_outcome(spec, values, overrides, outcome, sample_time_s,
-                                         time.perf_counter() - sent))
-            fill()
+                    batch.append(future)
+            outcomes = {}
+            for future in as_completed(batch):
+                outcomes[future] = future.result()
+                future.release()
+            for future in batch:
+                trial, values, overrides, sent = pending.pop(future)
+                finish(trial, record_outcome(spec, values, overrides, outcomes[future],
+                                             sample_time_s, time.perf_counter() - sent))
     finally:
         progress.close()
     return {"ran": ran, "kept_from_before": len(before), "workers": n_workers,
