@@ -87,10 +87,12 @@ def test_the_tasks_run_every_run_once_longest_first_and_the_report_last(tmp_path
         assert analysis.args == (out_dir / "bag",)
     designs = [t for t in tasks if t.target is demo_tasks.design_preset]
     assert [t.args[1] for t in designs] == list(demo_tasks.DESIGN_PRESETS)
+    robustness = by_name["robustness"]
+    assert robustness.args == (tmp_path / "robustness", demo.ROBUSTNESS_PLANTS)
     report = tasks[-1]
     assert report.name == "report"
-    assert set(report.after) == {t.name for t in tasks if t.target in (demo_tasks.analyse,
-                                                                      demo_tasks.design_preset)}
+    assert set(report.after) == {t.name for t in tasks if t.target in (
+        demo_tasks.analyse, demo_tasks.design_preset, demo_tasks.robustness)}
 
 
 def test_the_report_gets_the_bags_in_the_order_of_the_runs_and_every_analysis(tmp_path):
@@ -98,9 +100,11 @@ def test_the_report_gets_the_bags_in_the_order_of_the_runs_and_every_analysis(tm
     tasks = demo.build_tasks(tmp_path, runs, report_jobs=3)
     results = {t.name: {(f"key {t.name}", None): t.name} for t in tasks
                if t.target is demo_tasks.analyse}
-    bags, out, analyses, design_dir, jobs = tasks[-1].args_from(results)
+    results["robustness"] = {"markdown": "## Robustness", "figure": "robustness.png"}
+    bags, out, analyses, design_dir, jobs, robustness = tasks[-1].args_from(results)
     assert bags == [tmp_path / "case2_step" / "bag", tmp_path / "case1_ramp" / "bag"]
     assert (out, design_dir, jobs) == (tmp_path / "report", tmp_path / "design", 3)
+    assert robustness == results["robustness"]
     assert sorted(analyses.values()) == ["analysis case1/ramp", "analysis case2/step"]
 
 

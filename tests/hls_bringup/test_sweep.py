@@ -117,10 +117,12 @@ def test_a_replayed_case_gives_the_rows_metrics_through_the_ros_graph(tmp_path):
     # controller node runs on the reference as well as the errors, with its hybrid
     # integrator (standstill, ramp, brake, in position) on the measurements it receives; the
     # 1-DOF Case 2 path is checked against ROS runs by the golden bags and the lockstep graph
-    # tests. One ROS run here, at a friction the hybrid integrator was not tuned on.
+    # tests. One ROS run here, at a friction the hybrid integrator was not tuned on, and with
+    # the simulator's LuGre model (pre-sliding creep under the ramp).
     spec = _write_spec(tmp_path / "spec.yaml", samples=1, duration_s=0.5,
                        grid={"case": ["robust"], "ballscrew_sim.friction.static_n": [130.0],
-                             "ballscrew_sim.friction.coulomb_n": [65.0]})
+                             "ballscrew_sim.friction.coulomb_n": [65.0],
+                             "ballscrew_sim.friction.model": ["lugre"]})
     out = tmp_path / "out"
     result = _hls("sweep", str(spec), "--out", str(out), "--workers", "1", "--quiet")
     assert result.returncode == 0, result.stderr

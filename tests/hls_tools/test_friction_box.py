@@ -111,3 +111,39 @@ def test_the_screen_predicts_the_cycle_a_pi_with_a_fast_integrator_has_and_not_a
     n_of_a = 2.0 / (np.pi * amplitude) * np.trapezoid(level * np.sin(theta), theta)
     assert n_of_a == pytest.approx(needed, rel=0.03)
     assert not hunting_screen(_pi(100.0, 5e5), plant).predicted
+
+
+# -- every case over the same plants ----------------------------------------------------------
+def test_every_case_meets_the_same_plants_and_the_table_counts_a_plant_never_settled_as_worst():
+    from hls_tools.sweep.robustness import robustness_cases, robustness_table
+
+    box = parse_box({**BOX, "samples": 3})
+
+    def base(case, scenario):
+        return 1.0, {"design_node": {}, "ballscrew_sim": {}, "hls_controller": {"case": case},
+                     "reference_node": {"profile": scenario}}
+
+    inputs = robustness_cases(box, ["case2", "robust"], base)
+    # Per case: the nominal step, 3 steps and 3 ramps, on the same plants for both cases.
+    assert len(inputs) == 14
+    plants = {c: [(i.values["plant"], i.parameters["ballscrew_sim"].get("friction.static_n"))
+                  for i in inputs if i.values["case"] == c and i.values["scenario"] == "ramp"]
+              for c in ("case2", "robust")}
+    assert plants["case2"] == plants["robust"] and len(plants["case2"]) == 3
+    steps = [i for i in inputs if i.values["scenario"] == "step"]
+    assert all(i.parameters["reference_node"]["amplitude_m"] == 1e-3 for i in steps)
+    assert {i.duration_s for i in steps} == {box.duration_s}
+
+    def row(case, scenario, plant, t=None, p2p=None, hunting=False):
+        return {"case": case, "scenario": scenario, "plant": plant, "design": case.upper(),
+                "time_within_tolerance_s": t, "tracking_error_p2p_m": p2p, "hunting": hunting,
+                "overshoot_pct": 0.1}
+
+    rows = [row("case2", "step", "nominal", 0.7), row("case2", "step", "0", 0.5),
+            row("case2", "step", "1", math.nan, hunting=True), row("case2", "step", "2", 0.9),
+            row("case2", "ramp", "0", p2p=5e-6), row("case2", "ramp", "1", p2p=9e-6),
+            row("case2", "ramp", "2", p2p=6e-6)]
+    (entry,) = robustness_table(rows, ["case2"])
+    assert (entry.plants, entry.settled, entry.hunting) == (3, 2, 1)
+    assert entry.median_s == 0.9 and entry.worst_s == math.inf and entry.nominal_s == 0.7
+    assert entry.ramp_worst_p2p_m == 9e-6 and entry.ramp_median_p2p_m == 6e-6

@@ -3,9 +3,13 @@
 Writes ``runs/<timestamp>/`` (and points ``runs/latest`` at it) with:
 
 - ``design/``: the design summary and JSON of each case, and the Fig. 6/7 Bode plots;
-- ``<case>_<scenario>/``: one bag per run (Case 1, Case 2, the PID baseline and the 2-DOF
-  Case 2; step and ramp), with the parameters used and the nodes' logs;
-- ``report/``: ``metrics.json`` per bag, figures like Fig. 8-15 and ``report.md``;
+- ``<case>_<scenario>/``: one bag per run (Case 1, Case 2, the PID baseline, the 2-DOF
+  Case 2 and ``robust``; step and ramp), with the parameters used and the nodes' logs;
+- ``robustness/``: every case over the same plants of the friction box
+  (``config/friction_box.yaml``, :data:`ROBUSTNESS_PLANTS` of them), offline: the table and
+  figure of :mod:`hls_tools.sweep.robustness`;
+- ``report/``: ``metrics.json`` per bag, figures like Fig. 8-15 and ``report.md`` (with the
+  robustness table and figure);
 - ``logs/``: the output of the design report, the bag analyses and the report.
 
 The work runs in child processes, ``--jobs`` at a time (:mod:`.demo_pool`): the runs, each
@@ -32,10 +36,14 @@ from .demo_pool import Task, TaskFailed, run_tasks
 __all__ = ["DEFAULT_RUNS", "build_tasks", "domain_ids", "main"]
 
 DEFAULT_RUNS = [("case1", "step"), ("case2", "step"), ("pid", "step"), ("case2_2dof", "step"),
-                ("case1", "ramp"), ("case2", "ramp"), ("pid", "ramp"), ("case2_2dof", "ramp")]
+                ("robust", "step"), ("case1", "ramp"), ("case2", "ramp"), ("pid", "ramp"),
+                ("case2_2dof", "ramp"), ("robust", "ramp")]
 
 #: The largest DDS domain id Fast DDS can map to ports on Linux.
 MAX_DOMAIN_ID = 232
+#: Plants of the friction box the demo's robustness figure is drawn over (the box file's
+#: own count is for the table's full run: ``hls sweep --friction-box``).
+ROBUSTNESS_PLANTS = 30
 
 
 def _design_report(out: Path) -> None:
@@ -103,16 +111,19 @@ def build_tasks(root: Path, runs: Sequence[Tuple[str, str]], processes: bool = F
                 for (case, scenario), bag in zip(runs, bags)]
     designs = [Task(f"design {preset}", demo_tasks.design_preset, (root / "design", preset),
                     logs / f"design_{preset}.log") for preset in demo_tasks.DESIGN_PRESETS]
+    robustness = Task("robustness", demo_tasks.robustness,
+                      (root / "robustness", ROBUSTNESS_PLANTS), logs / "robustness.log")
 
     def report_args(results: Dict[str, Any]) -> Tuple[Any, ...]:
         found: Dict[Any, Any] = {}
         for task in analyses:
             found.update(results[task.name])
-        return bags, root / "report", found, root / "design", report_jobs
+        return bags, root / "report", found, root / "design", report_jobs, results["robustness"]
 
     report = Task("report", demo_tasks.report, (), logs / "report.log",
-                  after=tuple(t.name for t in analyses + designs), args_from=report_args)
-    return analyses + run_tasks_ + designs + [report]
+                  after=tuple(t.name for t in analyses + designs) + ("robustness",),
+                  args_from=report_args)
+    return analyses + run_tasks_ + [robustness] + designs + [report]
 
 
 def _tail(path: Path, lines: int = 12) -> str:
@@ -128,7 +139,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("runs/latest"),
                         help="link to the results (a new runs/<timestamp>/ directory is created)")
     parser.add_argument("--runs", nargs="*", default=None, metavar="CASE/SCENARIO",
-                        help="subset of runs, e.g. case2/step (default: Case 1, Case 2, PID, Case 2 2-DOF x step, ramp)")
+                        help="subset of runs, e.g. case2/step (default: Case 1, Case 2, PID, "
+                             "Case 2 2-DOF, robust x step, ramp)")
     parser.add_argument("--jobs", type=int, default=default_jobs(), metavar="N",
                         help="processes at a time: runs, design report, analyses (default: "
                              "the CPUs, at most 4); concurrent runs use ROS_DOMAIN_ID (default "
@@ -172,8 +184,11 @@ def main(argv: Optional[List[str]] = None) -> int:
         elif task.name.startswith("design ") and design_left["n"] == 0:
             print("[1] design report (case1, case2, eq9, case2_2dof)", file=sys.stderr)
             design_left["n"] = 1
+        elif task.name == "robustness":
+            print(f"[{len(runs) + 2}] robustness over the friction box "
+                  f"({ROBUSTNESS_PLANTS} plants, offline)", file=sys.stderr)
         elif task.name == "report":
-            print(f"[{len(runs) + 2}] report", file=sys.stderr)
+            print(f"[{len(runs) + 3}] report", file=sys.stderr)
 
     def on_done(task: Task, result: Any, wall_s: float) -> None:
         if task.name in numbers:
@@ -210,4 +225,5 @@ def main(argv: Optional[List[str]] = None) -> int:
     print(f"  figures: {link / 'report'}")
     print(f"  bags:    {link}/<case>_<scenario>/bag")
     print(f"  design:  {link / 'design'}")
+    print(f"  robustness over the friction box: {link / 'robustness' / 'robustness.md'}")
     return 0

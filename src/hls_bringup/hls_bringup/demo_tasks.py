@@ -11,7 +11,7 @@ import io
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
-__all__ = ["DESIGN_PRESETS", "design_preset", "run", "analyse", "report"]
+__all__ = ["DESIGN_PRESETS", "design_preset", "run", "analyse", "robustness", "report"]
 
 #: The presets of the design report, in its order.
 DESIGN_PRESETS = ("case1", "case2", "eq9", "case2_2dof")
@@ -84,10 +84,53 @@ def analyse(bag: Path) -> Dict[Tuple[str, Optional[str]], Any]:
             for namespace in (bag_namespaces(read_bag_metadata(bag)) or [None])}
 
 
+def robustness(out: Path, plants: int) -> Dict[str, str]:
+    """Every case of :mod:`hls_tools.sweep.robustness` over ``plants`` plants of the package's
+    friction box (``config/friction_box.yaml``), offline in this process (the sweep's serial
+    engine): ``out/robustness.md``, ``out/robustness.png``, and ``out/results.parquet``.
+
+    Returns
+    -------
+    dict
+        ``{"markdown": the section for the report, "figure": path}``.
+    """
+    import dataclasses
+
+    from hls_common.ament import package_config
+    from hls_tools.sweep.engine import run_serial
+    from hls_tools.sweep.friction_box import load_box
+    from hls_tools.sweep.robustness import (ROBUSTNESS_CASES, robustness_cases, robustness_figure,
+                                            robustness_markdown, robustness_table)
+    from hls_tools.sweep.store import ResultsStore, row_schema
+
+    from .sweep import base_parameters_for
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    box = dataclasses.replace(load_box(package_config("hls_bringup", "friction_box.yaml")),
+                              samples=plants)
+    inputs = robustness_cases(box, ROBUSTNESS_CASES, base_parameters_for([]))
+    rows = list(run_serial(inputs))
+    keys = sorted({k for i in inputs for k in i.values})
+    ResultsStore(out, row_schema({k: [i.values.get(k) for i in inputs] for k in keys})).write(rows)
+    figure = robustness_figure(rows, out / "robustness.png", ROBUSTNESS_CASES,
+                               f"{plants} plants of the friction box (seed {box.seed}), switch friction")
+    command = ("drawn by `hls demo` (the box file's own count: `hls sweep --friction-box "
+               "src/hls_bringup/config/friction_box.yaml`)")
+    table = robustness_table(rows, ROBUSTNESS_CASES)
+    (out / "robustness.md").write_text(robustness_markdown(box, "switch", table, command,
+                                                           figure.name))
+    return {"markdown": robustness_markdown(box, "switch", table, command,
+                                            f"../robustness/{figure.name}", heading="##"),
+            "figure": str(figure)}
+
+
 def report(bags: Sequence[Path], out_dir: Path, analyses: Dict[Tuple[str, Optional[str]], Any],
-           design_dir: Optional[Path], jobs: int) -> Dict[str, Any]:
+           design_dir: Optional[Path], jobs: int,
+           robustness_section: Optional[Dict[str, str]] = None) -> Dict[str, Any]:
     """:func:`hls_tools.report.write_report` over ``bags`` (already analysed), with the
-    design figures copied from ``design_dir`` where the designs are the same.
+    design figures copied from ``design_dir`` where the designs are the same, and the
+    robustness section (:func:`robustness`) at the end of ``report.md``.
 
     Returns
     -------
@@ -98,6 +141,9 @@ def report(bags: Sequence[Path], out_dir: Path, analyses: Dict[Tuple[str, Option
 
     result = write_report([Path(b) for b in bags], Path(out_dir), analyses=analyses,
                           design_plots=design_dir, jobs=jobs)
+    if robustness_section is not None:
+        path = Path(result["report"])
+        path.write_text(path.read_text() + "\n" + robustness_section["markdown"])
     runs: Dict[str, List[str]] = {name: [values["label"], values["reference_kind"]]
                                   for name, values in result["runs"].items()}
     return {"runs": runs, "report": result["report"]}

@@ -4,6 +4,7 @@
 
     hls sweep SPEC.yaml --out DIR [--workers N] [--scheduler tcp://HOST:PORT]
     hls sweep --replay DIR CASE_ID [--out REPLAY_DIR]
+    hls sweep --friction-box BOX.yaml --out DIR [--model switch|lugre] [--cases C,...]
 
 The spec (:mod:`hls_tools.sweep.spec`) names a case and a scenario of
 ``config/scenarios.yaml`` and the parameters to vary, under the graph's node and parameter
@@ -15,6 +16,12 @@ again computes only the missing cases), ``sweep.json`` and ``summary.md`` with i
 
 ``--replay`` runs one case of a finished sweep through the ROS graph (``hls run`` with that
 case's parameters) and compares the bag's metrics with the row's.
+
+``--friction-box`` runs every case (Case 1, Case 2, the 2-DOF Case 2, the PID and ``robust``
+by default) over the same plants of a friction box, a 1 mm step and a 0.2 mm/s ramp each
+(:mod:`hls_tools.sweep.robustness`), and writes ``DIR/robustness.md`` (the table: plants that
+settle and stay within ±1 µm, the median, 95th percentile and worst time, hunting, overshoot,
+ramp error) and ``DIR/robustness.png``.
 """
 from __future__ import annotations
 
@@ -73,7 +80,59 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--replay", nargs=2, metavar=("DIR", "CASE_ID"),
                         help="run one case of DIR through the ROS graph and compare its metrics")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
+    parser.add_argument("--friction-box", type=Path, metavar="BOX.yaml",
+                        help="every case over the same plants of a friction box: the "
+                             "robustness table and figure")
+    parser.add_argument("--model", default="switch", choices=("switch", "lugre"),
+                        help="with --friction-box: the simulator's friction model")
+    parser.add_argument("--cases", default=None, metavar="C,...",
+                        help="with --friction-box: the cases (default: case1, case2, "
+                             "case2_2dof, pid, robust)")
     return parser
+
+
+def _friction_box(args: argparse.Namespace) -> int:
+    from hls_tools.sweep.engine import SweepProgress, run_cases, validate_case
+    from hls_tools.sweep.friction_box import load_box
+    from hls_tools.sweep.robustness import (ROBUSTNESS_CASES, robustness_cases,
+                                            robustness_figure, robustness_markdown,
+                                            robustness_table)
+    from hls_tools.sweep.store import ResultsStore, row_schema
+
+    if args.workers < 1:
+        raise HlsError(f"--workers must be >= 1, got {args.workers}")
+    box = load_box(args.friction_box)
+    cases = [c for c in args.cases.split(",") if c] if args.cases else list(ROBUSTNESS_CASES)
+    inputs = robustness_cases(box, cases, base_parameters_for([]), args.model)
+    for case in cases:
+        validate_case(next(i for i in inputs if i.values["case"] == case))
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    keys = sorted({k for i in inputs for k in i.values})
+    store = ResultsStore(out, row_schema({k: [i.values.get(k) for i in inputs] for k in keys}))
+    done = store.done_case_ids()
+    todo = [i for i in inputs if i.case_id not in done]
+    print(f"hls sweep: friction box {box.source}: {len(cases)} cases x {box.samples} plants, "
+          f"step and ramp ({args.model} friction): {len(inputs)} runs, "
+          f"{len(inputs) - len(todo)} already in {store.path}", file=sys.stderr)
+    if todo:
+        run_cases(todo, store, workers=args.workers, scheduler=args.scheduler,
+                  progress=SweepProgress(len(todo), len(inputs) - len(todo),
+                                         enabled=not args.quiet))
+    rows = store.read().to_pylist()
+    errors = [r["error"] for r in rows if r.get("error")]
+    table = robustness_table(rows, cases)
+    title = (f"{box.samples} plants of the friction box (seed {box.seed}), {args.model} friction")
+    figure = robustness_figure(rows, out / "robustness.png", cases, title)
+    text = robustness_markdown(
+        box, args.model, table,
+        f"`hls sweep --friction-box {args.friction_box} --model {args.model}`", figure.name)
+    (out / "robustness.md").write_text(text)
+    print(text)
+    if errors:
+        print(f"hls sweep: {len(errors)} runs could not run; first: {errors[0]}", file=sys.stderr)
+        return 1
+    return 0
 
 
 def _sweep(args: argparse.Namespace) -> int:
@@ -214,8 +273,13 @@ def main(argv: Optional[List[str]] = None) -> int:
     try:
         if args.replay:
             return _replay(args)
+        if args.friction_box is not None:
+            if args.out is None:
+                _parser().error("--friction-box needs --out DIR")
+            return _friction_box(args)
         if args.spec is None or args.out is None:
-            _parser().error("give SPEC.yaml and --out DIR (or --replay DIR CASE_ID)")
+            _parser().error("give SPEC.yaml and --out DIR (or --replay DIR CASE_ID, or "
+                            "--friction-box BOX.yaml)")
         return _sweep(args)
     except (HlsError, GraphError) as exc:
         print(f"hls sweep: error: {exc}", file=sys.stderr)

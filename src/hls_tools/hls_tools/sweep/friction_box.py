@@ -85,13 +85,15 @@ class FrictionBox:
     controller: Dict[str, Any] = field(default_factory=dict)
     source: str = "<box>"
 
-    def describe(self) -> str:
-        """One line of what the box is."""
+    def describe(self, post_step: bool = True) -> str:
+        """One line of what the box is (``post_step``: with the verdict's post-step states)."""
         parts = [f"{name.split('.')[-1]} {low:.4g}-{high:.4g}"
                  for name, (low, high) in self.ranges.items()]
-        return (f"{', '.join(parts)}; {self.samples} plants per model (seed {self.seed}), each "
-                f"after a step of {self.step_m[0] * 1e3:g}-{self.step_m[1] * 1e3:g} mm, "
-                f"{self.duration_s:g} s")
+        text = f"{', '.join(parts)}; {self.samples} plants (seed {self.seed})"
+        if post_step:
+            text += (f" per model, each after a step of {self.step_m[0] * 1e3:g}-"
+                     f"{self.step_m[1] * 1e3:g} mm, {self.duration_s:g} s")
+        return text
 
 
 def _fail(source: str, key: str, message: str) -> SweepSpecError:
