@@ -187,7 +187,7 @@ def robustness_figure(rows: Sequence[Mapping[str, Any]], path: Path,
                          "(dashed: 150 ms)")
     settle_ax.set_ylabel("share of the box's plants")
     settle_ax.set_ylim(0.0, 1.02)
-    settle_ax.legend(fontsize=8, loc="upper left", title="settled / plants", title_fontsize=8)
+    settle_ax.legend(fontsize=8, loc="center right", title="settled / plants", title_fontsize=8)
     settle_ax.grid(alpha=0.3)
     ramp_ax.axvline(3.0, color="k", ls="--", lw=1)
     ramp_ax.set_xscale("log")
