@@ -3,7 +3,7 @@
 <package format="3">
   <name>ballscrew_sim</name>
   <version>0.1.0</version>
-  <description>Ball-screw table simulator with Tustin/Stribeck friction, stick/slip, encoder quantisation and travel limits, plus the simulator node (lockstep or real time), open-loop experiments, spectrum and friction identification.</description>
+  <description>Ball-screw table simulator with Tustin/Stribeck friction, stick/slip, encoder quantisation and travel limits, plus the simulator node (lockstep or real time), open-loop experiments, spectrum and friction identification, and a simulated CiA 402 servo drive on a CANopen bus (cia402_drive).</description>
   <maintainer email="hls-suite@example.com">HLS suite maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -19,6 +19,8 @@
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-can</exec_depend>
+  <exec_depend>python3-canopen-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -12,7 +12,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         (os.path.join('share', package_name), ['package.xml']),
-        (os.path.join('share', package_name, 'config'), glob('config/*.yaml')),
+        (os.path.join('share', package_name, 'config'), glob('config/*.yaml') + glob('config/*.eds')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -23,6 +23,7 @@ setup(
     entry_points={
         'console_scripts': [
             'sim_node = ballscrew_sim.executables:sim_node',
+            'cia402_drive = ballscrew_sim.executables:cia402_drive',
         ],
         # The simulated table as a drive of the controller's in-process loop
         # (hls_controller.drive: a plugin, so that the controller never imports this package).

@@ -3,7 +3,7 @@
 <package format="3">
   <name>hls_common</name>
   <version>0.1.0</version>
-  <description>Plumbing shared by every package of the HLS suite: QoS profiles, the spin loop, real-time scheduling, node main(), the one params-file loader, the ament lookup of config files, topic names, time stamps, base errors, the plant constants' names and the one Tustin/Stribeck friction law.</description>
+  <description>Plumbing shared by every package of the HLS suite: QoS profiles, the spin loop, real-time scheduling, node main(), the one params-file loader, the ament lookup of config files, topic names, time stamps, base errors, the plant constants' names, the one Tustin/Stribeck friction law, the drive interface's types and the CAN bus of a params file.</description>
   <maintainer email="hls-suite@example.com">HLS suite maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -15,6 +15,8 @@
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-llvmlite</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-can</exec_depend>
+  <exec_depend>python3-can-remote-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

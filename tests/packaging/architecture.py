@@ -34,6 +34,9 @@ ROSDEP_KEYS: Dict[str, str] = {
     "optuna": "python3-optuna",
     # PyPI only (foxglove-sdk): rosdep's convention for a pip package
     "foxglove": "python3-foxglove-sdk-pip",
+    "can": "python3-can",
+    "canopen": "python3-canopen-pip",
+    "can_remote": "python3-can-remote-pip",
 }
 
 #: Dependency tags that a package needs at run time.

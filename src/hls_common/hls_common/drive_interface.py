@@ -16,13 +16,31 @@ from typing import Mapping
 
 from .errors import HlsError
 
-__all__ = ["DRIVE_STATES", "DriveError", "DriveStatus"]
+__all__ = ["DRIVE_STATES", "ERROR_CODES", "DriveError", "DriveStatus", "error_code_text"]
 
 #: The states of CiA 402's drive state machine (its power drive system FSA), by the names of
 #: the profile in lower case. Only ``operation_enabled`` applies a current.
 DRIVE_STATES = ("not_ready_to_switch_on", "switch_on_disabled", "ready_to_switch_on",
                 "switched_on", "operation_enabled", "quick_stop_active",
                 "fault_reaction_active", "fault")
+
+#: The fault codes the suite's drives latch, CiA 301's emergency codes (which CiA 402's error
+#: code 0x603F uses): what the drive reports, and what a master latches for a fault of the
+#: bus (its receive PDO deadline, a heartbeat, a boot-up, bus-off).
+ERROR_CODES = {
+    0x2310: "overcurrent",
+    0x8100: "communication (SYNC lost, unexpected boot-up, receive thread failed)",
+    0x8130: "heartbeat lost",
+    0x8140: "bus-off",
+    0x8250: "receive PDO deadline missed (late or missing TPDOs)",
+    0x8612: "software position limit (0x607D) exceeded",
+}
+
+
+def error_code_text(code: int) -> str:
+    """``'0x2310 (overcurrent)'``: a fault code with what it means, where the suite knows it."""
+    name = ERROR_CODES.get(int(code))
+    return f"0x{int(code):04X}" + (f" ({name})" if name else "")
 
 
 class DriveError(HlsError):
@@ -74,5 +92,7 @@ class DriveStatus:
 
     @property
     def faulted(self) -> bool:
-        """A fault is latched (``fault`` or ``fault_reaction_active``)."""
-        return self.state in ("fault", "fault_reaction_active")
+        """A fault is latched: the drive's own (``fault`` or ``fault_reaction_active``), or one
+        its master latched (``fault`` set: a bus or deadline fault leaves the amplifier in
+        another state, e.g. ``quick_stop_active``, until :meth:`Drive.fault_reset`)."""
+        return self.state in ("fault", "fault_reaction_active") or bool(self.fault)

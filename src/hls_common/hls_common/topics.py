@@ -13,7 +13,7 @@ import re
 
 __all__ = ["JOINT_NAME", "DEFAULT_NAMESPACE", "JOINT_STATES", "PLANT_STATE", "CURRENT_COMMAND",
            "REFERENCE", "REFERENCE_TRAJECTORY", "CONTROLLER_STATE", "DESIGN_RECORD",
-           "CONTROLLER_RECORD", "LOOP_SAMPLES", "LEGACY_DESIGN", "LEGACY_CONTROLLER_RECORD", "AXIS_TOPICS", "DIAGNOSTICS", "CLOCK", "PARAMETER_EVENTS",
+           "CONTROLLER_RECORD", "LOOP_SAMPLES", "DRIVE_STATE", "LEGACY_DESIGN", "LEGACY_CONTROLLER_RECORD", "AXIS_TOPICS", "DIAGNOSTICS", "CLOCK", "PARAMETER_EVENTS",
            "qualify", "normalise_namespace", "axis_namespace"]
 
 #: Name of the table's joint in JointState and JointTrajectory messages.
@@ -43,6 +43,9 @@ CONTROLLER_RECORD = "controller_record"
 #: hls_interfaces/LoopSamples, a controller running its drive in-process (``drive.plugin``)
 #: -> recorder, analysis: every period of the loop, in batches.
 LOOP_SAMPLES = "loop_samples"
+#: hls_interfaces/DriveState, the same controller -> recorder, users: the drive's CiA 402
+#: state, latched fault and bus counters, with each loop_samples message.
+DRIVE_STATE = "drive_state"
 
 #: Topics of bags recorded before the typed records (JSON in std_msgs/String, one axis in
 #: /ballscrew): read as the design and controller records of that axis.
