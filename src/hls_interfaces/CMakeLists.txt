@@ -111,6 +111,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/DesignRecord.msg"
   "msg/ControllerRecord.msg"
   "msg/LoopSamples.msg"
+  "msg/DriveState.msg"
   DEPENDENCIES builtin_interfaces rcl_interfaces std_msgs
 )
 

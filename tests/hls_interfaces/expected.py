@@ -107,6 +107,18 @@ uint32[] reaction_latency_ns
 int64[] design_revision
 """
 
+DRIVE_STATE = """
+std_msgs/Header header
+string joint_name
+string plugin
+string state
+bool enabled
+bool faulted
+uint16 error_code
+string fault
+string[] counter_names
+float64[] counter_values
+"""
 MESSAGES: Dict[str, str] = {
     "StateSpace": STATE_SPACE,
     "CurrentCommand": CURRENT_COMMAND,
@@ -115,6 +127,7 @@ MESSAGES: Dict[str, str] = {
     "DesignRecord": DESIGN_RECORD,
     "ControllerRecord": CONTROLLER_RECORD,
     "LoopSamples": LOOP_SAMPLES,
+    "DriveState": DRIVE_STATE,
 }
 
 #: Constants: ``{message: {name: value}}``.
@@ -122,7 +135,7 @@ CONSTANTS = {"DesignRecord": {"SCHEMA_VERSION": 1}, "ControllerRecord": {"SCHEMA
 
 #: .msg primitive names -> the names rosidl's Python code reports.
 _PRIMITIVES = {"float64": "double", "bool": "boolean", "uint32": "uint32", "int64": "int64",
-               "uint64": "uint64", "string": "string"}
+               "uint64": "uint64", "uint16": "uint16", "string": "string"}
 
 
 def _rosidl_type(msg_type: str) -> str:

@@ -77,6 +77,7 @@ def filled(name: str):
             "double": index + 0.25,
             "boolean": True,
             "uint32": index,
+            "uint16": 0x2310 + index,
             "int64": -index,
             "uint64": 2**40 + index,
             "string": f"value-{index}",

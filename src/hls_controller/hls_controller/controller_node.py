@@ -24,7 +24,10 @@ Thin shell around :class:`hls_controller.runtime.ControllerRuntime`:
 * with ``drive.plugin`` set, no measurement topic: the node runs the loop itself with that
   drive in a thread of its own (:mod:`hls_controller.drive_loop`, as ros2_control's
   controller manager runs its hardware) and publishes every period on ``loop_samples``
-  (hls_interfaces/LoopSamples) in batches;
+  (hls_interfaces/LoopSamples) in batches, and the drive's state with each batch on
+  ``drive_state`` (hls_interfaces/DriveState: CiA 402 state, latched fault, bus counters); a
+  latched drive fault stops the loop (0 A) until ``~/fault_reset`` (std_srvs/Trigger), never
+  automatically;
 * ``/diagnostics`` with loop timing, saturation, rejected references and gains state.
 """
 from __future__ import annotations
@@ -43,7 +46,8 @@ from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.qos import qos_profile_parameter_events
 from sensor_msgs.msg import JointState
-from hls_interfaces.msg import ControllerRecord, ControllerState, CurrentCommand, LoopSamples
+from hls_interfaces.msg import (ControllerRecord, ControllerState, CurrentCommand, DriveState,
+                                LoopSamples)
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -60,6 +64,7 @@ from hls_common.stamps import stamp_to_s
 from hls_common.topics import JOINT_NAME
 
 from . import controller_record
+from . import drive_state
 from . import controller_state as cs
 from . import hybrid_integrator
 from .anti_windup import observer_gain
@@ -174,8 +179,12 @@ class ControllerNode(ManagedNode):
             refused = set_realtime_priority(priority)
             if refused:
                 self.get_logger().warning(refused)
+        self._drive_state_pub = None
+        self._drive_state_msg = DriveState()
+        self._drive_faulted = False  # the loop stopped on a drive fault while active
         if cfg.drive.enabled:
             self._loop_samples_pub = self.create_publisher(LoopSamples, topics.LOOP_SAMPLES, DATA_QOS)
+            self._drive_state_pub = self.create_publisher(DriveState, topics.DRIVE_STATE, DATA_QOS)
         # The EventsExecutor of the rclpy 7.1 wheels occasionally misses a wake-up; in lockstep
         # a measurement left queued would stall the loop, so look for one now and then.
         if self._measurement_sub is not None:
@@ -188,6 +197,7 @@ class ControllerNode(ManagedNode):
                                  qos_profile_parameter_events)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/hold", self._on_hold)
+        self.create_service(Trigger, "~/fault_reset", self._on_fault_reset)
 
         self._joint_index = 0
         self._gains = GainsAcquisition(cfg, namespace=self.get_namespace())
@@ -278,6 +288,7 @@ class ControllerNode(ManagedNode):
         self._request_future = None
         if self._drive_loop is not None:
             self._stop_drive_loop()
+            self._drive_loop.close()  # the drive's bus and threads
             self._drive_loop = None  # a new configure builds the drive afresh
         cfg = self._config
         self._runtime = ControllerRuntime(cfg.options, cfg.travel_min_m, cfg.travel_max_m,
@@ -300,6 +311,8 @@ class ControllerNode(ManagedNode):
         # Also called by __init__ on a refused parameter, before the loop's attribute exists.
         if getattr(self, "_drive_loop", None) is not None:
             self._stop_drive_loop()
+            self._drive_loop.close()
+            self._drive_loop = None
         super().destroy_node()
 
     # -- the drive loop (drive.plugin) ----------------------------------------------------
@@ -330,6 +343,7 @@ class ControllerNode(ManagedNode):
         loop = self._drive_loop
         loop.stop()
         loop.publish()  # the periods since the last timer: nothing of the run is lost
+        self._publish_drive_state()  # disabled: the last state of the run
 
     def _publish_loop_samples(self) -> None:
         loop = self._drive_loop
@@ -339,9 +353,61 @@ class ControllerNode(ManagedNode):
         if loop.error is not None and self._active:
             error, loop.error = loop.error, None
             self.get_logger().error(f"drive loop stopped: {type(error).__name__}: {error}; "
-                                    "the drive holds 0 A")
+                                    "the drive holds 0 A (~/fault_reset clears a drive fault)")
             self._active = False
+            self._drive_faulted = True
             self._publish_diagnostics()
+        self._publish_drive_state()
+
+    def _publish_drive_state(self) -> None:
+        loop = self._drive_loop
+        if loop is None or self._drive_state_pub is None:
+            return
+        drive_state.fill_drive_state(self._drive_state_msg, loop.drive.status(),
+                                     joint_name=loop.drive.joint_name,
+                                     plugin=self._config.drive.plugin,
+                                     stamp=self.get_clock().now().to_msg())
+        self._drive_state_pub.publish(self._drive_state_msg)
+
+    def _on_fault_reset(self, request, response):
+        """Clear a latched drive fault (the request is the rising edge); re-enable the drive
+        and run the loop again when the controller is active."""
+        loop = self._drive_loop
+        response.success = False
+        if loop is None:
+            response.message = ("no drive in this process (drive.plugin is empty)"
+                                if not self._config.drive.enabled else "not configured")
+            return response
+        status = loop.drive.status()
+        if not status.faulted:
+            response.success = True
+            response.message = f"no fault latched (drive {status.state}): nothing to reset"
+            return response
+        if loop.running:
+            loop.stop()  # the loop has seen the fault: its thread is ending
+        try:
+            loop.drive.fault_reset()
+        except HlsError as exc:
+            response.message = f"fault reset refused: {exc}"
+            self.get_logger().error(response.message)
+            self._publish_drive_state()
+            return response
+        text = f"fault {status.error_code:#06x} ({status.fault}) cleared"
+        if self._drive_faulted and self._runtime.gains is not None:
+            with self._runtime_lock:
+                self._runtime.initialise_command(0.0)  # bumpless from the 0 A it held
+            self._drive_faulted = False
+            self._active = True
+            loop.start()  # enables the drive before its first period
+            text += "; the drive is enabled again and the loop runs"
+        else:
+            text += "; the drive stays disabled until the controller is activated"
+        response.success = True
+        response.message = text
+        self.get_logger().info(text)
+        self._publish_drive_state()
+        self._publish_diagnostics()
+        return response
 
     def _activate_when_ready(self) -> None:
         """autostart: activate as soon as the first gains are in force."""
@@ -738,6 +804,11 @@ class ControllerNode(ManagedNode):
             if self._configured and not loop.running and self._active:
                 level = max(level, DiagnosticStatus.ERROR)
                 problems.append("drive loop: not running")
+            status_now = loop.drive.status()
+            fault = drive_state.problem(status_now)
+            if fault is not None:
+                level = max(level, DiagnosticStatus.ERROR)
+                problems.append(fault)
             window.missed_reported = timing.missed_periods
             window.lost_reported = loop.samples.overwritten
         status.level = level
@@ -787,6 +858,7 @@ class ControllerNode(ManagedNode):
                 "drive_loop_late_periods": loop.timing.late_periods,
                 "drive_loop_max_reaction_latency_s": loop.timing.max_reaction_latency_ns * 1e-9,
                 "drive_loop_periods_lost": loop.samples.overwritten,
+                **drive_state.diagnostic_values(status_now),
             })
         status.values = [KeyValue(key=k, value=_text(v)) for k, v in values.items()]
         message = DiagnosticArray(status=[status])

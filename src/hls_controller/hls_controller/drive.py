@@ -16,6 +16,9 @@ that loop's hardware interface:
   implementation: ``ballscrew_sim`` registers ``simulated`` (its plant, in this process), a
   machine's package registers its amplifier the same way.
 
+A drive that holds a bus or threads also offers ``close()``, which the node calls when it
+drops the drive (cleanup, destroy); the loop never calls it.
+
 A drive factory is called as ``factory(control_period_s=..., params_file=...)`` and raises
 :class:`DriveError` naming the parameter at fault.
 

@@ -160,6 +160,12 @@ class DriveLoop:
             self._saved_switch_interval = None
         self.drive.disable()
 
+    def close(self) -> None:
+        """Release the drive (its bus and threads), if it has a ``close()``; after :meth:`stop`."""
+        close = getattr(self.drive, "close", None)
+        if close is not None:
+            close()
+
     def publish(self) -> int:
         """Publish the periods since the last call as one LoopSamples; returns how many."""
         views: Dict[str, Tuple[np.ndarray, ...]] = self.samples.take_views()
