@@ -10,7 +10,9 @@
   <exec_depend>ballscrew_sim</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>hls_common</exec_depend>
+  <exec_depend>hls_canopen</exec_depend>
   <exec_depend>hls_controller</exec_depend>
+  <exec_depend>hls_interfaces</exec_depend>
   <exec_depend>hls_design</exec_depend>
   <exec_depend>hls_tools</exec_depend>
   <exec_depend>launch</exec_depend>

@@ -17,6 +17,7 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-can</exec_depend>
   <exec_depend>python3-can-remote-pip</exec_depend>
+  <exec_depend>python3-canopen-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -39,7 +39,7 @@ ROS_SHELLS = {
     "hls_controller": {"controller_node", "reference_node"},
     "hls_tools": {"recorder_node", "bridge_node"},
     # demo_preload: hls demo's fork server imports the nodes (rclpy) once for its children.
-    "hls_bringup": {"supervisor", "composed", "demo_preload"},
+    "hls_bringup": {"supervisor", "composed", "demo_preload", "drive_watcher"},
 }
 
 #: Which project packages each package may depend on (the layout of docs/architecture.md).
@@ -53,7 +53,8 @@ ALLOWED_PROJECT_DEPENDENCIES = {
     "hls_controller": {"hls_common", "hls_interfaces"},
     "hls_tools": {"hls_common", "hls_design", "hls_controller", "ballscrew_sim", "hls_interfaces"},
     "hls_bringup": {"hls_common", "hls_design", "ballscrew_sim", "hls_controller", "hls_tools",
-                    "hls_interfaces"},
+                    "hls_canopen", "hls_interfaces"},
+    "hls_canopen": {"hls_common"},
 }
 
 

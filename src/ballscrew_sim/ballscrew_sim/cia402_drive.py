@@ -177,6 +177,9 @@ def _run(config: Cia402DriveConfig) -> int:
 
     from .cia402_slave import Cia402Slave
 
+    # Five threads hand each SYNC on (the bridge's, the notifier's, the TPDO's way back):
+    # a short switch interval keeps one that computes from holding the others up for 5 ms.
+    sys.setswitchinterval(1e-4)
     refused = set_realtime_priority(config.realtime_priority)
     if refused:
         _log("WARN", refused)

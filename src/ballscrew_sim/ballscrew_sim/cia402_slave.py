@@ -57,6 +57,7 @@ import traceback
 from pathlib import Path
 from typing import Callable, Deque, Dict, Optional, Tuple, Union
 
+from hls_common.can_bus import pdo_struct
 from hls_common.drive_interface import error_code_text
 
 from .plant import BallscrewPlant, PlantParameters
@@ -147,6 +148,8 @@ class Cia402Slave:
         self._nmt_state = 0
         self._rpdo_subscriptions: list = []
         self._values: Dict[Tuple[int, int], int] = {}
+        self._tpdo_codecs: list = []
+        self._rpdo_codecs: dict = {}
         #: Each SYNC answered: (SYNC count, position [increments], velocity [increments/s],
         #: current applied over the period that ended [A], TPDOs sent (False: dropped)).
         self.history: Deque[Tuple[int, int, int, float, bool]] = collections.deque(maxlen=600_000)
@@ -422,9 +425,15 @@ class Cia402Slave:
                 if pdo.enabled:
                     self.network.subscribe(pdo.cob_id, self._on_rpdo)
                     self._rpdo_subscriptions.append(pdo)
+            self._tpdo_codecs = []
             for pdo in self.node.tpdo.map.values():   # their own COB-IDs: nothing to receive
                 if pdo.enabled:
                     self.network.unsubscribe(pdo.cob_id, pdo.on_message)
+                    if 1 <= pdo.trans_type <= 240 and len(pdo.map):
+                        self._tpdo_codecs.append((pdo.cob_id, pdo_struct(pdo),
+                                                  [(v.index, v.subindex) for v in pdo]))
+            self._rpdo_codecs = {pdo.cob_id: (pdo_struct(pdo), [v.index for v in pdo])
+                                 for pdo in self._rpdo_subscriptions}
             self._synced = False
             self._nmt_state = _NMT_OPERATIONAL
             self._log(f"NMT operational: cycle {period:g} s, {params.substeps} plant sub-steps, "
@@ -451,13 +460,12 @@ class Cia402Slave:
             with self._lock:
                 if self._nmt_state != _NMT_OPERATIONAL or self._off_bus():
                     return
-                pdo = next(p for p in self._rpdo_subscriptions if p.cob_id == can_id)
-                pdo.data = bytearray(data)
-                for variable in pdo:
-                    if variable.index == 0x6040:
-                        self._command(variable.raw)
-                    elif variable.index == 0x6071:
-                        self._target_torque = variable.raw
+                codec, indices = self._rpdo_codecs[can_id]
+                for index, value in zip(indices, codec.unpack_from(data)):
+                    if index == 0x6040:
+                        self._command(value)
+                    elif index == 0x6071:
+                        self._target_torque = value
                 self._applied_a = self._commanded_current_a()
         except Exception:  # noqa: BLE001
             self._failure("RPDO")
@@ -497,14 +505,10 @@ class Cia402Slave:
             values = {0x6041: self.statusword, 0x6064: position, 0x606C: velocity,
                       0x603F: self.error_code, 0x6061: self._raw(0x6060),
                       0x6077: self._torque_per_mille(self._applied_a)}
-            frames = []
-            for pdo in self.node.tpdo.map.values():
-                if pdo.enabled and 1 <= pdo.trans_type <= 240 and len(pdo.map):
-                    for variable in pdo:
-                        value = values.get(variable.index)
-                        variable.raw = (self._raw(variable.index, variable.subindex)
-                                        if value is None else value)
-                    frames.append((pdo.cob_id, bytes(pdo.data)))
+            frames = [(cob_id, codec.pack(*(values[index] if index in values else
+                                            self._raw(index, subindex)
+                                            for index, subindex in entries)))
+                      for cob_id, codec, entries in self._tpdo_codecs]
             sent = self._drop_tpdos == 0
             self.history.append((self.sync_count, position, velocity, applied, sent))
             if not sent:

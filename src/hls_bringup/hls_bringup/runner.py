@@ -206,8 +206,8 @@ def main(argv: Optional[List[str]] = None) -> int:
 
     scenarios = load_scenarios()
     parser = argparse.ArgumentParser(prog="hls run", description=__doc__.splitlines()[0])
-    parser.add_argument("--case", required=True, help=" | ".join(scenarios["cases"])
-                        + " (config/scenarios.yaml)")
+    parser.add_argument("--case", default=None, help=" | ".join(scenarios["cases"])
+                        + " (config/scenarios.yaml; required, but with --drive: default case2)")
     parser.add_argument("--scenario", required=True, help=" | ".join(scenarios["scenarios"]))
     parser.add_argument("--params", action="append", default=[], metavar="FILE",
                         help="extra ROS params file (sections by fully qualified node name, "
@@ -230,10 +230,32 @@ def main(argv: Optional[List[str]] = None) -> int:
                         help="start the live view with the graph: a Foxglove WebSocket server "
                              "on ws://127.0.0.1:8765 (hls_tools foxglove_bridge; README, "
                              "\"Live view\")")
+    parser.add_argument("--drive", choices=("canopen", "simulated"), default=None,
+                        help="real time at the 1 kHz design of realtime_1khz.yaml with the drive "
+                             "in the controller's process: canopen (a CiA 402 drive over CANopen, "
+                             "the simulated one in a process of its own; canopen_1khz.yaml) or "
+                             "simulated (the plant in the controller's process)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
+    if args.case is None and args.drive is None:
+        parser.error("the following arguments are required: --case")
     try:
         axes = [a.strip() for a in args.axes.split(",")] if args.axes else []
+        if args.drive:
+            if axes or args.compose or args.view:
+                raise RunError("--drive runs one axis as processes, without --axes, --compose "
+                               "or --view")
+            from .drive_run import run_drive_scenario
+
+            summary = run_drive_scenario(args.drive, args.case or "case2", args.scenario,
+                                         args.out, args.params, duration_s=args.duration,
+                                         ready_timeout_s=args.ready_timeout,
+                                         show_progress=not args.quiet, error=RunError)
+            print(f"hls run: {summary['periods']} periods of {summary['control_period_s']:g} s "
+                  f"in {summary['wall_time_s']} s ({summary['missed_periods']} missed); drive "
+                  f"{summary['drive_state_after_stop'].get('state')} after the stop; bag: "
+                  f"{summary['bag']}")
+            return 0
         if args.compose:
             if axes:
                 raise RunError("--axes runs the nodes as processes; --compose runs one axis")

@@ -49,6 +49,7 @@ import threading
 import time
 from typing import Callable, Deque, Dict, List, Optional, Sequence, Tuple
 
+from hls_common.can_bus import pdo_struct
 from hls_common.drive_interface import DriveError, DriveStatus, error_code_text
 
 from . import bus_load
@@ -303,7 +304,7 @@ class CanopenCia402Drive:
         self._write(0x605A, None, config.quick_stop)
         self._write(0x605E, None, config.fault_reaction)
         self._write(0x6075, None, round(config.rated_current_a * 1e3))
-        self._write(0x6076, None, round(config.torque_constant_n_m_per_a * config.rated_current_a * 1e6))
+        self._write(0x6076, None, round(config.torque_constant_n_m_per_a * config.rated_current_a * 1e3))
         self._write(0x6072, None, self._max_torque)
         self._write(0x607D, 1, math.ceil(config.software_limit_min_m / config.increment_m))
         self._write(0x607D, 2, math.floor(config.software_limit_max_m / config.increment_m))
@@ -356,7 +357,10 @@ class CanopenCia402Drive:
             if kind == "tpdo":
                 self.network.unsubscribe(pdo.cob_id, pdo.on_message)
         self._rpdo = node.rpdo.map[1]
+        self._rpdo_codec = pdo_struct(self._rpdo)
         self._tpdos = [node.tpdo.map[number] for kind, number, _ in PDO_LAYOUT if kind == "tpdo"]
+        self._tpdo_codecs = {pdo.cob_id: (pdo_struct(pdo), [v.index for v in pdo])
+                             for pdo in self._tpdos}
         for cob_id in self._tpdo_ids:
             self.network.unsubscribe(cob_id, self._on_tpdo)
         self._tpdo_ids = [pdo.cob_id for pdo in self._tpdos]
@@ -428,10 +432,7 @@ class CanopenCia402Drive:
 
     def _send_rpdo(self, controlword: int, torque_per_mille: int) -> None:
         self._controlword = controlword
-        rpdo = self._rpdo
-        rpdo[0x6040].raw = controlword
-        rpdo[0x6071].raw = torque_per_mille
-        self._send(rpdo.cob_id, bytes(rpdo.data))
+        self._send(self._rpdo.cob_id, self._rpdo_codec.pack(controlword, torque_per_mille))
 
     def _exchange(self) -> Optional[Tuple[int, int, int]]:
         """SYNC, then the TPDOs answering it before the deadline: (statusword, position
@@ -452,10 +453,8 @@ class CanopenCia402Drive:
             return None
         self._latencies_ns.append(max(t for t, _ in window.values()) - start)
         values: Dict[int, int] = {}
-        for pdo in self._tpdos:
-            pdo.data = bytearray(window[pdo.cob_id][1])
-            for variable in pdo:
-                values[variable.index] = variable.raw
+        for cob_id, (codec, indices) in self._tpdo_codecs.items():
+            values.update(zip(indices, codec.unpack_from(window[cob_id][1])))
         self._statusword = values[0x6041]
         self._state = _state_name(self._statusword)
         return values[0x6041], values[0x6064], values[0x606C]

@@ -29,7 +29,7 @@ from urllib.parse import urlparse
 
 from .errors import ParameterError
 
-__all__ = ["BUS_INTERFACES", "CanBusConfig", "loopback_problem", "open_bus", "serve_bus"]
+__all__ = ["BUS_INTERFACES", "CanBusConfig", "loopback_problem", "open_bus", "pdo_struct", "serve_bus"]
 
 #: The python-can interfaces a bus may use (``bus.interface``).
 BUS_INTERFACES = ("virtual", "remote", "socketcan")
@@ -149,3 +149,29 @@ def serve_bus(config: CanBusConfig, host: str, port: int):
                               name="can_bridge", daemon=True)
     thread.start()
     return server
+
+
+def pdo_struct(pdo_map) -> "struct.Struct":
+    """A ``struct.Struct`` of a ``canopen`` PDO map's variables, in order (little-endian, as
+    CANopen sends them): packing and unpacking a period's PDO in one call, where ``canopen``'s
+    variables take one encode or decode each (tens of microseconds a PDO).
+
+    Raises
+    ------
+    ValueError
+        A variable that is not an 8, 16 or 32-bit integer on a byte boundary.
+    """
+    import struct
+
+    from canopen import objectdictionary as od
+
+    formats = {od.INTEGER8: "b", od.UNSIGNED8: "B", od.INTEGER16: "h", od.UNSIGNED16: "H",
+               od.INTEGER32: "i", od.UNSIGNED32: "I"}
+    text = "<"
+    for variable in pdo_map:
+        code = formats.get(variable.od.data_type)
+        if code is None or variable.offset % 8 or variable.length != 8 * struct.calcsize(code):
+            raise ValueError(f"0x{variable.index:04X} in {pdo_map.name}: only whole 8/16/32-bit "
+                             "integers are packed")
+        text += code
+    return struct.Struct(text)

@@ -759,7 +759,10 @@ class ControllerNode(ManagedNode):
             level = DiagnosticStatus.ERROR
             problems.append(f"watchdog: no measurement for > {self._config.watchdog_timeout_s:g} s, 0 A")
         if counters.measurement_faults > window.faults_reported:
-            level = DiagnosticStatus.ERROR
+            # With a drive in this process a missing measurement is the drive's (a late TPDO),
+            # which it counts and latches as a fault past its own limit: a warning here.
+            level = max(level, DiagnosticStatus.WARN if self._drive_loop is not None
+                        else DiagnosticStatus.ERROR)
             problems.append(f"{counters.measurement_faults - window.faults_reported} non-finite or "
                             f"missing measurements (command held)")
         problem_level = DiagnosticStatus.ERROR if self._gains.problem_is_error else DiagnosticStatus.WARN
