@@ -64,6 +64,16 @@ def rig_factory(tmp_path) -> Iterator[Callable[..., Rig]]:
     # times a period (what drive.gil_switch_interval_s sets in a node).
     saved = sys.getswitchinterval()
     sys.setswitchinterval(1e-4)
+    # SCHED_FIFO for this thread and the bus threads it starts (as the nodes run them), so
+    # that the period's deadline is the software's, not a busy machine's; normal afterwards.
+    import os
+
+    fifo = False
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(40))
+        fifo = True
+    except (OSError, AttributeError):
+        pass
 
     def make(**kwargs) -> Rig:
         rig = Rig(tmp_path, **kwargs)
@@ -74,6 +84,8 @@ def rig_factory(tmp_path) -> Iterator[Callable[..., Rig]]:
     for rig in rigs:
         rig.close()
     sys.setswitchinterval(saved)
+    if fifo:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
 
 
 @pytest.fixture
@@ -84,8 +96,11 @@ def rig(rig_factory) -> Rig:
 class Cycler:
     """The loop a controller runs, at the period, with a hold-position law: ``run(n)``."""
 
-    def __init__(self, drive, period_s: float = PERIOD_S) -> None:
+    def __init__(self, drive, period_s: float = PERIOD_S, current_a: Optional[float] = None) -> None:
         self.drive = drive
+        self.current_a = current_a      # a constant current instead of the hold law
+        #: (period, position [m], the SYNC it answered: the drive's cycle count after the read)
+        self.syncs = []
         self.period_s = period_s
         self.k = 0
         self.target_m: Optional[float] = None
@@ -107,8 +122,11 @@ class Cycler:
                 on_period(self.k)
             position, velocity = self.drive.read(self.k)
             self.measurements.append((self.k, position))
+            self.syncs.append((self.k, position, int(self.drive._counts["cycles"])))
             current = 0.0
-            if math.isfinite(position):
+            if self.current_a is not None:
+                current = self.current_a
+            elif math.isfinite(position):
                 if self.target_m is None:
                     self.target_m = position
                 current = 3000.0 * (self.target_m - position) - 30.0 * velocity

@@ -29,8 +29,10 @@ def test_a_fitting_drive_is_configured_from_the_yaml_and_enables_and_disables(ri
     assert raw(0x607D, 1) == math.ceil(0.001 / increment)
     assert raw(0x607D, 2) == math.floor(0.099 / increment)
     assert raw(0x1600) == 2 and raw(0x1600, 1) == 0x60400010 and raw(0x1600, 2) == 0x60710010
-    assert raw(0x1A00, 1) == 0x60410010 and raw(0x1A00, 2) == 0x60640020
-    assert raw(0x1A01) == 1 and raw(0x1A01, 1) == 0x606C0020
+    assert raw(0x1A00) == 3 and raw(0x1A00, 1) == 0x60410010 and raw(0x1A00, 2) == 0x60640020
+    assert raw(0x1A01) == 2 and raw(0x1A01, 1) == 0x606C0020
+    assert raw(0x1A00, 3) == raw(0x1A01, 2) == 0x2F010008   # the SYNC counter's echo, last
+    assert raw(0x1019) == 240
     assert raw(0x1401, 1) & 0x80000000  # the unused RPDO is disabled
     assert slave.node.nmt.state == "OPERATIONAL"
     drive.enable()
@@ -41,10 +43,10 @@ def test_a_fitting_drive_is_configured_from_the_yaml_and_enables_and_disables(ri
 
 def test_10_khz_is_refused_naming_control_period_s_with_the_bus_load(rig):
     with pytest.raises(DriveError, match=r"^control_period_s: 0.0001 s is too short for the "
-                                         r"CANopen bus: .* 360 bits\) .* takes 3\d\d % of 1 Mbit/s"):
+                                         r"CANopen bus: .* 390 bits\) .* takes 3\d\d % of 1 Mbit/s"):
         rig.master(period_s=1e-4)
-    with pytest.raises(DriveError, match=r"^control_period_s: 0.001 s .* takes 183 % of 0.2 Mbit/s, "
-                                         r"above bus.max_load 60 % \(periods from 3 ms fit\)"):
+    with pytest.raises(DriveError, match=r"^control_period_s: 0.001 s .* takes 198 % of 0.2 Mbit/s, "
+                                         r"above bus.max_load 60 % \(periods from 3.25 ms fit\)"):
         rig.master(**{"bus.bitrate_bit_s": 200_000})
 
 

@@ -24,6 +24,8 @@ def test_one_axis_takes_about_a_third_of_1_mbit_s_at_1_khz_and_10_khz_does_not_f
     assert bus_load.bus_load(CYCLE, 1e-3, 1_000_000) == pytest.approx(0.36)
     assert bus_load.bus_load(CYCLE, 1e-4, 1_000_000) > 1.0
     assert bus_load.shortest_period_s(CYCLE, 1_000_000, 0.6) == pytest.approx(0.6e-3)
+    # With the SYNC's counter and its echo ending each TPDO: 65 + 95 + 125 + 105 bits.
+    assert bus_load.cycle_bits([4, 7, 5], sync_bytes=1) == 390
 
 
 def test_the_defaults_load_once_an_eds_is_given_and_scale_counts_through_the_screw(tmp_path):

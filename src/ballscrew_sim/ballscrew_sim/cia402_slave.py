@@ -11,7 +11,9 @@ The cycle
 Once per SYNC (in NMT *Operational*): the plant advances one period (0x60C2) at the torque
 in force over the period that just ended, the encoder is read, and the TPDOs go out with
 the statusword, position actual value 0x6064 [increments] and velocity actual value 0x606C
-[increments/s] (their mapping is whatever the master configured). An RPDO (controlword
+[increments/s] (their mapping is whatever the master configured), and the manufacturer
+object 0x2F01, the SYNC's counter (CiA 301's SYNC counter, with 0x1019 set), so that a
+master can tell which SYNC a TPDO answers. An RPDO (controlword
 0x6040, target torque 0x6071) takes effect when it arrives. ``canopen.LocalNode`` does
 neither by itself: it sends no TPDO on SYNC and consumes no heartbeat, so this class does.
 
@@ -261,11 +263,12 @@ class Cia402Slave:
     def _check_write(self, index: int, subindex: int, value: int) -> None:
         from canopen.sdo import SdoAbortedError
 
-        ranges = {0x6060: (10, 10), 0x605A: (0, 8), 0x605E: (0, 4), 0x6007: (0, 3),
+        ranges = {0x1019: (0, 240), 0x6060: (10, 10), 0x605A: (0, 8), 0x605E: (0, 4), 0x6007: (0, 3),
                   0x6072: (1, 0xFFFF), 0x6075: (1, 2**32 - 1), 0x6076: (1, 2**32 - 1)}
         if index in ranges and not ranges[index][0] <= value <= ranges[index][1]:
             raise SdoAbortedError(_SDO_VALUE_RANGE)
-        if 0x1400 <= index <= 0x1BFF and self._nmt_state == _NMT_OPERATIONAL and subindex != 0:
+        if (0x1400 <= index <= 0x1BFF and subindex != 0 or index == 0x1019) \
+                and self._nmt_state == _NMT_OPERATIONAL:
             raise SdoAbortedError(_SDO_WRONG_STATE)   # PDOs are configured in Pre-operational
         if (0x1600 <= index <= 0x17FF or 0x1A00 <= index <= 0x1BFF) and subindex >= 1 and value:
             self._check_mappable(index, value)
@@ -472,7 +475,7 @@ class Cia402Slave:
 
     def _on_sync(self, can_id: int, data: bytearray, timestamp: float) -> None:
         try:
-            send = self._step()
+            send = self._step(data[0] if data else 0)
             if send is None:
                 return
             frames, delay_s = send
@@ -483,8 +486,9 @@ class Cia402Slave:
         except Exception:  # noqa: BLE001
             self._failure("SYNC")
 
-    def _step(self):
-        """One SYNC: the plant over the period that ended, the encoder, the TPDOs' data."""
+    def _step(self, counter: int = 0):
+        """One SYNC (its counter, 0 without): the plant over the period that ended, the
+        encoder, the TPDOs' data (0x2F01 echoes the counter)."""
         with self._lock:
             if self._nmt_state != _NMT_OPERATIONAL or self._off_bus() or self.plant is None:
                 return None
@@ -504,7 +508,7 @@ class Cia402Slave:
                                     f"[{self._raw(0x607D, 1)}, {self._raw(0x607D, 2)}]")
             values = {0x6041: self.statusword, 0x6064: position, 0x606C: velocity,
                       0x603F: self.error_code, 0x6061: self._raw(0x6060),
-                      0x6077: self._torque_per_mille(self._applied_a)}
+                      0x6077: self._torque_per_mille(self._applied_a), 0x2F01: counter}
             frames = [(cob_id, codec.pack(*(values[index] if index in values else
                                             self._raw(index, subindex)
                                             for index, subindex in entries)))

@@ -84,19 +84,20 @@ def check_bus(drive_file: Path, period_s: float) -> None:
     """
     from hls_canopen import bus_load
     from hls_canopen.config import SECTION
-    from hls_canopen.drive import PDO_LAYOUT
+    from hls_canopen.drive import cycle_frames
 
     flat = load_ros_params(package_config("hls_canopen", "canopen_cia402.yaml"), SECTION)
     flat.update(load_ros_params(drive_file, SECTION, required=False))
-    pdo_bytes = [sum(bits for _, bits in objects) // 8 for _, _, objects in PDO_LAYOUT]
+    pdo_bytes, sync_bytes = cycle_frames(int(flat["cycle.sync_counter_echo_index"]))
     bitrate, max_load = int(flat["bus.bitrate_bit_s"]), float(flat["bus.max_load"])
     heartbeat = min(float(flat["heartbeat.drive_period_s"]), float(flat["heartbeat.master_period_s"]))
-    load = bus_load.bus_load(pdo_bytes, period_s, bitrate, heartbeat)
+    load = bus_load.bus_load(pdo_bytes, period_s, bitrate, heartbeat, sync_bytes)
     if load > max_load:
-        shortest = bus_load.shortest_period_s(pdo_bytes, bitrate, max_load)
+        shortest = bus_load.shortest_period_s(pdo_bytes, bitrate, max_load, sync_bytes)
         raise GraphError(
             f"control_period_s: the case is designed for {period_s:g} s, which the CANopen bus "
-            f"cannot carry: one cycle (SYNC, RPDO, TPDOs: {bus_load.cycle_bits(pdo_bytes)} bits) "
+            f"cannot carry: one cycle (SYNC, RPDO, TPDOs: "
+            f"{bus_load.cycle_bits(pdo_bytes, sync_bytes)} bits) "
             f"with the heartbeats takes {100 * load:.0f} % of {bitrate / 1e6:g} Mbit/s, above "
             f"bus.max_load {100 * max_load:.0f} % ({drive_file}); periods from "
             f"{shortest * 1e3:.3g} ms fit (the 1 kHz design: {DESIGN_FILE})")

@@ -47,6 +47,11 @@
       # 0x1400:02 of the RPDO (controlword, target torque): 255 applies it on arrival, in the
       # period it was computed for; 1 applies it at the next SYNC, one period later.
       rpdo_transmission_type: 255
+      # The drive's object that echoes the SYNC's counter, mapped last in each TPDO, so that a
+      # TPDO answering an earlier SYNC is told from this one's (the simulated drive's 0x2F01 =
+      # 12033; a vendor's object on a real drive). 0: the drive has none; only the deadline
+      # is checked, and a TPDO later than a whole period could pass for the next one's.
+      sync_counter_echo_index: 12033
     timeouts:
       boot_s: 3.0                   # NMT reset to boot-up [s]
       sdo_s: 0.5                    # one SDO answer [s]

@@ -11,8 +11,9 @@ and bit stuffing (a complement bit after five equal ones, from SOF through the C
 :func:`frame_bits` is the worst case, which a bus must carry. One period of the loop is one
 SYNC (no data), the RPDO and the TPDOs: at 1 Mbit/s and 1 ms with a 4-byte RPDO (controlword,
 target torque) and TPDOs of 6 and 4 bytes (statusword and position, velocity) that is
-55 + 95 + 115 + 95 = 360 bits, 36 % of the bus. The heartbeats add two 1-byte frames per
-heartbeat period.
+55 + 95 + 115 + 95 = 360 bits, 36 % of the bus; with the SYNC's counter and its echo in
+each TPDO (how the master tells which SYNC a TPDO answers) 65 + 95 + 125 + 105 = 390 bits,
+39 %. The heartbeats add two 1-byte frames per heartbeat period.
 """
 from __future__ import annotations
 
@@ -29,21 +30,23 @@ def frame_bits(data_bytes: int) -> int:
     return 47 + 8 * data_bytes + (34 + 8 * data_bytes - 1) // 4
 
 
-def cycle_bits(pdo_bytes: Sequence[int]) -> int:
-    """One period: a SYNC and one frame per PDO of ``pdo_bytes`` bytes [bit]."""
-    return frame_bits(0) + sum(frame_bits(n) for n in pdo_bytes)
+def cycle_bits(pdo_bytes: Sequence[int], sync_bytes: int = 0) -> int:
+    """One period: a SYNC of ``sync_bytes`` (1 with its counter) and one frame per PDO of
+    ``pdo_bytes`` bytes [bit]."""
+    return frame_bits(sync_bytes) + sum(frame_bits(n) for n in pdo_bytes)
 
 
 def bus_load(pdo_bytes: Sequence[int], period_s: float, bitrate_bit_s: int,
-             heartbeat_period_s: float = 0.0) -> float:
+             heartbeat_period_s: float = 0.0, sync_bytes: int = 0) -> float:
     """The fraction of the bus one axis takes: its cycle every ``period_s`` [s], and the
     drive's and the master's 1-byte heartbeats every ``heartbeat_period_s`` [s] (0: none)."""
-    bits_per_s = cycle_bits(pdo_bytes) / period_s
+    bits_per_s = cycle_bits(pdo_bytes, sync_bytes) / period_s
     if heartbeat_period_s > 0.0:
         bits_per_s += 2 * frame_bits(1) / heartbeat_period_s
     return bits_per_s / bitrate_bit_s
 
 
-def shortest_period_s(pdo_bytes: Sequence[int], bitrate_bit_s: int, max_load: float) -> float:
+def shortest_period_s(pdo_bytes: Sequence[int], bitrate_bit_s: int, max_load: float,
+                      sync_bytes: int = 0) -> float:
     """The shortest period whose cycle takes at most ``max_load`` of the bus [s]."""
-    return cycle_bits(pdo_bytes) / (max_load * bitrate_bit_s)
+    return cycle_bits(pdo_bytes, sync_bytes) / (max_load * bitrate_bit_s)

@@ -92,6 +92,7 @@ class CanopenDriveConfig:
     tpdo_deadline_fraction: float
     late_tpdo_limit: int
     rpdo_transmission_type: int
+    sync_counter_echo_index: int
     boot_timeout_s: float
     sdo_timeout_s: float
     state_timeout_s: float
@@ -138,6 +139,7 @@ class CanopenDriveConfig:
             tpdo_deadline_fraction=_number(flat, "cycle.tpdo_deadline_fraction", 0.0, 1.0, above=0.0),
             late_tpdo_limit=_integer(flat, "cycle.late_tpdo_limit", 0, 1_000_000),
             rpdo_transmission_type=_integer(flat, "cycle.rpdo_transmission_type", 1, 255),
+            sync_counter_echo_index=_integer(flat, "cycle.sync_counter_echo_index", 0, 0xFFFF),
             boot_timeout_s=_number(flat, "timeouts.boot_s", above=0.0),
             sdo_timeout_s=_number(flat, "timeouts.sdo_s", above=0.0),
             state_timeout_s=_number(flat, "timeouts.state_s", above=0.0),

@@ -18,11 +18,14 @@ most ``bus.max_load``; a period the bus cannot carry is refused naming ``control
 
 The cycle, one period ``k``: :meth:`read` sends the SYNC and waits for the TPDOs answering
 it until the deadline (``cycle.tpdo_deadline_fraction`` of the period); :meth:`write` sends
-the RPDO. A TPDO that comes after its deadline, or outside a SYNC's window, is never used: it
+the RPDO. A TPDO that comes after its deadline, or answers another SYNC, is never used: it
 is counted, the period's measurement is NaN (the controller holds its command), and more
-than ``cycle.late_tpdo_limit`` periods in a row without one is a fault. (CANopen's PDOs
-carry no SYNC counter: a TPDO later than a whole period that arrives before the next
-period's own one cannot be told from it.)
+than ``cycle.late_tpdo_limit`` periods in a row without one is a fault. Which SYNC a TPDO
+answers: the SYNC carries CiA 301's counter (0x1019 = 240) and the drive echoes it in each
+TPDO (``cycle.sync_counter_echo_index``, a drive's object mapped last); a drive without
+such an object (index 0) leaves only the deadline, and a TPDO later than a whole period
+that arrives before the next period's own one cannot be told from it (CANopen's PDOs carry
+no SYNC counter of their own).
 
 The state machine moves one step per period, as ethercat_driver_ros2's generic CiA 402
 drive does, never with ``canopen``'s ``BaseNode402`` state setters (they block for 0.4 to
@@ -55,14 +58,29 @@ from hls_common.drive_interface import DriveError, DriveStatus, error_code_text
 from . import bus_load
 from .config import CanopenDriveConfig, load_config
 
-__all__ = ["CanopenCia402Drive", "canopen_cia402", "PDO_LAYOUT", "OBJECTS"]
+__all__ = ["CanopenCia402Drive", "canopen_cia402", "pdo_layout", "cycle_frames", "OBJECTS"]
 
 #: The PDOs the cycle uses: (map, CANopen objects mapped, bits each).
-PDO_LAYOUT: Tuple[Tuple[str, int, Tuple[Tuple[int, int], ...]], ...] = (
+_PDO_LAYOUT: Tuple[Tuple[str, int, Tuple[Tuple[int, int], ...]], ...] = (
     ("rpdo", 1, ((0x6040, 16), (0x6071, 16))),
     ("tpdo", 1, ((0x6041, 16), (0x6064, 32))),
     ("tpdo", 2, ((0x606C, 32),)),
 )
+#: SYNC counter overflow (0x1019): SYNCs count 1..240 when the drive echoes the counter.
+SYNC_COUNTER_OVERFLOW = 240
+
+
+def pdo_layout(echo_index: int = 0):
+    """The PDOs the cycle uses; with ``echo_index`` (the drive's object that echoes the SYNC
+    counter, ``cycle.sync_counter_echo_index``) it ends each TPDO."""
+    return tuple((kind, number, objects + (((echo_index, 8),) if kind == "tpdo" and echo_index else ()))
+                 for kind, number, objects in _PDO_LAYOUT)
+
+
+def cycle_frames(echo_index: int = 0) -> Tuple[List[int], int]:
+    """The PDOs' sizes [bytes] and the SYNC's (1 with its counter) of one period."""
+    return ([sum(bits for _, bits in objects) // 8 for _, _, objects in pdo_layout(echo_index)],
+            1 if echo_index else 0)
 #: Every object the master reads or writes, with its name (for the refusals).
 OBJECTS: Dict[int, str] = {
     0x1000: "device type", 0x1006: "communication cycle period",
@@ -153,17 +171,20 @@ class CanopenCia402Drive:
         self.config = config
         self.joint_name = config.joint_name
         self.control_period_s = float(control_period_s)
-        pdo_bytes = [sum(bits for _, bits in objects) // 8 for _, _, objects in PDO_LAYOUT]
+        self._echo = config.sync_counter_echo_index
+        self._layout = pdo_layout(self._echo)
+        pdo_bytes, sync_bytes = cycle_frames(self._echo)
         heartbeat = min(config.drive_heartbeat_period_s, config.master_heartbeat_period_s)
         self.computed_bus_load = bus_load.bus_load(pdo_bytes, self.control_period_s,
-                                                   config.bus.bitrate_bit_s, heartbeat)
+                                                   config.bus.bitrate_bit_s, heartbeat, sync_bytes)
         if not (math.isfinite(self.control_period_s) and self.control_period_s > 0.0) \
                 or self.computed_bus_load > config.max_load:
             shortest = bus_load.shortest_period_s(pdo_bytes, config.bus.bitrate_bit_s,
-                                                  config.max_load)
+                                                  config.max_load, sync_bytes)
             raise DriveError(
                 f"control_period_s: {control_period_s:g} s is too short for the CANopen bus: one "
-                f"cycle (SYNC, RPDO, {len(pdo_bytes) - 1} TPDOs: {bus_load.cycle_bits(pdo_bytes)} "
+                f"cycle (SYNC, RPDO, {len(pdo_bytes) - 1} TPDOs: "
+                f"{bus_load.cycle_bits(pdo_bytes, sync_bytes)} "
                 f"bits) with the heartbeats takes {100 * self.computed_bus_load:.0f} % of "
                 f"{config.bus.bitrate_bit_s / 1e6:g} Mbit/s, above bus.max_load "
                 f"{100 * config.max_load:.0f} % (periods from {shortest * 1e3:.3g} ms fit)")
@@ -178,6 +199,7 @@ class CanopenCia402Drive:
         self._rx = threading.Condition()
         self._window: Optional[Dict[int, Tuple[int, bytes]]] = None  # TPDOs of the open SYNC
         self._window_deadline_ns = 0
+        self._sync_counter = 0
         self._fault: Optional[Tuple[int, str]] = None
         self._pending_fault: Optional[Tuple[int, str]] = None  # latched by a callback
         self._last_emcy = 0
@@ -222,7 +244,8 @@ class CanopenCia402Drive:
     # -- bring-up ---------------------------------------------------------------------------
     def _check_eds(self) -> None:
         od = self.node.object_dictionary
-        missing = [index for index in OBJECTS if index not in od]
+        needed = list(OBJECTS) + ([0x1019, self._echo] if self._echo else [])
+        missing = [index for index in needed if index not in od]
         if missing:
             raise DriveError(f"eds_path: {self.config.eds_path} has no {_object(missing[0])}, "
                              "which a CiA 402 drive in CST mode needs "
@@ -297,6 +320,8 @@ class CanopenCia402Drive:
         self._write(0x60C2, 1, value)
         self._write(0x60C2, 2, exponent)
         self._write(0x1006, None, round(self.control_period_s * 1e6))
+        if self._echo:
+            self._write(0x1019, None, SYNC_COUNTER_OVERFLOW)
         self._write(0x1017, None, round(config.drive_heartbeat_period_s * 1e3))
         self._write(0x1016, 1, (config.master_node_id << 16)
                     | round(config.master_heartbeat_timeout_s * 1e3))
@@ -324,7 +349,7 @@ class CanopenCia402Drive:
     def _configure_pdos(self) -> None:
         """RPDO1 and TPDO1/2 as :data:`PDO_LAYOUT`, every other PDO disabled, read back."""
         node = self.node
-        wanted = {(kind, number): objects for kind, number, objects in PDO_LAYOUT}
+        wanted = {(kind, number): objects for kind, number, objects in self._layout}
         for kind in ("rpdo", "tpdo"):
             maps = getattr(node, kind).map
             for number, pdo in maps.items():
@@ -358,7 +383,7 @@ class CanopenCia402Drive:
                 self.network.unsubscribe(pdo.cob_id, pdo.on_message)
         self._rpdo = node.rpdo.map[1]
         self._rpdo_codec = pdo_struct(self._rpdo)
-        self._tpdos = [node.tpdo.map[number] for kind, number, _ in PDO_LAYOUT if kind == "tpdo"]
+        self._tpdos = [node.tpdo.map[number] for kind, number, _ in self._layout if kind == "tpdo"]
         self._tpdo_codecs = {pdo.cob_id: (pdo_struct(pdo), [v.index for v in pdo])
                              for pdo in self._tpdos}
         for cob_id in self._tpdo_ids:
@@ -406,8 +431,9 @@ class CanopenCia402Drive:
         now = time.monotonic_ns()
         with self._rx:
             window = self._window
-            if window is None or now > self._window_deadline_ns or can_id in window:
-                self._counts["tpdo_stale"] += 1   # after its deadline, or a second one
+            if (window is None or now > self._window_deadline_ns or can_id in window
+                    or (self._echo and data[-1] != self._sync_counter)):
+                self._counts["tpdo_stale"] += 1   # after its deadline, or another SYNC's
                 return
             window[can_id] = (now, bytes(data))
             if len(window) == len(self._tpdo_ids):
@@ -439,9 +465,11 @@ class CanopenCia402Drive:
         [increments], velocity [increments/s]), or None when they came late or not at all."""
         with self._rx:
             self._window = {}
+            if self._echo:
+                self._sync_counter = self._sync_counter % SYNC_COUNTER_OVERFLOW + 1
             start = time.monotonic_ns()
             self._window_deadline_ns = start + self._deadline_ns
-        self._send(0x80, b"")
+        self._send(0x80, bytes([self._sync_counter]) if self._echo else b"")
         with self._rx:
             remaining = (self._window_deadline_ns - time.monotonic_ns()) * 1e-9
             if len(self._window) < len(self._tpdo_ids) and remaining > 0:
@@ -453,7 +481,7 @@ class CanopenCia402Drive:
             return None
         self._latencies_ns.append(max(t for t, _ in window.values()) - start)
         values: Dict[int, int] = {}
-        for cob_id, (codec, indices) in self._tpdo_codecs.items():
+        for cob_id, (codec, indices) in self._tpdo_codecs.items():  # the echo is checked
             values.update(zip(indices, codec.unpack_from(window[cob_id][1])))
         self._statusword = values[0x6041]
         self._state = _state_name(self._statusword)
@@ -486,7 +514,8 @@ class CanopenCia402Drive:
         self._enabled = False
         self._counts["faults"] += 1
         self._send_rpdo(_CW_QUICK_STOP, 0)
-        self._send(0x80, b"")   # an RPDO a drive applies at SYNC takes effect now
+        # An RPDO a drive applies at SYNC takes effect now (counter 0: answers are stale).
+        self._send(0x80, b"\x00" if self._echo else b"")
 
     def read(self, period: int) -> Tuple[float, float]:
         """Period ``period``'s measurement: position [m] and velocity [m/s]; NaN when the
@@ -589,8 +618,11 @@ class CanopenCia402Drive:
                                  f"timeouts.state_s {config.state_timeout_s:g} s (controlword "
                                  f"0x{self._controlword:04X} sent every period, statusword "
                                  f"0x{self._statusword:04X})")
-            if measured is not None and state not in ("fault", "fault_reaction_active",
-                                                      "not_ready_to_switch_on"):
+            if measured is not None and state == "fault" and target == "switch_on_disabled":
+                # A rising edge of bit 7 every second period: 0, then fault reset.
+                controlword = 0x0000 if self._controlword & _CW_FAULT_RESET else _CW_FAULT_RESET
+            elif measured is not None and state not in ("fault", "fault_reaction_active",
+                                                        "not_ready_to_switch_on"):
                 controlword = _controlword_towards(state, target)
 
     def enable(self) -> None:
@@ -644,14 +676,9 @@ class CanopenCia402Drive:
                 self._bring_up()
             else:
                 self._fault = self._pending_fault = None
-                if self._state in ("fault", "fault_reaction_active"):
-                    self._send_rpdo(0x0000, 0)        # bit 7 low for one period first
-                    time.sleep(self.control_period_s)
-                    self._exchange()
-                    self._step_to("switch_on_disabled", "fault_reset",
-                                  first_controlword=_CW_FAULT_RESET)
-                else:
-                    self._step_to("switch_on_disabled", "fault_reset", first_controlword=0x0000)
+                # Bit 7 low first (the drive's state is read meanwhile), then its rising edge
+                # while the drive is in Fault; disable voltage from any other state.
+                self._step_to("switch_on_disabled", "fault_reset", first_controlword=0x0000)
             self._fault = self._pending_fault = None
             self._last_emcy = 0
             self._counts["late_in_a_row"] = 0
