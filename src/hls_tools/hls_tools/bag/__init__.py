@@ -15,7 +15,8 @@ from .definitions import MessageDefinitionInfo, jazzy_typestore, message_definit
 from .errors import BagError
 from .reader import (LOOP_SAMPLE_COLUMNS, BagData, BagMetadata, ControllerStateSeries,
                      JointStateSeries, LoopSamplesData, ScalarSeries, bag_namespaces, read_bag,
-                     read_bag_metadata, read_joint_states, read_loop_samples, read_records,
+                     read_bag_metadata, read_drive_states, read_joint_states, read_loop_samples,
+                     read_records,
                      read_string_topic)
 from .recovery import RecoveryReport, recover_bag
 from .writer import DEFAULT_CHUNK_SIZE_BYTES, MAX_CHUNK_SIZE_BYTES, MIN_CHUNK_SIZE_BYTES, BagWriter
@@ -25,6 +26,6 @@ __all__ = [
     "JointStateSeries", "ScalarSeries", "ControllerStateSeries", "BagData",
     "jazzy_typestore", "message_definition", "recover_bag", "read_bag_metadata", "read_bag",
     "read_joint_states", "read_string_topic", "read_records", "bag_namespaces",
-    "LoopSamplesData", "LOOP_SAMPLE_COLUMNS", "read_loop_samples",
+    "LoopSamplesData", "LOOP_SAMPLE_COLUMNS", "read_loop_samples", "read_drive_states",
     "DEFAULT_CHUNK_SIZE_BYTES", "MAX_CHUNK_SIZE_BYTES", "MIN_CHUNK_SIZE_BYTES",
 ]

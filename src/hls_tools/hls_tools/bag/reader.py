@@ -34,7 +34,8 @@ from .errors import BagError
 
 __all__ = ["BagMetadata", "JointStateSeries", "ScalarSeries", "ControllerStateSeries", "BagData",
            "BAG_SERIES", "read_bag_metadata", "bag_namespaces", "read_bag", "read_records", "read_axis_records", "read_joint_states",
-           "read_string_topic", "LoopSamplesData", "LOOP_SAMPLE_COLUMNS", "read_loop_samples"]
+           "read_string_topic", "LoopSamplesData", "LOOP_SAMPLE_COLUMNS", "read_loop_samples",
+           "read_drive_states"]
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -663,3 +664,38 @@ def read_loop_samples(path: PathLike, namespace: Optional[str] = None) -> LoopSa
                            period=period,
                            columns={name: np.concatenate(parts) for name, parts in columns.items()},
                            missed_periods=missed, messages=len(periods))
+
+
+def read_drive_states(path: PathLike, namespace: Optional[str] = None) -> List[Dict[str, object]]:
+    """Every ``drive_state`` (``hls_interfaces/DriveState``) of one axis in a bag, in order:
+    ``{"stamp_s", "state", "enabled", "faulted", "error_code", "fault", "counters"}`` each.
+
+    Raises
+    ------
+    BagError
+        No such bag, or no ``drive_state`` of that axis (a controller node with
+        ``drive.plugin`` publishes it).
+    """
+    from rosbags.highlevel import AnyReader, AnyReaderError
+
+    path = Path(path)
+    metadata = read_bag_metadata(path)
+    topic = topics.qualify(topics.DRIVE_STATE, _bag_namespace(metadata, namespace))
+    if not metadata.message_counts.get(topic):
+        raise BagError(f"bag {str(path)!r} has no {topic} messages (a controller node with "
+                       "drive.plugin records them)")
+    states: List[Dict[str, object]] = []
+    try:
+        with AnyReader([path], default_typestore=jazzy_typestore()) as reader:
+            conns = [c for c in reader.connections if c.topic == topic]
+            for conn, _timestamp, raw in reader.messages(connections=conns):
+                msg = reader.deserialize(raw, conn.msgtype)
+                states.append({"stamp_s": stamp_to_s(msg.header.stamp.sec, msg.header.stamp.nanosec),
+                               "state": str(msg.state), "enabled": bool(msg.enabled),
+                               "faulted": bool(msg.faulted), "error_code": int(msg.error_code),
+                               "fault": str(msg.fault),
+                               "counters": dict(zip(msg.counter_names,
+                                                    (float(v) for v in msg.counter_values)))})
+    except AnyReaderError as err:
+        raise BagError(f"bag {str(path)!r} cannot be read: {err}") from None
+    return states
