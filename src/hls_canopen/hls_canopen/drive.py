@@ -200,6 +200,7 @@ class CanopenCia402Drive:
         self._window: Optional[Dict[int, Tuple[int, bytes]]] = None  # TPDOs of the open SYNC
         self._window_deadline_ns = 0
         self._sync_counter = 0
+        self._last_exchange_ns = 0
         self._fault: Optional[Tuple[int, str]] = None
         self._pending_fault: Optional[Tuple[int, str]] = None  # latched by a callback
         self._last_emcy = 0
@@ -476,6 +477,7 @@ class CanopenCia402Drive:
                 self._rx.wait_for(lambda: len(self._window) == len(self._tpdo_ids), remaining)
             window, self._window = self._window, None
         self._counts["cycles"] += 1
+        self._last_exchange_ns = time.monotonic_ns()
         if len(window) < len(self._tpdo_ids):
             self._counts["tpdo_late"] += 1
             return None
@@ -514,8 +516,9 @@ class CanopenCia402Drive:
         self._enabled = False
         self._counts["faults"] += 1
         self._send_rpdo(_CW_QUICK_STOP, 0)
-        # An RPDO a drive applies at SYNC takes effect now (counter 0: answers are stale).
-        self._send(0x80, b"\x00" if self._echo else b"")
+        # One more SYNC: an RPDO a drive applies at SYNC takes effect now, and its answer
+        # tells the drive's state after the fault (for status()).
+        self._exchange()
 
     def read(self, period: int) -> Tuple[float, float]:
         """Period ``period``'s measurement: position [m] and velocity [m/s]; NaN when the
@@ -686,8 +689,20 @@ class CanopenCia402Drive:
 
     # -- status, close ----------------------------------------------------------------------
     def status(self) -> DriveStatus:
-        """The drive's state (its last statusword), the latched fault and the counters."""
+        """The drive's state (its last statusword; while a fault stops the cycle, read by SDO
+        at most every 0.1 s), the latched fault and the counters."""
         fault = self._fault or self._pending_fault
+        if (fault is not None and not self._closed
+                and time.monotonic_ns() - self._last_exchange_ns > 100_000_000
+                and self._cycle.acquire(blocking=False)):
+            try:
+                self._last_exchange_ns = time.monotonic_ns()
+                self._statusword = self._read(0x6041)
+                self._state = _state_name(self._statusword)
+            except DriveError:
+                pass
+            finally:
+                self._cycle.release()
         latencies = sorted(self._latencies_ns)
         now = time.monotonic()
         start, bits = self._load_window
