@@ -10,6 +10,11 @@
                drive (controller node ``drive.plugin``): missed periods, reaction
                latency, period jitter, without and with the recorder, against the same
                loop without ROS
+``canopen``    the 1 kHz loop through a CiA 402 drive on CANopen in real time, 60 s: the
+               simulated drive in its own process behind python-can-remote's bridge on
+               127.0.0.1, against both in one process on python-can's virtual bus (the
+               floor): missed periods, TPDO latency p50/p99 against the period, the periods
+               without TPDOs by their deadline, and the bus load
 ``nogil``      the 10 kHz Case 2 period in Python (as the drive loop runs it) and compiled
                off the interpreter (numba ``nogil``, waiting with ``clock_nanosleep``),
                each alone and beside a thread that holds the interpreter as the drive

@@ -12,8 +12,8 @@ from typing import List, Optional
 
 from . import isolate_ros, machine_load
 
-BENCHMARKS = ("lockstep", "realtime", "drive", "nogil", "offline", "design", "shutdown", "sweep",
-              "liveview")
+BENCHMARKS = ("lockstep", "realtime", "drive", "canopen", "nogil", "offline", "design", "shutdown",
+              "sweep", "liveview")
 
 
 def _markdown_table(figures) -> str:

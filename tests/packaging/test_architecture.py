@@ -40,6 +40,7 @@ ROS_SHELLS = {
     "hls_tools": {"recorder_node", "bridge_node"},
     # demo_preload: hls demo's fork server imports the nodes (rclpy) once for its children.
     "hls_bringup": {"supervisor", "composed", "demo_preload", "drive_watcher"},
+    "hls_canopen": set(),
 }
 
 #: Which project packages each package may depend on (the layout of docs/architecture.md).

@@ -17,8 +17,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-PACKAGES = ["hls_common", "hls_design", "ballscrew_sim", "hls_controller", "hls_tools",
-            "hls_bringup"]
+PACKAGES = ["hls_common", "hls_design", "ballscrew_sim", "hls_controller", "hls_canopen",
+            "hls_tools", "hls_bringup"]
 #: Packages with node parameter files (hls_common holds no node).
 CONFIGURED = [p for p in PACKAGES if p != "hls_common"]
 #: The message package (ament_cmake, rosidl), built beside the ament_python ones.
@@ -149,6 +149,7 @@ def test_every_console_script_resolves_like_ros2_run_and_answers_help(colcon_ins
 @pytest.mark.slow
 def test_numeric_core_never_imports_rclpy():
     core = ["hls_design.plant", "hls_design.design", "ballscrew_sim.kernel", "ballscrew_sim.plant",
+            "ballscrew_sim.cia402_slave", "hls_canopen.drive",
             "hls_controller.runtime", "hls_tools.closed_loop", "hls_tools.metrics",
             "hls_tools.bag", "hls_bringup.graph", "hls_common.params_file",
             "hls_common.friction"]

@@ -29,8 +29,6 @@ nodes' errors; any error fails the run.
 from __future__ import annotations
 
 import os
-import signal
-import subprocess
 import sys
 import time
 from dataclasses import dataclass
@@ -41,9 +39,9 @@ from hls_common.ament import package_config
 from hls_common.params_file import load_ros_params, section_applies, section_names
 from hls_common.topics import DEFAULT_NAMESPACE
 
-from .graph import GraphError, NodeSpec, load_scenarios, write_params_files
-from .ros2run import ExecutableNotFound, resolve_executable
-from .run_record import log_errors, write_run_json
+from .graph import GraphError, NodeSpec, load_scenarios
+from .run_record import check_stopped_cleanly, log_errors, write_run_json
+from .runner import _Process, _stop, check_running, start_node
 
 __all__ = ["DRIVES", "DriveGraph", "check_bus", "drive_graph", "run_drive_scenario"]
 
@@ -167,28 +165,6 @@ def drive_graph(drive: str, case: str, scenario: str, bag_path: Path,
     return DriveGraph(drive, case, scenario, duration, period, nodes)
 
 
-class _Process:
-    def __init__(self, name: str, popen: subprocess.Popen, log_path: Path) -> None:
-        self.name, self.popen, self.log_path = name, popen, log_path
-
-    def tail(self, lines: int = 15) -> str:
-        try:
-            text = self.log_path.read_text(errors="replace").splitlines()
-        except OSError:
-            return ""
-        return "\n".join("    " + line for line in text[-lines:])
-
-    def stop(self, timeout_s: float) -> Optional[int]:
-        if self.popen.poll() is None:
-            self.popen.send_signal(signal.SIGINT)
-        try:
-            return self.popen.wait(timeout_s)
-        except subprocess.TimeoutExpired:
-            self.popen.kill()
-            self.popen.wait(5)
-            return None
-
-
 def run_drive_scenario(drive: str, case: str, scenario: str, out_dir: Path,
                        params_files: Sequence[Path] = (), duration_s: Optional[float] = None,
                        ready_timeout_s: float = 60.0, show_progress: bool = True,
@@ -214,11 +190,7 @@ def run_drive_scenario(drive: str, case: str, scenario: str, out_dir: Path,
     procs: Dict[str, _Process] = {}
 
     def check_alive() -> None:
-        for proc in procs.values():
-            code = proc.popen.poll()
-            if code is not None:
-                raise error(f"node {proc.name} exited early with code {code}; log "
-                            f"{proc.log_path}:\n{proc.tail()}")
+        check_running(procs, error)
 
     import rclpy
     from rclpy.signals import SignalHandlerOptions
@@ -228,17 +200,7 @@ def run_drive_scenario(drive: str, case: str, scenario: str, out_dir: Path,
     codes: Dict[str, Optional[int]] = {}
     try:
         for spec in graph.nodes:
-            try:
-                exe = resolve_executable(spec.package, spec.executable)
-            except ExecutableNotFound as exc:
-                raise error(str(exc)) from exc
-            override, run_file = write_params_files(spec, out_dir / "params")
-            log_path = out_dir / "logs" / f"{spec.name}.log"
-            with open(log_path, "wb") as log:
-                popen = subprocess.Popen([str(exe), *spec.ros_args(override, run_file)],
-                                         stdout=log, stderr=subprocess.STDOUT, env=env,
-                                         start_new_session=True)
-            procs[spec.name] = _Process(spec.name, popen, log_path)
+            procs[spec.name] = start_node(spec, out_dir, env, error)
         from .drive_watcher import DriveRunWatcher, WatchError
 
         watcher = DriveRunWatcher(namespace=DEFAULT_NAMESPACE)
@@ -254,21 +216,14 @@ def run_drive_scenario(drive: str, case: str, scenario: str, out_dir: Path,
         rclpy.try_shutdown()
         for name in _STOP_ORDER:
             if name in procs:
-                codes[name] = procs[name].stop(60.0 if name == "recorder" else 15.0)
+                codes[name] = _stop(procs[name], 60.0 if name == "recorder" else 15.0)
         summary["exit_codes"] = codes
         logged = [line for name, proc in procs.items() for line in log_errors(name, proc.log_path)]
         summary["node_errors"] = list(summary.get("node_errors", [])) + logged
         if "cia402_drive" in procs:
             summary["drive_final_log"] = _last_line(procs["cia402_drive"].log_path, "stopping")
         write_run_json(out_dir, summary)
-    bad = {name: code for name, code in codes.items() if code != 0}
-    if bad:
-        details = "\n".join(f"  {name}: exit {code}, log {procs[name].log_path}:\n{procs[name].tail()}"
-                            for name, code in bad.items())
-        raise error(f"nodes did not stop cleanly:\n{details}")
-    if summary["node_errors"]:
-        raise error("errors during the run (run.json: node_errors):\n"
-                    + "\n".join(f"  {line}" for line in summary["node_errors"]))
+    check_stopped_cleanly(summary, procs, codes, error)
     return summary
 
 

@@ -15,7 +15,7 @@ from typing import Dict, List, Optional, Sequence, Tuple, Type
 from .graph import Scenario, graph_description
 
 __all__ = ["RunProgress", "begin_run", "record_timing", "write_run_json", "log_errors",
-           "ERROR_MARKERS"]
+           "check_stopped_cleanly", "ERROR_MARKERS"]
 
 #: What marks a problem in a node's log: rclpy's FATAL and ERROR severities, and a Python
 #: traceback (an exception that escaped a callback or ``main``).
@@ -80,3 +80,17 @@ def write_run_json(out_dir: Path, summary: Dict[str, object]) -> Path:
     path = Path(out_dir) / "run.json"
     path.write_text(json.dumps(summary, indent=2))
     return path
+
+
+def check_stopped_cleanly(summary: Dict[str, object], procs, codes, error: Type[Exception]) -> None:
+    """Raise ``error`` naming the nodes that did not exit 0 (with their logs' ends), or the
+    run's errors (``summary["node_errors"]``); ``procs`` maps names to processes with a
+    ``log_path`` and ``tail()``."""
+    bad = {name: code for name, code in codes.items() if code != 0}
+    if bad:
+        details = "\n".join(f"  {name}: exit {code}, log {procs[name].log_path}:\n{procs[name].tail()}"
+                            for name, code in bad.items())
+        raise error(f"nodes did not stop cleanly:\n{details}")
+    if summary["node_errors"]:
+        raise error("errors during the run (run.json: node_errors):\n"
+                    + "\n".join(f"  {line}" for line in summary["node_errors"]))

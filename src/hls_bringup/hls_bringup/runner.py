@@ -31,7 +31,8 @@ from hls_common.executables import INTERRUPTED_EXIT_CODE
 from .graph import VIEW_NODE, GraphError, write_params_files
 from .readiness import GraphNodeNames
 from .ros2run import ExecutableNotFound, resolve_executable
-from .run_record import begin_run, log_errors, record_timing, write_run_json
+from .run_record import (begin_run, check_stopped_cleanly, log_errors, record_timing,
+                         write_run_json)
 
 __all__ = ["RunError", "run_scenario", "main"]
 
@@ -62,6 +63,30 @@ def _stop(proc: _Process, timeout_s: float, signalled: bool = False) -> Optional
         proc.popen.kill()
         proc.popen.wait(5)
         return None
+
+
+def start_node(spec, out_dir: Path, env: Dict[str, str], error) -> _Process:
+    """Start one node of a graph as ``ros2 run`` would, its log in ``OUT/logs/<label>.log``
+    and its parameter files in ``OUT/params``; ``error`` names an executable not found."""
+    try:
+        exe = resolve_executable(spec.package, spec.executable)
+    except ExecutableNotFound as exc:
+        raise error(str(exc)) from exc
+    override, run_file = write_params_files(spec, out_dir / "params")
+    log_path = out_dir / "logs" / f"{spec.label.replace('/', '.')}.log"
+    with open(log_path, "wb") as log:
+        popen = subprocess.Popen([str(exe), *spec.ros_args(override, run_file)], stdout=log,
+                                 stderr=subprocess.STDOUT, env=env, start_new_session=True)
+    return _Process(spec.label, popen, log_path)
+
+
+def check_running(procs: Dict[str, _Process], error) -> None:
+    """Raise ``error`` naming a node that exited, with the end of its log."""
+    for proc in procs.values():
+        code = proc.popen.poll()
+        if code is not None:
+            raise error(f"node {proc.name} exited early with code {code}; "
+                        f"log {proc.log_path}:\n{proc.tail()}")
 
 
 def _raise_interrupt(signum: int, _frame: Any) -> None:
@@ -113,11 +138,7 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
     env = {"RMW_FASTRTPS_PUBLICATION_MODE": "SYNCHRONOUS", **os.environ, "PYTHONUNBUFFERED": "1"}
 
     def check_alive() -> None:
-        for proc in procs.values():
-            code = proc.popen.poll()
-            if code is not None:
-                raise RunError(f"node {proc.name} exited early with code {code}; "
-                               f"log {proc.log_path}:\n{proc.tail()}")
+        check_running(procs, RunError)
 
     t_start = time.monotonic()
     # Without rclpy's signal handlers a Ctrl-C (or SIGTERM, made one here) is a
@@ -129,17 +150,7 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
     supervisor = None
     try:
         for spec in graph.nodes:  # in START_ORDER, axis by axis
-            name = spec.label
-            try:
-                exe = resolve_executable(spec.package, spec.executable)
-            except ExecutableNotFound as exc:
-                raise RunError(str(exc)) from exc
-            override, run_file = write_params_files(spec, out_dir / "params")
-            log_path = out_dir / "logs" / f"{name.replace('/', '.')}.log"
-            log = open(log_path, "wb")
-            popen = subprocess.Popen([str(exe), *spec.ros_args(override, run_file)], stdout=log,
-                                     stderr=subprocess.STDOUT, env=env, start_new_session=True)
-            procs[name] = _Process(name, popen, log_path)
+            procs[spec.label] = start_node(spec, out_dir, env, RunError)
         supervisor = GraphSupervisor([GraphNodeNames(namespace=ns) for ns in graph.namespaces])
         if show_progress:
             print(f"hls run: {case}/{scenario} for {graph.duration_s} s of sim time -> {out_dir}",
@@ -190,14 +201,7 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
         logged = [line for name in procs for line in log_errors(name, procs[name].log_path)]
         summary["node_errors"] = list(summary.get("node_errors", [])) + logged
         write_run_json(out_dir, summary)
-    bad = {name: code for name, code in codes.items() if code != 0}
-    if bad:
-        details = "\n".join(f"  {name}: exit {code}, log {procs[name].log_path}:\n{procs[name].tail()}"
-                            for name, code in bad.items())
-        raise RunError(f"nodes did not stop cleanly:\n{details}")
-    if summary["node_errors"]:
-        raise RunError("errors during the run (run.json: node_errors):\n"
-                       + "\n".join(f"  {line}" for line in summary["node_errors"]))
+    check_stopped_cleanly(summary, procs, codes, RunError)
     return summary
 
 

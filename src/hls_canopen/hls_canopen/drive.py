@@ -256,31 +256,31 @@ class CanopenCia402Drive:
         variable = self.node.sdo[index]
         return variable if subindex is None else variable[subindex]
 
-    def _read(self, index: int, subindex: Optional[int] = None) -> int:
+    def _transfer(self, index: int, subindex: Optional[int], value: Optional[int] = None):
+        """One SDO upload (``value`` None) or download; its failure names the object."""
         from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
         try:
-            return self._sdo(index, subindex).raw
+            variable = self._sdo(index, subindex)
+            if value is None:
+                return variable.raw
+            variable.raw = value
+            return value
         except SdoAbortedError as exc:
-            raise DriveError(f"{_object(index, subindex)}: the drive refused to read it "
+            refused = "to read it" if value is None else str(value)
+            raise DriveError(f"{_object(index, subindex)}: the drive refused {refused} "
                              f"({exc})") from exc
         except SdoCommunicationError as exc:
             raise DriveError(f"{_object(index, subindex)}: no SDO answer from node "
                              f"{self.config.node_id} ({exc})") from exc
+
+    def _read(self, index: int, subindex: Optional[int] = None) -> int:
+        return self._transfer(index, subindex)
 
     def _write(self, index: int, subindex: Optional[int], value: int, *,
                read_back: bool = True) -> None:
         """Write an object and read it back; a refusal or another value names the object."""
-        from canopen.sdo import SdoAbortedError, SdoCommunicationError
-
-        try:
-            self._sdo(index, subindex).raw = value
-        except SdoAbortedError as exc:
-            raise DriveError(f"{_object(index, subindex)}: the drive refused {value} "
-                             f"({exc})") from exc
-        except SdoCommunicationError as exc:
-            raise DriveError(f"{_object(index, subindex)}: no SDO answer from node "
-                             f"{self.config.node_id} ({exc})") from exc
+        self._transfer(index, subindex, value)
         if read_back:
             back = self._read(index, subindex)
             if back != value:

@@ -57,7 +57,9 @@
     drive:
       # "": no loop of its own, measurements come from joint_states (a simulator or drive
       # node). Else a drive plugin of the entry-point group hls_controller.drives:
-      # simulated (ballscrew_sim's plant in this process; the controller does not import it).
+      # simulated (ballscrew_sim's plant in this process; the controller does not import it),
+      # canopen_cia402 (hls_canopen: a CiA 402 servo drive over CANopen). A drive fault stops
+      # the loop at 0 A until ~/fault_reset.
       # The loop runs on the wall clock: refused with use_sim_time.
       plugin: ""
       params_file: ""               # the drive's own parameters ("": its package's; simulated: a ballscrew_sim params file)

@@ -618,41 +618,29 @@ def read_loop_samples(path: PathLike, namespace: Optional[str] = None) -> LoopSa
         No such bag or no ``loop_samples`` of that axis; messages whose periods do not
         follow each other, or whose ``period_s``, joint or start stamp change mid-bag.
     """
-    from rosbags.highlevel import AnyReader, AnyReaderError
-
     path = Path(path)
-    metadata = read_bag_metadata(path)
-    topic = topics.qualify(topics.LOOP_SAMPLES, _bag_namespace(metadata, namespace))
-    if not metadata.message_counts.get(topic):
-        raise BagError(f"bag {str(path)!r} has no {topic} messages (a controller node with "
-                       "drive.plugin records them)")
     periods: List[np.ndarray] = []
     columns: Dict[str, List[np.ndarray]] = {name: [] for name in LOOP_SAMPLE_COLUMNS}
     first: Optional[Tuple[float, str, float]] = None
     missed = 0
-    try:
-        with AnyReader([path], default_typestore=jazzy_typestore()) as reader:
-            conns = [c for c in reader.connections if c.topic == topic]
-            for conn, _timestamp, raw in reader.messages(connections=conns):
-                msg = reader.deserialize(raw, conn.msgtype)
-                header = (float(msg.period_s), str(msg.joint_name),
-                          stamp_to_s(msg.header.stamp.sec, msg.header.stamp.nanosec))
-                if first is None:
-                    first = header
-                elif header != first:
-                    raise BagError(f"{path}: {topic} changes its period_s, joint_name or start "
-                                   f"stamp mid-bag, from {first} to {header}")
-                period = np.asarray(msg.period, dtype=np.uint64)
-                periods.append(period)
-                for name in LOOP_SAMPLE_COLUMNS:
-                    column = np.asarray(getattr(msg, name))
-                    if column.shape != period.shape:
-                        raise BagError(f"{path}: {topic} has {column.size} {name} values for "
-                                       f"{period.size} periods")
-                    columns[name].append(column)
-                missed = int(msg.missed_periods)
-    except AnyReaderError as err:
-        raise BagError(f"bag {str(path)!r} cannot be read: {err}") from None
+    topic, messages = _drive_loop_messages(path, namespace, topics.LOOP_SAMPLES)
+    for msg in messages:
+        header = (float(msg.period_s), str(msg.joint_name),
+                  stamp_to_s(msg.header.stamp.sec, msg.header.stamp.nanosec))
+        if first is None:
+            first = header
+        elif header != first:
+            raise BagError(f"{path}: {topic} changes its period_s, joint_name or start "
+                           f"stamp mid-bag, from {first} to {header}")
+        period = np.asarray(msg.period, dtype=np.uint64)
+        periods.append(period)
+        for name in LOOP_SAMPLE_COLUMNS:
+            column = np.asarray(getattr(msg, name))
+            if column.shape != period.shape:
+                raise BagError(f"{path}: {topic} has {column.size} {name} values for "
+                               f"{period.size} periods")
+            columns[name].append(column)
+        missed = int(msg.missed_periods)
     period_s, joint_name, start_s = first
     period = np.concatenate(periods)
     backwards = np.flatnonzero(period[1:] <= period[:-1])
@@ -666,6 +654,34 @@ def read_loop_samples(path: PathLike, namespace: Optional[str] = None) -> LoopSa
                            missed_periods=missed, messages=len(periods))
 
 
+def _drive_loop_messages(path: Path, namespace: Optional[str], name: str):
+    """``(topic, messages)``: the deserialized messages of a drive loop's topic ``name``
+    (``loop_samples``, ``drive_state``) of one axis, in order, read as they are iterated.
+
+    Raises
+    ------
+    BagError
+        No such bag, no such topic of that axis, or the bag cannot be read.
+    """
+    metadata = read_bag_metadata(path)
+    topic = topics.qualify(name, _bag_namespace(metadata, namespace))
+    if not metadata.message_counts.get(topic):
+        raise BagError(f"bag {str(path)!r} has no {topic} messages (a controller node with "
+                       "drive.plugin records them)")
+
+    def messages():
+        from rosbags.highlevel import AnyReader, AnyReaderError
+
+        try:
+            with AnyReader([path], default_typestore=jazzy_typestore()) as reader:
+                conns = [c for c in reader.connections if c.topic == topic]
+                for conn, _timestamp, raw in reader.messages(connections=conns):
+                    yield reader.deserialize(raw, conn.msgtype)
+        except AnyReaderError as err:
+            raise BagError(f"bag {str(path)!r} cannot be read: {err}") from None
+    return topic, messages()
+
+
 def read_drive_states(path: PathLike, namespace: Optional[str] = None) -> List[Dict[str, object]]:
     """Every ``drive_state`` (``hls_interfaces/DriveState``) of one axis in a bag, in order:
     ``{"stamp_s", "state", "enabled", "faulted", "error_code", "fault", "counters"}`` each.
@@ -676,26 +692,9 @@ def read_drive_states(path: PathLike, namespace: Optional[str] = None) -> List[D
         No such bag, or no ``drive_state`` of that axis (a controller node with
         ``drive.plugin`` publishes it).
     """
-    from rosbags.highlevel import AnyReader, AnyReaderError
-
-    path = Path(path)
-    metadata = read_bag_metadata(path)
-    topic = topics.qualify(topics.DRIVE_STATE, _bag_namespace(metadata, namespace))
-    if not metadata.message_counts.get(topic):
-        raise BagError(f"bag {str(path)!r} has no {topic} messages (a controller node with "
-                       "drive.plugin records them)")
-    states: List[Dict[str, object]] = []
-    try:
-        with AnyReader([path], default_typestore=jazzy_typestore()) as reader:
-            conns = [c for c in reader.connections if c.topic == topic]
-            for conn, _timestamp, raw in reader.messages(connections=conns):
-                msg = reader.deserialize(raw, conn.msgtype)
-                states.append({"stamp_s": stamp_to_s(msg.header.stamp.sec, msg.header.stamp.nanosec),
-                               "state": str(msg.state), "enabled": bool(msg.enabled),
-                               "faulted": bool(msg.faulted), "error_code": int(msg.error_code),
-                               "fault": str(msg.fault),
-                               "counters": dict(zip(msg.counter_names,
-                                                    (float(v) for v in msg.counter_values)))})
-    except AnyReaderError as err:
-        raise BagError(f"bag {str(path)!r} cannot be read: {err}") from None
-    return states
+    _, messages = _drive_loop_messages(Path(path), namespace, topics.DRIVE_STATE)
+    return [{"stamp_s": stamp_to_s(msg.header.stamp.sec, msg.header.stamp.nanosec),
+             "state": str(msg.state), "enabled": bool(msg.enabled), "faulted": bool(msg.faulted),
+             "error_code": int(msg.error_code), "fault": str(msg.fault),
+             "counters": dict(zip(msg.counter_names, (float(v) for v in msg.counter_values)))}
+            for msg in messages]
