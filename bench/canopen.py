@@ -10,8 +10,10 @@ after 0.5 s), without ROS, ``duration_s`` (60 s; ``--quick`` 10 s) in each of tw
 * **floor**: master and simulated drive in this one process on python-can's ``virtual`` bus:
   no sockets and no second process, what the CANopen stack and the drive cost alone.
 
-Both under SCHED_FIFO (the master's threads at 50 and 49, the drive's at 50), with Python's
-thread switch interval at 0.1 ms in both processes. Figures: missed
+Both under SCHED_FIFO (the master's threads at 70 and 69, the drive's at 70: above the suite's
+own real-time nodes, which share the machine), with Python's thread switch interval at 0.1 ms
+in both processes and heartbeat and SYNC timeouts of 0.5 s (a stall shows as missed periods;
+a fault still ends the run, and the figures are of the periods before it, with the fault). Figures: missed
 periods (skipped, or written after the next was due, of all due; goal <= 0.1 %), the TPDO
 latency (SYNC sent to the last TPDO received) p50/p99 as fractions of the period, the periods
 without a TPDO before its deadline, and the bus load (the frames the master sent and received,
@@ -35,7 +37,9 @@ from . import Figure, percentile, print_figure
 __all__ = ["run"]
 
 COMMAND = "python -m bench canopen"
-FIFO_PRIORITY = 50
+#: SCHED_FIFO of the loop (the master's other threads one below) and of the drive: above the
+#: 50 the suite's own real-time nodes and tests use, which share this machine.
+FIFO_PRIORITY = 70
 PERIOD_S = 1.0e-3
 STEP_M = 1.0e-3
 MISSED_TARGET = 0.1  # %
@@ -49,9 +53,13 @@ SWITCH_INTERVAL_S = 1.0e-4
 def _params_file(work: Path, interface: str, channel: str) -> Path:
     from hls_common.params_file import dump_params_file
 
+    # Heartbeat timeouts of 0.5 s: a stall of the shared machine shows as missed periods
+    # rather than as a fault that ends the run (the fault tests check the 0.1 s defaults).
     return dump_params_file({"/**/canopen_cia402": {
         "eds_path": "package://ballscrew_sim/config/cia402_drive.eds",
-        "bus.interface": interface, "bus.channel": channel}}, work / "canopen.yaml")
+        "bus.interface": interface, "bus.channel": channel,
+        "heartbeat.drive_timeout_s": 0.5, "heartbeat.master_timeout_s": 0.5}},
+        work / "canopen.yaml")
 
 
 def _loop(duration_s: float, params: Path, slave_channel: Optional[str]) -> Dict[str, object]:
@@ -77,7 +85,8 @@ def _loop(duration_s: float, params: Path, slave_channel: Optional[str]) -> Dict
 
         network = canopen.Network(can.Bus(interface="virtual", channel=slave_channel))
         network.connect()
-        slave = Cia402Slave(network, 2, PlantParameters(substeps=11), log=lambda text: None)
+        slave = Cia402Slave(network, 2, PlantParameters(substeps=11), sync_timeout_s=0.5,
+                            log=lambda text: None)
         slave.start()
     design = design_from_params({"sample_time": PERIOD_S, "q_sqrt": [1000.0, 12.5]})
     gains = ControllerGains.from_design(design, revision=1)
@@ -101,6 +110,9 @@ def _loop(duration_s: float, params: Path, slave_channel: Optional[str]) -> Dict
         except BaseException as exc:  # noqa: BLE001 - reported with the figures
             failure.append(exc)
 
+    from hls_common.realtime import freeze_start_up_heap
+
+    freeze_start_up_heap()   # what the nodes do: no full collection walks the start-up heap
     thread = threading.Thread(target=body)
     thread.start()
     thread.join()
@@ -110,14 +122,14 @@ def _loop(duration_s: float, params: Path, slave_channel: Optional[str]) -> Dict
     if slave is not None:
         slave.close()
         network.disconnect()
-    if failure:
-        raise RuntimeError(f"the loop failed: {failure[0]}")
     columns = samples.take()
+    if failure and columns["period"].size < 2:
+        raise RuntimeError(f"the loop failed: {failure[0]}")
     return {"period": columns["period"].tolist(),
             "reaction_latency_ns": columns["reaction_latency_ns"].tolist(),
             "position_m": columns["position_m"].tolist(),
             "latency_s": drive.latencies_s(), "counters": dict(status.counters),
-            "state": status.state}
+            "state": status.state, "fault": str(failure[0]) if failure else ""}
 
 
 def _child(args) -> int:
@@ -139,9 +151,14 @@ def _variant(label: str, duration_s: float, work: Path) -> Dict[str, object]:
             procs.start("cia402_drive", [
                 str(resolve_executable("ballscrew_sim", "cia402_drive")), "--ros-args",
                 "-p", f"bus.serve_port:={PORT}", "-p", "bus.channel:=bench_canopen",
-                "-p", f"realtime_priority:={FIFO_PRIORITY}", "-p", "status_period_s:=0.0"])
-            time.sleep(2.0)
-            procs.check_alive()
+                "-p", f"realtime_priority:={FIFO_PRIORITY}", "-p", "status_period_s:=0.0",
+                "-p", "sync_timeout_s:=0.5"])
+            deadline = time.monotonic() + 60.0   # until the drive is on its bus
+            while "node 2 on the virtual bus" not in (work / "logs" / "cia402_drive.log").read_text():
+                procs.check_alive()
+                if time.monotonic() > deadline:
+                    raise RuntimeError(f"the drive did not start:\n{procs.tail('cia402_drive')}")
+                time.sleep(0.2)
             extra = []
         else:
             params = _params_file(work, "virtual", "bench_floor")
@@ -173,10 +190,12 @@ def _figures(label: str, data: Dict[str, object], floor: Optional[Dict[str, floa
     tpdo_late_pct = 100.0 * counters.get("tpdo_late", 0.0) / max(counters.get("cycles", 1.0), 1.0)
     position = np.asarray(data["position_m"], dtype=float)
     tail = position[int(0.9 * position.size):]
+    tail = tail[np.isfinite(tail)]
     extra = {"periods_due": due, "skipped": skipped, "late": late,
              "tpdo_late": counters.get("tpdo_late"), "tpdo_stale": counters.get("tpdo_stale"),
              "cycles": counters.get("cycles"), "state_at_end": data["state"],
-             "last_10pct_position_spread_m": float(np.nanmax(tail) - np.nanmin(tail))}
+             "fault": data.get("fault", ""), "seconds_run": due * PERIOD_S,
+             "last_10pct_position_spread_m": float(tail.max() - tail.min()) if tail.size else math.nan}
 
     def ratio(key: str, value: float) -> float:
         return value / floor[key] if floor and floor.get(key) else math.nan

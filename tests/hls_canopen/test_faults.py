@@ -40,8 +40,7 @@ def _fault_at(cycler, inject, at_period: int, most: int = 400) -> DriveError:
 
 
 def _history(rig):
-    with rig.slave._lock:   # the drive appends to it in its thread
-        return list(rig.slave.history)
+    return rig.slave.history
 
 
 def _zero_within(rig, sync_at_injection: int, periods: int) -> None:

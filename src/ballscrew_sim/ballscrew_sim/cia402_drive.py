@@ -172,7 +172,7 @@ def _run(config: Cia402DriveConfig) -> int:
     import canopen
 
     from hls_common.can_bus import open_bus, serve_bus
-    from hls_common.realtime import set_realtime_priority
+    from hls_common.realtime import freeze_start_up_heap, set_realtime_priority
     from hls_common.signals import ShutdownSignals
 
     from .cia402_slave import Cia402Slave
@@ -200,6 +200,7 @@ def _run(config: Cia402DriveConfig) -> int:
                             log=log)
         with ShutdownSignals() as signals:
             slave.start()
+            freeze_start_up_heap()  # no full collection walks the start-up heap mid-cycle
             _log("INFO", f"node {config.node_id} on the {config.bus.interface} bus "
                          f"{config.bus.channel!r}: {slave.state}")
             shown = time.monotonic()

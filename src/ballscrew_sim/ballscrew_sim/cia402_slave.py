@@ -57,7 +57,9 @@ import threading
 import time
 import traceback
 from pathlib import Path
-from typing import Callable, Deque, Dict, Optional, Tuple, Union
+from typing import Callable, Deque, Dict, List, Optional, Tuple, Union
+
+import numpy as np
 
 from hls_common.can_bus import pdo_struct
 from hls_common.drive_interface import error_code_text
@@ -85,6 +87,8 @@ _CAN_ERR_BUSOFF = 0x40             # SocketCAN error class of a bus-off
 _NMT_OPERATIONAL, _NMT_PRE_OPERATIONAL = 5, 127
 #: The power stage has voltage in these states (0x6007's reactions apply).
 _POWERED = ("ready_to_switch_on", "switched_on", "operation_enabled", "quick_stop_active")
+#: SYNCs the drive keeps a record of (:attr:`Cia402Slave.history`): 200 s at 1 kHz.
+HISTORY_SYNCS = 200_000
 
 
 def default_eds_path() -> Path:
@@ -152,9 +156,11 @@ class Cia402Slave:
         self._values: Dict[Tuple[int, int], int] = {}
         self._tpdo_codecs: list = []
         self._rpdo_codecs: dict = {}
-        #: Each SYNC answered: (SYNC count, position [increments], velocity [increments/s],
-        #: current applied over the period that ended [A], TPDOs sent (False: dropped)).
-        self.history: Deque[Tuple[int, int, int, float, bool]] = collections.deque(maxlen=600_000)
+        # Each SYNC answered, in a ring of arrays (:attr:`history`): tuples by the hundred
+        # thousand would make every full garbage collection of the process a long pause.
+        self._record = np.zeros((HISTORY_SYNCS, 4), dtype=np.int64)
+        self._record_current = np.zeros(HISTORY_SYNCS)
+        self._recorded = 0
         self.sync_count = 0
         self.tpdos_sent = 0
         self.failures = 0
@@ -200,6 +206,18 @@ class Cia402Slave:
             self.node.nmt.send_command(0x80)      # Pre-operational, heartbeat 0x1017
             self._nmt_state = _NMT_PRE_OPERATIONAL
             self._set_state("switch_on_disabled", "initialised")
+
+    @property
+    def history(self) -> List[Tuple[int, int, int, float, bool]]:
+        """The last :data:`HISTORY_SYNCS` SYNCs answered, oldest first: (SYNC count, position
+        [increments], velocity [increments/s], the current applied over the period that ended
+        [A], TPDOs sent (False: dropped))."""
+        with self._lock:
+            n = min(self._recorded, HISTORY_SYNCS)
+            slots = (np.arange(self._recorded - n, self._recorded)) % HISTORY_SYNCS
+            rows, currents = self._record[slots], self._record_current[slots]
+        return [(int(r[0]), int(r[1]), int(r[2]), float(c), bool(r[3]))
+                for r, c in zip(rows, currents)]
 
     # -- the objects --------------------------------------------------------------------
     def _raw(self, index: int, subindex: int = 0):
@@ -514,7 +532,10 @@ class Cia402Slave:
                                             for index, subindex in entries)))
                       for cob_id, codec, entries in self._tpdo_codecs]
             sent = self._drop_tpdos == 0
-            self.history.append((self.sync_count, position, velocity, applied, sent))
+            slot = self._recorded % HISTORY_SYNCS
+            self._record[slot] = (self.sync_count, position, velocity, sent)
+            self._record_current[slot] = applied
+            self._recorded += 1
             if not sent:
                 self._drop_tpdos -= 1
                 return None
