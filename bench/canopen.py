@@ -10,10 +10,10 @@ after 0.5 s), without ROS, ``duration_s`` (60 s; ``--quick`` 10 s) in each of tw
 * **floor**: master and simulated drive in this one process on python-can's ``virtual`` bus:
   no sockets and no second process, what the CANopen stack and the drive cost alone.
 
-Both under SCHED_FIFO (the master's threads at 70 and 69, the drive's at 70: above the suite's
-own real-time nodes, which share the machine), with Python's thread switch interval at 0.1 ms
-in both processes and heartbeat and SYNC timeouts of 0.5 s (a stall shows as missed periods;
-a fault still ends the run, and the figures are of the periods before it, with the fault). Figures: missed
+Both under SCHED_FIFO (the master's threads at 50 and 49, the drive's at 50), with Python's
+thread switch interval at 0.1 ms in both processes, heartbeat and SYNC timeouts of 0.5 s and
+2 s for each state of the enable (a stall shows as missed periods; a fault still ends the
+run, and the figures are of the periods before it, with the fault). Figures: missed
 periods (skipped, or written after the next was due, of all due; goal <= 0.1 %), the TPDO
 latency (SYNC sent to the last TPDO received) p50/p99 as fractions of the period, the periods
 without a TPDO before its deadline, and the bus load (the frames the master sent and received,
@@ -37,9 +37,9 @@ from . import Figure, percentile, print_figure
 __all__ = ["run"]
 
 COMMAND = "python -m bench canopen"
-#: SCHED_FIFO of the loop (the master's other threads one below) and of the drive: above the
-#: 50 the suite's own real-time nodes and tests use, which share this machine.
-FIFO_PRIORITY = 70
+#: SCHED_FIFO of the loop (the master's other threads one below) and of the drive, as
+#: canopen_1khz.yaml runs them.
+FIFO_PRIORITY = 50
 PERIOD_S = 1.0e-3
 STEP_M = 1.0e-3
 MISSED_TARGET = 0.1  # %
@@ -58,7 +58,8 @@ def _params_file(work: Path, interface: str, channel: str) -> Path:
     return dump_params_file({"/**/canopen_cia402": {
         "eds_path": "package://ballscrew_sim/config/cia402_drive.eds",
         "bus.interface": interface, "bus.channel": channel,
-        "heartbeat.drive_timeout_s": 0.5, "heartbeat.master_timeout_s": 0.5}},
+        "heartbeat.drive_timeout_s": 0.5, "heartbeat.master_timeout_s": 0.5,
+        "timeouts.state_s": 2.0}},
         work / "canopen.yaml")
 
 
