@@ -20,7 +20,7 @@ import pytest
 from hls_bringup.drive_run import drive_graph
 from hls_bringup.graph import GraphError
 
-RUN_S = 1.5
+RUN_S = 2.5
 STEP_M, START_M, TOLERANCE_M = 1.0e-3, 0.05, 1.0e-6
 
 

@@ -37,6 +37,18 @@
       interface: remote            # the simulated drive's bridge
       channel: "ws://127.0.0.1:54701/"
       bitrate_bit_s: 1000000
+    # The simulated drive answers from Python in another process, over a WebSocket bridge,
+    # on a machine it shares with the controller: its TPDOs come late more often, and a
+    # stall of the host can silence a heartbeat for longer, than a drive on a real bus
+    # (python -m bench canopen). Timeouts that ride through such stalls; a real drive keeps
+    # canopen_cia402.yaml's.
+    heartbeat:
+      drive_timeout_s: 0.5
+      master_timeout_s: 0.5
+    timeouts:
+      state_s: 5.0
+    cycle:
+      late_tpdo_limit: 100
 /**/cia402_drive:
   ros__parameters:
     node_id: 2
