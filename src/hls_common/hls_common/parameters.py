@@ -24,7 +24,7 @@ __all__ = ["UNIT_SUFFIXES", "unit_of", "parameter_comments", "describe", "declar
 
 #: Name suffix -> unit, longest first (``_n_s_per_m`` before ``_m``).
 UNIT_SUFFIXES: Tuple[Tuple[str, str], ...] = (
-    ("_n_m_per_a", "N·m/A"), ("_n_s_per_m", "N·s/m"), ("_m_per_rad", "m/rad"),
+    ("_m_s2_per_a", "m/s² per A"), ("_n_m_per_a", "N·m/A"), ("_n_s_per_m", "N·s/m"), ("_m_per_rad", "m/rad"),
     ("_n_per_a", "N/A"), ("_rad_s", "rad/s"), ("_m_s2", "m/s²"), ("_m_s", "m/s"),
     ("_bytes", "bytes"), ("_deg", "deg"), ("_db", "dB"), ("_hz", "Hz"), ("_pct", "%"),
     ("_kg", "kg"), ("_n", "N"), ("_a", "A"), ("_s", "s"), ("_m", "m"),
