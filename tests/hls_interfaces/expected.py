@@ -36,6 +36,9 @@ bool saturated
 float64 feedforward_a
 float64 compute_time_s
 int64 design_revision
+bool soft_limited
+bool command_claim_fault
+uint32 reference_publishers
 """
 PLANT_STATE = """
 std_msgs/Header header
@@ -45,6 +48,14 @@ float64 applied_current_a
 float64 motor_force_n
 float64 friction_force_n
 bool stuck
+bool command_claim_fault
+bool soft_limited
+uint32 claim_refused_commands
+uint32 stale_commands
+uint32 future_commands
+uint32 foreign_commands
+uint32 rejected_commands
+uint32 soft_limit_cuts
 """
 DESIGN_RECORD = """
 uint32 schema_version

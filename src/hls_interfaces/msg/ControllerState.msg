@@ -13,3 +13,6 @@ bool saturated                  # true when command_a was limited
 float64 feedforward_a           # friction feed-forward part [A]
 float64 compute_time_s          # wall time from measurement receipt to command publication [s]
 int64 design_revision           # design_node revision of the gains in force; 0 parameters/file; -1 no gains
+bool soft_limited               # the controller's soft limits cut command_a (command_unsaturated_a is before the cut)
+bool command_claim_fault        # another publisher is on current_command: the controller holds 0 A
+uint32 reference_publishers     # publishers on reference and reference_trajectory (several may be by design)
