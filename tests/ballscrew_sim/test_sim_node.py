@@ -38,9 +38,12 @@ def spin_until(executor, predicate, timeout_s: float) -> bool:
 
 
 class Probe:
-    """Test-side node: records the simulator's topics, answers measurements with a law."""
+    """Test-side node: records the simulator's topics, answers measurements with a law.
 
-    def __init__(self, context, law=None, name="probe"):
+    It takes the controller's name (``/ballscrew/hls_controller``): the simulator applies
+    commands from the claimed controller only."""
+
+    def __init__(self, context, law=None, name="hls_controller", namespace="/ballscrew"):
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.node import Node
         from rosgraph_msgs.msg import Clock
@@ -49,7 +52,7 @@ class Probe:
 
         from hls_common.qos import DATA_QOS
 
-        self.node = Node(name, context=context)
+        self.node = Node(name, namespace=namespace, context=context)
         self.law = law
         self.measurements, self.truths, self.clocks, self.diagnostics = [], [], [], []
         self.command = CurrentCommand()

@@ -177,8 +177,88 @@ def test_lockstep_applies_one_stamped_command_per_measurement(params):
     # The same answer again (stamp 0): stale, the loop does not move.
     assert core.on_command(0.2, stamp_ns=0) == Outcome.NOTHING
     assert core.plant.step == 1 and core.stale_commands == 1
-    # An answer to a measurement not yet taken: stale too.
+    # An answer to a measurement not yet taken: refused as a future stamp.
     assert core.on_command(0.2, stamp_ns=5 * period_ns) == Outcome.NOTHING
-    assert core.stale_commands == 2 and core.status()[1]["stale_commands"] == "2"
+    assert core.future_commands == 1 and core.status()[1]["future_commands"] == "1"
+    # Between two of the simulator's stamps: foreign.
+    assert core.on_command(0.2, stamp_ns=period_ns // 2) == Outcome.NOTHING
+    assert core.foreign_commands == 1 and core.stale_commands == 1
     assert core.on_command(0.2, stamp_ns=period_ns) == Outcome.MEASURED
     assert core.plant.step == 2
+
+
+def test_realtime_applies_only_answers_to_its_recent_measurements(params):
+    """The lockstep stamp rule holds in real time too: a command must answer one of the last
+    command_window measurements, taken within command_timeout_s, newer than the last applied."""
+    clock = FakeClock()
+    core = SimulatorCore(params, SimSettings(mode="realtime", command_window=3,
+                                             command_timeout_s=0.05), clock=clock)
+    period_ns = int(round(params.control_period_s * 1e9))
+    core.begin()
+    for _ in range(5):                       # measurements 0..5 out, the newest is 5
+        clock.now += params.control_period_s
+        core.on_tick()
+    assert core.measurement_stamp_ns == 5 * period_ns
+    core.on_command(0.3, stamp_ns=4 * period_ns)     # one period late: applied
+    assert core.last_command_a == 0.3 and core.commands_received == 1
+    core.on_command(0.9, stamp_ns=4 * period_ns)     # the same measurement again: stale
+    core.on_command(0.9, stamp_ns=2 * period_ns)     # out of the window: stale
+    core.on_command(0.9, stamp_ns=9 * period_ns)     # not measured yet: future
+    core.on_command(0.9, stamp_ns=0)                 # `ros2 topic pub`'s zero stamp: stale
+    core.on_command(0.9, stamp_ns=1_700_000_000 * 10**9)  # wall-clock stamped: future
+    core.on_command(0.9, stamp_ns=5 * period_ns + 1)      # another time base: future
+    core.on_command(0.9, stamp_ns=5 * period_ns - 1)      # between two stamps: foreign
+    assert (core.stale_commands, core.future_commands, core.foreign_commands) == (3, 3, 1)
+    assert core.last_command_a == 0.3
+    clock.now += 0.06                                # measurement 5 is now too old
+    core.on_command(0.9, stamp_ns=5 * period_ns)
+    assert core.stale_commands == 4 and core.last_command_a == 0.3
+
+
+def test_a_claim_fault_applies_zero_current_in_both_modes(params):
+    core, _ = lockstep(params)
+    core.begin()
+    period_ns = int(round(params.control_period_s * 1e9))
+    assert core.on_command(2.0, stamp_ns=0, claimed=False) == Outcome.MEASURED  # the loop goes on
+    assert core.plant.applied_current_a == 0.0 and core.claim_refused_commands == 1
+    assert core.on_command(0.5, stamp_ns=period_ns) == Outcome.MEASURED
+    assert core.plant.applied_current_a == 0.5
+    clock = FakeClock()
+    rt = SimulatorCore(params, SimSettings(mode="realtime"), clock=clock)
+    rt.begin()
+    rt.on_command(0.5, stamp_ns=0)
+    rt.set_claim_fault(True)             # an intruder appears: the last command is dropped
+    clock.now += params.control_period_s
+    rt.on_tick()
+    assert rt.plant.applied_current_a == 0.0
+    rt.on_command(2.0, stamp_ns=rt.measurement_stamp_ns)   # a copied stamp: refused all the same
+    clock.now += params.control_period_s
+    rt.on_tick()
+    assert rt.plant.applied_current_a == 0.0 and rt.claim_refused_commands == 1
+    rt.set_claim_fault(False)
+    rt.on_command(0.4, stamp_ns=rt.measurement_stamp_ns)
+    clock.now += params.control_period_s
+    rt.on_tick()
+    assert rt.plant.applied_current_a == 0.4
+    report = SimulatorCore(params, SimSettings(on_intruder="report_only"))
+    report.begin()
+    report.on_command(0.7, stamp_ns=0, claimed=False)
+    assert report.plant.applied_current_a == 0.7 and report.claim_refused_commands == 1
+
+
+@pytest.mark.parametrize("period_s, substeps", [(1e-4, 10), (1e-3, 11)])
+def test_full_current_outward_stops_before_the_soft_limit(params, period_s, substeps):
+    """2 A outward every period, as a runaway controller or a rogue would command: the
+    simulator's own soft limits stop the table before the upper one; it never reaches the
+    end of the stroke."""
+    params = params.replace(control_period_s=period_s, substeps=substeps)
+    core, _ = lockstep(params, soft_limit_max_m=0.06)
+    peak, stamp = 0.0, 0
+    core.begin()
+    for _ in range(int(0.5 / period_s)):
+        core.on_command(2.0, stamp_ns=core.measurement_stamp_ns)
+        peak = max(peak, core.plant.position_m)
+    assert 0.059 < peak <= 0.06 and core.plant.limit_hits == 0
+    assert core.soft_limit_cuts > 0 and core.soft_limited
+    with pytest.raises(PlantParameterError, match="soft_limits.min_m"):
+        SimulatorCore(params, SimSettings(soft_limit_max_m=0.2))

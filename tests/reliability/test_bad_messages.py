@@ -152,7 +152,10 @@ def test_simulator_rejects_non_finite_commands_and_keeps_a_finite_current(rclpy_
     probe.executor.add_node(sim)
     from hls_interfaces.msg import CurrentCommand
 
-    pub = probe.node.create_publisher(CurrentCommand, "/ballscrew/current_command", DATA_QOS)
+    # The simulator applies the commands of the claimed controller only: publish as it.
+    controller = __import__("rclpy").create_node("hls_controller", namespace="/ballscrew",
+                                                 context=rclpy_context)
+    pub = controller.create_publisher(CurrentCommand, "/ballscrew/current_command", DATA_QOS)
     assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, 5)
     pub.publish(CurrentCommand(current_a=0.1))
     probe.spin_for(0.1)

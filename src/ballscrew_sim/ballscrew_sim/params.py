@@ -55,4 +55,5 @@ PARAMETER_RANGES = {
     "friction.lugre_stiffness_n_per_m": (0.0, math.inf),
     "friction.lugre_damping_n_s_per_m": (0.0, math.inf), "encoder.resolution_m": (0.0, math.inf),
     "encoder.noise_std_m": (0.0, math.inf), "encoder.noise_seed": (0, 2**63 - 1),
+    "command_window": (1, 1_000_000), "command_claim.check_period_s": (0.0, math.inf),
 }

@@ -15,8 +15,13 @@ Names are relative to the node's namespace (default ``/ballscrew``).
 * publishes ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) every
   ``diagnostics_period_s`` of wall time, and at once on finish, timeout or a rejected
   command;
-* subscribes ``current_command`` (hls_interfaces/CurrentCommand) [A]: in lockstep exactly
-  one command per measurement is applied, the one stamped with that measurement's stamp.
+* subscribes ``current_command`` (hls_interfaces/CurrentCommand) [A]: a command applies only
+  if it answers one of the last ``command_window`` measurements within ``command_timeout_s``
+  (so in lockstep exactly one command per measurement, the one stamped with that
+  measurement's stamp), and only from the claimed controller (``command_claim.controller``):
+  another publisher on the topic is a fault, reported by node name and GID on
+  ``/diagnostics`` (ERROR) and in ``true_state``, with 0 A until it is gone
+  (:mod:`hls_common.command_claim`). Every applied command passes the soft limits.
 
 Per step the order is /clock, joint_states, true_state: the clock first, so that sim-time
 nodes (a streaming reference node) have t_k before the measurement that triggers the
@@ -38,6 +43,7 @@ from typing import Any, Dict, List, Optional, Union
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from rosgraph_msgs.msg import Clock
 from hls_interfaces.msg import CurrentCommand, PlantState
@@ -49,6 +55,7 @@ from ballscrew_sim.params import NODE_NAME, PARAMETER_RANGES, default_params_pat
 from ballscrew_sim.plant import PlantParameters
 from ballscrew_sim.simulator import Outcome, SimSettings, SimulatorCore
 from hls_common import topics
+from hls_common.command_claim import CommandClaim, publishers_on
 from hls_common.errors import HlsError
 from hls_common.executors import EXECUTOR_ENV, take_pending
 from hls_common.managed_node import ManagedNode
@@ -60,7 +67,7 @@ from hls_common.topics import JOINT_NAME
 
 __all__ = ["SimNode", "main"]
 _READ_ONLY = ("mode", "control_period_s", "executor", "realtime_priority", "loop_qos",
-              "publish_clock", "autostart")
+              "publish_clock", "autostart", "command_claim.controller")
 _PENDING_CHECK_S = 0.02  # wall period of the look for commands a missed wake-up left queued
 
 
@@ -140,10 +147,20 @@ class SimNode(ManagedNode):
 
         self._diagnostics_timer = self.create_timer(settings.diagnostics_period_s,
                                                     self._publish_diagnostics)
+        # The claim on current_command: read from the graph now and then, and again whenever
+        # the reader's matched publishers change (hls_common.command_claim).
+        self._command_topic = self._command_sub.topic_name
+        self._claim = CommandClaim(topics.qualify(settings.claim_controller, self.get_namespace()))
+        self._claim_matched = -1
+        self._claim_reported = (False, ())
+        self._claim_since = 0.0
+        self._claim_timer = self.create_timer(settings.claim_check_period_s, self._check_claim,
+                                              clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self._deferred_measurement = False  # first measurement held back until matched
         self._last_immediate_diagnostics = 0.0
         self._rejected_reported = 0
         self._problems_reported = (0, 0, 0, 0)
+        self._refused_reported = (0, 0, 0, 0)
         self._rate_mark = (time.monotonic(), 0)
         if settings.mode == "lockstep":
             self._watchdog = self.create_timer(min(_PENDING_CHECK_S, settings.lockstep_timeout_s / 2),
@@ -171,6 +188,7 @@ class SimNode(ManagedNode):
             self.get_logger().error(f"configure: {exc}")
             return TransitionCallbackReturn.FAILURE
         self._core = SimulatorCore(plant_params, replace(settings, start_paused=True))
+        self._core.set_claim_fault(self._claim.status.faulted)
         self._deferred_measurement = False
         return TransitionCallbackReturn.SUCCESS
 
@@ -228,6 +246,11 @@ class SimNode(ManagedNode):
         except HlsError as err:
             return SetParametersResult(successful=False, reason=str(err))
         self._values = candidate
+        if "command_claim.check_period_s" in changed:
+            self._claim_timer.cancel()
+            self.destroy_timer(self._claim_timer)
+            self._claim_timer = self.create_timer(settings.claim_check_period_s, self._check_claim,
+                                                  clock=RosClock(clock_type=ClockType.STEADY_TIME))
         if "diagnostics_period_s" in changed:
             self._diagnostics_timer.cancel()
             self.destroy_timer(self._diagnostics_timer)
@@ -238,15 +261,52 @@ class SimNode(ManagedNode):
 
     # --- hot path --------------------------------------------------------------------
     def _on_command(self, message: CurrentCommand) -> None:
+        # A reader receives only from the writers it is matched to: one writer, the claim's,
+        # means every message is the controller's. A change of the count is a look at the
+        # graph before this message is applied.
+        matched = self._command_sub.get_publisher_count()
+        if matched != self._claim_matched:
+            self._check_claim(matched)
         stamp = message.header.stamp
         outcome = self._core.on_command(message.current_a,
-                                        stamp.sec * 1_000_000_000 + stamp.nanosec)
+                                        stamp.sec * 1_000_000_000 + stamp.nanosec,
+                                        claimed=self._claim.may_apply(matched))
         if outcome == Outcome.MEASURED:
             self._publish_measurement()
         elif outcome:
             self._apply(outcome)
         if self._core.rejected_commands != self._rejected_reported:
             self._report_now()
+
+    def _check_claim(self, matched: Optional[int] = None) -> None:
+        """Look at the publishers on current_command; report a fault that begins, changes or
+        ends (an ERROR line naming the intruders, and at once on /diagnostics)."""
+        if matched is None:
+            matched = self._command_sub.get_publisher_count()
+        status = self._claim.update(publishers_on(self, self._command_topic), matched)
+        self._claim_matched = matched
+        self._core.set_claim_fault(status.faulted)
+        reported = (status.faulted, status.intruders)
+        if reported == self._claim_reported:
+            return
+        was_faulted = self._claim_reported[0]
+        self._claim_reported = reported
+        holder = status.holder.describe() if status.holder else "nobody"
+        if status.faulted:
+            if not was_faulted:
+                self._claim_since = time.monotonic()
+            action = ("applying 0 A until it is gone" if self._core.settings.on_intruder == "zero_current"
+                      else "its commands are applied (command_claim.on_intruder: report_only)")
+            self.get_logger().error(
+                f"command claim: {status.describe_intruders()} on {self._command_topic}, which "
+                f"{self._claim.controller} holds (claim: {holder}); {action}")
+        else:
+            self.get_logger().warning(
+                f"command claim: the other publishers on {self._command_topic} are gone after "
+                f"{time.monotonic() - self._claim_since:.2f} s ({self._core.claim_refused_commands} "
+                f"commands refused so far); claim: {holder}")
+        self._last_immediate_diagnostics = 0.0  # a fault is reported at once, not throttled
+        self._report_now()
 
     def _on_tick(self) -> None:
         if self._deferred_measurement:
@@ -279,6 +339,14 @@ class SimNode(ManagedNode):
         truth.motor_force_n = plant.motor_force_n
         truth.friction_force_n = plant.friction_n
         truth.stuck = bool(plant.stuck)
+        truth.command_claim_fault = core.claim_fault
+        truth.soft_limited = core.soft_limited
+        truth.claim_refused_commands = core.claim_refused_commands
+        truth.stale_commands = core.stale_commands
+        truth.future_commands = core.future_commands
+        truth.foreign_commands = core.foreign_commands
+        truth.rejected_commands = core.rejected_commands
+        truth.soft_limit_cuts = core.soft_limit_cuts
         measurement.position[0] = core.position_m
         measurement.velocity[0] = core.velocity_m_s
         measurement.effort[0] = plant.motor_force_n
@@ -359,18 +427,35 @@ class SimNode(ManagedNode):
         level = DiagnosticStatus.OK
         message = word
         problems = (core.timeouts, core.late_commands, core.missed_deadlines, core.command_timeouts)
-        if core.rejected_commands != self._rejected_reported:
+        refused = (core.stale_commands, core.future_commands, core.foreign_commands,
+                   core.soft_limit_cuts)
+        claim = self._claim.status
+        values["command_claim"] = (claim.holder.describe() if claim.holder else
+                                   f"none ({self._claim.controller} not seen)")
+        values["command_claim_intruders"] = claim.describe_intruders() or "none"
+        values["command_claim_faults"] = str(self._claim.faults)
+        if claim.faulted:
+            level = DiagnosticStatus.ERROR
+            message = (f"another publisher on {self._command_topic}: {claim.describe_intruders()}; "
+                       + ("applying 0 A" if core.settings.on_intruder == "zero_current"
+                          else "commands applied (report_only)"))
+        elif core.rejected_commands != self._rejected_reported:
             level = DiagnosticStatus.ERROR
             if not core.finished:
                 message = "rejected non-finite current command"
-            self._rejected_reported = core.rejected_commands
-        elif problems != self._problems_reported or core.plant.at_limit != 0:
+        elif problems != self._problems_reported or core.plant.at_limit != 0 \
+                or refused != self._refused_reported:
             level = DiagnosticStatus.WARN
             if not core.finished:
                 message = ("at travel limit" if core.plant.at_limit != 0
                            else "command timeout: applying 0 A" if problems[3] != self._problems_reported[3]
                            else "lockstep timeout" if problems[0] != self._problems_reported[0]
+                           else "soft limit: command cut" if refused[3] != self._refused_reported[3]
+                           else "refused stamps (stale, future or foreign)"
+                           if refused[:3] != self._refused_reported[:3]
                            else "late or missing commands")
+        self._rejected_reported = core.rejected_commands
+        self._refused_reported = refused
         self._problems_reported = problems
         status = DiagnosticStatus(level=level, name=f"{self.get_fully_qualified_name()}: simulator",
                                   message=message, hardware_id=JOINT_NAME,

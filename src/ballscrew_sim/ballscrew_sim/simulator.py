@@ -14,6 +14,21 @@ Lockstep guarantees
 * A NaN/inf command is rejected (counted) but still completes the step, holding the
   previously applied current, so the loop cannot hang on bad input.
 * While paused, a command for the pending measurement is held and applied on resume.
+
+The stamp rule (both modes, :mod:`hls_common.command_stamps`)
+-------------------------------------------------------------
+A command applies only if its stamp is one of the last ``command_window`` measurements,
+taken within ``command_timeout_s`` (sim time in lockstep, wall time in real time), and newer
+than the last one applied; stale, future and foreign stamps are refused and counted. In
+lockstep only the pending measurement is unanswered, so exactly one command per measurement
+is applied, as before.
+
+The claim and the soft limits
+-----------------------------
+The node tells the core whether the command topic's claim is faulted
+(:mod:`hls_common.command_claim`): then every command is refused and 0 A applied (unless
+``command_claim.on_intruder`` is ``report_only``). Every applied command passes the drive's
+soft limits (:mod:`hls_common.soft_limits`), cut by the braking envelope near them.
 """
 from __future__ import annotations
 
@@ -24,9 +39,13 @@ from typing import Any, Dict, Mapping, Optional, Tuple
 
 from ballscrew_sim.errors import PlantParameterError
 from ballscrew_sim.plant import BallscrewPlant, PlantParameters
+from hls_common import command_stamps
+from hls_common.command_claim import ON_INTRUDER_CHOICES
+from hls_common.command_stamps import AnswerWindow
 from hls_common.realtime import LOOP_QOS_CHOICES, realtime_priority_problem
+from hls_common.soft_limits import SoftLimits
 
-__all__ = ["SimSettings", "SimulatorCore", "MODES", "EXECUTORS", "Outcome"]
+__all__ = ["SimSettings", "SimulatorCore", "MODES", "EXECUTORS", "Outcome", "drive_soft_limits"]
 
 MODES = ("lockstep", "realtime")
 EXECUTORS = ("events", "single_threaded")
@@ -85,6 +104,21 @@ class SimSettings:
     autostart : bool
         The node configures and activates itself at start (``ros2 run``); false: a manager
         (``hls run``, the launch file's supervisor) drives its lifecycle transitions.
+    command_window : int
+        A command applies only if it answers one of the last ``command_window``
+        measurements (:mod:`hls_common.command_stamps`), >= 1.
+    claim_controller : str
+        The node whose publisher may hold the claim on the command topic (relative names
+        resolve in the node's namespace).
+    on_intruder : {'zero_current', 'report_only'}
+        What a claim fault does: 0 A until the intruder is gone, or report only.
+    claim_check_period_s : float
+        Wall period of the look at the command topic's publishers [s], > 0 (looked at again
+        whenever the reader's matched publishers change).
+    soft_limits_enabled : bool
+    soft_limit_min_m, soft_limit_max_m : float
+        The drive's software position limits [m], inside the travel
+        (:func:`drive_soft_limits`).
     """
 
     mode: str = "lockstep"
@@ -99,6 +133,13 @@ class SimSettings:
     loop_qos: str = "auto"
     publish_clock: bool = True
     autostart: bool = True
+    command_window: int = 10
+    claim_controller: str = "hls_controller"
+    on_intruder: str = "zero_current"
+    claim_check_period_s: float = 0.1
+    soft_limits_enabled: bool = True
+    soft_limit_min_m: float = 0.001
+    soft_limit_max_m: float = 0.099
 
     def __post_init__(self) -> None:
         if self.loop_qos not in LOOP_QOS_CHOICES:
@@ -111,6 +152,25 @@ class SimSettings:
             raise PlantParameterError("mode", f"must be one of {MODES}, got {self.mode!r}")
         if self.executor not in EXECUTORS:
             raise PlantParameterError("executor", f"must be one of {EXECUTORS}, got {self.executor!r}")
+        window = self.command_window
+        if isinstance(window, bool) or not isinstance(window, int) or window < 1:
+            raise PlantParameterError("command_window", f"must be an integer >= 1, got {window!r}")
+        if not isinstance(self.claim_controller, str) or not self.claim_controller.strip("/ "):
+            raise PlantParameterError("command_claim.controller",
+                                      f"must name the controller node, got {self.claim_controller!r}")
+        if self.on_intruder not in ON_INTRUDER_CHOICES:
+            raise PlantParameterError("command_claim.on_intruder",
+                                      f"must be one of {ON_INTRUDER_CHOICES}, got {self.on_intruder!r}")
+        claim_period = _finite_number("command_claim.check_period_s", self.claim_check_period_s)
+        if claim_period <= 0.0:
+            raise PlantParameterError("command_claim.check_period_s", f"must be > 0, got {claim_period!r}")
+        object.__setattr__(self, "claim_check_period_s", claim_period)
+        for name, ros_name in (("soft_limit_min_m", "soft_limits.min_m"),
+                               ("soft_limit_max_m", "soft_limits.max_m")):
+            object.__setattr__(self, name, _finite_number(ros_name, getattr(self, name)))
+        if not isinstance(self.soft_limits_enabled, bool):
+            raise PlantParameterError("soft_limits.enabled",
+                                      f"must be a bool, got {self.soft_limits_enabled!r}")
         for name in ("start_paused", "lockstep_republish", "publish_clock", "autostart"):
             if not isinstance(getattr(self, name), bool):
                 raise PlantParameterError(name, f"must be a bool, got {getattr(self, name)!r}")
@@ -133,14 +193,44 @@ class SimSettings:
         """Build from the flattened parameters (missing names take the defaults)."""
         names = ("mode", "start_paused", "stop_time_s", "lockstep_timeout_s",
                  "lockstep_republish", "command_timeout_s", "diagnostics_period_s", "executor",
-                 "realtime_priority", "loop_qos", "publish_clock", "autostart")
-        return cls(**{name: flat[name] for name in names if name in flat})
+                 "realtime_priority", "loop_qos", "publish_clock", "autostart", "command_window")
+        values = {name: flat[name] for name in names if name in flat}
+        values.update({field: flat[ros_name] for field, ros_name in _NESTED_SETTINGS.items()
+                       if ros_name in flat})
+        return cls(**values)
 
     def stop_step(self, control_period_s: float) -> int:
         """Number of steps of the run (0: unlimited)."""
         if self.stop_time_s == 0.0:
             return 0
         return max(1, int(round(self.stop_time_s / control_period_s)))
+
+
+#: SimSettings field -> its dotted ROS name, for the settings in a group of sim_node.yaml.
+_NESTED_SETTINGS = {"claim_controller": "command_claim.controller",
+                    "on_intruder": "command_claim.on_intruder",
+                    "claim_check_period_s": "command_claim.check_period_s",
+                    "soft_limits_enabled": "soft_limits.enabled",
+                    "soft_limit_min_m": "soft_limits.min_m",
+                    "soft_limit_max_m": "soft_limits.max_m"}
+
+
+def drive_soft_limits(params: PlantParameters, settings: SimSettings) -> SoftLimits:
+    """The simulator's soft limits, checked against its travel; the envelope brakes at the
+    deceleration its current limit gives, ``Kt/(R M)`` per ampere.
+
+    Raises
+    ------
+    PlantParameterError
+        The limits are not inside ``[plant.travel_min_m, plant.travel_max_m]``.
+    """
+    return SoftLimits.from_params(
+        {"soft_limits.enabled": settings.soft_limits_enabled,
+         "soft_limits.min_m": settings.soft_limit_min_m,
+         "soft_limits.max_m": settings.soft_limit_max_m},
+        (params.travel_min_m, params.travel_max_m),
+        acceleration_per_ampere=params.force_per_ampere_n_per_a / params.mass_kg,
+        error=PlantParameterError)
 
 
 class SimulatorCore:
@@ -156,6 +246,7 @@ class SimulatorCore:
 
     def __init__(self, params: PlantParameters, settings: SimSettings,
                  clock=time.monotonic) -> None:
+        self.soft_limits = drive_soft_limits(params, settings)
         self.plant = BallscrewPlant(params)
         self.settings = settings
         self._clock = clock
@@ -175,14 +266,23 @@ class SimulatorCore:
         self.timeouts = 0
         self.late_commands = 0
         self.missed_deadlines = 0
-        self.commands_received = 0    # every command that arrived, on time or late
+        self.commands_received = 0    # commands that passed the stamp rule (0 A in their place at a claim fault)
         self.ignored_commands = 0
-        #: Lockstep: commands whose stamp is not the pending measurement's (a duplicate or a
-        #: late answer to an earlier one): not applied, so one measurement advances one step.
+        #: Commands answering a measurement answered already or too old (a duplicate, a late
+        #: answer): not applied, so in lockstep one measurement advances one step.
         self.stale_commands = 0
         self.command_timeouts = 0     # real time: times 0 A was applied for lack of commands
         self._last_command_wall = clock()
         self._command_timed_out = False
+        #: The stamp rule: the measurements a command may answer (:mod:`hls_common.command_stamps`).
+        self.window = AnswerWindow(settings.command_window, settings.command_timeout_s)
+        self.future_commands = 0      # stamped after the newest measurement
+        self.foreign_commands = 0     # stamped with none of this simulator's measurements
+        #: Set by the node: another publisher than the claimed controller is on the topic.
+        self.claim_fault = False
+        self.claim_refused_commands = 0   # commands that arrived while the claim was faulted
+        self.soft_limit_cuts = 0      # periods whose command the soft limits cut
+        self.soft_limited = False     # the last period's command was cut
 
     # --- measurement -----------------------------------------------------------------
     def _measure(self) -> int:
@@ -190,9 +290,22 @@ class SimulatorCore:
         self.measured_step = self.plant.step
         self.pending = True
         self._last_publish_wall = self._clock()
+        stamp = self.measurement_stamp_ns
+        # The stamp rule's clock: sim time in lockstep (the pending measurement is the newest
+        # and has no age), the wall clock in real time.
+        self.window.measured(stamp, self._last_publish_wall if self.settings.mode == "realtime"
+                             else stamp * 1e-9)
         return Outcome.MEASURED
 
+    def _rule_time(self) -> float:
+        """Now on the stamp rule's clock (see :meth:`_measure`)."""
+        if self.settings.mode == "realtime":
+            return self._clock()
+        newest = self.window.newest_stamp_ns
+        return 0.0 if newest is None else newest * 1e-9
+
     def _step(self, current_a: float) -> int:
+        current_a = self._soft_cut(current_a)
         self.plant.advance(current_a)
         self.pending = False
         if self._stop_step and self.plant.step >= self._stop_step:
@@ -200,10 +313,36 @@ class SimulatorCore:
             return Outcome.FINISHED
         return self._measure()
 
+    def _soft_cut(self, current_a: float) -> float:
+        """The command after the drive's soft limits, at the measured position and velocity
+        it is applied at (a NaN holds the applied current, which is cut like a command)."""
+        limits = self.soft_limits
+        if not limits.enabled:
+            self.soft_limited = False
+            return current_a
+        plant = self.plant
+        held = plant.applied_current_a if math.isnan(current_a) else current_a
+        cut = limits.cut(held, self.position_m, self.velocity_m_s,
+                         plant.params.current_limit_a, plant.params.control_period_s)
+        self.soft_limited = cut != held and not (math.isnan(cut) and math.isnan(held))
+        if self.soft_limited:
+            self.soft_limit_cuts += 1
+            return cut
+        return current_a
+
+    def set_claim_fault(self, faulted: bool) -> None:
+        """The node's verdict on the command topic's claim. A fault that begins drops the last
+        command, so that none from before it is applied after it."""
+        if faulted and not self.claim_fault:
+            self.last_command_a = 0.0
+        self.claim_fault = bool(faulted)
+
+    def _refuses_for_claim(self) -> bool:
+        return self.claim_fault and self.settings.on_intruder == "zero_current"
+
     def _accept(self, current_a: float) -> float:
         """The command value to apply: NaN/inf are rejected and hold the last current."""
         if math.isfinite(current_a):
-            self.last_command_a = current_a
             return current_a
         self.rejected_commands += 1
         return math.nan  # the kernel holds the previously applied current
@@ -220,27 +359,50 @@ class SimulatorCore:
         """Stamp of the latest measurement [ns]: ``round(step * Ts)`` in integer nanoseconds."""
         return int(round(self.plant.step * (self.plant.params.control_period_s * 1e9)))
 
-    def on_command(self, current_a: float, stamp_ns: Optional[int] = None) -> int:
+    def on_command(self, current_a: float, stamp_ns: Optional[int] = None,
+                   claimed: bool = True) -> int:
         """A command arrived on ``current_command`` [A], answering the measurement stamped
-        ``stamp_ns`` [ns] (None: unstamped, taken as an answer to the pending one).
+        ``stamp_ns`` [ns] (None: unstamped, not checked; for callers without stamps).
 
-        In lockstep a command whose stamp is not the pending measurement's is counted in
-        :attr:`stale_commands` and not applied: exactly one command per measurement.
+        A non-finite value is counted in :attr:`rejected_commands` whatever its stamp. The
+        stamp rule (:mod:`hls_common.command_stamps`) refuses stale, future and foreign
+        stamps (counted in :attr:`stale_commands`, :attr:`future_commands`,
+        :attr:`foreign_commands`). ``claimed`` false (the command topic has an intruder, or
+        the reader is matched to more than the claim's writer) refuses the command
+        (:attr:`claim_refused_commands`): 0 A is applied instead, unless
+        ``on_intruder`` is ``report_only``.
         """
-        if (stamp_ns is not None and self.settings.mode == "lockstep" and self.pending
-                and stamp_ns != self.measurement_stamp_ns):
-            self.stale_commands += 1
+        lockstep = self.settings.mode == "lockstep"
+        if lockstep and (self.finished or not self.pending):
+            self.ignored_commands += 1
             return Outcome.NOTHING
-        value = self._accept(current_a)
+        value = self._accept(current_a)  # a non-finite one is counted whatever its stamp
+        if stamp_ns is not None:
+            verdict = self.window.classify(stamp_ns, self._rule_time())
+            if verdict != command_stamps.APPLY:
+                if not math.isfinite(value):
+                    return Outcome.NOTHING
+                if verdict == command_stamps.STALE:
+                    self.stale_commands += 1
+                elif verdict == command_stamps.FUTURE:
+                    self.future_commands += 1
+                else:
+                    self.foreign_commands += 1
+                return Outcome.NOTHING
+        if not claimed or self.claim_fault:
+            self.claim_refused_commands += 1
+            if self.settings.on_intruder == "zero_current":
+                value = 0.0
         self.commands_received += 1
-        if self.settings.mode == "realtime":
+        if stamp_ns is not None:
+            self.window.answer(stamp_ns)
+        if math.isfinite(value):
+            self.last_command_a = value
+        if not lockstep:
             self._commands_in_window += 1
             if math.isfinite(value):
                 self._last_command_wall = self._clock()
                 self._command_timed_out = False
-            return Outcome.NOTHING
-        if self.finished or not self.pending:
-            self.ignored_commands += 1
             return Outcome.NOTHING
         if self.paused:
             self._held, self._held_valid = value, True
@@ -265,7 +427,7 @@ class SimulatorCore:
             # No controller: a held current would keep driving the table (safe state: 0 A).
             self._command_timed_out, self.last_command_a = True, 0.0
             self.command_timeouts += 1
-        return self._step(self.last_command_a)
+        return self._step(0.0 if self._refuses_for_claim() else self.last_command_a)
 
     def set_paused(self, paused: bool) -> int:
         """Pause (true) or resume (false); resuming may step or measure at once."""
@@ -292,6 +454,7 @@ class SimulatorCore:
         self.last_command_a = 0.0
         self._last_command_wall = self._clock()
         self._command_timed_out = False
+        self.window.clear()  # stamps start again from 0
         return self.begin()
 
     def restart_wait(self) -> None:
@@ -321,7 +484,12 @@ class SimulatorCore:
         """
         if settings.mode != self.settings.mode:
             raise PlantParameterError("mode", "cannot change while the simulation runs")
+        soft_limits = drive_soft_limits(params, settings)
         self.plant.set_params(params)
+        self.soft_limits = soft_limits
+        if (settings.command_window, settings.command_timeout_s) != (self.window.size,
+                                                                      self.window.max_age_s):
+            self.window = self.window.resized(settings.command_window, settings.command_timeout_s)
         self.settings = settings
         self._stop_step = settings.stop_step(params.control_period_s)
         if self.finished and (self._stop_step == 0 or self.plant.step < self._stop_step):
@@ -374,6 +542,12 @@ class SimulatorCore:
             "rejected_commands": str(self.rejected_commands),
             "ignored_commands": str(self.ignored_commands),
             "stale_commands": str(self.stale_commands),
+            "future_commands": str(self.future_commands),
+            "foreign_commands": str(self.foreign_commands),
+            "claim_refused_commands": str(self.claim_refused_commands),
+            "soft_limits": (f"[{self.soft_limits.lower_m:g}, {self.soft_limits.upper_m:g}] m"
+                            if self.soft_limits.enabled else "off"),
+            "soft_limit_cuts": str(self.soft_limit_cuts),
             "paused": str(self.paused).lower(),
             "finished": str(self.finished).lower(),
         }

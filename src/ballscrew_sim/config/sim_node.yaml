@@ -15,7 +15,20 @@
     lockstep_republish: true    # re-publish the pending measurement at a timeout (late controller);
                                 # safe: a command carries the stamp it answers, so a second answer
                                 # to the same measurement is not applied (stale_commands)
-    command_timeout_s: 0.05     # real time: no valid command for this long -> apply 0 A (0: hold)
+    command_timeout_s: 0.05     # real time: no valid command for this long -> apply 0 A (0: hold);
+                                # also the oldest measurement a command may answer
+    command_window: 10          # a command applies only if it answers one of the last N measurements
+                                # (stamp rule, both modes); stale, future and foreign stamps are refused
+    command_claim:              # only the configured controller moves the axis (docs/safety.md)
+      controller: hls_controller  # the node whose publisher holds the claim on current_command
+                                  # (relative: resolved in this node's namespace)
+      on_intruder: zero_current   # another publisher on current_command: zero_current (0 A until it
+                                  # is gone) | report_only (apply the commands, report the fault)
+      check_period_s: 0.1         # wall period of the look at the publishers (and at every change)
+    soft_limits:                # software position limits inside the stroke, as a drive's 0x607D
+      enabled: true
+      min_m: 0.001              # near a limit an outward command is cut to what stops the table before
+      max_m: 0.099              # it at the current limit's deceleration
     diagnostics_period_s: 1.0   # wall period of /diagnostics
     publish_clock: true         # lockstep: publish /clock (sim time); a graph of several axes has
                                 # one clock owner, the first axis (hls run --axes sets it)
