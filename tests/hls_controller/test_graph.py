@@ -138,9 +138,12 @@ def test_lockstep_graph_equals_offline_loop_and_follows_new_designs(node_process
             return loop.get("design_revision") == str(old_revision + 1)
         assert _spin_until(executor, revision_in_controller, 10.0), diagnostics
 
-        # The PID source follows the same design node (composed in this process).
-        pid = ControllerNode(context=rclpy_context, node_name="pid_controller", parameter_overrides=[
-            Parameter("gains_source", value="pid"), Parameter("watchdog_timeout_s", value=0.0)])
+        # The PID source follows the same design node (composed in this process). In a
+        # namespace of its own: a second controller on /ballscrew/current_command withdraws.
+        pid = ControllerNode(context=rclpy_context, node_name="pid_controller",
+                             namespace="/pid_check", parameter_overrides=[
+            Parameter("gains_source", value="pid"), Parameter("watchdog_timeout_s", value=0.0),
+            Parameter("design_node_name", value="/ballscrew/design_node")])
         executor.add_node(pid)
         assert _spin_until(executor, lambda: pid.runtime.gains is not None, 10.0)
         assert pid.runtime.gains.source == "pid"

@@ -38,8 +38,27 @@
     # Use the trajectory's velocity in the velocity error (else it is -y_vel; a Float64
     # reference has no velocity).
     use_reference_velocity: true
-    travel_min_m: 0.0               # references and trajectory points outside [min, max] are rejected
-    travel_max_m: 0.1               # (with travel_min_m) the stroke references must stay in
+    travel_min_m: 0.0               # the stroke [min, max]: the soft limits must lie inside it
+    travel_max_m: 0.1               # (with travel_min_m) the stroke's upper end
+    # Software position limits inside the stroke (and inside the drive's own, docs/safety.md):
+    # references and trajectory points beyond them are refused (with soft_limits.enabled false,
+    # those beyond the stroke), and near them a command that pushes outward is cut to what stops
+    # the table before the limit at the current limit's deceleration.
+    soft_limits:
+      enabled: true
+      min_m: 0.002                  # lower soft limit
+      max_m: 0.098                  # upper soft limit
+      # Kt/(R M) of the axis: the table's acceleration per ampere; times current_limit_a it is
+      # the braking deceleration (the paper's table: 0.34/(6.37e-4 x 0.49)).
+      acceleration_per_ampere_m_s2_per_a: 1089.3
+    # Another publisher on current_command (docs/safety.md): seen within refuse_within_s of this
+    # controller's start (its configure, or its first matched drive), this controller came second
+    # and withdraws (no publisher, back to unconfigured, an ERROR naming the other); seen later,
+    # the other is an intruder: the drive applies 0 A, so this controller holds 0 A, reports it
+    # and resumes bumplessly when it is gone.
+    command_claim:
+      refuse_within_s: 3.0
+      check_period_s: 0.1           # wall period of the look at current_command's and the references' publishers
     # Real time only (disabled with use_sim_time): 0 A and an error after this long
     # without a measurement (wall clock); 0 disables.
     watchdog_timeout_s: 0.05

@@ -18,6 +18,7 @@ from typing import Any, Mapping, Optional, Union
 from hls_common.ament import package_config
 from hls_common.params_file import RosParams, load_node_params
 from hls_common.realtime import LOOP_QOS_CHOICES, realtime_priority_problem
+from hls_common.soft_limits import SoftLimits
 
 from .discrete_controller import ControllerOptions
 from .errors import ControllerConfigError, ControllerError, ReferenceProfileError
@@ -184,6 +185,17 @@ class ControllerNodeConfig:
     loop_qos: str = "auto"
     control_period_s: float = 1.0e-4
     drive: DriveLoopConfig = DriveLoopConfig()
+    soft_limits: SoftLimits = SoftLimits(False, 0.0, 0.1, 1.0)
+    claim_refuse_within_s: float = 3.0
+    claim_check_period_s: float = 0.1
+
+    @property
+    def reference_range(self) -> tuple:
+        """The references the controller takes [m]: within the soft limits, or the stroke
+        when they are off."""
+        if self.soft_limits.enabled:
+            return self.soft_limits.lower_m, self.soft_limits.upper_m
+        return self.travel_min_m, self.travel_max_m
 
     @classmethod
     def from_record(cls, recorded: Mapping[str, Any]) -> "ControllerNodeConfig":
@@ -237,6 +249,8 @@ class ControllerNodeConfig:
         if travel_min >= travel_max:
             raise ControllerConfigError(f"travel_min_m ({travel_min:g}) must be < travel_max_m "
                                         f"({travel_max:g})")
+        soft_limits = SoftLimits.from_params(flat, (travel_min, travel_max),
+                                             error=ControllerConfigError)
         return cls(
             gains_source=source,
             design_node_name=design_node,
@@ -259,6 +273,10 @@ class ControllerNodeConfig:
             loop_qos=as_choice("loop_qos", _get(flat, "loop_qos"), LOOP_QOS_CHOICES),
             control_period_s=positive_float("control_period_s", _get(flat, "control_period_s")),
             drive=DriveLoopConfig.from_params(flat),
+            soft_limits=soft_limits,
+            claim_refuse_within_s=_float(flat, "command_claim.refuse_within_s", minimum=0.0),
+            claim_check_period_s=positive_float("command_claim.check_period_s",
+                                                _get(flat, "command_claim.check_period_s")),
         )
 
 
@@ -332,7 +350,8 @@ CONTROLLER_RANGES = {
     "pid.phase_margin_deg": (0.0, 180.0), "pid.integral_ratio": (0.0, math.inf),
     "pid.filter_ratio": (0.0, math.inf), "drive.publish_period_s": (0.0, 10.0),
     "drive.wake_ahead_s": (0.0, 1.0), "drive.gil_switch_interval_s": (0.0, 0.1),
-    "drive.buffer_s": (0.0, 60.0),
+    "drive.buffer_s": (0.0, 60.0), "soft_limits.acceleration_per_ampere_m_s2_per_a": (0.0, math.inf),
+    "command_claim.refuse_within_s": (0.0, math.inf), "command_claim.check_period_s": (0.0, math.inf),
 }
 #: Ranges of the reference node's parameters.
 REFERENCE_RANGES = {

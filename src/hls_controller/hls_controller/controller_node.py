@@ -21,6 +21,11 @@ Thin shell around :class:`hls_controller.runtime.ControllerRuntime`:
   update; without gains it commands 0 A and says why;
 * services ``~/reset`` (std_srvs/Trigger) and ``~/hold`` (std_srvs/SetBool);
 * a wall-clock watchdog (real time only) that commands 0 A when measurements stop;
+* software position limits (``soft_limits.*``): references beyond them refused, and near
+  them an outward command cut by the braking envelope (:mod:`hls_common.soft_limits`);
+* a watch on ``current_command`` (:mod:`hls_controller.command_guard`): a second controller
+  that finds the first withdraws, and a later intruder makes this one hold 0 A; the
+  publishers of the references are counted;
 * with ``drive.plugin`` set, no measurement topic: the node runs the loop itself with that
   drive in a thread of its own (:mod:`hls_controller.drive_loop`, as ros2_control's
   controller manager runs its hardware) and publishes every period on ``loop_samples``
@@ -53,6 +58,7 @@ from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from hls_common import topics
+from hls_common.command_claim import publishers_on
 from hls_common.errors import HlsError
 from hls_common.executors import take_pending
 from hls_common.managed_node import ManagedNode
@@ -68,6 +74,7 @@ from . import drive_state
 from . import controller_state as cs
 from . import hybrid_integrator
 from .anti_windup import observer_gain
+from .command_guard import INTRUDER, WITHDRAW, CommandGuard, own_gids, reference_publishers
 from .controller_config import (CONTROLLER_NODE_NAME, CONTROLLER_RANGES, ControllerNodeConfig,
                                 default_params, default_params_path, drive_clock_problem)
 from .drive import load_drive
@@ -85,7 +92,7 @@ __all__ = ["ControllerNode", "main"]
 _FIXED_AFTER_START = ("realtime_priority", "loop_qos", "executor", "control_period_s",
                       "autostart", "drive.plugin", "drive.params_file", "drive.compiled",
                       "drive.publish_period_s", "drive.buffer_s", "drive.wake_ahead_s",
-                      "drive.gil_switch_interval_s")
+                      "drive.gil_switch_interval_s", "command_claim.check_period_s")
 #: The standalone gains (gains_source: parameters) have no defaults: their types and words.
 _GAIN_PARAMETER_TYPES = {**{f"controller.{m}": Parameter.Type.DOUBLE_ARRAY for m in "abcd"},
                          **{f"controller.n_{k}": Parameter.Type.INTEGER
@@ -146,7 +153,7 @@ class ControllerNode(ManagedNode):
             self.destroy_node()  # leave nothing half-built in the caller's context
             raise
         cfg = self._config
-        self._runtime = ControllerRuntime(cfg.options, cfg.travel_min_m, cfg.travel_max_m,
+        self._runtime = ControllerRuntime(cfg.options, *cfg.reference_range,
                                           cfg.use_reference_velocity, cfg.bumpless,
                                           control_period_s=cfg.control_period_s)
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
@@ -154,7 +161,12 @@ class ControllerNode(ManagedNode):
         self._command = CurrentCommand()
         self._state_msg = ControllerState()
         loop_qos = loop_publisher_qos(lockstep=self._sim_time)
-        self._command_pub = self.create_publisher(CurrentCommand, topics.CURRENT_COMMAND, loop_qos)
+        self._command_qos = loop_qos
+        self._command_topic = self.resolve_topic_name(topics.CURRENT_COMMAND)
+        self._guard = CommandGuard(cfg.claim_refuse_within_s)
+        self._command_pub = None
+        if not cfg.drive.enabled:  # with a drive in this process there is no command topic
+            self._create_command_publisher()
         self._state_pub = self.create_publisher(ControllerState, topics.CONTROLLER_STATE, loop_qos)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self._record_pub = self.create_publisher(ControllerRecord, topics.CONTROLLER_RECORD,
@@ -210,6 +222,13 @@ class ControllerNode(ManagedNode):
         # measurements queued behind the gains fetch) ended no command.
         self._watchdog_armed_wall: Optional[float] = None
         self._window = _Window()
+        # The claim on current_command and the references' publishers (command_guard).
+        self._claim_fault = False       # an intruder on current_command: 0 A held
+        self._claim_since = 0.0
+        self._withdrawn = ""            # why this controller withdrew its command publisher
+        self._reference_publishers: tuple = (0, [])
+        self._soft_limit_cuts = 0
+        self._last_measurement_stamp = None
 
         # Lifecycle, as a ros2_control controller: unconfigured, it answers nothing;
         # configured, it acquires gains and answers every measurement with 0 A; active
@@ -222,6 +241,8 @@ class ControllerNode(ManagedNode):
                                                     self._publish_diagnostics, clock=self._wall)
         if self._measurement_sub is not None:
             self._watchdog_timer = self.create_timer(0.01, self._check_watchdog, clock=self._wall)
+        self._claim_timer = self.create_timer(cfg.claim_check_period_s, self._check_command_topic,
+                                              clock=self._wall)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._post_set_parameters)
         self.get_logger().info(
@@ -250,6 +271,14 @@ class ControllerNode(ManagedNode):
             except HlsError as exc:  # a DriveError or a controller parameter
                 self.get_logger().error(f"configure: {exc}")
                 return TransitionCallbackReturn.FAILURE
+        if not self._config.drive.enabled:
+            if self._command_pub is None:
+                self._create_command_publisher()
+            else:
+                self._guard.restart(time.monotonic())
+            if self._check_command_topic() == WITHDRAW:
+                return TransitionCallbackReturn.FAILURE
+            self._withdrawn = ""
         self._configured = True
         self._configuring = True  # gains found at once are activated after the transition
         try:
@@ -291,7 +320,7 @@ class ControllerNode(ManagedNode):
             self._drive_loop.close()  # the drive's bus and threads
             self._drive_loop = None  # a new configure builds the drive afresh
         cfg = self._config
-        self._runtime = ControllerRuntime(cfg.options, cfg.travel_min_m, cfg.travel_max_m,
+        self._runtime = ControllerRuntime(cfg.options, *cfg.reference_range,
                                           cfg.use_reference_velocity, cfg.bumpless,
                                           control_period_s=cfg.control_period_s)
         self._gains = GainsAcquisition(cfg, namespace=self.get_namespace())
@@ -434,14 +463,75 @@ class ControllerNode(ManagedNode):
         state.saturated = False
         gains = self._runtime.gains
         state.design_revision = -1 if gains is None else int(gains.revision)
+        state.soft_limited = False
+        state.command_claim_fault = self._claim_fault
+        state.reference_publishers = self._reference_publishers[0]
         state.compute_time_s = time.perf_counter() - start
         self._state_pub.publish(state)
 
     def _publish_hold_command(self, stamp) -> None:
+        if self._command_pub is None:  # withdrawn: another controller holds current_command
+            return
         out = self._command
         out.header.stamp = stamp
         out.current_a = 0.0
         self._command_pub.publish(out)
+
+    # -- the claim on current_command (hls_controller.command_guard) ---------------------
+    def _create_command_publisher(self) -> None:
+        """The command publisher, and its GID for the guard (the graph lists it at once)."""
+        before = publishers_on(self, self._command_topic)
+        self._command_pub = self.create_publisher(CurrentCommand, topics.CURRENT_COMMAND,
+                                                  self._command_qos)
+        after = publishers_on(self, self._command_topic)
+        self._guard.claimed(own_gids(before, after, self.get_fully_qualified_name()),
+                            time.monotonic())
+
+    def _check_command_topic(self) -> Optional[str]:
+        """Count the references' publishers; look at current_command's: withdraw when this
+        controller came second, hold 0 A while an intruder publishes. Returns the action."""
+        references = (publishers_on(self, self.resolve_topic_name(topics.REFERENCE))
+                      + publishers_on(self, self.resolve_topic_name(topics.REFERENCE_TRAJECTORY)))
+        self._reference_publishers = reference_publishers(references)
+        if self._command_pub is None:
+            return None
+        now = time.monotonic()
+        if self._command_pub.get_subscription_count() == 0:
+            # No drive matched yet: this controller has not yet seen the graph it joins, and
+            # whether it came second is decided from the first match on.
+            self._guard.restart(now)
+        verdict = self._guard.look(publishers_on(self, self._command_topic), now)
+        if verdict.action == WITHDRAW:
+            self._withdrawn = (f"{verdict.describe()} published on {self._command_topic} before "
+                               "this controller did")
+            self.get_logger().error(
+                f"command claim: {self._withdrawn}: this controller came second and withdraws "
+                "(no command publisher, unconfigured); stop the other controller, then configure "
+                "this one again")
+            self.destroy_publisher(self._command_pub)
+            self._command_pub = None
+            self._guard.released()
+            self._claim_fault = False
+            if self._active:
+                self.trigger_deactivate()
+            if self._configured:
+                self.trigger_cleanup()
+            self._publish_diagnostics()
+        elif verdict.action == INTRUDER and not self._claim_fault:
+            self._claim_fault, self._claim_since = True, time.monotonic()
+            self.get_logger().error(
+                f"command claim: {verdict.describe()} publishes on {self._command_topic} too; "
+                "holding 0 A (the drive applies 0 A) until it is gone")
+            self._publish_diagnostics()
+        elif verdict.action != INTRUDER and self._claim_fault:
+            self._claim_fault = False
+            with self._runtime_lock:
+                self._runtime.initialise_command(0.0)  # bumpless from the 0 A it held
+            self.get_logger().warning(
+                f"command claim: the other publishers on {self._command_topic} are gone after "
+                f"{time.monotonic() - self._claim_since:.2f} s; resuming bumplessly from 0 A")
+            self._publish_diagnostics()
+        return verdict.action
     # -- parameters ---------------------------------------------------------------------
     def _values(self) -> Dict[str, Any]:
         return {name: self.get_parameter(name).value for name in self._names}
@@ -489,9 +579,10 @@ class ControllerNode(ManagedNode):
             self.get_logger().error(f"parameter change not applied: {exc}")
             return
         self._config = config
+        self._guard.refuse_within_s = config.claim_refuse_within_s
         self._publish_record()
         with self._runtime_lock:
-            self._runtime.set_travel(config.travel_min_m, config.travel_max_m)
+            self._runtime.set_travel(*config.reference_range)
             self._runtime.use_reference_velocity = config.use_reference_velocity
             self._runtime.bumpless = config.bumpless
         if "use_sim_time" in names:
@@ -605,6 +696,13 @@ class ControllerNode(ManagedNode):
                 self._hold_answer(msg)  # inactive: 0 A, holding
             return
         start = time.perf_counter()
+        self._last_measurement_stamp = msg.header.stamp
+        if self._claim_fault:
+            # Another publisher on current_command: the drive applies 0 A, and so does this
+            # controller, without updating (no wind-up); it resumes bumplessly afterwards.
+            self._last_measurement_wall = start
+            self._hold_answer(msg)
+            return
         if self._watchdog_tripped:
             self._watchdog_tripped = False
             self._runtime.initialise_command(0.0)
@@ -623,6 +721,17 @@ class ControllerNode(ManagedNode):
         stamp = msg.header.stamp
         runtime = self._runtime
         command = runtime.step(stamp_to_s(stamp.sec, stamp.nanosec), position, velocity)
+        limits = self._config.soft_limits
+        soft_limited = False
+        if limits.enabled and math.isfinite(position) and math.isfinite(velocity):
+            # Near a soft limit an outward command is cut to what still stops the table
+            # before it (the runtime's own state is left as the update made it).
+            cut = limits.cut(command, position, velocity, self._config.options.current_limit_a,
+                             self._config.control_period_s)
+            if cut != command:
+                soft_limited, command = True, cut
+                runtime.row[cs.COMMAND_A] = cut
+                self._soft_limit_cuts += 1
         # The command carries the stamp of the measurement it answers: the lockstep simulator
         # applies exactly one command per measurement, matched by stamp.
         out = self._command
@@ -646,6 +755,9 @@ class ControllerNode(ManagedNode):
         state.feedforward_a = row[cs.FEEDFORWARD_A]
         state.compute_time_s = elapsed
         state.design_revision = int(row[cs.DESIGN_REVISION])
+        state.soft_limited = soft_limited
+        state.command_claim_fault = False
+        state.reference_publishers = self._reference_publishers[0]
         self._state_pub.publish(state)
         self._window.add(elapsed, row[cs.STAMP_S])
 
@@ -736,11 +848,11 @@ class ControllerNode(ManagedNode):
             if take_pending(self._measurement_sub, self._on_measurement):
                 return
             self._watchdog_tripped = True
-            # No measurement to answer: stamped now, which no lockstep simulator waits for
-            # (the watchdog runs in real time only).
-            self._command.header.stamp = self.get_clock().now().to_msg()
-            self._command.current_a = 0.0
-            self._command_pub.publish(self._command)
+            # No new measurement to answer: stamped with the last one, which a drive that
+            # follows the stamp rule refuses as answered already (its own command timeout
+            # gives 0 A); a drive that applies whatever arrives gets 0 A from it.
+            self._publish_hold_command(self._last_measurement_stamp
+                                       or self.get_clock().now().to_msg())
             self.get_logger().error(
                 f"watchdog: no measurement for {silence:.3f} s (> watchdog_timeout_s "
                 f"{self._config.watchdog_timeout_s:g} s): commanding 0 A")
@@ -758,6 +870,18 @@ class ControllerNode(ManagedNode):
         if self._watchdog_tripped:
             level = DiagnosticStatus.ERROR
             problems.append(f"watchdog: no measurement for > {self._config.watchdog_timeout_s:g} s, 0 A")
+        if self._withdrawn:
+            level = DiagnosticStatus.ERROR
+            problems.append(f"withdrawn: {self._withdrawn}")
+        if self._claim_fault:
+            level = DiagnosticStatus.ERROR
+            problems.append(f"another publisher on {self._command_topic}: "
+                            f"{self._guard.verdict.describe()}; holding 0 A")
+        cuts = self._soft_limit_cuts - window.soft_cuts_reported
+        if cuts:
+            level = max(level, DiagnosticStatus.WARN)
+            problems.append(f"soft limits cut {cuts} commands")
+        window.soft_cuts_reported = self._soft_limit_cuts
         if counters.measurement_faults > window.faults_reported:
             # With a drive in this process a missing measurement is the drive's (a late TPDO),
             # which it counts and latches as a fault past its own limit: a warning here.
@@ -844,6 +968,16 @@ class ControllerNode(ManagedNode):
             "trajectory_points": (runtime.trajectory.n_points if runtime.trajectory is not None
                                   else 0),
             "watchdog": "tripped" if self._watchdog_tripped else self._watchdog_state(),
+            "soft_limits": (f"[{self._config.soft_limits.lower_m:g}, "
+                            f"{self._config.soft_limits.upper_m:g}] m"
+                            if self._config.soft_limits.enabled else "off"),
+            "soft_limit_cuts": self._soft_limit_cuts,
+            "command_claim": ("withdrawn" if self._withdrawn else "none (drive in this process)"
+                              if self._config.drive.enabled else "intruder" if self._claim_fault
+                              else "held" if self._command_pub is not None else "none"),
+            "command_claim_faults": self._guard.faults,
+            "reference_publishers": self._reference_publishers[0],
+            "reference_publisher_nodes": ", ".join(self._reference_publishers[1]) or "none",
         }
         if runtime.controller is not None:
             hybrid = runtime.controller.hybrid_vector
@@ -892,6 +1026,7 @@ class _Window:
         self.faults_reported = 0
         self.missed_reported = 0   # drive loop
         self.lost_reported = 0     # drive loop
+        self.soft_cuts_reported = 0
         self.last_rejection = ""
 
     def add(self, compute_s: float, stamp_s: float) -> None:
