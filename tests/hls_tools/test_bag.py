@@ -258,3 +258,81 @@ def test_analysis_modules_do_not_import_rclpy(tmp_path):
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     assert (tmp_path / "out" / "report.md").exists()
+
+
+class _SmallDisk:
+    """The writer module's ``os`` on a file system of ``capacity`` bytes: its files' sizes
+    (what is in ``root``) count, a write beyond the capacity writes what fits and then fails
+    with ENOSPC, as on a small tmpfs."""
+
+    def __init__(self, root: Path, capacity: int) -> None:
+        import os
+
+        self._os, self.root, self.capacity = os, root, capacity
+
+    def __getattr__(self, name):
+        return getattr(self._os, name)
+
+    def _used(self) -> int:
+        return sum(p.stat().st_size for p in self.root.rglob("*") if p.is_file())
+
+    def _room(self) -> int:
+        return max(self.capacity - self._used(), 0)
+
+    def write(self, fd, data):
+        import errno
+
+        room = self._room()
+        if room == 0:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return self._os.write(fd, bytes(memoryview(data).cast("B")[:room]))
+
+    def posix_fallocate(self, fd, offset, length):
+        import errno
+
+        if length > self._room():
+            raise OSError(errno.ENOSPC, "No space left on device")
+        self._os.posix_fallocate(fd, offset, length)
+
+    def statvfs(self, path):
+        class Stat:
+            f_bavail, f_frsize = self._room(), 1
+        return Stat()
+
+
+def test_a_full_disk_ends_the_bag_cleanly_with_every_message_written(tmp_path, monkeypatch):
+    from hls_tools.bag import BagDiskFull, reserve_bytes
+    from hls_tools.bag import writer as writer_module
+
+    chunk = 16 * 1024
+    disk = _SmallDisk(tmp_path, capacity=reserve_bytes(chunk) + 200 * 1024)
+    monkeypatch.setattr(writer_module, "os", disk)
+    bag = tmp_path / "bag"
+    writer = BagWriter(bag, chunk_size_bytes=chunk).open()
+    topic = writer.add_topic("/a", "std_msgs/msg/Float64")
+    written = 0
+    with pytest.raises(BagDiskFull, match="disk full") as raised:
+        for k in range(10 ** 6):
+            writer.write(topic, k, _float64(k))
+            written += 1
+    assert raised.value.free_bytes < chunk and written > 2000
+    with pytest.raises(BagDiskFull):
+        writer.write(topic, 0, _float64(0.0))     # nothing more after the fault
+    writer.set_custom_data("hls.note", "disk full")
+    writer.close()                                # the reserve makes room for the close
+    assert not (bag / writer_module.RESERVE_NAME).exists()
+    values = _values(bag, "/a")
+    # Every message written before the failing one, the failing one included (it was in the
+    # pending chunk when its close failed), and nothing else.
+    assert [v for _t, v in values] == [float(k) for k in range(len(values))]
+    assert written <= len(values) <= written + 1
+    assert bag_module.read_bag_metadata(bag).message_counts["/a"] == len(values)
+
+
+def test_no_room_for_the_reserve_is_refused_before_anything_is_recorded(tmp_path, monkeypatch):
+    from hls_tools.bag import writer as writer_module
+
+    monkeypatch.setattr(writer_module, "os", _SmallDisk(tmp_path, capacity=100 * 1024))
+    with pytest.raises(BagError, match="reserves for its close"):
+        BagWriter(tmp_path / "bag").open()
+    assert not (tmp_path / "bag").exists()
