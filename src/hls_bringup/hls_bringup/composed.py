@@ -307,6 +307,8 @@ class ComposedGraph:
             elif stop.received:
                 watch["problem"] = (f"interrupted by signal {stop.name} "
                                     f"at step {step}")
+            elif self._recorder_stops_run():
+                watch["problem"] = f"stopped: {self._recorder_stops_run()}"
             elif step != watch["step"]:
                 watch["step"], watch["change"] = step, now
             elif now - watch["change"] > stall_timeout_s:
@@ -331,6 +333,14 @@ class ComposedGraph:
         if watch["problem"]:
             raise ComposedError(watch["problem"])
         return self.progress()
+
+    def _recorder_stops_run(self) -> Optional[str]:
+        """The recorder's reason to stop the run (a full disk, ``on_disk_full: stop_run``)."""
+        recorder = self.recorder
+        if (recorder is not None and recorder.recording_stopped is not None
+                and recorder.config.on_disk_full == "stop_run"):
+            return f"{recorder.get_fully_qualified_name()}: {recorder.recording_stopped}"
+        return None
 
     def finish(self, drain: bool = True) -> Optional[Path]:
         """Stop every node but the recorder, let the recorder drain, close the bag.
@@ -378,7 +388,8 @@ def run_composed(case: str, scenario: str, out_dir: Path, params_files: Sequence
                  show_progress: bool = True, executor: str = "events",
                  synchronous_publication: bool = True,
                  share_sim_clock: bool = True,
-                 duration_s: Optional[float] = None) -> Dict[str, object]:
+                 duration_s: Optional[float] = None,
+                 min_free_bytes: Optional[int] = None) -> Dict[str, object]:
     """``hls run`` with every node in this process; returns the run summary.
 
     Same arguments, output layout (``OUT/bag``, ``OUT/params``, ``OUT/run.json``) and
@@ -397,7 +408,8 @@ def run_composed(case: str, scenario: str, out_dir: Path, params_files: Sequence
     import sys
 
     out_dir = Path(out_dir)
-    graph, summary = begin_run(case, scenario, out_dir, params_files, duration_s, ComposedError)
+    graph, summary = begin_run(case, scenario, out_dir, params_files, duration_s, ComposedError,
+                               min_free_bytes=min_free_bytes)
     summary.update(composed=True, executor=executor)
     t_start = time.monotonic()
 
@@ -415,14 +427,27 @@ def run_composed(case: str, scenario: str, out_dir: Path, params_files: Sequence
                   f"-> {out_dir}", file=sys.stderr)
         composed.wait_ready(timeout_s=ready_timeout_s)
         t_go = time.monotonic()
-        progress = composed.run(stall_timeout_s=stall_timeout_s,
-                                on_progress=show if show_progress else None)
+        try:
+            progress = composed.run(stall_timeout_s=stall_timeout_s,
+                                    on_progress=show if show_progress else None)
+        except ComposedError as exc:
+            if str(exc).startswith("stopped: "):
+                summary["stopped"] = str(exc)[len("stopped: "):]
+                summary.update(steps=composed.progress().steps,
+                               sim_time_s=round(composed.progress().sim_time_s, 9))
+            raise
         t_done = time.monotonic()
         record_timing(summary, progress.steps, progress.sim_time_s, t_start, t_go, t_done,
                       progress.errors)
         composed.finish()
     finally:
+        recorder = composed.recorder
+        if recorder is not None and recorder.recording_stopped is not None:
+            summary["recording_stopped"] = recorder.recording_stopped
         composed.close()
         summary["exit_codes"] = {}
         write_run_json(out_dir, summary)
+    if summary.get("recording_stopped") and not summary.get("stopped"):
+        raise ComposedError(f"the run completed, but the recording stopped: "
+                            f"{summary['recording_stopped']} (run.json: recording_stopped)")
     return summary

@@ -104,7 +104,8 @@ def _sigterm_as_interrupt() -> Any:
 def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Path] = (),
                  ready_timeout_s: float = 60.0, stall_timeout_s: float = 30.0,
                  show_progress: bool = True, duration_s: Optional[float] = None,
-                 axes: Sequence[str] = (), view: bool = False) -> Dict[str, object]:
+                 axes: Sequence[str] = (), view: bool = False,
+                 min_free_bytes: Optional[int] = None) -> Dict[str, object]:
     """Run one experiment; returns the run summary (also written to ``out_dir/run.json``).
 
     ``axes`` (``['x', 'y']``) runs one design node, simulator, controller and reference node
@@ -112,7 +113,13 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
     (:func:`~hls_bringup.graph.graph_description`); default: one axis in ``/ballscrew``.
     ``view`` starts the live view (``hls_tools foxglove_bridge``, ws://127.0.0.1:8765 unless
     a ``--params`` file sets ``/foxglove_bridge``'s ``host``/``port``) with the graph; it is
-    stopped with the other nodes when the run ends.
+    stopped with the other nodes when the run ends. ``min_free_bytes`` is the free space
+    the run needs under ``out_dir`` (default: its estimated bag and a margin).
+
+    A full disk stops the recording, not the run: the recorder closes its bag for what it
+    holds, the run goes on to its end, ``run.json`` says ``recording_stopped`` and the run
+    fails; with the recorder's ``on_disk_full: stop_run`` the run is stopped at once, in
+    order, and ``run.json`` says ``stopped`` and why.
 
     Raises
     ------
@@ -127,7 +134,7 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
 
     out_dir = Path(out_dir)
     graph, summary = begin_run(case, scenario, out_dir, params_files, duration_s, RunError, axes,
-                               view)
+                               view, min_free_bytes=min_free_bytes)
     (out_dir / "logs").mkdir(parents=True, exist_ok=True)
     summary["warnings"] = list(graph.warnings)
     for warning in graph.warnings:
@@ -177,6 +184,10 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
                                             show_progress=show_progress, alive=check_alive)
         t_done = time.monotonic()
         summary["recorded_counts"] = supervisor.wait_recorded(progress.steps)
+        if supervisor.recording_stopped is not None:
+            summary["recording_stopped"] = supervisor.recording_stopped
+        if progress.stopped is not None:
+            summary["stopped"] = progress.stopped
         supervisor.finish()  # the simulators deactivated (held) before the stop
         record_timing(summary, progress.steps, progress.sim_time_s, t_start, t_go, t_done,
                       progress.errors)
@@ -200,7 +211,18 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
         summary["exit_codes"] = codes
         logged = [line for name in procs for line in log_errors(name, procs[name].log_path)]
         summary["node_errors"] = list(summary.get("node_errors", [])) + logged
-        write_run_json(out_dir, summary)
+        bag = Path(summary["bag"])
+        if bag.is_dir() and not (bag / "metadata.yaml").exists():
+            summary["node_errors"].append(f"the bag {bag} was not closed; rebuild it with "
+                                          f"`hls recover {bag}`")
+        try:
+            write_run_json(out_dir, summary)
+        except OSError as exc:
+            print(f"hls run: error: cannot write {out_dir / 'run.json'} ({exc.strerror}); the "
+                  f"summary:\n{summary}", file=sys.stderr)
+    if summary.get("stopped"):
+        raise RunError(f"the run was stopped at {summary.get('sim_time_s', 0.0)} s of sim time: "
+                       f"{summary['stopped']} (run.json: stopped)")
     check_stopped_cleanly(summary, procs, codes, RunError)
     return summary
 
@@ -239,10 +261,14 @@ def main(argv: Optional[List[str]] = None) -> int:
                              "in the controller's process: canopen (a CiA 402 drive over CANopen, "
                              "the simulated one in a process of its own; canopen_1khz.yaml) or "
                              "simulated (the plant in the controller's process)")
+    parser.add_argument("--min-free-mb", type=float, default=None, metavar="MB",
+                        help="refuse to start with less free space under --out [MiB] (default: "
+                             "the estimated bag and 16 MiB)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     if args.case is None and args.drive is None:
         parser.error("the following arguments are required: --case")
+    min_free = None if args.min_free_mb is None else int(args.min_free_mb * 2 ** 20)
     try:
         axes = [a.strip() for a in args.axes.split(",")] if args.axes else []
         if args.drive:
@@ -272,20 +298,23 @@ def main(argv: Optional[List[str]] = None) -> int:
                 summary = run_composed(args.case, args.scenario, args.out, args.params,
                                        ready_timeout_s=args.ready_timeout,
                                        show_progress=not args.quiet, duration_s=args.duration,
-                                       executor=args.executor)
+                                       executor=args.executor, min_free_bytes=min_free)
             except ComposedError as exc:
                 raise RunError(str(exc)) from exc
         else:
             summary = run_scenario(args.case, args.scenario, args.out, args.params,
                                    ready_timeout_s=args.ready_timeout,
                                    show_progress=not args.quiet, duration_s=args.duration,
-                                   axes=axes, view=args.view)
+                                   axes=axes, view=args.view, min_free_bytes=min_free)
     except (RunError, GraphError, HlsError) as exc:
         print(f"hls run: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
+        bag = Path(args.out) / "bag"
+        hint = ("" if (bag / "metadata.yaml").exists() or not bag.exists()
+                else f" (not closed: rebuild it with `hls recover {bag}`)")
         print(f"hls run: interrupted; the nodes are stopped, what was recorded is in "
-              f"{Path(args.out) / 'bag'}", file=sys.stderr)
+              f"{bag}{hint}", file=sys.stderr)
         return INTERRUPTED_EXIT_CODE
     print(f"hls run: {summary['steps']} steps in {summary['wall_time_s']} s "
           f"({summary['steps_per_s']} steps/s); bag: {summary['bag']}")

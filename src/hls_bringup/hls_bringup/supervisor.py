@@ -73,6 +73,8 @@ class GraphSupervisor(Node):
         self._next_activation: Dict[str, float] = {}
         #: Per-topic message counts the recorder reports in its diagnostics.
         self.recorded_counts: Dict[str, int] = {}
+        #: The recorder's report that it stopped recording (a full disk), or None.
+        self.recording_stopped: Optional[str] = None
         self._design_params = {
             axis.namespace: self.create_client(GetParameters, f"{axis.fqn('design')}/get_parameters")
             for axis in self.axes}
@@ -141,6 +143,13 @@ class GraphSupervisor(Node):
                             self.recorded_counts[kv.key[6:]] = int(kv.value)
                         except ValueError:
                             pass
+                values = _diag_values(status)
+                if values.get("recording") == "stopped" and self.recording_stopped is None:
+                    # A full disk: the recorder closed its bag; the graph goes on, unless
+                    # it asks for the run to stop (on_disk_full: stop_run).
+                    self.recording_stopped = status.message
+                    if values.get("on_disk_full") == "stop_run":
+                        self.progress.stopped = f"{name.rsplit(':', 1)[0]}: {status.message}"
             for axis in self.axes:
                 if name.startswith(f"{axis.fqn('sim')}:"):  # progress, from the values
                     progress = self._axis_progress[axis.namespace]
@@ -248,7 +257,7 @@ class GraphSupervisor(Node):
         start = last_shown = time.monotonic()
         tty = sys.stderr.isatty()
         shown_decile = -1
-        while not self.progress.finished:
+        while not self.progress.finished and self.progress.stopped is None:
             rclpy.spin_once(self, timeout_sec=0.1)
             alive()
             now = time.monotonic()
@@ -289,8 +298,9 @@ class GraphSupervisor(Node):
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             rclpy.spin_once(self, timeout_sec=0.05)
-            if all(self.recorded_counts.get(t, 0) >= steps for t in topics):
-                return dict(self.recorded_counts)
+            if (self.recording_stopped is not None
+                    or all(self.recorded_counts.get(t, 0) >= steps for t in topics)):
+                return dict(self.recorded_counts)  # a stopped recorder records no more
         short = {t: self.recorded_counts.get(t, 0) for t in topics
                  if self.recorded_counts.get(t, 0) < steps}
         raise SupervisorError(f"the recorder holds fewer than {steps} messages after {timeout_s:.0f} s: {short}")

@@ -9,6 +9,11 @@ recorder:
     bag_path: ""
     # Storage plugin. Only "mcap" (chunked, recoverable after SIGKILL) is supported.
     storage: mcap
+    # When the disk fills: stop_recording closes the bag for what it holds (readable, its
+    # metadata written), logs one ERROR with the path and the free space, reports it on
+    # /diagnostics, and the graph goes on; stop_run does the same and asks `hls run` to stop
+    # the run cleanly (run.json says why). A recording fault never stops an axis by itself.
+    on_disk_full: stop_recording
     topics:
       # Python regular expressions matched against the whole absolute topic name.
       # A topic is recorded when it matches include_regex and does not match

@@ -16,8 +16,12 @@
   from the ``.msg`` files of the installed package, and warns (and records the raw bytes
   regardless) when it finds neither;
 - closes MCAP chunks every ``chunk_size_bytes`` and every ``flush_period_s``, so that a
-  SIGKILL loses at most the pending chunk (``hls_tools.bag.recover_bag`` makes such a bag
-  readable again);
+  SIGKILL loses at most the pending chunk (``hls recover BAG`` makes such a bag readable
+  again);
+- survives a full disk: it stops recording, closes the bag for what it holds (the writer's
+  reserve makes room for the close), logs one ERROR with the path and the free space and
+  reports ``recording: stopped`` on ``/diagnostics`` until it is stopped, while the graph goes
+  on (``on_disk_full: stop_run`` asks ``hls run`` to end the run instead);
 - on SIGINT or SIGTERM stops discovering, drains what is queued (until idle for
   ``drain.idle_s``), writes its own configuration into the
   metadata's ``custom_data``, closes the bag and exits 0;
@@ -53,7 +57,8 @@ from hls_common.parameters import declare_parameters, parameter_comments
 from hls_common.params_file import load_ros_params
 from hls_common.realtime import MAX_REALTIME_PRIORITY, set_realtime_priority
 
-from .bag import (MAX_CHUNK_SIZE_BYTES, MIN_CHUNK_SIZE_BYTES, BagError, BagWriter, message_definition)
+from .bag import (MAX_CHUNK_SIZE_BYTES, MIN_CHUNK_SIZE_BYTES, BagDiskFull, BagError, BagWriter,
+                  free_bytes, message_definition)
 
 __all__ = ["RecorderConfigError", "RecorderConfig", "TopicFilter", "RecorderNode",
            "recorder_config", "recording_qos", "default_params_path", "default_params",
@@ -63,9 +68,11 @@ NODE_NAME = "recorder"
 PACKAGE = "hls_tools"
 STORAGES = ("mcap",)
 EXECUTORS = ("events", "single_threaded")
+#: Values of ``on_disk_full``.
+DISK_FULL_POLICIES = ("stop_recording", "stop_run")
 #: Parameters fixed once the bag is open.
 READ_ONLY = ("bag_path", "storage", "queue_depth", "chunk_size_bytes", "executor",
-             "realtime_priority")
+             "realtime_priority", "on_disk_full")
 
 
 class RecorderConfigError(ParameterError):
@@ -110,6 +117,8 @@ class RecorderConfig:
     realtime_priority : int
         0: normal scheduling; 1..99: the process runs under SCHED_FIFO (below the loop's
         priority, so that it keeps up with a real-time loop on a busy machine).
+    on_disk_full : str
+        ``'stop_recording'`` (the graph goes on) or ``'stop_run'`` (``hls run`` ends the run).
     """
 
     bag_path: str
@@ -125,6 +134,7 @@ class RecorderConfig:
     drain_idle_s: float
     drain_timeout_s: float
     realtime_priority: int = 0
+    on_disk_full: str = "stop_recording"
 
 
 #: ROS parameter name -> RecorderConfig field.
@@ -142,6 +152,7 @@ PARAMETER_FIELDS: Dict[str, str] = {
     "drain.idle_s": "drain_idle_s",
     "drain.timeout_s": "drain_timeout_s",
     "realtime_priority": "realtime_priority",
+    "on_disk_full": "on_disk_full",
 }
 
 
@@ -224,6 +235,7 @@ def recorder_config(params: Mapping[str, Any]) -> RecorderConfig:
         drain_idle_s=_positive_seconds(params, "drain.idle_s"),
         drain_timeout_s=_positive_seconds(params, "drain.timeout_s"),
         realtime_priority=_integer(params, "realtime_priority", 0, MAX_REALTIME_PRIORITY),
+        on_disk_full=_choice(params, "on_disk_full", DISK_FULL_POLICIES),
     )
 
 
@@ -401,12 +413,14 @@ class RecorderNode(Node):
         self._skipped: Dict[str, str] = {}
         self._discovering = True
         self._closed = False
+        #: Why recording stopped before the end (a full disk), or None.
+        self.recording_stopped: Optional[str] = None
         self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         # Wall-clock timers: under use_sim_time a paused simulator stops /clock, and the
         # recorder must still discover topics (the graph waits for it) and flush chunks.
         self._steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
         self._discovery_timer = self._steady_timer(self.config.discovery_period_s, self.discover)
-        self._flush_timer = self._steady_timer(self.config.flush_period_s, self._bag.flush)
+        self._flush_timer = self._steady_timer(self.config.flush_period_s, self._flush)
         self._diagnostics_timer = self._steady_timer(self.config.diagnostics_period_s,
                                                      self.publish_diagnostics)
         self.add_on_set_parameters_callback(self._check_parameters)
@@ -447,7 +461,7 @@ class RecorderNode(Node):
             self._discovery_timer = self._steady_timer(new.discovery_period_s, self.discover)
         if new.flush_period_s != old.flush_period_s and not self._closed:
             self.destroy_timer(self._flush_timer)
-            self._flush_timer = self._steady_timer(new.flush_period_s, self._bag.flush)
+            self._flush_timer = self._steady_timer(new.flush_period_s, self._flush)
         # Once discovery stopped (draining, closed) the diagnostics timer stays off.
         if new.diagnostics_period_s != old.diagnostics_period_s and self._discovering:
             self.destroy_timer(self._diagnostics_timer)
@@ -524,9 +538,41 @@ class RecorderNode(Node):
         get_now = self._clock_handle.get_now
 
         def on_message(data: bytes) -> None:
-            write(connection, get_now().nanoseconds, data)
+            try:
+                write(connection, get_now().nanoseconds, data)
+            except BagDiskFull as full:
+                self._stop_recording(full)
 
         return on_message
+
+    def _flush(self) -> None:
+        try:
+            self._bag.flush()
+        except BagDiskFull as full:
+            self._stop_recording(full)
+
+    def _stop_recording(self, full: BagDiskFull) -> None:
+        """The disk is full: close the bag for what it holds, say so once, go on reporting."""
+        if self.recording_stopped is not None:
+            return
+        total = self.total_messages
+        self.recording_stopped = (f"disk full: {full.path} ({full.free_bytes} bytes free); "
+                                  f"recording stopped after {total} messages")
+        self._bag.set_custom_data("hls.disk_full", json.dumps(
+            {"free_bytes": full.free_bytes, "messages": total,
+             "stopped_at_ns": self.get_clock().now().nanoseconds}))
+        try:
+            self.close()
+            closed = f"closed: readable up to here (`hls report {full.path}`)"
+        except BagDiskFull as no_room:
+            closed = str(no_room)
+        then = ("the run is stopped (on_disk_full: stop_run)" if self.config.on_disk_full == "stop_run"
+                else "the graph goes on")
+        self.get_logger().error(f"{self.recording_stopped}; the bag is {closed}; {then}")
+        # The status goes on being reported, so that a supervisor that joins late sees it.
+        self._diagnostics_timer = self._steady_timer(self.config.diagnostics_period_s,
+                                                     self.publish_diagnostics)
+        self.publish_diagnostics()
 
     # -- status ----------------------------------------------------------------------
     @property
@@ -547,6 +593,18 @@ class RecorderNode(Node):
         return dict(self._skipped)
 
     def publish_diagnostics(self) -> None:
+        if self.recording_stopped is not None:
+            status = DiagnosticStatus(
+                level=DiagnosticStatus.ERROR, name=f"{self.get_name()}: bag",
+                hardware_id=str(self.bag_path), message=f"recording stopped: {self.recording_stopped}",
+                values=[KeyValue(key="bag_path", value=str(self.bag_path)),
+                        KeyValue(key="recording", value="stopped"),
+                        KeyValue(key="on_disk_full", value=self.config.on_disk_full),
+                        KeyValue(key="free_bytes", value=str(free_bytes(self.bag_path)))])
+            array = DiagnosticArray(status=[status])
+            array.header.stamp = self.get_clock().now().to_msg()
+            self._diagnostics.publish(array)
+            return
         if self._closed:
             return
         counts = self.message_counts
@@ -556,6 +614,7 @@ class RecorderNode(Node):
             message=(f"{len(counts)} topics, {sum(counts.values())} messages"
                      + (f", {len(self._skipped)} topics not recordable" if self._skipped else "")))
         values = [KeyValue(key="bag_path", value=str(self.bag_path)),
+                  KeyValue(key="recording", value="running"),
                   KeyValue(key="messages", value=str(sum(counts.values()))),
                   KeyValue(key="chunks_written", value=str(self._bag.chunks_written)),
                   KeyValue(key="discovering", value=str(self._discovering).lower())]
@@ -611,6 +670,7 @@ class RecorderNode(Node):
     def close(self) -> Path:
         """Write the metadata (custom_data included) and close the bag. Idempotent."""
         if self._closed:
+            self.destroy_timer(self._diagnostics_timer)  # the status after a disk-full stop
             return self.bag_path
         self.stop_discovery()
         for timer in (self._flush_timer, self._diagnostics_timer):
@@ -637,6 +697,7 @@ class RecorderNode(Node):
 
     def _write_custom_data(self) -> None:
         info = {"config": asdict(self.config), "bag_path": str(self.bag_path),
+                "recording_stopped": self.recording_stopped,
                 "use_sim_time": bool(self.get_parameter("use_sim_time").value),
                 "timestamps": "node clock at receipt (sim time under use_sim_time); "
                               "header stamps are the precise sample times",
