@@ -527,6 +527,35 @@ def signal_metrics(run: RunSignals, options: ReportOptions = ReportOptions()) ->
     return out
 
 
+def bag_integrity(custom_data: Mapping[str, str]) -> Dict[str, str]:
+    """Whether a bag holds its whole run, from its metadata's ``custom_data``:
+    ``{'state': 'complete' | 'truncated' | 'recovered', 'detail': why}``.
+
+    ``truncated``: the recorder stopped when the disk filled (``hls.disk_full``), the bag is
+    closed and readable up to there; ``recovered``: the bag was not closed (a killed
+    recorder) and ``hls recover`` rebuilt it from its complete chunks (``hls.recovered``).
+    """
+    def load(key: str) -> Dict[str, Any]:
+        try:
+            value = json.loads(custom_data[key])
+        except (KeyError, ValueError):
+            return {}
+        return value if isinstance(value, dict) else {}
+
+    recovered, full = load("hls.recovered"), load("hls.disk_full")
+    if recovered:
+        return {"state": "recovered",
+                "detail": f"rebuilt by hls recover from {recovered.get('chunks', '?')} complete "
+                          f"chunks ({recovered.get('messages', '?')} messages); "
+                          f"{recovered.get('discarded_bytes', '?')} bytes of an unfinished chunk lost"}
+    if full:
+        return {"state": "truncated",
+                "detail": f"the disk filled during the run and recording stopped after "
+                          f"{full.get('messages', '?')} messages ({full.get('free_bytes', '?')} "
+                          "bytes were free); what follows is missing"}
+    return {"state": "complete", "detail": ""}
+
+
 def run_metrics(run: RunSignals, data: BagData, options: ReportOptions = ReportOptions(),
                 loop: Optional[LoopSamplesData] = None) -> Dict[str, Any]:
     """The ``metrics.json`` content of one run (NaN becomes ``null``).
@@ -555,6 +584,10 @@ def run_metrics(run: RunSignals, data: BagData, options: ReportOptions = ReportO
         out["n_sim_steps"] = out["loop_periods_due"] if _simulated(loop) else 0
     out["message_counts"] = dict(counts)
     meta = data.metadata
+    integrity = bag_integrity(meta.custom_data)
+    out["bag_integrity"] = integrity
+    if integrity["state"] != "complete":
+        notes.append(f"the bag is {integrity['state']}: {integrity['detail']}")
     out["bag_metadata"] = {"storage_id": meta.storage_id, "version": meta.version,
                            "ros_distro": meta.ros_distro, "message_types": meta.message_types,
                            "custom_data_keys": sorted(meta.custom_data)}
@@ -1061,13 +1094,20 @@ def write_report(bags: Sequence[Path], out_dir: Path, options: ReportOptions = R
             if values.get("notes"):
                 lines += [f"- {run.label}: " + "; ".join(values["notes"])]
         lines += [""]
-    lines += ["## Runs", "", "| run | label | reference | storage | version | messages | sources |",
-              "|---|---|---|---|---|---|---|"]
+    lines += ["## Runs", "", "| run | label | reference | storage | version | messages | bag | sources |",
+              "|---|---|---|---|---|---|---|---|"]
     for (run, values, run_dir), analysis in zip(entries, analysed):
         meta = analysis.metadata
+        integrity = bag_integrity(meta.custom_data)
         lines.append(f"| [{run.name}]({run_dir}/metrics.json) | {run.label} | {run.kind} | "
                      f"{meta.storage_id} | {meta.version} | {sum(meta.message_counts.values())} | "
+                     f"{integrity['state']} | "
                      + "; ".join(f"{k}: {v}" for k, v in run.sources.items()) + " |")
+    damaged = [(run, bag_integrity(a.metadata.custom_data)) for (run, _, _), a in zip(entries, analysed)]
+    damaged = [(run, i) for run, i in damaged if i["state"] != "complete"]
+    if damaged:
+        lines += [""] + [f"- **{run.name}: the bag is {i['state']}**: {i['detail']}."
+                         for run, i in damaged]
     lines += _revisions_section(entries)
     design_lines, design_figures, design_drawings = _design_figures_section(
         entries, out_dir, design_plots)

@@ -30,7 +30,7 @@ from hls_common import topics
 from hls_common.stamps import NS_PER_S, ns_to_s, stamp_to_s
 
 from .definitions import jazzy_typestore
-from .errors import BagError
+from .errors import RECOVER_HINT, BagError
 
 __all__ = ["BagMetadata", "JointStateSeries", "ScalarSeries", "ControllerStateSeries", "BagData",
            "BAG_SERIES", "read_bag_metadata", "bag_namespaces", "read_bag", "read_records", "read_axis_records", "read_joint_states",
@@ -169,8 +169,9 @@ class BagData:
 def _load_metadata_yaml(path: Path) -> Dict[str, Any]:
     meta_path = path / "metadata.yaml"
     if not meta_path.is_file():
-        hint = (" (a recorder killed with SIGKILL leaves no metadata.yaml; "
-                "hls_tools.bag.recover_bag() rebuilds it)") if any(path.glob("*.mcap")) else ""
+        hint = (f" (a recorder killed with SIGKILL, or a disk that filled even for the close, "
+                f"leaves no metadata.yaml: {RECOVER_HINT.format(path=path)}, or "
+                "hls_tools.bag.recover_bag())") if any(path.glob("*.mcap")) else ""
         raise BagError(f"bag {str(path)!r} has no metadata.yaml{hint}")
     try:
         document = yaml.safe_load(meta_path.read_text())

@@ -175,6 +175,9 @@ def recover_bag(path: PathLike, *, keep_original: bool = True) -> RecoveryReport
         raise BagError(f"bag {str(path)!r} is not a directory")
     if (path / "metadata.yaml").exists():
         return RecoveryReport(path=path, was_complete=True)
+    # A writer stopped before its close leaves its close reserve (hls_tools.bag.writer): the
+    # space is what the rebuilt bag needs first.
+    (path / ".hls_close_reserve").unlink(missing_ok=True)
     source = _mcap_file(path)
     raw = source.read_bytes()
     if len(raw) < len(_MCAP_MAGIC) and _MCAP_MAGIC.startswith(raw):
