@@ -26,6 +26,8 @@ from multiprocessing.connection import Connection, wait
 from pathlib import Path
 from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple
 
+from hls_common.lifeline import die_with_parent
+
 __all__ = ["Task", "TaskFailed", "run_tasks", "PRELOAD"]
 
 #: Modules the fork server imports once for every task (:mod:`.demo_preload`: what a run's
@@ -86,6 +88,7 @@ class TaskFailed(RuntimeError):
 def _child(target: Callable[..., Any], args: Tuple[Any, ...], log_path: str,
            domain_id: Optional[int], conn: Connection) -> None:
     """The body of a task's process: output to the log, own domain, result to ``conn``."""
+    parent_pid = os.getppid()  # the fork server
     # A process group of its own: a Ctrl-C at the terminal reaches the parent only, which
     # then sends each child exactly one SIGINT (a second one cuts a recorder's drain short).
     os.setpgid(0, 0)
@@ -98,6 +101,9 @@ def _child(target: Callable[..., Any], args: Tuple[Any, ...], log_path: str,
     # could still be lost: the parent waits for this message before it sends one.
     signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    # The fork server exits when the demo does (even on kill -9): the task then gets SIGINT
+    # and stops its run and nodes as on a Ctrl-C (hls_common.lifeline).
+    die_with_parent(signal.SIGINT, parent_pid=parent_pid)
     conn.send((_STARTED,))
     fd = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
     sys.stdout.flush()

@@ -4,10 +4,24 @@ Importing the modules of a run, the design report and the report costs about 3.5
 (python-control alone 2.7 s, with scipy.signal and matplotlib); the compiled kernels of
 the simulator and the controller take another second to load from numba's cache in each
 process. Done here, in the fork server, every child starts with both (forked memory).
+
+The fork server dies with the demo (SIGKILL on the demo's death, hls_common.lifeline): its
+own exit on the demo's end waits for the threads these imports started, so a demo killed
+with ``kill -9`` left it running, and with it every task it had forked; now the tasks get
+their SIGINT (demo_pool) as the server goes.
 """
 from __future__ import annotations
 
-import numpy as np
+import os
+import signal
+
+from hls_common.lifeline import die_with_parent
+
+die_with_parent(signal.SIGKILL)
+if os.getppid() == 1:  # the demo died before the line above: nothing to serve
+    os._exit(0)
+
+import numpy as np  # noqa: E402
 
 import control  # noqa: F401 - the import is the point
 import matplotlib

@@ -27,6 +27,7 @@ from typing import Any, Dict, List, Optional, Sequence
 
 from hls_common.errors import HlsError
 from hls_common.executables import INTERRUPTED_EXIT_CODE
+from hls_common.lifeline import dying_with_parent
 
 from .graph import VIEW_NODE, GraphError, write_params_files
 from .readiness import GraphNodeNames
@@ -75,8 +76,10 @@ def start_node(spec, out_dir: Path, env: Dict[str, str], error) -> _Process:
     override, run_file = write_params_files(spec, out_dir / "params")
     log_path = out_dir / "logs" / f"{spec.label.replace('/', '.')}.log"
     with open(log_path, "wb") as log:
+        # A node dies with this runner, even with a kill -9 of it (hls_common.lifeline).
         popen = subprocess.Popen([str(exe), *spec.ros_args(override, run_file)], stdout=log,
-                                 stderr=subprocess.STDOUT, env=env, start_new_session=True)
+                                 stderr=subprocess.STDOUT, env=env, start_new_session=True,
+                                 preexec_fn=dying_with_parent(signal.SIGTERM))
     return _Process(spec.label, popen, log_path)
 
 

@@ -29,6 +29,7 @@ import argparse
 import json
 import math
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -38,6 +39,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import yaml
 
 from hls_common.errors import HlsError
+from hls_common.lifeline import dying_with_parent
 from hls_common.params_file import dump_params_file
 
 from .graph import GraphError, graph_description
@@ -228,7 +230,8 @@ def replay_case(directory: Path, case_id: str, out: Optional[Path] = None) -> Di
         command += ["--params", str(path)]
     if duration is not None:
         command += ["--duration", repr(duration)]
-    done = subprocess.run(command)
+    # hls run, and through it every node, dies with this process (hls_common.lifeline).
+    done = subprocess.run(command, preexec_fn=dying_with_parent(signal.SIGTERM))
     if done.returncode != 0:
         raise SweepError(f"hls run of case {case_id} failed (exit {done.returncode}); "
                          f"see {out / 'run'}")
