@@ -42,6 +42,8 @@ from hls_common.errors import HlsError
 from hls_common.lifeline import dying_with_parent
 from hls_common.params_file import dump_params_file
 
+from hls_tools.sweep.estimate import DEFAULT_MAX_CASES
+
 from .graph import GraphError, graph_description
 
 __all__ = ["base_parameters_for", "spec_command_parser", "main", "replay_case"]
@@ -72,6 +74,9 @@ def spec_command_parser(prog: str, doc: str, kind: str, readme_section: str
                         help="LocalCluster processes (default: the core count)")
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="connect to this Dask scheduler (tcp://host:port) instead")
+    parser.add_argument("--max-cases", type=int, default=DEFAULT_MAX_CASES, metavar="N",
+                        help=f"refuse a spec of more cases (default {DEFAULT_MAX_CASES:,}); the "
+                             "cases, time and memory are estimated and printed first")
     return parser
 
 
@@ -137,48 +142,82 @@ def _friction_box(args: argparse.Namespace) -> int:
     return 0
 
 
+def _checked(cases, total: int, show: bool):
+    """``cases`` as they pass their nodes' checks, with a line every 10 % for a long check."""
+    shown = -1
+    for n, inputs in enumerate(cases, start=1):
+        if show and total >= 10_000 and 10 * n // total > shown:
+            shown = 10 * n // total
+            print(f"hls sweep: checked {n:,}/{total:,} cases", file=sys.stderr)
+        yield inputs
+
+
 def _sweep(args: argparse.Namespace) -> int:
-    from hls_tools.sweep.engine import SweepProgress, run_cases, validate_case
-    from hls_tools.sweep.spec import expand, load_spec
+    from hls_tools.sweep.engine import SweepProgress, run_cases, stream_chunks, validate_case
+    from hls_tools.sweep.estimate import check_limit, sweep_estimate
+    from hls_tools.sweep.spec import iter_cases, load_spec, swept_values
     from hls_tools.sweep.store import ResultsStore, row_schema
     from hls_tools.sweep.summary import write_summary
 
     if args.workers < 1:
         raise HlsError(f"--workers must be >= 1, got {args.workers}")
     spec = load_spec(args.spec)
-    cases = expand(spec, base_parameters_for(spec.params_files), validate_case)
+    base = base_parameters_for(spec.params_files)
+    estimate = sweep_estimate(spec, base, args.workers)
+    print(f"hls sweep: {estimate.describe()}", file=sys.stderr)
+    check_limit(estimate, args.max_cases, "hls sweep")
+    # Every case is checked before any runs, as a stream (none is kept), then streamed again
+    # to the workers: a spec of any size holds only the chunks in flight.
+    for _ in _checked(iter_cases(spec, base, validate_case), estimate.cases, not args.quiet):
+        pass
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     (out / "spec.yaml").write_text(yaml.safe_dump(spec.to_dict(), sort_keys=False))
-    swept = {key: [c.values.get(key) for c in cases] for key in spec.swept_keys}
-    store = ResultsStore(out, row_schema(swept))
+    store = ResultsStore(out, row_schema(swept_values(spec, base)))
     done = store.done_case_ids()
-    unique: Dict[str, Any] = {}
-    for inputs in cases:
-        unique.setdefault(inputs.case_id, inputs)
-    todo = [inputs for case_id, inputs in unique.items() if case_id not in done]
-    kept = len(unique) - len(todo)
-    print(f"hls sweep: {len(unique)} cases ({len({c.design_key for c in cases})} designs), "
-          f"{kept} already in {store.path}, {len(todo)} to run on "
+    seen: set = set()
+    counts = {"kept": 0, "designs": set()}
+
+    def todo():
+        for inputs in iter_cases(spec, base):
+            case_id = inputs.case_id
+            if case_id in seen:
+                continue  # the same parameters twice in the spec: one case
+            seen.add(case_id)
+            counts["designs"].add(inputs.design_key)
+            if case_id in done:
+                counts["kept"] += 1
+                continue
+            yield inputs
+
+    remaining = max(estimate.cases - len(done), 0)
+    print(f"hls sweep: {estimate.cases} cases ({estimate.designs} designs), {len(done)} already "
+          f"in {store.path}, {remaining} to run on "
           f"{args.scheduler or f'a LocalCluster of {args.workers} workers'}", file=sys.stderr)
     start = time.perf_counter()
     stats: Dict[str, Any] = {"chunks": 0, "designs": 0, "workers": 0, "wall_time_s": 0.0}
-    if todo:
-        progress = SweepProgress(len(todo), kept, enabled=not args.quiet)
-        stats = run_cases(todo, store, workers=args.workers, scheduler=args.scheduler,
-                          progress=progress)
+    progress = SweepProgress(remaining, len(done), enabled=not args.quiet)
+    if remaining:
+        stats = run_cases(stream_chunks(todo(), args.workers, estimate.work_s), store,
+                          workers=args.workers, scheduler=args.scheduler, progress=progress)
+    else:
+        for _ in todo():
+            pass
+    ran = progress.done
     wall = time.perf_counter() - start
     table = store.read()
     errors = [e for e in table.column("error").to_pylist() if e]
-    record = {"spec": str(args.spec), "cases": len(unique), "ran": len(todo),
-              "kept_from_before": kept, "rows": table.num_rows, "errors": len(errors),
+    record = {"spec": str(args.spec), "cases": len(seen), "ran": ran,
+              "kept_from_before": counts["kept"], "rows": table.num_rows, "errors": len(errors),
               "scheduler": args.scheduler, "workers": stats["workers"],
               "chunks": stats["chunks"], "designs": stats["designs"], "wall_time_s": wall,
-              "cases_per_s": len(todo) / wall if todo and wall > 0 else None}
+              "cases_per_s": ran / wall if ran and wall > 0 else None,
+              "estimate": {"cases": estimate.cases, "wall_time_s": estimate.wall_s,
+                           "memory_bytes": estimate.memory_bytes}}
     (out / "sweep.json").write_text(json.dumps(record, indent=2))
     summary = write_summary(table, spec, out)
     rate = f", {record['cases_per_s']:.1f} cases/s" if record["cases_per_s"] else ""
-    print(f"hls sweep: {table.num_rows} rows in {store.path} ({len(todo)} run in {wall:.1f} s"
+    print(f"hls sweep: {table.num_rows} rows in {store.path} ({ran} run in {wall:.1f} s"
           f"{rate}); summary: {summary}", file=sys.stderr)
     if errors:
         print(f"hls sweep: {len(errors)} cases could not run; first: {errors[0]}", file=sys.stderr)

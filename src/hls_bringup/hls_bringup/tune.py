@@ -67,6 +67,7 @@ def _tune(args: argparse.Namespace) -> int:
                                         write_trials)
     from hls_tools.tune.spec import load_tune_spec
     from hls_tools.sweep.engine import dask_client
+    from hls_tools.sweep.estimate import check_limit, tune_estimate
     from hls_tools.tune.study import open_study, run_study
 
     if args.workers < 1:
@@ -76,6 +77,10 @@ def _tune(args: argparse.Namespace) -> int:
     spec = load_tune_spec(args.spec, base_parameters_for)
     if args.trials is not None:
         spec = dataclasses.replace(spec, trials=args.trials)
+    estimate = tune_estimate(spec.uncertainty, base_parameters_for(spec.params_files), spec.case,
+                             spec.trials, spec.baselines, args.workers)
+    print(f"hls tune: {estimate.describe()}", file=sys.stderr)
+    check_limit(estimate, args.max_cases, "hls tune")
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     written = out / "spec.yaml"

@@ -19,7 +19,8 @@ import math
 import sys
 import time
 from dataclasses import dataclass
-from typing import Any, Callable, Dict, Iterator, List, Mapping, Optional, Sequence, TextIO, Tuple
+from typing import (Any, Callable, Dict, Iterable, Iterator, List, Mapping, Optional, Sequence,
+                    TextIO, Tuple, Union)
 
 from ..report import ReportOptions
 from .case import (CONTROLLER_NODE, DESIGN_NODE, OFFLINE_GAINS_SOURCES, REFERENCE_NODE, SIM_NODE,
@@ -28,8 +29,8 @@ from .errors import SweepError
 from .store import ResultsStore
 
 __all__ = ["CHUNK_SECONDS", "STEP_COST_S", "DesignFailure", "validate_case", "chunks",
-           "pack_chunk", "unpack_chunk", "run_chunk", "design_task", "SweepProgress", "dask_client",
-           "run_cases", "run_serial"]
+           "stream_chunks", "pack_chunk", "unpack_chunk", "run_chunk", "design_task",
+           "SweepProgress", "dask_client", "run_cases", "run_serial"]
 
 #: Work per task [s] of an estimated cost: 50 ms makes Dask's ~2 ms per task 4 %.
 CHUNK_SECONDS = 0.2
@@ -103,6 +104,26 @@ def chunks(cases: Sequence[CaseInputs], workers: int,
         size = max(1, int(math.ceil(target_s / max(cost_s, 1e-9))))
         out += [(key, group[i:i + size]) for i in range(0, len(group), size)]
     return out
+
+
+def stream_chunks(cases: Iterable[CaseInputs], workers: int, total_cost_s: float,
+                  chunk_seconds: float = CHUNK_SECONDS) -> Iterator[Tuple[str, List[CaseInputs]]]:
+    """:func:`chunks` of a stream of cases: each design's cases are gathered until a chunk is
+    full and then handed on, so only the unfinished chunks are held; ``total_cost_s`` (the
+    estimate of all the cases' work) sizes them as :func:`chunks` does."""
+    target_s = min(chunk_seconds, total_cost_s / max(4 * workers, 1))
+    pending: Dict[str, List[CaseInputs]] = {}
+    sizes: Dict[str, int] = {}
+    for inputs in cases:
+        key = inputs.design_key
+        group = pending.setdefault(key, [])
+        if key not in sizes:
+            cost_s = STEP_COST_S * inputs.duration_s / _period(inputs)
+            sizes[key] = max(1, int(math.ceil(target_s / max(cost_s, 1e-9))))
+        group.append(inputs)
+        if len(group) >= sizes[key]:
+            yield key, pending.pop(key)
+    yield from pending.items()
 
 
 def _period(inputs: CaseInputs) -> float:
@@ -245,7 +266,8 @@ def dask_client(workers: int, scheduler: Optional[str] = None) -> Iterator[Any]:
             cluster.close()
 
 
-def run_cases(cases: Sequence[CaseInputs], store: ResultsStore, *, workers: int,
+def run_cases(cases: Union[Sequence[CaseInputs], Iterable[Tuple[str, List[CaseInputs]]]],
+              store: ResultsStore, *, workers: int,
               scheduler: Optional[str] = None, progress: Optional[SweepProgress] = None,
               options: ReportOptions = ReportOptions(),
               on_chunk: Optional[Callable[[List[Dict[str, Any]]], None]] = None) -> Dict[str, Any]:
@@ -253,8 +275,10 @@ def run_cases(cases: Sequence[CaseInputs], store: ResultsStore, *, workers: int,
 
     Parameters
     ----------
-    cases : sequence of CaseInputs
-        The cases still to run.
+    cases : sequence of CaseInputs, or iterable of (design key, cases)
+        The cases still to run, or their chunks as :func:`stream_chunks` yields them (a
+        stream: at most four chunks per worker are in flight, and the next is taken when
+        one is done, so a sweep of any size holds only those).
     store : ResultsStore
     workers : int
         Processes of the LocalCluster (ignored with ``scheduler``).
@@ -272,29 +296,38 @@ def run_cases(cases: Sequence[CaseInputs], store: ResultsStore, *, workers: int,
     from distributed import as_completed
 
     start = time.perf_counter()
-    planned = chunks(cases, workers)
+    planned = chunks(cases, workers) if isinstance(cases, Sequence) else cases
+    n_chunks = 0
+    designs: Dict[str, Any] = {}
     try:
         with dask_client(workers, scheduler) as client:
             n_workers = len(client.scheduler_info().get("workers", {})) or workers
-            firsts: Dict[str, CaseInputs] = {}
+            in_flight = as_completed()
+
+            def take(limit: int) -> None:
+                while in_flight.count() > limit:
+                    future = next(in_flight)
+                    rows = future.result()
+                    store.write(rows)
+                    if progress is not None:
+                        progress.update(len(rows))
+                    if on_chunk is not None:
+                        on_chunk(rows)
+                    future.release()
+
             for key, group in planned:
-                firsts.setdefault(key, group[0])
-            designs = {key: client.submit(design_task, inputs, key=f"design-{key}", pure=False)
-                       for key, inputs in firsts.items()}
-            futures = [client.submit(run_chunk, designs[key], pack_chunk(group), options,
-                                     pure=False) for key, group in planned]
-            for future in as_completed(futures):
-                rows = future.result()
-                store.write(rows)
-                if progress is not None:
-                    progress.update(len(rows))
-                if on_chunk is not None:
-                    on_chunk(rows)
-                future.release()
+                if key not in designs:
+                    designs[key] = client.submit(design_task, group[0], key=f"design-{key}",
+                                                 pure=False)
+                in_flight.add(client.submit(run_chunk, designs[key], pack_chunk(group), options,
+                                            pure=False))
+                n_chunks += 1
+                take(4 * n_workers)
+            take(0)
     finally:
         if progress is not None:
             progress.close()
-    return {"chunks": len(planned), "designs": len(firsts), "workers": n_workers,
+    return {"chunks": n_chunks, "designs": len(designs), "workers": n_workers,
             "wall_time_s": time.perf_counter() - start}
 
 

@@ -31,7 +31,7 @@ import itertools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -40,7 +40,8 @@ from hls_common.params_file import check_known, parse_ros_value
 from .case import LOOP_NODES, ROS_ONLY_PARAMETERS, CaseInputs
 from .errors import SweepSpecError
 
-__all__ = ["SweepSpec", "load_spec", "read_spec_document", "parse_spec", "expand", "DISTRIBUTIONS", "BaseParameters"]
+__all__ = ["SweepSpec", "load_spec", "read_spec_document", "parse_spec", "expand", "iter_cases",
+           "case_count", "swept_values", "DISTRIBUTIONS", "BaseParameters"]
 
 #: ``(case, scenario) -> (duration_s, {node: complete flat parameters})``: the graph's
 #: parameters before the sweep's values (``hls_bringup`` layers them as ``hls run`` does).
@@ -291,9 +292,63 @@ def _coerce(value: Any, default: Any) -> Any:
     return value
 
 
+def case_count(spec: SweepSpec) -> int:
+    """How many cases the spec has (grid points times draws), without building any."""
+    count = max(spec.samples, 1)
+    for values in spec.grid.values():
+        count *= len(values)
+    return count
+
+
+def _targets_and_bases(spec: SweepSpec, base_parameters: BaseParameters):
+    cases_values = spec.grid.get("case", [spec.case])
+    scenario_values = spec.grid.get("scenario", [spec.scenario])
+    bases: Dict[Tuple[str, str], Tuple[float, Dict[str, Dict[str, Any]]]] = {}
+    for case in cases_values:
+        for scenario in scenario_values:
+            if not isinstance(case, str) or not isinstance(scenario, str):
+                raise _fail(f"{spec.source}:grid", f"case and scenario values must be names, "
+                                                   f"got {case!r}, {scenario!r}")
+            try:
+                bases[(case, scenario)] = base_parameters(case, scenario)
+            except (KeyError, ValueError) as exc:
+                raise _fail(f"{spec.source}:base", str(exc)) from exc
+    first = next(iter(bases.values()))[1]
+    targets: Dict[str, Tuple[str, str]] = {}
+    for key in spec.grid:
+        if key not in SELECTORS:
+            targets[key] = _check_key(key, f"{spec.source}:grid", first)
+    for key in spec.random:
+        targets[key] = _check_key(key, f"{spec.source}:random", first)
+    return targets, bases, first
+
+
+def swept_values(spec: SweepSpec, base_parameters: BaseParameters) -> Dict[str, List[Any]]:
+    """Every value each swept key takes, in the parameter's type (the grid's lists and the
+    draws), for the results' schema; cheap however many cases the spec has."""
+    targets, _, first = _targets_and_bases(spec, base_parameters)
+    rng = np.random.default_rng(spec.seed)
+    draws = {key: _draw(rng, dist, args, spec.samples) for key, (dist, args) in spec.random.items()}
+    values: Dict[str, List[Any]] = {}
+    for key, listed in [*spec.grid.items(), *draws.items()]:
+        if key in SELECTORS:
+            values[key] = list(listed)
+        else:
+            node, parameter = targets[key]
+            values[key] = [_coerce(v, first[node][parameter]) for v in listed]
+    return values
+
+
 def expand(spec: SweepSpec, base_parameters: BaseParameters,
            validate: Optional[Callable[[CaseInputs], None]] = None) -> List[CaseInputs]:
-    """Every case of the spec, grid points in order, draws within each.
+    """Every case of the spec, as a list (:func:`iter_cases`; a sweep streams them)."""
+    return list(iter_cases(spec, base_parameters, validate))
+
+
+def iter_cases(spec: SweepSpec, base_parameters: BaseParameters,
+               validate: Optional[Callable[[CaseInputs], None]] = None) -> Iterator[CaseInputs]:
+    """Every case of the spec, grid points in order, draws within each, one at a time: a
+    grid of a million points is never held (:func:`case_count` says how many there are).
 
     Parameters
     ----------
@@ -311,28 +366,9 @@ def expand(spec: SweepSpec, base_parameters: BaseParameters,
         exist, or a value a node refuses (naming the case's values).
     """
     grid_keys = list(spec.grid)
-    cases_values = spec.grid.get("case", [spec.case])
-    scenario_values = spec.grid.get("scenario", [spec.scenario])
-    bases: Dict[Tuple[str, str], Tuple[float, Dict[str, Dict[str, Any]]]] = {}
-    for case in cases_values:
-        for scenario in scenario_values:
-            if not isinstance(case, str) or not isinstance(scenario, str):
-                raise _fail(f"{spec.source}:grid", f"case and scenario values must be names, "
-                                                   f"got {case!r}, {scenario!r}")
-            try:
-                bases[(case, scenario)] = base_parameters(case, scenario)
-            except (KeyError, ValueError) as exc:
-                raise _fail(f"{spec.source}:base", str(exc)) from exc
-    first = next(iter(bases.values()))[1]
-    targets: Dict[str, Tuple[str, str]] = {}
-    for key in grid_keys:
-        if key not in SELECTORS:
-            targets[key] = _check_key(key, f"{spec.source}:grid", first)
-    for key in spec.random:
-        targets[key] = _check_key(key, f"{spec.source}:random", first)
+    targets, bases, _ = _targets_and_bases(spec, base_parameters)
     rng = np.random.default_rng(spec.seed)
     draws = {key: _draw(rng, dist, args, spec.samples) for key, (dist, args) in spec.random.items()}
-    cases: List[CaseInputs] = []
     n_samples = max(spec.samples, 1)
     for point in itertools.product(*(spec.grid[k] for k in grid_keys)):
         chosen = dict(zip(grid_keys, point))
@@ -359,5 +395,4 @@ def expand(spec: SweepSpec, base_parameters: BaseParameters,
                 except ValueError as exc:
                     shown = ", ".join(f"{k}={v!r}" for k, v in values.items())
                     raise _fail(spec.source, f"the case {shown} is refused: {exc}") from exc
-            cases.append(inputs)
-    return cases
+            yield inputs

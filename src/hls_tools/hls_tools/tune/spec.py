@@ -51,7 +51,7 @@ from hls_common.params_file import check_known
 
 from ..report import SIGNAL_METRICS
 from ..sweep.errors import SweepSpecError
-from ..sweep.spec import BaseParameters, SweepSpec, expand, parse_spec, read_spec_document
+from ..sweep.spec import BaseParameters, SweepSpec, iter_cases, parse_spec, read_spec_document
 from .errors import TuneSpecError
 from .space import Tunable, parse_tunables
 
@@ -278,7 +278,9 @@ def parse_tune_spec(document: Any, base_parameters: BaseParameters, source: str 
         try:
             uncertainty[scenario] = sweep = parse_spec(sweep_document, f"{source}:uncertainty",
                                                        base_dir)
-            expand(sweep, base_parameters)  # the keys exist and are the loop's (no runs)
+            # The keys exist and are the loop's: the first plant is built (none is run, and
+            # a grid of a million is not expanded here; hls tune estimates it first).
+            next(iter_cases(sweep, base_parameters), None)
         except SweepSpecError as exc:
             raise TuneSpecError(exc.parameter, exc.message) from exc
 
