@@ -156,3 +156,31 @@ def test_dumped_files_read_back_with_the_same_values_and_types(tmp_path):
     back = load_ros_params(path, "design_node")
     assert back == values
     assert all(type(back[k]) is type(v) for k, v in values.items())
+
+
+def test_an_oversized_params_file_is_refused_before_it_is_parsed(tmp_path):
+    import subprocess
+    import sys
+    import time
+
+    from hls_common.params_file import MAX_PARAMS_FILE_BYTES, load_ros_params
+
+    big = tmp_path / "big.yaml"
+    rows = "\n".join(f"    p{i}: {float(i)}" for i in range(700_000))
+    big.write_text("/**/design_node:\n  ros__parameters:\n" + rows + "\n")
+    assert big.stat().st_size > 10 * MAX_PARAMS_FILE_BYTES
+    start = time.perf_counter()
+    with pytest.raises(ParameterFileError, match=r"big.yaml: is 1\d\.\d MiB; a parameters file may "
+                                                 r"have at most 1 MiB"):
+        load_ros_params(big, "design_node")
+    assert time.perf_counter() - start < 1.0
+    # hls run names it at once (it read the user's files before starting a node), and a
+    # node executable given it refuses it before rcl parses it.
+    run = subprocess.run([sys.executable, "-m", "hls_bringup.cli", "run", "--case", "case2",
+                          "--scenario", "step", "--params", str(big), "--out", str(tmp_path / "r")],
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 1 and "a parameters file may have at most 1 MiB" in run.stderr
+    assert "graph not ready" not in run.stderr and not (tmp_path / "r" / "bag").exists()
+    node = subprocess.run([str(Path(sys.executable).parent / "design_node"), "--ros-args",
+                           "--params-file", str(big)], capture_output=True, text=True, timeout=120)
+    assert node.returncode == 1 and "at most 1 MiB" in node.stderr

@@ -176,9 +176,13 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
             try:
                 supervisor.wait_ready(timeout_s=min(2.0, max(deadline - time.monotonic(), 0.1)))
                 break
-            except SupervisorError:
+            except SupervisorError as exc:
                 if time.monotonic() > deadline:
-                    raise
+                    # The waits are short, to notice a node that died; the message is the
+                    # whole wait's (it said "after 1 s" of a 60 s timeout).
+                    missing = str(exc).split(": ", 1)[-1]
+                    raise RunError(f"graph not ready after {ready_timeout_s:g} s "
+                                   f"(--ready-timeout): {missing}") from exc
         summary["parameters"] = {spec.label: supervisor.node_parameters(spec.fully_qualified_name)
                                  for spec in graph.nodes}
         t_go = time.monotonic()

@@ -42,6 +42,22 @@ def check_command_line(argv: Optional[List[str]], prog: str, description: str,
     return None
 
 
+def _check_params_files(argv: Optional[List[str]], prog: str) -> Optional[int]:
+    """Refuse an oversized ``--params-file`` before rcl parses it (exit 1 with the reason)."""
+    from .errors import ParameterFileError
+    from .params_file import check_file_size
+
+    argv = list(sys.argv if argv is None else argv)
+    for flag, value in zip(argv, argv[1:]):
+        if flag == "--params-file":
+            try:
+                check_file_size(value)
+            except ParameterFileError as exc:
+                print(f"{prog}: invalid parameter: {exc}", file=sys.stderr, flush=True)
+                return 1
+    return None
+
+
 def refuse_unknown_overrides(node, what: str = "") -> None:
     """Refuse a parameter that a params file or ``-p`` sets but ``node`` does not declare.
 
@@ -79,6 +95,10 @@ def run_node(args: Optional[List[str]], prog: str, description: str, params_file
     the node is stopped in order before the context shuts down. Returns the exit status:
     0 after a signal.
     """
+    # Before anything of rcl sees the arguments: rcl parses a --params-file as it reads them.
+    code = _check_params_files(args, prog)
+    if code is not None:
+        return code
     code = check_command_line(args, prog, description, params_file)
     if code is not None:
         return code

@@ -26,6 +26,9 @@ Rules (those of ``rcl``'s parser where ROS has one)
   non-finite numbers are refused.
 * Names: :func:`check_known` refuses a name a node does not have, with the closest known
   name ("did you mean ...?"), so a typo never passes silently.
+* Size: a file above :data:`MAX_PARAMS_FILE_BYTES` is refused before it is parsed (a
+  10 MB file took minutes to parse: the wrong file, not parameters); :func:`check_file_size`
+  applies the same limit to the files a node is given on its command line.
 
 Every error is a :class:`~hls_common.errors.ParameterFileError` (or the ``error`` class a
 caller passes) naming the file and the key.
@@ -45,11 +48,34 @@ from .errors import ParameterError, ParameterFileError
 __all__ = ["RosParams", "parse_ros_value", "flatten_parameters", "load_ros_params",
            "load_node_params", "check_known", "section_applies", "section_names",
            "parameter_comments", "nest_parameters",
-           "dump_params_file"]
+           "dump_params_file", "MAX_PARAMS_FILE_BYTES", "check_file_size"]
 
 PathLike = Union[str, Path]
 
 _PARAMETERS_KEY = "ros__parameters"
+
+#: The largest params file read [bytes]: the suite's own are a few kB, a machine's with its
+#: gains and every axis some tens of kB.
+MAX_PARAMS_FILE_BYTES = 2 ** 20
+
+
+def check_file_size(path: PathLike) -> None:
+    """Refuse a params file above :data:`MAX_PARAMS_FILE_BYTES` before anything parses it.
+
+    Raises
+    ------
+    ParameterFileError
+        Naming the file, its size and the limit.
+    """
+    try:
+        size = Path(path).stat().st_size
+    except OSError as exc:
+        raise ParameterFileError(str(path), f"cannot read the parameters file ({exc.strerror})") from exc
+    if size > MAX_PARAMS_FILE_BYTES:
+        raise ParameterFileError(
+            str(path), f"is {size / 2**20:.1f} MiB; a parameters file may have at most "
+                       f"{MAX_PARAMS_FILE_BYTES // 2**20} MiB (the suite's own have a few kB): "
+                       "is it the right file? (refused before parsing it)")
 
 
 class RosParams(dict):
@@ -217,6 +243,7 @@ def section_names(path: PathLike) -> List[str]:
 
 def _read_document(path: PathLike) -> Mapping[Any, Any]:
     source = str(path)
+    check_file_size(path)
     try:
         text = Path(path).read_text()
     except OSError as exc:
