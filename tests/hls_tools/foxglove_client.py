@@ -111,6 +111,15 @@ class FoxgloveClient:
         self.ws.send(json.dumps({"op": "setParameters", "id": request_id,
                                  "parameters": [{"name": n, "value": v} for n, v in values.items()]}))
 
+    def advertise_client_channel(self, channel_id: int, topic: str, schema_name: str) -> None:
+        """Advertise a channel this client publishes on (ClientPublish), CDR-encoded."""
+        self.ws.send(json.dumps({"op": "advertise", "channels": [
+            {"id": channel_id, "topic": topic, "encoding": "cdr", "schemaName": schema_name}]}))
+
+    def publish(self, channel_id: int, payload: bytes) -> None:
+        """Client message data (opcode 1: ``uint32`` channel id, the payload)."""
+        self.ws.send(struct.pack("<BI", _MESSAGE_DATA, channel_id) + payload)
+
     def decoder(self, topic: str) -> Callable[[bytes], Any]:
         """A CDR decoder for ``topic`` built from its advertised schema alone."""
         from rosbags.typesys import Stores, get_types_from_msg, get_typestore

@@ -159,7 +159,7 @@ def design_graph(tmp_path_factory):
     try:
         design = processes.start("design_node")
         controller = processes.start("controller_node")
-        bridge, client = start_bridge(processes)
+        bridge, client = start_bridge(processes, "parameters.allow_set:=true")
         # Ready when the bridge serves both nodes' parameters (it finds their namespace
         # from their topics, then the nodes on the graph).
         wanted = [f"{DESIGN}.weight.preset", f"{CONTROLLER}.gains_source"]
@@ -384,3 +384,62 @@ def test_a_node_that_does_not_answer_is_an_error_and_does_not_stall_the_data(nod
     client.close()
     stuck.destroy_node()
     node.destroy_node()
+
+
+def test_by_default_a_client_can_neither_set_parameters_nor_publish(node_processes, rclpy_context):
+    """The live view's defaults (127.0.0.1): a set request is answered with the value in
+    force and an error; client publishing is not offered. Allowed, a client may publish on
+    the references only, never on current_command."""
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import Float64
+
+    from hls_common.qos import DATA_QOS
+    from hls_tools.live.config import default_params
+
+    assert default_params()["host"] == "127.0.0.1"
+    # In a namespace of its own: the module's design graph may still run in /ballscrew.
+    design = node_processes.start("design_node", ["--ros-args", "-r", "__ns:=/fx"])
+    proc, client = start_bridge(node_processes)
+    assert client.pump(lambda: client.server_info, timeout_s=5)
+    assert "clientPublish" not in client.server_info["capabilities"]
+    name = "/fx/design_node.weight.preset"
+    deadline, kept = time.monotonic() + 40, {}
+    while time.monotonic() < deadline and name not in kept:
+        request = f"before-{time.monotonic()}"
+        client.get_parameters([name], request)
+        kept = _answer(client, request)
+        time.sleep(0.2)
+    start = len(client.statuses)
+    client.set_parameters({name: "case1"}, "refused")
+    assert _answer(client, "refused")[name] == kept[name] == "case2"
+    assert client.pump(lambda: any("setting parameters from Foxglove is off" in m
+                                   for m in _errors_since(client, start)), timeout_s=5)
+    client.close()
+    assert node_processes.stop(proc) == 0
+    assert node_processes.stop(design) == 0
+
+    proc, client = start_bridge(node_processes, "client_publish.allow:=true")
+    assert client.pump(lambda: client.server_info, timeout_s=5)
+    assert "clientPublish" in client.server_info["capabilities"]
+    node = __import__("rclpy").create_node("publish_probe", context=rclpy_context)
+    received = []
+    node.create_subscription(Float64, "/fx/reference", received.append, DATA_QOS)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+    start = len(client.statuses)
+    client.advertise_client_channel(7, "/fx/current_command", "hls_interfaces/msg/CurrentCommand")
+    assert client.pump(lambda: any("client publishing on /fx/current_command refused" in m
+                                   for m in _errors_since(client, start)), timeout_s=5)
+    client.advertise_client_channel(8, "/fx/reference", "std_msgs/msg/Float64")
+    payload = bytes(__import__("rclpy.serialization", fromlist=["x"]).serialize_message(Float64(data=0.0505)))
+    deadline = time.monotonic() + 20
+    while not received and time.monotonic() < deadline:
+        client.publish(8, payload)
+        client.pump(timeout_s=0.1)
+        executor.spin_once(timeout_sec=0.1)
+    assert received and received[0].data == 0.0505
+    assert "client publishes on /fx/reference" in node_processes.log_text(proc)
+    client.close()
+    executor.shutdown()
+    node.destroy_node()
+    assert node_processes.stop(proc) == 0

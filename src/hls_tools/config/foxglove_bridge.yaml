@@ -5,7 +5,8 @@
 # See src/hls_tools/README.md and the README's "Live view".
 foxglove_bridge:
   ros__parameters:
-    # Address the WebSocket server listens on (ws://host:port). 127.0.0.1: this machine only.
+    # Address the WebSocket server listens on (ws://host:port). 127.0.0.1: this machine only;
+    # another address lets other hosts connect, with no authentication (docs/safety.md).
     host: "127.0.0.1"
     # TCP port of the WebSocket server, 0..65535 (0: any free port, logged at start).
     port: 8765
@@ -58,3 +59,15 @@ foxglove_bridge:
       # Longest wait for a node's answer to a parameter request [s] (> 0); a node that does
       # not answer in time is reported to the client as an error.
       timeout_s: 3.0
+      # Whether a client may set parameters (redesign a running axis, change its current
+      # limit): false answers every set request with the values in force and an error
+      # status; the client still reads them. Anyone who can reach the port could set them.
+      allow_set: false
+    client_publish:
+      # Whether a client may publish on ROS topics (Foxglove's ClientPublish capability):
+      # false does not offer it. true offers it for the topics below only.
+      allow: false
+      # Topics a client may publish on when allowed (Python regex, full match of the absolute
+      # name): the references, never current_command (which the drive refuses from anyone
+      # but its controller anyway).
+      topics_regex: ".*/reference(_trajectory)?"

@@ -42,7 +42,7 @@ import sys
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Any, Dict, List, Optional, Set
+from typing import Any, Dict, List, Optional, Set, Tuple
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -131,12 +131,31 @@ def _listener(bridge: "FoxgloveBridgeNode"):
                 return []
 
         def on_set_parameters(self, client, parameters, request_id=None):
+            names = [p.name for p in parameters]
+            if not bridge.config.parameter_allow_set:
+                # Refused: the values in force go back, and the client is told why.
+                bridge.report_error(f"setting parameters from Foxglove is off ({names} "
+                                    "unchanged): start the live view with "
+                                    "parameters.allow_set: true to allow it")
+                try:
+                    return bridge.gateway.get(names)
+                except Exception:  # noqa: BLE001 - the refusal stands without the values
+                    return []
             try:
                 return bridge.gateway.set(list(parameters))
             except Exception as err:  # noqa: BLE001 - the SDK would answer nothing, silently
                 bridge.report_error(f"set parameters {[p.name for p in parameters]} failed: "
                                     f"{err!r}")
                 return []
+
+        def on_client_advertise(self, client, channel) -> None:
+            bridge.client_advertised(client.id, channel)
+
+        def on_client_unadvertise(self, client, client_channel_id) -> None:
+            bridge.client_unadvertised(client.id, client_channel_id)
+
+        def on_message_data(self, client, client_channel_id, data) -> None:
+            bridge.client_message(client.id, client_channel_id, bytes(data))
 
     return Listener()
 
@@ -183,6 +202,12 @@ class FoxgloveBridgeNode(Node):
         self._resend_lock = threading.Lock()
         self._newest_stamp_ns: Optional[int] = None
         self._server = None
+        # Client publishing (client_publish.allow): the SDK's threads queue, the poll timer
+        # creates the publishers and publishes (rclpy's work stays on the executor's thread).
+        self._client_lock = threading.Lock()
+        self._client_channels: Dict[Tuple[int, int], Any] = {}
+        self._client_queue: List[Tuple[str, Any, Optional[bytes]]] = []
+        self._client_publishers: Dict[str, Any] = {}
         self.gateway = ParameterGateway(self, self.config.parameter_timeout_s,
                                         self.config.parameter_exclude_regex, self.report_error)
         # The rate-limited topics' subscriptions: on a node of the same context that no
@@ -220,9 +245,14 @@ class FoxgloveBridgeNode(Node):
 
         self._foxglove_context = foxglove.Context()
         try:
+            # Parameters: read, and set only with parameters.allow_set; ClientPublish only
+            # with client_publish.allow (docs/safety.md).
+            capabilities = [Capability.Parameters]
+            if self.config.client_publish:
+                capabilities.append(Capability.ClientPublish)
             self._server = foxglove.start_server(
                 name=f"hls {self.get_fully_qualified_name()}", host=self.config.host,
-                port=self.config.port, capabilities=[Capability.Parameters],
+                port=self.config.port, capabilities=capabilities,
                 server_listener=_listener(self), supported_encodings=["cdr"],
                 context=self._foxglove_context, message_backlog_size=self.config.message_backlog_size)
         except Exception as err:  # noqa: BLE001 - the SDK raises its own error types
@@ -410,10 +440,59 @@ class FoxgloveBridgeNode(Node):
                 self._sampler.destroy_subscription(served.subscription)
                 served.subscription = None
 
+    # -- client publishing (client_publish.allow) -----------------------------------------
+    def client_advertised(self, client_id: int, channel) -> None:
+        """A client advertised a channel (SDK thread): refused unless allowed for its topic."""
+        import re
+
+        if not self.config.client_publish or not re.fullmatch(self.config.client_publish_regex,
+                                                              channel.topic):
+            self.report_error(f"client publishing on {channel.topic} refused "
+                              f"(client_publish.allow: {str(self.config.client_publish).lower()}, "
+                              f"topics_regex {self.config.client_publish_regex!r})")
+            return
+        if channel.encoding != "cdr" or not channel.schema_name:
+            self.report_error(f"client channel {channel.topic}: only ROS 2 messages in cdr can "
+                              f"be published, got encoding {channel.encoding!r}")
+            return
+        with self._client_lock:
+            self._client_channels[(client_id, channel.id)] = channel
+            self._client_queue.append((channel.topic, channel.schema_name, None))
+
+    def client_unadvertised(self, client_id: int, channel_id: int) -> None:
+        with self._client_lock:
+            self._client_channels.pop((client_id, channel_id), None)
+
+    def client_message(self, client_id: int, channel_id: int, data: bytes) -> None:
+        with self._client_lock:
+            channel = self._client_channels.get((client_id, channel_id))
+            if channel is not None:
+                self._client_queue.append((channel.topic, channel.schema_name, data))
+
+    def _publish_client_messages(self) -> None:
+        with self._client_lock:
+            queue, self._client_queue = self._client_queue, []
+        for topic, schema_name, data in queue:
+            publisher = self._client_publishers.get(topic)
+            if publisher is None:
+                package, _, name = schema_name.replace("/msg/", "/").partition("/")
+                try:
+                    module = __import__(f"{package}.msg", fromlist=[name])
+                    publisher = self.create_publisher(getattr(module, name), topic, 10)
+                except (ImportError, AttributeError) as err:
+                    self.report_error(f"client channel {topic}: unknown type {schema_name} ({err})")
+                    continue
+                self._client_publishers[topic] = publisher
+                self.get_logger().info(f"a Foxglove client publishes on {topic} [{schema_name}]")
+            if data is not None:
+                publisher.publish(data)  # the client's CDR bytes, as they came
+
     def poll(self) -> None:
         """Take and send the newest sample of every rate-limited topic that is due, and the
         re-sends asked for."""
         self._apply_client_changes()
+        if self._client_queue:
+            self._publish_client_messages()
         now = time.monotonic()
         for served in list(self._served.values()):
             decimator = served.decimator

@@ -34,7 +34,8 @@ LOG_TIMES = ("header", "receipt")
 #: Parameters that only take effect at start-up (the server and its subscriptions).
 READ_ONLY = ("host", "port", "namespaces", "message_backlog_size", "executor", "log_time",
              "discovery_period_s", *(f"max_rate_hz.{t}" for t in (*AXIS_TOPICS, *GLOBAL_TOPICS)),
-             "parameters.nodes", "parameters.exclude_regex", "parameters.timeout_s")
+             "parameters.nodes", "parameters.exclude_regex", "parameters.timeout_s",
+             "parameters.allow_set", "client_publish.allow", "client_publish.topics_regex")
 #: Inclusive ranges of the numeric parameters (their ROS descriptors).
 RANGES: Dict[str, Tuple[float, float]] = {
     "port": (0, 65535), "message_backlog_size": (1, 10_000_000),
@@ -74,6 +75,12 @@ class BridgeConfig:
         ROS parameter names not offered (full match; empty: none).
     parameter_timeout_s : float
         Longest wait for a node's answer [s].
+    parameter_allow_set : bool
+        A client may set parameters (``parameters.allow_set``, default false).
+    client_publish : bool
+        A client may publish on ROS topics (``client_publish.allow``, default false).
+    client_publish_regex : str
+        The topics it may publish on, when allowed (full match).
     """
 
     host: str
@@ -87,6 +94,9 @@ class BridgeConfig:
     parameter_nodes: Tuple[str, ...]
     parameter_exclude_regex: str
     parameter_timeout_s: float
+    parameter_allow_set: bool = False
+    client_publish: bool = False
+    client_publish_regex: str = ""
 
     @property
     def url(self) -> str:
@@ -164,7 +174,8 @@ def bridge_config(params: Mapping[str, Any]) -> BridgeConfig:
         A missing, unknown, mistyped or out-of-range parameter (named in the message).
     """
     known = set(RANGES) | {"host", "namespaces", "executor", "log_time", "parameters.nodes",
-                           "parameters.exclude_regex"}
+                           "parameters.exclude_regex", "parameters.allow_set",
+                           "client_publish.allow", "client_publish.topics_regex"}
     unknown = sorted(set(params) - known - {"use_sim_time"})
     if unknown:
         raise BridgeConfigError(unknown[0], "unknown foxglove_bridge parameter")
@@ -180,6 +191,15 @@ def bridge_config(params: Mapping[str, Any]) -> BridgeConfig:
     except re.error as err:
         raise BridgeConfigError("parameters.exclude_regex",
                                 f"is not a valid regular expression ({err}): {exclude!r}") from None
+    for name in ("parameters.allow_set", "client_publish.allow"):
+        if not isinstance(params[name], bool):
+            raise BridgeConfigError(name, f"must be true or false, got {params[name]!r}")
+    publish_regex = _string(params, "client_publish.topics_regex")
+    try:
+        re.compile(publish_regex)
+    except re.error as err:
+        raise BridgeConfigError("client_publish.topics_regex",
+                                f"is not a valid regular expression ({err}): {publish_regex!r}") from None
     rates = {}
     for topic in (*AXIS_TOPICS, *GLOBAL_TOPICS):
         name = f"max_rate_hz.{topic}"
@@ -195,7 +215,9 @@ def bridge_config(params: Mapping[str, Any]) -> BridgeConfig:
         log_time=_string(params, "log_time", LOG_TIMES),
         max_rate_hz=rates, parameter_nodes=_node_names(params),
         parameter_exclude_regex=exclude,
-        parameter_timeout_s=_positive(params, "parameters.timeout_s"))
+        parameter_timeout_s=_positive(params, "parameters.timeout_s"),
+        parameter_allow_set=params["parameters.allow_set"],
+        client_publish=params["client_publish.allow"], client_publish_regex=publish_regex)
 
 
 def default_params_path() -> Path:
