@@ -4,7 +4,8 @@ The controller takes gains of the wrong sign (positive feedback on the position 
 1 mm step drives the table away from its reference at full current). Through the composed
 lockstep graph (``hls run --compose``), with the controller's soft limits, and again with
 them off so that only the simulator's own (the drive's) act, the table must stop before the
-soft limit in force and never reach the stroke's end (no end-stop hit in the bag).
+soft limit in force and never reach the stroke's end (no end-stop hit in the bag). The
+fused offline loop, given the same soft limits, reproduces both runs bit for bit.
 """
 from __future__ import annotations
 
@@ -50,6 +51,28 @@ def _end_stop_hits(bag: Path) -> int:
     return int({kv.key: kv.value for kv in statuses[-1].values}["limit_hits"])
 
 
+def _assert_offline_loop_equals(bag: Path, controller: dict) -> None:
+    """The fused loop of the same gains, references and soft limits gives the bag's commands
+    and true positions exactly."""
+    from ballscrew_sim.plant import PlantParameters
+    from ballscrew_sim.simulator import SimSettings, drive_soft_limits
+    from hls_controller.controller_config import CONTROLLER_NODE_NAME, ControllerNodeConfig, default_params
+    from hls_controller.gains import gains_from_params
+    from hls_tools.bag import read_bag
+    from hls_tools.closed_loop import simulate_closed_loop
+
+    data = read_bag(bag)
+    config = ControllerNodeConfig.from_params({**default_params(CONTROLLER_NODE_NAME), **controller})
+    plant = PlantParameters.from_file()
+    offline = simulate_closed_loop(
+        gains_from_params(controller), plant, data.controller_state["reference_m"],
+        data.controller_state["reference_velocity_m_s"], config.options,
+        controller_soft_limits=config.soft_limits,
+        drive_soft_limits=drive_soft_limits(plant, SimSettings()))
+    assert np.array_equal(offline["command_a"], data.current_command.data)
+    assert np.array_equal(offline["true_position_m"], data.true_state.position_m)
+
+
 def test_a_destabilising_design_stops_before_the_soft_limit_not_at_the_end_stop(tmp_path):
     from ballscrew_sim.simulator import SimSettings
 
@@ -64,6 +87,7 @@ def test_a_destabilising_design_stops_before_the_soft_limit_not_at_the_end_stop(
     assert states[-1].soft_limit_cuts == 0          # the controller's cut acted, not the drive's
     assert not any(m.soft_limited for m in states)
     assert _end_stop_hits(bag) == 0
+    _assert_offline_loop_equals(bag, DESTABILISING)
 
     summary, bag = _run(tmp_path, "drive_limits_only", {**DESTABILISING, "soft_limits.enabled": False})
     states = _true_states(bag)
@@ -72,3 +96,4 @@ def test_a_destabilising_design_stops_before_the_soft_limit_not_at_the_end_stop(
     assert drive_min <= positions.min() < drive_min + 0.0005, positions.min()
     assert states[-1].soft_limit_cuts > 0 and any(m.soft_limited for m in states)
     assert _end_stop_hits(bag) == 0
+    _assert_offline_loop_equals(bag, {**DESTABILISING, "soft_limits.enabled": False})

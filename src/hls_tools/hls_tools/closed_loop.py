@@ -7,7 +7,9 @@ same order and with the same kernels:
 2. error ``[r_k - y, r_vel_k - y_vel]`` (or ``[r_k - y]``), friction feed-forward and
    ``hls_controller.kernel.controller_update`` (the kernel the controller node runs; here
    its ``_into`` form with a preallocated buffer);
-3. ``ballscrew_sim.kernel.advance_period`` with that command over ``[t_k, t_k+1)`` (its
+3. the controller's soft limits, then the simulator's (``hls_common.soft_limits``, the
+   braking envelope both nodes apply, when given);
+4. ``ballscrew_sim.kernel.advance_period`` with that command over ``[t_k, t_k+1)`` (its
    ``advance_period_with`` form, the per-period constants computed once per run).
 
 Given the per-step references a ROS lockstep run used (its ``/ballscrew/controller_state``
@@ -22,6 +24,7 @@ from numba import njit
 
 from ballscrew_sim import kernel as plant_kernel
 from ballscrew_sim.plant import PlantParameters, new_state, noise_sequence
+from hls_common.soft_limits import SoftLimits, braking_cut
 
 from hls_controller import kernel
 from hls_controller.errors import ControllerError
@@ -31,8 +34,10 @@ from hls_controller.gains import ControllerGains
 __all__ = ["simulate_closed_loop", "OUTPUTS"]
 
 # Columns of the compiled loop's record.
-_T, _Y, _V, _XT, _VT, _FRICTION, _UNSAT, _SAT, _FF, _APPLIED, _EP, _EV, _AT_LIMIT = range(13)
-_RECORD_SIZE = 13
+_T, _Y, _V, _XT, _VT, _FRICTION, _UNSAT, _SAT, _FF, _APPLIED, _EP, _EV, _AT_LIMIT, _CMD = range(14)
+_RECORD_SIZE = 14
+#: A soft-limits vector: enabled (1.0/0.0), lower [m], upper [m], acceleration per ampere.
+_NO_SOFT_LIMITS = np.zeros(4)
 
 #: Keys of the result of :func:`simulate_closed_loop` (all arrays of shape (N,)).
 OUTPUTS = ("t_s", "reference_m", "reference_velocity_m_s", "position_m", "velocity_m_s",
@@ -43,7 +48,7 @@ OUTPUTS = ("t_s", "reference_m", "reference_velocity_m_s", "position_m", "veloci
 
 @njit(cache=True)
 def _run(plant_state, p, noise_m, x, a, b, c, d, l_aw, ff, current_limit_a, anti_windup,
-         hybrid, reference_m, reference_velocity_m_s, record):
+         hybrid, reference_m, reference_velocity_m_s, record, controller_soft, drive_soft):
     n_inputs = d.shape[1]
     error = np.zeros(n_inputs)
     # Allocated once: the controller kernel builds the next state here (no per-step
@@ -78,8 +83,24 @@ def _run(plant_state, p, noise_m, x, a, b, c, d, l_aw, ff, current_limit_a, anti
         record[k, _UNSAT] = u_unsat
         record[k, _SAT] = u_sat
         record[k, _FF] = u_ff
-        record[k, _APPLIED] = plant_kernel.advance_period_with(plant_state, u_sat, p, n_sub, h,
+        # The soft limits, as the controller node and then the simulator apply them.
+        u_cmd = u_sat
+        if controller_soft[0] != 0.0:
+            u_cmd = braking_cut(u_sat, y, v, controller_soft[1], controller_soft[2],
+                                controller_soft[3], current_limit_a, ts)
+        record[k, _CMD] = u_cmd
+        u_plant = u_cmd
+        if drive_soft[0] != 0.0:
+            u_plant = braking_cut(u_cmd, y, v, drive_soft[1], drive_soft[2], drive_soft[3],
+                                  p[plant_kernel.P_CURRENT_LIMIT], ts)
+        record[k, _APPLIED] = plant_kernel.advance_period_with(plant_state, u_plant, p, n_sub, h,
                                                              tau, decay_h)
+
+
+def _soft_vector(limits: Optional[SoftLimits]) -> np.ndarray:
+    if limits is None or not limits.enabled:
+        return _NO_SOFT_LIMITS
+    return np.array([1.0, limits.lower_m, limits.upper_m, limits.acceleration_per_ampere_m_s2_per_a])
 
 
 def _per_step(name: str, values, n: Optional[int]) -> np.ndarray:
@@ -99,7 +120,9 @@ def simulate_closed_loop(gains: ControllerGains, plant: PlantParameters, referen
                          plant_state: Optional[np.ndarray] = None,
                          noise_m: Optional[np.ndarray] = None,
                          anti_windup_gain: Optional[np.ndarray] = None,
-                         hybrid_vector: Optional[np.ndarray] = None) -> Dict[str, np.ndarray]:
+                         hybrid_vector: Optional[np.ndarray] = None,
+                         controller_soft_limits: Optional[SoftLimits] = None,
+                         drive_soft_limits: Optional[SoftLimits] = None) -> Dict[str, np.ndarray]:
     """Run the closed loop for ``len(reference_m)`` control periods.
 
     Parameters
@@ -126,6 +149,10 @@ def simulate_closed_loop(gains: ControllerGains, plant: PlantParameters, referen
     hybrid_vector : ndarray, optional
         ``options.hybrid_integrator.vector(gains)``, when the caller has it (copied: the run
         starts with the integrator's own state as given).
+    controller_soft_limits, drive_soft_limits : SoftLimits, optional
+        The controller's and the simulator's soft limits (``ControllerNodeConfig.soft_limits``,
+        ``ballscrew_sim.simulator.drive_soft_limits``); none by default. A loop that stays
+        clear of them is not changed by them.
 
     Returns
     -------
@@ -175,7 +202,8 @@ def simulate_closed_loop(gains: ControllerGains, plant: PlantParameters, referen
     record = np.zeros((n, _RECORD_SIZE))
     _run(state, plant.to_array(), noise, x, gains.a, gains.b, gains.c, gains.d,
          anti_windup_gain, options.feedforward.to_array(), options.current_limit_a,
-         options.anti_windup_code, hybrid, reference, velocity, record)
+         options.anti_windup_code, hybrid, reference, velocity, record,
+         _soft_vector(controller_soft_limits), _soft_vector(drive_soft_limits))
     return {
         "t_s": record[:, _T].copy(),
         "reference_m": reference,
@@ -188,7 +216,7 @@ def simulate_closed_loop(gains: ControllerGains, plant: PlantParameters, referen
         "position_error_m": record[:, _EP].copy(),
         "velocity_error_m_s": record[:, _EV].copy(),
         "command_unsaturated_a": record[:, _UNSAT].copy(),
-        "command_a": record[:, _SAT].copy(),
+        "command_a": record[:, _CMD].copy(),
         "saturated": (record[:, _UNSAT] != record[:, _SAT]).astype(np.float64),
         "feedforward_a": record[:, _FF].copy(),
         "applied_current_a": record[:, _APPLIED].copy(),

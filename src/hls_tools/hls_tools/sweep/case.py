@@ -322,10 +322,19 @@ def case_signals(inputs: CaseInputs, design: CaseDesign,
     gain = cached(("anti-windup", design.key, _digest(dataclasses.asdict(controller.options))),
                   lambda: DiscreteController(design.gains, controller.options).anti_windup_gain)
     signals = simulate_closed_loop(design.gains, plant, r, rv, controller.options,
-                                   anti_windup_gain=gain)
+                                   anti_windup_gain=gain,
+                                   controller_soft_limits=controller.soft_limits,
+                                   drive_soft_limits=_drive_soft_limits(inputs, plant))
     # The bag's time base: the same k·Ts as the loop's t_s, but stamped in nanoseconds.
     signals["t_s"] = stamps
     return signals
+
+
+def _drive_soft_limits(inputs: CaseInputs, plant):
+    """The simulator's soft limits of ``inputs``, as its node applies them."""
+    from ballscrew_sim.simulator import SimSettings, drive_soft_limits
+
+    return drive_soft_limits(plant, SimSettings.from_ros_params(inputs.parameters[SIM_NODE]))
 
 
 def diverged(signals: Mapping[str, np.ndarray]) -> bool:
