@@ -870,18 +870,9 @@ class ControllerNode(ManagedNode):
         if self._watchdog_tripped:
             level = DiagnosticStatus.ERROR
             problems.append(f"watchdog: no measurement for > {self._config.watchdog_timeout_s:g} s, 0 A")
-        if self._withdrawn:
-            level = DiagnosticStatus.ERROR
-            problems.append(f"withdrawn: {self._withdrawn}")
-        if self._claim_fault:
-            level = DiagnosticStatus.ERROR
-            problems.append(f"another publisher on {self._command_topic}: "
-                            f"{self._guard.verdict.describe()}; holding 0 A")
-        cuts = self._soft_limit_cuts - window.soft_cuts_reported
-        if cuts:
-            level = max(level, DiagnosticStatus.WARN)
-            problems.append(f"soft limits cut {cuts} commands")
-        window.soft_cuts_reported = self._soft_limit_cuts
+        for safety_level, problem in self._safety_problems(window):
+            level = max(level, safety_level)
+            problems.append(problem)
         if counters.measurement_faults > window.faults_reported:
             # With a drive in this process a missing measurement is the drive's (a late TPDO),
             # which it counts and latches as a fault past its own limit: a warning here.
@@ -1002,6 +993,21 @@ class ControllerNode(ManagedNode):
         message.header.stamp = self.get_clock().now().to_msg()
         self._diagnostics_pub.publish(message)
         window.reset(counters)
+
+    def _safety_problems(self, window: "_Window") -> List[tuple]:
+        """``(level, text)`` of the claim on current_command and of the soft limits' cuts
+        since the last diagnostics."""
+        found = []
+        if self._withdrawn:
+            found.append((DiagnosticStatus.ERROR, f"withdrawn: {self._withdrawn}"))
+        if self._claim_fault:
+            found.append((DiagnosticStatus.ERROR, f"another publisher on {self._command_topic}: "
+                                                  f"{self._guard.verdict.describe()}; holding 0 A"))
+        if self._soft_limit_cuts > window.soft_cuts_reported:
+            found.append((DiagnosticStatus.WARN, f"soft limits cut "
+                          f"{self._soft_limit_cuts - window.soft_cuts_reported} commands"))
+        window.soft_cuts_reported = self._soft_limit_cuts
+        return found
 
     @property
     def runtime(self) -> ControllerRuntime:

@@ -185,21 +185,18 @@ def bridge_config(params: Mapping[str, Any]) -> BridgeConfig:
     host = _string(params, "host")
     if not host.strip():
         raise BridgeConfigError("host", "must not be empty (127.0.0.1: this machine only)")
-    exclude = _string(params, "parameters.exclude_regex")
-    try:
-        re.compile(exclude)
-    except re.error as err:
-        raise BridgeConfigError("parameters.exclude_regex",
-                                f"is not a valid regular expression ({err}): {exclude!r}") from None
+    patterns = {name: _string(params, name)
+                for name in ("parameters.exclude_regex", "client_publish.topics_regex")}
+    for name, pattern in patterns.items():
+        try:
+            re.compile(pattern)
+        except re.error as err:
+            raise BridgeConfigError(name, f"is not a valid regular expression ({err}): "
+                                          f"{pattern!r}") from None
+    exclude, publish_regex = patterns.values()
     for name in ("parameters.allow_set", "client_publish.allow"):
         if not isinstance(params[name], bool):
             raise BridgeConfigError(name, f"must be true or false, got {params[name]!r}")
-    publish_regex = _string(params, "client_publish.topics_regex")
-    try:
-        re.compile(publish_regex)
-    except re.error as err:
-        raise BridgeConfigError("client_publish.topics_regex",
-                                f"is not a valid regular expression ({err}): {publish_regex!r}") from None
     rates = {}
     for topic in (*AXIS_TOPICS, *GLOBAL_TOPICS):
         name = f"max_rate_hz.{topic}"
