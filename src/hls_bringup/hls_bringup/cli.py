@@ -6,6 +6,7 @@ imports lazily so that ``hls design`` never loads rclpy.
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 from typing import Callable, Dict, List, Optional, Tuple
 
@@ -41,6 +42,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     if command not in SUBCOMMANDS:
         print(f"hls: unknown command {command!r}\n\n{_usage()}", file=sys.stderr)
         return 2
+    # What this command starts discovers this host only unless the environment says
+    # otherwise: no process on another machine can publish into the graph (docs/safety.md).
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     module_name, func_name, _ = SUBCOMMANDS[command]
     func: Callable[[List[str]], int] = getattr(importlib.import_module(module_name), func_name)
     return int(func(rest) or 0)
