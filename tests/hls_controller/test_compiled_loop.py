@@ -220,3 +220,88 @@ def test_whoever_changes_the_runtime_waits_about_a_period_not_a_block():
         assert np.all(reference[bounds[i]:bounds[i + 1]] == R0_M + (i + 1) * 1e-5)
     assert float(np.median(waits)) < 0.01, waits  # a period or a few, not a block (1 s)
     assert loop.compiled_periods > 0.9 * loop.timing.periods
+
+
+#: Positive feedback on the position error, u = +4000 A/m x (y - r), saturated at 2 A: the
+#: table runs away from its reference at full current.
+#: At 1 kHz, as a CANopen drive runs: fewer periods skipped on a busy machine.
+SOFT_PERIOD_S = 1e-3
+DESTABILISING = ControllerGains(a=np.zeros((1, 1)), b=np.zeros((1, 2)), c=np.zeros((1, 1)),
+                                d=np.array([[-4000.0, 0.0]]), sample_time_s=SOFT_PERIOD_S,
+                                revision=3, source="test")
+
+
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "python"])
+def test_the_soft_limits_stop_a_destabilising_drive_loop_before_them(compiled):
+    from hls_common.soft_limits import SoftLimits
+
+    from hls_controller import compiled_loop as cl
+
+    params = PlantParameters.from_file(None).replace(control_period_s=SOFT_PERIOD_S, substeps=20)
+    per_ampere = params.torque_constant_n_m_per_a / (params.screw_constant_m_per_rad
+                                                     * params.mass_kg)
+    limits = SoftLimits(True, 0.002, 0.098, per_ampere)
+    drive = SimulatedDrive(params)
+    runtime = ControllerRuntime(travel_min_m=0.0, travel_max_m=0.1, control_period_s=SOFT_PERIOD_S)
+    runtime.set_gains(DESTABILISING)
+    runtime.set_reference(R0_M - 1e-3)   # y > r: pushed up, towards the upper limit
+    samples = LoopSamples(400)
+    loop = RealtimeLoop(drive, runtime, samples, RuntimeLock(), compiled=compiled,
+                        soft_limits=limits)
+    loop.run(threading.Event(), max_periods=400)
+    taken = samples.take()
+    true_position = taken["true_position_m"]
+
+    # It ran to the upper soft limit and stopped before it, far from the stroke's end. A
+    # period the loop woke too late for is skipped, and the drive holds the last command
+    # through it, which the envelope's one-period margin does not cover: then the table may
+    # pass the limit (a loaded machine), but not reach the drive's own limit 1 mm further.
+    overshoot = true_position.max() - limits.upper_m
+    assert true_position.max() > 0.0975, true_position.max()
+    assert overshoot <= (1e-6 if loop.timing.skipped_periods == 0 else 1e-3), (
+        overshoot, loop.timing.skipped_periods)
+    assert drive.plant.limit_hits == 0
+    assert loop.timing.soft_limit_cuts > 0
+    # ... and what was written is the envelope's cut of the runtime's saturated push.
+    cut = taken["command_a"] < taken["command_unsaturated_a"].clip(-2.0, 2.0)
+    assert cut.sum() == loop.timing.soft_limit_cuts
+    if compiled:
+        assert loop.compiled_periods >= loop.timing.periods - 2
+    # The periods replayed in Python with the same cut are the loop's, bit for bit.
+    plant, offline = BallscrewPlant(params), ControllerRuntime(
+        travel_min_m=0.0, travel_max_m=0.1, control_period_s=SOFT_PERIOD_S)
+    offline.set_gains(DESTABILISING)
+    offline.set_reference(R0_M - 1e-3)
+    soft = cl.soft_vector(limits)
+    held, commands = 0.0, []
+    for k in taken["period"].astype(np.int64):
+        while plant.step < k:
+            plant.advance(held)
+        position, velocity = plant.measure()
+        command = cl.soft_limit_cut(soft, offline.step(k * SOFT_PERIOD_S, position, velocity),
+                                    position, velocity, 2.0, SOFT_PERIOD_S)
+        held = command
+        plant.advance(command)
+        commands.append(command)
+    np.testing.assert_array_equal(taken["command_a"], np.array(commands))
+
+
+def test_a_period_without_a_measurement_is_cut_from_the_last_one_advanced():
+    from hls_common.soft_limits import SoftLimits, braking_cut
+
+    from hls_controller import compiled_loop as cl
+
+    limits = SoftLimits(True, 0.002, 0.098, 1089.3)
+    soft = cl.soft_vector(limits)
+    # Nothing measured yet: nothing to cut from.
+    assert cl.soft_limit_cut(soft, 2.0, np.nan, np.nan, 2.0, 1e-3) == 2.0
+    # Moving up at 1 m/s, 10 mm short of the limit: a full push is allowed...
+    assert cl.soft_limit_cut(soft, 2.0, 0.088, 1.0, 2.0, 1e-3) == 2.0
+    # ... but 9 periods later without a measurement the table is 9 mm further: cut.
+    for _ in range(8):
+        cl.soft_limit_cut(soft, 2.0, np.nan, np.nan, 2.0, 1e-3)
+    held = cl.soft_limit_cut(soft, 2.0, np.nan, np.nan, 2.0, 1e-3)
+    assert held == braking_cut(2.0, 0.088 + 9 * 1.0e-3, 1.0, 0.002, 0.098, 1089.3, 2.0, 1e-3)
+    assert held < 2.0
+    # Off: never cut.
+    assert cl.soft_limit_cut(cl.soft_vector(None), 2.0, 0.0979, 1.0, 2.0, 1e-3) == 2.0

@@ -13,7 +13,9 @@ period runs as one numba ``nogil`` function, :func:`run_block`, over blocks of p
    trajectory at ``k Ts`` (:func:`~hls_controller.trajectory.evaluate_trajectory`) or the
    position reference, then :func:`runtime_update`, the function
    :meth:`ControllerRuntime.step <hls_controller.runtime.ControllerRuntime.step>` runs too;
-4. ``write`` the drive; the period into the loop's ring and counters.
+4. the soft limits' braking envelope (:func:`soft_limit_cut`), the cut the controller node
+   applies to a command it publishes;
+5. ``write`` the drive; the period into the loop's ring and counters.
 
 What changes the runtime (gains, references, trajectory, hold, reset, options) stays in
 Python: whoever wants to change it asks through :class:`~hls_controller.realtime_loop.RuntimeLock`,
@@ -30,12 +32,14 @@ import math
 import numba
 import numpy as np
 from hls_common.compiled_clock import data_pointer, monotonic_ns, release_fence, sleep_until_ns
+from hls_common.soft_limits import braking_cut
 
 from . import controller_state as cs
 from .kernel import controller_step_into
 from .trajectory import evaluate_trajectory
 
-__all__ = ["CTL_SIZE", "RUNTIME_COUNTER_SIZE", "controller_inputs", "run_block", "runtime_update"]
+__all__ = ["CTL_SIZE", "RUNTIME_COUNTER_SIZE", "SOFT_SIZE", "controller_inputs", "run_block",
+           "runtime_update", "soft_limit_cut", "soft_vector"]
 
 # The runtime's scalars a block reads and writes (float64), filled by
 # ControllerRuntime.export_block and read back by ControllerRuntime.import_block.
@@ -61,7 +65,19 @@ T_PERIODS = 0
 T_SKIPPED_PERIODS = 1
 T_LATE_PERIODS = 2
 T_MAX_REACTION_LATENCY_NS = 3
-TIMING_SIZE = 4
+T_SOFT_LIMIT_CUTS = 4
+TIMING_SIZE = 5
+
+# The soft limits of a drive loop (float64, :func:`soft_vector`): the limits, and the last
+# finite measurement, which a period without one (a late TPDO) cuts from.
+S_ENABLED = 0                   # 1.0: cut; 0.0: the limits are off
+S_LOWER_M = 1
+S_UPPER_M = 2
+S_ACCELERATION_PER_AMPERE = 3   # Kt/(R M) [m/s^2 per A]
+S_LAST_POSITION_M = 4           # NaN until a finite measurement came
+S_LAST_VELOCITY_M_S = 5
+S_PERIODS_SINCE = 6             # periods since that measurement
+SOFT_SIZE = 7
 
 _LATENCY_CAP_NS = np.iinfo(np.uint32).max
 
@@ -77,6 +93,53 @@ def controller_inputs(error, e_pos, e_vel, r, origin, rv):
     if m == 4:
         error[2] = r - origin
         error[3] = rv
+
+
+def soft_vector(limits=None) -> np.ndarray:
+    """The soft-limits vector of :func:`soft_limit_cut` for ``limits``
+    (:class:`~hls_common.soft_limits.SoftLimits`; None or disabled: no cut)."""
+    soft = np.zeros(SOFT_SIZE)
+    soft[S_LAST_POSITION_M] = soft[S_LAST_VELOCITY_M_S] = math.nan
+    if limits is not None and limits.enabled:
+        soft[S_ENABLED] = 1.0
+        soft[S_LOWER_M] = limits.lower_m
+        soft[S_UPPER_M] = limits.upper_m
+        soft[S_ACCELERATION_PER_AMPERE] = limits.acceleration_per_ampere_m_s2_per_a
+    return soft
+
+
+@numba.njit(cache=True, nogil=True)
+def soft_limit_cut(soft, command_a, position_m, velocity_m_s, current_limit_a, period_s):
+    """The command [A] the soft limits allow (:func:`hls_common.soft_limits.braking_cut`).
+
+    A period without a finite measurement (the drive's TPDOs came late: the runtime holds its
+    last command) is cut from the last finite one, advanced at its velocity over the periods
+    since: the held command is cut as the table nears the limit, not applied blind. Before any
+    finite measurement, and with the limits off, the command is returned as it is.
+
+    Parameters
+    ----------
+    soft : ndarray, shape (SOFT_SIZE,)
+        :func:`soft_vector`; its last measurement is updated in place.
+    command_a, position_m, velocity_m_s : float
+        The update's command [A] and the measurement it answers [m, m/s].
+    current_limit_a, period_s : float
+        The controller's current limit [A] and the period [s].
+    """
+    if soft[S_ENABLED] == 0.0:
+        return command_a
+    if math.isfinite(position_m) and math.isfinite(velocity_m_s):
+        soft[S_LAST_POSITION_M] = position_m
+        soft[S_LAST_VELOCITY_M_S] = velocity_m_s
+        soft[S_PERIODS_SINCE] = 0.0
+    elif math.isfinite(soft[S_LAST_POSITION_M]):
+        soft[S_PERIODS_SINCE] += 1.0
+        velocity_m_s = soft[S_LAST_VELOCITY_M_S]
+        position_m = soft[S_LAST_POSITION_M] + velocity_m_s * soft[S_PERIODS_SINCE] * period_s
+    else:
+        return command_a
+    return braking_cut(command_a, position_m, velocity_m_s, soft[S_LOWER_M], soft[S_UPPER_M],
+                       soft[S_ACCELERATION_PER_AMPERE], current_limit_a, period_s)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -129,8 +192,8 @@ def runtime_update(row, stamp_s, r, rv, position, velocity, origin, last_command
 @numba.njit(cache=True, nogil=True)
 def run_block(read, write, drive_state, io, first_period, max_periods, start_ns, period_ns,
               wake_ahead_ns, period_s, requests, stop, ctl, counters, x, x_next, a, b, c, d, l_aw, ff,
-              current_limit_a, anti_windup, hybrid, error, times, positions, velocities, row, timing,
-              columns, written, capacity):
+              current_limit_a, anti_windup, hybrid, error, times, positions, velocities, row, soft,
+              timing, columns, written, capacity):
     """Run periods from ``first_period`` until a request comes or ``max_periods`` ran.
 
     Parameters
@@ -166,6 +229,8 @@ def run_block(read, write, drive_state, io, first_period, max_periods, start_ns,
         ``ctl[C_FOLLOW_TRAJECTORY]``).
     row : ndarray, shape (len(controller_state.FIELDS),)
         The runtime's controller-state row, filled every period.
+    soft : ndarray, shape (SOFT_SIZE,)
+        The soft limits (:func:`soft_vector`), their last measurement advanced in place.
     timing : ndarray, shape (TIMING_SIZE,), int64
         The loop's counters (``T_*``), live.
     columns : tuple of ndarray
@@ -230,7 +295,13 @@ def run_block(read, write, drive_state, io, first_period, max_periods, start_ns,
         if fault:
             counters[U_MEASUREMENT_FAULTS] += 1
         last_command = u_sat
-        write(drive_p, u_sat)
+        # The soft limits cut what is written, not the runtime's own command (as the node's
+        # topic path and the offline loop do).
+        command = soft_limit_cut(soft, u_sat, position, velocity, current_limit_a, period_s)
+        if command < u_sat or command > u_sat:  # a cut (never a NaN)
+            timing[T_SOFT_LIMIT_CUTS] += 1
+            row[cs.COMMAND_A] = command
+        write(drive_p, command)
         t_written = monotonic_ns()
         reaction = t_written - due
         if reaction > period_ns:
@@ -244,7 +315,7 @@ def run_block(read, write, drive_state, io, first_period, max_periods, start_ns,
         c_ref[slot] = r
         c_ref_vel[slot] = rv
         c_unsat[slot] = row[cs.COMMAND_UNSATURATED_A]
-        c_cmd[slot] = u_sat
+        c_cmd[slot] = command
         c_ff[slot] = row[cs.FEEDFORWARD_A]
         c_true_pos[slot] = io[2]
         c_true_vel[slot] = io[3]

@@ -318,6 +318,7 @@ class ControllerNode(ManagedNode):
         if self._drive_loop is not None:
             self._stop_drive_loop()
             self._drive_loop.close()  # the drive's bus and threads
+            self._soft_limit_cuts += self._drive_loop.timing.soft_limit_cuts
             self._drive_loop = None  # a new configure builds the drive afresh
         cfg = self._config
         self._runtime = ControllerRuntime(cfg.options, *cfg.reference_range,
@@ -354,7 +355,7 @@ class ControllerNode(ManagedNode):
                          wake_ahead_s=cfg.drive.wake_ahead_s, compiled=cfg.drive.compiled,
                          gil_switch_interval_s=cfg.drive.gil_switch_interval_s,
                          realtime_priority=cfg.realtime_priority,
-                         warn=self.get_logger().warning)
+                         warn=self.get_logger().warning, soft_limits=cfg.soft_limits)
         if self._loop_samples_timer is None:
             self._loop_samples_timer = self.create_timer(cfg.drive.publish_period_s,
                                                          self._publish_loop_samples,
@@ -583,6 +584,8 @@ class ControllerNode(ManagedNode):
         self._publish_record()
         with self._runtime_lock:
             self._runtime.set_travel(*config.reference_range)
+            if self._drive_loop is not None:
+                self._drive_loop.loop.set_soft_limits(config.soft_limits)
             self._runtime.use_reference_velocity = config.use_reference_velocity
             self._runtime.bumpless = config.bumpless
         if "use_sim_time" in names:
@@ -962,7 +965,7 @@ class ControllerNode(ManagedNode):
             "soft_limits": (f"[{self._config.soft_limits.lower_m:g}, "
                             f"{self._config.soft_limits.upper_m:g}] m"
                             if self._config.soft_limits.enabled else "off"),
-            "soft_limit_cuts": self._soft_limit_cuts,
+            "soft_limit_cuts": self._soft_limit_cuts_total(),
             "command_claim": ("withdrawn" if self._withdrawn else "none (drive in this process)"
                               if self._config.drive.enabled else "intruder" if self._claim_fault
                               else "held" if self._command_pub is not None else "none"),
@@ -1003,11 +1006,18 @@ class ControllerNode(ManagedNode):
         if self._claim_fault:
             found.append((DiagnosticStatus.ERROR, f"another publisher on {self._command_topic}: "
                                                   f"{self._guard.verdict.describe()}; holding 0 A"))
-        if self._soft_limit_cuts > window.soft_cuts_reported:
+        cuts = self._soft_limit_cuts_total()
+        if cuts > window.soft_cuts_reported:
             found.append((DiagnosticStatus.WARN, f"soft limits cut "
-                          f"{self._soft_limit_cuts - window.soft_cuts_reported} commands"))
-        window.soft_cuts_reported = self._soft_limit_cuts
+                          f"{cuts - window.soft_cuts_reported} commands"))
+        window.soft_cuts_reported = cuts
         return found
+
+    def _soft_limit_cuts_total(self) -> int:
+        """Commands the soft limits cut since the start: the topic path's and the drive
+        loop's periods."""
+        loop = self._drive_loop
+        return self._soft_limit_cuts + (loop.timing.soft_limit_cuts if loop is not None else 0)
 
     @property
     def runtime(self) -> ControllerRuntime:

@@ -29,6 +29,7 @@ from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
 from hls_common.realtime import set_realtime_priority
+from hls_common.soft_limits import SoftLimits
 from hls_interfaces.msg import LoopSamples as LoopSamplesMsg
 
 from .drive import Drive
@@ -60,6 +61,9 @@ class DriveLoop:
         ``drive.*`` parameters [s].
     compiled : bool
         ``drive.compiled``: periods compiled off the interpreter when the drive offers it.
+    soft_limits : SoftLimits, optional
+        The controller's ``soft_limits.*``: each period's command is cut by their braking
+        envelope before it is written (None: no cut).
     realtime_priority : int
         SCHED_FIFO priority of the loop's thread (0: normal scheduling).
     warn : callable
@@ -69,11 +73,12 @@ class DriveLoop:
     def __init__(self, drive: Drive, runtime: ControllerRuntime, lock: RuntimeLock,
                  publisher, now_msg: Callable[[], object], *, buffer_s: float,
                  wake_ahead_s: float, gil_switch_interval_s: float, realtime_priority: int,
-                 warn: Callable[[str], None], compiled: bool = True) -> None:
+                 warn: Callable[[str], None], compiled: bool = True,
+                 soft_limits: Optional[SoftLimits] = None) -> None:
         self.drive = drive
         self.samples = LoopSamples(max(2, int(round(buffer_s / drive.control_period_s))))
         self.loop = RealtimeLoop(drive, runtime, self.samples, lock, wake_ahead_s=wake_ahead_s,
-                                 compiled=compiled)
+                                 compiled=compiled, soft_limits=soft_limits)
         self._publisher = publisher
         self._now_msg = now_msg
         self._switch_interval_s = gil_switch_interval_s

@@ -8,7 +8,10 @@ runs periods ``k = 0, 1, ...`` due at ``t_k = t_0 + k Ts`` (monotonic clock):
    latency is what a busy wait buys off, at the price of that much CPU per period);
 2. ``drive.read(k)`` -> position, velocity (and ``drive.true_state()``, a simulated drive's
    state at ``t_k``); ``runtime.step(k Ts, ...)`` -> command (under the lock the node takes
-   to change gains or references); ``drive.write(command)``;
+   to change gains or references); the soft limits' braking envelope
+   (:func:`~hls_controller.compiled_loop.soft_limit_cut`, the controller's ``soft_limits.*``:
+   near a limit an outward command is cut to what stops the table before it);
+   ``drive.write(command)``;
 3. append the period to :class:`LoopSamples`, which the node drains off the loop's thread and
    publishes in batches (``hls_interfaces/LoopSamples``).
 
@@ -40,6 +43,7 @@ from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
 from hls_common.compiled_drive_io import READ_OUT_SIZE
+from hls_common.soft_limits import SoftLimits
 
 from . import compiled_loop as cl
 from . import controller_state as cs
@@ -158,6 +162,8 @@ class LoopTiming:
                           "Periods run whose command came after the next was due.")
     max_reaction_latency_ns = _count(cl.T_MAX_REACTION_LATENCY_NS,
                                      "The largest reaction latency so far [ns].")
+    soft_limit_cuts = _count(cl.T_SOFT_LIMIT_CUTS,
+                             "Periods whose command the soft limits cut.")
 
     @property
     def missed_periods(self) -> int:
@@ -209,6 +215,9 @@ class RealtimeLoop:
         Run the periods compiled, off the interpreter (:mod:`hls_controller.compiled_loop`),
         whenever the drive offers C functions (``compiled_io``) and the runtime allows
         (gains in force, a reference); the other periods run in Python.
+    soft_limits : SoftLimits, optional
+        The controller's software position limits (``soft_limits.*``); None: no cut.
+        :meth:`set_soft_limits` changes them.
     clock_ns, sleep_s
         Monotonic clock [ns] and sleep [s] of the Python periods (injectable for tests;
         the compiled ones read CLOCK_MONOTONIC, which :func:`time.monotonic_ns` reads).
@@ -223,6 +232,7 @@ class RealtimeLoop:
 
     def __init__(self, drive: Drive, runtime: ControllerRuntime, samples: LoopSamples,
                  lock, *, wake_ahead_s: float = 0.0, compiled: bool = False,
+                 soft_limits: Optional[SoftLimits] = None,
                  clock_ns: Callable[[], int] = time.monotonic_ns,
                  sleep_s: Callable[[float], None] = time.sleep) -> None:
         if not (math.isfinite(wake_ahead_s) and wake_ahead_s >= 0.0):
@@ -250,6 +260,8 @@ class RealtimeLoop:
         self._ctl = np.zeros(cl.CTL_SIZE)
         self._counters = np.zeros(cl.RUNTIME_COUNTER_SIZE, dtype=np.int64)
         self._io = np.zeros(READ_OUT_SIZE)
+        #: The soft limits and their last measurement (compiled_loop.S_*), read every period.
+        self.soft = cl.soft_vector(soft_limits)
         #: stop_flag[0] != 0 ends a compiled block at once (:meth:`request_stop`).
         self.stop_flag = np.zeros(1, dtype=np.int64)
         self._columns = tuple(samples.columns[name] for name in SAMPLE_FIELDS)
@@ -269,9 +281,17 @@ class RealtimeLoop:
                      np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros(cl.CTL_SIZE),
                      np.zeros(cl.RUNTIME_COUNTER_SIZE, np.int64), one.copy(), one.copy(),
                      square, square, square, square, one, np.zeros(FF_SIZE), 1.0, 0,
-                     np.zeros(HYBRID_HEADER_SIZE), one.copy(), one, one, np.zeros(0), np.zeros(len(cs.FIELDS)), np.zeros(cl.TIMING_SIZE, np.int64),
+                     np.zeros(HYBRID_HEADER_SIZE), one.copy(), one, one, np.zeros(0),
+                     np.zeros(len(cs.FIELDS)), cl.soft_vector(), np.zeros(cl.TIMING_SIZE, np.int64),
                      tuple(scratch.columns[name] for name in SAMPLE_FIELDS),
                      scratch.written_count, scratch.capacity)
+
+    def set_soft_limits(self, limits: Optional[SoftLimits]) -> None:
+        """New soft limits from the next period on (the caller holds :attr:`lock`); the last
+        measurement is kept."""
+        soft = cl.soft_vector(limits)
+        soft[cl.S_LAST_POSITION_M:] = self.soft[cl.S_LAST_POSITION_M:]
+        self.soft[:] = soft
 
     def request_stop(self) -> None:
         """End a compiled block after its current period (set ``stop`` too: :meth:`run`
@@ -336,7 +356,8 @@ class RealtimeLoop:
                              start, self.period_ns, self.wake_ahead_ns,
                              self.drive.control_period_s, lock.requests, self.stop_flag, ctl,
                              counters, x, x_next, a, b, c, d, l_aw, ff, limit, anti_windup,
-                             hybrid, error, times, positions, velocities, row, self.timing.counts,
+                             hybrid, error, times, positions, velocities, row, self.soft,
+                             self.timing.counts,
                              self._columns, samples.written_count, samples.capacity)
             self.runtime.import_block(ctl, counters)
         ran = self.timing.periods - before
@@ -370,6 +391,12 @@ class RealtimeLoop:
         true_position, true_velocity = drive.true_state()
         with lock:
             command = runtime.step(k * drive.control_period_s, position, velocity)
+            unlimited = command
+            command = cl.soft_limit_cut(self.soft, command, position, velocity,
+                                        runtime.options.current_limit_a, drive.control_period_s)
+            if command < unlimited or command > unlimited:  # a cut (never a NaN)
+                timing.soft_limit_cuts += 1
+                runtime.row[cs.COMMAND_A] = command
         drive.write(command)
         t_written = clock()
         reaction = t_written - due
