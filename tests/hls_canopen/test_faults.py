@@ -7,6 +7,7 @@ record of each SYNC (``history``) says what current it applied over each period.
 from __future__ import annotations
 
 import math
+import re
 import time
 
 import pytest
@@ -206,3 +207,67 @@ def test_leaving_the_software_position_limit_latches_0x8612(rig):
     assert rig.slave.state == "fault" and rig.slave.applied_current_a == 0.0
     position = rig.slave.plant.position_m
     assert 0.0505 < position < 0.0505 + 0.001   # stopped by friction within a millimetre
+
+
+def test_a_second_master_is_refused_and_an_intruding_one_latches_a_collision(rig):
+    """Another master on the bus: started second, it is refused before it resets the drive
+    under the first; sending the drive's RPDO while the first runs, the first latches 0x8150
+    and the drive takes no PDO from anyone until the reset."""
+    import can
+
+    from hls_canopen.drive import DriveError
+
+    # The second master's start-up holds this process's interpreter for a while, which the
+    # first one's TPDO deadline would count (in a process of its own it does not).
+    drive = rig.master(**{"cycle.late_tpdo_limit": 100_000})
+    drive.enable()
+    cycler = Cycler(drive)
+    cycler.run(50)
+    # The same configuration again, as a second controller started by mistake would (in a
+    # thread: the first goes on cycling meanwhile, as it would in its own process).
+    import threading
+
+    second: list = []
+
+    def start_second() -> None:
+        try:
+            second.append(rig.master())
+        except DriveError as exc:
+            second.append(exc)
+
+    thread = threading.Thread(target=start_second)
+    thread.start()
+    cycler.run(150)
+    thread.join()
+    assert isinstance(second[0], DriveError), second
+    assert re.search(r"node_id: another CANopen master drives node 2 .*(0x202|0x77F)",
+                     str(second[0])), second[0]
+    assert rig.slave.state == "operation_enabled"   # not reset: the first keeps control
+    cycler.run(50)
+    assert not drive.status().faulted and drive.status().counters["foreign_frames"] == 0
+
+    # An intruder sends the drive's RPDO (enable operation, 2 A) on the bus.
+    intruder = can.Bus(interface="virtual", channel=rig.channel)
+    try:
+        intruder.send(can.Message(arbitration_id=0x202, data=[0x0F, 0, 0xE8, 0x03],
+                                  is_extended_id=False))
+        with pytest.raises(DriveError, match=r"0x8150 \(CAN-ID collision.*another master on "
+                                             r"the bus: RPDO1 0x202") as raised:
+            cycler.run(20)
+        assert raised.value.error_code == 0x8150
+        assert drive.status().counters["foreign_frames"] >= 1
+        time.sleep(0.01)
+        # The drive is quick-stopped at 0 A and, pre-operational, ignores the intruder's PDOs.
+        assert rig.slave.state != "operation_enabled" and rig.slave.applied_current_a == 0.0
+        for _ in range(5):
+            intruder.send(can.Message(arbitration_id=0x202, data=[0x0F, 0, 0xE8, 0x03],
+                                      is_extended_id=False))
+        time.sleep(0.01)
+        assert rig.slave.applied_current_a == 0.0
+    finally:
+        intruder.shutdown()
+    # Once it is gone the reset configures the drive again, and the loop goes on.
+    drive.fault_reset()
+    drive.enable()
+    cycler.run(50)
+    assert rig.slave.state == "operation_enabled"

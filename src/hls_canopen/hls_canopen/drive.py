@@ -27,6 +27,17 @@ such an object (index 0) leaves only the deadline, and a TPDO later than a whole
 that arrives before the next period's own one cannot be told from it (CANopen's PDOs carry
 no SYNC counter of their own).
 
+One master per drive, as ros2_control gives a command interface to one controller: before
+its NMT reset the bring-up listens to the bus (2.5 heartbeat periods of the master, at least
+10 control periods) and refuses, naming ``node_id``, when another master is driving the node:
+its RPDO (0x200 + node id), a heartbeat with this master's node id (0x700 +
+``master_node_id``) or the drive's TPDOs answering someone else's SYNC. So a second
+controller started by mistake does not reset the drive under the first. Afterwards, one of
+the first two from another sender (a bus does not hand a node its own frames) latches a
+CAN-ID collision (0x8150): the master puts the drive in NMT *Pre-operational*, where it takes
+no PDO from anyone, and quick-stops it by SDO; the reset repeats the bring-up, which listens
+again.
+
 The state machine moves one step per period, as ethercat_driver_ros2's generic CiA 402
 drive does, never with ``canopen``'s ``BaseNode402`` state setters (they block for 0.4 to
 0.8 s). :meth:`enable` steps it to *Operation enabled*, :meth:`disable` to *Switch on
@@ -104,9 +115,11 @@ _CW_QUICK_STOP = 0x0002
 _CW_ENABLE_OPERATION = 0x000F
 #: The master's own fault codes (hls_common.drive_interface.ERROR_CODES).
 _COMMUNICATION, _HEARTBEAT, _BUS_OFF, _DEADLINE = 0x8100, 0x8130, 0x8140, 0x8250
+_COLLISION = 0x8150
 #: Faults after which the drive's configuration is not to be trusted: the reset repeats the
-#: bring-up (an NMT reset and every object written again).
-_RECONFIGURE = (_COMMUNICATION, _HEARTBEAT, _BUS_OFF)
+#: bring-up (an NMT reset and every object written again; after a collision, only once the
+#: other master is gone).
+_RECONFIGURE = (_COMMUNICATION, _HEARTBEAT, _BUS_OFF, _COLLISION)
 _CAN_ERR_BUSOFF = 0x40
 _LATENCY_WINDOW = 1000
 
@@ -216,6 +229,20 @@ class CanopenCia402Drive:
         self._counts = collections.Counter()
         self._load_window = [time.monotonic(), 0]  # start, bits since
         self._closed = False
+        # Another master's frames (the module docstring): what each COB-ID means, the ones the
+        # bring-up listens for, and the last one seen.
+        node_id, master = config.node_id, config.master_node_id
+        self._foreign_ids = {
+            0x200 + node_id: f"RPDO1 0x{0x200 + node_id:03X} to node {node_id} (controlword, "
+                             "target torque)",
+            0x700 + master: f"the heartbeat 0x{0x700 + master:03X} of node {master}, this "
+                            "master's node id (master_node_id)"}
+        self._listen_ids = {**self._foreign_ids, **{
+            cob: f"TPDO 0x{cob:03X} of node {node_id}, answering a SYNC this master did not send"
+            for cob in (0x180 + node_id, 0x280 + node_id)}}
+        self._listening = False
+        self._watching = False
+        self._foreign_seen: Dict[int, str] = {}
         if bus is None:
             from hls_common.can_bus import open_bus
             from hls_common.errors import ParameterError
@@ -236,8 +263,11 @@ class CanopenCia402Drive:
             self.node.nmt.add_heartbeat_callback(self._on_heartbeat)
             self.node.emcy.add_callback(self._on_emcy)
             self._tpdo_ids: List[int] = []
+            # Listened for before this master's heartbeat starts: a refused second master
+            # leaves no frame behind that the first would take for a collision.
+            self._listen_for_another_master()
             self._start_master_heartbeat()
-            self._bring_up()
+            self._bring_up(listen=False)
         except BaseException:
             self.close()
             raise
@@ -287,9 +317,30 @@ class CanopenCia402Drive:
                 raise DriveError(f"{_object(index, subindex)}: wrote {value}, the drive kept "
                                  f"{back}")
 
-    def _bring_up(self) -> None:
+    def _listen_for_another_master(self) -> None:
+        """Refuse to reset a drive that another master drives (the module docstring)."""
+        config = self.config
+        listen_s = max(2.5 * config.master_heartbeat_period_s, 10.0 * self.control_period_s)
+        self._watching = False
+        self._foreign_seen = {}
+        self._listening = True
+        try:
+            time.sleep(listen_s)
+        finally:
+            self._listening = False
+        if self._foreign_seen:
+            seen = "; ".join(self._foreign_seen[cob] for cob in sorted(self._foreign_seen))
+            raise DriveError(
+                f"node_id: another CANopen master drives node {config.node_id} on the "
+                f"{config.bus.interface} bus {config.bus.channel!r}: {seen}, heard within "
+                f"{listen_s:g} s of listening; this master does not reset a drive someone else "
+                "runs (stop the other controller first)")
+
+    def _bring_up(self, listen: bool = True) -> None:
         config = self.config
         node_id = config.node_id
+        if listen:
+            self._listen_for_another_master()
         self._booted.clear()
         self._expect_boot.set()
         self.node.nmt.send_command(0x81)  # reset node
@@ -342,6 +393,7 @@ class CanopenCia402Drive:
         self._last_emcy = 0
         self._enabled = False
         self._state = _state_name(self._read(0x6041))
+        self._watching = True
 
     @property
     def _max_torque(self) -> int:
@@ -444,8 +496,19 @@ class CanopenCia402Drive:
         """Every frame received (the network's listener): bus-off error frames, the count."""
         self._counts["frames_received"] += 1
         self._load_window[1] += bus_load.frame_bits(min(message.dlc, 8))
-        if message.is_error_frame and message.arbitration_id & _CAN_ERR_BUSOFF:
-            self._latch(_BUS_OFF, "bus-off (error frame)")
+        if message.is_error_frame:
+            if message.arbitration_id & _CAN_ERR_BUSOFF:
+                self._latch(_BUS_OFF, "bus-off (error frame)")
+            return
+        # A bus does not hand a node its own frames: these came from another sender.
+        what = (self._listen_ids if self._listening else self._foreign_ids).get(
+            message.arbitration_id)
+        if what is not None:
+            self._counts["foreign_frames"] += 1
+            self._foreign_seen[message.arbitration_id] = what
+            if self._watching:
+                self._latch(_COLLISION, f"another master on the bus: {what} came from another "
+                                        "sender")
 
     # -- the cycle --------------------------------------------------------------------------
     def _send(self, cob_id: int, data: bytes) -> None:
@@ -511,10 +574,19 @@ class CanopenCia402Drive:
                              "reset it to go on", error_code=code)
 
     def _react(self, code: int, reason: str) -> None:
-        """Latch the fault: 0 A and a quick stop, at once."""
+        """Latch the fault: 0 A and a quick stop, at once (after a collision, the drive in
+        NMT pre-operational first, so that it takes no PDO from the other master either, and
+        the quick stop by SDO)."""
         self._fault = (code, reason)
         self._enabled = False
         self._counts["faults"] += 1
+        if code == _COLLISION:
+            try:
+                self.node.nmt.send_command(0x80)
+                self._transfer(0x6040, None, _CW_QUICK_STOP)
+            except Exception:  # noqa: BLE001 - the fault is latched whatever the drive answers
+                self._counts["collision_stop_failures"] += 1
+            return
         self._send_rpdo(_CW_QUICK_STOP, 0)
         # One more SYNC: an RPDO a drive applies at SYNC takes effect now, and its answer
         # tells the drive's state after the fault (for status()).
@@ -709,7 +781,7 @@ class CanopenCia402Drive:
         elapsed = now - start
         counters = {name: float(self._counts[name]) for name in
                     ("cycles", "tpdo_late", "tpdo_stale", "emcy_messages", "frames_sent",
-                     "frames_received", "faults", "resets")}
+                     "frames_received", "foreign_frames", "faults", "resets")}
         counters["tpdo_late_in_a_row"] = float(self._counts["late_in_a_row"])
         if latencies:
             counters["tpdo_latency_p50_s"] = latencies[len(latencies) // 2] * 1e-9

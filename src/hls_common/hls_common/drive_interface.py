@@ -32,6 +32,7 @@ ERROR_CODES = {
     0x8100: "communication (SYNC lost, unexpected boot-up, receive thread failed)",
     0x8130: "heartbeat lost",
     0x8140: "bus-off",
+    0x8150: "CAN-ID collision (another master sends this drive's RPDO or this master's heartbeat)",
     0x8250: "receive PDO deadline missed (late or missing TPDOs)",
     0x8612: "software position limit (0x607D) exceeded",
 }
