@@ -309,3 +309,47 @@ def test_the_loop_in_real_time_equals_the_same_loop_stepped_offline():
     np.testing.assert_array_equal(taken["true_position_m"], expected[:, 2])
     # And the table moved to the step (within the stick-slip of the friction).
     assert abs(taken["true_position_m"][-1] - (R0_M + 1e-4)) < 10e-6
+
+
+_FIRST_CALLS = r"""
+import threading
+import numba
+from hls_controller import compiled_loop, kernel, trajectory
+from hls_controller.trajectory import ReferenceTrajectory
+from tests.hls_controller.test_realtime_loop import FakeClock, FakeDrive, _loop
+from tests.hls_controller.helpers import R0_M
+
+def loaded():
+    found = {}
+    for module in (compiled_loop, kernel, trajectory):
+        for name, value in vars(module).items():
+            if isinstance(value, numba.core.registry.CPUDispatcher):
+                found[f"{module.__name__}.{name}"] = len(value.signatures)
+    return found
+
+clock = FakeClock()
+loop, samples, runtime = _loop(FakeDrive(clock), clock)   # the runtime and the loop load theirs
+before = loaded()
+loop.run(threading.Event(), max_periods=3)
+runtime.set_trajectory(ReferenceTrajectory.from_points(
+    ["ballscrew"], 0.0, [0.0, 0.1], [[R0_M], [R0_M + 1e-4]], [[0.0], [0.0]], 0.0, 0.1))
+loop.run(threading.Event(), max_periods=3, first_period=loop.next_period, start_ns=loop.start_ns)
+after = loaded()
+print({name: (before.get(name, 0), count) for name, count in after.items()
+       if count != before.get(name, 0)})
+"""
+
+
+def test_a_python_period_compiles_nothing_the_runtime_and_the_loop_did_not_load_before():
+    # A first call of a numba kernel inside a period holds the interpreter for milliseconds
+    # (seconds on a cold cache), which starves a CANopen drive's heartbeat thread: every
+    # kernel a period calls, for a reference and for a trajectory that arrives later, must
+    # be loaded before. A fresh process, so that no other test loaded them first.
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[2]
+    done = subprocess.run([sys.executable, "-c", _FIRST_CALLS], cwd=root, capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().splitlines()[-1] == "{}", done.stdout

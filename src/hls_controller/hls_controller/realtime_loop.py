@@ -265,6 +265,7 @@ class RealtimeLoop:
         #: stop_flag[0] != 0 ends a compiled block at once (:meth:`request_stop`).
         self.stop_flag = np.zeros(1, dtype=np.int64)
         self._columns = tuple(samples.columns[name] for name in SAMPLE_FIELDS)
+        self._load_python_kernels()
         if self.compiled_io is not None:
             self._load_compiled_block()
 
@@ -285,6 +286,14 @@ class RealtimeLoop:
                      np.zeros(len(cs.FIELDS)), cl.soft_vector(), np.zeros(cl.TIMING_SIZE, np.int64),
                      tuple(scratch.columns[name] for name in SAMPLE_FIELDS),
                      scratch.written_count, scratch.capacity)
+
+    def _load_python_kernels(self) -> None:
+        """The kernel a Python period calls besides the runtime's (which
+        :mod:`~hls_controller.runtime` loads), once on scratch arrays: numba loads it from its
+        cache here, or compiles it, not in a period, where its first call would hold the
+        interpreter for milliseconds (seconds on a cold cache) and starve the drive's own
+        threads (a CANopen master's heartbeat and receive thread)."""
+        cl.soft_limit_cut(self.soft.copy(), 0.0, 0.0, 0.0, 1.0, 1e-3)
 
     def set_soft_limits(self, limits: Optional[SoftLimits]) -> None:
         """New soft limits from the next period on (the caller holds :attr:`lock`); the last
