@@ -4,7 +4,7 @@ from __future__ import annotations
 import pytest
 
 from hls_canopen import bus_load
-from hls_canopen.config import CanopenDriveConfig, load_config
+from hls_canopen.config import load_config
 from hls_common.can_bus import CanBusConfig, loopback_problem
 from hls_common.errors import ParameterError
 

@@ -140,7 +140,9 @@ class Probe:
         self.command_stamps.append(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)
 
     def _on_measurement(self, m) -> None:
-        first = (lambda values: values[0] if len(values) else math.nan)
+        def first(values):
+            return values[0] if len(values) else math.nan
+
         self.measurements.append((time.monotonic(), m.header.stamp.sec + m.header.stamp.nanosec * 1e-9,
                                   first(m.position), first(m.velocity)))
 

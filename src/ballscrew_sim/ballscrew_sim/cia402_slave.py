@@ -272,8 +272,6 @@ class Cia402Slave:
 
     def _on_write(self, index: int, subindex: int, od, data: bytes) -> None:
         """Check a write before the node stores it (an ``SdoAbortedError`` refuses it)."""
-        from canopen.sdo import SdoAbortedError
-
         value = od.decode_raw(data)
         self._check_write(index, subindex, value)
         self._values[(index, subindex)] = value

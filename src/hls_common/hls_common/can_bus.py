@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import ipaddress
 import socket
+import struct
 from dataclasses import dataclass
 from typing import Any, Mapping, Optional
 from urllib.parse import urlparse
@@ -115,7 +116,9 @@ def open_bus(config: CanBusConfig, **options: Any):
         raise ParameterError("bus.channel", f"the {config.interface} bus {config.channel!r} does "
                                             f"not open: {type(exc).__name__}: {exc}") from exc
     if config.interface == "remote":
-        bus.socket.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        # python-can-remote's bus keeps its WebSocket's socket (not part of can.BusABC).
+        remote_socket = bus.socket  # type: ignore[attr-defined]
+        remote_socket.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
     return bus
 
 
@@ -161,8 +164,6 @@ def pdo_struct(pdo_map) -> "struct.Struct":
     ValueError
         A variable that is not an 8, 16 or 32-bit integer on a byte boundary.
     """
-    import struct
-
     from canopen import objectdictionary as od
 
     formats = {od.INTEGER8: "b", od.UNSIGNED8: "B", od.INTEGER16: "h", od.UNSIGNED16: "H",

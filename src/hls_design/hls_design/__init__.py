@@ -24,7 +24,7 @@ _EXPORTS = {
     "load_ros_params": "_loader",
 }
 
-__all__ = sorted(_EXPORTS)
+__all__ = sorted(_EXPORTS)  # noqa: PLE0605 (the lazy exports above are the list)
 
 
 def __getattr__(name: str) -> Any:
