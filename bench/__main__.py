@@ -2,8 +2,11 @@
 from __future__ import annotations
 
 import argparse
+import datetime
 import importlib
 import json
+import os
+import platform
 import sys
 import time
 import traceback
@@ -74,10 +77,28 @@ def main(argv: Optional[List[str]] = None) -> int:
     return 1 if failed else 0
 
 
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor()
+
+
+def host() -> dict:
+    """The machine a run's figures belong to (the docs' benchmarks page names it)."""
+    return {"name": platform.node(), "cpu": _cpu_model(), "cpu_count": os.cpu_count(),
+            "platform": platform.platform(), "python": platform.python_version()}
+
+
 def _write_report(out: Path, quick: bool, names: List[str], loads: dict, failed: dict,
                   started: float, figures: list) -> None:
     """``bench.json`` and ``bench.md`` of the benchmarks run so far (``failed``: name -> error)."""
-    report = {"quick": quick, "benchmarks": names, "load_after": loads, "failed": failed,
+    report = {"quick": quick, "benchmarks": names, "host": host(),
+              "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+              "load_after": loads, "failed": failed,
               "elapsed_s": round(time.monotonic() - started, 1),
               "figures": [f.to_dict() for f in figures]}
     (out / "bench.json").write_text(json.dumps(report, indent=2, default=str))
