@@ -57,7 +57,7 @@ nav:
       # One line per tutorial as it lands (docs/<page>.md):
       # - Commissioning a real axis: commissioning.md
       # - Regression tests for your machine: regression.md
-      # - Command claim and safety: safety.md
+      - Safety of a running axis: safety.md
   - Reference:
       - Nodes: reference/nodes.md
       - Messages: reference/messages.md
