@@ -253,7 +253,7 @@ def test_full_current_outward_stops_before_the_soft_limit(params, period_s, subs
     end of the stroke."""
     params = params.replace(control_period_s=period_s, substeps=substeps)
     core, _ = lockstep(params, soft_limit_max_m=0.06)
-    peak, stamp = 0.0, 0
+    peak = 0.0
     core.begin()
     for _ in range(int(0.5 / period_s)):
         core.on_command(2.0, stamp_ns=core.measurement_stamp_ns)

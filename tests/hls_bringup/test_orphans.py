@@ -125,7 +125,9 @@ def test_no_node_outlives_a_killed_hls_run(tmp_path):
 def test_no_task_or_node_outlives_a_killed_hls_demo(tmp_path):
     proc = _start(["demo", "--processes", "--jobs", "1", "--runs", "case2/step",
                    "--out", str(tmp_path / "demo" / "latest")], tmp_path)
-    bags = lambda: [p for p in (tmp_path / "demo").glob("*/*/bag/bag.mcap") if p.stat().st_size > 10**5]
+    def bags():
+        return [p for p in (tmp_path / "demo").glob("*/*/bag/bag.mcap") if p.stat().st_size > 10**5]
+
     _kill_and_check(proc, nodes=5, running=lambda: bool(bags()))
 
 

@@ -160,7 +160,7 @@ class SoftLimits:
                            self.acceleration_per_ampere_m_s2_per_a, current_limit_a, period_s)
 
 
-def _error(error: type, name: str, message: str) -> Exception:
+def _error(error: type[Exception], name: str, message: str) -> Exception:
     """``error(name, message)`` for a ParameterError type, else ``error("name: message")``."""
     if issubclass(error, ParameterError):
         return error(name, message)
