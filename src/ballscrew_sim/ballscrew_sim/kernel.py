@@ -69,6 +69,15 @@ Parameter vector ``p`` (float64, length ``PARAM_SIZE``; build it with
 ``P_FRICTION_MODEL``   ``FRICTION_SWITCH`` (0.0) or ``FRICTION_LUGRE`` (1.0)
 ``P_LUGRE_STIFFNESS``  σ0, the bristles' stiffness [N/m] (LuGre)
 ``P_LUGRE_DAMPING``    σ1, the bristles' damping [N s/m] (LuGre)
+``P_COMPLIANT``        1.0: the two-mass compliant mode (:func:`advance_period_drive`)
+``P_MOTOR_MASS``       motor-side mass J/R^2 of the compliant mode [kg]
+``P_STIFFNESS``        axial stiffness k between motor side and table [N/m]
+``P_DAMPING``          damping c of that stiffness [N s/m]
+``P_CURRENT_TAU``      time constant of the drive's current loop [s] (0: ideal)
+``P_CURRENT_DECAY``    ``exp(-h/tau_i)`` of one sub-step (0 for an ideal current loop)
+``P_SLIP_PHI``..       ``P_SLIP_PHI`` (16, row-major 4x4), ``P_SLIP_GAMMA`` (8, 4x2),
+                       ``P_STUCK_PHI`` (4, 2x2), ``P_STUCK_GAMMA`` (2): the compliant
+                       mode's exact sub-step matrices (``PlantParameters.to_array``)
 =====================  ==========================================================
 
 State vector ``state`` (float64, length ``STATE_SIZE``; build it with ``new_state``)
@@ -85,7 +94,12 @@ State vector ``state`` (float64, length ``STATE_SIZE``; build it with ``new_stat
 ``S_AT_LIMIT``         -1.0 / 0.0 / +1.0: at the lower stop / free / at the upper stop
 ``S_LIMIT_HITS``       number of arrivals at an end stop since reset
 ``S_BRISTLE``          LuGre's bristle deflection z [m] (0 for the switch model)
+``S_MOTOR_POSITION``   motor-side position of the compliant mode [m] (the table's otherwise)
+``S_MOTOR_VELOCITY``   motor-side velocity [m/s]
+``S_DRIVE_CURRENT``    the current loop's output at the end of the period [A]
 =====================  ==========================================================
+
+The table of ``S_POSITION``/``S_VELOCITY`` is what the encoder reads in either mode.
 """
 from __future__ import annotations
 
@@ -101,15 +115,18 @@ __all__ = [
     "P_MASS", "P_FORCE_PER_AMPERE", "P_VISCOUS", "P_STATIC", "P_COULOMB", "P_STRIBECK",
     "P_CURRENT_LIMIT", "P_TRAVEL_MIN", "P_TRAVEL_MAX", "P_INITIAL_POSITION", "P_RESOLUTION",
     "P_VELOCITY_SOURCE", "P_CONTROL_PERIOD", "P_SUBSTEPS", "P_FRICTION_MODEL",
-    "P_LUGRE_STIFFNESS", "P_LUGRE_DAMPING", "PARAM_SIZE",
+    "P_LUGRE_STIFFNESS", "P_LUGRE_DAMPING", "P_COMPLIANT", "P_MOTOR_MASS",
+    "P_STIFFNESS", "P_DAMPING", "P_CURRENT_TAU", "P_CURRENT_DECAY", "P_SLIP_PHI",
+    "P_SLIP_GAMMA", "P_STUCK_PHI", "P_STUCK_GAMMA", "PARAM_SIZE",
     "VELOCITY_ENCODER", "VELOCITY_IDEAL", "FRICTION_SWITCH", "FRICTION_LUGRE",
     "LUGRE_MAX_SUBSTEP_S",
     "S_POSITION", "S_VELOCITY", "S_FRICTION", "S_MOTOR_FORCE", "S_CURRENT", "S_STEP",
-    "S_PREV_COUNT", "S_HAS_PREV", "S_AT_LIMIT", "S_LIMIT_HITS", "S_BRISTLE", "STATE_SIZE",
+    "S_PREV_COUNT", "S_HAS_PREV", "S_AT_LIMIT", "S_LIMIT_HITS", "S_BRISTLE", "S_MOTOR_POSITION",
+    "S_MOTOR_VELOCITY", "S_DRIVE_CURRENT", "STATE_SIZE",
     "R_TIME", "R_POSITION", "R_VELOCITY", "R_TRUE_POSITION", "R_TRUE_VELOCITY", "R_FRICTION",
     "R_MOTOR_FORCE", "R_CURRENT", "R_AT_LIMIT", "RECORD_SIZE",
     "tustin_friction", "friction_at_rest", "substep", "advance_period", "measure",
-    "period_constants", "advance_period_with",
+    "period_constants", "advance_period_with", "advance_period_drive",
     "reset_state", "run_open_loop", "interpreted",
 ]
 
@@ -131,7 +148,18 @@ P_SUBSTEPS = 13
 P_FRICTION_MODEL = 14
 P_LUGRE_STIFFNESS = 15
 P_LUGRE_DAMPING = 16
-PARAM_SIZE = 17
+# The drive's current loop and the compliant two-mass mode (advance_period_drive).
+P_COMPLIANT = 17
+P_MOTOR_MASS = 18
+P_STIFFNESS = 19
+P_DAMPING = 20
+P_CURRENT_TAU = 21
+P_CURRENT_DECAY = 22
+P_SLIP_PHI = 23       # 16 entries, row-major 4x4, states [x_motor, v_motor, x_table, v_table]
+P_SLIP_GAMMA = 39     # 8 entries, row-major 4x2, inputs [motor force, friction force]
+P_STUCK_PHI = 47      # 4 entries, row-major 2x2, states [x_motor - x_table, v_motor]
+P_STUCK_GAMMA = 51    # 2 entries, input the motor force
+PARAM_SIZE = 53
 
 VELOCITY_ENCODER = 0.0
 VELOCITY_IDEAL = 1.0
@@ -152,7 +180,10 @@ S_HAS_PREV = 7
 S_AT_LIMIT = 8
 S_LIMIT_HITS = 9
 S_BRISTLE = 10
-STATE_SIZE = 11
+S_MOTOR_POSITION = 11
+S_MOTOR_VELOCITY = 12
+S_DRIVE_CURRENT = 13
+STATE_SIZE = 14
 
 # --- open-loop record columns (one row per measurement k, taken at t_k) ------------------
 R_TIME = 0            # t_k [s]
@@ -339,6 +370,8 @@ def advance_period_with(state, current_a, p, n_sub, h, tau, decay_h):
     For compiled loops over many periods (``hls_tools.closed_loop``, :func:`run_open_loop`):
     the constants are the same expressions of ``p``, so the result is bit-identical.
     """
+    if p[P_COMPLIANT] != 0.0 or p[P_CURRENT_TAU] > 0.0:
+        return advance_period_drive(state, current_a, p)
     if math.isfinite(current_a):
         current = current_a
     else:
@@ -466,6 +499,7 @@ def reset_state(state, p):
         state[i] = 0.0
     state[S_POSITION] = p[P_INITIAL_POSITION]
     state[S_AT_LIMIT] = _limit_of(p[P_INITIAL_POSITION], p)
+    state[S_MOTOR_POSITION] = p[P_INITIAL_POSITION]
 
 
 @numba.njit(cache=True)
@@ -498,6 +532,165 @@ def run_open_loop(state, p, current_a, noise_m, record):
         record[k, R_MOTOR_FORCE] = state[S_MOTOR_FORCE]
         record[k, R_AT_LIMIT] = state[S_AT_LIMIT]
         record[k, R_CURRENT] = advance_period_with(state, current_a[k], p, n_sub, h, tau, decay_h)
+
+
+# --- the drive's current loop and the compliant two-mass mode -----------------------------
+# Off by default (P_COMPLIANT = 0, P_CURRENT_TAU = 0): advance_period_with then never calls
+# these, and the rigid table above is integrated as it always was, bit for bit.
+
+
+@numba.njit(cache=True, inline="always")
+def _drive_current(current_a, applied_a, decay):
+    """The current loop over one sub-step: ``(mean current over it, current at its end)``.
+
+    First order, ``tau_i di/dt = i_cmd - i``, solved exactly; ``decay = exp(-h/tau_i)``
+    (0.0 for an ideal loop: the command at once). The mean is the sub-step's force.
+    """
+    if decay == 0.0:
+        return current_a, current_a
+    end = current_a + (applied_a - current_a) * decay
+    # mean of i over [0, h] = i_cmd + (i0 - i_cmd) (1 - decay) tau/h, tau/h = -1/ln(decay)
+    mean = current_a + (applied_a - current_a) * (1.0 - decay) / (-math.log(decay))
+    return mean, end
+
+
+@numba.njit(cache=True, inline="always")
+def _slip_row(p, row, x1, v1, x2, v2, force_n, friction_n):
+    """Row ``row`` of ``exp(A h) x + Gamma u`` for the sliding two-mass table."""
+    phi = P_SLIP_PHI + 4 * row
+    gamma = P_SLIP_GAMMA + 2 * row
+    return (p[phi] * x1 + p[phi + 1] * v1 + p[phi + 2] * x2 + p[phi + 3] * v2
+            + p[gamma] * force_n + p[gamma + 1] * friction_n)
+
+
+@numba.njit(cache=True)
+def _compliant_substep(state, force_n, p):
+    """One sub-step of the two-mass table under a constant motor force (in place).
+
+    Motor side ``m1`` (rotor and screw, ``P_MOTOR_MASS``) driven by the motor force, the
+    table ``m2 = M - m1`` carrying the viscous and Tustin friction, coupled by the axial
+    stiffness ``k`` and its damping ``c``::
+
+        m1 x1'' = F - k (x1 - x2) - c (x1' - x2')
+        m2 x2'' = k (x1 - x2) + c (x1' - x2') - Fv x2' - Fn(x2')
+
+    With the Coulomb/Stribeck level held over the sub-step the system is linear and is
+    advanced exactly by the precomputed ``exp(A h)`` (``P_SLIP_*``). Stick/slip is the rigid
+    table's rule applied to the force the stiffness puts on the table: at rest the table
+    stays while ``|k (x1 - x2) + c x1'| <= Fs`` (the motor side moves alone, ``P_STUCK_*``),
+    else it breaks away with the level ``Fs``; a table whose velocity would reverse inside a
+    sub-step stops at its end (the rule then decides at the next sub-step). End stops hold
+    the table as in the rigid mode.
+    """
+    x1 = state[S_MOTOR_POSITION]
+    v1 = state[S_MOTOR_VELOCITY]
+    x2 = state[S_POSITION]
+    v2 = state[S_VELOCITY]
+    static = p[P_STATIC]
+    if v2 == 0.0:
+        spring = p[P_STIFFNESS] * (x1 - x2) + p[P_DAMPING] * v1
+        direction = 1.0 if spring > 0.0 else -1.0
+        blocked = ((direction > 0.0 and x2 >= p[P_TRAVEL_MAX])
+                   or (direction < 0.0 and x2 <= p[P_TRAVEL_MIN]))
+        if abs(spring) <= static or blocked:
+            e = x1 - x2
+            g = P_STUCK_PHI
+            e_next = p[g] * e + p[g + 1] * v1 + p[P_STUCK_GAMMA] * force_n
+            v1_next = p[g + 2] * e + p[g + 3] * v1 + p[P_STUCK_GAMMA + 1] * force_n
+            state[S_MOTOR_POSITION] = x2 + e_next
+            state[S_MOTOR_VELOCITY] = v1_next
+            return
+        level = static
+    else:
+        direction = 1.0 if v2 > 0.0 else -1.0
+        level = stribeck_level(abs(v2), static, p[P_COULOMB], p[P_STRIBECK])
+    friction = -direction * level
+    x1_next = _slip_row(p, 0, x1, v1, x2, v2, force_n, friction)
+    v1_next = _slip_row(p, 1, x1, v1, x2, v2, force_n, friction)
+    x2_next = _slip_row(p, 2, x1, v1, x2, v2, force_n, friction)
+    v2_next = _slip_row(p, 3, x1, v1, x2, v2, force_n, friction)
+    x2, v2 = x2_next, v2_next
+    if v2 * direction < 0.0:
+        v2 = 0.0
+    if x2 >= p[P_TRAVEL_MAX] and v2 >= 0.0:
+        x2, v2 = p[P_TRAVEL_MAX], 0.0
+    elif x2 <= p[P_TRAVEL_MIN] and v2 <= 0.0:
+        x2, v2 = p[P_TRAVEL_MIN], 0.0
+    state[S_MOTOR_POSITION] = x1_next
+    state[S_MOTOR_VELOCITY] = v1_next
+    state[S_POSITION] = x2
+    state[S_VELOCITY] = v2
+
+
+@numba.njit(cache=True)
+def advance_period_drive(state, current_a, p):
+    """:func:`advance_period` with the drive's current loop and/or the compliant mode.
+
+    The saturated command goes through the first-order current loop (``P_CURRENT_TAU``;
+    each sub-step's force is the loop's mean current over it times Kt/R), and the table is
+    the rigid one of :func:`_substep` or, with ``P_COMPLIANT``, the two-mass table of
+    :func:`_compliant_substep`. ``S_MOTOR_FORCE`` is the mean force over the period,
+    ``S_CURRENT`` the saturated command, ``S_DRIVE_CURRENT`` the loop's current at its end.
+    """
+    if math.isfinite(current_a):
+        current = current_a
+    else:
+        current = state[S_CURRENT]
+    limit = p[P_CURRENT_LIMIT]
+    current = min(max(current, -limit), limit)
+    n_sub, h, tau, decay_h = period_constants(p)
+    k_f = p[P_FORCE_PER_AMPERE]
+    decay_i = p[P_CURRENT_DECAY]
+    compliant = p[P_COMPLIANT] != 0.0
+    applied = state[S_DRIVE_CURRENT]
+    force_sum = 0.0
+    at_limit = state[S_AT_LIMIT]
+    hits = state[S_LIMIT_HITS]
+    travel_min = p[P_TRAVEL_MIN]
+    travel_max = p[P_TRAVEL_MAX]
+    for _ in range(n_sub):
+        mean, applied = _drive_current(current, applied, decay_i)
+        force = k_f * mean
+        force_sum += force
+        if compliant:
+            _compliant_substep(state, force, p)
+        else:
+            x, v = _substep(state[S_POSITION], state[S_VELOCITY], force, h, decay_h, tau,
+                            p[P_VISCOUS], p[P_STATIC], p[P_COULOMB], p[P_STRIBECK],
+                            travel_min, travel_max)
+            state[S_POSITION] = x
+            state[S_VELOCITY] = v
+            state[S_MOTOR_POSITION] = x
+            state[S_MOTOR_VELOCITY] = v
+        x = state[S_POSITION]
+        if x >= travel_max:
+            now_at = 1.0
+        elif x <= travel_min:
+            now_at = -1.0
+        else:
+            now_at = 0.0
+        if now_at != 0.0 and at_limit == 0.0:
+            hits += 1.0
+        at_limit = now_at
+    v = state[S_VELOCITY]
+    if v == 0.0:
+        if compliant:
+            on_table = (p[P_STIFFNESS] * (state[S_MOTOR_POSITION] - state[S_POSITION])
+                        + p[P_DAMPING] * state[S_MOTOR_VELOCITY])
+        else:
+            on_table = k_f * applied
+        state[S_FRICTION] = friction_at_rest(on_table, p[P_STATIC])
+    else:
+        state[S_FRICTION] = tustin_friction(v, p[P_STATIC], p[P_COULOMB], p[P_STRIBECK],
+                                            p[P_VISCOUS])
+    state[S_MOTOR_FORCE] = force_sum / n_sub
+    state[S_CURRENT] = current
+    state[S_DRIVE_CURRENT] = applied
+    state[S_STEP] += 1.0
+    state[S_AT_LIMIT] = at_limit
+    state[S_LIMIT_HITS] = hits
+    return current
+
 
 
 _INTERPRETED_MODULES = (__name__, stribeck_level.py_func.__module__)

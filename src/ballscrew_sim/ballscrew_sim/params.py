@@ -56,4 +56,6 @@ PARAMETER_RANGES = {
     "friction.lugre_damping_n_s_per_m": (0.0, math.inf), "encoder.resolution_m": (0.0, math.inf),
     "encoder.noise_std_m": (0.0, math.inf), "encoder.noise_seed": (0, 2**63 - 1),
     "command_window": (1, 1_000_000), "command_claim.check_period_s": (0.0, math.inf),
+    "plant.current_loop_bandwidth_hz": (0.0, math.inf), "compliance.motor_mass_kg": (0.0, math.inf),
+    "compliance.stiffness_n_per_m": (0.0, math.inf), "compliance.damping_n_s_per_m": (0.0, math.inf),
 }

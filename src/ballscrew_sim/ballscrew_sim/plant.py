@@ -50,10 +50,16 @@ ROS_NAMES: Dict[str, str] = {
     "noise_seed": "encoder.noise_seed",
     "control_period_s": "control_period_s",
     "substeps": "substeps",
+    "current_loop_bandwidth_hz": "plant.current_loop_bandwidth_hz",
+    "compliance_enabled": "compliance.enabled",
+    "motor_mass_kg": "compliance.motor_mass_kg",
+    "stiffness_n_per_m": "compliance.stiffness_n_per_m",
+    "damping_n_s_per_m": "compliance.damping_n_s_per_m",
 }
 
 _INTEGER_FIELDS = ("noise_seed", "substeps")
 _STRING_FIELDS = ("velocity_source", "friction_model")
+_BOOL_FIELDS = ("compliance_enabled",)
 
 
 def _real(name: str, value: Any) -> float:
@@ -117,6 +123,21 @@ class PlantParameters:
         Control period Ts [s], > 0.
     substeps : int
         Integration sub-steps per period, >= 1, with ``Ts/substeps <= M/Fv``.
+    current_loop_bandwidth_hz : float
+        Bandwidth of the drive's current loop, a first-order lag from the command to the
+        current [Hz], >= 0; 0 is an ideal loop (the command at once).
+    compliance_enabled : bool
+        The compliant two-mass table (:func:`~ballscrew_sim.kernel.advance_period_drive`):
+        the motor side ``motor_mass_kg`` and the table ``mass_kg - motor_mass_kg``, which
+        carries the friction and the encoder, coupled by ``stiffness_n_per_m`` and
+        ``damping_n_s_per_m``. False: the rigid table of Eq. 1.
+    motor_mass_kg : float
+        Rotor and screw inertia reflected to the table, J/R² [kg], > 0 and, with
+        compliance, < ``mass_kg``.
+    stiffness_n_per_m : float
+        Axial stiffness between motor side and table (screw, nut, bearings) [N/m], > 0.
+    damping_n_s_per_m : float
+        Damping of that stiffness [N·s/m], >= 0.
     """
 
     mass_kg: float = 0.49
@@ -139,13 +160,22 @@ class PlantParameters:
     noise_seed: int = 0
     control_period_s: float = 1.0e-4
     substeps: int = 10
+    current_loop_bandwidth_hz: float = 0.0
+    compliance_enabled: bool = False
+    motor_mass_kg: float = 0.2
+    stiffness_n_per_m: float = 7.0e5
+    damping_n_s_per_m: float = 10.0
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
             name = ROS_NAMES[field.name]
             value = getattr(self, field.name)
-            if field.name in _INTEGER_FIELDS:
-                coerced: Any = _integer(name, value)
+            if field.name in _BOOL_FIELDS:
+                if not isinstance(value, (bool, np.bool_)):
+                    raise PlantParameterError(name, f"must be true or false, got {value!r}")
+                coerced: Any = bool(value)
+            elif field.name in _INTEGER_FIELDS:
+                coerced = _integer(name, value)
             elif field.name in _STRING_FIELDS:
                 if not isinstance(value, str):
                     raise PlantParameterError(name, f"must be a string, got {value!r}")
@@ -158,12 +188,14 @@ class PlantParameters:
     def _check_physics(self) -> None:
         positive = ("mass_kg", "torque_constant_n_m_per_a", "screw_constant_m_per_rad",
                     "viscous_friction_n_s_per_m", "stribeck_velocity_m_s", "current_limit_a",
-                    "control_period_s", "lugre_stiffness_n_per_m")
+                    "control_period_s", "lugre_stiffness_n_per_m", "motor_mass_kg",
+                    "stiffness_n_per_m")
         for field in positive:
             if getattr(self, field) <= 0.0:
                 raise PlantParameterError(ROS_NAMES[field], f"must be > 0, got {getattr(self, field)!r}")
         for field in ("coulomb_friction_n", "encoder_resolution_m", "noise_std_m",
-                      "lugre_damping_n_s_per_m"):
+                      "lugre_damping_n_s_per_m", "current_loop_bandwidth_hz",
+                      "damping_n_s_per_m"):
             if getattr(self, field) < 0.0:
                 raise PlantParameterError(ROS_NAMES[field], f"must be >= 0, got {getattr(self, field)!r}")
         if self.static_friction_n < self.coulomb_friction_n:
@@ -193,6 +225,18 @@ class PlantParameters:
             raise PlantParameterError(
                 ROS_NAMES["substeps"],
                 f"must be >= 1 (a sub-step cannot be longer than the control period), got {self.substeps!r}")
+        if self.friction_model == "lugre" and (self.compliance_enabled
+                                               or self.current_loop_bandwidth_hz > 0.0):
+            raise PlantParameterError(
+                ROS_NAMES["friction_model"],
+                "lugre is integrated for the rigid table with an ideal current loop only: "
+                "set compliance.enabled false and plant.current_loop_bandwidth_hz 0, or the "
+                "friction model to switch")
+        if self.compliance_enabled and self.motor_mass_kg >= self.mass_kg:
+            raise PlantParameterError(
+                ROS_NAMES["motor_mass_kg"],
+                f"the motor side's {self.motor_mass_kg!r} kg must be less than the whole mass "
+                f"plant.mass_kg = {self.mass_kg!r} kg (the table carries the rest)")
         tau = self.mechanical_time_constant_s
         if self.substep_s > tau * (1.0 + 1e-12):
             needed = math.ceil(self.control_period_s / tau)
@@ -217,6 +261,40 @@ class PlantParameters:
     def substep_s(self) -> float:
         """Integration sub-step Ts/substeps [s]."""
         return self.control_period_s / self.substeps
+
+    @property
+    def table_mass_kg(self) -> float:
+        """The table's share of the mass in the compliant mode, ``M - m1`` [kg]."""
+        return self.mass_kg - self.motor_mass_kg
+
+    @property
+    def current_loop_time_constant_s(self) -> float:
+        """``1 / (2 pi f_bw)`` of the current loop [s]; 0 for an ideal one."""
+        f = self.current_loop_bandwidth_hz
+        return 0.0 if f == 0.0 else 1.0 / (2.0 * math.pi * f)
+
+    def two_mass_matrices(self) -> Tuple[np.ndarray, np.ndarray]:
+        """``(A, B)`` of the sliding two-mass table, linear part (the friction level an input).
+
+        States ``[x_motor, v_motor, x_table, v_table]`` [m, m/s]; inputs ``[motor force,
+        friction force on the table]`` [N]. A is 4x4, B 4x2.
+        """
+        m1, m2 = self.motor_mass_kg, self.table_mass_kg
+        k, c, fv = self.stiffness_n_per_m, self.damping_n_s_per_m, self.viscous_friction_n_s_per_m
+        a = np.array([[0.0, 1.0, 0.0, 0.0],
+                      [-k / m1, -c / m1, k / m1, c / m1],
+                      [0.0, 0.0, 0.0, 1.0],
+                      [k / m2, c / m2, -k / m2, -(c + fv) / m2]])
+        b = np.array([[0.0, 0.0], [1.0 / m1, 0.0], [0.0, 0.0], [0.0, 1.0 / m2]])
+        return a, b
+
+    @property
+    def resonance_hz(self) -> float:
+        """Natural frequency of the two-mass table's complex pole pair [Hz] (its first
+        resonance; NaN when the mode is overdamped), whether or not compliance is on."""
+        poles = np.linalg.eigvals(self.two_mass_matrices()[0])
+        pair = poles[np.abs(poles.imag) > 0.0]
+        return float(np.abs(pair[0]) / (2.0 * math.pi)) if pair.size else math.nan
 
     @property
     def breakaway_current_a(self) -> float:
@@ -246,6 +324,25 @@ class PlantParameters:
                                       else kernel.FRICTION_SWITCH)
         p[kernel.P_LUGRE_STIFFNESS] = self.lugre_stiffness_n_per_m
         p[kernel.P_LUGRE_DAMPING] = self.lugre_damping_n_s_per_m
+        h = self.substep_s
+        tau_i = self.current_loop_time_constant_s
+        p[kernel.P_CURRENT_TAU] = tau_i
+        p[kernel.P_CURRENT_DECAY] = math.exp(-h / tau_i) if tau_i > 0.0 else 0.0
+        if self.compliance_enabled:
+            p[kernel.P_COMPLIANT] = 1.0
+            p[kernel.P_MOTOR_MASS] = self.motor_mass_kg
+            p[kernel.P_STIFFNESS] = self.stiffness_n_per_m
+            p[kernel.P_DAMPING] = self.damping_n_s_per_m
+            a, b = self.two_mass_matrices()
+            phi, gamma = _exact_step(a, b, h)
+            p[kernel.P_SLIP_PHI:kernel.P_SLIP_PHI + 16] = phi.ravel()
+            p[kernel.P_SLIP_GAMMA:kernel.P_SLIP_GAMMA + 8] = gamma.ravel()
+            # Table at rest: the motor side alone, in e = x_motor - x_table.
+            m1, k, c = self.motor_mass_kg, self.stiffness_n_per_m, self.damping_n_s_per_m
+            phi, gamma = _exact_step(np.array([[0.0, 1.0], [-k / m1, -c / m1]]),
+                                     np.array([[0.0], [1.0 / m1]]), h)
+            p[kernel.P_STUCK_PHI:kernel.P_STUCK_PHI + 4] = phi.ravel()
+            p[kernel.P_STUCK_GAMMA:kernel.P_STUCK_GAMMA + 2] = gamma.ravel()
         return p
 
     def to_ros_params(self) -> Dict[str, Any]:
@@ -291,6 +388,18 @@ class PlantParameters:
     def replace(self, **changes: Any) -> "PlantParameters":
         """A validated copy with some fields changed."""
         return dataclasses.replace(self, **changes)
+
+
+def _exact_step(a: np.ndarray, b: np.ndarray, h_s: float) -> Tuple[np.ndarray, np.ndarray]:
+    """``(exp(A h), integral_0^h exp(A t) dt B)``: one step of ``x' = A x + B u`` with ``u``
+    held, exactly (the exponential of the augmented matrix ``[[A, B], [0, 0]] h``)."""
+    from scipy.linalg import expm
+
+    n, m = b.shape
+    augmented = np.zeros((n + m, n + m))
+    augmented[:n, :n], augmented[:n, n:] = a * h_s, b * h_s
+    step = expm(augmented)
+    return step[:n, :n], step[:n, n:]
 
 
 def new_state(params: PlantParameters) -> np.ndarray:

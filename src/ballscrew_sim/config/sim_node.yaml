@@ -47,6 +47,14 @@
       initial_position_m: 0.05            # mid stroke
       travel_min_m: 0.0                   # end of the stroke: the table stops at the limits
       travel_max_m: 0.1                   # 100 mm stroke
+      # The drive's current loop: a first-order lag from the command to the current [Hz];
+      # 0 = ideal (the command at once).
+      current_loop_bandwidth_hz: 0.0
+    compliance:                 # the compliant two-mass table; off: the rigid table of Eq. 1
+      enabled: false
+      motor_mass_kg: 0.2                  # rotor and screw inertia reflected to the table, J/R^2; the table is plant.mass_kg minus this
+      stiffness_n_per_m: 7.0e5            # axial stiffness between the motor side and the table (screw, nut, bearings)
+      damping_n_s_per_m: 10.0             # damping of that stiffness
     friction:                   # Tustin model, Eq. 3
       static_n: 100.0           # Fs
       coulomb_n: 80.0           # Fc
