@@ -10,6 +10,7 @@ import pytest
 from ballscrew_sim import kernel
 from ballscrew_sim.errors import PlantParameterError
 from ballscrew_sim.params import NODE_NAME, default_params_path, load_sim_params
+from hls_common.axis import NODE_PARAMETERS, load_axis
 from hls_common.errors import ParameterError
 from hls_common.params_file import load_ros_params
 from ballscrew_sim.plant import ROS_NAMES, PlantParameters
@@ -19,10 +20,15 @@ from ballscrew_sim.simulator import SimSettings
 def test_config_file_is_found_and_complete():
     flat = load_ros_params(default_params_path(), NODE_NAME)
     assert default_params_path().is_file() and default_params_path().name == "sim_node.yaml"
-    assert load_sim_params() == flat
-    # Every plant field has an entry, so the file alone defines the node's parameters.
-    assert set(ROS_NAMES.values()) <= set(flat)
-    assert {"mode", "start_paused", "stop_time_s", "lockstep_timeout_s", "executor"} <= set(flat)
+    # The file and the default axis file together define every plant field, each in one of
+    # them: the axis's quantities are not written in the simulator's file.
+    axis_names = set(NODE_PARAMETERS[NODE_NAME])
+    assert not axis_names & set(flat)
+    assert load_sim_params() == {**flat, **{name: load_axis()[field]
+                                            for name, field in NODE_PARAMETERS[NODE_NAME].items()}}
+    assert set(ROS_NAMES.values()) <= set(flat) | axis_names
+    assert {"mode", "start_paused", "stop_time_s", "lockstep_timeout_s", "executor",
+            "axis_file"} <= set(flat)
 
 
 def test_file_defaults_agree_with_the_dataclass_defaults():

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from hls_bringup.graph import graph_description, write_params_files
+from hls_common.axis import NODE_PARAMETERS, with_axis_values
 from hls_common.params_file import load_ros_params
 
 
@@ -20,6 +21,9 @@ def _effective(spec, tmp_path: Path) -> dict:
     merged = {}
     for path in files:
         merged.update(load_ros_params(path, spec.name, spec.namespace, required=False))
+    if spec.name in NODE_PARAMETERS:
+        # and what the node takes from its axis file for the axis parameters nothing sets
+        merged = with_axis_values(spec.name, merged)
     return merged
 
 

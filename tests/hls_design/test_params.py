@@ -17,8 +17,14 @@ def test_the_defaults_file_is_the_package_config():
 
 
 def test_config_file_declares_exactly_the_design_inputs():
+    """The file and the axis file declare the design inputs between them, each one once."""
+    from hls_common.axis import NODE_PARAMETERS
+
     params = load_ros_params(default_params_path(), "design_node")
-    assert sorted(params) == sorted(PARAMETER_NAMES)
+    from_axis = set(NODE_PARAMETERS["design_node"])
+    assert not from_axis & set(params)
+    assert sorted([*params, *from_axis]) == sorted(PARAMETER_NAMES)
+    assert sorted(default_params()) == sorted(PARAMETER_NAMES)
 
 
 def test_defaults_are_table1_and_the_decided_weights():

@@ -278,9 +278,18 @@ def test_each_plant_constant_has_one_name_in_every_params_file():
                     if fragment in leaf:
                         assert leaf == expected, f"{path.name}: {name} (the name is {expected})"
                         seen.setdefault(leaf, set()).add(path.name)
-    assert set(seen) == names
-    # Design, simulator and the controller's feed-forward all carry the screw constant.
-    assert {"design_node.yaml", "sim_node.yaml", "controller_node.yaml"} <= seen["screw_constant_m_per_rad"]
+    # The axis file writes each constant once (hls_common/config/axis.yaml); the design
+    # node, the simulator and the feed-forward take them from it, so no node's params file
+    # writes one down again.
+    axis = yaml.safe_load((SRC / "hls_common" / "config" / "axis.yaml").read_text())
+    in_axis = {leaf for leaf in axis["axis"]["plant"]}
+    assert names <= in_axis
+    assert not set(seen) & names, {leaf: sorted(files) for leaf, files in seen.items()}
+    from hls_common.axis import NODE_PARAMETERS
+
+    for node in ("design_node", "ballscrew_sim", "hls_controller"):
+        taken = {field.split(".")[-1] for field in NODE_PARAMETERS[node].values()}
+        assert "screw_constant_m_per_rad" in taken, node
 
 
 def _duplicate_pairs() -> List[str]:

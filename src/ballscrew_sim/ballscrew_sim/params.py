@@ -1,7 +1,8 @@
 """The simulator node's parameters: its defaults file, read with the suite's one loader.
 
-``config/sim_node.yaml`` is the single source of truth: the node declares its parameters
-with these defaults, and ``hls openloop/identify`` read the same file
+``config/sim_node.yaml`` is the single source of truth of the simulator's settings, and the
+axis file (:mod:`hls_common.axis`) of the axis it simulates: the node declares its
+parameters with these defaults, and ``hls openloop/identify`` read the same files
 (:mod:`hls_common.params_file` has the rules).
 """
 from __future__ import annotations
@@ -9,9 +10,10 @@ from __future__ import annotations
 import math
 
 from pathlib import Path
-from typing import Union
+from typing import Optional, Union
 
 from hls_common.ament import package_config
+from hls_common.axis import NODE_PARAMETERS, with_axis_values
 from hls_common.params_file import RosParams, load_node_params
 
 __all__ = ["PACKAGE", "NODE_NAME", "default_params_path", "load_sim_params"]
@@ -25,20 +27,25 @@ def default_params_path() -> Path:
     return package_config(PACKAGE, "sim_node.yaml")
 
 
-def load_sim_params(*params_files: Union[str, Path, None]) -> RosParams:
+def load_sim_params(*params_files: Union[str, Path, None],
+                    axis_file: Optional[str] = None) -> RosParams:
     """The simulator's parameters: ``config/sim_node.yaml`` with the values of ``params_files``
-    (each may list a subset) replacing them, in order.
+    (each may list a subset) replacing them, in order, and the axis parameters they do not
+    set from the axis file (``axis_file``, else the files' ``axis_file``, else the default).
 
     Raises
     ------
     ParameterFileError
         A file is unreadable or malformed, or has no section for the simulator.
     ParameterError
-        A file names a parameter the simulator does not have ("did you mean ...?").
+        A file names a parameter the simulator does not have ("did you mean ...?"), or the
+        axis file is no axis (:class:`hls_common.axis.AxisError`).
     """
-    return load_node_params(default_params_path(), NODE_NAME,
+    flat = load_node_params(default_params_path(), NODE_NAME,
                             [p for p in params_files if p is not None],
+                            extra_names=tuple(NODE_PARAMETERS[NODE_NAME]),
                             what="simulator parameter")
+    return RosParams(with_axis_values(NODE_NAME, flat, axis_file), flat.source)
 
 
 #: Ranges of the simulator's parameters for their ROS descriptors (inclusive; the node's own

@@ -60,14 +60,15 @@ from hls_common.errors import HlsError
 from hls_common.executors import EXECUTOR_ENV, take_pending
 from hls_common.managed_node import ManagedNode
 from hls_common.node_main import refuse_unknown_overrides
-from hls_common.parameters import declare_parameters, parameter_comments
+from hls_common.axis import AXIS_FILE_PARAMETER, node_parameter_comments
+from hls_common.parameters import declare_parameters, override_value, parameter_comments
 from hls_common.qos import loop_publisher_qos, loop_subscription_qos
 from hls_common.realtime import set_realtime_priority
 from hls_common.topics import JOINT_NAME
 
 __all__ = ["SimNode", "main"]
-_READ_ONLY = ("mode", "control_period_s", "executor", "realtime_priority", "loop_qos",
-              "publish_clock", "autostart", "command_claim.controller")
+_READ_ONLY = ("axis_file", "mode", "control_period_s", "executor", "realtime_priority",
+              "loop_qos", "publish_clock", "autostart", "command_claim.controller")
 _PENDING_CHECK_S = 0.02  # wall period of the look for commands a missed wake-up left queued
 
 
@@ -109,7 +110,8 @@ class SimNode(ManagedNode):
                  **node_kwargs: Any) -> None:
         super().__init__(node_name, **{"namespace": topics.DEFAULT_NAMESPACE, **node_kwargs})
         try:
-            defaults = load_sim_params(params_file)
+            defaults = load_sim_params(params_file,
+                                       axis_file=override_value(self, AXIS_FILE_PARAMETER))
             self._values = self._declare(defaults)
             refuse_unknown_overrides(self)
             plant_params = PlantParameters.from_ros_params(self._values, strict=True)
@@ -230,7 +232,8 @@ class SimNode(ManagedNode):
     # --- parameters ------------------------------------------------------------------
     def _declare(self, defaults: Dict[str, Any]) -> Dict[str, Any]:
         # Typed, described (config/sim_node.yaml's comments) and ranged descriptors.
-        return declare_parameters(self, defaults, comments=parameter_comments(default_params_path()),
+        comments = {**parameter_comments(default_params_path()), **node_parameter_comments(NODE_NAME)}
+        return declare_parameters(self, defaults, comments=comments,
                                   ranges=PARAMETER_RANGES, read_only=_READ_ONLY,
                                   error=PlantParameterError)
 

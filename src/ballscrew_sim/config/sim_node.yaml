@@ -1,9 +1,13 @@
 # Parameters of the ball-screw simulator node (node name: ballscrew_sim).
-# This file is the single source of truth: the node declares its parameters with these
-# defaults, and `hls openloop/identify` read the same file. Units are in the names.
-# Justification of the friction defaults: src/ballscrew_sim/README.md, "Defaults".
+# This file is the single source of truth of the simulator's settings: the node declares its
+# parameters with these defaults, and `hls openloop/identify` read the same file. The axis
+# itself (plant, friction, compliance, current limit and loop, encoder, travel) comes from
+# the axis file named by axis_file (hls_common.axis; its fields are parameters of this node
+# too: plant.mass_kg, friction.static_n, ..., and a value given here or with -p wins).
+# Units are in the names. Justification of the friction defaults: src/ballscrew_sim/README.md.
 /**/ballscrew_sim:
   ros__parameters:
+    axis_file: ""               # the axis file (hls_common.axis); "" = the suite's default axis (read-only after start)
     mode: lockstep              # lockstep | realtime (read-only after start)
     control_period_s: 1.0e-4    # Ts; measurement k at t_k = k*Ts (read-only after start)
     substeps: 10                # integration sub-steps per control period (h = Ts/substeps <= M/Fv)
@@ -38,34 +42,15 @@
     loop_qos: auto              # command subscription: reliable (every command; lockstep) | latest
                                 # (best effort, depth 1: a lost command is skipped, the newest
                                 # applied; real time) | auto (reliable in lockstep)
-    plant:                      # Eq. 1, Table 1 of the paper
-      mass_kg: 0.49
-      torque_constant_n_m_per_a: 0.34
-      screw_constant_m_per_rad: 6.37e-4
-      viscous_friction_n_s_per_m: 5000.0  # Fv, also the viscous term of Eq. 3 (counted once)
-      current_limit_a: 2.0                # about 3x the 0.65 A rated current
+    plant:                      # the rest of the plant comes from the axis file
       initial_position_m: 0.05            # mid stroke
-      travel_min_m: 0.0                   # end of the stroke: the table stops at the limits
-      travel_max_m: 0.1                   # 100 mm stroke
-      # The drive's current loop: a first-order lag from the command to the current [Hz];
-      # 0 = ideal (the command at once).
-      current_loop_bandwidth_hz: 0.0
-    compliance:                 # the compliant two-mass table; off: the rigid table of Eq. 1
-      enabled: false
-      motor_mass_kg: 0.2                  # rotor and screw inertia reflected to the table, J/R^2; the table is plant.mass_kg minus this
-      stiffness_n_per_m: 7.0e5            # axial stiffness between the motor side and the table (screw, nut, bearings)
-      damping_n_s_per_m: 10.0             # damping of that stiffness
-    friction:                   # Tustin model, Eq. 3
-      static_n: 100.0           # Fs
-      coulomb_n: 80.0           # Fc
-      stribeck_velocity_m_s: 1.0e-3       # omega_s
+    friction:                   # the rest of the friction (Fs, Fc, omega_s) comes from the axis file
       # switch: stuck exactly while |F| <= Fs (events); lugre: LuGre's bristles, which bend
       # before the table slides (pre-sliding of about Fs/sigma0), with the same Stribeck curve
+      # (lugre: the rigid table with an ideal current loop only)
       model: switch
       lugre_stiffness_n_per_m: 1.0e8      # sigma0 (lugre): 1 um of pre-sliding at 100 N
       lugre_damping_n_s_per_m: 1.0e4      # sigma1 (lugre): the pre-sliding mode about critically damped with Fv
     encoder:
-      resolution_m: 1.0e-7      # 0.1 um; 0 disables quantisation
       velocity_source: encoder  # encoder (differenced counts) | ideal (true velocity)
-      noise_std_m: 0.0          # Gaussian position noise added before quantisation
       noise_seed: 0             # numpy default_rng seed; one draw per measurement

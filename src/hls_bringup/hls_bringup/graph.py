@@ -14,6 +14,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 import yaml
 
 from hls_common import ament
+from hls_common.axis import NODE_PARAMETERS, with_axis_values
 from hls_common.params_file import dump_params_file, load_ros_params, section_applies
 from hls_common.topics import DEFAULT_NAMESPACE, axis_namespace
 
@@ -109,6 +110,9 @@ class NodeSpec:
             flat.update(load_ros_params(path, self.name, self.namespace, required=False))
         if with_run_parameters:
             flat.update(self.run_parameters)
+        if self.name in NODE_PARAMETERS:
+            # As the node does at start: the axis parameters nothing sets, from its axis file.
+            flat = with_axis_values(self.name, flat)
         return flat
 
 

@@ -20,7 +20,8 @@ from typing import Any, Dict, Iterable, Mapping, Optional, Tuple
 from .errors import ParameterError
 from .params_file import parameter_comments
 
-__all__ = ["UNIT_SUFFIXES", "unit_of", "parameter_comments", "describe", "declare_parameters"]
+__all__ = ["UNIT_SUFFIXES", "unit_of", "parameter_comments", "describe", "declare_parameters",
+           "override_value"]
 
 #: Name suffix -> unit, longest first (``_n_s_per_m`` before ``_m``).
 UNIT_SUFFIXES: Tuple[Tuple[str, str], ...] = (
@@ -149,7 +150,14 @@ def _describe_use_sim_time(node) -> None:
             description=USE_SIM_TIME_DESCRIPTION))
 
 
-def _override(node, name: str) -> Any:
-    """The value a params file or ``-p`` gave ``name`` (what a refused declaration saw)."""
+def override_value(node, name: str) -> Any:
+    """The value a params file or ``-p`` gives ``name`` on ``node``, None if none does.
+
+    Known before the parameter is declared: a node whose other defaults depend on it (the
+    ``axis_file`` of the nodes that describe an axis) reads it first.
+    """
     override = getattr(node, "_parameter_overrides", {}).get(name)
     return None if override is None else override.value
+
+
+_override = override_value

@@ -48,7 +48,7 @@ from .errors import ParameterError, ParameterFileError
 __all__ = ["RosParams", "parse_ros_value", "flatten_parameters", "load_ros_params",
            "load_node_params", "check_known", "section_applies", "section_names",
            "parameter_comments", "nest_parameters",
-           "dump_params_file", "MAX_PARAMS_FILE_BYTES", "check_file_size"]
+           "dump_params_file", "MAX_PARAMS_FILE_BYTES", "check_file_size", "read_yaml_mapping"]
 
 PathLike = Union[str, Path]
 
@@ -241,6 +241,18 @@ def section_names(path: PathLike) -> List[str]:
     return [name for name, _params in _sections(_read_document(path), str(path))]
 
 
+def read_yaml_mapping(path: PathLike) -> Mapping[Any, Any]:
+    """A YAML file whose top level is a mapping, read with the params files' value rules
+    (``1e-4`` a float): for the suite's other YAML formats (the axis file).
+
+    Raises
+    ------
+    ParameterFileError
+        The file is unreadable, not valid YAML, or not a mapping at the top.
+    """
+    return _read_document(path)
+
+
 def _read_document(path: PathLike) -> Mapping[Any, Any]:
     source = str(path)
     check_file_size(path)
@@ -414,8 +426,9 @@ def _trailing_comment(text: str) -> str:
     return ""
 
 
-def parameter_comments(path: Union[str, Path]) -> Dict[str, str]:
-    """``{dotted name: comment}`` of the ``ros__parameters`` of a params file.
+def parameter_comments(path: Union[str, Path], root: str = _PARAMETERS_KEY) -> Dict[str, str]:
+    """``{dotted name: comment}`` of the ``ros__parameters`` of a params file (or of the
+    mapping under the top-level key ``root`` of another YAML file, such as ``axis``).
 
     The comment of a key is the one on its line, else the block of comment lines directly
     above it, else (inside a group) the first block of its group (the comment that
@@ -449,12 +462,12 @@ def parameter_comments(path: Union[str, Path]) -> Dict[str, str]:
         key, rest = match.group(2), match.group(3)
         while stack and stack[-1][0] >= indent:
             stack.pop()
-        if key == "ros__parameters":
+        if key == root:
             inside, stack = True, []
             stack.append((indent, key))
             block = []
             continue
-        path_keys = tuple(k for _i, k in stack if k != "ros__parameters")
+        path_keys = tuple(k for _i, k in stack if k != root)
         comment = " ".join(block).strip()
         trailing = _trailing_comment(rest)
         value = rest.strip()

@@ -4,6 +4,7 @@
 # names. The rules behind the options: src/hls_controller/README.md, "Controller runtime".
 /**/hls_controller:
   ros__parameters:
+    axis_file: ""                   # the axis file of the feed-forward's friction (hls_common.axis); "" = the suite's default axis. Fixed once the node runs.
     # Where the gains come from:
     #   design_node  GetParameters on <design_node_name> at start and on every new
     #                design_revision announced on /parameter_events (default)
@@ -98,13 +99,12 @@
       # more periods (3.1-7.0 % against 2.5-3.9 % in A/B runs of bench drive on 2026-12-17; on
       # 2026-12-22's faster host, four A/B rounds of 10 s: 20 us 0.10-0.81 %, 5 ms 0.63-0.69 %).
       gil_switch_interval_s: 5.0e-3
-    feedforward:                    # model-based friction feed-forward, off by default
+    # Model-based friction feed-forward, off by default. Its friction and force per ampere
+    # (feedforward.static_n, coulomb_n, stribeck_velocity_m_s, torque_constant_n_m_per_a,
+    # screw_constant_m_per_rad) come from the axis file named by axis_file (hls_common.axis,
+    # e.g. the identified.yaml of hls commission); a value given here wins.
+    feedforward:
       enabled: false
-      static_n: 100.0               # Fs (the simulator's default; or identified values)
-      coulomb_n: 80.0               # Fc
-      stribeck_velocity_m_s: 1.0e-3 # omega_s
-      torque_constant_n_m_per_a: 0.34   # Kt; force per ampere Kt/R
-      screw_constant_m_per_rad: 6.37e-4 # R
       velocity_threshold_m_s: 1.0e-6    # |r_vel| above this: Tustin force at r_vel
       error_band_m: 2.0e-6              # at rest: Fc*sgn(e) only while |e| > band
       gain: 1.0                         # scale of the whole term, 0..2

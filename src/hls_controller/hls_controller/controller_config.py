@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any, Mapping, Optional, Union
 
 from hls_common.ament import package_config
+from hls_common.axis import NODE_PARAMETERS, with_axis_values
 from hls_common.params_file import RosParams, load_node_params
 from hls_common.realtime import LOOP_QOS_CHOICES, realtime_priority_problem
 from hls_common.soft_limits import SoftLimits
@@ -65,12 +66,15 @@ def default_params_path(node_name: str) -> Path:
     return package_config(PACKAGE_NAME, _CONFIG_FILES[node_name])
 
 
-def default_params(node_name: str, *params_files: Union[str, Path, None]) -> RosParams:
+def default_params(node_name: str, *params_files: Union[str, Path, None],
+                   axis_file: Optional[str] = None) -> RosParams:
     """Parameters of ``node_name``: the package's file, overlaid by ``params_files`` in order.
 
     Each of ``params_files`` may list a subset; a name the node does not have is refused
     ("did you mean ...?"). The controller's standalone gains (``controller.*``, no
-    defaults) may be given in them.
+    defaults) may be given in them. The controller's axis parameters (the feed-forward's
+    friction and force constant) that they do not set come from the axis file
+    (``axis_file``, else the files' ``axis_file``, else the suite's default axis).
 
     Raises
     ------
@@ -79,10 +83,16 @@ def default_params(node_name: str, *params_files: Union[str, Path, None]) -> Ros
     ParameterError
         A file is unreadable or malformed, or names an unknown parameter.
     """
-    extra = CONTROLLER_GAIN_PARAMETERS if node_name == CONTROLLER_NODE_NAME else ()
-    return load_node_params(default_params_path(node_name), node_name,
-                            [p for p in params_files if p is not None], extra_names=extra,
+    if node_name != CONTROLLER_NODE_NAME:
+        return load_node_params(default_params_path(node_name), node_name,
+                                [p for p in params_files if p is not None],
+                                what=f"{node_name} parameter")
+    flat = load_node_params(default_params_path(node_name), node_name,
+                            [p for p in params_files if p is not None],
+                            extra_names=(*CONTROLLER_GAIN_PARAMETERS,
+                                         *NODE_PARAMETERS[CONTROLLER_NODE_NAME]),
                             what=f"{node_name} parameter")
+    return RosParams(with_axis_values(CONTROLLER_NODE_NAME, flat, axis_file), flat.source)
 
 
 def _float(flat: Mapping[str, Any], name: str, **kwargs) -> float:

@@ -63,7 +63,8 @@ from hls_common.errors import HlsError
 from hls_common.executors import take_pending
 from hls_common.managed_node import ManagedNode
 from hls_common.node_main import refuse_unknown_overrides
-from hls_common.parameters import declare_parameters, parameter_comments
+from hls_common.axis import AXIS_FILE_PARAMETER, node_parameter_comments
+from hls_common.parameters import declare_parameters, override_value, parameter_comments
 from hls_common.qos import DATA_QOS, LATCHED_QOS, loop_publisher_qos, loop_subscription_qos
 from hls_common.realtime import set_realtime_priority
 from hls_common.stamps import stamp_to_s
@@ -89,7 +90,7 @@ from .trajectory import ReferenceTrajectory, TrajectoryError
 __all__ = ["ControllerNode", "main"]
 
 #: Parameters that only take effect at start-up.
-_FIXED_AFTER_START = ("realtime_priority", "loop_qos", "executor", "control_period_s",
+_FIXED_AFTER_START = ("axis_file", "realtime_priority", "loop_qos", "executor", "control_period_s",
                       "autostart", "drive.plugin", "drive.params_file", "drive.compiled",
                       "drive.publish_period_s", "drive.buffer_s", "drive.wake_ahead_s",
                       "drive.gil_switch_interval_s", "command_claim.check_period_s")
@@ -129,13 +130,15 @@ class ControllerNode(ManagedNode):
     def __init__(self, params_file: Union[str, Path, None] = None,
                  node_name: str = CONTROLLER_NODE_NAME, **node_kwargs: Any) -> None:
         super().__init__(node_name, **{"namespace": topics.DEFAULT_NAMESPACE, **node_kwargs})
-        defaults = default_params(CONTROLLER_NODE_NAME, params_file)
+        defaults = default_params(CONTROLLER_NODE_NAME, params_file,
+                                  axis_file=override_value(self, AXIS_FILE_PARAMETER))
         gains_parameters = {name: None for name in CONTROLLER_GAIN_PARAMETERS if name not in defaults}
         try:
             # Typed, described (config/controller_node.yaml's comments) and ranged.
             declare_parameters(
                 self, {**defaults, **gains_parameters},
-                comments=parameter_comments(default_params_path(CONTROLLER_NODE_NAME)),
+                comments={**parameter_comments(default_params_path(CONTROLLER_NODE_NAME)),
+                          **node_parameter_comments(CONTROLLER_NODE_NAME)},
                 ranges=CONTROLLER_RANGES, read_only=_FIXED_AFTER_START,
                 types=_GAIN_PARAMETER_TYPES, descriptions=_GAIN_PARAMETER_DESCRIPTIONS)
         except HlsError:

@@ -182,7 +182,8 @@ class GainsAcquisition:
                 gains = gains_from_design_json(config.design_json_path)
             else:
                 gains, pid = pid_standalone(config.pid_rule, config.pid_crossover_rad_s,
-                                            config.control_period_s)
+                                            config.control_period_s,
+                                            str(params.get("axis_file", "")))
                 actions.append(Log("info", pid_text(pid)))
         except ControllerError as exc:
             return actions + self._no_gains(str(exc), current)

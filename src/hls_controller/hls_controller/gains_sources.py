@@ -15,6 +15,7 @@ from typing import Any, Mapping, Tuple
 
 from hls_common import plant_constants
 from hls_common.ament import PackageNotFound, package_config
+from hls_common.axis import with_axis_values
 from hls_common.params_file import load_ros_params
 
 from .errors import ControllerConfigError, ControllerError
@@ -107,18 +108,19 @@ def pid_from_design_values(values: Mapping[str, Any], rule: PidRule,
                 values["controller.n_inputs"] in (2, 4), rule, revision, "pid")
 
 
-#: Where the standalone PID finds the nominal plant: the design node's defaults file.
+#: Where the standalone PID finds the design's measured outputs: the design node's defaults file.
 DESIGN_PACKAGE, DESIGN_DEFAULTS_FILE, DESIGN_NODE = "hls_design", "design_node.yaml", "design_node"
 
 
-def pid_standalone(rule: PidRule, crossover_rad_s: float, sample_time_s: float
-                   ) -> Tuple[ControllerGains, PidGains]:
+def pid_standalone(rule: PidRule, crossover_rad_s: float, sample_time_s: float,
+                   axis_file: str = "") -> Tuple[ControllerGains, PidGains]:
     """PID for ``crossover_rad_s`` at ``sample_time_s`` (the controller's period) [s], with the
-    nominal plant of hls_design's defaults.
+    nominal plant of the axis file ``axis_file`` ("": the suite's default axis).
 
-    Reads ``hls_design``'s ``config/design_node.yaml`` (the one place the nominal plant is
-    written down) as a file, so no design node runs and no synthesis code is imported. A
-    machine with the controller but not ``hls_design`` installed gets a clear error.
+    Reads the plant from the axis file (:mod:`hls_common.axis`, the one place it is written
+    down) and the measured outputs from ``hls_design``'s ``config/design_node.yaml``, as files,
+    so no design node runs and no synthesis code is imported. A machine with the controller
+    but not ``hls_design`` installed gets a clear error.
 
     Raises
     ------
@@ -132,7 +134,7 @@ def pid_standalone(rule: PidRule, crossover_rad_s: float, sample_time_s: float
             f"gains_source pid with pid.crossover_rad_s > 0 takes the nominal plant from "
             f"{DESIGN_PACKAGE}'s config/{DESIGN_DEFAULTS_FILE}, which is not installed ({exc}); "
             "use pid.crossover_rad_s: 0 with a design node") from None
-    flat = load_ros_params(path, DESIGN_NODE)
+    flat = with_axis_values(DESIGN_NODE, load_ros_params(path, DESIGN_NODE), axis_file)
     return _pid(flat, crossover_rad_s, sample_time_s, flat["plant.outputs"] == "both",
                 rule, 0, "pid")
 

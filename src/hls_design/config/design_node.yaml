@@ -1,14 +1,13 @@
 # Inputs of the H-infinity loop-shaping design (hls_design). One source of truth: the
 # design node declares these as ROS parameters with these defaults, and `hls design`
 # reads this file (or the one given with --params) with hls_design.params.load_ros_params.
+# The plant (plant.mass_kg, plant.torque_constant_n_m_per_a, plant.screw_constant_m_per_rad,
+# plant.viscous_friction_n_s_per_m: Eq. 1) comes from the axis file named by axis_file
+# (hls_common.axis); those are parameters of this node too, and a value given here wins.
 /**/design_node:
   ros__parameters:
+    axis_file: ""               # the axis file of the plant (hls_common.axis); "" = the suite's default axis
     plant:
-      # Table 1 of the paper; Eq. 1: M y'' + Fv y' = (Kt/R) u, u the motor current [A].
-      torque_constant_n_m_per_a: 0.34
-      viscous_friction_n_s_per_m: 5.0e3
-      mass_kg: 0.49
-      screw_constant_m_per_rad: 6.37e-4
       # both: outputs [y, y'] (Eq. 2, C = I); position: output y only.
       outputs: both
     weight:

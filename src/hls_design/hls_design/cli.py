@@ -79,14 +79,18 @@ def design_parameters(args: argparse.Namespace) -> dict:
     ParameterError
         A params file, preset or override the design node refuses (naming it).
     """
-    params = default_params()
+    given = {}
     if args.params:
-        params.update(load_ros_params(args.params, DESIGN_NODE_NAME))
+        given.update(load_ros_params(args.params, DESIGN_NODE_NAME))
     if args.preset:
-        params.update(DESIGN_PRESETS.get(args.preset, {"weight.preset": args.preset}))
+        given.update(DESIGN_PRESETS.get(args.preset, {"weight.preset": args.preset}))
     for text in args.overrides:
         name, value = _parse_override(text)
-        params[name] = value
+        given[name] = value
+    check_known(given, PARAMETER_NAMES)
+    # The defaults of the plant come from the axis file the given parameters name.
+    params = default_params(axis_file=given.get("axis_file"))
+    params.update(given)
     return params
 
 

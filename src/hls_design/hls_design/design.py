@@ -41,6 +41,7 @@ __all__ = [
 
 #: Every design input, as dotted ROS parameter names (the keys of config/design_node.yaml).
 PARAMETER_NAMES: Tuple[str, ...] = (
+    "axis_file",
     "plant.torque_constant_n_m_per_a",
     "plant.viscous_friction_n_s_per_m",
     "plant.mass_kg",
@@ -585,7 +586,7 @@ def design_from_params(flat_params: Mapping[str, Any]) -> DesignResult:
     ----------
     flat_params : mapping
         ``{'weight.preset': 'eq9', ...}``; names not given take the defaults of
-        ``config/design_node.yaml``. Unknown names are rejected (typos would otherwise be
+        ``config/design_node.yaml`` and, for the plant, of the axis file ``axis_file``. Unknown names are rejected (typos would otherwise be
         silently ignored).
 
     Returns
@@ -598,6 +599,6 @@ def design_from_params(flat_params: Mapping[str, Any]) -> DesignResult:
         Any invalid or infeasible input, with ``.parameter`` naming it.
     """
     check_known(flat_params, PARAMETER_NAMES)
-    params = default_params()
+    params = default_params(axis_file=flat_params.get("axis_file"))
     params.update(flat_params)
     return design(DesignSpec.from_params(params))

@@ -35,7 +35,7 @@ from hls_interfaces.msg import DesignRecord
 from hls_common import topics
 from hls_common.errors import ParameterError
 from hls_common.node_main import refuse_unknown_overrides
-from hls_common.parameters import declare_parameters, describe
+from hls_common.parameters import declare_parameters, describe, override_value
 from hls_common.qos import LATCHED_QOS
 
 from .blas import limit_blas_threads
@@ -78,10 +78,12 @@ INPUT_RANGES = {
 }
 
 INPUT_DESCRIPTIONS: Dict[str, str] = {
-    "plant.torque_constant_n_m_per_a": "motor torque constant Kt [N·m/A], > 0",
-    "plant.viscous_friction_n_s_per_m": "viscous friction Fv [N·s/m], >= 0",
-    "plant.mass_kg": "table mass M [kg], > 0",
-    "plant.screw_constant_m_per_rad": "ball-screw constant R [m/rad], > 0",
+    "axis_file": "the axis file the plant.* defaults come from (hls_common.axis); '' = the "
+                 "suite's default axis; fixed once the node runs",
+    "plant.torque_constant_n_m_per_a": "motor torque constant Kt [N·m/A], > 0 (default: the axis file's)",
+    "plant.viscous_friction_n_s_per_m": "viscous friction Fv [N·s/m], >= 0 (default: the axis file's)",
+    "plant.mass_kg": "table mass M [kg], > 0 (default: the axis file's)",
+    "plant.screw_constant_m_per_rad": "ball-screw constant R [m/rad], > 0 (default: the axis file's)",
     "plant.outputs": "measured outputs: both ([y, y']) | position ([y])",
     "weight.preset": "W(s): eq9 | case1 | case2 | custom (custom uses weight.numerator/denominator)",
     "weight.numerator": "custom W(s) numerator, descending powers of s",
@@ -195,13 +197,13 @@ class DesignNode(Node):
         self._revision = 0
         self._last_rejection = ""
 
-        defaults = default_params()
         try:
+            defaults = default_params(axis_file=override_value(self, "axis_file"))
             # Typed and ranged; a value of another type (an integer 5000 for a double) is
             # refused naming the parameter.
             declare_parameters(self, {name: defaults[name] for name in PARAMETER_NAMES},
                                comments={}, descriptions=INPUT_DESCRIPTIONS,
-                               ranges=INPUT_RANGES, error=DesignError)
+                               ranges=INPUT_RANGES, read_only=("axis_file",), error=DesignError)
         except ParameterError:
             self.destroy_node()
             raise

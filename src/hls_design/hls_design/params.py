@@ -16,6 +16,7 @@ from typing import Any, Dict, Iterable, Mapping, Optional, Sequence
 import numpy as np
 
 from hls_common.ament import package_config
+from hls_common.axis import with_axis_values
 from hls_common.params_file import check_known as _check_known
 from hls_common.params_file import load_ros_params
 
@@ -47,10 +48,12 @@ def _default_params_cached() -> Dict[str, Any]:
     return dict(load_ros_params(default_params_path(), DESIGN_NODE_NAME))
 
 
-def default_params() -> Dict[str, Any]:
-    """The design node's defaults, flat dotted names (a fresh copy)."""
-    return {k: (list(v) if isinstance(v, list) else v)
+def default_params(axis_file: Optional[str] = None) -> Dict[str, Any]:
+    """The design node's defaults, flat dotted names (a fresh copy): ``config/design_node.yaml``
+    with the plant of the axis file ``axis_file`` (None or "": the suite's default axis)."""
+    base = {k: (list(v) if isinstance(v, list) else v)
             for k, v in _default_params_cached().items()}
+    return with_axis_values(DESIGN_NODE_NAME, base, axis_file or "")
 
 
 def check_known(params: Mapping[str, Any], known: Iterable[str]) -> None:
