@@ -4,7 +4,7 @@ PYTHON ?= python3.11
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
-PKGS   := src/hls_common src/hls_design src/ballscrew_sim src/hls_controller src/hls_canopen src/hls_tools src/hls_bringup
+PKGS   := src/hls_common src/hls_design src/ballscrew_sim src/hls_controller src/hls_canopen src/hls_commission src/hls_tools src/hls_bringup
 # The message package (ament_cmake, rosidl): built with CMake and installed into the venv, which
 # is the ament prefix of the PyPI ROS wheels (see the hls_interfaces rule below).
 IFACE       := src/hls_interfaces

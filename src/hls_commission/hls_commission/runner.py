@@ -1,0 +1,215 @@
+"""Runs a stage's plan through a drive: read, check, hold-loop + injection, check, write.
+
+Only the controller's :class:`~hls_controller.drive.Drive` interface is used, so a stage runs
+the same on the ``simulated`` drive, a CANopen drive or a machine's own. Per period ``k``:
+
+1. ``drive.read(k)`` -> position, velocity;
+2. the :class:`~hls_commission.envelope.SafetyEnvelope` checks the measurement;
+3. the holding loop (:mod:`hls_commission.holding`) plus the plan's injected current gives
+   the command, which the envelope checks;
+4. ``drive.write(command)``; the period is recorded.
+
+Clocks: ``wall`` runs period ``k`` at ``t_0 + k T`` (sleep, then spin the last 0.2 ms); a
+period the loop wakes too late for is skipped (not recorded; the drive holds its current)
+and counted. ``drive`` runs each period as soon as the last is done: for a drive that
+advances its plant on each write (the ``simulated`` one), the same numbers, faster.
+
+Whatever ends a stage early (an envelope breach, a drive fault, Ctrl-C) leaves the drive at
+0 A and disabled, and the periods run so far recorded (:attr:`StageRunner.records`) before
+the exception goes on. Between stages the drive holds 0 A, enabled, the table at rest.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable, Dict, List, Optional
+
+import numpy as np
+
+from hls_controller.drive import Drive
+
+from .envelope import SafetyEnvelope
+from .holding import HoldingLoop
+from .plans import Plan
+
+__all__ = ["RECORD_FIELDS", "StageRecord", "StageRunner"]
+
+#: Columns of a stage's record (one row per period of its plan; NaN where not run).
+RECORD_FIELDS = ("period", "position_m", "velocity_m_s", "reference_m", "command_a",
+                 "injection_a")
+
+_SPIN_S = 2e-4          # the wall clock spins this long before each due time
+_PROGRESS_PERIOD_S = 0.5
+
+
+@dataclass
+class StageRecord:
+    """What one stage measured.
+
+    Attributes
+    ----------
+    plan : Plan
+    columns : dict of str to ndarray, shape (plan.periods,)
+        :data:`RECORD_FIELDS`; a row that did not run is NaN (``period`` too).
+    completed : bool
+        The whole plan ran.
+    skipped_periods : int
+        Periods the wall clock woke too late for.
+    ended_by : str
+        "" when completed, else why it stopped.
+    """
+
+    plan: Plan
+    columns: Dict[str, np.ndarray]
+    completed: bool = False
+    skipped_periods: int = 0
+    ended_by: str = ""
+
+    @property
+    def ran(self) -> np.ndarray:
+        """Boolean mask of the periods that ran."""
+        return np.isfinite(self.columns["period"])
+
+
+class StageRunner:
+    """The loop of every stage (module docstring).
+
+    Parameters
+    ----------
+    drive : Drive
+    envelope : SafetyEnvelope
+    holding : HoldingLoop
+    clock : {'wall', 'drive'}
+    progress : callable(str, float), optional
+        Called with the stage's name and the fraction done, about twice a second.
+    """
+
+    def __init__(self, drive: Drive, envelope: SafetyEnvelope, holding: HoldingLoop,
+                 clock: str, progress: Optional[Callable[[str, float], None]] = None) -> None:
+        if clock not in ("wall", "drive"):
+            raise ValueError(f"clock must be wall or drive, got {clock!r}")
+        self.drive = drive
+        self.envelope = envelope
+        self.holding = holding
+        self.clock = clock
+        self.period_s = float(drive.control_period_s)
+        self.progress = progress or (lambda _name, _fraction: None)
+        #: The next period number (periods count on across stages).
+        self.next_period = 0
+        #: Every stage run so far, the last one possibly incomplete.
+        self.records: List[StageRecord] = []
+        self._enabled = False
+
+    def measure_position(self) -> float:
+        """One read of the drive's position [m] (the period counts), at 0 A."""
+        position, _velocity = self.drive.read(self.next_period)
+        breach = self.envelope.measurement_breach(self.next_period, position, 0.0)
+        self.drive.write(0.0)
+        self.next_period += 1
+        if breach is not None:
+            self._safe_state()
+            raise breach
+        return position
+
+    def _safe_state(self) -> None:
+        try:
+            self.drive.hold()
+        finally:
+            self.drive.disable()
+            self._enabled = False
+
+    def stop(self) -> None:
+        """0 A and the drive disabled (the end of a run)."""
+        self._safe_state()
+
+    def run(self, plan: Plan, margin_m: float) -> StageRecord:
+        """Run ``plan`` (the envelope checks its reference with ``margin_m`` first).
+
+        Raises
+        ------
+        EnvelopeBreach
+            The plan leaves the window (nothing ran), or a period breached the envelope.
+        DriveError
+            The drive faulted.
+        KeyboardInterrupt
+            Ctrl-C; the drive is at 0 A and disabled, the record kept.
+        """
+        self.envelope.check_plan(plan.name, plan.reference_m, margin_m)
+        n = plan.periods
+        columns = {name: np.full(n, np.nan) for name in RECORD_FIELDS}
+        record = StageRecord(plan, columns)
+        self.records.append(record)
+        if not self._enabled:
+            self.drive.enable()
+            self._enabled = True
+        try:
+            self._loop(plan, record)
+        except BaseException as exc:
+            self._safe_state()
+            record.ended_by = (str(exc) if not isinstance(exc, KeyboardInterrupt)
+                               else "interrupted (Ctrl-C)")
+            raise
+        self.drive.hold()
+        record.completed = True
+        return record
+
+    def _loop(self, plan: Plan, record: StageRecord) -> None:
+        drive, envelope = self.drive, self.envelope
+        kp = self.holding.proportional_a_per_m
+        decay = self.holding.lowpass_decay
+        gain = (1.0 - decay) * kp
+        reference = plan.reference_m.tolist()
+        injection = plan.injection_a.tolist()
+        c = record.columns
+        c_period, c_pos, c_vel = c["period"], c["position_m"], c["velocity_m_s"]
+        c_ref, c_cmd, c_inj = c["reference_m"], c["command_a"], c["injection_a"]
+        n = plan.periods
+        first = self.next_period
+        wall = self.clock == "wall"
+        period_ns = int(round(self.period_s * 1e9))
+        start_ns = time.monotonic_ns() + period_ns
+        next_progress = time.monotonic() + _PROGRESS_PERIOD_S
+        state = 0.0
+        j = 0
+        try:
+            while j < n:
+                if wall:
+                    due = start_ns + j * period_ns
+                    now = time.monotonic_ns()
+                    if now >= due + period_ns:
+                        newest = min(n - 1, (now - start_ns) // period_ns)
+                        record.skipped_periods += newest - j
+                        j = newest
+                        due = start_ns + j * period_ns
+                    else:
+                        wait = (due - now) * 1e-9 - _SPIN_S
+                        if wait > 0.0:
+                            time.sleep(wait)
+                        while time.monotonic_ns() < due:
+                            pass
+                k = first + j
+                position, velocity = drive.read(k)
+                if (position < envelope.travel_min_m or position > envelope.travel_max_m
+                        or abs(velocity) > envelope.velocity_m_s or not math.isfinite(position)
+                        or not math.isfinite(velocity)):
+                    raise envelope.measurement_breach(k, position, velocity)
+                state = decay * state + gain * (reference[j] - position)
+                command = state + injection[j]
+                if not abs(command) <= envelope.current_a:
+                    raise envelope.command_breach(k, command)
+                drive.write(command)
+                c_period[j] = k
+                c_pos[j] = position
+                c_vel[j] = velocity
+                c_ref[j] = reference[j]
+                c_cmd[j] = command
+                c_inj[j] = injection[j]
+                j += 1
+                if (j & 1023) == 0 and time.monotonic() >= next_progress:
+                    next_progress = time.monotonic() + _PROGRESS_PERIOD_S
+                    self.progress(plan.name, j / n)
+        finally:
+            self.next_period = first + j
+        self.progress(plan.name, 1.0)
+
