@@ -19,11 +19,14 @@ from __future__ import annotations
 from typing import Optional, Tuple
 
 import numpy as np
+from hls_common.axis import AXIS_KEY
 from hls_common.compiled_drive_io import CompiledDriveIO
+from hls_common.params_file import read_yaml_mapping
 from hls_common.drive_interface import DriveError, DriveStatus
 
 from . import drive_kernel as dk
 from . import kernel
+from .params import load_sim_params
 from .plant import BallscrewPlant, PlantParameters
 
 __all__ = ["SimulatedDrive", "simulated_drive"]
@@ -158,12 +161,20 @@ def simulated_drive(*, control_period_s: float, params_file: str = "") -> Simula
     """The ``simulated`` plugin: the package's ``config/sim_node.yaml`` (its ``/**/ballscrew_sim``
     plant parameters), overlaid by ``params_file``, at the loop's ``control_period_s`` [s].
 
+    ``params_file`` is a simulator params file, or an axis file (:mod:`hls_common.axis`, a
+    top-level ``axis``: ``hls commission``'s ``identified.yaml`` is one), whose axis it
+    simulates.
+
     Raises
     ------
     PlantParameterError
         A plant parameter is invalid (named), e.g. ``substeps`` too few for the period.
     """
-    params = PlantParameters.from_file(params_file or None)
+    if params_file and AXIS_KEY in read_yaml_mapping(params_file):
+        params = PlantParameters.from_ros_params(load_sim_params(axis_file=params_file),
+                                                 strict=True)
+    else:
+        params = PlantParameters.from_file(params_file or None)
     if params.control_period_s != control_period_s:
         params = params.replace(control_period_s=control_period_s)  # re-validated (substeps)
     return SimulatedDrive(params)

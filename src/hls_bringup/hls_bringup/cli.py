@@ -22,6 +22,7 @@ SUBCOMMANDS: Dict[str, Tuple[str, str, str]] = {
     "openloop": ("hls_tools.experiments", "openloop_main", "open-loop current experiments (§2.4)"),
     "spectrum": ("hls_tools.experiments", "spectrum_main", "position spectrum of a recorded run"),
     "identify": ("hls_tools.experiments", "identify_main", "fit Tustin friction to a sinusoidal run"),
+    "commission": ("hls_commission.cli", "main", "identify an axis through its drive, design for it, check on the measured FRF"),
 }
 
 

@@ -33,6 +33,8 @@ commission:
     preset: case2               # eq9 | case2 | case1 (design_node's weight.preset)
     crossover_rad_s: 0.0        # 0: the preset's crossover on the suite's default axis, lowered until b(P,K) exceeds the nu-gap; > 0: this one, refused if it does not
     min_crossover_rad_s: 150.0  # the automatic crossover is not lowered below this
+    min_phase_margin_deg: 30.0  # a design must keep at least this phase margin on the measured FRF
+    min_gain_margin_db: 6.0     # and this gain margin
   twin_step:                    # the step of the identified axis (the digital twin) under the design
     amplitude_m: 1.0e-3
     duration_s: 1.0

@@ -1,8 +1,9 @@
 """Stage 5: a design for the fitted plant, checked on the MEASURED frequency response.
 
-The design is the design node's (:func:`hls_design.design.design_from_params`): the rigid
-part of the fitted model (``plant.*``), the paper's weights of a preset, and ``q_sqrt``
-scaled by one factor so that the loop crosses over where it should on this plant. The
+The design is the design node's (:func:`hls_design.design.design_from_params`): the fitted
+model (``plant.*``, and ``compliance.*`` for a two-mass one, whose controller is then kept
+at its full order), the paper's weights of a preset, and ``q_sqrt`` scaled by one factor so
+that the loop crosses over where it should on this plant. The
 target crossover is the preset's on the suite's default axis (the paper's), unless
 ``commission.design.crossover_rad_s`` gives one.
 
@@ -48,6 +49,7 @@ __all__ = ["DesignCheck", "DesignRefused", "chordal_distances", "design_for_plan
 _LOWER = 0.8              # each automatic retry lowers the crossover by this factor
 _CROSSOVER_TOLERANCE = 0.03
 _PLACEMENT_STEPS = 6
+_TWO_MASS_ORDER = 6       # C∞ of a two-mass design: 4 plant + 2 weight states, untruncated
 
 
 class DesignRefused(DesignError):
@@ -166,7 +168,7 @@ def _shaped(result: DesignResult, outputs: np.ndarray, omega: np.ndarray) -> np.
 def _evaluate(result: DesignResult, frf: FrfEstimate, fit: ModelFit) -> Dict[str, Any]:
     omega = frf.omega_rad_s
     measured = _measured_outputs(frf)
-    model = frequency_response(result.plant, omega)            # (L, 2, 1) rigid design model
+    model = frequency_response(result.plant, omega)            # (L, 2, 1) the design's model
     fitted_position = fit.response_at(frf.frequency_hz, frf.period_s)
     z = np.exp(1j * omega * frf.period_s)
     fitted = np.stack([fitted_position, fitted_position * (1.0 - 1.0 / z) / frf.period_s],
@@ -234,7 +236,14 @@ def design_for_plant(fit: ModelFit, frf: FrfEstimate, force_constant: Dict[str, 
     base = {"weight.preset": preset, "sample_time": period_s,
             "plant.mass_kg": fit.values["plant.mass_kg"],
             "plant.viscous_friction_n_s_per_m": fit.values["plant.viscous_friction_n_s_per_m"],
-            **force_constant}
+            **force_constant, "compliance.enabled": fit.kind == "two_mass"}
+    if fit.kind == "two_mass":
+        # The design's model is the fitted two-mass table; its controller is kept whole
+        # (truncating C∞ to 2 states would drop the resonance's modes it was made with).
+        base.update({name: fit.values[name] for name in
+                     ("compliance.motor_mass_kg", "compliance.stiffness_n_per_m",
+                      "compliance.damping_n_s_per_m")})
+        base["reduced_order"] = _TWO_MASS_ORDER
     q0 = np.asarray(design_from_params({"weight.preset": preset}).spec.q_sqrt).diagonal().copy()
     fixed = settings["design.crossover_rad_s"] > 0.0
     target = (settings["design.crossover_rad_s"] if fixed else
@@ -260,12 +269,30 @@ def design_for_plant(fit: ModelFit, frf: FrfEstimate, force_constant: Dict[str, 
         if progress is not None:
             progress(f"crossover {result.continuous_margins.crossover_rad_s:.0f} rad/s: "
                      f"b(P,K) {evaluation['ncf_model']:.3f}, nu-gap {evaluation['nu_gap_design']:.3f}")
-        accepted = evaluation["ncf_model"] > evaluation["nu_gap_design"]
+        margins = evaluation["margins"]
+        robust = evaluation["ncf_model"] > evaluation["nu_gap_design"]
+        short = [] if robust else ["nu-gap"]
+        if not margins.phase_margin_deg >= settings["design.min_phase_margin_deg"]:
+            short.append("phase margin")
+        if not margins.gain_margin_db >= settings["design.min_gain_margin_db"]:
+            short.append("gain margin")
+        accepted = not short
         if accepted or fixed or crossover * _LOWER < floor:
             break
         crossover *= _LOWER
     reason = ""
-    if not accepted:
+    if accepted:
+        pass
+    elif robust:
+        reason = (f"on the measured FRF the design at a crossover of "
+                  f"{result.continuous_margins.crossover_rad_s:.4g} rad/s has a phase margin of "
+                  f"{margins.phase_margin_deg:.1f} deg and a gain margin of "
+                  f"{margins.gain_margin_db:.1f} dB, below commission.design.min_phase_margin_deg "
+                  f"= {settings['design.min_phase_margin_deg']:g} deg / min_gain_margin_db = "
+                  f"{settings['design.min_gain_margin_db']:g} dB"
+                  + ("" if fixed else f" at every crossover down to "
+                     f"commission.design.min_crossover_rad_s = {floor:g} rad/s"))
+    else:
         resonance = (f"; the fitted model has its first resonance at "
                      f"{fit.values['resonance_hz']:.4g} Hz" if fit.kind == "two_mass" else "")
         reason = (f"b(P,K) = {evaluation['ncf_model']:.3f} of the design at a crossover of "

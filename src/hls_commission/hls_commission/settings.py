@@ -101,6 +101,7 @@ class Settings(Mapping[str, Any]):
         for name in ("holding.crossover_rad_s", "holding.lowpass_ratio", "friction.min_speed_ratio",
                      "friction.settle_s", "friction.measure_s", "friction.breakaway_speed_ratio",
                      "frf.min_frequency_hz", "design.min_crossover_rad_s", "twin_step.amplitude_m",
+                     "design.min_phase_margin_deg", "design.min_gain_margin_db",
                      "twin_step.duration_s"):
             if not v[name] > 0.0:
                 raise bad(name, "must be > 0")

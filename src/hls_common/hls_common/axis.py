@@ -91,6 +91,10 @@ NODE_PARAMETERS: Dict[str, Dict[str, str]] = {
         "plant.torque_constant_n_m_per_a": "plant.torque_constant_n_m_per_a",
         "plant.screw_constant_m_per_rad": "plant.screw_constant_m_per_rad",
         "plant.viscous_friction_n_s_per_m": "plant.viscous_friction_n_s_per_m",
+        "compliance.enabled": "compliance.enabled",
+        "compliance.motor_mass_kg": "compliance.motor_mass_kg",
+        "compliance.stiffness_n_per_m": "compliance.stiffness_n_per_m",
+        "compliance.damping_n_s_per_m": "compliance.damping_n_s_per_m",
     },
     "ballscrew_sim": {
         "plant.mass_kg": "plant.mass_kg",

@@ -1,0 +1,356 @@
+"""``hls commission``: identify a user's axis, design for it, check the design on what was measured.
+
+Stages, each under the holding loop (:mod:`hls_commission.holding`) and inside the safety
+envelope (:mod:`hls_commission.envelope`), all through the drive plugin ``axis.drive.plugin``:
+
+1. envelope: the drive enabled, the table held where it is (inside the window), then a
+   0.5 mm move and back, which must follow the reference (else the encoder's direction or
+   the current's sign is wrong, or the force constant far off);
+2. friction: breakaway ramps and constant-velocity passes, the Stribeck fit;
+3. frequency response: the multisine during constant-velocity passes, the FRF;
+4. model: rigid or two-mass fit with uncertainties, its ν-gap to the measurement;
+5. design: the preset's weights placed for the fitted plant, checked on the measured FRF,
+   refused when ``b(P,K)`` does not exceed the ν-gap (or the measured margins are short);
+6. outputs: ``identified.yaml`` (the axis file, the twin), ``design.yaml`` (the design node's
+   parameters), ``report.md`` with figures, ``measurements.npz`` (every period measured),
+   ``identification.json``; a step of the twin when the ``simulated`` plugin is installed.
+
+Whatever stops a run (Ctrl-C, an envelope breach, a drive fault, a refused design), the drive
+is left at 0 A and disabled, and what was measured is written to the output directory.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Dict, List, Optional, TextIO
+
+import numpy as np
+
+from hls_common.axis import Axis
+from hls_common.errors import HlsError
+from hls_common.params_file import dump_params_file
+from hls_controller.drive import Drive, DriveError, drive_plugins, load_drive
+
+from . import figures
+from .design_check import DesignCheck, design_for_plant
+from .envelope import EnvelopeBreach, SafetyEnvelope
+from .friction import FrictionData, FrictionFit, analyse_friction, fit_friction, friction_plan
+from .frf import FrfEstimate, FrfPlan, estimate_frf, frf_plan, plan_excitation
+from .holding import HoldingLoop
+from .model import ModelFit, fit_model
+from .plans import PlanBuilder
+from .runner import RECORD_FIELDS, StageRunner
+from .settings import CommissionError, Settings
+from .twin import StepResponse, step_response
+
+__all__ = ["CommissionResult", "STAGES", "commission"]
+
+STAGES = ("envelope", "friction", "frequency response", "model", "design", "outputs")
+_MOVE_CHECK_M = 5e-4
+
+
+@dataclass
+class CommissionResult:
+    """What a run produced (the files are in ``out``)."""
+
+    out: Path
+    axis: Axis
+    settings: Settings
+    status: str = "running"          # done | refused | breach | fault | interrupted | error
+    message: str = ""
+    friction_data: Optional[FrictionData] = None
+    friction: Optional[FrictionFit] = None
+    excitation: Optional[FrfPlan] = None
+    frf: Optional[FrfEstimate] = None
+    model: Optional[ModelFit] = None
+    design: Optional[DesignCheck] = None
+    identified: Optional[Axis] = None
+    twin: Optional[StepResponse] = None
+    stage_seconds: Dict[str, float] = field(default_factory=dict)
+    skipped_periods: int = 0
+    files: List[Path] = field(default_factory=list)
+
+    @property
+    def exit_code(self) -> int:
+        return {"done": 0, "refused": 3, "breach": 2, "fault": 2, "interrupted": 130}.get(
+            self.status, 1)
+
+
+class _Progress:
+    """One line per stage, updated in place on a terminal."""
+
+    def __init__(self, stream: TextIO) -> None:
+        self.stream = stream
+        self.tty = hasattr(stream, "isatty") and stream.isatty()
+        self.stage = ""
+
+    def begin(self, index: int, name: str) -> None:
+        self.stage = f"[{index}/{len(STAGES)}] {name}"
+        self.line(self.stage, end=True)
+
+    def fraction(self, _plan: str, done: float) -> None:
+        if self.tty:
+            self.stream.write(f"\rhls commission: {self.stage}: {100 * done:3.0f} %")
+            self.stream.flush()
+
+    def line(self, text: str, end: bool = True) -> None:
+        prefix = "\r" if self.tty else ""
+        self.stream.write(f"{prefix}hls commission: {text}" + ("\n" if end else ""))
+        self.stream.flush()
+
+
+def _identified_axis(axis: Axis, friction: FrictionFit, model: ModelFit) -> Axis:
+    changes: Dict[str, Any] = {name: friction.values[name] for name in
+                               ("friction.static_n", "friction.coulomb_n",
+                                "friction.stribeck_velocity_m_s",
+                                "plant.viscous_friction_n_s_per_m")}
+    changes["plant.mass_kg"] = model.values["plant.mass_kg"]
+    changes["compliance.enabled"] = model.kind == "two_mass"
+    if model.kind == "two_mass":
+        for name in ("compliance.motor_mass_kg", "compliance.stiffness_n_per_m",
+                     "compliance.damping_n_s_per_m"):
+            changes[name] = model.values[name]
+    # Fs >= Fc by the friction law; a fit within its scatter of Fs = Fc may cross it.
+    changes["friction.static_n"] = max(changes["friction.static_n"], changes["friction.coulomb_n"])
+    return axis.replace(changes, source="identified")
+
+
+def _interval_comments(friction: FrictionFit, model: ModelFit) -> Dict[str, str]:
+    comments = {}
+    for name, (low, high) in friction.interval.items():
+        if name in ("offset_n",):
+            continue
+        comments[name] = f"identified, 95 % interval [{low:.6g}, {high:.6g}] (friction passes)"
+    for name, (low, high) in model.interval.items():
+        if name.startswith(("plant.mass", "compliance.")):
+            comments[name] = f"identified, 95 % interval [{low:.6g}, {high:.6g}] (FRF fit)"
+    return comments
+
+
+def commission(axis: Axis, settings: Settings, out: Path, *, stream: TextIO = sys.stderr,
+               drive: Optional[Drive] = None) -> CommissionResult:
+    """Run every stage (module docstring); returns what was produced, never raising for
+    what the axis did (the status and message say it)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    result = CommissionResult(out, axis, settings)
+    progress = _Progress(stream)
+    period_s = axis["drive.control_period_s"]
+    runner: Optional[StageRunner] = None
+    try:
+        from hls_design.blas import limit_blas_threads
+
+        limit_blas_threads(1)
+        progress.begin(1, STAGES[0])
+        started = time.perf_counter()
+        if drive is None:
+            drive = load_drive(axis["drive.plugin"], control_period_s=period_s,
+                               params_file=axis["drive.params_file"])
+        envelope = SafetyEnvelope.from_axis(axis)
+        holding = HoldingLoop.for_axis(axis, settings["holding.crossover_rad_s"],
+                                       settings["holding.lowpass_ratio"], period_s)
+        runner = StageRunner(drive, envelope, holding, settings["clock"], progress.fraction)
+        margin = 2.0 * holding.lag_m(envelope.current_a) + 1e-3
+        _envelope_stage(runner, envelope, period_s, margin)
+        result.stage_seconds["envelope"] = time.perf_counter() - started
+
+        progress.begin(2, STAGES[1])
+        started = time.perf_counter()
+        start = runner.measure_position()
+        record = runner.run(friction_plan(start, axis, envelope, holding, settings, period_s),
+                            margin)
+        result.friction_data = analyse_friction(record, axis.force_per_ampere_n_per_a, period_s)
+        result.friction = fit_friction(result.friction_data, axis)
+        v = result.friction.values
+        progress.line(f"  Fs {v['friction.static_n']:.4g} N, Fc {v['friction.coulomb_n']:.4g} N, "
+                      f"ws {v['friction.stribeck_velocity_m_s'] * 1e3:.3g} mm/s, Fv "
+                      f"{v['plant.viscous_friction_n_s_per_m']:.4g} N s/m "
+                      f"({result.friction_data.velocity_m_s.size} steady passes, "
+                      f"{len(result.friction_data.rejected)} stick-slipped)")
+        result.stage_seconds["friction"] = time.perf_counter() - started
+
+        progress.begin(3, STAGES[2])
+        started = time.perf_counter()
+        result.excitation = plan_excitation(result.friction.values, axis, envelope, settings,
+                                            period_s, margin)
+        start = runner.measure_position()
+        record = runner.run(frf_plan(start, result.excitation, envelope, settings, period_s,
+                                     margin), margin)
+        result.frf = estimate_frf(record, result.excitation.multisine)
+        progress.line(f"  {result.frf.frequency_hz.size} lines "
+                      f"{result.frf.frequency_hz[0]:.3g}-{result.frf.frequency_hz[-1]:.4g} Hz, "
+                      f"{result.frf.segments} periods at {result.excitation.speed_m_s * 1e3:.3g} "
+                      f"mm/s, {result.excitation.multisine.rms_a:.3g} A rms")
+        runner.stop()
+        result.stage_seconds["frequency response"] = time.perf_counter() - started
+
+        progress.begin(4, STAGES[3])
+        started = time.perf_counter()
+        result.model = fit_model(result.frf, axis.force_per_ampere_n_per_a, axis["plant.mass_kg"],
+                                 result.friction.values["plant.viscous_friction_n_s_per_m"],
+                                 resonance=settings["model.resonance"],
+                                 max_delay_periods=settings["model.max_delay_periods"],
+                                 current_loop_bandwidth_hz=axis["drive.current_loop_bandwidth_hz"])
+        mv = result.model.values
+        progress.line(f"  {result.model.kind}: M {mv['plant.mass_kg']:.4g} kg"
+                      + (f", resonance {mv['resonance_hz']:.4g} Hz" if result.model.kind == "two_mass"
+                         else "") + f", delay {int(mv['delay_periods'])} periods")
+        result.identified = _identified_axis(axis, result.friction, result.model)
+        result.stage_seconds["model"] = time.perf_counter() - started
+
+        progress.begin(5, STAGES[4])
+        started = time.perf_counter()
+        result.design = design_for_plant(
+            result.model, result.frf,
+            {"plant.torque_constant_n_m_per_a": axis["plant.torque_constant_n_m_per_a"],
+             "plant.screw_constant_m_per_rad": axis["plant.screw_constant_m_per_rad"]},
+            settings, period_s, progress=lambda text: progress.line("  " + text))
+        result.stage_seconds["design"] = time.perf_counter() - started
+        if result.design.accepted:
+            result.status = "done"
+        else:
+            result.status, result.message = "refused", f"design refused: {result.design.reason}"
+    except KeyboardInterrupt:
+        result.status, result.message = "interrupted", "interrupted (Ctrl-C): the drive is disabled"
+    except EnvelopeBreach as exc:
+        result.status, result.message = "breach", f"envelope breach: {exc}"
+    except DriveError as exc:
+        result.status, result.message = "fault", f"drive: {exc}"
+    except (HlsError, ValueError) as exc:
+        result.status, result.message = "error", str(exc)
+    finally:
+        if runner is not None:
+            try:
+                runner.stop()
+            except Exception:  # noqa: BLE001 - the drive may be gone; the data are kept below
+                pass
+            result.skipped_periods = sum(r.skipped_periods for r in runner.records)
+    progress.begin(6, STAGES[5])
+    try:
+        _write_outputs(result, runner, progress)
+    except KeyboardInterrupt:
+        result.status, result.message = "interrupted", "interrupted while writing the outputs"
+    if result.message:
+        progress.line(result.message)
+    progress.line(f"{result.status}: {out}")
+    return result
+
+
+def _envelope_stage(runner: StageRunner, envelope: SafetyEnvelope, period_s: float,
+                    margin_m: float) -> None:
+    start = runner.measure_position()
+    if not envelope.travel_min_m + margin_m <= start <= envelope.travel_max_m - margin_m:
+        raise EnvelopeBreach("envelope.travel_min_m", start, envelope.travel_min_m, -1,
+                             f"the table is at {start:.6g} m, not inside the envelope's window "
+                             f"[{envelope.travel_min_m:g}, {envelope.travel_max_m:g}] m less "
+                             f"{margin_m:.3g} m: move it there first")
+    builder = PlanBuilder("envelope", start, period_s)
+    builder.dwell(0.1, "hold")
+    direction = 1.0 if start + _MOVE_CHECK_M <= envelope.centre_m + 0.5 * envelope.width_m - margin_m else -1.0
+    builder.move_to(start + direction * _MOVE_CHECK_M, 5e-3)
+    check = builder.dwell(0.15, "moved")
+    builder.move_to(start, 5e-3)
+    builder.dwell(0.1)
+    record = runner.run(builder.build(), margin_m)
+    moved = float(np.nanmean(record.columns["position_m"][check.stop - 200:check.stop]) - start)
+    wanted = direction * _MOVE_CHECK_M
+    if not 0.5 < moved / wanted < 1.5:
+        runner.stop()
+        raise EnvelopeBreach("envelope", moved, wanted, -1,
+                             f"a move of {wanted * 1e3:+.3g} mm under the holding loop went "
+                             f"{moved * 1e3:+.4g} mm: the encoder's direction, the current's "
+                             "sign or the axis file's force constant (Kt/R) is wrong; stopped")
+
+
+def _write_outputs(result: CommissionResult, runner: Optional[StageRunner],
+                   progress: _Progress) -> None:
+    out = result.out
+    if runner is not None and runner.records:
+        arrays = {}
+        for index, record in enumerate(runner.records):
+            for name in RECORD_FIELDS:
+                arrays[f"{index}_{record.plan.name}_{name}"] = record.columns[name]
+        np.savez_compressed(out / "measurements.npz", **arrays)
+        result.files.append(out / "measurements.npz")
+    summary: Dict[str, Any] = {"status": result.status, "message": result.message,
+                               "stage_seconds": result.stage_seconds,
+                               "skipped_periods": result.skipped_periods}
+    if result.friction is not None:
+        summary["friction"] = {"values": result.friction.values,
+                               "interval_95": result.friction.interval,
+                               "residual_rms_n": result.friction.residual_rms_n,
+                               "rejected_passes": result.friction_data.rejected}
+        figures.friction_figure(result.friction_data, result.friction, out / "friction.png")
+    if result.frf is not None:
+        summary["frf"] = result.frf.to_dict()
+    if result.model is not None:
+        summary["model"] = {"kind": result.model.kind, "values": result.model.values,
+                            "interval_95": result.model.interval,
+                            "residual": result.model.residual}
+        figures.frf_figure(result.frf, result.model, out / "frf.png")
+    if result.identified is not None:
+        header = ("The axis identified by hls commission (the axis file format, hls_common.axis):\n"
+                  "the design node, the simulator and the feed-forward read it with\n"
+                  f"axis_file: {out / 'identified.yaml'}; the simulated drive takes it as\n"
+                  "drive.params_file (the axis's twin).")
+        result.identified.write(out / "identified.yaml", header=header,
+                                comments=_interval_comments(result.friction, result.model))
+        result.files.append(out / "identified.yaml")
+    if result.design is not None:
+        check = result.design
+        summary["design"] = {"accepted": check.accepted, "reason": check.reason,
+                             "parameters": check.parameters,
+                             "ncf_margin_model": check.ncf_margin_model,
+                             "ncf_margin_measured": check.ncf_margin_measured,
+                             "nu_gap_design": check.nu_gap_design, "nu_gap_fit": check.nu_gap_fit,
+                             "crossover_rad_s": check.result.continuous_margins.crossover_rad_s,
+                             "measured_crossover_rad_s": check.measured_margins.crossover_rad_s,
+                             "measured_phase_margin_deg": check.measured_margins.phase_margin_deg,
+                             "measured_gain_margin_db": check.measured_margins.gain_margin_db,
+                             "attempts": check.attempts}
+        figures.loop_figure(result.frf, check, out / "loop.png")
+        if check.accepted:
+            dump_params_file({"/**/design_node": check.parameters}, out / "design.yaml")
+            result.files.append(out / "design.yaml")
+            _twin_step(result, progress)
+            if result.twin is not None:
+                summary["twin_step"] = result.twin.metrics()
+    (out / "identification.json").write_text(json.dumps(summary, indent=2, default=_json))
+    result.files.append(out / "identification.json")
+    from .report import write_report
+
+    result.files.append(write_report(result))
+
+
+def _json(value: Any) -> Any:
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return str(value)
+
+
+def _twin_step(result: CommissionResult, progress: _Progress) -> None:
+    """The design's step on the identified axis through the ``simulated`` plugin, if any."""
+    if "simulated" not in drive_plugins():
+        progress.line("  no 'simulated' drive plugin installed: no step of the twin")
+        return
+    axis = result.identified
+    twin = load_drive("simulated", control_period_s=axis["drive.control_period_s"],
+                      params_file=str(result.out / "identified.yaml"))
+    settings = result.settings
+    result.twin = step_response(twin, result.design.result, settings["twin_step.amplitude_m"],
+                                settings["twin_step.duration_s"], axis["drive.current_limit_a"],
+                                (axis["travel.min_m"], axis["travel.max_m"]))
+    m = result.twin.metrics()
+    figures.step_figure(result.twin.time_s, result.twin.position_m, result.twin.reference_m,
+                        result.twin.command_a, result.out / "twin_step.png",
+                        f"The design on the identified axis (twin): overshoot "
+                        f"{m['overshoot_pct']:.2f} %, into ±1 µm after "
+                        f"{m['settling_time_1um_s'] * 1e3:.0f} ms")
+    progress.line(f"  twin step: overshoot {m['overshoot_pct']:.2f} %, into ±1 µm after "
+                  f"{m['settling_time_1um_s']:.3g} s")
