@@ -1,0 +1,83 @@
+"""The safety envelope stops a run that would leave the window: 0 A, the drive disabled, the
+run stopped with a message, and what was measured saved."""
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+
+from ballscrew_sim.drive import simulated_drive
+from hls_commission.commission import commission
+from hls_commission.envelope import EnvelopeBreach, SafetyEnvelope
+from hls_commission.holding import HoldingLoop
+from hls_commission.plans import PlanBuilder
+from hls_commission.runner import StageRunner
+from hls_commission.settings import Settings
+from hls_common.axis import load_axis
+
+
+class MirroredEncoder:
+    """A drive whose encoder counts the other way from where it started (a wiring or sign
+    error on commissioning day): the holding loop then pushes the table away."""
+
+    def __init__(self, drive) -> None:
+        self.drive = drive
+        self.joint_name = drive.joint_name
+        self.control_period_s = drive.control_period_s
+        self.centre = None
+
+    def read(self, period):
+        position, velocity = self.drive.read(period)
+        if self.centre is None:
+            self.centre = position
+        return 2.0 * self.centre - position, -velocity
+
+    def __getattr__(self, name):
+        return getattr(self.drive, name)
+
+
+def test_a_runaway_is_stopped_at_the_window_and_what_was_measured_is_kept(tmp_path):
+    drive = MirroredEncoder(simulated_drive(control_period_s=1e-4))
+    axis = load_axis()
+    result = commission(axis, Settings.from_flat({"clock": "drive"}), tmp_path, drive=drive,
+                        stream=io.StringIO())
+    assert result.status == "breach" and result.exit_code == 2
+    assert "envelope" in result.message and "drive disabled" in result.message
+    assert not drive.status().enabled                       # 0 A and disabled
+    true_position, _ = drive.true_state()
+    envelope = SafetyEnvelope.from_axis(axis)
+    # The truth stayed in the window: the measurement mirrors it about the start, mid-window.
+    assert envelope.travel_min_m - 1e-3 <= true_position <= envelope.travel_max_m + 1e-3
+    saved = np.load(tmp_path / "measurements.npz")
+    positions = np.concatenate([saved[k] for k in saved.files if k.endswith("_position_m")])
+    assert np.count_nonzero(np.isfinite(positions)) > 10
+    assert "breach" in (tmp_path / "report.md").read_text()
+    assert not (tmp_path / "design.yaml").exists()
+
+
+def test_a_plan_that_would_leave_the_window_does_not_start():
+    axis = load_axis()
+    drive = simulated_drive(control_period_s=1e-4)
+    envelope = SafetyEnvelope.from_axis(axis)
+    runner = StageRunner(drive, envelope, HoldingLoop.for_axis(axis, 100.0, 3.0, 1e-4), "drive")
+    start = runner.measure_position()
+    builder = PlanBuilder("too far", start, 1e-4)
+    builder.move_to(envelope.travel_max_m + 1e-3, 0.05)
+    with pytest.raises(EnvelopeBreach, match="too far: the planned reference spans") as info:
+        runner.run(builder.build(), 1e-3)
+    assert info.value.period == -1 and runner.records == []   # nothing ran
+
+
+def test_speed_and_current_limits_stop_the_stage():
+    axis = load_axis().replace({"envelope.velocity_m_s": 0.01})
+    drive = simulated_drive(control_period_s=1e-4)
+    envelope = SafetyEnvelope.from_axis(axis)
+    runner = StageRunner(drive, envelope, HoldingLoop.for_axis(axis, 100.0, 3.0, 1e-4), "drive")
+    start = runner.measure_position()
+    builder = PlanBuilder("fast", start, 1e-4)
+    builder.move_to(start + 5e-3, 0.02)
+    with pytest.raises(EnvelopeBreach, match="speed .* envelope.velocity_m_s"):
+        runner.run(builder.build(), 1e-3)
+    assert not drive.status().enabled
+    assert runner.records[-1].ended_by and not runner.records[-1].completed
