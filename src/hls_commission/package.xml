@@ -10,7 +10,6 @@
   <exec_depend>hls_common</exec_depend>
   <exec_depend>hls_controller</exec_depend>
   <exec_depend>hls_design</exec_depend>
-  <exec_depend>python3-control</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

@@ -30,7 +30,8 @@ def test_the_design_settles_a_step_on_the_axis_through_the_ros_graph(tmp_path):
     # The graph ran the commissioned design, on the true axis.
     inputs = data.design["inputs"]
     assert inputs["plant.mass_kg"] == pytest.approx(result.identified["plant.mass_kg"])
-    assert inputs["q_sqrt"] == pytest.approx(result.design.parameters["q_sqrt"])
+    assert np.asarray(inputs["q_sqrt"]).reshape(2, 2).diagonal() == pytest.approx(
+        result.design.parameters["q_sqrt"])
     t = data.true_state.stamp_s
     reference = data.controller_state["reference_m"]
     error = reference - data.true_state.position_m

@@ -38,6 +38,7 @@ ROS_SHELLS = {
     "ballscrew_sim": {"sim_node"},
     "hls_controller": {"controller_node", "reference_node"},
     "hls_tools": {"recorder_node", "bridge_node"},
+    "hls_commission": set(),
     # demo_preload: hls demo's fork server imports the nodes (rclpy) once for its children.
     "hls_bringup": {"supervisor", "composed", "demo_preload", "drive_watcher"},
     "hls_canopen": set(),
@@ -53,8 +54,10 @@ ALLOWED_PROJECT_DEPENDENCIES = {
     "ballscrew_sim": {"hls_common", "hls_interfaces"},
     "hls_controller": {"hls_common", "hls_interfaces"},
     "hls_tools": {"hls_common", "hls_design", "hls_controller", "ballscrew_sim", "hls_interfaces"},
+    # Commissioning runs on a user's machine, which has no simulator: never ballscrew_sim.
+    "hls_commission": {"hls_common", "hls_design", "hls_controller", "hls_interfaces"},
     "hls_bringup": {"hls_common", "hls_design", "ballscrew_sim", "hls_controller", "hls_tools",
-                    "hls_canopen", "hls_interfaces"},
+                    "hls_canopen", "hls_commission", "hls_interfaces"},
     "hls_canopen": {"hls_common"},
 }
 

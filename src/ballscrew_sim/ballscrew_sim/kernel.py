@@ -632,12 +632,9 @@ def advance_period_drive(state, current_a, p):
     :func:`_compliant_substep`. ``S_MOTOR_FORCE`` is the mean force over the period,
     ``S_CURRENT`` the saturated command, ``S_DRIVE_CURRENT`` the loop's current at its end.
     """
-    if math.isfinite(current_a):
-        current = current_a
-    else:
-        current = state[S_CURRENT]
-    limit = p[P_CURRENT_LIMIT]
-    current = min(max(current, -limit), limit)
+    # As advance_period_with: a non-finite command holds the last one; then the limit.
+    held = current_a if math.isfinite(current_a) else state[S_CURRENT]
+    current = max(-p[P_CURRENT_LIMIT], min(held, p[P_CURRENT_LIMIT]))
     n_sub, h, tau, decay_h = period_constants(p)
     k_f = p[P_FORCE_PER_AMPERE]
     decay_i = p[P_CURRENT_DECAY]
@@ -662,33 +659,21 @@ def advance_period_drive(state, current_a, p):
             state[S_VELOCITY] = v
             state[S_MOTOR_POSITION] = x
             state[S_MOTOR_VELOCITY] = v
-        x = state[S_POSITION]
-        if x >= travel_max:
-            now_at = 1.0
-        elif x <= travel_min:
-            now_at = -1.0
-        else:
-            now_at = 0.0
-        if now_at != 0.0 and at_limit == 0.0:
-            hits += 1.0
-        at_limit = now_at
+        flag = _limit_of(state[S_POSITION], p)
+        hits += 1.0 if (flag != 0.0 and at_limit == 0.0) else 0.0   # an arrival at a stop
+        at_limit = flag
     v = state[S_VELOCITY]
-    if v == 0.0:
-        if compliant:
-            on_table = (p[P_STIFFNESS] * (state[S_MOTOR_POSITION] - state[S_POSITION])
-                        + p[P_DAMPING] * state[S_MOTOR_VELOCITY])
-        else:
-            on_table = k_f * applied
-        state[S_FRICTION] = friction_at_rest(on_table, p[P_STATIC])
+    if v != 0.0:
+        friction = tustin_friction(v, p[P_STATIC], p[P_COULOMB], p[P_STRIBECK], p[P_VISCOUS])
+    elif compliant:   # at rest, friction balances what the stiffness puts on the table
+        friction = friction_at_rest(p[P_STIFFNESS] * (state[S_MOTOR_POSITION] - state[S_POSITION])
+                                    + p[P_DAMPING] * state[S_MOTOR_VELOCITY], p[P_STATIC])
     else:
-        state[S_FRICTION] = tustin_friction(v, p[P_STATIC], p[P_COULOMB], p[P_STRIBECK],
-                                            p[P_VISCOUS])
-    state[S_MOTOR_FORCE] = force_sum / n_sub
-    state[S_CURRENT] = current
-    state[S_DRIVE_CURRENT] = applied
+        friction = friction_at_rest(k_f * applied, p[P_STATIC])
+    state[S_FRICTION] = friction
+    state[S_MOTOR_FORCE], state[S_CURRENT], state[S_DRIVE_CURRENT] = force_sum / n_sub, current, applied
+    state[S_AT_LIMIT], state[S_LIMIT_HITS] = at_limit, hits
     state[S_STEP] += 1.0
-    state[S_AT_LIMIT] = at_limit
-    state[S_LIMIT_HITS] = hits
     return current
 
 

@@ -2,7 +2,6 @@
 coherence, the loop on the measured FRF, and a step of the identified axis (the twin)."""
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Dict, Optional
 
@@ -25,13 +24,24 @@ def _pyplot():
     return plt
 
 
+def _finish(fig, axes, path: Path) -> Path:
+    """Grids on ``axes``, then the figure written to ``path`` and closed."""
+    for axis in axes:
+        axis.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    _pyplot().close(fig)
+    return path
+
+
 def friction_figure(data: FrictionData, fit: FrictionFit, path: Path,
                     truth: Optional[Dict[str, float]] = None) -> Path:
     """Friction force against speed, both directions, with the fitted curve."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 4.5))
     speeds = np.abs(data.velocity_m_s)
-    lo = max(1e-5, 0.5 * float(speeds.min())) if speeds.size else 1e-4
+    every = [*speeds, *(r["speed_m_s"] for r in data.rejected)]
+    lo = max(1e-6, 0.5 * float(min(every))) if every else 1e-4
     hi = 1.5 * float(speeds.max()) if speeds.size else 1e-1
     grid = np.geomspace(lo, hi, 300)
     for sign, colour, name in ((1.0, "C0", "forward"), (-1.0, "C1", "backward")):
@@ -47,18 +57,15 @@ def friction_figure(data: FrictionData, fit: FrictionFit, path: Path,
         ax.axvline(rejected["speed_m_s"] * 1e3, color="0.85", lw=0.8, zorder=0)
     v = fit.values
     ax.set_xscale("log")
-    ax.set_xlabel("speed |v| [mm/s]  (grey: passes that stick-slipped, left out)")
+    ax.set_xlabel("speed |v| [mm/s]  (breakaways at the left edge; grey: passes that "
+                  "stick-slipped, left out)")
     ax.set_ylabel("friction force, sign of v [N]")
     title = (f"Stribeck fit: Fs {v['friction.static_n']:.2f} N, Fc {v['friction.coulomb_n']:.2f} N, "
              f"ws {v['friction.stribeck_velocity_m_s'] * 1e3:.3g} mm/s, "
              f"Fv {v['plant.viscous_friction_n_s_per_m']:.4g} N s/m")
     ax.set_title(title, fontsize=9)
-    ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7, loc="center left")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _finish(fig, [ax], path)
 
 
 def frf_figure(frf: FrfEstimate, fit: ModelFit, path: Path) -> Path:
@@ -93,14 +100,9 @@ def frf_figure(frf: FrfEstimate, fit: ModelFit, path: Path) -> Path:
     mag.set_title(f"Plant FRF under the holding loop ({frf.segments} periods): M "
                   f"{v['plant.mass_kg']:.4g} kg, Fv {v['plant.viscous_friction_n_s_per_m']:.4g} "
                   f"N s/m{extra}", fontsize=9)
-    for axis in (mag, phase, coherence):
-        axis.grid(True, which="both", alpha=0.3)
     mag.legend(fontsize=7)
     coherence.legend(fontsize=7, loc="lower left")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _finish(fig, (mag, phase, coherence), path)
 
 
 def loop_figure(frf: FrfEstimate, check: DesignCheck, path: Path) -> Path:
@@ -111,10 +113,9 @@ def loop_figure(frf: FrfEstimate, check: DesignCheck, path: Path) -> Path:
     mag.loglog(f, np.abs(check.loop_measured), ".", color="k", ms=4, label="on the measured FRF")
     mag.loglog(f, np.abs(check.loop_model), color="C0", lw=1.2, label="on the design's model")
     mag.axhline(1.0, color="0.5", lw=0.6)
-    phase.semilogx(f, np.degrees(np.angle(check.loop_measured)), ".", color="k", ms=4)
-    phase.semilogx(f, np.degrees(np.angle(check.loop_model)), color="C0", lw=1.2)
+    phase.semilogx(f, np.degrees(np.unwrap(np.angle(check.loop_measured))), ".", color="k", ms=4)
+    phase.semilogx(f, np.degrees(np.unwrap(np.angle(check.loop_model))), color="C0", lw=1.2)
     phase.axhline(-180.0, color="0.5", lw=0.6)
-    phase.axhline(180.0, color="0.5", lw=0.6)
     robust.semilogx(f, check.ncf_measured, color="C2", label="b(w) on the measured FRF")
     robust.axhline(check.ncf_margin_model, color="C2", ls="--", lw=0.8,
                    label=f"b(P,K) = {check.ncf_margin_model:.3f} on the model")
@@ -130,14 +131,9 @@ def loop_figure(frf: FrfEstimate, check: DesignCheck, path: Path) -> Path:
     robust.set_ylabel("ncf margin, distance")
     robust.set_xlabel("frequency [Hz]")
     robust.set_ylim(0, 1.05)
-    for axis in (mag, phase, robust):
-        axis.grid(True, which="both", alpha=0.3)
     mag.legend(fontsize=7)
     robust.legend(fontsize=7, loc="upper left")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _finish(fig, (mag, phase, robust), path)
 
 
 def step_figure(time_s: np.ndarray, position_m: np.ndarray, reference_m: np.ndarray,
@@ -161,9 +157,4 @@ def step_figure(time_s: np.ndarray, position_m: np.ndarray, reference_m: np.ndar
     cur.set_xlabel("time [s]")
     pos.set_title(title, fontsize=9)
     pos.legend(fontsize=7, loc="upper left")
-    for axis in (pos, cur):
-        axis.grid(True, alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _finish(fig, (pos, cur), path)

@@ -12,6 +12,28 @@ def _interval(low: float, high: float) -> str:
     return f"[{low:.5g}, {high:.5g}]"
 
 
+def _table(header: str, rows: List[str]) -> List[str]:
+    """A markdown table: its header row, the rule, the rows and a blank line."""
+    columns = header.count("|") - 1
+    return [header, "|" + "---|" * columns, *rows, ""]
+
+
+def _friction_section(f, data) -> List[str]:
+    """The friction stage: what was measured and the fitted law with its intervals."""
+    names = {"friction.static_n": "Fs [N]", "friction.coulomb_n": "Fc [N]",
+             "friction.stribeck_velocity_m_s": "ws [m/s]",
+             "plant.viscous_friction_n_s_per_m": "Fv [N s/m]", "offset_n": "F0 [N]"}
+    text = (f"{data.velocity_m_s.size} steady constant-velocity passes and "
+            f"{data.breakaway_n.size} breakaways; {len(data.rejected)} passes stick-slipped or "
+            "missed their speed and are left out. The fitted law is the suite's (Tustin with "
+            "the Stribeck effect) plus a constant force F0.")
+    rows = [f"| {label} | {f.values[name]:.6g} | {_interval(*f.interval[name])} |"
+            for name, label in names.items()]
+    return (["## Friction", "", text, ""]
+            + _table("| parameter | identified | 95 % interval |", rows)
+            + [f"Residual rms {f.residual_rms_n:.3g} N.", "", "![friction](friction.png)", ""])
+
+
 def write_report(result) -> Path:
     """Write ``report.md`` into the run's directory (every stage that ran)."""
     lines: List[str] = [f"# Commissioning of the axis in {result.out}", ""]
@@ -24,24 +46,10 @@ def write_report(result) -> Path:
               f"{axis['envelope.velocity_m_s']:g} m/s; clock `{result.settings['clock']}`; "
               f"periods skipped by the clock: {result.skipped_periods}.", ""]
     if result.stage_seconds:
-        lines += ["| stage | wall time [s] |", "|---|---|"]
-        lines += [f"| {name} | {seconds:.2f} |" for name, seconds in result.stage_seconds.items()]
-        lines.append("")
+        lines += _table("| stage | wall time [s] |",
+                        [f"| {name} | {seconds:.2f} |" for name, seconds in result.stage_seconds.items()])
     if result.friction is not None:
-        f = result.friction
-        data = result.friction_data
-        lines += ["## Friction", "",
-                  f"{data.velocity_m_s.size} steady constant-velocity passes and "
-                  f"{data.breakaway_n.size} breakaways; {len(data.rejected)} passes "
-                  "stick-slipped or missed their speed and are left out. The fitted law is the "
-                  "suite's (Tustin with the Stribeck effect) plus a constant force F0.", "",
-                  "| parameter | identified | 95 % interval |", "|---|---|---|"]
-        names = {"friction.static_n": "Fs [N]", "friction.coulomb_n": "Fc [N]",
-                 "friction.stribeck_velocity_m_s": "ws [m/s]",
-                 "plant.viscous_friction_n_s_per_m": "Fv [N s/m]", "offset_n": "F0 [N]"}
-        for name, label in names.items():
-            lines.append(f"| {label} | {f.values[name]:.6g} | {_interval(*f.interval[name])} |")
-        lines += ["", f"Residual rms {f.residual_rms_n:.3g} N.", "", "![friction](friction.png)", ""]
+        lines += _friction_section(result.friction, result.friction_data)
     if result.frf is not None and result.excitation is not None:
         frf, ex = result.frf, result.excitation
         lines += ["## Frequency response", "",
@@ -55,13 +63,11 @@ def write_report(result) -> Path:
     if result.model is not None:
         m = result.model
         lines += [f"Model: **{m.kind.replace('_', '-')}**, delay {int(m.values['delay_periods'])} "
-                  f"periods, weighted residual {m.residual:.3g} (1 = the lines' own scatter).",
-                  "", "| parameter | fitted | 95 % interval |", "|---|---|---|"]
-        for name, value in m.values.items():
-            if name == "delay_periods":
-                continue
-            lines.append(f"| {name} | {value:.6g} | {_interval(*m.interval[name])} |")
-        lines += [""] + [f"- {note}" for note in m.notes] + ["", "![frf](frf.png)", ""]
+                  f"periods, weighted residual {m.residual:.3g} (1 = the lines' own scatter).", ""]
+        lines += _table("| parameter | fitted | 95 % interval |",
+                        [f"| {name} | {value:.6g} | {_interval(*m.interval[name])} |"
+                         for name, value in m.values.items() if name != "delay_periods"])
+        lines += [f"- {note}" for note in m.notes] + ["", "![frf](frf.png)", ""]
     if result.design is not None:
         d = result.design
         mm = d.measured_margins
