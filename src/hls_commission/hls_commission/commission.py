@@ -163,7 +163,8 @@ def commission(axis: Axis, settings: Settings, out: Path, *, stream: TextIO = sy
         start = runner.measure_position()
         record = runner.run(friction_plan(start, axis, envelope, holding, settings, period_s),
                             margin)
-        result.friction_data = analyse_friction(record, axis.force_per_ampere_n_per_a, period_s)
+        result.friction_data = analyse_friction(record, axis.force_per_ampere_n_per_a, period_s,
+                                                axis["encoder.resolution_m"])
         result.friction = fit_friction(result.friction_data, axis)
         v = result.friction.values
         progress.line(f"  Fs {v['friction.static_n']:.4g} N, Fc {v['friction.coulomb_n']:.4g} N, "

@@ -75,8 +75,10 @@ def frf_figure(frf: FrfEstimate, fit: ModelFit, path: Path) -> Path:
                                                 gridspec_kw={"height_ratios": [3, 2, 1.2]})
     f = frf.frequency_hz
     mag.loglog(f, np.abs(frf.position), ".", color="k", ms=4, label="measured")
-    mag.fill_between(f, np.maximum(np.abs(frf.position) - 2 * frf.position_std, 1e-30),
-                     np.abs(frf.position) + 2 * frf.position_std, color="0.8", label="±2 σ")
+    magnitude = np.abs(frf.position)
+    # The band drawn on a log scale: no lower edge below a tenth of the line's magnitude.
+    mag.fill_between(f, magnitude * np.maximum(1.0 - 2.0 * frf.position_std / magnitude, 0.1),
+                     magnitude + 2 * frf.position_std, color="0.8", label="±2 σ")
     label = ("two-mass fit" if fit.kind == "two_mass" else "rigid fit")
     mag.loglog(f, np.abs(fit.response), color="C3", lw=1.3, label=label)
     phase.semilogx(f, np.degrees(np.unwrap(np.angle(frf.position))), ".", color="k", ms=4)

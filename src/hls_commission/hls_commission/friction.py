@@ -4,8 +4,9 @@ Under the holding loop (no integral action) the table runs at the reference's sp
 constant lag, so over the measured part of a pass the mean current times ``Kt/R`` is the
 friction at that speed. The passes go both ways over log-spaced speeds. Where the friction
 curve falls faster than the loop can hold (the Stribeck drop, below about ``ws ln((Fs -
-Fc)/(ws Fv))``) a pass stick-slips; it is recognised (the encoder stands still for
-``STICK_PERIODS`` periods, or the speed misses the reference's) and left out of the curve.
+Fc)/(ws Fv))``) a pass stick-slips; it is recognised (the table goes less than
+half the reference's way in ``STICK_PERIODS`` periods, or the speed misses the reference's)
+and left out of the curve.
 Static friction comes from breakaway ramps: the reference moves off slowly while the table
 sticks, the loop's current rises, and the current just before the encoder moves is ``Fs``.
 
@@ -39,8 +40,9 @@ from .runner import StageRecord
 __all__ = ["FrictionData", "FrictionFit", "STICK_PERIODS", "analyse_friction", "fit_friction",
            "friction_plan", "pass_speeds"]
 
-#: Encoder readings in a row that mean the table stuck during a pass.
+#: A pass stuck when over this many periods the table went less than half its way.
 STICK_PERIODS = 20
+_REST_PERIODS = 50        # a breakaway ramp's first periods: the table at rest
 _SPEED_TOLERANCE = 0.05   # a steady pass runs within 5 % of its reference's speed
 _BATCHES = 10             # batch means for the standard error of a pass's mean current
 _FLYING_START_RATIO = 4.0  # the run-up of a pass: this many times its speed ...
@@ -78,7 +80,7 @@ def friction_plan(start_m: float, axis: Axis, envelope: SafetyEnvelope, holding:
     for repeat in range(settings["friction.breakaway_repeats"]):
         for direction in (1.0, -1.0):
             builder.dwell(0.05)
-            builder.ramp(direction * ramp_speed, rise_s + 0.02, "breakaway",
+            builder.ramp(direction * ramp_speed, rise_s + 0.02 + _REST_PERIODS * period_s, "breakaway",
                          direction=direction, repeat=repeat)
             builder.move_to(start_m, 3.0 * ramp_speed)
     settle, measure = settings["friction.settle_s"], settings["friction.measure_s"]
@@ -122,17 +124,10 @@ class FrictionData:
     rejected: List[Dict[str, float]] = field(default_factory=list)
 
 
-def _longest_run_of_equal(values: np.ndarray) -> int:
-    if values.size < 2:
-        return values.size
-    changes = np.flatnonzero(np.diff(values) != 0.0)
-    edges = np.concatenate([[-1], changes, [values.size - 1]])
-    return int(np.max(np.diff(edges)))
-
-
 def analyse_friction(record: StageRecord, force_per_ampere_n_per_a: float,
-                     period_s: float) -> FrictionData:
-    """Cut the record by its plan's parts: steady passes and breakaways."""
+                     period_s: float, resolution_m: float) -> FrictionData:
+    """Cut the record by its plan's parts: steady passes and breakaways (``resolution_m``:
+    the encoder's count)."""
     c = record.columns
     velocities, forces, stds, rejected = [], [], [], []
     for part in record.plan.parts_labelled("pass"):
@@ -148,7 +143,10 @@ def analyse_friction(record: StageRecord, force_per_ampere_n_per_a: float,
         time_s = (periods - periods[0]) * period_s
         slope = float(np.polyfit(time_s, position, 1)[0])
         wanted = part.info["velocity_m_s"]
-        stuck = _longest_run_of_equal(position) >= STICK_PERIODS
+        # Stuck for a while: over some STICK_PERIODS periods the table went less than half
+        # the reference's way (robust to encoder noise, unlike equal readings).
+        travelled = np.abs(position[STICK_PERIODS:] - position[:-STICK_PERIODS])
+        stuck = bool(np.min(travelled) < 0.5 * abs(wanted) * STICK_PERIODS * period_s)
         if stuck or abs(slope - wanted) > _SPEED_TOLERANCE * abs(wanted):
             rejected.append({"speed_m_s": part.info["speed_m_s"], "direction": part.info["direction"],
                              "reason": "stick-slip" if stuck else "speed",
@@ -165,8 +163,12 @@ def analyse_friction(record: StageRecord, force_per_ampere_n_per_a: float,
         current = c["command_a"][part.start:part.stop]
         if position.size < 3 or not np.all(np.isfinite(position)):
             continue
-        moved = np.flatnonzero(position != position[0])
-        if moved.size == 0 or moved[0] < 2:
+        # At rest, the encoder reads its rest position give or take its noise: the table
+        # moved when it reads further from it than that noise could take it.
+        rest = position[:_REST_PERIODS]
+        threshold = 3.0 * resolution_m + 8.0 * float(np.std(rest))
+        moved = np.flatnonzero(np.abs(position - np.median(rest)) > threshold)
+        if moved.size == 0 or moved[0] < _REST_PERIODS:
             continue
         # The table broke away during the period after the last one the encoder read it at
         # rest, under a current between that period's and the one before.
