@@ -81,3 +81,41 @@ def test_speed_and_current_limits_stop_the_stage():
         runner.run(builder.build(), 1e-3)
     assert not drive.status().enabled
     assert runner.records[-1].ended_by and not runner.records[-1].completed
+
+
+class InterruptedDrive(MirroredEncoder):
+    """The simulated drive, with Ctrl-C pressed at a given period."""
+
+    def __init__(self, drive, at_period: int) -> None:
+        super().__init__(drive)
+        self.at_period = at_period
+
+    def read(self, period):
+        if period == self.at_period:
+            raise KeyboardInterrupt
+        return self.drive.read(period)
+
+
+def test_ctrl_c_leaves_the_drive_disabled_and_keeps_what_was_measured(tmp_path):
+    drive = InterruptedDrive(simulated_drive(control_period_s=1e-4), at_period=20_000)
+    result = commission(load_axis(), Settings.from_flat({"clock": "drive"}), tmp_path,
+                        drive=drive, stream=io.StringIO())
+    assert result.status == "interrupted" and result.exit_code == 130
+    assert not drive.status().enabled
+    saved = np.load(tmp_path / "measurements.npz")
+    periods = np.concatenate([saved[k] for k in saved.files if k.endswith("_period")])
+    assert np.nanmax(periods) == 19_999          # every period up to the interrupt
+    assert "interrupted" in (tmp_path / "report.md").read_text()
+
+
+def test_the_command_refuses_a_bad_file_naming_the_setting(tmp_path, capsys):
+    from hls_commission.cli import main
+
+    path = tmp_path / "bad.yaml"
+    path.write_text("axis:\n  plant: {mass_kg: 0.5}\ncommission:\n  frf: {periodz: 4}\n")
+    assert main(["--params", str(path), "--out", str(tmp_path / "out")]) == 1
+    error = capsys.readouterr().err
+    assert "commission.frf.periodz" in error and "did you mean" in error
+    path.write_text("axis:\n  plant: {mass_kg: -0.5}\n")
+    assert main(["--params", str(path), "--out", str(tmp_path / "out")]) == 1
+    assert "axis.plant.mass_kg: must be > 0" in capsys.readouterr().err

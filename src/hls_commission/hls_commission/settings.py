@@ -65,8 +65,9 @@ class Settings(Mapping[str, Any]):
         """
         defaults = _defaults()
         prefix = f"{source}:{COMMISSION_KEY}" if source else COMMISSION_KEY
-        check_known(given, defaults, what="commissioning setting", source=prefix,
-                    error=CommissionError)
+        check_known([f"{COMMISSION_KEY}.{name}" for name in given],
+                    [f"{COMMISSION_KEY}.{name}" for name in defaults],
+                    what="commissioning setting", source=source, error=CommissionError)
         values = dict(defaults)
         for name, value in given.items():
             default = defaults[name]
