@@ -670,10 +670,9 @@ def advance_period_drive(state, current_a, p):
                                     + p[P_DAMPING] * state[S_MOTOR_VELOCITY], p[P_STATIC])
     else:
         friction = friction_at_rest(k_f * applied, p[P_STATIC])
-    state[S_FRICTION] = friction
-    state[S_MOTOR_FORCE], state[S_CURRENT], state[S_DRIVE_CURRENT] = force_sum / n_sub, current, applied
-    state[S_AT_LIMIT], state[S_LIMIT_HITS] = at_limit, hits
-    state[S_STEP] += 1.0
+    _store_period(state, state[S_POSITION], state[S_VELOCITY], friction, force_sum / n_sub,
+                  current, at_limit, hits)
+    state[S_DRIVE_CURRENT] = applied
     return current
 
 
