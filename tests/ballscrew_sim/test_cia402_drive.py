@@ -91,6 +91,14 @@ def test_its_command_line_and_parameters_name_what_is_wrong(tmp_path):
     plant = dump_params_file({"/**/ballscrew_sim": {"plant.mass_kg": -1.0}}, tmp_path / "p.yaml")
     with pytest.raises(ParameterError, match="plant.mass_kg"):
         load_config([str(plant)])
+    # The plant is the axis file's, as the simulator node reads it (the default axis unless
+    # the simulator's section names one).
+    from hls_common.axis import load_axis
+
+    assert load_config().plant.mass_kg == load_axis()["plant.mass_kg"]
+    axis = load_axis().replace({"plant.mass_kg": 0.7}).write(tmp_path / "axis.yaml")
+    named = dump_params_file({"/**/ballscrew_sim": {"axis_file": str(axis)}}, tmp_path / "a.yaml")
+    assert load_config([str(named)]).plant.mass_kg == 0.7
 
 
 @pytest.mark.slow

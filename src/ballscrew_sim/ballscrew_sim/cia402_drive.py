@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from hls_common.ament import package_config
+from hls_common.axis import NODE_PARAMETERS, with_axis_values
 from hls_common.can_bus import CanBusConfig
 from hls_common.errors import HlsError, ParameterError
 from hls_common.params_file import RosParams, check_known, load_ros_params, parse_ros_value
@@ -122,7 +123,9 @@ def load_config(params_files: Sequence[str] = (), overrides: Optional[Dict[str, 
                 node_name: str = EXECUTABLE, namespace: str = DEFAULT_NAMESPACE) -> Cia402DriveConfig:
     """The package's ``config/cia402_drive.yaml`` overlaid by ``params_files`` (their
     sections for this node, where they have one) and ``overrides``; the plant likewise from
-    ``config/sim_node.yaml`` and the files' simulator sections.
+    ``config/sim_node.yaml`` and the files' simulator sections, and the axis parameters
+    they do not set from their ``axis_file`` (the default axis when none is named), as the
+    simulator node reads them.
 
     Raises
     ------
@@ -133,13 +136,15 @@ def load_config(params_files: Sequence[str] = (), overrides: Optional[Dict[str, 
     flat = load_ros_params(package_config("ballscrew_sim", "cia402_drive.yaml"), node_name,
                            namespace)
     plant = load_ros_params(plant_defaults_path(), PLANT_SECTION, namespace)
+    plant_names = [*plant, *NODE_PARAMETERS[PLANT_SECTION]]
     for path in params_files:
         mine = load_ros_params(path, node_name, namespace, required=False)
         check_known(mine, flat, what="parameter of the simulated drive", source=str(path))
         flat.update(mine)
         theirs = load_ros_params(path, PLANT_SECTION, namespace, required=False)
-        check_known(theirs, plant, what="simulator parameter", source=str(path))
+        check_known(theirs, plant_names, what="simulator parameter", source=str(path))
         plant.update(theirs)
+    plant = with_axis_values(PLANT_SECTION, plant)
     check_known(overrides or {}, flat, what="parameter of the simulated drive", source="-p")
     flat.update(overrides or {})
     return Cia402DriveConfig.from_params(flat, PlantParameters.from_ros_params(plant, strict=True))
