@@ -12,7 +12,7 @@ from hls_commission.commission import commission
 from hls_commission.envelope import EnvelopeBreach, SafetyEnvelope
 from hls_commission.holding import HoldingLoop
 from hls_commission.plans import PlanBuilder
-from hls_commission.runner import StageRunner
+from hls_commission.runner import MAX_MISSING_MEASUREMENTS, StageRunner
 from hls_commission.settings import Settings
 from hls_common.axis import load_axis
 
@@ -119,3 +119,56 @@ def test_the_command_refuses_a_bad_file_naming_the_setting(tmp_path, capsys):
     path.write_text("axis:\n  plant: {mass_kg: -0.5}\n")
     assert main(["--params", str(path), "--out", str(tmp_path / "out")]) == 1
     assert "axis.plant.mass_kg: must be > 0" in capsys.readouterr().err
+
+
+class LateMeasurements(MirroredEncoder):
+    """The simulated drive without a measurement (NaN, as a CANopen drive reports a late
+    TPDO) in the given periods."""
+
+    def __init__(self, drive, missing) -> None:
+        super().__init__(drive)
+        self.missing = set(missing)
+        self.written = []
+
+    def read(self, period):
+        position, velocity = self.drive.read(period)
+        if period in self.missing:
+            return float("nan"), float("nan")
+        return position, velocity
+
+    def write(self, current_a):
+        self.written.append(current_a)
+        self.drive.write(current_a)
+
+
+def test_a_period_without_a_measurement_holds_the_command_and_is_counted():
+    axis = load_axis()
+    late = LateMeasurements(simulated_drive(control_period_s=1e-4), missing=(0, 300, 301, 302))
+    runner = StageRunner(late, SafetyEnvelope.from_axis(axis),
+                         HoldingLoop.for_axis(axis, 100.0, 3.0, 1e-4), "drive")
+    start = runner.measure_position()          # period 0 had none: period 1 measured it
+    assert runner.next_period == 2 and np.isfinite(start)
+    builder = PlanBuilder("move", start, 1e-4)
+    builder.move_to(start + 1e-4, 5e-3)
+    builder.dwell(0.05)
+    record = runner.run(builder.build(), 1e-3)
+    assert record.completed and record.missing_measurements == 3
+    rows = np.flatnonzero(np.isin(record.columns["period"], (300, 301, 302)))
+    assert np.all(np.isnan(record.columns["position_m"][rows]))
+    held = record.columns["command_a"]
+    assert held[rows[0]] == held[rows[0] - 1] and held[rows[-1]] == held[rows[0] - 1]
+    assert held[rows[0] - 1] != 0.0                       # a command was held, not 0 A
+
+
+def test_too_many_periods_without_a_measurement_stop_the_stage():
+    axis = load_axis()
+    late = LateMeasurements(simulated_drive(control_period_s=1e-4), missing=range(200, 400))
+    runner = StageRunner(late, SafetyEnvelope.from_axis(axis),
+                         HoldingLoop.for_axis(axis, 100.0, 3.0, 1e-4), "drive")
+    start = runner.measure_position()
+    builder = PlanBuilder("move", start, 1e-4)
+    builder.dwell(0.05)
+    with pytest.raises(EnvelopeBreach, match="not finite"):
+        runner.run(builder.build(), 1e-3)
+    assert runner.records[-1].missing_measurements == MAX_MISSING_MEASUREMENTS
+    assert not late.status().enabled

@@ -72,6 +72,7 @@ class CommissionResult:
     twin: Optional[StepResponse] = None
     stage_seconds: Dict[str, float] = field(default_factory=dict)
     skipped_periods: int = 0
+    missing_measurements: int = 0
     files: List[Path] = field(default_factory=list)
 
     @property
@@ -141,6 +142,7 @@ def commission(axis: Axis, settings: Settings, out: Path, *, stream: TextIO = sy
     progress = _Progress(stream)
     period_s = axis["drive.control_period_s"]
     runner: Optional[StageRunner] = None
+    owned = drive is None     # a drive this run loaded is closed by it (its bus, its threads)
     try:
         from hls_design.blas import limit_blas_threads
 
@@ -230,6 +232,12 @@ def commission(axis: Axis, settings: Settings, out: Path, *, stream: TextIO = sy
             except Exception:  # noqa: BLE001 - the drive may be gone; the data are kept below
                 pass
             result.skipped_periods = sum(r.skipped_periods for r in runner.records)
+            result.missing_measurements = sum(r.missing_measurements for r in runner.records)
+        if owned and drive is not None and hasattr(drive, "close"):
+            try:
+                drive.close()
+            except Exception:  # noqa: BLE001 - disabled already; the data are kept below
+                pass
     progress.begin(6, STAGES[5])
     try:
         _write_outputs(result, runner, progress)
@@ -279,7 +287,8 @@ def _write_outputs(result: CommissionResult, runner: Optional[StageRunner],
         result.files.append(out / "measurements.npz")
     summary: Dict[str, Any] = {"status": result.status, "message": result.message,
                                "stage_seconds": result.stage_seconds,
-                               "skipped_periods": result.skipped_periods}
+                               "skipped_periods": result.skipped_periods,
+                               "missing_measurements": result.missing_measurements}
     if result.friction is not None:
         summary["friction"] = {"values": result.friction.values,
                                "interval_95": result.friction.interval,

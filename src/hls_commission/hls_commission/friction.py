@@ -45,6 +45,7 @@ STICK_PERIODS = 20
 _REST_PERIODS = 50        # a breakaway ramp's first periods: the table at rest
 _SPEED_TOLERANCE = 0.05   # a steady pass runs within 5 % of its reference's speed
 _BATCHES = 10             # batch means for the standard error of a pass's mean current
+_MEASURED_SHARE = 0.9     # a pass is used when at least this share of its periods measured
 _FLYING_START_RATIO = 4.0  # the run-up of a pass: this many times its speed ...
 _FLYING_START_S = 0.01     # ... for this long [s]
 
@@ -134,19 +135,23 @@ def analyse_friction(record: StageRecord, force_per_ampere_n_per_a: float,
         start = part.start + part.info["settle_periods"]
         window = slice(start, part.stop)
         position = c["position_m"][window]
-        current = c["command_a"][window]
-        periods = c["period"][window]
-        if position.size < 2 * _BATCHES or not np.all(np.isfinite(position)):
+        # A period the clock skipped or the drive gave no measurement for is left out; a
+        # pass that lost more than a tenth of its periods is.
+        measured = np.isfinite(position)
+        if (position.size < 2 * _BATCHES
+                or np.count_nonzero(measured) < _MEASURED_SHARE * position.size):
             rejected.append({"speed_m_s": part.info["speed_m_s"],
                              "direction": part.info["direction"], "reason": "not run"})
             continue
+        periods = c["period"][window][measured]
         time_s = (periods - periods[0]) * period_s
-        slope = float(np.polyfit(time_s, position, 1)[0])
+        slope = float(np.polyfit(time_s, position[measured], 1)[0])
+        current = c["command_a"][window][measured]
         wanted = part.info["velocity_m_s"]
         # Stuck for a while: over some STICK_PERIODS periods the table went less than half
         # the reference's way (robust to encoder noise, unlike equal readings).
         travelled = np.abs(position[STICK_PERIODS:] - position[:-STICK_PERIODS])
-        stuck = bool(np.min(travelled) < 0.5 * abs(wanted) * STICK_PERIODS * period_s)
+        stuck = bool(np.nanmin(travelled) < 0.5 * abs(wanted) * STICK_PERIODS * period_s)
         if stuck or abs(slope - wanted) > _SPEED_TOLERANCE * abs(wanted):
             rejected.append({"speed_m_s": part.info["speed_m_s"], "direction": part.info["direction"],
                              "reason": "stick-slip" if stuck else "speed",

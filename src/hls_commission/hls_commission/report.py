@@ -44,7 +44,8 @@ def write_report(result) -> Path:
               f"Kt and R); envelope: window [{axis['envelope.travel_min_m']:g}, "
               f"{axis['envelope.travel_max_m']:g}] m, {axis['envelope.current_a']:g} A, "
               f"{axis['envelope.velocity_m_s']:g} m/s; clock `{result.settings['clock']}`; "
-              f"periods skipped by the clock: {result.skipped_periods}.", ""]
+              f"periods skipped by the clock: {result.skipped_periods}, without a measurement "
+              f"from the drive: {result.missing_measurements}.", ""]
     if result.stage_seconds:
         lines += _table("| stage | wall time [s] |",
                         [f"| {name} | {seconds:.2f} |" for name, seconds in result.stage_seconds.items()])

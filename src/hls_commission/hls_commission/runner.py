@@ -9,6 +9,11 @@ the same on the ``simulated`` drive, a CANopen drive or a machine's own. Per per
    the command, which the envelope checks;
 4. ``drive.write(command)``; the period is recorded.
 
+A period without a measurement (the drive's read is NaN: a CANopen drive whose TPDO came
+too late) keeps the last command, as the controller does, and is recorded with a NaN
+position and counted; more than :data:`MAX_MISSING_MEASUREMENTS` of them in a row is a
+breach (the drive's own limit usually faults first).
+
 Clocks: ``wall`` runs period ``k`` at ``t_0 + k T`` (sleep, then spin the last 0.2 ms); a
 period the loop wakes too late for is skipped (not recorded; the drive holds its current)
 and counted. ``drive`` runs each period as soon as the last is done: for a drive that
@@ -33,12 +38,14 @@ from .envelope import SafetyEnvelope
 from .holding import HoldingLoop
 from .plans import Plan
 
-__all__ = ["RECORD_FIELDS", "StageRecord", "StageRunner"]
+__all__ = ["MAX_MISSING_MEASUREMENTS", "RECORD_FIELDS", "StageRecord", "StageRunner"]
 
 #: Columns of a stage's record (one row per period of its plan; NaN where not run).
 RECORD_FIELDS = ("period", "position_m", "velocity_m_s", "reference_m", "command_a",
                  "injection_a")
 
+#: Periods in a row without a measurement before a stage is stopped.
+MAX_MISSING_MEASUREMENTS = 10
 _SPIN_S = 2e-4          # the wall clock spins this long before each due time
 _PROGRESS_PERIOD_S = 0.5
 
@@ -56,6 +63,8 @@ class StageRecord:
         The whole plan ran.
     skipped_periods : int
         Periods the wall clock woke too late for.
+    missing_measurements : int
+        Periods the drive gave no measurement for (NaN; the last command held).
     ended_by : str
         "" when completed, else why it stopped.
     """
@@ -64,6 +73,7 @@ class StageRecord:
     columns: Dict[str, np.ndarray]
     completed: bool = False
     skipped_periods: int = 0
+    missing_measurements: int = 0
     ended_by: str = ""
 
     @property
@@ -102,11 +112,17 @@ class StageRunner:
         self._enabled = False
 
     def measure_position(self) -> float:
-        """One read of the drive's position [m] (the period counts), at 0 A."""
-        position, _velocity = self.drive.read(self.next_period)
-        breach = self.envelope.measurement_breach(self.next_period, position, 0.0)
-        self.drive.write(0.0)
-        self.next_period += 1
+        """The drive's position [m] at 0 A: the first period that measures one (up to
+        :data:`MAX_MISSING_MEASUREMENTS` + 1 periods, each counted)."""
+        for _attempt in range(MAX_MISSING_MEASUREMENTS + 1):
+            position, _velocity = self.drive.read(self.next_period)
+            breach = self.envelope.measurement_breach(self.next_period, position, 0.0)
+            self.drive.write(0.0)
+            self.next_period += 1
+            if math.isfinite(position):
+                break
+            if self.clock == "wall":
+                time.sleep(self.period_s)
         if breach is not None:
             self._safe_state()
             raise breach
@@ -171,6 +187,8 @@ class StageRunner:
         start_ns = time.monotonic_ns() + period_ns
         next_progress = time.monotonic() + _PROGRESS_PERIOD_S
         state = 0.0
+        command = 0.0
+        missing = 0
         j = 0
         try:
             while j < n:
@@ -190,6 +208,18 @@ class StageRunner:
                             pass
                 k = first + j
                 position, velocity = drive.read(k)
+                if math.isnan(position) and missing < MAX_MISSING_MEASUREMENTS:
+                    # No measurement this period: the last command is held (module docstring).
+                    missing += 1
+                    record.missing_measurements += 1
+                    drive.write(command)
+                    c_period[j] = k
+                    c_ref[j] = reference[j]
+                    c_cmd[j] = command
+                    c_inj[j] = injection[j]
+                    j += 1
+                    continue
+                missing = 0
                 if (position < envelope.travel_min_m or position > envelope.travel_max_m
                         or abs(velocity) > envelope.velocity_m_s or not math.isfinite(position)
                         or not math.isfinite(velocity)):
