@@ -357,10 +357,12 @@ def _twin_step(result: CommissionResult, progress: _Progress) -> None:
                                 settings["twin_step.duration_s"], axis["drive.current_limit_a"],
                                 (axis["travel.min_m"], axis["travel.max_m"]))
     m = result.twin.metrics()
+    settled = (f"into ±1 µm after {m['settling_time_1um_s'] * 1e3:.0f} ms"
+               if math.isfinite(m["settling_time_1um_s"]) else
+               f"not into ±1 µm in {settings['twin_step.duration_s']:g} s (error "
+               f"{m['final_error_m'] * 1e6:+.2f} µm at the end)")
     figures.step_figure(result.twin.time_s, result.twin.position_m, result.twin.reference_m,
                         result.twin.command_a, result.out / "twin_step.png",
                         f"The design on the identified axis (twin): overshoot "
-                        f"{m['overshoot_pct']:.2f} %, into ±1 µm after "
-                        f"{m['settling_time_1um_s'] * 1e3:.0f} ms")
-    progress.line(f"  twin step: overshoot {m['overshoot_pct']:.2f} %, into ±1 µm after "
-                  f"{m['settling_time_1um_s']:.3g} s")
+                        f"{m['overshoot_pct']:.2f} %, {settled}")
+    progress.line(f"  twin step: overshoot {m['overshoot_pct']:.2f} %, {settled}")

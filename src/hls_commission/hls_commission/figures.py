@@ -150,7 +150,10 @@ def step_figure(time_s: np.ndarray, position_m: np.ndarray, reference_m: np.ndar
     inset.plot(time_s, (position_m - reference_m) * 1e6)
     inset.axhline(1.0, color="C3", lw=0.6)
     inset.axhline(-1.0, color="C3", lw=0.6)
-    inset.set_ylim(-5, 5)
+    # ±5 µm, or wide enough for the error over the run's second half (a table left short).
+    late = np.abs(position_m - reference_m)[time_s.size // 2:] * 1e6
+    span = max(5.0, 1.2 * float(np.nanmax(late))) if late.size else 5.0
+    inset.set_ylim(-span, span)
     inset.set_title("error [µm]", fontsize=7)
     inset.tick_params(labelsize=6)
     cur.plot(time_s, command_a, color="C1")
