@@ -40,6 +40,24 @@ def test_the_defaults_load_once_an_eds_is_given_and_scale_counts_through_the_scr
         load_config()
 
 
+def test_the_drive_is_scaled_by_the_axis_file_unless_its_section_says_otherwise(tmp_path):
+    from hls_common.params_file import dump_params_file
+
+    axis = tmp_path / "axis.yaml"
+    axis.write_text("axis:\n  plant:\n    torque_constant_n_m_per_a: 0.5\n"
+                    "    screw_constant_m_per_rad: 1.0e-3\n")
+    eds = "package://ballscrew_sim/config/cia402_drive.eds"
+    config = load_config(dump_params_file({"/**/canopen_cia402": {
+        "eds_path": eds, "axis_file": str(axis)}}, tmp_path / "p.yaml"))
+    assert config.torque_constant_n_m_per_a == 0.5
+    assert config.increment_m == pytest.approx(2 * 3.141592653589793 * 1.0e-3 / 40000)
+    config = load_config(dump_params_file({"/**/canopen_cia402": {
+        "eds_path": eds, "axis_file": str(axis), "motor.torque_constant_n_m_per_a": 0.2}},
+        tmp_path / "q.yaml"))
+    assert config.torque_constant_n_m_per_a == 0.2 and config.increment_m == pytest.approx(
+        2 * 3.141592653589793 * 1.0e-3 / 40000)
+
+
 @pytest.mark.parametrize("name, value, match", [
     ("node_id", 0, "^node_id: must be an integer from 1 to 127"),
     ("master_node_id", 2, "^master_node_id: must differ from node_id"),

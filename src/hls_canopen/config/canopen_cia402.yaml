@@ -7,6 +7,11 @@
 /**/canopen_cia402:
   ros__parameters:
     joint_name: ballscrew           # the joint the drive moves
+    # The axis file (hls_common.axis; "" = the suite's default axis): its torque constant Kt
+    # (motor.torque_constant_n_m_per_a, 0x6076 = Kt x rated current) and screw constant R
+    # (position.screw_constant_m_per_rad: one revolution moves the table 2 pi R) scale the
+    # drive, unless this section sets them.
+    axis_file: ""
     node_id: 2                      # the drive's CANopen node id, 1..127
     master_node_id: 127             # this master's node id: its heartbeat 0x700 + id, which the drive consumes (0x1016)
     # The drive's EDS: a path, or package://PACKAGE/PATH inside an installed package's share
@@ -21,11 +26,9 @@
       max_load: 0.6
     motor:
       rated_current_a: 0.65         # 0x6075 (written in mA): 1000 per mille of the target torque 0x6071
-      torque_constant_n_m_per_a: 0.34   # Kt: 0x6076 motor rated torque = Kt x rated current (written in mN m)
       current_limit_a: 2.0          # 0x6072 max torque (per mille of the rated torque)
     position:
       increments_per_revolution: 40000  # position actual value 0x6064 per motor revolution (checked against 0x608F)
-      screw_constant_m_per_rad: 6.37e-4 # R: one revolution moves the table 2 pi R [m]
       software_limit_min_m: 0.001   # 0x607D:01 software position limit (written in increments)
       software_limit_max_m: 0.099   # 0x607D:02
     heartbeat:

@@ -14,6 +14,7 @@ from typing import Any, Mapping, Optional, Union
 from hls_common.ament import PackageNotFound, package_config, package_share
 from hls_common.can_bus import CanBusConfig
 from hls_common.errors import ParameterError
+from hls_common.axis import NODE_PARAMETERS, with_axis_values
 from hls_common.params_file import check_known, load_ros_params
 
 __all__ = ["SECTION", "CanopenDriveConfig", "load_config", "resolve_package_path"]
@@ -180,6 +181,7 @@ def load_config(params_file: Union[str, Path, None] = None) -> CanopenDriveConfi
     if params_file:
         path = resolve_package_path(str(params_file), "drive.params_file")
         overlay = load_ros_params(path, SECTION)
-        check_known(overlay, flat, what="parameter of the canopen_cia402 drive", source=str(path))
+        check_known(overlay, [*flat, *NODE_PARAMETERS[SECTION]],
+                    what="parameter of the canopen_cia402 drive", source=str(path))
         flat.update(overlay)
-    return CanopenDriveConfig.from_params(flat)
+    return CanopenDriveConfig.from_params(with_axis_values(SECTION, flat))

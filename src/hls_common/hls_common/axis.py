@@ -122,6 +122,11 @@ NODE_PARAMETERS: Dict[str, Dict[str, str]] = {
         "feedforward.torque_constant_n_m_per_a": "plant.torque_constant_n_m_per_a",
         "feedforward.screw_constant_m_per_rad": "plant.screw_constant_m_per_rad",
     },
+    # The drive's scaling: Kt for the rated torque 0x6076, R for the position increments.
+    "canopen_cia402": {
+        "motor.torque_constant_n_m_per_a": "plant.torque_constant_n_m_per_a",
+        "position.screw_constant_m_per_rad": "plant.screw_constant_m_per_rad",
+    },
 }
 
 
