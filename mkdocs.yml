@@ -55,7 +55,7 @@ nav:
       - Precision when the friction changes: friction.md
       - A CANopen drive: canopen.md
       # One line per tutorial as it lands (docs/<page>.md):
-      # - Commissioning a real axis: commissioning.md
+      - Commissioning a real axis: commissioning.md
       # - Regression tests for your machine: regression.md
       - Safety of a running axis: safety.md
   - Reference:

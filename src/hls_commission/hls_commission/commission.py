@@ -44,7 +44,7 @@ from .holding import HoldingLoop
 from .model import ModelFit, fit_model
 from .plans import PlanBuilder
 from .runner import RECORD_FIELDS, StageRunner
-from .settings import CommissionError, Settings
+from .settings import Settings
 from .twin import StepResponse, step_response
 
 __all__ = ["CommissionResult", "STAGES", "commission"]

@@ -31,7 +31,6 @@ from scipy import signal
 from hls_common.axis import Axis
 
 from .envelope import SafetyEnvelope
-from .holding import HoldingLoop
 from .multisine import Multisine, design_multisine
 from .plans import Plan, PlanBuilder
 from .runner import StageRecord
