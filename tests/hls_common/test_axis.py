@@ -35,7 +35,7 @@ def test_a_file_may_list_a_subset_and_round_trips(tmp_path):
     assert axis["friction.coulomb_n"] == 80.0  # the default axis's
     written = axis.write(tmp_path / "out.yaml", comments={"plant.mass_kg": "identified"},
                          header="a test")
-    assert load_axis(written).values == axis.values
+    assert load_axis(written).fields == axis.fields
     assert "mass_kg: 0.7  # identified" in written.read_text()
 
 

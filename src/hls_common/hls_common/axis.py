@@ -171,29 +171,29 @@ class Axis(Mapping[str, Any]):
 
     Attributes
     ----------
-    values : dict
+    fields : dict
         Every field, typed.
     source : str
         Where it was read (a file, or ``<what>`` for one built in memory), for messages.
     """
 
-    values: Mapping[str, Any]
+    fields: Mapping[str, Any]
     source: str = "<axis>"
 
     def __post_init__(self) -> None:
-        missing = [name for name in AXIS_FIELDS if name not in self.values]
+        missing = [name for name in AXIS_FIELDS if name not in self.fields]
         if missing:
             raise AxisError(self._where(missing[0]), "is missing")
-        _check_fields(self.values, self.source)
-        typed = {name: _typed(name, self.values[name], self._where(name)) for name in AXIS_FIELDS}
-        object.__setattr__(self, "values", typed)
+        _check_fields(self.fields, self.source)
+        typed = {name: _typed(name, self.fields[name], self._where(name)) for name in AXIS_FIELDS}
+        object.__setattr__(self, "fields", typed)
         self._check()
 
     def _where(self, name: str) -> str:
         return f"{self.source}:{AXIS_KEY}.{name}"
 
     def _check(self) -> None:
-        v = self.values
+        v = self.fields
         for name in _POSITIVE:
             if v[name] <= 0.0:
                 raise AxisError(self._where(name), f"must be > 0, got {v[name]!r}")
@@ -223,13 +223,13 @@ class Axis(Mapping[str, Any]):
 
     # -- Mapping ----------------------------------------------------------------------------
     def __getitem__(self, name: str) -> Any:
-        return self.values[name]
+        return self.fields[name]
 
     def __iter__(self) -> Iterator[str]:
-        return iter(self.values)
+        return iter(self.fields)
 
     def __len__(self) -> int:
-        return len(self.values)
+        return len(self.fields)
 
     # -- derived ----------------------------------------------------------------------------
     @property
@@ -241,12 +241,12 @@ class Axis(Mapping[str, Any]):
     def replace(self, changes: Mapping[str, Any], source: Optional[str] = None) -> "Axis":
         """A validated copy with some fields changed (dotted names)."""
         _check_fields(changes, self.source)
-        return Axis({**self.values, **changes}, source or self.source)
+        return Axis({**self.fields, **changes}, source or self.source)
 
     def to_document(self) -> Dict[str, Any]:
         """``{"axis": {group: {name: value}}}``, the file's structure."""
         groups: Dict[str, Dict[str, Any]] = {}
-        for name, value in self.values.items():
+        for name, value in self.fields.items():
             group, leaf = name.split(".", 1)
             groups.setdefault(group, {})[leaf] = value
         return {AXIS_KEY: groups}
@@ -261,7 +261,7 @@ class Axis(Mapping[str, Any]):
         lines = [f"# {line}".rstrip() for line in header.splitlines()]
         lines.append(f"{AXIS_KEY}:")
         group = None
-        for name, value in self.values.items():
+        for name, value in self.fields.items():
             this_group, leaf = name.split(".", 1)
             if this_group != group:
                 lines.append(f"  {this_group}:")
@@ -302,7 +302,7 @@ def axis_from_document(document: Mapping[Any, Any], source: str,
     flat = {name[len(AXIS_KEY) + 1:]: value for name, value in flat.items()}
     _check_fields(flat, source)
     base = defaults if defaults is not None else load_axis()
-    return Axis({**base.values, **flat}, source)
+    return Axis({**base.fields, **flat}, source)
 
 
 _CACHE: Dict[Tuple[str, int], Axis] = {}
