@@ -8,7 +8,7 @@ PKGS   := src/hls_common src/hls_design src/ballscrew_sim src/hls_controller src
 # The message package (ament_cmake, rosidl): built with CMake and installed into the venv, which
 # is the ament prefix of the PyPI ROS wheels (see the hls_interfaces rule below).
 IFACE       := src/hls_interfaces
-IFACE_SRCS  := $(IFACE)/CMakeLists.txt $(IFACE)/package.xml $(wildcard $(IFACE)/msg/*.msg)
+IFACE_SRCS  := $(IFACE)/CMakeLists.txt $(IFACE)/package.xml $(wildcard $(IFACE)/msg/*.msg) $(wildcard $(IFACE)/action/*.action)
 IFACE_BUILD := $(VENV)/build/hls_interfaces
 IFACE_STAMP := $(VENV)/.hls_interfaces-installed
 JOBS        ?= $(shell nproc 2>/dev/null || echo 2)

@@ -48,6 +48,9 @@ find_package(rosidl_default_generators REQUIRED)
 find_package(builtin_interfaces REQUIRED)
 find_package(rcl_interfaces REQUIRED)
 find_package(std_msgs REQUIRED)
+# rosidl_generate_interfaces finds action_msgs itself for an action, after the include-path
+# fix below; found here, its targets (and service_msgs') are fixed with the others.
+find_package(action_msgs REQUIRED)
 find_package(Python3 REQUIRED COMPONENTS Interpreter Development.Module NumPy)
 
 # --- The PyPI wheels' /opt/python include paths ----------------------------------------------
@@ -112,6 +115,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ControllerRecord.msg"
   "msg/LoopSamples.msg"
   "msg/DriveState.msg"
+  "action/MoveTo.action"
   DEPENDENCIES builtin_interfaces rcl_interfaces std_msgs
 )
 

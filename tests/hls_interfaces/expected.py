@@ -141,12 +141,50 @@ MESSAGES: Dict[str, str] = {
     "DriveState": DRIVE_STATE,
 }
 
+MOVE_TO_GOAL = """
+float64 target_position_m
+float64 max_velocity_m_s
+float64 max_acceleration_m_s2
+float64 tolerance_m
+float64 settle_time_s
+float64 timeout_s
+"""
+MOVE_TO_RESULT = """
+int8 outcome
+uint8 abort_reason
+string message
+float64 final_position_m
+float64 final_error_m
+float64 elapsed_s
+"""
+MOVE_TO_FEEDBACK = """
+uint8 state
+float64 position_m
+float64 reference_m
+float64 error_m
+float64 elapsed_s
+"""
+#: ``{action: {part: fields}}``, part one of Goal, Result, Feedback.
+ACTIONS: Dict[str, Dict[str, str]] = {
+    "MoveTo": {"Goal": MOVE_TO_GOAL, "Result": MOVE_TO_RESULT, "Feedback": MOVE_TO_FEEDBACK},
+}
+#: ``{action: {part: {name: value}}}``: constants, and the goal's default values.
+ACTION_CONSTANTS = {"MoveTo": {
+    "Result": {"REACHED": 0, "TIMED_OUT": 1, "REFUSED": 2, "ABORTED": 3, "CANCELED": 4,
+               "ABORT_NONE": 0, "ABORT_FAULT": 1, "ABORT_DRIVE_DISABLED": 2,
+               "ABORT_PREEMPTED": 3},
+    "Feedback": {"MOVING": 0, "SETTLING": 1, "IN_POSITION": 2}}}
+GOAL_DEFAULTS = {"MoveTo": {"target_position_m": 0.0, "max_velocity_m_s": 0.0,
+                            "max_acceleration_m_s2": 0.0, "tolerance_m": 1.0e-6,
+                            "settle_time_s": 0.05, "timeout_s": 0.0}}
+
 #: Constants: ``{message: {name: value}}``.
 CONSTANTS = {"DesignRecord": {"SCHEMA_VERSION": 1}, "ControllerRecord": {"SCHEMA_VERSION": 1}}
 
 #: .msg primitive names -> the names rosidl's Python code reports.
 _PRIMITIVES = {"float64": "double", "bool": "boolean", "uint32": "uint32", "int64": "int64",
-               "uint64": "uint64", "uint16": "uint16", "string": "string"}
+               "uint64": "uint64", "uint16": "uint16", "string": "string", "int8": "int8",
+               "uint8": "uint8"}
 
 
 def _rosidl_type(msg_type: str) -> str:
@@ -159,7 +197,16 @@ def _rosidl_type(msg_type: str) -> str:
     return f"sequence<{base}>" if sequence else base
 
 
+def _fields(text: str) -> List[Tuple[str, str]]:
+    rows = [line.split() for line in text.strip().splitlines()]
+    return [(field, _rosidl_type(msg_type)) for msg_type, field in rows]
+
+
 def fields(name: str) -> List[Tuple[str, str]]:
     """``[(field, rosidl type)]`` of message ``name``, as ``get_fields_and_field_types`` names them."""
-    rows = [line.split() for line in MESSAGES[name].strip().splitlines()]
-    return [(field, _rosidl_type(msg_type)) for msg_type, field in rows]
+    return _fields(MESSAGES[name])
+
+
+def action_fields(action: str, part: str) -> List[Tuple[str, str]]:
+    """``[(field, rosidl type)]`` of an action's Goal, Result or Feedback."""
+    return _fields(ACTIONS[action][part])

@@ -35,16 +35,19 @@ def test_package_xml_is_a_format_3_rosidl_interface_package():
     assert [e.text for e in root.iter("member_of_group")] == ["rosidl_interface_packages"]
     assert {e.text for e in root.iter("buildtool_depend")} == {"ament_cmake",
                                                                "rosidl_default_generators"}
+    # action_msgs: rosidl_generate_interfaces refuses an action without it (goal ids, status).
     assert {e.text for e in root.iter("depend")} == {"std_msgs", "rcl_interfaces",
-                                                     "builtin_interfaces"}
+                                                     "builtin_interfaces", "action_msgs"}
     assert not (PACKAGE / "setup.py").exists()
 
 
-def test_cmakelists_generates_every_msg_file_with_the_declared_dependencies():
-    on_disk = sorted(f"msg/{p.name}" for p in (PACKAGE / "msg").glob("*.msg"))
-    assert sorted(_cmake_list("files")) == on_disk  # a new .msg must be listed to be built
+def test_cmakelists_generates_every_interface_file_with_the_declared_dependencies():
+    on_disk = sorted(f"{kind}/{p.name}" for kind in ("msg", "srv", "action")
+                     for p in (PACKAGE / kind).glob(f"*.{kind}"))
+    assert sorted(_cmake_list("files")) == on_disk  # a new file must be listed to be built
     declared = {e.text for e in ET.parse(PACKAGE / "package.xml").getroot().iter("depend")}
-    assert set(_cmake_list("deps")) == declared
+    # rosidl adds action_msgs (and service_msgs) to an action's dependencies itself.
+    assert set(_cmake_list("deps")) == declared - {"action_msgs"}
 
 
 def test_the_dependency_check_sees_what_a_message_contains(tmp_path):
@@ -57,6 +60,17 @@ def test_the_dependency_check_sees_what_a_message_contains(tmp_path):
     found = interface_references(fake)
     assert set(found) == {"geometry_msgs", "std_msgs", "builtin_interfaces"}
     assert found["geometry_msgs"] == {"msg/Pose.msg"}
+    # An action: each of its sections is a message; action_msgs is needed for any action.
+    (fake / "action").mkdir()
+    (fake / "action" / "Go.action").write_text(
+        "float64 x\n---\nsensor_msgs/JointState last\n---\nPose feedback\n")
+    found = interface_references(fake)
+    assert found["action_msgs"] == {"action/Go.action"}
+    assert found["sensor_msgs"] == {"action/Go.action"}
+    assert found["geometry_msgs"] == {"msg/Pose.msg", "action/Go.action"}
+    (fake / "action" / "Bad.action").write_text("float64 x\n---\nfloat64 y\n")
+    with pytest.raises(ValueError, match="2 sections"):
+        interface_references(fake)
 
 
 def _generator_py_exports():
@@ -125,7 +139,8 @@ def test_make_venv_is_up_to_date_after_it_ran():
 
 
 @pytest.mark.parametrize("source", ["CMakeLists.txt", "package.xml", "msg/CurrentCommand.msg",
-                                    "msg/DesignRecord.msg", "msg/StateSpace.msg"])
+                                    "msg/DesignRecord.msg", "msg/StateSpace.msg",
+                                    "action/MoveTo.action"])
 def test_make_venv_rebuilds_when_a_package_source_changes(source):
     # -W: "as if the file were just modified", without touching it.
     assert _make_question("-W", f"src/hls_interfaces/{source}") == 1

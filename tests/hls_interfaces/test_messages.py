@@ -46,6 +46,24 @@ def test_fields_are_the_agreed_ones(name):
         assert f" {field}" in text
 
 
+@pytest.mark.parametrize("action", sorted(expected.ACTIONS))
+def test_action_fields_constants_and_goal_defaults_are_the_agreed_ones(action):
+    import hls_interfaces.action
+
+    cls = getattr(hls_interfaces.action, action)
+    share = Path(sys.prefix, "share", "hls_interfaces", "action")
+    assert (share / f"{action}.action").is_file() and (share / f"{action}.idl").is_file()
+    for part in ("Goal", "Result", "Feedback"):
+        part_cls = getattr(cls, part)
+        assert list(part_cls.get_fields_and_field_types().items()) == \
+            expected.action_fields(action, part), part
+        for constant, value in expected.ACTION_CONSTANTS[action].get(part, {}).items():
+            assert getattr(part_cls, constant) == value, f"{part}.{constant}"
+    goal = cls.Goal()
+    assert {name: getattr(goal, name) for name in expected.GOAL_DEFAULTS[action]} == \
+        expected.GOAL_DEFAULTS[action]
+
+
 def _state_space(offset: float):
     from hls_interfaces.msg import StateSpace
 

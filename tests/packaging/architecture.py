@@ -65,26 +65,59 @@ def is_interface_package(package_dir: Path) -> bool:
                for element in root.iter("member_of_group"))
 
 
+#: Sections of an interface file, in order (rosidl's ``---`` separators).
+INTERFACE_SECTIONS = {"msg": ("",), "srv": ("_Request", "_Response"),
+                      "action": ("_Goal", "_Result", "_Feedback")}
+#: Packages that rosidl_generate_interfaces needs for a kind of interface file beyond the
+#: types its fields name, as the ROS 2 tutorials declare them: an action's goal ids, status
+#: and services come from action_msgs (which brings unique_identifier_msgs and
+#: service_msgs); a service's event type comes with rosidl_default_runtime.
+IMPLICIT_INTERFACE_DEPENDENCIES = {"msg": (), "srv": (), "action": ("action_msgs",)}
+
+
+def interface_sections(path: Path) -> Dict[str, str]:
+    """``{type suffix: .msg text}`` of an interface file: one section for a ``.msg``, the
+    request and response of a ``.srv``, the goal, result and feedback of an ``.action``."""
+    kind = path.suffix[1:]
+    parts = [""]
+    for line in path.read_text().splitlines():
+        if line.strip() == "---":
+            parts.append("")
+        else:
+            parts[-1] += line + "\n"
+    suffixes = INTERFACE_SECTIONS[kind]
+    if len(parts) != len(suffixes):
+        raise ValueError(f"{path}: {len(parts)} sections separated by '---', a .{kind} has "
+                         f"{len(suffixes)}")
+    return dict(zip(suffixes, parts))
+
+
 def interface_references(package_dir: Path) -> Dict[str, Set[str]]:
-    """``{package: .msg files}`` of the packages whose types the package's messages contain,
-    at any depth (``std_msgs/Header`` brings ``builtin_interfaces``): rosidl's generated type
-    descriptions and headers name every one of them. The closure is the one rosbags writes into
-    a bag connection (the ``MSG:`` sections of the full definition), with the types of other
-    packages taken from its Jazzy typestore."""
+    """``{package: interface files}`` of the packages whose types the package's messages,
+    services and actions contain, at any depth (``std_msgs/Header`` brings
+    ``builtin_interfaces``), and of the packages rosidl needs for services and actions
+    (:data:`IMPLICIT_INTERFACE_DEPENDENCIES`): rosidl's generated type descriptions and headers
+    name every one of them. The closure is the one rosbags writes into a bag connection (the
+    ``MSG:`` sections of the full definition), with the types of other packages taken from its
+    Jazzy typestore; each section of a service or an action is one message to it."""
     import re
 
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     own = package_dir.name
-    unsupported = sorted(str(p.relative_to(package_dir)) for kind in ("srv", "action")
-                         for p in (package_dir / kind).glob(f"*.{kind}"))
-    if unsupported:
-        raise NotImplementedError(f"{own}: dependency check of {unsupported} (only .msg so far)")
     store = get_typestore(Stores.ROS2_JAZZY)
-    files = {f"{own}/msg/{path.stem}": path for path in sorted((package_dir / "msg").glob("*.msg"))}
-    for name, path in files.items():
-        store.register(get_types_from_msg(path.read_text(), name))
+    files: Dict[str, Path] = {}
     found: Dict[str, Set[str]] = {}
+    for kind in INTERFACE_SECTIONS:
+        for path in sorted((package_dir / kind).glob(f"*.{kind}")):
+            source = str(path.relative_to(package_dir))
+            for package in IMPLICIT_INTERFACE_DEPENDENCIES[kind]:
+                found.setdefault(package, set()).add(source)
+            for suffix, text in interface_sections(path).items():
+                # A section names its package's own messages without a package prefix.
+                name = f"{own}/msg/{path.stem}" if kind == "msg" else f"{own}/msg/{path.stem}{suffix}"
+                files[name] = path
+                store.register(get_types_from_msg(text, name))
     for name, path in files.items():
         text, _ = store.generate_msgdef(name, ros_version=2)
         for package in set(re.findall(r"^MSG: ([^/\s]+)/", text, re.MULTILINE)) - {own}:
