@@ -16,6 +16,7 @@ SUBCOMMANDS: Dict[str, Tuple[str, str, str]] = {
     "run": ("hls_bringup.runner", "main", "run a case/scenario through the ROS graph into a bag"),
     "report": ("hls_tools.report", "main", "metrics.json, figures and report.md from bags"),
     "recover": ("hls_tools.recover", "main", "make a bag left by a killed run or a full disk readable"),
+    "regress": ("hls_tools.regress.cli", "main", "runs against baselines, metric by metric, within tolerances: exit 1 on a regression (--junit)"),
     "demo": ("hls_bringup.demo", "main", "the paper's runs (Case 1, Case 2, PID, 2-DOF Case 2 x step, ramp) through the graph + reports"),
     "sweep": ("hls_bringup.sweep", "main", "robustness sweep of cases on Dask: results.parquet, summary.md"),
     "tune": ("hls_bringup.tune", "main", "designs tuned for the worst case of a sweep: best.yaml, Pareto plot"),

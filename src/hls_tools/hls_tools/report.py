@@ -47,7 +47,7 @@ __all__ = ["ReportOptions", "RunSignals", "SIGNAL_METRICS", "COUNT_METRICS", "FL
            "STATE_METRICS", "POSITIONING_METRICS", "TIME_TO_METRICS", "run_signals", "signal_metrics",
            "run_metrics", "case_label", "find_bags", "DesignRevision", "design_label",
            "design_revisions", "BagRecords", "bag_records", "BagAnalysis", "analyse_bag",
-           "default_jobs", "analysis_key",
+           "default_jobs", "analysis_key", "add_metric_options", "metric_options",
            "write_report", "main"]
 
 #: Display names of the design presets (hls_design weight presets).
@@ -1318,8 +1318,22 @@ _TUNING_OPTIONS = (
 )
 
 
-def _parser() -> argparse.ArgumentParser:
+def add_metric_options(parser: argparse.ArgumentParser) -> None:
+    """The options of the metrics (:class:`ReportOptions`) as command-line flags
+    (``--transient-s``, ...), for ``hls report`` and ``hls regress`` alike."""
     defaults = ReportOptions()
+    for flag, help_ in _TUNING_OPTIONS:
+        parser.add_argument(flag, type=float, default=getattr(defaults, flag[2:].replace("-", "_")),
+                            help=help_)
+
+
+def metric_options(args: argparse.Namespace) -> ReportOptions:
+    """The :class:`ReportOptions` of flags added by :func:`add_metric_options`."""
+    fields = [flag[2:].replace("-", "_") for flag, _ in _TUNING_OPTIONS]
+    return ReportOptions(**{field: getattr(args, field) for field in fields})
+
+
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hls report", description="Metrics (metrics.json per bag), figures and report.md "
                                        "from rosbag2 bags of the ball-screw graph.")
@@ -1329,9 +1343,7 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", required=True, type=Path, help="output directory")
     parser.add_argument("--labels", nargs="+", default=None,
                         help="legend labels, one per bag (default: design preset or run name)")
-    for flag, help_ in _TUNING_OPTIONS:
-        parser.add_argument(flag, type=float, default=getattr(defaults, flag[2:].replace("-", "_")),
-                            help=help_)
+    add_metric_options(parser)
     parser.add_argument("--jobs", type=int, default=default_jobs(), metavar="N",
                         help="processes reading bags and drawing figures (default: the CPUs, "
                              "at most 4; 1: none)")
@@ -1345,8 +1357,7 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Optional[List[str]] = None) -> int:
     """``hls report``; returns 0, or 2 with the reason on stderr."""
     args = _parser().parse_args(argv)
-    fields = [flag[2:].replace("-", "_") for flag, _ in _TUNING_OPTIONS]
-    options = ReportOptions(**{field: getattr(args, field) for field in fields})
+    options = metric_options(args)
     try:
         bags = [bag for path in args.bags for bag in find_bags(path)]
         if args.jobs < 1:
