@@ -21,6 +21,8 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- the pytest plugin (hls_run, hls_baseline) -->
+  <exec_depend>python3-pytest</exec_depend>
   <!-- hls demo's fork server (demo_preload.py) imports these once for its children -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

@@ -26,5 +26,9 @@ setup(
             'supervisor = hls_bringup.executables:supervisor',
             'hls = hls_bringup.cli:main',
         ],
+        # hls_run and hls_baseline for any pytest of the environment (-p no:hls turns it off).
+        'pytest11': [
+            'hls = hls_bringup.pytest_plugin',
+        ],
     },
 )

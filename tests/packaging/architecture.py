@@ -32,6 +32,7 @@ ROSDEP_KEYS: Dict[str, str] = {
     "distributed": "python3-distributed",
     "pyarrow": "python3-pyarrow",
     "optuna": "python3-optuna",
+    "pytest": "python3-pytest",
     # PyPI only (foxglove-sdk): rosdep's convention for a pip package
     "foxglove": "python3-foxglove-sdk-pip",
     "can": "python3-can",

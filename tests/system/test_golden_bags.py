@@ -9,24 +9,21 @@
 - Offline replay: the recorded measurements and the reference the controller used for each
   of them, fed through the controller library, give the recorded commands exactly (same
   compiled kernel, same float64 inputs; CDR carries float64 losslessly).
-- Re-run: the scenario through the ROS graph again; its metrics agree with the golden
-  bag's within the tolerances below.
+- Re-run: the scenario through the ROS graph again, compared with the golden bag by the
+  public regression tool (the ``hls_run`` and ``hls_baseline`` fixtures of the hls pytest
+  plugin, ``hls regress`` underneath): every metric of ``metrics.json`` within
+  ``tests/data/golden/tolerances.yaml`` (the shipped defaults, and an improvement fails too).
 - A change that alters the closed loop fails these tests: shown by perturbing a gain.
 
-Re-run tolerances: the plant, the controller and the lockstep protocol are deterministic,
-and with the stamped trajectory reference (the reference node's default) two runs of the
-graph were bit-identical when checked. The tolerances are the contract for any reference
-source, including a Float64 one, whose arrival order between processes can differ. A step that arrives a few periods later shifts the
-response in time but not its shape, so shape metrics get tight bounds: overshoot within
-0.05 percentage points (half a count of a 1 mm step), errors within 0.3 µm (3 counts),
-IAE and peak current within 3 %. A ramp reference that lags by a varying few periods adds
-up to v·ΔT = 0.1 mm/s x 1 ms = 0.1 µm of error; p2p error and IAE get 10 % + 0.3 µm, the
-count of stick-slip events ±1.
+The plant, the controller and the lockstep protocol are deterministic, and with the stamped
+trajectory reference (the reference node's default) two runs of the graph were bit-identical
+when checked. The shipped tolerances are the contract for any reference source, including a
+Float64 one, whose arrival order between processes can differ
+(``src/hls_tools/config/regress_tolerances.yaml`` says how they were chosen).
 """
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import replace
 from pathlib import Path
 
@@ -36,11 +33,12 @@ import pytest
 from hls_tools import metrics as m
 from hls_tools.bag import read_bag, read_bag_metadata, read_records
 from hls_tools.closed_loop import simulate_closed_loop
+from hls_tools.regress import compare_metrics, load_tolerances
+from hls_tools.report import RunSignals, analyse_bag, signal_metrics
 from hls_controller.controller_config import ControllerNodeConfig
 from hls_tools.replay import replay_bag
-from hls_bringup.runner import run_scenario
 from ballscrew_sim.plant import PlantParameters
-from tests.make_golden import GOLDEN_DIR, GOLDEN_RUNS
+from tests.make_golden import GOLDEN_DIR, GOLDEN_OPTIONS, GOLDEN_RUNS, GOLDEN_TOLERANCES
 
 #: The golden bags of the previous release (format 1), kept to test the older-format reader.
 GOLDEN_V1_DIR = GOLDEN_DIR.parent / "golden_v1"
@@ -56,11 +54,6 @@ TYPED_TOPICS = {
 
 PER_STEP_TOPICS = ("/ballscrew/joint_states", "/ballscrew/true_state", "/clock",
                    "/ballscrew/current_command", "/ballscrew/controller_state")
-TOLERANCES = {  # metric -> (relative, absolute)
-    "overshoot_pct": (0.0, 0.05), "steady_state_error_m": (0.0, 3e-7),
-    "final_error_m": (0.0, 3e-7), "iae": (0.03, 0.0), "peak_current_a": (0.03, 0.0),
-    "tracking_error_p2p_m": (0.10, 3e-7), "stick_slip_events": (0.0, 1.0),
-}
 
 
 def golden(name: str, directory: Path = GOLDEN_DIR) -> Path:
@@ -69,39 +62,11 @@ def golden(name: str, directory: Path = GOLDEN_DIR) -> Path:
     return path
 
 
-def key_metrics(t, y, v, r, i, kind: str) -> dict:
-    """The metrics a regression compares, from arrays (bag or offline run alike)."""
-    out = {"iae": m.iae(t, r - y), "peak_current_a": float(np.max(np.abs(i))),
-           "final_error_m": float(r[-1] - y[-1])}
-    if kind == "step":
-        step = m.step_metrics(t, y, r)
-        out.update(overshoot_pct=step.overshoot_pct, steady_state_error_m=step.steady_state_error_m)
-    else:
-        tracking = m.tracking_metrics(t, y, r, transient_s=0.1)
-        out["tracking_error_p2p_m"] = tracking.tracking_error_p2p_m
-        out["stick_slip_events"] = float(len(m.stick_slip_events(t, v, r, min_lag_m=1e-6)))
-    return out
-
-
-def bag_metrics(bag: Path, kind: str) -> dict:
-    data = read_bag(bag)
-    state = data.controller_state
-    return key_metrics(data.true_state.stamp_s, data.true_state.position_m,
-                       data.true_state.velocity_m_s, state["reference_m"], state["command_a"], kind)
-
-
-def violations(actual: dict, expected: dict) -> list:
-    bad = []
-    for name, want in expected.items():
-        rel, abs_ = TOLERANCES[name]
-        got = actual[name]
-        if not (math.isfinite(got) and abs(got - want) <= abs_ + rel * abs(want)):
-            bad.append(f"{name}: {got!r} vs golden {want!r} (tolerance {rel:.0%} + {abs_:g})")
-    return bad
-
-
-def kind_of(name: str) -> str:
-    return GOLDEN_RUNS[name][1]
+def regressions(baseline: dict, candidate: dict) -> list:
+    """The failing metrics of ``candidate`` against ``baseline`` (hls regress's verdicts)."""
+    tolerances = load_tolerances(GOLDEN_TOLERANCES)
+    return [f"{c.name}: {c.reason}" for c in compare_metrics(baseline, candidate, tolerances)
+            if c.failed]
 
 
 @pytest.mark.parametrize("name", sorted(GOLDEN_RUNS))
@@ -161,7 +126,7 @@ def _scaled(gains, factor: float):
 @pytest.mark.parametrize("name", sorted(GOLDEN_RUNS))
 def test_a_perturbed_gain_is_caught(name):
     """1 % more controller output gain: the replay no longer matches, and the closed loop
-    it produces (offline, same references) leaves the re-run tolerances."""
+    it produces (offline, same references) regresses against the golden bag's metrics."""
     bag = golden(name)
     assert not replay_bag(bag, modify_gains=lambda g: _scaled(g, 1.01)).identical
     data = read_bag(bag)
@@ -172,22 +137,26 @@ def test_a_perturbed_gain_is_caught(name):
 
     def offline(g) -> dict:
         out = simulate_closed_loop(g, plant, state["reference_m"], state["reference_velocity_m_s"], options)
-        return key_metrics(out["t_s"], out["true_position_m"], out["true_velocity_m_s"],
-                           out["reference_m"], out["command_a"], kind_of(name))
+        run = RunSignals(label=name, name=name, bag=None,
+                         kind=m.classify_reference(out["t_s"], out["reference_m"]),
+                         time_s=out["t_s"], position_m=out["true_position_m"],
+                         velocity_m_s=out["true_velocity_m_s"], reference_m=out["reference_m"],
+                         current_time_s=out["t_s"], current_a=out["command_a"],
+                         encoder_position_m=out["position_m"])
+        return signal_metrics(run, GOLDEN_OPTIONS)
 
-    expected = bag_metrics(bag, kind_of(name))
-    assert violations(offline(gains), expected) == []  # unperturbed: the same loop
-    assert violations(offline(_scaled(gains, 1.01)), expected) != []
+    expected = signal_metrics(analyse_bag(bag, options=GOLDEN_OPTIONS).run, GOLDEN_OPTIONS)
+    assert regressions(expected, offline(gains)) == []  # unperturbed: the same loop
+    assert regressions(expected, offline(_scaled(gains, 1.01))) != []
 
 
 @pytest.mark.ros
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(GOLDEN_RUNS))
-def test_rerun_through_ros_matches_the_golden_metrics(tmp_path, name):
+def test_rerun_through_ros_matches_the_golden_bag(hls_run, hls_baseline, name):
+    """The scenario through the graph again, as a user's regression test is written."""
     case, scenario, duration_s = GOLDEN_RUNS[name]
-    summary = run_scenario(case, scenario, tmp_path / name, duration_s=duration_s,
-                           show_progress=False)
-    assert summary["steps"] == round(duration_s / 1e-4)
-    expected = bag_metrics(golden(name), kind_of(name))
-    actual = bag_metrics(tmp_path / name / "bag", kind_of(name))
-    assert violations(actual, expected) == []
+    run = hls_run(case, scenario, duration_s=duration_s)
+    assert run.summary["steps"] == round(duration_s / 1e-4)
+    hls_baseline.assert_matches(run, GOLDEN_DIR / name, tolerances=GOLDEN_TOLERANCES,
+                                options=GOLDEN_OPTIONS)
