@@ -119,3 +119,57 @@ def test_a_bag_with_a_design_record_reads_back_with_rosbags_and_no_registration(
     assert list(decoded.parameters[2].value.double_array_value) == [1.0, 2.5]
     assert list(decoded.hankel_singular_values) == list(record.hankel_singular_values)
     assert decoded.design_time_s == record.design_time_s
+
+
+def test_an_action_feedback_definition_comes_from_the_action_file_with_rosidls_hash():
+    """The feedback topic of a MoveTo server (``<axis>/move_to/_action/feedback``) is
+    hls_interfaces/action/MoveTo_FeedbackMessage: a goal id and the .action's feedback."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    from hls_tools.bag.definitions import hash_of_definition, message_definition
+
+    msgtype = "hls_interfaces/action/MoveTo_FeedbackMessage"
+    info = message_definition(msgtype, _fresh_store())
+    assert info.source == "share"
+    hashes = {h["type_name"]: h["hash_string"] for h in json.loads(
+        (SHARE.parent / "action" / "MoveTo.json").read_text())["type_hashes"]}
+    assert info.rihs01 == hashes[msgtype]
+    assert hash_of_definition(msgtype, info.msgdef) == info.rihs01  # what a reader recomputes
+    assert re.findall(r"^MSG: (\S+)$", info.msgdef, re.MULTILINE) == [
+        "hls_interfaces/action/MoveTo_Feedback", "unique_identifier_msgs/UUID"]
+    # Readable with no store but the text: every type it names is in it.
+    store = get_typestore(Stores.EMPTY)
+    store.register(get_types_from_msg(info.msgdef, msgtype))
+    assert "state" in dict(store.fielddefs["hls_interfaces/action/MoveTo_Feedback"][1])
+    for part in ("Goal", "Result", "Feedback"):
+        name = f"hls_interfaces/action/MoveTo_{part}"
+        assert message_definition(name, _fresh_store()).source == "share"
+    assert message_definition("hls_interfaces/action/MoveTo_Nothing", _fresh_store()).source == "unknown"
+
+
+@pytest.mark.ros
+def test_a_recorded_move_to_feedback_decodes_with_rosbags(tmp_path, rclpy_context):
+    from rosbags.highlevel import AnyReader
+
+    from hls_interfaces.action import MoveTo
+    from hls_tools.bag import BagWriter
+    from hls_tools.recorder_node import _message_class
+
+    msgtype = "hls_interfaces/action/MoveTo_FeedbackMessage"
+    cls = _message_class(msgtype)
+    assert cls is MoveTo.Impl.FeedbackMessage
+    message = cls(feedback=MoveTo.Feedback(state=MoveTo.Feedback.SETTLING, position_m=0.05,
+                                           reference_m=0.051, error_m=1e-3, elapsed_s=0.25))
+    message.goal_id.uuid = list(range(16))
+    raw = _received_over_dds(rclpy_context, message, "/t/move_to/_action/feedback")
+    bag = tmp_path / "bag"
+    with BagWriter(bag, typestore=_fresh_store()) as writer:
+        connection = writer.add_topic("/t/move_to/_action/feedback", msgtype)
+        assert writer.definition("/t/move_to/_action/feedback").source == "share"
+        writer.write(connection, 1, raw)
+    with AnyReader([bag]) as reader:
+        (connection,) = reader.connections
+        (_, _, data), = list(reader.messages())
+        decoded = reader.deserialize(data, connection.msgtype)
+    assert decoded.feedback.state == MoveTo.Feedback.SETTLING and decoded.feedback.error_m == 1e-3
+    assert list(decoded.goal_id.uuid) == list(range(16))

@@ -355,7 +355,16 @@ def _rosbags_qos(profile: QoSProfile):
 def _message_class(msgtype: str):
     package, kind, name = msgtype.split("/")
     module = importlib.import_module(f"{package}.{kind}")
-    return getattr(module, name)
+    found = getattr(module, name, None)
+    if found is None and "_" in name:
+        # A message of an action or a service (an action's feedback and status topics:
+        # ``pkg/action/MoveTo_FeedbackMessage``) lives in the module of its interface.
+        interface = getattr(module, name.split("_", 1)[0], None)
+        if interface is not None:
+            found = getattr(importlib.import_module(interface.__module__), name, None)
+    if found is None:
+        raise AttributeError(f"module {module.__name__!r} has no attribute {name!r}")
+    return found
 
 
 # --------------------------------------------------------------------------------------
@@ -510,7 +519,7 @@ class RecorderNode(Node):
                 "definition (bag readers cannot decode this topic)")
         elif definition.source == "share":
             self.get_logger().info(f"{topic}: {msgtype} is not in rosbags' Jazzy typestore; "
-                                   "definition taken from the installed .msg files")
+                                   "definition taken from the installed interface files")
         if (definition.source != "unknown" and offered_hash.startswith("RIHS01_")
                 and offered_hash != definition.rihs01):
             self.get_logger().warning(

@@ -1,8 +1,13 @@
-"""Message definitions for bag connections: rosbags' Jazzy typestore, then installed ``.msg`` files.
+"""Message definitions for bag connections: rosbags' Jazzy typestore, then installed ``.msg``
+and ``.action`` files.
 
 A rosbag2 MCAP connection carries the ros2msg text of its type and its type hash, so that
 outside readers (rosbags ``AnyReader``, Foxglove, ``mcap-ros2-support``) decode the bag with
-no registration. This module finds that text for any type the graph publishes.
+no registration. This module finds that text for any type the graph publishes, the topics of
+an action server included: ``<action>/_action/status`` is ``action_msgs/msg/GoalStatusArray``
+(in the store), ``<action>/_action/feedback`` is ``pkg/action/<Name>_FeedbackMessage``, which
+rosidl makes of a goal id (``unique_identifier_msgs/UUID``) and the feedback section of
+``share/<pkg>/action/<Name>.action``; its hash is rosidl's.
 """
 from __future__ import annotations
 
@@ -62,14 +67,19 @@ def _split_msgtype(msgtype: str) -> Tuple[str, str, str]:
     return parts[0], parts[1], parts[2]
 
 
-def _share_msg_file(msgtype: str, share_dirs: Sequence[Path]) -> Optional[Path]:
-    package, kind, name = _split_msgtype(msgtype)
+def _share_file(package: str, kind: str, filename: str,
+                share_dirs: Sequence[Path]) -> Optional[Path]:
     candidates = [*share_dirs, *(prefix / "share" for prefix in ament_prefixes())]
     for share in candidates:
-        candidate = share / package / kind / f"{name}.msg"
+        candidate = share / package / kind / filename
         if candidate.is_file():
             return candidate
     return None
+
+
+def _share_msg_file(msgtype: str, share_dirs: Sequence[Path]) -> Optional[Path]:
+    package, kind, name = _split_msgtype(msgtype)
+    return _share_file(package, kind, f"{name}.msg", share_dirs)
 
 
 def _referenced_types(fielddefs: Mapping[str, Any]) -> set:
@@ -110,6 +120,88 @@ def _register_from_share(msgtype: str, typestore, share_dirs: Sequence[Path]) ->
     return True
 
 
+#: The sections of an ``.action`` file, in order.
+ACTION_PARTS = ("Goal", "Result", "Feedback")
+
+
+def _register_action_from_share(msgtype: str, typestore, share_dirs: Sequence[Path]) -> bool:
+    """Register ``pkg/action/<Name>_<Goal|Result|Feedback|FeedbackMessage>`` (and the
+    messages its fields need) from ``<Name>.action``; True on success."""
+    from rosbags.typesys import get_types_from_msg
+    from rosbags.typesys.base import Nodetype
+
+    package, _kind, name = _split_msgtype(msgtype)
+    base, _, part = name.rpartition("_")
+    if part not in (*ACTION_PARTS, "FeedbackMessage"):
+        return False
+    path = _share_file(package, "action", f"{base}.action", share_dirs)
+    if path is None:
+        return False
+    sections = [""]
+    for line in path.read_text().splitlines():
+        if line.strip() == "---":
+            sections.append("")
+        else:
+            sections[-1] += line + "\n"
+    if len(sections) != len(ACTION_PARTS):
+        return False
+    types = {}
+    for section, text in zip(ACTION_PARTS, sections):
+        # Parsed as pkg/msg/...: a bare type name in a section is a message of the package.
+        parsed = get_types_from_msg(text, f"{package}/msg/{base}_{section}")
+        types[f"{package}/action/{base}_{section}"] = next(iter(parsed.values()))
+    types[f"{package}/action/{base}_FeedbackMessage"] = ([], [
+        ("goal_id", (Nodetype.NAME, "unique_identifier_msgs/msg/UUID")),
+        ("feedback", (Nodetype.NAME, f"{package}/action/{base}_Feedback"))])
+    for dependency in _referenced_types(types):
+        if dependency not in types and dependency not in typestore.fielddefs:
+            if not _register_from_share(dependency, typestore, share_dirs):
+                return False
+    typestore.register(types)
+    return True
+
+
+def _type_text(desc: Any) -> str:
+    """The ros2msg spelling of a field type of a typesdict."""
+    from rosbags.typesys.base import Nodetype
+
+    kind, rest = desc
+    if kind == Nodetype.BASE:
+        name, bound = rest
+        return f"{name}<={bound}" if bound else name
+    if kind == Nodetype.NAME:
+        return rest.replace("/msg/", "/")
+    inner, size = rest
+    if kind == Nodetype.ARRAY:
+        return f"{_type_text(inner)}[{size}]"
+    return f"{_type_text(inner)}[{f'<={size}' if size else ''}]"
+
+
+def _msgdef_text(msgtype: str, typestore) -> str:
+    """The ros2msg text of ``msgtype`` and every type it contains (``MSG:`` sections), from
+    the store's field definitions; also for the ``pkg/action/...`` types, which rosbags'
+    own generator does not take."""
+    separator = "=" * 80 + "\n"
+
+    def own(name: str) -> str:
+        consts, fields = typestore.fielddefs[name]
+        lines = [f"{kind} {const}={value}" for const, kind, value in consts]
+        lines += [f"{_type_text(desc)} {field}" for field, desc in fields]
+        return "\n".join(lines) + "\n"
+
+    order, pending = [], [msgtype]
+    while pending:
+        name = pending.pop(0)
+        if name in order:
+            continue
+        order.append(name)
+        pending += sorted(_referenced_types({name: typestore.fielddefs[name]}))
+    text = own(msgtype)
+    for name in order[1:]:
+        text += f"{separator}MSG: {name.replace('/msg/', '/')}\n{own(name)}"
+    return text
+
+
 def hash_of_definition(msgtype: str, msgdef: str) -> str:
     """rihs01 of a ros2msg definition, as rosbags' reader recomputes it when opening a bag."""
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
@@ -147,9 +239,14 @@ def message_definition(msgtype: str, typestore=None,
     msgtype = f"{package}/{kind}/{name}"
     store = jazzy_typestore() if typestore is None else typestore
     source = "typestore"
+    dirs = [Path(p) for p in share_dirs]
     if msgtype not in store.fielddefs:
         source = "share"
-        if not _register_from_share(msgtype, store, [Path(p) for p in share_dirs]):
+        register = _register_action_from_share if kind == "action" else _register_from_share
+        if not register(msgtype, store, dirs):
             return MessageDefinitionInfo(msgtype, "", hash_of_definition(msgtype, ""), "unknown")
-    msgdef, _ = store.generate_msgdef(msgtype, ros_version=2)
+    if kind == "action":
+        msgdef = _msgdef_text(msgtype, store)
+    else:
+        msgdef, _ = store.generate_msgdef(msgtype, ros_version=2)
     return MessageDefinitionInfo(msgtype, msgdef, store.hash_rihs01(msgtype), source)
