@@ -11,6 +11,17 @@ The loop's own subscriptions change with ``loop_qos``:
   until then, and delivers them all at once; the loop then answers stale measurements
   and applies stale commands. With depth 1 a late sample is skipped and the newest one
   answered.
+
+Streamed set points (``reference``, std_msgs/Float64, any node -> controller): a set point
+published before the controller's subscription matched reaches it only if both sides are
+TRANSIENT_LOCAL (the publisher keeps its last sample for late joiners), and a TRANSIENT_LOCAL
+subscription matches no VOLATILE publisher. So the controller subscribes with both
+(:mod:`hls_controller.set_point_subscription`): a publisher with :data:`REFERENCE_QOS`
+(reliable, transient local, depth 1; what ``ros2 topic pub`` offers by default) has its
+last set point delivered to a controller that starts, or restarts, after it published; a
+VOLATILE publisher (rclpy's default) still works, but must wait until the controller is
+matched (``publisher.get_subscription_count() > 0``) before its first set point, or that
+one is lost.
 """
 from __future__ import annotations
 
@@ -18,8 +29,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from .realtime import LOOP_QOS_CHOICES
 
-__all__ = ["DATA_QOS", "REALTIME_DATA_QOS", "LATEST_QOS", "LATCHED_QOS", "loop_publisher_qos",
-           "loop_subscription_qos"]
+__all__ = ["DATA_QOS", "REALTIME_DATA_QOS", "LATEST_QOS", "LATCHED_QOS", "REFERENCE_QOS",
+           "loop_publisher_qos", "loop_subscription_qos"]
 
 def _keep_last(depth: int, reliability: ReliabilityPolicy,
                durability: DurabilityPolicy = DurabilityPolicy.VOLATILE) -> QoSProfile:
@@ -42,6 +53,9 @@ LATEST_QOS = _keep_last(1, ReliabilityPolicy.BEST_EFFORT)
 # One message in force for a whole run (a reference trajectory, the design, the controller
 # record): latched, so that a node started after the publisher still receives it.
 LATCHED_QOS = _keep_last(1, ReliabilityPolicy.RELIABLE, DurabilityPolicy.TRANSIENT_LOCAL)
+# Streamed set points: the last one in force, kept for a controller that joins late (module
+# docstring). The same profile as LATCHED_QOS, named for what a set point publisher uses.
+REFERENCE_QOS = LATCHED_QOS
 
 
 def loop_subscription_qos(loop_qos: str, lockstep: bool) -> QoSProfile:

@@ -85,6 +85,7 @@ from .errors import ControllerConfigError, ControllerError, SampleTimeMismatch
 from .gains import CONTROLLER_GAIN_PARAMETERS, gains_from_params
 from .gains_acquisition import ApplyGains, GainsAcquisition, Log, PublishDiagnostics, SendRequest
 from .runtime import ControllerRuntime
+from .set_point_subscription import SetPointSubscription
 from .trajectory import ReferenceTrajectory, TrajectoryError
 
 __all__ = ["ControllerNode", "main"]
@@ -205,7 +206,9 @@ class ControllerNode(ManagedNode):
         if self._measurement_sub is not None:
             self._pending_timer = self.create_timer(0.02, self._take_pending_measurements,
                                                     clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.create_subscription(Float64, topics.REFERENCE, self._on_reference, DATA_QOS)
+        # Volatile and latched publishers alike; a latched one's last set point reaches a
+        # controller that starts after it published (hls_controller.set_point_subscription).
+        self._set_points = SetPointSubscription(self, self._on_reference)
         self.create_subscription(JointTrajectory, topics.REFERENCE_TRAJECTORY, self._on_trajectory,
                                  LATCHED_QOS)
         self.create_subscription(ParameterEvent, topics.PARAMETER_EVENTS, self._on_parameter_event,

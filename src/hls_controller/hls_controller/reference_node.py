@@ -41,7 +41,7 @@ from hls_common import topics
 from hls_common.errors import HlsError
 from hls_common.node_main import refuse_unknown_overrides
 from hls_common.parameters import declare_parameters, parameter_comments
-from hls_common.qos import DATA_QOS, LATCHED_QOS
+from hls_common.qos import DATA_QOS, LATCHED_QOS, REFERENCE_QOS
 from hls_common.stamps import stamp_to_s
 from hls_common.topics import JOINT_NAME
 
@@ -90,7 +90,9 @@ class ReferenceNode(Node):
             self.destroy_node()
             raise
         self._reference = Float64()
-        self._reference_pub = self.create_publisher(Float64, topics.REFERENCE, DATA_QOS)
+        # Latched, as set point publishers should be (hls_common.qos): a controller that
+        # starts later still gets the last set point streamed.
+        self._reference_pub = self.create_publisher(Float64, topics.REFERENCE, REFERENCE_QOS)
         self._trajectory_pub = self.create_publisher(JointTrajectory, topics.REFERENCE_TRAJECTORY,
                                                      LATCHED_QOS)
         self._clock_sub = None
