@@ -36,7 +36,8 @@ ROS_SHELLS = {
     "hls_common": {"qos", "executors", "node_main", "managed_node"},
     "hls_design": {"design_node"},
     "ballscrew_sim": {"sim_node"},
-    "hls_controller": {"controller_node", "reference_node"},
+    "hls_controller": {"controller_node", "reference_node", "move_to_server",
+                       "set_point_subscription"},
     "hls_tools": {"recorder_node", "bridge_node"},
     "hls_commission": set(),
     # demo_preload: hls demo's fork server imports the nodes (rclpy) once for its children.

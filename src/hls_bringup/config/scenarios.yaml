@@ -51,3 +51,6 @@ scenarios:
   sine:    # 0.1 mm amplitude at 10 rad/s, the paper's stick-slip frequency
     duration_s: 2.0
     reference_node: {profile: sine, amplitude_m: 1.0e-4, frequency_rad_s: 10.0, start_time_s: 0.01}
+  hold:    # hold mid-stroke, for goals from other nodes (MoveTo) or set points on reference
+    duration_s: 60.0
+    reference_node: {profile: step, amplitude_m: 0.0}

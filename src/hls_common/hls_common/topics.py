@@ -13,7 +13,8 @@ import re
 
 __all__ = ["JOINT_NAME", "DEFAULT_NAMESPACE", "JOINT_STATES", "PLANT_STATE", "CURRENT_COMMAND",
            "REFERENCE", "REFERENCE_TRAJECTORY", "CONTROLLER_STATE", "DESIGN_RECORD",
-           "CONTROLLER_RECORD", "LOOP_SAMPLES", "DRIVE_STATE", "LEGACY_DESIGN", "LEGACY_CONTROLLER_RECORD", "AXIS_TOPICS", "DIAGNOSTICS", "CLOCK", "PARAMETER_EVENTS",
+           "CONTROLLER_RECORD", "LOOP_SAMPLES", "DRIVE_STATE", "MOVE_TO", "LEGACY_DESIGN",
+           "LEGACY_CONTROLLER_RECORD", "AXIS_TOPICS", "DIAGNOSTICS", "CLOCK", "PARAMETER_EVENTS",
            "qualify", "normalise_namespace", "axis_namespace"]
 
 #: Name of the table's joint in JointState and JointTrajectory messages.
@@ -46,6 +47,10 @@ LOOP_SAMPLES = "loop_samples"
 #: hls_interfaces/DriveState, the same controller -> recorder, users: the drive's CiA 402
 #: state, latched fault and bus counters, with each loop_samples message.
 DRIVE_STATE = "drive_state"
+
+#: hls_interfaces/action/MoveTo, any -> reference node (its server, in front of the controller):
+#: a goal position, feedback while it moves, a result when it is in position (or why not).
+MOVE_TO = "move_to"
 
 #: Topics of bags recorded before the typed records (JSON in std_msgs/String, one axis in
 #: /ballscrew): read as the design and controller records of that axis.

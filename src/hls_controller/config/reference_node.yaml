@@ -27,3 +27,19 @@
     publish_period_s: 0.0
     travel_min_m: 0.0             # a bounded profile leaving the travel is refused
     travel_max_m: 0.1             # (with travel_min_m) the stroke a profile must stay in
+    # MoveTo goals from other nodes (hls_interfaces/action/MoveTo, served as <namespace>/move_to
+    # in front of the controller: the node publishes each goal's profile as a trajectory;
+    # src/hls_controller/README.md, "MoveTo"). Needs output: trajectory.
+    move_to:
+      enabled: true                 # serve the action
+      max_velocity_m_s: 0.01        # profile speed limit of a goal that gives none (0) [m/s]
+      max_acceleration_m_s2: 0.5    # profile acceleration limit of a goal that gives none (0) [m/s^2]
+      timeout_margin_s: 2.0         # a goal without timeout_s times out after its profile, settle time and this [s]
+      fault_timeout_s: 1.0          # no measurement for this long (steady clock) aborts a goal [s]
+      feedback_period_s: 0.02       # feedback at most this often, in measurement time (0: every sample) [s]
+      limits_node: hls_controller   # the node (in this namespace) whose parameters bound a target
+      limit_parameters: [travel_min_m, travel_max_m]   # its lowest and highest position allowed, read at every goal [m]
+      limits_timeout_s: 2.0         # a goal waits this long (steady clock) for them before it is refused [s]
+      # Nodes of this axis whose ERROR diagnostic aborts a goal (a fault), and whose leaving
+      # the active lifecycle state aborts it too (the drive is disabled).
+      watched_nodes: [hls_controller, ballscrew_sim]

@@ -26,6 +26,7 @@ from .errors import ControllerConfigError, ControllerError, ReferenceProfileErro
 from .feedforward import FrictionFeedforward
 from .gains import CONTROLLER_GAIN_PARAMETERS
 from .hybrid_integrator import HybridIntegrator
+from .move_to import MoveToConfig
 from .pid import PidRule
 from .references import ReferenceProfile
 from .validation import as_bool, as_choice, as_str, finite_float, positive_float
@@ -301,6 +302,7 @@ class ReferenceNodeConfig:
     output: str = "trajectory"
     trajectory_sample_period_s: float = 1.0e-3
     trajectory_horizon_s: float = 10.0
+    move_to: MoveToConfig = MoveToConfig()
 
     @classmethod
     def from_params(cls, flat: Mapping[str, Any]) -> "ReferenceNodeConfig":
@@ -334,7 +336,8 @@ class ReferenceNodeConfig:
                                  error=ReferenceProfileError)
         return cls(profile=profile, publish_period_s=period, travel_min_m=travel_min,
                    travel_max_m=travel_max, output=output,
-                   trajectory_sample_period_s=sample_period, trajectory_horizon_s=horizon)
+                   trajectory_sample_period_s=sample_period, trajectory_horizon_s=horizon,
+                   move_to=MoveToConfig.from_params(flat))
 
 
 #: Ranges of the controller node's parameters for their ROS descriptors (inclusive; the
@@ -368,4 +371,7 @@ REFERENCE_RANGES = {
     "trajectory_sample_period_s": (0.0, math.inf), "trajectory_horizon_s": (0.0, math.inf),
     "publish_period_s": (0.0, math.inf), "duration_s": (0.0, math.inf),
     "frequency_rad_s": (0.0, math.inf), "acceleration_m_s2": (0.0, math.inf),
+    "move_to.max_velocity_m_s": (0.0, math.inf), "move_to.max_acceleration_m_s2": (0.0, math.inf),
+    "move_to.timeout_margin_s": (0.0, math.inf), "move_to.fault_timeout_s": (0.0, math.inf),
+    "move_to.feedback_period_s": (0.0, math.inf), "move_to.limits_timeout_s": (0.0, math.inf),
 }

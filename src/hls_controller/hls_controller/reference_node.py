@@ -22,6 +22,11 @@ node: any publisher of either interface will do.
 
 A profile change through the parameters is validated as a whole and refused with the
 parameter named (the old profile stays); an accepted change applies from the next tick.
+
+With ``move_to.enabled`` (the default, read at start-up) the node also serves the
+``move_to`` action (hls_interfaces/action/MoveTo) for goals from other nodes: each goal's
+profile is published as a trajectory, as above (:mod:`hls_controller.move_to_server`). The
+node's own profile, published after a parameter change, preempts a goal.
 """
 from __future__ import annotations
 
@@ -103,6 +108,13 @@ class ReferenceNode(Node):
         self._schedule()
         if self._config.output == "trajectory":
             self.publish_trajectory()
+        self._move_to = None
+        if self._config.move_to.enabled:
+            from .move_to_server import MoveToServer
+
+            self._move_to = MoveToServer(
+                self, lambda: self._config.move_to, lambda: self._config.output == "trajectory",
+                lambda: self._config.trajectory_sample_period_s, self._trajectory_pub.publish)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._post_set_parameters)
         profile = self._config.profile
@@ -198,13 +210,24 @@ class ReferenceNode(Node):
         return msg
 
     def publish_trajectory(self) -> None:
-        """Publish the whole profile once on /ballscrew/reference_trajectory (latched)."""
+        """Publish the whole profile once on /ballscrew/reference_trajectory (latched); it
+        replaces a MoveTo goal's trajectory, and so preempts the goal."""
         msg = self.trajectory_message()
+        if getattr(self, "_move_to", None) is not None:
+            self._move_to.preempt("preempted by the reference node's own profile (a parameter "
+                                  "change)")
         self._trajectory_pub.publish(msg)
         self.trajectories_published += 1
         last = msg.points[-1].time_from_start
         self.get_logger().info(f"published a trajectory of {len(msg.points)} points, the last at "
                                f"t = {stamp_to_s(last.sec, last.nanosec):.9g} s")
+
+    def destroy_node(self) -> None:
+        """End a running MoveTo goal and remove its server before the node goes."""
+        if getattr(self, "_move_to", None) is not None:
+            self._move_to.destroy()
+            self._move_to = None
+        super().destroy_node()
 
     def _on_timer(self) -> None:
         self.publish_at(self.get_clock().now().nanoseconds * 1e-9)

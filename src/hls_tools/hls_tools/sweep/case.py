@@ -36,6 +36,7 @@ from ballscrew_sim.plant import PlantParameters
 from hls_common.stamps import ns_to_s
 from hls_common.topics import JOINT_NAME
 from hls_controller.controller_config import ControllerNodeConfig, ReferenceNodeConfig
+from hls_controller.move_to import MoveToConfig
 from hls_controller.discrete_controller import DiscreteController
 from hls_controller.gains import ControllerGains
 from hls_controller.references import trajectory_points
@@ -66,7 +67,9 @@ ROS_ONLY_PARAMETERS: Dict[str, Tuple[str, ...]] = {
     CONTROLLER_NODE: ("design_node_name", "gains_retry_period_s", "watchdog_timeout_s",
                       "diagnostics_period_s", "executor", "realtime_priority", "loop_qos",
                       "use_sim_time"),
-    REFERENCE_NODE: ("publish_period_s", "output", "use_sim_time"),
+    # move_to.*: how the node serves MoveTo goals, which a sweep's runs do not send.
+    REFERENCE_NODE: ("publish_period_s", "output", "use_sim_time",
+                     *(f"move_to.{f.name}" for f in dataclasses.fields(MoveToConfig))),
     DESIGN_NODE: ("use_sim_time",),
 }
 
