@@ -44,6 +44,9 @@ def _parser() -> argparse.ArgumentParser:
                              "--default-tolerances prints them)")
     parser.add_argument("--junit", type=Path, default=None, metavar="FILE.xml",
                         help="also write the verdicts as JUnit XML, for CI systems")
+    parser.add_argument("--plots", type=Path, default=None, metavar="DIR",
+                        help="draw each run's traces over its baseline's into DIR/<run>.png "
+                             "(both need bags)")
     for flag, help_ in _SWITCHES:
         parser.add_argument(flag, action="store_true", help=help_)
     add_metric_options(parser)  # the metrics' options, as for hls report
@@ -64,13 +67,16 @@ def main(argv: Optional[List[str]] = None) -> int:
     options = metric_options(args)
     try:
         regression = compare(args.baseline, args.candidate, args.tolerances,
-                             signals=args.signals, options=options)
+                             signals=args.signals, options=options, plots=args.plots)
     except HlsError as exc:
         print(f"hls regress: {exc}", file=sys.stderr)
         return 2
     print(regression.table(verbose=not args.failures_only))
     if args.junit is not None:
         print(f"JUnit XML: {regression.write_junit(args.junit)}")
+    for run in regression.runs:
+        if run.figure is not None:
+            print(f"figure: {run.figure}")
     return 0 if regression.passed else 1
 
 

@@ -8,7 +8,7 @@ request, its signals (:mod:`~hls_tools.regress.signals`).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import List, Optional, Tuple, Union
 
@@ -41,6 +41,8 @@ class RunComparison:
     problems : list of str
         What made the runs not comparable (a run missing on one side, other reference
         kinds); each is a failure.
+    figure : Path or None
+        Its figure (``plots``), when one was drawn.
     """
 
     name: str
@@ -50,6 +52,7 @@ class RunComparison:
     metrics: List[MetricComparison] = field(default_factory=list)
     signals: List[SignalComparison] = field(default_factory=list)
     problems: List[str] = field(default_factory=list)
+    figure: Optional[Path] = None
 
     @property
     def regressions(self) -> List[MetricComparison]:
@@ -141,7 +144,8 @@ def compare_loaded(name: str, baseline: LoadedRun, candidate: LoadedRun,
 
 def compare(baseline: PathLike, candidate: PathLike,
             tolerances: Union[Tolerances, PathLike, None] = None, signals: bool = False,
-            options: ReportOptions = ReportOptions()) -> Regression:
+            options: ReportOptions = ReportOptions(),
+            plots: Optional[PathLike] = None) -> Regression:
     """Compare a candidate run (or a directory of runs) with its baseline.
 
     Parameters
@@ -156,6 +160,9 @@ def compare(baseline: PathLike, candidate: PathLike,
         Also compare the traces named in the tolerances' ``signals`` (both runs need bags).
     options : ReportOptions
         The metrics' options, as for ``hls report``.
+    plots : path, optional
+        A directory to draw each compared run's figure into (``<run>.png``,
+        :func:`~hls_tools.regress.figure.plot_comparison`; both runs need bags).
 
     Returns
     -------
@@ -174,7 +181,8 @@ def compare(baseline: PathLike, candidate: PathLike,
     for name, base, cand in pairs:
         for source in (base, cand):
             if source is not None and _key(source) not in loaded:
-                loaded[_key(source)] = load_run(source, options, signals=signals)
+                loaded[_key(source)] = load_run(source, options,
+                                                signals=signals or plots is not None)
     if not isinstance(tolerances, Tolerances):
         seen: List[str] = [key for run in loaded.values() for key in run.values]
         tolerances = load_tolerances(tolerances, known=seen)
@@ -190,6 +198,14 @@ def compare(baseline: PathLike, candidate: PathLike,
                 name, None if base is None else base.path, None if cand is None else cand.path,
                 problems=[f"in the {there} ({source.path}) but not in the {missing}"]))
             continue
-        out.append(compare_loaded(name, loaded[_key(base)], loaded[_key(cand)], tolerances, signals))
+        result = compare_loaded(name, loaded[_key(base)], loaded[_key(cand)], tolerances,
+                                signals)
+        if plots is not None and not result.problems:
+            from .figure import plot_comparison
+
+            result = replace(result, figure=plot_comparison(
+                result, loaded[_key(base)].signals, loaded[_key(cand)].signals,
+                Path(plots) / f"{name}.png"))
+        out.append(result)
     return Regression(out, tolerances)
 
