@@ -106,10 +106,10 @@ def test_extends_default_overrides_some_entries_and_keeps_the_rest(tmp_path):
 
 
 def test_a_metric_seen_in_the_runs_may_be_named_though_the_report_does_not_list_it():
-    document = {"metrics": {"hunting_amplitude_m": {"abs": 1e-7, "worse": "higher"}}}
-    with pytest.raises(ToleranceError, match="hunting_amplitude_m: is not a metric"):
+    document = {"metrics": {"jerk_peak_m_s3": {"abs": 1e-7, "worse": "higher"}}}
+    with pytest.raises(ToleranceError, match="jerk_peak_m_s3: is not a metric"):
         parse_tolerances(document, "tol.yaml")
-    assert parse_tolerances(document, "tol.yaml", known=["hunting_amplitude_m"]).metrics
+    assert parse_tolerances(document, "tol.yaml", known=["jerk_peak_m_s3"]).metrics
 
 
 # -- the verdict per metric ---------------------------------------------------------------
@@ -158,6 +158,19 @@ def test_a_metric_with_no_tolerance_is_shown_unless_unlisted_exact_holds_it_to_e
     exact = {r.name: r for r in compare_metrics(base, cand, _tolerances({}, unlisted="exact"))}
     assert exact["iae"].failed and exact["hunting"].failed
     assert exact["hunting"].difference == -1.0  # booleans count as 0 and 1
+
+
+def test_a_named_state_is_compared_for_equality_and_other_strings_are_no_metrics():
+    tol = _tolerances({"positioning_state": Tolerance(abs=0.0)})
+    base = {"positioning_state": "settled", "label": "Case 2", "reference_kind": "step"}
+    (same,) = compare_metrics(base, dict(base), tol)
+    assert same.verdict == "ok" and not same.failed
+    (changed,) = compare_metrics(base, {**base, "positioning_state": "hunting", "label": "x"}, tol)
+    assert changed.failed and changed.reason == "changed from 'settled' to 'hunting'"
+    (shown,) = compare_metrics(base, {**base, "positioning_state": "stuck"}, _tolerances({}))
+    assert shown.verdict == "unchecked" and not shown.failed
+    (lost,) = compare_metrics(base, {"positioning_state": None}, tol)
+    assert lost.verdict == "regressed"
 
 
 def test_ignored_metrics_are_not_judged():

@@ -58,6 +58,15 @@ metrics:
   breakaway_peak_time_s: {abs: 2.0e-3, worse: either}
   rms_current_a: {abs: 1.0e-3, rel: 0.03, worse: higher}
   hold_current_p2p_a: {abs: 0.01, rel: 0.10, worse: higher}
+  # How a run ends at rest: settled into the band, stuck outside it, or hunting around it.
+  positioning_state: {abs: 0, worse: either}    # a state: any change fails
+  settled: {abs: 0, worse: lower}               # settled -> not settled fails
+  hunting: {abs: 0, worse: higher}              # not hunting -> hunting fails
+  hunting_reversals: {abs: 2, worse: higher}
+  hunting_amplitude_m: {abs: 3.0e-7, rel: 0.20, worse: higher}
+  hunting_period_s: {abs: 5.0e-3, rel: 0.20, worse: either}
+  final_error_m: {abs: 3.0e-7, worse: magnitude}
+  hold_error_max_abs_m: {abs: 3.0e-7, rel: 0.10, worse: higher}
   # The run itself: a lockstep run of the same scenario has the same samples.
   n_samples: {abs: 0, worse: either}
   duration_s: {abs: 1.0e-9, worse: either}

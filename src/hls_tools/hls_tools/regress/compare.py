@@ -16,7 +16,9 @@ candidate's ``metrics.json`` lacks. One with no baseline value and a candidate v
 candidate has (a metric newer than the baseline) is ``new`` and never fails. A metric with
 no tolerance is ``unchecked``: shown, never failing (``unlisted: report``), or held to an
 exact match (``unlisted: exact``). Metrics that neither side has a value of do not apply to
-the run (a ramp's metrics for a step) and are left out.
+the run (a ramp's metrics for a step) and are left out. A named state
+(``positioning_state``) has no distance: any change of it is a regression (shown with no
+verdict when it has no tolerance).
 """
 from __future__ import annotations
 
@@ -88,7 +90,10 @@ def _judge(name: str, baseline: Any, candidate: Any, tolerance: Optional[Toleran
     if tolerance is not None and tolerance.ignore:
         return MetricComparison(name, base, cand, None, tolerance, None, IGNORED, False,
                                 "ignored by the tolerances")
-    b, c = as_number(base), as_number(cand)
+    if isinstance(base, str) or isinstance(cand, str):
+        b, c = (None if v is None else 0.0 for v in (base, cand))  # a state: presence only
+    else:
+        b, c = as_number(base), as_number(cand)
     strict_improvement = tolerances.improvement == "fail"
     if b is None and c is None:
         return None
@@ -106,6 +111,8 @@ def _judge(name: str, baseline: Any, candidate: Any, tolerance: Optional[Toleran
         return MetricComparison(name, None, cand, None, tolerance, None, NEW, strict_improvement,
                                 "a value where the baseline had none"
                                 + (" (improvement: fail)" if strict_improvement else ""))
+    if isinstance(base, str) or isinstance(cand, str):
+        return _judge_state(name, base, cand, tolerance, tolerances)
     d = c - b
     if tolerance is None:
         return MetricComparison(name, base, cand, d, None, None, UNCHECKED, False,
@@ -121,6 +128,20 @@ def _judge(name: str, baseline: Any, candidate: Any, tolerance: Optional[Toleran
                                 f"better by {better:.4g} > {bound:.4g}"
                                 + (" (improvement: fail)" if strict_improvement else ""))
     return MetricComparison(name, base, cand, d, tolerance, bound, OK, False)
+
+
+def _judge_state(name: str, base: Any, cand: Any, tolerance: Optional[Tolerance],
+                 tolerances: Tolerances) -> MetricComparison:
+    """A named state (``positioning_state``): a change is a regression whatever the bound,
+    since states have no distance; with no tolerance it is shown."""
+    if base == cand:
+        return MetricComparison(name, base, cand, None, tolerance, None, OK, False)
+    if tolerance is None:
+        return MetricComparison(name, base, cand, None, None, None, UNCHECKED, False,
+                                f"changed from {base!r} to {cand!r}; no tolerance "
+                                "(unlisted: report)")
+    return MetricComparison(name, base, cand, None, tolerance, None, REGRESSED, True,
+                            f"changed from {base!r} to {cand!r}")
 
 
 def _direction(worse: str, d: float) -> str:
