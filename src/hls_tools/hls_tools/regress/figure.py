@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from ..report import _save
+
 __all__ = ["plot_comparison"]
 
 
@@ -55,14 +57,9 @@ def plot_comparison(comparison: Any, baseline: Any, candidate: Any, path: Path) 
         axes.legend(loc="best", fontsize=8)
     failed = [m.name for m in comparison.regressions] + [
         f"signal {s.name}" for s in comparison.signals if s.failed]
-    verdict = ("regressed: " + ", ".join(failed[:5]) + (f" and {len(failed) - 5} more"
-                                                       if len(failed) > 5 else "")
+    verdict = ("regressed: " + ", ".join(failed[:3]) + (f" and {len(failed) - 3} more"
+                                                       if len(failed) > 3 else "")
                if failed else "within the tolerances")
-    figure.suptitle(f"{comparison.name}: candidate against baseline\n{verdict}", fontsize=10)
-    figure.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    # The report's own way to title, lay out, write and free a figure.
+    return _save(figure, Path(path), f"{comparison.name}: candidate against baseline\n{verdict}")
 
