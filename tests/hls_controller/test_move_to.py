@@ -132,6 +132,17 @@ def test_the_tracker_settles_only_after_the_profile_and_a_run_inside_the_toleran
     assert tracker.error_m == pytest.approx(9e-7) and tracker.elapsed_s == pytest.approx(0.0162)
 
 
+def test_a_missing_measurement_breaks_the_settling_and_keeps_the_last_position():
+    spec = check_goal(_goal(settle_time_s=0.003), (0.0, 0.1), DEFAULTS)
+    tracker = GoalTracker(spec, start_s=0.0, profile_end_s=0.01, timeout_s=1.0)
+    assert tracker.update(0.010, 0.06 + 5e-7, 0.06) is None and tracker.inside_since == 0.010
+    assert tracker.update(0.011, math.nan, math.nan) is None and tracker.inside_since is None
+    assert tracker.last_position_m == 0.06 + 5e-7 and tracker.last_reference_m == 0.06
+    assert tracker.error_m == pytest.approx(-5e-7) and tracker.elapsed_s == pytest.approx(0.011)
+    assert tracker.update(0.012, 0.06, 0.06) is None
+    assert tracker.update(0.0151, 0.06, 0.06) == "reached"
+
+
 def test_the_tracker_times_out_from_the_start():
     spec = check_goal(_goal(), (0.0, 0.1), DEFAULTS)
     tracker = GoalTracker(spec, start_s=0.0, profile_end_s=0.1, timeout_s=0.5)

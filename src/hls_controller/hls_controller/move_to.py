@@ -213,11 +213,16 @@ class GoalTracker:
 
     def update(self, stamp_s: float, position_m: float, reference_m: float) -> Optional[str]:
         """Take one measurement; returns ``'reached'`` or ``'timed out'`` when the goal ends
-        with it, else None. Samples older than the last one are ignored."""
+        with it, else None. Samples older than the last one are ignored. A missing
+        measurement (NaN: a drive's late TPDO, while the controller holds its command) breaks
+        a run inside the tolerance, and the last measured position stays the one reported."""
         if self.outcome is not None or stamp_s <= self.last_stamp_s:
             return self.outcome
-        self.last_stamp_s, self.last_position_m, self.last_reference_m = (
-            stamp_s, position_m, reference_m)
+        self.last_stamp_s = stamp_s
+        if math.isfinite(position_m):
+            self.last_position_m = position_m
+        if math.isfinite(reference_m):
+            self.last_reference_m = reference_m
         spec = self.spec
         if stamp_s >= self.profile_end_s:
             inside = abs(spec.target_position_m - position_m) <= spec.tolerance_m
