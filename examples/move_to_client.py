@@ -7,12 +7,16 @@ mid-stroke until goals come)::
     .venv/bin/python examples/move_to_client.py                  # axis /ballscrew
     .venv/bin/python examples/move_to_client.py --axis /x --targets 0.052 0.049 0.05
 
-Each goal goes to ``<axis>/move_to`` (hls_interfaces/action/MoveTo) with the server's
+The client first waits for the server and for the axis's loop to run (a measurement on
+``<axis>/controller_state`` or ``<axis>/loop_samples``): a goal sent while the graph is still
+starting would be aborted, "the loop is not running". Each goal goes to ``<axis>/move_to``
+(hls_interfaces/action/MoveTo) with the server's
 speed and acceleration limits and the action's default tolerance (1 um, held for 50 ms;
 ``--tolerance`` sets another). The client
 prints a line when the state changes (moving, settling, in position) and every
 ``--print-every`` feedback messages, then the result. It exits 0 when every goal was reached
-within its tolerance, 1 otherwise (the line of the goal says why), 2 when no server answers.
+within its tolerance, 1 otherwise (the line of the goal says why), 2 when no server answers
+or the loop does not run.
 """
 from __future__ import annotations
 
@@ -23,8 +27,10 @@ from typing import List, Optional
 
 import rclpy
 from rclpy.action import ActionClient
+from rclpy.qos import qos_profile_sensor_data
 
 from hls_interfaces.action import MoveTo
+from hls_interfaces.msg import ControllerState, LoopSamples
 
 OUTCOMES = {MoveTo.Result.REACHED: "reached", MoveTo.Result.TIMED_OUT: "timed out",
             MoveTo.Result.REFUSED: "refused", MoveTo.Result.ABORTED: "aborted",
@@ -39,6 +45,21 @@ def spin_until(node, future, timeout_s: float) -> bool:
     while not future.done() and time.monotonic() < deadline:
         rclpy.spin_once(node, timeout_sec=0.05)
     return future.done()
+
+
+def wait_for_loop(node, axis: str, timeout_s: float) -> bool:
+    """Spin until the axis's controller publishes a measurement it answered, or ``timeout_s``."""
+    seen = []
+    subscriptions = [node.create_subscription(kind, f"{axis}/{topic}", seen.append,
+                                              qos_profile_sensor_data)
+                     for kind, topic in ((ControllerState, "controller_state"),
+                                         (LoopSamples, "loop_samples"))]
+    deadline = time.monotonic() + timeout_s
+    while not seen and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    for subscription in subscriptions:
+        node.destroy_subscription(subscription)
+    return bool(seen)
 
 
 def move_to(node, client: ActionClient, target_m: float, tolerance_m: float, print_every: int,
@@ -86,6 +107,10 @@ def main(argv: Optional[List[str]] = None) -> int:
             rclpy.spin_once(node, timeout_sec=0.1)
         if not client.server_is_ready():
             print(f"no MoveTo server at {args.axis}/move_to within {args.timeout:g} s", file=sys.stderr)
+            return 2
+        if not wait_for_loop(node, args.axis.rstrip("/"), max(deadline - time.monotonic(), 1.0)):
+            print(f"the loop of {args.axis} does not run (no measurement on controller_state or "
+                  f"loop_samples within {args.timeout:g} s)", file=sys.stderr)
             return 2
         failures = 0
         for target in args.targets:
