@@ -58,6 +58,15 @@ def test_the_drive_is_scaled_by_the_axis_file_unless_its_section_says_otherwise(
         2 * 3.141592653589793 * 1.0e-3 / 40000)
 
 
+def test_the_interpolation_period_is_written_with_the_largest_index():
+    from hls_canopen.drive import _interpolation_period
+
+    assert _interpolation_period(1.0e-3) == (1, -3)
+    assert _interpolation_period(2.0e-3) == (2, -3)
+    assert _interpolation_period(2.5e-4) == (25, -5)
+    assert _interpolation_period(1.0e-7) is None
+
+
 @pytest.mark.parametrize("name, value, match", [
     ("node_id", 0, "^node_id: must be an integer from 1 to 127"),
     ("master_node_id", 2, "^master_node_id: must differ from node_id"),

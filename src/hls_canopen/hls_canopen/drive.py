@@ -152,8 +152,11 @@ def _object(index: int, subindex: Optional[int] = None) -> str:
 
 
 def _interpolation_period(period_s: float) -> Optional[Tuple[int, int]]:
-    """0x60C2's (value 1..255, index) with value x 10^index = ``period_s``, if there is one."""
-    for exponent in range(-6, 1):
+    """0x60C2's (value 1..255, index) with value x 10^index = ``period_s``, if there is one:
+    the largest index, so that the value written first (0x60C2:01, read with the drive's
+    index until :02 follows) stays within the drive's range (2 ms is 2 x 10^-3, not
+    200 x 10^-5, which a drive at 10^-3 would read as 0.2 s)."""
+    for exponent in range(0, -7, -1):
         value = period_s / 10.0 ** exponent
         if 1 <= round(value) <= 255 and abs(round(value) - value) < 1e-6 * value:
             return round(value), exponent
