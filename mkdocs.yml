@@ -54,9 +54,9 @@ nav:
   - Tutorials:
       - Precision when the friction changes: friction.md
       - A CANopen drive: canopen.md
-      # One line per tutorial as it lands (docs/<page>.md):
       - Commissioning a real axis: commissioning.md
-      # - Regression tests for your machine: regression.md
+      - Regression tests for your machine: regression.md
+      - Goals from your own node (MoveTo): move_to.md
       - Safety of a running axis: safety.md
   - Reference:
       - Nodes: reference/nodes.md
