@@ -139,9 +139,17 @@ def test_the_message_reference_has_every_field_of_every_interface(site):
     files = interface_files()
     assert len(files) >= 8
     for path in files:
-        spec = parser.parse_message_file("hls_interfaces", str(path))
+        if path.suffix == ".action":
+            action = parser.parse_action_file("hls_interfaces", str(path))
+            fields = [f for part in (action.goal, action.result, action.feedback)
+                      for f in part.fields]
+        elif path.suffix == ".srv":
+            service = parser.parse_service_file("hls_interfaces", str(path))
+            fields = [*service.request.fields, *service.response.fields]
+        else:
+            fields = parser.parse_message_file("hls_interfaces", str(path)).fields
         assert f'id="{path.stem.lower()}"' in text, path.name
-        for f in spec.fields:
+        for f in fields:
             assert f"<code>{f.name}</code>" in text, f"{path.name}: {f.name}"
 
 
