@@ -49,7 +49,7 @@ import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Dict, Iterable, List, Mapping, Optional, Sequence
+from typing import Callable, Dict, Iterable, List, Mapping, Optional, Sequence
 
 __all__ = ["Figure", "Processes", "isolate_ros", "machine_load", "percentile", "ProcessSampler",
            "BENCH_DOMAIN_ENV", "print_figure", "slope_per_minute"]
@@ -155,6 +155,15 @@ def print_figure(figure: Figure) -> None:
     if figure.baseline and math.isfinite(figure.ratio):
         parts.append(f"{figure.ratio:.3g}x {figure.baseline}")
     print("   ".join(parts), flush=True)
+
+
+def figure_printer(figures: List[Figure]) -> Callable[[Figure], None]:
+    """``add(figure)``: print ``figure`` as it is measured and keep it in ``figures``."""
+    def add(figure: Figure) -> None:
+        print_figure(figure)
+        figures.append(figure)
+
+    return add
 
 
 def percentile(values: Sequence[float], q: float) -> float:

@@ -28,7 +28,7 @@ import time
 from pathlib import Path
 from typing import Dict, List, Optional
 
-from . import Figure, print_figure
+from . import Figure, figure_printer
 
 CASE, SCENARIO = "case2", "step"
 COMMAND = "python -m bench liveview"
@@ -152,10 +152,7 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
     import rclpy
 
     figures: List[Figure] = []
-
-    def add(figure: Figure) -> None:
-        print_figure(figure)
-        figures.append(figure)
+    add = figure_printer(figures)
 
     duration_s = 0.5 if quick else 2.0
     rounds = 2 if quick else 3

@@ -35,7 +35,7 @@ import time
 from pathlib import Path
 from typing import Dict, List, Optional, Tuple
 
-from . import Figure, percentile, print_figure
+from . import Figure, figure_printer, percentile
 
 __all__ = ["run", "python_loop_rate", "fused_loop_rate", "lockstep_graph", "Floors"]
 
@@ -365,10 +365,7 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
     import rclpy
 
     figures: List[Figure] = []
-
-    def add(figure: Figure) -> None:
-        print_figure(figure)
-        figures.append(figure)
+    add = figure_printer(figures)
 
     duration_s = 0.5 if quick else 2.0
     n_steps = int(round(duration_s * CONTROL_RATE_HZ))
