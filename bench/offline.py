@@ -66,6 +66,7 @@ def _arguments(n_steps: int, moving: bool = False):
     from hls_controller.discrete_controller import ControllerOptions, DiscreteController
     from hls_controller.gains import ControllerGains
     from hls_design.design import design_from_params
+    from hls_tools.closed_loop import _RECORD_SIZE, _soft_vector
 
     plant = PlantParameters.from_file()
     gains = ControllerGains.from_design(design_from_params({}), revision=1)
@@ -84,7 +85,7 @@ def _arguments(n_steps: int, moving: bool = False):
             gains.b, gains.c, gains.d, controller.anti_windup_gain, options.feedforward.to_array(),
             options.current_limit_a, options.anti_windup_code,
             options.hybrid_integrator.vector(gains), reference, velocity,
-            np.zeros((n_steps, 13))), plant.substeps
+            np.zeros((n_steps, _RECORD_SIZE)), _soft_vector(None), _soft_vector(None)), plant.substeps
 
 
 def _timed(function, make_args, repeats: int):

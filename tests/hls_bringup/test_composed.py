@@ -127,6 +127,6 @@ def test_bench_interpreted_loop_is_the_compiled_loop():
     python, _ = _arguments(300)
     _run(*compiled)
     interpreted_closed_loop()(*python)
-    record = compiled[-1]
+    record = compiled[-3]  # then the controller's and the drive's soft limits
     assert np.abs(record[:, 1] - 0.05).max() > 1e-5  # the table moved: the step was applied
-    assert np.array_equal(record, python[-1])
+    assert np.array_equal(record, python[-3])
