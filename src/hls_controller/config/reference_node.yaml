@@ -25,8 +25,11 @@
     # output stream only -- 0: publish on every /clock tick (sim time); > 0: a timer with
     # this period on the node's clock (sim time with use_sim_time, else wall time).
     publish_period_s: 0.0
-    travel_min_m: 0.0             # a bounded profile leaving the travel is refused
-    travel_max_m: 0.1             # (with travel_min_m) the stroke a profile must stay in
+    # Where a profile may go: the controller's soft limits (controller_node.yaml), inside the
+    # stroke, since the controller refuses trajectory points beyond them. A bounded profile
+    # leaving this range is refused; an endless ramp holds its end from there on.
+    travel_min_m: 0.002           # lowest position of a profile [m]
+    travel_max_m: 0.098           # (with travel_min_m) highest position of a profile [m]
     # MoveTo goals from other nodes (hls_interfaces/action/MoveTo, served as <namespace>/move_to
     # in front of the controller: the node publishes each goal's profile as a trajectory;
     # src/hls_controller/README.md, "MoveTo"). Needs output: trajectory.
