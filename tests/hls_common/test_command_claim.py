@@ -3,7 +3,8 @@ from __future__ import annotations
 
 import pytest
 
-from hls_common.command_claim import UNKNOWN_NODE, CommandClaim, Publisher, qualified_node_name
+from hls_common.command_claim import (UNKNOWN_NODE, UNNAMED_GRACE_S, CommandClaim, Publisher,
+                                       qualified_node_name)
 
 CONTROLLER = "/ballscrew/hls_controller"
 FIRST = Publisher(CONTROLLER, "01.aa")
@@ -54,11 +55,26 @@ def test_a_rogue_alone_is_a_fault_and_a_restarted_controller_takes_the_claim_aga
     assert status.holder == SECOND and claim.may_apply(1)
 
 
-def test_a_matched_writer_the_graph_does_not_name_yet_is_an_intruder():
+def test_a_writer_the_graph_does_not_name_is_applied_never_and_an_intruder_after_the_grace():
     claim = CommandClaim(CONTROLLER)
-    claim.update([FIRST], matched=1)
-    status = claim.update([FIRST], matched=2)
-    assert status.faulted and status.intruders[0].node == UNKNOWN_NODE
+    claim.update([FIRST], matched=1, now_s=0.0)
+    # Matched, but not listed yet: discovery on its way. Nothing applied, no fault yet.
+    status = claim.update([FIRST], matched=2, now_s=0.0)
+    assert not status.faulted and status.pending[0].node == UNKNOWN_NODE
+    assert not claim.may_apply(2) and claim.faults == 0
+    status = claim.update([FIRST], matched=2, now_s=UNNAMED_GRACE_S)
+    assert status.faulted and status.intruders[0].node == UNKNOWN_NODE and claim.faults == 1
+    # The controller's own writer before its node name arrives (start-up): no fault, no
+    # command applied, and the claim is taken once the name is known.
+    fresh = CommandClaim(CONTROLLER)
+    unnamed = Publisher(UNKNOWN_NODE, FIRST.gid)
+    status = fresh.update([unnamed], matched=1, now_s=10.0)
+    assert not status.faulted and status.holder is None and not fresh.may_apply(1)
+    status = fresh.update([FIRST], matched=1, now_s=10.5)
+    assert not status.faulted and status.holder == FIRST and fresh.may_apply(1)
+    assert fresh.faults == 0
+    # A named rogue is an intruder at once, grace or not.
+    assert fresh.update([FIRST, ROGUE], matched=2, now_s=10.6).faulted
 
 
 def test_node_names_from_the_graph():

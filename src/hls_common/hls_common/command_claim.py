@@ -34,15 +34,20 @@ an rclpy node into :class:`Publisher` records.
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
-from typing import Any, Iterable, List, Optional, Sequence, Tuple
+from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple
 
-__all__ = ["Publisher", "ClaimStatus", "CommandClaim", "publishers_on", "qualified_node_name",
+__all__ = ["Publisher", "ClaimStatus", "CommandClaim", "publishers_on", "qualified_node_name", "UNNAMED_GRACE_S",
            "UNKNOWN_NODE", "ON_INTRUDER_CHOICES"]
 
 #: What the graph shows as the node of an endpoint whose participant has not yet told its
-#: node names (rmw's ``_NODE_NAME_UNKNOWN_``): such a writer is an intruder all the same.
+#: node names (rmw's ``_NODE_NAME_UNKNOWN_``): an intruder once it stays so for UNNAMED_GRACE_S.
 UNKNOWN_NODE = "(node not yet known)"
+#: How long a writer whose node the graph does not name yet is taken for discovery still on
+#: its way rather than an intruder [s]: its commands are not applied meanwhile, but it is no
+#: fault (at start-up the controller's own writer is matched before its node name arrives).
+UNNAMED_GRACE_S = 2.0
 #: Values of ``command_claim.on_intruder``: ``zero_current`` applies 0 A while an intruder
 #: publishes (the safe default); ``report_only`` applies the commands and only reports.
 ON_INTRUDER_CHOICES = ("zero_current", "report_only")
@@ -78,10 +83,14 @@ class ClaimStatus:
     intruders : tuple of Publisher
         Every other publisher on the topic; an unnamed matched writer is one with node
         :data:`UNKNOWN_NODE` and GID ``?``.
+    pending : tuple of Publisher
+        Writers of no known node yet, seen for less than :data:`UNNAMED_GRACE_S`: not
+        intruders (yet), but the claim applies nothing while they are there.
     """
 
     holder: Optional[Publisher]
     intruders: Tuple[Publisher, ...] = ()
+    pending: Tuple[Publisher, ...] = ()
 
     @property
     def faulted(self) -> bool:
@@ -136,12 +145,17 @@ class CommandClaim:
         self.status = ClaimStatus(holder=None)
         #: Faults so far: episodes in which at least one intruder was there.
         self.faults = 0
+        #: When each unnamed writer was first seen (by GID; ``?`` for the unlisted ones).
+        self._unnamed_since: Dict[str, float] = {}
 
-    def update(self, publishers: Sequence[Publisher], matched: int) -> ClaimStatus:
-        """The claim given the graph's ``publishers`` and the reader's ``matched`` writers.
+    def update(self, publishers: Sequence[Publisher], matched: int,
+               now_s: Optional[float] = None) -> ClaimStatus:
+        """The claim given the graph's ``publishers`` and the reader's ``matched`` writers, at
+        ``now_s`` (monotonic [s]; default: now).
 
         A fault that begins here is counted in :attr:`faults`.
         """
+        now_s = time.monotonic() if now_s is None else now_s
         gids = {p.gid for p in publishers}
         if self._holder is not None and self._holder.gid not in gids:
             self._holder = None  # the holder left the graph: the claim is free again
@@ -157,8 +171,14 @@ class CommandClaim:
             # Writers the reader is matched to that the graph does not list yet: discovery
             # of their endpoints is still on its way. They could deliver commands now.
             intruders += [Publisher(UNKNOWN_NODE, "?")] * unnamed
+        unnamed_keys = {p.gid for p in intruders if p.node == UNKNOWN_NODE}
+        self._unnamed_since = {key: self._unnamed_since.get(key, now_s) for key in unnamed_keys}
+        pending = [p for p in intruders if p.node == UNKNOWN_NODE
+                   and now_s - self._unnamed_since[p.gid] < UNNAMED_GRACE_S]
+        intruders = [p for p in intruders if p not in pending]
         was_faulted = self.status.faulted
-        self.status = ClaimStatus(holder=self._holder, intruders=tuple(intruders))
+        self.status = ClaimStatus(holder=self._holder, intruders=tuple(intruders),
+                                  pending=tuple(pending))
         if self.status.faulted and not was_faulted:
             self.faults += 1
         return self.status
@@ -171,4 +191,5 @@ class CommandClaim:
         """Whether a command that arrived now may be applied: no fault at the last look, a
         holder, and the reader matched to that one writer only. ``matched`` must be the
         count the last :meth:`update` saw (the caller looks again when it changed)."""
-        return (not self.status.faulted and self._holder is not None and matched == 1)
+        return (not self.status.faulted and not self.status.pending
+                and self._holder is not None and matched == 1)
