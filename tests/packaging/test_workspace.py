@@ -56,6 +56,12 @@ def test_workspace_sources_are_the_src_packages_not_copies():
     assert src.is_symlink() and src.resolve() == (ROOT / "src").resolve()
 
 
+#: The colcon build of the whole workspace (the interfaces' C/C++ generation and eight Python
+#: packages) takes minutes on two cores shared with the other test worker; the first test
+#: that uses it pays for it, so each test here gets this long instead of the suite's 300 s.
+pytestmark = pytest.mark.timeout(900)
+
+
 @pytest.fixture(scope="module")
 def colcon_install(tmp_path_factory):
     """`colcon build` of ros2_ws in a temporary directory; returns (install dir, environment)."""
@@ -67,7 +73,7 @@ def colcon_install(tmp_path_factory):
         [str(COLCON), "--log-base", str(base / "log"), "build",
          "--base-paths", str(ROOT / "ros2_ws" / "src"),
          "--build-base", str(base / "build"), "--install-base", str(base / "install")],
-        cwd=base, env=underlay, capture_output=True, text=True, timeout=400)
+        cwd=base, env=underlay, capture_output=True, text=True, timeout=840)
     assert result.returncode == 0, result.stdout + result.stderr
     for package in [*PACKAGES, INTERFACES]:
         assert f"Finished <<< {package}" in result.stdout, result.stdout
