@@ -59,7 +59,7 @@ def _kernels():
     @njit(nogil=True)
     def compiled_loop(start_ns, period_ns, loop, reaction_ns):
         (plant_state, p, noise, x, a, b, c, d, l_aw, ff, limit, anti_windup, hybrid,
-         reference, velocity, record) = loop
+         reference, velocity, record, controller_soft, drive_soft) = loop
         for k in range(reference.shape[0]):
             due = start_ns + k * period_ns
             sleep_until_ns(due)
@@ -68,7 +68,7 @@ def _kernels():
                 continue
             period_kernel(plant_state, p, noise[k:k + 1], x, a, b, c, d, l_aw, ff, limit,
                           anti_windup, hybrid, reference[k:k + 1], velocity[k:k + 1],
-                          record[k:k + 1])
+                          record[k:k + 1], controller_soft, drive_soft)
             reaction_ns[k] = monotonic_ns() - due
 
     return period_kernel, compiled_loop
@@ -80,7 +80,7 @@ def _loop_arrays(n: int):
     from hls_controller.discrete_controller import ControllerOptions, DiscreteController
     from hls_controller.gains import ControllerGains
     from hls_design.design import design_from_params
-    from hls_tools.closed_loop import _RECORD_SIZE
+    from hls_tools.closed_loop import _RECORD_SIZE, _soft_vector
 
     gains = ControllerGains.from_design(design_from_params({"weight.preset": "case2"}), revision=1)
     plant = PlantParameters.from_file(None).replace(control_period_s=gains.sample_time_s)
@@ -92,12 +92,12 @@ def _loop_arrays(n: int):
             gains.a, gains.b, gains.c, gains.d, controller.anti_windup_gain,
             options.feedforward.to_array(), options.current_limit_a, options.anti_windup_code,
             options.hybrid_integrator.vector(gains), reference, np.zeros(n),
-            np.zeros((n, _RECORD_SIZE)))
+            np.zeros((n, _RECORD_SIZE)), _soft_vector(None), _soft_vector(None))
 
 
 def _python_loop(period_kernel, start_ns: int, period_ns: int, loop, reaction_ns) -> None:
     (plant_state, p, noise, x, a, b, c, d, l_aw, ff, limit, anti_windup, hybrid, reference,
-     velocity, record) = loop
+     velocity, record, controller_soft, drive_soft) = loop
     clock, sleep = time.monotonic_ns, time.sleep
     for k in range(reference.shape[0]):
         due = start_ns + k * period_ns
@@ -111,7 +111,7 @@ def _python_loop(period_kernel, start_ns: int, period_ns: int, loop, reaction_ns
             continue
         period_kernel(plant_state, p, noise[k:k + 1], x, a, b, c, d, l_aw, ff, limit,
                       anti_windup, hybrid, reference[k:k + 1], velocity[k:k + 1],
-                      record[k:k + 1])
+                      record[k:k + 1], controller_soft, drive_soft)
         reaction_ns[k] = clock() - due
 
 

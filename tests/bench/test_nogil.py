@@ -51,7 +51,8 @@ def test_the_compiled_loop_computes_what_the_offline_loop_computes():
 
     fresh = nogil._loop_arrays(PERIODS)
     record = np.zeros((PERIODS, _RECORD_SIZE))
-    _run(*fresh[:-1], record)  # the offline loop: every period in one call
-    np.testing.assert_array_equal(loop[-1][:ran], record[:ran])
+    # The offline loop, every period in one call, with the same (disabled) soft limits.
+    _run(*fresh[:-3], record, *fresh[-2:])
+    np.testing.assert_array_equal(loop[-3][:ran], record[:ran])
     # The step (a tenth of the way in) is in what was compared: the command moved.
     assert ran > PERIODS // 10 and np.ptp(record[:ran, _SAT]) > 0.0
