@@ -1,5 +1,10 @@
 """Each injected fault: 0 A within the stated periods, a latched fault with its code, no
-automatic reset, and a clean reset and re-enable on request (virtual bus, 1 kHz, real time).
+automatic reset, and a clean reset and re-enable on request (virtual bus, real time).
+
+The loop runs at :data:`PERIOD_S`, 4 ms: what is tested is the reaction, counted in periods,
+and master and drive share one Python process here, where a SYNC's round trip on the
+2-core test machines takes 0.4-0.8 ms (p50-p99), and more when a vCPU sleeps, which at
+1 kHz leaves its 0.8 ms deadline to chance. Timing at 1 kHz is ``bench canopen``'s.
 
 The simulated drive applies 0.1 A (or 0.3 A, which moves the table) until the fault; its
 record of each SYNC (``history``) says what current it applied over each period.
@@ -18,13 +23,17 @@ from .conftest import Cycler
 
 pytestmark = [pytest.mark.slow, pytest.mark.serial]
 
+PERIOD_S = 4.0e-3
+#: heartbeat.drive_timeout_s (the default), in periods.
+HEARTBEAT_TIMEOUT_PERIODS = round(0.1 / PERIOD_S)
+
 
 def _running(rig, current_a=0.1, periods=50, **overrides):
-    drive = rig.master(**overrides)
+    drive = rig.master(period_s=PERIOD_S, **overrides)
     drive.enable()
-    cycler = Cycler(drive, current_a=current_a)
+    cycler = Cycler(drive, period_s=PERIOD_S, current_a=current_a)
     cycler.run(periods)
-    deadline = time.monotonic() + 2e-3   # the last RPDO on its way
+    deadline = time.monotonic() + 2 * PERIOD_S   # the last RPDO on its way
     while abs(rig.slave.applied_current_a - current_a) > 1e-3 and time.monotonic() < deadline:
         time.sleep(1e-4)
     assert rig.slave.applied_current_a == pytest.approx(current_a, abs=1e-3)
@@ -47,7 +56,7 @@ def _history(rig):
 def _zero_within(rig, sync_at_injection: int, periods: int) -> None:
     """The drive applies 0 A within two periods of the master's raise (the quick stop on its
     way), and applied 0 A over every period from ``periods`` after the injection on."""
-    deadline = time.monotonic() + 2e-3
+    deadline = time.monotonic() + 2 * PERIOD_S
     while rig.slave.applied_current_a != 0.0 and time.monotonic() < deadline:
         time.sleep(1e-4)
     assert rig.slave.applied_current_a == 0.0
@@ -115,11 +124,11 @@ def test_a_late_tpdo_is_never_used(rig):
 
     def inject(k):
         if k == 30:
-            slave.inject("late_tpdo", 1, 0.9e-3)    # after the deadline, before the next SYNC
+            slave.inject("late_tpdo", 1, 0.9 * PERIOD_S)    # after the deadline, before the next SYNC
         elif k == 40:
-            slave.inject("late_tpdo", 1, 1.5e-3)    # after the next period's own answer
+            slave.inject("late_tpdo", 1, 1.5 * PERIOD_S)    # after the next period's own answer
         elif k == 50:
-            slave.inject("late_tpdo", 3, 0.95e-3)
+            slave.inject("late_tpdo", 3, 0.95 * PERIOD_S)
     cycler.run(60, on_period=inject)
     answers = {sync: position for sync, position, _, _, _ in _history(rig)}
     increment = drive.config.increment_m
@@ -144,9 +153,9 @@ def test_the_drives_heartbeat_lost_latches_0x8130_and_the_reset_configures_it_ag
         rig.slave.inject("stop_heartbeat")
     error = _fault_at(cycler, inject, 2)
     assert error.error_code == 0x8130 and "no heartbeat from node 2" in str(error)
-    # heartbeat.drive_timeout_s 0.1 s: 100 periods after the last heartbeat (<= 20 ms before)
-    assert cycler.fault_period <= 100 + 5, cycler.fault_period
-    _zero_within(rig, mark["sync"] + 100 + 5, 2)
+    # heartbeat.drive_timeout_s 0.1 s after the last heartbeat (<= 20 ms before)
+    assert cycler.fault_period <= HEARTBEAT_TIMEOUT_PERIODS + 5, cycler.fault_period
+    _zero_within(rig, mark["sync"] + HEARTBEAT_TIMEOUT_PERIODS + 5, 2)
     _stays_latched_then_resets(rig, drive, cycler, 0x8130)
 
 
@@ -219,9 +228,9 @@ def test_a_second_master_is_refused_and_an_intruding_one_latches_a_collision(rig
 
     # The second master's start-up holds this process's interpreter for a while, which the
     # first one's TPDO deadline would count (in a process of its own it does not).
-    drive = rig.master(**{"cycle.late_tpdo_limit": 100_000})
+    drive = rig.master(period_s=PERIOD_S, **{"cycle.late_tpdo_limit": 100_000})
     drive.enable()
-    cycler = Cycler(drive)
+    cycler = Cycler(drive, period_s=PERIOD_S)
     cycler.run(50)
     # The same configuration again, as a second controller started by mistake would (in a
     # thread: the first goes on cycling meanwhile, as it would in its own process).
@@ -231,7 +240,7 @@ def test_a_second_master_is_refused_and_an_intruding_one_latches_a_collision(rig
 
     def start_second() -> None:
         try:
-            second.append(rig.master())
+            second.append(rig.master(period_s=PERIOD_S))
         except DriveError as exc:
             second.append(exc)
 
