@@ -224,6 +224,7 @@ def test_a_second_master_is_refused_and_an_intruding_one_latches_a_collision(rig
     and the drive takes no PDO from anyone until the reset."""
     import can
 
+    from ballscrew_sim.cia402_slave import _NMT_OPERATIONAL
     from hls_canopen.drive import DriveError
 
     # The second master's start-up holds this process's interpreter for a while, which the
@@ -251,7 +252,9 @@ def test_a_second_master_is_refused_and_an_intruding_one_latches_a_collision(rig
     assert isinstance(second[0], DriveError), second
     assert re.search(r"node_id: another CANopen master drives node 2 .*(0x202|0x77F)",
                      str(second[0])), second[0]
-    assert rig.slave.state == "operation_enabled"   # not reset: the first keeps control
+    # Not reset, nor sent to pre-operational as the refused master closed: the first keeps
+    # control, and the drive keeps answering its SYNCs.
+    assert rig.slave.state == "operation_enabled" and rig.slave._nmt_state == _NMT_OPERATIONAL
     cycler.run(50)
     assert not drive.status().faulted and drive.status().counters["foreign_frames"] == 0
 

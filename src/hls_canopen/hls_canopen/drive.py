@@ -232,6 +232,10 @@ class CanopenCia402Drive:
         self._counts = collections.Counter()
         self._load_window = [time.monotonic(), 0]  # start, bits since
         self._closed = False
+        # Whether this master took the drive over (it listened and found no other master):
+        # only then does close() send the drive to pre-operational. A refused second master
+        # leaves the drive to the master that runs it.
+        self._took_over = False
         # Another master's frames (the module docstring): what each COB-ID means, the ones the
         # bring-up listens for, and the last one seen.
         node_id, master = config.node_id, config.master_node_id
@@ -269,6 +273,7 @@ class CanopenCia402Drive:
             # Listened for before this master's heartbeat starts: a refused second master
             # leaves no frame behind that the first would take for a collision.
             self._listen_for_another_master()
+            self._took_over = True
             self._start_master_heartbeat()
             self._bring_up(listen=False)
         except BaseException:
@@ -806,13 +811,15 @@ class CanopenCia402Drive:
         return [value * 1e-9 for value in self._latencies_ns]
 
     def close(self) -> None:
-        """NMT pre-operational (the PDOs stop), the heartbeat stopped, the bus closed."""
+        """NMT pre-operational (the PDOs stop) if this master took the drive over, the
+        heartbeat stopped, the bus closed."""
         with self._cycle:
             if self._closed:
                 return
             self._closed = True
             try:
-                if getattr(self, "node", None) is not None and self.network.bus is not None:
+                if (self._took_over and getattr(self, "node", None) is not None
+                        and self.network.bus is not None):
                     self.node.nmt.send_command(0x80)
             except Exception:  # noqa: BLE001 - closing: the bus may be gone already
                 pass
