@@ -2,9 +2,11 @@
 virtual bus, the simulated CiA 402 drive behind it): the reference node judges goals on
 ``loop_samples``, a drive fault in the middle of a move aborts the goal as a fault that names
 the drive's error code, and a controller deactivated under a goal aborts it as the drive
-disabled. Everything spins on one executor in this process, at 1 kHz on the wall clock; the
+disabled. Everything spins on one executor in this process, at 250 Hz on the wall clock (a
+SYNC's round trip in one Python process is 0.4-0.8 ms on the 2-core test machines, so at
+1 kHz the TPDO deadline is left to chance; what is tested is the goal's outcome). The
 drive's limit of late TPDOs in a row is raised so that a busy machine's delays are not the
-fault: the test injects its own. (On a busy machine most periods of this in-process bus miss
+fault: the test injects its own. (On a busy machine periods of this in-process bus miss
 their TPDO deadline, so the measurements, and a goal's final error, may be NaN here; the
 judgement of missing measurements is tested in tests/hls_controller/test_move_to.py.)"""
 from __future__ import annotations
@@ -15,7 +17,7 @@ import pytest
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.serial, pytest.mark.timeout(180)]
 
-PERIOD_S = 1.0e-3
+PERIOD_S = 4.0e-3
 
 
 def test_a_drive_fault_aborts_the_goal_naming_the_code_and_a_deactivation_disables_it(
@@ -31,7 +33,8 @@ def test_a_drive_fault_aborts_the_goal_naming_the_code_and_a_deactivation_disabl
     from tests.hls_controller.test_nodes import _controller, _parameter_gains
     from tests.move_to_harness import MoveToClient
 
-    design = design_from_params({"sample_time": PERIOD_S, "q_sqrt": [1000.0, 12.5]})
+    # A softer loop than the 1 kHz one (crossover below a fifth of Nyquist at 250 Hz).
+    design = design_from_params({"sample_time": PERIOD_S, "q_sqrt": [100.0, 5.0]})
     controller = _controller(rclpy_context, [
         *_parameter_gains(design), Parameter("autostart", value=False),
         Parameter("control_period_s", value=PERIOD_S),
