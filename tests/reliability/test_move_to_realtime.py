@@ -62,11 +62,25 @@ def graph(tmp_path_factory, rclpy_module_context):
         procs.stop_all()
 
 
+def _logs(graph) -> str:
+    """The tail of each node's log: what a failure message carries."""
+    return "\n".join(f"--- {Path(proc.log_path).name}\n" + "\n".join(
+        NodeProcesses.log_text(proc).splitlines()[-15:]) for proc in graph["procs"].procs)
+
+
 def _result(client, run, **expect):
     result = client.wait(run, timeout=120.0)
     for name, value in expect.items():
         assert getattr(result, name) == value, (name, result)
     return result
+
+
+def _start_at(graph, position_m: float) -> None:
+    """Bring the table near ``position_m`` first, so that a test does not depend on where
+    the one before it left the table."""
+    client = graph["client"]
+    result = _result(client, _goal(client, position_m))
+    assert abs(result.final_error_m) <= 2 * TOLERANCE_M, (result, _logs(graph))
 
 
 def _goal(client, target, **fields):
@@ -86,9 +100,10 @@ def test_a_goal_is_reached_within_its_tolerance_in_real_time(graph):
 
 def test_a_newer_goal_preempts_a_moving_one_in_real_time(graph):
     client, MoveTo = graph["client"], graph["client"].MoveTo
+    _start_at(graph, 0.0505)
     first = _goal(client, 0.056, max_velocity_m_s=0.002)
     assert client.spin_until(lambda: first.feedback and first.feedback[-1].reference_m > 0.0506,
-                             30.0)
+                             30.0), (first.result, first.feedback[-3:], _logs(graph))
     second = _goal(client, 0.0508)
     _result(client, first, outcome=MoveTo.Result.ABORTED, abort_reason=MoveTo.Result.ABORT_PREEMPTED)
     assert _result(client, second).outcome in (MoveTo.Result.REACHED, MoveTo.Result.TIMED_OUT)
@@ -97,13 +112,15 @@ def test_a_newer_goal_preempts_a_moving_one_in_real_time(graph):
 
 def test_a_cancel_holds_where_the_set_point_stopped_in_real_time(graph):
     client, MoveTo = graph["client"], graph["client"].MoveTo
+    _start_at(graph, 0.0505)
     run = _goal(client, 0.056, max_velocity_m_s=0.002, max_acceleration_m_s2=0.1)
-    assert client.spin_until(lambda: run.feedback and run.feedback[-1].reference_m > 0.0513, 30.0)
+    assert client.spin_until(lambda: run.feedback and run.feedback[-1].reference_m > 0.0513,
+                             30.0), (run.result, run.feedback[-3:], _logs(graph))
     client.cancel(run)
     result = _result(client, run, outcome=MoveTo.Result.CANCELED)
     assert run.status == 5  # CANCELED
     stop = float(result.message.split("stopped at ")[1].split(" m")[0])
-    assert 0.0513 < stop < 0.0520
+    assert 0.0513 < stop < 0.0520, (result, run.feedback[-3:], _logs(graph))
     # It holds there, not at 56 mm: a goal to where it stopped finds the table near it.
     hold = _result(client, _goal(client, stop))
     assert hold.outcome in (MoveTo.Result.REACHED, MoveTo.Result.TIMED_OUT)
@@ -118,8 +135,10 @@ def test_a_goal_beyond_the_travel_is_refused_in_real_time(graph):
 
 def test_killing_the_simulator_aborts_the_goal_as_a_fault(graph):
     client, MoveTo = graph["client"], graph["client"].MoveTo
+    _start_at(graph, 0.0505)
     run = _goal(client, 0.056, max_velocity_m_s=0.002, timeout_s=0.0)
-    assert client.spin_until(lambda: len(run.feedback) > 5, 30.0), (run.result, run.feedback)
+    assert client.spin_until(lambda: len(run.feedback) > 5, 30.0), (run.result, run.feedback,
+                                                                     _logs(graph))
     graph["sim"].send_signal(signal.SIGKILL)
     graph["sim"].wait(10)
     killed = time.monotonic()
