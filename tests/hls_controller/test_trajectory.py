@@ -87,26 +87,22 @@ def test_cursor_handles_time_going_backwards_and_agrees_with_a_fresh_cursor():
         assert cursor.evaluate(t) == TrajectoryCursor(trajectory).evaluate(t)
 
 
-def test_per_update_cost_is_a_few_microseconds():
+def test_a_cursor_moving_forward_stays_on_its_segment_or_the_next_ones():
+    """The cursor starts its search at the segment it used last (the per-update cost does
+    not grow with the trajectory; ``python -m bench lockstep`` times the controller's
+    period with a trajectory): at increasing times its index is the last point at or before
+    the time and never goes back."""
     trajectory = _profile_trajectory(ReferenceProfile(profile="sine", amplitude_m=1e-3,
                                                       duration_s=2.0))
-    runtime = ControllerRuntime()
-    runtime.set_gains(gains("case2"))
-    runtime.set_trajectory(trajectory)
-    n = 20000
-    stamps = (np.arange(n) * 1e-4).tolist()
-    start = time.perf_counter()
+    times = np.array(trajectory.times_s)
     cursor = TrajectoryCursor(trajectory)
-    for t in stamps:
+    previous = -1
+    for t in (np.arange(21000) * 1e-4).tolist():   # past the end (2 s) too
         cursor.evaluate(t)
-    per_evaluation = (time.perf_counter() - start) / n
-    start = time.perf_counter()
-    for t in stamps:
-        runtime.step(t, 0.05, 0.0)
-    per_step = (time.perf_counter() - start) / n
-    # Budget with margin for a loaded 2-core machine (typically ~0.5 us and ~5 us).
-    assert per_evaluation < 5e-6, per_evaluation
-    assert per_step < 40e-6, per_step
+        assert cursor.index >= previous
+        assert cursor.index == int(np.searchsorted(times, t, side="right")) - 1, t
+        previous = cursor.index
+    assert previous == len(times) - 1
 
 
 # -- validation ----------------------------------------------------------------------------
