@@ -51,13 +51,21 @@ validation:
 nav:
   - Home: index.md
   - Getting started: getting-started.md
+  - The hls command: cli.md
   - Tutorials:
+      - What the model reproduces: reproduction.md
       - Precision when the friction changes: friction.md
+      - Robustness sweeps: sweeps.md
+      - Designs tuned for the worst case: tuning.md
+      - Two-degree-of-freedom loop shaping: two-dof.md
+      - The live view: live-view.md
+      - ROS 2 Jazzy, real time and several axes: ros2.md
       - A CANopen drive: canopen.md
       - Commissioning a real axis: commissioning.md
       - Regression tests for your machine: regression.md
       - Goals from your own node (MoveTo): move_to.md
       - Safety of a running axis: safety.md
+      - Reliability: reliability.md
   - Reference:
       - Nodes: reference/nodes.md
       - Messages: reference/messages.md

@@ -1,7 +1,8 @@
-"""The README's performance table, generated from ``bench.json`` (never typed by hand).
+"""The performance table, generated from ``bench.json`` (never typed by hand): the tables of
+the docs site's benchmarks page (``docsgen.benchmarks``).
 
 ``python -m bench.readme_table runs/bench/bench.json [MORE.json ...]`` prints the goals and
-the table; ``--write README.md`` replaces what lies between :data:`GOALS_BEGIN` and
+the table; ``--write FILE.md`` replaces what lies between :data:`GOALS_BEGIN` and
 :data:`GOALS_END` (the goals: every figure that has a target, met or missed) and between
 :data:`BEGIN` and :data:`END` (every figure) in that file, and nothing else. With several
 files, a benchmark's figures come from the last file that has it (e.g. a full lockstep run
@@ -34,7 +35,7 @@ _SUPERSCRIPTS = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
 
 
 def _number(value: Optional[float], unit: str = "") -> str:
-    """Figures as the README writes them: thousands separators, 3-4 significant digits."""
+    """Figures as the tables write them: thousands separators, 3-4 significant digits."""
     if value is None or not isinstance(value, (int, float)) or not math.isfinite(value):
         return "n/a"
     magnitude = abs(value)
@@ -216,7 +217,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bench.readme_table",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("reports", nargs="+", type=Path, help="bench.json files (later wins)")
-    parser.add_argument("--write", type=Path, metavar="README",
+    parser.add_argument("--write", type=Path, metavar="FILE.md",
                         help="replace the marked block of this file instead of printing")
     args = parser.parse_args(argv)
     reports = load_reports(args.reports)

@@ -1,8 +1,8 @@
 """The benchmarks page, from a ``bench.json`` that ``make bench`` (``python -m bench``) wrote.
 
-The tables are :mod:`bench.readme_table`'s (the same rows the README's performance block
-has), under the host and date of the run. Without a ``bench.json`` the page says how to make
-one: the site never shows figures of a run it cannot name.
+The tables are :mod:`bench.readme_table`'s, under the host and date of the run. Without a
+``bench.json`` the page says how to make one: the site never shows figures of a run it cannot
+name.
 """
 from __future__ import annotations
 

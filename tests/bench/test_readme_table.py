@@ -1,4 +1,4 @@
-"""The README performance table script (bench.readme_table) on a given bench.json."""
+"""The performance table script (bench.readme_table) on a given bench.json."""
 from __future__ import annotations
 
 import json
@@ -86,17 +86,6 @@ def test_missing_or_repeated_markers_are_refused():
         replace_block(f"{BEGIN}\n{END}\n{BEGIN}\n{END}\n", "table")
     with pytest.raises(ValueError):
         replace_block(f"{END}\n{BEGIN}\n", "table")
-
-
-def test_the_readme_has_one_marked_block_for_the_script():
-    from pathlib import Path
-
-    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
-    assert replace_block(readme, "TABLE\n").count("TABLE") == 1
-    assert replace_block(readme, "GOALS\n", GOALS_BEGIN, GOALS_END).count("GOALS") == 1
-    # Both blocks are inside the Performance section, the goals first.
-    assert (readme.index("## Performance") < readme.index(GOALS_BEGIN) < readme.index(BEGIN)
-            < readme.index("## Reliability"))
 
 
 def test_the_goals_are_every_figure_with_a_target_named_after_its_parent():
