@@ -1,4 +1,4 @@
-"""The README's 10 kHz recipe (config/drive_10khz.yaml): the design node, the controller
+"""The 10 kHz recipe of docs/ros2.md (config/drive_10khz.yaml): the design node, the controller
 with its drive in the same process (``drive.plugin: simulated``) and the reference node, each
 a process with ``--params-file drive_10khz.yaml``, run the paper's Case 2 loop in real time.
 

@@ -1,4 +1,4 @@
-"""The README's node-by-node real-time recipe runs at 1 kHz (config/realtime_1khz.yaml) and
+"""The node-by-node real-time recipe of docs/ros2.md runs at 1 kHz (config/realtime_1khz.yaml) and
 the controller answers its measurements.
 
 The graph of the recipe (design node, simulator, controller, reference node, each with

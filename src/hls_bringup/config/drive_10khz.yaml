@@ -1,5 +1,5 @@
-# The paper's 10 kHz loop in real time, in one process with its drive (README, "The 10 kHz
-# loop in one process"): the controller reads and writes the drive itself every 100 us in a
+# The paper's 10 kHz loop in real time, in one process with its drive (docs/ros2.md): the
+# controller reads and writes the drive itself every 100 us in a
 # SCHED_FIFO thread, as ros2_control's controller manager runs its hardware (each period
 # compiled off the interpreter: drive.compiled, the default), and publishes every period on
 # loop_samples (hls_interfaces/LoopSamples). No simulator node: the drive is

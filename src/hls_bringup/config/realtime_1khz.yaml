@@ -1,5 +1,5 @@
 # The graph in real time at 1 kHz, node by node, on a machine like the 2-core one these
-# figures come from (README, "For ROS 2 Jazzy users"): every node takes this one file,
+# figures come from (docs/ros2.md): every node takes this one file,
 #
 #   ros2 run hls_design design_node          --ros-args --params-file realtime_1khz.yaml
 #   ros2 run ballscrew_sim sim_node          --ros-args --params-file realtime_1khz.yaml

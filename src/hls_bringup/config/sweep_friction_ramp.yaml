@@ -1,4 +1,4 @@
-# `hls sweep` of the README's robustness section: is Case 2 robust to friction?
+# `hls sweep` of docs/sweeps.md: is Case 2 robust to friction?
 # Static (Fs) and Coulomb (Fc) friction on a grid for Case 1, Case 2 and the PID baseline,
 # with the payload mass drawn on top; the 0.1 mm/s ramp of Fig. 12-15, where stick-slip shows.
 #   hls sweep src/hls_bringup/config/sweep_friction_ramp.yaml --out runs/sweep_ramp

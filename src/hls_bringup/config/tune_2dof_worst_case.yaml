@@ -1,4 +1,4 @@
-# `hls tune` of the README's tuning section: a 2-DOF design for the worst case of friction
+# `hls tune` of docs/tuning.md: a 2-DOF design for the worst case of friction
 # and payload. Over Fs 80-160 N, Fc 60-120 N, omega_s 0.5-2 mm/s and mass +-20 % (the corners,
 # and Fs >= Fc as the Tustin model needs), minimise the worst ramp tracking error with the
 # worst step overshoot at most 0.5 %, within the paper's robustness constraints.

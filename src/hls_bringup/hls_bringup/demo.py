@@ -151,7 +151,7 @@ def main(argv: Optional[List[str]] = None) -> int:
                              "--compose, the default)")
     parser.add_argument("--view", action="store_true",
                         help="start the live view with each run (Foxglove WebSocket, "
-                             "ws://127.0.0.1:8765; README, \"Live view\"); implies --processes")
+                             "ws://127.0.0.1:8765; docs/live-view.md); implies --processes")
     args = parser.parse_args(argv)
     if args.jobs < 1:
         parser.error(f"--jobs must be >= 1, got {args.jobs}")

@@ -261,8 +261,8 @@ def main(argv: Optional[List[str]] = None) -> int:
                         help="executor of the composed graph (with --compose; default events)")
     parser.add_argument("--view", action="store_true",
                         help="start the live view with the graph: a Foxglove WebSocket server "
-                             "on ws://127.0.0.1:8765 (hls_tools foxglove_bridge; README, "
-                             "\"Live view\")")
+                             "on ws://127.0.0.1:8765 (hls_tools foxglove_bridge; "
+                             "docs/live-view.md)")
     parser.add_argument("--drive", choices=("canopen", "simulated"), default=None,
                         help="real time at the 1 kHz design of realtime_1khz.yaml with the drive "
                              "in the controller's process: canopen (a CiA 402 drive over CANopen, "

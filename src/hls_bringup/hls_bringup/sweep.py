@@ -61,7 +61,7 @@ def base_parameters_for(params_files: Sequence[Path]):
     return base
 
 
-def spec_command_parser(prog: str, doc: str, kind: str, readme_section: str
+def spec_command_parser(prog: str, doc: str, kind: str, docs_page: str
                         ) -> argparse.ArgumentParser:
     """The parser of a command that runs a spec on Dask (``hls sweep``, ``hls tune``): its
     help, and the cluster's options ``--workers`` and ``--scheduler``."""
@@ -69,7 +69,7 @@ def spec_command_parser(prog: str, doc: str, kind: str, readme_section: str
         prog=prog, description=doc.split("\n\n")[0],
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog=f"Spec format: see `python -c 'import hls_tools.{kind}.spec as s; help(s)'` or the "
-               f"README's {readme_section} section.")
+               f"docs/{docs_page}.")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                         help="LocalCluster processes (default: the core count)")
     parser.add_argument("--scheduler", metavar="ADDRESS",
@@ -81,7 +81,7 @@ def spec_command_parser(prog: str, doc: str, kind: str, readme_section: str
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = spec_command_parser("hls sweep", __doc__, "sweep", "robustness")
+    parser = spec_command_parser("hls sweep", __doc__, "sweep", "sweeps.md")
     parser.add_argument("spec", nargs="?", type=Path, help="the sweep spec (YAML)")
     parser.add_argument("--out", type=Path, help="output directory (results.parquet, summary.md)")
     parser.add_argument("--replay", nargs=2, metavar=("DIR", "CASE_ID"),

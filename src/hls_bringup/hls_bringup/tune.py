@@ -35,7 +35,7 @@ __all__ = ["main"]
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = spec_command_parser("hls tune", __doc__, "tune", "tuning")
+    parser = spec_command_parser("hls tune", __doc__, "tune", "tuning.md")
     parser.add_argument("spec", type=Path, help="the tune spec (YAML)")
     parser.add_argument("--out", type=Path, required=True,
                         help="output directory (study.journal, trials.parquet, best.yaml)")

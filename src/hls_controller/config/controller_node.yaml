@@ -70,7 +70,7 @@
     loop_qos: auto                  # measurement subscription: reliable (every sample; lockstep) |
                                     # latest (best effort, depth 1: lost samples skipped, only the
                                     # newest answered; real time) | auto (reliable under use_sim_time)
-    # The loop in this process with a drive (README, "The 10 kHz loop in one process"), as
+    # The loop in this process with a drive (docs/ros2.md, drive_10khz.yaml), as
     # ros2_control's controller manager runs its hardware: read -> update -> write every
     # control_period_s in a thread of this node, under realtime_priority, with no message on
     # the loop's path. Fixed once the node runs.
