@@ -3,7 +3,7 @@
 The controller node publishes :func:`controller_record` on ``/hls/controller``
 (std_msgs/String, transient local) whenever its gains or parameters change; the recorder
 stores it like any topic, and :mod:`hls_tools.replay` rebuilds the exact controller
-from it (the PID baseline and standalone gains are not on ``/hls/design``).
+from it (the PID baseline and standalone gains are not on ``design_record``).
 """
 from __future__ import annotations
 

@@ -140,7 +140,7 @@ def pid_standalone(rule: PidRule, crossover_rad_s: float, sample_time_s: float,
 
 
 def gains_from_design_json(path: str) -> ControllerGains:
-    """Gains from a design file (``hls design --json``, or the ``/hls/design`` JSON).
+    """Gains from a design file (``hls design --json``, or a design record's JSON).
 
     Raises
     ------

@@ -98,7 +98,8 @@ class RunSignals:
     encoder_position_m : ndarray, shape (K,)
         Encoder position [m] (empty without ``/ballscrew/joint_states``).
     revisions : tuple of DesignRevision
-        The designs published on ``/hls/design`` during the run (:func:`design_revisions`).
+        The designs published on the axis's ``design_record`` during the run
+        (:func:`design_revisions`).
     """
 
     label: str
@@ -171,7 +172,7 @@ def controller_label(label: str, controller_parameters: Mapping[str, Any]) -> st
 
 
 def design_label(design: Optional[Dict[str, Any]]) -> Optional[str]:
-    """Display name of a ``/hls/design`` document: its weight preset (``Case 2``,
+    """Display name of a design record (``design_record``): its weight preset (``Case 2``,
     ``Case 2 2-DOF``, ``Eq. 9``), or ``None`` when it names no preset."""
     if not design:
         return None
@@ -190,7 +191,7 @@ def design_label(design: Optional[Dict[str, Any]]) -> Optional[str]:
 
 @dataclass(frozen=True)
 class DesignRevision:
-    """One design published on ``/hls/design`` during a run.
+    """One design published on the axis's ``design_record`` during a run.
 
     Attributes
     ----------
@@ -268,7 +269,7 @@ def design_revisions(data: BagData, records: Optional[BagRecords] = None) -> Lis
 
 def case_label(data: BagData, revisions: Optional[Sequence[DesignRevision]] = None,
                records: Optional[BagRecords] = None) -> str:
-    """Case label of a run: the design preset in force (``/hls/design``), else the run name.
+    """Case label of a run: the design preset in force (``design_record``), else the run name.
 
     The preset is used only when the controller ran on design-node gains (its
     ``controller_state.design_revision`` is > 0, or there is no controller state); a PID
@@ -1125,10 +1126,11 @@ def write_report(bags: Sequence[Path], out_dir: Path, options: ReportOptions = R
 
 
 def _revisions_section(entries: Sequence[Tuple[RunSignals, Dict[str, Any], str]]) -> List[str]:
-    """``## Design revisions``: every design each bag's ``/hls/design`` carried, with the
+    """``## Design revisions``: every design each bag's ``design_record`` carried, with the
     time it was published and the time it took effect, on the figures' time axis."""
     lines = ["", "## Design revisions", "",
-             "Every design on `/hls/design` in each bag. Times are on the figures' axis (0 = "
+             "Every design on the axis's `design_record` (hls_interfaces/DesignRecord) in each "
+             "bag. Times are on the figures' axis (0 = "
              "the run's first position sample); *in force from* is the stamp of the first "
              "controller update computed with the revision (— if the controller never used "
              "it, as in a PID run).", "",
@@ -1137,7 +1139,7 @@ def _revisions_section(entries: Sequence[Tuple[RunSignals, Dict[str, Any], str]]
     for run, _values, run_dir in entries:
         t0 = _time_origin(run)
         if not run.revisions:
-            lines.append(f"| [{run.name}]({run_dir}/metrics.json) | – | no /hls/design in the "
+            lines.append(f"| [{run.name}]({run_dir}/metrics.json) | – | no design_record in the "
                          "bag | | | | | |")
         for revision in run.revisions:
             effective = ("–" if revision.effective_s is None
@@ -1184,7 +1186,7 @@ def _design_figures_section(entries: Sequence[Tuple[RunSignals, Dict[str, Any], 
         return [], [], []
     lines = ["", "## Designs", "",
              "The designs the controllers ran on, rebuilt from the `inputs` of their "
-             "`/hls/design` document.", ""]
+             "design record (`design_record`).", ""]
     figures: List[Path] = []
     drawings: List[Tuple[Any, ...]] = []
     names = [name for name, _ in DESIGN_FIGURES]
