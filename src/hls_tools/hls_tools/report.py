@@ -162,6 +162,9 @@ def bag_records(data: BagData) -> BagRecords:
 
 #: What the label of a run whose controller ran the hybrid integrator ends with.
 HYBRID_LABEL = " + hybrid integrator"
+#: A step's error panel is linear within +- this [µm] (the settling to +-1 um shows), and
+#: logarithmic beyond it.
+STEP_ZOOM_UM = 5.0
 
 
 def controller_label(label: str, controller_parameters: Mapping[str, Any]) -> str:
@@ -670,10 +673,15 @@ def _panel_grid(n_panels: int, height_in: float, top_in: float = 0.0):
     return figure, [a for a in axes[:, 0]]
 
 
-def plot_position(runs: Sequence[RunSignals], path: Path, title: str) -> Path:
+def plot_position(runs: Sequence[RunSignals], path: Path, title: str,
+                  tolerance_m: float = ReportOptions.tolerance_m) -> Path:
     """Position and reference [mm] of every run (top), then the error r - y [µm] of each run
-    in a panel of its own (runs that track within micrometres would hide one another)."""
-    figure, axes = _panel_grid(len(runs), 1.45, top_in=2.4)
+    in a panel of its own (runs that track within micrometres would hide one another); a
+    step's error panel is linear within +-:data:`STEP_ZOOM_UM` and shades the
+    +-``tolerance_m`` band."""
+    # A step's error panels are taller: their linear zoom needs the room.
+    height_in = 2.0 if any(run.kind == "step" for run in runs) else 1.45
+    figure, axes = _panel_grid(len(runs), height_in, top_in=2.4)
     upper, panels = axes[0], axes[1:]
     drawn_refs: List[np.ndarray] = []
     marked = False
@@ -695,10 +703,25 @@ def plot_position(runs: Sequence[RunSignals], path: Path, title: str) -> Path:
         panels[k].grid(True, alpha=0.3)
         panels[k].legend(loc="upper right", fontsize=8)
         if run.kind == "step":
-            # The interesting part of a step error is near zero; a 1 mm step would swamp it.
-            size = abs(float(run.reference_m[-1] - run.reference_m[0]))
-            if size > 0:
-                panels[k].set_ylim(-0.1e6 * size, 0.1e6 * size)
+            # The interesting part of a step error is near zero, where the table settles
+            # within +-1 um; a 1 mm step would swamp it. Linear within +-STEP_ZOOM_UM,
+            # logarithmic beyond it out to a tenth of the step.
+            size_um = 1e6 * abs(float(run.reference_m[-1] - run.reference_m[0]))
+            if size_um > 0:
+                panels[k].set_yscale("symlog", linthresh=STEP_ZOOM_UM, linscale=4.0)
+                panels[k].set_ylim(-0.1 * size_um, 0.1 * size_um)
+                ticks = [v for v in (1.0, STEP_ZOOM_UM, 0.1 * size_um) if v <= 0.1 * size_um]
+                from matplotlib import ticker
+
+                panels[k].set_yticks(sorted({0.0, *ticks, *(-v for v in ticks)}))
+                panels[k].yaxis.set_major_formatter(ticker.FuncFormatter(
+                    lambda value, _: f"{value:g}"))
+                panels[k].yaxis.set_minor_locator(ticker.NullLocator())
+                band_um = 1e6 * tolerance_m
+                panels[k].axhspan(-band_um, band_um, color=color, alpha=0.12, lw=0,
+                                  label=f"±{band_um:g} µm")
+                panels[k].set_ylabel(f"error [µm]\n(linear in ±{STEP_ZOOM_UM:g})")
+                panels[k].legend(loc="upper right", fontsize=8)
     _revision_legend(upper, marked)
     upper.set_ylabel("table position [mm]")
     upper.grid(True, alpha=0.3)
@@ -1057,7 +1080,8 @@ def write_report(bags: Sequence[Path], out_dir: Path, options: ReportOptions = R
         holds = [(values["hold"]["start_s"], values["hold"]["end_s"]) if values.get("hold")
                  else None for _, values, _ in group]
         pos, cur = out_dir / f"{kind}_position.png", out_dir / f"{kind}_current.png"
-        drawings += [(plot_position, runs, pos, f"{title}: table position ({cases})"),
+        drawings += [(plot_position, runs, pos, f"{title}: table position ({cases})",
+                      options.tolerance_m),
                      (plot_current, runs, cur, f"{title}: current input ({cases})", holds)]
         figures += [pos, cur]
         lines += [f"## {title}", ""]
@@ -1065,9 +1089,11 @@ def write_report(bags: Sequence[Path], out_dir: Path, options: ReportOptions = R
         lines += ["", f"![{title}: position]({pos.name})", ""]
         marks = (" Dotted verticals: a design revision taking effect (see Design revisions)."
                  if any(_revision_changes(run) for run in runs) else "")
+        zoom = (f" A step's error is drawn linear within ±{STEP_ZOOM_UM:g} µm and logarithmic "
+                f"beyond; shaded: ±{1e6 * options.tolerance_m:g} µm." if kind == "step" else "")
         lines += ["Table position and reference (top); the error r − y of each run below, one "
-                  "panel per run" + (f", like the paper's {paper[0]}." if paper else ".") + marks,
-                  ""]
+                  "panel per run" + (f", like the paper's {paper[0]}." if paper else ".") + zoom
+                  + marks, ""]
         lines += [f"![{title}: current]({cur.name})", ""]
         lines += ["Current input, one panel per run" + (f", like the paper's {paper[1]}"
                                                        if paper else "")
