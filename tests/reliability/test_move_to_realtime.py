@@ -130,7 +130,7 @@ def test_a_cancel_holds_where_the_set_point_stopped_in_real_time(graph):
 def test_a_goal_beyond_the_travel_is_refused_in_real_time(graph):
     client, MoveTo = graph["client"], graph["client"].MoveTo
     result = _result(client, _goal(client, 0.11), outcome=MoveTo.Result.REFUSED)
-    assert "outside [0, 0.1] m" in result.message and "travel_max_m" in result.message
+    assert "outside [0.002, 0.098] m" in result.message and "soft_limits.max_m" in result.message
 
 
 def test_killing_the_simulator_aborts_the_goal_as_a_fault(graph):

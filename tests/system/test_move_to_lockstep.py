@@ -179,17 +179,18 @@ def test_goals_beyond_the_limits_are_refused_and_the_running_goal_goes_on(graph)
         refused = _result(client, client.send("/x", target), outcome=MoveTo.Result.REFUSED)
         assert "target_position_m" in refused.message
     beyond = _result(client, client.send("/x", 0.2), outcome=MoveTo.Result.REFUSED)
-    assert beyond.message == ("target_position_m = 0.2 m is outside [0, 0.1] m "
-                              "(/x/hls_controller's travel_min_m, travel_max_m)")
+    assert beyond.message == ("target_position_m = 0.2 m is outside [0.002, 0.098] m "
+                              "(/x/hls_controller's soft_limits.min_m, soft_limits.max_m)")
+    # Inside the stroke but beyond a soft limit: refused by the server, not left to the
+    # controller to refuse the trajectory.
+    assert "outside [0.002, 0.098] m" in _result(client, client.send("/x", 0.099),
+                                                 outcome=MoveTo.Result.REFUSED).message
     # The limits are read at every goal: narrowed on the controller, they refuse at once.
-    # (The controller's soft limits must stay inside its stroke: they move in first.)
-    _set_parameter(client, "/x/hls_controller", "soft_limits.max_m", 0.054)
-    _set_parameter(client, "/x/hls_controller", "travel_max_m", 0.055)
+    _set_parameter(client, "/x/hls_controller", "soft_limits.max_m", 0.055)
     try:
         narrowed = _result(client, client.send("/x", 0.056), outcome=MoveTo.Result.REFUSED)
-        assert "outside [0, 0.055] m" in narrowed.message
+        assert "outside [0.002, 0.055] m" in narrowed.message
     finally:
-        _set_parameter(client, "/x/hls_controller", "travel_max_m", 0.1)
         _set_parameter(client, "/x/hls_controller", "soft_limits.max_m", 0.098)
     assert running.result is None or running.result.outcome == MoveTo.Result.REACHED
     _result(client, running, outcome=MoveTo.Result.REACHED)

@@ -41,7 +41,7 @@
       fault_timeout_s: 1.0          # no measurement for this long (steady clock) aborts a goal [s]
       feedback_period_s: 0.02       # feedback at most this often, in measurement time (0: every sample) [s]
       limits_node: hls_controller   # the node (in this namespace) whose parameters bound a target
-      limit_parameters: [travel_min_m, travel_max_m]   # its lowest and highest position allowed, read at every goal [m]
+      limit_parameters: [soft_limits.min_m, soft_limits.max_m]   # its lowest and highest position allowed, read at every goal [m] (the controller's soft limits; [travel_min_m, travel_max_m] without them)
       limits_timeout_s: 2.0         # a goal waits this long (steady clock) for them before it is refused [s]
       # Nodes of this axis whose ERROR diagnostic aborts a goal (a fault), and whose leaving
       # the active lifecycle state aborts it too (the drive is disabled).

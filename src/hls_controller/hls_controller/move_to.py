@@ -68,7 +68,7 @@ class MoveToConfig:
     timeout_margin_s: float = 2.0
     # Where the limits come from.
     limits_node: str = "hls_controller"
-    limit_parameters: Tuple[str, str] = ("travel_min_m", "travel_max_m")
+    limit_parameters: Tuple[str, str] = ("soft_limits.min_m", "soft_limits.max_m")
     limits_timeout_s: float = 2.0
     # Faults and feedback.
     fault_timeout_s: float = 1.0
@@ -150,8 +150,8 @@ def check_goal(goal: Mapping[str, float], limits: Tuple[float, float],
         ``(lowest, highest)`` target [m] the controller accepts.
     defaults : MoveDefaults
     limits_source : str
-        What the limits are, for the message (``"/x/hls_controller's travel_min_m,
-        travel_max_m"``).
+        What the limits are, for the message (``"/x/hls_controller's soft_limits.min_m,
+        soft_limits.max_m"``).
 
     Raises
     ------
