@@ -10,13 +10,22 @@
 /**/design_node:
   ros__parameters:
     sample_time: 4.0e-3            # the loop's period [s]
-    # Q^1/2 lowered until the crossover (~150 rad/s) is below 0.2 x pi/4e-3 = 157 rad/s
-    # (the design node checks it).
-    q_sqrt: [100.0, 5.0]
+    # A CiA 402 drive applies the torque of a SYNC's RPDO at the next SYNC: one period of
+    # delay, 4 ms here, which the analysis takes into account. Q^1/2 is lowered until the
+    # loop keeps its margins with it (crossover ~100 rad/s, phase margin ~54 deg, gain
+    # margin ~5 dB; the paper's weights scaled to 4 ms kept 23 deg and 2 dB, and hunted).
+    q_sqrt: [60.0, 4.0]
+    discretisation:
+      computation_delay: loop
 /**/hls_controller:
   ros__parameters:
     control_period_s: 4.0e-3       # the design's sample time, and the SYNC period
-    # The softer loop alone sticks a few um short of a 1 mm step with the feed-forward of
-    # canopen_1khz.yaml; the hybrid integrator (controller_node.yaml) brings it within +-1 um.
+    # The softer loop alone sticks about 1.3 um short of a 1 mm step with the feed-forward
+    # of canopen_1khz.yaml; the hybrid integrator (controller_node.yaml) brings it within
+    # +-1 um in most runs. Its breakaway ramp and brake act per period: at 4 ms the
+    # defaults (375 A/s, 0.15 A) step 1.5 A a period and brake 40 times longer than at
+    # 10 kHz, so the ramp is slower and the brake off.
     hybrid_integrator:
       enabled: true
+      breakaway_ramp_a_per_s: 10.0
+      breakaway_brake_a: 0.0
