@@ -4,12 +4,11 @@ simulated drive in the controller, the bags compared; a design the bus cannot ca
 The runs (separate processes, real time): ``--drive canopen`` (the simulated CiA 402 drive in
 its own process, the controller a client of its bridge on 127.0.0.1) at 250 Hz with
 ``canopen_bridge_250hz.yaml`` (the bridge between two Python processes does not carry 1 kHz
-on the 2-core test machines: see that file), and ``--drive simulated`` (the plant in the
+on a small host: see that file), and ``--drive simulated`` (the plant in the
 controller's process) with the shipped 1 kHz settings. Both bags must reach the 1 mm step
 and stay there: within +-1 um with the simulated drive; within :data:`BRIDGE_TOLERANCE_M`
 over the bridge, whose late periods (a command that misses its SYNC waits one more period)
-leave the 250 Hz loop hunting a few micrometres in about one run in ten (13 of 14 runs
-settled within +-1 um, the worst hunted within 10.5 um). The drive must be *Switch on
+now and then leave the 250 Hz loop hunting by a few micrometres. The drive must be *Switch on
 disabled* after the stop (its last ``drive_state`` in the bag, and its own last word), and
 the bag must hold the measurements, the commands and the drive's states.
 """

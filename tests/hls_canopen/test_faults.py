@@ -2,9 +2,9 @@
 automatic reset, and a clean reset and re-enable on request (virtual bus, real time).
 
 The loop runs at :data:`PERIOD_S`, 4 ms: what is tested is the reaction, counted in periods,
-and master and drive share one Python process here, where a SYNC's round trip on the
-2-core test machines takes 0.4-0.8 ms (p50-p99), and more when a vCPU sleeps, which at
-1 kHz leaves its 0.8 ms deadline to chance. Timing at 1 kHz is ``bench canopen``'s.
+and master and drive share one Python process here, where a SYNC's round trip takes several
+thread wake-ups, on a small VM most of the 0.8 ms deadline of a 1 kHz loop, so that at 1 kHz
+the deadline is left to chance. Timing at 1 kHz is ``bench canopen``'s.
 
 The simulated drive applies 0.1 A (or 0.3 A, which moves the table) until the fault; its
 record of each SYNC (``history``) says what current it applied over each period.

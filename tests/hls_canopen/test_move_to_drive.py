@@ -3,8 +3,8 @@ virtual bus, the simulated CiA 402 drive behind it): the reference node judges g
 ``loop_samples``, a drive fault in the middle of a move aborts the goal as a fault that names
 the drive's error code, and a controller deactivated under a goal aborts it as the drive
 disabled. Everything spins on one executor in this process, at 250 Hz on the wall clock (a
-SYNC's round trip in one Python process is 0.4-0.8 ms on the 2-core test machines, so at
-1 kHz the TPDO deadline is left to chance; what is tested is the goal's outcome). The
+SYNC's round trip in one Python process takes most of a 1 kHz period's TPDO deadline on a
+small VM, so at 1 kHz the deadline is left to chance; what is tested is the goal's outcome). The
 drive's limit of late TPDOs in a row is raised so that a busy machine's delays are not the
 fault: the test injects its own. (On a busy machine periods of this in-process bus miss
 their TPDO deadline, so the measurements, and a goal's final error, may be NaN here; the
