@@ -73,3 +73,36 @@ def write_commissioning_file(truth_axis: Path, truth: Dict[str, float], path: Pa
         f"  drive: {{plugin: simulated, params_file: {str(truth_axis)!r}}}\n"
         "commission:\n  clock: drive\n" + (extra or ""))
     return path
+
+
+def relative(got: float, want: float) -> float:
+    """``|got / want - 1|``: the relative error of an identified value."""
+    return abs(got / want - 1.0)
+
+
+#: Every file ``hls commission`` leaves a user.
+OUTPUT_FILES = ("identified.yaml", "design.yaml", "report.md", "friction.png", "frf.png",
+                "loop.png", "twin_step.png", "measurements.npz", "identification.json")
+
+
+def check_identification(truth: Dict[str, float], result, log) -> str:
+    """The checks every identified axis passes (the issue's bounds): mass and force constant
+    within 3 %, Fv within 10 %, Fs and Fc within 5 %, every output written. Returns the line
+    a test prints: each identified value next to its truth."""
+    assert result.status == "done", (result.message, log)
+    identified = result.identified
+    # mass and force constant as one gain: K/M (Kt/R from the datasheet, as the user gives it)
+    want = truth["plant.torque_constant_n_m_per_a"] / truth["plant.screw_constant_m_per_rad"] \
+        / truth["plant.mass_kg"]
+    assert relative(result.model.values["inertia_gain_m_s2_per_a"], want) < 0.03
+    assert relative(identified["plant.mass_kg"], truth["plant.mass_kg"]) < 0.03
+    assert relative(identified["plant.viscous_friction_n_s_per_m"],
+                    truth["plant.viscous_friction_n_s_per_m"]) < 0.10
+    for name in ("friction.static_n", "friction.coulomb_n"):
+        assert relative(identified[name], truth[name]) < 0.05, name
+    for name in OUTPUT_FILES:
+        assert (result.out / name).is_file(), name
+    return ", ".join(f"{name} {identified[name]:.5g} (truth {truth[name]:.5g})"
+                     for name in ("plant.mass_kg", "plant.viscous_friction_n_s_per_m",
+                                  "friction.static_n", "friction.coulomb_n",
+                                  "friction.stribeck_velocity_m_s"))
