@@ -673,6 +673,22 @@ def _panel_grid(n_panels: int, height_in: float, top_in: float = 0.0):
     return figure, [a for a in axes[:, 0]]
 
 
+def _zoom_step_error(axes, step_um: float, band_um: float, color: str) -> None:
+    """A step's error axes [µm]: linear within +-:data:`STEP_ZOOM_UM`, where the table settles
+    within +-1 um, logarithmic beyond it out to a tenth of the step (a 1 mm step would swamp
+    the settling on a linear scale), and the +-``band_um`` band shaded."""
+    from matplotlib import ticker
+
+    axes.set_yscale("symlog", linthresh=STEP_ZOOM_UM, linscale=4.0)
+    axes.set_ylim(-0.1 * step_um, 0.1 * step_um)
+    ticks = [v for v in (1.0, STEP_ZOOM_UM, 0.1 * step_um) if v <= 0.1 * step_um]
+    axes.set_yticks(sorted({0.0, *ticks, *(-v for v in ticks)}))
+    axes.yaxis.set_major_formatter(ticker.FuncFormatter(lambda value, _: f"{value:g}"))
+    axes.yaxis.set_minor_locator(ticker.NullLocator())
+    axes.axhspan(-band_um, band_um, color=color, alpha=0.12, lw=0, label=f"±{band_um:g} µm")
+    axes.set_ylabel(f"error [µm]\n(linear in ±{STEP_ZOOM_UM:g})")
+
+
 def plot_position(runs: Sequence[RunSignals], path: Path, title: str,
                   tolerance_m: float = ReportOptions.tolerance_m) -> Path:
     """Position and reference [mm] of every run (top), then the error r - y [µm] of each run
@@ -699,29 +715,13 @@ def plot_position(runs: Sequence[RunSignals], path: Path, title: str,
         panels[k].plot(t, error_um, color=color, lw=0.9, label=f"{run.label}: r − y")
         _mark_revisions(panels[k], run, color, text=False)
         panels[k].axhline(0.0, color="k", lw=0.6)
-        panels[k].set_ylabel("error [µm]")
+        size_um = 1e6 * abs(float(run.reference_m[-1] - run.reference_m[0]))
+        if run.kind == "step" and size_um > 0:
+            _zoom_step_error(panels[k], size_um, 1e6 * tolerance_m, color)
+        else:
+            panels[k].set_ylabel("error [µm]")
         panels[k].grid(True, alpha=0.3)
         panels[k].legend(loc="upper right", fontsize=8)
-        if run.kind == "step":
-            # The interesting part of a step error is near zero, where the table settles
-            # within +-1 um; a 1 mm step would swamp it. Linear within +-STEP_ZOOM_UM,
-            # logarithmic beyond it out to a tenth of the step.
-            size_um = 1e6 * abs(float(run.reference_m[-1] - run.reference_m[0]))
-            if size_um > 0:
-                panels[k].set_yscale("symlog", linthresh=STEP_ZOOM_UM, linscale=4.0)
-                panels[k].set_ylim(-0.1 * size_um, 0.1 * size_um)
-                ticks = [v for v in (1.0, STEP_ZOOM_UM, 0.1 * size_um) if v <= 0.1 * size_um]
-                from matplotlib import ticker
-
-                panels[k].set_yticks(sorted({0.0, *ticks, *(-v for v in ticks)}))
-                panels[k].yaxis.set_major_formatter(ticker.FuncFormatter(
-                    lambda value, _: f"{value:g}"))
-                panels[k].yaxis.set_minor_locator(ticker.NullLocator())
-                band_um = 1e6 * tolerance_m
-                panels[k].axhspan(-band_um, band_um, color=color, alpha=0.12, lw=0,
-                                  label=f"±{band_um:g} µm")
-                panels[k].set_ylabel(f"error [µm]\n(linear in ±{STEP_ZOOM_UM:g})")
-                panels[k].legend(loc="upper right", fontsize=8)
     _revision_legend(upper, marked)
     upper.set_ylabel("table position [mm]")
     upper.grid(True, alpha=0.3)
