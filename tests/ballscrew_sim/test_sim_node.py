@@ -76,6 +76,17 @@ class Probe:
     def last_values(self) -> dict:
         return {kv.key: kv.value for kv in self.diagnostics[-1].values}
 
+    def holds_the_claim(self) -> bool:
+        """Whether the simulator's last /diagnostics names this node as the claim's holder.
+
+        Matching on the data topic comes before the simulator sees the node's name on the
+        graph; a command that arrives in between is refused (0 A), so a test that compares
+        bit for bit waits for this first."""
+        if not self.diagnostics or not self.diagnostics[-1].values:
+            return False
+        holder = self.last_values().get("command_claim", "")
+        return holder.startswith(self.node.get_fully_qualified_name())
+
     def call(self, executor, service_type, name, request, timeout_s=10.0):
         client = self.node.create_client(service_type, name)
         assert spin_until(executor, client.service_is_ready, timeout_s), f"{name} not available"
@@ -102,6 +113,7 @@ def test_lockstep_process_exact_counts_and_identity_with_offline(node_processes,
     executor.add_node(probe.node)
     assert spin_until(executor, lambda: probe.publisher.get_subscription_count() > 0, 20.0), \
         node_processes.log_text(sim)
+    assert spin_until(executor, probe.holds_the_claim, 20.0), node_processes.log_text(sim)
     response = probe.call(executor, SetBool, "/ballscrew/ballscrew_sim/pause", SetBool.Request(data=False))
     assert response.success and response.message == "running"
     assert spin_until(executor, lambda: probe.has_status("finished"), 60.0), node_processes.log_text(sim)
