@@ -366,6 +366,13 @@ def test_a_node_that_does_not_answer_is_an_error_and_does_not_stall_the_data(nod
     # The bridge offers the node once it is on the graph (its discovery runs every 0.1 s).
     assert wait_until(lambda: "parameters of /slow/design_node offered"
                       in node_processes.log_text(proc), timeout=10), node_processes.log_text(proc)
+    # Data flows before the request: a publisher that sees the bridge's reader may still drop
+    # messages until the reader has matched it too (discovery is not symmetric under load).
+    flowing_deadline = time.monotonic() + 10
+    while not client.received.get("/slow/reference") and time.monotonic() < flowing_deadline:
+        reference.publish(Float64(data=1.0))
+        client.pump(timeout_s=0.05)
+    assert client.received.get("/slow/reference"), node_processes.log_text(proc)
     start = len(client.statuses)
     asked = time.monotonic()
     client.get_parameters(["/slow/design_node.gamma_factor"], "stuck")
