@@ -104,8 +104,10 @@ def test_a_rogue_publisher_and_a_second_controller_do_not_move_the_table(
         for line in log.splitlines():
             if "[ERROR]" not in line or "command claim" in line:
                 continue
-            # A loaded two-core host stalls a 1 kHz process now and then, and the controller's
-            # watchdog rightly says so (test_realtime_recipe tolerates it in its warm-up too):
-            # scheduling, not the claim.
-            assert mode == "realtime" and "watchdog: no measurement" in line, line
+            # A loaded two-core host stalls a process now and then (starting the second
+            # controller is one), and the controller's wall-clock watchdog rightly says so,
+            # in lockstep too, where the simulator waits for the stalled answer
+            # (test_realtime_recipe tolerates it in its warm-up as well): scheduling, not the
+            # claim. What it commanded meanwhile is in the excursion checked above.
+            assert "watchdog: no measurement" in line, line
             print(f"\ntolerated: {line}")
