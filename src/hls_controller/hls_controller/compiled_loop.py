@@ -247,7 +247,8 @@ def run_block(read, write, drive_state, io, first_period, max_periods, start_ns,
     """
     (c_period, c_pos, c_vel, c_ref, c_ref_vel, c_unsat, c_cmd, c_ff, c_true_pos, c_true_vel,
      c_read, c_reaction, c_revision) = columns
-    drive_p = data_pointer(drive_state)
+    # A numba intrinsic: numba passes its typing context, which mypy does not see.
+    drive_p = data_pointer(drive_state)  # type: ignore[call-arg,var-annotated]
     io_p = data_pointer(io)
     follow = ctl[C_FOLLOW_TRAJECTORY] != 0.0
     use_velocity = ctl[C_USE_REFERENCE_VELOCITY] != 0.0

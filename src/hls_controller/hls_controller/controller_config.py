@@ -13,7 +13,7 @@ import math
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Optional, Union
+from typing import Any, Mapping, Optional, Tuple, Union
 
 from hls_common.ament import package_config
 from hls_common.axis import NODE_PARAMETERS, with_axis_values
@@ -201,7 +201,7 @@ class ControllerNodeConfig:
     claim_check_period_s: float = 0.1
 
     @property
-    def reference_range(self) -> tuple:
+    def reference_range(self) -> Tuple[float, float]:
         """The references the controller takes [m]: within the soft limits, or the stroke
         when they are off."""
         if self.soft_limits.enabled:

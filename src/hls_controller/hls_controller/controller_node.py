@@ -46,10 +46,14 @@ from typing import Any, Dict, List, Optional, Union
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterEvent, SetParametersResult
 from rcl_interfaces.srv import GetParameters
+from rclpy.client import Client
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.publisher import Publisher
 from rclpy.qos import qos_profile_parameter_events
+from rclpy.task import Future
+from rclpy.timer import Timer
 from sensor_msgs.msg import JointState
 from hls_interfaces.msg import (ControllerRecord, ControllerState, CurrentCommand, DriveState,
                                 LoopSamples)
@@ -168,7 +172,7 @@ class ControllerNode(ManagedNode):
         self._command_qos = loop_qos
         self._command_topic = self.resolve_topic_name(topics.CURRENT_COMMAND)
         self._guard = CommandGuard(cfg.claim_refuse_within_s)
-        self._command_pub = None
+        self._command_pub: Optional[Publisher] = None
         if not cfg.drive.enabled:  # with a drive in this process there is no command topic
             self._create_command_publisher()
         self._state_pub = self.create_publisher(ControllerState, topics.CONTROLLER_STATE, loop_qos)
@@ -186,8 +190,8 @@ class ControllerNode(ManagedNode):
         # references, options, reset, hold); uncontended without a drive.
         self._runtime_lock = RuntimeLock()
         self._drive_loop: Optional[DriveLoop] = None
-        self._loop_samples_pub = None
-        self._loop_samples_timer = None
+        self._loop_samples_pub: Optional[Publisher] = None
+        self._loop_samples_timer: Optional[Timer] = None
         if not self._sim_time:
             priority = cfg.realtime_priority
             if cfg.drive.enabled and priority > 1:
@@ -195,7 +199,7 @@ class ControllerNode(ManagedNode):
             refused = set_realtime_priority(priority)
             if refused:
                 self.get_logger().warning(refused)
-        self._drive_state_pub = None
+        self._drive_state_pub: Optional[Publisher] = None
         self._drive_state_msg = DriveState()
         self._drive_faulted = False  # the loop stopped on a drive fault while active
         if cfg.drive.enabled:
@@ -219,8 +223,8 @@ class ControllerNode(ManagedNode):
 
         self._joint_index = 0
         self._gains = GainsAcquisition(cfg, namespace=self.get_namespace())
-        self._gains_client = None
-        self._request_future = None
+        self._gains_client: Optional[Client] = None
+        self._request_future: Optional[Future] = None
         self._watchdog_tripped = False
         self._last_measurement_wall: Optional[float] = None
         # When the first gains were installed: the watchdog counts silence from then at the
@@ -345,9 +349,10 @@ class ControllerNode(ManagedNode):
     def destroy_node(self) -> None:
         """Stop the drive loop's thread (the drive holds 0 A) before the node goes."""
         # Also called by __init__ on a refused parameter, before the loop's attribute exists.
-        if getattr(self, "_drive_loop", None) is not None:
+        loop = getattr(self, "_drive_loop", None)
+        if loop is not None:
             self._stop_drive_loop()
-            self._drive_loop.close()
+            loop.close()
             self._drive_loop = None
         super().destroy_node()
 
@@ -377,6 +382,7 @@ class ControllerNode(ManagedNode):
 
     def _stop_drive_loop(self) -> None:
         loop = self._drive_loop
+        assert loop is not None, "only called while the node has a drive loop"
         loop.stop()
         loop.publish()  # the periods since the last timer: nothing of the run is lost
         self._publish_drive_state()  # disabled: the last state of the run
@@ -624,6 +630,7 @@ class ControllerNode(ManagedNode):
     def _execute(self, actions) -> None:
         for action in actions:
             if isinstance(action, SendRequest):
+                assert self._gains_client is not None, "a request needs the gains service"
                 future = self._gains_client.call_async(GetParameters.Request(names=list(action.names)))
                 self._request_future = future
                 future.add_done_callback(
@@ -746,6 +753,7 @@ class ControllerNode(ManagedNode):
         out = self._command
         out.header.stamp = stamp
         out.current_a = command
+        assert self._command_pub is not None, "measurements come over a topic: so do commands"
         self._command_pub.publish(out)
         row = runtime.row
         elapsed = time.perf_counter() - start
@@ -793,10 +801,10 @@ class ControllerNode(ManagedNode):
             self._window.last_rejection = problem
             return
         with self._runtime_lock:
-            problem = self._runtime.set_trajectory(trajectory)
-        if problem is not None:
-            self.get_logger().warning(problem)
-            self._window.last_rejection = problem
+            refused = self._runtime.set_trajectory(trajectory)
+        if refused is not None:
+            self.get_logger().warning(refused)
+            self._window.last_rejection = refused
             return
         start = ("the next measurement" if trajectory.starts_at_next_measurement
                  else f"t = {trajectory.start_time_s:.9g} s")

@@ -28,6 +28,7 @@ import time
 from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from hls_common.realtime import set_realtime_priority
 from hls_common.soft_limits import SoftLimits
 from hls_interfaces.msg import LoopSamples as LoopSamplesMsg
@@ -71,7 +72,7 @@ class DriveLoop:
     """
 
     def __init__(self, drive: Drive, runtime: ControllerRuntime, lock: RuntimeLock,
-                 publisher, now_msg: Callable[[], object], *, buffer_s: float,
+                 publisher, now_msg: Callable[[], Time], *, buffer_s: float,
                  wake_ahead_s: float, gil_switch_interval_s: float, realtime_priority: int,
                  warn: Callable[[str], None], compiled: bool = True,
                  soft_limits: Optional[SoftLimits] = None) -> None:
@@ -136,18 +137,19 @@ class DriveLoop:
         try:
             # The time base is taken here, on the loop's thread, just before its first period.
             period_ns = self.loop.period_ns
-            stamp = self._now_msg() if self._epoch_ns is None else None
-            now_ns = time.monotonic_ns()
-            if stamp is not None:
-                self._epoch_ns = now_ns + period_ns
+            epoch_ns = self._epoch_ns
+            if epoch_ns is None:
+                stamp = self._now_msg()
+                epoch_ns = self._epoch_ns = time.monotonic_ns() + period_ns
                 due_ns = stamp.sec * 1_000_000_000 + stamp.nanosec + period_ns
                 stamp.sec, stamp.nanosec = divmod(due_ns, 1_000_000_000)
                 self._message.header.stamp = stamp
                 first = 0
             else:
-                next_due = -(-(now_ns + period_ns - self._epoch_ns) // period_ns)  # ceiling
+                now_ns = time.monotonic_ns()
+                next_due = -(-(now_ns + period_ns - epoch_ns) // period_ns)  # ceiling
                 first = max(self.loop.next_period, next_due)
-            self.loop.run(self._stop, first_period=first, start_ns=self._epoch_ns)
+            self.loop.run(self._stop, first_period=first, start_ns=epoch_ns)
         except BaseException as exc:  # noqa: BLE001 - reported by the node, and the drive held
             self.error = exc
             self.drive.hold()
@@ -184,7 +186,7 @@ class DriveLoop:
         for name, parts in views.items():
             values = array.array(_TYPECODES[parts[0].dtype])
             for part in parts:
-                values.frombytes(memoryview(part).cast("B"))
+                values.frombytes(part.data.cast("B"))
             setattr(msg, name, values)
         self._publisher.publish(msg)
         return n

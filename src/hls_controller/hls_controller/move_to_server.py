@@ -238,6 +238,7 @@ class MoveToServer:
                     pending.finish(_RESULT.CANCELED, _RESULT.ABORT_NONE,
                                    "canceled before it started")
             return CancelResponse.ACCEPT
+        assert goal.profile is not None, "an active goal has its profile"
         stamp = self._latest.stamp_s if self._latest is not None else goal.start_s
         position, velocity = goal.profile.evaluate(stamp - goal.start_s)
         acceleration = max(abs(a) for _, a in goal.profile.phases) if goal.profile.phases \
@@ -302,6 +303,7 @@ class MoveToServer:
 
     def _feedback(self, goal: _Goal, stamp_s: float, force: bool = False) -> None:
         tracker = goal.tracker
+        assert tracker is not None, "feedback is for an active goal, which has its tracker"
         period = self._config().feedback_period_s
         if not (force or tracker.state != goal.last_state
                 or stamp_s - goal.last_feedback_s >= period):

@@ -94,7 +94,7 @@ class LoopSamples:
         if capacity < 1:
             raise ValueError(f"capacity must be >= 1, got {capacity}")
         self.capacity = int(capacity)
-        self.columns = {name: np.zeros(self.capacity, dtype) for name, dtype in SAMPLE_FIELDS.items()}
+        self.columns: Dict[str, np.ndarray] = {name: np.zeros(self.capacity, dtype) for name, dtype in SAMPLE_FIELDS.items()}
         # Periods appended since the start, in an array the compiled loop advances too.
         self.written_count = np.zeros(1, dtype=np.int64)
         self.taken = 0        # periods handed to the reader
@@ -274,6 +274,7 @@ class RealtimeLoop:
         numba loads it from its cache (or compiles it, once per machine) here, not in the
         loop's first block."""
         io = self.compiled_io
+        assert io is not None, "only a drive with compiled read/write has a block to load"
         scratch = LoopSamples(1)
         one, square = np.zeros(1), np.zeros((1, 1))
         period_ns = self.period_ns
@@ -350,6 +351,7 @@ class RealtimeLoop:
         if lock.requests[0] > 0:
             return k, 0  # let the one who asks go first
         io = self.compiled_io
+        assert io is not None, "compiled blocks run only with the drive's compiled read/write"
         with lock.loop:
             ctl = self._ctl
             arguments = self.runtime.export_block(ctl)

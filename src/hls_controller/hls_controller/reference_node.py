@@ -33,11 +33,13 @@ from __future__ import annotations
 import math
 import sys
 from pathlib import Path
-from typing import Any, List, Optional, Union
+from typing import TYPE_CHECKING, Any, List, Optional, Union
 
 from builtin_interfaces.msg import Duration
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.subscription import Subscription
+from rclpy.timer import Timer
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -54,6 +56,9 @@ from .controller_config import (REFERENCE_NODE_NAME, REFERENCE_RANGES, Reference
                                 default_params, default_params_path)
 from .errors import ControllerError
 from .references import trajectory_points
+
+if TYPE_CHECKING:  # imported when MoveTo is enabled (it needs the action types)
+    from .move_to_server import MoveToServer
 
 __all__ = ["ReferenceNode", "main"]
 
@@ -100,15 +105,15 @@ class ReferenceNode(Node):
         self._reference_pub = self.create_publisher(Float64, topics.REFERENCE, REFERENCE_QOS)
         self._trajectory_pub = self.create_publisher(JointTrajectory, topics.REFERENCE_TRAJECTORY,
                                                      LATCHED_QOS)
-        self._clock_sub = None
-        self._timer = None
+        self._clock_sub: Optional[Subscription] = None
+        self._timer: Optional[Timer] = None
         self.published = 0
         self.trajectories_published = 0
         self.ticks = 0
         self._schedule()
         if self._config.output == "trajectory":
             self.publish_trajectory()
-        self._move_to = None
+        self._move_to: Optional[MoveToServer] = None
         if self._config.move_to.enabled:
             from .move_to_server import MoveToServer
 
@@ -213,8 +218,9 @@ class ReferenceNode(Node):
         """Publish the whole profile once on /ballscrew/reference_trajectory (latched); it
         replaces a MoveTo goal's trajectory, and so preempts the goal."""
         msg = self.trajectory_message()
-        if getattr(self, "_move_to", None) is not None:
-            self._move_to.preempt("preempted by the reference node's own profile (a parameter "
+        move_to = getattr(self, "_move_to", None)  # None too while __init__ publishes
+        if move_to is not None:
+            move_to.preempt("preempted by the reference node's own profile (a parameter "
                                   "change)")
         self._trajectory_pub.publish(msg)
         self.trajectories_published += 1
@@ -224,8 +230,9 @@ class ReferenceNode(Node):
 
     def destroy_node(self) -> None:
         """End a running MoveTo goal and remove its server before the node goes."""
-        if getattr(self, "_move_to", None) is not None:
-            self._move_to.destroy()
+        move_to = getattr(self, "_move_to", None)
+        if move_to is not None:
+            move_to.destroy()
             self._move_to = None
         super().destroy_node()
 

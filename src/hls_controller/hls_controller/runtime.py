@@ -324,6 +324,7 @@ class ControllerRuntime:
         self._reference = float(ctl[cl.C_REFERENCE_M])
         self._reference_velocity = float(ctl[cl.C_REFERENCE_VELOCITY_M_S])
         self._last_command = float(ctl[cl.C_LAST_COMMAND_A])
+        assert self._controller is not None, "a compiled block runs on installed gains"
         self._controller.last_command_a = self._last_command
         if self._cursor is not None:
             self._cursor.index = int(ctl[cl.C_TRAJECTORY_INDEX])

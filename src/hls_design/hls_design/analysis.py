@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Callable, Sequence, Tuple
+from typing import Callable, List, Sequence, Tuple
 
 import control as ct
 import numpy as np
@@ -493,7 +493,8 @@ def margins_from_crossings(gain_crossovers: Sequence[float], phase_margins: Sequ
     phase_crossover_gains : sequence of float
         ``|L|`` there: above 1 a lower gain margin, below 1 an upper one.
     """
-    upper, lower = [], []
+    upper: List[Tuple[float, float]] = []  # (margin [dB], frequency [rad/s])
+    lower: List[Tuple[float, float]] = []
     phase_crossover = math.nan
     for w, gain in zip(phase_crossovers, phase_crossover_gains):
         margin_db = -20.0 * math.log10(gain)

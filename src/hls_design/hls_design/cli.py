@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from typing import List, Optional
+from typing import Any, Dict, List, Optional
 
 import yaml
 
@@ -79,7 +79,7 @@ def design_parameters(args: argparse.Namespace) -> dict:
     ParameterError
         A params file, preset or override the design node refuses (naming it).
     """
-    given = {}
+    given: Dict[str, Any] = {}
     if args.params:
         given.update(load_ros_params(args.params, DESIGN_NODE_NAME))
     if args.preset:

@@ -541,6 +541,7 @@ def _two_dof_design(spec: DesignSpec, shaped: ct.StateSpace, weight: ct.StateSpa
     from .analysis import hinf_norm
 
     block = spec.two_dof
+    assert block is not None, "called for a spec whose two_dof block is enabled"
     reference = block.model()
     synthesis = two_dof_synthesis(shaped, reference, block.rho, spec.gamma_factor,
                                   tracked_outputs=(0,))

@@ -507,11 +507,11 @@ def _refine_peak(f0: _Factors, f1: _Factors, omega: np.ndarray,
     log_mid = math.log(omega[best])
     log_lo = math.log(omega[best - 1]) if omega[best - 1] > 0.0 else None
     log_hi = math.log(omega[best + 1]) if math.isfinite(omega[best + 1]) else None
-    if log_lo is None and log_hi is None:  # a one-point grid from the caller
-        log_lo, log_hi = log_mid - math.log(10.0), log_mid + math.log(10.0)
-    elif log_lo is None:
-        log_lo = 2.0 * log_mid - log_hi
-    elif log_hi is None:
+    # A missing neighbour mirrors the other one; a one-point grid from the caller (both
+    # missing) gets a decade either side.
+    if log_lo is None:
+        log_lo = log_mid - math.log(10.0) if log_hi is None else 2.0 * log_mid - log_hi
+    if log_hi is None:
         log_hi = 2.0 * log_mid - log_lo
 
     # One dense solve per point: a scalar search is dominated by per-call overhead.

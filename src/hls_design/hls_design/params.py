@@ -28,6 +28,7 @@ __all__ = [
     "default_params_path",
     "default_params",
     "check_known",
+    "is_real_number",
     "require_float",
     "require_int",
     "require_choice",
@@ -56,8 +57,8 @@ def default_params(axis_file: Optional[str] = None) -> Dict[str, Any]:
     return with_axis_values(DESIGN_NODE_NAME, base, axis_file or "")
 
 
-def check_known(params: Mapping[str, Any], known: Iterable[str]) -> None:
-    """Raise if ``params`` holds a name not in ``known`` (typos would otherwise be ignored).
+def check_known(params: Iterable[str], known: Iterable[str]) -> None:
+    """Raise if ``params`` (names, or a mapping's keys) holds a name not in ``known`` (typos would otherwise be ignored).
 
     Raises
     ------
@@ -67,7 +68,8 @@ def check_known(params: Mapping[str, Any], known: Iterable[str]) -> None:
     _check_known(params, known, what="design parameter", error=DesignError)
 
 
-def _is_real_number(value: Any) -> bool:
+def is_real_number(value: Any) -> bool:
+    """Whether ``value`` is a real number: an int, float or NumPy real, but not a bool."""
     # bool is an int subclass; True as a mass would be a silent bug.
     return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
 
@@ -94,7 +96,7 @@ def require_float(params: Mapping[str, Any], name: str, *, lower: Optional[float
     if name not in params:
         raise DesignError(name, "is missing")
     value = params[name]
-    if not _is_real_number(value):
+    if not is_real_number(value):
         raise DesignError(name, f"must be a number, got {type(value).__name__} {value!r}")
     value = float(value)
     if not math.isfinite(value):
@@ -119,7 +121,7 @@ def require_int(params: Mapping[str, Any], name: str, *, lower: Optional[int] = 
     if name not in params:
         raise DesignError(name, "is missing")
     value = params[name]
-    if not _is_real_number(value) or not math.isfinite(float(value)) \
+    if not is_real_number(value) or not math.isfinite(float(value)) \
             or float(value) != int(value):
         raise DesignError(name, f"must be an integer, got {value!r}")
     value = int(value)
@@ -166,7 +168,7 @@ def require_float_list(params: Mapping[str, Any], name: str, *,
         raise DesignError(name, f"must have at least {min_length} entries, got {len(items)}")
     out = np.empty(len(items))
     for index, item in enumerate(items):
-        if not _is_real_number(item):
+        if not is_real_number(item):
             raise DesignError(name, f"entry {index} must be a number, got {item!r}")
         if not math.isfinite(float(item)):
             raise DesignError(name, f"entry {index} must be finite, got {float(item)}")

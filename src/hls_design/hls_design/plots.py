@@ -13,6 +13,7 @@ from typing import List, Sequence, Tuple, Union
 
 import control as ct
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .analysis import (controller_gain, disturbance_to_position_gain, loop_gain_function,
                        ncf_margin_curve, sensitivity_functions)
@@ -54,7 +55,7 @@ def plot_frequency_grid(result: DesignResult, points: int = 600) -> np.ndarray:
     return np.logspace(-2, math.log10(10.0 * result.spec.nyquist_rad_s), points)
 
 
-def _db(values: np.ndarray) -> np.ndarray:
+def _db(values: ArrayLike) -> np.ndarray:
     return 20.0 * np.log10(np.maximum(np.abs(values), 1e-300))
 
 

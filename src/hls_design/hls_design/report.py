@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import math
-from typing import List, Sequence, Tuple
+from typing import Iterable, List, Sequence, Tuple
 
 import control as ct
 import numpy as np
@@ -66,7 +66,7 @@ def monic_transfer_coefficients(system: ct.StateSpace, output: int = 0,
     return trimmed, denominator
 
 
-def format_polynomial(coefficients: Sequence[float], variable: str = "s") -> str:
+def format_polynomial(coefficients: Iterable[float], variable: str = "s") -> str:
     """``[1, 2e4, 3]`` -> ``'s^2 + 2e+04 s + 3'`` (4 significant digits)."""
     coefficients = list(coefficients)
     degree = len(coefficients) - 1

@@ -14,14 +14,16 @@ For a shaped plant ``Ps = {A, B, C, D}`` with p outputs and m inputs::
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import Tuple
+from typing import List, Tuple
 
 import control as ct
 import numpy as np
 import scipy.linalg as sla
 
 from .errors import DesignError, StabilisabilityError
+from .params import is_real_number
 
 __all__ = [
     "shaped_plant",
@@ -78,8 +80,8 @@ def _uncovered_modes(a: np.ndarray, gain: np.ndarray, side: str) -> list:
     _, (state_scale, _) = sla.matrix_balance(a, permute=False, separate=True)
     a = a / state_scale[:, None] * state_scale[None, :]
     gain = gain / state_scale[:, None] if side == "input" else gain * state_scale[None, :]
-    scale = max(1.0, np.linalg.norm(a, 2), np.linalg.norm(gain, 2))
-    modes = []
+    scale = max(1.0, float(np.linalg.norm(a, 2)), float(np.linalg.norm(gain, 2)))
+    modes: List[complex] = []
     for eigenvalue in np.linalg.eigvals(a):
         if eigenvalue.real < -_PBH_RTOL * max(1.0, abs(eigenvalue)):
             continue
@@ -256,8 +258,8 @@ def ncf_synthesis(system: ct.StateSpace, gamma_factor: float = 1.1, *,
         Ps not stabilisable or not detectable, or a Riccati equation has no stabilising
         solution.
     """
-    if isinstance(gamma_factor, bool) or not np.isscalar(gamma_factor) \
-            or not np.isfinite(gamma_factor) or not 1.0 < gamma_factor <= MAX_GAMMA_FACTOR:
+    if not is_real_number(gamma_factor) or not math.isfinite(gamma_factor) \
+            or not 1.0 < gamma_factor <= MAX_GAMMA_FACTOR:
         raise DesignError("gamma_factor", f"must be a number in (1, {MAX_GAMMA_FACTOR:g}], "
                                           f"got {gamma_factor!r}")
     check_stabilisable_detectable(system, input_parameter, output_parameter)

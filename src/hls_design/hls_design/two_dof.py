@@ -168,6 +168,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from .errors import DesignError
+from .params import is_real_number
 from .synthesis import ncf_synthesis
 
 __all__ = [
@@ -195,8 +196,7 @@ def _abcd(system):
 
 
 def _positive_number(value, parameter: str) -> float:
-    if isinstance(value, bool) or not np.isscalar(value) or not np.isreal(value) \
-            or not np.isfinite(float(value)) or float(value) <= 0.0:
+    if not is_real_number(value) or not math.isfinite(value) or value <= 0.0:
         raise DesignError(parameter, f"must be a finite number > 0, got {value!r}")
     return float(value)
 
@@ -252,8 +252,7 @@ def reference_model(natural_frequency_rad_s: Optional[float] = None, damping: fl
 
 
 def _check_rho(rho) -> float:
-    if isinstance(rho, bool) or not np.isscalar(rho) or not np.isreal(rho) \
-            or not np.isfinite(float(rho)) or float(rho) < 0.0:
+    if not is_real_number(rho) or not math.isfinite(rho) or rho < 0.0:
         raise DesignError("two_dof.rho", f"must be a finite number >= 0, got {rho!r}")
     return float(rho)
 
@@ -714,9 +713,8 @@ def two_dof_synthesis(shaped_plant: ct.StateSpace, reference_model: ct.StateSpac
     from .analysis import hinf_norm
 
     rho = _check_rho(rho)
-    if isinstance(gamma_factor, bool) or not np.isscalar(gamma_factor) \
-            or not np.isreal(gamma_factor) or not np.isfinite(float(gamma_factor)) \
-            or float(gamma_factor) <= 1.0:
+    if not is_real_number(gamma_factor) or not math.isfinite(gamma_factor) \
+            or gamma_factor <= 1.0:
         raise DesignError("gamma_factor",
                           f"must be a finite number > 1, got {gamma_factor!r}")
     if not isinstance(match_dc, (bool, np.bool_)):

@@ -75,8 +75,7 @@ class WeightSpec:
         numerator = _strip_leading_zeros(require_float_list(params, "weight.numerator"))
         denominator = _strip_leading_zeros(require_float_list(params, "weight.denominator"))
         if preset != "custom":
-            numerator, denominator = WEIGHT_PRESETS[preset]
-            return cls(preset, numerator, denominator)
+            return cls(preset, *WEIGHT_PRESETS[preset])
         if denominator.size == 0:
             raise DesignError("weight.denominator", "is identically zero")
         if numerator.size == 0:
