@@ -1,8 +1,8 @@
 """The design and controller records of a bag, in both formats the suite has written.
 
-Format 2 (this release): ``<axis>/design_record`` (``hls_interfaces/msg/DesignRecord``) and
+Format 2 (the one written now): ``<axis>/design_record`` (``hls_interfaces/msg/DesignRecord``) and
 ``<axis>/controller_record`` (``hls_interfaces/msg/ControllerRecord``), typed messages with
-a ``schema_version``. Format 1 (bags recorded before): ``/hls/design`` and
+a ``schema_version``. Format 1 (older bags): ``/hls/design`` and
 ``/hls/controller``, JSON in ``std_msgs/String``, one axis in ``/ballscrew``. Older bags still
 matter (the regression bags of users' machines), so both are read, into one plain form:
 

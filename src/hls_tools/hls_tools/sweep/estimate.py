@@ -1,7 +1,7 @@
 """What a sweep or a tune will cost, said before anything runs; too much is refused.
 
-A spec of a million grid points used to be expanded whole (4-7 GB) and run without a word.
-:func:`sweep_estimate` and :func:`tune_estimate` count the cases from the spec alone
+A spec of a million grid points, expanded whole, would take gigabytes and hours without a
+word. :func:`sweep_estimate` and :func:`tune_estimate` count the cases from the spec alone
 (:func:`~hls_tools.sweep.spec.case_count`) and estimate, from the costs below (measured on
 the 2-core machine these figures come from):
 
