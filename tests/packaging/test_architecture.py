@@ -7,7 +7,8 @@
 * Every ``package.xml`` declares what its code imports (and the packages whose nodes it
   starts), and declares nothing it does not need, as ``rosdep check`` would see it.
 * One implementation of each shared concept: the friction law, the params-file loader, the
-  bag reader, the start-readiness check, the plant constants' names, the error classes.
+  bag reader, the start-readiness check, the plant constants' names, the error classes; and
+  one root for the errors, ``HlsError``.
 * ``duplicates`` (the workplace's duplicate finder) reports at most 3 pairs in ``src/`` and
   ``bench/`` beyond boilerplate and the ``setup.py`` files.
 """
@@ -332,3 +333,37 @@ def test_setup_py_finds_every_module_directory_of_the_package(package):
                    if "__pycache__" not in path.parts}
     assert package in found
     assert module_dirs <= found, f"not installed: {sorted(module_dirs - found)}"
+
+
+#: The built-in exception classes a project error may name beside :class:`HlsError`.
+BUILTIN_EXCEPTIONS = {"Exception", "BaseException", "ValueError", "RuntimeError", "LookupError",
+                      "KeyError", "TypeError", "OSError", "IOError", "IndexError"}
+
+
+def builtin_based_errors(source: str) -> List[str]:
+    """Classes in ``source`` whose bases are built-in exceptions only.
+
+    A class with one of the project's errors among its bases is under ``HlsError`` through
+    it; this finds the roots, which must name ``HlsError`` itself."""
+    import ast
+
+    offenders = []
+    for node in ast.walk(ast.parse(source)):
+        if not isinstance(node, ast.ClassDef) or node.name == "HlsError":
+            continue
+        bases = {base.id if isinstance(base, ast.Name) else
+                 base.attr if isinstance(base, ast.Attribute) else "" for base in node.bases}
+        if bases & BUILTIN_EXCEPTIONS and not bases - BUILTIN_EXCEPTIONS:
+            offenders.append(node.name)
+    return offenders
+
+
+def test_every_error_of_the_suite_is_an_hls_error():
+    """One root for the suite's errors: a command or node that catches ``HlsError`` catches
+    every error the suite raises on purpose (each may also be a built-in kind)."""
+    assert builtin_based_errors("class A(RuntimeError): pass\nclass B(HlsError, RuntimeError):"
+                                " pass\nclass C(A): pass\nclass D(errors.HlsError, KeyError): pass"
+                                ) == ["A"]
+    offenders = {str(path.relative_to(SRC)): names for path in _source_files()
+                 if (names := builtin_based_errors(path.read_text()))}
+    assert offenders == {}, offenders

@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Sequence
 
+from hls_common.errors import HlsError
 from hls_common.signals import ShutdownSignals
 from hls_common.realtime import freeze_start_up_heap
 
@@ -51,7 +52,7 @@ NODE_CLASSES: Dict[tuple, str] = {
 #: Nodes the lockstep loop cannot run without (the recorder is optional).
 REQUIRED_NODES = ("design_node", "ballscrew_sim", "hls_controller", "reference_node")
 
-class ComposedError(RuntimeError):
+class ComposedError(HlsError, RuntimeError):
     """The composed graph could not be built, did not come up, or did not finish."""
 
 

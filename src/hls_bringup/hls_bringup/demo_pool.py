@@ -26,6 +26,7 @@ from multiprocessing.connection import Connection, wait
 from pathlib import Path
 from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple
 
+from hls_common.errors import HlsError
 from hls_common.lifeline import die_with_parent
 
 __all__ = ["Task", "TaskFailed", "run_tasks", "PRELOAD"]
@@ -77,7 +78,7 @@ class Task:
     cpu_s: float = field(default=0.0, init=False)
 
 
-class TaskFailed(RuntimeError):
+class TaskFailed(HlsError, RuntimeError):
     """A task raised or its process died; ``task`` names it, ``log_path`` holds its output."""
 
     def __init__(self, task: str, message: str, log_path: Path) -> None:

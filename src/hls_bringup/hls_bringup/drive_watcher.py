@@ -19,6 +19,7 @@ from rcl_interfaces.srv import GetParameters
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+from hls_common.errors import HlsError
 from hls_common import topics
 from hls_common.qos import DATA_QOS
 
@@ -34,7 +35,7 @@ RECORDED = (topics.LOOP_SAMPLES, topics.DRIVE_STATE, topics.DESIGN_RECORD,
 STALL_S = 5.0
 
 
-class WatchError(RuntimeError):
+class WatchError(HlsError, RuntimeError):
     """The controller did not come up, or its loop stalled."""
 
 

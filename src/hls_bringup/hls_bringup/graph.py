@@ -13,6 +13,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import yaml
 
+from hls_common.errors import HlsError
 from hls_common import ament
 from hls_common.axis import NODE_PARAMETERS, with_axis_values
 from hls_common.params_file import dump_params_file, load_ros_params, section_applies
@@ -37,7 +38,7 @@ VIEW_NODE = "foxglove_bridge"
 CLOCK_OWNER_PARAMETER = "publish_clock"
 
 
-class GraphError(ValueError):
+class GraphError(HlsError):
     """A case, scenario or graph file that cannot be used."""
 
 

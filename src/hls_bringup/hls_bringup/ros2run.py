@@ -11,12 +11,13 @@ import os
 from pathlib import Path
 from typing import List, Optional, Sequence
 
+from hls_common.errors import HlsError
 from hls_common import ament
 
 __all__ = ["ExecutableNotFound", "package_prefix", "package_executables", "resolve_executable"]
 
 
-class ExecutableNotFound(LookupError):
+class ExecutableNotFound(HlsError, LookupError):
     """The package or its executable is not installed in any ament prefix."""
 
 

@@ -38,7 +38,7 @@ from .run_record import (begin_run, check_stopped_cleanly, log_errors, record_ti
 __all__ = ["RunError", "run_scenario", "main"]
 
 
-class RunError(RuntimeError):
+class RunError(HlsError, RuntimeError):
     """A node failed or the scenario did not finish."""
 
 

@@ -21,6 +21,7 @@ from rcl_interfaces.srv import GetParameters
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+from hls_common.errors import HlsError
 from hls_common import topics
 from hls_common.executables import INTERRUPTED_EXIT_CODE
 
@@ -37,7 +38,7 @@ __all__ = ["SupervisorError", "GraphSupervisor", "main", "RECORDED_TOPICS", "PER
 ACTIVATION_RETRY_S = 0.25
 
 
-class SupervisorError(RuntimeError):
+class SupervisorError(HlsError, RuntimeError):
     """The graph did not come up, or the run did not finish."""
 
 

@@ -18,13 +18,15 @@ import sys
 from pathlib import Path
 from typing import List, Optional, Sequence
 
+from .errors import HlsError
+
 __all__ = ["PackageNotFound", "ament_prefixes", "package_prefix", "package_share",
            "package_config"]
 
 _MARKER = Path("share", "ament_index", "resource_index", "packages")
 
 
-class PackageNotFound(LookupError):
+class PackageNotFound(HlsError, LookupError):
     """The package, or the file asked for, is not installed in any ament prefix."""
 
 

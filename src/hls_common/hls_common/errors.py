@@ -13,7 +13,12 @@ __all__ = ["HlsError", "ParameterError", "ParameterFileError"]
 
 
 class HlsError(ValueError):
-    """Base class of every error the suite raises for bad input or an impossible request."""
+    """Base class of every error the suite raises.
+
+    It is a ``ValueError``, the class of bad input and impossible requests. The errors of a
+    run that failed (a node that died, a graph that did not come up) are also
+    ``RuntimeError``, and those of a package or executable that is not installed also
+    ``LookupError``, so that a caller can catch them by either."""
 
 
 class ParameterError(HlsError):

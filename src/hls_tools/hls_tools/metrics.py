@@ -81,6 +81,8 @@ from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
+from hls_common.errors import HlsError
+
 __all__ = [
     "MetricError", "StepEvent", "StepMetrics", "TrackingMetrics", "StickSlipEvent",
     "CurrentMetrics", "zero_order_hold", "classify_reference", "detect_step",
@@ -98,7 +100,7 @@ POSITIONING_STATES = ("settled", "stuck", "hunting")
 DEFAULT_REFERENCE_TOLERANCE_M = 1e-12
 
 
-class MetricError(ValueError):
+class MetricError(HlsError):
     """Invalid input to a metric; the message names the argument."""
 
 
