@@ -60,9 +60,9 @@ def test_the_shipped_tolerances_cover_every_metric_of_metrics_json():
 @pytest.mark.parametrize("text, key, words", [
     ("metrics: {overshot_pct: {abs: 0.1}}", "metrics.overshot_pct",
      "is not a metric of metrics.json (did you mean 'overshoot_pct'?)"),
-    ("metrics: {overshoot_pct: {abs: -1}}", "metrics.overshoot_pct.abs", "finite number >= 0"),
-    ("metrics: {overshoot_pct: {abs: .inf}}", "metrics.overshoot_pct.abs", "finite number >= 0"),
-    ("metrics: {overshoot_pct: {abs: true}}", "metrics.overshoot_pct.abs", "finite number >= 0"),
+    ("metrics: {overshoot_pct: {abs: -1}}", "metrics.overshoot_pct.abs", "must be >= 0, got -1"),
+    ("metrics: {overshoot_pct: {abs: .inf}}", "metrics.overshoot_pct.abs", "must be finite, got inf"),
+    ("metrics: {overshoot_pct: {abs: true}}", "metrics.overshoot_pct.abs", "must be a number, got bool True"),
     ("metrics: {overshoot_pct: {rel: 0.1, worse: up}}", "metrics.overshoot_pct.worse",
      "higher|lower|either|magnitude"),
     ("metrics: {overshoot_pct: {worse: higher}}", "metrics.overshoot_pct", "neither abs nor rel"),

@@ -14,7 +14,6 @@ SIGTERM stops it (exit 0), after a last line with its state.
 """
 from __future__ import annotations
 
-import math
 import sys
 import time
 from dataclasses import dataclass
@@ -27,6 +26,7 @@ from hls_common.can_bus import CanBusConfig
 from hls_common.errors import HlsError, ParameterError
 from hls_common.params_file import RosParams, check_known, load_ros_params, parse_ros_value
 from hls_common.topics import DEFAULT_NAMESPACE
+from hls_common.validation import finite_real, integer as checked_integer
 
 from .params import NODE_NAME as PLANT_SECTION
 from .params import default_params_path as plant_defaults_path
@@ -95,17 +95,10 @@ class Cia402DriveConfig:
     @classmethod
     def from_params(cls, flat: RosParams, plant: PlantParameters) -> "Cia402DriveConfig":
         def integer(name: str, low: int, high: int) -> int:
-            value = flat[name]
-            if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-                raise ParameterError(name, f"must be an integer from {low} to {high}, got {value!r}")
-            return value
+            return checked_integer(name, flat[name], minimum=low, maximum=high)
 
         def seconds(name: str, low: float) -> float:
-            value = flat[name]
-            if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                    or not math.isfinite(value) or value < low:
-                raise ParameterError(name, f"must be a number >= {low:g} [s], got {value!r}")
-            return float(value)
+            return finite_real(name, flat[name], minimum=low, unit=" s")
 
         eds = str(flat["eds_path"])
         if eds and not Path(eds).is_file():

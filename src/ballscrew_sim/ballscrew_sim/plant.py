@@ -20,6 +20,7 @@ from ballscrew_sim.errors import PlantParameterError
 from ballscrew_sim.params import load_sim_params
 from hls_common import plant_constants
 from hls_common.params_file import check_known
+from hls_common.validation import finite_real, integer
 
 __all__ = ["PlantParameters", "BallscrewPlant", "new_state", "noise_sequence", "ROS_NAMES",
            "VELOCITY_SOURCES", "FRICTION_MODELS"]
@@ -63,18 +64,11 @@ _BOOL_FIELDS = ("compliance_enabled",)
 
 
 def _real(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise PlantParameterError(name, f"must be a number, got {type(value).__name__} {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise PlantParameterError(name, f"must be finite, got {value!r}")
-    return value
+    return finite_real(name, value, error=PlantParameterError)
 
 
 def _integer(name: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise PlantParameterError(name, f"must be an integer, got {type(value).__name__} {value!r}")
-    return int(value)
+    return integer(name, value, error=PlantParameterError)
 
 
 @dataclass(frozen=True)

@@ -44,6 +44,7 @@ from hls_common.command_claim import ON_INTRUDER_CHOICES
 from hls_common.command_stamps import AnswerWindow
 from hls_common.realtime import LOOP_QOS_CHOICES, realtime_priority_problem
 from hls_common.soft_limits import SoftLimits
+from hls_common.validation import finite_real, integer
 
 __all__ = ["SimSettings", "SimulatorCore", "MODES", "EXECUTORS", "Outcome", "drive_soft_limits"]
 
@@ -60,11 +61,7 @@ class Outcome:
 
 
 def _finite_number(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise PlantParameterError(name, f"must be a number, got {value!r}")
-    if not math.isfinite(value):
-        raise PlantParameterError(name, f"must be finite, got {value!r}")
-    return float(value)
+    return finite_real(name, value, error=PlantParameterError)
 
 
 @dataclass(frozen=True)
@@ -153,8 +150,7 @@ class SimSettings:
         if self.executor not in EXECUTORS:
             raise PlantParameterError("executor", f"must be one of {EXECUTORS}, got {self.executor!r}")
         window = self.command_window
-        if isinstance(window, bool) or not isinstance(window, int) or window < 1:
-            raise PlantParameterError("command_window", f"must be an integer >= 1, got {window!r}")
+        integer("command_window", window, minimum=1, error=PlantParameterError)
         if not isinstance(self.claim_controller, str) or not self.claim_controller.strip("/ "):
             raise PlantParameterError("command_claim.controller",
                                       f"must name the controller node, got {self.claim_controller!r}")

@@ -16,6 +16,7 @@ from hls_common.can_bus import CanBusConfig
 from hls_common.errors import ParameterError
 from hls_common.axis import NODE_PARAMETERS, with_axis_values
 from hls_common.params_file import check_known, load_ros_params
+from hls_common.validation import finite_real, integer
 
 __all__ = ["SECTION", "CanopenDriveConfig", "load_config", "resolve_package_path"]
 
@@ -49,9 +50,7 @@ def resolve_package_path(text: str, parameter: str) -> Path:
 
 def _number(flat: Mapping[str, Any], name: str, low: float = -math.inf, high: float = math.inf,
             *, above: Optional[float] = None) -> float:
-    value = flat[name]
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ParameterError(name, f"must be a number, got {value!r}")
+    value = finite_real(name, flat[name])
     if above is not None and not value > above:
         raise ParameterError(name, f"must be > {above:g}, got {value!r}")
     if not low <= value <= high:
@@ -60,10 +59,7 @@ def _number(flat: Mapping[str, Any], name: str, low: float = -math.inf, high: fl
 
 
 def _integer(flat: Mapping[str, Any], name: str, low: int, high: int) -> int:
-    value = flat[name]
-    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-        raise ParameterError(name, f"must be an integer from {low} to {high}, got {value!r}")
-    return int(value)
+    return integer(name, flat[name], minimum=low, maximum=high)
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,6 @@ defaults come from that file (:func:`with_axis_values`). A value a node is given
 from __future__ import annotations
 
 import json
-import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +36,7 @@ from .ament import package_config
 from .errors import ParameterError
 from .params_file import check_known, flatten_parameters, parameter_comments, read_yaml_mapping
 from .plant_constants import force_per_ampere
+from .validation import finite_real
 
 __all__ = ["AXIS_KEY", "AXIS_FIELDS", "NODE_PARAMETERS", "AXIS_FILE_PARAMETER", "Axis",
            "AxisError", "axis_comments", "axis_from_document", "default_axis_path", "load_axis",
@@ -157,12 +157,7 @@ def _typed(name: str, value: Any, where: str) -> Any:
         if not isinstance(value, str):
             raise AxisError(where, f"must be a string, got {value!r}")
         return value
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise AxisError(where, f"must be a number, got {type(value).__name__} {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise AxisError(where, f"must be finite, got {value!r}")
-    return value
+    return finite_real(where, value, error=AxisError)
 
 
 @dataclass(frozen=True)

@@ -35,6 +35,7 @@ from typing import Any, Mapping, Optional, Tuple
 import numba
 
 from .errors import ParameterError
+from .validation import finite_real
 
 __all__ = ["braking_cut", "SoftLimits"]
 
@@ -127,10 +128,8 @@ class SoftLimits:
             (a :class:`~hls_common.errors.ParameterError` by default) naming the parameter.
         """
         def number(name: str) -> float:
-            value = flat.get(prefix + name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise _error(error, prefix + name, f"must be a finite number, got {value!r}")
-            return float(value)
+            return finite_real(prefix + name, flat.get(prefix + name),
+                               error=lambda parameter, message: _error(error, parameter, message))
 
         enabled = flat.get(prefix + "enabled", True)
         if not isinstance(enabled, bool):

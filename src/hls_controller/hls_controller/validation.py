@@ -1,37 +1,32 @@
 """Small checks that turn a raw parameter value into a typed one or raise naming it."""
 from __future__ import annotations
 
-import math
 from typing import Any, Optional, Sequence, Type
+
+from hls_common.validation import ErrorFactory, finite_real, integer, positive_real
 
 from .errors import ControllerConfigError, ControllerError
 
 __all__ = ["finite_float", "positive_float", "as_bool", "as_int", "as_choice", "as_str"]
 
 
+def _naming(error: Type[ControllerError]) -> ErrorFactory:
+    """The controller's errors carry one message, which starts with the name."""
+    return lambda name, message: error(f"{name} {message}")
+
+
 def finite_float(name: str, value: Any, *, minimum: Optional[float] = None,
                  maximum: Optional[float] = None, error: Type[ControllerError] = ControllerConfigError
                  ) -> float:
-    """``value`` as a finite float in ``[minimum, maximum]``; ``error`` naming ``name`` if not."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise error(f"{name} must be a number, got {value!r} ({type(value).__name__})")
-    number = float(value)
-    if not math.isfinite(number):
-        raise error(f"{name} must be finite, got {number!r}")
-    if minimum is not None and number < minimum:
-        raise error(f"{name} must be >= {minimum:g}, got {number:g}")
-    if maximum is not None and number > maximum:
-        raise error(f"{name} must be <= {maximum:g}, got {number:g}")
-    return number
+    """``value`` as a finite float in ``[minimum, maximum]``; ``error`` naming ``name`` if not
+    (:func:`hls_common.validation.finite_real`)."""
+    return finite_real(name, value, minimum=minimum, maximum=maximum, error=_naming(error))
 
 
 def positive_float(name: str, value: Any, *, error: Type[ControllerError] = ControllerConfigError
                    ) -> float:
     """``value`` as a finite float > 0."""
-    number = finite_float(name, value, error=error)
-    if number <= 0.0:
-        raise error(f"{name} must be > 0, got {number:g}")
-    return number
+    return positive_real(name, value, error=_naming(error))
 
 
 def as_bool(name: str, value: Any, *, error: Type[ControllerError] = ControllerConfigError) -> bool:
@@ -43,16 +38,11 @@ def as_bool(name: str, value: Any, *, error: Type[ControllerError] = ControllerC
 
 def as_int(name: str, value: Any, *, minimum: Optional[int] = None,
            error: Type[ControllerError] = ControllerConfigError) -> int:
-    """``value`` as an int (a float with an integral value is accepted)."""
-    if isinstance(value, bool):
-        raise error(f"{name} must be an integer, got {value!r}")
+    """``value`` as an int (a float with an integral value is accepted: a ROS parameter set
+    from the command line as ``5.0``)."""
     if isinstance(value, float) and value.is_integer():
         value = int(value)
-    if not isinstance(value, int):
-        raise error(f"{name} must be an integer, got {value!r} ({type(value).__name__})")
-    if minimum is not None and value < minimum:
-        raise error(f"{name} must be >= {minimum}, got {value}")
-    return value
+    return integer(name, value, minimum=minimum, error=_naming(error))
 
 
 def as_str(name: str, value: Any, *, error: Type[ControllerError] = ControllerConfigError) -> str:

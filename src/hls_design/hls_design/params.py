@@ -8,7 +8,6 @@ Values are checked here, at the boundary, and every error names the parameter.
 from __future__ import annotations
 
 import math
-import numbers
 from functools import lru_cache
 from pathlib import Path
 from typing import Any, Dict, Iterable, Mapping, Optional, Sequence
@@ -18,6 +17,7 @@ import numpy as np
 from hls_common.ament import package_config
 from hls_common.axis import with_axis_values
 from hls_common.params_file import check_known as _check_known
+from hls_common.validation import is_real_number
 from hls_common.params_file import load_ros_params
 
 from .errors import DesignError
@@ -66,12 +66,6 @@ def check_known(params: Iterable[str], known: Iterable[str]) -> None:
         Naming the first unknown parameter and the closest known one.
     """
     _check_known(params, known, what="design parameter", error=DesignError)
-
-
-def is_real_number(value: Any) -> bool:
-    """Whether ``value`` is a real number: an int, float or NumPy real, but not a bool."""
-    # bool is an int subclass; True as a mass would be a silent bug.
-    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
 
 
 def require_float(params: Mapping[str, Any], name: str, *, lower: Optional[float] = None,

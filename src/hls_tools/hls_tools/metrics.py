@@ -82,6 +82,7 @@ from typing import Any, Dict, List, Optional, Tuple
 import numpy as np
 
 from hls_common.errors import HlsError
+from hls_common.validation import positive_real
 
 __all__ = [
     "MetricError", "StepEvent", "StepMetrics", "TrackingMetrics", "StickSlipEvent",
@@ -135,13 +136,12 @@ def _time(time_s: Any, minimum: int = 2) -> np.ndarray:
     return t
 
 
+def _metric_error(name: str, message: str) -> MetricError:
+    return MetricError(f"{name} {message}")
+
+
 def _positive(name: str, value: Any, allow_zero: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise MetricError(f"{name} must be a number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
-        raise MetricError(f"{name} must be finite and {'>=' if allow_zero else '>'} 0, got {value!r}")
-    return value
+    return positive_real(name, value, allow_zero=allow_zero, error=_metric_error)
 
 
 # --------------------------------------------------------------------------------------

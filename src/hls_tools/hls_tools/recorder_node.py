@@ -56,6 +56,7 @@ from hls_common.node_main import refuse_unknown_overrides
 from hls_common.parameters import declare_parameters, parameter_comments
 from hls_common.params_file import load_ros_params
 from hls_common.realtime import MAX_REALTIME_PRIORITY, set_realtime_priority
+from hls_common.validation import integer, positive_real
 
 from .bag import (MAX_CHUNK_SIZE_BYTES, MIN_CHUNK_SIZE_BYTES, BagDiskFull, BagError, BagWriter,
                   free_bytes, message_definition)
@@ -171,21 +172,11 @@ def _choice(params: Mapping[str, Any], name: str, choices: Sequence[str]) -> str
 
 
 def _positive_seconds(params: Mapping[str, Any], name: str) -> float:
-    value = params[name]
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise RecorderConfigError(name, f"must be a number of seconds, got {value!r}")
-    if not (math.isfinite(value) and value > 0.0):
-        raise RecorderConfigError(name, f"must be finite and > 0 s, got {value!r}")
-    return float(value)
+    return positive_real(name, params[name], unit=" s", error=RecorderConfigError)
 
 
 def _integer(params: Mapping[str, Any], name: str, low: int, high: int) -> int:
-    value = params[name]
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise RecorderConfigError(name, f"must be an integer, got {value!r}")
-    if not low <= value <= high:
-        raise RecorderConfigError(name, f"must be in [{low}, {high}], got {value}")
-    return int(value)
+    return integer(name, params[name], minimum=low, maximum=high, error=RecorderConfigError)
 
 
 def _regex(params: Mapping[str, Any], name: str) -> str:

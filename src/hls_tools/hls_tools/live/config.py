@@ -17,6 +17,7 @@ from hls_common.params_file import load_ros_params
 from hls_common.topics import (CONTROLLER_RECORD, CONTROLLER_STATE, CURRENT_COMMAND,
                                DESIGN_RECORD, DIAGNOSTICS, JOINT_STATES, PLANT_STATE, REFERENCE,
                                REFERENCE_TRAJECTORY, normalise_namespace)
+from hls_common.validation import finite_real, integer, positive_real
 
 __all__ = ["NODE_NAME", "PACKAGE", "AXIS_TOPICS", "GLOBAL_TOPICS", "EXECUTORS", "LOG_TIMES",
            "READ_ONLY", "RANGES", "BridgeConfigError", "BridgeConfig", "bridge_config",
@@ -105,27 +106,16 @@ class BridgeConfig:
 
 
 def _number(params: Mapping[str, Any], name: str) -> float:
-    value = params[name]
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise BridgeConfigError(name, f"must be a finite number, got {value!r}")
-    return float(value)
+    return finite_real(name, params[name], error=BridgeConfigError)
 
 
 def _positive(params: Mapping[str, Any], name: str) -> float:
-    value = _number(params, name)
-    if value <= 0.0:
-        raise BridgeConfigError(name, f"must be > 0, got {value!r}")
-    return value
+    return positive_real(name, params[name], error=BridgeConfigError)
 
 
 def _integer(params: Mapping[str, Any], name: str) -> int:
-    value = params[name]
     low, high = RANGES[name]
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise BridgeConfigError(name, f"must be an integer, got {value!r}")
-    if not low <= value <= high:
-        raise BridgeConfigError(name, f"must be in [{low}, {high}], got {value}")
-    return value
+    return integer(name, params[name], minimum=low, maximum=high, error=BridgeConfigError)
 
 
 def _string(params: Mapping[str, Any], name: str, choices: Sequence[str] = ()) -> str:

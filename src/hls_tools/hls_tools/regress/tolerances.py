@@ -29,13 +29,13 @@ you mean 'overshoot_pct'?)``).
 from __future__ import annotations
 
 import difflib
-import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Dict, Iterable, Mapping, Optional, Union
 
 from hls_common.ament import package_config
 from hls_common.params_file import parse_ros_value
+from hls_common.validation import positive_real
 
 from .errors import ToleranceError
 from .metric_names import known_metrics
@@ -146,10 +146,7 @@ def _check_known(names: Iterable[Any], known: Iterable[str], what: str, prefix: 
 
 
 def _number(value: Any, key: str, source: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-            or value < 0:
-        raise ToleranceError(f"{source}:{key}", f"must be a finite number >= 0, got {value!r}")
-    return float(value)
+    return positive_real(f"{source}:{key}", value, allow_zero=True, error=ToleranceError)
 
 
 def _choice(value: Any, choices: Iterable[str], key: str, source: str) -> str:

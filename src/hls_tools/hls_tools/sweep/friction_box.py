@@ -43,6 +43,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
+from hls_common.validation import finite_real, integer
 from .case import CONTROLLER_NODE, REFERENCE_NODE, SIM_NODE, CaseInputs
 from .errors import SweepSpecError
 
@@ -101,9 +102,7 @@ def _fail(source: str, key: str, message: str) -> SweepSpecError:
 
 
 def _number(source: str, key: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise _fail(source, key, f"must be a finite number, got {value!r}")
-    return float(value)
+    return finite_real(f"{source}:{key}", value, error=SweepSpecError)
 
 
 def _range(source: str, key: str, value: Any) -> Tuple[float, float]:
@@ -148,8 +147,7 @@ def parse_box(document: Any, source: str = "<box>") -> FrictionBox:
     samples = document.get("samples", 100)
     seed = document.get("seed", 0)
     for key, value, low in (("samples", samples, 1), ("seed", seed, 0)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < low:
-            raise _fail(source, key, f"must be an integer >= {low}, got {value!r}")
+        integer(f"{source}:{key}", value, minimum=low, error=SweepSpecError)
     controller = document.get("controller", {}) or {}
     if not isinstance(controller, Mapping):
         raise _fail(source, "controller", "must be a mapping of controller-node parameters")

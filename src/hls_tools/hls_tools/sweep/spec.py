@@ -36,6 +36,7 @@ from typing import Any, Callable, Dict, Iterator, List, Mapping, Optional, Seque
 import numpy as np
 
 from hls_common.params_file import check_known, parse_ros_value
+from hls_common.validation import finite_real, integer
 
 from .case import LOOP_NODES, ROS_ONLY_PARAMETERS, CaseInputs
 from .errors import SweepSpecError
@@ -117,9 +118,7 @@ def _fail(key: str, message: str) -> SweepSpecError:
 
 
 def _number(key: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise _fail(key, f"must be a finite number, got {value!r}")
-    return float(value)
+    return finite_real(key, value, error=SweepSpecError)
 
 
 def _parse_random(block: Any, source: str) -> Tuple[int, int, Dict[str, Tuple[str, List[Any]]]]:
@@ -127,12 +126,9 @@ def _parse_random(block: Any, source: str) -> Tuple[int, int, Dict[str, Tuple[st
         return 0, 0, {}
     if not isinstance(block, Mapping):
         raise _fail(f"{source}:random", f"must be a mapping, got {block!r}")
-    samples = block.get("samples")
-    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
-        raise _fail(f"{source}:random.samples", f"must be an integer >= 1, got {samples!r}")
-    seed = block.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise _fail(f"{source}:random.seed", f"must be an integer >= 0, got {seed!r}")
+    samples = integer(f"{source}:random.samples", block.get("samples"), minimum=1,
+                      error=SweepSpecError)
+    seed = integer(f"{source}:random.seed", block.get("seed", 0), minimum=0, error=SweepSpecError)
     draws: Dict[str, Tuple[str, List[Any]]] = {}
     for key, value in block.items():
         if key in ("samples", "seed"):

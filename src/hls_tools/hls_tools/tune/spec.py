@@ -48,6 +48,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence
 
 from hls_common.params_file import check_known
+from hls_common.validation import integer, positive_real
 
 from ..report import SIGNAL_METRICS
 from ..sweep.errors import SweepSpecError
@@ -147,16 +148,11 @@ class TuneSpec:
 
 
 def _int(value: Any, key: str, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise TuneSpecError(key, f"must be an integer >= {minimum}, got {value!r}")
-    return value
+    return integer(key, value, minimum=minimum, error=TuneSpecError)
 
 
 def _positive(value: Any, key: str) -> float:
-    if (isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
-            or value <= 0.0):
-        raise TuneSpecError(key, f"must be a finite number > 0, got {value!r}")
-    return float(value)
+    return positive_real(key, value, error=TuneSpecError)
 
 
 def _names(value: Any, key: str) -> List[str]:
