@@ -163,9 +163,9 @@ class _CallTimer:
     def __enter__(self) -> "_CallTimer":
         original, times, clock = self.original, self.times_ns, time.perf_counter_ns
 
-        def timed(obj, *args):
+        def timed(obj, *args, **kwargs):
             start = clock()
-            result = original(obj, *args)
+            result = original(obj, *args, **kwargs)
             times.append(clock() - start)
             return result
 
