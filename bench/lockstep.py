@@ -26,6 +26,21 @@ variants against the 2-process floor of their executor and publication mode, the
 variants against the 1-process floor of theirs. One step is at least one round trip (a
 measurement out, a command back), so 1.0 is the most the graph could reach; a fraction
 travels between machines where the absolute figure does not.
+
+Graph floors (:class:`bench.pingpong.GraphStep`), measured alongside each ping-pong floor:
+one step is the graph's own five publications (``/clock``, ``joint_states``, ``true_state``
+from the simulator's side; ``current_command``, ``controller_state`` from the controller's
+side, with the graph's message types), each taken by the subscriptions that take it in the
+variant (the loop's two, the controller's ``TimeSource`` on ``/clock``, and with the
+recorder its six: five ``raw=True`` and its ``TimeSource``; a composed graph with a shared
+clock drops the controller's), all with empty callbacks. The processes variants are
+divided by the 2-process graph floor of their executor, publication mode and recorder (the
+recorder's readers in a process of their own), the composed ones by the 1-process graph
+floor of theirs (and of their shared clock): ``extra.graph_floor_steps_per_s`` and
+``extra.fraction_of_graph_floor``. What the fraction of the graph floor misses of 1.0 is the
+suite's own code in a step (plant, controller, recorder writes, message fields, and the
+nodes' timers); what the graph floor misses of the ping-pong floor is the transport of the
+step's extra messages and subscriptions.
 """
 from __future__ import annotations
 
@@ -213,7 +228,8 @@ class _PublishTimer:
 def step_budget(steps: int, elapsed_s: float, floor_steps_per_s: Optional[float],
                 goal_fraction: float, callbacks: Dict[str, List[int]],
                 inner: Dict[str, Tuple[str, List[int]]], publishes: _PublishTimer,
-                publishers_of: Dict[str, str]) -> List[Tuple[str, float, Dict[str, object]]]:
+                publishers_of: Dict[str, str], graph_floor_steps_per_s: Optional[float] = None,
+                ) -> List[Tuple[str, float, Dict[str, object]]]:
     """Where one lockstep step's wall microseconds go in a composed graph.
 
     Parameters
@@ -230,11 +246,15 @@ def step_budget(steps: int, elapsed_s: float, floor_steps_per_s: Optional[float]
         ``{label: (callback label it runs in, per-call ns)}``: timed calls inside them.
     publishes : _PublishTimer
         Per-topic publish time; ``publishers_of[topic]`` names the callback that publishes it.
+    graph_floor_steps_per_s : float, optional
+        The same run's 1-process graph floor of the timed graph's setting (steps/s): the
+        step's messages with empty callbacks.
 
     Returns
     -------
     list of (label, us per step, extra)
-        The step; the floor's round trip and the goal's step; each callback, then its timed
+        The step; the floor's round trip, the graph floor's step (when given; the transport's
+        and the executor's share of a step) and the goal's step; each callback, then its timed
         parts (``"callback: part"``) and its untimed rest; and the executor's part: the
         step's wall time that no callback took (waits, takes, deserialisation, timers).
         The parts of a callback add up to it, the callbacks and the executor to the step.
@@ -246,6 +266,9 @@ def step_budget(steps: int, elapsed_s: float, floor_steps_per_s: Optional[float]
     rows: List[Tuple[str, float, Dict[str, object]]] = [("wall time per step", step_us, {})]
     if floor_steps_per_s:
         rows.append(("the floor's round trip (1 process)", 1e6 / floor_steps_per_s, {}))
+    if graph_floor_steps_per_s:
+        rows.append(("the graph floor's step (1 process)", 1e6 / graph_floor_steps_per_s, {}))
+    if floor_steps_per_s:
         rows.append((f"the goal's step ({goal_fraction:g} of the floor)",
                      1e6 / (goal_fraction * floor_steps_per_s), {}))
     in_callbacks = 0.0
@@ -289,16 +312,22 @@ def _composed_run(work: Path, duration_s: float, recorder: bool, synchronous: bo
 
 
 class Floors:
-    """The ping-pong floors of one benchmark run, measured on demand and kept per setting.
+    """The ping-pong and graph floors of one benchmark run, measured on demand and kept per
+    setting.
 
-    ``measure(processes, executor, publication)`` adds a measurement (best of ``rounds``
-    runs of ``n`` round trips); ``best(...)`` is the best over every measurement of that
-    setting so far, the floor the graph figures are divided by.
+    ``measure(processes, executor, publication)`` adds a ping-pong measurement (best of
+    ``rounds`` runs of ``n`` round trips); ``best(...)`` is the best over every measurement
+    of that setting so far, the floor the graph figures are divided by.
+    ``measure_graph(processes, executor, publication, recorder, shared_clock)`` and
+    ``best_graph(...)`` do the same for the graph floor (runs of ``graph_n`` steps, default
+    ``n``), which counts the graph's messages of one step (:class:`bench.pingpong.GraphStep`).
     """
 
-    def __init__(self, n: int, rounds: int, log_dir: Path) -> None:
+    def __init__(self, n: int, rounds: int, log_dir: Path, graph_n: Optional[int] = None) -> None:
         self.n, self.rounds, self.log_dir = n, rounds, Path(log_dir)
+        self.graph_n = graph_n or n
         self.measured: Dict[Tuple[int, str, str], list] = {}
+        self.graph_measured: Dict[tuple, list] = {}
 
     def measure(self, processes: int, executor: str, publication: str):
         from .pingpong import one_process_floor, two_process_floor
@@ -309,8 +338,7 @@ class Floors:
         else:
             floor = one_process_floor(self.n, self.rounds, executor, publication)
         self.measured.setdefault((processes, executor, publication), []).append(floor)
-        print(f"  floor: Float64 ping-pong, {processes} process{'es' if processes == 2 else ''}, "
-              f"{executor}, {publication.lower()}: {floor.steps_per_s:,.0f} round trips/s "
+        print(f"  floor: {floor.describe()}: {floor.steps_per_s:,.0f} round trips/s "
               f"(rounds: {', '.join(f'{r:,.0f}' for r in floor.rounds_steps_per_s)})", flush=True)
         return floor
 
@@ -318,36 +346,91 @@ class Floors:
         floors = self.measured.get((processes, executor, publication), [])
         return max(floors, key=lambda f: f.steps_per_s) if floors else None
 
+    @staticmethod
+    def graph_key(processes: int, executor: str, publication: str, recorder: bool,
+                  shared_clock: bool = False) -> tuple:
+        """The graph floor's setting: separate processes share no clock (each has its own
+        ``TimeSource``), and without the recorder there is none to share."""
+        from .pingpong import GraphStep
+
+        return (processes, executor, publication,
+                GraphStep(recorder, shared_clock and processes == 1))
+
+    def measure_graph(self, processes: int, executor: str, publication: str, recorder: bool,
+                      shared_clock: bool = False):
+        """Measure the graph floor of a setting (as :meth:`measure`); returns it."""
+        from .pingpong import one_process_graph_floor, two_process_graph_floor
+
+        key = self.graph_key(processes, executor, publication, recorder, shared_clock)
+        step = key[3]
+        if processes == 2:
+            floor = two_process_graph_floor(
+                self.graph_n, self.rounds, executor, publication, step.recorder,
+                log_dir=self.log_dir / f"graph_{executor}_{publication}_{int(step.recorder)}")
+        else:
+            floor = one_process_graph_floor(self.graph_n, self.rounds, executor, publication,
+                                            step.recorder, step.shared_clock)
+        self.graph_measured.setdefault(key, []).append(floor)
+        print(f"  floor: {floor.describe()}: {floor.steps_per_s:,.0f} steps/s "
+              f"(rounds: {', '.join(f'{r:,.0f}' for r in floor.rounds_steps_per_s)})", flush=True)
+        return floor
+
+    def best_graph(self, processes: int, executor: str, publication: str, recorder: bool,
+                   shared_clock: bool = False):
+        """The best graph floor of that setting so far (None before one is measured)."""
+        floors = self.graph_measured.get(
+            self.graph_key(processes, executor, publication, recorder, shared_clock), [])
+        return max(floors, key=lambda f: f.steps_per_s) if floors else None
+
     def figures(self) -> List[Figure]:
-        """One figure per floor setting: the best, every measurement's rounds in ``extra``."""
+        """One figure per floor setting, ping-pong then graph floors: the best, every
+        measurement's rounds in ``extra``."""
+        kinds = ((self.measured, "floor_steps_per_s",
+                  "hls_common.qos.DATA_QOS (reliable, keep last 10000)"),
+                 (self.graph_measured, "graph_floor_steps_per_s",
+                  "hls_common.qos.DATA_QOS (reliable, keep last 10000) on every topic; the "
+                  "time sources' /clock: best effort, depth 1"))
         rows = []
-        for (processes, executor, publication), floors in self.measured.items():
-            best = max(floors, key=lambda f: f.steps_per_s)
-            rows.append(Figure(
-                "lockstep", f"floor: Float64 ping-pong, {processes} process"
-                f"{'es' if processes == 2 else ''}, {executor}, {publication.lower()}",
-                best.steps_per_s, "steps/s", command=COMMAND,
-                extra={**best.extra(), "floor_steps_per_s": best.steps_per_s,
-                       "measurements_steps_per_s": [f.rounds_steps_per_s for f in floors],
-                       "qos": "hls_common.qos.DATA_QOS (reliable, keep last 10000)"}))
+        for measured, key, qos in kinds:
+            for floors in measured.values():
+                best = max(floors, key=lambda f: f.steps_per_s)
+                rows.append(Figure(
+                    "lockstep", f"floor: {best.describe()}", best.steps_per_s, "steps/s",
+                    command=COMMAND,
+                    extra={**best.extra(), key: best.steps_per_s,
+                           "measurements_steps_per_s": [f.rounds_steps_per_s for f in floors],
+                           "qos": qos}))
         return rows
 
 
-def _with_floor(figure: Figure, floor, goal: float) -> List[Figure]:
+def _with_floor(figure: Figure, floor, goal: float, graph_floor=None) -> List[Figure]:
     """``figure`` with ``extra.floor_steps_per_s`` and ``extra.fraction_of_floor``, and the
-    fraction as a figure of its own against its ``goal`` (issue 15's goals are fractions)."""
-    if floor is None:
-        return [figure]
-    fraction = figure.value / floor.steps_per_s
-    figure.extra["floor_steps_per_s"] = floor.steps_per_s
-    figure.extra["fraction_of_floor"] = fraction
-    figure.extra["fraction_goal"] = goal
-    figure.extra["floor"] = (f"Float64 ping-pong, {floor.processes} process"
-                             f"{'es' if floor.processes == 2 else ''}, {floor.executor}, "
-                             f"{floor.publication.lower()}")
-    return [figure, Figure("lockstep", "    fraction of its floor", fraction, "",
+    fraction as a figure of its own against its ``goal`` (issue 15's goals are fractions).
+
+    With a ``graph_floor`` (:class:`bench.pingpong.GraphFloor`, the same messages per step as
+    the graph), also ``extra.graph_floor_steps_per_s`` and ``extra.fraction_of_graph_floor``,
+    and that fraction as a figure (no goal: what it misses of 1.0 is the suite's own code).
+    """
+    rows = [figure]
+    if floor is not None:
+        fraction = figure.value / floor.steps_per_s
+        figure.extra["floor_steps_per_s"] = floor.steps_per_s
+        figure.extra["fraction_of_floor"] = fraction
+        figure.extra["fraction_goal"] = goal
+        figure.extra["floor"] = floor.describe()
+        rows.append(Figure("lockstep", "    fraction of its floor", fraction, "",
                            target=f">= {goal:g}", met=fraction >= goal, command=COMMAND,
-                           extra={"floor_steps_per_s": floor.steps_per_s})]
+                           extra={"floor_steps_per_s": floor.steps_per_s}))
+    if graph_floor is not None:
+        fraction = figure.value / graph_floor.steps_per_s
+        figure.extra["graph_floor_steps_per_s"] = graph_floor.steps_per_s
+        figure.extra["fraction_of_graph_floor"] = fraction
+        figure.extra["graph_floor"] = graph_floor.describe()
+        rows.append(Figure("lockstep", "    fraction of its graph floor", fraction, "",
+                           command=COMMAND,
+                           extra={"graph_floor_steps_per_s": graph_floor.steps_per_s,
+                                  "graph_floor": graph_floor.describe()}))
+    return rows
 
 
 def _controller_compute_times(bag: Path) -> Tuple[float, float]:
@@ -393,10 +476,15 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
             process_variants = [("single_threaded", "ASYNCHRONOUS", False),
                                 ("events", "ASYNCHRONOUS", False)] + process_variants + [
                                 ("events", "ASYNCHRONOUS", True)]
-        floors = Floors(min(n_steps, 10_000), 3, work_root / "floors")
+        # The graph floors run several times slower than the ping-pong: shorter rounds.
+        floors = Floors(min(n_steps, 10_000), 3, work_root / "floors",
+                        graph_n=1500 if quick else 5000)
         process_settings = list(dict.fromkeys((e, p) for e, p, _ in process_variants))
+        process_graph_settings = list(dict.fromkeys(process_variants))
         for executor, publication in process_settings:
             floors.measure(2, executor, publication)
+        for executor, publication, recorder in process_graph_settings:
+            floors.measure_graph(2, executor, publication, recorder)
         graph_rows = []
         rclpy.init()
         try:
@@ -417,8 +505,12 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
         # Again after the graph runs: a load change during them shows as two floors.
         for executor, publication in process_settings:
             floors.measure(2, executor, publication)
+        for executor, publication, recorder in process_graph_settings:
+            floors.measure_graph(2, executor, publication, recorder)
         for figure, key in graph_rows:
-            for row in _with_floor(figure, floors.best(*key), FRACTION_GOALS[(False, figure.extra["recorder"])]):
+            recorder = figure.extra["recorder"]
+            for row in _with_floor(figure, floors.best(*key), FRACTION_GOALS[(False, recorder)],
+                                   floors.best_graph(*key, recorder)):
                 add(row)
 
         # (b) composed in one process.
@@ -428,8 +520,14 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
         composed_settings = list(dict.fromkeys(
             ("events", "SYNCHRONOUS" if synchronous else "ASYNCHRONOUS")
             for _, synchronous, _ in composed_variants))
+        composed_graph_settings = list(dict.fromkeys(
+            Floors.graph_key(1, "events", "SYNCHRONOUS" if synchronous else "ASYNCHRONOUS",
+                             recorder, share_clock)
+            for recorder, synchronous, share_clock in composed_variants))
         for executor, publication in composed_settings:
             floors.measure(1, executor, publication)
+        for _, executor, publication, step in composed_graph_settings:
+            floors.measure_graph(1, executor, publication, step.recorder, step.shared_clock)
         composed_rows = []
         for i, (recorder, synchronous, share_clock) in enumerate(composed_variants):
             result = _composed_run(work_root / f"comp{i}", duration_s, recorder, synchronous,
@@ -454,9 +552,15 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
             composed_rows += rows
         for executor, publication in composed_settings:
             floors.measure(1, executor, publication)
+        for _, executor, publication, step in composed_graph_settings:
+            floors.measure_graph(1, executor, publication, step.recorder, step.shared_clock)
         for figure, key in composed_rows:
-            rows = (_with_floor(figure, floors.best(*key), FRACTION_GOALS[(True, figure.extra["recorder"])])
-                    if key else [figure])
+            if key:
+                recorder = figure.extra["recorder"]
+                rows = _with_floor(figure, floors.best(*key), FRACTION_GOALS[(True, recorder)],
+                                   floors.best_graph(*key, recorder, figure.extra["shared_clock"]))
+            else:
+                rows = [figure]
             for row in rows:
                 add(row)
         for figure in floors.figures():
@@ -482,6 +586,7 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
                 _PublishTimer() as publish_timer:
             timed = _composed_run(work_root / "timed", min(duration_s, 0.5), True, True, True)
         floor = floors.best(1, "events", "SYNCHRONOUS")
+        graph_floor = floors.best_graph(1, "events", "SYNCHRONOUS", True, True)
         sim_label, ctrl_label = "sim _on_command", "controller _on_measurement"
         budget = step_budget(
             int(timed["steps"]), int(timed["steps"]) / float(timed["steps_per_s"]),
@@ -491,7 +596,8 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
             {"plant sub-steps and the measurement (SimulatorCore.on_command)":
                  (sim_label, core_timer.times_ns),
              "controller update (ControllerRuntime.step)": (ctrl_label, runtime_timer.times_ns)},
-            publish_timer, _loop_publishers(publish_timer))
+            publish_timer, _loop_publishers(publish_timer),
+            graph_floor_steps_per_s=graph_floor.steps_per_s if graph_floor else None)
         print(f"  step budget of the composed graph (synchronous, shared clock, + recorder; "
               f"timed run: {float(timed['steps_per_s']):,.0f} steps/s):")
         for i, (label, us, extra) in enumerate(budget):
@@ -533,9 +639,10 @@ def _loop_publishers(publishes: _PublishTimer) -> Dict[str, str]:
 
 
 def _plot(figures: List[Figure], path: Path) -> None:
-    """Three panels: each graph variant as a fraction of its floor against its goal; the step
-    budget of the timed composed run as one stacked bar against the floor's round trip and
-    the goal's step; the absolute steps/s of every variant, baseline and floor (log scale)."""
+    """Three panels: each graph variant as a fraction of its floor against its goal (and, as a
+    dot, of its graph floor); the step budget of the timed composed run as one stacked bar
+    against the floor's round trip, the graph floor's step and the goal's step; the absolute
+    steps/s of every variant, baseline and floor (log scale)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -553,12 +660,15 @@ def _plot(figures: List[Figure], path: Path) -> None:
               color=["tab:green" if f.name.startswith("(b)") else "tab:blue" for f in graphs])
     ax_f.scatter([f.extra.get("fraction_goal", float("nan")) for f in graphs], y, marker="|",
                  s=300, color="k", zorder=3, label="goal")
+    ax_f.scatter([f.extra.get("fraction_of_graph_floor", float("nan")) for f in graphs], y,
+                 marker="o", s=30, color="tab:orange", zorder=3, label="of the graph floor")
     ax_f.set_yticks(y, [f.name for f in graphs], fontsize=8)
     ax_f.set_xlim(0, 1)
     ax_f.invert_yaxis()
-    ax_f.legend(loc="lower right", fontsize=8)
-    ax_f.set_title("Lockstep steps/s as a fraction of the ping-pong floor of the same run "
-                   "(1.0: one round trip per step)", fontsize=10)
+    ax_f.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), fontsize=7, ncol=2)
+    ax_f.set_title("Lockstep steps/s as a fraction of the ping-pong floor (bars; 1.0: one round "
+                   "trip per step)\nand of the graph floor (dots: the step's messages, empty "
+                   "callbacks) of the same run", fontsize=10)
 
     parts = [(k, v) for k, v in budget.items()
              if k.startswith(("sim _on_command: ", "controller _on_measurement: ", "recorder ",
@@ -577,6 +687,10 @@ def _plot(figures: List[Figure], path: Path) -> None:
     if floor in budget:
         ax_b.axvline(budget[floor], color="k", linestyle=":", linewidth=1.2,
                      label=f"{floor}: {budget[floor]:.0f} us")
+    graph_floor = "the graph floor's step (1 process)"
+    if graph_floor in budget:
+        ax_b.axvline(budget[graph_floor], color="tab:orange", linestyle="-.", linewidth=1.2,
+                     label=f"{graph_floor}: {budget[graph_floor]:.0f} us")
     goal = next((k for k in budget if k.startswith("the goal's step")), None)
     if goal:
         ax_b.axvline(budget[goal], color="tab:red", linestyle="--", linewidth=1.2,
