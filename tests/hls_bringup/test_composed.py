@@ -50,7 +50,9 @@ def test_composed_lockstep_run_records_the_offline_loop_bit_for_bit(tmp_path):
         assert len(on_sim_time) >= 2  # controller and recorder (the reference node keeps no time)
         assert composed.shared_clocks == len(on_sim_time) - 1
         clock_subscribers = composed.sim.get_subscriptions_info_by_topic("/clock")
-        assert len(clock_subscribers) <= 3  # reference_node's own + the shared one (+ recorder)
+        # The shared time source, the recorder's raw reader, and the reference node's own
+        # when it publishes per /clock tick (this graph's step reference is a trajectory).
+        assert len(clock_subscribers) <= 3
         composed.wait_ready(timeout_s=60.0)
         progress = composed.run(stall_timeout_s=20.0)
         assert progress.finished and progress.steps == STEPS

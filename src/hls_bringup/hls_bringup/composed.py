@@ -160,8 +160,8 @@ class ComposedGraph:
 
         Each rclpy node has a ``TimeSource`` that subscribes to ``/clock`` when
         ``use_sim_time`` is true; in one process that is one deserialisation and one
-        callback per node and step for the same value (4 of the 14 callbacks of a lockstep
-        step). rclpy's ``TimeSource.attach_clock`` lets one source drive several clocks:
+        callback per node and step for the same value (bench.pingpong.GraphStep counts a
+        step's subscriptions with and without it). rclpy's ``TimeSource.attach_clock`` lets one source drive several clocks:
         the other sources are detached from their nodes (dropping their subscriptions)
         and their nodes' clocks attached to the first source. Every clock then advances
         in the same callback, earlier than or at the same time as each node's own
