@@ -207,12 +207,17 @@ def test_a_bag_with_two_design_revisions_lists_both_with_their_times(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_pid_run_lists_the_served_design_as_not_in_force(generated):
+def test_a_pid_run_lists_the_served_design_as_not_used(generated):
     out, runs = generated
     assert runs["pid_step"]["design_revisions"][0]["effective_s"] is None
-    row = next(line for line in (out / "report.md").read_text().splitlines()
-               if line.startswith("| [pid_step]") and "| Case 2 |" in line)
-    assert row.rstrip().endswith("| – |")
+    rows = [line for line in (out / "report.md").read_text().splitlines()
+            if line.startswith("| [pid_step]") and "Case 2" in line]
+    assert len(rows) == 1, rows
+    assert "| Case 2, served but not used: the controller ran on its own gains |" in rows[0]
+    assert rows[0].rstrip().endswith("| – |")
+    case2 = next(line for line in (out / "report.md").read_text().splitlines()
+                 if line.startswith("| [case2_step]") and "Case 2" in line)
+    assert "| Case 2 |" in case2 and "not used" not in case2
 
 
 @pytest.mark.slow

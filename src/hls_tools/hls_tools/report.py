@@ -1158,8 +1158,9 @@ def _revisions_section(entries: Sequence[Tuple[RunSignals, Dict[str, Any], str]]
              "Every design on the axis's `design_record` (hls_interfaces/DesignRecord) in each "
              "bag. Times are on the figures' axis (0 = "
              "the run's first position sample); *in force from* is the stamp of the first "
-             "controller update computed with the revision (— if the controller never used "
-             "it, as in a PID run).", "",
+             "controller update computed with the revision. A design the controller never "
+             "used says so (a PID run: the design node served it, the controller ran on its "
+             "own gains).", "",
              "| run | revision | design | γ | ncf margin b | ωc [rad/s] | published [s] | "
              "in force from [s] |", "|---|---|---|---|---|---|---|---|"]
     for run, _values, run_dir in entries:
@@ -1167,11 +1168,16 @@ def _revisions_section(entries: Sequence[Tuple[RunSignals, Dict[str, Any], str]]
         if not run.revisions:
             lines.append(f"| [{run.name}]({run_dir}/metrics.json) | – | no design_record in the "
                          "bag | | | | | |")
+        own_gains = all(revision.effective_s is None for revision in run.revisions)
         for revision in run.revisions:
-            effective = ("–" if revision.effective_s is None
-                         else f"{revision.effective_s - t0:.4f}")
+            if revision.effective_s is not None:
+                effective, design = f"{revision.effective_s - t0:.4f}", revision.label
+            else:
+                effective = "–"
+                design = (f"{revision.label}, served but not used: the controller ran on its "
+                          "own gains" if own_gains else f"{revision.label}, never in force")
             lines.append(f"| [{run.name}]({run_dir}/metrics.json) | {revision.revision} | "
-                         f"{revision.label} | {_fmt(revision.gamma)} | "
+                         f"{design} | {_fmt(revision.gamma)} | "
                          f"{_fmt(revision.ncf_margin)} | {_fmt(revision.crossover_rad_s)} | "
                          f"{revision.published_s - t0:.4f} | {effective} |")
     return lines
