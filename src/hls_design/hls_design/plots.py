@@ -292,6 +292,10 @@ def _nyquist(result: DesignResult, path: Path) -> Path:
         ax.plot([point.real], [point.imag], "s", color="C3", ms=7,
                 label=f"phase crossover {wp:.4g} rad/s: GM {margins.gain_margin_db:.3g} dB "
                       f"(|Ld| = {abs(point):.3g})")
+    # The margins printed beside a design are often the continuous loop's: say both here.
+    continuous = result.continuous_margins
+    ax.plot([], [], " ", label=f"(continuous loop L: PM {continuous.phase_margin_deg:.3g}°, "
+                               f"GM {continuous.gain_margin_db:.3g} dB)")
     ax.axhline(0.0, color="k", lw=0.6)
     ax.axvline(0.0, color="k", lw=0.6)
     ax.set_xlim(-2.5, 1.5)
@@ -303,7 +307,7 @@ def _nyquist(result: DesignResult, path: Path) -> Path:
     ax.set_title(f"{case_name(result)}: Nyquist plot of the sampled loop Ld = Cd Pd "
                  f"(T = {result.spec.sample_time:g} s, {result.spec.discretisation}; "
                  "zoomed on −1)", fontsize=9)
-    ax.legend(fontsize=7, loc="lower right")
+    ax.legend(fontsize=7, loc="upper right")
     return _save(fig, path)
 
 
