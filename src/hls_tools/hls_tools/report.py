@@ -162,9 +162,9 @@ def bag_records(data: BagData) -> BagRecords:
 
 #: What the label of a run whose controller ran the hybrid integrator ends with.
 HYBRID_LABEL = " + hybrid integrator"
-#: A step's error panel is linear within +- this [µm] (the settling to +-1 um shows), and
+#: An error panel is linear within +- this [µm] (the settling to +-1 um shows), and
 #: logarithmic beyond it.
-STEP_ZOOM_UM = 5.0
+ERROR_ZOOM_UM = 5.0
 
 
 def controller_label(label: str, controller_parameters: Mapping[str, Any]) -> str:
@@ -626,8 +626,11 @@ def _time_origin(run: RunSignals) -> float:
 
 
 def _save(figure, path: Path, title: str) -> Path:
-    """Title, lay out, write the PNG (creating its directory) and free the figure."""
-    figure.suptitle(title)
+    """Title (wrapped to the figure's width), lay out, write the PNG (creating its directory)
+    and free the figure."""
+    import textwrap
+
+    figure.suptitle("\n".join(textwrap.wrap(title, 90)))
     figure.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(path, dpi=110)
@@ -673,31 +676,42 @@ def _panel_grid(n_panels: int, height_in: float, top_in: float = 0.0):
     return figure, [a for a in axes[:, 0]]
 
 
-def _zoom_step_error(axes, step_um: float, band_um: float, color: str) -> None:
-    """A step's error axes [µm]: linear within +-:data:`STEP_ZOOM_UM`, where the table settles
-    within +-1 um, logarithmic beyond it out to a tenth of the step (a 1 mm step would swamp
-    the settling on a linear scale), and the +-``band_um`` band shaded."""
+def _round_up_125(value: float) -> float:
+    """The smallest 1, 2 or 5 times a power of ten that is >= ``value`` (> 0)."""
+    decade = 10.0 ** math.floor(math.log10(value))
+    return next(m * decade for m in (1.0, 2.0, 5.0, 10.0) if m * decade >= value * (1 - 1e-12))
+
+
+def _zoom_error(axes, limit_um: float, band_um: float, color: str) -> None:
+    """Error axes [µm] out to +-``limit_um``: linear within +-:data:`ERROR_ZOOM_UM`, where the
+    table settles within +-1 um, logarithmic beyond it (a step's first millisecond, or a
+    design that lags by tens of micrometres, would swamp the settling on a linear scale),
+    and the +-``band_um`` band shaded."""
     from matplotlib import ticker
 
-    axes.set_yscale("symlog", linthresh=STEP_ZOOM_UM, linscale=4.0)
-    axes.set_ylim(-0.1 * step_um, 0.1 * step_um)
-    ticks = [v for v in (1.0, STEP_ZOOM_UM, 0.1 * step_um) if v <= 0.1 * step_um]
+    axes.set_yscale("symlog", linthresh=ERROR_ZOOM_UM, linscale=4.0)
+    axes.set_ylim(-limit_um, limit_um)
+    ticks = [v for v in (1.0, ERROR_ZOOM_UM, limit_um) if v <= limit_um]
     axes.set_yticks(sorted({0.0, *ticks, *(-v for v in ticks)}))
     axes.yaxis.set_major_formatter(ticker.FuncFormatter(lambda value, _: f"{value:g}"))
     axes.yaxis.set_minor_locator(ticker.NullLocator())
     axes.axhspan(-band_um, band_um, color=color, alpha=0.12, lw=0, label=f"±{band_um:g} µm")
-    axes.set_ylabel(f"error [µm]\n(linear in ±{STEP_ZOOM_UM:g})")
+    axes.set_ylabel(f"error [µm]\n(linear in ±{ERROR_ZOOM_UM:g})")
 
 
 def plot_position(runs: Sequence[RunSignals], path: Path, title: str,
                   tolerance_m: float = ReportOptions.tolerance_m) -> Path:
     """Position and reference [mm] of every run (top), then the error r - y [µm] of each run
     in a panel of its own (runs that track within micrometres would hide one another); a
-    step's error panel is linear within +-:data:`STEP_ZOOM_UM` and shades the
-    +-``tolerance_m`` band."""
-    # A step's error panels are taller: their linear zoom needs the room.
-    height_in = 2.0 if any(run.kind == "step" for run in runs) else 1.45
-    figure, axes = _panel_grid(len(runs), height_in, top_in=2.4)
+    error panel is linear within +-:data:`ERROR_ZOOM_UM` and shades the +-``tolerance_m``
+    band. A step's panel reaches out to a tenth of the step; the other panels share one
+    scale, out to the largest error of any of them, so that they read against each other."""
+    errors_um = [1e6 * (run.reference_m - run.position_m) for run in runs]
+    largest_um = max([ERROR_ZOOM_UM] + [float(np.nanmax(np.abs(e))) for run, e in
+                                        zip(runs, errors_um) if run.kind != "step" and e.size
+                                        and np.isfinite(e).any()])
+    shared_um = _round_up_125(1.05 * largest_um)
+    figure, axes = _panel_grid(len(runs), 2.0, top_in=2.4)  # the linear zoom needs the room
     upper, panels = axes[0], axes[1:]
     drawn_refs: List[np.ndarray] = []
     marked = False
@@ -711,15 +725,12 @@ def plot_position(runs: Sequence[RunSignals], path: Path, title: str,
             drawn_refs.append(run.reference_m)
         upper.plot(t, 1e3 * run.position_m, color=color, lw=1.1, label=f"{run.label}: y")
         marked |= _mark_revisions(upper, run, color, text=True)
-        error_um = 1e6 * (run.reference_m - run.position_m)
-        panels[k].plot(t, error_um, color=color, lw=0.9, label=f"{run.label}: r − y")
+        panels[k].plot(t, errors_um[k], color=color, lw=0.9, label=f"{run.label}: r − y")
         _mark_revisions(panels[k], run, color, text=False)
         panels[k].axhline(0.0, color="k", lw=0.6)
         size_um = 1e6 * abs(float(run.reference_m[-1] - run.reference_m[0]))
-        if run.kind == "step" and size_um > 0:
-            _zoom_step_error(panels[k], size_um, 1e6 * tolerance_m, color)
-        else:
-            panels[k].set_ylabel("error [µm]")
+        limit_um = 0.1 * size_um if run.kind == "step" and size_um > 0 else shared_um
+        _zoom_error(panels[k], limit_um, 1e6 * tolerance_m, color)
         panels[k].grid(True, alpha=0.3)
         panels[k].legend(loc="upper right", fontsize=8)
     _revision_legend(upper, marked)
@@ -1089,8 +1100,9 @@ def write_report(bags: Sequence[Path], out_dir: Path, options: ReportOptions = R
         lines += ["", f"![{title}: position]({pos.name})", ""]
         marks = (" Dotted verticals: a design revision taking effect (see Design revisions)."
                  if any(_revision_changes(run) for run in runs) else "")
-        zoom = (f" A step's error is drawn linear within ±{STEP_ZOOM_UM:g} µm and logarithmic "
-                f"beyond; shaded: ±{1e6 * options.tolerance_m:g} µm." if kind == "step" else "")
+        zoom = (f" The error is drawn linear within ±{ERROR_ZOOM_UM:g} µm and logarithmic "
+                f"beyond; shaded: ±{1e6 * options.tolerance_m:g} µm."
+                + (" The panels share one scale." if kind != "step" else ""))
         lines += ["Table position and reference (top); the error r − y of each run below, one "
                   "panel per run" + (f", like the paper's {paper[0]}." if paper else ".") + zoom
                   + marks, ""]
