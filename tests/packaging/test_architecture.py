@@ -42,7 +42,8 @@ ROS_SHELLS = {
     "hls_tools": {"recorder_node", "bridge_node"},
     "hls_commission": set(),
     # demo_preload: hls demo's fork server imports the nodes (rclpy) once for its children.
-    "hls_bringup": {"supervisor", "composed", "demo_preload", "drive_watcher"},
+    "hls_bringup": {"supervisor", "composed", "demo_preload", "drive_watcher", "topic_cli",
+                    "param_cli", "lifecycle_cli"},
     "hls_canopen": set(),
 }
 

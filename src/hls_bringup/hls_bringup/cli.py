@@ -24,6 +24,9 @@ SUBCOMMANDS: Dict[str, Tuple[str, str, str]] = {
     "spectrum": ("hls_tools.experiments", "spectrum_main", "position spectrum of a recorded run"),
     "identify": ("hls_tools.experiments", "identify_main", "fit Tustin friction to a sinusoidal run"),
     "commission": ("hls_commission.cli", "main", "identify an axis through its drive, design for it, check on the measured FRF"),
+    "topic": ("hls_bringup.topic_cli", "main", "list, echo and publish the graph's topics (ros2 topic without ros2cli)"),
+    "param": ("hls_bringup.param_cli", "main", "list, get, set and describe a node's parameters (ros2 param without ros2cli)"),
+    "lifecycle": ("hls_bringup.lifecycle_cli", "main", "get a managed node's state, trigger a transition (ros2 lifecycle without ros2cli)"),
 }
 
 

@@ -1,0 +1,97 @@
+"""``hls lifecycle get|set``: drive a managed node by hand from a machine without ros2cli.
+
+The same verbs and arguments as ``ros2 lifecycle``, over the node's own lifecycle services
+(``<node>/get_state``, ``<node>/change_state``)::
+
+    hls lifecycle get /ballscrew/ballscrew_sim
+    hls lifecycle set /ballscrew/ballscrew_sim configure
+    hls lifecycle set /ballscrew/hls_controller deactivate
+
+A transition is named by its label (``configure``, ``activate``, ``deactivate``,
+``cleanup``, ``shutdown``). One the node's state has not got is refused by the node: the
+command exits 1 and says so; the node goes on in its state.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import List, Optional
+
+from hls_common.errors import HlsError, ParameterError
+
+from .topic_cli import CliNode
+
+__all__ = ["main"]
+
+#: The transitions a user asks for by label (lifecycle_msgs/Transition ids).
+TRANSITIONS = {"configure": 1, "cleanup": 2, "activate": 3, "deactivate": 4, "shutdown": 5}
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="hls lifecycle", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--timeout", type=float, default=5.0, metavar="S",
+                        help="wait up to S seconds for the node's services (default 5)")
+    verbs = parser.add_subparsers(dest="verb", required=True)
+    verbs.add_parser("get", help="the node's state").add_argument("node")
+    change = verbs.add_parser("set", help="trigger a transition")
+    change.add_argument("node")
+    change.add_argument("transition", help=" | ".join(TRANSITIONS))
+    return parser
+
+
+def _call(cli: CliNode, service_type, name: str, request, timeout_s: float):
+    client = cli.node.create_client(service_type, name)
+    if not cli.spin_for(timeout_s, client.service_is_ready):
+        raise HlsError(f"{name} did not answer within {timeout_s:g} s (is the node running "
+                       "and managed, in this ROS_DOMAIN_ID?)")
+    future = client.call_async(request)
+    if not cli.spin_for(timeout_s, future.done):
+        raise HlsError(f"{name}: no answer within {timeout_s:g} s")
+    return future.result()
+
+
+def _run(cli: CliNode, args) -> int:
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState, GetState
+
+    node = args.node.rstrip("/")
+    if args.verb == "set":
+        if args.transition not in TRANSITIONS:
+            raise ParameterError("transition", f"expects one of {', '.join(TRANSITIONS)}, got "
+                                               f"{args.transition!r}")
+        answer = _call(cli, ChangeState, f"{node}/change_state", ChangeState.Request(
+            transition=Transition(id=TRANSITIONS[args.transition])), args.timeout)
+        if not answer.success:
+            print(f"Transitioning failed: {node} refused {args.transition} in its state",
+                  file=sys.stderr)
+            return 1
+        print("Transitioning successful")
+        return 0
+    state = _call(cli, GetState, f"{node}/get_state", GetState.Request(), args.timeout)
+    print(f"{state.current_state.label} [{state.current_state.id}]")
+    return 0
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    args = _parser().parse_args(argv)
+    import os
+
+    cli = None
+    try:
+        cli = CliNode(f"hls_lifecycle_{os.getpid()}")
+        return _run(cli, args)
+    except ParameterError as exc:
+        print(f"hls lifecycle {args.verb}: error: {exc}", file=sys.stderr)
+        return 2
+    except HlsError as exc:
+        print(f"hls lifecycle {args.verb}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        if cli is not None:
+            cli.close()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
