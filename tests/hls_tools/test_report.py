@@ -304,14 +304,14 @@ def test_the_report_skips_the_topics_a_typed_controller_state_holds(bags):
     from hls_tools.bag import read_bag_metadata
 
     legacy = read_bag_metadata(bags["case1_step"])  # Float64MultiArray controller state
-    assert {"current_command", "reference"} <= set(report._report_series(legacy))
+    assert {"current_command", "reference"} <= set(report.document._report_series(legacy))
     types = dict(legacy.message_types, **{"/ballscrew/controller_state":
                                           "hls_interfaces/msg/ControllerState"})
     typed = replace(legacy, message_types=types)
-    assert set(report._report_series(typed)) == {"joint_states", "true_state", "controller_state"}
+    assert set(report.document._report_series(typed)) == {"joint_states", "true_state", "controller_state"}
     empty = replace(typed, message_counts=dict(typed.message_counts,
                                                **{"/ballscrew/controller_state": 0}))
-    assert "current_command" in report._report_series(empty)
+    assert "current_command" in report.document._report_series(empty)
 
 
 def _collect_garbage(job: int) -> int:
@@ -335,12 +335,12 @@ def test_forked_report_workers_do_not_finalise_the_callers_rclpy_objects(rclpy_c
         node = Node(f"left_for_the_collector_{index}", context=rclpy_context)
         node.cycle = node  # only the collector can free it
     del node
-    assert report._map([(_collect_garbage, job) for job in range(4)], 2) == [0, 1, 2, 3]
+    assert report.pool.map_jobs([(_collect_garbage, job) for job in range(4)], 2) == [0, 1, 2, 3]
     assert gc.get_freeze_count() == 0  # the caller's collector works as before
     gc.freeze()  # a caller that froze its start-up heap (hls_common.realtime) keeps it frozen
     try:
         frozen = gc.get_freeze_count()
-        assert report._map([(_collect_garbage, job) for job in range(2)], 2) == [0, 1]
+        assert report.pool.map_jobs([(_collect_garbage, job) for job in range(2)], 2) == [0, 1]
         assert gc.get_freeze_count() >= frozen
     finally:
         gc.unfreeze()

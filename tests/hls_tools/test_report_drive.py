@@ -111,7 +111,7 @@ def test_a_drive_bag_gives_the_metrics_of_the_offline_loop_on_the_same_reference
     expected = report.signal_metrics(reference_run)
     for key in ("step", "current", "hold_current_p2p_a"):
         assert json.dumps(values[key], sort_keys=True) == json.dumps(
-            report._finite_or_none(expected[key]), sort_keys=True), key
+            report.evaluation._finite_or_none(expected[key]), sort_keys=True), key
     # And the table got there: Case 2 settles into the 2 % band and ends within 1 um.
     step = values["step"]
     assert step["step_size_m"] == pytest.approx(STEP_M) and step["step_start_s"] == STEP_AT_S

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ..report import _save
+from ..report.figures import save_figure
 
 __all__ = ["plot_comparison"]
 
@@ -61,5 +61,5 @@ def plot_comparison(comparison: Any, baseline: Any, candidate: Any, path: Path) 
                                                        if len(failed) > 3 else "")
                if failed else "within the tolerances")
     # The report's own way to title, lay out, write and free a figure.
-    return _save(figure, Path(path), f"{comparison.name}: candidate against baseline\n{verdict}")
+    return save_figure(figure, Path(path), f"{comparison.name}: candidate against baseline\n{verdict}")
 
