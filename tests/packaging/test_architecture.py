@@ -43,7 +43,7 @@ ROS_SHELLS = {
     "hls_commission": set(),
     # demo_preload: hls demo's fork server imports the nodes (rclpy) once for its children.
     "hls_bringup": {"supervisor", "composed", "demo_preload", "drive_watcher", "topic_cli",
-                    "param_cli", "lifecycle_cli"},
+                    "param_cli", "lifecycle_cli", "cli_node"},
     "hls_canopen": set(),
 }
 

@@ -19,7 +19,7 @@ from typing import List, Optional
 
 from hls_common.errors import HlsError, ParameterError
 
-from .topic_cli import CliNode
+from .cli_node import CliNode, run_verb
 
 __all__ = ["main"]
 
@@ -74,23 +74,7 @@ def _run(cli: CliNode, args) -> int:
 
 def main(argv: Optional[List[str]] = None) -> int:
     args = _parser().parse_args(argv)
-    import os
-
-    cli = None
-    try:
-        cli = CliNode(f"hls_lifecycle_{os.getpid()}")
-        return _run(cli, args)
-    except ParameterError as exc:
-        print(f"hls lifecycle {args.verb}: error: {exc}", file=sys.stderr)
-        return 2
-    except HlsError as exc:
-        print(f"hls lifecycle {args.verb}: error: {exc}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        return 130
-    finally:
-        if cli is not None:
-            cli.close()
+    return run_verb(f"hls lifecycle {args.verb}", lambda cli: _run(cli, args))
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ from hls_common.errors import HlsError, ParameterError
 from hls_common.params_file import parse_ros_value
 
 from .message_text import yaml_text
-from .topic_cli import CliNode
+from .cli_node import CliNode, run_verb
 
 __all__ = ["main"]
 
@@ -124,23 +124,7 @@ def _run(graph: CliNode, args) -> int:
 
 def main(argv: Optional[List[str]] = None) -> int:
     args = _parser().parse_args(argv)
-    import os
-
-    graph = None
-    try:
-        graph = CliNode(f"hls_param_{os.getpid()}")
-        return _run(graph, args)
-    except ParameterError as exc:
-        print(f"hls param {args.verb}: error: {exc}", file=sys.stderr)
-        return 2
-    except HlsError as exc:
-        print(f"hls param {args.verb}: error: {exc}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        return 130
-    finally:
-        if graph is not None:
-            graph.close()
+    return run_verb(f"hls param {args.verb}", lambda cli: _run(cli, args))
 
 
 if __name__ == "__main__":

@@ -23,12 +23,13 @@ from typing import Any, List, Optional
 
 import yaml
 
-from hls_common.errors import HlsError, ParameterError
+from hls_common.errors import ParameterError
 from hls_common.params_file import parse_ros_value
 
+from .cli_node import CliNode, run_verb
 from .message_text import fill_message, message_class, message_to_data, yaml_text
 
-__all__ = ["CliNode", "main"]
+__all__ = ["main"]
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -64,37 +65,6 @@ def _parser() -> argparse.ArgumentParser:
                      help="wait up to S seconds for a subscriber before the first message "
                           "(default 5; 0: do not wait)")
     return parser
-
-
-class CliNode:
-    """One node in a context of its own, spun by ``spin_once`` (no busy executor)."""
-
-    def __init__(self, name: str) -> None:
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-
-        self.context = Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node(name, context=self.context,
-                                      start_parameter_services=False)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-
-    def spin_for(self, seconds: float, until=lambda: False) -> bool:
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
-            if until():
-                return True
-            self.executor.spin_once(timeout_sec=min(0.05, max(0.0, deadline - time.monotonic())))
-        return until()
-
-    def close(self) -> None:
-        import rclpy
-
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
 
 
 def _list(graph: CliNode, args) -> int:
@@ -189,20 +159,9 @@ def _pub(graph: CliNode, args) -> int:
 
 def main(argv: Optional[List[str]] = None) -> int:
     args = _parser().parse_args(argv)
-    import os
-
-    graph = None
-    try:
-        graph = CliNode(f"hls_topic_{os.getpid()}")
-        return {"list": _list, "echo": _echo, "pub": _pub}[args.verb](graph, args)
-    except HlsError as exc:
-        print(f"hls topic {args.verb}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        return 0
-    finally:
-        if graph is not None:
-            graph.close()
+    verb = {"list": _list, "echo": _echo, "pub": _pub}[args.verb]
+    # Ctrl-C is how an echo or a repeated pub ends: a normal end.
+    return run_verb(f"hls topic {args.verb}", lambda cli: verb(cli, args), interrupted=0)
 
 
 if __name__ == "__main__":
