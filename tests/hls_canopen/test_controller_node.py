@@ -27,7 +27,9 @@ def test_a_drive_fault_stops_the_loop_until_the_reset_request_which_re_enables_i
         *_parameter_gains(one_khz), Parameter("autostart", value=False),
         Parameter("control_period_s", value=1.0e-3),
         Parameter("drive.plugin", value="canopen_cia402"),
-        Parameter("drive.params_file", value=rig.params_file()),
+        # What is tested is the EMCY's fault and its reset: a host stall's run of late TPDOs
+        # must not latch 0x8250 first (test_faults tests that limit).
+        Parameter("drive.params_file", value=rig.params_file(**{"cycle.late_tpdo_limit": 1000})),
         Parameter("drive.publish_period_s", value=0.05),
         Parameter("drive.gil_switch_interval_s", value=1.0e-4)])
     import rclpy

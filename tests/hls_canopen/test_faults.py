@@ -26,9 +26,14 @@ pytestmark = [pytest.mark.slow, pytest.mark.serial]
 PERIOD_S = 4.0e-3
 #: heartbeat.drive_timeout_s (the default), in periods.
 HEARTBEAT_TIMEOUT_PERIODS = round(0.1 / PERIOD_S)
+#: ``cycle.late_tpdo_limit`` of the tests of other faults: a host stall of tens of
+#: milliseconds is a run of late TPDOs, which would latch 0x8250 before the fault a test
+#: injects (the tests of late and dropped TPDOs set their own limits).
+OTHER_FAULTS_LATE_TPDO_LIMIT = 1000
 
 
 def _running(rig, current_a=0.1, periods=50, **overrides):
+    overrides.setdefault("cycle.late_tpdo_limit", OTHER_FAULTS_LATE_TPDO_LIMIT)
     drive = rig.master(period_s=PERIOD_S, **overrides)
     drive.enable()
     cycler = Cycler(drive, period_s=PERIOD_S, current_a=current_a)
@@ -119,7 +124,7 @@ def test_dropped_tpdos_are_counted_and_past_the_limit_latch_0x8250(rig):
 def test_a_late_tpdo_is_never_used(rig):
     """The table moves (0.3 A), so that every SYNC's answer differs: every measurement the
     master returned is the drive's answer to that period's own SYNC, or NaN."""
-    drive, cycler = _running(rig, current_a=0.3, periods=20, **{"cycle.late_tpdo_limit": 5})
+    drive, cycler = _running(rig, current_a=0.3, periods=20)  # injected runs of up to 3 late
     slave = rig.slave
 
     def inject(k):
