@@ -183,13 +183,27 @@ class Probe:
         return False
 
     def publish_reference(self, value_m: float, timeout: float = 10.0) -> None:
-        """Publish one position reference once the controller's subscription is matched (a
-        reference sent before that is lost: the topic is volatile)."""
+        """Publish a position reference once the controller's subscription is matched (a
+        reference sent before that is lost: the topic is volatile), and again every 0.2 s
+        until the controller's state shows it, when its state is coming in: on a loaded host
+        this writer can see the reader matched before the reader has matched it, and the
+        first sample is then dropped. A set point sent twice is the same set point; a
+        reference the controller refuses is left to the test's own assertions."""
         from std_msgs.msg import Float64
 
         matched = self.spin_until(lambda: self.reference_pub.get_subscription_count() > 0, timeout)
         assert matched, f"no subscriber matched the reference within {timeout} s"
-        self.reference_pub.publish(Float64(data=float(value_m)))
+        message = Float64(data=float(value_m))
+        self.reference_pub.publish(message)
+        if not self.rows:
+            return
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            sent = time.monotonic()
+            if self.spin_until(lambda: any(stamp >= sent and row["reference_m"] == message.data
+                                           for stamp, row in self.rows[-50:]), 0.2):
+                return
+            self.reference_pub.publish(message)
 
     def latest_status(self, prefix: str, since: float = -math.inf):
         """Latest diagnostic status whose name starts with ``prefix`` (received after ``since``)."""
