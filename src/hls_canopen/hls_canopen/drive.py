@@ -61,7 +61,7 @@ import collections
 import math
 import threading
 import time
-from typing import Callable, Deque, Dict, List, Optional, Sequence, Tuple
+from typing import Deque, Dict, List, Optional, Tuple
 
 from hls_common.can_bus import pdo_struct
 from hls_common.drive_interface import DriveError, DriveStatus, error_code_text
