@@ -76,23 +76,16 @@ def _kernels():
 
 def _loop_arrays(n: int):
     """The arguments of one run of the Case 2 loop, as ``closed_loop`` builds them."""
-    from ballscrew_sim.plant import PlantParameters, new_state, noise_sequence
-    from hls_controller.discrete_controller import ControllerOptions, DiscreteController
+    from ballscrew_sim.plant import PlantParameters
     from hls_controller.gains import ControllerGains
     from hls_design.design import design_from_params
-    from hls_tools.closed_loop import _RECORD_SIZE, _soft_vector
+    from hls_tools.closed_loop import loop_arguments
 
     gains = ControllerGains.from_design(design_from_params({"weight.preset": "case2"}), revision=1)
     plant = PlantParameters.from_file(None).replace(control_period_s=gains.sample_time_s)
-    options = ControllerOptions()
-    controller = DiscreteController(gains, options)
     reference = np.full(n, plant.initial_position_m)
     reference[n // 10:] += STEP_M
-    return (new_state(plant), plant.to_array(), noise_sequence(plant, n), controller.state,
-            gains.a, gains.b, gains.c, gains.d, controller.anti_windup_gain,
-            options.feedforward.to_array(), options.current_limit_a, options.anti_windup_code,
-            options.hybrid_integrator.vector(gains), reference, np.zeros(n),
-            np.zeros((n, _RECORD_SIZE)), _soft_vector(None), _soft_vector(None))
+    return loop_arguments(gains, plant, reference)
 
 
 def _python_loop(period_kernel, start_ns: int, period_ns: int, loop, reaction_ns) -> None:

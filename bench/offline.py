@@ -62,16 +62,13 @@ def _arguments(n_steps: int, moving: bool = False):
     """
     import numpy as np
 
-    from ballscrew_sim.plant import PlantParameters, new_state
-    from hls_controller.discrete_controller import ControllerOptions, DiscreteController
+    from ballscrew_sim.plant import PlantParameters
     from hls_controller.gains import ControllerGains
     from hls_design.design import design_from_params
-    from hls_tools.closed_loop import _RECORD_SIZE, _soft_vector
+    from hls_tools.closed_loop import loop_arguments
 
     plant = PlantParameters.from_file()
     gains = ControllerGains.from_design(design_from_params({}), revision=1)
-    options = ControllerOptions()
-    controller = DiscreteController(gains, options)
     reference = np.full(n_steps, plant.initial_position_m)
     velocity = np.zeros(n_steps)
     if moving:
@@ -81,11 +78,7 @@ def _arguments(n_steps: int, moving: bool = False):
         velocity = 1.0e-3 * omega * np.cos(omega * t)
     else:
         reference[10:] += 1.0e-3
-    return (new_state(plant), plant.to_array(), np.zeros(n_steps), controller.state, gains.a,
-            gains.b, gains.c, gains.d, controller.anti_windup_gain, options.feedforward.to_array(),
-            options.current_limit_a, options.anti_windup_code,
-            options.hybrid_integrator.vector(gains), reference, velocity,
-            np.zeros((n_steps, _RECORD_SIZE)), _soft_vector(None), _soft_vector(None)), plant.substeps
+    return loop_arguments(gains, plant, reference, velocity, noise_m=np.zeros(n_steps)), plant.substeps
 
 
 def _timed(function, make_args, repeats: int):
@@ -142,9 +135,9 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
     python_rate = python_steps * substeps / python_s
     same_work_rate = python_steps * substeps / same_work_s
     moving_rate = compiled_steps * substeps / moving_s
-    stuck = float(np.mean(moving_args[-1][:, 4] == 0.0))  # column _VT: true velocity at t_k
+    stuck = float(np.mean(moving_args.record[:, 4] == 0.0))  # column _VT: true velocity at t_k
     # Same equations: the interpreted record must match the compiled one.
-    deviation = float(np.max(np.abs(check_args[-1] - py_args[-1])))
+    deviation = float(np.max(np.abs(check_args.record - py_args.record)))
 
     realtime_rate = 10_000.0 * substeps
     timing = {"rounds": rounds, "compiled_repeats_per_round": compiled_repeats,

@@ -17,7 +17,7 @@ records them), the commands and positions are bit-identical to that run.
 """
 from __future__ import annotations
 
-from typing import Dict, Optional
+from typing import Dict, NamedTuple, Optional
 
 import numpy as np
 from numba import njit
@@ -31,7 +31,7 @@ from hls_controller.errors import ControllerError
 from hls_controller.discrete_controller import ControllerOptions, DiscreteController
 from hls_controller.gains import ControllerGains
 
-__all__ = ["simulate_closed_loop", "OUTPUTS"]
+__all__ = ["simulate_closed_loop", "loop_arguments", "LoopArguments", "OUTPUTS"]
 
 # Columns of the compiled loop's record.
 _T, _Y, _V, _XT, _VT, _FRICTION, _UNSAT, _SAT, _FF, _APPLIED, _EP, _EV, _AT_LIMIT, _CMD = range(14)
@@ -113,6 +113,87 @@ def _per_step(name: str, values, n: Optional[int]) -> np.ndarray:
     return array
 
 
+class LoopArguments(NamedTuple):
+    """The arguments of the fused loop ``_run``, in its order (``_run(*arguments)``).
+
+    The loop writes ``plant_state``, ``controller_state``, ``hybrid_vector`` and ``record``
+    in place: after a run they hold the final states and the per-step record, shape
+    (N, ``_RECORD_SIZE``).
+    """
+
+    plant_state: np.ndarray
+    plant_vector: np.ndarray
+    noise_m: np.ndarray
+    controller_state: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    d: np.ndarray
+    anti_windup_gain: np.ndarray
+    feedforward: np.ndarray
+    current_limit_a: float
+    anti_windup_code: int
+    hybrid_vector: np.ndarray
+    reference_m: np.ndarray
+    reference_velocity_m_s: np.ndarray
+    record: np.ndarray
+    controller_soft_limits: np.ndarray
+    drive_soft_limits: np.ndarray
+
+
+def loop_arguments(gains: ControllerGains, plant: PlantParameters, reference_m,
+                         reference_velocity_m_s=None,
+                         options: Optional[ControllerOptions] = None, *,
+                         controller_state: Optional[np.ndarray] = None,
+                         plant_state: Optional[np.ndarray] = None,
+                         noise_m: Optional[np.ndarray] = None,
+                         anti_windup_gain: Optional[np.ndarray] = None,
+                         hybrid_vector: Optional[np.ndarray] = None,
+                         controller_soft_limits: Optional[SoftLimits] = None,
+                         drive_soft_limits: Optional[SoftLimits] = None) -> "LoopArguments":
+    """The arguments of the fused loop ``_run`` for :func:`simulate_closed_loop`'s, checked.
+
+    For a benchmark that times the loop itself (``bench.offline``, ``bench.nogil``), built
+    exactly as :func:`simulate_closed_loop` builds them. Parameters, defaults and errors are
+    that function's; the record, shape (N, ``_RECORD_SIZE``), is zeros.
+    """
+    options = options or ControllerOptions()
+    if not isinstance(plant, PlantParameters):
+        raise ControllerError("plant must be a ballscrew_sim.plant.PlantParameters")
+    if abs(gains.sample_time_s - plant.control_period_s) > 1e-12 * plant.control_period_s:
+        raise ControllerError(
+            f"controller.sample_time = {gains.sample_time_s:g} s differs from the plant's "
+            f"control_period_s = {plant.control_period_s:g} s")
+    reference = _per_step("reference_m", reference_m, None)
+    n = reference.size
+    velocity = (np.zeros(n) if reference_velocity_m_s is None
+                else _per_step("reference_velocity_m_s", reference_velocity_m_s, n))
+    noise = noise_sequence(plant, n) if noise_m is None else _per_step("noise_m", noise_m, n)
+    # DiscreteController builds the anti-windup gain and feed-forward vector exactly as the
+    # node does.
+    if anti_windup_gain is None:
+        controller = DiscreteController(gains, options)
+        if controller_state is not None:
+            controller.set_state(controller_state)
+        x = controller.state
+        anti_windup_gain = controller.anti_windup_gain
+    else:
+        anti_windup_gain = np.ascontiguousarray(anti_windup_gain, dtype=np.float64)
+        if anti_windup_gain.shape != (gains.n_states,):
+            raise ControllerError(f"anti_windup_gain must have shape ({gains.n_states},), got "
+                                  f"{anti_windup_gain.shape}")
+        x = (np.zeros(gains.n_states) if controller_state is None
+             else np.array(controller_state, dtype=np.float64).reshape(gains.n_states))
+    state = new_state(plant) if plant_state is None else np.array(plant_state, dtype=np.float64)
+    hybrid = (options.hybrid_integrator.vector(gains) if hybrid_vector is None
+              else np.array(hybrid_vector, dtype=np.float64))
+    return LoopArguments(state, plant.to_array(), noise, x, gains.a, gains.b, gains.c, gains.d,
+                         anti_windup_gain, options.feedforward.to_array(), options.current_limit_a,
+                         options.anti_windup_code, hybrid, reference, velocity,
+                         np.zeros((n, _RECORD_SIZE)), _soft_vector(controller_soft_limits),
+                         _soft_vector(drive_soft_limits))
+
+
 def simulate_closed_loop(gains: ControllerGains, plant: PlantParameters, reference_m,
                          reference_velocity_m_s=None,
                          options: Optional[ControllerOptions] = None, *,
@@ -169,45 +250,18 @@ def simulate_closed_loop(gains: ControllerGains, plant: PlantParameters, referen
     ControllerError
         Mismatched sample time, wrong sizes, or non-finite references.
     """
-    options = options or ControllerOptions()
-    if not isinstance(plant, PlantParameters):
-        raise ControllerError("plant must be a ballscrew_sim.plant.PlantParameters")
-    if abs(gains.sample_time_s - plant.control_period_s) > 1e-12 * plant.control_period_s:
-        raise ControllerError(
-            f"controller.sample_time = {gains.sample_time_s:g} s differs from the plant's "
-            f"control_period_s = {plant.control_period_s:g} s")
-    reference = _per_step("reference_m", reference_m, None)
-    n = reference.size
-    velocity = (np.zeros(n) if reference_velocity_m_s is None
-                else _per_step("reference_velocity_m_s", reference_velocity_m_s, n))
-    noise = noise_sequence(plant, n) if noise_m is None else _per_step("noise_m", noise_m, n)
-    # DiscreteController builds the anti-windup gain and feed-forward vector exactly as the
-    # node does.
-    if anti_windup_gain is None:
-        controller = DiscreteController(gains, options)
-        if controller_state is not None:
-            controller.set_state(controller_state)
-        x = controller.state
-        anti_windup_gain = controller.anti_windup_gain
-    else:
-        anti_windup_gain = np.ascontiguousarray(anti_windup_gain, dtype=np.float64)
-        if anti_windup_gain.shape != (gains.n_states,):
-            raise ControllerError(f"anti_windup_gain must have shape ({gains.n_states},), got "
-                                  f"{anti_windup_gain.shape}")
-        x = (np.zeros(gains.n_states) if controller_state is None
-             else np.array(controller_state, dtype=np.float64).reshape(gains.n_states))
-    state = new_state(plant) if plant_state is None else np.array(plant_state, dtype=np.float64)
-    hybrid = (options.hybrid_integrator.vector(gains) if hybrid_vector is None
-              else np.array(hybrid_vector, dtype=np.float64))
-    record = np.zeros((n, _RECORD_SIZE))
-    _run(state, plant.to_array(), noise, x, gains.a, gains.b, gains.c, gains.d,
-         anti_windup_gain, options.feedforward.to_array(), options.current_limit_a,
-         options.anti_windup_code, hybrid, reference, velocity, record,
-         _soft_vector(controller_soft_limits), _soft_vector(drive_soft_limits))
+    arguments = loop_arguments(gains, plant, reference_m, reference_velocity_m_s, options,
+                               controller_state=controller_state, plant_state=plant_state,
+                               noise_m=noise_m, anti_windup_gain=anti_windup_gain,
+                               hybrid_vector=hybrid_vector,
+                               controller_soft_limits=controller_soft_limits,
+                               drive_soft_limits=drive_soft_limits)
+    _run(*arguments)
+    record = arguments.record
     return {
         "t_s": record[:, _T].copy(),
-        "reference_m": reference,
-        "reference_velocity_m_s": velocity,
+        "reference_m": arguments.reference_m,
+        "reference_velocity_m_s": arguments.reference_velocity_m_s,
         "position_m": record[:, _Y].copy(),
         "velocity_m_s": record[:, _V].copy(),
         "true_position_m": record[:, _XT].copy(),
@@ -221,6 +275,6 @@ def simulate_closed_loop(gains: ControllerGains, plant: PlantParameters, referen
         "feedforward_a": record[:, _FF].copy(),
         "applied_current_a": record[:, _APPLIED].copy(),
         "at_limit": record[:, _AT_LIMIT].copy(),
-        "final_controller_state": x,
-        "final_hybrid_vector": hybrid,
+        "final_controller_state": arguments.controller_state,
+        "final_hybrid_vector": arguments.hybrid_vector,
     }
