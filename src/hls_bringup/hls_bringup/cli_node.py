@@ -7,14 +7,15 @@ on the command line (:class:`~hls_common.errors.ParameterError`, which names wha
 """
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 import time
-from typing import Callable
+from typing import Any, Callable
 
 from hls_common.errors import HlsError, ParameterError
 
-__all__ = ["CliNode", "run_verb"]
+__all__ = ["CliNode", "run_verb", "verb_parser"]
 
 
 class CliNode:
@@ -41,12 +42,32 @@ class CliNode:
             self.executor.spin_once(timeout_sec=min(0.05, max(0.0, deadline - time.monotonic())))
         return until()
 
+    def wait_for(self, what: str, ready: Callable[[], bool], timeout_s: float) -> None:
+        """Spin until ``ready()``; :class:`HlsError` naming ``what`` after ``timeout_s``."""
+        if not self.spin_for(timeout_s, ready):
+            raise HlsError(f"{what} did not answer within {timeout_s:g} s (is the node running, "
+                           "in this ROS_DOMAIN_ID?)")
+
+    def answer(self, what: str, future, timeout_s: float) -> Any:
+        """The result of a service call's ``future``; :class:`HlsError` after ``timeout_s``."""
+        if not self.spin_for(timeout_s, future.done):
+            raise HlsError(f"{what}: no answer within {timeout_s:g} s")
+        return future.result()
+
     def close(self) -> None:
         import rclpy
 
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.shutdown(context=self.context)
+
+
+def verb_parser(prog: str, doc: str) -> argparse.ArgumentParser:
+    """A verb's parser: its description from ``doc``'s first paragraph, and ``--timeout``."""
+    parser = argparse.ArgumentParser(prog=prog, description=doc.split("\n\n")[0])
+    parser.add_argument("--timeout", type=float, default=5.0, metavar="S",
+                        help="wait up to S seconds for the node's services (default 5)")
+    return parser
 
 
 def run_verb(command: str, run: Callable[[CliNode], int], interrupted: int = 130) -> int:

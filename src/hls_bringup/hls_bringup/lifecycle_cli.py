@@ -17,9 +17,9 @@ import argparse
 import sys
 from typing import List, Optional
 
-from hls_common.errors import HlsError, ParameterError
+from hls_common.errors import ParameterError
 
-from .cli_node import CliNode, run_verb
+from .cli_node import CliNode, run_verb, verb_parser
 
 __all__ = ["main"]
 
@@ -28,9 +28,7 @@ TRANSITIONS = {"configure": 1, "cleanup": 2, "activate": 3, "deactivate": 4, "sh
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="hls lifecycle", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--timeout", type=float, default=5.0, metavar="S",
-                        help="wait up to S seconds for the node's services (default 5)")
+    parser = verb_parser("hls lifecycle", __doc__)
     verbs = parser.add_subparsers(dest="verb", required=True)
     verbs.add_parser("get", help="the node's state").add_argument("node")
     change = verbs.add_parser("set", help="trigger a transition")
@@ -41,13 +39,8 @@ def _parser() -> argparse.ArgumentParser:
 
 def _call(cli: CliNode, service_type, name: str, request, timeout_s: float):
     client = cli.node.create_client(service_type, name)
-    if not cli.spin_for(timeout_s, client.service_is_ready):
-        raise HlsError(f"{name} did not answer within {timeout_s:g} s (is the node running "
-                       "and managed, in this ROS_DOMAIN_ID?)")
-    future = client.call_async(request)
-    if not cli.spin_for(timeout_s, future.done):
-        raise HlsError(f"{name}: no answer within {timeout_s:g} s")
-    return future.result()
+    cli.wait_for(f"{name} (a managed node's service)", client.service_is_ready, timeout_s)
+    return cli.answer(name, client.call_async(request), timeout_s)
 
 
 def _run(cli: CliNode, args) -> int:

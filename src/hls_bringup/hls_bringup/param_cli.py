@@ -19,11 +19,11 @@ from typing import Any, List, Optional
 
 import yaml
 
-from hls_common.errors import HlsError, ParameterError
+from hls_common.errors import ParameterError
 from hls_common.params_file import parse_ros_value
 
 from .message_text import yaml_text
-from .cli_node import CliNode, run_verb
+from .cli_node import CliNode, run_verb, verb_parser
 
 __all__ = ["main"]
 
@@ -34,9 +34,7 @@ TYPE_NAMES = {0: "not set", 1: "boolean", 2: "integer", 3: "double", 4: "string"
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="hls param", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--timeout", type=float, default=5.0, metavar="S",
-                        help="wait up to S seconds for the node's services (default 5)")
+    parser = verb_parser("hls param", __doc__)
     verbs = parser.add_subparsers(dest="verb", required=True)
     verbs.add_parser("list", help="the node's parameter names").add_argument("node")
     get = verbs.add_parser("get", help="a parameter's value")
@@ -60,14 +58,10 @@ class _Remote:
 
         self.graph, self.node_name, self.timeout_s = graph, node, timeout_s
         self.client = AsyncParameterClient(graph.node, node)
-        if not graph.spin_for(timeout_s, self.client.services_are_ready):
-            raise HlsError(f"{node}: its parameter services did not answer within "
-                           f"{timeout_s:g} s (is the node running, in this ROS_DOMAIN_ID?)")
+        graph.wait_for(f"{node}: its parameter services", self.client.services_are_ready, timeout_s)
 
     def call(self, future) -> Any:
-        if not self.graph.spin_for(self.timeout_s, future.done):
-            raise HlsError(f"{self.node_name}: no answer within {self.timeout_s:g} s")
-        return future.result()
+        return self.graph.answer(self.node_name, future, self.timeout_s)
 
 
 def _value(remote: _Remote, name: str) -> Any:
