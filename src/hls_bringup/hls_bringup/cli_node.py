@@ -11,11 +11,11 @@ import argparse
 import os
 import sys
 import time
-from typing import Any, Callable
+from typing import Any, Callable, Mapping, Optional, Tuple
 
 from hls_common.errors import HlsError, ParameterError
 
-__all__ = ["CliNode", "run_verb", "verb_parser"]
+__all__ = ["CliNode", "run_verb", "verb_main", "verb_parser"]
 
 
 class CliNode:
@@ -62,11 +62,18 @@ class CliNode:
         rclpy.shutdown(context=self.context)
 
 
-def verb_parser(prog: str, doc: str) -> argparse.ArgumentParser:
-    """A verb's parser: its description from ``doc``'s first paragraph, and ``--timeout``."""
+def verb_parser(prog: str, doc: str,
+                verbs: Mapping[str, Tuple[str, Mapping[str, Optional[str]]]]) -> argparse.ArgumentParser:
+    """A command's parser: its description from ``doc``'s first paragraph, ``--timeout``, and
+    ``verbs``, each verb's help and its positional arguments (name: help, or None)."""
     parser = argparse.ArgumentParser(prog=prog, description=doc.split("\n\n")[0])
     parser.add_argument("--timeout", type=float, default=5.0, metavar="S",
                         help="wait up to S seconds for the node's services (default 5)")
+    subparsers = parser.add_subparsers(dest="verb", required=True)
+    for verb, (verb_help, positionals) in verbs.items():
+        sub = subparsers.add_parser(verb, help=verb_help)
+        for name, argument_help in positionals.items():
+            sub.add_argument(name, help=argument_help)
     return parser
 
 
@@ -89,3 +96,10 @@ def run_verb(command: str, run: Callable[[CliNode], int], interrupted: int = 130
     finally:
         if cli is not None:
             cli.close()
+
+
+def verb_main(command: str, parser: argparse.ArgumentParser, argv, run) -> int:
+    """Parse ``argv`` with ``parser`` and :func:`run_verb` ``run(node, args)`` as
+    ``'<command> <verb>'``."""
+    args = parser.parse_args(argv)
+    return run_verb(f"{command} {args.verb}", lambda cli: run(cli, args))

@@ -19,7 +19,7 @@ from typing import List, Optional
 
 from hls_common.errors import ParameterError
 
-from .cli_node import CliNode, run_verb, verb_parser
+from .cli_node import CliNode, verb_main, verb_parser
 
 __all__ = ["main"]
 
@@ -28,13 +28,10 @@ TRANSITIONS = {"configure": 1, "cleanup": 2, "activate": 3, "deactivate": 4, "sh
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = verb_parser("hls lifecycle", __doc__)
-    verbs = parser.add_subparsers(dest="verb", required=True)
-    verbs.add_parser("get", help="the node's state").add_argument("node")
-    change = verbs.add_parser("set", help="trigger a transition")
-    change.add_argument("node")
-    change.add_argument("transition", help=" | ".join(TRANSITIONS))
-    return parser
+    return verb_parser("hls lifecycle", __doc__, {
+        "get": ("the node's state", {"node": None}),
+        "set": ("trigger a transition", {"node": None, "transition": " | ".join(TRANSITIONS)}),
+    })
 
 
 def _call(cli: CliNode, service_type, name: str, request, timeout_s: float):
@@ -66,8 +63,7 @@ def _run(cli: CliNode, args) -> int:
 
 
 def main(argv: Optional[List[str]] = None) -> int:
-    args = _parser().parse_args(argv)
-    return run_verb(f"hls lifecycle {args.verb}", lambda cli: _run(cli, args))
+    return verb_main("hls lifecycle", _parser(), argv, _run)
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ from hls_common.errors import ParameterError
 from hls_common.params_file import parse_ros_value
 
 from .message_text import yaml_text
-from .cli_node import CliNode, run_verb, verb_parser
+from .cli_node import CliNode, verb_main, verb_parser
 
 __all__ = ["main"]
 
@@ -34,20 +34,12 @@ TYPE_NAMES = {0: "not set", 1: "boolean", 2: "integer", 3: "double", 4: "string"
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = verb_parser("hls param", __doc__)
-    verbs = parser.add_subparsers(dest="verb", required=True)
-    verbs.add_parser("list", help="the node's parameter names").add_argument("node")
-    get = verbs.add_parser("get", help="a parameter's value")
-    get.add_argument("node")
-    get.add_argument("name")
-    put = verbs.add_parser("set", help="set a parameter (YAML value)")
-    put.add_argument("node")
-    put.add_argument("name")
-    put.add_argument("value")
-    describe = verbs.add_parser("describe", help="a parameter's type, description and range")
-    describe.add_argument("node")
-    describe.add_argument("name")
-    return parser
+    return verb_parser("hls param", __doc__, {
+        "list": ("the node's parameter names", {"node": None}),
+        "get": ("a parameter's value", {"node": None, "name": None}),
+        "set": ("set a parameter (YAML value)", {"node": None, "name": None, "value": None}),
+        "describe": ("a parameter's type, description and range", {"node": None, "name": None}),
+    })
 
 
 class _Remote:
@@ -117,8 +109,7 @@ def _run(graph: CliNode, args) -> int:
 
 
 def main(argv: Optional[List[str]] = None) -> int:
-    args = _parser().parse_args(argv)
-    return run_verb(f"hls param {args.verb}", lambda cli: _run(cli, args))
+    return verb_main("hls param", _parser(), argv, _run)
 
 
 if __name__ == "__main__":
