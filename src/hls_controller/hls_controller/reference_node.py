@@ -251,19 +251,20 @@ class ReferenceNode(Node):
         self.published += 1
 
 
+#: ``reference_node --help``'s description.
+DESCRIPTION = ("Step, ramp, sine and trapezoid position references, in sim time: once as a "
+               "stamped trajectory on /ballscrew/reference_trajectory (output: trajectory, "
+               "default; positions and velocities) or streamed as Float64 positions on "
+               "/ballscrew/reference (output: stream). Topic names are relative to the node's "
+               "namespace (default /ballscrew).")
+
+
 def main(args: Optional[List[str]] = None) -> int:
     """Console script ``reference_node``; returns the exit status."""
     from hls_common.node_main import run_node
 
-    return run_node(args, "reference_node",
-                    "Step, ramp, sine and trapezoid position references, in sim time: "
-                    "once as a stamped trajectory on /ballscrew/reference_trajectory "
-                    "(output: trajectory, default; positions and velocities) or streamed "
-                    "as Float64 positions on /ballscrew/reference (output: stream). Topic "
-                    "names are relative to the node's namespace (default /ballscrew).",
-                    "config/reference_node.yaml of hls_controller",
+    return run_node(args, "reference_node", DESCRIPTION, "config/reference_node.yaml of hls_controller",
                     ReferenceNode, (HlsError,), lambda node: "events")
-
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

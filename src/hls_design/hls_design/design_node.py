@@ -342,20 +342,21 @@ class DesignNode(Node):
         self._diagnostics_publisher.publish(message)
 
 
+#: ``design_node --help``'s description.
+DESCRIPTION = ("Serve the H-infinity loop-shaping design of the ball-screw controller as ROS "
+               "parameters (controller.a/b/c/d, analysis.*, design_revision) and on "
+               "design_record (hls_interfaces/DesignRecord, relative to the namespace, default "
+               "/ballscrew); redesign on every parameter change.")
+
+
 def main(args: Optional[List[str]] = None) -> int:
     """Console script ``design_node``; returns the exit status (1: no valid design)."""
     from hls_common.errors import HlsError
     from hls_common.node_main import run_node
 
     limit_blas_threads(1)
-    return run_node(args, "design_node",
-                    "Serve the H-infinity loop-shaping design of the ball-screw controller as "
-                    "ROS parameters (controller.a/b/c/d, analysis.*, design_revision) and on "
-                    "design_record (hls_interfaces/DesignRecord, relative to the namespace, "
-                    "default /ballscrew); redesign on every parameter change.",
-                    "config/design_node.yaml of package hls_design", DesignNode, (HlsError,),
-                    lambda node: "single_threaded")
-
+    return run_node(args, "design_node", DESCRIPTION, "config/design_node.yaml of package hls_design",
+                    DesignNode, (HlsError,), lambda node: "single_threaded")
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())
