@@ -17,7 +17,7 @@ records them), the commands and positions are bit-identical to that run.
 """
 from __future__ import annotations
 
-from typing import Dict, NamedTuple, Optional
+from typing import Any, Dict, NamedTuple, Optional
 
 import numpy as np
 from numba import njit
@@ -195,16 +195,12 @@ def loop_arguments(gains: ControllerGains, plant: PlantParameters, reference_m,
 
 
 def simulate_closed_loop(gains: ControllerGains, plant: PlantParameters, reference_m,
-                         reference_velocity_m_s=None,
-                         options: Optional[ControllerOptions] = None, *,
-                         controller_state: Optional[np.ndarray] = None,
-                         plant_state: Optional[np.ndarray] = None,
-                         noise_m: Optional[np.ndarray] = None,
-                         anti_windup_gain: Optional[np.ndarray] = None,
-                         hybrid_vector: Optional[np.ndarray] = None,
-                         controller_soft_limits: Optional[SoftLimits] = None,
-                         drive_soft_limits: Optional[SoftLimits] = None) -> Dict[str, np.ndarray]:
+                         reference_velocity_m_s=None, options: Optional[ControllerOptions] = None,
+                         **initial: Any) -> Dict[str, np.ndarray]:
     """Run the closed loop for ``len(reference_m)`` control periods.
+
+    The arguments from ``controller_state`` on are keyword-only (``**initial``, checked by
+    :func:`loop_arguments`: an unknown keyword is a ``TypeError`` that names it).
 
     Parameters
     ----------
@@ -250,12 +246,7 @@ def simulate_closed_loop(gains: ControllerGains, plant: PlantParameters, referen
     ControllerError
         Mismatched sample time, wrong sizes, or non-finite references.
     """
-    arguments = loop_arguments(gains, plant, reference_m, reference_velocity_m_s, options,
-                               controller_state=controller_state, plant_state=plant_state,
-                               noise_m=noise_m, anti_windup_gain=anti_windup_gain,
-                               hybrid_vector=hybrid_vector,
-                               controller_soft_limits=controller_soft_limits,
-                               drive_soft_limits=drive_soft_limits)
+    arguments = loop_arguments(gains, plant, reference_m, reference_velocity_m_s, options, **initial)
     _run(*arguments)
     record = arguments.record
     return {
