@@ -115,10 +115,11 @@ bench: venv bench-deps
 docs: venv
 	NO_MKDOCS_2_WARNING=1 $(BIN)/python -m mkdocs build --strict --quiet --site-dir site
 
-# The code-quality gate: ruff on the whole tree (rules in pyproject.toml) and mypy on the
-# packages typed so far (files and settings in pyproject.toml).
+# The code-quality gate: ruff's rules and its formatter on the whole tree (settings in
+# pyproject.toml) and mypy on the packages typed so far (files and settings there too).
 lint: venv
 	$(BIN)/python -m ruff check .
+	$(BIN)/python -m ruff format --check .
 	$(BIN)/python -m mypy
 
 # Regenerate the golden bags in tests/data/ from the project's own runs.

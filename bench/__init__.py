@@ -39,6 +39,7 @@ ROS isolation: :func:`isolate_ros` is called before anything imports rclpy; the 
 uses a DDS domain of its own (derived from its pid) on loopback, and every process it
 starts is stopped by its pid (:class:`Processes`).
 """
+
 from __future__ import annotations
 
 import math
@@ -51,8 +52,17 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable, Dict, Iterable, List, Mapping, Optional, Sequence
 
-__all__ = ["Figure", "Processes", "isolate_ros", "machine_load", "percentile", "ProcessSampler",
-           "BENCH_DOMAIN_ENV", "print_figure", "slope_per_minute"]
+__all__ = [
+    "Figure",
+    "Processes",
+    "isolate_ros",
+    "machine_load",
+    "percentile",
+    "ProcessSampler",
+    "BENCH_DOMAIN_ENV",
+    "print_figure",
+    "slope_per_minute",
+]
 
 #: Environment variable that pins the benchmark's DDS domain (default: from the pid).
 BENCH_DOMAIN_ENV = "HLS_BENCH_DOMAIN_ID"
@@ -146,12 +156,13 @@ def print_figure(figure: Figure) -> None:
     """One line per figure: value, target (met or not), fraction of its floor, ratio to the baseline."""
     parts = [f"  {figure.name:<52} {_format_value(figure.value):>12} {figure.unit}"]
     if figure.target:
-        parts.append(f"target {figure.target} {figure.unit} "
-                     f"[{'met' if figure.met else 'MISSED'}]")
+        parts.append(f"target {figure.target} {figure.unit} [{'met' if figure.met else 'MISSED'}]")
     fraction = figure.extra.get("fraction_of_floor")
     if isinstance(fraction, float) and math.isfinite(fraction):
-        parts.append(f"{fraction:.3g} of floor ({_format_value(float(figure.extra['floor_steps_per_s']))}"
-                     f" {figure.unit})")
+        parts.append(
+            f"{fraction:.3g} of floor ({_format_value(float(figure.extra['floor_steps_per_s']))}"
+            f" {figure.unit})"
+        )
     if figure.baseline and math.isfinite(figure.ratio):
         parts.append(f"{figure.ratio:.3g}x {figure.baseline}")
     print("   ".join(parts), flush=True)
@@ -159,6 +170,7 @@ def print_figure(figure: Figure) -> None:
 
 def figure_printer(figures: List[Figure]) -> Callable[[Figure], None]:
     """``add(figure)``: print ``figure`` as it is measured and keep it in ``figures``."""
+
     def add(figure: Figure) -> None:
         print_figure(figure)
         figures.append(figure)
@@ -199,8 +211,9 @@ class Processes:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.procs: Dict[str, subprocess.Popen] = {}
 
-    def start(self, name: str, command: Sequence[str],
-              env: Optional[Mapping[str, Optional[str]]] = None) -> subprocess.Popen:
+    def start(
+        self, name: str, command: Sequence[str], env: Optional[Mapping[str, Optional[str]]] = None
+    ) -> subprocess.Popen:
         """Start ``command`` with this environment updated by ``env`` (None removes a key)."""
         full = dict(os.environ)
         for key, value in (env or {}).items():
@@ -209,8 +222,9 @@ class Processes:
             else:
                 full[key] = value
         log = open(self.log_dir / f"{name}.log", "wb")
-        proc = subprocess.Popen(list(command), stdout=log, stderr=subprocess.STDOUT,
-                                env=full, start_new_session=True)
+        proc = subprocess.Popen(
+            list(command), stdout=log, stderr=subprocess.STDOUT, env=full, start_new_session=True
+        )
         log.close()
         self.procs[name] = proc
         return proc
@@ -269,10 +283,9 @@ class ProcessSampler:
             status = Path(f"/proc/{pid}/status").read_text()
         except OSError:
             return None
-        fields = stat[stat.rindex(")") + 2:].split()
+        fields = stat[stat.rindex(")") + 2 :].split()
         cpu_s = (int(fields[11]) + int(fields[12])) / self._ticks  # utime + stime
-        rss_kib = next((int(line.split()[1]) for line in status.splitlines()
-                        if line.startswith("VmRSS:")), 0)
+        rss_kib = next((int(line.split()[1]) for line in status.splitlines() if line.startswith("VmRSS:")), 0)
         return cpu_s, rss_kib
 
     def sample(self) -> None:

@@ -19,6 +19,7 @@ latency (SYNC sent to the last TPDO received) p50/p99 as fractions of the period
 without a TPDO before its deadline, and the bus load (the frames the master sent and received,
 worst-case bits, against 1 Mbit/s) beside the computed one.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -42,7 +43,7 @@ FIFO_PRIORITY = 50
 PERIOD_S = 1.0e-3
 STEP_M = 1.0e-3
 MISSED_TARGET = 0.1  # %
-PORT = 54731         # the bridge's port here (hls run uses 54701)
+PORT = 54731  # the bridge's port here (hls run uses 54701)
 #: Python's thread switch interval in the master (canopen_1khz.yaml's
 #: drive.gil_switch_interval_s): the loop, the CANopen receive thread and the heartbeat's
 #: hand the interpreter on several times a period.
@@ -54,12 +55,19 @@ def _params_file(work: Path, interface: str, channel: str) -> Path:
 
     # Heartbeat timeouts of 0.5 s: a stall of the shared machine shows as missed periods
     # rather than as a fault that ends the run (the fault tests check the 0.1 s defaults).
-    return dump_params_file({"/**/canopen_cia402": {
-        "eds_path": "package://ballscrew_sim/config/cia402_drive.eds",
-        "bus.interface": interface, "bus.channel": channel,
-        "heartbeat.drive_timeout_s": 0.5, "heartbeat.master_timeout_s": 0.5,
-        "timeouts.state_s": 2.0}},
-        work / "canopen.yaml")
+    return dump_params_file(
+        {
+            "/**/canopen_cia402": {
+                "eds_path": "package://ballscrew_sim/config/cia402_drive.eds",
+                "bus.interface": interface,
+                "bus.channel": channel,
+                "heartbeat.drive_timeout_s": 0.5,
+                "heartbeat.master_timeout_s": 0.5,
+                "timeouts.state_s": 2.0,
+            }
+        },
+        work / "canopen.yaml",
+    )
 
 
 def _loop(duration_s: float, params: Path, slave_channel: Optional[str]) -> Dict[str, object]:
@@ -85,8 +93,9 @@ def _loop(duration_s: float, params: Path, slave_channel: Optional[str]) -> Dict
 
         network = canopen.Network(can.Bus(interface="virtual", channel=slave_channel))
         network.connect()
-        slave = Cia402Slave(network, 2, PlantParameters(substeps=11), sync_timeout_s=0.5,
-                            log=lambda text: None)
+        slave = Cia402Slave(
+            network, 2, PlantParameters(substeps=11), sync_timeout_s=0.5, log=lambda text: None
+        )
         slave.start()
     design = design_from_params({"sample_time": PERIOD_S, "q_sqrt": [1000.0, 12.5]})
     gains = ControllerGains.from_design(design, revision=1)
@@ -105,14 +114,13 @@ def _loop(duration_s: float, params: Path, slave_channel: Optional[str]) -> Dict
         try:
             loop.run(stop, max_periods=first)
             runtime.set_reference(runtime.reference_m + STEP_M)
-            loop.run(stop, max_periods=n - first, first_period=loop.next_period,
-                     start_ns=loop.start_ns)
+            loop.run(stop, max_periods=n - first, first_period=loop.next_period, start_ns=loop.start_ns)
         except BaseException as exc:  # noqa: BLE001 - reported with the figures
             failure.append(exc)
 
     from hls_common.realtime import freeze_start_up_heap
 
-    freeze_start_up_heap()   # what the nodes do: no full collection walks the start-up heap
+    freeze_start_up_heap()  # what the nodes do: no full collection walks the start-up heap
     thread = threading.Thread(target=body)
     thread.start()
     thread.join()
@@ -125,11 +133,15 @@ def _loop(duration_s: float, params: Path, slave_channel: Optional[str]) -> Dict
     columns = samples.take()
     if failure and columns["period"].size < 2:
         raise RuntimeError(f"the loop failed: {failure[0]}")
-    return {"period": columns["period"].tolist(),
-            "reaction_latency_ns": columns["reaction_latency_ns"].tolist(),
-            "position_m": columns["position_m"].tolist(),
-            "latency_s": drive.latencies_s(), "counters": dict(status.counters),
-            "state": status.state, "fault": str(failure[0]) if failure else ""}
+    return {
+        "period": columns["period"].tolist(),
+        "reaction_latency_ns": columns["reaction_latency_ns"].tolist(),
+        "position_m": columns["position_m"].tolist(),
+        "latency_s": drive.latencies_s(),
+        "counters": dict(status.counters),
+        "state": status.state,
+        "fault": str(failure[0]) if failure else "",
+    }
 
 
 def _child(args) -> int:
@@ -148,12 +160,24 @@ def _variant(label: str, duration_s: float, work: Path) -> Dict[str, object]:
     with Processes(work / "logs") as procs:
         if label == "bridge":
             params = _params_file(work, "remote", f"ws://127.0.0.1:{PORT}/")
-            procs.start("cia402_drive", [
-                str(resolve_executable("ballscrew_sim", "cia402_drive")), "--ros-args",
-                "-p", f"bus.serve_port:={PORT}", "-p", "bus.channel:=bench_canopen",
-                "-p", f"realtime_priority:={FIFO_PRIORITY}", "-p", "status_period_s:=0.0",
-                "-p", "sync_timeout_s:=0.5"])
-            deadline = time.monotonic() + 60.0   # until the drive is on its bus
+            procs.start(
+                "cia402_drive",
+                [
+                    str(resolve_executable("ballscrew_sim", "cia402_drive")),
+                    "--ros-args",
+                    "-p",
+                    f"bus.serve_port:={PORT}",
+                    "-p",
+                    "bus.channel:=bench_canopen",
+                    "-p",
+                    f"realtime_priority:={FIFO_PRIORITY}",
+                    "-p",
+                    "status_period_s:=0.0",
+                    "-p",
+                    "sync_timeout_s:=0.5",
+                ],
+            )
+            deadline = time.monotonic() + 60.0  # until the drive is on its bus
             while "node 2 on the virtual bus" not in (work / "logs" / "cia402_drive.log").read_text():
                 procs.check_alive()
                 if time.monotonic() > deadline:
@@ -163,9 +187,20 @@ def _variant(label: str, duration_s: float, work: Path) -> Dict[str, object]:
         else:
             params = _params_file(work, "virtual", "bench_floor")
             extra = ["--slave-channel", "bench_floor"]
-        master = procs.start("master", python_command(
-            "bench.canopen", "loop", "--duration", str(duration_s), "--params", str(params),
-            "--result", str(result), *extra))
+        master = procs.start(
+            "master",
+            python_command(
+                "bench.canopen",
+                "loop",
+                "--duration",
+                str(duration_s),
+                "--params",
+                str(params),
+                "--result",
+                str(result),
+                *extra,
+            ),
+        )
         deadline = time.monotonic() + duration_s + 60.0
         while master.poll() is None:
             if time.monotonic() > deadline:
@@ -189,34 +224,71 @@ def _figures(label: str, data: Dict[str, object], floor: Optional[Dict[str, floa
     counters = data["counters"]
     tpdo_late_pct = 100.0 * counters.get("tpdo_late", 0.0) / max(counters.get("cycles", 1.0), 1.0)
     position = np.asarray(data["position_m"], dtype=float)
-    tail = position[int(0.9 * position.size):]
+    tail = position[int(0.9 * position.size) :]
     tail = tail[np.isfinite(tail)]
-    extra = {"periods_due": due, "skipped": skipped, "late": late,
-             "tpdo_late": counters.get("tpdo_late"), "tpdo_stale": counters.get("tpdo_stale"),
-             "cycles": counters.get("cycles"), "state_at_end": data["state"],
-             "fault": data.get("fault", ""), "seconds_run": due * PERIOD_S,
-             "last_10pct_position_spread_m": float(tail.max() - tail.min()) if tail.size else math.nan}
+    extra = {
+        "periods_due": due,
+        "skipped": skipped,
+        "late": late,
+        "tpdo_late": counters.get("tpdo_late"),
+        "tpdo_stale": counters.get("tpdo_stale"),
+        "cycles": counters.get("cycles"),
+        "state_at_end": data["state"],
+        "fault": data.get("fault", ""),
+        "seconds_run": due * PERIOD_S,
+        "last_10pct_position_spread_m": float(tail.max() - tail.min()) if tail.size else math.nan,
+    }
 
     def ratio(key: str, value: float) -> float:
         return value / floor[key] if floor and floor.get(key) else math.nan
 
     base = "floor" if floor else ""
     return [
-        Figure("canopen", f"[{label}] missed periods", missed_pct, "%",
-               target=f"<= {MISSED_TARGET:g}", met=missed_pct <= MISSED_TARGET, baseline=base,
-               ratio=ratio("missed", missed_pct), command=COMMAND, extra=extra),
-        Figure("canopen", f"[{label}] TPDO latency p50 / period", p50, "",
-               baseline=base, ratio=ratio("p50", p50), command=COMMAND,
-               extra={"p50_us": p50 * PERIOD_S * 1e6}),
-        Figure("canopen", f"[{label}] TPDO latency p99 / period", p99, "",
-               baseline=base, ratio=ratio("p99", p99), command=COMMAND,
-               extra={"p99_us": p99 * PERIOD_S * 1e6}),
-        Figure("canopen", f"[{label}] periods without TPDOs by the deadline", tpdo_late_pct, "%",
-               command=COMMAND),
-        Figure("canopen", f"[{label}] bus load (measured)", 100.0 * counters.get("bus_load_measured", math.nan),
-               "%", baseline="computed", ratio=counters.get("bus_load_measured", math.nan)
-               / counters.get("bus_load_computed", math.nan), command=COMMAND,
-               extra={"computed_pct": 100.0 * counters.get("bus_load_computed", math.nan)}),
+        Figure(
+            "canopen",
+            f"[{label}] missed periods",
+            missed_pct,
+            "%",
+            target=f"<= {MISSED_TARGET:g}",
+            met=missed_pct <= MISSED_TARGET,
+            baseline=base,
+            ratio=ratio("missed", missed_pct),
+            command=COMMAND,
+            extra=extra,
+        ),
+        Figure(
+            "canopen",
+            f"[{label}] TPDO latency p50 / period",
+            p50,
+            "",
+            baseline=base,
+            ratio=ratio("p50", p50),
+            command=COMMAND,
+            extra={"p50_us": p50 * PERIOD_S * 1e6},
+        ),
+        Figure(
+            "canopen",
+            f"[{label}] TPDO latency p99 / period",
+            p99,
+            "",
+            baseline=base,
+            ratio=ratio("p99", p99),
+            command=COMMAND,
+            extra={"p99_us": p99 * PERIOD_S * 1e6},
+        ),
+        Figure(
+            "canopen", f"[{label}] periods without TPDOs by the deadline", tpdo_late_pct, "%", command=COMMAND
+        ),
+        Figure(
+            "canopen",
+            f"[{label}] bus load (measured)",
+            100.0 * counters.get("bus_load_measured", math.nan),
+            "%",
+            baseline="computed",
+            ratio=counters.get("bus_load_measured", math.nan) / counters.get("bus_load_computed", math.nan),
+            command=COMMAND,
+            extra={"computed_pct": 100.0 * counters.get("bus_load_computed", math.nan)},
+        ),
     ]
 
 
@@ -226,14 +298,20 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
     figures: List[Figure] = []
     with tempfile.TemporaryDirectory(prefix="bench_canopen_") as tmp:
         work = Path(tmp)
-        print(f"  floor: master and simulated drive in one process, virtual bus, {duration_s:g} s",
-              flush=True)
+        print(
+            f"  floor: master and simulated drive in one process, virtual bus, {duration_s:g} s", flush=True
+        )
         floor_data = _variant("floor", duration_s, work / "floor")
         floor_figures = _figures("virtual bus, one process (floor)", floor_data, None)
-        floor = {"missed": floor_figures[0].value, "p50": floor_figures[1].value,
-                 "p99": floor_figures[2].value}
-        print(f"  bridge: simulated drive in its own process, python-can-remote on 127.0.0.1, "
-              f"{duration_s:g} s", flush=True)
+        floor = {
+            "missed": floor_figures[0].value,
+            "p50": floor_figures[1].value,
+            "p99": floor_figures[2].value,
+        }
+        print(
+            f"  bridge: simulated drive in its own process, python-can-remote on 127.0.0.1, {duration_s:g} s",
+            flush=True,
+        )
         bridge_data = _variant("bridge", duration_s, work / "bridge")
         figures = _figures("bridge between processes", bridge_data, floor) + floor_figures
     for figure in figures:

@@ -24,6 +24,7 @@
   ``design_revision`` field carries the new revision (a controller update computed with the
   new gains). The SetParameters answer time (which includes the redesign) is reported too.
 """
+
 from __future__ import annotations
 
 import shutil
@@ -52,9 +53,11 @@ OCTAVE_NCFSYN_MS = 6.2
 PRESETS = ("case2", "eq9", "case1")
 
 
-def interleaved_times(functions: Dict[str, Callable[[], object]], rounds: int,
-                      self_timed: Optional[Dict[str, Callable[[], float]]] = None
-                      ) -> Dict[str, List[float]]:
+def interleaved_times(
+    functions: Dict[str, Callable[[], object]],
+    rounds: int,
+    self_timed: Optional[Dict[str, Callable[[], float]]] = None,
+) -> Dict[str, List[float]]:
     """Wall times [ms] of each function, one call of each per round, over ``rounds``.
 
     Parameters
@@ -111,18 +114,19 @@ def preset_times(rounds: int, octave: Optional[OctaveSession] = None) -> Dict[st
         def synthesise(spec=spec):
             p = d.ballscrew_plant(spec.plant)
             s = d.shaped_plant(p, spec.weight.system(), spec.q_sqrt)
-            return d.ncf_synthesis(s, spec.gamma_factor, input_parameter=spec.weight_parameter,
-                                   output_parameter="q_sqrt")
+            return d.ncf_synthesis(
+                s, spec.gamma_factor, input_parameter=spec.weight_parameter, output_parameter="q_sqrt"
+            )
 
         def margins(module, result=result):
             plant, sampled = result.plant, result.sampled_plant
             feedback, discrete = result.feedback_continuous, result.feedback_discrete
             module_loop = module.loop_gain_function
             module_margins = module.loop_margins
-            return (module_margins(module_loop(feedback, plant),
-                                   analysis.frequency_grid(plant, feedback)),
-                    module_margins(module_loop(discrete, sampled),
-                                   analysis.frequency_grid(sampled, discrete)))
+            return (
+                module_margins(module_loop(feedback, plant), analysis.frequency_grid(plant, feedback)),
+                module_margins(module_loop(discrete, sampled), analysis.frequency_grid(sampled, discrete)),
+            )
 
         # ‖N‖∞ of the full-order loop, checked against Octave's norm(N, inf)
         times[f"closed_loop_norm:{preset}"] = [1.0 / float(result.ncf_margin)]
@@ -154,7 +158,9 @@ def ncfsyn_problems() -> Dict[str, NcfsynProblem]:
         problems[preset] = NcfsynProblem(
             tuple(np.asarray(m, dtype=float) for m in (plant.A, plant.B, plant.C, plant.D)),
             tuple(np.asarray(m, dtype=float) for m in (weight.A, weight.B, weight.C, weight.D)),
-            np.asarray(spec.q_sqrt, dtype=float), float(spec.gamma_factor))
+            np.asarray(spec.q_sqrt, dtype=float),
+            float(spec.gamma_factor),
+        )
     return problems
 
 
@@ -180,8 +186,9 @@ def stage_times(n: int) -> Dict[str, float]:
     plant = d.ballscrew_plant(spec.plant)
     weight = spec.weight.system()
     shaped = d.shaped_plant(plant, weight, spec.q_sqrt)
-    synthesis = d.ncf_synthesis(shaped, spec.gamma_factor, input_parameter=spec.weight_parameter,
-                                output_parameter="q_sqrt")
+    synthesis = d.ncf_synthesis(
+        shaped, spec.gamma_factor, input_parameter=spec.weight_parameter, output_parameter="q_sqrt"
+    )
     reduction = d.balanced_truncation(synthesis.controller, spec.reduced_order)
     controller = d.final_controller(reduction.system, weight, spec.q_sqrt)
     discrete = d.discretise(controller, spec.sample_time, spec.discretisation)
@@ -190,8 +197,9 @@ def stage_times(n: int) -> Dict[str, float]:
     def synthesise():
         p = d.ballscrew_plant(spec.plant)
         s = d.shaped_plant(p, spec.weight.system(), spec.q_sqrt)
-        return d.ncf_synthesis(s, spec.gamma_factor, input_parameter=spec.weight_parameter,
-                               output_parameter="q_sqrt")
+        return d.ncf_synthesis(
+            s, spec.gamma_factor, input_parameter=spec.weight_parameter, output_parameter="q_sqrt"
+        )
 
     def reduce():
         r = d.balanced_truncation(synthesis.controller, spec.reduced_order)
@@ -200,16 +208,16 @@ def stage_times(n: int) -> Dict[str, float]:
         return d.closed_loop_poles(plant, c, -1)
 
     def discretise():
-        return d.discretise(controller, spec.sample_time, spec.discretisation), \
-            d.sample_plant(plant, spec.sample_time)
+        return d.discretise(controller, spec.sample_time, spec.discretisation), d.sample_plant(
+            plant, spec.sample_time
+        )
 
     def analyse():
         d.ncf_margin(shaped, synthesis.controller)
         d.ncf_margin(shaped, reduction.system)
         d.loop_margins(d.loop_gain_function(controller, plant), d.frequency_grid(plant, controller))
         d.closed_loop_poles(sampled, discrete, -1)
-        return d.loop_margins(d.loop_gain_function(discrete, sampled),
-                              d.frequency_grid(sampled, discrete))
+        return d.loop_margins(d.loop_gain_function(discrete, sampled), d.frequency_grid(sampled, discrete))
 
     result = d.design_from_params({})
     return {
@@ -236,11 +244,23 @@ def _change_to_controller(work: Path, changes: int) -> Dict[str, List[float]]:
 
     procs = Processes(work / "logs")
     env = {"RMW_FASTRTPS_PUBLICATION_MODE": "SYNCHRONOUS", "HLS_EXECUTOR": "events"}
-    procs.start("design_node", [str(resolve_executable("hls_design", "design_node")),
-                                "--ros-args", "-p", "use_sim_time:=false"], env)
-    procs.start("hls_controller", [str(resolve_executable("hls_controller", "controller_node")),
-                                   "--ros-args", "-p", "use_sim_time:=false",
-                                   "-p", "watchdog_timeout_s:=0.0"], env)
+    procs.start(
+        "design_node",
+        [str(resolve_executable("hls_design", "design_node")), "--ros-args", "-p", "use_sim_time:=false"],
+        env,
+    )
+    procs.start(
+        "hls_controller",
+        [
+            str(resolve_executable("hls_controller", "controller_node")),
+            "--ros-args",
+            "-p",
+            "use_sim_time:=false",
+            "-p",
+            "watchdog_timeout_s:=0.0",
+        ],
+        env,
+    )
     rclpy.init()
     node = rclpy.create_node("bench_design_change")
     executor = SingleThreadedExecutor()
@@ -273,14 +293,18 @@ def _change_to_controller(work: Path, changes: int) -> Dict[str, List[float]]:
     totals, answers = [], []
     try:
         if not spin_until(lambda: revision["value"] >= 1 and client.service_is_ready(), 60.0):
-            raise RuntimeError("controller never ran on design revision 1:\n"
-                               f"{procs.tail('hls_controller')}")
+            raise RuntimeError(f"controller never ran on design revision 1:\n{procs.tail('hls_controller')}")
         for i in range(changes):
             target = revision["value"] + 1
             factor = 1.2 if i % 2 == 0 else 1.1
-            request = SetParameters.Request(parameters=[ParameterMsg(
-                name="gamma_factor", value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
-                                                          double_value=factor))])
+            request = SetParameters.Request(
+                parameters=[
+                    ParameterMsg(
+                        name="gamma_factor",
+                        value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=factor),
+                    )
+                ]
+            )
             start = time.perf_counter()
             future = client.call_async(request)
             answered = []
@@ -309,13 +333,34 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
     n, changes = (5, 3) if quick else (20, 10)
     stages = stage_times(n)
     total = stages["design_from_params_ms"]
-    figures = [Figure("design", f"design_from_params (default), median of {n}", total, "ms",
-                      target="<= 50", met=total <= 50, command=COMMAND)]
-    for key, label in (("synthesis_ms", "synthesis"), ("reduction_ms", "reduction"),
-                       ("discretisation_ms", "discretisation"), ("analysis_ms", "analysis"),
-                       ("serve_json_ms", "DesignResult.to_json (served)")):
-        figures.append(Figure("design", f"  {label}", stages[key], "ms",
-                              baseline="of the whole design", ratio=stages[key] / total))
+    figures = [
+        Figure(
+            "design",
+            f"design_from_params (default), median of {n}",
+            total,
+            "ms",
+            target="<= 50",
+            met=total <= 50,
+            command=COMMAND,
+        )
+    ]
+    for key, label in (
+        ("synthesis_ms", "synthesis"),
+        ("reduction_ms", "reduction"),
+        ("discretisation_ms", "discretisation"),
+        ("analysis_ms", "analysis"),
+        ("serve_json_ms", "DesignResult.to_json (served)"),
+    ):
+        figures.append(
+            Figure(
+                "design",
+                f"  {label}",
+                stages[key],
+                "ms",
+                baseline="of the whole design",
+                ratio=stages[key] / total,
+            )
+        )
     rounds = 7 if quick else 30
     if octave_ncfsyn.available():
         with OctaveSession(ncfsyn_problems()) as octave:
@@ -323,8 +368,10 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
         version = octave.version
         print(f"  Octave {version}: K = ncfsyn(P, W, Q, factor) timed in the same rounds")
     else:
-        print("  Octave: octave-cli not found (make bench-deps installs it); the baseline is "
-              f"the constant {OCTAVE_NCFSYN_MS:g} ms")
+        print(
+            "  Octave: octave-cli not found (make bench-deps installs it); the baseline is "
+            f"the constant {OCTAVE_NCFSYN_MS:g} ms"
+        )
         times = preset_times(rounds)
     load = machine_load()
     for preset in PRESETS:
@@ -332,13 +379,19 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
             octave_times = times[f"octave:{preset}"]
             octave_ms = statistics.median(octave_times)
             octave_label = "Octave ncfsyn alone (same run)"
-            ours, theirs = (times[f"closed_loop_norm:{preset}"][0],
-                            times[f"octave_closed_loop_norm:{preset}"][0])
-            octave_extra = {"octave_ncfsyn_ms": octave_ms, "octave_ncfsyn_best_ms": min(octave_times),
-                            # the same problem solved: Octave's norm(N, inf) = 1 / ncf_margin
-                            "octave_closed_loop_norm": theirs, "closed_loop_norm": ours,
-                            "closed_loop_norm_relative_difference": abs(theirs / ours - 1.0),
-                            "octave_version": version}
+            ours, theirs = (
+                times[f"closed_loop_norm:{preset}"][0],
+                times[f"octave_closed_loop_norm:{preset}"][0],
+            )
+            octave_extra = {
+                "octave_ncfsyn_ms": octave_ms,
+                "octave_ncfsyn_best_ms": min(octave_times),
+                # the same problem solved: Octave's norm(N, inf) = 1 / ncf_margin
+                "octave_closed_loop_norm": theirs,
+                "closed_loop_norm": ours,
+                "closed_loop_norm_relative_difference": abs(theirs / ours - 1.0),
+                "octave_version": version,
+            }
         else:
             octave_ms, octave_label = OCTAVE_NCFSYN_MS, "Octave ncfsyn alone (constant)"
             octave_extra = {"octave_ncfsyn_ms": OCTAVE_NCFSYN_MS}
@@ -346,22 +399,42 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
         synthesis_ms = statistics.median(times[f"synthesis:{preset}"])
         margins_ms = statistics.median(times[f"margins:{preset}"])
         reference_ms = statistics.median(times[f"margins_reference:{preset}"])
-        best = {key.split(":")[0] + "_best_ms": min(values) for key, values in times.items()
-                if key.endswith(f":{preset}")}
+        best = {
+            key.split(":")[0] + "_best_ms": min(values)
+            for key, values in times.items()
+            if key.endswith(f":{preset}")
+        }
         figures += [
-            Figure("design", f"design {preset} (whole), median of {rounds} interleaved",
-                   design_ms, "ms", target=f"<= {octave_ms:.3g} ({octave_label})",
-                   met=design_ms <= octave_ms, baseline=octave_label,
-                   ratio=design_ms / octave_ms, command=COMMAND,
-                   extra={**octave_extra, "synthesis_ms": synthesis_ms,
-                          "rounds": rounds, "load": load, **best}),
-            Figure("design", f"  design {preset} against its synthesis alone (same run)",
-                   design_ms, "ms", baseline="synthesis alone (same run)",
-                   ratio=design_ms / synthesis_ms,
-                   extra={"synthesis_ms": synthesis_ms, "design_ms": design_ms}),
-            Figure("design", f"  margins {preset} (both loops)", margins_ms, "ms",
-                   baseline="former margin algorithm", ratio=margins_ms / reference_ms,
-                   extra={"reference_ms": reference_ms}),
+            Figure(
+                "design",
+                f"design {preset} (whole), median of {rounds} interleaved",
+                design_ms,
+                "ms",
+                target=f"<= {octave_ms:.3g} ({octave_label})",
+                met=design_ms <= octave_ms,
+                baseline=octave_label,
+                ratio=design_ms / octave_ms,
+                command=COMMAND,
+                extra={**octave_extra, "synthesis_ms": synthesis_ms, "rounds": rounds, "load": load, **best},
+            ),
+            Figure(
+                "design",
+                f"  design {preset} against its synthesis alone (same run)",
+                design_ms,
+                "ms",
+                baseline="synthesis alone (same run)",
+                ratio=design_ms / synthesis_ms,
+                extra={"synthesis_ms": synthesis_ms, "design_ms": design_ms},
+            ),
+            Figure(
+                "design",
+                f"  margins {preset} (both loops)",
+                margins_ms,
+                "ms",
+                baseline="former margin algorithm",
+                ratio=margins_ms / reference_ms,
+                extra={"reference_ms": reference_ms},
+            ),
         ]
     print(f"  (interleaved rounds; {load})")
     for figure in figures:
@@ -372,15 +445,31 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
     finally:
         shutil.rmtree(work, ignore_errors=True)
     more = [
-        Figure("design", f"SetParameters -> controller on new gains, median of {changes}",
-               statistics.median(times["to_controller_ms"]), "ms", target="<= 200",
-               met=statistics.median(times["to_controller_ms"]) <= 200, command=COMMAND,
-               extra={"all_ms": times["to_controller_ms"]}),
-        Figure("design", "  max", max(times["to_controller_ms"]), "ms", target="<= 200",
-               met=max(times["to_controller_ms"]) <= 200),
-        Figure("design", "  SetParameters answered (redesign included), median",
-               statistics.median(times["set_parameters_answer_ms"]), "ms",
-               extra={"all_ms": times["set_parameters_answer_ms"]}),
+        Figure(
+            "design",
+            f"SetParameters -> controller on new gains, median of {changes}",
+            statistics.median(times["to_controller_ms"]),
+            "ms",
+            target="<= 200",
+            met=statistics.median(times["to_controller_ms"]) <= 200,
+            command=COMMAND,
+            extra={"all_ms": times["to_controller_ms"]},
+        ),
+        Figure(
+            "design",
+            "  max",
+            max(times["to_controller_ms"]),
+            "ms",
+            target="<= 200",
+            met=max(times["to_controller_ms"]) <= 200,
+        ),
+        Figure(
+            "design",
+            "  SetParameters answered (redesign included), median",
+            statistics.median(times["set_parameters_answer_ms"]),
+            "ms",
+            extra={"all_ms": times["set_parameters_answer_ms"]},
+        ),
     ]
     for figure in more:
         print_figure(figure)

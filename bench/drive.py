@@ -24,6 +24,7 @@ missed periods (skipped or answered after t_k+1, of all due), reaction latency
 ``t_written - t_k`` p50/p99/max, period jitter ``|(t_read,k - t_read,k-1) - Ts|`` p99/max,
 and CPU of each process. Targets (issue 15): <= 0.1 % missed, p99 <= 50 us.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -50,7 +51,7 @@ STEP_M = 1.0e-4
 #: The loop's first second is its start-up (gains in, reference step, discovery): reported
 #: with the rest, and once more without it.
 SETTLE_S = 1.0
-MISSED_TARGET = 0.1      # % of periods
+MISSED_TARGET = 0.1  # % of periods
 LATENCY_TARGET_US = 50.0
 
 
@@ -68,7 +69,6 @@ def _setting_value(text: str):
     return yaml.safe_load(text)
 
 
-
 def _floor(duration_s: float, priority: int, compiled: bool) -> Dict[str, object]:
     """The loop without ROS: returns its periods' columns as lists."""
     import threading
@@ -84,8 +84,7 @@ def _floor(duration_s: float, priority: int, compiled: bool) -> Dict[str, object
     design = design_from_params({"weight.preset": "case2"})
     gains = ControllerGains.from_design(design, revision=1)
     drive = simulated_drive(control_period_s=gains.sample_time_s)
-    runtime = ControllerRuntime(travel_min_m=0.0, travel_max_m=0.1,
-                                control_period_s=gains.sample_time_s)
+    runtime = ControllerRuntime(travel_min_m=0.0, travel_max_m=0.1, control_period_s=gains.sample_time_s)
     runtime.set_gains(gains)
     n = int(round(duration_s / gains.sample_time_s))
     samples = LoopSamples(n + 1)
@@ -97,20 +96,23 @@ def _floor(duration_s: float, priority: int, compiled: bool) -> Dict[str, object
         set_realtime_priority(priority, calling_thread_only=True)
         loop.run(stop, max_periods=first)
         runtime.set_reference(runtime.reference_m + STEP_M)  # from the first measured position
-        loop.run(stop, max_periods=n - first, first_period=loop.next_period,
-                 start_ns=loop.start_ns)
+        loop.run(stop, max_periods=n - first, first_period=loop.next_period, start_ns=loop.start_ns)
 
     freeze_start_up_heap()
     thread = threading.Thread(target=body)
     thread.start()
     thread.join()
     columns = samples.take()
-    return {name: values.tolist() for name, values in columns.items()
-            if name in ("period", "read_latency_ns", "reaction_latency_ns", "true_position_m")}
+    return {
+        name: values.tolist()
+        for name, values in columns.items()
+        if name in ("period", "read_latency_ns", "reaction_latency_ns", "true_position_m")
+    }
 
 
-def _graph(duration_s: float, priority: int, ready_file: Path, subscribers: int,
-           settings: Sequence[str] = ()) -> int:
+def _graph(
+    duration_s: float, priority: int, ready_file: Path, subscribers: int, settings: Sequence[str] = ()
+) -> int:
     """The composed graph: design node + controller with the simulated drive, one executor."""
     import rclpy
     from rclpy.parameter import Parameter
@@ -126,11 +128,17 @@ def _graph(duration_s: float, priority: int, ready_file: Path, subscribers: int,
     rclpy.init()
     signals = ShutdownSignals()
     design = DesignNode(parameter_overrides=[Parameter("weight.preset", value="case2")])
-    controller = ControllerNode(parameter_overrides=[
-        Parameter("drive.plugin", value="simulated"), Parameter("autostart", value=False),
-        Parameter("realtime_priority", value=priority),
-        *(Parameter(name, value=_setting_value(value))
-          for name, value in (setting.split("=", 1) for setting in settings))])
+    controller = ControllerNode(
+        parameter_overrides=[
+            Parameter("drive.plugin", value="simulated"),
+            Parameter("autostart", value=False),
+            Parameter("realtime_priority", value=priority),
+            *(
+                Parameter(name, value=_setting_value(value))
+                for name, value in (setting.split("=", 1) for setting in settings)
+            ),
+        ]
+    )
     reference = controller.create_publisher(Float64, "reference", DATA_QOS)
     executor = make_executor("events")
     for node in (design, controller):
@@ -144,8 +152,11 @@ def _graph(duration_s: float, priority: int, ready_file: Path, subscribers: int,
             executor.spin_once(timeout_sec=0.05)
             # Activate (the go) once the gains are in and every reader of loop_samples is
             # matched, as hls run activates a wired graph: a reader matched later misses periods.
-            if (not controller.active and controller.runtime.has_gains
-                    and controller._loop_samples_pub.get_subscription_count() >= subscribers):
+            if (
+                not controller.active
+                and controller.runtime.has_gains
+                and controller._loop_samples_pub.get_subscription_count() >= subscribers
+            ):
                 controller.trigger_activate()
             if started is None and controller.active:
                 started = time.monotonic()
@@ -176,9 +187,13 @@ def _missed(period, reaction_us, period_s: float) -> tuple:
     return due, due - period.size, int((reaction_us > period_s * 1e6).sum())
 
 
-def loop_figures(label: str, columns: Dict[str, object], period_s: float,
-                 extra: Optional[Dict[str, object]] = None,
-                 floor: Optional[Dict[str, float]] = None) -> List[Figure]:
+def loop_figures(
+    label: str,
+    columns: Dict[str, object],
+    period_s: float,
+    extra: Optional[Dict[str, object]] = None,
+    floor: Optional[Dict[str, float]] = None,
+) -> List[Figure]:
     """Figures of one variant from its periods' columns (``period``, ``read_latency_ns``,
     ``reaction_latency_ns``). ``floor``: the floor's p99 [us] and missed [%], as baselines."""
     import numpy as np
@@ -188,8 +203,7 @@ def loop_figures(label: str, columns: Dict[str, object], period_s: float,
     read_us = np.asarray(columns["read_latency_ns"], dtype=float) / 1e3
     figures: List[Figure] = []
     if period.size < 2:
-        return [Figure("drive", f"[{label}] periods run", float(period.size), "",
-                       command=COMMAND)]
+        return [Figure("drive", f"[{label}] periods run", float(period.size), "", command=COMMAND)]
     settle = period >= period[0] + int(round(SETTLE_S / period_s))
     for tag, sel in (("", np.ones_like(settle)), (f" after the first {SETTLE_S:g} s", settle)):
         k = period[sel]
@@ -200,23 +214,53 @@ def loop_figures(label: str, columns: Dict[str, object], period_s: float,
         p99 = percentile(reaction_us[sel], 99)
         common = {"periods_due": due, "skipped": skipped, "late": late, **(extra or {})}
         figures += [
-            Figure("drive", f"[{label}] missed periods{tag}", missed_pct, "%",
-                   target=f"<= {MISSED_TARGET:g}", met=missed_pct <= MISSED_TARGET,
-                   baseline="floor" if floor else "",
-                   ratio=missed_pct / floor["missed_pct"] if floor and floor["missed_pct"] else math.nan,
-                   command=COMMAND, extra=common),
-            Figure("drive", f"[{label}] reaction latency p50{tag}", percentile(reaction_us[sel], 50),
-                   "us", command=COMMAND),
-            Figure("drive", f"[{label}] reaction latency p99{tag}", p99, "us",
-                   target=f"<= {LATENCY_TARGET_US:g}", met=p99 <= LATENCY_TARGET_US,
-                   baseline="floor p99" if floor else "",
-                   ratio=p99 / floor["p99_us"] if floor else math.nan, command=COMMAND),
-            Figure("drive", f"[{label}] reaction latency max{tag}", float(reaction_us[sel].max()),
-                   "us", command=COMMAND),
-            Figure("drive", f"[{label}] period jitter p99{tag}", percentile(jitter, 99), "us",
-                   command=COMMAND),
-            Figure("drive", f"[{label}] period jitter max{tag}",
-                   float(jitter.max()) if jitter.size else math.nan, "us", command=COMMAND),
+            Figure(
+                "drive",
+                f"[{label}] missed periods{tag}",
+                missed_pct,
+                "%",
+                target=f"<= {MISSED_TARGET:g}",
+                met=missed_pct <= MISSED_TARGET,
+                baseline="floor" if floor else "",
+                ratio=missed_pct / floor["missed_pct"] if floor and floor["missed_pct"] else math.nan,
+                command=COMMAND,
+                extra=common,
+            ),
+            Figure(
+                "drive",
+                f"[{label}] reaction latency p50{tag}",
+                percentile(reaction_us[sel], 50),
+                "us",
+                command=COMMAND,
+            ),
+            Figure(
+                "drive",
+                f"[{label}] reaction latency p99{tag}",
+                p99,
+                "us",
+                target=f"<= {LATENCY_TARGET_US:g}",
+                met=p99 <= LATENCY_TARGET_US,
+                baseline="floor p99" if floor else "",
+                ratio=p99 / floor["p99_us"] if floor else math.nan,
+                command=COMMAND,
+            ),
+            Figure(
+                "drive",
+                f"[{label}] reaction latency max{tag}",
+                float(reaction_us[sel].max()),
+                "us",
+                command=COMMAND,
+            ),
+            Figure(
+                "drive", f"[{label}] period jitter p99{tag}", percentile(jitter, 99), "us", command=COMMAND
+            ),
+            Figure(
+                "drive",
+                f"[{label}] period jitter max{tag}",
+                float(jitter.max()) if jitter.size else math.nan,
+                "us",
+                command=COMMAND,
+            ),
         ]
     return figures
 
@@ -238,16 +282,22 @@ def _decode(raw_messages: List[bytes]) -> Dict[str, object]:
 
     messages = [deserialize_message(raw, LoopSamples) for raw in raw_messages]
     out = {}
-    for name, dtype in (("period", np.uint64), ("read_latency_ns", np.uint32),
-                        ("reaction_latency_ns", np.uint32), ("true_position_m", np.float64)):
-        out[name] = np.concatenate([np.frombuffer(getattr(m, name), dtype) for m in messages]
-                                   ) if messages else np.zeros(0, dtype)
+    for name, dtype in (
+        ("period", np.uint64),
+        ("read_latency_ns", np.uint32),
+        ("reaction_latency_ns", np.uint32),
+        ("true_position_m", np.float64),
+    ):
+        out[name] = (
+            np.concatenate([np.frombuffer(getattr(m, name), dtype) for m in messages])
+            if messages
+            else np.zeros(0, dtype)
+        )
     out["missed_reported"] = int(messages[-1].missed_periods) if messages else -1
     return out
 
 
-def _graph_run(work: Path, duration_s: float, recorder: bool,
-               settings: Sequence[str] = ()) -> tuple:
+def _graph_run(work: Path, duration_s: float, recorder: bool, settings: Sequence[str] = ()) -> tuple:
     """One graph variant: (columns, extra figures' values)."""
     import numpy as np
     import rclpy
@@ -263,22 +313,40 @@ def _graph_run(work: Path, duration_s: float, recorder: bool,
     rclpy.init()
     node = rclpy.create_node("drive_bench_probe")
     raw: List[bytes] = []
-    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
-                     reliability=ReliabilityPolicy.RELIABLE)
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000, reliability=ReliabilityPolicy.RELIABLE)
     node.create_subscription(LoopSamples, "/ballscrew/loop_samples", raw.append, qos, raw=True)
     extra: Dict[str, object] = {}
     try:
         with Processes(work / "logs") as procs:
             if recorder:
-                procs.start("recorder", [str(resolve_executable("hls_tools", "recorder")),
-                                         "--ros-args", "-p", f"bag_path:={work / 'bag'}",
-                                         "-p", f"realtime_priority:={RECORDER_PRIORITY}",
-                                         "-p", "topics.include_regex:=/ballscrew/.*"])
+                procs.start(
+                    "recorder",
+                    [
+                        str(resolve_executable("hls_tools", "recorder")),
+                        "--ros-args",
+                        "-p",
+                        f"bag_path:={work / 'bag'}",
+                        "-p",
+                        f"realtime_priority:={RECORDER_PRIORITY}",
+                        "-p",
+                        "topics.include_regex:=/ballscrew/.*",
+                    ],
+                )
                 time.sleep(1.0)
-            graph = procs.start("graph", python_command(
-                "bench.drive", "graph", "--duration", str(duration_s), "--ready", str(ready),
-                "--subscribers", str(2 if recorder else 1),
-                *(arg for setting in settings for arg in ("--set", setting))))
+            graph = procs.start(
+                "graph",
+                python_command(
+                    "bench.drive",
+                    "graph",
+                    "--duration",
+                    str(duration_s),
+                    "--ready",
+                    str(ready),
+                    "--subscribers",
+                    str(2 if recorder else 1),
+                    *(arg for setting in settings for arg in ("--set", setting)),
+                ),
+            )
             pids = {"graph": graph.pid}
             if recorder:
                 pids["recorder"] = procs.procs["recorder"].pid
@@ -320,8 +388,9 @@ def _graph_run(work: Path, duration_s: float, recorder: bool,
         in_bag = read_loop_samples(work / "bag")
         extra["bag_messages"] = in_bag.messages
         extra["bag_periods"] = int(in_bag.period.size)
-        extra["bag_equals_probe"] = bool(np.array_equal(in_bag.period.astype(np.int64),
-                                                        columns["period"].astype(np.int64)))
+        extra["bag_equals_probe"] = bool(
+            np.array_equal(in_bag.period.astype(np.int64), columns["period"].astype(np.int64))
+        )
     return columns, extra
 
 
@@ -329,35 +398,47 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
     """The floor, the graph without and with the recorder (``duration_s`` each)."""
     duration_s = 10.0 if quick else 60.0
     period_s = 1.0e-4
-    print(f"drive: 10 kHz in one process, Case 2, SCHED_FIFO {FIFO_PRIORITY}, {duration_s:g} s "
-          f"per variant", flush=True)
+    print(
+        f"drive: 10 kHz in one process, Case 2, SCHED_FIFO {FIFO_PRIORITY}, {duration_s:g} s per variant",
+        flush=True,
+    )
     figures: List[Figure] = []
     work_root = Path(tempfile.mkdtemp(prefix="hls_bench_drive_"))
     variants = {}
     try:
         floors = {}
         for form, label in (("compiled", "floor (no ROS)"), ("python", "floor, Python periods")):
-            out = subprocess.run([sys.executable, "-m", "bench.drive", "floor", "--duration",
-                                  str(duration_s), "--form", form], capture_output=True, text=True,
-                                 check=True)
+            out = subprocess.run(
+                [sys.executable, "-m", "bench.drive", "floor", "--duration", str(duration_s), "--form", form],
+                capture_output=True,
+                text=True,
+                check=True,
+            )
             variants[label] = (json.loads(out.stdout.splitlines()[-1]), {})
             floors[form] = _summary(variants[label][0], period_s)
         baselines = {"floor (no ROS)": None, "floor, Python periods": None}
         for label, recorder, settings, form in (
-                ("graph, no recorder", False, (), "compiled"),
-                ("graph + recorder", True, (), "compiled"),
-                ("graph, Python periods", False, ("drive.compiled=false",), "python")):
+            ("graph, no recorder", False, (), "compiled"),
+            ("graph + recorder", True, (), "compiled"),
+            ("graph, Python periods", False, ("drive.compiled=false",), "python"),
+        ):
             print(f"  {label} ...", flush=True)
-            variants[label] = _graph_run(work_root / label.replace(" ", "_").replace(",", ""),
-                                         duration_s, recorder, settings)
+            variants[label] = _graph_run(
+                work_root / label.replace(" ", "_").replace(",", ""), duration_s, recorder, settings
+            )
             baselines[label] = floors[form]
         for label, (columns, extra) in variants.items():
             for figure in loop_figures(label, columns, period_s, extra, baselines[label]):
                 print_figure(figure)
                 figures.append(figure)
             for key, value in extra.items():
-                figure = Figure("drive", f"[{label}] {key}", float(value), "%" if key.startswith("cpu")
-                                else "", command=COMMAND)
+                figure = Figure(
+                    "drive",
+                    f"[{label}] {key}",
+                    float(value),
+                    "%" if key.startswith("cpu") else "",
+                    command=COMMAND,
+                )
                 print_figure(figure)
                 figures.append(figure)
         if out_dir is not None:
@@ -365,9 +446,14 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
 
             columns = {k: v[0] for k, v in variants.items()}
             Path(out_dir).mkdir(parents=True, exist_ok=True)
-            np.savez_compressed(Path(out_dir) / "drive_10khz.npz", **{
-                f"{label}:{name}": np.asarray(values) for label, c in columns.items()
-                for name, values in c.items()})
+            np.savez_compressed(
+                Path(out_dir) / "drive_10khz.npz",
+                **{
+                    f"{label}:{name}": np.asarray(values)
+                    for label, c in columns.items()
+                    for name, values in c.items()
+                },
+            )
             _plot(columns, period_s, Path(out_dir) / "drive_10khz.png")
     finally:
         shutil.rmtree(work_root, ignore_errors=True)
@@ -388,7 +474,9 @@ def _plot(variants: Dict[str, Dict[str, object]], period_s: float, path: Path) -
         if reaction.size == 0:
             continue
         bins = np.logspace(0, np.log10(max(reaction.max(), 200.0)), 80)
-        axes[0].hist(reaction, bins=bins, histtype="step", label=f"{label} (p99 {percentile(reaction, 99):.0f} us)")
+        axes[0].hist(
+            reaction, bins=bins, histtype="step", label=f"{label} (p99 {percentile(reaction, 99):.0f} us)"
+        )
         t = (period - period[0]) * period_s
         second = t.astype(int)
         due = np.bincount(second)
@@ -432,13 +520,26 @@ def main(argv: Optional[List[str]] = None) -> int:
     parser.add_argument("role", choices=("floor", "graph"))
     parser.add_argument("--duration", type=float, required=True)
     parser.add_argument("--priority", type=int, default=FIFO_PRIORITY)
-    parser.add_argument("--form", choices=("compiled", "python"), default="compiled",
-                        help="floor: the periods compiled off the interpreter, or in Python")
+    parser.add_argument(
+        "--form",
+        choices=("compiled", "python"),
+        default="compiled",
+        help="floor: the periods compiled off the interpreter, or in Python",
+    )
     parser.add_argument("--ready", type=Path)
-    parser.add_argument("--subscribers", type=int, default=1,
-                        help="graph: readers of loop_samples to wait for before activating")
-    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                        help="graph: a controller parameter (YAML value), e.g. drive.wake_ahead_s=3e-5")
+    parser.add_argument(
+        "--subscribers",
+        type=int,
+        default=1,
+        help="graph: readers of loop_samples to wait for before activating",
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="graph: a controller parameter (YAML value), e.g. drive.wake_ahead_s=3e-5",
+    )
     args = parser.parse_args(argv)
     if args.role == "floor":
         print(json.dumps(_floor(args.duration, args.priority, args.form == "compiled")))

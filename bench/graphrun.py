@@ -8,6 +8,7 @@ the lockstep simulator and reports when it finished. Unlike ``hls run`` the reco
 optional (to measure the loop with and without it), the environment of the nodes is given
 per run (executor, Fast DDS publication mode), and each process gets one SIGINT at the end.
 """
+
 from __future__ import annotations
 
 import time
@@ -17,8 +18,14 @@ from typing import Callable, Dict, Mapping, Optional, Sequence
 
 from . import Processes
 
-__all__ = ["LockstepRun", "graph_without", "start_graph", "wait_graph_ready", "stop_graph",
-           "run_lockstep_processes"]
+__all__ = [
+    "LockstepRun",
+    "graph_without",
+    "start_graph",
+    "wait_graph_ready",
+    "stop_graph",
+    "run_lockstep_processes",
+]
 
 
 @dataclass
@@ -42,12 +49,14 @@ def graph_without(graph, names: Sequence[str]):
     """The same scenario without the nodes ``names`` (e.g. the recorder)."""
     from hls_bringup.graph import Scenario
 
-    return Scenario(graph.case, graph.scenario, graph.duration_s,
-                    [spec for spec in graph.nodes if spec.name not in names])
+    return Scenario(
+        graph.case, graph.scenario, graph.duration_s, [spec for spec in graph.nodes if spec.name not in names]
+    )
 
 
-def start_graph(graph, procs: Processes, params_dir: Path,
-                env: Optional[Mapping[str, Optional[str]]] = None) -> None:
+def start_graph(
+    graph, procs: Processes, params_dir: Path, env: Optional[Mapping[str, Optional[str]]] = None
+) -> None:
     """Start every node of ``graph`` as its own process (recorder first)."""
     from hls_bringup.graph import write_params_files
     from hls_bringup.ros2run import resolve_executable
@@ -90,9 +99,13 @@ def stop_graph(procs: Processes) -> Dict[str, int]:
     return codes
 
 
-def run_lockstep_processes(graph, work_dir: Path, env: Optional[Mapping[str, Optional[str]]] = None,
-                           ready_timeout_s: float = 60.0,
-                           before_go: Optional[Callable[[], None]] = None) -> LockstepRun:
+def run_lockstep_processes(
+    graph,
+    work_dir: Path,
+    env: Optional[Mapping[str, Optional[str]]] = None,
+    ready_timeout_s: float = 60.0,
+    before_go: Optional[Callable[[], None]] = None,
+) -> LockstepRun:
     """Start ``graph`` as processes, run it to the end, stop every process by pid.
 
     The bench process must have called ``rclpy.init()`` (the supervisor node lives there).
@@ -115,12 +128,19 @@ def run_lockstep_processes(graph, work_dir: Path, env: Optional[Mapping[str, Opt
             before_go()
         t_go = time.monotonic()
         supervisor.resume()
-        progress = supervisor.wait_finished(graph.duration_s, stall_timeout_s=30.0,
-                                            show_progress=False, alive=procs.check_alive)
+        progress = supervisor.wait_finished(
+            graph.duration_s, stall_timeout_s=30.0, show_progress=False, alive=procs.check_alive
+        )
         t_done = time.monotonic()
     finally:
         if supervisor is not None:
             supervisor.destroy_node()
         codes = stop_graph(procs)
-    return LockstepRun(steps=progress.steps, wall_time_s=t_done - t_go,
-                       startup_s=t_go - t_start, exit_codes=codes, t_go=t_go, t_done=t_done)
+    return LockstepRun(
+        steps=progress.steps,
+        wall_time_s=t_done - t_go,
+        startup_s=t_go - t_start,
+        exit_codes=codes,
+        t_go=t_go,
+        t_done=t_done,
+    )

@@ -18,6 +18,7 @@ machine hits all of them), and the fastest run of each is kept.
 The client is the suite's test client (``tests/hls_tools/foxglove_client.py``), in a thread
 of this process.
 """
+
 from __future__ import annotations
 
 import socket
@@ -85,8 +86,9 @@ class _ClientThread:
         deadline = time.monotonic() + timeout_s
         while not set(topics) <= self.subscribed:
             if time.monotonic() > deadline or self.error is not None:
-                raise RuntimeError(f"live view: subscribed to {sorted(self.subscribed)}, not "
-                                   f"{topics} ({self.error!r})")
+                raise RuntimeError(
+                    f"live view: subscribed to {sorted(self.subscribed)}, not {topics} ({self.error!r})"
+                )
             time.sleep(0.05)
         time.sleep(0.3)  # the subscriptions reach the server
 
@@ -115,8 +117,9 @@ def _graph(duration_s: float, view: bool, port: int, rate_hz: Optional[float]):
     return graph_without(graph, ["recorder"])
 
 
-def _run(work: Path, duration_s: float, view: bool, client: bool,
-         rate_hz: Optional[float] = None) -> Dict[str, float]:
+def _run(
+    work: Path, duration_s: float, view: bool, client: bool, rate_hz: Optional[float] = None
+) -> Dict[str, float]:
     from .graphrun import run_lockstep_processes
 
     port = _free_port()
@@ -130,17 +133,24 @@ def _run(work: Path, duration_s: float, view: bool, client: bool,
 
     work.mkdir(parents=True)
     try:
-        run = run_lockstep_processes(graph, work, env={"RMW_FASTRTPS_PUBLICATION_MODE": "SYNCHRONOUS"},
-                                     before_go=connect)
-        result = {"steps_per_s": run.steps_per_s, "steps": float(run.steps),
-                  "wall_time_s": run.wall_time_s,
-                  "exit_codes_ok": float(all(c == 0 for c in run.exit_codes.values()))}
+        run = run_lockstep_processes(
+            graph, work, env={"RMW_FASTRTPS_PUBLICATION_MODE": "SYNCHRONOUS"}, before_go=connect
+        )
+        result = {
+            "steps_per_s": run.steps_per_s,
+            "steps": float(run.steps),
+            "wall_time_s": run.wall_time_s,
+            "exit_codes_ok": float(all(c == 0 for c in run.exit_codes.values())),
+        }
         if client:
             time.sleep(1.0)  # what is still on its way
             arrivals = watcher["client"].arrivals(TOPIC)
             during = [a for a in arrivals if run.t_go <= a <= run.t_done]
-            result.update(received=float(len(arrivals)), received_during=float(len(during)),
-                          client_rate_hz=len(during) / max(run.wall_time_s, 1e-9))
+            result.update(
+                received=float(len(arrivals)),
+                received_during=float(len(during)),
+                client_rate_hz=len(during) / max(run.wall_time_s, 1e-9),
+            )
     finally:
         if "client" in watcher:
             watcher["client"].stop()
@@ -156,13 +166,18 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
 
     duration_s = 0.5 if quick else 2.0
     rounds = 2 if quick else 3
-    print(f"liveview: {CASE}/{SCENARIO} lockstep, separate processes, no recorder, "
-          f"{duration_s:g} s of sim time = {int(duration_s * 1e4)} steps per run; the four "
-          f"variants interleaved, {rounds} rounds, the fastest run of each kept")
+    print(
+        f"liveview: {CASE}/{SCENARIO} lockstep, separate processes, no recorder, "
+        f"{duration_s:g} s of sim time = {int(duration_s * 1e4)} steps per run; the four "
+        f"variants interleaved, {rounds} rounds, the fastest run of each kept"
+    )
     work = Path(tempfile.mkdtemp(prefix="hls_bench_liveview_"))
-    variants = {"alone": dict(view=False, client=False), "idle": dict(view=True, client=False),
-                "on": dict(view=True, client=True),
-                "off": dict(view=True, client=True, rate_hz=0.0)}
+    variants = {
+        "alone": dict(view=False, client=False),
+        "idle": dict(view=True, client=False),
+        "on": dict(view=True, client=True),
+        "off": dict(view=True, client=True, rate_hz=0.0),
+    }
     best: Dict[str, Dict[str, float]] = {}
     rclpy.init()
     try:
@@ -177,22 +192,74 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
     alone, idle, on, off = (best[name] for name in variants)
     base = alone["steps_per_s"]
     baseline = "lockstep without the live view (same run)"
-    add(Figure("liveview", "baseline: lockstep steps/s without the live view", base, "steps/s",
-               command=COMMAND, extra=alone))
-    for name, result in (("lockstep, live view, no client", idle),
-                         ("lockstep, live view + client, decimation on (100 Hz)", on),
-                         ("lockstep, live view + client, decimation off", off)):
-        add(Figure("liveview", name, result["steps_per_s"], "steps/s", baseline=baseline,
-                   ratio=result["steps_per_s"] / base, command=COMMAND, extra=result))
-    add(Figure("liveview", f"client rate {TOPIC}, decimation on", on["client_rate_hz"], "msg/s",
-               baseline="max_rate_hz (100 Hz)", ratio=on["client_rate_hz"] / DEFAULT_RATE_HZ,
-               command=COMMAND, extra=on))
+    add(
+        Figure(
+            "liveview",
+            "baseline: lockstep steps/s without the live view",
+            base,
+            "steps/s",
+            command=COMMAND,
+            extra=alone,
+        )
+    )
+    for name, result in (
+        ("lockstep, live view, no client", idle),
+        ("lockstep, live view + client, decimation on (100 Hz)", on),
+        ("lockstep, live view + client, decimation off", off),
+    ):
+        add(
+            Figure(
+                "liveview",
+                name,
+                result["steps_per_s"],
+                "steps/s",
+                baseline=baseline,
+                ratio=result["steps_per_s"] / base,
+                command=COMMAND,
+                extra=result,
+            )
+        )
+    add(
+        Figure(
+            "liveview",
+            f"client rate {TOPIC}, decimation on",
+            on["client_rate_hz"],
+            "msg/s",
+            baseline="max_rate_hz (100 Hz)",
+            ratio=on["client_rate_hz"] / DEFAULT_RATE_HZ,
+            command=COMMAND,
+            extra=on,
+        )
+    )
     published_hz = off["steps_per_s"]  # one controller state per step
-    add(Figure("liveview", f"client rate {TOPIC}, decimation off", off["client_rate_hz"], "msg/s",
-               baseline="published rate (same run)", ratio=off["client_rate_hz"] / published_hz,
-               command=COMMAND, extra=off))
-    add(Figure("liveview", "  received / published, decimation off", off["received"] / off["steps"],
-               "", command=COMMAND))
-    add(Figure("liveview", "  received / published, decimation on", on["received"] / on["steps"],
-               "", command=COMMAND))
+    add(
+        Figure(
+            "liveview",
+            f"client rate {TOPIC}, decimation off",
+            off["client_rate_hz"],
+            "msg/s",
+            baseline="published rate (same run)",
+            ratio=off["client_rate_hz"] / published_hz,
+            command=COMMAND,
+            extra=off,
+        )
+    )
+    add(
+        Figure(
+            "liveview",
+            "  received / published, decimation off",
+            off["received"] / off["steps"],
+            "",
+            command=COMMAND,
+        )
+    )
+    add(
+        Figure(
+            "liveview",
+            "  received / published, decimation on",
+            on["received"] / on["steps"],
+            "",
+            command=COMMAND,
+        )
+    )
     return figures

@@ -42,6 +42,7 @@ suite's own code in a step (plant, controller, recorder writes, message fields, 
 nodes' timers); what the graph floor misses of the ping-pong floor is the transport of the
 step's extra messages and subscriptions.
 """
+
 from __future__ import annotations
 
 import shutil
@@ -125,8 +126,12 @@ def python_loop_rate(n_steps: int) -> Dict[str, float]:
         ref_ns += t1 - t0
         ctrl_ns += t2 - t1
         sim_ns += t3 - t2
-    return {"steps_per_s": n_steps / elapsed, "sim_core_us": sim_ns / n_steps / 1e3,
-            "reference_us": ref_ns / n_steps / 1e3, "controller_us": ctrl_ns / n_steps / 1e3}
+    return {
+        "steps_per_s": n_steps / elapsed,
+        "sim_core_us": sim_ns / n_steps / 1e3,
+        "reference_us": ref_ns / n_steps / 1e3,
+        "controller_us": ctrl_ns / n_steps / 1e3,
+    }
 
 
 def fused_loop_rate(n_steps: int) -> float:
@@ -156,14 +161,16 @@ def lockstep_graph(duration_s: float, bag_path: Optional[Path], recorder: bool):
     return graph if recorder else graph_without(graph, ["recorder"])
 
 
-def _process_run(work: Path, duration_s: float, recorder: bool, executor: str,
-                 publication: str) -> Tuple[float, Dict[str, int]]:
+def _process_run(
+    work: Path, duration_s: float, recorder: bool, executor: str, publication: str
+) -> Tuple[float, Dict[str, int]]:
     from .graphrun import run_lockstep_processes
 
     work.mkdir(parents=True)
     graph = lockstep_graph(duration_s, work / "bag" if recorder else None, recorder)
-    result = run_lockstep_processes(graph, work, env={
-        "HLS_EXECUTOR": executor, "RMW_FASTRTPS_PUBLICATION_MODE": publication})
+    result = run_lockstep_processes(
+        graph, work, env={"HLS_EXECUTOR": executor, "RMW_FASTRTPS_PUBLICATION_MODE": publication}
+    )
     return result.steps_per_s, result.exit_codes
 
 
@@ -225,11 +232,17 @@ class _PublishTimer:
         Publisher.publish = self.original
 
 
-def step_budget(steps: int, elapsed_s: float, floor_steps_per_s: Optional[float],
-                goal_fraction: float, callbacks: Dict[str, List[int]],
-                inner: Dict[str, Tuple[str, List[int]]], publishes: _PublishTimer,
-                publishers_of: Dict[str, str], graph_floor_steps_per_s: Optional[float] = None,
-                ) -> List[Tuple[str, float, Dict[str, object]]]:
+def step_budget(
+    steps: int,
+    elapsed_s: float,
+    floor_steps_per_s: Optional[float],
+    goal_fraction: float,
+    callbacks: Dict[str, List[int]],
+    inner: Dict[str, Tuple[str, List[int]]],
+    publishes: _PublishTimer,
+    publishers_of: Dict[str, str],
+    graph_floor_steps_per_s: Optional[float] = None,
+) -> List[Tuple[str, float, Dict[str, object]]]:
     """Where one lockstep step's wall microseconds go in a composed graph.
 
     Parameters
@@ -259,6 +272,7 @@ def step_budget(steps: int, elapsed_s: float, floor_steps_per_s: Optional[float]
         step's wall time that no callback took (waits, takes, deserialisation, timers).
         The parts of a callback add up to it, the callbacks and the executor to the step.
     """
+
     def per_step(ns: float) -> float:
         return ns / 1e3 / steps
 
@@ -269,30 +283,43 @@ def step_budget(steps: int, elapsed_s: float, floor_steps_per_s: Optional[float]
     if graph_floor_steps_per_s:
         rows.append(("the graph floor's step (1 process)", 1e6 / graph_floor_steps_per_s, {}))
     if floor_steps_per_s:
-        rows.append((f"the goal's step ({goal_fraction:g} of the floor)",
-                     1e6 / (goal_fraction * floor_steps_per_s), {}))
+        rows.append(
+            (
+                f"the goal's step ({goal_fraction:g} of the floor)",
+                1e6 / (goal_fraction * floor_steps_per_s),
+                {},
+            )
+        )
     in_callbacks = 0.0
     for label, times in callbacks.items():
         total = per_step(sum(times))
         in_callbacks += total
         rows.append((label, total, {"calls_per_step": len(times) / steps}))
-        parts = [(name, per_step(sum(t)), len(t)) for name, (parent, t) in inner.items()
-                 if parent == label]
-        parts += [(f"publish {topic}", per_step(publishes.ns[topic]), publishes.calls[topic])
-                  for topic, parent in publishers_of.items() if parent == label]
+        parts = [(name, per_step(sum(t)), len(t)) for name, (parent, t) in inner.items() if parent == label]
+        parts += [
+            (f"publish {topic}", per_step(publishes.ns[topic]), publishes.calls[topic])
+            for topic, parent in publishers_of.items()
+            if parent == label
+        ]
         if not parts:
             continue
         for name, us, calls in parts:
             rows.append((f"{label}: {name}", us, {"calls_per_step": calls / steps}))
-        rows.append((f"{label}: the rest (message fields, Python calls)",
-                     total - sum(us for _, us, _ in parts), {}))
-    rows.append(("executor: waits, takes, deserialisation, other callbacks",
-                 step_us - in_callbacks, {}))
+        rows.append(
+            (f"{label}: the rest (message fields, Python calls)", total - sum(us for _, us, _ in parts), {})
+        )
+    rows.append(("executor: waits, takes, deserialisation, other callbacks", step_us - in_callbacks, {}))
     return rows
 
 
-def _composed_run(work: Path, duration_s: float, recorder: bool, synchronous: bool,
-                  share_clock: bool, timers: Tuple[_CallTimer, ...] = ()) -> Dict[str, object]:
+def _composed_run(
+    work: Path,
+    duration_s: float,
+    recorder: bool,
+    synchronous: bool,
+    share_clock: bool,
+    timers: Tuple[_CallTimer, ...] = (),
+) -> Dict[str, object]:
     import os
 
     from hls_bringup.composed import ComposedGraph
@@ -301,8 +328,9 @@ def _composed_run(work: Path, duration_s: float, recorder: bool, synchronous: bo
     graph = lockstep_graph(duration_s, work / "bag" if recorder else None, recorder)
     # Explicit either way: ComposedGraph only sets the mode when it is unset.
     os.environ["RMW_FASTRTPS_PUBLICATION_MODE"] = "SYNCHRONOUS" if synchronous else "ASYNCHRONOUS"
-    with ComposedGraph(graph, work / "params", synchronous_publication=synchronous,
-                       share_sim_clock=share_clock) as composed:
+    with ComposedGraph(
+        graph, work / "params", synchronous_publication=synchronous, share_sim_clock=share_clock
+    ) as composed:
         composed.wait_ready()
         start = time.monotonic()
         progress = composed.run()
@@ -333,13 +361,21 @@ class Floors:
         from .pingpong import one_process_floor, two_process_floor
 
         if processes == 2:
-            floor = two_process_floor(self.n, self.rounds, executor, publication,
-                                      log_dir=self.log_dir / f"pingpong_{executor}_{publication}")
+            floor = two_process_floor(
+                self.n,
+                self.rounds,
+                executor,
+                publication,
+                log_dir=self.log_dir / f"pingpong_{executor}_{publication}",
+            )
         else:
             floor = one_process_floor(self.n, self.rounds, executor, publication)
         self.measured.setdefault((processes, executor, publication), []).append(floor)
-        print(f"  floor: {floor.describe()}: {floor.steps_per_s:,.0f} round trips/s "
-              f"(rounds: {', '.join(f'{r:,.0f}' for r in floor.rounds_steps_per_s)})", flush=True)
+        print(
+            f"  floor: {floor.describe()}: {floor.steps_per_s:,.0f} round trips/s "
+            f"(rounds: {', '.join(f'{r:,.0f}' for r in floor.rounds_steps_per_s)})",
+            flush=True,
+        )
         return floor
 
     def best(self, processes: int, executor: str, publication: str):
@@ -347,17 +383,18 @@ class Floors:
         return max(floors, key=lambda f: f.steps_per_s) if floors else None
 
     @staticmethod
-    def graph_key(processes: int, executor: str, publication: str, recorder: bool,
-                  shared_clock: bool = False) -> tuple:
+    def graph_key(
+        processes: int, executor: str, publication: str, recorder: bool, shared_clock: bool = False
+    ) -> tuple:
         """The graph floor's setting: separate processes share no clock (each has its own
         ``TimeSource``), and without the recorder there is none to share."""
         from .pingpong import GraphStep
 
-        return (processes, executor, publication,
-                GraphStep(recorder, shared_clock and processes == 1))
+        return (processes, executor, publication, GraphStep(recorder, shared_clock and processes == 1))
 
-    def measure_graph(self, processes: int, executor: str, publication: str, recorder: bool,
-                      shared_clock: bool = False):
+    def measure_graph(
+        self, processes: int, executor: str, publication: str, recorder: bool, shared_clock: bool = False
+    ):
         """Measure the graph floor of a setting (as :meth:`measure`); returns it."""
         from .pingpong import one_process_graph_floor, two_process_graph_floor
 
@@ -365,41 +402,65 @@ class Floors:
         step = key[3]
         if processes == 2:
             floor = two_process_graph_floor(
-                self.graph_n, self.rounds, executor, publication, step.recorder,
-                log_dir=self.log_dir / f"graph_{executor}_{publication}_{int(step.recorder)}")
+                self.graph_n,
+                self.rounds,
+                executor,
+                publication,
+                step.recorder,
+                log_dir=self.log_dir / f"graph_{executor}_{publication}_{int(step.recorder)}",
+            )
         else:
-            floor = one_process_graph_floor(self.graph_n, self.rounds, executor, publication,
-                                            step.recorder, step.shared_clock)
+            floor = one_process_graph_floor(
+                self.graph_n, self.rounds, executor, publication, step.recorder, step.shared_clock
+            )
         self.graph_measured.setdefault(key, []).append(floor)
-        print(f"  floor: {floor.describe()}: {floor.steps_per_s:,.0f} steps/s "
-              f"(rounds: {', '.join(f'{r:,.0f}' for r in floor.rounds_steps_per_s)})", flush=True)
+        print(
+            f"  floor: {floor.describe()}: {floor.steps_per_s:,.0f} steps/s "
+            f"(rounds: {', '.join(f'{r:,.0f}' for r in floor.rounds_steps_per_s)})",
+            flush=True,
+        )
         return floor
 
-    def best_graph(self, processes: int, executor: str, publication: str, recorder: bool,
-                   shared_clock: bool = False):
+    def best_graph(
+        self, processes: int, executor: str, publication: str, recorder: bool, shared_clock: bool = False
+    ):
         """The best graph floor of that setting so far (None before one is measured)."""
         floors = self.graph_measured.get(
-            self.graph_key(processes, executor, publication, recorder, shared_clock), [])
+            self.graph_key(processes, executor, publication, recorder, shared_clock), []
+        )
         return max(floors, key=lambda f: f.steps_per_s) if floors else None
 
     def figures(self) -> List[Figure]:
         """One figure per floor setting, ping-pong then graph floors: the best, every
         measurement's rounds in ``extra``."""
-        kinds = ((self.measured, "floor_steps_per_s",
-                  "hls_common.qos.DATA_QOS (reliable, keep last 10000)"),
-                 (self.graph_measured, "graph_floor_steps_per_s",
-                  "hls_common.qos.DATA_QOS (reliable, keep last 10000) on every topic; the "
-                  "time sources' /clock: best effort, depth 1"))
+        kinds = (
+            (self.measured, "floor_steps_per_s", "hls_common.qos.DATA_QOS (reliable, keep last 10000)"),
+            (
+                self.graph_measured,
+                "graph_floor_steps_per_s",
+                "hls_common.qos.DATA_QOS (reliable, keep last 10000) on every topic; the "
+                "time sources' /clock: best effort, depth 1",
+            ),
+        )
         rows = []
         for measured, key, qos in kinds:
             for floors in measured.values():
                 best = max(floors, key=lambda f: f.steps_per_s)
-                rows.append(Figure(
-                    "lockstep", f"floor: {best.describe()}", best.steps_per_s, "steps/s",
-                    command=COMMAND,
-                    extra={**best.extra(), key: best.steps_per_s,
-                           "measurements_steps_per_s": [f.rounds_steps_per_s for f in floors],
-                           "qos": qos}))
+                rows.append(
+                    Figure(
+                        "lockstep",
+                        f"floor: {best.describe()}",
+                        best.steps_per_s,
+                        "steps/s",
+                        command=COMMAND,
+                        extra={
+                            **best.extra(),
+                            key: best.steps_per_s,
+                            "measurements_steps_per_s": [f.rounds_steps_per_s for f in floors],
+                            "qos": qos,
+                        },
+                    )
+                )
         return rows
 
 
@@ -418,18 +479,36 @@ def _with_floor(figure: Figure, floor, goal: float, graph_floor=None) -> List[Fi
         figure.extra["fraction_of_floor"] = fraction
         figure.extra["fraction_goal"] = goal
         figure.extra["floor"] = floor.describe()
-        rows.append(Figure("lockstep", "    fraction of its floor", fraction, "",
-                           target=f">= {goal:g}", met=fraction >= goal, command=COMMAND,
-                           extra={"floor_steps_per_s": floor.steps_per_s}))
+        rows.append(
+            Figure(
+                "lockstep",
+                "    fraction of its floor",
+                fraction,
+                "",
+                target=f">= {goal:g}",
+                met=fraction >= goal,
+                command=COMMAND,
+                extra={"floor_steps_per_s": floor.steps_per_s},
+            )
+        )
     if graph_floor is not None:
         fraction = figure.value / graph_floor.steps_per_s
         figure.extra["graph_floor_steps_per_s"] = graph_floor.steps_per_s
         figure.extra["fraction_of_graph_floor"] = fraction
         figure.extra["graph_floor"] = graph_floor.describe()
-        rows.append(Figure("lockstep", "    fraction of its graph floor", fraction, "",
-                           command=COMMAND,
-                           extra={"graph_floor_steps_per_s": graph_floor.steps_per_s,
-                                  "graph_floor": graph_floor.describe()}))
+        rows.append(
+            Figure(
+                "lockstep",
+                "    fraction of its graph floor",
+                fraction,
+                "",
+                command=COMMAND,
+                extra={
+                    "graph_floor_steps_per_s": graph_floor.steps_per_s,
+                    "graph_floor": graph_floor.describe(),
+                },
+            )
+        )
     return rows
 
 
@@ -458,14 +537,39 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
     fused = fused_loop_rate(max(n_steps, 100_000))
     base = loop["steps_per_s"]
     baseline = "Python loop without ROS"
-    add(Figure("lockstep", "baseline: Python loop SimulatorCore+ControllerRuntime", base,
-               "steps/s", command=COMMAND, extra={k: v for k, v in loop.items()}))
+    add(
+        Figure(
+            "lockstep",
+            "baseline: Python loop SimulatorCore+ControllerRuntime",
+            base,
+            "steps/s",
+            command=COMMAND,
+            extra={k: v for k, v in loop.items()},
+        )
+    )
     add(Figure("lockstep", "  sim core per step (advance+measure)", loop["sim_core_us"], "us"))
-    add(Figure("lockstep", "  controller runtime per step", loop["controller_us"], "us",
-               target="< 50", met=loop["controller_us"] < 50))
+    add(
+        Figure(
+            "lockstep",
+            "  controller runtime per step",
+            loop["controller_us"],
+            "us",
+            target="< 50",
+            met=loop["controller_us"] < 50,
+        )
+    )
     add(Figure("lockstep", "  reference profile per step", loop["reference_us"], "us"))
-    add(Figure("lockstep", "baseline: fused njit closed_loop", fused, "steps/s",
-               baseline=baseline, ratio=fused / base, command=COMMAND))
+    add(
+        Figure(
+            "lockstep",
+            "baseline: fused njit closed_loop",
+            fused,
+            "steps/s",
+            baseline=baseline,
+            ratio=fused / base,
+            command=COMMAND,
+        )
+    )
 
     work_root = Path(tempfile.mkdtemp(prefix="hls_bench_lockstep_"))
     saved_mode = os.environ.get("RMW_FASTRTPS_PUBLICATION_MODE")
@@ -473,12 +577,13 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
         # (a) separate processes. The default environment of `hls run` first.
         process_variants = [("events", "SYNCHRONOUS", False), ("events", "SYNCHRONOUS", True)]
         if not quick:
-            process_variants = [("single_threaded", "ASYNCHRONOUS", False),
-                                ("events", "ASYNCHRONOUS", False)] + process_variants + [
-                                ("events", "ASYNCHRONOUS", True)]
+            process_variants = (
+                [("single_threaded", "ASYNCHRONOUS", False), ("events", "ASYNCHRONOUS", False)]
+                + process_variants
+                + [("events", "ASYNCHRONOUS", True)]
+            )
         # The graph floors run several times slower than the ping-pong: shorter rounds.
-        floors = Floors(min(n_steps, 10_000), 3, work_root / "floors",
-                        graph_n=1500 if quick else 5000)
+        floors = Floors(min(n_steps, 10_000), 3, work_root / "floors", graph_n=1500 if quick else 5000)
         process_settings = list(dict.fromkeys((e, p) for e, p, _ in process_variants))
         process_graph_settings = list(dict.fromkeys(process_variants))
         for executor, publication in process_settings:
@@ -489,16 +594,28 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
         rclpy.init()
         try:
             for i, (executor, publication, recorder) in enumerate(process_variants):
-                rate, codes = _process_run(work_root / f"proc{i}", duration_s, recorder, executor,
-                                           publication)
+                rate, codes = _process_run(
+                    work_root / f"proc{i}", duration_s, recorder, executor, publication
+                )
                 target = ">= 5000"
-                figure = Figure("lockstep", f"(a) processes, {executor}, {publication.lower()}"
-                                f"{', + recorder' if recorder else ''}", rate, "steps/s",
-                                target=target, met=rate >= 5000, baseline=baseline,
-                                ratio=rate / base, command=COMMAND,
-                                extra={"rtf_10khz": rate / CONTROL_RATE_HZ, "exit_codes": codes,
-                                       "executor": executor, "publication": publication,
-                                       "recorder": recorder})
+                figure = Figure(
+                    "lockstep",
+                    f"(a) processes, {executor}, {publication.lower()}{', + recorder' if recorder else ''}",
+                    rate,
+                    "steps/s",
+                    target=target,
+                    met=rate >= 5000,
+                    baseline=baseline,
+                    ratio=rate / base,
+                    command=COMMAND,
+                    extra={
+                        "rtf_10khz": rate / CONTROL_RATE_HZ,
+                        "exit_codes": codes,
+                        "executor": executor,
+                        "publication": publication,
+                        "recorder": recorder,
+                    },
+                )
                 graph_rows.append((figure, (2, executor, publication)))
         finally:
             rclpy.shutdown()
@@ -509,46 +626,93 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
             floors.measure_graph(2, executor, publication, recorder)
         for figure, key in graph_rows:
             recorder = figure.extra["recorder"]
-            for row in _with_floor(figure, floors.best(*key), FRACTION_GOALS[(False, recorder)],
-                                   floors.best_graph(*key, recorder)):
+            for row in _with_floor(
+                figure,
+                floors.best(*key),
+                FRACTION_GOALS[(False, recorder)],
+                floors.best_graph(*key, recorder),
+            ):
                 add(row)
 
         # (b) composed in one process.
         composed_variants = [(False, True, True), (True, True, True)]
         if not quick:
             composed_variants = [(True, False, False), (True, True, False)] + composed_variants
-        composed_settings = list(dict.fromkeys(
-            ("events", "SYNCHRONOUS" if synchronous else "ASYNCHRONOUS")
-            for _, synchronous, _ in composed_variants))
-        composed_graph_settings = list(dict.fromkeys(
-            Floors.graph_key(1, "events", "SYNCHRONOUS" if synchronous else "ASYNCHRONOUS",
-                             recorder, share_clock)
-            for recorder, synchronous, share_clock in composed_variants))
+        composed_settings = list(
+            dict.fromkeys(
+                ("events", "SYNCHRONOUS" if synchronous else "ASYNCHRONOUS")
+                for _, synchronous, _ in composed_variants
+            )
+        )
+        composed_graph_settings = list(
+            dict.fromkeys(
+                Floors.graph_key(
+                    1, "events", "SYNCHRONOUS" if synchronous else "ASYNCHRONOUS", recorder, share_clock
+                )
+                for recorder, synchronous, share_clock in composed_variants
+            )
+        )
         for executor, publication in composed_settings:
             floors.measure(1, executor, publication)
         for _, executor, publication, step in composed_graph_settings:
             floors.measure_graph(1, executor, publication, step.recorder, step.shared_clock)
         composed_rows = []
         for i, (recorder, synchronous, share_clock) in enumerate(composed_variants):
-            result = _composed_run(work_root / f"comp{i}", duration_s, recorder, synchronous,
-                                   share_clock)
+            result = _composed_run(work_root / f"comp{i}", duration_s, recorder, synchronous, share_clock)
             rate = float(result["steps_per_s"])
-            label = (f"(b) composed, events, {'synchronous' if synchronous else 'asynchronous'}"
-                     f"{', shared clock' if share_clock else ''}{', + recorder' if recorder else ''}")
-            rows = [(Figure("lockstep", label, rate, "steps/s", target=">= 10000",
-                            met=rate >= 10_000, baseline=baseline, ratio=rate / base,
-                            command=COMMAND,
-                            extra={"rtf_10khz": rate / CONTROL_RATE_HZ, "recorder": recorder,
-                                   "synchronous": synchronous, "shared_clock": share_clock}),
-                     (1, "events", "SYNCHRONOUS" if synchronous else "ASYNCHRONOUS")),
-                    (Figure("lockstep", "    real-time factor at 10 kHz", rate / CONTROL_RATE_HZ,
-                            "", target=">= 1.0", met=rate >= CONTROL_RATE_HZ), None)]
+            label = (
+                f"(b) composed, events, {'synchronous' if synchronous else 'asynchronous'}"
+                f"{', shared clock' if share_clock else ''}{', + recorder' if recorder else ''}"
+            )
+            rows = [
+                (
+                    Figure(
+                        "lockstep",
+                        label,
+                        rate,
+                        "steps/s",
+                        target=">= 10000",
+                        met=rate >= 10_000,
+                        baseline=baseline,
+                        ratio=rate / base,
+                        command=COMMAND,
+                        extra={
+                            "rtf_10khz": rate / CONTROL_RATE_HZ,
+                            "recorder": recorder,
+                            "synchronous": synchronous,
+                            "shared_clock": share_clock,
+                        },
+                    ),
+                    (1, "events", "SYNCHRONOUS" if synchronous else "ASYNCHRONOUS"),
+                ),
+                (
+                    Figure(
+                        "lockstep",
+                        "    real-time factor at 10 kHz",
+                        rate / CONTROL_RATE_HZ,
+                        "",
+                        target=">= 1.0",
+                        met=rate >= CONTROL_RATE_HZ,
+                    ),
+                    None,
+                ),
+            ]
             if recorder and result["bag"] is not None:
                 p50, p99 = _controller_compute_times(Path(result["bag"]))
-                rows += [(Figure("lockstep", "    controller compute_time_s (bag) p50", p50, "us",
-                                 target="< 50", met=p50 < 50), None),
-                         (Figure("lockstep", "    controller compute_time_s (bag) p99", p99, "us"),
-                          None)]
+                rows += [
+                    (
+                        Figure(
+                            "lockstep",
+                            "    controller compute_time_s (bag) p50",
+                            p50,
+                            "us",
+                            target="< 50",
+                            met=p50 < 50,
+                        ),
+                        None,
+                    ),
+                    (Figure("lockstep", "    controller compute_time_s (bag) p99", p99, "us"), None),
+                ]
             composed_rows += rows
         for executor, publication in composed_settings:
             floors.measure(1, executor, publication)
@@ -557,8 +721,12 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
         for figure, key in composed_rows:
             if key:
                 recorder = figure.extra["recorder"]
-                rows = _with_floor(figure, floors.best(*key), FRACTION_GOALS[(True, recorder)],
-                                   floors.best_graph(*key, recorder, figure.extra["shared_clock"]))
+                rows = _with_floor(
+                    figure,
+                    floors.best(*key),
+                    FRACTION_GOALS[(True, recorder)],
+                    floors.best_graph(*key, recorder, figure.extra["shared_clock"]),
+                )
             else:
                 rows = [figure]
             for row in rows:
@@ -577,42 +745,75 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
         from hls_controller.runtime import ControllerRuntime
         from hls_tools.bag.writer import BagWriter
 
-        with _CallTimer(SimNode, "_on_command") as sim_timer, \
-                _CallTimer(ControllerNode, "_on_measurement") as ctrl_timer, \
-                _CallTimer(ReferenceNode, "_on_clock") as ref_timer, \
-                _CallTimer(SimulatorCore, "on_command") as core_timer, \
-                _CallTimer(ControllerRuntime, "step") as runtime_timer, \
-                _CallTimer(BagWriter, "write") as write_timer, \
-                _PublishTimer() as publish_timer:
+        with (
+            _CallTimer(SimNode, "_on_command") as sim_timer,
+            _CallTimer(ControllerNode, "_on_measurement") as ctrl_timer,
+            _CallTimer(ReferenceNode, "_on_clock") as ref_timer,
+            _CallTimer(SimulatorCore, "on_command") as core_timer,
+            _CallTimer(ControllerRuntime, "step") as runtime_timer,
+            _CallTimer(BagWriter, "write") as write_timer,
+            _PublishTimer() as publish_timer,
+        ):
             timed = _composed_run(work_root / "timed", min(duration_s, 0.5), True, True, True)
         floor = floors.best(1, "events", "SYNCHRONOUS")
         graph_floor = floors.best_graph(1, "events", "SYNCHRONOUS", True, True)
         sim_label, ctrl_label = "sim _on_command", "controller _on_measurement"
         budget = step_budget(
-            int(timed["steps"]), int(timed["steps"]) / float(timed["steps_per_s"]),
-            floor.steps_per_s if floor else None, COMPOSED_RECORDER_GOAL,
-            {sim_label: sim_timer.times_ns, ctrl_label: ctrl_timer.times_ns,
-             "recorder RecorderNode writes (BagWriter.write)": write_timer.times_ns},
-            {"plant sub-steps and the measurement (SimulatorCore.on_command)":
-                 (sim_label, core_timer.times_ns),
-             "controller update (ControllerRuntime.step)": (ctrl_label, runtime_timer.times_ns)},
-            publish_timer, _loop_publishers(publish_timer),
-            graph_floor_steps_per_s=graph_floor.steps_per_s if graph_floor else None)
-        print(f"  step budget of the composed graph (synchronous, shared clock, + recorder; "
-              f"timed run: {float(timed['steps_per_s']):,.0f} steps/s):")
+            int(timed["steps"]),
+            int(timed["steps"]) / float(timed["steps_per_s"]),
+            floor.steps_per_s if floor else None,
+            COMPOSED_RECORDER_GOAL,
+            {
+                sim_label: sim_timer.times_ns,
+                ctrl_label: ctrl_timer.times_ns,
+                "recorder RecorderNode writes (BagWriter.write)": write_timer.times_ns,
+            },
+            {
+                "plant sub-steps and the measurement (SimulatorCore.on_command)": (
+                    sim_label,
+                    core_timer.times_ns,
+                ),
+                "controller update (ControllerRuntime.step)": (ctrl_label, runtime_timer.times_ns),
+            },
+            publish_timer,
+            _loop_publishers(publish_timer),
+            graph_floor_steps_per_s=graph_floor.steps_per_s if graph_floor else None,
+        )
+        print(
+            f"  step budget of the composed graph (synchronous, shared clock, + recorder; "
+            f"timed run: {float(timed['steps_per_s']):,.0f} steps/s):"
+        )
         for i, (label, us, extra) in enumerate(budget):
-            add(Figure("lockstep", f"{'  ' if i else ''}step budget: {label}", us, "us",
-                       command=COMMAND, extra={**extra, "steps_per_s": timed["steps_per_s"]}))
-        for label, timer in (("sim _on_command (3 publishes)", sim_timer),
-                             ("controller _on_measurement (2 publishes)", ctrl_timer),
-                             ("reference _on_clock (1 publish)", ref_timer)):
+            add(
+                Figure(
+                    "lockstep",
+                    f"{'  ' if i else ''}step budget: {label}",
+                    us,
+                    "us",
+                    command=COMMAND,
+                    extra={**extra, "steps_per_s": timed["steps_per_s"]},
+                )
+            )
+        for label, timer in (
+            ("sim _on_command (3 publishes)", sim_timer),
+            ("controller _on_measurement (2 publishes)", ctrl_timer),
+            ("reference _on_clock (1 publish)", ref_timer),
+        ):
             if not timer.times_ns:  # the trajectory reference has no per-step callback
                 print(f"  composed callback: {label}: not called")
                 continue
             us = [t / 1e3 for t in timer.times_ns]
-            add(Figure("lockstep", f"composed callback: {label} p50", percentile(us, 50), "us",
-                       target="< 50", met=percentile(us, 50) < 50,
-                       extra={"p99_us": percentile(us, 99), "calls": len(us)}))
+            add(
+                Figure(
+                    "lockstep",
+                    f"composed callback: {label} p50",
+                    percentile(us, 50),
+                    "us",
+                    target="< 50",
+                    met=percentile(us, 50) < 50,
+                    extra={"p99_us": percentile(us, 99), "calls": len(us)},
+                )
+            )
     finally:
         if saved_mode is None:
             os.environ.pop("RMW_FASTRTPS_PUBLICATION_MODE", None)
@@ -630,12 +831,19 @@ def _loop_publishers(publishes: _PublishTimer) -> Dict[str, str]:
     matched by the topic's last name (the graph's namespace is in front)."""
     from hls_common import topics
 
-    owner_of = {name.rsplit("/", 1)[-1]: owner for owner, names in (
-        ("sim _on_command", (topics.JOINT_STATES, topics.CLOCK, topics.PLANT_STATE)),
-        ("controller _on_measurement", (topics.CURRENT_COMMAND, topics.CONTROLLER_STATE)))
-        for name in names}
-    return {topic: owner_of[topic.rsplit("/", 1)[-1]] for topic in publishes.ns
-            if topic.rsplit("/", 1)[-1] in owner_of}
+    owner_of = {
+        name.rsplit("/", 1)[-1]: owner
+        for owner, names in (
+            ("sim _on_command", (topics.JOINT_STATES, topics.CLOCK, topics.PLANT_STATE)),
+            ("controller _on_measurement", (topics.CURRENT_COMMAND, topics.CONTROLLER_STATE)),
+        )
+        for name in names
+    }
+    return {
+        topic: owner_of[topic.rsplit("/", 1)[-1]]
+        for topic in publishes.ns
+        if topic.rsplit("/", 1)[-1] in owner_of
+    }
 
 
 def _plot(figures: List[Figure], path: Path) -> None:
@@ -649,65 +857,126 @@ def _plot(figures: List[Figure], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     graphs = [f for f in figures if "fraction_of_floor" in f.extra]
-    budget = {f.name.strip().removeprefix("step budget: "): f.value for f in figures
-              if f.name.strip().startswith("step budget: ")}
+    budget = {
+        f.name.strip().removeprefix("step budget: "): f.value
+        for f in figures
+        if f.name.strip().startswith("step budget: ")
+    }
     absolute = [f for f in figures if f.unit == "steps/s"]
     fig, (ax_f, ax_b, ax_a) = plt.subplots(
-        3, 1, figsize=(11, 0.32 * (len(graphs) + len(absolute)) + 8), layout="constrained",
-        gridspec_kw={"height_ratios": [max(len(graphs), 1), 5.5, max(len(absolute), 1)]})
+        3,
+        1,
+        figsize=(11, 0.32 * (len(graphs) + len(absolute)) + 8),
+        layout="constrained",
+        gridspec_kw={"height_ratios": [max(len(graphs), 1), 5.5, max(len(absolute), 1)]},
+    )
     y = range(len(graphs))
-    ax_f.barh(y, [f.extra["fraction_of_floor"] for f in graphs],
-              color=["tab:green" if f.name.startswith("(b)") else "tab:blue" for f in graphs])
-    ax_f.scatter([f.extra.get("fraction_goal", float("nan")) for f in graphs], y, marker="|",
-                 s=300, color="k", zorder=3, label="goal")
-    ax_f.scatter([f.extra.get("fraction_of_graph_floor", float("nan")) for f in graphs], y,
-                 marker="o", s=30, color="tab:orange", zorder=3, label="of the graph floor")
+    ax_f.barh(
+        y,
+        [f.extra["fraction_of_floor"] for f in graphs],
+        color=["tab:green" if f.name.startswith("(b)") else "tab:blue" for f in graphs],
+    )
+    ax_f.scatter(
+        [f.extra.get("fraction_goal", float("nan")) for f in graphs],
+        y,
+        marker="|",
+        s=300,
+        color="k",
+        zorder=3,
+        label="goal",
+    )
+    ax_f.scatter(
+        [f.extra.get("fraction_of_graph_floor", float("nan")) for f in graphs],
+        y,
+        marker="o",
+        s=30,
+        color="tab:orange",
+        zorder=3,
+        label="of the graph floor",
+    )
     ax_f.set_yticks(y, [f.name for f in graphs], fontsize=8)
     ax_f.set_xlim(0, 1)
     ax_f.invert_yaxis()
     ax_f.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), fontsize=7, ncol=2)
-    ax_f.set_title("Lockstep steps/s as a fraction of the ping-pong floor (bars; 1.0: one round "
-                   "trip per step)\nand of the graph floor (dots: the step's messages, empty "
-                   "callbacks) of the same run", fontsize=10)
+    ax_f.set_title(
+        "Lockstep steps/s as a fraction of the ping-pong floor (bars; 1.0: one round "
+        "trip per step)\nand of the graph floor (dots: the step's messages, empty "
+        "callbacks) of the same run",
+        fontsize=10,
+    )
 
-    parts = [(k, v) for k, v in budget.items()
-             if k.startswith(("sim _on_command: ", "controller _on_measurement: ", "recorder ",
-                              "executor: "))]
+    parts = [
+        (k, v)
+        for k, v in budget.items()
+        if k.startswith(("sim _on_command: ", "controller _on_measurement: ", "recorder ", "executor: "))
+    ]
     left = 0.0
     colours = plt.get_cmap("tab20").colors
-    short = {"sim _on_command: ": "sim: ", "controller _on_measurement: ": "controller: ",
-             " (message fields, Python calls)": "", ", other callbacks": ""}
+    short = {
+        "sim _on_command: ": "sim: ",
+        "controller _on_measurement: ": "controller: ",
+        " (message fields, Python calls)": "",
+        ", other callbacks": "",
+    }
     for i, (name, us) in enumerate(parts):
         for long, brief in short.items():
             name = name.replace(long, brief)
-        ax_b.barh(1, us, left=left, height=0.8, color=colours[i % len(colours)],
-                  edgecolor="white", label=f"{name}: {us:.0f} us")
+        ax_b.barh(
+            1,
+            us,
+            left=left,
+            height=0.8,
+            color=colours[i % len(colours)],
+            edgecolor="white",
+            label=f"{name}: {us:.0f} us",
+        )
         left += us
     floor = "the floor's round trip (1 process)"
     if floor in budget:
-        ax_b.axvline(budget[floor], color="k", linestyle=":", linewidth=1.2,
-                     label=f"{floor}: {budget[floor]:.0f} us")
+        ax_b.axvline(
+            budget[floor], color="k", linestyle=":", linewidth=1.2, label=f"{floor}: {budget[floor]:.0f} us"
+        )
     graph_floor = "the graph floor's step (1 process)"
     if graph_floor in budget:
-        ax_b.axvline(budget[graph_floor], color="tab:orange", linestyle="-.", linewidth=1.2,
-                     label=f"{graph_floor}: {budget[graph_floor]:.0f} us")
+        ax_b.axvline(
+            budget[graph_floor],
+            color="tab:orange",
+            linestyle="-.",
+            linewidth=1.2,
+            label=f"{graph_floor}: {budget[graph_floor]:.0f} us",
+        )
     goal = next((k for k in budget if k.startswith("the goal's step")), None)
     if goal:
-        ax_b.axvline(budget[goal], color="tab:red", linestyle="--", linewidth=1.2,
-                     label=f"{goal}: {budget[goal]:.0f} us")
+        ax_b.axvline(
+            budget[goal],
+            color="tab:red",
+            linestyle="--",
+            linewidth=1.2,
+            label=f"{goal}: {budget[goal]:.0f} us",
+        )
     ax_b.set_ylim(0.5, 1.5)
     ax_b.set_yticks([])
     ax_b.set_xlabel("us per step")
-    ax_b.set_title(f"Step budget of the composed graph with the recorder "
-                   f"({budget.get('wall time per step', float('nan')):.0f} us per step)",
-                   fontsize=10)
+    ax_b.set_title(
+        f"Step budget of the composed graph with the recorder "
+        f"({budget.get('wall time per step', float('nan')):.0f} us per step)",
+        fontsize=10,
+    )
     ax_b.legend(fontsize=7, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.3))
 
     names = [f.name.replace("baseline: ", "") for f in absolute]
-    ax_a.barh(range(len(absolute)), [f.value for f in absolute],
-              color=["tab:gray" if "baseline" in f.name or f.name.startswith("floor")
-                     else "tab:blue" if f.name.startswith("(a)") else "tab:green"
-                     for f in absolute])
+    ax_a.barh(
+        range(len(absolute)),
+        [f.value for f in absolute],
+        color=[
+            "tab:gray"
+            if "baseline" in f.name or f.name.startswith("floor")
+            else "tab:blue"
+            if f.name.startswith("(a)")
+            else "tab:green"
+            for f in absolute
+        ],
+    )
     ax_a.set_yticks(range(len(absolute)), names, fontsize=8)
     ax_a.set_xscale("log")
     ax_a.axvline(CONTROL_RATE_HZ, color="k", linestyle="--", linewidth=1)

@@ -8,6 +8,7 @@ loop, and the loop evaluated by solving the resolvent at every point
 (``bench design``) times it next to the current :func:`hls_design.analysis.loop_margins`,
 and ``tests/hls_design/test_margins.py`` checks that both give the same margins.
 """
+
 from __future__ import annotations
 
 import math
@@ -18,14 +19,14 @@ from scipy.optimize import brentq
 
 import control as ct
 
-from hls_design.analysis import (LoopMargins, frequency_response, margins_from_crossings,
-                                 siso_loop_sample_time)
+from hls_design.analysis import LoopMargins, frequency_response, margins_from_crossings, siso_loop_sample_time
 
 __all__ = ["loop_margins", "loop_gain_function"]
 
 
-def loop_gain_function(controller: ct.StateSpace, plant: ct.StateSpace,
-                       delay_samples: int = 0) -> Callable[[np.ndarray], np.ndarray]:
+def loop_gain_function(
+    controller: ct.StateSpace, plant: ct.StateSpace, delay_samples: int = 0
+) -> Callable[[np.ndarray], np.ndarray]:
     """SISO loop gain ``L(ω) = C P`` (broken at the plant input), optionally delayed.
 
     Returns
@@ -90,5 +91,9 @@ def loop_margins(loop: Callable[[np.ndarray], np.ndarray], omega: np.ndarray) ->
     for w in gain_crossovers:
         angle = math.degrees(np.angle(loop(np.array([w]))[0]))
         phase_margins.append((angle % 360.0) - 180.0)
-    return margins_from_crossings(gain_crossovers, phase_margins, phase_crossovers,
-                                  [abs(loop(np.array([w]))[0]) for w in phase_crossovers])
+    return margins_from_crossings(
+        gain_crossovers,
+        phase_margins,
+        phase_crossovers,
+        [abs(loop(np.array([w]))[0]) for w in phase_crossovers],
+    )

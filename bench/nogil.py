@@ -21,6 +21,7 @@ due time to the period's command). The lever in isolation; since 2026-12-23 the 
 loop has it (``hls_controller.compiled_loop``, ``drive.compiled``), which ``bench drive``
 measures in the node.
 """
+
 from __future__ import annotations
 
 import math
@@ -44,9 +45,8 @@ HOLD_S = 500e-6
 HOLDS_PER_S = 10
 #: The reference steps by this much [m] a tenth of the way into the run.
 STEP_M = 1.0e-4
-MISSED_TARGET = 0.1      # % of periods (the drive loop's goal)
+MISSED_TARGET = 0.1  # % of periods (the drive loop's goal)
 LATENCY_TARGET_US = 50.0
-
 
 
 def _kernels():
@@ -58,17 +58,52 @@ def _kernels():
 
     @njit(nogil=True)
     def compiled_loop(start_ns, period_ns, loop, reaction_ns):
-        (plant_state, p, noise, x, a, b, c, d, l_aw, ff, limit, anti_windup, hybrid,
-         reference, velocity, record, controller_soft, drive_soft) = loop
+        (
+            plant_state,
+            p,
+            noise,
+            x,
+            a,
+            b,
+            c,
+            d,
+            l_aw,
+            ff,
+            limit,
+            anti_windup,
+            hybrid,
+            reference,
+            velocity,
+            record,
+            controller_soft,
+            drive_soft,
+        ) = loop
         for k in range(reference.shape[0]):
             due = start_ns + k * period_ns
             sleep_until_ns(due)
             if monotonic_ns() >= due + period_ns:
                 reaction_ns[k] = -1  # woke after the next period was due: skipped
                 continue
-            period_kernel(plant_state, p, noise[k:k + 1], x, a, b, c, d, l_aw, ff, limit,
-                          anti_windup, hybrid, reference[k:k + 1], velocity[k:k + 1],
-                          record[k:k + 1], controller_soft, drive_soft)
+            period_kernel(
+                plant_state,
+                p,
+                noise[k : k + 1],
+                x,
+                a,
+                b,
+                c,
+                d,
+                l_aw,
+                ff,
+                limit,
+                anti_windup,
+                hybrid,
+                reference[k : k + 1],
+                velocity[k : k + 1],
+                record[k : k + 1],
+                controller_soft,
+                drive_soft,
+            )
             reaction_ns[k] = monotonic_ns() - due
 
     return period_kernel, compiled_loop
@@ -84,13 +119,31 @@ def _loop_arrays(n: int):
     gains = ControllerGains.from_design(design_from_params({"weight.preset": "case2"}), revision=1)
     plant = PlantParameters.from_file(None).replace(control_period_s=gains.sample_time_s)
     reference = np.full(n, plant.initial_position_m)
-    reference[n // 10:] += STEP_M
+    reference[n // 10 :] += STEP_M
     return loop_arguments(gains, plant, reference)
 
 
 def _python_loop(period_kernel, start_ns: int, period_ns: int, loop, reaction_ns) -> None:
-    (plant_state, p, noise, x, a, b, c, d, l_aw, ff, limit, anti_windup, hybrid, reference,
-     velocity, record, controller_soft, drive_soft) = loop
+    (
+        plant_state,
+        p,
+        noise,
+        x,
+        a,
+        b,
+        c,
+        d,
+        l_aw,
+        ff,
+        limit,
+        anti_windup,
+        hybrid,
+        reference,
+        velocity,
+        record,
+        controller_soft,
+        drive_soft,
+    ) = loop
     clock, sleep = time.monotonic_ns, time.sleep
     for k in range(reference.shape[0]):
         due = start_ns + k * period_ns
@@ -102,9 +155,26 @@ def _python_loop(period_kernel, start_ns: int, period_ns: int, loop, reaction_ns
         if clock() >= due + period_ns:
             reaction_ns[k] = -1
             continue
-        period_kernel(plant_state, p, noise[k:k + 1], x, a, b, c, d, l_aw, ff, limit,
-                      anti_windup, hybrid, reference[k:k + 1], velocity[k:k + 1],
-                      record[k:k + 1], controller_soft, drive_soft)
+        period_kernel(
+            plant_state,
+            p,
+            noise[k : k + 1],
+            x,
+            a,
+            b,
+            c,
+            d,
+            l_aw,
+            ff,
+            limit,
+            anti_windup,
+            hybrid,
+            reference[k : k + 1],
+            velocity[k : k + 1],
+            record[k : k + 1],
+            controller_soft,
+            drive_soft,
+        )
         reaction_ns[k] = clock() - due
 
 
@@ -128,8 +198,9 @@ def _one_run(form: str, hold: bool, n: int) -> np.ndarray:
     period_ns = int(round(PERIOD_S * 1e9))
     warm = _loop_arrays(10)  # compile (or load) both paths before the timed run
     compiled_loop(time.monotonic_ns() + 1_000_000, period_ns, warm, np.zeros(10, np.int64))
-    _python_loop(period_kernel, time.monotonic_ns() + 1_000_000, period_ns, _loop_arrays(10),
-                 np.zeros(10, np.int64))
+    _python_loop(
+        period_kernel, time.monotonic_ns() + 1_000_000, period_ns, _loop_arrays(10), np.zeros(10, np.int64)
+    )
 
     def body() -> None:
         try:
@@ -159,16 +230,30 @@ def _figures(label: str, reaction_ns: np.ndarray, floor: Optional[Dict[str, floa
     p99 = percentile(ran, 99)
     extra = {"periods": int(reaction_ns.size), "skipped": skipped, "late": late}
     return [
-        Figure("nogil", f"[{label}] missed periods", missed, "%", target=f"<= {MISSED_TARGET:g}",
-               met=missed <= MISSED_TARGET, baseline="its floor (no interpreter held)" if floor else "",
-               ratio=missed / floor["missed"] if floor and floor["missed"] else math.nan,
-               command=COMMAND, extra=extra),
-        Figure("nogil", f"[{label}] reaction latency p50", percentile(ran, 50), "us",
-               command=COMMAND),
-        Figure("nogil", f"[{label}] reaction latency p99", p99, "us",
-               target=f"<= {LATENCY_TARGET_US:g}", met=p99 <= LATENCY_TARGET_US,
-               baseline="its floor p99" if floor else "",
-               ratio=p99 / floor["p99"] if floor and floor["p99"] else math.nan, command=COMMAND),
+        Figure(
+            "nogil",
+            f"[{label}] missed periods",
+            missed,
+            "%",
+            target=f"<= {MISSED_TARGET:g}",
+            met=missed <= MISSED_TARGET,
+            baseline="its floor (no interpreter held)" if floor else "",
+            ratio=missed / floor["missed"] if floor and floor["missed"] else math.nan,
+            command=COMMAND,
+            extra=extra,
+        ),
+        Figure("nogil", f"[{label}] reaction latency p50", percentile(ran, 50), "us", command=COMMAND),
+        Figure(
+            "nogil",
+            f"[{label}] reaction latency p99",
+            p99,
+            "us",
+            target=f"<= {LATENCY_TARGET_US:g}",
+            met=p99 <= LATENCY_TARGET_US,
+            baseline="its floor p99" if floor else "",
+            ratio=p99 / floor["p99"] if floor and floor["p99"] else math.nan,
+            command=COMMAND,
+        ),
     ]
 
 
@@ -176,9 +261,11 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
     """Both forms, each alone and beside the held interpreter (``duration_s`` each)."""
     duration_s = 10.0 if quick else 30.0
     n = int(round(duration_s / PERIOD_S))
-    print(f"nogil: the Case 2 period at 10 kHz, SCHED_FIFO {FIFO_PRIORITY}, {duration_s:g} s per "
-          f"variant; the interpreter held {HOLD_S * 1e6:g} us {HOLDS_PER_S} times a second",
-          flush=True)
+    print(
+        f"nogil: the Case 2 period at 10 kHz, SCHED_FIFO {FIFO_PRIORITY}, {duration_s:g} s per "
+        f"variant; the interpreter held {HOLD_S * 1e6:g} us {HOLDS_PER_S} times a second",
+        flush=True,
+    )
     figures: List[Figure] = []
     latencies: Dict[str, np.ndarray] = {}
     for form in ("python", "compiled"):
@@ -214,12 +301,19 @@ def _plot(latencies: Dict[str, np.ndarray], path: Path) -> None:
         missed = (reaction_ns < 0) | (reaction_ns > PERIOD_S * 1e9)
         per_second = np.bincount(seconds.astype(int), weights=missed.astype(float))
         axes[1].plot(np.arange(per_second.size), per_second, marker=".", label=label)
-    axes[0].set(xscale="log", yscale="log", xlabel="reaction latency [us]", ylabel="periods",
-                title="reaction latency (due time to command)")
+    axes[0].set(
+        xscale="log",
+        yscale="log",
+        xlabel="reaction latency [us]",
+        ylabel="periods",
+        title="reaction latency (due time to command)",
+    )
     axes[0].axvline(PERIOD_S * 1e6, color="k", lw=0.8, ls="--")
-    axes[1].set(xlabel="time [s]", ylabel="missed periods per second",
-                title=f"missed periods (goal <= {MISSED_TARGET:g} % = "
-                      f"{MISSED_TARGET / 100 / PERIOD_S:g}/s)")
+    axes[1].set(
+        xlabel="time [s]",
+        ylabel="missed periods per second",
+        title=f"missed periods (goal <= {MISSED_TARGET:g} % = {MISSED_TARGET / 100 / PERIOD_S:g}/s)",
+    )
     axes[1].axhline(MISSED_TARGET / 100 / PERIOD_S, color="k", lw=0.8, ls="--")
     for ax in axes:
         ax.grid(True, alpha=0.3)

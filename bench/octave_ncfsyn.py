@@ -15,6 +15,7 @@ Octave is optional: ``make bench-deps`` installs it (Debian packages ``octave`` 
 ``octave-control``); without it :func:`available` is false and the benchmark falls back to a
 documented constant.
 """
+
 from __future__ import annotations
 
 import os
@@ -27,8 +28,7 @@ from typing import Mapping, Optional, Sequence
 
 import numpy as np
 
-__all__ = ["NcfsynProblem", "OctaveError", "OctaveSession", "available", "octave_matrix",
-           "setup_program"]
+__all__ = ["NcfsynProblem", "OctaveError", "OctaveSession", "available", "octave_matrix", "setup_program"]
 
 #: The Octave executable (without the GUI).
 OCTAVE = "octave-cli"
@@ -44,10 +44,10 @@ class OctaveError(RuntimeError):
 class NcfsynProblem:
     """One ``ncfsyn(P, W1, W2, factor)`` call: state-space matrices of P and W1 (= W)."""
 
-    plant: Sequence[np.ndarray]    # (A, B, C, D) of P, p outputs, m inputs
-    weight: Sequence[np.ndarray]   # (A, B, C, D) of W, m x m
-    q_sqrt: np.ndarray             # W2 = Q^½, shape (p, p)
-    gamma_factor: float            # γ / γ_min
+    plant: Sequence[np.ndarray]  # (A, B, C, D) of P, p outputs, m inputs
+    weight: Sequence[np.ndarray]  # (A, B, C, D) of W, m x m
+    q_sqrt: np.ndarray  # W2 = Q^½, shape (p, p)
+    gamma_factor: float  # γ / γ_min
 
 
 def available() -> bool:
@@ -68,15 +68,21 @@ def setup_program(problems: Mapping[str, NcfsynProblem]) -> str:
     ``version <Octave> control <package>``, define ``P_<name>``, ``W_<name>``, ``Q_<name>``,
     ``f_<name>`` per problem and call ``ncfsyn`` once on each (warm-up), then print
     :data:`READY`."""
-    lines = ["pkg load control", "v = pkg('list', 'control');",
-             "printf('version %s control %s\\n', OCTAVE_VERSION, v{1}.version);"]
+    lines = [
+        "pkg load control",
+        "v = pkg('list', 'control');",
+        "printf('version %s control %s\\n', OCTAVE_VERSION, v{1}.version);",
+    ]
     for name, problem in problems.items():
         plant = ", ".join(octave_matrix(m) for m in problem.plant)
         weight = ", ".join(octave_matrix(m) for m in problem.weight)
-        lines += [f"P_{name} = ss({plant});", f"W_{name} = ss({weight});",
-                  f"Q_{name} = {octave_matrix(problem.q_sqrt)};",
-                  f"f_{name} = {float(problem.gamma_factor)!r};",
-                  f"K = ncfsyn(P_{name}, W_{name}, Q_{name}, f_{name});"]
+        lines += [
+            f"P_{name} = ss({plant});",
+            f"W_{name} = ss({weight});",
+            f"Q_{name} = {octave_matrix(problem.q_sqrt)};",
+            f"f_{name} = {float(problem.gamma_factor)!r};",
+            f"K = ncfsyn(P_{name}, W_{name}, Q_{name}, f_{name});",
+        ]
     lines.append(f"printf('{READY}\\n'); fflush(stdout);")
     return "\n".join(lines) + "\n"
 
@@ -92,22 +98,25 @@ class OctaveSession:
         Octave exits, prints an error, or does not answer within ``timeout_s``.
     """
 
-    def __init__(self, problems: Mapping[str, NcfsynProblem], octave: Optional[str] = None,
-                 timeout_s: float = 120.0) -> None:
+    def __init__(
+        self, problems: Mapping[str, NcfsynProblem], octave: Optional[str] = None, timeout_s: float = 120.0
+    ) -> None:
         self.names = list(problems)
         self.timeout_s = timeout_s
         self._buffer = b""
         self._process = subprocess.Popen(
             [octave or OCTAVE, "--quiet", "--norc", "--no-line-editing"],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+        )
         try:
             self._send(setup_program(problems))
             lines = self._read_until(lambda line: line == READY)
         except BaseException:
             self.close()
             raise
-        self.version = next((line.split(" ", 1)[1] for line in lines
-                             if line.startswith("version ")), "")
+        self.version = next((line.split(" ", 1)[1] for line in lines if line.startswith("version ")), "")
 
     def __enter__(self) -> "OctaveSession":
         return self
@@ -117,14 +126,18 @@ class OctaveSession:
 
     def time_ms(self, name: str) -> float:
         """Octave's own wall time [ms] of one ``K = ncfsyn(P, W, Q, factor)`` of ``name``."""
-        self._send(f"t0 = tic; K = ncfsyn(P_{name}, W_{name}, Q_{name}, f_{name}); "
-                   f"printf('ms %.6f\\n', 1e3 * toc(t0)); fflush(stdout);\n")
+        self._send(
+            f"t0 = tic; K = ncfsyn(P_{name}, W_{name}, Q_{name}, f_{name}); "
+            f"printf('ms %.6f\\n', 1e3 * toc(t0)); fflush(stdout);\n"
+        )
         return float(self._read_until(lambda line: line.startswith("ms "))[-1].split()[1])
 
     def closed_loop_norm(self, name: str) -> float:
         """``norm(N, inf)`` of ``name``'s loop, as ``[K, N, gamma] = ncfsyn(...)`` returns it."""
-        self._send(f"[K, N, gamma] = ncfsyn(P_{name}, W_{name}, Q_{name}, f_{name}); "
-                   f"printf('norm %.15g\\n', gamma); fflush(stdout);\n")
+        self._send(
+            f"[K, N, gamma] = ncfsyn(P_{name}, W_{name}, Q_{name}, f_{name}); "
+            f"printf('norm %.15g\\n', gamma); fflush(stdout);\n"
+        )
         return float(self._read_until(lambda line: line.startswith("norm "))[-1].split()[1])
 
     def close(self) -> None:
@@ -169,12 +182,15 @@ class OctaveSession:
                     return lines
             left = deadline - time.monotonic()
             if left <= 0:
-                raise OctaveError(f"no answer from octave-cli within {self.timeout_s:g} s: "
-                                  f"{' / '.join(lines)[-400:]}")
+                raise OctaveError(
+                    f"no answer from octave-cli within {self.timeout_s:g} s: {' / '.join(lines)[-400:]}"
+                )
             ready, _, _ = select.select([stdout], [], [], left)
             if ready:
                 chunk = os.read(stdout.fileno(), 65536)
                 if not chunk:
-                    raise OctaveError(f"octave-cli exited ({self._process.wait()}): "
-                                      f"{' / '.join(lines + [self._buffer.decode()])[-400:]}")
+                    raise OctaveError(
+                        f"octave-cli exited ({self._process.wait()}): "
+                        f"{' / '.join(lines + [self._buffer.decode()])[-400:]}"
+                    )
                 self._buffer += chunk

@@ -8,6 +8,7 @@ interpreted versions (``ballscrew_sim.kernel.interpreted`` for the plant; the co
 kernels rebuilt from their ``py_func`` the same way). The figure is plant sub-steps per
 wall second, controller included; the real-time factor is over 10 kHz x 10 sub-steps.
 """
+
 from __future__ import annotations
 
 import math
@@ -26,16 +27,19 @@ COMMAND = "python -m bench offline"
 def _interpreted_module(module, interpreted_plant: bool):
     """A namespace with ``module``'s names, its njit functions replaced by Python ones."""
     if interpreted_plant:
-        functions = {name: module.interpreted(value) for name, value in vars(module).items()
-                     if hasattr(value, "py_func") and getattr(value.py_func, "__module__", "") ==
-                     module.__name__}
+        functions = {
+            name: module.interpreted(value)
+            for name, value in vars(module).items()
+            if hasattr(value, "py_func") and getattr(value.py_func, "__module__", "") == module.__name__
+        }
         return types.SimpleNamespace(**{**vars(module), **functions})
     namespace = dict(vars(module))
     for name, value in list(namespace.items()):
         if hasattr(value, "py_func") and getattr(value.py_func, "__module__", "") == module.__name__:
             function = value.py_func
-            namespace[name] = types.FunctionType(function.__code__, namespace, name,
-                                                 function.__defaults__, function.__closure__)
+            namespace[name] = types.FunctionType(
+                function.__code__, namespace, name, function.__defaults__, function.__closure__
+            )
     return types.SimpleNamespace(**namespace)
 
 
@@ -123,8 +127,7 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
         best, median, _args = _timed(_run, lambda: _arguments(compiled_steps)[0], compiled_repeats)
         compiled_s = min(compiled_s, best)
         compiled_median.append(median)
-        best, _, moving_args = _timed(_run, lambda: _arguments(compiled_steps, True)[0],
-                                      compiled_repeats)
+        best, _, moving_args = _timed(_run, lambda: _arguments(compiled_steps, True)[0], compiled_repeats)
         moving_s = min(moving_s, best)
         best, _, py_args = _timed(interpreted, lambda: _arguments(python_steps)[0], 1)
         python_s = min(python_s, best)
@@ -140,30 +143,80 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
     deviation = float(np.max(np.abs(check_args.record - py_args.record)))
 
     realtime_rate = 10_000.0 * substeps
-    timing = {"rounds": rounds, "compiled_repeats_per_round": compiled_repeats,
-              "load_before": load_before, "load_after": load}
+    timing = {
+        "rounds": rounds,
+        "compiled_repeats_per_round": compiled_repeats,
+        "load_before": load_before,
+        "load_after": load,
+    }
     figures = [
-        Figure("offline", "pure-Python loop (same code, interpreted)", python_rate, "substeps/s",
-               command=COMMAND, extra={"steps": python_steps, "wall_s": python_s, **timing}),
-        Figure("offline", f"fused njit, the same {python_steps} steps", same_work_rate, "substeps/s",
-               baseline="pure-Python loop", ratio=same_work_rate / python_rate, command=COMMAND),
-        Figure("offline", f"fused njit closed loop, {compiled_steps} steps", compiled_rate,
-               "substeps/s", target=">= 3e7", met=compiled_rate >= 3e7,
-               baseline="pure-Python loop", ratio=compiled_rate / python_rate,
-               command=COMMAND, extra={"steps": compiled_steps, "wall_s": compiled_s,
-                                       "per_control_step_ns": compiled_s / compiled_steps * 1e9,
-                                       "per_substep_ns": compiled_s / compiled_steps / substeps * 1e9,
-                                       "median_of_round_medians_substeps_per_s":
-                                           compiled_steps * substeps / float(np.median(compiled_median)),
-                                       **timing}),
-        Figure("offline", f"  moving table (1 mm 3 Hz sine), {compiled_steps} steps", moving_rate,
-               "substeps/s", baseline="pure-Python loop", ratio=moving_rate / python_rate,
-               command=COMMAND, extra={"wall_s": moving_s, "fraction_of_periods_stuck": stuck,
-                                       "per_substep_ns": moving_s / compiled_steps / substeps * 1e9}),
-        Figure("offline", "  real-time factor at 10 kHz x 10 sub-steps", compiled_rate / realtime_rate,
-               "", target=">= 100", met=compiled_rate / realtime_rate >= 100),
-        Figure("offline", "  max |compiled - interpreted| over the record", deviation, "",
-               extra={"note": "same equations; differences are libm rounding only"}),
+        Figure(
+            "offline",
+            "pure-Python loop (same code, interpreted)",
+            python_rate,
+            "substeps/s",
+            command=COMMAND,
+            extra={"steps": python_steps, "wall_s": python_s, **timing},
+        ),
+        Figure(
+            "offline",
+            f"fused njit, the same {python_steps} steps",
+            same_work_rate,
+            "substeps/s",
+            baseline="pure-Python loop",
+            ratio=same_work_rate / python_rate,
+            command=COMMAND,
+        ),
+        Figure(
+            "offline",
+            f"fused njit closed loop, {compiled_steps} steps",
+            compiled_rate,
+            "substeps/s",
+            target=">= 3e7",
+            met=compiled_rate >= 3e7,
+            baseline="pure-Python loop",
+            ratio=compiled_rate / python_rate,
+            command=COMMAND,
+            extra={
+                "steps": compiled_steps,
+                "wall_s": compiled_s,
+                "per_control_step_ns": compiled_s / compiled_steps * 1e9,
+                "per_substep_ns": compiled_s / compiled_steps / substeps * 1e9,
+                "median_of_round_medians_substeps_per_s": compiled_steps
+                * substeps
+                / float(np.median(compiled_median)),
+                **timing,
+            },
+        ),
+        Figure(
+            "offline",
+            f"  moving table (1 mm 3 Hz sine), {compiled_steps} steps",
+            moving_rate,
+            "substeps/s",
+            baseline="pure-Python loop",
+            ratio=moving_rate / python_rate,
+            command=COMMAND,
+            extra={
+                "wall_s": moving_s,
+                "fraction_of_periods_stuck": stuck,
+                "per_substep_ns": moving_s / compiled_steps / substeps * 1e9,
+            },
+        ),
+        Figure(
+            "offline",
+            "  real-time factor at 10 kHz x 10 sub-steps",
+            compiled_rate / realtime_rate,
+            "",
+            target=">= 100",
+            met=compiled_rate / realtime_rate >= 100,
+        ),
+        Figure(
+            "offline",
+            "  max |compiled - interpreted| over the record",
+            deviation,
+            "",
+            extra={"note": "same equations; differences are libm rounding only"},
+        ),
     ]
     print(f"  (best of {rounds} interleaved rounds; {load})")
     for figure in figures:

@@ -41,6 +41,7 @@ extra messages of a step cost. The floor's topics are the graph's names under
 process, as the graph runs the recorder, and every process keeps its own time source (the
 composed graph's shared clock exists only within one process).
 """
+
 from __future__ import annotations
 
 import math
@@ -53,9 +54,19 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 from hls_common import topics
 
-__all__ = ["Floor", "two_process_floor", "one_process_floor", "PING_TOPIC", "PONG_TOPIC",
-           "GraphStep", "GraphFloor", "two_process_graph_floor", "one_process_graph_floor",
-           "GRAPH_PUBLICATIONS", "GRAPH_NAMESPACE"]
+__all__ = [
+    "Floor",
+    "two_process_floor",
+    "one_process_floor",
+    "PING_TOPIC",
+    "PONG_TOPIC",
+    "GraphStep",
+    "GraphFloor",
+    "two_process_graph_floor",
+    "one_process_graph_floor",
+    "GRAPH_PUBLICATIONS",
+    "GRAPH_NAMESPACE",
+]
 
 PING_TOPIC = "/bench/pingpong/ping"
 PONG_TOPIC = "/bench/pingpong/pong"
@@ -89,17 +100,23 @@ class Floor:
     round_trips: int = 0
 
     def extra(self) -> Dict[str, object]:
-        return {"floor_processes": self.processes, "floor_executor": self.executor,
-                "floor_publication": self.publication, "floor_round_trips": self.round_trips,
-                "floor_rounds_steps_per_s": self.rounds_steps_per_s}
+        return {
+            "floor_processes": self.processes,
+            "floor_executor": self.executor,
+            "floor_publication": self.publication,
+            "floor_round_trips": self.round_trips,
+            "floor_rounds_steps_per_s": self.rounds_steps_per_s,
+        }
 
     def describe(self) -> str:
         """``'Float64 ping-pong, 1 process, events, synchronous'``: what and how."""
         return f"Float64 ping-pong, {self._setting()}"
 
     def _setting(self) -> str:
-        return (f"{self.processes} process{'es' if self.processes == 2 else ''}, {self.executor}, "
-                f"{self.publication.lower()}")
+        return (
+            f"{self.processes} process{'es' if self.processes == 2 else ''}, {self.executor}, "
+            f"{self.publication.lower()}"
+        )
 
 
 class _Pinger:
@@ -158,9 +175,16 @@ def _add_ponger(node) -> None:
     node.create_subscription(Float64, PING_TOPIC, on_ping, DATA_QOS)
 
 
-def _run_rounds(pinger, spin_once, n: int, rounds: int, alive=lambda: None,
-                connect_timeout_s: float = 30.0, run_timeout_s: float = 120.0,
-                what: str = "ping-pong floor") -> List[float]:
+def _run_rounds(
+    pinger,
+    spin_once,
+    n: int,
+    rounds: int,
+    alive=lambda: None,
+    connect_timeout_s: float = 30.0,
+    run_timeout_s: float = 120.0,
+    what: str = "ping-pong floor",
+) -> List[float]:
     """Wait for the answering side, warm up, then time ``rounds`` runs of ``n`` round trips.
 
     ``pinger`` is a timing side (:class:`_Pinger`, :class:`_GraphSim`): ``start(count)``,
@@ -196,8 +220,9 @@ def _run_rounds(pinger, spin_once, n: int, rounds: int, alive=lambda: None,
             spin_once(0.1)
             if time.monotonic() > limit:
                 alive()
-                raise RuntimeError(f"{what}: {pinger.received + 1} of {count} round trips "
-                                   f"after {run_timeout_s:g} s")
+                raise RuntimeError(
+                    f"{what}: {pinger.received + 1} of {count} round trips after {run_timeout_s:g} s"
+                )
         elapsed = time.perf_counter() - start
         if i > 0:
             rates.append(count / elapsed)
@@ -208,9 +233,15 @@ def _environment(executor: str, publication: str) -> Dict[str, str]:
     return {EXECUTOR_ENV: executor, PUBLICATION_ENV: publication}
 
 
-def _two_process_rates(timing: Sequence[str], serving: Sequence[Tuple[str, Sequence[str]]],
-                       executor: str, publication: str, log_dir: Path, timeout_s: float,
-                       what: str) -> List[float]:
+def _two_process_rates(
+    timing: Sequence[str],
+    serving: Sequence[Tuple[str, Sequence[str]]],
+    executor: str,
+    publication: str,
+    log_dir: Path,
+    timeout_s: float,
+    what: str,
+) -> List[float]:
     """Start the ``serving`` children (``(name, arguments of python -m bench.pingpong)``), then
     the timing child ``python -m bench.pingpong *timing``; its rounds' steps/s.
 
@@ -227,18 +258,21 @@ def _two_process_rates(timing: Sequence[str], serving: Sequence[Tuple[str, Seque
     env.update(_environment(executor, publication))
     with Processes(log_dir) as procs:
         for name, args in serving:
-            procs.start(name, python_command("bench.pingpong", *args),
-                        _environment(executor, publication))
-        timer = subprocess.Popen(python_command("bench.pingpong", *timing),
-                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env,
-                                 start_new_session=True, text=True)
+            procs.start(name, python_command("bench.pingpong", *args), _environment(executor, publication))
+        timer = subprocess.Popen(
+            python_command("bench.pingpong", *timing),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            env=env,
+            start_new_session=True,
+            text=True,
+        )
         try:
             out, _ = timer.communicate(timeout=timeout_s)
         except subprocess.TimeoutExpired:
             timer.kill()
             out, _ = timer.communicate(timeout=10)
-            raise RuntimeError(f"{what}: the timing side did not finish in {timeout_s:g} s:"
-                               f"\n{out[-2000:]}")
+            raise RuntimeError(f"{what}: the timing side did not finish in {timeout_s:g} s:\n{out[-2000:]}")
         finally:
             if timer.poll() is None:  # interrupted while waiting: not left behind
                 timer.kill()
@@ -250,9 +284,14 @@ def _two_process_rates(timing: Sequence[str], serving: Sequence[Tuple[str, Seque
     return json.loads(lines[-1])["rounds_steps_per_s"]
 
 
-def two_process_floor(n: int, rounds: int = 3, executor: str = "events",
-                      publication: str = "SYNCHRONOUS", log_dir: Optional[Path] = None,
-                      timeout_s: float = 300.0) -> Floor:
+def two_process_floor(
+    n: int,
+    rounds: int = 3,
+    executor: str = "events",
+    publication: str = "SYNCHRONOUS",
+    log_dir: Optional[Path] = None,
+    timeout_s: float = 300.0,
+) -> Floor:
     """Ping-pong round trips per second between two processes.
 
     Both sides are child processes (``python -m bench.pingpong pong`` and ``... ping N
@@ -281,8 +320,15 @@ def two_process_floor(n: int, rounds: int = 3, executor: str = "events",
     import tempfile
 
     log_dir = Path(log_dir or tempfile.mkdtemp(prefix="hls_bench_pingpong_"))
-    rates = _two_process_rates(["ping", str(n), str(rounds)], [("pong", ["pong"])], executor,
-                               publication, log_dir, timeout_s, "ping-pong floor")
+    rates = _two_process_rates(
+        ["ping", str(n), str(rounds)],
+        [("pong", ["pong"])],
+        executor,
+        publication,
+        log_dir,
+        timeout_s,
+        "ping-pong floor",
+    )
     return Floor(2, executor, publication, max(rates), rates, n)
 
 
@@ -311,8 +357,9 @@ def _time_main(node_name: str, side: Callable, n: int, rounds: int) -> int:
     return 0
 
 
-def _one_process_rates(build: Callable, n: int, rounds: int, executor: str, publication: str,
-                       what: str) -> List[float]:
+def _one_process_rates(
+    build: Callable, n: int, rounds: int, executor: str, publication: str, what: str
+) -> List[float]:
     """Rounds' steps/s of sides on one executor in a context of their own.
 
     ``build(make_node)`` creates the sides on nodes that ``make_node(name)`` creates (on the
@@ -340,8 +387,7 @@ def _one_process_rates(build: Callable, n: int, rounds: int, executor: str, publ
 
         try:
             timing = build(make_node)
-            rates = _run_rounds(timing, lambda t: spinner.spin_once(timeout_sec=t), n, rounds,
-                                what=what)
+            rates = _run_rounds(timing, lambda t: spinner.spin_once(timeout_sec=t), n, rounds, what=what)
         finally:
             for node in nodes:
                 spinner.remove_node(node)
@@ -357,14 +403,16 @@ def _one_process_rates(build: Callable, n: int, rounds: int, executor: str, publ
     return rates
 
 
-def one_process_floor(n: int, rounds: int = 3, executor: str = "events",
-                      publication: str = "SYNCHRONOUS") -> Floor:
+def one_process_floor(
+    n: int, rounds: int = 3, executor: str = "events", publication: str = "SYNCHRONOUS"
+) -> Floor:
     """Ping-pong round trips per second with both sides on one executor in this process.
 
     A context of its own (as ``hls_bringup.composed.ComposedGraph`` has), created after
     ``RMW_FASTRTPS_PUBLICATION_MODE`` is set to ``publication`` (restored afterwards).
     Parameters and result as :func:`two_process_floor`.
     """
+
     def build(make_node):
         pinger = _Pinger(make_node("bench_ping"))
         _add_ponger(make_node("bench_pong"))
@@ -435,7 +483,8 @@ GRAPH_PUBLICATIONS: Tuple[Tuple[str, str, str], ...] = (
     (topics.JOINT_STATES, "sensor_msgs/msg/JointState", SIM),
     (topics.PLANT_STATE, "hls_interfaces/msg/PlantState", SIM),
     (topics.CURRENT_COMMAND, "hls_interfaces/msg/CurrentCommand", CONTROLLER),
-    (topics.CONTROLLER_STATE, "hls_interfaces/msg/ControllerState", CONTROLLER))
+    (topics.CONTROLLER_STATE, "hls_interfaces/msg/ControllerState", CONTROLLER),
+)
 
 
 @dataclass(frozen=True)
@@ -489,8 +538,10 @@ class GraphStep:
 
     def describe(self) -> str:
         """``'5 publications, 9 subscriptions, + recorder'`` (of one step)."""
-        return (f"{len(self.publications)} publications, {len(self.readers)} subscriptions"
-                f"{', + recorder' if self.recorder else ''}{', shared clock' if self.shared_clock else ''}")
+        return (
+            f"{len(self.publications)} publications, {len(self.readers)} subscriptions"
+            f"{', + recorder' if self.recorder else ''}{', shared clock' if self.shared_clock else ''}"
+        )
 
 
 @dataclass
@@ -503,12 +554,15 @@ class GraphFloor(Floor):
     step: GraphStep = field(default_factory=GraphStep)
 
     def extra(self) -> Dict[str, object]:
-        return {**super().extra(), "floor_kind": "graph", "floor_recorder": self.step.recorder,
-                "floor_shared_clock": self.step.shared_clock,
-                "floor_publications_per_step": len(self.step.publications),
-                "floor_subscriptions_per_step": len(self.step.readers),
-                "floor_readers": [f"{topic} <- {node} ({kind})"
-                                  for topic, node, kind in self.step.readers]}
+        return {
+            **super().extra(),
+            "floor_kind": "graph",
+            "floor_recorder": self.step.recorder,
+            "floor_shared_clock": self.step.shared_clock,
+            "floor_publications_per_step": len(self.step.publications),
+            "floor_subscriptions_per_step": len(self.step.readers),
+            "floor_readers": [f"{topic} <- {node} ({kind})" for topic, node, kind in self.step.readers],
+        }
 
     def describe(self) -> str:
         """``'graph step (5 publications, 3 subscriptions), 2 processes, events, synchronous'``."""
@@ -540,9 +594,11 @@ def _graph_publishers(node, step: GraphStep, side: str) -> Dict[str, tuple]:
     from hls_common.qos import DATA_QOS
 
     types = _graph_types()
-    return {topic: (node.create_publisher(types[topic], graph_topic(topic), DATA_QOS),
-                    step.reader_count(topic))
-            for topic, _, publisher in GRAPH_PUBLICATIONS if publisher == side}
+    return {
+        topic: (node.create_publisher(types[topic], graph_topic(topic), DATA_QOS), step.reader_count(topic))
+        for topic, _, publisher in GRAPH_PUBLICATIONS
+        if publisher == side
+    }
 
 
 def _matched(publishers: Dict[str, tuple]) -> bool:
@@ -562,8 +618,12 @@ def _add_graph_readers(node, step: GraphStep, reader: str) -> None:
         if name != reader or kind == LOOP:
             continue
         if kind == TIME_SOURCE:  # as rclpy.time_source.TimeSource subscribes
-            node.create_subscription(types[topic], graph_topic(topic), _ignore,
-                                     QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+            node.create_subscription(
+                types[topic],
+                graph_topic(topic),
+                _ignore,
+                QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT),
+            )
         else:  # the recorder: every topic, reliable, deep (recording_qos), raw CDR
             node.create_subscription(types[topic], graph_topic(topic), _ignore, DATA_QOS, raw=True)
 
@@ -588,8 +648,9 @@ class _GraphSim:
         self._measurement.velocity = [0.0]
         self._measurement.effort = [0.0]
         self._truth = types[topics.PLANT_STATE]()
-        node.create_subscription(types[topics.CURRENT_COMMAND], graph_topic(topics.CURRENT_COMMAND),
-                                 self._on_command, DATA_QOS)
+        node.create_subscription(
+            types[topics.CURRENT_COMMAND], graph_topic(topics.CURRENT_COMMAND), self._on_command, DATA_QOS
+        )
         _add_graph_readers(node, step, SIM)
         self.received = -1
         self.target = -1
@@ -644,8 +705,9 @@ class _GraphController:
         self._state_pub = self.publishers[topics.CONTROLLER_STATE][0]
         self._command = types[topics.CURRENT_COMMAND]()
         self._state = types[topics.CONTROLLER_STATE]()
-        node.create_subscription(types[topics.JOINT_STATES], graph_topic(topics.JOINT_STATES),
-                                 self._on_measurement, DATA_QOS)
+        node.create_subscription(
+            types[topics.JOINT_STATES], graph_topic(topics.JOINT_STATES), self._on_measurement, DATA_QOS
+        )
         _add_graph_readers(node, step, CONTROLLER)
         self._matched = False
 
@@ -662,9 +724,14 @@ class _GraphController:
         self._state_pub.publish(state)
 
 
-def one_process_graph_floor(n: int, rounds: int = 3, executor: str = "events",
-                            publication: str = "SYNCHRONOUS", recorder: bool = False,
-                            shared_clock: bool = False) -> GraphFloor:
+def one_process_graph_floor(
+    n: int,
+    rounds: int = 3,
+    executor: str = "events",
+    publication: str = "SYNCHRONOUS",
+    recorder: bool = False,
+    shared_clock: bool = False,
+) -> GraphFloor:
     """Graph-floor steps per second with every side on one executor in this process.
 
     The simulator's side, the controller's side and (``recorder``) the recorder's readers
@@ -699,10 +766,15 @@ def one_process_graph_floor(n: int, rounds: int = 3, executor: str = "events",
     return GraphFloor(1, executor, publication, max(rates), rates, n, step)
 
 
-def two_process_graph_floor(n: int, rounds: int = 3, executor: str = "events",
-                            publication: str = "SYNCHRONOUS", recorder: bool = False,
-                            log_dir: Optional[Path] = None,
-                            timeout_s: float = 300.0) -> GraphFloor:
+def two_process_graph_floor(
+    n: int,
+    rounds: int = 3,
+    executor: str = "events",
+    publication: str = "SYNCHRONOUS",
+    recorder: bool = False,
+    log_dir: Optional[Path] = None,
+    timeout_s: float = 300.0,
+) -> GraphFloor:
     """Graph-floor steps per second with the simulator's and the controller's sides in two
     processes (and the recorder's readers in a third, as the graph runs the recorder).
 
@@ -725,8 +797,15 @@ def two_process_graph_floor(n: int, rounds: int = 3, executor: str = "events",
     serving = [("graph_controller", ["graph-controller", setting])]
     if step.recorder:
         serving.append(("graph_recorder", ["graph-recorder", setting]))
-    rates = _two_process_rates(["graph-sim", str(n), str(rounds), setting], serving, executor,
-                               publication, log_dir, timeout_s, "graph floor")
+    rates = _two_process_rates(
+        ["graph-sim", str(n), str(rounds), setting],
+        serving,
+        executor,
+        publication,
+        log_dir,
+        timeout_s,
+        "graph floor",
+    )
     return GraphFloor(2, executor, publication, max(rates), rates, n, step)
 
 
@@ -755,25 +834,35 @@ if __name__ == "__main__":
         sys.exit(_ping_main(int(arguments[1]), int(arguments[2])))
     if arguments[:1] == ["graph-controller"]:
         graph_step = _step_from_argument(arguments[1])
-        sys.exit(_serve_main("bench_graph_controller",
-                             lambda node: _GraphController(node, graph_step)))
+        sys.exit(_serve_main("bench_graph_controller", lambda node: _GraphController(node, graph_step)))
     if arguments[:1] == ["graph-recorder"]:
         graph_step = _step_from_argument(arguments[1])
-        sys.exit(_serve_main("bench_graph_recorder",
-                             lambda node: _add_graph_readers(node, graph_step, RECORDER)))
+        sys.exit(
+            _serve_main("bench_graph_recorder", lambda node: _add_graph_readers(node, graph_step, RECORDER))
+        )
     if arguments[:1] == ["graph-sim"]:
         graph_step = _step_from_argument(arguments[3])
-        sys.exit(_time_main("bench_graph_sim", lambda node: _GraphSim(node, graph_step),
-                            int(arguments[1]), int(arguments[2])))
+        sys.exit(
+            _time_main(
+                "bench_graph_sim",
+                lambda node: _GraphSim(node, graph_step),
+                int(arguments[1]),
+                int(arguments[2]),
+            )
+        )
     # ``python -m bench.pingpong [N]``: every floor with the graph's default settings.
     from . import isolate_ros, machine_load
 
     isolate_ros()
     os.environ.setdefault(PUBLICATION_ENV, "SYNCHRONOUS")
     count = int(arguments[0]) if arguments else 5000
-    for floor in (two_process_floor(count), one_process_floor(count),
-                  two_process_graph_floor(count), two_process_graph_floor(count, recorder=True),
-                  one_process_graph_floor(count),
-                  one_process_graph_floor(count, recorder=True, shared_clock=True)):
+    for floor in (
+        two_process_floor(count),
+        one_process_floor(count),
+        two_process_graph_floor(count),
+        two_process_graph_floor(count, recorder=True),
+        one_process_graph_floor(count),
+        one_process_graph_floor(count, recorder=True, shared_clock=True),
+    ):
         print(f"{floor.describe()}: {floor.steps_per_s:,.0f} steps/s {floor.rounds_steps_per_s}")
     print(machine_load())

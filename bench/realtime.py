@@ -16,6 +16,7 @@ and uses the DDS sample timestamps, not its own callback times:
 * CPU use and resident memory of each node process from ``/proc``, sampled every second;
   the RSS slope is a least-squares fit after the first 20 % of the run.
 """
+
 from __future__ import annotations
 
 import math
@@ -59,15 +60,14 @@ class _Probe:
         # Raw (no deserialisation) and deep: the probe shares the cores with the graph and
         # must not lose samples when it is scheduled late; the timestamps are the DDS
         # ones, so a late callback does not change them.
-        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20000,
-                         reliability=ReliabilityPolicy.RELIABLE)
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20000, reliability=ReliabilityPolicy.RELIABLE)
         self.measurement_source_ns: List[int] = []
         self.command_received_ns: List[int] = []
         self.sim_values: Dict[str, str] = {}
-        node.create_subscription(JointState, "/ballscrew/joint_states", self._on_measurement, qos,
-                                 raw=True)
-        node.create_subscription(CurrentCommand, "/ballscrew/current_command", self._on_command, qos,
-                                 raw=True)
+        node.create_subscription(JointState, "/ballscrew/joint_states", self._on_measurement, qos, raw=True)
+        node.create_subscription(
+            CurrentCommand, "/ballscrew/current_command", self._on_command, qos, raw=True
+        )
         node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 100)
 
     def _on_measurement(self, _msg, info) -> None:
@@ -102,8 +102,9 @@ def _latencies_us(measured_ns: List[int], commands_ns: List[int]) -> List[float]
     return ((commands[valid] - measured[index[valid]]) / 1e3).tolist()
 
 
-def _one_run(work: Path, duration_s: float, recorder: bool, out_dir: Optional[Path],
-             priority: int = 0) -> List[Figure]:
+def _one_run(
+    work: Path, duration_s: float, recorder: bool, out_dir: Optional[Path], priority: int = 0
+) -> List[Figure]:
     import numpy as np
     import rclpy
 
@@ -139,8 +140,7 @@ def _one_run(work: Path, duration_s: float, recorder: bool, out_dir: Optional[Pa
         wait_graph_ready(supervisor, procs, 60.0)
         import os
 
-        sampler = ProcessSampler({**{n: p.pid for n, p in procs.procs.items()},
-                                  "bench probe": os.getpid()})
+        sampler = ProcessSampler({**{n: p.pid for n, p in procs.procs.items()}, "bench probe": os.getpid()})
         next_sample = time.monotonic()
         supervisor.resume()
         t_go = time.monotonic()
@@ -182,8 +182,9 @@ def _one_run(work: Path, duration_s: float, recorder: bool, out_dir: Optional[Pa
     # Period k is answered when a command arrives before measurement k+1 is published.
     answered = np.searchsorted(commands, measured[1:]) > np.searchsorted(commands, measured[:-1])
     after_warmup = (measured[:-1] - measured[0]) >= 1e9
-    steady = _latencies_us(measured[measured - measured[0] >= 1e9].tolist(),
-                           commands[commands - measured[0] >= 1e9].tolist())
+    steady = _latencies_us(
+        measured[measured - measured[0] >= 1e9].tolist(), commands[commands - measured[0] >= 1e9].tolist()
+    )
     periods_us = np.diff(np.asarray(probe.measurement_source_ns, dtype=np.int64)) / 1e3
     jitter = np.abs(periods_us - PERIOD_S * 1e6)
     values = probe.sim_values
@@ -191,43 +192,88 @@ def _one_run(work: Path, duration_s: float, recorder: bool, out_dir: Optional[Pa
     late = int(values.get("late_commands", -1))
     overruns = int(np.sum(periods_us > 1.5 * PERIOD_S * 1e6))
     figures = [
-        Figure("realtime", f"[{label}] measurements published", len(probe.measurement_source_ns),
-               "", extra={"commands": len(probe.command_received_ns), "wall_s": wall_s,
-                          "sim_steps": values.get("step_count")}),
-        Figure("realtime", f"[{label}] reaction latency p50", percentile(latencies, 50), "us",
-               command=COMMAND),
-        Figure("realtime", f"[{label}] reaction latency p99", percentile(latencies, 99), "us",
-               target="<= 500", met=percentile(latencies, 99) <= 500, command=COMMAND),
-        Figure("realtime", f"[{label}] reaction latency max", max(latencies) if latencies else math.nan,
-               "us"),
+        Figure(
+            "realtime",
+            f"[{label}] measurements published",
+            len(probe.measurement_source_ns),
+            "",
+            extra={
+                "commands": len(probe.command_received_ns),
+                "wall_s": wall_s,
+                "sim_steps": values.get("step_count"),
+            },
+        ),
+        Figure(
+            "realtime", f"[{label}] reaction latency p50", percentile(latencies, 50), "us", command=COMMAND
+        ),
+        Figure(
+            "realtime",
+            f"[{label}] reaction latency p99",
+            percentile(latencies, 99),
+            "us",
+            target="<= 500",
+            met=percentile(latencies, 99) <= 500,
+            command=COMMAND,
+        ),
+        Figure(
+            "realtime", f"[{label}] reaction latency max", max(latencies) if latencies else math.nan, "us"
+        ),
         Figure("realtime", f"[{label}] period jitter |T_k - 1 ms| p99", percentile(jitter, 99), "us"),
-        Figure("realtime", f"[{label}] period jitter max", float(jitter.max()) if jitter.size else math.nan,
-               "us", extra={"std_us": float(np.std(periods_us)) if periods_us.size else math.nan}),
-        Figure("realtime", f"[{label}] missed periods (sim missed_deadlines)", missed, "",
-               target="== 0", met=missed == 0,
-               extra={"late_commands": late, "timeouts": values.get("timeouts"),
-                      "intervals_over_1.5ms": overruns}),
+        Figure(
+            "realtime",
+            f"[{label}] period jitter max",
+            float(jitter.max()) if jitter.size else math.nan,
+            "us",
+            extra={"std_us": float(np.std(periods_us)) if periods_us.size else math.nan},
+        ),
+        Figure(
+            "realtime",
+            f"[{label}] missed periods (sim missed_deadlines)",
+            missed,
+            "",
+            target="== 0",
+            met=missed == 0,
+            extra={
+                "late_commands": late,
+                "timeouts": values.get("timeouts"),
+                "intervals_over_1.5ms": overruns,
+            },
+        ),
         Figure("realtime", f"[{label}] late commands (sim late_commands)", late, ""),
         Figure("realtime", f"[{label}] unanswered periods (probe), all", int(np.sum(~answered)), ""),
-        Figure("realtime", f"[{label}] unanswered periods (probe), after the first 1 s",
-               int(np.sum(~answered & after_warmup)), "", target="== 0",
-               met=int(np.sum(~answered & after_warmup)) == 0),
-        Figure("realtime", f"[{label}] reaction latency p99 after the first 1 s",
-               percentile(steady, 99), "us", target="<= 500", met=percentile(steady, 99) <= 500),
+        Figure(
+            "realtime",
+            f"[{label}] unanswered periods (probe), after the first 1 s",
+            int(np.sum(~answered & after_warmup)),
+            "",
+            target="== 0",
+            met=int(np.sum(~answered & after_warmup)) == 0,
+        ),
+        Figure(
+            "realtime",
+            f"[{label}] reaction latency p99 after the first 1 s",
+            percentile(steady, 99),
+            "us",
+            target="<= 500",
+            met=percentile(steady, 99) <= 500,
+        ),
         Figure("realtime", f"[{label}] periods longer than 1.5 ms", overruns, ""),
     ]
     for name in sampler.samples:
         figures.append(Figure("realtime", f"[{label}] CPU {name}", sampler.cpu_percent(name), "%"))
         rss = sampler.samples[name][-1][2] / 1024 if sampler.samples[name] else math.nan
         slope = sampler.rss_slope_kib_per_min(name, skip_s=0.2 * duration_s)
-        figures.append(Figure("realtime", f"[{label}] RSS {name}", rss, "MiB",
-                              extra={"slope_kib_per_min": slope}))
+        figures.append(
+            Figure("realtime", f"[{label}] RSS {name}", rss, "MiB", extra={"slope_kib_per_min": slope})
+        )
         figures.append(Figure("realtime", f"[{label}] RSS slope {name}", slope, "KiB/min"))
     if out_dir is not None:
         Path(out_dir).mkdir(parents=True, exist_ok=True)
-        np.savez(Path(out_dir) / f"realtime_{tag}.npz",
-                 measurement_source_ns=np.asarray(probe.measurement_source_ns),
-                 command_received_ns=np.asarray(probe.command_received_ns))
+        np.savez(
+            Path(out_dir) / f"realtime_{tag}.npz",
+            measurement_source_ns=np.asarray(probe.measurement_source_ns),
+            command_received_ns=np.asarray(probe.command_received_ns),
+        )
         _plot(latencies, periods_us, sampler, Path(out_dir) / f"realtime_{tag}.png", label)
     return figures
 
@@ -246,8 +292,13 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
     work_root = Path(tempfile.mkdtemp(prefix="hls_bench_realtime_"))
     try:
         for recorder, priority in variants:
-            for figure in _one_run(work_root / f"{'rec' if recorder else 'norec'}{priority}",
-                                   duration_s, recorder, out_dir, priority):
+            for figure in _one_run(
+                work_root / f"{'rec' if recorder else 'norec'}{priority}",
+                duration_s,
+                recorder,
+                out_dir,
+                priority,
+            ):
                 print_figure(figure)
                 figures.append(figure)
     finally:
@@ -265,8 +316,9 @@ def _plot(latencies: List[float], periods_us, sampler: ProcessSampler, path: Pat
     fig, axes = plt.subplots(1, 3, figsize=(15, 4))
     ax = axes[0]
     if latencies:
-        ax.hist(latencies, bins=np.logspace(np.log10(max(min(latencies), 1.0)),
-                                            np.log10(max(latencies) + 1), 60))
+        ax.hist(
+            latencies, bins=np.logspace(np.log10(max(min(latencies), 1.0)), np.log10(max(latencies) + 1), 60)
+        )
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.axvline(percentile(latencies, 99), color="r", label="p99")

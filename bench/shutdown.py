@@ -12,6 +12,7 @@ measurements stop logs its watchdog ERROR by design.
 
 Goal (issue 12): every count 0.
 """
+
 from __future__ import annotations
 
 import time
@@ -53,8 +54,11 @@ def _stop_one_by_one(procs: Processes, tally: Dict[str, int], lines: List[str]) 
             lines.append(f"{name}: exit {code}")
         del procs.procs[name]
         text = (procs.log_dir / f"{name}.log").read_text(errors="replace")
-        for key, marker in (("fatal_lines", "[FATAL]"), ("traceback_lines", "Traceback"),
-                            ("error_lines", "[ERROR]")):
+        for key, marker in (
+            ("fatal_lines", "[FATAL]"),
+            ("traceback_lines", "Traceback"),
+            ("error_lines", "[ERROR]"),
+        ):
             found = _count(text, marker)
             tally[key] += found
             if found:
@@ -74,8 +78,7 @@ def _lockstep_once(work: Path, tally: Dict[str, int], lines: List[str]) -> None:
     rclpy.init()
     supervisor = None
     try:
-        start_graph(graph, procs, work / "params",
-                    {"RMW_FASTRTPS_PUBLICATION_MODE": "SYNCHRONOUS"})
+        start_graph(graph, procs, work / "params", {"RMW_FASTRTPS_PUBLICATION_MODE": "SYNCHRONOUS"})
         supervisor = GraphSupervisor()
         wait_graph_ready(supervisor, procs, 60.0)
         supervisor.resume()
@@ -95,15 +98,18 @@ def _realtime_once(work: Path, tally: Dict[str, int], lines: List[str]) -> None:
     from hls_common.ament import package_config
 
     recipe = str(package_config("hls_bringup", "realtime_1khz.yaml"))
-    nodes = {"design_node": ("hls_design", "design_node"),
-             "ballscrew_sim": ("ballscrew_sim", "sim_node"),
-             "hls_controller": ("hls_controller", "controller_node"),
-             "reference_node": ("hls_controller", "reference_node")}
+    nodes = {
+        "design_node": ("hls_design", "design_node"),
+        "ballscrew_sim": ("ballscrew_sim", "sim_node"),
+        "hls_controller": ("hls_controller", "controller_node"),
+        "reference_node": ("hls_controller", "reference_node"),
+    }
     procs = Processes(work / "logs")
     try:
         for name, (package, executable) in nodes.items():
-            procs.start(name, [str(resolve_executable(package, executable)), "--ros-args",
-                               "--params-file", recipe])
+            procs.start(
+                name, [str(resolve_executable(package, executable)), "--ros-args", "--params-file", recipe]
+            )
         # The loop closes within a few seconds (the controller fetches its gains); then it runs.
         time.sleep(4.0 + RUN_S)
         procs.check_alive()
@@ -118,10 +124,11 @@ def run(quick: bool = False, out_dir: Path = Path("runs/bench"), runs: int = 0) 
     lockstep_runs = runs or (5 if quick else RUNS)
     realtime_runs = max(1, round(lockstep_runs / 2.5))
     figures = []
-    for mode, count, once in (("lockstep", lockstep_runs, _lockstep_once),
-                              ("realtime", realtime_runs, _realtime_once)):
-        tally = {"hangs": 0, "non_zero_exits": 0, "fatal_lines": 0, "traceback_lines": 0,
-                 "error_lines": 0}
+    for mode, count, once in (
+        ("lockstep", lockstep_runs, _lockstep_once),
+        ("realtime", realtime_runs, _realtime_once),
+    ):
+        tally = {"hangs": 0, "non_zero_exits": 0, "fatal_lines": 0, "traceback_lines": 0, "error_lines": 0}
         lines: List[str] = []
         started = time.monotonic()
         for k in range(count):
@@ -130,12 +137,21 @@ def run(quick: bool = False, out_dir: Path = Path("runs/bench"), runs: int = 0) 
             print(f"  {mode} {k + 1}/{count}: {tally}", flush=True)
         command = f"python -m bench shutdown --runs {lockstep_runs}"
         for key in ("hangs", "non_zero_exits", "fatal_lines", "traceback_lines"):
-            figure = Figure("shutdown", f"[{mode}, {count} runs] {key.replace('_', ' ')}",
-                            float(tally[key]), "", target="== 0", met=tally[key] == 0,
-                            command=command,
-                            extra={"runs": count, "lines": lines[:20],
-                                   "error_lines": tally["error_lines"],
-                                   "elapsed_s": round(time.monotonic() - started, 1)})
+            figure = Figure(
+                "shutdown",
+                f"[{mode}, {count} runs] {key.replace('_', ' ')}",
+                float(tally[key]),
+                "",
+                target="== 0",
+                met=tally[key] == 0,
+                command=command,
+                extra={
+                    "runs": count,
+                    "lines": lines[:20],
+                    "error_lines": tally["error_lines"],
+                    "elapsed_s": round(time.monotonic() - started, 1),
+                },
+            )
             print_figure(figure)
             figures.append(figure)
         if lines:

@@ -15,6 +15,7 @@ The paper's weights cross over too fast for 1 ms (``hls design`` refuses them); 
 uses ``q_sqrt = [1000, 12.5]`` at ``sample_time = 1e-3`` (crossover about 560 rad/s, below
 0.2 x Nyquist = 628 rad/s) and 11 plant sub-steps (h = 91 us <= M/Fv = 98 us).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -53,8 +54,13 @@ def _rss_kib(pid: int) -> int:
 
 def _start(directory: Path, executable: str, params: Path, env: dict) -> subprocess.Popen:
     log = open(directory / f"{executable}.log", "wb")
-    return subprocess.Popen([str(BIN / executable), "--ros-args", "--params-file", str(params)],
-                            stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+    return subprocess.Popen(
+        [str(BIN / executable), "--ros-args", "--params-file", str(params)],
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        env=env,
+        start_new_session=True,
+    )
 
 
 def _stop(proc: subprocess.Popen) -> None:
@@ -84,10 +90,8 @@ class Monitor:
         self.status: Dict[str, Dict[str, str]] = {}
         self.levels: Dict[str, int] = {}
         self.errors: List[str] = []
-        self.node.create_subscription(JointState, "/ballscrew/joint_states", self._on_measurement,
-                                      DATA_QOS)
-        self.node.create_subscription(ControllerState, "/ballscrew/controller_state", self._on_row,
-                                      DATA_QOS)
+        self.node.create_subscription(JointState, "/ballscrew/joint_states", self._on_measurement, DATA_QOS)
+        self.node.create_subscription(ControllerState, "/ballscrew/controller_state", self._on_row, DATA_QOS)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 100)
 
     def _on_measurement(self, msg) -> None:
@@ -107,7 +111,11 @@ class Monitor:
         for status in msg.status:
             name = status.name.split(":")[0]
             self.status[name] = {kv.key: kv.value for kv in status.values}
-            level = int.from_bytes(status.level, "little") if isinstance(status.level, bytes) else int(status.level)
+            level = (
+                int.from_bytes(status.level, "little")
+                if isinstance(status.level, bytes)
+                else int(status.level)
+            )
             self.levels[name] = level
             if level >= 2:
                 self.errors.append(f"{name}: {status.message}")
@@ -125,15 +133,24 @@ def main(argv=None) -> int:
     parser.add_argument("--minutes", type=float, default=10.0, help="soak length [min] (default 10)")
     parser.add_argument("--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", 77)))
     parser.add_argument("--json", type=Path, help="write the summary here")
-    parser.add_argument("--realtime-priority", type=int, default=0, metavar="N",
-                        help="realtime_priority of the simulator and the controller (SCHED_FIFO "
-                             "1..99; default 0: normal scheduling)")
+    parser.add_argument(
+        "--realtime-priority",
+        type=int,
+        default=0,
+        metavar="N",
+        help="realtime_priority of the simulator and the controller (SCHED_FIFO "
+        "1..99; default 0: normal scheduling)",
+    )
     args = parser.parse_args(argv)
     if args.minutes <= 0:
         parser.error("--minutes must be > 0")
 
-    env = {**os.environ, "ROS_DOMAIN_ID": str(args.domain_id),
-           "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "PYTHONUNBUFFERED": "1"}
+    env = {
+        **os.environ,
+        "ROS_DOMAIN_ID": str(args.domain_id),
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+        "PYTHONUNBUFFERED": "1",
+    }
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     from hls_design import design_from_params
 
@@ -142,22 +159,42 @@ def main(argv=None) -> int:
     design_file = directory / "design.json"
     design_file.write_text(result.to_json())
     params = {
-        "sim_node": _params_file(directory, "ballscrew_sim", {
-            "mode": "realtime", "control_period_s": PERIOD_S, "substeps": SUBSTEPS,
-            "start_paused": False, "diagnostics_period_s": 1.0,
-            "realtime_priority": args.realtime_priority}),
-        "controller_node": _params_file(directory, "hls_controller", {
-            "gains_source": "design_json", "design_json_path": str(design_file),
-            "watchdog_timeout_s": 0.05, "diagnostics_period_s": 1.0,
-            "control_period_s": PERIOD_S, "realtime_priority": args.realtime_priority}),
-        "reference_node": _params_file(directory, "reference_node", {
-            "profile": "sine", "amplitude_m": 1.0e-3, "frequency_rad_s": 6.0,
-            "publish_period_s": 0.01}),
+        "sim_node": _params_file(
+            directory,
+            "ballscrew_sim",
+            {
+                "mode": "realtime",
+                "control_period_s": PERIOD_S,
+                "substeps": SUBSTEPS,
+                "start_paused": False,
+                "diagnostics_period_s": 1.0,
+                "realtime_priority": args.realtime_priority,
+            },
+        ),
+        "controller_node": _params_file(
+            directory,
+            "hls_controller",
+            {
+                "gains_source": "design_json",
+                "design_json_path": str(design_file),
+                "watchdog_timeout_s": 0.05,
+                "diagnostics_period_s": 1.0,
+                "control_period_s": PERIOD_S,
+                "realtime_priority": args.realtime_priority,
+            },
+        ),
+        "reference_node": _params_file(
+            directory,
+            "reference_node",
+            {"profile": "sine", "amplitude_m": 1.0e-3, "frequency_rad_s": 6.0, "publish_period_s": 0.01},
+        ),
     }
-    print(f"soak: {args.minutes:g} min at {1 / PERIOD_S:g} Hz, domain {args.domain_id}, "
-          f"realtime_priority {args.realtime_priority}, "
-          f"crossover {result.continuous_margins.crossover_rad_s:.0f} rad/s, logs in {directory}",
-          flush=True)
+    print(
+        f"soak: {args.minutes:g} min at {1 / PERIOD_S:g} Hz, domain {args.domain_id}, "
+        f"realtime_priority {args.realtime_priority}, "
+        f"crossover {result.continuous_margins.crossover_rad_s:.0f} rad/s, logs in {directory}",
+        flush=True,
+    )
 
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -189,10 +226,12 @@ def main(argv=None) -> int:
                 raise RuntimeError(f"process(es) ended during the soak: {dead}")
             if now >= next_print:
                 sim = monitor.status.get("ballscrew_sim", {})
-                print(f"  {(now - started) / 60:.1f} min: step {sim.get('step_count')}, missed "
-                      f"{sim.get('missed_deadlines')}, late {sim.get('late_commands')}, max "
-                      f"latency so far {max(monitor.latencies, default=math.nan) * 1e3:.2f} ms",
-                      flush=True)
+                print(
+                    f"  {(now - started) / 60:.1f} min: step {sim.get('step_count')}, missed "
+                    f"{sim.get('missed_deadlines')}, late {sim.get('late_commands')}, max "
+                    f"latency so far {max(monitor.latencies, default=math.nan) * 1e3:.2f} ms",
+                    flush=True,
+                )
                 next_print += 60.0
         rss_end = {n: _rss_kib(p.pid) for n, p in procs.items()}
         sim = monitor.status.get("ballscrew_sim", {})
@@ -201,19 +240,30 @@ def main(argv=None) -> int:
         late = int(sim.get("late_commands", 0)) - int(baseline.get("late_commands", 0))
         latencies = monitor.latencies
         summary = {
-            "minutes": args.minutes, "period_s": PERIOD_S, "steps": steps,
+            "minutes": args.minutes,
+            "period_s": PERIOD_S,
+            "steps": steps,
             "expected_steps": int(args.minutes * 60 / PERIOD_S),
-            "missed_periods": missed, "late_commands": late,
+            "missed_periods": missed,
+            "late_commands": late,
             "missed_fraction": missed / steps if steps else math.nan,
             "latency_samples": len(latencies),
             "latency_median_s": _percentile(latencies, 0.5),
             "latency_p999_s": _percentile(latencies, 0.999),
             "latency_max_s": max(latencies, default=math.nan),
-            "rss_start_kib": rss_start, "rss_end_kib": rss_end,
+            "rss_start_kib": rss_start,
+            "rss_end_kib": rss_end,
             "rss_growth_kib": {n: rss_end[n] - rss_start.get(n, rss_end[n]) for n in rss_end},
-            "controller": {k: monitor.status.get("hls_controller", {}).get(k) for k in
-                           ("updates", "measurement_faults", "saturated_updates",
-                            "compute_time_max_s", "watchdog")},
+            "controller": {
+                k: monitor.status.get("hls_controller", {}).get(k)
+                for k in (
+                    "updates",
+                    "measurement_faults",
+                    "saturated_updates",
+                    "compute_time_max_s",
+                    "watchdog",
+                )
+            },
             "error_diagnostics": sorted(set(monitor.errors))[:10],
             "error_diagnostic_count": len(monitor.errors),
         }

@@ -4,6 +4,7 @@ The tables are :mod:`bench.readme_table`'s, under the host and date of the run. 
 ``bench.json`` the page says how to make one: the site never shows figures of a run it cannot
 name.
 """
+
 from __future__ import annotations
 
 import datetime as _dt
@@ -41,31 +42,51 @@ def render_benchmarks(path: Optional[Path] = None) -> str:
     from bench.readme_table import render, render_goals
 
     path = Path(path or DEFAULT_BENCH_JSON)
-    lines = ["# Benchmarks", "",
-             "Speed and timing are measured by `make bench` (`python -m bench [NAME ...] "
-             "[--quick]`, `bench/`), each figure as a fraction of a floor or a ratio to a "
-             "baseline measured in the same run, so that the fractions travel between "
-             "machines better than the figures. This page is generated from the run's "
-             "`bench.json` when the site is built.", ""]
+    lines = [
+        "# Benchmarks",
+        "",
+        "Speed and timing are measured by `make bench` (`python -m bench [NAME ...] "
+        "[--quick]`, `bench/`), each figure as a fraction of a floor or a ratio to a "
+        "baseline measured in the same run, so that the fractions travel between "
+        "machines better than the figures. This page is generated from the run's "
+        "`bench.json` when the site is built.",
+        "",
+    ]
     if not path.is_file():
-        lines += ["!!! note \"No benchmark run in this checkout\"", "",
-                  f"    There is no `{_relative(path)}`: run `make bench` (or "
-                  "`python -m bench --quick`) and build the site again.", ""]
+        lines += [
+            '!!! note "No benchmark run in this checkout"',
+            "",
+            f"    There is no `{_relative(path)}`: run `make bench` (or "
+            "`python -m bench --quick`) and build the site again.",
+            "",
+        ]
         return "\n".join(lines) + "\n"
     report = json.loads(path.read_text())
-    lines += ["| | |", "|---|---|", f"| report | `{_relative(path)}` |",
-              f"| host | {_host(report)} |", f"| date | {_date(report, path)} |",
-              f"| run | {'quick' if report.get('quick') else 'full'}: "
-              f"{', '.join(report.get('benchmarks') or []) or 'n/a'}, "
-              f"{report.get('elapsed_s', 'n/a')} s |", ""]
+    lines += [
+        "| | |",
+        "|---|---|",
+        f"| report | `{_relative(path)}` |",
+        f"| host | {_host(report)} |",
+        f"| date | {_date(report, path)} |",
+        f"| run | {'quick' if report.get('quick') else 'full'}: "
+        f"{', '.join(report.get('benchmarks') or []) or 'n/a'}, "
+        f"{report.get('elapsed_s', 'n/a')} s |",
+        "",
+    ]
     failed = report.get("failed") or {}
     for name, problem in failed.items():
-        lines += [f"!!! failure \"{name} failed\"", "", f"    {problem}", ""]
+        lines += [f'!!! failure "{name} failed"', "", f"    {problem}", ""]
     if not report.get("figures"):
         lines += ["This run recorded no figures.", ""]
         return "\n".join(lines) + "\n"
-    lines += ["## Goals", "", render_goals([report]), "## Every figure", "",
-              render([report], [_relative(path)])]
+    lines += [
+        "## Goals",
+        "",
+        render_goals([report]),
+        "## Every figure",
+        "",
+        render([report], [_relative(path)]),
+    ]
     return "\n".join(lines) + "\n"
 
 

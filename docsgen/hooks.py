@@ -4,6 +4,7 @@ They are added in memory when the build starts (``on_files``), never written int
 so that a page cannot go stale in the tree. ``HLS_BENCH_JSON`` names another ``bench.json``
 for the benchmarks page.
 """
+
 from __future__ import annotations
 
 import os
@@ -20,6 +21,7 @@ from docsgen.benchmarks import render_benchmarks  # noqa: E402
 from docsgen.messages import render_messages  # noqa: E402
 from docsgen.nodes import introspect  # noqa: E402
 from docsgen.reference import render_nodes  # noqa: E402
+
 
 def _changelog() -> str:
     return (_REPO / "CHANGELOG.md").read_text()

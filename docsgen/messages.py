@@ -4,6 +4,7 @@ The definitions are read with ``rosidl_adapter.parser`` (the parser the message 
 uses), so that the page lists exactly the fields, constants, units and comments the
 generated code has; each page also shows the file verbatim.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -40,8 +41,7 @@ def _table(spec) -> List[str]:
     lines = []
     if spec.constants:
         lines += ["| constant | type | value | meaning |", "|---|---|---|---|"]
-        lines += [f"| `{c.name}` | `{c.type}` | `{c.value}` | {_comment(c)} |"
-                  for c in spec.constants]
+        lines += [f"| `{c.name}` | `{c.type}` | `{c.value}` | {_comment(c)} |" for c in spec.constants]
         lines.append("")
     if spec.fields:
         lines += ["| field | type | unit | meaning |", "|---|---|---|---|"]
@@ -66,10 +66,9 @@ def _section(path: Path, package: str) -> List[str]:
             lines += [f"**{part}**", ""] + (_table(message) or ["(empty)", ""])
     else:
         spec = parser.parse_action_file(package, str(path))
-        for part, message in (("Goal", spec.goal), ("Result", spec.result),
-                              ("Feedback", spec.feedback)):
+        for part, message in (("Goal", spec.goal), ("Result", spec.result), ("Feedback", spec.feedback)):
             lines += [f"**{part}**", ""] + (_table(message) or ["(empty)", ""])
-    lines += ["??? note \"The definition\"", "", "    ```text"]
+    lines += ['??? note "The definition"', "", "    ```text"]
     lines += [f"    {line}".rstrip() for line in path.read_text().splitlines()]
     lines += ["    ```", ""]
     return lines
@@ -78,10 +77,14 @@ def _section(path: Path, package: str) -> List[str]:
 def render_messages(files: Iterable[Path] = (), package: str = "hls_interfaces") -> str:
     """The Markdown of the message reference page."""
     files = list(files) or interface_files()
-    lines = ["# Messages", "",
-             f"Every interface of `{package}` (`src/{package}/`), generated from its definition "
-             "files when the site is built: each field's type, the unit its comment gives in "
-             "brackets, and its comment. Topics that carry them: [Nodes](nodes.md).", ""]
+    lines = [
+        "# Messages",
+        "",
+        f"Every interface of `{package}` (`src/{package}/`), generated from its definition "
+        "files when the site is built: each field's type, the unit its comment gives in "
+        "brackets, and its comment. Topics that carry them: [Nodes](nodes.md).",
+        "",
+    ]
     for kind, title in _KINDS:
         mine = [p for p in files if p.suffix == f".{kind}"]
         if mine:

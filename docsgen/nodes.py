@@ -10,6 +10,7 @@ The defaults shown are those of the package's params file (``config/<node>.yaml`
 source of truth the nodes declare from; an instance may be built with a harmless override
 (the recorder's bag path, the live view's port) that the page must not show as a default.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -56,26 +57,56 @@ class NodeSpec:
 
 
 NODES = (
-    NodeSpec("hls_design", "design_node", "hls_design.design_node", "DesignNode",
-             "src/hls_design/config/design_node.yaml",
-             "synthesises the loop-shaping controller and publishes it, latched"),
-    NodeSpec("ballscrew_sim", "sim_node", "ballscrew_sim.sim_node", "SimNode",
-             "src/ballscrew_sim/config/sim_node.yaml",
-             "the ball-screw plant with friction and encoder (lifecycle-managed)"),
-    NodeSpec("hls_controller", "controller_node", "hls_controller.controller_node",
-             "ControllerNode", "src/hls_controller/config/controller_node.yaml",
-             "the discrete controller, from the design or given gains (lifecycle-managed)"),
-    NodeSpec("hls_controller", "reference_node", "hls_controller.reference_node",
-             "ReferenceNode", "src/hls_controller/config/reference_node.yaml",
-             "publishes the reference profiles (step, ramp, ...) as trajectories"),
-    NodeSpec("hls_tools", "recorder", "hls_tools.recorder_node", "RecorderNode",
-             "src/hls_tools/config/recorder.yaml",
-             "records the graph's topics into a rosbag2 (MCAP or SQLite) bag",
-             overrides=lambda tmp: {"bag_path": str(tmp / "bag")}),
-    NodeSpec("hls_tools", "foxglove_bridge", "hls_tools.live.bridge_node", "FoxgloveBridgeNode",
-             "src/hls_tools/config/foxglove_bridge.yaml",
-             "the live view: serves the graph to Foxglove over a WebSocket",
-             overrides=lambda tmp: {"port": 0}),
+    NodeSpec(
+        "hls_design",
+        "design_node",
+        "hls_design.design_node",
+        "DesignNode",
+        "src/hls_design/config/design_node.yaml",
+        "synthesises the loop-shaping controller and publishes it, latched",
+    ),
+    NodeSpec(
+        "ballscrew_sim",
+        "sim_node",
+        "ballscrew_sim.sim_node",
+        "SimNode",
+        "src/ballscrew_sim/config/sim_node.yaml",
+        "the ball-screw plant with friction and encoder (lifecycle-managed)",
+    ),
+    NodeSpec(
+        "hls_controller",
+        "controller_node",
+        "hls_controller.controller_node",
+        "ControllerNode",
+        "src/hls_controller/config/controller_node.yaml",
+        "the discrete controller, from the design or given gains (lifecycle-managed)",
+    ),
+    NodeSpec(
+        "hls_controller",
+        "reference_node",
+        "hls_controller.reference_node",
+        "ReferenceNode",
+        "src/hls_controller/config/reference_node.yaml",
+        "publishes the reference profiles (step, ramp, ...) as trajectories",
+    ),
+    NodeSpec(
+        "hls_tools",
+        "recorder",
+        "hls_tools.recorder_node",
+        "RecorderNode",
+        "src/hls_tools/config/recorder.yaml",
+        "records the graph's topics into a rosbag2 (MCAP or SQLite) bag",
+        overrides=lambda tmp: {"bag_path": str(tmp / "bag")},
+    ),
+    NodeSpec(
+        "hls_tools",
+        "foxglove_bridge",
+        "hls_tools.live.bridge_node",
+        "FoxgloveBridgeNode",
+        "src/hls_tools/config/foxglove_bridge.yaml",
+        "the live view: serves the graph to Foxglove over a WebSocket",
+        overrides=lambda tmp: {"port": 0},
+    ),
 )
 
 
@@ -87,9 +118,12 @@ def _range(descriptor) -> Optional[List[float]]:
 
 
 def _qos(profile) -> Dict[str, Any]:
-    return {"history": profile.history.short_key, "depth": profile.depth,
-            "reliability": profile.reliability.short_key,
-            "durability": profile.durability.short_key}
+    return {
+        "history": profile.history.short_key,
+        "depth": profile.depth,
+        "reliability": profile.reliability.short_key,
+        "durability": profile.durability.short_key,
+    }
 
 
 def _type_name(msg_type) -> str:
@@ -107,28 +141,57 @@ def describe_node(node, spec: NodeSpec) -> Dict[str, Any]:
     names = sorted(node._parameters)
     parameters = []
     for name, descriptor in zip(names, node.describe_parameters(names)):
-        parameters.append({
-            "name": name, "type": Parameter.Type(descriptor.type).name.lower(),
-            "default": defaults.get(name), "in_file": name in defaults,
-            "range": _range(descriptor), "read_only": descriptor.read_only,
-            "dynamic_typing": descriptor.dynamic_typing, "description": descriptor.description})
+        parameters.append(
+            {
+                "name": name,
+                "type": Parameter.Type(descriptor.type).name.lower(),
+                "default": defaults.get(name),
+                "in_file": name in defaults,
+                "range": _range(descriptor),
+                "read_only": descriptor.read_only,
+                "dynamic_typing": descriptor.dynamic_typing,
+                "description": descriptor.description,
+            }
+        )
 
     def endpoints(items, name_attr):
-        return sorted(({"topic": getattr(e, name_attr), "type": _type_name(e.msg_type),
-                        "qos": _qos(e.qos_profile)} for e in items), key=lambda e: e["topic"])
+        return sorted(
+            (
+                {"topic": getattr(e, name_attr), "type": _type_name(e.msg_type), "qos": _qos(e.qos_profile)}
+                for e in items
+            ),
+            key=lambda e: e["topic"],
+        )
 
-    hidden = ("/describe_parameters", "/get_parameter_types", "/get_parameters",
-              "/list_parameters", "/set_parameters", "/set_parameters_atomically",
-              "/get_type_description")
-    services = sorted(({"name": s.srv_name, "type": _type_name(s.srv_type)}
-                       for s in node.services if not s.srv_name.endswith(hidden)),
-                      key=lambda s: s["name"])
-    return {"package": spec.package, "executable": spec.executable, "summary": spec.summary,
-            "config": spec.config, "class": f"{spec.module}.{spec.cls}",
-            "name": node.get_fully_qualified_name(), "parameters": parameters,
-            "publishers": endpoints(node.publishers, "topic_name"),
-            "subscriptions": endpoints(node.subscriptions, "topic_name"),
-            "services": services}
+    hidden = (
+        "/describe_parameters",
+        "/get_parameter_types",
+        "/get_parameters",
+        "/list_parameters",
+        "/set_parameters",
+        "/set_parameters_atomically",
+        "/get_type_description",
+    )
+    services = sorted(
+        (
+            {"name": s.srv_name, "type": _type_name(s.srv_type)}
+            for s in node.services
+            if not s.srv_name.endswith(hidden)
+        ),
+        key=lambda s: s["name"],
+    )
+    return {
+        "package": spec.package,
+        "executable": spec.executable,
+        "summary": spec.summary,
+        "config": spec.config,
+        "class": f"{spec.module}.{spec.cls}",
+        "name": node.get_fully_qualified_name(),
+        "parameters": parameters,
+        "publishers": endpoints(node.publishers, "topic_name"),
+        "subscriptions": endpoints(node.subscriptions, "topic_name"),
+        "services": services,
+    }
 
 
 def _describe_all() -> List[Dict[str, Any]]:
@@ -143,8 +206,10 @@ def _describe_all() -> List[Dict[str, Any]]:
             for spec in NODES:
                 cls = getattr(importlib.import_module(spec.module), spec.cls)
                 overrides = spec.overrides(Path(tmp)) if spec.overrides else {}
-                node = cls(context=context, parameter_overrides=[
-                    Parameter(name, value=value) for name, value in overrides.items()])
+                node = cls(
+                    context=context,
+                    parameter_overrides=[Parameter(name, value=value) for name, value in overrides.items()],
+                )
                 try:
                     described.append(describe_node(node, spec))
                 finally:
@@ -163,10 +228,20 @@ def introspect(timeout_s: float = 300.0) -> List[Dict[str, Any]]:
         The child failed (its stderr is in the message): a node that cannot be built with
         its package's defaults is a broken build, not a page to leave out.
     """
-    env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "OFF", "MPLBACKEND": "Agg",
-           "PYTHONPATH": os.pathsep.join(filter(None, (str(REPO), os.environ.get("PYTHONPATH"))))}
-    done = subprocess.run([sys.executable, "-m", "docsgen.nodes"], cwd=REPO, env=env,
-                          capture_output=True, text=True, timeout=timeout_s)
+    env = {
+        **os.environ,
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": "OFF",
+        "MPLBACKEND": "Agg",
+        "PYTHONPATH": os.pathsep.join(filter(None, (str(REPO), os.environ.get("PYTHONPATH")))),
+    }
+    done = subprocess.run(
+        [sys.executable, "-m", "docsgen.nodes"],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+    )
     if done.returncode != 0:
         raise RuntimeError(f"python -m docsgen.nodes failed ({done.returncode}):\n{done.stderr}")
     return json.loads(done.stdout)

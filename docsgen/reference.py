@@ -5,6 +5,7 @@ per node, how to start it, its topics (type and QoS), its services, and every pa
 with its type, default (from the package's params file), range, whether it is read-only,
 and its description (the file's comment, with the unit the name carries).
 """
+
 from __future__ import annotations
 
 import math
@@ -61,44 +62,62 @@ def _anchor(node: Mapping[str, Any]) -> str:
 
 
 def _node(node: Mapping[str, Any]) -> List[str]:
-    lines = [f"## {node['executable']} ({node['package']}) {{ #{_anchor(node)} }}", "",
-             f"{node['summary'][0].upper()}{node['summary'][1:]}. Node `{node['name']}` "
-             f"(class `{node['class']}`), parameters from `{node['config']}`.", "",
-             "```bash",
-             f"ros2 run {node['package']} {node['executable']} --ros-args --params-file "
-             "my_params.yaml   # ROS install",
-             f".venv/bin/{node['executable']} --ros-args --params-file my_params.yaml"
-             "   # venv (make venv)",
-             "```", ""]
+    lines = [
+        f"## {node['executable']} ({node['package']}) {{ #{_anchor(node)} }}",
+        "",
+        f"{node['summary'][0].upper()}{node['summary'][1:]}. Node `{node['name']}` "
+        f"(class `{node['class']}`), parameters from `{node['config']}`.",
+        "",
+        "```bash",
+        f"ros2 run {node['package']} {node['executable']} --ros-args --params-file "
+        "my_params.yaml   # ROS install",
+        f".venv/bin/{node['executable']} --ros-args --params-file my_params.yaml   # venv (make venv)",
+        "```",
+        "",
+    ]
     lines += _endpoints("Publishes", node["publishers"])
     lines += _endpoints("Subscribes", node["subscriptions"])
     if node["services"]:
         lines += ["**Services**", "", "| service | type |", "|---|---|"]
         lines += [f"| `{s['name']}` | `{s['type']}` |" for s in node["services"]] + [""]
-    lines += [f"**Parameters** ({len(node['parameters'])})", "",
-              "| name | type | default | range | flags | description |", "|---|---|---|---|---|---|"]
+    lines += [
+        f"**Parameters** ({len(node['parameters'])})",
+        "",
+        "| name | type | default | range | flags | description |",
+        "|---|---|---|---|---|---|",
+    ]
     for p in node["parameters"]:
         kind = p["type"] if not p["dynamic_typing"] else "not set until given"
         flags = "read-only" if p["read_only"] else ""
         default = format_value(p["default"]) if p["in_file"] else "—"
-        lines.append(f"| `{p['name']}` | {kind} | {default} | {format_range(p['range'])} | "
-                     f"{flags} | {_cell(p['description'])} |")
+        lines.append(
+            f"| `{p['name']}` | {kind} | {default} | {format_range(p['range'])} | "
+            f"{flags} | {_cell(p['description'])} |"
+        )
     return lines + [""]
 
 
 def render_nodes(nodes: Sequence[Dict[str, Any]]) -> str:
     """The Markdown of the node reference page."""
-    lines = ["# Nodes", "",
-             "Every node of the suite as it declares itself: generated when the site is built "
-             "from an instance of each node with its package's defaults. Topics and services "
-             "are shown as they resolve in the default namespace `/ballscrew`: the nodes use "
-             "relative names, so another namespace (`-r __ns:=/x`) moves all but the global "
-             "`/diagnostics`, `/clock` and `/parameter_events`; "
-             "`read-only` parameters take effect at start-up only. Message types of "
-             "`hls_interfaces`: [Messages](messages.md).", "",
-             "| node | package | parameters | what it does |", "|---|---|---|---|"]
-    lines += [f"| [{n['executable']}](#{_anchor(n)}) | {n['package']} | {len(n['parameters'])} "
-              f"| {_cell(n['summary'])} |" for n in nodes]
+    lines = [
+        "# Nodes",
+        "",
+        "Every node of the suite as it declares itself: generated when the site is built "
+        "from an instance of each node with its package's defaults. Topics and services "
+        "are shown as they resolve in the default namespace `/ballscrew`: the nodes use "
+        "relative names, so another namespace (`-r __ns:=/x`) moves all but the global "
+        "`/diagnostics`, `/clock` and `/parameter_events`; "
+        "`read-only` parameters take effect at start-up only. Message types of "
+        "`hls_interfaces`: [Messages](messages.md).",
+        "",
+        "| node | package | parameters | what it does |",
+        "|---|---|---|---|",
+    ]
+    lines += [
+        f"| [{n['executable']}](#{_anchor(n)}) | {n['package']} | {len(n['parameters'])} "
+        f"| {_cell(n['summary'])} |"
+        for n in nodes
+    ]
     lines.append("")
     for node in nodes:
         lines += _node(node)

@@ -18,6 +18,7 @@ prints a line when the state changes (moving, settling, in position) and every
 within its tolerance, 1 otherwise (the line of the goal says why), 2 when no server answers
 or the loop does not run.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -32,11 +33,18 @@ from rclpy.qos import qos_profile_sensor_data
 from hls_interfaces.action import MoveTo
 from hls_interfaces.msg import ControllerState, LoopSamples
 
-OUTCOMES = {MoveTo.Result.REACHED: "reached", MoveTo.Result.TIMED_OUT: "timed out",
-            MoveTo.Result.REFUSED: "refused", MoveTo.Result.ABORTED: "aborted",
-            MoveTo.Result.CANCELED: "canceled"}
-STATES = {MoveTo.Feedback.MOVING: "moving", MoveTo.Feedback.SETTLING: "settling",
-          MoveTo.Feedback.IN_POSITION: "in position"}
+OUTCOMES = {
+    MoveTo.Result.REACHED: "reached",
+    MoveTo.Result.TIMED_OUT: "timed out",
+    MoveTo.Result.REFUSED: "refused",
+    MoveTo.Result.ABORTED: "aborted",
+    MoveTo.Result.CANCELED: "canceled",
+}
+STATES = {
+    MoveTo.Feedback.MOVING: "moving",
+    MoveTo.Feedback.SETTLING: "settling",
+    MoveTo.Feedback.IN_POSITION: "in position",
+}
 
 
 def spin_until(node, future, timeout_s: float) -> bool:
@@ -50,10 +58,10 @@ def spin_until(node, future, timeout_s: float) -> bool:
 def wait_for_loop(node, axis: str, timeout_s: float) -> bool:
     """Spin until the axis's controller publishes a measurement it answered, or ``timeout_s``."""
     seen = []
-    subscriptions = [node.create_subscription(kind, f"{axis}/{topic}", seen.append,
-                                              qos_profile_sensor_data)
-                     for kind, topic in ((ControllerState, "controller_state"),
-                                         (LoopSamples, "loop_samples"))]
+    subscriptions = [
+        node.create_subscription(kind, f"{axis}/{topic}", seen.append, qos_profile_sensor_data)
+        for kind, topic in ((ControllerState, "controller_state"), (LoopSamples, "loop_samples"))
+    ]
     deadline = time.monotonic() + timeout_s
     while not seen and time.monotonic() < deadline:
         rclpy.spin_once(node, timeout_sec=0.05)
@@ -62,8 +70,9 @@ def wait_for_loop(node, axis: str, timeout_s: float) -> bool:
     return bool(seen)
 
 
-def move_to(node, client: ActionClient, target_m: float, tolerance_m: float, print_every: int,
-            timeout_s: float) -> Optional[MoveTo.Result]:
+def move_to(
+    node, client: ActionClient, target_m: float, tolerance_m: float, print_every: int, timeout_s: float
+) -> Optional[MoveTo.Result]:
     """Send one goal, print its feedback and return its result (None: no answer in time)."""
     printed = {"state": None, "count": 0}
 
@@ -72,9 +81,11 @@ def move_to(node, client: ActionClient, target_m: float, tolerance_m: float, pri
         printed["count"] += 1
         if fb.state != printed["state"] or printed["count"] % print_every == 0:
             printed["state"] = fb.state
-            print(f"  t = {fb.elapsed_s:7.4f} s  {STATES.get(fb.state, fb.state):<11}  "
-                  f"position {fb.position_m * 1e3:9.5f} mm  set point {fb.reference_m * 1e3:9.5f} "
-                  f"mm  error {fb.error_m * 1e6:+9.3f} um")
+            print(
+                f"  t = {fb.elapsed_s:7.4f} s  {STATES.get(fb.state, fb.state):<11}  "
+                f"position {fb.position_m * 1e3:9.5f} mm  set point {fb.reference_m * 1e3:9.5f} "
+                f"mm  error {fb.error_m * 1e6:+9.3f} um"
+            )
 
     goal = MoveTo.Goal(target_position_m=target_m, tolerance_m=tolerance_m)
     sent = client.send_goal_async(goal, feedback_callback=on_feedback)
@@ -89,14 +100,35 @@ def move_to(node, client: ActionClient, target_m: float, tolerance_m: float, pri
 def main(argv: Optional[List[str]] = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--axis", default="/ballscrew", help="the axis namespace (default /ballscrew)")
-    parser.add_argument("--targets", type=float, nargs="+", default=[0.051, 0.0495, 0.05],
-                        metavar="M", help="goal positions [m] (default 0.051 0.0495 0.05)")
-    parser.add_argument("--tolerance", type=float, default=MoveTo.Goal().tolerance_m, metavar="M",
-                        help="in position within this [m] (default: the action's, 1e-6)")
-    parser.add_argument("--print-every", type=int, default=10, metavar="N",
-                        help="print every N-th feedback message besides state changes")
-    parser.add_argument("--timeout", type=float, default=120.0, metavar="S",
-                        help="wall-clock time to wait for the server and for each result [s]")
+    parser.add_argument(
+        "--targets",
+        type=float,
+        nargs="+",
+        default=[0.051, 0.0495, 0.05],
+        metavar="M",
+        help="goal positions [m] (default 0.051 0.0495 0.05)",
+    )
+    parser.add_argument(
+        "--tolerance",
+        type=float,
+        default=MoveTo.Goal().tolerance_m,
+        metavar="M",
+        help="in position within this [m] (default: the action's, 1e-6)",
+    )
+    parser.add_argument(
+        "--print-every",
+        type=int,
+        default=10,
+        metavar="N",
+        help="print every N-th feedback message besides state changes",
+    )
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=120.0,
+        metavar="S",
+        help="wall-clock time to wait for the server and for each result [s]",
+    )
     args = parser.parse_args(argv)
     rclpy.init()
     node = rclpy.create_node("move_to_client")
@@ -109,8 +141,11 @@ def main(argv: Optional[List[str]] = None) -> int:
             print(f"no MoveTo server at {args.axis}/move_to within {args.timeout:g} s", file=sys.stderr)
             return 2
         if not wait_for_loop(node, args.axis.rstrip("/"), max(deadline - time.monotonic(), 1.0)):
-            print(f"the loop of {args.axis} does not run (no measurement on controller_state or "
-                  f"loop_samples within {args.timeout:g} s)", file=sys.stderr)
+            print(
+                f"the loop of {args.axis} does not run (no measurement on controller_state or "
+                f"loop_samples within {args.timeout:g} s)",
+                file=sys.stderr,
+            )
             return 2
         failures = 0
         for target in args.targets:
@@ -120,12 +155,13 @@ def main(argv: Optional[List[str]] = None) -> int:
                 print(f"  no result within {args.timeout:g} s")
                 failures += 1
                 continue
-            ok = (result.outcome == MoveTo.Result.REACHED
-                  and abs(result.final_error_m) <= args.tolerance)
+            ok = result.outcome == MoveTo.Result.REACHED and abs(result.final_error_m) <= args.tolerance
             failures += not ok
-            print(f"  result: {OUTCOMES.get(result.outcome, result.outcome)} after "
-                  f"{result.elapsed_s:.4f} s, final error {result.final_error_m * 1e6:+.3f} um "
-                  f"({result.message}): {'ok' if ok else 'NOT REACHED'}")
+            print(
+                f"  result: {OUTCOMES.get(result.outcome, result.outcome)} after "
+                f"{result.elapsed_s:.4f} s, final error {result.final_error_m * 1e6:+.3f} um "
+                f"({result.message}): {'ok' if ok else 'NOT REACHED'}"
+            )
         print(f"{len(args.targets) - failures} of {len(args.targets)} goals reached")
         return 1 if failures else 0
     finally:

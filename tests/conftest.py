@@ -3,6 +3,7 @@
 The environment is set at import time, before any test module imports rclpy, so that
 rclpy contexts and every node process started by a test inherit the same isolated domain.
 """
+
 from __future__ import annotations
 
 import os
@@ -17,7 +18,8 @@ os.environ.setdefault("HLS_TEST_DOMAIN_ID", str(1 + os.getpid() % 90))
 _worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
 _worker_index = int(_worker[2:]) if _worker[2:].isdigit() else 0
 os.environ["ROS_DOMAIN_ID"] = str(
-    1 + (int(os.environ["HLS_TEST_DOMAIN_ID"]) - 1 + DOMAINS_PER_WORKER * _worker_index) % 99)
+    1 + (int(os.environ["HLS_TEST_DOMAIN_ID"]) - 1 + DOMAINS_PER_WORKER * _worker_index) % 99
+)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
 # Synchronous publication puts a sample on the wire inside publish(): a process killed right

@@ -8,6 +8,7 @@ is written as a baseline of the public regression tool (``hls_tools.regress.writ
 the bag, ``run.json``, ``params/`` and ``metrics.json``), after ``hls regress`` has printed
 what changed against the golden bag it replaces: the same path a user's baselines take.
 """
+
 from __future__ import annotations
 
 import os

@@ -1,5 +1,6 @@
 """A MoveTo client for the tests: goals to any axis, with their feedback and results, spun
 by ``spin_once`` on one executor in the test process."""
+
 from __future__ import annotations
 
 import time
@@ -41,8 +42,9 @@ class MoveToClient:
         self.node = rclpy.create_node(name, context=context)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
-        self.clients: Dict[str, Any] = {axis: ActionClient(self.node, MoveTo, f"{axis}/move_to")
-                                        for axis in axes}
+        self.clients: Dict[str, Any] = {
+            axis: ActionClient(self.node, MoveTo, f"{axis}/move_to") for axis in axes
+        }
 
     def spin_until(self, predicate, timeout: float) -> bool:
         deadline = time.monotonic() + timeout
@@ -56,8 +58,7 @@ class MoveToClient:
         self.spin_until(lambda: False, seconds)
 
     def wait_for_servers(self, timeout: float = 60.0) -> None:
-        ready = self.spin_until(lambda: all(c.server_is_ready() for c in self.clients.values()),
-                                timeout)
+        ready = self.spin_until(lambda: all(c.server_is_ready() for c in self.clients.values()), timeout)
         assert ready, {axis: c.server_is_ready() for axis, c in self.clients.items()}
 
     def wait_for_loops(self, timeout: float = 120.0) -> None:
@@ -70,9 +71,15 @@ class MoveToClient:
         def seen(axis, msg) -> None:
             running[axis] = running[axis] or msg.design_revision >= 0
 
-        subscriptions = [self.node.create_subscription(
-            ControllerState, f"{axis}/controller_state", lambda msg, a=axis: seen(a, msg),
-            qos_profile_sensor_data) for axis in self.clients]
+        subscriptions = [
+            self.node.create_subscription(
+                ControllerState,
+                f"{axis}/controller_state",
+                lambda msg, a=axis: seen(a, msg),
+                qos_profile_sensor_data,
+            )
+            for axis in self.clients
+        ]
         try:
             assert self.spin_until(lambda: all(running.values()), timeout), running
         finally:
@@ -84,7 +91,8 @@ class MoveToClient:
         run = GoalRun(target_m)
         goal = self.MoveTo.Goal(target_position_m=float(target_m), **fields)
         future = self.clients[axis].send_goal_async(
-            goal, feedback_callback=lambda message: run.feedback.append(message.feedback))
+            goal, feedback_callback=lambda message: run.feedback.append(message.feedback)
+        )
         assert self.spin_until(future.done, timeout), f"{axis}: goal to {target_m} not answered"
         run.handle = future.result()
         assert run.handle.accepted
@@ -99,7 +107,8 @@ class MoveToClient:
     def wait(self, run: GoalRun, timeout: float = 120.0) -> Any:
         assert self.spin_until(lambda: run.result is not None, timeout), (
             f"no result for the goal to {run.target_m} within {timeout} s; last feedback "
-            f"{run.feedback[-1] if run.feedback else None}")
+            f"{run.feedback[-1] if run.feedback else None}"
+        )
         return run.result
 
     def cancel(self, run: GoalRun, timeout: float = 30.0) -> Any:

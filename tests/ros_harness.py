@@ -1,4 +1,5 @@
 """Fixtures to start node executables as separate processes and always stop them by pid."""
+
 from __future__ import annotations
 
 import os
@@ -29,15 +30,25 @@ class NodeProcesses:
         self.log_dir = log_dir
         self.procs: List[subprocess.Popen] = []
 
-    def start(self, name: str, args: Sequence[str] = (), env: Optional[dict] = None,
-              log_name: Optional[str] = None,
-              command: Optional[Sequence[str]] = None) -> subprocess.Popen:
+    def start(
+        self,
+        name: str,
+        args: Sequence[str] = (),
+        env: Optional[dict] = None,
+        log_name: Optional[str] = None,
+        command: Optional[Sequence[str]] = None,
+    ) -> subprocess.Popen:
         """Start console script ``name`` (or ``command`` instead, e.g. ``python -m ...``)."""
         log_path = self.log_dir / f"{log_name or name}.log"
         log = open(log_path, "wb")
         argv = [*(command or [executable(name)]), *args]
-        proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT,
-                                env={**os.environ, **(env or {})}, start_new_session=True)
+        proc = subprocess.Popen(
+            argv,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            env={**os.environ, **(env or {})},
+            start_new_session=True,
+        )
         proc.log_path = log_path  # type: ignore[attr-defined]
         self.procs.append(proc)
         return proc

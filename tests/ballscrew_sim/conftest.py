@@ -1,4 +1,5 @@
 """Shared helpers of the ballscrew_sim tests."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -13,8 +14,13 @@ def params() -> PlantParameters:
     return PlantParameters.from_file()
 
 
-def pi_step_response(params: PlantParameters, step_m: float = 1e-4, duration_s: float = 0.08,
-                     kp_a_per_m: float = 4700.0, ki_per_s: float = 400.0) -> np.ndarray:
+def pi_step_response(
+    params: PlantParameters,
+    step_m: float = 1e-4,
+    duration_s: float = 0.08,
+    kp_a_per_m: float = 4700.0,
+    ki_per_s: float = 400.0,
+) -> np.ndarray:
     """True displacement of a discrete PI position loop (written here, not the project's
     controller) after a reference step; one sample per control period."""
     from ballscrew_sim.plant import BallscrewPlant

@@ -4,6 +4,7 @@ Both are off by default, and the rigid table is then integrated as before (the g
 replay bit for bit: tests/system/test_golden_bags.py). Here: each mode against its linear
 theory, its stick/slip and end stops, and that the default parameter vector leaves them off.
 """
+
 from __future__ import annotations
 
 import math
@@ -53,8 +54,14 @@ def test_the_sliding_two_mass_table_follows_its_linear_model():
     plant = BallscrewPlant(params)
     for _ in range(200):  # the stiffness winds up, the table breaks away and slides forward
         plant.advance(1.0)
-    x = np.array([plant.state[kernel.S_MOTOR_POSITION], plant.state[kernel.S_MOTOR_VELOCITY],
-                  plant.position_m, plant.velocity_m_s])
+    x = np.array(
+        [
+            plant.state[kernel.S_MOTOR_POSITION],
+            plant.state[kernel.S_MOTOR_VELOCITY],
+            plant.position_m,
+            plant.velocity_m_s,
+        ]
+    )
     assert x[3] > 0.0
     u = np.array([params.force_per_ampere_n_per_a * 1.0, -params.coulomb_friction_n])
     ts = params.control_period_s
@@ -64,8 +71,12 @@ def test_the_sliding_two_mass_table_follows_its_linear_model():
     for _ in range(50):
         x = step[:4, :4] @ x + step[:4, 4:] @ u
         plant.advance(1.0)
-    got = [plant.state[kernel.S_MOTOR_POSITION], plant.state[kernel.S_MOTOR_VELOCITY],
-           plant.position_m, plant.velocity_m_s]
+    got = [
+        plant.state[kernel.S_MOTOR_POSITION],
+        plant.state[kernel.S_MOTOR_VELOCITY],
+        plant.position_m,
+        plant.velocity_m_s,
+    ]
     assert plant.velocity_m_s > 0.0
     np.testing.assert_allclose(got, x, rtol=1e-9, atol=1e-15)
 
@@ -88,9 +99,14 @@ def test_a_sinusoidal_force_shows_the_resonance_where_the_model_has_it():
             y[k] = plant.position_m
             plant.advance(current[k])
         tail = slice(n // 2, n)
-        basis = np.column_stack([np.sin(2 * math.pi * f_hz * t[tail]),
-                                 np.cos(2 * math.pi * f_hz * t[tail]),
-                                 np.ones(n // 2), t[tail]])
+        basis = np.column_stack(
+            [
+                np.sin(2 * math.pi * f_hz * t[tail]),
+                np.cos(2 * math.pi * f_hz * t[tail]),
+                np.ones(n // 2),
+                t[tail],
+            ]
+        )
         coefficients = np.linalg.lstsq(basis, y[tail], rcond=None)[0]
         return math.hypot(coefficients[0], coefficients[1]) * 2 * math.pi * f_hz
 
@@ -103,11 +119,12 @@ def test_a_sinusoidal_force_shows_the_resonance_where_the_model_has_it():
 def test_the_table_sticks_while_the_stiffness_holds_less_than_fs():
     plant = BallscrewPlant(COMPLIANT.replace(damping_n_s_per_m=200.0))
     for _ in range(2000):
-        plant.advance(0.1)   # 53 N: below Fs even with the stiffness's overshoot, well damped
+        plant.advance(0.1)  # 53 N: below Fs even with the stiffness's overshoot, well damped
     assert plant.stuck and plant.position_m == COMPLIANT.initial_position_m
     deflection = plant.state[kernel.S_MOTOR_POSITION] - plant.position_m
-    assert deflection == pytest.approx(0.1 * COMPLIANT.force_per_ampere_n_per_a
-                                       / COMPLIANT.stiffness_n_per_m, rel=1e-6)
+    assert deflection == pytest.approx(
+        0.1 * COMPLIANT.force_per_ampere_n_per_a / COMPLIANT.stiffness_n_per_m, rel=1e-6
+    )
     assert plant.friction_n == pytest.approx(0.1 * COMPLIANT.force_per_ampere_n_per_a, rel=1e-6)
 
 

@@ -1,4 +1,5 @@
 """The compiled plant kernel: exact linear part, stick/slip, end stops, encoder, noise."""
+
 from __future__ import annotations
 
 import math
@@ -53,14 +54,16 @@ def test_stribeck_sliding_against_a_tight_ode_reference(params):
     force = params.force_per_ampere_n_per_a * current
 
     def rhs(_, y):
-        friction = (params.coulomb_friction_n + (params.static_friction_n - params.coulomb_friction_n)
-                    * math.exp(-abs(y[1]) / params.stribeck_velocity_m_s)
-                    + params.viscous_friction_n_s_per_m * y[1])
+        friction = (
+            params.coulomb_friction_n
+            + (params.static_friction_n - params.coulomb_friction_n)
+            * math.exp(-abs(y[1]) / params.stribeck_velocity_m_s)
+            + params.viscous_friction_n_s_per_m * y[1]
+        )
         return [y[1], (force - friction) / params.mass_kg]
 
     t = np.arange(1, 51) * params.control_period_s
-    reference = solve_ivp(rhs, (0, t[-1]), [0.0, 0.0], t_eval=t, method="LSODA",
-                          rtol=1e-12, atol=1e-15).y[0]
+    reference = solve_ivp(rhs, (0, t[-1]), [0.0, 0.0], t_eval=t, method="LSODA", rtol=1e-12, atol=1e-15).y[0]
     errors = []
     for substeps in (10, 20):
         _, x, _, _ = run_current(params.replace(substeps=substeps), current, 50)
@@ -84,9 +87,15 @@ def test_breaks_away_when_force_exceeds_static_friction(params):
     _, x, v, friction = run_current(params, 1.001 * params.breakaway_current_a, 200)
     assert x[-1] > params.initial_position_m and v[-1] > 0
     # Sliding friction follows Eq. 3 and, past the Stribeck dip, ends below Fs.
-    assert friction[-1] == pytest.approx(kernel.tustin_friction(
-        v[-1], params.static_friction_n, params.coulomb_friction_n, params.stribeck_velocity_m_s,
-        params.viscous_friction_n_s_per_m))
+    assert friction[-1] == pytest.approx(
+        kernel.tustin_friction(
+            v[-1],
+            params.static_friction_n,
+            params.coulomb_friction_n,
+            params.stribeck_velocity_m_s,
+            params.viscous_friction_n_s_per_m,
+        )
+    )
     # A negative force breaks away the other way.
     _, x_neg, v_neg, _ = run_current(params, -1.001 * params.breakaway_current_a, 200)
     assert x_neg[-1] < params.initial_position_m and v_neg[-1] < 0
@@ -221,8 +230,7 @@ def test_interpreted_kernel_matches_compiled(params):
 
 
 @settings(max_examples=60, deadline=None)
-@given(velocity=st.floats(-0.05, 0.05).filter(lambda v: abs(v) > 1e-9),
-       current=st.floats(-0.13, 0.13))
+@given(velocity=st.floats(-0.05, 0.05).filter(lambda v: abs(v) > 1e-9), current=st.floats(-0.13, 0.13))
 def test_friction_opposes_motion_and_a_weak_force_brings_rest(velocity, current):
     """|F| < Fc: whatever the initial velocity, the table stops without reversing and stays."""
     params = PlantParameters()
@@ -241,8 +249,7 @@ def test_friction_opposes_motion_and_a_weak_force_brings_rest(velocity, current)
 
 
 @settings(max_examples=40, deadline=None)
-@given(currents=st.lists(st.floats(-3.0, 3.0), min_size=1, max_size=60),
-       start=st.floats(0.0, 0.1))
+@given(currents=st.lists(st.floats(-3.0, 3.0), min_size=1, max_size=60), start=st.floats(0.0, 0.1))
 def test_never_leaves_the_travel(currents, start):
     params = PlantParameters(initial_position_m=start)
     p = params.to_array()

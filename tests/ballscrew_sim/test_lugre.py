@@ -1,5 +1,6 @@
 """The LuGre friction model of the plant kernel, against an ODE solved here and against the
 switch model it must agree with in steady sliding."""
+
 from __future__ import annotations
 
 import math
@@ -29,14 +30,20 @@ def _run(params, current_a, n):
 
 def _lugre_rhs(p: PlantParameters, force_n: float):
     """Canudas de Wit et al. 1995 with the suite's Stribeck level, written out here."""
+
     def rhs(_, y):
         _x, v, z = y
         level = p.coulomb_friction_n + (p.static_friction_n - p.coulomb_friction_n) * math.exp(
-            -abs(v) / p.stribeck_velocity_m_s)
+            -abs(v) / p.stribeck_velocity_m_s
+        )
         z_dot = v - p.lugre_stiffness_n_per_m * abs(v) * z / level
-        friction = (p.lugre_stiffness_n_per_m * z + p.lugre_damping_n_s_per_m * z_dot
-                    + p.viscous_friction_n_s_per_m * v)
+        friction = (
+            p.lugre_stiffness_n_per_m * z
+            + p.lugre_damping_n_s_per_m * z_dot
+            + p.viscous_friction_n_s_per_m * v
+        )
         return [v, (force_n - friction) / p.mass_kg, z_dot]
+
     return rhs
 
 
@@ -47,14 +54,25 @@ def test_the_kernel_follows_the_lugre_ode(lugre, force_n):
     first order: within a few percent of a tight reference over 5 ms."""
     n = 50
     t = np.arange(1, n + 1) * lugre.control_period_s
-    reference = solve_ivp(_lugre_rhs(lugre, force_n), (0, t[-1]), [0.0, 0.0, 0.0], t_eval=t,
-                          method="Radau", rtol=1e-10, atol=1e-16).y[0]
+    reference = solve_ivp(
+        _lugre_rhs(lugre, force_n),
+        (0, t[-1]),
+        [0.0, 0.0, 0.0],
+        t_eval=t,
+        method="Radau",
+        rtol=1e-10,
+        atol=1e-16,
+    ).y[0]
     _, x = _run(lugre, force_n / lugre.force_per_ampere_n_per_a, n)
     scale = np.max(np.abs(reference))
     assert np.max(np.abs(x - reference)) < 0.02 * scale
     if force_n < lugre.static_friction_n:
         # Pre-sliding only: of the order of F/sigma0, nothing like sliding.
-        assert 0.3 * force_n / lugre.lugre_stiffness_n_per_m < x[-1] < 3 * force_n / lugre.lugre_stiffness_n_per_m
+        assert (
+            0.3 * force_n / lugre.lugre_stiffness_n_per_m
+            < x[-1]
+            < 3 * force_n / lugre.lugre_stiffness_n_per_m
+        )
     else:
         assert x[-1] > 10 * force_n / lugre.lugre_stiffness_n_per_m
 
@@ -66,8 +84,15 @@ def test_steady_sliding_has_the_friction_of_eq_3(lugre, params):
         v = plant.velocity_m_s
         assert plant.friction_n == pytest.approx(force_n, rel=1e-9)  # no acceleration left
         assert plant.friction_n == pytest.approx(
-            tustin_friction(v, lugre.static_friction_n, lugre.coulomb_friction_n,
-                            lugre.stribeck_velocity_m_s, lugre.viscous_friction_n_s_per_m), rel=1e-9)
+            tustin_friction(
+                v,
+                lugre.static_friction_n,
+                lugre.coulomb_friction_n,
+                lugre.stribeck_velocity_m_s,
+                lugre.viscous_friction_n_s_per_m,
+            ),
+            rel=1e-9,
+        )
         switch, _ = _run(params, current, 3000)
         assert switch.velocity_m_s == pytest.approx(v, rel=1e-6)
 

@@ -1,4 +1,5 @@
 """Open-loop runs (§2.4): what a rigid table with Eq. 3 does under constant current."""
+
 from __future__ import annotations
 
 import math
@@ -26,14 +27,15 @@ def test_constant_04_A_breaks_away_and_slides_steadily(params):
     steady = (force - params.coulomb_friction_n) / params.viscous_friction_n_s_per_m
     v = run["true_velocity_m_s"]
     assert v[-1] == pytest.approx(steady, rel=1e-9)  # exp(-v/ws) is ~e^-27 there
-    assert np.count_nonzero(run["stuck"]) == 1        # only the initial sample
-    assert np.all(np.diff(v[1:]) >= -1e-15)          # monotone: no periodic stick-slip
+    assert np.count_nonzero(run["stuck"]) == 1  # only the initial sample
+    assert np.all(np.diff(v[1:]) >= -1e-15)  # monotone: no periodic stick-slip
     assert run["friction_n"][-1] == pytest.approx(force, rel=1e-6)
 
 
 def test_constant_current_below_breakaway_never_moves(params):
-    run = simulate_open_loop(params, constant_current(0.95 * params.breakaway_current_a, 0.5,
-                                                      params.control_period_s))
+    run = simulate_open_loop(
+        params, constant_current(0.95 * params.breakaway_current_a, 0.5, params.control_period_s)
+    )
     assert np.all(run["stuck"])
     assert np.all(run["position_m"] == run["position_m"][0])
 
@@ -69,12 +71,15 @@ def test_travel_limit_in_a_long_run(params):
     assert np.all(run["true_velocity_m_s"][run["at_limit"] == 1] == 0.0)
 
 
-@pytest.mark.parametrize("call, name", [
-    (lambda ts: constant_current(math.nan, 1.0, ts), "current_a"),
-    (lambda ts: constant_current(0.4, -1.0, ts), "duration_s"),
-    (lambda ts: sinusoidal_current(0.4, 0.0, 1.0, ts), "frequency_rad_s"),
-    (lambda ts: sinusoidal_current(-0.4, 1.0, 1.0, ts), "amplitude_a"),
-])
+@pytest.mark.parametrize(
+    "call, name",
+    [
+        (lambda ts: constant_current(math.nan, 1.0, ts), "current_a"),
+        (lambda ts: constant_current(0.4, -1.0, ts), "duration_s"),
+        (lambda ts: sinusoidal_current(0.4, 0.0, 1.0, ts), "frequency_rad_s"),
+        (lambda ts: sinusoidal_current(-0.4, 1.0, 1.0, ts), "amplitude_a"),
+    ],
+)
 def test_profile_errors_name_the_argument(params, call, name):
     with pytest.raises(PlantParameterError) as info:
         call(params.control_period_s)

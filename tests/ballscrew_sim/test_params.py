@@ -1,4 +1,5 @@
 """Parameter file and validation: one source of truth, errors that name the parameter."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -24,11 +25,12 @@ def test_config_file_is_found_and_complete():
     # them: the axis's quantities are not written in the simulator's file.
     axis_names = set(NODE_PARAMETERS[NODE_NAME])
     assert not axis_names & set(flat)
-    assert load_sim_params() == {**flat, **{name: load_axis()[field]
-                                            for name, field in NODE_PARAMETERS[NODE_NAME].items()}}
+    assert load_sim_params() == {
+        **flat,
+        **{name: load_axis()[field] for name, field in NODE_PARAMETERS[NODE_NAME].items()},
+    }
     assert set(ROS_NAMES.values()) <= set(flat) | axis_names
-    assert {"mode", "start_paused", "stop_time_s", "lockstep_timeout_s", "executor",
-            "axis_file"} <= set(flat)
+    assert {"mode", "start_paused", "stop_time_s", "lockstep_timeout_s", "executor", "axis_file"} <= set(flat)
 
 
 def test_file_defaults_agree_with_the_dataclass_defaults():
@@ -57,34 +59,39 @@ def test_to_array_layout(params):
     assert p[kernel.P_STATIC] == params.static_friction_n
     assert p[kernel.P_SUBSTEPS] == params.substeps
     assert p[kernel.P_VELOCITY_SOURCE] == kernel.VELOCITY_ENCODER
-    assert params.replace(velocity_source="ideal").to_array()[kernel.P_VELOCITY_SOURCE] == kernel.VELOCITY_IDEAL
+    assert (
+        params.replace(velocity_source="ideal").to_array()[kernel.P_VELOCITY_SOURCE] == kernel.VELOCITY_IDEAL
+    )
 
 
 def test_ros_params_round_trip(params):
     assert PlantParameters.from_ros_params(params.to_ros_params(), strict=True) == params
 
 
-@pytest.mark.parametrize("ros_name, value, fragment", [
-    ("plant.mass_kg", 0.0, "> 0"),
-    ("plant.mass_kg", -0.49, "> 0"),
-    ("plant.mass_kg", math.nan, "finite"),
-    ("plant.viscous_friction_n_s_per_m", math.inf, "finite"),
-    ("plant.torque_constant_n_m_per_a", "0.34", "number"),
-    ("plant.current_limit_a", 0.0, "> 0"),
-    ("friction.static_n", 50.0, "Coulomb"),
-    ("friction.coulomb_n", -1.0, ">= 0"),
-    ("friction.stribeck_velocity_m_s", 0.0, "> 0"),
-    ("encoder.resolution_m", -1e-7, ">= 0"),
-    ("encoder.velocity_source", "tachometer", "one of"),
-    ("encoder.noise_std_m", -1.0, ">= 0"),
-    ("encoder.noise_seed", 1.5, "integer"),
-    ("encoder.noise_seed", True, "integer"),
-    ("substeps", 0, "sub-step cannot be longer"),
-    ("substeps", 1, "mechanical time constant"),
-    ("control_period_s", -1e-4, "> 0"),
-    ("plant.travel_min_m", 0.2, "travel_min_m"),
-    ("plant.initial_position_m", 0.5, "outside the travel"),
-])
+@pytest.mark.parametrize(
+    "ros_name, value, fragment",
+    [
+        ("plant.mass_kg", 0.0, "> 0"),
+        ("plant.mass_kg", -0.49, "> 0"),
+        ("plant.mass_kg", math.nan, "finite"),
+        ("plant.viscous_friction_n_s_per_m", math.inf, "finite"),
+        ("plant.torque_constant_n_m_per_a", "0.34", "number"),
+        ("plant.current_limit_a", 0.0, "> 0"),
+        ("friction.static_n", 50.0, "Coulomb"),
+        ("friction.coulomb_n", -1.0, ">= 0"),
+        ("friction.stribeck_velocity_m_s", 0.0, "> 0"),
+        ("encoder.resolution_m", -1e-7, ">= 0"),
+        ("encoder.velocity_source", "tachometer", "one of"),
+        ("encoder.noise_std_m", -1.0, ">= 0"),
+        ("encoder.noise_seed", 1.5, "integer"),
+        ("encoder.noise_seed", True, "integer"),
+        ("substeps", 0, "sub-step cannot be longer"),
+        ("substeps", 1, "mechanical time constant"),
+        ("control_period_s", -1e-4, "> 0"),
+        ("plant.travel_min_m", 0.2, "travel_min_m"),
+        ("plant.initial_position_m", 0.5, "outside the travel"),
+    ],
+)
 def test_non_physical_parameters_are_refused_by_name(params, ros_name, value, fragment):
     flat = params.to_ros_params()
     flat[ros_name] = value
@@ -115,12 +122,22 @@ def test_frozen(params):
         params.mass_kg = 1.0  # type: ignore[misc]
 
 
-@pytest.mark.parametrize("name, value", [("mode", "fast"), ("stop_time_s", -1.0),
-                                         ("lockstep_timeout_s", 0.0), ("diagnostics_period_s", math.nan),
-                                         ("executor", "multi"), ("start_paused", 1),
-                                         ("realtime_priority", 100), ("realtime_priority", -1),
-                                         ("realtime_priority", 50.0), ("realtime_priority", True),
-                                         ("loop_qos", "fastest")])
+@pytest.mark.parametrize(
+    "name, value",
+    [
+        ("mode", "fast"),
+        ("stop_time_s", -1.0),
+        ("lockstep_timeout_s", 0.0),
+        ("diagnostics_period_s", math.nan),
+        ("executor", "multi"),
+        ("start_paused", 1),
+        ("realtime_priority", 100),
+        ("realtime_priority", -1),
+        ("realtime_priority", 50.0),
+        ("realtime_priority", True),
+        ("loop_qos", "fastest"),
+    ],
+)
 def test_settings_validation(name, value):
     with pytest.raises(PlantParameterError) as info:
         SimSettings.from_ros_params({name: value})
@@ -141,8 +158,11 @@ def test_a_partial_params_file_overlays_the_package_defaults(tmp_path):
     assert params.static_friction_n == 100.0  # from the package file
     assert load_sim_params(path)["mode"] == "lockstep"
     path.write_text("ballscrew_sim:\n  ros__parameters:\n    friction: {kinetic_n: 70.0}\n")
-    with pytest.raises(ParameterError, match=r"mine.yaml:friction.kinetic_n: is not a simulator "
-                                             r"parameter \(did you mean 'friction\."):
+    with pytest.raises(
+        ParameterError,
+        match=r"mine.yaml:friction.kinetic_n: is not a simulator "
+        r"parameter \(did you mean 'friction\.",
+    ):
         load_sim_params(path)
     with pytest.raises(ParameterError, match="encoder.noise_sd_m: is not a simulator parameter"):
         PlantParameters.from_file(overrides={"encoder.noise_sd_m": 1e-7})

@@ -1,5 +1,6 @@
 """The simulator node over DDS: lockstep counts, identity with the offline kernel,
 services, parameter validation, timeouts, bad commands, real-time mode."""
+
 from __future__ import annotations
 
 import math
@@ -60,8 +61,9 @@ class Probe:
         self.node.create_subscription(JointState, "/ballscrew/joint_states", self._on_measurement, DATA_QOS)
         self.node.create_subscription(PlantState, "/ballscrew/true_state", self.truths.append, DATA_QOS)
         self.node.create_subscription(Clock, "/clock", self.clocks.append, DATA_QOS)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics",
-                                      lambda m: self.diagnostics.extend(m.status), 100)
+        self.node.create_subscription(
+            DiagnosticArray, "/diagnostics", lambda m: self.diagnostics.extend(m.status), 100
+        )
 
     def _on_measurement(self, message) -> None:
         self.measurements.append(message)
@@ -106,13 +108,24 @@ def test_lockstep_process_exact_counts_and_identity_with_offline(node_processes,
     from ballscrew_sim.plant import BallscrewPlant
 
     stop_time = STOP_STEPS * params.control_period_s
-    sim = node_processes.start("sim_node", ["--ros-args", "-p", "start_paused:=true", "-p", "lockstep_republish:=false",
-                                            "-p", f"stop_time_s:={stop_time!r}"])
+    sim = node_processes.start(
+        "sim_node",
+        [
+            "--ros-args",
+            "-p",
+            "start_paused:=true",
+            "-p",
+            "lockstep_republish:=false",
+            "-p",
+            f"stop_time_s:={stop_time!r}",
+        ],
+    )
     probe = Probe(rclpy_context, pi_law(params))
     executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(probe.node)
-    assert spin_until(executor, lambda: probe.publisher.get_subscription_count() > 0, 20.0), \
+    assert spin_until(executor, lambda: probe.publisher.get_subscription_count() > 0, 20.0), (
         node_processes.log_text(sim)
+    )
     assert spin_until(executor, probe.holds_the_claim, 20.0), node_processes.log_text(sim)
     response = probe.call(executor, SetBool, "/ballscrew/ballscrew_sim/pause", SetBool.Request(data=False))
     assert response.success and response.message == "running"
@@ -124,7 +137,9 @@ def test_lockstep_process_exact_counts_and_identity_with_offline(node_processes,
     period_ns = round(params.control_period_s * 1e9)
     assert [stamp_ns(m) for m in probe.measurements] == [k * period_ns for k in range(STOP_STEPS)]
     assert [stamp_ns(m) for m in probe.truths] == [k * period_ns for k in range(STOP_STEPS)]
-    assert [c.clock.sec * 10**9 + c.clock.nanosec for c in probe.clocks] == [k * period_ns for k in range(STOP_STEPS)]
+    assert [c.clock.sec * 10**9 + c.clock.nanosec for c in probe.clocks] == [
+        k * period_ns for k in range(STOP_STEPS)
+    ]
     assert all(m.name == ["ballscrew"] for m in probe.measurements[:3])
     values = probe.last_values()
     assert values["step_count"] == str(STOP_STEPS) and values["finished"] == "true"
@@ -167,8 +182,9 @@ def composed(rclpy_context):
     def build(overrides: dict, law=None):
         from rclpy.parameter import Parameter
 
-        sim = SimNode(context=rclpy_context,
-                      parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
+        sim = SimNode(
+            context=rclpy_context, parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()]
+        )
         probe = Probe(rclpy_context, law)
         executor = make_executor("events", context=rclpy_context)
         executor.add_node(sim)
@@ -193,9 +209,16 @@ def test_parameter_changes_are_validated_through_the_service(composed, params):
     sim, probe, executor = composed({"start_paused": True})
 
     def set_double(name, value):
-        request = SetParameters.Request(parameters=[ParameterMsg(
-            name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value))])
-        return probe.call(executor, SetParameters, "/ballscrew/ballscrew_sim/set_parameters", request).results[0]
+        request = SetParameters.Request(
+            parameters=[
+                ParameterMsg(
+                    name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+                )
+            ]
+        )
+        return probe.call(
+            executor, SetParameters, "/ballscrew/ballscrew_sim/set_parameters", request
+        ).results[0]
 
     result = set_double("friction.static_n", 50.0)
     assert not result.successful and "friction.static_n" in result.reason
@@ -213,8 +236,9 @@ def test_parameter_changes_are_validated_through_the_service(composed, params):
 
 def test_bad_command_is_held_and_reported(composed, params):
     commands = iter([0.3, 0.3, math.nan, 0.3] + [0.0] * 100)
-    sim, probe, executor = composed({"stop_time_s": 10 * params.control_period_s},
-                                    law=lambda _: next(commands))
+    sim, probe, executor = composed(
+        {"stop_time_s": 10 * params.control_period_s}, law=lambda _: next(commands)
+    )
     sim.reset()  # the measurement at construction went out before the probe matched
     assert spin_until(executor, lambda: probe.has_status("finished"), 10.0)
     assert sim.core.plant.step == 10 and sim.core.rejected_commands == 1
@@ -253,12 +277,14 @@ def test_reset_and_pause_services(composed, params):
 
 
 def test_realtime_mode_holds_the_last_command_and_counts_misses(composed):
-    sim, probe, executor = composed({"mode": "realtime", "control_period_s": 2e-3, "substeps": 21,
-                                     "diagnostics_period_s": 0.2})
+    sim, probe, executor = composed(
+        {"mode": "realtime", "control_period_s": 2e-3, "substeps": 21, "diagnostics_period_s": 0.2}
+    )
     assert spin_until(executor, lambda: sim.core.plant.step >= 50, 10.0)
     assert sim.core.missed_deadlines >= 40  # nobody answers
-    assert spin_until(executor, lambda: any(s.message == "late or missing commands"
-                                            for s in probe.diagnostics), 3.0)
+    assert spin_until(
+        executor, lambda: any(s.message == "late or missing commands" for s in probe.diagnostics), 3.0
+    )
     # Stamps advance by one period per step.
     stamps = np.array([stamp_ns(m) for m in probe.measurements[-10:]])
     assert np.all(np.diff(stamps) == 2_000_000)
@@ -275,9 +301,12 @@ def test_declared_defaults_come_from_the_params_file(rclpy_context, tmp_path):
     finally:
         sim.destroy_node()
     custom = tmp_path / "sim_node.yaml"
-    custom.write_text((
-        "ballscrew_sim:\n  ros__parameters:\n    start_paused: true\n"
-        "    friction: {static_n: 150.0, coulomb_n: 90.0, stribeck_velocity_m_s: 2.0e-3}\n"))
+    custom.write_text(
+        (
+            "ballscrew_sim:\n  ros__parameters:\n    start_paused: true\n"
+            "    friction: {static_n: 150.0, coulomb_n: 90.0, stribeck_velocity_m_s: 2.0e-3}\n"
+        )
+    )
     sim = SimNode(params_file=custom, context=rclpy_context)
     try:
         assert sim.core.plant.params.static_friction_n == 150.0
@@ -308,6 +337,7 @@ def test_help_answers_without_starting_ros():
     result = subprocess.run([executable("sim_node"), "--help"], capture_output=True, text=True, timeout=60)
     assert result.returncode == 0 and "usage: sim_node" in result.stdout
     assert "sim_node.yaml" in result.stdout
-    result = subprocess.run([executable("sim_node"), "--no-such-option"], capture_output=True, text=True,
-                            timeout=60)
+    result = subprocess.run(
+        [executable("sim_node"), "--no-such-option"], capture_output=True, text=True, timeout=60
+    )
     assert result.returncode == 2 and "unrecognized arguments" in result.stderr

@@ -1,4 +1,5 @@
 """Lockstep / real-time bookkeeping of the simulator, without DDS."""
+
 from __future__ import annotations
 
 import math
@@ -39,7 +40,7 @@ def drive(core, commands):
 def test_exact_counts_with_stop_time(params):
     core, _ = lockstep(params, stop_time_s=0.05)
     measured = drive(core, [0.1] * 1000)
-    assert measured == list(range(500))   # measurements k = 0..N-1
+    assert measured == list(range(500))  # measurements k = 0..N-1
     assert core.finished and core.plant.step == 500  # N commands applied
     assert core.on_command(0.1) == Outcome.NOTHING and core.ignored_commands == 1
     assert core.status()[0] == "finished"
@@ -191,26 +192,27 @@ def test_realtime_applies_only_answers_to_its_recent_measurements(params):
     """The lockstep stamp rule holds in real time too: a command must answer one of the last
     command_window measurements, taken within command_timeout_s, newer than the last applied."""
     clock = FakeClock()
-    core = SimulatorCore(params, SimSettings(mode="realtime", command_window=3,
-                                             command_timeout_s=0.05), clock=clock)
+    core = SimulatorCore(
+        params, SimSettings(mode="realtime", command_window=3, command_timeout_s=0.05), clock=clock
+    )
     period_ns = int(round(params.control_period_s * 1e9))
     core.begin()
-    for _ in range(5):                       # measurements 0..5 out, the newest is 5
+    for _ in range(5):  # measurements 0..5 out, the newest is 5
         clock.now += params.control_period_s
         core.on_tick()
     assert core.measurement_stamp_ns == 5 * period_ns
-    core.on_command(0.3, stamp_ns=4 * period_ns)     # one period late: applied
+    core.on_command(0.3, stamp_ns=4 * period_ns)  # one period late: applied
     assert core.last_command_a == 0.3 and core.commands_received == 1
-    core.on_command(0.9, stamp_ns=4 * period_ns)     # the same measurement again: stale
-    core.on_command(0.9, stamp_ns=2 * period_ns)     # out of the window: stale
-    core.on_command(0.9, stamp_ns=9 * period_ns)     # not measured yet: future
-    core.on_command(0.9, stamp_ns=0)                 # `ros2 topic pub`'s zero stamp: stale
+    core.on_command(0.9, stamp_ns=4 * period_ns)  # the same measurement again: stale
+    core.on_command(0.9, stamp_ns=2 * period_ns)  # out of the window: stale
+    core.on_command(0.9, stamp_ns=9 * period_ns)  # not measured yet: future
+    core.on_command(0.9, stamp_ns=0)  # `ros2 topic pub`'s zero stamp: stale
     core.on_command(0.9, stamp_ns=1_700_000_000 * 10**9)  # wall-clock stamped: future
-    core.on_command(0.9, stamp_ns=5 * period_ns + 1)      # another time base: future
-    core.on_command(0.9, stamp_ns=5 * period_ns - 1)      # between two stamps: foreign
+    core.on_command(0.9, stamp_ns=5 * period_ns + 1)  # another time base: future
+    core.on_command(0.9, stamp_ns=5 * period_ns - 1)  # between two stamps: foreign
     assert (core.stale_commands, core.future_commands, core.foreign_commands) == (3, 3, 1)
     assert core.last_command_a == 0.3
-    clock.now += 0.06                                # measurement 5 is now too old
+    clock.now += 0.06  # measurement 5 is now too old
     core.on_command(0.9, stamp_ns=5 * period_ns)
     assert core.stale_commands == 4 and core.last_command_a == 0.3
 
@@ -227,11 +229,11 @@ def test_a_claim_fault_applies_zero_current_in_both_modes(params):
     rt = SimulatorCore(params, SimSettings(mode="realtime"), clock=clock)
     rt.begin()
     rt.on_command(0.5, stamp_ns=0)
-    rt.set_claim_fault(True)             # an intruder appears: the last command is dropped
+    rt.set_claim_fault(True)  # an intruder appears: the last command is dropped
     clock.now += params.control_period_s
     rt.on_tick()
     assert rt.plant.applied_current_a == 0.0
-    rt.on_command(2.0, stamp_ns=rt.measurement_stamp_ns)   # a copied stamp: refused all the same
+    rt.on_command(2.0, stamp_ns=rt.measurement_stamp_ns)  # a copied stamp: refused all the same
     clock.now += params.control_period_s
     rt.on_tick()
     assert rt.plant.applied_current_a == 0.0 and rt.claim_refused_commands == 1

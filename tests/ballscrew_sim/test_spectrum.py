@@ -1,4 +1,5 @@
 """Spectrum tool (Fig. 1–2): FFT of the detrended position, on arrays and bags."""
+
 from __future__ import annotations
 
 import math
@@ -50,13 +51,16 @@ def test_flat_signal_has_no_dominant_frequency():
     assert math.isnan(dominant_frequency(t, 0.05 + 1e-3 * t))  # a pure ramp detrends to zero
 
 
-@pytest.mark.parametrize("t, y, fragment", [
-    (np.arange(3.0), np.zeros(3), "at least 4"),
-    (np.arange(10.0), np.zeros(9), "equal lengths"),
-    (np.arange(10.0)[::-1], np.zeros(10), "strictly increasing"),
-    (np.arange(10.0), np.r_[np.zeros(9), np.nan], "position_m contains NaN"),
-    (np.zeros((2, 5)), np.zeros((2, 5)), "1-D"),
-])
+@pytest.mark.parametrize(
+    "t, y, fragment",
+    [
+        (np.arange(3.0), np.zeros(3), "at least 4"),
+        (np.arange(10.0), np.zeros(9), "equal lengths"),
+        (np.arange(10.0)[::-1], np.zeros(10), "strictly increasing"),
+        (np.arange(10.0), np.r_[np.zeros(9), np.nan], "position_m contains NaN"),
+        (np.zeros((2, 5)), np.zeros((2, 5)), "1-D"),
+    ],
+)
 def test_bad_signals(t, y, fragment):
     with pytest.raises(SpectrumError, match=fragment):
         position_spectrum(t, y)

@@ -1,4 +1,5 @@
 """``python -m bench``: a benchmark that fails costs only its own figures."""
+
 from __future__ import annotations
 
 import json
@@ -21,8 +22,10 @@ def test_a_failing_benchmark_is_reported_and_the_others_are_kept(tmp_path, monke
         ran.append("design")
         return [Figure("design", "whole design", 6.0, "ms", target="<= 50", met=True)]
 
-    modules = {"bench.offline": types.SimpleNamespace(run=fails),
-               "bench.design": types.SimpleNamespace(run=works)}
+    modules = {
+        "bench.offline": types.SimpleNamespace(run=fails),
+        "bench.design": types.SimpleNamespace(run=works),
+    }
     monkeypatch.setattr(bench_main.importlib, "import_module", modules.__getitem__)
     assert bench_main.main(["offline", "design", "--out", str(tmp_path)]) == 1
     assert ran == ["offline", "design"]

@@ -9,6 +9,7 @@ the graph's subscriptions, with empty callbacks; bench.lockstep divides the grap
 
 No timing is asserted: only that the figures exist and are positive.
 """
+
 from __future__ import annotations
 
 import collections
@@ -18,8 +19,20 @@ import pytest
 
 from bench import Figure
 from bench.lockstep import FRACTION_GOALS, Floors, _PublishTimer, _with_floor, step_budget
-from bench.pingpong import (CONTROLLER, GRAPH_NAMESPACE, GRAPH_PUBLICATIONS, LOOP, RECORDER,
-                            RECORDING, SIM, TIME_SOURCE, Floor, GraphFloor, GraphStep, graph_topic)
+from bench.pingpong import (
+    CONTROLLER,
+    GRAPH_NAMESPACE,
+    GRAPH_PUBLICATIONS,
+    LOOP,
+    RECORDER,
+    RECORDING,
+    SIM,
+    TIME_SOURCE,
+    Floor,
+    GraphFloor,
+    GraphStep,
+    graph_topic,
+)
 from hls_common import topics
 
 #: The graph's node names for the floor's sides.
@@ -28,17 +41,25 @@ ROLES = {"ballscrew_sim": SIM, "hls_controller": CONTROLLER, "recorder": RECORDE
 
 def test_the_step_is_five_publications_and_the_graphs_readers_of_each():
     assert [(t, p) for t, _, p in GRAPH_PUBLICATIONS] == [
-        (topics.CLOCK, SIM), (topics.JOINT_STATES, SIM), (topics.PLANT_STATE, SIM),
-        (topics.CURRENT_COMMAND, CONTROLLER), (topics.CONTROLLER_STATE, CONTROLLER)]
+        (topics.CLOCK, SIM),
+        (topics.JOINT_STATES, SIM),
+        (topics.PLANT_STATE, SIM),
+        (topics.CURRENT_COMMAND, CONTROLLER),
+        (topics.CONTROLLER_STATE, CONTROLLER),
+    ]
     # The graph's own list of its per-step topics (the readiness check's) says the same.
     from hls_bringup.readiness import PER_STEP_TOPICS
 
     assert {t for t, _, _ in GRAPH_PUBLICATIONS} == {*PER_STEP_TOPICS, topics.CLOCK}
     plain = GraphStep()
     assert len(plain.publications) == 5
-    assert sorted(plain.readers) == sorted([
-        (topics.JOINT_STATES, CONTROLLER, LOOP), (topics.CURRENT_COMMAND, SIM, LOOP),
-        (topics.CLOCK, CONTROLLER, TIME_SOURCE)])
+    assert sorted(plain.readers) == sorted(
+        [
+            (topics.JOINT_STATES, CONTROLLER, LOOP),
+            (topics.CURRENT_COMMAND, SIM, LOOP),
+            (topics.CLOCK, CONTROLLER, TIME_SOURCE),
+        ]
+    )
     assert plain.reader_count(topics.PLANT_STATE) == plain.reader_count(topics.CONTROLLER_STATE) == 0
     # Without the recorder there is no second clock to share: the same step.
     assert GraphStep(shared_clock=True) == plain and not GraphStep(shared_clock=True).shared_clock
@@ -66,7 +87,8 @@ def _reader_kind(subscription) -> str:
 @pytest.mark.slow
 @pytest.mark.parametrize("recorder, shared_clock", [(False, True), (True, True), (True, False)])
 def test_the_step_counts_what_the_composed_graph_publishes_and_takes_each_step(
-        tmp_path, recorder, shared_clock):
+    tmp_path, recorder, shared_clock
+):
     from hls_bringup.composed import ComposedGraph
 
     from bench.lockstep import lockstep_graph
@@ -87,8 +109,7 @@ def test_the_step_counts_what_the_composed_graph_publishes_and_takes_each_step(
                     topic = names.get(pub.topic_name.rsplit("/", 1)[-1])
                     if topic is not None:
                         module, kind = pub.msg_type.__module__.split(".")[:2]
-                        publishers.append((topic, f"{module}/{kind}/{pub.msg_type.__name__}",
-                                           ROLES[name]))
+                        publishers.append((topic, f"{module}/{kind}/{pub.msg_type.__name__}", ROLES[name]))
             assert sorted(readers) == sorted(step.readers)
             assert sorted(publishers) == sorted(GRAPH_PUBLICATIONS)
             publishes.calls.clear()
@@ -96,15 +117,19 @@ def test_the_step_counts_what_the_composed_graph_publishes_and_takes_each_step(
             calls = dict(publishes.calls)
             composed.finish()
     assert progress.finished and progress.steps == 50
-    per_step = {topic.rsplit("/", 1)[-1]: count / progress.steps for topic, count in calls.items()
-                if topic.rsplit("/", 1)[-1] in names}
+    per_step = {
+        topic.rsplit("/", 1)[-1]: count / progress.steps
+        for topic, count in calls.items()
+        if topic.rsplit("/", 1)[-1] in names
+    }
     assert per_step == {name: 1.0 for name in names}
 
 
 @pytest.mark.ros
 @pytest.mark.parametrize("recorder, shared_clock", [(False, False), (True, True), (True, False)])
 def test_each_step_of_the_floor_publishes_the_five_and_delivers_each_to_all_its_readers(
-        recorder, shared_clock):
+    recorder, shared_clock
+):
     import time
 
     import rclpy
@@ -119,8 +144,10 @@ def test_each_step_of_the_floor_publishes_the_five_and_delivers_each_to_all_its_
     context = Context()
     rclpy.init(context=context)
     spinner = make_executor("single_threaded", context)  # dispatches sub.callback as it is now
-    nodes = {role: rclpy.create_node(f"test_graph_floor_{role}", context=context)
-             for role in (SIM, CONTROLLER, RECORDER)}
+    nodes = {
+        role: rclpy.create_node(f"test_graph_floor_{role}", context=context)
+        for role in (SIM, CONTROLLER, RECORDER)
+    }
     try:
         sim = _GraphSim(nodes[SIM], step)
         _GraphController(nodes[CONTROLLER], step)
@@ -131,8 +158,11 @@ def test_each_step_of_the_floor_publishes_the_five_and_delivers_each_to_all_its_
         for role, node in nodes.items():
             for sub in node.subscriptions:
                 best_effort = sub.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
-                key = (by_name[sub.topic_name], role,
-                       RECORDING if sub.raw else TIME_SOURCE if best_effort else LOOP)
+                key = (
+                    by_name[sub.topic_name],
+                    role,
+                    RECORDING if sub.raw else TIME_SOURCE if best_effort else LOOP,
+                )
                 found.append(key)
 
                 def counted(msg, key=key, callback=sub.callback):
@@ -186,8 +216,10 @@ def test_the_one_process_graph_floor_gives_positive_steps_per_second():
     extra = floor.extra()
     assert extra["floor_publications_per_step"] == 5 and extra["floor_subscriptions_per_step"] == 8
     assert extra["floor_kind"] == "graph" and extra["floor_recorder"] is True
-    assert floor.describe() == ("graph step (5 publications, 8 subscriptions, + recorder, shared "
-                                "clock), 1 process, events, synchronous")
+    assert floor.describe() == (
+        "graph step (5 publications, 8 subscriptions, + recorder, shared "
+        "clock), 1 process, events, synchronous"
+    )
 
 
 @pytest.mark.ros
@@ -198,23 +230,37 @@ def test_the_two_process_graph_floor_runs_its_sides_and_the_recorder_as_children
     floor = two_process_graph_floor(200, rounds=1, recorder=True, log_dir=tmp_path, timeout_s=120)
     assert floor.processes == 2 and floor.step == GraphStep(recorder=True)
     assert len(floor.rounds_steps_per_s) == 1 and floor.steps_per_s > 0
-    assert {path.name for path in tmp_path.iterdir()} == {"graph_controller.log",
-                                                          "graph_recorder.log"}
+    assert {path.name for path in tmp_path.iterdir()} == {"graph_controller.log", "graph_recorder.log"}
     assert floor.extra()["floor_subscriptions_per_step"] == 9
 
 
 def _graph_floor(processes=1, steps_per_s=4500.0, recorder=True, shared_clock=True):
-    return GraphFloor(processes, "events", "SYNCHRONOUS", steps_per_s, [4000.0, steps_per_s],
-                      1500, GraphStep(recorder, shared_clock))
+    return GraphFloor(
+        processes,
+        "events",
+        "SYNCHRONOUS",
+        steps_per_s,
+        [4000.0, steps_per_s],
+        1500,
+        GraphStep(recorder, shared_clock),
+    )
 
 
 def test_a_graph_figure_gets_both_fractions_and_the_graph_floor_its_own_figure(tmp_path):
     floor = Floor(1, "events", "SYNCHRONOUS", 9000.0, [9000.0], 5000)
-    figure = Figure("lockstep", "(b) composed, + recorder", 2700.0, "steps/s",
-                    extra={"recorder": True, "shared_clock": True})
+    figure = Figure(
+        "lockstep",
+        "(b) composed, + recorder",
+        2700.0,
+        "steps/s",
+        extra={"recorder": True, "shared_clock": True},
+    )
     rows = _with_floor(figure, floor, FRACTION_GOALS[(True, True)], _graph_floor())
     assert [row.name.strip() for row in rows] == [
-        "(b) composed, + recorder", "fraction of its floor", "fraction of its graph floor"]
+        "(b) composed, + recorder",
+        "fraction of its floor",
+        "fraction of its graph floor",
+    ]
     assert figure.extra["fraction_of_floor"] == pytest.approx(0.3)
     assert figure.extra["fraction_of_graph_floor"] == pytest.approx(0.6)
     assert figure.extra["graph_floor_steps_per_s"] == 4500.0
@@ -237,7 +283,8 @@ def test_a_graph_figure_gets_both_fractions_and_the_graph_floor_its_own_figure(t
     assert [row.name for row in rows] == [
         "floor: Float64 ping-pong, 1 process, events, synchronous",
         "floor: graph step (5 publications, 8 subscriptions, + recorder, shared clock), "
-        "1 process, events, synchronous"]
+        "1 process, events, synchronous",
+    ]
     graph_row = rows[1]
     assert graph_row.value == 4500.0 and graph_row.unit == "steps/s"
     assert graph_row.extra["graph_floor_steps_per_s"] == 4500.0
@@ -246,10 +293,14 @@ def test_a_graph_figure_gets_both_fractions_and_the_graph_floor_its_own_figure(t
 
 
 def test_the_step_budget_shows_the_graph_floors_step_between_the_floor_and_the_goal():
-    budget = step_budget(2, 1e-3, 10_000.0, 0.3, {"sim": [1000, 1000]}, {}, _PublishTimer(), {},
-                         graph_floor_steps_per_s=4000.0)
+    budget = step_budget(
+        2, 1e-3, 10_000.0, 0.3, {"sim": [1000, 1000]}, {}, _PublishTimer(), {}, graph_floor_steps_per_s=4000.0
+    )
     labels = [label for label, _, _ in budget]
-    assert labels[:4] == ["wall time per step", "the floor's round trip (1 process)",
-                          "the graph floor's step (1 process)",
-                          "the goal's step (0.3 of the floor)"]
+    assert labels[:4] == [
+        "wall time per step",
+        "the floor's round trip (1 process)",
+        "the graph floor's step (1 process)",
+        "the goal's step (0.3 of the floor)",
+    ]
     assert budget[2][1] == pytest.approx(250.0)

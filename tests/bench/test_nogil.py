@@ -4,6 +4,7 @@ so it is run here on the wall clock, alone (``serial``), at 5 ms periods under S
 where the machine allows it. This host stalls even a FIFO thread for a few milliseconds
 now and then, and a skipped period is not computed (as the loop skips it): the record is
 compared up to the first skip, which must not come before half the periods."""
+
 from __future__ import annotations
 
 import os

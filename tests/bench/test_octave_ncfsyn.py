@@ -1,6 +1,7 @@
 """bench.octave_ncfsyn: what it asks Octave, how it reads the answers, and its errors (with a
 stand-in ``octave-cli``: Octave itself is installed by ``make bench-deps``, not by
 ``make test``)."""
+
 from __future__ import annotations
 
 import stat
@@ -9,13 +10,16 @@ import sys
 import numpy as np
 import pytest
 
-from bench.octave_ncfsyn import (READY, NcfsynProblem, OctaveError, OctaveSession,
-                                 octave_matrix, setup_program)
+from bench.octave_ncfsyn import READY, NcfsynProblem, OctaveError, OctaveSession, octave_matrix, setup_program
 
 
 def _problem():
-    plant = (np.array([[0.0, 1.0], [0.0, -2.5]]), np.array([[0.0], [3.0]]),
-             np.array([[1.0, 0.0], [0.0, 1.0]]), np.zeros((2, 1)))
+    plant = (
+        np.array([[0.0, 1.0], [0.0, -2.5]]),
+        np.array([[0.0], [3.0]]),
+        np.array([[1.0, 0.0], [0.0, 1.0]]),
+        np.zeros((2, 1)),
+    )
     weight = (np.array([[-1e-3]]), np.array([[1.0]]), np.array([[40.0]]), np.array([[2.0]]))
     return NcfsynProblem(plant, weight, np.diag([1000.0, 12.5]), 1.1)
 
@@ -76,10 +80,10 @@ def test_a_session_times_one_call_per_request_and_reads_the_closed_loop_norm(tmp
     sent = (tmp_path / "octave-cli.log").read_text().splitlines()
     timed = [line for line in sent if "tic" in line]
     assert len(timed) == 2 and timed[0].startswith(
-        "t0 = tic; K = ncfsyn(P_eq9, W_eq9, Q_eq9, f_eq9); printf('ms")
+        "t0 = tic; K = ncfsyn(P_eq9, W_eq9, Q_eq9, f_eq9); printf('ms"
+    )
     # The norm comes from the three-output call, never timed.
-    assert any(line.startswith("[K, N, gamma] = ncfsyn(P_eq9,") and "tic" not in line
-               for line in sent)
+    assert any(line.startswith("[K, N, gamma] = ncfsyn(P_eq9,") and "tic" not in line for line in sent)
     assert sent[-1] == "exit"
 
 
@@ -91,7 +95,6 @@ def test_an_octave_error_or_silence_or_exit_is_an_error_that_quotes_octave(tmp_p
     silent = _fake_octave(tmp_path, f"#!{sys.executable}\nimport sys, time\ntime.sleep(30)\n")
     with pytest.raises(OctaveError, match="no answer from octave-cli within 0.5 s"):
         OctaveSession({"eq9": _problem()}, octave=silent, timeout_s=0.5)
-    gone = _fake_octave(tmp_path, "#!/bin/sh\necho 'error: package control is not installed' >&2\n"
-                                  "exit 1\n")
+    gone = _fake_octave(tmp_path, "#!/bin/sh\necho 'error: package control is not installed' >&2\nexit 1\n")
     with pytest.raises(OctaveError, match="package control is not installed"):
         OctaveSession({"eq9": _problem()}, octave=gone, timeout_s=20)

@@ -5,6 +5,7 @@ DevTools port it picks; the protocol is spoken over the WebSocket client of the
 requirements (``websockets``). A page's errors are what the console would show in red: an
 uncaught exception, a ``console.error`` call, and a failed load of one of its resources.
 """
+
 from __future__ import annotations
 
 import base64
@@ -43,17 +44,32 @@ class Chromium:
     def __init__(self, profile: Path, width: int = 1280, height: int = 900) -> None:
         binary = chromium_executable()
         if binary is None:
-            raise RuntimeError("chromium is not installed: `make test-deps` installs Debian's "
-                               "chromium package (as root), or apt-get install chromium")
+            raise RuntimeError(
+                "chromium is not installed: `make test-deps` installs Debian's "
+                "chromium package (as root), or apt-get install chromium"
+            )
         self.width, self.height = width, height
         profile.mkdir(parents=True, exist_ok=True)
         # --no-sandbox: the suite's tests run as root in CI, where Chromium's sandbox refuses.
         self._process = subprocess.Popen(
-            [binary, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
-             "--no-default-browser-check", "--disable-dev-shm-usage", "--hide-scrollbars",
-             f"--user-data-dir={profile}", "--remote-debugging-port=0",
-             "--remote-allow-origins=*", f"--window-size={width},{height}", "about:blank"],
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            [
+                binary,
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--no-first-run",
+                "--no-default-browser-check",
+                "--disable-dev-shm-usage",
+                "--hide-scrollbars",
+                f"--user-data-dir={profile}",
+                "--remote-debugging-port=0",
+                "--remote-allow-origins=*",
+                f"--window-size={width},{height}",
+                "about:blank",
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         port_file = profile / "DevToolsActivePort"
         deadline = time.monotonic() + 60.0
         while not port_file.is_file() or len(port_file.read_text().splitlines()) < 2:
@@ -82,8 +98,9 @@ class Chromium:
             targets = json.load(reply)
         return next(t["webSocketDebuggerUrl"] for t in targets if t.get("type") == "page")
 
-    def load(self, url: str, screenshot: Path, settle_s: float = 1.0,
-             timeout_s: float = 60.0, scroll_to: str = "") -> PageLoad:
+    def load(
+        self, url: str, screenshot: Path, settle_s: float = 1.0, timeout_s: float = 60.0, scroll_to: str = ""
+    ) -> PageLoad:
         """Load ``url``, wait for its load event and ``settle_s`` more, write a PNG of it.
 
         ``scroll_to``: a CSS selector whose first element is scrolled to the top of the
@@ -106,13 +123,15 @@ class Chromium:
                     text = details.get("exception", {}).get("description") or details.get("text")
                     result.errors.append(f"exception: {text}")
                 elif method == "Runtime.consoleAPICalled" and params.get("type") == "error":
-                    args = " ".join(str(a.get("value", a.get("description", "")))
-                                    for a in params.get("args", []))
+                    args = " ".join(
+                        str(a.get("value", a.get("description", ""))) for a in params.get("args", [])
+                    )
                     result.errors.append(f"console.error: {args}")
                 elif method == "Log.entryAdded" and params["entry"].get("level") == "error":
                     entry = params["entry"]
-                    result.errors.append(f"{entry.get('source')}: {entry.get('text')} "
-                                         f"{entry.get('url', '')}".strip())
+                    result.errors.append(
+                        f"{entry.get('source')}: {entry.get('text')} {entry.get('url', '')}".strip()
+                    )
                 elif method == "Network.loadingFailed" and not params.get("canceled"):
                     result.errors.append(f"load failed: {params.get('errorText')}")
                 return method
@@ -131,8 +150,13 @@ class Chromium:
             for method in ("Runtime.enable", "Log.enable", "Network.enable", "Page.enable"):
                 done = send(method)
                 wait_for(lambda m, i=done: m.get("id") == i, deadline)
-            send("Emulation.setDeviceMetricsOverride", width=self.width, height=self.height,
-                 deviceScaleFactor=1, mobile=False)
+            send(
+                "Emulation.setDeviceMetricsOverride",
+                width=self.width,
+                height=self.height,
+                deviceScaleFactor=1,
+                mobile=False,
+            )
             send("Page.navigate", url=url)
             wait_for(lambda m: m.get("method") == "Page.loadEventFired", deadline)
             settle = time.monotonic() + settle_s
@@ -140,18 +164,27 @@ class Chromium:
                 wait_for(lambda m: False, settle)
             except TimeoutError:
                 pass
-            query = send("Runtime.evaluate", returnByValue=True, expression=(
-                "JSON.stringify({title: document.title, images: document.images.length, "
-                "broken: Array.from(document.images).filter(i => !(i.complete && "
-                "i.naturalWidth > 0)).map(i => i.src)})"))
+            query = send(
+                "Runtime.evaluate",
+                returnByValue=True,
+                expression=(
+                    "JSON.stringify({title: document.title, images: document.images.length, "
+                    "broken: Array.from(document.images).filter(i => !(i.complete && "
+                    "i.naturalWidth > 0)).map(i => i.src)})"
+                ),
+            )
             answer = wait_for(lambda m: m.get("id") == query, deadline)
             page = json.loads(answer["result"]["result"]["value"])
             result.title, result.images = page["title"], page["images"]
             result.broken_images = page["broken"]
             if scroll_to:
-                scroll = send("Runtime.evaluate", expression=(
-                    f"window.scrollTo(0, document.querySelector({json.dumps(scroll_to)})"
-                    ".getBoundingClientRect().top + window.scrollY - 64)"))
+                scroll = send(
+                    "Runtime.evaluate",
+                    expression=(
+                        f"window.scrollTo(0, document.querySelector({json.dumps(scroll_to)})"
+                        ".getBoundingClientRect().top + window.scrollY - 64)"
+                    ),
+                )
                 wait_for(lambda m: m.get("id") == scroll, deadline)
                 time.sleep(0.3)
             shot = send("Page.captureScreenshot", format="png")

@@ -5,6 +5,7 @@ directory of its own that holds links to the clone's ``.venv`` and ``examples`` 
 ``runs/`` land there, not in the clone). A block's background jobs are stopped (SIGTERM, as
 a user's Ctrl-C would) when the block ends. What each step should leave is checked.
 """
+
 from __future__ import annotations
 
 import re
@@ -19,8 +20,10 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 REPO = Path(__file__).resolve().parents[2]
 #: Stop a block's background jobs when it ends, and wait for them.
-_STOP_JOBS = ("trap 'status=$?; for job in $(jobs -p); do kill -TERM $job || true; done; "
-              "wait || true; exit $status' EXIT\n")
+_STOP_JOBS = (
+    "trap 'status=$?; for job in $(jobs -p); do kill -TERM $job || true; done; "
+    "wait || true; exit $status' EXIT\n"
+)
 
 
 def tour_blocks(readme: str) -> List[str]:
@@ -43,8 +46,13 @@ def test_every_block_of_the_tour_runs_and_leaves_what_it_says(tmp_path):
     outputs = []
     for number, block in enumerate(tour_blocks((REPO / "README.md").read_text()), start=1):
         started = time.monotonic()
-        done = subprocess.run(["bash", "-c", "set -e\n" + _STOP_JOBS + block], cwd=tmp_path,
-                              capture_output=True, text=True, timeout=600)
+        done = subprocess.run(
+            ["bash", "-c", "set -e\n" + _STOP_JOBS + block],
+            cwd=tmp_path,
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
         assert done.returncode == 0, f"step {number}:\n{block}\n{done.stdout}\n{done.stderr}"
         outputs.append(done.stdout)
         print(f"step {number}: {time.monotonic() - started:.1f} s")

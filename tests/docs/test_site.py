@@ -4,6 +4,7 @@ what the code says, and its pages render in headless Chromium without console er
 The screenshots are kept in ``runs/docs/screenshots/`` (``HLS_DOCS_ARTEFACTS`` names
 another folder) for a person to look at.
 """
+
 from __future__ import annotations
 
 import functools
@@ -34,9 +35,13 @@ ARTEFACTS = Path(os.environ.get("HLS_DOCS_ARTEFACTS", REPO / "runs" / "docs"))
 def site(tmp_path_factory) -> Path:
     """The site, built as ``make docs`` builds it (``--strict``: a warning fails)."""
     out = tmp_path_factory.mktemp("site")
-    done = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict",
-                           "--site-dir", str(out)], cwd=REPO, capture_output=True, text=True,
-                          timeout=600)
+    done = subprocess.run(
+        [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(out)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert done.returncode == 0, f"mkdocs build --strict failed:\n{done.stdout}\n{done.stderr}"
     return out
 
@@ -91,19 +96,30 @@ def internal_link_problems(site: Path) -> Tuple[int, List[str]]:
 @pytest.mark.ros
 @pytest.mark.slow
 def test_the_site_builds_strict_and_every_internal_link_resolves(site):
-    for page in ("index.html", "getting-started.html", "friction.html", "canopen.html",
-                 "architecture.html", "paper.html", "reference/nodes.html",
-                 "reference/messages.html", "benchmarks.html", "changelog.html"):
+    for page in (
+        "index.html",
+        "getting-started.html",
+        "friction.html",
+        "canopen.html",
+        "architecture.html",
+        "paper.html",
+        "reference/nodes.html",
+        "reference/messages.html",
+        "benchmarks.html",
+        "changelog.html",
+    ):
         assert (site / page).is_file(), page
     checked, problems = internal_link_problems(site)
     assert checked > 100 and not problems, "\n".join(problems)
 
 
 def test_the_link_check_catches_a_missing_page_and_a_missing_anchor(tmp_path):
-    (tmp_path / "a.html").write_text('<p id="here"><a href="b.html">b</a> <a href="#here">.</a>'
-                                     '<a href="a.html#gone">x</a> <img src="f.png">'
-                                     '<a href="/a.html#here">ok</a> <a href="/c/">c</a>'
-                                     '<a href="https://example.org/x">out</a></p>')
+    (tmp_path / "a.html").write_text(
+        '<p id="here"><a href="b.html">b</a> <a href="#here">.</a>'
+        '<a href="a.html#gone">x</a> <img src="f.png">'
+        '<a href="/a.html#here">ok</a> <a href="/c/">c</a>'
+        '<a href="https://example.org/x">out</a></p>'
+    )
     checked, problems = internal_link_problems(tmp_path)
     assert checked == 6
     assert [p.split(": ")[1] for p in problems] == ["b.html", "a.html#gone", "f.png", "/c/"]
@@ -113,14 +129,14 @@ def test_the_link_check_catches_a_missing_page_and_a_missing_anchor(tmp_path):
 @pytest.mark.slow
 def test_the_node_reference_lists_every_parameter_of_every_params_file(site):
     text = (site / "reference" / "nodes.html").read_text(encoding="utf-8")
-    for config, node in (("src/ballscrew_sim/config/sim_node.yaml", "/ballscrew/ballscrew_sim"),
-                         ("src/hls_controller/config/controller_node.yaml",
-                          "/ballscrew/hls_controller"),
-                         ("src/hls_controller/config/reference_node.yaml",
-                          "/ballscrew/reference_node"),
-                         ("src/hls_design/config/design_node.yaml", "/ballscrew/design_node"),
-                         ("src/hls_tools/config/recorder.yaml", "/recorder"),
-                         ("src/hls_tools/config/foxglove_bridge.yaml", "/foxglove_bridge")):
+    for config, node in (
+        ("src/ballscrew_sim/config/sim_node.yaml", "/ballscrew/ballscrew_sim"),
+        ("src/hls_controller/config/controller_node.yaml", "/ballscrew/hls_controller"),
+        ("src/hls_controller/config/reference_node.yaml", "/ballscrew/reference_node"),
+        ("src/hls_design/config/design_node.yaml", "/ballscrew/design_node"),
+        ("src/hls_tools/config/recorder.yaml", "/recorder"),
+        ("src/hls_tools/config/foxglove_bridge.yaml", "/foxglove_bridge"),
+    ):
         assert f"<code>{node}</code>" in text, node
         for name in load_ros_params(REPO / config, node):
             assert f"<code>{name}</code>" in text, f"{config}: {name} not on the page"
@@ -141,8 +157,7 @@ def test_the_message_reference_has_every_field_of_every_interface(site):
     for path in files:
         if path.suffix == ".action":
             action = parser.parse_action_file("hls_interfaces", str(path))
-            fields = [f for part in (action.goal, action.result, action.feedback)
-                      for f in part.fields]
+            fields = [f for part in (action.goal, action.result, action.feedback) for f in part.fields]
         elif path.suffix == ".srv":
             service = parser.parse_service_file("hls_interfaces", str(path))
             fields = [*service.request.fields, *service.response.fields]
@@ -156,8 +171,10 @@ def test_the_message_reference_has_every_field_of_every_interface(site):
 def test_a_message_page_shows_type_unit_and_comment(tmp_path):
     (tmp_path / "msg").mkdir()
     path = tmp_path / "msg" / "Probe.msg"
-    path.write_text("# A probe.\n\nuint8 IDLE=0   # nothing yet\n"
-                    "float64 speed_m_s   # table speed [m/s]\nstring[] labels\n")
+    path.write_text(
+        "# A probe.\n\nuint8 IDLE=0   # nothing yet\n"
+        "float64 speed_m_s   # table speed [m/s]\nstring[] labels\n"
+    )
     page = render_messages([path])
     assert "### Probe" in page and "A probe." in page
     assert "| `speed_m_s` | `float64` | m/s | table speed |" in page
@@ -165,15 +182,34 @@ def test_a_message_page_shows_type_unit_and_comment(tmp_path):
 
 
 def test_the_benchmarks_page_names_host_date_and_each_figure_against_its_floor(tmp_path):
-    report = {"quick": True, "benchmarks": ["lockstep"], "load_after": {"lockstep": "load 1.0"},
-              "failed": {}, "elapsed_s": 12.5, "date": "2030-01-02T03:04:05+00:00",
-              "host": {"name": "rig-7", "cpu": "Some CPU", "cpu_count": 2,
-                       "platform": "Linux-6", "python": "3.11.7"},
-              "figures": [{"benchmark": "lockstep", "name": "steps/s composed",
-                           "value": 2500.0, "unit": "steps/s", "target": ">= 0.5",
-                           "met": True, "baseline": "", "ratio": float("nan"),
-                           "extra": {"fraction_of_floor": 0.625,
-                                     "floor_steps_per_s": 4000.0}}]}
+    report = {
+        "quick": True,
+        "benchmarks": ["lockstep"],
+        "load_after": {"lockstep": "load 1.0"},
+        "failed": {},
+        "elapsed_s": 12.5,
+        "date": "2030-01-02T03:04:05+00:00",
+        "host": {
+            "name": "rig-7",
+            "cpu": "Some CPU",
+            "cpu_count": 2,
+            "platform": "Linux-6",
+            "python": "3.11.7",
+        },
+        "figures": [
+            {
+                "benchmark": "lockstep",
+                "name": "steps/s composed",
+                "value": 2500.0,
+                "unit": "steps/s",
+                "target": ">= 0.5",
+                "met": True,
+                "baseline": "",
+                "ratio": float("nan"),
+                "extra": {"fraction_of_floor": 0.625, "floor_steps_per_s": 4000.0},
+            }
+        ],
+    }
     path = tmp_path / "bench.json"
     path.write_text(json.dumps(report))
     page = render_benchmarks(path)
@@ -194,7 +230,8 @@ class _QuietHandler(http.server.SimpleHTTPRequestHandler):
 def served(site):
     """The site over HTTP on 127.0.0.1 (the search index's worker is refused on file://)."""
     server = http.server.ThreadingHTTPServer(
-        ("127.0.0.1", 0), functools.partial(_QuietHandler, directory=str(site)))
+        ("127.0.0.1", 0), functools.partial(_QuietHandler, directory=str(site))
+    )
     thread = threading.Thread(target=server.serve_forever, daemon=True)
     thread.start()
     yield f"http://127.0.0.1:{server.server_address[1]}"
@@ -208,8 +245,7 @@ def test_the_home_page_and_a_page_with_figures_render_without_console_errors(ser
     shots = ARTEFACTS / "screenshots"
     with Chromium(tmp_path / "profile") as browser:
         home = browser.load(f"{served}/index.html", shots / "home.png")
-        friction = browser.load(f"{served}/friction.html", shots / "friction.png",
-                                scroll_to="img")
+        friction = browser.load(f"{served}/friction.html", shots / "friction.png", scroll_to="img")
         missing = browser.load(f"{served}/no-such-page.html", tmp_path / "missing.png")
     assert home.title.startswith("H∞ loop-shaping") and not home.errors, home.errors
     assert friction.images >= 2 and not friction.broken_images, friction.broken_images

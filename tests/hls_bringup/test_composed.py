@@ -6,6 +6,7 @@
 * bad graphs and bad parameters are refused with the node and parameter named;
 * the benchmark's pure-Python loop is the compiled loop's code, with the same results.
 """
+
 from __future__ import annotations
 
 import subprocess
@@ -30,8 +31,10 @@ def _short_graph(tmp_path: Path, steps: int = STEPS, bag: bool = True) -> Scenar
 
 
 def test_composed_module_imports_no_rclpy_until_used():
-    code = ("import sys, hls_bringup.composed, bench, bench.offline, bench.design; "
-            "sys.exit('rclpy' in sys.modules)")
+    code = (
+        "import sys, hls_bringup.composed, bench, bench.offline, bench.design; "
+        "sys.exit('rclpy' in sys.modules)"
+    )
     assert subprocess.run([sys.executable, "-c", code], cwd=Path(__file__).parents[2]).returncode == 0
 
 
@@ -62,8 +65,12 @@ def test_composed_lockstep_run_records_the_offline_loop_bit_for_bit(tmp_path):
     assert (tmp_path / "params" / "ballscrew_sim.yaml").is_file()
     data = read_bag(bag)
     counts = data.message_counts
-    for topic in ("/ballscrew/joint_states", "/ballscrew/true_state", "/ballscrew/current_command",
-                  "/ballscrew/controller_state"):
+    for topic in (
+        "/ballscrew/joint_states",
+        "/ballscrew/true_state",
+        "/ballscrew/current_command",
+        "/ballscrew/controller_state",
+    ):
         assert counts[topic] == STEPS, (topic, counts)
     assert counts["/clock"] >= STEPS and counts["/ballscrew/design_record"] == 1
     # Receipt stamps are the node clock under use_sim_time: sim time, not wall time.
@@ -72,8 +79,9 @@ def test_composed_lockstep_run_records_the_offline_loop_bit_for_bit(tmp_path):
     assert np.all(states["design_revision"] == revision)
     assert states["reference_m"][-1] == pytest.approx(0.05 + 1.0e-3)
     gains = ControllerGains.from_design(result, revision=revision)
-    offline = simulate_closed_loop(gains, PlantParameters.from_file(), states["reference_m"],
-                                   states["reference_velocity_m_s"])
+    offline = simulate_closed_loop(
+        gains, PlantParameters.from_file(), states["reference_m"], states["reference_velocity_m_s"]
+    )
     assert np.array_equal(offline["command_a"], data.current_command.data)
     assert np.array_equal(offline["command_a"], states["command_a"])
     assert np.array_equal(offline["true_position_m"], data.true_state.position_m)
@@ -85,8 +93,7 @@ def test_run_composed_writes_the_runner_layout_and_refuses_an_existing_bag(tmp_p
 
     from hls_bringup import composed
 
-    summary = composed.run_composed("case2", "step", tmp_path, show_progress=False,
-                                    ready_timeout_s=60.0)
+    summary = composed.run_composed("case2", "step", tmp_path, show_progress=False, ready_timeout_s=60.0)
     run = json.loads((tmp_path / "run.json").read_text())
     assert run["composed"] is True and run["steps"] == summary["steps"] > 0
     assert run["sim_time_s"] == pytest.approx(run["duration_s"])
@@ -101,17 +108,20 @@ def test_bad_graphs_and_parameters_are_refused_naming_node_and_parameter(tmp_pat
 
     graph = _short_graph(tmp_path, bag=False)
     # Without its bag_path the recorder would create rosbag2_<time> in the working directory.
-    graph = Scenario(graph.case, graph.scenario, graph.duration_s,
-                     [n for n in graph.nodes if n.name != "recorder"])
-    no_sim = Scenario(graph.case, graph.scenario, graph.duration_s,
-                      [n for n in graph.nodes if n.name != "ballscrew_sim"])
+    graph = Scenario(
+        graph.case, graph.scenario, graph.duration_s, [n for n in graph.nodes if n.name != "recorder"]
+    )
+    no_sim = Scenario(
+        graph.case, graph.scenario, graph.duration_s, [n for n in graph.nodes if n.name != "ballscrew_sim"]
+    )
     with pytest.raises(ComposedError, match="ballscrew_sim"):
         ComposedGraph(no_sim, tmp_path / "p1")
 
     stranger = NodeSpec("some_pkg", "some_exe", "stranger", [])
     with pytest.raises(ComposedError, match="stranger.*some_pkg some_exe"):
-        ComposedGraph(Scenario(graph.case, graph.scenario, graph.duration_s,
-                               [*graph.nodes, stranger]), tmp_path / "p2")
+        ComposedGraph(
+            Scenario(graph.case, graph.scenario, graph.duration_s, [*graph.nodes, stranger]), tmp_path / "p2"
+        )
 
     graph.node("ballscrew_sim").parameters["substeps"] = 0
     with pytest.raises(ComposedError, match="ballscrew_sim.*substeps"):

@@ -5,6 +5,7 @@
 * a failing task fails the pool with its name and log, and stops the others;
 * an interrupt stops every child (no process outlives the pool).
 """
+
 from __future__ import annotations
 
 import os
@@ -24,6 +25,7 @@ REPO = Path(__file__).parents[2]
 
 
 # -- targets of the pool's children (module level: pickled by reference) -----------------
+
 
 def _domain(delay_s: float) -> str:
     time.sleep(delay_s)
@@ -60,6 +62,7 @@ def _alive(pid: int) -> bool:
 
 # -- the plan -----------------------------------------------------------------------------
 
+
 def test_domain_ids_start_at_ros_domain_id():
     assert demo.domain_ids(2, {}) == [0, 1]
     assert demo.domain_ids(2, {"ROS_DOMAIN_ID": "61"}) == [61, 62]
@@ -91,15 +94,17 @@ def test_the_tasks_run_every_run_once_longest_first_and_the_report_last(tmp_path
     assert robustness.args == (tmp_path / "robustness", demo.ROBUSTNESS_PLANTS)
     report = tasks[-1]
     assert report.name == "report"
-    assert set(report.after) == {t.name for t in tasks if t.target in (
-        demo_tasks.analyse, demo_tasks.design_preset, demo_tasks.robustness)}
+    assert set(report.after) == {
+        t.name
+        for t in tasks
+        if t.target in (demo_tasks.analyse, demo_tasks.design_preset, demo_tasks.robustness)
+    }
 
 
 def test_the_report_gets_the_bags_in_the_order_of_the_runs_and_every_analysis(tmp_path):
     runs = [("case2", "step"), ("case1", "ramp")]
     tasks = demo.build_tasks(tmp_path, runs, report_jobs=3)
-    results = {t.name: {(f"key {t.name}", None): t.name} for t in tasks
-               if t.target is demo_tasks.analyse}
+    results = {t.name: {(f"key {t.name}", None): t.name} for t in tasks if t.target is demo_tasks.analyse}
     results["robustness"] = {"markdown": "## Robustness", "figure": "robustness.png"}
     bags, out, analyses, design_dir, jobs, robustness = tasks[-1].args_from(results)
     assert bags == [tmp_path / "case2_step" / "bag", tmp_path / "case1_ramp" / "bag"]
@@ -110,14 +115,17 @@ def test_the_report_gets_the_bags_in_the_order_of_the_runs_and_every_analysis(tm
 
 # -- the pool -----------------------------------------------------------------------------
 
+
 @pytest.mark.slow  # child processes
 def test_tasks_run_after_their_predecessors_with_their_results_and_logs(tmp_path):
-    tasks = [Task("b", _square, (), tmp_path / "b.log", after=("a",),
-                  args_from=lambda results: (results["a"] + 1,)),
-             Task("a", _square, (3,), tmp_path / "a.log")]
+    tasks = [
+        Task(
+            "b", _square, (), tmp_path / "b.log", after=("a",), args_from=lambda results: (results["a"] + 1,)
+        ),
+        Task("a", _square, (3,), tmp_path / "a.log"),
+    ]
     done = []
-    results = run_tasks(tasks, 2, [], on_done=lambda task, result, _s: done.append(task.name),
-                        preload=[])
+    results = run_tasks(tasks, 2, [], on_done=lambda task, result, _s: done.append(task.name), preload=[])
     assert results == {"a": 9, "b": 100}
     assert done == ["a", "b"]
     assert (tmp_path / "b.log").read_text() == "squaring 10\n"
@@ -135,9 +143,11 @@ def test_concurrent_ros_tasks_get_different_domains(tmp_path):
 @pytest.mark.slow  # child processes
 def test_a_failing_task_names_itself_and_stops_the_others(tmp_path):
     pid_file = tmp_path / "sleeper.pid"
-    tasks = [Task("sleeper", _sleep_with_pid, (str(pid_file), 60.0), tmp_path / "sleeper.log"),
-             Task("case9/ramp", _fail, ("no such case",), tmp_path / "fail.log"),
-             Task("never", _square, (1,), tmp_path / "never.log", after=("case9/ramp",))]
+    tasks = [
+        Task("sleeper", _sleep_with_pid, (str(pid_file), 60.0), tmp_path / "sleeper.log"),
+        Task("case9/ramp", _fail, ("no such case",), tmp_path / "fail.log"),
+        Task("never", _square, (1,), tmp_path / "never.log", after=("case9/ramp",)),
+    ]
     with pytest.raises(TaskFailed) as info:
         run_tasks(tasks, 2, [], preload=[])
     assert info.value.task == "case9/ramp"
@@ -166,8 +176,7 @@ PARENT_SIGINT = {
 
 @pytest.mark.slow
 @pytest.mark.parametrize("parent_sigint", sorted(PARENT_SIGINT))
-def test_the_tasks_are_stopped_by_sigint_whatever_the_parent_does_with_it(tmp_path,
-                                                                          parent_sigint):
+def test_the_tasks_are_stopped_by_sigint_whatever_the_parent_does_with_it(tmp_path, parent_sigint):
     """A failed run's siblings stop at once on their SIGINT; with a parent that ignored
     SIGINT, or a fork server that blocked it, the tasks inherited that and were killed
     after the 30 s grace instead (bags not closed)."""
@@ -183,9 +192,9 @@ def test_the_tasks_are_stopped_by_sigint_whatever_the_parent_does_with_it(tmp_pa
             import signal
             exec({PARENT_SIGINT[parent_sigint]!r})
             tasks = [Task("sleeper", _sleep_with_pid, ({str(pid_file)!r}, 60.0),
-                          Path({str(tmp_path / 'sleeper.log')!r})),
+                          Path({str(tmp_path / "sleeper.log")!r})),
                      Task("case9/ramp", _fail, ("no such case",),
-                          Path({str(tmp_path / 'fail.log')!r}))]
+                          Path({str(tmp_path / "fail.log")!r}))]
             start = time.monotonic()
             try:
                 run_tasks(tasks, 2, [], preload=[])
@@ -193,8 +202,9 @@ def test_the_tasks_are_stopped_by_sigint_whatever_the_parent_does_with_it(tmp_pa
                 print(failed.task, round(time.monotonic() - start, 1))
     """)
     (tmp_path / "main.py").write_text(script)
-    run = subprocess.run([sys.executable, str(tmp_path / "main.py")], capture_output=True,
-                         text=True, timeout=60)
+    run = subprocess.run(
+        [sys.executable, str(tmp_path / "main.py")], capture_output=True, text=True, timeout=60
+    )
     assert run.returncode == 0, run.stderr
     task, seconds = run.stdout.split()
     assert task == "case9/ramp"
@@ -218,7 +228,7 @@ def test_an_interrupt_stops_every_child_process(tmp_path):
             import signal
             signal.signal(signal.SIGINT, signal.default_int_handler)
             tasks = [Task("sleeper", _sleep_with_pid, ({str(pid_file)!r}, 60.0),
-                          Path({str(tmp_path / 'child.log')!r}))]
+                          Path({str(tmp_path / "child.log")!r}))]
             try:
                 run_tasks(tasks, 1, [], preload=[])
             except KeyboardInterrupt:

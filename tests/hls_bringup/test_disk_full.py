@@ -10,6 +10,7 @@
   composed cases need no mount): the same, through ``hls run``, whose run.json is written in
   full on the full disk; and ``hls run`` refuses to start on it with the space it needs.
 """
+
 from __future__ import annotations
 
 import json
@@ -29,7 +30,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 DURATION_S = 0.5
 #: Room for the bag beyond its close reserve: about 1600 of the run's 5000 steps [bytes].
-ROOM_BYTES = 1 * 2 ** 20
+ROOM_BYTES = 1 * 2**20
 
 
 def _small_disk(monkeypatch, root: Path) -> None:
@@ -54,7 +55,7 @@ def test_a_full_disk_stops_the_recording_and_not_the_axis(tmp_path, monkeypatch,
         stopped = composed.recorder.recording_stopped
         composed.finish()
     steps = round(DURATION_S / 1e-4)
-    assert progress.finished and progress.steps == steps   # the run went on to its end
+    assert progress.finished and progress.steps == steps  # the run went on to its end
     assert stopped is not None and "disk full" in stopped
     # The bag is closed and readable up to where the disk filled; its metadata says so.
     metadata = read_bag_metadata(bag)
@@ -66,8 +67,7 @@ def test_a_full_disk_stops_the_recording_and_not_the_axis(tmp_path, monkeypatch,
     # nothing had happened (the recorded part, and the position at the end of the run).
     # One step more offline: its position at index `steps` is the table's after the run's last
     # period (a step depends only on the commands before it).
-    inputs = CaseInputs(DURATION_S + 1e-4,
-                        {name: graph.node(name).flat_parameters() for name in LOOP_NODES})
+    inputs = CaseInputs(DURATION_S + 1e-4, {name: graph.node(name).flat_parameters() for name in LOOP_NODES})
     offline = case_signals(inputs, case_design(inputs))
     assert np.array_equal(data.true_state.position_m, offline["true_position_m"][:recorded])
     assert position == offline["true_position_m"][steps]
@@ -84,8 +84,7 @@ def test_on_disk_full_stop_run_ends_the_run_cleanly_and_says_why(tmp_path, monke
     params = tmp_path / "stop_run.yaml"
     params.write_text(yaml.safe_dump({"recorder": {"ros__parameters": {"on_disk_full": "stop_run"}}}))
     with pytest.raises(ComposedError, match="stopped.*disk full"):
-        run_composed("case2", "step", out, [params], show_progress=False, duration_s=2.0,
-                     min_free_bytes=0)
+        run_composed("case2", "step", out, [params], show_progress=False, duration_s=2.0, min_free_bytes=0)
     summary = json.loads((out / "run.json").read_text())
     assert "disk full" in summary["stopped"] and 0 < summary["steps"] < 20000
     assert read_bag_metadata(out / "bag").message_counts["/ballscrew/true_state"] > 0
@@ -96,11 +95,14 @@ def tmpfs(tmp_path):
     """A 3 MiB tmpfs (the issue's), mounted for the test and unmounted after it."""
     mount = tmp_path / "tmpfs"
     mount.mkdir()
-    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=3m", "tmpfs", str(mount)],
-                          capture_output=True, text=True)
+    done = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "size=3m", "tmpfs", str(mount)], capture_output=True, text=True
+    )
     if done.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here ({done.stderr.strip()}); the composed tests "
-                    "fill an injected disk instead")
+        pytest.skip(
+            f"cannot mount a tmpfs here ({done.stderr.strip()}); the composed tests "
+            "fill an injected disk instead"
+        )
     try:
         yield mount
     finally:
@@ -109,16 +111,29 @@ def tmpfs(tmp_path):
 
 @pytest.mark.serial
 def test_hls_run_on_a_full_tmpfs_ends_cleanly_and_writes_run_json(tmpfs):
-    command = [sys.executable, "-m", "hls_bringup.cli", "run", "--case", "case2", "--scenario",
-               "step", "--quiet", "--duration", "1.0"]
-    refused = subprocess.run([*command, "--out", str(tmpfs / "refused")], capture_output=True,
-                             text=True, timeout=120)
+    command = [
+        sys.executable,
+        "-m",
+        "hls_bringup.cli",
+        "run",
+        "--case",
+        "case2",
+        "--scenario",
+        "step",
+        "--quiet",
+        "--duration",
+        "1.0",
+    ]
+    refused = subprocess.run(
+        [*command, "--out", str(tmpfs / "refused")], capture_output=True, text=True, timeout=120
+    )
     assert refused.returncode == 1 and "MiB free, and the run needs about" in refused.stderr
     assert not (tmpfs / "refused" / "bag").exists()
 
     out = tmpfs / "run"
-    done = subprocess.run([*command, "--out", str(out), "--min-free-mb", "0"],
-                          capture_output=True, text=True, timeout=300)
+    done = subprocess.run(
+        [*command, "--out", str(out), "--min-free-mb", "0"], capture_output=True, text=True, timeout=300
+    )
     assert done.returncode == 1, done.stdout + done.stderr
     assert "recording stopped: disk full" in done.stderr and "Traceback" not in done.stderr
     summary = json.loads((out / "run.json").read_text())  # whole, on the full disk

@@ -7,6 +7,7 @@ node reports missed), the reference node's step is followed, the nodes stop at S
 with exit 0 and no error, and the recorder's bag of the run gives ``hls report`` the step. How many periods are missed and how late the commands are is a
 figure of ``python -m bench drive``, next to the same loop without ROS: it measures the host.
 """
+
 from __future__ import annotations
 
 import time
@@ -29,8 +30,9 @@ JOIN_S = 3.5
 PERIOD_S = 1.0e-4
 
 
-def test_the_drive_recipe_runs_the_10khz_loop_and_records_every_period(node_processes,
-                                                                       rclpy_context, tmp_path):
+def test_the_drive_recipe_runs_the_10khz_loop_and_records_every_period(
+    node_processes, rclpy_context, tmp_path
+):
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
 
@@ -78,8 +80,10 @@ def test_the_drive_recipe_runs_the_10khz_loop_and_records_every_period(node_proc
     assert np.all(np.diff(period) >= 1)
     due = int(period[-1] - period[0] + 1)
     assert messages[-1].missed_periods >= due - period.size
-    column = {name: np.concatenate([np.frombuffer(getattr(m, name), np.float64) for m in messages])
-              for name in ("reference_m", "true_position_m")}
+    column = {
+        name: np.concatenate([np.frombuffer(getattr(m, name), np.float64) for m in messages])
+        for name in ("reference_m", "true_position_m")
+    }
     t = period * PERIOD_S
     before, after = t < STEP_AT_S - 0.01, t > STEP_AT_S + 0.5
     assert np.allclose(column["reference_m"][before], START_M)
@@ -96,6 +100,8 @@ def test_the_drive_recipe_runs_the_10khz_loop_and_records_every_period(node_proc
     assert analysis.values["step"]["step_start_s"] == pytest.approx(STEP_AT_S, abs=1e-3)
     values = analysis.values  # the bag too: every period from its first message on
     assert values["loop_periods_due"] - values["n_controller_updates"] <= values["loop_missed_periods"]
-    print(f"\ndrive recipe: {period.size} of {due} periods run "
-          f"({100 * (1 - period.size / due):.3f} % skipped), "
-          f"{messages[-1].missed_periods} missed (skipped or late)")
+    print(
+        f"\ndrive recipe: {period.size} of {due} periods run "
+        f"({100 * (1 - period.size / due):.3f} % skipped), "
+        f"{messages[-1].missed_periods} missed (skipped or late)"
+    )

@@ -15,6 +15,7 @@ far off fails it) and prints the precision it reached. The drive must be *Switch
 disabled* after the stop (its last ``drive_state`` in the bag, and its own last word), and
 the bag must hold the measurements, the commands and the drive's states.
 """
+
 from __future__ import annotations
 
 import json
@@ -44,25 +45,58 @@ def _params(tmp_path, name, sections):
 
 
 def test_a_design_for_a_period_the_bus_cannot_carry_is_refused_with_the_reason(tmp_path):
-    ten_khz = _params(tmp_path, "ten_khz", {"/**/design_node": {"sample_time": 1.0e-4},
-                                 "/**/hls_controller": {"control_period_s": 1.0e-4}})
-    with pytest.raises(GraphError, match=r"^control_period_s: the case is designed for 0.0001 s, "
-                                         r"which the CANopen bus cannot carry: .* 390 bits\) .* "
-                                         r"takes 3\d\d % of 1 Mbit/s, above bus.max_load 60 %"):
+    ten_khz = _params(
+        tmp_path,
+        "ten_khz",
+        {"/**/design_node": {"sample_time": 1.0e-4}, "/**/hls_controller": {"control_period_s": 1.0e-4}},
+    )
+    with pytest.raises(
+        GraphError,
+        match=r"^control_period_s: the case is designed for 0.0001 s, "
+        r"which the CANopen bus cannot carry: .* 390 bits\) .* "
+        r"takes 3\d\d % of 1 Mbit/s, above bus.max_load 60 %",
+    ):
         drive_graph("canopen", "case2", "step", tmp_path / "bag", [ten_khz])
     drive_graph("simulated", "case2", "step", tmp_path / "bag", [ten_khz])  # no bus: runs
     mismatch = _params(tmp_path, "mismatch", {"/**/hls_controller": {"control_period_s": 2.0e-3}})
-    with pytest.raises(GraphError, match=r"^control_period_s: the controller runs at 0.002 s but "
-                                         r"the design is for 0.001 s"):
+    with pytest.raises(
+        GraphError,
+        match=r"^control_period_s: the controller runs at 0.002 s but "
+        r"the design is for 0.001 s",
+    ):
         drive_graph("canopen", "case2", "step", tmp_path / "bag", [mismatch])
     graph = drive_graph("canopen", "case2", "step", tmp_path / "bag")
-    assert [spec.name for spec in graph.nodes] == ["recorder", "design_node", "cia402_drive",
-                                                   "hls_controller", "reference_node"]
-    assert graph.period_s == 1.0e-3 and graph.node("design_node").flat_parameters()["q_sqrt"] == [1000.0, 12.5]
+    assert [spec.name for spec in graph.nodes] == [
+        "recorder",
+        "design_node",
+        "cia402_drive",
+        "hls_controller",
+        "reference_node",
+    ]
+    assert graph.period_s == 1.0e-3 and graph.node("design_node").flat_parameters()["q_sqrt"] == [
+        1000.0,
+        12.5,
+    ]
     # The command line says it without starting anything.
-    done = subprocess.run([sys.executable, "-m", "hls_bringup.cli", "run", "--scenario", "step",
-                           "--drive", "canopen", "--params", str(ten_khz), "--out",
-                           str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hls_bringup.cli",
+            "run",
+            "--scenario",
+            "step",
+            "--drive",
+            "canopen",
+            "--params",
+            str(ten_khz),
+            "--out",
+            str(tmp_path / "out"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert done.returncode == 1 and "which the CANopen bus cannot carry" in done.stderr
     assert not (tmp_path / "out" / "logs").exists()
 
@@ -76,10 +110,17 @@ def _settled(bag) -> dict:
     error = reference - position
     finite = np.isfinite(position)
     outside = np.flatnonzero(finite & (np.abs(error) > TOLERANCE_M) & (t > 0.02))
-    return {"t": t, "error": error, "finite": finite, "reference_end": reference[-1],
-            "settled_s": float(t[outside[-1] + 1]) if outside.size and outside[-1] + 1 < t.size
-            else (0.02 if not outside.size else float("nan")),
-            "commands": data.columns["command_a"], "missed": data.missed_periods}
+    return {
+        "t": t,
+        "error": error,
+        "finite": finite,
+        "reference_end": reference[-1],
+        "settled_s": float(t[outside[-1] + 1])
+        if outside.size and outside[-1] + 1 < t.size
+        else (0.02 if not outside.size else float("nan")),
+        "commands": data.columns["command_a"],
+        "missed": data.missed_periods,
+    }
 
 
 @pytest.mark.ros
@@ -92,11 +133,30 @@ def test_a_1_mm_step_through_the_bus_reaches_1_um_as_with_the_simulated_drive(tm
     runs = {}
     for drive in ("canopen", "simulated"):
         out = tmp_path / drive
-        done = subprocess.run([sys.executable, "-m", "hls_bringup.cli", "run", "--scenario",
-                               "step", "--drive", drive, "--duration", str(RUN_S), "--out",
-                               str(out), *[arg for name in DRIVE_PARAMS[drive][0] for arg in
-                                           ("--params", str(package_config("hls_bringup", name)))]],
-                              capture_output=True, text=True, timeout=240)
+        done = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "hls_bringup.cli",
+                "run",
+                "--scenario",
+                "step",
+                "--drive",
+                drive,
+                "--duration",
+                str(RUN_S),
+                "--out",
+                str(out),
+                *[
+                    arg
+                    for name in DRIVE_PARAMS[drive][0]
+                    for arg in ("--params", str(package_config("hls_bringup", name)))
+                ],
+            ],
+            capture_output=True,
+            text=True,
+            timeout=240,
+        )
         assert done.returncode == 0, done.stdout + done.stderr
         summary = json.loads((out / "run.json").read_text())
         assert summary["control_period_s"] == DRIVE_PARAMS[drive][1]
@@ -110,23 +170,27 @@ def test_a_1_mm_step_through_the_bus_reaches_1_um_as_with_the_simulated_drive(tm
     counters = runs["canopen"][2][-1]["counters"]
     # One cycle is 390 bits at 1 Mbit/s, the two heartbeats 65 bits every 20 ms.
     period_s = DRIVE_PARAMS["canopen"][1]
-    assert counters["bus_load_computed"] == pytest.approx(390 / period_s / 1e6 + 2 * 65 / 0.02 / 1e6,
-                                                          abs=0.005)
+    assert counters["bus_load_computed"] == pytest.approx(
+        390 / period_s / 1e6 + 2 * 65 / 0.02 / 1e6, abs=0.005
+    )
     for drive, (run, _, _) in runs.items():
         assert run["reference_end"] == pytest.approx(START_M + STEP_M)
         tail = run["t"] > RUN_S - 0.5
         band = BRIDGE_TOLERANCE_M if drive == "canopen" else TOLERANCE_M
         # Judged on measurements: most of the last 0.5 s has them.
         assert np.count_nonzero(tail & run["finite"]) > 0.5 * np.count_nonzero(tail), drive
-        assert np.all(np.abs(run["error"][tail & run["finite"]]) <= band), \
-            (drive, f"{run['missed']} missed periods")
+        assert np.all(np.abs(run["error"][tail & run["finite"]]) <= band), (
+            drive,
+            f"{run['missed']} missed periods",
+        )
         if drive == "simulated":
             assert run["settled_s"] < RUN_S - 0.5, (drive, run["settled_s"])
     canopen, simulated = runs["canopen"][0], runs["simulated"][0]
-    worst_um = 1e6 * np.max(np.abs(canopen["error"][(canopen["t"] > RUN_S - 0.5)
-                                                   & canopen["finite"]]))
-    print(f"\n1 mm step: over the bus at 250 Hz within +-1 um from {canopen['settled_s']:.3f} s "
-          f"(NaN: not within it at the end; the last 0.5 s within {worst_um:.2f} um) "
-          f"({(~canopen['finite']).sum()} periods without a fresh measurement, "
-          f"{canopen['missed']} missed), {simulated['settled_s']:.3f} s with the simulated drive "
-          "at 1 kHz")
+    worst_um = 1e6 * np.max(np.abs(canopen["error"][(canopen["t"] > RUN_S - 0.5) & canopen["finite"]]))
+    print(
+        f"\n1 mm step: over the bus at 250 Hz within +-1 um from {canopen['settled_s']:.3f} s "
+        f"(NaN: not within it at the end; the last 0.5 s within {worst_um:.2f} um) "
+        f"({(~canopen['finite']).sum()} periods without a fresh measurement, "
+        f"{canopen['missed']} missed), {simulated['settled_s']:.3f} s with the simulated drive "
+        "at 1 kHz"
+    )

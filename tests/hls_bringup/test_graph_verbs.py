@@ -9,6 +9,7 @@ its descriptor, ``hls lifecycle get|set`` read and move a managed node's state, 
 value or transition, an unknown field, type or node each exit non-zero with a message that
 names it.
 """
+
 from __future__ import annotations
 
 import subprocess
@@ -21,8 +22,12 @@ pytestmark = pytest.mark.ros
 
 
 def _start(*args: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "hls_bringup.cli", *args], text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    return subprocess.Popen(
+        [sys.executable, "-m", "hls_bringup.cli", *args],
+        text=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
 
 
 def _spin_while(executor, proc: subprocess.Popen, timeout_s: float = 60.0, each=None):
@@ -54,9 +59,17 @@ def test_a_message_published_with_hls_topic_pub_arrives(rclpy_context):
     node, executor = _node(rclpy_context, "listener")
     received = []
     node.create_subscription(JointState, "/verbs/joint_states", received.append, 10)
-    code, out, err = _spin_while(executor, _start(
-        "topic", "pub", "/verbs/joint_states", "sensor_msgs/msg/JointState",
-        "{header: {stamp: {sec: 7}}, name: [ballscrew], position: [0.051]}", "--once"))
+    code, out, err = _spin_while(
+        executor,
+        _start(
+            "topic",
+            "pub",
+            "/verbs/joint_states",
+            "sensor_msgs/msg/JointState",
+            "{header: {stamp: {sec: 7}}, name: [ballscrew], position: [0.051]}",
+            "--once",
+        ),
+    )
     _spin_while(executor, _start("--help"))  # a little longer for the message in flight
     assert code == 0, err
     assert "publishing #1" in out
@@ -66,11 +79,17 @@ def test_a_message_published_with_hls_topic_pub_arrives(rclpy_context):
     assert list(message.position) == [0.051]
 
 
-@pytest.mark.parametrize("extra, expected", [
-    ([], "header:\n  stamp: {sec: 3, nanosec: 0}\n  frame_id: ''\nname: [ballscrew]\n"
-         "position: [0.05]\nvelocity: []\neffort: []\n"),
-    (["--field", "position"], "[0.05]\n"),
-])
+@pytest.mark.parametrize(
+    "extra, expected",
+    [
+        (
+            [],
+            "header:\n  stamp: {sec: 3, nanosec: 0}\n  frame_id: ''\nname: [ballscrew]\n"
+            "position: [0.05]\nvelocity: []\neffort: []\n",
+        ),
+        (["--field", "position"], "[0.05]\n"),
+    ],
+)
 def test_hls_topic_echo_prints_what_is_published(rclpy_context, extra, expected):
     from sensor_msgs.msg import JointState
 
@@ -83,9 +102,20 @@ def test_hls_topic_echo_prints_what_is_published(rclpy_context, extra, expected)
         if publisher.get_subscription_count():
             publisher.publish(message)
 
-    code, out, err = _spin_while(executor, _start(
-        "topic", "echo", "/verbs/joint_states", "sensor_msgs/msg/JointState", "--once",
-        "--timeout", "30", *extra), each=publish)
+    code, out, err = _spin_while(
+        executor,
+        _start(
+            "topic",
+            "echo",
+            "/verbs/joint_states",
+            "sensor_msgs/msg/JointState",
+            "--once",
+            "--timeout",
+            "30",
+            *extra,
+        ),
+        each=publish,
+    )
     assert code == 0, err
     assert out == expected
 
@@ -104,17 +134,22 @@ def test_hls_param_gets_sets_and_describes_a_declared_parameter(rclpy_context):
     from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 
     node, executor = _node(rclpy_context, "design_node")
-    node.declare_parameter("q_sqrt", [4000.0, 50.0], ParameterDescriptor(
-        description="Q^1/2 [A/m, A s/m]"))
-    node.declare_parameter("gamma_factor", 1.1, ParameterDescriptor(
-        description="gamma / gamma_min", floating_point_range=[FloatingPointRange(
-            from_value=1.0, to_value=2.0)]))
+    node.declare_parameter("q_sqrt", [4000.0, 50.0], ParameterDescriptor(description="Q^1/2 [A/m, A s/m]"))
+    node.declare_parameter(
+        "gamma_factor",
+        1.1,
+        ParameterDescriptor(
+            description="gamma / gamma_min",
+            floating_point_range=[FloatingPointRange(from_value=1.0, to_value=2.0)],
+        ),
+    )
 
     def refuse_negative(parameters):
         for parameter in parameters:
             if parameter.name == "q_sqrt" and min(parameter.value) <= 0.0:
-                return SetParametersResult(successful=False,
-                                           reason="q_sqrt: must be > 0, got a negative entry")
+                return SetParametersResult(
+                    successful=False, reason="q_sqrt: must be > 0, got a negative entry"
+                )
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(refuse_negative)
@@ -139,26 +174,43 @@ def test_hls_param_gets_sets_and_describes_a_declared_parameter(rclpy_context):
     assert code == 2 and "q_sqrtt: is not a parameter of /verbs/design_node" in err
 
 
-@pytest.mark.parametrize("args, code, words", [
-    (["topic", "pub", "/verbs/x", "std_msgs/msg/Nope", "{data: 1.0}"], 2,
-     "type: message type 'std_msgs/msg/Nope' is not installed"),
-    (["topic", "pub", "/verbs/x", "std_msgs/msg/Float64", "{dta: 1.0}"], 2,
-     "dta: is not a field of Float64 (its fields: data)"),
-    (["topic", "pub", "/verbs/x", "std_msgs/msg/Float64", "{data: fast}"], 2,
-     "data: 'fast' does not fit double"),
-    (["param", "--timeout", "1", "get", "/verbs/nobody", "q_sqrt"], 1,
-     "/verbs/nobody: its parameter services did not answer within 1 s"),
-])
+@pytest.mark.parametrize(
+    "args, code, words",
+    [
+        (
+            ["topic", "pub", "/verbs/x", "std_msgs/msg/Nope", "{data: 1.0}"],
+            2,
+            "type: message type 'std_msgs/msg/Nope' is not installed",
+        ),
+        (
+            ["topic", "pub", "/verbs/x", "std_msgs/msg/Float64", "{dta: 1.0}"],
+            2,
+            "dta: is not a field of Float64 (its fields: data)",
+        ),
+        (
+            ["topic", "pub", "/verbs/x", "std_msgs/msg/Float64", "{data: fast}"],
+            2,
+            "data: 'fast' does not fit double",
+        ),
+        (
+            ["param", "--timeout", "1", "get", "/verbs/nobody", "q_sqrt"],
+            1,
+            "/verbs/nobody: its parameter services did not answer within 1 s",
+        ),
+    ],
+)
 def test_bad_input_exits_non_zero_naming_what_is_wrong(args, code, words):
-    done = subprocess.run([sys.executable, "-m", "hls_bringup.cli", *args], capture_output=True,
-                          text=True, timeout=60)
+    done = subprocess.run(
+        [sys.executable, "-m", "hls_bringup.cli", *args], capture_output=True, text=True, timeout=60
+    )
     assert done.returncode == code, done.stderr
     assert words in done.stderr
 
 
 def test_the_verbs_are_listed_by_hls_help():
-    done = subprocess.run([sys.executable, "-m", "hls_bringup.cli", "--help"], capture_output=True,
-                          text=True, timeout=60)
+    done = subprocess.run(
+        [sys.executable, "-m", "hls_bringup.cli", "--help"], capture_output=True, text=True, timeout=60
+    )
     assert done.returncode == 0
     commands = {line.split()[0] for line in done.stdout.splitlines() if line.startswith("  ")}
     assert {"topic", "param"} <= commands

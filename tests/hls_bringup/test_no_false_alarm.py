@@ -10,6 +10,7 @@ for ``make test``. The suite runs every scenario once composed, the step once as
 too (compared bit for bit with the composed one) and two axes once; ``HLS_CLAIM_REPEAT=10``
 runs every scenario in both forms, 10 times each, as done by hand.
 """
+
 from __future__ import annotations
 
 import os
@@ -39,12 +40,24 @@ def assert_no_claim_fault(bag: Path) -> None:
         assert states, f"{namespace}: no true_state"
         assert not any(m.command_claim_fault for m in states), namespace
         last = states[-1]
-        refused = {name: getattr(last, name) for name in (
-            "claim_refused_commands", "stale_commands", "future_commands", "foreign_commands",
-            "rejected_commands", "soft_limit_cuts")}
+        refused = {
+            name: getattr(last, name)
+            for name in (
+                "claim_refused_commands",
+                "stale_commands",
+                "future_commands",
+                "foreign_commands",
+                "rejected_commands",
+                "soft_limit_cuts",
+            )
+        }
         assert not any(refused.values()), (namespace, refused)
-        statuses = [s for _, m in bag_messages(bag, "/diagnostics") for s in m.status
-                    if s.name == f"{namespace}/ballscrew_sim: simulator"]
+        statuses = [
+            s
+            for _, m in bag_messages(bag, "/diagnostics")
+            for s in m.status
+            if s.name == f"{namespace}/ballscrew_sim: simulator"
+        ]
         values = {kv.key: kv.value for kv in statuses[-1].values}
         assert values["command_claim_faults"] == "0", values
         assert values["command_claim"].startswith(f"{namespace}/hls_controller"), values
@@ -63,13 +76,15 @@ def test_every_scenario_composed_and_as_processes_raises_no_claim_fault(scenario
     from hls_bringup.runner import run_scenario
 
     for k in range(REPEAT):
-        composed = run_composed("case2", scenario, tmp_path / f"composed{k}", show_progress=False,
-                                duration_s=DURATION_S)
+        composed = run_composed(
+            "case2", scenario, tmp_path / f"composed{k}", show_progress=False, duration_s=DURATION_S
+        )
         assert_no_claim_fault(tmp_path / f"composed{k}" / "bag")
         if scenario != "step" and REPEAT == 1:
             continue  # make test: the process graph of the step only
-        processes = run_scenario("case2", scenario, tmp_path / f"processes{k}",
-                                 show_progress=False, duration_s=DURATION_S)
+        processes = run_scenario(
+            "case2", scenario, tmp_path / f"processes{k}", show_progress=False, duration_s=DURATION_S
+        )
         assert composed["steps"] == processes["steps"] == round(DURATION_S / 1e-4)
         assert not processes["node_errors"], processes["node_errors"]
         assert_no_claim_fault(tmp_path / f"processes{k}" / "bag")
@@ -82,8 +97,26 @@ def test_two_axes_raise_no_claim_fault(tmp_path):
     for k in range(REPEAT):
         out = tmp_path / f"xy{k}"
         result = subprocess.run(
-            [sys.executable, "-m", "hls_bringup.cli", "run", "--axes", "x,y", "--case", "case2",
-             "--scenario", "step", "--duration", str(DURATION_S), "--quiet", "--out", str(out)],
-            capture_output=True, text=True, timeout=240)
+            [
+                sys.executable,
+                "-m",
+                "hls_bringup.cli",
+                "run",
+                "--axes",
+                "x,y",
+                "--case",
+                "case2",
+                "--scenario",
+                "step",
+                "--duration",
+                str(DURATION_S),
+                "--quiet",
+                "--out",
+                str(out),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=240,
+        )
         assert result.returncode == 0, result.stdout + result.stderr
         assert_no_claim_fault(out / "bag")

@@ -6,6 +6,7 @@ Each command is started with a long run; once its nodes run, its process tree is
 killed with SIGKILL (no cleanup of its own can run), and every process of the tree must be
 gone within the nodes' stop time. The recorder, told by SIGTERM, still closes its bag.
 """
+
 from __future__ import annotations
 
 import os
@@ -29,7 +30,7 @@ GONE_WITHIN_S = 20.0
 def _stat(pid: int) -> Tuple[int, int, str]:
     """(parent pid, start time in clock ticks, state) of a live process."""
     text = Path(f"/proc/{pid}/stat").read_text()
-    fields = text[text.rindex(")") + 2:].split()
+    fields = text[text.rindex(")") + 2 :].split()
     return int(fields[1]), int(fields[19]), fields[0]
 
 
@@ -74,8 +75,9 @@ def _cmdline(pid: int) -> str:
         return "?"
 
 
-def _kill_and_check(proc: subprocess.Popen, nodes: int, running=lambda: True,
-                    timeout: float = 180.0) -> Dict[int, int]:
+def _kill_and_check(
+    proc: subprocess.Popen, nodes: int, running=lambda: True, timeout: float = 180.0
+) -> Dict[int, int]:
     """Wait until ``proc``'s tree holds ``nodes`` node executables and ``running()``,
     SIGKILL ``proc`` alone, and assert that the whole tree is gone within
     :data:`GONE_WITHIN_S`."""
@@ -106,14 +108,21 @@ def _kill_and_check(proc: subprocess.Popen, nodes: int, running=lambda: True,
 
 def _start(args, tmp_path: Path) -> subprocess.Popen:
     log = open(tmp_path / "command.log", "wb")
-    return subprocess.Popen([sys.executable, "-m", "hls_bringup.cli", *args], stdout=log,
-                            stderr=subprocess.STDOUT, cwd=REPO, start_new_session=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "hls_bringup.cli", *args],
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        cwd=REPO,
+        start_new_session=True,
+    )
 
 
 def test_no_node_outlives_a_killed_hls_run(tmp_path):
     out = tmp_path / "run"
-    proc = _start(["run", "--case", "case2", "--scenario", "step", "--duration", "60", "--quiet",
-                   "--out", str(out)], tmp_path)
+    proc = _start(
+        ["run", "--case", "case2", "--scenario", "step", "--duration", "60", "--quiet", "--out", str(out)],
+        tmp_path,
+    )
     bag = out / "bag" / "bag.mcap"
     # Running: the recorder has written chunks of the run (it closes one every 0.5 s).
     tree = _kill_and_check(proc, nodes=5, running=lambda: bag.exists() and bag.stat().st_size > 10**5)
@@ -123,8 +132,20 @@ def test_no_node_outlives_a_killed_hls_run(tmp_path):
 
 
 def test_no_task_or_node_outlives_a_killed_hls_demo(tmp_path):
-    proc = _start(["demo", "--processes", "--jobs", "1", "--runs", "case2/step",
-                   "--out", str(tmp_path / "demo" / "latest")], tmp_path)
+    proc = _start(
+        [
+            "demo",
+            "--processes",
+            "--jobs",
+            "1",
+            "--runs",
+            "case2/step",
+            "--out",
+            str(tmp_path / "demo" / "latest"),
+        ],
+        tmp_path,
+    )
+
     def bags():
         return [p for p in (tmp_path / "demo").glob("*/*/bag/bag.mcap") if p.stat().st_size > 10**5]
 
@@ -137,9 +158,11 @@ def test_no_node_outlives_a_killed_sweep_replay(tmp_path):
     sweep = tmp_path / "sweep"
     sweep.mkdir()
     key = "ballscrew_sim.friction.static_n"
-    (sweep / "spec.yaml").write_text(yaml.safe_dump(
-        {"base": {"case": "case2", "scenario": "step"}, "duration_s": 60.0,
-         "grid": {key: [120.0]}}))
+    (sweep / "spec.yaml").write_text(
+        yaml.safe_dump(
+            {"base": {"case": "case2", "scenario": "step"}, "duration_s": 60.0, "grid": {key: [120.0]}}
+        )
+    )
     ResultsStore(sweep, row_schema({key: [120.0]})).write([{"case_id": "c0", key: 120.0}])
     proc = _start(["sweep", "--replay", str(sweep), "c0"], tmp_path)
     bag = sweep / "replay" / "c0" / "run" / "bag" / "bag.mcap"

@@ -18,6 +18,7 @@ figure of ``python -m bench realtime``, next to its transport floor. A probe in 
 process could not count 2000 messages per second itself without losing some from the
 publishers' 0.1 s history.
 """
+
 from __future__ import annotations
 
 import time
@@ -96,9 +97,12 @@ def test_the_recipe_runs_and_the_controller_answers(node_processes, rclpy_contex
     factor = steps * PERIOD_S / wall
     assert steps > 0, f"the simulator did not step in {wall:.2f} s of wall time"
     assert answers >= MIN_ANSWERED * steps, (
-        f"{answers} commands for {steps} measurements ({factor:.3f} x real time)")
-    print(f"\nrecipe: {steps} steps in {wall:.2f} s ({factor:.4f} x real time), "
-          f"{answers} commands ({100 * answers / steps:.2f} %)")
+        f"{answers} commands for {steps} measurements ({factor:.3f} x real time)"
+    )
+    print(
+        f"\nrecipe: {steps} steps in {wall:.2f} s ({factor:.4f} x real time), "
+        f"{answers} commands ({100 * answers / steps:.2f} %)"
+    )
     # Downstream first, so that no node sees its input vanish (the controller's watchdog
     # would rightly log an ERROR if the simulator stopped before it).
     for proc in reversed(node_processes.procs):

@@ -1,6 +1,7 @@
 """``hls run`` stopped by SIGINT (Ctrl-C) or SIGTERM while the graph runs: the nodes are stopped,
 the bag is closed, exit 130 with one line and no traceback (rclpy's own signal handler used
 to shut the runner's context under its supervisor: a traceback and exit 1)."""
+
 from __future__ import annotations
 
 import signal
@@ -18,9 +19,23 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 @pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_stopped_run_stops_its_nodes_and_closes_the_bag(tmp_path, stop):
     out = tmp_path / "run"
-    run = subprocess.Popen([sys.executable, "-m", "hls_bringup.cli", "run", "--case", "case2",
-                            "--scenario", "ramp", "--out", str(out)],
-                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    run = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "hls_bringup.cli",
+            "run",
+            "--case",
+            "case2",
+            "--scenario",
+            "ramp",
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     try:
         # Stopped while stepping: after the progress line that says how far it is.
         deadline = time.monotonic() + 120

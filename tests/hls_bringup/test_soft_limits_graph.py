@@ -7,6 +7,7 @@ them off so that only the simulator's own (the drive's) act, the table must stop
 soft limit in force and never reach the stroke's end (no end-stop hit in the bag). The
 fused offline loop, given the same soft limits, reproduces both runs bit for bit.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -18,10 +19,17 @@ import yaml
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 #: Positive feedback on the position error: u = +4000 A/m x (y - r), saturated at 2 A.
-DESTABILISING = {"gains_source": "parameters", "controller.a": [0.0], "controller.b": [0.0, 0.0],
-                 "controller.c": [0.0], "controller.d": [-4000.0, 0.0],
-                 "controller.n_states": 1, "controller.n_inputs": 2, "controller.n_outputs": 1,
-                 "controller.sample_time": 1.0e-4}
+DESTABILISING = {
+    "gains_source": "parameters",
+    "controller.a": [0.0],
+    "controller.b": [0.0, 0.0],
+    "controller.c": [0.0],
+    "controller.d": [-4000.0, 0.0],
+    "controller.n_states": 1,
+    "controller.n_inputs": 2,
+    "controller.n_outputs": 1,
+    "controller.sample_time": 1.0e-4,
+}
 DURATION_S = 0.6
 
 
@@ -31,8 +39,7 @@ def _run(tmp_path: Path, name: str, controller: dict):
     params = tmp_path / f"{name}.yaml"
     params.write_text(yaml.safe_dump({"/**/hls_controller": {"ros__parameters": controller}}))
     out = tmp_path / name
-    summary = run_composed("case2", "step", out, [params], show_progress=False,
-                           duration_s=DURATION_S)
+    summary = run_composed("case2", "step", out, [params], show_progress=False, duration_s=DURATION_S)
     return summary, out / "bag"
 
 
@@ -46,8 +53,12 @@ def _end_stop_hits(bag: Path) -> int:
     """``limit_hits`` of the simulator's last diagnostics in the bag."""
     from tests.reliability.graph import bag_messages
 
-    statuses = [s for _, m in bag_messages(bag, "/diagnostics") for s in m.status
-                if s.name == "/ballscrew/ballscrew_sim: simulator"]
+    statuses = [
+        s
+        for _, m in bag_messages(bag, "/diagnostics")
+        for s in m.status
+        if s.name == "/ballscrew/ballscrew_sim: simulator"
+    ]
     return int({kv.key: kv.value for kv in statuses[-1].values}["limit_hits"])
 
 
@@ -65,10 +76,14 @@ def _assert_offline_loop_equals(bag: Path, controller: dict) -> None:
     config = ControllerNodeConfig.from_params({**default_params(CONTROLLER_NODE_NAME), **controller})
     plant = PlantParameters.from_file()
     offline = simulate_closed_loop(
-        gains_from_params(controller), plant, data.controller_state["reference_m"],
-        data.controller_state["reference_velocity_m_s"], config.options,
+        gains_from_params(controller),
+        plant,
+        data.controller_state["reference_m"],
+        data.controller_state["reference_velocity_m_s"],
+        config.options,
         controller_soft_limits=config.soft_limits,
-        drive_soft_limits=drive_soft_limits(plant, SimSettings()))
+        drive_soft_limits=drive_soft_limits(plant, SimSettings()),
+    )
     assert np.array_equal(offline["command_a"], data.current_command.data)
     assert np.array_equal(offline["true_position_m"], data.true_state.position_m)
 
@@ -76,7 +91,7 @@ def _assert_offline_loop_equals(bag: Path, controller: dict) -> None:
 def test_a_destabilising_design_stops_before_the_soft_limit_not_at_the_end_stop(tmp_path):
     from ballscrew_sim.simulator import SimSettings
 
-    drive_min = SimSettings().soft_limit_min_m           # the simulator's (the drive's) limit
+    drive_min = SimSettings().soft_limit_min_m  # the simulator's (the drive's) limit
     summary, bag = _run(tmp_path, "controller_limits", DESTABILISING)
     states = _true_states(bag)
     positions = np.array([m.position_m for m in states])
@@ -84,7 +99,7 @@ def test_a_destabilising_design_stops_before_the_soft_limit_not_at_the_end_stop(
     # The table ran away from its reference, to the controller's lower soft limit (2 mm)...
     assert positions.min() < 0.0025, positions.min()
     assert positions.min() >= 0.002 - 1e-6
-    assert states[-1].soft_limit_cuts == 0          # the controller's cut acted, not the drive's
+    assert states[-1].soft_limit_cuts == 0  # the controller's cut acted, not the drive's
     assert not any(m.soft_limited for m in states)
     assert _end_stop_hits(bag) == 0
     _assert_offline_loop_equals(bag, DESTABILISING)

@@ -1,6 +1,7 @@
 """``hls tune`` as a user runs it: a small tune to the end, its best.yaml taken by hls design
 and by hls run's layering, a tune continued with a larger budget, a killed tune resumed,
 and a bad spec refused with the key named."""
+
 from __future__ import annotations
 
 import json
@@ -21,19 +22,22 @@ from hls_tools.tune.study import INTERRUPTED
 
 
 def _hls(*args: str, timeout: float = 300.0) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "hls_bringup.cli", *args], capture_output=True,
-                          text=True, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "hls_bringup.cli", *args], capture_output=True, text=True, timeout=timeout
+    )
 
 
 def _write_spec(path: Path, trials: int, **extra) -> Path:
-    spec = {"base": {"case": "case2"}, "scenarios": ["step"],
-            "parameters": {"gamma_factor": {"uniform": [1.05, 1.5]},
-                           "q_sqrt[1]": {"loguniform": [20.0, 100.0]}},
-            "uncertainty": {"grid": {"ballscrew_sim.friction.static_n": [150.0]}},
-            "objective": [{"scenario": "step", "metric": "settling_time_s", "scale": 1e-3}],
-            "constraints": {"phase_margin_deg": {"min": 45.0}, "ncf_margin": {"min": 0.3}},
-            "budget": {"trials": trials, "seed": 3, "startup_trials": 3},
-            "baselines": ["case2"]}
+    spec = {
+        "base": {"case": "case2"},
+        "scenarios": ["step"],
+        "parameters": {"gamma_factor": {"uniform": [1.05, 1.5]}, "q_sqrt[1]": {"loguniform": [20.0, 100.0]}},
+        "uncertainty": {"grid": {"ballscrew_sim.friction.static_n": [150.0]}},
+        "objective": [{"scenario": "step", "metric": "settling_time_s", "scale": 1e-3}],
+        "constraints": {"phase_margin_deg": {"min": 45.0}, "ncf_margin": {"min": 0.3}},
+        "budget": {"trials": trials, "seed": 3, "startup_trials": 3},
+        "baselines": ["case2"],
+    }
     spec.update(extra)
     path.write_text(yaml.safe_dump(spec))
     return path
@@ -92,9 +96,12 @@ def test_a_tune_ends_with_a_best_yaml_that_hls_design_and_hls_run_take(tmp_path)
 def test_a_killed_tune_resumes_and_asks_the_interrupted_designs_again(tmp_path):
     spec = _write_spec(tmp_path / "tune.yaml", trials=10)
     out = tmp_path / "tune"
-    proc = subprocess.Popen([sys.executable, "-m", "hls_bringup.cli", "tune", str(spec), "--out",
-                             str(out), "--workers", "2"], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hls_bringup.cli", "tune", str(spec), "--out", str(out), "--workers", "2"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     try:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline:
@@ -119,14 +126,16 @@ def test_a_killed_tune_resumes_and_asks_the_interrupted_designs_again(tmp_path):
     for row in interrupted:
         if row["value.gamma_factor"] is None:
             continue
-        again = [r for r in counted if r["trial"] > row["trial"]
-                 and r["value.gamma_factor"] == row["value.gamma_factor"]]
+        again = [
+            r
+            for r in counted
+            if r["trial"] > row["trial"] and r["value.gamma_factor"] == row["value.gamma_factor"]
+        ]
         assert again, row
 
 
 def test_a_bad_spec_is_refused_with_the_key_named(tmp_path):
-    spec = _write_spec(tmp_path / "tune.yaml", trials=5,
-                       parameters={"gamma_factr": {"uniform": [1.05, 1.5]}})
+    spec = _write_spec(tmp_path / "tune.yaml", trials=5, parameters={"gamma_factr": {"uniform": [1.05, 1.5]}})
     done = _hls("tune", str(spec), "--out", str(tmp_path / "tune"))
     assert done.returncode == 2
     assert "parameters.gamma_factr" in done.stderr and "did you mean 'gamma_factor'" in done.stderr
@@ -139,12 +148,16 @@ def test_a_seed_gives_the_same_trials_and_winner_on_one_worker_or_two(tmp_path):
     """The sampler is told each batch's results in trial order: which worker finishes first
     changes nothing. The objective is the worst time to +-1 um (a plant that never gets there
     counts as its run's length) with the plants that hunt counted."""
-    spec = _write_spec(tmp_path / "tune.yaml", trials=6,
-                       objective=[{"scenario": "step", "metric": "time_within_tolerance_s",
-                                   "scale": 1e-3},
-                                  {"scenario": "step", "metric": "hunting", "weight": 100.0}],
-                       uncertainty={"grid": {"ballscrew_sim.friction.static_n": [120.0, 150.0]}},
-                       baselines=[])
+    spec = _write_spec(
+        tmp_path / "tune.yaml",
+        trials=6,
+        objective=[
+            {"scenario": "step", "metric": "time_within_tolerance_s", "scale": 1e-3},
+            {"scenario": "step", "metric": "hunting", "weight": 100.0},
+        ],
+        uncertainty={"grid": {"ballscrew_sim.friction.static_n": [120.0, 150.0]}},
+        baselines=[],
+    )
     spec_doc = yaml.safe_load(spec.read_text())
     spec_doc["budget"]["batch"] = 3
     spec.write_text(yaml.safe_dump(spec_doc))
@@ -153,7 +166,8 @@ def test_a_seed_gives_the_same_trials_and_winner_on_one_worker_or_two(tmp_path):
         out = tmp_path / f"tune{workers}"
         done = _hls("tune", str(spec), "--out", str(out), "--workers", workers)
         assert done.returncode == 0, done.stderr
-        found[workers] = [(r["trial"], r["value.gamma_factor"], r["value.q_sqrt[1]"], r["objective"])
-                          for r in _rows(out)]
+        found[workers] = [
+            (r["trial"], r["value.gamma_factor"], r["value.q_sqrt[1]"], r["objective"]) for r in _rows(out)
+        ]
     assert found["1"] == found["2"] and len(found["1"]) == 6
     assert all(row[3] is not None and math.isfinite(row[3]) for row in found["1"])

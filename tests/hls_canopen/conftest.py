@@ -1,4 +1,5 @@
 """A simulated CiA 402 drive and the canopen_cia402 master on one in-process virtual bus."""
+
 from __future__ import annotations
 
 import itertools
@@ -14,8 +15,9 @@ PERIOD_S = 1.0e-3
 class Rig:
     """The simulated drive on a ``virtual`` bus and what a test needs around it."""
 
-    def __init__(self, tmp_path, slave_class=None, plant_overrides: Optional[Dict] = None,
-                 sync_timeout_s: float = 0.1) -> None:
+    def __init__(
+        self, tmp_path, slave_class=None, plant_overrides: Optional[Dict] = None, sync_timeout_s: float = 0.1
+    ) -> None:
         import can
         import canopen
 
@@ -28,18 +30,30 @@ class Rig:
         self.network.connect()
         self.log = []
         cls = slave_class or Cia402Slave
-        self.slave = cls(self.network, 2, PlantParameters(substeps=11, **(plant_overrides or {})),
-                         sync_timeout_s=sync_timeout_s, log=self.log.append)
+        self.slave = cls(
+            self.network,
+            2,
+            PlantParameters(substeps=11, **(plant_overrides or {})),
+            sync_timeout_s=sync_timeout_s,
+            log=self.log.append,
+        )
         self.slave.start()
         self.drives = []
 
     def params_file(self, **overrides) -> str:
         from hls_common.params_file import dump_params_file
 
-        values = {"eds_path": "package://ballscrew_sim/config/cia402_drive.eds",
-                  "bus.interface": "virtual", "bus.channel": self.channel, **overrides}
-        return str(dump_params_file({"/**/canopen_cia402": values},
-                                    self.tmp_path / f"canopen_{len(self.drives)}.yaml"))
+        values = {
+            "eds_path": "package://ballscrew_sim/config/cia402_drive.eds",
+            "bus.interface": "virtual",
+            "bus.channel": self.channel,
+            **overrides,
+        }
+        return str(
+            dump_params_file(
+                {"/**/canopen_cia402": values}, self.tmp_path / f"canopen_{len(self.drives)}.yaml"
+            )
+        )
 
     def master(self, period_s: float = PERIOD_S, **overrides):
         from hls_canopen.drive import canopen_cia402
@@ -98,7 +112,7 @@ class Cycler:
 
     def __init__(self, drive, period_s: float = PERIOD_S, current_a: Optional[float] = None) -> None:
         self.drive = drive
-        self.current_a = current_a      # a constant current instead of the hold law
+        self.current_a = current_a  # a constant current instead of the hold law
         #: (period, position [m], the SYNC it answered: the drive's cycle count after the read)
         self.syncs = []
         self.period_s = period_s

@@ -1,4 +1,5 @@
 """What a cycle costs the bus, and the drive's parameters: every refusal names its parameter."""
+
 from __future__ import annotations
 
 import pytest
@@ -13,8 +14,8 @@ CYCLE = [4, 6, 4]
 
 
 def test_a_frame_is_47_plus_8_bits_a_byte_with_its_worst_case_stuffing():
-    assert bus_load.frame_bits(0) == 47 + 8          # SYNC
-    assert bus_load.frame_bits(8) == 47 + 64 + 24    # (34 + 64 - 1) // 4 = 24 stuff bits
+    assert bus_load.frame_bits(0) == 47 + 8  # SYNC
+    assert bus_load.frame_bits(8) == 47 + 64 + 24  # (34 + 64 - 1) // 4 = 24 stuff bits
     with pytest.raises(ValueError):
         bus_load.frame_bits(9)
 
@@ -31,8 +32,10 @@ def test_one_axis_takes_about_a_third_of_1_mbit_s_at_1_khz_and_10_khz_does_not_f
 def test_the_defaults_load_once_an_eds_is_given_and_scale_counts_through_the_screw(tmp_path):
     from hls_common.params_file import dump_params_file
 
-    path = dump_params_file({"/**/canopen_cia402": {
-        "eds_path": "package://ballscrew_sim/config/cia402_drive.eds"}}, tmp_path / "p.yaml")
+    path = dump_params_file(
+        {"/**/canopen_cia402": {"eds_path": "package://ballscrew_sim/config/cia402_drive.eds"}},
+        tmp_path / "p.yaml",
+    )
     config = load_config(path)
     assert config.increment_m == pytest.approx(2 * 3.141592653589793 * 6.37e-4 / 40000)
     assert config.eds_path.name == "cia402_drive.eds"
@@ -44,18 +47,32 @@ def test_the_drive_is_scaled_by_the_axis_file_unless_its_section_says_otherwise(
     from hls_common.params_file import dump_params_file
 
     axis = tmp_path / "axis.yaml"
-    axis.write_text("axis:\n  plant:\n    torque_constant_n_m_per_a: 0.5\n"
-                    "    screw_constant_m_per_rad: 1.0e-3\n")
+    axis.write_text(
+        "axis:\n  plant:\n    torque_constant_n_m_per_a: 0.5\n    screw_constant_m_per_rad: 1.0e-3\n"
+    )
     eds = "package://ballscrew_sim/config/cia402_drive.eds"
-    config = load_config(dump_params_file({"/**/canopen_cia402": {
-        "eds_path": eds, "axis_file": str(axis)}}, tmp_path / "p.yaml"))
+    config = load_config(
+        dump_params_file(
+            {"/**/canopen_cia402": {"eds_path": eds, "axis_file": str(axis)}}, tmp_path / "p.yaml"
+        )
+    )
     assert config.torque_constant_n_m_per_a == 0.5
     assert config.increment_m == pytest.approx(2 * 3.141592653589793 * 1.0e-3 / 40000)
-    config = load_config(dump_params_file({"/**/canopen_cia402": {
-        "eds_path": eds, "axis_file": str(axis), "motor.torque_constant_n_m_per_a": 0.2}},
-        tmp_path / "q.yaml"))
+    config = load_config(
+        dump_params_file(
+            {
+                "/**/canopen_cia402": {
+                    "eds_path": eds,
+                    "axis_file": str(axis),
+                    "motor.torque_constant_n_m_per_a": 0.2,
+                }
+            },
+            tmp_path / "q.yaml",
+        )
+    )
     assert config.torque_constant_n_m_per_a == 0.2 and config.increment_m == pytest.approx(
-        2 * 3.141592653589793 * 1.0e-3 / 40000)
+        2 * 3.141592653589793 * 1.0e-3 / 40000
+    )
 
 
 def test_the_interpolation_period_is_written_with_the_largest_index():
@@ -67,21 +84,24 @@ def test_the_interpolation_period_is_written_with_the_largest_index():
     assert _interpolation_period(1.0e-7) is None
 
 
-@pytest.mark.parametrize("name, value, match", [
-    ("node_id", 0, "^node_id: must be an integer from 1 to 127"),
-    ("master_node_id", 2, "^master_node_id: must differ from node_id"),
-    ("bus.interface", "can9", "^bus.interface: must be one of virtual|remote|socketcan"),
-    ("bus.channel", "ws://10.0.0.5:54701/", "^bus.channel: 10.0.0.5 is not on the loopback range"),
-    ("bus.bitrate_bit_s", 2_000_000, "^bus.bitrate_bit_s: must be an integer from 10000"),
-    ("bus.max_load", 0.0, "^bus.max_load: must be > 0"),
-    ("motor.rated_current_a", -1.0, "^motor.rated_current_a: must be > 0"),
-    ("position.software_limit_max_m", 0.0, "^position.software_limit_max_m: must be above"),
-    ("heartbeat.drive_timeout_s", 0.01, "^heartbeat.drive_timeout_s: must be longer"),
-    ("reactions.quick_stop", 9, "^reactions.quick_stop: must be an integer from 0 to 8"),
-    ("cycle.tpdo_deadline_fraction", 1.5, r"^cycle.tpdo_deadline_fraction: must be in \[0, 1\]"),
-    ("eds_path", "package://no_such_package/x.eds", "^eds_path: package://no_such_package"),
-    ("eds_path", "/nonexistent.eds", "^eds_path: /nonexistent.eds is not a file"),
-])
+@pytest.mark.parametrize(
+    "name, value, match",
+    [
+        ("node_id", 0, "^node_id: must be an integer from 1 to 127"),
+        ("master_node_id", 2, "^master_node_id: must differ from node_id"),
+        ("bus.interface", "can9", "^bus.interface: must be one of virtual|remote|socketcan"),
+        ("bus.channel", "ws://10.0.0.5:54701/", "^bus.channel: 10.0.0.5 is not on the loopback range"),
+        ("bus.bitrate_bit_s", 2_000_000, "^bus.bitrate_bit_s: must be an integer from 10000"),
+        ("bus.max_load", 0.0, "^bus.max_load: must be > 0"),
+        ("motor.rated_current_a", -1.0, "^motor.rated_current_a: must be > 0"),
+        ("position.software_limit_max_m", 0.0, "^position.software_limit_max_m: must be above"),
+        ("heartbeat.drive_timeout_s", 0.01, "^heartbeat.drive_timeout_s: must be longer"),
+        ("reactions.quick_stop", 9, "^reactions.quick_stop: must be an integer from 0 to 8"),
+        ("cycle.tpdo_deadline_fraction", 1.5, r"^cycle.tpdo_deadline_fraction: must be in \[0, 1\]"),
+        ("eds_path", "package://no_such_package/x.eds", "^eds_path: package://no_such_package"),
+        ("eds_path", "/nonexistent.eds", "^eds_path: /nonexistent.eds is not a file"),
+    ],
+)
 def test_each_bad_value_is_refused_naming_its_parameter(tmp_path, name, value, match):
     from hls_common.params_file import dump_params_file
 

@@ -9,6 +9,7 @@ the deadline is left to chance. Timing at 1 kHz is ``bench canopen``'s.
 The simulated drive applies 0.1 A (or 0.3 A, which moves the table) until the fault; its
 record of each SYNC (``history``) says what current it applied over each period.
 """
+
 from __future__ import annotations
 
 import math
@@ -38,7 +39,7 @@ def _running(rig, current_a=0.1, periods=50, **overrides):
     drive.enable()
     cycler = Cycler(drive, period_s=PERIOD_S, current_a=current_a)
     cycler.run(periods)
-    deadline = time.monotonic() + 2 * PERIOD_S   # the last RPDO on its way
+    deadline = time.monotonic() + 2 * PERIOD_S  # the last RPDO on its way
     while abs(rig.slave.applied_current_a - current_a) > 1e-3 and time.monotonic() < deadline:
         time.sleep(1e-4)
     assert rig.slave.applied_current_a == pytest.approx(current_a, abs=1e-3)
@@ -65,13 +66,14 @@ def _zero_within(rig, sync_at_injection: int, periods: int) -> None:
     while rig.slave.applied_current_a != 0.0 and time.monotonic() < deadline:
         time.sleep(1e-4)
     assert rig.slave.applied_current_a == 0.0
-    after = [(sync, current) for sync, _, _, current, _ in _history(rig)
-             if sync > sync_at_injection + periods]
+    after = [
+        (sync, current) for sync, _, _, current, _ in _history(rig) if sync > sync_at_injection + periods
+    ]
     assert all(current == 0.0 for _, current in after), after[:5]
 
 
 def _stays_latched_then_resets(rig, drive, cycler, code: int) -> None:
-    time.sleep(0.2)                                         # nobody resets it
+    time.sleep(0.2)  # nobody resets it
     assert drive.status().faulted and drive.status().error_code == code
     with pytest.raises(DriveError) as again:
         cycler.run(1)
@@ -93,6 +95,7 @@ def test_an_overcurrent_emcy_gives_0_a_at_once_and_latches_0x2310(rig):
     def inject():
         mark["sync"] = rig.slave.sync_count
         rig.slave.inject("overcurrent")
+
     error = _fault_at(cycler, inject, 5)
     assert error.error_code == 0x2310 and "0x2310 (overcurrent)" in str(error)
     assert cycler.fault_period <= 2, cycler.fault_period
@@ -113,10 +116,11 @@ def test_dropped_tpdos_are_counted_and_past_the_limit_latch_0x8250(rig):
     def inject():
         mark["sync"] = rig.slave.sync_count
         rig.slave.inject("drop_tpdo", 20)
+
     error = _fault_at(cycler, inject, 3)
     assert error.error_code == 0x8250 and "cycle.late_tpdo_limit 3" in str(error)
-    assert cycler.fault_period <= 3 + 1, cycler.fault_period     # the 4th period without
-    _zero_within(rig, mark["sync"], 3 + 2)                      # the quick stop arrives
+    assert cycler.fault_period <= 3 + 1, cycler.fault_period  # the 4th period without
+    _zero_within(rig, mark["sync"], 3 + 2)  # the quick stop arrives
     time.sleep(0.03)  # the last dropped SYNC answers pass
     _stays_latched_then_resets(rig, drive, cycler, 0x8250)
 
@@ -129,11 +133,12 @@ def test_a_late_tpdo_is_never_used(rig):
 
     def inject(k):
         if k == 30:
-            slave.inject("late_tpdo", 1, 0.9 * PERIOD_S)    # after the deadline, before the next SYNC
+            slave.inject("late_tpdo", 1, 0.9 * PERIOD_S)  # after the deadline, before the next SYNC
         elif k == 40:
-            slave.inject("late_tpdo", 1, 1.5 * PERIOD_S)    # after the next period's own answer
+            slave.inject("late_tpdo", 1, 1.5 * PERIOD_S)  # after the next period's own answer
         elif k == 50:
             slave.inject("late_tpdo", 3, 0.95 * PERIOD_S)
+
     cycler.run(60, on_period=inject)
     answers = {sync: position for sync, position, _, _, _ in _history(rig)}
     increment = drive.config.increment_m
@@ -145,7 +150,7 @@ def test_a_late_tpdo_is_never_used(rig):
             used += 1
             assert position == pytest.approx(answers[sync] * increment, abs=increment / 10), period
     assert late >= 5 and used >= 60
-    assert drive.status().counters["tpdo_stale"] >= 5 * 2   # the late ones came, and were dropped
+    assert drive.status().counters["tpdo_stale"] >= 5 * 2  # the late ones came, and were dropped
     assert not drive.status().faulted
 
 
@@ -156,6 +161,7 @@ def test_the_drives_heartbeat_lost_latches_0x8130_and_the_reset_configures_it_ag
     def inject():
         mark["sync"] = rig.slave.sync_count
         rig.slave.inject("stop_heartbeat")
+
     error = _fault_at(cycler, inject, 2)
     assert error.error_code == 0x8130 and "no heartbeat from node 2" in str(error)
     # heartbeat.drive_timeout_s 0.1 s after the last heartbeat (<= 20 ms before)
@@ -171,6 +177,7 @@ def test_an_unexpected_boot_up_mid_run_is_a_fault(rig):
     def inject():
         mark["sync"] = rig.slave.sync_count
         rig.slave.inject("boot_up")
+
     error = _fault_at(cycler, inject, 5)
     assert error.error_code == 0x8100 and "unexpected boot-up of node 2" in str(error)
     assert cycler.fault_period <= 2, cycler.fault_period
@@ -184,7 +191,7 @@ def test_bus_off_latches_0x8140(rig):
     assert error.error_code == 0x8140 and "bus-off" in str(error)
     assert cycler.fault_period <= 2, cycler.fault_period
     assert rig.slave.applied_current_a == 0.0
-    _stays_latched_then_resets(rig, drive, cycler, 0x8140)   # back on the bus after 50 ms
+    _stays_latched_then_resets(rig, drive, cycler, 0x8140)  # back on the bus after 50 ms
 
 
 @pytest.mark.parametrize("option, state", [(1, "fault"), (3, "switch_on_disabled")])
@@ -204,7 +211,7 @@ def test_the_masters_heartbeat_lost_stops_the_drive_by_itself(rig, option, state
 def test_sync_lost_stops_the_drive_by_itself(rig_factory):
     rig = rig_factory(sync_timeout_s=0.05)
     drive, cycler = _running(rig)
-    time.sleep(0.05 + 0.03)                 # the master stalls: no SYNC
+    time.sleep(0.05 + 0.03)  # the master stalls: no SYNC
     assert rig.slave.state == "fault" and rig.slave.error_code == 0x8100
     assert rig.slave.applied_current_a == 0.0
     with pytest.raises(DriveError) as caught:
@@ -213,14 +220,13 @@ def test_sync_lost_stops_the_drive_by_itself(rig_factory):
 
 
 def test_leaving_the_software_position_limit_latches_0x8612(rig):
-    drive, cycler = _running(rig, current_a=0.3, periods=1,
-                             **{"position.software_limit_max_m": 0.0505})
+    drive, cycler = _running(rig, current_a=0.3, periods=1, **{"position.software_limit_max_m": 0.0505})
     with pytest.raises(DriveError) as caught:
         cycler.run(400)
     assert caught.value.error_code == 0x8612
     assert rig.slave.state == "fault" and rig.slave.applied_current_a == 0.0
     position = rig.slave.plant.position_m
-    assert 0.0505 < position < 0.0505 + 0.001   # stopped by friction within a millimetre
+    assert 0.0505 < position < 0.0505 + 0.001  # stopped by friction within a millimetre
 
 
 def test_a_second_master_is_refused_and_an_intruding_one_latches_a_collision(rig):
@@ -255,8 +261,9 @@ def test_a_second_master_is_refused_and_an_intruding_one_latches_a_collision(rig
     cycler.run(150)
     thread.join()
     assert isinstance(second[0], DriveError), second
-    assert re.search(r"node_id: another CANopen master drives node 2 .*(0x202|0x77F)",
-                     str(second[0])), second[0]
+    assert re.search(r"node_id: another CANopen master drives node 2 .*(0x202|0x77F)", str(second[0])), (
+        second[0]
+    )
     # Not reset, nor sent to pre-operational as the refused master closed: the first keeps
     # control, and the drive keeps answering its SYNCs.
     assert rig.slave.state == "operation_enabled" and rig.slave._nmt_state == _NMT_OPERATIONAL
@@ -266,10 +273,12 @@ def test_a_second_master_is_refused_and_an_intruding_one_latches_a_collision(rig
     # An intruder sends the drive's RPDO (enable operation, 2 A) on the bus.
     intruder = can.Bus(interface="virtual", channel=rig.channel)
     try:
-        intruder.send(can.Message(arbitration_id=0x202, data=[0x0F, 0, 0xE8, 0x03],
-                                  is_extended_id=False))
-        with pytest.raises(DriveError, match=r"0x8150 \(CAN-ID collision.*another master on "
-                                             r"the bus: RPDO1 0x202") as raised:
+        intruder.send(can.Message(arbitration_id=0x202, data=[0x0F, 0, 0xE8, 0x03], is_extended_id=False))
+        with pytest.raises(
+            DriveError,
+            match=r"0x8150 \(CAN-ID collision.*another master on "
+            r"the bus: RPDO1 0x202",
+        ) as raised:
             cycler.run(20)
         assert raised.value.error_code == 0x8150
         assert drive.status().counters["foreign_frames"] >= 1
@@ -277,8 +286,7 @@ def test_a_second_master_is_refused_and_an_intruding_one_latches_a_collision(rig
         # The drive is quick-stopped at 0 A and, pre-operational, ignores the intruder's PDOs.
         assert rig.slave.state != "operation_enabled" and rig.slave.applied_current_a == 0.0
         for _ in range(5):
-            intruder.send(can.Message(arbitration_id=0x202, data=[0x0F, 0, 0xE8, 0x03],
-                                      is_extended_id=False))
+            intruder.send(can.Message(arbitration_id=0x202, data=[0x0F, 0, 0xE8, 0x03], is_extended_id=False))
         time.sleep(0.01)
         assert rig.slave.applied_current_a == 0.0
     finally:

@@ -9,6 +9,7 @@ drive's limit of late TPDOs in a row is raised so that a busy machine's delays a
 fault: the test injects its own. (On a busy machine periods of this in-process bus miss
 their TPDO deadline, so the measurements, and a goal's final error, may be NaN here; the
 judgement of missing measurements is tested in tests/hls_controller/test_move_to.py.)"""
+
 from __future__ import annotations
 
 import time
@@ -20,8 +21,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.serial, pytest.mark
 PERIOD_S = 4.0e-3
 
 
-def test_a_drive_fault_aborts_the_goal_naming_the_code_and_a_deactivation_disables_it(
-        rclpy_context, rig):
+def test_a_drive_fault_aborts_the_goal_naming_the_code_and_a_deactivation_disables_it(rclpy_context, rig):
     from rclpy.lifecycle import TransitionCallbackReturn
     from rclpy.parameter import Parameter
     from std_srvs.srv import Trigger
@@ -35,16 +35,21 @@ def test_a_drive_fault_aborts_the_goal_naming_the_code_and_a_deactivation_disabl
 
     # A softer loop than the 1 kHz one (crossover below a fifth of Nyquist at 250 Hz).
     design = design_from_params({"sample_time": PERIOD_S, "q_sqrt": [100.0, 5.0]})
-    controller = _controller(rclpy_context, [
-        *_parameter_gains(design), Parameter("autostart", value=False),
-        Parameter("control_period_s", value=PERIOD_S),
-        Parameter("drive.plugin", value="canopen_cia402"),
-        Parameter("drive.params_file", value=rig.params_file(**{
-            "cycle.late_tpdo_limit": 100_000})),
-        Parameter("drive.publish_period_s", value=0.05),
-        Parameter("drive.gil_switch_interval_s", value=1.0e-4)])
-    reference = ReferenceNode(context=rclpy_context, parameter_overrides=[
-        Parameter("amplitude_m", value=0.0)])
+    controller = _controller(
+        rclpy_context,
+        [
+            *_parameter_gains(design),
+            Parameter("autostart", value=False),
+            Parameter("control_period_s", value=PERIOD_S),
+            Parameter("drive.plugin", value="canopen_cia402"),
+            Parameter("drive.params_file", value=rig.params_file(**{"cycle.late_tpdo_limit": 100_000})),
+            Parameter("drive.publish_period_s", value=0.05),
+            Parameter("drive.gil_switch_interval_s", value=1.0e-4),
+        ],
+    )
+    reference = ReferenceNode(
+        context=rclpy_context, parameter_overrides=[Parameter("amplitude_m", value=0.0)]
+    )
     client = MoveToClient(rclpy_context, name="move_to_drive_client")
     client.executor.add_node(controller)
     client.executor.add_node(reference)
@@ -65,8 +70,9 @@ def test_a_drive_fault_aborts_the_goal_naming_the_code_and_a_deactivation_disabl
         rig.slave.inject("overcurrent")
         injected = time.monotonic()
         result = client.wait(run, timeout=10.0)
-        assert (result.outcome, result.abort_reason) == (MoveTo.Result.ABORTED,
-                                                         MoveTo.Result.ABORT_FAULT), result
+        assert (result.outcome, result.abort_reason) == (MoveTo.Result.ABORTED, MoveTo.Result.ABORT_FAULT), (
+            result
+        )
         assert "0x2310" in result.message, result.message
         assert time.monotonic() - injected < 1.0  # the diagnostic, not the fault timeout
         assert run.status == 6  # ABORTED
@@ -84,7 +90,9 @@ def test_a_drive_fault_aborts_the_goal_naming_the_code_and_a_deactivation_disabl
         assert controller.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
         result = client.wait(run, timeout=10.0)
         assert (result.outcome, result.abort_reason) == (
-            MoveTo.Result.ABORTED, MoveTo.Result.ABORT_DRIVE_DISABLED), result
+            MoveTo.Result.ABORTED,
+            MoveTo.Result.ABORT_DRIVE_DISABLED,
+        ), result
         assert "left the active state" in result.message and rig.slave.state == "switch_on_disabled"
     finally:
         client.executor.remove_node(controller)

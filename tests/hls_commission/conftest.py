@@ -1,4 +1,5 @@
 """Commissioning runs shared by a test module: one per simulated axis (they take seconds)."""
+
 from __future__ import annotations
 
 import io

@@ -2,6 +2,7 @@
 suite's default axis, with or without a first resonance between 150 and 600 Hz, and the
 commissioning file a user of such an axis would write (datasheet Kt and R, the rest the
 default axis's guesses)."""
+
 from __future__ import annotations
 
 import math
@@ -15,8 +16,14 @@ from ballscrew_sim.plant import PlantParameters
 from hls_common.axis import load_axis
 
 #: Drawn fields and the default each is drawn around (±50 %).
-DRAWN = ("plant.mass_kg", "plant.torque_constant_n_m_per_a", "plant.screw_constant_m_per_rad",
-         "plant.viscous_friction_n_s_per_m", "friction.coulomb_n", "friction.stribeck_velocity_m_s")
+DRAWN = (
+    "plant.mass_kg",
+    "plant.torque_constant_n_m_per_a",
+    "plant.screw_constant_m_per_rad",
+    "plant.viscous_friction_n_s_per_m",
+    "friction.coulomb_n",
+    "friction.stribeck_velocity_m_s",
+)
 
 
 def draw_truth(seed: int, resonance: bool) -> Dict[str, float]:
@@ -38,22 +45,32 @@ def draw_truth(seed: int, resonance: bool) -> Dict[str, float]:
 
         w = 2 * math.pi * target_hz
         stiffness = optimize.brentq(frequency, 0.2 * motor * w * w, 20.0 * motor * w * w)
-        truth.update({"compliance.enabled": True, "compliance.motor_mass_kg": motor,
-                      "compliance.stiffness_n_per_m": stiffness,
-                      "compliance.damping_n_s_per_m": damping,
-                      "resonance_hz": _parameters(truth, True, motor, stiffness,
-                                                  damping).resonance_hz})
+        truth.update(
+            {
+                "compliance.enabled": True,
+                "compliance.motor_mass_kg": motor,
+                "compliance.stiffness_n_per_m": stiffness,
+                "compliance.damping_n_s_per_m": damping,
+                "resonance_hz": _parameters(truth, True, motor, stiffness, damping).resonance_hz,
+            }
+        )
     return truth
 
 
 def _parameters(truth, compliant, motor=0.2, stiffness=7e5, damping=10.0) -> PlantParameters:
     return PlantParameters(
-        mass_kg=truth["plant.mass_kg"], torque_constant_n_m_per_a=truth["plant.torque_constant_n_m_per_a"],
+        mass_kg=truth["plant.mass_kg"],
+        torque_constant_n_m_per_a=truth["plant.torque_constant_n_m_per_a"],
         screw_constant_m_per_rad=truth["plant.screw_constant_m_per_rad"],
         viscous_friction_n_s_per_m=truth["plant.viscous_friction_n_s_per_m"],
-        static_friction_n=truth["friction.static_n"], coulomb_friction_n=truth["friction.coulomb_n"],
-        stribeck_velocity_m_s=truth["friction.stribeck_velocity_m_s"], compliance_enabled=compliant,
-        motor_mass_kg=motor, stiffness_n_per_m=stiffness, damping_n_s_per_m=damping)
+        static_friction_n=truth["friction.static_n"],
+        coulomb_friction_n=truth["friction.coulomb_n"],
+        stribeck_velocity_m_s=truth["friction.stribeck_velocity_m_s"],
+        compliance_enabled=compliant,
+        motor_mass_kg=motor,
+        stiffness_n_per_m=stiffness,
+        damping_n_s_per_m=damping,
+    )
 
 
 def write_truth_axis(truth: Dict[str, float], path: Path) -> Path:
@@ -62,8 +79,9 @@ def write_truth_axis(truth: Dict[str, float], path: Path) -> Path:
     return load_axis().replace(fields).write(path, header="the simulated truth")
 
 
-def write_commissioning_file(truth_axis: Path, truth: Dict[str, float], path: Path,
-                             extra: Optional[str] = "") -> Path:
+def write_commissioning_file(
+    truth_axis: Path, truth: Dict[str, float], path: Path, extra: Optional[str] = ""
+) -> Path:
     """What the axis's user writes: the simulated drive, the datasheet Kt and R; every other
     value the default axis's guess."""
     path.write_text(
@@ -71,7 +89,8 @@ def write_commissioning_file(truth_axis: Path, truth: Dict[str, float], path: Pa
         f"  plant: {{torque_constant_n_m_per_a: {truth['plant.torque_constant_n_m_per_a']!r}, "
         f"screw_constant_m_per_rad: {truth['plant.screw_constant_m_per_rad']!r}}}\n"
         f"  drive: {{plugin: simulated, params_file: {str(truth_axis)!r}}}\n"
-        "commission:\n  clock: drive\n" + (extra or ""))
+        "commission:\n  clock: drive\n" + (extra or "")
+    )
     return path
 
 
@@ -81,8 +100,17 @@ def relative(got: float, want: float) -> float:
 
 
 #: Every file ``hls commission`` leaves a user.
-OUTPUT_FILES = ("identified.yaml", "design.yaml", "report.md", "friction.png", "frf.png",
-                "loop.png", "twin_step.png", "measurements.npz", "identification.json")
+OUTPUT_FILES = (
+    "identified.yaml",
+    "design.yaml",
+    "report.md",
+    "friction.png",
+    "frf.png",
+    "loop.png",
+    "twin_step.png",
+    "measurements.npz",
+    "identification.json",
+)
 
 
 def check_identification(truth: Dict[str, float], result, log) -> str:
@@ -92,17 +120,28 @@ def check_identification(truth: Dict[str, float], result, log) -> str:
     assert result.status == "done", (result.message, log)
     identified = result.identified
     # mass and force constant as one gain: K/M (Kt/R from the datasheet, as the user gives it)
-    want = truth["plant.torque_constant_n_m_per_a"] / truth["plant.screw_constant_m_per_rad"] \
+    want = (
+        truth["plant.torque_constant_n_m_per_a"]
+        / truth["plant.screw_constant_m_per_rad"]
         / truth["plant.mass_kg"]
+    )
     assert relative(result.model.values["inertia_gain_m_s2_per_a"], want) < 0.03
     assert relative(identified["plant.mass_kg"], truth["plant.mass_kg"]) < 0.03
-    assert relative(identified["plant.viscous_friction_n_s_per_m"],
-                    truth["plant.viscous_friction_n_s_per_m"]) < 0.10
+    assert (
+        relative(identified["plant.viscous_friction_n_s_per_m"], truth["plant.viscous_friction_n_s_per_m"])
+        < 0.10
+    )
     for name in ("friction.static_n", "friction.coulomb_n"):
         assert relative(identified[name], truth[name]) < 0.05, name
     for name in OUTPUT_FILES:
         assert (result.out / name).is_file(), name
-    return ", ".join(f"{name} {identified[name]:.5g} (truth {truth[name]:.5g})"
-                     for name in ("plant.mass_kg", "plant.viscous_friction_n_s_per_m",
-                                  "friction.static_n", "friction.coulomb_n",
-                                  "friction.stribeck_velocity_m_s"))
+    return ", ".join(
+        f"{name} {identified[name]:.5g} (truth {truth[name]:.5g})"
+        for name in (
+            "plant.mass_kg",
+            "plant.viscous_friction_n_s_per_m",
+            "friction.static_n",
+            "friction.coulomb_n",
+            "friction.stribeck_velocity_m_s",
+        )
+    )

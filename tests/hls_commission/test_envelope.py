@@ -1,5 +1,6 @@
 """The safety envelope stops a run that would leave the window: 0 A, the drive disabled, the
 run stopped with a message, and what was measured saved."""
+
 from __future__ import annotations
 
 import io
@@ -40,11 +41,12 @@ class MirroredEncoder:
 def test_a_runaway_is_stopped_at_the_window_and_what_was_measured_is_kept(tmp_path):
     drive = MirroredEncoder(simulated_drive(control_period_s=1e-4))
     axis = load_axis()
-    result = commission(axis, Settings.from_flat({"clock": "drive"}), tmp_path, drive=drive,
-                        stream=io.StringIO())
+    result = commission(
+        axis, Settings.from_flat({"clock": "drive"}), tmp_path, drive=drive, stream=io.StringIO()
+    )
     assert result.status == "breach" and result.exit_code == 2
     assert "envelope" in result.message and "drive disabled" in result.message
-    assert not drive.status().enabled                       # 0 A and disabled
+    assert not drive.status().enabled  # 0 A and disabled
     true_position, _ = drive.true_state()
     envelope = SafetyEnvelope.from_axis(axis)
     # The truth stayed in the window: the measurement mirrors it about the start, mid-window.
@@ -66,7 +68,7 @@ def test_a_plan_that_would_leave_the_window_does_not_start():
     builder.move_to(envelope.travel_max_m + 1e-3, 0.05)
     with pytest.raises(EnvelopeBreach, match="too far: the planned reference spans") as info:
         runner.run(builder.build(), 1e-3)
-    assert info.value.period == -1 and runner.records == []   # nothing ran
+    assert info.value.period == -1 and runner.records == []  # nothing ran
 
 
 def test_speed_and_current_limits_stop_the_stage():
@@ -98,13 +100,14 @@ class InterruptedDrive(MirroredEncoder):
 
 def test_ctrl_c_leaves_the_drive_disabled_and_keeps_what_was_measured(tmp_path):
     drive = InterruptedDrive(simulated_drive(control_period_s=1e-4), at_period=20_000)
-    result = commission(load_axis(), Settings.from_flat({"clock": "drive"}), tmp_path,
-                        drive=drive, stream=io.StringIO())
+    result = commission(
+        load_axis(), Settings.from_flat({"clock": "drive"}), tmp_path, drive=drive, stream=io.StringIO()
+    )
     assert result.status == "interrupted" and result.exit_code == 130
     assert not drive.status().enabled
     saved = np.load(tmp_path / "measurements.npz")
     periods = np.concatenate([saved[k] for k in saved.files if k.endswith("_period")])
-    assert np.nanmax(periods) == 19_999          # every period up to the interrupt
+    assert np.nanmax(periods) == 19_999  # every period up to the interrupt
     assert "interrupted" in (tmp_path / "report.md").read_text()
 
 
@@ -144,9 +147,10 @@ class LateMeasurements(MirroredEncoder):
 def test_a_period_without_a_measurement_holds_the_command_and_is_counted():
     axis = load_axis()
     late = LateMeasurements(simulated_drive(control_period_s=1e-4), missing=(0, 300, 301, 302))
-    runner = StageRunner(late, SafetyEnvelope.from_axis(axis),
-                         HoldingLoop.for_axis(axis, 100.0, 3.0, 1e-4), "drive")
-    start = runner.measure_position()          # period 0 had none: period 1 measured it
+    runner = StageRunner(
+        late, SafetyEnvelope.from_axis(axis), HoldingLoop.for_axis(axis, 100.0, 3.0, 1e-4), "drive"
+    )
+    start = runner.measure_position()  # period 0 had none: period 1 measured it
     assert runner.next_period == 2 and np.isfinite(start)
     builder = PlanBuilder("move", start, 1e-4)
     builder.move_to(start + 1e-4, 5e-3)
@@ -157,14 +161,15 @@ def test_a_period_without_a_measurement_holds_the_command_and_is_counted():
     assert np.all(np.isnan(record.columns["position_m"][rows]))
     held = record.columns["command_a"]
     assert held[rows[0]] == held[rows[0] - 1] and held[rows[-1]] == held[rows[0] - 1]
-    assert held[rows[0] - 1] != 0.0                       # a command was held, not 0 A
+    assert held[rows[0] - 1] != 0.0  # a command was held, not 0 A
 
 
 def test_too_many_periods_without_a_measurement_stop_the_stage():
     axis = load_axis()
     late = LateMeasurements(simulated_drive(control_period_s=1e-4), missing=range(200, 400))
-    runner = StageRunner(late, SafetyEnvelope.from_axis(axis),
-                         HoldingLoop.for_axis(axis, 100.0, 3.0, 1e-4), "drive")
+    runner = StageRunner(
+        late, SafetyEnvelope.from_axis(axis), HoldingLoop.for_axis(axis, 100.0, 3.0, 1e-4), "drive"
+    )
     start = runner.measure_position()
     builder = PlanBuilder("move", start, 1e-4)
     builder.dwell(0.05)

@@ -1,5 +1,6 @@
 """The design hls commission writes (design.yaml), run through the ROS graph on the axis it
 was identified on (the simulator with the true axis file): a 1 mm step settles within ±1 µm."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -11,7 +12,7 @@ from tests.hls_commission.conftest import commissioned
 
 DURATION_S = 1.5
 BAND_M = 1e-6
-FOR_GOOD_S = 0.2   # the last part of the run that must stay inside the band
+FOR_GOOD_S = 0.2  # the last part of the run that must stay inside the band
 
 
 @pytest.mark.ros
@@ -20,18 +21,25 @@ def test_the_design_settles_a_step_on_the_axis_through_the_ros_graph(tmp_path):
     truth, result, log = commissioned(tmp_path / "commission", seed=1, resonance=False)
     assert result.status == "done", (result.message, log)
     simulator = tmp_path / "simulator.yaml"
-    simulator.write_text(f"/**/ballscrew_sim:\n  ros__parameters:\n    axis_file: "
-                         f"{tmp_path / 'commission' / 'truth.yaml'}\n")
-    summary = run_composed("case2", "step", tmp_path / "run",
-                           params_files=[result.out / "design.yaml", simulator],
-                           duration_s=DURATION_S, show_progress=False)
+    simulator.write_text(
+        f"/**/ballscrew_sim:\n  ros__parameters:\n    axis_file: {tmp_path / 'commission' / 'truth.yaml'}\n"
+    )
+    summary = run_composed(
+        "case2",
+        "step",
+        tmp_path / "run",
+        params_files=[result.out / "design.yaml", simulator],
+        duration_s=DURATION_S,
+        show_progress=False,
+    )
     assert summary["steps"] == round(DURATION_S / 1e-4)
     data = read_bag(tmp_path / "run" / "bag")
     # The graph ran the commissioned design, on the true axis.
     inputs = data.design["inputs"]
     assert inputs["plant.mass_kg"] == pytest.approx(result.identified["plant.mass_kg"])
     assert np.asarray(inputs["q_sqrt"]).reshape(2, 2).diagonal() == pytest.approx(
-        result.design.parameters["q_sqrt"])
+        result.design.parameters["q_sqrt"]
+    )
     t = data.true_state.stamp_s
     reference = data.controller_state["reference_m"]
     error = reference - data.true_state.position_m

@@ -1,5 +1,6 @@
 """hls commission on simulated axes with a first resonance between 150 and 600 Hz drawn at random within ±50 % of the defaults:
 identification recovers mass·Kt within 3 %, Fv within 10 %, Fs and Fc within 5 %, the resonance within 5 %."""
+
 from __future__ import annotations
 
 import pytest
@@ -17,8 +18,11 @@ def test_identification_recovers_the_resonant_axis(commission_run, seed):
     assert result.model.kind == "two_mass", log
     resonance_hz = result.model.values["resonance_hz"]
     assert relative(resonance_hz, truth["resonance_hz"]) < 0.05
-    print(f"\nseed {seed}: " + check_identification(truth, result, log)
-          + f", resonance {resonance_hz:.5g} Hz (truth {truth['resonance_hz']:.5g})")
+    print(
+        f"\nseed {seed}: "
+        + check_identification(truth, result, log)
+        + f", resonance {resonance_hz:.5g} Hz (truth {truth['resonance_hz']:.5g})"
+    )
 
 
 @pytest.mark.slow
@@ -28,8 +32,7 @@ def test_a_resonance_the_design_cannot_handle_is_refused_with_the_reason(tmp_pat
     and where; the axis is still identified and the drive disabled."""
     from tests.hls_commission.conftest import commissioned
 
-    truth, result, log = commissioned(tmp_path, SEEDS[0], True,
-                                      extra="  model: {resonance: rigid}\n")
+    truth, result, log = commissioned(tmp_path, SEEDS[0], True, extra="  model: {resonance: rigid}\n")
     assert result.status == "refused" and result.exit_code == 3, (result.message, log)
     reason = result.design.reason
     assert "does not exceed the nu-gap" in reason, reason

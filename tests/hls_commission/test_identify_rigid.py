@@ -1,5 +1,6 @@
 """hls commission on rigid simulated axes drawn at random within ±50 % of the defaults:
 identification recovers mass·Kt within 3 %, Fv within 10 %, Fs and Fc within 5 %."""
+
 from __future__ import annotations
 
 import pytest

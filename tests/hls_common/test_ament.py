@@ -1,4 +1,5 @@
 """The one lookup of an installed package's files (ament index, then the source tree)."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -46,8 +47,10 @@ def test_looking_up_a_config_file_does_not_import_the_package():
     import subprocess
     import sys
 
-    code = ("import sys; from hls_common.ament import package_config; "
-            "package_config('hls_design', 'design_node.yaml'); "
-            "print('hls_design' in sys.modules)")
+    code = (
+        "import sys; from hls_common.ament import package_config; "
+        "package_config('hls_design', 'design_node.yaml'); "
+        "print('hls_design' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"

@@ -1,14 +1,20 @@
 """The claim on a command topic (hls_common.command_claim), without DDS."""
+
 from __future__ import annotations
 
 import pytest
 
-from hls_common.command_claim import (UNKNOWN_NODE, UNNAMED_GRACE_S, CommandClaim, Publisher,
-                                       qualified_node_name)
+from hls_common.command_claim import (
+    UNKNOWN_NODE,
+    UNNAMED_GRACE_S,
+    CommandClaim,
+    Publisher,
+    qualified_node_name,
+)
 
 CONTROLLER = "/ballscrew/hls_controller"
 FIRST = Publisher(CONTROLLER, "01.aa")
-SECOND = Publisher(CONTROLLER, "02.bb")      # a second controller in the same namespace
+SECOND = Publisher(CONTROLLER, "02.bb")  # a second controller in the same namespace
 ROGUE = Publisher("/ballscrew/rogue_publisher", "03.cc")
 
 
@@ -28,7 +34,7 @@ def test_any_other_publisher_is_an_intruder_named_by_node_and_gid():
     assert status.faulted and status.intruders == (ROGUE,) and status.holder == FIRST
     assert status.describe_intruders() == "/ballscrew/rogue_publisher (GID 03.cc)"
     assert not claim.may_apply(2) and claim.faults == 1
-    claim.update([FIRST, ROGUE], matched=2)      # the same episode: counted once
+    claim.update([FIRST, ROGUE], matched=2)  # the same episode: counted once
     assert claim.faults == 1
     assert not claim.update([FIRST], matched=1).faulted and claim.may_apply(1)
     claim.update([FIRST, ROGUE], matched=2)
@@ -49,9 +55,9 @@ def test_a_second_publisher_of_the_controllers_name_does_not_take_the_claim():
 def test_a_rogue_alone_is_a_fault_and_a_restarted_controller_takes_the_claim_again():
     claim = CommandClaim(CONTROLLER)
     claim.update([FIRST], matched=1)
-    status = claim.update([ROGUE], matched=1)          # the controller left, a rogue came
+    status = claim.update([ROGUE], matched=1)  # the controller left, a rogue came
     assert status.holder is None and status.intruders == (ROGUE,) and not claim.may_apply(1)
-    status = claim.update([SECOND], matched=1)          # the controller restarted (new GID)
+    status = claim.update([SECOND], matched=1)  # the controller restarted (new GID)
     assert status.holder == SECOND and claim.may_apply(1)
 
 

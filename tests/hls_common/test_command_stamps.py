@@ -1,4 +1,5 @@
 """The stamp rule of the drives (hls_common.command_stamps)."""
+
 from __future__ import annotations
 
 import pytest
@@ -16,16 +17,16 @@ def window_of(n: int, size: int = 4, max_age_s: float = 0.05) -> AnswerWindow:
 
 
 def test_a_command_applies_only_to_one_of_the_last_measurements_not_yet_answered():
-    window = window_of(10)            # stamps 0..9 ms; the last 4 are 6..9 ms
+    window = window_of(10)  # stamps 0..9 ms; the last 4 are 6..9 ms
     now = 9.2e-3
     assert window.classify(9 * MS, now) == APPLY
     assert window.classify(7 * MS, now) == APPLY
-    assert window.classify(5 * MS, now) == STALE       # older than the window
-    assert window.classify(10 * MS, now) == FUTURE     # not measured yet
+    assert window.classify(5 * MS, now) == STALE  # older than the window
+    assert window.classify(10 * MS, now) == FUTURE  # not measured yet
     assert window.classify(7 * MS + 500_000, now) == FOREIGN  # between two of ours
     window.answer(8 * MS)
-    assert window.classify(8 * MS, now) == STALE       # answered already
-    assert window.classify(7 * MS, now) == STALE       # older than an answered one
+    assert window.classify(8 * MS, now) == STALE  # answered already
+    assert window.classify(7 * MS, now) == STALE  # older than an answered one
     assert window.classify(9 * MS, now) == APPLY
 
 

@@ -1,4 +1,5 @@
 """hls_common.compiled_clock: the C library's clock and absolute sleep from numba code."""
+
 from __future__ import annotations
 
 import time

@@ -1,5 +1,6 @@
 """The node executables import their node's module inside the call: Ctrl-C while a node is
 still importing (0.3-3 s) is one line and exit 130, not a KeyboardInterrupt traceback."""
+
 from __future__ import annotations
 
 import importlib
@@ -18,12 +19,14 @@ NODE_PACKAGES = ("ballscrew_sim", "hls_controller", "hls_design", "hls_tools", "
 
 
 def _node_entry_points():
-    return [ep for ep in entry_points(group="console_scripts")
-            if ep.value.split(".")[0] in NODE_PACKAGES and ep.name != "hls"]
+    return [
+        ep
+        for ep in entry_points(group="console_scripts")
+        if ep.value.split(".")[0] in NODE_PACKAGES and ep.name != "hls"
+    ]
 
 
-def test_an_interrupt_while_the_module_imports_is_one_line_and_exit_130(tmp_path, monkeypatch,
-                                                                          capsys):
+def test_an_interrupt_while_the_module_imports_is_one_line_and_exit_130(tmp_path, monkeypatch, capsys):
     (tmp_path / "slow_node_module.py").write_text("raise KeyboardInterrupt\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     assert executables.run_main_of("slow_node_module", "slow_node") == 130
@@ -38,12 +41,19 @@ def test_the_main_of_the_module_is_called_and_its_status_returned(tmp_path, monk
 
 def test_every_node_executable_goes_through_run_main_of_to_its_node_modules_main(monkeypatch):
     found = _node_entry_points()
-    assert {ep.name for ep in found} >= {"sim_node", "controller_node", "reference_node",
-                                         "design_node", "recorder", "foxglove_bridge",
-                                         "supervisor"}
+    assert {ep.name for ep in found} >= {
+        "sim_node",
+        "controller_node",
+        "reference_node",
+        "design_node",
+        "recorder",
+        "foxglove_bridge",
+        "supervisor",
+    }
     calls = []
-    monkeypatch.setattr(executables, "run_main_of",
-                        lambda module, executable: calls.append((module, executable)) or 0)
+    monkeypatch.setattr(
+        executables, "run_main_of", lambda module, executable: calls.append((module, executable)) or 0
+    )
     for ep in found:
         assert ep.module.endswith(".executables"), ep
         calls.clear()
@@ -71,8 +81,12 @@ def test_the_design_node_stopped_while_it_imports_exits_130_without_a_traceback(
     entry_point_s = _import_s("hls_design.executables")
     node_module_s = _import_s("hls_design.design_node")
     assert node_module_s > entry_point_s + 0.2, (entry_point_s, node_module_s)
-    node = subprocess.Popen([str(resolve_executable("hls_design", "design_node"))],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    node = subprocess.Popen(
+        [str(resolve_executable("hls_design", "design_node"))],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     try:
         time.sleep((entry_point_s + node_module_s) / 2)
         node.send_signal(signal.SIGINT)

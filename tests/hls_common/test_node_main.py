@@ -1,4 +1,5 @@
 """run_node's stop: in order and exit 0 after SIGINT; a stop that hangs says where and exits 1."""
+
 from __future__ import annotations
 
 import signal
@@ -9,7 +10,7 @@ import time
 
 import pytest
 
-NODE = textwrap.dedent('''
+NODE = textwrap.dedent("""
     import sys, time
     from hls_common import node_main
     node_main.STOP_DEADLINE_S = {deadline}
@@ -30,12 +31,16 @@ NODE = textwrap.dedent('''
 
     sys.exit(node_main.run_node(sys.argv, "stop_probe", "probe", "none", make_node, (),
                                 lambda node: "single_threaded"))
-''')
+""")
 
 
 def _run(hang: bool, deadline: float = 1.0):
-    proc = subprocess.Popen([sys.executable, "-c", NODE.format(hang=hang, deadline=deadline)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", NODE.format(hang=hang, deadline=deadline)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert proc.stdout.readline().strip() == "ready"
         time.sleep(0.3)

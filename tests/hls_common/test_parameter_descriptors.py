@@ -1,5 +1,6 @@
 """Every parameter of every node is typed, described (with its unit) and, where it has one,
 ranged, as ``ros2 param describe`` shows it: checked through the DescribeParameters service."""
+
 from __future__ import annotations
 
 import os
@@ -9,8 +10,9 @@ import pytest
 from hls_common.parameters import describe, parameter_comments, unit_of
 
 #: Parameters "not set" until given: the controller's standalone gains (dynamic typing).
-NOT_SET_UNTIL_GIVEN = {f"controller.{n}" for n in ("a", "b", "c", "d", "n_states", "n_inputs",
-                                                     "n_outputs", "sample_time")}
+NOT_SET_UNTIL_GIVEN = {
+    f"controller.{n}" for n in ("a", "b", "c", "d", "n_states", "n_inputs", "n_outputs", "sample_time")
+}
 
 
 def test_units_come_from_the_names_and_comments_from_the_file(tmp_path):
@@ -18,15 +20,21 @@ def test_units_come_from_the_names_and_comments_from_the_file(tmp_path):
     assert unit_of("speed_m_s") == "m/s" and unit_of("profile") is None
     assert describe("plant.mass_kg", "table mass M") == "table mass M [kg]"
     path = tmp_path / "node.yaml"
-    path.write_text("# header, not a description\n/**/node:\n  ros__parameters:\n"
-                    "    a_s: 1.0      # on the line\n"
-                    "    # above the key\n    b_m: 2.0\n"
-                    "    group:        # opens the group\n      c_a: 3.0\n"
-                    "      d_n: 4.0    # its own\n"
-                    "    e: 5\n")
-    assert parameter_comments(path) == {"a_s": "on the line", "b_m": "above the key",
-                                        "group.c_a": "opens the group", "group.d_n": "its own",
-                                        "e": ""}
+    path.write_text(
+        "# header, not a description\n/**/node:\n  ros__parameters:\n"
+        "    a_s: 1.0      # on the line\n"
+        "    # above the key\n    b_m: 2.0\n"
+        "    group:        # opens the group\n      c_a: 3.0\n"
+        "      d_n: 4.0    # its own\n"
+        "    e: 5\n"
+    )
+    assert parameter_comments(path) == {
+        "a_s": "on the line",
+        "b_m": "above the key",
+        "group.c_a": "opens the group",
+        "group.d_n": "its own",
+        "e": "",
+    }
 
 
 @pytest.mark.ros
@@ -43,10 +51,16 @@ def test_describe_parameters_leaves_nothing_undescribed(rclpy_context, tmp_path)
     from hls_design.design_node import DesignNode
     from hls_tools.recorder_node import RecorderNode
 
-    nodes = [SimNode(context=rclpy_context), ControllerNode(context=rclpy_context),
-             ReferenceNode(context=rclpy_context), DesignNode(context=rclpy_context),
-             RecorderNode(context=rclpy_context, parameter_overrides=[
-                 Parameter("bag_path", value=str(tmp_path / f"bag{os.getpid()}"))])]
+    nodes = [
+        SimNode(context=rclpy_context),
+        ControllerNode(context=rclpy_context),
+        ReferenceNode(context=rclpy_context),
+        DesignNode(context=rclpy_context),
+        RecorderNode(
+            context=rclpy_context,
+            parameter_overrides=[Parameter("bag_path", value=str(tmp_path / f"bag{os.getpid()}"))],
+        ),
+    ]
     client = rclpy.create_node("describer", context=rclpy_context)
     executor = SingleThreadedExecutor(context=rclpy_context)
     for node in (*nodes, client):
@@ -63,10 +77,12 @@ def test_describe_parameters_leaves_nothing_undescribed(rclpy_context, tmp_path)
     try:
         for node in nodes:
             fqn = node.get_fully_qualified_name()
-            names = list(call(ListParameters, f"{fqn}/list_parameters",
-                              ListParameters.Request()).result.names)
-            descriptors = call(DescribeParameters, f"{fqn}/describe_parameters",
-                               DescribeParameters.Request(names=names)).descriptors
+            names = list(
+                call(ListParameters, f"{fqn}/list_parameters", ListParameters.Request()).result.names
+            )
+            descriptors = call(
+                DescribeParameters, f"{fqn}/describe_parameters", DescribeParameters.Request(names=names)
+            ).descriptors
             assert len(descriptors) == len(names) > 10, fqn
             for d in descriptors:
                 where = f"{fqn} {d.name}"
@@ -99,9 +115,11 @@ def test_a_value_of_the_wrong_type_is_refused_naming_the_parameter(rclpy_context
     from ballscrew_sim.errors import PlantParameterError
     from ballscrew_sim.sim_node import SimNode
 
-    with pytest.raises(PlantParameterError, match=r"^plant.mass_kg: must be a double, got 1 "
-                                                  r"\(write 1.0\)"):
+    with pytest.raises(
+        PlantParameterError,
+        match=r"^plant.mass_kg: must be a double, got 1 "
+        r"\(write 1.0\)",
+    ):
         SimNode(context=rclpy_context, parameter_overrides=[Parameter("plant.mass_kg", value=1)])
     with pytest.raises(PlantParameterError, match=r"^plant.mass_kg: must be within \[0, inf\]"):
-        SimNode(context=rclpy_context,
-                parameter_overrides=[Parameter("plant.mass_kg", value=-1.0)])
+        SimNode(context=rclpy_context, parameter_overrides=[Parameter("plant.mass_kg", value=-1.0)])

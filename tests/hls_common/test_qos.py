@@ -1,18 +1,24 @@
 """QoS of the loop topics (``hls_common.qos``): reliable in lockstep, newest-only in real time."""
+
 from __future__ import annotations
 
 import pytest
 from rclpy.qos import HistoryPolicy, ReliabilityPolicy
 
-from hls_common.qos import (DATA_QOS, LATEST_QOS, REALTIME_DATA_QOS, loop_publisher_qos,
-                               loop_subscription_qos)
+from hls_common.qos import DATA_QOS, LATEST_QOS, REALTIME_DATA_QOS, loop_publisher_qos, loop_subscription_qos
 
 pytestmark = pytest.mark.ros
 
 
-@pytest.mark.parametrize("loop_qos, lockstep, expected", [
-    ("auto", True, DATA_QOS), ("auto", False, LATEST_QOS), ("reliable", False, DATA_QOS),
-    ("latest", True, LATEST_QOS)])
+@pytest.mark.parametrize(
+    "loop_qos, lockstep, expected",
+    [
+        ("auto", True, DATA_QOS),
+        ("auto", False, LATEST_QOS),
+        ("reliable", False, DATA_QOS),
+        ("latest", True, LATEST_QOS),
+    ],
+)
 def test_subscription_qos_follows_loop_qos_and_mode(loop_qos, lockstep, expected):
     assert loop_subscription_qos(loop_qos, lockstep) is expected
 

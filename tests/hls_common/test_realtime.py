@@ -1,4 +1,5 @@
 """Process settings of a real-time loop (``hls_common.realtime``) and the loop QoS."""
+
 from __future__ import annotations
 
 import gc
@@ -8,8 +9,7 @@ import sys
 
 import pytest
 
-from hls_common.realtime import (freeze_start_up_heap, realtime_priority_problem,
-                                    set_realtime_priority)
+from hls_common.realtime import freeze_start_up_heap, realtime_priority_problem, set_realtime_priority
 
 
 @pytest.mark.parametrize("value", [0, 1, 50, 99])
@@ -48,7 +48,8 @@ def test_priority_applies_to_every_thread_and_to_threads_started_later():
         "tids = [int(t) for t in os.listdir('/proc/self/task')]\n"
         "ok = all(os.sched_getscheduler(t) == os.SCHED_FIFO and os.sched_getparam(t).sched_priority == 7 "
         "for t in tids)\n"
-        "stop.set(); print(len(tids), ok); sys.exit(0 if ok and len(tids) >= 3 else 1)\n")
+        "stop.set(); print(len(tids), ok); sys.exit(0 if ok and len(tids) >= 3 else 1)\n"
+    )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     if result.returncode == 3:
         pytest.skip(f"this machine refuses SCHED_FIFO: {result.stdout.strip()}")
@@ -74,7 +75,8 @@ def test_priority_of_the_calling_thread_only_leaves_the_others_alone():
         "          if int(tid) != t.native_id}\n"
         "stop.set()\n"
         "ok = out['mine'] == (os.SCHED_FIFO, 9) and others == {os.SCHED_OTHER}\n"
-        "print(out['mine'], others); sys.exit(0 if ok else 1)\n")
+        "print(out['mine'], others); sys.exit(0 if ok else 1)\n"
+    )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     if result.returncode == 3:
         pytest.skip(f"this machine refuses SCHED_FIFO: {result.stdout.strip()}")

@@ -1,4 +1,5 @@
 """Shared inputs of the controller tests: designs from hls_design, the plant from ballscrew_sim."""
+
 from __future__ import annotations
 
 from functools import lru_cache
@@ -27,8 +28,9 @@ def gains(preset: str = "case2") -> ControllerGains:
 
 def pid_gains(rule: PidRule = PidRule()) -> ControllerGains:
     b, a = plant_coefficients(0.49, 5.0e3, 0.34, 6.37e-4)
-    return pid_controller(tune_pid(b, a, design("case2").continuous_margins.crossover_rad_s,
-                                   SAMPLE_TIME_S, rule), SAMPLE_TIME_S)
+    return pid_controller(
+        tune_pid(b, a, design("case2").continuous_margins.crossover_rad_s, SAMPLE_TIME_S, rule), SAMPLE_TIME_S
+    )
 
 
 def times(n: int) -> np.ndarray:
@@ -45,13 +47,22 @@ def ramp_reference(n: int, speed_m_s: float, start_s: float = 0.01):
     return R0_M + speed_m_s * np.clip(t - start_s, 0.0, None), np.where(t >= start_s, speed_m_s, 0.0)
 
 
-def stepwise(runtime: ControllerRuntime, plant_params: PlantParameters, reference_m,
-             reference_velocity_m_s=None, on_step=None):
+def stepwise(
+    runtime: ControllerRuntime,
+    plant_params: PlantParameters,
+    reference_m,
+    reference_velocity_m_s=None,
+    on_step=None,
+):
     """The node path without ROS: BallscrewPlant + ControllerRuntime one step at a time."""
     plant = BallscrewPlant(plant_params)
     n = len(reference_m)
-    out = {"command_a": np.empty(n), "true_position_m": np.empty(n), "position_m": np.empty(n),
-           "reference_m": np.empty(n)}
+    out = {
+        "command_a": np.empty(n),
+        "true_position_m": np.empty(n),
+        "position_m": np.empty(n),
+        "reference_m": np.empty(n),
+    }
     for k in range(n):
         if on_step is not None:
             on_step(k, runtime)

@@ -1,9 +1,16 @@
 """The controller's watch on its command topic (hls_controller.command_guard), without DDS."""
+
 from __future__ import annotations
 
 from hls_common.command_claim import Publisher
-from hls_controller.command_guard import (CLEAR, INTRUDER, WITHDRAW, CommandGuard, own_gids,
-                                          reference_publishers)
+from hls_controller.command_guard import (
+    CLEAR,
+    INTRUDER,
+    WITHDRAW,
+    CommandGuard,
+    own_gids,
+    reference_publishers,
+)
 
 ME = Publisher("/ballscrew/hls_controller", "01")
 TWIN = Publisher("/ballscrew/hls_controller", "02")
@@ -30,7 +37,7 @@ def test_a_rival_seen_late_is_an_intruder_for_as_long_as_it_stays():
     assert guard.look([ME, ROGUE], 104.0).action == INTRUDER and guard.faults == 1
     assert guard.look([ME, ROGUE, TWIN], 104.1).action == INTRUDER and guard.faults == 1
     assert guard.look([ME], 105.0).action == CLEAR
-    guard.restart(200.0)              # configured again: any rival now means it came second
+    guard.restart(200.0)  # configured again: any rival now means it came second
     assert guard.look([ME, ROGUE], 201.0).action == WITHDRAW
     guard.released()
     assert guard.look([ROGUE], 300.0).action == CLEAR and not guard.has_publisher

@@ -6,6 +6,7 @@ periods that ran (skipped ones included: the drive holds its current through the
 plain loop of ``BallscrewPlant`` and a fresh ``ControllerRuntime`` in Python: every
 recorded value must be equal bit for bit, and most periods must have run compiled.
 """
+
 from __future__ import annotations
 
 import threading
@@ -28,26 +29,47 @@ from tests.hls_controller.helpers import R0_M, SAMPLE_TIME_S, gains
 
 PHASE_PERIODS = 2000
 # From the next measurement on, with velocities.
-RAMP = ReferenceTrajectory.from_points(["ballscrew"], 0.0, [0.0, 0.1, 0.2],
-                                       [[R0_M], [R0_M + 2e-4], [R0_M + 3e-4]],
-                                       [[0.0], [4e-3], [0.0]], 0.0, 0.1)
+RAMP = ReferenceTrajectory.from_points(
+    ["ballscrew"],
+    0.0,
+    [0.0, 0.1, 0.2],
+    [[R0_M], [R0_M + 2e-4], [R0_M + 3e-4]],
+    [[0.0], [4e-3], [0.0]],
+    0.0,
+    0.1,
+)
 # From 0.1 s of the loop's time on (mid-phase), the segment slopes as velocities.
-SLOPE_ONLY = ReferenceTrajectory.from_points(["ballscrew"], 0.1, [0.0, 0.05, 0.3],
-                                             [[R0_M], [R0_M - 1e-4], [R0_M]], [[], [], []], 0.0, 0.1)
+SLOPE_ONLY = ReferenceTrajectory.from_points(
+    ["ballscrew"], 0.1, [0.0, 0.05, 0.3], [[R0_M], [R0_M - 1e-4], [R0_M]], [[], [], []], 0.0, 0.1
+)
 
 # Changes made between phases: (method, argument).
 SCENARIOS = {
     "reference, then a ramp trajectory with velocities, then hold": [
-        [], [("set_reference", R0_M + 1e-4)], [("set_trajectory", RAMP)], [("hold", True)]],
+        [],
+        [("set_reference", R0_M + 1e-4)],
+        [("set_trajectory", RAMP)],
+        [("hold", True)],
+    ],
     "a trajectory without velocities, reset, a new reference": [
-        [("set_trajectory", SLOPE_ONLY)], [("reset", None)], [("set_reference", R0_M + 5e-5)]],
+        [("set_trajectory", SLOPE_ONLY)],
+        [("reset", None)],
+        [("set_reference", R0_M + 5e-5)],
+    ],
     "new gains switched bumplessly mid-move": [
-        [("set_reference", R0_M + 1e-4)], [("set_gains", "case1")], [("set_gains", "case2")]],
+        [("set_reference", R0_M + 1e-4)],
+        [("set_gains", "case1")],
+        [("set_gains", "case2")],
+    ],
     "a two-degree-of-freedom controller (4 inputs)": [
-        [("set_gains", "2dof"), ("set_trajectory", RAMP)], [("set_reference", R0_M)]],
+        [("set_gains", "2dof"), ("set_trajectory", RAMP)],
+        [("set_reference", R0_M)],
+    ],
     "the hybrid integrator on at a step and a ramp, then off": [
         [("hybrid_integrator", True), ("set_reference", R0_M + 1e-4)],
-        [("set_trajectory", RAMP)], [("hybrid_integrator", False), ("set_reference", R0_M)]],
+        [("set_trajectory", RAMP)],
+        [("hybrid_integrator", False), ("set_reference", R0_M)],
+    ],
 }
 
 
@@ -56,8 +78,15 @@ def _gains(name: str) -> ControllerGains:
         return gains(name)
     # Case 2 with reference columns: r - r0 and r_vel enter as exogenous inputs.
     g = gains()
-    return ControllerGains(a=g.a, b=np.hstack([g.b, 0.5 * g.b]), c=g.c, d=np.hstack([g.d, 0.5 * g.d]),
-                           sample_time_s=g.sample_time_s, revision=7, source="test")
+    return ControllerGains(
+        a=g.a,
+        b=np.hstack([g.b, 0.5 * g.b]),
+        c=g.c,
+        d=np.hstack([g.d, 0.5 * g.d]),
+        sample_time_s=g.sample_time_s,
+        revision=7,
+        source="test",
+    )
 
 
 def _apply(runtime: ControllerRuntime, changes) -> None:
@@ -65,8 +94,7 @@ def _apply(runtime: ControllerRuntime, changes) -> None:
         if method == "set_gains":
             runtime.set_gains(_gains(argument))
         elif method == "hybrid_integrator":
-            runtime.set_options(ControllerOptions(
-                hybrid_integrator=HybridIntegrator(enabled=argument)))
+            runtime.set_options(ControllerOptions(hybrid_integrator=HybridIntegrator(enabled=argument)))
         elif method == "reset":
             runtime.reset()
         else:
@@ -95,16 +123,23 @@ def _replay(params: PlantParameters, phases, ran_periods):
             if np.isfinite(command):
                 held = command
             plant.advance(command)
-            rows.append((position, velocity, true_position, runtime.row[cs.REFERENCE_M],
-                         command, runtime.row[cs.COMMAND_UNSATURATED_A]))
+            rows.append(
+                (
+                    position,
+                    velocity,
+                    true_position,
+                    runtime.row[cs.REFERENCE_M],
+                    command,
+                    runtime.row[cs.COMMAND_UNSATURATED_A],
+                )
+            )
     return np.array(rows), runtime
 
 
 @pytest.mark.parametrize("noise_std_m", [0.0, 2e-8], ids=["no noise", "encoder noise"])
 @pytest.mark.parametrize("scenario", list(SCENARIOS))
 def test_compiled_periods_equal_the_python_loop_bit_for_bit(scenario, noise_std_m):
-    params = PlantParameters.from_file(None).replace(control_period_s=SAMPLE_TIME_S,
-                                                     noise_std_m=noise_std_m)
+    params = PlantParameters.from_file(None).replace(control_period_s=SAMPLE_TIME_S, noise_std_m=noise_std_m)
     drive = SimulatedDrive(params)
     runtime = _runtime()
     samples = LoopSamples(PHASE_PERIODS * 5)
@@ -115,18 +150,31 @@ def test_compiled_periods_equal_the_python_loop_bit_for_bit(scenario, noise_std_
     for changes in phases:
         with lock:
             _apply(runtime, changes)
-        loop.run(threading.Event(), max_periods=PHASE_PERIODS, first_period=loop.next_period,
-                 start_ns=loop.start_ns)
+        loop.run(
+            threading.Event(),
+            max_periods=PHASE_PERIODS,
+            first_period=loop.next_period,
+            start_ns=loop.start_ns,
+        )
         ran_periods.append(samples.take())
-    taken = {name: np.concatenate([phase[name] for phase in ran_periods])
-             for name in ran_periods[0]}
+    taken = {name: np.concatenate([phase[name] for phase in ran_periods]) for name in ran_periods[0]}
     expected, offline = _replay(params, phases, [p["period"].astype(np.int64) for p in ran_periods])
 
     assert taken["period"].size == PHASE_PERIODS * len(phases) == loop.timing.periods
     assert np.all(np.diff(taken["period"].astype(np.int64)) >= 1)
-    got = np.column_stack([taken[name] for name in ("position_m", "velocity_m_s", "true_position_m",
-                                                    "reference_m", "command_a",
-                                                    "command_unsaturated_a")])
+    got = np.column_stack(
+        [
+            taken[name]
+            for name in (
+                "position_m",
+                "velocity_m_s",
+                "true_position_m",
+                "reference_m",
+                "command_a",
+                "command_unsaturated_a",
+            )
+        ]
+    )
     np.testing.assert_array_equal(got, expected)
     # The runtime got back what the blocks did: counters, reference, controller state.
     assert runtime.counters == offline.counters
@@ -176,8 +224,13 @@ def test_a_drive_without_c_functions_runs_in_python_and_a_plain_lock_is_refused(
     loop.run(threading.Event(), max_periods=50)
     assert loop.compiled_io is None and loop.compiled_periods == 0 and loop.timing.periods == 50
     with pytest.raises(TypeError, match="RuntimeLock"):
-        RealtimeLoop(load_drive("simulated", control_period_s=SAMPLE_TIME_S), _runtime(),
-                     LoopSamples(10), threading.Lock(), compiled=True)
+        RealtimeLoop(
+            load_drive("simulated", control_period_s=SAMPLE_TIME_S),
+            _runtime(),
+            LoopSamples(10),
+            threading.Lock(),
+            compiled=True,
+        )
 
 
 @pytest.mark.serial
@@ -217,7 +270,7 @@ def test_whoever_changes_the_runtime_waits_about_a_period_not_a_block():
     reference = samples.columns["reference_m"]
     bounds = changes + [samples.written]
     for i in range(10):
-        assert np.all(reference[bounds[i]:bounds[i + 1]] == R0_M + (i + 1) * 1e-5)
+        assert np.all(reference[bounds[i] : bounds[i + 1]] == R0_M + (i + 1) * 1e-5)
     assert float(np.median(waits)) < 0.01, waits  # a period or a few, not a block (1 s)
     assert loop.compiled_periods > 0.9 * loop.timing.periods
 
@@ -226,9 +279,15 @@ def test_whoever_changes_the_runtime_waits_about_a_period_not_a_block():
 #: table runs away from its reference at full current.
 #: At 1 kHz, as a CANopen drive runs: fewer periods skipped on a busy machine.
 SOFT_PERIOD_S = 1e-3
-DESTABILISING = ControllerGains(a=np.zeros((1, 1)), b=np.zeros((1, 2)), c=np.zeros((1, 1)),
-                                d=np.array([[-4000.0, 0.0]]), sample_time_s=SOFT_PERIOD_S,
-                                revision=3, source="test")
+DESTABILISING = ControllerGains(
+    a=np.zeros((1, 1)),
+    b=np.zeros((1, 2)),
+    c=np.zeros((1, 1)),
+    d=np.array([[-4000.0, 0.0]]),
+    sample_time_s=SOFT_PERIOD_S,
+    revision=3,
+    source="test",
+)
 
 
 @pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "python"])
@@ -238,16 +297,14 @@ def test_the_soft_limits_stop_a_destabilising_drive_loop_before_them(compiled):
     from hls_controller import compiled_loop as cl
 
     params = PlantParameters.from_file(None).replace(control_period_s=SOFT_PERIOD_S, substeps=20)
-    per_ampere = params.torque_constant_n_m_per_a / (params.screw_constant_m_per_rad
-                                                     * params.mass_kg)
+    per_ampere = params.torque_constant_n_m_per_a / (params.screw_constant_m_per_rad * params.mass_kg)
     limits = SoftLimits(True, 0.002, 0.098, per_ampere)
     drive = SimulatedDrive(params)
     runtime = ControllerRuntime(travel_min_m=0.0, travel_max_m=0.1, control_period_s=SOFT_PERIOD_S)
     runtime.set_gains(DESTABILISING)
-    runtime.set_reference(R0_M - 1e-3)   # y > r: pushed up, towards the upper limit
+    runtime.set_reference(R0_M - 1e-3)  # y > r: pushed up, towards the upper limit
     samples = LoopSamples(400)
-    loop = RealtimeLoop(drive, runtime, samples, RuntimeLock(), compiled=compiled,
-                        soft_limits=limits)
+    loop = RealtimeLoop(drive, runtime, samples, RuntimeLock(), compiled=compiled, soft_limits=limits)
     loop.run(threading.Event(), max_periods=400)
     taken = samples.take()
     true_position = taken["true_position_m"]
@@ -259,7 +316,9 @@ def test_the_soft_limits_stop_a_destabilising_drive_loop_before_them(compiled):
     overshoot = true_position.max() - limits.upper_m
     assert true_position.max() > 0.0975, true_position.max()
     assert overshoot <= (1e-6 if loop.timing.skipped_periods == 0 else 1e-3), (
-        overshoot, loop.timing.skipped_periods)
+        overshoot,
+        loop.timing.skipped_periods,
+    )
     assert drive.plant.limit_hits == 0
     assert loop.timing.soft_limit_cuts > 0
     # ... and what was written is the envelope's cut of the runtime's saturated push.
@@ -268,8 +327,10 @@ def test_the_soft_limits_stop_a_destabilising_drive_loop_before_them(compiled):
     if compiled:
         assert loop.compiled_periods >= loop.timing.periods - 2
     # The periods replayed in Python with the same cut are the loop's, bit for bit.
-    plant, offline = BallscrewPlant(params), ControllerRuntime(
-        travel_min_m=0.0, travel_max_m=0.1, control_period_s=SOFT_PERIOD_S)
+    plant, offline = (
+        BallscrewPlant(params),
+        ControllerRuntime(travel_min_m=0.0, travel_max_m=0.1, control_period_s=SOFT_PERIOD_S),
+    )
     offline.set_gains(DESTABILISING)
     offline.set_reference(R0_M - 1e-3)
     soft = cl.soft_vector(limits)
@@ -278,8 +339,9 @@ def test_the_soft_limits_stop_a_destabilising_drive_loop_before_them(compiled):
         while plant.step < k:
             plant.advance(held)
         position, velocity = plant.measure()
-        command = cl.soft_limit_cut(soft, offline.step(k * SOFT_PERIOD_S, position, velocity),
-                                    position, velocity, 2.0, SOFT_PERIOD_S)
+        command = cl.soft_limit_cut(
+            soft, offline.step(k * SOFT_PERIOD_S, position, velocity), position, velocity, 2.0, SOFT_PERIOD_S
+        )
         held = command
         plant.advance(command)
         commands.append(command)

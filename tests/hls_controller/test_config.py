@@ -1,4 +1,5 @@
 """Parameter files, validation of node parameters, and the no-rclpy rule for the core."""
+
 from __future__ import annotations
 
 import json
@@ -8,29 +9,49 @@ import sys
 import pytest
 
 from hls_controller import controller_state as cs
-from hls_controller.controller_config import (CONTROLLER_NODE_NAME, REFERENCE_NODE_NAME,
-                                              ControllerNodeConfig, ReferenceNodeConfig,
-                                              default_params, default_params_path)
+from hls_controller.controller_config import (
+    CONTROLLER_NODE_NAME,
+    REFERENCE_NODE_NAME,
+    ControllerNodeConfig,
+    ReferenceNodeConfig,
+    default_params,
+    default_params_path,
+)
 from hls_controller.gains import gains_from_params
 from hls_common.errors import ParameterError, ParameterFileError
 from hls_controller.errors import ControllerConfigError, ControllerError
-from hls_controller.gains_sources import (GainsUnavailable, gains_from_design_json,
-                                         gains_from_design_values)
+from hls_controller.gains_sources import GainsUnavailable, gains_from_design_json, gains_from_design_values
 
 from .helpers import design
 
-CORE_MODULES = ["kernel", "gains", "anti_windup", "discrete_controller", "runtime",
-                "controller_state", "references", "trajectory", "pid", "feedforward",
-                "gains_sources", "gains_acquisition", "controller_config", "controller_record",
-                "validation", "errors"]
+CORE_MODULES = [
+    "kernel",
+    "gains",
+    "anti_windup",
+    "discrete_controller",
+    "runtime",
+    "controller_state",
+    "references",
+    "trajectory",
+    "pid",
+    "feedforward",
+    "gains_sources",
+    "gains_acquisition",
+    "controller_config",
+    "controller_record",
+    "validation",
+    "errors",
+]
 
 
 @pytest.mark.slow
 def test_core_modules_do_not_import_rclpy():
-    code = ("import sys\n"
-            + "".join(f"import hls_controller.{m}\n" for m in CORE_MODULES)
-            + "bad = sorted(m for m in sys.modules if m == 'rclpy' or m.startswith('rclpy.'))\n"
-            + "print(','.join(bad))\n")
+    code = (
+        "import sys\n"
+        + "".join(f"import hls_controller.{m}\n" for m in CORE_MODULES)
+        + "bad = sorted(m for m in sys.modules if m == 'rclpy' or m.startswith('rclpy.'))\n"
+        + "print(','.join(bad))\n"
+    )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == ""
@@ -48,13 +69,25 @@ def test_package_files_give_valid_defaults():
     assert reference.profile.initial_position_m == 0.05
 
 
-@pytest.mark.parametrize("name, value", [
-    ("gains_source", "matlab"), ("current_limit_a", -2.0), ("current_limit_a", "2"),
-    ("anti_windup", "clamp"), ("travel_min_m", 0.2), ("watchdog_timeout_s", -1.0),
-    ("feedforward.coulomb_n", 120.0), ("pid.phase_margin_deg", 95.0), ("bumpless", 1),
-    ("executor", "multi"), ("diagnostics_period_s", 0.0), ("realtime_priority", 120),
-    ("realtime_priority", "50"), ("loop_qos", "best_effort"),
-])
+@pytest.mark.parametrize(
+    "name, value",
+    [
+        ("gains_source", "matlab"),
+        ("current_limit_a", -2.0),
+        ("current_limit_a", "2"),
+        ("anti_windup", "clamp"),
+        ("travel_min_m", 0.2),
+        ("watchdog_timeout_s", -1.0),
+        ("feedforward.coulomb_n", 120.0),
+        ("pid.phase_margin_deg", 95.0),
+        ("bumpless", 1),
+        ("executor", "multi"),
+        ("diagnostics_period_s", 0.0),
+        ("realtime_priority", 120),
+        ("realtime_priority", "50"),
+        ("loop_qos", "best_effort"),
+    ],
+)
 def test_invalid_controller_parameters_are_named(name, value):
     flat = default_params(CONTROLLER_NODE_NAME)
     flat[name] = value

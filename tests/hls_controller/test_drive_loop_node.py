@@ -1,5 +1,6 @@
 """The controller node running its drive in this process (``drive.plugin``): lifecycle,
 ``loop_samples``, references and diagnostics through ROS, and refused configurations."""
+
 from __future__ import annotations
 
 import time
@@ -57,10 +58,16 @@ class _Probe:
 def _drive_controller(context, *overrides):
     from rclpy.parameter import Parameter
 
-    return _controller(context, [*_parameter_gains(design("case2")),
-                                 Parameter("autostart", value=False),
-                                 Parameter("drive.plugin", value="simulated"),
-                                 Parameter("drive.publish_period_s", value=0.05), *overrides])
+    return _controller(
+        context,
+        [
+            *_parameter_gains(design("case2")),
+            Parameter("autostart", value=False),
+            Parameter("drive.plugin", value="simulated"),
+            Parameter("drive.publish_period_s", value=0.05),
+            *overrides,
+        ],
+    )
 
 
 @pytest.mark.parametrize("compiled", [True, False], ids=["compiled periods", "Python periods"])
@@ -156,8 +163,9 @@ def test_a_drive_with_use_sim_time_is_refused_at_start_and_while_running(rclpy_c
 
     from hls_controller.errors import ControllerConfigError
 
-    with pytest.raises(ControllerConfigError,
-                       match="use_sim_time must be false with drive.plugin 'simulated'"):
+    with pytest.raises(
+        ControllerConfigError, match="use_sim_time must be false with drive.plugin 'simulated'"
+    ):
         _drive_controller(rclpy_context, Parameter("use_sim_time", value=True))
     controller = _drive_controller(rclpy_context)
     try:
@@ -179,8 +187,7 @@ def test_a_drive_parameter_of_the_wrong_type_is_refused_naming_it(rclpy_context)
         _drive_controller(rclpy_context, Parameter("drive.wake_ahead_s", value="3e-5"))
 
 
-def test_a_reactivated_loop_keeps_its_time_base_and_counts_no_missed_periods_for_the_pause(
-        rclpy_context):
+def test_a_reactivated_loop_keeps_its_time_base_and_counts_no_missed_periods_for_the_pause(rclpy_context):
     """Deactivated for about 0.5 s: the periods of the pause are a gap in ``period`` (none was
     due), not missed ones, and the simulated drive went through them at 0 A."""
     from rclpy.lifecycle import TransitionCallbackReturn
@@ -206,7 +213,8 @@ def test_a_reactivated_loop_keeps_its_time_base_and_counts_no_missed_periods_for
         probe.spin(0.2)
         after = probe.samples[first:]
         assert after and {(m.header.stamp.sec, m.header.stamp.nanosec) for m in probe.samples} == {
-            (probe.samples[0].header.stamp.sec, probe.samples[0].header.stamp.nanosec)}
+            (probe.samples[0].header.stamp.sec, probe.samples[0].header.stamp.nanosec)
+        }
         periods = np.concatenate([np.frombuffer(m.period, np.uint64) for m in after]).astype(np.int64)
         reaction_ns = np.concatenate([np.frombuffer(m.reaction_latency_ns, np.uint32) for m in after])
         assert periods[0] - last_before >= 0.9 * pause_periods  # the pause is a gap...
@@ -218,7 +226,8 @@ def test_a_reactivated_loop_keeps_its_time_base_and_counts_no_missed_periods_for
         beyond = after[-1].missed_periods - missed_before - (skipped + late)
         assert 0 <= beyond < 0.1 * pause_periods, (
             f"{after[-1].missed_periods - missed_before} missed after a pause of "
-            f"{pause_periods:.0f} periods; the phase skipped {skipped} and was late {late}")
+            f"{pause_periods:.0f} periods; the phase skipped {skipped} and was late {late}"
+        )
         # Through the gap the simulated drive advanced: its step is the wall clock's.
         assert controller._drive_loop.drive.plant.step == int(periods[-1]) + 1
     finally:

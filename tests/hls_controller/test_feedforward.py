@@ -1,4 +1,5 @@
 """Friction feed-forward: the rule, its validation, and its effect in closed loop."""
+
 from __future__ import annotations
 
 import math
@@ -14,9 +15,15 @@ from hls_controller.discrete_controller import ControllerOptions
 
 from .helpers import R0_M, gains, ramp_reference, step_reference, times
 
-FF = FrictionFeedforward(enabled=True, static_n=100.0, coulomb_n=80.0,
-                         stribeck_velocity_m_s=1e-3, velocity_threshold_m_s=1e-6,
-                         error_band_m=2e-6, gain=0.9)
+FF = FrictionFeedforward(
+    enabled=True,
+    static_n=100.0,
+    coulomb_n=80.0,
+    stribeck_velocity_m_s=1e-3,
+    velocity_threshold_m_s=1e-6,
+    error_band_m=2e-6,
+    gain=0.9,
+)
 KT_R = 0.34 / 6.37e-4
 
 
@@ -35,21 +42,25 @@ def test_reference_at_rest_pushes_towards_the_set_point_outside_the_band():
     assert FrictionFeedforward().current_a(1e-3, 1e-3) == 0.0  # off by default
 
 
-@pytest.mark.parametrize("kwargs, name", [
-    (dict(static_n=50.0), "feedforward.static_n"),
-    (dict(stribeck_velocity_m_s=0.0), "feedforward.stribeck_velocity_m_s"),
-    (dict(gain=3.0), "feedforward.gain"),
-    (dict(error_band_m=math.nan), "feedforward.error_band_m"),
-    (dict(enabled="yes"), "feedforward.enabled"),
-])
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        (dict(static_n=50.0), "feedforward.static_n"),
+        (dict(stribeck_velocity_m_s=0.0), "feedforward.stribeck_velocity_m_s"),
+        (dict(gain=3.0), "feedforward.gain"),
+        (dict(error_band_m=math.nan), "feedforward.error_band_m"),
+        (dict(enabled="yes"), "feedforward.enabled"),
+    ],
+)
 def test_invalid_parameters_are_named(kwargs, name):
     with pytest.raises(ControllerConfigError, match=name):
         FrictionFeedforward(**kwargs)
 
 
 def test_from_params_reads_the_controller_names():
-    ff = FrictionFeedforward.from_params({"feedforward.enabled": True, "feedforward.coulomb_n": 60,
-                                          "feedforward.static_n": 90.0})
+    ff = FrictionFeedforward.from_params(
+        {"feedforward.enabled": True, "feedforward.coulomb_n": 60, "feedforward.static_n": 90.0}
+    )
     assert ff.enabled and ff.coulomb_n == 60.0 and ff.static_n == 90.0
 
 
@@ -82,5 +93,5 @@ def test_feedforward_carries_the_friction_on_a_ramp():
         feedback[enabled] = np.mean(out["command_a"][moving] - out["feedforward_a"][moving])
         if enabled:
             assert np.all(out["feedforward_a"][moving] > 0.18)
-    assert feedback[False] > 0.15              # about the sliding friction, ~98 N / 534 N/A
+    assert feedback[False] > 0.15  # about the sliding friction, ~98 N / 534 N/A
     assert abs(feedback[True]) < 0.1 * feedback[False]

@@ -5,6 +5,7 @@ The issue's target: precision users want the residual within ±1 µm (10 counts)
 feed-forward, Case 1's integrator leaves 25 µm half a second after a 1 mm step; with it,
 the Coulomb-level term in the direction of the error breaks the table free.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -25,8 +26,9 @@ MODELS = {"nominal": 1.0, "30 % low": 0.7, "30 % high": 1.3}
 def feedforward(scale):
     if scale is None:
         return FrictionFeedforward()
-    return FrictionFeedforward(enabled=True, static_n=PLANT.static_friction_n * scale,
-                               coulomb_n=PLANT.coulomb_friction_n * scale)
+    return FrictionFeedforward(
+        enabled=True, static_n=PLANT.static_friction_n * scale, coulomb_n=PLANT.coulomb_friction_n * scale
+    )
 
 
 def run(preset: str, kind: str, scale):

@@ -4,6 +4,7 @@
   controller recorded in /ballscrew/controller_state;
 * a new design revision is picked up while running; the PID source follows the design.
 """
+
 from __future__ import annotations
 
 import time
@@ -54,31 +55,59 @@ def test_lockstep_graph_equals_offline_loop_and_follows_new_designs(node_process
 
     sim_time = ["-p", "use_sim_time:=true"]
     design = node_processes.start("design_node", ["--ros-args", *sim_time])
-    sim = node_processes.start("sim_node", ["--ros-args", "-p", "start_paused:=true", "-p", "lockstep_republish:=false",
-                                            "-p", f"stop_time_s:={STOP_TIME_S}"])
-    controller = node_processes.start("controller_node", ["--ros-args", *sim_time,
-                                                          "-p", "diagnostics_period_s:=0.2"])
-    reference = node_processes.start("reference_node", [
-        "--ros-args", *sim_time, "-p", "profile:=step", "-p", "start_time_s:=0.01",
-        "-p", "amplitude_m:=0.0005", "-p", "output:=stream"])
+    sim = node_processes.start(
+        "sim_node",
+        [
+            "--ros-args",
+            "-p",
+            "start_paused:=true",
+            "-p",
+            "lockstep_republish:=false",
+            "-p",
+            f"stop_time_s:={STOP_TIME_S}",
+        ],
+    )
+    controller = node_processes.start(
+        "controller_node", ["--ros-args", *sim_time, "-p", "diagnostics_period_s:=0.2"]
+    )
+    reference = node_processes.start(
+        "reference_node",
+        [
+            "--ros-args",
+            *sim_time,
+            "-p",
+            "profile:=step",
+            "-p",
+            "start_time_s:=0.01",
+            "-p",
+            "amplitude_m:=0.0005",
+            "-p",
+            "output:=stream",
+        ],
+    )
 
     bench = Node("graph_bench", context=rclpy_context)
     executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(bench)
     states, commands, truth = [], [], []
     diagnostics = {}
-    bench.create_subscription(ControllerState, "/ballscrew/controller_state",
-                              lambda m: states.append(cs.state_row(m)), DATA_QOS)
-    bench.create_subscription(CurrentCommand, "/ballscrew/current_command",
-                              lambda m: commands.append(m.current_a), DATA_QOS)
-    bench.create_subscription(PlantState, "/ballscrew/true_state",
-                              lambda m: truth.append(m.position_m), DATA_QOS)
+    bench.create_subscription(
+        ControllerState, "/ballscrew/controller_state", lambda m: states.append(cs.state_row(m)), DATA_QOS
+    )
+    bench.create_subscription(
+        CurrentCommand, "/ballscrew/current_command", lambda m: commands.append(m.current_a), DATA_QOS
+    )
+    bench.create_subscription(
+        PlantState, "/ballscrew/true_state", lambda m: truth.append(m.position_m), DATA_QOS
+    )
 
     def on_diagnostics(msg):
         for status in msg.status:
             diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
+
     bench.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 100)
     try:
+
         def wired():
             for proc in (design, sim, controller, reference):
                 assert proc.poll() is None, node_processes.log_text(proc)
@@ -89,14 +118,18 @@ def test_lockstep_graph_equals_offline_loop_and_follows_new_designs(node_process
 
             def pubs(topic):
                 return {i.node_name for i in bench.get_publishers_info_by_topic(topic)}
-            return (loop.get("has_gains") == "true"
-                    and "hls_controller" in pubs("/ballscrew/controller_state")
-                    and "ballscrew_sim" in pubs("/ballscrew/true_state")
-                    and "ballscrew_sim" in subs("/ballscrew/current_command")
-                    and "hls_controller" in subs("/ballscrew/joint_states")
-                    and "hls_controller" in subs("/ballscrew/reference")
-                    and "reference_node" in pubs("/ballscrew/reference")
-                    and "reference_node" in subs("/clock"))
+
+            return (
+                loop.get("has_gains") == "true"
+                and "hls_controller" in pubs("/ballscrew/controller_state")
+                and "ballscrew_sim" in pubs("/ballscrew/true_state")
+                and "ballscrew_sim" in subs("/ballscrew/current_command")
+                and "hls_controller" in subs("/ballscrew/joint_states")
+                and "hls_controller" in subs("/ballscrew/reference")
+                and "reference_node" in pubs("/ballscrew/reference")
+                and "reference_node" in subs("/clock")
+            )
+
         assert _spin_until(executor, wired, 60.0), diagnostics
         # Graph discovery (what the bench sees) runs ahead of the DDS match between the
         # reference node's Float64 writer and the controller's reader, which nothing here can
@@ -104,9 +137,9 @@ def test_lockstep_graph_equals_offline_loop_and_follows_new_designs(node_process
         _spin_until(executor, lambda: False, 2.0)
         pause = bench.create_client(SetBool, "/ballscrew/ballscrew_sim/pause")
         assert _call(executor, pause, SetBool.Request(data=False)).success
-        assert _spin_until(executor, lambda: len(states) >= STEPS and len(truth) >= STEPS
-                           and len(commands) >= STEPS, 60.0), \
-            (len(states), len(truth), len(commands), node_processes.log_text(sim)[-2000:])
+        assert _spin_until(
+            executor, lambda: len(states) >= STEPS and len(truth) >= STEPS and len(commands) >= STEPS, 60.0
+        ), (len(states), len(truth), len(commands), node_processes.log_text(sim)[-2000:])
         _spin_until(executor, lambda: False, 0.3)
         assert len(states) == STEPS and len(commands) == STEPS and len(truth) == STEPS
 
@@ -117,8 +150,9 @@ def test_lockstep_graph_equals_offline_loop_and_follows_new_designs(node_process
         gains = gains_from_design_values(values)
         rows = np.array(states)
         assert np.all(rows[:, cs.DESIGN_REVISION] == gains.revision)
-        offline = simulate_closed_loop(gains, PlantParameters.from_file(), rows[:, cs.REFERENCE_M],
-                                       rows[:, cs.REFERENCE_VELOCITY_M_S])
+        offline = simulate_closed_loop(
+            gains, PlantParameters.from_file(), rows[:, cs.REFERENCE_M], rows[:, cs.REFERENCE_VELOCITY_M_S]
+        )
         assert rows[-1, cs.REFERENCE_M] == 0.05 + 0.0005  # the step reached the controller
         assert np.array_equal(offline["command_a"], np.array(commands))
         assert np.array_equal(offline["command_a"], rows[:, cs.COMMAND_A])
@@ -128,22 +162,31 @@ def test_lockstep_graph_equals_offline_loop_and_follows_new_designs(node_process
         # A new design revision reaches the running controller through /parameter_events.
         old_revision = gains.revision
         set_params = bench.create_client(SetParameters, "/ballscrew/design_node/set_parameters")
-        change = ParameterMsg(name="weight.preset", value=ParameterValue(
-            type=ParameterType.PARAMETER_STRING, string_value="case1"))
+        change = ParameterMsg(
+            name="weight.preset",
+            value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value="case1"),
+        )
         result = _call(executor, set_params, SetParameters.Request(parameters=[change]))
         assert result.results[0].successful, result.results[0].reason
 
         def revision_in_controller():
             loop = diagnostics.get("/ballscrew/hls_controller: control loop", {})
             return loop.get("design_revision") == str(old_revision + 1)
+
         assert _spin_until(executor, revision_in_controller, 10.0), diagnostics
 
         # The PID source follows the same design node (composed in this process). In a
         # namespace of its own: a second controller on /ballscrew/current_command withdraws.
-        pid = ControllerNode(context=rclpy_context, node_name="pid_controller",
-                             namespace="/pid_check", parameter_overrides=[
-            Parameter("gains_source", value="pid"), Parameter("watchdog_timeout_s", value=0.0),
-            Parameter("design_node_name", value="/ballscrew/design_node")])
+        pid = ControllerNode(
+            context=rclpy_context,
+            node_name="pid_controller",
+            namespace="/pid_check",
+            parameter_overrides=[
+                Parameter("gains_source", value="pid"),
+                Parameter("watchdog_timeout_s", value=0.0),
+                Parameter("design_node_name", value="/ballscrew/design_node"),
+            ],
+        )
         executor.add_node(pid)
         assert _spin_until(executor, lambda: pid.runtime.gains is not None, 10.0)
         assert pid.runtime.gains.source == "pid"

@@ -1,5 +1,6 @@
 """The hybrid integrator (``hls_controller.hybrid_integrator``): its integrator mode, its rules
 on plants that hunt without it, bumpless switching, and its parameters' errors."""
+
 from __future__ import annotations
 
 from functools import lru_cache
@@ -27,15 +28,17 @@ HUNTING_PLANT = PlantParameters().replace(static_friction_n=150.0, coulomb_frict
 @lru_cache(maxsize=None)
 def two_dof_gains() -> ControllerGains:
     return ControllerGains.from_design(
-        design_from_params({"weight.preset": "case2", "two_dof.enabled": True}), revision=1)
+        design_from_params({"weight.preset": "case2", "two_dof.enabled": True}), revision=1
+    )
 
 
 def _step(gains_, plant, options, duration_s=2.0):
     n = int(round(duration_s / SAMPLE_TIME_S))
     reference = step_reference(n, 1e-3)
     out = simulate_closed_loop(gains_, plant, reference, None, options)
-    positioning = metrics.positioning_metrics(times(n), out["true_position_m"],
-                                              out["true_velocity_m_s"], reference)
+    positioning = metrics.positioning_metrics(
+        times(n), out["true_position_m"], out["true_velocity_m_s"], reference
+    )
     return out, positioning
 
 
@@ -61,8 +64,11 @@ def test_the_integrator_mode_is_w_s_eigenvalue_one_and_moves_alone(controller):
 def test_a_controller_without_an_integrator_is_refused_when_the_integrator_is_on():
     g = gains()
     stable = ControllerGains(a=0.5 * g.a, b=g.b, c=g.c, d=g.d, sample_time_s=g.sample_time_s)
-    with pytest.raises(ControllerError, match=r"hybrid_integrator.enabled: .*exactly one "
-                                              r"integrator.*it has 0"):
+    with pytest.raises(
+        ControllerError,
+        match=r"hybrid_integrator.enabled: .*exactly one "
+        r"integrator.*it has 0",
+    ):
         ON.hybrid_integrator.vector(stable)
     runtime = ControllerRuntime(ON, control_period_s=SAMPLE_TIME_S)
     with pytest.raises(ControllerError, match="hybrid_integrator.enabled"):
@@ -126,27 +132,32 @@ def test_switching_the_integrator_on_and_off_while_running_is_bumpless():
 
         def on_step(k, rt):
             if k in switch_at:
-                rt.set_options(ControllerOptions(
-                    hybrid_integrator=HybridIntegrator(enabled=switch_at[k])))
+                rt.set_options(ControllerOptions(hybrid_integrator=HybridIntegrator(enabled=switch_at[k])))
 
         return stepwise(runtime, HUNTING_PLANT, reference, on_step=on_step)["command_a"]
 
     linear = run({})
     on = run({1500: True})
     assert np.array_equal(on[:1501], linear[:1501])  # the first period with it on: no jump
-    assert not np.array_equal(on, linear)            # and it acts after
+    assert not np.array_equal(on, linear)  # and it acts after
     on_off = run({1500: True, 3000: False})
     assert np.array_equal(on_off[:3001], on[:3001])  # off: the same period as staying on
 
 
-@pytest.mark.parametrize("changes, message", [
-    ({"release_window_m": 0.5e-6}, r"release_window_m .* must be > hybrid_integrator.in_position_window_m"),
-    ({"in_position_window_m": 0.0}, r"in_position_window_m must be > 0"),
-    ({"standstill_time_s": -1.0}, r"standstill_time_s must be >= 0"),
-    ({"breakaway_brake_a": float("nan")}, r"breakaway_brake_a must be finite"),
-    ({"breakaway_step_m": 0.0}, r"breakaway_step_m must be > 0"),
-    ({"tracking": "yes"}, r"tracking must be true or false"),
-])
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        (
+            {"release_window_m": 0.5e-6},
+            r"release_window_m .* must be > hybrid_integrator.in_position_window_m",
+        ),
+        ({"in_position_window_m": 0.0}, r"in_position_window_m must be > 0"),
+        ({"standstill_time_s": -1.0}, r"standstill_time_s must be >= 0"),
+        ({"breakaway_brake_a": float("nan")}, r"breakaway_brake_a must be finite"),
+        ({"breakaway_step_m": 0.0}, r"breakaway_step_m must be > 0"),
+        ({"tracking": "yes"}, r"tracking must be true or false"),
+    ],
+)
 def test_bad_parameters_name_themselves(changes, message):
     flat = {f"hybrid_integrator.{k}": v for k, v in changes.items()}
     with pytest.raises(ControllerConfigError, match=message):

@@ -1,6 +1,7 @@
 """The simulator and the controller are lifecycle nodes, driven as ros2_control drives its
 hardware and controllers: configure (parameters, gains), activate (the loop runs),
 deactivate (0 A and hold; the plant held), cleanup (back to unconfigured)."""
+
 from __future__ import annotations
 
 import pytest
@@ -15,8 +16,9 @@ def test_the_controller_answers_by_its_lifecycle_state(rclpy_context):
     from rclpy.lifecycle import TransitionCallbackReturn
     from rclpy.parameter import Parameter
 
-    controller = _controller(rclpy_context, [*_parameter_gains(design("case2")),
-                                             Parameter("autostart", value=False)])
+    controller = _controller(
+        rclpy_context, [*_parameter_gains(design("case2")), Parameter("autostart", value=False)]
+    )
     bench = Bench(rclpy_context, controller)
     try:
         assert controller.lifecycle_state == "unconfigured"
@@ -61,8 +63,10 @@ def test_the_controller_refuses_to_activate_without_gains(rclpy_context):
     from rclpy.lifecycle import TransitionCallbackReturn
     from rclpy.parameter import Parameter
 
-    controller = _controller(rclpy_context, [Parameter("design_node_name", value="absent_design"),
-                                             Parameter("autostart", value=False)])
+    controller = _controller(
+        rclpy_context,
+        [Parameter("design_node_name", value="absent_design"), Parameter("autostart", value=False)],
+    )
     try:
         assert controller.trigger_configure() == TransitionCallbackReturn.SUCCESS
         assert controller.trigger_activate() != TransitionCallbackReturn.SUCCESS
@@ -78,8 +82,13 @@ def test_the_simulator_steps_only_while_active(rclpy_context):
     from ballscrew_sim.sim_node import SimNode
     from tests.ballscrew_sim.test_sim_node import Probe, spin_until
 
-    sim = SimNode(context=rclpy_context, parameter_overrides=[
-        Parameter("autostart", value=False), Parameter("lockstep_republish", value=False)])
+    sim = SimNode(
+        context=rclpy_context,
+        parameter_overrides=[
+            Parameter("autostart", value=False),
+            Parameter("lockstep_republish", value=False),
+        ],
+    )
     probe = Probe(rclpy_context, law=lambda position: 0.1)
     from rclpy.executors import SingleThreadedExecutor
 
@@ -116,8 +125,7 @@ def _change_state(bench, node_name, transition_id=0, label=""):
     client = bench.node.create_client(ChangeState, f"{node_name}/change_state")
     try:
         assert bench.spin_until(client.service_is_ready)
-        future = client.call_async(ChangeState.Request(
-            transition=Transition(id=transition_id, label=label)))
+        future = client.call_async(ChangeState.Request(transition=Transition(id=transition_id, label=label)))
         assert bench.spin_until(future.done)
         return future.result().success
     finally:
@@ -133,20 +141,25 @@ def test_a_transition_the_state_has_not_got_is_refused_and_the_node_goes_on(rclp
     from rclpy.parameter import Parameter
 
     if node == "controller":
-        managed = _controller(rclpy_context, [*_parameter_gains(design("case2")),
-                                              Parameter("autostart", value=False)])
+        managed = _controller(
+            rclpy_context, [*_parameter_gains(design("case2")), Parameter("autostart", value=False)]
+        )
     else:
         from ballscrew_sim.sim_node import SimNode
-        managed = SimNode(context=rclpy_context,
-                          parameter_overrides=[Parameter("autostart", value=False)])
+
+        managed = SimNode(context=rclpy_context, parameter_overrides=[Parameter("autostart", value=False)])
     bench = Bench(rclpy_context, managed)
     name = managed.get_fully_qualified_name()
     try:
         assert managed.lifecycle_state == "unconfigured"
         assert sorted(managed.available_transitions().values()) == ["configure", "shutdown"]
-        for transition_id, label in ((Transition.TRANSITION_DEACTIVATE, ""),
-                                     (Transition.TRANSITION_ACTIVATE, ""), (200, ""),
-                                     (0, "activate"), (0, "no_such_transition")):
+        for transition_id, label in (
+            (Transition.TRANSITION_DEACTIVATE, ""),
+            (Transition.TRANSITION_ACTIVATE, ""),
+            (200, ""),
+            (0, "activate"),
+            (0, "no_such_transition"),
+        ):
             assert _change_state(bench, name, transition_id, label) is False
             assert managed.lifecycle_state == "unconfigured"
         # The node still takes the transitions its state has.

@@ -1,5 +1,6 @@
 """MoveTo without ROS: the move profile (from a moving set point, within the limits, to rest
 at the target), the goal's checks, and the judgement of the measurements."""
+
 from __future__ import annotations
 
 import math
@@ -9,8 +10,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from hls_controller.move_profile import plan_move, stop_profile
-from hls_controller.move_to import (GoalRefused, GoalTracker, MoveDefaults, MoveToConfig,
-                                    check_goal)
+from hls_controller.move_to import GoalRefused, GoalTracker, MoveDefaults, MoveToConfig, check_goal
 from hls_controller.controller_config import ReferenceNodeConfig, default_params
 from hls_controller.errors import ReferenceProfileError
 from hls_controller.trajectory import ReferenceTrajectory, TrajectoryCursor
@@ -25,9 +25,13 @@ def _sampled(profile, n: int = 4001):
 
 
 @settings(max_examples=200, deadline=None)
-@given(p0=st.floats(0.0, 0.1, allow_subnormal=False), v0=st.floats(-0.02, 0.02, allow_subnormal=False),
-       target=st.floats(0.0, 0.1, allow_subnormal=False), v_max=st.floats(1e-4, 0.05),
-       a=st.floats(0.01, 5.0))
+@given(
+    p0=st.floats(0.0, 0.1, allow_subnormal=False),
+    v0=st.floats(-0.02, 0.02, allow_subnormal=False),
+    target=st.floats(0.0, 0.1, allow_subnormal=False),
+    v_max=st.floats(1e-4, 0.05),
+    a=st.floats(0.01, 5.0),
+)
 def test_a_move_ends_at_rest_on_the_target_within_its_limits(p0, v0, target, v_max, a):
     profile = plan_move(p0, v0, target, v_max, a)
     r0, rv0 = profile.evaluate(0.0)  # continuous with the set point's motion
@@ -58,7 +62,7 @@ def test_the_move_is_time_optimal_a_trapezoid_or_a_triangle():
 def test_a_set_point_moving_away_brakes_first_and_the_extent_shows_it():
     profile = plan_move(0.05, -0.01, 0.051, 0.01, 0.5)  # moving down, target above
     assert profile.phases[0] == (pytest.approx(0.02), 0.5)
-    assert profile.extent_m()[0] == pytest.approx(0.05 - 0.01 ** 2 / (2 * 0.5))
+    assert profile.extent_m()[0] == pytest.approx(0.05 - 0.01**2 / (2 * 0.5))
     assert profile.evaluate(profile.duration_s) == (0.051, 0.0)
 
 
@@ -68,10 +72,15 @@ def test_a_stop_brakes_at_the_acceleration_and_holds_where_it_stops():
     assert stop_profile(0.05, 0.0, 0.5).phases == () and stop_profile(0.05, 0.0, 0.5).target_m == 0.05
 
 
-@pytest.mark.parametrize("args, name", [
-    ((math.nan, 0.0, 0.05, 0.01, 0.5), "p0_m"), ((0.05, 0.0, math.inf, 0.01, 0.5), "target_m"),
-    ((0.05, 0.0, 0.06, 0.0, 0.5), "max_velocity_m_s"),
-    ((0.05, 0.0, 0.06, 0.01, -1.0), "max_acceleration_m_s2")])
+@pytest.mark.parametrize(
+    "args, name",
+    [
+        ((math.nan, 0.0, 0.05, 0.01, 0.5), "p0_m"),
+        ((0.05, 0.0, math.inf, 0.01, 0.5), "target_m"),
+        ((0.05, 0.0, 0.06, 0.0, 0.5), "max_velocity_m_s"),
+        ((0.05, 0.0, 0.06, 0.01, -1.0), "max_acceleration_m_s2"),
+    ],
+)
 def test_a_profile_of_bad_values_is_refused_naming_the_value(args, name):
     with pytest.raises(ReferenceProfileError, match=name):
         plan_move(*args)
@@ -81,7 +90,8 @@ def test_the_points_interpolate_to_the_profile_as_the_controller_evaluates_them(
     profile = plan_move(0.05, 0.003, 0.0512, 0.01, 0.5)
     times, positions, velocities = profile.points(1e-3)
     trajectory = ReferenceTrajectory.from_points(
-        ["ballscrew"], 1.0, times, [[p] for p in positions], [[v] for v in velocities], 0.0, 0.1)
+        ["ballscrew"], 1.0, times, [[p] for p in positions], [[v] for v in velocities], 0.0, 0.1
+    )
     cursor = TrajectoryCursor(trajectory)
     bound = profile.interpolation_error_bound_m(1e-3)
     assert bound == pytest.approx(0.5 * 1e-6 / 8)
@@ -91,8 +101,14 @@ def test_the_points_interpolate_to_the_profile_as_the_controller_evaluates_them(
 
 
 def _goal(**fields):
-    values = dict(target_position_m=0.06, max_velocity_m_s=0.0, max_acceleration_m_s2=0.0,
-                  tolerance_m=1e-6, settle_time_s=0.05, timeout_s=0.0)
+    values = dict(
+        target_position_m=0.06,
+        max_velocity_m_s=0.0,
+        max_acceleration_m_s2=0.0,
+        tolerance_m=1e-6,
+        settle_time_s=0.05,
+        timeout_s=0.0,
+    )
     values.update(fields)
     return values
 
@@ -104,15 +120,18 @@ def test_a_goal_takes_the_servers_limits_for_zero_and_keeps_its_own():
     assert (spec.max_velocity_m_s, spec.max_acceleration_m_s2) == (0.002, 2.0)
 
 
-@pytest.mark.parametrize("fields, words", [
-    (dict(target_position_m=0.11), "target_position_m = 0.11 m is outside [0, 0.1] m (travel)"),
-    (dict(target_position_m=math.nan), "target_position_m = nan is not finite"),
-    (dict(max_velocity_m_s=-1.0), "max_velocity_m_s = -1.0 must be >= 0"),
-    (dict(max_acceleration_m_s2=math.inf), "max_acceleration_m_s2 = inf is not finite"),
-    (dict(tolerance_m=0.0), "tolerance_m = 0.0 must be > 0"),
-    (dict(settle_time_s=-0.1), "settle_time_s = -0.1 must be >= 0"),
-    (dict(timeout_s=math.nan), "timeout_s = nan is not finite"),
-])
+@pytest.mark.parametrize(
+    "fields, words",
+    [
+        (dict(target_position_m=0.11), "target_position_m = 0.11 m is outside [0, 0.1] m (travel)"),
+        (dict(target_position_m=math.nan), "target_position_m = nan is not finite"),
+        (dict(max_velocity_m_s=-1.0), "max_velocity_m_s = -1.0 must be >= 0"),
+        (dict(max_acceleration_m_s2=math.inf), "max_acceleration_m_s2 = inf is not finite"),
+        (dict(tolerance_m=0.0), "tolerance_m = 0.0 must be > 0"),
+        (dict(settle_time_s=-0.1), "settle_time_s = -0.1 must be >= 0"),
+        (dict(timeout_s=math.nan), "timeout_s = nan is not finite"),
+    ],
+)
 def test_a_goal_that_cannot_start_is_refused_naming_the_field(fields, words):
     with pytest.raises(GoalRefused) as info:
         check_goal(_goal(**fields), (0.0, 0.1), DEFAULTS, "travel")
@@ -154,9 +173,11 @@ def test_the_tracker_times_out_from_the_start():
 def test_the_move_to_parameters_are_checked_with_the_node_and_named():
     flat = dict(default_params("reference_node"))
     assert ReferenceNodeConfig.from_params(flat).move_to == MoveToConfig()
-    for name, value, words in [("move_to.max_velocity_m_s", 0.0, "must be > 0"),
-                               ("move_to.limit_parameters", ["travel_min_m"], "must name 2"),
-                               ("move_to.watched_nodes", "hls_controller", "list of node"),
-                               ("move_to.enabled", 1, "true or false")]:
+    for name, value, words in [
+        ("move_to.max_velocity_m_s", 0.0, "must be > 0"),
+        ("move_to.limit_parameters", ["travel_min_m"], "must name 2"),
+        ("move_to.watched_nodes", "hls_controller", "list of node"),
+        ("move_to.enabled", 1, "true or false"),
+    ]:
         with pytest.raises(ReferenceProfileError, match=f"{name}.*{words}|{words}"):
             ReferenceNodeConfig.from_params({**flat, name: value})

@@ -1,4 +1,5 @@
 """PID baseline: the tuning rule hits the H∞ design's crossover, and it runs in the same kernel."""
+
 from __future__ import annotations
 
 import control as ct
@@ -9,7 +10,7 @@ from ballscrew_sim.plant import PlantParameters
 from hls_tools.closed_loop import simulate_closed_loop
 from hls_controller.errors import PidTuningError
 from hls_controller.gains_sources import pid_from_design_values, pid_standalone
-from hls_controller.pid import (PidRule, pid_controller, plant_coefficients, tune_pid)
+from hls_controller.pid import PidRule, pid_controller, plant_coefficients, tune_pid
 
 from .helpers import SAMPLE_TIME_S, design, step_reference
 
@@ -87,17 +88,25 @@ def test_position_only_form_has_the_same_loop():
     assert pos.n_inputs == 1 and both.n_inputs == 2
     z = np.exp(1j * 700.0 * SAMPLE_TIME_S)
     s_d = 2 / SAMPLE_TIME_S * (z - 1) / (z + 1)  # Tustin's s for the velocity input
+
     def response(gn, inputs):
         return (gn.c @ np.linalg.solve(z * np.eye(2) - gn.a, gn.b @ inputs) + gn.d @ inputs).item()
+
     assert response(pos, np.array([1.0])) == pytest.approx(response(both, np.array([1.0, s_d])), rel=1e-9)
 
 
 def test_pid_follows_the_served_design_and_runs_in_the_kernel():
     result = design("case2")
-    values = {"design_revision": 3, "analysis.crossover_rad_s": result.continuous_margins.crossover_rad_s,
-              "controller.sample_time": SAMPLE_TIME_S, "controller.n_inputs": 2,
-              "plant.mass_kg": 0.49, "plant.viscous_friction_n_s_per_m": 5.0e3,
-              "plant.torque_constant_n_m_per_a": 0.34, "plant.screw_constant_m_per_rad": 6.37e-4}
+    values = {
+        "design_revision": 3,
+        "analysis.crossover_rad_s": result.continuous_margins.crossover_rad_s,
+        "controller.sample_time": SAMPLE_TIME_S,
+        "controller.n_inputs": 2,
+        "plant.mass_kg": 0.49,
+        "plant.viscous_friction_n_s_per_m": 5.0e3,
+        "plant.torque_constant_n_m_per_a": 0.34,
+        "plant.screw_constant_m_per_rad": 6.37e-4,
+    }
     gains, pid = pid_from_design_values(values, PidRule())
     assert gains.revision == 3 and pid.crossover_rad_s == values["analysis.crossover_rad_s"]
     standalone, _ = pid_standalone(PidRule(), values["analysis.crossover_rad_s"], SAMPLE_TIME_S)

@@ -1,6 +1,7 @@
 """The in-process loop's core without ROS: the ring of periods, the period scheduling (skips,
 late periods, latencies) on a fake clock, the drive plugin lookup and the simulated drive,
 and one closed loop in real time."""
+
 from __future__ import annotations
 
 import ctypes
@@ -90,8 +91,7 @@ class FakeDrive:
         pass
 
     def status(self):
-        return DriveStatus("operation_enabled" if getattr(self, "enabled", False)
-                           else "switch_on_disabled")
+        return DriveStatus("operation_enabled" if getattr(self, "enabled", False) else "switch_on_disabled")
 
 
 class FakeClock:
@@ -109,8 +109,9 @@ def _loop(drive, clock, **kwargs):
     runtime = ControllerRuntime(travel_min_m=0.0, travel_max_m=0.1, control_period_s=SAMPLE_TIME_S)
     runtime.set_gains(gains())
     samples = LoopSamples(100)
-    loop = RealtimeLoop(drive, runtime, samples, threading.Lock(), clock_ns=clock,
-                        sleep_s=clock.sleep, **kwargs)
+    loop = RealtimeLoop(
+        drive, runtime, samples, threading.Lock(), clock_ns=clock, sleep_s=clock.sleep, **kwargs
+    )
     return loop, samples, runtime
 
 
@@ -142,8 +143,8 @@ def test_a_period_answered_after_the_next_was_due_is_late_and_a_stall_skips_peri
     # After the late period 2, period 3 is still run (late by half a period); after the stall
     # the loop goes on with the newest period due (8), skipping 6 and 7... and 9 is next.
     assert periods == [0, 1, 2, 3, 4, 5, 8, 9]
-    assert loop.timing.late_periods == 2      # periods 2 and 5 were written after the next was due
-    assert loop.timing.skipped_periods == 2   # periods 6 and 7 never ran
+    assert loop.timing.late_periods == 2  # periods 2 and 5 were written after the next was due
+    assert loop.timing.skipped_periods == 2  # periods 6 and 7 never ran
     assert loop.timing.missed_periods == 4
 
 
@@ -164,8 +165,15 @@ def test_wake_ahead_spins_the_last_part_of_the_wait():
         clock.now += 1_000  # each clock read in the spin takes 1 us
         return clock.now
 
-    loop = RealtimeLoop(drive, runtime, LoopSamples(10), threading.Lock(), wake_ahead_s=30e-6,
-                        clock_ns=spinning_clock, sleep_s=sleep)
+    loop = RealtimeLoop(
+        drive,
+        runtime,
+        LoopSamples(10),
+        threading.Lock(),
+        wake_ahead_s=30e-6,
+        clock_ns=spinning_clock,
+        sleep_s=sleep,
+    )
     loop.run(threading.Event(), max_periods=1)
     # The wait of one period (100 us, less the clock reads) is slept to 30 us before the due
     # time and spun from there.
@@ -275,8 +283,7 @@ def test_the_loop_in_real_time_equals_the_same_loop_stepped_offline():
     from ballscrew_sim.plant import BallscrewPlant
 
     def runtime():
-        core = ControllerRuntime(travel_min_m=0.0, travel_max_m=0.1,
-                                 control_period_s=SAMPLE_TIME_S)
+        core = ControllerRuntime(travel_min_m=0.0, travel_max_m=0.1, control_period_s=SAMPLE_TIME_S)
         core.set_gains(gains())
         assert core.set_reference(R0_M + 1e-4) is None
         return core
@@ -349,7 +356,8 @@ def test_a_python_period_compiles_nothing_the_runtime_and_the_loop_did_not_load_
     import sys
 
     root = Path(__file__).resolve().parents[2]
-    done = subprocess.run([sys.executable, "-c", _FIRST_CALLS], cwd=root, capture_output=True,
-                          text=True, timeout=300)
+    done = subprocess.run(
+        [sys.executable, "-c", _FIRST_CALLS], cwd=root, capture_output=True, text=True, timeout=300
+    )
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip().splitlines()[-1] == "{}", done.stdout

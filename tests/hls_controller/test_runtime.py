@@ -1,4 +1,5 @@
 """Controller runtime: kernel arithmetic, anti-windup, bumpless switching, reset/hold, bad input."""
+
 from __future__ import annotations
 
 import math
@@ -26,14 +27,17 @@ def _numpy_update(x, g, l_aw, e, u_ff, limit, observer):
 
 
 # -- gains --------------------------------------------------------------------------------
-@pytest.mark.parametrize("change, name", [
-    (dict(a=np.full((4, 4), np.nan)), "controller.a"),
-    (dict(b=np.zeros((3, 2))), "controller.b"),
-    (dict(c=np.zeros((1, 5))), "controller.c"),
-    (dict(d=np.zeros((1, 3))), "controller.d"),
-    (dict(sample_time_s=0.0), "controller.sample_time"),
-    (dict(sample_time_s=math.inf), "controller.sample_time"),
-])
+@pytest.mark.parametrize(
+    "change, name",
+    [
+        (dict(a=np.full((4, 4), np.nan)), "controller.a"),
+        (dict(b=np.zeros((3, 2))), "controller.b"),
+        (dict(c=np.zeros((1, 5))), "controller.c"),
+        (dict(d=np.zeros((1, 3))), "controller.d"),
+        (dict(sample_time_s=0.0), "controller.sample_time"),
+        (dict(sample_time_s=math.inf), "controller.sample_time"),
+    ],
+)
 def test_invalid_gains_name_the_matrix(change, name):
     g = gains("case2")
     kwargs = dict(a=g.a, b=g.b, c=g.c, d=g.d, sample_time_s=g.sample_time_s)
@@ -44,9 +48,16 @@ def test_invalid_gains_name_the_matrix(change, name):
 
 def test_flat_gains_are_row_major_and_checked():
     g = gains("case2")
-    flat = dict(a=g.a.ravel().tolist(), b=g.b.ravel().tolist(), c=g.c.ravel().tolist(),
-                d=g.d.ravel().tolist(), n_states=4, n_inputs=2, n_outputs=1,
-                sample_time_s=SAMPLE_TIME_S)
+    flat = dict(
+        a=g.a.ravel().tolist(),
+        b=g.b.ravel().tolist(),
+        c=g.c.ravel().tolist(),
+        d=g.d.ravel().tolist(),
+        n_states=4,
+        n_inputs=2,
+        n_outputs=1,
+        sample_time_s=SAMPLE_TIME_S,
+    )
     rebuilt = ControllerGains.from_flat(**flat)
     assert np.array_equal(rebuilt.a, g.a) and np.array_equal(rebuilt.b, g.b)
     with pytest.raises(ControllerError, match="controller.n_outputs"):
@@ -66,8 +77,9 @@ def test_kernel_matches_state_space_arithmetic():
         u_ff = float(rng.normal() * 0.1)
         x_ref = x.copy()
         u_ref, u_sat_ref, x_next_ref = _numpy_update(x_ref, g, l_aw, e, u_ff, 0.5, True)
-        u, u_sat = kernel.controller_update(x, g.a, g.b, g.c, g.d, l_aw, e, u_ff, 0.5,
-                                            kernel.ANTI_WINDUP_OBSERVER)
+        u, u_sat = kernel.controller_update(
+            x, g.a, g.b, g.c, g.d, l_aw, e, u_ff, 0.5, kernel.ANTI_WINDUP_OBSERVER
+        )
         assert u == pytest.approx(u_ref, rel=1e-12, abs=1e-15)
         assert u_sat == pytest.approx(u_sat_ref, rel=1e-12, abs=1e-15)
         np.testing.assert_allclose(x, x_next_ref, rtol=1e-12, atol=1e-18)
@@ -78,10 +90,10 @@ def test_observer_form_is_exactly_nominal_below_the_limit():
     n = 3000
     ref = step_reference(n, 1e-4)  # small step, far from the 2 A limit
     plant = PlantParameters()
-    observer = simulate_closed_loop(gains("case2"), plant, ref,
-                                    options=ControllerOptions(anti_windup="observer"))
-    plain = simulate_closed_loop(gains("case2"), plant, ref,
-                                 options=ControllerOptions(anti_windup="none"))
+    observer = simulate_closed_loop(
+        gains("case2"), plant, ref, options=ControllerOptions(anti_windup="observer")
+    )
+    plain = simulate_closed_loop(gains("case2"), plant, ref, options=ControllerOptions(anti_windup="none"))
     assert observer["saturated"].sum() == 0
     assert np.array_equal(observer["command_a"], plain["command_a"])
 
@@ -110,12 +122,13 @@ def test_anti_windup_moves_the_integrator_onto_the_zero_of_w():
 
 def gains_weight_numerator(preset):
     from .helpers import design
+
     return design(preset).spec.weight.numerator
 
 
 def test_anti_windup_falls_back_to_the_bandwidth_without_a_slow_zero():
     g = pid_gains()  # PI corner 0.2 * crossover ~ 440 rad/s > 300 rad/s
-    (mode, target), = anti_windup_targets(g, 300.0)
+    ((mode, target),) = anti_windup_targets(g, 300.0)
     assert abs(mode) == pytest.approx(1.0)
     assert target == pytest.approx(math.exp(-300.0 * SAMPLE_TIME_S))
     l_aw = observer_gain(g, 300.0)
@@ -133,13 +146,17 @@ def test_anti_windup_beats_none_when_the_limit_is_hit(preset):
     plant = PlantParameters()
     results = {}
     for mode in ("observer", "none"):
-        out = simulate_closed_loop(g, plant, ref, options=ControllerOptions(current_limit_a=0.3,
-                                                                            anti_windup=mode))
+        out = simulate_closed_loop(
+            g, plant, ref, options=ControllerOptions(current_limit_a=0.3, anti_windup=mode)
+        )
         y = out["true_position_m"]
         err = np.abs(R0_M + size - y)
-        results[mode] = dict(overshoot=(y.max() - (R0_M + size)) / size,
-                             error_at_0_6=err[6000], iae=err.sum() * SAMPLE_TIME_S,
-                             saturated=out["saturated"].mean())
+        results[mode] = dict(
+            overshoot=(y.max() - (R0_M + size)) / size,
+            error_at_0_6=err[6000],
+            iae=err.sum() * SAMPLE_TIME_S,
+            saturated=out["saturated"].mean(),
+        )
     obs, none = results["observer"], results["none"]
     assert none["saturated"] > 0.1 and obs["saturated"] > 0.01  # the limit is really hit
     assert none["overshoot"] > 0.15
@@ -166,13 +183,16 @@ def test_bumpless_switch_keeps_the_current_while_a_naive_switch_jumps(first, sec
 
         out = stepwise(runtime, PlantParameters(), ref, vel, on_step=switch)
         du = np.abs(np.diff(out["command_a"]))
-        jumps[bumpless] = (du[k_switch - 1], du[k_switch - 200:k_switch - 1].max(),
-                           abs(out["command_a"][k_switch - 1]))
+        jumps[bumpless] = (
+            du[k_switch - 1],
+            du[k_switch - 200 : k_switch - 1].max(),
+            abs(out["command_a"][k_switch - 1]),
+        )
         assert runtime.gains is select[second]
     jump, before, level = jumps[True]
     naive_jump = jumps[False][0]
-    assert level > 0.1              # a real current is flowing at the switch
-    assert jump <= 1e-9             # stated bound: the first new command equals the last one
+    assert level > 0.1  # a real current is flowing at the switch
+    assert jump <= 1e-9  # stated bound: the first new command equals the last one
     assert naive_jump > 0.5 * level  # a zero-state switch drops most of it
     assert naive_jump > 10 * before  # far beyond the normal step-to-step change
 
@@ -274,12 +294,15 @@ def test_late_gains_start_bumpless_from_zero():
     assert abs(runtime.step(1e-4, 0.05, 0.0)) < 1e-12
 
 
-@pytest.mark.parametrize("kwargs, name", [
-    (dict(current_limit_a=0.0), "current_limit_a"),
-    (dict(current_limit_a=math.nan), "current_limit_a"),
-    (dict(anti_windup="hanus"), "anti_windup"),
-    (dict(anti_windup_bandwidth_rad_s=-1.0), "anti_windup_bandwidth_rad_s"),
-])
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        (dict(current_limit_a=0.0), "current_limit_a"),
+        (dict(current_limit_a=math.nan), "current_limit_a"),
+        (dict(anti_windup="hanus"), "anti_windup"),
+        (dict(anti_windup_bandwidth_rad_s=-1.0), "anti_windup_bandwidth_rad_s"),
+    ],
+)
 def test_invalid_options_name_the_parameter(kwargs, name):
     with pytest.raises(ControllerError, match=name):
         ControllerOptions(**kwargs)

@@ -2,6 +2,7 @@
 joins after it published; volatile publishers work as before; each set point is applied
 once and in order, on both executors the nodes run; a history older than a live set point
 is dropped."""
+
 from __future__ import annotations
 
 import time
@@ -25,8 +26,7 @@ def _executor(kind: str, context):
 
 
 @pytest.mark.parametrize("kind", ["events", "single_threaded"])
-def test_a_late_controller_gets_the_last_latched_set_point_and_volatile_publishers_work(
-        rclpy_context, kind):
+def test_a_late_controller_gets_the_last_latched_set_point_and_volatile_publishers_work(rclpy_context, kind):
     from rclpy.node import Node
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Float64
@@ -56,7 +56,8 @@ def test_a_late_controller_gets_the_last_latched_set_point_and_volatile_publishe
         _spin(executor, 0.5)
         assert values() == [0.061, 0.062, 0.063, 0.064]
         volatile = source.create_publisher(
-            Float64, "reference", QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+            Float64, "reference", QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        )
         _spin(executor, 5.0, until=lambda: volatile.get_subscription_count() > 0)
         volatile.publish(Float64(data=0.070))
         _spin(executor, 0.3)
@@ -78,17 +79,18 @@ def test_a_history_older_than_a_live_set_point_is_dropped(rclpy_context, monkeyp
     now = [100.0]
     monkeypatch.setattr(sps.time, "monotonic", lambda: now[0])
     got = []
-    subscription = sps.SetPointSubscription(Node("c", context=rclpy_context),
-                                            lambda msg: got.append(msg.data))
-    subscription._on_latched(Float64(data=0.05))   # a latched publisher's history ...
+    subscription = sps.SetPointSubscription(
+        Node("c", context=rclpy_context), lambda msg: got.append(msg.data)
+    )
+    subscription._on_latched(Float64(data=0.05))  # a latched publisher's history ...
     now[0] += 0.05
-    subscription._on_live(Float64(data=0.07))      # ... and a live set point before it was due
+    subscription._on_live(Float64(data=0.07))  # ... and a live set point before it was due
     now[0] += 0.2
     subscription._apply_history()
     assert got == [0.07]
     subscription._on_live(Float64(data=0.08))
-    subscription._on_latched(Float64(data=0.08))   # its latched copy: dropped
-    subscription._on_latched(Float64(data=0.09))   # history, nothing live after it: applied
+    subscription._on_latched(Float64(data=0.08))  # its latched copy: dropped
+    subscription._on_latched(Float64(data=0.09))  # history, nothing live after it: applied
     now[0] += 0.2
     subscription._apply_history()
     assert got == [0.07, 0.08, 0.09] and subscription._timer.is_canceled()

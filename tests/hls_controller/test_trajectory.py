@@ -4,6 +4,7 @@ The point of the trajectory interface is that the reference applied to a measure
 function of that measurement's stamp only; the tests compare the references the controller
 used with :meth:`ReferenceProfile.evaluate` at the measurement stamps.
 """
+
 from __future__ import annotations
 
 import math
@@ -37,15 +38,20 @@ def _trajectory(times, positions, velocities=None, start=0.0, names=("ballscrew"
         values = [0.05] * n_joints
         values[column] = value
         return values
+
     return ReferenceTrajectory.from_points(
-        list(names), start, list(times), [row(p) for p in positions],
-        [row(v) for v in velocities] if velocities is not None else [[] for _ in times], *TRAVEL)
+        list(names),
+        start,
+        list(times),
+        [row(p) for p in positions],
+        [row(v) for v in velocities] if velocities is not None else [[] for _ in times],
+        *TRAVEL,
+    )
 
 
 def _profile_trajectory(profile: ReferenceProfile, **kwargs) -> ReferenceTrajectory:
     points = trajectory_points(profile, *TRAVEL, **kwargs)
-    return _trajectory([ns_to_s(ns) for ns in points.times_ns], points.positions_m,
-                       points.velocities_m_s)
+    return _trajectory([ns_to_s(ns) for ns in points.times_ns], points.positions_m, points.velocities_m_s)
 
 
 # -- interpolation -------------------------------------------------------------------------
@@ -60,8 +66,9 @@ def test_hold_before_and_after_and_linear_in_between_without_velocities():
 
 
 def test_point_velocities_are_interpolated_and_the_last_one_applies_at_its_time():
-    cursor = TrajectoryCursor(_trajectory([0.0, 1.0, 2.0], [0.05, 0.0505, 0.051],
-                                          velocities=[0.0, 1e-3, 2e-3]))
+    cursor = TrajectoryCursor(
+        _trajectory([0.0, 1.0, 2.0], [0.05, 0.0505, 0.051], velocities=[0.0, 1e-3, 2e-3])
+    )
     r, rv = cursor.evaluate(0.25)
     assert r == pytest.approx(0.05 + 0.25 * 5e-4, abs=1e-15)  # position stays linear
     assert rv == pytest.approx(0.25e-3, rel=1e-12)  # velocity interpolated between points
@@ -78,8 +85,9 @@ def test_equal_times_are_a_jump_and_the_later_point_applies_from_that_time():
 
 
 def test_cursor_handles_time_going_backwards_and_agrees_with_a_fresh_cursor():
-    trajectory = _profile_trajectory(ReferenceProfile(profile="sine", amplitude_m=1e-3,
-                                                      duration_s=0.05, start_time_s=0.002))
+    trajectory = _profile_trajectory(
+        ReferenceProfile(profile="sine", amplitude_m=1e-3, duration_s=0.05, start_time_s=0.002)
+    )
     rng = np.random.default_rng(3)
     stamps = np.concatenate([np.arange(700) * 1e-4, rng.uniform(-0.01, 0.07, 300)])
     cursor = TrajectoryCursor(trajectory)
@@ -92,12 +100,11 @@ def test_a_cursor_moving_forward_stays_on_its_segment_or_the_next_ones():
     not grow with the trajectory; ``python -m bench lockstep`` times the controller's
     period with a trajectory): at increasing times its index is the last point at or before
     the time and never goes back."""
-    trajectory = _profile_trajectory(ReferenceProfile(profile="sine", amplitude_m=1e-3,
-                                                      duration_s=2.0))
+    trajectory = _profile_trajectory(ReferenceProfile(profile="sine", amplitude_m=1e-3, duration_s=2.0))
     times = np.array(trajectory.times_s)
     cursor = TrajectoryCursor(trajectory)
     previous = -1
-    for t in (np.arange(21000) * 1e-4).tolist():   # past the end (2 s) too
+    for t in (np.arange(21000) * 1e-4).tolist():  # past the end (2 s) too
         cursor.evaluate(t)
         assert cursor.index >= previous
         assert cursor.index == int(np.searchsorted(times, t, side="right")) - 1, t
@@ -106,17 +113,22 @@ def test_a_cursor_moving_forward_stays_on_its_segment_or_the_next_ones():
 
 
 # -- validation ----------------------------------------------------------------------------
-@pytest.mark.parametrize("kwargs, named", [
-    (dict(times=[0.0, 0.1], positions=[0.05, math.nan]), "points[1].positions[0]"),
-    (dict(times=[0.0, 0.1], positions=[0.05, 0.2]), "points[1].positions[0]"),
-    (dict(times=[0.0, 0.2, 0.1], positions=[0.05, 0.05, 0.05]), "points[2].time_from_start"),
-    (dict(times=[0.0, math.inf], positions=[0.05, 0.05]), "points[1].time_from_start"),
-    (dict(times=[0.0, 0.1], positions=[0.05, 0.05], velocities=[0.0, math.nan]),
-     "points[1].velocities[0]"),
-    (dict(times=[0.0], positions=[0.05], names=("x", "y")), "joint_names ['x', 'y']"),
-    (dict(times=[0.0], positions=[0.05], start=math.nan), "header.stamp"),
-    (dict(times=[], positions=[]), "points is empty"),
-])
+@pytest.mark.parametrize(
+    "kwargs, named",
+    [
+        (dict(times=[0.0, 0.1], positions=[0.05, math.nan]), "points[1].positions[0]"),
+        (dict(times=[0.0, 0.1], positions=[0.05, 0.2]), "points[1].positions[0]"),
+        (dict(times=[0.0, 0.2, 0.1], positions=[0.05, 0.05, 0.05]), "points[2].time_from_start"),
+        (dict(times=[0.0, math.inf], positions=[0.05, 0.05]), "points[1].time_from_start"),
+        (
+            dict(times=[0.0, 0.1], positions=[0.05, 0.05], velocities=[0.0, math.nan]),
+            "points[1].velocities[0]",
+        ),
+        (dict(times=[0.0], positions=[0.05], names=("x", "y")), "joint_names ['x', 'y']"),
+        (dict(times=[0.0], positions=[0.05], start=math.nan), "header.stamp"),
+        (dict(times=[], positions=[]), "points is empty"),
+    ],
+)
 def test_invalid_trajectories_are_rejected_naming_the_value(kwargs, named):
     with pytest.raises(TrajectoryError, match=named.replace("[", r"\[").replace("]", r"\]")):
         _trajectory(**kwargs)
@@ -131,8 +143,9 @@ def test_size_mismatches_are_rejected():
     with pytest.raises(TrajectoryError, match=r"points\[0\].positions has 1 values for 2"):
         ReferenceTrajectory.from_points(["other", "ballscrew"], 0.0, [0.0], [[0.05]], [[]], *TRAVEL)
     with pytest.raises(TrajectoryError, match="all points or none"):
-        ReferenceTrajectory.from_points(["ballscrew"], 0.0, [0.0, 1.0], [[0.05], [0.05]],
-                                        [[0.0], []], *TRAVEL)
+        ReferenceTrajectory.from_points(
+            ["ballscrew"], 0.0, [0.0, 1.0], [[0.05], [0.05]], [[0.0], []], *TRAVEL
+        )
 
 
 def test_the_ballscrew_column_is_used_among_several_joints():
@@ -147,8 +160,7 @@ def test_float64_cancels_a_trajectory_and_a_trajectory_replaces_float64():
     assert runtime.set_reference(0.051) is None
     runtime.step(0.0, 0.05, 0.0)
     assert runtime.row[cs.REFERENCE_M] == 0.051
-    assert runtime.set_trajectory(_trajectory([0.0, 1.0], [0.06, 0.07],
-                                              velocities=[0.01, 0.01])) is None
+    assert runtime.set_trajectory(_trajectory([0.0, 1.0], [0.06, 0.07], velocities=[0.01, 0.01])) is None
     runtime.step(0.5, 0.05, 0.0)  # zero stamp: τ = 0 at this measurement
     assert (runtime.row[cs.REFERENCE_M], runtime.row[cs.REFERENCE_VELOCITY_M_S]) == (0.06, 0.01)
     runtime.step(1.0, 0.05, 0.0)
@@ -204,8 +216,9 @@ def test_hold_freezes_the_last_trajectory_value_and_reset_drops_the_trajectory()
 
 def test_replaying_the_recorded_references_reproduces_the_commands():
     """What hls_tools.replay does with controller_state, on a trajectory-driven run."""
-    profile = ReferenceProfile(profile="sine", amplitude_m=2e-4, frequency_rad_s=60.0,
-                               duration_s=0.05, start_time_s=0.005)
+    profile = ReferenceProfile(
+        profile="sine", amplitude_m=2e-4, frequency_rad_s=60.0, duration_s=0.05, start_time_s=0.005
+    )
     runtime = ControllerRuntime()
     runtime.set_gains(gains("case2"))
     runtime.set_trajectory(_profile_trajectory(profile))
@@ -236,12 +249,15 @@ PROFILES = [
     ReferenceProfile(profile="step", start_time_s=0.0, amplitude_m=-5e-4),
     ReferenceProfile(profile="ramp", start_time_s=0.0123, speed_m_s=1e-4, duration_s=0.0311),
     ReferenceProfile(profile="ramp", start_time_s=0.01, speed_m_s=-2e-3, duration_s=0.03),
-    ReferenceProfile(profile="sine", start_time_s=0.003, amplitude_m=1e-3, frequency_rad_s=80.0,
-                     duration_s=0.0405),
-    ReferenceProfile(profile="trapezoid", start_time_s=0.002, amplitude_m=-2e-5, speed_m_s=1e-3,
-                     acceleration_m_s2=0.5),
-    ReferenceProfile(profile="trapezoid", start_time_s=0.002, amplitude_m=1e-5, speed_m_s=2e-3,
-                     acceleration_m_s2=0.5),  # a triangle
+    ReferenceProfile(
+        profile="sine", start_time_s=0.003, amplitude_m=1e-3, frequency_rad_s=80.0, duration_s=0.0405
+    ),
+    ReferenceProfile(
+        profile="trapezoid", start_time_s=0.002, amplitude_m=-2e-5, speed_m_s=1e-3, acceleration_m_s2=0.5
+    ),
+    ReferenceProfile(
+        profile="trapezoid", start_time_s=0.002, amplitude_m=1e-5, speed_m_s=2e-3, acceleration_m_s2=0.5
+    ),  # a triangle
 ]
 
 
@@ -270,8 +286,7 @@ def test_trajectory_points_reproduce_the_profile_at_nanosecond_stamps(profile):
         assert 0.0 < max(errors) <= bound * (1.0 + 1e-6) + ROUNDING_M, (max(errors), bound)
         assert max(errors) > 0.2 * bound  # the bound is not vacuous for these profiles
     # Exactly at the points the profile's own value is used.
-    for ns, p in zip(trajectory_points(profile, *TRAVEL, sample_period_s=h).times_ns,
-                     trajectory.positions_m):
+    for ns, p in zip(trajectory_points(profile, *TRAVEL, sample_period_s=h).times_ns, trajectory.positions_m):
         assert p == profile.evaluate(ns_to_s(ns))[0] or profile.profile == "step"
 
 
@@ -295,19 +310,26 @@ def test_the_endless_ramp_holds_its_last_position_in_the_travel_and_the_sine_its
 
 
 def test_trajectory_modules_do_not_import_rclpy():
-    code = ("import sys, hls_controller.trajectory, hls_controller.references, "
-            "hls_controller.runtime; sys.exit('rclpy' in sys.modules)")
+    code = (
+        "import sys, hls_controller.trajectory, hls_controller.references, "
+        "hls_controller.runtime; sys.exit('rclpy' in sys.modules)"
+    )
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
 
 
 def test_reference_node_config_validates_the_output_parameters():
     from hls_controller.controller_config import REFERENCE_NODE_NAME, ReferenceNodeConfig, default_params
     from hls_controller.errors import ReferenceProfileError
+
     flat = default_params(REFERENCE_NODE_NAME)
     config = ReferenceNodeConfig.from_params(flat)
     assert (config.output, config.trajectory_sample_period_s) == ("trajectory", 1e-3)
-    for name, bad in (("output", "both"), ("trajectory_sample_period_s", 0.0),
-                      ("trajectory_sample_period_s", math.nan), ("trajectory_horizon_s", -1.0)):
+    for name, bad in (
+        ("output", "both"),
+        ("trajectory_sample_period_s", 0.0),
+        ("trajectory_sample_period_s", math.nan),
+        ("trajectory_horizon_s", -1.0),
+    ):
         with pytest.raises(ReferenceProfileError, match=name):
             ReferenceNodeConfig.from_params({**flat, name: bad})
 
@@ -325,12 +347,18 @@ def _spin_until(executor, predicate, timeout=5.0):
 def _trajectory_msg(profile, names=("ballscrew",), stamp_s=0.0):
     from builtin_interfaces.msg import Duration
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
     points = trajectory_points(profile, *TRAVEL)
     msg = JointTrajectory(joint_names=list(names))
     msg.header.stamp.sec = int(stamp_s)
-    msg.points = [JointTrajectoryPoint(positions=[p] * len(names), velocities=[v] * len(names),
-                                       time_from_start=Duration(sec=ns // 10**9, nanosec=ns % 10**9))
-                  for ns, p, v in zip(points.times_ns, points.positions_m, points.velocities_m_s)]
+    msg.points = [
+        JointTrajectoryPoint(
+            positions=[p] * len(names),
+            velocities=[v] * len(names),
+            time_from_start=Duration(sec=ns // 10**9, nanosec=ns % 10**9),
+        )
+        for ns, p, v in zip(points.times_ns, points.positions_m, points.velocities_m_s)
+    ]
     return msg
 
 
@@ -343,15 +371,24 @@ def test_reference_node_publishes_one_latched_trajectory(rclpy_context):
     from trajectory_msgs.msg import JointTrajectory
 
     from hls_common.qos import DATA_QOS, LATCHED_QOS as TRAJECTORY_QOS
+
     TRAJECTORY_TOPIC = "/ballscrew/reference_trajectory"  # the default namespace's
     from hls_controller.reference_node import ReferenceNode
 
-    profile = ReferenceProfile(profile="sine", amplitude_m=1e-4, frequency_rad_s=30.0,
-                               duration_s=0.2, start_time_s=0.01)
-    node = ReferenceNode(context=rclpy_context, parameter_overrides=[
-        Parameter("profile", value="sine"), Parameter("amplitude_m", value=1e-4),
-        Parameter("frequency_rad_s", value=30.0), Parameter("duration_s", value=0.2),
-        Parameter("start_time_s", value=0.01), Parameter("use_sim_time", value=True)])
+    profile = ReferenceProfile(
+        profile="sine", amplitude_m=1e-4, frequency_rad_s=30.0, duration_s=0.2, start_time_s=0.01
+    )
+    node = ReferenceNode(
+        context=rclpy_context,
+        parameter_overrides=[
+            Parameter("profile", value="sine"),
+            Parameter("amplitude_m", value=1e-4),
+            Parameter("frequency_rad_s", value=30.0),
+            Parameter("duration_s", value=0.2),
+            Parameter("start_time_s", value=0.01),
+            Parameter("use_sim_time", value=True),
+        ],
+    )
     executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(node)
     assert node.trajectories_published == 1  # at start-up, before any /clock
@@ -369,14 +406,15 @@ def test_reference_node_publishes_one_latched_trajectory(rclpy_context):
         assert list(msg.joint_names) == ["ballscrew"]
         assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (0, 0)
         expected = trajectory_points(profile, *TRAVEL)
-        assert [p.time_from_start.sec * 10**9 + p.time_from_start.nanosec
-                for p in msg.points] == list(expected.times_ns)
+        assert [p.time_from_start.sec * 10**9 + p.time_from_start.nanosec for p in msg.points] == list(
+            expected.times_ns
+        )
         assert [p.positions[0] for p in msg.points] == list(expected.positions_m)
         assert [p.velocities[0] for p in msg.points] == list(expected.velocities_m_s)
         # An accepted change publishes the new profile; a refused one publishes nothing.
-        result, = node.set_parameters([Parameter("amplitude_m", value=0.08)])
+        (result,) = node.set_parameters([Parameter("amplitude_m", value=0.08)])
         assert not result.successful and node.trajectories_published == 1
-        result, = node.set_parameters([Parameter("amplitude_m", value=2e-4)])
+        (result,) = node.set_parameters([Parameter("amplitude_m", value=2e-4)])
         assert result.successful
         assert _spin_until(executor, lambda: len(received) == 2)
         assert max(p.positions[0] for p in received[1].points) > 0.05 + 1.9e-4
@@ -399,22 +437,30 @@ def test_controller_follows_a_trajectory_in_lockstep_and_float64_cancels_it(rclp
 
     from hls_common.qos import DATA_QOS
     from hls_common.qos import LATCHED_QOS as TRAJECTORY_QOS
+
     TRAJECTORY_TOPIC = "/ballscrew/reference_trajectory"  # the default namespace's
     from hls_controller.controller_node import ControllerNode
 
     served = design("case2").served_parameters()
-    controller = ControllerNode(context=rclpy_context, parameter_overrides=[
-        Parameter("gains_source", value="parameters"), Parameter("watchdog_timeout_s", value=0.0),
-        *[Parameter(n, value=served[n]) for n in served if n.startswith("controller.")]])
+    controller = ControllerNode(
+        context=rclpy_context,
+        parameter_overrides=[
+            Parameter("gains_source", value="parameters"),
+            Parameter("watchdog_timeout_s", value=0.0),
+            *[Parameter(n, value=served[n]) for n in served if n.startswith("controller.")],
+        ],
+    )
     bench = Node("lockstep_bench", context=rclpy_context)
     executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(controller)
     executor.add_node(bench)
     commands, states = [], []
-    bench.create_subscription(CurrentCommand, "/ballscrew/current_command",
-                              lambda m: commands.append(m.current_a), DATA_QOS)
-    bench.create_subscription(ControllerState, "/ballscrew/controller_state",
-                              lambda m: states.append(cs.state_row(m)), DATA_QOS)
+    bench.create_subscription(
+        CurrentCommand, "/ballscrew/current_command", lambda m: commands.append(m.current_a), DATA_QOS
+    )
+    bench.create_subscription(
+        ControllerState, "/ballscrew/controller_state", lambda m: states.append(cs.state_row(m)), DATA_QOS
+    )
     measurement_pub = bench.create_publisher(JointState, "/ballscrew/joint_states", DATA_QOS)
     reference_pub = bench.create_publisher(Float64, "/ballscrew/reference", DATA_QOS)
     trajectory_pub = bench.create_publisher(JointTrajectory, TRAJECTORY_TOPIC, TRAJECTORY_QOS)
@@ -463,8 +509,13 @@ def test_controller_follows_a_trajectory_in_lockstep_and_float64_cancels_it(rclp
 GRAPH_STEPS = 800
 GRAPH_PROFILES = {
     "ramp": ["profile:=ramp", "speed_m_s:=0.0001", "start_time_s:=0.0105", "duration_s:=0.05"],
-    "sine": ["profile:=sine", "amplitude_m:=0.0002", "frequency_rad_s:=60.0",
-             "start_time_s:=0.005", "duration_s:=0.0603"],
+    "sine": [
+        "profile:=sine",
+        "amplitude_m:=0.0002",
+        "frequency_rad_s:=60.0",
+        "start_time_s:=0.005",
+        "duration_s:=0.0603",
+    ],
 }
 
 
@@ -474,8 +525,7 @@ def _args(pairs):
 
 @pytest.mark.ros
 @pytest.mark.parametrize("kind", sorted(GRAPH_PROFILES))
-def test_lockstep_graph_uses_the_profile_at_every_measurement_stamp(node_processes, rclpy_context,
-                                                                     kind):
+def test_lockstep_graph_uses_the_profile_at_every_measurement_stamp(node_processes, rclpy_context, kind):
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
@@ -492,14 +542,24 @@ def test_lockstep_graph_uses_the_profile_at_every_measurement_stamp(node_process
     sim_time = ["-p", "use_sim_time:=true"]
     processes = [
         node_processes.start("design_node", ["--ros-args", *sim_time]),
-        node_processes.start("sim_node", ["--ros-args", "-p", "start_paused:=true", "-p", "lockstep_republish:=false",
-                                          "-p", f"stop_time_s:={GRAPH_STEPS * 1e-4}"]),
-        node_processes.start("controller_node", ["--ros-args", *sim_time,
-                                                 "-p", "diagnostics_period_s:=0.2"]),
+        node_processes.start(
+            "sim_node",
+            [
+                "--ros-args",
+                "-p",
+                "start_paused:=true",
+                "-p",
+                "lockstep_republish:=false",
+                "-p",
+                f"stop_time_s:={GRAPH_STEPS * 1e-4}",
+            ],
+        ),
+        node_processes.start("controller_node", ["--ros-args", *sim_time, "-p", "diagnostics_period_s:=0.2"]),
         # The reference node starts last, publishes at once, and the controller gets the
         # trajectory through transient local whenever it matches.
-        node_processes.start("reference_node", ["--ros-args", *sim_time,
-                                                *_args(GRAPH_PROFILES[kind] + ["output:=trajectory"])]),
+        node_processes.start(
+            "reference_node", ["--ros-args", *sim_time, *_args(GRAPH_PROFILES[kind] + ["output:=trajectory"])]
+        ),
     ]
     flat = dict(default_params(REFERENCE_NODE_NAME))
     for pair in GRAPH_PROFILES[kind]:
@@ -513,27 +573,38 @@ def test_lockstep_graph_uses_the_profile_at_every_measurement_stamp(node_process
     executor.add_node(bench)
     states, commands, joints = [], [], []
     loop = {}
-    bench.create_subscription(ControllerState, "/ballscrew/controller_state",
-                              lambda m: states.append(cs.state_row(m)), DATA_QOS)
-    bench.create_subscription(CurrentCommand, "/ballscrew/current_command",
-                              lambda m: commands.append(m.current_a), DATA_QOS)
-    bench.create_subscription(JointState, "/ballscrew/joint_states",
-                              lambda m: joints.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec),
-                              DATA_QOS)
+    bench.create_subscription(
+        ControllerState, "/ballscrew/controller_state", lambda m: states.append(cs.state_row(m)), DATA_QOS
+    )
+    bench.create_subscription(
+        CurrentCommand, "/ballscrew/current_command", lambda m: commands.append(m.current_a), DATA_QOS
+    )
+    bench.create_subscription(
+        JointState,
+        "/ballscrew/joint_states",
+        lambda m: joints.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec),
+        DATA_QOS,
+    )
 
     def on_diagnostics(msg):
         for status in msg.status:
             if status.name == "/ballscrew/hls_controller: control loop":
                 loop.update({kv.key: kv.value for kv in status.values})
+
     bench.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 100)
     try:
+
         def ready():
             for proc in processes:
                 assert proc.poll() is None, node_processes.log_text(proc)
             subs = {i.node_name for i in bench.get_subscriptions_info_by_topic("/ballscrew/current_command")}
-            return (loop.get("has_gains") == "true" and loop.get("reference_source") == "trajectory"
-                    and "ballscrew_sim" in subs
-                    and bench.count_subscribers("/ballscrew/joint_states") >= 2)
+            return (
+                loop.get("has_gains") == "true"
+                and loop.get("reference_source") == "trajectory"
+                and "ballscrew_sim" in subs
+                and bench.count_subscribers("/ballscrew/joint_states") >= 2
+            )
+
         assert _spin_until(executor, ready, 60.0), loop
         _spin_until(executor, lambda: False, 0.5)
         pause = bench.create_client(SetBool, "/ballscrew/ballscrew_sim/pause")
@@ -541,9 +612,13 @@ def test_lockstep_graph_uses_the_profile_at_every_measurement_stamp(node_process
         future = pause.call_async(SetBool.Request(data=False))
         assert _spin_until(executor, future.done, 10.0) and future.result().success
         # The commands too: the comparison with the offline loop needs every one of them.
-        assert _spin_until(executor, lambda: len(states) >= GRAPH_STEPS
-                           and len(joints) >= GRAPH_STEPS and len(commands) >= GRAPH_STEPS,
-                           60.0), (len(states), len(joints), len(commands))
+        assert _spin_until(
+            executor,
+            lambda: (
+                len(states) >= GRAPH_STEPS and len(joints) >= GRAPH_STEPS and len(commands) >= GRAPH_STEPS
+            ),
+            60.0,
+        ), (len(states), len(joints), len(commands))
         _spin_until(executor, lambda: False, 0.3)
         assert len(states) == GRAPH_STEPS and len(joints) == GRAPH_STEPS
         assert len(commands) == GRAPH_STEPS
@@ -567,10 +642,15 @@ def test_lockstep_graph_uses_the_profile_at_every_measurement_stamp(node_process
         assert _spin_until(executor, get.service_is_ready, 10.0)
         future = get.call_async(GetParameters.Request(names=list(DESIGN_GAINS_REQUEST)))
         assert _spin_until(executor, future.done, 10.0)
-        values = {n: parameter_value_to_python(v)
-                  for n, v in zip(DESIGN_GAINS_REQUEST, future.result().values)}
-        offline = simulate_closed_loop(gains_from_design_values(values), PlantParameters.from_file(),
-                                       rows[:, cs.REFERENCE_M], rows[:, cs.REFERENCE_VELOCITY_M_S])
+        values = {
+            n: parameter_value_to_python(v) for n, v in zip(DESIGN_GAINS_REQUEST, future.result().values)
+        }
+        offline = simulate_closed_loop(
+            gains_from_design_values(values),
+            PlantParameters.from_file(),
+            rows[:, cs.REFERENCE_M],
+            rows[:, cs.REFERENCE_VELOCITY_M_S],
+        )
         assert np.array_equal(offline["command_a"], np.array(commands))
     finally:
         executor.shutdown()

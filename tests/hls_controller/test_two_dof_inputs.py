@@ -1,6 +1,7 @@
 """Controllers with four inputs ``[e, e_vel, r, r_vel]`` (gains.INPUT_LAYOUTS): a
 two-degree-of-freedom controller sees the reference itself. The node's runtime and the
 offline fused loop feed them the same way, and a switch between layouts is bumpless."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -20,8 +21,15 @@ def _four_inputs(g: ControllerGains, b_reference=None, d_reference=None) -> Cont
     n = g.n_states
     b_r = np.zeros((n, 2)) if b_reference is None else np.asarray(b_reference, dtype=float)
     d_r = np.zeros((1, 2)) if d_reference is None else np.asarray(d_reference, dtype=float)
-    return ControllerGains(a=g.a, b=np.hstack([g.b, b_r]), c=g.c, d=np.hstack([g.d, d_r]),
-                           sample_time_s=g.sample_time_s, revision=g.revision, source="test")
+    return ControllerGains(
+        a=g.a,
+        b=np.hstack([g.b, b_r]),
+        c=g.c,
+        d=np.hstack([g.d, d_r]),
+        sample_time_s=g.sample_time_s,
+        revision=g.revision,
+        source="test",
+    )
 
 
 def _run(g: ControllerGains, n: int = 4000, ramp: bool = False):
@@ -43,8 +51,9 @@ def test_zero_reference_columns_give_the_two_input_controller_bit_for_bit():
 def test_the_reference_columns_act_and_the_offline_loop_feeds_them_as_the_node_does():
     g = gains("case2")
     # A prefilter-like term: the command also responds to r and r_vel directly.
-    prefilter = _four_inputs(g, b_reference=g.b[:, :1] @ np.array([[0.3, 0.0]]),
-                             d_reference=[[0.5 * g.d[0, 0], 2.0]])
+    prefilter = _four_inputs(
+        g, b_reference=g.b[:, :1] @ np.array([[0.3, 0.0]]), d_reference=[[0.5 * g.d[0, 0], 2.0]]
+    )
     for ramp in (False, True):
         ref, vel, node_path = _run(prefilter, ramp=ramp)
         _, _, plain = _run(g, ramp=ramp)
@@ -56,8 +65,9 @@ def test_the_reference_columns_act_and_the_offline_loop_feeds_them_as_the_node_d
 
 def test_a_switch_between_two_and_four_inputs_is_bumpless():
     g = gains("case2")
-    prefilter = _four_inputs(g, b_reference=g.b[:, :1] @ np.array([[0.3, 0.0]]),
-                             d_reference=[[0.5 * g.d[0, 0], 0.0]])
+    prefilter = _four_inputs(
+        g, b_reference=g.b[:, :1] @ np.array([[0.3, 0.0]]), d_reference=[[0.5 * g.d[0, 0], 0.0]]
+    )
     n = 3000
     ref = step_reference(n, 1e-3)
     runtime = ControllerRuntime()
@@ -78,10 +88,12 @@ def test_a_switch_between_two_and_four_inputs_is_bumpless():
 
 
 def test_gains_of_an_unknown_layout_are_refused_naming_the_layouts():
-    with pytest.raises(ControllerError, match=r"controller.n_inputs must be 1, 2 or 4 .*"
-                                              r"4: \[position_error_m, velocity_error_m_s, "
-                                              r"reference_change_m, reference_velocity_m_s\]"):
+    with pytest.raises(
+        ControllerError,
+        match=r"controller.n_inputs must be 1, 2 or 4 .*"
+        r"4: \[position_error_m, velocity_error_m_s, "
+        r"reference_change_m, reference_velocity_m_s\]",
+    ):
         ControllerGains.from_flat([0.0], [0.0] * 3, [0.0], [0.0] * 3, 1, 3, 1, 1e-4)
-    four = ControllerGains.from_flat([0.5], [1.0, 0.0, 2.0, 0.0], [1.0], [0.1, 0.0, 0.2, 0.0],
-                                     1, 4, 1, 1e-4)
+    four = ControllerGains.from_flat([0.5], [1.0, 0.0, 2.0, 0.0], [1.0], [0.1, 0.0, 0.2, 0.0], 1, 4, 1, 1e-4)
     assert four.n_inputs == 4

@@ -1,4 +1,5 @@
 """Shared designs for the hls_design tests (computed once per session)."""
+
 from __future__ import annotations
 
 import pytest
@@ -16,5 +17,4 @@ def _single_threaded_blas():
 @pytest.fixture(scope="session")
 def designs():
     """Default-parameter designs for each weight preset."""
-    return {preset: design_from_params({"weight.preset": preset})
-            for preset in ("case2", "eq9", "case1")}
+    return {preset: design_from_params({"weight.preset": preset}) for preset in ("case2", "eq9", "case1")}

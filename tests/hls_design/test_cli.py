@@ -1,4 +1,5 @@
 """`hls design` command logic (hls_design.cli.main) and the rclpy-free core."""
+
 from __future__ import annotations
 
 import json
@@ -10,9 +11,19 @@ import pytest
 from hls_design import design_from_params
 from hls_design.cli import main
 
-REQUIRED_KEYS = ("gamma_min", "gamma", "ncf_margin", "controller_continuous",
-                 "controller_discrete", "reduced_order", "controller_poles", "crossover_rad_s",
-                 "phase_margin_deg", "gain_margin_db", "discrete_closed_loop_stable")
+REQUIRED_KEYS = (
+    "gamma_min",
+    "gamma",
+    "ncf_margin",
+    "controller_continuous",
+    "controller_discrete",
+    "reduced_order",
+    "controller_poles",
+    "crossover_rad_s",
+    "phase_margin_deg",
+    "gain_margin_db",
+    "discrete_closed_loop_stable",
+)
 
 
 def run(capsys, argv):
@@ -46,8 +57,9 @@ def test_json_has_the_required_keys_and_matches_the_library(capsys):
 
 def test_params_file_and_set_overrides(capsys, tmp_path):
     params = tmp_path / "mine.yaml"
-    params.write_text("design_node:\n  ros__parameters:\n    gamma_factor: 1.5\n"
-                      "    weight:\n      preset: case1\n")
+    params.write_text(
+        "design_node:\n  ros__parameters:\n    gamma_factor: 1.5\n    weight:\n      preset: case1\n"
+    )
     code, out, _ = run(capsys, ["--json", "--params", str(params), "--set", "reduced_order=3"])
     assert code == 0
     document = json.loads(out)
@@ -88,8 +100,16 @@ def test_plots_are_written_as_png(capsys, tmp_path):
     code, out, _ = run(capsys, ["--plots", str(tmp_path / "figs")])
     assert code == 0
     names = sorted(p.name for p in (tmp_path / "figs").iterdir())
-    assert names == sorted(["fig6_disturbance_to_position.png", "fig7_controller_gain.png",
-                            "loop_bode.png", "sensitivity.png", "ncf_margin.png", "nyquist.png"])
+    assert names == sorted(
+        [
+            "fig6_disturbance_to_position.png",
+            "fig7_controller_gain.png",
+            "loop_bode.png",
+            "sensitivity.png",
+            "ncf_margin.png",
+            "nyquist.png",
+        ]
+    )
     for name in names:
         data = (tmp_path / "figs" / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20000
@@ -98,22 +118,24 @@ def test_plots_are_written_as_png(capsys, tmp_path):
 
 @pytest.mark.slow
 def test_python_dash_m_runs_the_cli():
-    completed = subprocess.run([sys.executable, "-m", "hls_design", "--json"],
-                               capture_output=True, text=True, timeout=60)
+    completed = subprocess.run(
+        [sys.executable, "-m", "hls_design", "--json"], capture_output=True, text=True, timeout=60
+    )
     assert completed.returncode == 0, completed.stderr
     assert json.loads(completed.stdout)["discrete_closed_loop_stable"] is True
 
 
 @pytest.mark.slow
 def test_core_modules_do_not_import_rclpy():
-    code = ("import sys\n"
-            "import hls_design, hls_design.cli, hls_design.design, hls_design.plots, "
-            "hls_design.report, hls_design.analysis, hls_design.synthesis, "
-            "hls_design.reduction, hls_design.discretise, hls_design.blas\n"
-            "hls_design.design_from_params({})\n"
-            "bad = sorted(m for m in sys.modules if m == 'rclpy' or m.startswith('rclpy.'))\n"
-            "print(','.join(bad))\n")
-    completed = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                               timeout=60)
+    code = (
+        "import sys\n"
+        "import hls_design, hls_design.cli, hls_design.design, hls_design.plots, "
+        "hls_design.report, hls_design.analysis, hls_design.synthesis, "
+        "hls_design.reduction, hls_design.discretise, hls_design.blas\n"
+        "hls_design.design_from_params({})\n"
+        "bad = sorted(m for m in sys.modules if m == 'rclpy' or m.startswith('rclpy.'))\n"
+        "print(','.join(bad))\n"
+    )
+    completed = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert completed.returncode == 0, completed.stderr
     assert completed.stdout.strip() == ""

@@ -1,4 +1,5 @@
 """The whole design: closed loop, reduction, discretisation, margins, Eq. 18-20, output."""
+
 from __future__ import annotations
 
 import json
@@ -8,12 +9,16 @@ import control as ct
 import numpy as np
 import pytest
 
-from hls_design import (OUTPUT_PARAMETER_NAMES, SampleRateError, design_from_params,
-                        final_controller)
+from hls_design import OUTPUT_PARAMETER_NAMES, SampleRateError, design_from_params, final_controller
 from hls_design.analysis import frequency_response, hinf_norm
 from hls_design.discretise import add_output_delay
-from hls_design.report import (PAPER_EQ18, PAPER_EQ19, PAPER_EQ20, compare_coefficients,
-                               monic_transfer_coefficients)
+from hls_design.report import (
+    PAPER_EQ18,
+    PAPER_EQ19,
+    PAPER_EQ20,
+    compare_coefficients,
+    monic_transfer_coefficients,
+)
 
 PRESETS = ("case2", "eq9", "case1")
 
@@ -33,8 +38,7 @@ def test_closed_loops_are_stable(designs, preset):
     cl_d = ct.feedback(result.sampled_plant, result.controller_discrete, sign=-1)
     assert np.max(np.abs(np.linalg.eigvals(cl_d.A))) < 1
     assert result.discrete_closed_loop_stable
-    assert result.max_abs_discrete_pole == pytest.approx(
-        np.max(np.abs(np.linalg.eigvals(cl_d.A))), rel=1e-9)
+    assert result.max_abs_discrete_pole == pytest.approx(np.max(np.abs(np.linalg.eigvals(cl_d.A))), rel=1e-9)
 
 
 @pytest.mark.parametrize("preset", PRESETS)
@@ -52,8 +56,11 @@ def test_margins_agree_with_python_control(designs, preset):
 def test_discrete_margins_agree_with_a_dense_grid(designs, preset, method):
     # python-control's discrete margins go through a badly scaled transfer function (for
     # the ZOH controller it reports a 109 rad/s crossover); check against brute force.
-    result = designs[preset] if method == "tustin" else design_from_params(
-        {"weight.preset": preset, "discretisation.method": method})
+    result = (
+        designs[preset]
+        if method == "tustin"
+        else design_from_params({"weight.preset": preset, "discretisation.method": method})
+    )
     nyquist = result.spec.nyquist_rad_s
     omega = np.logspace(-1, math.log10(nyquist * 0.999999), 200000)
     values = loop_gain(result.controller_discrete, result.sampled_plant, omega)
@@ -61,7 +68,8 @@ def test_discrete_margins_agree_with_a_dense_grid(designs, preset, method):
     margins = result.discrete_margins
     assert margins.crossover_rad_s == pytest.approx(omega[k], rel=1e-3)
     assert margins.phase_margin_deg == pytest.approx(
-        (math.degrees(np.angle(values[k])) % 360) - 180, abs=0.05)
+        (math.degrees(np.angle(values[k])) % 360) - 180, abs=0.05
+    )
     phase = np.degrees(np.unwrap(np.angle(values)))
     crossing = np.flatnonzero(np.diff(np.sign(phase + 180.0)))[0]
     assert margins.gain_margin_db == pytest.approx(-20 * math.log10(abs(values[crossing])), abs=0.01)
@@ -219,12 +227,17 @@ def test_computation_delay_options():
     assert np.all(np.asarray(in_controller.controller_discrete.D) == 0)
     omega = np.logspace(0, 4, 50)
     delayed = frequency_response(add_output_delay(none.controller_discrete), omega)
-    np.testing.assert_allclose(frequency_response(in_controller.controller_discrete, omega), delayed,
-                               rtol=1e-9)
+    np.testing.assert_allclose(
+        frequency_response(in_controller.controller_discrete, omega), delayed, rtol=1e-9
+    )
     assert in_controller.discrete_margins.phase_margin_deg == pytest.approx(
-        in_loop.discrete_margins.phase_margin_deg, abs=1e-6)
-    np.testing.assert_allclose(np.sort(np.abs(in_controller.discrete_closed_loop_poles)),
-                               np.sort(np.abs(in_loop.discrete_closed_loop_poles)), atol=1e-9)
+        in_loop.discrete_margins.phase_margin_deg, abs=1e-6
+    )
+    np.testing.assert_allclose(
+        np.sort(np.abs(in_controller.discrete_closed_loop_poles)),
+        np.sort(np.abs(in_loop.discrete_closed_loop_poles)),
+        atol=1e-9,
+    )
 
 
 def test_position_only_output_option():
@@ -238,9 +251,20 @@ def test_position_only_output_option():
 def test_result_is_json_with_the_required_keys(designs):
     result = designs["case2"]
     document = json.loads(result.to_json())
-    for key in ("gamma_min", "gamma", "ncf_margin", "controller_continuous", "controller_discrete",
-                "reduced_order", "controller_poles", "crossover_rad_s", "phase_margin_deg",
-                "gain_margin_db", "discrete_closed_loop_stable", "inputs"):
+    for key in (
+        "gamma_min",
+        "gamma",
+        "ncf_margin",
+        "controller_continuous",
+        "controller_discrete",
+        "reduced_order",
+        "controller_poles",
+        "crossover_rad_s",
+        "phase_margin_deg",
+        "gain_margin_db",
+        "discrete_closed_loop_stable",
+        "inputs",
+    ):
         assert key in document
     discrete = document["controller_discrete"]
     np.testing.assert_array_equal(np.array(discrete["a"]), result.controller_discrete.A)
@@ -263,8 +287,9 @@ def test_served_parameters_rebuild_the_discrete_controller(designs):
     d = np.array(served["controller.d"]).reshape(m, p)
     rebuilt = ct.ss(a, b, c, d, served["controller.sample_time"])
     omega = np.logspace(0, 4, 20)
-    np.testing.assert_array_equal(frequency_response(rebuilt, omega),
-                                  frequency_response(result.controller_discrete, omega))
+    np.testing.assert_array_equal(
+        frequency_response(rebuilt, omega), frequency_response(result.controller_discrete, omega)
+    )
     assert served["analysis.ncf_margin"] == result.ncf_margin
 
 
@@ -281,8 +306,11 @@ def test_ncf_margin_curve_minimum_is_the_ncf_margin(designs, preset):
     from hls_design.analysis import ncf_margin_curve
     from hls_design.plots import ncf_loop
 
-    result = (design_from_params({"weight.preset": "case2", "two_dof.enabled": True})
-              if preset == "case2_2dof" else designs[preset])
+    result = (
+        design_from_params({"weight.preset": "case2", "two_dof.enabled": True})
+        if preset == "case2_2dof"
+        else designs[preset]
+    )
     shaped, full, reduced = ncf_loop(result)
     omega = np.logspace(-4, 8, 12 * 2000)
     for controller, margin in ((full, result.ncf_margin), (reduced, result.ncf_margin_reduced)):

@@ -1,4 +1,5 @@
 """design_node as a process: parameters over the ROS services, /hls/design, refusals."""
+
 from __future__ import annotations
 
 import json
@@ -22,8 +23,13 @@ class Probe:
         from rcl_interfaces.msg import ParameterEvent
         from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
         from rclpy.executors import SingleThreadedExecutor
-        from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
-                               qos_profile_parameter_events)
+        from rclpy.qos import (
+            DurabilityPolicy,
+            HistoryPolicy,
+            QoSProfile,
+            ReliabilityPolicy,
+            qos_profile_parameter_events,
+        )
         from hls_interfaces.msg import DesignRecord
 
         self.node = rclpy.create_node("design_probe", context=context)
@@ -32,20 +38,28 @@ class Probe:
         self.get_client = self.node.create_client(GetParameters, "/ballscrew/design_node/get_parameters")
         self.set_client = self.node.create_client(SetParameters, "/ballscrew/design_node/set_parameters")
         self.atomic_client = self.node.create_client(
-            SetParametersAtomically, "/ballscrew/design_node/set_parameters_atomically")
+            SetParametersAtomically, "/ballscrew/design_node/set_parameters_atomically"
+        )
         self.designs = []
         self.events = []
-        self.node.create_subscription(ParameterEvent, "/parameter_events",
-                                      lambda m: self.events.append(m) if m.node == "/ballscrew/design_node"
-                                      else None, qos_profile_parameter_events)
-        self._design_qos = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
-                                      reliability=ReliabilityPolicy.RELIABLE,
-                                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.node.create_subscription(
+            ParameterEvent,
+            "/parameter_events",
+            lambda m: self.events.append(m) if m.node == "/ballscrew/design_node" else None,
+            qos_profile_parameter_events,
+        )
+        self._design_qos = QoSProfile(
+            depth=1,
+            history=HistoryPolicy.KEEP_LAST,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
         self._record = DesignRecord
 
     def subscribe_design(self):
-        self.node.create_subscription(self._record, "/ballscrew/design_record",
-                                      self.designs.append, self._design_qos)
+        self.node.create_subscription(
+            self._record, "/ballscrew/design_record", self.designs.append, self._design_qos
+        )
 
     def wait_for_services(self):
         for client in (self.get_client, self.set_client, self.atomic_client):
@@ -69,8 +83,10 @@ class Probe:
 
         response = self.call(self.get_client, GetParameters.Request(names=list(names)))
         values = [parameter_value_to_python(v) for v in response.values]
-        return {name: (list(v) if hasattr(v, "__len__") and not isinstance(v, str) else v)
-                for name, v in zip(names, values)}
+        return {
+            name: (list(v) if hasattr(v, "__len__") and not isinstance(v, str) else v)
+            for name, v in zip(names, values)
+        }
 
     def set(self, values):
         """One SetParameters call (the service applies each parameter on its own)."""
@@ -82,8 +98,7 @@ class Probe:
     def set_atomically(self, values):
         from rcl_interfaces.srv import SetParametersAtomically
 
-        request = SetParametersAtomically.Request(
-            parameters=[_parameter(k, v) for k, v in values.items()])
+        request = SetParametersAtomically.Request(parameters=[_parameter(k, v) for k, v in values.items()])
         return self.call(self.atomic_client, request).result
 
     def close(self):
@@ -119,8 +134,9 @@ def test_design_node_serves_redesigns_and_refuses(node_processes, probe):
     assert len(first["controller.c"]) == m * n and len(first["controller.d"]) == m * p
     reference = design_from_params({})
     assert first["analysis.gamma_min"] == pytest.approx(reference.gamma_min, rel=1e-12)
-    np.testing.assert_allclose(np.reshape(first["controller.a"], (n, n)),
-                               reference.controller_discrete.A, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(
+        np.reshape(first["controller.a"], (n, n)), reference.controller_discrete.A, rtol=1e-12, atol=0
+    )
     assert first["analysis.discrete_closed_loop_stable"] is True
     assert json.loads(first["design_json"])["design_revision"] == 1
 
@@ -141,13 +157,16 @@ def test_design_node_serves_redesigns_and_refuses(node_processes, probe):
     assert second["design_revision"] == 2 and second["weight.preset"] == "eq9"
     eq9 = design_from_params({"weight.preset": "eq9"})
     assert second["analysis.crossover_rad_s"] == pytest.approx(
-        eq9.continuous_margins.crossover_rad_s, rel=1e-9)
+        eq9.continuous_margins.crossover_rad_s, rel=1e-9
+    )
     assert not np.allclose(second["controller.a"], first["controller.a"])
     assert probe.spin_until(lambda: probe.designs and probe.designs[-1].revision == 2)
-    assert probe.spin_until(lambda: any(
-        any(c.name == "design_revision" for c in e.changed_parameters) for e in probe.events))
-    revision_event = next(e for e in probe.events
-                          if any(c.name == "design_revision" for c in e.changed_parameters))
+    assert probe.spin_until(
+        lambda: any(any(c.name == "design_revision" for c in e.changed_parameters) for e in probe.events)
+    )
+    revision_event = next(
+        e for e in probe.events if any(c.name == "design_revision" for c in e.changed_parameters)
+    )
     assert {c.name for c in revision_event.changed_parameters} == set(OUTPUT_PARAMETER_NAMES)
 
     # An invalid change is refused with the reason, and revision 2 stays in force.
@@ -163,8 +182,9 @@ def test_design_node_serves_redesigns_and_refuses(node_processes, probe):
     assert kept["controller.a"] == second["controller.a"]
 
     # Coupled inputs go together through set_parameters_atomically.
-    outcome = probe.set_atomically({"weight.preset": "custom", "weight.numerator": [8.0, 10.0],
-                                    "weight.denominator": [0.01, 1.0, 0.0]})
+    outcome = probe.set_atomically(
+        {"weight.preset": "custom", "weight.numerator": [8.0, 10.0], "weight.denominator": [0.01, 1.0, 0.0]}
+    )
     assert outcome.successful, outcome.reason
     third = probe.get(("design_revision", "analysis.gamma_min"))
     custom = design_from_params({"weight.preset": "custom", "weight.numerator": [8.0, 10.0]})
@@ -182,8 +202,12 @@ def test_outputs_cannot_be_overwritten_by_a_client(node_processes, probe, tmp_pa
     assert before["weight.preset"] == "case1"  # the params file reached the node
     assert before["controller.n_states"] == 3  # case1: W (1) + C∞ reduced to 2
 
-    for name, value in (("controller.a", [0.0] * 9), ("design_revision", 99),
-                        ("analysis.gamma", 1.0), ("design_json", "{}")):
+    for name, value in (
+        ("controller.a", [0.0] * 9),
+        ("design_revision", 99),
+        ("analysis.gamma", 1.0),
+        ("design_json", "{}"),
+    ):
         (result,) = probe.set({name: value})
         assert not result.successful
         assert result.reason.startswith(f"{name}:") and "read-only output" in result.reason

@@ -1,4 +1,5 @@
 """Bad design input raises a DesignError that names the parameter."""
+
 from __future__ import annotations
 
 import math
@@ -6,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from hls_design import (DesignError, ReductionError, StabilisabilityError, design_from_params)
+from hls_design import DesignError, ReductionError, StabilisabilityError, design_from_params
 from hls_design.weights import q_sqrt_matrix, weight_system
 
 CUSTOM = {"weight.preset": "custom"}
@@ -30,7 +31,11 @@ BAD_INPUTS = [
     ({"gamma_factor": 0.5}, "gamma_factor", "> 1"),
     ({"gamma_factor": True}, "gamma_factor", "must be a number"),
     ({"gamma_factor": math.inf}, "gamma_factor", "finite"),
-    ({"gamma_factor": 8.195144448532023e153}, "gamma_factor", "must be <= 1e+06"),   # gamma^2 overflowed (fuzz)
+    (
+        {"gamma_factor": 8.195144448532023e153},
+        "gamma_factor",
+        "must be <= 1e+06",
+    ),  # gamma^2 overflowed (fuzz)
     ({"sample_time": 0.0}, "sample_time", "> 0"),
     ({"sample_time": -1e-4}, "sample_time", "> 0"),
     ({"sample_time": math.nan}, "sample_time", "finite"),
@@ -44,24 +49,37 @@ BAD_INPUTS = [
     ({"checks.max_crossover_fraction": 0.0}, "checks.max_crossover_fraction", "> 0"),
     ({"plant.mas_kg": 0.49}, "plant.mas_kg", "did you mean 'plant.mass_kg'"),
     # W(s): improper, unstable, NaN, zero, cancelling, and one that kills stabilisability.
-    ({**CUSTOM, "weight.numerator": [1.0, 0.0, 1.0], "weight.denominator": [1.0, 0.0]},
-     "weight.numerator", "must be proper"),
-    ({**CUSTOM, "weight.numerator": [1.0], "weight.denominator": [1.0, -1.0]},
-     "weight.denominator", "right-half-plane root s = 1"),
+    (
+        {**CUSTOM, "weight.numerator": [1.0, 0.0, 1.0], "weight.denominator": [1.0, 0.0]},
+        "weight.numerator",
+        "must be proper",
+    ),
+    (
+        {**CUSTOM, "weight.numerator": [1.0], "weight.denominator": [1.0, -1.0]},
+        "weight.denominator",
+        "right-half-plane root s = 1",
+    ),
     ({**CUSTOM, "weight.numerator": [math.inf, 1.0]}, "weight.numerator", "entry 0 must be finite"),
     ({"weight.denominator": [1.0, math.nan]}, "weight.denominator", "entry 1 must be finite"),
     ({**CUSTOM, "weight.denominator": [0.0, 0.0]}, "weight.denominator", "identically zero"),
-    ({**CUSTOM, "weight.numerator": [1.0, 1.0], "weight.denominator": [1.0, 1.0, 0.0]},
-     "weight.numerator", "shares the root s = -1"),
-    ({**CUSTOM, "weight.numerator": [1.0, 0.0], "weight.denominator": [0.01, 1.0]},
-     "weight.numerator", "not stabilisable"),
+    (
+        {**CUSTOM, "weight.numerator": [1.0, 1.0], "weight.denominator": [1.0, 1.0, 0.0]},
+        "weight.numerator",
+        "shares the root s = -1",
+    ),
+    (
+        {**CUSTOM, "weight.numerator": [1.0, 0.0], "weight.denominator": [0.01, 1.0]},
+        "weight.numerator",
+        "not stabilisable",
+    ),
     # Q^1/2 blind to position: the integrators are undetectable.
     ({"q_sqrt": [0.0, 50.0]}, "q_sqrt", "not detectable"),
 ]
 
 
-@pytest.mark.parametrize("overrides, parameter, fragment", BAD_INPUTS,
-                         ids=[f"{p}:{f}" for _, p, f in BAD_INPUTS])
+@pytest.mark.parametrize(
+    "overrides, parameter, fragment", BAD_INPUTS, ids=[f"{p}:{f}" for _, p, f in BAD_INPUTS]
+)
 def test_bad_input_names_the_parameter(overrides, parameter, fragment):
     with pytest.raises(DesignError) as info:
         design_from_params(overrides)
@@ -74,8 +92,7 @@ def test_bad_input_names_the_parameter(overrides, parameter, fragment):
 
 def test_stabilisability_errors_carry_the_modes():
     with pytest.raises(StabilisabilityError) as info:
-        design_from_params({**CUSTOM, "weight.numerator": [1.0, 0.0],
-                            "weight.denominator": [0.01, 1.0]})
+        design_from_params({**CUSTOM, "weight.numerator": [1.0, 0.0], "weight.denominator": [0.01, 1.0]})
     modes = info.value.details["uncontrollable_modes"]
     assert modes and all(abs(re) < 1e-6 and abs(im) < 1e-6 for re, im in modes)
 
@@ -85,9 +102,14 @@ def test_a_fast_weight_roll_off_is_stabilisable(rolloff_s):
     """W = 5 (s + 2) / (s (τ s + 1)) cancels nothing whatever τ is. The PBH test blamed
     weight.numerator for τ <= 3 ms (an absolute tolerance on an unbalanced realisation);
     found by hls tune."""
-    result = design_from_params({**CUSTOM, "weight.numerator": [5.0, 10.0],
-                                 "weight.denominator": [rolloff_s, 1.0, 0.0],
-                                 "sample_time": 1e-5})
+    result = design_from_params(
+        {
+            **CUSTOM,
+            "weight.numerator": [5.0, 10.0],
+            "weight.denominator": [rolloff_s, 1.0, 0.0],
+            "sample_time": 1e-5,
+        }
+    )
     assert result.gamma > 1.0
 
 
@@ -105,8 +127,9 @@ def test_integer_inputs_where_floats_are_expected_are_accepted():
 
 
 def test_q_sqrt_full_matrix_and_diagonal_forms_agree():
-    np.testing.assert_array_equal(q_sqrt_matrix([4000.0, 50.0], 2),
-                                  q_sqrt_matrix([4000.0, 0.0, 0.0, 50.0], 2))
+    np.testing.assert_array_equal(
+        q_sqrt_matrix([4000.0, 50.0], 2), q_sqrt_matrix([4000.0, 0.0, 0.0, 50.0], 2)
+    )
     full = design_from_params({"q_sqrt": [4000.0, 0.0, 0.0, 50.0]})
     diagonal = design_from_params({})
     assert full.gamma_min == pytest.approx(diagonal.gamma_min, rel=1e-12)
@@ -119,7 +142,7 @@ def test_weight_realisation_matches_the_coefficients():
     # Exact integrator pole (companion form) and W(j) from the polynomial ratio.
     assert 0.0 in np.linalg.eigvals(w.A)
     s = 1j * 3.0
-    expected = (5 * s + 10) / (0.01 * s ** 2 + s)
+    expected = (5 * s + 10) / (0.01 * s**2 + s)
     assert complex(w(s)) == pytest.approx(expected, rel=1e-12)
     static = weight_system([2.0], [4.0])
     assert static.nstates == 0 and float(static.D[0, 0]) == 0.5
@@ -136,6 +159,5 @@ def test_reduction_that_destabilises_is_refused_with_the_reason():
     assert error.details["max_real_closed_loop_pole"] > 0.0
     # Order 2 of the same weights is stable (it crosses over at ~1.7e4 rad/s, so it needs
     # a faster sample rate than the default to pass the crossover rule).
-    kept = design_from_params({"q_sqrt": [4000.0, 500.0], "reduced_order": 2,
-                               "sample_time": 1e-5})
+    kept = design_from_params({"q_sqrt": [4000.0, 500.0], "reduced_order": 2, "sample_time": 1e-5})
     assert np.max(kept.continuous_closed_loop_poles.real) < 0.0

@@ -6,6 +6,7 @@ the continuous loop, the sampled loop and the sampled loop with the computation 
 The only allowed difference is the former scan's phase "crossover" at the Nyquist
 frequency where L is zero up to rounding (the hold's zero at z = -1): noise, not a margin.
 """
+
 from __future__ import annotations
 
 import math
@@ -18,20 +19,31 @@ from hls_design.design import design_from_params
 
 from bench import margins_reference as reference
 
-SCALARS = ("crossover_rad_s", "phase_margin_deg", "gain_margin_db", "lower_gain_margin_db",
-           "phase_crossover_rad_s")
-CASES = [{"weight.preset": "case1"}, {"weight.preset": "case2"}, {"weight.preset": "eq9"},
-         {"weight.preset": "case2", "gamma_factor": 1.5},
-         {"weight.preset": "eq9", "reduced_order": 4}]
+SCALARS = (
+    "crossover_rad_s",
+    "phase_margin_deg",
+    "gain_margin_db",
+    "lower_gain_margin_db",
+    "phase_crossover_rad_s",
+)
+CASES = [
+    {"weight.preset": "case1"},
+    {"weight.preset": "case2"},
+    {"weight.preset": "eq9"},
+    {"weight.preset": "case2", "gamma_factor": 1.5},
+    {"weight.preset": "eq9", "reduced_order": 4},
+]
 
 
 def _loops(result, module):
     discrete, sampled = result.feedback_discrete, result.sampled_plant
     grid_c = analysis.frequency_grid(result.plant, result.feedback_continuous)
     grid_d = analysis.frequency_grid(sampled, discrete)
-    return {"continuous": (module.loop_gain_function(result.feedback_continuous, result.plant), grid_c),
-            "sampled": (module.loop_gain_function(discrete, sampled), grid_d),
-            "sampled, 1 sample delay": (module.loop_gain_function(discrete, sampled, 1), grid_d)}
+    return {
+        "continuous": (module.loop_gain_function(result.feedback_continuous, result.plant), grid_c),
+        "sampled": (module.loop_gain_function(discrete, sampled), grid_d),
+        "sampled, 1 sample delay": (module.loop_gain_function(discrete, sampled, 1), grid_d),
+    }
 
 
 def _close(new: float, old: float) -> bool:
@@ -44,8 +56,9 @@ def _without_nyquist_noise(crossovers, loop, grid):
     """Drop a crossover at the Nyquist end where |L| is rounding noise next to its neighbour."""
     end = abs(loop(grid[-1:])[0])
     neighbour = abs(loop(grid[-2:-1])[0])
-    return tuple(w for w in crossovers if not (abs(w - grid[-1]) <= 1e-9 * grid[-1]
-                                               and end <= 1e-9 * neighbour))
+    return tuple(
+        w for w in crossovers if not (abs(w - grid[-1]) <= 1e-9 * grid[-1] and end <= 1e-9 * neighbour)
+    )
 
 
 @pytest.mark.parametrize("params", CASES, ids=lambda p: ",".join(f"{v}" for v in p.values()))
@@ -58,18 +71,23 @@ def test_batched_margins_equal_the_former_algorithm(params):
         old = reference.loop_margins(old_loop, grid)
         for field in SCALARS:
             assert _close(getattr(new, field), getattr(old, field)), (name, field, new, old)
-        np.testing.assert_allclose(new.gain_crossovers_rad_s, old.gain_crossovers_rad_s,
-                                   rtol=1e-9, err_msg=name)
+        np.testing.assert_allclose(
+            new.gain_crossovers_rad_s, old.gain_crossovers_rad_s, rtol=1e-9, err_msg=name
+        )
         np.testing.assert_allclose(
             new.phase_crossovers_rad_s,
             _without_nyquist_noise(old.phase_crossovers_rad_s, old_loop, grid),
-            rtol=1e-9, err_msg=name)
+            rtol=1e-9,
+            err_msg=name,
+        )
 
 
 def test_modal_loop_response_equals_the_resolvent_solve():
     result = design_from_params({"weight.preset": "eq9"})
-    for controller, plant in ((result.feedback_continuous, result.plant),
-                              (result.feedback_discrete, result.sampled_plant)):
+    for controller, plant in (
+        (result.feedback_continuous, result.plant),
+        (result.feedback_discrete, result.sampled_plant),
+    ):
         grid = analysis.frequency_grid(plant, controller)
         new = analysis.loop_gain_function(controller, plant)(grid)
         old = reference.loop_gain_function(controller, plant)(grid)
@@ -87,8 +105,9 @@ def test_ill_conditioned_modes_fall_back_to_the_resolvent():
     # A Jordan block (defective A): the modal sum is not defined, the solve is.
     system = ct.ss([[-1.0, 1.0], [0.0, -1.0]], [[0.0], [1.0]], [[1.0, 0.0]], [[0.0]])
     omega = np.logspace(-2, 2, 50)
-    np.testing.assert_allclose(analysis._response_evaluator(system)(omega),
-                               analysis.frequency_response(system, omega), rtol=1e-13)
+    np.testing.assert_allclose(
+        analysis._response_evaluator(system)(omega), analysis.frequency_response(system, omega), rtol=1e-13
+    )
 
 
 def test_refinement_reaches_the_root_tolerance():

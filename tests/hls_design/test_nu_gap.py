@@ -1,4 +1,5 @@
 """Vinnicombe's ν-gap: factorisations, closed forms, winding condition, robust stability."""
+
 from __future__ import annotations
 
 import math
@@ -79,6 +80,7 @@ def plant_winding_number(p0, p1, points=20001):
 
     def unstable(p):
         return int(np.sum(np.linalg.eigvals(np.asarray(p.A)).real > 0)) if p.nstates else 0
+
     return round(wno) + unstable(p1) - unstable(p0)
 
 
@@ -90,8 +92,7 @@ FACTOR_PLANTS = {
     "unstable_first_order": first_order(1.0, 0.7),
     "mimo_2x3_with_d": random_plant(1, 4, 2, 3, unstable=1),
     "mimo_3x2_with_d": random_plant(2, 3, 3, 2),
-    "static_2x2": ct.ss(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((2, 0)),
-                        [[1.0, -2.0], [0.5, 3.0]]),
+    "static_2x2": ct.ss(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((2, 0)), [[1.0, -2.0], [0.5, 3.0]]),
 }
 
 
@@ -105,8 +106,8 @@ def test_graph_symbols_are_normalised_coprime_factors_of_the_plant(name):
         if system.a.size:
             assert np.max(np.linalg.eigvals(system.a).real) < 0
     omega = np.logspace(-3, 5, 57)  # ω > 0: the ball screw's only axis pole is s = 0
-    g = right.response(omega)       # [N; M]
-    gt = left.response(omega)       # [-M̃, Ñ]
+    g = right.response(omega)  # [N; M]
+    gt = left.response(omega)  # [-M̃, Ñ]
     n_, m_ = g[:, :p, :], g[:, p:, :]
     mt, nt = -gt[:, :, :p], gt[:, :, p:]
     plant_response = frequency_response(plant, omega)
@@ -115,10 +116,12 @@ def test_graph_symbols_are_normalised_coprime_factors_of_the_plant(name):
         np.testing.assert_allclose(g[k].conj().T @ g[k], np.eye(m), atol=1e-10)
         np.testing.assert_allclose(gt[k] @ gt[k].conj().T, np.eye(p), atol=1e-10)
         np.testing.assert_allclose(gt[k] @ g[k], 0.0, atol=1e-10)
-        np.testing.assert_allclose(n_[k] @ np.linalg.inv(m_[k]), plant_response[k],
-                                   rtol=1e-9, atol=1e-12 * scale)
-        np.testing.assert_allclose(np.linalg.solve(mt[k], nt[k]), plant_response[k],
-                                   rtol=1e-9, atol=1e-12 * scale)
+        np.testing.assert_allclose(
+            n_[k] @ np.linalg.inv(m_[k]), plant_response[k], rtol=1e-9, atol=1e-12 * scale
+        )
+        np.testing.assert_allclose(
+            np.linalg.solve(mt[k], nt[k]), plant_response[k], rtol=1e-9, atol=1e-12 * scale
+        )
     # At s = 0 the integrator is a zero of M, not a pole of anything: G stays finite.
     g0 = right.response(np.array([0.0, math.inf]))
     assert np.all(np.isfinite(g0))
@@ -126,6 +129,7 @@ def test_graph_symbols_are_normalised_coprime_factors_of_the_plant(name):
 
 
 # --- basic properties ---------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("outputs", [2, 1])
 def test_nu_gap_of_the_ballscrew_plant_with_itself_is_zero(outputs):
@@ -139,10 +143,10 @@ def test_nu_gap_is_symmetric():
     pairs = [
         (ballscrew(0.4), ballscrew(0.6)),
         (ballscrew(0.4, outputs=1), ballscrew(0.6, outputs=1)),
-        (first_order(1.0, -0.3), first_order(1.0, 0.3)),        # stable vs unstable
+        (first_order(1.0, -0.3), first_order(1.0, 0.3)),  # stable vs unstable
         (first_order(2.0, -1.0), first_order(1.0, 2.0)),
         (random_plant(3, 3, 2, 2), random_plant(4, 2, 2, 2, unstable=1)),
-        (static(0.5), first_order(1.0, 1.0)),                    # fails the winding condition
+        (static(0.5), first_order(1.0, 1.0)),  # fails the winding condition
     ]
     for p0, p1 in pairs:
         forward, backward = nu_gap(p0, p1), nu_gap(p1, p0)
@@ -178,8 +182,7 @@ def test_static_gains_match_the_closed_form(k0, k1):
     """δν(k0, k1) = |k0-k1| / √((1+k0²)(1+k1²)): G1^* G0 is the constant
     (1 + k1 k0)/√((1+k0²)(1+k1²)) ≠ 0 (k0 k1 ≠ -1), so its winding number is 0."""
     result = nu_gap(static(k0), static(k1))
-    assert result.value == pytest.approx(abs(k0 - k1) / math.sqrt((1 + k0**2) * (1 + k1**2)),
-                                         abs=1e-12)
+    assert result.value == pytest.approx(abs(k0 - k1) / math.sqrt((1 + k0**2) * (1 + k1**2)), abs=1e-12)
     assert result.winding_condition_met
 
 
@@ -258,14 +261,25 @@ def test_the_winding_number_is_tracked_where_the_chordal_distance_is_flat(grid):
 def test_winding_number_agrees_with_the_plant_level_argument_principle(seed):
     rng = np.random.default_rng(100 + seed)
     p, m = [(1, 1), (2, 1), (2, 2), (1, 2)][seed % 4]
-    p0 = random_plant(200 + seed, int(rng.integers(1, 4)), p, m, unstable=int(rng.integers(0, 2)),
-                      feedthrough=bool(seed % 2))
-    p1 = random_plant(300 + seed, int(rng.integers(1, 4)), p, m, unstable=int(rng.integers(0, 3)),
-                      feedthrough=bool(seed % 3))
+    p0 = random_plant(
+        200 + seed,
+        int(rng.integers(1, 4)),
+        p,
+        m,
+        unstable=int(rng.integers(0, 2)),
+        feedthrough=bool(seed % 2),
+    )
+    p1 = random_plant(
+        300 + seed,
+        int(rng.integers(1, 4)),
+        p,
+        m,
+        unstable=int(rng.integers(0, 3)),
+        feedthrough=bool(seed % 3),
+    )
     result = nu_gap(p0, p1)
     assert result.winding_number == plant_winding_number(p0, p1)
-    assert result.winding_condition_met == (result.winding_number == 0
-                                            and result.chordal_peak < 1.0)
+    assert result.winding_condition_met == (result.winding_number == 0 and result.chordal_peak < 1.0)
     # From a three-point grid {0, 1, ∞} the bisection alone must find the same count.
     coarse = nu_gap(p0, p1, omega=np.array([1.0]))
     assert coarse.winding_number == result.winding_number
@@ -274,16 +288,20 @@ def test_winding_number_agrees_with_the_plant_level_argument_principle(seed):
 
 # --- cross-check of κ -------------------------------------------------------------------
 
-@pytest.mark.parametrize("pair", ["ballscrew_2x1", "ballscrew_position", "shaped_case2",
-                                  "mimo_with_d", "stable_unstable"])
+
+@pytest.mark.parametrize(
+    "pair", ["ballscrew_2x1", "ballscrew_position", "shaped_case2", "mimo_with_d", "stable_unstable"]
+)
 def test_chordal_distance_matches_the_plant_formula(pair, designs):
     result = designs["case2"]
     weight, q_sqrt = result.weight, result.spec.q_sqrt
     p0, p1 = {
         "ballscrew_2x1": (ballscrew(0.4), ballscrew(0.6, 4000.0)),
         "ballscrew_position": (ballscrew(0.4, outputs=1), ballscrew(0.6, outputs=1)),
-        "shaped_case2": (shaped_plant(ballscrew(), weight, q_sqrt),
-                         shaped_plant(ballscrew(0.8, 6000.0), weight, q_sqrt)),
+        "shaped_case2": (
+            shaped_plant(ballscrew(), weight, q_sqrt),
+            shaped_plant(ballscrew(0.8, 6000.0), weight, q_sqrt),
+        ),
         "mimo_with_d": (random_plant(5, 3, 2, 2), random_plant(6, 4, 2, 2, unstable=2)),
         "stable_unstable": (first_order(1.0, -0.2), first_order(1.5, 0.4)),
     }[pair]
@@ -316,12 +334,13 @@ def test_transfer_functions_are_accepted():
 
 # --- robust stability on the ball screw ------------------------------------------------
 
+
 def test_nu_gap_below_the_margin_certifies_the_perturbed_ballscrew_loop(designs):
     """δν(Ps0, Ps1) < b(Ps0, K)  =>  [Ps1, K] stable, and
     arcsin b(Ps1, K) >= arcsin b(Ps0, K) - arcsin δν (Vinnicombe 2001)."""
     result = designs["case2"]
     weight, q_sqrt = result.weight, result.spec.q_sqrt
-    controller = result.reduction.system                      # K = C∞,r, positive feedback
+    controller = result.reduction.system  # K = C∞,r, positive feedback
     nominal = result.synthesis.shaped_plant
     margin = ncf_margin(nominal, controller)
     assert margin == pytest.approx(result.ncf_margin_reduced, rel=1e-9)
@@ -337,13 +356,16 @@ def test_nu_gap_below_the_margin_certifies_the_perturbed_ballscrew_loop(designs)
                 poles = closed_loop_poles(perturbed, controller, +1)
                 assert np.max(poles.real) < 0, (mass, friction, gap)
                 perturbed_margin = ncf_margin(perturbed, controller)
-                assert math.asin(perturbed_margin) >= \
-                    math.asin(margin) - math.asin(gap.value) - 1e-9, (mass, friction)
+                assert math.asin(perturbed_margin) >= math.asin(margin) - math.asin(gap.value) - 1e-9, (
+                    mass,
+                    friction,
+                )
     # The certificate is not vacuous: ±20 % mass at nominal friction is covered.
     assert (0.4, 5000.0) in certified and (0.6, 5000.0) in certified
 
 
 # --- errors -----------------------------------------------------------------------------
+
 
 def test_discrete_time_plants_are_rejected_naming_the_argument():
     discrete = ct.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], 0.01)

@@ -1,12 +1,12 @@
 """Params-file loading and the single source of truth for the design inputs."""
+
 from __future__ import annotations
 
 from pathlib import Path
 
 import pytest
 
-from hls_design import (PARAMETER_NAMES, DesignError, default_params, default_params_path,
-                        load_ros_params)
+from hls_design import PARAMETER_NAMES, DesignError, default_params, default_params_path, load_ros_params
 from hls_design.params import check_known
 
 REPO = Path(__file__).resolve().parents[2]
@@ -44,8 +44,7 @@ def test_unknown_names_are_rejected_with_a_suggestion():
     with pytest.raises(DesignError) as info:
         check_known({"plant.mas_kg": 1.0}, PARAMETER_NAMES)
     assert info.value.parameter == "plant.mas_kg"
-    assert str(info.value) == ("plant.mas_kg: is not a design parameter "
-                               "(did you mean 'plant.mass_kg'?)")
+    assert str(info.value) == ("plant.mas_kg: is not a design parameter (did you mean 'plant.mass_kg'?)")
 
 
 def test_the_old_name_of_the_screw_constant_is_refused_with_the_new_one():

@@ -1,4 +1,5 @@
 """McFarlane–Glover synthesis: Riccati equations, LQ equivalence, gamma_min, Eq. 7 identity."""
+
 from __future__ import annotations
 
 import control as ct
@@ -39,7 +40,7 @@ def test_riccati_residuals_are_near_zero(designs, preset):
 def test_riccati_solutions_match_an_independent_solver(designs, preset):
     syn = designs[preset].synthesis
     a, b, c, _ = abcd(syn.shaped_plant)
-    x_slicot, _, _ = ct.care(a, b, c.T @ c)          # SLICOT SB02MD, not scipy
+    x_slicot, _, _ = ct.care(a, b, c.T @ c)  # SLICOT SB02MD, not scipy
     z_slicot, _, _ = ct.care(a.T, c.T, b @ b.T)
     # SB02MD does not balance; for case1 its own X residual is ~2e-6, hence rtol 1e-4.
     np.testing.assert_allclose(syn.x, x_slicot, rtol=1e-4, atol=1e-9 * np.abs(x_slicot).max())
@@ -77,7 +78,7 @@ def test_gamma_min_equals_the_hankel_norm_formula(designs):
     h = -syn.z @ c.T
     factors = ct.ss(a + h @ c, np.hstack([b, h]), c, np.hstack([np.zeros((p, b.shape[1])), np.eye(p)]))
     hankel = float(np.max(ct.hsvd(factors)))
-    assert syn.gamma_min == pytest.approx(1.0 / np.sqrt(1.0 - hankel ** 2), rel=1e-8)
+    assert syn.gamma_min == pytest.approx(1.0 / np.sqrt(1.0 - hankel**2), rel=1e-8)
 
 
 def test_gamma_min_equals_the_optimum_of_the_four_block_problem(designs):
@@ -87,11 +88,17 @@ def test_gamma_min_equals_the_optimum_of_the_four_block_problem(designs):
     a, b, c, _ = abcd(syn.shaped_plant)
     n, p, m = a.shape[0], c.shape[0], b.shape[1]
     generalised = ct.ss(
-        a, np.hstack([np.zeros((n, p)), b, b]),
+        a,
+        np.hstack([np.zeros((n, p)), b, b]),
         np.vstack([c, np.zeros((m, n)), c]),
-        np.block([[np.eye(p), np.zeros((p, m)), np.zeros((p, m))],
-                  [np.zeros((m, p)), np.zeros((m, m)), np.eye(m)],
-                  [np.eye(p), np.zeros((p, m)), np.zeros((p, m))]]))
+        np.block(
+            [
+                [np.eye(p), np.zeros((p, m)), np.zeros((p, m))],
+                [np.zeros((m, p)), np.zeros((m, m)), np.eye(m)],
+                [np.eye(p), np.zeros((p, m)), np.zeros((p, m))],
+            ]
+        ),
+    )
     _, _, gamma_opt, _ = ct.hinfsyn(generalised, p, m)
     assert gamma_opt == pytest.approx(syn.gamma_min, rel=1e-6)
 
@@ -132,8 +139,9 @@ def test_observer_form_eq12_13_is_the_same_controller(designs, preset):
     a, b, c, _ = abcd(syn.shaped_plant)
     observer = syn.observer_form()
     omega = np.logspace(-2, 6, 200)
-    np.testing.assert_allclose(frequency_response(observer, omega),
-                               -frequency_response(syn.controller, omega), rtol=1e-8)
+    np.testing.assert_allclose(
+        frequency_response(observer, omega), -frequency_response(syn.controller, omega), rtol=1e-8
+    )
     # Separation structure: LQ state feedback and a stable estimator.
     assert np.max(np.linalg.eigvals(a + b @ syn.f).real) < 0
     assert np.max(np.linalg.eigvals(a + syn.h @ c).real) < 0
@@ -144,8 +152,9 @@ def test_general_form_with_feedthrough(seed):
     """D ≠ 0 (Eq. 4–6 with R = I + DDᵀ, S = I + DᵀD) on random shaped plants."""
     rng = np.random.default_rng(seed)
     n, p, m = 3, 2, 1
-    shaped = ct.ss(rng.normal(size=(n, n)), rng.normal(size=(n, m)),
-                   rng.normal(size=(p, n)), rng.normal(size=(p, m)))
+    shaped = ct.ss(
+        rng.normal(size=(n, n)), rng.normal(size=(n, m)), rng.normal(size=(p, n)), rng.normal(size=(p, m))
+    )
     syn = ncf_synthesis(shaped, 1.1)
     assert riccati_residual_x(shaped, syn.x) < 1e-10
     assert riccati_residual_z(shaped, syn.z) < 1e-10
@@ -154,9 +163,11 @@ def test_general_form_with_feedthrough(seed):
     assert syn.gamma_min * (1 - 1e-6) <= norm <= syn.gamma * (1 + 1e-9)
     # γ_min is the optimum: a slightly-better-than-γ_min target is infeasible for hinfsyn.
     a, b, c, d = abcd(shaped)
-    generalised = ct.ss(a, np.hstack([np.zeros((n, p)), b, b]),
-                        np.vstack([c, np.zeros((m, n)), c]),
-                        np.block([[np.eye(p), d, d], [np.zeros((m, p)), np.zeros((m, m)), np.eye(m)],
-                                  [np.eye(p), d, d]]))
+    generalised = ct.ss(
+        a,
+        np.hstack([np.zeros((n, p)), b, b]),
+        np.vstack([c, np.zeros((m, n)), c]),
+        np.block([[np.eye(p), d, d], [np.zeros((m, p)), np.zeros((m, m)), np.eye(m)], [np.eye(p), d, d]]),
+    )
     _, _, gamma_opt, _ = ct.hinfsyn(generalised, p, m)
     assert gamma_opt == pytest.approx(syn.gamma_min, rel=1e-5)

@@ -1,5 +1,6 @@
 """The 2-DOF design through the design pipeline: the published controller, its checks, and
 the step it gives on the simulated table (issue 17)."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -49,11 +50,11 @@ def test_the_feedback_keeps_the_margins_the_issue_asks_for(two_dof):
 
 
 def test_a_disabled_block_leaves_the_1dof_design_unchanged(one_dof):
-    other = design_from_params({"weight.preset": "case2", "two_dof.rho": 7.0,
-                                "two_dof.reduced_order": 3})
+    other = design_from_params({"weight.preset": "case2", "two_dof.rho": 7.0, "two_dof.reduced_order": 3})
     assert other.two_dof is None
-    np.testing.assert_array_equal(np.asarray(other.controller_discrete.B),
-                                  np.asarray(one_dof.controller_discrete.B))
+    np.testing.assert_array_equal(
+        np.asarray(other.controller_discrete.B), np.asarray(one_dof.controller_discrete.B)
+    )
     assert other.served_parameters() == one_dof.served_parameters()
 
 
@@ -63,7 +64,7 @@ def test_the_2dof_step_is_fast_without_overshoot_and_reaches_the_encoders_tolera
     ±1 µm and within the current limit."""
     out2, step2 = _step(two_dof)
     _, step1 = _step(one_dof)
-    assert step2.overshoot_pct * 1e-3 / 100.0 <= 1e-6          # overshoot within 1 µm
+    assert step2.overshoot_pct * 1e-3 / 100.0 <= 1e-6  # overshoot within 1 µm
     assert step2.settling_time_s < 0.5 * step1.settling_time_s
     assert step2.time_within_tolerance_s < 0.2 < step1.time_within_tolerance_s
     assert np.max(np.abs(out2["command_a"])) < 2.0
@@ -76,13 +77,18 @@ def test_truncating_the_2dof_controller_is_checked(two_dof):
         design_from_params({**DESIGN_PRESETS["case2_2dof"], "two_dof.reduced_order": 7})
 
 
-@pytest.mark.parametrize("params, parameter", [
-    ({"two_dof.enabled": "yes"}, "two_dof.enabled"),
-    ({"two_dof.enabled": True, "two_dof.rho": -1.0}, "two_dof.rho"),
-    ({"two_dof.enabled": True, "two_dof.reference_model.damping": 0.0},
-     "two_dof.reference_model.damping"),
-    ({"two_dof.enabled": True, "plant.outputs": "position", "q_sqrt": [4000.0]}, "two_dof.enabled"),
-])
+@pytest.mark.parametrize(
+    "params, parameter",
+    [
+        ({"two_dof.enabled": "yes"}, "two_dof.enabled"),
+        ({"two_dof.enabled": True, "two_dof.rho": -1.0}, "two_dof.rho"),
+        (
+            {"two_dof.enabled": True, "two_dof.reference_model.damping": 0.0},
+            "two_dof.reference_model.damping",
+        ),
+        ({"two_dof.enabled": True, "plant.outputs": "position", "q_sqrt": [4000.0]}, "two_dof.enabled"),
+    ],
+)
 def test_bad_2dof_parameters_are_refused_naming_them(params, parameter):
     with pytest.raises(DesignError) as info:
         design_from_params({"weight.preset": "case2", **params})

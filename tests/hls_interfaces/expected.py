@@ -2,6 +2,7 @@
 
 Other code is written against these names; a renamed or retyped field must fail a test.
 """
+
 from __future__ import annotations
 
 from typing import Dict, List, Tuple
@@ -169,22 +170,48 @@ ACTIONS: Dict[str, Dict[str, str]] = {
     "MoveTo": {"Goal": MOVE_TO_GOAL, "Result": MOVE_TO_RESULT, "Feedback": MOVE_TO_FEEDBACK},
 }
 #: ``{action: {part: {name: value}}}``: constants, and the goal's default values.
-ACTION_CONSTANTS = {"MoveTo": {
-    "Result": {"REACHED": 0, "TIMED_OUT": 1, "REFUSED": 2, "ABORTED": 3, "CANCELED": 4,
-               "ABORT_NONE": 0, "ABORT_FAULT": 1, "ABORT_DRIVE_DISABLED": 2,
-               "ABORT_PREEMPTED": 3},
-    "Feedback": {"MOVING": 0, "SETTLING": 1, "IN_POSITION": 2}}}
-GOAL_DEFAULTS = {"MoveTo": {"target_position_m": 0.0, "max_velocity_m_s": 0.0,
-                            "max_acceleration_m_s2": 0.0, "tolerance_m": 1.0e-6,
-                            "settle_time_s": 0.05, "timeout_s": 0.0}}
+ACTION_CONSTANTS = {
+    "MoveTo": {
+        "Result": {
+            "REACHED": 0,
+            "TIMED_OUT": 1,
+            "REFUSED": 2,
+            "ABORTED": 3,
+            "CANCELED": 4,
+            "ABORT_NONE": 0,
+            "ABORT_FAULT": 1,
+            "ABORT_DRIVE_DISABLED": 2,
+            "ABORT_PREEMPTED": 3,
+        },
+        "Feedback": {"MOVING": 0, "SETTLING": 1, "IN_POSITION": 2},
+    }
+}
+GOAL_DEFAULTS = {
+    "MoveTo": {
+        "target_position_m": 0.0,
+        "max_velocity_m_s": 0.0,
+        "max_acceleration_m_s2": 0.0,
+        "tolerance_m": 1.0e-6,
+        "settle_time_s": 0.05,
+        "timeout_s": 0.0,
+    }
+}
 
 #: Constants: ``{message: {name: value}}``.
 CONSTANTS = {"DesignRecord": {"SCHEMA_VERSION": 1}, "ControllerRecord": {"SCHEMA_VERSION": 1}}
 
 #: .msg primitive names -> the names rosidl's Python code reports.
-_PRIMITIVES = {"float64": "double", "bool": "boolean", "uint32": "uint32", "int64": "int64",
-               "uint64": "uint64", "uint16": "uint16", "string": "string", "int8": "int8",
-               "uint8": "uint8"}
+_PRIMITIVES = {
+    "float64": "double",
+    "bool": "boolean",
+    "uint32": "uint32",
+    "int64": "int64",
+    "uint64": "uint64",
+    "uint16": "uint16",
+    "string": "string",
+    "int8": "int8",
+    "uint8": "uint8",
+}
 
 
 def _rosidl_type(msg_type: str) -> str:

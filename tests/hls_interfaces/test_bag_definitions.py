@@ -1,5 +1,6 @@
 """Bags: the recorder finds the definitions of hls_interfaces types in the installed share
 directory, and a bag written with them reads back with rosbags alone (no registration)."""
+
 from __future__ import annotations
 
 import json
@@ -25,8 +26,10 @@ def _fresh_store():
 
 
 def test_the_recorder_default_lookup_finds_design_record_in_share():
-    code = ("from hls_tools.bag.definitions import message_definition\n"
-            "print(message_definition('hls_interfaces/msg/DesignRecord').source)\n")
+    code = (
+        "from hls_tools.bag.definitions import message_definition\n"
+        "print(message_definition('hls_interfaces/msg/DesignRecord').source)\n"
+    )
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stderr
     assert run.stdout.strip().splitlines()[-1] == "share"
@@ -38,15 +41,21 @@ def test_design_record_definition_comes_from_share_with_all_its_dependencies():
     info = message_definition("hls_interfaces/msg/DesignRecord", _fresh_store())
     assert info.source == "share"
     sections = re.findall(r"^MSG: (\S+)$", info.msgdef, re.MULTILINE)
-    assert {"hls_interfaces/StateSpace", "rcl_interfaces/Parameter",
-            "rcl_interfaces/ParameterValue", "std_msgs/Header", "builtin_interfaces/Time"} <= set(sections)
+    assert {
+        "hls_interfaces/StateSpace",
+        "rcl_interfaces/Parameter",
+        "rcl_interfaces/ParameterValue",
+        "std_msgs/Header",
+        "builtin_interfaces/Time",
+    } <= set(sections)
     assert info.msgdef.startswith("uint32 SCHEMA_VERSION=1\n")
     assert "float64 discrete_closed_loop_max_abs_pole" in info.msgdef
     assert "string[] output_names" in info.msgdef  # StateSpace's own fields, not only its name
     # The hash is the one rosidl computed at build time (rosbag2 would write that one).
     hashes = json.loads((SHARE / "DesignRecord.json").read_text())["type_hashes"]
-    assert info.rihs01 == next(h["hash_string"] for h in hashes
-                               if h["type_name"] == "hls_interfaces/msg/DesignRecord")
+    assert info.rihs01 == next(
+        h["hash_string"] for h in hashes if h["type_name"] == "hls_interfaces/msg/DesignRecord"
+    )
 
 
 def test_every_message_definition_hash_matches_rosidl():
@@ -87,8 +96,7 @@ def _received_over_dds(context, message, topic: str) -> bytes:
 
 
 @pytest.mark.ros
-def test_a_bag_with_a_design_record_reads_back_with_rosbags_and_no_registration(tmp_path,
-                                                                                 rclpy_context):
+def test_a_bag_with_a_design_record_reads_back_with_rosbags_and_no_registration(tmp_path, rclpy_context):
     from rclpy.serialization import deserialize_message
     from rosbags.highlevel import AnyReader
 
@@ -131,12 +139,16 @@ def test_an_action_feedback_definition_comes_from_the_action_file_with_rosidls_h
     msgtype = "hls_interfaces/action/MoveTo_FeedbackMessage"
     info = message_definition(msgtype, _fresh_store())
     assert info.source == "share"
-    hashes = {h["type_name"]: h["hash_string"] for h in json.loads(
-        (SHARE.parent / "action" / "MoveTo.json").read_text())["type_hashes"]}
+    hashes = {
+        h["type_name"]: h["hash_string"]
+        for h in json.loads((SHARE.parent / "action" / "MoveTo.json").read_text())["type_hashes"]
+    }
     assert info.rihs01 == hashes[msgtype]
     assert hash_of_definition(msgtype, info.msgdef) == info.rihs01  # what a reader recomputes
     assert re.findall(r"^MSG: (\S+)$", info.msgdef, re.MULTILINE) == [
-        "hls_interfaces/action/MoveTo_Feedback", "unique_identifier_msgs/UUID"]
+        "hls_interfaces/action/MoveTo_Feedback",
+        "unique_identifier_msgs/UUID",
+    ]
     # Readable with no store but the text: every type it names is in it.
     store = get_typestore(Stores.EMPTY)
     store.register(get_types_from_msg(info.msgdef, msgtype))
@@ -158,8 +170,11 @@ def test_a_recorded_move_to_feedback_decodes_with_rosbags(tmp_path, rclpy_contex
     msgtype = "hls_interfaces/action/MoveTo_FeedbackMessage"
     cls = _message_class(msgtype)
     assert cls is MoveTo.Impl.FeedbackMessage
-    message = cls(feedback=MoveTo.Feedback(state=MoveTo.Feedback.SETTLING, position_m=0.05,
-                                           reference_m=0.051, error_m=1e-3, elapsed_s=0.25))
+    message = cls(
+        feedback=MoveTo.Feedback(
+            state=MoveTo.Feedback.SETTLING, position_m=0.05, reference_m=0.051, error_m=1e-3, elapsed_s=0.25
+        )
+    )
     message.goal_id.uuid = list(range(16))
     raw = _received_over_dds(rclpy_context, message, "/t/move_to/_action/feedback")
     bag = tmp_path / "bag"
@@ -169,7 +184,7 @@ def test_a_recorded_move_to_feedback_decodes_with_rosbags(tmp_path, rclpy_contex
         writer.write(connection, 1, raw)
     with AnyReader([bag]) as reader:
         (connection,) = reader.connections
-        (_, _, data), = list(reader.messages())
+        ((_, _, data),) = list(reader.messages())
         decoded = reader.deserialize(data, connection.msgtype)
     assert decoded.feedback.state == MoveTo.Feedback.SETTLING and decoded.feedback.error_m == 1e-3
     assert list(decoded.goal_id.uuid) == list(range(16))

@@ -1,6 +1,7 @@
 """How hls_interfaces is built: the manifest and CMakeLists agree, the message wheels'
 /opt/python paths are replaced inside the CMake run (the installed files stay as they are),
 and `make venv` rebuilds on exactly the package's sources and is a no-op otherwise."""
+
 from __future__ import annotations
 
 import re
@@ -33,17 +34,21 @@ def test_package_xml_is_a_format_3_rosidl_interface_package():
     assert root.get("format") == "3" and root.findtext("name") == "hls_interfaces"
     assert root.findtext("export/build_type") == "ament_cmake"
     assert [e.text for e in root.iter("member_of_group")] == ["rosidl_interface_packages"]
-    assert {e.text for e in root.iter("buildtool_depend")} == {"ament_cmake",
-                                                               "rosidl_default_generators"}
+    assert {e.text for e in root.iter("buildtool_depend")} == {"ament_cmake", "rosidl_default_generators"}
     # action_msgs: rosidl_generate_interfaces refuses an action without it (goal ids, status).
-    assert {e.text for e in root.iter("depend")} == {"std_msgs", "rcl_interfaces",
-                                                     "builtin_interfaces", "action_msgs"}
+    assert {e.text for e in root.iter("depend")} == {
+        "std_msgs",
+        "rcl_interfaces",
+        "builtin_interfaces",
+        "action_msgs",
+    }
     assert not (PACKAGE / "setup.py").exists()
 
 
 def test_cmakelists_generates_every_interface_file_with_the_declared_dependencies():
-    on_disk = sorted(f"{kind}/{p.name}" for kind in ("msg", "srv", "action")
-                     for p in (PACKAGE / kind).glob(f"*.{kind}"))
+    on_disk = sorted(
+        f"{kind}/{p.name}" for kind in ("msg", "srv", "action") for p in (PACKAGE / kind).glob(f"*.{kind}")
+    )
     assert sorted(_cmake_list("files")) == on_disk  # a new file must be listed to be built
     declared = {e.text for e in ET.parse(PACKAGE / "package.xml").getroot().iter("depend")}
     # rosidl adds action_msgs (and service_msgs) to an action's dependencies itself.
@@ -63,7 +68,8 @@ def test_the_dependency_check_sees_what_a_message_contains(tmp_path):
     # An action: each of its sections is a message; action_msgs is needed for any action.
     (fake / "action").mkdir()
     (fake / "action" / "Go.action").write_text(
-        "float64 x\n---\nsensor_msgs/JointState last\n---\nPose feedback\n")
+        "float64 x\n---\nsensor_msgs/JointState last\n---\nPose feedback\n"
+    )
     found = interface_references(fake)
     assert found["action_msgs"] == {"action/Go.action"}
     assert found["sensor_msgs"] == {"action/Go.action"}
@@ -81,8 +87,7 @@ def test_the_wheels_generator_py_exports_are_left_untouched():
     """Nothing rewrites the installed files: the workaround lives in CMakeLists.txt."""
     exports = _generator_py_exports()
     stale = [p for p in exports if "/opt/python/" in p.read_text()]
-    assert {p.parent.parent.name for p in stale} >= {"std_msgs", "rcl_interfaces",
-                                                     "builtin_interfaces"}
+    assert {p.parent.parent.name for p in stale} >= {"std_msgs", "rcl_interfaces", "builtin_interfaces"}
 
 
 @pytest.mark.slow
@@ -92,33 +97,46 @@ def test_cmake_configure_replaces_the_missing_build_machine_include_paths(tmp_pa
     exports = {p.parent.parent.name: p.read_text() for p in _generator_py_exports()}
     opt = re.search(r'"(/opt/python/[^;"]*/include/python3\.\d+)', exports["std_msgs"]).group(1)
     run = subprocess.run(
-        [cmake, "-S", str(PACKAGE), "-B", str(tmp_path), "-DBUILD_TESTING=OFF",
-         f"-DPython3_EXECUTABLE={VENV / 'bin' / 'python3'}"],
+        [
+            cmake,
+            "-S",
+            str(PACKAGE),
+            "-B",
+            str(tmp_path),
+            "-DBUILD_TESTING=OFF",
+            f"-DPython3_EXECUTABLE={VENV / 'bin' / 'python3'}",
+        ],
         env={"PATH": "/usr/bin:/bin", "AMENT_PREFIX_PATH": str(VENV)},
-        capture_output=True, text=True, timeout=300)
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert run.returncode == 0, run.stdout + run.stderr
-    replaced = re.findall(r"hls_interfaces: (\S+): build-machine include paths replaced by (\S+)",
-                          run.stdout)
+    replaced = re.findall(r"hls_interfaces: (\S+): build-machine include paths replaced by (\S+)", run.stdout)
     if Path(opt).is_dir():  # a machine that has the wheels' build Python: nothing to replace
         assert replaced == []
         return
     targets = {target for target, _ in replaced}
-    assert {f"{p}::{p}__rosidl_generator_py" for p in
-            ("std_msgs", "rcl_interfaces", "builtin_interfaces")} <= targets
+    assert {
+        f"{p}::{p}__rosidl_generator_py" for p in ("std_msgs", "rcl_interfaces", "builtin_interfaces")
+    } <= targets
     for _, dirs in replaced:
         assert dirs.split(";") and all(Path(d).is_dir() for d in dirs.split(";")), dirs
         assert not any(d.startswith("/opt/python/") for d in dirs.split(";"))
     # The generated Python C library compiles against this Python's headers, not the wheels'.
-    flags = (tmp_path / "CMakeFiles" / "hls_interfaces__rosidl_generator_py.dir" /
-             "flags.make").read_text()
+    flags = (tmp_path / "CMakeFiles" / "hls_interfaces__rosidl_generator_py.dir" / "flags.make").read_text()
     assert "/opt/python/" not in flags
     assert sysconfig.get_paths()["include"] in flags
 
 
 def test_configure_without_any_ros_prefix_names_what_is_missing(tmp_path):
-    run = subprocess.run([shutil.which("cmake"), "-S", str(PACKAGE), "-B", str(tmp_path)],
-                         env={"PATH": "/usr/bin:/bin"}, capture_output=True, text=True,
-                         timeout=120)
+    run = subprocess.run(
+        [shutil.which("cmake"), "-S", str(PACKAGE), "-B", str(tmp_path)],
+        env={"PATH": "/usr/bin:/bin"},
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert run.returncode != 0
     assert "ament_cmake not found" in run.stderr and "AMENT_PREFIX_PATH" in run.stderr
 
@@ -126,21 +144,29 @@ def test_configure_without_any_ros_prefix_names_what_is_missing(tmp_path):
 def _make_question(*args: str) -> int:
     """`make -q venv`: 0 when the target is up to date; nothing is run either way."""
     assert VENV == ROOT / ".venv", f"the tests run in {VENV}, not the Makefile's {ROOT / '.venv'}"
-    return subprocess.run(["make", "-q", *args, "venv"], cwd=ROOT, capture_output=True,
-                          timeout=60).returncode
+    return subprocess.run(["make", "-q", *args, "venv"], cwd=ROOT, capture_output=True, timeout=60).returncode
 
 
 def test_make_venv_is_up_to_date_after_it_ran():
     assert _make_question() == 0
     stamp = VENV / ".hls_interfaces-installed"
     assert stamp.is_file()
-    assert (VENV / "lib/python3.11/site-packages/hls_interfaces/msg/__init__.py").stat().st_mtime \
-        <= stamp.stat().st_mtime
+    assert (
+        VENV / "lib/python3.11/site-packages/hls_interfaces/msg/__init__.py"
+    ).stat().st_mtime <= stamp.stat().st_mtime
 
 
-@pytest.mark.parametrize("source", ["CMakeLists.txt", "package.xml", "msg/CurrentCommand.msg",
-                                    "msg/DesignRecord.msg", "msg/StateSpace.msg",
-                                    "action/MoveTo.action"])
+@pytest.mark.parametrize(
+    "source",
+    [
+        "CMakeLists.txt",
+        "package.xml",
+        "msg/CurrentCommand.msg",
+        "msg/DesignRecord.msg",
+        "msg/StateSpace.msg",
+        "action/MoveTo.action",
+    ],
+)
 def test_make_venv_rebuilds_when_a_package_source_changes(source):
     # -W: "as if the file were just modified", without touching it.
     assert _make_question("-W", f"src/hls_interfaces/{source}") == 1

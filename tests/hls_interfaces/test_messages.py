@@ -1,5 +1,6 @@
 """The generated messages: installed into the venv by ``make venv``, with the agreed fields,
 through rclpy's serialization and back, and loadable with no environment of the caller's."""
+
 from __future__ import annotations
 
 import json
@@ -25,13 +26,15 @@ def _message_class(name: str):
 def test_the_package_imported_is_the_one_installed_into_the_venv():
     import hls_interfaces.msg
 
-    site = Path(sys.prefix, "lib", f"python{sys.version_info.major}.{sys.version_info.minor}",
-                "site-packages")
+    site = Path(
+        sys.prefix, "lib", f"python{sys.version_info.major}.{sys.version_info.minor}", "site-packages"
+    )
     assert Path(hls_interfaces.msg.__file__).parent == site / "hls_interfaces" / "msg"
     share = Path(sys.prefix, "share", "hls_interfaces")
     assert (Path(sys.prefix) / "share/ament_index/resource_index/packages/hls_interfaces").is_file()
     assert sorted(p.name for p in (share / "msg").glob("*.msg")) == sorted(
-        f"{name}.msg" for name in expected.MESSAGES)
+        f"{name}.msg" for name in expected.MESSAGES
+    )
 
 
 @pytest.mark.parametrize("name", sorted(expected.MESSAGES))
@@ -55,32 +58,50 @@ def test_action_fields_constants_and_goal_defaults_are_the_agreed_ones(action):
     assert (share / f"{action}.action").is_file() and (share / f"{action}.idl").is_file()
     for part in ("Goal", "Result", "Feedback"):
         part_cls = getattr(cls, part)
-        assert list(part_cls.get_fields_and_field_types().items()) == \
-            expected.action_fields(action, part), part
+        assert list(part_cls.get_fields_and_field_types().items()) == expected.action_fields(action, part), (
+            part
+        )
         for constant, value in expected.ACTION_CONSTANTS[action].get(part, {}).items():
             assert getattr(part_cls, constant) == value, f"{part}.{constant}"
     goal = cls.Goal()
-    assert {name: getattr(goal, name) for name in expected.GOAL_DEFAULTS[action]} == \
-        expected.GOAL_DEFAULTS[action]
+    assert {name: getattr(goal, name) for name in expected.GOAL_DEFAULTS[action]} == expected.GOAL_DEFAULTS[
+        action
+    ]
 
 
 def _state_space(offset: float):
     from hls_interfaces.msg import StateSpace
 
-    return StateSpace(n_states=2, n_inputs=1, n_outputs=1, a=[offset, 1.0, -2.0, -3.0],
-                      b=[0.0, 1.0], c=[1.0, 0.0], d=[0.0], sample_time_s=1e-4,
-                      input_names=["position_error_m"], output_names=["current_a"])
+    return StateSpace(
+        n_states=2,
+        n_inputs=1,
+        n_outputs=1,
+        a=[offset, 1.0, -2.0, -3.0],
+        b=[0.0, 1.0],
+        c=[1.0, 0.0],
+        d=[0.0],
+        sample_time_s=1e-4,
+        input_names=["position_error_m"],
+        output_names=["current_a"],
+    )
 
 
 def _parameters():
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 
-    return [Parameter(name="weight.preset", value=ParameterValue(
-                type=ParameterType.PARAMETER_STRING, string_value="case2")),
-            Parameter(name="reduced_order", value=ParameterValue(
-                type=ParameterType.PARAMETER_INTEGER, integer_value=4)),
-            Parameter(name="weight.numerator", value=ParameterValue(
-                type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=[1.0, 2.5]))]
+    return [
+        Parameter(
+            name="weight.preset",
+            value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value="case2"),
+        ),
+        Parameter(
+            name="reduced_order", value=ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=4)
+        ),
+        Parameter(
+            name="weight.numerator",
+            value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=[1.0, 2.5]),
+        ),
+    ]
 
 
 def filled(name: str):
@@ -132,8 +153,9 @@ def test_an_unbounded_gain_margin_survives_serialization():
 
     from hls_interfaces.msg import DesignRecord
 
-    record = DesignRecord(schema_version=DesignRecord.SCHEMA_VERSION, gain_margin_db=math.inf,
-                          discrete_gain_margin_db=math.inf)
+    record = DesignRecord(
+        schema_version=DesignRecord.SCHEMA_VERSION, gain_margin_db=math.inf, discrete_gain_margin_db=math.inf
+    )
     back = deserialize_message(serialize_message(record), DesignRecord)
     assert back.gain_margin_db == math.inf and back.discrete_gain_margin_db == math.inf
     assert back.schema_version == 1
@@ -142,17 +164,29 @@ def test_an_unbounded_gain_margin_survives_serialization():
 def test_a_fresh_venv_python_imports_and_serializes_with_no_environment_of_ours():
     """What a node process gets: the venv's python with none of the library or ament paths
     that this test process has (the wheels' bootstrapper adds its own)."""
-    env = {k: v for k, v in os.environ.items()
-           if k not in ("LD_LIBRARY_PATH", "AMENT_PREFIX_PATH", "PYTHONPATH", "CMAKE_PREFIX_PATH",
-                        "_ROS_WHEELS_BOOTSTRAP_COMPLETE")}
-    code = ("import json\n"
-            "from rclpy.serialization import deserialize_message, serialize_message\n"
-            "from hls_interfaces.msg import CurrentCommand, DesignRecord\n"
-            "c = deserialize_message(serialize_message(CurrentCommand(current_a=2.5)), CurrentCommand)\n"
-            "d = DesignRecord(revision=7)\n"
-            "print(json.dumps({'current_a': c.current_a,"
-            " 'revision': deserialize_message(serialize_message(d), DesignRecord).revision}))\n")
-    run = subprocess.run([sys.executable, "-c", code], env=env, cwd="/", capture_output=True,
-                         text=True, timeout=120)
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if k
+        not in (
+            "LD_LIBRARY_PATH",
+            "AMENT_PREFIX_PATH",
+            "PYTHONPATH",
+            "CMAKE_PREFIX_PATH",
+            "_ROS_WHEELS_BOOTSTRAP_COMPLETE",
+        )
+    }
+    code = (
+        "import json\n"
+        "from rclpy.serialization import deserialize_message, serialize_message\n"
+        "from hls_interfaces.msg import CurrentCommand, DesignRecord\n"
+        "c = deserialize_message(serialize_message(CurrentCommand(current_a=2.5)), CurrentCommand)\n"
+        "d = DesignRecord(revision=7)\n"
+        "print(json.dumps({'current_a': c.current_a,"
+        " 'revision': deserialize_message(serialize_message(d), DesignRecord).revision}))\n"
+    )
+    run = subprocess.run(
+        [sys.executable, "-c", code], env=env, cwd="/", capture_output=True, text=True, timeout=120
+    )
     assert run.returncode == 0, run.stderr
     assert json.loads(run.stdout.strip().splitlines()[-1]) == {"current_a": 2.5, "revision": 7}

@@ -1,4 +1,5 @@
 """CurrentCommand between two processes over DDS: a node process publishes, this one receives."""
+
 from __future__ import annotations
 
 import os
@@ -57,12 +58,19 @@ def test_current_command_from_another_process(tmp_path: Path, rclpy_context):
     topic = "/hls_interfaces_test/current_command"
     # The child gets the test's DDS domain but none of the library or ament paths: a node
     # process needs nothing but the venv's python.
-    env = {k: v for k, v in os.environ.items()
-           if k not in ("LD_LIBRARY_PATH", "AMENT_PREFIX_PATH", "PYTHONPATH",
-                        "_ROS_WHEELS_BOOTSTRAP_COMPLETE")}
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ("LD_LIBRARY_PATH", "AMENT_PREFIX_PATH", "PYTHONPATH", "_ROS_WHEELS_BOOTSTRAP_COMPLETE")
+    }
     log = open(tmp_path / "publisher.log", "wb")
-    child = subprocess.Popen([sys.executable, "-c", PUBLISHER, topic], stdout=log,
-                             stderr=subprocess.STDOUT, env=env, start_new_session=True)
+    child = subprocess.Popen(
+        [sys.executable, "-c", PUBLISHER, topic],
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        env=env,
+        start_new_session=True,
+    )
     try:
         node = rclpy.create_node("hls_interfaces_test_subscriber", context=rclpy_context)
         received = []

@@ -7,6 +7,7 @@ messages (``serverInfo``, ``advertise``, ``subscribe``, ``getParameters``,
 with rosbags from the advertised ``ros2msg`` schema only: nothing about the types is
 known in advance.
 """
+
 from __future__ import annotations
 
 import json
@@ -46,8 +47,9 @@ class FoxgloveClient:
     def connect(self, timeout_s: float = 10.0) -> "FoxgloveClient":
         from websockets.sync.client import connect
 
-        self._connection = connect(self.url, subprotocols=[SUBPROTOCOL],
-                                   open_timeout=timeout_s, max_size=None)
+        self._connection = connect(
+            self.url, subprotocols=[SUBPROTOCOL], open_timeout=timeout_s, max_size=None
+        )
         self.ws = self._connection.__enter__()
         return self
 
@@ -77,7 +79,8 @@ class FoxgloveClient:
                 topic = self._topic_of_subscription.get(subscription)
                 if topic is not None:
                     self.received.setdefault(topic, []).append(
-                        Received(time.monotonic(), log_time_ns, message[_HEADER.size:]))
+                        Received(time.monotonic(), log_time_ns, message[_HEADER.size :])
+                    )
             return
         data = json.loads(message)
         op = data.get("op")
@@ -104,17 +107,31 @@ class FoxgloveClient:
         self.ws.send(json.dumps({"op": "subscribe", "subscriptions": subscriptions}))
 
     def get_parameters(self, names: List[str], request_id: str) -> None:
-        self.ws.send(json.dumps({"op": "getParameters", "parameterNames": names,
-                                 "id": request_id}))
+        self.ws.send(json.dumps({"op": "getParameters", "parameterNames": names, "id": request_id}))
 
     def set_parameters(self, values: Dict[str, Any], request_id: str) -> None:
-        self.ws.send(json.dumps({"op": "setParameters", "id": request_id,
-                                 "parameters": [{"name": n, "value": v} for n, v in values.items()]}))
+        self.ws.send(
+            json.dumps(
+                {
+                    "op": "setParameters",
+                    "id": request_id,
+                    "parameters": [{"name": n, "value": v} for n, v in values.items()],
+                }
+            )
+        )
 
     def advertise_client_channel(self, channel_id: int, topic: str, schema_name: str) -> None:
         """Advertise a channel this client publishes on (ClientPublish), CDR-encoded."""
-        self.ws.send(json.dumps({"op": "advertise", "channels": [
-            {"id": channel_id, "topic": topic, "encoding": "cdr", "schemaName": schema_name}]}))
+        self.ws.send(
+            json.dumps(
+                {
+                    "op": "advertise",
+                    "channels": [
+                        {"id": channel_id, "topic": topic, "encoding": "cdr", "schemaName": schema_name}
+                    ],
+                }
+            )
+        )
 
     def publish(self, channel_id: int, payload: bytes) -> None:
         """Client message data (opcode 1: ``uint32`` channel id, the payload)."""
@@ -132,8 +149,7 @@ class FoxgloveClient:
         return lambda payload: store.deserialize_cdr(payload, name)
 
 
-def live_view_port(log_path, timeout_s: float = 30.0, alive: Optional[Callable[[], bool]] = None
-                   ) -> int:
+def live_view_port(log_path, timeout_s: float = 30.0, alive: Optional[Callable[[], bool]] = None) -> int:
     """The port a ``foxglove_bridge`` logged ("live view at ws://host:PORT")."""
     import re
     from pathlib import Path
@@ -146,5 +162,4 @@ def live_view_port(log_path, timeout_s: float = 30.0, alive: Optional[Callable[[
         if alive is not None and not alive():
             break
         time.sleep(0.05)
-    raise AssertionError(f"no live-view port in {log_path}:\n"
-                         + Path(log_path).read_text(errors="replace"))
+    raise AssertionError(f"no live-view port in {log_path}:\n" + Path(log_path).read_text(errors="replace"))

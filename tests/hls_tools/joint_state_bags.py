@@ -1,4 +1,5 @@
 """Write small rosbag2 recordings of JointState topics for the tests (rosbags only)."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -21,9 +22,14 @@ def write_joint_state_bag(path: Path, topics: Dict[str, Sequence[np.ndarray]]) -
             for t, x, v, e in zip(time_s, position, velocity, effort):
                 stamp_ns = int(round(t * 1e9))
                 sec, nanosec = divmod(stamp_ns, 1_000_000_000)
-                message = JointState(header=Header(stamp=Time(sec=sec, nanosec=nanosec), frame_id=""),
-                                     name=["ballscrew"], position=np.array([x]),
-                                     velocity=np.array([v]), effort=np.array([e]))
-                writer.write(connection, stamp_ns + 1000,
-                             store.serialize_cdr(message, JointState.__msgtype__))
+                message = JointState(
+                    header=Header(stamp=Time(sec=sec, nanosec=nanosec), frame_id=""),
+                    name=["ballscrew"],
+                    position=np.array([x]),
+                    velocity=np.array([v]),
+                    effort=np.array([e]),
+                )
+                writer.write(
+                    connection, stamp_ns + 1000, store.serialize_cdr(message, JointState.__msgtype__)
+                )
     return path

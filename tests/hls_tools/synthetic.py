@@ -3,6 +3,7 @@
 The signals are analytic (a second-order step response, a ramp with prescribed stops), so
 the tests can compute the expected metrics independently of hls_tools.metrics.
 """
+
 from __future__ import annotations
 
 import json
@@ -31,15 +32,22 @@ class Run:
     current_a: np.ndarray
 
 
-def second_order_step(zeta: float, omega_n: float, size_m: float, t0: float, dt: float,
-                      duration_s: float, initial_m: float = 0.0) -> Run:
+def second_order_step(
+    zeta: float,
+    omega_n: float,
+    size_m: float,
+    t0: float,
+    dt: float,
+    duration_s: float,
+    initial_m: float = 0.0,
+) -> Run:
     """Underdamped second-order response to a step of ``size_m`` at ``t0`` (analytic)."""
     t = np.arange(int(round(duration_s / dt)) + 1) * dt
     tau = np.clip(t - t0, 0.0, None)
-    wd = omega_n * math.sqrt(1.0 - zeta ** 2)
+    wd = omega_n * math.sqrt(1.0 - zeta**2)
     decay = np.exp(-zeta * omega_n * tau)
-    unit = 1.0 - decay * (np.cos(wd * tau) + zeta / math.sqrt(1.0 - zeta ** 2) * np.sin(wd * tau))
-    unit_velocity = omega_n / math.sqrt(1.0 - zeta ** 2) * decay * np.sin(wd * tau)
+    unit = 1.0 - decay * (np.cos(wd * tau) + zeta / math.sqrt(1.0 - zeta**2) * np.sin(wd * tau))
+    unit_velocity = omega_n / math.sqrt(1.0 - zeta**2) * decay * np.sin(wd * tau)
     reference = np.where(t >= t0, initial_m + size_m, initial_m)
     position = initial_m + size_m * unit
     velocity = size_m * unit_velocity
@@ -47,8 +55,9 @@ def second_order_step(zeta: float, omega_n: float, size_m: float, t0: float, dt:
     return Run(t, reference, position, velocity, current)
 
 
-def ramp_with_stops(speed_m_s: float, t0: float, dt: float, duration_s: float,
-                    stops: Dict[float, float], lag_m: float = 0.0) -> Run:
+def ramp_with_stops(
+    speed_m_s: float, t0: float, dt: float, duration_s: float, stops: Dict[float, float], lag_m: float = 0.0
+) -> Run:
     """A ramp from ``t0`` followed by a table that moves at the ramp speed except during
     ``stops`` (``{stop_start_s: dwell_s}``), where its velocity is exactly 0; after a stop it
     catches up at twice the speed. ``lag_m`` is a constant following error."""
@@ -77,8 +86,12 @@ def _joint_state(t: float, position: float, velocity: float, effort: float):
     T = TYPESTORE.types
     header = T["std_msgs/msg/Header"](stamp=_stamp(t), frame_id="")
     return T["sensor_msgs/msg/JointState"](
-        header=header, name=["ballscrew"], position=np.array([position]),
-        velocity=np.array([velocity]), effort=np.array([effort]))
+        header=header,
+        name=["ballscrew"],
+        position=np.array([position]),
+        velocity=np.array([velocity]),
+        effort=np.array([effort]),
+    )
 
 
 def _float64(value: float):
@@ -88,18 +101,32 @@ def _float64(value: float):
 def _controller_state(t: float, reference: float, position: float, current: float, revision: int):
     T = TYPESTORE.types
     row = {name: 0.0 for name in FIELDS}
-    row.update(stamp_s=t, reference_m=reference, position_error_m=reference - position,
-               command_unsaturated_a=current, command_a=current, design_revision=float(revision))
+    row.update(
+        stamp_s=t,
+        reference_m=reference,
+        position_error_m=reference - position,
+        command_unsaturated_a=current,
+        command_a=current,
+        design_revision=float(revision),
+    )
     layout = T["std_msgs/msg/MultiArrayLayout"](
         dim=[T["std_msgs/msg/MultiArrayDimension"](label=LABEL, size=len(FIELDS), stride=len(FIELDS))],
-        data_offset=0)
+        data_offset=0,
+    )
     return T["std_msgs/msg/Float64MultiArray"](layout=layout, data=np.array([row[n] for n in FIELDS]))
 
 
-def write_run_bag(path: Path, run: Run, *, preset: Optional[str] = "case2", design_revision: int = 1,
-                  encoder_resolution_m: float = 1e-7, with_controller_state: bool = True,
-                  later_designs: Sequence[Tuple[float, str, int]] = (),
-                  with_inputs: bool = False) -> Path:
+def write_run_bag(
+    path: Path,
+    run: Run,
+    *,
+    preset: Optional[str] = "case2",
+    design_revision: int = 1,
+    encoder_resolution_m: float = 1e-7,
+    with_controller_state: bool = True,
+    later_designs: Sequence[Tuple[float, str, int]] = (),
+    with_inputs: bool = False,
+) -> Path:
     """Write ``run`` as the graph would record it: true state, encoder, current, reference,
     controller state, the design JSON (latched, once) and /clock. Timestamps: sim time.
 
@@ -110,12 +137,15 @@ def write_run_bag(path: Path, run: Run, *, preset: Optional[str] = "case2", desi
     writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
     writer.open()
     conns = {}
-    for topic, msgtype in (("/hls/design", "std_msgs/msg/String"), ("/clock", "rosgraph_msgs/msg/Clock"),
-                           ("/ballscrew/true_state", "sensor_msgs/msg/JointState"),
-                           ("/ballscrew/joint_states", "sensor_msgs/msg/JointState"),
-                           ("/ballscrew/current_command", "std_msgs/msg/Float64"),
-                           ("/ballscrew/reference", "std_msgs/msg/Float64"),
-                           ("/ballscrew/controller_state", "std_msgs/msg/Float64MultiArray")):
+    for topic, msgtype in (
+        ("/hls/design", "std_msgs/msg/String"),
+        ("/clock", "rosgraph_msgs/msg/Clock"),
+        ("/ballscrew/true_state", "sensor_msgs/msg/JointState"),
+        ("/ballscrew/joint_states", "sensor_msgs/msg/JointState"),
+        ("/ballscrew/current_command", "std_msgs/msg/Float64"),
+        ("/ballscrew/reference", "std_msgs/msg/Float64"),
+        ("/ballscrew/controller_state", "std_msgs/msg/Float64MultiArray"),
+    ):
         if topic == "/ballscrew/controller_state" and not with_controller_state:
             continue
         conns[topic] = writer.add_connection(topic, msgtype, typestore=TYPESTORE)
@@ -124,8 +154,11 @@ def write_run_bag(path: Path, run: Run, *, preset: Optional[str] = "case2", desi
         writer.write(conns[topic], int(round(t * 1e9)), TYPESTORE.serialize_cdr(msg, conns[topic].msgtype))
 
     def put_design(t, name, revision):
-        design = {"weight": {"preset": name, "numerator": [10.0], "denominator": [1.0, 0.0]},
-                  "gamma": 2.5, "design_revision": revision}
+        design = {
+            "weight": {"preset": name, "numerator": [10.0], "denominator": [1.0, 0.0]},
+            "gamma": 2.5,
+            "design_revision": revision,
+        }
         if with_inputs:
             design["inputs"] = {"weight.preset": name}
         put("/hls/design", t, TYPESTORE.types["std_msgs/msg/String"](data=json.dumps(design)))
@@ -145,8 +178,12 @@ def write_run_bag(path: Path, run: Run, *, preset: Optional[str] = "case2", desi
         put("/ballscrew/reference", t, _float64(run.reference_m[k]))
         put("/ballscrew/current_command", t, _float64(run.current_a[k]))
         if with_controller_state:
-            put("/ballscrew/controller_state", t,
-                _controller_state(t, run.reference_m[k], run.position_m[k], run.current_a[k],
-                                  design_revision))
+            put(
+                "/ballscrew/controller_state",
+                t,
+                _controller_state(
+                    t, run.reference_m[k], run.position_m[k], run.current_a[k], design_revision
+                ),
+            )
     writer.close()
     return path

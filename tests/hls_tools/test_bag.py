@@ -1,4 +1,5 @@
 """BagWriter, recover_bag and read_bag without ROS (rosbags only)."""
+
 from __future__ import annotations
 
 import json
@@ -22,8 +23,17 @@ from hls_controller.controller_state import FIELDS
 from .synthetic import second_order_step, write_run_bag
 
 JAZZY = get_typestore(Stores.ROS2_JAZZY)
-LATCHED = Qos(QosHistory.KEEP_LAST, 1, QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL,
-              QosTime(0, 0), QosTime(0, 0), QosLiveliness.AUTOMATIC, QosTime(0, 0), False)
+LATCHED = Qos(
+    QosHistory.KEEP_LAST,
+    1,
+    QosReliability.RELIABLE,
+    QosDurability.TRANSIENT_LOCAL,
+    QosTime(0, 0),
+    QosTime(0, 0),
+    QosLiveliness.AUTOMATIC,
+    QosTime(0, 0),
+    False,
+)
 
 
 def _float64(value: float) -> bytes:
@@ -49,8 +59,11 @@ def test_writer_produces_mcap_v9_with_counts_and_custom_data(tmp_path):
         b = writer.add_topic("/hls/design", "std_msgs/msg/String", offered_qos=[LATCHED])
         for k in range(10):
             writer.write(a, 1_000 + k, _float64(k))
-        writer.write(b, 5, bytes(JAZZY.serialize_cdr(JAZZY.types["std_msgs/msg/String"](data="{}"),
-                                                      "std_msgs/msg/String")))
+        writer.write(
+            b,
+            5,
+            bytes(JAZZY.serialize_cdr(JAZZY.types["std_msgs/msg/String"](data="{}"), "std_msgs/msg/String")),
+        )
         writer.set_custom_data("hls.note", "hello")
         assert writer.message_counts() == {"/a": 10, "/hls/design": 1}
         with pytest.raises(BagError, match="/a"):
@@ -71,7 +84,7 @@ def test_writer_refuses_an_existing_path_and_bad_chunk_size(tmp_path):
     (tmp_path / "old").mkdir()
     with pytest.raises(BagError, match="bag_path.*exists already"):
         BagWriter(tmp_path / "old")
-    for bad in (0, 10, 2 ** 21, 1.5, True):
+    for bad in (0, 10, 2**21, 1.5, True):
         with pytest.raises(BagError, match="chunk_size_bytes"):
             BagWriter(tmp_path / "new", chunk_size_bytes=bad)
     assert not (tmp_path / "new").exists()
@@ -79,7 +92,7 @@ def test_writer_refuses_an_existing_path_and_bad_chunk_size(tmp_path):
 
 def test_flush_writes_completed_chunks_that_survive_a_kill(tmp_path):
     bag = tmp_path / "bag"
-    writer = BagWriter(bag, chunk_size_bytes=2 ** 20).open()
+    writer = BagWriter(bag, chunk_size_bytes=2**20).open()
     topic = writer.add_topic("/a", "std_msgs/msg/Float64")
     for k in range(100):
         writer.write(topic, k, _float64(k))
@@ -120,7 +133,7 @@ def _small_chunk_bag(tmp_path: Path):
     """A closed bag with small chunks; returns its mcap bytes and, per flush, the file size
     and the number of messages written so far."""
     bag = tmp_path / "src"
-    writer = BagWriter(bag, chunk_size_bytes=2 ** 20).open()
+    writer = BagWriter(bag, chunk_size_bytes=2**20).open()
     topic = writer.add_topic("/a", "std_msgs/msg/Float64", offered_qos=[LATCHED])
     header_end = (bag / "src.mcap").stat().st_size
     assert header_end > 8  # the MCAP header is on disk from the start
@@ -238,7 +251,8 @@ def test_read_bag_rejects_a_controller_state_row_that_does_not_match_its_label(t
         conn = writer.add_topic("/ballscrew/controller_state", "std_msgs/msg/Float64MultiArray")
         layout = T["std_msgs/msg/MultiArrayLayout"](
             dim=[T["std_msgs/msg/MultiArrayDimension"](label="stamp_s|reference_m", size=2, stride=2)],
-            data_offset=0)
+            data_offset=0,
+        )
         msg = T["std_msgs/msg/Float64MultiArray"](layout=layout, data=np.array([1.0, 2.0, 3.0]))
         writer.write(conn, 1, bytes(JAZZY.serialize_cdr(msg, "std_msgs/msg/Float64MultiArray")))
     with pytest.raises(BagError, match="3 values for 2 fields"):
@@ -254,7 +268,8 @@ def test_analysis_modules_do_not_import_rclpy(tmp_path):
         "from hls_tools import bag, metrics, report\n"
         f"assert report.main([{str(bag)!r}, '--out', {str(tmp_path / 'out')!r}]) == 0\n"
         "bad = sorted(m for m in sys.modules if m == 'rclpy' or m.startswith('rclpy.'))\n"
-        "assert not bad, bad\n")
+        "assert not bad, bad\n"
+    )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     assert (tmp_path / "out" / "report.md").exists()
@@ -297,6 +312,7 @@ class _SmallDisk:
     def statvfs(self, path):
         class Stat:
             f_bavail, f_frsize = self._room(), 1
+
         return Stat()
 
 
@@ -312,14 +328,14 @@ def test_a_full_disk_ends_the_bag_cleanly_with_every_message_written(tmp_path, m
     topic = writer.add_topic("/a", "std_msgs/msg/Float64")
     written = 0
     with pytest.raises(BagDiskFull, match="disk full") as raised:
-        for k in range(10 ** 6):
+        for k in range(10**6):
             writer.write(topic, k, _float64(k))
             written += 1
     assert raised.value.free_bytes < chunk and written > 2000
     with pytest.raises(BagDiskFull):
-        writer.write(topic, 0, _float64(0.0))     # nothing more after the fault
+        writer.write(topic, 0, _float64(0.0))  # nothing more after the fault
     writer.set_custom_data("hls.note", "disk full")
-    writer.close()                                # the reserve makes room for the close
+    writer.close()  # the reserve makes room for the close
     assert not (bag / writer_module.RESERVE_NAME).exists()
     values = _values(bag, "/a")
     # Every message written before the failing one, the failing one included (it was in the

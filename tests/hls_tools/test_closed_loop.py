@@ -1,4 +1,5 @@
 """Offline fused loop vs the node path one step at a time: bit-identical, plus paper sanity."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -19,15 +20,17 @@ def _reference(n):
     step = step_reference(n, 2e-3)
     ramp, vel = ramp_reference(n, -1e-3, start_s=0.3)
     return np.where(np.arange(n) * 1e-4 < 0.3, step, ramp + 2e-3), np.where(
-        np.arange(n) * 1e-4 < 0.3, 0.0, vel)
+        np.arange(n) * 1e-4 < 0.3, 0.0, vel
+    )
 
 
 @pytest.mark.parametrize("preset, noise", [("case2", 0.0), ("case1", 3e-8), ("pid", 3e-8)])
 def test_offline_loop_equals_stepwise_node_path_bit_for_bit(preset, noise):
     g = pid_gains() if preset == "pid" else gains(preset)
     plant = PlantParameters(noise_std_m=noise, noise_seed=7)
-    options = ControllerOptions(current_limit_a=0.5,
-                                feedforward=FrictionFeedforward(enabled=preset != "case2"))
+    options = ControllerOptions(
+        current_limit_a=0.5, feedforward=FrictionFeedforward(enabled=preset != "case2")
+    )
     n = 5000
     ref, vel = _reference(n)
     offline = simulate_closed_loop(g, plant, ref, vel, options)
@@ -59,8 +62,7 @@ def test_paper_step_case2_no_overshoot_case1_overshoots():
     size = 1e-3
     overshoot = {}
     for preset in ("case1", "case2"):
-        y = simulate_closed_loop(gains(preset), PlantParameters(),
-                                 step_reference(n, size))["true_position_m"]
+        y = simulate_closed_loop(gains(preset), PlantParameters(), step_reference(n, size))["true_position_m"]
         overshoot[preset] = (y.max() - (R0_M + size)) / size
     assert overshoot["case2"] < 0.005
     assert overshoot["case1"] > 4 * max(overshoot["case2"], 0.005)

@@ -6,6 +6,7 @@ schemas (the text the recorder writes into MCAP), decodes the binary CDR frames 
 rosbags from the advertised schema alone, measures what decimation lets through, and sets
 design-node parameters through Foxglove parameter requests.
 """
+
 from __future__ import annotations
 
 import json
@@ -50,9 +51,12 @@ def start_bridge(processes: NodeProcesses, *overrides: str):
 def _latched():
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=1,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
 
 
 def test_channels_schemas_decoding_and_decimation(node_processes, rclpy_context):
@@ -73,19 +77,26 @@ def test_channels_schemas_decoding_and_decimation(node_processes, rclpy_context)
     design_record = node.create_publisher(DesignRecord, "design_record", _latched())
     design_record.publish(DesignRecord(schema_version=1, revision=7, weight_preset="case2"))
 
-    proc, client = start_bridge(node_processes, "max_rate_hz.joint_states:=20.0",
-                                "max_rate_hz.controller_state:=0.0")
-    topics = {"/ballscrew/joint_states": "sensor_msgs/msg/JointState",
-              "/ballscrew/controller_state": "hls_interfaces/msg/ControllerState",
-              "/ballscrew/design_record": "hls_interfaces/msg/DesignRecord"}
+    proc, client = start_bridge(
+        node_processes, "max_rate_hz.joint_states:=20.0", "max_rate_hz.controller_state:=0.0"
+    )
+    topics = {
+        "/ballscrew/joint_states": "sensor_msgs/msg/JointState",
+        "/ballscrew/controller_state": "hls_interfaces/msg/ControllerState",
+        "/ballscrew/design_record": "hls_interfaces/msg/DesignRecord",
+    }
     assert client.pump(lambda: set(topics) <= set(client.channels), timeout_s=20), (
-        f"advertised {sorted(client.channels)}\n" + node_processes.log_text(proc))
+        f"advertised {sorted(client.channels)}\n" + node_processes.log_text(proc)
+    )
     assert client.server_info["supportedEncodings"] == ["cdr"]
     assert "parameters" in client.server_info["capabilities"]
     for topic, msgtype in topics.items():
         channel = client.channels[topic]
         assert (channel["encoding"], channel["schemaName"], channel["schemaEncoding"]) == (
-            "cdr", msgtype, "ros2msg")
+            "cdr",
+            msgtype,
+            "ros2msg",
+        )
         assert channel["schema"] == message_definition(msgtype).msgdef  # what the bag holds
     # A rate-limited loop topic is subscribed only while a client looks at it; an unlimited
     # one from discovery on.
@@ -93,8 +104,10 @@ def test_channels_schemas_decoding_and_decimation(node_processes, rclpy_context)
     client.pump(timeout_s=0.3)
     assert joint_states.get_subscription_count() == 0
     client.subscribe(*topics)
-    assert wait_until(lambda: joint_states.get_subscription_count() >= 1
-                      and controller_state.get_subscription_count() >= 1, timeout=10)
+    assert wait_until(
+        lambda: joint_states.get_subscription_count() >= 1 and controller_state.get_subscription_count() >= 1,
+        timeout=10,
+    )
     client.pump(timeout_s=0.3)  # the subscriptions reach the server
 
     published, period_s, duration_s = 0, 0.002, 1.5
@@ -114,11 +127,16 @@ def test_channels_schemas_decoding_and_decimation(node_processes, rclpy_context)
     last = published - 1
     decode_joint = client.decoder("/ballscrew/joint_states")
     decode_controller = client.decoder("/ballscrew/controller_state")
-    assert client.pump(lambda: any(abs(decode_joint(r.payload).position[0] - last * 1e-6) < 1e-12
-                                   for r in client.received.get("/ballscrew/joint_states", [])),
-                       timeout_s=3.0), "the last sample of a burst was held back"
-    client.pump(lambda: len(client.received.get("/ballscrew/controller_state", [])) >= published,
-                timeout_s=3.0)
+    assert client.pump(
+        lambda: any(
+            abs(decode_joint(r.payload).position[0] - last * 1e-6) < 1e-12
+            for r in client.received.get("/ballscrew/joint_states", [])
+        ),
+        timeout_s=3.0,
+    ), "the last sample of a burst was held back"
+    client.pump(
+        lambda: len(client.received.get("/ballscrew/controller_state", [])) >= published, timeout_s=3.0
+    )
     rate_hz = published / elapsed_s
     assert rate_hz > 100, f"the publisher managed only {rate_hz:.0f} Hz"  # 5x the limit
 
@@ -128,8 +146,10 @@ def test_channels_schemas_decoding_and_decimation(node_processes, rclpy_context)
     positions = [m.position[0] for m in decoded]
     assert positions == sorted(positions) and len(set(positions)) == len(positions)
     # The log time is the header stamp: a live graph and a bag share one timeline.
-    assert all(r.log_time_ns == m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
-               for r, m in zip(joints, decoded))
+    assert all(
+        r.log_time_ns == m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+        for r, m in zip(joints, decoded)
+    )
     # At most 20 Hz (+1 for the re-send at subscription, +1 for the trailing sample), and
     # not starved either.
     assert len(joints) <= 20 * elapsed_s + 2, f"{len(joints)} JointStates in {elapsed_s:.2f} s"
@@ -146,8 +166,9 @@ def test_channels_schemas_decoding_and_decimation(node_processes, rclpy_context)
     record = client.decoder("/ballscrew/design_record")(records[-1].payload)
     assert (record.revision, record.weight_preset) == (7, "case2")
     client.close()
-    assert wait_until(lambda: joint_states.get_subscription_count() == 0, timeout=10), \
+    assert wait_until(lambda: joint_states.get_subscription_count() == 0, timeout=10), (
         "the bridge kept its subscription to a loop topic after the last client left"
+    )
     assert node_processes.stop(proc) == 0, node_processes.log_text(proc)
     node.destroy_node()
 
@@ -177,8 +198,9 @@ def design_graph(tmp_path_factory):
 
 
 def _answer(client: FoxgloveClient, request_id: str, timeout_s: float = 15.0):
-    assert client.pump(lambda: request_id in client.parameter_values, timeout_s=timeout_s), \
+    assert client.pump(lambda: request_id in client.parameter_values, timeout_s=timeout_s), (
         f"no parameterValues for {request_id}"
+    )
     return {p["name"]: p["value"] for p in client.parameter_values[request_id]}
 
 
@@ -194,24 +216,25 @@ def test_parameters_of_design_node_and_controller_by_name(design_graph):
     assert f"{DESIGN}.weight.preset" in names, sorted(names)[:20]
     assert f"{CONTROLLER}.gains_source" in names, processes.log_text(bridge)
     assert f"{DESIGN}.design_json" not in names  # parameters.exclude_regex
-    client.get_parameters([f"{DESIGN}.weight.preset", f"{DESIGN}.gamma_factor",
-                           f"{CONTROLLER}.current_limit_a"], "some")
+    client.get_parameters(
+        [f"{DESIGN}.weight.preset", f"{DESIGN}.gamma_factor", f"{CONTROLLER}.current_limit_a"], "some"
+    )
     values = _answer(client, "some")
     assert values[f"{DESIGN}.weight.preset"] == "case2"
     assert values[f"{DESIGN}.gamma_factor"] == pytest.approx(1.1)
     assert values[f"{CONTROLLER}.current_limit_a"] == pytest.approx(2.0)
 
 
-def test_setting_weight_preset_gives_a_new_design_revision_on_the_ros_side(design_graph,
-                                                                          rclpy_context):
+def test_setting_weight_preset_gives_a_new_design_revision_on_the_ros_side(design_graph, rclpy_context):
     import rclpy
     from hls_interfaces.msg import DesignRecord
 
     processes, design, controller, bridge, client = design_graph
     node = rclpy.create_node("live_view_watcher", context=rclpy_context)
     records = []
-    node.create_subscription(DesignRecord, f"{DESIGN.rsplit('/', 1)[0]}/design_record",
-                             records.append, _latched())
+    node.create_subscription(
+        DesignRecord, f"{DESIGN.rsplit('/', 1)[0]}/design_record", records.append, _latched()
+    )
     executor = rclpy.executors.SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(node)
 
@@ -224,37 +247,48 @@ def test_setting_weight_preset_gives_a_new_design_revision_on_the_ros_side(desig
     assert spin_until(lambda: records, 30), processes.log_text(design)
     before = records[-1]
     # A client that subscribed to parameter updates is told the new revision unasked.
-    client.ws.send(json.dumps({"op": "subscribeParameterUpdates",
-                               "parameterNames": [f"{DESIGN}.design_revision"]}))
+    client.ws.send(
+        json.dumps({"op": "subscribeParameterUpdates", "parameterNames": [f"{DESIGN}.design_revision"]})
+    )
     client.pump(timeout_s=0.3)
     client.set_parameters({f"{DESIGN}.weight.preset": "case1"}, "set-case1")
     assert _answer(client, "set-case1")[f"{DESIGN}.weight.preset"] == "case1"
     assert spin_until(lambda: records[-1].revision > before.revision, 15)
     assert records[-1].revision == before.revision + 1
     assert records[-1].weight_preset == "case1"
-    assert client.pump(lambda: any(p["name"] == f"{DESIGN}.design_revision"
-                                   and p["value"] == records[-1].revision
-                                   for p in client.parameter_values.get("", [])), timeout_s=5), \
-        client.parameter_values.get("")
+    assert client.pump(
+        lambda: any(
+            p["name"] == f"{DESIGN}.design_revision" and p["value"] == records[-1].revision
+            for p in client.parameter_values.get("", [])
+        ),
+        timeout_s=5,
+    ), client.parameter_values.get("")
     # The client sees the same revision live, on the design_record channel.
     topic = "/ballscrew/design_record"
     client.pump(lambda: topic in client.channels, timeout_s=5)
     client.subscribe(topic)
     decode = client.decoder(topic)
-    assert client.pump(lambda: any(decode(r.payload).revision == records[-1].revision
-                                   for r in client.received.get(topic, [])), timeout_s=5)
+    assert client.pump(
+        lambda: any(
+            decode(r.payload).revision == records[-1].revision for r in client.received.get(topic, [])
+        ),
+        timeout_s=5,
+    )
     executor.remove_node(node)
     node.destroy_node()
 
 
-@pytest.mark.parametrize("name, value, expected", [
-    ("weight.preset", "case7", f"refused by {DESIGN}: "),
-    ("gamma_factor", 0.5, f"refused by {DESIGN}: "),
-    ("gamma_factor", "large", "must be a double, got 'large'"),
-    ("no_such_parameter", 1.0, f"{DESIGN} has no parameter 'no_such_parameter'"),
-], ids=["unknown-preset", "gamma-out-of-range", "wrong-type", "unknown-parameter"])
-def test_a_refused_value_comes_back_to_the_client_as_an_error(design_graph, name, value,
-                                                              expected):
+@pytest.mark.parametrize(
+    "name, value, expected",
+    [
+        ("weight.preset", "case7", f"refused by {DESIGN}: "),
+        ("gamma_factor", 0.5, f"refused by {DESIGN}: "),
+        ("gamma_factor", "large", "must be a double, got 'large'"),
+        ("no_such_parameter", 1.0, f"{DESIGN} has no parameter 'no_such_parameter'"),
+    ],
+    ids=["unknown-preset", "gamma-out-of-range", "wrong-type", "unknown-parameter"],
+)
+def test_a_refused_value_comes_back_to_the_client_as_an_error(design_graph, name, value, expected):
     processes, design, controller, bridge, client = design_graph
     start = len(client.statuses)
     request = f"bad-{name}-{value}"
@@ -262,8 +296,9 @@ def test_a_refused_value_comes_back_to_the_client_as_an_error(design_graph, name
     kept = _answer(client, f"before-{request}").get(f"{DESIGN}.{name}")
     client.set_parameters({f"{DESIGN}.{name}": value}, request)
     answer = _answer(client, request)
-    assert client.pump(lambda: _errors_since(client, start), timeout_s=5), \
+    assert client.pump(lambda: _errors_since(client, start), timeout_s=5), (
         "a refused value was answered without an error"
+    )
     errors = _errors_since(client, start)
     assert any(expected in message and f"{DESIGN}.{name}" in message for message in errors), errors
     assert answer.get(f"{DESIGN}.{name}") == kept  # the value in force is unchanged
@@ -329,9 +364,13 @@ def test_parameter_names_and_values_between_foxglove_and_ros():
     from hls_tools.live import parameter_names as names
 
     assert names.split_name("/ballscrew/design_node.weight.preset") == (
-        "/ballscrew/design_node", "weight.preset")
-    assert names.qualified_name("/x/hls_controller", "feedforward.enabled") == \
-        "/x/hls_controller.feedforward.enabled"
+        "/ballscrew/design_node",
+        "weight.preset",
+    )
+    assert (
+        names.qualified_name("/x/hls_controller", "feedforward.enabled")
+        == "/x/hls_controller.feedforward.enabled"
+    )
     for bad in ("design_node.gamma_factor", "/ballscrew/design_node", "/.x"):
         with pytest.raises(ValueError, match="/<namespace>/<node>.<parameter>"):
             names.split_name(bad)
@@ -347,8 +386,7 @@ def test_parameter_names_and_values_between_foxglove_and_ros():
         names.ros_value("n", names.DOUBLE, float("nan"))
 
 
-def test_a_node_that_does_not_answer_is_an_error_and_does_not_stall_the_data(node_processes,
-                                                                              rclpy_context):
+def test_a_node_that_does_not_answer_is_an_error_and_does_not_stall_the_data(node_processes, rclpy_context):
     """A design node whose parameter services never answer (a node nobody spins): the
     request ends after parameters.timeout_s with an error to the client, and messages keep
     flowing meanwhile (the SDK thread waits, the executor does not)."""
@@ -359,13 +397,15 @@ def test_a_node_that_does_not_answer_is_an_error_and_does_not_stall_the_data(nod
     node = rclpy.create_node("live_view_publisher", namespace="/slow", context=rclpy_context)
     reference = node.create_publisher(Float64, "reference", 10)
     proc, client = start_bridge(node_processes, "parameters.timeout_s:=1.0")
-    assert client.pump(lambda: "/slow/reference" in client.channels, timeout_s=20), \
-        node_processes.log_text(proc)
+    assert client.pump(lambda: "/slow/reference" in client.channels, timeout_s=20), node_processes.log_text(
+        proc
+    )
     client.subscribe("/slow/reference")
     assert wait_until(lambda: reference.get_subscription_count() >= 1, timeout=10)
     # The bridge offers the node once it is on the graph (its discovery runs every 0.1 s).
-    assert wait_until(lambda: "parameters of /slow/design_node offered"
-                      in node_processes.log_text(proc), timeout=10), node_processes.log_text(proc)
+    assert wait_until(
+        lambda: "parameters of /slow/design_node offered" in node_processes.log_text(proc), timeout=10
+    ), node_processes.log_text(proc)
     # Data flows before the request: a publisher that sees the bridge's reader may still drop
     # messages until the reader has matched it too (discovery is not symmetric under load).
     flowing_deadline = time.monotonic() + 10
@@ -386,8 +426,10 @@ def test_a_node_that_does_not_answer_is_an_error_and_does_not_stall_the_data(nod
     assert "stuck" in client.parameter_values and client.parameter_values["stuck"] == []
     assert 0.9 <= waited_s < 5.0, waited_s
     assert received_while_waiting >= 5, "the data stalled while a parameter request waited"
-    assert any("/slow/design_node: no answer to GetParameters within 1 s" in message
-               for message in _errors_since(client, start)), client.statuses[start:]
+    assert any(
+        "/slow/design_node: no answer to GetParameters within 1 s" in message
+        for message in _errors_since(client, start)
+    ), client.statuses[start:]
     client.close()
     stuck.destroy_node()
     node.destroy_node()
@@ -419,8 +461,10 @@ def test_by_default_a_client_can_neither_set_parameters_nor_publish(node_process
     start = len(client.statuses)
     client.set_parameters({name: "case1"}, "refused")
     assert _answer(client, "refused")[name] == kept[name] == "case2"
-    assert client.pump(lambda: any("setting parameters from Foxglove is off" in m
-                                   for m in _errors_since(client, start)), timeout_s=5)
+    assert client.pump(
+        lambda: any("setting parameters from Foxglove is off" in m for m in _errors_since(client, start)),
+        timeout_s=5,
+    )
     client.close()
     assert node_processes.stop(proc) == 0
     assert node_processes.stop(design) == 0
@@ -435,8 +479,12 @@ def test_by_default_a_client_can_neither_set_parameters_nor_publish(node_process
     executor.add_node(node)
     start = len(client.statuses)
     client.advertise_client_channel(7, "/fx/current_command", "hls_interfaces/msg/CurrentCommand")
-    assert client.pump(lambda: any("client publishing on /fx/current_command refused" in m
-                                   for m in _errors_since(client, start)), timeout_s=5)
+    assert client.pump(
+        lambda: any(
+            "client publishing on /fx/current_command refused" in m for m in _errors_since(client, start)
+        ),
+        timeout_s=5,
+    )
     client.advertise_client_channel(8, "/fx/reference", "std_msgs/msg/Float64")
     payload = bytes(__import__("rclpy.serialization", fromlist=["x"]).serialize_message(Float64(data=0.0505)))
     deadline = time.monotonic() + 20

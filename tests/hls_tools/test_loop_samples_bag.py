@@ -3,6 +3,7 @@
 The messages are serialised by rclpy's C type support (hls_interfaces/LoopSamples, as the
 controller node publishes them) and written with the suite's BagWriter; nothing starts DDS.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -45,8 +46,9 @@ def _bag(path: Path, messages) -> Path:
 
 
 def test_every_period_of_every_message_in_order_with_the_skipped_ones_as_gaps(tmp_path):
-    bag = _bag(tmp_path / "drive", [_message(range(0, 4), 0), _message([4, 5, 6], 0),
-                                    _message([8, 9], 1)])  # period 7 skipped by the loop
+    bag = _bag(
+        tmp_path / "drive", [_message(range(0, 4), 0), _message([4, 5, 6], 0), _message([8, 9], 1)]
+    )  # period 7 skipped by the loop
     data = read_loop_samples(bag)
     assert data.messages == 3 and data.missed_periods == 1
     assert data.period.tolist() == [0, 1, 2, 3, 4, 5, 6, 8, 9]
@@ -64,11 +66,11 @@ def test_every_period_of_every_message_in_order_with_the_skipped_ones_as_gaps(tm
 
 def test_repeated_or_reordered_periods_and_a_changed_period_are_refused(tmp_path):
     with pytest.raises(BagError, match="period 3 follows 3: messages out of order or repeated"):
-        read_loop_samples(_bag(tmp_path / "repeated", [_message([0, 1, 2, 3], 0),
-                                                      _message([3, 4], 0)]))
+        read_loop_samples(_bag(tmp_path / "repeated", [_message([0, 1, 2, 3], 0), _message([3, 4], 0)]))
     with pytest.raises(BagError, match="changes its period_s"):
-        read_loop_samples(_bag(tmp_path / "changed", [_message([0, 1], 0),
-                                                     _message([2, 3], 0, period_s=2e-4)]))
+        read_loop_samples(
+            _bag(tmp_path / "changed", [_message([0, 1], 0), _message([2, 3], 0, period_s=2e-4)])
+        )
 
 
 def test_a_bag_without_loop_samples_is_refused_by_name(tmp_path):
@@ -84,6 +86,9 @@ def test_the_reader_the_loop_and_the_message_name_the_same_columns():
     from hls_controller.realtime_loop import SAMPLE_FIELDS
     from hls_interfaces.msg import LoopSamples
 
-    arrays = [name for name, kind in LoopSamples.get_fields_and_field_types().items()
-              if kind.startswith("sequence<")]
+    arrays = [
+        name
+        for name, kind in LoopSamples.get_fields_and_field_types().items()
+        if kind.startswith("sequence<")
+    ]
     assert arrays == ["period", *LOOP_SAMPLE_COLUMNS] == list(SAMPLE_FIELDS)

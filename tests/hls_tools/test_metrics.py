@@ -1,4 +1,5 @@
 """Metrics on analytic signals whose answers are computed here, independently."""
+
 from __future__ import annotations
 
 import math
@@ -27,7 +28,7 @@ def test_second_order_overshoot_and_settling(zeta, size):
     wn = 400.0
     run = second_order_step(zeta, wn, size, 0.01, DT, 0.25, initial_m=5e-3)
     result = m.step_metrics(run.time_s, run.position_m, run.reference_m)
-    expected_pct = 100.0 * math.exp(-math.pi * zeta / math.sqrt(1.0 - zeta ** 2))
+    expected_pct = 100.0 * math.exp(-math.pi * zeta / math.sqrt(1.0 - zeta**2))
     assert result.overshoot_pct == pytest.approx(expected_pct, rel=1e-4)
     assert result.step_start_s == pytest.approx(0.01)
     assert result.step_size_m == pytest.approx(size)
@@ -39,9 +40,9 @@ def test_second_order_overshoot_and_settling(zeta, size):
     before = np.flatnonzero(~after)[-1]
     assert abs(run.position_m[before] - run.reference_m[before]) > band
     # ... and is no later than where the exponential envelope enters the band.
-    envelope = -math.log(0.02 * math.sqrt(1.0 - zeta ** 2)) / (zeta * wn)
+    envelope = -math.log(0.02 * math.sqrt(1.0 - zeta**2)) / (zeta * wn)
     assert result.settling_time_s <= envelope + DT
-    peak_time = math.pi / (wn * math.sqrt(1.0 - zeta ** 2))
+    peak_time = math.pi / (wn * math.sqrt(1.0 - zeta**2))
     assert result.rise_time_s < peak_time
     assert result.steady_state_error_m == pytest.approx(0.0, abs=1e-6 * abs(size))
 
@@ -100,11 +101,11 @@ def test_tracking_metrics_and_dominant_frequency_of_a_sinusoidal_error():
     e = np.where(t >= t0, c + a * np.sin(w * t), 0.0)
     y = r - e
     result = m.tracking_metrics(t, y, r, transient_s=0.2)
-    window = (t >= t0 + 0.2)
+    window = t >= t0 + 0.2
     assert result.analysis_start_s == pytest.approx(t0 + 0.2, abs=dt)
     assert result.tracking_error_p2p_m == pytest.approx(2 * a, rel=1e-4)
     assert result.tracking_error_mean_m == pytest.approx(c, rel=2e-2)
-    assert result.tracking_error_rms_m == pytest.approx(math.sqrt(c ** 2 + a ** 2 / 2), rel=2e-2)
+    assert result.tracking_error_rms_m == pytest.approx(math.sqrt(c**2 + a**2 / 2), rel=2e-2)
     assert result.reference_speed_m_s == pytest.approx(speed)
     assert result.iae == pytest.approx(np.trapezoid(np.abs(e[t >= t0]), t[t >= t0]), rel=1e-9)
     frequency = m.tracking_error_frequency(t, y, r, transient_s=0.2, min_frequency_rad_s=5.0)
@@ -123,10 +124,10 @@ def test_stick_slip_events_count_stops_and_breakaways_while_the_reference_moves(
     def stop(start, dwell, value=0.0):
         v[(t >= start - 1e-9) & (t < start + dwell - 1e-9)] = value
 
-    stop(0.30, 0.010)           # event
-    stop(0.45, 0.001)           # 1 ms: too short
-    stop(0.60, 0.0025, 3e-8)    # |v| below the threshold: event
-    stop(0.95, 0.06)            # still stuck at the end: no breakaway, no event
+    stop(0.30, 0.010)  # event
+    stop(0.45, 0.001)  # 1 ms: too short
+    stop(0.60, 0.0025, 3e-8)  # |v| below the threshold: event
+    stop(0.95, 0.06)  # still stuck at the end: no breakaway, no event
     y = np.cumsum(v) * dt
     events = m.stick_slip_events(t, v, r, stop_velocity_m_s=1e-7, min_dwell_s=2e-3, position_m=y)
     assert [(round(e.stop_s, 4), round(e.breakaway_s, 4)) for e in events] == [(0.30, 0.31), (0.60, 0.6025)]
@@ -142,8 +143,8 @@ def test_current_metrics_peak_and_breakaway_pulse():
     t = np.arange(0, 0.3, 1e-4)
     t0 = 0.05
     i = np.where(t >= t0, 0.3 + 1.2 * np.exp(-(t - t0) / 0.002), 0.0)
-    i[int(round(0.02 / 1e-4))] = 5.0    # before the start: ignored
-    i[int(round(0.15 / 1e-4))] = -2.0   # later spike: the peak, but outside the pulse window
+    i[int(round(0.02 / 1e-4))] = 5.0  # before the start: ignored
+    i[int(round(0.15 / 1e-4))] = -2.0  # later spike: the peak, but outside the pulse window
     result = m.current_metrics(t, i, t0, breakaway_window_s=0.02)
     assert result.peak_current_a == -2.0
     assert result.peak_current_time_s == pytest.approx(0.15)
@@ -158,18 +159,21 @@ def test_residual_error_counts():
         m.residual_error_counts(1e-3, 1e-3, encoder_resolution_m=0.0)
 
 
-@pytest.mark.parametrize("call, name", [
-    (lambda t, y, r: m.step_metrics(t, np.where(t > 0.05, np.nan, y), r), "position_m"),
-    (lambda t, y, r: m.step_metrics(t, y[:-1], r), "position_m"),
-    (lambda t, y, r: m.step_metrics(t, y, r, settling_band=0.0), "settling_band"),
-    (lambda t, y, r: m.step_metrics(t, y, r, tolerance_m=float("inf")), "tolerance_m"),
-    (lambda t, y, r: m.step_metrics(t, y, np.zeros_like(r)), "reference_m"),
-    (lambda t, y, r: m.step_metrics(t[::-1], y, r), "time_s"),
-    (lambda t, y, r: m.step_metrics(np.stack([t, t]), y, r), "time_s"),
-    (lambda t, y, r: m.stick_slip_events(t, y, r, min_dwell_s=-1.0), "min_dwell_s"),
-    (lambda t, y, r: m.current_metrics(t, y, 99.0), "start_time_s"),
-    (lambda t, y, r: m.tracking_metrics(t, y, r, transient_s="0.1"), "transient_s"),
-])
+@pytest.mark.parametrize(
+    "call, name",
+    [
+        (lambda t, y, r: m.step_metrics(t, np.where(t > 0.05, np.nan, y), r), "position_m"),
+        (lambda t, y, r: m.step_metrics(t, y[:-1], r), "position_m"),
+        (lambda t, y, r: m.step_metrics(t, y, r, settling_band=0.0), "settling_band"),
+        (lambda t, y, r: m.step_metrics(t, y, r, tolerance_m=float("inf")), "tolerance_m"),
+        (lambda t, y, r: m.step_metrics(t, y, np.zeros_like(r)), "reference_m"),
+        (lambda t, y, r: m.step_metrics(t[::-1], y, r), "time_s"),
+        (lambda t, y, r: m.step_metrics(np.stack([t, t]), y, r), "time_s"),
+        (lambda t, y, r: m.stick_slip_events(t, y, r, min_dwell_s=-1.0), "min_dwell_s"),
+        (lambda t, y, r: m.current_metrics(t, y, 99.0), "start_time_s"),
+        (lambda t, y, r: m.tracking_metrics(t, y, r, transient_s="0.1"), "transient_s"),
+    ],
+)
 def test_bad_input_names_the_argument(call, name):
     t, y, r = _first_order(1e-3, 2e-3, 0.01, 0.1, dt=1e-4)
     with pytest.raises(m.MetricError, match=name):
@@ -254,8 +258,7 @@ def test_a_table_stuck_outside_the_band_is_stuck_with_its_residual():
 
 def test_a_stick_slip_limit_cycle_is_hunting_with_its_amplitude_and_period():
     # +1.2 um / -4.2 um every 0.5 s (a period of 1 s), as the issue's 2-DOF run through the graph.
-    phases = [(0.04, -3e-6), (0.1, 0.5e-6)] + [(0.2 + 0.5 * i, (1.2e-6, -4.2e-6)[i % 2])
-                                              for i in range(4)]
+    phases = [(0.04, -3e-6), (0.1, 0.5e-6)] + [(0.2 + 0.5 * i, (1.2e-6, -4.2e-6)[i % 2]) for i in range(4)]
     t, y, v, r = _stick_phases(phases)
     p = m.positioning_metrics(t, y, v, r)
     assert p.positioning_state == "hunting" and p.hunting and not p.settled

@@ -1,4 +1,5 @@
 """Recorder configuration (no DDS) and the node composed in-process."""
+
 from __future__ import annotations
 
 import time
@@ -25,16 +26,33 @@ def test_defaults_come_from_config_recorder_yaml():
     assert config.storage == "mcap" and config.executor in rn.EXECUTORS
 
 
-@pytest.mark.parametrize("name, bad", [
-    ("bag_path", 3), ("storage", "sqlite3"), ("storage", 1),
-    ("topics.include_regex", "(unclosed"), ("topics.exclude_regex", "[z-a]"),
-    ("discovery_period_s", 0.0), ("discovery_period_s", float("nan")), ("discovery_period_s", "1"),
-    ("queue_depth", 0), ("queue_depth", 10.5), ("queue_depth", True),
-    ("chunk_size_bytes", 100), ("chunk_size_bytes", 2 ** 30),
-    ("realtime_priority", 100), ("realtime_priority", -1), ("realtime_priority", 1.5),
-    ("flush_period_s", -1.0), ("flush_period_s", float("inf")), ("diagnostics_period_s", None),
-    ("executor", "multi"), ("drain.idle_s", 0), ("drain.timeout_s", -5.0),
-])
+@pytest.mark.parametrize(
+    "name, bad",
+    [
+        ("bag_path", 3),
+        ("storage", "sqlite3"),
+        ("storage", 1),
+        ("topics.include_regex", "(unclosed"),
+        ("topics.exclude_regex", "[z-a]"),
+        ("discovery_period_s", 0.0),
+        ("discovery_period_s", float("nan")),
+        ("discovery_period_s", "1"),
+        ("queue_depth", 0),
+        ("queue_depth", 10.5),
+        ("queue_depth", True),
+        ("chunk_size_bytes", 100),
+        ("chunk_size_bytes", 2**30),
+        ("realtime_priority", 100),
+        ("realtime_priority", -1),
+        ("realtime_priority", 1.5),
+        ("flush_period_s", -1.0),
+        ("flush_period_s", float("inf")),
+        ("diagnostics_period_s", None),
+        ("executor", "multi"),
+        ("drain.idle_s", 0),
+        ("drain.timeout_s", -5.0),
+    ],
+)
 def test_invalid_parameter_is_named(name, bad):
     params = {**rn.default_params(), name: bad}
     with pytest.raises(RecorderConfigError) as info:
@@ -111,12 +129,18 @@ def test_composed_in_process_records_and_keeps_its_config_on_bad_changes(rclpy_c
     from hls_tools.bag import read_bag_metadata
 
     bag = tmp_path / "inproc"
-    recorder = rn.RecorderNode(context=rclpy_context, parameter_overrides=[
-        Parameter("bag_path", value=str(bag)), Parameter("topics.include_regex", value="/test/.*"),
-        Parameter("discovery_period_s", value=0.05)])
+    recorder = rn.RecorderNode(
+        context=rclpy_context,
+        parameter_overrides=[
+            Parameter("bag_path", value=str(bag)),
+            Parameter("topics.include_regex", value="/test/.*"),
+            Parameter("discovery_period_s", value=0.05),
+        ],
+    )
     publisher_node = rclpy.create_node("test_pub", context=rclpy_context)
     publisher = publisher_node.create_publisher(
-        Float64, "/test/a", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        Float64, "/test/a", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    )
     executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(recorder)
     executor.add_node(publisher_node)
@@ -128,8 +152,12 @@ def test_composed_in_process_records_and_keeps_its_config_on_bad_changes(rclpy_c
         executor.spin_once(timeout_sec=0.05)
 
     before = recorder.config
-    for name, value in (("topics.include_regex", "(bad"), ("bag_path", str(tmp_path / "other")),
-                        ("flush_period_s", -1.0), ("queue_depth", 10)):
+    for name, value in (
+        ("topics.include_regex", "(bad"),
+        ("bag_path", str(tmp_path / "other")),
+        ("flush_period_s", -1.0),
+        ("queue_depth", 10),
+    ):
         result = recorder.set_parameters([Parameter(name, value=value)])[0]
         assert not result.successful and name in result.reason
     assert recorder.config == before

@@ -1,4 +1,5 @@
 """The recorder as a process (``recorder`` console script) against a publisher in this process."""
+
 from __future__ import annotations
 
 import json
@@ -20,9 +21,12 @@ DESIGN = {"weight": {"preset": "case2"}, "gamma": 2.7, "design_revision": 3}
 def _reliable(depth: int = 1000, latched: bool = False):
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
 
 
 class DiagnosticsWatcher:
@@ -77,19 +81,34 @@ def _publish_and_stop(node_processes, rclpy_context, tmp_path: Path, sig: int):
     design.publish(String(data=json.dumps(DESIGN)))
 
     bag = tmp_path / "bag"
-    recorder = node_processes.start("recorder", [
-        "--ros-args", "-p", f"bag_path:={bag}", "-p", "topics.exclude_regex:=/test/excluded.*",
-        "-p", "discovery_period_s:=0.1"])
+    recorder = node_processes.start(
+        "recorder",
+        [
+            "--ros-args",
+            "-p",
+            f"bag_path:={bag}",
+            "-p",
+            "topics.exclude_regex:=/test/excluded.*",
+            "-p",
+            "discovery_period_s:=0.1",
+        ],
+    )
     publishers = {
         "/ballscrew/joint_states": node.create_publisher(JointState, "/ballscrew/joint_states", _reliable()),
-        "/ballscrew/current_command": node.create_publisher(Float64, "/ballscrew/current_command", _reliable()),
+        "/ballscrew/current_command": node.create_publisher(
+            Float64, "/ballscrew/current_command", _reliable()
+        ),
         "/test/untold/anything": node.create_publisher(Float64, "/test/untold/anything", _reliable()),
         "/test/goals": node.create_publisher(Goals, "/test/goals", _reliable()),
     }
     excluded = node.create_publisher(Float64, "/test/excluded_topic", _reliable())
-    assert wait_until(lambda: all(p.get_subscription_count() >= 1 for p in publishers.values())
-                      and design.get_subscription_count() >= 1, timeout=30), \
-        "recorder did not subscribe:\n" + node_processes.log_text(recorder)
+    assert wait_until(
+        lambda: (
+            all(p.get_subscription_count() >= 1 for p in publishers.values())
+            and design.get_subscription_count() >= 1
+        ),
+        timeout=30,
+    ), "recorder did not subscribe:\n" + node_processes.log_text(recorder)
     for k in range(N):
         msg = JointState(name=["ballscrew"], position=[k * 1e-6], velocity=[0.0], effort=[float(k)])
         msg.header.stamp.sec, msg.header.stamp.nanosec = 0, k * 1000
@@ -123,8 +142,12 @@ def test_signal_closes_a_complete_bag(node_processes, rclpy_context, tmp_path, s
     with AnyReader([bag]) as reader:
         topics = reader.topics
         counts = {t: i.msgcount for t, i in topics.items()}
-        for topic in ("/ballscrew/joint_states", "/ballscrew/current_command",
-                      "/test/untold/anything", "/test/goals"):
+        for topic in (
+            "/ballscrew/joint_states",
+            "/ballscrew/current_command",
+            "/test/untold/anything",
+            "/test/goals",
+        ):
             assert counts[topic] == N, (topic, counts)
         assert counts["/ballscrew/design_record"] == 1
         assert "/test/excluded_topic" not in counts
@@ -135,8 +158,11 @@ def test_signal_closes_a_complete_bag(node_processes, rclpy_context, tmp_path, s
             # Jazzy types: the definition in the bag hashes to the Jazzy typestore's hash.
             assert topics[topic].connections[0].digest == jazzy.hash_rihs01(topics[topic].msgtype)
         values, designs, goals = [], [], 0
-        wanted = [c for c in reader.connections if c.topic in
-                  ("/ballscrew/current_command", "/ballscrew/design_record", "/test/goals")]
+        wanted = [
+            c
+            for c in reader.connections
+            if c.topic in ("/ballscrew/current_command", "/ballscrew/design_record", "/test/goals")
+        ]
         for conn, _stamp, raw in reader.messages(connections=wanted):
             msg = reader.deserialize(raw, conn.msgtype)
             if conn.topic == "/ballscrew/current_command":
@@ -170,12 +196,24 @@ def test_sigkill_leaves_flushed_chunks_that_recover_bag_restores(node_processes,
     executor.add_node(node)
     watcher = DiagnosticsWatcher(node)
     bag = tmp_path / "killed"
-    recorder = node_processes.start("recorder", [
-        "--ros-args", "-p", f"bag_path:={bag}", "-p", "flush_period_s:=0.1",
-        "-p", "diagnostics_period_s:=0.2", "-p", "topics.include_regex:=/test/.*|/diagnostics"])
+    recorder = node_processes.start(
+        "recorder",
+        [
+            "--ros-args",
+            "-p",
+            f"bag_path:={bag}",
+            "-p",
+            "flush_period_s:=0.1",
+            "-p",
+            "diagnostics_period_s:=0.2",
+            "-p",
+            "topics.include_regex:=/test/.*|/diagnostics",
+        ],
+    )
     publisher = node.create_publisher(Float64, "/test/data", _reliable())
-    assert wait_until(lambda: publisher.get_subscription_count() >= 1, timeout=30), \
-        node_processes.log_text(recorder)
+    assert wait_until(lambda: publisher.get_subscription_count() >= 1, timeout=30), node_processes.log_text(
+        recorder
+    )
     for k in range(N):
         publisher.publish(Float64(data=float(k)))
     assert publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=10))
@@ -219,18 +257,29 @@ def test_use_sim_time_stamps_follow_clock(node_processes, rclpy_context, tmp_pat
     clock = node.create_publisher(Clock, "/clock", _reliable(10))
     data = node.create_publisher(Float64, "/test/data", _reliable())
     bag = tmp_path / "sim"
-    recorder = node_processes.start("recorder", [
-        "--ros-args", "-p", "use_sim_time:=true", "-p", f"bag_path:={bag}",
-        "-p", "diagnostics_period_s:=0.1"])
-    assert wait_until(lambda: data.get_subscription_count() >= 1 and clock.get_subscription_count() >= 2,
-                      timeout=30), node_processes.log_text(recorder)
+    recorder = node_processes.start(
+        "recorder",
+        [
+            "--ros-args",
+            "-p",
+            "use_sim_time:=true",
+            "-p",
+            f"bag_path:={bag}",
+            "-p",
+            "diagnostics_period_s:=0.1",
+        ],
+    )
+    assert wait_until(
+        lambda: data.get_subscription_count() >= 1 and clock.get_subscription_count() >= 2, timeout=30
+    ), node_processes.log_text(recorder)
 
     def set_clock(seconds: float) -> None:
         msg = Clock()
         msg.clock.sec = int(seconds)
         # The recorder's diagnostics are stamped with its node clock: wait until it follows.
-        assert _spin_until(executor, lambda: (clock.publish(msg), watcher.stamp_s == seconds)[1],
-                           timeout=20), watcher.stamp_s
+        assert _spin_until(
+            executor, lambda: (clock.publish(msg), watcher.stamp_s == seconds)[1], timeout=20
+        ), watcher.stamp_s
 
     K = 50
     set_clock(100.0)
@@ -260,14 +309,18 @@ def test_use_sim_time_stamps_follow_clock(node_processes, rclpy_context, tmp_pat
 def test_existing_bag_and_bad_parameter_exit_2_naming_the_parameter(node_processes, tmp_path):
     existing = tmp_path / "exists"
     existing.mkdir()
-    proc = node_processes.start("recorder", ["--ros-args", "-p", f"bag_path:={existing}"],
-                                log_name="existing")
+    proc = node_processes.start(
+        "recorder", ["--ros-args", "-p", f"bag_path:={existing}"], log_name="existing"
+    )
     assert proc.wait(30) == 2
     assert "bag_path" in node_processes.log_text(proc) and "exists already" in node_processes.log_text(proc)
     assert list(existing.iterdir()) == []
 
-    proc = node_processes.start("recorder", ["--ros-args", "-p", f"bag_path:={tmp_path / 'new'}",
-                                             "-p", "discovery_period_s:=-1.0"], log_name="bad")
+    proc = node_processes.start(
+        "recorder",
+        ["--ros-args", "-p", f"bag_path:={tmp_path / 'new'}", "-p", "discovery_period_s:=-1.0"],
+        log_name="bad",
+    )
     assert proc.wait(30) == 2
     assert "discovery_period_s" in node_processes.log_text(proc)
     assert not (tmp_path / "new").exists()

@@ -1,4 +1,5 @@
 """``hls recover``, and what the reader and the report say about a bag that was not closed."""
+
 from __future__ import annotations
 
 import json

@@ -1,4 +1,5 @@
 """``hls report`` on small synthetic bags written with rosbags in the test."""
+
 from __future__ import annotations
 
 import json
@@ -28,12 +29,16 @@ def bags(tmp_path_factory):
     ramp2 = ramp_with_stops(1e-4, 0.01, 1e-4, 1.2, {}, lag_m=2e-7)
     pid = second_order_step(0.6, 250.0, 1e-3, 0.01, 1e-4, 0.3)
     return {
-        "root": root, "zeta": (zeta1, zeta2), "stops": stops, "ramp_speed_m_s": 1e-4,
+        "root": root,
+        "zeta": (zeta1, zeta2),
+        "stops": stops,
+        "ramp_speed_m_s": 1e-4,
         "case1_step": write_run_bag(root / "case1_step" / "bag", step1, preset="case1"),
         "case2_step": write_run_bag(root / "case2_step" / "bag", step2, preset="case2"),
         "case1_ramp": write_run_bag(root / "case1_ramp" / "bag", ramp1, preset="case1"),
-        "case2_ramp": write_run_bag(root / "case2_ramp" / "bag", ramp2, preset="case2",
-                                    with_controller_state=False),
+        "case2_ramp": write_run_bag(
+            root / "case2_ramp" / "bag", ramp2, preset="case2", with_controller_state=False
+        ),
         # PID: the design node serves Case 2, but the controller ran on its own gains.
         "pid_step": write_run_bag(root / "pid_step" / "bag", pid, preset="case2", design_revision=0),
     }
@@ -51,15 +56,25 @@ def generated(bags):
 @pytest.mark.slow
 def test_metrics_json_per_bag_with_the_required_keys(generated, bags):
     _out, runs = generated
-    required = {"overshoot_pct", "settling_time_s", "steady_state_error_m", "iae", "peak_current_a",
-                "stick_slip_events", "tracking_error_p2p_m", "dominant_frequency_rad_s",
-                "residual_error_counts", "time_within_tolerance_s", "breakaway_peak_current_a",
-                "n_sim_steps"}
+    required = {
+        "overshoot_pct",
+        "settling_time_s",
+        "steady_state_error_m",
+        "iae",
+        "peak_current_a",
+        "stick_slip_events",
+        "tracking_error_p2p_m",
+        "dominant_frequency_rad_s",
+        "residual_error_counts",
+        "time_within_tolerance_s",
+        "breakaway_peak_current_a",
+        "n_sim_steps",
+    }
     for values in runs.values():
         assert required <= set(values)
     zeta1, zeta2 = bags["zeta"]
     for name, zeta in (("case1_step", zeta1), ("case2_step", zeta2)):
-        expected = 100.0 * math.exp(-math.pi * zeta / math.sqrt(1 - zeta ** 2))
+        expected = 100.0 * math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2))
         assert runs[name]["reference_kind"] == "step"
         assert runs[name]["overshoot_pct"] == pytest.approx(expected, rel=2e-2)
         assert runs[name]["stick_slip_events"] is None  # a ramp metric
@@ -72,15 +87,15 @@ def test_metrics_json_per_bag_with_the_required_keys(generated, bags):
     step1 = second_order_step(zeta1, 250.0, 1e-3, 0.01, 1e-4, 0.3)
     half = step1.time_s >= 0.01 + 0.5 * (0.3 - 0.01) - 1e-9
     assert runs["case1_step"]["hold_current_p2p_a"] == pytest.approx(
-        np.ptp(step1.current_a[half]), rel=1e-2)  # one boundary sample either way
+        np.ptp(step1.current_a[half]), rel=1e-2
+    )  # one boundary sample either way
     assert runs["case1_step"]["hold"]["start_s"] == pytest.approx(0.155, abs=1e-4)
     assert runs["case1_ramp"]["hold_current_p2p_a"] is None  # the ramp moves to the end
     ramp1, ramp2 = runs["case1_ramp"], runs["case2_ramp"]
     assert ramp1["reference_kind"] == ramp2["reference_kind"] == "ramp"
     # A stop counts when the reference outruns the table by >= min_lag_m (1 um) meanwhile.
     speed = bags["ramp_speed_m_s"]
-    counted = sorted(s for s, dwell in bags["stops"].items()
-                     if dwell * speed >= ReportOptions().min_lag_m)
+    counted = sorted(s for s, dwell in bags["stops"].items() if dwell * speed >= ReportOptions().min_lag_m)
     assert 0 < len(counted) < len(bags["stops"])  # the data has stops on both sides of it
     assert ramp1["stick_slip_events"] == len(counted)
     assert [round(e["stop_s"], 4) for e in ramp1["stick_slip"]] == counted
@@ -123,13 +138,11 @@ def test_figures_and_report_md(generated):
 def test_report_errors_exit_2_with_the_reason(bags, tmp_path, capsys):
     assert report.main([str(tmp_path / "nope"), "--out", str(tmp_path / "out")]) == 2
     assert "nope" in capsys.readouterr().err
-    assert report.main([str(bags["case1_step"]), "--out", str(tmp_path / "o"),
-                        "--labels", "a", "b"]) == 2
+    assert report.main([str(bags["case1_step"]), "--out", str(tmp_path / "o"), "--labels", "a", "b"]) == 2
     assert "--labels" in capsys.readouterr().err
 
 
-def test_report_finds_the_bag_of_a_run_directory_and_the_runs_of_a_directory(bags, tmp_path,
-                                                                              capsys):
+def test_report_finds_the_bag_of_a_run_directory_and_the_runs_of_a_directory(bags, tmp_path, capsys):
     run_dir = bags["case2_step"].parent
     assert report.find_bags(run_dir) == [bags["case2_step"]]
     assert report.find_bags(bags["case2_step"]) == [bags["case2_step"]]
@@ -185,8 +198,9 @@ def test_a_bag_with_two_design_revisions_lists_both_with_their_times(tmp_path):
 
     run = second_order_step(0.5, 250.0, 1e-3, 0.01, 1e-4, 0.3)
     # Case 1 from the start; Case 2 published at 0.15 s, in force from the next update.
-    bag = write_run_bag(tmp_path / "interactive" / "bag", run, preset="case1",
-                        later_designs=[(0.15, "case2", 2)])
+    bag = write_run_bag(
+        tmp_path / "interactive" / "bag", run, preset="case1", later_designs=[(0.15, "case2", 2)]
+    )
     revisions = report.design_revisions(read_bag(bag))
     assert [(r.revision, r.label) for r in revisions] == [(1, "Case 1"), (2, "Case 2")]
     assert revisions[0].effective_s == pytest.approx(0.0)
@@ -210,13 +224,19 @@ def test_a_bag_with_two_design_revisions_lists_both_with_their_times(tmp_path):
 def test_a_pid_run_lists_the_served_design_as_not_used(generated):
     out, runs = generated
     assert runs["pid_step"]["design_revisions"][0]["effective_s"] is None
-    rows = [line for line in (out / "report.md").read_text().splitlines()
-            if line.startswith("| [pid_step]") and "Case 2" in line]
+    rows = [
+        line
+        for line in (out / "report.md").read_text().splitlines()
+        if line.startswith("| [pid_step]") and "Case 2" in line
+    ]
     assert len(rows) == 1, rows
     assert "| Case 2, served but not used: the controller ran on its own gains |" in rows[0]
     assert rows[0].rstrip().endswith("| – |")
-    case2 = next(line for line in (out / "report.md").read_text().splitlines()
-                 if line.startswith("| [case2_step]") and "Case 2" in line)
+    case2 = next(
+        line
+        for line in (out / "report.md").read_text().splitlines()
+        if line.startswith("| [case2_step]") and "Case 2" in line
+    )
     assert "| Case 2 |" in case2 and "not used" not in case2
 
 
@@ -244,8 +264,10 @@ def _tree(root):
 def test_parallel_and_pre_analysed_reports_are_the_serial_report(tmp_path):
     step = second_order_step(0.5, 250.0, 1e-3, 0.01, 1e-4, 0.2)
     ramp = ramp_with_stops(1e-4, 0.01, 1e-4, 0.6, {0.3: 0.01}, lag_m=1e-6)
-    bags = [write_run_bag(tmp_path / "case1_step" / "bag", step, preset="case1", with_inputs=True),
-            write_run_bag(tmp_path / "case2_ramp" / "bag", ramp, preset="case2")]
+    bags = [
+        write_run_bag(tmp_path / "case1_step" / "bag", step, preset="case1", with_inputs=True),
+        write_run_bag(tmp_path / "case2_ramp" / "bag", ramp, preset="case2"),
+    ]
     serial = report.write_report(bags, tmp_path / "serial", jobs=1)
     parallel = report.write_report(bags, tmp_path / "parallel", jobs=2)
     analyses = {report.analysis_key(bag, "/ballscrew"): report.analyse_bag(bag) for bag in bags}
@@ -291,8 +313,7 @@ def test_read_bag_reads_only_the_series_asked_for(bags):
     assert some.clock is None and some.current_command is None and some.joint_states is None
     assert full.clock is not None and full.current_command is not None
     np.testing.assert_array_equal(some.true_state.position_m, full.true_state.position_m)
-    np.testing.assert_array_equal(some.controller_state["command_a"],
-                                  full.controller_state["command_a"])
+    np.testing.assert_array_equal(some.controller_state["command_a"], full.controller_state["command_a"])
     assert some.design == full.design
     with pytest.raises(ValueError, match="clocks"):
         read_bag(bags["case1_step"], series=("clocks",))
@@ -305,12 +326,12 @@ def test_the_report_skips_the_topics_a_typed_controller_state_holds(bags):
 
     legacy = read_bag_metadata(bags["case1_step"])  # Float64MultiArray controller state
     assert {"current_command", "reference"} <= set(report.document._report_series(legacy))
-    types = dict(legacy.message_types, **{"/ballscrew/controller_state":
-                                          "hls_interfaces/msg/ControllerState"})
+    types = dict(
+        legacy.message_types, **{"/ballscrew/controller_state": "hls_interfaces/msg/ControllerState"}
+    )
     typed = replace(legacy, message_types=types)
     assert set(report.document._report_series(typed)) == {"joint_states", "true_state", "controller_state"}
-    empty = replace(typed, message_counts=dict(typed.message_counts,
-                                               **{"/ballscrew/controller_state": 0}))
+    empty = replace(typed, message_counts=dict(typed.message_counts, **{"/ballscrew/controller_state": 0}))
     assert "current_command" in report.document._report_series(empty)
 
 

@@ -8,6 +8,7 @@ The report's metrics must equal those of the offline loop (:mod:`hls_tools.close
 given the same references: the drive loop and the offline loop run the same kernels, so the
 only thing under test is how the report reads the bag.
 """
+
 from __future__ import annotations
 
 import json
@@ -47,8 +48,7 @@ def drive_run():
     from hls_controller.runtime import ControllerRuntime
     from hls_design.design import design_from_params
 
-    gains = ControllerGains.from_design(design_from_params({"weight.preset": "case2"}),
-                                        revision=1)
+    gains = ControllerGains.from_design(design_from_params({"weight.preset": "case2"}), revision=1)
     period_s = gains.sample_time_s
     drive = simulated_drive(control_period_s=period_s)
     runtime = ControllerRuntime(travel_min_m=0.0, travel_max_m=0.1, control_period_s=period_s)
@@ -56,8 +56,7 @@ def drive_run():
     n, first = int(round(RUN_S / period_s)), int(round(STEP_AT_S / period_s))
     samples = LoopSamples(n)
     clock = SteppedClock()
-    loop = RealtimeLoop(drive, runtime, samples, threading.Lock(), clock_ns=clock.read,
-                        sleep_s=clock.sleep)
+    loop = RealtimeLoop(drive, runtime, samples, threading.Lock(), clock_ns=clock.read, sleep_s=clock.sleep)
     stop = threading.Event()
     loop.run(stop, max_periods=first)
     runtime.set_reference(runtime.reference_m + STEP_M)
@@ -77,14 +76,12 @@ def _drive_bag(path: Path, columns, period_s: float) -> Path:
             msg = LoopSamples(period_s=period_s, joint_name="ballscrew", missed_periods=0)
             msg.header.stamp.sec = 1_700_000_000  # the node's clock: wall time
             for name, values in columns.items():
-                setattr(msg, name, values[start:start + PERIODS_PER_MESSAGE].tolist())
-            writer.write(connection, 1_700_000_000 * 10**9 + start * 100_000,
-                         serialize_message(msg))
+                setattr(msg, name, values[start : start + PERIODS_PER_MESSAGE].tolist())
+            writer.write(connection, 1_700_000_000 * 10**9 + start * 100_000, serialize_message(msg))
     return path
 
 
-def test_a_drive_bag_gives_the_metrics_of_the_offline_loop_on_the_same_references(tmp_path,
-                                                                                     drive_run):
+def test_a_drive_bag_gives_the_metrics_of_the_offline_loop_on_the_same_references(tmp_path, drive_run):
     from hls_tools import report
     from hls_tools.closed_loop import simulate_closed_loop
 
@@ -101,17 +98,25 @@ def test_a_drive_bag_gives_the_metrics_of_the_offline_loop_on_the_same_reference
     np.testing.assert_array_equal(run.time_s, columns["period"] * gains.sample_time_s)
 
     offline = simulate_closed_loop(gains, plant, columns["reference_m"])
-    np.testing.assert_allclose(offline["true_position_m"], columns["true_position_m"],
-                               rtol=0, atol=1e-12)
+    np.testing.assert_allclose(offline["true_position_m"], columns["true_position_m"], rtol=0, atol=1e-12)
     reference_run = report.RunSignals(
-        label=run.label, name=run.name, bag=run.bag, kind="step", time_s=offline["t_s"],
-        position_m=offline["true_position_m"], velocity_m_s=offline["true_velocity_m_s"],
-        reference_m=offline["reference_m"], current_time_s=offline["t_s"],
-        current_a=offline["command_a"], encoder_position_m=offline["position_m"])
+        label=run.label,
+        name=run.name,
+        bag=run.bag,
+        kind="step",
+        time_s=offline["t_s"],
+        position_m=offline["true_position_m"],
+        velocity_m_s=offline["true_velocity_m_s"],
+        reference_m=offline["reference_m"],
+        current_time_s=offline["t_s"],
+        current_a=offline["command_a"],
+        encoder_position_m=offline["position_m"],
+    )
     expected = report.signal_metrics(reference_run)
     for key in ("step", "current", "hold_current_p2p_a"):
         assert json.dumps(values[key], sort_keys=True) == json.dumps(
-            report.evaluation._finite_or_none(expected[key]), sort_keys=True), key
+            report.evaluation._finite_or_none(expected[key]), sort_keys=True
+        ), key
     # And the table got there: Case 2 settles into the 2 % band and ends within 1 um.
     step = values["step"]
     assert step["step_size_m"] == pytest.approx(STEP_M) and step["step_start_s"] == STEP_AT_S

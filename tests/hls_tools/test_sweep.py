@@ -1,5 +1,6 @@
 """hls sweep's core without ROS: the spec's validation, a case against the ROS-free pieces it
 is made of, rows on a LocalCluster against serial runs, the results store and the summary."""
+
 from __future__ import annotations
 
 import math
@@ -29,30 +30,54 @@ def _spec(**extra):
 
 
 # -- the spec ------------------------------------------------------------------------------
-@pytest.mark.parametrize("document, message", [
-    (_spec(grid={"ballscrew_sim.friction.static": [100.0]}),
-     "is not a ballscrew_sim parameter (did you mean 'friction.static_n'?)"),
-    (_spec(grid={"ballscrew.friction.static_n": [100.0]}),
-     "is not a node of the loop (NODE.PARAMETER) (did you mean 'ballscrew_sim'?)"),
-    (_spec(grid={"ballscrew_sim.executor": ["events"]}), "only shapes the ROS side"),
-    (_spec(random={"samples": 3, "ballscrew_sim.plant.mass_kg": {"uniforn": [0.4, 0.6]}}),
-     "is not a distribution (did you mean 'uniform'?)"),
-    (_spec(random={"samples": 3, "ballscrew_sim.plant.mass_kg": {"uniform": [0.6, 0.4]}}),
-     "needs low <= high"),
-    (_spec(random={"samples": 0, "ballscrew_sim.plant.mass_kg": {"uniform": [0.4, 0.6]}}),
-     "random.samples: must be an integer >= 1"),
-    (_spec(grid={"ballscrew_sim.plant.mass_kg": [0.49, -1.0]}), "plant.mass_kg"),
-    (_spec(grid={"design_node.gamma_factor": [0.9]}), "gamma_factor"),
-    (_spec(grid={"case": ["case3"]}), "unknown case 'case3'"),
-    (_spec(grid={"design_node.sample_time": [1e-3]}), "the sample times differ"),
-    (_spec(grdi={}), "is not a sweep spec key (did you mean 'grid'?)"),
-    (_spec(grid={"ballscrew_sim.friction.static_n": [100.0]},
-           summary={"heatmap": ["ballscrew_sim.friction.static", "case"]}),
-     "summary.heatmap:ballscrew_sim.friction.static: is not a swept key"),
-    (_spec(summary={"rank_by": "overshoot"}), "is not a metric (did you mean 'overshoot_pct'?)"),
-    (_spec(grid={"hls_controller.gains_source": ["design_json"],
-                 "hls_controller.design_json_path": ["design.json"]}), "cannot run in a sweep"),
-])
+@pytest.mark.parametrize(
+    "document, message",
+    [
+        (
+            _spec(grid={"ballscrew_sim.friction.static": [100.0]}),
+            "is not a ballscrew_sim parameter (did you mean 'friction.static_n'?)",
+        ),
+        (
+            _spec(grid={"ballscrew.friction.static_n": [100.0]}),
+            "is not a node of the loop (NODE.PARAMETER) (did you mean 'ballscrew_sim'?)",
+        ),
+        (_spec(grid={"ballscrew_sim.executor": ["events"]}), "only shapes the ROS side"),
+        (
+            _spec(random={"samples": 3, "ballscrew_sim.plant.mass_kg": {"uniforn": [0.4, 0.6]}}),
+            "is not a distribution (did you mean 'uniform'?)",
+        ),
+        (
+            _spec(random={"samples": 3, "ballscrew_sim.plant.mass_kg": {"uniform": [0.6, 0.4]}}),
+            "needs low <= high",
+        ),
+        (
+            _spec(random={"samples": 0, "ballscrew_sim.plant.mass_kg": {"uniform": [0.4, 0.6]}}),
+            "random.samples: must be an integer >= 1",
+        ),
+        (_spec(grid={"ballscrew_sim.plant.mass_kg": [0.49, -1.0]}), "plant.mass_kg"),
+        (_spec(grid={"design_node.gamma_factor": [0.9]}), "gamma_factor"),
+        (_spec(grid={"case": ["case3"]}), "unknown case 'case3'"),
+        (_spec(grid={"design_node.sample_time": [1e-3]}), "the sample times differ"),
+        (_spec(grdi={}), "is not a sweep spec key (did you mean 'grid'?)"),
+        (
+            _spec(
+                grid={"ballscrew_sim.friction.static_n": [100.0]},
+                summary={"heatmap": ["ballscrew_sim.friction.static", "case"]},
+            ),
+            "summary.heatmap:ballscrew_sim.friction.static: is not a swept key",
+        ),
+        (_spec(summary={"rank_by": "overshoot"}), "is not a metric (did you mean 'overshoot_pct'?)"),
+        (
+            _spec(
+                grid={
+                    "hls_controller.gains_source": ["design_json"],
+                    "hls_controller.design_json_path": ["design.json"],
+                }
+            ),
+            "cannot run in a sweep",
+        ),
+    ],
+)
 def test_a_bad_spec_is_refused_before_anything_runs_with_the_key_named(document, message):
     with pytest.raises(SweepSpecError) as info:
         _cases(document)
@@ -60,36 +85,55 @@ def test_a_bad_spec_is_refused_before_anything_runs_with_the_key_named(document,
 
 
 def test_the_grid_is_full_factorial_and_the_draws_are_shared_by_every_grid_point():
-    cases = _cases(_spec(grid={"case": ["case1", "case2"],
-                               "ballscrew_sim.friction.static_n": [100.0, 150.0, 200.0]},
-                         random={"samples": 4, "seed": 7,
-                                 "ballscrew_sim.plant.mass_kg": {"uniform": [0.4, 0.6]},
-                                 "ballscrew_sim.encoder.noise_seed": {"randint": [0, 9]}}))
+    cases = _cases(
+        _spec(
+            grid={"case": ["case1", "case2"], "ballscrew_sim.friction.static_n": [100.0, 150.0, 200.0]},
+            random={
+                "samples": 4,
+                "seed": 7,
+                "ballscrew_sim.plant.mass_kg": {"uniform": [0.4, 0.6]},
+                "ballscrew_sim.encoder.noise_seed": {"randint": [0, 9]},
+            },
+        )
+    )
     assert len(cases) == 2 * 3 * 4
     masses = [c.values["ballscrew_sim.plant.mass_kg"] for c in cases]
-    assert masses[:4] == masses[4:8] == masses[-4:]          # common random numbers
+    assert masses[:4] == masses[4:8] == masses[-4:]  # common random numbers
     assert len(set(masses[:4])) == 4 and all(0.4 <= m <= 0.6 for m in masses)
     assert all(isinstance(c.values["ballscrew_sim.encoder.noise_seed"], int) for c in cases)
     assert {c.parameters["design_node"]["weight.preset"] for c in cases[:12]} == {"case1"}
-    assert all(c.parameters["ballscrew_sim"]["plant.mass_kg"] == c.values["ballscrew_sim.plant.mass_kg"]
-               for c in cases)
+    assert all(
+        c.parameters["ballscrew_sim"]["plant.mass_kg"] == c.values["ballscrew_sim.plant.mass_kg"]
+        for c in cases
+    )
     assert len({c.case_id for c in cases}) == len(cases)
     assert len({c.design_key for c in cases}) == 2
-    again = _cases(_spec(grid={"case": ["case1", "case2"],
-                               "ballscrew_sim.friction.static_n": [100.0, 150.0, 200.0]},
-                         random={"samples": 4, "seed": 7,
-                                 "ballscrew_sim.plant.mass_kg": {"uniform": [0.4, 0.6]},
-                                 "ballscrew_sim.encoder.noise_seed": {"randint": [0, 9]}}))
-    assert [c.case_id for c in again] == [c.case_id for c in cases]   # what resuming relies on
+    again = _cases(
+        _spec(
+            grid={"case": ["case1", "case2"], "ballscrew_sim.friction.static_n": [100.0, 150.0, 200.0]},
+            random={
+                "samples": 4,
+                "seed": 7,
+                "ballscrew_sim.plant.mass_kg": {"uniform": [0.4, 0.6]},
+                "ballscrew_sim.encoder.noise_seed": {"randint": [0, 9]},
+            },
+        )
+    )
+    assert [c.case_id for c in again] == [c.case_id for c in cases]  # what resuming relies on
 
 
 def test_chunks_keep_one_design_each_and_give_every_worker_several():
-    cases = _cases(_spec(grid={"case": ["case1", "case2"]},
-                         random={"samples": 30, "ballscrew_sim.plant.mass_kg": {"uniform": [0.4, 0.6]}}))
+    cases = _cases(
+        _spec(
+            grid={"case": ["case1", "case2"]},
+            random={"samples": 30, "ballscrew_sim.plant.mass_kg": {"uniform": [0.4, 0.6]}},
+        )
+    )
     planned = chunks(cases, workers=2)
     assert sum(len(group) for _, group in planned) == 60
-    assert all(len({c.design_key for c in group}) == 1 and group[0].design_key == key
-               for key, group in planned)
+    assert all(
+        len({c.design_key for c in group}) == 1 and group[0].design_key == key for key, group in planned
+    )
     assert len(planned) >= 8
 
 
@@ -103,7 +147,7 @@ def test_a_case_runs_the_loop_the_nodes_run():
     from hls_design import design_from_params
     from hls_tools.closed_loop import simulate_closed_loop
 
-    inputs, = _cases(_spec())
+    (inputs,) = _cases(_spec())
     design = case_design(inputs)
     expected_gains = ControllerGains.from_design(design_from_params({"weight.preset": "case2"}))
     for name in ("a", "b", "c", "d"):
@@ -111,7 +155,7 @@ def test_a_case_runs_the_loop_the_nodes_run():
     signals = case_signals(inputs, design)
     n = 3000
     r = np.full(n, 0.05)
-    r[100:] = 0.05 + 1.0e-3                           # the 1 mm step at 0.01 s, k = 100
+    r[100:] = 0.05 + 1.0e-3  # the 1 mm step at 0.01 s, k = 100
     np.testing.assert_array_equal(signals["reference_m"], r)
     direct = simulate_closed_loop(expected_gains, PlantParameters.from_file(), r)
     np.testing.assert_array_equal(signals["command_a"], direct["command_a"])
@@ -125,7 +169,7 @@ def test_a_case_runs_the_loop_the_nodes_run():
 def test_the_trajectory_is_sampled_at_the_simulators_stamps():
     from hls_controller.controller_config import ControllerNodeConfig, ReferenceNodeConfig
 
-    inputs, = _cases(_spec(base={"case": "case2", "scenario": "ramp"}))
+    (inputs,) = _cases(_spec(base={"case": "case2", "scenario": "ramp"}))
     reference = ReferenceNodeConfig.from_params(inputs.parameters["reference_node"])
     controller = ControllerNodeConfig.from_params(inputs.parameters["hls_controller"])
     r, rv = lockstep_reference(reference, controller, 500, 1e-4)
@@ -144,15 +188,20 @@ def test_the_certificate_grows_with_the_plant_mismatch():
 
 def test_a_design_that_fails_gives_rows_that_say_why():
     cases = _cases(_spec(grid={"design_node.reduced_order": [9]}), validate=None)
-    row, = run_serial(cases)
+    (row,) = run_serial(cases)
     assert "design failed" in row["error"] and "reduced_order" in row["error"]
 
 
 # -- many cases ------------------------------------------------------------------------------
-SMALL = _spec(grid={"case": ["case1", "case2", "pid"]},
-              random={"samples": 4, "seed": 3,
-                      "ballscrew_sim.plant.mass_kg": {"uniform": [0.4, 0.6]},
-                      "ballscrew_sim.friction.static_n": {"normal": [110.0, 10.0]}})
+SMALL = _spec(
+    grid={"case": ["case1", "case2", "pid"]},
+    random={
+        "samples": 4,
+        "seed": 3,
+        "ballscrew_sim.plant.mass_kg": {"uniform": [0.4, 0.6]},
+        "ballscrew_sim.friction.static_n": {"normal": [110.0, 10.0]},
+    },
+)
 
 
 def _table_rows(store):
@@ -191,8 +240,11 @@ def test_rows_on_a_local_cluster_equal_a_serial_run(tmp_path):
     for design in ("Case 1", "Case 2", "PID"):
         steps = [r for r in rows.values() if r["design"] == design]
         row = positioning[design]
-        settled = sum(r["time_within_tolerance_s"] == r["time_within_tolerance_s"]
-                      and r["time_within_tolerance_s"] is not None for r in steps)
+        settled = sum(
+            r["time_within_tolerance_s"] == r["time_within_tolerance_s"]
+            and r["time_within_tolerance_s"] is not None
+            for r in steps
+        )
         assert row[0] == str(len(steps)) and row[1].startswith(f"{settled} (")
         assert row[5] == str(sum(r["positioning_state"] == "hunting" for r in steps))
         assert row[6] == str(sum(r["positioning_state"] == "stuck" for r in steps))
@@ -217,7 +269,9 @@ def summary_table(text: str, heading: str):
 
 def test_the_store_writes_whole_parts_and_knows_what_is_done(tmp_path):
     cases = _cases(_spec(random={"samples": 3, "ballscrew_sim.plant.mass_kg": {"uniform": [0.4, 0.6]}}))
-    schema = row_schema({"ballscrew_sim.plant.mass_kg": [c.values["ballscrew_sim.plant.mass_kg"] for c in cases]})
+    schema = row_schema(
+        {"ballscrew_sim.plant.mass_kg": [c.values["ballscrew_sim.plant.mass_kg"] for c in cases]}
+    )
     store = ResultsStore(tmp_path, schema)
     rows = list(run_serial(cases))
     store.write(rows[:2])
@@ -234,9 +288,16 @@ def test_the_store_writes_whole_parts_and_knows_what_is_done(tmp_path):
 def test_a_packed_chunk_unpacks_into_the_same_cases():
     from hls_tools.sweep.engine import pack_chunk, unpack_chunk
 
-    cases = _cases(_spec(grid={"case": ["case2", "pid"]},
-                         random={"samples": 3, "ballscrew_sim.plant.mass_kg": {"uniform": [0.4, 0.6]},
-                                 "ballscrew_sim.encoder.noise_seed": {"randint": [0, 5]}}))
+    cases = _cases(
+        _spec(
+            grid={"case": ["case2", "pid"]},
+            random={
+                "samples": 3,
+                "ballscrew_sim.plant.mass_kg": {"uniform": [0.4, 0.6]},
+                "ballscrew_sim.encoder.noise_seed": {"randint": [0, 5]},
+            },
+        )
+    )
     base, deltas = pack_chunk(cases)
     assert sum(len(d) for _, diff, _ in deltas for d in diff.values()) < 5 * len(cases)
     again = unpack_chunk(base, deltas)

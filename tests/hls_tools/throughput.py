@@ -6,6 +6,7 @@ topic (reliable, KEEP_LAST 1000, like the graph's data topics), stops the record
 SIGINT and counts what reached the bag. It prints one line per rate and the highest rate
 with no message lost. Uses its own DDS domain (``--domain``, default 44) on loopback.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -56,13 +57,39 @@ def measure(topics: int, rate_hz: float, duration_s: float, workdir: Path) -> tu
 
     bag = workdir / f"bag_{topics}_{int(rate_hz)}"
     count = int(rate_hz * duration_s)
-    recorder = subprocess.Popen([str(BIN / "recorder"), "--ros-args", "-p", f"bag_path:={bag}",
-                                 "-p", "topics.include_regex:=/load/.*", *EXTRA],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    recorder = subprocess.Popen(
+        [
+            str(BIN / "recorder"),
+            "--ros-args",
+            "-p",
+            f"bag_path:={bag}",
+            "-p",
+            "topics.include_regex:=/load/.*",
+            *EXTRA,
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     try:
-        out = subprocess.run([sys.executable, "-m", "tests.hls_tools.throughput", "--publish",
-                              "--topics", str(topics), "--rate", str(rate_hz), "--count", str(count)],
-                             capture_output=True, text=True, timeout=120, check=True)
+        out = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "tests.hls_tools.throughput",
+                "--publish",
+                "--topics",
+                str(topics),
+                "--rate",
+                str(rate_hz),
+                "--count",
+                str(count),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            check=True,
+        )
         achieved = float(out.stdout.strip().splitlines()[-1])
     finally:
         recorder.send_signal(signal.SIGINT)
@@ -78,8 +105,13 @@ def main(argv=None) -> int:
     parser.add_argument("--rates", type=float, nargs="+", default=[2000, 4000, 6000, 8000, 10000])
     parser.add_argument("--duration", type=float, default=1.5, help="publishing time per rate [s]")
     parser.add_argument("--domain", default="44")
-    parser.add_argument("--recorder-param", action="append", default=[], metavar="NAME:=VALUE",
-                        help="extra recorder parameter, e.g. queue_depth:=10000")
+    parser.add_argument(
+        "--recorder-param",
+        action="append",
+        default=[],
+        metavar="NAME:=VALUE",
+        help="extra recorder parameter, e.g. queue_depth:=10000",
+    )
     parser.add_argument("--publish", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--rate", type=float, help=argparse.SUPPRESS)
     parser.add_argument("--count", type=int, help=argparse.SUPPRESS)
@@ -96,9 +128,11 @@ def main(argv=None) -> int:
         for rate in args.rates:
             achieved, received, sent = measure(args.topics, rate, args.duration, Path(tmp))
             lost = sent - received
-            print(f"{args.topics} topics x {rate:.0f} msg/s (achieved {achieved:.0f}/s per topic, "
-                  f"{args.topics * achieved:.0f}/s total): {received}/{sent} recorded, {lost} lost",
-                  flush=True)
+            print(
+                f"{args.topics} topics x {rate:.0f} msg/s (achieved {achieved:.0f}/s per topic, "
+                f"{args.topics * achieved:.0f}/s total): {received}/{sent} recorded, {lost} lost",
+                flush=True,
+            )
             if lost == 0:
                 best = max(best, args.topics * achieved)
     print(f"highest loss-free total rate: {best:.0f} msg/s")

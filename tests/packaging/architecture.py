@@ -4,6 +4,7 @@ Used by ``test_architecture.py``, in the way ``rosdep check`` compares a package
 its manifest: every module a package imports (at any depth, lazy imports included) must be
 declared as a dependency, and every declared run dependency must be imported.
 """
+
 from __future__ import annotations
 
 import ast
@@ -62,13 +63,18 @@ def python_packages() -> Dict[str, Path]:
 def is_interface_package(package_dir: Path) -> bool:
     """A rosidl message package: a member of the ``rosidl_interface_packages`` group."""
     root = ET.parse(package_dir / "package.xml").getroot()
-    return any((element.text or "").strip() == "rosidl_interface_packages"
-               for element in root.iter("member_of_group"))
+    return any(
+        (element.text or "").strip() == "rosidl_interface_packages"
+        for element in root.iter("member_of_group")
+    )
 
 
 #: Sections of an interface file, in order (rosidl's ``---`` separators).
-INTERFACE_SECTIONS = {"msg": ("",), "srv": ("_Request", "_Response"),
-                      "action": ("_Goal", "_Result", "_Feedback")}
+INTERFACE_SECTIONS = {
+    "msg": ("",),
+    "srv": ("_Request", "_Response"),
+    "action": ("_Goal", "_Result", "_Feedback"),
+}
 #: Packages that rosidl_generate_interfaces needs for a kind of interface file beyond the
 #: types its fields name, as the ROS 2 tutorials declare them: an action's goal ids, status
 #: and services come from action_msgs (which brings unique_identifier_msgs and
@@ -88,8 +94,7 @@ def interface_sections(path: Path) -> Dict[str, str]:
             parts[-1] += line + "\n"
     suffixes = INTERFACE_SECTIONS[kind]
     if len(parts) != len(suffixes):
-        raise ValueError(f"{path}: {len(parts)} sections separated by '---', a .{kind} has "
-                         f"{len(suffixes)}")
+        raise ValueError(f"{path}: {len(parts)} sections separated by '---', a .{kind} has {len(suffixes)}")
     return dict(zip(suffixes, parts))
 
 
@@ -176,8 +181,7 @@ def required_keys(package_dir: Path) -> Dict[str, Set[str]]:
         for name in imported_top_levels(path):
             if name in sys.stdlib_module_names or name == "__future__" or name == package_dir.name:
                 continue
-            keys.setdefault(ROSDEP_KEYS.get(name, name), set()).add(
-                str(path.relative_to(package_dir)))
+            keys.setdefault(ROSDEP_KEYS.get(name, name), set()).add(str(path.relative_to(package_dir)))
     for name, sources in launched_packages(package_dir).items():
         if name != package_dir.name:
             keys.setdefault(name, set()).update(sources)

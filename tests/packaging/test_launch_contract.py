@@ -4,6 +4,7 @@
 minimal stand-ins that record what it asks for; the result must equal the graph that the
 runner starts, node for node and parameter for parameter.
 """
+
 from __future__ import annotations
 
 import importlib.util
@@ -35,8 +36,10 @@ class _LaunchConfiguration:
 def _fake_launch_modules(monkeypatch):
     names = {
         "launch": {"LaunchDescription": _Recorded},
-        "launch.actions": {n: type(n, (_Recorded,), {}) for n in
-                           ("DeclareLaunchArgument", "EmitEvent", "OpaqueFunction", "RegisterEventHandler")},
+        "launch.actions": {
+            n: type(n, (_Recorded,), {})
+            for n in ("DeclareLaunchArgument", "EmitEvent", "OpaqueFunction", "RegisterEventHandler")
+        },
         "launch.event_handlers": {"OnProcessExit": type("OnProcessExit", (_Recorded,), {})},
         "launch.events": {"Shutdown": type("Shutdown", (_Recorded,), {})},
         "launch.substitutions": {"LaunchConfiguration": _LaunchConfiguration},
@@ -56,8 +59,11 @@ def _launch_nodes(monkeypatch, **launch_args):
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     description = module.generate_launch_description()
-    declared = {a.args[0] if a.args else a.kwargs["name"]: a.kwargs.get("default_value")
-                for a in description.args[0] if type(a).__name__ == "DeclareLaunchArgument"}
+    declared = {
+        a.args[0] if a.args else a.kwargs["name"]: a.kwargs.get("default_value")
+        for a in description.args[0]
+        if type(a).__name__ == "DeclareLaunchArgument"
+    }
     opaque = [a for a in description.args[0] if type(a).__name__ == "OpaqueFunction"]
     assert len(opaque) == 1
     context = types.SimpleNamespace(launch_configurations={**declared, **launch_args})
@@ -69,8 +75,7 @@ def _launch_nodes(monkeypatch, **launch_args):
 @pytest.mark.parametrize("scenario", ["step", "ramp", "sine"])
 def test_launch_file_starts_the_runner_graph(monkeypatch, tmp_path, case, scenario):
     bag = str(tmp_path / "bag")
-    nodes = _launch_nodes(monkeypatch, case=case, scenario=scenario, bag_path=bag, params="",
-                          axes="")
+    nodes = _launch_nodes(monkeypatch, case=case, scenario=scenario, bag_path=bag, params="", axes="")
     graph = graph_description(case, scenario, bag_path=Path(bag))
     launched = {n.kwargs["name"]: n.kwargs for n in nodes}
     assert set(launched) == {s.name for s in graph.nodes} | {"supervisor"}
@@ -93,14 +98,23 @@ def test_launch_file_namespaces_each_axis(monkeypatch, tmp_path):
     told the axes; the per-axis sections of a params file reach their axis only."""
     mine = tmp_path / "axes.yaml"
     mine.write_text("/y/ballscrew_sim:\n  ros__parameters: {plant: {mass_kg: 0.7}}\n")
-    nodes = _launch_nodes(monkeypatch, case="case2", scenario="step", bag_path="",
-                          params=str(mine), axes="x,y")
-    placed = sorted((n.kwargs["namespace"], n.kwargs["name"]) for n in nodes
-                    if n.kwargs["name"] != "supervisor")
-    assert placed == sorted([("/", "recorder")] + [(f"/{a}", name) for a in "xy" for name in
-                            ("design_node", "ballscrew_sim", "hls_controller", "reference_node")])
-    sims = {n.kwargs["namespace"]: n.kwargs["parameters"] for n in nodes
-            if n.kwargs["name"] == "ballscrew_sim"}
+    nodes = _launch_nodes(
+        monkeypatch, case="case2", scenario="step", bag_path="", params=str(mine), axes="x,y"
+    )
+    placed = sorted(
+        (n.kwargs["namespace"], n.kwargs["name"]) for n in nodes if n.kwargs["name"] != "supervisor"
+    )
+    assert placed == sorted(
+        [("/", "recorder")]
+        + [
+            (f"/{a}", name)
+            for a in "xy"
+            for name in ("design_node", "ballscrew_sim", "hls_controller", "reference_node")
+        ]
+    )
+    sims = {
+        n.kwargs["namespace"]: n.kwargs["parameters"] for n in nodes if n.kwargs["name"] == "ballscrew_sim"
+    }
     assert sims["/y"][1]["plant.mass_kg"] == 0.7 and "plant.mass_kg" not in sims["/x"][1]
     assert sims["/x"][2]["publish_clock"] is True and sims["/y"][2]["publish_clock"] is False
     supervisor = next(n for n in nodes if n.kwargs["name"] == "supervisor")
@@ -111,7 +125,9 @@ def test_scenario_overrides_reach_the_nodes(tmp_path):
     graph = graph_description("case1", "ramp", bag_path=tmp_path / "bag")
     data = load_scenarios()
     assert graph.node("design_node").parameters["weight.preset"] == "case1"
-    assert graph.node("ballscrew_sim").run_parameters["stop_time_s"] == data["scenarios"]["ramp"]["duration_s"]
+    assert (
+        graph.node("ballscrew_sim").run_parameters["stop_time_s"] == data["scenarios"]["ramp"]["duration_s"]
+    )
     assert graph.node("recorder").run_parameters["bag_path"] == str(tmp_path / "bag")
     for name in ("hls_controller", "recorder"):
         assert graph.node(name).run_parameters["use_sim_time"] is True
@@ -138,13 +154,13 @@ def test_view_adds_the_live_view_in_the_root_namespace_told_every_axis(monkeypat
     assert "foxglove_bridge" not in {s.name for s in graph_description("case2", "step").nodes}
     graph = graph_description("case2", "step", axes=["x", "y"], view=True)
     bridge = graph.node("foxglove_bridge")
-    assert (bridge.package, bridge.executable, bridge.namespace) == (
-        "hls_tools", "foxglove_bridge", "/")
+    assert (bridge.package, bridge.executable, bridge.namespace) == ("hls_tools", "foxglove_bridge", "/")
     assert bridge.run_parameters["namespaces"] == "/x,/y"
     assert bridge.executable in declared_console_scripts("hls_tools")
     assert bridge.flat_parameters()["port"] == 8765
-    nodes = _launch_nodes(monkeypatch, case="case2", scenario="step", bag_path="", params="",
-                          axes="x,y", view="true")
+    nodes = _launch_nodes(
+        monkeypatch, case="case2", scenario="step", bag_path="", params="", axes="x,y", view="true"
+    )
     launched = [n.kwargs for n in nodes if n.kwargs["name"] == "foxglove_bridge"]
     assert len(launched) == 1 and launched[0]["namespace"] == "/"
     assert launched[0]["parameters"][2] == {"namespaces": "/x,/y"}

@@ -4,6 +4,7 @@ ros2cli is not installable here, so the test does what `ros2 run` does: find the
 prefix through the ament index on AMENT_PREFIX_PATH (set by sourcing install/setup.bash),
 then run <prefix>/lib/<pkg>/<exe>.
 """
+
 from __future__ import annotations
 
 import ast
@@ -17,8 +18,15 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-PACKAGES = ["hls_common", "hls_design", "ballscrew_sim", "hls_controller", "hls_canopen",
-            "hls_tools", "hls_bringup"]
+PACKAGES = [
+    "hls_common",
+    "hls_design",
+    "ballscrew_sim",
+    "hls_controller",
+    "hls_canopen",
+    "hls_tools",
+    "hls_bringup",
+]
 #: Packages with node parameter files (hls_common holds no node).
 CONFIGURED = [p for p in PACKAGES if p != "hls_common"]
 #: The message package (ament_cmake, rosidl), built beside the ament_python ones.
@@ -70,18 +78,40 @@ def colcon_install(tmp_path_factory):
     # message package's CMake build finds ament_cmake, the generators and their Python there.
     underlay = {**os.environ, "AMENT_PREFIX_PATH": sys.prefix}
     result = subprocess.run(
-        [str(COLCON), "--log-base", str(base / "log"), "build",
-         "--base-paths", str(ROOT / "ros2_ws" / "src"),
-         "--build-base", str(base / "build"), "--install-base", str(base / "install")],
-        cwd=base, env=underlay, capture_output=True, text=True, timeout=840)
+        [
+            str(COLCON),
+            "--log-base",
+            str(base / "log"),
+            "build",
+            "--base-paths",
+            str(ROOT / "ros2_ws" / "src"),
+            "--build-base",
+            str(base / "build"),
+            "--install-base",
+            str(base / "install"),
+        ],
+        cwd=base,
+        env=underlay,
+        capture_output=True,
+        text=True,
+        timeout=840,
+    )
     assert result.returncode == 0, result.stdout + result.stderr
     for package in [*PACKAGES, INTERFACES]:
         assert f"Finished <<< {package}" in result.stdout, result.stdout
     # The environment a user gets from `source install/setup.bash`.
     env_dump = subprocess.run(
-        ["bash", "-c", f"source {base / 'install' / 'setup.bash'} && {sys.executable} -c "
-                       "'import json, os; print(json.dumps(dict(os.environ)))'"],
-        capture_output=True, text=True, check=True, timeout=60)
+        [
+            "bash",
+            "-c",
+            f"source {base / 'install' / 'setup.bash'} && {sys.executable} -c "
+            "'import json, os; print(json.dumps(dict(os.environ)))'",
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=60,
+    )
     env = json.loads(env_dump.stdout.strip().splitlines()[-1])
     return base / "install", env
 
@@ -101,8 +131,7 @@ def test_ament_index_and_share_files_are_installed(colcon_install):
 
 
 @pytest.mark.slow
-def test_the_message_package_is_built_as_ament_cmake_and_its_install_is_the_one_imported(
-        colcon_install):
+def test_the_message_package_is_built_as_ament_cmake_and_its_install_is_the_one_imported(colcon_install):
     install, env = colcon_install
     prefix = install / INTERFACES
     assert str(prefix) in env["AMENT_PREFIX_PATH"].split(os.pathsep)
@@ -110,20 +139,24 @@ def test_the_message_package_is_built_as_ament_cmake_and_its_install_is_the_one_
     assert (share / "ament_index" / "resource_index" / "packages" / INTERFACES).is_file()
     assert (share / "ament_index" / "resource_index" / "rosidl_interfaces" / INTERFACES).is_file()
     assert sorted(p.name for p in (share / INTERFACES / "msg").glob("*.msg")) == sorted(
-        p.name for p in (ROOT / "src" / INTERFACES / "msg").glob("*.msg"))
+        p.name for p in (ROOT / "src" / INTERFACES / "msg").glob("*.msg")
+    )
     assert list((prefix / "lib").glob(f"lib{INTERFACES}__rosidl_typesupport_fastrtps_c.so"))
     # In the sourced environment the installed copy is imported (not the venv's), a message
     # goes through the C type support and back, and the recorder finds its definition there.
-    code = ("import json, hls_interfaces.msg as m\n"
-            "from rclpy.serialization import deserialize_message, serialize_message\n"
-            "from hls_tools.bag.definitions import message_definition, _share_msg_file\n"
-            "cmd = m.CurrentCommand(current_a=-1.25)\n"
-            "back = deserialize_message(serialize_message(cmd), m.CurrentCommand)\n"
-            "info = message_definition('hls_interfaces/msg/DesignRecord')\n"
-            "print(json.dumps({'module': m.__file__, 'current_a': back.current_a,\n"
-            "    'source': info.source, 'msg': str(_share_msg_file(info.msgtype, []))}))\n")
-    run = subprocess.run([sys.executable, "-c", code], env=env, cwd=install,
-                         capture_output=True, text=True, timeout=120)
+    code = (
+        "import json, hls_interfaces.msg as m\n"
+        "from rclpy.serialization import deserialize_message, serialize_message\n"
+        "from hls_tools.bag.definitions import message_definition, _share_msg_file\n"
+        "cmd = m.CurrentCommand(current_a=-1.25)\n"
+        "back = deserialize_message(serialize_message(cmd), m.CurrentCommand)\n"
+        "info = message_definition('hls_interfaces/msg/DesignRecord')\n"
+        "print(json.dumps({'module': m.__file__, 'current_a': back.current_a,\n"
+        "    'source': info.source, 'msg': str(_share_msg_file(info.msgtype, []))}))\n"
+    )
+    run = subprocess.run(
+        [sys.executable, "-c", code], env=env, cwd=install, capture_output=True, text=True, timeout=120
+    )
     assert run.returncode == 0, run.stderr
     found = json.loads(run.stdout.strip().splitlines()[-1])
     assert Path(found["module"]).is_relative_to(prefix), found
@@ -138,30 +171,48 @@ def test_every_console_script_resolves_like_ros2_run_and_answers_help(colcon_ins
     install, env = colcon_install
     for exe in declared_console_scripts(package):
         resolve = subprocess.run(
-            [sys.executable, "-c",
-             "import sys; from hls_bringup.ros2run import resolve_executable, package_prefix;"
-             f"print(resolve_executable({package!r}, {exe!r}))"],
-            env=env, capture_output=True, text=True, timeout=60)
+            [
+                sys.executable,
+                "-c",
+                "import sys; from hls_bringup.ros2run import resolve_executable, package_prefix;"
+                f"print(resolve_executable({package!r}, {exe!r}))",
+            ],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
         assert resolve.returncode == 0, f"{package}/{exe} not resolvable: {resolve.stderr}"
         path = Path(resolve.stdout.strip())
         assert path == install / package / "lib" / package / exe
         # The installed copy of the code must be the one that runs, not the sources.
-        help_run = subprocess.run([str(path), "--help"], env=env, capture_output=True,
-                                  text=True, timeout=120)
+        help_run = subprocess.run([str(path), "--help"], env=env, capture_output=True, text=True, timeout=120)
         assert help_run.returncode == 0, f"{package}/{exe} --help failed:\n{help_run.stderr}"
         assert "usage" in (help_run.stdout + help_run.stderr).lower(), f"{exe}: no usage text"
 
 
 @pytest.mark.slow
 def test_numeric_core_never_imports_rclpy():
-    core = ["hls_design.plant", "hls_design.design", "ballscrew_sim.kernel", "ballscrew_sim.plant",
-            "ballscrew_sim.cia402_slave", "hls_canopen.drive",
-            "hls_controller.runtime", "hls_tools.closed_loop", "hls_tools.metrics",
-            "hls_tools.bag", "hls_bringup.graph", "hls_common.params_file",
-            "hls_common.friction"]
-    code = ("import importlib, sys\n"
-            f"for name in {core!r}:\n    importlib.import_module(name)\n"
-            "print('rclpy' in sys.modules)")
+    core = [
+        "hls_design.plant",
+        "hls_design.design",
+        "ballscrew_sim.kernel",
+        "ballscrew_sim.plant",
+        "ballscrew_sim.cia402_slave",
+        "hls_canopen.drive",
+        "hls_controller.runtime",
+        "hls_tools.closed_loop",
+        "hls_tools.metrics",
+        "hls_tools.bag",
+        "hls_bringup.graph",
+        "hls_common.params_file",
+        "hls_common.friction",
+    ]
+    code = (
+        "import importlib, sys\n"
+        f"for name in {core!r}:\n    importlib.import_module(name)\n"
+        "print('rclpy' in sys.modules)"
+    )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "False"

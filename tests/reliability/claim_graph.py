@@ -7,6 +7,7 @@ Used by ``test_command_claim.py``; also a script, to measure the excursion by ha
 The table's true position comes from the bag (``true_state``, every sample), not from a
 probe: a Python probe in the test process misses samples at 1 kHz on a loaded machine.
 """
+
 from __future__ import annotations
 
 import json
@@ -48,8 +49,11 @@ class DiagnosticsProbe:
         executor.add_node(node)
         probe = cls(node, executor)
         node.create_subscription(
-            DiagnosticArray, "/diagnostics",
-            lambda m: probe.statuses.extend((time.monotonic(), s) for s in m.status), 100)
+            DiagnosticArray,
+            "/diagnostics",
+            lambda m: probe.statuses.extend((time.monotonic(), s) for s in m.status),
+            100,
+        )
         return probe
 
     def spin_for(self, seconds: float) -> None:
@@ -67,9 +71,11 @@ class DiagnosticsProbe:
 
     def values(self, prefix: str, since: float = -math.inf) -> List[Dict[str, Any]]:
         """Each status of a name starting with ``prefix``: level, message and key/values."""
-        return [{"level": status_level(s), "message": s.message,
-                 **{kv.key: kv.value for kv in s.values}}
-                for t, s in self.statuses if t >= since and s.name.startswith(prefix)]
+        return [
+            {"level": status_level(s), "message": s.message, **{kv.key: kv.value for kv in s.values}}
+            for t, s in self.statuses
+            if t >= since and s.name.startswith(prefix)
+        ]
 
     def close(self) -> None:
         self.executor.shutdown()
@@ -91,37 +97,67 @@ def start_process_graph(node_processes, mode: str, bag: Path, extra: Sequence[st
     args += list(extra)
     # The table's true state and the diagnostics only: a recorder of every 1 kHz topic falls
     # behind on a loaded two-core machine and loses samples from the publishers' history.
-    node_processes.start("recorder", ["--ros-args", "-p", f"bag_path:={bag}",
-                                      "-p", "discovery_period_s:=0.1", "-p",
-                                      "topics.include_regex:=/ballscrew/true_state|/diagnostics"])
+    node_processes.start(
+        "recorder",
+        [
+            "--ros-args",
+            "-p",
+            f"bag_path:={bag}",
+            "-p",
+            "discovery_period_s:=0.1",
+            "-p",
+            "topics.include_regex:=/ballscrew/true_state|/diagnostics",
+        ],
+    )
     for executable in ("design_node", "sim_node", "controller_node"):
         node_processes.start(executable, args)
 
 
 def wait_loop_running(probe: DiagnosticsProbe, node_processes, timeout: float = 120.0) -> None:
     """Until the controller has gains and has updated."""
+
     def ready() -> bool:
         for proc in node_processes.procs:
             assert proc.poll() is None, node_processes.log_text(proc)
-        return any(v.get("has_gains") == "true" and int(v.get("updates", "0")) > 100
-                   for v in probe.values("/ballscrew/hls_controller"))
+        return any(
+            v.get("has_gains") == "true" and int(v.get("updates", "0")) > 100
+            for v in probe.values("/ballscrew/hls_controller")
+        )
 
     assert probe.spin_until(ready, timeout), "the loop did not start"
 
 
-def run_rogue(probe: DiagnosticsProbe, copy_stamps: bool = False, name: str = "rogue_publisher",
-              namespace: str = "/ballscrew", current_a: float = ROGUE_CURRENT_A,
-              subscribers: int = 2) -> Dict[str, Any]:
+def run_rogue(
+    probe: DiagnosticsProbe,
+    copy_stamps: bool = False,
+    name: str = "rogue_publisher",
+    namespace: str = "/ballscrew",
+    current_a: float = ROGUE_CURRENT_A,
+    subscribers: int = 2,
+) -> Dict[str, Any]:
     """Run the rogue to its end (the probe spinning), then ``AFTER_S`` more; its report.
 
     It starts once ``subscribers`` readers are matched (the simulator and the recorder)."""
-    command = [sys.executable, "-m", "tests.reliability.rogue", "--current", repr(current_a),
-               "--rate", repr(ROGUE_RATE_HZ), "--duration", repr(ROGUE_DURATION_S),
-               "--name", name, "--namespace", namespace, "--subscribers", str(subscribers)]
+    command = [
+        sys.executable,
+        "-m",
+        "tests.reliability.rogue",
+        "--current",
+        repr(current_a),
+        "--rate",
+        repr(ROGUE_RATE_HZ),
+        "--duration",
+        repr(ROGUE_DURATION_S),
+        "--name",
+        name,
+        "--namespace",
+        namespace,
+        "--subscribers",
+        str(subscribers),
+    ]
     if copy_stamps:
         command.append("--copy-stamps")
-    rogue = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                             cwd=REPO, text=True)
+    rogue = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, cwd=REPO, text=True)
     try:
         while rogue.poll() is None:
             probe.executor.spin_once(timeout_sec=0.01)
@@ -144,8 +180,12 @@ def excursion(bag: Path, namespace: str = "/ballscrew") -> Dict[str, float]:
     positions = [m.position_m for _, m in bag_messages(bag, f"{namespace}/true_state")]
     assert positions, "no true_state in the bag"
     x0 = positions[0]
-    return {"x0_m": x0, "excursion_m": max(abs(x - x0) for x in positions),
-            "samples": len(positions), "final_m": positions[-1]}
+    return {
+        "x0_m": x0,
+        "excursion_m": max(abs(x - x0) for x in positions),
+        "samples": len(positions),
+        "final_m": positions[-1],
+    }
 
 
 def main(argv: Optional[List[str]] = None) -> int:
@@ -173,15 +213,25 @@ def main(argv: Optional[List[str]] = None) -> int:
             probe.spin_for(1.0)
             start = time.monotonic()
             report = run_rogue(probe, copy_stamps=args.copy_stamps)
-            errors = [v["message"] for v in probe.values("/ballscrew/ballscrew_sim", start)
-                      if v["level"] >= 2]
+            errors = [
+                v["message"] for v in probe.values("/ballscrew/ballscrew_sim", start) if v["level"] >= 2
+            ]
         finally:
             probe.close()
             procs.stop_all()
             rclpy.shutdown(context=context)
         moved = excursion(bag)
-        print(json.dumps({"mode": args.mode, "copy_stamps": args.copy_stamps, **moved,
-                          "published": report["published"], "sim_errors": errors[:3]}))
+        print(
+            json.dumps(
+                {
+                    "mode": args.mode,
+                    "copy_stamps": args.copy_stamps,
+                    **moved,
+                    "published": report["published"],
+                    "sim_errors": errors[:3],
+                }
+            )
+        )
     return 0
 
 

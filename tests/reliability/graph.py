@@ -4,6 +4,7 @@ Every process is started through the harness fixture ``node_processes`` (stopped
 teardown). The probe lives in the test process and sees what a user would see: commands,
 measurements, controller rows and diagnostics, with receipt times on the monotonic clock.
 """
+
 from __future__ import annotations
 
 import json
@@ -37,8 +38,9 @@ RECORDER_PRIORITY = 40
 
 
 @lru_cache(maxsize=None)
-def design_json(q_sqrt: Tuple[float, ...] = tuple(DESIGN_SET["q_sqrt"]),
-                sample_time: float = PERIOD_S) -> str:
+def design_json(
+    q_sqrt: Tuple[float, ...] = tuple(DESIGN_SET["q_sqrt"]), sample_time: float = PERIOD_S
+) -> str:
     """The hls_design result for ``q_sqrt`` at ``sample_time``, as the JSON ``hls design
     --json`` writes (computed, not stored)."""
     from hls_design import design_from_params
@@ -67,24 +69,41 @@ def write_params(path: Path, node_name: str, flat: Mapping[str, Any]) -> Path:
 # 90 % CPU against 20 % with events), the recorder and the probe starved, and the fault
 # tests failed on that host with the code of the day before as well.
 def sim_params(**overrides: Any) -> Dict[str, Any]:
-    return {"mode": "realtime", "control_period_s": PERIOD_S, "substeps": SUBSTEPS,
-            "diagnostics_period_s": 0.2, "executor": "events", **overrides}
+    return {
+        "mode": "realtime",
+        "control_period_s": PERIOD_S,
+        "substeps": SUBSTEPS,
+        "diagnostics_period_s": 0.2,
+        "executor": "events",
+        **overrides,
+    }
 
 
 def controller_params(design_file: Optional[Path], **overrides: Any) -> Dict[str, Any]:
-    base: Dict[str, Any] = {"watchdog_timeout_s": WATCHDOG_TIMEOUT_S,
-                            "diagnostics_period_s": 0.2, "executor": "events",
-                            "current_limit_a": CURRENT_LIMIT_A, "control_period_s": PERIOD_S}
+    base: Dict[str, Any] = {
+        "watchdog_timeout_s": WATCHDOG_TIMEOUT_S,
+        "diagnostics_period_s": 0.2,
+        "executor": "events",
+        "current_limit_a": CURRENT_LIMIT_A,
+        "control_period_s": PERIOD_S,
+    }
     if design_file is not None:
         base.update(gains_source="design_json", design_json_path=str(design_file))
     base.update(overrides)
     return base
 
 
-def start_node(node_processes, tmp_path: Path, executable: str, node_name: str,
-               flat: Mapping[str, Any], extra_args: Tuple[str, ...] = (),
-               log_name: Optional[str] = None, prefix: Tuple[str, ...] = (),
-               env: Optional[dict] = None):
+def start_node(
+    node_processes,
+    tmp_path: Path,
+    executable: str,
+    node_name: str,
+    flat: Mapping[str, Any],
+    extra_args: Tuple[str, ...] = (),
+    log_name: Optional[str] = None,
+    prefix: Tuple[str, ...] = (),
+    env: Optional[dict] = None,
+):
     """Start ``executable`` with a params file written from ``flat``."""
     params = write_params(tmp_path / f"{log_name or node_name}.yaml", node_name, flat)
     args = ["--ros-args", "--params-file", str(params), *extra_args]
@@ -92,8 +111,13 @@ def start_node(node_processes, tmp_path: Path, executable: str, node_name: str,
 
 
 def start_recorder(node_processes, tmp_path: Path, bag: Path, **overrides: Any):
-    return start_node(node_processes, tmp_path, "recorder", "recorder",
-                      {"bag_path": str(bag), "discovery_period_s": 0.1, **overrides})
+    return start_node(
+        node_processes,
+        tmp_path,
+        "recorder",
+        "recorder",
+        {"bag_path": str(bag), "discovery_period_s": 0.1, **overrides},
+    )
 
 
 @dataclass
@@ -124,14 +148,15 @@ class Probe:
         executor.add_node(node)
         probe = cls(node=node, executor=executor)
         now = time.monotonic
-        node.create_subscription(CurrentCommand, "/ballscrew/current_command",
-                                 probe._on_command, DATA_QOS)
-        node.create_subscription(JointState, "/ballscrew/joint_states", probe._on_measurement,
-                                 DATA_QOS)
-        node.create_subscription(ControllerState, "/ballscrew/controller_state",
-                                 probe._on_row, DATA_QOS)
-        node.create_subscription(DiagnosticArray, "/diagnostics",
-                                 lambda m: probe.statuses.extend((now(), s) for s in m.status), 100)
+        node.create_subscription(CurrentCommand, "/ballscrew/current_command", probe._on_command, DATA_QOS)
+        node.create_subscription(JointState, "/ballscrew/joint_states", probe._on_measurement, DATA_QOS)
+        node.create_subscription(ControllerState, "/ballscrew/controller_state", probe._on_row, DATA_QOS)
+        node.create_subscription(
+            DiagnosticArray,
+            "/diagnostics",
+            lambda m: probe.statuses.extend((now(), s) for s in m.status),
+            100,
+        )
         probe.reference_pub = node.create_publisher(Float64, "/ballscrew/reference", DATA_QOS)
         return probe
 
@@ -143,8 +168,14 @@ class Probe:
         def first(values):
             return values[0] if len(values) else math.nan
 
-        self.measurements.append((time.monotonic(), m.header.stamp.sec + m.header.stamp.nanosec * 1e-9,
-                                  first(m.position), first(m.velocity)))
+        self.measurements.append(
+            (
+                time.monotonic(),
+                m.header.stamp.sec + m.header.stamp.nanosec * 1e-9,
+                first(m.position),
+                first(m.velocity),
+            )
+        )
 
     def _on_row(self, msg) -> None:
         from hls_controller.controller_state import FIELDS, state_row
@@ -164,8 +195,7 @@ class Probe:
             self.executor.spin_once(timeout_sec=0.005)
         return bool(predicate())
 
-    def spin_until_quiet(self, *received: List[Any], quiet_s: float = 0.3,
-                         timeout: float = 10.0) -> bool:
+    def spin_until_quiet(self, *received: List[Any], quiet_s: float = 0.3, timeout: float = 10.0) -> bool:
         """Spin until none of the ``received`` lists has grown for ``quiet_s``: after a
         publisher has died, everything it sent has then been taken (a probe scheduled late on
         a loaded machine can hold a second of messages in its readers' queues, and takes them
@@ -200,8 +230,12 @@ class Probe:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             sent = time.monotonic()
-            if self.spin_until(lambda: any(stamp >= sent and row["reference_m"] == message.data
-                                           for stamp, row in self.rows[-50:]), 0.2):
+            if self.spin_until(
+                lambda: any(
+                    stamp >= sent and row["reference_m"] == message.data for stamp, row in self.rows[-50:]
+                ),
+                0.2,
+            ):
                 return
             self.reference_pub.publish(message)
 
@@ -215,8 +249,9 @@ class Probe:
     def wait_subscribers(self, expected: Mapping[str, int], timeout: float = 20.0) -> None:
         """Wait until each topic has at least ``expected[topic]`` subscribers."""
         topics = list(expected)
-        ok = self.spin_until(lambda: all(self.node.count_subscribers(t) >= expected[t]
-                                         for t in topics), timeout)
+        ok = self.spin_until(
+            lambda: all(self.node.count_subscribers(t) >= expected[t] for t in topics), timeout
+        )
         counts = {t: self.node.count_subscribers(t) for t in topics}
         assert ok, f"subscribers not matched within {timeout} s: {counts}"
 
@@ -248,8 +283,10 @@ def bag_messages(bag: Path, topic: str) -> List[Tuple[int, Any]]:
 
     with AnyReader([bag], default_typestore=jazzy_typestore()) as reader:
         connections = [c for c in reader.connections if c.topic == topic]
-        return [(timestamp, reader.deserialize(raw, connection.msgtype))
-                for connection, timestamp, raw in reader.messages(connections=connections)]
+        return [
+            (timestamp, reader.deserialize(raw, connection.msgtype))
+            for connection, timestamp, raw in reader.messages(connections=connections)
+        ]
 
 
 def assert_safe_commands(values) -> None:
@@ -262,17 +299,20 @@ def dump(obj: Any) -> str:
     return json.dumps(obj, indent=1, default=str)
 
 
-def set_remote_parameters(probe: Probe, node_name: str, values: Mapping[str, Any],
-                          timeout: float = 15.0):
+def set_remote_parameters(probe: Probe, node_name: str, values: Mapping[str, Any], timeout: float = 15.0):
     """``/<node_name>/set_parameters_atomically``; returns the SetParametersResult."""
     from rcl_interfaces.srv import SetParametersAtomically
     from rclpy.parameter import Parameter
 
-    client = probe.node.create_client(SetParametersAtomically,
-                                      f"/ballscrew/{node_name}/set_parameters_atomically")
-    assert probe.spin_until(client.service_is_ready, timeout), f"/ballscrew/{node_name} has no parameter service"
+    client = probe.node.create_client(
+        SetParametersAtomically, f"/ballscrew/{node_name}/set_parameters_atomically"
+    )
+    assert probe.spin_until(client.service_is_ready, timeout), (
+        f"/ballscrew/{node_name} has no parameter service"
+    )
     request = SetParametersAtomically.Request(
-        parameters=[Parameter(name, value=value).to_parameter_msg() for name, value in values.items()])
+        parameters=[Parameter(name, value=value).to_parameter_msg() for name, value in values.items()]
+    )
     future = client.call_async(request)
     assert probe.spin_until(future.done, timeout), f"set_parameters on /{node_name} timed out"
     probe.node.destroy_client(client)
@@ -295,5 +335,6 @@ def status_of(probe: Probe, prefix: str, predicate, timeout: float):
         return False
 
     assert probe.spin_until(check, timeout), (
-        f"no {prefix} status as expected within {timeout} s; last: {probe.latest_status(prefix)}")
+        f"no {prefix} status as expected within {timeout} s; last: {probe.latest_status(prefix)}"
+    )
     return found[-1]

@@ -7,6 +7,7 @@ probability ``--drop``, or republished after ``--delay-ms`` plus a uniform jitte
 earlier one), as a network delay would. On SIGINT/SIGTERM the counts are written to
 ``--counts`` as JSON.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -40,19 +41,25 @@ def main() -> int:
         from sensor_msgs.msg import JointState as Message
     else:
         from std_msgs.msg import Float64 as Message
-    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+    qos = QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=1000,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
     # The relay stands in for the link, so it takes samples as the loop's own best-effort
     # subscription would: a sample the network lost stays lost, not repaired late.
-    link_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                          reliability=ReliabilityPolicy.BEST_EFFORT,
-                          durability=DurabilityPolicy.VOLATILE)
+    link_qos = QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=1000,
+        reliability=ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.VOLATILE,
+    )
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("fault_relay")
     publisher = node.create_publisher(Message, args.output, qos)
     rng = random.Random(args.seed)
-    counts = {"received": 0, "forwarded": 0, "dropped_random": 0, "dropped_blackout": 0,
-              "max_delay_s": 0.0}
+    counts = {"received": 0, "forwarded": 0, "dropped_random": 0, "dropped_blackout": 0, "max_delay_s": 0.0}
     queue: list = []
     wake = threading.Condition()
     first = []

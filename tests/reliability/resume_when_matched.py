@@ -1,5 +1,6 @@
 """Inside a namespace: wait until the graph around the simulator is discovered, then
 resume the paused simulator (``/ballscrew_sim/pause`` false). Exit status 0 on success."""
+
 from __future__ import annotations
 
 import sys
@@ -17,9 +18,11 @@ def main() -> int:
     try:
         while time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.1)
-            if (node.count_publishers("/ballscrew/current_command") >= 1
-                    and node.count_subscribers("/ballscrew/joint_states") >= 2
-                    and client.service_is_ready()):
+            if (
+                node.count_publishers("/ballscrew/current_command") >= 1
+                and node.count_subscribers("/ballscrew/joint_states") >= 2
+                and client.service_is_ready()
+            ):
                 break
         else:
             print("graph not discovered", flush=True)

@@ -13,6 +13,7 @@ rule alone cannot tell its commands from the controller's: it then answers each
 measurement it receives (at most ``--rate`` a second), racing the controller. At the end it prints one JSON
 line: the commands published and the times (monotonic and wall) of the first and the last.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -30,11 +31,15 @@ def main(argv: Optional[List[str]] = None) -> int:
     parser.add_argument("--current", type=float, default=2.0, help="command [A]")
     parser.add_argument("--rate", type=float, default=1000.0, help="commands per second")
     parser.add_argument("--duration", type=float, default=0.5, help="wall time [s]")
-    parser.add_argument("--copy-stamps", action="store_true",
-                        help="stamp each command with the latest joint_states stamp")
-    parser.add_argument("--subscribers", type=int, default=1,
-                        help="start once this many subscribers are matched (the simulator, "
-                             "a recorder)")
+    parser.add_argument(
+        "--copy-stamps", action="store_true", help="stamp each command with the latest joint_states stamp"
+    )
+    parser.add_argument(
+        "--subscribers",
+        type=int,
+        default=1,
+        help="start once this many subscribers are matched (the simulator, a recorder)",
+    )
     parser.add_argument("--match-timeout", type=float, default=20.0)
     args = parser.parse_args(argv)
 
@@ -89,9 +94,19 @@ def main(argv: Optional[List[str]] = None) -> int:
             time.sleep(min(state["due"] - now, end - now))
     published = state["published"]
     last = time.monotonic()
-    print(json.dumps({"published": published, "first_s": first, "last_s": last,
-                      "first_wall_s": time.time() - (last - first), "last_wall_s": time.time(),
-                      "node": node.get_fully_qualified_name()}), flush=True)
+    print(
+        json.dumps(
+            {
+                "published": published,
+                "first_s": first,
+                "last_s": last,
+                "first_wall_s": time.time() - (last - first),
+                "last_wall_s": time.time(),
+                "node": node.get_fully_qualified_name(),
+            }
+        ),
+        flush=True,
+    )
     executor.shutdown()
     node.destroy_node()
     rclpy.shutdown()

@@ -3,6 +3,7 @@
 Every case must end in a safe hold (finite command within the current limit, counted and
 reported in /diagnostics) and the node must keep running afterwards.
 """
+
 from __future__ import annotations
 
 import math
@@ -25,11 +26,17 @@ def _controller(context, tmp_path, **overrides):
 
     design = tmp_path / "design.json"
     design.write_text(design_json())
-    values = {"gains_source": "design_json", "design_json_path": str(design),
-              "watchdog_timeout_s": 0.0, "diagnostics_period_s": 0.1,
-              "control_period_s": PERIOD_S, **overrides}
-    return ControllerNode(context=context, parameter_overrides=[
-        Parameter(k, value=v) for k, v in values.items()])
+    values = {
+        "gains_source": "design_json",
+        "design_json_path": str(design),
+        "watchdog_timeout_s": 0.0,
+        "diagnostics_period_s": 0.1,
+        "control_period_s": PERIOD_S,
+        **overrides,
+    }
+    return ControllerNode(
+        context=context, parameter_overrides=[Parameter(k, value=v) for k, v in values.items()]
+    )
 
 
 def _joint_state(t_s, position, velocity, name=("ballscrew",)):
@@ -69,10 +76,12 @@ def test_controller_holds_a_safe_command_on_bad_measurements(rclpy_context, tmp_
     bad_messages = []
     for value in BAD_NUMBERS[:3]:
         bad_messages += [_joint_state(0, [value], [0.0]), _joint_state(0, [0.05], [value])]
-    bad_messages += [_joint_state(0, [], []),                          # no values at all
-                     _joint_state(0, [0.05], [], ("ballscrew",)),      # velocity missing
-                     _joint_state(0, [0.05], [0.0], ("other_joint",)),  # unknown joint
-                     _joint_state(0, [0.05, 0.06], [0.0], ("a", "ballscrew"))]  # no velocity for it
+    bad_messages += [
+        _joint_state(0, [], []),  # no values at all
+        _joint_state(0, [0.05], [], ("ballscrew",)),  # velocity missing
+        _joint_state(0, [0.05], [0.0], ("other_joint",)),  # unknown joint
+        _joint_state(0, [0.05, 0.06], [0.0], ("a", "ballscrew")),
+    ]  # no velocity for it
     for i, msg in enumerate(bad_messages):
         k += 1
         msg.header.stamp.sec, msg.header.stamp.nanosec = 0, int(k * dt * 1e9)
@@ -103,9 +112,11 @@ def test_controller_survives_a_flood_of_references_good_and_bad(rclpy_context, t
     probe.executor.add_node(controller)
     ref_pub = probe.node.create_publisher(Float64, "/ballscrew/reference", DATA_QOS)
     from sensor_msgs.msg import JointState
+
     meas = probe.node.create_publisher(JointState, "/ballscrew/joint_states", DATA_QOS)
-    assert probe.spin_until(lambda: ref_pub.get_subscription_count() >= 1
-                            and meas.get_subscription_count() >= 1, 5)
+    assert probe.spin_until(
+        lambda: ref_pub.get_subscription_count() >= 1 and meas.get_subscription_count() >= 1, 5
+    )
     rng = np.random.default_rng(7)
     n, bad, last_good = 5000, 0, None
     for i in range(n):
@@ -119,16 +130,20 @@ def test_controller_survives_a_flood_of_references_good_and_bad(rclpy_context, t
         if i % 100 == 0:
             meas.publish(_joint_state(i * 1e-3, [0.05], [0.0]))
             probe.executor.spin_once(timeout_sec=0)
-    assert probe.spin_until(lambda: controller.runtime.counters.rejected_references
-                            >= bad, 20), controller.runtime.counters
+    assert probe.spin_until(lambda: controller.runtime.counters.rejected_references >= bad, 20), (
+        controller.runtime.counters
+    )
     probe.spin_until(lambda: controller.runtime.reference_m == last_good, 5)
     assert controller.runtime.reference_m == last_good
     commands = [v for _, v in probe.commands]
     assert commands and all(math.isfinite(v) and abs(v) <= CURRENT_LIMIT_A for v in commands)
     # A status published mid-burst counts fewer: wait for one that has seen the whole burst.
-    status = status_of(probe, "/ballscrew/hls_controller",
-                       lambda s: "references rejected" in s.message
-                       and int(status_values(s)["rejected_references"]) >= bad, 5)
+    status = status_of(
+        probe,
+        "/ballscrew/hls_controller",
+        lambda s: "references rejected" in s.message and int(status_values(s)["rejected_references"]) >= bad,
+        5,
+    )
     assert int(status_values(status)["rejected_references"]) >= bad
     probe.close()
     controller.destroy_node()
@@ -142,19 +157,26 @@ def test_simulator_rejects_non_finite_commands_and_keeps_a_finite_current(rclpy_
     from ballscrew_sim.sim_node import SimNode
     from hls_common.qos import DATA_QOS
 
-    sim = SimNode(context=rclpy_context, parameter_overrides=[
-        Parameter("mode", value="realtime"), Parameter("control_period_s", value=2e-3),
-        Parameter("substeps", value=21), Parameter("diagnostics_period_s", value=0.1),
-        # Every command of the burst must reach the simulator to be counted; the real-time
-        # default (best effort, depth 1) would keep only the newest of a burst.
-        Parameter("loop_qos", value="reliable")])
+    sim = SimNode(
+        context=rclpy_context,
+        parameter_overrides=[
+            Parameter("mode", value="realtime"),
+            Parameter("control_period_s", value=2e-3),
+            Parameter("substeps", value=21),
+            Parameter("diagnostics_period_s", value=0.1),
+            # Every command of the burst must reach the simulator to be counted; the real-time
+            # default (best effort, depth 1) would keep only the newest of a burst.
+            Parameter("loop_qos", value="reliable"),
+        ],
+    )
     probe = Probe.create(rclpy_context)
     probe.executor.add_node(sim)
     from hls_interfaces.msg import CurrentCommand
 
     # The simulator applies the commands of the claimed controller only: publish as it.
-    controller = __import__("rclpy").create_node("hls_controller", namespace="/ballscrew",
-                                                 context=rclpy_context)
+    controller = __import__("rclpy").create_node(
+        "hls_controller", namespace="/ballscrew", context=rclpy_context
+    )
     pub = controller.create_publisher(CurrentCommand, "/ballscrew/current_command", DATA_QOS)
     assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, 5)
     pub.publish(CurrentCommand(current_a=0.1))
@@ -176,8 +198,11 @@ def test_simulator_rejects_non_finite_commands_and_keeps_a_finite_current(rclpy_
     applied = core.plant.applied_current_a
     assert math.isfinite(applied) and abs(applied) <= core.plant.params.current_limit_a
     assert np.isfinite(core.plant.position_m) and np.isfinite(core.plant.velocity_m_s)
-    errors = [s for _, s in probe.statuses if s.name.startswith("/ballscrew/ballscrew_sim")
-              and s.level == DiagnosticStatus.ERROR]
+    errors = [
+        s
+        for _, s in probe.statuses
+        if s.name.startswith("/ballscrew/ballscrew_sim") and s.level == DiagnosticStatus.ERROR
+    ]
     assert errors and "non-finite" in errors[0].message
     assert status_values(probe.latest_status("/ballscrew/ballscrew_sim"))["rejected_commands"] == "60"
     probe.close()

@@ -14,6 +14,7 @@ whole run (its true position from the bag, every sample); the simulator names th
 an ERROR diagnostic and the bag's ``true_state`` shows the fault and the refused commands;
 the second controller withdraws and the first keeps the claim and keeps answering.
 """
+
 from __future__ import annotations
 
 import time
@@ -21,8 +22,7 @@ from pathlib import Path
 
 import pytest
 
-from .claim_graph import (DiagnosticsProbe, excursion, run_rogue, start_process_graph,
-                          wait_loop_running)
+from .claim_graph import DiagnosticsProbe, excursion, run_rogue, start_process_graph, wait_loop_running
 from .graph import bag_messages
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.serial, pytest.mark.timeout(400)]
@@ -44,15 +44,15 @@ def _holder(probe: DiagnosticsProbe) -> str:
 
 @pytest.mark.parametrize("mode", ["realtime", "lockstep"])
 def test_a_rogue_publisher_and_a_second_controller_do_not_move_the_table(
-        mode, node_processes, rclpy_context, tmp_path: Path):
+    mode, node_processes, rclpy_context, tmp_path: Path
+):
     bag = tmp_path / "bag"
     probe = DiagnosticsProbe.create(rclpy_context)
     try:
         start_process_graph(node_processes, mode, bag)
         recorder, design, sim, controller = node_processes.procs
         wait_loop_running(probe, node_processes)
-        assert probe.spin_until(lambda: _holder(probe).startswith(CONTROLLER), 10.0), \
-            probe.values(SIM)[-1]
+        assert probe.spin_until(lambda: _holder(probe).startswith(CONTROLLER), 10.0), probe.values(SIM)[-1]
         holder = _holder(probe)
         probe.spin_for(0.5)
 
@@ -64,17 +64,21 @@ def test_a_rogue_publisher_and_a_second_controller_do_not_move_the_table(
             assert errors and any(ROGUE in e["message"] for e in errors), probe.values(SIM, start)
             assert int(errors[-1]["command_claim_faults"]) >= 1
             # Gone: the claim is the controller's again, with no fault.
-            assert probe.spin_until(lambda: probe.values(SIM, time.monotonic() - 0.3)
-                                    and probe.values(SIM)[-1]["level"] < 2, 10.0), probe.values(SIM)[-1]
+            assert probe.spin_until(
+                lambda: probe.values(SIM, time.monotonic() - 0.3) and probe.values(SIM)[-1]["level"] < 2, 10.0
+            ), probe.values(SIM)[-1]
             assert _holder(probe) == holder
 
         # A second controller started by mistake in the same namespace: it withdraws.
-        second = node_processes.start("controller_node", list(controller.args[1:]),
-                                      log_name="second_controller")
-        assert probe.spin_until(lambda: "came second and withdraws" in node_processes.log_text(second),
-                                60.0), node_processes.log_text(second)
-        assert probe.spin_until(lambda: any(v.get("command_claim") == "withdrawn"
-                                            for v in probe.values(CONTROLLER)), 10.0)
+        second = node_processes.start(
+            "controller_node", list(controller.args[1:]), log_name="second_controller"
+        )
+        assert probe.spin_until(
+            lambda: "came second and withdraws" in node_processes.log_text(second), 60.0
+        ), node_processes.log_text(second)
+        assert probe.spin_until(
+            lambda: any(v.get("command_claim") == "withdrawn" for v in probe.values(CONTROLLER)), 10.0
+        )
         # The first keeps the claim and goes on answering the measurements.
         probe.spin_for(1.0)
         answered = int(probe.values(SIM)[-1]["commands_received"])
@@ -88,15 +92,21 @@ def test_a_rogue_publisher_and_a_second_controller_do_not_move_the_table(
             assert node_processes.stop(proc) == 0, node_processes.log_text(proc)
 
     moved = excursion(bag)
-    print(f"\n{mode}: the table moved {moved['excursion_m'] * 1e6:.4f} µm over "
-          f"{moved['samples']} samples (two rogues and a second controller)")
+    print(
+        f"\n{mode}: the table moved {moved['excursion_m'] * 1e6:.4f} µm over "
+        f"{moved['samples']} samples (two rogues and a second controller)"
+    )
     assert moved["excursion_m"] < MAX_EXCURSION_M, moved
     states = [m for _, m in bag_messages(bag, "/ballscrew/true_state")]
     assert any(m.command_claim_fault for m in states)
     assert states[-1].claim_refused_commands > 0 or states[-1].stale_commands > 0
     assert states[-1].soft_limit_cuts == 0
-    diagnostics = [s for _, m in bag_messages(bag, "/diagnostics") for s in m.status
-                   if s.name.startswith(SIM) and ROGUE in s.message]
+    diagnostics = [
+        s
+        for _, m in bag_messages(bag, "/diagnostics")
+        for s in m.status
+        if s.name.startswith(SIM) and ROGUE in s.message
+    ]
     assert diagnostics, "the claim fault is not in the bag's /diagnostics"
     for proc in node_processes.procs:
         log = node_processes.log_text(proc)

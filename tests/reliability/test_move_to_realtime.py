@@ -9,6 +9,7 @@ can stay stuck against static friction 10 um or more short for seconds, so the g
 25 um and give themselves time; a goal that follows the one a test is about may also end
 TIMED_OUT, which is as right an end as REACHED for what is tested there.
 """
+
 from __future__ import annotations
 
 import math
@@ -51,8 +52,7 @@ def graph(tmp_path_factory, rclpy_module_context):
     client = MoveToClient(rclpy_module_context)
     try:
         start_node(procs, tmp, "controller_node", "hls_controller", controller_params(design))
-        start_node(procs, tmp, "reference_node", "reference_node",
-                   {"profile": "step", "amplitude_m": 0.0})
+        start_node(procs, tmp, "reference_node", "reference_node", {"profile": "step", "amplitude_m": 0.0})
         sim = start_node(procs, tmp, "sim_node", "ballscrew_sim", sim_params())
         client.wait_for_servers(60.0)
         client.wait_for_loops(60.0)
@@ -64,8 +64,10 @@ def graph(tmp_path_factory, rclpy_module_context):
 
 def _logs(graph) -> str:
     """The tail of each node's log: what a failure message carries."""
-    return "\n".join(f"--- {Path(proc.log_path).name}\n" + "\n".join(
-        NodeProcesses.log_text(proc).splitlines()[-15:]) for proc in graph["procs"].procs)
+    return "\n".join(
+        f"--- {Path(proc.log_path).name}\n" + "\n".join(NodeProcesses.log_text(proc).splitlines()[-15:])
+        for proc in graph["procs"].procs
+    )
 
 
 def _result(client, run, **expect):
@@ -84,8 +86,7 @@ def _start_at(graph, position_m: float) -> None:
 
 
 def _goal(client, target, **fields):
-    return client.send("/ballscrew", target, **{"tolerance_m": TOLERANCE_M,
-                                                 "timeout_s": TIMEOUT_S, **fields})
+    return client.send("/ballscrew", target, **{"tolerance_m": TOLERANCE_M, "timeout_s": TIMEOUT_S, **fields})
 
 
 def test_a_goal_is_reached_within_its_tolerance_in_real_time(graph):
@@ -102,8 +103,11 @@ def test_a_newer_goal_preempts_a_moving_one_in_real_time(graph):
     client, MoveTo = graph["client"], graph["client"].MoveTo
     _start_at(graph, 0.0505)
     first = _goal(client, 0.056, max_velocity_m_s=0.002)
-    assert client.spin_until(lambda: first.feedback and first.feedback[-1].reference_m > 0.0506,
-                             30.0), (first.result, first.feedback[-3:], _logs(graph))
+    assert client.spin_until(lambda: first.feedback and first.feedback[-1].reference_m > 0.0506, 30.0), (
+        first.result,
+        first.feedback[-3:],
+        _logs(graph),
+    )
     second = _goal(client, 0.0508)
     _result(client, first, outcome=MoveTo.Result.ABORTED, abort_reason=MoveTo.Result.ABORT_PREEMPTED)
     assert _result(client, second).outcome in (MoveTo.Result.REACHED, MoveTo.Result.TIMED_OUT)
@@ -114,8 +118,11 @@ def test_a_cancel_holds_where_the_set_point_stopped_in_real_time(graph):
     client, MoveTo = graph["client"], graph["client"].MoveTo
     _start_at(graph, 0.0505)
     run = _goal(client, 0.056, max_velocity_m_s=0.002, max_acceleration_m_s2=0.1)
-    assert client.spin_until(lambda: run.feedback and run.feedback[-1].reference_m > 0.0513,
-                             30.0), (run.result, run.feedback[-3:], _logs(graph))
+    assert client.spin_until(lambda: run.feedback and run.feedback[-1].reference_m > 0.0513, 30.0), (
+        run.result,
+        run.feedback[-3:],
+        _logs(graph),
+    )
     client.cancel(run)
     result = _result(client, run, outcome=MoveTo.Result.CANCELED)
     assert run.status == 5  # CANCELED
@@ -137,13 +144,11 @@ def test_killing_the_simulator_aborts_the_goal_as_a_fault(graph):
     client, MoveTo = graph["client"], graph["client"].MoveTo
     _start_at(graph, 0.0505)
     run = _goal(client, 0.056, max_velocity_m_s=0.002, timeout_s=0.0)
-    assert client.spin_until(lambda: len(run.feedback) > 5, 30.0), (run.result, run.feedback,
-                                                                     _logs(graph))
+    assert client.spin_until(lambda: len(run.feedback) > 5, 30.0), (run.result, run.feedback, _logs(graph))
     graph["sim"].send_signal(signal.SIGKILL)
     graph["sim"].wait(10)
     killed = time.monotonic()
-    result = _result(client, run, outcome=MoveTo.Result.ABORTED,
-                     abort_reason=MoveTo.Result.ABORT_FAULT)
+    result = _result(client, run, outcome=MoveTo.Result.ABORTED, abort_reason=MoveTo.Result.ABORT_FAULT)
     # The controller's watchdog (50 ms) says so at its next diagnostics, or 1 s of silence.
     assert time.monotonic() - killed < 5.0
     assert "watchdog" in result.message or "no measurement" in result.message, result.message

@@ -4,6 +4,7 @@ Each property draws valid and invalid inputs alike; the outcome must be a usable
 or the package's ValueError subclass naming the parameter, never another exception, a
 hang or an unsafe command. ``max_examples`` is bounded so the directory stays fast.
 """
+
 from __future__ import annotations
 
 import math
@@ -25,15 +26,20 @@ from hls_design import PARAMETER_NAMES, DesignError, design_from_params
 
 pytestmark = pytest.mark.timeout(120)
 
-FAST = settings(max_examples=25, deadline=None, derandomize=True,
-                suppress_health_check=[HealthCheck.too_slow])
+FAST = settings(
+    max_examples=25, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+)
 
 # Anything a params file or a `ros2 param set` could carry, plus what Python code could pass.
-junk = st.one_of(st.none(), st.booleans(), st.text(max_size=5),
-                 st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**6, 10**6),
-                 st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=5))
-finite_or_not = st.one_of(st.floats(1e-6, 1e6), st.sampled_from([0.0, -1.0, math.nan, math.inf,
-                                                                   -math.inf]))
+junk = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.text(max_size=5),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(-(10**6), 10**6),
+    st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=5),
+)
+finite_or_not = st.one_of(st.floats(1e-6, 1e6), st.sampled_from([0.0, -1.0, math.nan, math.inf, -math.inf]))
 
 
 @lru_cache(maxsize=None)
@@ -60,15 +66,26 @@ def _check_design_outcome(params, names_known: bool = True) -> None:
 
 
 @FAST
-@given(q_pos=finite_or_not, q_vel=finite_or_not,
-       gamma_factor=st.one_of(st.floats(0.5, 3.0), st.just(math.nan)),
-       sample_time=st.one_of(st.sampled_from([1e-4, 2e-4, 1e-3, 1e-2]), finite_or_not),
-       mass=finite_or_not, preset=st.sampled_from(["eq9", "case1", "case2", "custom", "bogus"]))
+@given(
+    q_pos=finite_or_not,
+    q_vel=finite_or_not,
+    gamma_factor=st.one_of(st.floats(0.5, 3.0), st.just(math.nan)),
+    sample_time=st.one_of(st.sampled_from([1e-4, 2e-4, 1e-3, 1e-2]), finite_or_not),
+    mass=finite_or_not,
+    preset=st.sampled_from(["eq9", "case1", "case2", "custom", "bogus"]),
+)
 def test_design_random_weights_and_plants_give_a_design_or_a_named_error(
-        q_pos, q_vel, gamma_factor, sample_time, mass, preset):
-    _check_design_outcome({"q_sqrt": [q_pos, q_vel], "gamma_factor": gamma_factor,
-                           "sample_time": sample_time, "plant.mass_kg": mass,
-                           "weight.preset": preset})
+    q_pos, q_vel, gamma_factor, sample_time, mass, preset
+):
+    _check_design_outcome(
+        {
+            "q_sqrt": [q_pos, q_vel],
+            "gamma_factor": gamma_factor,
+            "sample_time": sample_time,
+            "plant.mass_kg": mass,
+            "weight.preset": preset,
+        }
+    )
 
 
 @FAST
@@ -79,18 +96,31 @@ def test_design_any_parameter_of_any_type_gives_a_design_or_a_named_error(name, 
 
 
 @FAST
-@given(numerator=st.lists(finite_or_not, min_size=0, max_size=4),
-       denominator=st.lists(finite_or_not, min_size=0, max_size=4))
+@given(
+    numerator=st.lists(finite_or_not, min_size=0, max_size=4),
+    denominator=st.lists(finite_or_not, min_size=0, max_size=4),
+)
 def test_design_custom_weight_coefficients(numerator, denominator):
-    _check_design_outcome({"weight.preset": "custom", "weight.numerator": numerator,
-                           "weight.denominator": denominator})
+    _check_design_outcome(
+        {"weight.preset": "custom", "weight.numerator": numerator, "weight.denominator": denominator}
+    )
 
 
-PLANT_NAMES = ["plant.mass_kg", "plant.torque_constant_n_m_per_a", "plant.screw_constant_m_per_rad",
-               "plant.viscous_friction_n_s_per_m", "plant.current_limit_a",
-               "plant.initial_position_m", "friction.static_n", "friction.coulomb_n",
-               "friction.stribeck_velocity_m_s", "encoder.resolution_m", "control_period_s",
-               "substeps", "encoder.noise_std_m"]
+PLANT_NAMES = [
+    "plant.mass_kg",
+    "plant.torque_constant_n_m_per_a",
+    "plant.screw_constant_m_per_rad",
+    "plant.viscous_friction_n_s_per_m",
+    "plant.current_limit_a",
+    "plant.initial_position_m",
+    "friction.static_n",
+    "friction.coulomb_n",
+    "friction.stribeck_velocity_m_s",
+    "encoder.resolution_m",
+    "control_period_s",
+    "substeps",
+    "encoder.noise_std_m",
+]
 
 
 @FAST
@@ -110,9 +140,14 @@ def test_plant_parameters_are_valid_or_refused_by_name(overrides):
 
 
 @FAST
-@given(currents=st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True),
-                                   st.floats(-5.0, 5.0)), min_size=1, max_size=300),
-       period=st.sampled_from([1e-4, 1e-3, 2e-3]))
+@given(
+    currents=st.lists(
+        st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-5.0, 5.0)),
+        min_size=1,
+        max_size=300,
+    ),
+    period=st.sampled_from([1e-4, 1e-3, 2e-3]),
+)
 def test_plant_any_current_sequence_keeps_a_finite_state_within_the_travel(currents, period):
     substeps = int(math.ceil(period / 9.8e-5)) + 1
     params = PlantParameters(control_period_s=period, substeps=substeps)
@@ -126,8 +161,11 @@ def test_plant_any_current_sequence_keeps_a_finite_state_within_the_travel(curre
 
 
 samples = st.one_of(st.floats(-0.2, 0.3), st.sampled_from([math.nan, math.inf, -math.inf, 1e300]))
-events = st.lists(st.tuples(st.sampled_from(["measure", "reference", "velocity", "hold", "reset"]),
-                            samples, samples), min_size=1, max_size=120)
+events = st.lists(
+    st.tuples(st.sampled_from(["measure", "reference", "velocity", "hold", "reset"]), samples, samples),
+    min_size=1,
+    max_size=120,
+)
 
 
 @FAST
@@ -161,10 +199,12 @@ def test_controller_runtime_never_commands_an_unsafe_current(events, limit, anti
 
 @FAST
 # n_states = 0 with leftover a/b/c entries: test_safe_state.py.
-@given(n_states=st.integers(1, 4), size_error=st.sampled_from(["a", "b", "c", "d", None]),
-       poison=st.sampled_from([None, math.nan, math.inf]))
-def test_gains_of_wrong_size_or_non_finite_are_refused_and_the_old_ones_stay(
-        n_states, size_error, poison):
+@given(
+    n_states=st.integers(1, 4),
+    size_error=st.sampled_from(["a", "b", "c", "d", None]),
+    poison=st.sampled_from([None, math.nan, math.inf]),
+)
+def test_gains_of_wrong_size_or_non_finite_are_refused_and_the_old_ones_stay(n_states, size_error, poison):
     runtime = ControllerRuntime()
     runtime.set_gains(_gains())
     n, m = n_states, 2
@@ -175,9 +215,16 @@ def test_gains_of_wrong_size_or_non_finite_are_refused_and_the_old_ones_stay(
     if poison is not None and sizes["d"]:
         values["d"][0] = poison
     try:
-        gains = ControllerGains.from_flat(values["a"], values["b"], values["c"], values["d"],
-                                          n_states=n, n_inputs=m, n_outputs=1,
-                                          sample_time_s=2e-3)
+        gains = ControllerGains.from_flat(
+            values["a"],
+            values["b"],
+            values["c"],
+            values["d"],
+            n_states=n,
+            n_inputs=m,
+            n_outputs=1,
+            sample_time_s=2e-3,
+        )
     except ControllerError as err:
         assert "controller." in str(err)
         assert size_error is not None or poison is not None
@@ -197,8 +244,9 @@ def test_half_of_two_revisions_is_refused_by_the_gains_sources():
     from hls_controller.gains_sources import gains_from_design_values
 
     old = design_from_params({"sample_time": 2e-3, "q_sqrt": [300.0, 4.0]}).served_parameters()
-    new = design_from_params({"sample_time": 2e-3, "q_sqrt": [300.0, 4.0],
-                              "reduced_order": 3}).served_parameters()
+    new = design_from_params(
+        {"sample_time": 2e-3, "q_sqrt": [300.0, 4.0], "reduced_order": 3}
+    ).served_parameters()
     assert old["controller.n_states"] != new["controller.n_states"]
     runtime = ControllerRuntime()
     runtime.set_gains(_gains())
@@ -213,12 +261,21 @@ def test_half_of_two_revisions_is_refused_by_the_gains_sources():
 
 yaml_text = st.one_of(
     st.text(max_size=60),
-    st.sampled_from(["", "design_node: 3", "design_node: {ros__parameters: 5}",
-                     "design_node:\n  ros__parameters:\n    q_sqrt: [1, 2\n",
-                     "design_node:\n  ros__parameters:\n    plant: {mass_kg: .nan}\n",
-                     "design_node:\n  ros__parameters:\n    bogus_key: 1\n",
-                     "design_node:\n  ros__parameters:\n    sample_time: '1e-4'\n",
-                     "other_node:\n  ros__parameters: {a: 1}\n", "- a\n- b\n", "{{{"]))
+    st.sampled_from(
+        [
+            "",
+            "design_node: 3",
+            "design_node: {ros__parameters: 5}",
+            "design_node:\n  ros__parameters:\n    q_sqrt: [1, 2\n",
+            "design_node:\n  ros__parameters:\n    plant: {mass_kg: .nan}\n",
+            "design_node:\n  ros__parameters:\n    bogus_key: 1\n",
+            "design_node:\n  ros__parameters:\n    sample_time: '1e-4'\n",
+            "other_node:\n  ros__parameters: {a: 1}\n",
+            "- a\n- b\n",
+            "{{{",
+        ]
+    ),
+)
 
 
 @FAST
@@ -237,10 +294,18 @@ def test_malformed_or_incomplete_design_params_files(tmp_path_factory, text):
 
 
 @FAST
-@given(text=st.one_of(yaml_text.map(lambda t: t.replace("design_node", "ballscrew_sim")),
-                      st.sampled_from(["ballscrew_sim:\n  ros__parameters:\n    substeps: 2.5\n",
-                                       "ballscrew_sim:\n  ros__parameters:\n    mode: fast\n",
-                                       "ballscrew_sim:\n  ros__parameters:\n    plant: 7\n"])))
+@given(
+    text=st.one_of(
+        yaml_text.map(lambda t: t.replace("design_node", "ballscrew_sim")),
+        st.sampled_from(
+            [
+                "ballscrew_sim:\n  ros__parameters:\n    substeps: 2.5\n",
+                "ballscrew_sim:\n  ros__parameters:\n    mode: fast\n",
+                "ballscrew_sim:\n  ros__parameters:\n    plant: 7\n",
+            ]
+        ),
+    )
+)
 def test_malformed_or_incomplete_sim_params_files(tmp_path_factory, text):
     from ballscrew_sim.params import load_sim_params
     from ballscrew_sim.simulator import SimSettings
@@ -266,11 +331,28 @@ def test_malformed_or_incomplete_sim_params_files(tmp_path_factory, text):
 
 
 @FAST
-@given(overrides=st.dictionaries(
-    st.sampled_from(["current_limit_a", "watchdog_timeout_s", "anti_windup", "travel_min_m",
-                     "travel_max_m", "gains_source", "diagnostics_period_s", "bumpless",
-                     "feedforward.gain", "anti_windup_bandwidth_rad_s", "gains_retry_period_s"]),
-    junk, min_size=1, max_size=3))
+@given(
+    overrides=st.dictionaries(
+        st.sampled_from(
+            [
+                "current_limit_a",
+                "watchdog_timeout_s",
+                "anti_windup",
+                "travel_min_m",
+                "travel_max_m",
+                "gains_source",
+                "diagnostics_period_s",
+                "bumpless",
+                "feedforward.gain",
+                "anti_windup_bandwidth_rad_s",
+                "gains_retry_period_s",
+            ]
+        ),
+        junk,
+        min_size=1,
+        max_size=3,
+    )
+)
 def test_controller_node_config_of_wrong_type_or_range_is_refused_by_name(overrides):
     from hls_controller.controller_config import CONTROLLER_NODE_NAME, ControllerNodeConfig, default_params
 
@@ -284,8 +366,13 @@ def test_controller_node_config_of_wrong_type_or_range_is_refused_by_name(overri
     limit = config.options.current_limit_a
     assert limit > 0 and math.isfinite(limit)
     assert config.travel_min_m < config.travel_max_m and config.watchdog_timeout_s >= 0.0
-    runtime = ControllerRuntime(config.options, config.travel_min_m, config.travel_max_m,
-                                config.use_reference_velocity, config.bumpless)
+    runtime = ControllerRuntime(
+        config.options,
+        config.travel_min_m,
+        config.travel_max_m,
+        config.use_reference_velocity,
+        config.bumpless,
+    )
     try:
         runtime.set_gains(_gains())
     except ControllerError as err:  # an anti-windup the gains cannot take, named

@@ -1,5 +1,6 @@
 """Safe states that the fault tests first found missing: 0 A when the real-time controller
 goes silent, and zero-state gains of the wrong size refused."""
+
 from __future__ import annotations
 
 import pytest
@@ -14,9 +15,11 @@ def test_realtime_simulator_applies_zero_current_after_command_timeout():
     from ballscrew_sim.simulator import SimSettings, SimulatorCore
 
     now = [0.0]
-    core = SimulatorCore(PlantParameters(control_period_s=2e-3, substeps=21),
-                         SimSettings(mode="realtime", command_timeout_s=0.02),
-                         clock=lambda: now[0])
+    core = SimulatorCore(
+        PlantParameters(control_period_s=2e-3, substeps=21),
+        SimSettings(mode="realtime", command_timeout_s=0.02),
+        clock=lambda: now[0],
+    )
     core.begin()
     core.on_command(1.0)
     for _ in range(5):  # 10 ms: within the timeout, the last command holds
@@ -43,10 +46,12 @@ def test_zero_state_gains_with_leftover_matrix_entries_are_refused():
     from hls_controller.errors import ControllerError
     from hls_controller.gains import ControllerGains
 
-    for name, a, b, c in (("controller.a", [1.0], [], []), ("controller.b", [], [1.0, 2.0], []),
-                          ("controller.c", [], [], [3.0])):
+    for name, a, b, c in (
+        ("controller.a", [1.0], [], []),
+        ("controller.b", [], [1.0, 2.0], []),
+        ("controller.c", [], [], [3.0]),
+    ):
         with pytest.raises(ControllerError, match=name.replace(".", r"\.")):
-            ControllerGains.from_flat(a, b, c, [1.0, 0.1], n_states=0, n_inputs=2,
-                                      n_outputs=1, sample_time_s=1e-3)
-
-
+            ControllerGains.from_flat(
+                a, b, c, [1.0, 0.1], n_states=0, n_inputs=2, n_outputs=1, sample_time_s=1e-3
+            )

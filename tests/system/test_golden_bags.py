@@ -21,6 +21,7 @@ when checked. The shipped tolerances are the contract for any reference source, 
 Float64 one, whose arrival order between processes can differ
 (``src/hls_tools/config/regress_tolerances.yaml`` says how they were chosen).
 """
+
 from __future__ import annotations
 
 import json
@@ -50,10 +51,16 @@ TYPED_TOPICS = {
     "/ballscrew/controller_state": "hls_interfaces/msg/ControllerState",
     "/ballscrew/design_record": "hls_interfaces/msg/DesignRecord",
     "/ballscrew/controller_record": "hls_interfaces/msg/ControllerRecord",
-    "/clock": "rosgraph_msgs/msg/Clock"}
+    "/clock": "rosgraph_msgs/msg/Clock",
+}
 
-PER_STEP_TOPICS = ("/ballscrew/joint_states", "/ballscrew/true_state", "/clock",
-                   "/ballscrew/current_command", "/ballscrew/controller_state")
+PER_STEP_TOPICS = (
+    "/ballscrew/joint_states",
+    "/ballscrew/true_state",
+    "/clock",
+    "/ballscrew/current_command",
+    "/ballscrew/controller_state",
+)
 
 
 def golden(name: str, directory: Path = GOLDEN_DIR) -> Path:
@@ -65,8 +72,7 @@ def golden(name: str, directory: Path = GOLDEN_DIR) -> Path:
 def regressions(baseline: dict, candidate: dict) -> list:
     """The failing metrics of ``candidate`` against ``baseline`` (hls regress's verdicts)."""
     tolerances = load_tolerances(GOLDEN_TOLERANCES)
-    return [f"{c.name}: {c.reason}" for c in compare_metrics(baseline, candidate, tolerances)
-            if c.failed]
+    return [f"{c.name}: {c.reason}" for c in compare_metrics(baseline, candidate, tolerances) if c.failed]
 
 
 @pytest.mark.parametrize("name", sorted(GOLDEN_RUNS))
@@ -114,7 +120,8 @@ def test_the_older_format_reads_as_the_typed_one(name):
         assert np.array_equal(old.controller_state[field], new.controller_state[field]), field
     (_, (_, old_gains)), (_, (_, new_gains)) = (
         read_records(golden(name, GOLDEN_V1_DIR), "controller")[-1],
-        read_records(golden(name), "controller")[-1])
+        read_records(golden(name), "controller")[-1],
+    )
     assert np.array_equal(old_gains.a, new_gains.a) and old_gains.source == new_gains.source
 
 
@@ -137,12 +144,19 @@ def test_a_perturbed_gain_is_caught(name):
 
     def offline(g) -> dict:
         out = simulate_closed_loop(g, plant, state["reference_m"], state["reference_velocity_m_s"], options)
-        run = RunSignals(label=name, name=name, bag=None,
-                         kind=m.classify_reference(out["t_s"], out["reference_m"]),
-                         time_s=out["t_s"], position_m=out["true_position_m"],
-                         velocity_m_s=out["true_velocity_m_s"], reference_m=out["reference_m"],
-                         current_time_s=out["t_s"], current_a=out["command_a"],
-                         encoder_position_m=out["position_m"])
+        run = RunSignals(
+            label=name,
+            name=name,
+            bag=None,
+            kind=m.classify_reference(out["t_s"], out["reference_m"]),
+            time_s=out["t_s"],
+            position_m=out["true_position_m"],
+            velocity_m_s=out["true_velocity_m_s"],
+            reference_m=out["reference_m"],
+            current_time_s=out["t_s"],
+            current_a=out["command_a"],
+            encoder_position_m=out["position_m"],
+        )
         return signal_metrics(run, GOLDEN_OPTIONS)
 
     expected = signal_metrics(analyse_bag(bag, options=GOLDEN_OPTIONS).run, GOLDEN_OPTIONS)
@@ -158,5 +172,4 @@ def test_rerun_through_ros_matches_the_golden_bag(hls_run, hls_baseline, name):
     case, scenario, duration_s = GOLDEN_RUNS[name]
     run = hls_run(case, scenario, duration_s=duration_s)
     assert run.summary["steps"] == round(duration_s / 1e-4)
-    hls_baseline.assert_matches(run, GOLDEN_DIR / name, tolerances=GOLDEN_TOLERANCES,
-                                options=GOLDEN_OPTIONS)
+    hls_baseline.assert_matches(run, GOLDEN_DIR / name, tolerances=GOLDEN_TOLERANCES, options=GOLDEN_OPTIONS)

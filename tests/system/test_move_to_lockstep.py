@@ -13,6 +13,7 @@ each goal, also after a change); then the bag, whose action topics decode with r
 the definitions the bag holds. A goal aborted by a killed simulator is
 tests/reliability/test_move_to_faults.py's: ``hls run`` stops every node when one dies.
 """
+
 from __future__ import annotations
 
 import math
@@ -50,10 +51,28 @@ def graph(tmp_path_factory, rclpy_module_context):
     params = out.parent / "1khz.yaml"
     params.write_text(PARAMS_1KHZ)
     log = open(out.parent / "hls_run.log", "wb")
-    proc = subprocess.Popen([str(HLS), "run", "--case", "case2", "--scenario", "hold", "--axes",
-                             "x,y", "--duration", "600", "--params", str(params), "--out",
-                             str(out), "--quiet"],
-                            stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    proc = subprocess.Popen(
+        [
+            str(HLS),
+            "run",
+            "--case",
+            "case2",
+            "--scenario",
+            "hold",
+            "--axes",
+            "x,y",
+            "--duration",
+            "600",
+            "--params",
+            str(params),
+            "--out",
+            str(out),
+            "--quiet",
+        ],
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
     client = MoveToClient(rclpy_module_context, axes=("/x", "/y"))
     try:
         client.wait_for_servers(timeout=120.0)
@@ -87,9 +106,22 @@ def _result(client, run, **expect):
 
 def test_the_example_client_reaches_three_goals_and_says_so(graph):
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    done = subprocess.run([sys.executable, str(ROOT / "examples" / "move_to_client.py"), "--axis",
-                           "/x", "--tolerance", str(LOOSE_M), "--timeout", "240"],
-                          capture_output=True, text=True, env=env, timeout=600)
+    done = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "examples" / "move_to_client.py"),
+            "--axis",
+            "/x",
+            "--tolerance",
+            str(LOOSE_M),
+            "--timeout",
+            "240",
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=600,
+    )
     assert done.returncode == 0, done.stdout + done.stderr
     lines = done.stdout.splitlines()
     assert lines[-1] == "3 of 3 goals reached"
@@ -101,8 +133,10 @@ def test_the_example_client_reaches_three_goals_and_says_so(graph):
 
 def test_goals_on_both_axes_are_reached_within_their_tolerance(graph):
     client, MoveTo = graph["client"], graph["client"].MoveTo
-    runs = {"/x": client.send("/x", 0.0515, tolerance_m=LOOSE_M),
-            "/y": client.send("/y", 0.0492, tolerance_m=LOOSE_M)}
+    runs = {
+        "/x": client.send("/x", 0.0515, tolerance_m=LOOSE_M),
+        "/y": client.send("/y", 0.0492, tolerance_m=LOOSE_M),
+    }
     for axis, run in runs.items():
         result = _result(client, run, outcome=MoveTo.Result.REACHED)
         assert abs(result.final_error_m) <= LOOSE_M, (axis, result)
@@ -120,8 +154,7 @@ def test_a_newer_goal_preempts_the_moving_one(graph):
     first = client.send("/x", 0.060, max_velocity_m_s=0.002, tolerance_m=LOOSE_M)
     assert client.spin_until(lambda: len(first.feedback) > 3, 60.0)
     second = client.send("/x", 0.0525, tolerance_m=LOOSE_M)
-    old = _result(client, first, outcome=MoveTo.Result.ABORTED,
-                  abort_reason=MoveTo.Result.ABORT_PREEMPTED)
+    old = _result(client, first, outcome=MoveTo.Result.ABORTED, abort_reason=MoveTo.Result.ABORT_PREEMPTED)
     assert "newer goal" in old.message and first.status == 6  # GoalStatus.STATUS_ABORTED
     new = _result(client, second, outcome=MoveTo.Result.REACHED)
     assert abs(new.final_error_m) <= LOOSE_M
@@ -132,11 +165,11 @@ def test_a_newer_goal_preempts_the_moving_one(graph):
 
 def test_a_cancel_stops_the_set_point_and_holds_where_it_stopped(graph):
     client, MoveTo = graph["client"], graph["client"].MoveTo
-    start = _result(client, client.send("/y", 0.050, tolerance_m=LOOSE_M),
-                    outcome=MoveTo.Result.REACHED).final_position_m
+    start = _result(
+        client, client.send("/y", 0.050, tolerance_m=LOOSE_M), outcome=MoveTo.Result.REACHED
+    ).final_position_m
     run = client.send("/y", 0.058, max_velocity_m_s=0.002, max_acceleration_m_s2=0.1)
-    assert client.spin_until(lambda: run.feedback and run.feedback[-1].reference_m > start + 5e-4,
-                             120.0)
+    assert client.spin_until(lambda: run.feedback and run.feedback[-1].reference_m > start + 5e-4, 120.0)
     accepted = client.cancel(run)
     assert len(accepted.goals_canceling) == 1
     result = _result(client, run, outcome=MoveTo.Result.CANCELED)
@@ -146,8 +179,7 @@ def test_a_cancel_stops_the_set_point_and_holds_where_it_stopped(graph):
     # v = 2 mm/s braked at 0.1 m/s^2: 20 um further than the cancel found it, far from 58 mm.
     assert start + 5e-4 < stop < 0.0575
     # It holds there: a goal to where it stopped is reached without a move.
-    hold = _result(client, client.send("/y", stop, tolerance_m=LOOSE_M),
-                   outcome=MoveTo.Result.REACHED)
+    hold = _result(client, client.send("/y", stop, tolerance_m=LOOSE_M), outcome=MoveTo.Result.REACHED)
     assert abs(hold.final_error_m) <= LOOSE_M
 
 
@@ -167,7 +199,9 @@ def _set_parameter(client, node: str, name: str, value) -> None:
 
     service = client.node.create_client(SetParameters, f"{node}/set_parameters")
     assert client.spin_until(service.service_is_ready, 30.0)
-    future = service.call_async(SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()]))
+    future = service.call_async(
+        SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+    )
     assert client.spin_until(future.done, 30.0) and future.result().results[0].successful
     client.node.destroy_client(service)
 
@@ -179,12 +213,16 @@ def test_goals_beyond_the_limits_are_refused_and_the_running_goal_goes_on(graph)
         refused = _result(client, client.send("/x", target), outcome=MoveTo.Result.REFUSED)
         assert "target_position_m" in refused.message
     beyond = _result(client, client.send("/x", 0.2), outcome=MoveTo.Result.REFUSED)
-    assert beyond.message == ("target_position_m = 0.2 m is outside [0.002, 0.098] m "
-                              "(/x/hls_controller's soft_limits.min_m, soft_limits.max_m)")
+    assert beyond.message == (
+        "target_position_m = 0.2 m is outside [0.002, 0.098] m "
+        "(/x/hls_controller's soft_limits.min_m, soft_limits.max_m)"
+    )
     # Inside the stroke but beyond a soft limit: refused by the server, not left to the
     # controller to refuse the trajectory.
-    assert "outside [0.002, 0.098] m" in _result(client, client.send("/x", 0.099),
-                                                 outcome=MoveTo.Result.REFUSED).message
+    assert (
+        "outside [0.002, 0.098] m"
+        in _result(client, client.send("/x", 0.099), outcome=MoveTo.Result.REFUSED).message
+    )
     # The limits are read at every goal: narrowed on the controller, they refuse at once.
     _set_parameter(client, "/x/hls_controller", "soft_limits.max_m", 0.055)
     try:
@@ -214,12 +252,16 @@ def test_the_bag_holds_the_action_topics_and_outside_readers_decode_them(graph):
         feedback = [c for c in reader.connections if c.topic == "/x/move_to/_action/feedback"]
         status = [c for c in reader.connections if c.topic.endswith("/move_to/_action/status")]
         assert feedback and feedback[0].msgtype == "hls_interfaces/action/MoveTo_FeedbackMessage"
-        assert sorted(c.topic for c in status) == ["/x/move_to/_action/status",
-                                                   "/y/move_to/_action/status"]
+        assert sorted(c.topic for c in status) == ["/x/move_to/_action/status", "/y/move_to/_action/status"]
         assert all(c.msgtype == "action_msgs/msg/GoalStatusArray" for c in status)
-        states = [reader.deserialize(raw, c.msgtype).feedback.state
-                  for c, _t, raw in reader.messages(connections=feedback)]
-        codes = {s.status for c, _t, raw in reader.messages(connections=status)
-                 for s in reader.deserialize(raw, c.msgtype).status_list}
+        states = [
+            reader.deserialize(raw, c.msgtype).feedback.state
+            for c, _t, raw in reader.messages(connections=feedback)
+        ]
+        codes = {
+            s.status
+            for c, _t, raw in reader.messages(connections=status)
+            for s in reader.deserialize(raw, c.msgtype).status_list
+        }
     assert {0, 1, 2} <= set(states)  # moving, settling, in position
     assert {4, 5, 6} <= codes  # succeeded, canceled, aborted (preempted, refused)

@@ -21,6 +21,7 @@ Thresholds and why:
   by >= 1 µm (the report's definition); Case 2's peak-to-peak tracking error after the 1 s
   transient <= 1/10 of Case 1's (the issue's).
 """
+
 from __future__ import annotations
 
 import json
@@ -41,8 +42,13 @@ from ballscrew_sim.plant import PlantParameters
 pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.timeout(900)]
 
 RUNS = [(case, scenario) for scenario in ("step", "ramp") for case in ("case1", "case2", "pid")]
-PER_STEP_TOPICS = ("/ballscrew/joint_states", "/ballscrew/true_state", "/clock",
-                   "/ballscrew/current_command", "/ballscrew/controller_state")
+PER_STEP_TOPICS = (
+    "/ballscrew/joint_states",
+    "/ballscrew/true_state",
+    "/clock",
+    "/ballscrew/current_command",
+    "/ballscrew/controller_state",
+)
 STEP_M = 1.0e-3
 ENCODER_COUNT_M = 1.0e-7
 
@@ -53,20 +59,42 @@ def runs(tmp_path_factory):
     root = tmp_path_factory.mktemp("paper")
     summaries = {}
     for case, scenario in RUNS:
-        summaries[(case, scenario)] = run_composed(case, scenario, root / f"{case}_{scenario}",
-                                                   show_progress=False)
+        summaries[(case, scenario)] = run_composed(
+            case, scenario, root / f"{case}_{scenario}", show_progress=False
+        )
     bags = [root / f"{c}_{s}" / "bag" for c, s in RUNS]
     assert report.main([*map(str, bags), "--out", str(root / "report")]) == 0
-    metrics = {(c, s): json.loads((root / "report" / f"{c}_{s}" / "metrics.json").read_text())
-               for c, s in RUNS}
-    (root / "summary.json").write_text(json.dumps(
-        {f"{c}/{s}": {k: metrics[(c, s)].get(k) for k in (
-            "overshoot_pct", "steady_state_error_m", "residual_error_counts",
-            "time_within_tolerance_s", "stick_slip_events", "tracking_error_p2p_m",
-            "dominant_frequency_rad_s", "peak_current_a")} for c, s in RUNS}, indent=1))
+    metrics = {
+        (c, s): json.loads((root / "report" / f"{c}_{s}" / "metrics.json").read_text()) for c, s in RUNS
+    }
+    (root / "summary.json").write_text(
+        json.dumps(
+            {
+                f"{c}/{s}": {
+                    k: metrics[(c, s)].get(k)
+                    for k in (
+                        "overshoot_pct",
+                        "steady_state_error_m",
+                        "residual_error_counts",
+                        "time_within_tolerance_s",
+                        "stick_slip_events",
+                        "tracking_error_p2p_m",
+                        "dominant_frequency_rad_s",
+                        "peak_current_a",
+                    )
+                }
+                for c, s in RUNS
+            },
+            indent=1,
+        )
+    )
     print((root / "summary.json").read_text())
-    return {"root": root, "summaries": summaries, "metrics": metrics,
-            "bags": {(c, s): root / f"{c}_{s}" / "bag" for c, s in RUNS}}
+    return {
+        "root": root,
+        "summaries": summaries,
+        "metrics": metrics,
+        "bags": {(c, s): root / f"{c}_{s}" / "bag" for c, s in RUNS},
+    }
 
 
 def test_every_step_is_in_every_bag(runs):
@@ -118,7 +146,9 @@ def test_case1_ramp_stick_slips_and_case2_follows(runs):
     m2 = runs["metrics"][("case2", "ramp")]
     assert m1["stick_slip_events"] >= 3
     assert m2["tracking_error_p2p_m"] <= m1["tracking_error_p2p_m"] / 10.0, (
-        m1["tracking_error_p2p_m"], m2["tracking_error_p2p_m"])
+        m1["tracking_error_p2p_m"],
+        m2["tracking_error_p2p_m"],
+    )
     # The stick-slip frequency is reported; the paper saw "near 10 rad/s" on its rig.
     assert 1.0 < m1["dominant_frequency_rad_s"] < 100.0
 
@@ -145,7 +175,12 @@ def test_ros_lockstep_run_equals_the_offline_fast_path(runs, key):
     params, gains = read_records(bag, "controller")[-1][1]
     config = ControllerNodeConfig.from_params(params)
     state = data.controller_state
-    offline = simulate_closed_loop(gains, PlantParameters.from_file(None), state["reference_m"],
-                                   state["reference_velocity_m_s"], config.options)
+    offline = simulate_closed_loop(
+        gains,
+        PlantParameters.from_file(None),
+        state["reference_m"],
+        state["reference_velocity_m_s"],
+        config.options,
+    )
     assert np.array_equal(offline["command_a"], state["command_a"])
     assert np.array_equal(offline["true_position_m"], data.true_state.position_m)

@@ -8,6 +8,7 @@ compare directories and signals, refuse a typo in a tolerances file, and run the
 plugin from a project of their own with the venv's pytest. The files they leave are then
 checked here too.
 """
+
 from __future__ import annotations
 
 import os
@@ -39,12 +40,20 @@ def worked_through(tmp_path_factory):
     env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
     done = []
     for expected, script in page_blocks(PAGE.read_text()):
-        run = subprocess.run(["bash", "-c", script], cwd=directory, env=env, text=True,
-                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, timeout=600)
+        run = subprocess.run(
+            ["bash", "-c", script],
+            cwd=directory,
+            env=env,
+            text=True,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            timeout=600,
+        )
         done.append((expected, script, run.returncode, run.stdout))
         assert run.returncode == expected, (
             f"docs/regression.md block exited {run.returncode}, the page says {expected}:\n"
-            f"{script}\n--- output ---\n{run.stdout[-6000:]}")
+            f"{script}\n--- output ---\n{run.stdout[-6000:]}"
+        )
     return directory, done
 
 
@@ -70,8 +79,12 @@ def test_the_design_change_regresses_naming_the_metric_and_the_junit_file_parses
     assert "hls regress: FAILED" in out
     assert re.search(r"case2_step: settling_time_s: higher by [0-9.e+-]+ > ", out), out
     root = ET.parse(directory / "regress.xml").getroot()
-    failed = {case.get("name") for suite in root.iter("testsuite")
-              for case in suite.iter("testcase") if case.find("failure") is not None}
+    failed = {
+        case.get("name")
+        for suite in root.iter("testsuite")
+        for case in suite.iter("testcase")
+        if case.find("failure") is not None
+    }
     assert "settling_time_s" in failed and int(root.get("failures")) == len(failed)
     assert root.get("errors") == "0"
     figure = directory / "plots" / "case2_step.png"
@@ -82,8 +95,9 @@ def test_the_design_change_regresses_naming_the_metric_and_the_junit_file_parses
 def test_wider_tolerances_pass_the_same_change_and_a_typo_is_named(worked_through):
     _directory, done = worked_through
     assert "hls regress: passed" in _output(done, "--tolerances tol.yaml --failures-only\n")
-    assert ("typo.yaml:metrics.setling_time_s: is not a metric of metrics.json (did you mean "
-            "'settling_time_s'?)") in _output(done, "typo.yaml")
+    assert (
+        "typo.yaml:metrics.setling_time_s: is not a metric of metrics.json (did you mean 'settling_time_s'?)"
+    ) in _output(done, "typo.yaml")
 
 
 def test_signals_are_aligned_by_stamp_and_the_position_differs(worked_through):
@@ -100,8 +114,7 @@ def test_the_plugin_works_from_a_project_outside_the_repository(worked_through):
     assert "tests/baselines/case2_step (test_my_axis.py::test_my_axis): new" in written
     assert "1 passed" in written
     baseline = directory / "tests" / "baselines" / "case2_step"
-    assert sorted(p.name for p in baseline.iterdir()) == ["bag", "metrics.json", "params",
-                                                          "run.json"]
+    assert sorted(p.name for p in baseline.iterdir()) == ["bag", "metrics.json", "params", "run.json"]
     failing = _output(done, "gamma_factor: 1.5/gamma_factor: 1.1")
     assert "1 failed" in failing and "regressed against" in failing
     # Back to the faster design: settling improves, the current it takes regresses.

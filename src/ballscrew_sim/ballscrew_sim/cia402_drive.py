@@ -12,6 +12,7 @@ processes over python-can-remote's bridge on ``bus.serve_host`` (loopback only).
 It logs its state changes and faults, and a status line every ``status_period_s``; SIGINT or
 SIGTERM stops it (exit 0), after a last line with its state.
 """
+
 from __future__ import annotations
 
 import sys
@@ -52,8 +53,11 @@ def parse_ros_arguments(argv: Sequence[str]) -> Tuple[List[str], Dict[str, Any],
     if args and args[0] == "--ros-args":
         args = args[1:]
     elif args:
-        raise ParameterError(args[0], "unknown argument (usage: cia402_drive --ros-args "
-                                      "[--params-file FILE] [-p NAME:=VALUE] [-r __node:=NAME])")
+        raise ParameterError(
+            args[0],
+            "unknown argument (usage: cia402_drive --ros-args "
+            "[--params-file FILE] [-p NAME:=VALUE] [-r __node:=NAME])",
+        )
     i = 0
     while i < len(args):
         flag = args[i]
@@ -103,17 +107,26 @@ class Cia402DriveConfig:
         eds = str(flat["eds_path"])
         if eds and not Path(eds).is_file():
             raise ParameterError("eds_path", f"{eds} is not a file")
-        return cls(node_id=integer("node_id", 1, 127), eds_path=eds,
-                   bus=CanBusConfig.from_params(flat), serve_host=str(flat["bus.serve_host"]),
-                   serve_port=integer("bus.serve_port", 0, 65535),
-                   sync_timeout_s=seconds("sync_timeout_s", 1e-3),
-                   bus_off_s=seconds("bus_off_s", 0.0),
-                   realtime_priority=integer("realtime_priority", 0, 99),
-                   status_period_s=seconds("status_period_s", 0.0), plant=plant)
+        return cls(
+            node_id=integer("node_id", 1, 127),
+            eds_path=eds,
+            bus=CanBusConfig.from_params(flat),
+            serve_host=str(flat["bus.serve_host"]),
+            serve_port=integer("bus.serve_port", 0, 65535),
+            sync_timeout_s=seconds("sync_timeout_s", 1e-3),
+            bus_off_s=seconds("bus_off_s", 0.0),
+            realtime_priority=integer("realtime_priority", 0, 99),
+            status_period_s=seconds("status_period_s", 0.0),
+            plant=plant,
+        )
 
 
-def load_config(params_files: Sequence[str] = (), overrides: Optional[Dict[str, Any]] = None,
-                node_name: str = EXECUTABLE, namespace: str = DEFAULT_NAMESPACE) -> Cia402DriveConfig:
+def load_config(
+    params_files: Sequence[str] = (),
+    overrides: Optional[Dict[str, Any]] = None,
+    node_name: str = EXECUTABLE,
+    namespace: str = DEFAULT_NAMESPACE,
+) -> Cia402DriveConfig:
     """The package's ``config/cia402_drive.yaml`` overlaid by ``params_files`` (their
     sections for this node, where they have one) and ``overrides``; the plant likewise from
     ``config/sim_node.yaml`` and the files' simulator sections, and the axis parameters
@@ -126,8 +139,7 @@ def load_config(params_files: Sequence[str] = (), overrides: Optional[Dict[str, 
         A file is unreadable, names a parameter the drive does not have, or a value is
         invalid (named).
     """
-    flat = load_ros_params(package_config("ballscrew_sim", "cia402_drive.yaml"), node_name,
-                           namespace)
+    flat = load_ros_params(package_config("ballscrew_sim", "cia402_drive.yaml"), node_name, namespace)
     plant = load_ros_params(plant_defaults_path(), PLANT_SECTION, namespace)
     plant_names = [*plant, *NODE_PARAMETERS[PLANT_SECTION]]
     for path in params_files:
@@ -151,13 +163,16 @@ def main(argv: Optional[List[str]] = None) -> int:
     """Console script ``cia402_drive``; returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] in ("-h", "--help"):
-        print(f"usage: {EXECUTABLE} [--ros-args [--params-file FILE] [-p NAME:=VALUE] "
-              "[-r __node:=NAME] [-r __ns:=NAMESPACE]]\n\n" + __doc__.split("\n\n")[1])
+        print(
+            f"usage: {EXECUTABLE} [--ros-args [--params-file FILE] [-p NAME:=VALUE] "
+            "[-r __node:=NAME] [-r __ns:=NAMESPACE]]\n\n" + __doc__.split("\n\n")[1]
+        )
         return 0
     try:
         files, overrides, remaps = parse_ros_arguments(argv)
-        config = load_config(files, overrides, remaps.get("__node", EXECUTABLE),
-                             remaps.get("__ns", DEFAULT_NAMESPACE))
+        config = load_config(
+            files, overrides, remaps.get("__node", EXECUTABLE), remaps.get("__ns", DEFAULT_NAMESPACE)
+        )
         return _run(config)
     except HlsError as exc:
         print(f"{EXECUTABLE}: error: {exc}", file=sys.stderr, flush=True)
@@ -187,20 +202,32 @@ def _run(config: Cia402DriveConfig) -> int:
     try:
         if config.bus.interface == "virtual" and config.serve_port:
             server = serve_bus(config.bus, config.serve_host, config.serve_port)
-            _log("INFO", f"serving the bus {config.bus.channel!r} on "
-                         f"ws://{config.serve_host}:{config.serve_port}/ (python-can-remote)")
+            _log(
+                "INFO",
+                f"serving the bus {config.bus.channel!r} on "
+                f"ws://{config.serve_host}:{config.serve_port}/ (python-can-remote)",
+            )
 
         def log(text: str) -> None:
             _log("ERROR" if text.startswith("error in") else "INFO", text)
 
-        slave = Cia402Slave(network, config.node_id, config.plant, eds_path=config.eds_path or None,
-                            sync_timeout_s=config.sync_timeout_s, bus_off_s=config.bus_off_s,
-                            log=log)
+        slave = Cia402Slave(
+            network,
+            config.node_id,
+            config.plant,
+            eds_path=config.eds_path or None,
+            sync_timeout_s=config.sync_timeout_s,
+            bus_off_s=config.bus_off_s,
+            log=log,
+        )
         with ShutdownSignals() as signals:
             slave.start()
             freeze_start_up_heap()  # no full collection walks the start-up heap mid-cycle
-            _log("INFO", f"node {config.node_id} on the {config.bus.interface} bus "
-                         f"{config.bus.channel!r}: {slave.state}")
+            _log(
+                "INFO",
+                f"node {config.node_id} on the {config.bus.interface} bus "
+                f"{config.bus.channel!r}: {slave.state}",
+            )
             shown = time.monotonic()
             while not signals.received:
                 time.sleep(0.05)
@@ -220,7 +247,10 @@ def _run(config: Cia402DriveConfig) -> int:
 
 def _status(slave) -> str:
     plant = slave.plant
-    where = (f", position {plant.position_m:.7f} m, {slave.applied_current_a:+.4f} A"
-             if plant is not None else "")
-    return (f"state {slave.state}, error 0x{slave.error_code:04X}, {slave.sync_count} SYNCs, "
-            f"{slave.tpdos_sent} TPDOs{where}")
+    where = (
+        f", position {plant.position_m:.7f} m, {slave.applied_current_a:+.4f} A" if plant is not None else ""
+    )
+    return (
+        f"state {slave.state}, error 0x{slave.error_code:04X}, {slave.sync_count} SYNCs, "
+        f"{slave.tpdos_sent} TPDOs{where}"
+    )

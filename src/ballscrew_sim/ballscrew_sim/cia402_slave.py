@@ -48,6 +48,7 @@ master's heartbeat, SYNC loss, injections) and timers for late TPDOs, all under 
 canopen's notifier swallows what a callback raises (it logs one line), so every callback
 here catches its own errors and reports them through ``log``.
 """
+
 from __future__ import annotations
 
 import collections
@@ -69,21 +70,34 @@ from .plant import BallscrewPlant, PlantParameters
 __all__ = ["Cia402Slave", "INJECTIONS", "STATUSWORD_BITS", "default_eds_path"]
 
 #: Fault injections, by name and by their code in 0x2F00 sub 1.
-INJECTIONS = {"overcurrent": 1, "drop_tpdo": 2, "late_tpdo": 3, "stop_heartbeat": 4,
-              "boot_up": 5, "bus_off": 6, "resume_heartbeat": 7}
+INJECTIONS = {
+    "overcurrent": 1,
+    "drop_tpdo": 2,
+    "late_tpdo": 3,
+    "stop_heartbeat": 4,
+    "boot_up": 5,
+    "bus_off": 6,
+    "resume_heartbeat": 7,
+}
 
 #: Statusword (0x6041) bits of each state (CiA 402 table 30), with bit 9 (remote) and bit 4
 #: (voltage enabled) where the power stage has voltage.
-STATUSWORD_BITS = {"not_ready_to_switch_on": 0x0000, "switch_on_disabled": 0x0040,
-                   "ready_to_switch_on": 0x0031, "switched_on": 0x0033,
-                   "operation_enabled": 0x0037, "quick_stop_active": 0x0017,
-                   "fault_reaction_active": 0x001F, "fault": 0x0008}
+STATUSWORD_BITS = {
+    "not_ready_to_switch_on": 0x0000,
+    "switch_on_disabled": 0x0040,
+    "ready_to_switch_on": 0x0031,
+    "switched_on": 0x0033,
+    "operation_enabled": 0x0037,
+    "quick_stop_active": 0x0017,
+    "fault_reaction_active": 0x001F,
+    "fault": 0x0008,
+}
 _REMOTE = 0x0200
-_SDO_VALUE_RANGE = 0x06090030      # SDO abort: value range of parameter exceeded
-_SDO_NOT_MAPPABLE = 0x06040041     # SDO abort: object cannot be mapped to the PDO
-_SDO_PDO_TOO_LONG = 0x06040042     # SDO abort: the mapping exceeds the PDO length
-_SDO_WRONG_STATE = 0x08000022      # SDO abort: not in this device state
-_CAN_ERR_BUSOFF = 0x40             # SocketCAN error class of a bus-off
+_SDO_VALUE_RANGE = 0x06090030  # SDO abort: value range of parameter exceeded
+_SDO_NOT_MAPPABLE = 0x06040041  # SDO abort: object cannot be mapped to the PDO
+_SDO_PDO_TOO_LONG = 0x06040042  # SDO abort: the mapping exceeds the PDO length
+_SDO_WRONG_STATE = 0x08000022  # SDO abort: not in this device state
+_CAN_ERR_BUSOFF = 0x40  # SocketCAN error class of a bus-off
 _NMT_OPERATIONAL, _NMT_PRE_OPERATIONAL = 5, 127
 #: The power stage has voltage in these states (0x6007's reactions apply).
 _POWERED = ("ready_to_switch_on", "switched_on", "operation_enabled", "quick_stop_active")
@@ -122,9 +136,17 @@ class Cia402Slave:
 
     SUPERVISOR_PERIOD_S = 0.002
 
-    def __init__(self, network, node_id: int, plant_params: PlantParameters, *,
-                 eds_path: Union[str, Path, None] = None, sync_timeout_s: float = 0.1,
-                 bus_off_s: float = 0.05, log: Callable[[str], None] = print) -> None:
+    def __init__(
+        self,
+        network,
+        node_id: int,
+        plant_params: PlantParameters,
+        *,
+        eds_path: Union[str, Path, None] = None,
+        sync_timeout_s: float = 0.1,
+        bus_off_s: float = 0.05,
+        log: Callable[[str], None] = print,
+    ) -> None:
         import canopen
 
         self.network = network
@@ -137,9 +159,9 @@ class Cia402Slave:
         self.state = "not_ready_to_switch_on"
         self.error_code = 0
         self._controlword = 0
-        self._target_torque = 0           # per mille of the rated torque
-        self._applied_a = 0.0             # over the period now running
-        self._synced = False              # a SYNC came since Operational: the next one steps
+        self._target_torque = 0  # per mille of the rated torque
+        self._applied_a = 0.0  # over the period now running
+        self._synced = False  # a SYNC came since Operational: the next one steps
         self._last_sync: Optional[float] = None
         self._sync_lost = False
         self._master_id = 0
@@ -172,8 +194,7 @@ class Cia402Slave:
         # The plant at the EDS's period (numba loads its kernels here, not in a callback).
         self.plant = BallscrewPlant(self._plant_at(self.cycle_period_s))
         self._stop = threading.Event()
-        self._supervisor = threading.Thread(target=self._supervise, name="cia402_supervisor",
-                                            daemon=True)
+        self._supervisor = threading.Thread(target=self._supervise, name="cia402_supervisor", daemon=True)
 
     # -- life cycle ---------------------------------------------------------------------
     def start(self) -> None:
@@ -190,7 +211,7 @@ class Cia402Slave:
 
     def _boot(self) -> None:
         with self._lock:
-            self.node.data_store.clear()          # the EDS defaults, as after power-on
+            self.node.data_store.clear()  # the EDS defaults, as after power-on
             self._values.clear()
             self._unsubscribe_pdos()
             self._set_state("not_ready_to_switch_on", "power on")
@@ -202,8 +223,8 @@ class Cia402Slave:
             self._last_sync = None
             self._arm_master_heartbeat(0)
             self._nmt_state = 0
-            self.node.nmt.send_command(0x81)      # boot-up message
-            self.node.nmt.send_command(0x80)      # Pre-operational, heartbeat 0x1017
+            self.node.nmt.send_command(0x81)  # boot-up message
+            self.node.nmt.send_command(0x80)  # Pre-operational, heartbeat 0x1017
             self._nmt_state = _NMT_PRE_OPERATIONAL
             self._set_state("switch_on_disabled", "initialised")
 
@@ -216,8 +237,7 @@ class Cia402Slave:
             n = min(self._recorded, HISTORY_SYNCS)
             slots = (np.arange(self._recorded - n, self._recorded)) % HISTORY_SYNCS
             rows, currents = self._record[slots], self._record_current[slots]
-        return [(int(r[0]), int(r[1]), int(r[2]), float(c), bool(r[3]))
-                for r, c in zip(rows, currents)]
+        return [(int(r[0]), int(r[1]), int(r[2]), float(c), bool(r[3])) for r, c in zip(rows, currents)]
 
     # -- the objects --------------------------------------------------------------------
     def _raw(self, index: int, subindex: int = 0):
@@ -279,13 +299,22 @@ class Cia402Slave:
     def _check_write(self, index: int, subindex: int, value: int) -> None:
         from canopen.sdo import SdoAbortedError
 
-        ranges = {0x1019: (0, 240), 0x6060: (10, 10), 0x605A: (0, 8), 0x605E: (0, 4), 0x6007: (0, 3),
-                  0x6072: (1, 0xFFFF), 0x6075: (1, 2**32 - 1), 0x6076: (1, 2**32 - 1)}
+        ranges = {
+            0x1019: (0, 240),
+            0x6060: (10, 10),
+            0x605A: (0, 8),
+            0x605E: (0, 4),
+            0x6007: (0, 3),
+            0x6072: (1, 0xFFFF),
+            0x6075: (1, 2**32 - 1),
+            0x6076: (1, 2**32 - 1),
+        }
         if index in ranges and not ranges[index][0] <= value <= ranges[index][1]:
             raise SdoAbortedError(_SDO_VALUE_RANGE)
-        if (0x1400 <= index <= 0x1BFF and subindex != 0 or index == 0x1019) \
-                and self._nmt_state == _NMT_OPERATIONAL:
-            raise SdoAbortedError(_SDO_WRONG_STATE)   # PDOs are configured in Pre-operational
+        if (
+            0x1400 <= index <= 0x1BFF and subindex != 0 or index == 0x1019
+        ) and self._nmt_state == _NMT_OPERATIONAL:
+            raise SdoAbortedError(_SDO_WRONG_STATE)  # PDOs are configured in Pre-operational
         if (0x1600 <= index <= 0x17FF or 0x1A00 <= index <= 0x1BFF) and subindex >= 1 and value:
             self._check_mappable(index, value)
         if (0x1600 <= index <= 0x17FF or 0x1A00 <= index <= 0x1BFF) and subindex == 0 and value:
@@ -295,7 +324,7 @@ class Cia402Slave:
         if index == 0x60C2:
             exponent = value if subindex == 2 else self._raw(0x60C2, 2)
             mantissa = value if subindex == 1 else self._raw(0x60C2, 1)
-            if mantissa < 1 or not 1e-4 <= mantissa * 10.0 ** exponent <= 0.1:
+            if mantissa < 1 or not 1e-4 <= mantissa * 10.0**exponent <= 0.1:
                 raise SdoAbortedError(_SDO_VALUE_RANGE)
         if index == 0x1016 and subindex == 1:
             with self._lock:
@@ -347,28 +376,27 @@ class Cia402Slave:
             return
         if state in ("not_ready_to_switch_on", "fault_reaction_active"):
             return
-        if controlword & 0x02 == 0:                       # disable voltage
+        if controlword & 0x02 == 0:  # disable voltage
             self._set_state("switch_on_disabled", "disable voltage")
-        elif controlword & 0x04 == 0:                     # quick stop
+        elif controlword & 0x04 == 0:  # quick stop
             if state == "operation_enabled":
                 self._quick_stop("quick stop commanded")
             elif state in ("ready_to_switch_on", "switched_on"):
                 self._set_state("switch_on_disabled", "quick stop")
-        elif controlword & 0x87 == 0x06:                  # shutdown
+        elif controlword & 0x87 == 0x06:  # shutdown
             if state in ("switch_on_disabled", "switched_on", "operation_enabled"):
                 self._set_state("ready_to_switch_on", "shutdown")
-        elif controlword & 0x8F == 0x07:                  # switch on / disable operation
+        elif controlword & 0x8F == 0x07:  # switch on / disable operation
             if state in ("ready_to_switch_on", "operation_enabled"):
                 self._set_state("switched_on", "switch on")
-        elif controlword & 0x8F == 0x0F:                  # enable operation
+        elif controlword & 0x8F == 0x0F:  # enable operation
             if state == "ready_to_switch_on":
                 self._set_state("switched_on", "switch on")
-            elif state == "switched_on" or (state == "quick_stop_active"
-                                             and self._raw(0x605A) >= 5):
+            elif state == "switched_on" or (state == "quick_stop_active" and self._raw(0x605A) >= 5):
                 self._set_state("operation_enabled", "enable operation")
 
     def _quick_stop(self, why: str) -> None:
-        self._set_state("quick_stop_active", why)          # 0 A: friction stops the table
+        self._set_state("quick_stop_active", why)  # 0 A: friction stops the table
         if self._raw(0x605A) <= 4:
             self._set_state("switch_on_disabled", f"quick stop done (0x605A = {self._raw(0x605A)})")
 
@@ -445,25 +473,30 @@ class Cia402Slave:
                     self.network.subscribe(pdo.cob_id, self._on_rpdo)
                     self._rpdo_subscriptions.append(pdo)
             self._tpdo_codecs = []
-            for pdo in self.node.tpdo.map.values():   # their own COB-IDs: nothing to receive
+            for pdo in self.node.tpdo.map.values():  # their own COB-IDs: nothing to receive
                 if pdo.enabled:
                     self.network.unsubscribe(pdo.cob_id, pdo.on_message)
                     if 1 <= pdo.trans_type <= 240 and len(pdo.map):
-                        self._tpdo_codecs.append((pdo.cob_id, pdo_struct(pdo),
-                                                  [(v.index, v.subindex) for v in pdo]))
-            self._rpdo_codecs = {pdo.cob_id: (pdo_struct(pdo), [v.index for v in pdo])
-                                 for pdo in self._rpdo_subscriptions}
+                        self._tpdo_codecs.append(
+                            (pdo.cob_id, pdo_struct(pdo), [(v.index, v.subindex) for v in pdo])
+                        )
+            self._rpdo_codecs = {
+                pdo.cob_id: (pdo_struct(pdo), [v.index for v in pdo]) for pdo in self._rpdo_subscriptions
+            }
             self._synced = False
             self._nmt_state = _NMT_OPERATIONAL
-            self._log(f"NMT operational: cycle {period:g} s, {params.substeps} plant sub-steps, "
-                      f"increment {params.encoder_resolution_m:.6g} m")
+            self._log(
+                f"NMT operational: cycle {period:g} s, {params.substeps} plant sub-steps, "
+                f"increment {params.encoder_resolution_m:.6g} m"
+            )
 
     def _plant_at(self, period_s: float) -> PlantParameters:
         """The plant at the cycle ``period_s`` [s] with this drive's encoder."""
         base = self._plant_params
         substeps = max(base.substeps, math.ceil(period_s / base.mechanical_time_constant_s))
-        return base.replace(control_period_s=period_s, substeps=substeps,
-                            encoder_resolution_m=self.increment_m)
+        return base.replace(
+            control_period_s=period_s, substeps=substeps, encoder_resolution_m=self.increment_m
+        )
 
     def _unsubscribe_pdos(self) -> None:
         for pdo in self._rpdo_subscriptions:
@@ -519,16 +552,33 @@ class Cia402Slave:
             increment = self.increment_m
             position, velocity = round(position_m / increment), round(velocity_m_s / increment)
             if self.state == "operation_enabled" and not (
-                    self._raw(0x607D, 1) <= position <= self._raw(0x607D, 2)):
-                self._fault(0x8612, f"position {position} outside 0x607D "
-                                    f"[{self._raw(0x607D, 1)}, {self._raw(0x607D, 2)}]")
-            values = {0x6041: self.statusword, 0x6064: position, 0x606C: velocity,
-                      0x603F: self.error_code, 0x6061: self._raw(0x6060),
-                      0x6077: self._torque_per_mille(self._applied_a), 0x2F01: counter}
-            frames = [(cob_id, codec.pack(*(values[index] if index in values else
-                                            self._raw(index, subindex)
-                                            for index, subindex in entries)))
-                      for cob_id, codec, entries in self._tpdo_codecs]
+                self._raw(0x607D, 1) <= position <= self._raw(0x607D, 2)
+            ):
+                self._fault(
+                    0x8612,
+                    f"position {position} outside 0x607D [{self._raw(0x607D, 1)}, {self._raw(0x607D, 2)}]",
+                )
+            values = {
+                0x6041: self.statusword,
+                0x6064: position,
+                0x606C: velocity,
+                0x603F: self.error_code,
+                0x6061: self._raw(0x6060),
+                0x6077: self._torque_per_mille(self._applied_a),
+                0x2F01: counter,
+            }
+            frames = [
+                (
+                    cob_id,
+                    codec.pack(
+                        *(
+                            values[index] if index in values else self._raw(index, subindex)
+                            for index, subindex in entries
+                        )
+                    ),
+                )
+                for cob_id, codec, entries in self._tpdo_codecs
+            ]
             sent = self._drop_tpdos == 0
             slot = self._recorded % HISTORY_SYNCS
             self._record[slot] = (self.sync_count, position, velocity, sent)
@@ -567,7 +617,7 @@ class Cia402Slave:
     def _on_master_heartbeat(self, can_id: int, data: bytearray, timestamp: float) -> None:
         if self._off_bus():
             return
-        self._master_heartbeat = time.monotonic()   # monitoring starts with the first one
+        self._master_heartbeat = time.monotonic()  # monitoring starts with the first one
         if self._master_lost:
             self._master_lost = False
             self._log("master heartbeat back")
@@ -578,18 +628,30 @@ class Cia402Slave:
                 now = time.monotonic()
                 with self._lock:
                     heard = self._master_heartbeat
-                    if (heard is not None and not self._master_lost and not self._off_bus()
-                            and now - heard > self._master_timeout_s):
+                    if (
+                        heard is not None
+                        and not self._master_lost
+                        and not self._off_bus()
+                        and now - heard > self._master_timeout_s
+                    ):
                         self._master_lost = True
                         self._send_emcy(0x8130)
-                        self._abort_connection(0x8130, f"master heartbeat lost ({now - heard:.3f} s "
-                                                       f"> {self._master_timeout_s:g} s)")
+                        self._abort_connection(
+                            0x8130,
+                            f"master heartbeat lost ({now - heard:.3f} s > {self._master_timeout_s:g} s)",
+                        )
                     last = self._last_sync
-                    if (self.state == "operation_enabled" and last is not None
-                            and not self._sync_lost and now - last > self.sync_timeout_s):
+                    if (
+                        self.state == "operation_enabled"
+                        and last is not None
+                        and not self._sync_lost
+                        and now - last > self.sync_timeout_s
+                    ):
                         self._sync_lost = True
-                        self._abort_connection(0x8100, f"SYNC lost ({now - last:.3f} s > "
-                                                       f"sync_timeout_s {self.sync_timeout_s:g} s)")
+                        self._abort_connection(
+                            0x8100,
+                            f"SYNC lost ({now - last:.3f} s > sync_timeout_s {self.sync_timeout_s:g} s)",
+                        )
                     if self._bus_off_until and now >= self._bus_off_until:
                         self._bus_off_until = 0.0
                         self._log("bus-off: back on the bus")
@@ -615,8 +677,11 @@ class Cia402Slave:
 
         if fault not in INJECTIONS:
             raise ValueError(f"fault must be one of {'|'.join(INJECTIONS)}, got {fault!r}")
-        self._log(f"injected: {fault}" + (f" x{count}" if fault in ("drop_tpdo", "late_tpdo") else "")
-                  + (f", {delay_s * 1e3:g} ms" if fault == "late_tpdo" else ""))
+        self._log(
+            f"injected: {fault}"
+            + (f" x{count}" if fault in ("drop_tpdo", "late_tpdo") else "")
+            + (f", {delay_s * 1e3:g} ms" if fault == "late_tpdo" else "")
+        )
         with self._lock:
             if fault == "overcurrent":
                 self._fault(0x2310, "overcurrent (injected)")
@@ -631,8 +696,15 @@ class Cia402Slave:
         if fault == "boot_up":
             self._boot()
         elif fault == "bus_off":
-            self.network.bus.send(can.Message(arbitration_id=_CAN_ERR_BUSOFF, is_error_frame=True,
-                                              is_extended_id=False, dlc=8, data=bytes(8)))
+            self.network.bus.send(
+                can.Message(
+                    arbitration_id=_CAN_ERR_BUSOFF,
+                    is_error_frame=True,
+                    is_extended_id=False,
+                    dlc=8,
+                    data=bytes(8),
+                )
+            )
             with self._lock:
                 self.node.nmt.stop_heartbeat()
                 self._bus_off_until = time.monotonic() + self.bus_off_s

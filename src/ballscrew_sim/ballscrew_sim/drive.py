@@ -14,6 +14,7 @@ Its states are three of CiA 402's (``hls_controller.drive.DRIVE_STATES``): it st
 ``operation_enabled``, and :meth:`SimulatedDrive.inject_fault` latches a ``fault`` (as a
 test or a simulated envelope breach would), which :meth:`SimulatedDrive.fault_reset` clears.
 """
+
 from __future__ import annotations
 
 from typing import Optional, Tuple
@@ -52,8 +53,9 @@ class SimulatedDrive:
 
     def __init__(self, params: PlantParameters) -> None:
         self._state = np.zeros(dk.DRIVE_STATE_SIZE)
-        self.plant = BallscrewPlant(params, arrays=(self._state[:kernel.STATE_SIZE],
-                                                    self._state[dk.D_PARAMS:dk.D_HELD_A]))
+        self.plant = BallscrewPlant(
+            params, arrays=(self._state[: kernel.STATE_SIZE], self._state[dk.D_PARAMS : dk.D_HELD_A])
+        )
         self.control_period_s = params.control_period_s
         self._state[dk.D_NOISE_STD_M] = params.noise_std_m
         # One draw per measurement from default_rng(noise_seed), as the plant draws them.
@@ -70,7 +72,7 @@ class SimulatedDrive:
         """Draw the noise of the next measurements ahead; how many reads are ready (>= 1)."""
         state = self._state
         if state[dk.D_NOISE_STD_M] == 0.0:
-            return 2 ** 62
+            return 2**62
         used, drawn = int(state[dk.D_NOISE_NEXT]), int(state[dk.D_NOISE_END])
         missing = dk.NOISE_RING - (drawn - used)
         if missing > 0:
@@ -137,14 +139,14 @@ class SimulatedDrive:
         """The drive's state now (no bus: no counters)."""
         if self._fault is not None:
             return DriveStatus("fault", error_code=self._fault[0], fault=self._fault[1])
-        return DriveStatus("operation_enabled" if self._state[dk.D_ENABLED] != 0.0
-                           else "switch_on_disabled")
+        return DriveStatus("operation_enabled" if self._state[dk.D_ENABLED] != 0.0 else "switch_on_disabled")
 
     def _raise_fault(self) -> None:
         if self._fault is not None:
             code, reason = self._fault
-            raise DriveError(f"simulated drive: fault 0x{code:04X} latched ({reason}); "
-                             "reset it to go on", error_code=code)
+            raise DriveError(
+                f"simulated drive: fault 0x{code:04X} latched ({reason}); reset it to go on", error_code=code
+            )
 
     def true_state(self) -> Tuple[float, float]:
         """True position [m] and velocity [m/s] now: at the start of the period just read
@@ -171,8 +173,7 @@ def simulated_drive(*, control_period_s: float, params_file: str = "") -> Simula
         A plant parameter is invalid (named), e.g. ``substeps`` too few for the period.
     """
     if params_file and AXIS_KEY in read_yaml_mapping(params_file):
-        params = PlantParameters.from_ros_params(load_sim_params(axis_file=params_file),
-                                                 strict=True)
+        params = PlantParameters.from_ros_params(load_sim_params(axis_file=params_file), strict=True)
     else:
         params = PlantParameters.from_file(params_file or None)
     if params.control_period_s != control_period_s:

@@ -22,6 +22,7 @@ same sequence, one draw per measurement, as :class:`~ballscrew_sim.plant.Ballscr
 ``read_cfunc`` and ``write_cfunc`` are the same two functions with the C signatures of
 :mod:`hls_common.compiled_drive_io`.
 """
+
 from __future__ import annotations
 
 import math
@@ -32,8 +33,7 @@ from numba import carray, cfunc
 
 from . import kernel
 
-__all__ = ["DRIVE_STATE_SIZE", "NOISE_RING", "read_cfunc", "read_period", "write_cfunc",
-           "write_period"]
+__all__ = ["DRIVE_STATE_SIZE", "NOISE_RING", "read_cfunc", "read_period", "write_cfunc", "write_period"]
 
 D_PARAMS = kernel.STATE_SIZE
 D_HELD_A = D_PARAMS + kernel.PARAM_SIZE
@@ -51,7 +51,7 @@ DRIVE_STATE_SIZE = D_NOISE + NOISE_RING
 def read_period(drive, period, out):
     """Measure period ``period`` into ``out[0:4]``: position, velocity, true position and
     velocity [m, m/s] (module docstring). The caller has made a noise draw ready."""
-    state = drive[:kernel.STATE_SIZE]
+    state = drive[: kernel.STATE_SIZE]
     p = drive[D_PARAMS:D_HELD_A]
     while state[kernel.S_STEP] < period:  # periods the loop skipped: the current is held
         kernel.advance_period(state, drive[D_HELD_A], p)
@@ -73,7 +73,7 @@ def write_period(drive, current_a):
         current_a = 0.0
     if math.isfinite(current_a):
         drive[D_HELD_A] = current_a
-    kernel.advance_period(drive[:kernel.STATE_SIZE], current_a, drive[D_PARAMS:D_HELD_A])
+    kernel.advance_period(drive[: kernel.STATE_SIZE], current_a, drive[D_PARAMS:D_HELD_A])
 
 
 @cfunc(READ_SIGNATURE, cache=True, nopython=True)

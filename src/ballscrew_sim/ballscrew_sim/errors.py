@@ -5,6 +5,7 @@ the offending parameter or argument, so a caller can report it without knowing t
 package. Params files that cannot be read raise the suite's
 :class:`~hls_common.errors.ParameterFileError`.
 """
+
 from __future__ import annotations
 
 from hls_common.errors import HlsError, ParameterError

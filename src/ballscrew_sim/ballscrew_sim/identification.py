@@ -39,6 +39,7 @@ sticking (|F| < Fs around the zero crossings), breakaway (|F| = Fs), sliding up 
 down to the stop. A low frequency (0.5 Hz) gives many samples there; two periods
 (4 s) give four breakaways.
 """
+
 from __future__ import annotations
 
 import math
@@ -54,8 +55,7 @@ from ballscrew_sim.errors import IdentificationError
 from ballscrew_sim.plant import PlantParameters
 from hls_common.friction import stribeck_levels
 
-__all__ = ["FrictionEstimate", "identify_friction", "recommended_excitation",
-           "fit_sliding_curve"]
+__all__ = ["FrictionEstimate", "identify_friction", "recommended_excitation", "fit_sliding_curve"]
 
 _STRIBECK_BOUNDS_M_S = (1e-6, 1e-1)
 
@@ -103,9 +103,12 @@ class FrictionEstimate:
 
     def to_ros_params(self) -> Dict[str, float]:
         """The estimate as ``sim_node.yaml`` parameter names."""
-        return {"friction.static_n": self.static_n, "friction.coulomb_n": self.coulomb_n,
-                "friction.stribeck_velocity_m_s": self.stribeck_velocity_m_s,
-                "plant.viscous_friction_n_s_per_m": self.viscous_n_s_per_m}
+        return {
+            "friction.static_n": self.static_n,
+            "friction.coulomb_n": self.coulomb_n,
+            "friction.stribeck_velocity_m_s": self.stribeck_velocity_m_s,
+            "plant.viscous_friction_n_s_per_m": self.viscous_n_s_per_m,
+        }
 
     def to_dict(self) -> dict:
         """JSON-ready scalars (the fit data arrays are left out)."""
@@ -124,8 +127,11 @@ def recommended_excitation(params: PlantParameters) -> Dict[str, float]:
         ``frequency_rad_s`` (pi, 0.5 Hz) and ``duration_s`` (two periods).
     """
     frequency = math.pi
-    return {"amplitude_a": 1.336 * params.static_friction_n / params.force_per_ampere_n_per_a,
-            "frequency_rad_s": frequency, "duration_s": 2 * 2 * math.pi / frequency}
+    return {
+        "amplitude_a": 1.336 * params.static_friction_n / params.force_per_ampere_n_per_a,
+        "frequency_rad_s": frequency,
+        "duration_s": 2 * 2 * math.pi / frequency,
+    }
 
 
 def _runs(mask: np.ndarray) -> List[Tuple[int, int, bool]]:
@@ -147,8 +153,9 @@ def _check_inputs(time_s, current_a, position_m) -> Tuple[np.ndarray, np.ndarray
         arrays.append(array)
     t, i, y = arrays
     if not (t.size == i.size == y.size):
-        raise IdentificationError(f"time_s, current_a and position_m must have equal lengths, "
-                                  f"got {t.size}, {i.size}, {y.size}")
+        raise IdentificationError(
+            f"time_s, current_a and position_m must have equal lengths, got {t.size}, {i.size}, {y.size}"
+        )
     if t.size < 200:
         raise IdentificationError(f"need at least 200 samples, got {t.size}")
     dt = np.diff(t)
@@ -158,8 +165,9 @@ def _check_inputs(time_s, current_a, position_m) -> Tuple[np.ndarray, np.ndarray
     return t, i, y, period
 
 
-def fit_sliding_curve(speed_m_s: np.ndarray, friction_n: np.ndarray,
-                      static_n: Optional[float] = None) -> Tuple[float, float, float, float, float]:
+def fit_sliding_curve(
+    speed_m_s: np.ndarray, friction_n: np.ndarray, static_n: Optional[float] = None
+) -> Tuple[float, float, float, float, float]:
     """Fit ``Fc + (Fs - Fc) exp(-v/ws) + Fv v`` to sliding data by separable least squares.
 
     Parameters
@@ -175,6 +183,7 @@ def fit_sliding_curve(speed_m_s: np.ndarray, friction_n: np.ndarray,
     -------
     (static_n, coulomb_n, viscous_n_s_per_m, stribeck_velocity_m_s, residual_rms_n)
     """
+
     def solve(log_ws: float):
         # The Stribeck shape exp(-v/ws): the law's level for Fs = 1, Fc = 0. The model
         # Fc + (Fs - Fc) shape + Fv v is then linear in the remaining coefficients.
@@ -193,8 +202,9 @@ def fit_sliding_curve(speed_m_s: np.ndarray, friction_n: np.ndarray,
     costs = [solve(g)[0] for g in grid]
     best = int(np.argmin(costs))
     lower, upper = grid[max(best - 1, 0)], grid[min(best + 1, grid.size - 1)]
-    refined = minimize_scalar(lambda g: solve(g)[0], bounds=(lower, upper), method="bounded",
-                              options={"xatol": 1e-6})
+    refined = minimize_scalar(
+        lambda g: solve(g)[0], bounds=(lower, upper), method="bounded", options={"xatol": 1e-6}
+    )
     log_ws = float(refined.x) if refined.fun <= costs[best] else float(grid[best])
     cost, coef = solve(log_ws)
     if static_n is None:
@@ -207,16 +217,31 @@ def fit_sliding_curve(speed_m_s: np.ndarray, friction_n: np.ndarray,
 class _OutputError:
     """Simulated-minus-measured position for candidate friction parameters."""
 
-    def __init__(self, period_s: float, current_a: np.ndarray, position_m: np.ndarray,
-                 mass_kg: float, force_per_ampere_n_per_a: float, substeps: int) -> None:
+    def __init__(
+        self,
+        period_s: float,
+        current_a: np.ndarray,
+        position_m: np.ndarray,
+        mass_kg: float,
+        force_per_ampere_n_per_a: float,
+        substeps: int,
+    ) -> None:
         start = float(position_m[0])
-        base = PlantParameters(mass_kg=mass_kg, torque_constant_n_m_per_a=force_per_ampere_n_per_a,
-                               screw_constant_m_per_rad=1.0, static_friction_n=1.0,
-                               coulomb_friction_n=1.0, viscous_friction_n_s_per_m=1.0,
-                               current_limit_a=float(np.max(np.abs(current_a))) + 1.0,
-                               travel_min_m=start - 1e3, travel_max_m=start + 1e3,
-                               initial_position_m=start, encoder_resolution_m=0.0,
-                               control_period_s=period_s, substeps=max(1, substeps))
+        base = PlantParameters(
+            mass_kg=mass_kg,
+            torque_constant_n_m_per_a=force_per_ampere_n_per_a,
+            screw_constant_m_per_rad=1.0,
+            static_friction_n=1.0,
+            coulomb_friction_n=1.0,
+            viscous_friction_n_s_per_m=1.0,
+            current_limit_a=float(np.max(np.abs(current_a))) + 1.0,
+            travel_min_m=start - 1e3,
+            travel_max_m=start + 1e3,
+            initial_position_m=start,
+            encoder_resolution_m=0.0,
+            control_period_s=period_s,
+            substeps=max(1, substeps),
+        )
         self.p = base.to_array()
         self.state = np.zeros(kernel.STATE_SIZE)
         self.record = np.empty((current_a.size, kernel.RECORD_SIZE))
@@ -237,28 +262,42 @@ class _OutputError:
 
     def refine(self, start: Tuple[float, float, float, float], max_evaluations: int):
         static0, coulomb0, viscous0, stribeck0 = start
-        scale = np.array([max(coulomb0, 1e-3), max(static0 - coulomb0, 0.05 * static0, 1e-3),
-                          viscous0])
+        scale = np.array([max(coulomb0, 1e-3), max(static0 - coulomb0, 0.05 * static0, 1e-3), viscous0])
 
         def unpack(z):
             coulomb, drop, viscous = z[:3] * scale
             return coulomb + drop, coulomb, viscous, stribeck0 * math.exp(z[3])
 
         def residual(z):
-            return 1e6 * self.residual(*unpack(z))[::self.decimation]  # um: well scaled
+            return 1e6 * self.residual(*unpack(z))[:: self.decimation]  # um: well scaled
 
         z0 = np.array([coulomb0 / scale[0], (static0 - coulomb0) / scale[1], 1.0, 0.0])
         z0[:2] = np.maximum(z0[:2], 0.0)
-        log_limits = (math.log(_STRIBECK_BOUNDS_M_S[0] / stribeck0), math.log(_STRIBECK_BOUNDS_M_S[1] / stribeck0))
-        solution = least_squares(residual, z0, bounds=([0.0, 0.0, 1e-3, log_limits[0]],
-                                                       [np.inf, np.inf, np.inf, log_limits[1]]),
-                                 diff_step=1e-3, max_nfev=max_evaluations, ftol=1e-6, xtol=1e-6)
+        log_limits = (
+            math.log(_STRIBECK_BOUNDS_M_S[0] / stribeck0),
+            math.log(_STRIBECK_BOUNDS_M_S[1] / stribeck0),
+        )
+        solution = least_squares(
+            residual,
+            z0,
+            bounds=([0.0, 0.0, 1e-3, log_limits[0]], [np.inf, np.inf, np.inf, log_limits[1]]),
+            diff_step=1e-3,
+            max_nfev=max_evaluations,
+            ftol=1e-6,
+            xtol=1e-6,
+        )
         rms = 1e-6 * math.sqrt(2.0 * solution.cost / solution.fun.size)
         return unpack(solution.x), rms
 
 
-def _breakaway_forces(position_m: np.ndarray, force_n: np.ndarray, velocity_m_s: np.ndarray,
-                      runs, min_stick_samples: int, window: int) -> List[float]:
+def _breakaway_forces(
+    position_m: np.ndarray,
+    force_n: np.ndarray,
+    velocity_m_s: np.ndarray,
+    runs,
+    min_stick_samples: int,
+    window: int,
+) -> List[float]:
     forces = []
     for index, (start, stop, moving) in enumerate(runs[:-1]):
         if moving or stop - start < min_stick_samples:
@@ -271,7 +310,7 @@ def _breakaway_forces(position_m: np.ndarray, force_n: np.ndarray, velocity_m_s:
         # may still hold the creep into the stop. The smoothed velocity leads the motion by
         # up to half a window, so the raw readings decide when the table left.
         half = start + (stop - start) // 2
-        resting = position_m[half: max(stop - window // 2, half + 1)]
+        resting = position_m[half : max(stop - window // 2, half + 1)]
         rest = float(np.median(resting))
         scatter = float(np.max(np.abs(resting - rest)))
         search = slice(half, min(next_stop, stop + window))
@@ -285,11 +324,20 @@ def _breakaway_forces(position_m: np.ndarray, force_n: np.ndarray, velocity_m_s:
     return forces
 
 
-def identify_friction(time_s: np.ndarray, current_a: np.ndarray, position_m: np.ndarray, *,
-                      mass_kg: float, force_per_ampere_n_per_a: float,
-                      smoothing_window: int = 41, stick_velocity_m_s: float = 2e-4,
-                      min_stick_samples: int = 20, refine: bool = True, substeps: int = 10,
-                      max_evaluations: int = 60) -> FrictionEstimate:
+def identify_friction(
+    time_s: np.ndarray,
+    current_a: np.ndarray,
+    position_m: np.ndarray,
+    *,
+    mass_kg: float,
+    force_per_ampere_n_per_a: float,
+    smoothing_window: int = 41,
+    stick_velocity_m_s: float = 2e-4,
+    min_stick_samples: int = 20,
+    refine: bool = True,
+    substeps: int = 10,
+    max_evaluations: int = 60,
+) -> FrictionEstimate:
     """Least-squares Tustin parameters from a sinusoidal-current run.
 
     Parameters
@@ -329,18 +377,26 @@ def identify_friction(time_s: np.ndarray, current_a: np.ndarray, position_m: np.
         Bad arrays, or a run without breakaways or with too few sliding samples.
     """
     t, current, position, period = _check_inputs(time_s, current_a, position_m)
-    _check_options(t.size, mass_kg, force_per_ampere_n_per_a, stick_velocity_m_s, smoothing_window,
-                   substeps, max_evaluations)
+    _check_options(
+        t.size,
+        mass_kg,
+        force_per_ampere_n_per_a,
+        stick_velocity_m_s,
+        smoothing_window,
+        substeps,
+        max_evaluations,
+    )
     force = force_per_ampere_n_per_a * current
     velocity = savgol_filter(position, smoothing_window, 2, deriv=1, delta=period)
     acceleration = savgol_filter(position, smoothing_window, 2, deriv=2, delta=period)
     runs = _runs(np.abs(velocity) > stick_velocity_m_s)
-    breakaways = _breakaway_forces(position, force, velocity, runs, min_stick_samples,
-                                   smoothing_window)
+    breakaways = _breakaway_forces(position, force, velocity, runs, min_stick_samples, smoothing_window)
     if not breakaways:
-        raise IdentificationError("no breakaway found: the excitation never took the table from "
-                                  "rest into sliding (raise the amplitude above Fs, or lower "
-                                  "stick_velocity_m_s)")
+        raise IdentificationError(
+            "no breakaway found: the excitation never took the table from "
+            "rest into sliding (raise the amplitude above Fs, or lower "
+            "stick_velocity_m_s)"
+        )
     sliding = _sliding_samples(runs, smoothing_window, t.size)
     # The force over [t_k-1, t_k) and [t_k, t_k+1) both act around the sample t_k.
     force_at_sample = 0.5 * (np.concatenate(([force[0]], force[:-1])) + force)
@@ -348,8 +404,10 @@ def identify_friction(time_s: np.ndarray, current_a: np.ndarray, position_m: np.
     speed = np.abs(velocity[sliding])
     friction_along = direction * (force_at_sample[sliding] - mass_kg * acceleration[sliding])
 
-    candidates = [fit_sliding_curve(speed, friction_along, float(np.mean(breakaways))),
-                  fit_sliding_curve(speed, friction_along)]
+    candidates = [
+        fit_sliding_curve(speed, friction_along, float(np.mean(breakaways))),
+        fit_sliding_curve(speed, friction_along),
+    ]
     candidates = [c for c in candidates if c[0] >= c[1] >= 0.0 and c[2] > 0.0] or candidates[:1]
     # The simulation decides between the candidates (two runs, cheap), refined or not.
     problem = _OutputError(period, current, position, mass_kg, force_per_ampere_n_per_a, substeps)
@@ -360,24 +418,48 @@ def identify_friction(time_s: np.ndarray, current_a: np.ndarray, position_m: np.
     else:
         estimate, position_rms = chosen[:4], math.sqrt(min(costs) / position.size)
     names = ("static_n", "coulomb_n", "viscous_n_s_per_m", "stribeck_velocity_m_s")
-    return FrictionEstimate(**dict(zip(names, estimate)), breakaway_forces_n=tuple(breakaways),
-                            sliding_samples=int(speed.size), residual_rms_n=chosen[4],
-                            method="output error" if refine else "equation error",
-                            position_rms_m=position_rms, equation_error=dict(zip(names, chosen[:4])),
-                            fit_speed_m_s=speed, fit_friction_n=friction_along)
+    return FrictionEstimate(
+        **dict(zip(names, estimate)),
+        breakaway_forces_n=tuple(breakaways),
+        sliding_samples=int(speed.size),
+        residual_rms_n=chosen[4],
+        method="output error" if refine else "equation error",
+        position_rms_m=position_rms,
+        equation_error=dict(zip(names, chosen[:4])),
+        fit_speed_m_s=speed,
+        fit_friction_n=friction_along,
+    )
 
 
-def _check_options(n_samples, mass_kg, force_per_ampere_n_per_a, stick_velocity_m_s,
-                   smoothing_window, substeps, max_evaluations) -> None:
-    for name, value in (("mass_kg", mass_kg), ("force_per_ampere_n_per_a", force_per_ampere_n_per_a),
-                        ("stick_velocity_m_s", stick_velocity_m_s)):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
-                math.isfinite(value) and value > 0):
+def _check_options(
+    n_samples,
+    mass_kg,
+    force_per_ampere_n_per_a,
+    stick_velocity_m_s,
+    smoothing_window,
+    substeps,
+    max_evaluations,
+) -> None:
+    for name, value in (
+        ("mass_kg", mass_kg),
+        ("force_per_ampere_n_per_a", force_per_ampere_n_per_a),
+        ("stick_velocity_m_s", stick_velocity_m_s),
+    ):
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float))
+            or not (math.isfinite(value) and value > 0)
+        ):
             raise IdentificationError(f"{name} must be finite and > 0, got {value!r}")
-    if (not isinstance(smoothing_window, (int, np.integer)) or smoothing_window < 5
-            or smoothing_window % 2 == 0 or smoothing_window > n_samples // 4):
-        raise IdentificationError(f"smoothing_window must be an odd integer in [5, N/4], "
-                                  f"got {smoothing_window!r}")
+    if (
+        not isinstance(smoothing_window, (int, np.integer))
+        or smoothing_window < 5
+        or smoothing_window % 2 == 0
+        or smoothing_window > n_samples // 4
+    ):
+        raise IdentificationError(
+            f"smoothing_window must be an odd integer in [5, N/4], got {smoothing_window!r}"
+        )
     for name, value in (("substeps", substeps), ("max_evaluations", max_evaluations)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
             raise IdentificationError(f"{name} must be an integer >= 1, got {value!r}")
@@ -388,17 +470,23 @@ def _sliding_samples(runs, guard: int, n_samples: int) -> np.ndarray:
     sliding = np.zeros(n_samples, dtype=bool)
     for start, stop, is_moving in runs:
         if is_moving and stop - start > 2 * guard:
-            sliding[start + guard: stop - guard] = True
+            sliding[start + guard : stop - guard] = True
     if np.count_nonzero(sliding) < 50:
-        raise IdentificationError(f"only {np.count_nonzero(sliding)} usable sliding samples; "
-                                  "lengthen the run or raise the amplitude")
+        raise IdentificationError(
+            f"only {np.count_nonzero(sliding)} usable sliding samples; "
+            "lengthen the run or raise the amplitude"
+        )
     return sliding
 
 
-def identify_from_run(run: Dict[str, np.ndarray], params: PlantParameters,
-                      **options) -> FrictionEstimate:
+def identify_from_run(run: Dict[str, np.ndarray], params: PlantParameters, **options) -> FrictionEstimate:
     """:func:`identify_friction` on a :func:`~ballscrew_sim.openloop.simulate_open_loop`
     result, with M and Kt/R taken from ``params``."""
-    return identify_friction(run["time_s"], run["applied_current_a"], run["position_m"],
-                             mass_kg=params.mass_kg,
-                             force_per_ampere_n_per_a=params.force_per_ampere_n_per_a, **options)
+    return identify_friction(
+        run["time_s"],
+        run["applied_current_a"],
+        run["position_m"],
+        mass_kg=params.mass_kg,
+        force_per_ampere_n_per_a=params.force_per_ampere_n_per_a,
+        **options,
+    )

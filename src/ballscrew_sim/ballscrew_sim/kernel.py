@@ -101,6 +101,7 @@ State vector ``state`` (float64, length ``STATE_SIZE``; build it with ``new_stat
 
 The table of ``S_POSITION``/``S_VELOCITY`` is what the encoder reads in either mode.
 """
+
 from __future__ import annotations
 
 import math
@@ -112,22 +113,75 @@ import numba
 from hls_common.friction import stribeck_level, tustin_friction
 
 __all__ = [
-    "P_MASS", "P_FORCE_PER_AMPERE", "P_VISCOUS", "P_STATIC", "P_COULOMB", "P_STRIBECK",
-    "P_CURRENT_LIMIT", "P_TRAVEL_MIN", "P_TRAVEL_MAX", "P_INITIAL_POSITION", "P_RESOLUTION",
-    "P_VELOCITY_SOURCE", "P_CONTROL_PERIOD", "P_SUBSTEPS", "P_FRICTION_MODEL",
-    "P_LUGRE_STIFFNESS", "P_LUGRE_DAMPING", "P_COMPLIANT", "P_MOTOR_MASS",
-    "P_STIFFNESS", "P_DAMPING", "P_CURRENT_TAU", "P_CURRENT_DECAY", "P_SLIP_PHI",
-    "P_SLIP_GAMMA", "P_STUCK_PHI", "P_STUCK_GAMMA", "PARAM_SIZE",
-    "VELOCITY_ENCODER", "VELOCITY_IDEAL", "FRICTION_SWITCH", "FRICTION_LUGRE",
+    "P_MASS",
+    "P_FORCE_PER_AMPERE",
+    "P_VISCOUS",
+    "P_STATIC",
+    "P_COULOMB",
+    "P_STRIBECK",
+    "P_CURRENT_LIMIT",
+    "P_TRAVEL_MIN",
+    "P_TRAVEL_MAX",
+    "P_INITIAL_POSITION",
+    "P_RESOLUTION",
+    "P_VELOCITY_SOURCE",
+    "P_CONTROL_PERIOD",
+    "P_SUBSTEPS",
+    "P_FRICTION_MODEL",
+    "P_LUGRE_STIFFNESS",
+    "P_LUGRE_DAMPING",
+    "P_COMPLIANT",
+    "P_MOTOR_MASS",
+    "P_STIFFNESS",
+    "P_DAMPING",
+    "P_CURRENT_TAU",
+    "P_CURRENT_DECAY",
+    "P_SLIP_PHI",
+    "P_SLIP_GAMMA",
+    "P_STUCK_PHI",
+    "P_STUCK_GAMMA",
+    "PARAM_SIZE",
+    "VELOCITY_ENCODER",
+    "VELOCITY_IDEAL",
+    "FRICTION_SWITCH",
+    "FRICTION_LUGRE",
     "LUGRE_MAX_SUBSTEP_S",
-    "S_POSITION", "S_VELOCITY", "S_FRICTION", "S_MOTOR_FORCE", "S_CURRENT", "S_STEP",
-    "S_PREV_COUNT", "S_HAS_PREV", "S_AT_LIMIT", "S_LIMIT_HITS", "S_BRISTLE", "S_MOTOR_POSITION",
-    "S_MOTOR_VELOCITY", "S_DRIVE_CURRENT", "STATE_SIZE",
-    "R_TIME", "R_POSITION", "R_VELOCITY", "R_TRUE_POSITION", "R_TRUE_VELOCITY", "R_FRICTION",
-    "R_MOTOR_FORCE", "R_CURRENT", "R_AT_LIMIT", "RECORD_SIZE",
-    "tustin_friction", "friction_at_rest", "substep", "advance_period", "measure",
-    "period_constants", "advance_period_with", "advance_period_drive",
-    "reset_state", "run_open_loop", "interpreted",
+    "S_POSITION",
+    "S_VELOCITY",
+    "S_FRICTION",
+    "S_MOTOR_FORCE",
+    "S_CURRENT",
+    "S_STEP",
+    "S_PREV_COUNT",
+    "S_HAS_PREV",
+    "S_AT_LIMIT",
+    "S_LIMIT_HITS",
+    "S_BRISTLE",
+    "S_MOTOR_POSITION",
+    "S_MOTOR_VELOCITY",
+    "S_DRIVE_CURRENT",
+    "STATE_SIZE",
+    "R_TIME",
+    "R_POSITION",
+    "R_VELOCITY",
+    "R_TRUE_POSITION",
+    "R_TRUE_VELOCITY",
+    "R_FRICTION",
+    "R_MOTOR_FORCE",
+    "R_CURRENT",
+    "R_AT_LIMIT",
+    "RECORD_SIZE",
+    "tustin_friction",
+    "friction_at_rest",
+    "substep",
+    "advance_period",
+    "measure",
+    "period_constants",
+    "advance_period_with",
+    "advance_period_drive",
+    "reset_state",
+    "run_open_loop",
+    "interpreted",
 ]
 
 # --- parameter vector layout -------------------------------------------------------------
@@ -155,10 +209,10 @@ P_STIFFNESS = 19
 P_DAMPING = 20
 P_CURRENT_TAU = 21
 P_CURRENT_DECAY = 22
-P_SLIP_PHI = 23       # 16 entries, row-major 4x4, states [x_motor, v_motor, x_table, v_table]
-P_SLIP_GAMMA = 39     # 8 entries, row-major 4x2, inputs [motor force, friction force]
-P_STUCK_PHI = 47      # 4 entries, row-major 2x2, states [x_motor - x_table, v_motor]
-P_STUCK_GAMMA = 51    # 2 entries, input the motor force
+P_SLIP_PHI = 23  # 16 entries, row-major 4x4, states [x_motor, v_motor, x_table, v_table]
+P_SLIP_GAMMA = 39  # 8 entries, row-major 4x2, inputs [motor force, friction force]
+P_STUCK_PHI = 47  # 4 entries, row-major 2x2, states [x_motor - x_table, v_motor]
+P_STUCK_GAMMA = 51  # 2 entries, input the motor force
 PARAM_SIZE = 53
 
 VELOCITY_ENCODER = 0.0
@@ -186,15 +240,15 @@ S_DRIVE_CURRENT = 13
 STATE_SIZE = 14
 
 # --- open-loop record columns (one row per measurement k, taken at t_k) ------------------
-R_TIME = 0            # t_k [s]
-R_POSITION = 1        # encoder position [m]
-R_VELOCITY = 2        # measured velocity [m/s]
-R_TRUE_POSITION = 3   # [m]
-R_TRUE_VELOCITY = 4   # [m/s]
-R_FRICTION = 5        # friction at t_k (end of period k-1) [N]
-R_MOTOR_FORCE = 6     # motor force over period k-1 [N]
-R_CURRENT = 7         # saturated current applied over period k, [t_k, t_k+1) [A]
-R_AT_LIMIT = 8        # end-stop flag at t_k
+R_TIME = 0  # t_k [s]
+R_POSITION = 1  # encoder position [m]
+R_VELOCITY = 2  # measured velocity [m/s]
+R_TRUE_POSITION = 3  # [m]
+R_TRUE_VELOCITY = 4  # [m/s]
+R_FRICTION = 5  # friction at t_k (end of period k-1) [N]
+R_MOTOR_FORCE = 6  # motor force over period k-1 [N]
+R_CURRENT = 7  # saturated current applied over period k, [t_k, t_k+1) [A]
+R_AT_LIMIT = 8  # end-stop flag at t_k
 RECORD_SIZE = 9
 
 _MAX_SEGMENTS = 3  # stuck->slip, or slip->zero->slip: a sub-step never needs more
@@ -217,8 +271,7 @@ def _limit_of(position_m, p):
 
 
 @numba.njit(cache=True, inline="always")
-def _substep(x, v, force_n, h_s, decay_h, tau, viscous, static, coulomb, stribeck,
-             travel_min, travel_max):
+def _substep(x, v, force_n, h_s, decay_h, tau, viscous, static, coulomb, stribeck, travel_min, travel_max):
     """:func:`substep` with the per-period constants already computed (the hot path).
 
     ``tau = M / Fv`` and ``decay_h = exp(-h_s / tau)`` are the same expressions
@@ -233,7 +286,7 @@ def _substep(x, v, force_n, h_s, decay_h, tau, viscous, static, coulomb, stribec
             direction = 1.0 if force_n > 0.0 else -1.0
             if (direction > 0.0 and x >= travel_max) or (direction < 0.0 and x <= travel_min):
                 return x, 0.0  # pushed into an end stop
-            level = static    # breakaway: the friction level starts at Fs
+            level = static  # breakaway: the friction level starts at Fs
         else:
             direction = 1.0 if v > 0.0 else -1.0
             level = stribeck_level(abs(v), static, coulomb, stribeck)
@@ -264,8 +317,9 @@ def _substep(x, v, force_n, h_s, decay_h, tau, viscous, static, coulomb, stribec
 
 
 @numba.njit(cache=True, inline="always")
-def _lugre_substep(x, v, z, force_n, h_s, mass, viscous, static, coulomb, stribeck, sigma0,
-                   sigma1, travel_min, travel_max):
+def _lugre_substep(
+    x, v, z, force_n, h_s, mass, viscous, static, coulomb, stribeck, sigma0, sigma1, travel_min, travel_max
+):
     """One backward-Euler sub-step of the LuGre model (module docstring).
 
     Returns
@@ -275,7 +329,7 @@ def _lugre_substep(x, v, z, force_n, h_s, mass, viscous, static, coulomb, stribe
         sub-step.
     """
     level = stribeck_level(abs(v), static, coulomb, stribeck)
-    relax = sigma0 * abs(v) / level        # the bristles' relaxation rate [1/s]
+    relax = sigma0 * abs(v) / level  # the bristles' relaxation rate [1/s]
     # (1 + h relax) z1 - h v1 = z0;  h (σ0 - σ1 relax) z1 + (M + h (σ1 + Fv)) v1 = M v0 + h F
     a11 = 1.0 + h_s * relax
     a21 = h_s * (sigma0 - sigma1 * relax)
@@ -314,9 +368,20 @@ def substep(position_m, velocity_m_s, force_n, h_s, p):
         or hit an end stop.
     """
     tau = p[P_MASS] / p[P_VISCOUS]
-    return _substep(position_m, velocity_m_s, force_n, h_s, math.exp(-h_s / tau), tau,
-                    p[P_VISCOUS], p[P_STATIC], p[P_COULOMB], p[P_STRIBECK], p[P_TRAVEL_MIN],
-                    p[P_TRAVEL_MAX])
+    return _substep(
+        position_m,
+        velocity_m_s,
+        force_n,
+        h_s,
+        math.exp(-h_s / tau),
+        tau,
+        p[P_VISCOUS],
+        p[P_STATIC],
+        p[P_COULOMB],
+        p[P_STRIBECK],
+        p[P_TRAVEL_MIN],
+        p[P_TRAVEL_MAX],
+    )
 
 
 @numba.njit(cache=True, inline="always")
@@ -392,8 +457,9 @@ def advance_period_with(state, current_a, p, n_sub, h, tau, decay_h):
     if p[P_FRICTION_MODEL] == FRICTION_LUGRE:
         return _advance_lugre(state, p, current, force, x, v, at_limit, hits)
     for _ in range(n_sub):
-        x, v = _substep(x, v, force, h, decay_h, tau, viscous, static, coulomb, stribeck,
-                        travel_min, travel_max)
+        x, v = _substep(
+            x, v, force, h, decay_h, tau, viscous, static, coulomb, stribeck, travel_min, travel_max
+        )
         # _limit_of(x, p), inline: the sub-step loop is the simulator's hot path.
         if x >= travel_max:
             now_at = 1.0
@@ -437,10 +503,22 @@ def _advance_lugre(state, p, current, force, x, v, at_limit, hits):
     travel_min = p[P_TRAVEL_MIN]
     travel_max = p[P_TRAVEL_MAX]
     for _ in range(n_sub):
-        x, v, z, friction = _lugre_substep(x, v, z, force, h, p[P_MASS], p[P_VISCOUS],
-                                           p[P_STATIC], p[P_COULOMB], p[P_STRIBECK],
-                                           p[P_LUGRE_STIFFNESS], p[P_LUGRE_DAMPING],
-                                           travel_min, travel_max)
+        x, v, z, friction = _lugre_substep(
+            x,
+            v,
+            z,
+            force,
+            h,
+            p[P_MASS],
+            p[P_VISCOUS],
+            p[P_STATIC],
+            p[P_COULOMB],
+            p[P_STRIBECK],
+            p[P_LUGRE_STIFFNESS],
+            p[P_LUGRE_DAMPING],
+            travel_min,
+            travel_max,
+        )
         now_at = _limit_of(x, p)
         if now_at != 0.0 and at_limit == 0.0:
             hits += 1.0
@@ -559,8 +637,14 @@ def _slip_row(p, row, x1, v1, x2, v2, force_n, friction_n):
     """Row ``row`` of ``exp(A h) x + Gamma u`` for the sliding two-mass table."""
     phi = P_SLIP_PHI + 4 * row
     gamma = P_SLIP_GAMMA + 2 * row
-    return (p[phi] * x1 + p[phi + 1] * v1 + p[phi + 2] * x2 + p[phi + 3] * v2
-            + p[gamma] * force_n + p[gamma + 1] * friction_n)
+    return (
+        p[phi] * x1
+        + p[phi + 1] * v1
+        + p[phi + 2] * x2
+        + p[phi + 3] * v2
+        + p[gamma] * force_n
+        + p[gamma + 1] * friction_n
+    )
 
 
 @numba.njit(cache=True)
@@ -590,8 +674,7 @@ def _compliant_substep(state, force_n, p):
     if v2 == 0.0:
         spring = p[P_STIFFNESS] * (x1 - x2) + p[P_DAMPING] * v1
         direction = 1.0 if spring > 0.0 else -1.0
-        blocked = ((direction > 0.0 and x2 >= p[P_TRAVEL_MAX])
-                   or (direction < 0.0 and x2 <= p[P_TRAVEL_MIN]))
+        blocked = (direction > 0.0 and x2 >= p[P_TRAVEL_MAX]) or (direction < 0.0 and x2 <= p[P_TRAVEL_MIN])
         if abs(spring) <= static or blocked:
             e = x1 - x2
             g = P_STUCK_PHI
@@ -652,29 +735,43 @@ def advance_period_drive(state, current_a, p):
         if compliant:
             _compliant_substep(state, force, p)
         else:
-            x, v = _substep(state[S_POSITION], state[S_VELOCITY], force, h, decay_h, tau,
-                            p[P_VISCOUS], p[P_STATIC], p[P_COULOMB], p[P_STRIBECK],
-                            travel_min, travel_max)
+            x, v = _substep(
+                state[S_POSITION],
+                state[S_VELOCITY],
+                force,
+                h,
+                decay_h,
+                tau,
+                p[P_VISCOUS],
+                p[P_STATIC],
+                p[P_COULOMB],
+                p[P_STRIBECK],
+                travel_min,
+                travel_max,
+            )
             state[S_POSITION] = x
             state[S_VELOCITY] = v
             state[S_MOTOR_POSITION] = x
             state[S_MOTOR_VELOCITY] = v
         flag = _limit_of(state[S_POSITION], p)
-        hits += 1.0 if (flag != 0.0 and at_limit == 0.0) else 0.0   # an arrival at a stop
+        hits += 1.0 if (flag != 0.0 and at_limit == 0.0) else 0.0  # an arrival at a stop
         at_limit = flag
     v = state[S_VELOCITY]
     if v != 0.0:
         friction = tustin_friction(v, p[P_STATIC], p[P_COULOMB], p[P_STRIBECK], p[P_VISCOUS])
-    elif compliant:   # at rest, friction balances what the stiffness puts on the table
-        friction = friction_at_rest(p[P_STIFFNESS] * (state[S_MOTOR_POSITION] - state[S_POSITION])
-                                    + p[P_DAMPING] * state[S_MOTOR_VELOCITY], p[P_STATIC])
+    elif compliant:  # at rest, friction balances what the stiffness puts on the table
+        friction = friction_at_rest(
+            p[P_STIFFNESS] * (state[S_MOTOR_POSITION] - state[S_POSITION])
+            + p[P_DAMPING] * state[S_MOTOR_VELOCITY],
+            p[P_STATIC],
+        )
     else:
         friction = friction_at_rest(k_f * applied, p[P_STATIC])
-    _store_period(state, state[S_POSITION], state[S_VELOCITY], friction, force_sum / n_sub,
-                  current, at_limit, hits)
+    _store_period(
+        state, state[S_POSITION], state[S_VELOCITY], friction, force_sum / n_sub, current, at_limit, hits
+    )
     state[S_DRIVE_CURRENT] = applied
     return current
-
 
 
 _INTERPRETED_MODULES = (__name__, stribeck_level.py_func.__module__)
@@ -704,8 +801,9 @@ def interpreted(kernel: Callable) -> Callable:
         # The kernel's own functions and the friction law it calls (hls_common.friction).
         if hasattr(value, "py_func") and getattr(value.py_func, "__module__", None) in _INTERPRETED_MODULES:
             function = value.py_func
-            python_functions[name] = types.FunctionType(function.__code__, namespace, name,
-                                                        function.__defaults__, function.__closure__)
+            python_functions[name] = types.FunctionType(
+                function.__code__, namespace, name, function.__defaults__, function.__closure__
+            )
     namespace.update(python_functions)
     name = kernel.py_func.__name__
     if name not in python_functions:

@@ -1,6 +1,7 @@
 """Open-loop runs of the plant (no ROS): the §2.4 constant-current experiment and
 sinusoidal-current runs (friction identification, spectrum checks).
 """
+
 from __future__ import annotations
 
 import math
@@ -42,8 +43,13 @@ def constant_current(current_a: float, duration_s: float, control_period_s: floa
     return np.full(_sample_count(duration_s, control_period_s), float(current_a))
 
 
-def sinusoidal_current(amplitude_a: float, frequency_rad_s: float, duration_s: float,
-                       control_period_s: float, offset_a: float = 0.0) -> np.ndarray:
+def sinusoidal_current(
+    amplitude_a: float,
+    frequency_rad_s: float,
+    duration_s: float,
+    control_period_s: float,
+    offset_a: float = 0.0,
+) -> np.ndarray:
     """``offset + amplitude sin(w t_k)`` sampled at ``t_k = k Ts`` [A].
 
     Parameters
@@ -103,8 +109,7 @@ def simulate_open_loop(params: PlantParameters, current_a: np.ndarray) -> Dict[s
         raise PlantParameterError("current_a", f"must be a non-empty 1-D array, got shape {current.shape}")
     state = new_state(params)
     record = np.empty((current.size, kernel.RECORD_SIZE), dtype=np.float64)
-    kernel.run_open_loop(state, params.to_array(), current, noise_sequence(params, current.size),
-                         record)
+    kernel.run_open_loop(state, params.to_array(), current, noise_sequence(params, current.size), record)
     result = {name: record[:, column].copy() for name, column in RECORD_FIELDS.items()}
     result["at_limit"] = result["at_limit"].astype(np.int8)
     result["stuck"] = result["true_velocity_m_s"] == 0.0

@@ -5,6 +5,7 @@
 ``config/sim_node.yaml``; :meth:`PlantParameters.to_array` gives the kernel's parameter
 vector. :class:`BallscrewPlant` wraps the compiled kernel for one-step-at-a-time use.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -22,8 +23,15 @@ from hls_common import plant_constants
 from hls_common.params_file import check_known
 from hls_common.validation import finite_real, integer
 
-__all__ = ["PlantParameters", "BallscrewPlant", "new_state", "noise_sequence", "ROS_NAMES",
-           "VELOCITY_SOURCES", "FRICTION_MODELS"]
+__all__ = [
+    "PlantParameters",
+    "BallscrewPlant",
+    "new_state",
+    "noise_sequence",
+    "ROS_NAMES",
+    "VELOCITY_SOURCES",
+    "FRICTION_MODELS",
+]
 
 VELOCITY_SOURCES = ("encoder", "ideal")
 #: Values of ``friction.model`` (ballscrew_sim.kernel: the switch model and LuGre).
@@ -180,71 +188,94 @@ class PlantParameters:
         self._check_physics()
 
     def _check_physics(self) -> None:
-        positive = ("mass_kg", "torque_constant_n_m_per_a", "screw_constant_m_per_rad",
-                    "viscous_friction_n_s_per_m", "stribeck_velocity_m_s", "current_limit_a",
-                    "control_period_s", "lugre_stiffness_n_per_m", "motor_mass_kg",
-                    "stiffness_n_per_m")
+        positive = (
+            "mass_kg",
+            "torque_constant_n_m_per_a",
+            "screw_constant_m_per_rad",
+            "viscous_friction_n_s_per_m",
+            "stribeck_velocity_m_s",
+            "current_limit_a",
+            "control_period_s",
+            "lugre_stiffness_n_per_m",
+            "motor_mass_kg",
+            "stiffness_n_per_m",
+        )
         for field in positive:
             if getattr(self, field) <= 0.0:
                 raise PlantParameterError(ROS_NAMES[field], f"must be > 0, got {getattr(self, field)!r}")
-        for field in ("coulomb_friction_n", "encoder_resolution_m", "noise_std_m",
-                      "lugre_damping_n_s_per_m", "current_loop_bandwidth_hz",
-                      "damping_n_s_per_m"):
+        for field in (
+            "coulomb_friction_n",
+            "encoder_resolution_m",
+            "noise_std_m",
+            "lugre_damping_n_s_per_m",
+            "current_loop_bandwidth_hz",
+            "damping_n_s_per_m",
+        ):
             if getattr(self, field) < 0.0:
                 raise PlantParameterError(ROS_NAMES[field], f"must be >= 0, got {getattr(self, field)!r}")
         if self.static_friction_n < self.coulomb_friction_n:
             raise PlantParameterError(
                 ROS_NAMES["static_friction_n"],
                 f"static friction Fs = {self.static_friction_n!r} N must be >= the Coulomb "
-                f"friction Fc = {self.coulomb_friction_n!r} N")
+                f"friction Fc = {self.coulomb_friction_n!r} N",
+            )
         if self.travel_min_m >= self.travel_max_m:
             raise PlantParameterError(
                 ROS_NAMES["travel_min_m"],
-                f"travel_min_m = {self.travel_min_m!r} must be < travel_max_m = {self.travel_max_m!r}")
+                f"travel_min_m = {self.travel_min_m!r} must be < travel_max_m = {self.travel_max_m!r}",
+            )
         if not self.travel_min_m <= self.initial_position_m <= self.travel_max_m:
             raise PlantParameterError(
                 ROS_NAMES["initial_position_m"],
                 f"{self.initial_position_m!r} m is outside the travel "
-                f"[{self.travel_min_m!r}, {self.travel_max_m!r}] m")
+                f"[{self.travel_min_m!r}, {self.travel_max_m!r}] m",
+            )
         if self.friction_model not in FRICTION_MODELS:
-            raise PlantParameterError(ROS_NAMES["friction_model"],
-                                      f"must be one of {'|'.join(FRICTION_MODELS)}, got "
-                                      f"{self.friction_model!r}")
+            raise PlantParameterError(
+                ROS_NAMES["friction_model"],
+                f"must be one of {'|'.join(FRICTION_MODELS)}, got {self.friction_model!r}",
+            )
         if self.velocity_source not in VELOCITY_SOURCES:
-            raise PlantParameterError(ROS_NAMES["velocity_source"],
-                                      f"must be one of {VELOCITY_SOURCES}, got {self.velocity_source!r}")
+            raise PlantParameterError(
+                ROS_NAMES["velocity_source"],
+                f"must be one of {VELOCITY_SOURCES}, got {self.velocity_source!r}",
+            )
         if self.noise_seed < 0:
             raise PlantParameterError(ROS_NAMES["noise_seed"], f"must be >= 0, got {self.noise_seed!r}")
         if self.substeps < 1:
             raise PlantParameterError(
                 ROS_NAMES["substeps"],
-                f"must be >= 1 (a sub-step cannot be longer than the control period), got {self.substeps!r}")
-        if self.friction_model == "lugre" and (self.compliance_enabled
-                                               or self.current_loop_bandwidth_hz > 0.0):
+                f"must be >= 1 (a sub-step cannot be longer than the control period), got {self.substeps!r}",
+            )
+        if self.friction_model == "lugre" and (
+            self.compliance_enabled or self.current_loop_bandwidth_hz > 0.0
+        ):
             raise PlantParameterError(
                 ROS_NAMES["friction_model"],
                 "lugre is integrated for the rigid table with an ideal current loop only: "
                 "set compliance.enabled false and plant.current_loop_bandwidth_hz 0, or the "
-                "friction model to switch")
+                "friction model to switch",
+            )
         if self.compliance_enabled and self.motor_mass_kg >= self.mass_kg:
             raise PlantParameterError(
                 ROS_NAMES["motor_mass_kg"],
                 f"the motor side's {self.motor_mass_kg!r} kg must be less than the whole mass "
-                f"plant.mass_kg = {self.mass_kg!r} kg (the table carries the rest)")
+                f"plant.mass_kg = {self.mass_kg!r} kg (the table carries the rest)",
+            )
         tau = self.mechanical_time_constant_s
         if self.substep_s > tau * (1.0 + 1e-12):
             needed = math.ceil(self.control_period_s / tau)
             raise PlantParameterError(
                 ROS_NAMES["substeps"],
                 f"sub-step Ts/substeps = {self.substep_s:.3g} s is longer than the mechanical time "
-                f"constant M/Fv = {tau:.3g} s; use substeps >= {needed}")
+                f"constant M/Fv = {tau:.3g} s; use substeps >= {needed}",
+            )
 
     # --- derived quantities ----------------------------------------------------------
     @property
     def force_per_ampere_n_per_a(self) -> float:
         """Motor force per ampere, Kt/R [N/A]."""
-        return plant_constants.force_per_ampere(self.torque_constant_n_m_per_a,
-                                                self.screw_constant_m_per_rad)
+        return plant_constants.force_per_ampere(self.torque_constant_n_m_per_a, self.screw_constant_m_per_rad)
 
     @property
     def mechanical_time_constant_s(self) -> float:
@@ -275,10 +306,14 @@ class PlantParameters:
         """
         m1, m2 = self.motor_mass_kg, self.table_mass_kg
         k, c, fv = self.stiffness_n_per_m, self.damping_n_s_per_m, self.viscous_friction_n_s_per_m
-        a = np.array([[0.0, 1.0, 0.0, 0.0],
-                      [-k / m1, -c / m1, k / m1, c / m1],
-                      [0.0, 0.0, 0.0, 1.0],
-                      [k / m2, c / m2, -k / m2, -(c + fv) / m2]])
+        a = np.array(
+            [
+                [0.0, 1.0, 0.0, 0.0],
+                [-k / m1, -c / m1, k / m1, c / m1],
+                [0.0, 0.0, 0.0, 1.0],
+                [k / m2, c / m2, -k / m2, -(c + fv) / m2],
+            ]
+        )
         b = np.array([[0.0, 0.0], [1.0 / m1, 0.0], [0.0, 0.0], [0.0, 1.0 / m2]])
         return a, b
 
@@ -310,12 +345,14 @@ class PlantParameters:
         p[kernel.P_TRAVEL_MAX] = self.travel_max_m
         p[kernel.P_INITIAL_POSITION] = self.initial_position_m
         p[kernel.P_RESOLUTION] = self.encoder_resolution_m
-        p[kernel.P_VELOCITY_SOURCE] = (kernel.VELOCITY_IDEAL if self.velocity_source == "ideal"
-                                       else kernel.VELOCITY_ENCODER)
+        p[kernel.P_VELOCITY_SOURCE] = (
+            kernel.VELOCITY_IDEAL if self.velocity_source == "ideal" else kernel.VELOCITY_ENCODER
+        )
         p[kernel.P_CONTROL_PERIOD] = self.control_period_s
         p[kernel.P_SUBSTEPS] = float(self.substeps)
-        p[kernel.P_FRICTION_MODEL] = (kernel.FRICTION_LUGRE if self.friction_model == "lugre"
-                                      else kernel.FRICTION_SWITCH)
+        p[kernel.P_FRICTION_MODEL] = (
+            kernel.FRICTION_LUGRE if self.friction_model == "lugre" else kernel.FRICTION_SWITCH
+        )
         p[kernel.P_LUGRE_STIFFNESS] = self.lugre_stiffness_n_per_m
         p[kernel.P_LUGRE_DAMPING] = self.lugre_damping_n_s_per_m
         h = self.substep_s
@@ -329,14 +366,15 @@ class PlantParameters:
             p[kernel.P_DAMPING] = self.damping_n_s_per_m
             a, b = self.two_mass_matrices()
             phi, gamma = _exact_step(a, b, h)
-            p[kernel.P_SLIP_PHI:kernel.P_SLIP_PHI + 16] = phi.ravel()
-            p[kernel.P_SLIP_GAMMA:kernel.P_SLIP_GAMMA + 8] = gamma.ravel()
+            p[kernel.P_SLIP_PHI : kernel.P_SLIP_PHI + 16] = phi.ravel()
+            p[kernel.P_SLIP_GAMMA : kernel.P_SLIP_GAMMA + 8] = gamma.ravel()
             # Table at rest: the motor side alone, in e = x_motor - x_table.
             m1, k, c = self.motor_mass_kg, self.stiffness_n_per_m, self.damping_n_s_per_m
-            phi, gamma = _exact_step(np.array([[0.0, 1.0], [-k / m1, -c / m1]]),
-                                     np.array([[0.0], [1.0 / m1]]), h)
-            p[kernel.P_STUCK_PHI:kernel.P_STUCK_PHI + 4] = phi.ravel()
-            p[kernel.P_STUCK_GAMMA:kernel.P_STUCK_GAMMA + 2] = gamma.ravel()
+            phi, gamma = _exact_step(
+                np.array([[0.0, 1.0], [-k / m1, -c / m1]]), np.array([[0.0], [1.0 / m1]]), h
+            )
+            p[kernel.P_STUCK_PHI : kernel.P_STUCK_PHI + 4] = phi.ravel()
+            p[kernel.P_STUCK_GAMMA : kernel.P_STUCK_GAMMA + 2] = gamma.ravel()
         return p
 
     def to_ros_params(self) -> Dict[str, Any]:
@@ -370,8 +408,9 @@ class PlantParameters:
         return cls(**kwargs)
 
     @classmethod
-    def from_file(cls, path: Union[str, Path, None] = None,
-                  overrides: Optional[Mapping[str, Any]] = None) -> "PlantParameters":
+    def from_file(
+        cls, path: Union[str, Path, None] = None, overrides: Optional[Mapping[str, Any]] = None
+    ) -> "PlantParameters":
         """The package's ``config/sim_node.yaml``, overlaid by the params-file ``path`` (which
         may list a subset) and then by dotted-name ``overrides``."""
         flat = load_sim_params(path)
@@ -432,15 +471,18 @@ class BallscrewPlant:
     for ``[t_k, t_k+1)``. Sim time is ``step * control_period_s``.
     """
 
-    def __init__(self, params: PlantParameters,
-                 arrays: Optional[Tuple[np.ndarray, np.ndarray]] = None) -> None:
+    def __init__(
+        self, params: PlantParameters, arrays: Optional[Tuple[np.ndarray, np.ndarray]] = None
+    ) -> None:
         self._params = params
         if arrays is None:
             arrays = (np.zeros(kernel.STATE_SIZE), np.zeros(kernel.PARAM_SIZE))
         self.state, self._p = arrays
         if self.state.shape != (kernel.STATE_SIZE,) or self._p.shape != (kernel.PARAM_SIZE,):
-            raise ValueError(f"arrays must have shapes ({kernel.STATE_SIZE},) and "
-                             f"({kernel.PARAM_SIZE},), got {self.state.shape} and {self._p.shape}")
+            raise ValueError(
+                f"arrays must have shapes ({kernel.STATE_SIZE},) and "
+                f"({kernel.PARAM_SIZE},), got {self.state.shape} and {self._p.shape}"
+            )
         self._p[:] = params.to_array()
         self.reset()
         # numba loads a kernel from its cache at the first call (~0.1 s): here, on a scratch
@@ -465,8 +507,9 @@ class BallscrewPlant:
         effect at the next :meth:`reset`.
         """
         if params.control_period_s != self._params.control_period_s:
-            raise PlantParameterError(ROS_NAMES["control_period_s"],
-                                      "cannot change while the simulation runs")
+            raise PlantParameterError(
+                ROS_NAMES["control_period_s"], "cannot change while the simulation runs"
+            )
         self._params = params
         self._p[:] = params.to_array()
 

@@ -33,6 +33,7 @@ The stepping rules are in :class:`ballscrew_sim.simulator.SimulatorCore`; this m
 only wires parameters, topics, services and timers to it. :class:`SimNode` can be
 constructed by other code and added to any executor (composition).
 """
+
 from __future__ import annotations
 
 import sys
@@ -67,8 +68,17 @@ from hls_common.realtime import set_realtime_priority
 from hls_common.topics import JOINT_NAME
 
 __all__ = ["SimNode", "main"]
-_READ_ONLY = ("axis_file", "mode", "control_period_s", "executor", "realtime_priority",
-              "loop_qos", "publish_clock", "autostart", "command_claim.controller")
+_READ_ONLY = (
+    "axis_file",
+    "mode",
+    "control_period_s",
+    "executor",
+    "realtime_priority",
+    "loop_qos",
+    "publish_clock",
+    "autostart",
+    "command_claim.controller",
+)
 _PENDING_CHECK_S = 0.02  # wall period of the look for commands a missed wake-up left queued
 
 
@@ -106,12 +116,12 @@ class SimNode(ManagedNode):
         A params-file is unreadable, malformed, or names an unknown parameter.
     """
 
-    def __init__(self, params_file: Union[str, Path, None] = None, node_name: str = NODE_NAME,
-                 **node_kwargs: Any) -> None:
+    def __init__(
+        self, params_file: Union[str, Path, None] = None, node_name: str = NODE_NAME, **node_kwargs: Any
+    ) -> None:
         super().__init__(node_name, **{"namespace": topics.DEFAULT_NAMESPACE, **node_kwargs})
         try:
-            defaults = load_sim_params(params_file,
-                                       axis_file=override_value(self, AXIS_FILE_PARAMETER))
+            defaults = load_sim_params(params_file, axis_file=override_value(self, AXIS_FILE_PARAMETER))
             self._values = self._declare(defaults)
             refuse_unknown_overrides(self)
             plant_params = PlantParameters.from_ros_params(self._values, strict=True)
@@ -133,22 +143,27 @@ class SimNode(ManagedNode):
         self._measurement = _joint_state()
         self._truth = PlantState()
         self._command_sub = self.create_subscription(
-            CurrentCommand, topics.CURRENT_COMMAND, self._on_command,
-            loop_subscription_qos(settings.loop_qos, lockstep=settings.mode == "lockstep"))
+            CurrentCommand,
+            topics.CURRENT_COMMAND,
+            self._on_command,
+            loop_subscription_qos(settings.loop_qos, lockstep=settings.mode == "lockstep"),
+        )
         loop_qos = loop_publisher_qos(settings.mode == "lockstep")
         # Sim time exists only in lockstep; in real time the nodes run on the wall clock, and
         # a /clock at the loop rate would cost every period a publish that nobody reads.
         # With several axes one simulator owns /clock (publish_clock), so the graph has one time.
-        self._clock_pub = (self.create_publisher(Clock, topics.CLOCK, loop_qos)
-                           if settings.mode == "lockstep" and settings.publish_clock else None)
+        self._clock_pub = (
+            self.create_publisher(Clock, topics.CLOCK, loop_qos)
+            if settings.mode == "lockstep" and settings.publish_clock
+            else None
+        )
         self._truth_pub = self.create_publisher(PlantState, topics.PLANT_STATE, loop_qos)
         self._measurement_pub = self.create_publisher(JointState, topics.JOINT_STATES, loop_qos)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/pause", self._on_pause)
 
-        self._diagnostics_timer = self.create_timer(settings.diagnostics_period_s,
-                                                    self._publish_diagnostics)
+        self._diagnostics_timer = self.create_timer(settings.diagnostics_period_s, self._publish_diagnostics)
         # The claim on current_command: read from the graph now and then, and again whenever
         # the reader's matched publishers change (hls_common.command_claim).
         self._command_topic = self._command_sub.topic_name
@@ -156,8 +171,9 @@ class SimNode(ManagedNode):
         self._claim_matched = -1
         self._claim_reported = (False, ())
         self._claim_since = 0.0
-        self._claim_timer = self.create_timer(settings.claim_check_period_s, self._check_claim,
-                                              clock=RosClock(clock_type=ClockType.STEADY_TIME))
+        self._claim_timer = self.create_timer(
+            settings.claim_check_period_s, self._check_claim, clock=RosClock(clock_type=ClockType.STEADY_TIME)
+        )
         self._deferred_measurement = False  # first measurement held back until matched
         self._last_immediate_diagnostics = 0.0
         self._rejected_reported = 0
@@ -165,15 +181,17 @@ class SimNode(ManagedNode):
         self._refused_reported = (0, 0, 0, 0)
         self._rate_mark = (time.monotonic(), 0)
         if settings.mode == "lockstep":
-            self._watchdog = self.create_timer(min(_PENDING_CHECK_S, settings.lockstep_timeout_s / 2),
-                                               self._check_timeout)
+            self._watchdog = self.create_timer(
+                min(_PENDING_CHECK_S, settings.lockstep_timeout_s / 2), self._check_timeout
+            )
         else:
             self._tick_timer = self.create_timer(plant_params.control_period_s, self._on_tick)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.get_logger().info(
             f"{settings.mode} simulator, Ts = {plant_params.control_period_s:g} s, "
             f"{plant_params.substeps} sub-steps, stop after {self._core.stop_step or 'no'} steps"
-            f"{', paused' if settings.start_paused else ''}")
+            f"{', paused' if settings.start_paused else ''}"
+        )
         if settings.autostart:
             # `ros2 run` without a lifecycle manager: configure and activate at once.
             if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
@@ -233,9 +251,14 @@ class SimNode(ManagedNode):
     def _declare(self, defaults: Dict[str, Any]) -> Dict[str, Any]:
         # Typed, described (config/sim_node.yaml's comments) and ranged descriptors.
         comments = {**parameter_comments(default_params_path()), **node_parameter_comments(NODE_NAME)}
-        return declare_parameters(self, defaults, comments=comments,
-                                  ranges=PARAMETER_RANGES, read_only=_READ_ONLY,
-                                  error=PlantParameterError)
+        return declare_parameters(
+            self,
+            defaults,
+            comments=comments,
+            ranges=PARAMETER_RANGES,
+            read_only=_READ_ONLY,
+            error=PlantParameterError,
+        )
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         changed = {p.name: p.value for p in parameters if p.name in self._values}
@@ -252,13 +275,17 @@ class SimNode(ManagedNode):
         if "command_claim.check_period_s" in changed:
             self._claim_timer.cancel()
             self.destroy_timer(self._claim_timer)
-            self._claim_timer = self.create_timer(settings.claim_check_period_s, self._check_claim,
-                                                  clock=RosClock(clock_type=ClockType.STEADY_TIME))
+            self._claim_timer = self.create_timer(
+                settings.claim_check_period_s,
+                self._check_claim,
+                clock=RosClock(clock_type=ClockType.STEADY_TIME),
+            )
         if "diagnostics_period_s" in changed:
             self._diagnostics_timer.cancel()
             self.destroy_timer(self._diagnostics_timer)
-            self._diagnostics_timer = self.create_timer(settings.diagnostics_period_s,
-                                                        self._publish_diagnostics)
+            self._diagnostics_timer = self.create_timer(
+                settings.diagnostics_period_s, self._publish_diagnostics
+            )
         self._apply(outcome)
         return SetParametersResult(successful=True)
 
@@ -271,9 +298,11 @@ class SimNode(ManagedNode):
         if matched != self._claim_matched:
             self._check_claim(matched)
         stamp = message.header.stamp
-        outcome = self._core.on_command(message.current_a,
-                                        stamp.sec * 1_000_000_000 + stamp.nanosec,
-                                        claimed=self._claim.may_apply(matched))
+        outcome = self._core.on_command(
+            message.current_a,
+            stamp.sec * 1_000_000_000 + stamp.nanosec,
+            claimed=self._claim.may_apply(matched),
+        )
         if outcome == Outcome.MEASURED:
             self._publish_measurement()
         elif outcome:
@@ -298,16 +327,21 @@ class SimNode(ManagedNode):
         if status.faulted:
             if not was_faulted:
                 self._claim_since = time.monotonic()
-            action = ("applying 0 A until it is gone" if self._core.settings.on_intruder == "zero_current"
-                      else "its commands are applied (command_claim.on_intruder: report_only)")
+            action = (
+                "applying 0 A until it is gone"
+                if self._core.settings.on_intruder == "zero_current"
+                else "its commands are applied (command_claim.on_intruder: report_only)"
+            )
             self.get_logger().error(
                 f"command claim: {status.describe_intruders()} on {self._command_topic}, which "
-                f"{self._claim.controller} holds (claim: {holder}); {action}")
+                f"{self._claim.controller} holds (claim: {holder}); {action}"
+            )
         else:
             self.get_logger().warning(
                 f"command claim: the other publishers on {self._command_topic} are gone after "
                 f"{time.monotonic() - self._claim_since:.2f} s ({self._core.claim_refused_commands} "
-                f"commands refused so far); claim: {holder}")
+                f"commands refused so far); claim: {holder}"
+            )
         self._last_immediate_diagnostics = 0.0  # a fault is reported at once, not throttled
         self._report_now()
 
@@ -362,24 +396,28 @@ class SimNode(ManagedNode):
         if outcome == Outcome.MEASURED:
             self._publish_measurement()
         elif outcome == Outcome.FINISHED:
-            self.get_logger().info(f"finished after {self._core.plant.step} steps "
-                                   f"({self._core.time_s:.6g} s sim time)")
+            self.get_logger().info(
+                f"finished after {self._core.plant.step} steps ({self._core.time_s:.6g} s sim time)"
+            )
             self._publish_diagnostics()
 
     # --- services and timers ---------------------------------------------------------
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self._apply(self._core.reset())
         response.success = True
-        response.message = (f"reset to step 0 at {self._core.plant.position_m:.6g} m"
-                            f"{' (paused)' if self._core.paused else ''}")
+        response.message = (
+            f"reset to step 0 at {self._core.plant.position_m:.6g} m"
+            f"{' (paused)' if self._core.paused else ''}"
+        )
         return response
 
     def _on_pause(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         self._user_paused = bool(request.data)
         self._set_effective_pause()
         response.success = True
-        response.message = ("paused" if self._user_paused
-                            else "running" if self._active else "resumed; inactive (lifecycle)")
+        response.message = (
+            "paused" if self._user_paused else "running" if self._active else "resumed; inactive (lifecycle)"
+        )
         return response
 
     def _subscribers_matched(self) -> bool:
@@ -387,11 +425,15 @@ class SimNode(ManagedNode):
         # At least one command publisher (the controller) must be matched: our own discovery
         # may lag another node's, and "every known subscriber" is vacuous while we know none.
         commands = self._command_sub
-        return (all(pub.get_subscription_count() >= self.count_subscribers(pub.topic_name)
-                    for pub in (self._clock_pub, self._truth_pub, self._measurement_pub)
-                    if pub is not None)
-                and self._measurement_pub.get_subscription_count() >= 1
-                and commands.get_publisher_count() >= max(1, self.count_publishers(commands.topic_name)))
+        return (
+            all(
+                pub.get_subscription_count() >= self.count_subscribers(pub.topic_name)
+                for pub in (self._clock_pub, self._truth_pub, self._measurement_pub)
+                if pub is not None
+            )
+            and self._measurement_pub.get_subscription_count() >= 1
+            and commands.get_publisher_count() >= max(1, self.count_publishers(commands.topic_name))
+        )
 
     def _check_timeout(self) -> None:
         if self._deferred_measurement:
@@ -408,7 +450,8 @@ class SimNode(ManagedNode):
                 f"no current command for step {self._core.plant.step} within "
                 f"{self._core.settings.lockstep_timeout_s:g} s"
                 + ("; re-publishing the measurement" if republish else "; still waiting"),
-                throttle_duration_sec=5.0)
+                throttle_duration_sec=5.0,
+            )
             if republish:
                 self._measurement_pub.publish(self._measurement)
             self._report_now()
@@ -430,39 +473,54 @@ class SimNode(ManagedNode):
         level = DiagnosticStatus.OK
         message = word
         problems = (core.timeouts, core.late_commands, core.missed_deadlines, core.command_timeouts)
-        refused = (core.stale_commands, core.future_commands, core.foreign_commands,
-                   core.soft_limit_cuts)
+        refused = (core.stale_commands, core.future_commands, core.foreign_commands, core.soft_limit_cuts)
         claim = self._claim.status
-        values["command_claim"] = (claim.holder.describe() if claim.holder else
-                                   f"none ({self._claim.controller} not seen)")
+        values["command_claim"] = (
+            claim.holder.describe() if claim.holder else f"none ({self._claim.controller} not seen)"
+        )
         values["command_claim_intruders"] = claim.describe_intruders() or "none"
         values["command_claim_faults"] = str(self._claim.faults)
         if claim.faulted:
             level = DiagnosticStatus.ERROR
-            message = (f"another publisher on {self._command_topic}: {claim.describe_intruders()}; "
-                       + ("applying 0 A" if core.settings.on_intruder == "zero_current"
-                          else "commands applied (report_only)"))
+            message = f"another publisher on {self._command_topic}: {claim.describe_intruders()}; " + (
+                "applying 0 A"
+                if core.settings.on_intruder == "zero_current"
+                else "commands applied (report_only)"
+            )
         elif core.rejected_commands != self._rejected_reported:
             level = DiagnosticStatus.ERROR
             if not core.finished:
                 message = "rejected non-finite current command"
-        elif problems != self._problems_reported or core.plant.at_limit != 0 \
-                or refused != self._refused_reported:
+        elif (
+            problems != self._problems_reported
+            or core.plant.at_limit != 0
+            or refused != self._refused_reported
+        ):
             level = DiagnosticStatus.WARN
             if not core.finished:
-                message = ("at travel limit" if core.plant.at_limit != 0
-                           else "command timeout: applying 0 A" if problems[3] != self._problems_reported[3]
-                           else "lockstep timeout" if problems[0] != self._problems_reported[0]
-                           else "soft limit: command cut" if refused[3] != self._refused_reported[3]
-                           else "refused stamps (stale, future or foreign)"
-                           if refused[:3] != self._refused_reported[:3]
-                           else "late or missing commands")
+                message = (
+                    "at travel limit"
+                    if core.plant.at_limit != 0
+                    else "command timeout: applying 0 A"
+                    if problems[3] != self._problems_reported[3]
+                    else "lockstep timeout"
+                    if problems[0] != self._problems_reported[0]
+                    else "soft limit: command cut"
+                    if refused[3] != self._refused_reported[3]
+                    else "refused stamps (stale, future or foreign)"
+                    if refused[:3] != self._refused_reported[:3]
+                    else "late or missing commands"
+                )
         self._rejected_reported = core.rejected_commands
         self._refused_reported = refused
         self._problems_reported = problems
-        status = DiagnosticStatus(level=level, name=f"{self.get_fully_qualified_name()}: simulator",
-                                  message=message, hardware_id=JOINT_NAME,
-                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        status = DiagnosticStatus(
+            level=level,
+            name=f"{self.get_fully_qualified_name()}: simulator",
+            message=message,
+            hardware_id=JOINT_NAME,
+            values=[KeyValue(key=k, value=v) for k, v in values.items()],
+        )
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self._diagnostics_pub.publish(array)
@@ -492,14 +550,18 @@ def main(args: Optional[List[str]] = None) -> int:
     from hls_common.node_main import run_node
 
     return run_node(
-        args, "sim_node",
+        args,
+        "sim_node",
         "Ball-screw table simulator (node 'ballscrew_sim'): Eq. 1 with Tustin/Stribeck friction, "
         "stick/slip, encoder, current and travel limits. Publishes joint_states, true_state "
         "(relative to the namespace, default /ballscrew), /clock and /diagnostics; subscribes "
         f"current_command [A]; services ~/reset, ~/pause. Executor: parameter 'executor' or environment "
         f"{EXECUTOR_ENV}=events|single_threaded.",
-        "config/sim_node.yaml of ballscrew_sim", SimNode, (HlsError,),
-        lambda node: node.core.settings.executor)
+        "config/sim_node.yaml of ballscrew_sim",
+        SimNode,
+        (HlsError,),
+        lambda node: node.core.settings.executor,
+    )
 
 
 if __name__ == "__main__":

@@ -30,6 +30,7 @@ The node tells the core whether the command topic's claim is faulted
 ``command_claim.on_intruder`` is ``report_only``). Every applied command passes the drive's
 soft limits (:mod:`hls_common.soft_limits`), cut by the braking envelope near them.
 """
+
 from __future__ import annotations
 
 import math
@@ -56,8 +57,8 @@ class Outcome:
     """What the node must do after an event."""
 
     NOTHING = 0
-    MEASURED = 1    # a new measurement was taken: publish /clock, joint_states, true_state
-    FINISHED = 2    # the run reached stop_time_s: publish the 'finished' diagnostic
+    MEASURED = 1  # a new measurement was taken: publish /clock, joint_states, true_state
+    FINISHED = 2  # the run reached stop_time_s: publish the 'finished' diagnostic
 
 
 def _finite_number(name: str, value: Any) -> float:
@@ -140,8 +141,7 @@ class SimSettings:
 
     def __post_init__(self) -> None:
         if self.loop_qos not in LOOP_QOS_CHOICES:
-            raise PlantParameterError("loop_qos", f"must be one of {LOOP_QOS_CHOICES}, "
-                                                  f"got {self.loop_qos!r}")
+            raise PlantParameterError("loop_qos", f"must be one of {LOOP_QOS_CHOICES}, got {self.loop_qos!r}")
         problem = realtime_priority_problem(self.realtime_priority)
         if problem is not None:
             raise PlantParameterError("realtime_priority", problem)
@@ -152,27 +152,34 @@ class SimSettings:
         window = self.command_window
         integer("command_window", window, minimum=1, error=PlantParameterError)
         if not isinstance(self.claim_controller, str) or not self.claim_controller.strip("/ "):
-            raise PlantParameterError("command_claim.controller",
-                                      f"must name the controller node, got {self.claim_controller!r}")
+            raise PlantParameterError(
+                "command_claim.controller", f"must name the controller node, got {self.claim_controller!r}"
+            )
         if self.on_intruder not in ON_INTRUDER_CHOICES:
-            raise PlantParameterError("command_claim.on_intruder",
-                                      f"must be one of {ON_INTRUDER_CHOICES}, got {self.on_intruder!r}")
+            raise PlantParameterError(
+                "command_claim.on_intruder", f"must be one of {ON_INTRUDER_CHOICES}, got {self.on_intruder!r}"
+            )
         claim_period = _finite_number("command_claim.check_period_s", self.claim_check_period_s)
         if claim_period <= 0.0:
             raise PlantParameterError("command_claim.check_period_s", f"must be > 0, got {claim_period!r}")
         object.__setattr__(self, "claim_check_period_s", claim_period)
-        for name, ros_name in (("soft_limit_min_m", "soft_limits.min_m"),
-                               ("soft_limit_max_m", "soft_limits.max_m")):
+        for name, ros_name in (
+            ("soft_limit_min_m", "soft_limits.min_m"),
+            ("soft_limit_max_m", "soft_limits.max_m"),
+        ):
             object.__setattr__(self, name, _finite_number(ros_name, getattr(self, name)))
         if not isinstance(self.soft_limits_enabled, bool):
-            raise PlantParameterError("soft_limits.enabled",
-                                      f"must be a bool, got {self.soft_limits_enabled!r}")
+            raise PlantParameterError(
+                "soft_limits.enabled", f"must be a bool, got {self.soft_limits_enabled!r}"
+            )
         for name in ("start_paused", "lockstep_republish", "publish_clock", "autostart"):
             if not isinstance(getattr(self, name), bool):
                 raise PlantParameterError(name, f"must be a bool, got {getattr(self, name)!r}")
         command_timeout = _finite_number("command_timeout_s", self.command_timeout_s)
         if command_timeout < 0:
-            raise PlantParameterError("command_timeout_s", f"must be >= 0 (0 = hold), got {command_timeout!r}")
+            raise PlantParameterError(
+                "command_timeout_s", f"must be >= 0 (0 = hold), got {command_timeout!r}"
+            )
         object.__setattr__(self, "command_timeout_s", command_timeout)
         stop = _finite_number("stop_time_s", self.stop_time_s)
         if stop < 0:
@@ -187,12 +194,25 @@ class SimSettings:
     @classmethod
     def from_ros_params(cls, flat: Mapping[str, Any]) -> "SimSettings":
         """Build from the flattened parameters (missing names take the defaults)."""
-        names = ("mode", "start_paused", "stop_time_s", "lockstep_timeout_s",
-                 "lockstep_republish", "command_timeout_s", "diagnostics_period_s", "executor",
-                 "realtime_priority", "loop_qos", "publish_clock", "autostart", "command_window")
+        names = (
+            "mode",
+            "start_paused",
+            "stop_time_s",
+            "lockstep_timeout_s",
+            "lockstep_republish",
+            "command_timeout_s",
+            "diagnostics_period_s",
+            "executor",
+            "realtime_priority",
+            "loop_qos",
+            "publish_clock",
+            "autostart",
+            "command_window",
+        )
         values = {name: flat[name] for name in names if name in flat}
-        values.update({field: flat[ros_name] for field, ros_name in _NESTED_SETTINGS.items()
-                       if ros_name in flat})
+        values.update(
+            {field: flat[ros_name] for field, ros_name in _NESTED_SETTINGS.items() if ros_name in flat}
+        )
         return cls(**values)
 
     def stop_step(self, control_period_s: float) -> int:
@@ -203,12 +223,14 @@ class SimSettings:
 
 
 #: SimSettings field -> its dotted ROS name, for the settings in a group of sim_node.yaml.
-_NESTED_SETTINGS = {"claim_controller": "command_claim.controller",
-                    "on_intruder": "command_claim.on_intruder",
-                    "claim_check_period_s": "command_claim.check_period_s",
-                    "soft_limits_enabled": "soft_limits.enabled",
-                    "soft_limit_min_m": "soft_limits.min_m",
-                    "soft_limit_max_m": "soft_limits.max_m"}
+_NESTED_SETTINGS = {
+    "claim_controller": "command_claim.controller",
+    "on_intruder": "command_claim.on_intruder",
+    "claim_check_period_s": "command_claim.check_period_s",
+    "soft_limits_enabled": "soft_limits.enabled",
+    "soft_limit_min_m": "soft_limits.min_m",
+    "soft_limit_max_m": "soft_limits.max_m",
+}
 
 
 def drive_soft_limits(params: PlantParameters, settings: SimSettings) -> SoftLimits:
@@ -221,12 +243,15 @@ def drive_soft_limits(params: PlantParameters, settings: SimSettings) -> SoftLim
         The limits are not inside ``[plant.travel_min_m, plant.travel_max_m]``.
     """
     return SoftLimits.from_params(
-        {"soft_limits.enabled": settings.soft_limits_enabled,
-         "soft_limits.min_m": settings.soft_limit_min_m,
-         "soft_limits.max_m": settings.soft_limit_max_m},
+        {
+            "soft_limits.enabled": settings.soft_limits_enabled,
+            "soft_limits.min_m": settings.soft_limit_min_m,
+            "soft_limits.max_m": settings.soft_limit_max_m,
+        },
         (params.travel_min_m, params.travel_max_m),
         acceleration_per_ampere=params.force_per_ampere_n_per_a / params.mass_kg,
-        error=PlantParameterError)
+        error=PlantParameterError,
+    )
 
 
 class SimulatorCore:
@@ -240,8 +265,7 @@ class SimulatorCore:
         Wall clock in seconds (``time.monotonic`` by default; injectable for tests).
     """
 
-    def __init__(self, params: PlantParameters, settings: SimSettings,
-                 clock=time.monotonic) -> None:
+    def __init__(self, params: PlantParameters, settings: SimSettings, clock=time.monotonic) -> None:
         self.soft_limits = drive_soft_limits(params, settings)
         self.plant = BallscrewPlant(params)
         self.settings = settings
@@ -249,11 +273,11 @@ class SimulatorCore:
         self._stop_step = settings.stop_step(params.control_period_s)
         self.paused = settings.start_paused
         self.finished = False
-        self.pending = False          # a measurement is out, waiting for its command
-        self.measured_step = -1       # step of the last measurement taken
-        self.position_m = 0.0         # last measurement
+        self.pending = False  # a measurement is out, waiting for its command
+        self.measured_step = -1  # step of the last measurement taken
+        self.position_m = 0.0  # last measurement
         self.velocity_m_s = 0.0
-        self.last_command_a = 0.0     # last finite command received
+        self.last_command_a = 0.0  # last finite command received
         self._held: Optional[float] = None
         self._held_valid = False
         self._last_publish_wall = clock()
@@ -262,23 +286,25 @@ class SimulatorCore:
         self.timeouts = 0
         self.late_commands = 0
         self.missed_deadlines = 0
-        self.commands_received = 0    # commands that passed the stamp rule (0 A in their place at a claim fault)
+        self.commands_received = (
+            0  # commands that passed the stamp rule (0 A in their place at a claim fault)
+        )
         self.ignored_commands = 0
         #: Commands answering a measurement answered already or too old (a duplicate, a late
         #: answer): not applied, so in lockstep one measurement advances one step.
         self.stale_commands = 0
-        self.command_timeouts = 0     # real time: times 0 A was applied for lack of commands
+        self.command_timeouts = 0  # real time: times 0 A was applied for lack of commands
         self._last_command_wall = clock()
         self._command_timed_out = False
         #: The stamp rule: the measurements a command may answer (:mod:`hls_common.command_stamps`).
         self.window = AnswerWindow(settings.command_window, settings.command_timeout_s)
-        self.future_commands = 0      # stamped after the newest measurement
-        self.foreign_commands = 0     # stamped with none of this simulator's measurements
+        self.future_commands = 0  # stamped after the newest measurement
+        self.foreign_commands = 0  # stamped with none of this simulator's measurements
         #: Set by the node: another publisher than the claimed controller is on the topic.
         self.claim_fault = False
-        self.claim_refused_commands = 0   # commands that arrived while the claim was faulted
-        self.soft_limit_cuts = 0      # periods whose command the soft limits cut
-        self.soft_limited = False     # the last period's command was cut
+        self.claim_refused_commands = 0  # commands that arrived while the claim was faulted
+        self.soft_limit_cuts = 0  # periods whose command the soft limits cut
+        self.soft_limited = False  # the last period's command was cut
 
     # --- measurement -----------------------------------------------------------------
     def _measure(self) -> int:
@@ -289,8 +315,9 @@ class SimulatorCore:
         stamp = self.measurement_stamp_ns
         # The stamp rule's clock: sim time in lockstep (the pending measurement is the newest
         # and has no age), the wall clock in real time.
-        self.window.measured(stamp, self._last_publish_wall if self.settings.mode == "realtime"
-                             else stamp * 1e-9)
+        self.window.measured(
+            stamp, self._last_publish_wall if self.settings.mode == "realtime" else stamp * 1e-9
+        )
         return Outcome.MEASURED
 
     def _rule_time(self) -> float:
@@ -318,8 +345,13 @@ class SimulatorCore:
             return current_a
         plant = self.plant
         held = plant.applied_current_a if math.isnan(current_a) else current_a
-        cut = limits.cut(held, self.position_m, self.velocity_m_s,
-                         plant.params.current_limit_a, plant.params.control_period_s)
+        cut = limits.cut(
+            held,
+            self.position_m,
+            self.velocity_m_s,
+            plant.params.current_limit_a,
+            plant.params.control_period_s,
+        )
         self.soft_limited = cut != held and not (math.isnan(cut) and math.isnan(held))
         if self.soft_limited:
             self.soft_limit_cuts += 1
@@ -355,8 +387,7 @@ class SimulatorCore:
         """Stamp of the latest measurement [ns]: ``round(step * Ts)`` in integer nanoseconds."""
         return int(round(self.plant.step * (self.plant.params.control_period_s * 1e9)))
 
-    def on_command(self, current_a: float, stamp_ns: Optional[int] = None,
-                   claimed: bool = True) -> int:
+    def on_command(self, current_a: float, stamp_ns: Optional[int] = None, claimed: bool = True) -> int:
         """A command arrived on ``current_command`` [A], answering the measurement stamped
         ``stamp_ns`` [ns] (None: unstamped, not checked; for callers without stamps).
 
@@ -418,8 +449,11 @@ class SimulatorCore:
             self.late_commands += self._commands_in_window - 1
         self._commands_in_window = 0
         timeout = self.settings.command_timeout_s
-        if (timeout > 0.0 and not self._command_timed_out
-                and self._clock() - self._last_command_wall > timeout):
+        if (
+            timeout > 0.0
+            and not self._command_timed_out
+            and self._clock() - self._last_command_wall > timeout
+        ):
             # No controller: a held current would keep driving the table (safe state: 0 A).
             self._command_timed_out, self.last_command_a = True, 0.0
             self.command_timeouts += 1
@@ -483,8 +517,7 @@ class SimulatorCore:
         soft_limits = drive_soft_limits(params, settings)
         self.plant.set_params(params)
         self.soft_limits = soft_limits
-        if (settings.command_window, settings.command_timeout_s) != (self.window.size,
-                                                                      self.window.max_age_s):
+        if (settings.command_window, settings.command_timeout_s) != (self.window.size, self.window.max_age_s):
             self.window = self.window.resized(settings.command_window, settings.command_timeout_s)
         self.settings = settings
         self._stop_step = settings.stop_step(params.control_period_s)
@@ -541,8 +574,11 @@ class SimulatorCore:
             "future_commands": str(self.future_commands),
             "foreign_commands": str(self.foreign_commands),
             "claim_refused_commands": str(self.claim_refused_commands),
-            "soft_limits": (f"[{self.soft_limits.lower_m:g}, {self.soft_limits.upper_m:g}] m"
-                            if self.soft_limits.enabled else "off"),
+            "soft_limits": (
+                f"[{self.soft_limits.lower_m:g}, {self.soft_limits.upper_m:g}] m"
+                if self.soft_limits.enabled
+                else "off"
+            ),
             "soft_limit_cuts": str(self.soft_limit_cuts),
             "paused": str(self.paused).lower(),
             "finished": str(self.finished).lower(),

@@ -6,6 +6,7 @@ the spectrum), FFT, single-sided amplitude, angular frequency in rad/s. Works on
 ``hls spectrum`` (:mod:`hls_tools.experiments`) feeds it from rosbag2 recordings of
 ``/ballscrew/true_state`` or ``/ballscrew/joint_states``.
 """
+
 from __future__ import annotations
 
 import math
@@ -18,8 +19,7 @@ from scipy.signal import detrend
 from ballscrew_sim.errors import SpectrumError
 from hls_common import topics
 
-__all__ = ["position_spectrum", "dominant_frequency", "plot_spectrum", "DEFAULT_TOPIC",
-           "POSITION_TOPICS"]
+__all__ = ["position_spectrum", "dominant_frequency", "plot_spectrum", "DEFAULT_TOPIC", "POSITION_TOPICS"]
 
 DEFAULT_TOPIC = topics.PLANT_STATE
 POSITION_TOPICS = (topics.PLANT_STATE, topics.JOINT_STATES)
@@ -81,8 +81,7 @@ def position_spectrum(time_s: np.ndarray, position_m: np.ndarray) -> Tuple[np.nd
     return frequency, amplitude
 
 
-def dominant_frequency(time_s: np.ndarray, position_m: np.ndarray,
-                       min_frequency_rad_s: float = 0.0) -> float:
+def dominant_frequency(time_s: np.ndarray, position_m: np.ndarray, min_frequency_rad_s: float = 0.0) -> float:
     """Frequency of the largest spectral line, DC excluded [rad/s].
 
     Parameters
@@ -107,8 +106,10 @@ def dominant_frequency(time_s: np.ndarray, position_m: np.ndarray,
     candidates = frequency > max(min_frequency_rad_s, 0.0)
     candidates[0] = False
     if not np.any(candidates):
-        raise SpectrumError(f"min_frequency_rad_s = {min_frequency_rad_s!r} is at or above the "
-                            f"highest frequency of the record, {frequency[-1]:.6g} rad/s")
+        raise SpectrumError(
+            f"min_frequency_rad_s = {min_frequency_rad_s!r} is at or above the "
+            f"highest frequency of the record, {frequency[-1]:.6g} rad/s"
+        )
     masked = np.where(candidates, amplitude, -1.0)
     best = int(np.argmax(masked))
     scale = max(float(np.max(np.abs(position_m))), 1e-300)
@@ -117,9 +118,14 @@ def dominant_frequency(time_s: np.ndarray, position_m: np.ndarray,
     return float(frequency[best])
 
 
-def plot_spectrum(time_s: np.ndarray, position_m: np.ndarray, path: Union[str, Path],
-                  title: str = "", min_frequency_rad_s: float = 0.0,
-                  max_frequency_rad_s: float = 0.0) -> Path:
+def plot_spectrum(
+    time_s: np.ndarray,
+    position_m: np.ndarray,
+    path: Union[str, Path],
+    title: str = "",
+    min_frequency_rad_s: float = 0.0,
+    max_frequency_rad_s: float = 0.0,
+) -> Path:
     """Write a PNG like the paper's Fig. 1–2: position vs time above, spectrum below.
 
     Parameters
@@ -141,6 +147,7 @@ def plot_spectrum(time_s: np.ndarray, position_m: np.ndarray, path: Union[str, P
         ``path``.
     """
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -154,8 +161,7 @@ def plot_spectrum(time_s: np.ndarray, position_m: np.ndarray, path: Union[str, P
     upper.grid(True, alpha=0.3)
     lower.semilogx(frequency[1:], 1e6 * amplitude[1:], lw=0.8)
     if math.isfinite(dominant):
-        lower.axvline(dominant, color="C3", ls="--", lw=0.8,
-                      label=f"dominant {dominant:.3g} rad/s")
+        lower.axvline(dominant, color="C3", ls="--", lw=0.8, label=f"dominant {dominant:.3g} rad/s")
         lower.legend(loc="upper right")
     upper_limit = max_frequency_rad_s if max_frequency_rad_s > 0 else min(frequency[-1], 1e3)
     lower.set_xlim(frequency[1], max(upper_limit, 2 * frequency[1]))

@@ -3,6 +3,7 @@
 Each subcommand lives with the package that owns it; this module only dispatches, and
 imports lazily so that ``hls design`` never loads rclpy.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -12,21 +13,53 @@ from typing import Callable, Dict, List, Optional, Tuple
 
 # subcommand -> (module, function, one-line help)
 SUBCOMMANDS: Dict[str, Tuple[str, str, str]] = {
-    "design": ("hls_bringup.design_cli", "main", "loop-shaping design: summary, --json, --plots, --friction-box verdict"),
+    "design": (
+        "hls_bringup.design_cli",
+        "main",
+        "loop-shaping design: summary, --json, --plots, --friction-box verdict",
+    ),
     "run": ("hls_bringup.runner", "main", "run a case/scenario through the ROS graph into a bag"),
     "report": ("hls_tools.report", "main", "metrics.json, figures and report.md from bags"),
     "recover": ("hls_tools.recover", "main", "make a bag left by a killed run or a full disk readable"),
-    "regress": ("hls_tools.regress.cli", "main", "runs against baselines, metric by metric, within tolerances: exit 1 on a regression (--junit)"),
-    "demo": ("hls_bringup.demo", "main", "the paper's runs (Case 1, Case 2, PID, 2-DOF Case 2 x step, ramp) through the graph + reports"),
+    "regress": (
+        "hls_tools.regress.cli",
+        "main",
+        "runs against baselines, metric by metric, within tolerances: exit 1 on a regression (--junit)",
+    ),
+    "demo": (
+        "hls_bringup.demo",
+        "main",
+        "the paper's runs (Case 1, Case 2, PID, 2-DOF Case 2 x step, ramp) through the graph + reports",
+    ),
     "sweep": ("hls_bringup.sweep", "main", "robustness sweep of cases on Dask: results.parquet, summary.md"),
-    "tune": ("hls_bringup.tune", "main", "designs tuned for the worst case of a sweep: best.yaml, Pareto plot"),
+    "tune": (
+        "hls_bringup.tune",
+        "main",
+        "designs tuned for the worst case of a sweep: best.yaml, Pareto plot",
+    ),
     "openloop": ("hls_tools.experiments", "openloop_main", "open-loop current experiments (§2.4)"),
     "spectrum": ("hls_tools.experiments", "spectrum_main", "position spectrum of a recorded run"),
     "identify": ("hls_tools.experiments", "identify_main", "fit Tustin friction to a sinusoidal run"),
-    "commission": ("hls_commission.cli", "main", "identify an axis through its drive, design for it, check on the measured FRF"),
-    "topic": ("hls_bringup.topic_cli", "main", "list, echo and publish the graph's topics (ros2 topic without ros2cli)"),
-    "param": ("hls_bringup.param_cli", "main", "list, get, set and describe a node's parameters (ros2 param without ros2cli)"),
-    "lifecycle": ("hls_bringup.lifecycle_cli", "main", "get a managed node's state, trigger a transition (ros2 lifecycle without ros2cli)"),
+    "commission": (
+        "hls_commission.cli",
+        "main",
+        "identify an axis through its drive, design for it, check on the measured FRF",
+    ),
+    "topic": (
+        "hls_bringup.topic_cli",
+        "main",
+        "list, echo and publish the graph's topics (ros2 topic without ros2cli)",
+    ),
+    "param": (
+        "hls_bringup.param_cli",
+        "main",
+        "list, get, set and describe a node's parameters (ros2 param without ros2cli)",
+    ),
+    "lifecycle": (
+        "hls_bringup.lifecycle_cli",
+        "main",
+        "get a managed node's state, trigger a transition (ros2 lifecycle without ros2cli)",
+    ),
 }
 
 

@@ -5,6 +5,7 @@ executor that busy-waits), and exits with ros2cli's conventions: 0 done, 1 when 
 did not answer or refused (a node that is not running, a value it refused), 2 for bad input
 on the command line (:class:`~hls_common.errors.ParameterError`, which names what is wrong).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -28,8 +29,7 @@ class CliNode:
 
         self.context = Context()
         rclpy.init(context=self.context)
-        self.node = rclpy.create_node(name, context=self.context,
-                                      start_parameter_services=False)
+        self.node = rclpy.create_node(name, context=self.context, start_parameter_services=False)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
 
@@ -45,8 +45,9 @@ class CliNode:
     def wait_for(self, what: str, ready: Callable[[], bool], timeout_s: float) -> None:
         """Spin until ``ready()``; :class:`HlsError` naming ``what`` after ``timeout_s``."""
         if not self.spin_for(timeout_s, ready):
-            raise HlsError(f"{what} did not answer within {timeout_s:g} s (is the node running, "
-                           "in this ROS_DOMAIN_ID?)")
+            raise HlsError(
+                f"{what} did not answer within {timeout_s:g} s (is the node running, in this ROS_DOMAIN_ID?)"
+            )
 
     def answer(self, what: str, future, timeout_s: float) -> Any:
         """The result of a service call's ``future``; :class:`HlsError` after ``timeout_s``."""
@@ -62,13 +63,19 @@ class CliNode:
         rclpy.shutdown(context=self.context)
 
 
-def verb_parser(prog: str, doc: str,
-                verbs: Mapping[str, Tuple[str, Mapping[str, Optional[str]]]]) -> argparse.ArgumentParser:
+def verb_parser(
+    prog: str, doc: str, verbs: Mapping[str, Tuple[str, Mapping[str, Optional[str]]]]
+) -> argparse.ArgumentParser:
     """A command's parser: its description from ``doc``'s first paragraph, ``--timeout``, and
     ``verbs``, each verb's help and its positional arguments (name: help, or None)."""
     parser = argparse.ArgumentParser(prog=prog, description=doc.split("\n\n")[0])
-    parser.add_argument("--timeout", type=float, default=5.0, metavar="S",
-                        help="wait up to S seconds for the node's services (default 5)")
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="wait up to S seconds for the node's services (default 5)",
+    )
     subparsers = parser.add_subparsers(dest="verb", required=True)
     for verb, (verb_help, positionals) in verbs.items():
         sub = subparsers.add_parser(verb, help=verb_help)

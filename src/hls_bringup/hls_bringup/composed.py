@@ -20,6 +20,7 @@ the bag.
 benchmarks and tests; :func:`run_composed` is the ``hls run --compose`` equivalent of
 :func:`hls_bringup.runner.run_scenario` (same arguments, same summary, ``run.json``).
 """
+
 from __future__ import annotations
 
 import os
@@ -52,6 +53,7 @@ NODE_CLASSES: Dict[tuple, str] = {
 #: Nodes the lockstep loop cannot run without (the recorder is optional).
 REQUIRED_NODES = ("design_node", "ballscrew_sim", "hls_controller", "reference_node")
 
+
 class ComposedError(HlsError, RuntimeError):
     """The composed graph could not be built, did not come up, or did not finish."""
 
@@ -67,9 +69,11 @@ def _node_class(spec: NodeSpec):
     try:
         return _import(NODE_CLASSES[(spec.package, spec.executable)])
     except KeyError:
-        raise ComposedError(f"node {spec.name!r}: no in-process class for {spec.package} "
-                            f"{spec.executable} (known: "
-                            f"{', '.join(f'{p} {e}' for p, e in NODE_CLASSES)})") from None
+        raise ComposedError(
+            f"node {spec.name!r}: no in-process class for {spec.package} "
+            f"{spec.executable} (known: "
+            f"{', '.join(f'{p} {e}' for p, e in NODE_CLASSES)})"
+        ) from None
 
 
 class ComposedGraph:
@@ -108,8 +112,14 @@ class ComposedGraph:
         names the node and quotes the node's own error).
     """
 
-    def __init__(self, graph: Scenario, params_dir: Path, executor: str = "events",
-                 synchronous_publication: bool = True, share_sim_clock: bool = True) -> None:
+    def __init__(
+        self,
+        graph: Scenario,
+        params_dir: Path,
+        executor: str = "events",
+        synchronous_publication: bool = True,
+        share_sim_clock: bool = True,
+    ) -> None:
         if executor not in EXECUTORS:
             raise ComposedError(f"executor must be one of {EXECUTORS}, got {executor!r}")
         import rclpy
@@ -137,8 +147,10 @@ class ComposedGraph:
                 spec = graph.node(name)
                 override, run_file = write_params_files(spec, Path(params_dir))
                 cls = _node_class(spec)
-                kwargs: Dict[str, Any] = {"context": self.context,
-                                          "cli_args": spec.ros_args(override, run_file)}
+                kwargs: Dict[str, Any] = {
+                    "context": self.context,
+                    "cli_args": spec.ros_args(override, run_file),
+                }
                 try:
                     self.nodes[name] = cls(**kwargs)
                 except ComposedError:
@@ -217,8 +229,7 @@ class ComposedGraph:
 
     def progress(self) -> RunProgress:
         core = self.sim.core
-        return RunProgress(steps=core.plant.step, sim_time_s=core.time_s,
-                                finished=core.finished)
+        return RunProgress(steps=core.plant.step, sim_time_s=core.time_s, finished=core.finished)
 
     def spin_for(self, duration_s: float, timeout_sec: float = 0.02) -> None:
         """Spin the executor for ``duration_s`` of wall time [s]."""
@@ -248,9 +259,12 @@ class ComposedGraph:
         controller = self.controller
         if not controller.active and controller.runtime.has_gains:
             controller.trigger_activate()
-        return start_blockers(self.sim, design_served=self.design.revision >= 1,
-                              controller_has_gains=controller.active,
-                              recorder=self.recorder is not None)
+        return start_blockers(
+            self.sim,
+            design_served=self.design.revision >= 1,
+            controller_has_gains=controller.active,
+            recorder=self.recorder is not None,
+        )
 
     def wait_ready(self, timeout_s: float = 30.0, settle_s: float = 0.3) -> float:
         """Spin until :meth:`missing` is empty, then ``settle_s`` more; returns the wait [s].
@@ -261,13 +275,21 @@ class ComposedGraph:
             Not ready after ``timeout_s``; the message lists what is missing.
         """
         self.configure()
-        return wait_until_ready(lambda: self.executor.spin_once(timeout_sec=0.02), self.missing,
-                                timeout_s, settle_s, ComposedError)
+        return wait_until_ready(
+            lambda: self.executor.spin_once(timeout_sec=0.02),
+            self.missing,
+            timeout_s,
+            settle_s,
+            ComposedError,
+        )
 
     # -- the run ------------------------------------------------------------------------
-    def run(self, stall_timeout_s: float = 30.0,
-            on_progress: Optional[Callable[[RunProgress, float], None]] = None,
-            progress_period_s: float = 0.5) -> RunProgress:
+    def run(
+        self,
+        stall_timeout_s: float = 30.0,
+        on_progress: Optional[Callable[[RunProgress, float], None]] = None,
+        progress_period_s: float = 0.5,
+    ) -> RunProgress:
         """Resume the lockstep simulator and spin until it has finished.
 
         Parameters
@@ -306,8 +328,7 @@ class ComposedGraph:
             if core.finished:
                 pass
             elif stop.received:
-                watch["problem"] = (f"interrupted by signal {stop.name} "
-                                    f"at step {step}")
+                watch["problem"] = f"interrupted by signal {stop.name} at step {step}"
             elif self._recorder_stops_run():
                 watch["problem"] = f"stopped: {self._recorder_stops_run()}"
             elif step != watch["step"]:
@@ -338,8 +359,11 @@ class ComposedGraph:
     def _recorder_stops_run(self) -> Optional[str]:
         """The recorder's reason to stop the run (a full disk, ``on_disk_full: stop_run``)."""
         recorder = self.recorder
-        if (recorder is not None and recorder.recording_stopped is not None
-                and recorder.config.on_disk_full == "stop_run"):
+        if (
+            recorder is not None
+            and recorder.recording_stopped is not None
+            and recorder.config.on_disk_full == "stop_run"
+        ):
             return f"{recorder.get_fully_qualified_name()}: {recorder.recording_stopped}"
         return None
 
@@ -384,13 +408,20 @@ class ComposedGraph:
                 rclpy.shutdown(context=self.context)
 
 
-def run_composed(case: str, scenario: str, out_dir: Path, params_files: Sequence[Path] = (),
-                 ready_timeout_s: float = 60.0, stall_timeout_s: float = 30.0,
-                 show_progress: bool = True, executor: str = "events",
-                 synchronous_publication: bool = True,
-                 share_sim_clock: bool = True,
-                 duration_s: Optional[float] = None,
-                 min_free_bytes: Optional[int] = None) -> Dict[str, object]:
+def run_composed(
+    case: str,
+    scenario: str,
+    out_dir: Path,
+    params_files: Sequence[Path] = (),
+    ready_timeout_s: float = 60.0,
+    stall_timeout_s: float = 30.0,
+    show_progress: bool = True,
+    executor: str = "events",
+    synchronous_publication: bool = True,
+    share_sim_clock: bool = True,
+    duration_s: Optional[float] = None,
+    min_free_bytes: Optional[int] = None,
+) -> Dict[str, object]:
     """``hls run`` with every node in this process; returns the run summary.
 
     Same arguments, output layout (``OUT/bag``, ``OUT/params``, ``OUT/run.json``) and
@@ -409,37 +440,47 @@ def run_composed(case: str, scenario: str, out_dir: Path, params_files: Sequence
     import sys
 
     out_dir = Path(out_dir)
-    graph, summary = begin_run(case, scenario, out_dir, params_files, duration_s, ComposedError,
-                               min_free_bytes=min_free_bytes)
+    graph, summary = begin_run(
+        case, scenario, out_dir, params_files, duration_s, ComposedError, min_free_bytes=min_free_bytes
+    )
     summary.update(composed=True, executor=executor)
     t_start = time.monotonic()
 
     def show(progress: RunProgress, elapsed_s: float) -> None:
         frac = min(progress.sim_time_s / graph.duration_s, 1.0)
-        sys.stderr.write(f"  {100 * frac:5.1f} %  t = {progress.sim_time_s:.3f} s  "
-                         f"{progress.steps} steps  {progress.steps / max(elapsed_s, 1e-9):.0f} steps/s\n")
+        sys.stderr.write(
+            f"  {100 * frac:5.1f} %  t = {progress.sim_time_s:.3f} s  "
+            f"{progress.steps} steps  {progress.steps / max(elapsed_s, 1e-9):.0f} steps/s\n"
+        )
 
-    composed = ComposedGraph(graph, out_dir / "params", executor=executor,
-                             synchronous_publication=synchronous_publication,
-                             share_sim_clock=share_sim_clock)
+    composed = ComposedGraph(
+        graph,
+        out_dir / "params",
+        executor=executor,
+        synchronous_publication=synchronous_publication,
+        share_sim_clock=share_sim_clock,
+    )
     try:
         if show_progress:
-            print(f"hls run --compose: {case}/{scenario} for {graph.duration_s} s of sim time "
-                  f"-> {out_dir}", file=sys.stderr)
+            print(
+                f"hls run --compose: {case}/{scenario} for {graph.duration_s} s of sim time -> {out_dir}",
+                file=sys.stderr,
+            )
         composed.wait_ready(timeout_s=ready_timeout_s)
         t_go = time.monotonic()
         try:
-            progress = composed.run(stall_timeout_s=stall_timeout_s,
-                                    on_progress=show if show_progress else None)
+            progress = composed.run(
+                stall_timeout_s=stall_timeout_s, on_progress=show if show_progress else None
+            )
         except ComposedError as exc:
             if str(exc).startswith("stopped: "):
-                summary["stopped"] = str(exc)[len("stopped: "):]
-                summary.update(steps=composed.progress().steps,
-                               sim_time_s=round(composed.progress().sim_time_s, 9))
+                summary["stopped"] = str(exc)[len("stopped: ") :]
+                summary.update(
+                    steps=composed.progress().steps, sim_time_s=round(composed.progress().sim_time_s, 9)
+                )
             raise
         t_done = time.monotonic()
-        record_timing(summary, progress.steps, progress.sim_time_s, t_start, t_go, t_done,
-                      progress.errors)
+        record_timing(summary, progress.steps, progress.sim_time_s, t_start, t_go, t_done, progress.errors)
         composed.finish()
     finally:
         recorder = composed.recorder
@@ -449,6 +490,8 @@ def run_composed(case: str, scenario: str, out_dir: Path, params_files: Sequence
         summary["exit_codes"] = {}
         write_run_json(out_dir, summary)
     if summary.get("recording_stopped") and not summary.get("stopped"):
-        raise ComposedError(f"the run completed, but the recording stopped: "
-                            f"{summary['recording_stopped']} (run.json: recording_stopped)")
+        raise ComposedError(
+            f"the run completed, but the recording stopped: "
+            f"{summary['recording_stopped']} (run.json: recording_stopped)"
+        )
     return summary

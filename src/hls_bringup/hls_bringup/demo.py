@@ -19,6 +19,7 @@ each concurrent run in a DDS domain of its own (``ROS_DOMAIN_ID`` and the ones a
 the design report beside them; each bag's analysis as soon as its run is done; then the
 report.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -35,9 +36,18 @@ from .demo_pool import Task, TaskFailed, run_tasks
 
 __all__ = ["DEFAULT_RUNS", "build_tasks", "domain_ids", "main"]
 
-DEFAULT_RUNS = [("case1", "step"), ("case2", "step"), ("pid", "step"), ("case2_2dof", "step"),
-                ("robust", "step"), ("case1", "ramp"), ("case2", "ramp"), ("pid", "ramp"),
-                ("case2_2dof", "ramp"), ("robust", "ramp")]
+DEFAULT_RUNS = [
+    ("case1", "step"),
+    ("case2", "step"),
+    ("pid", "step"),
+    ("case2_2dof", "step"),
+    ("robust", "step"),
+    ("case1", "ramp"),
+    ("case2", "ramp"),
+    ("pid", "ramp"),
+    ("case2_2dof", "ramp"),
+    ("robust", "ramp"),
+]
 
 #: The largest DDS domain id Fast DDS can map to ports on Linux.
 MAX_DOMAIN_ID = 232
@@ -79,8 +89,10 @@ def domain_ids(count: int, environ: Optional[Dict[str, str]] = None) -> List[int
     except ValueError:
         raise ValueError(f"ROS_DOMAIN_ID must be an integer, got {text!r}") from None
     if base < 0 or base + count - 1 > MAX_DOMAIN_ID:
-        raise ValueError(f"ROS_DOMAIN_ID={base}: {count} concurrent run(s) use domains "
-                         f"{base}..{base + count - 1}, which must lie within 0..{MAX_DOMAIN_ID}")
+        raise ValueError(
+            f"ROS_DOMAIN_ID={base}: {count} concurrent run(s) use domains "
+            f"{base}..{base + count - 1}, which must lie within 0..{MAX_DOMAIN_ID}"
+        )
     return [base + k for k in range(count)]
 
 
@@ -88,8 +100,13 @@ def _run_name(case: str, scenario: str) -> str:
     return f"{case}/{scenario}"
 
 
-def build_tasks(root: Path, runs: Sequence[Tuple[str, str]], processes: bool = False,
-                view: bool = False, report_jobs: int = 1) -> List[Task]:
+def build_tasks(
+    root: Path,
+    runs: Sequence[Tuple[str, str]],
+    processes: bool = False,
+    view: bool = False,
+    report_jobs: int = 1,
+) -> List[Task]:
     """The demo's tasks, in the order they are started when ready.
 
     The longest first (the ramps, then the steps, then the design report's four presets),
@@ -101,18 +118,39 @@ def build_tasks(root: Path, runs: Sequence[Tuple[str, str]], processes: bool = F
 
     logs = root / "logs"
     ordered = sorted(runs, key=lambda r: r[1] != "ramp")  # stable: ramps, then the others
-    run_tasks_ = [Task(_run_name(case, scenario), demo_tasks.run,
-                       (case, scenario, root / f"{case}_{scenario}", processes, view),
-                       root / f"{case}_{scenario}" / "logs" / "graph.log", ros=True)
-                  for case, scenario in ordered]
+    run_tasks_ = [
+        Task(
+            _run_name(case, scenario),
+            demo_tasks.run,
+            (case, scenario, root / f"{case}_{scenario}", processes, view),
+            root / f"{case}_{scenario}" / "logs" / "graph.log",
+            ros=True,
+        )
+        for case, scenario in ordered
+    ]
     bags = [root / f"{case}_{scenario}" / "bag" for case, scenario in runs]
-    analyses = [Task(f"analysis {_run_name(case, scenario)}", demo_tasks.analyse, (bag,),
-                     logs / f"analysis_{case}_{scenario}.log", after=(_run_name(case, scenario),))
-                for (case, scenario), bag in zip(runs, bags)]
-    designs = [Task(f"design {preset}", demo_tasks.design_preset, (root / "design", preset),
-                    logs / f"design_{preset}.log") for preset in demo_tasks.DESIGN_PRESETS]
-    robustness = Task("robustness", demo_tasks.robustness,
-                      (root / "robustness", ROBUSTNESS_PLANTS), logs / "robustness.log")
+    analyses = [
+        Task(
+            f"analysis {_run_name(case, scenario)}",
+            demo_tasks.analyse,
+            (bag,),
+            logs / f"analysis_{case}_{scenario}.log",
+            after=(_run_name(case, scenario),),
+        )
+        for (case, scenario), bag in zip(runs, bags)
+    ]
+    designs = [
+        Task(
+            f"design {preset}",
+            demo_tasks.design_preset,
+            (root / "design", preset),
+            logs / f"design_{preset}.log",
+        )
+        for preset in demo_tasks.DESIGN_PRESETS
+    ]
+    robustness = Task(
+        "robustness", demo_tasks.robustness, (root / "robustness", ROBUSTNESS_PLANTS), logs / "robustness.log"
+    )
 
     def report_args(results: Dict[str, Any]) -> Tuple[Any, ...]:
         found: Dict[Any, Any] = {}
@@ -120,9 +158,14 @@ def build_tasks(root: Path, runs: Sequence[Tuple[str, str]], processes: bool = F
             found.update(results[task.name])
         return bags, root / "report", found, root / "design", report_jobs, results["robustness"]
 
-    report = Task("report", demo_tasks.report, (), logs / "report.log",
-                  after=tuple(t.name for t in analyses + designs) + ("robustness",),
-                  args_from=report_args)
+    report = Task(
+        "report",
+        demo_tasks.report,
+        (),
+        logs / "report.log",
+        after=tuple(t.name for t in analyses + designs) + ("robustness",),
+        args_from=report_args,
+    )
     return analyses + run_tasks_ + [robustness] + designs + [report]
 
 
@@ -136,22 +179,42 @@ def _tail(path: Path, lines: int = 12) -> str:
 
 def main(argv: Optional[List[str]] = None) -> int:
     parser = argparse.ArgumentParser(prog="hls demo", description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("runs/latest"),
-                        help="link to the results (a new runs/<timestamp>/ directory is created)")
-    parser.add_argument("--runs", nargs="*", default=None, metavar="CASE/SCENARIO",
-                        help="subset of runs, e.g. case2/step (default: Case 1, Case 2, PID, "
-                             "Case 2 2-DOF, robust x step, ramp)")
-    parser.add_argument("--jobs", type=int, default=default_jobs(), metavar="N",
-                        help="processes at a time: runs, design report, analyses (default: "
-                             "the CPUs, at most 4); concurrent runs use ROS_DOMAIN_ID (default "
-                             "0) and the domains above it")
-    parser.add_argument("--processes", action="store_true",
-                        help="run each node as a process of its own (hls run), one run at a "
-                             "time, instead of the graph composed in one process (hls run "
-                             "--compose, the default)")
-    parser.add_argument("--view", action="store_true",
-                        help="start the live view with each run (Foxglove WebSocket, "
-                             "ws://127.0.0.1:8765; docs/live-view.md); implies --processes")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("runs/latest"),
+        help="link to the results (a new runs/<timestamp>/ directory is created)",
+    )
+    parser.add_argument(
+        "--runs",
+        nargs="*",
+        default=None,
+        metavar="CASE/SCENARIO",
+        help="subset of runs, e.g. case2/step (default: Case 1, Case 2, PID, "
+        "Case 2 2-DOF, robust x step, ramp)",
+    )
+    parser.add_argument(
+        "--jobs",
+        type=int,
+        default=default_jobs(),
+        metavar="N",
+        help="processes at a time: runs, design report, analyses (default: "
+        "the CPUs, at most 4); concurrent runs use ROS_DOMAIN_ID (default "
+        "0) and the domains above it",
+    )
+    parser.add_argument(
+        "--processes",
+        action="store_true",
+        help="run each node as a process of its own (hls run), one run at a "
+        "time, instead of the graph composed in one process (hls run "
+        "--compose, the default)",
+    )
+    parser.add_argument(
+        "--view",
+        action="store_true",
+        help="start the live view with each run (Foxglove WebSocket, "
+        "ws://127.0.0.1:8765; docs/live-view.md); implies --processes",
+    )
     args = parser.parse_args(argv)
     if args.jobs < 1:
         parser.error(f"--jobs must be >= 1, got {args.jobs}")
@@ -173,8 +236,11 @@ def main(argv: Optional[List[str]] = None) -> int:
     root.mkdir(parents=True, exist_ok=False)
     t0 = time.monotonic()
     graph = "processes" if processes else "composed"
-    print(f"hls demo: writing {root} ({len(runs)} runs, {graph} graph, {args.jobs} jobs, "
-          f"ROS domains {', '.join(map(str, domains))})", file=sys.stderr)
+    print(
+        f"hls demo: writing {root} ({len(runs)} runs, {graph} graph, {args.jobs} jobs, "
+        f"ROS domains {', '.join(map(str, domains))})",
+        file=sys.stderr,
+    )
     numbers = {_run_name(*r): i for i, r in enumerate(runs, start=2)}
     design_left = {"n": 0}
 
@@ -185,16 +251,21 @@ def main(argv: Optional[List[str]] = None) -> int:
             print("[1] design report (case1, case2, eq9, case2_2dof)", file=sys.stderr)
             design_left["n"] = 1
         elif task.name == "robustness":
-            print(f"[{len(runs) + 2}] robustness over the friction box "
-                  f"({ROBUSTNESS_PLANTS} plants, offline)", file=sys.stderr)
+            print(
+                f"[{len(runs) + 2}] robustness over the friction box ({ROBUSTNESS_PLANTS} plants, offline)",
+                file=sys.stderr,
+            )
         elif task.name == "report":
             print(f"[{len(runs) + 3}] report", file=sys.stderr)
 
     def on_done(task: Task, result: Any, wall_s: float) -> None:
         if task.name in numbers:
-            print(f"[{numbers[task.name]}] {task.name.replace('/', ' ')}: {result['steps']} steps, "
-                  f"{result['steps_per_s']} steps/s ({wall_s:.1f} s, {result['startup_s']} s "
-                  "of start-up)", file=sys.stderr)
+            print(
+                f"[{numbers[task.name]}] {task.name.replace('/', ' ')}: {result['steps']} steps, "
+                f"{result['steps_per_s']} steps/s ({wall_s:.1f} s, {result['startup_s']} s "
+                "of start-up)",
+                file=sys.stderr,
+            )
 
     tasks = build_tasks(root, runs, processes=processes, view=args.view, report_jobs=args.jobs)
     try:
@@ -215,11 +286,22 @@ def main(argv: Optional[List[str]] = None) -> int:
         link.symlink_to(root.name)
     wall_s = round(time.monotonic() - t0, 1)
     cpu_s = sum(task.cpu_s for task in tasks)
-    (root / "demo.json").write_text(json.dumps({
-        "runs": runs, "wall_time_s": wall_s, "graph": graph, "jobs": args.jobs,
-        "cpu_time_s": round(cpu_s, 1),
-        "tasks": {task.name: {"wall_s": round(task.wall_s, 2), "cpu_s": round(task.cpu_s, 2)}
-                  for task in tasks}}, indent=1))
+    (root / "demo.json").write_text(
+        json.dumps(
+            {
+                "runs": runs,
+                "wall_time_s": wall_s,
+                "graph": graph,
+                "jobs": args.jobs,
+                "cpu_time_s": round(cpu_s, 1),
+                "tasks": {
+                    task.name: {"wall_s": round(task.wall_s, 2), "cpu_s": round(task.cpu_s, 2)}
+                    for task in tasks
+                },
+            },
+            indent=1,
+        )
+    )
     print(f"\nhls demo: done in {wall_s:.0f} s ({cpu_s:.0f} s of CPU in {len(tasks)} tasks)")
     print(f"  report:  {link / 'report' / 'report.md'}")
     print(f"  figures: {link / 'report'}")

@@ -11,6 +11,7 @@ The first task that fails stops the others (SIGINT, then SIGKILL after a grace p
 raises :class:`TaskFailed` naming the task; a KeyboardInterrupt in the parent does the same
 and propagates. No child outlives :func:`run_tasks`.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -86,8 +87,13 @@ class TaskFailed(HlsError, RuntimeError):
         self.task, self.message, self.log_path = task, message, log_path
 
 
-def _child(target: Callable[..., Any], args: Tuple[Any, ...], log_path: str,
-           domain_id: Optional[int], conn: Connection) -> None:
+def _child(
+    target: Callable[..., Any],
+    args: Tuple[Any, ...],
+    log_path: str,
+    domain_id: Optional[int],
+    conn: Connection,
+) -> None:
     """The body of a task's process: output to the log, own domain, result to ``conn``."""
     parent_pid = os.getppid()  # the fork server
     # A process group of its own: a Ctrl-C at the terminal reaches the parent only, which
@@ -128,8 +134,10 @@ def _child(target: Callable[..., Any], args: Tuple[Any, ...], log_path: str,
         sys.stderr.flush()
         os._exit(1)
     # With the processes it waited for: the nodes of a --processes run.
-    cpu_s = sum(u.ru_utime + u.ru_stime for u in (resource.getrusage(resource.RUSAGE_SELF),
-                                                   resource.getrusage(resource.RUSAGE_CHILDREN)))
+    cpu_s = sum(
+        u.ru_utime + u.ru_stime
+        for u in (resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN))
+    )
     conn.send(("ok", result, cpu_s))
     sys.stdout.flush()
     sys.stderr.flush()
@@ -138,8 +146,13 @@ def _child(target: Callable[..., Any], args: Tuple[Any, ...], log_path: str,
 
 
 class _Running:
-    def __init__(self, task: Task, process: multiprocessing.process.BaseProcess,
-                 conn: Connection, domain_id: Optional[int]) -> None:
+    def __init__(
+        self,
+        task: Task,
+        process: multiprocessing.process.BaseProcess,
+        conn: Connection,
+        domain_id: Optional[int],
+    ) -> None:
         self.task, self.process, self.conn, self.domain_id = task, process, conn, domain_id
         self.reply: Optional[Tuple[Any, ...]] = None
         self.started = False  # the child takes SIGINT (see _child)
@@ -190,10 +203,14 @@ def _stop(running: Sequence[_Running], grace_s: float = STOP_GRACE_S) -> None:
         item.conn.close()
 
 
-def run_tasks(tasks: Sequence[Task], jobs: int, domains: Sequence[int],
-              on_start: Optional[Callable[[Task], None]] = None,
-              on_done: Optional[Callable[[Task, Any, float], None]] = None,
-              preload: Sequence[str] = PRELOAD) -> Dict[str, Any]:
+def run_tasks(
+    tasks: Sequence[Task],
+    jobs: int,
+    domains: Sequence[int],
+    on_start: Optional[Callable[[Task], None]] = None,
+    on_done: Optional[Callable[[Task, Any, float], None]] = None,
+    preload: Sequence[str] = PRELOAD,
+) -> Dict[str, Any]:
     """Run ``tasks`` (in list order as they become ready), at most ``jobs`` at a time.
 
     Parameters
@@ -248,9 +265,11 @@ def run_tasks(tasks: Sequence[Task], jobs: int, domains: Sequence[int],
                 domain = free.pop(0) if task.ros else None
                 task.log_path.parent.mkdir(parents=True, exist_ok=True)
                 receiver, sender = ctx.Pipe(duplex=False)
-                process = ctx.Process(target=_child, name=f"hls demo: {task.name}",
-                                      args=(task.target, args, str(task.log_path), domain,
-                                            sender))
+                process = ctx.Process(
+                    target=_child,
+                    name=f"hls demo: {task.name}",
+                    args=(task.target, args, str(task.log_path), domain, sender),
+                )
                 task.started_s = time.monotonic()
                 with _sigint_deferred():
                     process.start()
@@ -261,8 +280,10 @@ def run_tasks(tasks: Sequence[Task], jobs: int, domains: Sequence[int],
             if not running:
                 blocked = ", ".join(task.name for task in pending)
                 raise ValueError(f"tasks that can never start (a cycle in 'after'?): {blocked}")
-            wait([item.process.sentinel for item in running]
-                 + [item.conn for item in running if item.reply is None])
+            wait(
+                [item.process.sentinel for item in running]
+                + [item.conn for item in running if item.reply is None]
+            )
             for item in list(running):
                 item.receive()
                 if item.process.is_alive():
@@ -275,9 +296,11 @@ def run_tasks(tasks: Sequence[Task], jobs: int, domains: Sequence[int],
                     free.append(item.domain_id)
                 status, value = item.reply[:2] if item.reply is not None else (None, None)
                 if status != "ok" or item.process.exitcode != 0:
-                    message = (value if status == "error" else
-                               f"its process exited with code {item.process.exitcode} "
-                               "without a result")
+                    message = (
+                        value
+                        if status == "error"
+                        else f"its process exited with code {item.process.exitcode} without a result"
+                    )
                     raise TaskFailed(item.task.name, message, item.task.log_path)
                 results[item.task.name] = value
                 item.task.wall_s = time.monotonic() - item.task.started_s

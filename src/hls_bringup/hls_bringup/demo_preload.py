@@ -10,6 +10,7 @@ own exit on the demo's end waits for the threads these imports started, so a dem
 with ``kill -9`` left it running, and with it every task it had forked; now the tasks get
 their SIGINT (demo_pool) as the server goes.
 """
+
 from __future__ import annotations
 
 import os
@@ -54,8 +55,9 @@ def _load_kernels() -> None:
     BallscrewPlant(PlantParameters())
     for n_states in (2, 3, 4):
         a = 0.5 * np.eye(n_states)
-        DiscreteController(ControllerGains(a, np.ones((n_states, 2)), np.ones((1, n_states)),
-                                           np.zeros((1, 2)), 1e-4))
+        DiscreteController(
+            ControllerGains(a, np.ones((n_states, 2)), np.ones((1, n_states)), np.zeros((1, 2)), 1e-4)
+        )
 
 
 _load_kernels()

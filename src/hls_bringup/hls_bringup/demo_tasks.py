@@ -4,6 +4,7 @@ Module-level functions with picklable arguments and results, so that the pool ca
 them to its forked children: one design preset of the design report, one run through the
 ROS graph, the analysis of one bag, and the run report over all of them.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -43,8 +44,9 @@ def design_preset(out: Path, preset: str) -> str:
     return preset
 
 
-def run(case: str, scenario: str, out_dir: Path, processes: bool = False,
-        view: bool = False) -> Dict[str, Any]:
+def run(
+    case: str, scenario: str, out_dir: Path, processes: bool = False, view: bool = False
+) -> Dict[str, Any]:
     """One case and scenario through the ROS graph into ``out_dir/bag``; the run summary.
 
     ``processes``: every node a process of its own (:func:`hls_bringup.runner.run_scenario`);
@@ -80,8 +82,10 @@ def analyse(bag: Path) -> Dict[Tuple[str, Optional[str]], Any]:
     from hls_tools.report import analyse_bag, analysis_key
 
     bag = Path(bag)
-    return {analysis_key(bag, namespace): analyse_bag(bag, namespace)
-            for namespace in (bag_namespaces(read_bag_metadata(bag)) or [None])}
+    return {
+        analysis_key(bag, namespace): analyse_bag(bag, namespace)
+        for namespace in (bag_namespaces(read_bag_metadata(bag)) or [None])
+    }
 
 
 def robustness(out: Path, plants: int) -> Dict[str, str]:
@@ -99,35 +103,52 @@ def robustness(out: Path, plants: int) -> Dict[str, str]:
     from hls_common.ament import package_config
     from hls_tools.sweep.engine import run_serial
     from hls_tools.sweep.friction_box import load_box
-    from hls_tools.sweep.robustness import (ROBUSTNESS_CASES, robustness_cases, robustness_figure,
-                                            robustness_markdown, robustness_table)
+    from hls_tools.sweep.robustness import (
+        ROBUSTNESS_CASES,
+        robustness_cases,
+        robustness_figure,
+        robustness_markdown,
+        robustness_table,
+    )
     from hls_tools.sweep.store import ResultsStore, row_schema
 
     from .sweep import base_parameters_for
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    box = dataclasses.replace(load_box(package_config("hls_bringup", "friction_box.yaml")),
-                              samples=plants)
+    box = dataclasses.replace(load_box(package_config("hls_bringup", "friction_box.yaml")), samples=plants)
     inputs = robustness_cases(box, ROBUSTNESS_CASES, base_parameters_for([]))
     rows = list(run_serial(inputs))
     keys = sorted({k for i in inputs for k in i.values})
     ResultsStore(out, row_schema({k: [i.values.get(k) for i in inputs] for k in keys})).write(rows)
-    figure = robustness_figure(rows, out / "robustness.png", ROBUSTNESS_CASES,
-                               f"{plants} plants of the friction box (seed {box.seed}), switch friction")
-    command = ("drawn by `hls demo` (the box file's own count: `hls sweep --friction-box "
-               "src/hls_bringup/config/friction_box.yaml`)")
+    figure = robustness_figure(
+        rows,
+        out / "robustness.png",
+        ROBUSTNESS_CASES,
+        f"{plants} plants of the friction box (seed {box.seed}), switch friction",
+    )
+    command = (
+        "drawn by `hls demo` (the box file's own count: `hls sweep --friction-box "
+        "src/hls_bringup/config/friction_box.yaml`)"
+    )
     table = robustness_table(rows, ROBUSTNESS_CASES)
-    (out / "robustness.md").write_text(robustness_markdown(box, "switch", table, command,
-                                                           figure.name))
-    return {"markdown": robustness_markdown(box, "switch", table, command,
-                                            f"../robustness/{figure.name}", heading="##"),
-            "figure": str(figure)}
+    (out / "robustness.md").write_text(robustness_markdown(box, "switch", table, command, figure.name))
+    return {
+        "markdown": robustness_markdown(
+            box, "switch", table, command, f"../robustness/{figure.name}", heading="##"
+        ),
+        "figure": str(figure),
+    }
 
 
-def report(bags: Sequence[Path], out_dir: Path, analyses: Dict[Tuple[str, Optional[str]], Any],
-           design_dir: Optional[Path], jobs: int,
-           robustness_section: Optional[Dict[str, str]] = None) -> Dict[str, Any]:
+def report(
+    bags: Sequence[Path],
+    out_dir: Path,
+    analyses: Dict[Tuple[str, Optional[str]], Any],
+    design_dir: Optional[Path],
+    jobs: int,
+    robustness_section: Optional[Dict[str, str]] = None,
+) -> Dict[str, Any]:
     """:func:`hls_tools.report.write_report` over ``bags`` (already analysed), with the
     design figures copied from ``design_dir`` where the designs are the same, and the
     robustness section (:func:`robustness`) at the end of ``report.md``.
@@ -139,11 +160,13 @@ def report(bags: Sequence[Path], out_dir: Path, analyses: Dict[Tuple[str, Option
     """
     from hls_tools.report import write_report
 
-    result = write_report([Path(b) for b in bags], Path(out_dir), analyses=analyses,
-                          design_plots=design_dir, jobs=jobs)
+    result = write_report(
+        [Path(b) for b in bags], Path(out_dir), analyses=analyses, design_plots=design_dir, jobs=jobs
+    )
     if robustness_section is not None:
         path = Path(result["report"])
         path.write_text(path.read_text() + "\n" + robustness_section["markdown"])
-    runs: Dict[str, List[str]] = {name: [values["label"], values["reference_kind"]]
-                                  for name, values in result["runs"].items()}
+    runs: Dict[str, List[str]] = {
+        name: [values["label"], values["reference_kind"]] for name, values in result["runs"].items()
+    }
     return {"runs": runs, "report": result["report"]}

@@ -15,6 +15,7 @@ verdict says whether the loop hunts anywhere in the box, with its coverage; for 
 the describing-function screen's confusion matrix against the simulation follows. The runs'
 rows go to ``--out`` (``results.parquet``), a temporary directory by default.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -34,13 +35,25 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = design_parser()
     box = parser.add_argument_group("friction box verdict")
-    box.add_argument("--friction-box", type=Path, metavar="BOX.yaml",
-                     help="judge the design over a box of friction values: does it hunt? "
-                          "(format: python -c 'import hls_tools.sweep.friction_box as b; help(b)')")
-    box.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                     help="LocalCluster processes for the box's runs (default: the core count)")
-    box.add_argument("--out", type=Path, metavar="DIR",
-                     help="where the box's runs are kept (default: a temporary directory)")
+    box.add_argument(
+        "--friction-box",
+        type=Path,
+        metavar="BOX.yaml",
+        help="judge the design over a box of friction values: does it hunt? "
+        "(format: python -c 'import hls_tools.sweep.friction_box as b; help(b)')",
+    )
+    box.add_argument(
+        "--workers",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="LocalCluster processes for the box's runs (default: the core count)",
+    )
+    box.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="where the box's runs are kept (default: a temporary directory)",
+    )
     box.add_argument("--quiet", action="store_true", help="no progress line")
     return parser
 
@@ -88,26 +101,37 @@ def _verdict(args: argparse.Namespace) -> int:
     cases = box_cases(box, _base(args.preset or "", design_parameters(args)))
     validate_case(cases[0])
     linear = not ControllerNodeConfig.from_params(
-        cases[0].parameters[CONTROLLER_NODE]).options.hybrid_integrator.enabled
+        cases[0].parameters[CONTROLLER_NODE]
+    ).options.hybrid_integrator.enabled
     out = args.out or Path(tempfile.mkdtemp(prefix="hls_friction_box_"))
     out.mkdir(parents=True, exist_ok=True)
     swept = {key: [c.values.get(key) for c in cases] for key in cases[0].values}
     store = ResultsStore(out, row_schema(swept))
     done = store.done_case_ids()
     todo = [c for c in cases if c.case_id not in done]
-    print(f"hls design: friction box: {len(cases)} runs ({len(box.models)} models x "
-          f"{box.samples} plants), {len(cases) - len(todo)} already in {store.path}",
-          file=sys.stderr)
+    print(
+        f"hls design: friction box: {len(cases)} runs ({len(box.models)} models x "
+        f"{box.samples} plants), {len(cases) - len(todo)} already in {store.path}",
+        file=sys.stderr,
+    )
     if todo:
-        run_cases(todo, store, workers=args.workers,
-                  progress=SweepProgress(len(todo), len(cases) - len(todo), enabled=not args.quiet))
+        run_cases(
+            todo,
+            store,
+            workers=args.workers,
+            progress=SweepProgress(len(todo), len(cases) - len(todo), enabled=not args.quiet),
+        )
     by_id = {row["case_id"]: row for row in store.read().to_pylist()}
     rows = [by_id[c.case_id] for c in cases]
     screen = _screen(cases, rows) if linear else None
     verdict = box_verdict(rows, linear, screen)
     if not linear:
-        verdict = type(verdict)(verdict.label, verdict.models, None,
-                                "not applicable: the hybrid integrator is not a linear controller")
+        verdict = type(verdict)(
+            verdict.label,
+            verdict.models,
+            None,
+            "not applicable: the hybrid integrator is not a linear controller",
+        )
     print(format_verdict(verdict, box))
     print(f"(the runs' rows: {store.path})", file=sys.stderr)
     return 0

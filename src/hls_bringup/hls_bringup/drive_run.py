@@ -26,6 +26,7 @@ disabled) and check that the drive reports *Switch on disabled*, then stop every
 SIGINT, the recorder last. ``run.json`` records the parameters, the drive's states and the
 nodes' errors; any error fails the run.
 """
+
 from __future__ import annotations
 
 import os
@@ -98,11 +99,18 @@ def check_bus(drive_file: Path, period_s: float) -> None:
             f"{bus_load.cycle_bits(pdo_bytes, sync_bytes)} bits) "
             f"with the heartbeats takes {100 * load:.0f} % of {bitrate / 1e6:g} Mbit/s, above "
             f"bus.max_load {100 * max_load:.0f} % ({drive_file}); periods from "
-            f"{shortest * 1e3:.3g} ms fit (the 1 kHz design: {DESIGN_FILE})")
+            f"{shortest * 1e3:.3g} ms fit (the 1 kHz design: {DESIGN_FILE})"
+        )
 
 
-def drive_graph(drive: str, case: str, scenario: str, bag_path: Path,
-                params_files: Sequence[Path] = (), duration_s: Optional[float] = None) -> DriveGraph:
+def drive_graph(
+    drive: str,
+    case: str,
+    scenario: str,
+    bag_path: Path,
+    params_files: Sequence[Path] = (),
+    duration_s: Optional[float] = None,
+) -> DriveGraph:
     """The nodes of a ``--drive`` run (see the module docstring).
 
     Raises
@@ -136,8 +144,10 @@ def drive_graph(drive: str, case: str, scenario: str, bag_path: Path,
     controller_run: Dict[str, Any] = {"autostart": False, "drive.plugin": plugin}
     if drive == "simulated":
         controller_run["drive.params_file"] = str(design)  # its /**/ballscrew_sim section
-    run = {"recorder": {"diagnostics_period_s": 0.2, "bag_path": str(bag_path)},
-           "hls_controller": controller_run}
+    run = {
+        "recorder": {"diagnostics_period_s": 0.2, "bag_path": str(bag_path)},
+        "hls_controller": controller_run,
+    }
     nodes = []
     for name in ("recorder", "design_node", "cia402_drive", "hls_controller", "reference_node"):
         if name == "cia402_drive":
@@ -148,16 +158,31 @@ def drive_graph(drive: str, case: str, scenario: str, bag_path: Path,
             package, executable = entries[name]["package"], entries[name]["executable"]
         namespace = "/" if name == "recorder" else DEFAULT_NAMESPACE
         defaults = [package_config(package, f"{executable}.yaml")]
-        files = defaults + [path for path in shared if any(
-            section_applies(section, name, namespace) for section in section_names(path))]
-        nodes.append(NodeSpec(package, executable, name, files, dict(overrides.get(name, {})),
-                              list(user), dict(run.get(name, {})), namespace))
+        files = defaults + [
+            path
+            for path in shared
+            if any(section_applies(section, name, namespace) for section in section_names(path))
+        ]
+        nodes.append(
+            NodeSpec(
+                package,
+                executable,
+                name,
+                files,
+                dict(overrides.get(name, {})),
+                list(user),
+                dict(run.get(name, {})),
+                namespace,
+            )
+        )
     graph = DriveGraph(drive, case, scenario, duration, 0.0, nodes)
     period = float(graph.node("design_node").flat_parameters().get("sample_time", 0.0))
     controller_period = float(graph.node("hls_controller").flat_parameters()["control_period_s"])
     if abs(period - controller_period) > 1e-12:
-        raise GraphError(f"control_period_s: the controller runs at {controller_period:g} s but "
-                         f"the design is for {period:g} s (design_node sample_time)")
+        raise GraphError(
+            f"control_period_s: the controller runs at {controller_period:g} s but "
+            f"the design is for {period:g} s (design_node sample_time)"
+        )
     if drive == "canopen":
         check_bus(drive_file, period)
         for path in user:
@@ -165,10 +190,17 @@ def drive_graph(drive: str, case: str, scenario: str, bag_path: Path,
     return DriveGraph(drive, case, scenario, duration, period, nodes)
 
 
-def run_drive_scenario(drive: str, case: str, scenario: str, out_dir: Path,
-                       params_files: Sequence[Path] = (), duration_s: Optional[float] = None,
-                       ready_timeout_s: float = 60.0, show_progress: bool = True,
-                       error=RuntimeError) -> Dict[str, Any]:
+def run_drive_scenario(
+    drive: str,
+    case: str,
+    scenario: str,
+    out_dir: Path,
+    params_files: Sequence[Path] = (),
+    duration_s: Optional[float] = None,
+    ready_timeout_s: float = 60.0,
+    show_progress: bool = True,
+    error=RuntimeError,
+) -> Dict[str, Any]:
     """Run one experiment with ``drive``; returns the summary (also ``OUT/run.json``).
 
     Raises
@@ -183,9 +215,14 @@ def run_drive_scenario(drive: str, case: str, scenario: str, out_dir: Path,
         raise error(f"{bag} exists already; choose a new --out directory")
     graph = drive_graph(drive, case, scenario, bag, params_files, duration_s)
     (out_dir / "logs").mkdir(parents=True, exist_ok=True)
-    summary: Dict[str, Any] = {"case": case, "scenario": scenario, "drive": drive,
-                               "duration_s": graph.duration_s, "control_period_s": graph.period_s,
-                               "bag": str(bag)}
+    summary: Dict[str, Any] = {
+        "case": case,
+        "scenario": scenario,
+        "drive": drive,
+        "duration_s": graph.duration_s,
+        "control_period_s": graph.period_s,
+        "bag": str(bag),
+    }
     env = {"RMW_FASTRTPS_PUBLICATION_MODE": "SYNCHRONOUS", **os.environ, "PYTHONUNBUFFERED": "1"}
     procs: Dict[str, _Process] = {}
 
@@ -207,10 +244,10 @@ def run_drive_scenario(drive: str, case: str, scenario: str, out_dir: Path,
         try:
             _watch(watcher, graph, summary, check_alive, ready_timeout_s, show_progress)
         except WatchError as exc:
-            raise error(f"{exc}; log {procs['hls_controller'].log_path}:\n"
-                        f"{procs['hls_controller'].tail()}") from exc
+            raise error(
+                f"{exc}; log {procs['hls_controller'].log_path}:\n{procs['hls_controller'].tail()}"
+            ) from exc
     finally:
-
         if watcher is not None:
             watcher.destroy_node()
         rclpy.try_shutdown()
@@ -227,17 +264,28 @@ def run_drive_scenario(drive: str, case: str, scenario: str, out_dir: Path,
     return summary
 
 
-def _watch(watcher, graph: DriveGraph, summary: Dict[str, Any], check_alive,
-           ready_timeout_s: float, show_progress: bool) -> None:
+def _watch(
+    watcher,
+    graph: DriveGraph,
+    summary: Dict[str, Any],
+    check_alive,
+    ready_timeout_s: float,
+    show_progress: bool,
+) -> None:
     if show_progress:
-        print(f"hls run: {graph.case}/{graph.scenario} with the {graph.drive} drive for "
-              f"{graph.duration_s} s in real time at {graph.period_s:g} s -> {summary['bag']}",
-              file=sys.stderr)
+        print(
+            f"hls run: {graph.case}/{graph.scenario} with the {graph.drive} drive for "
+            f"{graph.duration_s} s in real time at {graph.period_s:g} s -> {summary['bag']}",
+            file=sys.stderr,
+        )
     t_start = time.monotonic()
     watcher.configure(ready_timeout_s, check_alive)
     watcher.wait_ready(ready_timeout_s, check_alive)
-    summary["parameters"] = {spec.name: watcher.node_parameters(spec.fully_qualified_name)
-                             for spec in graph.nodes if spec.name != "cia402_drive"}
+    summary["parameters"] = {
+        spec.name: watcher.node_parameters(spec.fully_qualified_name)
+        for spec in graph.nodes
+        if spec.name != "cia402_drive"
+    }
     t_go = time.monotonic()
     watcher.activate(ready_timeout_s, check_alive)
     periods = int(round(graph.duration_s / graph.period_s))
@@ -246,19 +294,23 @@ def _watch(watcher, graph: DriveGraph, summary: Dict[str, Any], check_alive,
     summary["drive_state_running"] = watcher.drive_state_summary()
     watcher.deactivate(check_alive)
     summary["drive_state_after_stop"] = watcher.drive_state_summary()
-    summary.update(periods=watcher.last_period + 1, missed_periods=watcher.missed_periods,
-                   wall_time_s=round(t_done - t_go, 3), startup_s=round(t_go - t_start, 3),
-                   node_errors=list(watcher.errors))
+    summary.update(
+        periods=watcher.last_period + 1,
+        missed_periods=watcher.missed_periods,
+        wall_time_s=round(t_done - t_go, 3),
+        startup_s=round(t_go - t_start, 3),
+        node_errors=list(watcher.errors),
+    )
     state = summary["drive_state_after_stop"].get("state")
     if state != "switch_on_disabled":
-        summary["node_errors"].append(f"hls run: the drive is {state!r} after the controller "
-                                      "was deactivated, not 'switch_on_disabled'")
+        summary["node_errors"].append(
+            f"hls run: the drive is {state!r} after the controller was deactivated, not 'switch_on_disabled'"
+        )
 
 
 def _last_line(path: Path, marker: str) -> str:
     try:
-        lines = [line for line in Path(path).read_text(errors="replace").splitlines()
-                 if marker in line]
+        lines = [line for line in Path(path).read_text(errors="replace").splitlines() if marker in line]
     except OSError:
         return ""
     return lines[-1].strip() if lines else ""

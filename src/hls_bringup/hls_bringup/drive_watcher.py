@@ -6,6 +6,7 @@ design is served and the recorder reads every topic of the run, activates the co
 ``drive_state``, and deactivates the controller at the end (the drive is disabled). ERROR
 diagnostics of any node are collected as the run's errors.
 """
+
 from __future__ import annotations
 
 import sys
@@ -29,8 +30,13 @@ from .supervisor import GraphSupervisor
 __all__ = ["DriveRunWatcher", "WatchError"]
 
 #: The topics the recorder must read before the loop starts (relative: the axis's namespace).
-RECORDED = (topics.LOOP_SAMPLES, topics.DRIVE_STATE, topics.DESIGN_RECORD,
-            topics.CONTROLLER_RECORD, topics.REFERENCE_TRAJECTORY)
+RECORDED = (
+    topics.LOOP_SAMPLES,
+    topics.DRIVE_STATE,
+    topics.DESIGN_RECORD,
+    topics.CONTROLLER_RECORD,
+    topics.REFERENCE_TRAJECTORY,
+)
 #: No loop_samples for this long while the loop runs is a stall [s].
 STALL_S = 5.0
 
@@ -50,17 +56,24 @@ class DriveRunWatcher(Node):
         self.controller = topics.qualify("hls_controller", namespace)
         self._lifecycle = LifecycleClient(self, self.controller)
         self._design = self.create_client(
-            GetParameters, f"{topics.qualify('design_node', namespace)}/get_parameters")
+            GetParameters, f"{topics.qualify('design_node', namespace)}/get_parameters"
+        )
         self.last_period = -1
         self.missed_periods = 0
         self.drive_state: Optional[DriveState] = None
         self.errors: List[str] = []
-        self.create_subscription(LoopSamples, topics.qualify(topics.LOOP_SAMPLES, namespace),
-                                 self._on_samples, DATA_QOS)
-        self.create_subscription(DriveState, topics.qualify(topics.DRIVE_STATE, namespace),
-                                 self._on_drive_state, DATA_QOS)
-        self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics,
-                                 QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        self.create_subscription(
+            LoopSamples, topics.qualify(topics.LOOP_SAMPLES, namespace), self._on_samples, DATA_QOS
+        )
+        self.create_subscription(
+            DriveState, topics.qualify(topics.DRIVE_STATE, namespace), self._on_drive_state, DATA_QOS
+        )
+        self.create_subscription(
+            DiagnosticArray,
+            topics.DIAGNOSTICS,
+            self._on_diagnostics,
+            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE),
+        )
 
     def _on_samples(self, msg: LoopSamples) -> None:
         if len(msg.period):
@@ -91,10 +104,8 @@ class DriveRunWatcher(Node):
                 raise WatchError(f"{self.controller}: no lifecycle services after {timeout_s:.0f} s")
             self._spin(0.05, alive)
             state = self._lifecycle.state() if self._lifecycle.ready() else None
-        if state == STATE_UNCONFIGURED and not self._lifecycle.change(
-                "configure", timeout_s):
-            raise WatchError(f"{self.controller}: configure failed (the drive's bring-up; "
-                             "its log says why)")
+        if state == STATE_UNCONFIGURED and not self._lifecycle.change("configure", timeout_s):
+            raise WatchError(f"{self.controller}: configure failed (the drive's bring-up; its log says why)")
 
     def _design_served(self) -> bool:
         if not self._design.service_is_ready():
@@ -110,8 +121,10 @@ class DriveRunWatcher(Node):
             topic = topics.qualify(name, self.namespace) if not name.startswith("/") else name
             if not self.get_publishers_info_by_topic(topic):
                 missing.append(f"{topic} (no publisher yet)")
-            elif not any(f"{info.node_namespace.rstrip('/')}/{info.node_name}" == "/recorder"
-                         for info in self.get_subscriptions_info_by_topic(topic)):
+            elif not any(
+                f"{info.node_namespace.rstrip('/')}/{info.node_name}" == "/recorder"
+                for info in self.get_subscriptions_info_by_topic(topic)
+            ):
                 missing.append(f"{topic} (recorder not subscribed)")
         return missing
 
@@ -132,14 +145,17 @@ class DriveRunWatcher(Node):
         deadline = time.monotonic() + timeout_s
         while self._lifecycle.state() != STATE_ACTIVE:
             if time.monotonic() > deadline:
-                raise WatchError(f"{self.controller}: not active after {timeout_s:.0f} s "
-                                 "(no gains, or the drive did not enable: its log says why)")
+                raise WatchError(
+                    f"{self.controller}: not active after {timeout_s:.0f} s "
+                    "(no gains, or the drive did not enable: its log says why)"
+                )
             if self._lifecycle.state() == STATE_INACTIVE:
                 self._lifecycle.change("activate")
             self._spin(0.25, alive)
 
-    def wait_periods(self, periods: int, period_s: float, show_progress: bool,
-                     alive: Callable[[], None]) -> None:
+    def wait_periods(
+        self, periods: int, period_s: float, show_progress: bool, alive: Callable[[], None]
+    ) -> None:
         """Spin until the loop ran ``periods`` periods, with a line per 10 %."""
         last, changed, shown = self.last_period, time.monotonic(), -1
         start = time.monotonic()
@@ -150,14 +166,18 @@ class DriveRunWatcher(Node):
                 last, changed = self.last_period, now
             elif now - changed > STALL_S:
                 state = self.drive_state_summary()
-                raise WatchError(f"the loop stalled at period {self.last_period} (no loop_samples "
-                                 f"for {STALL_S:g} s); drive {state.get('state')}, "
-                                 f"fault {state.get('fault')!r}")
+                raise WatchError(
+                    f"the loop stalled at period {self.last_period} (no loop_samples "
+                    f"for {STALL_S:g} s); drive {state.get('state')}, "
+                    f"fault {state.get('fault')!r}"
+                )
             decile = int(10 * max(self.last_period + 1, 0) / periods)
             if show_progress and decile > shown:
                 shown = decile
-                sys.stderr.write(f"  {10 * decile:5.1f} %  t = {(self.last_period + 1) * period_s:.3f} s  "
-                                 f"{self.missed_periods} missed  {now - start:.1f} s\n")
+                sys.stderr.write(
+                    f"  {10 * decile:5.1f} %  t = {(self.last_period + 1) * period_s:.3f} s  "
+                    f"{self.missed_periods} missed  {now - start:.1f} s\n"
+                )
 
     def deactivate(self, alive: Callable[[], None]) -> None:
         """Deactivate the controller (the loop stops, the drive is disabled) and take the
@@ -171,6 +191,11 @@ class DriveRunWatcher(Node):
         msg = self.drive_state
         if msg is None:
             return {}
-        return {"state": msg.state, "enabled": msg.enabled, "faulted": msg.faulted,
-                "error_code": msg.error_code, "fault": msg.fault,
-                "counters": dict(zip(msg.counter_names, msg.counter_values))}
+        return {
+            "state": msg.state,
+            "enabled": msg.enabled,
+            "faulted": msg.faulted,
+            "error_code": msg.error_code,
+            "fault": msg.fault,
+            "counters": dict(zip(msg.counter_names, msg.counter_values)),
+        }

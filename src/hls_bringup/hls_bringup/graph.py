@@ -4,6 +4,7 @@
 scenario means the same thing on this machine and under ``ros2 launch`` on a Jazzy install.
 No rclpy or launch import here.
 """
+
 from __future__ import annotations
 
 import math
@@ -19,14 +20,32 @@ from hls_common.axis import NODE_PARAMETERS, with_axis_values
 from hls_common.params_file import dump_params_file, load_ros_params, section_applies
 from hls_common.topics import DEFAULT_NAMESPACE, axis_namespace
 
-__all__ = ["START_ORDER", "AXIS_NODES", "GLOBAL_NODES", "VIEW_NODE", "CLOCK_OWNER_PARAMETER", "GraphError", "NodeSpec", "Scenario", "load_scenarios", "graph_description",
-           "package_config", "write_params_files"]
+__all__ = [
+    "START_ORDER",
+    "AXIS_NODES",
+    "GLOBAL_NODES",
+    "VIEW_NODE",
+    "CLOCK_OWNER_PARAMETER",
+    "GraphError",
+    "NodeSpec",
+    "Scenario",
+    "load_scenarios",
+    "graph_description",
+    "package_config",
+    "write_params_files",
+]
 
 
 #: Start (and construction) order of a graph's nodes: the recorder first, so that it is
 #: subscribed to every topic before anything is published on it; the live view next.
-START_ORDER = ("recorder", "foxglove_bridge", "design_node", "ballscrew_sim", "hls_controller",
-               "reference_node")
+START_ORDER = (
+    "recorder",
+    "foxglove_bridge",
+    "design_node",
+    "ballscrew_sim",
+    "hls_controller",
+    "reference_node",
+)
 #: The nodes of one axis: one of each per namespace (``/ballscrew``, or ``/x``, ``/y``, ...).
 AXIS_NODES = ("design_node", "ballscrew_sim", "hls_controller", "reference_node")
 #: The nodes of the whole machine, in the root namespace: one recorder writes every axis, one
@@ -78,8 +97,7 @@ class NodeSpec:
             return self.name
         return self.fully_qualified_name.strip("/")
 
-    def ros_args(self, override_file: Optional[Path] = None,
-                 run_file: Optional[Path] = None) -> List[str]:
+    def ros_args(self, override_file: Optional[Path] = None, run_file: Optional[Path] = None) -> List[str]:
         """Command-line arguments for the executable (``--ros-args ...``).
 
         ``override_file`` holds layers 2 and 3 merged, ``run_file`` layer 4, both in a
@@ -138,12 +156,14 @@ class Scenario:
         KeyError
             No such node, or ``name`` names one node in each of several axes.
         """
-        found = [spec for spec in self.nodes
-                 if name in (spec.fully_qualified_name, spec.name)]
+        found = [spec for spec in self.nodes if name in (spec.fully_qualified_name, spec.name)]
         if len(found) != 1:
-            raise KeyError(name if not found else
-                           f"{name} is in {len(found)} axes: use a fully qualified name "
-                           f"({', '.join(spec.fully_qualified_name for spec in found)})")
+            raise KeyError(
+                name
+                if not found
+                else f"{name} is in {len(found)} axes: use a fully qualified name "
+                f"({', '.join(spec.fully_qualified_name for spec in found)})"
+            )
         return found[0]
 
     def axis_nodes(self, namespace: str) -> List[NodeSpec]:
@@ -178,8 +198,9 @@ def load_scenarios(path: Optional[Path] = None) -> Dict[str, Any]:
     return data
 
 
-def _merge(target: Dict[str, Dict[str, Any]], overrides: Mapping[str, Any], where: str,
-           node_names: Sequence[str]) -> None:
+def _merge(
+    target: Dict[str, Dict[str, Any]], overrides: Mapping[str, Any], where: str, node_names: Sequence[str]
+) -> None:
     for node, params in (overrides or {}).items():
         if node in ("duration_s",):
             continue
@@ -190,11 +211,16 @@ def _merge(target: Dict[str, Dict[str, Any]], overrides: Mapping[str, Any], wher
         target.setdefault(node, {}).update(params)
 
 
-def graph_description(case: str, scenario: str, bag_path: Optional[Path] = None,
-                      extra_params_files: Sequence[Path] = (),
-                      scenarios_file: Optional[Path] = None,
-                      duration_s: Optional[float] = None,
-                      axes: Sequence[str] = (), view: bool = False) -> Scenario:
+def graph_description(
+    case: str,
+    scenario: str,
+    bag_path: Optional[Path] = None,
+    extra_params_files: Sequence[Path] = (),
+    scenarios_file: Optional[Path] = None,
+    duration_s: Optional[float] = None,
+    axes: Sequence[str] = (),
+    view: bool = False,
+) -> Scenario:
     """The nodes of one run.
 
     Parameters
@@ -249,15 +275,17 @@ def graph_description(case: str, scenario: str, bag_path: Optional[Path] = None,
         raise GraphError(f"axes: {exc}") from None
     if len(set(namespaces)) != len(namespaces):
         raise GraphError(f"axes: {list(axes)} names an axis twice")
-    entries = {entry["name"]: entry for entry in data["nodes"]
-               if view or entry["name"] != VIEW_NODE}
+    entries = {entry["name"]: entry for entry in data["nodes"] if view or entry["name"] != VIEW_NODE}
     if view:
         if VIEW_NODE not in entries:
             raise GraphError(f"view: the graph description has no node {VIEW_NODE!r}")
         run.setdefault(VIEW_NODE, {})["namespaces"] = ",".join(namespaces)
-    placed = [(name, "/") if name in GLOBAL_NODES else (name, namespace)
-              for name in START_ORDER if name in entries
-              for namespace in (["/"] if name in GLOBAL_NODES else namespaces)]
+    placed = [
+        (name, "/") if name in GLOBAL_NODES else (name, namespace)
+        for name in START_ORDER
+        if name in entries
+        for namespace in (["/"] if name in GLOBAL_NODES else namespaces)
+    ]
     nodes, warnings = [], []
     for name, namespace in placed:
         entry = entries[name]
@@ -268,11 +296,22 @@ def graph_description(case: str, scenario: str, bag_path: Optional[Path] = None,
             for parameter, value in load_ros_params(path, name, namespace, required=False).items():
                 if parameter in fixed and value != fixed[parameter]:
                     where = f"{namespace.rstrip('/')}/{name}"
-                    warnings.append(f"{path}: {where}.{parameter} = {value!r} is fixed by hls run "
-                                    f"to {fixed[parameter]!r}; the run uses {fixed[parameter]!r}")
-        nodes.append(NodeSpec(entry["package"], entry["executable"], name,
-                              [package_config(entry["package"], f"{entry['executable']}.yaml")],
-                              dict(overrides.get(name, {})), list(user_files), fixed, namespace))
+                    warnings.append(
+                        f"{path}: {where}.{parameter} = {value!r} is fixed by hls run "
+                        f"to {fixed[parameter]!r}; the run uses {fixed[parameter]!r}"
+                    )
+        nodes.append(
+            NodeSpec(
+                entry["package"],
+                entry["executable"],
+                name,
+                [package_config(entry["package"], f"{entry['executable']}.yaml")],
+                dict(overrides.get(name, {})),
+                list(user_files),
+                fixed,
+                namespace,
+            )
+        )
     _refuse_unmatched_sections(user_files, nodes)
     return Scenario(case, scenario, duration_s, nodes, warnings, namespaces)
 
@@ -294,7 +333,8 @@ def _refuse_unmatched_sections(paths: Sequence[Path], nodes: Sequence[NodeSpec])
                     f"{path}: section {section!r} sets no node of the graph (its nodes: {names}); "
                     f"a name without a leading '/' is taken from the root namespace, as ROS "
                     f"does: write '/**/{section.strip('/').split('/')[-1]}' for every axis or "
-                    f"the node's fully qualified name")
+                    f"the node's fully qualified name"
+                )
 
 
 def write_params_files(spec: NodeSpec, directory: Path) -> Tuple[Path, Path]:
@@ -306,5 +346,7 @@ def write_params_files(spec: NodeSpec, directory: Path) -> Tuple[Path, Path]:
     directory = Path(directory)
     section = spec.fully_qualified_name
     stem = spec.label.replace("/", ".")
-    return (dump_params_file({section: spec.layered_overrides()}, directory / f"{stem}.yaml"),
-            dump_params_file({section: spec.run_parameters}, directory / f"{stem}.run.yaml"))
+    return (
+        dump_params_file({section: spec.layered_overrides()}, directory / f"{stem}.yaml"),
+        dump_params_file({section: spec.run_parameters}, directory / f"{stem}.run.yaml"),
+    )

@@ -6,6 +6,7 @@ with ``autostart: false`` and drive them: configure (parameters validated, the c
 acquires its gains), activate the controllers (refused until they have gains), activate the
 simulators (the start of the run), and deactivate the simulators at the end (the plant held).
 """
+
 from __future__ import annotations
 
 from typing import Optional
@@ -61,15 +62,18 @@ class LifecycleClient:
         from lifecycle_msgs.msg import Transition
         from lifecycle_msgs.srv import ChangeState
 
-        ids = {"configure": Transition.TRANSITION_CONFIGURE,
-               "activate": Transition.TRANSITION_ACTIVATE,
-               "deactivate": Transition.TRANSITION_DEACTIVATE,
-               "cleanup": Transition.TRANSITION_CLEANUP,
-               "shutdown": Transition.TRANSITION_UNCONFIGURED_SHUTDOWN}
+        ids = {
+            "configure": Transition.TRANSITION_CONFIGURE,
+            "activate": Transition.TRANSITION_ACTIVATE,
+            "deactivate": Transition.TRANSITION_DEACTIVATE,
+            "cleanup": Transition.TRANSITION_CLEANUP,
+            "shutdown": Transition.TRANSITION_UNCONFIGURED_SHUTDOWN,
+        }
         if transition not in ids:
             raise ValueError(f"transition must be one of {sorted(ids)}, got {transition!r}")
         if not self._change.service_is_ready():
             return False
-        response = self._call(self._change, ChangeState.Request(
-            transition=Transition(id=ids[transition])), timeout_s)
+        response = self._call(
+            self._change, ChangeState.Request(transition=Transition(id=ids[transition])), timeout_s
+        )
         return bool(response is not None and response.success)

@@ -11,6 +11,7 @@ A transition is named by its label (``configure``, ``activate``, ``deactivate``,
 ``cleanup``, ``shutdown``). One the node's state has not got is refused by the node: the
 command exits 1 and says so; the node goes on in its state.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -28,10 +29,14 @@ TRANSITIONS = {"configure": 1, "cleanup": 2, "activate": 3, "deactivate": 4, "sh
 
 
 def _parser() -> argparse.ArgumentParser:
-    return verb_parser("hls lifecycle", __doc__, {
-        "get": ("the node's state", {"node": None}),
-        "set": ("trigger a transition", {"node": None, "transition": " | ".join(TRANSITIONS)}),
-    })
+    return verb_parser(
+        "hls lifecycle",
+        __doc__,
+        {
+            "get": ("the node's state", {"node": None}),
+            "set": ("trigger a transition", {"node": None, "transition": " | ".join(TRANSITIONS)}),
+        },
+    )
 
 
 def _call(cli: CliNode, service_type, name: str, request, timeout_s: float):
@@ -47,13 +52,18 @@ def _run(cli: CliNode, args) -> int:
     node = args.node.rstrip("/")
     if args.verb == "set":
         if args.transition not in TRANSITIONS:
-            raise ParameterError("transition", f"expects one of {', '.join(TRANSITIONS)}, got "
-                                               f"{args.transition!r}")
-        answer = _call(cli, ChangeState, f"{node}/change_state", ChangeState.Request(
-            transition=Transition(id=TRANSITIONS[args.transition])), args.timeout)
+            raise ParameterError(
+                "transition", f"expects one of {', '.join(TRANSITIONS)}, got {args.transition!r}"
+            )
+        answer = _call(
+            cli,
+            ChangeState,
+            f"{node}/change_state",
+            ChangeState.Request(transition=Transition(id=TRANSITIONS[args.transition])),
+            args.timeout,
+        )
         if not answer.success:
-            print(f"Transitioning failed: {node} refused {args.transition} in its state",
-                  file=sys.stderr)
+            print(f"Transitioning failed: {node} refused {args.transition} in its state", file=sys.stderr)
             return 1
         print("Transitioning successful")
         return 0

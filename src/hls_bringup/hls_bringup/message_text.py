@@ -6,6 +6,7 @@ and lists (printed as YAML), and a message filled from such data (parsed from YA
 ``ros2 topic pub`` takes it). The field names and types come from each generated class's
 ``get_fields_and_field_types()``.
 """
+
 from __future__ import annotations
 
 import array
@@ -76,8 +77,9 @@ def fill_message(message: Any, data: Mapping[str, Any], path: str = "") -> Any:
     for name, value in data.items():
         where = f"{path}.{name}" if path else str(name)
         if name not in fields:
-            raise ParameterError(where, f"is not a field of {type(message).__name__} "
-                                        f"(its fields: {', '.join(fields)})")
+            raise ParameterError(
+                where, f"is not a field of {type(message).__name__} (its fields: {', '.join(fields)})"
+            )
         current = getattr(message, name)
         if hasattr(current, "get_fields_and_field_types"):
             fill_message(current, value, where)
@@ -94,9 +96,11 @@ def fill_message(message: Any, data: Mapping[str, Any], path: str = "") -> Any:
 
 
 #: Integer field types and their ranges.
-_INTEGER_RANGES = {f"{sign}int{bits}": ((0, 2 ** bits - 1) if sign else
-                                        (-2 ** (bits - 1), 2 ** (bits - 1) - 1))
-                   for sign in ("", "u") for bits in (8, 16, 32, 64)}
+_INTEGER_RANGES = {
+    f"{sign}int{bits}": ((0, 2**bits - 1) if sign else (-(2 ** (bits - 1)), 2 ** (bits - 1) - 1))
+    for sign in ("", "u")
+    for bits in (8, 16, 32, 64)
+}
 _INTEGER_RANGES.update({"char": (0, 255), "octet": (0, 255), "byte": (0, 255)})
 
 
@@ -104,8 +108,11 @@ def _plain_value(field_type: str, value: Any, where: str) -> Any:
     """``value`` checked and converted for a field of a plain type or a sequence or array of
     one (the generated setters check types only when ``ROS_PYTHON_CHECK_FIELDS`` is set)."""
     if field_type.startswith("sequence<") or field_type.endswith("]"):
-        inner = (field_type[len("sequence<"):].split(",")[0].rstrip(">")
-                 if field_type.startswith("sequence<") else field_type.split("[")[0])
+        inner = (
+            field_type[len("sequence<") :].split(",")[0].rstrip(">")
+            if field_type.startswith("sequence<")
+            else field_type.split("[")[0]
+        )
         if not isinstance(value, list):
             raise ParameterError(where, f"{value!r} does not fit {field_type} (expects a list)")
         items = [_plain_value(inner, item, f"{where}[{i}]") for i, item in enumerate(value)]
@@ -134,14 +141,16 @@ def _misfit(field_type: str):
     return lambda where, message: ParameterError(where, f"does not fit {field_type}: {message}")
 
 
-
 def _message_items(field_type: str, value: Any, where: str) -> list:
     """The items of a field of type ``sequence<pkg/Type>`` (or ``pkg/Type[n]``), each a
     message filled from its mapping."""
     if not isinstance(value, list):
         raise ParameterError(where, f"expects a list, got {value!r}")
-    inner = (field_type[len("sequence<"):].split(",")[0].rstrip(">")
-             if field_type.startswith("sequence<") else field_type.split("[")[0])
+    inner = (
+        field_type[len("sequence<") :].split(",")[0].rstrip(">")
+        if field_type.startswith("sequence<")
+        else field_type.split("[")[0]
+    )
     item_class = message_class(inner, where)
     return [fill_message(item_class(), item, f"{where}[{i}]") for i, item in enumerate(value)]
 
@@ -149,6 +158,7 @@ def _message_items(field_type: str, value: Any, where: str) -> list:
 def yaml_text(data: Any, flow: bool = False) -> str:
     """``data`` as YAML without a trailing newline: a scalar as its plain text (``2``, not
     ``2\\n...``), a mapping block style unless ``flow``, lists of numbers inline."""
-    text = yaml.safe_dump(data, sort_keys=False, width=100,
-                          default_flow_style=True if flow else None).rstrip("\n")
+    text = yaml.safe_dump(data, sort_keys=False, width=100, default_flow_style=True if flow else None).rstrip(
+        "\n"
+    )
     return text[:-3].rstrip("\n") if text.endswith("\n...") else text

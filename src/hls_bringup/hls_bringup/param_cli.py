@@ -11,6 +11,7 @@ A value is YAML, typed as ROS types it (``1`` an integer, ``1.0`` a double, ``[8
 a double array). A refused value exits 1 with the node's reason, which names the parameter;
 a node that does not answer exits 1 too.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -28,18 +29,31 @@ from .cli_node import CliNode, verb_main, verb_parser
 __all__ = ["main"]
 
 #: ``ParameterType`` numbers as ``ros2 param describe`` names them.
-TYPE_NAMES = {0: "not set", 1: "boolean", 2: "integer", 3: "double", 4: "string",
-              5: "byte array", 6: "boolean array", 7: "integer array", 8: "double array",
-              9: "string array"}
+TYPE_NAMES = {
+    0: "not set",
+    1: "boolean",
+    2: "integer",
+    3: "double",
+    4: "string",
+    5: "byte array",
+    6: "boolean array",
+    7: "integer array",
+    8: "double array",
+    9: "string array",
+}
 
 
 def _parser() -> argparse.ArgumentParser:
-    return verb_parser("hls param", __doc__, {
-        "list": ("the node's parameter names", {"node": None}),
-        "get": ("a parameter's value", {"node": None, "name": None}),
-        "set": ("set a parameter (YAML value)", {"node": None, "name": None, "value": None}),
-        "describe": ("a parameter's type, description and range", {"node": None, "name": None}),
-    })
+    return verb_parser(
+        "hls param",
+        __doc__,
+        {
+            "list": ("the node's parameter names", {"node": None}),
+            "get": ("a parameter's value", {"node": None, "name": None}),
+            "set": ("set a parameter (YAML value)", {"node": None, "name": None, "value": None}),
+            "describe": ("a parameter's type, description and range", {"node": None, "name": None}),
+        },
+    )
 
 
 class _Remote:
@@ -77,16 +91,22 @@ def _run(graph: CliNode, args) -> int:
     if args.verb == "describe":
         _value(remote, args.name)  # an unknown name is an error, not an empty descriptor
         descriptor = remote.call(remote.client.describe_parameters([args.name])).descriptors[0]
-        lines = [f"Parameter name: {descriptor.name}",
-                 f"  Type: {TYPE_NAMES.get(descriptor.type, descriptor.type)}",
-                 f"  Description: {descriptor.description}"]
+        lines = [
+            f"Parameter name: {descriptor.name}",
+            f"  Type: {TYPE_NAMES.get(descriptor.type, descriptor.type)}",
+            f"  Description: {descriptor.description}",
+        ]
         if descriptor.additional_constraints:
             lines.append(f"  Constraints: {descriptor.additional_constraints}")
-        for kind, ranges in (("floating point", descriptor.floating_point_range),
-                             ("integer", descriptor.integer_range)):
+        for kind, ranges in (
+            ("floating point", descriptor.floating_point_range),
+            ("integer", descriptor.integer_range),
+        ):
             for r in ranges:
-                lines.append(f"  {kind.capitalize()} range: [{r.from_value:g}, {r.to_value:g}]"
-                             + (f", step {r.step:g}" if r.step else ""))
+                lines.append(
+                    f"  {kind.capitalize()} range: [{r.from_value:g}, {r.to_value:g}]"
+                    + (f", step {r.step:g}" if r.step else "")
+                )
         lines.append(f"  Read only: {str(descriptor.read_only).lower()}")
         print("\n".join(lines))
         return 0

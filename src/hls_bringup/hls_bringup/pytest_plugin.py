@@ -24,6 +24,7 @@ directory. ROS discovery stays on this host (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOC
 unless the environment says otherwise; set ``ROS_DOMAIN_ID`` to keep concurrent test runs
 apart. The plugin imports nothing of ROS until a fixture is used.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -42,9 +43,13 @@ PathLike = Union[str, Path]
 
 def pytest_addoption(parser) -> None:
     group = parser.getgroup("hls", "hls regression tests (hls_bringup)")
-    group.addoption(UPDATE_OPTION, action="store_true", default=False,
-                    help="write the baselines that hls_baseline.assert_matches compares with "
-                         "from this session's runs (each one is listed at the end)")
+    group.addoption(
+        UPDATE_OPTION,
+        action="store_true",
+        default=False,
+        help="write the baselines that hls_baseline.assert_matches compares with "
+        "from this session's runs (each one is listed at the end)",
+    )
 
 
 @dataclass
@@ -106,14 +111,26 @@ class RunFactory:
     def __init__(self, session: _Session, base: Path, tmp_path_factory) -> None:
         self._session, self._base, self._tmp = session, base, tmp_path_factory
 
-    def __call__(self, case: str, scenario: str, params: Sequence[PathLike] = (),
-                 duration_s: Optional[float] = None, compose: bool = False,
-                 axes: Sequence[str] = ()) -> HlsRun:
+    def __call__(
+        self,
+        case: str,
+        scenario: str,
+        params: Sequence[PathLike] = (),
+        duration_s: Optional[float] = None,
+        compose: bool = False,
+        axes: Sequence[str] = (),
+    ) -> HlsRun:
         """Run ``case``/``scenario`` through the graph (module docstring); a failed run fails
         the test with the runner's message."""
         files = [_resolve(p, self._base) for p in params]
-        key = (case, scenario, tuple((str(f), _digest(f)) for f in files), duration_s,
-               bool(compose), tuple(axes))
+        key = (
+            case,
+            scenario,
+            tuple((str(f), _digest(f)) for f in files),
+            duration_s,
+            bool(compose),
+            tuple(axes),
+        )
         if key in self._session.runs:
             return self._session.runs[key]
         os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -131,13 +148,15 @@ class RunFactory:
                 if axes:
                     raise RunError("compose=True runs one axis; drop axes or compose")
                 try:
-                    summary = run_composed(case, scenario, out, files, show_progress=False,
-                                           duration_s=duration_s)
+                    summary = run_composed(
+                        case, scenario, out, files, show_progress=False, duration_s=duration_s
+                    )
                 except ComposedError as exc:
                     raise RunError(str(exc)) from exc
             else:
-                summary = run_scenario(case, scenario, out, files, show_progress=False,
-                                       duration_s=duration_s, axes=axes)
+                summary = run_scenario(
+                    case, scenario, out, files, show_progress=False, duration_s=duration_s, axes=axes
+                )
         except (RunError, GraphError, HlsError) as exc:
             pytest.fail(f"hls_run({case!r}, {scenario!r}): {exc}", pytrace=False)
         run = HlsRun(out, dict(summary))
@@ -151,9 +170,14 @@ class Baselines:
     def __init__(self, session: _Session, base: Path, nodeid: str) -> None:
         self._session, self._base, self._nodeid = session, base, nodeid
 
-    def assert_matches(self, run: Union[HlsRun, PathLike], baseline: PathLike,
-                       tolerances: Optional[PathLike] = None, signals: bool = False,
-                       options: Any = None) -> Any:
+    def assert_matches(
+        self,
+        run: Union[HlsRun, PathLike],
+        baseline: PathLike,
+        tolerances: Optional[PathLike] = None,
+        signals: bool = False,
+        options: Any = None,
+    ) -> Any:
         """Compare ``run`` (an :class:`HlsRun`, a run directory or a bag) with ``baseline``,
         or write the baseline with ``--hls-update-baselines``.
 
@@ -194,18 +218,22 @@ class Baselines:
                 elif regression.passed:
                     change = "matched the one it replaced"
                 else:
-                    change = ("replaced one it did not match: "
-                              + "; ".join(regression.failures))
+                    change = "replaced one it did not match: " + "; ".join(regression.failures)
                 self._session.rewritten.append(f"{target} ({self._nodeid}): {change}")
                 return regression
         except HlsError as exc:
             pytest.fail(f"hls_baseline: {exc}", pytrace=False)
         if regression is None:
-            pytest.fail(f"hls_baseline: the baseline {target} does not exist; run pytest with "
-                        f"{UPDATE_OPTION} to write it from this run", pytrace=False)
+            pytest.fail(
+                f"hls_baseline: the baseline {target} does not exist; run pytest with "
+                f"{UPDATE_OPTION} to write it from this run",
+                pytrace=False,
+            )
         if not regression.passed:
-            pytest.fail(f"hls_baseline: {source} regressed against {target}:\n"
-                        + regression.table(verbose=False), pytrace=False)
+            pytest.fail(
+                f"hls_baseline: {source} regressed against {target}:\n" + regression.table(verbose=False),
+                pytrace=False,
+            )
         return regression
 
 
@@ -213,13 +241,11 @@ class Baselines:
 def hls_run(request, tmp_path_factory) -> RunFactory:
     """Run a case and scenario through the ROS graph: ``hls_run(case, scenario, params=[...],
     duration_s=None, compose=False, axes=())`` -> :class:`HlsRun` (module docstring)."""
-    return RunFactory(request.config.stash[_SESSION_KEY], Path(request.path).parent,
-                      tmp_path_factory)
+    return RunFactory(request.config.stash[_SESSION_KEY], Path(request.path).parent, tmp_path_factory)
 
 
 @pytest.fixture
 def hls_baseline(request) -> Baselines:
     """Compare runs with baselines: ``hls_baseline.assert_matches(run, "baselines/x",
     tolerances="tol.yaml")``; ``--hls-update-baselines`` writes them (module docstring)."""
-    return Baselines(request.config.stash[_SESSION_KEY], Path(request.path).parent,
-                     request.node.nodeid)
+    return Baselines(request.config.stash[_SESSION_KEY], Path(request.path).parent, request.node.nodeid)

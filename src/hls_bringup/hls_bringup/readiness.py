@@ -16,6 +16,7 @@ graph discovery reports endpoints before every reader/writer pair is matched.
 :class:`~hls_bringup.composed.ComposedGraph` (one process) differ only in how they learn
 the two facts about the design and the gains.
 """
+
 from __future__ import annotations
 
 import time
@@ -24,21 +25,34 @@ from typing import Callable, List, Sequence, Type, Union
 
 from hls_common import topics
 
-__all__ = ["RECORDED_TOPICS", "RECORDED_GLOBAL_TOPICS", "PER_STEP_TOPICS", "LOOP_LINKS",
-           "GraphNodeNames", "per_step_topics", "start_blockers", "wait_until_ready"]
+__all__ = [
+    "RECORDED_TOPICS",
+    "RECORDED_GLOBAL_TOPICS",
+    "PER_STEP_TOPICS",
+    "LOOP_LINKS",
+    "GraphNodeNames",
+    "per_step_topics",
+    "start_blockers",
+    "wait_until_ready",
+]
 
 #: Topics of each axis that must reach the bag (relative: resolved in the axis's namespace);
 #: the recorder has to be subscribed to each before the start.
-RECORDED_TOPICS = (topics.JOINT_STATES, topics.PLANT_STATE, topics.CURRENT_COMMAND,
-                   topics.CONTROLLER_STATE, topics.REFERENCE_TRAJECTORY,
-                   topics.DESIGN_RECORD, topics.CONTROLLER_RECORD)
+RECORDED_TOPICS = (
+    topics.JOINT_STATES,
+    topics.PLANT_STATE,
+    topics.CURRENT_COMMAND,
+    topics.CONTROLLER_STATE,
+    topics.REFERENCE_TRAJECTORY,
+    topics.DESIGN_RECORD,
+    topics.CONTROLLER_RECORD,
+)
 #: Global topics that must reach the bag (``/clock`` only in lockstep).
 RECORDED_GLOBAL_TOPICS = (topics.CLOCK, topics.DIAGNOSTICS)
 
 #: Topics of each axis with exactly one message per simulated step in lockstep (and
 #: ``/clock``, once for the graph).
-PER_STEP_TOPICS = (topics.JOINT_STATES, topics.PLANT_STATE, topics.CURRENT_COMMAND,
-                   topics.CONTROLLER_STATE)
+PER_STEP_TOPICS = (topics.JOINT_STATES, topics.PLANT_STATE, topics.CURRENT_COMMAND, topics.CONTROLLER_STATE)
 
 
 @dataclass(frozen=True)
@@ -66,9 +80,11 @@ class GraphNodeNames:
 
 #: (topic, subscribing node, publishing node) links the lockstep loop depends on, by the
 #: attribute of :class:`GraphNodeNames` that names each node.
-LOOP_LINKS = ((topics.JOINT_STATES, "controller", "sim"),
-              (topics.CURRENT_COMMAND, "sim", "controller"),
-              (topics.REFERENCE_TRAJECTORY, "controller", "reference"))
+LOOP_LINKS = (
+    (topics.JOINT_STATES, "controller", "sim"),
+    (topics.CURRENT_COMMAND, "sim", "controller"),
+    (topics.REFERENCE_TRAJECTORY, "controller", "reference"),
+)
 
 
 def per_step_topics(axes: Sequence[GraphNodeNames], lockstep: bool = True) -> List[str]:
@@ -81,9 +97,14 @@ def _node_names(infos) -> set:
     return {f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos}
 
 
-def start_blockers(probe, *, design_served: bool, controller_has_gains: bool,
-                   names: Union[GraphNodeNames, Sequence[GraphNodeNames]] = GraphNodeNames(),
-                   recorder: bool = True) -> List[str]:
+def start_blockers(
+    probe,
+    *,
+    design_served: bool,
+    controller_has_gains: bool,
+    names: Union[GraphNodeNames, Sequence[GraphNodeNames]] = GraphNodeNames(),
+    recorder: bool = True,
+) -> List[str]:
     """What still keeps a lockstep run from starting; empty when it may start.
 
     Parameters
@@ -122,8 +143,13 @@ def start_blockers(probe, *, design_served: bool, controller_has_gains: bool,
     return missing
 
 
-def wait_until_ready(spin_once: Callable[[], None], blockers: Callable[[], List[str]],
-                     timeout_s: float, settle_s: float, error: Type[Exception]) -> float:
+def wait_until_ready(
+    spin_once: Callable[[], None],
+    blockers: Callable[[], List[str]],
+    timeout_s: float,
+    settle_s: float,
+    error: Type[Exception],
+) -> float:
     """Call ``spin_once`` until ``blockers()`` is empty, then for ``settle_s`` more.
 
     Returns

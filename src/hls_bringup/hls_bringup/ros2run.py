@@ -5,6 +5,7 @@
 environment is laid out as an ament prefix too (see the Makefile), so the same lookup
 serves a colcon install on a Jazzy machine and the venv on a machine without ROS.
 """
+
 from __future__ import annotations
 
 import os
@@ -37,12 +38,13 @@ def package_executables(package: str, prefixes: Optional[Sequence[Path]] = None)
     return sorted(p.name for p in lib.iterdir() if p.is_file() and os.access(p, os.X_OK))
 
 
-def resolve_executable(package: str, executable: str,
-                       prefixes: Optional[Sequence[Path]] = None) -> Path:
+def resolve_executable(package: str, executable: str, prefixes: Optional[Sequence[Path]] = None) -> Path:
     """Path of ``<prefix>/lib/<package>/<executable>``; raises :class:`ExecutableNotFound`."""
     path = package_prefix(package, prefixes) / "lib" / package / executable
     if not (path.is_file() and os.access(path, os.X_OK)):
         known = ", ".join(package_executables(package, prefixes)) or "none"
-        raise ExecutableNotFound(f"no executable {executable!r} in package {package!r} "
-                                 f"(looked for {path}; the package has: {known})")
+        raise ExecutableNotFound(
+            f"no executable {executable!r} in package {package!r} "
+            f"(looked for {path}; the package has: {known})"
+        )
     return path

@@ -13,6 +13,7 @@ is stopped with SIGINT, the recorder last so that it drains and closes the bag.
 ``node_errors``: ERROR diagnostics during the run and every FATAL, ERROR or traceback line
 of a node's log. Any of them, or a node that does not exit with 0, fails the run.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -32,8 +33,7 @@ from hls_common.lifeline import dying_with_parent
 from .graph import VIEW_NODE, GraphError, write_params_files
 from .readiness import GraphNodeNames
 from .ros2run import ExecutableNotFound, resolve_executable
-from .run_record import (begin_run, check_stopped_cleanly, log_errors, record_timing,
-                         write_run_json)
+from .run_record import begin_run, check_stopped_cleanly, log_errors, record_timing, write_run_json
 
 __all__ = ["RunError", "run_scenario", "main"]
 
@@ -77,9 +77,14 @@ def start_node(spec, out_dir: Path, env: Dict[str, str], error) -> _Process:
     log_path = out_dir / "logs" / f"{spec.label.replace('/', '.')}.log"
     with open(log_path, "wb") as log:
         # A node dies with this runner, even with a kill -9 of it (hls_common.lifeline).
-        popen = subprocess.Popen([str(exe), *spec.ros_args(override, run_file)], stdout=log,
-                                 stderr=subprocess.STDOUT, env=env, start_new_session=True,
-                                 preexec_fn=dying_with_parent(signal.SIGTERM))
+        popen = subprocess.Popen(
+            [str(exe), *spec.ros_args(override, run_file)],
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            env=env,
+            start_new_session=True,
+            preexec_fn=dying_with_parent(signal.SIGTERM),
+        )
     return _Process(spec.label, popen, log_path)
 
 
@@ -88,8 +93,9 @@ def check_running(procs: Dict[str, _Process], error) -> None:
     for proc in procs.values():
         code = proc.popen.poll()
         if code is not None:
-            raise error(f"node {proc.name} exited early with code {code}; "
-                        f"log {proc.log_path}:\n{proc.tail()}")
+            raise error(
+                f"node {proc.name} exited early with code {code}; log {proc.log_path}:\n{proc.tail()}"
+            )
 
 
 def _raise_interrupt(signum: int, _frame: Any) -> None:
@@ -104,11 +110,19 @@ def _sigterm_as_interrupt() -> Any:
     return signal.signal(signal.SIGTERM, _raise_interrupt)
 
 
-def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Path] = (),
-                 ready_timeout_s: float = 60.0, stall_timeout_s: float = 30.0,
-                 show_progress: bool = True, duration_s: Optional[float] = None,
-                 axes: Sequence[str] = (), view: bool = False,
-                 min_free_bytes: Optional[int] = None) -> Dict[str, object]:
+def run_scenario(
+    case: str,
+    scenario: str,
+    out_dir: Path,
+    params_files: List[Path] = (),
+    ready_timeout_s: float = 60.0,
+    stall_timeout_s: float = 30.0,
+    show_progress: bool = True,
+    duration_s: Optional[float] = None,
+    axes: Sequence[str] = (),
+    view: bool = False,
+    min_free_bytes: Optional[int] = None,
+) -> Dict[str, object]:
     """Run one experiment; returns the run summary (also written to ``out_dir/run.json``).
 
     ``axes`` (``['x', 'y']``) runs one design node, simulator, controller and reference node
@@ -136,8 +150,9 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
     from .supervisor import GraphSupervisor, SupervisorError
 
     out_dir = Path(out_dir)
-    graph, summary = begin_run(case, scenario, out_dir, params_files, duration_s, RunError, axes,
-                               view, min_free_bytes=min_free_bytes)
+    graph, summary = begin_run(
+        case, scenario, out_dir, params_files, duration_s, RunError, axes, view, min_free_bytes=min_free_bytes
+    )
     (out_dir / "logs").mkdir(parents=True, exist_ok=True)
     summary["warnings"] = list(graph.warnings)
     for warning in graph.warnings:
@@ -163,13 +178,18 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
             procs[spec.label] = start_node(spec, out_dir, env, RunError)
         supervisor = GraphSupervisor([GraphNodeNames(namespace=ns) for ns in graph.namespaces])
         if show_progress:
-            print(f"hls run: {case}/{scenario} for {graph.duration_s} s of sim time -> {out_dir}",
-                  file=sys.stderr)
+            print(
+                f"hls run: {case}/{scenario} for {graph.duration_s} s of sim time -> {out_dir}",
+                file=sys.stderr,
+            )
         if view:
             bridge = graph.node(VIEW_NODE).flat_parameters()
-            print(f"hls run: live view at ws://{bridge['host']}:{bridge['port']} (Foxglove: Open "
-                  "connection -> Foxglove WebSocket; layout: "
-                  "src/hls_tools/config/foxglove_layout.json)", file=sys.stderr)
+            print(
+                f"hls run: live view at ws://{bridge['host']}:{bridge['port']} (Foxglove: Open "
+                "connection -> Foxglove WebSocket; layout: "
+                "src/hls_tools/config/foxglove_layout.json)",
+                file=sys.stderr,
+            )
         deadline = time.monotonic() + ready_timeout_s
         while True:
             check_alive()
@@ -181,14 +201,17 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
                     # The waits are short, to notice a node that died; the message is the
                     # whole wait's (it said "after 1 s" of a 60 s timeout).
                     missing = str(exc).split(": ", 1)[-1]
-                    raise RunError(f"graph not ready after {ready_timeout_s:g} s "
-                                   f"(--ready-timeout): {missing}") from exc
-        summary["parameters"] = {spec.label: supervisor.node_parameters(spec.fully_qualified_name)
-                                 for spec in graph.nodes}
+                    raise RunError(
+                        f"graph not ready after {ready_timeout_s:g} s (--ready-timeout): {missing}"
+                    ) from exc
+        summary["parameters"] = {
+            spec.label: supervisor.node_parameters(spec.fully_qualified_name) for spec in graph.nodes
+        }
         t_go = time.monotonic()
         supervisor.resume()
-        progress = supervisor.wait_finished(graph.duration_s, stall_timeout_s=stall_timeout_s,
-                                            show_progress=show_progress, alive=check_alive)
+        progress = supervisor.wait_finished(
+            graph.duration_s, stall_timeout_s=stall_timeout_s, show_progress=show_progress, alive=check_alive
+        )
         t_done = time.monotonic()
         summary["recorded_counts"] = supervisor.wait_recorded(progress.steps)
         if supervisor.recording_stopped is not None:
@@ -196,8 +219,7 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
         if progress.stopped is not None:
             summary["stopped"] = progress.stopped
         supervisor.finish()  # the simulators deactivated (held) before the stop
-        record_timing(summary, progress.steps, progress.sim_time_s, t_start, t_go, t_done,
-                      progress.errors)
+        record_timing(summary, progress.steps, progress.sim_time_s, t_start, t_go, t_done, progress.errors)
     except (SupervisorError, GraphError) as exc:
         raise RunError(str(exc)) from exc
     finally:
@@ -220,16 +242,22 @@ def run_scenario(case: str, scenario: str, out_dir: Path, params_files: List[Pat
         summary["node_errors"] = list(summary.get("node_errors", [])) + logged
         bag = Path(summary["bag"])
         if bag.is_dir() and not (bag / "metadata.yaml").exists():
-            summary["node_errors"].append(f"the bag {bag} was not closed; rebuild it with "
-                                          f"`hls recover {bag}`")
+            summary["node_errors"].append(
+                f"the bag {bag} was not closed; rebuild it with `hls recover {bag}`"
+            )
         try:
             write_run_json(out_dir, summary)
         except OSError as exc:
-            print(f"hls run: error: cannot write {out_dir / 'run.json'} ({exc.strerror}); the "
-                  f"summary:\n{summary}", file=sys.stderr)
+            print(
+                f"hls run: error: cannot write {out_dir / 'run.json'} ({exc.strerror}); the "
+                f"summary:\n{summary}",
+                file=sys.stderr,
+            )
     if summary.get("stopped"):
-        raise RunError(f"the run was stopped at {summary.get('sim_time_s', 0.0)} s of sim time: "
-                       f"{summary['stopped']} (run.json: stopped)")
+        raise RunError(
+            f"the run was stopped at {summary.get('sim_time_s', 0.0)} s of sim time: "
+            f"{summary['stopped']} (run.json: stopped)"
+        )
     check_stopped_cleanly(summary, procs, codes, RunError)
     return summary
 
@@ -239,90 +267,158 @@ def main(argv: Optional[List[str]] = None) -> int:
 
     scenarios = load_scenarios()
     parser = argparse.ArgumentParser(prog="hls run", description=__doc__.splitlines()[0])
-    parser.add_argument("--case", default=None, help=" | ".join(scenarios["cases"])
-                        + " (config/scenarios.yaml; required, but with --drive: default case2)")
+    parser.add_argument(
+        "--case",
+        default=None,
+        help=" | ".join(scenarios["cases"])
+        + " (config/scenarios.yaml; required, but with --drive: default case2)",
+    )
     parser.add_argument("--scenario", required=True, help=" | ".join(scenarios["scenarios"]))
-    parser.add_argument("--params", action="append", default=[], metavar="FILE",
-                        help="extra ROS params file (sections by fully qualified node name, "
-                             "e.g. /ballscrew/design_node, /x/ballscrew_sim or /**/design_node "
-                             "for every axis); repeatable")
-    parser.add_argument("--axes", default="", metavar="X,Y",
-                        help="run several axes: one design node, simulator, controller and "
-                             "reference node per axis in the namespaces /X, /Y, one recorder "
-                             "for all (default: one axis in /ballscrew)")
+    parser.add_argument(
+        "--params",
+        action="append",
+        default=[],
+        metavar="FILE",
+        help="extra ROS params file (sections by fully qualified node name, "
+        "e.g. /ballscrew/design_node, /x/ballscrew_sim or /**/design_node "
+        "for every axis); repeatable",
+    )
+    parser.add_argument(
+        "--axes",
+        default="",
+        metavar="X,Y",
+        help="run several axes: one design node, simulator, controller and "
+        "reference node per axis in the namespaces /X, /Y, one recorder "
+        "for all (default: one axis in /ballscrew)",
+    )
     parser.add_argument("--out", required=True, type=Path, help="output directory (bag in OUT/bag)")
-    parser.add_argument("--duration", type=float, default=None, metavar="S",
-                        help="sim time to run [s] (default: the scenario's duration_s)")
+    parser.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help="sim time to run [s] (default: the scenario's duration_s)",
+    )
     parser.add_argument("--ready-timeout", type=float, default=60.0, help="graph start timeout [s]")
-    parser.add_argument("--compose", action="store_true",
-                        help="run the same nodes composed in this one process (one executor); "
-                             "same parameters, same bag, about 3x the lockstep rate")
-    parser.add_argument("--executor", choices=("events", "single_threaded"), default="events",
-                        help="executor of the composed graph (with --compose; default events)")
-    parser.add_argument("--view", action="store_true",
-                        help="start the live view with the graph: a Foxglove WebSocket server "
-                             "on ws://127.0.0.1:8765 (hls_tools foxglove_bridge; "
-                             "docs/live-view.md)")
-    parser.add_argument("--drive", choices=("canopen", "simulated"), default=None,
-                        help="real time at the 1 kHz design of realtime_1khz.yaml with the drive "
-                             "in the controller's process: canopen (a CiA 402 drive over CANopen, "
-                             "the simulated one in a process of its own; canopen_1khz.yaml) or "
-                             "simulated (the plant in the controller's process)")
-    parser.add_argument("--min-free-mb", type=float, default=None, metavar="MB",
-                        help="refuse to start with less free space under --out [MiB] (default: "
-                             "the estimated bag and 16 MiB)")
+    parser.add_argument(
+        "--compose",
+        action="store_true",
+        help="run the same nodes composed in this one process (one executor); "
+        "same parameters, same bag, about 3x the lockstep rate",
+    )
+    parser.add_argument(
+        "--executor",
+        choices=("events", "single_threaded"),
+        default="events",
+        help="executor of the composed graph (with --compose; default events)",
+    )
+    parser.add_argument(
+        "--view",
+        action="store_true",
+        help="start the live view with the graph: a Foxglove WebSocket server "
+        "on ws://127.0.0.1:8765 (hls_tools foxglove_bridge; "
+        "docs/live-view.md)",
+    )
+    parser.add_argument(
+        "--drive",
+        choices=("canopen", "simulated"),
+        default=None,
+        help="real time at the 1 kHz design of realtime_1khz.yaml with the drive "
+        "in the controller's process: canopen (a CiA 402 drive over CANopen, "
+        "the simulated one in a process of its own; canopen_1khz.yaml) or "
+        "simulated (the plant in the controller's process)",
+    )
+    parser.add_argument(
+        "--min-free-mb",
+        type=float,
+        default=None,
+        metavar="MB",
+        help="refuse to start with less free space under --out [MiB] (default: the estimated bag and 16 MiB)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     if args.case is None and args.drive is None:
         parser.error("the following arguments are required: --case")
-    min_free = None if args.min_free_mb is None else int(args.min_free_mb * 2 ** 20)
+    min_free = None if args.min_free_mb is None else int(args.min_free_mb * 2**20)
     try:
         axes = [a.strip() for a in args.axes.split(",")] if args.axes else []
         if args.drive:
             if axes or args.compose or args.view:
-                raise RunError("--drive runs one axis as processes, without --axes, --compose "
-                               "or --view")
+                raise RunError("--drive runs one axis as processes, without --axes, --compose or --view")
             from .drive_run import run_drive_scenario
 
-            summary = run_drive_scenario(args.drive, args.case or "case2", args.scenario,
-                                         args.out, args.params, duration_s=args.duration,
-                                         ready_timeout_s=args.ready_timeout,
-                                         show_progress=not args.quiet, error=RunError)
-            print(f"hls run: {summary['periods']} periods of {summary['control_period_s']:g} s "
-                  f"in {summary['wall_time_s']} s ({summary['missed_periods']} missed); drive "
-                  f"{summary['drive_state_after_stop'].get('state')} after the stop; bag: "
-                  f"{summary['bag']}")
+            summary = run_drive_scenario(
+                args.drive,
+                args.case or "case2",
+                args.scenario,
+                args.out,
+                args.params,
+                duration_s=args.duration,
+                ready_timeout_s=args.ready_timeout,
+                show_progress=not args.quiet,
+                error=RunError,
+            )
+            print(
+                f"hls run: {summary['periods']} periods of {summary['control_period_s']:g} s "
+                f"in {summary['wall_time_s']} s ({summary['missed_periods']} missed); drive "
+                f"{summary['drive_state_after_stop'].get('state')} after the stop; bag: "
+                f"{summary['bag']}"
+            )
             return 0
         if args.compose:
             if axes:
                 raise RunError("--axes runs the nodes as processes; --compose runs one axis")
             if args.view:
-                raise RunError("--view starts the live view beside the nodes' processes; "
-                               "--compose runs the graph in one process without it (drop one)")
+                raise RunError(
+                    "--view starts the live view beside the nodes' processes; "
+                    "--compose runs the graph in one process without it (drop one)"
+                )
             from .composed import ComposedError, run_composed
 
             try:
-                summary = run_composed(args.case, args.scenario, args.out, args.params,
-                                       ready_timeout_s=args.ready_timeout,
-                                       show_progress=not args.quiet, duration_s=args.duration,
-                                       executor=args.executor, min_free_bytes=min_free)
+                summary = run_composed(
+                    args.case,
+                    args.scenario,
+                    args.out,
+                    args.params,
+                    ready_timeout_s=args.ready_timeout,
+                    show_progress=not args.quiet,
+                    duration_s=args.duration,
+                    executor=args.executor,
+                    min_free_bytes=min_free,
+                )
             except ComposedError as exc:
                 raise RunError(str(exc)) from exc
         else:
-            summary = run_scenario(args.case, args.scenario, args.out, args.params,
-                                   ready_timeout_s=args.ready_timeout,
-                                   show_progress=not args.quiet, duration_s=args.duration,
-                                   axes=axes, view=args.view, min_free_bytes=min_free)
+            summary = run_scenario(
+                args.case,
+                args.scenario,
+                args.out,
+                args.params,
+                ready_timeout_s=args.ready_timeout,
+                show_progress=not args.quiet,
+                duration_s=args.duration,
+                axes=axes,
+                view=args.view,
+                min_free_bytes=min_free,
+            )
     except (RunError, GraphError, HlsError) as exc:
         print(f"hls run: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         bag = Path(args.out) / "bag"
-        hint = ("" if (bag / "metadata.yaml").exists() or not bag.exists()
-                else f" (not closed: rebuild it with `hls recover {bag}`)")
-        print(f"hls run: interrupted; the nodes are stopped, what was recorded is in "
-              f"{bag}{hint}", file=sys.stderr)
+        hint = (
+            ""
+            if (bag / "metadata.yaml").exists() or not bag.exists()
+            else f" (not closed: rebuild it with `hls recover {bag}`)"
+        )
+        print(
+            f"hls run: interrupted; the nodes are stopped, what was recorded is in {bag}{hint}",
+            file=sys.stderr,
+        )
         return INTERRUPTED_EXIT_CODE
-    print(f"hls run: {summary['steps']} steps in {summary['wall_time_s']} s "
-          f"({summary['steps_per_s']} steps/s); bag: {summary['bag']}")
+    print(
+        f"hls run: {summary['steps']} steps in {summary['wall_time_s']} s "
+        f"({summary['steps_per_s']} steps/s); bag: {summary['bag']}"
+    )
     return 0

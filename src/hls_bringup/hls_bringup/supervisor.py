@@ -8,6 +8,7 @@ recorder among its subscribers), activates the simulators (the start of the run)
 progress from the simulators' diagnostics, returns when they report that the scenario has
 finished, and deactivates the simulators at the end.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -26,8 +27,14 @@ from hls_common import topics
 from hls_common.executables import INTERRUPTED_EXIT_CODE
 
 from .lifecycle import STATE_ACTIVE, STATE_INACTIVE, STATE_UNCONFIGURED, LifecycleClient
-from .readiness import (PER_STEP_TOPICS, RECORDED_TOPICS, GraphNodeNames, per_step_topics,
-                        start_blockers, wait_until_ready)
+from .readiness import (
+    PER_STEP_TOPICS,
+    RECORDED_TOPICS,
+    GraphNodeNames,
+    per_step_topics,
+    start_blockers,
+    wait_until_ready,
+)
 from .run_record import RunProgress
 
 __all__ = ["SupervisorError", "GraphSupervisor", "main", "RECORDED_TOPICS", "PER_STEP_TOPICS"]
@@ -57,19 +64,23 @@ class GraphSupervisor(Node):
         The graph has a recorder: the start waits for its subscriptions too.
     """
 
-    def __init__(self, names: Union[GraphNodeNames, Sequence[GraphNodeNames]] = GraphNodeNames(),
-                 recorder: bool = True, **kwargs) -> None:
+    def __init__(
+        self,
+        names: Union[GraphNodeNames, Sequence[GraphNodeNames]] = GraphNodeNames(),
+        recorder: bool = True,
+        **kwargs,
+    ) -> None:
         super().__init__("supervisor", **kwargs)
-        self.axes: List[GraphNodeNames] = ([names] if isinstance(names, GraphNodeNames)
-                                           else list(names))
+        self.axes: List[GraphNodeNames] = [names] if isinstance(names, GraphNodeNames) else list(names)
         self.names = self.axes[0]
         self.recorder = recorder
         #: The slowest axis: its steps and sim time; finished when every simulator is.
         self.progress = RunProgress()
         self._axis_progress = {axis.namespace: RunProgress() for axis in self.axes}
-        self._lifecycle = {axis.namespace: {role: LifecycleClient(self, axis.fqn(role))
-                                            for role in ("sim", "controller")}
-                           for axis in self.axes}
+        self._lifecycle = {
+            axis.namespace: {role: LifecycleClient(self, axis.fqn(role)) for role in ("sim", "controller")}
+            for axis in self.axes
+        }
         self._controller_active = {axis.namespace: False for axis in self.axes}
         self._next_activation: Dict[str, float] = {}
         #: Per-topic message counts the recorder reports in its diagnostics.
@@ -78,9 +89,14 @@ class GraphSupervisor(Node):
         self.recording_stopped: Optional[str] = None
         self._design_params = {
             axis.namespace: self.create_client(GetParameters, f"{axis.fqn('design')}/get_parameters")
-            for axis in self.axes}
-        self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics,
-                                 QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+            for axis in self.axes
+        }
+        self.create_subscription(
+            DiagnosticArray,
+            topics.DIAGNOSTICS,
+            self._on_diagnostics,
+            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE),
+        )
 
     @property
     def controller_has_gains(self) -> bool:
@@ -101,8 +117,9 @@ class GraphSupervisor(Node):
             for role, client in self._lifecycle[axis.namespace].items():
                 while not client.ready():
                     if time.monotonic() > deadline:
-                        raise SupervisorError(f"{client.target}: no lifecycle services after "
-                                              f"{timeout_s:.0f} s")
+                        raise SupervisorError(
+                            f"{client.target}: no lifecycle services after {timeout_s:.0f} s"
+                        )
                     rclpy.spin_once(self, timeout_sec=0.05)
                 if client.state() == STATE_UNCONFIGURED and not client.change("configure"):
                     raise SupervisorError(f"{client.target}: configure failed (see its log)")
@@ -187,8 +204,9 @@ class GraphSupervisor(Node):
         value = future.result().values[0]
         return int(value.integer_value) if value.type == 2 else None
 
-    def node_parameters(self, node: str, timeout_s: float = 5.0,
-                        skip: Sequence[str] = ("design_json",)) -> Dict[str, object]:
+    def node_parameters(
+        self, node: str, timeout_s: float = 5.0, skip: Sequence[str] = ("design_json",)
+    ) -> Dict[str, object]:
         """Every parameter of node ``node`` (a fully qualified name, or a name in the root
         namespace) as it is in force (ListParameters + GetParameters).
 
@@ -227,10 +245,12 @@ class GraphSupervisor(Node):
         and the simulator's pause service)."""
         self._activate_controllers()
         missing = start_blockers(
-            self, design_served=all(self.design_revision(axis) is not None for axis in self.axes),
+            self,
+            design_served=all(self.design_revision(axis) is not None for axis in self.axes),
             controller_has_gains=self.controller_has_gains,
             names=self.axes,
-            recorder=self.recorder)
+            recorder=self.recorder,
+        )
         for axis in self.axes:
             sim = self._lifecycle[axis.namespace]["sim"]
             if sim.state() != STATE_INACTIVE:
@@ -241,8 +261,13 @@ class GraphSupervisor(Node):
         """Configure the managed nodes (:meth:`configure`), then block until the graph is
         wired; raise :class:`SupervisorError` with what is missing."""
         self.configure(timeout_s)
-        wait_until_ready(lambda: rclpy.spin_once(self, timeout_sec=0.05), self.missing,
-                         timeout_s, settle_s, SupervisorError)
+        wait_until_ready(
+            lambda: rclpy.spin_once(self, timeout_sec=0.05),
+            self.missing,
+            timeout_s,
+            settle_s,
+            SupervisorError,
+        )
 
     def resume(self, timeout_s: float = 10.0) -> None:
         """Activate every simulator: the run starts (the first axis, the clock owner, last)."""
@@ -251,8 +276,9 @@ class GraphSupervisor(Node):
             if not sim.change("activate", timeout_s):
                 raise SupervisorError(f"{sim.target}: activate failed (see its log)")
 
-    def wait_finished(self, duration_s: float, stall_timeout_s: float = 30.0,
-                      show_progress: bool = True, alive=lambda: None) -> RunProgress:
+    def wait_finished(
+        self, duration_s: float, stall_timeout_s: float = 30.0, show_progress: bool = True, alive=lambda: None
+    ) -> RunProgress:
         """Spin until the simulator reports 'finished'. ``alive()`` may raise to abort."""
         last_steps, last_change = -1, time.monotonic()
         start = last_shown = time.monotonic()
@@ -265,8 +291,10 @@ class GraphSupervisor(Node):
             if self.progress.steps != last_steps:
                 last_steps, last_change = self.progress.steps, now
             elif now - last_change > stall_timeout_s:
-                raise SupervisorError(f"no simulation progress for {stall_timeout_s:.0f} s at "
-                                      f"t = {self.progress.sim_time_s:.4f} s ({self.progress.steps} steps)")
+                raise SupervisorError(
+                    f"no simulation progress for {stall_timeout_s:.0f} s at "
+                    f"t = {self.progress.sim_time_s:.4f} s ({self.progress.steps} steps)"
+                )
             if not show_progress:
                 continue
             frac = min(self.progress.sim_time_s / duration_s, 1.0) if duration_s > 0 else 0.0
@@ -274,21 +302,25 @@ class GraphSupervisor(Node):
             if tty and now - last_shown >= 0.5:
                 last_shown = now
                 rate = self.progress.steps / max(now - start, 1e-9)
-                sys.stderr.write(f"\r  [{'#' * int(30 * frac):<30}] {100 * frac:5.1f} %  "
-                                 f"t = {self.progress.sim_time_s:7.3f} s  {self.progress.steps:7d} steps"
-                                 f"  {rate:7.0f} steps/s ")
+                sys.stderr.write(
+                    f"\r  [{'#' * int(30 * frac):<30}] {100 * frac:5.1f} %  "
+                    f"t = {self.progress.sim_time_s:7.3f} s  {self.progress.steps:7d} steps"
+                    f"  {rate:7.0f} steps/s "
+                )
                 sys.stderr.flush()
             elif not tty and int(10 * frac) > shown_decile:
                 shown_decile = int(10 * frac)
-                sys.stderr.write(f"  {100 * frac:5.1f} %  t = {self.progress.sim_time_s:.3f} s  "
-                                 f"{self.progress.steps} steps  {now - start:.1f} s\n")
+                sys.stderr.write(
+                    f"  {100 * frac:5.1f} %  t = {self.progress.sim_time_s:.3f} s  "
+                    f"{self.progress.steps} steps  {now - start:.1f} s\n"
+                )
         if show_progress and tty:
             sys.stderr.write("\n")
         return self.progress
 
-
-    def wait_recorded(self, steps: int, timeout_s: float = 60.0,
-                      topics: Optional[Sequence[str]] = None) -> Dict[str, int]:
+    def wait_recorded(
+        self, steps: int, timeout_s: float = 60.0, topics: Optional[Sequence[str]] = None
+    ) -> Dict[str, int]:
         """Wait until the recorder reports ``steps`` messages on every per-step topic
         (default: :func:`~hls_bringup.readiness.per_step_topics` of the graph's axes).
 
@@ -299,12 +331,14 @@ class GraphSupervisor(Node):
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             rclpy.spin_once(self, timeout_sec=0.05)
-            if (self.recording_stopped is not None
-                    or all(self.recorded_counts.get(t, 0) >= steps for t in topics)):
+            if self.recording_stopped is not None or all(
+                self.recorded_counts.get(t, 0) >= steps for t in topics
+            ):
                 return dict(self.recorded_counts)  # a stopped recorder records no more
-        short = {t: self.recorded_counts.get(t, 0) for t in topics
-                 if self.recorded_counts.get(t, 0) < steps}
-        raise SupervisorError(f"the recorder holds fewer than {steps} messages after {timeout_s:.0f} s: {short}")
+        short = {t: self.recorded_counts.get(t, 0) for t in topics if self.recorded_counts.get(t, 0) < steps}
+        raise SupervisorError(
+            f"the recorder holds fewer than {steps} messages after {timeout_s:.0f} s: {short}"
+        )
 
 
 def main(argv: Optional[List[str]] = None) -> int:
@@ -316,13 +350,20 @@ def main(argv: Optional[List[str]] = None) -> int:
     parser = argparse.ArgumentParser(prog="supervisor", description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, required=True, help="scenario duration [s]")
     parser.add_argument("--ready-timeout", type=float, default=60.0, help="graph start timeout [s]")
-    parser.add_argument("--axes", default="", metavar="X,Y",
-                        help="axis names of a graph of several axes (namespaces /X, /Y); "
-                             f"default: one axis in {topics.DEFAULT_NAMESPACE}")
+    parser.add_argument(
+        "--axes",
+        default="",
+        metavar="X,Y",
+        help="axis names of a graph of several axes (namespaces /X, /Y); "
+        f"default: one axis in {topics.DEFAULT_NAMESPACE}",
+    )
     args = parser.parse_args(args_in)
     try:
-        namespaces = ([topics.axis_namespace(a) for a in args.axes.split(",")] if args.axes
-                      else [topics.DEFAULT_NAMESPACE])
+        namespaces = (
+            [topics.axis_namespace(a) for a in args.axes.split(",")]
+            if args.axes
+            else [topics.DEFAULT_NAMESPACE]
+        )
     except ValueError as exc:
         parser.error(f"--axes: {exc}")
     rclpy.init(args=["supervisor", *ros_args])

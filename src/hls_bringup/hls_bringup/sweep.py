@@ -23,6 +23,7 @@ by default) over the same plants of a friction box, a 1 mm step and a 0.2 mm/s r
 settle and stay within ±1 µm, the median, 95th percentile and worst time, hunting, overshoot,
 ramp error) and ``DIR/robustness.png``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -61,22 +62,33 @@ def base_parameters_for(params_files: Sequence[Path]):
     return base
 
 
-def spec_command_parser(prog: str, doc: str, kind: str, docs_page: str
-                        ) -> argparse.ArgumentParser:
+def spec_command_parser(prog: str, doc: str, kind: str, docs_page: str) -> argparse.ArgumentParser:
     """The parser of a command that runs a spec on Dask (``hls sweep``, ``hls tune``): its
     help, and the cluster's options ``--workers`` and ``--scheduler``."""
     parser = argparse.ArgumentParser(
-        prog=prog, description=doc.split("\n\n")[0],
+        prog=prog,
+        description=doc.split("\n\n")[0],
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog=f"Spec format: see `python -c 'import hls_tools.{kind}.spec as s; help(s)'` or the "
-               f"docs/{docs_page}.")
-    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                        help="LocalCluster processes (default: the core count)")
-    parser.add_argument("--scheduler", metavar="ADDRESS",
-                        help="connect to this Dask scheduler (tcp://host:port) instead")
-    parser.add_argument("--max-cases", type=int, default=DEFAULT_MAX_CASES, metavar="N",
-                        help=f"refuse a spec of more cases (default {DEFAULT_MAX_CASES:,}); the "
-                             "cases, time and memory are estimated and printed first")
+        f"docs/{docs_page}.",
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="LocalCluster processes (default: the core count)",
+    )
+    parser.add_argument(
+        "--scheduler", metavar="ADDRESS", help="connect to this Dask scheduler (tcp://host:port) instead"
+    )
+    parser.add_argument(
+        "--max-cases",
+        type=int,
+        default=DEFAULT_MAX_CASES,
+        metavar="N",
+        help=f"refuse a spec of more cases (default {DEFAULT_MAX_CASES:,}); the "
+        "cases, time and memory are estimated and printed first",
+    )
     return parser
 
 
@@ -84,26 +96,44 @@ def _parser() -> argparse.ArgumentParser:
     parser = spec_command_parser("hls sweep", __doc__, "sweep", "sweeps.md")
     parser.add_argument("spec", nargs="?", type=Path, help="the sweep spec (YAML)")
     parser.add_argument("--out", type=Path, help="output directory (results.parquet, summary.md)")
-    parser.add_argument("--replay", nargs=2, metavar=("DIR", "CASE_ID"),
-                        help="run one case of DIR through the ROS graph and compare its metrics")
+    parser.add_argument(
+        "--replay",
+        nargs=2,
+        metavar=("DIR", "CASE_ID"),
+        help="run one case of DIR through the ROS graph and compare its metrics",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress line")
-    parser.add_argument("--friction-box", type=Path, metavar="BOX.yaml",
-                        help="every case over the same plants of a friction box: the "
-                             "robustness table and figure")
-    parser.add_argument("--model", default="switch", choices=("switch", "lugre"),
-                        help="with --friction-box: the simulator's friction model")
-    parser.add_argument("--cases", default=None, metavar="C,...",
-                        help="with --friction-box: the cases (default: case1, case2, "
-                             "case2_2dof, pid, robust)")
+    parser.add_argument(
+        "--friction-box",
+        type=Path,
+        metavar="BOX.yaml",
+        help="every case over the same plants of a friction box: the robustness table and figure",
+    )
+    parser.add_argument(
+        "--model",
+        default="switch",
+        choices=("switch", "lugre"),
+        help="with --friction-box: the simulator's friction model",
+    )
+    parser.add_argument(
+        "--cases",
+        default=None,
+        metavar="C,...",
+        help="with --friction-box: the cases (default: case1, case2, case2_2dof, pid, robust)",
+    )
     return parser
 
 
 def _friction_box(args: argparse.Namespace) -> int:
     from hls_tools.sweep.engine import SweepProgress, run_cases, validate_case
     from hls_tools.sweep.friction_box import load_box
-    from hls_tools.sweep.robustness import (ROBUSTNESS_CASES, robustness_cases,
-                                            robustness_figure, robustness_markdown,
-                                            robustness_table)
+    from hls_tools.sweep.robustness import (
+        ROBUSTNESS_CASES,
+        robustness_cases,
+        robustness_figure,
+        robustness_markdown,
+        robustness_table,
+    )
     from hls_tools.sweep.store import ResultsStore, row_schema
 
     if args.workers < 1:
@@ -119,21 +149,32 @@ def _friction_box(args: argparse.Namespace) -> int:
     store = ResultsStore(out, row_schema({k: [i.values.get(k) for i in inputs] for k in keys}))
     done = store.done_case_ids()
     todo = [i for i in inputs if i.case_id not in done]
-    print(f"hls sweep: friction box {box.source}: {len(cases)} cases x {box.samples} plants, "
-          f"step and ramp ({args.model} friction): {len(inputs)} runs, "
-          f"{len(inputs) - len(todo)} already in {store.path}", file=sys.stderr)
+    print(
+        f"hls sweep: friction box {box.source}: {len(cases)} cases x {box.samples} plants, "
+        f"step and ramp ({args.model} friction): {len(inputs)} runs, "
+        f"{len(inputs) - len(todo)} already in {store.path}",
+        file=sys.stderr,
+    )
     if todo:
-        run_cases(todo, store, workers=args.workers, scheduler=args.scheduler,
-                  progress=SweepProgress(len(todo), len(inputs) - len(todo),
-                                         enabled=not args.quiet))
+        run_cases(
+            todo,
+            store,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            progress=SweepProgress(len(todo), len(inputs) - len(todo), enabled=not args.quiet),
+        )
     rows = store.read().to_pylist()
     errors = [r["error"] for r in rows if r.get("error")]
     table = robustness_table(rows, cases)
-    title = (f"{box.samples} plants of the friction box (seed {box.seed}), {args.model} friction")
+    title = f"{box.samples} plants of the friction box (seed {box.seed}), {args.model} friction"
     figure = robustness_figure(rows, out / "robustness.png", cases, title)
     text = robustness_markdown(
-        box, args.model, table,
-        f"`hls sweep --friction-box {args.friction_box} --model {args.model}`", figure.name)
+        box,
+        args.model,
+        table,
+        f"`hls sweep --friction-box {args.friction_box} --model {args.model}`",
+        figure.name,
+    )
     (out / "robustness.md").write_text(text)
     print(text)
     if errors:
@@ -191,15 +232,23 @@ def _sweep(args: argparse.Namespace) -> int:
             yield inputs
 
     remaining = max(estimate.cases - len(done), 0)
-    print(f"hls sweep: {estimate.cases} cases ({estimate.designs} designs), {len(done)} already "
-          f"in {store.path}, {remaining} to run on "
-          f"{args.scheduler or f'a LocalCluster of {args.workers} workers'}", file=sys.stderr)
+    print(
+        f"hls sweep: {estimate.cases} cases ({estimate.designs} designs), {len(done)} already "
+        f"in {store.path}, {remaining} to run on "
+        f"{args.scheduler or f'a LocalCluster of {args.workers} workers'}",
+        file=sys.stderr,
+    )
     start = time.perf_counter()
     stats: Dict[str, Any] = {"chunks": 0, "designs": 0, "workers": 0, "wall_time_s": 0.0}
     progress = SweepProgress(remaining, len(done), enabled=not args.quiet)
     if remaining:
-        stats = run_cases(stream_chunks(todo(), args.workers, estimate.work_s), store,
-                          workers=args.workers, scheduler=args.scheduler, progress=progress)
+        stats = run_cases(
+            stream_chunks(todo(), args.workers, estimate.work_s),
+            store,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            progress=progress,
+        )
     else:
         for _ in todo():
             pass
@@ -207,18 +256,33 @@ def _sweep(args: argparse.Namespace) -> int:
     wall = time.perf_counter() - start
     table = store.read()
     errors = [e for e in table.column("error").to_pylist() if e]
-    record = {"spec": str(args.spec), "cases": len(seen), "ran": ran,
-              "kept_from_before": counts["kept"], "rows": table.num_rows, "errors": len(errors),
-              "scheduler": args.scheduler, "workers": stats["workers"],
-              "chunks": stats["chunks"], "designs": stats["designs"], "wall_time_s": wall,
-              "cases_per_s": ran / wall if ran and wall > 0 else None,
-              "estimate": {"cases": estimate.cases, "wall_time_s": estimate.wall_s,
-                           "memory_bytes": estimate.memory_bytes}}
+    record = {
+        "spec": str(args.spec),
+        "cases": len(seen),
+        "ran": ran,
+        "kept_from_before": counts["kept"],
+        "rows": table.num_rows,
+        "errors": len(errors),
+        "scheduler": args.scheduler,
+        "workers": stats["workers"],
+        "chunks": stats["chunks"],
+        "designs": stats["designs"],
+        "wall_time_s": wall,
+        "cases_per_s": ran / wall if ran and wall > 0 else None,
+        "estimate": {
+            "cases": estimate.cases,
+            "wall_time_s": estimate.wall_s,
+            "memory_bytes": estimate.memory_bytes,
+        },
+    }
     (out / "sweep.json").write_text(json.dumps(record, indent=2))
     summary = write_summary(table, spec, out)
     rate = f", {record['cases_per_s']:.1f} cases/s" if record["cases_per_s"] else ""
-    print(f"hls sweep: {table.num_rows} rows in {store.path} ({ran} run in {wall:.1f} s"
-          f"{rate}); summary: {summary}", file=sys.stderr)
+    print(
+        f"hls sweep: {table.num_rows} rows in {store.path} ({ran} run in {wall:.1f} s"
+        f"{rate}); summary: {summary}",
+        file=sys.stderr,
+    )
     if errors:
         print(f"hls sweep: {len(errors)} cases could not run; first: {errors[0]}", file=sys.stderr)
         return 1
@@ -263,8 +327,19 @@ def replay_case(directory: Path, case_id: str, out: Optional[Path] = None) -> Di
     if sections:
         files.append(dump_params_file(sections, out / "swept.yaml"))
     duration = spec.duration_s
-    command = [sys.executable, "-m", "hls_bringup.cli", "run", "--case", case, "--scenario",
-               scenario, "--out", str(out / "run"), "--quiet"]
+    command = [
+        sys.executable,
+        "-m",
+        "hls_bringup.cli",
+        "run",
+        "--case",
+        case,
+        "--scenario",
+        scenario,
+        "--out",
+        str(out / "run"),
+        "--quiet",
+    ]
     for path in files:
         command += ["--params", str(path)]
     if duration is not None:
@@ -272,10 +347,18 @@ def replay_case(directory: Path, case_id: str, out: Optional[Path] = None) -> Di
     # hls run, and through it every node, dies with this process (hls_common.lifeline).
     done = subprocess.run(command, preexec_fn=dying_with_parent(signal.SIGTERM))
     if done.returncode != 0:
-        raise SweepError(f"hls run of case {case_id} failed (exit {done.returncode}); "
-                         f"see {out / 'run'}")
-    report = subprocess.run([sys.executable, "-m", "hls_bringup.cli", "report",
-                             str(out / "run" / "bag"), "--out", str(out / "report")])
+        raise SweepError(f"hls run of case {case_id} failed (exit {done.returncode}); see {out / 'run'}")
+    report = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hls_bringup.cli",
+            "report",
+            str(out / "run" / "bag"),
+            "--out",
+            str(out / "report"),
+        ]
+    )
     if report.returncode != 0:
         raise SweepError(f"hls report of case {case_id} failed (exit {report.returncode})")
     found = sorted((out / "report").glob("*/metrics.json"))
@@ -289,8 +372,7 @@ def replay_case(directory: Path, case_id: str, out: Optional[Path] = None) -> Di
         same = (_missing(a) and _missing(b)) or (not _missing(a) and not _missing(b) and a == b)
         compared[name] = (a, b)
         equal &= same
-    return {"case_id": case_id, "bag": str(out / "run" / "bag"), "metrics": compared,
-            "equal": equal}
+    return {"case_id": case_id, "bag": str(out / "run" / "bag"), "metrics": compared, "equal": equal}
 
 
 def _missing(value: Any) -> bool:
@@ -305,8 +387,10 @@ def _replay(args: argparse.Namespace) -> int:
     for name, (a, b) in result["metrics"].items():
         mark = "" if (_missing(a) and _missing(b)) or a == b else "   <- differs"
         print(f"{name:<{width}}  {a!r:>22}  {b!r:>22}{mark}")
-    print(f"hls sweep --replay: case {case_id}: "
-          f"{'every metric equal' if result['equal'] else 'METRICS DIFFER'} ({result['bag']})")
+    print(
+        f"hls sweep --replay: case {case_id}: "
+        f"{'every metric equal' if result['equal'] else 'METRICS DIFFER'} ({result['bag']})"
+    )
     return 0 if result["equal"] else 1
 
 
@@ -320,8 +404,9 @@ def main(argv: Optional[List[str]] = None) -> int:
                 _parser().error("--friction-box needs --out DIR")
             return _friction_box(args)
         if args.spec is None or args.out is None:
-            _parser().error("give SPEC.yaml and --out DIR (or --replay DIR CASE_ID, or "
-                            "--friction-box BOX.yaml)")
+            _parser().error(
+                "give SPEC.yaml and --out DIR (or --replay DIR CASE_ID, or --friction-box BOX.yaml)"
+            )
         return _sweep(args)
     except (HlsError, GraphError) as exc:
         print(f"hls sweep: error: {exc}", file=sys.stderr)

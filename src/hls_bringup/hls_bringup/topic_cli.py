@@ -14,6 +14,7 @@ effort (it hears reliable and best-effort publishers alike) and ``--latched`` re
 sample of a transient-local publisher (``reference_trajectory``); ``pub`` writes reliable,
 and ``--latched`` transient local, depth 1 (the controller takes both on ``reference``).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -37,33 +38,58 @@ def _parser() -> argparse.ArgumentParser:
     verbs = parser.add_subparsers(dest="verb", required=True)
     listing = verbs.add_parser("list", help="the topics on the graph")
     listing.add_argument("-t", "--show-types", action="store_true", help="with their types")
-    listing.add_argument("--wait", type=float, default=1.5, metavar="S",
-                         help="discovery time before listing [s] (default 1.5)")
+    listing.add_argument(
+        "--wait", type=float, default=1.5, metavar="S", help="discovery time before listing [s] (default 1.5)"
+    )
     echo = verbs.add_parser("echo", help="print the messages on a topic as YAML")
     echo.add_argument("topic")
     echo.add_argument("type", nargs="?", help="package/msg/Type (default: from the graph)")
     echo.add_argument("--once", action="store_true", help="one message, then exit")
-    echo.add_argument("-n", "--count", type=int, default=0, metavar="N",
-                      help="exit after N messages (default: until Ctrl-C)")
-    echo.add_argument("--field", default="", metavar="NAME",
-                      help="print only this field (dotted for nested: header.stamp)")
-    echo.add_argument("--latched", action="store_true",
-                      help="read transient local (the last sample of a latched publisher)")
-    echo.add_argument("--timeout", type=float, default=0.0, metavar="S",
-                      help="exit 1 when no message came within S seconds (default: wait)")
+    echo.add_argument(
+        "-n",
+        "--count",
+        type=int,
+        default=0,
+        metavar="N",
+        help="exit after N messages (default: until Ctrl-C)",
+    )
+    echo.add_argument(
+        "--field", default="", metavar="NAME", help="print only this field (dotted for nested: header.stamp)"
+    )
+    echo.add_argument(
+        "--latched", action="store_true", help="read transient local (the last sample of a latched publisher)"
+    )
+    echo.add_argument(
+        "--timeout",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="exit 1 when no message came within S seconds (default: wait)",
+    )
     pub = verbs.add_parser("pub", help="publish a message filled from YAML")
     pub.add_argument("topic")
     pub.add_argument("type", help="package/msg/Type")
     pub.add_argument("values", nargs="?", default="{}", help="YAML mapping of field values")
     pub.add_argument("--once", action="store_true", help="publish once, then exit (default)")
-    pub.add_argument("-r", "--rate", type=float, default=0.0, metavar="HZ",
-                     help="publish at HZ until Ctrl-C or --times (default: once)")
-    pub.add_argument("-t", "--times", type=int, default=0, metavar="N",
-                     help="with --rate: exit after N messages")
+    pub.add_argument(
+        "-r",
+        "--rate",
+        type=float,
+        default=0.0,
+        metavar="HZ",
+        help="publish at HZ until Ctrl-C or --times (default: once)",
+    )
+    pub.add_argument(
+        "-t", "--times", type=int, default=0, metavar="N", help="with --rate: exit after N messages"
+    )
     pub.add_argument("--latched", action="store_true", help="transient local, depth 1")
-    pub.add_argument("--wait-matched", type=float, default=5.0, metavar="S",
-                     help="wait up to S seconds for a subscriber before the first message "
-                          "(default 5; 0: do not wait)")
+    pub.add_argument(
+        "--wait-matched",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="wait up to S seconds for a subscriber before the first message (default 5; 0: do not wait)",
+    )
     return parser
 
 
@@ -88,17 +114,21 @@ def _echo(graph: CliNode, args) -> int:
     topic = graph.node.resolve_topic_name(args.topic)
     type_name = args.type
     if type_name is None:
-        found = graph.spin_for(5.0, lambda: any(
-            name == topic for name, _ in graph.node.get_topic_names_and_types()))
+        found = graph.spin_for(
+            5.0, lambda: any(name == topic for name, _ in graph.node.get_topic_names_and_types())
+        )
         types = dict(graph.node.get_topic_names_and_types()).get(topic, [])
         if not found or not types:
-            raise ParameterError("topic", f"{topic} is not on the graph (give its type to wait "
-                                          "for it)")
+            raise ParameterError("topic", f"{topic} is not on the graph (give its type to wait for it)")
         type_name = types[0]
     cls = message_class(type_name)
-    qos = (QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL) if args.latched
-           else QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
+    qos = (
+        QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+        )
+        if args.latched
+        else QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+    )
     wanted = 1 if args.once else args.count
     received: List[Any] = []
 
@@ -117,8 +147,7 @@ def _echo(graph: CliNode, args) -> int:
     while not (wanted and len(received) >= wanted):
         graph.executor.spin_once(timeout_sec=0.1)
         if args.timeout and not received and time.monotonic() - started > args.timeout:
-            print(f"hls topic echo: no message on {topic} within {args.timeout:g} s",
-                  file=sys.stderr)
+            print(f"hls topic echo: no message on {topic} within {args.timeout:g} s", file=sys.stderr)
             return 1
     return 0
 
@@ -133,17 +162,25 @@ def _pub(graph: CliNode, args) -> int:
         raise ParameterError("values", f"{args.values!r} is not valid YAML ({exc})") from None
     message = fill_message(cls(), values or {})
     if args.rate < 0 or args.times < 0 or args.wait_matched < 0:
-        raise ParameterError("--rate" if args.rate < 0 else "--times" if args.times < 0
-                             else "--wait-matched", "must be >= 0")
-    qos = (QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL) if args.latched
-           else QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        raise ParameterError(
+            "--rate" if args.rate < 0 else "--times" if args.times < 0 else "--wait-matched", "must be >= 0"
+        )
+    qos = (
+        QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+        )
+        if args.latched
+        else QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    )
     publisher = graph.node.create_publisher(cls, args.topic, qos)
     topic = publisher.topic_name
-    if args.wait_matched and not graph.spin_for(args.wait_matched,
-                                                lambda: publisher.get_subscription_count() > 0):
-        print(f"hls topic pub: no subscriber on {topic} after {args.wait_matched:g} s; "
-              "publishing anyway", file=sys.stderr)
+    if args.wait_matched and not graph.spin_for(
+        args.wait_matched, lambda: publisher.get_subscription_count() > 0
+    ):
+        print(
+            f"hls topic pub: no subscriber on {topic} after {args.wait_matched:g} s; publishing anyway",
+            file=sys.stderr,
+        )
     once = args.once or not args.rate
     sent = 0
     while True:

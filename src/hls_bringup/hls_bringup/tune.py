@@ -13,6 +13,7 @@ tune), ``baselines.json``, ``trials.parquet``, ``best.yaml`` (a design_node para
 ``hls design --params`` and ``hls run --params``), ``pareto.png``, ``summary.md`` and
 ``tune.json``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -37,11 +38,14 @@ __all__ = ["main"]
 def _parser() -> argparse.ArgumentParser:
     parser = spec_command_parser("hls tune", __doc__, "tune", "tuning.md")
     parser.add_argument("spec", type=Path, help="the tune spec (YAML)")
-    parser.add_argument("--out", type=Path, required=True,
-                        help="output directory (study.journal, trials.parquet, best.yaml)")
-    parser.add_argument("--trials", type=int,
-                        help="finished trials to reach, counting a resumed tune's (default: the "
-                             "spec's budget.trials)")
+    parser.add_argument(
+        "--out", type=Path, required=True, help="output directory (study.journal, trials.parquet, best.yaml)"
+    )
+    parser.add_argument(
+        "--trials",
+        type=int,
+        help="finished trials to reach, counting a resumed tune's (default: the spec's budget.trials)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     return parser
 
@@ -63,8 +67,7 @@ def _baselines(spec, factory, client, out: Path) -> Dict[str, Any]:
 
 def _tune(args: argparse.Namespace) -> int:
     from hls_tools.tune.evaluate import CaseFactory
-    from hls_tools.tune.results import (best_trial, write_best, write_pareto, write_summary,
-                                        write_trials)
+    from hls_tools.tune.results import best_trial, write_best, write_pareto, write_summary, write_trials
     from hls_tools.tune.spec import load_tune_spec
     from hls_tools.sweep.engine import dask_client
     from hls_tools.sweep.estimate import check_limit, tune_estimate
@@ -77,8 +80,14 @@ def _tune(args: argparse.Namespace) -> int:
     spec = load_tune_spec(args.spec, base_parameters_for)
     if args.trials is not None:
         spec = dataclasses.replace(spec, trials=args.trials)
-    estimate = tune_estimate(spec.uncertainty, base_parameters_for(spec.params_files), spec.case,
-                             spec.trials, spec.baselines, args.workers)
+    estimate = tune_estimate(
+        spec.uncertainty,
+        base_parameters_for(spec.params_files),
+        spec.case,
+        spec.trials,
+        spec.baselines,
+        args.workers,
+    )
     print(f"hls tune: {estimate.describe()}", file=sys.stderr)
     check_limit(estimate, args.max_cases, "hls tune")
     out: Path = args.out
@@ -91,12 +100,17 @@ def _tune(args: argparse.Namespace) -> int:
     factory = CaseFactory(spec, base_parameters_for(spec.params_files))
     plants = {s: len(factory.plants(spec.case, s)) for s in spec.scenarios}
     for scenario, reasons in factory.dropped.items():
-        print(f"hls tune: {scenario}: left out {len(reasons)} plants the simulator refuses "
-              f"(first: {reasons[0]})", file=sys.stderr)
-    print(f"hls tune: {len(spec.tunables)} parameters, {sum(plants.values())} cases per trial "
-          f"({', '.join(f'{n} {s}' for s, n in plants.items())}, nominal plant included), "
-          f"{spec.trials} trials on {args.scheduler or f'a LocalCluster of {args.workers} workers'}",
-          file=sys.stderr)
+        print(
+            f"hls tune: {scenario}: left out {len(reasons)} plants the simulator refuses "
+            f"(first: {reasons[0]})",
+            file=sys.stderr,
+        )
+    print(
+        f"hls tune: {len(spec.tunables)} parameters, {sum(plants.values())} cases per trial "
+        f"({', '.join(f'{n} {s}' for s, n in plants.items())}, nominal plant included), "
+        f"{spec.trials} trials on {args.scheduler or f'a LocalCluster of {args.workers} workers'}",
+        file=sys.stderr,
+    )
     start = time.perf_counter()
     base_design = factory.design_params()
 
@@ -108,8 +122,7 @@ def _tune(args: argparse.Namespace) -> int:
         for name, record in baselines.items():
             if record.get("error"):
                 print(f"hls tune: baseline {name}: {record['error']}", file=sys.stderr)
-        run = run_study(spec, factory, out, client, progress_enabled=not args.quiet,
-                        on_trial=checkpoint)
+        run = run_study(spec, factory, out, client, progress_enabled=not args.quiet, on_trial=checkpoint)
     study = open_study(out, spec)
     trials_path = write_trials(study, spec, out)
     best = best_trial(study)
@@ -117,16 +130,26 @@ def _tune(args: argparse.Namespace) -> int:
         write_best(best, base_design, out)
     pareto = write_pareto(study, baselines, out, None if best is None else best.number)
     summary = write_summary(study, spec, baselines, out, run, factory.dropped, pareto)
-    record = {"spec": str(args.spec), "trials": len(study.trials), **run,
-              "total_wall_time_s": time.perf_counter() - start,
-              "best_trial": None if best is None else best.number,
-              "best_objective": None if best is None else best.value,
-              "pareto": None if pareto is None else str(pareto)}
+    record = {
+        "spec": str(args.spec),
+        "trials": len(study.trials),
+        **run,
+        "total_wall_time_s": time.perf_counter() - start,
+        "best_trial": None if best is None else best.number,
+        "best_objective": None if best is None else best.value,
+        "pareto": None if pareto is None else str(pareto),
+    }
     (out / "tune.json").write_text(json.dumps(record, indent=2))
-    print(f"hls tune: {len(study.trials)} trials in {trials_path}; "
-          + (f"best: trial {best.number}, objective {best.value:.4g} -> {out / 'best.yaml'}"
-             if best is not None else "no feasible design")
-          + f"; summary: {summary}", file=sys.stderr)
+    print(
+        f"hls tune: {len(study.trials)} trials in {trials_path}; "
+        + (
+            f"best: trial {best.number}, objective {best.value:.4g} -> {out / 'best.yaml'}"
+            if best is not None
+            else "no feasible design"
+        )
+        + f"; summary: {summary}",
+        file=sys.stderr,
+    )
     return 0 if best is not None else 1
 
 

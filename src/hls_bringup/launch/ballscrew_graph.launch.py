@@ -15,6 +15,7 @@ Parameters: the case's and scenario's overrides with the user's files merged ove
 their order decides (rcl applies a node's own section after every wildcard one whatever the
 file order, which would let a case override beat a user's ``/**/node`` section).
 """
+
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
 from launch.event_handlers import OnProcessExit
@@ -32,39 +33,63 @@ def _graph(context):
     params = [p for p in LaunchConfiguration("params").perform(context).split(",") if p]
     axes = [a for a in LaunchConfiguration("axes").perform(context).split(",") if a]
     view = LaunchConfiguration("view").perform(context).lower() in ("true", "1", "yes")
-    scenario = graph_description(case, scenario_name, bag_path=bag_path, extra_params_files=params,
-                                 axes=axes, view=view)
+    scenario = graph_description(
+        case, scenario_name, bag_path=bag_path, extra_params_files=params, axes=axes, view=view
+    )
     actions = [
-        Node(package=spec.package, executable=spec.executable, name=spec.name,
-             namespace=spec.namespace,
-             parameters=[*[str(p) for p in spec.params_files], spec.layered_overrides(),
-                         spec.run_parameters],
-             output="screen")
+        Node(
+            package=spec.package,
+            executable=spec.executable,
+            name=spec.name,
+            namespace=spec.namespace,
+            parameters=[*[str(p) for p in spec.params_files], spec.layered_overrides(), spec.run_parameters],
+            output="screen",
+        )
         for spec in scenario.nodes
     ]
     arguments = ["--duration", str(scenario.duration_s)] + (["--axes", ",".join(axes)] if axes else [])
-    supervisor = Node(package="hls_bringup", executable="supervisor", name="supervisor",
-                      arguments=arguments, output="screen")
+    supervisor = Node(
+        package="hls_bringup",
+        executable="supervisor",
+        name="supervisor",
+        arguments=arguments,
+        output="screen",
+    )
     actions.append(supervisor)
-    actions.append(RegisterEventHandler(OnProcessExit(
-        target_action=supervisor, on_exit=[EmitEvent(event=Shutdown(reason="scenario finished"))])))
+    actions.append(
+        RegisterEventHandler(
+            OnProcessExit(
+                target_action=supervisor, on_exit=[EmitEvent(event=Shutdown(reason="scenario finished"))]
+            )
+        )
+    )
     return actions
 
 
 def generate_launch_description():
     scenarios = load_scenarios()
-    return LaunchDescription([
-        DeclareLaunchArgument("case", default_value="case2",
-                              description="|".join(scenarios["cases"])),
-        DeclareLaunchArgument("scenario", default_value="step",
-                              description="|".join(scenarios["scenarios"])),
-        DeclareLaunchArgument("bag_path", default_value="", description="bag directory to record"),
-        DeclareLaunchArgument("params", default_value="", description="extra params files, comma-separated"),
-        DeclareLaunchArgument("axes", default_value="",
-                              description="axis names, comma-separated (namespaces /X, /Y); "
-                                          "default: one axis in /ballscrew"),
-        DeclareLaunchArgument("view", default_value="false",
-                              description="true: start the live view (Foxglove WebSocket "
-                                          "server, ws://127.0.0.1:8765) with the graph"),
-        OpaqueFunction(function=_graph),
-    ])
+    return LaunchDescription(
+        [
+            DeclareLaunchArgument("case", default_value="case2", description="|".join(scenarios["cases"])),
+            DeclareLaunchArgument(
+                "scenario", default_value="step", description="|".join(scenarios["scenarios"])
+            ),
+            DeclareLaunchArgument("bag_path", default_value="", description="bag directory to record"),
+            DeclareLaunchArgument(
+                "params", default_value="", description="extra params files, comma-separated"
+            ),
+            DeclareLaunchArgument(
+                "axes",
+                default_value="",
+                description="axis names, comma-separated (namespaces /X, /Y); "
+                "default: one axis in /ballscrew",
+            ),
+            DeclareLaunchArgument(
+                "view",
+                default_value="false",
+                description="true: start the live view (Foxglove WebSocket "
+                "server, ws://127.0.0.1:8765) with the graph",
+            ),
+            OpaqueFunction(function=_graph),
+        ]
+    )

@@ -15,6 +15,7 @@ target torque) and TPDOs of 6 and 4 bytes (statusword and position, velocity) th
 each TPDO (how the master tells which SYNC a TPDO answers) 65 + 95 + 125 + 105 = 390 bits,
 39 %. The heartbeats add two 1-byte frames per heartbeat period.
 """
+
 from __future__ import annotations
 
 from typing import Sequence
@@ -36,8 +37,13 @@ def cycle_bits(pdo_bytes: Sequence[int], sync_bytes: int = 0) -> int:
     return frame_bits(sync_bytes) + sum(frame_bits(n) for n in pdo_bytes)
 
 
-def bus_load(pdo_bytes: Sequence[int], period_s: float, bitrate_bit_s: int,
-             heartbeat_period_s: float = 0.0, sync_bytes: int = 0) -> float:
+def bus_load(
+    pdo_bytes: Sequence[int],
+    period_s: float,
+    bitrate_bit_s: int,
+    heartbeat_period_s: float = 0.0,
+    sync_bytes: int = 0,
+) -> float:
     """The fraction of the bus one axis takes: its cycle every ``period_s`` [s], and the
     drive's and the master's 1-byte heartbeats every ``heartbeat_period_s`` [s] (0: none)."""
     bits_per_s = cycle_bits(pdo_bytes, sync_bytes) / period_s
@@ -46,7 +52,8 @@ def bus_load(pdo_bytes: Sequence[int], period_s: float, bitrate_bit_s: int,
     return bits_per_s / bitrate_bit_s
 
 
-def shortest_period_s(pdo_bytes: Sequence[int], bitrate_bit_s: int, max_load: float,
-                      sync_bytes: int = 0) -> float:
+def shortest_period_s(
+    pdo_bytes: Sequence[int], bitrate_bit_s: int, max_load: float, sync_bytes: int = 0
+) -> float:
     """The shortest period whose cycle takes at most ``max_load`` of the bus [s]."""
     return cycle_bits(pdo_bytes, sync_bytes) / (max_load * bitrate_bit_s)

@@ -4,6 +4,7 @@
 section over them (the controller's ``drive.params_file``), with the suite's one params-file
 loader; :class:`CanopenDriveConfig` checks every value and names the parameter at fault.
 """
+
 from __future__ import annotations
 
 import math
@@ -35,10 +36,13 @@ def resolve_package_path(text: str, parameter: str) -> Path:
         Naming ``parameter``: the package is not installed or the file is missing.
     """
     if text.startswith(_PACKAGE_SCHEME):
-        package, _, inner = text[len(_PACKAGE_SCHEME):].partition("/")
+        package, _, inner = text[len(_PACKAGE_SCHEME) :].partition("/")
         try:
-            path = (package_config(package, inner[len("config/"):]) if inner.startswith("config/")
-                    else package_share(package) / inner)
+            path = (
+                package_config(package, inner[len("config/") :])
+                if inner.startswith("config/")
+                else package_share(package) / inner
+            )
         except PackageNotFound as exc:
             raise ParameterError(parameter, f"{text}: {exc}") from None
     else:
@@ -48,8 +52,14 @@ def resolve_package_path(text: str, parameter: str) -> Path:
     return path
 
 
-def _number(flat: Mapping[str, Any], name: str, low: float = -math.inf, high: float = math.inf,
-            *, above: Optional[float] = None) -> float:
+def _number(
+    flat: Mapping[str, Any],
+    name: str,
+    low: float = -math.inf,
+    high: float = math.inf,
+    *,
+    above: Optional[float] = None,
+) -> float:
     value = finite_real(name, flat[name])
     if above is not None and not value > above:
         raise ParameterError(name, f"must be > {above:g}, got {value!r}")
@@ -110,8 +120,7 @@ class CanopenDriveConfig:
         """
         eds = str(flat["eds_path"])
         if not eds:
-            raise ParameterError("eds_path", "give the drive's EDS file (a path or "
-                                             "package://PACKAGE/PATH)")
+            raise ParameterError("eds_path", "give the drive's EDS file (a path or package://PACKAGE/PATH)")
         config = cls(
             joint_name=str(flat["joint_name"]) or "ballscrew",
             node_id=_integer(flat, "node_id", 1, 127),
@@ -144,22 +153,32 @@ class CanopenDriveConfig:
         if config.node_id == config.master_node_id:
             raise ParameterError("master_node_id", f"must differ from node_id {config.node_id}")
         if not config.software_limit_min_m < config.software_limit_max_m:
-            raise ParameterError("position.software_limit_max_m",
-                                 f"must be above software_limit_min_m "
-                                 f"({config.software_limit_min_m:g} m), got {config.software_limit_max_m:g} m")
-        for name, value in (("position.software_limit_min_m", config.software_limit_min_m),
-                            ("position.software_limit_max_m", config.software_limit_max_m)):
+            raise ParameterError(
+                "position.software_limit_max_m",
+                f"must be above software_limit_min_m "
+                f"({config.software_limit_min_m:g} m), got {config.software_limit_max_m:g} m",
+            )
+        for name, value in (
+            ("position.software_limit_min_m", config.software_limit_min_m),
+            ("position.software_limit_max_m", config.software_limit_max_m),
+        ):
             if abs(value / config.increment_m) >= 2**31:
                 raise ParameterError(name, f"{value:g} m is beyond an INTEGER32 of increments")
         if config.drive_heartbeat_timeout_s <= config.drive_heartbeat_period_s:
-            raise ParameterError("heartbeat.drive_timeout_s", "must be longer than drive_period_s "
-                                                              f"({config.drive_heartbeat_period_s:g} s)")
+            raise ParameterError(
+                "heartbeat.drive_timeout_s",
+                f"must be longer than drive_period_s ({config.drive_heartbeat_period_s:g} s)",
+            )
         if config.master_heartbeat_timeout_s <= config.master_heartbeat_period_s:
-            raise ParameterError("heartbeat.master_timeout_s", "must be longer than master_period_s "
-                                                               f"({config.master_heartbeat_period_s:g} s)")
+            raise ParameterError(
+                "heartbeat.master_timeout_s",
+                f"must be longer than master_period_s ({config.master_heartbeat_period_s:g} s)",
+            )
         if config.rpdo_transmission_type not in (255, 254) and config.rpdo_transmission_type > 240:
-            raise ParameterError("cycle.rpdo_transmission_type", "must be 1..240 (at a SYNC) or "
-                                                                 f"254/255 (on arrival), got {config.rpdo_transmission_type}")
+            raise ParameterError(
+                "cycle.rpdo_transmission_type",
+                f"must be 1..240 (at a SYNC) or 254/255 (on arrival), got {config.rpdo_transmission_type}",
+            )
         return config
 
 
@@ -177,7 +196,11 @@ def load_config(params_file: Union[str, Path, None] = None) -> CanopenDriveConfi
     if params_file:
         path = resolve_package_path(str(params_file), "drive.params_file")
         overlay = load_ros_params(path, SECTION)
-        check_known(overlay, [*flat, *NODE_PARAMETERS[SECTION]],
-                    what="parameter of the canopen_cia402 drive", source=str(path))
+        check_known(
+            overlay,
+            [*flat, *NODE_PARAMETERS[SECTION]],
+            what="parameter of the canopen_cia402 drive",
+            source=str(path),
+        )
         flat.update(overlay)
     return CanopenDriveConfig.from_params(with_axis_values(SECTION, flat))

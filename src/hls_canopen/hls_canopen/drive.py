@@ -55,6 +55,7 @@ calls. ``canopen``'s callbacks swallow what they raise and its notifier thread f
 silently, so every callback here catches its own errors and :meth:`read` polls
 ``network.check()``.
 """
+
 from __future__ import annotations
 
 import collections
@@ -84,27 +85,48 @@ SYNC_COUNTER_OVERFLOW = 240
 def pdo_layout(echo_index: int = 0):
     """The PDOs the cycle uses; with ``echo_index`` (the drive's object that echoes the SYNC
     counter, ``cycle.sync_counter_echo_index``) it ends each TPDO."""
-    return tuple((kind, number, objects + (((echo_index, 8),) if kind == "tpdo" and echo_index else ()))
-                 for kind, number, objects in _PDO_LAYOUT)
+    return tuple(
+        (kind, number, objects + (((echo_index, 8),) if kind == "tpdo" and echo_index else ()))
+        for kind, number, objects in _PDO_LAYOUT
+    )
 
 
 def cycle_frames(echo_index: int = 0) -> Tuple[List[int], int]:
     """The PDOs' sizes [bytes] and the SYNC's (1 with its counter) of one period."""
-    return ([sum(bits for _, bits in objects) // 8 for _, _, objects in pdo_layout(echo_index)],
-            1 if echo_index else 0)
+    return (
+        [sum(bits for _, bits in objects) // 8 for _, _, objects in pdo_layout(echo_index)],
+        1 if echo_index else 0,
+    )
+
+
 #: Every object the master reads or writes, with its name (for the refusals).
 OBJECTS: Dict[int, str] = {
-    0x1000: "device type", 0x1006: "communication cycle period",
-    0x1016: "consumer heartbeat time", 0x1017: "producer heartbeat time",
-    0x603F: "error code", 0x6007: "abort connection option code", 0x6040: "controlword",
-    0x6041: "statusword", 0x605A: "quick stop option code", 0x605E: "fault reaction option code",
-    0x6060: "modes of operation", 0x6061: "modes of operation display",
-    0x6064: "position actual value", 0x606C: "velocity actual value", 0x6071: "target torque",
-    0x6072: "max torque", 0x6075: "motor rated current", 0x6076: "motor rated torque",
-    0x607D: "software position limit", 0x60C2: "interpolation time period",
-    0x6502: "supported drive modes", 0x1400: "RPDO1 communication parameter",
-    0x1600: "RPDO1 mapping parameter", 0x1800: "TPDO1 communication parameter",
-    0x1A00: "TPDO1 mapping parameter", 0x1801: "TPDO2 communication parameter",
+    0x1000: "device type",
+    0x1006: "communication cycle period",
+    0x1016: "consumer heartbeat time",
+    0x1017: "producer heartbeat time",
+    0x603F: "error code",
+    0x6007: "abort connection option code",
+    0x6040: "controlword",
+    0x6041: "statusword",
+    0x605A: "quick stop option code",
+    0x605E: "fault reaction option code",
+    0x6060: "modes of operation",
+    0x6061: "modes of operation display",
+    0x6064: "position actual value",
+    0x606C: "velocity actual value",
+    0x6071: "target torque",
+    0x6072: "max torque",
+    0x6075: "motor rated current",
+    0x6076: "motor rated torque",
+    0x607D: "software position limit",
+    0x60C2: "interpolation time period",
+    0x6502: "supported drive modes",
+    0x1400: "RPDO1 communication parameter",
+    0x1600: "RPDO1 mapping parameter",
+    0x1800: "TPDO1 communication parameter",
+    0x1A00: "TPDO1 mapping parameter",
+    0x1801: "TPDO2 communication parameter",
     0x1A01: "TPDO2 mapping parameter",
 }
 CST_MODE = 10
@@ -157,7 +179,7 @@ def _interpolation_period(period_s: float) -> Optional[Tuple[int, int]]:
     index until :02 follows) stays within the drive's range (2 ms is 2 x 10^-3, not
     200 x 10^-5, which a drive at 10^-3 would read as 0.2 s)."""
     for exponent in range(0, -7, -1):
-        value = period_s / 10.0 ** exponent
+        value = period_s / 10.0**exponent
         if 1 <= round(value) <= 255 and abs(round(value) - value) < 1e-6 * value:
             return round(value), exponent
     return None
@@ -191,27 +213,34 @@ class CanopenCia402Drive:
         self._layout = pdo_layout(self._echo)
         pdo_bytes, sync_bytes = cycle_frames(self._echo)
         heartbeat = min(config.drive_heartbeat_period_s, config.master_heartbeat_period_s)
-        self.computed_bus_load = bus_load.bus_load(pdo_bytes, self.control_period_s,
-                                                   config.bus.bitrate_bit_s, heartbeat, sync_bytes)
-        if not (math.isfinite(self.control_period_s) and self.control_period_s > 0.0) \
-                or self.computed_bus_load > config.max_load:
-            shortest = bus_load.shortest_period_s(pdo_bytes, config.bus.bitrate_bit_s,
-                                                  config.max_load, sync_bytes)
+        self.computed_bus_load = bus_load.bus_load(
+            pdo_bytes, self.control_period_s, config.bus.bitrate_bit_s, heartbeat, sync_bytes
+        )
+        if (
+            not (math.isfinite(self.control_period_s) and self.control_period_s > 0.0)
+            or self.computed_bus_load > config.max_load
+        ):
+            shortest = bus_load.shortest_period_s(
+                pdo_bytes, config.bus.bitrate_bit_s, config.max_load, sync_bytes
+            )
             raise DriveError(
                 f"control_period_s: {control_period_s:g} s is too short for the CANopen bus: one "
                 f"cycle (SYNC, RPDO, {len(pdo_bytes) - 1} TPDOs: "
                 f"{bus_load.cycle_bits(pdo_bytes, sync_bytes)} "
                 f"bits) with the heartbeats takes {100 * self.computed_bus_load:.0f} % of "
                 f"{config.bus.bitrate_bit_s / 1e6:g} Mbit/s, above bus.max_load "
-                f"{100 * config.max_load:.0f} % (periods from {shortest * 1e3:.3g} ms fit)")
+                f"{100 * config.max_load:.0f} % (periods from {shortest * 1e3:.3g} ms fit)"
+            )
         self._interpolation = _interpolation_period(self.control_period_s)
         if self._interpolation is None:
-            raise DriveError(f"control_period_s: {control_period_s:g} s is not a value 1..255 "
-                             "times a power of ten seconds, which 0x60C2 interpolation time "
-                             "period can hold")
+            raise DriveError(
+                f"control_period_s: {control_period_s:g} s is not a value 1..255 "
+                "times a power of ten seconds, which 0x60C2 interpolation time "
+                "period can hold"
+            )
         self._deadline_ns = int(config.tpdo_deadline_fraction * self.control_period_s * 1e9)
         self._period_ns = int(round(self.control_period_s * 1e9))
-        self._cycle = threading.RLock()        # one cycle at a time (loop, service, stop)
+        self._cycle = threading.RLock()  # one cycle at a time (loop, service, stop)
         self._rx = threading.Condition()
         self._window: Optional[Dict[int, Tuple[int, bytes]]] = None  # TPDOs of the open SYNC
         self._window_deadline_ns = 0
@@ -240,13 +269,17 @@ class CanopenCia402Drive:
         # bring-up listens for, and the last one seen.
         node_id, master = config.node_id, config.master_node_id
         self._foreign_ids = {
-            0x200 + node_id: f"RPDO1 0x{0x200 + node_id:03X} to node {node_id} (controlword, "
-                             "target torque)",
+            0x200 + node_id: f"RPDO1 0x{0x200 + node_id:03X} to node {node_id} (controlword, target torque)",
             0x700 + master: f"the heartbeat 0x{0x700 + master:03X} of node {master}, this "
-                            "master's node id (master_node_id)"}
-        self._listen_ids = {**self._foreign_ids, **{
-            cob: f"TPDO 0x{cob:03X} of node {node_id}, answering a SYNC this master did not send"
-            for cob in (0x180 + node_id, 0x280 + node_id)}}
+            "master's node id (master_node_id)",
+        }
+        self._listen_ids = {
+            **self._foreign_ids,
+            **{
+                cob: f"TPDO 0x{cob:03X} of node {node_id}, answering a SYNC this master did not send"
+                for cob in (0x180 + node_id, 0x280 + node_id)
+            },
+        }
         self._listening = False
         self._watching = False
         self._foreign_seen: Dict[int, str] = {}
@@ -286,9 +319,11 @@ class CanopenCia402Drive:
         needed = list(OBJECTS) + ([0x1019, self._echo] if self._echo else [])
         missing = [index for index in needed if index not in od]
         if missing:
-            raise DriveError(f"eds_path: {self.config.eds_path} has no {_object(missing[0])}, "
-                             "which a CiA 402 drive in CST mode needs "
-                             f"(missing: {', '.join(f'0x{i:04X}' for i in missing)})")
+            raise DriveError(
+                f"eds_path: {self.config.eds_path} has no {_object(missing[0])}, "
+                "which a CiA 402 drive in CST mode needs "
+                f"(missing: {', '.join(f'0x{i:04X}' for i in missing)})"
+            )
 
     def _sdo(self, index: int, subindex: Optional[int] = None):
         variable = self.node.sdo[index]
@@ -306,24 +341,22 @@ class CanopenCia402Drive:
             return value
         except SdoAbortedError as exc:
             refused = "to read it" if value is None else str(value)
-            raise DriveError(f"{_object(index, subindex)}: the drive refused {refused} "
-                             f"({exc})") from exc
+            raise DriveError(f"{_object(index, subindex)}: the drive refused {refused} ({exc})") from exc
         except SdoCommunicationError as exc:
-            raise DriveError(f"{_object(index, subindex)}: no SDO answer from node "
-                             f"{self.config.node_id} ({exc})") from exc
+            raise DriveError(
+                f"{_object(index, subindex)}: no SDO answer from node {self.config.node_id} ({exc})"
+            ) from exc
 
     def _read(self, index: int, subindex: Optional[int] = None) -> int:
         return self._transfer(index, subindex)
 
-    def _write(self, index: int, subindex: Optional[int], value: int, *,
-               read_back: bool = True) -> None:
+    def _write(self, index: int, subindex: Optional[int], value: int, *, read_back: bool = True) -> None:
         """Write an object and read it back; a refusal or another value names the object."""
         self._transfer(index, subindex, value)
         if read_back:
             back = self._read(index, subindex)
             if back != value:
-                raise DriveError(f"{_object(index, subindex)}: wrote {value}, the drive kept "
-                                 f"{back}")
+                raise DriveError(f"{_object(index, subindex)}: wrote {value}, the drive kept {back}")
 
     def _listen_for_another_master(self) -> None:
         """Refuse to reset a drive that another master drives (the module docstring)."""
@@ -342,7 +375,8 @@ class CanopenCia402Drive:
                 f"node_id: another CANopen master drives node {config.node_id} on the "
                 f"{config.bus.interface} bus {config.bus.channel!r}: {seen}, heard within "
                 f"{listen_s:g} s of listening; this master does not reset a drive someone else "
-                "runs (stop the other controller first)")
+                "runs (stop the other controller first)"
+            )
 
     def _bring_up(self, listen: bool = True) -> None:
         config = self.config
@@ -353,25 +387,30 @@ class CanopenCia402Drive:
         self._expect_boot.set()
         self.node.nmt.send_command(0x81)  # reset node
         if not self._booted.wait(config.boot_timeout_s):
-            raise DriveError(f"node_id: no boot-up from node {node_id} within "
-                             f"{config.boot_timeout_s:g} s of an NMT reset on the "
-                             f"{config.bus.interface} bus {config.bus.channel!r}")
+            raise DriveError(
+                f"node_id: no boot-up from node {node_id} within "
+                f"{config.boot_timeout_s:g} s of an NMT reset on the "
+                f"{config.bus.interface} bus {config.bus.channel!r}"
+            )
         self._expect_boot.clear()
         device_type = self._read(0x1000)
         if device_type & 0xFFFF != 402:
-            raise DriveError(f"{_object(0x1000)}: 0x{device_type:08X} is not a CiA 402 drive "
-                             "(profile 402 = 0x0192 in the low 16 bits)")
+            raise DriveError(
+                f"{_object(0x1000)}: 0x{device_type:08X} is not a CiA 402 drive "
+                "(profile 402 = 0x0192 in the low 16 bits)"
+            )
         modes = self._read(0x6502)
         if not modes & _CST_SUPPORTED_BIT:
-            raise DriveError(f"{_object(0x6502)}: 0x{modes:08X} lacks cyclic synchronous "
-                             "torque (bit 9)")
+            raise DriveError(f"{_object(0x6502)}: 0x{modes:08X} lacks cyclic synchronous torque (bit 9)")
         if 0x608F in self.node.object_dictionary:
             increments, revolutions = self._read(0x608F, 1), self._read(0x608F, 2)
             if revolutions <= 0 or increments / revolutions != config.increments_per_revolution:
-                raise DriveError(f"position.increments_per_revolution: "
-                                 f"{config.increments_per_revolution}, but the drive's 0x608F "
-                                 f"position encoder resolution is {increments} increments per "
-                                 f"{revolutions} revolutions")
+                raise DriveError(
+                    f"position.increments_per_revolution: "
+                    f"{config.increments_per_revolution}, but the drive's 0x608F "
+                    f"position encoder resolution is {increments} increments per "
+                    f"{revolutions} revolutions"
+                )
         self._write(0x6060, None, CST_MODE)
         display = self._read(0x6061)
         if display != CST_MODE:
@@ -383,8 +422,7 @@ class CanopenCia402Drive:
         if self._echo:
             self._write(0x1019, None, SYNC_COUNTER_OVERFLOW)
         self._write(0x1017, None, round(config.drive_heartbeat_period_s * 1e3))
-        self._write(0x1016, 1, (config.master_node_id << 16)
-                    | round(config.master_heartbeat_timeout_s * 1e3))
+        self._write(0x1016, 1, (config.master_node_id << 16) | round(config.master_heartbeat_timeout_s * 1e3))
         self._write(0x6007, None, config.abort_connection)
         self._write(0x605A, None, config.quick_stop)
         self._write(0x605E, None, config.fault_reaction)
@@ -422,31 +460,34 @@ class CanopenCia402Drive:
                 if objects is not None:
                     for index, bits in objects:
                         pdo.add_variable(index, 0, bits)
-                    pdo.trans_type = (self.config.rpdo_transmission_type if kind == "rpdo" else 1)
+                    pdo.trans_type = self.config.rpdo_transmission_type if kind == "rpdo" else 1
                 try:
                     pdo.save()
                 except Exception as exc:  # noqa: BLE001 - an SDO abort or timeout, named
                     what = f"{kind.upper()}{number}"
-                    raise DriveError(f"{what} ({_object((0x1600 if kind == 'rpdo' else 0x1A00) + number - 1)}): "
-                                     f"the drive refused the mapping "
-                                     f"{[f'0x{i:04X}' for i, _ in objects or ()]}: {exc}") from exc
+                    raise DriveError(
+                        f"{what} ({_object((0x1600 if kind == 'rpdo' else 0x1A00) + number - 1)}): "
+                        f"the drive refused the mapping "
+                        f"{[f'0x{i:04X}' for i, _ in objects or ()]}: {exc}"
+                    ) from exc
         for (kind, number), objects in wanted.items():
             pdo = getattr(node, kind).map[number]
-            pdo.read()   # back from the drive
+            pdo.read()  # back from the drive
             got = tuple((variable.index, variable.length) for variable in pdo)
             base = 0x1600 if kind == "rpdo" else 0x1A00
             if got != objects or not pdo.enabled:
-                raise DriveError(f"{_object(base + number - 1)}: {kind.upper()}{number} reads back "
-                                 f"{[(f'0x{i:04X}', b) for i, b in got]} "
-                                 f"({'enabled' if pdo.enabled else 'disabled'}), not "
-                                 f"{[(f'0x{i:04X}', b) for i, b in objects]}")
+                raise DriveError(
+                    f"{_object(base + number - 1)}: {kind.upper()}{number} reads back "
+                    f"{[(f'0x{i:04X}', b) for i, b in got]} "
+                    f"({'enabled' if pdo.enabled else 'disabled'}), not "
+                    f"{[(f'0x{i:04X}', b) for i, b in objects]}"
+                )
             if kind == "tpdo":
                 self.network.unsubscribe(pdo.cob_id, pdo.on_message)
         self._rpdo = node.rpdo.map[1]
         self._rpdo_codec = pdo_struct(self._rpdo)
         self._tpdos = [node.tpdo.map[number] for kind, number, _ in self._layout if kind == "tpdo"]
-        self._tpdo_codecs = {pdo.cob_id: (pdo_struct(pdo), [v.index for v in pdo])
-                             for pdo in self._tpdos}
+        self._tpdo_codecs = {pdo.cob_id: (pdo_struct(pdo), [v.index for v in pdo]) for pdo in self._tpdos}
         for cob_id in self._tpdo_ids:
             self.network.unsubscribe(cob_id, self._on_tpdo)
         self._tpdo_ids = [pdo.cob_id for pdo in self._tpdos]
@@ -457,10 +498,12 @@ class CanopenCia402Drive:
         import can
         from can.broadcastmanager import ThreadBasedCyclicSendTask
 
-        message = can.Message(arbitration_id=0x700 + self.config.master_node_id, data=[0x05],
-                              is_extended_id=False)
+        message = can.Message(
+            arbitration_id=0x700 + self.config.master_node_id, data=[0x05], is_extended_id=False
+        )
         self._heartbeat_task = ThreadBasedCyclicSendTask(
-            self.bus, self.network.send_lock, message, self.config.master_heartbeat_period_s)
+            self.bus, self.network.send_lock, message, self.config.master_heartbeat_period_s
+        )
 
     def stop_master_heartbeat(self) -> None:
         """Stop this master's heartbeat (as a crashed master would; tests use it)."""
@@ -479,8 +522,10 @@ class CanopenCia402Drive:
             if self._expect_boot.is_set():
                 self._booted.set()
             else:
-                self._latch(_COMMUNICATION, f"unexpected boot-up of node {self.config.node_id}: "
-                                            "it reset, its configuration is gone")
+                self._latch(
+                    _COMMUNICATION,
+                    f"unexpected boot-up of node {self.config.node_id}: it reset, its configuration is gone",
+                )
 
     def _on_emcy(self, entry) -> None:
         self._counts["emcy_messages"] += 1
@@ -492,9 +537,13 @@ class CanopenCia402Drive:
         now = time.monotonic_ns()
         with self._rx:
             window = self._window
-            if (window is None or now > self._window_deadline_ns or can_id in window
-                    or (self._echo and data[-1] != self._sync_counter)):
-                self._counts["tpdo_stale"] += 1   # after its deadline, or another SYNC's
+            if (
+                window is None
+                or now > self._window_deadline_ns
+                or can_id in window
+                or (self._echo and data[-1] != self._sync_counter)
+            ):
+                self._counts["tpdo_stale"] += 1  # after its deadline, or another SYNC's
                 return
             window[can_id] = (now, bytes(data))
             if len(window) == len(self._tpdo_ids):
@@ -509,14 +558,12 @@ class CanopenCia402Drive:
                 self._latch(_BUS_OFF, "bus-off (error frame)")
             return
         # A bus does not hand a node its own frames: these came from another sender.
-        what = (self._listen_ids if self._listening else self._foreign_ids).get(
-            message.arbitration_id)
+        what = (self._listen_ids if self._listening else self._foreign_ids).get(message.arbitration_id)
         if what is not None:
             self._counts["foreign_frames"] += 1
             self._foreign_seen[message.arbitration_id] = what
             if self._watching:
-                self._latch(_COLLISION, f"another master on the bus: {what} came from another "
-                                        "sender")
+                self._latch(_COLLISION, f"another master on the bus: {what} came from another sender")
 
     # -- the cycle --------------------------------------------------------------------------
     def _send(self, cob_id: int, data: bytes) -> None:
@@ -570,16 +617,22 @@ class CanopenCia402Drive:
             heard = self._drive_heartbeat_ns
             silent_s = (time.monotonic_ns() - heard) * 1e-9 if heard is not None else 0.0
             if silent_s > self.config.drive_heartbeat_timeout_s:
-                self._latch(_HEARTBEAT, f"no heartbeat from node {self.config.node_id} for "
-                                        f"{silent_s:.3f} s (heartbeat.drive_timeout_s "
-                                        f"{self.config.drive_heartbeat_timeout_s:g} s)")
+                self._latch(
+                    _HEARTBEAT,
+                    f"no heartbeat from node {self.config.node_id} for "
+                    f"{silent_s:.3f} s (heartbeat.drive_timeout_s "
+                    f"{self.config.drive_heartbeat_timeout_s:g} s)",
+                )
             if self._pending_fault is not None:
                 self._react(*self._pending_fault)
         if self._fault is not None:
             code, reason = self._fault
-            raise DriveError(f"canopen_cia402 node {self.config.node_id}: fault "
-                             f"{error_code_text(code)} latched: {reason}; the drive holds 0 A, "
-                             "reset it to go on", error_code=code)
+            raise DriveError(
+                f"canopen_cia402 node {self.config.node_id}: fault "
+                f"{error_code_text(code)} latched: {reason}; the drive holds 0 A, "
+                "reset it to go on",
+                error_code=code,
+            )
 
     def _react(self, code: int, reason: str) -> None:
         """Latch the fault: 0 A and a quick stop, at once (after a collision, the drive in
@@ -615,11 +668,14 @@ class CanopenCia402Drive:
             if measured is None:
                 self._counts["late_in_a_row"] += 1
                 if self._counts["late_in_a_row"] > self.config.late_tpdo_limit:
-                    self._react(_DEADLINE, f"{self._counts['late_in_a_row']} periods in a row "
-                                           "without the TPDOs before their deadline "
-                                           f"({self.config.tpdo_deadline_fraction:g} of "
-                                           f"{self.control_period_s:g} s; cycle.late_tpdo_limit "
-                                           f"{self.config.late_tpdo_limit})")
+                    self._react(
+                        _DEADLINE,
+                        f"{self._counts['late_in_a_row']} periods in a row "
+                        "without the TPDOs before their deadline "
+                        f"({self.config.tpdo_deadline_fraction:g} of "
+                        f"{self.control_period_s:g} s; cycle.late_tpdo_limit "
+                        f"{self.config.late_tpdo_limit})",
+                    )
                     self._check()
                 return math.nan, math.nan
             self._counts["late_in_a_row"] = 0
@@ -637,8 +693,10 @@ class CanopenCia402Drive:
                 code = self._read(0x603F)
             except DriveError:
                 code = 0
-        self._react(code or _COMMUNICATION, f"the drive left operation_enabled: it is "
-                                            f"{self._state} (statusword 0x{statusword:04X})")
+        self._react(
+            code or _COMMUNICATION,
+            f"the drive left operation_enabled: it is {self._state} (statusword 0x{statusword:04X})",
+        )
         self._check()
 
     def write(self, current_a: float) -> None:
@@ -693,19 +751,26 @@ class CanopenCia402Drive:
             if measured is not None and state == target:
                 return
             if state in ("fault", "fault_reaction_active") and target != "switch_on_disabled":
-                raise DriveError(f"{what}: the drive is in {state} (0x603F = "
-                                 f"{error_code_text(self._read(0x603F))}); reset it first",
-                                 error_code=self._read(0x603F))
+                raise DriveError(
+                    f"{what}: the drive is in {state} (0x603F = "
+                    f"{error_code_text(self._read(0x603F))}); reset it first",
+                    error_code=self._read(0x603F),
+                )
             if time.monotonic() - since > config.state_timeout_s:
-                raise DriveError(f"{what}: the drive stayed in {state} for more than "
-                                 f"timeouts.state_s {config.state_timeout_s:g} s (controlword "
-                                 f"0x{self._controlword:04X} sent every period, statusword "
-                                 f"0x{self._statusword:04X})")
+                raise DriveError(
+                    f"{what}: the drive stayed in {state} for more than "
+                    f"timeouts.state_s {config.state_timeout_s:g} s (controlword "
+                    f"0x{self._controlword:04X} sent every period, statusword "
+                    f"0x{self._statusword:04X})"
+                )
             if measured is not None and state == "fault" and target == "switch_on_disabled":
                 # A rising edge of bit 7 every second period: 0, then fault reset.
                 controlword = 0x0000 if self._controlword & _CW_FAULT_RESET else _CW_FAULT_RESET
-            elif measured is not None and state not in ("fault", "fault_reaction_active",
-                                                        "not_ready_to_switch_on"):
+            elif measured is not None and state not in (
+                "fault",
+                "fault_reaction_active",
+                "not_ready_to_switch_on",
+            ):
                 controlword = _controlword_towards(state, target)
 
     def enable(self) -> None:
@@ -772,9 +837,12 @@ class CanopenCia402Drive:
         """The drive's state (its last statusword; while a fault stops the cycle, read by SDO
         at most every 0.1 s), the latched fault and the counters."""
         fault = self._fault or self._pending_fault
-        if (fault is not None and not self._closed
-                and time.monotonic_ns() - self._last_exchange_ns > 100_000_000
-                and self._cycle.acquire(blocking=False)):
+        if (
+            fault is not None
+            and not self._closed
+            and time.monotonic_ns() - self._last_exchange_ns > 100_000_000
+            and self._cycle.acquire(blocking=False)
+        ):
             try:
                 self._last_exchange_ns = time.monotonic_ns()
                 self._statusword = self._read(0x6041)
@@ -787,14 +855,26 @@ class CanopenCia402Drive:
         now = time.monotonic()
         start, bits = self._load_window
         elapsed = now - start
-        counters = {name: float(self._counts[name]) for name in
-                    ("cycles", "tpdo_late", "tpdo_stale", "emcy_messages", "frames_sent",
-                     "frames_received", "foreign_frames", "faults", "resets")}
+        counters = {
+            name: float(self._counts[name])
+            for name in (
+                "cycles",
+                "tpdo_late",
+                "tpdo_stale",
+                "emcy_messages",
+                "frames_sent",
+                "frames_received",
+                "foreign_frames",
+                "faults",
+                "resets",
+            )
+        }
         counters["tpdo_late_in_a_row"] = float(self._counts["late_in_a_row"])
         if latencies:
             counters["tpdo_latency_p50_s"] = latencies[len(latencies) // 2] * 1e-9
-            counters["tpdo_latency_p99_s"] = latencies[min(len(latencies) - 1,
-                                                           int(0.99 * len(latencies)))] * 1e-9
+            counters["tpdo_latency_p99_s"] = (
+                latencies[min(len(latencies) - 1, int(0.99 * len(latencies)))] * 1e-9
+            )
             counters["tpdo_latency_max_s"] = latencies[-1] * 1e-9
         counters["bus_load_computed"] = self.computed_bus_load
         if elapsed > 0.5:
@@ -803,8 +883,12 @@ class CanopenCia402Drive:
         heard = self._drive_heartbeat_ns
         if heard is not None:
             counters["heartbeat_age_s"] = (time.monotonic_ns() - heard) * 1e-9
-        return DriveStatus(self._state, error_code=fault[0] if fault else 0,
-                           fault=fault[1] if fault else "", counters=counters)
+        return DriveStatus(
+            self._state,
+            error_code=fault[0] if fault else 0,
+            fault=fault[1] if fault else "",
+            counters=counters,
+        )
 
     def latencies_s(self) -> List[float]:
         """The last TPDO latencies, SYNC sent to the last TPDO received [s] (benchmarks)."""
@@ -818,8 +902,11 @@ class CanopenCia402Drive:
                 return
             self._closed = True
             try:
-                if (self._took_over and getattr(self, "node", None) is not None
-                        and self.network.bus is not None):
+                if (
+                    self._took_over
+                    and getattr(self, "node", None) is not None
+                    and self.network.bus is not None
+                ):
                     self.node.nmt.send_command(0x80)
             except Exception:  # noqa: BLE001 - closing: the bus may be gone already
                 pass

@@ -1,4 +1,5 @@
 """``hls commission --params my_axis.yaml --out DIR``: the command line of :mod:`hls_commission.commission`."""
+
 from __future__ import annotations
 
 import argparse
@@ -18,19 +19,26 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hls commission",
         description="Identify an axis through its drive (friction passes, a multisine FRF under a "
-                    "stabilising loop, a model with uncertainties), design for it and check the "
-                    "design on the measured FRF. Stages: " + ", ".join(STAGES) + ". Writes "
-                    "identified.yaml (the axis file), design.yaml (design_node parameters), "
-                    "report.md with figures and measurements.npz. Ctrl-C leaves the drive disabled "
-                    "and keeps what was measured.")
-    parser.add_argument("--params", required=True, type=Path,
-                        help="the commissioning file: `axis` (hls_common.axis: drive.plugin, the "
-                             "envelope, datasheet values and guesses) and optional `commission` "
-                             "settings (config/commission.yaml of hls_commission)")
+        "stabilising loop, a model with uncertainties), design for it and check the "
+        "design on the measured FRF. Stages: " + ", ".join(STAGES) + ". Writes "
+        "identified.yaml (the axis file), design.yaml (design_node parameters), "
+        "report.md with figures and measurements.npz. Ctrl-C leaves the drive disabled "
+        "and keeps what was measured.",
+    )
+    parser.add_argument(
+        "--params",
+        required=True,
+        type=Path,
+        help="the commissioning file: `axis` (hls_common.axis: drive.plugin, the "
+        "envelope, datasheet values and guesses) and optional `commission` "
+        "settings (config/commission.yaml of hls_commission)",
+    )
     parser.add_argument("--out", required=True, type=Path, help="output directory")
-    parser.add_argument("--clock", choices=CLOCKS,
-                        help="override commission.clock: wall (real time) or drive (as fast as "
-                             "a simulated drive goes)")
+    parser.add_argument(
+        "--clock",
+        choices=CLOCKS,
+        help="override commission.clock: wall (real time) or drive (as fast as a simulated drive goes)",
+    )
     return parser
 
 

@@ -18,6 +18,7 @@ envelope (:mod:`hls_commission.envelope`), all through the drive plugin ``axis.d
 Whatever stops a run (Ctrl-C, an envelope breach, a drive fault, a refused design), the drive
 is left at 0 A and disabled, and what was measured is written to the output directory.
 """
+
 from __future__ import annotations
 
 import json
@@ -60,7 +61,7 @@ class CommissionResult:
     out: Path
     axis: Axis
     settings: Settings
-    status: str = "running"          # done | refused | breach | fault | interrupted | error
+    status: str = "running"  # done | refused | breach | fault | interrupted | error
     message: str = ""
     friction_data: Optional[FrictionData] = None
     friction: Optional[FrictionFit] = None
@@ -77,8 +78,7 @@ class CommissionResult:
 
     @property
     def exit_code(self) -> int:
-        return {"done": 0, "refused": 3, "breach": 2, "fault": 2, "interrupted": 130}.get(
-            self.status, 1)
+        return {"done": 0, "refused": 3, "breach": 2, "fault": 2, "interrupted": 130}.get(self.status, 1)
 
 
 class _Progress:
@@ -105,15 +105,23 @@ class _Progress:
 
 
 def _identified_axis(axis: Axis, friction: FrictionFit, model: ModelFit) -> Axis:
-    changes: Dict[str, Any] = {name: friction.values[name] for name in
-                               ("friction.static_n", "friction.coulomb_n",
-                                "friction.stribeck_velocity_m_s",
-                                "plant.viscous_friction_n_s_per_m")}
+    changes: Dict[str, Any] = {
+        name: friction.values[name]
+        for name in (
+            "friction.static_n",
+            "friction.coulomb_n",
+            "friction.stribeck_velocity_m_s",
+            "plant.viscous_friction_n_s_per_m",
+        )
+    }
     changes["plant.mass_kg"] = model.values["plant.mass_kg"]
     changes["compliance.enabled"] = model.kind == "two_mass"
     if model.kind == "two_mass":
-        for name in ("compliance.motor_mass_kg", "compliance.stiffness_n_per_m",
-                     "compliance.damping_n_s_per_m"):
+        for name in (
+            "compliance.motor_mass_kg",
+            "compliance.stiffness_n_per_m",
+            "compliance.damping_n_s_per_m",
+        ):
             changes[name] = model.values[name]
     # Fs >= Fc by the friction law; a fit within its scatter of Fs = Fc may cross it.
     changes["friction.static_n"] = max(changes["friction.static_n"], changes["friction.coulomb_n"])
@@ -132,8 +140,9 @@ def _interval_comments(friction: FrictionFit, model: ModelFit) -> Dict[str, str]
     return comments
 
 
-def commission(axis: Axis, settings: Settings, out: Path, *, stream: TextIO = sys.stderr,
-               drive: Optional[Drive] = None) -> CommissionResult:
+def commission(
+    axis: Axis, settings: Settings, out: Path, *, stream: TextIO = sys.stderr, drive: Optional[Drive] = None
+) -> CommissionResult:
     """Run every stage (module docstring); returns what was produced, never raising for
     what the axis did (the status and message say it)."""
     out = Path(out)
@@ -142,7 +151,7 @@ def commission(axis: Axis, settings: Settings, out: Path, *, stream: TextIO = sy
     progress = _Progress(stream)
     period_s = axis["drive.control_period_s"]
     runner: Optional[StageRunner] = None
-    owned = drive is None     # a drive this run loaded is closed by it (its bus, its threads)
+    owned = drive is None  # a drive this run loaded is closed by it (its bus, its threads)
     try:
         from hls_design.blas import limit_blas_threads
 
@@ -150,11 +159,13 @@ def commission(axis: Axis, settings: Settings, out: Path, *, stream: TextIO = sy
         progress.begin(1, STAGES[0])
         started = time.perf_counter()
         if drive is None:
-            drive = load_drive(axis["drive.plugin"], control_period_s=period_s,
-                               params_file=axis["drive.params_file"])
+            drive = load_drive(
+                axis["drive.plugin"], control_period_s=period_s, params_file=axis["drive.params_file"]
+            )
         envelope = SafetyEnvelope.from_axis(axis)
-        holding = HoldingLoop.for_axis(axis, settings["holding.crossover_rad_s"],
-                                       settings["holding.lowpass_ratio"], period_s)
+        holding = HoldingLoop.for_axis(
+            axis, settings["holding.crossover_rad_s"], settings["holding.lowpass_ratio"], period_s
+        )
         runner = StageRunner(drive, envelope, holding, settings["clock"], progress.fraction)
         margin = 2.0 * holding.lag_m(envelope.current_a) + 1e-3
         _envelope_stage(runner, envelope, period_s, margin)
@@ -163,55 +174,71 @@ def commission(axis: Axis, settings: Settings, out: Path, *, stream: TextIO = sy
         progress.begin(2, STAGES[1])
         started = time.perf_counter()
         start = runner.measure_position()
-        record = runner.run(friction_plan(start, axis, envelope, holding, settings, period_s),
-                            margin)
-        result.friction_data = analyse_friction(record, axis.force_per_ampere_n_per_a, period_s,
-                                                axis["encoder.resolution_m"])
+        record = runner.run(friction_plan(start, axis, envelope, holding, settings, period_s), margin)
+        result.friction_data = analyse_friction(
+            record, axis.force_per_ampere_n_per_a, period_s, axis["encoder.resolution_m"]
+        )
         result.friction = fit_friction(result.friction_data, axis)
         v = result.friction.values
-        progress.line(f"  Fs {v['friction.static_n']:.4g} N, Fc {v['friction.coulomb_n']:.4g} N, "
-                      f"ws {v['friction.stribeck_velocity_m_s'] * 1e3:.3g} mm/s, Fv "
-                      f"{v['plant.viscous_friction_n_s_per_m']:.4g} N s/m "
-                      f"({result.friction_data.velocity_m_s.size} steady passes, "
-                      f"{len(result.friction_data.rejected)} stick-slipped)")
+        progress.line(
+            f"  Fs {v['friction.static_n']:.4g} N, Fc {v['friction.coulomb_n']:.4g} N, "
+            f"ws {v['friction.stribeck_velocity_m_s'] * 1e3:.3g} mm/s, Fv "
+            f"{v['plant.viscous_friction_n_s_per_m']:.4g} N s/m "
+            f"({result.friction_data.velocity_m_s.size} steady passes, "
+            f"{len(result.friction_data.rejected)} stick-slipped)"
+        )
         result.stage_seconds["friction"] = time.perf_counter() - started
 
         progress.begin(3, STAGES[2])
         started = time.perf_counter()
-        result.excitation = plan_excitation(result.friction.values, axis, envelope, settings,
-                                            period_s, margin)
+        result.excitation = plan_excitation(
+            result.friction.values, axis, envelope, settings, period_s, margin
+        )
         start = runner.measure_position()
-        record = runner.run(frf_plan(start, result.excitation, envelope, settings, period_s,
-                                     margin), margin)
+        record = runner.run(frf_plan(start, result.excitation, envelope, settings, period_s, margin), margin)
         result.frf = estimate_frf(record, result.excitation.multisine)
-        progress.line(f"  {result.frf.frequency_hz.size} lines "
-                      f"{result.frf.frequency_hz[0]:.3g}-{result.frf.frequency_hz[-1]:.4g} Hz, "
-                      f"{result.frf.segments} periods at {result.excitation.speed_m_s * 1e3:.3g} "
-                      f"mm/s, {result.excitation.multisine.rms_a:.3g} A rms")
+        progress.line(
+            f"  {result.frf.frequency_hz.size} lines "
+            f"{result.frf.frequency_hz[0]:.3g}-{result.frf.frequency_hz[-1]:.4g} Hz, "
+            f"{result.frf.segments} periods at {result.excitation.speed_m_s * 1e3:.3g} "
+            f"mm/s, {result.excitation.multisine.rms_a:.3g} A rms"
+        )
         runner.stop()
         result.stage_seconds["frequency response"] = time.perf_counter() - started
 
         progress.begin(4, STAGES[3])
         started = time.perf_counter()
-        result.model = fit_model(result.frf, axis.force_per_ampere_n_per_a, axis["plant.mass_kg"],
-                                 result.friction.values["plant.viscous_friction_n_s_per_m"],
-                                 resonance=settings["model.resonance"],
-                                 max_delay_periods=settings["model.max_delay_periods"],
-                                 current_loop_bandwidth_hz=axis["drive.current_loop_bandwidth_hz"])
+        result.model = fit_model(
+            result.frf,
+            axis.force_per_ampere_n_per_a,
+            axis["plant.mass_kg"],
+            result.friction.values["plant.viscous_friction_n_s_per_m"],
+            resonance=settings["model.resonance"],
+            max_delay_periods=settings["model.max_delay_periods"],
+            current_loop_bandwidth_hz=axis["drive.current_loop_bandwidth_hz"],
+        )
         mv = result.model.values
-        progress.line(f"  {result.model.kind}: M {mv['plant.mass_kg']:.4g} kg"
-                      + (f", resonance {mv['resonance_hz']:.4g} Hz" if result.model.kind == "two_mass"
-                         else "") + f", delay {int(mv['delay_periods'])} periods")
+        progress.line(
+            f"  {result.model.kind}: M {mv['plant.mass_kg']:.4g} kg"
+            + (f", resonance {mv['resonance_hz']:.4g} Hz" if result.model.kind == "two_mass" else "")
+            + f", delay {int(mv['delay_periods'])} periods"
+        )
         result.identified = _identified_axis(axis, result.friction, result.model)
         result.stage_seconds["model"] = time.perf_counter() - started
 
         progress.begin(5, STAGES[4])
         started = time.perf_counter()
         result.design = design_for_plant(
-            result.model, result.frf,
-            {"plant.torque_constant_n_m_per_a": axis["plant.torque_constant_n_m_per_a"],
-             "plant.screw_constant_m_per_rad": axis["plant.screw_constant_m_per_rad"]},
-            settings, period_s, progress=lambda text: progress.line("  " + text))
+            result.model,
+            result.frf,
+            {
+                "plant.torque_constant_n_m_per_a": axis["plant.torque_constant_n_m_per_a"],
+                "plant.screw_constant_m_per_rad": axis["plant.screw_constant_m_per_rad"],
+            },
+            settings,
+            period_s,
+            progress=lambda text: progress.line("  " + text),
+        )
         result.stage_seconds["design"] = time.perf_counter() - started
         if result.design.accepted:
             result.status = "done"
@@ -249,34 +276,44 @@ def commission(axis: Axis, settings: Settings, out: Path, *, stream: TextIO = sy
     return result
 
 
-def _envelope_stage(runner: StageRunner, envelope: SafetyEnvelope, period_s: float,
-                    margin_m: float) -> None:
+def _envelope_stage(runner: StageRunner, envelope: SafetyEnvelope, period_s: float, margin_m: float) -> None:
     start = runner.measure_position()
     if not envelope.travel_min_m + margin_m <= start <= envelope.travel_max_m - margin_m:
-        raise EnvelopeBreach("envelope.travel_min_m", start, envelope.travel_min_m, -1,
-                             f"the table is at {start:.6g} m, not inside the envelope's window "
-                             f"[{envelope.travel_min_m:g}, {envelope.travel_max_m:g}] m less "
-                             f"{margin_m:.3g} m: move it there first")
+        raise EnvelopeBreach(
+            "envelope.travel_min_m",
+            start,
+            envelope.travel_min_m,
+            -1,
+            f"the table is at {start:.6g} m, not inside the envelope's window "
+            f"[{envelope.travel_min_m:g}, {envelope.travel_max_m:g}] m less "
+            f"{margin_m:.3g} m: move it there first",
+        )
     builder = PlanBuilder("envelope", start, period_s)
     builder.dwell(0.1, "hold")
-    direction = 1.0 if start + _MOVE_CHECK_M <= envelope.centre_m + 0.5 * envelope.width_m - margin_m else -1.0
+    direction = (
+        1.0 if start + _MOVE_CHECK_M <= envelope.centre_m + 0.5 * envelope.width_m - margin_m else -1.0
+    )
     builder.move_to(start + direction * _MOVE_CHECK_M, 5e-3)
     check = builder.dwell(0.15, "moved")
     builder.move_to(start, 5e-3)
     builder.dwell(0.1)
     record = runner.run(builder.build(), margin_m)
-    moved = float(np.nanmean(record.columns["position_m"][check.stop - 200:check.stop]) - start)
+    moved = float(np.nanmean(record.columns["position_m"][check.stop - 200 : check.stop]) - start)
     wanted = direction * _MOVE_CHECK_M
     if not 0.5 < moved / wanted < 1.5:
         runner.stop()
-        raise EnvelopeBreach("envelope", moved, wanted, -1,
-                             f"a move of {wanted * 1e3:+.3g} mm under the holding loop went "
-                             f"{moved * 1e3:+.4g} mm: the encoder's direction, the current's "
-                             "sign or the axis file's force constant (Kt/R) is wrong; stopped")
+        raise EnvelopeBreach(
+            "envelope",
+            moved,
+            wanted,
+            -1,
+            f"a move of {wanted * 1e3:+.3g} mm under the holding loop went "
+            f"{moved * 1e3:+.4g} mm: the encoder's direction, the current's "
+            "sign or the axis file's force constant (Kt/R) is wrong; stopped",
+        )
 
 
-def _write_outputs(result: CommissionResult, runner: Optional[StageRunner],
-                   progress: _Progress) -> None:
+def _write_outputs(result: CommissionResult, runner: Optional[StageRunner], progress: _Progress) -> None:
     out = result.out
     if runner is not None and runner.records:
         arrays = {}
@@ -285,43 +322,58 @@ def _write_outputs(result: CommissionResult, runner: Optional[StageRunner],
                 arrays[f"{index}_{record.plan.name}_{name}"] = record.columns[name]
         np.savez_compressed(out / "measurements.npz", **arrays)
         result.files.append(out / "measurements.npz")
-    summary: Dict[str, Any] = {"status": result.status, "message": result.message,
-                               "stage_seconds": result.stage_seconds,
-                               "skipped_periods": result.skipped_periods,
-                               "missing_measurements": result.missing_measurements}
+    summary: Dict[str, Any] = {
+        "status": result.status,
+        "message": result.message,
+        "stage_seconds": result.stage_seconds,
+        "skipped_periods": result.skipped_periods,
+        "missing_measurements": result.missing_measurements,
+    }
     if result.friction is not None:
-        summary["friction"] = {"values": result.friction.values,
-                               "interval_95": result.friction.interval,
-                               "residual_rms_n": result.friction.residual_rms_n,
-                               "rejected_passes": result.friction_data.rejected}
+        summary["friction"] = {
+            "values": result.friction.values,
+            "interval_95": result.friction.interval,
+            "residual_rms_n": result.friction.residual_rms_n,
+            "rejected_passes": result.friction_data.rejected,
+        }
         figures.friction_figure(result.friction_data, result.friction, out / "friction.png")
     if result.frf is not None:
         summary["frf"] = result.frf.to_dict()
     if result.model is not None:
-        summary["model"] = {"kind": result.model.kind, "values": result.model.values,
-                            "interval_95": result.model.interval,
-                            "residual": result.model.residual}
+        summary["model"] = {
+            "kind": result.model.kind,
+            "values": result.model.values,
+            "interval_95": result.model.interval,
+            "residual": result.model.residual,
+        }
         figures.frf_figure(result.frf, result.model, out / "frf.png")
     if result.identified is not None:
-        header = ("The axis identified by hls commission (the axis file format, hls_common.axis):\n"
-                  "the design node, the simulator and the feed-forward read it with\n"
-                  f"axis_file: {out / 'identified.yaml'}; the simulated drive takes it as\n"
-                  "drive.params_file (the axis's twin).")
-        result.identified.write(out / "identified.yaml", header=header,
-                                comments=_interval_comments(result.friction, result.model))
+        header = (
+            "The axis identified by hls commission (the axis file format, hls_common.axis):\n"
+            "the design node, the simulator and the feed-forward read it with\n"
+            f"axis_file: {out / 'identified.yaml'}; the simulated drive takes it as\n"
+            "drive.params_file (the axis's twin)."
+        )
+        result.identified.write(
+            out / "identified.yaml", header=header, comments=_interval_comments(result.friction, result.model)
+        )
         result.files.append(out / "identified.yaml")
     if result.design is not None:
         check = result.design
-        summary["design"] = {"accepted": check.accepted, "reason": check.reason,
-                             "parameters": check.parameters,
-                             "ncf_margin_model": check.ncf_margin_model,
-                             "ncf_margin_measured": check.ncf_margin_measured,
-                             "nu_gap_design": check.nu_gap_design, "nu_gap_fit": check.nu_gap_fit,
-                             "crossover_rad_s": check.result.continuous_margins.crossover_rad_s,
-                             "measured_crossover_rad_s": check.measured_margins.crossover_rad_s,
-                             "measured_phase_margin_deg": check.measured_margins.phase_margin_deg,
-                             "measured_gain_margin_db": check.measured_margins.gain_margin_db,
-                             "attempts": check.attempts}
+        summary["design"] = {
+            "accepted": check.accepted,
+            "reason": check.reason,
+            "parameters": check.parameters,
+            "ncf_margin_model": check.ncf_margin_model,
+            "ncf_margin_measured": check.ncf_margin_measured,
+            "nu_gap_design": check.nu_gap_design,
+            "nu_gap_fit": check.nu_gap_fit,
+            "crossover_rad_s": check.result.continuous_margins.crossover_rad_s,
+            "measured_crossover_rad_s": check.measured_margins.crossover_rad_s,
+            "measured_phase_margin_deg": check.measured_margins.phase_margin_deg,
+            "measured_gain_margin_db": check.measured_margins.gain_margin_db,
+            "attempts": check.attempts,
+        }
         figures.loop_figure(result.frf, check, out / "loop.png")
         if check.accepted:
             dump_params_file({"/**/design_node": check.parameters}, out / "design.yaml")
@@ -350,19 +402,33 @@ def _twin_step(result: CommissionResult, progress: _Progress) -> None:
         progress.line("  no 'simulated' drive plugin installed: no step of the twin")
         return
     axis = result.identified
-    twin = load_drive("simulated", control_period_s=axis["drive.control_period_s"],
-                      params_file=str(result.out / "identified.yaml"))
+    twin = load_drive(
+        "simulated",
+        control_period_s=axis["drive.control_period_s"],
+        params_file=str(result.out / "identified.yaml"),
+    )
     settings = result.settings
-    result.twin = step_response(twin, result.design.result, settings["twin_step.amplitude_m"],
-                                settings["twin_step.duration_s"], axis["drive.current_limit_a"],
-                                (axis["travel.min_m"], axis["travel.max_m"]))
+    result.twin = step_response(
+        twin,
+        result.design.result,
+        settings["twin_step.amplitude_m"],
+        settings["twin_step.duration_s"],
+        axis["drive.current_limit_a"],
+        (axis["travel.min_m"], axis["travel.max_m"]),
+    )
     m = result.twin.metrics()
-    settled = (f"into ±1 µm after {m['settling_time_1um_s'] * 1e3:.0f} ms"
-               if math.isfinite(m["settling_time_1um_s"]) else
-               f"not into ±1 µm in {settings['twin_step.duration_s']:g} s (error "
-               f"{m['final_error_m'] * 1e6:+.2f} µm at the end)")
-    figures.step_figure(result.twin.time_s, result.twin.position_m, result.twin.reference_m,
-                        result.twin.command_a, result.out / "twin_step.png",
-                        f"The design on the identified axis (twin): overshoot "
-                        f"{m['overshoot_pct']:.2f} %, {settled}")
+    settled = (
+        f"into ±1 µm after {m['settling_time_1um_s'] * 1e3:.0f} ms"
+        if math.isfinite(m["settling_time_1um_s"])
+        else f"not into ±1 µm in {settings['twin_step.duration_s']:g} s (error "
+        f"{m['final_error_m'] * 1e6:+.2f} µm at the end)"
+    )
+    figures.step_figure(
+        result.twin.time_s,
+        result.twin.position_m,
+        result.twin.reference_m,
+        result.twin.command_a,
+        result.out / "twin_step.png",
+        f"The design on the identified axis (twin): overshoot {m['overshoot_pct']:.2f} %, {settled}",
+    )
     progress.line(f"  twin step: overshoot {m['overshoot_pct']:.2f} %, {settled}")

@@ -28,6 +28,7 @@ automatic crossover, the crossover is lowered (by ``_LOWER``) until it is, down 
 ``commission.design.min_crossover_rad_s``, and otherwise the design is refused with the
 reason.
 """
+
 from __future__ import annotations
 
 import math
@@ -43,13 +44,12 @@ from hls_design.errors import DesignError
 from .frf import FrfEstimate
 from .model import ModelFit
 
-__all__ = ["DesignCheck", "DesignRefused", "chordal_distances", "design_for_plant",
-           "ncf_margins"]
+__all__ = ["DesignCheck", "DesignRefused", "chordal_distances", "design_for_plant", "ncf_margins"]
 
-_LOWER = 0.8              # each automatic retry lowers the crossover by this factor
+_LOWER = 0.8  # each automatic retry lowers the crossover by this factor
 _CROSSOVER_TOLERANCE = 0.03
 _PLACEMENT_STEPS = 6
-_TWO_MASS_ORDER = 6       # C∞ of a two-mass design: 4 plant + 2 weight states, untruncated
+_TWO_MASS_ORDER = 6  # C∞ of a two-mass design: 4 plant + 2 weight states, untruncated
 
 
 class DesignRefused(DesignError):
@@ -67,6 +67,7 @@ def chordal_distances(p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
     -------
     ndarray, shape (L,), in [0, 1]
     """
+
     def inverse_sqrt(h: np.ndarray) -> np.ndarray:
         values, vectors = np.linalg.eigh(h)
         return (vectors * (1.0 / np.sqrt(values))[:, None, :]) @ np.conj(np.swapaxes(vectors, 1, 2))
@@ -160,7 +161,7 @@ class DesignCheck:
 
 
 def _shaped(result: DesignResult, outputs: np.ndarray, omega: np.ndarray) -> np.ndarray:
-    weight = frequency_response(result.weight, omega)          # (L, 1, 1)
+    weight = frequency_response(result.weight, omega)  # (L, 1, 1)
     q = np.asarray(result.spec.q_sqrt)
     return q[None, :, :] @ outputs @ weight
 
@@ -168,26 +169,33 @@ def _shaped(result: DesignResult, outputs: np.ndarray, omega: np.ndarray) -> np.
 def _evaluate(result: DesignResult, frf: FrfEstimate, fit: ModelFit) -> Dict[str, Any]:
     omega = frf.omega_rad_s
     measured = _measured_outputs(frf)
-    model = frequency_response(result.plant, omega)            # (L, 2, 1) the design's model
+    model = frequency_response(result.plant, omega)  # (L, 2, 1) the design's model
     fitted_position = fit.response_at(frf.frequency_hz, frf.period_s)
     z = np.exp(1j * omega * frf.period_s)
-    fitted = np.stack([fitted_position, fitted_position * (1.0 - 1.0 / z) / frf.period_s],
-                      axis=1)[:, :, None]
+    fitted = np.stack([fitted_position, fitted_position * (1.0 - 1.0 / z) / frf.period_s], axis=1)[:, :, None]
     shaped_measured = _shaped(result, measured, omega)
-    controller = frequency_response(result.reduction.system, omega)   # C∞ reduced, (L, 1, 2)
+    controller = frequency_response(result.reduction.system, omega)  # C∞ reduced, (L, 1, 2)
     kappa_design = chordal_distances(_shaped(result, model, omega), shaped_measured)
     kappa_fit = chordal_distances(_shaped(result, fitted, omega), shaped_measured)
     ncf = ncf_margins(shaped_measured, controller)
-    discrete = frequency_response(result.feedback_discrete, omega)    # C_d (L, 1, 2)
+    discrete = frequency_response(result.feedback_discrete, omega)  # C_d (L, 1, 2)
     loop = (discrete @ measured)[:, 0, 0]
     loop_model = (discrete @ frequency_response(result.sampled_plant, omega))[:, 0, 0]
     margins = loop_margins(_interpolated(omega, loop), omega)
     peak = int(np.argmax(kappa_design))
-    return {"kappa_design": kappa_design, "kappa_fit": kappa_fit, "ncf": ncf, "loop": loop,
-            "loop_model": loop_model, "margins": margins,
-            "nu_gap_design": float(kappa_design.max()), "nu_gap_fit": float(kappa_fit.max()),
-            "peak_hz": float(frf.frequency_hz[peak]),
-            "ncf_measured": float(ncf.min()), "ncf_model": float(result.ncf_margin_reduced)}
+    return {
+        "kappa_design": kappa_design,
+        "kappa_fit": kappa_fit,
+        "ncf": ncf,
+        "loop": loop,
+        "loop_model": loop_model,
+        "margins": margins,
+        "nu_gap_design": float(kappa_design.max()),
+        "nu_gap_fit": float(kappa_fit.max()),
+        "peak_hz": float(frf.frequency_hz[peak]),
+        "ncf_measured": float(ncf.min()),
+        "ncf_model": float(result.ncf_margin_reduced),
+    }
 
 
 def _place(base: Dict[str, Any], target_rad_s: float, q0: np.ndarray) -> DesignResult:
@@ -210,9 +218,14 @@ def _place(base: Dict[str, Any], target_rad_s: float, q0: np.ndarray) -> DesignR
     return result
 
 
-def design_for_plant(fit: ModelFit, frf: FrfEstimate, force_constant: Dict[str, float],
-                     settings, period_s: float,
-                     progress: Optional[Callable[[str], None]] = None) -> DesignCheck:
+def design_for_plant(
+    fit: ModelFit,
+    frf: FrfEstimate,
+    force_constant: Dict[str, float],
+    settings,
+    period_s: float,
+    progress: Optional[Callable[[str], None]] = None,
+) -> DesignCheck:
     """The design of stage 5 (module docstring).
 
     Parameters
@@ -233,22 +246,37 @@ def design_for_plant(fit: ModelFit, frf: FrfEstimate, force_constant: Dict[str, 
         The design itself failed (named parameter).
     """
     preset = settings["design.preset"]
-    base = {"weight.preset": preset, "sample_time": period_s,
-            "plant.mass_kg": fit.values["plant.mass_kg"],
-            "plant.viscous_friction_n_s_per_m": fit.values["plant.viscous_friction_n_s_per_m"],
-            **force_constant, "compliance.enabled": fit.kind == "two_mass"}
+    base = {
+        "weight.preset": preset,
+        "sample_time": period_s,
+        "plant.mass_kg": fit.values["plant.mass_kg"],
+        "plant.viscous_friction_n_s_per_m": fit.values["plant.viscous_friction_n_s_per_m"],
+        **force_constant,
+        "compliance.enabled": fit.kind == "two_mass",
+    }
     if fit.kind == "two_mass":
         # The design's model is the fitted two-mass table; its controller is kept whole
         # (truncating C∞ to 2 states would drop the resonance's modes it was made with).
-        base.update({name: fit.values[name] for name in
-                     ("compliance.motor_mass_kg", "compliance.stiffness_n_per_m",
-                      "compliance.damping_n_s_per_m")})
+        base.update(
+            {
+                name: fit.values[name]
+                for name in (
+                    "compliance.motor_mass_kg",
+                    "compliance.stiffness_n_per_m",
+                    "compliance.damping_n_s_per_m",
+                )
+            }
+        )
         base["reduced_order"] = _TWO_MASS_ORDER
     q0 = np.asarray(design_from_params({"weight.preset": preset}).spec.q_sqrt).diagonal().copy()
     fixed = settings["design.crossover_rad_s"] > 0.0
-    target = (settings["design.crossover_rad_s"] if fixed else
-              design_from_params({"weight.preset": preset, "sample_time": period_s})
-              .continuous_margins.crossover_rad_s)
+    target = (
+        settings["design.crossover_rad_s"]
+        if fixed
+        else design_from_params(
+            {"weight.preset": preset, "sample_time": period_s}
+        ).continuous_margins.crossover_rad_s
+    )
     floor = settings["design.min_crossover_rad_s"]
     attempts: List[Dict[str, float]] = []
     crossover = target
@@ -262,13 +290,19 @@ def design_for_plant(fit: ModelFit, frf: FrfEstimate, force_constant: Dict[str, 
             crossover *= _LOWER
             continue
         evaluation = _evaluate(result, frf, fit)
-        attempts.append({"crossover_rad_s": float(result.continuous_margins.crossover_rad_s),
-                         "ncf_margin": evaluation["ncf_model"],
-                         "nu_gap": evaluation["nu_gap_design"],
-                         "ncf_margin_measured": evaluation["ncf_measured"]})
+        attempts.append(
+            {
+                "crossover_rad_s": float(result.continuous_margins.crossover_rad_s),
+                "ncf_margin": evaluation["ncf_model"],
+                "nu_gap": evaluation["nu_gap_design"],
+                "ncf_margin_measured": evaluation["ncf_measured"],
+            }
+        )
         if progress is not None:
-            progress(f"crossover {result.continuous_margins.crossover_rad_s:.0f} rad/s: "
-                     f"b(P,K) {evaluation['ncf_model']:.3f}, nu-gap {evaluation['nu_gap_design']:.3f}")
+            progress(
+                f"crossover {result.continuous_margins.crossover_rad_s:.0f} rad/s: "
+                f"b(P,K) {evaluation['ncf_model']:.3f}, nu-gap {evaluation['nu_gap_design']:.3f}"
+            )
         margins = evaluation["margins"]
         robust = evaluation["ncf_model"] > evaluation["nu_gap_design"]
         short = [] if robust else ["nu-gap"]
@@ -284,28 +318,54 @@ def design_for_plant(fit: ModelFit, frf: FrfEstimate, force_constant: Dict[str, 
     if accepted:
         pass
     elif robust:
-        reason = (f"on the measured FRF the design at a crossover of "
-                  f"{result.continuous_margins.crossover_rad_s:.4g} rad/s has a phase margin of "
-                  f"{margins.phase_margin_deg:.1f} deg and a gain margin of "
-                  f"{margins.gain_margin_db:.1f} dB, below commission.design.min_phase_margin_deg "
-                  f"= {settings['design.min_phase_margin_deg']:g} deg / min_gain_margin_db = "
-                  f"{settings['design.min_gain_margin_db']:g} dB"
-                  + ("" if fixed else f" at every crossover down to "
-                     f"commission.design.min_crossover_rad_s = {floor:g} rad/s"))
+        reason = (
+            f"on the measured FRF the design at a crossover of "
+            f"{result.continuous_margins.crossover_rad_s:.4g} rad/s has a phase margin of "
+            f"{margins.phase_margin_deg:.1f} deg and a gain margin of "
+            f"{margins.gain_margin_db:.1f} dB, below commission.design.min_phase_margin_deg "
+            f"= {settings['design.min_phase_margin_deg']:g} deg / min_gain_margin_db = "
+            f"{settings['design.min_gain_margin_db']:g} dB"
+            + (
+                ""
+                if fixed
+                else f" at every crossover down to commission.design.min_crossover_rad_s = {floor:g} rad/s"
+            )
+        )
     else:
-        resonance = (f"; the fitted model has its first resonance at "
-                     f"{fit.values['resonance_hz']:.4g} Hz" if fit.kind == "two_mass" else "")
-        reason = (f"b(P,K) = {evaluation['ncf_model']:.3f} of the design at a crossover of "
-                  f"{result.continuous_margins.crossover_rad_s:.4g} rad/s does not exceed the "
-                  f"nu-gap {evaluation['nu_gap_design']:.3f} between its model and the measured "
-                  f"FRF (largest at {evaluation['peak_hz']:.4g} Hz){resonance}: K is not "
-                  "guaranteed to stabilise the measured axis"
-                  + ("" if fixed else f", and no crossover down to "
-                     f"commission.design.min_crossover_rad_s = {floor:g} rad/s is"))
+        resonance = (
+            f"; the fitted model has its first resonance at {fit.values['resonance_hz']:.4g} Hz"
+            if fit.kind == "two_mass"
+            else ""
+        )
+        reason = (
+            f"b(P,K) = {evaluation['ncf_model']:.3f} of the design at a crossover of "
+            f"{result.continuous_margins.crossover_rad_s:.4g} rad/s does not exceed the "
+            f"nu-gap {evaluation['nu_gap_design']:.3f} between its model and the measured "
+            f"FRF (largest at {evaluation['peak_hz']:.4g} Hz){resonance}: K is not "
+            "guaranteed to stabilise the measured axis"
+            + (
+                ""
+                if fixed
+                else f", and no crossover down to commission.design.min_crossover_rad_s = {floor:g} rad/s is"
+            )
+        )
     parameters = {**base, "q_sqrt": [float(v) for v in np.asarray(result.spec.q_sqrt).diagonal()]}
-    return DesignCheck(parameters, result, float(target), evaluation["margins"],
-                       evaluation["ncf_model"], evaluation["ncf_measured"],
-                       evaluation["nu_gap_design"], evaluation["nu_gap_fit"],
-                       evaluation["peak_hz"], accepted, reason, evaluation["kappa_design"],
-                       evaluation["kappa_fit"], evaluation["ncf"], evaluation["loop"],
-                       evaluation["loop_model"], attempts)
+    return DesignCheck(
+        parameters,
+        result,
+        float(target),
+        evaluation["margins"],
+        evaluation["ncf_model"],
+        evaluation["ncf_measured"],
+        evaluation["nu_gap_design"],
+        evaluation["nu_gap_fit"],
+        evaluation["peak_hz"],
+        accepted,
+        reason,
+        evaluation["kappa_design"],
+        evaluation["kappa_fit"],
+        evaluation["ncf"],
+        evaluation["loop"],
+        evaluation["loop_model"],
+        attempts,
+    )

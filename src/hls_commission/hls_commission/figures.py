@@ -1,5 +1,6 @@
 """The report's figures: the Stribeck fit with its data, the FRF with the fit and its
 coherence, the loop on the measured FRF, and a step of the identified axis (the twin)."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -34,8 +35,9 @@ def _finish(fig, axes, path: Path) -> Path:
     return path
 
 
-def friction_figure(data: FrictionData, fit: FrictionFit, path: Path,
-                    truth: Optional[Dict[str, float]] = None) -> Path:
+def friction_figure(
+    data: FrictionData, fit: FrictionFit, path: Path, truth: Optional[Dict[str, float]] = None
+) -> Path:
     """Friction force against speed, both directions, with the fitted curve."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 4.5))
@@ -46,23 +48,39 @@ def friction_figure(data: FrictionData, fit: FrictionFit, path: Path,
     grid = np.geomspace(lo, hi, 300)
     for sign, colour, name in ((1.0, "C0", "forward"), (-1.0, "C1", "backward")):
         mask = np.sign(data.velocity_m_s) == sign
-        ax.errorbar(speeds[mask] * 1e3, sign * data.force_n[mask], yerr=data.force_std_n[mask],
-                    fmt="o", color=colour, ms=4, label=f"steady passes, {name}")
+        ax.errorbar(
+            speeds[mask] * 1e3,
+            sign * data.force_n[mask],
+            yerr=data.force_std_n[mask],
+            fmt="o",
+            color=colour,
+            ms=4,
+            label=f"steady passes, {name}",
+        )
         ax.plot(grid * 1e3, sign * fit.curve_n(sign * grid), color=colour, lw=1.2)
         b = data.breakaway_direction == sign
         if np.any(b):
-            ax.plot(np.full(np.count_nonzero(b), lo * 1e3), sign * data.breakaway_n[b], "v" if sign < 0
-                    else "^", color=colour, ms=7, label=f"breakaway, {name}")
+            ax.plot(
+                np.full(np.count_nonzero(b), lo * 1e3),
+                sign * data.breakaway_n[b],
+                "v" if sign < 0 else "^",
+                color=colour,
+                ms=7,
+                label=f"breakaway, {name}",
+            )
     for rejected in data.rejected:
         ax.axvline(rejected["speed_m_s"] * 1e3, color="0.85", lw=0.8, zorder=0)
     v = fit.values
     ax.set_xscale("log")
-    ax.set_xlabel("speed |v| [mm/s]  (breakaways at the left edge; grey: passes that "
-                  "stick-slipped, left out)")
+    ax.set_xlabel(
+        "speed |v| [mm/s]  (breakaways at the left edge; grey: passes that stick-slipped, left out)"
+    )
     ax.set_ylabel("friction force, sign of v [N]")
-    title = (f"Stribeck fit: Fs {v['friction.static_n']:.2f} N, Fc {v['friction.coulomb_n']:.2f} N, "
-             f"ws {v['friction.stribeck_velocity_m_s'] * 1e3:.3g} mm/s, "
-             f"Fv {v['plant.viscous_friction_n_s_per_m']:.4g} N s/m")
+    title = (
+        f"Stribeck fit: Fs {v['friction.static_n']:.2f} N, Fc {v['friction.coulomb_n']:.2f} N, "
+        f"ws {v['friction.stribeck_velocity_m_s'] * 1e3:.3g} mm/s, "
+        f"Fv {v['plant.viscous_friction_n_s_per_m']:.4g} N s/m"
+    )
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=7, loc="center left")
     return _finish(fig, [ax], path)
@@ -71,22 +89,27 @@ def friction_figure(data: FrictionData, fit: FrictionFit, path: Path,
 def frf_figure(frf: FrfEstimate, fit: ModelFit, path: Path) -> Path:
     """Magnitude, phase and coherence of the measured FRF, with the fitted model(s)."""
     plt = _pyplot()
-    fig, (mag, phase, coherence) = plt.subplots(3, 1, figsize=(7.5, 7.5), sharex=True,
-                                                gridspec_kw={"height_ratios": [3, 2, 1.2]})
+    fig, (mag, phase, coherence) = plt.subplots(
+        3, 1, figsize=(7.5, 7.5), sharex=True, gridspec_kw={"height_ratios": [3, 2, 1.2]}
+    )
     f = frf.frequency_hz
     mag.loglog(f, np.abs(frf.position), ".", color="k", ms=4, label="measured")
     magnitude = np.abs(frf.position)
     # The band drawn on a log scale: no lower edge below a tenth of the line's magnitude.
-    mag.fill_between(f, magnitude * np.maximum(1.0 - 2.0 * frf.position_std / magnitude, 0.1),
-                     magnitude + 2 * frf.position_std, color="0.8", label="±2 σ")
-    label = ("two-mass fit" if fit.kind == "two_mass" else "rigid fit")
+    mag.fill_between(
+        f,
+        magnitude * np.maximum(1.0 - 2.0 * frf.position_std / magnitude, 0.1),
+        magnitude + 2 * frf.position_std,
+        color="0.8",
+        label="±2 σ",
+    )
+    label = "two-mass fit" if fit.kind == "two_mass" else "rigid fit"
     mag.loglog(f, np.abs(fit.response), color="C3", lw=1.3, label=label)
     phase.semilogx(f, np.degrees(np.unwrap(np.angle(frf.position))), ".", color="k", ms=4)
     phase.semilogx(f, np.degrees(np.unwrap(np.angle(fit.response))), color="C3", lw=1.3)
     if fit.rigid is not None:
         mag.loglog(f, np.abs(fit.rigid.response), "--", color="C0", lw=1.0, label="rigid fit")
-        phase.semilogx(f, np.degrees(np.unwrap(np.angle(fit.rigid.response))), "--", color="C0",
-                       lw=1.0)
+        phase.semilogx(f, np.degrees(np.unwrap(np.angle(fit.rigid.response))), "--", color="C0", lw=1.0)
     if fit.kind == "two_mass":
         for axis in (mag, phase, coherence):
             axis.axvline(fit.values["resonance_hz"], color="C3", lw=0.6, ls=":")
@@ -98,10 +121,13 @@ def frf_figure(frf: FrfEstimate, fit: ModelFit, path: Path) -> Path:
     coherence.set_ylim(0, 1.05)
     coherence.set_xlabel("frequency [Hz]")
     v = fit.values
-    extra = (f", resonance {v['resonance_hz']:.4g} Hz" if fit.kind == "two_mass" else "")
-    mag.set_title(f"Plant FRF under the holding loop ({frf.segments} periods): M "
-                  f"{v['plant.mass_kg']:.4g} kg, Fv {v['plant.viscous_friction_n_s_per_m']:.4g} "
-                  f"N s/m{extra}", fontsize=9)
+    extra = f", resonance {v['resonance_hz']:.4g} Hz" if fit.kind == "two_mass" else ""
+    mag.set_title(
+        f"Plant FRF under the holding loop ({frf.segments} periods): M "
+        f"{v['plant.mass_kg']:.4g} kg, Fv {v['plant.viscous_friction_n_s_per_m']:.4g} "
+        f"N s/m{extra}",
+        fontsize=9,
+    )
     mag.legend(fontsize=7)
     coherence.legend(fontsize=7, loc="lower left")
     return _finish(fig, (mag, phase, coherence), path)
@@ -119,15 +145,24 @@ def loop_figure(frf: FrfEstimate, check: DesignCheck, path: Path) -> Path:
     phase.semilogx(f, np.degrees(np.unwrap(np.angle(check.loop_model))), color="C0", lw=1.2)
     phase.axhline(-180.0, color="0.5", lw=0.6)
     robust.semilogx(f, check.ncf_measured, color="C2", label="b(w) on the measured FRF")
-    robust.axhline(check.ncf_margin_model, color="C2", ls="--", lw=0.8,
-                   label=f"b(P,K) = {check.ncf_margin_model:.3f} on the model")
+    robust.axhline(
+        check.ncf_margin_model,
+        color="C2",
+        ls="--",
+        lw=0.8,
+        label=f"b(P,K) = {check.ncf_margin_model:.3f} on the model",
+    )
     robust.semilogx(f, check.kappa_design, color="C3", label="chordal distance model-measured")
-    robust.axhline(check.nu_gap_design, color="C3", ls="--", lw=0.8,
-                   label=f"nu-gap estimate {check.nu_gap_design:.3f}")
+    robust.axhline(
+        check.nu_gap_design, color="C3", ls="--", lw=0.8, label=f"nu-gap estimate {check.nu_gap_design:.3f}"
+    )
     m = check.measured_margins
-    mag.set_title(f"Loop C P on the measured FRF: crossover {m.crossover_rad_s:.4g} rad/s, PM "
-                  f"{m.phase_margin_deg:.1f} deg, GM {m.gain_margin_db:.1f} dB; "
-                  f"{'accepted' if check.accepted else 'REFUSED'}", fontsize=9)
+    mag.set_title(
+        f"Loop C P on the measured FRF: crossover {m.crossover_rad_s:.4g} rad/s, PM "
+        f"{m.phase_margin_deg:.1f} deg, GM {m.gain_margin_db:.1f} dB; "
+        f"{'accepted' if check.accepted else 'REFUSED'}",
+        fontsize=9,
+    )
     mag.set_ylabel("|L|")
     phase.set_ylabel("phase of L [deg]")
     robust.set_ylabel("ncf margin, distance")
@@ -138,8 +173,14 @@ def loop_figure(frf: FrfEstimate, check: DesignCheck, path: Path) -> Path:
     return _finish(fig, (mag, phase, robust), path)
 
 
-def step_figure(time_s: np.ndarray, position_m: np.ndarray, reference_m: np.ndarray,
-                command_a: np.ndarray, path: Path, title: str) -> Path:
+def step_figure(
+    time_s: np.ndarray,
+    position_m: np.ndarray,
+    reference_m: np.ndarray,
+    command_a: np.ndarray,
+    path: Path,
+    title: str,
+) -> Path:
     """The twin's step: position error and current."""
     plt = _pyplot()
     fig, (pos, cur) = plt.subplots(2, 1, figsize=(7.5, 5.5), sharex=True)
@@ -151,7 +192,7 @@ def step_figure(time_s: np.ndarray, position_m: np.ndarray, reference_m: np.ndar
     inset.axhline(1.0, color="C3", lw=0.6)
     inset.axhline(-1.0, color="C3", lw=0.6)
     # ±5 µm, or wide enough for the error over the run's second half (a table left short).
-    late = np.abs(position_m - reference_m)[time_s.size // 2:] * 1e6
+    late = np.abs(position_m - reference_m)[time_s.size // 2 :] * 1e6
     span = max(5.0, 1.2 * float(np.nanmax(late))) if late.size else 5.0
     inset.set_ylim(-span, span)
     inset.set_title("error [µm]", fontsize=7)

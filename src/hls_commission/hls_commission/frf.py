@@ -19,6 +19,7 @@ how much of each response is the injected signal's; the spread of the per-period
 gives each line's standard error. The first period of each pass is the loop's transient
 and is dropped, and so is a period the wall clock skipped a sample in.
 """
+
 from __future__ import annotations
 
 import math
@@ -38,9 +39,9 @@ from .runner import StageRecord
 __all__ = ["FrfEstimate", "FrfPlan", "estimate_frf", "frf_plan", "plan_excitation"]
 
 _MIN_SPEED_OVER_STRIBECK = 10.0
-_SWING_OVER_SPEED = 0.2     # rms velocity swing over the pass speed (3 sigma: 0.6 of it)
+_SWING_OVER_SPEED = 0.2  # rms velocity swing over the pass speed (3 sigma: 0.6 of it)
 _STEADY_CURRENT_SHARE = 0.4  # of the envelope's current, at the pass speed
-_PEAK_SHARE = 0.8            # steady current + 3 rms of the multisine, of the envelope's current
+_PEAK_SHARE = 0.8  # steady current + 3 rms of the multisine, of the envelope's current
 
 
 @dataclass(frozen=True)
@@ -53,8 +54,14 @@ class FrfPlan:
     steady_current_a: float
 
 
-def plan_excitation(friction: Dict[str, float], axis: Axis, envelope: SafetyEnvelope, settings,
-                    period_s: float, margin_m: float) -> FrfPlan:
+def plan_excitation(
+    friction: Dict[str, float],
+    axis: Axis,
+    envelope: SafetyEnvelope,
+    settings,
+    period_s: float,
+    margin_m: float,
+) -> FrfPlan:
     """Speed, amplitude and length of the passes, from the friction fit (module docstring).
 
     Raises
@@ -88,14 +95,17 @@ def plan_excitation(friction: Dict[str, float], axis: Axis, envelope: SafetyEnve
                     f"frf: a pass must run at least {slowest:.3g} m/s (10 Stribeck velocities), "
                     f"but the envelope allows {min(by_current, 0.5 * envelope.velocity_m_s):.3g} "
                     "m/s (40 % of envelope.current_a at the fitted friction, half of "
-                    "envelope.velocity_m_s); raise them or set commission.frf.speed_m_s")
+                    "envelope.velocity_m_s); raise them or set commission.frf.speed_m_s"
+                )
             speed = slowest
     while periods > 2 and pass_length(speed, periods) > room:
         periods -= 1
     if pass_length(speed, periods) > room:
-        raise ValueError(f"frf: a pass of {periods + 1} periods at {speed:.3g} m/s needs "
-                         f"{pass_length(speed, periods):.3g} m, the window has {room:.3g} m; "
-                         "widen envelope.travel_* or lower commission.frf.period_samples")
+        raise ValueError(
+            f"frf: a pass of {periods + 1} periods at {speed:.3g} m/s needs "
+            f"{pass_length(speed, periods):.3g} m, the window has {room:.3g} m; "
+            "widen envelope.travel_* or lower commission.frf.period_samples"
+        )
     amplitude = settings["frf.amplitude_a"]
     steady = steady_current(speed)
     if amplitude == 0.0:
@@ -103,18 +113,26 @@ def plan_excitation(friction: Dict[str, float], axis: Axis, envelope: SafetyEnve
         by_peak = (_PEAK_SHARE * envelope.current_a - steady) / 3.0
         amplitude = min(by_swing, by_peak)
         if amplitude <= 0.0:
-            raise ValueError(f"frf: the steady current {steady:.3g} A at {speed:.3g} m/s leaves "
-                             "no room for the multisine within envelope.current_a")
+            raise ValueError(
+                f"frf: the steady current {steady:.3g} A at {speed:.3g} m/s leaves "
+                "no room for the multisine within envelope.current_a"
+            )
     nyquist = 0.5 / period_s
-    multisine = design_multisine(samples, period_s, settings["frf.lines"],
-                                 settings["frf.min_frequency_hz"],
-                                 settings["frf.max_frequency_fraction"] * nyquist, amplitude,
-                                 seed=settings["frf.seed"])
+    multisine = design_multisine(
+        samples,
+        period_s,
+        settings["frf.lines"],
+        settings["frf.min_frequency_hz"],
+        settings["frf.max_frequency_fraction"] * nyquist,
+        amplitude,
+        seed=settings["frf.seed"],
+    )
     return FrfPlan(float(speed), multisine, int(periods), float(steady))
 
 
-def frf_plan(start_m: float, excitation: FrfPlan, envelope: SafetyEnvelope, settings,
-             period_s: float, margin_m: float) -> Plan:
+def frf_plan(
+    start_m: float, excitation: FrfPlan, envelope: SafetyEnvelope, settings, period_s: float, margin_m: float
+) -> Plan:
     """To the low end of the window, a pass up and a pass down with the multisine, back."""
     builder = PlanBuilder("frf", start_m, period_s)
     speed = excitation.speed_m_s
@@ -127,9 +145,14 @@ def frf_plan(start_m: float, excitation: FrfPlan, envelope: SafetyEnvelope, sett
     builder.move_to(max(low, start), speed)
     builder.dwell(0.05)
     for direction in (1.0, -1.0):
-        part = builder.ramp(direction * speed, (settle + length) * period_s, "frf",
-                            direction=direction, first=settle + multisine.samples,
-                            periods=excitation.periods)
+        part = builder.ramp(
+            direction * speed,
+            (settle + length) * period_s,
+            "frf",
+            direction=direction,
+            first=settle + multisine.samples,
+            periods=excitation.periods,
+        )
         builder.inject(part.start + settle, multisine.periods(excitation.periods + 1))
         builder.dwell(0.05)
     builder.move_to(start_m, speed)
@@ -179,17 +202,26 @@ class FrfEstimate:
 
     def subset(self, mask: np.ndarray) -> "FrfEstimate":
         """The lines where ``mask`` is true."""
-        return FrfEstimate(self.frequency_hz[mask], self.position[mask], self.position_std[mask],
-                           self.coherence_position[mask], self.coherence_current[mask],
-                           self.period_s, self.segments, self.dropped_segments)
+        return FrfEstimate(
+            self.frequency_hz[mask],
+            self.position[mask],
+            self.position_std[mask],
+            self.coherence_position[mask],
+            self.coherence_current[mask],
+            self.period_s,
+            self.segments,
+            self.dropped_segments,
+        )
 
     def to_dict(self) -> Dict[str, List[float]]:
-        return {"frequency_hz": self.frequency_hz.tolist(),
-                "position_re_m_per_a": self.position.real.tolist(),
-                "position_im_m_per_a": self.position.imag.tolist(),
-                "position_std_m_per_a": self.position_std.tolist(),
-                "coherence_position": self.coherence_position.tolist(),
-                "coherence_current": self.coherence_current.tolist()}
+        return {
+            "frequency_hz": self.frequency_hz.tolist(),
+            "position_re_m_per_a": self.position.real.tolist(),
+            "position_im_m_per_a": self.position.imag.tolist(),
+            "position_std_m_per_a": self.position_std.tolist(),
+            "coherence_position": self.coherence_position.tolist(),
+            "coherence_current": self.coherence_current.tolist(),
+        }
 
 
 def _segments(record: StageRecord, multisine: Multisine):
@@ -223,14 +255,15 @@ def estimate_frf(record: StageRecord, multisine: Multisine) -> FrfEstimate:
     fs = 1.0 / multisine.period_s
     # One segment per period, back to back: scipy.signal's averaged spectra over the periods.
     flat = {name: values.ravel() for name, values in (("r", r), ("dy", dy), ("u", u))}
-    options = dict(fs=fs, window="boxcar", nperseg=n, noverlap=0, detrend=False,
-                   scaling="spectrum")
+    options = dict(fs=fs, window="boxcar", nperseg=n, noverlap=0, detrend=False, scaling="spectrum")
     _f, s_r_dy = signal.csd(flat["r"], flat["dy"], **options)
     _f, s_r_u = signal.csd(flat["r"], flat["u"], **options)
-    _f, coh_dy = signal.coherence(flat["r"], flat["dy"], fs=fs, window="boxcar", nperseg=n,
-                                  noverlap=0, detrend=False)
-    _f, coh_u = signal.coherence(flat["r"], flat["u"], fs=fs, window="boxcar", nperseg=n,
-                                 noverlap=0, detrend=False)
+    _f, coh_dy = signal.coherence(
+        flat["r"], flat["dy"], fs=fs, window="boxcar", nperseg=n, noverlap=0, detrend=False
+    )
+    _f, coh_u = signal.coherence(
+        flat["r"], flat["u"], fs=fs, window="boxcar", nperseg=n, noverlap=0, detrend=False
+    )
     bins = multisine.bins
     omega_t = 2.0 * math.pi * bins / n
     undo = 1.0 - np.exp(-1j * omega_t)
@@ -239,5 +272,13 @@ def estimate_frf(record: StageRecord, multisine: Multisine) -> FrfEstimate:
     per_period = (np.fft.rfft(dy, axis=1)[:, bins] / np.fft.rfft(u, axis=1)[:, bins]) / undo
     segments = per_period.shape[0]
     spread = np.std(per_period, axis=0, ddof=1) if segments > 1 else np.abs(response)
-    return FrfEstimate(bins / (n * multisine.period_s), response, spread / math.sqrt(segments),
-                       coh_dy[bins], coh_u[bins], multisine.period_s, segments, dropped)
+    return FrfEstimate(
+        bins / (n * multisine.period_s),
+        response,
+        spread / math.sqrt(segments),
+        coh_dy[bins],
+        coh_u[bins],
+        multisine.period_s,
+        segments,
+        dropped,
+    )

@@ -20,6 +20,7 @@ Its 95 % confidence intervals are those of the linearised problem
 (``cov = s² (JᵀJ)⁻¹``, ``s²`` the residual variance, Student's t), with ``ws`` fitted in
 logarithm and its interval mapped back.
 """
+
 from __future__ import annotations
 
 import math
@@ -37,21 +38,33 @@ from .holding import HoldingLoop
 from .plans import Plan, PlanBuilder
 from .runner import StageRecord
 
-__all__ = ["FrictionData", "FrictionFit", "STICK_PERIODS", "analyse_friction", "fit_friction",
-           "friction_plan", "pass_speeds"]
+__all__ = [
+    "FrictionData",
+    "FrictionFit",
+    "STICK_PERIODS",
+    "analyse_friction",
+    "fit_friction",
+    "friction_plan",
+    "pass_speeds",
+]
 
 #: A pass stuck when over this many periods the table went less than half its way.
 STICK_PERIODS = 20
-_REST_PERIODS = 50        # a breakaway ramp's first periods: the table at rest
-_SPEED_TOLERANCE = 0.05   # a steady pass runs within 5 % of its reference's speed
-_BATCHES = 10             # batch means for the standard error of a pass's mean current
-_MEASURED_SHARE = 0.9     # a pass is used when at least this share of its periods measured
+_REST_PERIODS = 50  # a breakaway ramp's first periods: the table at rest
+_SPEED_TOLERANCE = 0.05  # a steady pass runs within 5 % of its reference's speed
+_BATCHES = 10  # batch means for the standard error of a pass's mean current
+_MEASURED_SHARE = 0.9  # a pass is used when at least this share of its periods measured
 _FLYING_START_RATIO = 4.0  # the run-up of a pass: this many times its speed ...
-_FLYING_START_S = 0.01     # ... for this long [s]
+_FLYING_START_S = 0.01  # ... for this long [s]
 
 #: The fitted parameters, in order, with their axis names (F0 has none: it is reported).
-FIT_NAMES = ("friction.static_n", "friction.coulomb_n", "friction.stribeck_velocity_m_s",
-             "plant.viscous_friction_n_s_per_m", "offset_n")
+FIT_NAMES = (
+    "friction.static_n",
+    "friction.coulomb_n",
+    "friction.stribeck_velocity_m_s",
+    "plant.viscous_friction_n_s_per_m",
+    "offset_n",
+)
 
 
 def pass_speeds(axis: Axis, envelope: SafetyEnvelope, holding: HoldingLoop, settings) -> np.ndarray:
@@ -60,8 +73,9 @@ def pass_speeds(axis: Axis, envelope: SafetyEnvelope, holding: HoldingLoop, sett
     slowest = settings["friction.min_speed_ratio"] * axis["friction.stribeck_velocity_m_s"]
     fastest = settings["friction.max_speed_m_s"]
     if fastest == 0.0:
-        by_current = ((envelope.current_a / 3.0) * k_f - axis["friction.coulomb_n"]) \
-            / axis["plant.viscous_friction_n_s_per_m"]
+        by_current = ((envelope.current_a / 3.0) * k_f - axis["friction.coulomb_n"]) / axis[
+            "plant.viscous_friction_n_s_per_m"
+        ]
         duration = settings["friction.settle_s"] + settings["friction.measure_s"]
         by_travel = 0.2 * envelope.width_m / duration
         fastest = min(0.8 * envelope.velocity_m_s, by_current, by_travel)
@@ -70,8 +84,9 @@ def pass_speeds(axis: Axis, envelope: SafetyEnvelope, holding: HoldingLoop, sett
     return np.geomspace(slowest, fastest, settings["friction.speeds"])
 
 
-def friction_plan(start_m: float, axis: Axis, envelope: SafetyEnvelope, holding: HoldingLoop,
-                  settings, period_s: float) -> Plan:
+def friction_plan(
+    start_m: float, axis: Axis, envelope: SafetyEnvelope, holding: HoldingLoop, settings, period_s: float
+) -> Plan:
     """Breakaway ramps both ways, then a pass each way at every speed, back to ``start_m``."""
     builder = PlanBuilder("friction", start_m, period_s)
     k_f = axis.force_per_ampere_n_per_a
@@ -81,8 +96,13 @@ def friction_plan(start_m: float, axis: Axis, envelope: SafetyEnvelope, holding:
     for repeat in range(settings["friction.breakaway_repeats"]):
         for direction in (1.0, -1.0):
             builder.dwell(0.05)
-            builder.ramp(direction * ramp_speed, rise_s + 0.02 + _REST_PERIODS * period_s, "breakaway",
-                         direction=direction, repeat=repeat)
+            builder.ramp(
+                direction * ramp_speed,
+                rise_s + 0.02 + _REST_PERIODS * period_s,
+                "breakaway",
+                direction=direction,
+                repeat=repeat,
+            )
             builder.move_to(start_m, 3.0 * ramp_speed)
     settle, measure = settings["friction.settle_s"], settings["friction.measure_s"]
     speeds = pass_speeds(axis, envelope, holding, settings)
@@ -94,8 +114,14 @@ def friction_plan(start_m: float, axis: Axis, envelope: SafetyEnvelope, holding:
             # to it sliding, so that a speed where sliding is stable is not entered from a
             # stick-slip cycle that the breakaway would start.
             builder.ramp(direction * run_up, _FLYING_START_S)
-            builder.ramp(direction * speed, settle + measure, "pass", speed_m_s=float(speed),
-                         direction=direction, settle_periods=int(round(settle / period_s)))
+            builder.ramp(
+                direction * speed,
+                settle + measure,
+                "pass",
+                speed_m_s=float(speed),
+                direction=direction,
+                settle_periods=int(round(settle / period_s)),
+            )
         builder.move_to(start_m, float(speed))
     builder.dwell(0.05)
     return builder.build()
@@ -125,8 +151,9 @@ class FrictionData:
     rejected: List[Dict[str, float]] = field(default_factory=list)
 
 
-def analyse_friction(record: StageRecord, force_per_ampere_n_per_a: float,
-                     period_s: float, resolution_m: float) -> FrictionData:
+def analyse_friction(
+    record: StageRecord, force_per_ampere_n_per_a: float, period_s: float, resolution_m: float
+) -> FrictionData:
     """Cut the record by its plan's parts: steady passes and breakaways (``resolution_m``:
     the encoder's count)."""
     c = record.columns
@@ -138,10 +165,14 @@ def analyse_friction(record: StageRecord, force_per_ampere_n_per_a: float,
         # A period the clock skipped or the drive gave no measurement for is left out; a
         # pass that lost more than a tenth of its periods is.
         measured = np.isfinite(position)
-        if (position.size < 2 * _BATCHES
-                or np.count_nonzero(measured) < _MEASURED_SHARE * position.size):
-            rejected.append({"speed_m_s": part.info["speed_m_s"],
-                             "direction": part.info["direction"], "reason": "not run"})
+        if position.size < 2 * _BATCHES or np.count_nonzero(measured) < _MEASURED_SHARE * position.size:
+            rejected.append(
+                {
+                    "speed_m_s": part.info["speed_m_s"],
+                    "direction": part.info["direction"],
+                    "reason": "not run",
+                }
+            )
             continue
         periods = c["period"][window][measured]
         time_s = (periods - periods[0]) * period_s
@@ -153,9 +184,14 @@ def analyse_friction(record: StageRecord, force_per_ampere_n_per_a: float,
         travelled = np.abs(position[STICK_PERIODS:] - position[:-STICK_PERIODS])
         stuck = bool(np.nanmin(travelled) < 0.5 * abs(wanted) * STICK_PERIODS * period_s)
         if stuck or abs(slope - wanted) > _SPEED_TOLERANCE * abs(wanted):
-            rejected.append({"speed_m_s": part.info["speed_m_s"], "direction": part.info["direction"],
-                             "reason": "stick-slip" if stuck else "speed",
-                             "measured_speed_m_s": slope})
+            rejected.append(
+                {
+                    "speed_m_s": part.info["speed_m_s"],
+                    "direction": part.info["direction"],
+                    "reason": "stick-slip" if stuck else "speed",
+                    "measured_speed_m_s": slope,
+                }
+            )
             continue
         force = force_per_ampere_n_per_a * current
         batches = np.array([b.mean() for b in np.array_split(force, _BATCHES)])
@@ -164,8 +200,8 @@ def analyse_friction(record: StageRecord, force_per_ampere_n_per_a: float,
         stds.append(float(batches.std(ddof=1) / math.sqrt(_BATCHES)))
     directions, breakaways = [], []
     for part in record.plan.parts_labelled("breakaway"):
-        position = c["position_m"][part.start:part.stop]
-        current = c["command_a"][part.start:part.stop]
+        position = c["position_m"][part.start : part.stop]
+        current = c["command_a"][part.start : part.stop]
         if position.size < 3 or not np.all(np.isfinite(position)):
             continue
         # At rest, the encoder reads its rest position give or take its noise: the table
@@ -179,10 +215,15 @@ def analyse_friction(record: StageRecord, force_per_ampere_n_per_a: float,
         # rest, under a current between that period's and the one before.
         before = moved[0] - 1
         directions.append(part.info["direction"])
-        breakaways.append(float(force_per_ampere_n_per_a
-                                * 0.5 * (current[before] + current[before - 1])))
-    return FrictionData(np.array(velocities), np.array(forces), np.array(stds),
-                        np.array(directions), np.array(breakaways), rejected)
+        breakaways.append(float(force_per_ampere_n_per_a * 0.5 * (current[before] + current[before - 1])))
+    return FrictionData(
+        np.array(velocities),
+        np.array(forces),
+        np.array(stds),
+        np.array(directions),
+        np.array(breakaways),
+        rejected,
+    )
 
 
 @dataclass(frozen=True)
@@ -208,10 +249,14 @@ class FrictionFit:
 
     def curve_n(self, velocity_m_s: np.ndarray) -> np.ndarray:
         """The fitted friction force at signed speeds (offset included) [N]."""
-        return _curve(np.asarray(velocity_m_s, dtype=float), self.values["friction.static_n"],
-                      self.values["friction.coulomb_n"],
-                      self.values["friction.stribeck_velocity_m_s"],
-                      self.values["plant.viscous_friction_n_s_per_m"], self.values["offset_n"])
+        return _curve(
+            np.asarray(velocity_m_s, dtype=float),
+            self.values["friction.static_n"],
+            self.values["friction.coulomb_n"],
+            self.values["friction.stribeck_velocity_m_s"],
+            self.values["plant.viscous_friction_n_s_per_m"],
+            self.values["offset_n"],
+        )
 
 
 def _curve(v: np.ndarray, fs: float, fc: float, ws: float, fv: float, f0: float) -> np.ndarray:
@@ -227,25 +272,33 @@ def fit_friction(data: FrictionData, initial: Axis) -> FrictionFit:
         Too few steady passes (fewer than 5) or no breakaway.
     """
     if data.velocity_m_s.size < 5 or data.breakaway_n.size < 1:
-        raise ValueError(f"{data.velocity_m_s.size} steady passes and {data.breakaway_n.size} "
-                         "breakaways: too few to fit the Stribeck curve (5 and 1 needed)")
+        raise ValueError(
+            f"{data.velocity_m_s.size} steady passes and {data.breakaway_n.size} "
+            "breakaways: too few to fit the Stribeck curve (5 and 1 needed)"
+        )
     scale = max(1.0, float(np.median(np.abs(data.force_n))))
     # The scatter of a mean current underrates what a pass of another length would give;
     # a floor of 0.1 % keeps one very quiet pass from outweighing the rest.
     sigma = np.maximum(data.force_std_n, 1e-3 * np.abs(data.force_n) + 1e-3)
-    sigma_break = np.full(data.breakaway_n.size,
-                          max(1e-3 * scale, float(np.std(np.abs(data.breakaway_n))) + 1e-3))
+    sigma_break = np.full(
+        data.breakaway_n.size, max(1e-3 * scale, float(np.std(np.abs(data.breakaway_n))) + 1e-3)
+    )
 
     def residuals(theta: np.ndarray) -> np.ndarray:
         fs, fc, log_ws, fv, f0 = theta
         curve = _curve(data.velocity_m_s, fs, fc, math.exp(log_ws), fv, f0)
         breakaway = data.breakaway_direction * fs + f0
-        return np.concatenate([(curve - data.force_n) / sigma,
-                               (breakaway - data.breakaway_n) / sigma_break])
+        return np.concatenate([(curve - data.force_n) / sigma, (breakaway - data.breakaway_n) / sigma_break])
 
-    theta0 = np.array([initial["friction.static_n"], initial["friction.coulomb_n"],
-                       math.log(initial["friction.stribeck_velocity_m_s"]),
-                       initial["plant.viscous_friction_n_s_per_m"], 0.0])
+    theta0 = np.array(
+        [
+            initial["friction.static_n"],
+            initial["friction.coulomb_n"],
+            math.log(initial["friction.stribeck_velocity_m_s"]),
+            initial["plant.viscous_friction_n_s_per_m"],
+            0.0,
+        ]
+    )
     # Fs from the breakaways and Fc from the fastest passes are better starts than guesses.
     theta0[0] = float(np.mean(np.abs(data.breakaway_n)))
     solution = optimize.least_squares(residuals, theta0, x_scale="jac", method="lm")
@@ -256,16 +309,25 @@ def fit_friction(data: FrictionData, initial: Axis) -> FrictionFit:
     covariance = np.linalg.pinv(jac.T @ jac) * s2
     half = stats.t.ppf(0.975, dof) * np.sqrt(np.diag(covariance))
     fs, fc, log_ws, fv, f0 = theta
-    values = {"friction.static_n": float(fs), "friction.coulomb_n": float(fc),
-              "friction.stribeck_velocity_m_s": float(math.exp(log_ws)),
-              "plant.viscous_friction_n_s_per_m": float(fv), "offset_n": float(f0)}
-    interval = {"friction.static_n": (fs - half[0], fs + half[0]),
-                "friction.coulomb_n": (fc - half[1], fc + half[1]),
-                "friction.stribeck_velocity_m_s": (math.exp(log_ws - half[2]),
-                                                   math.exp(log_ws + half[2])),
-                "plant.viscous_friction_n_s_per_m": (fv - half[3], fv + half[3]),
-                "offset_n": (f0 - half[4], f0 + half[4])}
+    values = {
+        "friction.static_n": float(fs),
+        "friction.coulomb_n": float(fc),
+        "friction.stribeck_velocity_m_s": float(math.exp(log_ws)),
+        "plant.viscous_friction_n_s_per_m": float(fv),
+        "offset_n": float(f0),
+    }
+    interval = {
+        "friction.static_n": (fs - half[0], fs + half[0]),
+        "friction.coulomb_n": (fc - half[1], fc + half[1]),
+        "friction.stribeck_velocity_m_s": (math.exp(log_ws - half[2]), math.exp(log_ws + half[2])),
+        "plant.viscous_friction_n_s_per_m": (fv - half[3], fv + half[3]),
+        "offset_n": (f0 - half[4], f0 + half[4]),
+    }
     fitted = _curve(data.velocity_m_s, fs, fc, math.exp(log_ws), fv, f0)
     rms = float(np.sqrt(np.mean((fitted - data.force_n) ** 2)))
-    return FrictionFit(values, {k: (float(a), float(b)) for k, (a, b) in interval.items()}, rms,
-                       int(data.velocity_m_s.size + data.breakaway_n.size))
+    return FrictionFit(
+        values,
+        {k: (float(a), float(b)) for k, (a, b) in interval.items()},
+        rms,
+        int(data.velocity_m_s.size + data.breakaway_n.size),
+    )

@@ -16,6 +16,7 @@ current is then the friction's (what the friction passes measure).
 The discrete form (period T, ``a = exp(-w_lp T)``): ``x_k = a x_{k-1} + (1 - a) Kp e_k``,
 ``u_k = x_k``.
 """
+
 from __future__ import annotations
 
 import math
@@ -45,8 +46,9 @@ class HoldingLoop:
     crossover_rad_s: float
 
     @classmethod
-    def for_axis(cls, axis: Axis, crossover_rad_s: float, lowpass_ratio: float,
-                 period_s: float) -> "HoldingLoop":
+    def for_axis(
+        cls, axis: Axis, crossover_rad_s: float, lowpass_ratio: float, period_s: float
+    ) -> "HoldingLoop":
         """The loop for the axis file's plant (module docstring)."""
         kp = crossover_rad_s * axis["plant.viscous_friction_n_s_per_m"] / axis.force_per_ampere_n_per_a
         return cls(kp, math.exp(-lowpass_ratio * crossover_rad_s * period_s), crossover_rad_s)

@@ -27,6 +27,7 @@ lines' scatter (weighted rms above 2), a two-mass model is fitted; where it fits
 (its residual below half the rigid one's) and its resonance lies inside the measured band,
 the data show one.
 """
+
 from __future__ import annotations
 
 import math
@@ -38,33 +39,42 @@ from scipy import linalg, optimize, stats
 
 from .frf import FrfEstimate
 
-__all__ = ["ModelFit", "fit_model", "two_mass_matrices", "rigid_matrices", "resonance_hz",
-           "model_response"]
+__all__ = ["ModelFit", "fit_model", "two_mass_matrices", "rigid_matrices", "resonance_hz", "model_response"]
 
-_LOG_STD_FLOOR = 2e-3   # no line is trusted beyond 0.2 % in magnitude
+_LOG_STD_FLOOR = 2e-3  # no line is trusted beyond 0.2 % in magnitude
 #: A rigid fit whose weighted residual is below this explains the lines to their scatter:
 #: no other model is tried (``resonance: auto``).
 _RIGID_FITS = 2.0
 
 
-def rigid_matrices(mass_kg: float, viscous_n_s_per_m: float, force_per_ampere: float
-                   ) -> Tuple[np.ndarray, np.ndarray]:
+def rigid_matrices(
+    mass_kg: float, viscous_n_s_per_m: float, force_per_ampere: float
+) -> Tuple[np.ndarray, np.ndarray]:
     """``(A, B)`` of the rigid table, states ``[y, v]``, input the current [A]."""
     a = np.array([[0.0, 1.0], [0.0, -viscous_n_s_per_m / mass_kg]])
     b = np.array([[0.0], [force_per_ampere / mass_kg]])
     return a, b
 
 
-def two_mass_matrices(mass_kg: float, viscous_n_s_per_m: float, motor_mass_kg: float,
-                      stiffness_n_per_m: float, damping_n_s_per_m: float, force_per_ampere: float
-                      ) -> Tuple[np.ndarray, np.ndarray]:
+def two_mass_matrices(
+    mass_kg: float,
+    viscous_n_s_per_m: float,
+    motor_mass_kg: float,
+    stiffness_n_per_m: float,
+    damping_n_s_per_m: float,
+    force_per_ampere: float,
+) -> Tuple[np.ndarray, np.ndarray]:
     """``(A, B)`` of the two-mass table, states ``[x1, v1, x2, v2]``, input the current [A]."""
     m1, m2 = motor_mass_kg, mass_kg - motor_mass_kg
     k, c, fv = stiffness_n_per_m, damping_n_s_per_m, viscous_n_s_per_m
-    a = np.array([[0.0, 1.0, 0.0, 0.0],
-                  [-k / m1, -c / m1, k / m1, c / m1],
-                  [0.0, 0.0, 0.0, 1.0],
-                  [k / m2, c / m2, -k / m2, -(c + fv) / m2]])
+    a = np.array(
+        [
+            [0.0, 1.0, 0.0, 0.0],
+            [-k / m1, -c / m1, k / m1, c / m1],
+            [0.0, 0.0, 0.0, 1.0],
+            [k / m2, c / m2, -k / m2, -(c + fv) / m2],
+        ]
+    )
     b = np.array([[0.0], [force_per_ampere / m1], [0.0], [0.0]])
     return a, b
 
@@ -90,8 +100,15 @@ def _with_current_loop(a: np.ndarray, b: np.ndarray, bandwidth_hz: float):
     return big, drive
 
 
-def model_response(a: np.ndarray, b: np.ndarray, position_index: int, frequency_hz: np.ndarray,
-                   period_s: float, delay_periods: int, bandwidth_hz: float = 0.0) -> np.ndarray:
+def model_response(
+    a: np.ndarray,
+    b: np.ndarray,
+    position_index: int,
+    frequency_hz: np.ndarray,
+    period_s: float,
+    delay_periods: int,
+    bandwidth_hz: float = 0.0,
+) -> np.ndarray:
     """``P(e^{jwT})`` of the sampled model: current loop, zero-order hold, ``d`` periods of delay.
 
     Returns
@@ -114,8 +131,7 @@ def model_response(a: np.ndarray, b: np.ndarray, position_index: int, frequency_
         response = (residues[None, :] / (z[:, None] - poles[None, :])).sum(axis=1)
     else:
         resolvent = z[:, None, None] * np.eye(n) - phi
-        response = np.linalg.solve(resolvent, np.broadcast_to(gamma, (z.size, n, 1)))[
-            :, position_index, 0]
+        response = np.linalg.solve(resolvent, np.broadcast_to(gamma, (z.size, n, 1)))[:, position_index, 0]
     return response * z ** (-delay_periods)
 
 
@@ -155,18 +171,31 @@ class ModelFit:
         """``(A, B, position index)`` of the continuous model (without the current loop)."""
         v = self.values
         if self.kind == "rigid":
-            a, b = rigid_matrices(v["plant.mass_kg"], v["plant.viscous_friction_n_s_per_m"],
-                                  self.force_per_ampere_n_per_a)
+            a, b = rigid_matrices(
+                v["plant.mass_kg"], v["plant.viscous_friction_n_s_per_m"], self.force_per_ampere_n_per_a
+            )
             return a, b, 0
-        a, b = two_mass_matrices(v["plant.mass_kg"], v["plant.viscous_friction_n_s_per_m"],
-                                 v["compliance.motor_mass_kg"], v["compliance.stiffness_n_per_m"],
-                                 v["compliance.damping_n_s_per_m"], self.force_per_ampere_n_per_a)
+        a, b = two_mass_matrices(
+            v["plant.mass_kg"],
+            v["plant.viscous_friction_n_s_per_m"],
+            v["compliance.motor_mass_kg"],
+            v["compliance.stiffness_n_per_m"],
+            v["compliance.damping_n_s_per_m"],
+            self.force_per_ampere_n_per_a,
+        )
         return a, b, 2
 
     def response_at(self, frequency_hz: np.ndarray, period_s: float) -> np.ndarray:
         a, b, index = self.matrices()
-        return model_response(a, b, index, frequency_hz, period_s,
-                              int(self.values["delay_periods"]), self.current_loop_bandwidth_hz)
+        return model_response(
+            a,
+            b,
+            index,
+            frequency_hz,
+            period_s,
+            int(self.values["delay_periods"]),
+            self.current_loop_bandwidth_hz,
+        )
 
 
 def _log_residual(model: np.ndarray, measured: np.ndarray) -> np.ndarray:
@@ -174,9 +203,15 @@ def _log_residual(model: np.ndarray, measured: np.ndarray) -> np.ndarray:
     return np.concatenate([np.log(np.abs(ratio)), np.angle(ratio)])
 
 
-def _solve(unpack: Callable[[np.ndarray], Tuple[np.ndarray, np.ndarray, int]], theta0: np.ndarray,
-           frf: FrfEstimate, weights: np.ndarray, delay: int, bandwidth_hz: float,
-           spans: Optional[np.ndarray] = None):
+def _solve(
+    unpack: Callable[[np.ndarray], Tuple[np.ndarray, np.ndarray, int]],
+    theta0: np.ndarray,
+    frf: FrfEstimate,
+    weights: np.ndarray,
+    delay: int,
+    bandwidth_hz: float,
+    spans: Optional[np.ndarray] = None,
+):
     def residuals(theta: np.ndarray) -> np.ndarray:
         a, b, index = unpack(theta)
         model = model_response(a, b, index, frf.frequency_hz, frf.period_s, delay, bandwidth_hz)
@@ -185,8 +220,9 @@ def _solve(unpack: Callable[[np.ndarray], Tuple[np.ndarray, np.ndarray, int]], t
     # Bounded (trust region): each logarithm stays within ``spans`` (default 6: a factor
     # e^6) of its start, where the exponentials cannot overflow.
     spans = np.full(theta0.size, 6.0) if spans is None else spans
-    solution = optimize.least_squares(residuals, theta0, method="trf", x_scale="jac",
-                                      bounds=(theta0 - spans, theta0 + spans))
+    solution = optimize.least_squares(
+        residuals, theta0, method="trf", x_scale="jac", bounds=(theta0 - spans, theta0 + spans)
+    )
     return solution
 
 
@@ -197,8 +233,9 @@ def _covariance(solution) -> Tuple[np.ndarray, float, int]:
     return np.linalg.pinv(jac.T @ jac) * s2, s2, dof
 
 
-def _intervals(theta: np.ndarray, covariance: np.ndarray, dof: int,
-               quantities: Dict[str, Callable[[np.ndarray], float]]):
+def _intervals(
+    theta: np.ndarray, covariance: np.ndarray, dof: int, quantities: Dict[str, Callable[[np.ndarray], float]]
+):
     t = stats.t.ppf(0.975, dof)
     values, interval = {}, {}
     for name, function in quantities.items():
@@ -215,9 +252,16 @@ def _intervals(theta: np.ndarray, covariance: np.ndarray, dof: int,
     return values, interval
 
 
-def fit_model(frf: FrfEstimate, force_per_ampere: float, mass_guess_kg: float,
-              viscous_guess_n_s_per_m: float, *, resonance: str = "auto",
-              max_delay_periods: int = 2, current_loop_bandwidth_hz: float = 0.0) -> ModelFit:
+def fit_model(
+    frf: FrfEstimate,
+    force_per_ampere: float,
+    mass_guess_kg: float,
+    viscous_guess_n_s_per_m: float,
+    *,
+    resonance: str = "auto",
+    max_delay_periods: int = 2,
+    current_loop_bandwidth_hz: float = 0.0,
+) -> ModelFit:
     """Fit the rigid and (for ``auto``/``two_mass``) the two-mass model (module docstring)."""
     k_f = force_per_ampere
     log_std = np.maximum(frf.position_std / np.abs(frf.position), _LOG_STD_FLOOR)
@@ -229,51 +273,72 @@ def fit_model(frf: FrfEstimate, force_per_ampere: float, mass_guess_kg: float,
 
     best = None
     for delay in range(max_delay_periods + 1):
-        solution = _solve(rigid_unpack, np.log([mass_guess_kg, viscous_guess_n_s_per_m]), frf,
-                          weights, delay, current_loop_bandwidth_hz)
+        solution = _solve(
+            rigid_unpack,
+            np.log([mass_guess_kg, viscous_guess_n_s_per_m]),
+            frf,
+            weights,
+            delay,
+            current_loop_bandwidth_hz,
+        )
         if best is None or solution.cost < best[0].cost:
             best = (solution, delay)
     rigid_solution, delay = best
     covariance, s2, dof = _covariance(rigid_solution)
-    quantities = {"plant.mass_kg": lambda th: math.exp(th[0]),
-                  "plant.viscous_friction_n_s_per_m": lambda th: math.exp(th[1]),
-                  "inertia_gain_m_s2_per_a": lambda th: k_f / math.exp(th[0])}
+    quantities = {
+        "plant.mass_kg": lambda th: math.exp(th[0]),
+        "plant.viscous_friction_n_s_per_m": lambda th: math.exp(th[1]),
+        "inertia_gain_m_s2_per_a": lambda th: k_f / math.exp(th[0]),
+    }
     values, interval = _intervals(rigid_solution.x, covariance, dof, quantities)
     values["delay_periods"] = float(delay)
     interval["delay_periods"] = (float(delay), float(delay))
     a, b, _ = rigid_unpack(rigid_solution.x)
-    rigid = ModelFit("rigid", values, interval, math.sqrt(s2),
-                     model_response(a, b, 0, frf.frequency_hz, frf.period_s, delay,
-                                    current_loop_bandwidth_hz), k_f, current_loop_bandwidth_hz)
+    rigid = ModelFit(
+        "rigid",
+        values,
+        interval,
+        math.sqrt(s2),
+        model_response(a, b, 0, frf.frequency_hz, frf.period_s, delay, current_loop_bandwidth_hz),
+        k_f,
+        current_loop_bandwidth_hz,
+    )
     if resonance == "rigid" or (resonance == "auto" and rigid.residual < _RIGID_FITS):
         return rigid
-    two = _fit_two_mass(frf, rigid, weights, max_delay_periods, current_loop_bandwidth_hz,
-                        mass_guess_kg)
+    two = _fit_two_mass(frf, rigid, weights, max_delay_periods, current_loop_bandwidth_hz, mass_guess_kg)
     if two is None:
         if resonance == "two_mass":
             raise ValueError("model: no two-mass model fits the measured FRF")
         return rigid
     band = (frf.frequency_hz[0], frf.frequency_hz[-1])
-    shows = (two.residual < 0.5 * rigid.residual
-             and band[0] < two.values["resonance_hz"] < band[1])
+    shows = two.residual < 0.5 * rigid.residual and band[0] < two.values["resonance_hz"] < band[1]
     if resonance == "two_mass" or shows:
         return two
-    rigid.notes.append(f"a two-mass model fitted with residual {two.residual:.3g} against the "
-                       f"rigid one's {rigid.residual:.3g} (resonance {two.values['resonance_hz']:.4g} "
-                       "Hz): not a resonance the data show")
+    rigid.notes.append(
+        f"a two-mass model fitted with residual {two.residual:.3g} against the "
+        f"rigid one's {rigid.residual:.3g} (resonance {two.values['resonance_hz']:.4g} "
+        "Hz): not a resonance the data show"
+    )
     return rigid
 
 
-def _fit_two_mass(frf: FrfEstimate, rigid: ModelFit, weights: np.ndarray, max_delay: int,
-                  bandwidth_hz: float, mass_guess_kg: float) -> Optional[ModelFit]:
+def _fit_two_mass(
+    frf: FrfEstimate,
+    rigid: ModelFit,
+    weights: np.ndarray,
+    max_delay: int,
+    bandwidth_hz: float,
+    mass_guess_kg: float,
+) -> Optional[ModelFit]:
     k_f = rigid.force_per_ampere_n_per_a
     viscous = rigid.values["plant.viscous_friction_n_s_per_m"]
 
     def unpack(theta):
         m = math.exp(theta[0])
         share = 1.0 / (1.0 + math.exp(-theta[2]))
-        a, b = two_mass_matrices(m, math.exp(theta[1]), share * m, math.exp(theta[3]),
-                                 math.exp(theta[4]), k_f)
+        a, b = two_mass_matrices(
+            m, math.exp(theta[1]), share * m, math.exp(theta[3]), math.exp(theta[4]), k_f
+        )
         return a, b, 2
 
     def rigid_unpack(theta):
@@ -294,8 +359,14 @@ def _fit_two_mass(frf: FrfEstimate, rigid: ModelFit, weights: np.ndarray, max_de
     for delay in range(max_delay + 1):
         mass, viscous_start = mass_guess_kg, viscous
         if np.count_nonzero(below) >= 8:
-            solution = _solve(rigid_unpack, np.log([mass_guess_kg, viscous]), frf.subset(below),
-                              weights[below], delay, bandwidth_hz)
+            solution = _solve(
+                rigid_unpack,
+                np.log([mass_guess_kg, viscous]),
+                frf.subset(below),
+                weights[below],
+                delay,
+                bandwidth_hz,
+            )
             mass, viscous_start = (float(v) for v in np.exp(solution.x))
         for mass, viscous_start in ((mass, viscous_start),):
             for share in (0.25, 0.6):
@@ -303,15 +374,28 @@ def _fit_two_mass(frf: FrfEstimate, rigid: ModelFit, weights: np.ndarray, max_de
                     m1 = share * mass
                     k = m1 * w * w
                     c = 2.0 * zeta * math.sqrt(k * m1)
-                    theta0 = np.array([math.log(mass), math.log(viscous_start),
-                                       math.log(share / (1.0 - share)), math.log(k), math.log(c)])
+                    theta0 = np.array(
+                        [
+                            math.log(mass),
+                            math.log(viscous_start),
+                            math.log(share / (1.0 - share)),
+                            math.log(k),
+                            math.log(c),
+                        ]
+                    )
                     try:
-                        solution = _solve(unpack, theta0, frf, weights, delay, bandwidth_hz,
-                                          spans=np.array([1.6, 1.1, 4.0, 6.0, 6.0]))
+                        solution = _solve(
+                            unpack,
+                            theta0,
+                            frf,
+                            weights,
+                            delay,
+                            bandwidth_hz,
+                            spans=np.array([1.6, 1.1, 4.0, 6.0, 6.0]),
+                        )
                     except (np.linalg.LinAlgError, ValueError, FloatingPointError, OverflowError):
                         continue
-                    if np.all(np.isfinite(solution.fun)) and (best is None
-                                                              or solution.cost < best.cost):
+                    if np.all(np.isfinite(solution.fun)) and (best is None or solution.cost < best.cost):
                         best, best_delay = solution, delay
     delay = best_delay
     if best is None:
@@ -335,6 +419,13 @@ def _fit_two_mass(frf: FrfEstimate, rigid: ModelFit, weights: np.ndarray, max_de
     values["delay_periods"] = float(delay)
     interval["delay_periods"] = (float(delay), float(delay))
     a, b, index = unpack(theta)
-    return ModelFit("two_mass", values, interval, math.sqrt(s2),
-                    model_response(a, b, index, frf.frequency_hz, frf.period_s, delay,
-                                   bandwidth_hz), k_f, bandwidth_hz, rigid=rigid)
+    return ModelFit(
+        "two_mass",
+        values,
+        interval,
+        math.sqrt(s2),
+        model_response(a, b, index, frf.frequency_hz, frf.period_s, delay, bandwidth_hz),
+        k_f,
+        bandwidth_hz,
+        rigid=rigid,
+    )

@@ -7,6 +7,7 @@ response at each line is its DFT bin; random phases, the draw of the lowest cres
 ``tries`` (Pintelon & Schoukens, *System Identification: A Frequency Domain Approach*, ch. 5),
 keep the peak current near ``sqrt(2)`` to 2 times the rms.
 """
+
 from __future__ import annotations
 
 import math
@@ -56,8 +57,16 @@ class Multisine:
         return np.tile(self.signal_a, count)
 
 
-def design_multisine(samples: int, period_s: float, lines: int, min_hz: float, max_hz: float,
-                     rms_a: float, seed: int = 0, tries: int = 32) -> Multisine:
+def design_multisine(
+    samples: int,
+    period_s: float,
+    lines: int,
+    min_hz: float,
+    max_hz: float,
+    rms_a: float,
+    seed: int = 0,
+    tries: int = 32,
+) -> Multisine:
     """A multisine of ``lines`` log-spaced lines in ``[min_hz, max_hz]`` with rms ``rms_a``.
 
     Raises
@@ -68,8 +77,10 @@ def design_multisine(samples: int, period_s: float, lines: int, min_hz: float, m
     resolution = 1.0 / (samples * period_s)
     low, high = max(1, int(math.ceil(min_hz / resolution))), int(math.floor(max_hz / resolution))
     if high >= samples // 2 or high - low < 1:
-        raise ValueError(f"the band [{min_hz:g}, {max_hz:g}] Hz holds no two bins of a "
-                         f"{samples}-sample period at {1.0 / period_s:g} Hz")
+        raise ValueError(
+            f"the band [{min_hz:g}, {max_hz:g}] Hz holds no two bins of a "
+            f"{samples}-sample period at {1.0 / period_s:g} Hz"
+        )
     bins = np.unique(np.round(np.geomspace(low, high, lines)).astype(int))
     rng = np.random.default_rng(seed)
     n = np.arange(samples)
@@ -80,5 +91,5 @@ def design_multisine(samples: int, period_s: float, lines: int, min_hz: float, m
         crest = np.max(np.abs(signal)) / np.sqrt(np.mean(signal**2))
         if best is None or crest < best[0]:
             best = (crest, signal)
-    signal = best[1] * (rms_a / np.sqrt(np.mean(best[1]**2)))
+    signal = best[1] * (rms_a / np.sqrt(np.mean(best[1] ** 2)))
     return Multisine(bins, signal, float(period_s))

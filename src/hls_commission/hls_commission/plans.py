@@ -5,6 +5,7 @@ A :class:`Plan` is built segment by segment (:class:`PlanBuilder`): dwells, cons
 ramps, and currents added at the command (the multisine). The reference is piecewise
 linear, so under the holding loop each ramp is a constant-velocity pass.
 """
+
 from __future__ import annotations
 
 import math
@@ -110,8 +111,7 @@ class PlanBuilder:
         n = max(1, int(math.ceil(seconds / self.period_s)))
         values = self._position + distance * np.arange(1, n + 1) / n
         self._position = float(target_m)
-        return self._append(values, label, {"velocity_m_s": math.copysign(speed_m_s, distance),
-                                            **info})
+        return self._append(values, label, {"velocity_m_s": math.copysign(speed_m_s, distance), **info})
 
     def inject(self, start: int, current_a: np.ndarray) -> None:
         """Add ``current_a`` [A] at the command from period ``start`` of this plan on."""
@@ -122,5 +122,5 @@ class PlanBuilder:
         injection = np.zeros(reference.size)
         for start, values in self._injection:
             stop = min(reference.size, start + values.size)
-            injection[start:stop] += values[:stop - start]
+            injection[start:stop] += values[: stop - start]
         return Plan(self.name, reference, injection, list(self._parts))

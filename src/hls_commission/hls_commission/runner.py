@@ -23,6 +23,7 @@ Whatever ends a stage early (an envelope breach, a drive fault, Ctrl-C) leaves t
 0 A and disabled, and the periods run so far recorded (:attr:`StageRunner.records`) before
 the exception goes on. Between stages the drive holds 0 A, enabled, the table at rest.
 """
+
 from __future__ import annotations
 
 import math
@@ -41,12 +42,11 @@ from .plans import Plan
 __all__ = ["MAX_MISSING_MEASUREMENTS", "RECORD_FIELDS", "StageRecord", "StageRunner"]
 
 #: Columns of a stage's record (one row per period of its plan; NaN where not run).
-RECORD_FIELDS = ("period", "position_m", "velocity_m_s", "reference_m", "command_a",
-                 "injection_a")
+RECORD_FIELDS = ("period", "position_m", "velocity_m_s", "reference_m", "command_a", "injection_a")
 
 #: Periods in a row without a measurement before a stage is stopped.
 MAX_MISSING_MEASUREMENTS = 10
-_SPIN_S = 2e-4          # the wall clock spins this long before each due time
+_SPIN_S = 2e-4  # the wall clock spins this long before each due time
 _PROGRESS_PERIOD_S = 0.5
 
 
@@ -95,8 +95,14 @@ class StageRunner:
         Called with the stage's name and the fraction done, about twice a second.
     """
 
-    def __init__(self, drive: Drive, envelope: SafetyEnvelope, holding: HoldingLoop,
-                 clock: str, progress: Optional[Callable[[str, float], None]] = None) -> None:
+    def __init__(
+        self,
+        drive: Drive,
+        envelope: SafetyEnvelope,
+        holding: HoldingLoop,
+        clock: str,
+        progress: Optional[Callable[[str, float], None]] = None,
+    ) -> None:
         if clock not in ("wall", "drive"):
             raise ValueError(f"clock must be wall or drive, got {clock!r}")
         self.drive = drive
@@ -163,8 +169,7 @@ class StageRunner:
             self._loop(plan, record)
         except BaseException as exc:
             self._safe_state()
-            record.ended_by = (str(exc) if not isinstance(exc, KeyboardInterrupt)
-                               else "interrupted (Ctrl-C)")
+            record.ended_by = str(exc) if not isinstance(exc, KeyboardInterrupt) else "interrupted (Ctrl-C)"
             raise
         self.drive.hold()
         record.completed = True
@@ -220,9 +225,13 @@ class StageRunner:
                     j += 1
                     continue
                 missing = 0
-                if (position < envelope.travel_min_m or position > envelope.travel_max_m
-                        or abs(velocity) > envelope.velocity_m_s or not math.isfinite(position)
-                        or not math.isfinite(velocity)):
+                if (
+                    position < envelope.travel_min_m
+                    or position > envelope.travel_max_m
+                    or abs(velocity) > envelope.velocity_m_s
+                    or not math.isfinite(position)
+                    or not math.isfinite(velocity)
+                ):
                     raise envelope.measurement_breach(k, position, velocity)
                 state = decay * state + gain * (reference[j] - position)
                 command = state + injection[j]
@@ -242,4 +251,3 @@ class StageRunner:
         finally:
             self.next_period = first + j
         self.progress(plan.name, 1.0)
-

@@ -5,6 +5,7 @@
 safety envelope) and, optionally, ``commission`` (how to run: any subset of
 ``config/commission.yaml``, whose comments describe each setting).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -16,8 +17,15 @@ from hls_common.axis import Axis, axis_from_document
 from hls_common.errors import ParameterError
 from hls_common.params_file import check_known, flatten_parameters, read_yaml_mapping
 
-__all__ = ["COMMISSION_KEY", "CLOCKS", "RESONANCE_MODELS", "CommissionError", "Settings",
-           "default_settings_path", "load_commission_file"]
+__all__ = [
+    "COMMISSION_KEY",
+    "CLOCKS",
+    "RESONANCE_MODELS",
+    "CommissionError",
+    "Settings",
+    "default_settings_path",
+    "load_commission_file",
+]
 
 COMMISSION_KEY = "commission"
 CLOCKS = ("wall", "drive")
@@ -65,9 +73,13 @@ class Settings(Mapping[str, Any]):
         """
         defaults = _defaults()
         prefix = f"{source}:{COMMISSION_KEY}" if source else COMMISSION_KEY
-        check_known([f"{COMMISSION_KEY}.{name}" for name in given],
-                    [f"{COMMISSION_KEY}.{name}" for name in defaults],
-                    what="commissioning setting", source=source, error=CommissionError)
+        check_known(
+            [f"{COMMISSION_KEY}.{name}" for name in given],
+            [f"{COMMISSION_KEY}.{name}" for name in defaults],
+            what="commissioning setting",
+            source=source,
+            error=CommissionError,
+        )
         values = dict(defaults)
         for name, value in given.items():
             default = defaults[name]
@@ -99,22 +111,36 @@ class Settings(Mapping[str, Any]):
             raise bad("model.resonance", f"must be one of {'|'.join(RESONANCE_MODELS)}")
         if v["design.preset"] not in _PRESETS:
             raise bad("design.preset", f"must be one of {'|'.join(_PRESETS)}")
-        for name in ("holding.crossover_rad_s", "holding.lowpass_ratio", "friction.min_speed_ratio",
-                     "friction.settle_s", "friction.measure_s", "friction.breakaway_speed_ratio",
-                     "frf.min_frequency_hz", "design.min_crossover_rad_s", "twin_step.amplitude_m",
-                     "design.min_phase_margin_deg", "design.min_gain_margin_db",
-                     "twin_step.duration_s"):
+        for name in (
+            "holding.crossover_rad_s",
+            "holding.lowpass_ratio",
+            "friction.min_speed_ratio",
+            "friction.settle_s",
+            "friction.measure_s",
+            "friction.breakaway_speed_ratio",
+            "frf.min_frequency_hz",
+            "design.min_crossover_rad_s",
+            "twin_step.amplitude_m",
+            "design.min_phase_margin_deg",
+            "design.min_gain_margin_db",
+            "twin_step.duration_s",
+        ):
             if not v[name] > 0.0:
                 raise bad(name, "must be > 0")
-        for name in ("friction.max_speed_m_s", "frf.amplitude_a", "frf.speed_m_s",
-                     "design.crossover_rad_s"):
+        for name in ("friction.max_speed_m_s", "frf.amplitude_a", "frf.speed_m_s", "design.crossover_rad_s"):
             if v[name] < 0.0:
                 raise bad(name, "must be >= 0 (0: planned)")
         if not 0.0 < v["frf.max_frequency_fraction"] < 1.0:
             raise bad("frf.max_frequency_fraction", "must be in (0, 1)")
-        for name, least in (("friction.speeds", 4), ("friction.breakaway_repeats", 1),
-                            ("frf.period_samples", 256), ("frf.periods", 2), ("frf.lines", 4),
-                            ("model.max_delay_periods", 0), ("frf.seed", 0)):
+        for name, least in (
+            ("friction.speeds", 4),
+            ("friction.breakaway_repeats", 1),
+            ("frf.period_samples", 256),
+            ("frf.periods", 2),
+            ("frf.lines", 4),
+            ("model.max_delay_periods", 0),
+            ("frf.seed", 0),
+        ):
             if v[name] < least:
                 raise bad(name, f"must be >= {least}")
 
@@ -138,8 +164,9 @@ def load_commission_file(path: Union[str, Path]) -> Tuple[Axis, Settings]:
     document = read_yaml_mapping(path)
     unknown = sorted(str(key) for key in document if key not in ("axis", COMMISSION_KEY))
     if unknown:
-        raise CommissionError(f"{source}:{unknown[0]}",
-                              "is not a section of a commissioning file (axis, commission)")
+        raise CommissionError(
+            f"{source}:{unknown[0]}", "is not a section of a commissioning file (axis, commission)"
+        )
     axis = axis_from_document(document, source)
     body = document.get(COMMISSION_KEY) or {}
     if not isinstance(body, Mapping):

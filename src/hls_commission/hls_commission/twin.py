@@ -5,6 +5,7 @@ with the design's discrete gains, the node's anti-windup), stepped by the drive'
 through the :class:`~hls_controller.drive.Drive` interface, with the reference a step of
 ``amplitude_m`` at 10 ms.
 """
+
 from __future__ import annotations
 
 import math
@@ -52,18 +53,30 @@ class StepResponse:
             settle = math.nan
         else:
             settle = float(times[outside[-1] + 1] - _STEP_AT_S)
-        return {"overshoot_pct": float(max(0.0, 100.0 * (travel.max() - 1.0))),
-                "settling_time_1um_s": settle, "final_error_m": float(self.error_m[-1]),
-                "peak_current_a": float(np.max(np.abs(self.command_a)))}
+        return {
+            "overshoot_pct": float(max(0.0, 100.0 * (travel.max() - 1.0))),
+            "settling_time_1um_s": settle,
+            "final_error_m": float(self.error_m[-1]),
+            "peak_current_a": float(np.max(np.abs(self.command_a))),
+        }
 
 
-def step_response(drive: Drive, result: DesignResult, amplitude_m: float, duration_s: float,
-                  current_limit_a: float, travel_m: tuple) -> StepResponse:
+def step_response(
+    drive: Drive,
+    result: DesignResult,
+    amplitude_m: float,
+    duration_s: float,
+    current_limit_a: float,
+    travel_m: tuple,
+) -> StepResponse:
     """Run the step on ``drive`` (enabled for it, disabled after, whatever happens)."""
     period_s = drive.control_period_s
-    runtime = ControllerRuntime(ControllerOptions(current_limit_a=current_limit_a),
-                                travel_min_m=travel_m[0], travel_max_m=travel_m[1],
-                                control_period_s=period_s)
+    runtime = ControllerRuntime(
+        ControllerOptions(current_limit_a=current_limit_a),
+        travel_min_m=travel_m[0],
+        travel_max_m=travel_m[1],
+        control_period_s=period_s,
+    )
     runtime.set_gains(gains_from_params(result.served_parameters(), source="commission"))
     n = int(round(duration_s / period_s))
     step_period = int(round(_STEP_AT_S / period_s))

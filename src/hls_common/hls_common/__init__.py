@@ -13,6 +13,7 @@ Nothing but :mod:`~hls_common.compiled_cache` is imported here, so ``import
 hls_common.friction`` loads neither rclpy nor YAML; it points numba's cache at the directory
 of the kernels' current sources before any kernel module is imported.
 """
+
 from .compiled_cache import use_versioned_cache
 
 use_versioned_cache()

@@ -10,6 +10,7 @@ because a venv is used without sourcing any setup script.
 This is the one lookup of a package's ``config/`` files: every node takes its defaults
 from ``share/<package>/config/<node>.yaml`` found here.
 """
+
 from __future__ import annotations
 
 import importlib.util
@@ -20,8 +21,7 @@ from typing import List, Optional, Sequence
 
 from .errors import HlsError
 
-__all__ = ["PackageNotFound", "ament_prefixes", "package_prefix", "package_share",
-           "package_config"]
+__all__ = ["PackageNotFound", "ament_prefixes", "package_prefix", "package_share", "package_config"]
 
 _MARKER = Path("share", "ament_index", "resource_index", "packages")
 
@@ -54,7 +54,8 @@ def package_prefix(package: str, prefixes: Optional[Sequence[Path]] = None) -> P
             return prefix
     raise PackageNotFound(
         f"package {package!r} not found in the ament index of any prefix "
-        f"(AMENT_PREFIX_PATH={os.environ.get('AMENT_PREFIX_PATH', '')!r}, sys.prefix={sys.prefix!r})")
+        f"(AMENT_PREFIX_PATH={os.environ.get('AMENT_PREFIX_PATH', '')!r}, sys.prefix={sys.prefix!r})"
+    )
 
 
 def package_share(package: str) -> Path:
@@ -96,5 +97,7 @@ def package_config(package: str, filename: str) -> Path:
     for path in candidates:
         if path.is_file():
             return path
-    raise PackageNotFound(f"config/{filename} of package {package!r} not found "
-                          f"(looked in: {', '.join(map(str, candidates)) or 'no install or source'})")
+    raise PackageNotFound(
+        f"config/{filename} of package {package!r} not found "
+        f"(looked in: {', '.join(map(str, candidates)) or 'no install or source'})"
+    )

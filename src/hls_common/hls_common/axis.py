@@ -24,6 +24,7 @@ an ``axis_file`` parameter ("" = the default axis) and the parameters listed the
 defaults come from that file (:func:`with_axis_values`). A value a node is given explicitly
 (a params file, ``-p``, a sweep's case) wins for that node alone.
 """
+
 from __future__ import annotations
 
 import json
@@ -38,9 +39,20 @@ from .params_file import check_known, flatten_parameters, parameter_comments, re
 from .plant_constants import force_per_ampere
 from .validation import finite_real
 
-__all__ = ["AXIS_KEY", "AXIS_FIELDS", "NODE_PARAMETERS", "AXIS_FILE_PARAMETER", "Axis",
-           "AxisError", "axis_comments", "axis_from_document", "default_axis_path", "load_axis",
-           "node_parameter_comments", "with_axis_values"]
+__all__ = [
+    "AXIS_KEY",
+    "AXIS_FIELDS",
+    "NODE_PARAMETERS",
+    "AXIS_FILE_PARAMETER",
+    "Axis",
+    "AxisError",
+    "axis_comments",
+    "axis_from_document",
+    "default_axis_path",
+    "load_axis",
+    "node_parameter_comments",
+    "with_axis_values",
+]
 
 PathLike = Union[str, Path]
 
@@ -77,12 +89,27 @@ AXIS_FIELDS: Dict[str, type] = {
     "envelope.velocity_m_s": float,
 }
 
-_POSITIVE = ("plant.mass_kg", "plant.torque_constant_n_m_per_a", "plant.screw_constant_m_per_rad",
-             "plant.viscous_friction_n_s_per_m", "friction.stribeck_velocity_m_s",
-             "compliance.motor_mass_kg", "compliance.stiffness_n_per_m", "drive.control_period_s",
-             "drive.current_limit_a", "envelope.current_a", "envelope.velocity_m_s")
-_NON_NEGATIVE = ("friction.static_n", "friction.coulomb_n", "compliance.damping_n_s_per_m",
-                 "drive.current_loop_bandwidth_hz", "encoder.resolution_m", "encoder.noise_std_m")
+_POSITIVE = (
+    "plant.mass_kg",
+    "plant.torque_constant_n_m_per_a",
+    "plant.screw_constant_m_per_rad",
+    "plant.viscous_friction_n_s_per_m",
+    "friction.stribeck_velocity_m_s",
+    "compliance.motor_mass_kg",
+    "compliance.stiffness_n_per_m",
+    "drive.control_period_s",
+    "drive.current_limit_a",
+    "envelope.current_a",
+    "envelope.velocity_m_s",
+)
+_NON_NEGATIVE = (
+    "friction.static_n",
+    "friction.coulomb_n",
+    "compliance.damping_n_s_per_m",
+    "drive.current_loop_bandwidth_hz",
+    "encoder.resolution_m",
+    "encoder.noise_std_m",
+)
 
 #: Which parameter of which node takes which axis field (node name -> {parameter: field}).
 NODE_PARAMETERS: Dict[str, Dict[str, str]] = {
@@ -142,9 +169,13 @@ def default_axis_path() -> Path:
 
 def _check_fields(names, source: str) -> None:
     """Refuse a name that is no field, as ``<source>:axis.<name>`` with the closest field."""
-    check_known([f"{AXIS_KEY}.{name}" for name in names],
-                [f"{AXIS_KEY}.{name}" for name in AXIS_FIELDS], what="field of an axis file",
-                source=source, error=AxisError)
+    check_known(
+        [f"{AXIS_KEY}.{name}" for name in names],
+        [f"{AXIS_KEY}.{name}" for name in AXIS_FIELDS],
+        what="field of an axis file",
+        source=source,
+        error=AxisError,
+    )
 
 
 def _typed(name: str, value: Any, where: str) -> Any:
@@ -196,25 +227,34 @@ class Axis(Mapping[str, Any]):
             if v[name] < 0.0:
                 raise AxisError(self._where(name), f"must be >= 0, got {v[name]!r}")
         if v["friction.static_n"] < v["friction.coulomb_n"]:
-            raise AxisError(self._where("friction.static_n"),
-                            f"Fs = {v['friction.static_n']!r} N must be >= Fc = "
-                            f"{v['friction.coulomb_n']!r} N")
+            raise AxisError(
+                self._where("friction.static_n"),
+                f"Fs = {v['friction.static_n']!r} N must be >= Fc = {v['friction.coulomb_n']!r} N",
+            )
         if v["compliance.enabled"] and v["compliance.motor_mass_kg"] >= v["plant.mass_kg"]:
-            raise AxisError(self._where("compliance.motor_mass_kg"),
-                            f"{v['compliance.motor_mass_kg']!r} kg must be less than plant.mass_kg "
-                            f"= {v['plant.mass_kg']!r} kg (the table carries the rest)")
+            raise AxisError(
+                self._where("compliance.motor_mass_kg"),
+                f"{v['compliance.motor_mass_kg']!r} kg must be less than plant.mass_kg "
+                f"= {v['plant.mass_kg']!r} kg (the table carries the rest)",
+            )
         if v["travel.min_m"] >= v["travel.max_m"]:
-            raise AxisError(self._where("travel.min_m"),
-                            f"{v['travel.min_m']!r} m must be < travel.max_m = {v['travel.max_m']!r} m")
+            raise AxisError(
+                self._where("travel.min_m"),
+                f"{v['travel.min_m']!r} m must be < travel.max_m = {v['travel.max_m']!r} m",
+            )
         low, high = v["envelope.travel_min_m"], v["envelope.travel_max_m"]
         if not v["travel.min_m"] <= low < high <= v["travel.max_m"]:
-            raise AxisError(self._where("envelope.travel_min_m"),
-                            f"the window [{low!r}, {high!r}] m must be a non-empty part of the "
-                            f"travel [{v['travel.min_m']!r}, {v['travel.max_m']!r}] m")
+            raise AxisError(
+                self._where("envelope.travel_min_m"),
+                f"the window [{low!r}, {high!r}] m must be a non-empty part of the "
+                f"travel [{v['travel.min_m']!r}, {v['travel.max_m']!r}] m",
+            )
         if v["envelope.current_a"] > v["drive.current_limit_a"]:
-            raise AxisError(self._where("envelope.current_a"),
-                            f"{v['envelope.current_a']!r} A is above the drive's limit "
-                            f"drive.current_limit_a = {v['drive.current_limit_a']!r} A")
+            raise AxisError(
+                self._where("envelope.current_a"),
+                f"{v['envelope.current_a']!r} A is above the drive's limit "
+                f"drive.current_limit_a = {v['drive.current_limit_a']!r} A",
+            )
 
     # -- Mapping ----------------------------------------------------------------------------
     def __getitem__(self, name: str) -> Any:
@@ -230,8 +270,9 @@ class Axis(Mapping[str, Any]):
     @property
     def force_per_ampere_n_per_a(self) -> float:
         """Kt/R [N/A]."""
-        return force_per_ampere(self["plant.torque_constant_n_m_per_a"],
-                                self["plant.screw_constant_m_per_rad"])
+        return force_per_ampere(
+            self["plant.torque_constant_n_m_per_a"], self["plant.screw_constant_m_per_rad"]
+        )
 
     def replace(self, changes: Mapping[str, Any], source: Optional[str] = None) -> "Axis":
         """A validated copy with some fields changed (dotted names)."""
@@ -246,8 +287,9 @@ class Axis(Mapping[str, Any]):
             groups.setdefault(group, {})[leaf] = value
         return {AXIS_KEY: groups}
 
-    def write(self, path: PathLike, *, comments: Optional[Mapping[str, str]] = None,
-              header: str = "") -> Path:
+    def write(
+        self, path: PathLike, *, comments: Optional[Mapping[str, str]] = None, header: str = ""
+    ) -> Path:
         """Write the axis file; ``comments`` (dotted name -> text) go on the values' lines,
         ``header`` (lines) above. It reads back with :func:`load_axis` to the same values."""
         path = Path(path)
@@ -279,8 +321,7 @@ def _yaml_scalar(value: Any) -> str:
     return json.dumps(value)
 
 
-def axis_from_document(document: Mapping[Any, Any], source: str,
-                       defaults: Optional["Axis"] = None) -> Axis:
+def axis_from_document(document: Mapping[Any, Any], source: str, defaults: Optional["Axis"] = None) -> Axis:
     """The axis of a document already read (its ``axis`` mapping over ``defaults``, the
     default axis when None).
 
@@ -291,10 +332,12 @@ def axis_from_document(document: Mapping[Any, Any], source: str,
     """
     body = document.get(AXIS_KEY)
     if not isinstance(body, Mapping) or not body:
-        raise AxisError(source, f"an axis file has a top-level mapping {AXIS_KEY!r}; found "
-                                f"{sorted(str(k) for k in document)}")
+        raise AxisError(
+            source,
+            f"an axis file has a top-level mapping {AXIS_KEY!r}; found {sorted(str(k) for k in document)}",
+        )
     flat = flatten_parameters(body, source, AXIS_KEY)
-    flat = {name[len(AXIS_KEY) + 1:]: value for name, value in flat.items()}
+    flat = {name[len(AXIS_KEY) + 1 :]: value for name, value in flat.items()}
     _check_fields(flat, source)
     base = defaults if defaults is not None else load_axis()
     return Axis({**base.fields, **flat}, source)
@@ -344,12 +387,13 @@ def axis_comments() -> Dict[str, str]:
 def node_parameter_comments(node: str) -> Dict[str, str]:
     """``{parameter: description}`` of the axis parameters of ``node`` (for its descriptors)."""
     comments = axis_comments()
-    return {parameter: f"{comments.get(field, '')} (axis file: {field})".strip()
-            for parameter, field in NODE_PARAMETERS[node].items()}
+    return {
+        parameter: f"{comments.get(field, '')} (axis file: {field})".strip()
+        for parameter, field in NODE_PARAMETERS[node].items()
+    }
 
 
-def with_axis_values(node: str, flat: Mapping[str, Any],
-                     axis_file: Optional[str] = None) -> Dict[str, Any]:
+def with_axis_values(node: str, flat: Mapping[str, Any], axis_file: Optional[str] = None) -> Dict[str, Any]:
     """``flat`` with the node's axis parameters that it does not set taken from its axis file.
 
     Parameters

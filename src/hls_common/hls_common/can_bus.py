@@ -19,6 +19,7 @@ host must be ``127.0.0.0/8``, ``::1`` or ``localhost`` (:func:`loopback_problem`
 
 python-can is imported when a bus is opened, not when this module is.
 """
+
 from __future__ import annotations
 
 import ipaddress
@@ -71,19 +72,26 @@ class CanBusConfig:
 
     def __post_init__(self) -> None:
         if self.interface not in BUS_INTERFACES:
-            raise ParameterError("bus.interface", f"must be one of {'|'.join(BUS_INTERFACES)}, "
-                                                  f"got {self.interface!r}")
+            raise ParameterError(
+                "bus.interface", f"must be one of {'|'.join(BUS_INTERFACES)}, got {self.interface!r}"
+            )
         if not self.channel:
             raise ParameterError("bus.channel", "must not be empty")
-        if isinstance(self.bitrate_bit_s, bool) or not isinstance(self.bitrate_bit_s, int) \
-                or not 10_000 <= self.bitrate_bit_s <= 1_000_000:
-            raise ParameterError("bus.bitrate_bit_s", "must be an integer from 10000 to 1000000 "
-                                                      f"(CAN's bit rates), got {self.bitrate_bit_s!r}")
+        if (
+            isinstance(self.bitrate_bit_s, bool)
+            or not isinstance(self.bitrate_bit_s, int)
+            or not 10_000 <= self.bitrate_bit_s <= 1_000_000
+        ):
+            raise ParameterError(
+                "bus.bitrate_bit_s",
+                f"must be an integer from 10000 to 1000000 (CAN's bit rates), got {self.bitrate_bit_s!r}",
+            )
         if self.interface == "remote":
             url = urlparse(self.channel)
             if url.scheme != "ws" or not url.hostname or url.port is None:
-                raise ParameterError("bus.channel", "a remote bus is a bridge URL "
-                                                    f"ws://127.0.0.1:PORT/, got {self.channel!r}")
+                raise ParameterError(
+                    "bus.channel", f"a remote bus is a bridge URL ws://127.0.0.1:PORT/, got {self.channel!r}"
+                )
             problem = loopback_problem(url.hostname)
             if problem:
                 raise ParameterError("bus.channel", f"{problem}: the bridge runs on this machine")
@@ -113,8 +121,10 @@ def open_bus(config: CanBusConfig, **options: Any):
     try:
         bus = can.Bus(interface=config.interface, channel=config.channel, **options)
     except (OSError, can.CanError, ValueError, AssertionError) as exc:
-        raise ParameterError("bus.channel", f"the {config.interface} bus {config.channel!r} does "
-                                            f"not open: {type(exc).__name__}: {exc}") from exc
+        raise ParameterError(
+            "bus.channel",
+            f"the {config.interface} bus {config.channel!r} does not open: {type(exc).__name__}: {exc}",
+        ) from exc
     if config.interface == "remote":
         # python-can-remote's bus keeps its WebSocket's socket (not part of can.BusABC).
         remote_socket = bus.socket  # type: ignore[attr-defined]
@@ -148,8 +158,9 @@ def serve_bus(config: CanBusConfig, host: str, port: int):
         server = RemoteServer(host, port, channel=config.channel, interface="virtual")
     except OSError as exc:
         raise ParameterError("bus.serve_port", f"the bridge cannot listen on {host}:{port}: {exc}") from exc
-    thread = threading.Thread(target=server.serve_forever, kwargs={"poll_interval": 0.2},
-                              name="can_bridge", daemon=True)
+    thread = threading.Thread(
+        target=server.serve_forever, kwargs={"poll_interval": 0.2}, name="can_bridge", daemon=True
+    )
     thread.start()
     return server
 
@@ -166,13 +177,20 @@ def pdo_struct(pdo_map) -> "struct.Struct":
     """
     from canopen import objectdictionary as od
 
-    formats = {od.INTEGER8: "b", od.UNSIGNED8: "B", od.INTEGER16: "h", od.UNSIGNED16: "H",
-               od.INTEGER32: "i", od.UNSIGNED32: "I"}
+    formats = {
+        od.INTEGER8: "b",
+        od.UNSIGNED8: "B",
+        od.INTEGER16: "h",
+        od.UNSIGNED16: "H",
+        od.INTEGER32: "i",
+        od.UNSIGNED32: "I",
+    }
     text = "<"
     for variable in pdo_map:
         code = formats.get(variable.od.data_type)
         if code is None or variable.offset % 8 or variable.length != 8 * struct.calcsize(code):
-            raise ValueError(f"0x{variable.index:04X} in {pdo_map.name}: only whole 8/16/32-bit "
-                             "integers are packed")
+            raise ValueError(
+                f"0x{variable.index:04X} in {pdo_map.name}: only whole 8/16/32-bit integers are packed"
+            )
         text += code
     return struct.Struct(text)

@@ -32,14 +32,23 @@ which only DDS security (SROS2 authentication and access control) prevents.
 :class:`CommandClaim` is the rule, without ROS; :func:`publishers_on` reads the graph of
 an rclpy node into :class:`Publisher` records.
 """
+
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
 from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple
 
-__all__ = ["Publisher", "ClaimStatus", "CommandClaim", "publishers_on", "qualified_node_name", "UNNAMED_GRACE_S",
-           "UNKNOWN_NODE", "ON_INTRUDER_CHOICES"]
+__all__ = [
+    "Publisher",
+    "ClaimStatus",
+    "CommandClaim",
+    "publishers_on",
+    "qualified_node_name",
+    "UNNAMED_GRACE_S",
+    "UNKNOWN_NODE",
+    "ON_INTRUDER_CHOICES",
+]
 
 #: What the graph shows as the node of an endpoint whose participant has not yet told its
 #: node names (rmw's ``_NODE_NAME_UNKNOWN_``): an intruder once it stays so for UNNAMED_GRACE_S.
@@ -114,9 +123,10 @@ def _gid_text(gid: Iterable[int]) -> str:
 
 def publishers_on(node: Any, topic: str) -> List[Publisher]:
     """The publishers of absolute ``topic`` in ``node``'s graph (``get_publishers_info_by_topic``)."""
-    return [Publisher(qualified_node_name(info.node_name, info.node_namespace),
-                      _gid_text(info.endpoint_gid))
-            for info in node.get_publishers_info_by_topic(topic)]
+    return [
+        Publisher(qualified_node_name(info.node_name, info.node_namespace), _gid_text(info.endpoint_gid))
+        for info in node.get_publishers_info_by_topic(topic)
+    ]
 
 
 class CommandClaim:
@@ -148,8 +158,9 @@ class CommandClaim:
         #: When each unnamed writer was first seen (by GID; ``?`` for the unlisted ones).
         self._unnamed_since: Dict[str, float] = {}
 
-    def update(self, publishers: Sequence[Publisher], matched: int,
-               now_s: Optional[float] = None) -> ClaimStatus:
+    def update(
+        self, publishers: Sequence[Publisher], matched: int, now_s: Optional[float] = None
+    ) -> ClaimStatus:
         """The claim given the graph's ``publishers`` and the reader's ``matched`` writers, at
         ``now_s`` (monotonic [s]; default: now).
 
@@ -173,12 +184,14 @@ class CommandClaim:
             intruders += [Publisher(UNKNOWN_NODE, "?")] * unnamed
         unnamed_keys = {p.gid for p in intruders if p.node == UNKNOWN_NODE}
         self._unnamed_since = {key: self._unnamed_since.get(key, now_s) for key in unnamed_keys}
-        pending = [p for p in intruders if p.node == UNKNOWN_NODE
-                   and now_s - self._unnamed_since[p.gid] < UNNAMED_GRACE_S]
+        pending = [
+            p
+            for p in intruders
+            if p.node == UNKNOWN_NODE and now_s - self._unnamed_since[p.gid] < UNNAMED_GRACE_S
+        ]
         intruders = [p for p in intruders if p not in pending]
         was_faulted = self.status.faulted
-        self.status = ClaimStatus(holder=self._holder, intruders=tuple(intruders),
-                                  pending=tuple(pending))
+        self.status = ClaimStatus(holder=self._holder, intruders=tuple(intruders), pending=tuple(pending))
         if self.status.faulted and not was_faulted:
             self.faults += 1
         return self.status
@@ -191,5 +204,6 @@ class CommandClaim:
         """Whether a command that arrived now may be applied: no fault at the last look, a
         holder, and the reader matched to that one writer only. ``matched`` must be the
         count the last :meth:`update` saw (the caller looks again when it changed)."""
-        return (not self.status.faulted and not self.status.pending
-                and self._holder is not None and matched == 1)
+        return (
+            not self.status.faulted and not self.status.pending and self._holder is not None and matched == 1
+        )

@@ -18,6 +18,7 @@ answer (so only that one can be answered, and the lockstep guarantee of one comm
 measurement follows from the same rule), the wall clock in real time, where ``max_age_s``
 is the ``command_timeout_s`` after which a drive applies 0 A anyway.
 """
+
 from __future__ import annotations
 
 from collections import deque

@@ -14,6 +14,7 @@ which then wins. The directories live under ``$HLS_NUMBA_CACHE_ROOT``, else the 
 ``var/cache/hls-numba`` (the venv's: ``make clean`` removes them), else
 ``~/.cache/hls-numba``; version directories unused for a week are removed.
 """
+
 from __future__ import annotations
 
 import hashlib

@@ -19,6 +19,7 @@ They are symbols resolved when the code is loaded, not addresses baked into it, 
 functions that use them can be cached (``cache=True``) like any other numba function.
 Linux (glibc) only, as ``SCHED_FIFO`` is.
 """
+
 from __future__ import annotations
 
 from llvmlite import ir
@@ -44,14 +45,17 @@ def _field(builder, timespec, index: int):
 @intrinsic
 def monotonic_ns(typingctx):
     """``monotonic_ns() -> int64``: CLOCK_MONOTONIC now [ns], from nopython code."""
+
     def codegen(context, builder, signature, args):
         clock_gettime = cgutils.get_or_insert_function(
-            builder.module, ir.FunctionType(_I32, [_I32, _TIMESPEC.as_pointer()]), "clock_gettime")
+            builder.module, ir.FunctionType(_I32, [_I32, _TIMESPEC.as_pointer()]), "clock_gettime"
+        )
         timespec = cgutils.alloca_once(builder, _TIMESPEC)
         builder.call(clock_gettime, [ir.Constant(_I32, _CLOCK_MONOTONIC), timespec])
         seconds = builder.load(_field(builder, timespec, 0))
         nanoseconds = builder.load(_field(builder, timespec, 1))
         return builder.add(builder.mul(seconds, ir.Constant(_I64, _NS_PER_S)), nanoseconds)
+
     return types.int64(), codegen
 
 
@@ -68,15 +72,23 @@ def sleep_until_ns(typingctx, due_ns):
         clock_nanosleep = cgutils.get_or_insert_function(
             builder.module,
             ir.FunctionType(_I32, [_I32, _I32, _TIMESPEC.as_pointer(), _TIMESPEC.as_pointer()]),
-            "clock_nanosleep")
+            "clock_nanosleep",
+        )
         due = context.cast(builder, args[0], signature.args[0], types.int64)
         timespec = cgutils.alloca_once(builder, _TIMESPEC)
         billion = ir.Constant(_I64, _NS_PER_S)
         builder.store(builder.sdiv(due, billion), _field(builder, timespec, 0))
         builder.store(builder.srem(due, billion), _field(builder, timespec, 1))
-        return builder.call(clock_nanosleep, [ir.Constant(_I32, _CLOCK_MONOTONIC),
-                                              ir.Constant(_I32, _TIMER_ABSTIME), timespec,
-                                              _TIMESPEC.as_pointer()(None)])
+        return builder.call(
+            clock_nanosleep,
+            [
+                ir.Constant(_I32, _CLOCK_MONOTONIC),
+                ir.Constant(_I32, _TIMER_ABSTIME),
+                timespec,
+                _TIMESPEC.as_pointer()(None),
+            ],
+        )
+
     return types.int32(due_ns), codegen
 
 
@@ -88,13 +100,16 @@ def data_pointer(typingctx, array):
 
     def codegen(context, builder, signature, args):
         return context.make_array(signature.args[0])(context, builder, args[0]).data
+
     return types.CPointer(array.dtype)(array), codegen
 
 
 @intrinsic
 def release_fence(typingctx):
     """``release_fence()``: stores before it become visible to other threads before stores after it."""
+
     def codegen(context, builder, signature, args):
         builder.fence("release")
         return context.get_dummy_value()
+
     return types.none(), codegen

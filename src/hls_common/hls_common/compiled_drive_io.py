@@ -7,6 +7,7 @@ interface between the controller and a drive's package (the simulator's, an ampl
 kept here so that neither imports the other, as ros2_control keeps its hardware interface
 apart from both controllers and hardware.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -20,8 +21,7 @@ __all__ = ["CompiledDriveIO", "READ_SIGNATURE", "READ_OUT_SIZE", "WRITE_SIGNATUR
 #: ``read(state, period, out)``: the measurement of ``period`` (advancing through periods the
 #: loop skipped, as the drive's ``read`` does), ``out[0:4]`` = position [m], velocity [m/s],
 #: and the true position [m] and velocity [m/s] at that instant (NaN for hardware).
-READ_SIGNATURE = types.void(types.CPointer(types.float64), types.int64,
-                            types.CPointer(types.float64))
+READ_SIGNATURE = types.void(types.CPointer(types.float64), types.int64, types.CPointer(types.float64))
 READ_OUT_SIZE = 4
 #: ``write(state, current_a)``: apply ``current_a`` [A] until the next write.
 WRITE_SIGNATURE = types.void(types.CPointer(types.float64), types.float64)

@@ -9,6 +9,7 @@ as ros2_control keeps its hardware interface apart from controllers and hardware
 States are CiA 402's (its power drive system finite state automaton), whatever the bus: only
 ``operation_enabled`` applies a current. A fault latches until an explicit reset.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -20,9 +21,16 @@ __all__ = ["DRIVE_STATES", "ERROR_CODES", "DriveError", "DriveStatus", "error_co
 
 #: The states of CiA 402's drive state machine (its power drive system FSA), by the names of
 #: the profile in lower case. Only ``operation_enabled`` applies a current.
-DRIVE_STATES = ("not_ready_to_switch_on", "switch_on_disabled", "ready_to_switch_on",
-                "switched_on", "operation_enabled", "quick_stop_active",
-                "fault_reaction_active", "fault")
+DRIVE_STATES = (
+    "not_ready_to_switch_on",
+    "switch_on_disabled",
+    "ready_to_switch_on",
+    "switched_on",
+    "operation_enabled",
+    "quick_stop_active",
+    "fault_reaction_active",
+    "fault",
+)
 
 #: The fault codes the suite's drives latch, CiA 301's emergency codes (which CiA 402's error
 #: code 0x603F uses): what the drive reports, and what a master latches for a fault of the

@@ -5,6 +5,7 @@ carries the dotted ROS name of the parameter at fault, so that a node can put it
 ``SetParametersResult.reason``, an executable can print it and exit, and a command can
 report it, each with the same text. The packages derive their own errors from these.
 """
+
 from __future__ import annotations
 
 from typing import Any, Mapping, Optional
@@ -35,8 +36,7 @@ class ParameterError(HlsError):
         Numbers that show why (JSON-serialisable), for programs that want them.
     """
 
-    def __init__(self, parameter: str, message: str,
-                 details: Optional[Mapping[str, Any]] = None) -> None:
+    def __init__(self, parameter: str, message: str, details: Optional[Mapping[str, Any]] = None) -> None:
         self.parameter = parameter
         self.message = message
         self.details = dict(details or {})

@@ -8,6 +8,7 @@ at this module's functions, which import the node's module themselves; an interr
 is one line and exit 130, as :func:`hls_common.node_main.run_node` gives for the start-up
 after it. Nothing here imports rclpy.
 """
+
 from __future__ import annotations
 
 import importlib

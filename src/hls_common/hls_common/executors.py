@@ -14,6 +14,7 @@ real-time stops of the simulator). The nodes therefore start rclpy with
 returns, and :func:`stop_node` cancels the node's timers and destroys it (publishers
 first) while the context is still valid. Only then is the context shut down.
 """
+
 from __future__ import annotations
 
 from typing import Callable
@@ -24,7 +25,15 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from .realtime import freeze_start_up_heap
 from .signals import ShutdownSignals
 
-__all__ = ["EXECUTOR_ENV", "ShutdownSignals", "make_executor", "spin", "stop_node", "take_message", "take_pending"]
+__all__ = [
+    "EXECUTOR_ENV",
+    "ShutdownSignals",
+    "make_executor",
+    "spin",
+    "stop_node",
+    "take_message",
+    "take_pending",
+]
 
 #: Environment variable that overrides a node's ``executor`` parameter.
 EXECUTOR_ENV = "HLS_EXECUTOR"
@@ -42,8 +51,7 @@ def make_executor(choice: str, context=None):
     return SingleThreadedExecutor(context=context)
 
 
-def spin(executor, context=None, timeout_s: float = 0.1,
-         until: Callable[[], bool] = lambda: False) -> None:
+def spin(executor, context=None, timeout_s: float = 0.1, until: Callable[[], bool] = lambda: False) -> None:
     """Spin until ``until()`` is true or the context shuts down.
 
     The heap built so far is frozen first (:func:`freeze_start_up_heap`). ``executor.spin()``

@@ -11,6 +11,7 @@ arrays (:func:`stribeck_levels`), from the same source.
 ``sgn(0)`` is not defined by the law: a table at rest is the stick/slip logic's business
 (the simulator kernel), not this module's.
 """
+
 from __future__ import annotations
 
 import functools
@@ -49,8 +50,9 @@ def tustin_friction(velocity_m_s, static_n, coulomb_n, stribeck_velocity_m_s, vi
 def _stribeck_ufunc():
     # Built on first use: loading the ufunc costs ~0.2 s that a node importing the kernels
     # should not pay.
-    return numba.vectorize(["float64(float64, float64, float64, float64)"],
-                           cache=True)(stribeck_level.py_func)
+    return numba.vectorize(["float64(float64, float64, float64, float64)"], cache=True)(
+        stribeck_level.py_func
+    )
 
 
 def stribeck_levels(speed_m_s, static_n, coulomb_n, stribeck_velocity_m_s):

@@ -4,6 +4,7 @@
 record of the gains in force); ``rcl_interfaces/Parameter[]`` holds a node's flat parameters
 in both records. The reading side is :mod:`hls_tools.bag.records`.
 """
+
 from __future__ import annotations
 
 from typing import Any, List, Mapping, Sequence
@@ -13,8 +14,15 @@ import numpy as np
 __all__ = ["state_space_message", "parameter_messages"]
 
 
-def state_space_message(a: Any, b: Any, c: Any, d: Any, sample_time_s: float = 0.0,
-                        input_names: Sequence[str] = (), output_names: Sequence[str] = ()):
+def state_space_message(
+    a: Any,
+    b: Any,
+    c: Any,
+    d: Any,
+    sample_time_s: float = 0.0,
+    input_names: Sequence[str] = (),
+    output_names: Sequence[str] = (),
+):
     """An ``hls_interfaces/StateSpace`` of ``x+ = A x + B u, y = C x + D u``.
 
     Parameters
@@ -41,19 +49,27 @@ def state_space_message(a: Any, b: Any, c: Any, d: Any, sample_time_s: float = 0
     c = np.asarray(c, dtype=float).reshape(p, n) if n else np.zeros((p, 0))
     if a.shape != (n, n):
         raise ValueError(f"state_space_message: A is {a.shape}, not square")
-    return StateSpace(n_states=n, n_inputs=m, n_outputs=p,
-                      a=a.ravel().tolist(), b=b.ravel().tolist(), c=c.ravel().tolist(),
-                      d=d.ravel().tolist(), sample_time_s=float(sample_time_s),
-                      input_names=[str(s) for s in input_names],
-                      output_names=[str(s) for s in output_names])
+    return StateSpace(
+        n_states=n,
+        n_inputs=m,
+        n_outputs=p,
+        a=a.ravel().tolist(),
+        b=b.ravel().tolist(),
+        c=c.ravel().tolist(),
+        d=d.ravel().tolist(),
+        sample_time_s=float(sample_time_s),
+        input_names=[str(s) for s in input_names],
+        output_names=[str(s) for s in output_names],
+    )
 
 
 def parameter_messages(parameters: Mapping[str, Any]) -> List[Any]:
     """``rcl_interfaces/Parameter[]`` of flat ``{name: value}`` (None: not set), sorted by name."""
     from rclpy.parameter import Parameter
 
-    return [Parameter(name, value=_plain(value)).to_parameter_msg()
-            for name, value in sorted(parameters.items())]
+    return [
+        Parameter(name, value=_plain(value)).to_parameter_msg() for name, value in sorted(parameters.items())
+    ]
 
 
 def _plain(value: Any) -> Any:

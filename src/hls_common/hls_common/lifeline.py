@@ -16,6 +16,7 @@ drains and closes its bag), SIGINT for a task that turns it into ``KeyboardInter
 parent that died before the child set the signal (a race at start) is noticed: the child's
 parent is then no longer the one it was forked from, and it signals itself at once.
 """
+
 from __future__ import annotations
 
 import ctypes

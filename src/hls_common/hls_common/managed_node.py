@@ -10,6 +10,7 @@ state machine, and the exception ends the node's executor, so one wrong request 
 manager or a shell killed the controller mid-run. The answer is ``success: false``, a
 warning names the transition and the ones available, and the state is kept.
 """
+
 from __future__ import annotations
 
 from typing import Any, Dict
@@ -20,13 +21,20 @@ from rclpy.lifecycle import LifecycleNode
 __all__ = ["ManagedNode"]
 
 #: ``lifecycle_msgs/Transition`` ids by name (``4: 'deactivate'``), for the refusal's message.
-_TRANSITION_NAMES = {getattr(Transition, name): name[len("TRANSITION_"):].lower()
-                     for name in dir(Transition) if name.startswith("TRANSITION_")}
+_TRANSITION_NAMES = {
+    getattr(Transition, name): name[len("TRANSITION_") :].lower()
+    for name in dir(Transition)
+    if name.startswith("TRANSITION_")
+}
 
 #: The attributes under which rclpy's LifecycleNode keeps the state machine's services.
-_STATE_MACHINE_SERVICES = ("_service_change_state", "_service_get_state",
-                           "_service_get_available_states", "_service_get_available_transitions",
-                           "_service_get_transition_graph")
+_STATE_MACHINE_SERVICES = (
+    "_service_change_state",
+    "_service_get_state",
+    "_service_get_available_states",
+    "_service_get_available_transitions",
+    "_service_get_transition_graph",
+)
 
 
 class ManagedNode(LifecycleNode):
@@ -42,8 +50,7 @@ class ManagedNode(LifecycleNode):
 
     def available_transitions(self) -> Dict[int, str]:
         """The transitions of the current state: ``{id: label}`` (``configure`` ...)."""
-        return {transition[0]: transition[1]
-                for transition in self._state_machine.available_transitions}
+        return {transition[0]: transition[1] for transition in self._state_machine.available_transitions}
 
     def _guarded_change_state(self, change_state):
         """``change_state``'s service callback, answering an unavailable transition itself."""
@@ -51,15 +58,18 @@ class ManagedNode(LifecycleNode):
         def guarded(request, response):
             transition = request.transition
             available = self.available_transitions()
-            wanted = (repr(transition.label) if transition.label
-                      else f"{transition.id} ({_TRANSITION_NAMES.get(transition.id, 'unknown')})")
-            taken = (transition.label in available.values() if transition.label
-                     else transition.id in available)
+            wanted = (
+                repr(transition.label)
+                if transition.label
+                else f"{transition.id} ({_TRANSITION_NAMES.get(transition.id, 'unknown')})"
+            )
+            taken = transition.label in available.values() if transition.label else transition.id in available
             if not taken:
                 self.get_logger().warning(
                     f"change_state: transition {wanted} is not available in state "
                     f"{self.lifecycle_state!r} (available: "
-                    f"{', '.join(sorted(available.values())) or 'none'}); the state is kept")
+                    f"{', '.join(sorted(available.values())) or 'none'}); the state is kept"
+                )
                 response.success = False
                 return response
             return change_state(request, response)

@@ -1,6 +1,7 @@
 """What every node executable does around its node: ``--help`` before any ROS start-up (as
 ``ros2 run PKG EXE --help``), the refusal of parameters the node does not have, the spin
 until SIGINT/SIGTERM and the orderly stop (:func:`run_node`)."""
+
 from __future__ import annotations
 
 import argparse
@@ -21,8 +22,9 @@ __all__ = ["STOP_DEADLINE_S", "check_command_line", "refuse_unknown_overrides", 
 STOP_DEADLINE_S = 10.0
 
 
-def check_command_line(argv: Optional[List[str]], prog: str, description: str,
-                       params_file: str) -> Optional[int]:
+def check_command_line(
+    argv: Optional[List[str]], prog: str, description: str, params_file: str
+) -> Optional[int]:
     """Parse the non-ROS arguments; return an exit code to stop with, or None to start the node.
 
     Everything after ``--ros-args`` is left to rclpy. ``--help`` prints the usage (exit 0);
@@ -32,9 +34,10 @@ def check_command_line(argv: Optional[List[str]], prog: str, description: str,
 
     argv = list(sys.argv if argv is None else argv)
     parser = argparse.ArgumentParser(
-        prog=prog, description=description,
-        epilog=f"Parameters: {params_file}; override with --ros-args -p NAME:=VALUE "
-               "or --params-file FILE.")
+        prog=prog,
+        description=description,
+        epilog=f"Parameters: {params_file}; override with --ros-args -p NAME:=VALUE or --params-file FILE.",
+    )
     try:
         parser.parse_args(remove_ros_args(argv)[1:])
     except SystemExit as exit_:
@@ -77,15 +80,25 @@ def refuse_unknown_overrides(node, what: str = "") -> None:
     overrides = getattr(node, "_parameter_overrides", {})
     declared = [name for name in overrides if node.has_parameter(name)]
     declared += [name for name in getattr(node, "_parameters", {}) if name not in declared]
-    check_known(overrides, declared, what=what or f"parameter of {node.get_fully_qualified_name()}",
-                source="--ros-args")
+    check_known(
+        overrides,
+        declared,
+        what=what or f"parameter of {node.get_fully_qualified_name()}",
+        source="--ros-args",
+    )
 
 
-def run_node(args: Optional[List[str]], prog: str, description: str, params_file: str,
-             make_node: Callable[[], Any], config_errors: Tuple[Type[Exception], ...],
-             executor_kind: Callable[[Any], str],
-             finish: Optional[Callable[[Any, Any, ShutdownSignals], None]] = None,
-             invalid_exit_code: int = 1) -> int:
+def run_node(
+    args: Optional[List[str]],
+    prog: str,
+    description: str,
+    params_file: str,
+    make_node: Callable[[], Any],
+    config_errors: Tuple[Type[Exception], ...],
+    executor_kind: Callable[[Any], str],
+    finish: Optional[Callable[[Any, Any, ShutdownSignals], None]] = None,
+    invalid_exit_code: int = 1,
+) -> int:
     """The ``main()`` of a node executable.
 
     ``--help`` is answered before ROS starts. rclpy starts without its own signal handlers

@@ -12,6 +12,7 @@ of truth). This module gives each one the descriptor ``ros2 param describe`` sho
 * a range (``FloatingPointRange`` / ``IntegerRange``) where the node gives one;
 * ``read_only`` for parameters that only take effect at start-up.
 """
+
 from __future__ import annotations
 
 import sys
@@ -20,16 +21,37 @@ from typing import Any, Dict, Iterable, Mapping, Optional, Tuple
 from .errors import ParameterError
 from .params_file import parameter_comments
 
-__all__ = ["UNIT_SUFFIXES", "unit_of", "parameter_comments", "describe", "declare_parameters",
-           "override_value"]
+__all__ = [
+    "UNIT_SUFFIXES",
+    "unit_of",
+    "parameter_comments",
+    "describe",
+    "declare_parameters",
+    "override_value",
+]
 
 #: Name suffix -> unit, longest first (``_n_s_per_m`` before ``_m``).
 UNIT_SUFFIXES: Tuple[Tuple[str, str], ...] = (
-    ("_m_s2_per_a", "m/s² per A"), ("_n_m_per_a", "N·m/A"), ("_n_s_per_m", "N·s/m"), ("_m_per_rad", "m/rad"),
-    ("_n_per_a", "N/A"), ("_rad_s", "rad/s"), ("_m_s2", "m/s²"), ("_m_s", "m/s"),
-    ("_bytes", "bytes"), ("_deg", "deg"), ("_db", "dB"), ("_hz", "Hz"), ("_pct", "%"),
-    ("_kg", "kg"), ("_n", "N"), ("_a", "A"), ("_s", "s"), ("_m", "m"),
+    ("_m_s2_per_a", "m/s² per A"),
+    ("_n_m_per_a", "N·m/A"),
+    ("_n_s_per_m", "N·s/m"),
+    ("_m_per_rad", "m/rad"),
+    ("_n_per_a", "N/A"),
+    ("_rad_s", "rad/s"),
+    ("_m_s2", "m/s²"),
+    ("_m_s", "m/s"),
+    ("_bytes", "bytes"),
+    ("_deg", "deg"),
+    ("_db", "dB"),
+    ("_hz", "Hz"),
+    ("_pct", "%"),
+    ("_kg", "kg"),
+    ("_n", "N"),
+    ("_a", "A"),
+    ("_s", "s"),
+    ("_m", "m"),
 )
+
 
 def unit_of(name: str) -> Optional[str]:
     """The unit a dotted parameter name carries in its suffix (``plant.mass_kg`` -> ``kg``)."""
@@ -53,12 +75,17 @@ def _type_of(value: Any):
     return Parameter.Type.from_parameter_value(value)
 
 
-def declare_parameters(node, defaults: Mapping[str, Any], *, comments: Mapping[str, str],
-                       ranges: Optional[Mapping[str, Tuple[float, float]]] = None,
-                       read_only: Iterable[str] = (),
-                       types: Optional[Mapping[str, Any]] = None,
-                       descriptions: Optional[Mapping[str, str]] = None,
-                       error=ParameterError) -> Dict[str, Any]:
+def declare_parameters(
+    node,
+    defaults: Mapping[str, Any],
+    *,
+    comments: Mapping[str, str],
+    ranges: Optional[Mapping[str, Tuple[float, float]]] = None,
+    read_only: Iterable[str] = (),
+    types: Optional[Mapping[str, Any]] = None,
+    descriptions: Optional[Mapping[str, str]] = None,
+    error=ParameterError,
+) -> Dict[str, Any]:
     """Declare ``defaults`` on ``node`` with typed, described, ranged descriptors.
 
     Parameters
@@ -99,17 +126,22 @@ def declare_parameters(node, defaults: Mapping[str, Any], *, comments: Mapping[s
     for name, default in defaults.items():
         ptype = types.get(name) or _type_of(default)
         descriptor = ParameterDescriptor(
-            name=name, type=ptype.value, read_only=name in fixed,
-            description=describe(name, descriptions.get(name) or comments.get(name, "")))
+            name=name,
+            type=ptype.value,
+            read_only=name in fixed,
+            description=describe(name, descriptions.get(name) or comments.get(name, "")),
+        )
         if name in ranges:
             low, high = ranges[name]
             if ptype == Parameter.Type.INTEGER:
-                descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high),
-                                                         step=1)]
+                descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
             else:
                 big = sys.float_info.max
-                descriptor.floating_point_range = [FloatingPointRange(
-                    from_value=max(float(low), -big), to_value=min(float(high), big), step=0.0)]
+                descriptor.floating_point_range = [
+                    FloatingPointRange(
+                        from_value=max(float(low), -big), to_value=min(float(high), big), step=0.0
+                    )
+                ]
         if default is None:
             # No default: the parameter is "not set" until given, and then of its type. rclpy
             # cannot declare a typed parameter without a value that its services still
@@ -123,13 +155,15 @@ def declare_parameters(node, defaults: Mapping[str, Any], *, comments: Mapping[s
         except InvalidParameterTypeException:
             given = _override(node, name)
             wanted = Parameter.Type(ptype).name.lower().replace("_", " ")
-            hint = (f" (write {given!r}.0)" if ptype == Parameter.Type.DOUBLE
-                    and isinstance(given, int) and not isinstance(given, bool) else "")
+            hint = (
+                f" (write {given!r}.0)"
+                if ptype == Parameter.Type.DOUBLE and isinstance(given, int) and not isinstance(given, bool)
+                else ""
+            )
             raise error(name, f"must be a {wanted}, got {given!r}{hint}") from None
         except InvalidParameterValueException:
             low, high = ranges[name]
-            raise error(name, f"must be within [{low:g}, {high:g}], got "
-                              f"{_override(node, name)!r}") from None
+            raise error(name, f"must be within [{low:g}, {high:g}], got {_override(node, name)!r}") from None
         parameter = node.get_parameter(name)
         values[name] = parameter.value if parameter.type_ != Parameter.Type.NOT_SET else None
     _describe_use_sim_time(node)
@@ -137,17 +171,22 @@ def declare_parameters(node, defaults: Mapping[str, Any], *, comments: Mapping[s
 
 
 #: rclpy declares ``use_sim_time`` itself, without a description.
-USE_SIM_TIME_DESCRIPTION = ("run this node's clock on /clock (sim time, published by the "
-                            "lockstep simulator) instead of the system clock")
+USE_SIM_TIME_DESCRIPTION = (
+    "run this node's clock on /clock (sim time, published by the "
+    "lockstep simulator) instead of the system clock"
+)
 
 
 def _describe_use_sim_time(node) -> None:
     from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 
     if node.has_parameter("use_sim_time") and not node.describe_parameter("use_sim_time").description:
-        node.set_descriptor("use_sim_time", ParameterDescriptor(
-            name="use_sim_time", type=ParameterType.PARAMETER_BOOL,
-            description=USE_SIM_TIME_DESCRIPTION))
+        node.set_descriptor(
+            "use_sim_time",
+            ParameterDescriptor(
+                name="use_sim_time", type=ParameterType.PARAMETER_BOOL, description=USE_SIM_TIME_DESCRIPTION
+            ),
+        )
 
 
 def override_value(node, name: str) -> Any:

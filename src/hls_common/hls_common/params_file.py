@@ -33,6 +33,7 @@ Rules (those of ``rcl``'s parser where ROS has one)
 Every error is a :class:`~hls_common.errors.ParameterFileError` (or the ``error`` class a
 caller passes) naming the file and the key.
 """
+
 from __future__ import annotations
 
 import difflib
@@ -45,10 +46,22 @@ import yaml
 
 from .errors import ParameterError, ParameterFileError
 
-__all__ = ["RosParams", "parse_ros_value", "flatten_parameters", "load_ros_params",
-           "load_node_params", "check_known", "section_applies", "section_names",
-           "parameter_comments", "nest_parameters",
-           "dump_params_file", "MAX_PARAMS_FILE_BYTES", "check_file_size", "read_yaml_mapping"]
+__all__ = [
+    "RosParams",
+    "parse_ros_value",
+    "flatten_parameters",
+    "load_ros_params",
+    "load_node_params",
+    "check_known",
+    "section_applies",
+    "section_names",
+    "parameter_comments",
+    "nest_parameters",
+    "dump_params_file",
+    "MAX_PARAMS_FILE_BYTES",
+    "check_file_size",
+    "read_yaml_mapping",
+]
 
 PathLike = Union[str, Path]
 
@@ -56,7 +69,7 @@ _PARAMETERS_KEY = "ros__parameters"
 
 #: The largest params file read [bytes]: the suite's own are a few kB, a machine's with its
 #: gains and every axis some tens of kB.
-MAX_PARAMS_FILE_BYTES = 2 ** 20
+MAX_PARAMS_FILE_BYTES = 2**20
 
 
 def check_file_size(path: PathLike) -> None:
@@ -73,9 +86,11 @@ def check_file_size(path: PathLike) -> None:
         raise ParameterFileError(str(path), f"cannot read the parameters file ({exc.strerror})") from exc
     if size > MAX_PARAMS_FILE_BYTES:
         raise ParameterFileError(
-            str(path), f"is {size / 2**20:.1f} MiB; a parameters file may have at most "
-                       f"{MAX_PARAMS_FILE_BYTES // 2**20} MiB (the suite's own have a few kB): "
-                       "is it the right file? (refused before parsing it)")
+            str(path),
+            f"is {size / 2**20:.1f} MiB; a parameters file may have at most "
+            f"{MAX_PARAMS_FILE_BYTES // 2**20} MiB (the suite's own have a few kB): "
+            "is it the right file? (refused before parsing it)",
+        )
 
 
 class RosParams(dict):
@@ -145,8 +160,9 @@ def flatten_parameters(tree: Mapping[str, Any], source: str, prefix: str = "") -
     flat: Dict[str, Any] = {}
     for key, value in tree.items():
         if not isinstance(key, str) or not key:
-            raise ParameterFileError(f"{source}:{prefix or '<root>'}",
-                                     f"parameter names must be non-empty strings, got {key!r}")
+            raise ParameterFileError(
+                f"{source}:{prefix or '<root>'}", f"parameter names must be non-empty strings, got {key!r}"
+            )
         name = f"{prefix}.{key}" if prefix else key
         if isinstance(value, Mapping):
             if not value:
@@ -157,7 +173,8 @@ def flatten_parameters(tree: Mapping[str, Any], source: str, prefix: str = "") -
                 raise ParameterFileError(
                     f"{source}:{name}",
                     "ROS parameter arrays hold scalars of one type; nested lists, mappings "
-                    "and nulls are not allowed")
+                    "and nulls are not allowed",
+                )
             if any(isinstance(item, float) and not math.isfinite(item) for item in value):
                 raise ParameterFileError(f"{source}:{name}", f"holds a non-finite number: {value!r}")
             flat[name] = list(value)
@@ -206,25 +223,25 @@ def section_applies(section: str, node_name: str, namespace: str = "/") -> bool:
     return _pattern(section).fullmatch(_fully_qualified(node_name, namespace)) is not None
 
 
-def _sections(document: Mapping[Any, Any], source: str, prefix: str = ""
-              ) -> List[Tuple[str, Mapping[str, Any]]]:
+def _sections(
+    document: Mapping[Any, Any], source: str, prefix: str = ""
+) -> List[Tuple[str, Mapping[str, Any]]]:
     """``(section name, ros__parameters mapping)`` of every section, namespaces joined."""
     found = []
     for key, body in document.items():
         name = f"{prefix}/{str(key).strip('/')}" if prefix else str(key)
         if not isinstance(body, Mapping):
-            raise ParameterFileError(f"{source}:{name}",
-                                     "section must contain a 'ros__parameters' mapping")
+            raise ParameterFileError(f"{source}:{name}", "section must contain a 'ros__parameters' mapping")
         if _PARAMETERS_KEY in body:
             params = body[_PARAMETERS_KEY]
             if params is not None and not isinstance(params, Mapping):
-                raise ParameterFileError(f"{source}:{name}.{_PARAMETERS_KEY}",
-                                         f"must be a mapping, got {type(params).__name__}")
+                raise ParameterFileError(
+                    f"{source}:{name}.{_PARAMETERS_KEY}", f"must be a mapping, got {type(params).__name__}"
+                )
             found.append((name, params or {}))
             if len(body) > 1:
                 extra = sorted(str(k) for k in body if k != _PARAMETERS_KEY)
-                raise ParameterFileError(f"{source}:{name}",
-                                         f"has keys beside 'ros__parameters': {extra}")
+                raise ParameterFileError(f"{source}:{name}", f"has keys beside 'ros__parameters': {extra}")
         else:
             found.extend(_sections(body, source, name if name.startswith("/") else "/" + name))
     return found
@@ -266,13 +283,16 @@ def _read_document(path: PathLike) -> Mapping[Any, Any]:
         raise ParameterFileError(source, f"is not valid YAML: {exc}") from exc
     if not isinstance(document, Mapping):
         raise ParameterFileError(
-            source, "must be a mapping of node names to {ros__parameters: ...} sections, "
-                    f"got {type(document).__name__}")
+            source,
+            "must be a mapping of node names to {ros__parameters: ...} sections, "
+            f"got {type(document).__name__}",
+        )
     return document
 
 
-def load_ros_params(path: PathLike, node_name: str, namespace: str = "/", *,
-                    required: bool = True) -> RosParams:
+def load_ros_params(
+    path: PathLike, node_name: str, namespace: str = "/", *, required: bool = True
+) -> RosParams:
     """Read a ROS 2 params file and return the parameters of one node, flattened.
 
     Parameters
@@ -302,12 +322,13 @@ def load_ros_params(path: PathLike, node_name: str, namespace: str = "/", *,
     """
     source = str(path)
     sections = _sections(_read_document(path), source)
-    matching = [(name, params) for name, params in sections
-                if section_applies(name, node_name, namespace)]
+    matching = [(name, params) for name, params in sections if section_applies(name, node_name, namespace)]
     if not matching and required:
         raise ParameterFileError(
-            source, f"has no section for node {_fully_qualified(node_name, namespace)!r} "
-                    f"(or '/**'); found {[name for name, _ in sections]}")
+            source,
+            f"has no section for node {_fully_qualified(node_name, namespace)!r} "
+            f"(or '/**'); found {[name for name, _ in sections]}",
+        )
     # Wildcard sections first, so that the node's own section wins.
     matching.sort(key=lambda item: "*" not in item[0])
     flat: Dict[str, Any] = {}
@@ -316,8 +337,14 @@ def load_ros_params(path: PathLike, node_name: str, namespace: str = "/", *,
     return RosParams(flat, source)
 
 
-def check_known(params: Iterable[str], known: Iterable[str], *, what: str = "parameter",
-                source: str = "", error: Type[ParameterError] = ParameterError) -> None:
+def check_known(
+    params: Iterable[str],
+    known: Iterable[str],
+    *,
+    what: str = "parameter",
+    source: str = "",
+    error: Type[ParameterError] = ParameterError,
+) -> None:
     """Refuse a name that is not in ``known``: typos would otherwise be ignored.
 
     Parameters
@@ -348,9 +375,15 @@ def check_known(params: Iterable[str], known: Iterable[str], *, what: str = "par
             raise error(where, f"is not a {what}{hint}")
 
 
-def load_node_params(defaults_path: PathLike, node_name: str,
-                     params_files: Sequence[PathLike] = (), *, namespace: str = "/",
-                     extra_names: Sequence[str] = (), what: str = "parameter") -> RosParams:
+def load_node_params(
+    defaults_path: PathLike,
+    node_name: str,
+    params_files: Sequence[PathLike] = (),
+    *,
+    namespace: str = "/",
+    extra_names: Sequence[str] = (),
+    what: str = "parameter",
+) -> RosParams:
     """A node's parameters: its package's defaults file overlaid by other params files.
 
     Parameters
@@ -406,8 +439,7 @@ def dump_params_file(sections: Mapping[str, Mapping[str, Any]], path: PathLike) 
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    document = {node: {_PARAMETERS_KEY: nest_parameters(params)}
-                for node, params in sections.items()}
+    document = {node: {_PARAMETERS_KEY: nest_parameters(params)} for node, params in sections.items()}
     path.write_text(yaml.safe_dump(document, sort_keys=True))
     return path
 
@@ -422,7 +454,7 @@ def _trailing_comment(text: str) -> str:
         if ch in "'\"":
             quote = None if quote == ch else (quote or ch)
         elif ch == "#" and quote is None and (i == 0 or text[i - 1].isspace()):
-            return text[i + 1:].strip()
+            return text[i + 1 :].strip()
     return ""
 
 
@@ -472,15 +504,14 @@ def parameter_comments(path: Union[str, Path], root: str = _PARAMETERS_KEY) -> D
         trailing = _trailing_comment(rest)
         value = rest.strip()
         if trailing:
-            value = value[:len(value) - len(trailing)].rstrip().rstrip("#").rstrip()
+            value = value[: len(value) - len(trailing)].rstrip().rstrip("#").rstrip()
         if inside and comment and path_keys not in group_comment:
             group_comment[path_keys] = comment
         if inside and value:
             name = ".".join((*path_keys, key))
             # The opening comment of a group (plant, friction) describes its keys; the
             # file's top-level keys each need their own.
-            found[name] = trailing or comment or (group_comment.get(path_keys, "") if path_keys
-                                                   else "")
+            found[name] = trailing or comment or (group_comment.get(path_keys, "") if path_keys else "")
             last_leaf = (name, indent)
         else:
             stack.append((indent, key))

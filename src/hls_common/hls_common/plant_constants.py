@@ -6,10 +6,10 @@ The design's nominal plant, the simulator, the friction feed-forward and the PID
 read these constants under the same dotted ROS names, and compute the force per ampere
 with the same function.
 """
+
 from __future__ import annotations
 
-__all__ = ["MASS", "TORQUE_CONSTANT", "SCREW_CONSTANT", "VISCOUS_FRICTION", "NAMES",
-           "force_per_ampere"]
+__all__ = ["MASS", "TORQUE_CONSTANT", "SCREW_CONSTANT", "VISCOUS_FRICTION", "NAMES", "force_per_ampere"]
 
 #: Table mass M [kg].
 MASS = "plant.mass_kg"

@@ -23,19 +23,30 @@ VOLATILE publisher (rclpy's default) still works, but must wait until the contro
 matched (``publisher.get_subscription_count() > 0``) before its first set point, or that
 one is lost.
 """
+
 from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from .realtime import LOOP_QOS_CHOICES
 
-__all__ = ["DATA_QOS", "REALTIME_DATA_QOS", "LATEST_QOS", "LATCHED_QOS", "REFERENCE_QOS",
-           "loop_publisher_qos", "loop_subscription_qos"]
+__all__ = [
+    "DATA_QOS",
+    "REALTIME_DATA_QOS",
+    "LATEST_QOS",
+    "LATCHED_QOS",
+    "REFERENCE_QOS",
+    "loop_publisher_qos",
+    "loop_subscription_qos",
+]
 
-def _keep_last(depth: int, reliability: ReliabilityPolicy,
-               durability: DurabilityPolicy = DurabilityPolicy.VOLATILE) -> QoSProfile:
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=reliability,
-                      durability=durability)
+
+def _keep_last(
+    depth: int, reliability: ReliabilityPolicy, durability: DurabilityPolicy = DurabilityPolicy.VOLATILE
+) -> QoSProfile:
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=reliability, durability=durability
+    )
 
 
 # Reliable, KEEP_LAST 10000 (1 s at 10 kHz): a lagging subscriber (the recorder) may fall

@@ -5,14 +5,20 @@ Plain ``os``/``gc`` calls (no rclpy), so the parameter checks can be shared by t
 simulator's and the controller's configuration, and tested without ROS. The QoS profiles
 themselves are in :mod:`hls_common.qos`.
 """
+
 from __future__ import annotations
 
 import gc
 import os
 from typing import Any, Optional
 
-__all__ = ["MAX_REALTIME_PRIORITY", "LOOP_QOS_CHOICES", "freeze_start_up_heap",
-           "realtime_priority_problem", "set_realtime_priority"]
+__all__ = [
+    "MAX_REALTIME_PRIORITY",
+    "LOOP_QOS_CHOICES",
+    "freeze_start_up_heap",
+    "realtime_priority_problem",
+    "set_realtime_priority",
+]
 
 #: Highest SCHED_FIFO priority Linux accepts.
 MAX_REALTIME_PRIORITY = 99
@@ -49,8 +55,7 @@ def realtime_priority_problem(value: Any) -> Optional[str]:
     if isinstance(value, bool) or not isinstance(value, int):
         return f"must be an integer 0..{MAX_REALTIME_PRIORITY}, got {value!r}"
     if not 0 <= value <= MAX_REALTIME_PRIORITY:
-        return (f"must be 0 (normal scheduling) to {MAX_REALTIME_PRIORITY} (SCHED_FIFO), "
-                f"got {value}")
+        return f"must be 0 (normal scheduling) to {MAX_REALTIME_PRIORITY} (SCHED_FIFO), got {value}"
     return None
 
 
@@ -97,8 +102,10 @@ def set_realtime_priority(priority: int, *, calling_thread_only: bool = False) -
             except ProcessLookupError:  # the thread ended meanwhile
                 pass
     except PermissionError:
-        return (f"realtime_priority {priority}: SCHED_FIFO refused (needs CAP_SYS_NICE or an "
-                "rtprio limit in /etc/security/limits.conf); running with normal scheduling")
+        return (
+            f"realtime_priority {priority}: SCHED_FIFO refused (needs CAP_SYS_NICE or an "
+            "rtprio limit in /etc/security/limits.conf); running with normal scheduling"
+        )
     except (OSError, AttributeError) as exc:
         return f"realtime_priority {priority}: SCHED_FIFO unavailable ({exc}); normal scheduling"
     return None

@@ -1,4 +1,5 @@
 """SIGINT and SIGTERM recorded, not acted on inside the signal (no ROS; see :mod:`hls_common.executors`)."""
+
 from __future__ import annotations
 
 import signal

@@ -26,6 +26,7 @@ limits, or moving slowly, nothing is cut, so a loop that stays inside them runs 
 :func:`braking_cut` is compiled (``numba.njit``) so that the simulator, the controller and
 the fused offline loop (``hls_tools.closed_loop``) call the same machine code.
 """
+
 from __future__ import annotations
 
 import math
@@ -49,8 +50,9 @@ def _largest_push(distance_m, velocity_m_s, braking_m_s2, g, period_s, current_l
     # The room ahead, less one period's travel at the measured speed (the lag of a
     # differenced encoder velocity, and the period a real-time drive holds the last command).
     room = distance_m - max(velocity_m_s, 0.0) * period_s
-    discriminant = braking_m_s2 * (braking_m_s2 * period_s * period_s
-                                   - 4.0 * velocity_m_s * period_s + 8.0 * room)
+    discriminant = braking_m_s2 * (
+        braking_m_s2 * period_s * period_s - 4.0 * velocity_m_s * period_s + 8.0 * room
+    )
     if discriminant < 0.0:
         return -current_limit_a  # too late for any command to stop it: brake as hard as can be
     gain = (-(2.0 * velocity_m_s + braking_m_s2 * period_s) + math.sqrt(discriminant)) / 2.0
@@ -58,8 +60,16 @@ def _largest_push(distance_m, velocity_m_s, braking_m_s2, g, period_s, current_l
 
 
 @numba.njit(cache=True)
-def braking_cut(command_a, position_m, velocity_m_s, lower_m, upper_m,
-                acceleration_per_ampere_m_s2_per_a, current_limit_a, period_s):
+def braking_cut(
+    command_a,
+    position_m,
+    velocity_m_s,
+    lower_m,
+    upper_m,
+    acceleration_per_ampere_m_s2_per_a,
+    current_limit_a,
+    period_s,
+):
     """The command [A] the braking envelope allows (see the module docstring).
 
     Parameters
@@ -115,9 +125,14 @@ class SoftLimits:
     acceleration_per_ampere_m_s2_per_a: float
 
     @classmethod
-    def from_params(cls, flat: Mapping[str, Any], stroke: Tuple[float, float],
-                    acceleration_per_ampere: Optional[float] = None,
-                    error: type = ParameterError, prefix: str = "soft_limits.") -> "SoftLimits":
+    def from_params(
+        cls,
+        flat: Mapping[str, Any],
+        stroke: Tuple[float, float],
+        acceleration_per_ampere: Optional[float] = None,
+        error: type = ParameterError,
+        prefix: str = "soft_limits.",
+    ) -> "SoftLimits":
         """Validate ``soft_limits.enabled/min_m/max_m`` (and, unless
         ``acceleration_per_ampere`` is given, ``soft_limits.acceleration_per_ampere_m_s2_per_a``)
         against ``stroke = (travel_min_m, travel_max_m)``.
@@ -127,9 +142,13 @@ class SoftLimits:
         error
             (a :class:`~hls_common.errors.ParameterError` by default) naming the parameter.
         """
+
         def number(name: str) -> float:
-            return finite_real(prefix + name, flat.get(prefix + name),
-                               error=lambda parameter, message: _error(error, parameter, message))
+            return finite_real(
+                prefix + name,
+                flat.get(prefix + name),
+                error=lambda parameter, message: _error(error, parameter, message),
+            )
 
         enabled = flat.get(prefix + "enabled", True)
         if not isinstance(enabled, bool):
@@ -137,26 +156,46 @@ class SoftLimits:
         lower, upper = number("min_m"), number("max_m")
         low, high = stroke
         if not low <= lower < upper <= high:
-            raise _error(error, prefix + "min_m",
-                         f"the soft limits [{lower:g}, {upper:g}] m must lie inside the stroke "
-                         f"[{low:g}, {high:g}] m, min below max")
+            raise _error(
+                error,
+                prefix + "min_m",
+                f"the soft limits [{lower:g}, {upper:g}] m must lie inside the stroke "
+                f"[{low:g}, {high:g}] m, min below max",
+            )
         if acceleration_per_ampere is None:
             acceleration_per_ampere = number("acceleration_per_ampere_m_s2_per_a")
             if acceleration_per_ampere <= 0.0:
-                raise _error(error, prefix + "acceleration_per_ampere_m_s2_per_a",
-                             f"must be > 0, got {acceleration_per_ampere!r}")
+                raise _error(
+                    error,
+                    prefix + "acceleration_per_ampere_m_s2_per_a",
+                    f"must be > 0, got {acceleration_per_ampere!r}",
+                )
         return cls(enabled, lower, upper, float(acceleration_per_ampere))
 
     def contains(self, position_m: float) -> bool:
         return self.lower_m <= position_m <= self.upper_m
 
-    def cut(self, command_a: float, position_m: float, velocity_m_s: float,
-            current_limit_a: float, period_s: float) -> float:
+    def cut(
+        self,
+        command_a: float,
+        position_m: float,
+        velocity_m_s: float,
+        current_limit_a: float,
+        period_s: float,
+    ) -> float:
         """:func:`braking_cut` with these limits (the command unchanged when disabled)."""
         if not self.enabled:
             return command_a
-        return braking_cut(command_a, position_m, velocity_m_s, self.lower_m, self.upper_m,
-                           self.acceleration_per_ampere_m_s2_per_a, current_limit_a, period_s)
+        return braking_cut(
+            command_a,
+            position_m,
+            velocity_m_s,
+            self.lower_m,
+            self.upper_m,
+            self.acceleration_per_ampere_m_s2_per_a,
+            current_limit_a,
+            period_s,
+        )
 
 
 def _error(error: type[Exception], name: str, message: str) -> Exception:

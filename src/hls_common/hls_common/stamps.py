@@ -5,6 +5,7 @@ bag reader, the replay and the tests turn them into a float with :func:`stamp_to
 the same stamp always gives the same float64 (a lockstep run and its offline replay compare
 stamps exactly).
 """
+
 from __future__ import annotations
 
 __all__ = ["NS_PER_S", "stamp_to_s", "ns_to_s"]

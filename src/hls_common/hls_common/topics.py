@@ -7,15 +7,35 @@ keeps the topic names ``/ballscrew/joint_states`` etc. ``/diagnostics``, ``/cloc
 ``/parameter_events`` stay global, as they are in ROS. Readers of bags and tools that look
 at a graph from outside use :func:`qualify` to get an axis's absolute names.
 """
+
 from __future__ import annotations
 
 import re
 
-__all__ = ["JOINT_NAME", "DEFAULT_NAMESPACE", "JOINT_STATES", "PLANT_STATE", "CURRENT_COMMAND",
-           "REFERENCE", "REFERENCE_TRAJECTORY", "CONTROLLER_STATE", "DESIGN_RECORD",
-           "CONTROLLER_RECORD", "LOOP_SAMPLES", "DRIVE_STATE", "MOVE_TO", "LEGACY_DESIGN",
-           "LEGACY_CONTROLLER_RECORD", "AXIS_TOPICS", "DIAGNOSTICS", "CLOCK", "PARAMETER_EVENTS",
-           "qualify", "normalise_namespace", "axis_namespace"]
+__all__ = [
+    "JOINT_NAME",
+    "DEFAULT_NAMESPACE",
+    "JOINT_STATES",
+    "PLANT_STATE",
+    "CURRENT_COMMAND",
+    "REFERENCE",
+    "REFERENCE_TRAJECTORY",
+    "CONTROLLER_STATE",
+    "DESIGN_RECORD",
+    "CONTROLLER_RECORD",
+    "LOOP_SAMPLES",
+    "DRIVE_STATE",
+    "MOVE_TO",
+    "LEGACY_DESIGN",
+    "LEGACY_CONTROLLER_RECORD",
+    "AXIS_TOPICS",
+    "DIAGNOSTICS",
+    "CLOCK",
+    "PARAMETER_EVENTS",
+    "qualify",
+    "normalise_namespace",
+    "axis_namespace",
+]
 
 #: Name of the table's joint in JointState and JointTrajectory messages.
 JOINT_NAME = "ballscrew"
@@ -58,8 +78,16 @@ LEGACY_DESIGN = "/hls/design"
 LEGACY_CONTROLLER_RECORD = "/hls/controller"
 
 #: The relative topics of one axis, in the order a reader lists them.
-AXIS_TOPICS = (JOINT_STATES, PLANT_STATE, CURRENT_COMMAND, REFERENCE, REFERENCE_TRAJECTORY,
-               CONTROLLER_STATE, DESIGN_RECORD, CONTROLLER_RECORD)
+AXIS_TOPICS = (
+    JOINT_STATES,
+    PLANT_STATE,
+    CURRENT_COMMAND,
+    REFERENCE,
+    REFERENCE_TRAJECTORY,
+    CONTROLLER_STATE,
+    DESIGN_RECORD,
+    CONTROLLER_RECORD,
+)
 
 #: diagnostic_msgs/DiagnosticArray, every node (global).
 DIAGNOSTICS = "/diagnostics"

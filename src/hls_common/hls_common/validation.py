@@ -14,6 +14,7 @@ Each check raises ``error(parameter, message)``: by default a
 :class:`~hls_common.errors.ParameterError`, whose text is ``"<parameter>: <message>"``; a
 package passes its own subclass, so that its callers see the error they expect.
 """
+
 from __future__ import annotations
 
 import math
@@ -24,8 +25,7 @@ import numpy as np
 
 from .errors import ParameterError
 
-__all__ = ["ErrorFactory", "is_real_number", "is_integer", "finite_real", "positive_real",
-           "integer"]
+__all__ = ["ErrorFactory", "is_real_number", "is_integer", "finite_real", "positive_real", "integer"]
 
 #: Makes the error of a refused value from ``(parameter, message)``.
 ErrorFactory = Callable[[str, str], Exception]
@@ -41,9 +41,15 @@ def is_integer(value: Any) -> bool:
     return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
 
 
-def finite_real(parameter: str, value: Any, *, minimum: Optional[float] = None,
-                maximum: Optional[float] = None, unit: str = "",
-                error: ErrorFactory = ParameterError) -> float:
+def finite_real(
+    parameter: str,
+    value: Any,
+    *,
+    minimum: Optional[float] = None,
+    maximum: Optional[float] = None,
+    unit: str = "",
+    error: ErrorFactory = ParameterError,
+) -> float:
     """``value`` as a finite float in ``[minimum, maximum]``.
 
     Parameters
@@ -76,8 +82,14 @@ def finite_real(parameter: str, value: Any, *, minimum: Optional[float] = None,
     return number
 
 
-def positive_real(parameter: str, value: Any, *, allow_zero: bool = False, unit: str = "",
-                  error: ErrorFactory = ParameterError) -> float:
+def positive_real(
+    parameter: str,
+    value: Any,
+    *,
+    allow_zero: bool = False,
+    unit: str = "",
+    error: ErrorFactory = ParameterError,
+) -> float:
     """``value`` as a finite float > 0 (>= 0 with ``allow_zero``); see :func:`finite_real`."""
     number = finite_real(parameter, value, unit=unit, error=error)
     if number < 0.0 or (number == 0.0 and not allow_zero):
@@ -85,8 +97,14 @@ def positive_real(parameter: str, value: Any, *, allow_zero: bool = False, unit:
     return number
 
 
-def integer(parameter: str, value: Any, *, minimum: Optional[int] = None,
-            maximum: Optional[int] = None, error: ErrorFactory = ParameterError) -> int:
+def integer(
+    parameter: str,
+    value: Any,
+    *,
+    minimum: Optional[int] = None,
+    maximum: Optional[int] = None,
+    error: ErrorFactory = ParameterError,
+) -> int:
     """``value`` as an int in ``[minimum, maximum]``; see :func:`finite_real`."""
     if not is_integer(value):
         raise error(parameter, f"must be an integer, got {type(value).__name__} {value!r}")

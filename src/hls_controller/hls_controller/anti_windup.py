@@ -13,6 +13,7 @@ acts as a plain gain while saturated (tracking time = integral time, Hanus' cond
 restricted to the integrator) — or to ``exp(-anti_windup_bandwidth_rad_s·dt)`` when the
 channel has no such zero. The other modes are left where they are.
 """
+
 from __future__ import annotations
 
 import math
@@ -24,8 +25,13 @@ from . import kernel
 from .errors import ControllerError
 from .gains import ControllerGains
 
-__all__ = ["ANTI_WINDUP_MODES", "ANTI_WINDUP_CODES", "position_channel_zeros",
-           "anti_windup_targets", "observer_gain"]
+__all__ = [
+    "ANTI_WINDUP_MODES",
+    "ANTI_WINDUP_CODES",
+    "position_channel_zeros",
+    "anti_windup_targets",
+    "observer_gain",
+]
 
 #: Values of the ``anti_windup`` option.
 ANTI_WINDUP_MODES = ("observer", "none")
@@ -68,8 +74,9 @@ def anti_windup_targets(gains: "ControllerGains", bandwidth_rad_s: float) -> Lis
     # Integrators (z = 1 up to rounding) and unstable modes would wind up.
     winding = sorted((z for z in eig if abs(z) >= 1.0 - 1e-9), key=lambda z: -abs(z))
     zeros = position_channel_zeros(gains)
-    slow_zeros = sorted((float(z.real) for z in zeros
-                         if abs(z.imag) <= 1e-9 and floor < z.real < 1.0 - 1e-9), reverse=True)
+    slow_zeros = sorted(
+        (float(z.real) for z in zeros if abs(z.imag) <= 1e-9 and floor < z.real < 1.0 - 1e-9), reverse=True
+    )
     pairs = []
     for k, mode in enumerate(winding):
         target = slow_zeros[k] if k < len(slow_zeros) else floor
@@ -114,8 +121,10 @@ def observer_gain(gains: "ControllerGains", bandwidth_rad_s: float) -> np.ndarra
     if n == 0:
         return np.zeros(0)
     if bandwidth_rad_s * dt >= math.pi:
-        raise ControllerError(f"anti_windup_bandwidth_rad_s = {bandwidth_rad_s:g} is above the "
-                              f"Nyquist frequency {math.pi / dt:g} rad/s")
+        raise ControllerError(
+            f"anti_windup_bandwidth_rad_s = {bandwidth_rad_s:g} is above the "
+            f"Nyquist frequency {math.pi / dt:g} rad/s"
+        )
     pairs = anti_windup_targets(gains, bandwidth_rad_s)
     work = gains.a.astype(np.complex128)
     c_row = gains.c[0].astype(np.complex128)
@@ -129,7 +138,8 @@ def observer_gain(gains: "ControllerGains", bandwidth_rad_s: float) -> np.ndarra
             raise ControllerError(
                 f"anti_windup: controller mode z = {mode:.6g} is not observable from the "
                 f"controller output and cannot be moved; use anti_windup: none or a minimal "
-                f"realisation")
+                f"realisation"
+            )
         step = (values[k] - target) * v / cv
         gain += step
         work = work - np.outer(step, c_row)

@@ -19,6 +19,7 @@ an action server); the controller counts the publishers of ``reference`` and
 
 :class:`CommandGuard` is the bookkeeping; the node looks at the graph, acts and reports.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -26,8 +27,15 @@ from typing import Iterable, List, Optional, Sequence, Set, Tuple
 
 from hls_common.command_claim import Publisher
 
-__all__ = ["CLEAR", "WITHDRAW", "INTRUDER", "GuardVerdict", "CommandGuard", "own_gids",
-           "reference_publishers"]
+__all__ = [
+    "CLEAR",
+    "WITHDRAW",
+    "INTRUDER",
+    "GuardVerdict",
+    "CommandGuard",
+    "own_gids",
+    "reference_publishers",
+]
 
 #: What the controller does about the publishers it sees on its command topic.
 CLEAR, WITHDRAW, INTRUDER = "clear", "withdraw", "intruder"

@@ -25,6 +25,7 @@ request was seen, and the loop hands the runtime back. The first period after a 
 started) runs in Python; the periods after it run compiled again. Both forms compute the
 same numbers (``tests/hls_controller/test_compiled_loop.py`` checks them bit for bit).
 """
+
 from __future__ import annotations
 
 import math
@@ -38,19 +39,27 @@ from . import controller_state as cs
 from .kernel import controller_step_into
 from .trajectory import evaluate_trajectory
 
-__all__ = ["CTL_SIZE", "RUNTIME_COUNTER_SIZE", "SOFT_SIZE", "controller_inputs", "run_block",
-           "runtime_update", "soft_limit_cut", "soft_vector"]
+__all__ = [
+    "CTL_SIZE",
+    "RUNTIME_COUNTER_SIZE",
+    "SOFT_SIZE",
+    "controller_inputs",
+    "run_block",
+    "runtime_update",
+    "soft_limit_cut",
+    "soft_vector",
+]
 
 # The runtime's scalars a block reads and writes (float64), filled by
 # ControllerRuntime.export_block and read back by ControllerRuntime.import_block.
 C_REFERENCE_M = 0
 C_REFERENCE_VELOCITY_M_S = 1
 C_LAST_COMMAND_A = 2
-C_REFERENCE_ORIGIN_M = 3        # r0 of a two-degree-of-freedom controller
-C_TRAJECTORY_START_S = 4        # the trajectory's start in the stamps' time base [s]
-C_TRAJECTORY_INDEX = 5          # TrajectoryCursor.index
-C_FOLLOW_TRAJECTORY = 6         # 1: evaluate the trajectory each period, 0: hold C_REFERENCE_M
-C_USE_REFERENCE_VELOCITY = 7    # 1: the trajectory's velocity is the velocity reference
+C_REFERENCE_ORIGIN_M = 3  # r0 of a two-degree-of-freedom controller
+C_TRAJECTORY_START_S = 4  # the trajectory's start in the stamps' time base [s]
+C_TRAJECTORY_INDEX = 5  # TrajectoryCursor.index
+C_FOLLOW_TRAJECTORY = 6  # 1: evaluate the trajectory each period, 0: hold C_REFERENCE_M
+C_USE_REFERENCE_VELOCITY = 7  # 1: the trajectory's velocity is the velocity reference
 C_DESIGN_REVISION = 8
 CTL_SIZE = 9
 
@@ -70,13 +79,13 @@ TIMING_SIZE = 5
 
 # The soft limits of a drive loop (float64, :func:`soft_vector`): the limits, and the last
 # finite measurement, which a period without one (a late TPDO) cuts from.
-S_ENABLED = 0                   # 1.0: cut; 0.0: the limits are off
+S_ENABLED = 0  # 1.0: cut; 0.0: the limits are off
 S_LOWER_M = 1
 S_UPPER_M = 2
-S_ACCELERATION_PER_AMPERE = 3   # Kt/(R M) [m/s^2 per A]
-S_LAST_POSITION_M = 4           # NaN until a finite measurement came
+S_ACCELERATION_PER_AMPERE = 3  # Kt/(R M) [m/s^2 per A]
+S_LAST_POSITION_M = 4  # NaN until a finite measurement came
 S_LAST_VELOCITY_M_S = 5
-S_PERIODS_SINCE = 6             # periods since that measurement
+S_PERIODS_SINCE = 6  # periods since that measurement
 SOFT_SIZE = 7
 
 _LATENCY_CAP_NS = np.iinfo(np.uint32).max
@@ -138,13 +147,42 @@ def soft_limit_cut(soft, command_a, position_m, velocity_m_s, current_limit_a, p
         position_m = soft[S_LAST_POSITION_M] + velocity_m_s * soft[S_PERIODS_SINCE] * period_s
     else:
         return command_a
-    return braking_cut(command_a, position_m, velocity_m_s, soft[S_LOWER_M], soft[S_UPPER_M],
-                       soft[S_ACCELERATION_PER_AMPERE], current_limit_a, period_s)
+    return braking_cut(
+        command_a,
+        position_m,
+        velocity_m_s,
+        soft[S_LOWER_M],
+        soft[S_UPPER_M],
+        soft[S_ACCELERATION_PER_AMPERE],
+        current_limit_a,
+        period_s,
+    )
 
 
 @numba.njit(cache=True, nogil=True)
-def runtime_update(row, stamp_s, r, rv, position, velocity, origin, last_command, revision,
-                   x, x_next, a, b, c, d, l_aw, ff, current_limit_a, anti_windup, hybrid, error):
+def runtime_update(
+    row,
+    stamp_s,
+    r,
+    rv,
+    position,
+    velocity,
+    origin,
+    last_command,
+    revision,
+    x,
+    x_next,
+    a,
+    b,
+    c,
+    d,
+    l_aw,
+    ff,
+    current_limit_a,
+    anti_windup,
+    hybrid,
+    error,
+):
     """The update of :meth:`ControllerRuntime.step <hls_controller.runtime.ControllerRuntime.step>`
     with gains in force and the reference ``r``, ``rv`` of this period known: both forms
     of the loop run this function.
@@ -177,9 +215,9 @@ def runtime_update(row, stamp_s, r, rv, position, velocity, origin, last_command
         u_ff = 0.0
     else:
         controller_inputs(error, e_pos, e_vel, r, origin, rv)
-        u_unsat, u_sat, u_ff = controller_step_into(x, x_next, a, b, c, d, l_aw, error, ff, rv,
-                                                    current_limit_a, anti_windup, position, r,
-                                                    hybrid)
+        u_unsat, u_sat, u_ff = controller_step_into(
+            x, x_next, a, b, c, d, l_aw, error, ff, rv, current_limit_a, anti_windup, position, r, hybrid
+        )
     saturated = u_sat != u_unsat
     row[cs.COMMAND_UNSATURATED_A] = u_unsat
     row[cs.COMMAND_A] = u_sat
@@ -190,10 +228,43 @@ def runtime_update(row, stamp_s, r, rv, position, velocity, origin, last_command
 
 
 @numba.njit(cache=True, nogil=True)
-def run_block(read, write, drive_state, io, first_period, max_periods, start_ns, period_ns,
-              wake_ahead_ns, period_s, requests, stop, ctl, counters, x, x_next, a, b, c, d, l_aw, ff,
-              current_limit_a, anti_windup, hybrid, error, times, positions, velocities, row, soft,
-              timing, columns, written, capacity):
+def run_block(
+    read,
+    write,
+    drive_state,
+    io,
+    first_period,
+    max_periods,
+    start_ns,
+    period_ns,
+    wake_ahead_ns,
+    period_s,
+    requests,
+    stop,
+    ctl,
+    counters,
+    x,
+    x_next,
+    a,
+    b,
+    c,
+    d,
+    l_aw,
+    ff,
+    current_limit_a,
+    anti_windup,
+    hybrid,
+    error,
+    times,
+    positions,
+    velocities,
+    row,
+    soft,
+    timing,
+    columns,
+    written,
+    capacity,
+):
     """Run periods from ``first_period`` until a request comes or ``max_periods`` ran.
 
     Parameters
@@ -245,8 +316,21 @@ def run_block(read, write, drive_state, io, first_period, max_periods, start_ns,
     int
         The next period (the one a following block starts with).
     """
-    (c_period, c_pos, c_vel, c_ref, c_ref_vel, c_unsat, c_cmd, c_ff, c_true_pos, c_true_vel,
-     c_read, c_reaction, c_revision) = columns
+    (
+        c_period,
+        c_pos,
+        c_vel,
+        c_ref,
+        c_ref_vel,
+        c_unsat,
+        c_cmd,
+        c_ff,
+        c_true_pos,
+        c_true_vel,
+        c_read,
+        c_reaction,
+        c_revision,
+    ) = columns
     # A numba intrinsic: numba passes its typing context, which mypy does not see.
     drive_p = data_pointer(drive_state)  # type: ignore[call-arg,var-annotated]
     io_p = data_pointer(io)
@@ -286,10 +370,29 @@ def run_block(read, write, drive_state, io, first_period, max_periods, start_ns,
             tau = stamp_s - trajectory_start if trajectory_start != 0.0 else stamp_s
             r, rv_trajectory, index = evaluate_trajectory(times, positions, velocities, index, tau)
             rv = rv_trajectory if use_velocity else 0.0
-        u_sat, saturated, fault = runtime_update(row, stamp_s, r, rv, position, velocity, origin,
-                                                 last_command, revision, x, x_next, a, b, c, d,
-                                                 l_aw, ff, current_limit_a, anti_windup, hybrid,
-                                                 error)
+        u_sat, saturated, fault = runtime_update(
+            row,
+            stamp_s,
+            r,
+            rv,
+            position,
+            velocity,
+            origin,
+            last_command,
+            revision,
+            x,
+            x_next,
+            a,
+            b,
+            c,
+            d,
+            l_aw,
+            ff,
+            current_limit_a,
+            anti_windup,
+            hybrid,
+            error,
+        )
         counters[U_UPDATES] += 1
         if saturated:
             counters[U_SATURATED_UPDATES] += 1

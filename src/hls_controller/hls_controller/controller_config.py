@@ -7,6 +7,7 @@ offline code reads the same files with :func:`default_params` (the suite's one l
 :class:`ControllerConfigError` naming the parameter, so the nodes can refuse a bad
 change with that message and keep their last good configuration.
 """
+
 from __future__ import annotations
 
 import math
@@ -32,8 +33,15 @@ from .references import ReferenceProfile
 from .validation import as_bool, as_choice, as_str, finite_float, positive_float
 
 __all__ = [
-    "PACKAGE_NAME", "CONTROLLER_NODE_NAME", "REFERENCE_NODE_NAME", "GAINS_SOURCES", "EXECUTORS",
-    "REFERENCE_OUTPUTS", "default_params_path", "default_params", "ControllerNodeConfig",
+    "PACKAGE_NAME",
+    "CONTROLLER_NODE_NAME",
+    "REFERENCE_NODE_NAME",
+    "GAINS_SOURCES",
+    "EXECUTORS",
+    "REFERENCE_OUTPUTS",
+    "default_params_path",
+    "default_params",
+    "ControllerNodeConfig",
     "DriveLoopConfig",
     "ReferenceNodeConfig",
 ]
@@ -49,8 +57,7 @@ REFERENCE_OUTPUTS = ("trajectory", "stream")
 #: Values of ``executor``.
 EXECUTORS = ("events", "single_threaded")
 
-_CONFIG_FILES = {CONTROLLER_NODE_NAME: "controller_node.yaml",
-                 REFERENCE_NODE_NAME: "reference_node.yaml"}
+_CONFIG_FILES = {CONTROLLER_NODE_NAME: "controller_node.yaml", REFERENCE_NODE_NAME: "reference_node.yaml"}
 
 
 def default_params_path(node_name: str) -> Path:
@@ -62,13 +69,15 @@ def default_params_path(node_name: str) -> Path:
         Not a node of this package.
     """
     if node_name not in _CONFIG_FILES:
-        raise ControllerConfigError(f"no parameter file for node {node_name!r}; "
-                                    f"known: {sorted(_CONFIG_FILES)}")
+        raise ControllerConfigError(
+            f"no parameter file for node {node_name!r}; known: {sorted(_CONFIG_FILES)}"
+        )
     return package_config(PACKAGE_NAME, _CONFIG_FILES[node_name])
 
 
-def default_params(node_name: str, *params_files: Union[str, Path, None],
-                   axis_file: Optional[str] = None) -> RosParams:
+def default_params(
+    node_name: str, *params_files: Union[str, Path, None], axis_file: Optional[str] = None
+) -> RosParams:
     """Parameters of ``node_name``: the package's file, overlaid by ``params_files`` in order.
 
     Each of ``params_files`` may list a subset; a name the node does not have is refused
@@ -85,14 +94,19 @@ def default_params(node_name: str, *params_files: Union[str, Path, None],
         A file is unreadable or malformed, or names an unknown parameter.
     """
     if node_name != CONTROLLER_NODE_NAME:
-        return load_node_params(default_params_path(node_name), node_name,
-                                [p for p in params_files if p is not None],
-                                what=f"{node_name} parameter")
-    flat = load_node_params(default_params_path(node_name), node_name,
-                            [p for p in params_files if p is not None],
-                            extra_names=(*CONTROLLER_GAIN_PARAMETERS,
-                                         *NODE_PARAMETERS[CONTROLLER_NODE_NAME]),
-                            what=f"{node_name} parameter")
+        return load_node_params(
+            default_params_path(node_name),
+            node_name,
+            [p for p in params_files if p is not None],
+            what=f"{node_name} parameter",
+        )
+    flat = load_node_params(
+        default_params_path(node_name),
+        node_name,
+        [p for p in params_files if p is not None],
+        extra_names=(*CONTROLLER_GAIN_PARAMETERS, *NODE_PARAMETERS[CONTROLLER_NODE_NAME]),
+        what=f"{node_name} parameter",
+    )
     return RosParams(with_axis_values(CONTROLLER_NODE_NAME, flat, axis_file), flat.source)
 
 
@@ -143,22 +157,37 @@ class DriveLoopConfig:
     def from_params(cls, flat: Mapping[str, Any]) -> "DriveLoopConfig":
         """Validate the ``drive.*`` parameters (a missing name takes its default)."""
         defaults = cls()
-        values = {name: flat.get(f"drive.{name}", getattr(defaults, name))
-                  for name in ("plugin", "params_file", "compiled", "publish_period_s",
-                               "wake_ahead_s", "gil_switch_interval_s", "buffer_s")}
+        values = {
+            name: flat.get(f"drive.{name}", getattr(defaults, name))
+            for name in (
+                "plugin",
+                "params_file",
+                "compiled",
+                "publish_period_s",
+                "wake_ahead_s",
+                "gil_switch_interval_s",
+                "buffer_s",
+            )
+        }
         plugin = as_str("drive.plugin", values["plugin"]).strip()
         publish = positive_float("drive.publish_period_s", values["publish_period_s"])
         buffer_s = positive_float("drive.buffer_s", values["buffer_s"])
         if buffer_s < 2 * publish:
-            raise ControllerConfigError(f"drive.buffer_s ({buffer_s:g} s) must be at least twice "
-                                        f"drive.publish_period_s ({publish:g} s)")
-        return cls(plugin=plugin, params_file=as_str("drive.params_file", values["params_file"]),
-                   compiled=as_bool("drive.compiled", values["compiled"]),
-                   publish_period_s=publish,
-                   wake_ahead_s=finite_float("drive.wake_ahead_s", values["wake_ahead_s"], minimum=0.0),
-                   gil_switch_interval_s=positive_float("drive.gil_switch_interval_s",
-                                                        values["gil_switch_interval_s"]),
-                   buffer_s=buffer_s)
+            raise ControllerConfigError(
+                f"drive.buffer_s ({buffer_s:g} s) must be at least twice "
+                f"drive.publish_period_s ({publish:g} s)"
+            )
+        return cls(
+            plugin=plugin,
+            params_file=as_str("drive.params_file", values["params_file"]),
+            compiled=as_bool("drive.compiled", values["compiled"]),
+            publish_period_s=publish,
+            wake_ahead_s=finite_float("drive.wake_ahead_s", values["wake_ahead_s"], minimum=0.0),
+            gil_switch_interval_s=positive_float(
+                "drive.gil_switch_interval_s", values["gil_switch_interval_s"]
+            ),
+            buffer_s=buffer_s,
+        )
 
 
 def drive_clock_problem(drive: DriveLoopConfig, use_sim_time: bool) -> Optional[str]:
@@ -169,8 +198,10 @@ def drive_clock_problem(drive: DriveLoopConfig, use_sim_time: bool) -> Optional[
     would follow ``/clock`` instead, and the two clocks would be mixed in one loop.
     """
     if drive.enabled and use_sim_time:
-        return (f"use_sim_time must be false with drive.plugin {drive.plugin!r}: the drive loop "
-                "runs on the wall clock (set drive.plugin to '' to step a simulator on /clock)")
+        return (
+            f"use_sim_time must be false with drive.plugin {drive.plugin!r}: the drive loop "
+            "runs on the wall clock (set drive.plugin to '' to step a simulator on /clock)"
+        )
     return None
 
 
@@ -241,42 +272,45 @@ class ControllerNodeConfig:
                 anti_windup=as_choice("anti_windup", _get(flat, "anti_windup"), ("observer", "none")),
                 anti_windup_bandwidth_rad_s=_float(flat, "anti_windup_bandwidth_rad_s"),
                 feedforward=feedforward,
-                hybrid_integrator=HybridIntegrator.from_params(flat))
-            pid_rule = PidRule(phase_margin_deg=_float(flat, "pid.phase_margin_deg"),
-                               integral_ratio=_float(flat, "pid.integral_ratio"),
-                               filter_ratio=_float(flat, "pid.filter_ratio"),
-                               include_sample_delay=as_bool("pid.include_sample_delay",
-                                                            _get(flat, "pid.include_sample_delay")))
+                hybrid_integrator=HybridIntegrator.from_params(flat),
+            )
+            pid_rule = PidRule(
+                phase_margin_deg=_float(flat, "pid.phase_margin_deg"),
+                integral_ratio=_float(flat, "pid.integral_ratio"),
+                filter_ratio=_float(flat, "pid.filter_ratio"),
+                include_sample_delay=as_bool(
+                    "pid.include_sample_delay", _get(flat, "pid.include_sample_delay")
+                ),
+            )
         except ControllerConfigError:
             raise
         except ControllerError as exc:
             raise ControllerConfigError(str(exc)) from exc
         pid_crossover = _float(flat, "pid.crossover_rad_s", minimum=0.0)
         if source == "pid" and pid_crossover == 0.0 and not design_node:
-            raise ControllerConfigError("gains_source: pid needs design_node_name (to follow the "
-                                        "design's crossover) or pid.crossover_rad_s > 0")
+            raise ControllerConfigError(
+                "gains_source: pid needs design_node_name (to follow the "
+                "design's crossover) or pid.crossover_rad_s > 0"
+            )
         travel_min = _float(flat, "travel_min_m")
         travel_max = _float(flat, "travel_max_m")
         if travel_min >= travel_max:
-            raise ControllerConfigError(f"travel_min_m ({travel_min:g}) must be < travel_max_m "
-                                        f"({travel_max:g})")
-        soft_limits = SoftLimits.from_params(flat, (travel_min, travel_max),
-                                             error=ControllerConfigError)
+            raise ControllerConfigError(
+                f"travel_min_m ({travel_min:g}) must be < travel_max_m ({travel_max:g})"
+            )
+        soft_limits = SoftLimits.from_params(flat, (travel_min, travel_max), error=ControllerConfigError)
         return cls(
             gains_source=source,
             design_node_name=design_node,
             design_json_path=json_path,
-            gains_retry_period_s=positive_float("gains_retry_period_s",
-                                                _get(flat, "gains_retry_period_s")),
+            gains_retry_period_s=positive_float("gains_retry_period_s", _get(flat, "gains_retry_period_s")),
             options=options,
             bumpless=as_bool("bumpless", _get(flat, "bumpless")),
-            use_reference_velocity=as_bool("use_reference_velocity",
-                                           _get(flat, "use_reference_velocity")),
+            use_reference_velocity=as_bool("use_reference_velocity", _get(flat, "use_reference_velocity")),
             travel_min_m=travel_min,
             travel_max_m=travel_max,
             watchdog_timeout_s=_float(flat, "watchdog_timeout_s", minimum=0.0),
-            diagnostics_period_s=positive_float("diagnostics_period_s",
-                                                _get(flat, "diagnostics_period_s")),
+            diagnostics_period_s=positive_float("diagnostics_period_s", _get(flat, "diagnostics_period_s")),
             executor=as_choice("executor", _get(flat, "executor"), EXECUTORS),
             pid_rule=pid_rule,
             pid_crossover_rad_s=pid_crossover,
@@ -286,8 +320,9 @@ class ControllerNodeConfig:
             drive=DriveLoopConfig.from_params(flat),
             soft_limits=soft_limits,
             claim_refuse_within_s=_float(flat, "command_claim.refuse_within_s", minimum=0.0),
-            claim_check_period_s=positive_float("command_claim.check_period_s",
-                                                _get(flat, "command_claim.check_period_s")),
+            claim_check_period_s=positive_float(
+                "command_claim.check_period_s", _get(flat, "command_claim.check_period_s")
+            ),
         )
 
 
@@ -314,44 +349,60 @@ class ReferenceNodeConfig:
             Naming the first invalid parameter (a :class:`ReferenceProfileError`).
         """
         profile = ReferenceProfile.from_params(flat)
-        travel_min = finite_float("travel_min_m", _get(flat, "travel_min_m"),
-                                  error=ReferenceProfileError)
-        travel_max = finite_float("travel_max_m", _get(flat, "travel_max_m"),
-                                  error=ReferenceProfileError)
+        travel_min = finite_float("travel_min_m", _get(flat, "travel_min_m"), error=ReferenceProfileError)
+        travel_max = finite_float("travel_max_m", _get(flat, "travel_max_m"), error=ReferenceProfileError)
         if travel_min >= travel_max:
-            raise ReferenceProfileError(f"travel_min_m ({travel_min:g}) must be < travel_max_m "
-                                        f"({travel_max:g})")
+            raise ReferenceProfileError(
+                f"travel_min_m ({travel_min:g}) must be < travel_max_m ({travel_max:g})"
+            )
         profile.check_travel(travel_min, travel_max)
-        period = finite_float("publish_period_s", _get(flat, "publish_period_s"), minimum=0.0,
-                              error=ReferenceProfileError)
-        output = as_choice("output", _get(flat, "output"), REFERENCE_OUTPUTS,
-                           error=ReferenceProfileError)
-        sample_period = positive_float("trajectory_sample_period_s",
-                                       _get(flat, "trajectory_sample_period_s"),
-                                       error=ReferenceProfileError)
+        period = finite_float(
+            "publish_period_s", _get(flat, "publish_period_s"), minimum=0.0, error=ReferenceProfileError
+        )
+        output = as_choice("output", _get(flat, "output"), REFERENCE_OUTPUTS, error=ReferenceProfileError)
+        sample_period = positive_float(
+            "trajectory_sample_period_s",
+            _get(flat, "trajectory_sample_period_s"),
+            error=ReferenceProfileError,
+        )
         if sample_period < 1.0e-9:
-            raise ReferenceProfileError(f"trajectory_sample_period_s = {sample_period:g} s must be "
-                                        f">= 1e-9 s (the stamp resolution)")
-        horizon = positive_float("trajectory_horizon_s", _get(flat, "trajectory_horizon_s"),
-                                 error=ReferenceProfileError)
-        return cls(profile=profile, publish_period_s=period, travel_min_m=travel_min,
-                   travel_max_m=travel_max, output=output,
-                   trajectory_sample_period_s=sample_period, trajectory_horizon_s=horizon,
-                   move_to=MoveToConfig.from_params(flat))
+            raise ReferenceProfileError(
+                f"trajectory_sample_period_s = {sample_period:g} s must be >= 1e-9 s (the stamp resolution)"
+            )
+        horizon = positive_float(
+            "trajectory_horizon_s", _get(flat, "trajectory_horizon_s"), error=ReferenceProfileError
+        )
+        return cls(
+            profile=profile,
+            publish_period_s=period,
+            travel_min_m=travel_min,
+            travel_max_m=travel_max,
+            output=output,
+            trajectory_sample_period_s=sample_period,
+            trajectory_horizon_s=horizon,
+            move_to=MoveToConfig.from_params(flat),
+        )
 
 
 #: Ranges of the controller node's parameters for their ROS descriptors (inclusive; the
 #: node's own checks add what a range cannot say).
 CONTROLLER_RANGES = {
-    "control_period_s": (0.0, 1.0), "gains_retry_period_s": (0.0, math.inf),
-    "current_limit_a": (0.0, math.inf), "anti_windup_bandwidth_rad_s": (0.0, math.inf),
-    "watchdog_timeout_s": (0.0, math.inf), "diagnostics_period_s": (0.0, math.inf),
-    "realtime_priority": (0, 99), "feedforward.static_n": (0.0, math.inf),
-    "feedforward.coulomb_n": (0.0, math.inf), "feedforward.stribeck_velocity_m_s": (0.0, math.inf),
+    "control_period_s": (0.0, 1.0),
+    "gains_retry_period_s": (0.0, math.inf),
+    "current_limit_a": (0.0, math.inf),
+    "anti_windup_bandwidth_rad_s": (0.0, math.inf),
+    "watchdog_timeout_s": (0.0, math.inf),
+    "diagnostics_period_s": (0.0, math.inf),
+    "realtime_priority": (0, 99),
+    "feedforward.static_n": (0.0, math.inf),
+    "feedforward.coulomb_n": (0.0, math.inf),
+    "feedforward.stribeck_velocity_m_s": (0.0, math.inf),
     "feedforward.torque_constant_n_m_per_a": (0.0, math.inf),
     "feedforward.screw_constant_m_per_rad": (0.0, math.inf),
-    "feedforward.velocity_threshold_m_s": (0.0, math.inf), "feedforward.error_band_m": (0.0, math.inf),
-    "feedforward.gain": (0.0, 2.0), "pid.crossover_rad_s": (0.0, math.inf),
+    "feedforward.velocity_threshold_m_s": (0.0, math.inf),
+    "feedforward.error_band_m": (0.0, math.inf),
+    "feedforward.gain": (0.0, 2.0),
+    "pid.crossover_rad_s": (0.0, math.inf),
     "hybrid_integrator.in_position_window_m": (0.0, 1.0e-3),
     "hybrid_integrator.release_window_m": (0.0, 1.0e-3),
     "hybrid_integrator.standstill_time_s": (0.0, 1.0),
@@ -360,18 +411,29 @@ CONTROLLER_RANGES = {
     "hybrid_integrator.breakaway_brake_a": (0.0, math.inf),
     "hybrid_integrator.breakaway_step_m": (0.0, 1.0e-3),
     "hybrid_integrator.holdoff_s": (0.0, 10.0),
-    "pid.phase_margin_deg": (0.0, 180.0), "pid.integral_ratio": (0.0, math.inf),
-    "pid.filter_ratio": (0.0, math.inf), "drive.publish_period_s": (0.0, 10.0),
-    "drive.wake_ahead_s": (0.0, 1.0), "drive.gil_switch_interval_s": (0.0, 0.1),
-    "drive.buffer_s": (0.0, 60.0), "soft_limits.acceleration_per_ampere_m_s2_per_a": (0.0, math.inf),
-    "command_claim.refuse_within_s": (0.0, math.inf), "command_claim.check_period_s": (0.0, math.inf),
+    "pid.phase_margin_deg": (0.0, 180.0),
+    "pid.integral_ratio": (0.0, math.inf),
+    "pid.filter_ratio": (0.0, math.inf),
+    "drive.publish_period_s": (0.0, 10.0),
+    "drive.wake_ahead_s": (0.0, 1.0),
+    "drive.gil_switch_interval_s": (0.0, 0.1),
+    "drive.buffer_s": (0.0, 60.0),
+    "soft_limits.acceleration_per_ampere_m_s2_per_a": (0.0, math.inf),
+    "command_claim.refuse_within_s": (0.0, math.inf),
+    "command_claim.check_period_s": (0.0, math.inf),
 }
 #: Ranges of the reference node's parameters.
 REFERENCE_RANGES = {
-    "trajectory_sample_period_s": (0.0, math.inf), "trajectory_horizon_s": (0.0, math.inf),
-    "publish_period_s": (0.0, math.inf), "duration_s": (0.0, math.inf),
-    "frequency_rad_s": (0.0, math.inf), "acceleration_m_s2": (0.0, math.inf),
-    "move_to.max_velocity_m_s": (0.0, math.inf), "move_to.max_acceleration_m_s2": (0.0, math.inf),
-    "move_to.timeout_margin_s": (0.0, math.inf), "move_to.fault_timeout_s": (0.0, math.inf),
-    "move_to.feedback_period_s": (0.0, math.inf), "move_to.limits_timeout_s": (0.0, math.inf),
+    "trajectory_sample_period_s": (0.0, math.inf),
+    "trajectory_horizon_s": (0.0, math.inf),
+    "publish_period_s": (0.0, math.inf),
+    "duration_s": (0.0, math.inf),
+    "frequency_rad_s": (0.0, math.inf),
+    "acceleration_m_s2": (0.0, math.inf),
+    "move_to.max_velocity_m_s": (0.0, math.inf),
+    "move_to.max_acceleration_m_s2": (0.0, math.inf),
+    "move_to.timeout_margin_s": (0.0, math.inf),
+    "move_to.fault_timeout_s": (0.0, math.inf),
+    "move_to.feedback_period_s": (0.0, math.inf),
+    "move_to.limits_timeout_s": (0.0, math.inf),
 }

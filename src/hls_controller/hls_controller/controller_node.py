@@ -35,6 +35,7 @@ Thin shell around :class:`hls_controller.runtime.ControllerRuntime`:
   automatically;
 * ``/diagnostics`` with loop timing, saturation, rejected references and gains state.
 """
+
 from __future__ import annotations
 
 import math
@@ -55,8 +56,7 @@ from rclpy.qos import qos_profile_parameter_events
 from rclpy.task import Future
 from rclpy.timer import Timer
 from sensor_msgs.msg import JointState
-from hls_interfaces.msg import (ControllerRecord, ControllerState, CurrentCommand, DriveState,
-                                LoopSamples)
+from hls_interfaces.msg import ControllerRecord, ControllerState, CurrentCommand, DriveState, LoopSamples
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -80,8 +80,14 @@ from . import controller_state as cs
 from . import hybrid_integrator
 from .anti_windup import observer_gain
 from .command_guard import INTRUDER, WITHDRAW, CommandGuard, own_gids, reference_publishers
-from .controller_config import (CONTROLLER_NODE_NAME, CONTROLLER_RANGES, ControllerNodeConfig,
-                                default_params, default_params_path, drive_clock_problem)
+from .controller_config import (
+    CONTROLLER_NODE_NAME,
+    CONTROLLER_RANGES,
+    ControllerNodeConfig,
+    default_params,
+    default_params_path,
+    drive_clock_problem,
+)
 from .drive import load_drive
 from .drive_loop import DriveLoop
 from .realtime_loop import RuntimeLock
@@ -95,21 +101,39 @@ from .trajectory import ReferenceTrajectory, TrajectoryError
 __all__ = ["ControllerNode", "main"]
 
 #: Parameters that only take effect at start-up.
-_FIXED_AFTER_START = ("axis_file", "realtime_priority", "loop_qos", "executor", "control_period_s",
-                      "autostart", "drive.plugin", "drive.params_file", "drive.compiled",
-                      "drive.publish_period_s", "drive.buffer_s", "drive.wake_ahead_s",
-                      "drive.gil_switch_interval_s", "command_claim.check_period_s")
+_FIXED_AFTER_START = (
+    "axis_file",
+    "realtime_priority",
+    "loop_qos",
+    "executor",
+    "control_period_s",
+    "autostart",
+    "drive.plugin",
+    "drive.params_file",
+    "drive.compiled",
+    "drive.publish_period_s",
+    "drive.buffer_s",
+    "drive.wake_ahead_s",
+    "drive.gil_switch_interval_s",
+    "command_claim.check_period_s",
+)
 #: The standalone gains (gains_source: parameters) have no defaults: their types and words.
-_GAIN_PARAMETER_TYPES = {**{f"controller.{m}": Parameter.Type.DOUBLE_ARRAY for m in "abcd"},
-                         **{f"controller.n_{k}": Parameter.Type.INTEGER
-                            for k in ("states", "inputs", "outputs")},
-                         "controller.sample_time": Parameter.Type.DOUBLE}
+_GAIN_PARAMETER_TYPES = {
+    **{f"controller.{m}": Parameter.Type.DOUBLE_ARRAY for m in "abcd"},
+    **{f"controller.n_{k}": Parameter.Type.INTEGER for k in ("states", "inputs", "outputs")},
+    "controller.sample_time": Parameter.Type.DOUBLE,
+}
 _GAIN_PARAMETER_DESCRIPTIONS = {
-    **{f"controller.{m}": f"standalone gains (gains_source: parameters): {m.upper()}, row-major"
-       for m in "abcd"},
-    **{f"controller.n_{k}": f"standalone gains (gains_source: parameters): number of {k}"
-       for k in ("states", "inputs", "outputs")},
-    "controller.sample_time": "standalone gains (gains_source: parameters): their sample time [s]"}
+    **{
+        f"controller.{m}": f"standalone gains (gains_source: parameters): {m.upper()}, row-major"
+        for m in "abcd"
+    },
+    **{
+        f"controller.n_{k}": f"standalone gains (gains_source: parameters): number of {k}"
+        for k in ("states", "inputs", "outputs")
+    },
+    "controller.sample_time": "standalone gains (gains_source: parameters): their sample time [s]",
+}
 
 
 class ControllerNode(ManagedNode):
@@ -132,20 +156,31 @@ class ControllerNode(ManagedNode):
         A start-up parameter or params file is invalid (the message names it).
     """
 
-    def __init__(self, params_file: Union[str, Path, None] = None,
-                 node_name: str = CONTROLLER_NODE_NAME, **node_kwargs: Any) -> None:
+    def __init__(
+        self,
+        params_file: Union[str, Path, None] = None,
+        node_name: str = CONTROLLER_NODE_NAME,
+        **node_kwargs: Any,
+    ) -> None:
         super().__init__(node_name, **{"namespace": topics.DEFAULT_NAMESPACE, **node_kwargs})
-        defaults = default_params(CONTROLLER_NODE_NAME, params_file,
-                                  axis_file=override_value(self, AXIS_FILE_PARAMETER))
+        defaults = default_params(
+            CONTROLLER_NODE_NAME, params_file, axis_file=override_value(self, AXIS_FILE_PARAMETER)
+        )
         gains_parameters = {name: None for name in CONTROLLER_GAIN_PARAMETERS if name not in defaults}
         try:
             # Typed, described (config/controller_node.yaml's comments) and ranged.
             declare_parameters(
-                self, {**defaults, **gains_parameters},
-                comments={**parameter_comments(default_params_path(CONTROLLER_NODE_NAME)),
-                          **node_parameter_comments(CONTROLLER_NODE_NAME)},
-                ranges=CONTROLLER_RANGES, read_only=_FIXED_AFTER_START,
-                types=_GAIN_PARAMETER_TYPES, descriptions=_GAIN_PARAMETER_DESCRIPTIONS)
+                self,
+                {**defaults, **gains_parameters},
+                comments={
+                    **parameter_comments(default_params_path(CONTROLLER_NODE_NAME)),
+                    **node_parameter_comments(CONTROLLER_NODE_NAME),
+                },
+                ranges=CONTROLLER_RANGES,
+                read_only=_FIXED_AFTER_START,
+                types=_GAIN_PARAMETER_TYPES,
+                descriptions=_GAIN_PARAMETER_DESCRIPTIONS,
+            )
         except HlsError:
             self.destroy_node()
             raise
@@ -161,9 +196,13 @@ class ControllerNode(ManagedNode):
             self.destroy_node()  # leave nothing half-built in the caller's context
             raise
         cfg = self._config
-        self._runtime = ControllerRuntime(cfg.options, *cfg.reference_range,
-                                          cfg.use_reference_velocity, cfg.bumpless,
-                                          control_period_s=cfg.control_period_s)
+        self._runtime = ControllerRuntime(
+            cfg.options,
+            *cfg.reference_range,
+            cfg.use_reference_velocity,
+            cfg.bumpless,
+            control_period_s=cfg.control_period_s,
+        )
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
 
         self._command = CurrentCommand()
@@ -177,14 +216,20 @@ class ControllerNode(ManagedNode):
             self._create_command_publisher()
         self._state_pub = self.create_publisher(ControllerState, topics.CONTROLLER_STATE, loop_qos)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
-        self._record_pub = self.create_publisher(ControllerRecord, topics.CONTROLLER_RECORD,
-                                                 LATCHED_QOS)
+        self._record_pub = self.create_publisher(ControllerRecord, topics.CONTROLLER_RECORD, LATCHED_QOS)
         # With a drive in this process (drive.plugin) nothing is measured over a topic, and no
         # timer of the measurement path (pending take, watchdog) wakes the executor thread: each
         # wake-up takes the interpreter from the drive loop's thread for a while.
-        self._measurement_sub = None if cfg.drive.enabled else self.create_subscription(
-            JointState, topics.JOINT_STATES, self._on_measurement,
-            loop_subscription_qos(cfg.loop_qos, lockstep=self._sim_time))
+        self._measurement_sub = (
+            None
+            if cfg.drive.enabled
+            else self.create_subscription(
+                JointState,
+                topics.JOINT_STATES,
+                self._on_measurement,
+                loop_subscription_qos(cfg.loop_qos, lockstep=self._sim_time),
+            )
+        )
         # Taken by the drive loop's thread around each update (a compiled block: around the
         # block, which ends when asked), and here around every change of the runtime (gains,
         # references, options, reset, hold); uncontended without a drive.
@@ -208,15 +253,18 @@ class ControllerNode(ManagedNode):
         # The EventsExecutor of the rclpy 7.1 wheels occasionally misses a wake-up; in lockstep
         # a measurement left queued would stall the loop, so look for one now and then.
         if self._measurement_sub is not None:
-            self._pending_timer = self.create_timer(0.02, self._take_pending_measurements,
-                                                    clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self._pending_timer = self.create_timer(
+                0.02, self._take_pending_measurements, clock=Clock(clock_type=ClockType.STEADY_TIME)
+            )
         # Volatile and latched publishers alike; a latched one's last set point reaches a
         # controller that starts after it published (hls_controller.set_point_subscription).
         self._set_points = SetPointSubscription(self, self._on_reference)
-        self.create_subscription(JointTrajectory, topics.REFERENCE_TRAJECTORY, self._on_trajectory,
-                                 LATCHED_QOS)
-        self.create_subscription(ParameterEvent, topics.PARAMETER_EVENTS, self._on_parameter_event,
-                                 qos_profile_parameter_events)
+        self.create_subscription(
+            JointTrajectory, topics.REFERENCE_TRAJECTORY, self._on_trajectory, LATCHED_QOS
+        )
+        self.create_subscription(
+            ParameterEvent, topics.PARAMETER_EVENTS, self._on_parameter_event, qos_profile_parameter_events
+        )
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/hold", self._on_hold)
         self.create_service(Trigger, "~/fault_reset", self._on_fault_reset)
@@ -233,9 +281,9 @@ class ControllerNode(ManagedNode):
         self._watchdog_armed_wall: Optional[float] = None
         self._window = _Window()
         # The claim on current_command and the references' publishers (command_guard).
-        self._claim_fault = False       # an intruder on current_command: 0 A held
+        self._claim_fault = False  # an intruder on current_command: 0 A held
         self._claim_since = 0.0
-        self._withdrawn = ""            # why this controller withdrew its command publisher
+        self._withdrawn = ""  # why this controller withdrew its command publisher
         self._reference_publishers: tuple = (0, [])
         self._soft_limit_cuts = 0
         self._last_measurement_stamp = None
@@ -245,21 +293,23 @@ class ControllerNode(ManagedNode):
         # (only with gains), it runs the loop; deactivated, it commands 0 A and holds.
         self._configured = False
         self._active = False
-        self._retry_timer = self.create_timer(cfg.gains_retry_period_s, self._retry_gains,
-                                              clock=self._wall)
-        self._diagnostics_timer = self.create_timer(cfg.diagnostics_period_s,
-                                                    self._publish_diagnostics, clock=self._wall)
+        self._retry_timer = self.create_timer(cfg.gains_retry_period_s, self._retry_gains, clock=self._wall)
+        self._diagnostics_timer = self.create_timer(
+            cfg.diagnostics_period_s, self._publish_diagnostics, clock=self._wall
+        )
         if self._measurement_sub is not None:
             self._watchdog_timer = self.create_timer(0.01, self._check_watchdog, clock=self._wall)
-        self._claim_timer = self.create_timer(cfg.claim_check_period_s, self._check_command_topic,
-                                              clock=self._wall)
+        self._claim_timer = self.create_timer(
+            cfg.claim_check_period_s, self._check_command_topic, clock=self._wall
+        )
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._post_set_parameters)
         self.get_logger().info(
             f"controller: gains_source {cfg.gains_source}, limit {cfg.options.current_limit_a:g} A, "
             f"anti-windup {cfg.options.anti_windup}, feed-forward "
             f"{'on' if cfg.options.feedforward.enabled else 'off'}, watchdog "
-            f"{self._watchdog_state()}")
+            f"{self._watchdog_state()}"
+        )
         self._autostart = bool(self.get_parameter("autostart").value)
         self._configuring = False
         if self._autostart:
@@ -301,8 +351,10 @@ class ControllerNode(ManagedNode):
         """Run the loop; refused (stays inactive) while there are no gains."""
         if self._runtime.gains is None:
             # A manager asks again until the gains are in: a wait, not a fault.
-            self.get_logger().info(f"activate: no gains yet ({self._gains.problem}); "
-                                   "staying inactive at 0 A", throttle_duration_sec=2.0)
+            self.get_logger().info(
+                f"activate: no gains yet ({self._gains.problem}); staying inactive at 0 A",
+                throttle_duration_sec=2.0,
+            )
             return TransitionCallbackReturn.FAILURE
         if self._runtime.counters.updates > 0:
             with self._runtime_lock:
@@ -331,9 +383,13 @@ class ControllerNode(ManagedNode):
             self._soft_limit_cuts += self._drive_loop.timing.soft_limit_cuts
             self._drive_loop = None  # a new configure builds the drive afresh
         cfg = self._config
-        self._runtime = ControllerRuntime(cfg.options, *cfg.reference_range,
-                                          cfg.use_reference_velocity, cfg.bumpless,
-                                          control_period_s=cfg.control_period_s)
+        self._runtime = ControllerRuntime(
+            cfg.options,
+            *cfg.reference_range,
+            cfg.use_reference_velocity,
+            cfg.bumpless,
+            control_period_s=cfg.control_period_s,
+        )
         self._gains = GainsAcquisition(cfg, namespace=self.get_namespace())
         self._watchdog_armed_wall = None
         return TransitionCallbackReturn.SUCCESS
@@ -359,25 +415,37 @@ class ControllerNode(ManagedNode):
     # -- the drive loop (drive.plugin) ----------------------------------------------------
     def _build_drive_loop(self) -> DriveLoop:
         cfg = self._config
-        drive = load_drive(cfg.drive.plugin, control_period_s=cfg.control_period_s,
-                           params_file=cfg.drive.params_file)
-        loop = DriveLoop(drive, self._runtime, self._runtime_lock, self._loop_samples_pub,
-                         lambda: self.get_clock().now().to_msg(), buffer_s=cfg.drive.buffer_s,
-                         wake_ahead_s=cfg.drive.wake_ahead_s, compiled=cfg.drive.compiled,
-                         gil_switch_interval_s=cfg.drive.gil_switch_interval_s,
-                         realtime_priority=cfg.realtime_priority,
-                         warn=self.get_logger().warning, soft_limits=cfg.soft_limits)
+        drive = load_drive(
+            cfg.drive.plugin, control_period_s=cfg.control_period_s, params_file=cfg.drive.params_file
+        )
+        loop = DriveLoop(
+            drive,
+            self._runtime,
+            self._runtime_lock,
+            self._loop_samples_pub,
+            lambda: self.get_clock().now().to_msg(),
+            buffer_s=cfg.drive.buffer_s,
+            wake_ahead_s=cfg.drive.wake_ahead_s,
+            compiled=cfg.drive.compiled,
+            gil_switch_interval_s=cfg.drive.gil_switch_interval_s,
+            realtime_priority=cfg.realtime_priority,
+            warn=self.get_logger().warning,
+            soft_limits=cfg.soft_limits,
+        )
         if self._loop_samples_timer is None:
-            self._loop_samples_timer = self.create_timer(cfg.drive.publish_period_s,
-                                                         self._publish_loop_samples,
-                                                         clock=self._wall)
-        form = ("compiled, off the interpreter" if loop.compiled else
-                "in Python" + (" (the drive offers no compiled read/write)"
-                               if cfg.drive.compiled else ""))
+            self._loop_samples_timer = self.create_timer(
+                cfg.drive.publish_period_s, self._publish_loop_samples, clock=self._wall
+            )
+        form = (
+            "compiled, off the interpreter"
+            if loop.compiled
+            else "in Python" + (" (the drive offers no compiled read/write)" if cfg.drive.compiled else "")
+        )
         self.get_logger().info(
             f"drive {cfg.drive.plugin!r}: the loop runs in this process every "
             f"{cfg.control_period_s:g} s ({form}; realtime_priority {cfg.realtime_priority}), "
-            f"periods on {topics.LOOP_SAMPLES} every {cfg.drive.publish_period_s:g} s")
+            f"periods on {topics.LOOP_SAMPLES} every {cfg.drive.publish_period_s:g} s"
+        )
         return loop
 
     def _stop_drive_loop(self) -> None:
@@ -394,8 +462,10 @@ class ControllerNode(ManagedNode):
         loop.publish()
         if loop.error is not None and self._active:
             error, loop.error = loop.error, None
-            self.get_logger().error(f"drive loop stopped: {type(error).__name__}: {error}; "
-                                    "the drive holds 0 A (~/fault_reset clears a drive fault)")
+            self.get_logger().error(
+                f"drive loop stopped: {type(error).__name__}: {error}; "
+                "the drive holds 0 A (~/fault_reset clears a drive fault)"
+            )
             self._active = False
             self._drive_faulted = True
             self._publish_diagnostics()
@@ -405,10 +475,13 @@ class ControllerNode(ManagedNode):
         loop = self._drive_loop
         if loop is None or self._drive_state_pub is None:
             return
-        drive_state.fill_drive_state(self._drive_state_msg, loop.drive.status(),
-                                     joint_name=loop.drive.joint_name,
-                                     plugin=self._config.drive.plugin,
-                                     stamp=self.get_clock().now().to_msg())
+        drive_state.fill_drive_state(
+            self._drive_state_msg,
+            loop.drive.status(),
+            joint_name=loop.drive.joint_name,
+            plugin=self._config.drive.plugin,
+            stamp=self.get_clock().now().to_msg(),
+        )
         self._drive_state_pub.publish(self._drive_state_msg)
 
     def _on_fault_reset(self, request, response):
@@ -417,8 +490,11 @@ class ControllerNode(ManagedNode):
         loop = self._drive_loop
         response.success = False
         if loop is None:
-            response.message = ("no drive in this process (drive.plugin is empty)"
-                                if not self._config.drive.enabled else "not configured")
+            response.message = (
+                "no drive in this process (drive.plugin is empty)"
+                if not self._config.drive.enabled
+                else "not configured"
+            )
             return response
         status = loop.drive.status()
         if not status.faulted:
@@ -453,8 +529,13 @@ class ControllerNode(ManagedNode):
 
     def _activate_when_ready(self) -> None:
         """autostart: activate as soon as the first gains are in force."""
-        if (self._autostart and self._configured and not self._configuring and not self._active
-                and self._runtime.gains is not None):
+        if (
+            self._autostart
+            and self._configured
+            and not self._configuring
+            and not self._active
+            and self._runtime.gains is not None
+        ):
             self.trigger_activate()
 
     def _hold_answer(self, msg: JointState) -> None:
@@ -494,17 +575,16 @@ class ControllerNode(ManagedNode):
     def _create_command_publisher(self) -> None:
         """The command publisher, and its GID for the guard (the graph lists it at once)."""
         before = publishers_on(self, self._command_topic)
-        self._command_pub = self.create_publisher(CurrentCommand, topics.CURRENT_COMMAND,
-                                                  self._command_qos)
+        self._command_pub = self.create_publisher(CurrentCommand, topics.CURRENT_COMMAND, self._command_qos)
         after = publishers_on(self, self._command_topic)
-        self._guard.claimed(own_gids(before, after, self.get_fully_qualified_name()),
-                            time.monotonic())
+        self._guard.claimed(own_gids(before, after, self.get_fully_qualified_name()), time.monotonic())
 
     def _check_command_topic(self) -> Optional[str]:
         """Count the references' publishers; look at current_command's: withdraw when this
         controller came second, hold 0 A while an intruder publishes. Returns the action."""
-        references = (publishers_on(self, self.resolve_topic_name(topics.REFERENCE))
-                      + publishers_on(self, self.resolve_topic_name(topics.REFERENCE_TRAJECTORY)))
+        references = publishers_on(self, self.resolve_topic_name(topics.REFERENCE)) + publishers_on(
+            self, self.resolve_topic_name(topics.REFERENCE_TRAJECTORY)
+        )
         self._reference_publishers = reference_publishers(references)
         if self._command_pub is None:
             return None
@@ -515,12 +595,14 @@ class ControllerNode(ManagedNode):
             self._guard.restart(now)
         verdict = self._guard.look(publishers_on(self, self._command_topic), now)
         if verdict.action == WITHDRAW:
-            self._withdrawn = (f"{verdict.describe()} published on {self._command_topic} before "
-                               "this controller did")
+            self._withdrawn = (
+                f"{verdict.describe()} published on {self._command_topic} before this controller did"
+            )
             self.get_logger().error(
                 f"command claim: {self._withdrawn}: this controller came second and withdraws "
                 "(no command publisher, unconfigured); stop the other controller, then configure "
-                "this one again")
+                "this one again"
+            )
             self.destroy_publisher(self._command_pub)
             self._command_pub = None
             self._guard.released()
@@ -534,7 +616,8 @@ class ControllerNode(ManagedNode):
             self._claim_fault, self._claim_since = True, time.monotonic()
             self.get_logger().error(
                 f"command claim: {verdict.describe()} publishes on {self._command_topic} too; "
-                "holding 0 A (the drive applies 0 A) until it is gone")
+                "holding 0 A (the drive applies 0 A) until it is gone"
+            )
             self._publish_diagnostics()
         elif verdict.action != INTRUDER and self._claim_fault:
             self._claim_fault = False
@@ -542,32 +625,32 @@ class ControllerNode(ManagedNode):
                 self._runtime.initialise_command(0.0)  # bumpless from the 0 A it held
             self.get_logger().warning(
                 f"command claim: the other publishers on {self._command_topic} are gone after "
-                f"{time.monotonic() - self._claim_since:.2f} s; resuming bumplessly from 0 A")
+                f"{time.monotonic() - self._claim_since:.2f} s; resuming bumplessly from 0 A"
+            )
             self._publish_diagnostics()
         return verdict.action
+
     # -- parameters ---------------------------------------------------------------------
     def _values(self) -> Dict[str, Any]:
         return {name: self.get_parameter(name).value for name in self._names}
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         merged = self._values()
-        fixed = [p.name for p in parameters
-                 if p.name in _FIXED_AFTER_START and p.value != merged.get(p.name)]
+        fixed = [p.name for p in parameters if p.name in _FIXED_AFTER_START and p.value != merged.get(p.name)]
         if fixed:
-            return SetParametersResult(successful=False,
-                                       reason=f"{fixed[0]} is fixed once the node runs")
+            return SetParametersResult(successful=False, reason=f"{fixed[0]} is fixed once the node runs")
         for parameter in parameters:
             if parameter.name in merged:
                 merged[parameter.name] = parameter.value
-        use_sim_time = next((bool(p.value) for p in parameters if p.name == "use_sim_time"),
-                            self._sim_time)
+        use_sim_time = next((bool(p.value) for p in parameters if p.name == "use_sim_time"), self._sim_time)
         try:
             config = ControllerNodeConfig.from_params(merged)
             problem = drive_clock_problem(config.drive, use_sim_time)
             if problem is not None:
                 return SetParametersResult(successful=False, reason=problem)
             if config.gains_source == "parameters" and any(
-                    p.name in CONTROLLER_GAIN_PARAMETERS for p in parameters):
+                p.name in CONTROLLER_GAIN_PARAMETERS for p in parameters
+            ):
                 gains_from_params(merged, source="parameters")
             gains = self._runtime.gains
             if gains is not None and config.options.anti_windup == "observer":
@@ -604,9 +687,11 @@ class ControllerNode(ManagedNode):
             self._sim_time = bool(self.get_parameter("use_sim_time").value)
         source_changed = bool(names & {"gains_source", "design_node_name", "design_json_path"})
         pid_changed = config.gains_source == "pid" and (
-            config.pid_rule != old.pid_rule or config.pid_crossover_rad_s != old.pid_crossover_rad_s)
-        own_gains_changed = (config.gains_source == "parameters"
-                             and bool(names & set(CONTROLLER_GAIN_PARAMETERS)))
+            config.pid_rule != old.pid_rule or config.pid_crossover_rad_s != old.pid_crossover_rad_s
+        )
+        own_gains_changed = config.gains_source == "parameters" and bool(
+            names & set(CONTROLLER_GAIN_PARAMETERS)
+        )
         if (source_changed or pid_changed or own_gains_changed) and self._configured:
             self._acquire_gains()
 
@@ -623,9 +708,15 @@ class ControllerNode(ManagedNode):
             self._gains_client = None
         if service and self._gains_client is None:
             self._gains_client = self.create_client(GetParameters, service)
-        self._execute(self._gains.start(self._config, self._values(), self._runtime.gains,
-                                        service_ready=self._service_ready(),
-                                        now_s=time.monotonic()))
+        self._execute(
+            self._gains.start(
+                self._config,
+                self._values(),
+                self._runtime.gains,
+                service_ready=self._service_ready(),
+                now_s=time.monotonic(),
+            )
+        )
 
     def _execute(self, actions) -> None:
         for action in actions:
@@ -634,7 +725,8 @@ class ControllerNode(ManagedNode):
                 future = self._gains_client.call_async(GetParameters.Request(names=list(action.names)))
                 self._request_future = future
                 future.add_done_callback(
-                    lambda f, request_id=action.request_id: self._on_design_response(f, request_id))
+                    lambda f, request_id=action.request_id: self._on_design_response(f, request_id)
+                )
             elif isinstance(action, ApplyGains):
                 self._apply_gains(action.gains)
             elif isinstance(action, Log):
@@ -664,46 +756,61 @@ class ControllerNode(ManagedNode):
             with self._runtime_lock:
                 self._runtime.set_gains(gains)
         except ControllerError as exc:
-            self._execute(self._gains.after_apply(gains, str(exc), self._runtime.gains,
-                                                  error=isinstance(exc, SampleTimeMismatch)))
+            self._execute(
+                self._gains.after_apply(
+                    gains, str(exc), self._runtime.gains, error=isinstance(exc, SampleTimeMismatch)
+                )
+            )
             self._publish_diagnostics()
             return
         if self._watchdog_armed_wall is None:
             self._watchdog_armed_wall = time.perf_counter()
         self._publish_record()
         self._activate_when_ready()
-        self._execute(self._gains.after_apply(gains, None, self._runtime.gains,
-                                              while_running=running))
+        self._execute(self._gains.after_apply(gains, None, self._runtime.gains, while_running=running))
 
     def _take_pending_measurements(self) -> None:
         take_pending(self._measurement_sub, self._on_measurement)
 
     def _publish_record(self) -> None:
         """The controller in force, latched on controller_record, so that a bag explains itself."""
-        self._record_pub.publish(controller_record.controller_record_message(
-            self._values(), self._runtime.gains, self.get_clock().now().to_msg()))
+        self._record_pub.publish(
+            controller_record.controller_record_message(
+                self._values(), self._runtime.gains, self.get_clock().now().to_msg()
+            )
+        )
 
     def _retry_gains(self) -> None:
         if not self._configured:
             return
-        self._execute(self._gains.on_timer(time.monotonic(), self._runtime.gains,
-                                           service_ready=self._service_ready(),
-                                           design_node_present=self._design_node_present))
+        self._execute(
+            self._gains.on_timer(
+                time.monotonic(),
+                self._runtime.gains,
+                service_ready=self._service_ready(),
+                design_node_present=self._design_node_present,
+            )
+        )
 
     def _design_node_present(self) -> bool:
         """Whether the design node is in the graph. A node that exits or is destroyed leaves at
         once; one that is killed leaves when its DDS participant's lease runs out."""
         name = self._gains.design_node
-        return any(f"{ns.rstrip('/')}/{node}" == name
-                   for node, ns in self.get_node_names_and_namespaces())
+        return any(f"{ns.rstrip('/')}/{node}" == name for node, ns in self.get_node_names_and_namespaces())
 
     def _on_parameter_event(self, event: ParameterEvent) -> None:
         if not self._configured:
             return
         names = [p.name for p in list(event.new_parameters) + list(event.changed_parameters)]
-        self._execute(self._gains.on_parameter_event(event.node, names, self._runtime.gains,
-                                                     service_ready=self._service_ready(),
-                                                     now_s=time.monotonic()))
+        self._execute(
+            self._gains.on_parameter_event(
+                event.node,
+                names,
+                self._runtime.gains,
+                service_ready=self._service_ready(),
+                now_s=time.monotonic(),
+            )
+        )
 
     # -- topics -------------------------------------------------------------------------
     def _on_measurement(self, msg: JointState) -> None:
@@ -742,8 +849,13 @@ class ControllerNode(ManagedNode):
         if limits.enabled and math.isfinite(position) and math.isfinite(velocity):
             # Near a soft limit an outward command is cut to what still stops the table
             # before it (the runtime's own state is left as the update made it).
-            cut = limits.cut(command, position, velocity, self._config.options.current_limit_a,
-                             self._config.control_period_s)
+            cut = limits.cut(
+                command,
+                position,
+                velocity,
+                self._config.options.current_limit_a,
+                self._config.control_period_s,
+            )
             if cut != command:
                 soft_limited, command = True, cut
                 runtime.row[cs.COMMAND_A] = cut
@@ -789,14 +901,19 @@ class ControllerNode(ManagedNode):
         points = msg.points
         try:
             trajectory = ReferenceTrajectory.from_points(
-                msg.joint_names, stamp_to_s(msg.header.stamp.sec, msg.header.stamp.nanosec),
+                msg.joint_names,
+                stamp_to_s(msg.header.stamp.sec, msg.header.stamp.nanosec),
                 [stamp_to_s(p.time_from_start.sec, p.time_from_start.nanosec) for p in points],
-                [p.positions for p in points], [p.velocities for p in points],
-                self._runtime.travel_min_m, self._runtime.travel_max_m)
+                [p.positions for p in points],
+                [p.velocities for p in points],
+                self._runtime.travel_min_m,
+                self._runtime.travel_max_m,
+            )
         except TrajectoryError as exc:
             self._runtime.counters.rejected_references += 1
-            problem = (f"trajectory on {topics.REFERENCE_TRAJECTORY} rejected: {exc}; keeping the "
-                       "reference in use")
+            problem = (
+                f"trajectory on {topics.REFERENCE_TRAJECTORY} rejected: {exc}; keeping the reference in use"
+            )
             self.get_logger().warning(problem)
             self._window.last_rejection = problem
             return
@@ -806,12 +923,16 @@ class ControllerNode(ManagedNode):
             self.get_logger().warning(refused)
             self._window.last_rejection = refused
             return
-        start = ("the next measurement" if trajectory.starts_at_next_measurement
-                 else f"t = {trajectory.start_time_s:.9g} s")
+        start = (
+            "the next measurement"
+            if trajectory.starts_at_next_measurement
+            else f"t = {trajectory.start_time_s:.9g} s"
+        )
         self.get_logger().info(
             f"following a trajectory of {trajectory.n_points} points over "
             f"{trajectory.duration_s:g} s from {start}"
-            f"{'' if trajectory.velocities_m_s is not None else ' (velocities from the slopes)'}")
+            f"{'' if trajectory.velocities_m_s is not None else ' (velocities from the slopes)'}"
+        )
         self._publish_diagnostics()
 
     # -- services -----------------------------------------------------------------------
@@ -828,17 +949,20 @@ class ControllerNode(ManagedNode):
             self._runtime.hold(request.data)
         response.success = True
         reference = self._runtime.reference_m
-        response.message = (f"holding reference {reference:.9g} m" if request.data and reference is not None
-                            else "holding the next measured position" if request.data
-                            else "following references again")
+        response.message = (
+            f"holding reference {reference:.9g} m"
+            if request.data and reference is not None
+            else "holding the next measured position"
+            if request.data
+            else "following references again"
+        )
         self.get_logger().info(response.message)
         return response
 
     # -- safety -------------------------------------------------------------------------
     def _watchdog_enabled(self) -> bool:
         # With a drive in this process there is no measurement topic to fall silent.
-        return (self._config.watchdog_timeout_s > 0.0 and not self._sim_time
-                and not self._config.drive.enabled)
+        return self._config.watchdog_timeout_s > 0.0 and not self._sim_time and not self._config.drive.enabled
 
     def _watchdog_state(self) -> str:
         if self._sim_time:
@@ -854,8 +978,14 @@ class ControllerNode(ManagedNode):
         armed = self._watchdog_armed_wall
         # Without gains the controller commands 0 A already: a gap then (a simulator starved
         # while the design node computes, at start) has nothing to stop.
-        if (self._watchdog_tripped or last is None or armed is None or not self._active
-                or not self._watchdog_enabled() or self._runtime.gains is None):
+        if (
+            self._watchdog_tripped
+            or last is None
+            or armed is None
+            or not self._active
+            or not self._watchdog_enabled()
+            or self._runtime.gains is None
+        ):
             return
         silence = time.perf_counter() - max(last, armed)
         if silence > self._config.watchdog_timeout_s:
@@ -868,11 +998,11 @@ class ControllerNode(ManagedNode):
             # No new measurement to answer: stamped with the last one, which a drive that
             # follows the stamp rule refuses as answered already (its own command timeout
             # gives 0 A); a drive that applies whatever arrives gets 0 A from it.
-            self._publish_hold_command(self._last_measurement_stamp
-                                       or self.get_clock().now().to_msg())
+            self._publish_hold_command(self._last_measurement_stamp or self.get_clock().now().to_msg())
             self.get_logger().error(
                 f"watchdog: no measurement for {silence:.3f} s (> watchdog_timeout_s "
-                f"{self._config.watchdog_timeout_s:g} s): commanding 0 A")
+                f"{self._config.watchdog_timeout_s:g} s): commanding 0 A"
+            )
             self._publish_diagnostics()
 
     # -- diagnostics --------------------------------------------------------------------
@@ -881,7 +1011,9 @@ class ControllerNode(ManagedNode):
         counters = runtime.counters
         window = self._window
         gains = runtime.gains
-        status = DiagnosticStatus(name=f"{self.get_fully_qualified_name()}: control loop", hardware_id="ballscrew")
+        status = DiagnosticStatus(
+            name=f"{self.get_fully_qualified_name()}: control loop", hardware_id="ballscrew"
+        )
         problems = []
         level = DiagnosticStatus.OK
         if self._watchdog_tripped:
@@ -893,10 +1025,13 @@ class ControllerNode(ManagedNode):
         if counters.measurement_faults > window.faults_reported:
             # With a drive in this process a missing measurement is the drive's (a late TPDO),
             # which it counts and latches as a fault past its own limit: a warning here.
-            level = max(level, DiagnosticStatus.WARN if self._drive_loop is not None
-                        else DiagnosticStatus.ERROR)
-            problems.append(f"{counters.measurement_faults - window.faults_reported} non-finite or "
-                            f"missing measurements (command held)")
+            level = max(
+                level, DiagnosticStatus.WARN if self._drive_loop is not None else DiagnosticStatus.ERROR
+            )
+            problems.append(
+                f"{counters.measurement_faults - window.faults_reported} non-finite or "
+                f"missing measurements (command held)"
+            )
         problem_level = DiagnosticStatus.ERROR if self._gains.problem_is_error else DiagnosticStatus.WARN
         if gains is None:
             level = max(level, problem_level)
@@ -918,8 +1053,9 @@ class ControllerNode(ManagedNode):
         control_period = self._config.control_period_s
         if math.isfinite(period) and abs(period - control_period) > 0.05 * control_period:
             level = max(level, DiagnosticStatus.ERROR)
-            problems.append(f"measurements are stamped every {period:.6g} s but control_period_s "
-                            f"is {control_period:g} s")
+            problems.append(
+                f"measurements are stamped every {period:.6g} s but control_period_s is {control_period:g} s"
+            )
         rejected = counters.rejected_references - window.rejected_reported
         if rejected:
             level = max(level, DiagnosticStatus.WARN)
@@ -934,8 +1070,7 @@ class ControllerNode(ManagedNode):
             lost = loop.samples.overwritten - window.lost_reported
             if lost:
                 level = max(level, DiagnosticStatus.ERROR)
-                problems.append(f"drive loop: {lost} periods lost before {topics.LOOP_SAMPLES} "
-                                "took them")
+                problems.append(f"drive loop: {lost} periods lost before {topics.LOOP_SAMPLES} took them")
             if self._configured and not loop.running and self._active:
                 level = max(level, DiagnosticStatus.ERROR)
                 problems.append("drive loop: not running")
@@ -970,19 +1105,34 @@ class ControllerNode(ManagedNode):
             "switch_pending": bool(runtime.controller is not None and runtime.controller.switch_pending),
             "holding": runtime.holding,
             "reference_m": runtime.reference_m if runtime.reference_m is not None else math.nan,
-            "reference_source": ("trajectory" if runtime.trajectory is not None
-                                 else "held" if runtime.holding
-                                 else "none" if runtime.reference_m is None else "float64"),
-            "trajectory_points": (runtime.trajectory.n_points if runtime.trajectory is not None
-                                  else 0),
+            "reference_source": (
+                "trajectory"
+                if runtime.trajectory is not None
+                else "held"
+                if runtime.holding
+                else "none"
+                if runtime.reference_m is None
+                else "float64"
+            ),
+            "trajectory_points": (runtime.trajectory.n_points if runtime.trajectory is not None else 0),
             "watchdog": "tripped" if self._watchdog_tripped else self._watchdog_state(),
-            "soft_limits": (f"[{self._config.soft_limits.lower_m:g}, "
-                            f"{self._config.soft_limits.upper_m:g}] m"
-                            if self._config.soft_limits.enabled else "off"),
+            "soft_limits": (
+                f"[{self._config.soft_limits.lower_m:g}, {self._config.soft_limits.upper_m:g}] m"
+                if self._config.soft_limits.enabled
+                else "off"
+            ),
             "soft_limit_cuts": self._soft_limit_cuts_total(),
-            "command_claim": ("withdrawn" if self._withdrawn else "none (drive in this process)"
-                              if self._config.drive.enabled else "intruder" if self._claim_fault
-                              else "held" if self._command_pub is not None else "none"),
+            "command_claim": (
+                "withdrawn"
+                if self._withdrawn
+                else "none (drive in this process)"
+                if self._config.drive.enabled
+                else "intruder"
+                if self._claim_fault
+                else "held"
+                if self._command_pub is not None
+                else "none"
+            ),
             "command_claim_faults": self._guard.faults,
             "reference_publishers": self._reference_publishers[0],
             "reference_publisher_nodes": ", ".join(self._reference_publishers[1]) or "none",
@@ -990,21 +1140,27 @@ class ControllerNode(ManagedNode):
         if runtime.controller is not None:
             hybrid = runtime.controller.hybrid_vector
             values["hybrid_integrator"] = hybrid_integrator.mode_name(hybrid)
-            values.update({f"hybrid_integrator_{name}": count
-                           for name, count in hybrid_integrator.counts(hybrid).items()})
+            values.update(
+                {
+                    f"hybrid_integrator_{name}": count
+                    for name, count in hybrid_integrator.counts(hybrid).items()
+                }
+            )
         if loop is not None:
-            values.update({
-                "drive": self._config.drive.plugin,
-                "drive_loop_running": loop.running,
-                "drive_loop_periods": loop.timing.periods,
-                "drive_loop_compiled_periods": loop.compiled_periods,
-                "drive_loop_missed_periods": loop.timing.missed_periods,
-                "drive_loop_skipped_periods": loop.timing.skipped_periods,
-                "drive_loop_late_periods": loop.timing.late_periods,
-                "drive_loop_max_reaction_latency_s": loop.timing.max_reaction_latency_ns * 1e-9,
-                "drive_loop_periods_lost": loop.samples.overwritten,
-                **drive_state.diagnostic_values(status_now),
-            })
+            values.update(
+                {
+                    "drive": self._config.drive.plugin,
+                    "drive_loop_running": loop.running,
+                    "drive_loop_periods": loop.timing.periods,
+                    "drive_loop_compiled_periods": loop.compiled_periods,
+                    "drive_loop_missed_periods": loop.timing.missed_periods,
+                    "drive_loop_skipped_periods": loop.timing.skipped_periods,
+                    "drive_loop_late_periods": loop.timing.late_periods,
+                    "drive_loop_max_reaction_latency_s": loop.timing.max_reaction_latency_ns * 1e-9,
+                    "drive_loop_periods_lost": loop.samples.overwritten,
+                    **drive_state.diagnostic_values(status_now),
+                }
+            )
         status.values = [KeyValue(key=k, value=_text(v)) for k, v in values.items()]
         message = DiagnosticArray(status=[status])
         message.header.stamp = self.get_clock().now().to_msg()
@@ -1018,12 +1174,18 @@ class ControllerNode(ManagedNode):
         if self._withdrawn:
             found.append((DiagnosticStatus.ERROR, f"withdrawn: {self._withdrawn}"))
         if self._claim_fault:
-            found.append((DiagnosticStatus.ERROR, f"another publisher on {self._command_topic}: "
-                                                  f"{self._guard.verdict.describe()}; holding 0 A"))
+            found.append(
+                (
+                    DiagnosticStatus.ERROR,
+                    f"another publisher on {self._command_topic}: "
+                    f"{self._guard.verdict.describe()}; holding 0 A",
+                )
+            )
         cuts = self._soft_limit_cuts_total()
         if cuts > window.soft_cuts_reported:
-            found.append((DiagnosticStatus.WARN, f"soft limits cut "
-                          f"{cuts - window.soft_cuts_reported} commands"))
+            found.append(
+                (DiagnosticStatus.WARN, f"soft limits cut {cuts - window.soft_cuts_reported} commands")
+            )
         window.soft_cuts_reported = cuts
         return found
 
@@ -1054,8 +1216,8 @@ class _Window:
         self.saturated_reported = 0
         self.rejected_reported = 0
         self.faults_reported = 0
-        self.missed_reported = 0   # drive loop
-        self.lost_reported = 0     # drive loop
+        self.missed_reported = 0  # drive loop
+        self.lost_reported = 0  # drive loop
         self.soft_cuts_reported = 0
         self.last_rejection = ""
 
@@ -1078,8 +1240,7 @@ class _Window:
         return self.sum_compute / self.count if self.count else math.nan
 
     def mean_period(self) -> float:
-        return ((self.last_stamp - self.first_stamp) / (self.count - 1) if self.count > 1
-                else math.nan)
+        return (self.last_stamp - self.first_stamp) / (self.count - 1) if self.count > 1 else math.nan
 
     def reset(self, counters) -> None:
         self.count = 0
@@ -1105,11 +1266,17 @@ def main(args: Optional[List[str]] = None) -> int:
     """Console script ``controller_node``; returns the exit status."""
     from hls_common.node_main import run_node
 
-    return run_node(args, "controller_node",
-                    "Discrete H-infinity loop-shaping controller of the ball-screw axis: one "
-                    "update per joint_states measurement, current command on "
-                    "current_command (names relative to the namespace, default /ballscrew).", "config/controller_node.yaml of hls_controller",
-                    ControllerNode, (HlsError,), lambda node: node._config.executor)
+    return run_node(
+        args,
+        "controller_node",
+        "Discrete H-infinity loop-shaping controller of the ball-screw axis: one "
+        "update per joint_states measurement, current command on "
+        "current_command (names relative to the namespace, default /ballscrew).",
+        "config/controller_node.yaml of hls_controller",
+        ControllerNode,
+        (HlsError,),
+        lambda node: node._config.executor,
+    )
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -6,6 +6,7 @@ in the header). Bags of earlier releases carry the row itself, as a
 ``std_msgs/Float64MultiArray`` whose ``layout.dim[0].label`` holds these names joined by
 ``'|'`` (:func:`field_indices`).
 """
+
 from __future__ import annotations
 
 from typing import Dict, Tuple
@@ -14,18 +15,18 @@ __all__ = ["FIELDS", "LABEL", "INDEX", "field_indices", "state_row"]
 
 #: Field names, in order (docs/architecture.md).
 FIELDS: Tuple[str, ...] = (
-    "stamp_s",                 # sample time of the measurement used [s]
-    "reference_m",             # position reference actually used [m]
+    "stamp_s",  # sample time of the measurement used [s]
+    "reference_m",  # position reference actually used [m]
     "reference_velocity_m_s",  # velocity reference actually used [m/s]
-    "position_error_m",        # reference_m - measured position [m]
-    "velocity_error_m_s",      # reference_velocity_m_s - measured velocity [m/s]
-    "command_unsaturated_a",   # controller output plus feed-forward, before the limit [A]
-    "command_a",               # command sent to the motor [A]
-    "saturated",               # 1.0 when the limit was active, else 0.0
-    "feedforward_a",           # friction feed-forward part of the command [A]
-    "compute_time_s",          # wall time from measurement receipt to command publication [s]
-    "design_revision",         # design_node revision of the gains in force; 0 for gains from
-                               # parameters or a file, -1 while the controller has no gains
+    "position_error_m",  # reference_m - measured position [m]
+    "velocity_error_m_s",  # reference_velocity_m_s - measured velocity [m/s]
+    "command_unsaturated_a",  # controller output plus feed-forward, before the limit [A]
+    "command_a",  # command sent to the motor [A]
+    "saturated",  # 1.0 when the limit was active, else 0.0
+    "feedforward_a",  # friction feed-forward part of the command [A]
+    "compute_time_s",  # wall time from measurement receipt to command publication [s]
+    "design_revision",  # design_node revision of the gains in force; 0 for gains from
+    # parameters or a file, -1 while the controller has no gains
 )
 
 #: The ``layout.dim[0].label`` string.

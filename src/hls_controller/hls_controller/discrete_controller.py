@@ -15,6 +15,7 @@ most stationary state of the new controller that reproduces the last applied com
 least-squares sense), minimum norm if that is still not unique. The first command of the
 new controller therefore equals the last applied one.
 """
+
 from __future__ import annotations
 
 import math
@@ -60,12 +61,13 @@ class ControllerOptions:
     hybrid_integrator: HybridIntegrator = field(default_factory=HybridIntegrator)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "current_limit_a",
-                           positive_float("current_limit_a", self.current_limit_a))
+        object.__setattr__(self, "current_limit_a", positive_float("current_limit_a", self.current_limit_a))
         as_choice("anti_windup", self.anti_windup, ANTI_WINDUP_MODES)
-        object.__setattr__(self, "anti_windup_bandwidth_rad_s",
-                           positive_float("anti_windup_bandwidth_rad_s",
-                                          self.anti_windup_bandwidth_rad_s))
+        object.__setattr__(
+            self,
+            "anti_windup_bandwidth_rad_s",
+            positive_float("anti_windup_bandwidth_rad_s", self.anti_windup_bandwidth_rad_s),
+        )
         if not isinstance(self.feedforward, FrictionFeedforward):
             raise ControllerConfigError("feedforward must be a FrictionFeedforward")
         if not isinstance(self.hybrid_integrator, HybridIntegrator):
@@ -134,9 +136,22 @@ class DiscreteController:
         self.last_command_a = 0.0
         # numba loads the kernel from its cache at the first call (~0.1 s): here, on scratch
         # arrays, rather than in the first control period after the gains arrive.
-        kernel.controller_step(np.zeros(gains.n_states), gains.a, gains.b, gains.c, gains.d,
-                               self._l_aw, np.zeros(gains.n_inputs), self._ff, 0.0, self._limit,
-                               self._aw_code, 0.0, 0.0, self._hybrid.copy())
+        kernel.controller_step(
+            np.zeros(gains.n_states),
+            gains.a,
+            gains.b,
+            gains.c,
+            gains.d,
+            self._l_aw,
+            np.zeros(gains.n_inputs),
+            self._ff,
+            0.0,
+            self._limit,
+            self._aw_code,
+            0.0,
+            0.0,
+            self._hybrid.copy(),
+        )
 
     # -- configuration ------------------------------------------------------------------
     def _anti_windup_gain(self, gains: ControllerGains) -> np.ndarray:
@@ -200,16 +215,37 @@ class DiscreteController:
     def switch_pending(self) -> bool:
         return self._pending is not None
 
-    def kernel_arguments(self) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                                        np.ndarray, np.ndarray, np.ndarray, float, int,
-                                        np.ndarray]:
+    def kernel_arguments(
+        self,
+    ) -> Tuple[
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        float,
+        int,
+        np.ndarray,
+    ]:
         """``(x, a, b, c, d, l_aw, ff, current_limit_a, anti_windup_code, hybrid)`` of the
         gains in force, as :func:`~hls_controller.kernel.controller_step_into` takes them;
         ``x`` and ``hybrid`` are live (advanced in place by whoever steps them: the compiled
         loop)."""
         g = self._gains
-        return (self._state, g.a, g.b, g.c, g.d, self._l_aw, self._ff, self._limit,
-                self._aw_code, self._hybrid)
+        return (
+            self._state,
+            g.a,
+            g.b,
+            g.c,
+            g.d,
+            self._l_aw,
+            self._ff,
+            self._limit,
+            self._aw_code,
+            self._hybrid,
+        )
 
     def set_options(self, options: ControllerOptions) -> None:
         """Change limit, anti-windup or feed-forward; the state is kept.
@@ -261,8 +297,7 @@ class DiscreteController:
         clear_state(self._hybrid)
         self.last_command_a = 0.0
 
-    def initialise_for(self, error: np.ndarray, reference_velocity_m_s: float,
-                       command_a: float) -> None:
+    def initialise_for(self, error: np.ndarray, reference_velocity_m_s: float, command_a: float) -> None:
         """Set the state so that the next :meth:`update` with ``error`` outputs ``command_a``."""
         u_ff = kernel.friction_feedforward(reference_velocity_m_s, float(error[0]), self._ff)
         self._state = bumpless_state(self._gains, error, command_a - u_ff)
@@ -281,9 +316,13 @@ class DiscreteController:
             self._state = np.zeros(gains.n_states)
 
     # -- hot path -----------------------------------------------------------------------
-    def update(self, error: np.ndarray, reference_velocity_m_s: float = 0.0,
-               position_m: float = math.nan, reference_m: float = math.nan
-               ) -> Tuple[float, float, float]:
+    def update(
+        self,
+        error: np.ndarray,
+        reference_velocity_m_s: float = 0.0,
+        position_m: float = math.nan,
+        reference_m: float = math.nan,
+    ) -> Tuple[float, float, float]:
         """Advance one sample.
 
         Parameters
@@ -304,8 +343,20 @@ class DiscreteController:
         self.apply_pending_switch(error, reference_velocity_m_s)
         g = self._gains
         u_unsat, u_sat, u_ff = kernel.controller_step(
-            self._state, g.a, g.b, g.c, g.d, self._l_aw, error, self._ff,
-            reference_velocity_m_s, self._limit, self._aw_code, position_m, reference_m,
-            self._hybrid)
+            self._state,
+            g.a,
+            g.b,
+            g.c,
+            g.d,
+            self._l_aw,
+            error,
+            self._ff,
+            reference_velocity_m_s,
+            self._limit,
+            self._aw_code,
+            position_m,
+            reference_m,
+            self._hybrid,
+        )
         self.last_command_a = u_sat
         return u_unsat, u_sat, u_ff

@@ -41,6 +41,7 @@ state array). The loop then runs whole periods compiled, off the interpreter
 Python loop. The C functions must do exactly what :meth:`Drive.read` / :meth:`Drive.write`
 do on the same state: the loop switches between the two forms from period to period.
 """
+
 from __future__ import annotations
 
 from importlib.metadata import entry_points
@@ -48,8 +49,15 @@ from typing import Callable, Dict, Protocol, Tuple, runtime_checkable
 
 from hls_common.drive_interface import DRIVE_STATES, DriveError, DriveStatus
 
-__all__ = ["DRIVE_ENTRY_POINT_GROUP", "DRIVE_STATES", "Drive", "DriveError", "DriveStatus",
-           "drive_plugins", "load_drive"]
+__all__ = [
+    "DRIVE_ENTRY_POINT_GROUP",
+    "DRIVE_STATES",
+    "Drive",
+    "DriveError",
+    "DriveStatus",
+    "drive_plugins",
+    "load_drive",
+]
 
 #: Entry-point group of drive factories (``name = module:factory``).
 DRIVE_ENTRY_POINT_GROUP = "hls_controller.drives"
@@ -132,13 +140,16 @@ def _factory(name: str) -> Callable[..., Drive]:
     found = [ep for ep in entry_points(group=DRIVE_ENTRY_POINT_GROUP) if ep.name == name]
     if not found:
         installed = ", ".join(sorted(drive_plugins())) or "none"
-        raise DriveError(f"drive.plugin: no drive {name!r} is installed (entry-point group "
-                         f"{DRIVE_ENTRY_POINT_GROUP}; installed: {installed})")
+        raise DriveError(
+            f"drive.plugin: no drive {name!r} is installed (entry-point group "
+            f"{DRIVE_ENTRY_POINT_GROUP}; installed: {installed})"
+        )
     try:
         return found[0].load()
     except Exception as exc:  # noqa: BLE001 - a broken plugin is a configuration error here
-        raise DriveError(f"drive.plugin: {name!r} ({found[0].value}) could not be loaded: "
-                         f"{type(exc).__name__}: {exc}") from exc
+        raise DriveError(
+            f"drive.plugin: {name!r} ({found[0].value}) could not be loaded: {type(exc).__name__}: {exc}"
+        ) from exc
 
 
 def load_drive(name: str, *, control_period_s: float, params_file: str = "") -> Drive:
@@ -165,10 +176,11 @@ def load_drive(name: str, *, control_period_s: float, params_file: str = "") -> 
     except DriveError:
         raise
     except Exception as exc:  # noqa: BLE001 - the plugin's own error, kept and attributed
-        raise DriveError(f"drive.params_file: the {name!r} drive refused its parameters: "
-                         f"{exc}") from exc
+        raise DriveError(f"drive.params_file: the {name!r} drive refused its parameters: {exc}") from exc
     if not isinstance(drive, Drive):
-        raise DriveError(f"drive.plugin: {name!r} built a {type(drive).__name__}, which lacks "
-                         "the Drive methods (read, write, hold, true_state, enable, disable, "
-                         "fault_reset, status)")
+        raise DriveError(
+            f"drive.plugin: {name!r} built a {type(drive).__name__}, which lacks "
+            "the Drive methods (read, write, hold, true_state, enable, disable, "
+            "fault_reset, status)"
+        )
     return drive

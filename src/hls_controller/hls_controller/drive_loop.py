@@ -19,6 +19,7 @@ two:
 
 No DDS call is made on the loop's thread.
 """
+
 from __future__ import annotations
 
 import array
@@ -40,8 +41,12 @@ from .runtime import ControllerRuntime
 __all__ = ["DriveLoop"]
 
 #: array.array typecodes of the message's sequence fields (what rosidl's setters take as is).
-_TYPECODES = {np.dtype(np.float64): "d", np.dtype(np.uint64): "Q", np.dtype(np.uint32): "I",
-              np.dtype(np.int64): "q"}
+_TYPECODES = {
+    np.dtype(np.float64): "d",
+    np.dtype(np.uint64): "Q",
+    np.dtype(np.uint32): "I",
+    np.dtype(np.int64): "q",
+}
 
 
 class DriveLoop:
@@ -71,15 +76,33 @@ class DriveLoop:
         Logs a warning (a refused priority).
     """
 
-    def __init__(self, drive: Drive, runtime: ControllerRuntime, lock: RuntimeLock,
-                 publisher, now_msg: Callable[[], Time], *, buffer_s: float,
-                 wake_ahead_s: float, gil_switch_interval_s: float, realtime_priority: int,
-                 warn: Callable[[str], None], compiled: bool = True,
-                 soft_limits: Optional[SoftLimits] = None) -> None:
+    def __init__(
+        self,
+        drive: Drive,
+        runtime: ControllerRuntime,
+        lock: RuntimeLock,
+        publisher,
+        now_msg: Callable[[], Time],
+        *,
+        buffer_s: float,
+        wake_ahead_s: float,
+        gil_switch_interval_s: float,
+        realtime_priority: int,
+        warn: Callable[[str], None],
+        compiled: bool = True,
+        soft_limits: Optional[SoftLimits] = None,
+    ) -> None:
         self.drive = drive
         self.samples = LoopSamples(max(2, int(round(buffer_s / drive.control_period_s))))
-        self.loop = RealtimeLoop(drive, runtime, self.samples, lock, wake_ahead_s=wake_ahead_s,
-                                 compiled=compiled, soft_limits=soft_limits)
+        self.loop = RealtimeLoop(
+            drive,
+            runtime,
+            self.samples,
+            lock,
+            wake_ahead_s=wake_ahead_s,
+            compiled=compiled,
+            soft_limits=soft_limits,
+        )
         self._publisher = publisher
         self._now_msg = now_msg
         self._switch_interval_s = gil_switch_interval_s
@@ -90,8 +113,7 @@ class DriveLoop:
         self._saved_switch_interval: Optional[float] = None
         self._epoch_ns: Optional[int] = None  # when period 0 was due (monotonic clock)
         self.error: Optional[BaseException] = None
-        self._message = LoopSamplesMsg(period_s=drive.control_period_s,
-                                       joint_name=drive.joint_name)
+        self._message = LoopSamplesMsg(period_s=drive.control_period_s, joint_name=drive.joint_name)
 
     @property
     def running(self) -> bool:

@@ -5,6 +5,7 @@
 periods); :func:`diagnostic_values` gives the same as ``/diagnostics`` key-values, and
 :func:`problem` the line an ERROR diagnostic says while a fault is latched. No rclpy here.
 """
+
 from __future__ import annotations
 
 from typing import Dict, Optional
@@ -30,9 +31,11 @@ def fill_drive_state(message, status: DriveStatus, *, joint_name: str, plugin: s
 
 def diagnostic_values(status: DriveStatus) -> Dict[str, object]:
     """``drive_state``, ``drive_error_code``, ``drive_fault`` and ``drive_<counter>``."""
-    values: Dict[str, object] = {"drive_state": status.state,
-                                 "drive_error_code": f"0x{status.error_code:04X}",
-                                 "drive_fault": status.fault}
+    values: Dict[str, object] = {
+        "drive_state": status.state,
+        "drive_error_code": f"0x{status.error_code:04X}",
+        "drive_fault": status.fault,
+    }
     values.update({f"drive_{name}": value for name, value in status.counters.items()})
     return values
 
@@ -41,5 +44,7 @@ def problem(status: DriveStatus) -> Optional[str]:
     """What an ERROR diagnostic says while a fault is latched (None without one)."""
     if not status.faulted:
         return None
-    return (f"drive fault {error_code_text(status.error_code)} latched ({status.fault or status.state}); "
-            "0 A until ~/fault_reset")
+    return (
+        f"drive fault {error_code_text(status.error_code)} latched ({status.fault or status.state}); "
+        "0 A until ~/fault_reset"
+    )

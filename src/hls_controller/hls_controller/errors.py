@@ -5,12 +5,18 @@ straight into a rejected ``SetParametersResult`` or a log line. They are the sui
 :class:`~hls_common.errors.HlsError`, so that a node, an executable or a command that takes
 bad input (``run_node``, ``hls run``) reports them as it reports any other.
 """
+
 from __future__ import annotations
 
 from hls_common.errors import HlsError
 
-__all__ = ["ControllerError", "ControllerConfigError", "ReferenceProfileError", "PidTuningError",
-           "SampleTimeMismatch"]
+__all__ = [
+    "ControllerError",
+    "ControllerConfigError",
+    "ReferenceProfileError",
+    "PidTuningError",
+    "SampleTimeMismatch",
+]
 
 
 class ControllerError(HlsError):

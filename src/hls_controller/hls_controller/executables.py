@@ -1,4 +1,5 @@
 """hls_controller's node executables, named by its ``setup.py`` (:mod:`hls_common.executables`)."""
+
 from hls_common.executables import node_executable
 
 controller_node = node_executable("hls_controller.controller_node", "controller_node")

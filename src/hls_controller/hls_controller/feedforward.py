@@ -19,6 +19,7 @@ The term is added to the controller output before the current limit; the observe
 anti-windup sees the limited total, so the controller state stays consistent with what is
 applied.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -77,8 +78,7 @@ class FrictionFeedforward:
         fc = finite_float(p + "coulomb_n", self.coulomb_n, minimum=0.0)
         fs = finite_float(p + "static_n", self.static_n, minimum=0.0)
         if fs < fc:
-            raise ControllerConfigError(
-                f"{p}static_n ({fs:g} N) must be >= {p}coulomb_n ({fc:g} N)")
+            raise ControllerConfigError(f"{p}static_n ({fs:g} N) must be >= {p}coulomb_n ({fc:g} N)")
         positive_float(p + "stribeck_velocity_m_s", self.stribeck_velocity_m_s)
         positive_float(p + "torque_constant_n_m_per_a", self.torque_constant_n_m_per_a)
         positive_float(p + "screw_constant_m_per_rad", self.screw_constant_m_per_rad)
@@ -89,15 +89,22 @@ class FrictionFeedforward:
     @property
     def force_per_ampere_n_per_a(self) -> float:
         """Kt/R [N/A]."""
-        return plant_constants.force_per_ampere(self.torque_constant_n_m_per_a,
-                                                self.screw_constant_m_per_rad)
+        return plant_constants.force_per_ampere(self.torque_constant_n_m_per_a, self.screw_constant_m_per_rad)
 
     @classmethod
     def from_params(cls, flat: Mapping[str, Any], prefix: str = "feedforward.") -> "FrictionFeedforward":
         """Build from flattened ROS parameters (``feedforward.enabled``, ...); missing keys keep defaults."""
-        names = ("enabled", "static_n", "coulomb_n", "stribeck_velocity_m_s",
-                 "torque_constant_n_m_per_a", "screw_constant_m_per_rad", "velocity_threshold_m_s",
-                 "error_band_m", "gain")
+        names = (
+            "enabled",
+            "static_n",
+            "coulomb_n",
+            "stribeck_velocity_m_s",
+            "torque_constant_n_m_per_a",
+            "screw_constant_m_per_rad",
+            "velocity_threshold_m_s",
+            "error_band_m",
+            "gain",
+        )
         kwargs = {}
         for name in names:
             if prefix + name in flat:
@@ -110,19 +117,24 @@ class FrictionFeedforward:
 
     def to_array(self) -> np.ndarray:
         """Parameter vector for :func:`hls_controller.kernel.friction_feedforward`, shape (FF_SIZE,)."""
-        values = {kernel.FF_ENABLED: 1.0 if self.enabled else 0.0,
-                  kernel.FF_STATIC_FRICTION_N: self.static_n,
-                  kernel.FF_COULOMB_FRICTION_N: self.coulomb_n,
-                  kernel.FF_STRIBECK_VELOCITY_M_S: self.stribeck_velocity_m_s,
-                  kernel.FF_FORCE_PER_AMPERE_N_PER_A: self.force_per_ampere_n_per_a,
-                  kernel.FF_VELOCITY_THRESHOLD_M_S: self.velocity_threshold_m_s,
-                  kernel.FF_ERROR_BAND_M: self.error_band_m,
-                  kernel.FF_GAIN: self.gain}
+        values = {
+            kernel.FF_ENABLED: 1.0 if self.enabled else 0.0,
+            kernel.FF_STATIC_FRICTION_N: self.static_n,
+            kernel.FF_COULOMB_FRICTION_N: self.coulomb_n,
+            kernel.FF_STRIBECK_VELOCITY_M_S: self.stribeck_velocity_m_s,
+            kernel.FF_FORCE_PER_AMPERE_N_PER_A: self.force_per_ampere_n_per_a,
+            kernel.FF_VELOCITY_THRESHOLD_M_S: self.velocity_threshold_m_s,
+            kernel.FF_ERROR_BAND_M: self.error_band_m,
+            kernel.FF_GAIN: self.gain,
+        }
         ff = np.zeros(kernel.FF_SIZE)
         ff[list(values)] = list(values.values())
         return ff
 
     def current_a(self, reference_velocity_m_s: float, position_error_m: float) -> float:
         """Feed-forward current [A] for one update (same compiled rule as the loops)."""
-        return float(kernel.friction_feedforward(float(reference_velocity_m_s),
-                                                 float(position_error_m), self.to_array()))
+        return float(
+            kernel.friction_feedforward(
+                float(reference_velocity_m_s), float(position_error_m), self.to_array()
+            )
+        )

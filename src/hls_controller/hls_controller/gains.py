@@ -6,6 +6,7 @@ controller's own ``controller.*`` parameters, a design JSON file, the PID rule o
 controller record. :func:`gains_from_params` reads the row-major flattened layout that the
 design node serves and the controller takes as parameters.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
@@ -16,8 +17,14 @@ import numpy as np
 from .errors import ControllerConfigError, ControllerError, SampleTimeMismatch
 from .validation import positive_float
 
-__all__ = ["INPUT_LAYOUTS", "ControllerGains", "CONTROLLER_GAIN_PARAMETERS", "SAMPLE_TIME_RTOL", "gains_from_params",
-           "check_sample_time"]
+__all__ = [
+    "INPUT_LAYOUTS",
+    "ControllerGains",
+    "CONTROLLER_GAIN_PARAMETERS",
+    "SAMPLE_TIME_RTOL",
+    "gains_from_params",
+    "check_sample_time",
+]
 
 #: Relative tolerance between a design's sample time and the controller's period: equal up
 #: to rounding (1e-4 written as 1.0e-4 or computed as 1/10000).
@@ -25,9 +32,16 @@ SAMPLE_TIME_RTOL = 1e-9
 
 #: The standalone gains (``gains_source: parameters``): declared without a default, given
 #: in a params file or with ``-p``; the same names and layout the design node serves.
-CONTROLLER_GAIN_PARAMETERS = ("controller.a", "controller.b", "controller.c", "controller.d",
-                              "controller.n_states", "controller.n_inputs",
-                              "controller.n_outputs", "controller.sample_time")
+CONTROLLER_GAIN_PARAMETERS = (
+    "controller.a",
+    "controller.b",
+    "controller.c",
+    "controller.d",
+    "controller.n_states",
+    "controller.n_inputs",
+    "controller.n_outputs",
+    "controller.sample_time",
+)
 
 
 #: Controller inputs by their number m: the error form of a 1-DOF controller (position, or
@@ -54,8 +68,9 @@ def _matrix(name: str, value: Any, shape: Tuple[int, int]) -> np.ndarray:
     except (TypeError, ValueError) as exc:
         raise ControllerError(f"{name} must be a numeric matrix: {exc}") from None
     if array.size != shape[0] * shape[1]:
-        raise ControllerError(f"{name} must have {shape[0]}x{shape[1]} = {shape[0] * shape[1]} "
-                              f"entries, got {array.size}")
+        raise ControllerError(
+            f"{name} must have {shape[0]}x{shape[1]} = {shape[0] * shape[1]} entries, got {array.size}"
+        )
     array = np.ascontiguousarray(array.reshape(shape))
     if not np.all(np.isfinite(array)):
         raise ControllerError(f"{name} contains NaN or inf")
@@ -104,8 +119,9 @@ class ControllerGains:
         d = np.asarray(self.d, dtype=np.float64)
         m = d.size
         if m not in INPUT_LAYOUTS:
-            raise ControllerError(f"controller.d must have 1, 2 or 4 entries (inputs "
-                                  f"{_layouts_text()}), got {m} entries")
+            raise ControllerError(
+                f"controller.d must have 1, 2 or 4 entries (inputs {_layouts_text()}), got {m} entries"
+            )
         object.__setattr__(self, "a", _matrix("controller.a", a, (n, n)))
         object.__setattr__(self, "b", _matrix("controller.b", self.b, (n, m)))
         object.__setattr__(self, "c", _matrix("controller.c", self.c, (1, n)))
@@ -122,35 +138,54 @@ class ControllerGains:
         return self.d.shape[1]
 
     @classmethod
-    def from_flat(cls, a: Sequence[float], b: Sequence[float], c: Sequence[float],
-                  d: Sequence[float], n_states: int, n_inputs: int, n_outputs: int,
-                  sample_time_s: float, revision: int = 0, source: str = "parameters"
-                  ) -> "ControllerGains":
+    def from_flat(
+        cls,
+        a: Sequence[float],
+        b: Sequence[float],
+        c: Sequence[float],
+        d: Sequence[float],
+        n_states: int,
+        n_inputs: int,
+        n_outputs: int,
+        sample_time_s: float,
+        revision: int = 0,
+        source: str = "parameters",
+    ) -> "ControllerGains":
         """Rebuild from the row-major flattened ``controller.*`` parameters of the design node."""
-        for name, value in (("controller.n_states", n_states), ("controller.n_inputs", n_inputs),
-                            ("controller.n_outputs", n_outputs)):
+        for name, value in (
+            ("controller.n_states", n_states),
+            ("controller.n_inputs", n_inputs),
+            ("controller.n_outputs", n_outputs),
+        ):
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
                 raise ControllerError(f"{name} must be a non-negative integer, got {value!r}")
         if n_outputs != 1:
             raise ControllerError(f"controller.n_outputs must be 1 (motor current), got {n_outputs}")
         if n_inputs not in INPUT_LAYOUTS:
-            raise ControllerError(f"controller.n_inputs must be 1, 2 or 4 ({_layouts_text()}), "
-                                  f"got {n_inputs}")
+            raise ControllerError(
+                f"controller.n_inputs must be 1, 2 or 4 ({_layouts_text()}), got {n_inputs}"
+            )
         n, m = int(n_states), int(n_inputs)
         if n == 0:  # a static gain: leftover state-space entries mean a parameter set of the wrong size
             for name, values in (("controller.a", a), ("controller.b", b), ("controller.c", c)):
                 if len(list(values)):
-                    raise ControllerError(f"{name} must be empty when controller.n_states is 0, "
-                                          f"got {len(list(values))} values")
-        return cls(a=_matrix("controller.a", list(a), (n, n)) if n else np.zeros((0, 0)),
-                   b=_matrix("controller.b", list(b), (n, m)) if n else np.zeros((0, m)),
-                   c=_matrix("controller.c", list(c), (1, n)) if n else np.zeros((1, 0)),
-                   d=_matrix("controller.d", list(d), (1, m)),
-                   sample_time_s=sample_time_s, revision=revision, source=source)
+                    raise ControllerError(
+                        f"{name} must be empty when controller.n_states is 0, got {len(list(values))} values"
+                    )
+        return cls(
+            a=_matrix("controller.a", list(a), (n, n)) if n else np.zeros((0, 0)),
+            b=_matrix("controller.b", list(b), (n, m)) if n else np.zeros((0, m)),
+            c=_matrix("controller.c", list(c), (1, n)) if n else np.zeros((1, 0)),
+            d=_matrix("controller.d", list(d), (1, m)),
+            sample_time_s=sample_time_s,
+            revision=revision,
+            source=source,
+        )
 
     @classmethod
-    def from_design(cls, design: Mapping[str, Any], revision: int = 0,
-                    source: str = "design_json") -> "ControllerGains":
+    def from_design(
+        cls, design: Mapping[str, Any], revision: int = 0, source: str = "design_json"
+    ) -> "ControllerGains":
         """From a design result dict (``DesignResult.to_dict()`` / ``hls design --json``).
 
         Uses ``design['controller_discrete']`` with keys ``a, b, c, d, dt``. A
@@ -166,16 +201,23 @@ class ControllerGains:
         a = np.array(a, dtype=np.float64)
         d = np.array(d, dtype=np.float64).reshape(1, -1)
         n = a.shape[0] if a.ndim == 2 else 0
-        return cls(a=a.reshape(n, n), b=np.array(b, dtype=np.float64).reshape(n, d.shape[1]),
-                   c=np.array(c, dtype=np.float64).reshape(1, n), d=d, sample_time_s=dt,
-                   revision=revision, source=source)
+        return cls(
+            a=a.reshape(n, n),
+            b=np.array(b, dtype=np.float64).reshape(n, d.shape[1]),
+            c=np.array(c, dtype=np.float64).reshape(1, n),
+            d=d,
+            sample_time_s=dt,
+            revision=revision,
+            source=source,
+        )
 
     def with_revision(self, revision: int, source: Optional[str] = None) -> "ControllerGains":
         return replace(self, revision=revision, source=self.source if source is None else source)
 
 
-def gains_from_params(flat: Mapping[str, Any], revision: int = 0,
-                      source: str = "parameters") -> ControllerGains:
+def gains_from_params(
+    flat: Mapping[str, Any], revision: int = 0, source: str = "parameters"
+) -> ControllerGains:
     """Rebuild the gains from flattened ``controller.*`` parameters (row-major arrays).
 
     Raises
@@ -188,11 +230,17 @@ def gains_from_params(flat: Mapping[str, Any], revision: int = 0,
         raise ControllerConfigError(f"gains incomplete: {', '.join(missing)} not set")
     try:
         return ControllerGains.from_flat(
-            a=list(flat["controller.a"]), b=list(flat["controller.b"]),
-            c=list(flat["controller.c"]), d=list(flat["controller.d"]),
-            n_states=flat["controller.n_states"], n_inputs=flat["controller.n_inputs"],
-            n_outputs=flat["controller.n_outputs"], sample_time_s=flat["controller.sample_time"],
-            revision=revision, source=source)
+            a=list(flat["controller.a"]),
+            b=list(flat["controller.b"]),
+            c=list(flat["controller.c"]),
+            d=list(flat["controller.d"]),
+            n_states=flat["controller.n_states"],
+            n_inputs=flat["controller.n_inputs"],
+            n_outputs=flat["controller.n_outputs"],
+            sample_time_s=flat["controller.sample_time"],
+            revision=revision,
+            source=source,
+        )
     except ControllerConfigError:
         raise
     except (ControllerError, TypeError) as exc:
@@ -211,4 +259,5 @@ def check_sample_time(gains: ControllerGains, control_period_s: float) -> None:
         revision = f" (design revision {gains.revision})" if gains.revision else ""
         raise SampleTimeMismatch(
             f"gains from {gains.source}{revision} are discretised for dt = {gains.sample_time_s:g} s, "
-            f"but the controller runs at control_period_s = {control_period_s:g} s; refused")
+            f"but the controller runs at control_period_s = {control_period_s:g} s; refused"
+        )

@@ -30,6 +30,7 @@ Rules
 * A problem is logged once when it changes: as a warning when the node must do without
   (0 A, or the gains in force are kept), at info level while merely waiting.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -40,13 +41,27 @@ from hls_common.topics import qualify
 from .controller_config import ControllerNodeConfig
 from .errors import ControllerError
 from .gains import ControllerGains, gains_from_params
-from .gains_sources import (DESIGN_GAINS_REQUEST, PID_REQUEST, GainsUnavailable,
-                            gains_from_design_json, gains_from_design_values,
-                            pid_from_design_values, pid_standalone)
+from .gains_sources import (
+    DESIGN_GAINS_REQUEST,
+    PID_REQUEST,
+    GainsUnavailable,
+    gains_from_design_json,
+    gains_from_design_values,
+    pid_from_design_values,
+    pid_standalone,
+)
 from .pid import PidGains
 
-__all__ = ["GainsAcquisition", "SendRequest", "ApplyGains", "Log", "PublishDiagnostics",
-           "Action", "pid_text", "REQUEST_TIMEOUT_S"]
+__all__ = [
+    "GainsAcquisition",
+    "SendRequest",
+    "ApplyGains",
+    "Log",
+    "PublishDiagnostics",
+    "Action",
+    "pid_text",
+    "REQUEST_TIMEOUT_S",
+]
 
 #: An unanswered request is given up after this long [s] (wall time).
 REQUEST_TIMEOUT_S = 5.0
@@ -86,15 +101,18 @@ Action = Union[SendRequest, ApplyGains, Log, PublishDiagnostics]
 
 def pid_text(pid: PidGains) -> str:
     """One line describing the PID baseline's gains, for the log."""
-    return (f"PID baseline: Kp {pid.kp:.6g} A/m, Ki {pid.ki:.6g} A/(m s), Kd {pid.kd:.6g} "
-            f"A s/m, derivative filter {pid.filter_rad_s:.6g} rad/s, crossover "
-            f"{pid.crossover_rad_s:.6g} rad/s")
+    return (
+        f"PID baseline: Kp {pid.kp:.6g} A/m, Ki {pid.ki:.6g} A/(m s), Kd {pid.kd:.6g} "
+        f"A s/m, derivative filter {pid.filter_rad_s:.6g} rad/s, crossover "
+        f"{pid.crossover_rad_s:.6g} rad/s"
+    )
 
 
 def follows_design_node(config: ControllerNodeConfig) -> bool:
     """Whether ``config`` takes its gains from the design node over ROS."""
     return config.gains_source == "design_node" or (
-        config.gains_source == "pid" and config.pid_crossover_rad_s == 0.0)
+        config.gains_source == "pid" and config.pid_crossover_rad_s == 0.0
+    )
 
 
 class GainsAcquisition:
@@ -111,8 +129,9 @@ class GainsAcquisition:
         See :data:`REQUEST_TIMEOUT_S`.
     """
 
-    def __init__(self, config: ControllerNodeConfig,
-                 request_timeout_s: float = REQUEST_TIMEOUT_S, namespace: str = "/") -> None:
+    def __init__(
+        self, config: ControllerNodeConfig, request_timeout_s: float = REQUEST_TIMEOUT_S, namespace: str = "/"
+    ) -> None:
         self._config = config
         self._namespace = namespace
         self._timeout_s = request_timeout_s
@@ -153,9 +172,15 @@ class GainsAcquisition:
         return PID_REQUEST if self._config.gains_source == "pid" else DESIGN_GAINS_REQUEST
 
     # -- events ---------------------------------------------------------------------------
-    def start(self, config: ControllerNodeConfig, params: Mapping[str, Any],
-              current: Optional[ControllerGains], *, service_ready: bool, now_s: float
-              ) -> List[Action]:
+    def start(
+        self,
+        config: ControllerNodeConfig,
+        params: Mapping[str, Any],
+        current: Optional[ControllerGains],
+        *,
+        service_ready: bool,
+        now_s: float,
+    ) -> List[Action]:
         """(Re)start getting gains from ``config``'s source.
 
         Parameters
@@ -181,17 +206,24 @@ class GainsAcquisition:
             elif config.gains_source == "design_json":
                 gains = gains_from_design_json(config.design_json_path)
             else:
-                gains, pid = pid_standalone(config.pid_rule, config.pid_crossover_rad_s,
-                                            config.control_period_s,
-                                            str(params.get("axis_file", "")))
+                gains, pid = pid_standalone(
+                    config.pid_rule,
+                    config.pid_crossover_rad_s,
+                    config.control_period_s,
+                    str(params.get("axis_file", "")),
+                )
                 actions.append(Log("info", pid_text(pid)))
         except ControllerError as exc:
             return actions + self._no_gains(str(exc), current)
         return actions + [ApplyGains(gains)]
 
-    def on_response(self, request_id: int, values: Optional[Sequence[Any]],
-                    error: Optional[BaseException], current: Optional[ControllerGains]
-                    ) -> List[Action]:
+    def on_response(
+        self,
+        request_id: int,
+        values: Optional[Sequence[Any]],
+        error: Optional[BaseException],
+        current: Optional[ControllerGains],
+    ) -> List[Action]:
         """The answer to :class:`SendRequest` ``request_id``.
 
         Parameters
@@ -212,19 +244,25 @@ class GainsAcquisition:
             return self._no_gains(f"GetParameters on {node} failed: {error}", current)
         if values is None or len(values) != len(names):
             self._fetch_wanted = True
-            return self._no_gains(f"{node} returned {0 if values is None else len(values)} of "
-                                  f"{len(names)} values", current)
+            return self._no_gains(
+                f"{node} returned {0 if values is None else len(values)} of {len(names)} values", current
+            )
         served = dict(zip(names, values))
         source = "pid" if names is PID_REQUEST else "design_node"
-        if (current is not None and served.get("design_revision") == current.revision
-                and current.source == source and self.problem is None):
+        if (
+            current is not None
+            and served.get("design_revision") == current.revision
+            and current.source == source
+            and self.problem is None
+        ):
             self._fetch_wanted = False
             return []
         actions: List[Action] = []
         try:
             if names is PID_REQUEST:
-                gains, pid = pid_from_design_values(served, self._config.pid_rule,
-                                                    self._config.pid_crossover_rad_s)
+                gains, pid = pid_from_design_values(
+                    served, self._config.pid_rule, self._config.pid_crossover_rad_s
+                )
                 actions.append(Log("info", pid_text(pid)))
             else:
                 gains = gains_from_design_values(served)
@@ -237,9 +275,15 @@ class GainsAcquisition:
         self._fetch_wanted = False
         return actions + [ApplyGains(gains)]
 
-    def after_apply(self, gains: ControllerGains, refusal: Optional[str],
-                    current: Optional[ControllerGains], *, while_running: bool = False,
-                    error: bool = False) -> List[Action]:
+    def after_apply(
+        self,
+        gains: ControllerGains,
+        refusal: Optional[str],
+        current: Optional[ControllerGains],
+        *,
+        while_running: bool = False,
+        error: bool = False,
+    ) -> List[Action]:
         """The runtime took ``gains`` (``refusal`` None) or refused them with ``refusal``.
 
         ``while_running``: the loop had already run, so the gains were switched bumplessly.
@@ -249,25 +293,41 @@ class GainsAcquisition:
             return self._no_gains(f"gains refused: {refusal}", current, error=error)
         self.problem = None
         self.problem_is_error = False
-        return [Log("info", f"gains from {gains.source}"
-                            f"{f' (design revision {gains.revision})' if gains.revision else ''}: "
-                            f"{gains.n_states} states, {gains.n_inputs} inputs, "
-                            f"dt {gains.sample_time_s:g} s"
-                            f"{', bumpless switch' if while_running else ''}"),
-                PublishDiagnostics()]
+        return [
+            Log(
+                "info",
+                f"gains from {gains.source}"
+                f"{f' (design revision {gains.revision})' if gains.revision else ''}: "
+                f"{gains.n_states} states, {gains.n_inputs} inputs, "
+                f"dt {gains.sample_time_s:g} s"
+                f"{', bumpless switch' if while_running else ''}",
+            ),
+            PublishDiagnostics(),
+        ]
 
-    def on_parameter_event(self, node: str, names: Sequence[str],
-                           current: Optional[ControllerGains], *, service_ready: bool,
-                           now_s: float) -> List[Action]:
+    def on_parameter_event(
+        self,
+        node: str,
+        names: Sequence[str],
+        current: Optional[ControllerGains],
+        *,
+        service_ready: bool,
+        now_s: float,
+    ) -> List[Action]:
         """Parameters ``names`` of node ``node`` were declared or changed."""
-        if (not self.follows_design_node or node != self.design_node
-                or "design_revision" not in names):
+        if not self.follows_design_node or node != self.design_node or "design_revision" not in names:
             return []
         self._fetch_wanted = True
         return self._request(current, service_ready, now_s)
 
-    def on_timer(self, now_s: float, current: Optional[ControllerGains], *, service_ready: bool,
-                 design_node_present: Callable[[], bool]) -> List[Action]:
+    def on_timer(
+        self,
+        now_s: float,
+        current: Optional[ControllerGains],
+        *,
+        service_ready: bool,
+        design_node_present: Callable[[], bool],
+    ) -> List[Action]:
         """The retry timer: time out a request, ask again, or watch the design node.
 
         ``design_node_present`` is called only when it matters (it walks the ROS graph).
@@ -286,31 +346,34 @@ class GainsAcquisition:
         name = self.design_node
         present = design_node_present()
         if not present and self.design_node_gone is None:
-            self.design_node_gone = (f"design node {name} is gone; keeping the gains of design "
-                                     f"revision {current.revision}")
+            self.design_node_gone = (
+                f"design node {name} is gone; keeping the gains of design revision {current.revision}"
+            )
             return [Log("warning", self.design_node_gone), PublishDiagnostics()]
         if present and self.design_node_gone is not None:
             self.design_node_gone = None
             self._fetch_wanted = True
-            return ([Log("info", f"design node {name} is back; fetching its design")]
-                    + self._request(current, service_ready, now_s))
+            return [Log("info", f"design node {name} is back; fetching its design")] + self._request(
+                current, service_ready, now_s
+            )
         return []
 
     # -- rules ----------------------------------------------------------------------------
-    def _request(self, current: Optional[ControllerGains], service_ready: bool, now_s: float
-                 ) -> List[Action]:
+    def _request(self, current: Optional[ControllerGains], service_ready: bool, now_s: float) -> List[Action]:
         if self._pending is not None:
             return []
         if not service_ready:
-            return self._no_gains(f"waiting for {self.design_node} (parameter "
-                                  "service not available)", current, quiet=True)
+            return self._no_gains(
+                f"waiting for {self.design_node} (parameter service not available)", current, quiet=True
+            )
         self._last_id += 1
         self._pending = self._last_id
         self._sent_s = now_s
         return [SendRequest(self._last_id, self._request_names)]
 
-    def _no_gains(self, reason: str, current: Optional[ControllerGains], quiet: bool = False,
-                  error: bool = False) -> List[Action]:
+    def _no_gains(
+        self, reason: str, current: Optional[ControllerGains], quiet: bool = False, error: bool = False
+    ) -> List[Action]:
         changed = reason != self.problem
         self.problem = reason
         self.problem_is_error = error
@@ -318,6 +381,10 @@ class GainsAcquisition:
             return []
         if quiet:
             return [Log("info", reason)]
-        return [Log("error" if error else "warning",
-                    f"{reason}; " + ("commanding 0 A until gains arrive" if current is None
-                                     else "keeping the gains in force"))]
+        return [
+            Log(
+                "error" if error else "warning",
+                f"{reason}; "
+                + ("commanding 0 A until gains arrive" if current is None else "keeping the gains in force"),
+            )
+        ]

@@ -7,6 +7,7 @@ design node sets all outputs of a revision in one atomic update, so the values o
 call always belong to one revision; a set that is incomplete or inconsistent is refused
 as a whole (:class:`GainsUnavailable`) and the controller keeps what it has.
 """
+
 from __future__ import annotations
 
 import json
@@ -22,25 +23,45 @@ from .errors import ControllerConfigError, ControllerError
 from .gains import ControllerGains, gains_from_params
 from .pid import PidGains, PidRule, pid_controller, plant_coefficients, tune_pid
 
-__all__ = ["GainsUnavailable", "DESIGN_GAINS_REQUEST", "PID_REQUEST", "PID_PLANT_PARAMETERS",
-           "gains_from_design_values", "pid_from_design_values", "pid_standalone",
-           "gains_from_design_json"]
+__all__ = [
+    "GainsUnavailable",
+    "DESIGN_GAINS_REQUEST",
+    "PID_REQUEST",
+    "PID_PLANT_PARAMETERS",
+    "gains_from_design_values",
+    "pid_from_design_values",
+    "pid_standalone",
+    "gains_from_design_json",
+]
 
 #: Parameters of ``design_node`` fetched for ``gains_source: design_node``.
 DESIGN_GAINS_REQUEST: Tuple[str, ...] = (
-    "design_revision", "controller.a", "controller.b", "controller.c", "controller.d",
-    "controller.n_states", "controller.n_inputs", "controller.n_outputs",
-    "controller.sample_time")
+    "design_revision",
+    "controller.a",
+    "controller.b",
+    "controller.c",
+    "controller.d",
+    "controller.n_states",
+    "controller.n_inputs",
+    "controller.n_outputs",
+    "controller.sample_time",
+)
 
 #: The design inputs the PID rule needs (the design node's names).
 PID_PLANT_PARAMETERS: Tuple[str, ...] = (
-    plant_constants.MASS, plant_constants.VISCOUS_FRICTION, plant_constants.TORQUE_CONSTANT,
-    plant_constants.SCREW_CONSTANT)
+    plant_constants.MASS,
+    plant_constants.VISCOUS_FRICTION,
+    plant_constants.TORQUE_CONSTANT,
+    plant_constants.SCREW_CONSTANT,
+)
 
 #: Parameters of ``design_node`` fetched for ``gains_source: pid``.
 PID_REQUEST: Tuple[str, ...] = (
-    "design_revision", "analysis.crossover_rad_s", "controller.sample_time",
-    "controller.n_inputs") + PID_PLANT_PARAMETERS
+    "design_revision",
+    "analysis.crossover_rad_s",
+    "controller.sample_time",
+    "controller.n_inputs",
+) + PID_PLANT_PARAMETERS
 
 
 class GainsUnavailable(ControllerError):
@@ -71,18 +92,28 @@ def gains_from_design_values(values: Mapping[str, Any]) -> ControllerGains:
         raise GainsUnavailable(f"design revision {revision}: {exc}") from None
 
 
-def _pid(plant: Mapping[str, Any], crossover_rad_s: float, sample_time_s: float,
-         velocity_input: bool, rule: PidRule, revision: int, source: str
-         ) -> Tuple[ControllerGains, PidGains]:
-    b, a = plant_coefficients(plant[plant_constants.MASS], plant[plant_constants.VISCOUS_FRICTION],
-                              plant[plant_constants.TORQUE_CONSTANT],
-                              plant[plant_constants.SCREW_CONSTANT])
+def _pid(
+    plant: Mapping[str, Any],
+    crossover_rad_s: float,
+    sample_time_s: float,
+    velocity_input: bool,
+    rule: PidRule,
+    revision: int,
+    source: str,
+) -> Tuple[ControllerGains, PidGains]:
+    b, a = plant_coefficients(
+        plant[plant_constants.MASS],
+        plant[plant_constants.VISCOUS_FRICTION],
+        plant[plant_constants.TORQUE_CONSTANT],
+        plant[plant_constants.SCREW_CONSTANT],
+    )
     gains = tune_pid(b, a, crossover_rad_s, sample_time_s, rule)
     return pid_controller(gains, sample_time_s, velocity_input, revision, source), gains
 
 
-def pid_from_design_values(values: Mapping[str, Any], rule: PidRule,
-                           crossover_rad_s: float = 0.0) -> Tuple[ControllerGains, PidGains]:
+def pid_from_design_values(
+    values: Mapping[str, Any], rule: PidRule, crossover_rad_s: float = 0.0
+) -> Tuple[ControllerGains, PidGains]:
     """PID tuned to the served design (values of :data:`PID_REQUEST`).
 
     Parameters
@@ -104,16 +135,24 @@ def pid_from_design_values(values: Mapping[str, Any], rule: PidRule,
     if missing:
         raise GainsUnavailable(f"design revision {revision}: {', '.join(missing)} not set")
     crossover = crossover_rad_s if crossover_rad_s > 0.0 else values["analysis.crossover_rad_s"]
-    return _pid(values, crossover, values["controller.sample_time"],
-                values["controller.n_inputs"] in (2, 4), rule, revision, "pid")
+    return _pid(
+        values,
+        crossover,
+        values["controller.sample_time"],
+        values["controller.n_inputs"] in (2, 4),
+        rule,
+        revision,
+        "pid",
+    )
 
 
 #: Where the standalone PID finds the design's measured outputs: the design node's defaults file.
 DESIGN_PACKAGE, DESIGN_DEFAULTS_FILE, DESIGN_NODE = "hls_design", "design_node.yaml", "design_node"
 
 
-def pid_standalone(rule: PidRule, crossover_rad_s: float, sample_time_s: float,
-                   axis_file: str = "") -> Tuple[ControllerGains, PidGains]:
+def pid_standalone(
+    rule: PidRule, crossover_rad_s: float, sample_time_s: float, axis_file: str = ""
+) -> Tuple[ControllerGains, PidGains]:
     """PID for ``crossover_rad_s`` at ``sample_time_s`` (the controller's period) [s], with the
     nominal plant of the axis file ``axis_file`` ("": the suite's default axis).
 
@@ -133,10 +172,10 @@ def pid_standalone(rule: PidRule, crossover_rad_s: float, sample_time_s: float,
         raise GainsUnavailable(
             f"gains_source pid with pid.crossover_rad_s > 0 takes the nominal plant from "
             f"{DESIGN_PACKAGE}'s config/{DESIGN_DEFAULTS_FILE}, which is not installed ({exc}); "
-            "use pid.crossover_rad_s: 0 with a design node") from None
+            "use pid.crossover_rad_s: 0 with a design node"
+        ) from None
     flat = with_axis_values(DESIGN_NODE, load_ros_params(path, DESIGN_NODE), axis_file)
-    return _pid(flat, crossover_rad_s, sample_time_s, flat["plant.outputs"] == "both",
-                rule, 0, "pid")
+    return _pid(flat, crossover_rad_s, sample_time_s, flat["plant.outputs"] == "both", rule, 0, "pid")
 
 
 def gains_from_design_json(path: str) -> ControllerGains:

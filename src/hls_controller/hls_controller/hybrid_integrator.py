@@ -63,6 +63,7 @@ The compiled loops get one float64 vector (:meth:`HybridIntegrator.vector`): the
 periods and amperes (``HI_*``), the integrator's own state (``HS_*``), then ``v`` (n), ``w``
 (n) and ``g`` (m).
 """
+
 from __future__ import annotations
 
 import math
@@ -75,9 +76,21 @@ from numba import njit
 from .errors import ControllerConfigError, ControllerError
 from .validation import as_bool, finite_float
 
-__all__ = ["HybridIntegrator", "integrator_mode", "hybrid_prepare", "hybrid_finish",
-           "hybrid_shift_command", "clear_state", "mode_name", "counts",
-           "MODE_LINEAR", "MODE_IN_POSITION", "MODE_RAMP", "MODE_BRAKE", "MODE_NAMES"]
+__all__ = [
+    "HybridIntegrator",
+    "integrator_mode",
+    "hybrid_prepare",
+    "hybrid_finish",
+    "hybrid_shift_command",
+    "clear_state",
+    "mode_name",
+    "counts",
+    "MODE_LINEAR",
+    "MODE_IN_POSITION",
+    "MODE_RAMP",
+    "MODE_BRAKE",
+    "MODE_NAMES",
+]
 
 PREFIX = "hybrid_integrator."
 
@@ -92,30 +105,40 @@ HI_RAMP_A_PER_PERIOD = 6
 HI_BRAKE_A = 7
 HI_HOLDOFF_PERIODS = 8
 HI_TRACKING = 9
-HI_OUTPUT_PER_XI = 10          # C v [A per unit of ξ]
+HI_OUTPUT_PER_XI = 10  # C v [A per unit of ξ]
 HI_N_STATES = 11
 HI_N_INPUTS = 12
 HI_BREAKAWAY_STEP_M = 13
 # -- the integrator's own state (zero at the start) ---------------------------------------------
 HS_FROZEN = 14
-HS_ANCHOR_M = 15               # the encoder reading where the table last moved (NaN: none yet)
+HS_ANCHOR_M = 15  # the encoder reading where the table last moved (NaN: none yet)
 HS_STILL_PERIODS = 16
-HS_MODE = 17                   # MODE_* of the last update
-HS_BRAKE_RELEASE = 18          # 1: the next update sets ξ to ξ₀ (after a brake)
+HS_MODE = 17  # MODE_* of the last update
+HS_BRAKE_RELEASE = 18  # 1: the next update sets ξ to ξ₀ (after a brake)
 HS_SINCE_JUMP_PERIODS = 19
 HS_PREVIOUS_ERROR_M = 20
-HS_PREVIOUS_REFERENCE_M = 21   # NaN: none yet
+HS_PREVIOUS_REFERENCE_M = 21  # NaN: none yet
 HS_BRAKE_COMMAND_A = 22
-HS_RAMPED = 23                 # 1: the ramp has acted since the last brake, hold or jump
-HS_PREVIOUS_POSITION_M = 24    # NaN: none yet
+HS_RAMPED = 23  # 1: the ramp has acted since the last brake, hold or jump
+HS_PREVIOUS_POSITION_M = 24  # NaN: none yet
 # counters since the state was cleared
 HS_RESETS = 25
 HS_BREAKAWAYS = 26
 HS_FREEZES = 27
 HEADER_SIZE = 28
-STATE_FIELDS = (HS_FROZEN, HS_STILL_PERIODS, HS_MODE, HS_BRAKE_RELEASE, HS_SINCE_JUMP_PERIODS,
-                HS_PREVIOUS_ERROR_M, HS_BRAKE_COMMAND_A, HS_RAMPED, HS_RESETS, HS_BREAKAWAYS,
-                HS_FREEZES)
+STATE_FIELDS = (
+    HS_FROZEN,
+    HS_STILL_PERIODS,
+    HS_MODE,
+    HS_BRAKE_RELEASE,
+    HS_SINCE_JUMP_PERIODS,
+    HS_PREVIOUS_ERROR_M,
+    HS_BRAKE_COMMAND_A,
+    HS_RAMPED,
+    HS_RESETS,
+    HS_BREAKAWAYS,
+    HS_FREEZES,
+)
 
 #: Modes of an update, as ``HS_MODE`` holds them.
 MODE_LINEAR = 0
@@ -183,16 +206,15 @@ class HybridIntegrator:
         if release <= window:
             raise ControllerConfigError(
                 f"{p}release_window_m ({release:g} m) must be > {p}in_position_window_m "
-                f"({window:g} m): the hysteresis keeps a held integrator from toggling")
+                f"({window:g} m): the hysteresis keeps a held integrator from toggling"
+            )
         standstill = finite_float(p + "standstill_time_s", self.standstill_time_s, minimum=0.0)
         if standstill <= 0.0:
             raise ControllerConfigError(f"{p}standstill_time_s must be > 0, got {standstill:g}")
-        for name in ("standstill_band_m", "breakaway_ramp_a_per_s", "breakaway_brake_a",
-                     "holdoff_s"):
+        for name in ("standstill_band_m", "breakaway_ramp_a_per_s", "breakaway_brake_a", "holdoff_s"):
             finite_float(p + name, getattr(self, name), minimum=0.0)
         if finite_float(p + "breakaway_step_m", self.breakaway_step_m, minimum=0.0) <= 0.0:
-            raise ControllerConfigError(f"{p}breakaway_step_m must be > 0, got "
-                                        f"{self.breakaway_step_m:g}")
+            raise ControllerConfigError(f"{p}breakaway_step_m must be > 0, got {self.breakaway_step_m:g}")
 
     @classmethod
     def from_params(cls, flat: Mapping[str, Any]) -> "HybridIntegrator":
@@ -246,9 +268,9 @@ class HybridIntegrator:
         out[HI_OUTPUT_PER_XI] = output_per_xi
         out[HI_N_STATES], out[HI_N_INPUTS] = n, m
         out[HI_BREAKAWAY_STEP_M] = self.breakaway_step_m
-        out[HEADER_SIZE:HEADER_SIZE + n] = v
-        out[HEADER_SIZE + n:HEADER_SIZE + 2 * n] = w
-        out[HEADER_SIZE + 2 * n:] = g
+        out[HEADER_SIZE : HEADER_SIZE + n] = v
+        out[HEADER_SIZE + n : HEADER_SIZE + 2 * n] = w
+        out[HEADER_SIZE + 2 * n :] = g
         clear_state(out)
         return out
 
@@ -297,20 +319,19 @@ def integrator_mode(gains) -> Tuple[np.ndarray, np.ndarray, float, np.ndarray]:
         closest = values[int(np.argmin(np.abs(values - 1.0)))]
         raise ControllerError(
             f"{name}: the controller needs exactly one integrator (an eigenvalue of A at 1), "
-            f"it has {near.size} (closest eigenvalue {complex(closest):.9g})")
+            f"it has {near.size} (closest eigenvalue {complex(closest):.9g})"
+        )
     v = np.real(right[:, near[0]])
     left_values, left = np.linalg.eig(a.T)
     w = np.real(left[:, int(np.argmin(np.abs(left_values - 1.0)))])
     w = w / float(w @ v)
     output_per_xi = float(gains.c[0] @ v)
     if abs(output_per_xi) < 1e-12 * max(1.0, float(np.abs(gains.c).max())):
-        raise ControllerError(f"{name}: the controller's integrator does not reach its command "
-                              "(C v = 0)")
+        raise ControllerError(f"{name}: the controller's integrator does not reach its command (C v = 0)")
     rest = np.eye(n) - np.outer(v, w)
     steady = np.linalg.solve(np.eye(n) - a + np.outer(v, w), rest @ gains.b)
     g = (gains.c @ rest @ steady + gains.d)[0]
-    return (np.ascontiguousarray(v), np.ascontiguousarray(w), output_per_xi,
-            np.ascontiguousarray(g))
+    return (np.ascontiguousarray(v), np.ascontiguousarray(w), output_per_xi, np.ascontiguousarray(g))
 
 
 @njit(cache=True, inline="always")
@@ -358,7 +379,7 @@ def hybrid_prepare(hv, x, error, position_m, reference_m, reference_velocity_m_s
     e = error[0]
     # Standstill: the encoder within the band of where it last moved.
     delta = position_m - hv[HS_ANCHOR_M]
-    moved = not (abs(delta) <= hv[HI_STANDSTILL_BAND_M])   # a NaN anchor: moved
+    moved = not (abs(delta) <= hv[HI_STANDSTILL_BAND_M])  # a NaN anchor: moved
     if moved:
         hv[HS_ANCHOR_M] = position_m
         hv[HS_STILL_PERIODS] = 0.0
@@ -408,9 +429,13 @@ def hybrid_prepare(hv, x, error, position_m, reference_m, reference_velocity_m_s
         hv[HS_RAMPED] = 0.0
     elif hv[HS_FROZEN] != 0.0:
         mode = MODE_IN_POSITION
-    elif (hv[HI_RAMP_A_PER_PERIOD] > 0.0 and still and abs(e) > hv[HI_IN_POSITION_WINDOW_M]
-          and (resting or hv[HI_TRACKING] != 0.0)
-          and hv[HS_SINCE_JUMP_PERIODS] >= hv[HI_HOLDOFF_PERIODS]):
+    elif (
+        hv[HI_RAMP_A_PER_PERIOD] > 0.0
+        and still
+        and abs(e) > hv[HI_IN_POSITION_WINDOW_M]
+        and (resting or hv[HI_TRACKING] != 0.0)
+        and hv[HS_SINCE_JUMP_PERIODS] >= hv[HI_HOLDOFF_PERIODS]
+    ):
         mode = MODE_RAMP
         hv[HS_RAMPED] = 1.0
     hv[HS_MODE] = mode
@@ -448,5 +473,8 @@ def mode_name(vector: np.ndarray) -> str:
 
 def counts(vector: np.ndarray) -> Dict[str, int]:
     """The integrator's counters since its state was cleared."""
-    return {"resets": int(vector[HS_RESETS]), "breakaways": int(vector[HS_BREAKAWAYS]),
-            "freezes": int(vector[HS_FREEZES])}
+    return {
+        "resets": int(vector[HS_RESETS]),
+        "breakaways": int(vector[HS_BREAKAWAYS]),
+        "freezes": int(vector[HS_FREEZES]),
+    }

@@ -19,6 +19,7 @@ error : (m,)  controller input of this update
 ff : (FF_SIZE,)  friction feed-forward parameters, see ``FF_*`` indices below
 hybrid : (k,)  the hybrid integrator's packed vector (``hls_controller.hybrid_integrator``)
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -26,28 +27,33 @@ from numba import njit
 
 from hls_common.friction import stribeck_level
 
-from .hybrid_integrator import (HI_ENABLED, HS_BRAKE_COMMAND_A, MODE_BRAKE, hybrid_finish,
-                                hybrid_prepare, hybrid_shift_command)
+from .hybrid_integrator import (
+    HI_ENABLED,
+    HS_BRAKE_COMMAND_A,
+    MODE_BRAKE,
+    hybrid_finish,
+    hybrid_prepare,
+    hybrid_shift_command,
+)
 
 #: ``anti_windup`` codes understood by :func:`controller_update`.
 ANTI_WINDUP_NONE = 0
 ANTI_WINDUP_OBSERVER = 1
 
 # Friction feed-forward parameter vector (see hls_controller.feedforward for the rule).
-FF_ENABLED = 0                 # 1.0 on, 0.0 off
-FF_STATIC_FRICTION_N = 1       # Fs [N]
-FF_COULOMB_FRICTION_N = 2      # Fc [N]
-FF_STRIBECK_VELOCITY_M_S = 3   # ws [m/s]
-FF_FORCE_PER_AMPERE_N_PER_A = 4    # Kt/R [N/A]
+FF_ENABLED = 0  # 1.0 on, 0.0 off
+FF_STATIC_FRICTION_N = 1  # Fs [N]
+FF_COULOMB_FRICTION_N = 2  # Fc [N]
+FF_STRIBECK_VELOCITY_M_S = 3  # ws [m/s]
+FF_FORCE_PER_AMPERE_N_PER_A = 4  # Kt/R [N/A]
 FF_VELOCITY_THRESHOLD_M_S = 5  # |r_vel| above this counts as a moving reference [m/s]
-FF_ERROR_BAND_M = 6            # |e| below this gives no standstill term [m]
-FF_GAIN = 7                    # scale of the whole term [-]
+FF_ERROR_BAND_M = 6  # |e| below this gives no standstill term [m]
+FF_GAIN = 7  # scale of the whole term [-]
 FF_SIZE = 8
 
 
 @njit(cache=True, inline="always")
-def controller_update_into(x, x_next, a, b, c, d, l_aw, error, u_ff, current_limit_a,
-                           anti_windup):
+def controller_update_into(x, x_next, a, b, c, d, l_aw, error, u_ff, current_limit_a, anti_windup):
     """One sample of ``u = C x + D e + u_ff`` and ``x+ = A x + B e [+ L (u_sat - u)]``.
 
     Parameters
@@ -115,8 +121,9 @@ def controller_update(x, a, b, c, d, l_aw, error, u_ff, current_limit_a, anti_wi
     u_unsat, u_sat : float
         Command before and after the limit [A].
     """
-    return controller_update_into(x, np.empty(x.shape[0]), a, b, c, d, l_aw, error, u_ff,
-                                  current_limit_a, anti_windup)
+    return controller_update_into(
+        x, np.empty(x.shape[0]), a, b, c, d, l_aw, error, u_ff, current_limit_a, anti_windup
+    )
 
 
 @njit(cache=True)
@@ -159,8 +166,9 @@ def friction_feedforward(reference_velocity_m_s, position_error_m, ff):
         return 0.0
     v = reference_velocity_m_s
     if v > ff[FF_VELOCITY_THRESHOLD_M_S] or v < -ff[FF_VELOCITY_THRESHOLD_M_S]:
-        level = stribeck_level(abs(v), ff[FF_STATIC_FRICTION_N], ff[FF_COULOMB_FRICTION_N],
-                               ff[FF_STRIBECK_VELOCITY_M_S])
+        level = stribeck_level(
+            abs(v), ff[FF_STATIC_FRICTION_N], ff[FF_COULOMB_FRICTION_N], ff[FF_STRIBECK_VELOCITY_M_S]
+        )
         force = level if v > 0.0 else -level
     elif position_error_m > ff[FF_ERROR_BAND_M]:
         force = ff[FF_COULOMB_FRICTION_N]
@@ -172,8 +180,22 @@ def friction_feedforward(reference_velocity_m_s, position_error_m, ff):
 
 
 @njit(cache=True)
-def controller_step(x, a, b, c, d, l_aw, error, ff, reference_velocity_m_s,
-                    current_limit_a, anti_windup, position_m, reference_m, hybrid):
+def controller_step(
+    x,
+    a,
+    b,
+    c,
+    d,
+    l_aw,
+    error,
+    ff,
+    reference_velocity_m_s,
+    current_limit_a,
+    anti_windup,
+    position_m,
+    reference_m,
+    hybrid,
+):
     """Feed-forward, the hybrid integrator and :func:`controller_update`, as one call for the
     node's hot path.
 
@@ -184,14 +206,43 @@ def controller_step(x, a, b, c, d, l_aw, error, ff, reference_velocity_m_s,
     u_unsat, u_sat, u_ff : float
         Command before and after the limit, and the feed-forward part [A].
     """
-    return controller_step_into(x, np.empty(x.shape[0]), a, b, c, d, l_aw, error, ff,
-                                reference_velocity_m_s, current_limit_a, anti_windup,
-                                position_m, reference_m, hybrid)
+    return controller_step_into(
+        x,
+        np.empty(x.shape[0]),
+        a,
+        b,
+        c,
+        d,
+        l_aw,
+        error,
+        ff,
+        reference_velocity_m_s,
+        current_limit_a,
+        anti_windup,
+        position_m,
+        reference_m,
+        hybrid,
+    )
 
 
 @njit(cache=True, inline="always")
-def controller_step_into(x, x_next, a, b, c, d, l_aw, error, ff, reference_velocity_m_s,
-                         current_limit_a, anti_windup, position_m, reference_m, hybrid):
+def controller_step_into(
+    x,
+    x_next,
+    a,
+    b,
+    c,
+    d,
+    l_aw,
+    error,
+    ff,
+    reference_velocity_m_s,
+    current_limit_a,
+    anti_windup,
+    position_m,
+    reference_m,
+    hybrid,
+):
     """:func:`controller_step` with a scratch buffer ``x_next``, shape (n,), for the next
     state (see :func:`controller_update_into`): a compiled loop allocates nothing per step.
 
@@ -209,16 +260,17 @@ def controller_step_into(x, x_next, a, b, c, d, l_aw, error, ff, reference_veloc
     """
     u_ff = friction_feedforward(reference_velocity_m_s, error[0], ff)
     if hybrid[HI_ENABLED] == 0.0:
-        u_unsat, u_sat = controller_update_into(x, x_next, a, b, c, d, l_aw, error, u_ff,
-                                                current_limit_a, anti_windup)
+        u_unsat, u_sat = controller_update_into(
+            x, x_next, a, b, c, d, l_aw, error, u_ff, current_limit_a, anti_windup
+        )
         return u_unsat, u_sat, u_ff
     xi, mode = hybrid_prepare(hybrid, x, error, position_m, reference_m, reference_velocity_m_s)
     if mode == MODE_BRAKE:
         # This period's command is the brake: the integrator takes what makes C x + D e +
         # u_ff equal to it (and keeps it, until the release of the next update).
-        hybrid_shift_command(hybrid, x,
-                             hybrid[HS_BRAKE_COMMAND_A] - controller_output(x, c, d, error) - u_ff)
-    u_unsat, u_sat = controller_update_into(x, x_next, a, b, c, d, l_aw, error, u_ff,
-                                            current_limit_a, anti_windup)
+        hybrid_shift_command(hybrid, x, hybrid[HS_BRAKE_COMMAND_A] - controller_output(x, c, d, error) - u_ff)
+    u_unsat, u_sat = controller_update_into(
+        x, x_next, a, b, c, d, l_aw, error, u_ff, current_limit_a, anti_windup
+    )
     hybrid_finish(hybrid, x, xi, mode, error[0])
     return u_unsat, u_sat, u_ff

@@ -18,6 +18,7 @@ and samples every ``h`` on the phases that accelerate, so that linear interpolat
 the controller does between points) is exact where the profile is linear and within
 ``a·h²/8`` elsewhere (:meth:`MoveProfile.interpolation_error_bound_m`).
 """
+
 from __future__ import annotations
 
 import math
@@ -121,8 +122,9 @@ def _check(name: str, value: float, positive: bool = False) -> float:
     return value
 
 
-def _rest_to_rest(p0: float, target: float, v0_towards: float, v_max: float, a: float
-                  ) -> List[Tuple[float, float]]:
+def _rest_to_rest(
+    p0: float, target: float, v0_towards: float, v_max: float, a: float
+) -> List[Tuple[float, float]]:
     """Phases from speed ``v0_towards >= 0`` (towards the target) to rest at the target,
     for a stop that does not pass it (``v0_towards² / 2a <= |target - p0|``)."""
     distance = abs(target - p0)
@@ -147,8 +149,9 @@ def _rest_to_rest(p0: float, target: float, v0_towards: float, v_max: float, a: 
     return [(duration, acc) for duration, acc in phases if duration > 0.0]
 
 
-def plan_move(p0_m: float, v0_m_s: float, target_m: float, max_velocity_m_s: float,
-              max_acceleration_m_s2: float) -> MoveProfile:
+def plan_move(
+    p0_m: float, v0_m_s: float, target_m: float, max_velocity_m_s: float, max_acceleration_m_s2: float
+) -> MoveProfile:
     """The move from ``(p0, v0)`` to rest at ``target`` (see the module docstring).
 
     Raises

@@ -19,6 +19,7 @@ Times are the measurements' stamps (sim time in lockstep, the drive loop's ``k·
 the clock of the node that judges, so that a lockstep run judges the same way however fast
 it runs.
 """
+
 from __future__ import annotations
 
 import math
@@ -28,8 +29,19 @@ from typing import Any, Mapping, Optional, Tuple
 from .errors import ControllerError, ReferenceProfileError
 from .validation import as_bool, finite_float, positive_float
 
-__all__ = ["GoalRefused", "GoalSpec", "MoveDefaults", "MoveToConfig", "check_goal",
-           "GoalTracker", "MOVING", "SETTLING", "IN_POSITION", "REACHED", "TIMED_OUT"]
+__all__ = [
+    "GoalRefused",
+    "GoalSpec",
+    "MoveDefaults",
+    "MoveToConfig",
+    "check_goal",
+    "GoalTracker",
+    "MOVING",
+    "SETTLING",
+    "IN_POSITION",
+    "REACHED",
+    "TIMED_OUT",
+]
 
 MOVING, SETTLING, IN_POSITION = "moving", "settling", "in position"
 REACHED, TIMED_OUT = "reached", "timed out"
@@ -91,26 +103,26 @@ class MoveToConfig:
             raise err(f"{p}limits_node must be a node name, got {node!r}")
         return cls(
             enabled=as_bool(p + "enabled", flat[p + "enabled"], error=err),
-            max_velocity_m_s=positive_float(p + "max_velocity_m_s", flat[p + "max_velocity_m_s"],
-                                            error=err),
-            max_acceleration_m_s2=positive_float(p + "max_acceleration_m_s2",
-                                                 flat[p + "max_acceleration_m_s2"], error=err),
-            timeout_margin_s=finite_float(p + "timeout_margin_s", flat[p + "timeout_margin_s"],
-                                          minimum=0.0, error=err),
-            fault_timeout_s=positive_float(p + "fault_timeout_s", flat[p + "fault_timeout_s"],
-                                           error=err),
-            feedback_period_s=finite_float(p + "feedback_period_s", flat[p + "feedback_period_s"],
-                                           minimum=0.0, error=err),
+            max_velocity_m_s=positive_float(p + "max_velocity_m_s", flat[p + "max_velocity_m_s"], error=err),
+            max_acceleration_m_s2=positive_float(
+                p + "max_acceleration_m_s2", flat[p + "max_acceleration_m_s2"], error=err
+            ),
+            timeout_margin_s=finite_float(
+                p + "timeout_margin_s", flat[p + "timeout_margin_s"], minimum=0.0, error=err
+            ),
+            fault_timeout_s=positive_float(p + "fault_timeout_s", flat[p + "fault_timeout_s"], error=err),
+            feedback_period_s=finite_float(
+                p + "feedback_period_s", flat[p + "feedback_period_s"], minimum=0.0, error=err
+            ),
             limits_node=node,
             limit_parameters=_names(flat, p + "limit_parameters", 2),  # type: ignore[arg-type]
-            limits_timeout_s=positive_float(p + "limits_timeout_s", flat[p + "limits_timeout_s"],
-                                            error=err),
-            watched_nodes=_names(flat, p + "watched_nodes"))
+            limits_timeout_s=positive_float(p + "limits_timeout_s", flat[p + "limits_timeout_s"], error=err),
+            watched_nodes=_names(flat, p + "watched_nodes"),
+        )
 
     @property
     def defaults(self) -> "MoveDefaults":
-        return MoveDefaults(self.max_velocity_m_s, self.max_acceleration_m_s2,
-                            self.timeout_margin_s)
+        return MoveDefaults(self.max_velocity_m_s, self.max_acceleration_m_s2, self.timeout_margin_s)
 
 
 @dataclass(frozen=True)
@@ -136,8 +148,12 @@ def _finite(name: str, value: float, minimum: Optional[float] = None, positive: 
     return value
 
 
-def check_goal(goal: Mapping[str, float], limits: Tuple[float, float],
-               defaults: MoveDefaults, limits_source: str = "the limits") -> GoalSpec:
+def check_goal(
+    goal: Mapping[str, float],
+    limits: Tuple[float, float],
+    defaults: MoveDefaults,
+    limits_source: str = "the limits",
+) -> GoalSpec:
     """Check a goal's fields against the limits; a 0 speed or acceleration limit is the
     server's default.
 
@@ -161,8 +177,9 @@ def check_goal(goal: Mapping[str, float], limits: Tuple[float, float],
     target = _finite("target_position_m", goal["target_position_m"])
     low, high = limits
     if not low <= target <= high:
-        raise GoalRefused(f"target_position_m = {target:.9g} m is outside [{low:.9g}, "
-                          f"{high:.9g}] m ({limits_source})")
+        raise GoalRefused(
+            f"target_position_m = {target:.9g} m is outside [{low:.9g}, {high:.9g}] m ({limits_source})"
+        )
     velocity = _finite("max_velocity_m_s", goal["max_velocity_m_s"], minimum=0.0)
     acceleration = _finite("max_acceleration_m_s2", goal["max_acceleration_m_s2"], minimum=0.0)
     return GoalSpec(
@@ -171,7 +188,8 @@ def check_goal(goal: Mapping[str, float], limits: Tuple[float, float],
         max_acceleration_m_s2=acceleration if acceleration > 0.0 else defaults.max_acceleration_m_s2,
         tolerance_m=_finite("tolerance_m", goal["tolerance_m"], positive=True),
         settle_time_s=_finite("settle_time_s", goal["settle_time_s"], minimum=0.0),
-        timeout_s=_finite("timeout_s", goal["timeout_s"], minimum=0.0))
+        timeout_s=_finite("timeout_s", goal["timeout_s"], minimum=0.0),
+    )
 
 
 class GoalTracker:
@@ -188,8 +206,7 @@ class GoalTracker:
         From ``start_s`` [s] (the goal's, or the server's default).
     """
 
-    def __init__(self, spec: GoalSpec, start_s: float, profile_end_s: float,
-                 timeout_s: float) -> None:
+    def __init__(self, spec: GoalSpec, start_s: float, profile_end_s: float, timeout_s: float) -> None:
         self.spec = spec
         self.start_s = start_s
         self.profile_end_s = profile_end_s

@@ -28,6 +28,7 @@ runs its drive in-process, ``loop_samples`` (every period, in batches); both sub
 and those that watch for preemption and faults, exist only while a goal runs, so an idle
 reference node takes no 10 kHz topic.
 """
+
 from __future__ import annotations
 
 import math
@@ -54,21 +55,33 @@ from hls_interfaces.action import MoveTo
 from hls_interfaces.msg import ControllerState, LoopSamples
 
 from .move_profile import MoveProfile, plan_move, stop_profile
-from .move_to import (IN_POSITION, MOVING, REACHED, SETTLING, GoalRefused, GoalTracker,
-                      MoveToConfig, check_goal)
+from .move_to import (
+    IN_POSITION,
+    MOVING,
+    REACHED,
+    SETTLING,
+    GoalRefused,
+    GoalTracker,
+    MoveToConfig,
+    check_goal,
+)
 from .errors import ReferenceProfileError
 
 __all__ = ["MoveToServer"]
 
 _RESULT = MoveTo.Result
-_FEEDBACK_STATE = {MOVING: MoveTo.Feedback.MOVING, SETTLING: MoveTo.Feedback.SETTLING,
-                   IN_POSITION: MoveTo.Feedback.IN_POSITION}
+_FEEDBACK_STATE = {
+    MOVING: MoveTo.Feedback.MOVING,
+    SETTLING: MoveTo.Feedback.SETTLING,
+    IN_POSITION: MoveTo.Feedback.IN_POSITION,
+}
 #: Deep enough that the judge sees every sample of a lockstep run (reliable, like the
 #: recorder's); the controller's publisher keeps 10,000 in lockstep, 100 in real time.
 _SAMPLES_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 #: Only trajectories published after the goal started matter (not the latched last one).
-_NEW_ONLY_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                           durability=DurabilityPolicy.VOLATILE)
+_NEW_ONLY_QOS = QoSProfile(
+    depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE
+)
 
 
 @dataclass
@@ -114,9 +127,14 @@ class MoveToServer:
         Publishes a JointTrajectory on ``reference_trajectory`` (the node's latched publisher).
     """
 
-    def __init__(self, node, config: Callable[[], MoveToConfig],
-                 trajectory_output: Callable[[], bool], sample_period_s: Callable[[], float],
-                 publish: Callable[[JointTrajectory], None]) -> None:
+    def __init__(
+        self,
+        node,
+        config: Callable[[], MoveToConfig],
+        trajectory_output: Callable[[], bool],
+        sample_period_s: Callable[[], float],
+        publish: Callable[[JointTrajectory], None],
+    ) -> None:
         self._node = node
         self._config = config
         self._trajectory_output = trajectory_output
@@ -131,10 +149,14 @@ class MoveToServer:
         self._own_trajectory: Optional[JointTrajectory] = None
         self._subscriptions: List[Any] = []
         self._fault_timer = None
-        self._server = ActionServer(node, MoveTo, topics.MOVE_TO,
-                                    execute_callback=self._execute,
-                                    goal_callback=lambda _request: GoalResponse.ACCEPT,
-                                    cancel_callback=self._on_cancel)
+        self._server = ActionServer(
+            node,
+            MoveTo,
+            topics.MOVE_TO,
+            execute_callback=self._execute,
+            goal_callback=lambda _request: GoalResponse.ACCEPT,
+            cancel_callback=self._on_cancel,
+        )
 
     # -- the goal's life ---------------------------------------------------------------
     async def _execute(self, handle):
@@ -160,61 +182,77 @@ class MoveToServer:
         if not cfg.enabled:
             return _RESULT.REFUSED, _RESULT.ABORT_NONE, "move_to.enabled is false"
         if not self._trajectory_output():
-            return (_RESULT.REFUSED, _RESULT.ABORT_NONE,
-                    "the reference node streams its profile (output: stream); MoveTo needs "
-                    "output: trajectory")
+            return (
+                _RESULT.REFUSED,
+                _RESULT.ABORT_NONE,
+                "the reference node streams its profile (output: stream); MoveTo needs output: trajectory",
+            )
         request = goal.handle.request
         limits, source = await self._limits(cfg)
         if limits is None:
             return _RESULT.REFUSED, _RESULT.ABORT_NONE, source
-        fields = ("target_position_m", "max_velocity_m_s", "max_acceleration_m_s2",
-                  "tolerance_m", "settle_time_s", "timeout_s")
+        fields = (
+            "target_position_m",
+            "max_velocity_m_s",
+            "max_acceleration_m_s2",
+            "tolerance_m",
+            "settle_time_s",
+            "timeout_s",
+        )
         try:
-            spec = check_goal({name: getattr(request, name) for name in fields}, limits,
-                              cfg.defaults, source)
+            spec = check_goal({name: getattr(request, name) for name in fields}, limits, cfg.defaults, source)
         except GoalRefused as exc:
             return _RESULT.REFUSED, _RESULT.ABORT_NONE, str(exc)
         sample = await self._next_sample(cfg.fault_timeout_s)
         if goal.done.done():  # canceled or preempted while it waited
             return None
         if sample is None:
-            return (_RESULT.ABORTED, _RESULT.ABORT_FAULT,
-                    f"no measurement on {self._node.get_namespace()}/{topics.CONTROLLER_STATE} "
-                    f"or {topics.LOOP_SAMPLES} for {cfg.fault_timeout_s:g} s: the loop is not "
-                    "running")
+            return (
+                _RESULT.ABORTED,
+                _RESULT.ABORT_FAULT,
+                f"no measurement on {self._node.get_namespace()}/{topics.CONTROLLER_STATE} "
+                f"or {topics.LOOP_SAMPLES} for {cfg.fault_timeout_s:g} s: the loop is not "
+                "running",
+            )
         p0, v0 = self._set_point(sample)
         try:
-            profile = plan_move(p0, v0, spec.target_position_m, spec.max_velocity_m_s,
-                                spec.max_acceleration_m_s2)
+            profile = plan_move(
+                p0, v0, spec.target_position_m, spec.max_velocity_m_s, spec.max_acceleration_m_s2
+            )
         except ReferenceProfileError as exc:
             return _RESULT.REFUSED, _RESULT.ABORT_NONE, str(exc)
         low, high = profile.extent_m()
         if low < limits[0] or high > limits[1]:
-            return (_RESULT.REFUSED, _RESULT.ABORT_NONE,
-                    f"braking from the set point's motion ({v0:.6g} m/s) first would reach "
-                    f"[{low:.9g}, {high:.9g}] m, outside [{limits[0]:.9g}, {limits[1]:.9g}] m "
-                    f"({source})")
-        timeout = spec.timeout_s or (profile.duration_s + spec.settle_time_s
-                                     + cfg.timeout_margin_s)
+            return (
+                _RESULT.REFUSED,
+                _RESULT.ABORT_NONE,
+                f"braking from the set point's motion ({v0:.6g} m/s) first would reach "
+                f"[{low:.9g}, {high:.9g}] m, outside [{limits[0]:.9g}, {limits[1]:.9g}] m "
+                f"({source})",
+            )
+        timeout = spec.timeout_s or (profile.duration_s + spec.settle_time_s + cfg.timeout_margin_s)
         # Every goal accepted before this one and still running, or waiting to start, is
         # preempted by it (a refused goal preempts nothing).
-        older = [g for g in self._pending[:self._pending.index(goal)]]
+        older = [g for g in self._pending[: self._pending.index(goal)]]
         if self._active is not None:
             older.append(self._active)
         goal.profile, goal.start_s = profile, sample.stamp_s
-        goal.tracker = GoalTracker(spec, sample.stamp_s, sample.stamp_s + profile.duration_s,
-                                   timeout)
+        goal.tracker = GoalTracker(spec, sample.stamp_s, sample.stamp_s + profile.duration_s, timeout)
         self._pending.remove(goal)
         self._active = goal
         for previous in older:
-            previous.finish(_RESULT.ABORTED, _RESULT.ABORT_PREEMPTED,
-                            f"preempted by a newer goal to {spec.target_position_m:.9g} m")
+            previous.finish(
+                _RESULT.ABORTED,
+                _RESULT.ABORT_PREEMPTED,
+                f"preempted by a newer goal to {spec.target_position_m:.9g} m",
+            )
         self._publish_profile(profile, sample.stamp_s)
         self._node.get_logger().info(
             f"MoveTo: to {spec.target_position_m:.9g} m from {p0:.9g} m ({v0:.3g} m/s) in "
             f"{profile.duration_s:.4g} s at <= {spec.max_velocity_m_s:g} m/s, "
             f"{spec.max_acceleration_m_s2:g} m/s^2; within {spec.tolerance_m:g} m for "
-            f"{spec.settle_time_s:g} s, timeout {timeout:.4g} s")
+            f"{spec.settle_time_s:g} s, timeout {timeout:.4g} s"
+        )
         return None
 
     def _set_point(self, sample: _Sample) -> Tuple[float, float]:
@@ -235,29 +273,40 @@ class MoveToServer:
         if goal is None:
             for pending in self._pending:
                 if pending.handle is handle:
-                    pending.finish(_RESULT.CANCELED, _RESULT.ABORT_NONE,
-                                   "canceled before it started")
+                    pending.finish(_RESULT.CANCELED, _RESULT.ABORT_NONE, "canceled before it started")
             return CancelResponse.ACCEPT
         assert goal.profile is not None, "an active goal has its profile"
         stamp = self._latest.stamp_s if self._latest is not None else goal.start_s
         position, velocity = goal.profile.evaluate(stamp - goal.start_s)
-        acceleration = max(abs(a) for _, a in goal.profile.phases) if goal.profile.phases \
+        acceleration = (
+            max(abs(a) for _, a in goal.profile.phases)
+            if goal.profile.phases
             else self._config().max_acceleration_m_s2
+        )
         stop = stop_profile(position, velocity, acceleration)
         goal.profile, goal.start_s = stop, stamp
         self._publish_profile(stop, stamp)
-        goal.finish(_RESULT.CANCELED, _RESULT.ABORT_NONE,
-                    f"stopped at {stop.target_m:.9g} m and holding there")
+        goal.finish(
+            _RESULT.CANCELED, _RESULT.ABORT_NONE, f"stopped at {stop.target_m:.9g} m and holding there"
+        )
         return CancelResponse.ACCEPT
 
     def _result(self, goal: _Goal, handle, outcome: int, reason: int, message: str):
         tracker = goal.tracker
-        position = tracker.last_position_m if tracker is not None else (
-            self._latest.position_m if self._latest is not None else math.nan)
+        position = (
+            tracker.last_position_m
+            if tracker is not None
+            else (self._latest.position_m if self._latest is not None else math.nan)
+        )
         target = handle.request.target_position_m
-        result = MoveTo.Result(outcome=outcome, abort_reason=reason, message=message,
-                               final_position_m=position, final_error_m=target - position,
-                               elapsed_s=tracker.elapsed_s if tracker is not None else 0.0)
+        result = MoveTo.Result(
+            outcome=outcome,
+            abort_reason=reason,
+            message=message,
+            final_position_m=position,
+            final_error_m=target - position,
+            elapsed_s=tracker.elapsed_s if tracker is not None else 0.0,
+        )
         if outcome == _RESULT.REACHED:
             handle.succeed()
         elif outcome == _RESULT.CANCELED and handle.is_cancel_requested:
@@ -265,8 +314,10 @@ class MoveToServer:
         else:
             handle.abort()
         log = self._node.get_logger()
-        text = (f"MoveTo to {target:.9g} m: {_OUTCOME_NAMES.get(outcome, outcome)}"
-                f"{': ' + message if message else ''} (final error {result.final_error_m:.3g} m)")
+        text = (
+            f"MoveTo to {target:.9g} m: {_OUTCOME_NAMES.get(outcome, outcome)}"
+            f"{': ' + message if message else ''} (final error {result.final_error_m:.3g} m)"
+        )
         if outcome in (_RESULT.REACHED, _RESULT.CANCELED):
             log.info(text)
         else:
@@ -293,36 +344,50 @@ class MoveToServer:
         self._feedback(goal, sample.stamp_s, force=outcome is not None)
         if outcome == REACHED:
             spec = goal.tracker.spec
-            goal.finish(_RESULT.REACHED, _RESULT.ABORT_NONE,
-                        f"within {spec.tolerance_m:g} m for {spec.settle_time_s:g} s")
+            goal.finish(
+                _RESULT.REACHED,
+                _RESULT.ABORT_NONE,
+                f"within {spec.tolerance_m:g} m for {spec.settle_time_s:g} s",
+            )
         elif outcome is not None:
-            goal.finish(_RESULT.TIMED_OUT, _RESULT.ABORT_NONE,
-                        f"not within {goal.tracker.spec.tolerance_m:g} m for "
-                        f"{goal.tracker.spec.settle_time_s:g} s after {goal.tracker.timeout_s:.4g} "
-                        "s; holding the target")
+            goal.finish(
+                _RESULT.TIMED_OUT,
+                _RESULT.ABORT_NONE,
+                f"not within {goal.tracker.spec.tolerance_m:g} m for "
+                f"{goal.tracker.spec.settle_time_s:g} s after {goal.tracker.timeout_s:.4g} "
+                "s; holding the target",
+            )
 
     def _feedback(self, goal: _Goal, stamp_s: float, force: bool = False) -> None:
         tracker = goal.tracker
         assert tracker is not None, "feedback is for an active goal, which has its tracker"
         period = self._config().feedback_period_s
-        if not (force or tracker.state != goal.last_state
-                or stamp_s - goal.last_feedback_s >= period):
+        if not (force or tracker.state != goal.last_state or stamp_s - goal.last_feedback_s >= period):
             return
         goal.last_feedback_s, goal.last_state = stamp_s, tracker.state
-        goal.handle.publish_feedback(MoveTo.Feedback(
-            state=_FEEDBACK_STATE[tracker.state], position_m=tracker.last_position_m,
-            reference_m=tracker.last_reference_m, error_m=tracker.error_m,
-            elapsed_s=tracker.elapsed_s))
+        goal.handle.publish_feedback(
+            MoveTo.Feedback(
+                state=_FEEDBACK_STATE[tracker.state],
+                position_m=tracker.last_position_m,
+                reference_m=tracker.last_reference_m,
+                error_m=tracker.error_m,
+                elapsed_s=tracker.elapsed_s,
+            )
+        )
 
     def _on_controller_state(self, msg: ControllerState) -> None:
-        self._on_measurement(_Sample(stamp_to_s(msg.header.stamp.sec, msg.header.stamp.nanosec),
-                                     msg.feedback_position_m, msg.reference_m,
-                                     msg.reference_velocity_m_s))
+        self._on_measurement(
+            _Sample(
+                stamp_to_s(msg.header.stamp.sec, msg.header.stamp.nanosec),
+                msg.feedback_position_m,
+                msg.reference_m,
+                msg.reference_velocity_m_s,
+            )
+        )
 
     def _on_loop_samples(self, msg: LoopSamples) -> None:
         # The drive loop's controller is stepped at k·Ts: the stamps of its trajectories.
-        for k, y, r, rv in zip(msg.period, msg.position_m, msg.reference_m,
-                               msg.reference_velocity_m_s):
+        for k, y, r, rv in zip(msg.period, msg.position_m, msg.reference_m, msg.reference_velocity_m_s):
             self._on_measurement(_Sample(int(k) * msg.period_s, y, r, rv))
 
     def _on_reference(self, _msg: Float64) -> None:
@@ -330,8 +395,10 @@ class MoveToServer:
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:
         if msg != self._own_trajectory:
-            self.preempt("preempted by another node's trajectory on "
-                         f"{self._node.get_namespace()}/{topics.REFERENCE_TRAJECTORY}")
+            self.preempt(
+                "preempted by another node's trajectory on "
+                f"{self._node.get_namespace()}/{topics.REFERENCE_TRAJECTORY}"
+            )
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         goal = self._active
@@ -340,24 +407,29 @@ class MoveToServer:
         prefixes = [f"{self._qualified(name)}:" for name in self._config().watched_nodes]
         for status in msg.status:
             if status.level == DiagnosticStatus.ERROR and status.name.startswith(tuple(prefixes)):
-                goal.finish(_RESULT.ABORTED, _RESULT.ABORT_FAULT,
-                            f"{status.name}: {status.message}")
+                goal.finish(_RESULT.ABORTED, _RESULT.ABORT_FAULT, f"{status.name}: {status.message}")
                 return
 
     def _on_transition(self, node: str, msg: TransitionEvent) -> None:
         if self._active is not None and msg.goal_state.id != State.PRIMARY_STATE_ACTIVE:
-            self._active.finish(_RESULT.ABORTED, _RESULT.ABORT_DRIVE_DISABLED,
-                                f"{self._qualified(node)} left the active state "
-                                f"({msg.transition.label or msg.goal_state.label}): the drive "
-                                "holds 0 A")
+            self._active.finish(
+                _RESULT.ABORTED,
+                _RESULT.ABORT_DRIVE_DISABLED,
+                f"{self._qualified(node)} left the active state "
+                f"({msg.transition.label or msg.goal_state.label}): the drive "
+                "holds 0 A",
+            )
 
     def _check_faults(self) -> None:
         timeout = self._config().fault_timeout_s
         silent = time.monotonic() - self._latest_wall
         if self._active is not None and silent > timeout:
-            self._active.finish(_RESULT.ABORTED, _RESULT.ABORT_FAULT,
-                                f"no measurement for {silent:.3g} s (> move_to.fault_timeout_s "
-                                f"{timeout:g} s): the simulator or the drive stopped")
+            self._active.finish(
+                _RESULT.ABORTED,
+                _RESULT.ABORT_FAULT,
+                f"no measurement for {silent:.3g} s (> move_to.fault_timeout_s "
+                f"{timeout:g} s): the simulator or the drive stopped",
+            )
 
     # -- plumbing ----------------------------------------------------------------------
     def _qualified(self, name: str) -> str:
@@ -371,9 +443,13 @@ class MoveToServer:
         points = []
         for t, p, v in zip(times, positions, velocities):
             ns = int(round(t * 1e9))
-            points.append(JointTrajectoryPoint(
-                positions=[p], velocities=[v],
-                time_from_start=Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)))
+            points.append(
+                JointTrajectoryPoint(
+                    positions=[p],
+                    velocities=[v],
+                    time_from_start=Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000),
+                )
+            )
         msg.points = points
         self._own_trajectory = msg
         self._publish(msg)
@@ -388,17 +464,24 @@ class MoveToServer:
             deadline = time.monotonic() + cfg.limits_timeout_s
             while not client.service_is_ready():
                 if time.monotonic() > deadline:
-                    return None, (f"the limits are not known: {node_name} does not answer for "
-                                  f"its parameters {', '.join(names)}")
+                    return None, (
+                        f"the limits are not known: {node_name} does not answer for "
+                        f"its parameters {', '.join(names)}"
+                    )
                 await self._sleep(0.05)
             response = await self._with_timeout(
-                client.call_async(GetParameters.Request(names=names)),
-                max(deadline - time.monotonic(), 0.1))
+                client.call_async(GetParameters.Request(names=names)), max(deadline - time.monotonic(), 0.1)
+            )
             if response is None or len(response.values) != 2:
                 return None, f"the limits are not known: {node_name} did not answer in time"
             values = [parameter_value_to_python(v) for v in response.values]
-            if not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                       and math.isfinite(v) for v in values) or values[0] >= values[1]:
+            if (
+                not all(
+                    isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                    for v in values
+                )
+                or values[0] >= values[1]
+            ):
                 return None, f"the limits are not usable: {source} = {values!r}"
             return (float(values[0]), float(values[1])), source
         finally:
@@ -432,20 +515,27 @@ class MoveToServer:
         node = self._node
         if on and not self._subscriptions:
             subs = [
-                node.create_subscription(ControllerState, topics.CONTROLLER_STATE,
-                                         self._on_controller_state, _SAMPLES_QOS),
-                node.create_subscription(LoopSamples, topics.LOOP_SAMPLES, self._on_loop_samples,
-                                         _SAMPLES_QOS),
-                node.create_subscription(Float64, topics.REFERENCE, self._on_reference,
-                                         _NEW_ONLY_QOS),
-                node.create_subscription(JointTrajectory, topics.REFERENCE_TRAJECTORY,
-                                         self._on_trajectory, _NEW_ONLY_QOS),
-                node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS,
-                                         self._on_diagnostics, 50)]
+                node.create_subscription(
+                    ControllerState, topics.CONTROLLER_STATE, self._on_controller_state, _SAMPLES_QOS
+                ),
+                node.create_subscription(
+                    LoopSamples, topics.LOOP_SAMPLES, self._on_loop_samples, _SAMPLES_QOS
+                ),
+                node.create_subscription(Float64, topics.REFERENCE, self._on_reference, _NEW_ONLY_QOS),
+                node.create_subscription(
+                    JointTrajectory, topics.REFERENCE_TRAJECTORY, self._on_trajectory, _NEW_ONLY_QOS
+                ),
+                node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics, 50),
+            ]
             for watched in self._config().watched_nodes:
-                subs.append(node.create_subscription(
-                    TransitionEvent, f"{watched}/transition_event",
-                    lambda msg, name=watched: self._on_transition(name, msg), 10))
+                subs.append(
+                    node.create_subscription(
+                        TransitionEvent,
+                        f"{watched}/transition_event",
+                        lambda msg, name=watched: self._on_transition(name, msg),
+                        10,
+                    )
+                )
             self._subscriptions = subs
             self._latest, self._latest_wall = None, time.monotonic()
             self._fault_timer = node.create_timer(0.05, self._check_faults, clock=self._steady)
@@ -464,6 +554,10 @@ class MoveToServer:
         self._server.destroy()
 
 
-_OUTCOME_NAMES = {_RESULT.REACHED: "reached", _RESULT.TIMED_OUT: "timed out",
-                  _RESULT.REFUSED: "refused", _RESULT.ABORTED: "aborted",
-                  _RESULT.CANCELED: "canceled"}
+_OUTCOME_NAMES = {
+    _RESULT.REACHED: "reached",
+    _RESULT.TIMED_OUT: "timed out",
+    _RESULT.REFUSED: "refused",
+    _RESULT.ABORTED: "aborted",
+    _RESULT.CANCELED: "canceled",
+}

@@ -35,6 +35,7 @@ kernel as the H∞ controller, with the same observer anti-windup; for the PID t
 moves the integrator mode to ``-anti_windup_bandwidth_rad_s``, i.e. back-calculation with
 tracking time ``Tt = 1/bandwidth``.
 """
+
 from __future__ import annotations
 
 import cmath
@@ -50,9 +51,16 @@ from .errors import PidTuningError
 from .gains import ControllerGains
 from .validation import finite_float, positive_float
 
-__all__ = ["PidRule", "PidGains", "plant_coefficients", "tune_pid", "pid_state_space",
-           "pid_controller",
-           "pid_frequency_response", "plant_frequency_response"]
+__all__ = [
+    "PidRule",
+    "PidGains",
+    "plant_coefficients",
+    "tune_pid",
+    "pid_state_space",
+    "pid_controller",
+    "pid_frequency_response",
+    "plant_frequency_response",
+]
 
 
 @dataclass(frozen=True)
@@ -77,10 +85,12 @@ class PidRule:
     include_sample_delay: bool = True
 
     def __post_init__(self) -> None:
-        finite_float("pid.phase_margin_deg", self.phase_margin_deg, minimum=1.0, maximum=89.0,
-                     error=PidTuningError)
-        finite_float("pid.integral_ratio", self.integral_ratio, minimum=1e-4, maximum=0.99,
-                     error=PidTuningError)
+        finite_float(
+            "pid.phase_margin_deg", self.phase_margin_deg, minimum=1.0, maximum=89.0, error=PidTuningError
+        )
+        finite_float(
+            "pid.integral_ratio", self.integral_ratio, minimum=1e-4, maximum=0.99, error=PidTuningError
+        )
         finite_float("pid.filter_ratio", self.filter_ratio, minimum=1.01, error=PidTuningError)
 
 
@@ -109,22 +119,23 @@ class PidGains:
     crossover_rad_s: float
 
 
-def plant_coefficients(mass_kg: float, viscous_friction_n_s_per_m: float,
-                       torque_constant_n_m_per_a: float, screw_constant_m_per_rad: float
-                       ) -> Tuple[float, float]:
+def plant_coefficients(
+    mass_kg: float,
+    viscous_friction_n_s_per_m: float,
+    torque_constant_n_m_per_a: float,
+    screw_constant_m_per_rad: float,
+) -> Tuple[float, float]:
     """``(b, a)`` of ``P(s) = b/(s(s+a))``: ``b = Kt/(R M)`` [m/(s²A)], ``a = Fv/M`` [1/s]."""
     m = positive_float(plant_constants.MASS, mass_kg, error=PidTuningError)
-    fv = finite_float(plant_constants.VISCOUS_FRICTION, viscous_friction_n_s_per_m, minimum=0.0,
-                      error=PidTuningError)
-    kt = positive_float(plant_constants.TORQUE_CONSTANT, torque_constant_n_m_per_a,
-                        error=PidTuningError)
-    r = positive_float(plant_constants.SCREW_CONSTANT, screw_constant_m_per_rad,
-                       error=PidTuningError)
+    fv = finite_float(
+        plant_constants.VISCOUS_FRICTION, viscous_friction_n_s_per_m, minimum=0.0, error=PidTuningError
+    )
+    kt = positive_float(plant_constants.TORQUE_CONSTANT, torque_constant_n_m_per_a, error=PidTuningError)
+    r = positive_float(plant_constants.SCREW_CONSTANT, screw_constant_m_per_rad, error=PidTuningError)
     return kt / (r * m), fv / m
 
 
-def plant_frequency_response(omega_rad_s: float, b: float, a: float,
-                             delay_s: float = 0.0) -> complex:
+def plant_frequency_response(omega_rad_s: float, b: float, a: float, delay_s: float = 0.0) -> complex:
     """``P(jω) exp(-jω delay)`` [m/A]."""
     s = 1j * omega_rad_s
     return b / (s * (s + a)) * cmath.exp(-s * delay_s)
@@ -136,8 +147,9 @@ def pid_frequency_response(gains: PidGains, omega_rad_s: float) -> complex:
     return gains.kp + gains.ki / s + gains.kd * s * gains.filter_rad_s / (s + gains.filter_rad_s)
 
 
-def tune_pid(b: float, a: float, crossover_rad_s: float, sample_time_s: float,
-             rule: PidRule = PidRule()) -> PidGains:
+def tune_pid(
+    b: float, a: float, crossover_rad_s: float, sample_time_s: float, rule: PidRule = PidRule()
+) -> PidGains:
     """Solve the tuning rule for ``P(s) = b/(s(s+a))``.
 
     Parameters
@@ -166,8 +178,10 @@ def tune_pid(b: float, a: float, crossover_rad_s: float, sample_time_s: float,
     wc = positive_float("pid.crossover_rad_s", crossover_rad_s, error=PidTuningError)
     dt = positive_float("controller.sample_time", sample_time_s, error=PidTuningError)
     if wc * dt >= math.pi:
-        raise PidTuningError(f"pid.crossover_rad_s = {wc:g} is above the Nyquist frequency "
-                             f"{math.pi / dt:g} rad/s of sample time {dt:g} s")
+        raise PidTuningError(
+            f"pid.crossover_rad_s = {wc:g} is above the Nyquist frequency "
+            f"{math.pi / dt:g} rad/s of sample time {dt:g} s"
+        )
     wi = rule.integral_ratio * wc
     wf = rule.filter_ratio * wc
     delay = 0.5 * dt if rule.include_sample_delay else 0.0
@@ -187,13 +201,14 @@ def tune_pid(b: float, a: float, crossover_rad_s: float, sample_time_s: float,
         raise PidTuningError(
             f"PID rule gives Kp = {kp:.4g}, Kd = {kd:.4g} for crossover {wc:g} rad/s: "
             f"pid.phase_margin_deg = {rule.phase_margin_deg:g} is not reachable with "
-            f"pid.integral_ratio = {rule.integral_ratio:g} and Kd >= 0")
-    return PidGains(kp=float(kp), ki=float(kp * wi), kd=float(kd), filter_rad_s=wf,
-                    crossover_rad_s=wc)
+            f"pid.integral_ratio = {rule.integral_ratio:g} and Kd >= 0"
+        )
+    return PidGains(kp=float(kp), ki=float(kp * wi), kd=float(kd), filter_rad_s=wf, crossover_rad_s=wc)
 
 
-def pid_state_space(gains: PidGains, velocity_input: bool = True
-                    ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def pid_state_space(
+    gains: PidGains, velocity_input: bool = True
+) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The continuous PID ``(A, B, C, D)`` acting on the errors, ``u = C(s) e``.
 
     Parameters
@@ -225,8 +240,9 @@ def pid_state_space(gains: PidGains, velocity_input: bool = True
     return a, b, c, d
 
 
-def pid_controller(gains: PidGains, sample_time_s: float, velocity_input: bool = True,
-                   revision: int = 0, source: str = "pid") -> ControllerGains:
+def pid_controller(
+    gains: PidGains, sample_time_s: float, velocity_input: bool = True, revision: int = 0, source: str = "pid"
+) -> ControllerGains:
     """The PID as a Tustin-discretised state-space controller for the shared kernel.
 
     Parameters
@@ -248,5 +264,4 @@ def pid_controller(gains: PidGains, sample_time_s: float, velocity_input: bool =
     from scipy.signal import cont2discrete
 
     ad, bd, cd, dd, _ = cont2discrete((a, b, c, d), dt, method="bilinear")
-    return ControllerGains(a=ad, b=bd, c=cd, d=dd, sample_time_s=dt, revision=revision,
-                           source=source)
+    return ControllerGains(a=ad, b=bd, c=cd, d=dd, sample_time_s=dt, revision=revision, source=source)

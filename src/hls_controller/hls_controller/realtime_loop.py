@@ -34,6 +34,7 @@ which ends a block after its current period; the first period after a change tha
 Python (gains switched, a reference taken from the measurement, a trajectory started) runs
 in Python. Both forms compute the same numbers.
 """
+
 from __future__ import annotations
 
 import math
@@ -94,10 +95,12 @@ class LoopSamples:
         if capacity < 1:
             raise ValueError(f"capacity must be >= 1, got {capacity}")
         self.capacity = int(capacity)
-        self.columns: Dict[str, np.ndarray] = {name: np.zeros(self.capacity, dtype) for name, dtype in SAMPLE_FIELDS.items()}
+        self.columns: Dict[str, np.ndarray] = {
+            name: np.zeros(self.capacity, dtype) for name, dtype in SAMPLE_FIELDS.items()
+        }
         # Periods appended since the start, in an array the compiled loop advances too.
         self.written_count = np.zeros(1, dtype=np.int64)
-        self.taken = 0        # periods handed to the reader
+        self.taken = 0  # periods handed to the reader
         self.overwritten = 0  # periods lost because the reader was more than `capacity` behind
 
     @property
@@ -112,8 +115,10 @@ class LoopSamples:
     def take(self) -> Dict[str, np.ndarray]:
         """Every period appended since the last take, oldest first: ``{column: (n,) array}``
         (copies: the writer goes on filling the slots)."""
-        return {name: np.concatenate(parts) if len(parts) > 1 else parts[0].copy()
-                for name, parts in self.take_views().items()}
+        return {
+            name: np.concatenate(parts) if len(parts) > 1 else parts[0].copy()
+            for name, parts in self.take_views().items()
+        }
 
     def take_views(self) -> Dict[str, Tuple[np.ndarray, ...]]:
         """As :meth:`take`, without the copy: per column one or two views of the ring (two
@@ -130,18 +135,20 @@ class LoopSamples:
         n = end - start
         first = start % self.capacity
         if first + n <= self.capacity:
-            return {name: (column[first:first + n],) for name, column in self.columns.items()}
+            return {name: (column[first : first + n],) for name, column in self.columns.items()}
         wrap = first + n - self.capacity
         return {name: (column[first:], column[:wrap]) for name, column in self.columns.items()}
 
 
 def _count(index: int, doc: str) -> property:
     """An int property over ``self.counts[index]``."""
+
     def get(self) -> int:
         return int(self.counts[index])
 
     def set_(self, value: int) -> None:
         self.counts[index] = value
+
     return property(get, set_, doc=doc)
 
 
@@ -156,14 +163,12 @@ class LoopTiming:
         self.counts = np.zeros(cl.TIMING_SIZE, dtype=np.int64)
 
     periods = _count(cl.T_PERIODS, "Periods run (read, updated, written).")
-    skipped_periods = _count(cl.T_SKIPPED_PERIODS,
-                             "Periods not run: the loop woke after the next was due.")
-    late_periods = _count(cl.T_LATE_PERIODS,
-                          "Periods run whose command came after the next was due.")
-    max_reaction_latency_ns = _count(cl.T_MAX_REACTION_LATENCY_NS,
-                                     "The largest reaction latency so far [ns].")
-    soft_limit_cuts = _count(cl.T_SOFT_LIMIT_CUTS,
-                             "Periods whose command the soft limits cut.")
+    skipped_periods = _count(cl.T_SKIPPED_PERIODS, "Periods not run: the loop woke after the next was due.")
+    late_periods = _count(cl.T_LATE_PERIODS, "Periods run whose command came after the next was due.")
+    max_reaction_latency_ns = _count(
+        cl.T_MAX_REACTION_LATENCY_NS, "The largest reaction latency so far [ns]."
+    )
+    soft_limit_cuts = _count(cl.T_SOFT_LIMIT_CUTS, "Periods whose command the soft limits cut.")
 
     @property
     def missed_periods(self) -> int:
@@ -230,11 +235,19 @@ class RealtimeLoop:
     #: long a ``stop`` event alone takes to be seen.
     BLOCK_PERIODS = 10_000
 
-    def __init__(self, drive: Drive, runtime: ControllerRuntime, samples: LoopSamples,
-                 lock, *, wake_ahead_s: float = 0.0, compiled: bool = False,
-                 soft_limits: Optional[SoftLimits] = None,
-                 clock_ns: Callable[[], int] = time.monotonic_ns,
-                 sleep_s: Callable[[float], None] = time.sleep) -> None:
+    def __init__(
+        self,
+        drive: Drive,
+        runtime: ControllerRuntime,
+        samples: LoopSamples,
+        lock,
+        *,
+        wake_ahead_s: float = 0.0,
+        compiled: bool = False,
+        soft_limits: Optional[SoftLimits] = None,
+        clock_ns: Callable[[], int] = time.monotonic_ns,
+        sleep_s: Callable[[float], None] = time.sleep,
+    ) -> None:
         if not (math.isfinite(wake_ahead_s) and wake_ahead_s >= 0.0):
             raise ValueError(f"wake_ahead_s must be >= 0, got {wake_ahead_s!r}")
         self.drive = drive
@@ -247,7 +260,7 @@ class RealtimeLoop:
         self.wake_ahead_ns = int(round(wake_ahead_s * 1e9))
         self.timing = LoopTiming()
         self.start_ns: Optional[int] = None  # t_0, monotonic
-        self.next_period = 0                 # the period a further run() starts with
+        self.next_period = 0  # the period a further run() starts with
         self._clock_ns = clock_ns
         self._sleep_s = sleep_s
         io = getattr(drive, "compiled_io", None)
@@ -278,15 +291,43 @@ class RealtimeLoop:
         scratch = LoopSamples(1)
         one, square = np.zeros(1), np.zeros((1, 1))
         period_ns = self.period_ns
-        cl.run_block(io.read, io.write, io.state.copy(), np.zeros(READ_OUT_SIZE), 0, 1,
-                     time.monotonic_ns() - 10 * period_ns, period_ns, 0, 1e-9 * period_ns,
-                     np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros(cl.CTL_SIZE),
-                     np.zeros(cl.RUNTIME_COUNTER_SIZE, np.int64), one.copy(), one.copy(),
-                     square, square, square, square, one, np.zeros(FF_SIZE), 1.0, 0,
-                     np.zeros(HYBRID_HEADER_SIZE), one.copy(), one, one, np.zeros(0),
-                     np.zeros(len(cs.FIELDS)), cl.soft_vector(), np.zeros(cl.TIMING_SIZE, np.int64),
-                     tuple(scratch.columns[name] for name in SAMPLE_FIELDS),
-                     scratch.written_count, scratch.capacity)
+        cl.run_block(
+            io.read,
+            io.write,
+            io.state.copy(),
+            np.zeros(READ_OUT_SIZE),
+            0,
+            1,
+            time.monotonic_ns() - 10 * period_ns,
+            period_ns,
+            0,
+            1e-9 * period_ns,
+            np.zeros(1, np.int64),
+            np.zeros(1, np.int64),
+            np.zeros(cl.CTL_SIZE),
+            np.zeros(cl.RUNTIME_COUNTER_SIZE, np.int64),
+            one.copy(),
+            one.copy(),
+            square,
+            square,
+            square,
+            square,
+            one,
+            np.zeros(FF_SIZE),
+            1.0,
+            0,
+            np.zeros(HYBRID_HEADER_SIZE),
+            one.copy(),
+            one,
+            one,
+            np.zeros(0),
+            np.zeros(len(cs.FIELDS)),
+            cl.soft_vector(),
+            np.zeros(cl.TIMING_SIZE, np.int64),
+            tuple(scratch.columns[name] for name in SAMPLE_FIELDS),
+            scratch.written_count,
+            scratch.capacity,
+        )
 
     def _load_python_kernels(self) -> None:
         """The kernel a Python period calls besides the runtime's (which
@@ -300,7 +341,7 @@ class RealtimeLoop:
         """New soft limits from the next period on (the caller holds :attr:`lock`); the last
         measurement is kept."""
         soft = cl.soft_vector(limits)
-        soft[cl.S_LAST_POSITION_M:] = self.soft[cl.S_LAST_POSITION_M:]
+        soft[cl.S_LAST_POSITION_M :] = self.soft[cl.S_LAST_POSITION_M :]
         self.soft[:] = soft
 
     def request_stop(self) -> None:
@@ -312,8 +353,14 @@ class RealtimeLoop:
         """Clear :meth:`request_stop` (before the thread of a new :meth:`run` starts)."""
         self.stop_flag[0] = 0
 
-    def run(self, stop: threading.Event, *, max_periods: int = 0, first_period: int = 0,
-            start_ns: Optional[int] = None) -> None:
+    def run(
+        self,
+        stop: threading.Event,
+        *,
+        max_periods: int = 0,
+        first_period: int = 0,
+        start_ns: Optional[int] = None,
+    ) -> None:
         """Run periods from ``first_period`` until ``stop`` is set (or ``max_periods`` were run).
 
         Blocks the calling thread (the node runs it in a thread of its own). Period k is due
@@ -327,17 +374,22 @@ class RealtimeLoop:
             The drive refused to enable, or faulted in a period (it holds 0 A).
         """
         self.drive.enable()
-        start = (self._clock_ns() + self.period_ns - first_period * self.period_ns
-                 if start_ns is None else start_ns)
+        start = (
+            self._clock_ns() + self.period_ns - first_period * self.period_ns
+            if start_ns is None
+            else start_ns
+        )
         self.start_ns = start
         k = first_period
         run = 0
-        while (not stop.is_set() and self.stop_flag[0] == 0
-               and (max_periods == 0 or run < max_periods)):
+        while not stop.is_set() and self.stop_flag[0] == 0 and (max_periods == 0 or run < max_periods):
             ran = 0
             if self.compiled_io is not None:
-                k, ran = self._compiled_block(k, start, self.BLOCK_PERIODS if max_periods == 0
-                                              else min(self.BLOCK_PERIODS, max_periods - run))
+                k, ran = self._compiled_block(
+                    k,
+                    start,
+                    self.BLOCK_PERIODS if max_periods == 0 else min(self.BLOCK_PERIODS, max_periods - run),
+                )
             if ran == 0:
                 k = self._python_period(k, start)
                 ran = 1
@@ -357,19 +409,65 @@ class RealtimeLoop:
             arguments = self.runtime.export_block(ctl)
             if arguments is None:
                 return k, 0
-            (x, x_next, a, b, c, d, l_aw, ff, limit, anti_windup, hybrid, error, times,
-             positions, velocities, row) = arguments
+            (
+                x,
+                x_next,
+                a,
+                b,
+                c,
+                d,
+                l_aw,
+                ff,
+                limit,
+                anti_windup,
+                hybrid,
+                error,
+                times,
+                positions,
+                velocities,
+                row,
+            ) = arguments
             counters = self._counters
             counters[:] = 0
             samples = self.samples
             before = self.timing.periods
-            k = cl.run_block(io.read, io.write, io.state, self._io, k, min(most, io.prepare()),
-                             start, self.period_ns, self.wake_ahead_ns,
-                             self.drive.control_period_s, lock.requests, self.stop_flag, ctl,
-                             counters, x, x_next, a, b, c, d, l_aw, ff, limit, anti_windup,
-                             hybrid, error, times, positions, velocities, row, self.soft,
-                             self.timing.counts,
-                             self._columns, samples.written_count, samples.capacity)
+            k = cl.run_block(
+                io.read,
+                io.write,
+                io.state,
+                self._io,
+                k,
+                min(most, io.prepare()),
+                start,
+                self.period_ns,
+                self.wake_ahead_ns,
+                self.drive.control_period_s,
+                lock.requests,
+                self.stop_flag,
+                ctl,
+                counters,
+                x,
+                x_next,
+                a,
+                b,
+                c,
+                d,
+                l_aw,
+                ff,
+                limit,
+                anti_windup,
+                hybrid,
+                error,
+                times,
+                positions,
+                velocities,
+                row,
+                self.soft,
+                self.timing.counts,
+                self._columns,
+                samples.written_count,
+                samples.capacity,
+            )
             self.runtime.import_block(ctl, counters)
         ran = self.timing.periods - before
         self.compiled_periods += ran
@@ -403,8 +501,14 @@ class RealtimeLoop:
         with lock:
             command = runtime.step(k * drive.control_period_s, position, velocity)
             unlimited = command
-            command = cl.soft_limit_cut(self.soft, command, position, velocity,
-                                        runtime.options.current_limit_a, drive.control_period_s)
+            command = cl.soft_limit_cut(
+                self.soft,
+                command,
+                position,
+                velocity,
+                runtime.options.current_limit_a,
+                drive.control_period_s,
+            )
             if command < unlimited or command > unlimited:  # a cut (never a NaN)
                 timing.soft_limit_cuts += 1
                 runtime.row[cs.COMMAND_A] = command
@@ -416,8 +520,21 @@ class RealtimeLoop:
         if reaction > timing.max_reaction_latency_ns:
             timing.max_reaction_latency_ns = reaction
         row = runtime.row
-        (c_period, c_pos, c_vel, c_ref, c_ref_vel, c_unsat, c_cmd, c_ff, c_true_pos, c_true_vel,
-         c_read, c_reaction, c_revision) = self._columns
+        (
+            c_period,
+            c_pos,
+            c_vel,
+            c_ref,
+            c_ref_vel,
+            c_unsat,
+            c_cmd,
+            c_ff,
+            c_true_pos,
+            c_true_vel,
+            c_read,
+            c_reaction,
+            c_revision,
+        ) = self._columns
         slot = samples.written % samples.capacity
         c_period[slot] = k
         c_pos[slot] = position

@@ -28,6 +28,7 @@ With ``move_to.enabled`` (the default, read at start-up) the node also serves th
 profile is published as a trajectory, as above (:mod:`hls_controller.move_to_server`). The
 node's own profile, published after a parameter change, preempts a goal.
 """
+
 from __future__ import annotations
 
 import math
@@ -52,8 +53,13 @@ from hls_common.qos import DATA_QOS, LATCHED_QOS, REFERENCE_QOS
 from hls_common.stamps import stamp_to_s
 from hls_common.topics import JOINT_NAME
 
-from .controller_config import (REFERENCE_NODE_NAME, REFERENCE_RANGES, ReferenceNodeConfig,
-                                default_params, default_params_path)
+from .controller_config import (
+    REFERENCE_NODE_NAME,
+    REFERENCE_RANGES,
+    ReferenceNodeConfig,
+    default_params,
+    default_params_path,
+)
 from .errors import ControllerError
 from .references import trajectory_points
 
@@ -81,14 +87,21 @@ class ReferenceNode(Node):
         An invalid start-up parameter or params file (the message names it).
     """
 
-    def __init__(self, params_file: Union[str, Path, None] = None,
-                 node_name: str = REFERENCE_NODE_NAME, **node_kwargs: Any) -> None:
+    def __init__(
+        self,
+        params_file: Union[str, Path, None] = None,
+        node_name: str = REFERENCE_NODE_NAME,
+        **node_kwargs: Any,
+    ) -> None:
         super().__init__(node_name, **{"namespace": topics.DEFAULT_NAMESPACE, **node_kwargs})
         defaults = default_params(REFERENCE_NODE_NAME, params_file)
         try:
-            declare_parameters(self, defaults,
-                               comments=parameter_comments(default_params_path(REFERENCE_NODE_NAME)),
-                               ranges=REFERENCE_RANGES)
+            declare_parameters(
+                self,
+                defaults,
+                comments=parameter_comments(default_params_path(REFERENCE_NODE_NAME)),
+                ranges=REFERENCE_RANGES,
+            )
         except HlsError:
             self.destroy_node()
             raise
@@ -103,8 +116,9 @@ class ReferenceNode(Node):
         # Latched, as set point publishers should be (hls_common.qos): a controller that
         # starts later still gets the last set point streamed.
         self._reference_pub = self.create_publisher(Float64, topics.REFERENCE, REFERENCE_QOS)
-        self._trajectory_pub = self.create_publisher(JointTrajectory, topics.REFERENCE_TRAJECTORY,
-                                                     LATCHED_QOS)
+        self._trajectory_pub = self.create_publisher(
+            JointTrajectory, topics.REFERENCE_TRAJECTORY, LATCHED_QOS
+        )
         self._clock_sub: Optional[Subscription] = None
         self._timer: Optional[Timer] = None
         self.published = 0
@@ -118,15 +132,19 @@ class ReferenceNode(Node):
             from .move_to_server import MoveToServer
 
             self._move_to = MoveToServer(
-                self, lambda: self._config.move_to, lambda: self._config.output == "trajectory",
-                lambda: self._config.trajectory_sample_period_s, self._trajectory_pub.publish)
+                self,
+                lambda: self._config.move_to,
+                lambda: self._config.output == "trajectory",
+                lambda: self._config.trajectory_sample_period_s,
+                self._trajectory_pub.publish,
+            )
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._post_set_parameters)
         profile = self._config.profile
         self.get_logger().info(
             f"{profile.profile} reference from {profile.initial_position_m:g} m at "
-            f"t = {profile.start_time_s:g} s, published "
-            + self._output_text())
+            f"t = {profile.start_time_s:g} s, published " + self._output_text()
+        )
         self._warn_travel()
 
     def _values(self):
@@ -136,11 +154,13 @@ class ReferenceNode(Node):
         cfg = self._config
         if cfg.output == "trajectory":
             bound = cfg.profile.interpolation_error_bound_m(cfg.trajectory_sample_period_s)
-            return (f"once as a trajectory on {topics.REFERENCE_TRAJECTORY}"
-                    + (f" (curved parts every {cfg.trajectory_sample_period_s:g} s, interpolation "
-                       f"error <= {bound:.3g} m)" if bound > 0.0 else ""))
-        return ("on every /clock tick" if cfg.publish_period_s == 0.0
-                else f"every {cfg.publish_period_s:g} s")
+            return f"once as a trajectory on {topics.REFERENCE_TRAJECTORY}" + (
+                f" (curved parts every {cfg.trajectory_sample_period_s:g} s, interpolation "
+                f"error <= {bound:.3g} m)"
+                if bound > 0.0
+                else ""
+            )
+        return "on every /clock tick" if cfg.publish_period_s == 0.0 else f"every {cfg.publish_period_s:g} s"
 
     def _warn_travel(self) -> None:
         cfg = self._config
@@ -148,9 +168,13 @@ class ReferenceNode(Node):
         if math.isfinite(exit_time):
             self.get_logger().warning(
                 f"the endless ramp leaves the travel at t = {exit_time:g} s; "
-                + ("the trajectory holds the travel limit from then on" if cfg.output == "trajectory"
-                   else "the controller will reject references from then on")
-                + " (set duration_s)")
+                + (
+                    "the trajectory holds the travel limit from then on"
+                    if cfg.output == "trajectory"
+                    else "the controller will reject references from then on"
+                )
+                + " (set duration_s)"
+            )
 
     def _schedule(self) -> None:
         if self._timer is not None:
@@ -199,19 +223,28 @@ class ReferenceNode(Node):
     def trajectory_message(self) -> JointTrajectory:
         """The profile as one JointTrajectory (stamp 0: point times are absolute sim time)."""
         cfg = self._config
-        points = trajectory_points(cfg.profile, cfg.travel_min_m, cfg.travel_max_m,
-                                   cfg.trajectory_sample_period_s, cfg.trajectory_horizon_s)
+        points = trajectory_points(
+            cfg.profile,
+            cfg.travel_min_m,
+            cfg.travel_max_m,
+            cfg.trajectory_sample_period_s,
+            cfg.trajectory_horizon_s,
+        )
         if points.truncated:
             self.get_logger().warning(
                 f"the endless sine is published for trajectory_horizon_s = "
                 f"{cfg.trajectory_horizon_s:g} s after its start and held from then on "
-                f"(set duration_s, a longer horizon, or output: stream)")
+                f"(set duration_s, a longer horizon, or output: stream)"
+            )
         msg = JointTrajectory(joint_names=[JOINT_NAME])
         msg.points = [
-            JointTrajectoryPoint(positions=[p], velocities=[v],
-                                 time_from_start=Duration(sec=ns // 1_000_000_000,
-                                                          nanosec=ns % 1_000_000_000))
-            for ns, p, v in zip(points.times_ns, points.positions_m, points.velocities_m_s)]
+            JointTrajectoryPoint(
+                positions=[p],
+                velocities=[v],
+                time_from_start=Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000),
+            )
+            for ns, p, v in zip(points.times_ns, points.positions_m, points.velocities_m_s)
+        ]
         return msg
 
     def publish_trajectory(self) -> None:
@@ -220,13 +253,14 @@ class ReferenceNode(Node):
         msg = self.trajectory_message()
         move_to = getattr(self, "_move_to", None)  # None too while __init__ publishes
         if move_to is not None:
-            move_to.preempt("preempted by the reference node's own profile (a parameter "
-                                  "change)")
+            move_to.preempt("preempted by the reference node's own profile (a parameter change)")
         self._trajectory_pub.publish(msg)
         self.trajectories_published += 1
         last = msg.points[-1].time_from_start
-        self.get_logger().info(f"published a trajectory of {len(msg.points)} points, the last at "
-                               f"t = {stamp_to_s(last.sec, last.nanosec):.9g} s")
+        self.get_logger().info(
+            f"published a trajectory of {len(msg.points)} points, the last at "
+            f"t = {stamp_to_s(last.sec, last.nanosec):.9g} s"
+        )
 
     def destroy_node(self) -> None:
         """End a running MoveTo goal and remove its server before the node goes."""
@@ -252,19 +286,29 @@ class ReferenceNode(Node):
 
 
 #: ``reference_node --help``'s description.
-DESCRIPTION = ("Step, ramp, sine and trapezoid position references, in sim time: once as a "
-               "stamped trajectory on /ballscrew/reference_trajectory (output: trajectory, "
-               "default; positions and velocities) or streamed as Float64 positions on "
-               "/ballscrew/reference (output: stream). Topic names are relative to the node's "
-               "namespace (default /ballscrew).")
+DESCRIPTION = (
+    "Step, ramp, sine and trapezoid position references, in sim time: once as a "
+    "stamped trajectory on /ballscrew/reference_trajectory (output: trajectory, "
+    "default; positions and velocities) or streamed as Float64 positions on "
+    "/ballscrew/reference (output: stream). Topic names are relative to the node's "
+    "namespace (default /ballscrew)."
+)
 
 
 def main(args: Optional[List[str]] = None) -> int:
     """Console script ``reference_node``; returns the exit status."""
     from hls_common.node_main import run_node
 
-    return run_node(args, "reference_node", DESCRIPTION, "config/reference_node.yaml of hls_controller",
-                    ReferenceNode, (HlsError,), lambda node: "events")
+    return run_node(
+        args,
+        "reference_node",
+        DESCRIPTION,
+        "config/reference_node.yaml of hls_controller",
+        ReferenceNode,
+        (HlsError,),
+        lambda node: "events",
+    )
+
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

@@ -26,6 +26,7 @@ integer-nanosecond stamps reproduces it to float rounding; curved parts (sine, t
 acceleration and deceleration) are sampled every ``sample_period_s`` h, with the
 interpolation error bounded by ``max|r''|·h²/8`` (:meth:`ReferenceProfile.interpolation_error_bound_m`).
 """
+
 from __future__ import annotations
 
 import math
@@ -83,8 +84,7 @@ class ReferenceProfile:
         for name in ("initial_position_m", "amplitude_m", "speed_m_s"):
             object.__setattr__(self, name, finite_float(name, getattr(self, name), error=err))
         for name in ("start_time_s", "duration_s"):
-            object.__setattr__(self, name, finite_float(name, getattr(self, name), minimum=0.0,
-                                                        error=err))
+            object.__setattr__(self, name, finite_float(name, getattr(self, name), minimum=0.0, error=err))
         for name in ("frequency_rad_s", "acceleration_m_s2"):
             object.__setattr__(self, name, finite_float(name, getattr(self, name), error=err))
         if self.profile == "sine":
@@ -96,8 +96,16 @@ class ReferenceProfile:
     @classmethod
     def from_params(cls, flat: Mapping[str, Any]) -> "ReferenceProfile":
         """From flattened reference-node parameters; unknown keys are ignored."""
-        names = ("profile", "initial_position_m", "start_time_s", "amplitude_m", "speed_m_s",
-                 "frequency_rad_s", "acceleration_m_s2", "duration_s")
+        names = (
+            "profile",
+            "initial_position_m",
+            "start_time_s",
+            "amplitude_m",
+            "speed_m_s",
+            "frequency_rad_s",
+            "acceleration_m_s2",
+            "duration_s",
+        )
         kwargs = {}
         for name in names:
             if name in flat:
@@ -152,8 +160,7 @@ class ReferenceProfile:
             w = self.frequency_rad_s
             if self.duration_s > 0.0 and tau > self.duration_s:
                 return r0 + self.amplitude_m * math.sin(w * self.duration_s), 0.0
-            return (r0 + self.amplitude_m * math.sin(w * tau),
-                    self.amplitude_m * w * math.cos(w * tau))
+            return (r0 + self.amplitude_m * math.sin(w * tau), self.amplitude_m * w * math.cos(w * tau))
         return self._trapezoid(tau)
 
     def _trapezoid(self, tau: float) -> Tuple[float, float]:
@@ -168,8 +175,10 @@ class ReferenceProfile:
             return r0 + sign * (d_acc + v_peak * (tau - t_acc)), sign * v_peak
         t_dec = tau - t_acc - t_cruise
         if t_dec < t_acc:
-            return (r0 + sign * (d_acc + v_peak * t_cruise + v_peak * t_dec - 0.5 * a * t_dec * t_dec),
-                    sign * (v_peak - a * t_dec))
+            return (
+                r0 + sign * (d_acc + v_peak * t_cruise + v_peak * t_dec - 0.5 * a * t_dec * t_dec),
+                sign * (v_peak - a * t_dec),
+            )
         return r0 + self.amplitude_m, 0.0
 
     def sample(self, times_s: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
@@ -209,7 +218,8 @@ class ReferenceProfile:
         if not self.initial_position_m >= travel_min_m or not self.initial_position_m <= travel_max_m:
             raise ReferenceProfileError(
                 f"initial_position_m = {self.initial_position_m:g} m is outside the travel "
-                f"[{travel_min_m:g}, {travel_max_m:g}] m")
+                f"[{travel_min_m:g}, {travel_max_m:g}] m"
+            )
         lo, hi = self.extent_m()
         if math.isinf(lo) or math.isinf(hi):
             return
@@ -217,7 +227,8 @@ class ReferenceProfile:
             raise ReferenceProfileError(
                 f"profile {self.profile!r} from initial_position_m = {self.initial_position_m:g} m "
                 f"reaches [{lo:g}, {hi:g}] m, outside the travel [{travel_min_m:g}, "
-                f"{travel_max_m:g}] m")
+                f"{travel_max_m:g}] m"
+            )
 
     def interpolation_error_bound_m(self, sample_period_s: float) -> float:
         """Bound of |r(t) - linear interpolation| on the sampled parts [m].
@@ -227,7 +238,7 @@ class ReferenceProfile:
         """
         h = positive_float("trajectory_sample_period_s", sample_period_s, error=ReferenceProfileError)
         if self.profile == "sine":
-            return abs(self.amplitude_m) * self.frequency_rad_s ** 2 * h * h / 8.0
+            return abs(self.amplitude_m) * self.frequency_rad_s**2 * h * h / 8.0
         if self.profile == "trapezoid":
             return self.acceleration_m_s2 * h * h / 8.0
         return 0.0
@@ -263,8 +274,13 @@ def _first_ns(nominal_s: float, inside: Callable[[float], bool]) -> int:
     return ns
 
 
-def trajectory_points(profile: ReferenceProfile, travel_min_m: float, travel_max_m: float,
-                      sample_period_s: float = 1.0e-3, horizon_s: float = 10.0) -> TrajectoryPoints:
+def trajectory_points(
+    profile: ReferenceProfile,
+    travel_min_m: float,
+    travel_max_m: float,
+    sample_period_s: float = 1.0e-3,
+    horizon_s: float = 10.0,
+) -> TrajectoryPoints:
     """The profile as trajectory points in absolute time (see the module docstring).
 
     Parameters
@@ -350,8 +366,7 @@ def trajectory_points(profile: ReferenceProfile, travel_min_m: float, travel_max
     cruise = _first_ns(start + t_acc, after(t_acc))
     decel = _first_ns(start + t_acc + t_cruise, after(t_acc + t_cruise))
     # evaluate() holds once tau - t_acc - t_cruise >= t_acc.
-    end = _first_ns(start + 2.0 * t_acc + t_cruise,
-                    lambda t: not (t - start) - t_acc - t_cruise < t_acc)
+    end = _first_ns(start + 2.0 * t_acc + t_cruise, lambda t: not (t - start) - t_acc - t_cruise < t_acc)
     segment(begin, cruise - 1, curved=True)
     if decel > cruise:
         segment(cruise, decel - 1, curved=False)

@@ -6,6 +6,7 @@ following at each measurement stamp, the bumpless start at the first measured po
 hold, reset, and the counters the diagnostics report. One :meth:`ControllerRuntime.step`
 per measurement fills the controller-state row and returns the command.
 """
+
 from __future__ import annotations
 
 import array
@@ -35,9 +36,29 @@ def _load_kernels() -> None:
     arrays: numba loads them from its cache (~0.1 s) at the first call, better here than in
     the first update."""
     one, square = np.zeros(1), np.zeros((1, 1))
-    cl.runtime_update(np.zeros(len(cs.FIELDS)), 0.0, 0.0, 0.0, 0.0, 0.0, math.nan, 0.0, 0.0,
-                      one.copy(), one.copy(), square, square, square, square, one,
-                      np.zeros(FF_SIZE), 1.0, 0, np.zeros(HYBRID_HEADER_SIZE), one.copy())
+    cl.runtime_update(
+        np.zeros(len(cs.FIELDS)),
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        math.nan,
+        0.0,
+        0.0,
+        one.copy(),
+        one.copy(),
+        square,
+        square,
+        square,
+        square,
+        one,
+        np.zeros(FF_SIZE),
+        1.0,
+        0,
+        np.zeros(HYBRID_HEADER_SIZE),
+        one.copy(),
+    )
     cl.controller_inputs(np.zeros(4), 0.0, 0.0, 0.0, 0.0, 0.0)
     evaluate_trajectory(one, one, _NO_TRAJECTORY, -1, 0.0)
 
@@ -87,13 +108,20 @@ class ControllerRuntime:
     gives the velocity.
     """
 
-    def __init__(self, options: Optional[ControllerOptions] = None, travel_min_m: float = 0.0,
-                 travel_max_m: float = 0.1, use_reference_velocity: bool = True,
-                 bumpless: bool = True, control_period_s: Optional[float] = None) -> None:
+    def __init__(
+        self,
+        options: Optional[ControllerOptions] = None,
+        travel_min_m: float = 0.0,
+        travel_max_m: float = 0.1,
+        use_reference_velocity: bool = True,
+        bumpless: bool = True,
+        control_period_s: Optional[float] = None,
+    ) -> None:
         self._options = options or ControllerOptions()
         #: The controller's period [s]; gains for another sample time are refused. None: any.
-        self.control_period_s = (None if control_period_s is None else
-                                 positive_float("control_period_s", control_period_s))
+        self.control_period_s = (
+            None if control_period_s is None else positive_float("control_period_s", control_period_s)
+        )
         self.set_travel(travel_min_m, travel_max_m)
         self.use_reference_velocity = as_bool("use_reference_velocity", use_reference_velocity)
         self.bumpless = as_bool("bumpless", bumpless)
@@ -165,7 +193,7 @@ class ControllerRuntime:
             check_sample_time(gains, self.control_period_s)
         latest = None if self._controller is None else self._controller.latest_gains
         if gains.n_inputs == 4 and (latest is None or latest.n_inputs != 4):
-            self._reference_origin = None       # r0 is the reference when it takes over
+            self._reference_origin = None  # r0 is the reference when it takes over
         if self._controller is None:
             controller = DiscreteController(gains, self._options)
             if self.counters.updates > 0:
@@ -190,14 +218,15 @@ class ControllerRuntime:
 
     def set_reference(self, reference_m: float) -> Optional[str]:
         """Take a position reference [m]; returns ``None`` or why it was rejected."""
-        if not math.isfinite(reference_m) or not (
-                self.travel_min_m <= reference_m <= self.travel_max_m):
+        if not math.isfinite(reference_m) or not (self.travel_min_m <= reference_m <= self.travel_max_m):
             self.counters.rejected_references += 1
             # A moving velocity reference without its position would make the table creep.
             self._reference_velocity = 0.0
             kept = "none yet" if self._reference is None else f"{self._reference:.9g} m"
-            return (f"reference {reference_m!r} m rejected (must be finite and within "
-                    f"[{self.travel_min_m:g}, {self.travel_max_m:g}] m); keeping {kept}")
+            return (
+                f"reference {reference_m!r} m rejected (must be finite and within "
+                f"[{self.travel_min_m:g}, {self.travel_max_m:g}] m); keeping {kept}"
+            )
         if self.holding:
             self.counters.ignored_while_holding += 1
             return None
@@ -225,14 +254,15 @@ class ControllerRuntime:
         for i, p in enumerate(trajectory.positions_m):
             if not lo <= p <= hi:
                 self.counters.rejected_references += 1
-                return (f"trajectory rejected: points[{i}] position {p!r} m is outside the travel "
-                        f"[{lo:g}, {hi:g}] m; keeping {self._describe_reference()}")
+                return (
+                    f"trajectory rejected: points[{i}] position {p!r} m is outside the travel "
+                    f"[{lo:g}, {hi:g}] m; keeping {self._describe_reference()}"
+                )
         if self.holding:
             self.counters.ignored_while_holding += 1
             return None
         self._cursor = TrajectoryCursor(trajectory)
-        self._trajectory_start = (None if trajectory.starts_at_next_measurement
-                                  else trajectory.start_time_s)
+        self._trajectory_start = None if trajectory.starts_at_next_measurement else trajectory.start_time_s
         return None
 
     def _describe_reference(self) -> str:
@@ -244,8 +274,10 @@ class ControllerRuntime:
         """Take a velocity reference [m/s]; returns ``None`` or why it was rejected."""
         if not math.isfinite(reference_velocity_m_s):
             self.counters.rejected_references += 1
-            return (f"reference velocity {reference_velocity_m_s!r} m/s rejected (not finite); "
-                    f"keeping {self._reference_velocity:.9g} m/s")
+            return (
+                f"reference velocity {reference_velocity_m_s!r} m/s rejected (not finite); "
+                f"keeping {self._reference_velocity:.9g} m/s"
+            )
         if self.holding or not self.use_reference_velocity or self._cursor is not None:
             return None
         self._reference_velocity = reference_velocity_m_s
@@ -314,8 +346,24 @@ class ControllerRuntime:
             ctl[cl.C_TRAJECTORY_INDEX] = cursor.index
             times, positions, velocities = cursor.arrays()
         x, a, b, c, d, l_aw, ff, limit, anti_windup, hybrid = controller.kernel_arguments()
-        return (x, self._scratch_state(x), a, b, c, d, l_aw, ff, limit, anti_windup, hybrid,
-                self._inputs[m], times, positions, velocities, self._row_view)
+        return (
+            x,
+            self._scratch_state(x),
+            a,
+            b,
+            c,
+            d,
+            l_aw,
+            ff,
+            limit,
+            anti_windup,
+            hybrid,
+            self._inputs[m],
+            times,
+            positions,
+            velocities,
+            self._row_view,
+        )
 
     def import_block(self, ctl: np.ndarray, counters: np.ndarray) -> None:
         """Take back what a compiled block changed: the reference in use, the last command,
@@ -382,24 +430,43 @@ class ControllerRuntime:
         else:
             m = controller.n_inputs
             inputs = self._inputs[m]
-            if ((controller.switch_pending or (m == 4 and self._reference_origin is None))
-                    and math.isfinite(r - position_m)
-                    and (math.isfinite(rv - velocity_m_s) or m == 1)):
+            if (
+                (controller.switch_pending or (m == 4 and self._reference_origin is None))
+                and math.isfinite(r - position_m)
+                and (math.isfinite(rv - velocity_m_s) or m == 1)
+            ):
                 # What an update needs before it runs, once (and only if it runs: a
                 # measurement fault holds the command): r0 of a two-degree-of-freedom
                 # controller, and a gain switch made bumpless for this update's inputs.
                 if m == 4 and self._reference_origin is None:
                     self._reference_origin = r
                 if controller.switch_pending:
-                    cl.controller_inputs(inputs, r - position_m, rv - velocity_m_s, r,
-                                         self._origin(), rv)
+                    cl.controller_inputs(inputs, r - position_m, rv - velocity_m_s, r, self._origin(), rv)
                     controller.apply_pending_switch(inputs, rv)
             x, a, b, c, d, l_aw, ff, limit, anti_windup, hybrid = controller.kernel_arguments()
             u_sat, saturated, fault = cl.runtime_update(
-                self._row_view, stamp_s, r, rv, position_m, velocity_m_s,
+                self._row_view,
+                stamp_s,
+                r,
+                rv,
+                position_m,
+                velocity_m_s,
                 math.nan if self._reference_origin is None else self._reference_origin,
-                self._last_command, float(controller.gains.revision), x, self._scratch_state(x),
-                a, b, c, d, l_aw, ff, limit, anti_windup, hybrid, inputs)
+                self._last_command,
+                float(controller.gains.revision),
+                x,
+                self._scratch_state(x),
+                a,
+                b,
+                c,
+                d,
+                l_aw,
+                ff,
+                limit,
+                anti_windup,
+                hybrid,
+                inputs,
+            )
             if fault:
                 counters.measurement_faults += 1
             else:

@@ -25,6 +25,7 @@ A publisher that wants its first set point to arrive either offers
 (``publisher.get_subscription_count() > 0``) before it publishes. A VOLATILE publisher logs
 once that the latched subscription asks for a QoS it does not offer; that is expected.
 """
+
 from __future__ import annotations
 
 import time
@@ -44,9 +45,12 @@ __all__ = ["SetPointSubscription", "HISTORY_WINDOW_S"]
 #: How long a latched-only sample waits for its live copy before it counts as history [s].
 HISTORY_WINDOW_S = 0.1
 
-_LATCHED_QOS = QoSProfile(history=DATA_QOS.history, depth=DATA_QOS.depth,
-                          reliability=DATA_QOS.reliability,
-                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+_LATCHED_QOS = QoSProfile(
+    history=DATA_QOS.history,
+    depth=DATA_QOS.depth,
+    reliability=DATA_QOS.reliability,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 
 
 class SetPointSubscription:
@@ -61,18 +65,22 @@ class SetPointSubscription:
         Relative topic name (default ``reference``).
     """
 
-    def __init__(self, node, callback: Callable[[Float64], None],
-                 topic: str = topics.REFERENCE) -> None:
+    def __init__(self, node, callback: Callable[[Float64], None], topic: str = topics.REFERENCE) -> None:
         self._callback = callback
         self._recent: Deque[Tuple[float, float]] = deque(maxlen=64)  # (steady s, value) live
         self._pending: List[Tuple[float, Float64]] = []  # latched-only, waiting for a copy
         self.live = node.create_subscription(Float64, topic, self._on_live, DATA_QOS)
         self.latched = node.create_subscription(
-            Float64, topic, self._on_latched, _LATCHED_QOS,
+            Float64,
+            topic,
+            self._on_latched,
+            _LATCHED_QOS,
             # A VOLATILE publisher does not match it: expected, the live one takes it.
-            event_callbacks=SubscriptionEventCallbacks(incompatible_qos=lambda _event: None))
-        self._timer = node.create_timer(HISTORY_WINDOW_S / 2, self._apply_history,
-                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
+            event_callbacks=SubscriptionEventCallbacks(incompatible_qos=lambda _event: None),
+        )
+        self._timer = node.create_timer(
+            HISTORY_WINDOW_S / 2, self._apply_history, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
         self._timer.cancel()
 
     def _on_live(self, msg: Float64) -> None:

@@ -22,6 +22,7 @@ of stamps costs O(1) amortised per evaluation (a stamp going backwards, e.g. aft
 simulator reset, costs one bisection). :func:`evaluate_trajectory` is the compiled
 evaluation the cursor and the drive loop's compiled periods share.
 """
+
 from __future__ import annotations
 
 import math
@@ -35,6 +36,7 @@ from hls_common.topics import JOINT_NAME
 from .errors import ControllerError
 
 __all__ = ["TrajectoryError", "ReferenceTrajectory", "TrajectoryCursor", "evaluate_trajectory"]
+
 
 class TrajectoryError(ControllerError):
     """A reference trajectory that cannot be followed (the message names the offending value)."""
@@ -77,10 +79,16 @@ class ReferenceTrajectory:
         return self.times_s[-1]
 
     @classmethod
-    def from_points(cls, joint_names: Sequence[str], start_time_s: float,
-                    times_s: Sequence[float], positions: Sequence[Sequence[float]],
-                    velocities: Sequence[Sequence[float]], travel_min_m: float,
-                    travel_max_m: float) -> "ReferenceTrajectory":
+    def from_points(
+        cls,
+        joint_names: Sequence[str],
+        start_time_s: float,
+        times_s: Sequence[float],
+        positions: Sequence[Sequence[float]],
+        velocities: Sequence[Sequence[float]],
+        travel_min_m: float,
+        travel_max_m: float,
+    ) -> "ReferenceTrajectory":
         """Validate a whole trajectory as received (one row per point, one column per joint).
 
         Parameters
@@ -109,15 +117,17 @@ class ReferenceTrajectory:
         if len(set(names)) != len(names):
             raise TrajectoryError(f"joint_names {names!r} name a joint twice")
         column = names.index(JOINT_NAME)
-        if not (isinstance(start_time_s, (int, float)) and math.isfinite(start_time_s)
-                and start_time_s >= 0.0):
+        if not (
+            isinstance(start_time_s, (int, float)) and math.isfinite(start_time_s) and start_time_s >= 0.0
+        ):
             raise TrajectoryError(f"header.stamp = {start_time_s!r} s must be finite and >= 0")
         n = len(times_s)
         if n == 0:
             raise TrajectoryError("points is empty")
         if len(positions) != n or len(velocities) != n:
-            raise TrajectoryError(f"{n} times but {len(positions)} positions and "
-                                  f"{len(velocities)} velocities")
+            raise TrajectoryError(
+                f"{n} times but {len(positions)} positions and {len(velocities)} velocities"
+            )
         with_velocities = len(velocities[0]) > 0
         times, points, speeds = [], [], []
         previous = -math.inf
@@ -126,34 +136,42 @@ class ReferenceTrajectory:
             if not math.isfinite(t) or t < 0.0:
                 raise TrajectoryError(f"points[{i}].time_from_start = {t!r} s must be finite and >= 0")
             if t < previous:
-                raise TrajectoryError(f"points[{i}].time_from_start = {t:.9g} s is before "
-                                      f"points[{i - 1}] at {previous:.9g} s (times must not decrease)")
+                raise TrajectoryError(
+                    f"points[{i}].time_from_start = {t:.9g} s is before "
+                    f"points[{i - 1}] at {previous:.9g} s (times must not decrease)"
+                )
             previous = t
             row = positions[i]
             if len(row) != len(names):
-                raise TrajectoryError(f"points[{i}].positions has {len(row)} values for "
-                                      f"{len(names)} joint_names")
+                raise TrajectoryError(
+                    f"points[{i}].positions has {len(row)} values for {len(names)} joint_names"
+                )
             p = float(row[column])
             if not math.isfinite(p) or not travel_min_m <= p <= travel_max_m:
                 raise TrajectoryError(
                     f"points[{i}].positions[{column}] = {p!r} m must be finite and within the "
-                    f"travel [{travel_min_m:g}, {travel_max_m:g}] m")
+                    f"travel [{travel_min_m:g}, {travel_max_m:g}] m"
+                )
             v_row = velocities[i]
             if with_velocities:
                 if len(v_row) != len(names):
-                    raise TrajectoryError(f"points[{i}].velocities has {len(v_row)} values for "
-                                          f"{len(names)} joint_names (all points or none)")
+                    raise TrajectoryError(
+                        f"points[{i}].velocities has {len(v_row)} values for "
+                        f"{len(names)} joint_names (all points or none)"
+                    )
                 v = float(v_row[column])
                 if not math.isfinite(v):
                     raise TrajectoryError(f"points[{i}].velocities[{column}] = {v!r} m/s is not finite")
                 speeds.append(v)
             elif len(v_row):
-                raise TrajectoryError(f"points[{i}].velocities has values but points[0] has none "
-                                      f"(all points or none)")
+                raise TrajectoryError(
+                    f"points[{i}].velocities has values but points[0] has none (all points or none)"
+                )
             times.append(t)
             points.append(p)
-        return cls(float(start_time_s), tuple(times), tuple(points),
-                   tuple(speeds) if with_velocities else None)
+        return cls(
+            float(start_time_s), tuple(times), tuple(points), tuple(speeds) if with_velocities else None
+        )
 
 
 class TrajectoryCursor:
@@ -170,9 +188,11 @@ class TrajectoryCursor:
         self.trajectory = trajectory
         # Index of the last point with time <= τ (-1: before the first point).
         self._index = -1
-        self._arrays = (np.array(trajectory.times_s, dtype=np.float64),
-                        np.array(trajectory.positions_m, dtype=np.float64),
-                        np.array(trajectory.velocities_m_s or (), dtype=np.float64))
+        self._arrays = (
+            np.array(trajectory.times_s, dtype=np.float64),
+            np.array(trajectory.positions_m, dtype=np.float64),
+            np.array(trajectory.velocities_m_s or (), dtype=np.float64),
+        )
 
     @property
     def index(self) -> int:
@@ -192,8 +212,9 @@ class TrajectoryCursor:
     def evaluate(self, tau_s: float) -> Tuple[float, float]:
         """(r [m], r_vel [m/s]) at ``tau_s`` [s] from the trajectory's start."""
         times, positions, velocities = self.arrays()
-        position, velocity, self._index = evaluate_trajectory(times, positions, velocities,
-                                                              self._index, tau_s)
+        position, velocity, self._index = evaluate_trajectory(
+            times, positions, velocities, self._index, tau_s
+        )
         return position, velocity
 
 

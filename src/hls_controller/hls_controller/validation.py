@@ -1,4 +1,5 @@
 """Small checks that turn a raw parameter value into a typed one or raise naming it."""
+
 from __future__ import annotations
 
 from typing import Any, Optional, Sequence, Type
@@ -15,16 +16,20 @@ def _naming(error: Type[ControllerError]) -> ErrorFactory:
     return lambda name, message: error(f"{name} {message}")
 
 
-def finite_float(name: str, value: Any, *, minimum: Optional[float] = None,
-                 maximum: Optional[float] = None, error: Type[ControllerError] = ControllerConfigError
-                 ) -> float:
+def finite_float(
+    name: str,
+    value: Any,
+    *,
+    minimum: Optional[float] = None,
+    maximum: Optional[float] = None,
+    error: Type[ControllerError] = ControllerConfigError,
+) -> float:
     """``value`` as a finite float in ``[minimum, maximum]``; ``error`` naming ``name`` if not
     (:func:`hls_common.validation.finite_real`)."""
     return finite_real(name, value, minimum=minimum, maximum=maximum, error=_naming(error))
 
 
-def positive_float(name: str, value: Any, *, error: Type[ControllerError] = ControllerConfigError
-                   ) -> float:
+def positive_float(name: str, value: Any, *, error: Type[ControllerError] = ControllerConfigError) -> float:
     """``value`` as a finite float > 0."""
     return positive_real(name, value, error=_naming(error))
 
@@ -36,8 +41,13 @@ def as_bool(name: str, value: Any, *, error: Type[ControllerError] = ControllerC
     return value
 
 
-def as_int(name: str, value: Any, *, minimum: Optional[int] = None,
-           error: Type[ControllerError] = ControllerConfigError) -> int:
+def as_int(
+    name: str,
+    value: Any,
+    *,
+    minimum: Optional[int] = None,
+    error: Type[ControllerError] = ControllerConfigError,
+) -> int:
     """``value`` as an int (a float with an integral value is accepted: a ROS parameter set
     from the command line as ``5.0``)."""
     if isinstance(value, float) and value.is_integer():
@@ -52,8 +62,9 @@ def as_str(name: str, value: Any, *, error: Type[ControllerError] = ControllerCo
     return value
 
 
-def as_choice(name: str, value: Any, choices: Sequence[str], *,
-              error: Type[ControllerError] = ControllerConfigError) -> str:
+def as_choice(
+    name: str, value: Any, choices: Sequence[str], *, error: Type[ControllerError] = ControllerConfigError
+) -> str:
     """``value`` if it is one of ``choices``."""
     text = as_str(name, value, error=error)
     if text not in choices:

@@ -8,6 +8,7 @@ first use (PEP 562), so ``import hls_design.params`` stays light.
 >>> result = design_from_params({"weight.preset": "case2"})   # doctest: +SKIP
 >>> result.gamma_min, result.continuous_margins.crossover_rad_s  # doctest: +SKIP
 """
+
 from __future__ import annotations
 
 import importlib
@@ -15,12 +16,20 @@ from typing import Any
 
 #: Public name -> module that defines it.
 _EXPORTS = {
-    "DesignError": "errors", "ParameterFileError": "errors", "ReductionError": "errors",
-    "SampleRateError": "errors", "StabilisabilityError": "errors",
-    "DesignSpec": "design", "DesignResult": "design", "design": "design",
-    "design_from_params": "design", "final_controller": "design",
-    "PARAMETER_NAMES": "design", "OUTPUT_PARAMETER_NAMES": "design",
-    "default_params": "params", "default_params_path": "params",
+    "DesignError": "errors",
+    "ParameterFileError": "errors",
+    "ReductionError": "errors",
+    "SampleRateError": "errors",
+    "StabilisabilityError": "errors",
+    "DesignSpec": "design",
+    "DesignResult": "design",
+    "design": "design",
+    "design_from_params": "design",
+    "final_controller": "design",
+    "PARAMETER_NAMES": "design",
+    "OUTPUT_PARAMETER_NAMES": "design",
+    "default_params": "params",
+    "default_params_path": "params",
     "load_ros_params": "_loader",
 }
 

@@ -1,4 +1,5 @@
 """``python -m hls_design``: same as ``hls design``."""
+
 import sys
 
 from .cli import main

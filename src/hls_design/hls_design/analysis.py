@@ -7,6 +7,7 @@ Conventions
 * The loop is broken at the plant input: ``L = C P`` (m×m; SISO for the ball screw), so
   the characteristic equation is ``1 + L = 0``.
 """
+
 from __future__ import annotations
 
 import math
@@ -43,8 +44,9 @@ def _timebase(plant: ct.StateSpace, controller: ct.StateSpace) -> float:
     """Common time base (0 = continuous); ``None`` (unspecified, static gains) matches any."""
     bases = {s.dt for s in (plant, controller) if s.dt is not None}
     if len(bases) > 1:
-        raise ValueError(f"plant (dt={plant.dt}) and controller (dt={controller.dt}) "
-                         "have different time bases")
+        raise ValueError(
+            f"plant (dt={plant.dt}) and controller (dt={controller.dt}) have different time bases"
+        )
     return bases.pop() if bases else 0
 
 
@@ -86,8 +88,11 @@ def _interconnection(plant: ct.StateSpace, controller: ct.StateSpace, sign: int)
     n = n_p + n_c
     e_matrix = np.eye(m) - sign * dc @ dp
     # cond of a 1x1 matrix is 1 unless it is 0 (or not finite): no SVD needed for it.
-    ill_posed = (not (np.isfinite(e_matrix[0, 0]) and e_matrix[0, 0] != 0.0) if m == 1
-                 else np.linalg.cond(e_matrix) > 1e12)
+    ill_posed = (
+        not (np.isfinite(e_matrix[0, 0]) and e_matrix[0, 0] != 0.0)
+        if m == 1
+        else np.linalg.cond(e_matrix) > 1e12
+    )
     if ill_posed:
         raise ValueError("the feedback loop is ill-posed (I - sign·D_K D_P is singular)")
     e_inv = np.linalg.inv(e_matrix)
@@ -97,7 +102,7 @@ def _interconnection(plant: ct.StateSpace, controller: ct.StateSpace, sign: int)
         # assembled by slicing (the stacking functions cost more than the arithmetic here).
         out = np.zeros((rows, cols))
         for row, col, block in blocks:
-            out[row:row + block.shape[0], col:col + block.shape[1]] = block
+            out[row : row + block.shape[0], col : col + block.shape[1]] = block
         return out
 
     u_x = e_inv @ stacked(m, n, (0, 0, sign * dc @ cp), (0, n_p, cc))
@@ -113,8 +118,7 @@ def _interconnection(plant: ct.StateSpace, controller: ct.StateSpace, sign: int)
     return a, b, c, d, dt
 
 
-def loop_interconnection(plant: ct.StateSpace, controller: ct.StateSpace,
-                         sign: int) -> ct.StateSpace:
+def loop_interconnection(plant: ct.StateSpace, controller: ct.StateSpace, sign: int) -> ct.StateSpace:
     """:func:`_interconnection` as a ``StateSpace`` (see there for the loop and shapes)."""
     return ct.ss(*_interconnection(plant, controller, sign))
 
@@ -131,8 +135,7 @@ def _is_stable(poles: np.ndarray, discrete: bool) -> bool:
     return bool(np.max(np.abs(poles)) < 1.0) if discrete else bool(np.max(poles.real) < 0.0)
 
 
-def _hinf_norm_matrices(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray,
-                        discrete: bool) -> float:
+def _hinf_norm_matrices(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, discrete: bool) -> float:
     """H∞ norm of ``(a, b, c, d)``, shapes (n, n), (n, m), (p, n), (p, m); ``inf`` if unstable.
 
     The same SLICOT AB13DD call (tolerance 1e-10) that ``control.norm(sys, 'inf')`` makes,
@@ -151,8 +154,7 @@ def _hinf_norm_matrices(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarr
 
     n, m, p = a.shape[0], b.shape[1], c.shape[0]
     jobd = "Z" if not np.any(d) else "D"
-    return float(ab13dd("D" if discrete else "C", "I", "S", jobd, n, m, p, a, np.eye(n), b, c,
-                        d, 1e-10)[0])
+    return float(ab13dd("D" if discrete else "C", "I", "S", jobd, n, m, p, a, np.eye(n), b, c, d, 1e-10)[0])
 
 
 def hinf_norm(system: ct.StateSpace) -> float:
@@ -219,12 +221,15 @@ def _response_evaluator(system: ct.StateSpace) -> Callable[[np.ndarray], np.ndar
         inverse_vectors = None
     # 1-norm condition number from the inverse we need anyway (np.linalg.cond would take
     # an SVD, which costs more than the rest of the set-up).
-    if (inverse_vectors is None or not np.all(np.isfinite(inverse_vectors))
-            or np.abs(vectors).sum(axis=0).max() * np.abs(inverse_vectors).sum(axis=0).max()
-            > _MODAL_CONDITION_LIMIT):
+    if (
+        inverse_vectors is None
+        or not np.all(np.isfinite(inverse_vectors))
+        or np.abs(vectors).sum(axis=0).max() * np.abs(inverse_vectors).sum(axis=0).max()
+        > _MODAL_CONDITION_LIMIT
+    ):
         return lambda omega: frequency_response(system, omega)
-    left = c @ vectors                      # (p, n)
-    right = inverse_vectors @ b             # (n, m)
+    left = c @ vectors  # (p, n)
+    right = inverse_vectors @ b  # (n, m)
     p, m = d.shape
     # Residues of the modes, R[i] = left[:, i] right[i, :], flattened to (n, p m): the
     # response at k points is then one (k, n) @ (n, p m) product.
@@ -233,7 +238,7 @@ def _response_evaluator(system: ct.StateSpace) -> Callable[[np.ndarray], np.ndar
 
     def response(omega: np.ndarray) -> np.ndarray:
         points = np.exp(1j * omega * dt) if dt else 1j * omega
-        inverse = 1.0 / (points[:, None] - eigenvalues[None, :])   # (k, n)
+        inverse = 1.0 / (points[:, None] - eigenvalues[None, :])  # (k, n)
         return (inverse @ residues + direct).reshape(omega.size, p, m)
 
     return response
@@ -252,8 +257,9 @@ def siso_loop_sample_time(controller: ct.StateSpace, plant: ct.StateSpace) -> fl
     return controller.dt or 0
 
 
-def loop_gain_function(controller: ct.StateSpace, plant: ct.StateSpace,
-                       delay_samples: int = 0) -> Callable[[np.ndarray], np.ndarray]:
+def loop_gain_function(
+    controller: ct.StateSpace, plant: ct.StateSpace, delay_samples: int = 0
+) -> Callable[[np.ndarray], np.ndarray]:
     """SISO loop gain ``L(ω) = C P`` (broken at the plant input), optionally delayed.
 
     The responses are evaluated by :func:`_response_evaluator` (modal sums for
@@ -285,8 +291,9 @@ def frequency_grid(*systems: ct.StateSpace, points_per_decade: int = 60) -> np.n
     Continuous: from 1e-3 x min(1, slowest non-zero pole) to 1e3 x max(1, fastest pole).
     Discrete: from 1e-3 rad/s to π/T.
     """
-    magnitudes = np.concatenate([np.abs(np.linalg.eigvals(np.asarray(s.A)))
-                                 for s in systems if s.nstates] or [np.array([1.0])])
+    magnitudes = np.concatenate(
+        [np.abs(np.linalg.eigvals(np.asarray(s.A))) for s in systems if s.nstates] or [np.array([1.0])]
+    )
     dt = next((s.dt for s in systems if s.dt), 0)
     nonzero = magnitudes[magnitudes > 1e-9]
     if dt:
@@ -339,8 +346,14 @@ _RTOL = 1e-12
 _MAX_ITERATIONS = 100
 
 
-def _refine_batched(loop: Callable[[np.ndarray], np.ndarray], lo: np.ndarray, hi: np.ndarray,
-                    f_lo: np.ndarray, f_hi: np.ndarray, is_gain: np.ndarray) -> np.ndarray:
+def _refine_batched(
+    loop: Callable[[np.ndarray], np.ndarray],
+    lo: np.ndarray,
+    hi: np.ndarray,
+    f_lo: np.ndarray,
+    f_hi: np.ndarray,
+    is_gain: np.ndarray,
+) -> np.ndarray:
     """Roots of ``log|L|`` or ``Im L`` (of ``u = log ω``) in brackets, all refined together.
 
     Anderson–Björck false position over all brackets at once: every iteration is one call
@@ -456,30 +469,44 @@ def loop_margins(loop: Callable[[np.ndarray], np.ndarray], omega: np.ndarray) ->
         phase_k = phase_k[phase_k + 1 < omega.size - 1]
     k = np.concatenate([gain_k, phase_k])
     is_gain = np.arange(k.size) < gain_k.size
-    f = np.where(is_gain[:, None], np.stack([log_mag[k], log_mag[k + 1]], axis=1),
-                 np.stack([imag[k], imag[k + 1]], axis=1)) if k.size else np.zeros((0, 2))
-    roots = (_refine_batched(loop, log_omega[k], log_omega[k + 1], f[:, 0], f[:, 1], is_gain)
-             if k.size else np.zeros(0))
+    f = (
+        np.where(
+            is_gain[:, None],
+            np.stack([log_mag[k], log_mag[k + 1]], axis=1),
+            np.stack([imag[k], imag[k + 1]], axis=1),
+        )
+        if k.size
+        else np.zeros((0, 2))
+    )
+    roots = (
+        _refine_batched(loop, log_omega[k], log_omega[k + 1], f[:, 0], f[:, 1], is_gain)
+        if k.size
+        else np.zeros(0)
+    )
     crossings = np.exp(roots)
     at_roots = loop(crossings) if k.size else np.zeros(0, dtype=complex)
 
     gain_crossovers = [float(w) for w in crossings[is_gain]]
-    phase_crossovers = [float(w) for w, value in zip(crossings[~is_gain], at_roots[~is_gain])
-                        if value.real < 0]
+    phase_crossovers = [
+        float(w) for w, value in zip(crossings[~is_gain], at_roots[~is_gain]) if value.real < 0
+    ]
     phase_values = [value for value in at_roots[~is_gain] if value.real < 0]
     if end.real < 0 and end_is_real and omega[-1] not in phase_crossovers:
         phase_crossovers.append(float(omega[-1]))
         phase_values.append(end)
 
-    phase_margins = [(math.degrees(np.angle(value)) % 360.0) - 180.0
-                     for value in at_roots[is_gain]]
-    return margins_from_crossings(gain_crossovers, phase_margins, phase_crossovers,
-                                  [abs(value) for value in phase_values])
+    phase_margins = [(math.degrees(np.angle(value)) % 360.0) - 180.0 for value in at_roots[is_gain]]
+    return margins_from_crossings(
+        gain_crossovers, phase_margins, phase_crossovers, [abs(value) for value in phase_values]
+    )
 
 
-def margins_from_crossings(gain_crossovers: Sequence[float], phase_margins: Sequence[float],
-                           phase_crossovers: Sequence[float],
-                           phase_crossover_gains: Sequence[float]) -> LoopMargins:
+def margins_from_crossings(
+    gain_crossovers: Sequence[float],
+    phase_margins: Sequence[float],
+    phase_crossovers: Sequence[float],
+    phase_crossover_gains: Sequence[float],
+) -> LoopMargins:
     """The margins of a loop from its crossings.
 
     Parameters
@@ -514,9 +541,13 @@ def margins_from_crossings(gain_crossovers: Sequence[float], phase_margins: Sequ
     )
 
 
-def disturbance_to_position_gain(plant: ct.StateSpace, controller: ct.StateSpace,
-                                 omega: np.ndarray, force_per_ampere_n_per_a: float,
-                                 delay_samples: int = 0) -> np.ndarray:
+def disturbance_to_position_gain(
+    plant: ct.StateSpace,
+    controller: ct.StateSpace,
+    omega: np.ndarray,
+    force_per_ampere_n_per_a: float,
+    delay_samples: int = 0,
+) -> np.ndarray:
     """|y / F| [m/N] from a friction force F at the table to the position (Fig. 6).
 
     The friction force enters the plant input as the current ``-F / (Kt/R)``; the loop
@@ -569,8 +600,7 @@ def controller_gain(controller: ct.StateSpace, omega: np.ndarray) -> np.ndarray:
     return np.abs(frequency_response(controller, omega)[:, 0, :])
 
 
-def ncf_margin_curve(plant: ct.StateSpace, controller: ct.StateSpace,
-                     omega: np.ndarray) -> np.ndarray:
+def ncf_margin_curve(plant: ct.StateSpace, controller: ct.StateSpace, omega: np.ndarray) -> np.ndarray:
     """The ncf stability margin per frequency of a positive-feedback loop (Eq. 7).
 
     ``b(ω) = 1 / σ̄(G(jω))`` with ``G = [I; K](I - P K)⁻¹ [I P]`` the four-block transfer
@@ -598,8 +628,9 @@ def ncf_margin_curve(plant: ct.StateSpace, controller: ct.StateSpace,
     return 1.0 / largest
 
 
-def sensitivity_functions(controller: ct.StateSpace, plant: ct.StateSpace, omega: np.ndarray,
-                          delay_samples: int = 0) -> Tuple[np.ndarray, np.ndarray]:
+def sensitivity_functions(
+    controller: ct.StateSpace, plant: ct.StateSpace, omega: np.ndarray, delay_samples: int = 0
+) -> Tuple[np.ndarray, np.ndarray]:
     """Sensitivity ``S = 1/(1 + L)`` and complementary sensitivity ``T = L/(1 + L)``.
 
     The loop is broken at the plant input, ``L = C P`` (:func:`loop_gain_function`, the

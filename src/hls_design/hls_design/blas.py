@@ -6,6 +6,7 @@ cores) its spinning threads made one design ~10x slower (47 ms instead of 5 ms, 
 on the 2-core development box). ``threadpoolctl`` would do this but is not a dependency,
 so the bundled libraries are found in ``/proc/self/maps`` and told directly.
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -14,8 +15,12 @@ from typing import List
 
 __all__ = ["limit_blas_threads"]
 
-_SETTERS = ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
-            "openblas_set_num_threads64_", "openblas_set_num_threads")
+_SETTERS = (
+    "scipy_openblas_set_num_threads64_",
+    "scipy_openblas_set_num_threads",
+    "openblas_set_num_threads64_",
+    "openblas_set_num_threads",
+)
 
 
 def _loaded_openblas_libraries() -> List[str]:
@@ -24,8 +29,9 @@ def _loaded_openblas_libraries() -> List[str]:
             paths = {line.split()[-1] for line in maps if "/" in line}
     except OSError:  # not Linux: nothing to do
         return []
-    return sorted(p for p in paths
-                  if "openblas" in os.path.basename(p).lower() and ".so" in os.path.basename(p))
+    return sorted(
+        p for p in paths if "openblas" in os.path.basename(p).lower() and ".so" in os.path.basename(p)
+    )
 
 
 def limit_blas_threads(threads: int = 1) -> List[str]:

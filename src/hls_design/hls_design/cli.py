@@ -7,6 +7,7 @@ The parameters are the package defaults (``config/design_node.yaml``), overridde
 ``design_node`` (or ``/**``) section of ``--params``, then ``--preset``, then ``--set``.
 Exit status: 0 designed, 1 design refused (the message names the parameter), 2 usage.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -33,21 +34,32 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hls design",
         description="H-infinity loop-shaping (McFarlane-Glover) design of the ball-screw "
-                    "positioning controller.")
-    parser.add_argument("--params", metavar="FILE.yaml",
-                        help="ROS 2 params file; its design_node (or /**) section overrides "
-                             "the package defaults")
-    parser.add_argument("--preset", choices=sorted([*WEIGHT_PRESETS, *DESIGN_PRESETS]),
-                        help="weight preset (sets weight.preset), or a design preset "
-                             "(case2_2dof: Case 2 with the two-degree-of-freedom block on)")
-    parser.add_argument("--set", dest="overrides", action="append", default=[],
-                        metavar="NAME=VALUE",
-                        help="override one parameter, VALUE in YAML syntax "
-                             "(e.g. --set gamma_factor=1.2 --set q_sqrt=[4000,80])")
-    parser.add_argument("--json", action="store_true",
-                        help="print the design as one JSON object instead of the summary")
-    parser.add_argument("--plots", metavar="DIR",
-                        help="write Fig. 6 / Fig. 7 / loop Bode PNGs into DIR")
+        "positioning controller.",
+    )
+    parser.add_argument(
+        "--params",
+        metavar="FILE.yaml",
+        help="ROS 2 params file; its design_node (or /**) section overrides the package defaults",
+    )
+    parser.add_argument(
+        "--preset",
+        choices=sorted([*WEIGHT_PRESETS, *DESIGN_PRESETS]),
+        help="weight preset (sets weight.preset), or a design preset "
+        "(case2_2dof: Case 2 with the two-degree-of-freedom block on)",
+    )
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override one parameter, VALUE in YAML syntax "
+        "(e.g. --set gamma_factor=1.2 --set q_sqrt=[4000,80])",
+    )
+    parser.add_argument(
+        "--json", action="store_true", help="print the design as one JSON object instead of the summary"
+    )
+    parser.add_argument("--plots", metavar="DIR", help="write Fig. 6 / Fig. 7 / loop Bode PNGs into DIR")
     return parser
 
 
@@ -65,8 +77,11 @@ def _parse_override(text: str) -> tuple:
 
 def _report_error(error: ParameterError, as_json: bool) -> None:
     if as_json:
-        print(json.dumps({"error": str(error), "parameter": error.parameter,
-                          "details": error.details}, default=str))
+        print(
+            json.dumps(
+                {"error": str(error), "parameter": error.parameter, "details": error.details}, default=str
+            )
+        )
     print(f"hls design: design refused: {error}", file=sys.stderr)
 
 
@@ -94,8 +109,7 @@ def design_parameters(args: argparse.Namespace) -> dict:
     return params
 
 
-def main(argv: Optional[List[str]] = None, parser: Optional[argparse.ArgumentParser] = None
-         ) -> int:
+def main(argv: Optional[List[str]] = None, parser: Optional[argparse.ArgumentParser] = None) -> int:
     """Run ``hls design``; returns the exit status. ``parser``: one that extends
     :func:`build_parser` (the ``hls`` command's, with the friction box)."""
     args = (parser or build_parser()).parse_args(argv)

@@ -5,6 +5,7 @@ flat dotted ROS parameter names (missing ones default from ``config/design_node.
 and returns a :class:`DesignResult`, or raises a :class:`~hls_design.errors.DesignError`
 naming the parameter at fault.
 """
+
 from __future__ import annotations
 
 import json
@@ -16,18 +17,34 @@ from typing import Any, Dict, List, Mapping, Optional, Tuple
 import control as ct
 import numpy as np
 
-from .analysis import (LoopMargins, closed_loop_poles, frequency_grid, loop_gain_function,
-                       loop_margins, ncf_margin)
-from .discretise import (COMPUTATION_DELAYS, DISCRETISATION_METHODS, add_output_delay,
-                         discretise, sample_plant)
+from .analysis import (
+    LoopMargins,
+    closed_loop_poles,
+    frequency_grid,
+    loop_gain_function,
+    loop_margins,
+    ncf_margin,
+)
+from .discretise import COMPUTATION_DELAYS, DISCRETISATION_METHODS, add_output_delay, discretise, sample_plant
 from .errors import DesignError, ReductionError, SampleRateError
-from .params import (check_known, default_params, require_choice, require_float,
-                     require_float_list, require_int)
+from .params import (
+    check_known,
+    default_params,
+    require_choice,
+    require_float,
+    require_float_list,
+    require_int,
+)
 from .plant import NominalPlant, ballscrew_plant, output_names
 from .reduction import ReducedController, balanced_truncation
 from .synthesis import MAX_GAMMA_FACTOR, NcfSynthesis, ncf_synthesis, shaped_plant
-from .two_dof import (TwoDofDesign, TwoDofSpec, model_matching_error, two_dof_final_controller,
-                      two_dof_synthesis)
+from .two_dof import (
+    TwoDofDesign,
+    TwoDofSpec,
+    model_matching_error,
+    two_dof_final_controller,
+    two_dof_synthesis,
+)
 from .weights import WeightSpec, q_sqrt_matrix
 
 __all__ = [
@@ -72,11 +89,20 @@ PARAMETER_NAMES: Tuple[str, ...] = (
 #: Read-only outputs served by design_node (docs/architecture.md), in serving order.
 OUTPUT_PARAMETER_NAMES: Tuple[str, ...] = (
     "design_revision",
-    "controller.a", "controller.b", "controller.c", "controller.d",
-    "controller.n_states", "controller.n_inputs", "controller.n_outputs",
+    "controller.a",
+    "controller.b",
+    "controller.c",
+    "controller.d",
+    "controller.n_states",
+    "controller.n_inputs",
+    "controller.n_outputs",
     "controller.sample_time",
-    "analysis.gamma_min", "analysis.gamma", "analysis.ncf_margin",
-    "analysis.crossover_rad_s", "analysis.phase_margin_deg", "analysis.gain_margin_db",
+    "analysis.gamma_min",
+    "analysis.gamma",
+    "analysis.ncf_margin",
+    "analysis.crossover_rad_s",
+    "analysis.phase_margin_deg",
+    "analysis.gain_margin_db",
     "analysis.discrete_closed_loop_stable",
     "design_json",
 )
@@ -146,12 +172,11 @@ class DesignSpec:
             gamma_factor=require_float(params, "gamma_factor", lower=1.0, upper=MAX_GAMMA_FACTOR),
             reduced_order=require_int(params, "reduced_order", lower=1),
             sample_time=require_float(params, "sample_time", lower=0.0),
-            discretisation=require_choice(params, "discretisation.method",
-                                          DISCRETISATION_METHODS),
-            computation_delay=require_choice(params, "discretisation.computation_delay",
-                                             COMPUTATION_DELAYS),
-            max_crossover_fraction=require_float(params, "checks.max_crossover_fraction",
-                                                 lower=0.0, upper=1.0),
+            discretisation=require_choice(params, "discretisation.method", DISCRETISATION_METHODS),
+            computation_delay=require_choice(params, "discretisation.computation_delay", COMPUTATION_DELAYS),
+            max_crossover_fraction=require_float(
+                params, "checks.max_crossover_fraction", lower=0.0, upper=1.0
+            ),
             two_dof_block=_two_dof_block(params, plant),
         )
 
@@ -159,15 +184,17 @@ class DesignSpec:
         """Flat parameters (JSON-friendly) that reproduce this spec."""
         params = self.plant.to_params()
         params.update(self.weight.to_params())
-        params.update({
-            "q_sqrt": self.q_sqrt.ravel().tolist(),
-            "gamma_factor": self.gamma_factor,
-            "reduced_order": self.reduced_order,
-            "sample_time": self.sample_time,
-            "discretisation.method": self.discretisation,
-            "discretisation.computation_delay": self.computation_delay,
-            "checks.max_crossover_fraction": self.max_crossover_fraction,
-        })
+        params.update(
+            {
+                "q_sqrt": self.q_sqrt.ravel().tolist(),
+                "gamma_factor": self.gamma_factor,
+                "reduced_order": self.reduced_order,
+                "sample_time": self.sample_time,
+                "discretisation.method": self.discretisation,
+                "discretisation.computation_delay": self.computation_delay,
+                "checks.max_crossover_fraction": self.max_crossover_fraction,
+            }
+        )
         params.update(self.two_dof_block.to_params())
         return params
 
@@ -185,8 +212,10 @@ class DesignSpec:
 def _two_dof_block(params: Mapping[str, Any], plant: NominalPlant) -> TwoDofSpec:
     spec = TwoDofSpec.from_params(params)
     if spec.enabled and plant.outputs != "both":
-        raise DesignError("two_dof.enabled", "a two-degree-of-freedom design needs the outputs "
-                                             "[y, y'] (plant.outputs: both)")
+        raise DesignError(
+            "two_dof.enabled",
+            "a two-degree-of-freedom design needs the outputs [y, y'] (plant.outputs: both)",
+        )
     return spec
 
 
@@ -197,8 +226,9 @@ def _json_float(value: float) -> Optional[float]:
 
 
 def _matrices(system: ct.StateSpace) -> Dict[str, List[List[float]]]:
-    return {key: np.asarray(getattr(system, key.upper()), dtype=float).tolist()
-            for key in ("a", "b", "c", "d")}
+    return {
+        key: np.asarray(getattr(system, key.upper()), dtype=float).tolist() for key in ("a", "b", "c", "d")
+    }
 
 
 def _poles(values: np.ndarray) -> List[List[float]]:
@@ -313,9 +343,10 @@ class DesignResult:
     @property
     def input_names(self) -> Tuple[str, ...]:
         """Controller inputs, in order."""
-        errors = tuple(name.replace("position_m", "position_error_m")
-                       .replace("velocity_m_s", "velocity_error_m_s")
-                       for name in output_names(self.spec.plant.outputs))
+        errors = tuple(
+            name.replace("position_m", "position_error_m").replace("velocity_m_s", "velocity_error_m_s")
+            for name in output_names(self.spec.plant.outputs)
+        )
         return errors + (("reference_change_m", "reference_velocity_m_s") if self.two_dof else ())
 
     def served_parameters(self) -> Dict[str, Any]:
@@ -324,8 +355,10 @@ class DesignResult:
         Matrices are row-major flattened lists; ``gain_margin_db`` may be +inf.
         """
         cd = self.controller_discrete
-        flat = {key: np.asarray(getattr(cd, key.upper()), dtype=float).ravel(order="C").tolist()
-                for key in ("a", "b", "c", "d")}
+        flat = {
+            key: np.asarray(getattr(cd, key.upper()), dtype=float).ravel(order="C").tolist()
+            for key in ("a", "b", "c", "d")
+        }
         margins = self.continuous_margins
         return {
             "controller.a": flat["a"],
@@ -360,12 +393,16 @@ class DesignResult:
         return {
             "schema": SCHEMA,
             "inputs": self.spec.to_params(),
-            "plant": {**_matrices(self.plant),
-                      "outputs": list(output_names(self.spec.plant.outputs)),
-                      "force_per_ampere_n_per_a": self.spec.plant.force_per_ampere_n_per_a},
-            "weight": {"preset": self.spec.weight.preset,
-                       "numerator": list(self.spec.weight.numerator),
-                       "denominator": list(self.spec.weight.denominator)},
+            "plant": {
+                **_matrices(self.plant),
+                "outputs": list(output_names(self.spec.plant.outputs)),
+                "force_per_ampere_n_per_a": self.spec.plant.force_per_ampere_n_per_a,
+            },
+            "weight": {
+                "preset": self.spec.weight.preset,
+                "numerator": list(self.spec.weight.numerator),
+                "denominator": list(self.spec.weight.denominator),
+            },
             "q_sqrt": self.spec.q_sqrt.tolist(),
             "shaped_plant": _matrices(shaped),
             "gamma_min": float(self.gamma_min),
@@ -384,15 +421,19 @@ class DesignResult:
             "full_order": int(self.reduction.full_order),
             "reduced_order": int(self.reduction.order),
             "reduction_error_bound": float(self.reduction.error_bound),
-            "controller_continuous": {**_matrices(self.controller_continuous),
-                                      "inputs": list(self.input_names),
-                                      "outputs": ["current_a"]},
-            "controller_discrete": {**_matrices(self.controller_discrete),
-                                    "dt": float(self.controller_discrete.dt),
-                                    "method": self.spec.discretisation,
-                                    "computation_delay": self.spec.computation_delay,
-                                    "inputs": list(self.input_names),
-                                    "outputs": ["current_a"]},
+            "controller_continuous": {
+                **_matrices(self.controller_continuous),
+                "inputs": list(self.input_names),
+                "outputs": ["current_a"],
+            },
+            "controller_discrete": {
+                **_matrices(self.controller_discrete),
+                "dt": float(self.controller_discrete.dt),
+                "method": self.spec.discretisation,
+                "computation_delay": self.spec.computation_delay,
+                "inputs": list(self.input_names),
+                "outputs": ["current_a"],
+            },
             "controller_poles": _poles(self.controller_poles),
             "crossover_rad_s": continuous["crossover_rad_s"],
             "phase_margin_deg": continuous["phase_margin_deg"],
@@ -410,7 +451,9 @@ class DesignResult:
             "nyquist_rad_s": self.spec.nyquist_rad_s,
             "max_crossover_rad_s": self.spec.max_crossover_fraction * self.spec.nyquist_rad_s,
             "design_time_s": float(self.design_time_s),
-            "two_dof": None if self.two_dof is None else {
+            "two_dof": None
+            if self.two_dof is None
+            else {
                 "rho": float(self.two_dof.synthesis.rho),
                 "gamma_min": float(self.two_dof.synthesis.gamma_min),
                 "gamma": float(self.two_dof.synthesis.gamma),
@@ -429,8 +472,7 @@ class DesignResult:
         return json.dumps(self.to_dict(), allow_nan=False, **kwargs)
 
 
-def final_controller(reduced: ct.StateSpace, weight: ct.StateSpace,
-                     q_sqrt: np.ndarray) -> ct.StateSpace:
+def final_controller(reduced: ct.StateSpace, weight: ct.StateSpace, q_sqrt: np.ndarray) -> ct.StateSpace:
     """``C = W · (-K) · Q^½`` (Eq. 20 with the sign flipped once for negative feedback).
 
     Parameters
@@ -481,8 +523,9 @@ def design(spec: DesignSpec) -> DesignResult:
     plant = ballscrew_plant(spec.plant)
     weight = spec.weight.system()
     shaped = shaped_plant(plant, weight, spec.q_sqrt)
-    synthesis = ncf_synthesis(shaped, spec.gamma_factor,
-                              input_parameter=spec.weight_parameter, output_parameter="q_sqrt")
+    synthesis = ncf_synthesis(
+        shaped, spec.gamma_factor, input_parameter=spec.weight_parameter, output_parameter="q_sqrt"
+    )
     margin_full = ncf_margin(shaped, synthesis.controller)
 
     two_dof = None
@@ -508,11 +551,13 @@ def design(spec: DesignSpec) -> DesignResult:
             f"{reduction.order} destabilises the closed loop (poles {_format_poles(continuous_poles)} "
             f"rad/s); the Hankel singular values are "
             f"{np.array2string(reduction.hankel_singular_values, precision=4)}: keep more states",
-            {"max_real_closed_loop_pole": worst,
-             "hankel_singular_values": reduction.hankel_singular_values.tolist()})
+            {
+                "max_real_closed_loop_pole": worst,
+                "hankel_singular_values": reduction.hankel_singular_values.tolist(),
+            },
+        )
     margin_reduced = ncf_margin(shaped, shaped_feedback)
-    continuous_margins = loop_margins(loop_gain_function(feedback, plant),
-                                      frequency_grid(plant, feedback))
+    continuous_margins = loop_margins(loop_gain_function(feedback, plant), frequency_grid(plant, feedback))
 
     discrete = discretise(controller, spec.sample_time, spec.discretisation)
     published = add_output_delay(discrete) if spec.computation_delay == "controller" else discrete
@@ -522,18 +567,28 @@ def design(spec: DesignSpec) -> DesignResult:
         analysed = analysed[:, :2]
     sampled = sample_plant(plant, spec.sample_time)
     discrete_poles = closed_loop_poles(sampled, analysed, -1)
-    discrete_margins = loop_margins(loop_gain_function(analysed, sampled),
-                                    frequency_grid(sampled, analysed))
+    discrete_margins = loop_margins(loop_gain_function(analysed, sampled), frequency_grid(sampled, analysed))
     _check_sample_rate(spec, continuous_margins, discrete_poles)
 
     return DesignResult(
-        spec=spec, plant=plant, weight=weight, synthesis=synthesis, reduction=reduction,
-        controller_continuous=controller, controller_discrete=published,
-        sampled_plant=sampled, ncf_margin=margin_full, ncf_margin_reduced=margin_reduced,
-        continuous_margins=continuous_margins, discrete_margins=discrete_margins,
-        continuous_closed_loop_poles=continuous_poles, discrete_closed_loop_poles=discrete_poles,
+        spec=spec,
+        plant=plant,
+        weight=weight,
+        synthesis=synthesis,
+        reduction=reduction,
+        controller_continuous=controller,
+        controller_discrete=published,
+        sampled_plant=sampled,
+        ncf_margin=margin_full,
+        ncf_margin_reduced=margin_reduced,
+        continuous_margins=continuous_margins,
+        discrete_margins=discrete_margins,
+        continuous_closed_loop_poles=continuous_poles,
+        discrete_closed_loop_poles=discrete_poles,
         delay_samples_in_analysis=delay_samples,
-        design_time_s=time.perf_counter() - started, two_dof=two_dof)
+        design_time_s=time.perf_counter() - started,
+        two_dof=two_dof,
+    )
 
 
 def _two_dof_design(spec: DesignSpec, shaped: ct.StateSpace, weight: ct.StateSpace):
@@ -543,16 +598,17 @@ def _two_dof_design(spec: DesignSpec, shaped: ct.StateSpace, weight: ct.StateSpa
     block = spec.two_dof
     assert block is not None, "called for a spec whose two_dof block is enabled"
     reference = block.model()
-    synthesis = two_dof_synthesis(shaped, reference, block.rho, spec.gamma_factor,
-                                  tracked_outputs=(0,))
+    synthesis = two_dof_synthesis(shaped, reference, block.rho, spec.gamma_factor, tracked_outputs=(0,))
     full = synthesis.scaled_controller()
     reduction = balanced_truncation(full, block.reduced_order, parameter="two_dof.reduced_order")
     error_full = hinf_norm(model_matching_error(shaped, full, reference))
     error = hinf_norm(model_matching_error(shaped, reduction.system, reference))
     if not math.isfinite(error):
-        raise ReductionError("two_dof.reduced_order",
-                             f"truncating the 2-DOF controller to {block.reduced_order} states "
-                             "destabilises the tracking loop; keep more states")
+        raise ReductionError(
+            "two_dof.reduced_order",
+            f"truncating the 2-DOF controller to {block.reduced_order} states "
+            "destabilises the tracking loop; keep more states",
+        )
     design = TwoDofDesign(synthesis, reduction.system, error_full, error)
     return design, reduction, two_dof_final_controller(reduction.system, weight, spec.q_sqrt)
 
@@ -571,17 +627,25 @@ def _check_sample_rate(spec: DesignSpec, margins: LoopMargins, discrete_poles: n
         reasons.append(
             f"the loop crosses over at {crossover:.4g} rad/s, above "
             f"checks.max_crossover_fraction {spec.max_crossover_fraction:g} x Nyquist "
-            f"{nyquist:.4g} rad/s = {limit:.4g} rad/s")
+            f"{nyquist:.4g} rad/s = {limit:.4g} rad/s"
+        )
     reasons.append(
-        f"the sampled closed loop is {'UNSTABLE' if unstable else 'stable'} "
-        f"(max |z| = {max_abs:.6g})")
+        f"the sampled closed loop is {'UNSTABLE' if unstable else 'stable'} (max |z| = {max_abs:.6g})"
+    )
     raise SampleRateError(
         "sample_time",
-        f"{spec.sample_time:g} s is too long for this loop: " + "; ".join(reasons)
+        f"{spec.sample_time:g} s is too long for this loop: "
+        + "; ".join(reasons)
         + " - shorten sample_time or lower the crossover (weights)",
-        {"sample_time": spec.sample_time, "crossover_rad_s": crossover,
-         "nyquist_rad_s": nyquist, "max_crossover_rad_s": limit,
-         "max_abs_discrete_pole": max_abs, "discrete_closed_loop_stable": not unstable})
+        {
+            "sample_time": spec.sample_time,
+            "crossover_rad_s": crossover,
+            "nyquist_rad_s": nyquist,
+            "max_crossover_rad_s": limit,
+            "max_abs_discrete_pole": max_abs,
+            "discrete_closed_loop_stable": not unstable,
+        },
+    )
 
 
 def design_from_params(flat_params: Mapping[str, Any]) -> DesignResult:

@@ -18,6 +18,7 @@ set, and there is no public override). So the outputs keep an ordinary descripto
 description says "read-only output", and the on-set callback rejects any set that names an
 output unless it is the node's own update.
 """
+
 from __future__ import annotations
 
 import json
@@ -52,7 +53,8 @@ DIAGNOSTICS_PERIOD_S = 1.0
 OUTPUT_DESCRIPTIONS: Dict[str, str] = {
     "design_revision": "revision of the design in force, +1 per accepted design",
     **{f"controller.{m}": f"{m.upper()} of the discrete controller C(z), row-major" for m in "abcd"},
-    "controller.n_states": "states of C(z)", "controller.n_inputs": "inputs of C(z) (1, 2 or 4)",
+    "controller.n_states": "states of C(z)",
+    "controller.n_inputs": "inputs of C(z) (1, 2 or 4)",
     "controller.n_outputs": "outputs of C(z) (1: the current)",
     "controller.sample_time": "sample time of C(z) [s]",
     "analysis.gamma_min": "optimal gamma of the ncf robust stabilisation",
@@ -68,20 +70,27 @@ OUTPUT_DESCRIPTIONS: Dict[str, str] = {
 #: Ranges of the design inputs for their ROS descriptors (inclusive; the design's own checks
 #: add what a range cannot say, such as gamma_factor > 1).
 INPUT_RANGES = {
-    "plant.torque_constant_n_m_per_a": (0.0, math.inf), "plant.viscous_friction_n_s_per_m": (0.0, math.inf),
-    "plant.mass_kg": (0.0, math.inf), "plant.screw_constant_m_per_rad": (0.0, math.inf),
-    "compliance.motor_mass_kg": (0.0, math.inf), "compliance.stiffness_n_per_m": (0.0, math.inf),
+    "plant.torque_constant_n_m_per_a": (0.0, math.inf),
+    "plant.viscous_friction_n_s_per_m": (0.0, math.inf),
+    "plant.mass_kg": (0.0, math.inf),
+    "plant.screw_constant_m_per_rad": (0.0, math.inf),
+    "compliance.motor_mass_kg": (0.0, math.inf),
+    "compliance.stiffness_n_per_m": (0.0, math.inf),
     "compliance.damping_n_s_per_m": (0.0, math.inf),
-    "gamma_factor": (1.0, 1.0e6), "reduced_order": (0, 1000), "sample_time": (0.0, 1.0),
-    "checks.max_crossover_fraction": (0.0, 1.0), "two_dof.rho": (0.0, math.inf),
+    "gamma_factor": (1.0, 1.0e6),
+    "reduced_order": (0, 1000),
+    "sample_time": (0.0, 1.0),
+    "checks.max_crossover_fraction": (0.0, 1.0),
+    "two_dof.rho": (0.0, math.inf),
     "two_dof.reference_model.natural_frequency_rad_s": (0.0, math.inf),
     "two_dof.reference_model.damping": (0.0, math.inf),
-    "two_dof.reference_model.time_constant_s": (0.0, math.inf), "two_dof.reduced_order": (0, 1000),
+    "two_dof.reference_model.time_constant_s": (0.0, math.inf),
+    "two_dof.reduced_order": (0, 1000),
 }
 
 INPUT_DESCRIPTIONS: Dict[str, str] = {
     "axis_file": "the axis file the plant.* defaults come from (hls_common.axis); '' = the "
-                 "suite's default axis; fixed once the node runs",
+    "suite's default axis; fixed once the node runs",
     "plant.torque_constant_n_m_per_a": "motor torque constant Kt [N·m/A], > 0 (default: the axis file's)",
     "plant.viscous_friction_n_s_per_m": "viscous friction Fv [N·s/m], >= 0 (default: the axis file's)",
     "plant.mass_kg": "table mass M [kg], > 0 (default: the axis file's)",
@@ -146,9 +155,12 @@ def design_record_message(result: DesignResult, revision: int, stamp=None):
         return state_space_message(sys.A, sys.B, sys.C, sys.D, float(sys.dt or 0.0), inputs, outputs)
 
     continuous, discrete = result.continuous_margins, result.discrete_margins
-    msg = DesignRecord(schema_version=DesignRecord.SCHEMA_VERSION, revision=int(revision),
-                       weight_preset=str(result.spec.weight.preset),
-                       parameters=parameter_messages(result.spec.to_params()))
+    msg = DesignRecord(
+        schema_version=DesignRecord.SCHEMA_VERSION,
+        revision=int(revision),
+        weight_preset=str(result.spec.weight.preset),
+        parameters=parameter_messages(result.spec.to_params()),
+    )
     if stamp is not None:
         msg.header.stamp = stamp
     inputs = list(result.input_names)
@@ -207,23 +219,38 @@ class DesignNode(Node):
             defaults = default_params(axis_file=override_value(self, "axis_file"))
             # Typed and ranged; a value of another type (an integer 5000 for a double) is
             # refused naming the parameter.
-            declare_parameters(self, {name: defaults[name] for name in PARAMETER_NAMES},
-                               comments={}, descriptions=INPUT_DESCRIPTIONS,
-                               ranges=INPUT_RANGES, read_only=("axis_file",), error=DesignError)
+            declare_parameters(
+                self,
+                {name: defaults[name] for name in PARAMETER_NAMES},
+                comments={},
+                descriptions=INPUT_DESCRIPTIONS,
+                ranges=INPUT_RANGES,
+                read_only=("axis_file",),
+                error=DesignError,
+            )
         except ParameterError:
             self.destroy_node()
             raise
         for name in OUTPUT_PARAMETER_NAMES:
-            self.declare_parameter(name, _OUTPUT_TYPES[name], ParameterDescriptor(
-                description=describe(name, f"{OUTPUT_DESCRIPTIONS[name]} (read-only output of "
-                                           "design_node, set by each design revision)")),
-                ignore_override=True)
+            self.declare_parameter(
+                name,
+                _OUTPUT_TYPES[name],
+                ParameterDescriptor(
+                    description=describe(
+                        name,
+                        f"{OUTPUT_DESCRIPTIONS[name]} (read-only output of "
+                        "design_node, set by each design revision)",
+                    )
+                ),
+                ignore_override=True,
+            )
         try:
             refuse_unknown_overrides(self, "design parameter")
             outputs = sorted(set(self._parameter_overrides) & set(OUTPUT_PARAMETER_NAMES))
             if outputs:
-                raise DesignError(outputs[0], "is a read-only output of design_node; a params "
-                                              "file or -p cannot set it")
+                raise DesignError(
+                    outputs[0], "is a read-only output of design_node; a params file or -p cannot set it"
+                )
         except ParameterError:
             self.destroy_node()
             raise
@@ -240,7 +267,8 @@ class DesignNode(Node):
             f"design revision {self._revision}: gamma_min {result.gamma_min:.4g}, "
             f"crossover {result.continuous_margins.crossover_rad_s:.4g} rad/s, "
             f"PM {result.continuous_margins.phase_margin_deg:.3g} deg, "
-            f"{result.design_time_s * 1e3:.1f} ms")
+            f"{result.design_time_s * 1e3:.1f} ms"
+        )
 
     @property
     def result(self) -> Optional[DesignResult]:
@@ -265,8 +293,9 @@ class DesignNode(Node):
             return SetParametersResult(successful=True)
         outputs = [p.name for p in parameters if p.name in OUTPUT_PARAMETER_NAMES]
         if outputs:
-            return self._reject(f"{outputs[0]}: is a read-only output of {DESIGN_NODE_NAME}; "
-                                "change the design inputs instead")
+            return self._reject(
+                f"{outputs[0]}: is a read-only output of {DESIGN_NODE_NAME}; change the design inputs instead"
+            )
         candidate = self._current_inputs()
         for parameter in parameters:
             if parameter.type_ == Parameter.Type.NOT_SET:
@@ -280,8 +309,10 @@ class DesignNode(Node):
         except Exception as error:  # noqa: BLE001 - a core bug must not kill the node
             self.get_logger().error(f"design raised unexpectedly:\n{traceback.format_exc()}")
             names = ", ".join(p.name for p in parameters)
-            return self._reject(f"{names}: the design failed unexpectedly "
-                                f"({type(error).__name__}: {error}); previous design kept")
+            return self._reject(
+                f"{names}: the design failed unexpectedly "
+                f"({type(error).__name__}: {error}); previous design kept"
+            )
         return SetParametersResult(successful=True)
 
     def _post_set_parameters(self, parameters: List[Parameter]) -> None:
@@ -293,7 +324,8 @@ class DesignNode(Node):
             f"design revision {self._revision} ({', '.join(p.name for p in parameters)}): "
             f"gamma {result.gamma:.4g}, crossover "
             f"{result.continuous_margins.crossover_rad_s:.4g} rad/s, "
-            f"{result.design_time_s * 1e3:.1f} ms")
+            f"{result.design_time_s * 1e3:.1f} ms"
+        )
 
     def _serve(self, result: DesignResult) -> None:
         """Set all outputs of the next revision atomically and publish the JSON."""
@@ -302,8 +334,7 @@ class DesignNode(Node):
         document["design_revision"] = revision
         text = json.dumps(document, allow_nan=False)
         values = {"design_revision": revision, **result.served_parameters(), "design_json": text}
-        parameters = [Parameter(name, _OUTPUT_TYPES[name], values[name])
-                      for name in OUTPUT_PARAMETER_NAMES]
+        parameters = [Parameter(name, _OUTPUT_TYPES[name], values[name]) for name in OUTPUT_PARAMETER_NAMES]
         self._internal_update = True
         try:
             outcome = self.set_parameters_atomically(parameters)
@@ -314,8 +345,9 @@ class DesignNode(Node):
         self._revision = revision
         self._result = result
         self._last_rejection = ""
-        self._design_publisher.publish(design_record_message(
-            result, revision, self.get_clock().now().to_msg()))
+        self._design_publisher.publish(
+            design_record_message(result, revision, self.get_clock().now().to_msg())
+        )
         self._publish_diagnostics()
 
     def _publish_diagnostics(self) -> None:
@@ -326,14 +358,13 @@ class DesignNode(Node):
             status.message = "no design"
         else:
             status.level = DiagnosticStatus.WARN if self._last_rejection else DiagnosticStatus.OK
-            status.message = (f"revision {self._revision} in force"
-                              + (f"; last change rejected: {self._last_rejection}"
-                                 if self._last_rejection else ""))
+            status.message = f"revision {self._revision} in force" + (
+                f"; last change rejected: {self._last_rejection}" if self._last_rejection else ""
+            )
             status.values = [
                 KeyValue(key="design_revision", value=str(self._revision)),
                 KeyValue(key="gamma", value=f"{result.gamma:.6g}"),
-                KeyValue(key="crossover_rad_s",
-                         value=f"{result.continuous_margins.crossover_rad_s:.6g}"),
+                KeyValue(key="crossover_rad_s", value=f"{result.continuous_margins.crossover_rad_s:.6g}"),
                 KeyValue(key="max_abs_discrete_pole", value=f"{result.max_abs_discrete_pole:.6g}"),
                 KeyValue(key="design_time_ms", value=f"{result.design_time_s * 1e3:.3f}"),
             ]
@@ -343,10 +374,12 @@ class DesignNode(Node):
 
 
 #: ``design_node --help``'s description.
-DESCRIPTION = ("Serve the H-infinity loop-shaping design of the ball-screw controller as ROS "
-               "parameters (controller.a/b/c/d, analysis.*, design_revision) and on "
-               "design_record (hls_interfaces/DesignRecord, relative to the namespace, default "
-               "/ballscrew); redesign on every parameter change.")
+DESCRIPTION = (
+    "Serve the H-infinity loop-shaping design of the ball-screw controller as ROS "
+    "parameters (controller.a/b/c/d, analysis.*, design_revision) and on "
+    "design_record (hls_interfaces/DesignRecord, relative to the namespace, default "
+    "/ballscrew); redesign on every parameter change."
+)
 
 
 def main(args: Optional[List[str]] = None) -> int:
@@ -355,8 +388,16 @@ def main(args: Optional[List[str]] = None) -> int:
     from hls_common.node_main import run_node
 
     limit_blas_threads(1)
-    return run_node(args, "design_node", DESCRIPTION, "config/design_node.yaml of package hls_design",
-                    DesignNode, (HlsError,), lambda node: "single_threaded")
+    return run_node(
+        args,
+        "design_node",
+        DESCRIPTION,
+        "config/design_node.yaml of package hls_design",
+        DesignNode,
+        (HlsError,),
+        lambda node: "single_threaded",
+    )
+
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

@@ -1,4 +1,5 @@
 """Discretisation of the controller and the sampled plant, and the computation delay."""
+
 from __future__ import annotations
 
 from typing import Tuple
@@ -51,8 +52,9 @@ def discretise(system: ct.StateSpace, sample_time: float, method: str = "tustin"
     if isinstance(sample_time, bool) or not np.isfinite(sample_time) or sample_time <= 0:
         raise DesignError("sample_time", f"must be a finite number > 0 s, got {sample_time!r}")
     if method not in DISCRETISATION_METHODS:
-        raise DesignError("discretisation.method",
-                          f"must be one of {'|'.join(DISCRETISATION_METHODS)}, got {method!r}")
+        raise DesignError(
+            "discretisation.method", f"must be one of {'|'.join(DISCRETISATION_METHODS)}, got {method!r}"
+        )
     return ct.sample_system(system, sample_time, method=method)
 
 

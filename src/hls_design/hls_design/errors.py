@@ -6,6 +6,7 @@ at fault in :attr:`DesignError.parameter`, so that the design node can put it in
 ``SetParametersResult.reason`` and the command line can print it. A params file that cannot be read raises the suite's
 :class:`~hls_common.errors.ParameterFileError`, re-exported here.
 """
+
 from __future__ import annotations
 
 from hls_common.errors import ParameterError, ParameterFileError

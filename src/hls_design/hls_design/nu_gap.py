@@ -79,6 +79,7 @@ of the zeros of ``det(G1^~ G0)`` ± 3 decades, plus those frequencies themselves
 more than 0.05 are bisected until none does. The supremum is then refined with a bounded
 scalar search in log ω around the best grid point.
 """
+
 from __future__ import annotations
 
 import math
@@ -208,7 +209,7 @@ class _StableSystem:
         for i in range(n - 1, -1, -1):
             rhs = self._ub[i][:, None]
             if i < n - 1:
-                rhs = rhs + (t[i, i + 1:] @ flat[i + 1:]).reshape(k, count)
+                rhs = rhs + (t[i, i + 1 :] @ flat[i + 1 :]).reshape(k, count)
             x[i] = rhs / (s - t[i, i])
         out[finite] += np.moveaxis((self._cu @ flat).reshape(q, k, count), 2, 0)
         return out
@@ -251,19 +252,20 @@ def _as_plant(system, name: str) -> ct.StateSpace:
         try:
             system = ct.ss(system)
         except Exception as exc:  # python-control raises several types for unrealisable TFs
-            raise DesignError(name, f"the transfer function has no state-space realisation "
-                                    f"({exc})") from exc
+            raise DesignError(name, f"the transfer function has no state-space realisation ({exc})") from exc
     if not isinstance(system, ct.StateSpace):
-        raise DesignError(name, f"must be a control.StateSpace or control.TransferFunction, "
-                                f"got {type(system).__name__}")
+        raise DesignError(
+            name, f"must be a control.StateSpace or control.TransferFunction, got {type(system).__name__}"
+        )
     # dt = None is python-control's "unspecified" time base (static gains), usable as
     # continuous; any other non-zero dt is a sampled system, whose ν-gap lives on the
     # unit circle instead.
     if system.dt not in (0, None):
         raise DesignError(name, f"must be a continuous-time system, got dt = {system.dt!r}")
     if system.ninputs < 1 or system.noutputs < 1:
-        raise DesignError(name, f"needs at least one input and one output, got "
-                                f"{system.noutputs}x{system.ninputs}")
+        raise DesignError(
+            name, f"needs at least one input and one output, got {system.noutputs}x{system.ninputs}"
+        )
     for key in ("A", "B", "C", "D"):
         matrix = np.asarray(getattr(system, key), dtype=float)
         if not np.all(np.isfinite(matrix)):
@@ -273,9 +275,12 @@ def _as_plant(system, name: str) -> ct.StateSpace:
 
 def _check_dimensions(p0: ct.StateSpace, p1: ct.StateSpace) -> None:
     if (p0.noutputs, p0.ninputs) != (p1.noutputs, p1.ninputs):
-        raise DesignError("p1", f"must have the dimensions of p0 ({p0.noutputs} outputs x "
-                                f"{p0.ninputs} inputs), got {p1.noutputs} outputs x "
-                                f"{p1.ninputs} inputs")
+        raise DesignError(
+            "p1",
+            f"must have the dimensions of p0 ({p0.noutputs} outputs x "
+            f"{p0.ninputs} inputs), got {p1.noutputs} outputs x "
+            f"{p1.ninputs} inputs",
+        )
 
 
 def _inverse_sqrt(matrix: np.ndarray) -> np.ndarray:
@@ -284,8 +289,7 @@ def _inverse_sqrt(matrix: np.ndarray) -> np.ndarray:
     return (vectors / np.sqrt(values)) @ vectors.T
 
 
-def _stabilising_care(a: np.ndarray, g: np.ndarray, q: np.ndarray, name: str,
-                      what: str) -> np.ndarray:
+def _stabilising_care(a: np.ndarray, g: np.ndarray, q: np.ndarray, name: str, what: str) -> np.ndarray:
     """X with ``aᵀX + Xa - XgX + q = 0`` and ``a - gX`` stable (Schur method).
 
     An order of magnitude cheaper than scipy's solve_continuous_are at these orders
@@ -296,8 +300,9 @@ def _stabilising_care(a: np.ndarray, g: np.ndarray, q: np.ndarray, name: str,
     """
     n = a.shape[0]
     hamiltonian = np.block([[a, -g], [-q, -a.T]])
-    _, stable, _, _, vectors, _, info = lapack.dgees(_is_stable_eigenvalue, hamiltonian,
-                                                    compute_v=1, sort_t=1)
+    _, stable, _, _, vectors, _, info = lapack.dgees(
+        _is_stable_eigenvalue, hamiltonian, compute_v=1, sort_t=1
+    )
     failure = None
     if info != 0 or stable != n:
         failure = "its Hamiltonian has eigenvalues on the imaginary axis"
@@ -309,15 +314,19 @@ def _stabilising_care(a: np.ndarray, g: np.ndarray, q: np.ndarray, name: str,
         else:
             x = 0.5 * (x + x.T)
             terms = (a.T @ x, x @ a, -(x @ g @ x), q)
-            residual = np.linalg.norm(sum(terms)) / max(sum(np.linalg.norm(t) for t in terms),
-                                                        np.finfo(float).tiny)
+            residual = np.linalg.norm(sum(terms)) / max(
+                sum(np.linalg.norm(t) for t in terms), np.finfo(float).tiny
+            )
             if not residual < 1e-8:
                 failure = f"the solution is inaccurate (relative residual {residual:.1e})"
     if failure:
-        raise DesignError(name, f"the realisation is not {what}: the Riccati equation of its "
-                                f"normalised coprime factorisation has no stabilising solution "
-                                f"({failure}; remove uncontrollable or unobservable modes on "
-                                f"or right of the imaginary axis, e.g. with control.minreal)")
+        raise DesignError(
+            name,
+            f"the realisation is not {what}: the Riccati equation of its "
+            f"normalised coprime factorisation has no stabilising solution "
+            f"({failure}; remove uncontrollable or unobservable modes on "
+            f"or right of the imaginary axis, e.g. with control.minreal)",
+        )
     return x
 
 
@@ -326,9 +335,12 @@ def _check_stable(system: _StableSystem, scale: float, name: str, what: str) -> 
     # uncontrollable mode on the imaginary axis then leaves a closed-loop pole at ~0.
     worst = float(np.max(system.poles.real))
     if worst >= -1e-12 * scale:
-        raise DesignError(name, f"the realisation is not {what}: a mode at Re s = {worst:.3g} "
-                                f"stays on or right of the imaginary axis under every feedback "
-                                f"(remove hidden modes, e.g. with control.minreal)")
+        raise DesignError(
+            name,
+            f"the realisation is not {what}: a mode at Re s = {worst:.3g} "
+            f"stays on or right of the imaginary axis under every feedback "
+            f"(remove hidden modes, e.g. with control.minreal)",
+        )
 
 
 def _factors(plant: ct.StateSpace, name: str) -> _Factors:
@@ -383,8 +395,7 @@ def _kappa(f0: _Factors, f1: _Factors, omega: np.ndarray) -> np.ndarray:
     return np.minimum(_largest_singular_value(psi), 1.0)
 
 
-def _evaluate(f0: _Factors, f1: _Factors,
-              omega: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _evaluate(f0: _Factors, f1: _Factors, omega: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """κ, det(G1^H G0) and σ_min(G1^H G0) on a grid.
 
     Returns
@@ -426,8 +437,17 @@ def _characteristic_frequencies(f0: _Factors, f1: _Factors) -> np.ndarray:
     ``det(G1^~ G0)`` and ``G̃1 G0`` can only change quickly near these frequencies: their
     poles are the factors' poles, and the zeros of the determinant are where κ nears 1.
     """
-    roots = np.concatenate([f0.plant_poles, f1.plant_poles, f0.right.poles, f0.left.poles,
-                            f1.right.poles, f1.left.poles, _determinant_zeros(f0, f1)])
+    roots = np.concatenate(
+        [
+            f0.plant_poles,
+            f1.plant_poles,
+            f0.right.poles,
+            f0.left.poles,
+            f1.right.poles,
+            f1.left.poles,
+            _determinant_zeros(f0, f1),
+        ]
+    )
     roots = roots[np.isfinite(roots)]
     return np.concatenate([np.abs(roots), np.abs(roots.imag)])
 
@@ -471,8 +491,9 @@ def _refined_scan(f0: _Factors, f1: _Factors, omega: np.ndarray):
     kappa, determinant, sigma_min = _evaluate(f0, f1, omega)
     resolved = True
     for _ in range(_MAX_REFINEMENTS):
-        coarse = ((np.abs(_phase_steps(determinant)) > _MAX_PHASE_STEP)
-                  | (np.abs(np.diff(kappa)) > _MAX_KAPPA_STEP))
+        coarse = (np.abs(_phase_steps(determinant)) > _MAX_PHASE_STEP) | (
+            np.abs(np.diff(kappa)) > _MAX_KAPPA_STEP
+        )
         left, right = omega[:-1][coarse], omega[1:][coarse]
         # A segment already at rounding width cannot be split: its jump is a true one (det
         # crosses zero on the axis), so the phase there is undefined.
@@ -494,8 +515,7 @@ def _refined_scan(f0: _Factors, f1: _Factors, omega: np.ndarray):
     return omega, kappa, determinant, sigma_min, False
 
 
-def _refine_peak(f0: _Factors, f1: _Factors, omega: np.ndarray,
-                 kappa: np.ndarray) -> Tuple[float, float]:
+def _refine_peak(f0: _Factors, f1: _Factors, omega: np.ndarray, kappa: np.ndarray) -> Tuple[float, float]:
     """Local maximisation of κ in log ω around the best grid point: (κ_peak, ω_peak)."""
     best = int(np.argmax(kappa))
     peak, where = float(kappa[best]), float(omega[best])
@@ -522,8 +542,9 @@ def _refine_peak(f0: _Factors, f1: _Factors, omega: np.ndarray,
         psi = c @ np.linalg.solve(1j * math.exp(log_omega) * identity - a, b) + d
         return -min(float(np.linalg.norm(psi, 2)), 1.0)
 
-    result = minimize_scalar(negative_kappa, bounds=(log_lo, log_hi), method="bounded",
-                             options={"xatol": _LOG_OMEGA_XTOL})
+    result = minimize_scalar(
+        negative_kappa, bounds=(log_lo, log_hi), method="bounded", options={"xatol": _LOG_OMEGA_XTOL}
+    )
     if -result.fun > peak:
         peak, where = float(-result.fun), float(math.exp(result.x))
     return peak, where
@@ -542,8 +563,10 @@ def _validated_grid(omega, name: str, nonnegative: bool) -> np.ndarray:
     if np.any(np.isnan(values)):
         raise DesignError(name, "contains NaN")
     if nonnegative and np.any(values < 0.0):
-        raise DesignError(name, f"must be >= 0 (the response at -ω is the conjugate of that "
-                                f"at ω), got {float(values.min()):g}")
+        raise DesignError(
+            name,
+            f"must be >= 0 (the response at -ω is the conjugate of that at ω), got {float(values.min()):g}",
+        )
     return values
 
 
@@ -606,17 +629,21 @@ def nu_gap(p0, p1, omega: Optional[np.ndarray] = None) -> NuGap:
     if omega is None:
         grid = _initial_grid(f0, f1)
     else:
-        grid = np.concatenate([[0.0], _validated_grid(omega, "omega", nonnegative=True),
-                               [math.inf]])
+        grid = np.concatenate([[0.0], _validated_grid(omega, "omega", nonnegative=True), [math.inf]])
     grid, kappa, determinant, sigma_min, converged = _refined_scan(f0, f1, grid)
     peak, where = _refine_peak(f0, f1, grid, kappa)
     # σ_min(G1^H G0)² = 1 - κ² at every ω, so only a peak near 1 needs the direct value.
-    sigma_at_peak = (float(_evaluate(f0, f1, np.array([where]))[2][0]) if peak > 0.999
-                     else math.sqrt(1.0 - peak**2))
+    sigma_at_peak = (
+        float(_evaluate(f0, f1, np.array([where]))[2][0]) if peak > 0.999 else math.sqrt(1.0 - peak**2)
+    )
     phase = float(np.sum(_phase_steps(determinant)))
     winding = int(round(phase / math.pi))
-    nonsingular = (converged and peak < 1.0
-                   and min(float(sigma_min.min()), sigma_at_peak) > _SINGULAR_TOL)
+    nonsingular = converged and peak < 1.0 and min(float(sigma_min.min()), sigma_at_peak) > _SINGULAR_TOL
     met = nonsingular and winding == 0
-    return NuGap(value=peak if met else 1.0, chordal_peak=peak, peak_frequency_rad_s=where,
-                 winding_number=winding, winding_condition_met=met)
+    return NuGap(
+        value=peak if met else 1.0,
+        chordal_peak=peak,
+        peak_frequency_rad_s=where,
+        winding_number=winding,
+        winding_condition_met=met,
+    )

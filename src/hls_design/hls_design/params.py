@@ -5,6 +5,7 @@ format, read with the suite's one loader (:mod:`hls_common.params_file`). The no
 its parameters from it and ``hls design`` reads it too, so both see the same values.
 Values are checked here, at the boundary, and every error names the parameter.
 """
+
 from __future__ import annotations
 
 import math
@@ -52,8 +53,7 @@ def _default_params_cached() -> Dict[str, Any]:
 def default_params(axis_file: Optional[str] = None) -> Dict[str, Any]:
     """The design node's defaults, flat dotted names (a fresh copy): ``config/design_node.yaml``
     with the plant of the axis file ``axis_file`` (None or "": the suite's default axis)."""
-    base = {k: (list(v) if isinstance(v, list) else v)
-            for k, v in _default_params_cached().items()}
+    base = {k: (list(v) if isinstance(v, list) else v) for k, v in _default_params_cached().items()}
     return with_axis_values(DESIGN_NODE_NAME, base, axis_file or "")
 
 
@@ -68,9 +68,15 @@ def check_known(params: Iterable[str], known: Iterable[str]) -> None:
     _check_known(params, known, what="design parameter", error=DesignError)
 
 
-def require_float(params: Mapping[str, Any], name: str, *, lower: Optional[float] = None,
-                  lower_inclusive: bool = False, upper: Optional[float] = None,
-                  upper_inclusive: bool = True) -> float:
+def require_float(
+    params: Mapping[str, Any],
+    name: str,
+    *,
+    lower: Optional[float] = None,
+    lower_inclusive: bool = False,
+    upper: Optional[float] = None,
+    upper_inclusive: bool = True,
+) -> float:
     """A finite real parameter, optionally bounded.
 
     Parameters
@@ -115,8 +121,7 @@ def require_int(params: Mapping[str, Any], name: str, *, lower: Optional[int] = 
     if name not in params:
         raise DesignError(name, "is missing")
     value = params[name]
-    if not is_real_number(value) or not math.isfinite(float(value)) \
-            or float(value) != int(value):
+    if not is_real_number(value) or not math.isfinite(float(value)) or float(value) != int(value):
         raise DesignError(name, f"must be an integer, got {value!r}")
     value = int(value)
     if lower is not None and value < lower:
@@ -140,8 +145,7 @@ def require_choice(params: Mapping[str, Any], name: str, choices: Sequence[str])
     return value.strip().lower()
 
 
-def require_float_list(params: Mapping[str, Any], name: str, *,
-                       min_length: int = 1) -> np.ndarray:
+def require_float_list(params: Mapping[str, Any], name: str, *, min_length: int = 1) -> np.ndarray:
     """A non-empty list of finite reals, shape ``(n,)``.
 
     Accepts lists, tuples, ``array.array`` (rclpy's double arrays) and 1-D numpy arrays.

@@ -11,6 +11,7 @@ With ``compliance.enabled`` the table is the simulator's two-mass one (its first
 driven by the motor, the table ``M - m1`` with the viscous term, coupled by ``k`` and
 ``c``; states ``[x1, x1', y, y']``, the outputs the table's.
 """
+
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
@@ -24,8 +25,7 @@ from hls_common import plant_constants
 from .errors import DesignError
 from .params import require_choice, require_float
 
-__all__ = ["PLANT_OUTPUTS", "COMPLIANCE_PARAMETERS", "NominalPlant", "ballscrew_plant",
-           "output_names"]
+__all__ = ["PLANT_OUTPUTS", "COMPLIANCE_PARAMETERS", "NominalPlant", "ballscrew_plant", "output_names"]
 
 #: Output options: ``both`` = ``[position_m, velocity_m_s]``, ``position`` = ``[position_m]``.
 PLANT_OUTPUTS: Tuple[str, ...] = ("both", "position")
@@ -46,16 +46,20 @@ def _compliance_from_params(params: Mapping[str, Any]) -> Dict[str, Any]:
     enabled = params["compliance.enabled"]
     if not isinstance(enabled, bool):
         raise DesignError("compliance.enabled", f"must be true or false, got {enabled!r}")
-    values = {"compliance_enabled": enabled,
-              "motor_mass_kg": require_float(params, "compliance.motor_mass_kg", lower=0.0),
-              "stiffness_n_per_m": require_float(params, "compliance.stiffness_n_per_m", lower=0.0),
-              "damping_n_s_per_m": require_float(params, "compliance.damping_n_s_per_m",
-                                                 lower=0.0, lower_inclusive=True)}
+    values = {
+        "compliance_enabled": enabled,
+        "motor_mass_kg": require_float(params, "compliance.motor_mass_kg", lower=0.0),
+        "stiffness_n_per_m": require_float(params, "compliance.stiffness_n_per_m", lower=0.0),
+        "damping_n_s_per_m": require_float(
+            params, "compliance.damping_n_s_per_m", lower=0.0, lower_inclusive=True
+        ),
+    }
     mass = require_float(params, plant_constants.MASS, lower=0.0)
     if enabled and values["motor_mass_kg"] >= mass:
-        raise DesignError("compliance.motor_mass_kg",
-                          f"the motor side's {values['motor_mass_kg']:g} kg must be less than "
-                          f"plant.mass_kg = {mass:g} kg")
+        raise DesignError(
+            "compliance.motor_mass_kg",
+            f"the motor side's {values['motor_mass_kg']:g} kg must be less than plant.mass_kg = {mass:g} kg",
+        )
     return values
 
 
@@ -99,13 +103,12 @@ class NominalPlant:
     def from_params(cls, params: Mapping[str, Any]) -> "NominalPlant":
         """Build from flat ``plant.*`` parameters; raises DesignError naming the bad one."""
         return cls(
-            torque_constant_n_m_per_a=require_float(
-                params, plant_constants.TORQUE_CONSTANT, lower=0.0),
+            torque_constant_n_m_per_a=require_float(params, plant_constants.TORQUE_CONSTANT, lower=0.0),
             viscous_friction_n_s_per_m=require_float(
-                params, plant_constants.VISCOUS_FRICTION, lower=0.0, lower_inclusive=True),
+                params, plant_constants.VISCOUS_FRICTION, lower=0.0, lower_inclusive=True
+            ),
             mass_kg=require_float(params, plant_constants.MASS, lower=0.0),
-            screw_constant_m_per_rad=require_float(params, plant_constants.SCREW_CONSTANT,
-                                                   lower=0.0),
+            screw_constant_m_per_rad=require_float(params, plant_constants.SCREW_CONSTANT, lower=0.0),
             outputs=require_choice(params, "plant.outputs", PLANT_OUTPUTS),
             **_compliance_from_params(params),
         )
@@ -113,17 +116,23 @@ class NominalPlant:
     def to_params(self) -> Dict[str, Any]:
         """Flat ``plant.*`` (and ``compliance.*``) parameters."""
         values = asdict(self)
-        flat = {f"plant.{key}": values[key] for key in
-                ("torque_constant_n_m_per_a", "viscous_friction_n_s_per_m", "mass_kg",
-                 "screw_constant_m_per_rad", "outputs")}
+        flat = {
+            f"plant.{key}": values[key]
+            for key in (
+                "torque_constant_n_m_per_a",
+                "viscous_friction_n_s_per_m",
+                "mass_kg",
+                "screw_constant_m_per_rad",
+                "outputs",
+            )
+        }
         flat.update({name: values[field] for name, field in COMPLIANCE_PARAMETERS.items()})
         return flat
 
     @property
     def force_per_ampere_n_per_a(self) -> float:
         """Table force per motor current Kt/R [N/A]."""
-        return plant_constants.force_per_ampere(self.torque_constant_n_m_per_a,
-                                                self.screw_constant_m_per_rad)
+        return plant_constants.force_per_ampere(self.torque_constant_n_m_per_a, self.screw_constant_m_per_rad)
 
     @property
     def n_outputs(self) -> int:
@@ -151,14 +160,20 @@ def ballscrew_plant(plant: NominalPlant) -> ct.StateSpace:
     """
     if plant.compliance_enabled:
         return _two_mass_plant(plant)
-    a = np.array([[0.0, 1.0],
-                  [0.0, -plant.viscous_friction_n_s_per_m / plant.mass_kg]])
-    b = np.array([[0.0],
-                  [plant.force_per_ampere_n_per_a / plant.mass_kg]])
+    a = np.array([[0.0, 1.0], [0.0, -plant.viscous_friction_n_s_per_m / plant.mass_kg]])
+    b = np.array([[0.0], [plant.force_per_ampere_n_per_a / plant.mass_kg]])
     c = np.eye(2)[: plant.n_outputs]
     d = np.zeros((plant.n_outputs, 1))
-    return ct.ss(a, b, c, d, inputs=["current_a"], outputs=list(output_names(plant.outputs)),
-                 states=["position_m", "velocity_m_s"], name="ballscrew")
+    return ct.ss(
+        a,
+        b,
+        c,
+        d,
+        inputs=["current_a"],
+        outputs=list(output_names(plant.outputs)),
+        states=["position_m", "velocity_m_s"],
+        name="ballscrew",
+    )
 
 
 def _two_mass_plant(plant: NominalPlant) -> ct.StateSpace:
@@ -166,13 +181,24 @@ def _two_mass_plant(plant: NominalPlant) -> ct.StateSpace:
     m1 = plant.motor_mass_kg
     m2 = plant.mass_kg - m1
     k, c, fv = plant.stiffness_n_per_m, plant.damping_n_s_per_m, plant.viscous_friction_n_s_per_m
-    a = np.array([[0.0, 1.0, 0.0, 0.0],
-                  [-k / m1, -c / m1, k / m1, c / m1],
-                  [0.0, 0.0, 0.0, 1.0],
-                  [k / m2, c / m2, -k / m2, -(c + fv) / m2]])
+    a = np.array(
+        [
+            [0.0, 1.0, 0.0, 0.0],
+            [-k / m1, -c / m1, k / m1, c / m1],
+            [0.0, 0.0, 0.0, 1.0],
+            [k / m2, c / m2, -k / m2, -(c + fv) / m2],
+        ]
+    )
     b = np.array([[0.0], [plant.force_per_ampere_n_per_a / m1], [0.0], [0.0]])
     c_out = np.eye(4)[2:][: plant.n_outputs]
     d = np.zeros((plant.n_outputs, 1))
-    return ct.ss(a, b, c_out, d, inputs=["current_a"], outputs=list(output_names(plant.outputs)),
-                 states=["motor_position_m", "motor_velocity_m_s", "position_m", "velocity_m_s"],
-                 name="ballscrew")
+    return ct.ss(
+        a,
+        b,
+        c_out,
+        d,
+        inputs=["current_a"],
+        outputs=list(output_names(plant.outputs)),
+        states=["motor_position_m", "motor_velocity_m_s", "position_m", "velocity_m_s"],
+        name="ballscrew",
+    )

@@ -5,6 +5,7 @@ Kept out of the default design path: frequency grids for plots cost more than th
 Every figure names the case in its title, labels its axes with units and names every line
 in its legend, the frequency markers (stick-slip 10 rad/s, crossover, Nyquist) included.
 """
+
 from __future__ import annotations
 
 import math
@@ -15,23 +16,35 @@ import control as ct
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .analysis import (controller_gain, disturbance_to_position_gain, loop_gain_function,
-                       ncf_margin_curve, sensitivity_functions)
+from .analysis import (
+    controller_gain,
+    disturbance_to_position_gain,
+    loop_gain_function,
+    ncf_margin_curve,
+    sensitivity_functions,
+)
 from .design import DesignResult, final_controller
 
-__all__ = ["plot_frequency_grid", "write_design_plots", "case_name", "ncf_loop",
-           "DESIGN_PLOT_FILES"]
+__all__ = ["plot_frequency_grid", "write_design_plots", "case_name", "ncf_loop", "DESIGN_PLOT_FILES"]
 
 #: Stick-slip frequency the paper's W(s) targets (Section 2.4) [rad/s].
 STICK_SLIP_RAD_S = 10.0
 #: Display names of the weight presets.
 PRESET_NAMES = {"case1": "Case 1", "case2": "Case 2", "eq9": "Eq. 9", "custom": "custom W"}
 #: The files :func:`write_design_plots` writes, in order.
-DESIGN_PLOT_FILES = ("fig6_disturbance_to_position.png", "fig7_controller_gain.png",
-                     "loop_bode.png", "sensitivity.png", "ncf_margin.png", "nyquist.png")
+DESIGN_PLOT_FILES = (
+    "fig6_disturbance_to_position.png",
+    "fig7_controller_gain.png",
+    "loop_bode.png",
+    "sensitivity.png",
+    "ncf_margin.png",
+    "nyquist.png",
+)
 #: Names of the feedback channels (the controller's first two inputs) in the legends.
-CHANNEL_NAMES = {"position_error_m": ("position error → current", "A/m"),
-                 "velocity_error_m_s": ("velocity error → current", "A/(m/s)")}
+CHANNEL_NAMES = {
+    "position_error_m": ("position error → current", "A/m"),
+    "velocity_error_m_s": ("velocity error → current", "A/(m/s)"),
+}
 
 
 def case_name(result: DesignResult) -> str:
@@ -61,14 +74,29 @@ def _db(values: ArrayLike) -> np.ndarray:
 
 def _mark(ax, result: DesignResult, labels: bool = True) -> None:
     """Log frequency axis, grid and the labelled frequency markers."""
-    ax.axvline(STICK_SLIP_RAD_S, color="0.6", ls=":", lw=1,
-               label=f"stick-slip {STICK_SLIP_RAD_S:g} rad/s" if labels else None)
+    ax.axvline(
+        STICK_SLIP_RAD_S,
+        color="0.6",
+        ls=":",
+        lw=1,
+        label=f"stick-slip {STICK_SLIP_RAD_S:g} rad/s" if labels else None,
+    )
     crossover = result.continuous_margins.crossover_rad_s
     if math.isfinite(crossover):
-        ax.axvline(crossover, color="tab:green", ls=":", lw=1,
-                   label=f"crossover ωc {crossover:.4g} rad/s" if labels else None)
-    ax.axvline(result.spec.nyquist_rad_s, color="tab:red", ls=":", lw=1,
-               label=f"Nyquist π/T {result.spec.nyquist_rad_s:.4g} rad/s" if labels else None)
+        ax.axvline(
+            crossover,
+            color="tab:green",
+            ls=":",
+            lw=1,
+            label=f"crossover ωc {crossover:.4g} rad/s" if labels else None,
+        )
+    ax.axvline(
+        result.spec.nyquist_rad_s,
+        color="tab:red",
+        ls=":",
+        lw=1,
+        label=f"Nyquist π/T {result.spec.nyquist_rad_s:.4g} rad/s" if labels else None,
+    )
     ax.grid(True, which="both", alpha=0.3)
     ax.set_xscale("log")
 
@@ -95,21 +123,41 @@ def _fig6(result: DesignResult, omega, omega_d, subtitle: str, path: Path) -> Pa
     k_f = spec.plant.force_per_ampere_n_per_a
     _, delay = _sampled_loop(result)
     fig, ax = plt.subplots(figsize=(8, 5))
-    ax.plot(omega, _db(disturbance_to_position_gain(result.plant, None, omega, k_f)),
-            color="0.5", ls="--", label="open loop (no control)")
-    ax.plot(omega, _db(disturbance_to_position_gain(result.plant, result.feedback_continuous,
-                                                    omega, k_f)),
-            label=f"closed loop, C (order {result.feedback_continuous.nstates})")
-    ax.plot(omega_d, _db(disturbance_to_position_gain(result.sampled_plant,
-                                                      result.feedback_discrete, omega_d, k_f,
-                                                      delay)),
-            ls="-.", label=f"sampled loop ({spec.discretisation})")
-    return _finish_frequency_plot(fig, ax, result, "|position / friction force| [dB re 1 m/N]",
-                                  "Fig. 6: friction force to table position", subtitle, path, 8)
+    ax.plot(
+        omega,
+        _db(disturbance_to_position_gain(result.plant, None, omega, k_f)),
+        color="0.5",
+        ls="--",
+        label="open loop (no control)",
+    )
+    ax.plot(
+        omega,
+        _db(disturbance_to_position_gain(result.plant, result.feedback_continuous, omega, k_f)),
+        label=f"closed loop, C (order {result.feedback_continuous.nstates})",
+    )
+    ax.plot(
+        omega_d,
+        _db(
+            disturbance_to_position_gain(result.sampled_plant, result.feedback_discrete, omega_d, k_f, delay)
+        ),
+        ls="-.",
+        label=f"sampled loop ({spec.discretisation})",
+    )
+    return _finish_frequency_plot(
+        fig,
+        ax,
+        result,
+        "|position / friction force| [dB re 1 m/N]",
+        "Fig. 6: friction force to table position",
+        subtitle,
+        path,
+        8,
+    )
 
 
-def _finish_frequency_plot(fig, ax, result: DesignResult, ylabel: str, title: str,
-                           subtitle: str, path: Path, legend_size: int) -> Path:
+def _finish_frequency_plot(
+    fig, ax, result: DesignResult, ylabel: str, title: str, subtitle: str, path: Path, legend_size: int
+) -> Path:
     """The markers, labels, case-named title and legend of a frequency plot; saves it."""
     _mark(ax, result)
     ax.set_xlabel("frequency [rad/s]")
@@ -128,17 +176,39 @@ def _fig7(result: DesignResult, omega, omega_d, subtitle: str, path: Path) -> Pa
     gains = controller_gain(result.feedback_continuous, omega)
     gains_full = controller_gain(full, omega)
     gains_d = controller_gain(result.feedback_discrete, omega_d)
-    for index, name in enumerate(result.input_names[:2]):   # the feedback's inputs
+    for index, name in enumerate(result.input_names[:2]):  # the feedback's inputs
         channel, unit = CHANNEL_NAMES.get(name, (f"{name} → current", "A/unit"))
-        line, = ax.plot(omega, _db(gains[:, index]),
-                        label=f"{channel} [dB re 1 {unit}], reduced C")
-        ax.plot(omega, _db(gains_full[:, index]), color=line.get_color(), ls=":", lw=1,
-                label=(f"{channel}, full-order C∞ of the 1-DOF design" if result.two_dof
-                       else f"{channel}, full-order C∞ (order {full.nstates})"))
-        ax.plot(omega_d, _db(gains_d[:, index]), color=line.get_color(), ls="-.", lw=1,
-                label=f"{channel}, discrete ({spec.discretisation})")
-    return _finish_frequency_plot(fig, ax, result, "controller gain [dB re 1 A/m, resp. 1 A/(m/s)]",
-                                  "Fig. 7: gain of C = W·(−C∞,r)·Q^1/2", subtitle, path, 7)
+        (line,) = ax.plot(omega, _db(gains[:, index]), label=f"{channel} [dB re 1 {unit}], reduced C")
+        ax.plot(
+            omega,
+            _db(gains_full[:, index]),
+            color=line.get_color(),
+            ls=":",
+            lw=1,
+            label=(
+                f"{channel}, full-order C∞ of the 1-DOF design"
+                if result.two_dof
+                else f"{channel}, full-order C∞ (order {full.nstates})"
+            ),
+        )
+        ax.plot(
+            omega_d,
+            _db(gains_d[:, index]),
+            color=line.get_color(),
+            ls="-.",
+            lw=1,
+            label=f"{channel}, discrete ({spec.discretisation})",
+        )
+    return _finish_frequency_plot(
+        fig,
+        ax,
+        result,
+        "controller gain [dB re 1 A/m, resp. 1 A/(m/s)]",
+        "Fig. 7: gain of C = W·(−C∞,r)·Q^1/2",
+        subtitle,
+        path,
+        7,
+    )
 
 
 def _phase_at_margin(loop: np.ndarray, omega: np.ndarray, margins) -> np.ndarray:
@@ -173,35 +243,54 @@ def _loop_bode(result: DesignResult, omega, omega_d, path: Path) -> Path:
     _mark(ax_mag, result, labels=True)
     _mark(ax_phase, result, labels=False)
     for margins, values, grid, color, what in (
-            (result.continuous_margins, loop, omega, "C0", "continuous"),
-            (result.discrete_margins, loop_d, omega_d, "C1", "sampled")):  # noqa: B007
+        (result.continuous_margins, loop, omega, "C0", "continuous"),
+        (result.discrete_margins, loop_d, omega_d, "C1", "sampled"),
+    ):  # noqa: B007
         wc = margins.crossover_rad_s
         if math.isfinite(wc):
             angle = -180.0 + margins.phase_margin_deg
-            ax_phase.annotate("", (wc, angle), (wc, -180.0),
-                              arrowprops={"arrowstyle": "<->", "color": color})
-            ax_phase.plot([wc], [angle], "o", color=color, ms=5,
-                          label=f"{what} PM {margins.phase_margin_deg:.3g}° at "
-                                f"{wc:.4g} rad/s")
+            ax_phase.annotate("", (wc, angle), (wc, -180.0), arrowprops={"arrowstyle": "<->", "color": color})
+            ax_phase.plot(
+                [wc],
+                [angle],
+                "o",
+                color=color,
+                ms=5,
+                label=f"{what} PM {margins.phase_margin_deg:.3g}° at {wc:.4g} rad/s",
+            )
         wp = margins.phase_crossover_rad_s
         if math.isfinite(margins.gain_margin_db) and math.isfinite(wp):
-            ax_mag.annotate("", (wp, 0.0), (wp, -margins.gain_margin_db),
-                            arrowprops={"arrowstyle": "<->", "color": color})
-            ax_mag.plot([wp], [-margins.gain_margin_db], "s", color=color, ms=5,
-                        label=f"{what} GM {margins.gain_margin_db:.3g} dB at {wp:.4g} rad/s")
+            ax_mag.annotate(
+                "", (wp, 0.0), (wp, -margins.gain_margin_db), arrowprops={"arrowstyle": "<->", "color": color}
+            )
+            ax_mag.plot(
+                [wp],
+                [-margins.gain_margin_db],
+                "s",
+                color=color,
+                ms=5,
+                label=f"{what} GM {margins.gain_margin_db:.3g} dB at {wp:.4g} rad/s",
+            )
     ax_mag.legend(fontsize=7, loc="lower left")
     ax_phase.legend(fontsize=7, loc="lower left")
     ax_mag.set_ylim(max(ax_mag.get_ylim()[0], -120.0), ax_mag.get_ylim()[1])
-    ax_mag.set_title(f"{case_name(result)}: loop gain L = C P, broken at the plant input "
-                     "(markers: margins)", fontsize=9)
+    ax_mag.set_title(
+        f"{case_name(result)}: loop gain L = C P, broken at the plant input (markers: margins)", fontsize=9
+    )
     return _save(fig, path)
 
 
 def _peak(ax, omega, values, color, name):
     k = int(np.argmax(np.abs(values)))
     peak = float(np.abs(values[k]))
-    ax.plot([omega[k]], [_db(peak)], "v", color=color, ms=7,
-            label=f"peak {name} = {peak:.3g} ({_db(peak):.2f} dB) at {omega[k]:.4g} rad/s")
+    ax.plot(
+        [omega[k]],
+        [_db(peak)],
+        "v",
+        color=color,
+        ms=7,
+        label=f"peak {name} = {peak:.3g} ({_db(peak):.2f} dB) at {omega[k]:.4g} rad/s",
+    )
 
 
 def _sensitivity(result: DesignResult, omega, omega_d, path: Path) -> Path:
@@ -209,8 +298,7 @@ def _sensitivity(result: DesignResult, omega, omega_d, path: Path) -> Path:
 
     s_c, t_c = sensitivity_functions(result.feedback_continuous, result.plant, omega)
     _, delay = _sampled_loop(result)
-    s_d, t_d = sensitivity_functions(result.feedback_discrete, result.sampled_plant, omega_d,
-                                     delay)
+    s_d, t_d = sensitivity_functions(result.feedback_discrete, result.sampled_plant, omega_d, delay)
     fig, ax = plt.subplots(figsize=(8, 5.5))
     ax.plot(omega, _db(s_c), color="C0", label="|S| continuous, S = 1/(1 + L)")
     ax.plot(omega, _db(t_c), color="C3", label="|T| continuous, T = L/(1 + L)")
@@ -224,8 +312,11 @@ def _sensitivity(result: DesignResult, omega, omega_d, path: Path) -> Path:
     ax.set_ylim(max(ax.get_ylim()[0], -80.0), max(ax.get_ylim()[1], 10.0))
     ax.set_xlabel("frequency [rad/s]")
     ax.set_ylabel("magnitude [dB]")
-    ax.set_title(f"{case_name(result)}: sensitivity S and complementary sensitivity T "
-                 "(loop broken at the plant input)", fontsize=9)
+    ax.set_title(
+        f"{case_name(result)}: sensitivity S and complementary sensitivity T "
+        "(loop broken at the plant input)",
+        fontsize=9,
+    )
     ax.legend(fontsize=7, loc="lower left")
     return _save(fig, path)
 
@@ -239,27 +330,43 @@ def _ncf_margin(result: DesignResult, path: Path) -> Path:
     b_reduced = ncf_margin_curve(shaped, reduced, omega)
     fig, ax = plt.subplots(figsize=(8, 6.2))
     ax.plot(omega, b_full, color="C0", label="b(ω), full-order C∞ on Ps")
-    ax.plot(omega, b_reduced, color="C1", ls="-.",
-            label=f"b(ω), reduced C∞,r (order {reduced.nstates}) on Ps")
+    ax.plot(
+        omega, b_reduced, color="C1", ls="-.", label=f"b(ω), reduced C∞,r (order {reduced.nstates}) on Ps"
+    )
     # 1/γ bounds b from below (the 2-DOF synthesis' γ for a 2-DOF design); 1/γmin of the
     # 1-DOF problem on Ps is the largest ncf margin any feedback can have.
-    ax.axhline(1.0 / result.gamma, color="0.4", ls="--", lw=1,
-               label=f"1/γ = {1.0 / result.gamma:.4g} (guaranteed"
-                     + (" by the 2-DOF synthesis)" if result.two_dof else ")"))
+    ax.axhline(
+        1.0 / result.gamma,
+        color="0.4",
+        ls="--",
+        lw=1,
+        label=f"1/γ = {1.0 / result.gamma:.4g} (guaranteed"
+        + (" by the 2-DOF synthesis)" if result.two_dof else ")"),
+    )
     best = 1.0 / result.synthesis.gamma_min
-    ax.axhline(best, color="0.4", ls=":", lw=1,
-               label=f"1/γmin = {best:.4g} (largest achievable on Ps)")
-    for values, color, name, margin in ((b_full, "C0", "C∞", result.ncf_margin),
-                                        (b_reduced, "C1", "C∞,r", result.ncf_margin_reduced)):
+    ax.axhline(best, color="0.4", ls=":", lw=1, label=f"1/γmin = {best:.4g} (largest achievable on Ps)")
+    for values, color, name, margin in (
+        (b_full, "C0", "C∞", result.ncf_margin),
+        (b_reduced, "C1", "C∞,r", result.ncf_margin_reduced),
+    ):
         k = int(np.argmin(values))
-        ax.plot([omega[k]], [values[k]], "o", color=color, ms=6,
-                label=f"min b(ω) {name} = {margin:.4g} at {omega[k]:.3g} rad/s")
+        ax.plot(
+            [omega[k]],
+            [values[k]],
+            "o",
+            color=color,
+            ms=6,
+            label=f"min b(ω) {name} = {margin:.4g} at {omega[k]:.3g} rad/s",
+        )
     _mark(ax, result)
     ax.set_ylim(0.0, 1.05)
     ax.set_xlabel("frequency [rad/s]")
     ax.set_ylabel("b(ω) = 1 / σ̄([I; K](I − Ps K)⁻¹ [I Ps]) [–]")
-    ax.set_title(f"{case_name(result)}: ncf stability margin against frequency (Eq. 7); "
-                 "its minimum is the design's ncf margin", fontsize=9)
+    ax.set_title(
+        f"{case_name(result)}: ncf stability margin against frequency (Eq. 7); "
+        "its minimum is the design's ncf margin",
+        fontsize=9,
+    )
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2)
     return _save(fig, path)
 
@@ -277,25 +384,41 @@ def _nyquist(result: DesignResult, path: Path) -> Path:
     circle = np.linspace(0.0, 2.0 * math.pi, 400)
     ax.plot(np.cos(circle), np.sin(circle), color="0.6", lw=0.9, label="unit circle |L| = 1")
     ax.plot(values.real, values.imag, color="C0", lw=1.3, label="Ld(e^jωT), 0 < ω ≤ π/T")
-    ax.plot(values.real, -values.imag, color="C0", lw=0.9, ls="--",
-            label="Ld, −π/T ≤ ω < 0 (mirror)")
+    ax.plot(values.real, -values.imag, color="C0", lw=0.9, ls="--", label="Ld, −π/T ≤ ω < 0 (mirror)")
     ax.plot([-1.0], [0.0], "x", color="k", ms=9, mew=2, label="critical point −1")
     wc = margins.crossover_rad_s
     if math.isfinite(wc):
         point = sampled(np.array([wc]))[0]
         ax.plot([0.0, point.real], [0.0, point.imag], color="C2", lw=0.9)
-        ax.plot([point.real], [point.imag], "o", color="C2", ms=7,
-                label=f"gain crossover {wc:.4g} rad/s: PM {margins.phase_margin_deg:.3g}°")
+        ax.plot(
+            [point.real],
+            [point.imag],
+            "o",
+            color="C2",
+            ms=7,
+            label=f"gain crossover {wc:.4g} rad/s: PM {margins.phase_margin_deg:.3g}°",
+        )
     wp = margins.phase_crossover_rad_s
     if math.isfinite(margins.gain_margin_db) and math.isfinite(wp):
         point = sampled(np.array([wp]))[0]
-        ax.plot([point.real], [point.imag], "s", color="C3", ms=7,
-                label=f"phase crossover {wp:.4g} rad/s: GM {margins.gain_margin_db:.3g} dB "
-                      f"(|Ld| = {abs(point):.3g})")
+        ax.plot(
+            [point.real],
+            [point.imag],
+            "s",
+            color="C3",
+            ms=7,
+            label=f"phase crossover {wp:.4g} rad/s: GM {margins.gain_margin_db:.3g} dB "
+            f"(|Ld| = {abs(point):.3g})",
+        )
     # The margins printed beside a design are often the continuous loop's: say both here.
     continuous = result.continuous_margins
-    ax.plot([], [], " ", label=f"(continuous loop L: PM {continuous.phase_margin_deg:.3g}°, "
-                               f"GM {continuous.gain_margin_db:.3g} dB)")
+    ax.plot(
+        [],
+        [],
+        " ",
+        label=f"(continuous loop L: PM {continuous.phase_margin_deg:.3g}°, "
+        f"GM {continuous.gain_margin_db:.3g} dB)",
+    )
     ax.axhline(0.0, color="k", lw=0.6)
     ax.axvline(0.0, color="k", lw=0.6)
     ax.set_xlim(-2.5, 1.5)
@@ -304,15 +427,19 @@ def _nyquist(result: DesignResult, path: Path) -> Path:
     ax.grid(True, alpha=0.3)
     ax.set_xlabel("Re Ld [–]")
     ax.set_ylabel("Im Ld [–]")
-    ax.set_title(f"{case_name(result)}: Nyquist plot of the sampled loop Ld = Cd Pd "
-                 f"(T = {result.spec.sample_time:g} s, {result.spec.discretisation}; "
-                 "zoomed on −1)", fontsize=9)
+    ax.set_title(
+        f"{case_name(result)}: Nyquist plot of the sampled loop Ld = Cd Pd "
+        f"(T = {result.spec.sample_time:g} s, {result.spec.discretisation}; "
+        "zoomed on −1)",
+        fontsize=9,
+    )
     ax.legend(fontsize=7, loc="upper right")
     return _save(fig, path)
 
 
-def write_design_plots(result: DesignResult, out_dir: Union[str, Path],
-                       names: Sequence[str] = DESIGN_PLOT_FILES) -> List[Path]:
+def write_design_plots(
+    result: DesignResult, out_dir: Union[str, Path], names: Sequence[str] = DESIGN_PLOT_FILES
+) -> List[Path]:
     """Write the :data:`DESIGN_PLOT_FILES` (or those of them in ``names``) into ``out_dir``
     (created if needed).
 
@@ -333,8 +460,7 @@ def write_design_plots(result: DesignResult, out_dir: Union[str, Path],
     """
     unknown = sorted(set(names) - set(DESIGN_PLOT_FILES))
     if unknown:
-        raise ValueError(f"names: unknown design figure(s) {unknown}; "
-                         f"known: {list(DESIGN_PLOT_FILES)}")
+        raise ValueError(f"names: unknown design figure(s) {unknown}; known: {list(DESIGN_PLOT_FILES)}")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -344,13 +470,16 @@ def write_design_plots(result: DesignResult, out_dir: Union[str, Path],
     omega = plot_frequency_grid(result)
     omega_d = omega[omega <= result.spec.nyquist_rad_s]
     spec = result.spec
-    subtitle = (f"W: {spec.weight.preset}, Q^1/2 diag {np.diag(spec.q_sqrt).tolist()}, "
-                f"γ = {result.gamma:.3g} ({spec.gamma_factor:g}·γmin), T = {spec.sample_time:g} s")
-    writers = (lambda path: _fig6(result, omega, omega_d, subtitle, path),
-               lambda path: _fig7(result, omega, omega_d, subtitle, path),
-               lambda path: _loop_bode(result, omega, omega_d, path),
-               lambda path: _sensitivity(result, omega, omega_d, path),
-               lambda path: _ncf_margin(result, path),
-               lambda path: _nyquist(result, path))
-    return [write(out / name) for name, write in zip(DESIGN_PLOT_FILES, writers)
-            if name in names]
+    subtitle = (
+        f"W: {spec.weight.preset}, Q^1/2 diag {np.diag(spec.q_sqrt).tolist()}, "
+        f"γ = {result.gamma:.3g} ({spec.gamma_factor:g}·γmin), T = {spec.sample_time:g} s"
+    )
+    writers = (
+        lambda path: _fig6(result, omega, omega_d, subtitle, path),
+        lambda path: _fig7(result, omega, omega_d, subtitle, path),
+        lambda path: _loop_bode(result, omega, omega_d, path),
+        lambda path: _sensitivity(result, omega, omega_d, path),
+        lambda path: _ncf_margin(result, path),
+        lambda path: _nyquist(result, path),
+    )
+    return [write(out / name) for name, write in zip(DESIGN_PLOT_FILES, writers) if name in names]

@@ -3,6 +3,7 @@
 The closed-loop stability check of the truncated controller needs the plant and lives in
 :func:`hls_design.design.design`.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -40,8 +41,9 @@ class ReducedController:
     error_bound: float
 
 
-def balanced_truncation(system: ct.StateSpace, order: int,
-                        parameter: str = "reduced_order") -> ReducedController:
+def balanced_truncation(
+    system: ct.StateSpace, order: int, parameter: str = "reduced_order"
+) -> ReducedController:
     """Reduce a continuous-time system to ``order`` states by balanced truncation.
 
     Square-root balanced truncation (SLICOT AB09AD) of a stable system; if the system has
@@ -73,11 +75,11 @@ def balanced_truncation(system: ct.StateSpace, order: int,
     if unstable:
         if order < unstable:
             raise ReductionError(
-                parameter, f"is {order}, but the controller has {unstable} poles with Re >= 0 "
-                           "that truncation must keep")
+                parameter,
+                f"is {order}, but the controller has {unstable} poles with Re >= 0 that truncation must keep",
+            )
         # alpha = 0 puts the boundary on the jw axis; the unstable part is kept whole.
-        nr, ar, br, cr, _, hsv = ab09md("C", "B", "N", n, m, p, a, b, c, alpha=0.0,
-                                        nr=order, tol=0.0)
+        nr, ar, br, cr, _, hsv = ab09md("C", "B", "N", n, m, p, a, b, c, alpha=0.0, nr=order, tol=0.0)
     elif order == n:
         nr, ar, br, cr, hsv = n, a, b, c, _hankel_singular_values(system)
     else:
@@ -85,12 +87,19 @@ def balanced_truncation(system: ct.StateSpace, order: int,
     hsv = np.sort(np.asarray(hsv, dtype=float))[::-1]
     if nr != order:
         raise ReductionError(
-            parameter, f"is {order}, but the controller's minimal realisation has only {nr} "
-                       f"states (Hankel singular values {np.array2string(hsv, precision=3)})")
+            parameter,
+            f"is {order}, but the controller's minimal realisation has only {nr} "
+            f"states (Hankel singular values {np.array2string(hsv, precision=3)})",
+        )
     kept_stable = order - unstable
     bound = float(2.0 * np.sum(hsv[kept_stable:])) if order < n else 0.0
-    reduced = ct.ss(ar[:nr, :nr], br[:nr, :], cr[:, :nr], np.asarray(system.D, dtype=float),
-                    name=f"{system.name}_r{order}" if system.name else None)
+    reduced = ct.ss(
+        ar[:nr, :nr],
+        br[:nr, :],
+        cr[:, :nr],
+        np.asarray(system.D, dtype=float),
+        name=f"{system.name}_r{order}" if system.name else None,
+    )
     return ReducedController(reduced, n, order, hsv, bound)
 
 

@@ -1,4 +1,5 @@
 """Readable summaries of a design and its comparison with the paper's printed Eq. 18–20."""
+
 from __future__ import annotations
 
 import math
@@ -23,12 +24,15 @@ __all__ = [
 # The paper's printed controllers (two significant digits), descending powers of s, one
 # numerator per controller input (position, velocity) over a common denominator. Eq. 18
 # and 19 are the sign of the negative-feedback controller (-C∞ in Eq. 6's convention).
-PAPER_EQ18 = {"numerators": ((2.7e3, 2.9e7, 2.2e10, 5.6e10), (9.2e3, 9.7e7, 2.9e10, 7.3e10)),
-              "denominator": (1.0, 1.9e4, 1.0e8, 1.4e10, 3.5e10)}
-PAPER_EQ19 = {"numerators": ((2.9e2, 2.0e6), (9.5e2, 2.6e6)),
-              "denominator": (1.0, 1.0e4, 1.2e6)}
-PAPER_EQ20 = {"numerators": ((1.0e8, 7.2e10, 7.2e10), (5.5e6, 1.2e9, 1.2e9)),
-              "denominator": (5.0e-2, 5.5e2, 5.9e4, 9.7e5, 0.0)}
+PAPER_EQ18 = {
+    "numerators": ((2.7e3, 2.9e7, 2.2e10, 5.6e10), (9.2e3, 9.7e7, 2.9e10, 7.3e10)),
+    "denominator": (1.0, 1.9e4, 1.0e8, 1.4e10, 3.5e10),
+}
+PAPER_EQ19 = {"numerators": ((2.9e2, 2.0e6), (9.5e2, 2.6e6)), "denominator": (1.0, 1.0e4, 1.2e6)}
+PAPER_EQ20 = {
+    "numerators": ((1.0e8, 7.2e10, 7.2e10), (5.5e6, 1.2e9, 1.2e9)),
+    "denominator": (5.0e-2, 5.5e2, 5.9e4, 9.7e5, 0.0),
+}
 
 
 def transfer_coefficients(system: ct.StateSpace, output: int = 0) -> Tuple[List[np.ndarray], np.ndarray]:
@@ -54,15 +58,16 @@ def transfer_coefficients(system: ct.StateSpace, output: int = 0) -> Tuple[List[
     return numerators, denominator
 
 
-def monic_transfer_coefficients(system: ct.StateSpace, output: int = 0,
-                                rtol: float = 1e-9) -> Tuple[List[np.ndarray], np.ndarray]:
+def monic_transfer_coefficients(
+    system: ct.StateSpace, output: int = 0, rtol: float = 1e-9
+) -> Tuple[List[np.ndarray], np.ndarray]:
     """:func:`transfer_coefficients` with numerically-zero leading numerator terms dropped."""
     numerators, denominator = transfer_coefficients(system, output)
     trimmed = []
     for numerator in numerators:
         scale = np.max(np.abs(numerator)) if numerator.size else 0.0
         keep = np.flatnonzero(np.abs(numerator) > rtol * scale)
-        trimmed.append(numerator[keep[0]:] if keep.size else numerator[-1:])
+        trimmed.append(numerator[keep[0] :] if keep.size else numerator[-1:])
     return trimmed, denominator
 
 
@@ -109,8 +114,11 @@ def compare_coefficients(ours: Sequence[float], paper: Sequence[float]) -> List[
 def _two_dof_lines(result) -> List[str]:
     block = result.spec.two_dof
     syn = result.two_dof.synthesis
-    model = (f"1/({block.time_constant_s:g} s + 1)" if block.time_constant_s > 0.0 else
-             f"wn {block.natural_frequency_rad_s:g} rad/s, damping {block.damping:g}")
+    model = (
+        f"1/({block.time_constant_s:g} s + 1)"
+        if block.time_constant_s > 0.0
+        else f"wn {block.natural_frequency_rad_s:g} rad/s, damping {block.damping:g}"
+    )
     return [
         f"2-DOF     (Hoyle, Limebeer & Vinnicombe; S&P 9.4.3) rho = {syn.rho:g}, T_ref: {model}; "
         f"gamma_min = {syn.gamma_min:.5g}, gamma = {syn.gamma:.5g} (1-DOF gamma_min "
@@ -136,8 +144,11 @@ def format_summary(result: DesignResult) -> str:
     residual_x, residual_z = syn.riccati_residuals()
     cm, dm = result.continuous_margins, result.discrete_margins
     q = spec.q_sqrt
-    q_text = (f"diag({', '.join(f'{v:g}' for v in np.diag(q))})"
-              if np.count_nonzero(q - np.diag(np.diag(q))) == 0 else np.array2string(q))
+    q_text = (
+        f"diag({', '.join(f'{v:g}' for v in np.diag(q))})"
+        if np.count_nonzero(q - np.diag(np.diag(q))) == 0
+        else np.array2string(q)
+    )
     lines = [
         "H-infinity loop-shaping design (McFarlane-Glover, normalised coprime factors)",
         f"Plant     Kt {plant.torque_constant_n_m_per_a:g} N·m/A, Fv {plant.viscous_friction_n_s_per_m:g} N·s/m, "
@@ -153,28 +164,40 @@ def format_summary(result: DesignResult) -> str:
     ]
     if result.two_dof is not None:
         lines += _two_dof_lines(result)
-        final_label = (f"C = W·K_r(M [e; e_vel; r - r0; r_vel]) (2-DOF, order "
-                       f"{result.controller_continuous.nstates}), current [A]:")
+        final_label = (
+            f"C = W·K_r(M [e; e_vel; r - r0; r_vel]) (2-DOF, order "
+            f"{result.controller_continuous.nstates}), current [A]:"
+        )
     else:
-        for label, reduced in (("C_inf   (Eq. 18 form, -C_inf, order {n})", False),
-                               ("C_inf,r (Eq. 19 form, balanced truncation to order {n})", True)):
+        for label, reduced in (
+            ("C_inf   (Eq. 18 form, -C_inf, order {n})", False),
+            ("C_inf,r (Eq. 19 form, balanced truncation to order {n})", True),
+        ):
             system = _negative_feedback_c_inf(result, reduced)
             numerators, denominator = monic_transfer_coefficients(system)
             lines.append(label.format(n=system.nstates) + ":")
             for name, numerator in zip(result.input_names, numerators):
-                lines.append(f"    {name:>20}: ({format_polynomial(numerator)}) / ({format_polynomial(denominator)})")
-        final_label = (f"C = W·(-C_inf,r)·Q^1/2 (Eq. 20 form, order "
-                       f"{result.controller_continuous.nstates}), negative feedback u = C (r - y), "
-                       "current [A]:")
-    lines.append(f"          Hankel singular values of {'K' if result.two_dof else 'C_inf'}: "
-                 f"{np.array2string(result.reduction.hankel_singular_values, precision=4)}; "
-                 f"truncation bound 2·sum(discarded) = {result.reduction.error_bound:.3g}")
+                lines.append(
+                    f"    {name:>20}: ({format_polynomial(numerator)}) / ({format_polynomial(denominator)})"
+                )
+        final_label = (
+            f"C = W·(-C_inf,r)·Q^1/2 (Eq. 20 form, order "
+            f"{result.controller_continuous.nstates}), negative feedback u = C (r - y), "
+            "current [A]:"
+        )
+    lines.append(
+        f"          Hankel singular values of {'K' if result.two_dof else 'C_inf'}: "
+        f"{np.array2string(result.reduction.hankel_singular_values, precision=4)}; "
+        f"truncation bound 2·sum(discarded) = {result.reduction.error_bound:.3g}"
+    )
     numerators, denominator = monic_transfer_coefficients(result.controller_continuous)
     lines.append(final_label)
     for name, numerator in zip(result.input_names, numerators):
         lines.append(f"    {name:>20}: ({format_polynomial(numerator)}) / ({format_polynomial(denominator)})")
-    poles = ", ".join(f"{v.real:.4g}" + (f"{v.imag:+.4g}j" if abs(v.imag) > 0 else "")
-                      for v in sorted(result.controller_poles, key=abs))
+    poles = ", ".join(
+        f"{v.real:.4g}" + (f"{v.imag:+.4g}j" if abs(v.imag) > 0 else "")
+        for v in sorted(result.controller_poles, key=abs)
+    )
     lines.append(f"    poles: {poles}")
     lines += [
         "Loop      broken at the plant input, L = C P:",

@@ -12,6 +12,7 @@ For a shaped plant ``Ps = {A, B, C, D}`` with p outputs and m inputs::
 ``C∞`` is a *positive*-feedback controller (u = C∞ y) for Ps. It guarantees
 ``‖[I; C∞](I - Ps C∞)⁻¹ [I Ps]‖∞ <= γ`` (see :mod:`hls_design.analysis`).
 """
+
 from __future__ import annotations
 
 import math
@@ -94,12 +95,17 @@ def _uncovered_modes(a: np.ndarray, gain: np.ndarray, side: str) -> list:
 
 
 def _format_modes(modes) -> str:
-    return ", ".join(f"s = {complex(m).real:.4g}{complex(m).imag:+.4g}j" if abs(complex(m).imag) > 0
-                     else f"s = {complex(m).real:.4g}" for m in modes)
+    return ", ".join(
+        f"s = {complex(m).real:.4g}{complex(m).imag:+.4g}j"
+        if abs(complex(m).imag) > 0
+        else f"s = {complex(m).real:.4g}"
+        for m in modes
+    )
 
 
-def check_stabilisable_detectable(system: ct.StateSpace, input_parameter: str = "weight",
-                                  output_parameter: str = "q_sqrt") -> None:
+def check_stabilisable_detectable(
+    system: ct.StateSpace, input_parameter: str = "weight", output_parameter: str = "q_sqrt"
+) -> None:
     """PBH test of (A, B) stabilisable and (C, A) detectable, including the jω axis.
 
     The Riccati equations of the synthesis have stabilising solutions only then.
@@ -120,17 +126,32 @@ def check_stabilisable_detectable(system: ct.StateSpace, input_parameter: str = 
     """
     a, b, c = (np.asarray(m, dtype=float) for m in (system.A, system.B, system.C))
     # Detectability of (A, C) is stabilisability of the dual (A^T, C^T).
-    checks = ((a, b, input_parameter, "stabilisable", "cannot be reached from the input "
-               "(does W have a zero on a plant pole, e.g. a zero at s = 0?)", "uncontrollable_modes"),
-              (a.T, c.T, output_parameter, "detectable", "do not reach the weighted outputs "
-               "(is a Q^½ row or the position channel zero?)", "unobservable_modes"))
+    checks = (
+        (
+            a,
+            b,
+            input_parameter,
+            "stabilisable",
+            "cannot be reached from the input (does W have a zero on a plant pole, e.g. a zero at s = 0?)",
+            "uncontrollable_modes",
+        ),
+        (
+            a.T,
+            c.T,
+            output_parameter,
+            "detectable",
+            "do not reach the weighted outputs (is a Q^½ row or the position channel zero?)",
+            "unobservable_modes",
+        ),
+    )
     for matrix, gain, parameter, property_, why, key in checks:
         modes = _uncovered_modes(matrix, gain, "input")
         if modes:
             raise StabilisabilityError(
                 parameter,
                 f"the shaped plant Q^½ P W is not {property_}: mode(s) {_format_modes(modes)} {why}",
-                {key: [[complex(m).real, complex(m).imag] for m in modes]})
+                {key: [[complex(m).real, complex(m).imag] for m in modes]},
+            )
 
 
 def riccati_residual_x(system: ct.StateSpace, x: np.ndarray) -> float:
@@ -204,8 +225,7 @@ class NcfSynthesis:
 
     def riccati_residuals(self) -> Tuple[float, float]:
         """Relative residuals of the X and Z equations."""
-        return (riccati_residual_x(self.shaped_plant, self.x),
-                riccati_residual_z(self.shaped_plant, self.z))
+        return (riccati_residual_x(self.shaped_plant, self.x), riccati_residual_z(self.shaped_plant, self.z))
 
     def observer_form(self) -> ct.StateSpace:
         """Eq. 12–13: ``x_k' = (A + BF + HC) x_k + H y_k``, ``u_k = F x_k``.
@@ -222,8 +242,7 @@ class NcfSynthesis:
         a, b, c, d = _abcd(self.shaped_plant)
         if np.any(d != 0.0):
             raise ValueError("the observer form of Eq. 12-13 holds for D = 0 only")
-        return ct.ss(a + b @ self.f + self.h @ c, self.h, self.f, np.zeros(d.T.shape),
-                     name="observer_form")
+        return ct.ss(a + b @ self.f + self.h @ c, self.h, self.f, np.zeros(d.T.shape), name="observer_form")
 
 
 #: Largest gamma_factor taken: beyond it γ² overflows float64 (a fuzz test found 8e153), and
@@ -231,9 +250,13 @@ class NcfSynthesis:
 MAX_GAMMA_FACTOR = 1.0e6
 
 
-def ncf_synthesis(system: ct.StateSpace, gamma_factor: float = 1.1, *,
-                  input_parameter: str = "weight",
-                  output_parameter: str = "q_sqrt") -> NcfSynthesis:
+def ncf_synthesis(
+    system: ct.StateSpace,
+    gamma_factor: float = 1.1,
+    *,
+    input_parameter: str = "weight",
+    output_parameter: str = "q_sqrt",
+) -> NcfSynthesis:
     """McFarlane–Glover loop-shaping controller for a shaped plant.
 
     Parameters
@@ -258,10 +281,14 @@ def ncf_synthesis(system: ct.StateSpace, gamma_factor: float = 1.1, *,
         Ps not stabilisable or not detectable, or a Riccati equation has no stabilising
         solution.
     """
-    if not is_real_number(gamma_factor) or not math.isfinite(gamma_factor) \
-            or not 1.0 < gamma_factor <= MAX_GAMMA_FACTOR:
-        raise DesignError("gamma_factor", f"must be a number in (1, {MAX_GAMMA_FACTOR:g}], "
-                                          f"got {gamma_factor!r}")
+    if (
+        not is_real_number(gamma_factor)
+        or not math.isfinite(gamma_factor)
+        or not 1.0 < gamma_factor <= MAX_GAMMA_FACTOR
+    ):
+        raise DesignError(
+            "gamma_factor", f"must be a number in (1, {MAX_GAMMA_FACTOR:g}], got {gamma_factor!r}"
+        )
     check_stabilisable_detectable(system, input_parameter, output_parameter)
     a, b, c, d = _abcd(system)
     n = a.shape[0]
@@ -272,8 +299,8 @@ def ncf_synthesis(system: ct.StateSpace, gamma_factor: float = 1.1, *,
         z = sla.solve_continuous_are(ar.T, c.T, b @ s_inv @ b.T, np.linalg.inv(r_inv))
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise StabilisabilityError(
-            input_parameter, f"the Riccati equations of the shaped plant have no stabilising "
-                             f"solution ({exc})") from exc
+            input_parameter, f"the Riccati equations of the shaped plant have no stabilising solution ({exc})"
+        ) from exc
     x = 0.5 * (x + x.T)
     z = 0.5 * (z + z.T)
     _check_stabilising(ar - b @ s_inv @ b.T @ x, "control (X)", input_parameter)
@@ -284,8 +311,8 @@ def ncf_synthesis(system: ct.StateSpace, gamma_factor: float = 1.1, *,
     gamma_min = float(np.sqrt(1.0 + max(lambda_max, 0.0)))
     gamma = float(gamma_factor) * gamma_min
     f = -s_inv @ (d.T @ c + b.T @ x)
-    l_matrix = (1.0 - gamma ** 2) * np.eye(n) + x @ z
-    h = gamma ** 2 * np.linalg.solve(l_matrix.T, z @ c.T)
+    l_matrix = (1.0 - gamma**2) * np.eye(n) + x @ z
+    h = gamma**2 * np.linalg.solve(l_matrix.T, z @ c.T)
     controller = ct.ss(a + b @ f + h @ (c + d @ f), h, b.T @ x, -d.T, name="C_inf")
     return NcfSynthesis(system, x, z, gamma_min, gamma, float(gamma_factor), f, h, controller)
 
@@ -294,5 +321,7 @@ def _check_stabilising(closed: np.ndarray, which: str, parameter: str) -> None:
     worst = float(np.max(np.linalg.eigvals(closed).real)) if closed.size else -1.0
     if worst >= 0.0:
         raise StabilisabilityError(
-            parameter, f"the {which} Riccati solution is not stabilising "
-                       f"(closed-loop eigenvalue with real part {worst:.3g})")
+            parameter,
+            f"the {which} Riccati solution is not stabilising "
+            f"(closed-loop eigenvalue with real part {worst:.3g})",
+        )

@@ -157,6 +157,7 @@ How python-control's ``hinfsyn`` (SLICOT SB10AD) was checked, and why it is not 
   see; the "solution" is then not stabilising in truth and its controller breaks the
   bound. Hence the explicit eigenvalue test and the controller of our own above.
 """
+
 from __future__ import annotations
 
 import math
@@ -201,8 +202,11 @@ def _positive_number(value, parameter: str) -> float:
     return float(value)
 
 
-def reference_model(natural_frequency_rad_s: Optional[float] = None, damping: float = 1.0,
-                    time_constant_s: Optional[float] = None) -> ct.StateSpace:
+def reference_model(
+    natural_frequency_rad_s: Optional[float] = None,
+    damping: float = 1.0,
+    time_constant_s: Optional[float] = None,
+) -> ct.StateSpace:
     """Reference model T_ref: ``ωn²/(s² + 2ζωn s + ωn²)`` or ``1/(τ s + 1)``.
 
     Give exactly one of ``natural_frequency_rad_s`` and ``time_constant_s``.
@@ -232,23 +236,25 @@ def reference_model(natural_frequency_rad_s: Optional[float] = None, damping: fl
         models asked for.
     """
     if natural_frequency_rad_s is None and time_constant_s is None:
-        raise DesignError("two_dof.natural_frequency_rad_s",
-                          "give natural_frequency_rad_s (second-order model) or "
-                          "time_constant_s (first-order model)")
+        raise DesignError(
+            "two_dof.natural_frequency_rad_s",
+            "give natural_frequency_rad_s (second-order model) or time_constant_s (first-order model)",
+        )
     if natural_frequency_rad_s is not None and time_constant_s is not None:
-        raise DesignError("two_dof.time_constant_s",
-                          "give either natural_frequency_rad_s or time_constant_s, not both")
+        raise DesignError(
+            "two_dof.time_constant_s", "give either natural_frequency_rad_s or time_constant_s, not both"
+        )
     zeta = _positive_number(damping, "two_dof.damping")
     if time_constant_s is not None:
         tau = _positive_number(time_constant_s, "two_dof.time_constant_s")
         if zeta != 1.0:
-            raise DesignError("two_dof.damping",
-                              f"applies to the second-order model only (got {damping!r} "
-                              "with time_constant_s)")
+            raise DesignError(
+                "two_dof.damping",
+                f"applies to the second-order model only (got {damping!r} with time_constant_s)",
+            )
         return ct.ss([[-1.0 / tau]], [[1.0 / tau]], [[1.0]], [[0.0]], name="T_ref")
     wn = _positive_number(natural_frequency_rad_s, "two_dof.natural_frequency_rad_s")
-    return ct.ss([[0.0, wn], [-wn, -2.0 * zeta * wn]], [[0.0], [wn]], [[1.0, 0.0]], [[0.0]],
-                 name="T_ref")
+    return ct.ss([[0.0, wn], [-wn, -2.0 * zeta * wn]], [[0.0], [wn]], [[1.0, 0.0]], [[0.0]], name="T_ref")
 
 
 def _check_rho(rho) -> float:
@@ -259,8 +265,9 @@ def _check_rho(rho) -> float:
 
 def _check_shaped_plant(system) -> ct.StateSpace:
     if not isinstance(system, ct.StateSpace):
-        raise DesignError("two_dof.shaped_plant",
-                          f"must be a control.StateSpace, got {type(system).__name__}")
+        raise DesignError(
+            "two_dof.shaped_plant", f"must be a control.StateSpace, got {type(system).__name__}"
+        )
     if system.dt not in (0, None):
         raise DesignError("two_dof.shaped_plant", f"must be continuous-time, got dt={system.dt}")
     if system.nstates == 0:
@@ -274,19 +281,22 @@ def _check_tracked(tracked_outputs, p: int) -> Tuple[int, ...]:
     try:
         values = list(tracked_outputs)
     except TypeError:
-        raise DesignError("two_dof.tracked_outputs", f"must be a sequence of output "
-                                                     f"indices, got {tracked_outputs!r}") from None
+        raise DesignError(
+            "two_dof.tracked_outputs", f"must be a sequence of output indices, got {tracked_outputs!r}"
+        ) from None
     if not values:
         raise DesignError("two_dof.tracked_outputs", "is empty: track at least one output")
     indices = []
     for value in values:
         if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-            raise DesignError("two_dof.tracked_outputs",
-                              f"entries must be integer output indices, got {value!r}")
+            raise DesignError(
+                "two_dof.tracked_outputs", f"entries must be integer output indices, got {value!r}"
+            )
         if not 0 <= int(value) < p:
-            raise DesignError("two_dof.tracked_outputs",
-                              f"index {int(value)} is out of range for a shaped plant with "
-                              f"{p} outputs (0 ... {p - 1})")
+            raise DesignError(
+                "two_dof.tracked_outputs",
+                f"index {int(value)} is out of range for a shaped plant with {p} outputs (0 ... {p - 1})",
+            )
         indices.append(int(value))
     if len(set(indices)) != len(indices):
         raise DesignError("two_dof.tracked_outputs", f"has repeated indices {indices}")
@@ -303,43 +313,54 @@ def _check_reference(reference, p_r: int) -> ct.StateSpace:
                 num = np.trim_zeros(np.atleast_1d(reference.num[i][j]), "f")
                 den = np.trim_zeros(np.atleast_1d(reference.den[i][j]), "f")
                 if num.size > den.size:
-                    raise DesignError(parameter, f"entry ({i}, {j}) is improper (numerator "
-                                                 f"degree {num.size - 1} > denominator degree "
-                                                 f"{den.size - 1}): T_ref must be proper")
+                    raise DesignError(
+                        parameter,
+                        f"entry ({i}, {j}) is improper (numerator "
+                        f"degree {num.size - 1} > denominator degree "
+                        f"{den.size - 1}): T_ref must be proper",
+                    )
         reference = ct.ss(reference)
     if not isinstance(reference, ct.StateSpace):
-        raise DesignError(parameter, f"must be a control.StateSpace or TransferFunction, "
-                                     f"got {type(reference).__name__}")
+        raise DesignError(
+            parameter, f"must be a control.StateSpace or TransferFunction, got {type(reference).__name__}"
+        )
     if reference.dt not in (0, None):
         raise DesignError(parameter, f"must be continuous-time, got dt={reference.dt}")
     if (reference.noutputs, reference.ninputs) != (p_r, p_r):
-        raise DesignError(parameter, f"must be {p_r}x{p_r} (references -> tracked outputs), "
-                                     f"got {reference.noutputs}x{reference.ninputs}")
+        raise DesignError(
+            parameter,
+            f"must be {p_r}x{p_r} (references -> tracked outputs), "
+            f"got {reference.noutputs}x{reference.ninputs}",
+        )
     a = np.asarray(reference.A, dtype=float)
     if a.size and not np.all(np.isfinite(a)):
         raise DesignError(parameter, "has non-finite entries")
     poles = np.linalg.eigvals(a) if a.size else np.array([])
     if poles.size and np.max(poles.real) >= 0.0:
         worst = poles[np.argmax(poles.real)]
-        raise DesignError(parameter, f"is not stable (pole s = {complex(worst):.6g}): "
-                                     "T_ref must be stable",
-                          {"max_real_pole": float(np.max(poles.real))})
+        raise DesignError(
+            parameter,
+            f"is not stable (pole s = {complex(worst):.6g}): T_ref must be stable",
+            {"max_real_pole": float(np.max(poles.real))},
+        )
     return reference
 
 
 def _coprime_input(shaped: ct.StateSpace) -> Tuple[np.ndarray, np.ndarray]:
     """``B_φ = (B Dᵀ + Z Cᵀ) R^-½`` and ``R^½`` of ``M̃⁻¹ = {A, B_φ, C, R^½}``."""
     _, b, c, d = _abcd(shaped)
-    z = ncf_synthesis(shaped, 1.1, input_parameter="two_dof.shaped_plant",
-                      output_parameter="two_dof.shaped_plant").z
+    z = ncf_synthesis(
+        shaped, 1.1, input_parameter="two_dof.shaped_plant", output_parameter="two_dof.shaped_plant"
+    ).z
     eigenvalues, vectors = np.linalg.eigh(np.eye(d.shape[0]) + d @ d.T)
     r_half = (vectors * np.sqrt(eigenvalues)) @ vectors.T
     r_half_inv = (vectors / np.sqrt(eigenvalues)) @ vectors.T
     return (b @ d.T + z @ c.T) @ r_half_inv, r_half
 
 
-def _build_plant(shaped: ct.StateSpace, reference: ct.StateSpace, rho: float,
-                 tracked: Tuple[int, ...]) -> ct.StateSpace:
+def _build_plant(
+    shaped: ct.StateSpace, reference: ct.StateSpace, rho: float, tracked: Tuple[int, ...]
+) -> ct.StateSpace:
     a, b, c, d = _abcd(shaped)
     ar, br, cr, dr = _abcd(reference)
     n, nr = a.shape[0], ar.shape[0]
@@ -350,33 +371,44 @@ def _build_plant(shaped: ct.StateSpace, reference: ct.StateSpace, rho: float,
     z_np, z_rp, z_pm = np.zeros((n, pr)), np.zeros((nr, p)), np.zeros((nr, m))
     big_a = np.block([[a, np.zeros((n, nr))], [np.zeros((nr, n)), ar]])
     big_b = np.block([[z_np, b_phi, b], [br, z_rp, z_pm]])
-    big_c = np.block([
-        [np.zeros((m, n + nr))],
-        [c, np.zeros((p, nr))],
-        [rho * sel @ c, -rho ** 2 * cr],
-        [np.zeros((pr, n + nr))],
-        [c, np.zeros((p, nr))],
-    ])
-    big_d = np.block([
-        [np.zeros((m, pr)), np.zeros((m, p)), np.eye(m)],
-        [np.zeros((p, pr)), r_half, d],
-        [-rho ** 2 * dr, rho * sel @ r_half, rho * sel @ d],
-        [rho * np.eye(pr), np.zeros((pr, p)), np.zeros((pr, m))],
-        [np.zeros((p, pr)), r_half, d],
-    ])
-    inputs = ([f"r[{i}]" for i in range(pr)] + [f"phi[{i}]" for i in range(p)]
-              + [f"u_s[{i}]" for i in range(m)])
-    outputs = ([f"z_u[{i}]" for i in range(m)] + [f"z_y[{i}]" for i in range(p)]
-               + [f"e[{i}]" for i in range(pr)] + [f"beta[{i}]" for i in range(pr)]
-               + [f"y_s[{i}]" for i in range(p)])
+    big_c = np.block(
+        [
+            [np.zeros((m, n + nr))],
+            [c, np.zeros((p, nr))],
+            [rho * sel @ c, -(rho**2) * cr],
+            [np.zeros((pr, n + nr))],
+            [c, np.zeros((p, nr))],
+        ]
+    )
+    big_d = np.block(
+        [
+            [np.zeros((m, pr)), np.zeros((m, p)), np.eye(m)],
+            [np.zeros((p, pr)), r_half, d],
+            [-(rho**2) * dr, rho * sel @ r_half, rho * sel @ d],
+            [rho * np.eye(pr), np.zeros((pr, p)), np.zeros((pr, m))],
+            [np.zeros((p, pr)), r_half, d],
+        ]
+    )
+    inputs = (
+        [f"r[{i}]" for i in range(pr)] + [f"phi[{i}]" for i in range(p)] + [f"u_s[{i}]" for i in range(m)]
+    )
+    outputs = (
+        [f"z_u[{i}]" for i in range(m)]
+        + [f"z_y[{i}]" for i in range(p)]
+        + [f"e[{i}]" for i in range(pr)]
+        + [f"beta[{i}]" for i in range(pr)]
+        + [f"y_s[{i}]" for i in range(p)]
+    )
     states = [f"x_s[{i}]" for i in range(n)] + [f"x_r[{i}]" for i in range(nr)]
-    return ct.ss(big_a, big_b, big_c, big_d, inputs=inputs, outputs=outputs, states=states,
-                 name="P_2dof")
+    return ct.ss(big_a, big_b, big_c, big_d, inputs=inputs, outputs=outputs, states=states, name="P_2dof")
 
 
-def two_dof_generalised_plant(shaped_plant: ct.StateSpace, reference_model: ct.StateSpace,
-                              rho: float, tracked_outputs: Optional[Sequence[int]] = None
-                              ) -> ct.StateSpace:
+def two_dof_generalised_plant(
+    shaped_plant: ct.StateSpace,
+    reference_model: ct.StateSpace,
+    rho: float,
+    tracked_outputs: Optional[Sequence[int]] = None,
+) -> ct.StateSpace:
     """The generalised plant P of the 2-DOF problem (module docstring; S&P eq. 9.87).
 
     Parameters
@@ -476,9 +508,12 @@ class TwoDofSynthesis:
 
     def closed_loop(self) -> ct.StateSpace:
         """``F_l(P, K)``: ``[r; φ] -> [u_s; y_s; e]`` with the synthesised (unscaled) K."""
-        return _lower_lft(self.generalised_plant(), self.controller,
-                          nmeas=len(self._tracked) + self.shaped_plant.noutputs,
-                          ncon=self.shaped_plant.ninputs)
+        return _lower_lft(
+            self.generalised_plant(),
+            self.controller,
+            nmeas=len(self._tracked) + self.shaped_plant.noutputs,
+            ncon=self.shaped_plant.ninputs,
+        )
 
     def closed_loop_norm(self) -> float:
         """``‖F_l(P, K)‖∞`` (SLICOT AB13DD); <= γ."""
@@ -505,8 +540,7 @@ class TwoDofSynthesis:
         return _difference(response, self.reference_model)
 
 
-def _lower_lft(plant: ct.StateSpace, controller: ct.StateSpace, nmeas: int,
-               ncon: int) -> ct.StateSpace:
+def _lower_lft(plant: ct.StateSpace, controller: ct.StateSpace, nmeas: int, ncon: int) -> ct.StateSpace:
     """``F_l(P, K)`` for ``u = K y`` (positive feedback; the last inputs/outputs of P)."""
     a, b, c, d = _abcd(plant)
     ak, bk, ck, dk = _abcd(controller)
@@ -521,10 +555,16 @@ def _lower_lft(plant: ct.StateSpace, controller: ct.StateSpace, nmeas: int,
     u_w = e_inv @ dk @ d21
     y_x = np.hstack([c2, np.zeros((nmeas, nk))]) + d22 @ u_x
     y_w = d21 + d22 @ u_w
-    big_a = np.block([[a, np.zeros((n, nk))], [np.zeros((nk, n)), ak]]) \
-        + np.vstack([b2, np.zeros((nk, ncon))]) @ u_x + np.vstack([np.zeros((n, nmeas)), bk]) @ y_x
-    big_b = np.vstack([b1, np.zeros((nk, nw))]) + np.vstack([b2, np.zeros((nk, ncon))]) @ u_w \
+    big_a = (
+        np.block([[a, np.zeros((n, nk))], [np.zeros((nk, n)), ak]])
+        + np.vstack([b2, np.zeros((nk, ncon))]) @ u_x
+        + np.vstack([np.zeros((n, nmeas)), bk]) @ y_x
+    )
+    big_b = (
+        np.vstack([b1, np.zeros((nk, nw))])
+        + np.vstack([b2, np.zeros((nk, ncon))]) @ u_w
         + np.vstack([np.zeros((n, nmeas)), bk]) @ y_w
+    )
     big_c = np.hstack([c1, np.zeros((nz, nk))]) + d12 @ u_x
     big_d = d11 + d12 @ u_w
     return ct.ss(big_a, big_b, big_c, big_d)
@@ -536,18 +576,26 @@ def _tracking_loop(shaped: ct.StateSpace, scaled: ct.StateSpace, pr: int) -> ct.
     n = a.shape[0]
     p, m = d.shape
     # Generalised plant with inputs [r; u_s], outputs [y_s; u_s; r; y_s].
-    plant = ct.ss(a, np.hstack([np.zeros((n, pr)), b]),
-                  np.vstack([c, np.zeros((m, n)), np.zeros((pr, n)), c]),
-                  np.block([[np.zeros((p, pr)), d], [np.zeros((m, pr)), np.eye(m)],
-                            [np.eye(pr), np.zeros((pr, m))], [np.zeros((p, pr)), d]]))
+    plant = ct.ss(
+        a,
+        np.hstack([np.zeros((n, pr)), b]),
+        np.vstack([c, np.zeros((m, n)), np.zeros((pr, n)), c]),
+        np.block(
+            [
+                [np.zeros((p, pr)), d],
+                [np.zeros((m, pr)), np.eye(m)],
+                [np.eye(pr), np.zeros((pr, m))],
+                [np.zeros((p, pr)), d],
+            ]
+        ),
+    )
     return _lower_lft(plant, scaled, nmeas=pr + p, ncon=m)
 
 
 def _difference(first: ct.StateSpace, second: ct.StateSpace) -> ct.StateSpace:
     a1, b1, c1, d1 = _abcd(first)
     a2, b2, c2, d2 = _abcd(second)
-    a = np.block([[a1, np.zeros((a1.shape[0], a2.shape[0]))],
-                  [np.zeros((a2.shape[0], a1.shape[0])), a2]])
+    a = np.block([[a1, np.zeros((a1.shape[0], a2.shape[0]))], [np.zeros((a2.shape[0], a1.shape[0])), a2]])
     return ct.ss(a, np.vstack([b1, b2]), np.hstack([c1, -c2]), d1 - d2)
 
 
@@ -581,8 +629,9 @@ class _Problem:
         b = b / scale[:, None]
         c = c * scale[None, :]
         nw, nz = b.shape[1] - ncon, c.shape[0] - nmeas
-        return cls(a, b[:, :nw], b[:, nw:], c[:nz], c[nz:], d[:nz, :nw], d[:nz, nw:],
-                   d[nz:, :nw], d[nz:, nw:], scale)
+        return cls(
+            a, b[:, :nw], b[:, nw:], c[:nz], c[nz:], d[:nz, :nw], d[:nz, nw:], d[nz:, :nw], d[nz:, nw:], scale
+        )
 
     @property
     def d11_bound(self) -> float:
@@ -600,7 +649,7 @@ def _x_riccati(problem: _Problem, gamma: float):
     b = np.hstack([pb.b1, pb.b2])
     d1 = np.hstack([pb.d11, pb.d12])
     r = d1.T @ d1
-    r[:nw, :nw] -= gamma ** 2 * np.eye(nw)
+    r[:nw, :nw] -= gamma**2 * np.eye(nw)
     s = pb.c1.T @ d1
     q = pb.c1.T @ pb.c1
     r_inv = np.linalg.inv(r)
@@ -658,8 +707,8 @@ def _central_controller(problem: _Problem, gamma: float) -> ct.StateSpace:
     _, f, r = solution
     nw, ncon, nmeas = pb.b1.shape[1], pb.b2.shape[1], pb.c2.shape[0]
     f1, f2 = f[:nw], f[nw:]
-    feedthrough = -np.linalg.solve(r[nw:, nw:], r[nw:, :nw])   # L = -R22⁻¹ R21
-    gain = f2 - feedthrough @ f1                                # G = F2 + R22⁻¹ R21 F1
+    feedthrough = -np.linalg.solve(r[nw:, nw:], r[nw:, :nw])  # L = -R22⁻¹ R21
+    gain = f2 - feedthrough @ f1  # G = F2 + R22⁻¹ R21 F1
     d21_inv = np.linalg.inv(pb.d21)
     # u = G x̂ + L ŵ,  ŵ = D21⁻¹ (y - C2 x̂ - D22 u)
     loop = np.eye(ncon) + feedthrough @ d21_inv @ pb.d22
@@ -671,14 +720,19 @@ def _central_controller(problem: _Problem, gamma: float) -> ct.StateSpace:
     b_k = pb.b1 @ d_w + pb.b2 @ d_u
     # Back to the unscaled coordinates: x̂ estimates the generalised plant's state.
     scale = pb.scale
-    return ct.ss(a_k * scale[:, None] * (1.0 / scale)[None, :], b_k * scale[:, None],
-                 c_u * (1.0 / scale)[None, :], d_u)
+    return ct.ss(
+        a_k * scale[:, None] * (1.0 / scale)[None, :], b_k * scale[:, None], c_u * (1.0 / scale)[None, :], d_u
+    )
 
 
-def two_dof_synthesis(shaped_plant: ct.StateSpace, reference_model: ct.StateSpace,
-                      rho: float = 1.0, gamma_factor: float = 1.1,
-                      tracked_outputs: Optional[Sequence[int]] = None,
-                      match_dc: bool = True) -> TwoDofSynthesis:
+def two_dof_synthesis(
+    shaped_plant: ct.StateSpace,
+    reference_model: ct.StateSpace,
+    rho: float = 1.0,
+    gamma_factor: float = 1.1,
+    tracked_outputs: Optional[Sequence[int]] = None,
+    match_dc: bool = True,
+) -> TwoDofSynthesis:
     """2-DOF H∞ loop-shaping controller (S&P §9.4.3) at ``γ = gamma_factor · γ_min``.
 
     Parameters
@@ -713,10 +767,8 @@ def two_dof_synthesis(shaped_plant: ct.StateSpace, reference_model: ct.StateSpac
     from .analysis import hinf_norm
 
     rho = _check_rho(rho)
-    if not is_real_number(gamma_factor) or not math.isfinite(gamma_factor) \
-            or gamma_factor <= 1.0:
-        raise DesignError("gamma_factor",
-                          f"must be a finite number > 1, got {gamma_factor!r}")
+    if not is_real_number(gamma_factor) or not math.isfinite(gamma_factor) or gamma_factor <= 1.0:
+        raise DesignError("gamma_factor", f"must be a finite number > 1, got {gamma_factor!r}")
     if not isinstance(match_dc, (bool, np.bool_)):
         raise DesignError("two_dof.match_dc", f"must be a bool, got {match_dc!r}")
     shaped = _check_shaped_plant(shaped_plant)
@@ -734,18 +786,22 @@ def two_dof_synthesis(shaped_plant: ct.StateSpace, reference_model: ct.StateSpac
         keep_in = list(range(pr, pr + p + m))
         keep_out = list(range(m + p)) + list(range(m + p + 2 * pr, m + 2 * p + 2 * pr))
         a, b, c, d = _abcd(full)
-        plant = ct.ss(a[:n_x, :n_x], b[:n_x][:, keep_in], c[keep_out][:, :n_x],
-                      d[keep_out][:, keep_in])
+        plant = ct.ss(a[:n_x, :n_x], b[:n_x][:, keep_in], c[keep_out][:, :n_x], d[keep_out][:, keep_in])
         nmeas = p
     problem = _Problem.from_plant(plant, nmeas, m)
 
     # Bracket: the 1-DOF optimum is a lower bound (the φ column alone is the 1-DOF
     # problem); the norm achieved by [K1 K2] = [0 C∞(1-DOF)] is an upper one.
-    one_dof = ncf_synthesis(shaped, 1.1, input_parameter="two_dof.shaped_plant",
-                            output_parameter="two_dof.shaped_plant")
+    one_dof = ncf_synthesis(
+        shaped, 1.1, input_parameter="two_dof.shaped_plant", output_parameter="two_dof.shaped_plant"
+    )
     c_inf = one_dof.controller
-    k_one = ct.ss(c_inf.A, np.hstack([np.zeros((c_inf.nstates, nmeas - p)), c_inf.B]),
-                  c_inf.C, np.hstack([np.zeros((m, nmeas - p)), c_inf.D]))
+    k_one = ct.ss(
+        c_inf.A,
+        np.hstack([np.zeros((c_inf.nstates, nmeas - p)), c_inf.B]),
+        c_inf.C,
+        np.hstack([np.zeros((m, nmeas - p)), c_inf.D]),
+    )
     upper = 1.01 * hinf_norm(_lower_lft(plant, k_one, nmeas, m))
     lower = max(one_dof.gamma_min, problem.d11_bound)
     gamma_min = _optimal_gamma(problem, lower, upper)
@@ -756,36 +812,66 @@ def two_dof_synthesis(shaped_plant: ct.StateSpace, reference_model: ct.StateSpac
         # K1 = 0 (zero columns for β); x_r is not estimated (it affects nothing).
         bk = np.hstack([np.zeros((ak.shape[0], pr)), bk])
         dk = np.hstack([np.zeros((m, pr)), dk])
-    controller = ct.ss(ak, bk, ck, dk,
-                       inputs=[f"beta[{i}]" for i in range(pr)] + [f"y_s[{i}]" for i in range(p)],
-                       outputs=[f"u_s[{i}]" for i in range(m)], name="K")
+    controller = ct.ss(
+        ak,
+        bk,
+        ck,
+        dk,
+        inputs=[f"beta[{i}]" for i in range(pr)] + [f"y_s[{i}]" for i in range(p)],
+        outputs=[f"u_s[{i}]" for i in range(m)],
+        name="K",
+    )
     achieved = hinf_norm(_lower_lft(full, controller, pr + p, m))
     if not achieved <= gamma * (1.0 + _NORM_RTOL):
-        raise DesignError("gamma_factor",
-                          f"the central controller at gamma = {gamma:.6g} gives a closed loop "
-                          f"with H-infinity norm {achieved:.6g} (inf = unstable)",
-                          {"gamma": gamma, "closed_loop_norm": _finite_or_none(achieved)})
+        raise DesignError(
+            "gamma_factor",
+            f"the central controller at gamma = {gamma:.6g} gives a closed loop "
+            f"with H-infinity norm {achieved:.6g} (inf = unstable)",
+            {"gamma": gamma, "closed_loop_norm": _finite_or_none(achieved)},
+        )
 
     dc_scaling = np.eye(pr)
     if match_dc and rho > 0.0:
         # The reference drives K1 directly (it plays the part of β, module docstring).
         t_ry0 = _dc_gain(_tracking_loop(shaped, controller, pr))[list(tracked), :]
         if np.linalg.cond(t_ry0) > 1e10:
-            raise DesignError("two_dof.match_dc",
-                              f"the closed loop from r to the tracked outputs has a singular "
-                              f"steady-state gain {np.array2string(t_ry0, precision=4)}: "
-                              "cannot match T_ref(0); set match_dc false")
+            raise DesignError(
+                "two_dof.match_dc",
+                f"the closed loop from r to the tracked outputs has a singular "
+                f"steady-state gain {np.array2string(t_ry0, precision=4)}: "
+                "cannot match T_ref(0); set match_dc false",
+            )
         dc_scaling = np.linalg.solve(t_ry0, _dc_gain(reference))
-    prefilter = ct.ss(ak, bk[:, :pr] @ dc_scaling, ck, dk[:, :pr] @ dc_scaling,
-                      inputs=[f"r[{i}]" for i in range(pr)],
-                      outputs=[f"u_s[{i}]" for i in range(m)], name="K1")
-    feedback = ct.ss(ak, bk[:, pr:], ck, dk[:, pr:],
-                     inputs=[f"y_s[{i}]" for i in range(p)],
-                     outputs=[f"u_s[{i}]" for i in range(m)], name="K2")
-    return TwoDofSynthesis(shaped_plant=shaped, reference_model=reference, rho=rho,
-                           gamma=gamma, gamma_min=gamma_min, controller=controller,
-                           prefilter=prefilter, feedback=feedback, dc_scaling=dc_scaling,
-                           tracked_outputs=tracked)
+    prefilter = ct.ss(
+        ak,
+        bk[:, :pr] @ dc_scaling,
+        ck,
+        dk[:, :pr] @ dc_scaling,
+        inputs=[f"r[{i}]" for i in range(pr)],
+        outputs=[f"u_s[{i}]" for i in range(m)],
+        name="K1",
+    )
+    feedback = ct.ss(
+        ak,
+        bk[:, pr:],
+        ck,
+        dk[:, pr:],
+        inputs=[f"y_s[{i}]" for i in range(p)],
+        outputs=[f"u_s[{i}]" for i in range(m)],
+        name="K2",
+    )
+    return TwoDofSynthesis(
+        shaped_plant=shaped,
+        reference_model=reference,
+        rho=rho,
+        gamma=gamma,
+        gamma_min=gamma_min,
+        controller=controller,
+        prefilter=prefilter,
+        feedback=feedback,
+        dc_scaling=dc_scaling,
+        tracked_outputs=tracked,
+    )
 
 
 def _finite_or_none(value: float) -> Optional[float]:
@@ -793,6 +879,7 @@ def _finite_or_none(value: float) -> Optional[float]:
 
 
 # -- the design pipeline's side ------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class TwoDofSpec:
@@ -833,33 +920,42 @@ class TwoDofSpec:
         enabled = params.get("two_dof.enabled", False)
         if not isinstance(enabled, bool):
             raise DesignError("two_dof.enabled", f"must be true or false, got {enabled!r}")
-        return cls(enabled=enabled,
-                   rho=require_float(params, "two_dof.rho", lower=0.0, lower_inclusive=True),
-                   natural_frequency_rad_s=require_float(
-                       params, "two_dof.reference_model.natural_frequency_rad_s", lower=0.0),
-                   damping=require_float(params, "two_dof.reference_model.damping", lower=0.0),
-                   time_constant_s=require_float(params, "two_dof.reference_model.time_constant_s",
-                                                 lower=0.0, lower_inclusive=True),
-                   reduced_order=require_int(params, "two_dof.reduced_order", lower=1))
+        return cls(
+            enabled=enabled,
+            rho=require_float(params, "two_dof.rho", lower=0.0, lower_inclusive=True),
+            natural_frequency_rad_s=require_float(
+                params, "two_dof.reference_model.natural_frequency_rad_s", lower=0.0
+            ),
+            damping=require_float(params, "two_dof.reference_model.damping", lower=0.0),
+            time_constant_s=require_float(
+                params, "two_dof.reference_model.time_constant_s", lower=0.0, lower_inclusive=True
+            ),
+            reduced_order=require_int(params, "two_dof.reduced_order", lower=1),
+        )
 
     def to_params(self) -> dict:
-        return {"two_dof.enabled": self.enabled, "two_dof.rho": self.rho,
-                "two_dof.reference_model.natural_frequency_rad_s": self.natural_frequency_rad_s,
-                "two_dof.reference_model.damping": self.damping,
-                "two_dof.reference_model.time_constant_s": self.time_constant_s,
-                "two_dof.reduced_order": self.reduced_order}
+        return {
+            "two_dof.enabled": self.enabled,
+            "two_dof.rho": self.rho,
+            "two_dof.reference_model.natural_frequency_rad_s": self.natural_frequency_rad_s,
+            "two_dof.reference_model.damping": self.damping,
+            "two_dof.reference_model.time_constant_s": self.time_constant_s,
+            "two_dof.reduced_order": self.reduced_order,
+        }
 
     def model(self) -> ct.StateSpace:
         """T_ref of :func:`reference_model`."""
         if self.time_constant_s > 0.0:
             return reference_model(time_constant_s=self.time_constant_s)
-        return reference_model(natural_frequency_rad_s=self.natural_frequency_rad_s,
-                               damping=self.damping)
+        return reference_model(natural_frequency_rad_s=self.natural_frequency_rad_s, damping=self.damping)
 
 
-def two_dof_final_controller(controller: ct.StateSpace, weight: ct.StateSpace,
-                             q_sqrt: np.ndarray, tracked_outputs: Sequence[int] = (0,)
-                             ) -> ct.StateSpace:
+def two_dof_final_controller(
+    controller: ct.StateSpace,
+    weight: ct.StateSpace,
+    q_sqrt: np.ndarray,
+    tracked_outputs: Sequence[int] = (0,),
+) -> ct.StateSpace:
     """The controller the runtime runs: ``u = W K(M [e; e_vel; r; r_vel])``.
 
     ``K`` (inputs ``[r_s (p_r); y_s (p)]``, positive feedback on ``y_s``, the output of
@@ -888,8 +984,9 @@ def two_dof_final_controller(controller: ct.StateSpace, weight: ct.StateSpace,
     q = np.asarray(q_sqrt, dtype=float)
     p = q.shape[0]
     if p != 2:
-        raise DesignError("plant.outputs", "a two-degree-of-freedom design needs the outputs "
-                                           "[y, y'] (plant.outputs: both)")
+        raise DesignError(
+            "plant.outputs", "a two-degree-of-freedom design needs the outputs [y, y'] (plant.outputs: both)"
+        )
     selection = np.eye(p)[list(tracked_outputs)]
     m_in = np.block([[np.zeros((len(tracked_outputs), p)), selection @ q], [-q, q]])
     ak, bk, ck, dk = _abcd(controller)
@@ -903,9 +1000,12 @@ def two_dof_final_controller(controller: ct.StateSpace, weight: ct.StateSpace,
     return ct.ss(a, b, c, d, name="C_2dof")
 
 
-def model_matching_error(shaped_plant: ct.StateSpace, scaled_controller: ct.StateSpace,
-                         reference_model: ct.StateSpace,
-                         tracked_outputs: Sequence[int] = (0,)) -> ct.StateSpace:
+def model_matching_error(
+    shaped_plant: ct.StateSpace,
+    scaled_controller: ct.StateSpace,
+    reference_model: ct.StateSpace,
+    tracked_outputs: Sequence[int] = (0,),
+) -> ct.StateSpace:
     """``r -> S y_s - T_ref r`` of the loop of ``shaped_plant`` with an implemented controller
     (inputs ``[r; y_s]``, e.g. the truncated :meth:`TwoDofSynthesis.scaled_controller`)."""
     tracked = list(tracked_outputs)
@@ -935,7 +1035,9 @@ class TwoDofDesign:
 #: Design presets beyond the weight presets (``hls design --preset``, the graph's cases):
 #: Case 2's W and Q^½ with the 2-DOF block's defaults, a critically damped reference model
 #: at 300 rad/s (a 1 mm step in about 20 ms to 2 %, without overshoot, within 1.2 A).
-DESIGN_PRESETS = {"case2_2dof": {"weight.preset": "case2", "two_dof.enabled": True},
-                  # The design of the graph's `robust` case: the 2-DOF Case 2, which the
-                  # controller runs with its hybrid integrator (hls_controller.hybrid_integrator).
-                  "robust": {"weight.preset": "case2", "two_dof.enabled": True}}
+DESIGN_PRESETS = {
+    "case2_2dof": {"weight.preset": "case2", "two_dof.enabled": True},
+    # The design of the graph's `robust` case: the 2-DOF Case 2, which the
+    # controller runs with its hybrid integrator (hls_controller.hybrid_integrator).
+    "robust": {"weight.preset": "case2", "two_dof.enabled": True},
+}

@@ -3,6 +3,7 @@
 W(s) acts on the plant input (current) and Q^½ on the measured outputs, so the shaped
 plant is ``Ps = Q^½ P W`` (Fig. 4 of the paper).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -39,7 +40,7 @@ _ROOT_RTOL = 1e-9
 
 def _strip_leading_zeros(coefficients: np.ndarray) -> np.ndarray:
     nonzero = np.flatnonzero(coefficients)
-    return coefficients[nonzero[0]:] if nonzero.size else coefficients[:0]
+    return coefficients[nonzero[0] :] if nonzero.size else coefficients[:0]
 
 
 @dataclass(frozen=True)
@@ -84,14 +85,18 @@ class WeightSpec:
             raise DesignError(
                 "weight.numerator",
                 f"has degree {numerator.size - 1} above the denominator's degree "
-                f"{denominator.size - 1}: W(s) must be proper")
+                f"{denominator.size - 1}: W(s) must be proper",
+            )
         _check_weight_roots(numerator, denominator)
         return cls(preset, tuple(map(float, numerator)), tuple(map(float, denominator)))
 
     def to_params(self) -> Dict[str, Any]:
         """Flat ``weight.*`` parameters (the coefficients actually used)."""
-        return {"weight.preset": self.preset, "weight.numerator": list(self.numerator),
-                "weight.denominator": list(self.denominator)}
+        return {
+            "weight.preset": self.preset,
+            "weight.numerator": list(self.numerator),
+            "weight.denominator": list(self.denominator),
+        }
 
     def system(self) -> ct.StateSpace:
         """State-space realisation of W; see :func:`weight_system`."""
@@ -106,14 +111,16 @@ def _check_weight_roots(numerator: np.ndarray, denominator: np.ndarray) -> None:
             raise DesignError(
                 "weight.denominator",
                 f"has the right-half-plane root s = {pole:.6g}: W(s) must not be unstable "
-                "(poles on the imaginary axis, such as the integrator, are allowed)")
+                "(poles on the imaginary axis, such as the integrator, are allowed)",
+            )
     for zero in zeros:
         for pole in poles:
             if abs(zero - pole) <= 1e-8 * max(1.0, abs(pole)):
                 raise DesignError(
                     "weight.numerator",
                     f"shares the root s = {pole:.6g} with weight.denominator; cancel it "
-                    "(a cancelled mode makes the shaped plant non-minimal)")
+                    "(a cancelled mode makes the shaped plant non-minimal)",
+                )
 
 
 def weight_system(numerator, denominator) -> ct.StateSpace:
@@ -176,5 +183,7 @@ def q_sqrt_matrix(values, n_outputs: int, name: str = "q_sqrt") -> np.ndarray:
     if n_outputs == 1:
         raise DesignError(name, f"has {values.size} entries; with 1 plant output it needs 1")
     raise DesignError(
-        name, f"has {values.size} entries; with {n_outputs} plant outputs it needs "
-              f"{n_outputs} (diagonal) or {n_outputs * n_outputs} (full matrix, row-major)")
+        name,
+        f"has {values.size} entries; with {n_outputs} plant outputs it needs "
+        f"{n_outputs} (diagonal) or {n_outputs * n_outputs} (full matrix, row-major)",
+    )

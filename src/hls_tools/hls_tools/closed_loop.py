@@ -15,6 +15,7 @@ same order and with the same kernels:
 Given the per-step references a ROS lockstep run used (its ``/ballscrew/controller_state``
 records them), the commands and positions are bit-identical to that run.
 """
+
 from __future__ import annotations
 
 from typing import Any, Dict, NamedTuple, Optional
@@ -40,15 +41,47 @@ _RECORD_SIZE = 14
 _NO_SOFT_LIMITS = np.zeros(4)
 
 #: Keys of the result of :func:`simulate_closed_loop` (all arrays of shape (N,)).
-OUTPUTS = ("t_s", "reference_m", "reference_velocity_m_s", "position_m", "velocity_m_s",
-           "true_position_m", "true_velocity_m_s", "friction_n", "position_error_m",
-           "velocity_error_m_s", "command_unsaturated_a", "command_a", "saturated",
-           "feedforward_a", "applied_current_a", "at_limit")
+OUTPUTS = (
+    "t_s",
+    "reference_m",
+    "reference_velocity_m_s",
+    "position_m",
+    "velocity_m_s",
+    "true_position_m",
+    "true_velocity_m_s",
+    "friction_n",
+    "position_error_m",
+    "velocity_error_m_s",
+    "command_unsaturated_a",
+    "command_a",
+    "saturated",
+    "feedforward_a",
+    "applied_current_a",
+    "at_limit",
+)
 
 
 @njit(cache=True)
-def _run(plant_state, p, noise_m, x, a, b, c, d, l_aw, ff, current_limit_a, anti_windup,
-         hybrid, reference_m, reference_velocity_m_s, record, controller_soft, drive_soft):
+def _run(
+    plant_state,
+    p,
+    noise_m,
+    x,
+    a,
+    b,
+    c,
+    d,
+    l_aw,
+    ff,
+    current_limit_a,
+    anti_windup,
+    hybrid,
+    reference_m,
+    reference_velocity_m_s,
+    record,
+    controller_soft,
+    drive_soft,
+):
     n_inputs = d.shape[1]
     error = np.zeros(n_inputs)
     # Allocated once: the controller kernel builds the next state here (no per-step
@@ -71,11 +104,25 @@ def _run(plant_state, p, noise_m, x, a, b, c, d, l_aw, ff, current_limit_a, anti
         if n_inputs > 1:
             error[1] = e_vel
         if n_inputs == 4:  # a two-degree-of-freedom controller sees the reference too
-            error[2] = reference_m[k] - reference_m[0]   # r - r0 (gains.INPUT_LAYOUTS)
+            error[2] = reference_m[k] - reference_m[0]  # r - r0 (gains.INPUT_LAYOUTS)
             error[3] = rv
-        u_unsat, u_sat, u_ff = kernel.controller_step_into(x, x_next, a, b, c, d, l_aw, error,
-                                                           ff, rv, current_limit_a, anti_windup,
-                                                           y, reference_m[k], hybrid)
+        u_unsat, u_sat, u_ff = kernel.controller_step_into(
+            x,
+            x_next,
+            a,
+            b,
+            c,
+            d,
+            l_aw,
+            error,
+            ff,
+            rv,
+            current_limit_a,
+            anti_windup,
+            y,
+            reference_m[k],
+            hybrid,
+        )
         record[k, _Y] = y
         record[k, _V] = v
         record[k, _EP] = e_pos
@@ -86,15 +133,18 @@ def _run(plant_state, p, noise_m, x, a, b, c, d, l_aw, ff, current_limit_a, anti
         # The soft limits, as the controller node and then the simulator apply them.
         u_cmd = u_sat
         if controller_soft[0] != 0.0:
-            u_cmd = braking_cut(u_sat, y, v, controller_soft[1], controller_soft[2],
-                                controller_soft[3], current_limit_a, ts)
+            u_cmd = braking_cut(
+                u_sat, y, v, controller_soft[1], controller_soft[2], controller_soft[3], current_limit_a, ts
+            )
         record[k, _CMD] = u_cmd
         u_plant = u_cmd
         if drive_soft[0] != 0.0:
-            u_plant = braking_cut(u_cmd, y, v, drive_soft[1], drive_soft[2], drive_soft[3],
-                                  p[plant_kernel.P_CURRENT_LIMIT], ts)
-        record[k, _APPLIED] = plant_kernel.advance_period_with(plant_state, u_plant, p, n_sub, h,
-                                                             tau, decay_h)
+            u_plant = braking_cut(
+                u_cmd, y, v, drive_soft[1], drive_soft[2], drive_soft[3], p[plant_kernel.P_CURRENT_LIMIT], ts
+            )
+        record[k, _APPLIED] = plant_kernel.advance_period_with(
+            plant_state, u_plant, p, n_sub, h, tau, decay_h
+        )
 
 
 def _soft_vector(limits: Optional[SoftLimits]) -> np.ndarray:
@@ -141,16 +191,21 @@ class LoopArguments(NamedTuple):
     drive_soft_limits: np.ndarray
 
 
-def loop_arguments(gains: ControllerGains, plant: PlantParameters, reference_m,
-                         reference_velocity_m_s=None,
-                         options: Optional[ControllerOptions] = None, *,
-                         controller_state: Optional[np.ndarray] = None,
-                         plant_state: Optional[np.ndarray] = None,
-                         noise_m: Optional[np.ndarray] = None,
-                         anti_windup_gain: Optional[np.ndarray] = None,
-                         hybrid_vector: Optional[np.ndarray] = None,
-                         controller_soft_limits: Optional[SoftLimits] = None,
-                         drive_soft_limits: Optional[SoftLimits] = None) -> "LoopArguments":
+def loop_arguments(
+    gains: ControllerGains,
+    plant: PlantParameters,
+    reference_m,
+    reference_velocity_m_s=None,
+    options: Optional[ControllerOptions] = None,
+    *,
+    controller_state: Optional[np.ndarray] = None,
+    plant_state: Optional[np.ndarray] = None,
+    noise_m: Optional[np.ndarray] = None,
+    anti_windup_gain: Optional[np.ndarray] = None,
+    hybrid_vector: Optional[np.ndarray] = None,
+    controller_soft_limits: Optional[SoftLimits] = None,
+    drive_soft_limits: Optional[SoftLimits] = None,
+) -> "LoopArguments":
     """The arguments of the fused loop ``_run`` for :func:`simulate_closed_loop`'s, checked.
 
     For a benchmark that times the loop itself (``bench.offline``, ``bench.nogil``), built
@@ -163,11 +218,15 @@ def loop_arguments(gains: ControllerGains, plant: PlantParameters, reference_m,
     if abs(gains.sample_time_s - plant.control_period_s) > 1e-12 * plant.control_period_s:
         raise ControllerError(
             f"controller.sample_time = {gains.sample_time_s:g} s differs from the plant's "
-            f"control_period_s = {plant.control_period_s:g} s")
+            f"control_period_s = {plant.control_period_s:g} s"
+        )
     reference = _per_step("reference_m", reference_m, None)
     n = reference.size
-    velocity = (np.zeros(n) if reference_velocity_m_s is None
-                else _per_step("reference_velocity_m_s", reference_velocity_m_s, n))
+    velocity = (
+        np.zeros(n)
+        if reference_velocity_m_s is None
+        else _per_step("reference_velocity_m_s", reference_velocity_m_s, n)
+    )
     noise = noise_sequence(plant, n) if noise_m is None else _per_step("noise_m", noise_m, n)
     # DiscreteController builds the anti-windup gain and feed-forward vector exactly as the
     # node does.
@@ -180,23 +239,50 @@ def loop_arguments(gains: ControllerGains, plant: PlantParameters, reference_m,
     else:
         anti_windup_gain = np.ascontiguousarray(anti_windup_gain, dtype=np.float64)
         if anti_windup_gain.shape != (gains.n_states,):
-            raise ControllerError(f"anti_windup_gain must have shape ({gains.n_states},), got "
-                                  f"{anti_windup_gain.shape}")
-        x = (np.zeros(gains.n_states) if controller_state is None
-             else np.array(controller_state, dtype=np.float64).reshape(gains.n_states))
+            raise ControllerError(
+                f"anti_windup_gain must have shape ({gains.n_states},), got {anti_windup_gain.shape}"
+            )
+        x = (
+            np.zeros(gains.n_states)
+            if controller_state is None
+            else np.array(controller_state, dtype=np.float64).reshape(gains.n_states)
+        )
     state = new_state(plant) if plant_state is None else np.array(plant_state, dtype=np.float64)
-    hybrid = (options.hybrid_integrator.vector(gains) if hybrid_vector is None
-              else np.array(hybrid_vector, dtype=np.float64))
-    return LoopArguments(state, plant.to_array(), noise, x, gains.a, gains.b, gains.c, gains.d,
-                         anti_windup_gain, options.feedforward.to_array(), options.current_limit_a,
-                         options.anti_windup_code, hybrid, reference, velocity,
-                         np.zeros((n, _RECORD_SIZE)), _soft_vector(controller_soft_limits),
-                         _soft_vector(drive_soft_limits))
+    hybrid = (
+        options.hybrid_integrator.vector(gains)
+        if hybrid_vector is None
+        else np.array(hybrid_vector, dtype=np.float64)
+    )
+    return LoopArguments(
+        state,
+        plant.to_array(),
+        noise,
+        x,
+        gains.a,
+        gains.b,
+        gains.c,
+        gains.d,
+        anti_windup_gain,
+        options.feedforward.to_array(),
+        options.current_limit_a,
+        options.anti_windup_code,
+        hybrid,
+        reference,
+        velocity,
+        np.zeros((n, _RECORD_SIZE)),
+        _soft_vector(controller_soft_limits),
+        _soft_vector(drive_soft_limits),
+    )
 
 
-def simulate_closed_loop(gains: ControllerGains, plant: PlantParameters, reference_m,
-                         reference_velocity_m_s=None, options: Optional[ControllerOptions] = None,
-                         **initial: Any) -> Dict[str, np.ndarray]:
+def simulate_closed_loop(
+    gains: ControllerGains,
+    plant: PlantParameters,
+    reference_m,
+    reference_velocity_m_s=None,
+    options: Optional[ControllerOptions] = None,
+    **initial: Any,
+) -> Dict[str, np.ndarray]:
     """Run the closed loop for ``len(reference_m)`` control periods.
 
     The arguments from ``controller_state`` on are keyword-only (``**initial``, checked by

@@ -24,6 +24,7 @@ linear controller, so it does not apply to the hybrid integrator. The friction b
 verdict (:mod:`hls_tools.sweep.friction_box`) checks it against simulation as a confusion
 matrix.
 """
+
 from __future__ import annotations
 
 import math
@@ -54,8 +55,9 @@ class ScreenResult:
     intersections: List[Tuple[float, float]]
 
 
-def friction_loop_response(gains, mass_kg: float, viscous_n_s_per_m: float,
-                           force_per_ampere_n_per_a: float, omega_rad_s: np.ndarray) -> np.ndarray:
+def friction_loop_response(
+    gains, mass_kg: float, viscous_n_s_per_m: float, force_per_ampere_n_per_a: float, omega_rad_s: np.ndarray
+) -> np.ndarray:
     """``H(jω)`` of the module docstring, shape ``omega_rad_s.shape``.
 
     Parameters
@@ -93,10 +95,10 @@ def hunting_screen(gains, plant) -> ScreenResult:
 
     nyquist = math.pi / gains.sample_time_s
     omega = np.logspace(-1.0, math.log10(0.99 * nyquist), 1500)
-    response = friction_loop_response(gains, plant.mass_kg, plant.viscous_friction_n_s_per_m,
-                                      plant.force_per_ampere_n_per_a, omega)
-    fs, fc, ws = (plant.static_friction_n, plant.coulomb_friction_n,
-                  plant.stribeck_velocity_m_s)
+    response = friction_loop_response(
+        gains, plant.mass_kg, plant.viscous_friction_n_s_per_m, plant.force_per_ampere_n_per_a, omega
+    )
+    fs, fc, ws = (plant.static_friction_n, plant.coulomb_friction_n, plant.stribeck_velocity_m_s)
 
     def friction(v: float) -> float:
         if v == 0.0:
@@ -116,7 +118,8 @@ def hunting_screen(gains, plant) -> ScreenResult:
         w = float(omega[i] + t * (omega[i + 1] - omega[i]))
         for j in np.flatnonzero((gain[:-1] - needed) * (gain[1:] - needed) <= 0.0):
             u = (needed - gain[j]) / (gain[j + 1] - gain[j]) if gain[j + 1] != gain[j] else 0.0
-            amplitude = math.exp(math.log(AMPLITUDES_M_S[j]) + u * math.log(
-                AMPLITUDES_M_S[j + 1] / AMPLITUDES_M_S[j]))
+            amplitude = math.exp(
+                math.log(AMPLITUDES_M_S[j]) + u * math.log(AMPLITUDES_M_S[j + 1] / AMPLITUDES_M_S[j])
+            )
             intersections.append((amplitude, w))
     return ScreenResult(bool(intersections), intersections)

@@ -1,4 +1,5 @@
 """hls_tools's node executables, named by its ``setup.py`` (:mod:`hls_common.executables`)."""
+
 from hls_common.executables import node_executable
 
 recorder = node_executable("hls_tools.recorder_node", "recorder")

@@ -73,6 +73,7 @@ Over many runs (a sweep's plants), :func:`settling_statistics` gives the fractio
 settle and stay, and the median, 95th percentile and worst of their settled times, a run
 that never settles counting as the worst (infinite).
 """
+
 from __future__ import annotations
 
 import math
@@ -85,12 +86,30 @@ from hls_common.errors import HlsError
 from hls_common.validation import positive_real
 
 __all__ = [
-    "MetricError", "StepEvent", "StepMetrics", "TrackingMetrics", "StickSlipEvent",
-    "CurrentMetrics", "zero_order_hold", "classify_reference", "detect_step",
-    "reference_motion_interval", "step_metrics", "tracking_metrics", "stick_slip_events",
-    "tracking_error_frequency", "current_metrics", "residual_error_counts", "iae",
-    "final_hold_window", "hold_current_p2p", "PositioningMetrics", "positioning_metrics",
-    "POSITIONING_STATES", "settling_statistics", "SettlingStatistics",
+    "MetricError",
+    "StepEvent",
+    "StepMetrics",
+    "TrackingMetrics",
+    "StickSlipEvent",
+    "CurrentMetrics",
+    "zero_order_hold",
+    "classify_reference",
+    "detect_step",
+    "reference_motion_interval",
+    "step_metrics",
+    "tracking_metrics",
+    "stick_slip_events",
+    "tracking_error_frequency",
+    "current_metrics",
+    "residual_error_counts",
+    "iae",
+    "final_hold_window",
+    "hold_current_p2p",
+    "PositioningMetrics",
+    "positioning_metrics",
+    "POSITIONING_STATES",
+    "settling_statistics",
+    "SettlingStatistics",
     "DEFAULT_REFERENCE_TOLERANCE_M",
 ]
 
@@ -115,6 +134,7 @@ class _Record:
 # --------------------------------------------------------------------------------------
 # Input checks
 # --------------------------------------------------------------------------------------
+
 
 def _series(name: str, values: Any, length: Optional[int] = None) -> np.ndarray:
     array = np.asarray(values, dtype=np.float64)
@@ -147,6 +167,7 @@ def _positive(name: str, value: Any, allow_zero: bool = False) -> float:
 # --------------------------------------------------------------------------------------
 # Resampling and reference analysis
 # --------------------------------------------------------------------------------------
+
 
 def zero_order_hold(sample_time_s: Any, time_s: Any, values: Any) -> np.ndarray:
     """Values of a piecewise-constant signal at other times.
@@ -181,8 +202,9 @@ def _moving(reference: np.ndarray, tolerance_m: float) -> np.ndarray:
     return np.abs(np.diff(reference)) > tolerance_m
 
 
-def classify_reference(time_s: Any, reference_m: Any,
-                       tolerance_m: float = DEFAULT_REFERENCE_TOLERANCE_M) -> str:
+def classify_reference(
+    time_s: Any, reference_m: Any, tolerance_m: float = DEFAULT_REFERENCE_TOLERANCE_M
+) -> str:
     """``'constant'``, ``'step'``, ``'ramp'`` or ``'other'`` (e.g. a sine).
 
     A step: one jump carries at least half of the reference's total variation. A ramp:
@@ -222,8 +244,9 @@ class StepEvent:
         return self.final_m - self.initial_m
 
 
-def detect_step(time_s: Any, reference_m: Any,
-                tolerance_m: float = DEFAULT_REFERENCE_TOLERANCE_M) -> StepEvent:
+def detect_step(
+    time_s: Any, reference_m: Any, tolerance_m: float = DEFAULT_REFERENCE_TOLERANCE_M
+) -> StepEvent:
     """Locate the first step of ``reference_m``.
 
     Raises
@@ -244,8 +267,9 @@ def detect_step(time_s: Any, reference_m: Any,
     return StepEvent(float(t[start]), float(r[0]), final, start, end)
 
 
-def reference_motion_interval(time_s: Any, reference_m: Any,
-                              tolerance_m: float = DEFAULT_REFERENCE_TOLERANCE_M) -> Tuple[float, float]:
+def reference_motion_interval(
+    time_s: Any, reference_m: Any, tolerance_m: float = DEFAULT_REFERENCE_TOLERANCE_M
+) -> Tuple[float, float]:
     """``(t_start, t_end)``: first and last sample times around reference changes.
 
     ``t_start`` is the last sample before the first change (the reference starts moving
@@ -269,6 +293,7 @@ def iae(time_s: Any, error: Any) -> float:
 # --------------------------------------------------------------------------------------
 # Step response
 # --------------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class StepMetrics(_Record):
@@ -305,10 +330,16 @@ def _first_crossing(t: np.ndarray, progress: np.ndarray, level: float) -> float:
     return float(t[hit[0]]) if hit.size else math.nan
 
 
-def step_metrics(time_s: Any, position_m: Any, reference_m: Any, *,
-                 settling_band: float = 0.02, tolerance_m: float = 1e-6,
-                 steady_state_window_s: Optional[float] = None,
-                 reference_tolerance_m: float = DEFAULT_REFERENCE_TOLERANCE_M) -> StepMetrics:
+def step_metrics(
+    time_s: Any,
+    position_m: Any,
+    reference_m: Any,
+    *,
+    settling_band: float = 0.02,
+    tolerance_m: float = 1e-6,
+    steady_state_window_s: Optional[float] = None,
+    reference_tolerance_m: float = DEFAULT_REFERENCE_TOLERANCE_M,
+) -> StepMetrics:
     """Metrics of the response ``position_m`` to the first step of ``reference_m``.
 
     Parameters
@@ -373,6 +404,7 @@ def step_metrics(time_s: Any, position_m: Any, reference_m: Any, *,
 # Tracking (ramp)
 # --------------------------------------------------------------------------------------
 
+
 @dataclass(frozen=True)
 class TrackingMetrics(_Record):
     """Tracking-error metrics over ``[analysis_start_s, analysis_end_s]``."""
@@ -389,18 +421,27 @@ class TrackingMetrics(_Record):
     iae: float
 
 
-def _analysis_window(t: np.ndarray, r: np.ndarray, transient_s: float,
-                     reference_tolerance_m: float) -> Tuple[float, float, np.ndarray]:
+def _analysis_window(
+    t: np.ndarray, r: np.ndarray, transient_s: float, reference_tolerance_m: float
+) -> Tuple[float, float, np.ndarray]:
     start, end = reference_motion_interval(t, r, reference_tolerance_m)
     mask = (t >= start + transient_s) & (t <= end)
     if np.count_nonzero(mask) < 2:
-        raise MetricError(f"transient_s = {transient_s:g} s leaves fewer than 2 samples of the "
-                          f"moving reference ({start:g} s to {end:g} s)")
+        raise MetricError(
+            f"transient_s = {transient_s:g} s leaves fewer than 2 samples of the "
+            f"moving reference ({start:g} s to {end:g} s)"
+        )
     return start, end, mask
 
 
-def tracking_metrics(time_s: Any, position_m: Any, reference_m: Any, *, transient_s: float = 0.1,
-                     reference_tolerance_m: float = DEFAULT_REFERENCE_TOLERANCE_M) -> TrackingMetrics:
+def tracking_metrics(
+    time_s: Any,
+    position_m: Any,
+    reference_m: Any,
+    *,
+    transient_s: float = 0.1,
+    reference_tolerance_m: float = DEFAULT_REFERENCE_TOLERANCE_M,
+) -> TrackingMetrics:
     """Tracking error ``r - y`` of a moving reference after a transient window.
 
     Parameters
@@ -425,11 +466,13 @@ def tracking_metrics(time_s: Any, position_m: Any, reference_m: Any, *, transien
     speed = float((r[moving][-1] - r[moving][0]) / (end - start)) if end > start else math.nan
     after_start = t >= start
     return TrackingMetrics(
-        motion_start_s=start, motion_end_s=end,
-        analysis_start_s=float(tm[0]), analysis_end_s=float(tm[-1]),
+        motion_start_s=start,
+        motion_end_s=end,
+        analysis_start_s=float(tm[0]),
+        analysis_end_s=float(tm[-1]),
         reference_speed_m_s=speed,
         tracking_error_p2p_m=float(np.max(e) - np.min(e)),
-        tracking_error_rms_m=float(np.sqrt(np.mean(e ** 2))),
+        tracking_error_rms_m=float(np.sqrt(np.mean(e**2))),
         tracking_error_mean_m=float(np.mean(e)),
         tracking_error_max_abs_m=float(np.max(np.abs(e))),
         iae=iae(t[after_start], (r - y)[after_start]),
@@ -466,11 +509,17 @@ def _runs(flags: np.ndarray) -> List[Tuple[int, int]]:
     return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist()))
 
 
-def stick_slip_events(time_s: Any, velocity_m_s: Any, reference_m: Any, *,
-                      stop_velocity_m_s: float = 1e-7, min_dwell_s: float = 2e-3,
-                      position_m: Any = None,
-                      reference_tolerance_m: float = DEFAULT_REFERENCE_TOLERANCE_M,
-                      min_lag_m: float = 0.0) -> List[StickSlipEvent]:
+def stick_slip_events(
+    time_s: Any,
+    velocity_m_s: Any,
+    reference_m: Any,
+    *,
+    stop_velocity_m_s: float = 1e-7,
+    min_dwell_s: float = 2e-3,
+    position_m: Any = None,
+    reference_tolerance_m: float = DEFAULT_REFERENCE_TOLERANCE_M,
+    min_lag_m: float = 0.0,
+) -> List[StickSlipEvent]:
     """Stops of the table followed by breakaways while the reference moves.
 
     Parameters
@@ -515,14 +564,19 @@ def stick_slip_events(time_s: Any, velocity_m_s: Any, reference_m: Any, *,
             continue
         if abs(r[stop_end] - r[first]) < min_lag_m:
             continue
-        events.append(StickSlipEvent(stop_s, breakaway_s,
-                                     float(y[first]) if y is not None else math.nan))
+        events.append(StickSlipEvent(stop_s, breakaway_s, float(y[first]) if y is not None else math.nan))
     return events
 
 
-def tracking_error_frequency(time_s: Any, position_m: Any, reference_m: Any, *,
-                             transient_s: float = 0.1, min_frequency_rad_s: float = 1.0,
-                             reference_tolerance_m: float = DEFAULT_REFERENCE_TOLERANCE_M) -> float:
+def tracking_error_frequency(
+    time_s: Any,
+    position_m: Any,
+    reference_m: Any,
+    *,
+    transient_s: float = 0.1,
+    min_frequency_rad_s: float = 1.0,
+    reference_tolerance_m: float = DEFAULT_REFERENCE_TOLERANCE_M,
+) -> float:
     """Dominant angular frequency of the tracking error after the transient [rad/s].
 
     Applies ``ballscrew_sim.spectrum.dominant_frequency`` (linear detrend, FFT, largest
@@ -550,6 +604,7 @@ def tracking_error_frequency(time_s: Any, position_m: Any, reference_m: Any, *,
 # Current
 # --------------------------------------------------------------------------------------
 
+
 @dataclass(frozen=True)
 class CurrentMetrics(_Record):
     """Motor current after the start of the motion (see the module docstring)."""
@@ -567,8 +622,9 @@ def _signed_peak(t: np.ndarray, i: np.ndarray) -> Tuple[float, float]:
     return float(i[k]), float(t[k])
 
 
-def current_metrics(time_s: Any, current_a: Any, start_time_s: float, *,
-                    breakaway_window_s: float = 0.02) -> CurrentMetrics:
+def current_metrics(
+    time_s: Any, current_a: Any, start_time_s: float, *, breakaway_window_s: float = 0.02
+) -> CurrentMetrics:
     """Peak and breakaway-pulse current after ``start_time_s``.
 
     Parameters
@@ -596,17 +652,21 @@ def current_metrics(time_s: Any, current_a: Any, start_time_s: float, *,
     peak, peak_t = _signed_peak(t[after], i[after])
     pulse = after & (t <= start_time_s + window)
     pulse_peak, pulse_t = _signed_peak(t[pulse], i[pulse])
-    return CurrentMetrics(peak, peak_t, pulse_peak, pulse_t, window,
-                          float(np.sqrt(np.mean(i[after] ** 2))))
+    return CurrentMetrics(peak, peak_t, pulse_peak, pulse_t, window, float(np.sqrt(np.mean(i[after] ** 2))))
 
 
 # --------------------------------------------------------------------------------------
 # Hold
 # --------------------------------------------------------------------------------------
 
-def final_hold_window(time_s: Any, reference_m: Any, *, hold_window_s: Optional[float] = None,
-                      reference_tolerance_m: float = DEFAULT_REFERENCE_TOLERANCE_M
-                      ) -> Tuple[float, float]:
+
+def final_hold_window(
+    time_s: Any,
+    reference_m: Any,
+    *,
+    hold_window_s: Optional[float] = None,
+    reference_tolerance_m: float = DEFAULT_REFERENCE_TOLERANCE_M,
+) -> Tuple[float, float]:
     """``(start_s, end_s)`` of the hold window at the end of a record (module docstring).
 
     Parameters
@@ -628,17 +688,20 @@ def final_hold_window(time_s: Any, reference_m: Any, *, hold_window_s: Optional[
     t = _time(time_s)
     r = _series("reference_m", reference_m, t.size)
     _start, last_change = reference_motion_interval(
-        t, r, _positive("reference_tolerance_m", reference_tolerance_m, allow_zero=True))
+        t, r, _positive("reference_tolerance_m", reference_tolerance_m, allow_zero=True)
+    )
     end = float(t[-1])
     if last_change >= end:
-        raise MetricError(f"reference_m still changes at the last sample ({end:g} s): "
-                          "the record ends without a hold")
+        raise MetricError(
+            f"reference_m still changes at the last sample ({end:g} s): the record ends without a hold"
+        )
     if hold_window_s is None:
         return last_change + 0.5 * (end - last_change), end
     length = _positive("hold_window_s", hold_window_s)
     if length > end - last_change:
-        raise MetricError(f"hold_window_s = {length:g} s is longer than the hold "
-                          f"({last_change:g} s to {end:g} s)")
+        raise MetricError(
+            f"hold_window_s = {length:g} s is longer than the hold ({last_change:g} s to {end:g} s)"
+        )
     return end - length, end
 
 
@@ -661,17 +724,19 @@ def hold_current_p2p(current_time_s: Any, current_a: Any, start_s: float, end_s:
     i = _series("current_a", current_a, t.size)
     inside = (t >= start_s) & (t <= end_s)
     if np.count_nonzero(inside) < 2:
-        raise MetricError(f"current_a has {np.count_nonzero(inside)} sample(s) in the hold "
-                          f"window {start_s:g} s to {end_s:g} s; at least 2 are needed")
+        raise MetricError(
+            f"current_a has {np.count_nonzero(inside)} sample(s) in the hold "
+            f"window {start_s:g} s to {end_s:g} s; at least 2 are needed"
+        )
     return float(np.max(i[inside]) - np.min(i[inside]))
 
 
-def residual_error_counts(final_reference_m: float, encoder_position_m: float,
-                          encoder_resolution_m: float = 1e-7) -> int:
+def residual_error_counts(
+    final_reference_m: float, encoder_position_m: float, encoder_resolution_m: float = 1e-7
+) -> int:
     """Final position error in encoder counts, ``round((r_f - y_enc) / resolution)``."""
     resolution = _positive("encoder_resolution_m", encoder_resolution_m)
-    for name, value in (("final_reference_m", final_reference_m),
-                        ("encoder_position_m", encoder_position_m)):
+    for name, value in (("final_reference_m", final_reference_m), ("encoder_position_m", encoder_position_m)):
         if isinstance(value, bool) or not math.isfinite(float(value)):
             raise MetricError(f"{name} must be a finite number, got {value!r}")
     return int(round((float(final_reference_m) - float(encoder_position_m)) / resolution))
@@ -680,6 +745,7 @@ def residual_error_counts(final_reference_m: float, encoder_position_m: float,
 # --------------------------------------------------------------------------------------
 # Positioning at rest: settled, stuck or hunting
 # --------------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class PositioningMetrics(_Record):
@@ -715,12 +781,19 @@ class PositioningMetrics(_Record):
     time_within_tolerance_s: float
 
 
-def positioning_metrics(time_s: Any, position_m: Any, velocity_m_s: Any, reference_m: Any, *,
-                        tolerance_m: float = 1e-6, stop_velocity_m_s: float = 1e-7,
-                        min_dwell_s: float = 2e-3, min_reversals: int = 2,
-                        hold_window_s: Optional[float] = None,
-                        reference_tolerance_m: float = DEFAULT_REFERENCE_TOLERANCE_M
-                        ) -> PositioningMetrics:
+def positioning_metrics(
+    time_s: Any,
+    position_m: Any,
+    velocity_m_s: Any,
+    reference_m: Any,
+    *,
+    tolerance_m: float = 1e-6,
+    stop_velocity_m_s: float = 1e-7,
+    min_dwell_s: float = 2e-3,
+    min_reversals: int = 2,
+    hold_window_s: Optional[float] = None,
+    reference_tolerance_m: float = DEFAULT_REFERENCE_TOLERANCE_M,
+) -> PositioningMetrics:
     """Settled, stuck or hunting at the final hold of a record (module docstring).
 
     Parameters
@@ -750,11 +823,15 @@ def positioning_metrics(time_s: Any, position_m: Any, velocity_m_s: Any, referen
     tolerance_m = _positive("tolerance_m", tolerance_m)
     stop_velocity_m_s = _positive("stop_velocity_m_s", stop_velocity_m_s, allow_zero=True)
     min_dwell_s = _positive("min_dwell_s", min_dwell_s)
-    if isinstance(min_reversals, bool) or not isinstance(min_reversals, (int, np.integer)) \
-            or min_reversals < 1:
+    if (
+        isinstance(min_reversals, bool)
+        or not isinstance(min_reversals, (int, np.integer))
+        or min_reversals < 1
+    ):
         raise MetricError(f"min_reversals must be an integer >= 1, got {min_reversals!r}")
-    window_start, _end = final_hold_window(t, r, hold_window_s=hold_window_s,
-                                           reference_tolerance_m=reference_tolerance_m)
+    window_start, _end = final_hold_window(
+        t, r, hold_window_s=hold_window_s, reference_tolerance_m=reference_tolerance_m
+    )
     _start, last_change = reference_motion_interval(t, r, reference_tolerance_m)
     hold = t >= last_change
     th, error = t[hold], (r - y)[hold]
@@ -764,16 +841,18 @@ def positioning_metrics(time_s: Any, position_m: Any, velocity_m_s: Any, referen
     counted_from = float(th[entered[0]]) if entered.size else last_change
     # Stick phases of the hold, by their first sample (the table rests: its error then).
     # (A run still at rest at the end of the record counts whatever its length: it rests.)
-    phases = [(float(th[a]), float(error[a])) for a, b in _runs(np.abs(v[hold]) <= stop_velocity_m_s)
-              if th[a] >= counted_from and (b == th.size or th[b] - th[a] >= min_dwell_s)]
+    phases = [
+        (float(th[a]), float(error[a]))
+        for a, b in _runs(np.abs(v[hold]) <= stop_velocity_m_s)
+        if th[a] >= counted_from and (b == th.size or th[b] - th[a] >= min_dwell_s)
+    ]
     reversal_times: List[float] = []
     reversing: List[float] = []
     for (_t0, e0), (t1, e1) in zip(phases, phases[1:]):
         if e0 * e1 < 0.0:
             reversal_times.append(t1)
             reversing.extend((e0, e1))
-    hunting = (len(reversal_times) >= min_reversals
-               and any(rt >= window_start for rt in reversal_times))
+    hunting = len(reversal_times) >= min_reversals and any(rt >= window_start for rt in reversal_times)
     settled = not math.isnan(time_within)
     window = th >= window_start
     return PositioningMetrics(
@@ -782,8 +861,7 @@ def positioning_metrics(time_s: Any, position_m: Any, velocity_m_s: Any, referen
         hunting=hunting,
         hunting_reversals=len(reversal_times),
         hunting_amplitude_m=0.5 * (max(reversing) - min(reversing)) if hunting else math.nan,
-        hunting_period_s=(2.0 * float(np.median(np.diff(reversal_times))) if hunting
-                          else math.nan),
+        hunting_period_s=(2.0 * float(np.median(np.diff(reversal_times))) if hunting else math.nan),
         final_error_m=float(error[-1]),
         hold_error_max_abs_m=float(np.max(np.abs(error[window]))),
         time_within_tolerance_s=time_within,
@@ -818,8 +896,7 @@ def settling_statistics(times_s: Any) -> SettlingStatistics:
     times_s : array_like, shape (N,)
         One settled time per run [s]; NaN (or None) for a run that never settles and stays.
     """
-    values = np.array([math.nan if x is None else float(x) for x in np.ravel(times_s)],
-                      dtype=np.float64)
+    values = np.array([math.nan if x is None else float(x) for x in np.ravel(times_s)], dtype=np.float64)
     if values.size == 0:
         return SettlingStatistics(0, math.nan, math.nan, math.nan, math.nan)
     if np.any(values[np.isfinite(values)] < 0):

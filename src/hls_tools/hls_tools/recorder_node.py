@@ -30,6 +30,7 @@
 :class:`RecorderNode` can also be composed in-process: create it, spin it with any
 executor, then call :meth:`RecorderNode.finish` (or :meth:`RecorderNode.close`).
 """
+
 from __future__ import annotations
 
 import datetime as _dt
@@ -47,8 +48,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
-                       ReliabilityPolicy)
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 
 from hls_common.ament import package_config
 from hls_common.errors import ParameterError
@@ -58,12 +58,28 @@ from hls_common.params_file import load_ros_params
 from hls_common.realtime import MAX_REALTIME_PRIORITY, set_realtime_priority
 from hls_common.validation import integer, positive_real
 
-from .bag import (MAX_CHUNK_SIZE_BYTES, MIN_CHUNK_SIZE_BYTES, BagDiskFull, BagError, BagWriter,
-                  free_bytes, message_definition)
+from .bag import (
+    MAX_CHUNK_SIZE_BYTES,
+    MIN_CHUNK_SIZE_BYTES,
+    BagDiskFull,
+    BagError,
+    BagWriter,
+    free_bytes,
+    message_definition,
+)
 
-__all__ = ["RecorderConfigError", "RecorderConfig", "TopicFilter", "RecorderNode",
-           "recorder_config", "recording_qos", "default_params_path", "default_params",
-           "main", "NODE_NAME"]
+__all__ = [
+    "RecorderConfigError",
+    "RecorderConfig",
+    "TopicFilter",
+    "RecorderNode",
+    "recorder_config",
+    "recording_qos",
+    "default_params_path",
+    "default_params",
+    "main",
+    "NODE_NAME",
+]
 
 NODE_NAME = "recorder"
 PACKAGE = "hls_tools"
@@ -72,8 +88,15 @@ EXECUTORS = ("events", "single_threaded")
 #: Values of ``on_disk_full``.
 DISK_FULL_POLICIES = ("stop_recording", "stop_run")
 #: Parameters fixed once the bag is open.
-READ_ONLY = ("bag_path", "storage", "queue_depth", "chunk_size_bytes", "executor",
-             "realtime_priority", "on_disk_full")
+READ_ONLY = (
+    "bag_path",
+    "storage",
+    "queue_depth",
+    "chunk_size_bytes",
+    "executor",
+    "realtime_priority",
+    "on_disk_full",
+)
 
 
 class RecorderConfigError(ParameterError):
@@ -88,6 +111,7 @@ class RecorderConfigError(ParameterError):
 # --------------------------------------------------------------------------------------
 # Configuration (no rclpy)
 # --------------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class RecorderConfig:
@@ -203,8 +227,9 @@ def recorder_config(params: Mapping[str, Any]) -> RecorderConfig:
     """
     unknown = sorted(set(params) - set(PARAMETER_FIELDS) - {"use_sim_time"})
     if unknown:
-        raise RecorderConfigError(unknown[0], f"unknown recorder parameter; known: "
-                                  f"{', '.join(PARAMETER_FIELDS)}")
+        raise RecorderConfigError(
+            unknown[0], f"unknown recorder parameter; known: {', '.join(PARAMETER_FIELDS)}"
+        )
     missing = [n for n in PARAMETER_FIELDS if n not in params]
     if missing:
         raise RecorderConfigError(missing[0], "missing")
@@ -218,8 +243,7 @@ def recorder_config(params: Mapping[str, Any]) -> RecorderConfig:
         exclude_regex=_regex(params, "topics.exclude_regex"),
         discovery_period_s=_positive_seconds(params, "discovery_period_s"),
         queue_depth=_integer(params, "queue_depth", 1, 1_000_000),
-        chunk_size_bytes=_integer(params, "chunk_size_bytes", MIN_CHUNK_SIZE_BYTES,
-                                  MAX_CHUNK_SIZE_BYTES),
+        chunk_size_bytes=_integer(params, "chunk_size_bytes", MIN_CHUNK_SIZE_BYTES, MAX_CHUNK_SIZE_BYTES),
         flush_period_s=_positive_seconds(params, "flush_period_s"),
         diagnostics_period_s=_positive_seconds(params, "diagnostics_period_s"),
         executor=_choice(params, "executor", EXECUTORS),
@@ -245,11 +269,16 @@ def resolve_bag_path(bag_path: str, now: Optional[_dt.datetime] = None) -> Path:
 
 
 #: Ranges of the recorder's parameters for their ROS descriptors (inclusive).
-RECORDER_RANGES = {"discovery_period_s": (0.0, math.inf), "queue_depth": (1, 1_000_000),
-                   "chunk_size_bytes": (MIN_CHUNK_SIZE_BYTES, MAX_CHUNK_SIZE_BYTES),
-                   "flush_period_s": (0.0, math.inf), "diagnostics_period_s": (0.0, math.inf),
-                   "realtime_priority": (0, 99), "drain.idle_s": (0.0, math.inf),
-                   "drain.timeout_s": (0.0, math.inf)}
+RECORDER_RANGES = {
+    "discovery_period_s": (0.0, math.inf),
+    "queue_depth": (1, 1_000_000),
+    "chunk_size_bytes": (MIN_CHUNK_SIZE_BYTES, MAX_CHUNK_SIZE_BYTES),
+    "flush_period_s": (0.0, math.inf),
+    "diagnostics_period_s": (0.0, math.inf),
+    "realtime_priority": (0, 99),
+    "drain.idle_s": (0.0, math.inf),
+    "drain.timeout_s": (0.0, math.inf),
+}
 
 
 def default_params_path() -> Path:
@@ -293,6 +322,7 @@ class TopicFilter:
 # QoS
 # --------------------------------------------------------------------------------------
 
+
 def recording_qos(publisher_profiles: Sequence[QoSProfile], depth: int) -> QoSProfile:
     """Subscription QoS that matches every publisher of a topic and misses nothing it offers.
 
@@ -312,15 +342,16 @@ def recording_qos(publisher_profiles: Sequence[QoSProfile], depth: int) -> QoSPr
     reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in publisher_profiles)
     latched = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in publisher_profiles)
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
 
 
 def _rosbags_qos(profile: QoSProfile):
     """rosbags ``Qos`` of an rclpy profile, for the bag's ``offered_qos_profiles``."""
-    from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
-                                    QosReliability, QosTime)
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
     def enum(cls, policy, rclpy_enum) -> Any:
         # Endpoint info may hand back plain ints (e.g. history 3 = unknown).
@@ -334,13 +365,17 @@ def _rosbags_qos(profile: QoSProfile):
         ns = int(duration.nanoseconds)
         return QosTime(ns // 1_000_000_000, ns % 1_000_000_000)
 
-    return Qos(enum(QosHistory, profile.history, HistoryPolicy), int(profile.depth),
-               enum(QosReliability, profile.reliability, ReliabilityPolicy),
-               enum(QosDurability, profile.durability, DurabilityPolicy),
-               qtime(profile.deadline), qtime(profile.lifespan),
-               enum(QosLiveliness, profile.liveliness, LivelinessPolicy),
-               qtime(profile.liveliness_lease_duration),
-               bool(profile.avoid_ros_namespace_conventions))
+    return Qos(
+        enum(QosHistory, profile.history, HistoryPolicy),
+        int(profile.depth),
+        enum(QosReliability, profile.reliability, ReliabilityPolicy),
+        enum(QosDurability, profile.durability, DurabilityPolicy),
+        qtime(profile.deadline),
+        qtime(profile.lifespan),
+        enum(QosLiveliness, profile.liveliness, LivelinessPolicy),
+        qtime(profile.liveliness_lease_duration),
+        bool(profile.avoid_ros_namespace_conventions),
+    )
 
 
 def _message_class(msgtype: str):
@@ -362,6 +397,7 @@ def _message_class(msgtype: str):
 # Node
 # --------------------------------------------------------------------------------------
 
+
 class RecorderNode(Node):
     """The ``recorder`` node; see the module docstring.
 
@@ -382,18 +418,21 @@ class RecorderNode(Node):
         ``bag_path`` exists already (or cannot be created).
     """
 
-    def __init__(self, node_name: str = NODE_NAME, *, params_file: Optional[Path] = None,
-                 **kwargs) -> None:
+    def __init__(self, node_name: str = NODE_NAME, *, params_file: Optional[Path] = None, **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         defaults = load_params_file(params_file or default_params_path())
         recorder_config(defaults)  # the file itself must be valid
         try:
             # Typed, described (config/recorder.yaml's comments) and ranged; a value of the
             # wrong type is refused naming the parameter.
-            declare_parameters(self, {name: defaults[name] for name in PARAMETER_FIELDS},
-                               comments=parameter_comments(default_params_path()),
-                               ranges=RECORDER_RANGES, read_only=READ_ONLY,
-                               error=RecorderConfigError)
+            declare_parameters(
+                self,
+                {name: defaults[name] for name in PARAMETER_FIELDS},
+                comments=parameter_comments(default_params_path()),
+                ranges=RECORDER_RANGES,
+                read_only=READ_ONLY,
+                error=RecorderConfigError,
+            )
             refuse_unknown_overrides(self)
         except ParameterError:
             Node.destroy_node(self)  # no bag open yet
@@ -421,14 +460,16 @@ class RecorderNode(Node):
         self._steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
         self._discovery_timer = self._steady_timer(self.config.discovery_period_s, self.discover)
         self._flush_timer = self._steady_timer(self.config.flush_period_s, self._flush)
-        self._diagnostics_timer = self._steady_timer(self.config.diagnostics_period_s,
-                                                     self.publish_diagnostics)
+        self._diagnostics_timer = self._steady_timer(
+            self.config.diagnostics_period_s, self.publish_diagnostics
+        )
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.get_logger().info(
             f"recording into {self.bag_path} (mcap, rosbag2 v9); topics matching "
             f"{self.config.include_regex!r}"
-            + (f" except {self.config.exclude_regex!r}" if self.config.exclude_regex else ""))
+            + (f" except {self.config.exclude_regex!r}" if self.config.exclude_regex else "")
+        )
         self.discover()
 
     def _steady_timer(self, period_s: float, callback: Callable[[], Any]):
@@ -440,8 +481,7 @@ class RecorderNode(Node):
         current = config_parameters(self.config)
         for name in READ_ONLY:
             if name in changes and changes[name] != current[name]:
-                return SetParametersResult(successful=False,
-                                           reason=f"{name}: fixed while the bag is open")
+                return SetParametersResult(successful=False, reason=f"{name}: fixed while the bag is open")
         try:
             recorder_config({**current, **changes})
         except RecorderConfigError as err:
@@ -465,8 +505,7 @@ class RecorderNode(Node):
         # Once discovery stopped (draining, closed) the diagnostics timer stays off.
         if new.diagnostics_period_s != old.diagnostics_period_s and self._discovering:
             self.destroy_timer(self._diagnostics_timer)
-            self._diagnostics_timer = self._steady_timer(new.diagnostics_period_s,
-                                                         self.publish_diagnostics)
+            self._diagnostics_timer = self._steady_timer(new.diagnostics_period_s, self.publish_diagnostics)
 
     # -- discovery -------------------------------------------------------------------
     def discover(self) -> List[str]:
@@ -493,13 +532,15 @@ class RecorderNode(Node):
     def _subscribe(self, topic: str, types: Sequence[str], publishers) -> bool:
         msgtype = publishers[0].topic_type
         if len(set(types)) > 1:
-            self.get_logger().warning(f"{topic} is published with several types {list(types)}; "
-                                      f"recording {msgtype} only")
+            self.get_logger().warning(
+                f"{topic} is published with several types {list(types)}; recording {msgtype} only"
+            )
         try:
             msg_class = _message_class(msgtype)
         except (ImportError, AttributeError, ValueError) as err:
-            self._skip(topic, f"no Python type support for {msgtype} ({err}); rclpy cannot "
-                              "subscribe without it")
+            self._skip(
+                topic, f"no Python type support for {msgtype} ({err}); rclpy cannot subscribe without it"
+            )
             return False
         definition = message_definition(msgtype)
         offered_hash = str(publishers[0].topic_type_hash)
@@ -507,28 +548,42 @@ class RecorderNode(Node):
             self.get_logger().warning(
                 f"{topic}: message type {msgtype} is neither in rosbags' Jazzy typestore nor "
                 f"found as a .msg file under share/; recording the raw CDR bytes with an empty "
-                "definition (bag readers cannot decode this topic)")
+                "definition (bag readers cannot decode this topic)"
+            )
         elif definition.source == "share":
-            self.get_logger().info(f"{topic}: {msgtype} is not in rosbags' Jazzy typestore; "
-                                   "definition taken from the installed interface files")
-        if (definition.source != "unknown" and offered_hash.startswith("RIHS01_")
-                and offered_hash != definition.rihs01):
+            self.get_logger().info(
+                f"{topic}: {msgtype} is not in rosbags' Jazzy typestore; "
+                "definition taken from the installed interface files"
+            )
+        if (
+            definition.source != "unknown"
+            and offered_hash.startswith("RIHS01_")
+            and offered_hash != definition.rihs01
+        ):
             self.get_logger().warning(
                 f"{topic}: type hash of {msgtype} differs between the publisher "
-                f"({offered_hash}) and the definition written to the bag ({definition.rihs01})")
+                f"({offered_hash}) and the definition written to the bag ({definition.rihs01})"
+            )
         profiles = [p.qos_profile for p in publishers]
         qos = recording_qos(profiles, self.config.queue_depth)
-        connection = self._bag.add_topic(topic, msgtype, offered_qos=[_rosbags_qos(p) for p in profiles],
-                                         definition=definition)
+        connection = self._bag.add_topic(
+            topic, msgtype, offered_qos=[_rosbags_qos(p) for p in profiles], definition=definition
+        )
         callback = self._writer_callback(connection)
         self._subscriptions_by_topic[topic] = self.create_subscription(
-            msg_class, topic, callback, qos, raw=True)
+            msg_class, topic, callback, qos, raw=True
+        )
         self._recorded[topic] = {
-            "type": msgtype, "definition": definition.source,
-            "reliability": qos.reliability.name.lower(), "durability": qos.durability.name.lower(),
-            "depth": str(qos.depth)}
-        self.get_logger().info(f"recording {topic} [{msgtype}] {qos.reliability.name.lower()}, "
-                               f"{qos.durability.name.lower()}, depth {qos.depth}")
+            "type": msgtype,
+            "definition": definition.source,
+            "reliability": qos.reliability.name.lower(),
+            "durability": qos.durability.name.lower(),
+            "depth": str(qos.depth),
+        }
+        self.get_logger().info(
+            f"recording {topic} [{msgtype}] {qos.reliability.name.lower()}, "
+            f"{qos.durability.name.lower()}, depth {qos.depth}"
+        )
         return True
 
     def _writer_callback(self, connection) -> Callable[[bytes], None]:
@@ -556,22 +611,34 @@ class RecorderNode(Node):
         if self.recording_stopped is not None:
             return
         total = self.total_messages
-        self.recording_stopped = (f"disk full: {full.path} ({full.free_bytes} bytes free); "
-                                  f"recording stopped after {total} messages")
-        self._bag.set_custom_data("hls.disk_full", json.dumps(
-            {"free_bytes": full.free_bytes, "messages": total,
-             "stopped_at_ns": self.get_clock().now().nanoseconds}))
+        self.recording_stopped = (
+            f"disk full: {full.path} ({full.free_bytes} bytes free); recording stopped after {total} messages"
+        )
+        self._bag.set_custom_data(
+            "hls.disk_full",
+            json.dumps(
+                {
+                    "free_bytes": full.free_bytes,
+                    "messages": total,
+                    "stopped_at_ns": self.get_clock().now().nanoseconds,
+                }
+            ),
+        )
         try:
             self.close()
             closed = f"closed: readable up to here (`hls report {full.path}`)"
         except BagDiskFull as no_room:
             closed = str(no_room)
-        then = ("the run is stopped (on_disk_full: stop_run)" if self.config.on_disk_full == "stop_run"
-                else "the graph goes on")
+        then = (
+            "the run is stopped (on_disk_full: stop_run)"
+            if self.config.on_disk_full == "stop_run"
+            else "the graph goes on"
+        )
         self.get_logger().error(f"{self.recording_stopped}; the bag is {closed}; {then}")
         # The status goes on being reported, so that a supervisor that joins late sees it.
-        self._diagnostics_timer = self._steady_timer(self.config.diagnostics_period_s,
-                                                     self.publish_diagnostics)
+        self._diagnostics_timer = self._steady_timer(
+            self.config.diagnostics_period_s, self.publish_diagnostics
+        )
         self.publish_diagnostics()
 
     # -- status ----------------------------------------------------------------------
@@ -595,12 +662,17 @@ class RecorderNode(Node):
     def publish_diagnostics(self) -> None:
         if self.recording_stopped is not None:
             status = DiagnosticStatus(
-                level=DiagnosticStatus.ERROR, name=f"{self.get_name()}: bag",
-                hardware_id=str(self.bag_path), message=f"recording stopped: {self.recording_stopped}",
-                values=[KeyValue(key="bag_path", value=str(self.bag_path)),
-                        KeyValue(key="recording", value="stopped"),
-                        KeyValue(key="on_disk_full", value=self.config.on_disk_full),
-                        KeyValue(key="free_bytes", value=str(free_bytes(self.bag_path)))])
+                level=DiagnosticStatus.ERROR,
+                name=f"{self.get_name()}: bag",
+                hardware_id=str(self.bag_path),
+                message=f"recording stopped: {self.recording_stopped}",
+                values=[
+                    KeyValue(key="bag_path", value=str(self.bag_path)),
+                    KeyValue(key="recording", value="stopped"),
+                    KeyValue(key="on_disk_full", value=self.config.on_disk_full),
+                    KeyValue(key="free_bytes", value=str(free_bytes(self.bag_path))),
+                ],
+            )
             array = DiagnosticArray(status=[status])
             array.header.stamp = self.get_clock().now().to_msg()
             self._diagnostics.publish(array)
@@ -610,17 +682,24 @@ class RecorderNode(Node):
         counts = self.message_counts
         status = DiagnosticStatus(
             level=DiagnosticStatus.WARN if self._skipped else DiagnosticStatus.OK,
-            name=f"{self.get_name()}: bag", hardware_id=str(self.bag_path),
-            message=(f"{len(counts)} topics, {sum(counts.values())} messages"
-                     + (f", {len(self._skipped)} topics not recordable" if self._skipped else "")))
-        values = [KeyValue(key="bag_path", value=str(self.bag_path)),
-                  KeyValue(key="recording", value="running"),
-                  KeyValue(key="messages", value=str(sum(counts.values()))),
-                  KeyValue(key="chunks_written", value=str(self._bag.chunks_written)),
-                  KeyValue(key="discovering", value=str(self._discovering).lower())]
+            name=f"{self.get_name()}: bag",
+            hardware_id=str(self.bag_path),
+            message=(
+                f"{len(counts)} topics, {sum(counts.values())} messages"
+                + (f", {len(self._skipped)} topics not recordable" if self._skipped else "")
+            ),
+        )
+        values = [
+            KeyValue(key="bag_path", value=str(self.bag_path)),
+            KeyValue(key="recording", value="running"),
+            KeyValue(key="messages", value=str(sum(counts.values()))),
+            KeyValue(key="chunks_written", value=str(self._bag.chunks_written)),
+            KeyValue(key="discovering", value=str(self._discovering).lower()),
+        ]
         values += [KeyValue(key=f"count {topic}", value=str(n)) for topic, n in sorted(counts.items())]
-        values += [KeyValue(key=f"skipped {topic}", value=reason)
-                   for topic, reason in sorted(self._skipped.items())]
+        values += [
+            KeyValue(key=f"skipped {topic}", value=reason) for topic, reason in sorted(self._skipped.items())
+        ]
         status.values = values
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
@@ -633,8 +712,13 @@ class RecorderNode(Node):
             self._discovering = False
             self.destroy_timer(self._discovery_timer)
 
-    def drain(self, executor, idle_s: Optional[float] = None, timeout_s: Optional[float] = None,
-              abort: Callable[[], bool] = lambda: False) -> int:
+    def drain(
+        self,
+        executor,
+        idle_s: Optional[float] = None,
+        timeout_s: Optional[float] = None,
+        abort: Callable[[], bool] = lambda: False,
+    ) -> int:
         """Spin ``executor`` until no message arrived for ``idle_s`` (or ``timeout_s`` passed,
         or ``abort()`` is true, e.g. after a second Ctrl-C).
 
@@ -660,11 +744,12 @@ class RecorderNode(Node):
             elif now - last_change >= idle_s:
                 break
             if now - start >= timeout_s:
-                self.get_logger().warning(f"drain: messages still arriving after {timeout_s} s "
-                                          "(drain.timeout_s); closing the bag anyway")
+                self.get_logger().warning(
+                    f"drain: messages still arriving after {timeout_s} s "
+                    "(drain.timeout_s); closing the bag anyway"
+                )
                 break
-        self.get_logger().info(f"drained {last_total - first} messages in "
-                               f"{time.monotonic() - start:.2f} s")
+        self.get_logger().info(f"drained {last_total - first} messages in {time.monotonic() - start:.2f} s")
         return last_total - first
 
     def close(self) -> Path:
@@ -681,8 +766,9 @@ class RecorderNode(Node):
         self._write_custom_data()
         counts = self._bag.message_counts()
         self._bag.close()
-        self.get_logger().info(f"closed {self.bag_path}: {sum(counts.values())} messages on "
-                               f"{len(counts)} topics")
+        self.get_logger().info(
+            f"closed {self.bag_path}: {sum(counts.values())} messages on {len(counts)} topics"
+        )
         return self.bag_path
 
     def finish(self, executor, abort: Callable[[], bool] = lambda: False) -> Path:
@@ -696,18 +782,23 @@ class RecorderNode(Node):
         super().destroy_node()
 
     def _write_custom_data(self) -> None:
-        info = {"config": asdict(self.config), "bag_path": str(self.bag_path),
-                "recording_stopped": self.recording_stopped,
-                "use_sim_time": bool(self.get_parameter("use_sim_time").value),
-                "timestamps": "node clock at receipt (sim time under use_sim_time); "
-                              "header stamps are the precise sample times",
-                "topics": self._recorded, "skipped": self._skipped}
+        info = {
+            "config": asdict(self.config),
+            "bag_path": str(self.bag_path),
+            "recording_stopped": self.recording_stopped,
+            "use_sim_time": bool(self.get_parameter("use_sim_time").value),
+            "timestamps": "node clock at receipt (sim time under use_sim_time); "
+            "header stamps are the precise sample times",
+            "topics": self._recorded,
+            "skipped": self._skipped,
+        }
         self._bag.set_custom_data("hls.recorder", json.dumps(info, sort_keys=True))
 
 
 # --------------------------------------------------------------------------------------
 # Process entry point
 # --------------------------------------------------------------------------------------
+
 
 def main(args: Optional[List[str]] = None) -> int:
     """Console script ``recorder``: record until SIGINT/SIGTERM, then drain, close the bag, exit 0.
@@ -720,12 +811,18 @@ def main(args: Optional[List[str]] = None) -> int:
         node.get_logger().info("draining and closing (a second signal skips the drain)")
         node.finish(executor, abort=lambda: signals.count > 1)
 
-    return run_node(args, "recorder",
-                    "Record every topic of the graph into a rosbag2 bag (MCAP, metadata "
-                    "version 9); SIGINT/SIGTERM drain and close it.",
-                    "config/recorder.yaml of hls_tools", RecorderNode, (ParameterError, BagError),
-                    lambda node: node.config.executor, finish=drain_and_close,
-                    invalid_exit_code=2)
+    return run_node(
+        args,
+        "recorder",
+        "Record every topic of the graph into a rosbag2 bag (MCAP, metadata "
+        "version 9); SIGINT/SIGTERM drain and close it.",
+        "config/recorder.yaml of hls_tools",
+        RecorderNode,
+        (ParameterError, BagError),
+        lambda node: node.config.executor,
+        finish=drain_and_close,
+        invalid_exit_code=2,
+    )
 
 
 if __name__ == "__main__":

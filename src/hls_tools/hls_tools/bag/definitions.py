@@ -9,6 +9,7 @@ an action server included: ``<action>/_action/status`` is ``action_msgs/msg/Goal
 rosidl makes of a goal id (``unique_identifier_msgs/UUID``) and the feedback section of
 ``share/<pkg>/action/<Name>.action``; its hash is rosidl's.
 """
+
 from __future__ import annotations
 
 import functools
@@ -67,8 +68,7 @@ def _split_msgtype(msgtype: str) -> Tuple[str, str, str]:
     return parts[0], parts[1], parts[2]
 
 
-def _share_file(package: str, kind: str, filename: str,
-                share_dirs: Sequence[Path]) -> Optional[Path]:
+def _share_file(package: str, kind: str, filename: str, share_dirs: Sequence[Path]) -> Optional[Path]:
     candidates = [*share_dirs, *(prefix / "share" for prefix in ament_prefixes())]
     for share in candidates:
         candidate = share / package / kind / filename
@@ -150,9 +150,13 @@ def _register_action_from_share(msgtype: str, typestore, share_dirs: Sequence[Pa
         # Parsed as pkg/msg/...: a bare type name in a section is a message of the package.
         parsed = get_types_from_msg(text, f"{package}/msg/{base}_{section}")
         types[f"{package}/action/{base}_{section}"] = next(iter(parsed.values()))
-    types[f"{package}/action/{base}_FeedbackMessage"] = ([], [
-        ("goal_id", (Nodetype.NAME, "unique_identifier_msgs/msg/UUID")),
-        ("feedback", (Nodetype.NAME, f"{package}/action/{base}_Feedback"))])
+    types[f"{package}/action/{base}_FeedbackMessage"] = (
+        [],
+        [
+            ("goal_id", (Nodetype.NAME, "unique_identifier_msgs/msg/UUID")),
+            ("feedback", (Nodetype.NAME, f"{package}/action/{base}_Feedback")),
+        ],
+    )
     for dependency in _referenced_types(types):
         if dependency not in types and dependency not in typestore.fielddefs:
             if not _register_from_share(dependency, typestore, share_dirs):
@@ -211,8 +215,9 @@ def hash_of_definition(msgtype: str, msgdef: str) -> str:
     return store.hash_rihs01(msgtype)
 
 
-def message_definition(msgtype: str, typestore=None,
-                       share_dirs: Sequence[PathLike] = ()) -> MessageDefinitionInfo:
+def message_definition(
+    msgtype: str, typestore=None, share_dirs: Sequence[PathLike] = ()
+) -> MessageDefinitionInfo:
     """The ros2msg definition and type hash of ``msgtype`` for a bag connection.
 
     Looks in rosbags' Jazzy typestore first, then for ``<Name>.msg`` in

@@ -1,4 +1,5 @@
 """The error of the bag modules."""
+
 from __future__ import annotations
 
 from hls_common.errors import HlsError

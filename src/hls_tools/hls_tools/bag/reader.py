@@ -15,6 +15,7 @@ with its stamp (``lockstep_republish``). A JointState series therefore keeps one
 per header stamp, the first one received, in stamp order, and counts the dropped copies in
 :attr:`JointStateSeries.duplicates`.
 """
+
 from __future__ import annotations
 
 import math
@@ -32,13 +33,27 @@ from hls_common.stamps import NS_PER_S, ns_to_s, stamp_to_s
 from .definitions import jazzy_typestore
 from .errors import RECOVER_HINT, BagError
 
-__all__ = ["BagMetadata", "JointStateSeries", "ScalarSeries", "ControllerStateSeries", "BagData",
-           "BAG_SERIES", "read_bag_metadata", "bag_namespaces", "read_bag", "read_records", "read_axis_records", "read_joint_states",
-           "read_string_topic", "LoopSamplesData", "LOOP_SAMPLE_COLUMNS", "read_loop_samples",
-           "read_drive_states"]
+__all__ = [
+    "BagMetadata",
+    "JointStateSeries",
+    "ScalarSeries",
+    "ControllerStateSeries",
+    "BagData",
+    "BAG_SERIES",
+    "read_bag_metadata",
+    "bag_namespaces",
+    "read_bag",
+    "read_records",
+    "read_axis_records",
+    "read_joint_states",
+    "read_string_topic",
+    "LoopSamplesData",
+    "LOOP_SAMPLE_COLUMNS",
+    "read_loop_samples",
+    "read_drive_states",
+]
 
 PathLike = Union[str, "os.PathLike[str]"]
-
 
 
 @dataclass(frozen=True)
@@ -134,8 +149,7 @@ class ControllerStateSeries:
         try:
             return self.fields[name]
         except KeyError:
-            raise BagError(f"controller_state has no field {name!r}; "
-                           f"fields: {sorted(self.fields)}") from None
+            raise BagError(f"controller_state has no field {name!r}; fields: {sorted(self.fields)}") from None
 
 
 @dataclass(frozen=True)
@@ -169,9 +183,15 @@ class BagData:
 def _load_metadata_yaml(path: Path) -> Dict[str, Any]:
     meta_path = path / "metadata.yaml"
     if not meta_path.is_file():
-        hint = (f" (a recorder killed with SIGKILL, or a disk that filled even for the close, "
+        hint = (
+            (
+                f" (a recorder killed with SIGKILL, or a disk that filled even for the close, "
                 f"leaves no metadata.yaml: {RECOVER_HINT.format(path=path)}, or "
-                "hls_tools.bag.recover_bag())") if any(path.glob("*.mcap")) else ""
+                "hls_tools.bag.recover_bag())"
+            )
+            if any(path.glob("*.mcap"))
+            else ""
+        )
         raise BagError(f"bag {str(path)!r} has no metadata.yaml{hint}")
     try:
         document = yaml.safe_load(meta_path.read_text())
@@ -197,11 +217,16 @@ def read_bag_metadata(path: PathLike) -> BagMetadata:
         types = {t["topic_metadata"]["name"]: t["topic_metadata"]["type"] for t in topics}
         counts = {t["topic_metadata"]["name"]: int(t["message_count"]) for t in topics}
         return BagMetadata(
-            path=path, storage_id=str(info["storage_identifier"]), version=int(info["version"]),
-            ros_distro=info.get("ros_distro"), message_types=types, message_counts=counts,
+            path=path,
+            storage_id=str(info["storage_identifier"]),
+            version=int(info["version"]),
+            ros_distro=info.get("ros_distro"),
+            message_types=types,
+            message_counts=counts,
             start_time_s=int(info["starting_time"]["nanoseconds_since_epoch"]) / NS_PER_S,
             duration_s=int(info["duration"]["nanoseconds"]) / NS_PER_S,
-            custom_data={str(k): str(v) for k, v in (info.get("custom_data") or {}).items()})
+            custom_data={str(k): str(v) for k, v in (info.get("custom_data") or {}).items()},
+        )
     except (KeyError, TypeError, ValueError) as err:
         raise BagError(f"bag {str(path)!r}: metadata.yaml lacks or garbles {err}") from None
 
@@ -232,16 +257,16 @@ class _JointStateCollector:
         i = _joint_index(msg.name, self.joint)
         stamp = msg.header.stamp
         self.stamps_ns.append(int(stamp.sec) * NS_PER_S + int(stamp.nanosec))
-        self.rows.append((receipt_s, _value(msg.position, i), _value(msg.velocity, i),
-                          _value(msg.effort, i)))
+        self.rows.append((receipt_s, _value(msg.position, i), _value(msg.velocity, i), _value(msg.effort, i)))
 
     def add_plant_state(self, msg, receipt_s: float) -> None:
         """An ``hls_interfaces/PlantState``: its friction force goes where format 1 had it,
         in ``effort_n``."""
         stamp = msg.header.stamp
         self.stamps_ns.append(int(stamp.sec) * NS_PER_S + int(stamp.nanosec))
-        self.rows.append((receipt_s, float(msg.position_m), float(msg.velocity_m_s),
-                          float(msg.friction_force_n)))
+        self.rows.append(
+            (receipt_s, float(msg.position_m), float(msg.velocity_m_s), float(msg.friction_force_n))
+        )
 
     def result(self) -> JointStateSeries:
         stamps_ns = np.asarray(self.stamps_ns, dtype=np.int64)
@@ -251,8 +276,14 @@ class _JointStateCollector:
         keep[1:] = np.diff(stamps_ns) != 0
         rows = np.asarray(self.rows, dtype=np.float64).reshape(-1, 4)[order][keep]
         stamps_s = np.asarray([ns_to_s(ns) for ns in stamps_ns[keep]], dtype=np.float64)
-        return JointStateSeries(stamps_s, rows[:, 0].copy(), rows[:, 1].copy(), rows[:, 2].copy(),
-                                rows[:, 3].copy(), duplicates=int(np.count_nonzero(~keep)))
+        return JointStateSeries(
+            stamps_s,
+            rows[:, 0].copy(),
+            rows[:, 1].copy(),
+            rows[:, 2].copy(),
+            rows[:, 3].copy(),
+            duplicates=int(np.count_nonzero(~keep)),
+        )
 
 
 def bag_namespaces(metadata: BagMetadata) -> List[str]:
@@ -272,8 +303,9 @@ def _bag_namespace(metadata: BagMetadata, namespace: Optional[str]) -> str:
         return topics.normalise_namespace(namespace)
     found = bag_namespaces(metadata)
     if len(found) > 1:
-        raise BagError(f"bag {str(metadata.path)!r} holds several axes ({', '.join(found)}); "
-                       "name one (namespace=...)")
+        raise BagError(
+            f"bag {str(metadata.path)!r} holds several axes ({', '.join(found)}); name one (namespace=...)"
+        )
     return found[0] if found else topics.DEFAULT_NAMESPACE
 
 
@@ -282,19 +314,31 @@ _CURRENT_COMMAND_TYPE = "hls_interfaces/msg/CurrentCommand"
 _CONTROLLER_STATE_TYPE = "hls_interfaces/msg/ControllerState"
 #: ControllerState fields read into :class:`ControllerStateSeries` (besides ``stamp_s``, the
 #: header stamp); the names of format 1's label, so both formats read the same.
-_STATE_FIELDS = ("reference_m", "reference_velocity_m_s", "position_error_m",
-                 "velocity_error_m_s", "command_unsaturated_a", "command_a", "saturated",
-                 "feedforward_a", "compute_time_s", "design_revision")
+_STATE_FIELDS = (
+    "reference_m",
+    "reference_velocity_m_s",
+    "position_error_m",
+    "velocity_error_m_s",
+    "command_unsaturated_a",
+    "command_a",
+    "saturated",
+    "feedforward_a",
+    "compute_time_s",
+    "design_revision",
+)
 
 
 #: The series :func:`read_bag` can read (its ``series`` argument).
-BAG_SERIES = ("joint_states", "true_state", "current_command", "reference", "controller_state",
-              "clock")
+BAG_SERIES = ("joint_states", "true_state", "current_command", "reference", "controller_state", "clock")
 
 
-def read_bag(path: PathLike, *, joint: str = topics.JOINT_NAME,
-             namespace: Optional[str] = None,
-             series: Optional[Sequence[str]] = None) -> BagData:
+def read_bag(
+    path: PathLike,
+    *,
+    joint: str = topics.JOINT_NAME,
+    namespace: Optional[str] = None,
+    series: Optional[Sequence[str]] = None,
+) -> BagData:
     """Read the analysis topics of one axis of a bag into NumPy arrays.
 
     Parameters
@@ -337,27 +381,40 @@ def read_bag(path: PathLike, *, joint: str = topics.JOINT_NAME,
         raise ValueError(f"series: unknown {unknown}; known: {list(BAG_SERIES)}")
     metadata = read_bag_metadata(path)
     namespace = _bag_namespace(metadata, namespace)
-    name = {key: topics.qualify(key, namespace) for key in (
-        topics.JOINT_STATES, topics.PLANT_STATE, topics.CURRENT_COMMAND, topics.REFERENCE,
-        topics.CONTROLLER_STATE)}
-    series_topics = {"joint_states": name[topics.JOINT_STATES],
-                     "true_state": name[topics.PLANT_STATE],
-                     "current_command": name[topics.CURRENT_COMMAND],
-                     "reference": name[topics.REFERENCE],
-                     "controller_state": name[topics.CONTROLLER_STATE], "clock": topics.CLOCK}
+    name = {
+        key: topics.qualify(key, namespace)
+        for key in (
+            topics.JOINT_STATES,
+            topics.PLANT_STATE,
+            topics.CURRENT_COMMAND,
+            topics.REFERENCE,
+            topics.CONTROLLER_STATE,
+        )
+    }
+    series_topics = {
+        "joint_states": name[topics.JOINT_STATES],
+        "true_state": name[topics.PLANT_STATE],
+        "current_command": name[topics.CURRENT_COMMAND],
+        "reference": name[topics.REFERENCE],
+        "controller_state": name[topics.CONTROLLER_STATE],
+        "clock": topics.CLOCK,
+    }
     skipped = {series_topics[s] for s in BAG_SERIES if series is not None and s not in series}
-    joints = {name[topics.JOINT_STATES]: _JointStateCollector(joint),
-              name[topics.PLANT_STATE]: _JointStateCollector(joint)}
+    joints = {
+        name[topics.JOINT_STATES]: _JointStateCollector(joint),
+        name[topics.PLANT_STATE]: _JointStateCollector(joint),
+    }
     scalars: Dict[str, Tuple[List[float], List[float]]] = {
-        name[topics.CURRENT_COMMAND]: ([], []), name[topics.REFERENCE]: ([], []),
-        topics.CLOCK: ([], [])}
+        name[topics.CURRENT_COMMAND]: ([], []),
+        name[topics.REFERENCE]: ([], []),
+        topics.CLOCK: ([], []),
+    }
     state_topic = name[topics.CONTROLLER_STATE]
     state_rows: List[List[float]] = []
     state_receipt: List[float] = []
     state_names: Optional[List[str]] = None
     designs: List[Dict[str, Any]] = []
-    design_topic = next((t for t in design_topics(namespace) if t in metadata.message_counts),
-                        None)
+    design_topic = next((t for t in design_topics(namespace) if t in metadata.message_counts), None)
     wanted = (set(joints) | set(scalars) | {state_topic}) - skipped | {design_topic}
     try:
         with AnyReader([path], default_typestore=jazzy_typestore()) as reader:
@@ -376,29 +433,36 @@ def read_bag(path: PathLike, *, joint: str = topics.JOINT_NAME,
                     scalars[topic][1].append(stamp_to_s(msg.clock.sec, msg.clock.nanosec))
                 elif topic in scalars:
                     scalars[topic][0].append(receipt_s)
-                    scalars[topic][1].append(float(msg.current_a if msgtype == _CURRENT_COMMAND_TYPE
-                                                   else msg.data))
+                    scalars[topic][1].append(
+                        float(msg.current_a if msgtype == _CURRENT_COMMAND_TYPE else msg.data)
+                    )
                 elif topic == state_topic and msgtype == _CONTROLLER_STATE_TYPE:
                     state_names = ["stamp_s", *_STATE_FIELDS]
                     stamp = msg.header.stamp
-                    state_rows.append([stamp_to_s(stamp.sec, stamp.nanosec)]
-                                      + [float(getattr(msg, f)) for f in _STATE_FIELDS])
+                    state_rows.append(
+                        [stamp_to_s(stamp.sec, stamp.nanosec)]
+                        + [float(getattr(msg, f)) for f in _STATE_FIELDS]
+                    )
                     state_receipt.append(receipt_s)
                 elif topic == state_topic:
                     label = msg.layout.dim[0].label if msg.layout.dim else ""
                     names = [n.strip() for n in label.split("|")] if label else []
                     if state_names is None:
                         if not names or len(set(names)) != len(names) or not all(names):
-                            raise BagError(f"{path}: {topic} label {label!r} does not name "
-                                           "its fields uniquely")
+                            raise BagError(
+                                f"{path}: {topic} label {label!r} does not name its fields uniquely"
+                            )
                         state_names = names
                     elif names and names != state_names:
-                        raise BagError(f"{path}: {topic} changes its field label mid-bag "
-                                       f"from {state_names} to {names}")
+                        raise BagError(
+                            f"{path}: {topic} changes its field label mid-bag from {state_names} to {names}"
+                        )
                     row = [float(v) for v in msg.data]
                     if len(row) != len(state_names):
-                        raise BagError(f"{path}: {topic} row has {len(row)} values for "
-                                       f"{len(state_names)} fields {state_names}")
+                        raise BagError(
+                            f"{path}: {topic} row has {len(row)} values for "
+                            f"{len(state_names)} fields {state_names}"
+                        )
                     state_rows.append(row)
                     state_receipt.append(receipt_s)
                 elif topic == design_topic:
@@ -423,25 +487,28 @@ def read_bag(path: PathLike, *, joint: str = topics.JOINT_NAME,
         rows = np.asarray(state_rows, dtype=np.float64).reshape(len(state_rows), len(state_names or []))
         controller_state = ControllerStateSeries(
             _float_array(state_receipt),
-            {field: rows[:, i].copy() for i, field in enumerate(state_names or [])})
+            {field: rows[:, i].copy() for i, field in enumerate(state_names or [])},
+        )
     return BagData(
         metadata=metadata,
         namespace=namespace,
-        joint_states=(joints[name[topics.JOINT_STATES]].result()
-                      if name[topics.JOINT_STATES] in present else None),
-        true_state=(joints[name[topics.PLANT_STATE]].result()
-                    if name[topics.PLANT_STATE] in present else None),
+        joint_states=(
+            joints[name[topics.JOINT_STATES]].result() if name[topics.JOINT_STATES] in present else None
+        ),
+        true_state=(
+            joints[name[topics.PLANT_STATE]].result() if name[topics.PLANT_STATE] in present else None
+        ),
         current_command=scalar(name[topics.CURRENT_COMMAND]),
         reference=scalar(name[topics.REFERENCE]),
         controller_state=controller_state,
         clock=scalar(topics.CLOCK),
         design=designs[-1] if designs else None,
         designs=[(float(d.get("revision") or 0), d) for d in designs],
-        design_count=len(designs))
+        design_count=len(designs),
+    )
 
 
-def read_records(path: PathLike, kind: str, namespace: Optional[str] = None
-                 ) -> List[Tuple[float, Any]]:
+def read_records(path: PathLike, kind: str, namespace: Optional[str] = None) -> List[Tuple[float, Any]]:
     """``(bag time [s], record)`` of every design or controller record of one axis.
 
     Parameters
@@ -460,8 +527,7 @@ def read_records(path: PathLike, kind: str, namespace: Optional[str] = None
         raise ValueError(f"kind must be 'design' or 'controller', got {kind!r}")
     metadata = read_bag_metadata(path)
     namespace = _bag_namespace(metadata, namespace)
-    wanted = (records.design_topics(namespace) if kind == "design"
-              else records.controller_topics(namespace))
+    wanted = records.design_topics(namespace) if kind == "design" else records.controller_topics(namespace)
     decode = records.design_record if kind == "design" else records.controller_record
     try:
         with AnyReader([Path(path)], default_typestore=jazzy_typestore()) as reader:
@@ -470,9 +536,9 @@ def read_records(path: PathLike, kind: str, namespace: Optional[str] = None
         raise BagError(f"bag {str(path)!r} cannot be read: {err}") from None
 
 
-def read_axis_records(path: PathLike, namespace: Optional[str] = None, *,
-                      skip_undecodable_controllers: bool = False
-                      ) -> Tuple[List[Tuple[float, Any]], List[Tuple[float, Any]]]:
+def read_axis_records(
+    path: PathLike, namespace: Optional[str] = None, *, skip_undecodable_controllers: bool = False
+) -> Tuple[List[Tuple[float, Any]], List[Tuple[float, Any]]]:
     """Design and controller records of one axis, as :func:`read_records` reads each kind,
     with one opening of the bag.
 
@@ -491,11 +557,11 @@ def read_axis_records(path: PathLike, namespace: Optional[str] = None, *,
     namespace = _bag_namespace(read_bag_metadata(path), namespace)
     try:
         with AnyReader([Path(path)], default_typestore=jazzy_typestore()) as reader:
-            designs = records.records_in(reader, records.design_topics(namespace),
-                                         records.design_record)
+            designs = records.records_in(reader, records.design_topics(namespace), records.design_record)
             try:
-                controllers = records.records_in(reader, records.controller_topics(namespace),
-                                                 records.controller_record)
+                controllers = records.records_in(
+                    reader, records.controller_topics(namespace), records.controller_record
+                )
             except (BagError, KeyError, TypeError, ValueError):
                 if not skip_undecodable_controllers:
                     raise
@@ -514,14 +580,15 @@ def read_string_topic(path: PathLike, topic: str) -> List[Tuple[float, str]]:
             conns = [c for c in reader.connections if c.topic == topic]
             if not conns:  # rosbags reads every connection when given none
                 return []
-            return [(timestamp / NS_PER_S, str(reader.deserialize(raw, conn.msgtype).data))
-                    for conn, timestamp, raw in reader.messages(connections=conns)]
+            return [
+                (timestamp / NS_PER_S, str(reader.deserialize(raw, conn.msgtype).data))
+                for conn, timestamp, raw in reader.messages(connections=conns)
+            ]
     except AnyReaderError as err:
         raise BagError(f"bag {str(path)!r} cannot be read: {err}") from None
 
 
-def read_joint_states(path: PathLike, topic: str, *, joint: str = topics.JOINT_NAME
-                      ) -> JointStateSeries:
+def read_joint_states(path: PathLike, topic: str, *, joint: str = topics.JOINT_NAME) -> JointStateSeries:
     """One joint of one sensor_msgs/JointState topic (same rules as :func:`read_bag`).
 
     Parameters
@@ -552,8 +619,10 @@ def read_joint_states(path: PathLike, topic: str, *, joint: str = topics.JOINT_N
         with AnyReader([path], default_typestore=jazzy_typestore()) as reader:
             conns = [c for c in reader.connections if c.topic == topic]
             if not conns:
-                raise BagError(f"bag {str(path)!r} has no topic {topic!r} "
-                               f"(topics: {sorted({c.topic for c in reader.connections})})")
+                raise BagError(
+                    f"bag {str(path)!r} has no topic {topic!r} "
+                    f"(topics: {sorted({c.topic for c in reader.connections})})"
+                )
             for conn, timestamp, raw in reader.messages(connections=conns):
                 msg = reader.deserialize(raw, conn.msgtype)
                 if conn.msgtype == _PLANT_STATE_TYPE:
@@ -567,10 +636,20 @@ def read_joint_states(path: PathLike, topic: str, *, joint: str = topics.JOINT_N
 
 #: The per-period arrays of ``hls_interfaces/LoopSamples`` besides ``period`` (its .msg file
 #: gives units: [m], [m/s], [A], [ns]), as :class:`LoopSamplesData` holds them.
-LOOP_SAMPLE_COLUMNS = ("position_m", "velocity_m_s", "reference_m", "reference_velocity_m_s",
-                       "command_unsaturated_a", "command_a", "feedforward_a", "true_position_m",
-                       "true_velocity_m_s", "read_latency_ns", "reaction_latency_ns",
-                       "design_revision")
+LOOP_SAMPLE_COLUMNS = (
+    "position_m",
+    "velocity_m_s",
+    "reference_m",
+    "reference_velocity_m_s",
+    "command_unsaturated_a",
+    "command_a",
+    "feedforward_a",
+    "true_position_m",
+    "true_velocity_m_s",
+    "read_latency_ns",
+    "reaction_latency_ns",
+    "design_revision",
+)
 
 
 @dataclass(frozen=True)
@@ -626,20 +705,24 @@ def read_loop_samples(path: PathLike, namespace: Optional[str] = None) -> LoopSa
     missed = 0
     topic, messages = _drive_loop_messages(path, namespace, topics.LOOP_SAMPLES)
     for msg in messages:
-        header = (float(msg.period_s), str(msg.joint_name),
-                  stamp_to_s(msg.header.stamp.sec, msg.header.stamp.nanosec))
+        header = (
+            float(msg.period_s),
+            str(msg.joint_name),
+            stamp_to_s(msg.header.stamp.sec, msg.header.stamp.nanosec),
+        )
         if first is None:
             first = header
         elif header != first:
-            raise BagError(f"{path}: {topic} changes its period_s, joint_name or start "
-                           f"stamp mid-bag, from {first} to {header}")
+            raise BagError(
+                f"{path}: {topic} changes its period_s, joint_name or start "
+                f"stamp mid-bag, from {first} to {header}"
+            )
         period = np.asarray(msg.period, dtype=np.uint64)
         periods.append(period)
         for name in LOOP_SAMPLE_COLUMNS:
             column = np.asarray(getattr(msg, name))
             if column.shape != period.shape:
-                raise BagError(f"{path}: {topic} has {column.size} {name} values for "
-                               f"{period.size} periods")
+                raise BagError(f"{path}: {topic} has {column.size} {name} values for {period.size} periods")
             columns[name].append(column)
         missed = int(msg.missed_periods)
     period_s, joint_name, start_s = first
@@ -647,12 +730,19 @@ def read_loop_samples(path: PathLike, namespace: Optional[str] = None) -> LoopSa
     backwards = np.flatnonzero(period[1:] <= period[:-1])
     if backwards.size:
         k = int(backwards[0])
-        raise BagError(f"{path}: {topic} period {int(period[k + 1])} follows {int(period[k])}: "
-                       "messages out of order or repeated")
-    return LoopSamplesData(period_s=period_s, joint_name=joint_name, start_stamp_s=start_s,
-                           period=period,
-                           columns={name: np.concatenate(parts) for name, parts in columns.items()},
-                           missed_periods=missed, messages=len(periods))
+        raise BagError(
+            f"{path}: {topic} period {int(period[k + 1])} follows {int(period[k])}: "
+            "messages out of order or repeated"
+        )
+    return LoopSamplesData(
+        period_s=period_s,
+        joint_name=joint_name,
+        start_stamp_s=start_s,
+        period=period,
+        columns={name: np.concatenate(parts) for name, parts in columns.items()},
+        missed_periods=missed,
+        messages=len(periods),
+    )
 
 
 def _drive_loop_messages(path: Path, namespace: Optional[str], name: str):
@@ -667,8 +757,9 @@ def _drive_loop_messages(path: Path, namespace: Optional[str], name: str):
     metadata = read_bag_metadata(path)
     topic = topics.qualify(name, _bag_namespace(metadata, namespace))
     if not metadata.message_counts.get(topic):
-        raise BagError(f"bag {str(path)!r} has no {topic} messages (a controller node with "
-                       "drive.plugin records them)")
+        raise BagError(
+            f"bag {str(path)!r} has no {topic} messages (a controller node with drive.plugin records them)"
+        )
 
     def messages():
         from rosbags.highlevel import AnyReader, AnyReaderError
@@ -680,6 +771,7 @@ def _drive_loop_messages(path: Path, namespace: Optional[str], name: str):
                     yield reader.deserialize(raw, conn.msgtype)
         except AnyReaderError as err:
             raise BagError(f"bag {str(path)!r} cannot be read: {err}") from None
+
     return topic, messages()
 
 
@@ -694,8 +786,15 @@ def read_drive_states(path: PathLike, namespace: Optional[str] = None) -> List[D
         ``drive.plugin`` publishes it).
     """
     _, messages = _drive_loop_messages(Path(path), namespace, topics.DRIVE_STATE)
-    return [{"stamp_s": stamp_to_s(msg.header.stamp.sec, msg.header.stamp.nanosec),
-             "state": str(msg.state), "enabled": bool(msg.enabled), "faulted": bool(msg.faulted),
-             "error_code": int(msg.error_code), "fault": str(msg.fault),
-             "counters": dict(zip(msg.counter_names, (float(v) for v in msg.counter_values)))}
-            for msg in messages]
+    return [
+        {
+            "stamp_s": stamp_to_s(msg.header.stamp.sec, msg.header.stamp.nanosec),
+            "state": str(msg.state),
+            "enabled": bool(msg.enabled),
+            "faulted": bool(msg.faulted),
+            "error_code": int(msg.error_code),
+            "fault": str(msg.fault),
+            "counters": dict(zip(msg.counter_names, (float(v) for v in msg.counter_values))),
+        }
+        for msg in messages
+    ]

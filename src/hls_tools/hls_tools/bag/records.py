@@ -16,6 +16,7 @@ matter (the regression bags of users' machines), so both are read, into one plai
 Messages are read with rosbags, whose objects have the fields as attributes, as rclpy's do;
 :func:`parameter_value` decodes an ``rcl_interfaces/ParameterValue`` of either.
 """
+
 from __future__ import annotations
 
 import json
@@ -28,9 +29,19 @@ from hls_common import topics
 
 from .errors import BagError
 
-__all__ = ["LEGACY_DESIGN_TOPIC", "LEGACY_CONTROLLER_TOPIC", "DESIGN_RECORD_TYPE",
-           "CONTROLLER_RECORD_TYPE", "SCHEMA_VERSION", "parameter_value", "parameters_of",
-           "design_record", "controller_record", "design_topics", "controller_topics"]
+__all__ = [
+    "LEGACY_DESIGN_TOPIC",
+    "LEGACY_CONTROLLER_TOPIC",
+    "DESIGN_RECORD_TYPE",
+    "CONTROLLER_RECORD_TYPE",
+    "SCHEMA_VERSION",
+    "parameter_value",
+    "parameters_of",
+    "design_record",
+    "controller_record",
+    "design_topics",
+    "controller_topics",
+]
 
 #: Format 1 topics (one axis, in /ballscrew).
 LEGACY_DESIGN_TOPIC = topics.LEGACY_DESIGN
@@ -41,9 +52,17 @@ CONTROLLER_RECORD_TYPE = "hls_interfaces/msg/ControllerRecord"
 SCHEMA_VERSION = 1
 
 # rcl_interfaces/ParameterType constants -> the ParameterValue field holding the value.
-_VALUE_FIELDS = {1: "bool_value", 2: "integer_value", 3: "double_value", 4: "string_value",
-                 5: "byte_array_value", 6: "bool_array_value", 7: "integer_array_value",
-                 8: "double_array_value", 9: "string_array_value"}
+_VALUE_FIELDS = {
+    1: "bool_value",
+    2: "integer_value",
+    3: "double_value",
+    4: "string_value",
+    5: "byte_array_value",
+    6: "bool_array_value",
+    7: "integer_array_value",
+    8: "double_array_value",
+    9: "string_array_value",
+}
 
 
 def parameter_value(value: Any) -> Any:
@@ -80,8 +99,10 @@ def controller_topics(namespace: str) -> Tuple[str, ...]:
 def _check_schema(msg: Any, what: str) -> None:
     version = int(msg.schema_version)
     if version != SCHEMA_VERSION:
-        raise BagError(f"{what} has schema_version {version}; this reader reads version "
-                       f"{SCHEMA_VERSION} (and the JSON records of older bags)")
+        raise BagError(
+            f"{what} has schema_version {version}; this reader reads version "
+            f"{SCHEMA_VERSION} (and the JSON records of older bags)"
+        )
 
 
 def _finite_or_none(value: float) -> Optional[float]:
@@ -99,19 +120,41 @@ def design_record(msgtype: str, msg: Any) -> Dict[str, Any]:
     """
     if msgtype == DESIGN_RECORD_TYPE:
         _check_schema(msg, "DesignRecord")
-        record = {name: _finite_or_none(getattr(msg, name)) for name in (
-            "gamma_min", "gamma", "ncf_margin", "ncf_margin_reduced", "crossover_rad_s",
-            "phase_margin_deg", "gain_margin_db", "discrete_crossover_rad_s",
-            "discrete_phase_margin_deg", "discrete_gain_margin_db", "design_time_s")}
+        record = {
+            name: _finite_or_none(getattr(msg, name))
+            for name in (
+                "gamma_min",
+                "gamma",
+                "ncf_margin",
+                "ncf_margin_reduced",
+                "crossover_rad_s",
+                "phase_margin_deg",
+                "gain_margin_db",
+                "discrete_crossover_rad_s",
+                "discrete_phase_margin_deg",
+                "discrete_gain_margin_db",
+                "design_time_s",
+            )
+        }
         record.update(
             schema=f"hls_interfaces/DesignRecord/{int(msg.schema_version)}",
-            revision=int(msg.revision), design_revision=int(msg.revision),
-            weight={"preset": str(msg.weight_preset)}, inputs=parameters_of(msg.parameters),
+            revision=int(msg.revision),
+            design_revision=int(msg.revision),
+            weight={"preset": str(msg.weight_preset)},
+            inputs=parameters_of(msg.parameters),
             discrete_closed_loop_stable=bool(msg.discrete_closed_loop_stable),
-            reduced_order=int(msg.reduced_order), full_order=int(msg.full_order),
-            two_dof=({"rho": float(msg.two_dof_rho), "gamma": float(msg.two_dof_gamma),
-                      "model_matching_error": float(msg.model_matching_error)}
-                     if msg.two_dof else None))
+            reduced_order=int(msg.reduced_order),
+            full_order=int(msg.full_order),
+            two_dof=(
+                {
+                    "rho": float(msg.two_dof_rho),
+                    "gamma": float(msg.two_dof_gamma),
+                    "model_matching_error": float(msg.model_matching_error),
+                }
+                if msg.two_dof
+                else None
+            ),
+        )
         return record
     try:
         parsed = json.loads(str(msg.data))
@@ -141,11 +184,15 @@ def controller_record(msgtype: str, msg: Any):
     if msg.has_gains:
         ss = msg.gains
         n, m, p = int(ss.n_states), int(ss.n_inputs), int(ss.n_outputs)
-        gains = ControllerGains(np.asarray(ss.a, float).reshape(n, n),
-                                np.asarray(ss.b, float).reshape(n, m),
-                                np.asarray(ss.c, float).reshape(p, n),
-                                np.asarray(ss.d, float).reshape(p, m),
-                                float(ss.sample_time_s), int(msg.revision), str(msg.source))
+        gains = ControllerGains(
+            np.asarray(ss.a, float).reshape(n, n),
+            np.asarray(ss.b, float).reshape(n, m),
+            np.asarray(ss.c, float).reshape(p, n),
+            np.asarray(ss.d, float).reshape(p, m),
+            float(ss.sample_time_s),
+            int(msg.revision),
+            str(msg.source),
+        )
     return parameters_of(msg.parameters), gains
 
 
@@ -155,6 +202,8 @@ def records_in(reader, wanted: Sequence[str], decode) -> List[Tuple[float, Any]]
     for topic in wanted:
         conns = [c for c in reader.connections if c.topic == topic]
         if conns:
-            return [(timestamp * 1e-9, decode(conn.msgtype, reader.deserialize(raw, conn.msgtype)))
-                    for conn, timestamp, raw in reader.messages(connections=conns)]
+            return [
+                (timestamp * 1e-9, decode(conn.msgtype, reader.deserialize(raw, conn.msgtype)))
+                for conn, timestamp, raw in reader.messages(connections=conns)
+            ]
     return []

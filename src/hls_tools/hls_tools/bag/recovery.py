@@ -4,6 +4,7 @@ rosbag2 writes ``metadata.yaml`` and the MCAP summary/footer only on close. A ki
 therefore has neither; :func:`recover_bag` rebuilds a complete bag from the chunks that
 reached the disk (everything up to the last complete chunk).
 """
+
 from __future__ import annotations
 
 import json
@@ -69,7 +70,7 @@ def _read_string(buf: memoryview, pos: int) -> Tuple[str, int]:
     pos += 4
     if pos + n > len(buf):
         raise ValueError("string runs past its record")
-    return bytes(buf[pos:pos + n]).decode(), pos + n
+    return bytes(buf[pos : pos + n]).decode(), pos + n
 
 
 def _records(buf: memoryview) -> Iterator[Tuple[int, int, memoryview]]:
@@ -81,7 +82,7 @@ def _records(buf: memoryview) -> Iterator[Tuple[int, int, memoryview]]:
         end = pos + 9 + length
         if end > len(buf):
             return
-        yield op, pos, buf[pos + 9:end]
+        yield op, pos, buf[pos + 9 : end]
         pos = end
 
 
@@ -91,8 +92,9 @@ class _ScanState:
     channels: Dict[int, Tuple[int, str, str, bytes]] = field(default_factory=dict)
 
 
-def _scan_record(op: int, body: memoryview, state: _ScanState,
-                 messages: List[Tuple[int, int, bytes]]) -> None:
+def _scan_record(
+    op: int, body: memoryview, state: _ScanState, messages: List[Tuple[int, int, bytes]]
+) -> None:
     if op == _OP_SCHEMA:
         (sid,) = _U16.unpack_from(body, 0)
         name, pos = _read_string(body, 2)
@@ -104,10 +106,10 @@ def _scan_record(op: int, body: memoryview, state: _ScanState,
         topic, pos = _read_string(body, 4)
         encoding, pos = _read_string(body, pos)
         (n,) = _U32.unpack_from(body, pos)
-        state.channels[cid] = (sid, topic, encoding, bytes(body[pos + 4:pos + 4 + n]))
+        state.channels[cid] = (sid, topic, encoding, bytes(body[pos + 4 : pos + 4 + n]))
     elif op == _OP_MESSAGE:
         cid, _seq, log_time, _pub = _MESSAGE_HEAD.unpack_from(body, 0)
-        messages.append((cid, log_time, bytes(body[_MESSAGE_HEAD.size:])))
+        messages.append((cid, log_time, bytes(body[_MESSAGE_HEAD.size :])))
 
 
 def _chunk_messages(body: memoryview, state: _ScanState) -> List[Tuple[int, int, bytes]]:
@@ -120,7 +122,7 @@ def _chunk_messages(body: memoryview, state: _ScanState) -> List[Tuple[int, int,
     pos += 8
     if pos + compressed_size > len(body):
         raise ValueError("chunk data runs past its record")
-    raw = decompress(bytes(body[pos:pos + compressed_size]), compression, size, crc)
+    raw = decompress(bytes(body[pos : pos + compressed_size]), compression, size, crc)
     inner = memoryview(raw)
     messages: List[Tuple[int, int, bytes]] = []
     consumed = 0
@@ -135,8 +137,9 @@ def _chunk_messages(body: memoryview, state: _ScanState) -> List[Tuple[int, int,
 def _mcap_file(path: Path) -> Path:
     files = sorted(path.glob("*.mcap"))
     if len(files) != 1:
-        raise BagError(f"bag {str(path)!r}: expected exactly one .mcap file to recover, "
-                       f"found {[f.name for f in files]}")
+        raise BagError(
+            f"bag {str(path)!r}: expected exactly one .mcap file to recover, found {[f.name for f in files]}"
+        )
     return files[0]
 
 
@@ -184,7 +187,7 @@ def recover_bag(path: PathLike, *, keep_original: bool = True) -> RecoveryReport
         raw = _MCAP_MAGIC  # killed before even the header reached the disk: an empty bag
     if not raw.startswith(_MCAP_MAGIC):
         raise BagError(f"{str(source)!r} does not start with the MCAP magic; not an MCAP file")
-    data = memoryview(raw)[len(_MCAP_MAGIC):]
+    data = memoryview(raw)[len(_MCAP_MAGIC) :]
 
     staging_root = path.parent / f".{path.name}.recovering"
     if staging_root.exists():
@@ -216,13 +219,20 @@ def recover_bag(path: PathLike, *, keep_original: bool = True) -> RecoveryReport
                 conn = connections.get(cid)
                 if conn is None:
                     if cid not in state.channels or state.channels[cid][0] not in state.schemas:
-                        raise BagError(f"{str(source)!r}: message on channel {cid} precedes "
-                                       "its channel or schema record; cannot recover")
+                        raise BagError(
+                            f"{str(source)!r}: message on channel {cid} precedes "
+                            "its channel or schema record; cannot recover"
+                        )
                     sid, topic, encoding, metadata = state.channels[cid]
                     msgtype, _enc, msgdef = state.schemas[sid]
                     conn = writer.add_connection(
-                        topic, msgtype, msgdef=msgdef, rihs01=hash_of_definition(msgtype, msgdef),
-                        serialization_format=encoding, offered_qos_profiles=get_qos(metadata))
+                        topic,
+                        msgtype,
+                        msgdef=msgdef,
+                        rihs01=hash_of_definition(msgtype, msgdef),
+                        serialization_format=encoding,
+                        offered_qos_profiles=get_qos(metadata),
+                    )
                     connections[cid] = conn
                 writer.write(conn, log_time, payload)
                 counts[conn.topic] = counts.get(conn.topic, 0) + 1
@@ -232,12 +242,25 @@ def recover_bag(path: PathLike, *, keep_original: bool = True) -> RecoveryReport
             if cid not in connections and sid in state.schemas:
                 msgtype, _enc, msgdef = state.schemas[sid]
                 connections[cid] = writer.add_connection(
-                    topic, msgtype, msgdef=msgdef, rihs01=hash_of_definition(msgtype, msgdef),
-                    serialization_format=encoding, offered_qos_profiles=get_qos(metadata))
+                    topic,
+                    msgtype,
+                    msgdef=msgdef,
+                    rihs01=hash_of_definition(msgtype, msgdef),
+                    serialization_format=encoding,
+                    offered_qos_profiles=get_qos(metadata),
+                )
                 counts.setdefault(topic, 0)
-        writer.set_custom_data("hls.recovered", json.dumps(
-            {"from": source.name, "chunks": chunks, "messages": messages,
-             "discarded_bytes": len(data) - kept_end}))
+        writer.set_custom_data(
+            "hls.recovered",
+            json.dumps(
+                {
+                    "from": source.name,
+                    "chunks": chunks,
+                    "messages": messages,
+                    "discarded_bytes": len(data) - kept_end,
+                }
+            ),
+        )
         writer.close()
     except BaseException:
         writer.abort()
@@ -254,6 +277,12 @@ def recover_bag(path: PathLike, *, keep_original: bool = True) -> RecoveryReport
     recovered_mcap.replace(path / recovered_mcap.name)
     (staging / "metadata.yaml").replace(path / "metadata.yaml")
     shutil.rmtree(staging_root, ignore_errors=True)
-    return RecoveryReport(path=path, was_complete=False, chunks=chunks, messages=messages,
-                          message_counts=counts, discarded_bytes=len(data) - kept_end,
-                          original=original)
+    return RecoveryReport(
+        path=path,
+        was_complete=False,
+        chunks=chunks,
+        messages=messages,
+        message_counts=counts,
+        discarded_bytes=len(data) - kept_end,
+        original=original,
+    )

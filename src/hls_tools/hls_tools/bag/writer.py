@@ -12,6 +12,7 @@ Its :meth:`~BagWriter.close` then frees the reserve first, so the pending chunk,
 summary and ``metadata.yaml`` fit: the bag is complete and readable up to the last message
 written.
 """
+
 from __future__ import annotations
 
 import errno
@@ -25,8 +26,16 @@ import numpy as np
 from .definitions import MessageDefinitionInfo, message_definition
 from .errors import RECOVER_HINT, BagDiskFull, BagError
 
-__all__ = ["BagWriter", "DEFAULT_CHUNK_SIZE_BYTES", "MIN_CHUNK_SIZE_BYTES", "MAX_CHUNK_SIZE_BYTES",
-           "RESERVE_NAME", "reserve_bytes", "free_bytes", "DISK_FULL_ERRNOS"]
+__all__ = [
+    "BagWriter",
+    "DEFAULT_CHUNK_SIZE_BYTES",
+    "MIN_CHUNK_SIZE_BYTES",
+    "MAX_CHUNK_SIZE_BYTES",
+    "RESERVE_NAME",
+    "reserve_bytes",
+    "free_bytes",
+    "DISK_FULL_ERRNOS",
+]
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -35,7 +44,7 @@ PathLike = Union[str, "os.PathLike[str]"]
 DEFAULT_CHUNK_SIZE_BYTES = 256 * 1024
 MIN_CHUNK_SIZE_BYTES = 1024
 #: rosbags' MCAP writer closes a chunk by itself once it exceeds 1 MiB.
-MAX_CHUNK_SIZE_BYTES = 2 ** 20
+MAX_CHUNK_SIZE_BYTES = 2**20
 #: The file in the bag directory that holds the space the close needs, freed at the close.
 RESERVE_NAME = ".hls_close_reserve"
 #: A write failed because the disk (or the user's quota) is full.
@@ -46,7 +55,7 @@ def reserve_bytes(chunk_size_bytes: int) -> int:
     """The space a bag keeps in reserve for its close [bytes]: the pending chunk (at most
     rosbags' 1 MiB bound), its message index, the MCAP summary (every schema and channel
     again, one index entry per chunk) and ``metadata.yaml``; 1 MiB beyond two chunks."""
-    return 2 * int(chunk_size_bytes) + 2 ** 20
+    return 2 * int(chunk_size_bytes) + 2**20
 
 
 def free_bytes(path: PathLike) -> int:
@@ -98,9 +107,11 @@ def _check_chunk_size(chunk_size_bytes: Any) -> int:
     if isinstance(chunk_size_bytes, bool) or not isinstance(chunk_size_bytes, (int, np.integer)):
         raise BagError(f"chunk_size_bytes must be an integer, got {chunk_size_bytes!r}")
     if not MIN_CHUNK_SIZE_BYTES <= int(chunk_size_bytes) <= MAX_CHUNK_SIZE_BYTES:
-        raise BagError(f"chunk_size_bytes must be in [{MIN_CHUNK_SIZE_BYTES}, "
-                       f"{MAX_CHUNK_SIZE_BYTES}] (rosbags closes chunks at 1 MiB itself), "
-                       f"got {chunk_size_bytes}")
+        raise BagError(
+            f"chunk_size_bytes must be in [{MIN_CHUNK_SIZE_BYTES}, "
+            f"{MAX_CHUNK_SIZE_BYTES}] (rosbags closes chunks at 1 MiB itself), "
+            f"got {chunk_size_bytes}"
+        )
     return int(chunk_size_bytes)
 
 
@@ -128,13 +139,16 @@ class BagWriter:
         ``path`` exists already, or ``chunk_size_bytes`` is out of range.
     """
 
-    def __init__(self, path: PathLike, *, chunk_size_bytes: int = DEFAULT_CHUNK_SIZE_BYTES,
-                 typestore=None) -> None:
+    def __init__(
+        self, path: PathLike, *, chunk_size_bytes: int = DEFAULT_CHUNK_SIZE_BYTES, typestore=None
+    ) -> None:
         self.path = Path(path)
         self.chunk_size_bytes = _check_chunk_size(chunk_size_bytes)
         if self.path.exists():
-            raise BagError(f"bag_path {str(self.path)!r} exists already; refusing to overwrite "
-                           "a bag (choose a new path or remove the old one)")
+            raise BagError(
+                f"bag_path {str(self.path)!r} exists already; refusing to overwrite "
+                "a bag (choose a new path or remove the old one)"
+            )
         self._typestore = typestore
         self._writer = None
         self._storage = None
@@ -177,9 +191,11 @@ class BagWriter:
             writer.abort()
             self._writer = self._storage = self._sink = None
             shutil.rmtree(self.path, ignore_errors=True)  # ours, and empty: no bag is lost
-            raise BagError(f"bag_path {str(self.path)!r}: cannot keep the "
-                           f"{reserve_bytes(self.chunk_size_bytes)} bytes a bag reserves for its "
-                           f"close ({err.strerror}; {free} bytes free)") from None
+            raise BagError(
+                f"bag_path {str(self.path)!r}: cannot keep the "
+                f"{reserve_bytes(self.chunk_size_bytes)} bytes a bag reserves for its "
+                f"close ({err.strerror}; {free} bytes free)"
+            ) from None
         return self
 
     @property
@@ -219,7 +235,10 @@ class BagWriter:
                 f"bag {str(self.path)!r}: the disk is full even for the close "
                 f"({free_bytes(self.path)} bytes free): it holds every chunk up to the last "
                 f"one written, without its summary; {RECOVER_HINT.format(path=self.path)}",
-                str(self.path), free_bytes(self.path), closed=False) from None
+                str(self.path),
+                free_bytes(self.path),
+                closed=False,
+            ) from None
         self._writer = self._storage = None
 
     def _release_reserve(self) -> None:
@@ -234,7 +253,10 @@ class BagWriter:
         free = free_bytes(self.path)
         self.disk_full = BagDiskFull(
             f"bag {str(self.path)!r}: disk full ({err.strerror}; {free} bytes free on its file "
-            f"system): nothing more is written", str(self.path), free)
+            f"system): nothing more is written",
+            str(self.path),
+            free,
+        )
         return self.disk_full
 
     def _guarded(self, action: Callable[[], Any]) -> Any:
@@ -256,8 +278,14 @@ class BagWriter:
         self.close()
 
     # -- topics --------------------------------------------------------------------
-    def add_topic(self, topic: str, msgtype: str, *, offered_qos: Sequence[Any] = (),
-                  definition: Optional[MessageDefinitionInfo] = None):
+    def add_topic(
+        self,
+        topic: str,
+        msgtype: str,
+        *,
+        offered_qos: Sequence[Any] = (),
+        definition: Optional[MessageDefinitionInfo] = None,
+    ):
         """Add a connection for ``topic``; returns the rosbags ``Connection`` for :meth:`write`.
 
         Parameters
@@ -281,8 +309,12 @@ class BagWriter:
             raise BagError(f"topic {topic!r} is already recorded in {str(self.path)!r}")
         info = definition or message_definition(msgtype, self._typestore)
         connection = self._writer.add_connection(
-            topic, info.msgtype, msgdef=info.msgdef, rihs01=info.rihs01,
-            offered_qos_profiles=list(offered_qos))
+            topic,
+            info.msgtype,
+            msgdef=info.msgdef,
+            rihs01=info.rihs01,
+            offered_qos_profiles=list(offered_qos),
+        )
         self._connections[topic] = connection
         self._definitions[topic] = info
         return connection
@@ -357,6 +389,8 @@ class BagWriter:
         """Store ``key: value`` (strings) in ``custom_data`` of ``metadata.yaml`` (written on close)."""
         self._require_open()
         if not isinstance(key, str) or not isinstance(value, str):
-            raise BagError(f"custom_data {key!r}: keys and values must be strings, "
-                           f"got {type(key).__name__} and {type(value).__name__}")
+            raise BagError(
+                f"custom_data {key!r}: keys and values must be strings, "
+                f"got {type(key).__name__} and {type(value).__name__}"
+            )
         self._writer.set_custom_data(key, value)

@@ -36,6 +36,7 @@ topic whose every publisher is transient local (the records, the trajectory) rel
 transient local, so that a late bridge still receives it; the others reliable or best
 effort like their publishers, depth 100; these two kinds are taken by the node's callbacks.
 """
+
 from __future__ import annotations
 
 import sys
@@ -57,8 +58,17 @@ from hls_common.params_file import load_ros_params
 from ..bag import jazzy_typestore, message_definition
 from ..recorder_node import recording_qos
 from .cdr_stamp import header_stamp_ns, starts_with_header
-from .config import (AXIS_TOPICS, GLOBAL_TOPICS, NODE_NAME, RANGES, READ_ONLY, BridgeConfig,
-                     BridgeConfigError, bridge_config, default_params_path)
+from .config import (
+    AXIS_TOPICS,
+    GLOBAL_TOPICS,
+    NODE_NAME,
+    RANGES,
+    READ_ONLY,
+    BridgeConfig,
+    BridgeConfigError,
+    bridge_config,
+    default_params_path,
+)
 from .decimator import Decimator
 from .parameter_gateway import ParameterGateway
 
@@ -67,9 +77,12 @@ __all__ = ["FoxgloveBridgeNode", "ServedTopic", "main", "NODE_NAME"]
 #: Depth of a subscription that is neither rate limited nor latched: 10 ms at 10 kHz, so a
 #: topic sent whole (max_rate_hz 0) survives a short stall of this process.
 _DEPTH = 100
-_NEWEST_ONLY = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                          reliability=ReliabilityPolicy.BEST_EFFORT,
-                          durability=DurabilityPolicy.VOLATILE)
+_NEWEST_ONLY = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
 
 
 @dataclass
@@ -134,9 +147,11 @@ def _listener(bridge: "FoxgloveBridgeNode"):
             names = [p.name for p in parameters]
             if not bridge.config.parameter_allow_set:
                 # Refused: the values in force go back, and the client is told why.
-                bridge.report_error(f"setting parameters from Foxglove is off ({names} "
-                                    "unchanged): start the live view with "
-                                    "parameters.allow_set: true to allow it")
+                bridge.report_error(
+                    f"setting parameters from Foxglove is off ({names} "
+                    "unchanged): start the live view with "
+                    "parameters.allow_set: true to allow it"
+                )
                 try:
                     return bridge.gateway.get(names)
                 except Exception:  # noqa: BLE001 - the refusal stands without the values
@@ -144,8 +159,7 @@ def _listener(bridge: "FoxgloveBridgeNode"):
             try:
                 return bridge.gateway.set(list(parameters))
             except Exception as err:  # noqa: BLE001 - the SDK would answer nothing, silently
-                bridge.report_error(f"set parameters {[p.name for p in parameters]} failed: "
-                                    f"{err!r}")
+                bridge.report_error(f"set parameters {[p.name for p in parameters]} failed: {err!r}")
                 return []
 
         def on_client_advertise(self, client, channel) -> None:
@@ -183,11 +197,18 @@ class FoxgloveBridgeNode(Node):
         defaults = dict(load_ros_params(path, NODE_NAME))
         bridge_config(defaults)  # the file itself must be valid
         try:
-            declare_parameters(self, defaults, comments=parameter_comments(path), ranges=RANGES,
-                               read_only=READ_ONLY, error=BridgeConfigError)
+            declare_parameters(
+                self,
+                defaults,
+                comments=parameter_comments(path),
+                ranges=RANGES,
+                read_only=READ_ONLY,
+                error=BridgeConfigError,
+            )
             refuse_unknown_overrides(self)
             self.config: BridgeConfig = bridge_config(
-                {name: self.get_parameter(name).value for name in defaults})
+                {name: self.get_parameter(name).value for name in defaults}
+            )
         except ParameterError:
             Node.destroy_node(self)
             raise
@@ -208,15 +229,21 @@ class FoxgloveBridgeNode(Node):
         self._client_channels: Dict[Tuple[int, int], Any] = {}
         self._client_queue: List[Tuple[str, Any, Optional[bytes]]] = []
         self._client_publishers: Dict[str, Any] = {}
-        self.gateway = ParameterGateway(self, self.config.parameter_timeout_s,
-                                        self.config.parameter_exclude_regex, self.report_error)
+        self.gateway = ParameterGateway(
+            self, self.config.parameter_timeout_s, self.config.parameter_exclude_regex, self.report_error
+        )
         # The rate-limited topics' subscriptions: on a node of the same context that no
         # executor spins, so that their samples wait in DDS (newest only) until polled.
         # Hidden (leading '_'), and without the command line's arguments: `-r __node:=...`
         # would give it this node's name.
-        self._sampler = Node(f"_{self.get_name()}_sampler", namespace="/",
-                             context=self.context, use_global_arguments=False,
-                             start_parameter_services=False, enable_rosout=False)
+        self._sampler = Node(
+            f"_{self.get_name()}_sampler",
+            namespace="/",
+            context=self.context,
+            use_global_arguments=False,
+            start_parameter_services=False,
+            enable_rosout=False,
+        )
         try:
             self._start_server()
         except BridgeConfigError:
@@ -228,14 +255,16 @@ class FoxgloveBridgeNode(Node):
         # slot opens (100 Hz: polled every 2.5 ms).
         self.poll_period_s = min(0.05, max(0.001, 0.25 / max(rates))) if rates else 0.05
         self._poll_timer = self.create_timer(self.poll_period_s, self.poll, clock=self._steady)
-        self._discovery_timer = self.create_timer(self.config.discovery_period_s, self.discover,
-                                                  clock=self._steady)
+        self._discovery_timer = self.create_timer(
+            self.config.discovery_period_s, self.discover, clock=self._steady
+        )
         from rcl_interfaces.msg import ParameterEvent
 
         from hls_common.topics import PARAMETER_EVENTS
 
-        self._events = self.create_subscription(ParameterEvent, PARAMETER_EVENTS,
-                                                self._on_parameter_event, 100)
+        self._events = self.create_subscription(
+            ParameterEvent, PARAMETER_EVENTS, self._on_parameter_event, 100
+        )
         self.discover()
 
     # -- server ------------------------------------------------------------------------
@@ -251,15 +280,23 @@ class FoxgloveBridgeNode(Node):
             if self.config.client_publish:
                 capabilities.append(Capability.ClientPublish)
             self._server = foxglove.start_server(
-                name=f"hls {self.get_fully_qualified_name()}", host=self.config.host,
-                port=self.config.port, capabilities=capabilities,
-                server_listener=_listener(self), supported_encodings=["cdr"],
-                context=self._foxglove_context, message_backlog_size=self.config.message_backlog_size)
+                name=f"hls {self.get_fully_qualified_name()}",
+                host=self.config.host,
+                port=self.config.port,
+                capabilities=capabilities,
+                server_listener=_listener(self),
+                supported_encodings=["cdr"],
+                context=self._foxglove_context,
+                message_backlog_size=self.config.message_backlog_size,
+            )
         except Exception as err:  # noqa: BLE001 - the SDK raises its own error types
-            raise BridgeConfigError("port", f"cannot serve ws://{self.config.host}:"
-                                            f"{self.config.port}: {err}") from None
-        self.get_logger().info(f"live view at ws://{self.config.host}:{self._server.port} "
-                               "(Foxglove: Open connection -> Foxglove WebSocket)")
+            raise BridgeConfigError(
+                "port", f"cannot serve ws://{self.config.host}:{self.config.port}: {err}"
+            ) from None
+        self.get_logger().info(
+            f"live view at ws://{self.config.host}:{self._server.port} "
+            "(Foxglove: Open connection -> Foxglove WebSocket)"
+        )
 
     @property
     def port(self) -> int:
@@ -313,14 +350,14 @@ class FoxgloveBridgeNode(Node):
                 namespace = topic.rpartition("/")[0]
                 if key in AXIS_TOPICS and namespace not in self._namespaces:
                     self._namespaces.append(namespace)
-        present = {(ns.rstrip("/") or "") + "/" + name
-                   for name, ns in self.get_node_names_and_namespaces()}
+        present = {(ns.rstrip("/") or "") + "/" + name for name, ns in self.get_node_names_and_namespaces()}
         for namespace in self._namespaces:
             for name in self.config.parameter_nodes:
                 fully_qualified = f"{namespace}/{name}"
                 if fully_qualified in present and self.gateway.add_node(fully_qualified):
-                    self.get_logger().info(f"parameters of {fully_qualified} offered as "
-                                           f"'{fully_qualified}.<parameter>'")
+                    self.get_logger().info(
+                        f"parameters of {fully_qualified} offered as '{fully_qualified}.<parameter>'"
+                    )
         return added
 
     def _qos(self, key: str, publishers) -> QoSProfile:
@@ -331,7 +368,6 @@ class FoxgloveBridgeNode(Node):
             return _NEWEST_ONLY
         return recording_qos(profiles, _DEPTH)
 
-
     def _serve(self, topic: str, key: str, msgtype: str, publishers) -> bool:
         import foxglove
 
@@ -341,21 +377,29 @@ class FoxgloveBridgeNode(Node):
             msg_class = _message_class(msgtype)
         except (ImportError, AttributeError, ValueError) as err:
             self._skipped.add(topic)
-            self.get_logger().warning(f"not serving {topic}: no Python type support for "
-                                      f"{msgtype} ({err})")
+            self.get_logger().warning(f"not serving {topic}: no Python type support for {msgtype} ({err})")
             return False
         definition = message_definition(msgtype)
         if definition.source == "unknown":
             self._skipped.add(topic)
-            self.get_logger().warning(f"not serving {topic}: no message definition for {msgtype} "
-                                      "(a client could not decode it)")
+            self.get_logger().warning(
+                f"not serving {topic}: no message definition for {msgtype} (a client could not decode it)"
+            )
             return False
         channel = foxglove.Channel(
-            topic, message_encoding="cdr", context=self._foxglove_context,
-            schema=foxglove.Schema(name=msgtype, encoding="ros2msg",
-                                   data=definition.msgdef.encode()))
-        served = ServedTopic(topic, msgtype, key, channel, Decimator(self.config.max_rate_hz[key]),
-                             starts_with_header(msgtype, self._typestore))
+            topic,
+            message_encoding="cdr",
+            context=self._foxglove_context,
+            schema=foxglove.Schema(name=msgtype, encoding="ros2msg", data=definition.msgdef.encode()),
+        )
+        served = ServedTopic(
+            topic,
+            msgtype,
+            key,
+            channel,
+            Decimator(self.config.max_rate_hz[key]),
+            starts_with_header(msgtype, self._typestore),
+        )
         qos = self._qos(key, publishers)
         served.msg_class, served.qos = msg_class, qos
         latched = qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
@@ -367,13 +411,16 @@ class FoxgloveBridgeNode(Node):
             served.subscription = self._sample(served)
         else:
             served.subscription = self.create_subscription(
-                msg_class, topic, self._callback(served), qos, raw=True)
+                msg_class, topic, self._callback(served), qos, raw=True
+            )
         with self._resend_lock:
             self._served[topic] = served
         rate = served.decimator.max_rate_hz
-        self.get_logger().info(f"serving {topic} [{msgtype}] "
-                               f"{'at most %g Hz' % rate if rate else 'every message'}, "
-                               f"{qos.reliability.name.lower()} depth {qos.depth}")
+        self.get_logger().info(
+            f"serving {topic} [{msgtype}] "
+            f"{'at most %g Hz' % rate if rate else 'every message'}, "
+            f"{qos.reliability.name.lower()} depth {qos.depth}"
+        )
         return True
 
     # -- data path -------------------------------------------------------------------
@@ -410,8 +457,9 @@ class FoxgloveBridgeNode(Node):
     def _sample(self, served: ServedTopic):
         """A subscription of the unspun sampler node, polled by :meth:`poll` (its callback is
         never called)."""
-        return self._sampler.create_subscription(served.msg_class, served.topic,
-                                                 lambda _data: None, served.qos, raw=True)
+        return self._sampler.create_subscription(
+            served.msg_class, served.topic, lambda _data: None, served.qos, raw=True
+        )
 
     def client_subscribed(self, topic: str, change: int) -> None:
         """A client subscribed to (``+1``) or left (``-1``) the channel of ``topic``; called
@@ -445,15 +493,20 @@ class FoxgloveBridgeNode(Node):
         """A client advertised a channel (SDK thread): refused unless allowed for its topic."""
         import re
 
-        if not self.config.client_publish or not re.fullmatch(self.config.client_publish_regex,
-                                                              channel.topic):
-            self.report_error(f"client publishing on {channel.topic} refused "
-                              f"(client_publish.allow: {str(self.config.client_publish).lower()}, "
-                              f"topics_regex {self.config.client_publish_regex!r})")
+        if not self.config.client_publish or not re.fullmatch(
+            self.config.client_publish_regex, channel.topic
+        ):
+            self.report_error(
+                f"client publishing on {channel.topic} refused "
+                f"(client_publish.allow: {str(self.config.client_publish).lower()}, "
+                f"topics_regex {self.config.client_publish_regex!r})"
+            )
             return
         if channel.encoding != "cdr" or not channel.schema_name:
-            self.report_error(f"client channel {channel.topic}: only ROS 2 messages in cdr can "
-                              f"be published, got encoding {channel.encoding!r}")
+            self.report_error(
+                f"client channel {channel.topic}: only ROS 2 messages in cdr can "
+                f"be published, got encoding {channel.encoding!r}"
+            )
             return
         with self._client_lock:
             self._client_channels[(client_id, channel.id)] = channel
@@ -537,11 +590,16 @@ def main(args: Optional[List[str]] = None) -> int:
     """
     from hls_common.node_main import run_node
 
-    return run_node(args, NODE_NAME,
-                    "Live view: serve the graph's topics (CDR, ros2msg schemas) and the nodes' "
-                    "parameters to the Foxglove app over WebSocket (ws://127.0.0.1:8765).",
-                    "config/foxglove_bridge.yaml of hls_tools", FoxgloveBridgeNode,
-                    (ParameterError,), lambda node: node.config.executor)
+    return run_node(
+        args,
+        NODE_NAME,
+        "Live view: serve the graph's topics (CDR, ros2msg schemas) and the nodes' "
+        "parameters to the Foxglove app over WebSocket (ws://127.0.0.1:8765).",
+        "config/foxglove_bridge.yaml of hls_tools",
+        FoxgloveBridgeNode,
+        (ParameterError,),
+        lambda node: node.config.executor,
+    )
 
 
 if __name__ == "__main__":

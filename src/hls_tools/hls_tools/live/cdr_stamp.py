@@ -6,6 +6,7 @@ types whose first field is a ``std_msgs/Header`` have one; for them the stamp is
 8 bytes after the 4-byte CDR encapsulation header (``int32 sec, uint32 nanosec``; both
 aligned at offset 0 of the body).
 """
+
 from __future__ import annotations
 
 import struct

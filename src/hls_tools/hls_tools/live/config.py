@@ -3,6 +3,7 @@
 :func:`bridge_config` turns the node's flat ROS parameters into a :class:`BridgeConfig` and
 refuses a bad value with a :class:`BridgeConfigError` that names the parameter.
 """
+
 from __future__ import annotations
 
 import math
@@ -14,34 +15,78 @@ from typing import Any, Dict, Mapping, Sequence, Tuple
 from hls_common.ament import package_config
 from hls_common.errors import ParameterError
 from hls_common.params_file import load_ros_params
-from hls_common.topics import (CONTROLLER_RECORD, CONTROLLER_STATE, CURRENT_COMMAND,
-                               DESIGN_RECORD, DIAGNOSTICS, JOINT_STATES, PLANT_STATE, REFERENCE,
-                               REFERENCE_TRAJECTORY, normalise_namespace)
+from hls_common.topics import (
+    CONTROLLER_RECORD,
+    CONTROLLER_STATE,
+    CURRENT_COMMAND,
+    DESIGN_RECORD,
+    DIAGNOSTICS,
+    JOINT_STATES,
+    PLANT_STATE,
+    REFERENCE,
+    REFERENCE_TRAJECTORY,
+    normalise_namespace,
+)
 from hls_common.validation import finite_real, integer, positive_real
 
-__all__ = ["NODE_NAME", "PACKAGE", "AXIS_TOPICS", "GLOBAL_TOPICS", "EXECUTORS", "LOG_TIMES",
-           "READ_ONLY", "RANGES", "BridgeConfigError", "BridgeConfig", "bridge_config",
-           "default_params_path", "default_params"]
+__all__ = [
+    "NODE_NAME",
+    "PACKAGE",
+    "AXIS_TOPICS",
+    "GLOBAL_TOPICS",
+    "EXECUTORS",
+    "LOG_TIMES",
+    "READ_ONLY",
+    "RANGES",
+    "BridgeConfigError",
+    "BridgeConfig",
+    "bridge_config",
+    "default_params_path",
+    "default_params",
+]
 
 NODE_NAME = "foxglove_bridge"
 PACKAGE = "hls_tools"
 #: The relative topics of each axis that the live view serves (keys of ``max_rate_hz``).
-AXIS_TOPICS = (JOINT_STATES, PLANT_STATE, CURRENT_COMMAND, CONTROLLER_STATE, REFERENCE,
-               REFERENCE_TRAJECTORY, DESIGN_RECORD, CONTROLLER_RECORD)
+AXIS_TOPICS = (
+    JOINT_STATES,
+    PLANT_STATE,
+    CURRENT_COMMAND,
+    CONTROLLER_STATE,
+    REFERENCE,
+    REFERENCE_TRAJECTORY,
+    DESIGN_RECORD,
+    CONTROLLER_RECORD,
+)
 #: Global topics it serves: ``max_rate_hz`` key -> absolute topic.
 GLOBAL_TOPICS = {DIAGNOSTICS.lstrip("/"): DIAGNOSTICS}
 EXECUTORS = ("events", "single_threaded")
 LOG_TIMES = ("header", "receipt")
 #: Parameters that only take effect at start-up (the server and its subscriptions).
-READ_ONLY = ("host", "port", "namespaces", "message_backlog_size", "executor", "log_time",
-             "discovery_period_s", *(f"max_rate_hz.{t}" for t in (*AXIS_TOPICS, *GLOBAL_TOPICS)),
-             "parameters.nodes", "parameters.exclude_regex", "parameters.timeout_s",
-             "parameters.allow_set", "client_publish.allow", "client_publish.topics_regex")
+READ_ONLY = (
+    "host",
+    "port",
+    "namespaces",
+    "message_backlog_size",
+    "executor",
+    "log_time",
+    "discovery_period_s",
+    *(f"max_rate_hz.{t}" for t in (*AXIS_TOPICS, *GLOBAL_TOPICS)),
+    "parameters.nodes",
+    "parameters.exclude_regex",
+    "parameters.timeout_s",
+    "parameters.allow_set",
+    "client_publish.allow",
+    "client_publish.topics_regex",
+)
 #: Inclusive ranges of the numeric parameters (their ROS descriptors).
 RANGES: Dict[str, Tuple[float, float]] = {
-    "port": (0, 65535), "message_backlog_size": (1, 10_000_000),
-    "discovery_period_s": (0.0, math.inf), "parameters.timeout_s": (0.0, math.inf),
-    **{f"max_rate_hz.{t}": (0.0, math.inf) for t in (*AXIS_TOPICS, *GLOBAL_TOPICS)}}
+    "port": (0, 65535),
+    "message_backlog_size": (1, 10_000_000),
+    "discovery_period_s": (0.0, math.inf),
+    "parameters.timeout_s": (0.0, math.inf),
+    **{f"max_rate_hz.{t}": (0.0, math.inf) for t in (*AXIS_TOPICS, *GLOBAL_TOPICS)},
+}
 
 
 class BridgeConfigError(ParameterError):
@@ -138,8 +183,10 @@ def _namespaces(params: Mapping[str, Any]) -> Tuple[str, ...]:
         except ValueError as err:
             raise BridgeConfigError("namespaces", str(err)) from None
         if namespace == "/":
-            raise BridgeConfigError("namespaces", "the root namespace holds no axis topics; "
-                                                  "name the axes (\"/x,/y\") or leave it empty")
+            raise BridgeConfigError(
+                "namespaces",
+                'the root namespace holds no axis topics; name the axes ("/x,/y") or leave it empty',
+            )
         found.append(namespace)
     return tuple(dict.fromkeys(found))
 
@@ -150,8 +197,10 @@ def _node_names(params: Mapping[str, Any]) -> Tuple[str, ...]:
         raise BridgeConfigError("parameters.nodes", f"must be a list of node names, got {value!r}")
     for name in value:
         if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name):
-            raise BridgeConfigError("parameters.nodes", f"{name!r} is not a node name (relative, "
-                                                        "no namespace: it is looked for in every axis)")
+            raise BridgeConfigError(
+                "parameters.nodes",
+                f"{name!r} is not a node name (relative, no namespace: it is looked for in every axis)",
+            )
     return tuple(value)
 
 
@@ -163,9 +212,17 @@ def bridge_config(params: Mapping[str, Any]) -> BridgeConfig:
     BridgeConfigError
         A missing, unknown, mistyped or out-of-range parameter (named in the message).
     """
-    known = set(RANGES) | {"host", "namespaces", "executor", "log_time", "parameters.nodes",
-                           "parameters.exclude_regex", "parameters.allow_set",
-                           "client_publish.allow", "client_publish.topics_regex"}
+    known = set(RANGES) | {
+        "host",
+        "namespaces",
+        "executor",
+        "log_time",
+        "parameters.nodes",
+        "parameters.exclude_regex",
+        "parameters.allow_set",
+        "client_publish.allow",
+        "client_publish.topics_regex",
+    }
     unknown = sorted(set(params) - known - {"use_sim_time"})
     if unknown:
         raise BridgeConfigError(unknown[0], "unknown foxglove_bridge parameter")
@@ -175,14 +232,14 @@ def bridge_config(params: Mapping[str, Any]) -> BridgeConfig:
     host = _string(params, "host")
     if not host.strip():
         raise BridgeConfigError("host", "must not be empty (127.0.0.1: this machine only)")
-    patterns = {name: _string(params, name)
-                for name in ("parameters.exclude_regex", "client_publish.topics_regex")}
+    patterns = {
+        name: _string(params, name) for name in ("parameters.exclude_regex", "client_publish.topics_regex")
+    }
     for name, pattern in patterns.items():
         try:
             re.compile(pattern)
         except re.error as err:
-            raise BridgeConfigError(name, f"is not a valid regular expression ({err}): "
-                                          f"{pattern!r}") from None
+            raise BridgeConfigError(name, f"is not a valid regular expression ({err}): {pattern!r}") from None
     exclude, publish_regex = patterns.values()
     for name in ("parameters.allow_set", "client_publish.allow"):
         if not isinstance(params[name], bool):
@@ -195,16 +252,21 @@ def bridge_config(params: Mapping[str, Any]) -> BridgeConfig:
             raise BridgeConfigError(name, f"must be >= 0 Hz (0: every message), got {rate!r}")
         rates[topic] = rate
     return BridgeConfig(
-        host=host, port=_integer(params, "port"), namespaces=_namespaces(params),
+        host=host,
+        port=_integer(params, "port"),
+        namespaces=_namespaces(params),
         discovery_period_s=_positive(params, "discovery_period_s"),
         message_backlog_size=_integer(params, "message_backlog_size"),
         executor=_string(params, "executor", EXECUTORS),
         log_time=_string(params, "log_time", LOG_TIMES),
-        max_rate_hz=rates, parameter_nodes=_node_names(params),
+        max_rate_hz=rates,
+        parameter_nodes=_node_names(params),
         parameter_exclude_regex=exclude,
         parameter_timeout_s=_positive(params, "parameters.timeout_s"),
         parameter_allow_set=params["parameters.allow_set"],
-        client_publish=params["client_publish.allow"], client_publish_regex=publish_regex)
+        client_publish=params["client_publish.allow"],
+        client_publish_regex=publish_regex,
+    )
 
 
 def default_params_path() -> Path:

@@ -8,6 +8,7 @@ and :class:`Decimator` says when the next one may be taken and sent: at most one
 not due again until a new sample arrives, so the last sample of a burst (the final position
 when a run ends) goes out within one poll.
 """
+
 from __future__ import annotations
 
 import math

@@ -8,14 +8,23 @@ message's header stamp, so the layout shows the same curves for a live graph (th
 names, types and stamps. ``tests/hls_tools/test_live_view.py`` checks that the shipped file
 is this module's output and that every path is a field of its topic's type.
 """
+
 from __future__ import annotations
 
 import json
 import sys
 from typing import List, Optional, Tuple
 
-from hls_common.topics import (CONTROLLER_STATE, CURRENT_COMMAND, DEFAULT_NAMESPACE,
-                               DESIGN_RECORD, DIAGNOSTICS, JOINT_STATES, PLANT_STATE, qualify)
+from hls_common.topics import (
+    CONTROLLER_STATE,
+    CURRENT_COMMAND,
+    DEFAULT_NAMESPACE,
+    DESIGN_RECORD,
+    DIAGNOSTICS,
+    JOINT_STATES,
+    PLANT_STATE,
+    qualify,
+)
 
 __all__ = ["series_paths", "build_layout", "layout_json", "main"]
 
@@ -25,23 +34,36 @@ def series_paths(namespace: str = DEFAULT_NAMESPACE) -> List[Tuple[str, List[Tup
     js, ts = qualify(JOINT_STATES, namespace), qualify(PLANT_STATE, namespace)
     cc, cs = qualify(CURRENT_COMMAND, namespace), qualify(CONTROLLER_STATE, namespace)
     return [
-        ("position and reference [m]", [
-            (f"{cs}.reference_m", "reference"),
-            (f"{js}.position[0]", "encoder position"),
-            (f"{ts}.position_m", "true position")]),
+        (
+            "position and reference [m]",
+            [
+                (f"{cs}.reference_m", "reference"),
+                (f"{js}.position[0]", "encoder position"),
+                (f"{ts}.position_m", "true position"),
+            ],
+        ),
         ("position error r - y [m]", [(f"{cs}.position_error_m", "position error")]),
-        ("current command [A]", [
-            (f"{cc}.current_a", "command sent"),
-            (f"{cs}.command_unsaturated_a", "before the limit"),
-            (f"{cs}.feedforward_a", "friction feed-forward")]),
+        (
+            "current command [A]",
+            [
+                (f"{cc}.current_a", "command sent"),
+                (f"{cs}.command_unsaturated_a", "before the limit"),
+                (f"{cs}.feedforward_a", "friction feed-forward"),
+            ],
+        ),
         ("saturation (1 = limited)", [(f"{cs}.saturated", "saturated")]),
-        ("controller state", [
-            (f"{cs}.velocity_error_m_s", "velocity error [m/s]"),
-            (f"{cs}.reference_velocity_m_s", "reference velocity [m/s]"),
-            (f"{ts}.velocity_m_s", "true velocity [m/s]")]),
-        ("design revision and compute time", [
-            (f"{cs}.design_revision", "design revision"),
-            (f"{cs}.compute_time_s", "compute time [s]")]),
+        (
+            "controller state",
+            [
+                (f"{cs}.velocity_error_m_s", "velocity error [m/s]"),
+                (f"{cs}.reference_velocity_m_s", "reference velocity [m/s]"),
+                (f"{ts}.velocity_m_s", "true velocity [m/s]"),
+            ],
+        ),
+        (
+            "design revision and compute time",
+            [(f"{cs}.design_revision", "design revision"), (f"{cs}.compute_time_s", "compute time [s]")],
+        ),
     ]
 
 
@@ -50,34 +72,63 @@ def build_layout(namespace: str = DEFAULT_NAMESPACE):
     import foxglove.layouts as fl
 
     def plot(title: str, series: List[Tuple[str, str]], step: bool = False):
-        return fl.PlotPanel(title=title, config=fl.PlotConfig(
-            paths=[fl.PlotSeries(value=path, label=label, enabled=True,
-                                 timestamp_method="headerStamp",
-                                 line_interpolation="step" if step else None)
-                   for path, label in series],
-            show_legend=True, x_axis_val="timestamp"))
+        return fl.PlotPanel(
+            title=title,
+            config=fl.PlotConfig(
+                paths=[
+                    fl.PlotSeries(
+                        value=path,
+                        label=label,
+                        enabled=True,
+                        timestamp_method="headerStamp",
+                        line_interpolation="step" if step else None,
+                    )
+                    for path, label in series
+                ],
+                show_legend=True,
+                x_axis_val="timestamp",
+            ),
+        )
 
-    plots = [plot(title, series, step=title.startswith(("saturation", "design")))
-             for title, series in series_paths(namespace)]
+    plots = [
+        plot(title, series, step=title.startswith(("saturation", "design")))
+        for title, series in series_paths(namespace)
+    ]
 
     def row(*contents, proportions: Optional[List[float]] = None):
         proportions = proportions or [1.0] * len(contents)
-        return fl.SplitContainer(direction="row", items=[
-            fl.SplitItem(proportion=p, content=c) for p, c in zip(proportions, contents)])
+        return fl.SplitContainer(
+            direction="row",
+            items=[fl.SplitItem(proportion=p, content=c) for p, c in zip(proportions, contents)],
+        )
 
-    side = fl.SplitContainer(direction="column", items=[
-        fl.SplitItem(proportion=2, content=fl.ParametersPanel(title="parameters")),
-        fl.SplitItem(proportion=1, content=fl.DiagnosticsSummaryPanel(
-            title="diagnostics", config=fl.DiagnosticsSummaryConfig(topic_to_render=DIAGNOSTICS))),
-        fl.SplitItem(proportion=1, content=fl.RawMessagesPanel(
-            title="design in force", config=fl.RawMessagesConfig(
-                topic_path=qualify(DESIGN_RECORD, namespace)))),
-    ])
-    grid = fl.SplitContainer(direction="column", items=[
-        fl.SplitItem(content=row(plots[0], plots[1])),
-        fl.SplitItem(content=row(plots[2], plots[3], proportions=[2.0, 1.0])),
-        fl.SplitItem(content=row(plots[4], plots[5])),
-    ])
+    side = fl.SplitContainer(
+        direction="column",
+        items=[
+            fl.SplitItem(proportion=2, content=fl.ParametersPanel(title="parameters")),
+            fl.SplitItem(
+                proportion=1,
+                content=fl.DiagnosticsSummaryPanel(
+                    title="diagnostics", config=fl.DiagnosticsSummaryConfig(topic_to_render=DIAGNOSTICS)
+                ),
+            ),
+            fl.SplitItem(
+                proportion=1,
+                content=fl.RawMessagesPanel(
+                    title="design in force",
+                    config=fl.RawMessagesConfig(topic_path=qualify(DESIGN_RECORD, namespace)),
+                ),
+            ),
+        ],
+    )
+    grid = fl.SplitContainer(
+        direction="column",
+        items=[
+            fl.SplitItem(content=row(plots[0], plots[1])),
+            fl.SplitItem(content=row(plots[2], plots[3], proportions=[2.0, 1.0])),
+            fl.SplitItem(content=row(plots[4], plots[5])),
+        ],
+    )
     return fl.Layout(content=row(grid, side, proportions=[3.0, 1.0]))
 
 

@@ -12,6 +12,7 @@ Errors (a refused value with the node's reason, an unknown node or parameter, a 
 does not answer in time) go to ``report_error``; the bridge sends them to the client as an
 error status. Names: :mod:`.parameter_names`.
 """
+
 from __future__ import annotations
 
 import re
@@ -26,8 +27,12 @@ __all__ = ["ParameterGateway"]
 #: How often the waiting SDK thread looks at its futures [s].
 _POLL_S = 0.002
 #: The service clients of an rclpy AsyncParameterClient that the gateway calls.
-_SERVICE_CLIENTS = ("_get_parameter_client", "_set_parameter_client", "_list_parameter_client",
-                    "_get_parameter_types_client")
+_SERVICE_CLIENTS = (
+    "_get_parameter_client",
+    "_set_parameter_client",
+    "_list_parameter_client",
+    "_get_parameter_types_client",
+)
 
 
 class ParameterGateway:
@@ -45,8 +50,9 @@ class ParameterGateway:
         ``report_error(message)`` for every error a request meets.
     """
 
-    def __init__(self, node, timeout_s: float, exclude_regex: str,
-                 report_error: Callable[[str], None]) -> None:
+    def __init__(
+        self, node, timeout_s: float, exclude_regex: str, report_error: Callable[[str], None]
+    ) -> None:
         self._node = node
         self._timeout_s = float(timeout_s)
         self._exclude = re.compile(exclude_regex) if exclude_regex else None
@@ -112,8 +118,9 @@ class ParameterGateway:
                 service_client = getattr(client, attribute, None)
                 if service_client is not None:
                     service_client.remove_pending_request(future)
-            self._report_error(f"{node}: no answer to {what} within {self._timeout_s:g} s "
-                               "(parameters.timeout_s)")
+            self._report_error(
+                f"{node}: no answer to {what} within {self._timeout_s:g} s (parameters.timeout_s)"
+            )
         return results
 
     def _group(self, names: Iterable[str]) -> Dict[str, List[str]]:
@@ -135,8 +142,7 @@ class ParameterGateway:
         return by_node
 
     def _get(self, by_node: Dict[str, List[str]], deadline: float) -> List[Any]:
-        futures = {node: self._client(node).get_parameters(names)
-                   for node, names in by_node.items() if names}
+        futures = {node: self._client(node).get_parameters(names) for node, names in by_node.items() if names}
         found = []
         for node, response in self._wait(futures, deadline, "GetParameters").items():
             for parameter, value in zip(by_node[node], response.values):
@@ -157,15 +163,18 @@ class ParameterGateway:
         for node in self.nodes:
             futures[node] = self._client(node).list_parameters()
         listed = self._wait(futures, deadline, "ListParameters")
-        by_node = {node: [n for n in response.result.names if self.offered(n)]
-                   for node, response in listed.items()}
+        by_node = {
+            node: [n for n in response.result.names if self.offered(n)] for node, response in listed.items()
+        }
         return self._get(by_node, deadline)
 
     def _types_of(self, by_node: Dict[str, List[str]], deadline: float) -> None:
-        unknown = {node: [p for p in names if (node, p) not in self._types]
-                   for node, names in by_node.items()}
-        futures = {node: self._client(node).get_parameter_types(names)
-                   for node, names in unknown.items() if names}
+        unknown = {
+            node: [p for p in names if (node, p) not in self._types] for node, names in by_node.items()
+        }
+        futures = {
+            node: self._client(node).get_parameter_types(names) for node, names in unknown.items() if names
+        }
         for node, response in self._wait(futures, deadline, "GetParameterTypes").items():
             for parameter, kind in zip(unknown[node], response.types):
                 if kind != NOT_SET:
@@ -203,8 +212,7 @@ class ParameterGateway:
             for parameter, result in zip(sent[node], response.results):
                 if not result.successful:
                     reason = result.reason or "refused (no reason given)"
-                    self._report_error(f"{qualified_name(node, parameter)}: refused by {node}: "
-                                       f"{reason}")
+                    self._report_error(f"{qualified_name(node, parameter)}: refused by {node}: {reason}")
         return self._get(by_node, max(deadline, time.monotonic() + self._timeout_s))
 
     # -- parameter events (executor thread) ----------------------------------------------
@@ -220,7 +228,5 @@ class ParameterGateway:
                 continue
             with self._lock:
                 self._types[(node, parameter.name)] = parameter.value.type
-            changed.append(foxglove_parameter(qualified_name(node, parameter.name),
-                                              parameter.value))
+            changed.append(foxglove_parameter(qualified_name(node, parameter.name), parameter.value))
         return changed
-

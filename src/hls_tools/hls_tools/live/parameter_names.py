@@ -8,6 +8,7 @@ Values: Foxglove's JSON cannot tell ``1.0`` from ``1``; a value is therefore con
 type the ROS parameter has (an integer for a double parameter becomes a double, a list of
 integers a double array), and a value that does not fit is refused naming the parameter.
 """
+
 from __future__ import annotations
 
 import math
@@ -16,12 +17,20 @@ from typing import Any, Tuple
 __all__ = ["qualified_name", "split_name", "ros_value", "native_value", "foxglove_parameter"]
 
 # rcl_interfaces/msg/ParameterType constants (the message's values, without importing it).
-NOT_SET, BOOL, INTEGER, DOUBLE, STRING, BYTE_ARRAY, BOOL_ARRAY, INTEGER_ARRAY, DOUBLE_ARRAY, \
-    STRING_ARRAY = range(10)
-_TYPE_NAMES = {BOOL: "bool", INTEGER: "integer", DOUBLE: "double", STRING: "string",
-               BYTE_ARRAY: "byte array", BOOL_ARRAY: "bool array",
-               INTEGER_ARRAY: "integer array", DOUBLE_ARRAY: "double array",
-               STRING_ARRAY: "string array"}
+NOT_SET, BOOL, INTEGER, DOUBLE, STRING, BYTE_ARRAY, BOOL_ARRAY, INTEGER_ARRAY, DOUBLE_ARRAY, STRING_ARRAY = (
+    range(10)
+)
+_TYPE_NAMES = {
+    BOOL: "bool",
+    INTEGER: "integer",
+    DOUBLE: "double",
+    STRING: "string",
+    BYTE_ARRAY: "byte array",
+    BOOL_ARRAY: "bool array",
+    INTEGER_ARRAY: "integer array",
+    DOUBLE_ARRAY: "double array",
+    STRING_ARRAY: "string array",
+}
 
 
 def qualified_name(node: str, parameter: str) -> str:
@@ -39,8 +48,10 @@ def split_name(name: str) -> Tuple[str, str]:
     """
     node, dot, parameter = name.partition(".")
     if not (dot and parameter and node.startswith("/") and len(node) > 1):
-        raise ValueError(f"{name}: not a live-view parameter name; write "
-                         "'/<namespace>/<node>.<parameter>' (e.g. /ballscrew/design_node.weight.preset)")
+        raise ValueError(
+            f"{name}: not a live-view parameter name; write "
+            "'/<namespace>/<node>.<parameter>' (e.g. /ballscrew/design_node.weight.preset)"
+        )
     return node, parameter
 
 
@@ -113,8 +124,12 @@ def ros_value(name: str, kind: int, given: Any):
     elif kind == BYTE_ARRAY and isinstance(given, (bytes, bytearray)):
         value.byte_array_value = [bytes([b]) for b in given]
     elif kind in (BOOL_ARRAY, INTEGER_ARRAY, DOUBLE_ARRAY, STRING_ARRAY) and isinstance(given, list):
-        check = {BOOL_ARRAY: lambda v: isinstance(v, bool), INTEGER_ARRAY: _is_int,
-                 DOUBLE_ARRAY: _is_number, STRING_ARRAY: lambda v: isinstance(v, str)}[kind]
+        check = {
+            BOOL_ARRAY: lambda v: isinstance(v, bool),
+            INTEGER_ARRAY: _is_int,
+            DOUBLE_ARRAY: _is_number,
+            STRING_ARRAY: lambda v: isinstance(v, str),
+        }[kind]
         if not all(check(v) for v in given):
             raise _refuse(name, kind, given)
         if kind == BOOL_ARRAY:
@@ -146,4 +161,3 @@ def foxglove_parameter(name: str, value):
     if value.type == BYTE_ARRAY:
         return Parameter(name, value=native, type=ParameterType.ByteArray)
     return Parameter(name, value=native)
-

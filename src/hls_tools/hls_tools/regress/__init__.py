@@ -13,6 +13,7 @@ The modules: :mod:`~.runs` (what a path names), :mod:`~.metric_names` (which ent
 (:func:`compare`), :mod:`~.text` and :mod:`~.junit` (the outputs), :mod:`~.baseline`
 (writing a baseline), :mod:`~.cli` (``hls regress``). No module imports rclpy.
 """
+
 from __future__ import annotations
 
 from .baseline import write_baseline
@@ -22,6 +23,18 @@ from .errors import RegressError, ToleranceError
 from .signals import SignalComparison
 from .tolerances import Tolerance, Tolerances, default_tolerances_path, load_tolerances
 
-__all__ = ["compare", "compare_metrics", "write_baseline", "load_tolerances",
-           "default_tolerances_path", "Regression", "RunComparison", "MetricComparison",
-           "SignalComparison", "Tolerance", "Tolerances", "RegressError", "ToleranceError"]
+__all__ = [
+    "compare",
+    "compare_metrics",
+    "write_baseline",
+    "load_tolerances",
+    "default_tolerances_path",
+    "Regression",
+    "RunComparison",
+    "MetricComparison",
+    "SignalComparison",
+    "Tolerance",
+    "Tolerances",
+    "RegressError",
+    "ToleranceError",
+]

@@ -7,6 +7,7 @@ times and paths of the machine dropped) and ``params/`` (the params files of the
 comparison recomputes them from the bag). The logs are left out. An old baseline is
 replaced only once the new one is complete.
 """
+
 from __future__ import annotations
 
 import json
@@ -22,14 +23,22 @@ from .runs import find_runs, load_run
 __all__ = ["write_baseline", "RUN_JSON_KEYS"]
 
 #: What a baseline's ``run.json`` keeps of the runner's summary.
-RUN_JSON_KEYS = ("case", "scenario", "duration_s", "axes", "steps", "sim_time_s",
-                 "recorded_counts", "parameters", "warnings")
+RUN_JSON_KEYS = (
+    "case",
+    "scenario",
+    "duration_s",
+    "axes",
+    "steps",
+    "sim_time_s",
+    "recorded_counts",
+    "parameters",
+    "warnings",
+)
 
 PathLike = Union[str, Path]
 
 
-def write_baseline(run: PathLike, baseline: PathLike,
-                   options: ReportOptions = ReportOptions()) -> Path:
+def write_baseline(run: PathLike, baseline: PathLike, options: ReportOptions = ReportOptions()) -> Path:
     """Make ``baseline`` a copy of the run ``run`` (a run directory or a bag).
 
     Parameters
@@ -55,8 +64,10 @@ def write_baseline(run: PathLike, baseline: PathLike,
     many, sources = find_runs(run)
     bags = {source.bag for source in sources}
     if many or None in bags or len(bags) != 1:
-        raise RegressError(f"{str(run)!r} is not one run with a bag (a baseline is made of a "
-                           "run directory of hls run, or a bag)")
+        raise RegressError(
+            f"{str(run)!r} is not one run with a bag (a baseline is made of a "
+            "run directory of hls run, or a bag)"
+        )
     bag = bags.pop()
     run_dir = bag.parent if bag.parent == run else None
     baseline.parent.mkdir(parents=True, exist_ok=True)

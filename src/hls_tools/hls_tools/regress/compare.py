@@ -20,6 +20,7 @@ the run (a ramp's metrics for a step) and are left out. A named state
 (``positioning_state``) has no distance: any change of it is a regression (shown with no
 verdict when it has no tolerance).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -28,11 +29,25 @@ from typing import Any, List, Mapping, Optional
 from .metric_names import Scalar, as_number, known_metrics, metric_values
 from .tolerances import Tolerance, Tolerances
 
-__all__ = ["REGRESSED", "IMPROVED", "OK", "NEW", "UNCHECKED", "IGNORED", "MetricComparison",
-           "compare_metrics"]
+__all__ = [
+    "REGRESSED",
+    "IMPROVED",
+    "OK",
+    "NEW",
+    "UNCHECKED",
+    "IGNORED",
+    "MetricComparison",
+    "compare_metrics",
+]
 
 REGRESSED, IMPROVED, OK, NEW, UNCHECKED, IGNORED = (
-    "regressed", "improved", "ok", "new", "unchecked", "ignored")
+    "regressed",
+    "improved",
+    "ok",
+    "new",
+    "unchecked",
+    "ignored",
+)
 _ABSENT = object()
 
 
@@ -83,13 +98,20 @@ def _worse_and_better(worse: str, baseline: float, candidate: float):
     return abs(d), 0.0
 
 
-def _judge(name: str, baseline: Any, candidate: Any, tolerance: Optional[Tolerance],
-           tolerances: Tolerances, candidate_notes: str) -> Optional[MetricComparison]:
+def _judge(
+    name: str,
+    baseline: Any,
+    candidate: Any,
+    tolerance: Optional[Tolerance],
+    tolerances: Tolerances,
+    candidate_notes: str,
+) -> Optional[MetricComparison]:
     base = None if baseline is _ABSENT else baseline
     cand = None if candidate is _ABSENT else candidate
     if tolerance is not None and tolerance.ignore:
-        return MetricComparison(name, base, cand, None, tolerance, None, IGNORED, False,
-                                "ignored by the tolerances")
+        return MetricComparison(
+            name, base, cand, None, tolerance, None, IGNORED, False, "ignored by the tolerances"
+        )
     if isinstance(base, str) or isinstance(cand, str):
         b, c = (None if v is None else 0.0 for v in (base, cand))  # a state: presence only
     else:
@@ -98,50 +120,112 @@ def _judge(name: str, baseline: Any, candidate: Any, tolerance: Optional[Toleran
     if b is None and c is None:
         return None
     if candidate is _ABSENT:
-        return MetricComparison(name, base, None, None, tolerance, None, REGRESSED, True,
-                                "the candidate's metrics have no such entry")
+        return MetricComparison(
+            name,
+            base,
+            None,
+            None,
+            tolerance,
+            None,
+            REGRESSED,
+            True,
+            "the candidate's metrics have no such entry",
+        )
     if baseline is _ABSENT:
-        return MetricComparison(name, None, cand, None, tolerance, None, NEW, False,
-                                "not in the baseline's metrics (a newer metric)")
+        return MetricComparison(
+            name,
+            None,
+            cand,
+            None,
+            tolerance,
+            None,
+            NEW,
+            False,
+            "not in the baseline's metrics (a newer metric)",
+        )
     if b is not None and c is None:
         why = "no value in the candidate"
-        return MetricComparison(name, base, None, None, tolerance, None, REGRESSED, True,
-                                why + (f" ({candidate_notes})" if candidate_notes else ""))
+        return MetricComparison(
+            name,
+            base,
+            None,
+            None,
+            tolerance,
+            None,
+            REGRESSED,
+            True,
+            why + (f" ({candidate_notes})" if candidate_notes else ""),
+        )
     if b is None:
-        return MetricComparison(name, None, cand, None, tolerance, None, NEW, strict_improvement,
-                                "a value where the baseline had none"
-                                + (" (improvement: fail)" if strict_improvement else ""))
+        return MetricComparison(
+            name,
+            None,
+            cand,
+            None,
+            tolerance,
+            None,
+            NEW,
+            strict_improvement,
+            "a value where the baseline had none" + (" (improvement: fail)" if strict_improvement else ""),
+        )
     if isinstance(base, str) or isinstance(cand, str):
         return _judge_state(name, base, cand, tolerance, tolerances)
     d = c - b
     if tolerance is None:
-        return MetricComparison(name, base, cand, d, None, None, UNCHECKED, False,
-                                "no tolerance (unlisted: report)")
+        return MetricComparison(
+            name, base, cand, d, None, None, UNCHECKED, False, "no tolerance (unlisted: report)"
+        )
     bound = tolerance.bound(b)
     worse, better = _worse_and_better(tolerance.worse, b, c)
     if worse > bound:
-        return MetricComparison(name, base, cand, d, tolerance, bound, REGRESSED, True,
-                                f"{_direction(tolerance.worse, d)} by {worse:.4g} > {bound:.4g}")
+        return MetricComparison(
+            name,
+            base,
+            cand,
+            d,
+            tolerance,
+            bound,
+            REGRESSED,
+            True,
+            f"{_direction(tolerance.worse, d)} by {worse:.4g} > {bound:.4g}",
+        )
     if better > bound:
-        return MetricComparison(name, base, cand, d, tolerance, bound, IMPROVED,
-                                strict_improvement,
-                                f"better by {better:.4g} > {bound:.4g}"
-                                + (" (improvement: fail)" if strict_improvement else ""))
+        return MetricComparison(
+            name,
+            base,
+            cand,
+            d,
+            tolerance,
+            bound,
+            IMPROVED,
+            strict_improvement,
+            f"better by {better:.4g} > {bound:.4g}" + (" (improvement: fail)" if strict_improvement else ""),
+        )
     return MetricComparison(name, base, cand, d, tolerance, bound, OK, False)
 
 
-def _judge_state(name: str, base: Any, cand: Any, tolerance: Optional[Tolerance],
-                 tolerances: Tolerances) -> MetricComparison:
+def _judge_state(
+    name: str, base: Any, cand: Any, tolerance: Optional[Tolerance], tolerances: Tolerances
+) -> MetricComparison:
     """A named state (``positioning_state``): a change is a regression whatever the bound,
     since states have no distance; with no tolerance it is shown."""
     if base == cand:
         return MetricComparison(name, base, cand, None, tolerance, None, OK, False)
     if tolerance is None:
-        return MetricComparison(name, base, cand, None, None, None, UNCHECKED, False,
-                                f"changed from {base!r} to {cand!r}; no tolerance "
-                                "(unlisted: report)")
-    return MetricComparison(name, base, cand, None, tolerance, None, REGRESSED, True,
-                            f"changed from {base!r} to {cand!r}")
+        return MetricComparison(
+            name,
+            base,
+            cand,
+            None,
+            None,
+            None,
+            UNCHECKED,
+            False,
+            f"changed from {base!r} to {cand!r}; no tolerance (unlisted: report)",
+        )
+    return MetricComparison(
+        name, base, cand, None, tolerance, None, REGRESSED, True, f"changed from {base!r} to {cand!r}"
+    )
 
 
 def _direction(worse: str, d: float) -> str:
@@ -152,8 +236,9 @@ def _direction(worse: str, d: float) -> str:
     return "higher" if d > 0 else "lower"
 
 
-def compare_metrics(baseline: Mapping[str, Any], candidate: Mapping[str, Any],
-                    tolerances: Tolerances) -> List[MetricComparison]:
+def compare_metrics(
+    baseline: Mapping[str, Any], candidate: Mapping[str, Any], tolerances: Tolerances
+) -> List[MetricComparison]:
     """Compare every metric of two runs' ``metrics.json`` contents (or any mappings whose
     scalar entries are metrics, such as :func:`hls_tools.report.signal_metrics`).
 
@@ -179,8 +264,14 @@ def compare_metrics(baseline: Mapping[str, Any], candidate: Mapping[str, Any],
     for name in order:
         if name not in base and name not in cand:
             continue
-        found = _judge(name, base.get(name, _ABSENT), cand.get(name, _ABSENT),
-                       tolerances.for_metric(name), tolerances, notes_text)
+        found = _judge(
+            name,
+            base.get(name, _ABSENT),
+            cand.get(name, _ABSENT),
+            tolerances.for_metric(name),
+            tolerances,
+            notes_text,
+        )
         if found is not None:
             out.append(found)
     return out

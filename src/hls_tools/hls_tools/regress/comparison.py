@@ -6,6 +6,7 @@ paired by run name with the other side's, and a run on one side only is a failur
 comparison. Each pair gets its metrics compared (:mod:`~hls_tools.regress.compare`) and, on
 request, its signals (:mod:`~hls_tools.regress.signals`).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
@@ -98,8 +99,9 @@ class Regression:
         return write_junit(self, path)
 
 
-def _pairs(baseline: PathLike, candidate: PathLike
-           ) -> List[Tuple[str, Optional[RunSource], Optional[RunSource]]]:
+def _pairs(
+    baseline: PathLike, candidate: PathLike
+) -> List[Tuple[str, Optional[RunSource], Optional[RunSource]]]:
     base_many, base_runs = find_runs(Path(baseline))
     cand_many, cand_runs = find_runs(Path(candidate))
     if not base_many and not cand_many:
@@ -122,30 +124,44 @@ def _key(source: RunSource) -> Tuple[str, Optional[str]]:
     return str(source.path.resolve()), source.namespace
 
 
-def compare_loaded(name: str, baseline: LoadedRun, candidate: LoadedRun,
-                   tolerances: Tolerances, signals: bool = False) -> RunComparison:
+def compare_loaded(
+    name: str, baseline: LoadedRun, candidate: LoadedRun, tolerances: Tolerances, signals: bool = False
+) -> RunComparison:
     """Compare two runs already loaded (:func:`~hls_tools.regress.runs.load_run`)."""
     kinds = (baseline.values.get("reference_kind"), candidate.values.get("reference_kind"))
     result = RunComparison(name, baseline.source.path, candidate.source.path, kind=kinds[1])
     if kinds[0] != kinds[1]:
-        result.problems.append(f"the baseline's reference is a {kinds[0]}, the candidate's a "
-                               f"{kinds[1]}: not the same scenario")
+        result.problems.append(
+            f"the baseline's reference is a {kinds[0]}, the candidate's a {kinds[1]}: not the same scenario"
+        )
         return result
     result.metrics.extend(compare_metrics(baseline.values, candidate.values, tolerances))
     if signals:
-        starts = tuple(values.get("step_start_s", values.get("motion_start_s"))
-                       for values in (baseline.values, candidate.values))
+        starts = tuple(
+            values.get("step_start_s", values.get("motion_start_s"))
+            for values in (baseline.values, candidate.values)
+        )
         for signal, band in tolerances.signals.items():
-            result.signals.append(compare_signal(
-                signal, signal_arrays(baseline.signals, signal),
-                signal_arrays(candidate.signals, signal), band, motion_start_s=starts))
+            result.signals.append(
+                compare_signal(
+                    signal,
+                    signal_arrays(baseline.signals, signal),
+                    signal_arrays(candidate.signals, signal),
+                    band,
+                    motion_start_s=starts,
+                )
+            )
     return result
 
 
-def compare(baseline: PathLike, candidate: PathLike,
-            tolerances: Union[Tolerances, PathLike, None] = None, signals: bool = False,
-            options: ReportOptions = ReportOptions(),
-            plots: Optional[PathLike] = None) -> Regression:
+def compare(
+    baseline: PathLike,
+    candidate: PathLike,
+    tolerances: Union[Tolerances, PathLike, None] = None,
+    signals: bool = False,
+    options: ReportOptions = ReportOptions(),
+    plots: Optional[PathLike] = None,
+) -> Regression:
     """Compare a candidate run (or a directory of runs) with its baseline.
 
     Parameters
@@ -181,31 +197,40 @@ def compare(baseline: PathLike, candidate: PathLike,
     for name, base, cand in pairs:
         for source in (base, cand):
             if source is not None and _key(source) not in loaded:
-                loaded[_key(source)] = load_run(source, options,
-                                                signals=signals or plots is not None)
+                loaded[_key(source)] = load_run(source, options, signals=signals or plots is not None)
     if not isinstance(tolerances, Tolerances):
         seen: List[str] = [key for run in loaded.values() for key in run.values]
         tolerances = load_tolerances(tolerances, known=seen)
     if signals and not tolerances.signals:
-        raise RegressError(f"{tolerances.source} names no signals: --signals has nothing to "
-                           "compare (add a signals: section)")
+        raise RegressError(
+            f"{tolerances.source} names no signals: --signals has nothing to compare (add a signals: section)"
+        )
     out: List[RunComparison] = []
     for name, base, cand in pairs:
         if base is None or cand is None:
             there, missing = ("candidate", "baseline") if base is None else ("baseline", "candidate")
             source = cand if base is None else base
-            out.append(RunComparison(
-                name, None if base is None else base.path, None if cand is None else cand.path,
-                problems=[f"in the {there} ({source.path}) but not in the {missing}"]))
+            out.append(
+                RunComparison(
+                    name,
+                    None if base is None else base.path,
+                    None if cand is None else cand.path,
+                    problems=[f"in the {there} ({source.path}) but not in the {missing}"],
+                )
+            )
             continue
-        result = compare_loaded(name, loaded[_key(base)], loaded[_key(cand)], tolerances,
-                                signals)
+        result = compare_loaded(name, loaded[_key(base)], loaded[_key(cand)], tolerances, signals)
         if plots is not None and not result.problems:
             from .figure import plot_comparison
 
-            result = replace(result, figure=plot_comparison(
-                result, loaded[_key(base)].signals, loaded[_key(cand)].signals,
-                Path(plots) / f"{name}.png"))
+            result = replace(
+                result,
+                figure=plot_comparison(
+                    result,
+                    loaded[_key(base)].signals,
+                    loaded[_key(cand)].signals,
+                    Path(plots) / f"{name}.png",
+                ),
+            )
         out.append(result)
     return Regression(out, tolerances)
-

@@ -1,4 +1,5 @@
 """The errors of ``hls regress``."""
+
 from __future__ import annotations
 
 from hls_common.errors import HlsError, ParameterError

@@ -7,6 +7,7 @@ the micrometres it settles to on one axis), with 1 µm and, for a step, its 2 % 
 marked; and the motor current. The baseline is grey, the candidate coloured, and the title
 names the metrics that regressed.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -27,16 +28,23 @@ def plot_comparison(comparison: Any, baseline: Any, candidate: Any, path: Path) 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    figure, (pos, err, cur) = plt.subplots(3, 1, figsize=(8.0, 7.2), sharex=True,
-                                           gridspec_kw={"height_ratios": [2.0, 1.6, 1.4]})
-    styles = (("baseline", baseline, dict(color="0.55", lw=1.6)),
-              ("candidate", candidate, dict(color="C3", lw=1.0)))
+    figure, (pos, err, cur) = plt.subplots(
+        3, 1, figsize=(8.0, 7.2), sharex=True, gridspec_kw={"height_ratios": [2.0, 1.6, 1.4]}
+    )
+    styles = (
+        ("baseline", baseline, dict(color="0.55", lw=1.6)),
+        ("candidate", candidate, dict(color="C3", lw=1.0)),
+    )
     for label, run, style in styles:
         t0 = float(run.time_s[0])
         t = run.time_s - t0
         pos.plot(t, 1e3 * run.position_m, label=f"{label}: y", **style)
-        err.plot(t, np.maximum(1e6 * np.abs(run.reference_m - run.position_m), 1e-3),
-                 label=f"{label}: |r − y|", **style)
+        err.plot(
+            t,
+            np.maximum(1e6 * np.abs(run.reference_m - run.position_m), 1e-3),
+            label=f"{label}: |r − y|",
+            **style,
+        )
         if run.current_a.size:
             cur.plot(run.current_time_s - t0, run.current_a, label=f"{label}", **style)
     t = candidate.time_s - float(candidate.time_s[0])
@@ -56,10 +64,12 @@ def plot_comparison(comparison: Any, baseline: Any, candidate: Any, path: Path) 
         axes.grid(True, alpha=0.3)
         axes.legend(loc="best", fontsize=8)
     failed = [m.name for m in comparison.regressions] + [
-        f"signal {s.name}" for s in comparison.signals if s.failed]
-    verdict = ("regressed: " + ", ".join(failed[:3]) + (f" and {len(failed) - 3} more"
-                                                       if len(failed) > 3 else "")
-               if failed else "within the tolerances")
+        f"signal {s.name}" for s in comparison.signals if s.failed
+    ]
+    verdict = (
+        "regressed: " + ", ".join(failed[:3]) + (f" and {len(failed) - 3} more" if len(failed) > 3 else "")
+        if failed
+        else "within the tolerances"
+    )
     # The report's own way to title, lay out, write and free a figure.
     return save_figure(figure, Path(path), f"{comparison.name}: candidate against baseline\n{verdict}")
-

@@ -7,6 +7,7 @@ and a ``<testcase name="comparable">`` with an ``<error>`` for a run that could 
 compared. The values are in each case's ``<system-out>``. Written with the standard
 library's ElementTree, in the schema the common readers take (the Jenkins/Ant one).
 """
+
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
@@ -32,8 +33,9 @@ def junit_tree(regression) -> ET.ElementTree:
         counts = dict.fromkeys(totals, 0)
         for problem in run.problems:
             case = _case(suite, run.name, "comparable")
-            ET.SubElement(case, "error", message=problem, type="not compared").text = (
-                f"baseline: {run.baseline}\ncandidate: {run.candidate}\n{problem}")
+            ET.SubElement(
+                case, "error", message=problem, type="not compared"
+            ).text = f"baseline: {run.baseline}\ncandidate: {run.candidate}\n{problem}"
             counts["tests"] += 1
             counts["errors"] += 1
         for m in run.metrics:
@@ -41,14 +43,16 @@ def junit_tree(regression) -> ET.ElementTree:
                 continue
             case = _case(suite, run.name, m.name)
             counts["tests"] += 1
-            out = (f"baseline {format_value(m.baseline)}, candidate {format_value(m.candidate)}, "
-                   f"difference {m.difference if m.difference is not None else '–'}, tolerance "
-                   f"{m.tolerance.describe() if m.tolerance else 'none'}"
-                   + (f" (bound {m.bound:g})" if m.bound is not None else "")
-                   + f": {m.verdict}" + (f" ({m.reason})" if m.reason else ""))
+            out = (
+                f"baseline {format_value(m.baseline)}, candidate {format_value(m.candidate)}, "
+                f"difference {m.difference if m.difference is not None else '–'}, tolerance "
+                f"{m.tolerance.describe() if m.tolerance else 'none'}"
+                + (f" (bound {m.bound:g})" if m.bound is not None else "")
+                + f": {m.verdict}"
+                + (f" ({m.reason})" if m.reason else "")
+            )
             if m.failed:
-                ET.SubElement(case, "failure", message=f"{m.name}: {m.reason}",
-                              type=m.verdict).text = out
+                ET.SubElement(case, "failure", message=f"{m.name}: {m.reason}", type=m.verdict).text = out
                 counts["failures"] += 1
             elif m.verdict == UNCHECKED:
                 ET.SubElement(case, "skipped", message=m.reason)
@@ -57,12 +61,15 @@ def junit_tree(regression) -> ET.ElementTree:
         for s in run.signals:
             case = _case(suite, run.name, f"signal {s.name}")
             counts["tests"] += 1
-            out = (f"max |difference| {s.max_abs_difference:g} at {s.at_s:g} s, rms "
-                   f"{s.rms_difference:g}, {s.samples} samples aligned by {s.alignment}, "
-                   f"band {s.band.abs:g}")
+            out = (
+                f"max |difference| {s.max_abs_difference:g} at {s.at_s:g} s, rms "
+                f"{s.rms_difference:g}, {s.samples} samples aligned by {s.alignment}, "
+                f"band {s.band.abs:g}"
+            )
             if s.failed:
-                ET.SubElement(case, "failure", message=f"signal {s.name}: {s.reason}",
-                              type="regressed").text = out
+                ET.SubElement(
+                    case, "failure", message=f"signal {s.name}: {s.reason}", type="regressed"
+                ).text = out
                 counts["failures"] += 1
             ET.SubElement(case, "system-out").text = out
         for key, value in counts.items():

@@ -12,6 +12,7 @@ Every top-level entry that is a number, a boolean or ``null`` is a metric
 (``positioning_state``: settled, stuck, hunting); other strings, lists and mappings (labels,
 sources, the design, the options, notes) are not.
 """
+
 from __future__ import annotations
 
 import functools
@@ -42,9 +43,19 @@ def _synthetic_run(kind: str):
     position = reference - (reference - 0.05) * lag * (t >= 0.01)
     velocity = np.gradient(position, t)
     current = 0.5 * lag * (t >= 0.01)
-    return RunSignals(label=kind, name=kind, bag=None, kind=kind, time_s=t, position_m=position,
-                      velocity_m_s=velocity, reference_m=reference, current_time_s=t,
-                      current_a=current, encoder_position_m=position)
+    return RunSignals(
+        label=kind,
+        name=kind,
+        bag=None,
+        kind=kind,
+        time_s=t,
+        position_m=position,
+        velocity_m_s=velocity,
+        reference_m=reference,
+        current_time_s=t,
+        current_a=current,
+        encoder_position_m=position,
+    )
 
 
 @functools.lru_cache(maxsize=1)
@@ -55,8 +66,11 @@ def _report_metrics() -> Tuple[str, ...]:
     options = ReportOptions(transient_s=0.1)
     for kind in ("step", "ramp"):
         found = signal_metrics(_synthetic_run(kind), options)
-        names += [name for name, value in found.items()
-                  if value is None or isinstance(value, (bool, int, float, str, np.generic))]
+        names += [
+            name
+            for name, value in found.items()
+            if value is None or isinstance(value, (bool, int, float, str, np.generic))
+        ]
     names += RUN_COUNTS
     # What kind of run it is, not how it ran (runs of other kinds are not compared at all).
     return tuple(dict.fromkeys(name for name in names if name != "reference_kind"))

@@ -15,6 +15,7 @@ the same options, so a regression is one of the closed loop and never of a metri
 definition. A run with only ``metrics.json`` is compared as written, and only against
 metrics of the same options.
 """
+
 from __future__ import annotations
 
 import json
@@ -116,8 +117,10 @@ def find_runs(path: Path) -> Tuple[bool, List[RunSource]]:
     """
     path = Path(path)
     if not path.exists():
-        raise RegressError(f"{str(path)!r} does not exist (expected a bag, a run directory, a "
-                           "directory with metrics.json, or a directory of runs)")
+        raise RegressError(
+            f"{str(path)!r} does not exist (expected a bag, a run directory, a "
+            "directory with metrics.json, or a directory of runs)"
+        )
     single = _single(path)
     if single is not None:
         return False, single
@@ -128,8 +131,10 @@ def find_runs(path: Path) -> Tuple[bool, List[RunSource]]:
             if found is not None:
                 runs += found
     if not runs:
-        raise RegressError(f"no run in {str(path)!r}: no bag, no run directory <run>/bag, no "
-                           f"{METRICS_FILE} and no directory of runs below it")
+        raise RegressError(
+            f"no run in {str(path)!r}: no bag, no run directory <run>/bag, no "
+            f"{METRICS_FILE} and no directory of runs below it"
+        )
     names = [run.name for run in runs]
     twice = sorted({name for name in names if names.count(name) > 1})
     if twice:
@@ -154,8 +159,10 @@ def load_run(source: RunSource, options: ReportOptions, signals: bool = False) -
             raise RegressError(str(exc)) from exc
         return LoadedRun(source, analysis.values, analysis.run if signals else None)
     if signals:
-        raise RegressError(f"{str(source.path)!r} has no bag, only {METRICS_FILE}: its signals "
-                           "cannot be compared (drop --signals, or keep the bag)")
+        raise RegressError(
+            f"{str(source.path)!r} has no bag, only {METRICS_FILE}: its signals "
+            "cannot be compared (drop --signals, or keep the bag)"
+        )
     try:
         values = json.loads(source.metrics_file.read_text())
     except (OSError, ValueError) as exc:
@@ -163,9 +170,12 @@ def load_run(source: RunSource, options: ReportOptions, signals: bool = False) -
     written = values.get("options")
     wanted = asdict(options)
     if written != wanted:
-        differ = sorted(k for k in set(wanted) | set(written or {})
-                        if (written or {}).get(k) != wanted.get(k))
-        raise RegressError(f"{str(source.metrics_file)!r} was computed with other metric options "
-                           f"({', '.join(differ)}): compare the bags, or write it again with "
-                           "hls report and the same options")
+        differ = sorted(
+            k for k in set(wanted) | set(written or {}) if (written or {}).get(k) != wanted.get(k)
+        )
+        raise RegressError(
+            f"{str(source.metrics_file)!r} was computed with other metric options "
+            f"({', '.join(differ)}): compare the bags, or write it again with "
+            "hls report and the same options"
+        )
     return LoadedRun(source, values)

@@ -17,6 +17,7 @@ stamp:
 
 The verdict is the largest absolute difference against the band's ``abs``.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -80,10 +81,13 @@ def _ns(t: np.ndarray) -> np.ndarray:
     return np.rint(np.asarray(t, dtype=np.float64) * 1e9).astype(np.int64)
 
 
-def compare_signal(name: str, baseline: Tuple[np.ndarray, np.ndarray],
-                   candidate: Tuple[np.ndarray, np.ndarray], band: SignalBand,
-                   motion_start_s: Tuple[Optional[float], Optional[float]] = (None, None)
-                   ) -> SignalComparison:
+def compare_signal(
+    name: str,
+    baseline: Tuple[np.ndarray, np.ndarray],
+    candidate: Tuple[np.ndarray, np.ndarray],
+    band: SignalBand,
+    motion_start_s: Tuple[Optional[float], Optional[float]] = (None, None),
+) -> SignalComparison:
     """Compare one signal of two runs (see the module docstring).
 
     Parameters
@@ -98,8 +102,18 @@ def compare_signal(name: str, baseline: Tuple[np.ndarray, np.ndarray],
     (tb, yb), (tc, yc) = baseline, candidate
     if tb.size == 0 or tc.size == 0:
         side = "baseline" if tb.size == 0 else "candidate"
-        return SignalComparison(name, "none", 0, float("nan"), float("nan"), float("nan"), 0,
-                                band, True, f"the {side} has no {name}")
+        return SignalComparison(
+            name,
+            "none",
+            0,
+            float("nan"),
+            float("nan"),
+            float("nan"),
+            0,
+            band,
+            True,
+            f"the {side} has no {name}",
+        )
     nb, nc = _ns(tb), _ns(tc)
     common, ib, ic = np.intersect1d(nb, nc, assume_unique=False, return_indices=True)
     if common.size >= EXACT_SHARE * min(nb.size, nc.size):
@@ -111,23 +125,57 @@ def compare_signal(name: str, baseline: Tuple[np.ndarray, np.ndarray],
             start_b, start_c = motion_start_s
             if start_b is None or start_c is None:
                 return SignalComparison(
-                    name, "none", 0, float("nan"), float("nan"), float("nan"), 0, band, True,
-                    "the runs' stamps do not overlap and a run has no motion start to align on")
+                    name,
+                    "none",
+                    0,
+                    float("nan"),
+                    float("nan"),
+                    float("nan"),
+                    0,
+                    band,
+                    True,
+                    "the runs' stamps do not overlap and a run has no motion start to align on",
+                )
             alignment, shift_b, shift_c = "motion start", start_b, start_c
         sb, sc = tb - shift_b, tc - shift_c
         inside = (sb >= sc[0]) & (sb <= sc[-1])
         t_ref = tb[inside]
         diff = np.interp(sb[inside], sc, yc) - yb[inside]
     if diff.size == 0:
-        return SignalComparison(name, alignment, 0, float("nan"), float("nan"), float("nan"), 0,
-                                band, True, "no sample of the two runs overlaps")
+        return SignalComparison(
+            name,
+            alignment,
+            0,
+            float("nan"),
+            float("nan"),
+            float("nan"),
+            0,
+            band,
+            True,
+            "no sample of the two runs overlaps",
+        )
     magnitude = np.abs(diff)
     worst = int(np.argmax(magnitude))
     outside = int(np.count_nonzero(magnitude > band.abs))
     largest = float(magnitude[worst])
     failed = outside > 0
-    reason = (f"{outside} of {diff.size} samples differ by more than {band.abs:g} "
-              f"(largest {largest:.4g} at {float(t_ref[worst] - tb[0]):.6g} s)") if failed else ""
-    return SignalComparison(name, alignment, int(diff.size), largest,
-                            float(t_ref[worst] - tb[0]), float(np.sqrt(np.mean(diff ** 2))),
-                            outside, band, failed, reason)
+    reason = (
+        (
+            f"{outside} of {diff.size} samples differ by more than {band.abs:g} "
+            f"(largest {largest:.4g} at {float(t_ref[worst] - tb[0]):.6g} s)"
+        )
+        if failed
+        else ""
+    )
+    return SignalComparison(
+        name,
+        alignment,
+        int(diff.size),
+        largest,
+        float(t_ref[worst] - tb[0]),
+        float(np.sqrt(np.mean(diff**2))),
+        outside,
+        band,
+        failed,
+        reason,
+    )

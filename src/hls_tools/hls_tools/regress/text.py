@@ -1,5 +1,6 @@
 """The table ``hls regress`` prints: per run, per metric, baseline, candidate, difference,
 tolerance and verdict, then the signals and a summary line naming every failure."""
+
 from __future__ import annotations
 
 from typing import List
@@ -62,28 +63,37 @@ def format_regression(regression, verbose: bool = True) -> str:
     lines: List[str] = []
     for run in regression.runs:
         kind = f" ({run.kind})" if run.kind else ""
-        lines.append(f"{run.name}{kind}: baseline {run.baseline or '–'}, candidate "
-                     f"{run.candidate or '–'}")
+        lines.append(f"{run.name}{kind}: baseline {run.baseline or '–'}, candidate {run.candidate or '–'}")
         lines += [f"  NOT COMPARED: {problem}" for problem in run.problems]
         shown = [m for m in run.metrics if m.verdict != IGNORED and (verbose or m.verdict != OK)]
         if shown:
-            rows = [list(_HEADER)] + [[m.name, format_value(m.baseline), format_value(m.candidate),
-                                       _difference(m), _tolerance(m), _verdict(m)] for m in shown]
+            rows = [list(_HEADER)] + [
+                [
+                    m.name,
+                    format_value(m.baseline),
+                    format_value(m.candidate),
+                    _difference(m),
+                    _tolerance(m),
+                    _verdict(m),
+                ]
+                for m in shown
+            ]
             lines += _columns(rows)
         ignored = [m.name for m in run.metrics if m.verdict == IGNORED]
         if ignored and verbose:
             lines.append(f"  ignored by the tolerances: {', '.join(ignored)}")
         for s in run.signals:
             verdict = "REGRESSED: " + s.reason if s.failed else "ok"
-            lines.append(f"  signal {s.name}: max |difference| {s.max_abs_difference:.4g} "
-                         f"(rms {s.rms_difference:.3g}) over {s.samples} samples aligned by "
-                         f"{s.alignment}, band {s.band.abs:g}: {verdict}")
+            lines.append(
+                f"  signal {s.name}: max |difference| {s.max_abs_difference:.4g} "
+                f"(rms {s.rms_difference:.3g}) over {s.samples} samples aligned by "
+                f"{s.alignment}, band {s.band.abs:g}: {verdict}"
+            )
         lines.append("")
     failures = regression.failures
     runs = len(regression.runs)
     metrics = sum(len(run.metrics) for run in regression.runs)
-    unchecked = sorted({m.name for run in regression.runs for m in run.metrics
-                        if m.verdict == "unchecked"})
+    unchecked = sorted({m.name for run in regression.runs for m in run.metrics if m.verdict == "unchecked"})
     if unchecked:
         lines.append("no tolerance (shown, not judged; unlisted: report): " + ", ".join(unchecked))
     if failures:
@@ -93,4 +103,3 @@ def format_regression(regression, verbose: bool = True) -> str:
         lines.append(f"hls regress: passed, {metrics} metrics in {runs} run(s)")
     lines.append(f"tolerances: {regression.tolerances.source}")
     return "\n".join(lines)
-

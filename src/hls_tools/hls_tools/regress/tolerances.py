@@ -26,6 +26,7 @@ against the candidate: ``higher`` (``candidate - baseline > bound``), ``lower``
 the file and the key (``tol.yaml:metrics.overshot_pct: is not a metric of metrics.json (did
 you mean 'overshoot_pct'?)``).
 """
+
 from __future__ import annotations
 
 import difflib
@@ -40,8 +41,18 @@ from hls_common.validation import positive_real
 from .errors import ToleranceError
 from .metric_names import known_metrics
 
-__all__ = ["WORSE", "UNLISTED", "IMPROVEMENT", "SIGNALS", "Tolerance", "SignalBand",
-           "Tolerances", "default_tolerances_path", "load_tolerances", "parse_tolerances"]
+__all__ = [
+    "WORSE",
+    "UNLISTED",
+    "IMPROVEMENT",
+    "SIGNALS",
+    "Tolerance",
+    "SignalBand",
+    "Tolerances",
+    "default_tolerances_path",
+    "load_tolerances",
+    "parse_tolerances",
+]
 
 #: Directions that count as worse (module docstring).
 WORSE = ("higher", "lower", "either", "magnitude")
@@ -134,8 +145,7 @@ def default_tolerances_path() -> Path:
     return package_config("hls_tools", "regress_tolerances.yaml")
 
 
-def _check_known(names: Iterable[Any], known: Iterable[str], what: str, prefix: str,
-                 source: str) -> None:
+def _check_known(names: Iterable[Any], known: Iterable[str], what: str, prefix: str, source: str) -> None:
     """Refuse a name not in ``known``, naming ``<source>:<prefix><name>`` and the closest."""
     known = list(known)
     for name in names:
@@ -158,8 +168,9 @@ def _choice(value: Any, choices: Iterable[str], key: str, source: str) -> str:
 
 def _mapping(value: Any, key: str, source: str) -> Mapping[str, Any]:
     if not isinstance(value, Mapping):
-        raise ToleranceError(f"{source}:{key}",
-                             f"must be a mapping of names to entries, got {type(value).__name__}")
+        raise ToleranceError(
+            f"{source}:{key}", f"must be a mapping of names to entries, got {type(value).__name__}"
+        )
     return value
 
 
@@ -174,11 +185,14 @@ def _metric_entry(value: Any, key: str, source: str) -> Tolerance:
     if ignore:
         return Tolerance(ignore=True)
     if "abs" not in entry and "rel" not in entry:
-        raise ToleranceError(f"{source}:{key}", "gives neither abs nor rel (write abs: 0 for "
-                                                "an exact match, or ignore)")
-    return Tolerance(abs=_number(entry.get("abs", 0.0), f"{key}.abs", source),
-                     rel=_number(entry.get("rel", 0.0), f"{key}.rel", source),
-                     worse=_choice(entry.get("worse", "either"), WORSE, f"{key}.worse", source))
+        raise ToleranceError(
+            f"{source}:{key}", "gives neither abs nor rel (write abs: 0 for an exact match, or ignore)"
+        )
+    return Tolerance(
+        abs=_number(entry.get("abs", 0.0), f"{key}.abs", source),
+        rel=_number(entry.get("rel", 0.0), f"{key}.rel", source),
+        worse=_choice(entry.get("worse", "either"), WORSE, f"{key}.worse", source),
+    )
 
 
 def _signal_entry(value: Any, key: str, source: str) -> SignalBand:
@@ -189,8 +203,9 @@ def _signal_entry(value: Any, key: str, source: str) -> SignalBand:
     return SignalBand(abs=_number(entry["abs"], f"{key}.abs", source))
 
 
-def parse_tolerances(document: Any, source: str, known: Iterable[str] = (),
-                     base: Optional[Tolerances] = None) -> Tolerances:
+def parse_tolerances(
+    document: Any, source: str, known: Iterable[str] = (), base: Optional[Tolerances] = None
+) -> Tolerances:
     """Check a tolerances document (the YAML content) and build :class:`Tolerances`.
 
     Parameters
@@ -231,11 +246,12 @@ def parse_tolerances(document: Any, source: str, known: Iterable[str] = (),
     for name, value in raw_signals.items():
         signals[name] = _signal_entry(value, f"signals.{name}", source)
     return Tolerances(
-        metrics=metrics, signals=signals,
+        metrics=metrics,
+        signals=signals,
         unlisted=_choice(top.get("unlisted", start.unlisted), UNLISTED, "unlisted", source),
-        improvement=_choice(top.get("improvement", start.improvement), IMPROVEMENT,
-                            "improvement", source),
-        source=source)
+        improvement=_choice(top.get("improvement", start.improvement), IMPROVEMENT, "improvement", source),
+        source=source,
+    )
 
 
 def load_tolerances(path: Optional[PathLike] = None, known: Iterable[str] = ()) -> Tolerances:

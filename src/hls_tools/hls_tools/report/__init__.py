@@ -27,6 +27,7 @@ command, with the drive's true state when it has one (a simulated drive). An axi
 ``loop_samples`` and neither ``true_state`` nor ``joint_states`` is read from it
 (:func:`drive_run_signals`): every period that ran, on the loop's own time ``k Ts``.
 """
+
 from __future__ import annotations
 
 from .cli import add_metric_options, find_bags, main, metric_options
@@ -58,10 +59,37 @@ from .signals import (
     run_signals,
 )
 
-__all__ = ["ReportOptions", "RunSignals", "SIGNAL_METRICS", "COUNT_METRICS", "FLAG_METRICS",
-           "STATE_METRICS", "POSITIONING_METRICS", "TIME_TO_METRICS", "run_signals",
-           "signal_metrics", "run_metrics", "case_label", "find_bags", "DesignRevision",
-           "design_label", "design_revisions", "BagRecords", "bag_records", "BagAnalysis",
-           "analyse_bag", "default_jobs", "analysis_key", "add_metric_options",
-           "metric_options", "write_report", "main", "GENERIC_BAG_NAMES", "PRESET_LABELS",
-           "controller_label", "bag_integrity", "DESIGN_FIGURES", "TABLE_ROWS"]
+__all__ = [
+    "ReportOptions",
+    "RunSignals",
+    "SIGNAL_METRICS",
+    "COUNT_METRICS",
+    "FLAG_METRICS",
+    "STATE_METRICS",
+    "POSITIONING_METRICS",
+    "TIME_TO_METRICS",
+    "run_signals",
+    "signal_metrics",
+    "run_metrics",
+    "case_label",
+    "find_bags",
+    "DesignRevision",
+    "design_label",
+    "design_revisions",
+    "BagRecords",
+    "bag_records",
+    "BagAnalysis",
+    "analyse_bag",
+    "default_jobs",
+    "analysis_key",
+    "add_metric_options",
+    "metric_options",
+    "write_report",
+    "main",
+    "GENERIC_BAG_NAMES",
+    "PRESET_LABELS",
+    "controller_label",
+    "bag_integrity",
+    "DESIGN_FIGURES",
+    "TABLE_ROWS",
+]

@@ -1,4 +1,5 @@
 """``python -m hls_tools.report``: the same as ``hls report``."""
+
 import sys
 
 from .cli import main

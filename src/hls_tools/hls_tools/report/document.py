@@ -1,5 +1,6 @@
 """``report.md``: the bags analysed, grouped by kind of reference, with their tables,
 figures, design revisions and design figures (:func:`write_report`)."""
+
 from __future__ import annotations
 
 import json
@@ -83,14 +84,16 @@ def _metrics_table(entries: Sequence[Tuple[RunSignals, Dict[str, Any]]], kind: s
     heads = [run.label for run, _ in entries]
     lines = ["| metric | " + " | ".join(heads) + " |", "|---|" + "---|" * len(heads)]
     for key, heading, scale, kinds in TABLE_ROWS:
-        if kind not in kinds or (key in _LOOP_ROWS
-                                 and not any(key in values for _run, values in entries)):
+        if kind not in kinds or (key in _LOOP_ROWS and not any(key in values for _run, values in entries)):
             continue
         cells = []
         for _run, values in entries:
             value = values.get(key)
-            cells.append(_fmt(value, scale) if not isinstance(value, int) or scale == 1.0
-                         else _fmt(float(value), scale))
+            cells.append(
+                _fmt(value, scale)
+                if not isinstance(value, int) or scale == 1.0
+                else _fmt(float(value), scale)
+            )
         lines.append(f"| {heading} | " + " | ".join(cells) + " |")
     return lines
 
@@ -118,14 +121,20 @@ def _report_series(metadata: BagMetadata) -> Tuple[str, ...]:
     reference and the current, so their own topics are read only when some axis has
     no typed controller state, or an empty one."""
     states = [t for t in metadata.message_types if t.rpartition("/")[2] == topics.CONTROLLER_STATE]
-    if states and all(metadata.message_types[t] == _TYPED_CONTROLLER_STATE
-                      and metadata.message_counts.get(t) for t in states):
+    if states and all(
+        metadata.message_types[t] == _TYPED_CONTROLLER_STATE and metadata.message_counts.get(t)
+        for t in states
+    ):
         return _REPORT_SERIES
     return (*_REPORT_SERIES, "current_command", "reference")
 
 
-def analyse_bag(bag: Path, namespace: Optional[str] = None, label: Optional[str] = None,
-                options: ReportOptions = ReportOptions()) -> BagAnalysis:
+def analyse_bag(
+    bag: Path,
+    namespace: Optional[str] = None,
+    label: Optional[str] = None,
+    options: ReportOptions = ReportOptions(),
+) -> BagAnalysis:
     """Read one axis of a bag and compute its signals and metrics.
 
     Raises
@@ -138,8 +147,7 @@ def analyse_bag(bag: Path, namespace: Optional[str] = None, label: Optional[str]
     if _is_drive_axis(data):
         loop = read_loop_samples(bag, data.namespace)
         run = drive_run_signals(data, loop, label)
-        return BagAnalysis(run=run, values=run_metrics(run, data, options, loop),
-                           metadata=data.metadata)
+        return BagAnalysis(run=run, values=run_metrics(run, data, options, loop), metadata=data.metadata)
     run = run_signals(data, label)
     return BagAnalysis(run=run, values=run_metrics(run, data, options), metadata=data.metadata)
 
@@ -147,9 +155,10 @@ def analyse_bag(bag: Path, namespace: Optional[str] = None, label: Optional[str]
 def _is_drive_axis(data: BagData) -> bool:
     """The axis has ``loop_samples`` messages and no plant state or encoder topic to read."""
     counts = data.message_counts
-    return (counts.get(topics.qualify(topics.LOOP_SAMPLES, data.namespace), 0) > 0
-            and not any(counts.get(topics.qualify(name, data.namespace), 0)
-                        for name in (topics.PLANT_STATE, topics.JOINT_STATES)))
+    return counts.get(topics.qualify(topics.LOOP_SAMPLES, data.namespace), 0) > 0 and not any(
+        counts.get(topics.qualify(name, data.namespace), 0)
+        for name in (topics.PLANT_STATE, topics.JOINT_STATES)
+    )
 
 
 def analysis_key(bag: Path, namespace: Optional[str]) -> Tuple[str, Optional[str]]:
@@ -157,10 +166,15 @@ def analysis_key(bag: Path, namespace: Optional[str]) -> Tuple[str, Optional[str
     return str(Path(bag)), namespace
 
 
-def write_report(bags: Sequence[Path], out_dir: Path, options: ReportOptions = ReportOptions(),
-                 labels: Optional[Sequence[str]] = None, jobs: int = 1,
-                 analyses: Optional[Dict[Tuple[str, Optional[str]], BagAnalysis]] = None,
-                 design_plots: Optional[Path] = None) -> Dict[str, Any]:
+def write_report(
+    bags: Sequence[Path],
+    out_dir: Path,
+    options: ReportOptions = ReportOptions(),
+    labels: Optional[Sequence[str]] = None,
+    jobs: int = 1,
+    analyses: Optional[Dict[Tuple[str, Optional[str]], BagAnalysis]] = None,
+    design_plots: Optional[Path] = None,
+) -> Dict[str, Any]:
     """Read ``bags``, write per-run ``metrics.json``, figures and ``report.md`` into ``out_dir``.
 
     Parameters
@@ -196,14 +210,27 @@ def write_report(bags: Sequence[Path], out_dir: Path, options: ReportOptions = R
     used_dirs: set = set()
     analysed: List[BagAnalysis] = []
     # One run per axis: a bag of several axes (hls run --axes) gives one entry per namespace.
-    axis_runs = [(index, bag, namespace) for index, bag in enumerate(bags)
-                 for namespace in (bag_namespaces(read_bag_metadata(bag)) or [None])]
+    axis_runs = [
+        (index, bag, namespace)
+        for index, bag in enumerate(bags)
+        for namespace in (bag_namespaces(read_bag_metadata(bag)) or [None])
+    ]
     done = dict(analyses or {})
-    todo = [(index, bag, namespace) for index, bag, namespace in axis_runs
-            if analysis_key(bag, namespace) not in done]
-    for (_index, bag, namespace), analysis in zip(todo, map_jobs(
-            [(analyse_bag, bag, namespace, labels[index] if labels else None, options)
-             for index, bag, namespace in todo], jobs)):
+    todo = [
+        (index, bag, namespace)
+        for index, bag, namespace in axis_runs
+        if analysis_key(bag, namespace) not in done
+    ]
+    for (_index, bag, namespace), analysis in zip(
+        todo,
+        map_jobs(
+            [
+                (analyse_bag, bag, namespace, labels[index] if labels else None, options)
+                for index, bag, namespace in todo
+            ],
+            jobs,
+        ),
+    ):
         done[analysis_key(bag, namespace)] = analysis
     for index, bag, namespace in axis_runs:
         analysis = done[analysis_key(bag, namespace)]
@@ -220,8 +247,12 @@ def write_report(bags: Sequence[Path], out_dir: Path, options: ReportOptions = R
     figures: List[Path] = []
     # (function, *args) of every figure, drawn at the end (in parallel with jobs > 1).
     drawings: List[Tuple[Any, ...]] = []
-    lines = ["# Positioning report", "",
-             f"{len(entries)} run(s): " + ", ".join(f"`{r.bag}`" for r, _, _ in entries), ""]
+    lines = [
+        "# Positioning report",
+        "",
+        f"{len(entries)} run(s): " + ", ".join(f"`{r.bag}`" for r, _, _ in entries),
+        "",
+    ]
     for kind in ("step", "ramp", "other", "constant"):
         group = [(run, values, run_dir) for run, values, run_dir in entries if run.kind == kind]
         if not group:
@@ -230,135 +261,195 @@ def write_report(bags: Sequence[Path], out_dir: Path, options: ReportOptions = R
         seen: Dict[str, int] = {}
         for run, _, _ in group:
             seen[run.label] = seen.get(run.label, 0) + 1
-        group = [(run if seen[run.label] == 1 else relabel(run, f"{run.label} ({run.name})"), values,
-                  run_dir) for run, values, run_dir in group]
+        group = [
+            (run if seen[run.label] == 1 else relabel(run, f"{run.label} ({run.name})"), values, run_dir)
+            for run, values, run_dir in group
+        ]
         runs = [run for run, _, _ in group]
         title = KIND_TITLES[kind]
         paper = PAPER_FIGURES.get(kind)
         cases = ", ".join(run.label for run in runs)
-        holds = [(values["hold"]["start_s"], values["hold"]["end_s"]) if values.get("hold")
-                 else None for _, values, _ in group]
+        holds = [
+            (values["hold"]["start_s"], values["hold"]["end_s"]) if values.get("hold") else None
+            for _, values, _ in group
+        ]
         pos, cur = out_dir / f"{kind}_position.png", out_dir / f"{kind}_current.png"
-        drawings += [(plot_position, runs, pos, f"{title}: table position ({cases})",
-                      options.tolerance_m),
-                     (plot_current, runs, cur, f"{title}: current input ({cases})", holds)]
+        drawings += [
+            (plot_position, runs, pos, f"{title}: table position ({cases})", options.tolerance_m),
+            (plot_current, runs, cur, f"{title}: current input ({cases})", holds),
+        ]
         figures += [pos, cur]
         lines += [f"## {title}", ""]
         lines += _metrics_table([(run, values) for run, values, _ in group], kind)
         lines += ["", f"![{title}: position]({pos.name})", ""]
-        marks = (" Dotted verticals: a design revision taking effect (see Design revisions)."
-                 if any(revision_changes(run) for run in runs) else "")
-        zoom = (f" The error is drawn linear within ±{ERROR_ZOOM_UM:g} µm and logarithmic "
-                f"beyond; shaded: ±{1e6 * options.tolerance_m:g} µm."
-                + (" The panels share one scale." if kind != "step" else ""))
-        lines += ["Table position and reference (top); the error r − y of each run below, one "
-                  "panel per run" + (f", like the paper's {paper[0]}." if paper else ".") + zoom
-                  + marks, ""]
+        marks = (
+            " Dotted verticals: a design revision taking effect (see Design revisions)."
+            if any(revision_changes(run) for run in runs)
+            else ""
+        )
+        zoom = (
+            f" The error is drawn linear within ±{ERROR_ZOOM_UM:g} µm and logarithmic "
+            f"beyond; shaded: ±{1e6 * options.tolerance_m:g} µm."
+            + (" The panels share one scale." if kind != "step" else "")
+        )
+        lines += [
+            "Table position and reference (top); the error r − y of each run below, one "
+            "panel per run" + (f", like the paper's {paper[0]}." if paper else ".") + zoom + marks,
+            "",
+        ]
         lines += [f"![{title}: current]({cur.name})", ""]
-        lines += ["Current input, one panel per run" + (f", like the paper's {paper[1]}"
-                                                       if paper else "")
-                  + "; shaded: the hold window of `hold_current_p2p_a` (a loop that hunts "
-                    "against static friction shows a sawtooth there)." + marks, ""]
-        held = [(run.label, values["hold_current_p2p_a"]) for run, values, _ in group
-                if values.get("hold_current_p2p_a") is not None]
+        lines += [
+            "Current input, one panel per run"
+            + (f", like the paper's {paper[1]}" if paper else "")
+            + "; shaded: the hold window of `hold_current_p2p_a` (a loop that hunts "
+            "against static friction shows a sawtooth there)." + marks,
+            "",
+        ]
+        held = [
+            (run.label, values["hold_current_p2p_a"])
+            for run, values, _ in group
+            if values.get("hold_current_p2p_a") is not None
+        ]
         if held:
-            lines += ["Current while holding (peak to peak over the hold window): "
-                      + ", ".join(f"{label} {value:.3g} A" for label, value in held)
-                      + ". A settled loop holds a constant current; a sawtooth of this size "
-                        "is the loop hunting around the target against static friction.", ""]
+            lines += [
+                "Current while holding (peak to peak over the hold window): "
+                + ", ".join(f"{label} {value:.3g} A" for label, value in held)
+                + ". A settled loop holds a constant current; a sawtooth of this size "
+                "is the loop hunting around the target against static friction.",
+                "",
+            ]
         if kind in ("ramp", "other"):
             vel = out_dir / f"{kind}_velocity.png"
             drawings.append((plot_velocity, runs, vel, f"{title}: table velocity ({cases})"))
             figures.append(vel)
-            lines += [f"![{title}: velocity]({vel.name})", "",
-                      f"Table velocity, the true position differenced over "
-                      f"{1e3 * VELOCITY_WINDOW_S:g} ms (the true velocity's ms-long slips of "
-                      "up to mm/s average out): a stick-slip stop is a dip towards zero, the "
-                      "slip after it a bump above the reference velocity.", ""]
-        lines += ["Per-run metrics: " + ", ".join(f"[{run.label}]({run_dir}/metrics.json)"
-                                                   for run, _, run_dir in group), ""]
+            lines += [
+                f"![{title}: velocity]({vel.name})",
+                "",
+                f"Table velocity, the true position differenced over "
+                f"{1e3 * VELOCITY_WINDOW_S:g} ms (the true velocity's ms-long slips of "
+                "up to mm/s average out): a stick-slip stop is a dip towards zero, the "
+                "slip after it a bump above the reference velocity.",
+                "",
+            ]
+        lines += [
+            "Per-run metrics: "
+            + ", ".join(f"[{run.label}]({run_dir}/metrics.json)" for run, _, run_dir in group),
+            "",
+        ]
         for run, values, _ in group:
             if values.get("notes"):
                 lines += [f"- {run.label}: " + "; ".join(values["notes"])]
         lines += [""]
-    lines += ["## Runs", "", "| run | label | reference | storage | version | messages | bag | sources |",
-              "|---|---|---|---|---|---|---|---|"]
+    lines += [
+        "## Runs",
+        "",
+        "| run | label | reference | storage | version | messages | bag | sources |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for (run, values, run_dir), analysis in zip(entries, analysed):
         meta = analysis.metadata
         integrity = bag_integrity(meta.custom_data)
-        lines.append(f"| [{run.name}]({run_dir}/metrics.json) | {run.label} | {run.kind} | "
-                     f"{meta.storage_id} | {meta.version} | {sum(meta.message_counts.values())} | "
-                     f"{integrity['state']} | "
-                     + "; ".join(f"{k}: {v}" for k, v in run.sources.items()) + " |")
+        lines.append(
+            f"| [{run.name}]({run_dir}/metrics.json) | {run.label} | {run.kind} | "
+            f"{meta.storage_id} | {meta.version} | {sum(meta.message_counts.values())} | "
+            f"{integrity['state']} | " + "; ".join(f"{k}: {v}" for k, v in run.sources.items()) + " |"
+        )
     damaged = [(run, bag_integrity(a.metadata.custom_data)) for (run, _, _), a in zip(entries, analysed)]
     damaged = [(run, i) for run, i in damaged if i["state"] != "complete"]
     if damaged:
-        lines += [""] + [f"- **{run.name}: the bag is {i['state']}**: {i['detail']}."
-                         for run, i in damaged]
+        lines += [""] + [f"- **{run.name}: the bag is {i['state']}**: {i['detail']}." for run, i in damaged]
     lines += _revisions_section(entries)
-    design_lines, design_figures, design_drawings = _design_figures_section(
-        entries, out_dir, design_plots)
+    design_lines, design_figures, design_drawings = _design_figures_section(entries, out_dir, design_plots)
     lines += design_lines
     figures += design_figures
     # The longest first: the design figures take about twice a run figure's time.
     map_jobs(design_drawings + drawings, jobs)
-    lines += ["", "Metric definitions: src/hls_tools/README.md, \"Reports\", and "
-              "`hls_tools.metrics`; "
-              f"options: `{json.dumps(asdict(options))}`.", ""]
+    lines += [
+        "",
+        'Metric definitions: src/hls_tools/README.md, "Reports", and '
+        "`hls_tools.metrics`; "
+        f"options: `{json.dumps(asdict(options))}`.",
+        "",
+    ]
     report = out_dir / "report.md"
     report.write_text("\n".join(lines))
-    return {"runs": {run_dir: values for _, values, run_dir in entries},
-            "figures": [str(p) for p in figures], "report": str(report)}
+    return {
+        "runs": {run_dir: values for _, values, run_dir in entries},
+        "figures": [str(p) for p in figures],
+        "report": str(report),
+    }
 
 
 def _revisions_section(entries: Sequence[Tuple[RunSignals, Dict[str, Any], str]]) -> List[str]:
     """``## Design revisions``: every design each bag's ``design_record`` carried, with the
     time it was published and the time it took effect, on the figures' time axis."""
-    lines = ["", "## Design revisions", "",
-             "Every design on the axis's `design_record` (hls_interfaces/DesignRecord) in each "
-             "bag. Times are on the figures' axis (0 = "
-             "the run's first position sample); *in force from* is the stamp of the first "
-             "controller update computed with the revision. A design the controller never "
-             "used says so (a PID run: the design node served it, the controller ran on its "
-             "own gains).", "",
-             "| run | revision | design | γ | ncf margin b | ωc [rad/s] | published [s] | "
-             "in force from [s] |", "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "",
+        "## Design revisions",
+        "",
+        "Every design on the axis's `design_record` (hls_interfaces/DesignRecord) in each "
+        "bag. Times are on the figures' axis (0 = "
+        "the run's first position sample); *in force from* is the stamp of the first "
+        "controller update computed with the revision. A design the controller never "
+        "used says so (a PID run: the design node served it, the controller ran on its "
+        "own gains).",
+        "",
+        "| run | revision | design | γ | ncf margin b | ωc [rad/s] | published [s] | in force from [s] |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for run, _values, run_dir in entries:
         t0 = time_origin(run)
         if not run.revisions:
-            lines.append(f"| [{run.name}]({run_dir}/metrics.json) | – | no design_record in the "
-                         "bag | | | | | |")
+            lines.append(
+                f"| [{run.name}]({run_dir}/metrics.json) | – | no design_record in the bag | | | | | |"
+            )
         own_gains = all(revision.effective_s is None for revision in run.revisions)
         for revision in run.revisions:
             if revision.effective_s is not None:
                 effective, design = f"{revision.effective_s - t0:.4f}", revision.label
             else:
                 effective = "–"
-                design = (f"{revision.label}, served but not used: the controller ran on its "
-                          "own gains" if own_gains else f"{revision.label}, never in force")
-            lines.append(f"| [{run.name}]({run_dir}/metrics.json) | {revision.revision} | "
-                         f"{design} | {_fmt(revision.gamma)} | "
-                         f"{_fmt(revision.ncf_margin)} | {_fmt(revision.crossover_rad_s)} | "
-                         f"{revision.published_s - t0:.4f} | {effective} |")
+                design = (
+                    f"{revision.label}, served but not used: the controller ran on its own gains"
+                    if own_gains
+                    else f"{revision.label}, never in force"
+                )
+            lines.append(
+                f"| [{run.name}]({run_dir}/metrics.json) | {revision.revision} | "
+                f"{design} | {_fmt(revision.gamma)} | "
+                f"{_fmt(revision.ncf_margin)} | {_fmt(revision.crossover_rad_s)} | "
+                f"{revision.published_s - t0:.4f} | {effective} |"
+            )
     return lines
 
 
 #: The design figures of the report (``hls_design.plots``), with their captions.
 DESIGN_FIGURES = (
-    ("sensitivity.png", "Sensitivity S = 1/(1 + L) and complementary sensitivity T = L/(1 + L), "
-                        "loop broken at the plant input, continuous and sampled; the peaks "
-                        "marked."),
-    ("ncf_margin.png", "ncf stability margin b(ω) = 1/σ̄ of the four-block [I; K](I − Ps K)⁻¹ "
-                       "[I Ps] (Eq. 7) of the full-order and reduced C∞; its minimum is the "
-                       "design's ncf margin, 1/γ the guaranteed one."),
-    ("nyquist.png", "Nyquist plot of the sampled loop Ld = Cd Pd near −1, with the unit circle "
-                    "and the gain- and phase-crossover points of its phase and gain margins."),
+    (
+        "sensitivity.png",
+        "Sensitivity S = 1/(1 + L) and complementary sensitivity T = L/(1 + L), "
+        "loop broken at the plant input, continuous and sampled; the peaks "
+        "marked.",
+    ),
+    (
+        "ncf_margin.png",
+        "ncf stability margin b(ω) = 1/σ̄ of the four-block [I; K](I − Ps K)⁻¹ "
+        "[I Ps] (Eq. 7) of the full-order and reduced C∞; its minimum is the "
+        "design's ncf margin, 1/γ the guaranteed one.",
+    ),
+    (
+        "nyquist.png",
+        "Nyquist plot of the sampled loop Ld = Cd Pd near −1, with the unit circle "
+        "and the gain- and phase-crossover points of its phase and gain margins.",
+    ),
 )
 
 
-def _design_figures_section(entries: Sequence[Tuple[RunSignals, Dict[str, Any], str]],
-                            out_dir: Path, design_plots: Optional[Path] = None
-                            ) -> Tuple[List[str], List[Path], List[Tuple[Any, ...]]]:
+def _design_figures_section(
+    entries: Sequence[Tuple[RunSignals, Dict[str, Any], str]],
+    out_dir: Path,
+    design_plots: Optional[Path] = None,
+) -> Tuple[List[str], List[Path], List[Tuple[Any, ...]]]:
     """``## Designs``: the design figures of every distinct design the controllers used
     (rebuilt from the revision's ``inputs``), in ``out_dir/design/<label>/``.
 
@@ -377,9 +468,14 @@ def _design_figures_section(entries: Sequence[Tuple[RunSignals, Dict[str, Any], 
             designs.setdefault(key, (revision, []))[1].append(f"{run.name} r{revision.revision}")
     if not designs:
         return [], [], []
-    lines = ["", "## Designs", "",
-             "The designs the controllers ran on, rebuilt from the `inputs` of their "
-             "design record (`design_record`).", ""]
+    lines = [
+        "",
+        "## Designs",
+        "",
+        "The designs the controllers ran on, rebuilt from the `inputs` of their "
+        "design record (`design_record`).",
+        "",
+    ]
     figures: List[Path] = []
     drawings: List[Tuple[Any, ...]] = []
     names = [name for name, _ in DESIGN_FIGURES]
@@ -397,17 +493,18 @@ def _design_figures_section(entries: Sequence[Tuple[RunSignals, Dict[str, Any], 
             lines += [f"The design cannot be rebuilt from its inputs: {err}", ""]
             continue
         paths = [out_dir / "design" / slug / name for name in names]
-        drawings.append((_draw_design_figures, revision.inputs, out_dir / "design" / slug,
-                         names, design_plots))
+        drawings.append(
+            (_draw_design_figures, revision.inputs, out_dir / "design" / slug, names, design_plots)
+        )
         figures += paths
         for path, (_name, caption) in zip(paths, DESIGN_FIGURES):
-            lines += [f"![{revision.label}: {path.stem}]({path.relative_to(out_dir)})", "",
-                      caption, ""]
+            lines += [f"![{revision.label}: {path.stem}]({path.relative_to(out_dir)})", "", caption, ""]
     return lines, figures, drawings
 
 
-def _drawn_design_figures(inputs: Dict[str, Any], names: Sequence[str],
-                          design_plots: Optional[Path]) -> Optional[Path]:
+def _drawn_design_figures(
+    inputs: Dict[str, Any], names: Sequence[str], design_plots: Optional[Path]
+) -> Optional[Path]:
     """The directory under ``design_plots`` holding ``names`` of the design with exactly
     these ``inputs`` (``<name>.json``'s ``inputs``, compared as sorted JSON), or None."""
     if design_plots is None:
@@ -419,14 +516,18 @@ def _drawn_design_figures(inputs: Dict[str, Any], names: Sequence[str],
         except (OSError, ValueError, AttributeError):
             continue
         folder = document.with_suffix("")
-        if (isinstance(other, dict) and json.dumps(other, sort_keys=True) == key
-                and all((folder / name).is_file() for name in names)):
+        if (
+            isinstance(other, dict)
+            and json.dumps(other, sort_keys=True) == key
+            and all((folder / name).is_file() for name in names)
+        ):
             return folder
     return None
 
 
-def _draw_design_figures(inputs: Dict[str, Any], out: Path, names: Sequence[str],
-                         design_plots: Optional[Path] = None) -> List[Path]:
+def _draw_design_figures(
+    inputs: Dict[str, Any], out: Path, names: Sequence[str], design_plots: Optional[Path] = None
+) -> List[Path]:
     """Write the design figures ``names`` of the design of ``inputs`` into ``out``: copied
     from ``design_plots`` when it has them (:func:`_drawn_design_figures`), else drawn."""
     import shutil

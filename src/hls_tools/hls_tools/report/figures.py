@@ -1,5 +1,6 @@
 """The report's figures (matplotlib, Agg): position and error, current and velocity, one
 panel per run, like the paper's Fig. 8-9 and 12-13."""
+
 from __future__ import annotations
 
 import math
@@ -41,8 +42,7 @@ def revision_changes(run: RunSignals) -> List[DesignRevision]:
     """Revisions that took effect after the run's first sample (the first one in force is
     the run's label and the report's design table)."""
     t0 = time_origin(run)
-    used = sorted((r for r in run.revisions if r.effective_s is not None),
-                  key=lambda r: r.effective_s)
+    used = sorted((r for r in run.revisions if r.effective_s is not None), key=lambda r: r.effective_s)
     return [r for r in used[1:] if t0 <= r.effective_s <= float(run.time_s[-1])]
 
 
@@ -54,10 +54,18 @@ def _mark_revisions(axes, run: RunSignals, color: str, text: bool) -> bool:
         x = revision.effective_s - time_origin(run)
         axes.axvline(x, color=color, ls=":", lw=1.2)
         if text:
-            axes.annotate(f"r{revision.revision} {revision.label}", (x, 1.0),
-                          xycoords=("data", "axes fraction"), xytext=(2, -2),
-                          textcoords="offset points", va="top", ha="left", fontsize=7,
-                          color=color, rotation=90)
+            axes.annotate(
+                f"r{revision.revision} {revision.label}",
+                (x, 1.0),
+                xycoords=("data", "axes fraction"),
+                xytext=(2, -2),
+                textcoords="offset points",
+                va="top",
+                ha="left",
+                fontsize=7,
+                color=color,
+                rotation=90,
+            )
     return bool(changes)
 
 
@@ -70,8 +78,14 @@ def _panel_grid(n_panels: int, height_in: float, top_in: float = 0.0):
     """A column of ``n_panels`` axes sharing x (and an optional top axes ``top_in`` high)."""
     plt = _plt()
     ratios = ([top_in] if top_in else []) + [height_in] * n_panels
-    figure, axes = plt.subplots(len(ratios), 1, figsize=(8.0, 0.9 + sum(ratios)), sharex=True,
-                                gridspec_kw={"height_ratios": ratios}, squeeze=False)
+    figure, axes = plt.subplots(
+        len(ratios),
+        1,
+        figsize=(8.0, 0.9 + sum(ratios)),
+        sharex=True,
+        gridspec_kw={"height_ratios": ratios},
+        squeeze=False,
+    )
     return figure, [a for a in axes[:, 0]]
 
 
@@ -98,17 +112,23 @@ def _zoom_error(axes, limit_um: float, band_um: float, color: str) -> None:
     axes.set_ylabel(f"error [µm]\n(linear in ±{ERROR_ZOOM_UM:g})")
 
 
-def plot_position(runs: Sequence[RunSignals], path: Path, title: str,
-                  tolerance_m: float = ReportOptions.tolerance_m) -> Path:
+def plot_position(
+    runs: Sequence[RunSignals], path: Path, title: str, tolerance_m: float = ReportOptions.tolerance_m
+) -> Path:
     """Position and reference [mm] of every run (top), then the error r - y [µm] of each run
     in a panel of its own (runs that track within micrometres would hide one another); a
     error panel is linear within +-:data:`ERROR_ZOOM_UM` and shades the +-``tolerance_m``
     band. A step's panel reaches out to a tenth of the step; the other panels share one
     scale, out to the largest error of any of them, so that they read against each other."""
     errors_um = [1e6 * (run.reference_m - run.position_m) for run in runs]
-    largest_um = max([ERROR_ZOOM_UM] + [float(np.nanmax(np.abs(e))) for run, e in
-                                        zip(runs, errors_um) if run.kind != "step" and e.size
-                                        and np.isfinite(e).any()])
+    largest_um = max(
+        [ERROR_ZOOM_UM]
+        + [
+            float(np.nanmax(np.abs(e)))
+            for run, e in zip(runs, errors_um)
+            if run.kind != "step" and e.size and np.isfinite(e).any()
+        ]
+    )
     shared_um = _round_up_125(1.05 * largest_um)
     figure, axes = _panel_grid(len(runs), 2.0, top_in=2.4)  # the linear zoom needs the room
     upper, panels = axes[0], axes[1:]
@@ -117,10 +137,17 @@ def plot_position(runs: Sequence[RunSignals], path: Path, title: str,
     for k, run in enumerate(runs):
         t = run.time_s - time_origin(run)
         color = f"C{k % 10}"
-        if not any(ref.shape == run.reference_m.shape and np.allclose(ref, run.reference_m)
-                   for ref in drawn_refs):
-            upper.plot(t, 1e3 * run.reference_m, color="k", ls="--", lw=0.9,
-                       label="reference r" if not drawn_refs else None)
+        if not any(
+            ref.shape == run.reference_m.shape and np.allclose(ref, run.reference_m) for ref in drawn_refs
+        ):
+            upper.plot(
+                t,
+                1e3 * run.reference_m,
+                color="k",
+                ls="--",
+                lw=0.9,
+                label="reference r" if not drawn_refs else None,
+            )
             drawn_refs.append(run.reference_m)
         upper.plot(t, 1e3 * run.position_m, color=color, lw=1.1, label=f"{run.label}: y")
         marked |= _mark_revisions(upper, run, color, text=True)
@@ -140,8 +167,12 @@ def plot_position(runs: Sequence[RunSignals], path: Path, title: str,
     return save_figure(figure, path, title)
 
 
-def plot_current(runs: Sequence[RunSignals], path: Path, title: str,
-                 hold_windows: Optional[Sequence[Optional[Tuple[float, float]]]] = None) -> Path:
+def plot_current(
+    runs: Sequence[RunSignals],
+    path: Path,
+    title: str,
+    hold_windows: Optional[Sequence[Optional[Tuple[float, float]]]] = None,
+) -> Path:
     """Motor current [A] against time, one panel per run (shared scale); the hold window
     of ``hold_current_p2p_a`` shaded where there is one."""
     figure, panels = _panel_grid(len(runs), 1.6)
@@ -149,17 +180,25 @@ def plot_current(runs: Sequence[RunSignals], path: Path, title: str,
         axes, color = panels[k], f"C{k % 10}"
         t0 = time_origin(run)
         if run.current_a.size:
-            axes.plot(run.current_time_s - t0, run.current_a, color=color, lw=0.8,
-                      label=f"{run.label}: current")
+            axes.plot(
+                run.current_time_s - t0, run.current_a, color=color, lw=0.8, label=f"{run.label}: current"
+            )
         else:
-            axes.text(0.5, 0.5, f"{run.label}: no current recorded", transform=axes.transAxes,
-                      ha="center", va="center")
+            axes.text(
+                0.5,
+                0.5,
+                f"{run.label}: no current recorded",
+                transform=axes.transAxes,
+                ha="center",
+                va="center",
+            )
         window = hold_windows[k] if hold_windows else None
         if window is not None and run.current_a.size:
             inside = (run.current_time_s >= window[0]) & (run.current_time_s <= window[1])
             p2p = float(np.ptp(run.current_a[inside])) if np.count_nonzero(inside) else math.nan
-            axes.axvspan(window[0] - t0, window[1] - t0, color=color, alpha=0.08,
-                         label=f"hold window: p-p {p2p:.3g} A")
+            axes.axvspan(
+                window[0] - t0, window[1] - t0, color=color, alpha=0.08, label=f"hold window: p-p {p2p:.3g} A"
+            )
         _revision_legend(axes, _mark_revisions(axes, run, color, text=True))
         axes.set_ylabel("current [A]")
         axes.grid(True, alpha=0.3)
@@ -173,8 +212,9 @@ def plot_current(runs: Sequence[RunSignals], path: Path, title: str,
 VELOCITY_WINDOW_S = 0.05
 
 
-def windowed_velocity(time_s: np.ndarray, position_m: np.ndarray,
-                      window_s: float = VELOCITY_WINDOW_S) -> np.ndarray:
+def windowed_velocity(
+    time_s: np.ndarray, position_m: np.ndarray, window_s: float = VELOCITY_WINDOW_S
+) -> np.ndarray:
     """Velocity as a position difference over ``window_s``, centred: ``(y(t + w/2) -
     y(t - w/2)) / w`` (interpolated); NaN within ``w/2`` of either end of the record.
 
@@ -202,8 +242,9 @@ def windowed_velocity(time_s: np.ndarray, position_m: np.ndarray,
     return np.where((lo >= t[0]) & (hi <= t[-1]), v, np.nan)
 
 
-def plot_velocity(runs: Sequence[RunSignals], path: Path, title: str,
-                  window_s: float = VELOCITY_WINDOW_S) -> Path:
+def plot_velocity(
+    runs: Sequence[RunSignals], path: Path, title: str, window_s: float = VELOCITY_WINDOW_S
+) -> Path:
     """Table velocity [mm/s] of each run in a panel: the position difference over
     ``window_s`` (:func:`windowed_velocity`) against the reference's speed, the y range
     set to a few times that speed (stops show as dips to zero)."""
@@ -214,8 +255,11 @@ def plot_velocity(runs: Sequence[RunSignals], path: Path, title: str,
         moving = np.abs(np.diff(run.reference_m)) > 0
         if moving.any():
             first, last = np.flatnonzero(moving)[[0, -1]]
-            speeds.append(abs(float((run.reference_m[last + 1] - run.reference_m[first])
-                                    / (t[last + 1] - t[first]))) if t[last + 1] > t[first] else 0.0)
+            speeds.append(
+                abs(float((run.reference_m[last + 1] - run.reference_m[first]) / (t[last + 1] - t[first])))
+                if t[last + 1] > t[first]
+                else 0.0
+            )
     speed_mm_s = 1e3 * max(speeds) if speeds and max(speeds) > 0 else None
     for k, run in enumerate(runs):
         axes, color = panels[k], f"C{k % 10}"
@@ -223,14 +267,20 @@ def plot_velocity(runs: Sequence[RunSignals], path: Path, title: str,
         reference_v = windowed_velocity(run.time_s, run.reference_m, window_s)
         axes.plot(t, 1e3 * reference_v, color="k", ls="--", lw=0.9, label="reference velocity")
         velocity = windowed_velocity(run.time_s, run.position_m, window_s)
-        axes.plot(t, 1e3 * velocity, color=color, lw=0.9,
-                  label=f"{run.label}: Δy/Δt over {1e3 * window_s:g} ms")
+        axes.plot(
+            t, 1e3 * velocity, color=color, lw=0.9, label=f"{run.label}: Δy/Δt over {1e3 * window_s:g} ms"
+        )
         if speed_mm_s is not None:
             axes.set_ylim(-1.0 * speed_mm_s, 4.0 * speed_mm_s)
             above = np.count_nonzero(1e3 * velocity[np.isfinite(velocity)] > 4.0 * speed_mm_s)
             if above:
-                axes.annotate(f"{100.0 * above / velocity.size:.2g} % of samples above the range",
-                              (0.01, 0.97), xycoords="axes fraction", va="top", fontsize=7)
+                axes.annotate(
+                    f"{100.0 * above / velocity.size:.2g} % of samples above the range",
+                    (0.01, 0.97),
+                    xycoords="axes fraction",
+                    va="top",
+                    fontsize=7,
+                )
         _revision_legend(axes, _mark_revisions(axes, run, color, text=True))
         axes.set_ylabel("velocity [mm/s]")
         axes.grid(True, alpha=0.3)

@@ -1,4 +1,5 @@
 """The worker processes that analyse bags and draw figures in parallel (``--jobs``)."""
+
 from __future__ import annotations
 
 import os
@@ -31,8 +32,9 @@ def map_jobs(jobs: Sequence[Tuple[Any, ...]], workers: int) -> List[Any]:
     gc.collect()
     gc.freeze()
     try:
-        with ProcessPoolExecutor(min(workers, len(jobs)),
-                                 mp_context=multiprocessing.get_context("fork")) as pool:
+        with ProcessPoolExecutor(
+            min(workers, len(jobs)), mp_context=multiprocessing.get_context("fork")
+        ) as pool:
             return list(pool.map(_call, jobs))
     finally:
         if not caller_froze:  # unfreeze() cannot tell the caller's objects from these

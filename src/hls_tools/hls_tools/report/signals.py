@@ -8,6 +8,7 @@ controller actually used from ``<axis>/controller_state``, else ``<axis>/referen
 axis that recorded only ``loop_samples`` (a loop in one process with its drive) is read from
 them (:func:`drive_run_signals`).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
@@ -25,8 +26,12 @@ from ..bag import BagData, BagError, LoopSamplesData, ScalarSeries, bag_namespac
 PRESET_LABELS = {"case1": "Case 1", "case2": "Case 2", "eq9": "Eq. 9"}
 #: Bag directory names that say nothing; the parent directory names the run instead.
 GENERIC_BAG_NAMES = {"bag", "rosbag", "rosbag2"}
-KIND_TITLES = {"step": "Step response", "ramp": "Ramp response", "other": "Moving reference",
-               "constant": "Constant reference"}
+KIND_TITLES = {
+    "step": "Step response",
+    "ramp": "Ramp response",
+    "other": "Moving reference",
+    "constant": "Constant reference",
+}
 PAPER_FIGURES = {"step": ("Fig. 8", "Fig. 9"), "ramp": ("Fig. 12", "Fig. 13")}
 
 
@@ -123,12 +128,13 @@ def bag_records(data: BagData) -> BagRecords:
     """
     from ..bag.reader import read_axis_records
 
-    designs, controllers = read_axis_records(data.path, data.namespace,
-                                             skip_undecodable_controllers=True)
+    designs, controllers = read_axis_records(data.path, data.namespace, skip_undecodable_controllers=True)
     gains = controllers[-1][1][1] if controllers else None
-    return BagRecords(designs=designs,
-                      controller_source=gains.source if gains is not None else None,
-                      controller_parameters=dict(controllers[-1][1][0]) if controllers else {})
+    return BagRecords(
+        designs=designs,
+        controller_source=gains.source if gains is not None else None,
+        controller_parameters=dict(controllers[-1][1][0]) if controllers else {},
+    )
 
 
 #: What the label of a run whose controller ran the hybrid integrator ends with.
@@ -211,8 +217,7 @@ def design_revisions(data: BagData, records: Optional[BagRecords] = None) -> Lis
     records = records if records is not None else bag_records(data)
     state = data.controller_state
     used: Dict[int, float] = {}
-    has_state = (state is not None and len(state)
-                 and {"design_revision", "stamp_s"} <= set(state.fields))
+    has_state = state is not None and len(state) and {"design_revision", "stamp_s"} <= set(state.fields)
     source = records.controller_source
     if source is not None and source != "design_node":
         has_state = True  # known: no design in force
@@ -232,17 +237,24 @@ def design_revisions(data: BagData, records: Optional[BagRecords] = None) -> Lis
             continue
         seen.add(revision)
         effective = used.get(revision) if has_state else published_s
-        out.append(DesignRevision(
-            revision=revision, label=design_label(design) or f"revision {revision}",
-            published_s=float(published_s), effective_s=effective,
-            gamma=_number(design.get("gamma")), ncf_margin=_number(design.get("ncf_margin")),
-            crossover_rad_s=_number(design.get("crossover_rad_s")),
-            inputs=design.get("inputs") if isinstance(design.get("inputs"), dict) else None))
+        out.append(
+            DesignRevision(
+                revision=revision,
+                label=design_label(design) or f"revision {revision}",
+                published_s=float(published_s),
+                effective_s=effective,
+                gamma=_number(design.get("gamma")),
+                ncf_margin=_number(design.get("ncf_margin")),
+                crossover_rad_s=_number(design.get("crossover_rad_s")),
+                inputs=design.get("inputs") if isinstance(design.get("inputs"), dict) else None,
+            )
+        )
     return out
 
 
-def case_label(data: BagData, revisions: Optional[Sequence[DesignRevision]] = None,
-               records: Optional[BagRecords] = None) -> str:
+def case_label(
+    data: BagData, revisions: Optional[Sequence[DesignRevision]] = None, records: Optional[BagRecords] = None
+) -> str:
     """Case label of a run: the design preset in force (``design_record``), else the run name.
 
     The preset is used only when the controller ran on design-node gains (its
@@ -271,15 +283,19 @@ def case_label(data: BagData, revisions: Optional[Sequence[DesignRevision]] = No
     return _run_name(data.path)
 
 
-def _stamped_signal(data: BagData, field: str, fallback: Optional[ScalarSeries], topic: str
-                    ) -> Tuple[np.ndarray, np.ndarray, str]:
+def _stamped_signal(
+    data: BagData, field: str, fallback: Optional[ScalarSeries], topic: str
+) -> Tuple[np.ndarray, np.ndarray, str]:
     """``(time [s], values, source)`` of a controller signal: the controller state's ``field``
     at the measurement stamps, else the topic ``fallback`` at its receipt times, else empty
     arrays and ``'none'``."""
     state = data.controller_state
     if state is not None and len(state) and {"stamp_s", field} <= set(state.fields):
-        return (state["stamp_s"], state[field],
-                f"{topics.qualify(topics.CONTROLLER_STATE, data.namespace)} {field}")
+        return (
+            state["stamp_s"],
+            state[field],
+            f"{topics.qualify(topics.CONTROLLER_STATE, data.namespace)} {field}",
+        )
     if fallback is not None and len(fallback):
         return fallback.receipt_s, fallback.data, f"{topic} (receipt time)"
     return np.empty(0), np.empty(0), "none"
@@ -294,37 +310,60 @@ def run_signals(data: BagData, label: Optional[str] = None) -> RunSignals:
         No position topic, or no reference at all.
     """
     sources: Dict[str, str] = {}
-    name = {key: topics.qualify(key, data.namespace) for key in (
-        topics.PLANT_STATE, topics.JOINT_STATES, topics.REFERENCE, topics.CONTROLLER_STATE,
-        topics.CURRENT_COMMAND)}
+    name = {
+        key: topics.qualify(key, data.namespace)
+        for key in (
+            topics.PLANT_STATE,
+            topics.JOINT_STATES,
+            topics.REFERENCE,
+            topics.CONTROLLER_STATE,
+            topics.CURRENT_COMMAND,
+        )
+    }
     state, sources["position"] = data.true_state, name[topics.PLANT_STATE]
     if state is None or len(state) < 2:
         state, sources["position"] = data.joint_states, name[topics.JOINT_STATES]
     if state is None or len(state) < 2:
-        raise BagError(f"bag {str(data.path)!r} has fewer than 2 samples on "
-                       f"{name[topics.PLANT_STATE]} and {name[topics.JOINT_STATES]}; nothing to analyse")
+        raise BagError(
+            f"bag {str(data.path)!r} has fewer than 2 samples on "
+            f"{name[topics.PLANT_STATE]} and {name[topics.JOINT_STATES]}; nothing to analyse"
+        )
     order = np.argsort(state.stamp_s, kind="stable")
     t = state.stamp_s[order]
-    ref_t, ref, sources["reference"] = _stamped_signal(data, "reference_m", data.reference,
-                                                       name[topics.REFERENCE])
+    ref_t, ref, sources["reference"] = _stamped_signal(
+        data, "reference_m", data.reference, name[topics.REFERENCE]
+    )
     if sources["reference"] == "none":
-        raise BagError(f"bag {str(data.path)!r} has no reference ({name[topics.CONTROLLER_STATE]} "
-                       f"or {name[topics.REFERENCE]})")
+        raise BagError(
+            f"bag {str(data.path)!r} has no reference ({name[topics.CONTROLLER_STATE]} "
+            f"or {name[topics.REFERENCE]})"
+        )
     ref_order = np.argsort(ref_t, kind="stable")
     reference = m.zero_order_hold(ref_t[ref_order], t, ref[ref_order])
-    cur_t, cur, sources["current"] = _stamped_signal(data, "command_a", data.current_command,
-                                                     name[topics.CURRENT_COMMAND])
+    cur_t, cur, sources["current"] = _stamped_signal(
+        data, "command_a", data.current_command, name[topics.CURRENT_COMMAND]
+    )
     cur_order = np.argsort(cur_t, kind="stable")
-    encoder = (data.joint_states.position_m[np.argsort(data.joint_states.stamp_s, kind="stable")]
-               if data.joint_states is not None and len(data.joint_states) else np.empty(0))
-    return _run(data, label, sources, time_s=t, position_m=state.position_m[order],
-                velocity_m_s=state.velocity_m_s[order], reference_m=reference,
-                current_time_s=cur_t[cur_order], current_a=cur[cur_order],
-                encoder_position_m=encoder)
+    encoder = (
+        data.joint_states.position_m[np.argsort(data.joint_states.stamp_s, kind="stable")]
+        if data.joint_states is not None and len(data.joint_states)
+        else np.empty(0)
+    )
+    return _run(
+        data,
+        label,
+        sources,
+        time_s=t,
+        position_m=state.position_m[order],
+        velocity_m_s=state.velocity_m_s[order],
+        reference_m=reference,
+        current_time_s=cur_t[cur_order],
+        current_a=cur[cur_order],
+        encoder_position_m=encoder,
+    )
 
 
-def _run(data: BagData, label: Optional[str], sources: Dict[str, str],
-         **signals: np.ndarray) -> RunSignals:
+def _run(data: BagData, label: Optional[str], sources: Dict[str, str], **signals: np.ndarray) -> RunSignals:
     """:class:`RunSignals` of ``signals`` with what the bag says about the run: its name
     (the axis appended in a bag of several), the kind of reference, the design revisions
     and, unless given, the label of the case."""
@@ -334,13 +373,17 @@ def _run(data: BagData, label: Optional[str], sources: Dict[str, str],
     records = bag_records(data)
     revisions = tuple(design_revisions(data, records))
     return RunSignals(
-        label=label or case_label(data, revisions, records), name=name, bag=data.path,
+        label=label or case_label(data, revisions, records),
+        name=name,
+        bag=data.path,
         kind=m.classify_reference(signals["time_s"], signals["reference_m"]),
-        revisions=revisions, sources=sources, **signals)
+        revisions=revisions,
+        sources=sources,
+        **signals,
+    )
 
 
-def drive_run_signals(data: BagData, loop: LoopSamplesData,
-                      label: Optional[str] = None) -> RunSignals:
+def drive_run_signals(data: BagData, loop: LoopSamplesData, label: Optional[str] = None) -> RunSignals:
     """One run of a loop in one process with its drive, from its ``loop_samples``.
 
     Every period that ran is a sample, at ``t_k = k Ts`` [s] from period 0 (exact; period 0
@@ -356,26 +399,37 @@ def drive_run_signals(data: BagData, loop: LoopSamplesData,
     """
     topic = topics.qualify(topics.LOOP_SAMPLES, data.namespace)
     if loop.period.size < 2:
-        raise BagError(f"bag {str(data.path)!r} has fewer than 2 periods on {topic}; "
-                       "nothing to analyse")
+        raise BagError(f"bag {str(data.path)!r} has fewer than 2 periods on {topic}; nothing to analyse")
     columns = loop.columns
-    position, velocity = (("true_position_m", "true_velocity_m_s") if simulated_drive(loop)
-                          else ("position_m", "velocity_m_s"))
+    position, velocity = (
+        ("true_position_m", "true_velocity_m_s") if simulated_drive(loop) else ("position_m", "velocity_m_s")
+    )
     t = loop.period.astype(np.float64) * loop.period_s
-    sources = {"position": f"{topic} {position}", "reference": f"{topic} reference_m",
-               "current": f"{topic} command_a"}
-    return _run(data, label, sources, time_s=t, position_m=columns[position],
-                velocity_m_s=columns[velocity], reference_m=columns["reference_m"],
-                current_time_s=t, current_a=columns["command_a"],
-                encoder_position_m=columns["position_m"])
+    sources = {
+        "position": f"{topic} {position}",
+        "reference": f"{topic} reference_m",
+        "current": f"{topic} command_a",
+    }
+    return _run(
+        data,
+        label,
+        sources,
+        time_s=t,
+        position_m=columns[position],
+        velocity_m_s=columns[velocity],
+        reference_m=columns["reference_m"],
+        current_time_s=t,
+        current_a=columns["command_a"],
+        encoder_position_m=columns["position_m"],
+    )
 
 
 def simulated_drive(loop: LoopSamplesData) -> bool:
     """The drive reported a true state for every period (a simulated drive; NaN: hardware)."""
-    return bool(np.all(np.isfinite(loop.columns["true_position_m"]))
-                and np.all(np.isfinite(loop.columns["true_velocity_m_s"])))
-
-
+    return bool(
+        np.all(np.isfinite(loop.columns["true_position_m"]))
+        and np.all(np.isfinite(loop.columns["true_velocity_m_s"]))
+    )
 
 
 def relabel(run: RunSignals, label: str) -> RunSignals:

@@ -19,6 +19,7 @@ runs through the same code the nodes run, without ROS:
 Parameters that only shape the ROS side (executors, QoS, timeouts, diagnostics) change
 nothing here and cannot be swept (:data:`ROS_ONLY_PARAMETERS`).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -44,32 +45,76 @@ from hls_controller.trajectory import ReferenceTrajectory, TrajectoryCursor
 
 from .. import metrics
 from ..closed_loop import simulate_closed_loop
-from ..report import (PRESET_LABELS, SIGNAL_METRICS, ReportOptions, RunSignals, controller_label,
-                      signal_metrics)
+from ..report import (
+    PRESET_LABELS,
+    SIGNAL_METRICS,
+    ReportOptions,
+    RunSignals,
+    controller_label,
+    signal_metrics,
+)
 from .errors import SweepError
 
-__all__ = ["DESIGN_NODE", "SIM_NODE", "CONTROLLER_NODE", "REFERENCE_NODE", "LOOP_NODES",
-           "ROS_ONLY_PARAMETERS", "CaseInputs", "CaseDesign", "case_design", "run_case", "VERDICTS",
-           "case_verdict",
-           "lockstep_reference", "measurement_stamps", "case_signals"]
+__all__ = [
+    "DESIGN_NODE",
+    "SIM_NODE",
+    "CONTROLLER_NODE",
+    "REFERENCE_NODE",
+    "LOOP_NODES",
+    "ROS_ONLY_PARAMETERS",
+    "CaseInputs",
+    "CaseDesign",
+    "case_design",
+    "run_case",
+    "VERDICTS",
+    "case_verdict",
+    "lockstep_reference",
+    "measurement_stamps",
+    "case_signals",
+]
 
 DESIGN_NODE, SIM_NODE, CONTROLLER_NODE, REFERENCE_NODE = (
-    "design_node", "ballscrew_sim", "hls_controller", "reference_node")
+    "design_node",
+    "ballscrew_sim",
+    "hls_controller",
+    "reference_node",
+)
 #: The nodes whose parameters shape the closed loop (the recorder's do not).
 LOOP_NODES = (DESIGN_NODE, SIM_NODE, CONTROLLER_NODE, REFERENCE_NODE)
 
 #: Parameters of the loop nodes that only shape the ROS side: sweeping them would give the
 #: same row for every value, so they are refused.
 ROS_ONLY_PARAMETERS: Dict[str, Tuple[str, ...]] = {
-    SIM_NODE: ("mode", "start_paused", "stop_time_s", "lockstep_timeout_s",
-               "lockstep_republish", "command_timeout_s", "diagnostics_period_s", "executor",
-               "realtime_priority", "loop_qos", "use_sim_time"),
-    CONTROLLER_NODE: ("design_node_name", "gains_retry_period_s", "watchdog_timeout_s",
-                      "diagnostics_period_s", "executor", "realtime_priority", "loop_qos",
-                      "use_sim_time"),
+    SIM_NODE: (
+        "mode",
+        "start_paused",
+        "stop_time_s",
+        "lockstep_timeout_s",
+        "lockstep_republish",
+        "command_timeout_s",
+        "diagnostics_period_s",
+        "executor",
+        "realtime_priority",
+        "loop_qos",
+        "use_sim_time",
+    ),
+    CONTROLLER_NODE: (
+        "design_node_name",
+        "gains_retry_period_s",
+        "watchdog_timeout_s",
+        "diagnostics_period_s",
+        "executor",
+        "realtime_priority",
+        "loop_qos",
+        "use_sim_time",
+    ),
     # move_to.*: how the node serves MoveTo goals, which a sweep's runs do not send.
-    REFERENCE_NODE: ("publish_period_s", "output", "use_sim_time",
-                     *(f"move_to.{f.name}" for f in dataclasses.fields(MoveToConfig))),
+    REFERENCE_NODE: (
+        "publish_period_s",
+        "output",
+        "use_sim_time",
+        *(f"move_to.{f.name}" for f in dataclasses.fields(MoveToConfig)),
+    ),
     DESIGN_NODE: ("use_sim_time",),
 }
 
@@ -116,10 +161,18 @@ class CaseInputs:
         """Id of what the design, the gains and its label depend on (cases sharing it share
         a design)."""
         controller = self.parameters[CONTROLLER_NODE]
-        return _digest({"design": self.parameters[DESIGN_NODE],
-                        "gains": {k: v for k, v in controller.items()
-                                  if k == "gains_source" or k.startswith("pid.")
-                                  or k in ("control_period_s", "hybrid_integrator.enabled")}})
+        return _digest(
+            {
+                "design": self.parameters[DESIGN_NODE],
+                "gains": {
+                    k: v
+                    for k, v in controller.items()
+                    if k == "gains_source"
+                    or k.startswith("pid.")
+                    or k in ("control_period_s", "hybrid_integrator.enabled")
+                },
+            }
+        )
 
 
 @dataclass(frozen=True)
@@ -180,8 +233,7 @@ def case_design(inputs: CaseInputs) -> CaseDesign:
     """
     from hls_design import DesignError, design_from_params
     from hls_controller.errors import ControllerError
-    from hls_controller.gains_sources import (gains_from_design_values,
-                                              pid_from_design_values)
+    from hls_controller.gains_sources import gains_from_design_values, pid_from_design_values
 
     from .certificate import hinf_certificate, pid_certificate
 
@@ -189,8 +241,10 @@ def case_design(inputs: CaseInputs) -> CaseDesign:
     design_params = inputs.parameters[DESIGN_NODE]
     controller = _controller_config(inputs)
     if controller.gains_source not in OFFLINE_GAINS_SOURCES:
-        raise SweepError(f"{CONTROLLER_NODE}.gains_source = {controller.gains_source!r} cannot run "
-                         f"in a sweep; use one of {', '.join(OFFLINE_GAINS_SOURCES)}")
+        raise SweepError(
+            f"{CONTROLLER_NODE}.gains_source = {controller.gains_source!r} cannot run "
+            f"in a sweep; use one of {', '.join(OFFLINE_GAINS_SOURCES)}"
+        )
     try:
         result = design_from_params(design_params)
     except DesignError as exc:
@@ -198,8 +252,7 @@ def case_design(inputs: CaseInputs) -> CaseDesign:
     served = {**design_params, **result.served_parameters(), "design_revision": 1}
     try:
         if controller.gains_source == "pid":
-            gains, pid = pid_from_design_values(served, controller.pid_rule,
-                                                controller.pid_crossover_rad_s)
+            gains, pid = pid_from_design_values(served, controller.pid_rule, controller.pid_crossover_rad_s)
             gamma = None
             margin, certificate = pid_certificate(result, pid)
         else:
@@ -208,10 +261,21 @@ def case_design(inputs: CaseInputs) -> CaseDesign:
             margin, certificate = hinf_certificate(result)
     except ControllerError as exc:
         raise SweepError(f"{CONTROLLER_NODE}: {exc}") from exc
-    analysis = ({} if controller.gains_source == "pid" else
-                {k[len("analysis."):]: v for k, v in served.items() if k.startswith("analysis.")})
-    return CaseDesign(inputs.design_key, _label(design_params, inputs.parameters[CONTROLLER_NODE]), gains,
-                      gamma, margin, certificate, time.perf_counter() - start, analysis)
+    analysis = (
+        {}
+        if controller.gains_source == "pid"
+        else {k[len("analysis.") :]: v for k, v in served.items() if k.startswith("analysis.")}
+    )
+    return CaseDesign(
+        inputs.design_key,
+        _label(design_params, inputs.parameters[CONTROLLER_NODE]),
+        gains,
+        gamma,
+        margin,
+        certificate,
+        time.perf_counter() - start,
+        analysis,
+    )
 
 
 def _controller_config(inputs: CaseInputs) -> ControllerNodeConfig:
@@ -233,9 +297,13 @@ def plant_parameters(inputs: CaseInputs) -> PlantParameters:
         raise SweepError(f"{SIM_NODE}: {exc}") from exc
 
 
-def lockstep_reference(reference: ReferenceNodeConfig, controller: ControllerNodeConfig,
-                       n_steps: int, control_period_s: float,
-                       stamps_s: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray]:
+def lockstep_reference(
+    reference: ReferenceNodeConfig,
+    controller: ControllerNodeConfig,
+    n_steps: int,
+    control_period_s: float,
+    stamps_s: Optional[np.ndarray] = None,
+) -> Tuple[np.ndarray, np.ndarray]:
     """The reference a lockstep run's controller uses at measurements ``k = 0 .. n-1``.
 
     The reference node publishes its profile once as a trajectory of stamp 0 (start at the
@@ -252,13 +320,22 @@ def lockstep_reference(reference: ReferenceNodeConfig, controller: ControllerNod
         ``reference_velocity_m_s`` is zero where the controller ignores velocity
         references (``use_reference_velocity: false``).
     """
-    points = trajectory_points(reference.profile, reference.travel_min_m, reference.travel_max_m,
-                               reference.trajectory_sample_period_s,
-                               reference.trajectory_horizon_s)
+    points = trajectory_points(
+        reference.profile,
+        reference.travel_min_m,
+        reference.travel_max_m,
+        reference.trajectory_sample_period_s,
+        reference.trajectory_horizon_s,
+    )
     trajectory = ReferenceTrajectory.from_points(
-        [JOINT_NAME], 0.0, [ns_to_s(ns) for ns in points.times_ns],
-        [[p] for p in points.positions_m], [[v] for v in points.velocities_m_s],
-        controller.travel_min_m, controller.travel_max_m)
+        [JOINT_NAME],
+        0.0,
+        [ns_to_s(ns) for ns in points.times_ns],
+        [[p] for p in points.positions_m],
+        [[v] for v in points.velocities_m_s],
+        controller.travel_min_m,
+        controller.travel_max_m,
+    )
     cursor = TrajectoryCursor(trajectory)
     stamps = measurement_stamps(n_steps, control_period_s) if stamps_s is None else stamps_s
     r = np.empty(stamps.size)
@@ -292,8 +369,9 @@ def n_steps(inputs: CaseInputs, plant: PlantParameters) -> int:
     return int(round(inputs.duration_s / plant.control_period_s))
 
 
-def case_signals(inputs: CaseInputs, design: CaseDesign,
-                 reference_cache: Optional[Dict[Any, Any]] = None) -> Dict[str, np.ndarray]:
+def case_signals(
+    inputs: CaseInputs, design: CaseDesign, reference_cache: Optional[Dict[Any, Any]] = None
+) -> Dict[str, np.ndarray]:
     """The fused closed loop of one case (:func:`hls_tools.closed_loop.simulate_closed_loop`).
 
     ``reference_cache`` (a chunk's dict) spares re-evaluating the same trajectory and the
@@ -305,7 +383,8 @@ def case_signals(inputs: CaseInputs, design: CaseDesign,
     if abs(design.gains.sample_time_s - plant.control_period_s) > 1e-9 * plant.control_period_s:
         raise SweepError(
             f"the design's sample_time ({design.gains.sample_time_s:g} s) differs from "
-            f"{SIM_NODE}.control_period_s ({plant.control_period_s:g} s); sweep both together")
+            f"{SIM_NODE}.control_period_s ({plant.control_period_s:g} s); sweep both together"
+        )
     cache: Dict[Any, Any] = {} if reference_cache is None else reference_cache
 
     def cached(key: Any, compute):
@@ -313,21 +392,38 @@ def case_signals(inputs: CaseInputs, design: CaseDesign,
             cache[key] = compute()
         return cache[key]
 
-    stamps = cached(("stamps", n, plant.control_period_s),
-                    lambda: measurement_stamps(n, plant.control_period_s))
+    stamps = cached(
+        ("stamps", n, plant.control_period_s), lambda: measurement_stamps(n, plant.control_period_s)
+    )
     r, rv = cached(
-        ("reference", _digest({"reference": inputs.parameters[REFERENCE_NODE],
-                               "travel": [controller.travel_min_m, controller.travel_max_m],
-                               "velocity": controller.use_reference_velocity}), n,
-         plant.control_period_s),
-        lambda: lockstep_reference(_reference_config(inputs), controller, n,
-                                   plant.control_period_s, stamps))
-    gain = cached(("anti-windup", design.key, _digest(dataclasses.asdict(controller.options))),
-                  lambda: DiscreteController(design.gains, controller.options).anti_windup_gain)
-    signals = simulate_closed_loop(design.gains, plant, r, rv, controller.options,
-                                   anti_windup_gain=gain,
-                                   controller_soft_limits=controller.soft_limits,
-                                   drive_soft_limits=_drive_soft_limits(inputs, plant))
+        (
+            "reference",
+            _digest(
+                {
+                    "reference": inputs.parameters[REFERENCE_NODE],
+                    "travel": [controller.travel_min_m, controller.travel_max_m],
+                    "velocity": controller.use_reference_velocity,
+                }
+            ),
+            n,
+            plant.control_period_s,
+        ),
+        lambda: lockstep_reference(_reference_config(inputs), controller, n, plant.control_period_s, stamps),
+    )
+    gain = cached(
+        ("anti-windup", design.key, _digest(dataclasses.asdict(controller.options))),
+        lambda: DiscreteController(design.gains, controller.options).anti_windup_gain,
+    )
+    signals = simulate_closed_loop(
+        design.gains,
+        plant,
+        r,
+        rv,
+        controller.options,
+        anti_windup_gain=gain,
+        controller_soft_limits=controller.soft_limits,
+        drive_soft_limits=_drive_soft_limits(inputs, plant),
+    )
     # The bag's time base: the same k·Ts as the loop's t_s, but stamped in nanoseconds.
     signals["t_s"] = stamps
     return signals
@@ -349,7 +445,7 @@ def diverged(signals: Mapping[str, np.ndarray]) -> bool:
         return True
     if np.any(signals["at_limit"] != 0.0):
         return True
-    tail = signals["saturated"][signals["saturated"].size // 2:]
+    tail = signals["saturated"][signals["saturated"].size // 2 :]
     return bool(tail.size and np.mean(tail) > 0.5)
 
 
@@ -374,10 +470,12 @@ def case_verdict(row: Mapping[str, Any]) -> str:
     return "robust"
 
 
-def run_case(inputs: CaseInputs, design: CaseDesign,
-             options: ReportOptions = ReportOptions(),
-             reference_cache: Optional[Dict[Any, Any]] = None
-             ) -> Dict[str, Any]:
+def run_case(
+    inputs: CaseInputs,
+    design: CaseDesign,
+    options: ReportOptions = ReportOptions(),
+    reference_cache: Optional[Dict[Any, Any]] = None,
+) -> Dict[str, Any]:
     """One row of the sweep's results.
 
     Returns
@@ -395,20 +493,35 @@ def run_case(inputs: CaseInputs, design: CaseDesign,
     row: Dict[str, Any] = {"case_id": inputs.case_id, "design": design.label}
     row.update(inputs.values)
     row.update(dict.fromkeys(SIGNAL_METRICS))
-    row.update({"reference_kind": None, "gamma": design.gamma, "ncf_margin": design.ncf_margin,
-                "nu_gap": None, "certified_stable": None, "diverged": None, "verdict": None,
-                "error": None})
+    row.update(
+        {
+            "reference_kind": None,
+            "gamma": design.gamma,
+            "ncf_margin": design.ncf_margin,
+            "nu_gap": None,
+            "certified_stable": None,
+            "diverged": None,
+            "verdict": None,
+            "error": None,
+        }
+    )
     try:
         signals = case_signals(inputs, design, reference_cache)
         # The signals hls report takes from a bag: true state, the controller's reference
         # and command at the measurement stamps, the encoder position.
-        run = RunSignals(label=design.label, name=inputs.case_id, bag=None,
-                         kind=metrics.classify_reference(signals["t_s"], signals["reference_m"]),
-                         time_s=signals["t_s"], position_m=signals["true_position_m"],
-                         velocity_m_s=signals["true_velocity_m_s"],
-                         reference_m=signals["reference_m"], current_time_s=signals["t_s"],
-                         current_a=signals["command_a"],
-                         encoder_position_m=signals["position_m"])
+        run = RunSignals(
+            label=design.label,
+            name=inputs.case_id,
+            bag=None,
+            kind=metrics.classify_reference(signals["t_s"], signals["reference_m"]),
+            time_s=signals["t_s"],
+            position_m=signals["true_position_m"],
+            velocity_m_s=signals["true_velocity_m_s"],
+            reference_m=signals["reference_m"],
+            current_time_s=signals["t_s"],
+            current_a=signals["command_a"],
+            encoder_position_m=signals["position_m"],
+        )
         found = signal_metrics(run, options)
         row.update({k: found[k] for k in SIGNAL_METRICS})
         row["reference_kind"] = found["reference_kind"]
@@ -428,4 +541,3 @@ def run_case(inputs: CaseInputs, design: CaseDesign,
             row[key] = math.nan
     row["wall_time_s"] = time.perf_counter() - start
     return row
-

@@ -18,6 +18,7 @@ current limit, the encoder's quantisation and the sampling (the margins are cont
 the design checks the sampled loop separately). So a certified case can still stick-slip or
 overshoot, and an uncertified one may well be stable: the summary counts both.
 """
+
 from __future__ import annotations
 
 from typing import Any, Dict, Tuple
@@ -28,8 +29,9 @@ __all__ = ["hinf_certificate", "pid_certificate", "nu_gap_certificate", "linear_
 
 
 def _matrices(system) -> Dict[str, Any]:
-    return {key: np.asarray(getattr(system, key.upper()), dtype=float).tolist()
-            for key in ("a", "b", "c", "d")}
+    return {
+        key: np.asarray(getattr(system, key.upper()), dtype=float).tolist() for key in ("a", "b", "c", "d")
+    }
 
 
 def _system(matrices: Dict[str, Any]):
@@ -49,16 +51,23 @@ def _system(matrices: Dict[str, Any]):
 
 def _nominal(result) -> Dict[str, Any]:
     plant = result.spec.plant
-    return {"mass_kg": plant.mass_kg, "viscous_friction_n_s_per_m": plant.viscous_friction_n_s_per_m,
-            "torque_constant_n_m_per_a": plant.torque_constant_n_m_per_a,
-            "screw_constant_m_per_rad": plant.screw_constant_m_per_rad, "outputs": plant.outputs}
+    return {
+        "mass_kg": plant.mass_kg,
+        "viscous_friction_n_s_per_m": plant.viscous_friction_n_s_per_m,
+        "torque_constant_n_m_per_a": plant.torque_constant_n_m_per_a,
+        "screw_constant_m_per_rad": plant.screw_constant_m_per_rad,
+        "outputs": plant.outputs,
+    }
 
 
 def hinf_certificate(result) -> Tuple[float, Dict[str, Any]]:
     """``(b(Ps0, C∞,r), certificate data)`` of an :class:`hls_design.DesignResult`."""
     return float(result.ncf_margin_reduced), {
-        "coordinates": "shaped", "nominal": _nominal(result),
-        "weight": _matrices(result.weight), "q_sqrt": np.asarray(result.spec.q_sqrt).tolist()}
+        "coordinates": "shaped",
+        "nominal": _nominal(result),
+        "weight": _matrices(result.weight),
+        "q_sqrt": np.asarray(result.spec.q_sqrt).tolist(),
+    }
 
 
 def pid_certificate(result, pid) -> Tuple[float, Dict[str, Any]]:
@@ -77,23 +86,34 @@ def pid_certificate(result, pid) -> Tuple[float, Dict[str, Any]]:
     scaled = ct.ss(nominal.A, nominal.B, q @ nominal.C, q @ nominal.D)
     identity = {"a": [], "b": [], "c": [], "d": [[1.0]]}
     return float(ncf_margin(scaled, controller)), {
-        "coordinates": "output-scaled", "nominal": _nominal(result), "weight": identity,
-        "q_sqrt": q.tolist()}
+        "coordinates": "output-scaled",
+        "nominal": _nominal(result),
+        "weight": identity,
+        "q_sqrt": q.tolist(),
+    }
 
 
-def linear_plant(certificate: Dict[str, Any], mass_kg: float, viscous_friction_n_s_per_m: float,
-                 torque_constant_n_m_per_a: float, screw_constant_m_per_rad: float):
+def linear_plant(
+    certificate: Dict[str, Any],
+    mass_kg: float,
+    viscous_friction_n_s_per_m: float,
+    torque_constant_n_m_per_a: float,
+    screw_constant_m_per_rad: float,
+):
     """The plant of Eq. 1 in the certificate's coordinates (``Q^½ P W``), ct.StateSpace."""
     from hls_design.plant import NominalPlant, ballscrew_plant
     from hls_design.synthesis import shaped_plant
 
-    plant = ballscrew_plant(NominalPlant(
-        torque_constant_n_m_per_a=torque_constant_n_m_per_a,
-        viscous_friction_n_s_per_m=viscous_friction_n_s_per_m, mass_kg=mass_kg,
-        screw_constant_m_per_rad=screw_constant_m_per_rad,
-        outputs=certificate["nominal"]["outputs"]))
-    return shaped_plant(plant, _system(certificate["weight"]),
-                        np.asarray(certificate["q_sqrt"], dtype=float))
+    plant = ballscrew_plant(
+        NominalPlant(
+            torque_constant_n_m_per_a=torque_constant_n_m_per_a,
+            viscous_friction_n_s_per_m=viscous_friction_n_s_per_m,
+            mass_kg=mass_kg,
+            screw_constant_m_per_rad=screw_constant_m_per_rad,
+            outputs=certificate["nominal"]["outputs"],
+        )
+    )
+    return shaped_plant(plant, _system(certificate["weight"]), np.asarray(certificate["q_sqrt"], dtype=float))
 
 
 #: δν per (design, linear plant) in this process: a chunk's cases often share the plant.
@@ -105,8 +125,13 @@ def nu_gap_certificate(design, plant) -> float:
     :class:`ballscrew_sim.plant.PlantParameters`, in the design's certificate coordinates."""
     from hls_design.nu_gap import nu_gap
 
-    key = (design.key, plant.mass_kg, plant.viscous_friction_n_s_per_m,
-           plant.torque_constant_n_m_per_a, plant.screw_constant_m_per_rad)
+    key = (
+        design.key,
+        plant.mass_kg,
+        plant.viscous_friction_n_s_per_m,
+        plant.torque_constant_n_m_per_a,
+        plant.screw_constant_m_per_rad,
+    )
     gap = _GAPS.get(key)
     if gap is None:
         certificate = design.certificate

@@ -12,6 +12,7 @@ With no scheduler address a ``LocalCluster`` of ``workers`` processes, one threa
 started (and stopped at the end); with one, the sweep connects to that scheduler, whose
 workers must import this project's packages (start them from the project's venv).
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -19,18 +20,51 @@ import math
 import sys
 import time
 from dataclasses import dataclass
-from typing import (Any, Callable, Dict, Iterable, Iterator, List, Mapping, Optional, Sequence,
-                    TextIO, Tuple, Union)
+from typing import (
+    Any,
+    Callable,
+    Dict,
+    Iterable,
+    Iterator,
+    List,
+    Mapping,
+    Optional,
+    Sequence,
+    TextIO,
+    Tuple,
+    Union,
+)
 
 from ..report import ReportOptions
-from .case import (CONTROLLER_NODE, DESIGN_NODE, OFFLINE_GAINS_SOURCES, REFERENCE_NODE, SIM_NODE,
-                   CaseInputs, case_design, run_case)
+from .case import (
+    CONTROLLER_NODE,
+    DESIGN_NODE,
+    OFFLINE_GAINS_SOURCES,
+    REFERENCE_NODE,
+    SIM_NODE,
+    CaseInputs,
+    case_design,
+    run_case,
+)
 from .errors import SweepError
 from .store import ResultsStore
 
-__all__ = ["CHUNK_SECONDS", "STEP_COST_S", "DesignFailure", "validate_case", "chunks",
-           "stream_chunks", "pack_chunk", "unpack_chunk", "run_chunk", "design_task",
-           "SweepProgress", "dask_client", "run_cases", "run_serial"]
+__all__ = [
+    "CHUNK_SECONDS",
+    "STEP_COST_S",
+    "DesignFailure",
+    "validate_case",
+    "chunks",
+    "stream_chunks",
+    "pack_chunk",
+    "unpack_chunk",
+    "run_chunk",
+    "design_task",
+    "SweepProgress",
+    "dask_client",
+    "run_cases",
+    "run_serial",
+]
 
 #: Work per task [s] of an estimated cost: 50 ms makes Dask's ~2 ms per task 4 %.
 CHUNK_SECONDS = 0.2
@@ -73,23 +107,28 @@ def validate_case(inputs: CaseInputs) -> None:
     except ValueError as exc:
         raise SweepError(f"{CONTROLLER_NODE}: {exc}") from exc
     if controller.gains_source not in OFFLINE_GAINS_SOURCES:
-        raise SweepError(f"{CONTROLLER_NODE}.gains_source = {controller.gains_source!r} cannot "
-                         f"run in a sweep; use one of {', '.join(OFFLINE_GAINS_SOURCES)}")
+        raise SweepError(
+            f"{CONTROLLER_NODE}.gains_source = {controller.gains_source!r} cannot "
+            f"run in a sweep; use one of {', '.join(OFFLINE_GAINS_SOURCES)}"
+        )
     try:
         ReferenceNodeConfig.from_params(params[REFERENCE_NODE])
     except ValueError as exc:
         raise SweepError(f"{REFERENCE_NODE}: {exc}") from exc
-    periods = {f"{DESIGN_NODE}.sample_time": spec.sample_time,
-               f"{SIM_NODE}.control_period_s": plant.control_period_s,
-               f"{CONTROLLER_NODE}.control_period_s": controller.control_period_s}
+    periods = {
+        f"{DESIGN_NODE}.sample_time": spec.sample_time,
+        f"{SIM_NODE}.control_period_s": plant.control_period_s,
+        f"{CONTROLLER_NODE}.control_period_s": controller.control_period_s,
+    }
     reference = plant.control_period_s
     if any(abs(p - reference) > 1e-9 * reference for p in periods.values()):
         shown = ", ".join(f"{k} = {v:g} s" for k, v in periods.items())
         raise SweepError(f"the sample times differ ({shown}); sweep them together")
 
 
-def chunks(cases: Sequence[CaseInputs], workers: int,
-           chunk_seconds: float = CHUNK_SECONDS) -> List[Tuple[str, List[CaseInputs]]]:
+def chunks(
+    cases: Sequence[CaseInputs], workers: int, chunk_seconds: float = CHUNK_SECONDS
+) -> List[Tuple[str, List[CaseInputs]]]:
     """``[(design_key, cases)]``: each design's cases cut into chunks of about
     ``chunk_seconds`` of estimated work, but at least 4 chunks per worker when the cases
     allow it, so that no worker idles at the end."""
@@ -102,12 +141,13 @@ def chunks(cases: Sequence[CaseInputs], workers: int,
     for key, group in by_design.items():
         cost_s = STEP_COST_S * group[0].duration_s / _period(group[0])
         size = max(1, int(math.ceil(target_s / max(cost_s, 1e-9))))
-        out += [(key, group[i:i + size]) for i in range(0, len(group), size)]
+        out += [(key, group[i : i + size]) for i in range(0, len(group), size)]
     return out
 
 
-def stream_chunks(cases: Iterable[CaseInputs], workers: int, total_cost_s: float,
-                  chunk_seconds: float = CHUNK_SECONDS) -> Iterator[Tuple[str, List[CaseInputs]]]:
+def stream_chunks(
+    cases: Iterable[CaseInputs], workers: int, total_cost_s: float, chunk_seconds: float = CHUNK_SECONDS
+) -> Iterator[Tuple[str, List[CaseInputs]]]:
     """:func:`chunks` of a stream of cases: each design's cases are gathered until a chunk is
     full and then handed on, so only the unfinished chunks are held; ``total_cost_s`` (the
     estimate of all the cases' work) sizes them as :func:`chunks` does."""
@@ -137,20 +177,28 @@ def pack_chunk(cases: Sequence[CaseInputs]) -> Tuple[Dict[str, Dict[str, Any]], 
     base = cases[0].parameters
     deltas = []
     for inputs in cases:
-        diff = {node: {k: v for k, v in params.items()
-                       if k not in base[node] or base[node][k] != v
-                       or type(base[node][k]) is not type(v)}
-                for node, params in inputs.parameters.items()}
+        diff = {
+            node: {
+                k: v
+                for k, v in params.items()
+                if k not in base[node] or base[node][k] != v or type(base[node][k]) is not type(v)
+            }
+            for node, params in inputs.parameters.items()
+        }
         deltas.append((inputs.duration_s, {n: d for n, d in diff.items() if d}, inputs.values))
     return base, deltas
 
 
-def unpack_chunk(base: Mapping[str, Mapping[str, Any]], deltas: Sequence[Tuple[Any, ...]]
-                 ) -> List[CaseInputs]:
+def unpack_chunk(
+    base: Mapping[str, Mapping[str, Any]], deltas: Sequence[Tuple[Any, ...]]
+) -> List[CaseInputs]:
     """The cases of :func:`pack_chunk`'s output."""
-    return [CaseInputs(duration, {node: {**params, **diff.get(node, {})}
-                                  for node, params in base.items()}, dict(values))
-            for duration, diff, values in deltas]
+    return [
+        CaseInputs(
+            duration, {node: {**params, **diff.get(node, {})} for node, params in base.items()}, dict(values)
+        )
+        for duration, diff, values in deltas
+    ]
 
 
 def design_task(inputs: CaseInputs) -> Any:
@@ -161,8 +209,7 @@ def design_task(inputs: CaseInputs) -> Any:
         return DesignFailure(inputs.design_key, f"design failed: {exc}")
 
 
-def run_chunk(design: Any, cases: Any, options: ReportOptions = ReportOptions()
-              ) -> List[Dict[str, Any]]:
+def run_chunk(design: Any, cases: Any, options: ReportOptions = ReportOptions()) -> List[Dict[str, Any]]:
     """A Dask task: the rows of ``cases`` (one design; a sequence of CaseInputs or the
     output of :func:`pack_chunk`), in order."""
     if isinstance(cases, tuple):
@@ -187,8 +234,9 @@ class SweepProgress:
     30 s, so that CI logs stay short.
     """
 
-    def __init__(self, total: int, already_done: int = 0, stream: Optional[TextIO] = None,
-                 enabled: bool = True) -> None:
+    def __init__(
+        self, total: int, already_done: int = 0, stream: Optional[TextIO] = None, enabled: bool = True
+    ) -> None:
         self.total = total
         self.done = 0
         self.already_done = already_done
@@ -210,8 +258,10 @@ class SweepProgress:
         eta = (self.total - self.done) / rate if rate > 0 else math.inf
         eta_text = "--" if not math.isfinite(eta) else f"{eta:.0f} s"
         kept = f" (+{self.already_done} from before)" if self.already_done else ""
-        return (f"sweep: {self.done}/{self.total} cases{kept} ({100 * fraction:.1f} %), "
-                f"{rate:.1f} cases/s, ETA {eta_text}")
+        return (
+            f"sweep: {self.done}/{self.total} cases{kept} ({100 * fraction:.1f} %), "
+            f"{rate:.1f} cases/s, ETA {eta_text}"
+        )
 
     def update(self, n: int) -> None:
         self.done += n
@@ -222,8 +272,9 @@ class SweepProgress:
         if self._tty:
             self.stream.write("\r" + self.line())
             self.stream.flush()
-        elif (fraction - self._last_fraction >= 0.1 or now - self._last_print >= 30.0
-              or self.done == self.total):
+        elif (
+            fraction - self._last_fraction >= 0.1 or now - self._last_print >= 30.0 or self.done == self.total
+        ):
             self.stream.write(self.line() + "\n")
             self.stream.flush()
             self._last_print, self._last_fraction = now, fraction
@@ -255,8 +306,13 @@ def dask_client(workers: int, scheduler: Optional[str] = None) -> Iterator[Any]:
         except (OSError, TimeoutError) as exc:
             raise SweepError(f"--scheduler {scheduler}: cannot connect ({exc})") from exc
     else:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+        cluster = LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
         client = Client(cluster)
     try:
         yield client
@@ -266,11 +322,16 @@ def dask_client(workers: int, scheduler: Optional[str] = None) -> Iterator[Any]:
             cluster.close()
 
 
-def run_cases(cases: Union[Sequence[CaseInputs], Iterable[Tuple[str, List[CaseInputs]]]],
-              store: ResultsStore, *, workers: int,
-              scheduler: Optional[str] = None, progress: Optional[SweepProgress] = None,
-              options: ReportOptions = ReportOptions(),
-              on_chunk: Optional[Callable[[List[Dict[str, Any]]], None]] = None) -> Dict[str, Any]:
+def run_cases(
+    cases: Union[Sequence[CaseInputs], Iterable[Tuple[str, List[CaseInputs]]]],
+    store: ResultsStore,
+    *,
+    workers: int,
+    scheduler: Optional[str] = None,
+    progress: Optional[SweepProgress] = None,
+    options: ReportOptions = ReportOptions(),
+    on_chunk: Optional[Callable[[List[Dict[str, Any]]], None]] = None,
+) -> Dict[str, Any]:
     """Run ``cases`` on Dask; each finished chunk becomes a part of ``store``.
 
     Parameters
@@ -317,22 +378,25 @@ def run_cases(cases: Union[Sequence[CaseInputs], Iterable[Tuple[str, List[CaseIn
 
             for key, group in planned:
                 if key not in designs:
-                    designs[key] = client.submit(design_task, group[0], key=f"design-{key}",
-                                                 pure=False)
-                in_flight.add(client.submit(run_chunk, designs[key], pack_chunk(group), options,
-                                            pure=False))
+                    designs[key] = client.submit(design_task, group[0], key=f"design-{key}", pure=False)
+                in_flight.add(client.submit(run_chunk, designs[key], pack_chunk(group), options, pure=False))
                 n_chunks += 1
                 take(4 * n_workers)
             take(0)
     finally:
         if progress is not None:
             progress.close()
-    return {"chunks": n_chunks, "designs": len(designs), "workers": n_workers,
-            "wall_time_s": time.perf_counter() - start}
+    return {
+        "chunks": n_chunks,
+        "designs": len(designs),
+        "workers": n_workers,
+        "wall_time_s": time.perf_counter() - start,
+    }
 
 
-def run_serial(cases: Sequence[CaseInputs], options: ReportOptions = ReportOptions()
-               ) -> Iterator[Dict[str, Any]]:
+def run_serial(
+    cases: Sequence[CaseInputs], options: ReportOptions = ReportOptions()
+) -> Iterator[Dict[str, Any]]:
     """The same rows in this process, one case after another (no Dask): the reference a
     distributed sweep is checked and measured against."""
     designs: Dict[str, Any] = {}
@@ -345,4 +409,3 @@ def run_serial(cases: Sequence[CaseInputs], options: ReportOptions = ReportOptio
             yield _failed_row(inputs, design.error)
         else:
             yield run_case(inputs, design, options, cache)
-

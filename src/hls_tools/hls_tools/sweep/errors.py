@@ -1,4 +1,5 @@
 """The sweep's errors."""
+
 from __future__ import annotations
 
 from hls_common.errors import HlsError, ParameterError

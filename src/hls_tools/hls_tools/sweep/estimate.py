@@ -14,6 +14,7 @@ the 2-core machine these figures come from):
 
 :func:`check_limit` refuses a run of more than ``max_cases`` cases (``--max-cases``).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -24,8 +25,17 @@ from .engine import STEP_COST_S
 from .errors import SweepError
 from .spec import BaseParameters, SweepSpec, case_count
 
-__all__ = ["CHECK_COST_S", "DESIGN_COST_S", "ROW_BYTES", "CASE_BYTES", "DEFAULT_MAX_CASES",
-           "RunEstimate", "sweep_estimate", "tune_estimate", "check_limit"]
+__all__ = [
+    "CHECK_COST_S",
+    "DESIGN_COST_S",
+    "ROW_BYTES",
+    "CASE_BYTES",
+    "DEFAULT_MAX_CASES",
+    "RunEstimate",
+    "sweep_estimate",
+    "tune_estimate",
+    "check_limit",
+]
 
 #: Checking one case as its nodes would (``validate_case``), in this process [s].
 CHECK_COST_S = 3.5e-3
@@ -75,10 +85,12 @@ class RunEstimate:
         return self.check_s + self.work_s / max(self.workers, 1)
 
     def describe(self) -> str:
-        return (f"{self.cases:,} cases ({self.designs:,} designs at most, {self.steps:.3g} control "
-                f"steps): about {_duration(self.wall_s)} on {self.workers} workers "
-                f"({_duration(self.check_s)} of it checking the cases here) and "
-                f"{_size(self.memory_bytes)} of memory here")
+        return (
+            f"{self.cases:,} cases ({self.designs:,} designs at most, {self.steps:.3g} control "
+            f"steps): about {_duration(self.wall_s)} on {self.workers} workers "
+            f"({_duration(self.check_s)} of it checking the cases here) and "
+            f"{_size(self.memory_bytes)} of memory here"
+        )
 
 
 def _duration(seconds: float) -> str:
@@ -111,11 +123,17 @@ def _steps_per_case(spec: SweepSpec, base_parameters: BaseParameters) -> float:
 def _design_count(spec: SweepSpec) -> int:
     """Designs at most: the grid points of what a design depends on (the case, the design
     node's parameters, the controller's gains source), times the draws if those are drawn."""
+
     def designs_depend_on(key: str) -> bool:
         node, _, parameter = key.partition(".")
-        return key == "case" or node == DESIGN_NODE or (
-            node == CONTROLLER_NODE and (parameter in ("gains_source", "control_period_s")
-                                         or parameter.startswith("pid.")))
+        return (
+            key == "case"
+            or node == DESIGN_NODE
+            or (
+                node == CONTROLLER_NODE
+                and (parameter in ("gains_source", "control_period_s") or parameter.startswith("pid."))
+            )
+        )
 
     count = 1
     for key, values in spec.grid.items():
@@ -131,13 +149,25 @@ def sweep_estimate(spec: SweepSpec, base_parameters: BaseParameters, workers: in
     cases = case_count(spec)
     designs = min(_design_count(spec), cases)
     steps = int(round(cases * _steps_per_case(spec, base_parameters)))
-    return RunEstimate(cases, designs, steps, workers, check_s=cases * CHECK_COST_S,
-                       work_s=designs * DESIGN_COST_S + steps * STEP_COST_S,
-                       memory_bytes=cases * ROW_BYTES)
+    return RunEstimate(
+        cases,
+        designs,
+        steps,
+        workers,
+        check_s=cases * CHECK_COST_S,
+        work_s=designs * DESIGN_COST_S + steps * STEP_COST_S,
+        memory_bytes=cases * ROW_BYTES,
+    )
 
 
-def tune_estimate(plants: Mapping[str, SweepSpec], base_parameters: BaseParameters,
-                  case: str, trials: int, baselines: Sequence[str], workers: int) -> RunEstimate:
+def tune_estimate(
+    plants: Mapping[str, SweepSpec],
+    base_parameters: BaseParameters,
+    case: str,
+    trials: int,
+    baselines: Sequence[str],
+    workers: int,
+) -> RunEstimate:
     """The cost of ``hls tune``: ``trials`` designs and the ``baselines``, each evaluated on
     every plant (the nominal one and the uncertainty set) of every scenario in ``plants``."""
     per_design = 0
@@ -152,9 +182,15 @@ def tune_estimate(plants: Mapping[str, SweepSpec], base_parameters: BaseParamete
     steps = int(round(designs * steps_per_design))
     # Every case of a trial is built here; the plants are kept for every design evaluated.
     memory = per_design * CASE_BYTES * (2 + len(baselines)) + trials * ROW_BYTES
-    return RunEstimate(cases, designs, steps, workers, check_s=per_design * CHECK_COST_S,
-                       work_s=designs * DESIGN_COST_S + steps * STEP_COST_S,
-                       memory_bytes=memory)
+    return RunEstimate(
+        cases,
+        designs,
+        steps,
+        workers,
+        check_s=per_design * CHECK_COST_S,
+        work_s=designs * DESIGN_COST_S + steps * STEP_COST_S,
+        memory_bytes=memory,
+    )
 
 
 def check_limit(estimate: RunEstimate, max_cases: int, command: str) -> None:
@@ -168,4 +204,5 @@ def check_limit(estimate: RunEstimate, max_cases: int, command: str) -> None:
     if estimate.cases > max_cases:
         raise SweepError(
             f"{estimate.describe()}: more than --max-cases {max_cases:,}; refused before "
-            f"anything ran (shrink the spec, or run it with --max-cases {estimate.cases})")
+            f"anything ran (shrink the spec, or run it with --max-cases {estimate.cases})"
+        )

@@ -34,6 +34,7 @@ Box file (YAML; values in the simulator's units)::
     duration_s: 2.0
     controller: {}                    # the controller node's parameters of the loop judged
 """
+
 from __future__ import annotations
 
 import math
@@ -47,14 +48,25 @@ from hls_common.validation import finite_real, integer
 from .case import CONTROLLER_NODE, REFERENCE_NODE, SIM_NODE, CaseInputs
 from .errors import SweepSpecError
 
-__all__ = ["FrictionBox", "load_box", "parse_box", "draw_plants", "box_cases", "ModelVerdict",
-           "BoxVerdict", "box_verdict", "format_verdict", "CONFIDENCE"]
+__all__ = [
+    "FrictionBox",
+    "load_box",
+    "parse_box",
+    "draw_plants",
+    "box_cases",
+    "ModelVerdict",
+    "BoxVerdict",
+    "box_verdict",
+    "format_verdict",
+    "CONFIDENCE",
+]
 
 #: The box's sections and the simulator parameters they range over.
-BOX_PARAMETERS = {"friction": ("static_n", "coulomb_n", "stribeck_velocity_m_s"),
-                  "plant": ("viscous_friction_n_s_per_m", "mass_kg")}
-TOP_LEVEL_KEYS = (*BOX_PARAMETERS, "models", "samples", "seed", "step_m", "duration_s",
-                  "controller")
+BOX_PARAMETERS = {
+    "friction": ("static_n", "coulomb_n", "stribeck_velocity_m_s"),
+    "plant": ("viscous_friction_n_s_per_m", "mass_kg"),
+}
+TOP_LEVEL_KEYS = (*BOX_PARAMETERS, "models", "samples", "seed", "step_m", "duration_s", "controller")
 #: Confidence of the bound on the hunting share of a box where no run hunted.
 CONFIDENCE = 0.95
 
@@ -88,12 +100,13 @@ class FrictionBox:
 
     def describe(self, post_step: bool = True) -> str:
         """One line of what the box is (``post_step``: with the verdict's post-step states)."""
-        parts = [f"{name.split('.')[-1]} {low:.4g}-{high:.4g}"
-                 for name, (low, high) in self.ranges.items()]
+        parts = [f"{name.split('.')[-1]} {low:.4g}-{high:.4g}" for name, (low, high) in self.ranges.items()]
         text = f"{', '.join(parts)}; {self.samples} plants (seed {self.seed})"
         if post_step:
-            text += (f" per model, each after a step of {self.step_m[0] * 1e3:g}-"
-                     f"{self.step_m[1] * 1e3:g} mm, {self.duration_s:g} s")
+            text += (
+                f" per model, each after a step of {self.step_m[0] * 1e3:g}-"
+                f"{self.step_m[1] * 1e3:g} mm, {self.duration_s:g} s"
+            )
         return text
 
 
@@ -128,15 +141,15 @@ def parse_box(document: Any, source: str = "<box>") -> FrictionBox:
 
     if not isinstance(document, Mapping):
         raise _fail(source, "", f"must be a mapping of {', '.join(TOP_LEVEL_KEYS)}")
-    check_known(list(document), TOP_LEVEL_KEYS, what="friction box key", source=source,
-                error=SweepSpecError)
+    check_known(list(document), TOP_LEVEL_KEYS, what="friction box key", source=source, error=SweepSpecError)
     ranges: Dict[str, Tuple[float, float]] = {}
     for section, names in BOX_PARAMETERS.items():
         block = document.get(section, {}) or {}
         if not isinstance(block, Mapping):
             raise _fail(source, section, "must be a mapping of parameter: [low, high]")
-        check_known(list(block), names, what=f"{section} range", source=f"{source}:{section}",
-                    error=SweepSpecError)
+        check_known(
+            list(block), names, what=f"{section} range", source=f"{source}:{section}", error=SweepSpecError
+        )
         for name, value in block.items():
             ranges[f"{section}.{name}"] = _range(source, f"{section}.{name}", value)
     if not ranges:
@@ -151,10 +164,16 @@ def parse_box(document: Any, source: str = "<box>") -> FrictionBox:
     controller = document.get("controller", {}) or {}
     if not isinstance(controller, Mapping):
         raise _fail(source, "controller", "must be a mapping of controller-node parameters")
-    return FrictionBox(ranges=ranges, models=tuple(models), samples=samples, seed=seed,
-                       step_m=_range(source, "step_m", document.get("step_m", [0.1e-3, 2.0e-3])),
-                       duration_s=_number(source, "duration_s", document.get("duration_s", 2.0)),
-                       controller=dict(controller), source=source)
+    return FrictionBox(
+        ranges=ranges,
+        models=tuple(models),
+        samples=samples,
+        seed=seed,
+        step_m=_range(source, "step_m", document.get("step_m", [0.1e-3, 2.0e-3])),
+        duration_s=_number(source, "duration_s", document.get("duration_s", 2.0)),
+        controller=dict(controller),
+        source=source,
+    )
 
 
 def load_box(path: Path) -> FrictionBox:
@@ -171,8 +190,9 @@ def draw_plants(box: FrictionBox) -> List[Dict[str, float]]:
     rng = np.random.default_rng(box.seed)
     plants: List[Dict[str, float]] = []
     while len(plants) < box.samples:
-        plant = {f"{SIM_NODE}.{name}": float(rng.uniform(low, high))
-                 for name, (low, high) in box.ranges.items()}
+        plant = {
+            f"{SIM_NODE}.{name}": float(rng.uniform(low, high)) for name, (low, high) in box.ranges.items()
+        }
         size = float(rng.uniform(*box.step_m)) * (1.0 if rng.random() < 0.5 else -1.0)
         fs = plant.get(f"{SIM_NODE}.friction.static_n")
         fc = plant.get(f"{SIM_NODE}.friction.coulomb_n")
@@ -194,9 +214,13 @@ def box_cases(box: FrictionBox, base: Mapping[str, Mapping[str, Any]]) -> List[C
     """
     from hls_common.params_file import check_known
 
-    check_known(list(box.controller), list(base[CONTROLLER_NODE]),
-                what="controller parameter", source=f"{box.source}:controller",
-                error=SweepSpecError)
+    check_known(
+        list(box.controller),
+        list(base[CONTROLLER_NODE]),
+        what="controller parameter",
+        source=f"{box.source}:controller",
+        error=SweepSpecError,
+    )
     cases = []
     for model in box.models:
         for plant in draw_plants(box):
@@ -265,8 +289,9 @@ def _pruned(row: Mapping[str, Any]) -> bool:
     return fs is not None and fc is not None and fs <= fc
 
 
-def box_verdict(rows: Sequence[Mapping[str, Any]], linear: bool,
-                screen: Optional[Sequence[Optional[bool]]] = None) -> BoxVerdict:
+def box_verdict(
+    rows: Sequence[Mapping[str, Any]], linear: bool, screen: Optional[Sequence[Optional[bool]]] = None
+) -> BoxVerdict:
     """The verdict of the rows of :func:`box_cases`' runs (sweep rows, in the same order).
 
     Parameters
@@ -294,16 +319,27 @@ def box_verdict(rows: Sequence[Mapping[str, Any]], linear: bool,
                 ran.append(row)
         hunting = [r for r in ran if r.get("hunting")]
         worst = max(hunting, key=lambda r: r.get("hunting_amplitude_m") or 0.0, default=None)
-        verdicts.append(ModelVerdict(
-            model=model, plants=len(ran), pruned=pruned, failed=failed, hunting=len(hunting),
-            settled=sum(1 for r in ran if r.get("positioning_state") == "settled"),
-            stuck=sum(1 for r in ran if r.get("positioning_state") == "stuck"),
-            worst=None if worst is None else {
-                "amplitude_m": worst.get("hunting_amplitude_m"),
-                "period_s": worst.get("hunting_period_s"),
-                "values": {k: v for k, v in worst.items() if k.startswith(f"{SIM_NODE}.")}},
-            hunting_share_bound=(1.0 - (1.0 - CONFIDENCE) ** (1.0 / len(ran))
-                                 if ran and not hunting else math.nan)))
+        verdicts.append(
+            ModelVerdict(
+                model=model,
+                plants=len(ran),
+                pruned=pruned,
+                failed=failed,
+                hunting=len(hunting),
+                settled=sum(1 for r in ran if r.get("positioning_state") == "settled"),
+                stuck=sum(1 for r in ran if r.get("positioning_state") == "stuck"),
+                worst=None
+                if worst is None
+                else {
+                    "amplitude_m": worst.get("hunting_amplitude_m"),
+                    "period_s": worst.get("hunting_period_s"),
+                    "values": {k: v for k, v in worst.items() if k.startswith(f"{SIM_NODE}.")},
+                },
+                hunting_share_bound=(
+                    1.0 - (1.0 - CONFIDENCE) ** (1.0 / len(ran)) if ran and not hunting else math.nan
+                ),
+            )
+        )
     matrix = None
     if screen is not None:
         matrix = {"true_positive": 0, "false_positive": 0, "false_negative": 0, "true_negative": 0}
@@ -311,8 +347,11 @@ def box_verdict(rows: Sequence[Mapping[str, Any]], linear: bool,
             if predicted is None or row.get("error"):
                 continue
             simulated = bool(row.get("hunting"))
-            key = (("true_positive" if simulated else "false_positive") if predicted
-                   else ("false_negative" if simulated else "true_negative"))
+            key = (
+                ("true_positive" if simulated else "false_positive")
+                if predicted
+                else ("false_negative" if simulated else "true_negative")
+            )
             matrix[key] += 1
     return BoxVerdict(label=label, models=verdicts, screen=matrix)
 
@@ -329,23 +368,33 @@ def format_verdict(verdict: BoxVerdict, box: FrictionBox) -> str:
         head = f"  {m.model}: {m.plants} plants: {m.settled} settled, {m.stuck} stuck, {m.hunting} hunting"
         if m.hunting:
             w = m.worst or {}
-            where = ", ".join(f"{k.split('.')[-1]} {v:.4g}" for k, v in (w.get("values") or {}).items()
-                              if isinstance(v, float))
-            head += (f"; worst limit cycle {1e6 * (w.get('amplitude_m') or math.nan):.2f} um "
-                     f"amplitude, period {w.get('period_s') or math.nan:.3g} s ({where})")
+            where = ", ".join(
+                f"{k.split('.')[-1]} {v:.4g}"
+                for k, v in (w.get("values") or {}).items()
+                if isinstance(v, float)
+            )
+            head += (
+                f"; worst limit cycle {1e6 * (w.get('amplitude_m') or math.nan):.2f} um "
+                f"amplitude, period {w.get('period_s') or math.nan:.3g} s ({where})"
+            )
         else:
-            head += (f"; no hunting found (the hunting share of the box is below "
-                     f"{100 * m.hunting_share_bound:.1f} % at {100 * CONFIDENCE:.0f} % confidence)")
+            head += (
+                f"; no hunting found (the hunting share of the box is below "
+                f"{100 * m.hunting_share_bound:.1f} % at {100 * CONFIDENCE:.0f} % confidence)"
+            )
         lines.append(head + ("; " + "; ".join(extra) if extra else ""))
     if verdict.screen is not None:
         s = verdict.screen
-        lines.append("  describing-function screen (a screen, not a certificate) against the "
-                     "simulation:")
-        lines.append(f"    predicted hunting: {s['true_positive']} hunted, "
-                     f"{s['false_positive']} did not; predicted none: {s['false_negative']} "
-                     f"hunted, {s['true_negative']} did not")
+        lines.append("  describing-function screen (a screen, not a certificate) against the simulation:")
+        lines.append(
+            f"    predicted hunting: {s['true_positive']} hunted, "
+            f"{s['false_positive']} did not; predicted none: {s['false_negative']} "
+            f"hunted, {s['true_negative']} did not"
+        )
     elif verdict.screen_note:
         lines.append(f"  describing-function screen: {verdict.screen_note}")
-    lines.append(f"verdict: {'HUNTS in the box' if verdict.hunts else 'free of hunting over the box'}"
-                 f" ({', '.join(m.model for m in verdict.models)} friction)")
+    lines.append(
+        f"verdict: {'HUNTS in the box' if verdict.hunts else 'free of hunting over the box'}"
+        f" ({', '.join(m.model for m in verdict.models)} friction)"
+    )
     return "\n".join(lines)

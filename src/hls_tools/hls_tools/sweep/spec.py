@@ -25,6 +25,7 @@ of ``seed``) and shared by every grid point, so that every design meets the same
 Every case is validated as its nodes validate their parameters before anything runs; an
 unknown key gets the "did you mean" of a params file.
 """
+
 from __future__ import annotations
 
 import itertools
@@ -41,8 +42,18 @@ from hls_common.validation import finite_real, integer
 from .case import LOOP_NODES, ROS_ONLY_PARAMETERS, CaseInputs
 from .errors import SweepSpecError
 
-__all__ = ["SweepSpec", "load_spec", "read_spec_document", "parse_spec", "expand", "iter_cases",
-           "case_count", "swept_values", "DISTRIBUTIONS", "BaseParameters"]
+__all__ = [
+    "SweepSpec",
+    "load_spec",
+    "read_spec_document",
+    "parse_spec",
+    "expand",
+    "iter_cases",
+    "case_count",
+    "swept_values",
+    "DISTRIBUTIONS",
+    "BaseParameters",
+]
 
 #: ``(case, scenario) -> (duration_s, {node: complete flat parameters})``: the graph's
 #: parameters before the sweep's values (``hls_bringup`` layers them as ``hls run`` does).
@@ -126,8 +137,7 @@ def _parse_random(block: Any, source: str) -> Tuple[int, int, Dict[str, Tuple[st
         return 0, 0, {}
     if not isinstance(block, Mapping):
         raise _fail(f"{source}:random", f"must be a mapping, got {block!r}")
-    samples = integer(f"{source}:random.samples", block.get("samples"), minimum=1,
-                      error=SweepSpecError)
+    samples = integer(f"{source}:random.samples", block.get("samples"), minimum=1, error=SweepSpecError)
     seed = integer(f"{source}:random.seed", block.get("seed", 0), minimum=0, error=SweepSpecError)
     draws: Dict[str, Tuple[str, List[Any]]] = {}
     for key, value in block.items():
@@ -136,10 +146,9 @@ def _parse_random(block: Any, source: str) -> Tuple[int, int, Dict[str, Tuple[st
         where = f"{source}:random.{key}"
         if not isinstance(value, Mapping) or len(value) != 1:
             raise _fail(where, f"must be one distribution, e.g. {{uniform: [0.4, 0.6]}}, got {value!r}")
-        (dist, args), = value.items()
+        ((dist, args),) = value.items()
         if dist not in DISTRIBUTIONS:
-            check_known([dist], DISTRIBUTIONS, what="distribution", source=where,
-                        error=SweepSpecError)
+            check_known([dist], DISTRIBUTIONS, what="distribution", source=where, error=SweepSpecError)
         if not isinstance(args, list) or not args:
             raise _fail(f"{where}.{dist}", f"must be a list of arguments, got {args!r}")
         if dist != "choice":
@@ -168,11 +177,13 @@ def parse_spec(document: Any, source: str = "<spec>", base_dir: Optional[Path] =
     """
     if not isinstance(document, Mapping):
         raise _fail(source, f"must be a mapping with base, grid and random, got {document!r}")
-    check_known(document, TOP_LEVEL_KEYS, what="sweep spec key", source=source,
-                error=SweepSpecError)
+    check_known(document, TOP_LEVEL_KEYS, what="sweep spec key", source=source, error=SweepSpecError)
     base = document.get("base")
-    if not isinstance(base, Mapping) or not isinstance(base.get("case"), str) \
-            or not isinstance(base.get("scenario"), str):
+    if (
+        not isinstance(base, Mapping)
+        or not isinstance(base.get("case"), str)
+        or not isinstance(base.get("scenario"), str)
+    ):
         raise _fail(f"{source}:base", f"must be {{case: NAME, scenario: NAME}}, got {base!r}")
     check_known(base, SELECTORS, what="base key", source=f"{source}:base", error=SweepSpecError)
     params = document.get("params") or []
@@ -201,30 +212,43 @@ def parse_spec(document: Any, source: str = "<spec>", base_dir: Optional[Path] =
     summary = document.get("summary") or {}
     if not isinstance(summary, Mapping):
         raise _fail(f"{source}:summary", f"must be a mapping, got {summary!r}")
-    check_known(summary, ("rank_by", "heatmap"), what="summary option", source=f"{source}:summary",
-                error=SweepSpecError)
+    check_known(
+        summary,
+        ("rank_by", "heatmap"),
+        what="summary option",
+        source=f"{source}:summary",
+        error=SweepSpecError,
+    )
     heatmap = summary.get("heatmap")
     if heatmap is not None:
         swept = set(grid) | set(draws)
-        if (not isinstance(heatmap, list) or len(heatmap) != 2
-                or not all(isinstance(k, str) for k in heatmap)):
+        if not isinstance(heatmap, list) or len(heatmap) != 2 or not all(isinstance(k, str) for k in heatmap):
             raise _fail(f"{source}:summary.heatmap", f"must be two swept keys, got {heatmap!r}")
-        check_known(heatmap, sorted(swept), what="swept key", source=f"{source}:summary.heatmap",
-                    error=SweepSpecError)
+        check_known(
+            heatmap, sorted(swept), what="swept key", source=f"{source}:summary.heatmap", error=SweepSpecError
+        )
     rank_by = summary.get("rank_by")
     if rank_by is not None:
         from ..report import SIGNAL_METRICS
 
-        check_known([rank_by], SIGNAL_METRICS, what="metric", source=f"{source}:summary.rank_by",
-                    error=SweepSpecError)
-    return SweepSpec(base["case"], base["scenario"], params_files,
-                     None if duration is None else float(duration),
-                     {str(k): list(v) for k, v in grid.items()}, samples, seed, draws,
-                     dict(summary), source)
+        check_known(
+            [rank_by], SIGNAL_METRICS, what="metric", source=f"{source}:summary.rank_by", error=SweepSpecError
+        )
+    return SweepSpec(
+        base["case"],
+        base["scenario"],
+        params_files,
+        None if duration is None else float(duration),
+        {str(k): list(v) for k, v in grid.items()},
+        samples,
+        seed,
+        draws,
+        dict(summary),
+        source,
+    )
 
 
-def read_spec_document(path: Path, what: str = "sweep spec",
-                       error: type = SweepSpecError) -> Any:
+def read_spec_document(path: Path, what: str = "sweep spec", error: type = SweepSpecError) -> Any:
     """The YAML document of a spec file, values read as a params file reads them.
 
     Raises
@@ -263,19 +287,23 @@ def _draw(rng: np.random.Generator, dist: str, args: Sequence[Any], n: int) -> L
 def _split(key: str, where: str) -> Tuple[str, str]:
     node, _, parameter = key.partition(".")
     if node not in LOOP_NODES or not parameter:
-        check_known([node], LOOP_NODES, what="node of the loop (NODE.PARAMETER)", source=where,
-                    error=SweepSpecError)
+        check_known(
+            [node], LOOP_NODES, what="node of the loop (NODE.PARAMETER)", source=where, error=SweepSpecError
+        )
         raise _fail(f"{where}", f"{key!r} must be NODE.PARAMETER")
     return node, parameter
 
 
 def _check_key(key: str, where: str, base: Mapping[str, Mapping[str, Any]]) -> Tuple[str, str]:
     node, parameter = _split(key, where)
-    check_known([parameter], base[node], what=f"{node} parameter", source=f"{where}.{node}",
-                error=SweepSpecError)
+    check_known(
+        [parameter], base[node], what=f"{node} parameter", source=f"{where}.{node}", error=SweepSpecError
+    )
     if parameter in ROS_ONLY_PARAMETERS.get(node, ()):
-        raise _fail(f"{where}", f"{key} only shapes the ROS side (it does not change the "
-                                "closed loop) and cannot be swept")
+        raise _fail(
+            f"{where}",
+            f"{key} only shapes the ROS side (it does not change the closed loop) and cannot be swept",
+        )
     return node, parameter
 
 
@@ -303,8 +331,10 @@ def _targets_and_bases(spec: SweepSpec, base_parameters: BaseParameters):
     for case in cases_values:
         for scenario in scenario_values:
             if not isinstance(case, str) or not isinstance(scenario, str):
-                raise _fail(f"{spec.source}:grid", f"case and scenario values must be names, "
-                                                   f"got {case!r}, {scenario!r}")
+                raise _fail(
+                    f"{spec.source}:grid",
+                    f"case and scenario values must be names, got {case!r}, {scenario!r}",
+                )
             try:
                 bases[(case, scenario)] = base_parameters(case, scenario)
             except (KeyError, ValueError) as exc:
@@ -335,14 +365,16 @@ def swept_values(spec: SweepSpec, base_parameters: BaseParameters) -> Dict[str, 
     return values
 
 
-def expand(spec: SweepSpec, base_parameters: BaseParameters,
-           validate: Optional[Callable[[CaseInputs], None]] = None) -> List[CaseInputs]:
+def expand(
+    spec: SweepSpec, base_parameters: BaseParameters, validate: Optional[Callable[[CaseInputs], None]] = None
+) -> List[CaseInputs]:
     """Every case of the spec, as a list (:func:`iter_cases`; a sweep streams them)."""
     return list(iter_cases(spec, base_parameters, validate))
 
 
-def iter_cases(spec: SweepSpec, base_parameters: BaseParameters,
-               validate: Optional[Callable[[CaseInputs], None]] = None) -> Iterator[CaseInputs]:
+def iter_cases(
+    spec: SweepSpec, base_parameters: BaseParameters, validate: Optional[Callable[[CaseInputs], None]] = None
+) -> Iterator[CaseInputs]:
     """Every case of the spec, grid points in order, draws within each, one at a time: a
     grid of a million points is never held (:func:`case_count` says how many there are).
 

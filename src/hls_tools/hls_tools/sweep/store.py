@@ -10,6 +10,7 @@ chunk that finished, and a resumed one skips their cases. Read it whole with
 Every part has the same schema (:func:`row_schema`): a column missing in a chunk (a step
 metric in a ramp sweep) is a typed null, not a column of another type.
 """
+
 from __future__ import annotations
 
 import json
@@ -67,8 +68,11 @@ def row_schema(swept: Mapping[str, Sequence[Any]]):
     fields += [pa.field(k, _metric_type(k)) for k in SIGNAL_METRICS]
     fields += [pa.field(k, pa.float64()) for k in CERTIFICATE_COLUMNS]
     fields += [pa.field(k, pa.bool_()) for k in FLAG_COLUMNS]
-    fields += [pa.field("verdict", pa.string()), pa.field("error", pa.string()),
-               pa.field("wall_time_s", pa.float64())]
+    fields += [
+        pa.field("verdict", pa.string()),
+        pa.field("error", pa.string()),
+        pa.field("wall_time_s", pa.float64()),
+    ]
     return pa.schema(fields)
 
 
@@ -118,8 +122,9 @@ class ResultsStore:
             try:
                 table = pq.read_table(part, columns=["case_id"])
             except Exception as exc:  # pyarrow.ArrowInvalid and OSError
-                raise SweepError(f"{part}: not a readable results part ({exc}); remove it to "
-                                 "recompute its cases") from exc
+                raise SweepError(
+                    f"{part}: not a readable results part ({exc}); remove it to recompute its cases"
+                ) from exc
             done.update(table.column("case_id").to_pylist())
         return done
 
@@ -129,8 +134,9 @@ class ResultsStore:
         import pyarrow.parquet as pq
 
         rows = list(rows)
-        columns: Dict[str, List[Any]] = {f.name: [_cell(r.get(f.name), f.type) for r in rows]
-                                         for f in self.schema}
+        columns: Dict[str, List[Any]] = {
+            f.name: [_cell(r.get(f.name), f.type) for r in rows] for f in self.schema
+        }
         table = pa.Table.from_pydict(columns, schema=self.schema)
         name = f"part-{uuid.uuid4().hex}.parquet"
         temporary = self.path / f".{name}.tmp"

@@ -1,4 +1,5 @@
 """The tuner's errors."""
+
 from __future__ import annotations
 
 from ..sweep.errors import SweepError, SweepSpecError

@@ -7,6 +7,7 @@ uncertainty set in every scenario, plus the nominal plant. The cases are those o
 (:mod:`hls_tools.sweep.case`): the same fused loop, bit-identical to a lockstep run of the
 graph, so that the winner's worst case can be replayed through ROS with ``hls sweep --replay``.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -15,8 +16,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from ..report import FLAG_METRICS, SIGNAL_METRICS, STATE_METRICS, TIME_TO_METRICS, ReportOptions
 from ..sweep.case import DESIGN_NODE, SIM_NODE, CaseInputs
-from ..sweep.engine import (DesignFailure, design_task, pack_chunk, run_chunk, unpack_chunk,
-                            validate_case)
+from ..sweep.engine import DesignFailure, design_task, pack_chunk, run_chunk, unpack_chunk, validate_case
 from ..sweep.errors import SweepError
 from ..sweep.spec import BaseParameters, expand
 from .errors import TuneError
@@ -77,11 +77,12 @@ class CaseFactory:
         sweep = self.spec.uncertainty[scenario]
         sweep = dataclasses.replace(sweep, case=case, scenario=scenario)
         duration, nominal = self.base(case, scenario)
-        cases = [CaseInputs(float(duration), {n: dict(p) for n, p in nominal.items()},
-                            {"plant": NOMINAL})]
+        cases = [CaseInputs(float(duration), {n: dict(p) for n, p in nominal.items()}, {"plant": NOMINAL})]
         if sweep.grid or sweep.samples:
-            cases += [CaseInputs(c.duration_s, c.parameters, {"plant": _plant_label(c.values), **c.values})
-                      for c in expand(sweep, self.base)]
+            cases += [
+                CaseInputs(c.duration_s, c.parameters, {"plant": _plant_label(c.values), **c.values})
+                for c in expand(sweep, self.base)
+            ]
         kept = []
         for inputs in cases:
             try:
@@ -89,9 +90,14 @@ class CaseFactory:
             except SweepError as exc:
                 refused_plant = str(exc).startswith(f"{SIM_NODE}:")
                 if not (refused_plant and self.spec.drop_refused_plants):
-                    raise TuneError(f"uncertainty ({scenario}, plant {inputs.values}): {exc}"
-                                    + ("; set uncertainty.drop_refused_plants: true to skip "
-                                       "such plants" if refused_plant else "")) from exc
+                    raise TuneError(
+                        f"uncertainty ({scenario}, plant {inputs.values}): {exc}"
+                        + (
+                            "; set uncertainty.drop_refused_plants: true to skip such plants"
+                            if refused_plant
+                            else ""
+                        )
+                    ) from exc
                 if case == self.spec.case:
                     self.dropped.setdefault(scenario, []).append(f"{inputs.values['plant']}: {exc}")
                 continue
@@ -111,16 +117,20 @@ class CaseFactory:
         design = {**self.design_params(case), **overrides}
         packed = {}
         for scenario in self.spec.scenarios:
-            cases = [CaseInputs(c.duration_s, {**c.parameters, DESIGN_NODE: design}, c.values)
-                     for c in self.plants(case, scenario)]
+            cases = [
+                CaseInputs(c.duration_s, {**c.parameters, DESIGN_NODE: design}, c.values)
+                for c in self.plants(case, scenario)
+            ]
             validate_case(cases[0])
             packed[scenario] = pack_chunk(cases)
         return TrialCases(design, packed)
 
 
 def _plant_label(values: Mapping[str, Any]) -> str:
-    return ", ".join(f"{k.split('.')[-1]}={v:.4g}" if isinstance(v, float) else f"{k.split('.')[-1]}={v}"
-                     for k, v in values.items())
+    return ", ".join(
+        f"{k.split('.')[-1]}={v:.4g}" if isinstance(v, float) else f"{k.split('.')[-1]}={v}"
+        for k, v in values.items()
+    )
 
 
 def evaluate_design(trial: TrialCases, options: ReportOptions = ReportOptions()) -> Dict[str, Any]:
@@ -137,8 +147,14 @@ def evaluate_design(trial: TrialCases, options: ReportOptions = ReportOptions())
     if isinstance(design, DesignFailure):
         return {"error": design.error}
     rows = {scenario: run_chunk(design, packed, options) for scenario, packed in trial.packed.items()}
-    return {"label": design.label, "analysis": dict(design.analysis), "gamma": design.gamma,
-            "ncf_margin": design.ncf_margin, "design_time_s": design.design_time_s, "rows": rows}
+    return {
+        "label": design.label,
+        "analysis": dict(design.analysis),
+        "gamma": design.gamma,
+        "ncf_margin": design.ncf_margin,
+        "design_time_s": design.design_time_s,
+        "rows": rows,
+    }
 
 
 #: The metrics a worst case is taken of (a named state has none).
@@ -197,8 +213,9 @@ def worst_case(rows: Mapping[str, Sequence[Mapping[str, Any]]]) -> Dict[str, Any
             counts["uncertified"] += row.get("certified_stable") is False
             if row.get("plant") == NOMINAL:
                 for metric in NUMERIC_METRICS:
-                    out[f"nominal.{scenario}.{metric}"] = (None if row.get(metric) is None
-                                                           else _value(metric, row))
+                    out[f"nominal.{scenario}.{metric}"] = (
+                        None if row.get(metric) is None else _value(metric, row)
+                    )
         for metric in NUMERIC_METRICS:
             if all(row.get(metric) is None for row in scenario_rows):
                 continue

@@ -7,6 +7,7 @@ table of what it finished. ``best.yaml`` is a ``design_node`` params file of the
 feasible design (every design parameter that differs from the package's defaults), which
 ``hls design --params`` and ``hls run --params`` take as it is.
 """
+
 from __future__ import annotations
 
 import math
@@ -19,8 +20,16 @@ from hls_common.params_file import dump_params_file
 from ..report import TABLE_ROWS
 from .spec import TuneSpec
 
-__all__ = ["PARETO_AXES", "trial_rows", "write_trials", "best_trial", "write_best",
-           "pareto_front", "write_pareto", "write_summary"]
+__all__ = [
+    "PARETO_AXES",
+    "trial_rows",
+    "write_trials",
+    "best_trial",
+    "write_best",
+    "pareto_front",
+    "write_pareto",
+    "write_summary",
+]
 
 _REPORT_ROWS = {key: (heading, scale) for key, heading, scale, _ in TABLE_ROWS}
 
@@ -34,16 +43,23 @@ def _column(where: str, metric: str) -> Tuple[str, str, float]:
 
 #: The Pareto figure's three worst cases: overshoot against ramp tracking against peak current.
 PARETO_AXES: Tuple[Tuple[str, str, float], ...] = (
-    _column("step", "overshoot_pct"), _column("ramp", "tracking_error_p2p_m"),
-    _column("*", "peak_current_a"))
+    _column("step", "overshoot_pct"),
+    _column("ramp", "tracking_error_p2p_m"),
+    _column("*", "peak_current_a"),
+)
 #: Columns of the table in summary.md.
 SUMMARY_COLUMNS: Tuple[Tuple[str, str, float], ...] = (
-    *PARETO_AXES[:1], _column("step", "time_within_tolerance_s"), *PARETO_AXES[1:],
+    *PARETO_AXES[:1],
+    _column("step", "time_within_tolerance_s"),
+    *PARETO_AXES[1:],
     _column("nominal.step", "time_within_tolerance_s"),
-    _column("nominal.ramp", "tracking_error_p2p_m"))
+    _column("nominal.ramp", "tracking_error_p2p_m"),
+)
 MARGIN_COLUMNS: Tuple[Tuple[str, str, str], ...] = (
-    ("phase_margin_deg", "PM [°]", "{:.1f}"), ("gain_margin_db", "GM [dB]", "{:.1f}"),
-    ("ncf_margin", "b", "{:.3f}"), ("crossover_rad_s", "crossover [rad/s]", "{:.0f}"),
+    ("phase_margin_deg", "PM [°]", "{:.1f}"),
+    ("gain_margin_db", "GM [dB]", "{:.1f}"),
+    ("ncf_margin", "b", "{:.3f}"),
+    ("crossover_rad_s", "crossover [rad/s]", "{:.0f}"),
 )
 
 
@@ -59,16 +75,20 @@ def trial_rows(study, spec: TuneSpec) -> List[Dict[str, Any]]:
         if trial.state == optuna.trial.TrialState.RUNNING:
             continue
         attrs = trial.user_attrs
-        row: Dict[str, Any] = {"trial": trial.number, "state": trial.state.name,
-                               "objective": trial.value if trial.values else None,
-                               "feasible": feasible(trial), "error": attrs.get("error"),
-                               "wall_time_s": attrs.get("wall_time_s")}
-        row.update({f"value.{t.name}": attrs.get("values", trial.params).get(t.name)
-                    for t in spec.tunables})
+        row: Dict[str, Any] = {
+            "trial": trial.number,
+            "state": trial.state.name,
+            "objective": trial.value if trial.values else None,
+            "feasible": feasible(trial),
+            "error": attrs.get("error"),
+            "wall_time_s": attrs.get("wall_time_s"),
+        }
+        row.update({f"value.{t.name}": attrs.get("values", trial.params).get(t.name) for t in spec.tunables})
         row.update({f"violation.{k}": v for k, v in trial.constraints.items()})
         row.update({f"analysis.{k}": _number(v) for k, v in (attrs.get("analysis") or {}).items()})
-        row.update({f"worst.{k}": _number(v) for k, v in (attrs.get("worst") or {}).items()
-                    if k != "first_error"})
+        row.update(
+            {f"worst.{k}": _number(v) for k, v in (attrs.get("worst") or {}).items() if k != "first_error"}
+        )
         rows.append(row)
     return rows
 
@@ -130,19 +150,24 @@ def pareto_front(points: Sequence[Tuple[float, ...]]) -> List[int]:
     """Indices of the points no other point dominates (all axes minimised)."""
     front = []
     for i, p in enumerate(points):
-        dominated = any(all(a <= b for a, b in zip(q, p)) and any(a < b for a, b in zip(q, p))
-                        for j, q in enumerate(points) if j != i)
+        dominated = any(
+            all(a <= b for a, b in zip(q, p)) and any(a < b for a, b in zip(q, p))
+            for j, q in enumerate(points)
+            if j != i
+        )
         if not dominated:
             front.append(i)
     return front
 
 
-def write_pareto(study, baselines: Mapping[str, Mapping[str, Any]], directory: Path,
-                 best_number: Optional[int]) -> Optional[Path]:
+def write_pareto(
+    study, baselines: Mapping[str, Mapping[str, Any]], directory: Path, best_number: Optional[int]
+) -> Optional[Path]:
     """``DIR/pareto.png``: worst overshoot against worst ramp p2p, coloured by worst peak
     current; the Pareto front of the feasible trials joined, the baselines and the best
     design marked. None when the spec has no step or no ramp scenario."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -160,27 +185,56 @@ def write_pareto(study, baselines: Mapping[str, Mapping[str, Any]], directory: P
     currents = [p[2] for _, p in points] + [m[2] for m in marks.values() if m]
     vmin, vmax = min(currents), max(currents)
     if bad:
-        ax.scatter([p[0] for p in bad], [p[1] for p in bad], marker="x", c="0.7", s=18,
-                   label="violates a constraint")
+        ax.scatter(
+            [p[0] for p in bad], [p[1] for p in bad], marker="x", c="0.7", s=18, label="violates a constraint"
+        )
     if good:
-        sc = ax.scatter([p[0] for _, p in good], [p[1] for _, p in good], c=[p[2] for _, p in good],
-                        cmap="viridis", vmin=vmin, vmax=vmax, s=22, label="feasible trial")
+        sc = ax.scatter(
+            [p[0] for _, p in good],
+            [p[1] for _, p in good],
+            c=[p[2] for _, p in good],
+            cmap="viridis",
+            vmin=vmin,
+            vmax=vmax,
+            s=22,
+            label="feasible trial",
+        )
         fig.colorbar(sc, ax=ax, label=PARETO_AXES[2][1])
         # The front is non-dominated in all three worst cases, so it is circled, not joined:
         # in this projection it need not be monotonic.
         front = [good[i][1] for i in pareto_front([p for _, p in good])]
-        ax.scatter([p[0] for p in front], [p[1] for p in front], facecolors="none",
-                   edgecolors="tab:red", s=70, label="Pareto front (3 worst cases)")
+        ax.scatter(
+            [p[0] for p in front],
+            [p[1] for p in front],
+            facecolors="none",
+            edgecolors="tab:red",
+            s=70,
+            label="Pareto front (3 worst cases)",
+        )
     symbols = ["s", "D", "^", "v", "P", "X"]
     for k, (name, mark) in enumerate(marks.items()):
         if mark is None:
             continue
-        ax.scatter([mark[0]], [mark[1]], marker=symbols[k % len(symbols)], s=90, c="black",
-                   label=f"{baselines[name].get('label', name)} ({mark[2]:.2f} A)")
+        ax.scatter(
+            [mark[0]],
+            [mark[1]],
+            marker=symbols[k % len(symbols)],
+            s=90,
+            c="black",
+            label=f"{baselines[name].get('label', name)} ({mark[2]:.2f} A)",
+        )
     chosen = next((p for t, p in good if t.number == best_number), None)
     if chosen is not None:
-        ax.scatter([chosen[0]], [chosen[1]], marker="*", s=320, c="gold", edgecolors="black",
-                   zorder=5, label=f"best: trial {best_number} ({chosen[2]:.2f} A)")
+        ax.scatter(
+            [chosen[0]],
+            [chosen[1]],
+            marker="*",
+            s=320,
+            c="gold",
+            edgecolors="black",
+            zorder=5,
+            label=f"best: trial {best_number} ({chosen[2]:.2f} A)",
+        )
     ax.set_xlabel(PARETO_AXES[0][1])
     ax.set_ylabel(PARETO_AXES[1][1])
     ax.set_yscale("log")
@@ -205,17 +259,24 @@ def _cell(value: Any, scale: float, fmt: str) -> str:
     return fmt.format(value * scale)
 
 
-def _table_row(name: str, worst: Mapping[str, Any], analysis: Mapping[str, Any],
-               objective: Optional[float]) -> str:
+def _table_row(
+    name: str, worst: Mapping[str, Any], analysis: Mapping[str, Any], objective: Optional[float]
+) -> str:
     cells = [name, "–" if objective is None else f"{objective:.4g}"]
     cells += [_cell(worst.get(k), scale, "{:.4g}") for k, _, scale in SUMMARY_COLUMNS]
     cells += [_cell(analysis.get(k), 1.0, fmt) for k, _, fmt in MARGIN_COLUMNS]
     return "| " + " | ".join(cells) + " |"
 
 
-def write_summary(study, spec: TuneSpec, baselines: Mapping[str, Mapping[str, Any]],
-                  directory: Path, run: Mapping[str, Any], dropped: Mapping[str, Sequence[str]],
-                  pareto: Optional[Path]) -> Path:
+def write_summary(
+    study,
+    spec: TuneSpec,
+    baselines: Mapping[str, Mapping[str, Any]],
+    directory: Path,
+    run: Mapping[str, Any],
+    dropped: Mapping[str, Sequence[str]],
+    pareto: Optional[Path],
+) -> Path:
     """``DIR/summary.md``: the best design against the baselines, the goal's checks, the
     Pareto figure."""
     import optuna
@@ -223,55 +284,98 @@ def write_summary(study, spec: TuneSpec, baselines: Mapping[str, Mapping[str, An
     from .study import feasible
 
     directory = Path(directory)
-    trials = [t for t in study.get_trials(deepcopy=False)
-              if t.state != optuna.trial.TrialState.RUNNING]
+    trials = [t for t in study.get_trials(deepcopy=False) if t.state != optuna.trial.TrialState.RUNNING]
     n_feasible = sum(feasible(t) for t in trials)
     best = best_trial(study)
-    lines = ["# Tune summary", "",
-             f"Base: case `{spec.case}`; scenarios {', '.join(f'`{s}`' for s in spec.scenarios)}; "
-             f"{len(spec.tunables)} parameters: " + ", ".join(
-                 f"`{t.name}` ({t.kind} {t.low:g}–{t.high:g})" for t in spec.tunables) + ".",
-             "Objective: minimise " + " + ".join(
-                 f"{t.weight:g} × worst `{t.key}`" + (f" / {t.scale:g}" if t.scale != 1.0 else "")
-                 for t in spec.objective) + ".",
-             "Constraints: " + ("; ".join(c.text() for c in spec.constraints) or "none") + ".", ""]
-    lines += [f"{len(trials)} trials ({n_feasible} feasible, "
-              f"{sum(t.state == optuna.trial.TrialState.FAIL for t in trials)} failed); this run: "
-              f"{run.get('ran', 0)} trials in {run.get('wall_time_s', 0.0):.0f} s on "
-              f"{run.get('workers', 0)} workers."]
+    lines = [
+        "# Tune summary",
+        "",
+        f"Base: case `{spec.case}`; scenarios {', '.join(f'`{s}`' for s in spec.scenarios)}; "
+        f"{len(spec.tunables)} parameters: "
+        + ", ".join(f"`{t.name}` ({t.kind} {t.low:g}–{t.high:g})" for t in spec.tunables)
+        + ".",
+        "Objective: minimise "
+        + " + ".join(
+            f"{t.weight:g} × worst `{t.key}`" + (f" / {t.scale:g}" if t.scale != 1.0 else "")
+            for t in spec.objective
+        )
+        + ".",
+        "Constraints: " + ("; ".join(c.text() for c in spec.constraints) or "none") + ".",
+        "",
+    ]
+    lines += [
+        f"{len(trials)} trials ({n_feasible} feasible, "
+        f"{sum(t.state == optuna.trial.TrialState.FAIL for t in trials)} failed); this run: "
+        f"{run.get('ran', 0)} trials in {run.get('wall_time_s', 0.0):.0f} s on "
+        f"{run.get('workers', 0)} workers."
+    ]
     if dropped:
-        lines.append(f"Plants the simulator refuses, left out: "
-                     f"{len(next(iter(dropped.values())))} per scenario (e.g. "
-                     f"{next(iter(dropped.values()))[0]}).")
-    lines += ["", "## Worst cases over the uncertainty set (and at the nominal plant)", "",
-              "| design | objective | " + " | ".join(h for _, h, _ in SUMMARY_COLUMNS) + " | "
-              + " | ".join(h for _, h, _ in MARGIN_COLUMNS) + " |",
-              "|" + "---|" * (2 + len(SUMMARY_COLUMNS) + len(MARGIN_COLUMNS))]
+        lines.append(
+            f"Plants the simulator refuses, left out: "
+            f"{len(next(iter(dropped.values())))} per scenario (e.g. "
+            f"{next(iter(dropped.values()))[0]})."
+        )
+    lines += [
+        "",
+        "## Worst cases over the uncertainty set (and at the nominal plant)",
+        "",
+        "| design | objective | "
+        + " | ".join(h for _, h, _ in SUMMARY_COLUMNS)
+        + " | "
+        + " | ".join(h for _, h, _ in MARGIN_COLUMNS)
+        + " |",
+        "|" + "---|" * (2 + len(SUMMARY_COLUMNS) + len(MARGIN_COLUMNS)),
+    ]
     for name, record in baselines.items():
-        lines.append(_table_row(record.get("label", name), record.get("worst") or {},
-                                record.get("analysis") or {}, record.get("objective")))
+        lines.append(
+            _table_row(
+                record.get("label", name),
+                record.get("worst") or {},
+                record.get("analysis") or {},
+                record.get("objective"),
+            )
+        )
     if best is not None:
-        lines.append(_table_row(f"**best (trial {best.number})**", best.user_attrs["worst"],
-                                best.user_attrs.get("analysis") or {}, best.value))
-    lines += ["", "Margins are the design node's analysis at the nominal plant (PID: not "
-              "analysed by the design node)."]
+        lines.append(
+            _table_row(
+                f"**best (trial {best.number})**",
+                best.user_attrs["worst"],
+                best.user_attrs.get("analysis") or {},
+                best.value,
+            )
+        )
+    lines += [
+        "",
+        "Margins are the design node's analysis at the nominal plant (PID: not analysed by the design node).",
+    ]
     if best is None:
         lines += ["", "**No feasible design was found.**"]
     else:
         lines += ["", f"## Best design: trial {best.number}", ""]
         lines += [f"- `{name}` = {value:.6g}" for name, value in best.user_attrs["values"].items()]
-        lines += ["", "`best.yaml` holds it as a design_node params file: "
-                  "`hls design --params best.yaml`, `hls run --params best.yaml --case "
-                  f"{spec.case} --scenario step`."]
+        lines += [
+            "",
+            "`best.yaml` holds it as a design_node params file: "
+            "`hls design --params best.yaml`, `hls run --params best.yaml --case "
+            f"{spec.case} --scenario step`.",
+        ]
         worst = best.user_attrs["worst"]
-        lines += ["", "Cases of the best design: "
-                  f"{worst['cases']} ({worst['diverged']} diverged, {worst['uncertified']} without a "
-                  "ν-gap certificate)."]
+        lines += [
+            "",
+            "Cases of the best design: "
+            f"{worst['cases']} ({worst['diverged']} diverged, {worst['uncertified']} without a "
+            "ν-gap certificate).",
+        ]
         lines += ["", "## Against the baselines", ""]
         lines += _comparisons(worst, baselines)
-    lines += ["", "![Pareto](pareto.png)" if pareto is not None else
-              "No Pareto figure: it plots the worst step overshoot against the worst ramp "
-              "tracking error, and needs the step and ramp scenarios.", ""]
+    lines += [
+        "",
+        "![Pareto](pareto.png)"
+        if pareto is not None
+        else "No Pareto figure: it plots the worst step overshoot against the worst ramp "
+        "tracking error, and needs the step and ramp scenarios.",
+        "",
+    ]
     path = directory / "summary.md"
     path.write_text("\n".join(lines))
     return path
@@ -289,7 +393,8 @@ def _comparisons(worst: Mapping[str, Any], baselines: Mapping[str, Mapping[str, 
             theirs = (record.get("worst") or {}).get(key)
             if theirs is None or not math.isfinite(theirs) or theirs == 0.0:
                 continue
-            parts.append(f"{record.get('label', name)} {_cell(theirs, scale, '{:.4g}')} "
-                         f"(ratio {mine / theirs:.2f})")
+            parts.append(
+                f"{record.get('label', name)} {_cell(theirs, scale, '{:.4g}')} (ratio {mine / theirs:.2f})"
+            )
         out.append(f"- {header}: {_cell(mine, scale, '{:.4g}')}" + ("; " + ", ".join(parts) if parts else ""))
     return out

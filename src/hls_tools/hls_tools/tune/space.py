@@ -18,6 +18,7 @@ A tunable is one of
 Ranges are ``{uniform: [low, high]}``, ``{loguniform: [low, high]}`` (low > 0) or
 ``{int: [low, high]}``, sampled by the optimiser (:mod:`hls_tools.tune.study`).
 """
+
 from __future__ import annotations
 
 import math
@@ -28,8 +29,14 @@ from hls_common.params_file import check_known
 
 from .errors import TuneSpecError
 
-__all__ = ["RANGE_KINDS", "WEIGHT_TUNABLES", "Tunable", "parse_tunables", "weight_factors",
-           "design_overrides"]
+__all__ = [
+    "RANGE_KINDS",
+    "WEIGHT_TUNABLES",
+    "Tunable",
+    "parse_tunables",
+    "weight_factors",
+    "design_overrides",
+]
 
 RANGE_KINDS = ("uniform", "loguniform", "int")
 #: The factors of W(s) = k (s + z) / (s (τ s + 1)).
@@ -68,8 +75,11 @@ def parse_tunables(block: Any, design_params: Mapping[str, Any], source: str) ->
     """
     where = f"{source}:parameters"
     if not isinstance(block, Mapping) or not block:
-        raise TuneSpecError(where, f"must name at least one design parameter with its range, "
-                                   f"e.g. {{two_dof.rho: {{uniform: [0.5, 4.0]}}}}, got {block!r}")
+        raise TuneSpecError(
+            where,
+            f"must name at least one design parameter with its range, "
+            f"e.g. {{two_dof.rho: {{uniform: [0.5, 4.0]}}}}, got {block!r}",
+        )
     out: List[Tunable] = []
     for name, value in block.items():
         name = str(name)
@@ -77,12 +87,16 @@ def parse_tunables(block: Any, design_params: Mapping[str, Any], source: str) ->
         _check_name(name, design_params, key)
         if not isinstance(value, Mapping) or len(value) != 1:
             raise TuneSpecError(key, f"must be one range, e.g. {{uniform: [1.0, 2.0]}}, got {value!r}")
-        (kind, args), = value.items()
+        ((kind, args),) = value.items()
         if kind not in RANGE_KINDS:
             check_known([kind], RANGE_KINDS, what="range", source=key, error=TuneSpecError)
-        if (not isinstance(args, list) or len(args) != 2
-                or not all(isinstance(a, (int, float)) and not isinstance(a, bool)
-                           and math.isfinite(a) for a in args)):
+        if (
+            not isinstance(args, list)
+            or len(args) != 2
+            or not all(
+                isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in args
+            )
+        ):
             raise TuneSpecError(f"{key}.{kind}", f"takes two finite numbers, got {args!r}")
         low, high = float(args[0]), float(args[1])
         if not low < high:
@@ -99,11 +113,14 @@ def _check_name(name: str, design_params: Mapping[str, Any], key: str) -> None:
     if name in WEIGHT_TUNABLES:
         return
     if name.startswith(_Q_PREFIX):
-        index = name[len(_Q_PREFIX):-1]
+        index = name[len(_Q_PREFIX) : -1]
         entries = design_params.get("q_sqrt", [])
         if not (name.endswith("]") and index.isdigit() and int(index) < len(entries)):
-            raise TuneSpecError(key, f"must be q_sqrt[i] with 0 <= i < {len(entries)} "
-                                     f"(the base design's q_sqrt has {len(entries)} entries)")
+            raise TuneSpecError(
+                key,
+                f"must be q_sqrt[i] with 0 <= i < {len(entries)} "
+                f"(the base design's q_sqrt has {len(entries)} entries)",
+            )
         return
     known = sorted([*design_params, *WEIGHT_TUNABLES])
     check_known([name], known, what="design parameter", source=key, error=TuneSpecError)
@@ -124,18 +141,25 @@ def weight_factors(design_params: Mapping[str, Any]) -> Tuple[float, float, floa
 
     weight = WeightSpec.from_params(design_params)
     numerator, denominator = weight.numerator, weight.denominator
-    if (len(numerator) == 2 and len(denominator) == 3 and denominator[2] == 0.0
-            and denominator[1] != 0.0 and numerator[0] != 0.0):
+    if (
+        len(numerator) == 2
+        and len(denominator) == 3
+        and denominator[2] == 0.0
+        and denominator[1] != 0.0
+        and numerator[0] != 0.0
+    ):
         scale = denominator[1]
         k, z = numerator[0] / scale, numerator[1] / numerator[0]
         return k, z, denominator[0] / scale
-    raise TuneSpecError("parameters.weight", f"the base W(s) = {list(numerator)}/{list(denominator)} "
-                        "is not k (s + z) / (s (τ s + 1)); tune weight.gain, weight.zero_rad_s and "
-                        "weight.rolloff_s together")
+    raise TuneSpecError(
+        "parameters.weight",
+        f"the base W(s) = {list(numerator)}/{list(denominator)} "
+        "is not k (s + z) / (s (τ s + 1)); tune weight.gain, weight.zero_rad_s and "
+        "weight.rolloff_s together",
+    )
 
 
-def design_overrides(values: Mapping[str, float], design_params: Mapping[str, Any]
-                     ) -> Dict[str, Any]:
+def design_overrides(values: Mapping[str, float], design_params: Mapping[str, Any]) -> Dict[str, Any]:
     """The design node parameters that a trial's ``values`` set.
 
     Parameters
@@ -153,11 +177,15 @@ def design_overrides(values: Mapping[str, float], design_params: Mapping[str, An
     out: Dict[str, Any] = {}
     weight = {name: values[name] for name in WEIGHT_TUNABLES if name in values}
     if weight:
-        base = (dict(zip(WEIGHT_TUNABLES, weight_factors(design_params)))
-                if len(weight) < len(WEIGHT_TUNABLES) else {})
+        base = (
+            dict(zip(WEIGHT_TUNABLES, weight_factors(design_params)))
+            if len(weight) < len(WEIGHT_TUNABLES)
+            else {}
+        )
         k, z, tau = (float(weight.get(name, base.get(name, math.nan))) for name in WEIGHT_TUNABLES)
-        out.update({"weight.preset": "custom", "weight.numerator": [k, k * z],
-                    "weight.denominator": [tau, 1.0, 0.0]})
+        out.update(
+            {"weight.preset": "custom", "weight.numerator": [k, k * z], "weight.denominator": [tau, 1.0, 0.0]}
+        )
     q_sqrt = None
     for name, value in values.items():
         if name in WEIGHT_TUNABLES:
@@ -165,7 +193,7 @@ def design_overrides(values: Mapping[str, float], design_params: Mapping[str, An
         if name.startswith(_Q_PREFIX):
             if q_sqrt is None:
                 q_sqrt = [float(v) for v in design_params["q_sqrt"]]
-            q_sqrt[int(name[len(_Q_PREFIX):-1])] = float(value)
+            q_sqrt[int(name[len(_Q_PREFIX) : -1])] = float(value)
             continue
         default = design_params[name]
         out[name] = int(value) if isinstance(default, int) else float(value)

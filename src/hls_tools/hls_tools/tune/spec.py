@@ -40,6 +40,7 @@ results in trial order once the whole batch is in. The proposals then depend on 
 alone, not on how many workers there are or in which order they finish, so a tune with a
 given seed has the same winner on one worker or many.
 """
+
 from __future__ import annotations
 
 import math
@@ -56,14 +57,36 @@ from ..sweep.spec import BaseParameters, SweepSpec, iter_cases, parse_spec, read
 from .errors import TuneSpecError
 from .space import Tunable, parse_tunables
 
-__all__ = ["DESIGN_CONSTRAINTS", "ObjectiveTerm", "Constraint", "TuneSpec", "parse_tune_spec",
-           "load_tune_spec", "objective_value", "constraint_values"]
+__all__ = [
+    "DESIGN_CONSTRAINTS",
+    "ObjectiveTerm",
+    "Constraint",
+    "TuneSpec",
+    "parse_tune_spec",
+    "load_tune_spec",
+    "objective_value",
+    "constraint_values",
+]
 
-TOP_LEVEL_KEYS = ("base", "params", "scenarios", "parameters", "uncertainty", "objective",
-                  "constraints", "budget", "baselines")
+TOP_LEVEL_KEYS = (
+    "base",
+    "params",
+    "scenarios",
+    "parameters",
+    "uncertainty",
+    "objective",
+    "constraints",
+    "budget",
+    "baselines",
+)
 #: Constraints on the design at the nominal plant (the design node's analysis).
-DESIGN_CONSTRAINTS = ("phase_margin_deg", "gain_margin_db", "ncf_margin",
-                      "crossover_fraction_of_nyquist", "discrete_closed_loop_stable")
+DESIGN_CONSTRAINTS = (
+    "phase_margin_deg",
+    "gain_margin_db",
+    "ncf_margin",
+    "crossover_fraction_of_nyquist",
+    "discrete_closed_loop_stable",
+)
 
 
 @dataclass(frozen=True)
@@ -164,23 +187,36 @@ def _names(value: Any, key: str) -> List[str]:
 def _objective(block: Any, scenarios: Sequence[str], source: str) -> List[ObjectiveTerm]:
     where = f"{source}:objective"
     if not isinstance(block, list) or not block:
-        raise TuneSpecError(where, "must be a list of terms, e.g. "
-                                   "[{scenario: ramp, metric: tracking_error_p2p_m, scale: 1.0e-6}]")
+        raise TuneSpecError(
+            where,
+            "must be a list of terms, e.g. [{scenario: ramp, metric: tracking_error_p2p_m, scale: 1.0e-6}]",
+        )
     terms = []
     for i, term in enumerate(block):
         key = f"{where}[{i}]"
         if not isinstance(term, Mapping):
             raise TuneSpecError(key, f"must be a mapping, got {term!r}")
-        check_known(term, ("scenario", "metric", "weight", "scale"), what="objective key",
-                    source=key, error=TuneSpecError)
+        check_known(
+            term,
+            ("scenario", "metric", "weight", "scale"),
+            what="objective key",
+            source=key,
+            error=TuneSpecError,
+        )
         scenario, metric = term.get("scenario"), term.get("metric")
         if scenario not in scenarios:
-            raise TuneSpecError(f"{key}.scenario", f"must be one of the spec's scenarios "
-                                                   f"{list(scenarios)}, got {scenario!r}")
-        check_known([metric], SIGNAL_METRICS, what="metric", source=f"{key}.metric",
-                    error=TuneSpecError)
-        terms.append(ObjectiveTerm(scenario, metric, _positive(term.get("weight", 1.0), f"{key}.weight"),
-                                   _positive(term.get("scale", 1.0), f"{key}.scale")))
+            raise TuneSpecError(
+                f"{key}.scenario", f"must be one of the spec's scenarios {list(scenarios)}, got {scenario!r}"
+            )
+        check_known([metric], SIGNAL_METRICS, what="metric", source=f"{key}.metric", error=TuneSpecError)
+        terms.append(
+            ObjectiveTerm(
+                scenario,
+                metric,
+                _positive(term.get("weight", 1.0), f"{key}.weight"),
+                _positive(term.get("scale", 1.0), f"{key}.scale"),
+            )
+        )
     return terms
 
 
@@ -194,8 +230,9 @@ def _constraints(block: Any, scenarios: Sequence[str], source: str) -> List[Cons
     out = []
     for name, bounds in block.items():
         key = f"{where}.{name}"
-        check_known([name], [*DESIGN_CONSTRAINTS, *metric_names], what="constraint", source=where,
-                    error=TuneSpecError)
+        check_known(
+            [name], [*DESIGN_CONSTRAINTS, *metric_names], what="constraint", source=where, error=TuneSpecError
+        )
         if name == "discrete_closed_loop_stable":
             if bounds is not True:
                 raise TuneSpecError(key, f"can only be true, got {bounds!r}")
@@ -214,8 +251,9 @@ def _constraints(block: Any, scenarios: Sequence[str], source: str) -> List[Cons
     return out
 
 
-def parse_tune_spec(document: Any, base_parameters: BaseParameters, source: str = "<spec>",
-                    base_dir: Optional[Path] = None) -> TuneSpec:
+def parse_tune_spec(
+    document: Any, base_parameters: BaseParameters, source: str = "<spec>", base_dir: Optional[Path] = None
+) -> TuneSpec:
     """Check the spec against the graph's parameters before any trial runs.
 
     Parameters
@@ -254,26 +292,36 @@ def parse_tune_spec(document: Any, base_parameters: BaseParameters, source: str 
     block = document.get("uncertainty") or {}
     if not isinstance(block, Mapping):
         raise TuneSpecError(f"{source}:uncertainty", f"must be a mapping, got {block!r}")
-    check_known(block, ("grid", "random", "drop_refused_plants"), what="uncertainty key",
-                source=f"{source}:uncertainty", error=TuneSpecError)
+    check_known(
+        block,
+        ("grid", "random", "drop_refused_plants"),
+        what="uncertainty key",
+        source=f"{source}:uncertainty",
+        error=TuneSpecError,
+    )
     drop = block.get("drop_refused_plants", False)
     if not isinstance(drop, bool):
-        raise TuneSpecError(f"{source}:uncertainty.drop_refused_plants",
-                            f"must be true or false, got {drop!r}")
+        raise TuneSpecError(
+            f"{source}:uncertainty.drop_refused_plants", f"must be true or false, got {drop!r}"
+        )
     for key in [*(block.get("grid") or {}), *(block.get("random") or {})]:
         if str(key).split(".")[0] in ("case", "scenario", "design_node"):
-            raise TuneSpecError(f"{source}:uncertainty.{key}",
-                                "the plants vary the loop's other nodes; cases, scenarios and "
-                                "the design are the tuner's to choose")
+            raise TuneSpecError(
+                f"{source}:uncertainty.{key}",
+                "the plants vary the loop's other nodes; cases, scenarios and "
+                "the design are the tuner's to choose",
+            )
     uncertainty = {}
     for scenario in scenarios:
-        sweep_document = {"base": {"case": case, "scenario": scenario}, "params": params,
-                          "grid": block.get("grid") or {}}
+        sweep_document = {
+            "base": {"case": case, "scenario": scenario},
+            "params": params,
+            "grid": block.get("grid") or {},
+        }
         if block.get("random"):
             sweep_document["random"] = block["random"]
         try:
-            uncertainty[scenario] = sweep = parse_spec(sweep_document, f"{source}:uncertainty",
-                                                       base_dir)
+            uncertainty[scenario] = sweep = parse_spec(sweep_document, f"{source}:uncertainty", base_dir)
             # The keys exist and are the loop's: the first plant is built (none is run, and
             # a grid of a million is not expanded here; hls tune estimates it first).
             next(iter_cases(sweep, base_parameters), None)
@@ -285,8 +333,13 @@ def parse_tune_spec(document: Any, base_parameters: BaseParameters, source: str 
     budget = document.get("budget") or {}
     if not isinstance(budget, Mapping):
         raise TuneSpecError(f"{source}:budget", f"must be a mapping, got {budget!r}")
-    check_known(budget, ("trials", "seed", "startup_trials", "batch"), what="budget key",
-                source=f"{source}:budget", error=TuneSpecError)
+    check_known(
+        budget,
+        ("trials", "seed", "startup_trials", "batch"),
+        what="budget key",
+        source=f"{source}:budget",
+        error=TuneSpecError,
+    )
     trials = _int(budget.get("trials", 100), f"{source}:budget.trials", 1)
     seed = _int(budget.get("seed", 0), f"{source}:budget.seed", 0)
     startup = _int(budget.get("startup_trials", min(20, trials)), f"{source}:budget.startup_trials", 1)
@@ -298,9 +351,23 @@ def parse_tune_spec(document: Any, base_parameters: BaseParameters, source: str 
             base_parameters(name, scenarios[0])
         except (KeyError, ValueError) as exc:
             raise TuneSpecError(f"{source}:baselines", str(exc)) from exc
-    return TuneSpec(case, params_files, scenarios, tunables, uncertainty, drop, objective,
-                    constraints, trials, seed, startup, list(baselines), dict(document), source,
-                    batch)
+    return TuneSpec(
+        case,
+        params_files,
+        scenarios,
+        tunables,
+        uncertainty,
+        drop,
+        objective,
+        constraints,
+        trials,
+        seed,
+        startup,
+        list(baselines),
+        dict(document),
+        source,
+        batch,
+    )
 
 
 def _check_ranges(tunables: Sequence[Tunable], design_params: Mapping[str, Any], source: str) -> None:
@@ -316,8 +383,9 @@ def _check_ranges(tunables: Sequence[Tunable], design_params: Mapping[str, Any],
             try:
                 DesignSpec.from_params({**design_params, **overrides})
             except (DesignError, ValueError) as exc:
-                raise TuneSpecError(f"{source}:parameters.{tunable.name}",
-                                    f"{end:g} is refused by the design node: {exc}") from exc
+                raise TuneSpecError(
+                    f"{source}:parameters.{tunable.name}", f"{end:g} is refused by the design node: {exc}"
+                ) from exc
 
 
 def load_tune_spec(path: Path, base_parameters_for) -> TuneSpec:
@@ -340,8 +408,12 @@ def objective_value(terms: Sequence[ObjectiveTerm], worst: Mapping[str, float]) 
     return float(sum(t.weight * worst[t.key] / t.scale for t in terms))
 
 
-def constraint_values(constraints: Sequence[Constraint], analysis: Mapping[str, Any],
-                      worst: Mapping[str, float], sample_time_s: float) -> Dict[str, float]:
+def constraint_values(
+    constraints: Sequence[Constraint],
+    analysis: Mapping[str, Any],
+    worst: Mapping[str, float],
+    sample_time_s: float,
+) -> Dict[str, float]:
     """``{constraint name: violation}`` (<= 0 satisfied) of one evaluated design."""
     out = {}
     for c in constraints:
@@ -357,5 +429,3 @@ def constraint_values(constraints: Sequence[Constraint], analysis: Mapping[str, 
             value = worst.get(c.name if "." in c.name else f"*.{c.name}")
         out[c.name] = c.violation(value)
     return out
-
-

@@ -12,6 +12,7 @@ The study lives in ``DIR/study.journal`` (optuna's append-only journal file): a 
 was stopped continues where it was when started again. A trial that was running when the
 tune stopped is marked failed ("interrupted") and its design asked again.
 """
+
 from __future__ import annotations
 
 import math
@@ -27,7 +28,16 @@ from .evaluate import CaseFactory, evaluate_design, worst_case
 from .space import design_overrides
 from .spec import TuneSpec, constraint_values, objective_value
 
-__all__ = ["STUDY_NAME", "TuneProgress", "TrialRecord", "record_outcome", "run_study", "evaluate_baselines", "open_study", "feasible"]
+__all__ = [
+    "STUDY_NAME",
+    "TuneProgress",
+    "TrialRecord",
+    "record_outcome",
+    "run_study",
+    "evaluate_baselines",
+    "open_study",
+    "feasible",
+]
 
 STUDY_NAME = "hls_tune"
 INTERRUPTED = "interrupted: the tune stopped while this trial ran (its design is asked again)"
@@ -36,8 +46,9 @@ INTERRUPTED = "interrupted: the tune stopped while this trial ran (its design is
 class TuneProgress(SweepProgress):
     """One line of progress: trials done, the best feasible objective so far, ETA."""
 
-    def __init__(self, total: int, already_done: int = 0, stream: Optional[TextIO] = None,
-                 enabled: bool = True) -> None:
+    def __init__(
+        self, total: int, already_done: int = 0, stream: Optional[TextIO] = None, enabled: bool = True
+    ) -> None:
         super().__init__(total, already_done, stream, enabled)
         self.best: Optional[float] = None
         self.best_trial: Optional[int] = None
@@ -47,10 +58,15 @@ class TuneProgress(SweepProgress):
         rate = self.rate
         eta = (self.total - self.done) / rate if rate > 0 else math.inf
         kept = f" (+{self.already_done} from before)" if self.already_done else ""
-        best = ("no feasible design yet" if self.best is None
-                else f"best {self.best:.4g} (trial {self.best_trial})")
-        return (f"tune: {self.done}/{self.total} trials{kept} ({100 * fraction:.0f} %), {best}, "
-                f"{rate:.2f} trials/s, ETA {'--' if not math.isfinite(eta) else f'{eta:.0f} s'}")
+        best = (
+            "no feasible design yet"
+            if self.best is None
+            else f"best {self.best:.4g} (trial {self.best_trial})"
+        )
+        return (
+            f"tune: {self.done}/{self.total} trials{kept} ({100 * fraction:.0f} %), {best}, "
+            f"{rate:.2f} trials/s, ETA {'--' if not math.isfinite(eta) else f'{eta:.0f} s'}"
+        )
 
 
 @dataclass(frozen=True)
@@ -77,17 +93,26 @@ class TrialRecord:
         return self.objective is not None and all(v <= 0.0 for v in self.constraints.values())
 
 
-def record_outcome(spec: TuneSpec, values: Dict[str, float], overrides: Dict[str, Any],
-                   outcome: Dict[str, Any], sample_time_s: float, wall_time_s: float) -> TrialRecord:
+def record_outcome(
+    spec: TuneSpec,
+    values: Dict[str, float],
+    overrides: Dict[str, Any],
+    outcome: Dict[str, Any],
+    sample_time_s: float,
+    wall_time_s: float,
+) -> TrialRecord:
     """Turn :func:`~hls_tools.tune.evaluate.evaluate_design`'s result into a record."""
-    attrs: Dict[str, Any] = {"values": values, "overrides": overrides, "wall_time_s": wall_time_s,
-                             "error": outcome.get("error")}
+    attrs: Dict[str, Any] = {
+        "values": values,
+        "overrides": overrides,
+        "wall_time_s": wall_time_s,
+        "error": outcome.get("error"),
+    }
     if attrs["error"] is not None:
         return TrialRecord(None, {c.name: 1.0 for c in spec.constraints}, attrs)
     worst = worst_case(outcome["rows"])
     analysis = outcome["analysis"]
-    attrs.update({"label": outcome["label"], "analysis": analysis, "gamma": outcome["gamma"],
-                  "worst": worst})
+    attrs.update({"label": outcome["label"], "analysis": analysis, "gamma": outcome["gamma"], "worst": worst})
     constraints = constraint_values(spec.constraints, analysis, worst, sample_time_s)
     if worst["errors"]:
         attrs["error"] = f"{worst['errors']} cases could not run; first: {worst['first_error']}"
@@ -98,8 +123,9 @@ def record_outcome(spec: TuneSpec, values: Dict[str, float], overrides: Dict[str
         return TrialRecord(None, constraints, attrs)
     value = objective_value(spec.objective, worst)
     if not math.isfinite(value):
-        attrs["error"] = ("an objective metric was never reached on some plant (e.g. a step that "
-                          "never came within ±1 µm)")
+        attrs["error"] = (
+            "an objective metric was never reached on some plant (e.g. a step that never came within ±1 µm)"
+        )
         return TrialRecord(None, constraints, attrs)
     return TrialRecord(value, constraints, attrs)
 
@@ -108,8 +134,9 @@ def feasible(trial) -> bool:
     """Whether a finished optuna trial is a feasible design."""
     import optuna
 
-    return (trial.state == optuna.trial.TrialState.COMPLETE
-            and all(v <= 0.0 for v in trial.constraints.values()))
+    return trial.state == optuna.trial.TrialState.COMPLETE and all(
+        v <= 0.0 for v in trial.constraints.values()
+    )
 
 
 def open_study(directory: Path, spec: TuneSpec):
@@ -124,11 +151,15 @@ def open_study(directory: Path, spec: TuneSpec):
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = JournalStorage(JournalFileBackend(str(Path(directory) / "study.journal")))
-    study = optuna.create_study(study_name=STUDY_NAME, storage=storage, direction="minimize",
-                                load_if_exists=True)
+    study = optuna.create_study(
+        study_name=STUDY_NAME, storage=storage, direction="minimize", load_if_exists=True
+    )
     study.sampler = optuna.samplers.TPESampler(
         seed=spec.seed + len(study.get_trials(deepcopy=False)),
-        n_startup_trials=spec.startup_trials, multivariate=True, constant_liar=True)
+        n_startup_trials=spec.startup_trials,
+        multivariate=True,
+        constant_liar=True,
+    )
     return study
 
 
@@ -147,13 +178,22 @@ def _distributions(spec: TuneSpec) -> Dict[str, Any]:
 def _counted(trial) -> bool:
     import optuna
 
-    return (trial.state in (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.FAIL)
-            and trial.user_attrs.get("error") != INTERRUPTED)
+    return (
+        trial.state in (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.FAIL)
+        and trial.user_attrs.get("error") != INTERRUPTED
+    )
 
 
-def run_study(spec: TuneSpec, factory: CaseFactory, directory: Path, client: Any, *,
-              progress_enabled: bool = True, options: ReportOptions = ReportOptions(),
-              on_trial: Optional[Callable[[Any], None]] = None) -> Dict[str, Any]:
+def run_study(
+    spec: TuneSpec,
+    factory: CaseFactory,
+    directory: Path,
+    client: Any,
+    *,
+    progress_enabled: bool = True,
+    options: ReportOptions = ReportOptions(),
+    on_trial: Optional[Callable[[Any], None]] = None,
+) -> Dict[str, Any]:
     """Run trials on ``client``'s cluster until ``spec.trials`` are finished (counting a
     resumed study's).
 
@@ -185,8 +225,12 @@ def run_study(spec: TuneSpec, factory: CaseFactory, directory: Path, client: Any
     sample_time_s = float(factory.design_params()["sample_time"])
     base_design = factory.design_params()
     if todo == 0:
-        return {"ran": 0, "kept_from_before": len(before), "workers": 0,
-                "wall_time_s": time.perf_counter() - start}
+        return {
+            "ran": 0,
+            "kept_from_before": len(before),
+            "workers": 0,
+            "wall_time_s": time.perf_counter() - start,
+        }
     ran = 0
     n_workers = max(len(client.scheduler_info().get("workers", {})), 1)
     try:
@@ -243,24 +287,39 @@ def run_study(spec: TuneSpec, factory: CaseFactory, directory: Path, client: Any
                 future.release()
             for future in batch:
                 trial, values, overrides, sent = pending.pop(future)
-                finish(trial, record_outcome(spec, values, overrides, outcomes[future],
-                                             sample_time_s, time.perf_counter() - sent))
+                finish(
+                    trial,
+                    record_outcome(
+                        spec, values, overrides, outcomes[future], sample_time_s, time.perf_counter() - sent
+                    ),
+                )
     finally:
         progress.close()
-    return {"ran": ran, "kept_from_before": len(before), "workers": n_workers,
-            "wall_time_s": time.perf_counter() - start}
+    return {
+        "ran": ran,
+        "kept_from_before": len(before),
+        "workers": n_workers,
+        "wall_time_s": time.perf_counter() - start,
+    }
 
 
-def evaluate_baselines(spec: TuneSpec, factory: CaseFactory, client: Any,
-                       options: ReportOptions = ReportOptions()) -> Dict[str, Dict[str, Any]]:
+def evaluate_baselines(
+    spec: TuneSpec, factory: CaseFactory, client: Any, options: ReportOptions = ReportOptions()
+) -> Dict[str, Dict[str, Any]]:
     """The baseline cases on the same plants, as trials are recorded:
     ``{case: {objective, constraints, feasible, worst, analysis, label, ...}}``."""
     sample_time_s = float(factory.design_params()["sample_time"])
-    futures = {name: client.submit(evaluate_design, factory.cases({}, case=name), options,
-                                   pure=False) for name in spec.baselines}
+    futures = {
+        name: client.submit(evaluate_design, factory.cases({}, case=name), options, pure=False)
+        for name in spec.baselines
+    }
     out = {}
     for name, future in futures.items():
         record = record_outcome(spec, {}, {}, future.result(), sample_time_s, 0.0)
-        out[name] = {**record.attrs, "objective": record.objective,
-                     "constraints": record.constraints, "feasible": record.feasible}
+        out[name] = {
+            **record.attrs,
+            "objective": record.objective,
+            "constraints": record.constraints,
+            "feasible": record.feasible,
+        }
     return out
