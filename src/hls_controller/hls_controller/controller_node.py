@@ -163,6 +163,38 @@ class ControllerNode(ManagedNode):
         **node_kwargs: Any,
     ) -> None:
         super().__init__(node_name, **{"namespace": topics.DEFAULT_NAMESPACE, **node_kwargs})
+        self._read_parameters(params_file)
+        cfg = self._config
+        self._runtime = ControllerRuntime(
+            cfg.options,
+            *cfg.reference_range,
+            cfg.use_reference_velocity,
+            cfg.bumpless,
+            control_period_s=cfg.control_period_s,
+        )
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+
+        self._create_loop_interfaces(cfg)
+        self._create_drive_interfaces(cfg)
+        self._create_reference_interfaces()
+        self._init_bookkeeping(cfg)
+        self._create_timers(cfg)
+        self.get_logger().info(
+            f"controller: gains_source {cfg.gains_source}, limit {cfg.options.current_limit_a:g} A, "
+            f"anti-windup {cfg.options.anti_windup}, feed-forward "
+            f"{'on' if cfg.options.feedforward.enabled else 'off'}, watchdog "
+            f"{self._watchdog_state()}"
+        )
+        self._autostart = bool(self.get_parameter("autostart").value)
+        self._configuring = False
+        if self._autostart:
+            # `ros2 run` without a lifecycle manager: configure at once, activate with gains.
+            self.trigger_configure()
+            self._activate_when_ready()
+
+    def _read_parameters(self, params_file: Union[str, Path, None]) -> None:
+        """Declare every parameter (typed, ranged, described) and read the config; on a bad
+        value the node is destroyed, so nothing half-built stays in the caller's context."""
         defaults = default_params(
             CONTROLLER_NODE_NAME, params_file, axis_file=override_value(self, AXIS_FILE_PARAMETER)
         )
@@ -195,16 +227,9 @@ class ControllerNode(ManagedNode):
         except HlsError:
             self.destroy_node()  # leave nothing half-built in the caller's context
             raise
-        cfg = self._config
-        self._runtime = ControllerRuntime(
-            cfg.options,
-            *cfg.reference_range,
-            cfg.use_reference_velocity,
-            cfg.bumpless,
-            control_period_s=cfg.control_period_s,
-        )
-        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
 
+    def _create_loop_interfaces(self, cfg: ControllerNodeConfig) -> None:
+        """The loop's topics: the command, the state, diagnostics, the record, the measurement."""
         self._command = CurrentCommand()
         self._state_msg = ControllerState()
         loop_qos = loop_publisher_qos(lockstep=self._sim_time)
@@ -230,6 +255,10 @@ class ControllerNode(ManagedNode):
                 loop_subscription_qos(cfg.loop_qos, lockstep=self._sim_time),
             )
         )
+
+    def _create_drive_interfaces(self, cfg: ControllerNodeConfig) -> None:
+        """With a drive in this process: its lock, priority and topics; the pending-take timer
+        without one."""
         # Taken by the drive loop's thread around each update (a compiled block: around the
         # block, which ends when asked), and here around every change of the runtime (gains,
         # references, options, reset, hold); uncontended without a drive.
@@ -256,6 +285,9 @@ class ControllerNode(ManagedNode):
             self._pending_timer = self.create_timer(
                 0.02, self._take_pending_measurements, clock=Clock(clock_type=ClockType.STEADY_TIME)
             )
+
+    def _create_reference_interfaces(self) -> None:
+        """Set points, trajectories, parameter events and the node's services."""
         # Volatile and latched publishers alike; a latched one's last set point reaches a
         # controller that starts after it published (hls_controller.set_point_subscription).
         self._set_points = SetPointSubscription(self, self._on_reference)
@@ -269,6 +301,8 @@ class ControllerNode(ManagedNode):
         self.create_service(SetBool, "~/hold", self._on_hold)
         self.create_service(Trigger, "~/fault_reset", self._on_fault_reset)
 
+    def _init_bookkeeping(self, cfg: ControllerNodeConfig) -> None:
+        """Gains acquisition, the watchdog, the command claim and the lifecycle flags."""
         self._joint_index = 0
         self._gains = GainsAcquisition(cfg, namespace=self.get_namespace())
         self._gains_client: Optional[Client] = None
@@ -293,6 +327,10 @@ class ControllerNode(ManagedNode):
         # (only with gains), it runs the loop; deactivated, it commands 0 A and holds.
         self._configured = False
         self._active = False
+
+    def _create_timers(self, cfg: ControllerNodeConfig) -> None:
+        """Gains retries, diagnostics, the watchdog and the claim check (on the wall clock), and
+        the parameter callbacks."""
         self._retry_timer = self.create_timer(cfg.gains_retry_period_s, self._retry_gains, clock=self._wall)
         self._diagnostics_timer = self.create_timer(
             cfg.diagnostics_period_s, self._publish_diagnostics, clock=self._wall
@@ -304,18 +342,6 @@ class ControllerNode(ManagedNode):
         )
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._post_set_parameters)
-        self.get_logger().info(
-            f"controller: gains_source {cfg.gains_source}, limit {cfg.options.current_limit_a:g} A, "
-            f"anti-windup {cfg.options.anti_windup}, feed-forward "
-            f"{'on' if cfg.options.feedforward.enabled else 'off'}, watchdog "
-            f"{self._watchdog_state()}"
-        )
-        self._autostart = bool(self.get_parameter("autostart").value)
-        self._configuring = False
-        if self._autostart:
-            # `ros2 run` without a lifecycle manager: configure at once, activate with gains.
-            self.trigger_configure()
-            self._activate_when_ready()
 
     # -- lifecycle ------------------------------------------------------------------------
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -1007,82 +1033,127 @@ class ControllerNode(ManagedNode):
 
     # -- diagnostics --------------------------------------------------------------------
     def _publish_diagnostics(self) -> None:
-        runtime = self._runtime
-        counters = runtime.counters
+        """One ``DiagnosticStatus`` of the control loop: the worst level of its problems since
+        the last one, the problems as its message, and the counters as its values."""
+        counters = self._runtime.counters
         window = self._window
-        gains = runtime.gains
+        loop = self._drive_loop
+        drive_now = loop.drive.status() if loop is not None else None
+        problems = self._loop_problems(window)
+        if loop is not None:
+            problems += self._drive_loop_problems(loop, drive_now, window)
         status = DiagnosticStatus(
             name=f"{self.get_fully_qualified_name()}: control loop", hardware_id="ballscrew"
         )
+        status.level = max((level for level, _ in problems), default=DiagnosticStatus.OK)
+        status.message = "; ".join(text for _, text in problems) if problems else "running"
+        values = self._diagnostic_values(window)
+        if loop is not None:
+            values.update(self._drive_loop_values(loop, drive_now))
+        status.values = [KeyValue(key=k, value=_text(v)) for k, v in values.items()]
+        message = DiagnosticArray(status=[status])
+        message.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics_pub.publish(message)
+        window.reset(counters)
+
+    def _loop_problems(self, window: "_Window") -> List[tuple]:
+        """``(level, text)`` of the watchdog, the claim and soft limits, the measurements, the
+        gains, the current limit, the sample period and the references since the last
+        diagnostics."""
+        counters = self._runtime.counters
         problems = []
-        level = DiagnosticStatus.OK
         if self._watchdog_tripped:
-            level = DiagnosticStatus.ERROR
-            problems.append(f"watchdog: no measurement for > {self._config.watchdog_timeout_s:g} s, 0 A")
-        for safety_level, problem in self._safety_problems(window):
-            level = max(level, safety_level)
-            problems.append(problem)
+            problems.append(
+                (
+                    DiagnosticStatus.ERROR,
+                    f"watchdog: no measurement for > {self._config.watchdog_timeout_s:g} s, 0 A",
+                )
+            )
+        problems += self._safety_problems(window)
         if counters.measurement_faults > window.faults_reported:
             # With a drive in this process a missing measurement is the drive's (a late TPDO),
             # which it counts and latches as a fault past its own limit: a warning here.
-            level = max(
-                level, DiagnosticStatus.WARN if self._drive_loop is not None else DiagnosticStatus.ERROR
-            )
+            level = DiagnosticStatus.WARN if self._drive_loop is not None else DiagnosticStatus.ERROR
             problems.append(
-                f"{counters.measurement_faults - window.faults_reported} non-finite or "
-                f"missing measurements (command held)"
+                (
+                    level,
+                    f"{counters.measurement_faults - window.faults_reported} non-finite or "
+                    f"missing measurements (command held)",
+                )
             )
-        problem_level = DiagnosticStatus.ERROR if self._gains.problem_is_error else DiagnosticStatus.WARN
-        if gains is None:
-            level = max(level, problem_level)
-            problems.append(f"no gains, commanding 0 A: {self._gains.problem}")
-        elif self._gains.problem:
-            level = max(level, problem_level)
-            problems.append(f"gains source: {self._gains.problem}")
-        if gains is not None and self._gains.design_node_gone is not None:
-            level = max(level, DiagnosticStatus.WARN)
-            problems.append(self._gains.design_node_gone)
+        problems += self._gains_problems()
         saturated = counters.saturated_updates - window.saturated_reported
-        updates = counters.updates - window.updates_reported
         if saturated:
-            level = max(level, DiagnosticStatus.WARN)
-            problems.append(f"current limit active in {saturated} of {updates} updates")
+            updates = counters.updates - window.updates_reported
+            problems.append(
+                (DiagnosticStatus.WARN, f"current limit active in {saturated} of {updates} updates")
+            )
         # The shortest stamp step is the simulator's period: measurements the controller
         # missed (late under load, a 'latest' QoS) lengthen the mean, not the shortest step.
         period = window.min_period
         control_period = self._config.control_period_s
         if math.isfinite(period) and abs(period - control_period) > 0.05 * control_period:
-            level = max(level, DiagnosticStatus.ERROR)
             problems.append(
-                f"measurements are stamped every {period:.6g} s but control_period_s is {control_period:g} s"
+                (
+                    DiagnosticStatus.ERROR,
+                    f"measurements are stamped every {period:.6g} s but control_period_s is "
+                    f"{control_period:g} s",
+                )
             )
         rejected = counters.rejected_references - window.rejected_reported
         if rejected:
-            level = max(level, DiagnosticStatus.WARN)
-            problems.append(f"{rejected} references rejected (last: {window.last_rejection})")
-        loop = self._drive_loop
-        if loop is not None:
-            timing = loop.timing
-            missed = timing.missed_periods - window.missed_reported
-            if missed:
-                level = max(level, DiagnosticStatus.WARN)
-                problems.append(f"drive loop: {missed} missed periods")
-            lost = loop.samples.overwritten - window.lost_reported
-            if lost:
-                level = max(level, DiagnosticStatus.ERROR)
-                problems.append(f"drive loop: {lost} periods lost before {topics.LOOP_SAMPLES} took them")
-            if self._configured and not loop.running and self._active:
-                level = max(level, DiagnosticStatus.ERROR)
-                problems.append("drive loop: not running")
-            status_now = loop.drive.status()
-            fault = drive_state.problem(status_now)
-            if fault is not None:
-                level = max(level, DiagnosticStatus.ERROR)
-                problems.append(fault)
-            window.missed_reported = timing.missed_periods
-            window.lost_reported = loop.samples.overwritten
-        status.level = level
-        status.message = "; ".join(problems) if problems else "running"
+            problems.append(
+                (DiagnosticStatus.WARN, f"{rejected} references rejected (last: {window.last_rejection})")
+            )
+        return problems
+
+    def _gains_problems(self) -> List[tuple]:
+        """``(level, text)`` of the gains: none yet, a problem of their source, a design node
+        gone."""
+        acquisition = self._gains
+        level = DiagnosticStatus.ERROR if acquisition.problem_is_error else DiagnosticStatus.WARN
+        if self._runtime.gains is None:
+            return [(level, f"no gains, commanding 0 A: {acquisition.problem}")]
+        problems = []
+        if acquisition.problem:
+            problems.append((level, f"gains source: {acquisition.problem}"))
+        if acquisition.design_node_gone is not None:
+            problems.append((DiagnosticStatus.WARN, acquisition.design_node_gone))
+        return problems
+
+    def _drive_loop_problems(self, loop: DriveLoop, drive_now, window: "_Window") -> List[tuple]:
+        """``(level, text)`` of the drive loop in this process (missed and lost periods, a loop
+        that should run and does not) and of the drive (``drive_now``, its status)."""
+        timing = loop.timing
+        problems = []
+        missed = timing.missed_periods - window.missed_reported
+        if missed:
+            problems.append((DiagnosticStatus.WARN, f"drive loop: {missed} missed periods"))
+        lost = loop.samples.overwritten - window.lost_reported
+        if lost:
+            problems.append(
+                (
+                    DiagnosticStatus.ERROR,
+                    f"drive loop: {lost} periods lost before {topics.LOOP_SAMPLES} took them",
+                )
+            )
+        if self._configured and not loop.running and self._active:
+            problems.append((DiagnosticStatus.ERROR, "drive loop: not running"))
+        fault = drive_state.problem(drive_now)
+        if fault is not None:
+            problems.append((DiagnosticStatus.ERROR, fault))
+        window.missed_reported = timing.missed_periods
+        window.lost_reported = loop.samples.overwritten
+        return problems
+
+    def _diagnostic_values(self, window: "_Window") -> Dict[str, Any]:
+        """The loop's counters, its references, gains, watchdog, limits and claim, by key."""
+        runtime = self._runtime
+        counters = runtime.counters
+        gains = runtime.gains
+        updates = counters.updates - window.updates_reported
+        saturated = counters.saturated_updates - window.saturated_reported
+        control_period = self._config.control_period_s
         values = {
             "updates": counters.updates,
             "updates_in_window": updates,
@@ -1146,26 +1217,22 @@ class ControllerNode(ManagedNode):
                     for name, count in hybrid_integrator.counts(hybrid).items()
                 }
             )
-        if loop is not None:
-            values.update(
-                {
-                    "drive": self._config.drive.plugin,
-                    "drive_loop_running": loop.running,
-                    "drive_loop_periods": loop.timing.periods,
-                    "drive_loop_compiled_periods": loop.compiled_periods,
-                    "drive_loop_missed_periods": loop.timing.missed_periods,
-                    "drive_loop_skipped_periods": loop.timing.skipped_periods,
-                    "drive_loop_late_periods": loop.timing.late_periods,
-                    "drive_loop_max_reaction_latency_s": loop.timing.max_reaction_latency_ns * 1e-9,
-                    "drive_loop_periods_lost": loop.samples.overwritten,
-                    **drive_state.diagnostic_values(status_now),
-                }
-            )
-        status.values = [KeyValue(key=k, value=_text(v)) for k, v in values.items()]
-        message = DiagnosticArray(status=[status])
-        message.header.stamp = self.get_clock().now().to_msg()
-        self._diagnostics_pub.publish(message)
-        window.reset(counters)
+        return values
+
+    def _drive_loop_values(self, loop: DriveLoop, drive_now) -> Dict[str, Any]:
+        """The drive loop's periods and timing, and the drive's state, by key."""
+        return {
+            "drive": self._config.drive.plugin,
+            "drive_loop_running": loop.running,
+            "drive_loop_periods": loop.timing.periods,
+            "drive_loop_compiled_periods": loop.compiled_periods,
+            "drive_loop_missed_periods": loop.timing.missed_periods,
+            "drive_loop_skipped_periods": loop.timing.skipped_periods,
+            "drive_loop_late_periods": loop.timing.late_periods,
+            "drive_loop_max_reaction_latency_s": loop.timing.max_reaction_latency_ns * 1e-9,
+            "drive_loop_periods_lost": loop.samples.overwritten,
+            **drive_state.diagnostic_values(drive_now),
+        }
 
     def _safety_problems(self, window: "_Window") -> List[tuple]:
         """``(level, text)`` of the claim on current_command and of the soft limits' cuts
