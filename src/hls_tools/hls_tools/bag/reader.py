@@ -268,6 +268,13 @@ class _JointStateCollector:
             (receipt_s, float(msg.position_m), float(msg.velocity_m_s), float(msg.friction_force_n))
         )
 
+    def take(self, msg, msgtype: str, receipt_s: float) -> None:
+        """A message of either format (``sensor_msgs/JointState`` or ``PlantState``)."""
+        if msgtype == _PLANT_STATE_TYPE:
+            self.add_plant_state(msg, receipt_s)
+        else:
+            self.add(msg, receipt_s)
+
     def result(self) -> JointStateSeries:
         stamps_ns = np.asarray(self.stamps_ns, dtype=np.int64)
         order = np.argsort(stamps_ns, kind="stable")
@@ -312,6 +319,7 @@ def _bag_namespace(metadata: BagMetadata, namespace: Optional[str]) -> str:
 _PLANT_STATE_TYPE = "hls_interfaces/msg/PlantState"
 _CURRENT_COMMAND_TYPE = "hls_interfaces/msg/CurrentCommand"
 _CONTROLLER_STATE_TYPE = "hls_interfaces/msg/ControllerState"
+_CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 #: ControllerState fields read into :class:`ControllerStateSeries` (besides ``stamp_s``, the
 #: header stamp); the names of format 1's label, so both formats read the same.
 _STATE_FIELDS = (
@@ -326,6 +334,70 @@ _STATE_FIELDS = (
     "compute_time_s",
     "design_revision",
 )
+
+
+class _ScalarCollector:
+    """A scalar topic: ``/clock`` (its clock value), ``CurrentCommand`` (``current_a``) or
+    ``std_msgs/Float64`` (``data``), with each message's receipt time."""
+
+    def __init__(self) -> None:
+        self.receipt: List[float] = []
+        self.data: List[float] = []
+
+    def take(self, msg, msgtype: str, receipt_s: float) -> None:
+        self.receipt.append(receipt_s)
+        if msgtype == _CLOCK_TYPE:
+            self.data.append(stamp_to_s(msg.clock.sec, msg.clock.nanosec))
+        else:
+            self.data.append(float(msg.current_a if msgtype == _CURRENT_COMMAND_TYPE else msg.data))
+
+    def result(self) -> ScalarSeries:
+        return ScalarSeries(_float_array(self.receipt), _float_array(self.data))
+
+
+class _ControllerStateCollector:
+    """``controller_state`` of either format: typed ``ControllerState`` (fields
+    :data:`_STATE_FIELDS`) or format 1's ``Float64MultiArray`` with its fields named in
+    ``layout.dim[0].label`` (``'a|b|c'``), which must name them uniquely and keep them."""
+
+    def __init__(self, path: Path, topic: str) -> None:
+        self.where = f"{path}: {topic}"
+        self.rows: List[List[float]] = []
+        self.receipt: List[float] = []
+        self.names: Optional[List[str]] = None
+
+    def take(self, msg, msgtype: str, receipt_s: float) -> None:
+        if msgtype == _CONTROLLER_STATE_TYPE:
+            self.names = ["stamp_s", *_STATE_FIELDS]
+            stamp = msg.header.stamp
+            row = [stamp_to_s(stamp.sec, stamp.nanosec)] + [float(getattr(msg, f)) for f in _STATE_FIELDS]
+        else:
+            row = self._labelled_row(msg)
+        self.rows.append(row)
+        self.receipt.append(receipt_s)
+
+    def _labelled_row(self, msg) -> List[float]:
+        label = msg.layout.dim[0].label if msg.layout.dim else ""
+        names = [n.strip() for n in label.split("|")] if label else []
+        if self.names is None:
+            if not names or len(set(names)) != len(names) or not all(names):
+                raise BagError(f"{self.where} label {label!r} does not name its fields uniquely")
+            self.names = names
+        elif names and names != self.names:
+            raise BagError(f"{self.where} changes its field label mid-bag from {self.names} to {names}")
+        row = [float(v) for v in msg.data]
+        if len(row) != len(self.names):
+            raise BagError(
+                f"{self.where} row has {len(row)} values for {len(self.names)} fields {self.names}"
+            )
+        return row
+
+    def result(self) -> ControllerStateSeries:
+        names = self.names or []
+        rows = np.asarray(self.rows, dtype=np.float64).reshape(len(self.rows), len(names))
+        return ControllerStateSeries(
+            _float_array(self.receipt), {field: rows[:, i].copy() for i, field in enumerate(names)}
+        )
 
 
 #: The series :func:`read_bag` can read (its ``series`` argument).
@@ -381,131 +453,60 @@ def read_bag(
         raise ValueError(f"series: unknown {unknown}; known: {list(BAG_SERIES)}")
     metadata = read_bag_metadata(path)
     namespace = _bag_namespace(metadata, namespace)
-    name = {
-        key: topics.qualify(key, namespace)
-        for key in (
-            topics.JOINT_STATES,
-            topics.PLANT_STATE,
-            topics.CURRENT_COMMAND,
-            topics.REFERENCE,
-            topics.CONTROLLER_STATE,
+    series_topics = _series_topics(namespace)
+    wanted = {key: topic for key, topic in series_topics.items() if series is None or key in series}
+    collectors: Dict[str, Any] = {
+        topic: (
+            _JointStateCollector(joint)
+            if key in ("joint_states", "true_state")
+            else _ControllerStateCollector(path, topic)
+            if key == "controller_state"
+            else _ScalarCollector()
         )
+        for key, topic in wanted.items()
     }
-    series_topics = {
-        "joint_states": name[topics.JOINT_STATES],
-        "true_state": name[topics.PLANT_STATE],
-        "current_command": name[topics.CURRENT_COMMAND],
-        "reference": name[topics.REFERENCE],
-        "controller_state": name[topics.CONTROLLER_STATE],
-        "clock": topics.CLOCK,
-    }
-    skipped = {series_topics[s] for s in BAG_SERIES if series is not None and s not in series}
-    joints = {
-        name[topics.JOINT_STATES]: _JointStateCollector(joint),
-        name[topics.PLANT_STATE]: _JointStateCollector(joint),
-    }
-    scalars: Dict[str, Tuple[List[float], List[float]]] = {
-        name[topics.CURRENT_COMMAND]: ([], []),
-        name[topics.REFERENCE]: ([], []),
-        topics.CLOCK: ([], []),
-    }
-    state_topic = name[topics.CONTROLLER_STATE]
-    state_rows: List[List[float]] = []
-    state_receipt: List[float] = []
-    state_names: Optional[List[str]] = None
     designs: List[Dict[str, Any]] = []
     design_topic = next((t for t in design_topics(namespace) if t in metadata.message_counts), None)
-    wanted = (set(joints) | set(scalars) | {state_topic}) - skipped | {design_topic}
     try:
         with AnyReader([path], default_typestore=jazzy_typestore()) as reader:
-            conns = [c for c in reader.connections if c.topic in wanted]
-            for conn, timestamp, raw in reader.messages(connections=conns):
-                receipt_s = timestamp / NS_PER_S
+            conns = [c for c in reader.connections if c.topic in collectors or c.topic == design_topic]
+            # No connections is every message to rosbags: a bag of none of these topics (a
+            # drive run's, of loop_samples only) has nothing to read here.
+            for conn, timestamp, raw in reader.messages(connections=conns) if conns else ():
                 msg = reader.deserialize(raw, conn.msgtype)
-                topic, msgtype = conn.topic, conn.msgtype
-                if topic in joints:
-                    if msgtype == _PLANT_STATE_TYPE:
-                        joints[topic].add_plant_state(msg, receipt_s)
-                    else:
-                        joints[topic].add(msg, receipt_s)
-                elif topic == topics.CLOCK:
-                    scalars[topic][0].append(receipt_s)
-                    scalars[topic][1].append(stamp_to_s(msg.clock.sec, msg.clock.nanosec))
-                elif topic in scalars:
-                    scalars[topic][0].append(receipt_s)
-                    scalars[topic][1].append(
-                        float(msg.current_a if msgtype == _CURRENT_COMMAND_TYPE else msg.data)
-                    )
-                elif topic == state_topic and msgtype == _CONTROLLER_STATE_TYPE:
-                    state_names = ["stamp_s", *_STATE_FIELDS]
-                    stamp = msg.header.stamp
-                    state_rows.append(
-                        [stamp_to_s(stamp.sec, stamp.nanosec)]
-                        + [float(getattr(msg, f)) for f in _STATE_FIELDS]
-                    )
-                    state_receipt.append(receipt_s)
-                elif topic == state_topic:
-                    label = msg.layout.dim[0].label if msg.layout.dim else ""
-                    names = [n.strip() for n in label.split("|")] if label else []
-                    if state_names is None:
-                        if not names or len(set(names)) != len(names) or not all(names):
-                            raise BagError(
-                                f"{path}: {topic} label {label!r} does not name its fields uniquely"
-                            )
-                        state_names = names
-                    elif names and names != state_names:
-                        raise BagError(
-                            f"{path}: {topic} changes its field label mid-bag from {state_names} to {names}"
-                        )
-                    row = [float(v) for v in msg.data]
-                    if len(row) != len(state_names):
-                        raise BagError(
-                            f"{path}: {topic} row has {len(row)} values for "
-                            f"{len(state_names)} fields {state_names}"
-                        )
-                    state_rows.append(row)
-                    state_receipt.append(receipt_s)
-                elif topic == design_topic:
-                    designs.append(design_record(msgtype, msg))
+                if conn.topic == design_topic:
+                    designs.append(design_record(conn.msgtype, msg))
+                else:
+                    collectors[conn.topic].take(msg, conn.msgtype, timestamp / NS_PER_S)
     except AnyReaderError as err:
         raise BagError(f"bag {str(path)!r} cannot be read: {err}") from None
     except BagError:
         raise
     except Exception as err:  # noqa: BLE001 - a corrupt message surfaces as many error types
         raise BagError(f"bag {str(path)!r}: error while reading messages: {err!r}") from err
-
-    present = set(metadata.message_counts) - skipped
-
-    def scalar(topic: str) -> Optional[ScalarSeries]:
-        if topic not in present:
-            return None
-        receipt, data = scalars[topic]
-        return ScalarSeries(_float_array(receipt), _float_array(data))
-
-    controller_state = None
-    if state_topic in present:
-        rows = np.asarray(state_rows, dtype=np.float64).reshape(len(state_rows), len(state_names or []))
-        controller_state = ControllerStateSeries(
-            _float_array(state_receipt),
-            {field: rows[:, i].copy() for i, field in enumerate(state_names or [])},
-        )
+    read = {
+        key: collectors[topic].result() for key, topic in wanted.items() if topic in metadata.message_counts
+    }
     return BagData(
         metadata=metadata,
         namespace=namespace,
-        joint_states=(
-            joints[name[topics.JOINT_STATES]].result() if name[topics.JOINT_STATES] in present else None
-        ),
-        true_state=(
-            joints[name[topics.PLANT_STATE]].result() if name[topics.PLANT_STATE] in present else None
-        ),
-        current_command=scalar(name[topics.CURRENT_COMMAND]),
-        reference=scalar(name[topics.REFERENCE]),
-        controller_state=controller_state,
-        clock=scalar(topics.CLOCK),
+        **{key: read.get(key) for key in BAG_SERIES},
         design=designs[-1] if designs else None,
         designs=[(float(d.get("revision") or 0), d) for d in designs],
         design_count=len(designs),
     )
+
+
+def _series_topics(namespace: str) -> Dict[str, str]:
+    """Each of :data:`BAG_SERIES`'s topic in the axis ``namespace``."""
+    return {
+        "joint_states": topics.qualify(topics.JOINT_STATES, namespace),
+        "true_state": topics.qualify(topics.PLANT_STATE, namespace),
+        "current_command": topics.qualify(topics.CURRENT_COMMAND, namespace),
+        "reference": topics.qualify(topics.REFERENCE, namespace),
+        "controller_state": topics.qualify(topics.CONTROLLER_STATE, namespace),
+        "clock": topics.CLOCK,
+    }
 
 
 def read_records(path: PathLike, kind: str, namespace: Optional[str] = None) -> List[Tuple[float, Any]]:
