@@ -206,9 +206,62 @@ def write_report(
         raise ValueError(f"--labels: {len(labels)} labels for {len(bags)} bags")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    entries: List[Tuple[RunSignals, Dict[str, Any], str]] = []
-    used_dirs: set = set()
-    analysed: List[BagAnalysis] = []
+    axis_runs, done = _analyse_axes(bags, options, labels, jobs, analyses)
+    entries, analysed = _write_run_metrics(out_dir, axis_runs, done)
+    figures: List[Path] = []
+    # (function, *args) of every figure, drawn at the end (in parallel with jobs > 1).
+    drawings: List[Tuple[Any, ...]] = []
+    lines = [
+        "# Positioning report",
+        "",
+        f"{len(entries)} run(s): " + ", ".join(f"`{r.bag}`" for r, _, _ in entries),
+        "",
+    ]
+    for kind in ("step", "ramp", "other", "constant"):
+        group = [(run, values, run_dir) for run, values, run_dir in entries if run.kind == kind]
+        if group:
+            kind_lines, kind_figures, kind_drawings = _kind_section(kind, group, out_dir, options)
+            lines += kind_lines
+            figures += kind_figures
+            drawings += kind_drawings
+    lines += _runs_section(entries, analysed)
+    lines += _revisions_section(entries)
+    design_lines, design_figures, design_drawings = _design_figures_section(entries, out_dir, design_plots)
+    lines += design_lines
+    figures += design_figures
+    # The longest first: the design figures take about twice a run figure's time.
+    map_jobs(design_drawings + drawings, jobs)
+    lines += [
+        "",
+        'Metric definitions: src/hls_tools/README.md, "Reports", and '
+        "`hls_tools.metrics`; "
+        f"options: `{json.dumps(asdict(options))}`.",
+        "",
+    ]
+    report = out_dir / "report.md"
+    report.write_text("\n".join(lines))
+    return {
+        "runs": {run_dir: values for _, values, run_dir in entries},
+        "figures": [str(p) for p in figures],
+        "report": str(report),
+    }
+
+
+#: One axis of one bag: ``(index of the bag, bag, namespace)``.
+AxisRun = Tuple[int, Path, Optional[str]]
+#: A run of the report: its signals, its metrics and its directory under the report's.
+ReportEntry = Tuple[RunSignals, Dict[str, Any], str]
+
+
+def _analyse_axes(
+    bags: Sequence[Path],
+    options: ReportOptions,
+    labels: Optional[Sequence[str]],
+    jobs: int,
+    analyses: Optional[Dict[Tuple[str, Optional[str]], BagAnalysis]],
+) -> Tuple[List[AxisRun], Dict[Tuple[str, Optional[str]], BagAnalysis]]:
+    """Every axis of every bag, and its analysis: given in ``analyses`` or made here (in
+    ``jobs`` processes)."""
     # One run per axis: a bag of several axes (hls run --axes) gives one entry per namespace.
     axis_runs = [
         (index, bag, namespace)
@@ -232,6 +285,17 @@ def write_report(
         ),
     ):
         done[analysis_key(bag, namespace)] = analysis
+    return axis_runs, done
+
+
+def _write_run_metrics(
+    out_dir: Path, axis_runs: List[AxisRun], done: Dict[Tuple[str, Optional[str]], BagAnalysis]
+) -> Tuple[List[ReportEntry], List[BagAnalysis]]:
+    """Each run's ``metrics.json`` in a directory of its own (named after the run, made
+    unique); the runs' entries and analyses, in order."""
+    entries: List[ReportEntry] = []
+    used_dirs: set = set()
+    analysed: List[BagAnalysis] = []
     for index, bag, namespace in axis_runs:
         analysis = done[analysis_key(bag, namespace)]
         run, values = analysis.run, analysis.values
@@ -244,103 +308,106 @@ def write_report(
         (out_dir / run_dir / "metrics.json").write_text(json.dumps(values, indent=2, allow_nan=False))
         entries.append((run, values, run_dir))
 
+    return entries, analysed
+
+
+def _kind_section(
+    kind: str, group: List[ReportEntry], out_dir: Path, options: ReportOptions
+) -> Tuple[List[str], List[Path], List[Tuple[Any, ...]]]:
+    """The section of one kind of run (step, ramp, ...): its lines, its figures' paths and
+    the drawings that make them."""
     figures: List[Path] = []
-    # (function, *args) of every figure, drawn at the end (in parallel with jobs > 1).
     drawings: List[Tuple[Any, ...]] = []
-    lines = [
-        "# Positioning report",
-        "",
-        f"{len(entries)} run(s): " + ", ".join(f"`{r.bag}`" for r, _, _ in entries),
+    # Two runs of one group with the same label (e.g. two Case 2 bags): add run names.
+    seen: Dict[str, int] = {}
+    for run, _, _ in group:
+        seen[run.label] = seen.get(run.label, 0) + 1
+    group = [
+        (run if seen[run.label] == 1 else relabel(run, f"{run.label} ({run.name})"), values, run_dir)
+        for run, values, run_dir in group
+    ]
+    runs = [run for run, _, _ in group]
+    title = KIND_TITLES[kind]
+    paper = PAPER_FIGURES.get(kind)
+    cases = ", ".join(run.label for run in runs)
+    holds = [
+        (values["hold"]["start_s"], values["hold"]["end_s"]) if values.get("hold") else None
+        for _, values, _ in group
+    ]
+    pos, cur = out_dir / f"{kind}_position.png", out_dir / f"{kind}_current.png"
+    drawings += [
+        (plot_position, runs, pos, f"{title}: table position ({cases})", options.tolerance_m),
+        (plot_current, runs, cur, f"{title}: current input ({cases})", holds),
+    ]
+    figures += [pos, cur]
+    lines = [f"## {title}", ""]
+    lines += _metrics_table([(run, values) for run, values, _ in group], kind)
+    lines += ["", f"![{title}: position]({pos.name})", ""]
+    marks = (
+        " Dotted verticals: a design revision taking effect (see Design revisions)."
+        if any(revision_changes(run) for run in runs)
+        else ""
+    )
+    zoom = (
+        f" The error is drawn linear within ±{ERROR_ZOOM_UM:g} µm and logarithmic "
+        f"beyond; shaded: ±{1e6 * options.tolerance_m:g} µm."
+        + (" The panels share one scale." if kind != "step" else "")
+    )
+    lines += [
+        "Table position and reference (top); the error r − y of each run below, one "
+        "panel per run" + (f", like the paper's {paper[0]}." if paper else ".") + zoom + marks,
         "",
     ]
-    for kind in ("step", "ramp", "other", "constant"):
-        group = [(run, values, run_dir) for run, values, run_dir in entries if run.kind == kind]
-        if not group:
-            continue
-        # Two runs of one group with the same label (e.g. two Case 2 bags): add run names.
-        seen: Dict[str, int] = {}
-        for run, _, _ in group:
-            seen[run.label] = seen.get(run.label, 0) + 1
-        group = [
-            (run if seen[run.label] == 1 else relabel(run, f"{run.label} ({run.name})"), values, run_dir)
-            for run, values, run_dir in group
-        ]
-        runs = [run for run, _, _ in group]
-        title = KIND_TITLES[kind]
-        paper = PAPER_FIGURES.get(kind)
-        cases = ", ".join(run.label for run in runs)
-        holds = [
-            (values["hold"]["start_s"], values["hold"]["end_s"]) if values.get("hold") else None
-            for _, values, _ in group
-        ]
-        pos, cur = out_dir / f"{kind}_position.png", out_dir / f"{kind}_current.png"
-        drawings += [
-            (plot_position, runs, pos, f"{title}: table position ({cases})", options.tolerance_m),
-            (plot_current, runs, cur, f"{title}: current input ({cases})", holds),
-        ]
-        figures += [pos, cur]
-        lines += [f"## {title}", ""]
-        lines += _metrics_table([(run, values) for run, values, _ in group], kind)
-        lines += ["", f"![{title}: position]({pos.name})", ""]
-        marks = (
-            " Dotted verticals: a design revision taking effect (see Design revisions)."
-            if any(revision_changes(run) for run in runs)
-            else ""
-        )
-        zoom = (
-            f" The error is drawn linear within ±{ERROR_ZOOM_UM:g} µm and logarithmic "
-            f"beyond; shaded: ±{1e6 * options.tolerance_m:g} µm."
-            + (" The panels share one scale." if kind != "step" else "")
-        )
-        lines += [
-            "Table position and reference (top); the error r − y of each run below, one "
-            "panel per run" + (f", like the paper's {paper[0]}." if paper else ".") + zoom + marks,
-            "",
-        ]
-        lines += [f"![{title}: current]({cur.name})", ""]
-        lines += [
-            "Current input, one panel per run"
-            + (f", like the paper's {paper[1]}" if paper else "")
-            + "; shaded: the hold window of `hold_current_p2p_a` (a loop that hunts "
-            "against static friction shows a sawtooth there)." + marks,
-            "",
-        ]
-        held = [
-            (run.label, values["hold_current_p2p_a"])
-            for run, values, _ in group
-            if values.get("hold_current_p2p_a") is not None
-        ]
-        if held:
-            lines += [
-                "Current while holding (peak to peak over the hold window): "
-                + ", ".join(f"{label} {value:.3g} A" for label, value in held)
-                + ". A settled loop holds a constant current; a sawtooth of this size "
-                "is the loop hunting around the target against static friction.",
-                "",
-            ]
-        if kind in ("ramp", "other"):
-            vel = out_dir / f"{kind}_velocity.png"
-            drawings.append((plot_velocity, runs, vel, f"{title}: table velocity ({cases})"))
-            figures.append(vel)
-            lines += [
-                f"![{title}: velocity]({vel.name})",
-                "",
-                f"Table velocity, the true position differenced over "
-                f"{1e3 * VELOCITY_WINDOW_S:g} ms (the true velocity's ms-long slips of "
-                "up to mm/s average out): a stick-slip stop is a dip towards zero, the "
-                "slip after it a bump above the reference velocity.",
-                "",
-            ]
-        lines += [
-            "Per-run metrics: "
-            + ", ".join(f"[{run.label}]({run_dir}/metrics.json)" for run, _, run_dir in group),
-            "",
-        ]
-        for run, values, _ in group:
-            if values.get("notes"):
-                lines += [f"- {run.label}: " + "; ".join(values["notes"])]
-        lines += [""]
+    lines += [f"![{title}: current]({cur.name})", ""]
     lines += [
+        "Current input, one panel per run"
+        + (f", like the paper's {paper[1]}" if paper else "")
+        + "; shaded: the hold window of `hold_current_p2p_a` (a loop that hunts "
+        "against static friction shows a sawtooth there)." + marks,
+        "",
+    ]
+    held = [
+        (run.label, values["hold_current_p2p_a"])
+        for run, values, _ in group
+        if values.get("hold_current_p2p_a") is not None
+    ]
+    if held:
+        lines += [
+            "Current while holding (peak to peak over the hold window): "
+            + ", ".join(f"{label} {value:.3g} A" for label, value in held)
+            + ". A settled loop holds a constant current; a sawtooth of this size "
+            "is the loop hunting around the target against static friction.",
+            "",
+        ]
+    if kind in ("ramp", "other"):
+        vel = out_dir / f"{kind}_velocity.png"
+        drawings.append((plot_velocity, runs, vel, f"{title}: table velocity ({cases})"))
+        figures.append(vel)
+        lines += [
+            f"![{title}: velocity]({vel.name})",
+            "",
+            f"Table velocity, the true position differenced over "
+            f"{1e3 * VELOCITY_WINDOW_S:g} ms (the true velocity's ms-long slips of "
+            "up to mm/s average out): a stick-slip stop is a dip towards zero, the "
+            "slip after it a bump above the reference velocity.",
+            "",
+        ]
+    lines += [
+        "Per-run metrics: "
+        + ", ".join(f"[{run.label}]({run_dir}/metrics.json)" for run, _, run_dir in group),
+        "",
+    ]
+    for run, values, _ in group:
+        if values.get("notes"):
+            lines += [f"- {run.label}: " + "; ".join(values["notes"])]
+    lines += [""]
+    return lines, figures, drawings
+
+
+def _runs_section(entries: List[ReportEntry], analysed: List[BagAnalysis]) -> List[str]:
+    """``## Runs``: each run's bag (storage, version, messages, integrity) and sources, and
+    what is wrong with a bag that is not complete."""
+    lines = [
         "## Runs",
         "",
         "| run | label | reference | storage | version | messages | bag | sources |",
@@ -358,26 +425,7 @@ def write_report(
     damaged = [(run, i) for run, i in damaged if i["state"] != "complete"]
     if damaged:
         lines += [""] + [f"- **{run.name}: the bag is {i['state']}**: {i['detail']}." for run, i in damaged]
-    lines += _revisions_section(entries)
-    design_lines, design_figures, design_drawings = _design_figures_section(entries, out_dir, design_plots)
-    lines += design_lines
-    figures += design_figures
-    # The longest first: the design figures take about twice a run figure's time.
-    map_jobs(design_drawings + drawings, jobs)
-    lines += [
-        "",
-        'Metric definitions: src/hls_tools/README.md, "Reports", and '
-        "`hls_tools.metrics`; "
-        f"options: `{json.dumps(asdict(options))}`.",
-        "",
-    ]
-    report = out_dir / "report.md"
-    report.write_text("\n".join(lines))
-    return {
-        "runs": {run_dir: values for _, values, run_dir in entries},
-        "figures": [str(p) for p in figures],
-        "report": str(report),
-    }
+    return lines
 
 
 def _revisions_section(entries: Sequence[Tuple[RunSignals, Dict[str, Any], str]]) -> List[str]:
