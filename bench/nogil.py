@@ -17,7 +17,7 @@ SCHED_FIFO in two forms:
 each alone (its floor) and beside a thread that holds the interpreter as the graph's
 executor does: :data:`HOLD_S` of Python :data:`HOLDS_PER_S` times a second. Figures: missed
 periods (skipped, or computed after the next was due) and reaction latency p50/p99 (from the
-due time to the period's command). The lever in isolation; since 2026-12-23 the product's
+due time to the period's command). The lever in isolation; the product's
 loop has it (``hls_controller.compiled_loop``, ``drive.compiled``), which ``bench drive``
 measures in the node.
 """

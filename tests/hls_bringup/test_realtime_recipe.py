@@ -8,11 +8,10 @@ answer at least ``MIN_ANSWERED`` of the measurements (commands received per meas
 and no node may log an error or a traceback in the window or exit uncleanly at SIGINT.
 
 What separates the recipe from the failure it fixed is the answered fraction: the 10 kHz
-defaults answered 61 % when the recipe was written, and 59 % (26,512 commands for 44,702
-measurements) on 2026-12-17. The real-time factor (steps per wall second over the rate) is
-printed, not bounded: it measures the host. The 10 kHz defaults kept 0.89x on 2026-12-17
-(0.4x when the recipe was written), while the recipe ran at 0.9996 to 1.0002x on an idle
-2-core machine and at 0.64x, 0.82x and 0.90x in CI runs whose host was slow (the slowest
+defaults answered 59 to 61 % (26,512 commands for 44,702 measurements in one run). The
+real-time factor (steps per wall second over the rate) is printed, not bounded: it measures
+the host. The 10 kHz defaults kept 0.4x to 0.89x, while the recipe ran at 0.9996 to 1.0002x
+on an idle 2-core machine and at 0.64x, 0.82x and 0.90x in CI runs whose host was slow (the slowest
 run also failed other real-time tests). How fast the loop is (latency, late periods) is a
 figure of ``python -m bench realtime``, next to its transport floor. A probe in the test
 process could not count 2000 messages per second itself without losing some from the
@@ -33,7 +32,7 @@ PERIOD_S = 1.0e-3
 WARM_UP_S = 1.5
 WINDOW_S = 4.0
 #: About halfway between the 10 kHz defaults (59 to 61 % answered: this bound fails them)
-#: and the recipe (100 % on an idle machine, 96.3 % on a slow host on 2026-12-17).
+#: and the recipe (100 % on an idle machine, 96.3 % on a slow host).
 MIN_ANSWERED = 0.8
 
 

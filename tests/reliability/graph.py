@@ -65,9 +65,8 @@ def write_params(path: Path, node_name: str, flat: Mapping[str, Any]) -> Path:
 
 # The nodes run their default executor (events). rclpy's single-threaded executor costs
 # about 0.8 ms of Python per wake-up on a slow host of this kind: at 2 ms the simulator and
-# the controller, both SCHED_FIFO, then took both cores (2026-12-23: the simulator alone
-# 90 % CPU against 20 % with events), the recorder and the probe starved, and the fault
-# tests failed on that host with the code of the day before as well.
+# the controller, both SCHED_FIFO, then took both cores (the simulator alone 90 % CPU
+# against 20 % with events), the recorder and the probe starved, and the fault tests failed.
 def sim_params(**overrides: Any) -> Dict[str, Any]:
     return {
         "mode": "realtime",

@@ -86,7 +86,7 @@
       # Run each period compiled, off the interpreter, when the drive offers C functions for
       # its read and write (simulated does): no Python thread of the node can delay it. The
       # first period after a change of gains or references runs in Python. false: every
-      # period in Python (as before 2026-12-23: 0.56-0.76 % missed at 10 kHz).
+      # period in Python (which misses more periods at 10 kHz: docs/benchmarks.md).
       compiled: true
       # Wall period of loop_samples (hls_interfaces/LoopSamples), each with every period since the
       # last [s]. Every wake-up of the executor thread costs the loop periods (it takes the
@@ -96,8 +96,7 @@
       wake_ahead_s: 0.0             # spin, not sleep, this long before each period [s]: lower latency for that much CPU
       # Python's thread switch interval while the loop runs [s]. Python's 5 ms is the default:
       # 20 us let the executor thread switch the loop's thread out in mid-period, and missed
-      # more periods (3.1-7.0 % against 2.5-3.9 % in A/B runs of bench drive on 2026-12-17; on
-      # 2026-12-22's faster host, four A/B rounds of 10 s: 20 us 0.10-0.81 %, 5 ms 0.63-0.69 %).
+      # more periods in A/B runs of `python -m bench drive`.
       gil_switch_interval_s: 5.0e-3
     # Model-based friction feed-forward, off by default. Its friction and force per ampere
     # (feedforward.static_n, coulomb_n, stribeck_velocity_m_s, torque_constant_n_m_per_a,

@@ -230,7 +230,7 @@ class RealtimeLoop:
 
     #: The most periods of one compiled block [periods]: the loop's thread comes back to
     #: Python this often at least. Each return costs 1-2 periods at 10 kHz (the dispatch of
-    #: the next block): 500 missed 0.47 % of the periods in 60 s on 2026-12-23's host, so a
+    #: the next block): blocks of 500 periods missed about 0.5 % of the periods, so a
     #: block ends on a request or :meth:`request_stop` instead, and this bounds only how
     #: long a ``stop`` event alone takes to be seen.
     BLOCK_PERIODS = 10_000
