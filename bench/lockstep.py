@@ -524,19 +524,44 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
     """Run benchmark 1 and print its figures; ``quick``: shorter runs, fewer variants."""
     import os
 
-    import rclpy
-
     figures: List[Figure] = []
     add = figure_printer(figures)
 
     duration_s = 0.5 if quick else 2.0
     n_steps = int(round(duration_s * CONTROL_RATE_HZ))
     print(f"lockstep: {CASE}/{SCENARIO}, {duration_s:g} s of sim time = {n_steps} steps per run")
+    base = _baselines(n_steps, add)
+    work_root = Path(tempfile.mkdtemp(prefix="hls_bench_lockstep_"))
+    saved_mode = os.environ.get("RMW_FASTRTPS_PUBLICATION_MODE")
+    try:
+        # The graph floors run several times slower than the ping-pong: shorter rounds.
+        floors = Floors(min(n_steps, 10_000), 3, work_root / "floors", graph_n=1500 if quick else 5000)
+        _process_graphs(work_root, duration_s, quick, floors, base, add)
+        _composed_graphs(work_root, duration_s, quick, floors, base, add)
+        for figure in floors.figures():
+            add(figure)
+        _step_budget(work_root, duration_s, floors, add)
+    finally:
+        if saved_mode is None:
+            os.environ.pop("RMW_FASTRTPS_PUBLICATION_MODE", None)
+        else:
+            os.environ["RMW_FASTRTPS_PUBLICATION_MODE"] = saved_mode
+        shutil.rmtree(work_root, ignore_errors=True)
+    if out_dir is not None:
+        _plot(figures, Path(out_dir) / "lockstep.png")
+    return figures
 
+
+#: The loop without ROS, against which every graph's rate is a ratio.
+BASELINE = "Python loop without ROS"
+
+
+def _baselines(n_steps: int, add) -> float:
+    """The loops without ROS (the Python loop, its parts, the fused loop); the Python loop's
+    rate [steps/s]."""
     loop = python_loop_rate(n_steps)
     fused = fused_loop_rate(max(n_steps, 100_000))
     base = loop["steps_per_s"]
-    baseline = "Python loop without ROS"
     add(
         Figure(
             "lockstep",
@@ -565,264 +590,265 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
             "baseline: fused njit closed_loop",
             fused,
             "steps/s",
-            baseline=baseline,
+            baseline=BASELINE,
             ratio=fused / base,
             command=COMMAND,
         )
     )
 
-    work_root = Path(tempfile.mkdtemp(prefix="hls_bench_lockstep_"))
-    saved_mode = os.environ.get("RMW_FASTRTPS_PUBLICATION_MODE")
+    return base
+
+
+def _process_graphs(
+    work_root: Path, duration_s: float, quick: bool, floors: "Floors", base: float, add
+) -> None:
+    """(a) The graph in separate processes, each variant against its floors (measured before
+    and after the runs)."""
+    import rclpy
+
+    # (a) separate processes. The default environment of `hls run` first.
+    process_variants = [("events", "SYNCHRONOUS", False), ("events", "SYNCHRONOUS", True)]
+    if not quick:
+        process_variants = (
+            [("single_threaded", "ASYNCHRONOUS", False), ("events", "ASYNCHRONOUS", False)]
+            + process_variants
+            + [("events", "ASYNCHRONOUS", True)]
+        )
+    process_settings = list(dict.fromkeys((e, p) for e, p, _ in process_variants))
+    process_graph_settings = list(dict.fromkeys(process_variants))
+    for executor, publication in process_settings:
+        floors.measure(2, executor, publication)
+    for executor, publication, recorder in process_graph_settings:
+        floors.measure_graph(2, executor, publication, recorder)
+    graph_rows = []
+    rclpy.init()
     try:
-        # (a) separate processes. The default environment of `hls run` first.
-        process_variants = [("events", "SYNCHRONOUS", False), ("events", "SYNCHRONOUS", True)]
-        if not quick:
-            process_variants = (
-                [("single_threaded", "ASYNCHRONOUS", False), ("events", "ASYNCHRONOUS", False)]
-                + process_variants
-                + [("events", "ASYNCHRONOUS", True)]
+        for i, (executor, publication, recorder) in enumerate(process_variants):
+            rate, codes = _process_run(work_root / f"proc{i}", duration_s, recorder, executor, publication)
+            target = ">= 5000"
+            figure = Figure(
+                "lockstep",
+                f"(a) processes, {executor}, {publication.lower()}{', + recorder' if recorder else ''}",
+                rate,
+                "steps/s",
+                target=target,
+                met=rate >= 5000,
+                baseline=BASELINE,
+                ratio=rate / base,
+                command=COMMAND,
+                extra={
+                    "rtf_10khz": rate / CONTROL_RATE_HZ,
+                    "exit_codes": codes,
+                    "executor": executor,
+                    "publication": publication,
+                    "recorder": recorder,
+                },
             )
-        # The graph floors run several times slower than the ping-pong: shorter rounds.
-        floors = Floors(min(n_steps, 10_000), 3, work_root / "floors", graph_n=1500 if quick else 5000)
-        process_settings = list(dict.fromkeys((e, p) for e, p, _ in process_variants))
-        process_graph_settings = list(dict.fromkeys(process_variants))
-        for executor, publication in process_settings:
-            floors.measure(2, executor, publication)
-        for executor, publication, recorder in process_graph_settings:
-            floors.measure_graph(2, executor, publication, recorder)
-        graph_rows = []
-        rclpy.init()
-        try:
-            for i, (executor, publication, recorder) in enumerate(process_variants):
-                rate, codes = _process_run(
-                    work_root / f"proc{i}", duration_s, recorder, executor, publication
-                )
-                target = ">= 5000"
-                figure = Figure(
+            graph_rows.append((figure, (2, executor, publication)))
+    finally:
+        rclpy.shutdown()
+    # Again after the graph runs: a load change during them shows as two floors.
+    for executor, publication in process_settings:
+        floors.measure(2, executor, publication)
+    for executor, publication, recorder in process_graph_settings:
+        floors.measure_graph(2, executor, publication, recorder)
+    for figure, key in graph_rows:
+        recorder = figure.extra["recorder"]
+        for row in _with_floor(
+            figure,
+            floors.best(*key),
+            FRACTION_GOALS[(False, recorder)],
+            floors.best_graph(*key, recorder),
+        ):
+            add(row)
+
+
+def _composed_graphs(
+    work_root: Path, duration_s: float, quick: bool, floors: "Floors", base: float, add
+) -> None:
+    """(b) The graph composed in one process, each variant against its floors, with the
+    controller's compute time from the bag when the recorder runs."""
+    composed_variants = [(False, True, True), (True, True, True)]
+    if not quick:
+        composed_variants = [(True, False, False), (True, True, False)] + composed_variants
+    composed_settings = list(
+        dict.fromkeys(
+            ("events", "SYNCHRONOUS" if synchronous else "ASYNCHRONOUS")
+            for _, synchronous, _ in composed_variants
+        )
+    )
+    composed_graph_settings = list(
+        dict.fromkeys(
+            Floors.graph_key(
+                1, "events", "SYNCHRONOUS" if synchronous else "ASYNCHRONOUS", recorder, share_clock
+            )
+            for recorder, synchronous, share_clock in composed_variants
+        )
+    )
+    for executor, publication in composed_settings:
+        floors.measure(1, executor, publication)
+    for _, executor, publication, step in composed_graph_settings:
+        floors.measure_graph(1, executor, publication, step.recorder, step.shared_clock)
+    composed_rows = []
+    for i, (recorder, synchronous, share_clock) in enumerate(composed_variants):
+        result = _composed_run(work_root / f"comp{i}", duration_s, recorder, synchronous, share_clock)
+        rate = float(result["steps_per_s"])
+        label = (
+            f"(b) composed, events, {'synchronous' if synchronous else 'asynchronous'}"
+            f"{', shared clock' if share_clock else ''}{', + recorder' if recorder else ''}"
+        )
+        rows = [
+            (
+                Figure(
                     "lockstep",
-                    f"(a) processes, {executor}, {publication.lower()}{', + recorder' if recorder else ''}",
+                    label,
                     rate,
                     "steps/s",
-                    target=target,
-                    met=rate >= 5000,
-                    baseline=baseline,
+                    target=">= 10000",
+                    met=rate >= 10_000,
+                    baseline=BASELINE,
                     ratio=rate / base,
                     command=COMMAND,
                     extra={
                         "rtf_10khz": rate / CONTROL_RATE_HZ,
-                        "exit_codes": codes,
-                        "executor": executor,
-                        "publication": publication,
                         "recorder": recorder,
+                        "synchronous": synchronous,
+                        "shared_clock": share_clock,
                     },
-                )
-                graph_rows.append((figure, (2, executor, publication)))
-        finally:
-            rclpy.shutdown()
-        # Again after the graph runs: a load change during them shows as two floors.
-        for executor, publication in process_settings:
-            floors.measure(2, executor, publication)
-        for executor, publication, recorder in process_graph_settings:
-            floors.measure_graph(2, executor, publication, recorder)
-        for figure, key in graph_rows:
-            recorder = figure.extra["recorder"]
-            for row in _with_floor(
-                figure,
-                floors.best(*key),
-                FRACTION_GOALS[(False, recorder)],
-                floors.best_graph(*key, recorder),
-            ):
-                add(row)
-
-        # (b) composed in one process.
-        composed_variants = [(False, True, True), (True, True, True)]
-        if not quick:
-            composed_variants = [(True, False, False), (True, True, False)] + composed_variants
-        composed_settings = list(
-            dict.fromkeys(
-                ("events", "SYNCHRONOUS" if synchronous else "ASYNCHRONOUS")
-                for _, synchronous, _ in composed_variants
-            )
-        )
-        composed_graph_settings = list(
-            dict.fromkeys(
-                Floors.graph_key(
-                    1, "events", "SYNCHRONOUS" if synchronous else "ASYNCHRONOUS", recorder, share_clock
-                )
-                for recorder, synchronous, share_clock in composed_variants
-            )
-        )
-        for executor, publication in composed_settings:
-            floors.measure(1, executor, publication)
-        for _, executor, publication, step in composed_graph_settings:
-            floors.measure_graph(1, executor, publication, step.recorder, step.shared_clock)
-        composed_rows = []
-        for i, (recorder, synchronous, share_clock) in enumerate(composed_variants):
-            result = _composed_run(work_root / f"comp{i}", duration_s, recorder, synchronous, share_clock)
-            rate = float(result["steps_per_s"])
-            label = (
-                f"(b) composed, events, {'synchronous' if synchronous else 'asynchronous'}"
-                f"{', shared clock' if share_clock else ''}{', + recorder' if recorder else ''}"
-            )
-            rows = [
-                (
-                    Figure(
-                        "lockstep",
-                        label,
-                        rate,
-                        "steps/s",
-                        target=">= 10000",
-                        met=rate >= 10_000,
-                        baseline=baseline,
-                        ratio=rate / base,
-                        command=COMMAND,
-                        extra={
-                            "rtf_10khz": rate / CONTROL_RATE_HZ,
-                            "recorder": recorder,
-                            "synchronous": synchronous,
-                            "shared_clock": share_clock,
-                        },
-                    ),
-                    (1, "events", "SYNCHRONOUS" if synchronous else "ASYNCHRONOUS"),
                 ),
+                (1, "events", "SYNCHRONOUS" if synchronous else "ASYNCHRONOUS"),
+            ),
+            (
+                Figure(
+                    "lockstep",
+                    "    real-time factor at 10 kHz",
+                    rate / CONTROL_RATE_HZ,
+                    "",
+                    target=">= 1.0",
+                    met=rate >= CONTROL_RATE_HZ,
+                ),
+                None,
+            ),
+        ]
+        if recorder and result["bag"] is not None:
+            p50, p99 = _controller_compute_times(Path(result["bag"]))
+            rows += [
                 (
                     Figure(
                         "lockstep",
-                        "    real-time factor at 10 kHz",
-                        rate / CONTROL_RATE_HZ,
-                        "",
-                        target=">= 1.0",
-                        met=rate >= CONTROL_RATE_HZ,
+                        "    controller compute_time_s (bag) p50",
+                        p50,
+                        "us",
+                        target="< 50",
+                        met=p50 < 50,
                     ),
                     None,
                 ),
+                (Figure("lockstep", "    controller compute_time_s (bag) p99", p99, "us"), None),
             ]
-            if recorder and result["bag"] is not None:
-                p50, p99 = _controller_compute_times(Path(result["bag"]))
-                rows += [
-                    (
-                        Figure(
-                            "lockstep",
-                            "    controller compute_time_s (bag) p50",
-                            p50,
-                            "us",
-                            target="< 50",
-                            met=p50 < 50,
-                        ),
-                        None,
-                    ),
-                    (Figure("lockstep", "    controller compute_time_s (bag) p99", p99, "us"), None),
-                ]
-            composed_rows += rows
-        for executor, publication in composed_settings:
-            floors.measure(1, executor, publication)
-        for _, executor, publication, step in composed_graph_settings:
-            floors.measure_graph(1, executor, publication, step.recorder, step.shared_clock)
-        for figure, key in composed_rows:
-            if key:
-                recorder = figure.extra["recorder"]
-                rows = _with_floor(
-                    figure,
-                    floors.best(*key),
-                    FRACTION_GOALS[(True, recorder)],
-                    floors.best_graph(*key, recorder, figure.extra["shared_clock"]),
-                )
-            else:
-                rows = [figure]
-            for row in rows:
-                add(row)
-        for figure in floors.figures():
-            add(figure)
-
-        # Per-call wall time of the two loop callbacks inside the composed graph.
-        from ballscrew_sim.sim_node import SimNode
-        from hls_controller.controller_node import ControllerNode
-        from hls_controller.reference_node import ReferenceNode
-
-        # The step budget (the same timed run): the loop callbacks, the numerics and the
-        # publishes inside them, the recorder's writes, and what is left for the executor.
-        from ballscrew_sim.simulator import SimulatorCore
-        from hls_controller.runtime import ControllerRuntime
-        from hls_tools.bag.writer import BagWriter
-
-        with (
-            _CallTimer(SimNode, "_on_command") as sim_timer,
-            _CallTimer(ControllerNode, "_on_measurement") as ctrl_timer,
-            _CallTimer(ReferenceNode, "_on_clock") as ref_timer,
-            _CallTimer(SimulatorCore, "on_command") as core_timer,
-            _CallTimer(ControllerRuntime, "step") as runtime_timer,
-            _CallTimer(BagWriter, "write") as write_timer,
-            _PublishTimer() as publish_timer,
-        ):
-            timed = _composed_run(work_root / "timed", min(duration_s, 0.5), True, True, True)
-        floor = floors.best(1, "events", "SYNCHRONOUS")
-        graph_floor = floors.best_graph(1, "events", "SYNCHRONOUS", True, True)
-        sim_label, ctrl_label = "sim _on_command", "controller _on_measurement"
-        budget = step_budget(
-            int(timed["steps"]),
-            int(timed["steps"]) / float(timed["steps_per_s"]),
-            floor.steps_per_s if floor else None,
-            COMPOSED_RECORDER_GOAL,
-            {
-                sim_label: sim_timer.times_ns,
-                ctrl_label: ctrl_timer.times_ns,
-                "recorder RecorderNode writes (BagWriter.write)": write_timer.times_ns,
-            },
-            {
-                "plant sub-steps and the measurement (SimulatorCore.on_command)": (
-                    sim_label,
-                    core_timer.times_ns,
-                ),
-                "controller update (ControllerRuntime.step)": (ctrl_label, runtime_timer.times_ns),
-            },
-            publish_timer,
-            _loop_publishers(publish_timer),
-            graph_floor_steps_per_s=graph_floor.steps_per_s if graph_floor else None,
-        )
-        print(
-            f"  step budget of the composed graph (synchronous, shared clock, + recorder; "
-            f"timed run: {float(timed['steps_per_s']):,.0f} steps/s):"
-        )
-        for i, (label, us, extra) in enumerate(budget):
-            add(
-                Figure(
-                    "lockstep",
-                    f"{'  ' if i else ''}step budget: {label}",
-                    us,
-                    "us",
-                    command=COMMAND,
-                    extra={**extra, "steps_per_s": timed["steps_per_s"]},
-                )
+        composed_rows += rows
+    for executor, publication in composed_settings:
+        floors.measure(1, executor, publication)
+    for _, executor, publication, step in composed_graph_settings:
+        floors.measure_graph(1, executor, publication, step.recorder, step.shared_clock)
+    for figure, key in composed_rows:
+        if key:
+            recorder = figure.extra["recorder"]
+            rows = _with_floor(
+                figure,
+                floors.best(*key),
+                FRACTION_GOALS[(True, recorder)],
+                floors.best_graph(*key, recorder, figure.extra["shared_clock"]),
             )
-        for label, timer in (
-            ("sim _on_command (3 publishes)", sim_timer),
-            ("controller _on_measurement (2 publishes)", ctrl_timer),
-            ("reference _on_clock (1 publish)", ref_timer),
-        ):
-            if not timer.times_ns:  # the trajectory reference has no per-step callback
-                print(f"  composed callback: {label}: not called")
-                continue
-            us = [t / 1e3 for t in timer.times_ns]
-            add(
-                Figure(
-                    "lockstep",
-                    f"composed callback: {label} p50",
-                    percentile(us, 50),
-                    "us",
-                    target="< 50",
-                    met=percentile(us, 50) < 50,
-                    extra={"p99_us": percentile(us, 99), "calls": len(us)},
-                )
-            )
-    finally:
-        if saved_mode is None:
-            os.environ.pop("RMW_FASTRTPS_PUBLICATION_MODE", None)
         else:
-            os.environ["RMW_FASTRTPS_PUBLICATION_MODE"] = saved_mode
-        shutil.rmtree(work_root, ignore_errors=True)
-    if out_dir is not None:
-        _plot(figures, Path(out_dir) / "lockstep.png")
-    return figures
+            rows = [figure]
+        for row in rows:
+            add(row)
+
+
+def _step_budget(work_root: Path, duration_s: float, floors: "Floors", add) -> None:
+    """Where a composed step's time goes (the loop callbacks, the numerics and publishes in
+    them, the recorder's writes, the rest), and the callbacks' per-call wall time."""
+    # Per-call wall time of the two loop callbacks inside the composed graph.
+    from ballscrew_sim.sim_node import SimNode
+    from hls_controller.controller_node import ControllerNode
+    from hls_controller.reference_node import ReferenceNode
+
+    # The step budget (the same timed run): the loop callbacks, the numerics and the
+    # publishes inside them, the recorder's writes, and what is left for the executor.
+    from ballscrew_sim.simulator import SimulatorCore
+    from hls_controller.runtime import ControllerRuntime
+    from hls_tools.bag.writer import BagWriter
+
+    with (
+        _CallTimer(SimNode, "_on_command") as sim_timer,
+        _CallTimer(ControllerNode, "_on_measurement") as ctrl_timer,
+        _CallTimer(ReferenceNode, "_on_clock") as ref_timer,
+        _CallTimer(SimulatorCore, "on_command") as core_timer,
+        _CallTimer(ControllerRuntime, "step") as runtime_timer,
+        _CallTimer(BagWriter, "write") as write_timer,
+        _PublishTimer() as publish_timer,
+    ):
+        timed = _composed_run(work_root / "timed", min(duration_s, 0.5), True, True, True)
+    floor = floors.best(1, "events", "SYNCHRONOUS")
+    graph_floor = floors.best_graph(1, "events", "SYNCHRONOUS", True, True)
+    sim_label, ctrl_label = "sim _on_command", "controller _on_measurement"
+    budget = step_budget(
+        int(timed["steps"]),
+        int(timed["steps"]) / float(timed["steps_per_s"]),
+        floor.steps_per_s if floor else None,
+        COMPOSED_RECORDER_GOAL,
+        {
+            sim_label: sim_timer.times_ns,
+            ctrl_label: ctrl_timer.times_ns,
+            "recorder RecorderNode writes (BagWriter.write)": write_timer.times_ns,
+        },
+        {
+            "plant sub-steps and the measurement (SimulatorCore.on_command)": (
+                sim_label,
+                core_timer.times_ns,
+            ),
+            "controller update (ControllerRuntime.step)": (ctrl_label, runtime_timer.times_ns),
+        },
+        publish_timer,
+        _loop_publishers(publish_timer),
+        graph_floor_steps_per_s=graph_floor.steps_per_s if graph_floor else None,
+    )
+    print(
+        f"  step budget of the composed graph (synchronous, shared clock, + recorder; "
+        f"timed run: {float(timed['steps_per_s']):,.0f} steps/s):"
+    )
+    for i, (label, us, extra) in enumerate(budget):
+        add(
+            Figure(
+                "lockstep",
+                f"{'  ' if i else ''}step budget: {label}",
+                us,
+                "us",
+                command=COMMAND,
+                extra={**extra, "steps_per_s": timed["steps_per_s"]},
+            )
+        )
+    for label, timer in (
+        ("sim _on_command (3 publishes)", sim_timer),
+        ("controller _on_measurement (2 publishes)", ctrl_timer),
+        ("reference _on_clock (1 publish)", ref_timer),
+    ):
+        if not timer.times_ns:  # the trajectory reference has no per-step callback
+            print(f"  composed callback: {label}: not called")
+            continue
+        us = [t / 1e3 for t in timer.times_ns]
+        add(
+            Figure(
+                "lockstep",
+                f"composed callback: {label} p50",
+                percentile(us, 50),
+                "us",
+                target="< 50",
+                met=percentile(us, 50) < 50,
+                extra={"p99_us": percentile(us, 99), "calls": len(us)},
+            )
+        )
 
 
 def _loop_publishers(publishes: _PublishTimer) -> Dict[str, str]:
