@@ -1,5 +1,7 @@
 """The design hls commission writes (design.yaml), run through the ROS graph on the axis it
-was identified on (the simulator with the true axis file): a 1 mm step settles within ±1 µm."""
+was identified on (the simulator with the true axis file): a 1 mm step settles within ±1 µm,
+on a rigid axis and on one with a first resonance (228.5 Hz), each with the controller's
+hybrid integrator as design.yaml sets it."""
 
 from __future__ import annotations
 
@@ -7,7 +9,7 @@ import numpy as np
 import pytest
 
 from hls_bringup.composed import run_composed
-from hls_tools.bag import read_bag
+from hls_tools.bag import read_bag, read_records
 from tests.hls_commission.conftest import commissioned
 
 DURATION_S = 1.5
@@ -17,9 +19,11 @@ FOR_GOOD_S = 0.2  # the last part of the run that must stay inside the band
 
 @pytest.mark.ros
 @pytest.mark.slow
-def test_the_design_settles_a_step_on_the_axis_through_the_ros_graph(tmp_path):
-    truth, result, log = commissioned(tmp_path / "commission", seed=1, resonance=False)
+@pytest.mark.parametrize("seed, resonance", [(1, False), (4, True)], ids=["rigid", "resonant"])
+def test_the_design_settles_a_step_on_the_axis_through_the_ros_graph(tmp_path, seed, resonance):
+    truth, result, log = commissioned(tmp_path / "commission", seed=seed, resonance=resonance)
     assert result.status == "done", (result.message, log)
+    assert result.controller_parameters["hybrid_integrator.enabled"] is True
     simulator = tmp_path / "simulator.yaml"
     simulator.write_text(
         f"/**/ballscrew_sim:\n  ros__parameters:\n    axis_file: {tmp_path / 'commission' / 'truth.yaml'}\n"
@@ -44,5 +48,14 @@ def test_the_design_settles_a_step_on_the_axis_through_the_ros_graph(tmp_path):
     reference = data.controller_state["reference_m"]
     error = reference - data.true_state.position_m
     assert reference[-1] - reference[0] == pytest.approx(1e-3)
+    # ... with the hybrid integrator design.yaml gave the controller.
+    [(_, (parameters, _gains))] = read_records(tmp_path / "run" / "bag", "controller")[-1:]
+    assert parameters["hybrid_integrator.enabled"] is True
+    assert parameters["hybrid_integrator.breakaway_ramp_a_per_s"] == pytest.approx(
+        result.controller_parameters["hybrid_integrator.breakaway_ramp_a_per_s"]
+    )
     late = t >= t[-1] - FOR_GOOD_S
+    print(
+        f"seed {seed}: |error| <= {np.max(np.abs(error[late])) * 1e6:.3f} µm over the last {FOR_GOOD_S:g} s"
+    )
     assert np.max(np.abs(error[late])) <= BAND_M, np.max(np.abs(error[late]))

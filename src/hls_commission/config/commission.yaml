@@ -35,6 +35,11 @@ commission:
     min_crossover_rad_s: 150.0  # the automatic crossover is not lowered below this
     min_phase_margin_deg: 30.0  # a design must keep at least this phase margin on the measured FRF
     min_gain_margin_db: 6.0     # and this gain margin
+  hybrid_integrator:            # stage 6: the controller's hybrid integrator (no hunting against stiction), chosen on the twin
+    enabled: true               # false: the design alone (its integrator always on)
+    slowest_ramp_a_per_s: 25.0  # breakaway ramps tried on the twin: this one, then doubled
+    ramps: 4                    # how many at most (25, 50, 100, 200 A/s): the first whose twin step settles into ±1 µm is kept
+    breakaway_brake_a: 0.05     # counter-command at breakaway [A]; its force must stay below the static friction
   twin_step:                    # the step of the identified axis (the digital twin) under the design
     amplitude_m: 1.0e-3
     duration_s: 1.0

@@ -27,7 +27,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict, List, Optional, TextIO
+from typing import Any, Dict, List, Optional, TextIO, Tuple
 
 import numpy as np
 
@@ -35,6 +35,7 @@ from hls_common.axis import Axis
 from hls_common.errors import HlsError
 from hls_common.params_file import dump_params_file
 from hls_controller.drive import Drive, DriveError, drive_plugins, load_drive
+from hls_controller.hybrid_integrator import HybridIntegrator
 
 from . import figures
 from .design_check import DesignCheck, design_for_plant
@@ -71,6 +72,10 @@ class CommissionResult:
     design: Optional[DesignCheck] = None
     identified: Optional[Axis] = None
     twin: Optional[StepResponse] = None
+    #: The controller's parameters the design goes with (its hybrid integrator), if any.
+    controller_parameters: Dict[str, Any] = field(default_factory=dict)
+    #: ``(breakaway ramp [A/s], twin step metrics)`` of each hybrid integrator tried.
+    twin_tries: List[Tuple[float, Dict[str, float]]] = field(default_factory=list)
     stage_seconds: Dict[str, float] = field(default_factory=dict)
     skipped_periods: int = 0
     missing_measurements: int = 0
@@ -376,9 +381,12 @@ def _write_outputs(result: CommissionResult, runner: Optional[StageRunner], prog
         }
         figures.loop_figure(result.frf, check, out / "loop.png")
         if check.accepted:
-            dump_params_file({"/**/design_node": check.parameters}, out / "design.yaml")
-            result.files.append(out / "design.yaml")
             _twin_step(result, progress)
+            sections: Dict[str, Any] = {"/**/design_node": check.parameters}
+            if result.controller_parameters:
+                sections["/**/hls_controller"] = result.controller_parameters
+            dump_params_file(sections, out / "design.yaml")
+            result.files.append(out / "design.yaml")
             if result.twin is not None:
                 summary["twin_step"] = result.twin.metrics()
     (out / "identification.json").write_text(json.dumps(summary, indent=2, default=_json))
@@ -397,25 +405,53 @@ def _json(value: Any) -> Any:
 
 
 def _twin_step(result: CommissionResult, progress: _Progress) -> None:
-    """The design's step on the identified axis through the ``simulated`` plugin, if any."""
+    """The design's step on the identified axis through the ``simulated`` plugin, if any:
+    with each breakaway ramp of the hybrid integrator to try (:func:`_hybrid_tries`), the
+    one kept (:func:`_kept_try`) going into ``design.yaml``'s controller section."""
     if "simulated" not in drive_plugins():
         progress.line("  no 'simulated' drive plugin installed: no step of the twin")
         return
     axis = result.identified
-    twin = load_drive(
-        "simulated",
-        control_period_s=axis["drive.control_period_s"],
-        params_file=str(result.out / "identified.yaml"),
-    )
     settings = result.settings
-    result.twin = step_response(
-        twin,
-        result.design.result,
-        settings["twin_step.amplitude_m"],
-        settings["twin_step.duration_s"],
-        axis["drive.current_limit_a"],
-        (axis["travel.min_m"], axis["travel.max_m"]),
-    )
+    tries = []
+    for hybrid in _hybrid_tries(settings):
+        twin = load_drive(
+            "simulated",
+            control_period_s=axis["drive.control_period_s"],
+            params_file=str(result.out / "identified.yaml"),
+        )
+        step = step_response(
+            twin,
+            result.design.result,
+            settings["twin_step.amplitude_m"],
+            settings["twin_step.duration_s"],
+            axis["drive.current_limit_a"],
+            (axis["travel.min_m"], axis["travel.max_m"]),
+            hybrid,
+        )
+        tries.append((hybrid, step))
+        settled = math.isfinite(step.metrics()["settling_time_1um_s"])
+        if hybrid.enabled:
+            m = step.metrics()
+            progress.line(
+                f"  twin step, hybrid integrator ramp {hybrid.breakaway_ramp_a_per_s:g} A/s: settled "
+                + (
+                    f"after {m['settling_time_1um_s'] * 1e3:.0f} ms"
+                    if math.isfinite(m["settling_time_1um_s"])
+                    else "never"
+                )
+                + f", holds within {m['held_error_m'] * 1e6:.2f} µm"
+            )
+        if settled:
+            break  # the slowest ramp that settles is the one kept (_kept_try)
+    hybrid, result.twin = _kept_try(tries)
+    result.twin_tries = [(h.breakaway_ramp_a_per_s, step.metrics()) for h, step in tries if h.enabled]
+    if hybrid.enabled:
+        result.controller_parameters = {
+            "hybrid_integrator.enabled": True,
+            "hybrid_integrator.breakaway_ramp_a_per_s": hybrid.breakaway_ramp_a_per_s,
+            "hybrid_integrator.breakaway_brake_a": hybrid.breakaway_brake_a,
+        }
     m = result.twin.metrics()
     settled = (
         f"into ±1 µm after {m['settling_time_1um_s'] * 1e3:.0f} ms"
@@ -432,3 +468,28 @@ def _twin_step(result: CommissionResult, progress: _Progress) -> None:
         f"The design on the identified axis (twin): overshoot {m['overshoot_pct']:.2f} %, {settled}",
     )
     progress.line(f"  twin step: overshoot {m['overshoot_pct']:.2f} %, {settled}")
+
+
+def _hybrid_tries(settings) -> List[HybridIntegrator]:
+    """The hybrid integrators to try: ``ramps`` breakaway ramps from the slowest, each twice
+    the last; the integrator off when ``hybrid_integrator.enabled`` is false."""
+    if not settings["hybrid_integrator.enabled"]:
+        return [HybridIntegrator()]
+    return [
+        HybridIntegrator(
+            enabled=True,
+            breakaway_ramp_a_per_s=settings["hybrid_integrator.slowest_ramp_a_per_s"] * 2.0**k,
+            breakaway_brake_a=settings["hybrid_integrator.breakaway_brake_a"],
+        )
+        for k in range(settings["hybrid_integrator.ramps"])
+    ]
+
+
+def _kept_try(tries: List[Tuple[HybridIntegrator, StepResponse]]) -> Tuple[HybridIntegrator, StepResponse]:
+    """The first try (the slowest ramp) whose twin step settles into ±1 µm for good: a slow
+    ramp breaks away without loading the screw's compliance, which a fast one overshoots
+    with. Else the try that holds best."""
+    for hybrid, step in tries:
+        if math.isfinite(step.metrics()["settling_time_1um_s"]):
+            return hybrid, step
+    return min(tries, key=lambda t: t[1].metrics()["held_error_m"])

@@ -156,6 +156,26 @@ def write_report(result) -> Path:
             "![twin step](twin_step.png)",
             "",
         ]
+    if result.twin_tries:
+        kept = result.controller_parameters.get("hybrid_integrator.breakaway_ramp_a_per_s")
+        lines += [
+            "The controller runs its hybrid integrator (no hunting against static friction), with "
+            "the breakaway ramp chosen on the twin: the slowest tried whose step settles into "
+            "±1 µm for good (a slow ramp breaks away without loading the screw's compliance; "
+            "a faster one is tried only when it does not). `design.yaml` carries it for the "
+            "controller (`hls_controller` section).",
+            "",
+            "| breakaway ramp [A/s] | overshoot [%] | into ±1 µm [ms] | holds within [µm] | kept |",
+            "|---|---|---|---|---|",
+        ]
+        for ramp, m in result.twin_tries:
+            settle = m["settling_time_1um_s"]
+            lines.append(
+                f"| {ramp:g} | {m['overshoot_pct']:.2f} | "
+                + (f"{settle * 1e3:.0f}" if math.isfinite(settle) else "never")
+                + f" | {m['held_error_m'] * 1e6:.2f} | {'yes' if ramp == kept else ''} |"
+            )
+        lines.append("")
     files = sorted(p.name for p in result.out.iterdir() if p.is_file() and p.name != "report.md")
     lines += ["## Files", ""] + [f"- `{name}`" for name in files] + [""]
     path = result.out / "report.md"

@@ -124,9 +124,12 @@ class Settings(Mapping[str, Any]):
             "design.min_phase_margin_deg",
             "design.min_gain_margin_db",
             "twin_step.duration_s",
+            "hybrid_integrator.slowest_ramp_a_per_s",
         ):
             if not v[name] > 0.0:
                 raise bad(name, "must be > 0")
+        if v["hybrid_integrator.breakaway_brake_a"] < 0.0:
+            raise bad("hybrid_integrator.breakaway_brake_a", "must be >= 0 (0: no brake)")
         for name in ("friction.max_speed_m_s", "frf.amplitude_a", "frf.speed_m_s", "design.crossover_rad_s"):
             if v[name] < 0.0:
                 raise bad(name, "must be >= 0 (0: planned)")
@@ -140,6 +143,7 @@ class Settings(Mapping[str, Any]):
             ("frf.lines", 4),
             ("model.max_delay_periods", 0),
             ("frf.seed", 0),
+            ("hybrid_integrator.ramps", 1),
         ):
             if v[name] < least:
                 raise bad(name, f"must be >= {least}")

@@ -17,6 +17,7 @@ import numpy as np
 from hls_controller.discrete_controller import ControllerOptions
 from hls_controller.drive import Drive
 from hls_controller.gains import gains_from_params
+from hls_controller.hybrid_integrator import HybridIntegrator
 from hls_controller.runtime import ControllerRuntime
 from hls_design.design import DesignResult
 
@@ -40,7 +41,8 @@ class StepResponse:
         return self.reference_m - self.position_m
 
     def metrics(self) -> Dict[str, float]:
-        """Overshoot [%], the time into ±1 µm for good [s] (NaN: never), final error [m]."""
+        """Overshoot [%], the time into ±1 µm for good [s] (NaN: never), final error [m], the
+        largest error over the last fifth of the run [m] (how well it holds)."""
         after = self.time_s >= _STEP_AT_S
         start = self.reference_m[0]
         amplitude = self.reference_m[-1] - start
@@ -57,6 +59,7 @@ class StepResponse:
             "overshoot_pct": float(max(0.0, 100.0 * (travel.max() - 1.0))),
             "settling_time_1um_s": settle,
             "final_error_m": float(self.error_m[-1]),
+            "held_error_m": float(np.max(np.abs(self.error_m[-max(1, self.error_m.size // 5) :]))),
             "peak_current_a": float(np.max(np.abs(self.command_a))),
         }
 
@@ -68,11 +71,13 @@ def step_response(
     duration_s: float,
     current_limit_a: float,
     travel_m: tuple,
+    hybrid: HybridIntegrator = HybridIntegrator(),
 ) -> StepResponse:
-    """Run the step on ``drive`` (enabled for it, disabled after, whatever happens)."""
+    """Run the step on ``drive`` (enabled for it, disabled after, whatever happens), the
+    controller with the hybrid integrator ``hybrid`` (off by default)."""
     period_s = drive.control_period_s
     runtime = ControllerRuntime(
-        ControllerOptions(current_limit_a=current_limit_a),
+        ControllerOptions(current_limit_a=current_limit_a, hybrid_integrator=hybrid),
         travel_min_m=travel_m[0],
         travel_max_m=travel_m[1],
         control_period_s=period_s,
