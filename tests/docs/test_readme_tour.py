@@ -16,7 +16,9 @@ from typing import List
 
 import pytest
 
-pytestmark = [pytest.mark.ros, pytest.mark.slow]
+# Five steps of a new user, two of them runs through the graph: about 4 min on a quiet
+# 2-core machine, more beside the other worker.
+pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.timeout(900)]
 
 REPO = Path(__file__).resolve().parents[2]
 #: Stop a block's background jobs when it ends, and wait for them.
