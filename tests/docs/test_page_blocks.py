@@ -23,6 +23,9 @@ A ``sh`` block on a page under ``docs/`` carries a marker on the line above it,
     file it ships;
 ``needs-machines``
     several machines (a Dask cluster);
+``needs-hardware``
+    a real drive on a real bus, or a host that carries its period (the CANopen recipe at
+    1 kHz): its ``hls`` options are checked;
 ``make``
     a target of the Makefile, the commands ``.ci/run`` and a stop run: ``make -n`` knows it.
 
@@ -48,7 +51,17 @@ from tests.docs.test_readme_tour import REPO, _STOP_JOBS, tour_blocks
 DOCS = REPO / "docs"
 #: Pages run block by block by a test of their own, and that test.
 PAGE_RUNNERS = {"regression.md": REPO / "tests" / "system" / "test_regression_workflow.py"}
-KINDS = ("run", "run-realtime", "same-as-readme", "long", "terminals", "needs-ros2", "needs-machines", "make")
+KINDS = (
+    "run",
+    "run-realtime",
+    "same-as-readme",
+    "long",
+    "terminals",
+    "needs-ros2",
+    "needs-machines",
+    "needs-hardware",
+    "make",
+)
 _BLOCK = re.compile(r"(?:<!-- block: ([a-z0-9-]+) -->\n)?```sh\n(.*?)```", re.S)
 
 
