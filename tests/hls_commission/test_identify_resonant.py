@@ -7,7 +7,9 @@ import pytest
 
 from .plants import check_identification, relative
 
-SEEDS = (3, 4)
+#: Seed 6 (298 Hz, Fs 142 N) is the axis whose proportional holding loop stops 0.25 mm into
+#: the envelope's 0.5 mm move: static friction's lag, which the move check allows for.
+SEEDS = (3, 4, 6)
 
 
 @pytest.mark.slow

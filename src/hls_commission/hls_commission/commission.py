@@ -173,7 +173,10 @@ def commission(
         )
         runner = StageRunner(drive, envelope, holding, settings["clock"], progress.fraction)
         margin = 2.0 * holding.lag_m(envelope.current_a) + 1e-3
-        _envelope_stage(runner, envelope, period_s, margin)
+        # The holding loop is proportional: static friction stops the table short of a
+        # set point by up to this lag, which the envelope's move allows for.
+        friction_lag = holding.lag_m(axis["friction.static_n"] / axis.force_per_ampere_n_per_a)
+        _envelope_stage(runner, envelope, period_s, margin, friction_lag)
         result.stage_seconds["envelope"] = time.perf_counter() - started
 
         progress.begin(2, STAGES[1])
@@ -281,7 +284,9 @@ def commission(
     return result
 
 
-def _envelope_stage(runner: StageRunner, envelope: SafetyEnvelope, period_s: float, margin_m: float) -> None:
+def _envelope_stage(
+    runner: StageRunner, envelope: SafetyEnvelope, period_s: float, margin_m: float, friction_lag_m: float
+) -> None:
     start = runner.measure_position()
     if not envelope.travel_min_m + margin_m <= start <= envelope.travel_max_m - margin_m:
         raise EnvelopeBreach(
@@ -303,9 +308,15 @@ def _envelope_stage(runner: StageRunner, envelope: SafetyEnvelope, period_s: flo
     builder.move_to(start, 5e-3)
     builder.dwell(0.1)
     record = runner.run(builder.build(), margin_m)
-    moved = float(np.nanmean(record.columns["position_m"][check.stop - 200 : check.stop]) - start)
+    # The position where the move ended: the last 20 ms of the dwell, whatever the period.
+    last = max(1, min(check.stop - check.start, round(0.02 / period_s)))
+    moved = float(np.nanmean(record.columns["position_m"][check.stop - last : check.stop]) - start)
     wanted = direction * _MOVE_CHECK_M
-    if not 0.5 < moved / wanted < 1.5:
+    # Half the move at least, less what static friction may leave of it (the file's guess of
+    # Fs against the holding loop's gain), and never less than a tenth: a move the wrong way,
+    # or far short or far past, is a wrong sign or a force constant off by a large factor.
+    least = max(0.1, 0.5 * (1.0 - friction_lag_m / _MOVE_CHECK_M))
+    if not least < moved / wanted < 1.5:
         runner.stop()
         raise EnvelopeBreach(
             "envelope",
