@@ -183,10 +183,14 @@ def commission(
         started = time.perf_counter()
         start = runner.measure_position()
         record = runner.run(friction_plan(start, axis, envelope, holding, settings, period_s), margin)
-        result.friction_data = analyse_friction(
-            record, axis.force_per_ampere_n_per_a, period_s, axis["encoder.resolution_m"]
-        )
-        result.friction = fit_friction(result.friction_data, axis)
+
+        def friction_fit(record=record):
+            data = analyse_friction(
+                record, axis.force_per_ampere_n_per_a, period_s, axis["encoder.resolution_m"]
+            )
+            return data, fit_friction(data, axis)
+
+        result.friction_data, result.friction = runner.hold_during(friction_fit, margin)
         v = result.friction.values
         progress.line(
             f"  Fs {v['friction.static_n']:.4g} N, Fc {v['friction.coulomb_n']:.4g} N, "
@@ -199,8 +203,9 @@ def commission(
 
         progress.begin(3, STAGES[2])
         started = time.perf_counter()
-        result.excitation = plan_excitation(
-            result.friction.values, axis, envelope, settings, period_s, margin
+        result.excitation = runner.hold_during(
+            lambda: plan_excitation(result.friction.values, axis, envelope, settings, period_s, margin),
+            margin,
         )
         start = runner.measure_position()
         record = runner.run(frf_plan(start, result.excitation, envelope, settings, period_s, margin), margin)

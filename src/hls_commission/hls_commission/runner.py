@@ -27,9 +27,10 @@ the exception goes on. Between stages the drive holds 0 A, enabled, the table at
 from __future__ import annotations
 
 import math
+import threading
 import time
 from dataclasses import dataclass
-from typing import Callable, Dict, List, Optional
+from typing import Callable, Dict, List, Optional, TypeVar
 
 import numpy as np
 
@@ -37,7 +38,11 @@ from hls_controller.drive import Drive
 
 from .envelope import SafetyEnvelope
 from .holding import HoldingLoop
-from .plans import Plan
+from .plans import Plan, PlanBuilder
+
+T = TypeVar("T")
+#: How long each holding plan between stages lasts [s] (the work's end is seen this often).
+_HOLD_SLICE_S = 0.05
 
 __all__ = ["MAX_MISSING_MEASUREMENTS", "RECORD_FIELDS", "StageRecord", "StageRunner"]
 
@@ -144,6 +149,37 @@ class StageRunner:
     def stop(self) -> None:
         """0 A and the drive disabled (the end of a run)."""
         self._safe_state()
+
+    def hold_during(self, work: Callable[[], T], margin_m: float) -> T:
+        """``work()`` (the analysis between two stages), with the drive's cycle kept going.
+
+        On the wall clock a real drive supervises its cycle (a CiA 402 drive faults when its
+        SYNC stops for longer than its timeout) and the analysis can take longer: ``work``
+        runs in a thread while this one holds the table where it is, in plans of
+        :data:`_HOLD_SLICE_S` labelled ``hold`` (recorded like every stage). On the drive's
+        clock, or with the drive not enabled, ``work()`` runs here.
+        """
+        if self.clock != "wall" or not self._enabled:
+            return work()
+        outcome: Dict[str, object] = {}
+
+        def run_work() -> None:
+            try:
+                outcome["value"] = work()
+            except BaseException as exc:  # noqa: BLE001 - raised again in this thread
+                outcome["error"] = exc
+
+        thread = threading.Thread(target=run_work, name="commission analysis", daemon=True)
+        thread.start()
+        position = self.measure_position()
+        while thread.is_alive():
+            builder = PlanBuilder("hold", position, self.period_s)
+            builder.dwell(_HOLD_SLICE_S, "hold")
+            self.run(builder.build(), margin_m)
+        thread.join()
+        if "error" in outcome:
+            raise outcome["error"]  # type: ignore[misc]
+        return outcome["value"]  # type: ignore[return-value]
 
     def run(self, plan: Plan, margin_m: float) -> StageRecord:
         """Run ``plan`` (the envelope checks its reference with ``margin_m`` first).
