@@ -50,7 +50,15 @@ __all__ = [
 
 #: A pass stuck when over this many periods the table went less than half its way.
 STICK_PERIODS = 20
-_REST_PERIODS = 50  # a breakaway ramp's first periods: the table at rest
+_REST_S = 5e-3  # a breakaway ramp's first part [s]: the table at rest
+
+
+def rest_periods(period_s: float) -> int:
+    """The periods of a breakaway ramp's rest (:data:`_REST_S`), 5 at least: enough to
+    tell the encoder's noise at rest, at any period (5 ms is 50 at 10 kHz, 1.25 at 4 ms)."""
+    return max(5, int(round(_REST_S / period_s)))
+
+
 _SPEED_TOLERANCE = 0.05  # a steady pass runs within 5 % of its reference's speed
 _BATCHES = 10  # batch means for the standard error of a pass's mean current
 _MEASURED_SHARE = 0.9  # a pass is used when at least this share of its periods measured
@@ -98,7 +106,7 @@ def friction_plan(
             builder.dwell(0.05)
             builder.ramp(
                 direction * ramp_speed,
-                rise_s + 0.02 + _REST_PERIODS * period_s,
+                rise_s + 0.02 + rest_periods(period_s) * period_s,
                 "breakaway",
                 direction=direction,
                 repeat=repeat,
@@ -206,10 +214,11 @@ def analyse_friction(
             continue
         # At rest, the encoder reads its rest position give or take its noise: the table
         # moved when it reads further from it than that noise could take it.
-        rest = position[:_REST_PERIODS]
+        at_rest = rest_periods(period_s)
+        rest = position[:at_rest]
         threshold = 3.0 * resolution_m + 8.0 * float(np.std(rest))
         moved = np.flatnonzero(np.abs(position - np.median(rest)) > threshold)
-        if moved.size == 0 or moved[0] < _REST_PERIODS:
+        if moved.size == 0 or moved[0] < at_rest:
             continue
         # The table broke away during the period after the last one the encoder read it at
         # rest, under a current between that period's and the one before.
