@@ -270,13 +270,17 @@ def design_for_plant(
         base["reduced_order"] = _TWO_MASS_ORDER
     q0 = np.asarray(design_from_params({"weight.preset": preset}).spec.q_sqrt).diagonal().copy()
     fixed = settings["design.crossover_rad_s"] > 0.0
-    target = (
-        settings["design.crossover_rad_s"]
-        if fixed
-        else design_from_params(
-            {"weight.preset": preset, "sample_time": period_s}
-        ).continuous_margins.crossover_rad_s
-    )
+    if fixed:
+        target = settings["design.crossover_rad_s"]
+    else:
+        # The preset's crossover, but no higher than the design node's check allows at this
+        # period (checks.max_crossover_fraction of Nyquist, less a tenth for the placement's
+        # tolerance): a slow drive's loop starts where it can be designed.
+        # (The continuous crossover is the preset's at any period; at a long one the preset
+        # itself fails that check, so it is taken at the design node's default period.)
+        preset_design = design_from_params({"weight.preset": preset})
+        highest = 0.9 * preset_design.spec.max_crossover_fraction * math.pi / period_s
+        target = min(preset_design.continuous_margins.crossover_rad_s, highest)
     floor = settings["design.min_crossover_rad_s"]
     attempts: List[Dict[str, float]] = []
     crossover = target
