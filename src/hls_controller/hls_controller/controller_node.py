@@ -165,13 +165,7 @@ class ControllerNode(ManagedNode):
         super().__init__(node_name, **{"namespace": topics.DEFAULT_NAMESPACE, **node_kwargs})
         self._read_parameters(params_file)
         cfg = self._config
-        self._runtime = ControllerRuntime(
-            cfg.options,
-            *cfg.reference_range,
-            cfg.use_reference_velocity,
-            cfg.bumpless,
-            control_period_s=cfg.control_period_s,
-        )
+        self._runtime = self._new_runtime()
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
 
         self._create_loop_interfaces(cfg)
@@ -191,6 +185,17 @@ class ControllerNode(ManagedNode):
             # `ros2 run` without a lifecycle manager: configure at once, activate with gains.
             self.trigger_configure()
             self._activate_when_ready()
+
+    def _new_runtime(self) -> ControllerRuntime:
+        """A fresh runtime for the config in force (no gains, no reference, counters at 0)."""
+        cfg = self._config
+        return ControllerRuntime(
+            cfg.options,
+            *cfg.reference_range,
+            cfg.use_reference_velocity,
+            cfg.bumpless,
+            control_period_s=cfg.control_period_s,
+        )
 
     def _read_parameters(self, params_file: Union[str, Path, None]) -> None:
         """Declare every parameter (typed, ranged, described) and read the config; on a bad
@@ -408,15 +413,8 @@ class ControllerNode(ManagedNode):
             self._drive_loop.close()  # the drive's bus and threads
             self._soft_limit_cuts += self._drive_loop.timing.soft_limit_cuts
             self._drive_loop = None  # a new configure builds the drive afresh
-        cfg = self._config
-        self._runtime = ControllerRuntime(
-            cfg.options,
-            *cfg.reference_range,
-            cfg.use_reference_velocity,
-            cfg.bumpless,
-            control_period_s=cfg.control_period_s,
-        )
-        self._gains = GainsAcquisition(cfg, namespace=self.get_namespace())
+        self._runtime = self._new_runtime()
+        self._gains = GainsAcquisition(self._config, namespace=self.get_namespace())
         self._watchdog_armed_wall = None
         return TransitionCallbackReturn.SUCCESS
 
