@@ -1,6 +1,11 @@
 """``hls run`` stopped by SIGINT (Ctrl-C) or SIGTERM while the graph runs: the nodes are stopped,
 the bag is closed, exit 130 with one line and no traceback (rclpy's own signal handler used
-to shut the runner's context under its supervisor: a traceback and exit 1)."""
+to shut the runner's context under its supervisor: a traceback and exit 1).
+
+A burst of SIGTERMs is what ``hls run`` gets when its parent (``hls sweep --replay``) is
+killed: the parent-death signal comes once per thread of the parent. The signals after the
+first must not cut the orderly stop short (they used to kill the runner in its ``finally``,
+leaving every node to stop on its own parent-death signal, the recorder unordered)."""
 
 from __future__ import annotations
 
@@ -16,8 +21,12 @@ from hls_tools.bag import read_bag_metadata
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
-@pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_a_stopped_run_stops_its_nodes_and_closes_the_bag(tmp_path, stop):
+@pytest.mark.parametrize(
+    "stops",
+    [[signal.SIGINT], [signal.SIGTERM], [signal.SIGTERM] * 3],
+    ids=["SIGINT", "SIGTERM", "SIGTERM-burst"],
+)
+def test_a_stopped_run_stops_its_nodes_and_closes_the_bag(tmp_path, stops):
     out = tmp_path / "run"
     run = subprocess.Popen(
         [
@@ -47,7 +56,9 @@ def test_a_stopped_run_stops_its_nodes_and_closes_the_bag(tmp_path, stop):
                 break
         else:
             pytest.fail("the run did not start stepping:\n" + "".join(lines))
-        run.send_signal(stop)
+        for stop in stops:
+            run.send_signal(stop)
+            time.sleep(0.01)
         rest, _ = run.communicate(timeout=90)
     finally:
         if run.poll() is None:
@@ -59,6 +70,10 @@ def test_a_stopped_run_stops_its_nodes_and_closes_the_bag(tmp_path, stop):
     assert "Traceback" not in output
     metadata = read_bag_metadata(out / "bag")  # closed: metadata.yaml written
     assert 0 < metadata.message_counts["/ballscrew/joint_states"] < 30000
-    for log in (out / "logs").glob("*.log"):
+    logs = sorted((out / "logs").glob("*.log"))
+    assert len(logs) == 5, logs
+    for log in logs:
         text = log.read_text(errors="replace")
         assert "Traceback" not in text and "FATAL" not in text, (log.name, text[-2000:])
+        # Stopped by the runner, in order (its SIGINT), not by a parent-death SIGTERM.
+        assert "SIGINT: stopping" in text, (log.name, text[-2000:])

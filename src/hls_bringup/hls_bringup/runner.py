@@ -17,6 +17,7 @@ of a node's log. Any of them, or a node that does not exit with 0, fails the run
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import signal
 import subprocess
@@ -24,7 +25,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Sequence
+from typing import Any, Dict, Iterator, List, Optional, Sequence
 
 from hls_common.errors import HlsError
 from hls_common.executables import INTERRUPTED_EXIT_CODE
@@ -98,16 +99,44 @@ def check_running(procs: Dict[str, _Process], error) -> None:
             )
 
 
+#: The signals that stop a run: Ctrl-C, and SIGTERM from a supervisor or a dying parent.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+def _ignore_while_stopping(_signum: int, _frame: Any) -> None:
+    """The stop under way goes on: a repeated signal must not cut it short."""
+
+
 def _raise_interrupt(signum: int, _frame: Any) -> None:
+    # The first signal ends the run; the ones after it (a parent killed with SIGKILL sends its
+    # death signal once per thread, milliseconds apart; a second Ctrl-C) would otherwise
+    # interrupt the orderly stop in the finally, and the nodes would be left to stop alone.
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, _ignore_while_stopping)
     raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
-def _sigterm_as_interrupt() -> Any:
-    """SIGTERM raises KeyboardInterrupt from now on (in the main thread only, where Python
-    runs signal handlers); returns the previous handler, or None where nothing changed."""
+@contextlib.contextmanager
+def _waiting_for_the_stop(previous_handlers: Dict[int, Any]) -> Iterator[None]:
+    """Within: SIGINT and SIGTERM do not cut the orderly stop short; after it the handlers
+    before :func:`_stop_signals_as_interrupt` are back (nothing changes without them)."""
+    if previous_handlers:
+        for sig in STOP_SIGNALS:
+            signal.signal(sig, _ignore_while_stopping)
+    try:
+        yield
+    finally:
+        for sig, handler in previous_handlers.items():
+            signal.signal(sig, handler)
+
+
+def _stop_signals_as_interrupt() -> Dict[int, Any]:
+    """SIGINT and SIGTERM raise KeyboardInterrupt once, from now on (in the main thread only,
+    where Python runs signal handlers); returns the previous handlers, empty where nothing
+    changed."""
     if threading.current_thread() is not threading.main_thread():
-        return None
-    return signal.signal(signal.SIGTERM, _raise_interrupt)
+        return {}
+    return {sig: signal.signal(sig, _raise_interrupt) for sig in STOP_SIGNALS}
 
 
 def run_scenario(
@@ -171,7 +200,7 @@ def run_scenario(
     # own handler shut the context down under the supervisor instead (ExternalShutdownException,
     # then a traceback, exit 1).
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    previous_sigterm = _sigterm_as_interrupt()
+    previous_handlers = _stop_signals_as_interrupt()
     supervisor = None
     try:
         for spec in graph.nodes:  # in START_ORDER, axis by axis
@@ -223,36 +252,35 @@ def run_scenario(
     except (SupervisorError, GraphError) as exc:
         raise RunError(str(exc)) from exc
     finally:
-        if previous_sigterm is not None:
-            signal.signal(signal.SIGTERM, previous_sigterm)
-        if supervisor is not None:
-            supervisor.destroy_node()
-        rclpy.shutdown()
-        codes: Dict[str, Optional[int]] = {}
-        publishers = [n for n in procs if n != "recorder"]
-        for name in publishers:
-            if procs[name].popen.poll() is None:
-                procs[name].popen.send_signal(signal.SIGINT)
-        for name in publishers:
-            codes[name] = _stop(procs[name], 15.0, signalled=True)
-        if "recorder" in procs:
-            codes["recorder"] = _stop(procs["recorder"], 60.0)
-        summary["exit_codes"] = codes
-        logged = [line for name in procs for line in log_errors(name, procs[name].log_path)]
-        summary["node_errors"] = list(summary.get("node_errors", [])) + logged
-        bag = Path(summary["bag"])
-        if bag.is_dir() and not (bag / "metadata.yaml").exists():
-            summary["node_errors"].append(
-                f"the bag {bag} was not closed; rebuild it with `hls recover {bag}`"
-            )
-        try:
-            write_run_json(out_dir, summary)
-        except OSError as exc:
-            print(
-                f"hls run: error: cannot write {out_dir / 'run.json'} ({exc.strerror}); the "
-                f"summary:\n{summary}",
-                file=sys.stderr,
-            )
+        with _waiting_for_the_stop(previous_handlers):
+            if supervisor is not None:
+                supervisor.destroy_node()
+            rclpy.shutdown()
+            codes: Dict[str, Optional[int]] = {}
+            publishers = [n for n in procs if n != "recorder"]
+            for name in publishers:
+                if procs[name].popen.poll() is None:
+                    procs[name].popen.send_signal(signal.SIGINT)
+            for name in publishers:
+                codes[name] = _stop(procs[name], 15.0, signalled=True)
+            if "recorder" in procs:
+                codes["recorder"] = _stop(procs["recorder"], 60.0)
+            summary["exit_codes"] = codes
+            logged = [line for name in procs for line in log_errors(name, procs[name].log_path)]
+            summary["node_errors"] = list(summary.get("node_errors", [])) + logged
+            bag = Path(summary["bag"])
+            if bag.is_dir() and not (bag / "metadata.yaml").exists():
+                summary["node_errors"].append(
+                    f"the bag {bag} was not closed; rebuild it with `hls recover {bag}`"
+                )
+            try:
+                write_run_json(out_dir, summary)
+            except OSError as exc:
+                print(
+                    f"hls run: error: cannot write {out_dir / 'run.json'} ({exc.strerror}); the "
+                    f"summary:\n{summary}",
+                    file=sys.stderr,
+                )
     if summary.get("stopped"):
         raise RunError(
             f"the run was stopped at {summary.get('sim_time_s', 0.0)} s of sim time: "

@@ -15,6 +15,11 @@ The signal is one the child stops cleanly on: SIGTERM for the node executables (
 drains and closes its bag), SIGINT for a task that turns it into ``KeyboardInterrupt``. A
 parent that died before the child set the signal (a race at start) is noticed: the child's
 parent is then no longer the one it was forked from, and it signals itself at once.
+
+The signal can come more than once: when a parent with several threads dies, the kernel
+hands the child to each remaining thread in turn and signals it each time, milliseconds
+apart. A child must take the repeats as the same request to stop
+(:class:`hls_common.signals.ShutdownSignals`; ``hls run`` ignores them during its stop).
 """
 
 from __future__ import annotations
