@@ -15,11 +15,27 @@ from .executables import interrupted_while_starting
 if TYPE_CHECKING:  # pragma: no cover
     from .signals import ShutdownSignals
 
-__all__ = ["STOP_DEADLINE_S", "check_command_line", "refuse_unknown_overrides", "run_node"]
+__all__ = [
+    "SPIN_EXIT_DEADLINE_S",
+    "STOP_DEADLINE_S",
+    "check_command_line",
+    "refuse_unknown_overrides",
+    "run_node",
+]
 
 #: Wall time the orderly stop of a node (after its finish hook) may take [s]; beyond it the
 #: process prints its threads' stacks and exits 1. Below the 15 s that `hls run` waits.
 STOP_DEADLINE_S = 10.0
+
+#: Wall time from the first SIGINT/SIGTERM to the end of the spin loop [s]. The loop ends
+#: within one spin period of a signal unless a callback never returns; the process then
+#: prints its threads' stacks and exits 1 rather than run on unsupervised (a supervisor
+#: killed with SIGKILL cannot stop it any more).
+SPIN_EXIT_DEADLINE_S = STOP_DEADLINE_S
+
+
+def _arm_spin_exit_deadline() -> None:
+    faulthandler.dump_traceback_later(SPIN_EXIT_DEADLINE_S, exit=True)
 
 
 def check_command_line(
@@ -128,7 +144,7 @@ def run_node(
     except KeyboardInterrupt:
         return interrupted_while_starting(prog)
     try:
-        with ShutdownSignals() as signals:
+        with ShutdownSignals(on_first=_arm_spin_exit_deadline) as signals:
             try:
                 node = make_node()
             except config_errors as exc:
@@ -138,6 +154,7 @@ def run_node(
             executor.add_node(node)
             try:
                 spin(executor, until=lambda: signals.received)
+                faulthandler.cancel_dump_traceback_later()  # the finish hook has its own bound
                 if signals.received:
                     node.get_logger().info(f"{signals.name}: stopping")
                 if finish is not None:

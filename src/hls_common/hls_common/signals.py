@@ -4,9 +4,15 @@ from __future__ import annotations
 
 import signal
 import threading
-from typing import Any, Dict, Optional
+import time
+from typing import Any, Callable, Dict, Optional
 
-__all__ = ["ShutdownSignals"]
+__all__ = ["SAME_REQUEST_WITHIN_S", "ShutdownSignals"]
+
+#: Signals closer together than this are one request to stop [s]. A parent that dies with
+#: several threads signals its child once per thread (``prctl(PR_SET_PDEATHSIG)``, see
+#: :mod:`hls_common.lifeline`), milliseconds apart; a person's second Ctrl-C comes later.
+SAME_REQUEST_WITHIN_S = 0.5
 
 
 class ShutdownSignals:
@@ -14,14 +20,24 @@ class ShutdownSignals:
 
     Use as a context manager around the spin loop (main thread only; elsewhere it records
     nothing and the previous handlers stay). :attr:`signum` is the first signal received,
-    :attr:`count` how many arrived (a second one may cut a drain short).
+    :attr:`count` how many requests to stop arrived (a second one may cut a drain short);
+    signals within :data:`SAME_REQUEST_WITHIN_S` of the one before count as one request.
+
+    Parameters
+    ----------
+    on_first : callable, optional
+        Called (in the main thread, from the handler) when the first signal arrives, even
+        while a callback of the spin loop is still running: a watchdog armed here ends a
+        stop that never reaches the end of the loop.
     """
 
     SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
-    def __init__(self) -> None:
+    def __init__(self, on_first: Optional[Callable[[], None]] = None) -> None:
         self.signum: Optional[int] = None
         self.count = 0
+        self._on_first = on_first
+        self._last_monotonic = -float("inf")
         self._previous: Dict[int, Any] = {}
 
     def __enter__(self) -> "ShutdownSignals":
@@ -31,9 +47,16 @@ class ShutdownSignals:
         return self
 
     def _handle(self, signum, _frame) -> None:
+        now = time.monotonic()
+        repeated = now - self._last_monotonic < SAME_REQUEST_WITHIN_S
+        self._last_monotonic = now
+        if repeated:
+            return
+        self.count += 1
         if self.signum is None:
             self.signum = signum
-        self.count += 1
+            if self._on_first is not None:
+                self._on_first()
 
     @property
     def received(self) -> bool:
