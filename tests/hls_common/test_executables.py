@@ -4,10 +4,10 @@ still importing (0.3-3 s) is one line and exit 130, not a KeyboardInterrupt trac
 from __future__ import annotations
 
 import importlib
+import os
+import re
 import signal
 import subprocess
-import sys
-import time
 from importlib.metadata import entry_points
 
 import pytest
@@ -63,38 +63,41 @@ def test_every_node_executable_goes_through_run_main_of_to_its_node_modules_main
         assert callable(importlib.import_module(module).main), module
 
 
-def _import_s(module: str) -> float:
-    """Wall time [s] of a fresh interpreter that imports ``module`` and exits."""
-    started = time.perf_counter()
-    subprocess.run([sys.executable, "-c", f"import {module}"], check=True)
-    return time.perf_counter() - started
+#: The import-time report's line of a submodule of python-control: the design node's
+#: module is then importing it (2-3 s here), after the entry point's imports, before rclpy
+#: and the node start.
+_INSIDE_THE_NODE_IMPORTS = re.compile(r"^import time:.*\|\s+control\.")
 
 
 @pytest.mark.ros
 def test_the_design_node_stopped_while_it_imports_exits_130_without_a_traceback():
     """SIGINT while the design node imports its module (python-control, SciPy: 1-3 s; it
-    printed a traceback there before): after the console script's own imports (the entry
-    point's module), before the node's, timed on this machine (a fixed 0.3 s came before the
-    entry point's imports on a slow host)."""
+    printed a traceback there before). The moment comes from the interpreter's own report
+    of each finished import (``PYTHONPROFILEIMPORTTIME``), not from a time measured
+    beforehand: on a loaded host an import takes a different time in every process."""
     from hls_bringup.ros2run import resolve_executable
 
-    entry_point_s = _import_s("hls_design.executables")
-    node_module_s = _import_s("hls_design.design_node")
-    assert node_module_s > entry_point_s + 0.2, (entry_point_s, node_module_s)
     node = subprocess.Popen(
         [str(resolve_executable("hls_design", "design_node"))],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
+        env={**os.environ, "PYTHONPROFILEIMPORTTIME": "1"},
     )
     try:
-        time.sleep((entry_point_s + node_module_s) / 2)
-        node.send_signal(signal.SIGINT)
-        output, _ = node.communicate(timeout=60)
+        lines = []
+        for line in node.stdout:
+            lines.append(line)
+            if _INSIDE_THE_NODE_IMPORTS.match(line):
+                node.send_signal(signal.SIGINT)
+                break
+        rest, _ = node.communicate(timeout=60)
     finally:
         if node.poll() is None:
             node.kill()
             node.wait()
+    assert any(_INSIDE_THE_NODE_IMPORTS.match(line) for line in lines), "".join(lines[-20:])
+    output = "".join(line for line in (*lines, *rest.splitlines(True)) if not line.startswith("import time:"))
     assert node.returncode == 130, output
     assert "Traceback" not in output
     assert output.strip().endswith("design_node: interrupted while starting"), output
