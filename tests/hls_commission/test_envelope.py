@@ -122,6 +122,9 @@ def test_the_command_refuses_a_bad_file_naming_the_setting(tmp_path, capsys):
     path.write_text("axis:\n  plant: {mass_kg: -0.5}\n")
     assert main(["--params", str(path), "--out", str(tmp_path / "out")]) == 1
     assert "axis.plant.mass_kg: must be > 0" in capsys.readouterr().err
+    path.write_text("axis:\n  plant: {mass_kg: 0.5}\ncommission:\n  realtime: {priority: 120}\n")
+    assert main(["--params", str(path), "--out", str(tmp_path / "out")]) == 1
+    assert "commission.realtime.priority: must be 0" in capsys.readouterr().err
 
 
 class LateMeasurements(MirroredEncoder):

@@ -9,7 +9,12 @@ import sys
 
 import pytest
 
-from hls_common.realtime import freeze_start_up_heap, realtime_priority_problem, set_realtime_priority
+from hls_common.realtime import (
+    freeze_start_up_heap,
+    realtime_loop_on_this_thread,
+    realtime_priority_problem,
+    set_realtime_priority,
+)
 
 
 @pytest.mark.parametrize("value", [0, 1, 50, 99])
@@ -81,6 +86,47 @@ def test_priority_of_the_calling_thread_only_leaves_the_others_alone():
     if result.returncode == 3:
         pytest.skip(f"this machine refuses SCHED_FIFO: {result.stdout.strip()}")
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+@pytest.mark.skipif(not hasattr(os, "SCHED_FIFO"), reason="no SCHED_FIFO on this platform")
+def test_a_loop_on_this_thread_runs_at_its_priority_and_leaves_it_as_it_was():
+    """hls commission's stages: the main thread under SCHED_FIFO and a short switch interval
+    while they run; a worker it starts meanwhile goes back to normal scheduling."""
+    code = (
+        "import os, sys, threading\n"
+        "from hls_common.realtime import normal_scheduling, realtime_loop_on_this_thread\n"
+        "warned = []\n"
+        "before = (os.sched_getscheduler(0), sys.getswitchinterval())\n"
+        "with realtime_loop_on_this_thread(11, 2e-4, warned.append):\n"
+        "    if warned: print('REFUSED', warned); sys.exit(3)\n"
+        "    inside = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority, sys.getswitchinterval())\n"
+        "    seen = {}\n"
+        "    def work():\n"
+        "        seen['inherited'] = os.sched_getscheduler(0)\n"
+        "        normal_scheduling(); seen['worker'] = os.sched_getscheduler(0)\n"
+        "    t = threading.Thread(target=work); t.start(); t.join()\n"
+        "after = (os.sched_getscheduler(0), sys.getswitchinterval())\n"
+        "ok = (inside[:2] == (os.SCHED_FIFO, 11) and abs(inside[2] - 2e-4) < 1e-9 and after == before\n"
+        "      and seen == {'inherited': os.SCHED_FIFO, 'worker': os.SCHED_OTHER})\n"
+        "print(before, inside, after, seen); sys.exit(0 if ok else 1)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    if result.returncode == 3:
+        pytest.skip(f"this machine refuses SCHED_FIFO: {result.stdout.strip()}")
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_a_refused_priority_on_this_thread_is_warned_and_the_interval_still_set(monkeypatch):
+    def refuse(*_args):
+        raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(os, "sched_setscheduler", refuse)
+    warned = []
+    before = sys.getswitchinterval()
+    with realtime_loop_on_this_thread(50, 3e-4, warned.append):
+        inside = sys.getswitchinterval()
+    assert len(warned) == 1 and "CAP_SYS_NICE" in warned[0]
+    assert inside == pytest.approx(3e-4) and sys.getswitchinterval() == before
 
 
 def test_a_refused_priority_is_reported_not_raised(monkeypatch):

@@ -6,6 +6,9 @@ commission:
   # drive: each period as soon as the last is done, for a drive that advances its plant on
   # each write (simulated): the same numbers, faster than real time.
   clock: wall
+  realtime:                     # the stages' loop on the wall clock, as the controller's drive loop runs
+    priority: 50                # SCHED_FIFO priority of the loop's thread; 0: normal scheduling (refused without CAP_SYS_NICE: a warning)
+    gil_switch_interval_s: 1.0e-4  # Python's thread switch interval meanwhile: the analysis beside the loop and the bus's receive thread hand the GIL back this often
   holding:                      # the stabilising loop every stage runs under (P + low-pass)
     crossover_rad_s: 100.0      # its crossover on the axis file's plant; far below a first resonance
     lowpass_ratio: 3.0          # the low-pass corner over the crossover: rolls the loop off before a resonance

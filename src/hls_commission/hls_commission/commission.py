@@ -21,6 +21,7 @@ is left at 0 A and disabled, and what was measured is written to the output dire
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import sys
@@ -34,6 +35,7 @@ import numpy as np
 from hls_common.axis import Axis
 from hls_common.errors import HlsError
 from hls_common.params_file import dump_params_file
+from hls_common.realtime import realtime_loop_on_this_thread
 from hls_controller.drive import Drive, DriveError, drive_plugins, load_drive
 from hls_controller.hybrid_integrator import HybridIntegrator
 
@@ -157,6 +159,7 @@ def commission(
     period_s = axis["drive.control_period_s"]
     runner: Optional[StageRunner] = None
     owned = drive is None  # a drive this run loaded is closed by it (its bus, its threads)
+    realtime = contextlib.ExitStack()
     try:
         from hls_design.blas import limit_blas_threads
 
@@ -166,6 +169,14 @@ def commission(
         if drive is None:
             drive = load_drive(
                 axis["drive.plugin"], control_period_s=period_s, params_file=axis["drive.params_file"]
+            )
+        if settings["clock"] == "wall":
+            realtime.enter_context(
+                realtime_loop_on_this_thread(
+                    settings["realtime.priority"],
+                    settings["realtime.gil_switch_interval_s"],
+                    warn=lambda text: progress.line(f"  warning: {text}"),
+                )
             )
         envelope = SafetyEnvelope.from_axis(axis)
         holding = HoldingLoop.for_axis(
@@ -217,6 +228,7 @@ def commission(
             f"mm/s, {result.excitation.multisine.rms_a:.3g} A rms"
         )
         runner.stop()
+        realtime.close()  # the drive's cycle is over: the rest computes at normal priority
         result.stage_seconds["frequency response"] = time.perf_counter() - started
 
         progress.begin(4, STAGES[3])
@@ -278,6 +290,7 @@ def commission(
                 drive.close()
             except Exception:  # noqa: BLE001 - disabled already; the data are kept below
                 pass
+        realtime.close()
     progress.begin(6, STAGES[5])
     try:
         _write_outputs(result, runner, progress)

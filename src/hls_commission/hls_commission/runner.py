@@ -34,6 +34,7 @@ from typing import Callable, Dict, List, Optional, TypeVar
 
 import numpy as np
 
+from hls_common.realtime import normal_scheduling
 from hls_controller.drive import Drive
 
 from .envelope import SafetyEnvelope
@@ -164,6 +165,7 @@ class StageRunner:
         outcome: Dict[str, object] = {}
 
         def run_work() -> None:
+            normal_scheduling()  # not at the loop's priority, which it inherits
             try:
                 outcome["value"] = work()
             except BaseException as exc:  # noqa: BLE001 - raised again in this thread

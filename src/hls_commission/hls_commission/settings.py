@@ -16,6 +16,7 @@ from hls_common.ament import package_config
 from hls_common.axis import Axis, axis_from_document
 from hls_common.errors import ParameterError
 from hls_common.params_file import check_known, flatten_parameters, read_yaml_mapping
+from hls_common.realtime import realtime_priority_problem
 
 __all__ = [
     "COMMISSION_KEY",
@@ -107,6 +108,9 @@ class Settings(Mapping[str, Any]):
 
         if v["clock"] not in CLOCKS:
             raise bad("clock", f"must be one of {'|'.join(CLOCKS)}")
+        problem = realtime_priority_problem(v["realtime.priority"])
+        if problem is not None:
+            raise CommissionError(f"{prefix}.realtime.priority", problem)
         if v["model.resonance"] not in RESONANCE_MODELS:
             raise bad("model.resonance", f"must be one of {'|'.join(RESONANCE_MODELS)}")
         if v["design.preset"] not in _PRESETS:
@@ -125,6 +129,7 @@ class Settings(Mapping[str, Any]):
             "design.min_gain_margin_db",
             "twin_step.duration_s",
             "hybrid_integrator.slowest_ramp_a_per_s",
+            "realtime.gil_switch_interval_s",
         ):
             if not v[name] > 0.0:
                 raise bad(name, "must be > 0")

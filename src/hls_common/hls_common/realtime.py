@@ -8,14 +8,18 @@ themselves are in :mod:`hls_common.qos`.
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import os
-from typing import Any, Optional
+import sys
+from typing import Any, Callable, Iterator, Optional
 
 __all__ = [
     "MAX_REALTIME_PRIORITY",
     "LOOP_QOS_CHOICES",
     "freeze_start_up_heap",
+    "normal_scheduling",
+    "realtime_loop_on_this_thread",
     "realtime_priority_problem",
     "set_realtime_priority",
 ]
@@ -109,3 +113,45 @@ def set_realtime_priority(priority: int, *, calling_thread_only: bool = False) -
     except (OSError, AttributeError) as exc:
         return f"realtime_priority {priority}: SCHED_FIFO unavailable ({exc}); normal scheduling"
     return None
+
+
+def normal_scheduling() -> None:
+    """Put the calling thread back under SCHED_OTHER (a thread started by a SCHED_FIFO one
+    inherits its policy: a worker that computes must not run at the loop's priority)."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except (OSError, AttributeError):  # never raised: a thread may always lower itself
+        pass
+
+
+@contextlib.contextmanager
+def realtime_loop_on_this_thread(
+    priority: int, gil_switch_interval_s: float, warn: Callable[[str], None]
+) -> Iterator[None]:
+    """Within: the calling thread under SCHED_FIFO ``priority`` and Python's thread switch
+    interval at ``gil_switch_interval_s`` [s]; after: both as they were.
+
+    What the controller's drive loop runs under (:mod:`hls_controller.drive_loop`), for a
+    loop that runs on a thread which lives on afterwards (``hls commission``'s stages). The
+    switch interval matters where another Python thread computes beside the loop: it holds
+    the GIL for up to the interval (5 ms by default) before the loop, or a bus's receive
+    thread, gets it back. A refused priority is ``warn``-ed and the loop runs with normal
+    scheduling.
+    """
+    if not gil_switch_interval_s > 0.0:
+        raise ValueError(f"gil_switch_interval_s must be > 0, got {gil_switch_interval_s!r}")
+    saved_interval = sys.getswitchinterval()
+    try:
+        saved: Optional[tuple] = (os.sched_getscheduler(0), os.sched_getparam(0))
+    except (OSError, AttributeError):
+        saved = None
+    refused = set_realtime_priority(priority, calling_thread_only=True)
+    if refused:
+        warn(refused)
+    sys.setswitchinterval(gil_switch_interval_s)
+    try:
+        yield
+    finally:
+        sys.setswitchinterval(saved_interval)
+        if priority and not refused and saved is not None:
+            os.sched_setscheduler(0, *saved)
