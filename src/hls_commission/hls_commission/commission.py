@@ -226,6 +226,7 @@ def commission(
             f"{result.frf.frequency_hz[0]:.3g}-{result.frf.frequency_hz[-1]:.4g} Hz, "
             f"{result.frf.segments} periods at {result.excitation.speed_m_s * 1e3:.3g} "
             f"mm/s, {result.excitation.multisine.rms_a:.3g} A rms"
+            + (f", {result.frf.filled_samples} positions filled" if result.frf.filled_samples else "")
         )
         runner.stop()
         realtime.close()  # the drive's cycle is over: the rest computes at normal priority

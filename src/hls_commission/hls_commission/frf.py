@@ -17,14 +17,27 @@ which carries no line) and the last factor undoes the difference. The coherences
 ``|S_ry|^2 / (S_rr S_yy)`` (``scipy.signal.coherence``) of the position and of the current say
 how much of each response is the injected signal's; the spread of the per-period ratios
 gives each line's standard error. The first period of each pass is the loop's transient
-and is dropped, and so is a period the wall clock skipped a sample in.
+and is dropped, and so is a period the wall clock skipped a sample in (the command the
+drive applied then is unknown: held by a drive that runs on its own clock, not run at all
+by one that steps on each SYNC).
+
+A sample without a measurement (a CANopen TPDO after its deadline: the command was held
+and is known) is filled from the pass's other periods rather than losing its period. The
+position in a pass is a ramp plus the response to the multisine, periodic in ``N``: for a
+gap between known positions ``y_a`` and ``y_b``, each missing difference is the mean of the
+other periods' differences at its phase, ``dy_m``, plus an equal share of what the gap
+must add up to,
+
+    dy_k = dy_m(k mod N) + (y_b - y_a - sum_gap dy_m) / (b - a),
+
+exact for a noise-free periodic response. :attr:`FrfEstimate.filled_samples` counts them.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Dict, List
+from typing import Dict, List, Tuple
 
 import numpy as np
 from scipy import signal
@@ -36,7 +49,7 @@ from .multisine import Multisine, design_multisine
 from .plans import Plan, PlanBuilder
 from .runner import StageRecord
 
-__all__ = ["FrfEstimate", "FrfPlan", "estimate_frf", "frf_plan", "plan_excitation"]
+__all__ = ["FrfEstimate", "FrfPlan", "estimate_frf", "fill_missing_positions", "frf_plan", "plan_excitation"]
 
 _MIN_SPEED_OVER_STRIBECK = 10.0
 _SWING_OVER_SPEED = 0.2  # rms velocity swing over the pass speed (3 sigma: 0.6 of it)
@@ -178,6 +191,8 @@ class FrfEstimate:
         Multisine periods averaged.
     dropped_segments : int
         Periods left out (a sample skipped by the wall clock).
+    filled_samples : int
+        Positions without a measurement filled from the other periods (module docstring).
     """
 
     frequency_hz: np.ndarray
@@ -188,6 +203,7 @@ class FrfEstimate:
     period_s: float
     segments: int
     dropped_segments: int
+    filled_samples: int = 0
 
     @property
     def omega_rad_s(self) -> np.ndarray:
@@ -211,6 +227,7 @@ class FrfEstimate:
             self.period_s,
             self.segments,
             self.dropped_segments,
+            self.filled_samples,
         )
 
     def to_dict(self) -> Dict[str, List[float]]:
@@ -224,19 +241,73 @@ class FrfEstimate:
         }
 
 
+def fill_missing_positions(position: np.ndarray, command: np.ndarray, samples: int) -> Tuple[np.ndarray, int]:
+    """A pass's positions with the missing ones filled from its other periods.
+
+    Parameters
+    ----------
+    position : ndarray, shape (1 + P N,)
+        The sample before the pass's measured periods, then ``P`` periods of ``N`` samples;
+        NaN where the drive gave no measurement.
+    command : ndarray, shape (1 + P N,)
+        The current commanded in the same periods; NaN where the period did not run (the
+        wall clock skipped it): such a gap is not filled.
+    samples : int
+        ``N``, the multisine's period.
+
+    Returns
+    -------
+    (ndarray, int)
+        The positions, shape (1 + P N,), and how many were filled (module docstring). A gap
+        at either end, or at a phase no other period measured, stays NaN.
+    """
+    y = np.array(position, dtype=float)
+    missing = ~np.isfinite(y) & np.isfinite(command)
+    if not missing.any():
+        return y, 0
+    dy = np.diff(y)  # dy[i] = y[i+1] - y[i]; its phase in the period is i mod N
+    periods = dy.size // samples
+    by_phase = dy[: periods * samples].reshape(periods, samples)
+    with np.errstate(invalid="ignore"):
+        counted = np.isfinite(by_phase).sum(axis=0)
+        mean = np.where(counted > 0, np.nansum(by_phase, axis=0) / np.maximum(counted, 1), np.nan)
+    filled = 0
+    index = 0
+    while index < y.size:
+        if not missing[index]:
+            index += 1
+            continue
+        end = index
+        while end < y.size and missing[end]:
+            end += 1
+        before, after = index - 1, end  # the known positions around the gap
+        if before >= 0 and after < y.size and np.isfinite(y[before]) and np.isfinite(y[after]):
+            steps = mean[np.arange(before, after) % samples]
+            if np.all(np.isfinite(steps)):
+                steps = steps + (y[after] - y[before] - steps.sum()) / steps.size
+                y[index:end] = y[before] + np.cumsum(steps)[:-1]
+                filled += end - index
+        index = end
+    return y, filled
+
+
 def _segments(record: StageRecord, multisine: Multisine):
-    """``(r, dy, u)`` of every complete multisine period of the record, each shape (S, N)."""
+    """``(r, dy, u)`` of every complete multisine period of the record, each shape (S, N),
+    the periods dropped and the positions filled."""
     c = record.columns
     n = multisine.samples
     r_all, dy_all, u_all = [], [], []
-    dropped = 0
+    dropped = filled = 0
     for part in record.plan.parts_labelled("frf"):
         first = part.start + part.info["first"]
+        measured = slice(first - 1, first + part.info["periods"] * n)
+        position, filled_here = fill_missing_positions(c["position_m"][measured], c["command_a"][measured], n)
+        filled += filled_here
         for index in range(part.info["periods"]):
-            window = slice(first + index * n - 1, first + (index + 1) * n)
-            y = c["position_m"][window]
-            u = c["command_a"][window][1:]
-            r = c["injection_a"][window][1:]
+            window = slice(index * n, (index + 1) * n + 1)
+            y = position[window]
+            u = c["command_a"][measured][window][1:]
+            r = c["injection_a"][measured][window][1:]
             if y.size != n + 1 or not (np.all(np.isfinite(y)) and np.all(np.isfinite(u))):
                 dropped += 1
                 continue
@@ -245,12 +316,12 @@ def _segments(record: StageRecord, multisine: Multisine):
             u_all.append(u)
     if not r_all:
         raise ValueError("frf: no complete multisine period was measured")
-    return np.array(r_all), np.array(dy_all), np.array(u_all), dropped
+    return np.array(r_all), np.array(dy_all), np.array(u_all), dropped, filled
 
 
 def estimate_frf(record: StageRecord, multisine: Multisine) -> FrfEstimate:
     """The FRF of the measured passes (module docstring)."""
-    r, dy, u, dropped = _segments(record, multisine)
+    r, dy, u, dropped, filled = _segments(record, multisine)
     n = multisine.samples
     fs = 1.0 / multisine.period_s
     # One segment per period, back to back: scipy.signal's averaged spectra over the periods.
@@ -281,4 +352,5 @@ def estimate_frf(record: StageRecord, multisine: Multisine) -> FrfEstimate:
         multisine.period_s,
         segments,
         dropped,
+        filled,
     )

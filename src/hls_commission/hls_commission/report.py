@@ -76,7 +76,8 @@ def write_report(result) -> Path:
             f"{frf.frequency_hz[-1]:.4g} Hz), {ex.multisine.rms_a:.3g} A rms (crest factor "
             f"{ex.multisine.crest_factor:.2f}), at the current command during passes at "
             f"{ex.speed_m_s * 1e3:.3g} mm/s both ways; {frf.segments} periods averaged "
-            f"({frf.dropped_segments} dropped). Lowest coherence: position "
+            f"({frf.dropped_segments} dropped; {frf.filled_samples} positions without a "
+            "measurement filled from the other periods). Lowest coherence: position "
             f"{frf.coherence_position.min():.3f}, current {frf.coherence_current.min():.3f}.",
             "",
         ]
