@@ -51,6 +51,9 @@ __all__ = [
 #: A pass stuck when over this many periods the table went less than half its way.
 STICK_PERIODS = 20
 _REST_S = 5e-3  # a breakaway ramp's first part [s]: the table at rest
+#: Periods at most between the last reading at rest and the first that moved, for a
+#: breakaway to count (more unread periods between them: the current is too uncertain).
+MAX_BREAKAWAY_BRACKET_PERIODS = 3
 
 
 def rest_periods(period_s: float) -> int:
@@ -210,21 +213,26 @@ def analyse_friction(
     for part in record.plan.parts_labelled("breakaway"):
         position = c["position_m"][part.start : part.stop]
         current = c["command_a"][part.start : part.stop]
-        if position.size < 3 or not np.all(np.isfinite(position)):
+        at_rest = rest_periods(period_s)
+        rest = position[:at_rest][np.isfinite(position[:at_rest])]
+        if position.size < 3 or rest.size < 3:
             continue
         # At rest, the encoder reads its rest position give or take its noise: the table
-        # moved when it reads further from it than that noise could take it.
-        at_rest = rest_periods(period_s)
-        rest = position[:at_rest]
+        # moved when it reads further from it than that noise could take it. A period
+        # without a measurement (NaN) is neither.
         threshold = 3.0 * resolution_m + 8.0 * float(np.std(rest))
-        moved = np.flatnonzero(np.abs(position - np.median(rest)) > threshold)
+        with np.errstate(invalid="ignore"):
+            moved = np.flatnonzero(np.abs(position - np.median(rest)) > threshold)
         if moved.size == 0 or moved[0] < at_rest:
             continue
-        # The table broke away during the period after the last one the encoder read it at
-        # rest, under a current between that period's and the one before.
-        before = moved[0] - 1
+        # The table broke away after the last period the encoder read it at rest, under a
+        # current between that period's and the one before the first it read it moved.
+        still = np.flatnonzero(np.isfinite(position[: moved[0]]))[-1]
+        if moved[0] - still > MAX_BREAKAWAY_BRACKET_PERIODS:
+            continue  # too many periods unread to say under which current
+        lowest = still if still < moved[0] - 1 else moved[0] - 2
         directions.append(part.info["direction"])
-        breakaways.append(float(force_per_ampere_n_per_a * 0.5 * (current[before] + current[before - 1])))
+        breakaways.append(float(force_per_ampere_n_per_a * 0.5 * (current[moved[0] - 1] + current[lowest])))
     return FrictionData(
         np.array(velocities),
         np.array(forces),
