@@ -460,19 +460,14 @@ def _twin_step(result: CommissionResult, progress: _Progress) -> None:
             hybrid,
         )
         tries.append((hybrid, step))
-        settled = math.isfinite(step.metrics()["settling_time_1um_s"])
         if hybrid.enabled:
             m = step.metrics()
             progress.line(
                 f"  twin step, hybrid integrator ramp {hybrid.breakaway_ramp_a_per_s:g} A/s: settled "
-                + (
-                    f"after {m['settling_time_1um_s'] * 1e3:.0f} ms"
-                    if math.isfinite(m["settling_time_1um_s"])
-                    else "never"
-                )
+                + (f"after {m['settling_time_1um_s'] * 1e3:.0f} ms" if _settles(step) else "never")
                 + f", holds within {m['held_error_m'] * 1e6:.2f} µm"
             )
-        if settled:
+        if _settles(step):
             break  # the slowest ramp that settles is the one kept (_kept_try)
     hybrid, result.twin = _kept_try(tries)
     result.twin_tries = [(h.breakaway_ramp_a_per_s, step.metrics()) for h, step in tries if h.enabled]
@@ -483,9 +478,9 @@ def _twin_step(result: CommissionResult, progress: _Progress) -> None:
             "hybrid_integrator.breakaway_brake_a": hybrid.breakaway_brake_a,
         }
     m = result.twin.metrics()
-    settled = (
+    verdict = (
         f"into ±1 µm after {m['settling_time_1um_s'] * 1e3:.0f} ms"
-        if math.isfinite(m["settling_time_1um_s"])
+        if _settles(result.twin)
         else f"not into ±1 µm in {settings['twin_step.duration_s']:g} s (error "
         f"{m['final_error_m'] * 1e6:+.2f} µm at the end)"
     )
@@ -495,9 +490,9 @@ def _twin_step(result: CommissionResult, progress: _Progress) -> None:
         result.twin.reference_m,
         result.twin.command_a,
         result.out / "twin_step.png",
-        f"The design on the identified axis (twin): overshoot {m['overshoot_pct']:.2f} %, {settled}",
+        f"The design on the identified axis (twin): overshoot {m['overshoot_pct']:.2f} %, {verdict}",
     )
-    progress.line(f"  twin step: overshoot {m['overshoot_pct']:.2f} %, {settled}")
+    progress.line(f"  twin step: overshoot {m['overshoot_pct']:.2f} %, {verdict}")
 
 
 def _hybrid_tries(settings) -> List[HybridIntegrator]:
@@ -515,11 +510,16 @@ def _hybrid_tries(settings) -> List[HybridIntegrator]:
     ]
 
 
+def _settles(step: StepResponse) -> bool:
+    """Whether the twin's step settles into ±1 µm for good within its duration."""
+    return math.isfinite(step.metrics()["settling_time_1um_s"])
+
+
 def _kept_try(tries: List[Tuple[HybridIntegrator, StepResponse]]) -> Tuple[HybridIntegrator, StepResponse]:
-    """The first try (the slowest ramp) whose twin step settles into ±1 µm for good: a slow
+    """The first try (the slowest ramp) whose twin step settles (:func:`_settles`): a slow
     ramp breaks away without loading the screw's compliance, which a fast one overshoots
     with. Else the try that holds best."""
     for hybrid, step in tries:
-        if math.isfinite(step.metrics()["settling_time_1um_s"]):
+        if _settles(step):
             return hybrid, step
     return min(tries, key=lambda t: t[1].metrics()["held_error_m"])
