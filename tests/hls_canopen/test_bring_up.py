@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import re
+import time
 
 import pytest
 
@@ -149,3 +150,31 @@ def test_a_missing_drive_an_encoder_of_another_resolution_and_a_short_eds_are_na
         "time period",
     ):
         rig.master(eds_path=str(short))
+
+
+def test_a_drive_still_starting_ignores_the_master_and_comes_up_when_powered(tmp_path):
+    """A master on a served bus may reset the node, start it and send SYNCs while the drive's
+    process still builds its plant: before power-on (``start()``) the drive answers none of
+    it, and its callbacks do not fail (they ran before the plant existed)."""
+    import can
+    import canopen
+
+    from ballscrew_sim.plant import PlantParameters
+
+    network = canopen.Network(can.Bus(interface="virtual", channel="hls_canopen_starting"))
+    network.connect()
+    master = can.Bus(interface="virtual", channel="hls_canopen_starting", receive_own_messages=False)
+    try:
+        logged = []
+        slave = Cia402Slave(network, 2, PlantParameters(substeps=11), log=logged.append)
+        for frame in (bytes([0x81, 2]), bytes([0x01, 2])):
+            master.send(can.Message(arbitration_id=0x000, data=frame, is_extended_id=False))
+        master.send(can.Message(arbitration_id=0x080, data=b"", is_extended_id=False))
+        time.sleep(0.2)
+        assert slave.failures == 0 and slave.sync_count == 0 and slave.tpdos_sent == 0, logged
+        slave.start()
+        assert slave.state == "switch_on_disabled" and slave.failures == 0, logged
+        slave.close()
+    finally:
+        master.shutdown()
+        network.disconnect()

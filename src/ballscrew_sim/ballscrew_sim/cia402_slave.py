@@ -186,13 +186,16 @@ class Cia402Slave:
         self.sync_count = 0
         self.tpdos_sent = 0
         self.failures = 0
+        # The plant at the EDS's period (numba loads its kernels here, not in a callback), and
+        # only then the bus's callbacks: a master on a served bus may reset the node while
+        # this process still starts. Until start() (power on) the node answers nothing.
+        self.plant = BallscrewPlant(self._plant_at(self.cycle_period_s))
+        self._powered = False
         network.add_node(self.node)
         self.node.add_write_callback(self._on_write)
         self.node.add_read_callback(self._on_read)
         network.subscribe(self._cob_id(0x1005), self._on_sync)
         network.subscribe(0, self._on_nmt)
-        # The plant at the EDS's period (numba loads its kernels here, not in a callback).
-        self.plant = BallscrewPlant(self._plant_at(self.cycle_period_s))
         self._stop = threading.Event()
         self._supervisor = threading.Thread(target=self._supervise, name="cia402_supervisor", daemon=True)
 
@@ -200,6 +203,7 @@ class Cia402Slave:
     def start(self) -> None:
         """Power on: boot-up, *Pre-operational* with its heartbeat, *Switch on disabled*."""
         self._boot()
+        self._powered = True
         self._supervisor.start()
 
     def close(self) -> None:
@@ -441,7 +445,7 @@ class Cia402Slave:
     def _on_nmt(self, can_id: int, data: bytearray, timestamp: float) -> None:
         try:
             command, node_id = struct.unpack_from("BB", data)
-            if node_id not in (0, self.node.id) or self._off_bus():
+            if node_id not in (0, self.node.id) or self._off_bus() or not self._powered:
                 return
             if command in (0x81, 0x82):
                 self._log(f"NMT reset ({'node' if command == 0x81 else 'communication'})")
@@ -523,6 +527,8 @@ class Cia402Slave:
             self._failure("RPDO")
 
     def _on_sync(self, can_id: int, data: bytearray, timestamp: float) -> None:
+        if not self._powered:
+            return
         try:
             send = self._step(data[0] if data else 0)
             if send is None:
