@@ -166,3 +166,17 @@ def test_a_partial_params_file_overlays_the_package_defaults(tmp_path):
         load_sim_params(path)
     with pytest.raises(ParameterError, match="encoder.noise_sd_m: is not a simulator parameter"):
         PlantParameters.from_file(overrides={"encoder.noise_sd_m": 1e-7})
+
+
+def test_the_simulated_drive_at_a_longer_period_raises_its_substeps_only_as_needed():
+    """A 4 ms drive loop on the 0.1 ms plant of config/sim_node.yaml: the sub-step stays
+    within M/Fv (it was refused, naming substeps); at the file's own period nothing changes."""
+    import math
+
+    from ballscrew_sim.drive import simulated_drive
+
+    own = simulated_drive(control_period_s=1e-4).plant.params
+    slow = simulated_drive(control_period_s=4e-3).plant.params
+    assert slow.substeps == math.ceil(4e-3 / own.mechanical_time_constant_s)
+    assert slow.substep_s <= own.mechanical_time_constant_s
+    assert own.substeps == 10

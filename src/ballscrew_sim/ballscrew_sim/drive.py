@@ -17,6 +17,8 @@ test or a simulated envelope breach would), which :meth:`SimulatedDrive.fault_re
 
 from __future__ import annotations
 
+import math
+
 from typing import Optional, Tuple
 
 import numpy as np
@@ -165,7 +167,9 @@ def simulated_drive(*, control_period_s: float, params_file: str = "") -> Simula
 
     ``params_file`` is a simulator params file, or an axis file (:mod:`hls_common.axis`, a
     top-level ``axis``: ``hls commission``'s ``identified.yaml`` is one), whose axis it
-    simulates.
+    simulates. At a ``control_period_s`` other than the file's, ``substeps`` grows with the
+    period so that the sub-step is no longer than the file's (a 4 ms drive loop on a plant
+    set up for 0.1 ms would otherwise integrate in steps past its mechanical time constant).
 
     Raises
     ------
@@ -177,5 +181,7 @@ def simulated_drive(*, control_period_s: float, params_file: str = "") -> Simula
     else:
         params = PlantParameters.from_file(params_file or None)
     if params.control_period_s != control_period_s:
-        params = params.replace(control_period_s=control_period_s)  # re-validated (substeps)
+        # Within M/Fv (PlantParameters' own check); a period that was valid keeps its substeps.
+        fewest = math.ceil(control_period_s / params.mechanical_time_constant_s * (1.0 - 1e-12))
+        params = params.replace(control_period_s=control_period_s, substeps=max(params.substeps, fewest))
     return SimulatedDrive(params)
