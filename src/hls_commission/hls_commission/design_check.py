@@ -199,13 +199,20 @@ def _evaluate(result: DesignResult, frf: FrfEstimate, fit: ModelFit) -> Dict[str
 
 
 def _place(base: Dict[str, Any], target_rad_s: float, q0: np.ndarray) -> DesignResult:
-    """The design whose crossover is ``target_rad_s`` (q_sqrt scaled; secant in log-log)."""
+    """The design whose crossover is ``target_rad_s`` (q_sqrt scaled; secant in log-log).
+
+    The continuous crossover does not depend on the sample time, so the search runs at the
+    design node's default one: at a long period the preset's own ``q_sqrt``, where the
+    search starts, crosses over above what the node's checks allow there. Only the design
+    found is made at ``base``'s sample time (its checks raise DesignError if that period
+    cannot carry it).
+    """
+    search = {name: value for name, value in base.items() if name != "sample_time"}
     scale = 1.0
     points = []
-    result = None
     for _ in range(_PLACEMENT_STEPS):
-        result = design_from_params({**base, "q_sqrt": (q0 * scale).tolist()})
-        crossover = result.continuous_margins.crossover_rad_s
+        trial = design_from_params({**search, "q_sqrt": (q0 * scale).tolist()})
+        crossover = trial.continuous_margins.crossover_rad_s
         points.append((math.log(scale), math.log(crossover)))
         if abs(crossover / target_rad_s - 1.0) < _CROSSOVER_TOLERANCE:
             break
@@ -215,7 +222,7 @@ def _place(base: Dict[str, Any], target_rad_s: float, q0: np.ndarray) -> DesignR
             slope = 0.5
         slope = min(max(slope, 0.2), 2.0)
         scale *= math.exp((math.log(target_rad_s) - math.log(crossover)) / slope)
-    return result
+    return design_from_params({**base, "q_sqrt": (q0 * scale).tolist()})
 
 
 def design_for_plant(

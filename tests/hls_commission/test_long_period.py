@@ -1,0 +1,42 @@
+"""Commissioning a drive with a long period, 4 ms (what the CANopen bridge between processes
+carries), end to end on the ``simulated`` drive (as fast as it goes): the design is placed
+where the design node's checks allow at that period (a fifth of Nyquist), and the twin runs
+at 4 ms. Both failed before: every placement started from the preset's crossover, which a
+4 ms loop cannot carry, and the twin kept the sub-steps of a 0.1 ms plant."""
+
+from __future__ import annotations
+
+import io
+import math
+
+import pytest
+
+from hls_commission.commission import commission
+from hls_commission.settings import load_commission_file
+
+pytestmark = [pytest.mark.slow]
+
+PERIOD_S = 4.0e-3
+
+
+def test_a_4_ms_drive_is_commissioned_end_to_end(tmp_path):
+    (tmp_path / "my_axis.yaml").write_text(
+        "axis:\n"
+        "  drive:\n"
+        "    plugin: simulated\n"
+        f"    control_period_s: {PERIOD_S}\n"
+        "commission:\n"
+        "  clock: drive\n"
+        "  frf: {period_samples: 512, periods: 4}\n"
+        "  design: {min_crossover_rad_s: 30.0}\n"
+    )
+    axis, settings = load_commission_file(tmp_path / "my_axis.yaml")
+    log = io.StringIO()
+    result = commission(axis, settings, tmp_path / "out", stream=log)
+    assert result.status == "done", log.getvalue()
+    assert result.model.values["plant.mass_kg"] == pytest.approx(axis["plant.mass_kg"], rel=0.03)
+    crossover = result.design.result.continuous_margins.crossover_rad_s
+    assert crossover <= 0.2 * math.pi / PERIOD_S, log.getvalue()
+    assert result.design.result.spec.sample_time == pytest.approx(PERIOD_S)
+    assert math.isfinite(result.twin.metrics()["settling_time_1um_s"]), log.getvalue()
+    assert (tmp_path / "out" / "design.yaml").exists()
