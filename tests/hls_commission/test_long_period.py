@@ -40,3 +40,29 @@ def test_a_4_ms_drive_is_commissioned_end_to_end(tmp_path):
     assert result.design.result.spec.sample_time == pytest.approx(PERIOD_S)
     assert math.isfinite(result.twin.metrics()["settling_time_1um_s"]), log.getvalue()
     assert (tmp_path / "out" / "design.yaml").exists()
+
+
+def test_a_twin_that_cannot_run_ends_in_an_error_with_everything_written(tmp_path, monkeypatch):
+    from ballscrew_sim.drive import simulated_drive
+    from hls_commission import commission as pipeline
+    from hls_common.drive_interface import DriveError
+
+    (tmp_path / "my_axis.yaml").write_text(
+        f"axis:\n  drive:\n    control_period_s: {PERIOD_S}\n"
+        "commission:\n  clock: drive\n  frf: {period_samples: 512, periods: 4}\n"
+        "  design: {min_crossover_rad_s: 30.0}\n"
+    )
+    axis, settings = load_commission_file(tmp_path / "my_axis.yaml")
+
+    def refuse(*_args, **_kwargs):
+        raise DriveError("drive.params_file: the twin's plugin refused it")
+
+    monkeypatch.setattr(pipeline, "load_drive", refuse)
+    log = io.StringIO()
+    result = pipeline.commission(
+        axis, settings, tmp_path / "out", stream=log, drive=simulated_drive(control_period_s=PERIOD_S)
+    )
+    assert result.status == "error" and "twin step: drive.params_file" in result.message, log.getvalue()
+    assert result.exit_code == 1
+    for name in ("identification.json", "report.md", "measurements.npz", "identified.yaml"):
+        assert (tmp_path / "out" / name).exists(), name

@@ -411,7 +411,12 @@ def _write_outputs(result: CommissionResult, runner: Optional[StageRunner], prog
         }
         figures.loop_figure(result.frf, check, out / "loop.png")
         if check.accepted:
-            _twin_step(result, progress)
+            try:
+                _twin_step(result, progress)
+            except (HlsError, ValueError) as exc:
+                # The design stands; only its check on the twin (and the hybrid integrator's
+                # choice) is missing: said, and everything measured is still written.
+                result.status, result.message = "error", f"twin step: {exc}"
             sections: Dict[str, Any] = {"/**/design_node": check.parameters}
             if result.controller_parameters:
                 sections["/**/hls_controller"] = result.controller_parameters
