@@ -15,7 +15,10 @@ position and counted; more than :data:`MAX_MISSING_MEASUREMENTS` of them in a ro
 breach (the drive's own limit usually faults first).
 
 Clocks: ``wall`` runs period ``k`` at ``t_0 + k T`` (sleep, then spin the last 0.2 ms); a
-period the loop wakes too late for is skipped (not recorded; the drive holds its current)
+period the loop wakes up to :data:`CATCH_UP_PERIODS` periods late for runs at once, and
+the next ones follow as soon as each is done until the loop is on time again (a stall of
+the machine costs timing, not data: each period is still one SYNC, one measurement and one
+command); a period later than that is skipped (not recorded; the drive holds its current)
 and counted. ``drive`` runs each period as soon as the last is done: for a drive that
 advances its plant on each write (the ``simulated`` one), the same numbers, faster.
 
@@ -45,13 +48,15 @@ T = TypeVar("T")
 #: How long each holding plan between stages lasts [s] (the work's end is seen this often).
 _HOLD_SLICE_S = 0.05
 
-__all__ = ["MAX_MISSING_MEASUREMENTS", "RECORD_FIELDS", "StageRecord", "StageRunner"]
+__all__ = ["CATCH_UP_PERIODS", "MAX_MISSING_MEASUREMENTS", "RECORD_FIELDS", "StageRecord", "StageRunner"]
 
 #: Columns of a stage's record (one row per period of its plan; NaN where not run).
 RECORD_FIELDS = ("period", "position_m", "velocity_m_s", "reference_m", "command_a", "injection_a")
 
 #: Periods in a row without a measurement before a stage is stopped.
 MAX_MISSING_MEASUREMENTS = 10
+#: How late [periods] the wall clock may wake for a period and still run it (module docstring).
+CATCH_UP_PERIODS = 3
 _SPIN_S = 2e-4  # the wall clock spins this long before each due time
 _PROGRESS_PERIOD_S = 0.5
 
@@ -238,7 +243,7 @@ class StageRunner:
                 if wall:
                     due = start_ns + j * period_ns
                     now = time.monotonic_ns()
-                    if now >= due + period_ns:
+                    if now >= due + CATCH_UP_PERIODS * period_ns:
                         newest = min(n - 1, (now - start_ns) // period_ns)
                         record.skipped_periods += newest - j
                         j = newest
