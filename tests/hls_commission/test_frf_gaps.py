@@ -94,3 +94,14 @@ def test_the_frf_with_3_percent_of_the_measurements_missing_is_the_frf_without_w
         f"{relative.max():.2e}; in standard errors median {np.median(in_std):.2f}, max {in_std.max():.2f}"
     )
     assert np.median(relative) < 0.02 and np.median(in_std) < 2.0 and in_std.max() < 6.0
+
+
+def test_periods_with_a_gap_are_left_out_while_two_came_without_one():
+    clean, record = _frf_stage()
+    part = record.plan.parts_labelled("frf")[0]
+    first = part.start + part.info["first"]
+    in_the_first_period = int(record.columns["period"][first + 100])
+    gapped, record = _frf_stage([in_the_first_period])
+    assert record.missing_measurements == 1
+    assert gapped.segments == clean.segments - 1 and gapped.dropped_segments == 1
+    assert gapped.filled_samples == 0

@@ -30,7 +30,11 @@ must add up to,
 
     dy_k = dy_m(k mod N) + (y_b - y_a - sum_gap dy_m) / (b - a),
 
-exact for a noise-free periodic response. :attr:`FrfEstimate.filled_samples` counts them.
+exact for a noise-free periodic response. Such a period is used only when fewer than two
+periods came without a gap: where a measurement was late the bus may have been late with
+the command too (it then took effect a period later than recorded), which no fill of the
+position can see. :attr:`FrfEstimate.filled_samples` counts the positions filled in the
+periods used.
 """
 
 from __future__ import annotations
@@ -55,6 +59,7 @@ _MIN_SPEED_OVER_STRIBECK = 10.0
 _SWING_OVER_SPEED = 0.2  # rms velocity swing over the pass speed (3 sigma: 0.6 of it)
 _STEADY_CURRENT_SHARE = 0.4  # of the envelope's current, at the pass speed
 _PEAK_SHARE = 0.8  # steady current + 3 rms of the multisine, of the envelope's current
+_MIN_COMPLETE_PERIODS = 2  # periods without a gap that suffice on their own (module docstring)
 
 
 @dataclass(frozen=True)
@@ -192,7 +197,8 @@ class FrfEstimate:
     dropped_segments : int
         Periods left out (a sample skipped by the wall clock).
     filled_samples : int
-        Positions without a measurement filled from the other periods (module docstring).
+        Positions without a measurement filled from the other periods, in the periods used
+        (module docstring).
     """
 
     frequency_hz: np.ndarray
@@ -296,13 +302,13 @@ def _segments(record: StageRecord, multisine: Multisine):
     the periods dropped and the positions filled."""
     c = record.columns
     n = multisine.samples
-    r_all, dy_all, u_all = [], [], []
-    dropped = filled = 0
+    complete, gapped = [], []  # (r, dy, u, positions filled) per period
+    dropped = 0
     for part in record.plan.parts_labelled("frf"):
         first = part.start + part.info["first"]
         measured = slice(first - 1, first + part.info["periods"] * n)
-        position, filled_here = fill_missing_positions(c["position_m"][measured], c["command_a"][measured], n)
-        filled += filled_here
+        raw = c["position_m"][measured]
+        position, _filled = fill_missing_positions(raw, c["command_a"][measured], n)
         for index in range(part.info["periods"]):
             window = slice(index * n, (index + 1) * n + 1)
             y = position[window]
@@ -311,12 +317,19 @@ def _segments(record: StageRecord, multisine: Multisine):
             if y.size != n + 1 or not (np.all(np.isfinite(y)) and np.all(np.isfinite(u))):
                 dropped += 1
                 continue
-            r_all.append(r)
-            dy_all.append(np.diff(y))
-            u_all.append(u)
-    if not r_all:
+            filled = int(np.count_nonzero(~np.isfinite(raw[window][1:])))
+            gap = not np.all(np.isfinite(raw[window]))  # the sample before counts: dy[0]
+            (gapped if gap else complete).append((r, np.diff(y), u, filled))
+    # A period with a gap is used only when fewer than two came without one: where a TPDO
+    # was late the bus may have been late with the command too, which no fill can see.
+    if len(complete) >= _MIN_COMPLETE_PERIODS:
+        used, dropped = complete, dropped + len(gapped)
+    else:
+        used = complete + gapped
+    if not used:
         raise ValueError("frf: no complete multisine period was measured")
-    return np.array(r_all), np.array(dy_all), np.array(u_all), dropped, filled
+    r_all, dy_all, u_all, filled_all = zip(*used)
+    return np.array(r_all), np.array(dy_all), np.array(u_all), dropped, int(sum(filled_all))
 
 
 def estimate_frf(record: StageRecord, multisine: Multisine) -> FrfEstimate:
