@@ -90,23 +90,29 @@ def test_priority_of_the_calling_thread_only_leaves_the_others_alone():
 
 @pytest.mark.skipif(not hasattr(os, "SCHED_FIFO"), reason="no SCHED_FIFO on this platform")
 def test_a_loop_on_this_thread_runs_at_its_priority_and_leaves_it_as_it_was():
-    """hls commission's stages: the main thread under SCHED_FIFO and a short switch interval
-    while they run; a worker it starts meanwhile goes back to normal scheduling."""
+    """hls commission's stages: the main thread under SCHED_FIFO, the other threads one below,
+    and a short switch interval while they run; a worker started meanwhile goes back to
+    normal scheduling; afterwards every thread is as it was."""
     code = (
         "import os, sys, threading\n"
         "from hls_common.realtime import normal_scheduling, realtime_loop_on_this_thread\n"
         "warned = []\n"
-        "before = (os.sched_getscheduler(0), sys.getswitchinterval())\n"
+        "stop = threading.Event()\n"
+        "other = threading.Thread(target=stop.wait); other.start()  # a bus's receive thread\n"
+        "def policy(tid): return (os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority)\n"
+        "before = (os.sched_getscheduler(0), sys.getswitchinterval(), policy(other.native_id))\n"
         "with realtime_loop_on_this_thread(11, 2e-4, warned.append):\n"
-        "    if warned: print('REFUSED', warned); sys.exit(3)\n"
-        "    inside = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority, sys.getswitchinterval())\n"
+        "    if warned: print('REFUSED', warned); stop.set(); sys.exit(3)\n"
+        "    inside = (*policy(0), sys.getswitchinterval(), policy(other.native_id))\n"
         "    seen = {}\n"
         "    def work():\n"
         "        seen['inherited'] = os.sched_getscheduler(0)\n"
         "        normal_scheduling(); seen['worker'] = os.sched_getscheduler(0)\n"
         "    t = threading.Thread(target=work); t.start(); t.join()\n"
-        "after = (os.sched_getscheduler(0), sys.getswitchinterval())\n"
+        "after = (os.sched_getscheduler(0), sys.getswitchinterval(), policy(other.native_id))\n"
+        "stop.set()\n"
         "ok = (inside[:2] == (os.SCHED_FIFO, 11) and abs(inside[2] - 2e-4) < 1e-9 and after == before\n"
+        "      and inside[3] == (os.SCHED_FIFO, 10)\n"
         "      and seen == {'inherited': os.SCHED_FIFO, 'worker': os.SCHED_OTHER})\n"
         "print(before, inside, after, seen); sys.exit(0 if ok else 1)\n"
     )

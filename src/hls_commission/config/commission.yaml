@@ -7,7 +7,7 @@ commission:
   # each write (simulated): the same numbers, faster than real time.
   clock: wall
   realtime:                     # the stages' loop on the wall clock, as the controller's drive loop runs
-    priority: 50                # SCHED_FIFO priority of the loop's thread; 0: normal scheduling (refused without CAP_SYS_NICE: a warning)
+    priority: 0                 # 1..99: SCHED_FIFO for the loop's thread, the process's other threads one below (refused without CAP_SYS_NICE: a warning); 0: normal scheduling
     gil_switch_interval_s: 1.0e-4  # Python's thread switch interval meanwhile: the analysis beside the loop and the bus's receive thread hand the GIL back this often
   holding:                      # the stabilising loop every stage runs under (P + low-pass)
     crossover_rad_s: 100.0      # its crossover on the axis file's plant; far below a first resonance

@@ -35,7 +35,7 @@ import numpy as np
 from hls_common.axis import Axis
 from hls_common.errors import HlsError
 from hls_common.params_file import dump_params_file
-from hls_common.realtime import realtime_loop_on_this_thread
+from hls_common.realtime import freeze_start_up_heap, realtime_loop_on_this_thread
 from hls_controller.drive import Drive, DriveError, drive_plugins, load_drive
 from hls_controller.hybrid_integrator import HybridIntegrator
 
@@ -171,6 +171,9 @@ def commission(
                 axis["drive.plugin"], control_period_s=period_s, params_file=axis["drive.params_file"]
             )
         if settings["clock"] == "wall":
+            # A full collection walks every object since start-up (numpy, SciPy,
+            # python-control): a pause of tens of periods, as the nodes have seen.
+            freeze_start_up_heap()
             realtime.enter_context(
                 realtime_loop_on_this_thread(
                     settings["realtime.priority"],

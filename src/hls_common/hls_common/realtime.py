@@ -12,7 +12,7 @@ import contextlib
 import gc
 import os
 import sys
-from typing import Any, Callable, Iterator, Optional
+from typing import Any, Callable, Dict, Iterator, Optional, Tuple
 
 __all__ = [
     "MAX_REALTIME_PRIORITY",
@@ -124,28 +124,41 @@ def normal_scheduling() -> None:
         pass
 
 
+def _thread_policies() -> Dict[int, Tuple[int, Any]]:
+    """``{thread id: (policy, sched_param)}`` of this process's threads now."""
+    policies = {}
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            policies[int(tid)] = (os.sched_getscheduler(int(tid)), os.sched_getparam(int(tid)))
+        except (OSError, AttributeError):  # the thread ended meanwhile; no sched_* here
+            pass
+    return policies
+
+
 @contextlib.contextmanager
 def realtime_loop_on_this_thread(
     priority: int, gil_switch_interval_s: float, warn: Callable[[str], None]
 ) -> Iterator[None]:
-    """Within: the calling thread under SCHED_FIFO ``priority`` and Python's thread switch
-    interval at ``gil_switch_interval_s`` [s]; after: both as they were.
+    """Within: the calling thread under SCHED_FIFO ``priority``, the process's other threads
+    at ``priority - 1``, and Python's thread switch interval at ``gil_switch_interval_s``
+    [s]; after: all as they were.
 
-    What the controller's drive loop runs under (:mod:`hls_controller.drive_loop`), for a
-    loop that runs on a thread which lives on afterwards (``hls commission``'s stages). The
-    switch interval matters where another Python thread computes beside the loop: it holds
-    the GIL for up to the interval (5 ms by default) before the loop, or a bus's receive
-    thread, gets it back. A refused priority is ``warn``-ed and the loop runs with normal
-    scheduling.
+    What the controller's drive loop runs under (:mod:`hls_controller.drive_loop` and the
+    controller's ``realtime_priority``), for a loop on a thread that lives on afterwards
+    (``hls commission``'s stages). The other threads are real-time too because they are
+    the loop's own: a bus's receive thread and the master's heartbeat, which a drive
+    process under SCHED_FIFO on the same cores would otherwise starve. The switch interval
+    matters where another Python thread computes beside the loop: it holds the GIL for up
+    to the interval (5 ms by default) before the loop, or the receive thread, gets it back.
+    A refused priority is ``warn``-ed and the loop runs with normal scheduling.
     """
     if not gil_switch_interval_s > 0.0:
         raise ValueError(f"gil_switch_interval_s must be > 0, got {gil_switch_interval_s!r}")
     saved_interval = sys.getswitchinterval()
-    try:
-        saved: Optional[tuple] = (os.sched_getscheduler(0), os.sched_getparam(0))
-    except (OSError, AttributeError):
-        saved = None
-    refused = set_realtime_priority(priority, calling_thread_only=True)
+    saved = _thread_policies() if priority else {}
+    refused = set_realtime_priority(max(priority - 1, 1)) if priority else None
+    if not refused:
+        refused = set_realtime_priority(priority, calling_thread_only=True)
     if refused:
         warn(refused)
     sys.setswitchinterval(gil_switch_interval_s)
@@ -153,5 +166,8 @@ def realtime_loop_on_this_thread(
         yield
     finally:
         sys.setswitchinterval(saved_interval)
-        if priority and not refused and saved is not None:
-            os.sched_setscheduler(0, *saved)
+        for tid, (policy, param) in saved.items():
+            try:
+                os.sched_setscheduler(tid, policy, param)
+            except OSError:  # the thread ended meanwhile
+                pass
