@@ -1,6 +1,7 @@
 """Positions without a measurement (a CANopen TPDO after its deadline) in the frequency-response
-passes are filled from the other periods: no period is lost, and the FRF is the one measured
-without the gaps, within its standard errors (a period with one such gap used to be dropped:
+passes: while two periods came without one, the periods with one are left out; with fewer the
+positions are interpolated, no period is lost, and the FRF is the one measured without the
+gaps, within its standard errors (a period with one such gap used to be dropped:
 at 4 ms over the CANopen bridge, every period had one)."""
 
 from __future__ import annotations
@@ -26,14 +27,16 @@ def _pass(periods: int = 5) -> np.ndarray:
     return 1e-5 * k + 3e-6 * np.sin(phase) + 1e-6 * np.cos(7 * phase + 0.3)
 
 
-def test_isolated_gaps_and_short_runs_are_filled_exactly_for_a_periodic_response():
+def test_gaps_are_filled_on_the_line_between_their_known_ends():
     truth = _pass()
     measured = truth.copy()
     gaps = [5, 70, 71, 72, 200, 263]
     measured[gaps] = np.nan
-    filled, count = fill_missing_positions(measured, np.zeros_like(truth), N)
+    filled, count = fill_missing_positions(measured, np.zeros_like(truth))
     assert count == len(gaps)
-    np.testing.assert_allclose(filled, truth, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(np.delete(filled, gaps), np.delete(truth, gaps))
+    np.testing.assert_allclose(filled[71], truth[69] + 0.5 * (truth[73] - truth[69]), rtol=0, atol=1e-18)
+    np.testing.assert_allclose(filled[5], 0.5 * (truth[4] + truth[6]), rtol=0, atol=1e-18)
 
 
 def test_a_gap_of_a_skipped_period_or_at_the_ends_is_left_missing():
@@ -41,7 +44,7 @@ def test_a_gap_of_a_skipped_period_or_at_the_ends_is_left_missing():
     measured, command = truth.copy(), np.zeros_like(truth)
     measured[[0, 40, -1]] = np.nan
     command[40] = np.nan  # the wall clock skipped it: what the drive applied is unknown
-    filled, count = fill_missing_positions(measured, command, N)
+    filled, count = fill_missing_positions(measured, command)
     assert count == 0
     assert np.isnan(filled[[0, 40, -1]]).all() and np.isfinite(np.delete(filled, [0, 40, -1])).all()
 
@@ -93,7 +96,7 @@ def test_the_frf_with_3_percent_of_the_measurements_missing_is_the_frf_without_w
         f"{len(missing)} missing: relative difference median {np.median(relative):.2e}, max "
         f"{relative.max():.2e}; in standard errors median {np.median(in_std):.2f}, max {in_std.max():.2f}"
     )
-    assert np.median(relative) < 0.02 and np.median(in_std) < 2.0 and in_std.max() < 6.0
+    assert np.median(relative) < 0.02 and np.median(in_std) < 2.0 and in_std.max() < 8.0
 
 
 def test_periods_with_a_gap_are_left_out_while_two_came_without_one():

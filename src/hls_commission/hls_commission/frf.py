@@ -22,19 +22,12 @@ drive applied then is unknown: held by a drive that runs on its own clock, not r
 by one that steps on each SYNC).
 
 A sample without a measurement (a CANopen TPDO after its deadline: the command was held
-and is known) is filled from the pass's other periods rather than losing its period. The
-position in a pass is a ramp plus the response to the multisine, periodic in ``N``: for a
-gap between known positions ``y_a`` and ``y_b``, each missing difference is the mean of the
-other periods' differences at its phase, ``dy_m``, plus an equal share of what the gap
-must add up to,
-
-    dy_k = dy_m(k mod N) + (y_b - y_a - sum_gap dy_m) / (b - a),
-
-exact for a noise-free periodic response. Such a period is used only when fewer than two
-periods came without a gap: where a measurement was late the bus may have been late with
-the command too (it then took effect a period later than recorded), which no fill of the
-position can see. :attr:`FrfEstimate.filled_samples` counts the positions filled in the
-periods used.
+and is known) costs its period only while two periods without such a gap remain: where a
+measurement was late the bus may have been late with the command too. With fewer, the
+missing positions are interpolated linearly between the known ends of each gap, which
+assumes nothing of the other periods (around a late measurement the drive's cycle need not
+be what it is elsewhere). :attr:`FrfEstimate.filled_samples` counts the positions filled in
+the periods used.
 """
 
 from __future__ import annotations
@@ -247,54 +240,31 @@ class FrfEstimate:
         }
 
 
-def fill_missing_positions(position: np.ndarray, command: np.ndarray, samples: int) -> Tuple[np.ndarray, int]:
-    """A pass's positions with the missing ones filled from its other periods.
+def fill_missing_positions(position: np.ndarray, command: np.ndarray) -> Tuple[np.ndarray, int]:
+    """A pass's positions with the missing ones interpolated between the known ends of each gap.
 
     Parameters
     ----------
-    position : ndarray, shape (1 + P N,)
-        The sample before the pass's measured periods, then ``P`` periods of ``N`` samples;
-        NaN where the drive gave no measurement.
-    command : ndarray, shape (1 + P N,)
+    position : ndarray, shape (S,)
+        Positions, NaN where the drive gave no measurement.
+    command : ndarray, shape (S,)
         The current commanded in the same periods; NaN where the period did not run (the
         wall clock skipped it): such a gap is not filled.
-    samples : int
-        ``N``, the multisine's period.
 
     Returns
     -------
     (ndarray, int)
-        The positions, shape (1 + P N,), and how many were filled (module docstring). A gap
-        at either end, or at a phase no other period measured, stays NaN.
+        The positions, shape (S,), and how many were filled (module docstring). A gap at
+        either end stays NaN.
     """
     y = np.array(position, dtype=float)
-    missing = ~np.isfinite(y) & np.isfinite(command)
-    if not missing.any():
+    known = np.flatnonzero(np.isfinite(y))
+    if known.size < 2:
         return y, 0
-    dy = np.diff(y)  # dy[i] = y[i+1] - y[i]; its phase in the period is i mod N
-    periods = dy.size // samples
-    by_phase = dy[: periods * samples].reshape(periods, samples)
-    with np.errstate(invalid="ignore"):
-        counted = np.isfinite(by_phase).sum(axis=0)
-        mean = np.where(counted > 0, np.nansum(by_phase, axis=0) / np.maximum(counted, 1), np.nan)
-    filled = 0
-    index = 0
-    while index < y.size:
-        if not missing[index]:
-            index += 1
-            continue
-        end = index
-        while end < y.size and missing[end]:
-            end += 1
-        before, after = index - 1, end  # the known positions around the gap
-        if before >= 0 and after < y.size and np.isfinite(y[before]) and np.isfinite(y[after]):
-            steps = mean[np.arange(before, after) % samples]
-            if np.all(np.isfinite(steps)):
-                steps = steps + (y[after] - y[before] - steps.sum()) / steps.size
-                y[index:end] = y[before] + np.cumsum(steps)[:-1]
-                filled += end - index
-        index = end
-    return y, filled
+    k = np.arange(y.size)
+    fill = ~np.isfinite(y) & np.isfinite(command) & (k > known[0]) & (k < known[-1])
+    y[fill] = np.interp(k[fill], known, y[known])
+    return y, int(np.count_nonzero(fill))
 
 
 def _segments(record: StageRecord, multisine: Multisine):
@@ -308,7 +278,7 @@ def _segments(record: StageRecord, multisine: Multisine):
         first = part.start + part.info["first"]
         measured = slice(first - 1, first + part.info["periods"] * n)
         raw = c["position_m"][measured]
-        position, _filled = fill_missing_positions(raw, c["command_a"][measured], n)
+        position, _filled = fill_missing_positions(raw, c["command_a"][measured])
         for index in range(part.info["periods"]):
             window = slice(index * n, (index + 1) * n + 1)
             y = position[window]
