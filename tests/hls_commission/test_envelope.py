@@ -147,6 +147,22 @@ class LateMeasurements(MirroredEncoder):
         self.drive.write(current_a)
 
 
+def late_runner(missing=()):
+    """``(axis, runner, margin)``: a stage runner of the default axis on the simulated drive
+    (the drive's own clock), without a measurement in the periods ``missing``, and the
+    envelope margin its plans keep."""
+    axis = load_axis()
+    period_s = axis["drive.control_period_s"]
+    envelope = SafetyEnvelope.from_axis(axis)
+    holding = HoldingLoop.for_axis(axis, 100.0, 3.0, period_s)
+    drive = LateMeasurements(simulated_drive(control_period_s=period_s), missing)
+    return (
+        axis,
+        StageRunner(drive, envelope, holding, "drive"),
+        2.0 * holding.lag_m(envelope.current_a) + 1e-3,
+    )
+
+
 def test_a_period_without_a_measurement_holds_the_command_and_is_counted():
     axis = load_axis()
     late = LateMeasurements(simulated_drive(control_period_s=1e-4), missing=(0, 300, 301, 302))

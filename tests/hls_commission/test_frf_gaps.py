@@ -8,14 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ballscrew_sim.drive import simulated_drive
-from hls_commission.envelope import SafetyEnvelope
 from hls_commission.frf import estimate_frf, fill_missing_positions, frf_plan, plan_excitation
-from hls_commission.holding import HoldingLoop
-from hls_commission.runner import StageRunner
 from hls_commission.settings import Settings
-from hls_common.axis import load_axis
-from tests.hls_commission.test_envelope import LateMeasurements
+from tests.hls_commission.test_envelope import late_runner
 
 N = 64
 
@@ -50,14 +45,9 @@ def test_a_gap_of_a_skipped_period_or_at_the_ends_is_left_missing():
 
 
 def _frf_stage(missing=()):
-    axis = load_axis()
+    axis, runner, margin = late_runner(missing)
     settings = Settings.from_flat({"clock": "drive", "frf.period_samples": 512, "frf.periods": 4})
-    period_s = axis["drive.control_period_s"]
-    drive = LateMeasurements(simulated_drive(control_period_s=period_s), missing)
-    envelope = SafetyEnvelope.from_axis(axis)
-    holding = HoldingLoop.for_axis(axis, 100.0, 3.0, period_s)
-    runner = StageRunner(drive, envelope, holding, "drive")
-    margin = 2.0 * holding.lag_m(envelope.current_a) + 1e-3
+    period_s, envelope = runner.period_s, runner.envelope
     friction = {
         name: axis[name]
         for name in (

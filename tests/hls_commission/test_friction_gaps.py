@@ -6,30 +6,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from ballscrew_sim.drive import simulated_drive
-from hls_commission.envelope import SafetyEnvelope
 from hls_commission.friction import (
     MAX_BREAKAWAY_BRACKET_PERIODS,
     analyse_friction,
     friction_plan,
     rest_periods,
 )
-from hls_commission.holding import HoldingLoop
-from hls_commission.runner import StageRunner
 from hls_commission.settings import Settings
 from hls_common.axis import load_axis
-from tests.hls_commission.test_envelope import LateMeasurements
+from tests.hls_commission.test_envelope import late_runner
 
 
 def _friction_stage(missing=()):
-    axis = load_axis()
+    axis, runner, margin = late_runner(missing)
     settings = Settings.from_flat({"clock": "drive", "friction.speeds": 4})
-    period_s = axis["drive.control_period_s"]
-    drive = LateMeasurements(simulated_drive(control_period_s=period_s), missing)
-    envelope = SafetyEnvelope.from_axis(axis)
-    holding = HoldingLoop.for_axis(axis, 100.0, 3.0, period_s)
-    runner = StageRunner(drive, envelope, holding, "drive")
-    margin = 2.0 * holding.lag_m(envelope.current_a) + 1e-3
+    period_s, envelope, holding = runner.period_s, runner.envelope, runner.holding
     start = runner.measure_position()
     record = runner.run(friction_plan(start, axis, envelope, holding, settings, period_s), margin)
     data = analyse_friction(record, axis.force_per_ampere_n_per_a, period_s, axis["encoder.resolution_m"])

@@ -39,6 +39,15 @@ def test_priority_zero_leaves_the_scheduling_alone():
     assert os.sched_getscheduler(0) == before
 
 
+def _run_in_a_child(code: str) -> None:
+    """Run ``code`` in a child process, so this one keeps its scheduling: exit 0 passes, 3 is
+    a machine that refuses SCHED_FIFO (skipped, with what it said), anything else fails."""
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    if result.returncode == 3:
+        pytest.skip(f"this machine refuses SCHED_FIFO: {result.stdout.strip()}")
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
 @pytest.mark.skipif(not hasattr(os, "SCHED_FIFO"), reason="no SCHED_FIFO on this platform")
 def test_priority_applies_to_every_thread_and_to_threads_started_later():
     # In a child process, so the test process keeps its scheduling.
@@ -55,10 +64,7 @@ def test_priority_applies_to_every_thread_and_to_threads_started_later():
         "for t in tids)\n"
         "stop.set(); print(len(tids), ok); sys.exit(0 if ok and len(tids) >= 3 else 1)\n"
     )
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    if result.returncode == 3:
-        pytest.skip(f"this machine refuses SCHED_FIFO: {result.stdout.strip()}")
-    assert result.returncode == 0, result.stdout + result.stderr
+    _run_in_a_child(code)
 
 
 @pytest.mark.skipif(not hasattr(os, "SCHED_FIFO"), reason="no SCHED_FIFO on this platform")
@@ -82,10 +88,7 @@ def test_priority_of_the_calling_thread_only_leaves_the_others_alone():
         "ok = out['mine'] == (os.SCHED_FIFO, 9) and others == {os.SCHED_OTHER}\n"
         "print(out['mine'], others); sys.exit(0 if ok else 1)\n"
     )
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    if result.returncode == 3:
-        pytest.skip(f"this machine refuses SCHED_FIFO: {result.stdout.strip()}")
-    assert result.returncode == 0, result.stdout + result.stderr
+    _run_in_a_child(code)
 
 
 @pytest.mark.skipif(not hasattr(os, "SCHED_FIFO"), reason="no SCHED_FIFO on this platform")
@@ -116,10 +119,7 @@ def test_a_loop_on_this_thread_runs_at_its_priority_and_leaves_it_as_it_was():
         "      and seen == {'inherited': os.SCHED_FIFO, 'worker': os.SCHED_OTHER})\n"
         "print(before, inside, after, seen); sys.exit(0 if ok else 1)\n"
     )
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    if result.returncode == 3:
-        pytest.skip(f"this machine refuses SCHED_FIFO: {result.stdout.strip()}")
-    assert result.returncode == 0, result.stdout + result.stderr
+    _run_in_a_child(code)
 
 
 def test_a_refused_priority_on_this_thread_is_warned_and_the_interval_still_set(monkeypatch):
