@@ -203,9 +203,14 @@ def test_the_simulated_drive_is_found_by_its_plugin_name_without_an_import_of_th
 def test_unknown_plugins_and_refused_parameters_name_the_parameter(tmp_path: Path):
     with pytest.raises(DriveError, match=r"drive.plugin: no drive 'servo9' is installed .*simulated"):
         load_drive("servo9", control_period_s=SAMPLE_TIME_S)
-    # 10 sub-steps of a 10 ms period are longer than the mechanical time constant.
+    # A file's own 10 sub-steps of its 10 ms period are longer than the mechanical time
+    # constant (at a period other than the file's the plugin raises substeps itself).
+    coarse = tmp_path / "coarse.yaml"
+    coarse.write_text(
+        "/**/ballscrew_sim:\n  ros__parameters:\n    control_period_s: 1.0e-2\n    substeps: 10\n"
+    )
     with pytest.raises(DriveError, match=r"drive.params_file: the 'simulated' drive refused .*substeps"):
-        load_drive("simulated", control_period_s=1e-2)
+        load_drive("simulated", control_period_s=1e-2, params_file=str(coarse))
     bad = tmp_path / "plant.yaml"
     bad.write_text("/**/ballscrew_sim:\n  ros__parameters:\n    plant:\n      mass: 1.0\n")
     with pytest.raises(DriveError, match=r"drive.params_file: .*plant.mass"):
