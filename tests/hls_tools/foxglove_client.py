@@ -11,6 +11,7 @@ known in advance.
 from __future__ import annotations
 
 import json
+import re
 import struct
 import time
 from dataclasses import dataclass, field
@@ -19,6 +20,8 @@ from typing import Any, Callable, Dict, List, Optional
 SUBPROTOCOL = "foxglove.sdk.v1"
 _MESSAGE_DATA = 0x01
 _HEADER = struct.Struct("<BIQ")
+#: The server's status when a subscription names a channel it does not hold (yet).
+_UNKNOWN_CHANNEL = re.compile(r"Unknown channel ID: (\d+)")
 
 
 @dataclass
@@ -94,6 +97,7 @@ class FoxgloveClient:
             self.channels = {t: c for t, c in self.channels.items() if c["id"] not in ids}
         elif op == "status":
             self.statuses.append(data)
+            self._subscribe_again_if_refused(data.get("message", ""))
         elif op == "parameterValues":
             self.parameter_values.setdefault(data.get("id") or "", []).extend(data["parameters"])
 
@@ -105,6 +109,22 @@ class FoxgloveClient:
             self._topic_of_subscription[channel_id] = topic
             subscriptions.append({"id": channel_id, "channelId": channel_id})
         self.ws.send(json.dumps({"op": "subscribe", "subscriptions": subscriptions}))
+
+    def _subscribe_again_if_refused(self, status: str) -> None:
+        """A subscription sent the moment a channel's advertisement arrived has come back
+        "Unknown channel ID" for that very channel, with the bridge busy under a loaded
+        test run. The channel was advertised to this client, so ask again, as a user
+        would click the topic a second time."""
+        match = _UNKNOWN_CHANNEL.fullmatch(status)
+        if match is None:
+            return
+        channel_id = int(match.group(1))
+        if channel_id in self._topic_of_subscription:
+            self.ws.send(
+                json.dumps(
+                    {"op": "subscribe", "subscriptions": [{"id": channel_id, "channelId": channel_id}]}
+                )
+            )
 
     def get_parameters(self, names: List[str], request_id: str) -> None:
         self.ws.send(json.dumps({"op": "getParameters", "parameterNames": names, "id": request_id}))
