@@ -117,19 +117,24 @@ def test_the_simulator_steps_only_while_active(rclpy_context):
         sim.destroy_node()
 
 
-def _change_state(bench, node_name, transition_id=0, label=""):
-    """``change_state`` of ``node_name`` over its service: the answer's ``success``."""
-    from lifecycle_msgs.msg import Transition
+def _change_state_client(bench, node_name):
+    """One ``change_state`` client of ``node_name``, matched to its service. One for the
+    whole test: under load a new client per request may not match within a few seconds."""
     from lifecycle_msgs.srv import ChangeState
 
     client = bench.node.create_client(ChangeState, f"{node_name}/change_state")
-    try:
-        assert bench.spin_until(client.service_is_ready)
-        future = client.call_async(ChangeState.Request(transition=Transition(id=transition_id, label=label)))
-        assert bench.spin_until(future.done)
-        return future.result().success
-    finally:
-        bench.node.destroy_client(client)
+    assert bench.spin_until(client.service_is_ready, timeout=30.0)
+    return client
+
+
+def _change_state(bench, client, transition_id=0, label=""):
+    """``change_state`` over ``client``: the answer's ``success``."""
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState
+
+    future = client.call_async(ChangeState.Request(transition=Transition(id=transition_id, label=label)))
+    assert bench.spin_until(future.done, timeout=30.0)
+    return future.result().success
 
 
 @pytest.mark.parametrize("node", ["controller", "simulator"])
@@ -149,8 +154,8 @@ def test_a_transition_the_state_has_not_got_is_refused_and_the_node_goes_on(rclp
 
         managed = SimNode(context=rclpy_context, parameter_overrides=[Parameter("autostart", value=False)])
     bench = Bench(rclpy_context, managed)
-    name = managed.get_fully_qualified_name()
     try:
+        client = _change_state_client(bench, managed.get_fully_qualified_name())
         assert managed.lifecycle_state == "unconfigured"
         assert sorted(managed.available_transitions().values()) == ["configure", "shutdown"]
         for transition_id, label in (
@@ -160,13 +165,13 @@ def test_a_transition_the_state_has_not_got_is_refused_and_the_node_goes_on(rclp
             (0, "activate"),
             (0, "no_such_transition"),
         ):
-            assert _change_state(bench, name, transition_id, label) is False
+            assert _change_state(bench, client, transition_id, label) is False
             assert managed.lifecycle_state == "unconfigured"
         # The node still takes the transitions its state has.
-        assert _change_state(bench, name, Transition.TRANSITION_CONFIGURE) is True
+        assert _change_state(bench, client, Transition.TRANSITION_CONFIGURE) is True
         assert managed.lifecycle_state == "inactive"
-        assert _change_state(bench, name, 0, "configure") is False
-        assert _change_state(bench, name, 0, "cleanup") is True
+        assert _change_state(bench, client, 0, "configure") is False
+        assert _change_state(bench, client, 0, "cleanup") is True
         assert managed.lifecycle_state == "unconfigured"
     finally:
         bench.close()
