@@ -1,8 +1,8 @@
 """Positions without a measurement (a CANopen TPDO after its deadline) in the frequency-response
 passes: while two periods came without one, the periods with one are left out; with fewer the
 positions are interpolated, no period is lost, and the FRF is the one measured without the
-gaps, within its standard errors (a period with one such gap used to be dropped:
-at 4 ms over the CANopen bridge, every period had one)."""
+gaps, within its standard errors (at 4 ms over the CANopen bridge, every period can have
+such a gap)."""
 
 from __future__ import annotations
 
@@ -27,8 +27,8 @@ def test_gaps_are_filled_on_the_line_between_their_known_ends():
     measured = truth.copy()
     gaps = [5, 70, 71, 72, 200, 263]
     measured[gaps] = np.nan
-    filled, count = fill_missing_positions(measured, np.zeros_like(truth))
-    assert count == len(gaps)
+    filled = fill_missing_positions(measured, np.zeros_like(truth))
+    assert np.isfinite(filled).all()
     np.testing.assert_array_equal(np.delete(filled, gaps), np.delete(truth, gaps))
     np.testing.assert_allclose(filled[71], truth[69] + 0.5 * (truth[73] - truth[69]), rtol=0, atol=1e-18)
     np.testing.assert_allclose(filled[5], 0.5 * (truth[4] + truth[6]), rtol=0, atol=1e-18)
@@ -39,8 +39,7 @@ def test_a_gap_of_a_skipped_period_or_at_the_ends_is_left_missing():
     measured, command = truth.copy(), np.zeros_like(truth)
     measured[[0, 40, -1]] = np.nan
     command[40] = np.nan  # the wall clock skipped it: what the drive applied is unknown
-    filled, count = fill_missing_positions(measured, command)
-    assert count == 0
+    filled = fill_missing_positions(measured, command)
     assert np.isnan(filled[[0, 40, -1]]).all() and np.isfinite(np.delete(filled, [0, 40, -1])).all()
 
 

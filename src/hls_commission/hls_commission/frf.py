@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Dict, List, Tuple
+from typing import Dict, List
 
 import numpy as np
 from scipy import signal
@@ -240,7 +240,7 @@ class FrfEstimate:
         }
 
 
-def fill_missing_positions(position: np.ndarray, command: np.ndarray) -> Tuple[np.ndarray, int]:
+def fill_missing_positions(position: np.ndarray, command: np.ndarray) -> np.ndarray:
     """A pass's positions with the missing ones interpolated between the known ends of each gap.
 
     Parameters
@@ -253,18 +253,17 @@ def fill_missing_positions(position: np.ndarray, command: np.ndarray) -> Tuple[n
 
     Returns
     -------
-    (ndarray, int)
-        The positions, shape (S,), and how many were filled (module docstring). A gap at
-        either end stays NaN.
+    ndarray, shape (S,)
+        The positions. A gap at either end, or one where ``command`` is NaN, stays NaN.
     """
     y = np.array(position, dtype=float)
     known = np.flatnonzero(np.isfinite(y))
     if known.size < 2:
-        return y, 0
+        return y
     k = np.arange(y.size)
     fill = ~np.isfinite(y) & np.isfinite(command) & (k > known[0]) & (k < known[-1])
     y[fill] = np.interp(k[fill], known, y[known])
-    return y, int(np.count_nonzero(fill))
+    return y
 
 
 def _segments(record: StageRecord, multisine: Multisine):
@@ -278,7 +277,7 @@ def _segments(record: StageRecord, multisine: Multisine):
         first = part.start + part.info["first"]
         measured = slice(first - 1, first + part.info["periods"] * n)
         raw = c["position_m"][measured]
-        position, _filled = fill_missing_positions(raw, c["command_a"][measured])
+        position = fill_missing_positions(raw, c["command_a"][measured])
         for index in range(part.info["periods"]):
             window = slice(index * n, (index + 1) * n + 1)
             y = position[window]
