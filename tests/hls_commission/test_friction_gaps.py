@@ -1,6 +1,6 @@
 """Periods without a measurement (a CANopen TPDO after its deadline) in the breakaway ramps:
-a ramp with one used to be left out (at 4 ms over the CANopen bridge every ramp had one, and
-the fit stopped at "0 breakaways"). Now the breakaway is bracketed by the readings around it."""
+the breakaway is bracketed by the readings around the gap, so a ramp with one still counts
+(at 4 ms over the CANopen bridge every ramp can have one)."""
 
 from __future__ import annotations
 

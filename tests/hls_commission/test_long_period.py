@@ -1,8 +1,8 @@
 """Commissioning a drive with a long period, 4 ms (what the CANopen bridge between processes
 carries), end to end on the ``simulated`` drive (as fast as it goes): the design is placed
 where the design node's checks allow at that period (a fifth of Nyquist), and the twin runs
-at 4 ms. Both failed before: every placement started from the preset's crossover, which a
-4 ms loop cannot carry, and the twin kept the sub-steps of a 0.1 ms plant."""
+at 4 ms. A placement must not start from the preset's crossover, which a 4 ms loop cannot
+carry, and the twin must not keep the sub-steps of a 0.1 ms plant."""
 
 from __future__ import annotations
 
