@@ -7,6 +7,7 @@ carry, and the twin must not keep the sub-steps of a 0.1 ms plant."""
 from __future__ import annotations
 
 import io
+import json
 import math
 
 import pytest
@@ -40,6 +41,15 @@ def test_a_4_ms_drive_is_commissioned_end_to_end(tmp_path):
     assert result.design.result.spec.sample_time == pytest.approx(PERIOD_S)
     assert math.isfinite(result.twin.metrics()["settling_time_1um_s"]), log.getvalue()
     assert (tmp_path / "out" / "design.yaml").exists()
+    # At 4 ms a breakaway of the default axis slides (100 - 80) N / 5000 N s/m for about a
+    # period, 16 µm: said in the progress, the summary and the report.
+    slide = json.loads((tmp_path / "out" / "identification.json").read_text())["breakaway"]
+    assert slide["slide_m"] == pytest.approx(result.breakaway_slide_m) and 14e-6 < slide["slide_m"] < 17e-6
+    assert 0.3e-3 < slide["longest_period_within_band_s"] < 0.4e-3
+    assert "warning: at 4 ms a breakaway slides about 1" in log.getvalue()
+    assert (
+        "no correction from standstill is smaller than ±1 µm" in (tmp_path / "out" / "report.md").read_text()
+    )
 
 
 def test_a_twin_that_cannot_run_ends_in_an_error_with_everything_written(tmp_path, monkeypatch):

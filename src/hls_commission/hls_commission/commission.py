@@ -40,6 +40,7 @@ from hls_controller.drive import Drive, DriveError, drive_plugins, load_drive
 from hls_controller.hybrid_integrator import HybridIntegrator
 
 from . import figures
+from .breakaway import breakaway_slide_m, longest_period_within_s
 from .design_check import DesignCheck, design_for_plant
 from .envelope import EnvelopeBreach, SafetyEnvelope
 from .friction import FrictionData, FrictionFit, analyse_friction, fit_friction, friction_plan
@@ -49,7 +50,7 @@ from .model import ModelFit, fit_model
 from .plans import PlanBuilder
 from .runner import RECORD_FIELDS, StageRunner
 from .settings import Settings
-from .twin import StepResponse, step_response
+from .twin import SETTLE_BAND_M, StepResponse, step_response
 
 __all__ = ["CommissionResult", "STAGES", "commission"]
 
@@ -76,6 +77,10 @@ class CommissionResult:
     twin: Optional[StepResponse] = None
     #: The controller's parameters the design goes with (its hybrid integrator), if any.
     controller_parameters: Dict[str, Any] = field(default_factory=dict)
+    #: How far a breakaway slides in one control period of the identified axis [m], and the
+    #: longest period whose slide stays within the twin's band [s] (:mod:`.breakaway`).
+    breakaway_slide_m: Optional[float] = None
+    breakaway_period_limit_s: Optional[float] = None
     #: ``(breakaway ramp [A/s], twin step metrics)`` of each hybrid integrator tried.
     twin_tries: List[Tuple[float, Dict[str, float]]] = field(default_factory=list)
     stage_seconds: Dict[str, float] = field(default_factory=dict)
@@ -427,6 +432,12 @@ def _write_outputs(result: CommissionResult, runner: Optional[StageRunner], prog
             result.files.append(out / "design.yaml")
             if result.twin is not None:
                 summary["twin_step"] = result.twin.metrics()
+            if result.breakaway_slide_m is not None:
+                summary["breakaway"] = {
+                    "slide_m": result.breakaway_slide_m,
+                    "band_m": SETTLE_BAND_M,
+                    "longest_period_within_band_s": result.breakaway_period_limit_s,
+                }
     (out / "identification.json").write_text(json.dumps(summary, indent=2, default=_json))
     result.files.append(out / "identification.json")
     from .report import write_report
@@ -451,6 +462,7 @@ def _twin_step(result: CommissionResult, progress: _Progress) -> None:
         return
     axis = result.identified
     settings = result.settings
+    _breakaway_slide(result, progress)
     tries = []
     for hybrid in _hybrid_tries(settings):
         twin = load_drive(
@@ -501,6 +513,27 @@ def _twin_step(result: CommissionResult, progress: _Progress) -> None:
         f"The design on the identified axis (twin): overshoot {m['overshoot_pct']:.2f} %, {verdict}",
     )
     progress.line(f"  twin step: overshoot {m['overshoot_pct']:.2f} %, {verdict}")
+
+
+def _breakaway_slide(result: CommissionResult, progress: _Progress) -> None:
+    """The identified axis's breakaway slide at its period, and a warning where it exceeds
+    the twin's band: no correction from standstill is then smaller than the band."""
+    axis = result.identified
+    friction = (
+        axis["friction.static_n"],
+        axis["friction.coulomb_n"],
+        axis["plant.viscous_friction_n_s_per_m"],
+    )
+    period_s = axis["drive.control_period_s"]
+    result.breakaway_slide_m = breakaway_slide_m(axis["plant.mass_kg"], *friction, period_s)
+    result.breakaway_period_limit_s = longest_period_within_s(SETTLE_BAND_M, axis["plant.mass_kg"], *friction)
+    if result.breakaway_slide_m > SETTLE_BAND_M:
+        progress.line(
+            f"  warning: at {period_s * 1e3:g} ms a breakaway slides about "
+            f"{result.breakaway_slide_m * 1e6:.3g} µm ((Fs - Fc)/Fv per period), more than "
+            f"±{SETTLE_BAND_M * 1e6:g} µm: the step holds there only where its approach sticks "
+            f"inside; a period of {result.breakaway_period_limit_s * 1e3:.2g} ms or less keeps a slide inside"
+        )
 
 
 def _hybrid_tries(settings) -> List[HybridIntegrator]:

@@ -6,6 +6,8 @@ import math
 from pathlib import Path
 from typing import List
 
+from .twin import SETTLE_BAND_M
+
 __all__ = ["write_report"]
 
 
@@ -157,6 +159,18 @@ def write_report(result) -> Path:
             "![twin step](twin_step.png)",
             "",
         ]
+        if result.breakaway_slide_m is not None and result.breakaway_slide_m > SETTLE_BAND_M:
+            lines += [
+                f"**At {result.identified['drive.control_period_s'] * 1e3:g} ms no correction from "
+                f"standstill is smaller than ±{SETTLE_BAND_M * 1e6:g} µm.** A breakaway slides about "
+                f"{result.breakaway_slide_m * 1e6:.3g} µm before the next period can stop it "
+                "((Fs - Fc)/Fv · (Ts - τ(1 - exp(-Ts/τ))), τ = M/Fv, with the identified friction "
+                "and mass): the table holds inside the band only where the step's approach sticks "
+                "there, which a small change of the axis can undo. A control period of "
+                f"{result.breakaway_period_limit_s * 1e3:.3g} ms or less keeps a breakaway within "
+                "the band.",
+                "",
+            ]
     if result.twin_tries:
         kept = result.controller_parameters.get("hybrid_integrator.breakaway_ramp_a_per_s")
         lines += [

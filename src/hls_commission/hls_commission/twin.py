@@ -21,10 +21,11 @@ from hls_controller.hybrid_integrator import HybridIntegrator
 from hls_controller.runtime import ControllerRuntime
 from hls_design.design import DesignResult
 
-__all__ = ["StepResponse", "step_response"]
+__all__ = ["SETTLE_BAND_M", "StepResponse", "step_response"]
 
 _STEP_AT_S = 0.01
-_BAND_M = 1e-6
+#: The band a step settles into [m]: the suite's precision target, ±1 µm.
+SETTLE_BAND_M = 1e-6
 
 
 @dataclass(frozen=True)
@@ -47,7 +48,7 @@ class StepResponse:
         start = self.reference_m[0]
         amplitude = self.reference_m[-1] - start
         travel = (self.position_m[after] - start) / amplitude
-        outside = np.flatnonzero(np.abs(self.error_m[after]) > _BAND_M)
+        outside = np.flatnonzero(np.abs(self.error_m[after]) > SETTLE_BAND_M)
         times = self.time_s[after]
         if outside.size == 0:
             settle = 0.0
