@@ -103,11 +103,15 @@ class FoxgloveClient:
 
     def subscribe(self, *topics: str) -> None:
         """Subscribe to advertised channels (subscription id = channel id)."""
-        subscriptions = []
+        channel_ids = []
         for topic in topics:
             channel_id = self.channels[topic]["id"]
             self._topic_of_subscription[channel_id] = topic
-            subscriptions.append({"id": channel_id, "channelId": channel_id})
+            channel_ids.append(channel_id)
+        self._send_subscriptions(channel_ids)
+
+    def _send_subscriptions(self, channel_ids: List[int]) -> None:
+        subscriptions = [{"id": channel_id, "channelId": channel_id} for channel_id in channel_ids]
         self.ws.send(json.dumps({"op": "subscribe", "subscriptions": subscriptions}))
 
     def _subscribe_again_if_refused(self, status: str) -> None:
@@ -120,11 +124,7 @@ class FoxgloveClient:
             return
         channel_id = int(match.group(1))
         if channel_id in self._topic_of_subscription:
-            self.ws.send(
-                json.dumps(
-                    {"op": "subscribe", "subscriptions": [{"id": channel_id, "channelId": channel_id}]}
-                )
-            )
+            self._send_subscriptions([channel_id])
 
     def get_parameters(self, names: List[str], request_id: str) -> None:
         self.ws.send(json.dumps({"op": "getParameters", "parameterNames": names, "id": request_id}))
