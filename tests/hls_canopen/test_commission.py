@@ -28,8 +28,8 @@ def test_commissioning_over_canopen_recovers_the_axis_and_leaves_the_drive_disab
     plant = PlantParameters()  # the rig's drive runs the default axis
     # Both ends of the bus share this interpreter: the start-up heap freeze, a full collection
     # of about 0.1 s with everything imported, silences both heartbeats for longer than the
-    # 0.1 s of a real drive's file (a busy host does the same to cia402_drive, which
-    # canopen_1khz.yaml rides through with 0.5 s).
+    # 0.1 s timeouts of canopen_cia402.yaml, the file for a real drive (a busy host does the
+    # same to cia402_drive, which canopen_1khz.yaml rides through with 0.5 s).
     params_file = rig.params_file(**{"heartbeat.drive_timeout_s": 0.5, "heartbeat.master_timeout_s": 0.5})
     (tmp_path / "my_axis.yaml").write_text(
         "axis:\n"
