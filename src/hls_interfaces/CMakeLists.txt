@@ -115,6 +115,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ControllerRecord.msg"
   "msg/LoopSamples.msg"
   "msg/DriveState.msg"
+  "msg/ObservationBatch.msg"
   "action/MoveTo.action"
   DEPENDENCIES builtin_interfaces rcl_interfaces std_msgs
 )

@@ -131,6 +131,13 @@ string fault
 string[] counter_names
 float64[] counter_values
 """
+OBSERVATION_BATCH = """
+int64[] stamp_ns
+std_msgs/Header header
+string sample_type
+string[] fields
+float64[] values
+"""
 MESSAGES: Dict[str, str] = {
     "StateSpace": STATE_SPACE,
     "CurrentCommand": CURRENT_COMMAND,
@@ -140,6 +147,7 @@ MESSAGES: Dict[str, str] = {
     "ControllerRecord": CONTROLLER_RECORD,
     "LoopSamples": LOOP_SAMPLES,
     "DriveState": DRIVE_STATE,
+    "ObservationBatch": OBSERVATION_BATCH,
 }
 
 MOVE_TO_GOAL = """
