@@ -25,7 +25,9 @@
 - on SIGINT or SIGTERM stops discovering, drains what is queued (until idle for
   ``drain.idle_s``), writes its own configuration into the
   metadata's ``custom_data``, closes the bag and exits 0;
-- publishes per-topic counts on ``/diagnostics`` every ``diagnostics_period_s``.
+- publishes per-topic counts on ``/diagnostics`` every ``diagnostics_period_s``, and for a
+  topic of ``hls_interfaces/ObservationBatch`` the samples its batches hold (read from the
+  serialised message, :func:`hls_common.observation_batch.sample_count`).
 
 :class:`RecorderNode` can also be composed in-process: create it, spin it with any
 executor, then call :meth:`RecorderNode.finish` (or :meth:`RecorderNode.close`).
@@ -53,6 +55,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProf
 from hls_common.ament import package_config
 from hls_common.errors import ParameterError
 from hls_common.node_main import refuse_unknown_overrides
+from hls_common.observation_batch import OBSERVATION_BATCH_TYPE, sample_count
 from hls_common.parameters import declare_parameters, parameter_comments
 from hls_common.params_file import load_ros_params
 from hls_common.realtime import MAX_REALTIME_PRIORITY, set_realtime_priority
@@ -448,6 +451,7 @@ class RecorderNode(Node):
             self.get_logger().warning(refused)
         self._clock_handle = self.get_clock().handle
         self._subscriptions_by_topic: Dict[str, Any] = {}
+        self._samples: Dict[str, int] = {}  # samples of each ObservationBatch topic
         self._recorded: Dict[str, Dict[str, str]] = {}
         self._skipped: Dict[str, str] = {}
         self._discovering = True
@@ -591,6 +595,19 @@ class RecorderNode(Node):
         # no Python Time object, two bound-method calls.
         write = self._bag.write
         get_now = self._clock_handle.get_now
+        if connection.msgtype == OBSERVATION_BATCH_TYPE:
+            samples, topic = self._samples, connection.topic
+            samples[topic] = 0
+
+            def on_batch(data: bytes) -> None:
+                try:
+                    write(connection, get_now().nanoseconds, data)
+                except BagDiskFull as full:
+                    self._stop_recording(full)
+                    return
+                samples[topic] += sample_count(data)
+
+            return on_batch
 
         def on_message(data: bytes) -> None:
             try:
@@ -648,6 +665,11 @@ class RecorderNode(Node):
         return self._bag.message_counts()
 
     @property
+    def sample_counts(self) -> Dict[str, int]:
+        """``{topic: samples written}`` of the ``ObservationBatch`` topics."""
+        return dict(self._samples)
+
+    @property
     def total_messages(self) -> int:
         return sum(self._bag.message_counts().values())
 
@@ -697,6 +719,9 @@ class RecorderNode(Node):
             KeyValue(key="discovering", value=str(self._discovering).lower()),
         ]
         values += [KeyValue(key=f"count {topic}", value=str(n)) for topic, n in sorted(counts.items())]
+        values += [
+            KeyValue(key=f"samples {topic}", value=str(n)) for topic, n in sorted(self._samples.items())
+        ]
         values += [
             KeyValue(key=f"skipped {topic}", value=reason) for topic, reason in sorted(self._skipped.items())
         ]

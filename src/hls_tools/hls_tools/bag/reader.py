@@ -28,6 +28,7 @@ import numpy as np
 import yaml
 
 from hls_common import topics
+from hls_common.observation_batch import OBSERVATION_BATCH_TYPE, batch_topic
 from hls_common.stamps import NS_PER_S, ns_to_s, stamp_to_s
 
 from .definitions import jazzy_typestore
@@ -275,6 +276,16 @@ class _JointStateCollector:
         else:
             self.add(msg, receipt_s)
 
+    def take_batch(self, msg, where: str) -> None:
+        """An ``ObservationBatch`` of ``PlantState`` samples: each as :meth:`add_plant_state`
+        takes one, received at its own stamp (as a lockstep recorder receives it)."""
+        stamps_ns, columns = _batch_columns(
+            msg, where, _PLANT_STATE_TYPE, ("position_m", "velocity_m_s", "friction_force_n")
+        )
+        self.stamps_ns.extend(stamps_ns.tolist())
+        receipt = stamps_ns / NS_PER_S
+        self.rows.extend(zip(receipt.tolist(), *(column.tolist() for column in columns)))
+
     def result(self) -> JointStateSeries:
         stamps_ns = np.asarray(self.stamps_ns, dtype=np.int64)
         order = np.argsort(stamps_ns, kind="stable")
@@ -376,6 +387,14 @@ class _ControllerStateCollector:
         self.rows.append(row)
         self.receipt.append(receipt_s)
 
+    def take_batch(self, msg, where: str) -> None:
+        """An ``ObservationBatch`` of ``ControllerState`` samples, each received at its stamp."""
+        stamps_ns, columns = _batch_columns(msg, where, _CONTROLLER_STATE_TYPE, _STATE_FIELDS)
+        self.names = ["stamp_s", *_STATE_FIELDS]
+        stamps_s = [ns_to_s(ns) for ns in stamps_ns.tolist()]
+        self.rows.extend([stamp, *row] for stamp, row in zip(stamps_s, zip(*(c.tolist() for c in columns))))
+        self.receipt.extend((stamps_ns / NS_PER_S).tolist())
+
     def _labelled_row(self, msg) -> List[float]:
         label = msg.layout.dim[0].label if msg.layout.dim else ""
         names = [n.strip() for n in label.split("|")] if label else []
@@ -400,8 +419,32 @@ class _ControllerStateCollector:
         )
 
 
+def _batch_columns(msg, where: str, sample_type: str, names: Sequence[str]):
+    """``(stamp_ns, [column of each name])`` of an ``ObservationBatch`` of ``sample_type``.
+
+    Raises
+    ------
+    BagError
+        The batch holds another type, lacks a field, or its values do not fill its rows.
+    """
+    if msg.sample_type != sample_type:
+        raise BagError(f"{where}: a batch of {msg.sample_type!r}, not of {sample_type!r}")
+    stamps_ns = np.asarray(msg.stamp_ns, dtype=np.int64)
+    fields = list(msg.fields)
+    values = np.asarray(msg.values, dtype=np.float64)
+    if values.size != stamps_ns.size * len(fields):
+        raise BagError(f"{where}: {values.size} values for {stamps_ns.size} samples of {len(fields)} fields")
+    table = values.reshape(stamps_ns.size, len(fields))
+    missing = [name for name in names if name not in fields]
+    if missing:
+        raise BagError(f"{where}: the batch has no field {missing[0]!r}; fields: {fields}")
+    return stamps_ns, [table[:, fields.index(name)] for name in names]
+
+
 #: The series :func:`read_bag` can read (its ``series`` argument).
 BAG_SERIES = ("joint_states", "true_state", "current_command", "reference", "controller_state", "clock")
+#: The series a node may have sent as ``<topic>_batch`` (``hls_interfaces/ObservationBatch``).
+BATCHED_SERIES = ("true_state", "controller_state")
 
 
 def read_bag(
@@ -435,7 +478,9 @@ def read_bag(
         ``clock`` (receipt time and clock value [s]), the axis's last design record
         (:func:`hls_tools.bag.records.design_record`) and the metadata with message
         counts. Typed (``hls_interfaces``) and older (JSON, ``Float64MultiArray``) bags
-        read the same.
+        read the same, and so do observation batches (``true_state_batch``,
+        ``controller_state_batch``): each sample is read as its per-step message, received
+        at its stamp.
 
     Raises
     ------
@@ -465,18 +510,31 @@ def read_bag(
         )
         for key, topic in wanted.items()
     }
+    # A node with observation_batch_steps > 1 sent these series as <topic>_batch: the batch
+    # channel is read as the per-step one it stands for.
+    batches = {
+        batch_topic(topic): topic
+        for key, topic in wanted.items()
+        if key in BATCHED_SERIES and batch_topic(topic) in metadata.message_counts
+    }
     designs: List[Dict[str, Any]] = []
     design_topic = next((t for t in design_topics(namespace) if t in metadata.message_counts), None)
     try:
         with AnyReader([path], default_typestore=jazzy_typestore()) as reader:
-            conns = [c for c in reader.connections if c.topic in collectors or c.topic == design_topic]
+            conns = [
+                c
+                for c in reader.connections
+                if c.topic in collectors or c.topic == design_topic or c.topic in batches
+            ]
             # No connections is every message to rosbags: a bag of none of these topics (a
             # drive run's, of loop_samples only) has nothing to read here.
             for conn, timestamp, raw in reader.messages(connections=conns) if conns else ():
                 msg = reader.deserialize(raw, conn.msgtype)
                 if conn.topic == design_topic:
                     designs.append(design_record(conn.msgtype, msg))
-                else:
+                elif conn.topic in batches and conn.msgtype == OBSERVATION_BATCH_TYPE:
+                    collectors[batches[conn.topic]].take_batch(msg, f"{path}: {conn.topic}")
+                elif conn.topic in collectors:
                     collectors[conn.topic].take(msg, conn.msgtype, timestamp / NS_PER_S)
     except AnyReaderError as err:
         raise BagError(f"bag {str(path)!r} cannot be read: {err}") from None
@@ -485,7 +543,9 @@ def read_bag(
     except Exception as err:  # noqa: BLE001 - a corrupt message surfaces as many error types
         raise BagError(f"bag {str(path)!r}: error while reading messages: {err!r}") from err
     read = {
-        key: collectors[topic].result() for key, topic in wanted.items() if topic in metadata.message_counts
+        key: collectors[topic].result()
+        for key, topic in wanted.items()
+        if topic in metadata.message_counts or topic in batches.values()
     }
     return BagData(
         metadata=metadata,
