@@ -15,6 +15,7 @@ from typing import Optional, Union
 
 from hls_common.ament import package_config
 from hls_common.axis import NODE_PARAMETERS, with_axis_values
+from hls_common.observation_batch import MAX_BATCH_STEPS
 from hls_common.params_file import RosParams, load_node_params
 
 __all__ = ["PACKAGE", "NODE_NAME", "default_params_path", "load_sim_params"]
@@ -75,6 +76,7 @@ PARAMETER_RANGES = {
     "encoder.noise_std_m": (0.0, math.inf),
     "encoder.noise_seed": (0, 2**63 - 1),
     "command_window": (1, 1_000_000),
+    "observation_batch_steps": (1, MAX_BATCH_STEPS),
     "command_claim.check_period_s": (0.0, math.inf),
     "plant.current_loop_bandwidth_hz": (0.0, math.inf),
     "compliance.motor_mass_kg": (0.0, math.inf),

@@ -8,7 +8,11 @@ Names are relative to the node's namespace (default ``/ballscrew``).
   position = encoder [m], velocity = measured velocity [m/s], effort = motor force over
   the period that ended at the stamp [N]; stamp = sim time t_k of the sample;
 * publishes ``true_state`` (hls_interfaces/PlantState): true position [m], velocity [m/s],
-  applied current [A], motor and friction force [N], stuck; same stamp;
+  applied current [A], motor and friction force [N], stuck; same stamp. With
+  ``observation_batch_steps`` N > 1 the same samples go out instead as one
+  ``true_state_batch`` (hls_interfaces/ObservationBatch) every N steps, and at the latest
+  every 0.1 s of wall time, at the finish and when the loop stops
+  (:mod:`hls_common.observation_batch`);
 * publishes ``/clock`` (rosgraph_msgs/Clock) with t_k, one per step, in lockstep when it
   owns the clock (``publish_clock``; sim time exists only in lockstep; in real time every
   node runs on the wall clock);
@@ -61,6 +65,7 @@ from hls_common.errors import HlsError
 from hls_common.executors import EXECUTOR_ENV, take_pending
 from hls_common.managed_node import ManagedNode
 from hls_common.node_main import refuse_unknown_overrides
+from hls_common.observation_batch import observation_publisher
 from hls_common.axis import AXIS_FILE_PARAMETER, node_parameter_comments
 from hls_common.parameters import declare_parameters, override_value, parameter_comments
 from hls_common.qos import loop_publisher_qos, loop_subscription_qos
@@ -76,6 +81,7 @@ _READ_ONLY = (
     "realtime_priority",
     "loop_qos",
     "publish_clock",
+    "observation_batch_steps",
     "autostart",
     "command_claim.controller",
 )
@@ -157,7 +163,16 @@ class SimNode(ManagedNode):
             if settings.mode == "lockstep" and settings.publish_clock
             else None
         )
-        self._truth_pub = self.create_publisher(PlantState, topics.PLANT_STATE, loop_qos)
+        # Observation off the loop's path: the true state per step, or in batches of N steps.
+        self._truth_pub, self._truth_batch = observation_publisher(
+            self,
+            PlantState,
+            topics.PLANT_STATE,
+            settings.observation_batch_steps,
+            loop_qos,
+            self.flush_observations,
+            RosClock(clock_type=ClockType.STEADY_TIME),
+        )
         self._measurement_pub = self.create_publisher(JointState, topics.JOINT_STATES, loop_qos)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self.create_service(Trigger, "~/reset", self._on_reset)
@@ -198,6 +213,12 @@ class SimNode(ManagedNode):
                 raise PlantParameterError("autostart", "configure failed (see the log)")
             self.trigger_activate()
 
+    def destroy_node(self) -> None:
+        """Publish the true states held (the context is still valid here), then destroy."""
+        if self.context.ok():
+            self.flush_observations()
+        super().destroy_node()
+
     # --- lifecycle (configure: parameters and plant; activate: the loop runs) -----------
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Validate the parameters in force and build the plant at step 0 (paused)."""
@@ -223,6 +244,7 @@ class SimNode(ManagedNode):
         """Stop stepping: the plant holds its state; a pending measurement stays pending."""
         self._active = False
         self._set_effective_pause()
+        self.flush_observations()
         return TransitionCallbackReturn.SUCCESS
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -234,6 +256,7 @@ class SimNode(ManagedNode):
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._active = False
         self._core.set_paused(True)
+        self.flush_observations()
         return TransitionCallbackReturn.SUCCESS
 
     def _set_effective_pause(self) -> None:
@@ -390,12 +413,24 @@ class SimNode(ManagedNode):
         if self._clock_pub is not None:
             self._clock_pub.publish(self._clock_msg)
         self._measurement_pub.publish(measurement)
-        self._truth_pub.publish(truth)  # only the recorder wants it: after the loop's sample
+        # Only the recorder and the live view want the truth: after the loop's sample.
+        if self._truth_batch is None:
+            self._truth_pub.publish(truth)
+        elif self._truth_batch.append(stamp_ns, truth):
+            self.flush_observations()
+
+    def flush_observations(self) -> None:
+        """Publish the true states held (none: nothing); a timer, the finish and a stop call it."""
+        batcher = getattr(self, "_truth_batch", None)  # absent when __init__ failed early
+        batch = batcher.take() if batcher is not None else None
+        if batch is not None:
+            self._truth_pub.publish(batch)
 
     def _apply(self, outcome: int) -> None:
         if outcome == Outcome.MEASURED:
             self._publish_measurement()
         elif outcome == Outcome.FINISHED:
+            self.flush_observations()  # the run's last samples before its 'finished'
             self.get_logger().info(
                 f"finished after {self._core.plant.step} steps ({self._core.time_s:.6g} s sim time)"
             )
@@ -403,6 +438,7 @@ class SimNode(ManagedNode):
 
     # --- services and timers ---------------------------------------------------------
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self.flush_observations()  # the samples before the reset, in a batch of their own
         self._apply(self._core.reset())
         response.success = True
         response.message = (

@@ -43,6 +43,7 @@ from ballscrew_sim.plant import BallscrewPlant, PlantParameters
 from hls_common import command_stamps
 from hls_common.command_claim import ON_INTRUDER_CHOICES
 from hls_common.command_stamps import AnswerWindow
+from hls_common.observation_batch import MAX_BATCH_STEPS
 from hls_common.realtime import LOOP_QOS_CHOICES, realtime_priority_problem
 from hls_common.soft_limits import SoftLimits
 from hls_common.validation import finite_real, integer
@@ -102,6 +103,9 @@ class SimSettings:
     autostart : bool
         The node configures and activates itself at start (``ros2 run``); false: a manager
         (``hls run``, the launch file's supervisor) drives its lifecycle transitions.
+    observation_batch_steps : int
+        1: ``true_state`` goes out every step; N in 2 .. 10,000: every N steps as one
+        ``true_state_batch`` (:mod:`hls_common.observation_batch`) instead, off the loop's path.
     command_window : int
         A command applies only if it answers one of the last ``command_window``
         measurements (:mod:`hls_common.command_stamps`), >= 1.
@@ -131,6 +135,7 @@ class SimSettings:
     loop_qos: str = "auto"
     publish_clock: bool = True
     autostart: bool = True
+    observation_batch_steps: int = 1
     command_window: int = 10
     claim_controller: str = "hls_controller"
     on_intruder: str = "zero_current"
@@ -151,6 +156,13 @@ class SimSettings:
             raise PlantParameterError("executor", f"must be one of {EXECUTORS}, got {self.executor!r}")
         window = self.command_window
         integer("command_window", window, minimum=1, error=PlantParameterError)
+        integer(
+            "observation_batch_steps",
+            self.observation_batch_steps,
+            minimum=1,
+            maximum=MAX_BATCH_STEPS,
+            error=PlantParameterError,
+        )
         if not isinstance(self.claim_controller, str) or not self.claim_controller.strip("/ "):
             raise PlantParameterError(
                 "command_claim.controller", f"must name the controller node, got {self.claim_controller!r}"
@@ -207,6 +219,7 @@ class SimSettings:
             "loop_qos",
             "publish_clock",
             "autostart",
+            "observation_batch_steps",
             "command_window",
         )
         values = {name: flat[name] for name in names if name in flat}

@@ -36,6 +36,9 @@
     diagnostics_period_s: 1.0   # wall period of /diagnostics
     publish_clock: true         # lockstep: publish /clock (sim time); a graph of several axes has
                                 # one clock owner, the first axis (hls run --axes sets it)
+    observation_batch_steps: 1  # 1: true_state every step; N = 2..10000: the same samples every N
+                                # steps as one true_state_batch (ObservationBatch), off the loop's
+                                # path; the bag reader reads either (read-only after start)
     executor: events            # events (rclpy.experimental.EventsExecutor) | single_threaded
     realtime_priority: 0        # real time only: 1..99 runs the process under SCHED_FIFO (needs
                                 # CAP_SYS_NICE or an rtprio limit); 0 = normal scheduling

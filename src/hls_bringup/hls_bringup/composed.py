@@ -378,6 +378,9 @@ class ComposedGraph:
         recorder = self.recorder
         for name, node in self.nodes.items():
             if name != "recorder":
+                flush = getattr(node, "flush_observations", None)
+                if flush is not None:
+                    flush()  # the observation samples a node holds in its next batch
                 self.executor.remove_node(node)
         if recorder is None:
             return None

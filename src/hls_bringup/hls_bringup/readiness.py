@@ -24,11 +24,13 @@ from dataclasses import dataclass
 from typing import Callable, List, Sequence, Type, Union
 
 from hls_common import topics
+from hls_common.observation_batch import batch_topic
 
 __all__ = [
     "RECORDED_TOPICS",
     "RECORDED_GLOBAL_TOPICS",
     "PER_STEP_TOPICS",
+    "BATCHABLE_TOPICS",
     "LOOP_LINKS",
     "GraphNodeNames",
     "per_step_topics",
@@ -53,6 +55,10 @@ RECORDED_GLOBAL_TOPICS = (topics.CLOCK, topics.DIAGNOSTICS)
 #: Topics of each axis with exactly one message per simulated step in lockstep (and
 #: ``/clock``, once for the graph).
 PER_STEP_TOPICS = (topics.JOINT_STATES, topics.PLANT_STATE, topics.CURRENT_COMMAND, topics.CONTROLLER_STATE)
+#: Per-step observation topics a node may send in batches instead (``observation_batch_steps``,
+#: :mod:`hls_common.observation_batch`): a publisher of ``<topic>_batch`` stands for one of
+#: ``<topic>``, and a sample of a batch for a message.
+BATCHABLE_TOPICS = (topics.PLANT_STATE, topics.CONTROLLER_STATE)
 
 
 @dataclass(frozen=True)
@@ -134,8 +140,12 @@ def start_blockers(
                 missing.append(f"{subscriber} not subscribed to {topic}")
     if recorder:
         wanted = [axis.topic(name) for axis in axes for name in RECORDED_TOPICS]
+        batchable = {axis.topic(name) for axis in axes for name in BATCHABLE_TOPICS}
         recorder_name = axes[0].fqn("recorder")
         for topic in wanted + list(RECORDED_GLOBAL_TOPICS):
+            if topic in batchable and not probe.get_publishers_info_by_topic(topic):
+                if probe.get_publishers_info_by_topic(batch_topic(topic)):
+                    topic = batch_topic(topic)  # the node sends this observation in batches
             if not probe.get_publishers_info_by_topic(topic):
                 missing.append(f"{topic} (no publisher yet)")
             elif recorder_name not in _node_names(probe.get_subscriptions_info_by_topic(topic)):

@@ -243,6 +243,8 @@ def run_scenario(
         )
         t_done = time.monotonic()
         summary["recorded_counts"] = supervisor.wait_recorded(progress.steps)
+        if supervisor.recorded_samples:
+            summary["recorded_samples"] = dict(supervisor.recorded_samples)
         if supervisor.recording_stopped is not None:
             summary["recording_stopped"] = supervisor.recording_stopped
         if progress.stopped is not None:

@@ -25,6 +25,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from hls_common.errors import HlsError
 from hls_common import topics
 from hls_common.executables import INTERRUPTED_EXIT_CODE
+from hls_common.observation_batch import batch_topic
 
 from .lifecycle import STATE_ACTIVE, STATE_INACTIVE, STATE_UNCONFIGURED, LifecycleClient
 from .readiness import (
@@ -85,6 +86,8 @@ class GraphSupervisor(Node):
         self._next_activation: Dict[str, float] = {}
         #: Per-topic message counts the recorder reports in its diagnostics.
         self.recorded_counts: Dict[str, int] = {}
+        #: Samples of the recorder's ObservationBatch topics (``<topic>_batch``).
+        self.recorded_samples: Dict[str, int] = {}
         #: The recorder's report that it stopped recording (a full disk), or None.
         self.recording_stopped: Optional[str] = None
         self._design_params = {
@@ -159,6 +162,11 @@ class GraphSupervisor(Node):
                     if kv.key.startswith("count "):
                         try:
                             self.recorded_counts[kv.key[6:]] = int(kv.value)
+                        except ValueError:
+                            pass
+                    elif kv.key.startswith("samples "):
+                        try:
+                            self.recorded_samples[kv.key[8:]] = int(kv.value)
                         except ValueError:
                             pass
                 values = _diag_values(status)
@@ -318,11 +326,16 @@ class GraphSupervisor(Node):
             sys.stderr.write("\n")
         return self.progress
 
+    def _recorded(self, topic: str) -> int:
+        """Messages of per-step ``topic`` the recorder holds, or samples of its batches."""
+        return max(self.recorded_counts.get(topic, 0), self.recorded_samples.get(batch_topic(topic), 0))
+
     def wait_recorded(
         self, steps: int, timeout_s: float = 60.0, topics: Optional[Sequence[str]] = None
     ) -> Dict[str, int]:
         """Wait until the recorder reports ``steps`` messages on every per-step topic
-        (default: :func:`~hls_bringup.readiness.per_step_topics` of the graph's axes).
+        (default: :func:`~hls_bringup.readiness.per_step_topics` of the graph's axes), or
+        ``steps`` samples on its ``<topic>_batch`` where a node sends it in batches.
 
         Publishers must stay alive until then: samples a writer has not yet delivered are
         gone when its process exits.
@@ -331,11 +344,9 @@ class GraphSupervisor(Node):
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             rclpy.spin_once(self, timeout_sec=0.05)
-            if self.recording_stopped is not None or all(
-                self.recorded_counts.get(t, 0) >= steps for t in topics
-            ):
+            if self.recording_stopped is not None or all(self._recorded(t) >= steps for t in topics):
                 return dict(self.recorded_counts)  # a stopped recorder records no more
-        short = {t: self.recorded_counts.get(t, 0) for t in topics if self.recorded_counts.get(t, 0) < steps}
+        short = {t: self._recorded(t) for t in topics if self._recorded(t) < steps}
         raise SupervisorError(
             f"the recorder holds fewer than {steps} messages after {timeout_s:.0f} s: {short}"
         )

@@ -19,10 +19,11 @@ reader (``hls_tools.bag.read_bag``) reads a ``<topic>_batch`` channel as the per
 ``<topic>`` it stands for, so that reports, replays and regression tests see one series
 either way.
 
-The module holds no node: :class:`ObservationBatcher` is what a node fills per step and
-publishes when :meth:`~ObservationBatcher.append` says the batch is full (and at the latest
-every :data:`FLUSH_PERIOD_S`, so that a run's last samples reach the recorder before it
-stops); :func:`sample_count` is how the recorder counts samples without deserialising.
+:class:`ObservationBatcher` is what a node fills per step and publishes when
+:meth:`~ObservationBatcher.append` says the batch is full (and at the latest every
+:data:`FLUSH_PERIOD_S`, so that a run's last samples reach the recorder before it stops);
+:func:`observation_publisher` gives a node the publisher and the batcher its parameter asks
+for; :func:`sample_count` is how the recorder counts samples without deserialising.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ __all__ = [
     "OBSERVATION_BATCH_TYPE",
     "ObservationBatcher",
     "batch_topic",
+    "observation_publisher",
     "sample_count",
     "sample_fields",
     "sample_message",
@@ -66,6 +68,45 @@ _LITTLE_ENDIAN_IDS = (0x0001, 0x0003)  # CDR_LE, PL_CDR_LE
 def batch_topic(topic: str) -> str:
     """``'true_state'`` -> ``'true_state_batch'`` (relative or absolute names alike)."""
     return topic + BATCH_SUFFIX
+
+
+def observation_publisher(
+    node: Any, sample_class: Any, topic: str, steps: int, qos: Any, flush: Any, clock: Any
+) -> Tuple[Any, Optional["ObservationBatcher"]]:
+    """The publisher of a node's per-step observation ``topic`` and, for ``steps`` > 1, the
+    batcher that holds its samples.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+    sample_class : type
+        The per-step message (``PlantState``, ``ControllerState``).
+    topic : str
+        Its per-step topic (``true_state``); batches go out on :func:`batch_topic` of it.
+    steps : int
+        ``observation_batch_steps``: 1 publishes ``sample_class`` on ``topic`` every step.
+    qos : rclpy.qos.QoSProfile
+    flush : callable
+        The node's method that publishes what the batcher holds; called every
+        :data:`FLUSH_PERIOD_S` of ``clock`` (a steady clock: sim time stops with the loop).
+    clock : rclpy.clock.Clock
+
+    Returns
+    -------
+    (publisher, batcher)
+        ``batcher`` is None when ``steps`` is 1.
+    """
+    if steps <= 1:
+        return node.create_publisher(sample_class, topic, qos), None
+    from hls_interfaces.msg import ObservationBatch
+
+    package = sample_class.__module__.split(".")[0]
+    batcher = ObservationBatcher(
+        ObservationBatch, sample_class, f"{package}/msg/{sample_class.__name__}", steps, ""
+    )
+    publisher = node.create_publisher(ObservationBatch, batch_topic(topic), qos)
+    node.create_timer(FLUSH_PERIOD_S, flush, clock=clock)
+    return publisher, batcher
 
 
 def sample_fields(sample_class: Any) -> Tuple[str, ...]:

@@ -70,6 +70,9 @@
     loop_qos: auto                  # measurement subscription: reliable (every sample; lockstep) |
                                     # latest (best effort, depth 1: lost samples skipped, only the
                                     # newest answered; real time) | auto (reliable under use_sim_time)
+    observation_batch_steps: 1      # 1: controller_state every update; N = 2..10000: the same samples
+                                    # every N updates as one controller_state_batch (ObservationBatch),
+                                    # off the loop's path; the bag reader reads either (read-only after start)
     # The loop in this process with a drive (docs/ros2.md, drive_10khz.yaml), as
     # ros2_control's controller manager runs its hardware: read -> update -> write every
     # control_period_s in a thread of this node, under realtime_priority, with no message on

@@ -18,6 +18,7 @@ from typing import Any, Mapping, Optional, Tuple, Union
 
 from hls_common.ament import package_config
 from hls_common.axis import NODE_PARAMETERS, with_axis_values
+from hls_common.observation_batch import MAX_BATCH_STEPS
 from hls_common.params_file import RosParams, load_node_params
 from hls_common.realtime import LOOP_QOS_CHOICES, realtime_priority_problem
 from hls_common.soft_limits import SoftLimits
@@ -30,7 +31,7 @@ from .hybrid_integrator import HybridIntegrator
 from .move_to import MoveToConfig
 from .pid import PidRule
 from .references import ReferenceProfile
-from .validation import as_bool, as_choice, as_str, finite_float, positive_float
+from .validation import as_bool, as_choice, as_int, as_str, finite_float, positive_float
 
 __all__ = [
     "PACKAGE_NAME",
@@ -230,6 +231,7 @@ class ControllerNodeConfig:
     soft_limits: SoftLimits = SoftLimits(False, 0.0, 0.1, 1.0)
     claim_refuse_within_s: float = 3.0
     claim_check_period_s: float = 0.1
+    observation_batch_steps: int = 1
 
     @property
     def reference_range(self) -> Tuple[float, float]:
@@ -323,6 +325,12 @@ class ControllerNodeConfig:
             claim_check_period_s=positive_float(
                 "command_claim.check_period_s", _get(flat, "command_claim.check_period_s")
             ),
+            observation_batch_steps=as_int(
+                "observation_batch_steps",
+                _get(flat, "observation_batch_steps"),
+                minimum=1,
+                maximum=MAX_BATCH_STEPS,
+            ),
         )
 
 
@@ -389,6 +397,7 @@ class ReferenceNodeConfig:
 CONTROLLER_RANGES = {
     "control_period_s": (0.0, 1.0),
     "gains_retry_period_s": (0.0, math.inf),
+    "observation_batch_steps": (1, MAX_BATCH_STEPS),
     "current_limit_a": (0.0, math.inf),
     "anti_windup_bandwidth_rad_s": (0.0, math.inf),
     "watchdog_timeout_s": (0.0, math.inf),

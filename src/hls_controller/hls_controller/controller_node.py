@@ -56,7 +56,13 @@ from rclpy.qos import qos_profile_parameter_events
 from rclpy.task import Future
 from rclpy.timer import Timer
 from sensor_msgs.msg import JointState
-from hls_interfaces.msg import ControllerRecord, ControllerState, CurrentCommand, DriveState, LoopSamples
+from hls_interfaces.msg import (
+    ControllerRecord,
+    ControllerState,
+    CurrentCommand,
+    DriveState,
+    LoopSamples,
+)
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -67,6 +73,7 @@ from hls_common.errors import HlsError
 from hls_common.executors import take_pending
 from hls_common.managed_node import ManagedNode
 from hls_common.node_main import refuse_unknown_overrides
+from hls_common.observation_batch import ObservationBatcher, observation_publisher
 from hls_common.axis import AXIS_FILE_PARAMETER, node_parameter_comments
 from hls_common.parameters import declare_parameters, override_value, parameter_comments
 from hls_common.qos import DATA_QOS, LATCHED_QOS, loop_publisher_qos, loop_subscription_qos
@@ -105,6 +112,7 @@ _FIXED_AFTER_START = (
     "axis_file",
     "realtime_priority",
     "loop_qos",
+    "observation_batch_steps",
     "executor",
     "control_period_s",
     "autostart",
@@ -244,7 +252,16 @@ class ControllerNode(ManagedNode):
         self._command_pub: Optional[Publisher] = None
         if not cfg.drive.enabled:  # with a drive in this process there is no command topic
             self._create_command_publisher()
-        self._state_pub = self.create_publisher(ControllerState, topics.CONTROLLER_STATE, loop_qos)
+        # Observation off the loop's path: the state per update, or in batches of N updates.
+        self._state_pub, self._state_batch = observation_publisher(
+            self,
+            ControllerState,
+            topics.CONTROLLER_STATE,
+            cfg.observation_batch_steps,
+            loop_qos,
+            self.flush_observations,
+            self._wall,
+        )
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self._record_pub = self.create_publisher(ControllerRecord, topics.CONTROLLER_RECORD, LATCHED_QOS)
         # With a drive in this process (drive.plugin) nothing is measured over a topic, and no
@@ -434,6 +451,8 @@ class ControllerNode(ManagedNode):
             self._stop_drive_loop()
             loop.close()
             self._drive_loop = None
+        if self.context.ok():
+            self.flush_observations()  # the states held, while the context is still valid
         super().destroy_node()
 
     # -- the drive loop (drive.plugin) ----------------------------------------------------
@@ -585,7 +604,7 @@ class ControllerNode(ManagedNode):
         state.command_claim_fault = self._claim_fault
         state.reference_publishers = self._reference_publishers[0]
         state.compute_time_s = time.perf_counter() - start
-        self._state_pub.publish(state)
+        self._publish_state(state)
 
     def _publish_hold_command(self, stamp) -> None:
         if self._command_pub is None:  # withdrawn: another controller holds current_command
@@ -911,8 +930,26 @@ class ControllerNode(ManagedNode):
         state.soft_limited = soft_limited
         state.command_claim_fault = False
         state.reference_publishers = self._reference_publishers[0]
-        self._state_pub.publish(state)
+        self._publish_state(state)
         self._window.add(elapsed, row[cs.STAMP_S])
+
+    def _publish_state(self, state: ControllerState) -> None:
+        """``controller_state``, or one sample of the next ``controller_state_batch``."""
+        if self._state_batch is None:
+            self._state_pub.publish(state)
+            return
+        stamp = state.header.stamp
+        if self._state_batch.append(stamp.sec * 1_000_000_000 + stamp.nanosec, state):
+            self.flush_observations()
+
+    def flush_observations(self) -> None:
+        """Publish the controller states held (none: nothing); a timer and a stop call it."""
+        batcher: Optional[ObservationBatcher] = getattr(
+            self, "_state_batch", None
+        )  # None: __init__ failed early
+        batch = batcher.take() if batcher is not None else None
+        if batch is not None:
+            self._state_pub.publish(batch)
 
     def _on_reference(self, msg: Float64) -> None:
         with self._runtime_lock:

@@ -46,13 +46,14 @@ def as_int(
     value: Any,
     *,
     minimum: Optional[int] = None,
+    maximum: Optional[int] = None,
     error: Type[ControllerError] = ControllerConfigError,
 ) -> int:
-    """``value`` as an int (a float with an integral value is accepted: a ROS parameter set
-    from the command line as ``5.0``)."""
+    """``value`` as an int in ``[minimum, maximum]`` (a float with an integral value is
+    accepted: a ROS parameter set from the command line as ``5.0``)."""
     if isinstance(value, float) and value.is_integer():
         value = int(value)
-    return integer(name, value, minimum=minimum, error=_naming(error))
+    return integer(name, value, minimum=minimum, maximum=maximum, error=_naming(error))
 
 
 def as_str(name: str, value: Any, *, error: Type[ControllerError] = ControllerConfigError) -> str:
