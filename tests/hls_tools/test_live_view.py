@@ -498,3 +498,54 @@ def test_by_default_a_client_can_neither_set_parameters_nor_publish(node_process
     executor.shutdown()
     node.destroy_node()
     assert node_processes.stop(proc) == 0
+
+
+def test_observation_in_batches_is_served_as_its_per_step_channel(node_processes, rclpy_context):
+    """A simulator with observation_batch_steps > 1 sends true_state_batch: the view still
+    has /ballscrew/true_state, of PlantState, and each batch gives its newest sample there,
+    stamped with that sample's stamp."""
+    import rclpy
+    from hls_interfaces.msg import ObservationBatch, PlantState
+
+    from hls_common.observation_batch import ObservationBatcher
+    from hls_common.qos import DATA_QOS
+    from hls_tools.bag import message_definition
+
+    node = rclpy.create_node("live_view_batches", namespace="/ballscrew", context=rclpy_context)
+    batches = node.create_publisher(ObservationBatch, "true_state_batch", DATA_QOS)
+    proc, client = start_bridge(node_processes, "max_rate_hz.true_state:=0.0")
+    topic = "/ballscrew/true_state"
+    assert client.pump(lambda: topic in client.channels, timeout_s=20), (
+        f"advertised {sorted(client.channels)}\n" + node_processes.log_text(proc)
+    )
+    assert "/ballscrew/true_state_batch" not in client.channels
+    channel = client.channels[topic]
+    assert channel["schemaName"] == "hls_interfaces/msg/PlantState"
+    assert channel["schema"] == message_definition("hls_interfaces/msg/PlantState").msgdef
+    client.subscribe(topic)
+    assert wait_until(lambda: batches.get_subscription_count() >= 1, timeout=10)
+    client.pump(timeout_s=0.3)
+
+    batcher = ObservationBatcher(ObservationBatch, PlantState, "hls_interfaces/msg/PlantState", 50, "")
+    newest = []
+    for k in range(500):
+        sample = PlantState(position_m=0.05 + k * 1e-7, stuck=k % 3 == 0, stale_commands=k)
+        stamp_ns = k * 100_000
+        if batcher.append(stamp_ns, sample):
+            batches.publish(batcher.take())
+            newest.append((stamp_ns, sample))
+            client.pump(timeout_s=0.02)
+    assert client.pump(lambda: len(client.received.get(topic, [])) >= len(newest), timeout_s=5.0), (
+        len(client.received.get(topic, [])),
+        node_processes.log_text(proc),
+    )
+    decode = client.decoder(topic)
+    got = [(r.log_time_ns, decode(r.payload)) for r in client.received[topic]]
+    assert [t for t, _ in got] == [t for t, _ in newest]  # the log time is the sample's stamp
+    for (_, received), (stamp_ns, sent) in zip(got, newest):
+        assert received.position_m == sent.position_m
+        assert (received.stuck, received.stale_commands) == (sent.stuck, sent.stale_commands)
+        assert received.header.stamp.sec * 1_000_000_000 + received.header.stamp.nanosec == stamp_ns
+    client.close()
+    assert node_processes.stop(proc) == 0, node_processes.log_text(proc)
+    node.destroy_node()

@@ -21,6 +21,10 @@
   topic is subscribed only while a client subscribes to its channel (as the C++
   foxglove_bridge does): with no client looking, the loop's samples do not reach this
   process at all;
+- serves an axis's observation sent in batches (``true_state_batch``,
+  ``controller_state_batch``: ``observation_batch_steps``) as the per-step channel it stands
+  for: each batch taken gives its newest sample, as the per-step message, so that the view
+  is the same either way;
 - stamps each message with its header stamp (``log_time: header``), so that the live
   timeline is the bag's (sim time in lockstep);
 - re-sends the newest message of a channel when a client subscribes to it: the SDK drops
@@ -52,6 +56,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from hls_common.errors import ParameterError
 from hls_common.executors import take_message
 from hls_common.node_main import refuse_unknown_overrides
+from hls_common.observation_batch import BATCH_SUFFIX, OBSERVATION_BATCH_TYPE, sample_message
 from hls_common.parameters import declare_parameters, parameter_comments
 from hls_common.params_file import load_ros_params
 
@@ -60,6 +65,7 @@ from ..recorder_node import recording_qos
 from .cdr_stamp import header_stamp_ns, starts_with_header
 from .config import (
     AXIS_TOPICS,
+    BATCHED_SAMPLE_TYPES,
     GLOBAL_TOPICS,
     NODE_NAME,
     RANGES,
@@ -121,6 +127,25 @@ class ServedTopic:
     clients: int = 0
     msg_class: Any = field(default=None, repr=False)
     qos: Any = field(default=None, repr=False)
+    #: The ROS topic subscribed: ``topic``, or ``<topic>_batch`` for batched observation.
+    source: str = ""
+    #: Batched observation: a batch's CDR -> the CDR of its newest sample (else None).
+    unbatch: Any = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        self.source = self.source or self.topic
+
+
+def _unbatcher(batch_class: Any, sample_class: Any):
+    """A batch's CDR -> the CDR of its newest sample as a ``sample_class`` message
+    (:func:`hls_common.observation_batch.sample_message`)."""
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    def newest_sample(data: bytes) -> bytes:
+        batch = deserialize_message(bytes(data), batch_class)
+        return serialize_message(sample_message(batch, len(batch.stamp_ns) - 1, sample_class))
+
+    return newest_sample
 
 
 def _listener(bridge: "FoxgloveBridgeNode"):
@@ -336,16 +361,20 @@ class FoxgloveBridgeNode(Node):
         """Serve new matching topics that have a publisher and offer the parameters of the
         nodes found in the served namespaces; returns the topics added."""
         added = []
-        for topic, types in self.get_topic_names_and_types():
+        for source, types in self.get_topic_names_and_types():
+            # An observation sent in batches is served as the per-step topic it stands for.
+            batched = source.endswith(BATCH_SUFFIX) and OBSERVATION_BATCH_TYPE in types
+            topic = source[: -len(BATCH_SUFFIX)] if batched else source
             if topic in self._served or topic in self._skipped:
                 continue
             key = self._key_of(topic)
-            if key is None:
+            if key is None or (batched and key not in BATCHED_SAMPLE_TYPES):
                 continue
-            publishers = self.get_publishers_info_by_topic(topic)
+            publishers = self.get_publishers_info_by_topic(source)
             if not publishers:
                 continue
-            if self._serve(topic, key, publishers[0].topic_type, publishers):
+            msgtype = BATCHED_SAMPLE_TYPES[key] if batched else publishers[0].topic_type
+            if self._serve(topic, key, msgtype, publishers, source=source if batched else None):
                 added.append(topic)
                 namespace = topic.rpartition("/")[0]
                 if key in AXIS_TOPICS and namespace not in self._namespaces:
@@ -368,13 +397,16 @@ class FoxgloveBridgeNode(Node):
             return _NEWEST_ONLY
         return recording_qos(profiles, _DEPTH)
 
-    def _serve(self, topic: str, key: str, msgtype: str, publishers) -> bool:
+    def _serve(self, topic: str, key: str, msgtype: str, publishers, source: Optional[str] = None) -> bool:
         import foxglove
 
         from ..recorder_node import _message_class
 
         try:
             msg_class = _message_class(msgtype)
+            if source is not None:  # the batch is taken, its newest sample sent
+                unbatch = _unbatcher(_message_class(OBSERVATION_BATCH_TYPE), msg_class)
+                msg_class = _message_class(OBSERVATION_BATCH_TYPE)
         except (ImportError, AttributeError, ValueError) as err:
             self._skipped.add(topic)
             self.get_logger().warning(f"not serving {topic}: no Python type support for {msgtype} ({err})")
@@ -402,6 +434,8 @@ class FoxgloveBridgeNode(Node):
         )
         qos = self._qos(key, publishers)
         served.msg_class, served.qos = msg_class, qos
+        if source is not None:
+            served.source, served.unbatch = source, unbatch
         latched = qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
         if served.decimator.limited and not latched:
             # A loop topic: its 10 kHz reach this process only while a client looks at it
@@ -411,13 +445,13 @@ class FoxgloveBridgeNode(Node):
             served.subscription = self._sample(served)
         else:
             served.subscription = self.create_subscription(
-                msg_class, topic, self._callback(served), qos, raw=True
+                msg_class, served.source, self._callback(served), qos, raw=True
             )
         with self._resend_lock:
             self._served[topic] = served
         rate = served.decimator.max_rate_hz
         self.get_logger().info(
-            f"serving {topic} [{msgtype}] "
+            f"serving {topic} [{msgtype}]{' from ' + source if source else ''} "
             f"{'at most %g Hz' % rate if rate else 'every message'}, "
             f"{qos.reliability.name.lower()} depth {qos.depth}"
         )
@@ -449,7 +483,7 @@ class FoxgloveBridgeNode(Node):
         """The subscription callback of a topic sent whole (not rate limited)."""
 
         def on_message(data: bytes) -> None:
-            data = bytes(data)
+            data = bytes(data) if served.unbatch is None else served.unbatch(data)
             self._send(served, data, self._take(served, data))
 
         return on_message
@@ -458,7 +492,7 @@ class FoxgloveBridgeNode(Node):
         """A subscription of the unspun sampler node, polled by :meth:`poll` (its callback is
         never called)."""
         return self._sampler.create_subscription(
-            served.msg_class, served.topic, lambda _data: None, served.qos, raw=True
+            served.msg_class, served.source, lambda _data: None, served.qos, raw=True
         )
 
     def client_subscribed(self, topic: str, change: int) -> None:
@@ -555,7 +589,7 @@ class FoxgloveBridgeNode(Node):
             taken = take_message(subscription)  # raw: the sampler's subscriptions are
             if taken is None:
                 continue  # nothing new: due again as soon as a sample arrives
-            data = bytes(taken)
+            data = bytes(taken) if served.unbatch is None else served.unbatch(taken)
             self._send(served, data, self._take(served, data))
             decimator.mark_sent(now)
         with self._resend_lock:
