@@ -8,7 +8,8 @@ mid-stroke until goals come)::
     .venv/bin/python examples/move_to_client.py --axis /x --targets 0.052 0.049 0.05
 
 The client first waits for the server and for the axis's loop to run (a measurement on
-``<axis>/controller_state`` or ``<axis>/loop_samples``): a goal sent while the graph is still
+``<axis>/controller_state``, its batches ``<axis>/controller_state_batch`` or
+``<axis>/loop_samples``): a goal sent while the graph is still
 starting would be aborted, "the loop is not running". Each goal goes to ``<axis>/move_to``
 (hls_interfaces/action/MoveTo) with the server's
 speed and acceleration limits and the action's default tolerance (1 um, held for 50 ms;
@@ -31,7 +32,7 @@ from rclpy.action import ActionClient
 from rclpy.qos import qos_profile_sensor_data
 
 from hls_interfaces.action import MoveTo
-from hls_interfaces.msg import ControllerState, LoopSamples
+from hls_interfaces.msg import ControllerState, LoopSamples, ObservationBatch
 
 OUTCOMES = {
     MoveTo.Result.REACHED: "reached",
@@ -60,7 +61,11 @@ def wait_for_loop(node, axis: str, timeout_s: float) -> bool:
     seen = []
     subscriptions = [
         node.create_subscription(kind, f"{axis}/{topic}", seen.append, qos_profile_sensor_data)
-        for kind, topic in ((ControllerState, "controller_state"), (LoopSamples, "loop_samples"))
+        for kind, topic in (
+            (ControllerState, "controller_state"),
+            (ObservationBatch, "controller_state_batch"),  # observation_batch_steps > 1
+            (LoopSamples, "loop_samples"),
+        )
     ]
     deadline = time.monotonic() + timeout_s
     while not seen and time.monotonic() < deadline:
@@ -142,8 +147,8 @@ def main(argv: Optional[List[str]] = None) -> int:
             return 2
         if not wait_for_loop(node, args.axis.rstrip("/"), max(deadline - time.monotonic(), 1.0)):
             print(
-                f"the loop of {args.axis} does not run (no measurement on controller_state or "
-                f"loop_samples within {args.timeout:g} s)",
+                f"the loop of {args.axis} does not run (no measurement on controller_state, "
+                f"controller_state_batch or loop_samples within {args.timeout:g} s)",
                 file=sys.stderr,
             )
             return 2

@@ -62,8 +62,9 @@ class MoveToClient:
         assert ready, {axis: c.server_is_ready() for axis, c in self.clients.items()}
 
     def wait_for_loops(self, timeout: float = 120.0) -> None:
-        """Wait until each axis's controller answers measurements with gains (the graph runs)."""
-        from hls_interfaces.msg import ControllerState
+        """Wait until each axis's controller answers measurements with gains (the graph runs),
+        seen on its controller_state or, with observation_batch_steps > 1, its batches."""
+        from hls_interfaces.msg import ControllerState, ObservationBatch
         from rclpy.qos import qos_profile_sensor_data
 
         running = {axis: False for axis in self.clients}
@@ -71,14 +72,20 @@ class MoveToClient:
         def seen(axis, msg) -> None:
             running[axis] = running[axis] or msg.design_revision >= 0
 
+        def seen_batch(axis, msg) -> None:
+            column = list(msg.fields).index("design_revision")
+            revisions = msg.values[column :: len(msg.fields)]
+            running[axis] = running[axis] or any(r >= 0 for r in revisions)
+
         subscriptions = [
             self.node.create_subscription(
-                ControllerState,
-                f"{axis}/controller_state",
-                lambda msg, a=axis: seen(a, msg),
-                qos_profile_sensor_data,
+                kind, f"{axis}/{topic}", lambda msg, a=axis, on=on: on(a, msg), qos_profile_sensor_data
             )
             for axis in self.clients
+            for kind, topic, on in (
+                (ControllerState, "controller_state", seen),
+                (ObservationBatch, "controller_state_batch", seen_batch),
+            )
         ]
         try:
             assert self.spin_until(lambda: all(running.values()), timeout), running

@@ -4,7 +4,10 @@ process, the recorder recording), goals from a client in the test process.
 The graph runs the 1 kHz configuration of the real-time recipe (config/realtime_1khz.yaml's
 design and periods) in lockstep: a tenth of the paper's 10 kHz steps per second of motion.
 It hunts against static friction for seconds before it is within the action's default 1 um
-(a goal times out then, as one test shows); the other goals ask for 5 um.
+(a goal times out then, as one test shows); the other goals ask for 5 um. Axis x sends its
+observation in batches of 10 steps (``observation_batch_steps``; 10 ms, as 100 steps are at
+10 kHz), axis y per step: the server judges its goals on either. A batch reaches the server
+up to its 10 ms late, within what the tests allow for a few periods of motion.
 
 One graph for the module, the tests in order: the example client's three goals; goals on both
 axes at once; a newer goal preempting a moving one; a cancel that holds where the set point
@@ -34,7 +37,8 @@ ROOT = Path(__file__).resolve().parents[2]
 HLS = Path(sys.executable).parent / "hls"
 #: The tolerance of the goals (module docstring).
 LOOSE_M = 5e-6
-#: The loop at 1 kHz: the real-time recipe's design and periods, in lockstep.
+#: The loop at 1 kHz: the real-time recipe's design and periods, in lockstep; axis x's
+#: observation in batches.
 PARAMS_1KHZ = """
 /**/design_node:
   ros__parameters: {sample_time: 1.0e-3, q_sqrt: [1000.0, 12.5]}
@@ -42,6 +46,10 @@ PARAMS_1KHZ = """
   ros__parameters: {control_period_s: 1.0e-3, substeps: 11}
 /**/hls_controller:
   ros__parameters: {control_period_s: 1.0e-3}
+/x/ballscrew_sim:
+  ros__parameters: {observation_batch_steps: 10}
+/x/hls_controller:
+  ros__parameters: {observation_batch_steps: 10}
 """
 
 

@@ -49,10 +49,11 @@ from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from hls_common import topics
-from hls_common.stamps import stamp_to_s
+from hls_common.observation_batch import batch_topic
+from hls_common.stamps import ns_to_s, stamp_to_s
 from hls_common.topics import JOINT_NAME
 from hls_interfaces.action import MoveTo
-from hls_interfaces.msg import ControllerState, LoopSamples
+from hls_interfaces.msg import ControllerState, LoopSamples, ObservationBatch
 
 from .move_profile import MoveProfile, plan_move, stop_profile
 from .move_to import (
@@ -385,6 +386,18 @@ class MoveToServer:
             )
         )
 
+    def _on_controller_state_batch(self, msg: ObservationBatch) -> None:
+        # A controller with observation_batch_steps > 1: its states, N at a time.
+        fields = list(msg.fields)
+        width = len(fields)
+        y, r, rv = (fields.index(n) for n in ("feedback_position_m", "reference_m", "reference_velocity_m_s"))
+        values = msg.values
+        for k, stamp_ns in enumerate(msg.stamp_ns):
+            row = k * width
+            self._on_measurement(
+                _Sample(ns_to_s(stamp_ns), values[row + y], values[row + r], values[row + rv])
+            )
+
     def _on_loop_samples(self, msg: LoopSamples) -> None:
         # The drive loop's controller is stepped at k·Ts: the stamps of its trajectories.
         for k, y, r, rv in zip(msg.period, msg.position_m, msg.reference_m, msg.reference_velocity_m_s):
@@ -517,6 +530,12 @@ class MoveToServer:
             subs = [
                 node.create_subscription(
                     ControllerState, topics.CONTROLLER_STATE, self._on_controller_state, _SAMPLES_QOS
+                ),
+                node.create_subscription(
+                    ObservationBatch,
+                    batch_topic(topics.CONTROLLER_STATE),
+                    self._on_controller_state_batch,
+                    _SAMPLES_QOS,
                 ),
                 node.create_subscription(
                     LoopSamples, topics.LOOP_SAMPLES, self._on_loop_samples, _SAMPLES_QOS
