@@ -49,7 +49,7 @@ def _run(tmp_path: Path, name: str, batch_steps: int):
 def test_batched_observation_gives_the_same_loop_and_the_same_series(tmp_path):
     from rosbags.highlevel import AnyReader
 
-    from hls_tools.bag import read_bag, read_bag_metadata
+    from hls_tools.bag import read_bag, read_bag_metadata, read_joint_states
     from hls_tools.bag.definitions import jazzy_typestore
 
     per_step_bag, per_step_samples = _run(tmp_path, "per_step", 1)
@@ -78,6 +78,10 @@ def test_batched_observation_gives_the_same_loop_and_the_same_series(tmp_path):
     assert stamps == sorted(stamps) and len(set(stamps)) == STEPS
 
     a, b = read_bag(per_step_bag), read_bag(batched_bag)
+    # One topic alone reads the same too (hls identify, the spectrum).
+    np.testing.assert_array_equal(
+        read_joint_states(batched_bag, TRUE_STATE).position_m, a.true_state.position_m
+    )
     # The loop: the same measurements and commands, bit for bit.
     np.testing.assert_array_equal(b.joint_states.position_m, a.joint_states.position_m)
     np.testing.assert_array_equal(b.current_command.data, a.current_command.data)

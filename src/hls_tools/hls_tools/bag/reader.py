@@ -659,7 +659,8 @@ def read_joint_states(path: PathLike, topic: str, *, joint: str = topics.JOINT_N
     topic : str
         e.g. ``/ballscrew/joint_states`` or ``/x/true_state``; a relative name
         (``true_state``) is taken in the bag's only axis. ``hls_interfaces/PlantState``
-        topics read as JointState does, the friction force in ``effort_n``.
+        topics read as JointState does, the friction force in ``effort_n``, and so does
+        their ``<topic>_batch`` when the bag has the batches instead.
     joint : str
         Joint to pick (the first joint if absent).
 
@@ -678,7 +679,11 @@ def read_joint_states(path: PathLike, topic: str, *, joint: str = topics.JOINT_N
     collector = _JointStateCollector(joint)
     try:
         with AnyReader([path], default_typestore=jazzy_typestore()) as reader:
-            conns = [c for c in reader.connections if c.topic == topic]
+            conns = [c for c in reader.connections if c.topic == topic] or [
+                c
+                for c in reader.connections
+                if c.topic == batch_topic(topic) and c.msgtype == OBSERVATION_BATCH_TYPE
+            ]
             if not conns:
                 raise BagError(
                     f"bag {str(path)!r} has no topic {topic!r} "
@@ -686,7 +691,9 @@ def read_joint_states(path: PathLike, topic: str, *, joint: str = topics.JOINT_N
                 )
             for conn, timestamp, raw in reader.messages(connections=conns):
                 msg = reader.deserialize(raw, conn.msgtype)
-                if conn.msgtype == _PLANT_STATE_TYPE:
+                if conn.msgtype == OBSERVATION_BATCH_TYPE:
+                    collector.take_batch(msg, f"{path}: {conn.topic}")
+                elif conn.msgtype == _PLANT_STATE_TYPE:
                     collector.add_plant_state(msg, timestamp / NS_PER_S)
                 else:
                     collector.add(msg, timestamp / NS_PER_S)
