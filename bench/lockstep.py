@@ -61,6 +61,8 @@ COMMAND = "python -m bench lockstep"
 #: Issue 15's goals as fractions of the floor: ``{(composed, recorder): fraction}``.
 FRACTION_GOALS = {(False, False): 0.8, (False, True): 0.7, (True, False): 0.4, (True, True): 0.3}
 COMPOSED_RECORDER_GOAL = FRACTION_GOALS[(True, True)]
+#: ``observation_batch_steps`` of the batched runs: 10 ms of the 10 kHz loop per batch.
+OBSERVATION_BATCH_STEPS = 100
 
 
 def _gains_and_plant():
@@ -149,14 +151,20 @@ def fused_loop_rate(n_steps: int) -> float:
     return n_steps / (time.perf_counter() - start)
 
 
-def lockstep_graph(duration_s: float, bag_path: Optional[Path], recorder: bool):
-    """The ``hls run --case case2 --scenario step`` graph, ``duration_s`` of sim time."""
+def lockstep_graph(
+    duration_s: float, bag_path: Optional[Path], recorder: bool, observation_batch_steps: int = 1
+):
+    """The ``hls run --case case2 --scenario step`` graph, ``duration_s`` of sim time, with the
+    simulator's and the controller's ``observation_batch_steps``."""
     from hls_bringup.graph import Scenario, graph_description
 
     from .graphrun import graph_without
 
     graph = graph_description(CASE, SCENARIO, bag_path=bag_path)
     graph.node("ballscrew_sim").run_parameters["stop_time_s"] = duration_s
+    if observation_batch_steps > 1:
+        for node in ("ballscrew_sim", "hls_controller"):
+            graph.node(node).parameters["observation_batch_steps"] = observation_batch_steps
     graph = Scenario(graph.case, graph.scenario, duration_s, graph.nodes)
     return graph if recorder else graph_without(graph, ["recorder"])
 
@@ -319,24 +327,30 @@ def _composed_run(
     synchronous: bool,
     share_clock: bool,
     timers: Tuple[_CallTimer, ...] = (),
+    observation_batch_steps: int = 1,
 ) -> Dict[str, object]:
     import os
 
     from hls_bringup.composed import ComposedGraph
 
     work.mkdir(parents=True)
-    graph = lockstep_graph(duration_s, work / "bag" if recorder else None, recorder)
+    graph = lockstep_graph(duration_s, work / "bag" if recorder else None, recorder, observation_batch_steps)
     # Explicit either way: ComposedGraph only sets the mode when it is unset.
     os.environ["RMW_FASTRTPS_PUBLICATION_MODE"] = "SYNCHRONOUS" if synchronous else "ASYNCHRONOUS"
     with ComposedGraph(
         graph, work / "params", synchronous_publication=synchronous, share_sim_clock=share_clock
     ) as composed:
         composed.wait_ready()
-        start = time.monotonic()
+        start, cpu = time.monotonic(), time.process_time()
         progress = composed.run()
-        elapsed = time.monotonic() - start
+        elapsed, cpu = time.monotonic() - start, time.process_time() - cpu
         bag = composed.finish()
-    return {"steps_per_s": progress.steps / elapsed, "steps": progress.steps, "bag": bag}
+    return {
+        "steps_per_s": progress.steps / elapsed,
+        "cpu_us_per_step": cpu / progress.steps * 1e6,
+        "steps": progress.steps,
+        "bag": bag,
+    }
 
 
 class Floors:
@@ -538,6 +552,7 @@ def run(quick: bool = False, out_dir: Optional[Path] = None) -> List[Figure]:
         floors = Floors(min(n_steps, 10_000), 3, work_root / "floors", graph_n=1500 if quick else 5000)
         _process_graphs(work_root, duration_s, quick, floors, base, add)
         _composed_graphs(work_root, duration_s, quick, floors, base, add)
+        _batched_observation(work_root, duration_s, 3 if quick else 5, floors, add)
         for figure in floors.figures():
             add(figure)
         _step_budget(work_root, duration_s, floors, add)
@@ -764,6 +779,76 @@ def _composed_graphs(
             rows = [figure]
         for row in rows:
             add(row)
+
+
+def _batched_observation(work_root: Path, duration_s: float, rounds: int, floors: "Floors", add) -> None:
+    """The composed graph with the recorder, its observation per step and in batches of
+    :data:`OBSERVATION_BATCH_STEPS` (``true_state_batch``, ``controller_state_batch``), in
+    ``rounds`` interleaved pairs of runs: the best of each, their ratio, and the CPU time per
+    step of the process (the graph is one thread, so it is the step's cost whatever the
+    host's load does to the wall time)."""
+    runs: Dict[int, List[Dict[str, object]]] = {1: [], OBSERVATION_BATCH_STEPS: []}
+    for i in range(rounds):
+        for batch in runs:
+            runs[batch].append(
+                _composed_run(
+                    work_root / f"batched{i}_{batch}",
+                    duration_s,
+                    True,
+                    True,
+                    True,
+                    observation_batch_steps=batch,
+                )
+            )
+    best = {batch: max(float(r["steps_per_s"]) for r in rs) for batch, rs in runs.items()}
+    cpu = {batch: min(float(r["cpu_us_per_step"]) for r in rs) for batch, rs in runs.items()}
+    per_step, batched = best[1], best[OBSERVATION_BATCH_STEPS]
+    same_graph = f"the same graph, observation per step (best of {rounds} interleaved rounds each)"
+    figure = Figure(
+        "lockstep",
+        f"(b) composed, events, synchronous, shared clock, + recorder, observation in batches of "
+        f"{OBSERVATION_BATCH_STEPS}",
+        batched,
+        "steps/s",
+        target=">= 10000",
+        met=batched >= 10_000,
+        baseline=same_graph,
+        ratio=batched / per_step,
+        command=COMMAND,
+        extra={
+            "rtf_10khz": batched / CONTROL_RATE_HZ,
+            "recorder": True,
+            "synchronous": True,
+            "shared_clock": True,
+            "observation_batch_steps": OBSERVATION_BATCH_STEPS,
+            "rounds_steps_per_s": [float(r["steps_per_s"]) for r in runs[OBSERVATION_BATCH_STEPS]],
+            "per_step_rounds_steps_per_s": [float(r["steps_per_s"]) for r in runs[1]],
+        },
+    )
+    # The ping-pong floor only: the graph floor counts five per-step messages, no floor of
+    # a batched step.
+    for row in _with_floor(figure, floors.best(1, "events", "SYNCHRONOUS"), COMPOSED_RECORDER_GOAL):
+        add(row)
+    add(
+        Figure(
+            "lockstep",
+            "    real-time factor at 10 kHz",
+            batched / CONTROL_RATE_HZ,
+            "",
+            target=">= 1.0",
+            met=batched >= CONTROL_RATE_HZ,
+        )
+    )
+    add(
+        Figure(
+            "lockstep",
+            "    CPU time per step (least of the rounds)",
+            cpu[OBSERVATION_BATCH_STEPS],
+            "us",
+            baseline="the same graph, observation per step",
+            ratio=cpu[OBSERVATION_BATCH_STEPS] / cpu[1],
+        )
+    )
 
 
 def _step_budget(work_root: Path, duration_s: float, floors: "Floors", add) -> None:
