@@ -5,10 +5,14 @@ to shut the runner's context under its supervisor: a traceback and exit 1).
 A burst of SIGTERMs is what ``hls run`` gets when its parent (``hls sweep --replay``) is
 killed: the parent-death signal comes once per thread of the parent. The signals after the
 first must not cut the orderly stop short (they used to kill the runner in its ``finally``,
-leaving every node to stop on its own parent-death signal, the recorder unordered)."""
+leaving every node to stop on its own parent-death signal, the recorder unordered).
+
+A signal whose KeyboardInterrupt is raised inside a finaliser is lost to Python ("Exception
+ignored in ... __del__"); the run must end all the same, at its next check."""
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -77,3 +81,24 @@ def test_a_stopped_run_stops_its_nodes_and_closes_the_bag(tmp_path, stops):
         assert "Traceback" not in text and "FATAL" not in text, (log.name, text[-2000:])
         # Stopped by the runner, in order (its SIGINT), not by a parent-death SIGTERM.
         assert "SIGINT: stopping" in text, (log.name, text[-2000:])
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the lost signal
+def test_a_stop_signal_lost_in_a_finaliser_still_ends_the_run():
+    from hls_bringup import runner
+
+    previous = runner._stop_signals_as_interrupt()
+    try:
+        runner.raise_if_stopped()  # no signal yet: nothing to raise
+
+        class Finaliser:
+            def __del__(self) -> None:
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.2)  # the handler runs here, and its exception is ignored
+
+        Finaliser()  # collected at once, the signal handled inside its __del__
+        with pytest.raises(KeyboardInterrupt, match="SIGINT"):
+            runner.raise_if_stopped()
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)

@@ -107,13 +107,30 @@ def _ignore_while_stopping(_signum: int, _frame: Any) -> None:
     """The stop under way goes on: a repeated signal must not cut it short."""
 
 
+#: The stop signal received in this run, if any (:func:`raise_if_stopped`).
+_stop_received: List[str] = []
+
+
 def _raise_interrupt(signum: int, _frame: Any) -> None:
     # The first signal ends the run; the ones after it (a parent killed with SIGKILL sends its
     # death signal once per thread, milliseconds apart; a second Ctrl-C) would otherwise
     # interrupt the orderly stop in the finally, and the nodes would be left to stop alone.
     for sig in STOP_SIGNALS:
         signal.signal(sig, _ignore_while_stopping)
+    _stop_received.append(signal.Signals(signum).name)
     raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+def raise_if_stopped() -> None:
+    """Raise the stop signal's KeyboardInterrupt again if one came in this run.
+
+    A signal handler's exception is lost when the handler runs inside a finaliser (Python
+    prints "Exception ignored in ... __del__" and goes on: seen with an rclpy ``Future``
+    collected mid-run), and the handler has already set the later signals to be ignored, so
+    without this check the run would go on to its end however often it is stopped.
+    """
+    if _stop_received:
+        raise KeyboardInterrupt(_stop_received[0])
 
 
 @contextlib.contextmanager
@@ -136,6 +153,7 @@ def _stop_signals_as_interrupt() -> Dict[int, Any]:
     changed."""
     if threading.current_thread() is not threading.main_thread():
         return {}
+    _stop_received.clear()
     return {sig: signal.signal(sig, _raise_interrupt) for sig in STOP_SIGNALS}
 
 
@@ -192,6 +210,7 @@ def run_scenario(
     env = {"RMW_FASTRTPS_PUBLICATION_MODE": "SYNCHRONOUS", **os.environ, "PYTHONUNBUFFERED": "1"}
 
     def check_alive() -> None:
+        raise_if_stopped()
         check_running(procs, RunError)
 
     t_start = time.monotonic()
@@ -243,6 +262,7 @@ def run_scenario(
         )
         t_done = time.monotonic()
         summary["recorded_counts"] = supervisor.wait_recorded(progress.steps)
+        raise_if_stopped()
         if supervisor.recorded_samples:
             summary["recorded_samples"] = dict(supervisor.recorded_samples)
         if supervisor.recording_stopped is not None:
