@@ -24,13 +24,12 @@ from dataclasses import dataclass
 from typing import Callable, List, Sequence, Type, Union
 
 from hls_common import topics
-from hls_common.observation_batch import batch_topic
+from hls_common.observation_batch import BATCHABLE_TOPICS, batch_topic
 
 __all__ = [
     "RECORDED_TOPICS",
     "RECORDED_GLOBAL_TOPICS",
     "PER_STEP_TOPICS",
-    "BATCHABLE_TOPICS",
     "LOOP_LINKS",
     "GraphNodeNames",
     "per_step_topics",
@@ -55,10 +54,6 @@ RECORDED_GLOBAL_TOPICS = (topics.CLOCK, topics.DIAGNOSTICS)
 #: Topics of each axis with exactly one message per simulated step in lockstep (and
 #: ``/clock``, once for the graph).
 PER_STEP_TOPICS = (topics.JOINT_STATES, topics.PLANT_STATE, topics.CURRENT_COMMAND, topics.CONTROLLER_STATE)
-#: Per-step observation topics a node may send in batches instead (``observation_batch_steps``,
-#: :mod:`hls_common.observation_batch`): a publisher of ``<topic>_batch`` stands for one of
-#: ``<topic>``, and a sample of a batch for a message.
-BATCHABLE_TOPICS = (topics.PLANT_STATE, topics.CONTROLLER_STATE)
 
 
 @dataclass(frozen=True)
@@ -140,6 +135,8 @@ def start_blockers(
                 missing.append(f"{subscriber} not subscribed to {topic}")
     if recorder:
         wanted = [axis.topic(name) for axis in axes for name in RECORDED_TOPICS]
+        # A node may send an observation in batches (hls_common.observation_batch): a
+        # publisher of <topic>_batch stands for one of <topic>.
         batchable = {axis.topic(name) for axis in axes for name in BATCHABLE_TOPICS}
         recorder_name = axes[0].fqn("recorder")
         for topic in wanted + list(RECORDED_GLOBAL_TOPICS):

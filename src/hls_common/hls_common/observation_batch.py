@@ -34,7 +34,10 @@ from typing import Any, Optional, Tuple
 
 import numpy as np
 
+from . import topics
+
 __all__ = [
+    "BATCHABLE_TOPICS",
     "BATCH_SUFFIX",
     "FLUSH_PERIOD_S",
     "MAX_BATCH_STEPS",
@@ -47,6 +50,12 @@ __all__ = [
     "sample_message",
 ]
 
+#: The per-step observation topics a node may send in batches (relative names), and the
+#: message type of their samples.
+BATCHABLE_TOPICS = {
+    topics.PLANT_STATE: "hls_interfaces/msg/PlantState",
+    topics.CONTROLLER_STATE: "hls_interfaces/msg/ControllerState",
+}
 #: A batch of the per-step topic ``t`` goes out on ``t + BATCH_SUFFIX``.
 BATCH_SUFFIX = "_batch"
 #: The message type of every batch topic (rosbags' and the recorder's name for it).

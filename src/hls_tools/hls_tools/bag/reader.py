@@ -28,7 +28,7 @@ import numpy as np
 import yaml
 
 from hls_common import topics
-from hls_common.observation_batch import OBSERVATION_BATCH_TYPE, batch_topic
+from hls_common.observation_batch import BATCHABLE_TOPICS, OBSERVATION_BATCH_TYPE, batch_topic
 from hls_common.stamps import NS_PER_S, ns_to_s, stamp_to_s
 
 from .definitions import jazzy_typestore
@@ -443,8 +443,6 @@ def _batch_columns(msg, where: str, sample_type: str, names: Sequence[str]):
 
 #: The series :func:`read_bag` can read (its ``series`` argument).
 BAG_SERIES = ("joint_states", "true_state", "current_command", "reference", "controller_state", "clock")
-#: The series a node may have sent as ``<topic>_batch`` (``hls_interfaces/ObservationBatch``).
-BATCHED_SERIES = ("true_state", "controller_state")
 
 
 def read_bag(
@@ -512,10 +510,11 @@ def read_bag(
     }
     # A node with observation_batch_steps > 1 sent these series as <topic>_batch: the batch
     # channel is read as the per-step one it stands for.
+    batchable = {topics.qualify(name, namespace) for name in BATCHABLE_TOPICS}
     batches = {
         batch_topic(topic): topic
-        for key, topic in wanted.items()
-        if key in BATCHED_SERIES and batch_topic(topic) in metadata.message_counts
+        for topic in wanted.values()
+        if topic in batchable and batch_topic(topic) in metadata.message_counts
     }
     designs: List[Dict[str, Any]] = []
     design_topic = next((t for t in design_topics(namespace) if t in metadata.message_counts), None)

@@ -56,7 +56,12 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from hls_common.errors import ParameterError
 from hls_common.executors import take_message
 from hls_common.node_main import refuse_unknown_overrides
-from hls_common.observation_batch import BATCH_SUFFIX, OBSERVATION_BATCH_TYPE, sample_message
+from hls_common.observation_batch import (
+    BATCH_SUFFIX,
+    BATCHABLE_TOPICS,
+    OBSERVATION_BATCH_TYPE,
+    sample_message,
+)
 from hls_common.parameters import declare_parameters, parameter_comments
 from hls_common.params_file import load_ros_params
 
@@ -65,7 +70,6 @@ from ..recorder_node import recording_qos
 from .cdr_stamp import header_stamp_ns, starts_with_header
 from .config import (
     AXIS_TOPICS,
-    BATCHED_SAMPLE_TYPES,
     GLOBAL_TOPICS,
     NODE_NAME,
     RANGES,
@@ -368,12 +372,12 @@ class FoxgloveBridgeNode(Node):
             if topic in self._served or topic in self._skipped:
                 continue
             key = self._key_of(topic)
-            if key is None or (batched and key not in BATCHED_SAMPLE_TYPES):
+            if key is None or (batched and key not in BATCHABLE_TOPICS):
                 continue
             publishers = self.get_publishers_info_by_topic(source)
             if not publishers:
                 continue
-            msgtype = BATCHED_SAMPLE_TYPES[key] if batched else publishers[0].topic_type
+            msgtype = BATCHABLE_TOPICS[key] if batched else publishers[0].topic_type
             if self._serve(topic, key, msgtype, publishers, source=source if batched else None):
                 added.append(topic)
                 namespace = topic.rpartition("/")[0]

@@ -38,7 +38,6 @@ __all__ = [
     "LOG_TIMES",
     "READ_ONLY",
     "RANGES",
-    "BATCHED_SAMPLE_TYPES",
     "BridgeConfigError",
     "BridgeConfig",
     "bridge_config",
@@ -59,12 +58,6 @@ AXIS_TOPICS = (
     DESIGN_RECORD,
     CONTROLLER_RECORD,
 )
-#: Axis topics a node may send in batches (``<topic>_batch``, ObservationBatch), served as the
-#: per-step topic of this type.
-BATCHED_SAMPLE_TYPES = {
-    PLANT_STATE: "hls_interfaces/msg/PlantState",
-    CONTROLLER_STATE: "hls_interfaces/msg/ControllerState",
-}
 #: Global topics it serves: ``max_rate_hz`` key -> absolute topic.
 GLOBAL_TOPICS = {DIAGNOSTICS.lstrip("/"): DIAGNOSTICS}
 EXECUTORS = ("events", "single_threaded")
