@@ -65,7 +65,7 @@ from hls_common.errors import HlsError
 from hls_common.executors import EXECUTOR_ENV, take_pending
 from hls_common.managed_node import ManagedNode
 from hls_common.node_main import refuse_unknown_overrides
-from hls_common.observation_batch import observation_publisher
+from hls_common.observation_batch import ObservationPublisher
 from hls_common.axis import AXIS_FILE_PARAMETER, node_parameter_comments
 from hls_common.parameters import declare_parameters, override_value, parameter_comments
 from hls_common.qos import loop_publisher_qos, loop_subscription_qos
@@ -164,13 +164,12 @@ class SimNode(ManagedNode):
             else None
         )
         # Observation off the loop's path: the true state per step, or in batches of N steps.
-        self._truth_pub, self._truth_batch = observation_publisher(
+        self._truth_out = ObservationPublisher(
             self,
             PlantState,
             topics.PLANT_STATE,
             settings.observation_batch_steps,
             loop_qos,
-            self.flush_observations,
             RosClock(clock_type=ClockType.STEADY_TIME),
         )
         self._measurement_pub = self.create_publisher(JointState, topics.JOINT_STATES, loop_qos)
@@ -414,17 +413,13 @@ class SimNode(ManagedNode):
             self._clock_pub.publish(self._clock_msg)
         self._measurement_pub.publish(measurement)
         # Only the recorder and the live view want the truth: after the loop's sample.
-        if self._truth_batch is None:
-            self._truth_pub.publish(truth)
-        elif self._truth_batch.append(stamp_ns, truth):
-            self.flush_observations()
+        self._truth_out.publish(truth)
 
     def flush_observations(self) -> None:
-        """Publish the true states held (none: nothing); a timer, the finish and a stop call it."""
-        batcher = getattr(self, "_truth_batch", None)  # absent when __init__ failed early
-        batch = batcher.take() if batcher is not None else None
-        if batch is not None:
-            self._truth_pub.publish(batch)
+        """Publish the true states held in a batch, if any (the finish and a stop call it)."""
+        out = getattr(self, "_truth_out", None)  # absent when __init__ failed early
+        if out is not None:
+            out.flush()
 
     def _apply(self, outcome: int) -> None:
         if outcome == Outcome.MEASURED:
@@ -464,7 +459,7 @@ class SimNode(ManagedNode):
         return (
             all(
                 pub.get_subscription_count() >= self.count_subscribers(pub.topic_name)
-                for pub in (self._clock_pub, self._truth_pub, self._measurement_pub)
+                for pub in (self._clock_pub, self._truth_out.publisher, self._measurement_pub)
                 if pub is not None
             )
             and self._measurement_pub.get_subscription_count() >= 1

@@ -22,15 +22,15 @@ either way.
 :class:`ObservationBatcher` is what a node fills per step and publishes when
 :meth:`~ObservationBatcher.append` says the batch is full (and at the latest every
 :data:`FLUSH_PERIOD_S`, so that a run's last samples reach the recorder before it stops);
-:func:`observation_publisher` gives a node the publisher and the batcher its parameter asks
-for; :func:`sample_count` is how the recorder counts samples without deserialising.
+:class:`ObservationPublisher` is a node's observation topic, per step or batched as its
+parameter asks; :func:`sample_count` is how the recorder counts samples without deserialising.
 """
 
 from __future__ import annotations
 
 import array
 import struct
-from typing import Any, Optional, Tuple
+from typing import Any, Callable, Optional, Tuple
 
 import numpy as np
 
@@ -43,8 +43,8 @@ __all__ = [
     "MAX_BATCH_STEPS",
     "OBSERVATION_BATCH_TYPE",
     "ObservationBatcher",
+    "ObservationPublisher",
     "batch_topic",
-    "observation_publisher",
     "sample_count",
     "sample_fields",
     "sample_message",
@@ -79,11 +79,9 @@ def batch_topic(topic: str) -> str:
     return topic + BATCH_SUFFIX
 
 
-def observation_publisher(
-    node: Any, sample_class: Any, topic: str, steps: int, qos: Any, flush: Any, clock: Any
-) -> Tuple[Any, Optional["ObservationBatcher"]]:
-    """The publisher of a node's per-step observation ``topic`` and, for ``steps`` > 1, the
-    batcher that holds its samples.
+class ObservationPublisher:
+    """A node's per-step observation topic: each sample published at once, or held and
+    published in batches of ``steps`` on :func:`batch_topic` of the topic.
 
     Parameters
     ----------
@@ -91,31 +89,53 @@ def observation_publisher(
     sample_class : type
         The per-step message (``PlantState``, ``ControllerState``).
     topic : str
-        Its per-step topic (``true_state``); batches go out on :func:`batch_topic` of it.
+        Its per-step topic (``true_state``).
     steps : int
-        ``observation_batch_steps``: 1 publishes ``sample_class`` on ``topic`` every step.
+        ``observation_batch_steps``: 1 publishes every sample on ``topic`` as it comes.
     qos : rclpy.qos.QoSProfile
-    flush : callable
-        The node's method that publishes what the batcher holds; called every
-        :data:`FLUSH_PERIOD_S` of ``clock`` (a steady clock: sim time stops with the loop).
     clock : rclpy.clock.Clock
+        A steady clock (sim time stops with the loop): what is held goes out every
+        :data:`FLUSH_PERIOD_S` of it.
 
-    Returns
-    -------
-    (publisher, batcher)
-        ``batcher`` is None when ``steps`` is 1.
+    Attributes
+    ----------
+    publisher : rclpy.publisher.Publisher
+        Of ``sample_class`` on ``topic``, or of ``ObservationBatch`` on its batch topic.
+    batcher : ObservationBatcher or None
+        None when ``steps`` is 1.
     """
-    if steps <= 1:
-        return node.create_publisher(sample_class, topic, qos), None
-    from hls_interfaces.msg import ObservationBatch
 
-    package = sample_class.__module__.split(".")[0]
-    batcher = ObservationBatcher(
-        ObservationBatch, sample_class, f"{package}/msg/{sample_class.__name__}", steps, ""
-    )
-    publisher = node.create_publisher(ObservationBatch, batch_topic(topic), qos)
-    node.create_timer(FLUSH_PERIOD_S, flush, clock=clock)
-    return publisher, batcher
+    def __init__(self, node: Any, sample_class: Any, topic: str, steps: int, qos: Any, clock: Any) -> None:
+        self.batcher: Optional[ObservationBatcher] = None
+        #: ``publish(sample)``: send a filled message (the caller may reuse it), at once or
+        #: in the next batch, which goes out when it is full.
+        self.publish: Callable[[Any], None]
+        if steps <= 1:
+            self.publisher = node.create_publisher(sample_class, topic, qos)
+            self.publish = self.publisher.publish  # per step: nothing between the node and rclpy
+            return
+        from hls_interfaces.msg import ObservationBatch
+
+        package = sample_class.__module__.split(".")[0]
+        self.batcher = ObservationBatcher(
+            ObservationBatch, sample_class, f"{package}/msg/{sample_class.__name__}", steps, ""
+        )
+        self.publisher = node.create_publisher(ObservationBatch, batch_topic(topic), qos)
+        self.publish = self._hold
+        node.create_timer(FLUSH_PERIOD_S, self.flush, clock=clock)
+
+    def _hold(self, sample: Any) -> None:
+        """Hold ``sample`` in the batch; publish the batch when it is full."""
+        stamp = sample.header.stamp
+        assert self.batcher is not None, "batched: there is a batcher"
+        if self.batcher.append(stamp.sec * 1_000_000_000 + stamp.nanosec, sample):
+            self.flush()
+
+    def flush(self) -> None:
+        """Publish the samples held, if any (a timer, the finish and a stop call it)."""
+        batch = self.batcher.take() if self.batcher is not None else None
+        if batch is not None:
+            self.publisher.publish(batch)
 
 
 def sample_fields(sample_class: Any) -> Tuple[str, ...]:

@@ -73,7 +73,7 @@ from hls_common.errors import HlsError
 from hls_common.executors import take_pending
 from hls_common.managed_node import ManagedNode
 from hls_common.node_main import refuse_unknown_overrides
-from hls_common.observation_batch import ObservationBatcher, observation_publisher
+from hls_common.observation_batch import ObservationPublisher
 from hls_common.axis import AXIS_FILE_PARAMETER, node_parameter_comments
 from hls_common.parameters import declare_parameters, override_value, parameter_comments
 from hls_common.qos import DATA_QOS, LATCHED_QOS, loop_publisher_qos, loop_subscription_qos
@@ -253,14 +253,8 @@ class ControllerNode(ManagedNode):
         if not cfg.drive.enabled:  # with a drive in this process there is no command topic
             self._create_command_publisher()
         # Observation off the loop's path: the state per update, or in batches of N updates.
-        self._state_pub, self._state_batch = observation_publisher(
-            self,
-            ControllerState,
-            topics.CONTROLLER_STATE,
-            cfg.observation_batch_steps,
-            loop_qos,
-            self.flush_observations,
-            self._wall,
+        self._state_out = ObservationPublisher(
+            self, ControllerState, topics.CONTROLLER_STATE, cfg.observation_batch_steps, loop_qos, self._wall
         )
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self._record_pub = self.create_publisher(ControllerRecord, topics.CONTROLLER_RECORD, LATCHED_QOS)
@@ -604,7 +598,7 @@ class ControllerNode(ManagedNode):
         state.command_claim_fault = self._claim_fault
         state.reference_publishers = self._reference_publishers[0]
         state.compute_time_s = time.perf_counter() - start
-        self._publish_state(state)
+        self._state_out.publish(state)
 
     def _publish_hold_command(self, stamp) -> None:
         if self._command_pub is None:  # withdrawn: another controller holds current_command
@@ -930,26 +924,14 @@ class ControllerNode(ManagedNode):
         state.soft_limited = soft_limited
         state.command_claim_fault = False
         state.reference_publishers = self._reference_publishers[0]
-        self._publish_state(state)
+        self._state_out.publish(state)
         self._window.add(elapsed, row[cs.STAMP_S])
 
-    def _publish_state(self, state: ControllerState) -> None:
-        """``controller_state``, or one sample of the next ``controller_state_batch``."""
-        if self._state_batch is None:
-            self._state_pub.publish(state)
-            return
-        stamp = state.header.stamp
-        if self._state_batch.append(stamp.sec * 1_000_000_000 + stamp.nanosec, state):
-            self.flush_observations()
-
     def flush_observations(self) -> None:
-        """Publish the controller states held (none: nothing); a timer and a stop call it."""
-        batcher: Optional[ObservationBatcher] = getattr(
-            self, "_state_batch", None
-        )  # None: __init__ failed early
-        batch = batcher.take() if batcher is not None else None
-        if batch is not None:
-            self._state_pub.publish(batch)
+        """Publish the controller states held in a batch, if any (a stop calls it)."""
+        out: Optional[ObservationPublisher] = getattr(self, "_state_out", None)  # None: __init__ failed early
+        if out is not None:
+            out.flush()
 
     def _on_reference(self, msg: Float64) -> None:
         with self._runtime_lock:
