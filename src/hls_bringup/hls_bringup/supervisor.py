@@ -159,14 +159,11 @@ class GraphSupervisor(Node):
             name = status.name
             if name.startswith(recorder):
                 for kv in status.values:
-                    if kv.key.startswith("count "):
+                    kind, _, topic = kv.key.partition(" ")
+                    counts = {"count": self.recorded_counts, "samples": self.recorded_samples}.get(kind)
+                    if counts is not None and topic:
                         try:
-                            self.recorded_counts[kv.key[6:]] = int(kv.value)
-                        except ValueError:
-                            pass
-                    elif kv.key.startswith("samples "):
-                        try:
-                            self.recorded_samples[kv.key[8:]] = int(kv.value)
+                            counts[topic] = int(kv.value)
                         except ValueError:
                             pass
                 values = _diag_values(status)
