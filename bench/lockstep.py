@@ -708,10 +708,7 @@ def _composed_graphs(
     for i, (recorder, synchronous, share_clock) in enumerate(composed_variants):
         result = _composed_run(work_root / f"comp{i}", duration_s, recorder, synchronous, share_clock)
         rate = float(result["steps_per_s"])
-        label = (
-            f"(b) composed, events, {'synchronous' if synchronous else 'asynchronous'}"
-            f"{', shared clock' if share_clock else ''}{', + recorder' if recorder else ''}"
-        )
+        label = _composed_label(recorder, synchronous, share_clock)
         rows = [
             (
                 Figure(
@@ -733,17 +730,7 @@ def _composed_graphs(
                 ),
                 (1, "events", "SYNCHRONOUS" if synchronous else "ASYNCHRONOUS"),
             ),
-            (
-                Figure(
-                    "lockstep",
-                    "    real-time factor at 10 kHz",
-                    rate / CONTROL_RATE_HZ,
-                    "",
-                    target=">= 1.0",
-                    met=rate >= CONTROL_RATE_HZ,
-                ),
-                None,
-            ),
+            (_realtime_factor(rate), None),
         ]
         if recorder and result["bag"] is not None:
             p50, p99 = _controller_compute_times(Path(result["bag"]))
@@ -781,6 +768,26 @@ def _composed_graphs(
             add(row)
 
 
+def _composed_label(recorder: bool, synchronous: bool, share_clock: bool) -> str:
+    """``'(b) composed, events, synchronous, shared clock, + recorder'``: a composed variant."""
+    return (
+        f"(b) composed, events, {'synchronous' if synchronous else 'asynchronous'}"
+        f"{', shared clock' if share_clock else ''}{', + recorder' if recorder else ''}"
+    )
+
+
+def _realtime_factor(rate: float) -> Figure:
+    """The real-time factor at 10 kHz of a graph figure of ``rate`` steps/s, as its sub-figure."""
+    return Figure(
+        "lockstep",
+        "    real-time factor at 10 kHz",
+        rate / CONTROL_RATE_HZ,
+        "",
+        target=">= 1.0",
+        met=rate >= CONTROL_RATE_HZ,
+    )
+
+
 def _batched_observation(work_root: Path, duration_s: float, rounds: int, floors: "Floors", add) -> None:
     """The composed graph with the recorder, its observation per step and in batches of
     :data:`OBSERVATION_BATCH_STEPS` (``true_state_batch``, ``controller_state_batch``), in
@@ -806,8 +813,7 @@ def _batched_observation(work_root: Path, duration_s: float, rounds: int, floors
     same_graph = f"the same graph, observation per step (best of {rounds} interleaved rounds each)"
     figure = Figure(
         "lockstep",
-        f"(b) composed, events, synchronous, shared clock, + recorder, observation in batches of "
-        f"{OBSERVATION_BATCH_STEPS}",
+        f"{_composed_label(True, True, True)}, observation in batches of {OBSERVATION_BATCH_STEPS}",
         batched,
         "steps/s",
         target=">= 10000",
@@ -829,16 +835,7 @@ def _batched_observation(work_root: Path, duration_s: float, rounds: int, floors
     # a batched step.
     for row in _with_floor(figure, floors.best(1, "events", "SYNCHRONOUS"), COMPOSED_RECORDER_GOAL):
         add(row)
-    add(
-        Figure(
-            "lockstep",
-            "    real-time factor at 10 kHz",
-            batched / CONTROL_RATE_HZ,
-            "",
-            target=">= 1.0",
-            met=batched >= CONTROL_RATE_HZ,
-        )
-    )
+    add(_realtime_factor(batched))
     add(
         Figure(
             "lockstep",
