@@ -133,11 +133,13 @@ def run_rogue(
     name: str = "rogue_publisher",
     namespace: str = "/ballscrew",
     current_a: float = ROGUE_CURRENT_A,
-    subscribers: int = 2,
+    subscribers: int = 1,
 ) -> Dict[str, Any]:
     """Run the rogue to its end (the probe spinning), then ``AFTER_S`` more; its report.
 
-    It starts once ``subscribers`` readers are matched (the simulator and the recorder)."""
+    It starts once ``subscribers`` readers of ``current_command`` are matched: in the graph of
+    :func:`start_process_graph` that is the simulator alone (its recorder does not take the
+    topic)."""
     command = [
         sys.executable,
         "-m",

@@ -7,7 +7,8 @@ node would be::
 
 It publishes ``hls_interfaces/CurrentCommand`` on ``<namespace>/current_command`` at
 ``--rate`` Hz for ``--duration`` s of wall time, from the moment a subscriber (the
-simulator, and a recorder with ``--subscribers 2``) is matched. The stamp is zero (what ``ros2 topic pub`` sends), or with
+simulator, and a recorder of the topic with ``--subscribers 2``) is matched; it exits with 2,
+publishing nothing, when they are not matched within ``--match-timeout``. The stamp is zero (what ``ros2 topic pub`` sends), or with
 ``--copy-stamps`` the stamp of the latest ``joint_states`` measurement, so that the stamp
 rule alone cannot tell its commands from the controller's: it then answers each
 measurement it receives (at most ``--rate`` a second), racing the controller. At the end it prints one JSON
@@ -77,6 +78,17 @@ def main(argv: Optional[List[str]] = None) -> int:
         executor.spin_once(timeout_sec=0.01)
     while args.copy_stamps and state["stamp"] is None and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.01)
+    # Publishing to fewer readers than asked would test a different graph: say so and stop.
+    matched = publisher.get_subscription_count()
+    if matched < args.subscribers or (args.copy_stamps and state["stamp"] is None):
+        print(
+            f"rogue: after --match-timeout {args.match_timeout:g} s, {matched} of --subscribers "
+            f"{args.subscribers} matched on {publisher.topic_name}"
+            + (", and no joint_states received" if args.copy_stamps and state["stamp"] is None else ""),
+            file=sys.stderr,
+            flush=True,
+        )
+        return 2
     first = time.monotonic()
     end = state["end"] = first + args.duration
     state["due"] = first
