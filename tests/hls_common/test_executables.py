@@ -8,6 +8,7 @@ import os
 import re
 import signal
 import subprocess
+import sys
 from importlib.metadata import entry_points
 
 import pytest
@@ -26,6 +27,14 @@ def _node_entry_points():
     ]
 
 
+@pytest.fixture(autouse=True)
+def _keep_pytests_sigint_handler():
+    """run_main_of installs its start-up handler in the calling process."""
+    handler = signal.getsignal(signal.SIGINT)
+    yield
+    signal.signal(signal.SIGINT, handler)
+
+
 def test_an_interrupt_while_the_module_imports_is_one_line_and_exit_130(tmp_path, monkeypatch, capsys):
     (tmp_path / "slow_node_module.py").write_text("raise KeyboardInterrupt\n")
     monkeypatch.syspath_prepend(str(tmp_path))
@@ -37,6 +46,42 @@ def test_the_main_of_the_module_is_called_and_its_status_returned(tmp_path, monk
     (tmp_path / "status_node_module.py").write_text("def main():\n    return 7\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     assert executables.run_main_of("status_node_module", "status_node") == 7
+
+
+#: A node module whose import gets a SIGINT that a library then swallows (a broad except, a
+#: finaliser) or turns into another error, as SciPy's import did once.
+_SIGINT_IN_A_LIBRARY = """
+import os, signal, time
+try:
+    os.kill(os.getpid(), signal.SIGINT)
+    time.sleep(2.0)  # the handler runs here
+except BaseException as exc:
+    if {converts!r}:
+        raise RuntimeError("Error calling __set_name__") from exc
+def main():
+    print("main ran", flush=True)
+    return 0
+"""
+
+
+@pytest.mark.parametrize("converts", [False, True], ids=["swallowed", "turned into RuntimeError"])
+def test_an_interrupt_a_library_swallows_or_converts_still_stops_the_start(tmp_path, converts):
+    (tmp_path / "library_node_module.py").write_text(_SIGINT_IN_A_LIBRARY.format(converts=converts))
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "import sys; from hls_common.executables import run_main_of;"
+            "sys.exit(run_main_of('library_node_module', 'library_node'))",
+        ],
+        env={**os.environ, "PYTHONPATH": str(tmp_path)},
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert run.returncode == 130, run.stdout + run.stderr
+    assert "main ran" not in run.stdout
+    assert run.stderr == "library_node: interrupted while starting\n"
 
 
 def test_every_node_executable_goes_through_run_main_of_to_its_node_modules_main(monkeypatch):

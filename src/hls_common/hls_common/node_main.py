@@ -10,7 +10,7 @@ import os
 import sys
 from typing import TYPE_CHECKING, Any, Callable, List, Optional, Tuple, Type
 
-from .executables import interrupted_while_starting
+from .executables import interrupted_at_start, interrupted_while_starting
 
 if TYPE_CHECKING:  # pragma: no cover
     from .signals import ShutdownSignals
@@ -143,8 +143,16 @@ def run_node(
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except KeyboardInterrupt:
         return interrupted_while_starting(prog)
+    except BaseException:
+        if interrupted_at_start():
+            return interrupted_while_starting(prog)
+        raise
     try:
         with ShutdownSignals(on_first=_arm_spin_exit_deadline) as signals:
+            # A SIGINT whose KeyboardInterrupt a library swallowed before this (see
+            # hls_common.executables) still ends the start.
+            if interrupted_at_start():
+                return interrupted_while_starting(prog)
             try:
                 node = make_node()
             except config_errors as exc:
