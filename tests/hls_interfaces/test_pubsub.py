@@ -12,14 +12,17 @@ import pytest
 
 from tests.ros_harness import NodeProcesses
 
-# SIGINT raises KeyboardInterrupt in the loop and the context is shut down after it, as in the
-# project's nodes: rclpy's own handler shut the context down under a running spin_once, which
-# then failed (RCLError: context is not valid, exit 1) in a loaded full-suite run.
+# SIGINT is recorded and ends the loop, and the context is shut down after it, as in the
+# project's nodes (hls_common.signals): rclpy's own handler shut the context down under a
+# running spin_once, which then failed (RCLError: context is not valid, exit 1) in a loaded
+# full-suite run, and a KeyboardInterrupt raised inside one of rclpy's finalisers is lost
+# (the publisher then ran on until it was killed).
 PUBLISHER = """
 import sys
 import rclpy
 from builtin_interfaces.msg import Time
 from rclpy.signals import SignalHandlerOptions
+from hls_common.signals import ShutdownSignals
 from hls_interfaces.msg import CurrentCommand
 
 rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
@@ -38,10 +41,9 @@ def tick():
 node.create_timer(0.02, tick)
 print("publishing", flush=True)
 try:
-    while rclpy.ok():
-        rclpy.spin_once(node, timeout_sec=0.1)
-except KeyboardInterrupt:
-    pass
+    with ShutdownSignals() as signals:
+        while rclpy.ok() and not signals.received:
+            rclpy.spin_once(node, timeout_sec=0.1)
 finally:
     node.destroy_node()
     rclpy.shutdown()
@@ -95,4 +97,4 @@ def test_current_command_from_another_process(tmp_path: Path, rclpy_context):
         returncode = NodeProcesses.stop(child)
         log.close()
     # SIGINT: a clean exit, not a crash on the way out.
-    assert returncode in (0, -2), (tmp_path / "publisher.log").read_text(errors="replace")
+    assert returncode == 0, (tmp_path / "publisher.log").read_text(errors="replace")
