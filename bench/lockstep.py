@@ -49,7 +49,7 @@ import shutil
 import tempfile
 import time
 from pathlib import Path
-from typing import Dict, List, Optional, Tuple
+from typing import Any, Dict, List, Optional, Tuple
 
 from . import Figure, figure_printer, percentile
 
@@ -640,24 +640,13 @@ def _process_graphs(
     try:
         for i, (executor, publication, recorder) in enumerate(process_variants):
             rate, codes = _process_run(work_root / f"proc{i}", duration_s, recorder, executor, publication)
-            target = ">= 5000"
-            figure = Figure(
-                "lockstep",
+            figure = _steps_figure(
                 f"(a) processes, {executor}, {publication.lower()}{', + recorder' if recorder else ''}",
                 rate,
-                "steps/s",
-                target=target,
-                met=rate >= 5000,
-                baseline=BASELINE,
-                ratio=rate / base,
-                command=COMMAND,
-                extra={
-                    "rtf_10khz": rate / CONTROL_RATE_HZ,
-                    "exit_codes": codes,
-                    "executor": executor,
-                    "publication": publication,
-                    "recorder": recorder,
-                },
+                5000,
+                BASELINE,
+                rate / base,
+                {"exit_codes": codes, "executor": executor, "publication": publication, "recorder": recorder},
             )
             graph_rows.append((figure, (2, executor, publication)))
     finally:
@@ -711,22 +700,13 @@ def _composed_graphs(
         label = _composed_label(recorder, synchronous, share_clock)
         rows = [
             (
-                Figure(
-                    "lockstep",
+                _steps_figure(
                     label,
                     rate,
-                    "steps/s",
-                    target=">= 10000",
-                    met=rate >= 10_000,
-                    baseline=BASELINE,
-                    ratio=rate / base,
-                    command=COMMAND,
-                    extra={
-                        "rtf_10khz": rate / CONTROL_RATE_HZ,
-                        "recorder": recorder,
-                        "synchronous": synchronous,
-                        "shared_clock": share_clock,
-                    },
+                    10_000,
+                    BASELINE,
+                    rate / base,
+                    {"recorder": recorder, "synchronous": synchronous, "shared_clock": share_clock},
                 ),
                 (1, "events", "SYNCHRONOUS" if synchronous else "ASYNCHRONOUS"),
             ),
@@ -766,6 +746,25 @@ def _composed_graphs(
             rows = [figure]
         for row in rows:
             add(row)
+
+
+def _steps_figure(
+    label: str, rate: float, target_steps_per_s: int, baseline: str, ratio: float, extra: Dict[str, Any]
+) -> Figure:
+    """A graph's steps per wall second against ``baseline``, with its 10 kHz real-time
+    factor (``rtf_10khz``) first in ``extra``."""
+    return Figure(
+        "lockstep",
+        label,
+        rate,
+        "steps/s",
+        target=f">= {target_steps_per_s}",
+        met=rate >= target_steps_per_s,
+        baseline=baseline,
+        ratio=ratio,
+        command=COMMAND,
+        extra={"rtf_10khz": rate / CONTROL_RATE_HZ, **extra},
+    )
 
 
 def _composed_label(recorder: bool, synchronous: bool, share_clock: bool) -> str:
@@ -811,18 +810,13 @@ def _batched_observation(work_root: Path, duration_s: float, rounds: int, floors
     cpu = {batch: min(float(r["cpu_us_per_step"]) for r in rs) for batch, rs in runs.items()}
     per_step, batched = best[1], best[OBSERVATION_BATCH_STEPS]
     same_graph = f"the same graph, observation per step (best of {rounds} interleaved rounds each)"
-    figure = Figure(
-        "lockstep",
+    figure = _steps_figure(
         f"{_composed_label(True, True, True)}, observation in batches of {OBSERVATION_BATCH_STEPS}",
         batched,
-        "steps/s",
-        target=">= 10000",
-        met=batched >= 10_000,
-        baseline=same_graph,
-        ratio=batched / per_step,
-        command=COMMAND,
-        extra={
-            "rtf_10khz": batched / CONTROL_RATE_HZ,
+        10_000,
+        same_graph,
+        batched / per_step,
+        {
             "recorder": True,
             "synchronous": True,
             "shared_clock": True,
