@@ -256,6 +256,40 @@ def test_timeout_republishes_the_pending_measurement(composed):
     assert warn.level == b"\x01" and int({kv.key: kv.value for kv in warn.values}["timeouts"]) >= 1
 
 
+def test_a_first_measurement_held_back_says_what_it_waits_for(rclpy_context, capfd):
+    """A reader of the measurement and no controller: the first measurement is held back,
+    and the log names the command topic with no publisher matched."""
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from ballscrew_sim.sim_node import _HELD_MEASUREMENT_REPORT_S, SimNode
+    from hls_common.executors import make_executor
+    from hls_common.qos import DATA_QOS
+
+    sim = SimNode(context=rclpy_context)
+    reader = Node("measurement_reader", namespace="/ballscrew", context=rclpy_context)
+    measurements = []
+    reader.create_subscription(JointState, "/ballscrew/joint_states", measurements.append, DATA_QOS)
+    executor = make_executor("events", context=rclpy_context)
+    executor.add_node(sim)
+    executor.add_node(reader)
+    log = []
+
+    def said() -> bool:
+        log.append(capfd.readouterr().err)
+        return "first measurement held back for" in "".join(log)
+
+    try:
+        assert spin_until(executor, said, _HELD_MEASUREMENT_REPORT_S + 8.0), "".join(log)
+    finally:
+        executor.remove_node(sim)
+        executor.remove_node(reader)
+        sim.destroy_node()
+        reader.destroy_node()
+    assert "waiting for: /ballscrew/current_command: 0 of 1 publishers matched" in "".join(log)
+    assert measurements == [] and sim.core.plant.step == 0
+
+
 def test_reset_and_pause_services(composed, params):
     from std_srvs.srv import SetBool, Trigger
 

@@ -89,6 +89,9 @@ _PENDING_CHECK_S = 0.02  # wall period of the look for commands a missed wake-up
 
 
 _IMMEDIATE_DIAGNOSTICS_MIN_S = 0.2  # a burst of bad commands yields at most 5 reports/s
+#: A first measurement held back this long for unmatched endpoints is logged, with what it
+#: waits for, every 5 s: a run that never starts then says why [s].
+_HELD_MEASUREMENT_REPORT_S = 2.0
 
 
 def _joint_state() -> JointState:
@@ -189,6 +192,7 @@ class SimNode(ManagedNode):
             settings.claim_check_period_s, self._check_claim, clock=RosClock(clock_type=ClockType.STEADY_TIME)
         )
         self._deferred_measurement = False  # first measurement held back until matched
+        self._deferred_since = 0.0  # monotonic time it was held back
         self._last_immediate_diagnostics = 0.0
         self._rejected_reported = 0
         self._problems_reported = (0, 0, 0, 0)
@@ -266,6 +270,7 @@ class SimNode(ManagedNode):
             # Discovery can report a subscriber before its reader is matched to our writer;
             # a volatile sample published in between never reaches it. Wait for the match.
             self._deferred_measurement = True
+            self._deferred_since = time.monotonic()
         else:
             self._apply(outcome)
 
@@ -371,10 +376,23 @@ class SimNode(ManagedNode):
         if self._deferred_measurement:
             # Real time starts like lockstep: the first measurement waits for every matched
             # subscriber (the recorder above all), and the clock of the loop starts with it.
-            if not self._core.paused and self._subscribers_matched():
-                self._release_deferred_measurement()
+            self._release_deferred_measurement_when_matched()
             return
         self._apply(self._core.on_tick())
+
+    def _release_deferred_measurement_when_matched(self) -> None:
+        if self._core.paused:
+            return
+        waiting = self._unmatched_endpoints()
+        if not waiting:
+            self._release_deferred_measurement()
+            return
+        held_s = time.monotonic() - self._deferred_since
+        if held_s >= _HELD_MEASUREMENT_REPORT_S:
+            self.get_logger().warning(
+                f"first measurement held back for {held_s:.1f} s, waiting for: {'; '.join(waiting)}",
+                throttle_duration_sec=5.0,
+            )
 
     def _release_deferred_measurement(self) -> None:
         self._deferred_measurement = False
@@ -453,23 +471,31 @@ class SimNode(ManagedNode):
 
     def _subscribers_matched(self) -> bool:
         """Every subscriber the graph knows of is matched to our publishers at the DDS level."""
-        # At least one command publisher (the controller) must be matched: our own discovery
-        # may lag another node's, and "every known subscriber" is vacuous while we know none.
+        return not self._unmatched_endpoints()
+
+    def _unmatched_endpoints(self) -> List[str]:
+        """What is not matched yet, one ``'<topic>: <matched> of <known> ...'`` per topic.
+
+        Every subscriber the graph knows of must be matched to our publishers, with at least
+        one on the measurement, and at least one command publisher (the controller): our own
+        discovery may lag another node's, and "every known endpoint" is vacuous while we know
+        none."""
+        waiting = []
+        for pub, least in ((self._clock_pub, 0), (self._truth_out.publisher, 0), (self._measurement_pub, 1)):
+            if pub is None:
+                continue
+            matched, known = pub.get_subscription_count(), max(least, self.count_subscribers(pub.topic_name))
+            if matched < known:
+                waiting.append(f"{pub.topic_name}: {matched} of {known} subscribers matched")
         commands = self._command_sub
-        return (
-            all(
-                pub.get_subscription_count() >= self.count_subscribers(pub.topic_name)
-                for pub in (self._clock_pub, self._truth_out.publisher, self._measurement_pub)
-                if pub is not None
-            )
-            and self._measurement_pub.get_subscription_count() >= 1
-            and commands.get_publisher_count() >= max(1, self.count_publishers(commands.topic_name))
-        )
+        matched, known = commands.get_publisher_count(), max(1, self.count_publishers(commands.topic_name))
+        if matched < known:
+            waiting.append(f"{commands.topic_name}: {matched} of {known} publishers matched")
+        return waiting
 
     def _check_timeout(self) -> None:
         if self._deferred_measurement:
-            if not self._core.paused and self._subscribers_matched():
-                self._release_deferred_measurement()
+            self._release_deferred_measurement_when_matched()
             return
         # The EventsExecutor of the rclpy 7.1 wheels occasionally misses a wake-up: a command
         # then sits in the queue and the lockstep loop would stall until the timeout.
