@@ -409,8 +409,9 @@ class FoxgloveBridgeNode(Node):
         try:
             msg_class = _message_class(msgtype)
             if source is not None:  # the batch is taken, its newest sample sent
-                unbatch = _unbatcher(_message_class(OBSERVATION_BATCH_TYPE), msg_class)
-                msg_class = _message_class(OBSERVATION_BATCH_TYPE)
+                batch_class = _message_class(OBSERVATION_BATCH_TYPE)
+                unbatch = _unbatcher(batch_class, msg_class)
+                msg_class = batch_class
         except (ImportError, AttributeError, ValueError) as err:
             self._skipped.add(topic)
             self.get_logger().warning(f"not serving {topic}: no Python type support for {msgtype} ({err})")
