@@ -56,13 +56,7 @@ from rclpy.qos import qos_profile_parameter_events
 from rclpy.task import Future
 from rclpy.timer import Timer
 from sensor_msgs.msg import JointState
-from hls_interfaces.msg import (
-    ControllerRecord,
-    ControllerState,
-    CurrentCommand,
-    DriveState,
-    LoopSamples,
-)
+from hls_interfaces.msg import ControllerRecord, ControllerState, CurrentCommand, DriveState, LoopSamples
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
